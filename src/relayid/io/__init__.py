@@ -1,0 +1,201 @@
+"""Readers: every supported file becomes the same :class:`~relayid.records.Recording`.
+
+Formats are detected by content, in a fixed order (ObsPy-style sniffing): a directory holding
+``metadata.yaml`` (ROS 2 bag), the MCAP magic, ``#ROSBAG V2.0``, ``PAR1`` (Parquet), then CSV.
+``format=`` skips detection.  Each format lives in its own module with
+
+* ``sniff(path) -> bool`` -- never raises, leaves no file open;
+* ``read(path, roles, options) -> Recording`` -- ``roles`` maps ``"u"``/``"y"``/``"sp"`` to a
+  signal name or None (None for ``u``/``y`` means: pick from the names, see :mod:`.roles`);
+* ``list_signals(path, options) -> list[SignalSummary]``.
+
+Heavy or optional imports happen inside the reader that needs them, never at package import.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import ReaderError, UnknownFormatError
+from ..records import Recording
+
+__all__ = [
+    "FORMATS",
+    "ReadOptions",
+    "SignalSummary",
+    "detect_format",
+    "read",
+    "list_signals",
+    "file_sha256",
+]
+
+#: format name -> module (relative to this package), in detection order.
+FORMATS: dict[str, str] = {
+    "ros2bag": ".rosbag",
+    "mcap": ".mcap",
+    "rosbag1": ".rosbag",
+    "parquet": ".parquet",
+    "csv": ".csv",
+}
+
+
+@dataclass(frozen=True)
+class ReadOptions:
+    """Options that change how a file is read (the CLI's ``--sample-time`` etc.).
+
+    Parameters
+    ----------
+    sample_time : float or None [s]
+        For files without a time column: the sample interval.
+    timezone : str or None
+        IANA zone (``"Europe/Amsterdam"``) of naive local timestamps.
+    time_source : ``"log"`` or ``"header"``
+        MCAP/ROS: message log time, or ``header.stamp``.
+    time_column, tag_column, value_column, quality_column : str or None
+        Override layout detection of CSV/Parquet exports.
+    """
+
+    sample_time: float | None = None
+    timezone: str | None = None
+    time_source: str = "log"
+    time_column: str | None = None
+    tag_column: str | None = None
+    value_column: str | None = None
+    quality_column: str | None = None
+
+
+@dataclass(frozen=True)
+class SignalSummary:
+    """One signal a file offers, for ``relayid signals``."""
+
+    name: str
+    type: str  # e.g. "float64", "column", "tag"
+    count: int
+    first_s: float | None  # [s] from the file's epoch
+    last_s: float | None
+    median_interval_s: float | None
+    first_time: str | None = None  # ISO 8601 UTC, where the file has absolute times
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "type": self.type,
+            "count": self.count,
+            "first_s": self.first_s,
+            "last_s": self.last_s,
+            "median_interval_s": self.median_interval_s,
+            "first_time": self.first_time,
+        }
+
+
+def _module(fmt: str) -> Any:
+    try:
+        modname = FORMATS[fmt]
+    except KeyError:
+        raise UnknownFormatError(
+            f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}"
+        ) from None
+    return importlib.import_module(modname, __name__)
+
+
+def detect_format(path: str | os.PathLike[str]) -> str:
+    """The format of ``path`` by its content (not its name).
+
+    Raises
+    ------
+    ReaderError
+        The path does not exist, or is an empty file.
+    UnknownFormatError
+        No reader recognises the content.
+    """
+    p = os.fspath(path)
+    if not os.path.exists(p):
+        raise ReaderError(f"{p}: no such file or directory")
+    if os.path.isfile(p) and os.path.getsize(p) == 0:
+        raise ReaderError(f"{p}: the file is empty")
+    for fmt in FORMATS:
+        mod = _module(fmt)
+        sniff = getattr(mod, f"sniff_{fmt}", None) or mod.sniff
+        try:
+            if sniff(p):
+                return fmt
+        except Exception:  # a sniffer must never raise; treat as "not mine"
+            continue
+    raise UnknownFormatError(f"{p}: not a recording relayid can read (CSV, Parquet, MCAP, ROS bag)")
+
+
+def read(
+    path: str | os.PathLike[str],
+    *,
+    u: str | None = None,
+    y: str | None = None,
+    sp: str | None = None,
+    format: str | None = None,
+    options: ReadOptions | None = None,
+    **option_kwargs: Any,
+) -> Recording:
+    """Read the relay-test signals of one recording.
+
+    Parameters
+    ----------
+    path : file or ROS 2 bag directory
+    u, y, sp : str or None
+        Names of the controller output, the measurement and (optional) the setpoint: a column, a
+        tag of a long export, or ``/topic.field``.  With ``u``/``y`` None the names are picked
+        when unambiguous (``u``/``y``, ``OP``/``PV``, ``MV``/``CV`` ...); otherwise the error lists
+        the candidates.
+    format : str or None
+        One of :data:`FORMATS`; None detects it from the content.
+    options, **option_kwargs
+        :class:`ReadOptions`, or its fields as keywords.
+
+    Raises
+    ------
+    ReaderError, UnknownFormatError, SignalNotFoundError
+    """
+    p = os.fspath(path)
+    opts = options or ReadOptions(**option_kwargs)
+    fmt = format or detect_format(p)
+    mod = _module(fmt)
+    reader = getattr(mod, f"read_{fmt}", None) or mod.read
+    roles: Mapping[str, str | None] = {"u": u, "y": y, "sp": sp}
+    return reader(p, roles, opts)
+
+
+def list_signals(
+    path: str | os.PathLike[str], *, format: str | None = None, options: ReadOptions | None = None
+) -> list[SignalSummary]:
+    """Every signal the file offers, with sample count, first/last time and median interval."""
+    p = os.fspath(path)
+    opts = options or ReadOptions()
+    fmt = format or detect_format(p)
+    mod = _module(fmt)
+    lister = getattr(mod, f"list_signals_{fmt}", None) or mod.list_signals
+    result: list[SignalSummary] = lister(p, opts)
+    return result
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """SHA-256 of a file, or of a directory's files (sorted by relative path)."""
+    p = os.fspath(path)
+    h = hashlib.sha256()
+    if os.path.isdir(p):
+        for root, _dirs, files in sorted(os.walk(p)):
+            for name in sorted(files):
+                fp = os.path.join(root, name)
+                h.update(os.path.relpath(fp, p).encode())
+                _hash_file(fp, h)
+    else:
+        _hash_file(p, h)
+    return h.hexdigest()
+
+
+def _hash_file(path: str, h: Any) -> None:
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)

@@ -1,0 +1,250 @@
+"""Frozen records passed between the stages of the pipeline.
+
+``read -> Recording -> segment -> RelayTest -> estimate / fit -> Report``
+
+Records are never mutated: a stage returns a new record.  Arrays inside them are made read-only.
+Times are float64 seconds from the recording's epoch; each signal keeps its own timestamps.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+__all__ = [
+    "Warning_",
+    "Signal",
+    "SourceInfo",
+    "Recording",
+    "Period",
+    "RejectedPeriod",
+    "RelayTest",
+    "Estimate",
+    "ModelFit",
+]
+
+SignalKind = Literal["step", "linear"]
+
+
+def _frozen_array(a: Any) -> np.ndarray:
+    arr = np.array(a, dtype=np.float64, copy=True)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class Warning_:
+    """A data problem that does not stop the analysis, with a stable machine-readable ``code``."""
+
+    code: str
+    message: str
+
+    def to_dict(self) -> dict[str, str]:
+        return {"code": self.code, "message": self.message}
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One sampled signal on its own timestamps.
+
+    Parameters
+    ----------
+    t : array [s]
+        Sample times, seconds from the recording's epoch, non-decreasing.
+    values : array [engineering units]
+    name : str
+        The name in the source (column, tag or ``/topic.field``).
+    unit : str or None
+    kind : ``"step"`` or ``"linear"``
+        ``"step"``: the value is held from one sample to the next (controller outputs, relay
+        levels); ``"linear"``: a measurement, linear between samples.
+    """
+
+    t: np.ndarray
+    values: np.ndarray
+    name: str
+    unit: str | None = None
+    kind: SignalKind = "linear"
+
+    def __post_init__(self) -> None:
+        t = _frozen_array(self.t)
+        v = _frozen_array(self.values)
+        if t.shape != v.shape or t.ndim != 1:
+            raise ValueError(f"signal {self.name!r}: t and values must be 1-D of equal length")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "values", v)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    def window(self, start: float, end: float) -> Signal:
+        """The samples with ``start <= t <= end`` (a new Signal)."""
+        i0, i1 = np.searchsorted(self.t, [start, end], side="left")[0], np.searchsorted(
+            self.t, end, side="right"
+        )
+        return Signal(self.t[i0:i1], self.values[i0:i1], self.name, self.unit, self.kind)
+
+
+@dataclass(frozen=True)
+class SourceInfo:
+    """Where a recording came from."""
+
+    path: str
+    format: str
+    sha256: str | None = None
+    names: Mapping[str, str] = field(default_factory=dict)  # role -> name in the source
+    details: Mapping[str, Any] = field(default_factory=dict)  # reader-specific facts
+
+
+@dataclass(frozen=True)
+class Recording:
+    """The signals of one recording, by role (``"u"``, ``"y"``, optionally ``"sp"``).
+
+    ``epoch`` is the absolute time (tz-aware, UTC) of ``t = 0``, or None when the file only has
+    relative times.
+    """
+
+    signals: Mapping[str, Signal]
+    source: SourceInfo
+    epoch: _dt.datetime | None = None
+    warnings: tuple[Warning_, ...] = ()
+
+    @property
+    def u(self) -> Signal:
+        return self.signals["u"]
+
+    @property
+    def y(self) -> Signal:
+        return self.signals["y"]
+
+    @property
+    def sp(self) -> Signal | None:
+        return self.signals.get("sp")
+
+    def time_at(self, t: float) -> str | None:
+        """ISO 8601 (UTC) of ``t`` seconds after the epoch, or None without an epoch."""
+        if self.epoch is None:
+            return None
+        return (self.epoch + _dt.timedelta(seconds=float(t))).isoformat()
+
+
+@dataclass(frozen=True)
+class Period:
+    """One complete oscillation period: rising switch of ``u`` to the next rising switch."""
+
+    index: int
+    start: float  # [s]
+    end: float  # [s]
+    switch_down: float  # [s] the falling switch inside the period
+
+    @property
+    def length(self) -> float:
+        return self.end - self.start
+
+
+@dataclass(frozen=True)
+class RejectedPeriod:
+    """A period (or partial period) left out of the estimates, and why."""
+
+    index: int
+    start: float
+    end: float
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "start_s": self.start, "end_s": self.end, "reason": self.reason}
+
+
+RelayKind = Literal["ideal", "input-biased", "output-biased", "input-and-output-biased"]
+
+
+@dataclass(frozen=True)
+class RelayTest:
+    """One relay test (one phase of constant relay settings) found in a recording."""
+
+    start: float  # [s] first switch away from the baseline
+    end: float  # [s] last relay sample (u leaves the relay levels, or the data ends)
+    u0: float
+    y0: float
+    baseline_source: str  # "pre-test" | "setpoint" | "relay-center" | "user"
+    baseline_span: tuple[float, float] | None  # [s] the steady segment used, if any
+    u_high: float
+    u_low: float
+    h: float
+    delta_o: float
+    delta_i: float
+    hysteresis: float
+    action: int  # +1: e = sp - y (positive process gain); -1: e = y - sp
+    kind: RelayKind
+    switches_up: np.ndarray  # [s] rising switches of u
+    switches_down: np.ndarray  # [s] falling switches of u
+    periods: tuple[Period, ...]  # the settled periods used by the estimators
+    rejected: tuple[RejectedPeriod, ...]
+    warnings: tuple[Warning_, ...] = ()
+    noise_std: float = 0.0  # [y units] standard deviation of y in the baseline
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "switches_up", _frozen_array(self.switches_up))
+        object.__setattr__(self, "switches_down", _frozen_array(self.switches_down))
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """An estimated quantity with its unit and (when known) uncertainty."""
+
+    value: float
+    unit: str
+    method: str
+    n_periods: int | None = None
+    ci95: tuple[float, float] | None = None
+    stderr: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"value": _num(self.value), "unit": self.unit, "method": self.method}
+        if self.n_periods is not None:
+            d["n_periods"] = self.n_periods
+        if self.ci95 is not None:
+            d["ci95"] = [_num(self.ci95[0]), _num(self.ci95[1])]
+        if self.stderr is not None:
+            d["stderr"] = _num(self.stderr)
+        return d
+
+
+@dataclass(frozen=True)
+class ModelFit:
+    """A fitted process model (python-control's naming of the structures)."""
+
+    structure: str  # "fopdt" | "sopdt" | ...
+    method: str  # "atv" | ...
+    params: Mapping[str, float]
+    units: Mapping[str, str]
+    stderr: Mapping[str, float] | None = None
+    fit_quality: Mapping[str, Any] | None = None
+    checks: Mapping[str, Any] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "structure": self.structure,
+            "method": self.method,
+            "params": {k: _num(v) for k, v in self.params.items()},
+            "units": dict(self.units),
+        }
+        if self.stderr is not None:
+            d["stderr"] = {k: _num(v) for k, v in self.stderr.items()}
+        if self.fit_quality is not None:
+            d["fit_quality"] = dict(self.fit_quality)
+        if self.checks is not None:
+            d["checks"] = {k: _num(v) if isinstance(v, float) else v for k, v in self.checks.items()}
+        return d
+
+
+def _num(x: float | None) -> float | None:
+    """JSON has no NaN/inf: they become null."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if np.isfinite(x) else None
