@@ -1,0 +1,143 @@
+"""The pipeline: Recording -> relay tests -> estimates -> models -> Report."""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from . import estimate as _est
+from . import fit as _fit
+from .errors import FitError
+from .io import ReadOptions, file_sha256
+from .io import read as _read
+from .records import ModelFit, Recording, RelayTest, Warning_
+from .report import Report
+from .segment import SegmentOptions, find_relay_tests
+
+__all__ = ["AnalysisOptions", "analyze", "analyze_file"]
+
+
+@dataclass(frozen=True)
+class AnalysisOptions:
+    """Options of the analysis (the segmenter's, see :class:`~relayid.segment.SegmentOptions`)."""
+
+    u0: float | None = None
+    y0: float | None = None
+    settle_tolerance: float = 0.005
+    baseline_periods: float = 10.0
+    gap_factor: float = 5.0
+    min_settled_periods: int = 2
+
+    def segment_options(self) -> SegmentOptions:
+        return SegmentOptions(**asdict(self))
+
+
+def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
+    """Analyse a recording: find its relay test(s), estimate, fit, and build the report.
+
+    Raises
+    ------
+    NoRelayTestError, InsufficientPeriodsError
+        The recording holds no usable relay test.
+    """
+    opts = options or AnalysisOptions()
+    tests = find_relay_tests(rec, opts.segment_options())
+    entries = [_test_entry(rec, t) for t in tests]
+    src = rec.source
+    source = {
+        "path": src.path,
+        "format": src.format,
+        "sha256": src.sha256,
+        "signals": {r: src.names.get(r, rec.signals[r].name) if r in rec.signals else None
+                    for r in ("u", "y", "sp")},
+        "epoch": rec.epoch.isoformat() if rec.epoch is not None else None,
+        "samples": {r: len(s) for r, s in rec.signals.items()},
+    }
+    if src.details:
+        source["details"] = dict(src.details)
+    processing = [
+        {"step": "read", "format": src.format},
+        {"step": "segment", "options": asdict(opts.segment_options())},
+        {"step": "estimate", "method": "paper (Shen, Wu & Yu 1996)"},
+        {"step": "fit", "method": "atv"},
+    ]
+    return Report(source, entries, tuple(rec.warnings), processing)
+
+
+def analyze_file(
+    path: str | os.PathLike[str],
+    *,
+    u: str | None = None,
+    y: str | None = None,
+    sp: str | None = None,
+    format: str | None = None,
+    read_options: ReadOptions | None = None,
+    options: AnalysisOptions | None = None,
+) -> Report:
+    """Read ``path`` (see :func:`relayid.io.read`) and :func:`analyze` it."""
+    rec = _read(path, u=u, y=y, sp=sp, format=format, options=read_options)
+    if rec.source.sha256 is None:
+        from dataclasses import replace
+
+        rec = replace(rec, source=replace(rec.source, sha256=file_sha256(path)))
+    return analyze(rec, options)
+
+
+def _test_entry(rec: Recording, test: RelayTest) -> dict[str, Any]:
+    pv = _est.period_values(rec, test)
+    est = _est.paper_estimates(rec, test, pv)
+    d_obs = _est.observed_dead_time(rec, test)
+    warnings = list(test.warnings)
+    kp, ku, wu = est["Kp"].value, est["Ku"].value, est["wu"].value
+    gain_unit = est["Kp"].unit
+    models: list[ModelFit] = []
+    for build in (
+        lambda: _fit.fopdt_atv(kp, ku, wu, D_observed=d_obs.value, gain_unit=gain_unit),
+        lambda: _fit.sopdt_atv(kp, ku, wu, d_obs.value, gain_unit=gain_unit),
+    ):
+        try:
+            models.append(build())
+        except FitError as err:
+            warnings.append(Warning_("fit-failed", str(err)))
+    if not math.isfinite(est["Kp_df"].value):
+        warnings.append(Warning_("kp-df-undefined", "Eq. 18 is undefined for this test"))
+    uu, yu = rec.u.unit, rec.y.unit
+    estimates = {k: v.to_dict() for k, v in est.items()}
+    estimates["D_observed"] = d_obs.to_dict()
+    return {
+        "window": {
+            "start_s": test.start,
+            "end_s": test.end,
+            "start_time": rec.time_at(test.start),
+            "end_time": rec.time_at(test.end),
+        },
+        "units": {"time": "s", "frequency": "rad/s", "u": uu, "y": yu},
+        "relay": {
+            "kind": test.kind,
+            "h": test.h,
+            "delta_i": test.delta_i,
+            "delta_o": test.delta_o,
+            "hysteresis": test.hysteresis,
+            "u0": test.u0,
+            "y0": test.y0,
+            "u_high": test.u_high,
+            "u_low": test.u_low,
+            "action": "reverse" if test.action > 0 else "direct",
+            "baseline_source": test.baseline_source,
+            "baseline_span_s": list(test.baseline_span) if test.baseline_span else None,
+            "noise_std": test.noise_std,
+        },
+        "periods": {
+            "count": len(test.periods),
+            "bounds_s": [[p.start, p.end] for p in test.periods],
+            "indices": [p.index for p in test.periods],
+            "rejected": [r.to_dict() for r in test.rejected],
+            "switches_up_s": [float(x) for x in test.switches_up],
+            "switches_down_s": [float(x) for x in test.switches_down],
+        },
+        "estimates": estimates,
+        "models": [m.to_dict() for m in models],
+        "warnings": [w.to_dict() for w in warnings],
+    }

@@ -1,0 +1,165 @@
+"""Command line: parse, call the library, print.  No analysis logic lives here.
+
+Exit status: 0 success; 1 the input was read but holds no usable relay test (or, in a batch,
+some input failed); 2 usage errors and unreadable input.  Errors are printed as one line on
+stderr, never as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from ._version import __version__
+from .errors import AnalysisError, RelayIdError
+
+__all__ = ["main"]
+
+
+def _add_read_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("reading")
+    g.add_argument("--u", help="controller output: column, tag or /topic.field")
+    g.add_argument("--y", help="process measurement: column, tag or /topic.field")
+    g.add_argument("--sp", help="setpoint (optional)")
+    g.add_argument("--format", help="skip detection: csv, parquet, mcap, rosbag1, ros2bag")
+    g.add_argument("--sample-time", type=float, metavar="SECONDS",
+                   help="sample interval of a file without a time column")
+    g.add_argument("--timezone", help="IANA zone of naive local timestamps, e.g. Europe/Amsterdam")
+    g.add_argument("--time-source", choices=("log", "header"), default="log",
+                   help="MCAP/ROS: message log time (default) or header.stamp")
+
+
+def _read_options(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    from .io import ReadOptions
+
+    return ReadOptions(sample_time=args.sample_time, timezone=args.timezone,
+                       time_source=args.time_source)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="relayid",
+        description="Process models from recordings of (biased-)relay feedback tests.",
+    )
+    p.add_argument("--version", action="version", version=f"relayid {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    a = sub.add_parser("analyze", help="analyse one recording and write its JSON report")
+    a.add_argument("path", help="recording: CSV, Parquet, MCAP, ROS 1 bag or ROS 2 bag")
+    _add_read_options(a)
+    g = a.add_argument_group("analysis")
+    g.add_argument("--u0", type=float, help="baseline of u (default: from the data)")
+    g.add_argument("--y0", type=float, help="baseline of y (default: from the data)")
+    a.add_argument("-o", "--output", metavar="REPORT.json",
+                   help="write the report here (atomically); default: standard output")
+    a.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
+
+    s = sub.add_parser("simulate", help="simulate a relay test on a known plant, write a recording")
+    s.add_argument("output", help="OUT.csv or OUT.parquet")
+    s.add_argument("--num", default="1", help='numerator coefficients, e.g. "1" (default)')
+    s.add_argument("--den", required=True, help='denominator coefficients, e.g. "10 1"')
+    s.add_argument("--gain", type=float, default=1.0, help="K (default 1)")
+    s.add_argument("--delay", type=float, default=0.0, help="dead time D [s]")
+    s.add_argument("--h", type=float, default=1.0, help="relay height (default 1)")
+    s.add_argument("--delta-i", type=float, default=0.0, help="input bias [y units]")
+    s.add_argument("--delta-o", type=float, default=0.0, help="output bias [u units]")
+    s.add_argument("--hysteresis", type=float, default=0.0, help="hysteresis half-width")
+    s.add_argument("--duration", type=float, required=True, help="length of the relay test [s]")
+    s.add_argument("--scan-time", type=float, default=0.01, help="controller scan time [s]")
+    s.add_argument("--u0", type=float, default=0.0)
+    s.add_argument("--y0", type=float, default=0.0)
+    s.add_argument("--pre", type=float, default=0.0, help="steady time before the test [s]")
+    s.add_argument("--post", type=float, default=0.0, help="time after the test [s]")
+    s.add_argument("--noise-std", type=float, default=0.0, help="measurement noise std [y units]")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--record-every", type=int, default=1, help="log every n-th scan")
+    s.add_argument("--start-time", help="ISO 8601 time of t = 0 (absolute timestamps)")
+    s.add_argument("--names", default="u,y,sp", help="column names for u,y,sp (default u,y,sp)")
+    s.add_argument("--no-sp", action="store_true", help="do not write the setpoint column")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``relayid`` command; returns the exit status."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "analyze":
+            return _analyze(args)
+        if args.command == "simulate":
+            return _simulate(args)
+    except AnalysisError as err:
+        print(f"relayid: error: {err}", file=sys.stderr)
+        return 1
+    except RelayIdError as err:
+        print(f"relayid: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("relayid: interrupted", file=sys.stderr)
+        return 130
+    parser.error(f"unknown command {args.command}")
+    return 2
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    from .analyze import AnalysisOptions, analyze_file
+    from .report import format_summary, write_report
+
+    report = analyze_file(
+        args.path, u=args.u, y=args.y, sp=args.sp, format=args.format,
+        read_options=_read_options(args), options=AnalysisOptions(u0=args.u0, y0=args.y0),
+    )
+    if args.output:
+        write_report(report, args.output)
+    else:
+        sys.stdout.write(report.to_json())
+    if not args.quiet:
+        print(format_summary(report.to_dict()), file=sys.stderr)
+    return 0
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    import datetime as dt
+
+    from .errors import ConfigError
+    from .io.export import write_csv, write_parquet
+    from .plant import Plant, parse_coefficients
+    from .simulate import Relay, simulate
+
+    plant = Plant(parse_coefficients(args.num, "--num"), parse_coefficients(args.den, "--den"),
+                  args.delay, args.gain)
+    names = [n.strip() for n in args.names.split(",")]
+    if len(names) != 3 or not all(names):
+        raise ConfigError("--names takes three comma-separated names: u,y,sp")
+    epoch = None
+    if args.start_time:
+        try:
+            epoch = dt.datetime.fromisoformat(args.start_time.replace("Z", "+00:00"))
+        except ValueError:
+            raise ConfigError(f"--start-time: {args.start_time!r} is not ISO 8601") from None
+        if epoch.tzinfo is None:
+            epoch = epoch.replace(tzinfo=dt.timezone.utc)
+    try:
+        sim = simulate(
+            plant, Relay(args.h, args.delta_i, args.delta_o, args.hysteresis),
+            duration=args.duration, scan_time=args.scan_time, u0=args.u0, y0=args.y0,
+            pre_time=args.pre, post_time=args.post, noise_std=args.noise_std, seed=args.seed,
+            record_every=args.record_every,
+        )
+    except ValueError as err:
+        raise ConfigError(f"simulate: {err}") from err
+    series = sim.series(dict(zip(("u", "y", "sp"), names, strict=True)), with_sp=not args.no_sp)
+    out = args.output
+    if out.lower().endswith(".parquet"):
+        write_parquet(out, series, epoch)
+    elif out.lower().endswith(".csv"):
+        write_csv(out, series, epoch)
+    else:
+        raise ConfigError(f"{out}: the output must end in .csv or .parquet")
+    print(f"relayid: wrote {len(sim.t)} samples to {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""The paper's estimators over the settled whole periods of a relay test.
+
+* ``Kp`` by the area ratio (Shen, Wu & Yu 1996, Eq. 20): ``int (y - y0) dt / int (u - u0) dt``
+  over whole periods, each signal integrated on its own timestamps -- ``y`` by the trapezoid rule
+  (a measurement, linear between samples), ``u`` exactly as a step-hold signal (a controller
+  output holds its value until the next sample).
+* ``Kp_df`` by the describing-function formula (Eq. 18), for comparison.
+* ``a`` (half peak-to-peak of ``y``), ``delta_a`` (bias of the oscillation of ``e``),
+  ``Ku = 4h/(pi a)`` (Eq. 1), ``Pu`` and ``wu = 2 pi / Pu`` (Eq. 2, with the paper's typo
+  corrected).
+* ``D_observed``: the dead time seen in the response, for the SOPDT fit (Eqs. 32-33) and for
+  checking the FOPDT structure (calculated against observed ``D``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .records import Estimate, Recording, RelayTest, Signal
+
+__all__ = [
+    "integrate_linear",
+    "integrate_step",
+    "PeriodValues",
+    "period_values",
+    "paper_estimates",
+    "observed_dead_time",
+]
+
+
+def integrate_linear(t: np.ndarray, v: np.ndarray, a: float, b: float) -> float:
+    """``int_a^b v dt`` of a signal linear between samples (trapezoid, interpolated ends)."""
+    if b <= a:
+        return 0.0
+    i0, i1 = np.searchsorted(t, [a, b], side="right")
+    tt = np.concatenate(([a], t[i0:i1], [b]))
+    vv = np.concatenate(([np.interp(a, t, v)], v[i0:i1], [np.interp(b, t, v)]))
+    return float(np.sum(0.5 * (vv[1:] + vv[:-1]) * np.diff(tt)))
+
+
+def integrate_step(t: np.ndarray, v: np.ndarray, a: float, b: float) -> float:
+    """``int_a^b v dt`` of a step-hold signal: ``v[k]`` holds on ``[t[k], t[k+1])``.
+
+    Before the first sample the first value is assumed.
+    """
+    if b <= a:
+        return 0.0
+    i0 = max(int(np.searchsorted(t, a, side="right")) - 1, 0)
+    i1 = int(np.searchsorted(t, b, side="left"))
+    edges = np.concatenate(([a], t[i0 + 1 : i1], [b]))
+    vals = v[i0 : i0 + edges.size - 1]
+    return float(np.sum(vals * np.diff(edges)))
+
+
+@dataclass(frozen=True)
+class PeriodValues:
+    """Per-period quantities of the settled periods (arrays, one entry a period)."""
+
+    start: np.ndarray  # [s]
+    length: np.ndarray  # [s]
+    int_y: np.ndarray  # [y*s] int (y - y0) dt
+    int_u: np.ndarray  # [u*s] int (u - u0) dt
+    half_p2p: np.ndarray  # [y] a of each period
+    e_mid: np.ndarray  # [y] middle of the e oscillation (delta_a of each period)
+
+
+def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
+    """Integrals and amplitudes of each settled period of ``test``."""
+    u, y = rec.u, rec.y
+    rows = []
+    for p in test.periods:
+        iy = integrate_linear(y.t, y.values - test.y0, p.start, p.end)
+        iu = integrate_step(u.t, u.values - test.u0, p.start, p.end)
+        seg = y.window(p.start, p.end).values
+        ymax, ymin = float(np.max(seg)), float(np.min(seg))
+        ysp = _ysp_mean(rec, test, p.start, p.end)
+        rows.append((p.start, p.length, iy, iu, 0.5 * (ymax - ymin),
+                     test.action * (ysp - 0.5 * (ymax + ymin))))
+    arr = np.array(rows, dtype=float).reshape(-1, 6)
+    return PeriodValues(*(arr[:, i].copy() for i in range(6)))
+
+
+def _ysp_mean(rec: Recording, test: RelayTest, a: float, b: float) -> float:
+    sp = rec.sp
+    if sp is None or sp.t.size == 0:
+        return test.y0
+    if sp.t.size == 1 or b <= a:
+        return float(sp.values[0])
+    return integrate_linear(sp.t, sp.values, a, b) / (b - a)
+
+
+def _units(rec: Recording) -> tuple[str, str]:
+    return rec.u.unit or "u", rec.y.unit or "y"
+
+
+def paper_estimates(rec: Recording, test: RelayTest, pv: PeriodValues | None = None) -> dict[str, Estimate]:
+    """``Kp`` (Eq. 20), ``Kp_df`` (Eq. 18), ``a``, ``delta_a``, ``Ku`` (Eq. 1), ``Pu``, ``wu``.
+
+    Returns
+    -------
+    dict of Estimate
+        Keys ``Kp, Kp_df, Ku, wu, Pu, a, delta_a``.  ``Kp_df`` is NaN when Eq. 18 is undefined
+        (``|delta_i - delta_a| > a``, or no bias at all).
+    """
+    pv = pv or period_values(rec, test)
+    uu, yu = _units(rec)
+    n = int(pv.length.size)
+    kp = float(np.sum(pv.int_y) / np.sum(pv.int_u)) if np.sum(pv.int_u) != 0 else math.nan
+    a = float(np.mean(pv.half_p2p))
+    da = float(np.mean(pv.e_mid))
+    pu = float(np.mean(pv.length))
+    arg = (test.delta_i - da) / a if a > 0 else math.nan
+    denom = (2 * test.h / math.pi) * math.asin(arg) if abs(arg) <= 1 else math.nan
+    kp_df = test.action * da / denom if denom not in (0.0,) and math.isfinite(denom) else math.nan
+    ku = 4 * test.h / (math.pi * a) if a > 0 else math.nan
+    return {
+        "Kp": Estimate(kp, f"{yu}/{uu}", "area-ratio (Eq. 20)", n),
+        "Kp_df": Estimate(kp_df, f"{yu}/{uu}", "describing function (Eq. 18)", n),
+        "Ku": Estimate(ku, f"{uu}/{yu}", "describing function 4h/(pi a) (Eq. 1)", n),
+        "wu": Estimate(2 * math.pi / pu, "rad/s", "2 pi / Pu (Eq. 2)", n),
+        "Pu": Estimate(pu, "s", "mean period, rising switch to rising switch", n),
+        "a": Estimate(a, yu, "mean half peak-to-peak of y", n),
+        "delta_a": Estimate(da, yu, "mean offset of the e oscillation", n),
+    }
+
+
+def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
+    """The dead time seen in the response [s].
+
+    Preferred (method ``"first-response"``): when the test starts from a steady baseline, the
+    time from the first relay step until ``y`` leaves its baseline band, ``|y - y0| > max(4
+    sigma, 1e-6 a)`` with ``sigma`` the baseline noise, the crossing interpolated between
+    samples.  A lag plant starts to move exactly one dead time after the step, so this is the
+    dead time up to the noise band.  Without a steady start (method ``"switch-to-extremum"``):
+    the median time from a switch to the next extremum of ``y`` -- an upper bound, since lags add
+    to it.
+    """
+    y = rec.y
+    a = float(np.median([0.5 * (np.ptp(y.window(p.start, p.end).values)) for p in test.periods]))
+    if test.baseline_span is not None:
+        band = max(4.0 * test.noise_std, 1e-6 * a)
+        t0 = test.start
+        nxt = [float(x[0]) for x in (test.switches_up, test.switches_down) if x.size]
+        stop = min(nxt) if nxt else test.end
+        seg = y.window(t0, stop)
+        dev = np.abs(seg.values - test.y0)
+        out = np.nonzero(dev > band)[0]
+        if out.size:
+            k = int(out[0])
+            if k > 0:
+                t1, t2, d1, d2 = seg.t[k - 1], seg.t[k], dev[k - 1], dev[k]
+                tc = t1 + (band - d1) / (d2 - d1) * (t2 - t1) if d2 > d1 else t2
+            else:
+                tc = seg.t[0]
+            return Estimate(float(tc - t0), "s", "first-response", None)
+    # fall back: switch to the next extremum of y
+    lags = []
+    for p in test.periods:
+        # after a rising switch of u a positive-gain loop's y still falls: a minimum follows
+        lags.append(_to_extremum(y, p.start, p.switch_down, find_max=test.action < 0))
+        lags.append(_to_extremum(y, p.switch_down, p.end, find_max=test.action > 0))
+    lags = [v for v in lags if math.isfinite(v)]
+    return Estimate(float(np.median(lags)) if lags else math.nan, "s", "switch-to-extremum", None)
+
+
+def _to_extremum(y: Signal, a: float, b: float, find_max: bool) -> float:
+    """Time from a switch at ``a`` to the maximum (or minimum) of ``y`` before ``b`` [s]."""
+    seg = y.window(a, b)
+    if seg.t.size < 3:
+        return math.nan
+    k = int(np.argmax(seg.values) if find_max else np.argmin(seg.values))
+    return float(seg.t[k] - a)

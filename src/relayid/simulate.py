@@ -1,0 +1,262 @@
+"""Relay-feedback loop simulator: a known plant under a (biased) relay, as a controller sees it.
+
+The plant ``y = y0 + K e^{-Ds} N(s)/D(s) [f(u) - f(u0)]`` (``f`` an optional static input
+nonlinearity: a Hammerstein model) is discretised *exactly* for a zero-order-hold input at the
+controller's scan time ``Ts``, dead time included: with ``D = d Ts + theta`` (``0 <= theta < Ts``)
+the input over one scan is the held value ``v[k-d-1]`` for ``theta`` seconds, then ``v[k-d]``::
+
+    x[k+1] = Phi x[k] + Gamma_a v[k-d-1] + Gamma_b v[k-d]
+    Phi = e^{A Ts},  Gamma_b = int_0^{Ts-theta} e^{A r} dr B,
+    Gamma_a = e^{A (Ts-theta)} int_0^{theta} e^{A r} dr B
+
+so a simulated log equals the continuous plant sampled at the scan instants (no Euler error).
+
+The relay is a digital controller: at each scan it reads ``y_m = y + noise`` and sets
+``e = ysp - y_m`` (``action=+1``; ``action=-1`` gives ``e = y_m - ysp`` for a negative-gain
+process).  With hysteresis ``eps`` it switches to ``u0 + delta_o + h`` when ``e > delta_i + eps``
+and to ``u0 + delta_o - h`` when ``e < delta_i - eps`` (the paper's convention: ``u = +h`` when
+``e > delta_i``).  A test may hold several phases with different relay settings (the two-step
+procedure of Shen, Wu & Yu: ideal, output-biased, then input-biased).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .plant import Plant
+
+__all__ = ["Relay", "Phase", "Simulation", "simulate", "discretize"]
+
+
+@dataclass(frozen=True)
+class Relay:
+    """Relay settings.
+
+    Parameters
+    ----------
+    h : float
+        Relay height [u units]: the output is ``u0 + delta_o +- h``.
+    delta_i : float
+        Input bias [y units]: the switching level of ``e``.
+    delta_o : float
+        Output bias [u units].
+    hysteresis : float
+        Half-width ``eps`` of the hysteresis band [y units]: switch up above ``delta_i + eps``,
+        down below ``delta_i - eps``.
+    """
+
+    h: float = 1.0
+    delta_i: float = 0.0
+    delta_o: float = 0.0
+    hysteresis: float = 0.0
+
+    @property
+    def kind(self) -> str:
+        bi, bo = self.delta_i != 0.0, self.delta_o != 0.0
+        return {
+            (False, False): "ideal",
+            (True, False): "input-biased",
+            (False, True): "output-biased",
+            (True, True): "input-and-output-biased",
+        }[(bi, bo)]
+
+
+@dataclass(frozen=True)
+class Phase:
+    """A relay phase of ``duration`` seconds [s]."""
+
+    relay: Relay
+    duration: float
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """A simulated recording.  All arrays share the time base ``t`` [s]."""
+
+    t: np.ndarray
+    u: np.ndarray
+    y: np.ndarray  # measured (with noise)
+    y_true: np.ndarray  # noise-free plant output
+    sp: np.ndarray
+    plant: Plant
+    phases: tuple[Phase, ...]
+    u0: float
+    y0: float
+    scan_time: float
+    test_start: float  # [s]
+    test_end: float  # [s]
+    meta: Mapping[str, object] = field(default_factory=dict)
+
+    def series(
+        self, names: Mapping[str, str] | None = None, *, with_sp: bool = True
+    ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """``{name: (t, values)}`` for the writers in :mod:`relayid.io.export`."""
+        n = {"u": "u", "y": "y", "sp": "sp", **(names or {})}
+        out = {n["u"]: (self.t, self.u), n["y"]: (self.t, self.y)}
+        if with_sp:
+            out[n["sp"]] = (self.t, self.sp)
+        return out
+
+
+def discretize(
+    plant: Plant, Ts: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, int, bool]:
+    """Exact ZOH discretisation with fractional delay.
+
+    Returns ``(Phi, Gamma_a, Gamma_b, C, Dd, gain, d, frac)``: ``d`` whole scans of delay and
+    ``frac`` whether a fractional part ``theta > 0`` exists (then ``Gamma_a`` is non-zero).
+    """
+    from scipy.linalg import expm
+    from scipy.signal import tf2ss
+
+    A, B, C, Dd = tf2ss(np.asarray(plant.num) * plant.gain, plant.den)
+    n = A.shape[0]
+    d = int(math.floor(plant.delay / Ts + 1e-9))
+    theta = plant.delay - d * Ts
+    if theta < 1e-9 * Ts:
+        theta = 0.0
+
+    def psi(tau: float) -> tuple[np.ndarray, np.ndarray]:
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n] = A
+        M[:n, n:] = B
+        E = expm(M * tau)
+        return E[:n, :n], E[:n, n:]
+
+    Phi, _ = psi(Ts)
+    if n == 0:
+        Phi = np.zeros((0, 0))
+        Ga = Gb = np.zeros((0, 1))
+    else:
+        E1, Gb = psi(Ts - theta)
+        _, P0 = psi(theta)
+        Ga = E1 @ P0
+    return Phi, Ga[:, 0], Gb[:, 0], C[0], Dd.reshape(-1), plant.gain, d, theta > 0
+
+
+def simulate(
+    plant: Plant,
+    relay: Relay | Sequence[Phase],
+    *,
+    duration: float | None = None,
+    scan_time: float = 0.01,
+    u0: float = 0.0,
+    y0: float = 0.0,
+    pre_time: float = 0.0,
+    post_time: float = 0.0,
+    noise_std: float = 0.0,
+    seed: int | None = 0,
+    action: int = 1,
+    input_nonlinearity: Callable[[np.ndarray], np.ndarray] | None = None,
+    record_every: int = 1,
+) -> Simulation:
+    """Simulate a relay-feedback test on ``plant``.
+
+    Parameters
+    ----------
+    plant : Plant
+    relay : Relay or sequence of Phase
+        One relay for ``duration`` seconds, or phases run one after the other.
+    duration : float [s]
+        Length of the relay test when ``relay`` is a single :class:`Relay`.
+    scan_time : float [s]
+        Controller scan (sample) time ``Ts``.
+    u0, y0 : float
+        Steady operating point before the test (``ysp = y0`` during the test).
+    pre_time, post_time : float [s]
+        Steady operation before the test (u held at ``u0``), and time after it with ``u`` back
+        at ``u0`` (the plant settles back).
+    noise_std : float [y units]
+        Standard deviation of Gaussian measurement noise on ``y`` (seeded by ``seed``); the relay
+        sees the noisy measurement.
+    action : +1 or -1
+        +1: ``e = ysp - y`` (process with positive gain); -1: ``e = y - ysp``.
+    input_nonlinearity : callable or None
+        Static ``f(u)`` ahead of the linear plant (Hammerstein).
+    record_every : int
+        Keep every n-th scan in the recording (a slower logger).
+    """
+    phases: tuple[Phase, ...]
+    if isinstance(relay, Relay):
+        if duration is None:
+            raise ValueError("duration is required with a single relay")
+        phases = (Phase(relay, float(duration)),)
+    else:
+        phases = tuple(relay)
+    if scan_time <= 0:
+        raise ValueError("scan_time must be > 0")
+    Ts = float(scan_time)
+    f = input_nonlinearity or (lambda x: x)
+    f0 = float(np.asarray(f(np.asarray(u0, float))))
+
+    Phi, Ga, Gb, C, Dd, _gain, d, frac = discretize(plant, Ts)
+    n_pre = int(round(pre_time / Ts))
+    n_test = sum(int(round(p.duration / Ts)) for p in phases)
+    n_post = int(round(post_time / Ts))
+    N = n_pre + n_test + n_post
+    rng = np.random.default_rng(seed)
+    noise = rng.normal(0.0, noise_std, N) if noise_std > 0 else np.zeros(N)
+
+    u = np.full(N, float(u0))
+    v = np.zeros(N)  # f(u) - f(u0), the input of the linear part
+    yt = np.full(N, float(y0))
+    x = np.zeros(Phi.shape[0])
+    feed = float(Dd[0]) if Dd.size else 0.0
+    phase_of = np.empty(n_test, dtype=np.int64)
+    k0 = n_pre
+    for i, p in enumerate(phases):
+        m = int(round(p.duration / Ts))
+        phase_of[k0 - n_pre : k0 - n_pre + m] = i
+        k0 += m
+
+    high = False
+    first = True
+    # Before the test the plant is at rest (x = 0): y = y0 exactly, nothing to integrate.
+    for k in range(n_pre, N):
+        ia, ib = k - d - 1, k - d
+        va = v[ia] if ia >= 0 else 0.0
+        # the measurement at t_k sees the input held just before t_k (no algebraic loop)
+        vb = v[ib] if 0 <= ib < k else (v[k - 1] if ib == k and k > 0 else 0.0)
+        yk = float(C @ x) + feed * (va if frac else vb) + y0 if x.size else feed * (
+            va if frac else vb
+        ) + y0
+        yt[k] = yk
+        if k < n_pre + n_test:
+            r = phases[int(phase_of[k - n_pre])].relay
+            e = action * (y0 - (yk + noise[k]))
+            if first:
+                high = e > r.delta_i + r.hysteresis
+                first = False
+            elif high and e < r.delta_i - r.hysteresis:
+                high = False
+            elif not high and e > r.delta_i + r.hysteresis:
+                high = True
+            u[k] = u0 + r.delta_o + (r.h if high else -r.h)
+            v[k] = float(np.asarray(f(np.asarray(u[k])))) - f0
+        # else: u stays at u0 and v at 0
+        if x.size:  # advance over [t_k, t_k+1): v[k-d-1] for theta seconds, then v[k-d]
+            x = Phi @ x + Ga * va + Gb * (v[ib] if ib >= 0 else 0.0)
+
+    t = np.arange(N) * Ts
+    y = yt + noise
+    sp = np.full(N, float(y0))
+    sl = slice(None, None, max(1, int(record_every)))
+    return Simulation(
+        t=t[sl],
+        u=u[sl],
+        y=y[sl],
+        y_true=yt[sl],
+        sp=sp[sl],
+        plant=plant,
+        phases=phases,
+        u0=float(u0),
+        y0=float(y0),
+        scan_time=Ts,
+        test_start=n_pre * Ts,
+        test_end=(n_pre + n_test) * Ts,
+        meta={"noise_std": noise_std, "seed": seed, "action": action},
+    )
