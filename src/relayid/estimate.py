@@ -146,7 +146,8 @@ def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
         nxt = [float(x[0]) for x in (test.switches_up, test.switches_down) if x.size]
         stop = min(nxt) if nxt else test.end
         seg = y.window(t0, stop)
-        dev = np.abs(seg.values - test.y0)
+        sgn = 1.0 if np.mean(seg.values[-3:]) >= test.y0 else -1.0
+        dev = sgn * (seg.values - test.y0)
         out = np.nonzero(dev > band)[0]
         if out.size:
             k = int(out[0])
@@ -155,6 +156,8 @@ def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
                 tc = t1 + (band - d1) / (d2 - d1) * (t2 - t1) if d2 > d1 else t2
             else:
                 tc = seg.t[0]
+            if test.noise_std > 0:
+                tc = min(tc, _extrapolated_onset(seg.t, dev, band, k))
             return Estimate(float(tc - t0), "s", "first-response", None)
     # fall back: switch to the next extremum of y
     lags = []
@@ -164,6 +167,31 @@ def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
         lags.append(_to_extremum(y, p.switch_down, p.end, find_max=test.action > 0))
     lags = [v for v in lags if math.isfinite(v)]
     return Estimate(float(np.median(lags)) if lags else math.nan, "s", "switch-to-extremum", None)
+
+
+def _extrapolated_onset(t: np.ndarray, dev: np.ndarray, band: float, k: int) -> float:
+    """Back-extrapolate the start of a noisy first response.
+
+    Above the noise band the response of a lag plant starts like ``c (t - D)^p`` (``p = 1`` for
+    one lag, 2 for two); regress ``dev^(1/p)`` on ``t`` over the first part of the response (up
+    to 3 bands or 10 % of the excursion) and keep the ``p`` that fits better.
+    """
+    top = max(3.0 * band, 0.1 * float(np.max(dev)))
+    end = np.nonzero(dev[k:] > top)[0]
+    j = k + (int(end[0]) if end.size else dev.size - k)
+    tt, dd = t[k:j], dev[k:j]
+    best = (math.inf, math.inf)
+    if tt.size < 4:
+        return math.inf
+    for p in (1.0, 2.0):
+        z = np.sign(dd) * np.abs(dd) ** (1.0 / p)
+        m, b = np.polyfit(tt, z, 1)
+        if m <= 0:
+            continue
+        res = float(np.sum((z - (m * tt + b)) ** 2) / np.sum((z - z.mean()) ** 2))
+        if res < best[0]:
+            best = (res, -b / m)
+    return best[1]
 
 
 def _to_extremum(y: Signal, a: float, b: float, find_max: bool) -> float:

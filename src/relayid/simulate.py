@@ -149,6 +149,8 @@ def simulate(
     pre_time: float = 0.0,
     post_time: float = 0.0,
     noise_std: float = 0.0,
+    test_noise_std: float | None = None,
+    normal_pi: tuple[float, float] | None = None,
     seed: int | None = 0,
     action: int = 1,
     input_nonlinearity: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -173,6 +175,12 @@ def simulate(
     noise_std : float [y units]
         Standard deviation of Gaussian measurement noise on ``y`` (seeded by ``seed``); the relay
         sees the noisy measurement.
+    test_noise_std : float or None [y units]
+        Noise during the relay phases when it differs from ``noise_std`` (None: the same).
+    normal_pi : (Kc, Ti) or None
+        Normal operation before and after the test under a PI controller (gain ``Kc`` [u/y],
+        integral time ``Ti`` [s], setpoint ``y0``) acting on the noisy measurement, instead of
+        ``u`` held at ``u0``.
     action : +1 or -1
         +1: ``e = ysp - y`` (process with positive gain); -1: ``e = y - ysp``.
     input_nonlinearity : callable or None
@@ -199,7 +207,11 @@ def simulate(
     n_post = int(round(post_time / Ts))
     N = n_pre + n_test + n_post
     rng = np.random.default_rng(seed)
-    noise = rng.normal(0.0, noise_std, N) if noise_std > 0 else np.zeros(N)
+    noise = rng.normal(0.0, 1.0, N)
+    scale = np.full(N, float(noise_std))
+    if test_noise_std is not None:
+        scale[n_pre : n_pre + n_test] = test_noise_std
+    noise *= scale
 
     u = np.full(N, float(u0))
     v = np.zeros(N)  # f(u) - f(u0), the input of the linear part
@@ -215,8 +227,10 @@ def simulate(
 
     high = False
     first = True
-    # Before the test the plant is at rest (x = 0): y = y0 exactly, nothing to integrate.
-    for k in range(n_pre, N):
+    # Before the test the plant is at rest (x = 0): y = y0 exactly, nothing to integrate --
+    # unless a PI controller runs normal operation (then the loop starts at k = 0).
+    e_prev = 0.0
+    for k in range(0 if normal_pi else n_pre, N):
         ia, ib = k - d - 1, k - d
         va = v[ia] if ia >= 0 else 0.0
         # the measurement at t_k sees the input held just before t_k (no algebraic loop)
@@ -225,7 +239,7 @@ def simulate(
             va if frac else vb
         ) + y0
         yt[k] = yk
-        if k < n_pre + n_test:
+        if n_pre <= k < n_pre + n_test:
             r = phases[int(phase_of[k - n_pre])].relay
             e = action * (y0 - (yk + noise[k]))
             if first:
@@ -236,6 +250,13 @@ def simulate(
             elif not high and e > r.delta_i + r.hysteresis:
                 high = True
             u[k] = u0 + r.delta_o + (r.h if high else -r.h)
+            v[k] = float(np.asarray(f(np.asarray(u[k])))) - f0
+        elif normal_pi is not None:  # velocity-form PI on the noisy measurement
+            kc, ti = normal_pi
+            e = action * (y0 - (yk + noise[k]))
+            prev = u[k - 1] if k > 0 and (k - 1 < n_pre or k - 1 >= n_pre + n_test) else u0
+            u[k] = prev + kc * (e - e_prev) + kc * Ts / ti * e
+            e_prev = e
             v[k] = float(np.asarray(f(np.asarray(u[k])))) - f0
         # else: u stays at u0 and v at 0
         if x.size:  # advance over [t_k, t_k+1): v[k-d-1] for theta seconds, then v[k-d]

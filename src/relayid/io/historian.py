@@ -1,0 +1,968 @@
+"""What CSV and Parquet historian exports have in common: layouts, times, bad values.
+
+Layouts (detected from the column names, see :func:`detect_layout`):
+
+* **wide** -- a time column and one column per signal (``timestamp, TIC101.OP, TIC101.PV``),
+  optionally a quality column per signal (``TIC101.PV Quality``, ``PV_status`` ...);
+* **long** (narrow) -- one row per sample: a tag column, a time column, a value column and
+  optionally a quality/status column and a unit column.
+
+Times (:func:`parse_times`): ISO 8601 with ``Z`` or an offset, naive ISO 8601, historian styles
+(``05-Mar-2026 08:00:00.000``, ``05-Mar-26 08:00:00``, ``2026/03/05 08:00:00``,
+``05.03.2026 08:00:00``, ``3/5/2026 8:00:00 AM``, ``05/03/2026 08:00``), epoch
+seconds/ms/us/ns (by magnitude, or by a unit in the column name), plain seconds, ``HH:MM:SS``
+elapsed time.  Naive local times are converted with :func:`localize` (``--timezone``).
+
+**Ambiguous local times** (the repeated hour when DST ends) are resolved by the order of the
+data: a sample in the repeated hour is taken as the *first* pass (summer time) until the wall
+clock of that signal steps back (or repeats) inside the repeated hour; from that sample on it is
+the *second* pass (standard time).  When a signal's samples never step back inside the repeated
+hour the order cannot tell; they are taken as the first pass and a warning says how many.
+Non-existent local times (the skipped hour when DST starts) get the offset in force before the
+change (like :mod:`zoneinfo` with ``fold=0``) and a warning.
+
+Bad values (:func:`numeric_values`, :func:`quality_good`): PI digital states (``Bad Input``,
+``I/O Timeout`` ... any text that is not a number), empty cells of long exports, NaN and inf,
+and samples whose quality is not good are dropped and counted per signal.
+
+Heavy imports (pyarrow, numpy's friends) happen inside the functions.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import ReaderError
+from ..records import Recording, Signal, SourceInfo, Warning_
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pyarrow as pa
+
+__all__ = [
+    "PI_DIGITAL_STATES",
+    "Layout",
+    "Times",
+    "RawSignal",
+    "detect_layout",
+    "split_unit",
+    "parse_times",
+    "localize",
+    "numeric_values",
+    "quality_good",
+    "assemble",
+    "summaries",
+]
+
+_NS = 1_000_000_000
+
+#: PI "SYSTEM" digital states (and a few from other historians); any non-number is dropped,
+#: these are just named in the warning.
+PI_DIGITAL_STATES: tuple[str, ...] = (
+    "Bad Input", "I/O Timeout", "Shutdown", "No Data", "Pt Created", "Comm Fail", "Scan Off",
+    "Scan On", "Calc Failed", "Calc Timeout", "Calc Overflow", "Calc Off", "Over Range",
+    "Under Range", "Bad", "Bad Data", "Bad Output", "Bad Quality", "Bad Value", "Configure",
+    "Intf Shut", "Equip Fail", "Invalid Data", "Invalid Float", "Failed", "No Sample",
+    "No Result", "Not Connect", "Out of Serv", "Out of Service", "Arc Off-line", "Wrong Type",
+    "Inp OutRange", "Overflow_st", "Access Denied", "Manual", "Doubtful", "Set to Bad", "Error",
+    "Snapfix", "Unit Down", "Not Converge", "Bad Total", "Under LCL", "Over UCL", "Under LSL",
+    "Over USL", "Digital State", "Good",
+)
+_STATE_BY_KEY = {s.lower(): s for s in PI_DIGITAL_STATES}
+
+_TIME_KEYS = {
+    "t", "time", "times", "timestamp", "timestamps", "datetime", "date", "datum", "zeit", "ts",
+    "timeutc", "utctime", "timestamputc", "datetimeutc", "timelocal", "localtime",
+    "timestamplocal", "pitime", "seconds", "second", "sec", "secs", "elapsed", "elapsedtime",
+    "elapsedseconds", "ms", "millis", "milliseconds", "timems", "timestampms", "timens",
+    "timeus", "micros", "us", "ns", "tseconds", "timesec", "timestamp1", "timeofday",
+    "datetimestamp", "sampletime", "eventtime", "_time",
+}
+_TAG_KEYS = {"tag", "tagname", "tags", "name", "point", "pointname", "pointtag", "signal",
+             "signalname", "item", "itemid", "itemname", "variable", "channel", "series",
+             "sensor", "metric", "topic", "key", "id", "nodeid", "attribute"}
+_VALUE_KEYS = {"value", "val", "values", "v", "reading", "measurement", "pointvalue",
+               "numericvalue", "floatvalue", "data", "result"}
+_QUALITY_KEYS = {"quality", "status", "q", "qual", "qualitycode", "statuscode", "flag", "flags",
+                 "questionable", "isgood", "qualitydetail", "opcquality", "good"}
+_UNIT_KEYS = {"unit", "units", "eu", "engunits", "engineeringunits", "uom"}
+_QUALITY_SUFFIX = re.compile(
+    r"^(?P<base>.+?)[ ._\-]*[\[(]?(quality|status|qual|qualitycode|statuscode|q)[\])]?$",
+    re.IGNORECASE,
+)
+_UNIT_SUFFIX = re.compile(r"^(?P<base>.*?\S)\s*(\[(?P<u1>[^\[\]]{1,20})\]|\((?P<u2>[^()]{1,20})\))$")
+
+
+def _key(name: str) -> str:
+    return re.sub(r"[^0-9a-z_]", "", name.strip().lower()).replace("_", "") or name.strip()
+
+
+def split_unit(name: str) -> tuple[str, str | None]:
+    """``"PV [degC]" -> ("PV", "degC")``; names without a bracketed unit come back unchanged."""
+    m = _UNIT_SUFFIX.match(name.strip())
+    if not m:
+        return name, None
+    return m.group("base"), (m.group("u1") or m.group("u2")).strip()
+
+
+# --------------------------------------------------------------------------------------------
+# layout
+
+
+@dataclass(frozen=True)
+class Layout:
+    """How a table holds its signals.
+
+    ``signals`` maps a signal name (a column name without its bracketed unit, or a tag) to the
+    column that holds it (wide) -- for long layouts it is empty until the tags are known.
+    """
+
+    kind: str  # "wide" | "long"
+    time: str | None  # the time column (None: no time column, use sample_time)
+    signals: Mapping[str, str] = field(default_factory=dict)  # wide: name -> column
+    units: Mapping[str, str] = field(default_factory=dict)  # wide: name -> unit
+    quality_of: Mapping[str, str] = field(default_factory=dict)  # wide: name -> quality column
+    tag: str | None = None
+    value: str | None = None
+    quality: str | None = None
+    unit: str | None = None
+    time_unit: str | None = None  # unit of a numeric time column from its name ("ms", "s" ...)
+
+    def columns_for(self, names: Iterable[str]) -> list[str]:
+        """The columns needed to read the signals ``names`` (wide) or any tag (long)."""
+        cols: list[str] = [self.time] if self.time else []
+        if self.kind == "long":
+            cols += [c for c in (self.tag, self.value, self.quality, self.unit) if c]
+        else:
+            for n in names:
+                cols.append(self.signals[n])
+                if n in self.quality_of:
+                    cols.append(self.quality_of[n])
+        return list(dict.fromkeys(cols))
+
+
+def _time_unit_from_name(name: str) -> str | None:
+    base, unit = split_unit(name)
+    k = _key(unit) if unit else _key(base)
+    for suffix, u in (("ns", "ns"), ("nanos", "ns"), ("us", "us"), ("micros", "us"),
+                      ("ms", "ms"), ("millis", "ms"), ("milliseconds", "ms"),
+                      ("seconds", "s"), ("sec", "s"), ("secs", "s")):
+        if k == suffix or k.endswith(suffix) and len(k) > len(suffix):
+            return u
+    if unit and _key(unit) == "s":
+        return "s"
+    if re.search(r"[_ ]s$", base.strip().lower()):
+        return "s"
+    return None
+
+
+def detect_layout(
+    path: str,
+    names: Sequence[str],
+    *,
+    time_column: str | None = None,
+    tag_column: str | None = None,
+    value_column: str | None = None,
+    quality_column: str | None = None,
+    time_like: Mapping[str, bool] | None = None,
+) -> Layout:
+    """Wide or long, and which column is what, from the header.
+
+    Parameters
+    ----------
+    names : the column names in file order
+    time_column, tag_column, value_column, quality_column : overrides (``ReadOptions``)
+    time_like : optional ``{column: bool}`` -- whether a column's values look like times (for
+        files whose time column has no telling name, e.g. Parquet timestamp columns)
+
+    Raises
+    ------
+    ReaderError
+        An override names a column the file does not have.
+    """
+    for what, col in (("time", time_column), ("tag", tag_column), ("value", value_column),
+                      ("quality", quality_column)):
+        if col is not None and col not in names:
+            raise ReaderError(
+                f"{path}: no column {col!r} for --{what}-column; columns: {', '.join(names)}"
+            )
+    keys = {n: _key(split_unit(n)[0]) for n in names}
+
+    def first(cands: set[str], exclude: Iterable[str | None] = ()) -> str | None:
+        ex = set(exclude)
+        for n in names:
+            if n not in ex and keys[n] in cands:
+                return n
+        return None
+
+    time = time_column
+    if time is None:
+        time = first(_TIME_KEYS)
+    if time is None and time_like:
+        time = next((n for n in names if time_like.get(n)), None)
+    if time is None:
+        time = next((n for n in names if re.search(r"time|date|stamp", keys[n])), None)
+    tag = tag_column or first(_TAG_KEYS, [time])
+    value = value_column or first(_VALUE_KEYS, [time, tag])
+    is_long = tag is not None and value is not None and (
+        tag_column is not None or value_column is not None or len(names) <= 6
+    )
+    if is_long:
+        quality = quality_column or first(_QUALITY_KEYS, [time, tag, value])
+        unit = first(_UNIT_KEYS, [time, tag, value, quality])
+        return Layout("long", time, tag=tag, value=value, quality=quality, unit=unit,
+                      time_unit=_time_unit_from_name(time) if time else None)
+    # wide
+    rest = [n for n in names if n != time]
+    quality_cols: dict[str, str] = {}
+    plain = set(rest)
+    for n in rest:
+        m = _QUALITY_SUFFIX.match(n.strip())
+        if m and m.group("base") in plain and m.group("base") != n:
+            quality_cols[m.group("base")] = n
+    if quality_column is not None:
+        quality_cols = {n: quality_column for n in rest if n != quality_column}
+    qset = set(quality_cols.values())
+    signals: dict[str, str] = {}
+    units: dict[str, str] = {}
+    stripped = [split_unit(n) for n in rest if n not in qset]
+    counts = Counter(b for b, _ in stripped)
+    for n in rest:
+        if n in qset:
+            continue
+        base, unit = split_unit(n)
+        name = base if counts[base] == 1 and base not in plain - {n} else n
+        signals[name] = n
+        if unit:
+            units[name] = unit
+    quality_of = {name: quality_cols[col] for name, col in signals.items() if col in quality_cols}
+    return Layout("wide", time, signals=signals, units=units, quality_of=quality_of,
+                  time_unit=_time_unit_from_name(time) if time else None)
+
+
+# --------------------------------------------------------------------------------------------
+# times
+
+
+@dataclass
+class Times:
+    """Parsed times of a column, one entry per row.
+
+    ``ns`` int64 nanoseconds since 1970 (UTC when ``kind == "utc"``, wall clock when
+    ``"naive"``), or ``seconds`` float64 relative seconds when ``kind == "relative"``.
+    ``valid`` marks rows whose time parsed.
+    """
+
+    kind: str  # "utc" | "naive" | "relative"
+    valid: np.ndarray
+    ns: np.ndarray | None = None
+    seconds: np.ndarray | None = None
+    style: str = ""
+    notes: list[Warning_] = field(default_factory=list)
+    bad_examples: list[str] = field(default_factory=list)
+
+    def take(self, idx: np.ndarray) -> Times:
+        return Times(self.kind, self.valid[idx],
+                     None if self.ns is None else self.ns[idx],
+                     None if self.seconds is None else self.seconds[idx], self.style)
+
+
+_MONTHS = ("jan", "feb", "mar", "apr", "may", "jun", "jul", "aug", "sep", "oct", "nov", "dec")
+_MONTHS_EXTRA = {"mrz": 3, "mär": 3, "mai": 5, "okt": 10, "dez": 12, "mei": 5, "okt.": 10}
+_TZ = r"(?:\s*(?P<tz>Z|UTC|GMT|[+-]\d{2}(?::?\d{2})?))?"
+_HMS = r"(?P<H>\d{1,2}):(?P<M>\d{2})(?::(?P<S>\d{2})(?P<f>[.,]\d+)?)?(?:\s*(?P<ampm>[AaPp][Mm]))?"
+#: (style name, regex with named groups); ``a``/``b`` are day/month in an order decided later.
+_STYLES: tuple[tuple[str, str], ...] = (
+    ("iso8601", r"^(?P<Y>\d{4})-(?P<m>\d{1,2})-(?P<d>\d{1,2})(?:[T ]+" + _HMS + r")?" + _TZ + "$"),
+    ("ymd-slash", r"^(?P<Y>\d{4})/(?P<m>\d{1,2})/(?P<d>\d{1,2})(?:[T ]+" + _HMS + r")?" + _TZ
+     + "$"),
+    ("dd-Mon-yyyy", r"^(?P<d>\d{1,2})[- ](?P<mon>[A-Za-zä]{3,4})\.?[- ](?P<Y>\d{4}|\d{2})(?:[ T:]+"
+     + _HMS + r")?" + _TZ + "$"),
+    ("dd.mm.yyyy", r"^(?P<d>\d{1,2})\.(?P<m>\d{1,2})\.(?P<Y>\d{4}|\d{2})(?:[ T]+" + _HMS + r")?"
+     + _TZ + "$"),
+    ("a/b/yyyy", r"^(?P<a>\d{1,2})/(?P<b>\d{1,2})/(?P<Y>\d{4}|\d{2})(?:[ T]+" + _HMS + r")?"
+     + _TZ + "$"),
+    ("a-b-yyyy", r"^(?P<a>\d{1,2})-(?P<b>\d{1,2})-(?P<Y>\d{4})(?:[ T]+" + _HMS + r")?" + _TZ + "$"),
+    ("elapsed", r"^(?P<H>\d{1,3}):(?P<M>\d{2}):(?P<S>\d{2})(?P<f>[.,]\d+)?$"),
+)
+_NUMBER = re.compile(r"^\s*[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?\s*$")
+
+
+def _is_string(t: pa.DataType) -> bool:
+    import pyarrow as pa
+
+    return bool(pa.types.is_string(t) or pa.types.is_large_string(t)
+                or pa.types.is_dictionary(t) or pa.types.is_string_view(t))
+
+
+def _as_string_array(arr: Any) -> Any:
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+    if pa.types.is_dictionary(arr.type):
+        arr = arr.cast(arr.type.value_type)
+    if not (pa.types.is_string(arr.type) or pa.types.is_large_string(arr.type)):
+        arr = pc.cast(arr, pa.string())
+    return pc.utf8_trim_whitespace(arr)
+
+
+def _sample(strings: Any, k: int = 200) -> list[str]:
+    import pyarrow.compute as pc
+
+    nn = pc.drop_null(strings)
+    n = len(nn)
+    if n <= k:
+        vals = nn.to_pylist()
+    else:
+        vals = nn.slice(0, k // 2).to_pylist() + nn.slice(n - k // 2).to_pylist()
+    return [v for v in vals if v]
+
+
+def _days_from_civil(y: np.ndarray, m: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Days since 1970-01-01 of proleptic Gregorian dates (vectorised, H. Hinnant's algorithm)."""
+    y = y - (m <= 2)
+    era = np.floor_divide(y, 400)
+    yoe = y - era * 400
+    mp = (m + 9) % 12
+    doy = (153 * mp + 2) // 5 + d - 1
+    doe = yoe * 365 + yoe // 4 - yoe // 100 + doy
+    return era * 146097 + doe - 719468
+
+
+def _int_field(struct: Any, name: str, default: int = 0) -> np.ndarray:
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    f = struct.field(name)
+    f = pc.if_else(pc.equal(f, ""), None, f)
+    out = pc.cast(f, pa.int64(), safe=False).fill_null(default)
+    return np.asarray(out.to_numpy(zero_copy_only=False), dtype=np.int64)
+
+
+def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) -> Times:
+    """Parse strings of one style with a vectorised regex extraction."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    groups = re.findall(r"\?P<(\w+)>", regex)
+    st = pc.extract_regex(strings, regex)
+    matched = np.asarray(st.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+    st = st.fill_null({g: "" for g in groups}) if False else st
+    n = len(strings)
+    notes: list[Warning_] = []
+
+    def fld(g: str, default: int = 0) -> np.ndarray:
+        if g not in groups:
+            return np.full(n, default, dtype=np.int64)
+        arr = pc.if_else(st.is_valid(), st.field(g), pa.scalar(None, pa.string()))
+        arr = pc.if_else(pc.equal(arr, ""), pa.scalar(None, pa.string()), arr)
+        v = pc.cast(arr, pa.int64(), safe=False).fill_null(default)
+        return np.asarray(v.to_numpy(zero_copy_only=False), dtype=np.int64)
+
+    H, M, S = fld("H"), fld("M"), fld("S")
+    if "f" in groups:
+        fs = pc.if_else(st.is_valid(), st.field("f"), pa.scalar("", pa.string()))
+        fs = pc.replace_substring(fs, ",", ".")
+        fs = pc.binary_join_element_wise(pa.scalar("0"), fs, "")
+        frac = np.asarray(pc.cast(fs, pa.float64()).to_numpy(zero_copy_only=False))
+        frac_ns = np.round(frac * _NS).astype(np.int64)
+    else:
+        frac_ns = np.zeros(n, dtype=np.int64)
+    if "ampm" in groups:
+        ap = pc.utf8_lower(pc.if_else(st.is_valid(), st.field("ampm"), pa.scalar("", pa.string())))
+        pm = np.asarray(pc.equal(ap, "pm").to_numpy(zero_copy_only=False), dtype=bool)
+        has = np.asarray(pc.not_equal(ap, "").to_numpy(zero_copy_only=False), dtype=bool)
+        bad_h = has & ((H < 1) | (H > 12))
+        H = np.where(has, H % 12 + np.where(pm, 12, 0), H)
+        matched &= ~bad_h
+    if style == "elapsed":
+        valid = matched & (M < 60) & (S < 61)
+        sec = (H * 3600 + M * 60 + S).astype(np.float64) + frac_ns / _NS
+        # a time of day that wraps past midnight continues on the next day
+        ok = np.flatnonzero(valid)
+        if ok.size > 1:
+            wraps = np.zeros(n, dtype=np.float64)
+            back = np.diff(sec[ok]) < -43200
+            wraps[ok[1:]] = np.cumsum(back) * 86400.0
+            sec = sec + wraps
+        return Times("relative", valid, seconds=np.where(valid, sec, np.nan), style="HH:MM:SS")
+    Y = fld("Y")
+    Y = np.where((Y < 100) & (Y >= 0), np.where(Y < 70, 2000 + Y, 1900 + Y), Y)
+    if "mon" in groups:
+        mon = pc.utf8_lower(pc.utf8_slice_codeunits(
+            pc.if_else(st.is_valid(), st.field("mon"), pa.scalar("", pa.string())), 0, 3))
+        names = list(_MONTHS) + list(_MONTHS_EXTRA)
+        nums = list(range(1, 13)) + list(_MONTHS_EXTRA.values())
+        idx = pc.index_in(mon, value_set=pa.array(names))
+        idxn = np.asarray(idx.fill_null(-1).to_numpy(zero_copy_only=False), dtype=np.int64)
+        mo = np.where(idxn >= 0, np.asarray(nums + [0])[idxn], 0)
+        d = fld("d")
+        label = "%d-%b-%Y %H:%M:%S"
+    elif "a" in groups:
+        a, b = fld("a"), fld("b")
+        am = matched & (a > 12)
+        bm = matched & (b > 12)
+        has_ampm = "ampm" in groups and bool(
+            np.any(pc.not_equal(pc.if_else(st.is_valid(), st.field("ampm"),
+                                           pa.scalar("", pa.string())), "")
+                   .to_numpy(zero_copy_only=False)))
+        if am.any() and not bm.any():
+            day_first = True
+        elif bm.any() and not am.any():
+            day_first = False
+        else:
+            day_first = not has_ampm
+            if not am.any() and not bm.any():
+                order = "day/month" if day_first else "month/day"
+                notes.append(Warning_(
+                    "ambiguous-date-order",
+                    f"{path}: dates in {name!r} could be day/month or month/day; read as {order}"
+                    + (" (AM/PM times)" if has_ampm else ""),
+                ))
+        d, mo = (a, b) if day_first else (b, a)
+        sep = style[1]
+        label = f"%d{sep}%m{sep}%Y %H:%M:%S" if day_first else f"%m{sep}%d{sep}%Y %H:%M:%S"
+    else:
+        d, mo = fld("d"), fld("m")
+        label = {"iso8601": "ISO 8601", "ymd-slash": "%Y/%m/%d %H:%M:%S",
+                 "dd.mm.yyyy": "%d.%m.%Y %H:%M:%S"}[style]
+    valid = matched & (mo >= 1) & (mo <= 12) & (d >= 1) & (d <= 31) & (H < 24) & (M < 60) & (S < 61)
+    days = _days_from_civil(Y, np.clip(mo, 1, 12), np.clip(d, 1, 31))
+    # reject 31 April etc.: the day must not overflow into the next month
+    nxt = _days_from_civil(np.where(mo == 12, Y + 1, Y), np.where(mo == 12, 1, np.clip(mo + 1, 1, 12)),
+                           np.ones_like(d))
+    valid &= days < nxt
+    ns = ((days * 86400 + H * 3600 + M * 60 + S) * _NS + frac_ns).astype(np.int64)
+    kind = "naive"
+    if "tz" in groups:
+        tzs = pc.if_else(st.is_valid(), st.field("tz"), pa.scalar("", pa.string()))
+        has_tz = np.asarray(pc.not_equal(tzs, "").to_numpy(zero_copy_only=False), dtype=bool)
+        if has_tz[valid].any():
+            if not has_tz[valid].all():
+                raise ReaderError(
+                    f"{path}: times in {name!r} mix values with and without a UTC offset"
+                )
+            kind = "utc"
+            z = pc.replace_substring(pc.replace_substring(pc.replace_substring(
+                tzs, "UTC", "Z"), "GMT", "Z"), ":", "")
+            sign = np.where(np.asarray(pc.starts_with(z, "-").to_numpy(zero_copy_only=False)),
+                            -1, 1)
+            hh = pc.utf8_slice_codeunits(z, 1, 3)
+            mm = pc.utf8_slice_codeunits(z, 3, 5)
+            oh = np.asarray(pc.cast(pc.if_else(pc.equal(hh, ""), "0", hh), pa.int64(), safe=False)
+                            .to_numpy(zero_copy_only=False))
+            om = np.asarray(pc.cast(pc.if_else(pc.equal(mm, ""), "0", mm), pa.int64(), safe=False)
+                            .to_numpy(zero_copy_only=False))
+            ns = ns - sign * (oh * 3600 + om * 60) * _NS
+            label += " with UTC offset"
+    return Times(kind, valid, ns=np.where(valid, ns, 0), style=label, notes=notes)
+
+
+def _numeric_times(values: np.ndarray, valid: np.ndarray, unit: str | None) -> Times:
+    """Epoch seconds/ms/us/ns (by magnitude) or relative seconds (in ``unit``)."""
+    finite = valid & np.isfinite(values)
+    mag = float(np.nanmedian(np.abs(values[finite]))) if finite.any() else 0.0
+    scale = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+    epoch_unit = None
+    for u, lo, hi in (("s", 1e8, 1e10), ("ms", 1e11, 1e13), ("us", 1e14, 1e16), ("ns", 1e17, 1e19)):
+        if lo <= mag < hi:
+            epoch_unit = u
+    if epoch_unit is not None and (unit is None or unit == epoch_unit):
+        if values.dtype.kind in "iu":
+            ns = values.astype(np.int64) * int(round(1e9 * scale[epoch_unit]))
+        else:
+            ns = np.round(np.where(finite, values, 0) * (1e9 * scale[epoch_unit])).astype(np.int64)
+        return Times("utc", finite, ns=np.where(finite, ns, 0), style=f"epoch {epoch_unit}")
+    u = unit or "s"
+    sec = values.astype(np.float64) * scale[u]
+    return Times("relative", finite, seconds=np.where(finite, sec, np.nan),
+                 style="seconds" if u == "s" else f"relative {u}")
+
+
+def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> Times:
+    """Parse a time column (any pyarrow type) into nanoseconds or relative seconds.
+
+    Parameters
+    ----------
+    arr : pyarrow Array or ChunkedArray
+    unit : ``"s"``, ``"ms"``, ``"us"``, ``"ns"`` or None
+        Unit of a numeric column, from its name; None: seconds, or the epoch unit that fits
+        the magnitude.
+
+    Raises
+    ------
+    ReaderError
+        No value of the column is a time in a known style.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+    t = arr.type
+    if pa.types.is_timestamp(t):
+        valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+        ns = np.asarray(pc.cast(arr, pa.timestamp("ns", tz=t.tz)).cast(pa.int64())
+                        .fill_null(0).to_numpy(zero_copy_only=False), dtype=np.int64)
+        return Times("utc" if t.tz else "naive", valid, ns=ns, style=f"timestamp[{t.unit}]")
+    if pa.types.is_date(t):
+        ts = pc.cast(pc.cast(arr, pa.date32()), pa.timestamp("s"))
+        return parse_times(ts, path=path, name=name)
+    if pa.types.is_duration(t):
+        valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+        ns = np.asarray(pc.cast(arr, pa.duration("ns")).cast(pa.int64()).fill_null(0)
+                        .to_numpy(zero_copy_only=False), dtype=np.int64)
+        return Times("relative", valid, seconds=np.where(valid, ns / _NS, np.nan),
+                     style="duration")
+    if pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_decimal(t):
+        valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+        if pa.types.is_integer(t):
+            vals = np.asarray(arr.cast(pa.int64()).fill_null(0).to_numpy(zero_copy_only=False))
+        else:
+            vals = np.asarray(arr.cast(pa.float64()).fill_null(np.nan)
+                              .to_numpy(zero_copy_only=False), dtype=np.float64)
+        return _numeric_times(vals, valid, unit)
+    if not _is_string(t):
+        raise ReaderError(f"{path}: time column {name!r} has type {t}, not a time")
+    s = _as_string_array(arr)
+    sample = _sample(s)
+    if not sample:
+        raise ReaderError(f"{path}: time column {name!r} has no values")
+    nums = sum(1 for v in sample if _NUMBER.match(v))
+    if nums >= 0.9 * len(sample):
+        s2 = pc.replace_substring(s, ",", ".")
+        ok = pc.match_substring_regex(s2, r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+        okn = np.asarray(ok.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
+        vals = np.asarray(pc.cast(pc.if_else(ok, s2, pa.scalar("nan")), pa.float64())
+                          .to_numpy(zero_copy_only=False), dtype=np.float64)
+        if all(re.fullmatch(r"[+-]?\d+", v) for v in sample) and okn.any():
+            ints = pc.cast(pc.if_else(pc.match_substring_regex(s2, r"^[+-]?\d+$"), s2, "0"),
+                           pa.int64())
+            vals_i = np.asarray(ints.to_numpy(zero_copy_only=False), dtype=np.int64)
+            out = _numeric_times(vals_i, okn, unit)
+        else:
+            out = _numeric_times(vals, okn, unit)
+        out.bad_examples = _bad_examples(s, out.valid)
+        return out
+    # fast path: ISO 8601 understood by Arrow's own cast
+    iso_re = _STYLES[0][1]
+    if all(re.match(iso_re, v) for v in sample):
+        zoned = [bool(re.search(r"(Z|UTC|GMT|[+-]\d{2}(:?\d{2})?)$", v)) for v in sample]
+        tz = "UTC" if all(zoned) else None
+        if all(zoned) or not any(zoned):
+            try:
+                arr_ns = pc.cast(s, pa.timestamp("ns", tz=tz))
+                valid = np.asarray(arr_ns.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+                ns = np.asarray(arr_ns.cast(pa.int64()).fill_null(0)
+                                .to_numpy(zero_copy_only=False), dtype=np.int64)
+                return Times("utc" if tz else "naive", valid, ns=ns,
+                             style="ISO 8601" + (" with UTC offset" if tz else ""))
+            except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+                pass  # some bad values or an unusual spelling: the regex parser below
+    for style, regex in _STYLES:
+        hits = sum(1 for v in sample if re.match(regex, v))
+        if hits >= 0.5 * len(sample):
+            out = _parse_styled(s, style, regex, path, name)
+            out.bad_examples = _bad_examples(s, out.valid)
+            return out
+    raise ReaderError(
+        f"{path}: cannot read the times in column {name!r} (e.g. {sample[0]!r}); "
+        "expected ISO 8601, a historian style like '05-Mar-2026 08:00:00.000', epoch or seconds"
+    )
+
+
+def _bad_examples(strings: Any, valid: np.ndarray, k: int = 3) -> list[str]:
+    bad = np.flatnonzero(~valid)[:k]
+    return [str(strings[int(i)].as_py()) for i in bad]
+
+
+def _zone(tz: str, path: str) -> Any:
+    from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+    try:
+        return ZoneInfo(tz)
+    except (ZoneInfoNotFoundError, ValueError) as err:
+        raise ReaderError(f"{path}: unknown time zone {tz!r} (use an IANA name such as "
+                          "'Europe/Amsterdam')") from err
+
+
+def _transitions(zone: Any, lo_s: int, hi_s: int) -> tuple[list[int], list[int]]:
+    """UTC instants [s] of offset changes in ``[lo_s, hi_s]`` and the offsets [s] around them.
+
+    Returns ``(T, O)`` with ``len(O) == len(T) + 1``: ``O[j]`` is in force before ``T[j]``.
+    """
+    utc = _dt.timezone.utc
+
+    def off(s: int) -> int:
+        o = _dt.datetime.fromtimestamp(s, tz=utc).astimezone(zone).utcoffset()
+        return int(o.total_seconds()) if o is not None else 0
+
+    step = 3600 if hi_s - lo_s < 3 * 366 * 86400 else 86400
+    grid = list(range(lo_s, hi_s + step, step))
+    offs = [off(s) for s in grid]
+    T: list[int] = []
+    O: list[int] = [offs[0]]
+    for i in range(1, len(grid)):
+        if offs[i] != offs[i - 1]:
+            a, b = grid[i - 1], grid[i]  # off(a) != off(b): bisect to the second
+            while b - a > 1:
+                mid = (a + b) // 2
+                if off(mid) == offs[i - 1]:
+                    a = mid
+                else:
+                    b = mid
+            T.append(b)
+            O.append(offs[i])
+    return T, O
+
+
+def localize(wall_ns: np.ndarray, tz: str, *, path: str, name: str) -> tuple[np.ndarray, list[Warning_]]:
+    """Naive local wall-clock times [ns] of one signal, in data order -> UTC [ns].
+
+    Ambiguous times (the repeated hour) are resolved by the data order, see the module
+    docstring; non-existent times get the offset in force before the change.
+    """
+    zone = _zone(tz, path)
+    notes: list[Warning_] = []
+    if wall_ns.size == 0:
+        return wall_ns.copy(), notes
+    lo = int(wall_ns.min() // _NS) - 2 * 86400
+    hi = int(wall_ns.max() // _NS) + 2 * 86400
+    T, O = _transitions(zone, lo, hi)
+    o = np.asarray(O, dtype=np.int64) * _NS
+    if not T:
+        return wall_ns - o[0], notes
+    t = np.asarray(T, dtype=np.int64) * _NS
+    local_start = t + o[1:]  # local wall time at which segment j (after T[j-1]) starts
+    seg = np.searchsorted(local_start, wall_ns, side="right")  # 0 .. len(T)
+    utc = wall_ns - o[seg]
+    for j in range(len(T)):
+        a, b = o[j], o[j + 1]  # offset before and after T[j]
+        if b > a:  # spring forward: wall times in [T+a, T+b) do not exist
+            gap = (wall_ns >= t[j] + a) & (wall_ns < t[j] + b)
+            if gap.any():
+                utc[gap] = wall_ns[gap] - a
+                when = _dt.datetime.fromtimestamp(int(t[j] // _NS), tz=_dt.timezone.utc)
+                notes.append(Warning_(
+                    "nonexistent-local-times",
+                    f"{path}: {int(gap.sum())} samples of {name!r} have local times that do not "
+                    f"exist in {tz} (clocks went forward at {when.isoformat()}); read with the "
+                    "offset before the change",
+                ))
+        elif b < a:  # fall back: wall times in [T+b, T+a) happen twice
+            amb = np.flatnonzero((wall_ns >= t[j] + b) & (wall_ns < t[j] + a))
+            if amb.size == 0:
+                continue
+            early = wall_ns[amb] - a
+            late = wall_ns[amb] - b
+            prev_amb = np.concatenate(([False], np.diff(amb) == 1))
+            steps = np.flatnonzero(prev_amb & (np.diff(wall_ns[amb], prepend=wall_ns[amb][0]) <= 0))
+            if steps.size:
+                s0 = steps[0]
+                choice = np.where(np.arange(amb.size) < s0, early, late)
+            else:
+                choice = early
+                when = _dt.datetime.fromtimestamp(int(t[j] // _NS), tz=_dt.timezone.utc)
+                notes.append(Warning_(
+                    "ambiguous-local-times",
+                    f"{path}: {amb.size} samples of {name!r} fall in the repeated hour of {tz} "
+                    f"(clocks went back at {when.isoformat()}) and their order does not tell "
+                    "which pass; read as the first pass (summer time)",
+                ))
+            utc[amb] = choice
+    return utc, notes
+
+
+# --------------------------------------------------------------------------------------------
+# values and quality
+
+
+def numeric_values(arr: Any, *, empty_is_bad: bool) -> tuple[np.ndarray, np.ndarray, Counter[str]]:
+    """``(values float64, keep mask, reasons)`` for a value column of any type.
+
+    Text values are trimmed; numbers with a decimal comma are accepted; any other text (PI
+    digital states such as ``Bad Input``) is dropped and counted under its own name.  NaN and
+    inf are dropped; empty cells are dropped and counted when ``empty_is_bad``.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+    reasons: Counter[str] = Counter()
+    t = arr.type
+    if pa.types.is_null(t):
+        n = len(arr)
+        if empty_is_bad and n:
+            reasons["empty"] = n
+        return np.full(n, np.nan), np.zeros(n, dtype=bool), reasons
+    if _is_string(t):
+        s = _as_string_array(arr)
+        s2 = pc.replace_substring(s, ",", ".")
+        ok = pc.match_substring_regex(
+            s2, r"^[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|(?i:nan|inf|infinity))$")
+        okn = np.asarray(ok.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
+        vals = np.asarray(pc.cast(pc.if_else(ok, s2, pa.scalar("nan")), pa.float64())
+                          .to_numpy(zero_copy_only=False), dtype=np.float64)
+        null = np.asarray(s.is_null().to_numpy(zero_copy_only=False), dtype=bool)
+        empty = null | np.asarray(pc.equal(s, "").fill_null(False).to_numpy(zero_copy_only=False),
+                                  dtype=bool)
+        text = ~okn & ~empty
+        if text.any():
+            vc = pc.value_counts(s.filter(pa.array(text)))
+            for item in vc.to_pylist():
+                label = _STATE_BY_KEY.get(str(item["values"]).lower())
+                reasons[label or "non-numeric"] += int(item["counts"])
+        keep = okn.copy()
+    else:
+        if pa.types.is_boolean(t):
+            arr = arr.cast(pa.int8())
+        vals = np.asarray(arr.cast(pa.float64()).fill_null(np.nan).to_numpy(zero_copy_only=False),
+                          dtype=np.float64)
+        empty = np.asarray(arr.is_null().to_numpy(zero_copy_only=False), dtype=bool)
+        keep = ~empty
+    nan = keep & np.isnan(vals)
+    inf = keep & np.isinf(vals)
+    if nan.any():
+        reasons["NaN"] += int(nan.sum())
+    if inf.any():
+        reasons["inf"] += int(inf.sum())
+    keep &= ~(nan | inf)
+    if empty_is_bad and empty.any():
+        reasons["empty"] += int(empty.sum())
+    return vals, keep, reasons
+
+
+_GOOD_TEXT = {"good", "ok", "valid", "g", "true", "yes", "substituted", "annotated", "normal",
+              "goodlocaloverride"}
+
+
+def quality_good(arr: Any) -> tuple[np.ndarray, str]:
+    """``(good mask, convention)`` of a quality/status column.
+
+    Text: ``Good...``, ``OK``, ``Valid`` (and PI's ``Substituted``/``Annotated``) are good;
+    ``Bad...``, ``Uncertain...``, ``Questionable`` and any other text are not; empty is good.
+    Numbers: with any value > 255 an OPC UA StatusCode (good when the two top bits are 0);
+    else, when some value has the OPC DA good bits (``q & 0xC0 == 0xC0``, 192 = good), OPC DA
+    quality; else a status where 0 is good.  Booleans: True is good.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+    t = arr.type
+    n = len(arr)
+    if pa.types.is_boolean(t):
+        return np.asarray(arr.fill_null(True).to_numpy(zero_copy_only=False), dtype=bool), "bool"
+    if pa.types.is_integer(t) or pa.types.is_floating(t):
+        q = np.asarray(arr.cast(pa.float64()).fill_null(np.nan).to_numpy(zero_copy_only=False))
+        empty = np.isnan(q)
+        return _numeric_quality(np.where(empty, 0, q).astype(np.int64), empty)
+    s = pc.utf8_lower(_as_string_array(arr))
+    isnum = np.asarray(pc.match_substring_regex(s, r"^(0x[0-9a-f]+|\d+)$").fill_null(False)
+                       .to_numpy(zero_copy_only=False), dtype=bool)
+    empty = np.asarray(pc.fill_null(pc.equal(s, ""), True).to_numpy(zero_copy_only=False),
+                       dtype=bool)
+    if isnum.any() and (isnum | empty).all():
+        vals = [int(v, 0) if v else 0 for v in s.fill_null("").to_pylist()]
+        return _numeric_quality(np.asarray(vals, dtype=np.int64), empty)
+    key = pc.replace_substring_regex(s, r"[^a-z]", "")
+    good = pc.or_(pc.is_in(key, value_set=pa.array(sorted(_GOOD_TEXT))),
+                  pc.starts_with(key, "good"))
+    g = np.asarray(good.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
+    if n and isnum.any():
+        g |= isnum & _numeric_quality(
+            np.asarray([int(v, 0) if isnum[i] else 0 for i, v in
+                        enumerate(s.fill_null("").to_pylist())], dtype=np.int64),
+            ~isnum)[0]
+    return g | empty, "text"
+
+
+def _numeric_quality(q: np.ndarray, empty: np.ndarray) -> tuple[np.ndarray, str]:
+    real = q[~empty]
+    if real.size and (real > 255).any():
+        return ((q & 0xC0000000) == 0) | empty, "OPC UA status code (good: top bits 00)"
+    if real.size and ((real & 0xC0) == 0xC0).any():
+        return ((q & 0xC0) == 0xC0) | empty, "OPC DA quality (good: q & 0xC0 == 0xC0)"
+    return (q == 0) | empty, "status (0 = good)"
+
+
+# --------------------------------------------------------------------------------------------
+# assembling the Recording
+
+
+@dataclass
+class RawSignal:
+    """One signal as read, before bad samples are dropped."""
+
+    role: str
+    name: str
+    times: Times
+    values: Any  # pyarrow array
+    quality: Any = None  # pyarrow array or None
+    unit: str | None = None
+    empty_is_bad: bool = False
+
+
+def _fmt_reasons(reasons: Counter[str]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in reasons.most_common())
+
+
+def assemble(
+    path: str,
+    fmt: str,
+    raws: Sequence[RawSignal],
+    *,
+    timezone: str | None,
+    details: dict[str, Any],
+    warnings: list[Warning_],
+    sha256: str,
+) -> Recording:
+    """Drop bad samples, convert times, sort, and build the :class:`Recording`.
+
+    Raises
+    ------
+    ReaderError
+        A signal has no valid sample left, or the signals mix absolute and relative times.
+    """
+    kinds = {r.times.kind for r in raws}
+    if "relative" in kinds and len(kinds) > 1:
+        raise ReaderError(f"{path}: the signals mix absolute and relative times")
+    prepared: list[tuple[RawSignal, np.ndarray, np.ndarray]] = []
+    tz_used = None
+    bad_q: dict[str, str] = {}
+    for r in raws:
+        warnings.extend(r.times.notes)
+        vals, keep, reasons = numeric_values(r.values, empty_is_bad=r.empty_is_bad)
+        n_rows = len(vals)
+        bad_t = ~r.times.valid
+        if bad_t.any():
+            ex = ", ".join(repr(e) for e in r.times.bad_examples[:2])
+            warnings.append(Warning_(
+                "bad-timestamps-dropped",
+                f"{path}: {r.role} {r.name!r}: dropped {int(bad_t.sum())} of {n_rows} samples "
+                f"whose time cannot be read" + (f" (e.g. {ex})" if ex else ""),
+            ))
+        if r.quality is not None:
+            good, conv = quality_good(r.quality)
+            badq = keep & ~good & r.times.valid
+            bad_q[r.role] = conv
+            if badq.any():
+                reasons["bad quality"] += int(badq.sum())
+            keep &= good
+        for k in list(reasons):  # a value with a bad time is reported once, as a bad time
+            pass
+        keep &= r.times.valid
+        if reasons:
+            ndrop = sum(reasons.values())
+            warnings.append(Warning_(
+                "bad-values-dropped",
+                f"{path}: {r.role} {r.name!r}: dropped {ndrop} of {n_rows} samples "
+                f"({_fmt_reasons(reasons)})",
+            ))
+        idx = np.flatnonzero(keep)
+        if r.times.kind == "relative":
+            assert r.times.seconds is not None
+            tt = r.times.seconds[idx]
+        else:
+            assert r.times.ns is not None
+            tt = r.times.ns[idx]
+            if r.times.kind == "naive":
+                if timezone:
+                    tt, notes = localize(tt, timezone, path=path, name=r.name)
+                    warnings.extend(notes)
+                    tz_used = timezone
+                else:
+                    tz_used = tz_used or "UTC (assumed)"
+        prepared.append((r, tt, vals[idx]))
+        if idx.size == 0:
+            raise ReaderError(f"{path}: {r.role} {r.name!r} has no valid sample")
+    if any(r.times.kind == "naive" for r in raws) and not timezone:
+        warnings.append(Warning_(
+            "timezone-assumed-utc",
+            f"{path}: the times have no UTC offset; read as UTC (give --timezone for local times)",
+        ))
+    if bad_q:
+        details["quality_convention"] = dict(bad_q)
+    epoch = None
+    epoch_ns = 0
+    absolute = "relative" not in kinds
+    if absolute:
+        first = min(int(tt.min()) for _, tt, _ in prepared)
+        epoch_ns = (first // _NS) * _NS
+        epoch = _dt.datetime.fromtimestamp(epoch_ns // _NS, tz=_dt.timezone.utc)
+    signals: dict[str, Signal] = {}
+    for r, tt, vv in prepared:
+        ts = (tt - epoch_ns).astype(np.float64) / _NS if absolute else np.asarray(tt, np.float64)
+        if ts.size > 1 and (np.diff(ts) < 0).any():
+            n_back = int((np.diff(ts) < 0).sum())
+            order = np.argsort(ts, kind="stable")
+            ts, vv = ts[order], vv[order]
+            hint = ("; local times across a DST change? give --timezone"
+                    if tz_used == "UTC (assumed)" else "")
+            warnings.append(Warning_(
+                "times-sorted",
+                f"{path}: {r.role} {r.name!r}: the times go back {n_back} times; samples sorted "
+                f"by time{hint}",
+            ))
+        signals[r.role] = Signal(ts, vv, r.name, r.unit, "step" if r.role == "u" else "linear")
+    if tz_used:
+        details["timezone"] = tz_used
+    details["time_style"] = raws[0].times.style if raws else None
+    src = SourceInfo(path, fmt, sha256, {r.role: r.name for r in raws}, details)
+    return Recording(signals, src, epoch, tuple(warnings))
+
+
+def summaries(
+    items: Iterable[tuple[str, str, Times, Any, Any]], *, timezone: str | None, path: str
+) -> list[Any]:
+    """``SignalSummary`` of each ``(name, type, times, values, quality)``."""
+    from . import SignalSummary
+
+    rows: list[tuple[str, str, np.ndarray, str]] = []
+    for name, typ, times, values, quality in items:
+        _vals, keep, _ = numeric_values(values, empty_is_bad=False)
+        if quality is not None:
+            keep &= quality_good(quality)[0]
+        keep &= times.valid
+        idx = np.flatnonzero(keep)
+        if times.kind == "relative":
+            assert times.seconds is not None
+            tt = np.sort(times.seconds[idx])
+        else:
+            assert times.ns is not None
+            tt = times.ns[idx]
+            if times.kind == "naive" and timezone:
+                tt, _ = localize(tt, timezone, path=path, name=name)
+            tt = np.sort(tt)
+        rows.append((name, typ, tt, times.kind))
+    absolute = all(k != "relative" for *_, k in rows)
+    firsts = [int(tt[0]) for _, _, tt, _ in rows if tt.size]
+    epoch_ns = (min(firsts) // _NS) * _NS if absolute and firsts else 0
+    out = []
+    for name, typ, tt, kind in rows:
+        if kind == "relative":
+            ts = tt.astype(np.float64)
+        else:
+            ts = (tt - epoch_ns).astype(np.float64) / _NS
+        first_time = None
+        if kind != "relative" and tt.size:
+            first_time = (_dt.datetime.fromtimestamp(int(tt[0]) // _NS, tz=_dt.timezone.utc)
+                          + _dt.timedelta(microseconds=(int(tt[0]) % _NS) // 1000)).isoformat()
+        out.append(SignalSummary(
+            name, typ, int(ts.size),
+            float(ts[0]) if ts.size else None,
+            float(ts[-1]) if ts.size else None,
+            float(np.median(np.diff(ts))) if ts.size > 1 else None,
+            first_time,
+        ))
+    return out
