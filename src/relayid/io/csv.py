@@ -1,85 +1,386 @@
-"""CSV historian exports (minimal wide-layout reader; the full reader replaces this)."""
+"""CSV historian exports, read with pyarrow's CSV reader.
+
+The dialect is sniffed from the first 64 KiB (:func:`dialect`): encoding (UTF-8 with or without
+BOM, UTF-16 with BOM, else Latin-1), delimiter (``,`` ``;`` tab ``|``), decimal comma, the
+header line (the first line of the longest run of lines with the same number of fields; lines
+before it are junk) and whether there is a header at all.  Lines after the header with a
+different number of fields (junk after the data, a broken row) are skipped by pyarrow's
+``invalid_row_handler`` and counted.  The layout (wide or long) comes from the header, see
+:func:`relayid.io.historian.detect_layout`.
+
+Warning codes: ``junk-lines-skipped``, ``bad-values-dropped``, ``bad-timestamps-dropped``,
+``signals-picked``, ``sample-time-ignored``, ``timezone-assumed-utc``, ``times-sorted``,
+``ambiguous-local-times``, ``nonexistent-local-times``, ``ambiguous-date-order``.
+"""
 
 from __future__ import annotations
 
-import datetime as _dt
+import csv as _csv
+import re
 from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..errors import ReaderError
-from ..records import Recording, Signal, SourceInfo
+from ..records import Recording, Warning_
 from . import ReadOptions, SignalSummary, file_sha256
+from . import historian as hist
 from .roles import resolve_roles
 
-TIME_NAMES = ("t", "time", "timestamp", "time_s", "seconds")
+__all__ = ["sniff", "read", "list_signals", "dialect", "Dialect"]
+
+_HEAD = 1 << 16
+_DELIMS = (",", ";", "\t", "|")
+_COMMA_NUM = re.compile(r"^[+-]?\d+,\d+([eE][+-]?\d+)?$")
+_DOT_NUM = re.compile(r"^[+-]?\d*\.\d+([eE][+-]?\d+)?$")
+_ANY_NUM = re.compile(r"^[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?$")
+
+
+@dataclass
+class Dialect:
+    """What :func:`dialect` found out about a CSV file."""
+
+    encoding: str
+    delimiter: str
+    decimal: str
+    skip_rows: int  # physical lines before the header (or before the first data row)
+    junk_before: int  # non-blank lines among them
+    header: bool
+    names: list[str]
+    time_like: dict[str, bool] = field(default_factory=dict)
+
+
+def _decode(head: bytes, complete: bool) -> tuple[str, str]:
+    if head.startswith((b"\xff\xfe", b"\xfe\xff")):
+        if not complete:
+            head = head[: len(head) - len(head) % 2]
+        return "utf-16", head.decode("utf-16", errors="replace")
+    if b"\x00" in head:
+        raise UnicodeError("binary")
+    body = head[3:] if head.startswith(b"\xef\xbb\xbf") else head
+    try:
+        return "utf8", body.decode("utf-8")
+    except UnicodeDecodeError as err:
+        if not complete and err.start >= len(body) - 4:
+            return "utf8", body[: err.start].decode("utf-8")
+        return "latin-1", body.decode("latin-1")
+
+
+def _fields(line: str, delim: str) -> list[str]:
+    try:
+        return next(_csv.reader([line], delimiter=delim))
+    except (StopIteration, _csv.Error):
+        return [line]
+
+
+def dialect(path: str) -> Dialect:
+    """Sniff the encoding, delimiter, decimal mark and header line of a CSV file.
+
+    Raises
+    ------
+    ReaderError
+        Unreadable, not text, empty, or no line with two or more fields.
+    """
+    try:
+        with open(path, "rb") as f:
+            head = f.read(_HEAD + 1)
+    except OSError as err:
+        raise ReaderError(f"{path}: cannot open ({err.strerror or err})") from err
+    complete = len(head) <= _HEAD
+    head = head[:_HEAD]
+    try:
+        encoding, text = _decode(head, complete)
+    except UnicodeError as err:
+        raise ReaderError(f"{path}: not a text (CSV) file") from err
+    lines = re.split(r"\r\n|\n|\r", text)
+    if not complete and len(lines) > 1:
+        lines = lines[:-1]  # a partial last line
+    if lines and lines[-1] == "":
+        lines = lines[:-1]
+    lines = lines[:2000]
+    nonblank = [i for i, ln in enumerate(lines) if ln.strip()]
+    if not nonblank:
+        raise ReaderError(f"{path}: the file has no data (only blank lines)")
+    best: tuple[int, int, int, str] | None = None  # (run, nfields, -index, delim)
+    for delim in _DELIMS:
+        counts = {i: len(_fields(lines[i], delim)) for i in nonblank}
+        run_from: dict[int, int] = {}
+        nxt_count, nxt_run = -1, 0
+        for i in reversed(nonblank):
+            c = counts[i]
+            run = 1 + nxt_run if c == nxt_count else 1
+            run_from[i] = run
+            nxt_count, nxt_run = c, run
+        for i in nonblank:
+            c = counts[i]
+            if c < 2:
+                continue
+            cand = (run_from[i], c, -i, delim)
+            if best is None or cand[:3] > best[:3]:
+                best = cand
+    if best is None:
+        raise ReaderError(
+            f"{path}: no line with two or more fields separated by , ; tab or |; "
+            "not a CSV export"
+        )
+    run, ncols, neg_i, delim = best
+    hi = -neg_i
+    block = [_fields(lines[i], delim) for i in nonblank if i >= hi][:run]
+    header_fields = [f.strip() for f in block[0]]
+    data = block[1:]
+    has_header = not all(_ANY_NUM.match(f.strip()) or not f.strip() for f in header_fields)
+    if not has_header:
+        data = block
+        names = [str(k + 1) for k in range(ncols)]
+    else:
+        names = [f.strip() for f in block[0]]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise ReaderError(f"{path}: duplicate column names in the header: {', '.join(dup)}")
+    decimal = "."
+    if delim != ",":
+        comma = sum(1 for row in data for f in row if _COMMA_NUM.match(f.strip()))
+        dot = sum(1 for row in data for f in row if _DOT_NUM.match(f.strip()))
+        if comma and not dot:
+            decimal = ","
+    time_like: dict[str, bool] = {}
+    for k, n in enumerate(names):
+        vals = [row[k].strip() for row in data[:50] if k < len(row) and row[k].strip()]
+        time_like[n] = bool(vals) and all(
+            any(re.match(rx, v) for _, rx in hist._STYLES[:-1]) for v in vals
+        )
+    return Dialect(
+        encoding=encoding,
+        delimiter=delim,
+        decimal=decimal,
+        skip_rows=hi,
+        junk_before=sum(1 for i in nonblank if i < hi),
+        header=has_header,
+        names=names,
+        time_like=time_like,
+    )
 
 
 def sniff(path: str) -> bool:
+    """True when the file looks like a delimited text table (never raises)."""
     try:
-        with open(path, "rb") as f:
-            head = f.read(4096)
-        head.decode("utf-8")
-        return b"\x00" not in head and (b"," in head or b";" in head or b"\t" in head)
-    except (OSError, UnicodeDecodeError):
+        dialect(path)
+        return True
+    except Exception:
         return False
 
 
-def _table(path: str):  # type: ignore[no-untyped-def]
+@dataclass
+class _Table:
+    table: Any
+    invalid: list[str]
+
+
+def _read_table(
+    path: str, d: Dialect, include: list[str] | None, types: Mapping[str, Any], strings: bool
+) -> _Table:
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
+    invalid: list[str] = []
+
+    def on_invalid(row: Any) -> str:
+        invalid.append(row.text)
+        return "skip"
+
+    cols = include if include is not None else d.names
+    if strings:
+        types = {c: pa.string() for c in cols}
+    ro = pacsv.ReadOptions(
+        skip_rows=d.skip_rows,
+        column_names=None if d.header else d.names,
+        encoding=d.encoding,
+    )
+    po = pacsv.ParseOptions(delimiter=d.delimiter, invalid_row_handler=on_invalid)
+    co = pacsv.ConvertOptions(
+        include_columns=include,
+        column_types=dict(types),
+        decimal_point=d.decimal,
+        null_values=[""],
+        strings_can_be_null=True,
+        quoted_strings_can_be_null=True,
+    )
     try:
-        return pacsv.read_csv(path)
-    except (pa.ArrowInvalid, OSError) as err:
-        raise ReaderError(f"{path}: not a readable CSV file ({str(err).splitlines()[0]})") from err
+        table = pacsv.read_csv(path, read_options=ro, parse_options=po, convert_options=co)
+    except pa.ArrowInvalid as err:
+        msg = str(err).splitlines()[0] if str(err) else type(err).__name__
+        if "conversion error" in msg.lower() and not strings:
+            return _read_table(path, d, include, types, strings=True)
+        raise ReaderError(f"{path}: not a readable CSV file ({msg})") from err
+    except (OSError, pa.ArrowException, UnicodeError) as err:
+        msg = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ReaderError(f"{path}: not a readable CSV file ({msg})") from err
+    return _Table(table, invalid)
 
 
-def _time(path: str, table, opts: ReadOptions):  # type: ignore[no-untyped-def]
-    import pyarrow as pa
-    import pyarrow.compute as pc
+def _junk_warning(path: str, d: Dialect, invalid: list[str]) -> list[Warning_]:
+    if not d.junk_before and not invalid:
+        return []
+    parts = []
+    if d.junk_before:
+        parts.append(f"{d.junk_before} before the header" if d.header
+                     else f"{d.junk_before} before the data")
+    if invalid:
+        ex = invalid[0] if len(invalid[0]) <= 40 else invalid[0][:37] + "..."
+        parts.append(f"{len(invalid)} with a wrong number of fields (e.g. {ex!r})")
+    n = d.junk_before + len(invalid)
+    return [Warning_("junk-lines-skipped",
+                     f"{path}: skipped {n} line{'s' if n != 1 else ''} that are not data rows: "
+                     + ", ".join(parts))]
 
-    names = [c.lower() for c in table.column_names]
-    for cand in TIME_NAMES:
-        if cand in names:
-            col = table.column(names.index(cand))
-            name = table.column_names[names.index(cand)]
-            if pa.types.is_timestamp(col.type):
-                col = pc.cast(col, pa.timestamp("ns", tz="UTC")) if col.type.tz is None else col
-                ns = col.cast(pa.int64()).to_numpy(zero_copy_only=False)
-                epoch = _dt.datetime.fromtimestamp(int(ns[0]) // 10**9, tz=_dt.timezone.utc)
-                return name, (ns - (int(ns[0]) // 10**9) * 10**9) / 1e9, epoch
-            return name, col.to_numpy(zero_copy_only=False).astype(float), None
-    if opts.sample_time:
-        return None, np.arange(table.num_rows) * float(opts.sample_time), None
-    raise ReaderError(f"{path}: no time column (t, time, timestamp); give --sample-time")
+
+def _layout(path: str, d: Dialect, opts: ReadOptions) -> hist.Layout:
+    return hist.detect_layout(
+        path, d.names, time_column=opts.time_column, tag_column=opts.tag_column,
+        value_column=opts.value_column, quality_column=opts.quality_column,
+        time_like=d.time_like,
+    )
+
+
+def _times(path: str, table: Any, layout: hist.Layout, opts: ReadOptions,
+           warnings: list[Warning_]) -> hist.Times:
+    if layout.time is not None:
+        if opts.sample_time:
+            warnings.append(Warning_(
+                "sample-time-ignored",
+                f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
+            ))
+        return hist.parse_times(table.column(layout.time), path=path, name=layout.time,
+                                unit=layout.time_unit)
+    if not opts.sample_time:
+        raise ReaderError(
+            f"{path}: no time column (time, timestamp, t, ...); give --sample-time SECONDS "
+            "or --time-column"
+        )
+    if opts.sample_time <= 0:
+        raise ReaderError(f"{path}: --sample-time must be positive, not {opts.sample_time}")
+    n = table.num_rows
+    return hist.Times("relative", np.ones(n, dtype=bool),
+                      seconds=np.arange(n, dtype=np.float64) * float(opts.sample_time),
+                      style=f"sample time {opts.sample_time} s")
+
+
+def _details(d: Dialect, layout: hist.Layout, rows: int) -> dict[str, Any]:
+    det: dict[str, Any] = {
+        "layout": layout.kind,
+        "delimiter": d.delimiter,
+        "decimal": d.decimal,
+        "encoding": d.encoding,
+        "header_line": d.skip_rows + 1 if d.header else None,
+        "time_column": layout.time,
+        "rows": rows,
+    }
+    if layout.kind == "long":
+        det.update(tag_column=layout.tag, value_column=layout.value,
+                   quality_column=layout.quality)
+    return det
+
+
+def _given(roles: Mapping[str, str | None], aliases: Mapping[str, str]) -> dict[str, str | None]:
+    return {r: (aliases.get(n, n) if n is not None else None) for r, n in roles.items()}
 
 
 def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recording:
-    table = _table(path)
-    tname, t, epoch = _time(path, table, opts)
-    avail = [c for c in table.column_names if c != tname]
-    chosen, notes = resolve_roles(avail, roles, path=path)
-    signals = {}
-    for role, name in chosen.items():
-        v = table.column(name).to_numpy(zero_copy_only=False).astype(float)
-        ok = np.isfinite(v) & np.isfinite(t)
-        signals[role] = Signal(t[ok], v[ok], name, None, "step" if role == "u" else "linear")
-    src = SourceInfo(path, "csv", file_sha256(path), dict(chosen))
-    from ..records import Warning_
+    """Read the ``u``/``y``/``sp`` signals of a CSV export.
 
-    return Recording(signals, src, epoch, tuple(Warning_("signals-picked", n) for n in notes))
+    Raises
+    ------
+    ReaderError
+        Unreadable or unrecognisable file, no time column (and no ``sample_time``), a time
+        column in no known style, a signal with no valid sample.
+    SignalNotFoundError
+        A named signal is absent, or ``u``/``y`` cannot be picked.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    d = dialect(path)
+    layout = _layout(path, d, opts)
+    warnings: list[Warning_] = []
+    if layout.kind == "wide":
+        aliases = {col: name for name, col in layout.signals.items()}
+        chosen, notes = resolve_roles(list(layout.signals), _given(roles, aliases), path=path)
+        include = layout.columns_for(chosen.values())
+        types = {layout.signals[n]: pa.float64() for n in chosen.values()}
+        tab = _read_table(path, d, include, types, strings=False)
+        warnings += _junk_warning(path, d, tab.invalid)
+        times = _times(path, tab.table, layout, opts, warnings)
+        raws = []
+        for role, name in chosen.items():
+            col = layout.signals[name]
+            q = layout.quality_of.get(name)
+            raws.append(hist.RawSignal(
+                role, name, times, tab.table.column(col),
+                tab.table.column(q) if q else None, layout.units.get(name)))
+    else:
+        assert layout.tag is not None and layout.value is not None
+        include = layout.columns_for(())
+        types = {layout.tag: pa.dictionary(pa.int32(), pa.string()),
+                 layout.value: pa.float64()}
+        tab = _read_table(path, d, include, types, strings=False)
+        warnings += _junk_warning(path, d, tab.invalid)
+        table = tab.table
+        tagcol = table.column(layout.tag)
+        tags = [t for t in pc.unique(tagcol).to_pylist() if t is not None]
+        chosen, notes = resolve_roles([str(t) for t in tags], roles, path=path)
+        if layout.time is None and not opts.sample_time:
+            raise ReaderError(f"{path}: no time column in the long export; give --time-column")
+        raws = []
+        for role, name in chosen.items():
+            sub = table.filter(pc.equal(tagcol.cast(pa.string()), name))
+            times = _times(path, sub, layout, opts, warnings if role == "u" else [])
+            unit = None
+            if layout.unit:
+                units = [u for u in pc.unique(sub.column(layout.unit)).to_pylist() if u]
+                unit = str(units[0]) if units else None
+            raws.append(hist.RawSignal(
+                role, name, times, sub.column(layout.value),
+                sub.column(layout.quality) if layout.quality else None, unit,
+                empty_is_bad=True))
+    warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
+    return hist.assemble(
+        path, "csv", raws, timezone=opts.timezone,
+        details=_details(d, layout, tab.table.num_rows), warnings=warnings,
+        sha256=file_sha256(path),
+    )
 
 
 def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
-    table = _table(path)
-    tname, t, _ = _time(path, table, opts)
-    out = []
-    for c in table.column_names:
-        if c == tname:
-            continue
-        dt = float(np.median(np.diff(t))) if t.size > 1 else None
-        out.append(SignalSummary(c, str(table.column(c).type), table.num_rows,
-                                 float(t[0]) if t.size else None,
-                                 float(t[-1]) if t.size else None, dt))
-    return out
+    """Every column (wide) or tag (long) of a CSV export, with count, first/last time and
+    median interval of its valid samples."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    d = dialect(path)
+    layout = _layout(path, d, opts)
+    if layout.kind == "wide":
+        types = {col: pa.float64() for col in layout.signals.values()}
+        tab = _read_table(path, d, None, types, strings=False)
+        times = _times(path, tab.table, layout, opts, [])
+        items = []
+        for name, col in layout.signals.items():
+            q = layout.quality_of.get(name)
+            arr = tab.table.column(col)
+            items.append((name, "column", times, arr,
+                          tab.table.column(q) if q else None))
+    else:
+        assert layout.tag is not None and layout.value is not None
+        types = {layout.tag: pa.dictionary(pa.int32(), pa.string()),
+                 layout.value: pa.float64()}
+        tab = _read_table(path, d, layout.columns_for(()), types, strings=False)
+        table = tab.table
+        tagcol = table.column(layout.tag).cast(pa.string())
+        items = []
+        for tag in [t for t in pc.unique(tagcol).to_pylist() if t is not None]:
+            sub = table.filter(pc.equal(tagcol, tag))
+            times = _times(path, sub, layout, opts, [])
+            items.append((str(tag), "tag", times, sub.column(layout.value),
+                          sub.column(layout.quality) if layout.quality else None))
+    return hist.summaries(items, timezone=opts.timezone, path=path)

@@ -220,12 +220,17 @@ def detect_layout(
                       time_unit=_time_unit_from_name(time) if time else None)
     # wide
     rest = [n for n in names if n != time]
-    quality_cols: dict[str, str] = {}
+    quality_cols: dict[str, str] = {}  # value column -> its quality column
     plain = set(rest)
+    by_base = {split_unit(n)[0]: n for n in rest}
     for n in rest:
         m = _QUALITY_SUFFIX.match(n.strip())
-        if m and m.group("base") in plain and m.group("base") != n:
-            quality_cols[m.group("base")] = n
+        if not m or m.group("base") == n:
+            continue
+        base = m.group("base")
+        col = base if base in plain else by_base.get(base)
+        if col is not None and col != n:
+            quality_cols[col] = n
     if quality_column is not None:
         quality_cols = {n: quality_column for n in rest if n != quality_column}
     qset = set(quality_cols.values())
@@ -337,16 +342,6 @@ def _days_from_civil(y: np.ndarray, m: np.ndarray, d: np.ndarray) -> np.ndarray:
     return era * 146097 + doe - 719468
 
 
-def _int_field(struct: Any, name: str, default: int = 0) -> np.ndarray:
-    import pyarrow as pa
-    import pyarrow.compute as pc
-
-    f = struct.field(name)
-    f = pc.if_else(pc.equal(f, ""), None, f)
-    out = pc.cast(f, pa.int64(), safe=False).fill_null(default)
-    return np.asarray(out.to_numpy(zero_copy_only=False), dtype=np.int64)
-
-
 def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) -> Times:
     """Parse strings of one style with a vectorised regex extraction."""
     import pyarrow as pa
@@ -355,7 +350,6 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
     groups = re.findall(r"\?P<(\w+)>", regex)
     st = pc.extract_regex(strings, regex)
     matched = np.asarray(st.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-    st = st.fill_null({g: "" for g in groups}) if False else st
     n = len(strings)
     notes: list[Warning_] = []
 
@@ -522,6 +516,17 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
                         .to_numpy(zero_copy_only=False), dtype=np.int64)
         return Times("relative", valid, seconds=np.where(valid, ns / _NS, np.nan),
                      style="duration")
+    if pa.types.is_time(t):  # a time of day: seconds since midnight, continuing past midnight
+        valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+        ns = np.asarray(pc.cast(arr, pa.time64("ns")).cast(pa.int64()).fill_null(0)
+                        .to_numpy(zero_copy_only=False), dtype=np.int64)
+        sec = ns / _NS
+        ok = np.flatnonzero(valid)
+        if ok.size > 1:
+            wraps = np.zeros(sec.size)
+            wraps[ok[1:]] = np.cumsum(np.diff(sec[ok]) < -43200) * 86400.0
+            sec = sec + wraps
+        return Times("relative", valid, seconds=np.where(valid, sec, np.nan), style="HH:MM:SS")
     if pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_decimal(t):
         valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
         if pa.types.is_integer(t):
@@ -842,26 +847,28 @@ def assemble(
     bad_q: dict[str, str] = {}
     for r in raws:
         warnings.extend(r.times.notes)
-        vals, keep, reasons = numeric_values(r.values, empty_is_bad=r.empty_is_bad)
-        n_rows = len(vals)
-        bad_t = ~r.times.valid
-        if bad_t.any():
-            ex = ", ".join(repr(e) for e in r.times.bad_examples[:2])
+        times, values, quality = r.times, r.values, r.quality
+        n_rows = len(times.valid)
+        if not times.valid.all():
+            # a row whose time cannot be read is reported once, as a bad time
+            ex = ", ".join(repr(e) for e in times.bad_examples[:2])
             warnings.append(Warning_(
                 "bad-timestamps-dropped",
-                f"{path}: {r.role} {r.name!r}: dropped {int(bad_t.sum())} of {n_rows} samples "
-                f"whose time cannot be read" + (f" (e.g. {ex})" if ex else ""),
+                f"{path}: {r.role} {r.name!r}: dropped {int((~times.valid).sum())} of {n_rows} "
+                f"samples whose time cannot be read" + (f" (e.g. {ex})" if ex else ""),
             ))
-        if r.quality is not None:
-            good, conv = quality_good(r.quality)
-            badq = keep & ~good & r.times.valid
+            ok = np.flatnonzero(times.valid)
+            times = times.take(ok)
+            values = values.take(ok)
+            quality = None if quality is None else quality.take(ok)
+        vals, keep, reasons = numeric_values(values, empty_is_bad=r.empty_is_bad)
+        if quality is not None:
+            good, conv = quality_good(quality)
+            badq = keep & ~good
             bad_q[r.role] = conv
             if badq.any():
                 reasons["bad quality"] += int(badq.sum())
             keep &= good
-        for k in list(reasons):  # a value with a bad time is reported once, as a bad time
-            pass
-        keep &= r.times.valid
         if reasons:
             ndrop = sum(reasons.values())
             warnings.append(Warning_(
@@ -870,13 +877,13 @@ def assemble(
                 f"({_fmt_reasons(reasons)})",
             ))
         idx = np.flatnonzero(keep)
-        if r.times.kind == "relative":
-            assert r.times.seconds is not None
-            tt = r.times.seconds[idx]
+        if times.kind == "relative":
+            assert times.seconds is not None
+            tt = times.seconds[idx]
         else:
-            assert r.times.ns is not None
-            tt = r.times.ns[idx]
-            if r.times.kind == "naive":
+            assert times.ns is not None
+            tt = times.ns[idx]
+            if times.kind == "naive":
                 if timezone:
                     tt, notes = localize(tt, timezone, path=path, name=r.name)
                     warnings.extend(notes)
