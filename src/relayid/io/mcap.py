@@ -167,7 +167,10 @@ class _Walker:
         return self.plan
 
     def _walk(self, tname: str, prefix: str, pos: int | None) -> int | None:
-        for fname, (kind, spec) in self._fields(tname):
+        fields = self._fields(tname)
+        if not fields and not self.ros1:  # ROS 2: an empty struct holds one dummy uint8
+            return None if pos is None else pos + 1
+        for fname, (kind, spec) in fields:
             pos = self._node(int(kind), spec, prefix + fname, pos)
         return pos
 
@@ -317,6 +320,7 @@ class _Decoded:
     ok: dict[str, np.ndarray]
     failed: int = 0  # payloads that could not be decoded at all
     reason: str = ""
+    mismatch: int = 0  # payloads longer than their definition says (definition does not fit)
 
 
 class _Decoder:
@@ -431,11 +435,12 @@ class _RosDecoder(_Decoder):
                 sub[np.flatnonzero(match)] = got == val
                 match &= sub
             idx = r[match]
+            res.mismatch += int(np.count_nonzero(lens[idx] - plan.end > 8))
             for w in wanted:
                 leaf = plan.leaves.get(w)
                 if leaf is None or leaf[1] is None:
                     continue
-                prim, off = leaf
+                prim, off = leaf[0], int(leaf[1])
                 dt = np.dtype(bo + _PRIMS[prim][0])
                 values[w][idx] = _gather(buf, starts[idx], off, dt)
                 ok[w][idx] = True
@@ -452,7 +457,7 @@ class _RosDecoder(_Decoder):
                 leaf = plan.leaves.get(w)
                 if leaf is None or leaf[1] is None:
                     continue
-                prim, off = leaf
+                prim, off = leaf[0], int(leaf[1])
                 dt = np.dtype(("<" if little else ">") + _PRIMS[prim][0])
                 values[w][s] = np.frombuffer(payloads[s], dtype=dt, count=1, offset=off)[0]
                 ok[w][s] = True
@@ -557,6 +562,7 @@ def _pb_fields(buf: bytes) -> Iterable[tuple[int, int, Any]]:
     """(field number, wire type, value) of one serialized message (value bytes for LEN)."""
     pos = 0
     n = len(buf)
+    v: Any
     while pos < n:
         key, pos = _pb_varint(buf, pos)
         num, wt = key >> 3, key & 7
@@ -678,16 +684,19 @@ class _ProtobufDecoder(_Decoder):
             types.setdefault(k, "protobuf number")
         return types
 
-    def _flat(self, buf: bytes, t: str, prefix: str, out: dict[str, float], cap: int | None) -> None:
+    def _flat(
+        self, buf: bytes, t: str, prefix: str, out: dict[str, float], cap: int | None
+    ) -> None:
         fields = self.types.get(t, {})
         counts: dict[int, int] = {}
         for f in fields.values():  # proto3: absent scalars are zero
             if f.type in _PB_NAMES and not f.repeated:
                 out.setdefault(prefix + f.name, 0.0)
         for num, wt, v in _pb_fields(buf):
-            f = fields.get(num)
-            if f is None:
+            fd = fields.get(num)
+            if fd is None:
                 continue
+            f = fd
             path = prefix + f.name
             if f.type == 11:
                 if f.repeated:
@@ -898,9 +907,7 @@ def _lookup(
                 f"{path}: topic {best} ({info.msgtype}) has no numeric field; numeric signals:"
                 f" {_short([n for n in names if n in _canon(topics)])}"
             )
-    raise SignalNotFoundError(
-        f"{path}: no signal {name!r}; it has: {_short(list(_canon(topics)))}"
-    )
+    raise SignalNotFoundError(f"{path}: no signal {name!r}; it has: {_short(list(_canon(topics)))}")
 
 
 def _canon(topics: Mapping[str, _TopicInfo]) -> list[str]:
@@ -924,9 +931,8 @@ def _no_signals_error(path: str, topics: Mapping[str, _TopicInfo]) -> ReaderErro
         return ReaderError(f"{path}: {errs[0]}{more}")
     if not topics:
         return ReaderError(f"{path}: the recording has no topics")
-    return SignalNotFoundError(
-        f"{path}: no topic has a numeric field ({', '.join(f'{t} ({i.msgtype})' for t, i in topics.items())})"
-    )
+    listing = ", ".join(f"{t} ({i.msgtype})" for t, i in topics.items())
+    return SignalNotFoundError(f"{path}: no topic has a numeric field ({listing})")
 
 
 def _epoch_ns(t0: int) -> int:
@@ -934,7 +940,9 @@ def _epoch_ns(t0: int) -> int:
 
 
 def _to_datetime(ns: int) -> _dt.datetime:
-    return _dt.datetime(1970, 1, 1, tzinfo=_dt.timezone.utc) + _dt.timedelta(microseconds=ns // 1000)
+    return _dt.datetime(1970, 1, 1, tzinfo=_dt.timezone.utc) + _dt.timedelta(
+        microseconds=ns // 1000
+    )
 
 
 def _decode_topic(
@@ -942,7 +950,7 @@ def _decode_topic(
 ) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], int, int, str]:
     """{leaf: (t_ns int64, values)} sorted by time, messages read, undecodable, reason."""
     parts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {leaf: [] for leaf in leaves}
-    total = failed = 0
+    total = failed = mismatch = 0
     reason = ""
     for s, dec in info.decoders:
         payloads = s.payloads or []
@@ -960,6 +968,7 @@ def _decode_topic(
         res = dec.decode(payloads, wanted)
         failed += res.failed
         reason = reason or res.reason
+        mismatch += res.mismatch
         if hdr is not None:
             hok = res.ok[hdr[0]] & res.ok[hdr[1]]
             sec = np.where(hok, res.values[hdr[0]], 0).astype(np.int64)
@@ -981,6 +990,11 @@ def _decode_topic(
             order = np.argsort(t, kind="stable")
             t, v = t[order], v[order]
         out[leaf] = (t, v.astype(np.float64))
+    if mismatch:
+        reason = (reason + "; " if reason else "") + (
+            f"{mismatch} messages are longer than the message definition in the file says, so the"
+            " definition may not be the one they were written with"
+        )
     return out, total, failed, reason
 
 
@@ -1054,6 +1068,8 @@ def build_recording(
         decoded[topic], counts[topic], failed, reason = _decode_topic(
             info, leaves, time_source, path
         )
+        if reason and not failed:
+            warns.append(Warning_("definition-mismatch", f"{path}: {topic}: {reason}"))
         if failed:
             warns.append(
                 Warning_(
@@ -1074,7 +1090,7 @@ def build_recording(
                 )
     warns += _completeness(scan, sorted(need), counts, path)
     firsts = []
-    for role, (topic, leaf) in targets.items():
+    for topic, leaf in targets.values():
         t, _v = decoded[topic][leaf]
         if t.size == 0:
             if scan.truncated:
@@ -1147,9 +1163,9 @@ def build_summaries(path: str, opts: Any, scan: Scan) -> list[Any]:
     epoch = _epoch_ns(min(starts)) if starts else 0
     out = []
     for topic, info in topics.items():
-        t = times.get(topic)
-        if t is None:
+        if topic not in times:
             continue
+        t = times[topic]
         ts = (t - epoch) / 1e9
         med = float(np.median(np.diff(ts))) if ts.size > 1 else None
         for leaf, typ in info.leaves.items():

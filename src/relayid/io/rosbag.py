@@ -1,7 +1,614 @@
-"""rosbag reader (to be written)."""
+"""ROS bag readers: ROS 1 ``.bag`` files and ROS 2 bags (directories or single storage files).
+
+The registry maps both ``"ros2bag"`` and ``"rosbag1"`` to this module.
+
+* ROS 1 (``#ROSBAG V2.0``): the records are parsed here (uncompressed, ``lz4`` and ``bz2``
+  chunks), so that a truncated or unindexed bag still yields the messages before the damage; the
+  expected counts come from the chunk-info records of the index.  Message definitions come from
+  the connection records (custom types included).
+* ROS 2: a directory with ``metadata.yaml`` (split files, ``sqlite3`` and ``mcap`` storage,
+  zstd file or message compression), or a single ``.db3``/``.mcap`` storage file.  The storage
+  files are opened directly -- not through ``rosbags``' ``AnyReader``, which can yield 0 of the
+  messages of a bag directory when its QoS matching disagrees with what rosbag2 wrote -- and the
+  counts read are compared with ``metadata.yaml``.  Types without an embedded definition are
+  taken from the standard ROS 2 definitions.
+
+Decoding (bulk, from the message definitions) is shared with :mod:`relayid.io.mcap`.
+"""
 
 from __future__ import annotations
 
+import bz2
+import os
+import struct
+import tempfile
+from collections.abc import Mapping
+from typing import Any
 
+from ..errors import ReaderError
+from ..records import Recording, Warning_
+from .mcap import (
+    MCAP_MAGIC,
+    Scan,
+    Stream,
+    build_recording,
+    build_summaries,
+    mcap_summary,
+    scan_mcap,
+)
+
+__all__ = [
+    "sniff_ros2bag",
+    "sniff_rosbag1",
+    "read_ros2bag",
+    "read_rosbag1",
+    "list_signals_ros2bag",
+    "list_signals_rosbag1",
+    "sniff",
+    "read",
+    "list_signals",
+]
+
+ROSBAG1_MAGIC = b"#ROSBAG V2.0\n"
+SQLITE_MAGIC = b"SQLite format 3\x00"
+
+# ---------------------------------------------------------------------------------------------
+# ROS 1
+# ---------------------------------------------------------------------------------------------
+
+_U32 = struct.Struct("<I")
+_OP_MSG, _OP_BAGHDR, _OP_INDEX, _OP_CHUNK, _OP_CHUNKINFO, _OP_CONN = 2, 3, 4, 5, 6, 7
+
+
+class _Cut(Exception):
+    """A record runs past the end of the data."""
+
+
+def _fields(buf: Any, pos: int, end: int) -> dict[str, bytes]:
+    out: dict[str, bytes] = {}
+    u32 = _U32.unpack_from
+    while pos + 4 <= end:
+        (n,) = u32(buf, pos)
+        pos += 4
+        if pos + n > end:
+            raise _Cut
+        f = bytes(buf[pos : pos + n])
+        pos += n
+        k, sep, v = f.partition(b"=")
+        if sep:
+            out[k.decode("ascii", "replace")] = v
+    return out
+
+
+def _ros2_name(msgtype: str) -> str:
+    """``pkg/Type`` -> ``pkg/msg/Type`` (rosbags' type names)."""
+    parts = msgtype.split("/")
+    return f"{parts[0]}/msg/{parts[-1]}" if len(parts) == 2 else msgtype
+
+
+class _Bag1:
+    def __init__(self, path: str, keep: set[str] | None, keep_first: bool) -> None:
+        self.path = path
+        self.keep = keep
+        self.keep_first = keep_first
+        self.conns: dict[int, Stream] = {}
+        self.expected: dict[int, int] = {}
+        self.warnings: list[Warning_] = []
+        self.orphans = 0
+        self.chunks = 0
+
+    def conn(self, hdr: dict[str, bytes], data: Any) -> None:
+        cid = _U32.unpack_from(hdr["conn"])[0]
+        if cid in self.conns:
+            return
+        ch = _fields(data, 0, len(data))
+        topic = (ch.get("topic") or hdr.get("topic") or b"").decode("utf-8", "replace")
+        mtype = _ros2_name(ch.get("type", b"").decode("utf-8", "replace"))
+        msgdef = ch.get("message_definition", b"")
+        s = Stream(topic, mtype, "ros1", "ros1msg", msgdef)
+        if self.keep is None or topic in self.keep:
+            s.payloads = []
+        self.conns[cid] = s
+
+    def records(self, buf: Any, pos: int, end: int, *, top: bool) -> bool:
+        """Walk records of ``buf[pos:end]``; True when cut short."""
+        u32 = _U32.unpack_from
+        conns = self.conns
+        while pos < end:
+            if pos + 4 > end:
+                return True
+            (hlen,) = u32(buf, pos)
+            hs = pos + 4
+            he = hs + hlen
+            if he + 4 > end:
+                return True
+            (dlen,) = u32(buf, he)
+            ds = he + 4
+            de = ds + dlen
+            try:
+                hdr = _fields(buf, hs, he)
+            except _Cut:
+                return True
+            op = hdr.get("op", b"\xff")[0]
+            if de > end:
+                if op == _OP_CHUNK and hdr.get("compression") == b"none":
+                    self.chunks += 1
+                    self.records(buf, ds, end, top=False)  # the complete records of a cut chunk
+                return True
+            if op == _OP_MSG:
+                cid = u32(hdr["conn"])[0]
+                s = conns.get(cid)
+                if s is None:
+                    self.orphans += 1
+                else:
+                    sec, nsec = struct.unpack("<II", hdr["time"])
+                    s.count += 1
+                    s.times.append(sec * 1_000_000_000 + nsec)
+                    if s.payloads is not None:
+                        s.payloads.append(buf[ds:de])
+                    elif s.first is None and self.keep_first:
+                        s.first = bytes(buf[ds:de])
+            elif op == _OP_CHUNK:
+                self.chunk(hdr, buf, ds, de)
+            elif op == _OP_CONN:
+                self.conn(hdr, buf[ds:de])
+            elif op == _OP_CHUNKINFO and top:
+                self.chunkinfo(buf, ds, de)
+            pos = de
+        return False
+
+    def chunk(self, hdr: dict[str, bytes], buf: Any, ds: int, de: int) -> None:
+        self.chunks += 1
+        comp = hdr.get("compression", b"none").decode("ascii", "replace")
+        raw = buf[ds:de]
+        try:
+            if comp == "none":
+                data = raw
+            elif comp == "bz2":
+                data = bz2.decompress(raw)
+            elif comp == "lz4":
+                import lz4.frame
+
+                data = lz4.frame.decompress(raw)
+            else:
+                self.warnings.append(
+                    Warning_("unreadable-chunk", f"{self.path}: chunk compression {comp!r}")
+                )
+                return
+        except Exception as err:
+            self.warnings.append(
+                Warning_(
+                    "corrupt-chunk",
+                    f"{self.path}: a {comp} chunk could not be decompressed ({err})",
+                )
+            )
+            return
+        if self.records(data, 0, len(data), top=False):
+            self.warnings.append(Warning_("corrupt-chunk", f"{self.path}: a chunk is cut short"))
+
+    def chunkinfo(self, buf: Any, ds: int, de: int) -> None:
+        for p in range(ds, de - 7, 8):
+            cid, n = struct.unpack_from("<II", buf, p)
+            self.expected[cid] = self.expected.get(cid, 0) + n
+
+
+def _bag1_bytes(path: str) -> bytes:
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as err:
+        raise ReaderError(f"{path}: cannot open ({err.strerror or err})") from err
+    if not data:
+        raise ReaderError(f"{path}: the file is empty")
+    if data[:13] != ROSBAG1_MAGIC:
+        if data.startswith(b"#ROSBAG V1"):
+            raise ReaderError(f"{path}: ROS bag format 1.x is not supported (only V2.0)")
+        raise ReaderError(f"{path}: not a ROS 1 bag (no '#ROSBAG V2.0' at the start)")
+    return data
+
+
+def _index_pos(data: bytes, path: str) -> int:
+    try:
+        (hlen,) = _U32.unpack_from(data, 13)
+        hdr = _fields(data, 17, 17 + hlen)
+        if hdr.get("op", b"\xff")[0] != _OP_BAGHDR:
+            raise ReaderError(f"{path}: the ROS bag header record is missing")
+        return int(struct.unpack("<Q", hdr["index_pos"])[0])
+    except (struct.error, KeyError, IndexError, _Cut) as err:
+        raise ReaderError(f"{path}: the ROS bag header is damaged or cut short") from err
+
+
+def scan_rosbag1(
+    path: str, keep: set[str] | None, *, keep_first: bool = False, index_only: bool = False
+) -> Scan:
+    """One pass over a ROS 1 bag: connections, log times, payloads of the ``keep`` topics and
+    the per-connection counts of the index."""
+    data = _bag1_bytes(path)
+    size = len(data)
+    index_pos = _index_pos(data, path)
+    bag = _Bag1(path, keep, keep_first)
+    indexed = 0 < index_pos <= size
+    try:
+        if indexed:  # connections and chunk infos first, so that every message finds its topic
+            cut_index = bag.records(data, index_pos, size, top=True)
+            if cut_index:
+                indexed = False
+        if index_only and indexed:
+            cut = False
+        else:
+            start = 13 + 4 + _U32.unpack_from(data, 13)[0]
+            start += 4 + _U32.unpack_from(data, start)[0]  # the padded bag header data
+            cut = bag.records(data, start, index_pos if indexed else size, top=False)
+    except (struct.error, KeyError, IndexError) as err:
+        raise ReaderError(f"{path}: corrupt ROS bag record ({err})") from err
+    warns = list(bag.warnings)
+    truncated = cut or not indexed
+    if truncated:
+        n = sum(s.count for s in bag.conns.values())
+        why = (
+            "cut short"
+            if index_pos > size or cut
+            else "not indexed (the recording was interrupted?)"
+        )
+        warns.insert(
+            0,
+            Warning_(
+                "truncated-file",
+                f"{path}: the bag is {why}; read the {n} messages before the damage",
+            ),
+        )
+    expected: dict[str, int] | None = None
+    if indexed:
+        expected = {}
+        for cid, n in bag.expected.items():
+            topic = bag.conns[cid].topic if cid in bag.conns else f"<connection {cid}>"
+            expected[topic] = expected.get(topic, 0) + n
+        if index_only:
+            for cid, s in bag.conns.items():
+                s.count = bag.expected.get(cid, 0)
+    return Scan(list(bag.conns.values()), expected, warns, truncated, {"chunks": bag.chunks})
+
+
+def sniff_rosbag1(path: str) -> bool:
+    """True when ``path`` is a file starting with ``#ROSBAG V2.0``."""
+    try:
+        if not os.path.isfile(path):
+            return False
+        with open(path, "rb") as f:
+            return f.read(13) == ROSBAG1_MAGIC
+    except OSError:
+        return False
+
+
+def read_rosbag1(path: str, roles: Mapping[str, str | None], opts: Any) -> Recording:
+    """Read the ``u``/``y``/``sp`` signals of a ROS 1 bag.
+
+    Raises
+    ------
+    ReaderError, TruncatedFileError, SignalNotFoundError
+    """
+    path = os.fspath(path)
+
+    def catalog() -> Scan:
+        scan = scan_rosbag1(path, set(), index_only=True)
+        if scan.truncated:  # no usable index: scan the data for the connections
+            scan = scan_rosbag1(path, set(), keep_first=True)
+        return scan
+
+    def load(need: set[str]) -> Scan:
+        return scan_rosbag1(path, need)
+
+    return build_recording(path, "rosbag1", roles, opts, catalog, load)
+
+
+def list_signals_rosbag1(path: str, opts: Any) -> list[Any]:
+    """Every numeric signal of a ROS 1 bag, with count, first/last time and median interval."""
+    path = os.fspath(path)
+    header = (getattr(opts, "time_source", "log") or "log") == "header"
+    scan = scan_rosbag1(path, None if header else set(), keep_first=True)
+    _firsts(scan)
+    return build_summaries(path, opts, scan)
+
+
+def _firsts(scan: Scan) -> None:
+    for s in scan.streams:
+        if s.first is None and s.payloads:
+            s.first = bytes(s.payloads[0])
+
+
+# ---------------------------------------------------------------------------------------------
+# ROS 2
+# ---------------------------------------------------------------------------------------------
+
+
+def _bag_dir(path: str) -> str | None:
+    """The bag directory of ``path`` (a directory, or its metadata.yaml), else None."""
+    if os.path.isdir(path):
+        return path
+    if os.path.basename(path) == "metadata.yaml" and os.path.isfile(path):
+        return os.path.dirname(path) or "."
+    return None
+
+
+def _magic(path: str, n: int = 16) -> bytes:
+    with open(path, "rb") as f:
+        return f.read(n)
+
+
+def sniff_ros2bag(path: str) -> bool:
+    """True for a ROS 2 bag directory (``metadata.yaml``, or storage files), its
+    ``metadata.yaml``, or a rosbag2 SQLite storage file (``.db3``)."""
+    try:
+        d = _bag_dir(path)
+        if d is not None:
+            if os.path.isfile(os.path.join(d, "metadata.yaml")):
+                return True
+            names = os.listdir(d)
+            return any(n.endswith((".db3", ".mcap")) for n in names)
+        if os.path.isfile(path) and _magic(path) == SQLITE_MAGIC:
+            import sqlite3
+
+            con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+            try:
+                tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master")}
+            finally:
+                con.close()
+            return {"topics", "messages"} <= tables
+        return False
+    except Exception:
+        return False
+
+
+def _metadata(bagdir: str) -> dict[str, Any] | None:
+    mpath = os.path.join(bagdir, "metadata.yaml")
+    if not os.path.isfile(mpath):
+        return None
+    from ruamel.yaml import YAML
+
+    try:
+        with open(mpath, encoding="utf-8") as f:
+            doc = YAML(typ="safe", pure=True).load(f)
+        info = doc["rosbag2_bagfile_information"]
+        if not isinstance(info, dict):
+            raise TypeError("not a mapping")
+        return info
+    except Exception as err:
+        line = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ReaderError(f"{mpath}: not a rosbag2 metadata.yaml ({line})") from err
+
+
+def _sqlite_connect(path: str) -> Any:
+    import sqlite3
+
+    try:
+        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        con.execute("SELECT name FROM sqlite_master").fetchall()
+        return con
+    except sqlite3.Error:
+        pass
+    try:  # read-only directory and a WAL-mode database
+        con = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
+        con.execute("SELECT name FROM sqlite_master").fetchall()
+        return con
+    except sqlite3.Error as err:
+        raise ReaderError(f"{path}: not a readable SQLite database ({err})") from err
+
+
+def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_only: bool) -> Scan:
+    """The topics of one rosbag2 SQLite file, with their messages (``keep`` topics)."""
+    import sqlite3
+
+    con = _sqlite_connect(path)
+    try:
+        tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        if not {"topics", "messages"} <= tables:
+            raise ReaderError(f"{path}: not a rosbag2 SQLite storage file (no topics/messages)")
+        defs: dict[str, tuple[str, bytes]] = {}
+        if "message_definitions" in tables:
+            for t, enc, text in con.execute(
+                "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions"
+            ):
+                defs[t] = (enc, (text or "").encode())
+        streams: dict[int, Stream] = {}
+        for tid, name, mtype, ser in con.execute(
+            "SELECT id, name, type, serialization_format FROM topics"
+        ):
+            enc, text = defs.get(mtype, ("", b""))
+            s = Stream(name, mtype, ser, enc if enc in ("ros2msg", "ros2idl") else "", text)
+            if keep is None or name in keep:
+                s.payloads = []
+            streams[tid] = s
+        for tid, n in con.execute("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"):
+            if tid in streams:
+                streams[tid].count = n
+        if not counts_only:
+            kept = [tid for tid, s in streams.items() if s.payloads is not None]
+            for tid, s in streams.items():
+                if s.payloads is None:
+                    s.times = [
+                        r[0]
+                        for r in con.execute(
+                            "SELECT timestamp FROM messages WHERE topic_id=? ORDER BY timestamp",
+                            (tid,),
+                        )
+                    ]
+                    if keep_first:
+                        row = con.execute(
+                            "SELECT data FROM messages WHERE topic_id=? LIMIT 1", (tid,)
+                        ).fetchone()
+                        s.first = bytes(row[0]) if row else None
+            for tid in kept:
+                rows = con.execute(
+                    "SELECT timestamp, data FROM messages WHERE topic_id=? ORDER BY timestamp",
+                    (tid,),
+                ).fetchall()
+                streams[tid].times = [r[0] for r in rows]
+                streams[tid].payloads = [r[1] for r in rows]
+                streams[tid].first = bytes(rows[0][1]) if rows else None
+    except sqlite3.Error as err:
+        raise ReaderError(f"{path}: the SQLite storage is damaged or cut short ({err})") from err
+    finally:
+        con.close()
+    expected = {s.topic: s.count for s in streams.values()}
+    return Scan(list(streams.values()), expected)
+
+
+def _decompress_zstd(data: bytes, path: str) -> bytes:
+    try:
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+    except Exception as err:
+        raise ReaderError(f"{path}: cannot decompress the zstd storage file ({err})") from err
+
+
+def _scan_storage(fpath: str, keep: set[str] | None, *, keep_first: bool, catalog: bool) -> Scan:
+    """One storage file of a ROS 2 bag (``.db3``, ``.mcap``, or either compressed ``.zstd``)."""
+    try:
+        head = _magic(fpath)
+    except OSError as err:
+        raise ReaderError(f"{fpath}: cannot open ({err.strerror or err})") from err
+    if head[:4] == b"\x28\xb5\x2f\xfd":  # zstd file compression
+        with open(fpath, "rb") as f:
+            data = _decompress_zstd(f.read(), fpath)
+        if data[:8] == MCAP_MAGIC:
+            return (catalog and mcap_summary(fpath, data)) or scan_mcap(
+                fpath, keep, keep_first=keep_first, data=data
+            )
+        with tempfile.TemporaryDirectory() as tmp:
+            tpath = os.path.join(tmp, "storage.db3")
+            with open(tpath, "wb") as f:
+                f.write(data)
+            return scan_sqlite(tpath, keep, keep_first=keep_first, counts_only=catalog)
+    if head[:8] == MCAP_MAGIC:
+        if catalog:
+            summ = mcap_summary(fpath)
+            if summ is not None:
+                return summ
+        return scan_mcap(fpath, keep, keep_first=keep_first)
+    if head == SQLITE_MAGIC:
+        return scan_sqlite(fpath, keep, keep_first=keep_first, counts_only=catalog)
+    if not head:
+        raise ReaderError(f"{fpath}: the storage file is empty")
+    raise ReaderError(f"{fpath}: not a rosbag2 storage file (neither SQLite nor MCAP)")
+
+
+def scan_ros2bag(
+    path: str, keep: set[str] | None, *, keep_first: bool = False, catalog: bool = False
+) -> Scan:
+    """All storage files of a ROS 2 bag (directory) or one storage file, merged."""
+    bagdir = _bag_dir(path)
+    if bagdir is None:
+        if not os.path.exists(path):
+            raise ReaderError(f"{path}: no such file or directory")
+        scan = _scan_storage(path, keep, keep_first=keep_first, catalog=catalog)
+        scan.details.setdefault("storage_files", 1)
+        return scan
+    meta = _metadata(bagdir)
+    warns: list[Warning_] = []
+    if meta is not None:
+        rel = [str(p) for p in (meta.get("relative_file_paths") or [])]
+        if not rel:
+            rel = [str(f.get("path")) for f in (meta.get("files") or []) if isinstance(f, dict)]
+    else:
+        rel = sorted(n for n in os.listdir(bagdir) if n.endswith((".db3", ".mcap", ".zstd")))
+        warns.append(
+            Warning_(
+                "no-metadata",
+                f"{bagdir}: no metadata.yaml; read the storage files {', '.join(rel) or '(none)'}"
+                " without counts to compare with",
+            )
+        )
+    if not rel and meta is None:
+        raise ReaderError(f"{bagdir}: no metadata.yaml and no storage files")
+    comp_mode = str((meta or {}).get("compression_mode") or "").lower()
+    streams: list[Stream] = []
+    file_expected: dict[str, int] = {}
+    truncated = False
+    for name in rel:
+        fpath = os.path.join(bagdir, name)
+        if not os.path.exists(fpath) and os.path.exists(fpath + ".zstd"):
+            fpath += ".zstd"
+        if not os.path.exists(fpath):
+            warns.append(
+                Warning_(
+                    "missing-file",
+                    f"{bagdir}: storage file {name} listed in metadata.yaml is missing",
+                )
+            )
+            continue
+        scan = _scan_storage(fpath, keep, keep_first=keep_first, catalog=catalog)
+        streams += scan.streams
+        warns += scan.warnings
+        truncated = truncated or scan.truncated
+        for t, n in (scan.expected or {}).items():
+            file_expected[t] = file_expected.get(t, 0) + n
+    if comp_mode == "message":
+        for s in streams:
+            if s.payloads:
+                s.payloads = [_decompress_zstd(bytes(p), path) for p in s.payloads]
+            if s.first is not None:
+                s.first = _decompress_zstd(s.first, path)
+    expected = dict(file_expected)
+    if meta is not None:
+        meta_counts: dict[str, int] = {}
+        types: dict[str, tuple[str, str]] = {}
+        for entry in meta.get("topics_with_message_count") or []:
+            tm = entry.get("topic_metadata") or {}
+            t = str(tm.get("name"))
+            meta_counts[t] = meta_counts.get(t, 0) + int(entry.get("message_count") or 0)
+            types[t] = (str(tm.get("type", "")), str(tm.get("serialization_format", "cdr")))
+        for t, n in meta_counts.items():
+            expected[t] = max(n, expected.get(t, 0))
+        known = {s.topic for s in streams}
+        for t, (mtype, ser) in types.items():  # topics only metadata.yaml knows about
+            if t not in known:
+                streams.append(Stream(t, mtype, ser, "", b""))
+    details = {
+        "storage_files": len(rel),
+        "storage": str((meta or {}).get("storage_identifier") or ""),
+    }
+    return Scan(streams, expected, warns, truncated, details)
+
+
+def read_ros2bag(path: str, roles: Mapping[str, str | None], opts: Any) -> Recording:
+    """Read the ``u``/``y``/``sp`` signals of a ROS 2 bag directory or storage file.
+
+    Raises
+    ------
+    ReaderError, TruncatedFileError, SignalNotFoundError
+    """
+    path = os.fspath(path)
+
+    def catalog() -> Scan:
+        return scan_ros2bag(path, set(), catalog=True)
+
+    def load(need: set[str]) -> Scan:
+        return scan_ros2bag(path, need)
+
+    return build_recording(path, "ros2bag", roles, opts, catalog, load)
+
+
+def list_signals_ros2bag(path: str, opts: Any) -> list[Any]:
+    """Every numeric signal of a ROS 2 bag, with count, first/last time and median interval."""
+    path = os.fspath(path)
+    header = (getattr(opts, "time_source", "log") or "log") == "header"
+    scan = scan_ros2bag(path, None if header else set(), keep_first=True)
+    _firsts(scan)
+    return build_summaries(path, opts, scan)
+
+
+# plain names, for callers that use the module directly
 def sniff(path: str) -> bool:
-    return False
+    """Either kind of ROS bag."""
+    return sniff_ros2bag(path) or sniff_rosbag1(path)
+
+
+def read(path: str, roles: Mapping[str, str | None], opts: Any) -> Recording:
+    """Either kind of ROS bag, by content."""
+    return (read_rosbag1 if sniff_rosbag1(path) else read_ros2bag)(path, roles, opts)
+
+
+def list_signals(path: str, opts: Any) -> list[Any]:
+    """Either kind of ROS bag, by content."""
+    return (list_signals_rosbag1 if sniff_rosbag1(path) else list_signals_ros2bag)(path, opts)
