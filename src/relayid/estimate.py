@@ -22,6 +22,7 @@ import numpy as np
 from .records import Estimate, Recording, RelayTest, Signal
 
 __all__ = [
+    "area_windows",
     "integrate_linear",
     "integrate_step",
     "PeriodValues",
@@ -61,19 +62,75 @@ class PeriodValues:
 
     start: np.ndarray  # [s]
     length: np.ndarray  # [s]
-    int_y: np.ndarray  # [y*s] int (y - y0) dt
+    int_y: np.ndarray  # [y*s] int (y - y0) dt over the period's area window (NaN: none)
     int_u: np.ndarray  # [u*s] int (u - u0) dt
     half_p2p: np.ndarray  # [y] a of each period
     e_mid: np.ndarray  # [y] middle of the e oscillation (delta_a of each period)
 
 
+def area_windows(rec: Recording, test: RelayTest) -> list[tuple[float, float] | None]:
+    """Integration windows of the area ratio, one whole period each.
+
+    A window runs from one upward (for a reverse-acting loop) crossing of a fixed level ``L`` by
+    ``y`` to the next, where ``L`` lies halfway between the extremum of ``y`` after a rising
+    switch of ``u`` and the level at which ``u`` switches back.  There ``u`` has been constant for
+    longer than the dead time, and ``y`` is the same at both ends, so the boundary terms of
+    ``int y = Kp int u + ...`` (``tau [y]_A^B`` for a lag, ``int_{A-D}^A u - int_{B-D}^B u`` for
+    the delay) vanish even when a digital relay switches at a different sub-sample phase in each
+    cycle.  Windows rising-switch to rising-switch do not have this property: at a 10 ms scan the
+    sampling jitter alone moves Example 1's Kp by 2 % over 15 periods.
+
+    Returns one ``(start, end)`` per settled period, or None for a period whose closing
+    crossing is not in the data (the test ended first); such a period is left out of the
+    area ratio rather than integrated over a window of another kind.  Without any crossing
+    (a waveform with no quiet stretch) every window is the switch-to-switch period.
+    """
+    y = rec.y
+    s = test.action
+    ups = np.asarray(test.switches_up)
+    downs = np.asarray(test.switches_down)
+    # per rising switch: the extremum after it and the y level at the following falling switch
+    cyc = []
+    for r in ups:
+        nxt = downs[downs > r]
+        if not nxt.size:
+            continue
+        f = float(nxt[0])
+        seg = y.window(r, f)
+        if seg.t.size < 4:
+            continue
+        k = int(np.argmin(s * seg.values))
+        cyc.append((float(r), f, seg, k))
+    if not cyc:
+        return [(p.start, p.end) for p in test.periods]
+    L = float(np.median([0.5 * (seg.values[k] + seg.values[-1]) for _, _, seg, k in cyc]))
+    cross: dict[float, float] = {}
+    for r, _f, seg, k in cyc:
+        z = s * (seg.values[k:] - L)
+        j = np.nonzero((z[:-1] < 0) & (z[1:] >= 0))[0]
+        if j.size:
+            i = k + int(j[0])
+            t1, t2, z1, z2 = seg.t[i], seg.t[i + 1], z[j[0]], z[j[0] + 1]
+            cross[r] = float(t1 + (0 - z1) / (z2 - z1) * (t2 - t1))
+    if not cross:
+        return [(p.start, p.end) for p in test.periods]
+    out: list[tuple[float, float] | None] = []
+    for p in test.periods:
+        a, b = cross.get(p.start), cross.get(p.end)
+        out.append((a, b) if a is not None and b is not None else None)
+    return out
+
+
 def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
-    """Integrals and amplitudes of each settled period of ``test``."""
+    """Integrals (over :func:`area_windows`) and amplitudes of each settled period."""
     u, y = rec.u, rec.y
     rows = []
-    for p in test.periods:
-        iy = integrate_linear(y.t, y.values - test.y0, p.start, p.end)
-        iu = integrate_step(u.t, u.values - test.u0, p.start, p.end)
+    for p, w in zip(test.periods, area_windows(rec, test), strict=True):
+        if w is None:
+            iy = iu = math.nan
+        else:
+            iy = integrate_linear(y.t, y.values - test.y0, w[0], w[1])
+            iu = integrate_step(u.t, u.values - test.u0, w[0], w[1])
         seg = y.window(p.start, p.end).values
         ymax, ymin = float(np.max(seg)), float(np.min(seg))
         ysp = _ysp_mean(rec, test, p.start, p.end)
@@ -108,7 +165,9 @@ def paper_estimates(rec: Recording, test: RelayTest, pv: PeriodValues | None = N
     pv = pv or period_values(rec, test)
     uu, yu = _units(rec)
     n = int(pv.length.size)
-    kp = float(np.sum(pv.int_y) / np.sum(pv.int_u)) if np.sum(pv.int_u) != 0 else math.nan
+    has = np.isfinite(pv.int_u)
+    su, sy = float(np.sum(pv.int_u[has])), float(np.sum(pv.int_y[has]))
+    kp = sy / su if su != 0 else math.nan
     a = float(np.mean(pv.half_p2p))
     da = float(np.mean(pv.e_mid))
     pu = float(np.mean(pv.length))
@@ -117,7 +176,7 @@ def paper_estimates(rec: Recording, test: RelayTest, pv: PeriodValues | None = N
     kp_df = test.action * da / denom if denom not in (0.0,) and math.isfinite(denom) else math.nan
     ku = 4 * test.h / (math.pi * a) if a > 0 else math.nan
     return {
-        "Kp": Estimate(kp, f"{yu}/{uu}", "area-ratio (Eq. 20)", n),
+        "Kp": Estimate(kp, f"{yu}/{uu}", "area-ratio (Eq. 20)", int(np.count_nonzero(has))),
         "Kp_df": Estimate(kp_df, f"{yu}/{uu}", "describing function (Eq. 18)", n),
         "Ku": Estimate(ku, f"{uu}/{yu}", "describing function 4h/(pi a) (Eq. 1)", n),
         "wu": Estimate(2 * math.pi / pu, "rad/s", "2 pi / Pu (Eq. 2)", n),

@@ -1,15 +1,31 @@
-"""Parquet historian exports (minimal wide-layout reader; the full reader replaces this)."""
+"""Parquet historian exports, wide or long, read with pyarrow.
+
+Only the needed columns are read.  For long exports only the row groups that can hold the
+wanted tags are read (their tag-column statistics are checked first, so a plant-wide export
+sorted by tag costs little more than the loop's own rows), one row group at a time, keeping
+only the wanted tags' rows -- peak memory stays near one row group plus the result.
+
+Warning codes as for CSV (see :mod:`relayid.io.csv`), without the junk lines.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from typing import Any
 
-from ..errors import ReaderError
-from ..records import Recording
-from . import ReadOptions, SignalSummary
+import numpy as np
+
+from ..errors import ReaderError, TruncatedFileError
+from ..records import Recording, Warning_
+from . import ReadOptions, SignalSummary, file_sha256
+from . import historian as hist
+from .roles import resolve_roles
+
+__all__ = ["sniff", "read", "list_signals"]
 
 
 def sniff(path: str) -> bool:
+    """True when the file starts with the Parquet magic ``PAR1`` (never raises)."""
     try:
         with open(path, "rb") as f:
             return f.read(4) == b"PAR1"
@@ -17,9 +33,300 @@ def sniff(path: str) -> bool:
         return False
 
 
+def _first_line(err: BaseException) -> str:
+    s = str(err).strip()
+    return s.splitlines()[0] if s else type(err).__name__
+
+
+def _open(path: str, tag: str | None = None) -> Any:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.ParquetFile(path, read_dictionary=[tag] if tag else None)
+    except (pa.ArrowException, OSError, ValueError) as err:
+        try:
+            with open(path, "rb") as f:
+                start = f.read(4)
+                f.seek(0, 2)
+                size = f.tell()
+                f.seek(max(0, size - 4))
+                end = f.read(4)
+        except OSError:
+            start = end = b""
+        if start == b"PAR1" and end != b"PAR1":
+            raise TruncatedFileError(
+                f"{path}: truncated Parquet file (no footer; the file ends after {size} bytes)"
+            ) from err
+        raise ReaderError(f"{path}: not a readable Parquet file ({_first_line(err)})") from err
+
+
+def _guard(path: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
+    """Call a pyarrow reading function; its errors become one-line ReaderErrors."""
+    import pyarrow as pa
+
+    try:
+        return fn(*args, **kwargs)
+    except (pa.ArrowException, OSError, ValueError) as err:
+        raise ReaderError(f"{path}: damaged Parquet file ({_first_line(err)})") from err
+
+
+def _layout(path: str, pf: Any, opts: ReadOptions) -> hist.Layout:
+    import pyarrow as pa
+
+    schema = pf.schema_arrow
+    time_like = {f.name: bool(pa.types.is_timestamp(f.type) or pa.types.is_date(f.type))
+                 for f in schema}
+    layout = hist.detect_layout(
+        path, schema.names, time_column=opts.time_column, tag_column=opts.tag_column,
+        value_column=opts.value_column, quality_column=opts.quality_column, time_like=time_like,
+    )
+    if layout.kind == "long":
+        assert layout.tag is not None
+        ttype = schema.field(layout.tag).type
+        if pa.types.is_dictionary(ttype):
+            ttype = ttype.value_type
+        if not (pa.types.is_string(ttype) or pa.types.is_large_string(ttype)
+                or pa.types.is_integer(ttype)):
+            raise ReaderError(f"{path}: tag column {layout.tag!r} has type {ttype}, not text")
+    return layout
+
+
+def _tag_strings(arr: Any) -> Any:
+    """A tag column chunk as strings (dictionary-decoded)."""
+    import pyarrow as pa
+
+    if pa.types.is_dictionary(arr.type):
+        arr = arr.dictionary_decode()
+    if not (pa.types.is_string(arr.type) or pa.types.is_large_string(arr.type)):
+        arr = arr.cast(pa.string())
+    return arr
+
+
+def _tag_mask(col: Any, wanted: Sequence[str]) -> Any:
+    """Boolean mask of the rows of ``col`` (ChunkedArray) whose tag is in ``wanted``."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    value_set = pa.array(list(wanted), type=pa.string())
+    chunks = []
+    for ch in col.chunks:
+        if pa.types.is_dictionary(ch.type):
+            dmask = pc.is_in(_tag_strings(ch.dictionary), value_set=value_set)
+            chunks.append(pc.fill_null(dmask.take(ch.indices), False))
+        else:
+            chunks.append(pc.fill_null(pc.is_in(_tag_strings(ch), value_set=value_set), False))
+    return pa.chunked_array(chunks, type=pa.bool_())
+
+
+def _rg_tag_range(pf: Any, rg: int, col_idx: int) -> tuple[Any, Any] | None:
+    st = pf.metadata.row_group(rg).column(col_idx).statistics
+    if st is None or not st.has_min_max:
+        return None
+    lo, hi = st.min, st.max
+    if isinstance(lo, bytes):
+        lo, hi = lo.decode("utf-8", "replace"), hi.decode("utf-8", "replace")
+    return lo, hi
+
+
+def _leaf_index(pf: Any, name: str) -> int:
+    md = pf.metadata
+    for j in range(md.num_columns):
+        if md.row_group(0).column(j).path_in_schema == name if md.num_row_groups else False:
+            return j
+    return -1
+
+
+def _all_tags(path: str, pf: Any, layout: hist.Layout) -> list[str]:
+    """Every tag of a long export: from the row-group statistics when each row group holds one
+    tag, else by reading the tag column alone."""
+    import pyarrow.compute as pc
+
+    assert layout.tag is not None
+    j = _leaf_index(pf, layout.tag)
+    ranges = [_rg_tag_range(pf, rg, j) if j >= 0 else None
+              for rg in range(pf.metadata.num_row_groups)]
+    if ranges and all(r is not None and r[0] == r[1] for r in ranges):
+        return list(dict.fromkeys(str(r[0]) for r in ranges if r is not None))
+    tags: dict[str, None] = {}
+    for rg in range(pf.metadata.num_row_groups):
+        col = _guard(path, pf.read_row_group, rg, columns=[layout.tag]).column(0)
+        for ch in col.chunks:
+            for t in pc.unique(_tag_strings(ch)).to_pylist():
+                if t is not None:
+                    tags.setdefault(str(t), None)
+    return list(tags)
+
+
+def _read_long(path: str, pf: Any, layout: hist.Layout, wanted: Sequence[str]) -> tuple[Any, int]:
+    """The rows of the ``wanted`` tags, reading only the row groups that can hold them.
+
+    Returns ``(table, row groups read)``.
+    """
+    import pyarrow as pa
+
+    assert layout.tag is not None
+    cols = layout.columns_for(())
+    j = _leaf_index(pf, layout.tag)
+    parts = []
+    n_read = 0
+    for rg in range(pf.metadata.num_row_groups):
+        rng = _rg_tag_range(pf, rg, j) if j >= 0 else None
+        if rng is not None and not any(rng[0] <= w <= rng[1] for w in wanted):
+            continue
+        n_read += 1
+        t = _guard(path, pf.read_row_group, rg, columns=cols)
+        mask = _tag_mask(t.column(layout.tag), wanted)
+        parts.append(t.filter(mask))
+    if not parts:
+        return pf.schema_arrow.empty_table().select(cols), 0
+    table = pa.concat_tables(parts, promote_options="permissive") if len(parts) > 1 else parts[0]
+    return table, n_read
+
+
+def _times(path: str, table: Any, layout: hist.Layout, opts: ReadOptions,
+           warnings: list[Warning_]) -> hist.Times:
+    if layout.time is not None:
+        if opts.sample_time:
+            warnings.append(Warning_(
+                "sample-time-ignored",
+                f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
+            ))
+        return hist.parse_times(table.column(layout.time), path=path, name=layout.time,
+                                unit=layout.time_unit)
+    if not opts.sample_time:
+        raise ReaderError(f"{path}: no time column; give --sample-time SECONDS or --time-column")
+    if opts.sample_time <= 0:
+        raise ReaderError(f"{path}: --sample-time must be positive, not {opts.sample_time}")
+    n = table.num_rows
+    return hist.Times("relative", np.ones(n, dtype=bool),
+                      seconds=np.arange(n, dtype=np.float64) * float(opts.sample_time),
+                      style=f"sample time {opts.sample_time} s")
+
+
+def _groups(tags: Any) -> tuple[list[str], list[np.ndarray]]:
+    """Tag names (in order of first appearance) and the row indices of each."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    col = tags.combine_chunks() if isinstance(tags, pa.ChunkedArray) else tags
+    if not pa.types.is_dictionary(col.type):
+        col = pc.dictionary_encode(_tag_strings(col))
+    codes = np.asarray(col.indices.fill_null(-1).to_numpy(zero_copy_only=False), dtype=np.int64)
+    names = _tag_strings(col.dictionary).to_pylist()
+    if codes.size == 0:
+        return [], []
+    if np.all(codes[1:] >= codes[:-1]):
+        order = np.arange(codes.size)
+    else:
+        order = np.argsort(codes, kind="stable")
+    sc = codes[order]
+    cuts = np.flatnonzero(np.diff(sc)) + 1
+    starts = np.concatenate(([0], cuts))
+    groups = np.split(order, cuts)
+    first_row = [int(g.min()) for g in groups]
+    out = [(first_row[k], str(names[sc[starts[k]]]), groups[k])
+           for k in range(len(groups)) if sc[starts[k]] >= 0]
+    out.sort()
+    return [n for _, n, _ in out], [g for _, _, g in out]
+
+
 def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recording:
-    raise ReaderError(f"{path}: the Parquet reader is not written yet")
+    """Read the ``u``/``y``/``sp`` signals of a Parquet export.
+
+    Raises
+    ------
+    TruncatedFileError
+        The file has no footer (cut short).
+    ReaderError
+        Not Parquet, damaged, no usable time column, a signal with no valid sample.
+    SignalNotFoundError
+        A named signal is absent, or ``u``/``y`` cannot be picked.
+    """
+    import pyarrow as pa
+
+    pf = _open(path)
+    layout = _layout(path, pf, opts)
+    warnings: list[Warning_] = []
+    details: dict[str, Any] = {"layout": layout.kind, "time_column": layout.time,
+                               "row_groups": pf.metadata.num_row_groups,
+                               "rows_in_file": pf.metadata.num_rows}
+    raws: list[hist.RawSignal] = []
+    if layout.kind == "wide":
+        aliases = {col: name for name, col in layout.signals.items()}
+        given = {r: (aliases.get(n, n) if n else None) for r, n in roles.items()}
+        chosen, notes = resolve_roles(list(layout.signals), given, path=path)
+        table = _guard(path, pf.read, columns=layout.columns_for(chosen.values()))
+        times = _times(path, table, layout, opts, warnings)
+        for role, name in chosen.items():
+            q = layout.quality_of.get(name)
+            raws.append(hist.RawSignal(role, name, times, table.column(layout.signals[name]),
+                                       table.column(q) if q else None, layout.units.get(name)))
+    else:
+        assert layout.tag is not None and layout.value is not None
+        pf = _open(path, layout.tag)
+        wanted = [n for n in roles.values() if n]
+        chosen = {}
+        notes = []
+        table = None
+        if roles.get("u") and roles.get("y"):
+            table, n_rg = _read_long(path, pf, layout, wanted)
+            found, _ = _groups(table.column(layout.tag))
+            if set(wanted) <= set(found):
+                chosen, notes = resolve_roles(found, roles, path=path)
+        if not chosen:  # pick names, or explain which are missing
+            chosen, notes = resolve_roles(_all_tags(path, pf, layout), roles, path=path)
+            table, n_rg = _read_long(path, pf, layout, list(chosen.values()))
+        assert table is not None
+        details.update(tag_column=layout.tag, value_column=layout.value,
+                       quality_column=layout.quality, row_groups_read=n_rg,
+                       rows_read=table.num_rows)
+        times_all = _times(path, table, layout, opts, warnings) if layout.time else None
+        names, groups = _groups(table.column(layout.tag))
+        idx_of = dict(zip(names, groups))
+        for role, name in chosen.items():
+            idx = idx_of.get(name, np.zeros(0, dtype=np.int64))
+            ia = pa.array(idx)
+            sub_times = (times_all.take(idx) if times_all is not None
+                         else _times(path, table.take(ia), layout, opts, warnings))
+            if times_all is not None and role == "u":
+                sub_times.notes = times_all.notes
+            unit = None
+            if layout.unit:
+                units = [u for u in table.column(layout.unit).take(ia).unique().to_pylist() if u]
+                unit = str(units[0]) if units else None
+            raws.append(hist.RawSignal(
+                role, name, sub_times, table.column(layout.value).take(ia),
+                table.column(layout.quality).take(ia) if layout.quality else None, unit,
+                empty_is_bad=True))
+    warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
+    return hist.assemble(path, "parquet", raws, timezone=opts.timezone, details=details,
+                         warnings=warnings, sha256=file_sha256(path))
 
 
 def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
-    raise ReaderError(f"{path}: the Parquet reader is not written yet")
+    """Every column (wide) or tag (long) with count, first/last time and median interval."""
+    import pyarrow as pa
+
+    pf = _open(path)
+    layout = _layout(path, pf, opts)
+    items = []
+    if layout.kind == "wide":
+        cols = layout.columns_for(layout.signals)
+        table = _guard(path, pf.read, columns=cols)
+        times = _times(path, table, layout, opts, [])
+        for name, col in layout.signals.items():
+            q = layout.quality_of.get(name)
+            items.append((name, str(pf.schema_arrow.field(col).type), times, table.column(col),
+                          table.column(q) if q else None))
+    else:
+        assert layout.tag is not None and layout.value is not None
+        pf = _open(path, layout.tag)
+        table = _guard(path, pf.read, columns=layout.columns_for(()))
+        times = _times(path, table, layout, opts, [])
+        names, groups = _groups(table.column(layout.tag))
+        for name, idx in zip(names, groups):
+            ia = pa.array(idx)
+            items.append((name, "tag", times.take(idx), table.column(layout.value).take(ia),
+                          table.column(layout.quality).take(ia) if layout.quality else None))
+    return hist.summaries(items, timezone=opts.timezone, path=path)
