@@ -77,8 +77,9 @@ def _epoch_ns(epoch: _dt.datetime) -> int:
     return (since // _dt.timedelta(microseconds=1)) * 1000
 
 
-def _time_array(t: np.ndarray, epoch: _dt.datetime | None, style: str, timezone: str | None,
-                fmt: str) -> Any:
+def _time_array(
+    t: np.ndarray, epoch: _dt.datetime | None, style: str, timezone: str | None, fmt: str
+) -> Any:
     """The time column for samples at ``t`` [s] in ``style``; None for ``"none"``."""
     import pyarrow as pa
     import pyarrow.compute as pc
@@ -107,8 +108,7 @@ def _time_array(t: np.ndarray, epoch: _dt.datetime | None, style: str, timezone:
             raise ValueError("time_style 'naive' is for Parquet; use 'local' for CSV")
         return pc.cast(pc.local_timestamp(local), pa.timestamp("ns"))
     if style == "iso":
-        return pc.strftime(pc.cast(utc, pa.timestamp("ms", tz="UTC")),
-                           format="%Y-%m-%dT%H:%M:%SZ")
+        return pc.strftime(pc.cast(utc, pa.timestamp("ms", tz="UTC")), format="%Y-%m-%dT%H:%M:%SZ")
     if style == "iso-offset":
         return pc.strftime(local, format="%Y-%m-%dT%H:%M:%S%z")
     if style == "local":
@@ -191,9 +191,21 @@ def _check_bad(series: Series, bad: Bad | None, quality: str | None) -> Bad:
     return bad
 
 
-def _table(series: Series, epoch: _dt.datetime | None, *, fmt: str, layout: str,
-           time_style: str | None, timezone: str | None, quality: str | None, bad: Bad | None,
-           decimal: str, sort: str, names: Sequence[str], tag_dictionary: bool) -> Any:
+def _table(
+    series: Series,
+    epoch: _dt.datetime | None,
+    *,
+    fmt: str,
+    layout: str,
+    time_style: str | None,
+    timezone: str | None,
+    quality: str | None,
+    bad: Bad | None,
+    decimal: str,
+    sort: str,
+    names: Sequence[str],
+    tag_dictionary: bool,
+) -> Any:
     import pyarrow as pa
 
     style = time_style or ("seconds" if epoch is None else "arrow")
@@ -223,7 +235,7 @@ def _table(series: Series, epoch: _dt.datetime | None, *, fmt: str, layout: str,
         return pa.table(cols)
     if layout != "long":
         raise ValueError(f"unknown layout {layout!r}; use 'wide' or 'long'")
-    tag_n, time_n, value_n, qual_n = (list(names) + list(_LONG_NAMES)[len(names):])[:4]
+    tag_n, time_n, value_n, qual_n = (list(names) + list(_LONG_NAMES)[len(names) :])[:4]
     parts: list[dict[str, Any]] = []
     for name, (t, v) in series.items():
         t = np.asarray(t, float)
@@ -244,8 +256,7 @@ def _table(series: Series, epoch: _dt.datetime | None, *, fmt: str, layout: str,
     cols = {
         tag_n: pa.concat_arrays([p["tag"] for p in parts]),
         time_n: pa.concat_arrays([p["time"] for p in parts]),
-        value_n: pa.concat_arrays([p["value"].cast(vtype) if vtype else p["value"]
-                                   for p in parts]),
+        value_n: pa.concat_arrays([p["value"].cast(vtype) if vtype else p["value"] for p in parts]),
     }
     if quality:
         cols[qual_n] = pa.concat_arrays([p["quality"] for p in parts])
@@ -299,16 +310,32 @@ def write_csv(
         raise ValueError("decimal must be '.' or ','")
     if decimal == delimiter:
         raise ValueError("the decimal mark and the delimiter must differ")
-    table = _table(series, epoch, fmt="csv", layout=layout, time_style=time_style,
-                   timezone=timezone, quality=quality, bad=bad, decimal=decimal, sort=sort,
-                   names=names, tag_dictionary=False)
+    table = _table(
+        series,
+        epoch,
+        fmt="csv",
+        layout=layout,
+        time_style=time_style,
+        timezone=timezone,
+        quality=quality,
+        bad=bad,
+        decimal=decimal,
+        sort=sort,
+        names=names,
+        tag_dictionary=False,
+    )
     needs_quotes = any(
-        pa.types.is_string(c.type) and c.null_count < len(c)
+        pa.types.is_string(c.type)
+        and c.null_count < len(c)
         and any(delimiter in (x or "") or '"' in (x or "") for x in c.to_pylist()[:1000])
         for c in table.columns
     )
-    wo = pacsv.WriteOptions(include_header=header, delimiter=delimiter,
-                            quoting_style="needed" if needs_quotes else "none")
+    wo = pacsv.WriteOptions(
+        include_header=header and needs_quotes,
+        delimiter=delimiter,
+        quoting_style="needed" if needs_quotes else "none",
+    )
+    head = delimiter.join(table.column_names) + line_end if header and not needs_quotes else ""
 
     def write(tmp: str) -> None:
         buf = pa.BufferOutputStream()
@@ -319,6 +346,7 @@ def write_csv(
         with open(tmp, "wb") as f:
             for ln in junk_before:
                 f.write((ln + line_end).encode())
+            f.write(head.encode())
             f.write(body)
             for ln in junk_after:
                 f.write((ln + line_end).encode())
@@ -349,8 +377,23 @@ def write_parquet(
     """
     import pyarrow.parquet as pq
 
-    table = _table(series, epoch, fmt="parquet", layout=layout, time_style=time_style,
-                   timezone=timezone, quality=quality, bad=bad, decimal=".", sort=sort,
-                   names=names, tag_dictionary=tag_dictionary)
-    atomic_path(path, lambda tmp: pq.write_table(
-        table, tmp, row_group_size=row_group_size, compression=compression))
+    table = _table(
+        series,
+        epoch,
+        fmt="parquet",
+        layout=layout,
+        time_style=time_style,
+        timezone=timezone,
+        quality=quality,
+        bad=bad,
+        decimal=".",
+        sort=sort,
+        names=names,
+        tag_dictionary=tag_dictionary,
+    )
+    atomic_path(
+        path,
+        lambda tmp: pq.write_table(
+            table, tmp, row_group_size=row_group_size, compression=compression
+        ),
+    )

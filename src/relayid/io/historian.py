@@ -65,38 +65,163 @@ _NS = 1_000_000_000
 #: PI "SYSTEM" digital states (and a few from other historians); any non-number is dropped,
 #: these are just named in the warning.
 PI_DIGITAL_STATES: tuple[str, ...] = (
-    "Bad Input", "I/O Timeout", "Shutdown", "No Data", "Pt Created", "Comm Fail", "Scan Off",
-    "Scan On", "Calc Failed", "Calc Timeout", "Calc Overflow", "Calc Off", "Over Range",
-    "Under Range", "Bad", "Bad Data", "Bad Output", "Bad Quality", "Bad Value", "Configure",
-    "Intf Shut", "Equip Fail", "Invalid Data", "Invalid Float", "Failed", "No Sample",
-    "No Result", "Not Connect", "Out of Serv", "Out of Service", "Arc Off-line", "Wrong Type",
-    "Inp OutRange", "Overflow_st", "Access Denied", "Manual", "Doubtful", "Set to Bad", "Error",
-    "Snapfix", "Unit Down", "Not Converge", "Bad Total", "Under LCL", "Over UCL", "Under LSL",
-    "Over USL", "Digital State", "Good",
+    "Bad Input",
+    "I/O Timeout",
+    "Shutdown",
+    "No Data",
+    "Pt Created",
+    "Comm Fail",
+    "Scan Off",
+    "Scan On",
+    "Calc Failed",
+    "Calc Timeout",
+    "Calc Overflow",
+    "Calc Off",
+    "Over Range",
+    "Under Range",
+    "Bad",
+    "Bad Data",
+    "Bad Output",
+    "Bad Quality",
+    "Bad Value",
+    "Configure",
+    "Intf Shut",
+    "Equip Fail",
+    "Invalid Data",
+    "Invalid Float",
+    "Failed",
+    "No Sample",
+    "No Result",
+    "Not Connect",
+    "Out of Serv",
+    "Out of Service",
+    "Arc Off-line",
+    "Wrong Type",
+    "Inp OutRange",
+    "Overflow_st",
+    "Access Denied",
+    "Manual",
+    "Doubtful",
+    "Set to Bad",
+    "Error",
+    "Snapfix",
+    "Unit Down",
+    "Not Converge",
+    "Bad Total",
+    "Under LCL",
+    "Over UCL",
+    "Under LSL",
+    "Over USL",
+    "Digital State",
+    "Good",
 )
 _STATE_BY_KEY = {s.lower(): s for s in PI_DIGITAL_STATES}
 
 _TIME_KEYS = {
-    "t", "time", "times", "timestamp", "timestamps", "datetime", "date", "datum", "zeit", "ts",
-    "timeutc", "utctime", "timestamputc", "datetimeutc", "timelocal", "localtime",
-    "timestamplocal", "pitime", "seconds", "second", "sec", "secs", "elapsed", "elapsedtime",
-    "elapsedseconds", "ms", "millis", "milliseconds", "timems", "timestampms", "timens",
-    "timeus", "micros", "us", "ns", "tseconds", "timesec", "timestamp1", "timeofday",
-    "datetimestamp", "sampletime", "eventtime", "_time",
+    "t",
+    "time",
+    "times",
+    "timestamp",
+    "timestamps",
+    "datetime",
+    "date",
+    "datum",
+    "zeit",
+    "ts",
+    "timeutc",
+    "utctime",
+    "timestamputc",
+    "datetimeutc",
+    "timelocal",
+    "localtime",
+    "timestamplocal",
+    "pitime",
+    "seconds",
+    "second",
+    "sec",
+    "secs",
+    "elapsed",
+    "elapsedtime",
+    "elapsedseconds",
+    "ms",
+    "millis",
+    "milliseconds",
+    "timems",
+    "timestampms",
+    "timens",
+    "timeus",
+    "micros",
+    "us",
+    "ns",
+    "tseconds",
+    "timesec",
+    "timestamp1",
+    "timeofday",
+    "datetimestamp",
+    "sampletime",
+    "eventtime",
+    "_time",
 }
-_TAG_KEYS = {"tag", "tagname", "tags", "name", "point", "pointname", "pointtag", "signal",
-             "signalname", "item", "itemid", "itemname", "variable", "channel", "series",
-             "sensor", "metric", "topic", "key", "id", "nodeid", "attribute"}
-_VALUE_KEYS = {"value", "val", "values", "v", "reading", "measurement", "pointvalue",
-               "numericvalue", "floatvalue", "data", "result"}
-_QUALITY_KEYS = {"quality", "status", "q", "qual", "qualitycode", "statuscode", "flag", "flags",
-                 "questionable", "isgood", "qualitydetail", "opcquality", "good"}
+_TAG_KEYS = {
+    "tag",
+    "tagname",
+    "tags",
+    "name",
+    "point",
+    "pointname",
+    "pointtag",
+    "signal",
+    "signalname",
+    "item",
+    "itemid",
+    "itemname",
+    "variable",
+    "channel",
+    "series",
+    "sensor",
+    "metric",
+    "topic",
+    "key",
+    "id",
+    "nodeid",
+    "attribute",
+}
+_VALUE_KEYS = {
+    "value",
+    "val",
+    "values",
+    "v",
+    "reading",
+    "measurement",
+    "pointvalue",
+    "numericvalue",
+    "floatvalue",
+    "data",
+    "result",
+}
+_QUALITY_KEYS = {
+    "quality",
+    "status",
+    "q",
+    "qual",
+    "qualitycode",
+    "statuscode",
+    "flag",
+    "flags",
+    "questionable",
+    "isgood",
+    "qualitydetail",
+    "opcquality",
+    "good",
+}
 _UNIT_KEYS = {"unit", "units", "eu", "engunits", "engineeringunits", "uom"}
 _QUALITY_SUFFIX = re.compile(
     r"^(?P<base>.+?)[ ._\-]*[\[(]?(quality|status|qual|qualitycode|statuscode|q)[\])]?$",
     re.IGNORECASE,
 )
-_UNIT_SUFFIX = re.compile(r"^(?P<base>.*?\S)\s*(\[(?P<u1>[^\[\]]{1,20})\]|\((?P<u2>[^()]{1,20})\))$")
+_UNIT_SUFFIX = re.compile(
+    r"^(?P<base>.*?\S)\s*(\[(?P<u1>[^\[\]]{1,20})\]|\((?P<u2>[^()]{1,20})\))$"
+)
 
 
 def _key(name: str) -> str:
@@ -150,9 +275,18 @@ class Layout:
 def _time_unit_from_name(name: str) -> str | None:
     base, unit = split_unit(name)
     k = _key(unit) if unit else _key(base)
-    for suffix, u in (("ns", "ns"), ("nanos", "ns"), ("us", "us"), ("micros", "us"),
-                      ("ms", "ms"), ("millis", "ms"), ("milliseconds", "ms"),
-                      ("seconds", "s"), ("sec", "s"), ("secs", "s")):
+    for suffix, u in (
+        ("ns", "ns"),
+        ("nanos", "ns"),
+        ("us", "us"),
+        ("micros", "us"),
+        ("ms", "ms"),
+        ("millis", "ms"),
+        ("milliseconds", "ms"),
+        ("seconds", "s"),
+        ("sec", "s"),
+        ("secs", "s"),
+    ):
         if k == suffix or k.endswith(suffix) and len(k) > len(suffix):
             return u
     if unit and _key(unit) == "s":
@@ -186,8 +320,12 @@ def detect_layout(
     ReaderError
         An override names a column the file does not have.
     """
-    for what, col in (("time", time_column), ("tag", tag_column), ("value", value_column),
-                      ("quality", quality_column)):
+    for what, col in (
+        ("time", time_column),
+        ("tag", tag_column),
+        ("value", value_column),
+        ("quality", quality_column),
+    ):
         if col is not None and col not in names:
             raise ReaderError(
                 f"{path}: no column {col!r} for --{what}-column; columns: {', '.join(names)}"
@@ -210,14 +348,23 @@ def detect_layout(
         time = next((n for n in names if re.search(r"time|date|stamp", keys[n])), None)
     tag = tag_column or first(_TAG_KEYS, [time])
     value = value_column or first(_VALUE_KEYS, [time, tag])
-    is_long = tag is not None and value is not None and (
-        tag_column is not None or value_column is not None or len(names) <= 6
+    is_long = (
+        tag is not None
+        and value is not None
+        and (tag_column is not None or value_column is not None or len(names) <= 6)
     )
     if is_long:
         quality = quality_column or first(_QUALITY_KEYS, [time, tag, value])
         unit = first(_UNIT_KEYS, [time, tag, value, quality])
-        return Layout("long", time, tag=tag, value=value, quality=quality, unit=unit,
-                      time_unit=_time_unit_from_name(time) if time else None)
+        return Layout(
+            "long",
+            time,
+            tag=tag,
+            value=value,
+            quality=quality,
+            unit=unit,
+            time_unit=_time_unit_from_name(time) if time else None,
+        )
     # wide
     rest = [n for n in names if n != time]
     quality_cols: dict[str, str] = {}  # value column -> its quality column
@@ -247,8 +394,14 @@ def detect_layout(
         if unit:
             units[name] = unit
     quality_of = {name: quality_cols[col] for name, col in signals.items() if col in quality_cols}
-    return Layout("wide", time, signals=signals, units=units, quality_of=quality_of,
-                  time_unit=_time_unit_from_name(time) if time else None)
+    return Layout(
+        "wide",
+        time,
+        signals=signals,
+        units=units,
+        quality_of=quality_of,
+        time_unit=_time_unit_from_name(time) if time else None,
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -273,9 +426,13 @@ class Times:
     bad_examples: list[str] = field(default_factory=list)
 
     def take(self, idx: np.ndarray) -> Times:
-        return Times(self.kind, self.valid[idx],
-                     None if self.ns is None else self.ns[idx],
-                     None if self.seconds is None else self.seconds[idx], self.style)
+        return Times(
+            self.kind,
+            self.valid[idx],
+            None if self.ns is None else self.ns[idx],
+            None if self.seconds is None else self.seconds[idx],
+            self.style,
+        )
 
 
 _MONTHS = ("jan", "feb", "mar", "apr", "may", "jun", "jul", "aug", "sep", "oct", "nov", "dec")
@@ -285,14 +442,26 @@ _HMS = r"(?P<H>\d{1,2}):(?P<M>\d{2})(?::(?P<S>\d{2})(?P<f>[.,]\d+)?)?(?:\s*(?P<a
 #: (style name, regex with named groups); ``a``/``b`` are day/month in an order decided later.
 _STYLES: tuple[tuple[str, str], ...] = (
     ("iso8601", r"^(?P<Y>\d{4})-(?P<m>\d{1,2})-(?P<d>\d{1,2})(?:[T ]+" + _HMS + r")?" + _TZ + "$"),
-    ("ymd-slash", r"^(?P<Y>\d{4})/(?P<m>\d{1,2})/(?P<d>\d{1,2})(?:[T ]+" + _HMS + r")?" + _TZ
-     + "$"),
-    ("dd-Mon-yyyy", r"^(?P<d>\d{1,2})[- ](?P<mon>[A-Za-zä]{3,4})\.?[- ](?P<Y>\d{4}|\d{2})(?:[ T:]+"
-     + _HMS + r")?" + _TZ + "$"),
-    ("dd.mm.yyyy", r"^(?P<d>\d{1,2})\.(?P<m>\d{1,2})\.(?P<Y>\d{4}|\d{2})(?:[ T]+" + _HMS + r")?"
-     + _TZ + "$"),
-    ("a/b/yyyy", r"^(?P<a>\d{1,2})/(?P<b>\d{1,2})/(?P<Y>\d{4}|\d{2})(?:[ T]+" + _HMS + r")?"
-     + _TZ + "$"),
+    (
+        "ymd-slash",
+        r"^(?P<Y>\d{4})/(?P<m>\d{1,2})/(?P<d>\d{1,2})(?:[T ]+" + _HMS + r")?" + _TZ + "$",
+    ),
+    (
+        "dd-Mon-yyyy",
+        r"^(?P<d>\d{1,2})[- ](?P<mon>[A-Za-zä]{3,4})\.?[- ](?P<Y>\d{4}|\d{2})(?:[ T:]+"
+        + _HMS
+        + r")?"
+        + _TZ
+        + "$",
+    ),
+    (
+        "dd.mm.yyyy",
+        r"^(?P<d>\d{1,2})\.(?P<m>\d{1,2})\.(?P<Y>\d{4}|\d{2})(?:[ T]+" + _HMS + r")?" + _TZ + "$",
+    ),
+    (
+        "a/b/yyyy",
+        r"^(?P<a>\d{1,2})/(?P<b>\d{1,2})/(?P<Y>\d{4}|\d{2})(?:[ T]+" + _HMS + r")?" + _TZ + "$",
+    ),
     ("a-b-yyyy", r"^(?P<a>\d{1,2})-(?P<b>\d{1,2})-(?P<Y>\d{4})(?:[ T]+" + _HMS + r")?" + _TZ + "$"),
     ("elapsed", r"^(?P<H>\d{1,3}):(?P<M>\d{2}):(?P<S>\d{2})(?P<f>[.,]\d+)?$"),
 )
@@ -302,8 +471,12 @@ _NUMBER = re.compile(r"^\s*[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?\s*$")
 def _is_string(t: pa.DataType) -> bool:
     import pyarrow as pa
 
-    return bool(pa.types.is_string(t) or pa.types.is_large_string(t)
-                or pa.types.is_dictionary(t) or pa.types.is_string_view(t))
+    return bool(
+        pa.types.is_string(t)
+        or pa.types.is_large_string(t)
+        or pa.types.is_dictionary(t)
+        or pa.types.is_string_view(t)
+    )
 
 
 def _as_string_array(arr: Any) -> Any:
@@ -391,8 +564,11 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
     Y = fld("Y")
     Y = np.where((Y < 100) & (Y >= 0), np.where(Y < 70, 2000 + Y, 1900 + Y), Y)
     if "mon" in groups:
-        mon = pc.utf8_lower(pc.utf8_slice_codeunits(
-            pc.if_else(st.is_valid(), st.field("mon"), pa.scalar("", pa.string())), 0, 3))
+        mon = pc.utf8_lower(
+            pc.utf8_slice_codeunits(
+                pc.if_else(st.is_valid(), st.field("mon"), pa.scalar("", pa.string())), 0, 3
+            )
+        )
         names = list(_MONTHS) + list(_MONTHS_EXTRA)
         nums = list(range(1, 13)) + list(_MONTHS_EXTRA.values())
         idx = pc.index_in(mon, value_set=pa.array(names))
@@ -405,9 +581,12 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
         am = matched & (a > 12)
         bm = matched & (b > 12)
         has_ampm = "ampm" in groups and bool(
-            np.any(pc.not_equal(pc.if_else(st.is_valid(), st.field("ampm"),
-                                           pa.scalar("", pa.string())), "")
-                   .to_numpy(zero_copy_only=False)))
+            np.any(
+                pc.not_equal(
+                    pc.if_else(st.is_valid(), st.field("ampm"), pa.scalar("", pa.string())), ""
+                ).to_numpy(zero_copy_only=False)
+            )
+        )
         if am.any() and not bm.any():
             day_first = True
         elif bm.any() and not am.any():
@@ -416,23 +595,29 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
             day_first = not has_ampm
             if not am.any() and not bm.any():
                 order = "day/month" if day_first else "month/day"
-                notes.append(Warning_(
-                    "ambiguous-date-order",
-                    f"{path}: dates in {name!r} could be day/month or month/day; read as {order}"
-                    + (" (AM/PM times)" if has_ampm else ""),
-                ))
+                notes.append(
+                    Warning_(
+                        "ambiguous-date-order",
+                        f"{path}: dates in {name!r} could be day/month or month/day; read as {order}"
+                        + (" (AM/PM times)" if has_ampm else ""),
+                    )
+                )
         d, mo = (a, b) if day_first else (b, a)
         sep = style[1]
         label = f"%d{sep}%m{sep}%Y %H:%M:%S" if day_first else f"%m{sep}%d{sep}%Y %H:%M:%S"
     else:
         d, mo = fld("d"), fld("m")
-        label = {"iso8601": "ISO 8601", "ymd-slash": "%Y/%m/%d %H:%M:%S",
-                 "dd.mm.yyyy": "%d.%m.%Y %H:%M:%S"}[style]
+        label = {
+            "iso8601": "ISO 8601",
+            "ymd-slash": "%Y/%m/%d %H:%M:%S",
+            "dd.mm.yyyy": "%d.%m.%Y %H:%M:%S",
+        }[style]
     valid = matched & (mo >= 1) & (mo <= 12) & (d >= 1) & (d <= 31) & (H < 24) & (M < 60) & (S < 61)
     days = _days_from_civil(Y, np.clip(mo, 1, 12), np.clip(d, 1, 31))
     # reject 31 April etc.: the day must not overflow into the next month
-    nxt = _days_from_civil(np.where(mo == 12, Y + 1, Y), np.where(mo == 12, 1, np.clip(mo + 1, 1, 12)),
-                           np.ones_like(d))
+    nxt = _days_from_civil(
+        np.where(mo == 12, Y + 1, Y), np.where(mo == 12, 1, np.clip(mo + 1, 1, 12)), np.ones_like(d)
+    )
     valid &= days < nxt
     ns = ((days * 86400 + H * 3600 + M * 60 + S) * _NS + frac_ns).astype(np.int64)
     kind = "naive"
@@ -445,16 +630,24 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
                     f"{path}: times in {name!r} mix values with and without a UTC offset"
                 )
             kind = "utc"
-            z = pc.replace_substring(pc.replace_substring(pc.replace_substring(
-                tzs, "UTC", "Z"), "GMT", "Z"), ":", "")
-            sign = np.where(np.asarray(pc.starts_with(z, "-").to_numpy(zero_copy_only=False)),
-                            -1, 1)
+            z = pc.replace_substring(
+                pc.replace_substring(pc.replace_substring(tzs, "UTC", "Z"), "GMT", "Z"), ":", ""
+            )
+            sign = np.where(
+                np.asarray(pc.starts_with(z, "-").to_numpy(zero_copy_only=False)), -1, 1
+            )
             hh = pc.utf8_slice_codeunits(z, 1, 3)
             mm = pc.utf8_slice_codeunits(z, 3, 5)
-            oh = np.asarray(pc.cast(pc.if_else(pc.equal(hh, ""), "0", hh), pa.int64(), safe=False)
-                            .to_numpy(zero_copy_only=False))
-            om = np.asarray(pc.cast(pc.if_else(pc.equal(mm, ""), "0", mm), pa.int64(), safe=False)
-                            .to_numpy(zero_copy_only=False))
+            oh = np.asarray(
+                pc.cast(pc.if_else(pc.equal(hh, ""), "0", hh), pa.int64(), safe=False).to_numpy(
+                    zero_copy_only=False
+                )
+            )
+            om = np.asarray(
+                pc.cast(pc.if_else(pc.equal(mm, ""), "0", mm), pa.int64(), safe=False).to_numpy(
+                    zero_copy_only=False
+                )
+            )
             ns = ns - sign * (oh * 3600 + om * 60) * _NS
             label += " with UTC offset"
     return Times(kind, valid, ns=np.where(valid, ns, 0), style=label, notes=notes)
@@ -477,8 +670,12 @@ def _numeric_times(values: np.ndarray, valid: np.ndarray, unit: str | None) -> T
         return Times("utc", finite, ns=np.where(finite, ns, 0), style=f"epoch {epoch_unit}")
     u = unit or "s"
     sec = values.astype(np.float64) * scale[u]
-    return Times("relative", finite, seconds=np.where(finite, sec, np.nan),
-                 style="seconds" if u == "s" else f"relative {u}")
+    return Times(
+        "relative",
+        finite,
+        seconds=np.where(finite, sec, np.nan),
+        style="seconds" if u == "s" else f"relative {u}",
+    )
 
 
 def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> Times:
@@ -504,22 +701,36 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
     t = arr.type
     if pa.types.is_timestamp(t):
         valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-        ns = np.asarray(pc.cast(arr, pa.timestamp("ns", tz=t.tz)).cast(pa.int64())
-                        .fill_null(0).to_numpy(zero_copy_only=False), dtype=np.int64)
+        ns = np.asarray(
+            pc.cast(arr, pa.timestamp("ns", tz=t.tz))
+            .cast(pa.int64())
+            .fill_null(0)
+            .to_numpy(zero_copy_only=False),
+            dtype=np.int64,
+        )
         return Times("utc" if t.tz else "naive", valid, ns=ns, style=f"timestamp[{t.unit}]")
     if pa.types.is_date(t):
         ts = pc.cast(pc.cast(arr, pa.date32()), pa.timestamp("s"))
         return parse_times(ts, path=path, name=name)
     if pa.types.is_duration(t):
         valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-        ns = np.asarray(pc.cast(arr, pa.duration("ns")).cast(pa.int64()).fill_null(0)
-                        .to_numpy(zero_copy_only=False), dtype=np.int64)
-        return Times("relative", valid, seconds=np.where(valid, ns / _NS, np.nan),
-                     style="duration")
+        ns = np.asarray(
+            pc.cast(arr, pa.duration("ns"))
+            .cast(pa.int64())
+            .fill_null(0)
+            .to_numpy(zero_copy_only=False),
+            dtype=np.int64,
+        )
+        return Times("relative", valid, seconds=np.where(valid, ns / _NS, np.nan), style="duration")
     if pa.types.is_time(t):  # a time of day: seconds since midnight, continuing past midnight
         valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-        ns = np.asarray(pc.cast(arr, pa.time64("ns")).cast(pa.int64()).fill_null(0)
-                        .to_numpy(zero_copy_only=False), dtype=np.int64)
+        ns = np.asarray(
+            pc.cast(arr, pa.time64("ns"))
+            .cast(pa.int64())
+            .fill_null(0)
+            .to_numpy(zero_copy_only=False),
+            dtype=np.int64,
+        )
         sec = ns / _NS
         ok = np.flatnonzero(valid)
         if ok.size > 1:
@@ -532,8 +743,10 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
         if pa.types.is_integer(t):
             vals = np.asarray(arr.cast(pa.int64()).fill_null(0).to_numpy(zero_copy_only=False))
         else:
-            vals = np.asarray(arr.cast(pa.float64()).fill_null(np.nan)
-                              .to_numpy(zero_copy_only=False), dtype=np.float64)
+            vals = np.asarray(
+                arr.cast(pa.float64()).fill_null(np.nan).to_numpy(zero_copy_only=False),
+                dtype=np.float64,
+            )
         return _numeric_times(vals, valid, unit)
     if not _is_string(t):
         raise ReaderError(f"{path}: time column {name!r} has type {t}, not a time")
@@ -546,11 +759,16 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
         s2 = pc.replace_substring(s, ",", ".")
         ok = pc.match_substring_regex(s2, r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
         okn = np.asarray(ok.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
-        vals = np.asarray(pc.cast(pc.if_else(ok, s2, pa.scalar("nan")), pa.float64())
-                          .to_numpy(zero_copy_only=False), dtype=np.float64)
+        vals = np.asarray(
+            pc.cast(pc.if_else(ok, s2, pa.scalar("nan")), pa.float64()).to_numpy(
+                zero_copy_only=False
+            ),
+            dtype=np.float64,
+        )
         if all(re.fullmatch(r"[+-]?\d+", v) for v in sample) and okn.any():
-            ints = pc.cast(pc.if_else(pc.match_substring_regex(s2, r"^[+-]?\d+$"), s2, "0"),
-                           pa.int64())
+            ints = pc.cast(
+                pc.if_else(pc.match_substring_regex(s2, r"^[+-]?\d+$"), s2, "0"), pa.int64()
+            )
             vals_i = np.asarray(ints.to_numpy(zero_copy_only=False), dtype=np.int64)
             out = _numeric_times(vals_i, okn, unit)
         else:
@@ -566,10 +784,16 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
             try:
                 arr_ns = pc.cast(s, pa.timestamp("ns", tz=tz))
                 valid = np.asarray(arr_ns.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-                ns = np.asarray(arr_ns.cast(pa.int64()).fill_null(0)
-                                .to_numpy(zero_copy_only=False), dtype=np.int64)
-                return Times("utc" if tz else "naive", valid, ns=ns,
-                             style="ISO 8601" + (" with UTC offset" if tz else ""))
+                ns = np.asarray(
+                    arr_ns.cast(pa.int64()).fill_null(0).to_numpy(zero_copy_only=False),
+                    dtype=np.int64,
+                )
+                return Times(
+                    "utc" if tz else "naive",
+                    valid,
+                    ns=ns,
+                    style="ISO 8601" + (" with UTC offset" if tz else ""),
+                )
             except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
                 pass  # some bad values or an unusual spelling: the regex parser below
     for style, regex in _STYLES:
@@ -595,8 +819,9 @@ def _zone(tz: str, path: str) -> Any:
     try:
         return ZoneInfo(tz)
     except (ZoneInfoNotFoundError, ValueError) as err:
-        raise ReaderError(f"{path}: unknown time zone {tz!r} (use an IANA name such as "
-                          "'Europe/Amsterdam')") from err
+        raise ReaderError(
+            f"{path}: unknown time zone {tz!r} (use an IANA name such as 'Europe/Amsterdam')"
+        ) from err
 
 
 def _transitions(zone: Any, lo_s: int, hi_s: int) -> tuple[list[int], list[int]]:
@@ -629,7 +854,9 @@ def _transitions(zone: Any, lo_s: int, hi_s: int) -> tuple[list[int], list[int]]
     return T, O
 
 
-def localize(wall_ns: np.ndarray, tz: str, *, path: str, name: str) -> tuple[np.ndarray, list[Warning_]]:
+def localize(
+    wall_ns: np.ndarray, tz: str, *, path: str, name: str
+) -> tuple[np.ndarray, list[Warning_]]:
     """Naive local wall-clock times [ns] of one signal, in data order -> UTC [ns].
 
     Ambiguous times (the repeated hour) are resolved by the data order, see the module
@@ -656,12 +883,14 @@ def localize(wall_ns: np.ndarray, tz: str, *, path: str, name: str) -> tuple[np.
             if gap.any():
                 utc[gap] = wall_ns[gap] - a
                 when = _dt.datetime.fromtimestamp(int(t[j] // _NS), tz=_dt.timezone.utc)
-                notes.append(Warning_(
-                    "nonexistent-local-times",
-                    f"{path}: {int(gap.sum())} samples of {name!r} have local times that do not "
-                    f"exist in {tz} (clocks went forward at {when.isoformat()}); read with the "
-                    "offset before the change",
-                ))
+                notes.append(
+                    Warning_(
+                        "nonexistent-local-times",
+                        f"{path}: {int(gap.sum())} samples of {name!r} have local times that do not "
+                        f"exist in {tz} (clocks went forward at {when.isoformat()}); read with the "
+                        "offset before the change",
+                    )
+                )
         elif b < a:  # fall back: wall times in [T+b, T+a) happen twice
             amb = np.flatnonzero((wall_ns >= t[j] + b) & (wall_ns < t[j] + a))
             if amb.size == 0:
@@ -676,12 +905,14 @@ def localize(wall_ns: np.ndarray, tz: str, *, path: str, name: str) -> tuple[np.
             else:
                 choice = early
                 when = _dt.datetime.fromtimestamp(int(t[j] // _NS), tz=_dt.timezone.utc)
-                notes.append(Warning_(
-                    "ambiguous-local-times",
-                    f"{path}: {amb.size} samples of {name!r} fall in the repeated hour of {tz} "
-                    f"(clocks went back at {when.isoformat()}) and their order does not tell "
-                    "which pass; read as the first pass (summer time)",
-                ))
+                notes.append(
+                    Warning_(
+                        "ambiguous-local-times",
+                        f"{path}: {amb.size} samples of {name!r} fall in the repeated hour of {tz} "
+                        f"(clocks went back at {when.isoformat()}) and their order does not tell "
+                        "which pass; read as the first pass (summer time)",
+                    )
+                )
             utc[amb] = choice
     return utc, notes
 
@@ -713,13 +944,19 @@ def numeric_values(arr: Any, *, empty_is_bad: bool) -> tuple[np.ndarray, np.ndar
         s = _as_string_array(arr)
         s2 = pc.replace_substring(s, ",", ".")
         ok = pc.match_substring_regex(
-            s2, r"^[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|(?i:nan|inf|infinity))$")
+            s2, r"^[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|(?i:nan|inf|infinity))$"
+        )
         okn = np.asarray(ok.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
-        vals = np.asarray(pc.cast(pc.if_else(ok, s2, pa.scalar("nan")), pa.float64())
-                          .to_numpy(zero_copy_only=False), dtype=np.float64)
+        vals = np.asarray(
+            pc.cast(pc.if_else(ok, s2, pa.scalar("nan")), pa.float64()).to_numpy(
+                zero_copy_only=False
+            ),
+            dtype=np.float64,
+        )
         null = np.asarray(s.is_null().to_numpy(zero_copy_only=False), dtype=bool)
-        empty = null | np.asarray(pc.equal(s, "").fill_null(False).to_numpy(zero_copy_only=False),
-                                  dtype=bool)
+        empty = null | np.asarray(
+            pc.equal(s, "").fill_null(False).to_numpy(zero_copy_only=False), dtype=bool
+        )
         text = ~okn & ~empty
         if text.any():
             vc = pc.value_counts(s.filter(pa.array(text)))
@@ -730,8 +967,10 @@ def numeric_values(arr: Any, *, empty_is_bad: bool) -> tuple[np.ndarray, np.ndar
     else:
         if pa.types.is_boolean(t):
             arr = arr.cast(pa.int8())
-        vals = np.asarray(arr.cast(pa.float64()).fill_null(np.nan).to_numpy(zero_copy_only=False),
-                          dtype=np.float64)
+        vals = np.asarray(
+            arr.cast(pa.float64()).fill_null(np.nan).to_numpy(zero_copy_only=False),
+            dtype=np.float64,
+        )
         empty = np.asarray(arr.is_null().to_numpy(zero_copy_only=False), dtype=bool)
         keep = ~empty
     nan = keep & np.isnan(vals)
@@ -746,8 +985,18 @@ def numeric_values(arr: Any, *, empty_is_bad: bool) -> tuple[np.ndarray, np.ndar
     return vals, keep, reasons
 
 
-_GOOD_TEXT = {"good", "ok", "valid", "g", "true", "yes", "substituted", "annotated", "normal",
-              "goodlocaloverride"}
+_GOOD_TEXT = {
+    "good",
+    "ok",
+    "valid",
+    "g",
+    "true",
+    "yes",
+    "substituted",
+    "annotated",
+    "normal",
+    "goodlocaloverride",
+}
 
 
 def quality_good(arr: Any) -> tuple[np.ndarray, str]:
@@ -773,22 +1022,37 @@ def quality_good(arr: Any) -> tuple[np.ndarray, str]:
         empty = np.isnan(q)
         return _numeric_quality(np.where(empty, 0, q).astype(np.int64), empty)
     s = pc.utf8_lower(_as_string_array(arr))
-    isnum = np.asarray(pc.match_substring_regex(s, r"^(0x[0-9a-f]+|\d+)$").fill_null(False)
-                       .to_numpy(zero_copy_only=False), dtype=bool)
-    empty = np.asarray(pc.fill_null(pc.equal(s, ""), True).to_numpy(zero_copy_only=False),
-                       dtype=bool)
+    isnum = np.asarray(
+        pc.match_substring_regex(s, r"^(0x[0-9a-f]+|\d+)$")
+        .fill_null(False)
+        .to_numpy(zero_copy_only=False),
+        dtype=bool,
+    )
+    empty = np.asarray(
+        pc.fill_null(pc.equal(s, ""), True).to_numpy(zero_copy_only=False), dtype=bool
+    )
     if isnum.any() and (isnum | empty).all():
         vals = [int(v, 0) if v else 0 for v in s.fill_null("").to_pylist()]
         return _numeric_quality(np.asarray(vals, dtype=np.int64), empty)
     key = pc.replace_substring_regex(s, r"[^a-z]", "")
-    good = pc.or_(pc.is_in(key, value_set=pa.array(sorted(_GOOD_TEXT))),
-                  pc.starts_with(key, "good"))
+    good = pc.or_(
+        pc.is_in(key, value_set=pa.array(sorted(_GOOD_TEXT))), pc.starts_with(key, "good")
+    )
     g = np.asarray(good.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
     if n and isnum.any():
-        g |= isnum & _numeric_quality(
-            np.asarray([int(v, 0) if isnum[i] else 0 for i, v in
-                        enumerate(s.fill_null("").to_pylist())], dtype=np.int64),
-            ~isnum)[0]
+        g |= (
+            isnum
+            & _numeric_quality(
+                np.asarray(
+                    [
+                        int(v, 0) if isnum[i] else 0
+                        for i, v in enumerate(s.fill_null("").to_pylist())
+                    ],
+                    dtype=np.int64,
+                ),
+                ~isnum,
+            )[0]
+        )
     return g | empty, "text"
 
 
@@ -852,11 +1116,13 @@ def assemble(
         if not times.valid.all():
             # a row whose time cannot be read is reported once, as a bad time
             ex = ", ".join(repr(e) for e in times.bad_examples[:2])
-            warnings.append(Warning_(
-                "bad-timestamps-dropped",
-                f"{path}: {r.role} {r.name!r}: dropped {int((~times.valid).sum())} of {n_rows} "
-                f"samples whose time cannot be read" + (f" (e.g. {ex})" if ex else ""),
-            ))
+            warnings.append(
+                Warning_(
+                    "bad-timestamps-dropped",
+                    f"{path}: {r.role} {r.name!r}: dropped {int((~times.valid).sum())} of {n_rows} "
+                    f"samples whose time cannot be read" + (f" (e.g. {ex})" if ex else ""),
+                )
+            )
             ok = np.flatnonzero(times.valid)
             times = times.take(ok)
             values = values.take(ok)
@@ -871,11 +1137,13 @@ def assemble(
             keep &= good
         if reasons:
             ndrop = sum(reasons.values())
-            warnings.append(Warning_(
-                "bad-values-dropped",
-                f"{path}: {r.role} {r.name!r}: dropped {ndrop} of {n_rows} samples "
-                f"({_fmt_reasons(reasons)})",
-            ))
+            warnings.append(
+                Warning_(
+                    "bad-values-dropped",
+                    f"{path}: {r.role} {r.name!r}: dropped {ndrop} of {n_rows} samples "
+                    f"({_fmt_reasons(reasons)})",
+                )
+            )
         idx = np.flatnonzero(keep)
         if times.kind == "relative":
             assert times.seconds is not None
@@ -894,10 +1162,12 @@ def assemble(
         if idx.size == 0:
             raise ReaderError(f"{path}: {r.role} {r.name!r} has no valid sample")
     if any(r.times.kind == "naive" for r in raws) and not timezone:
-        warnings.append(Warning_(
-            "timezone-assumed-utc",
-            f"{path}: the times have no UTC offset; read as UTC (give --timezone for local times)",
-        ))
+        warnings.append(
+            Warning_(
+                "timezone-assumed-utc",
+                f"{path}: the times have no UTC offset; read as UTC (give --timezone for local times)",
+            )
+        )
     if bad_q:
         details["quality_convention"] = dict(bad_q)
     epoch = None
@@ -914,19 +1184,24 @@ def assemble(
             n_back = int((np.diff(ts) < 0).sum())
             order = np.argsort(ts, kind="stable")
             ts, vv = ts[order], vv[order]
-            hint = ("; local times across a DST change? give --timezone"
-                    if tz_used == "UTC (assumed)" else "")
-            warnings.append(Warning_(
-                "times-sorted",
-                f"{path}: {r.role} {r.name!r}: the times go back {n_back} times; samples sorted "
-                f"by time{hint}",
-            ))
+            hint = (
+                "; local times across a DST change? give --timezone"
+                if tz_used == "UTC (assumed)"
+                else ""
+            )
+            warnings.append(
+                Warning_(
+                    "times-sorted",
+                    f"{path}: {r.role} {r.name!r}: the times go back {n_back} times; samples sorted "
+                    f"by time{hint}",
+                )
+            )
         signals[r.role] = Signal(ts, vv, r.name, r.unit, "step" if r.role == "u" else "linear")
     if tz_used:
         details["timezone"] = tz_used
     details["time_style"] = raws[0].times.style if raws else None
     src = SourceInfo(path, fmt, sha256, {r.role: r.name for r in raws}, details)
-    return Recording(signals, src, epoch, tuple(warnings))
+    return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)))
 
 
 def summaries(
@@ -963,13 +1238,19 @@ def summaries(
             ts = (tt - epoch_ns).astype(np.float64) / _NS
         first_time = None
         if kind != "relative" and tt.size:
-            first_time = (_dt.datetime.fromtimestamp(int(tt[0]) // _NS, tz=_dt.timezone.utc)
-                          + _dt.timedelta(microseconds=(int(tt[0]) % _NS) // 1000)).isoformat()
-        out.append(SignalSummary(
-            name, typ, int(ts.size),
-            float(ts[0]) if ts.size else None,
-            float(ts[-1]) if ts.size else None,
-            float(np.median(np.diff(ts))) if ts.size > 1 else None,
-            first_time,
-        ))
+            first_time = (
+                _dt.datetime.fromtimestamp(int(tt[0]) // _NS, tz=_dt.timezone.utc)
+                + _dt.timedelta(microseconds=(int(tt[0]) % _NS) // 1000)
+            ).isoformat()
+        out.append(
+            SignalSummary(
+                name,
+                typ,
+                int(ts.size),
+                float(ts[0]) if ts.size else None,
+                float(ts[-1]) if ts.size else None,
+                float(np.median(np.diff(ts))) if ts.size > 1 else None,
+                first_time,
+            )
+        )
     return out

@@ -75,19 +75,28 @@ def _layout(path: str, pf: Any, opts: ReadOptions) -> hist.Layout:
     import pyarrow as pa
 
     schema = pf.schema_arrow
-    time_like = {f.name: bool(pa.types.is_timestamp(f.type) or pa.types.is_date(f.type))
-                 for f in schema}
+    time_like = {
+        f.name: bool(pa.types.is_timestamp(f.type) or pa.types.is_date(f.type)) for f in schema
+    }
     layout = hist.detect_layout(
-        path, schema.names, time_column=opts.time_column, tag_column=opts.tag_column,
-        value_column=opts.value_column, quality_column=opts.quality_column, time_like=time_like,
+        path,
+        schema.names,
+        time_column=opts.time_column,
+        tag_column=opts.tag_column,
+        value_column=opts.value_column,
+        quality_column=opts.quality_column,
+        time_like=time_like,
     )
     if layout.kind == "long":
         assert layout.tag is not None
         ttype = schema.field(layout.tag).type
         if pa.types.is_dictionary(ttype):
             ttype = ttype.value_type
-        if not (pa.types.is_string(ttype) or pa.types.is_large_string(ttype)
-                or pa.types.is_integer(ttype)):
+        if not (
+            pa.types.is_string(ttype)
+            or pa.types.is_large_string(ttype)
+            or pa.types.is_integer(ttype)
+        ):
             raise ReaderError(f"{path}: tag column {layout.tag!r} has type {ttype}, not text")
     return layout
 
@@ -144,8 +153,9 @@ def _all_tags(path: str, pf: Any, layout: hist.Layout) -> list[str]:
 
     assert layout.tag is not None
     j = _leaf_index(pf, layout.tag)
-    ranges = [_rg_tag_range(pf, rg, j) if j >= 0 else None
-              for rg in range(pf.metadata.num_row_groups)]
+    ranges = [
+        _rg_tag_range(pf, rg, j) if j >= 0 else None for rg in range(pf.metadata.num_row_groups)
+    ]
     if ranges and all(r is not None and r[0] == r[1] for r in ranges):
         return list(dict.fromkeys(str(r[0]) for r in ranges if r is not None))
     tags: dict[str, None] = {}
@@ -184,24 +194,31 @@ def _read_long(path: str, pf: Any, layout: hist.Layout, wanted: Sequence[str]) -
     return table, n_read
 
 
-def _times(path: str, table: Any, layout: hist.Layout, opts: ReadOptions,
-           warnings: list[Warning_]) -> hist.Times:
+def _times(
+    path: str, table: Any, layout: hist.Layout, opts: ReadOptions, warnings: list[Warning_]
+) -> hist.Times:
     if layout.time is not None:
         if opts.sample_time:
-            warnings.append(Warning_(
-                "sample-time-ignored",
-                f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
-            ))
-        return hist.parse_times(table.column(layout.time), path=path, name=layout.time,
-                                unit=layout.time_unit)
+            warnings.append(
+                Warning_(
+                    "sample-time-ignored",
+                    f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
+                )
+            )
+        return hist.parse_times(
+            table.column(layout.time), path=path, name=layout.time, unit=layout.time_unit
+        )
     if not opts.sample_time:
         raise ReaderError(f"{path}: no time column; give --sample-time SECONDS or --time-column")
     if opts.sample_time <= 0:
         raise ReaderError(f"{path}: --sample-time must be positive, not {opts.sample_time}")
     n = table.num_rows
-    return hist.Times("relative", np.ones(n, dtype=bool),
-                      seconds=np.arange(n, dtype=np.float64) * float(opts.sample_time),
-                      style=f"sample time {opts.sample_time} s")
+    return hist.Times(
+        "relative",
+        np.ones(n, dtype=bool),
+        seconds=np.arange(n, dtype=np.float64) * float(opts.sample_time),
+        style=f"sample time {opts.sample_time} s",
+    )
 
 
 def _groups(tags: Any) -> tuple[list[str], list[np.ndarray]]:
@@ -225,8 +242,11 @@ def _groups(tags: Any) -> tuple[list[str], list[np.ndarray]]:
     starts = np.concatenate(([0], cuts))
     groups = np.split(order, cuts)
     first_row = [int(g.min()) for g in groups]
-    out = [(first_row[k], str(names[sc[starts[k]]]), groups[k])
-           for k in range(len(groups)) if sc[starts[k]] >= 0]
+    out = [
+        (first_row[k], str(names[sc[starts[k]]]), groups[k])
+        for k in range(len(groups))
+        if sc[starts[k]] >= 0
+    ]
     out.sort()
     return [n for _, n, _ in out], [g for _, _, g in out]
 
@@ -248,9 +268,12 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     pf = _open(path)
     layout = _layout(path, pf, opts)
     warnings: list[Warning_] = []
-    details: dict[str, Any] = {"layout": layout.kind, "time_column": layout.time,
-                               "row_groups": pf.metadata.num_row_groups,
-                               "rows_in_file": pf.metadata.num_rows}
+    details: dict[str, Any] = {
+        "layout": layout.kind,
+        "time_column": layout.time,
+        "row_groups": pf.metadata.num_row_groups,
+        "rows_in_file": pf.metadata.num_rows,
+    }
     raws: list[hist.RawSignal] = []
     if layout.kind == "wide":
         aliases = {col: name for name, col in layout.signals.items()}
@@ -260,8 +283,16 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         times = _times(path, table, layout, opts, warnings)
         for role, name in chosen.items():
             q = layout.quality_of.get(name)
-            raws.append(hist.RawSignal(role, name, times, table.column(layout.signals[name]),
-                                       table.column(q) if q else None, layout.units.get(name)))
+            raws.append(
+                hist.RawSignal(
+                    role,
+                    name,
+                    times,
+                    table.column(layout.signals[name]),
+                    table.column(q) if q else None,
+                    layout.units.get(name),
+                )
+            )
     else:
         assert layout.tag is not None and layout.value is not None
         pf = _open(path, layout.tag)
@@ -278,30 +309,51 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             chosen, notes = resolve_roles(_all_tags(path, pf, layout), roles, path=path)
             table, n_rg = _read_long(path, pf, layout, list(chosen.values()))
         assert table is not None
-        details.update(tag_column=layout.tag, value_column=layout.value,
-                       quality_column=layout.quality, row_groups_read=n_rg,
-                       rows_read=table.num_rows)
+        details.update(
+            tag_column=layout.tag,
+            value_column=layout.value,
+            quality_column=layout.quality,
+            row_groups_read=n_rg,
+            rows_read=table.num_rows,
+        )
         times_all = _times(path, table, layout, opts, warnings) if layout.time else None
         names, groups = _groups(table.column(layout.tag))
         idx_of = dict(zip(names, groups))
         for role, name in chosen.items():
             idx = idx_of.get(name, np.zeros(0, dtype=np.int64))
             ia = pa.array(idx)
-            sub_times = (times_all.take(idx) if times_all is not None
-                         else _times(path, table.take(ia), layout, opts, warnings))
+            sub_times = (
+                times_all.take(idx)
+                if times_all is not None
+                else _times(path, table.take(ia), layout, opts, warnings)
+            )
             if times_all is not None and role == "u":
                 sub_times.notes = times_all.notes
             unit = None
             if layout.unit:
                 units = [u for u in table.column(layout.unit).take(ia).unique().to_pylist() if u]
                 unit = str(units[0]) if units else None
-            raws.append(hist.RawSignal(
-                role, name, sub_times, table.column(layout.value).take(ia),
-                table.column(layout.quality).take(ia) if layout.quality else None, unit,
-                empty_is_bad=True))
+            raws.append(
+                hist.RawSignal(
+                    role,
+                    name,
+                    sub_times,
+                    table.column(layout.value).take(ia),
+                    table.column(layout.quality).take(ia) if layout.quality else None,
+                    unit,
+                    empty_is_bad=True,
+                )
+            )
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
-    return hist.assemble(path, "parquet", raws, timezone=opts.timezone, details=details,
-                         warnings=warnings, sha256=file_sha256(path))
+    return hist.assemble(
+        path,
+        "parquet",
+        raws,
+        timezone=opts.timezone,
+        details=details,
+        warnings=warnings,
+        sha256=file_sha256(path),
+    )
 
 
 def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
@@ -317,8 +369,15 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         times = _times(path, table, layout, opts, [])
         for name, col in layout.signals.items():
             q = layout.quality_of.get(name)
-            items.append((name, str(pf.schema_arrow.field(col).type), times, table.column(col),
-                          table.column(q) if q else None))
+            items.append(
+                (
+                    name,
+                    str(pf.schema_arrow.field(col).type),
+                    times,
+                    table.column(col),
+                    table.column(q) if q else None,
+                )
+            )
     else:
         assert layout.tag is not None and layout.value is not None
         pf = _open(path, layout.tag)
@@ -327,6 +386,13 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         names, groups = _groups(table.column(layout.tag))
         for name, idx in zip(names, groups):
             ia = pa.array(idx)
-            items.append((name, "tag", times.take(idx), table.column(layout.value).take(ia),
-                          table.column(layout.quality).take(ia) if layout.quality else None))
+            items.append(
+                (
+                    name,
+                    "tag",
+                    times.take(idx),
+                    table.column(layout.value).take(ia),
+                    table.column(layout.quality).take(ia) if layout.quality else None,
+                )
+            )
     return hist.summaries(items, timezone=opts.timezone, path=path)
