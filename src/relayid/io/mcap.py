@@ -851,6 +851,12 @@ class _TopicInfo:
         return self.topic if self.single else f"{self.topic}.{leaf}"
 
 
+def _sample(s: Stream) -> bytes | None:
+    if s.first is not None:
+        return s.first
+    return bytes(s.payloads[0]) if s.payloads else None
+
+
 def _topics(streams: list[Stream]) -> dict[str, _TopicInfo]:
     out: dict[str, _TopicInfo] = {}
     for s in streams:
@@ -866,7 +872,7 @@ def _topics(streams: list[Stream]) -> dict[str, _TopicInfo]:
         first = not info.decoders
         info.decoders.append((s, dec))
         info.error = None
-        for k, v in dec.leaves(s.first).items():
+        for k, v in dec.leaves(_sample(s)).items():
             info.leaves.setdefault(k, v)
         if first:
             info.single = dec.single()
@@ -958,7 +964,7 @@ def _decode_topic(
         wanted = list(leaves)
         hdr = None
         if time_source == "header":
-            hdr = dec.header_paths(s.first)
+            hdr = dec.header_paths(_sample(s))
             if hdr is None:
                 raise ReaderError(
                     f"{path}: topic {info.topic} ({info.msgtype}) has no header.stamp;"
@@ -1150,7 +1156,7 @@ def build_summaries(path: str, opts: Any, scan: Scan) -> list[Any]:
         if not info.leaves:
             continue
         if time_source == "header":
-            if not any(d.header_paths(s.first) for s, d in info.decoders):
+            if not any(d.header_paths(_sample(s)) for s, d in info.decoders):
                 continue
             leaf = next(iter(info.leaves))
             dec, _n, _f, _r = _decode_topic(info, [leaf], "header", path)
@@ -1411,6 +1417,17 @@ def mcap_summary(path: str, data: bytes | None = None) -> Scan | None:
     return Scan(streams, expected)
 
 
+def mcap_catalog(path: str, data: bytes | None = None) -> Scan:
+    """Channels and expected counts: the summary section when it has them and no channel needs a
+    sample message to know its fields (JSON), else a pass over the data."""
+    if data is None:
+        data = _load_bytes(path)
+    summ = mcap_summary(path, data)
+    if summ is not None and not any(s.encoding == "json" for s in summ.streams):
+        return summ
+    return scan_mcap(path, set(), keep_first=True, data=data)
+
+
 def read(path: str, roles: Mapping[str, str | None], opts: Any) -> Recording:
     """Read the ``u``/``y``/``sp`` signals of an MCAP file.
 
@@ -1434,7 +1451,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: Any) -> Recording:
     data = _load_bytes(path)
 
     def catalog() -> Scan:
-        return mcap_summary(path, data) or scan_mcap(path, set(), keep_first=True, data=data)
+        return mcap_catalog(path, data)
 
     def load(need: set[str]) -> Scan:
         return scan_mcap(path, need, data=data)

@@ -125,9 +125,11 @@ def _mcap_compression(compression: str) -> Any:
     from mcap.writer import CompressionType
 
     try:
-        return {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[
-            compression
-        ]
+        return {
+            "zstd": CompressionType.ZSTD,
+            "lz4": CompressionType.LZ4,
+            "none": CompressionType.NONE,
+        }[compression]
     except KeyError:
         raise ValueError(f"compression must be zstd, lz4 or none, not {compression!r}") from None
 
@@ -155,7 +157,9 @@ def write_mcap_ros2(
             else:
                 schemas[top.topic] = w.register_msgdef("std_msgs/msg/Float64", "float64 data\n")
         for log_ns, top, msg in _interleave(topics, log_delay):
-            w.write_message(top.topic, schemas[top.topic], msg, log_time=log_ns, publish_time=log_ns)
+            w.write_message(
+                top.topic, schemas[top.topic], msg, log_time=log_ns, publish_time=log_ns
+            )
         w.finish()
     return p
 
@@ -228,7 +232,12 @@ def _pb(num: int, value: Any, kind: str) -> bytes:
 
 
 def _pb_field(name: str, number: int, ftype: int, type_name: str = "") -> bytes:
-    b = _pb(1, name, "len") + _pb(3, number, "varint") + _pb(4, 1, "varint") + _pb(5, ftype, "varint")
+    b = (
+        _pb(1, name, "len")
+        + _pb(3, number, "varint")
+        + _pb(4, 1, "varint")
+        + _pb(5, ftype, "varint")
+    )
     return b + (_pb(6, type_name, "len") if type_name else b"")
 
 
@@ -357,10 +366,12 @@ def write_rosbag1(
     elif compression != "none":
         raise ValueError(f"compression must be none, lz4 or bz2, not {compression!r}")
     if chunk_threshold is not None:
-        w.set_chunk_threshold(chunk_threshold)  # type: ignore[attr-defined]
+        w.chunk_threshold = chunk_threshold
     w.open()
     try:
-        conns = {top.topic: w.add_connection(top.topic, top.msgtype, typestore=ts) for top in topics}
+        conns = {
+            top.topic: w.add_connection(top.topic, top.msgtype, typestore=ts) for top in topics
+        }
         for log_ns, top, msg in _interleave(topics, log_delay):
             data = ts.serialize_ros1(_ros_msg(ts, top, msg, True), top.msgtype)
             w.write(conns[top.topic], log_ns, data)
@@ -396,7 +407,9 @@ def write_rosbag2(
         raise ValueError(f"compression must be none, file or message, not {compression!r}")
     w.open()
     try:
-        conns = {top.topic: w.add_connection(top.topic, top.msgtype, typestore=ts) for top in topics}
+        conns = {
+            top.topic: w.add_connection(top.topic, top.msgtype, typestore=ts) for top in topics
+        }
         for log_ns, top, msg in _interleave(topics, log_delay):
             data = ts.serialize_cdr(_ros_msg(ts, top, msg, False), top.msgtype)
             w.write(conns[top.topic], log_ns, data)

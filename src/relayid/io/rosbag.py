@@ -33,7 +33,7 @@ from .mcap import (
     Stream,
     build_recording,
     build_summaries,
-    mcap_summary,
+    mcap_catalog,
     scan_mcap,
 )
 
@@ -472,9 +472,9 @@ def _scan_storage(fpath: str, keep: set[str] | None, *, keep_first: bool, catalo
         with open(fpath, "rb") as f:
             data = _decompress_zstd(f.read(), fpath)
         if data[:8] == MCAP_MAGIC:
-            return (catalog and mcap_summary(fpath, data)) or scan_mcap(
-                fpath, keep, keep_first=keep_first, data=data
-            )
+            if catalog:
+                return mcap_catalog(fpath, data)
+            return scan_mcap(fpath, keep, keep_first=keep_first, data=data)
         with tempfile.TemporaryDirectory() as tmp:
             tpath = os.path.join(tmp, "storage.db3")
             with open(tpath, "wb") as f:
@@ -482,9 +482,7 @@ def _scan_storage(fpath: str, keep: set[str] | None, *, keep_first: bool, catalo
             return scan_sqlite(tpath, keep, keep_first=keep_first, counts_only=catalog)
     if head[:8] == MCAP_MAGIC:
         if catalog:
-            summ = mcap_summary(fpath)
-            if summ is not None:
-                return summ
+            return mcap_catalog(fpath)
         return scan_mcap(fpath, keep, keep_first=keep_first)
     if head == SQLITE_MAGIC:
         return scan_sqlite(fpath, keep, keep_first=keep_first, counts_only=catalog)
