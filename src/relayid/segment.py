@@ -204,6 +204,12 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
     if sw.size < 4:
         raise NoRelayTestError(f"{path}: no relay test found (fewer than two relay periods)")
     t_first = float(u.t[idx[0]])
+    if is_switch[0]:
+        # the first jump is already a relay switch: the test began before it, when u last
+        # entered the relay level (at the start of the data if it never left it)
+        lvl = u_lo if sign[0] > 0 else u_hi
+        off = np.nonzero(np.abs(u.values[: idx[0]] - lvl) >= tol)[0]
+        t_first = float(u.t[off[-1] + 1]) if off.size else float(u.t[0])
     last_sw = sw[-1]
     t_end = float(u.t[idx[last_sw + 1]]) if last_sw + 1 < idx.size else float(u.t[-1])
     # a jump out of the run right after the last switch also ends the test
@@ -219,7 +225,7 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
     pre_y = y.window(b_lo, np.nextafter(t_first, -np.inf))
     span: tuple[float, float] | None = None
     noise_std = 0.0
-    if pre_y.t.size >= 2 and pre_u.t.size >= 1:
+    if t_first > b_lo and pre_y.t.size >= 2 and pre_u.t.size >= 1:
         span = (b_lo, t_first)
         u0_pre = float(np.median(pre_u.values))
         y0_pre = float(np.mean(pre_y.values))

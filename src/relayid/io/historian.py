@@ -598,8 +598,8 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
                 notes.append(
                     Warning_(
                         "ambiguous-date-order",
-                        f"{path}: dates in {name!r} could be day/month or month/day; read as {order}"
-                        + (" (AM/PM times)" if has_ampm else ""),
+                        f"{path}: dates in {name!r} could be day/month or month/day; "
+                        f"read as {order}" + (" (AM/PM times)" if has_ampm else ""),
                     )
                 )
         d, mo = (a, b) if day_first else (b, a)
@@ -827,7 +827,8 @@ def _zone(tz: str, path: str) -> Any:
 def _transitions(zone: Any, lo_s: int, hi_s: int) -> tuple[list[int], list[int]]:
     """UTC instants [s] of offset changes in ``[lo_s, hi_s]`` and the offsets [s] around them.
 
-    Returns ``(T, O)`` with ``len(O) == len(T) + 1``: ``O[j]`` is in force before ``T[j]``.
+    Returns ``(T, offsets)``, ``len(offsets) == len(T) + 1``: ``offsets[j]`` is in force before
+    ``T[j]``.
     """
     utc = _dt.timezone.utc
 
@@ -839,7 +840,7 @@ def _transitions(zone: Any, lo_s: int, hi_s: int) -> tuple[list[int], list[int]]
     grid = list(range(lo_s, hi_s + step, step))
     offs = [off(s) for s in grid]
     T: list[int] = []
-    O: list[int] = [offs[0]]
+    offsets: list[int] = [offs[0]]
     for i in range(1, len(grid)):
         if offs[i] != offs[i - 1]:
             a, b = grid[i - 1], grid[i]  # off(a) != off(b): bisect to the second
@@ -850,8 +851,8 @@ def _transitions(zone: Any, lo_s: int, hi_s: int) -> tuple[list[int], list[int]]
                 else:
                     b = mid
             T.append(b)
-            O.append(offs[i])
-    return T, O
+            offsets.append(offs[i])
+    return T, offsets
 
 
 def localize(
@@ -868,8 +869,8 @@ def localize(
         return wall_ns.copy(), notes
     lo = int(wall_ns.min() // _NS) - 2 * 86400
     hi = int(wall_ns.max() // _NS) + 2 * 86400
-    T, O = _transitions(zone, lo, hi)
-    o = np.asarray(O, dtype=np.int64) * _NS
+    T, offsets = _transitions(zone, lo, hi)
+    o = np.asarray(offsets, dtype=np.int64) * _NS
     if not T:
         return wall_ns - o[0], notes
     t = np.asarray(T, dtype=np.int64) * _NS
@@ -886,7 +887,8 @@ def localize(
                 notes.append(
                     Warning_(
                         "nonexistent-local-times",
-                        f"{path}: {int(gap.sum())} samples of {name!r} have local times that do not "
+                        f"{path}: {int(gap.sum())} samples of {name!r} have local times that "
+                        "do not "
                         f"exist in {tz} (clocks went forward at {when.isoformat()}); read with the "
                         "offset before the change",
                     )
@@ -1165,7 +1167,8 @@ def assemble(
         warnings.append(
             Warning_(
                 "timezone-assumed-utc",
-                f"{path}: the times have no UTC offset; read as UTC (give --timezone for local times)",
+                f"{path}: the times have no UTC offset; read as UTC "
+                "(give --timezone for local times)",
             )
         )
     if bad_q:
@@ -1192,7 +1195,8 @@ def assemble(
             warnings.append(
                 Warning_(
                     "times-sorted",
-                    f"{path}: {r.role} {r.name!r}: the times go back {n_back} times; samples sorted "
+                    f"{path}: {r.role} {r.name!r}: the times go back {n_back} times; "
+                    "samples sorted "
                     f"by time{hint}",
                 )
             )

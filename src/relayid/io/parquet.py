@@ -318,7 +318,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         )
         times_all = _times(path, table, layout, opts, warnings) if layout.time else None
         names, groups = _groups(table.column(layout.tag))
-        idx_of = dict(zip(names, groups))
+        idx_of = dict(zip(names, groups, strict=True))
         for role, name in chosen.items():
             idx = idx_of.get(name, np.zeros(0, dtype=np.int64))
             ia = pa.array(idx)
@@ -384,7 +384,7 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         table = _guard(path, pf.read, columns=layout.columns_for(()))
         times = _times(path, table, layout, opts, [])
         names, groups = _groups(table.column(layout.tag))
-        for name, idx in zip(names, groups):
+        for name, idx in zip(names, groups, strict=True):
             ia = pa.array(idx)
             items.append(
                 (

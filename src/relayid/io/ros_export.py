@@ -113,7 +113,7 @@ def _messages(top: _Topic, log_delay: float) -> list[tuple[int, dict[str, Any]]]
                 "note": "x" * (i % 3),
                 "count": i,
             }
-            for f, v in zip(top.fields, top.values):
+            for f, v in zip(top.fields, top.values, strict=True):
                 msg[f] = float(v[i])
         else:
             msg = {"data": float(top.values[0][i])}

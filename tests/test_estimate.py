@@ -1,0 +1,122 @@
+import math
+
+import numpy as np
+import pytest
+from helpers import recording_of, rel_err
+
+from relayid.estimate import (
+    area_windows,
+    integrate_linear,
+    integrate_step,
+    observed_dead_time,
+    paper_estimates,
+)
+from relayid.plant import Plant
+from relayid.records import Recording, Signal, SourceInfo
+from relayid.segment import find_relay_tests
+from relayid.simulate import Relay, simulate
+
+
+def test_trapezoid_integral_of_a_linear_signal_is_exact_with_interpolated_ends():
+    t = np.array([0.0, 1.0, 3.0, 4.0])
+    v = 2.0 * t + 1.0
+    # int_0.5^3.5 (2t + 1) dt = [t^2 + t] = 15.75 - 0.75
+    assert integrate_linear(t, v, 0.5, 3.5) == pytest.approx(15.0)
+
+
+def test_step_integral_holds_each_value_until_the_next_sample():
+    t = np.array([0.0, 1.0, 2.5, 4.0])
+    v = np.array([1.0, -1.0, 3.0, 0.0])
+    # [0.5,1): 1*0.5 ; [1,2.5): -1*1.5 ; [2.5,3.2): 3*0.7
+    assert integrate_step(t, v, 0.5, 3.2) == pytest.approx(0.5 - 1.5 + 2.1)
+    assert integrate_step(t, v, 1.0, 1.0) == 0.0
+
+
+def test_irregular_timestamps_give_the_same_kp_as_a_regular_log():
+    """Each signal on its own (irregular, different) timestamps: exception-compressed u."""
+    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=120,
+                   scan_time=0.01, pre_time=20)
+    rec = recording_of(sim)
+    keep_u = np.r_[True, np.diff(sim.u) != 0]  # u only logged when it changes
+    rng = np.random.default_rng(0)
+    keep_y = rng.random(sim.t.size) < 0.5  # y at irregular instants
+    keep_y[[0, -1]] = True
+    sparse = Recording(
+        {"u": Signal(sim.t[keep_u], sim.u[keep_u], "u", kind="step"),
+         "y": Signal(sim.t[keep_y], sim.y[keep_y], "y")}, SourceInfo("sim", "simulation"))
+    k_full = paper_estimates(rec, find_relay_tests(rec)[0])["Kp"].value
+    k_sparse = paper_estimates(sparse, find_relay_tests(sparse)[0])["Kp"].value
+    assert rel_err(k_sparse, 1.0) < 5e-3 and rel_err(k_full, 1.0) < 2e-4
+
+
+def test_area_windows_are_whole_periods_on_equal_y_levels():
+    sim = simulate(Plant.fopdt(12.8, 16.8, 1.0), Relay(1.0, 0.1), duration=60, scan_time=0.01,
+                   pre_time=10)
+    rec = recording_of(sim)
+    test = find_relay_tests(rec)[0]
+    wins = area_windows(rec, test)
+    assert wins[-1] is None  # the test ended before the last window closed
+    got = [w for w in wins if w is not None]
+    ya = np.interp([a for a, _ in got], sim.t, sim.y)
+    yb = np.interp([b for _, b in got], sim.t, sim.y)
+    np.testing.assert_allclose(ya, yb, atol=1e-3)
+    for (a, b), p in zip(got, test.periods, strict=False):
+        assert abs((b - a) - p.length) < 0.03
+
+
+def test_kp_with_a_sampling_jitter_prone_test_is_exact():
+    # Example 1 at a 10 ms scan: ~0.03 u*s of net area per period against 0.02 per scan shift
+    sim = simulate(Plant.fopdt(12.8, 16.8, 1.0), Relay(1.0, 0.1), duration=60, scan_time=0.01,
+                   pre_time=10)
+    rec = recording_of(sim)
+    est = paper_estimates(rec, find_relay_tests(rec)[0])
+    assert rel_err(est["Kp"].value, 12.8) < 1e-3
+
+
+def test_negative_gain_plant_gives_negative_kp():
+    sim = simulate(Plant.fopdt(-2.0, 10.0, 2.0), Relay(1.0, 0.05), duration=150, pre_time=10,
+                   action=-1, scan_time=0.01)
+    rec = recording_of(sim)
+    est = paper_estimates(rec, find_relay_tests(rec)[0])
+    assert rel_err(est["Kp"].value, -2.0) < 2e-3
+    assert rel_err(est["Kp_df"].value, -2.0) < 0.5  # Eq. 18 keeps the sign
+
+
+def test_units_follow_the_signals():
+    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=100, pre_time=10)
+    rec = Recording({"u": Signal(sim.t, sim.u, "OP", "%", "step"),
+                     "y": Signal(sim.t, sim.y, "PV", "degC")}, SourceInfo("s", "simulation"))
+    est = paper_estimates(rec, find_relay_tests(rec)[0])
+    assert est["Kp"].unit == "degC/%" and est["Ku"].unit == "%/degC"
+    assert est["wu"].unit == "rad/s" and est["Pu"].unit == "s"
+
+
+@pytest.mark.parametrize("plant", [Plant.fopdt(1.0, 10.0, 2.0), Plant.sopdt(1.0, 10.0, 1.0, 2.0),
+                                   Plant.fopdt(1.0, 5.0, 0.37)])
+def test_observed_dead_time_from_the_first_response(plant):
+    sim = simulate(plant, Relay(1.0, 0.05), duration=100, scan_time=0.01, pre_time=10)
+    rec = recording_of(sim)
+    d = observed_dead_time(rec, find_relay_tests(rec)[0])
+    assert d.method == "first-response"
+    assert d.value == pytest.approx(plant.delay, abs=0.011)
+
+
+def test_observed_dead_time_without_a_steady_start_is_an_upper_bound():
+    plant = Plant.sopdt(1.0, 10.0, 1.0, 2.0)
+    sim = simulate(plant, Relay(1.0, 0.05), duration=100, scan_time=0.01)
+    rec = recording_of(sim, with_sp=True)
+    d = observed_dead_time(rec, find_relay_tests(rec)[0])
+    assert d.method == "switch-to-extremum"
+    assert plant.delay < d.value < plant.delay + 1.5
+
+
+def test_ku_is_eq1_of_the_mean_half_peak_to_peak_and_wu_is_two_pi_over_pu():
+    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(2.0), duration=100, pre_time=10)
+    rec = recording_of(sim)
+    test = find_relay_tests(rec)[0]
+    est = paper_estimates(rec, test)
+    a = np.mean([np.ptp(sim.y[(sim.t >= p.start) & (sim.t <= p.end)]) / 2 for p in test.periods])
+    assert est["a"].value == pytest.approx(a)
+    assert est["Ku"].value == pytest.approx(4 * 2.0 / (math.pi * a))
+    assert est["wu"].value == pytest.approx(2 * math.pi / est["Pu"].value)
+    assert est["Pu"].value == pytest.approx(np.mean([p.length for p in test.periods]))

@@ -1,0 +1,56 @@
+import math
+
+import pytest
+from helpers import rel_err
+
+from relayid.errors import FitError
+from relayid.fit import fopdt_atv, sopdt_atv
+from relayid.plant import Plant
+
+
+def test_fopdt_atv_reproduces_example3_from_its_published_estimates():
+    m = fopdt_atv(0.999, 7.023, 0.855)
+    assert rel_err(m.params["tau"], 8.118) < 1e-3 and rel_err(m.params["D"], 2.005) < 1e-3
+    assert m.units == {"Kp": "y/u", "tau": "s", "D": "s"}
+
+
+def test_sopdt_atv_reproduces_example4_from_its_published_estimates():
+    m = sopdt_atv(0.998, 6.553, 0.597, 2.0)
+    assert rel_err(m.params["tau1"], 9.14) < 1e-3 and rel_err(m.params["tau2"], 1.044) < 2e-3
+
+
+def test_fopdt_atv_of_example4_gives_the_d_of_eq30_not_the_printed_one():
+    m = fopdt_atv(0.998, 6.553, 0.597, D_observed=2.0)
+    assert rel_err(m.params["tau"], 10.82) < 1e-3
+    assert m.params["D"] == pytest.approx(2.888, abs=1e-3)
+    assert m.checks["D_observed"] == 2.0 and m.checks["D_ratio"] == pytest.approx(1.444, abs=1e-3)
+
+
+@pytest.mark.parametrize("plant", [Plant.fopdt(2.0, 7.0, 1.5), Plant.fopdt(0.5, 3.0, 3.0)])
+def test_fopdt_atv_is_exact_on_the_true_ultimate_point(plant):
+    Ku, wu = plant.ultimate()
+    m = fopdt_atv(plant.gain, Ku, wu)
+    assert m.params["tau"] == pytest.approx(plant.den[0], rel=1e-9)
+    assert m.params["D"] == pytest.approx(plant.delay, rel=1e-9)
+
+
+def test_sopdt_atv_is_exact_on_the_true_ultimate_point_and_dead_time():
+    plant = Plant.sopdt(1.5, 8.0, 2.0, 1.0)
+    Ku, wu = plant.ultimate()
+    m = sopdt_atv(1.5, Ku, wu, 1.0)
+    assert m.params["tau1"] == pytest.approx(8.0, rel=1e-9)
+    assert m.params["tau2"] == pytest.approx(2.0, rel=1e-9)
+
+
+def test_fopdt_atv_without_solution_is_a_fit_error():
+    with pytest.raises(FitError, match=r"\|Kp\| Ku = 0.9 <= 1"):
+        fopdt_atv(0.5, 1.8, 1.0)
+    with pytest.raises(FitError, match="not a finite"):
+        fopdt_atv(math.nan, 1.8, 1.0)
+
+
+def test_sopdt_atv_without_real_solution_is_a_fit_error():
+    with pytest.raises(FitError, match="no real solution"):
+        sopdt_atv(1.0, 1.2, 0.5, 0.1)
+    with pytest.raises(FitError, match="leaves no phase"):
+        sopdt_atv(1.0, 7.0, 0.9, 4.0)
