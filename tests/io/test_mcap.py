@@ -147,11 +147,24 @@ def test_mcap_truncated_in_half_gives_messages_before_damage(tmp_path):
     del p
 
 
+def test_mcap_without_summary_reads_all_but_warns(tmp_path):
+    """Cut after the data section: every message is there, but the counts cannot be checked."""
+    p = rx.write_mcap_ros2(tmp_path / "rec.mcap", _series(), EPOCH)
+    data = (tmp_path / "rec.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    rec = read(cut, u="/loop/u", y="/plant/state.y")
+    assert len(rec.y) == 400
+    assert [w.code for w in rec.warnings] == ["truncated-file"]
+    assert "expected_counts" not in rec.source.details
+    del p
+
+
 def test_mcap_truncated_before_first_message_is_a_clear_error(tmp_path):
     p = rx.write_mcap_ros2(tmp_path / "rec.mcap", _series(), EPOCH)
     data = (tmp_path / "rec.mcap").read_bytes()
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[: len(data) // 2])  # one zstd chunk: nothing complete before the cut
+    cut.write_bytes(data[: len(data) // 5])  # inside the one zstd chunk: nothing complete
     with pytest.raises(TruncatedFileError, match=r"cut\.mcap: the file is truncated"):
         read(cut, u="/loop/u", y="/plant/state.y")
     cut.write_bytes(data[:12])
@@ -176,7 +189,10 @@ def test_mcap_empty_and_foreign_files_are_refused(tmp_path):
 
 def test_mcap_missing_signal_lists_candidates(tmp_path):
     p = rx.write_mcap_ros2(tmp_path / "rec.mcap", _series(), EPOCH)
-    with pytest.raises(SignalNotFoundError, match=r"no signal '/loop/x'; it has: /loop/u"):
+    with pytest.raises(
+        SignalNotFoundError,
+        match=r"rec\.mcap: no signal '/loop/x'; it has: .*/plant/state\.y, .*/loop/u",
+    ):
         read(p, u="/loop/x", y="/plant/state.y")
 
 
@@ -196,7 +212,9 @@ def _raw_mcap(path, encoding, schema_name, schema_enc, schema, payloads):
 
 def test_mcap_unknown_message_encoding_is_refused_in_one_line(tmp_path):
     p = _raw_mcap(tmp_path / "w.mcap", "flatbuffer", "T", "flatbuffer", b"", [b"\x00" * 8])
-    with pytest.raises(ReaderError, match=r"w\.mcap: topic /x \(T\): message encoding 'flatbuffer'"):
+    with pytest.raises(
+        ReaderError, match=r"w\.mcap: topic /x \(T\): message encoding 'flatbuffer'"
+    ):
         read(p)
     with pytest.raises(ReaderError, match="cannot be decoded") as err:
         read(p, u="/x.a", y="/x.b")
@@ -208,7 +226,9 @@ def test_mcap_string_topic_has_no_numeric_field(tmp_path):
         tmp_path / "s.mcap", "cdr", "std_msgs/msg/String", "ros2msg", b"string data\n",
         [b"\x00\x01\x00\x00\x03\x00\x00\x00hi\x00"],
     )  # fmt: skip
-    with pytest.raises(SignalNotFoundError, match=r"topic /x \(std_msgs/msg/String\) has no numeric"):
+    with pytest.raises(
+        SignalNotFoundError, match=r"topic /x \(std_msgs/msg/String\) has no numeric"
+    ):
         read(p, u="/x", y="/x")
     with pytest.raises(SignalNotFoundError, match="no topic has a numeric field"):
         read(p)
@@ -227,7 +247,9 @@ def test_mcap_undecodable_payloads_are_counted_in_a_warning(tmp_path):
 
 
 def test_mcap_bad_definition_is_refused(tmp_path):
-    p = _raw_mcap(tmp_path / "d.mcap", "cdr", "a/msg/B", "ros2msg", b"float64 x y z !!\n", [b""])
+    p = _raw_mcap(
+        tmp_path / "d.mcap", "cdr", "a/msg/B", "ros2msg", b"int32 a\nfloat64[abc] b\n", [b""]
+    )
     with pytest.raises(ReaderError, match=r"d\.mcap: topic /x \(a/msg/B\): cannot parse"):
         read(p)
 
@@ -260,5 +282,7 @@ def test_import_relayid_io_does_not_load_mcap_or_rosbags():
 
 def test_read_options_object_is_accepted(tmp_path):
     p = rx.write_mcap_ros2(tmp_path / "rec.mcap", _series(), EPOCH, log_delay=0.5)
-    rec = read(p, u="/plant/state.sp", y="/plant/state.y", options=ReadOptions(time_source="header"))
+    rec = read(
+        p, u="/plant/state.sp", y="/plant/state.y", options=ReadOptions(time_source="header")
+    )
     assert rec.epoch == EPOCH

@@ -1040,13 +1040,21 @@ def build_recording(
     topics = _topics(cat.streams)
     names, canonical = _name_map(topics)
     given = {r: n for r, n in roles.items() if n is not None}
+    cut = f"{path}: the file is truncated and holds no complete message of %s before the damage"
     if roles.get("u") is None or roles.get("y") is None:
         err = _no_signals_error(path, topics)
         if err is not None:
+            if cat.truncated:
+                raise TruncatedFileError(cut % "any numeric signal") from err
             raise err
     targets: dict[str, tuple[str, str]] = {}
     for role, name in given.items():
-        targets[role] = _lookup(name, names, topics, path)
+        try:
+            targets[role] = _lookup(name, names, topics, path)
+        except SignalNotFoundError as err:
+            if cat.truncated:
+                raise TruncatedFileError(cut % repr(name)) from err
+            raise
     canon_roles = {
         r: (topics[targets[r][0]].name(targets[r][1]) if r in targets else None) for r in roles
     }
@@ -1100,10 +1108,7 @@ def build_recording(
         t, _v = decoded[topic][leaf]
         if t.size == 0:
             if scan.truncated:
-                raise TruncatedFileError(
-                    f"{path}: the file is truncated and no complete message of"
-                    f" {topics[topic].name(leaf)} comes before the damage"
-                )
+                raise TruncatedFileError(cut % repr(topics[topic].name(leaf)))
             raise ReaderError(f"{path}: signal {topics[topic].name(leaf)} has no samples")
         firsts.append(int(t[0]))
     epoch = _epoch_ns(min(firsts))
