@@ -122,8 +122,7 @@ def dialect(path: str) -> Dialect:
                 best = cand
     if best is None:
         raise ReaderError(
-            f"{path}: no line with two or more fields separated by , ; tab or |; "
-            "not a CSV export"
+            f"{path}: no line with two or more fields separated by , ; tab or |; not a CSV export"
         )
     run, ncols, neg_i, delim = best
     hi = -neg_i
@@ -225,35 +224,48 @@ def _junk_warning(path: str, d: Dialect, invalid: list[str]) -> list[Warning_]:
         return []
     parts = []
     if d.junk_before:
-        parts.append(f"{d.junk_before} before the header" if d.header
-                     else f"{d.junk_before} before the data")
+        parts.append(
+            f"{d.junk_before} before the header" if d.header else f"{d.junk_before} before the data"
+        )
     if invalid:
         ex = invalid[0] if len(invalid[0]) <= 40 else invalid[0][:37] + "..."
         parts.append(f"{len(invalid)} with a wrong number of fields (e.g. {ex!r})")
     n = d.junk_before + len(invalid)
-    return [Warning_("junk-lines-skipped",
-                     f"{path}: skipped {n} line{'s' if n != 1 else ''} that are not data rows: "
-                     + ", ".join(parts))]
+    return [
+        Warning_(
+            "junk-lines-skipped",
+            f"{path}: skipped {n} line{'s' if n != 1 else ''} that are not data rows: "
+            + ", ".join(parts),
+        )
+    ]
 
 
 def _layout(path: str, d: Dialect, opts: ReadOptions) -> hist.Layout:
     return hist.detect_layout(
-        path, d.names, time_column=opts.time_column, tag_column=opts.tag_column,
-        value_column=opts.value_column, quality_column=opts.quality_column,
+        path,
+        d.names,
+        time_column=opts.time_column,
+        tag_column=opts.tag_column,
+        value_column=opts.value_column,
+        quality_column=opts.quality_column,
         time_like=d.time_like,
     )
 
 
-def _times(path: str, table: Any, layout: hist.Layout, opts: ReadOptions,
-           warnings: list[Warning_]) -> hist.Times:
+def _times(
+    path: str, table: Any, layout: hist.Layout, opts: ReadOptions, warnings: list[Warning_]
+) -> hist.Times:
     if layout.time is not None:
         if opts.sample_time:
-            warnings.append(Warning_(
-                "sample-time-ignored",
-                f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
-            ))
-        return hist.parse_times(table.column(layout.time), path=path, name=layout.time,
-                                unit=layout.time_unit)
+            warnings.append(
+                Warning_(
+                    "sample-time-ignored",
+                    f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
+                )
+            )
+        return hist.parse_times(
+            table.column(layout.time), path=path, name=layout.time, unit=layout.time_unit
+        )
     if not opts.sample_time:
         raise ReaderError(
             f"{path}: no time column (time, timestamp, t, ...); give --sample-time SECONDS "
@@ -262,9 +274,12 @@ def _times(path: str, table: Any, layout: hist.Layout, opts: ReadOptions,
     if opts.sample_time <= 0:
         raise ReaderError(f"{path}: --sample-time must be positive, not {opts.sample_time}")
     n = table.num_rows
-    return hist.Times("relative", np.ones(n, dtype=bool),
-                      seconds=np.arange(n, dtype=np.float64) * float(opts.sample_time),
-                      style=f"sample time {opts.sample_time} s")
+    return hist.Times(
+        "relative",
+        np.ones(n, dtype=bool),
+        seconds=np.arange(n, dtype=np.float64) * float(opts.sample_time),
+        style=f"sample time {opts.sample_time} s",
+    )
 
 
 def _details(d: Dialect, layout: hist.Layout, rows: int) -> dict[str, Any]:
@@ -278,8 +293,7 @@ def _details(d: Dialect, layout: hist.Layout, rows: int) -> dict[str, Any]:
         "rows": rows,
     }
     if layout.kind == "long":
-        det.update(tag_column=layout.tag, value_column=layout.value,
-                   quality_column=layout.quality)
+        det.update(tag_column=layout.tag, value_column=layout.value, quality_column=layout.quality)
     return det
 
 
@@ -316,14 +330,20 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         for role, name in chosen.items():
             col = layout.signals[name]
             q = layout.quality_of.get(name)
-            raws.append(hist.RawSignal(
-                role, name, times, tab.table.column(col),
-                tab.table.column(q) if q else None, layout.units.get(name)))
+            raws.append(
+                hist.RawSignal(
+                    role,
+                    name,
+                    times,
+                    tab.table.column(col),
+                    tab.table.column(q) if q else None,
+                    layout.units.get(name),
+                )
+            )
     else:
         assert layout.tag is not None and layout.value is not None
         include = layout.columns_for(())
-        types = {layout.tag: pa.dictionary(pa.int32(), pa.string()),
-                 layout.value: pa.float64()}
+        types = {layout.tag: pa.dictionary(pa.int32(), pa.string()), layout.value: pa.float64()}
         tab = _read_table(path, d, include, types, strings=False)
         warnings += _junk_warning(path, d, tab.invalid)
         table = tab.table
@@ -340,14 +360,25 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             if layout.unit:
                 units = [u for u in pc.unique(sub.column(layout.unit)).to_pylist() if u]
                 unit = str(units[0]) if units else None
-            raws.append(hist.RawSignal(
-                role, name, times, sub.column(layout.value),
-                sub.column(layout.quality) if layout.quality else None, unit,
-                empty_is_bad=True))
+            raws.append(
+                hist.RawSignal(
+                    role,
+                    name,
+                    times,
+                    sub.column(layout.value),
+                    sub.column(layout.quality) if layout.quality else None,
+                    unit,
+                    empty_is_bad=True,
+                )
+            )
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
     return hist.assemble(
-        path, "csv", raws, timezone=opts.timezone,
-        details=_details(d, layout, tab.table.num_rows), warnings=warnings,
+        path,
+        "csv",
+        raws,
+        timezone=opts.timezone,
+        details=_details(d, layout, tab.table.num_rows),
+        warnings=warnings,
         sha256=file_sha256(path),
     )
 
@@ -368,12 +399,10 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         for name, col in layout.signals.items():
             q = layout.quality_of.get(name)
             arr = tab.table.column(col)
-            items.append((name, "column", times, arr,
-                          tab.table.column(q) if q else None))
+            items.append((name, "column", times, arr, tab.table.column(q) if q else None))
     else:
         assert layout.tag is not None and layout.value is not None
-        types = {layout.tag: pa.dictionary(pa.int32(), pa.string()),
-                 layout.value: pa.float64()}
+        types = {layout.tag: pa.dictionary(pa.int32(), pa.string()), layout.value: pa.float64()}
         tab = _read_table(path, d, layout.columns_for(()), types, strings=False)
         table = tab.table
         tagcol = table.column(layout.tag).cast(pa.string())
@@ -381,6 +410,13 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         for tag in [t for t in pc.unique(tagcol).to_pylist() if t is not None]:
             sub = table.filter(pc.equal(tagcol, tag))
             times = _times(path, sub, layout, opts, [])
-            items.append((str(tag), "tag", times, sub.column(layout.value),
-                          sub.column(layout.quality) if layout.quality else None))
+            items.append(
+                (
+                    str(tag),
+                    "tag",
+                    times,
+                    sub.column(layout.value),
+                    sub.column(layout.quality) if layout.quality else None,
+                )
+            )
     return hist.summaries(items, timezone=opts.timezone, path=path)

@@ -117,7 +117,7 @@ def _time_array(
         return pc.strftime(local, format="%d-%b-%Y %H:%M:%S")
     if style == "us":
         naive = pc.local_timestamp(local)
-        secs = pc.strftime(pc.cast(naive, pa.timestamp("s")), format="%M:%S %p")
+        secs = pc.strftime(naive, format="%M:%S %p")
         mon = pc.cast(pc.month(naive), pa.string())
         day = pc.cast(pc.day(naive), pa.string())
         year = pc.cast(pc.year(naive), pa.string())
