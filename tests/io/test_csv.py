@@ -169,7 +169,7 @@ def test_pi_digital_states_nan_and_inf_are_dropped_and_counted_per_signal(tmp_pa
     rec = rio.read(p, u="OP", y="PV")
     assert len(rec.y) == 95 and len(rec.u) == 95
     m = message(rec, "bad-values-dropped")
-    assert "y 'PV': dropped 5 of 100 samples (Bad Input 2, I/O Timeout 1, Shutdown 1, NaN 1)" in m
+    assert "y 'PV': dropped 5 of 100 samples (Bad Input 2, I/O Timeout 1, NaN 1, Shutdown 1)" in m
     assert "u 'OP': dropped 5 of 100 samples" in m and "inf 2" in m and "Comm Fail 1" in m
     keep = np.setdiff1d(np.arange(100), list(bad["PV"]))
     np.testing.assert_array_equal(rec.y.values, s["PV"][1][keep])
@@ -396,8 +396,8 @@ def test_long_csv_with_text_quality_and_injected_bad_rows(tmp_path):
     assert len(rec.y) == t_y.size - 6 and len(rec.u) == t_u.size - 1
     m = message(rec, "bad-values-dropped")
     assert (
-        "y 'TIC101.PV': dropped 6 of 120 samples (bad quality 3, Bad Input 1, empty 1, "
-        "I/O Timeout 1)" in m
+        "y 'TIC101.PV': dropped 6 of 120 samples (bad quality 3, Bad Input 1, I/O Timeout 1, "
+        "empty 1)" in m
     )
     assert "u 'TIC101.OP': dropped 1 of 60 samples (Scan Off 1)" in m
     keep = np.setdiff1d(np.arange(t_y.size), list(bad["TIC101.PV"]))
@@ -563,17 +563,18 @@ def test_mixed_absolute_and_relative_times_in_a_long_export(tmp_path):
         rio.read(p)
 
 
-def test_unterminated_quote_is_a_one_line_reader_error(tmp_path):
+def test_unterminated_quote_drops_the_rows_it_swallows_with_a_warning(tmp_path):
     p = tmp_path / "quote.csv"
     p.write_text('t,OP,PV\n0,1,2\n1,"1,2\n2,1,2\n')
-    with pytest.raises(ReaderError, match=r"quote\.csv: not a readable CSV file"):
-        rio.read(p)
+    rec = rio.read(p)
+    np.testing.assert_array_equal(rec.y.t, [0.0])
+    assert "skipped 2 lines that are not data rows" in message(rec, "junk-lines-skipped")
 
 
 def test_writer_refuses_inconsistent_options(tmp_path):
     with pytest.raises(ValueError, match="decimal mark and the delimiter must differ"):
         export.write_csv(tmp_path / "x.csv", relay(3), EPOCH, decimal=",")
-    with pytest.raises(ValueError, match="needs quality"):
+    with pytest.raises(ValueError, match="need quality"):
         export.write_csv(tmp_path / "x.csv", relay(3), EPOCH, bad={"PV": {0: "quality"}})
     with pytest.raises(ValueError, match="out of range"):
         export.write_csv(tmp_path / "x.csv", relay(3), EPOCH, bad={"PV": {9: "nan"}})

@@ -75,7 +75,7 @@ def _fields(line: str, delim: str) -> list[str]:
         return [line]
 
 
-def dialect(path: str) -> Dialect:
+def dialect(path: str, *, strict: bool = True) -> Dialect:
     """Sniff the encoding, delimiter, decimal mark and header line of a CSV file.
 
     Raises
@@ -135,7 +135,7 @@ def dialect(path: str) -> Dialect:
         names = [str(k + 1) for k in range(ncols)]
     else:
         names = [f.strip() for f in block[0]]
-        if len(set(names)) != len(names):
+        if strict and len(set(names)) != len(names):
             dup = sorted({n for n in names if names.count(n) > 1})
             raise ReaderError(f"{path}: duplicate column names in the header: {', '.join(dup)}")
     decimal = "."
@@ -165,7 +165,7 @@ def dialect(path: str) -> Dialect:
 def sniff(path: str) -> bool:
     """True when the file looks like a delimited text table (never raises)."""
     try:
-        dialect(path)
+        dialect(path, strict=False)
         return True
     except Exception:
         return False
@@ -227,17 +227,13 @@ def _junk_warning(path: str, d: Dialect, invalid: list[str]) -> list[Warning_]:
         parts.append(
             f"{d.junk_before} before the header" if d.header else f"{d.junk_before} before the data"
         )
+    lines = sum(text.count("\n") + 1 for text in invalid)
     if invalid:
         ex = invalid[0] if len(invalid[0]) <= 40 else invalid[0][:37] + "..."
-        parts.append(f"{len(invalid)} with a wrong number of fields (e.g. {ex!r})")
-    n = d.junk_before + len(invalid)
-    return [
-        Warning_(
-            "junk-lines-skipped",
-            f"{path}: skipped {n} line{'s' if n != 1 else ''} that are not data rows: "
-            + ", ".join(parts),
-        )
-    ]
+        parts.append(f"{lines} with a wrong number of fields (e.g. {ex!r})")
+    n = d.junk_before + lines
+    what = "lines that are not data rows" if n != 1 else "line that is not a data row"
+    return [Warning_("junk-lines-skipped", f"{path}: skipped {n} {what}: " + ", ".join(parts))]
 
 
 def _layout(path: str, d: Dialect, opts: ReadOptions) -> hist.Layout:

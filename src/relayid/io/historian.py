@@ -1085,7 +1085,7 @@ class RawSignal:
 
 
 def _fmt_reasons(reasons: Counter[str]) -> str:
-    return ", ".join(f"{k} {v}" for k, v in reasons.most_common())
+    return ", ".join(f"{k} {v}" for k, v in sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 def assemble(
