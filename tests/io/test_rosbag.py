@@ -1,0 +1,225 @@
+"""ROS 1 and ROS 2 bag readers: round trips through rosbags' writers, truncation, metadata
+counts, every error."""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+
+import numpy as np
+import pytest
+
+from relayid.errors import ReaderError, SignalNotFoundError, TruncatedFileError
+from relayid.io import detect_format, list_signals, read
+from relayid.io import ros_export as rx
+from relayid.io import rosbag as rb
+
+EPOCH = dt.datetime(2025, 11, 2, 1, 30, 0, 500, tzinfo=dt.timezone.utc)
+
+
+def _series(n: int = 300) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    t = np.arange(n) * 0.02
+    tu = np.arange(n // 3) * 0.06 + 0.001
+    return {
+        "/loop/u": (tu, np.where(np.cos(tu * 2) > 0, 2.0, -1.0)),
+        "/plant/state.y": (t, np.cos(t) * 7.1 + 0.3),
+        "/plant/state.sp": (t, np.full(n, 0.3)),
+    }
+
+
+def _ns(t):
+    return np.round(np.asarray(t) * 1e9).astype(np.int64)
+
+
+def _abs_ns(epoch, t):
+    return _ns(t) + round((epoch - EPOCH).total_seconds() * 1e6) * 1000
+
+
+WRITERS = {
+    "bag1-none": lambda p, s, **kw: rx.write_rosbag1(p / "r.bag", s, EPOCH, **kw),
+    "bag1-lz4": lambda p, s, **kw: rx.write_rosbag1(p / "r.bag", s, EPOCH, compression="lz4", **kw),
+    "bag1-bz2": lambda p, s, **kw: rx.write_rosbag1(
+        p / "r.bag", s, EPOCH, compression="bz2", chunk_threshold=2000, **kw
+    ),
+    "bag2-sqlite3": lambda p, s, **kw: rx.write_rosbag2(p / "bag", s, EPOCH, **kw),
+    "bag2-mcap": lambda p, s, **kw: rx.write_rosbag2(p / "bag", s, EPOCH, storage="mcap", **kw),
+    "bag2-file-zstd": lambda p, s, **kw: rx.write_rosbag2(
+        p / "bag", s, EPOCH, storage="mcap", compression="file", **kw
+    ),
+    "bag2-message-zstd": lambda p, s, **kw: rx.write_rosbag2(
+        p / "bag", s, EPOCH, compression="message", **kw
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", list(WRITERS))
+def test_bag_round_trip_values_and_times_exact(tmp_path, kind):
+    s = _series()
+    p = WRITERS[kind](tmp_path, s)
+    fmt = "rosbag1" if kind.startswith("bag1") else "ros2bag"
+    assert detect_format(p) == fmt
+    rec = read(p, u="/loop/u", y="/plant/state.y", sp="/plant/state.sp")
+    for role, name in (("u", "/loop/u"), ("y", "/plant/state.y"), ("sp", "/plant/state.sp")):
+        np.testing.assert_array_equal(rec.signals[role].values, s[name][1])
+        np.testing.assert_array_equal(_abs_ns(rec.epoch, rec.signals[role].t), _ns(s[name][0]))
+    assert rec.epoch == EPOCH
+    assert rec.source.format == fmt
+    assert rec.source.details["message_counts"] == {"/loop/u": 100, "/plant/state": 300}
+    assert rec.source.details["expected_counts"] == {"/loop/u": 100, "/plant/state": 300}
+    assert rec.warnings == ()
+    by = {x.name: x for x in list_signals(p)}
+    assert by["/plant/state.y"].count == 300 and by["/loop/u"].count == 100
+
+
+@pytest.mark.parametrize("kind", ["bag1-lz4", "bag2-sqlite3", "bag2-mcap"])
+def test_bag_header_time_source(tmp_path, kind):
+    s = _series()
+    p = WRITERS[kind](tmp_path, s, log_delay=0.125)
+    rec = read(p, u="/plant/state.sp", y="/plant/state.y", time_source="header")
+    np.testing.assert_array_equal(_abs_ns(rec.epoch, rec.y.t), _ns(s["/plant/state.y"][0]))
+    log = read(p, u="/plant/state.sp", y="/plant/state.y")
+    assert (log.epoch - rec.epoch).total_seconds() == pytest.approx(0.125)
+    with pytest.raises(ReaderError, match=r"topic /loop/u \(std_msgs/msg/Float64\) has no header"):
+        read(p, u="/loop/u", y="/plant/state.y", time_source="header")
+
+
+def test_ros2_single_storage_files_and_metadata_path(tmp_path):
+    s = _series()
+    d = rx.write_rosbag2(tmp_path / "a", s, EPOCH)
+    db3 = next(f for f in os.listdir(d) if f.endswith(".db3"))
+    for p in (os.path.join(d, db3), os.path.join(d, "metadata.yaml")):
+        assert detect_format(p) == "ros2bag"
+        rec = read(p, u="/loop/u", y="/plant/state.y")
+        np.testing.assert_array_equal(rec.y.values, s["/plant/state.y"][1])
+    m = rx.write_rosbag2(tmp_path / "b", s, EPOCH, storage="mcap")
+    mf = next(f for f in os.listdir(m) if f.endswith(".mcap"))
+    assert detect_format(os.path.join(m, mf)) == "mcap"
+    rec = read(os.path.join(m, mf), u="/loop/u", y="/plant/state.y", format="ros2bag")
+    np.testing.assert_array_equal(rec.u.values, s["/loop/u"][1])
+
+
+def test_ros2_metadata_counting_more_messages_gives_a_warning(tmp_path):
+    d = rx.write_rosbag2(tmp_path / "bag", _series(), EPOCH)
+    meta = os.path.join(d, "metadata.yaml")
+    text = open(meta).read()
+    assert "message_count: 300" in text
+    with open(meta, "w") as f:
+        f.write(text.replace("message_count: 300", "message_count: 310"))
+    rec = read(d, u="/loop/u", y="/plant/state.y")
+    w = [x for x in rec.warnings if x.code == "missing-messages"]
+    assert w and "read 300 of the 310 messages on /plant/state" in w[0].message
+
+
+def test_ros2_missing_storage_file_is_reported(tmp_path):
+    d = rx.write_rosbag2(tmp_path / "bag", _series(), EPOCH)
+    meta = os.path.join(d, "metadata.yaml")
+    text = open(meta).read()
+    with open(meta, "w") as f:
+        f.write(text.replace("- bag.db3", "- bag.db3\n  - bag_1.db3", 1))
+    rec = read(d, u="/loop/u", y="/plant/state.y")
+    assert "missing-file" in [x.code for x in rec.warnings]
+
+
+def test_ros2_dir_without_metadata_reads_storage_files_with_warning(tmp_path):
+    d = rx.write_rosbag2(tmp_path / "bag", _series(), EPOCH)
+    os.remove(os.path.join(d, "metadata.yaml"))
+    assert detect_format(d) == "ros2bag"
+    rec = read(d, u="/loop/u", y="/plant/state.y")
+    assert len(rec.y) == 300 and [w.code for w in rec.warnings] == ["no-metadata"]
+
+
+def test_ros2_bad_metadata_is_refused(tmp_path):
+    d = tmp_path / "bag"
+    d.mkdir()
+    (d / "metadata.yaml").write_text("just: [a, list\n")
+    with pytest.raises(ReaderError, match=r"metadata\.yaml: not a rosbag2 metadata\.yaml"):
+        read(d)
+
+
+def test_ros2_truncated_sqlite_is_a_clear_error(tmp_path):
+    d = rx.write_rosbag2(tmp_path / "bag", _series(3000), EPOCH)
+    db3 = os.path.join(d, "bag.db3")
+    data = open(db3, "rb").read()
+    with open(db3, "wb") as f:
+        f.write(data[: len(data) // 2])
+    try:
+        rec = read(d, u="/loop/u", y="/plant/state.y")
+    except ReaderError as err:
+        assert str(err).startswith(d) or str(err).startswith(db3)
+        assert "\n" not in str(err)
+    else:  # what sqlite could give back is reported as incomplete
+        assert "missing-messages" in [w.code for w in rec.warnings]
+
+
+def test_ros1_truncated_in_half_gives_messages_before_damage(tmp_path):
+    s = _series(3000)
+    p = rx.write_rosbag1(tmp_path / "r.bag", s, EPOCH, chunk_threshold=4096)
+    data = open(p, "rb").read()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) // 2])
+    rec = read(cut, u="/loop/u", y="/plant/state.y")
+    assert rec.warnings[0].code == "truncated-file"
+    n = len(rec.y)
+    assert 0 < n < 3000
+    np.testing.assert_array_equal(rec.y.values, s["/plant/state.y"][1][:n])
+    assert list_signals(cut)
+
+
+def test_ros1_cut_inside_an_uncompressed_chunk_keeps_its_complete_records(tmp_path):
+    s = _series(3000)
+    p = rx.write_rosbag1(tmp_path / "r.bag", s, EPOCH)  # one big uncompressed chunk
+    data = open(p, "rb").read()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) // 2])
+    rec = read(cut, u="/loop/u", y="/plant/state.y")
+    assert 0 < len(rec.y) < 3000
+    np.testing.assert_array_equal(rec.y.values, s["/plant/state.y"][1][: len(rec.y)])
+
+
+def test_ros1_cut_before_any_message_is_a_clear_error(tmp_path):
+    p = rx.write_rosbag1(tmp_path / "r.bag", _series(), EPOCH, compression="lz4")
+    data = open(p, "rb").read()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[:5000])
+    with pytest.raises(TruncatedFileError, match=r"cut\.bag: the file is truncated"):
+        read(cut, u="/loop/u", y="/plant/state.y")
+    cut.write_bytes(data[:20])
+    with pytest.raises(ReaderError, match=r"cut\.bag: the ROS bag header is damaged"):
+        read(cut, u="/loop/u", y="/plant/state.y")
+
+
+def test_ros1_errors(tmp_path):
+    empty = tmp_path / "e.bag"
+    empty.write_bytes(b"")
+    with pytest.raises(ReaderError, match=r"e\.bag: the file is empty"):
+        read(empty, format="rosbag1")
+    other = tmp_path / "o.bag"
+    other.write_bytes(b"#ROSBAG V1.2\n....")
+    with pytest.raises(ReaderError, match=r"o\.bag: ROS bag format 1\.x is not supported"):
+        read(other, format="rosbag1")
+    other.write_bytes(b"hello")
+    with pytest.raises(ReaderError, match=r"o\.bag: not a ROS 1 bag"):
+        list_signals(other, format="rosbag1")
+    p = rx.write_rosbag1(tmp_path / "r.bag", _series(), EPOCH)
+    with pytest.raises(SignalNotFoundError, match=r"r\.bag: no signal '/nope'; it has: "):
+        read(p, u="/nope", y="/loop/u")
+
+
+def test_ros2_errors(tmp_path):
+    with pytest.raises(ReaderError, match=r"nothing: no such file or directory"):
+        read(tmp_path / "nothing", format="ros2bag")
+    f = tmp_path / "x.db3"
+    f.write_bytes(b"not a database at all, not at all")
+    with pytest.raises(ReaderError, match=r"x\.db3: not a rosbag2 storage file"):
+        read(f, format="ros2bag")
+
+
+def test_sniffers_never_raise(tmp_path):
+    p = rx.write_rosbag1(tmp_path / "r.bag", _series(), EPOCH)
+    d = rx.write_rosbag2(tmp_path / "bag", _series(), EPOCH)
+    assert rb.sniff_rosbag1(p) and not rb.sniff_rosbag1(d)
+    assert rb.sniff_ros2bag(d) and not rb.sniff_ros2bag(p)
+    assert not rb.sniff_ros2bag(str(tmp_path / "missing"))
+    assert rb.sniff(p) and rb.sniff(d)
+    assert len(rb.read(p, {"u": "/loop/u", "y": "/plant/state.y"}, None).y) == 300
+    assert rb.list_signals(d, None)
