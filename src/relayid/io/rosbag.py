@@ -424,7 +424,7 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
         if not counts_only:
             kept = [tid for tid, s in streams.items() if s.payloads is not None]
             for tid, s in streams.items():
-                if s.payloads is None:
+                if s.payloads is None and keep_first:  # listing: times of every topic
                     s.times = [
                         r[0]
                         for r in con.execute(
