@@ -10,8 +10,8 @@ import pytest
 
 import relayid.io as rio
 from relayid.errors import ReaderError, SignalNotFoundError
-from relayid.io import export
 from relayid.io import csv as rcsv
+from relayid.io import export
 
 UTC = dt.timezone.utc
 EPOCH = dt.datetime(2026, 3, 5, 7, 0, 0, tzinfo=UTC)
