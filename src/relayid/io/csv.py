@@ -16,6 +16,7 @@ Warning codes: ``junk-lines-skipped``, ``bad-values-dropped``, ``bad-timestamps-
 from __future__ import annotations
 
 import csv as _csv
+import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -32,6 +33,7 @@ from .roles import resolve_roles
 __all__ = ["sniff", "read", "list_signals", "dialect", "Dialect"]
 
 _HEAD = 1 << 16
+_MAX_LINES = 400  # lines of the head looked at; a longer run of equal lines is the data
 _DELIMS = (",", ";", "\t", "|")
 _COMMA_NUM = re.compile(r"^[+-]?\d+,\d+([eE][+-]?\d+)?$")
 _DOT_NUM = re.compile(r"^[+-]?\d*\.\d+([eE][+-]?\d+)?$")
@@ -75,7 +77,37 @@ def _fields(line: str, delim: str) -> list[str]:
         return [line]
 
 
+_CACHE: dict[tuple[str, int, int], Dialect] = {}
+
+
 def dialect(path: str, *, strict: bool = True) -> Dialect:
+    """Sniff the encoding, delimiter, decimal mark and header line of a CSV file (cached by
+    path, size and modification time, so sniffing then reading costs one sniff).
+
+    Raises
+    ------
+    ReaderError
+        Unreadable, not text, empty, or no line with two or more fields.
+    """
+    try:
+        st = os.stat(path)
+        key: tuple[str, int, int] | None = (os.path.abspath(path), st.st_size, st.st_mtime_ns)
+    except OSError:
+        key = None
+    d = _CACHE.get(key) if key is not None else None
+    if d is None:
+        d = _dialect(path)
+        if key is not None:
+            if len(_CACHE) > 32:
+                _CACHE.clear()
+            _CACHE[key] = d
+    if strict and d.header and len(set(d.names)) != len(d.names):
+        dup = sorted({n for n in d.names if d.names.count(n) > 1})
+        raise ReaderError(f"{path}: duplicate column names in the header: {', '.join(dup)}")
+    return d
+
+
+def _dialect(path: str) -> Dialect:
     """Sniff the encoding, delimiter, decimal mark and header line of a CSV file.
 
     Raises
@@ -99,13 +131,13 @@ def dialect(path: str, *, strict: bool = True) -> Dialect:
         lines = lines[:-1]  # a partial last line
     if lines and lines[-1] == "":
         lines = lines[:-1]
-    lines = lines[:2000]
+    lines = lines[:_MAX_LINES]
     nonblank = [i for i, ln in enumerate(lines) if ln.strip()]
     if not nonblank:
         raise ReaderError(f"{path}: the file has no data (only blank lines)")
     best: tuple[int, int, int, str] | None = None  # (run, nfields, -index, delim)
     for delim in _DELIMS:
-        counts = {i: len(_fields(lines[i], delim)) for i in nonblank}
+        counts = {i: len(_fields(lines[i], delim)) if delim in lines[i] else 1 for i in nonblank}
         run_from: dict[int, int] = {}
         nxt_count, nxt_run = -1, 0
         for i in reversed(nonblank):
@@ -135,9 +167,7 @@ def dialect(path: str, *, strict: bool = True) -> Dialect:
         names = [str(k + 1) for k in range(ncols)]
     else:
         names = [f.strip() for f in block[0]]
-        if strict and len(set(names)) != len(names):
-            dup = sorted({n for n in names if names.count(n) > 1})
-            raise ReaderError(f"{path}: duplicate column names in the header: {', '.join(dup)}")
+
     decimal = "."
     if delim != ",":
         comma = sum(1 for row in data for f in row if _COMMA_NUM.match(f.strip()))

@@ -242,7 +242,7 @@ def _table(
         b = bad.get(name, {})
         varr = _values(name, np.asarray(v, float), b, fmt, decimal)
         part = {
-            "tag": pa.array([name] * t.size, type=pa.string()),
+            "tag": pa.repeat(pa.scalar(name, pa.string()), t.size),
             "t": t,
             "time": _time_array(t, epoch, style, timezone, fmt),
             "value": varr,
