@@ -55,6 +55,15 @@ def _parser() -> argparse.ArgumentParser:
                    help="write the report here (atomically); default: standard output")
     a.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
 
+    g = sub.add_parser("signals", help="list the signals a recording offers")
+    g.add_argument("path", help="recording: CSV, Parquet, MCAP, ROS 1 bag or ROS 2 bag")
+    g.add_argument("--format", help="skip detection: csv, parquet, mcap, rosbag1, ros2bag")
+    g.add_argument("--sample-time", type=float, metavar="SECONDS",
+                   help="sample interval of a file without a time column")
+    g.add_argument("--timezone", help="IANA zone of naive local timestamps")
+    g.add_argument("--time-source", choices=("log", "header"), default="log")
+    g.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
     s = sub.add_parser("simulate", help="simulate a relay test on a known plant, write a recording")
     s.add_argument("output", help="OUT.csv or OUT.parquet")
     s.add_argument("--num", default="1", help='numerator coefficients, e.g. "1" (default)')
@@ -89,6 +98,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _analyze(args)
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "signals":
+            return _signals(args)
     except AnalysisError as err:
         print(f"relayid: error: {err}", file=sys.stderr)
         return 1
@@ -98,6 +109,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("relayid: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `relayid signals big.bag | head`
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     parser.error(f"unknown command {args.command}")
     return 2
 
@@ -117,6 +133,33 @@ def _analyze(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(format_summary(report.to_dict()), file=sys.stderr)
     return 0
+
+
+def _signals(args: argparse.Namespace) -> int:
+    import json
+
+    from .io import detect_format, list_signals
+
+    fmt = args.format or detect_format(args.path)
+    sigs = list_signals(args.path, format=fmt, options=_read_options(args))
+    if args.json:
+        print(json.dumps({"path": args.path, "format": fmt,
+                          "signals": [s.to_dict() for s in sigs]}, indent=2))
+        return 0
+    rows = [("signal", "type", "samples", "first [s]", "last [s]", "median dt [s]", "first time")]
+    for s in sigs:
+        rows.append((s.name, s.type, str(s.count), _g(s.first_s), _g(s.last_s),
+                     _g(s.median_interval_s), s.first_time or "-"))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    print(f"{args.path} ({fmt}): {len(sigs)} signals")
+    for r in rows:
+        print("  ".join(c.ljust(w) if i in (0, 1, 6) else c.rjust(w)
+                        for i, (c, w) in enumerate(zip(r, widths, strict=True))).rstrip())
+    return 0
+
+
+def _g(x: float | None) -> str:
+    return "-" if x is None else f"{x:.6g}"
 
 
 def _simulate(args: argparse.Namespace) -> int:

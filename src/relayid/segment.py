@@ -216,6 +216,7 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
     t_sw = u.t[idx[sw]]
     up = t_sw[sign[sw] > 0]
     down = t_sw[sign[sw] < 0]
+    _check_relay_signature(path, y, up, down, t_first, t_end)
     med_half = float(np.median(np.diff(t_sw)))
     pu_est = 2 * med_half
 
@@ -378,6 +379,29 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
         warnings=tuple(warnings),
         noise_std=noise_std,
     )
+
+
+def _check_relay_signature(
+    path: str, y: Signal, up: np.ndarray, down: np.ndarray, t0: float, t1: float
+) -> None:
+    """A relay switches when y crosses a fixed level: y at the rising switches (and at the
+    falling ones) must agree to a fraction of the oscillation of y.  A teleoperated or
+    scheduled square wave of u does not have this property."""
+    seg = y.window(t0, t1)
+    if up.size < 2 or down.size < 2 or seg.t.size < 4:
+        raise NoRelayTestError(f"{path}: no relay test found (too few switches of u with y data)")
+    p2p = float(np.ptp(seg.values))
+    if not p2p > 0:
+        raise NoRelayTestError(f"{path}: no relay test found (y does not move while u switches)")
+    yu = np.interp(up, y.t, y.values)
+    yd = np.interp(down, y.t, y.values)
+    spread = max(_robust_sd(yu) if yu.size >= 3 else float(np.ptp(yu)),
+                 _robust_sd(yd) if yd.size >= 3 else float(np.ptp(yd)))
+    if spread > 0.15 * p2p:
+        raise NoRelayTestError(
+            f"{path}: no relay test found (u switches between two levels, but not when y "
+            "crosses a fixed level)"
+        )
 
 
 def _half_p2p(y: Signal, a: float, b: float) -> float:
