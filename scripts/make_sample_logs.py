@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime as dt
 import os
+import shutil
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -24,40 +25,76 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "sample_logs"
 EPOCH = dt.datetime(2026, 3, 5, 8, 0, tzinfo=dt.timezone.utc)
 
-#: name -> (plant, delta_i, test duration [s]); h = 1 as in the paper
-EXAMPLES: dict[str, tuple[Plant, float, float]] = {
-    "ex1_wood_berry": (Plant.fopdt(12.8, 16.8, 1.0), 0.1, 80.0),
-    "ex3_fopdt": (Plant.fopdt(1.0, 10.0, 2.0), 0.05, 150.0),
-    "ex4_sopdt": (Plant.sopdt(1.0, 10.0, 1.0, 2.0), 0.05, 210.0),
+#: name -> (plant, delta_i, test duration [s], scan time [s]); h = 1 as in the paper
+EXAMPLES: dict[str, tuple[Plant, float, float, float]] = {
+    "ex1_wood_berry": (Plant.fopdt(12.8, 16.8, 1.0), 0.1, 80.0, 0.01),
+    "ex3_fopdt": (Plant.fopdt(1.0, 10.0, 2.0), 0.05, 150.0, 0.01),
+    "ex4_sopdt": (Plant.sopdt(1.0, 10.0, 1.0, 2.0), 0.05, 210.0, 0.01),
+    # the same plant logged at 50 ms, in every other format and layout (smaller files)
+    "ex4_sopdt_50ms": (Plant.sopdt(1.0, 10.0, 1.0, 2.0), 0.05, 210.0, 0.05),
 }
 U0, Y0 = 50.0, 20.0
 NAMES = {"u": "TIC101.OP", "y": "TIC101.PV", "sp": "TIC101.SP"}
 
-Writer = Callable[[Path, dict, dt.datetime], None]
+Writer = Callable[[Path, dict, dt.datetime], object]
+TOPICS = {"u": "/tic101/op", "y": "/tic101/pv", "sp": "/tic101/sp"}
 
 
-def writers() -> dict[str, Writer]:
-    """suffix -> writer, for every format the package can write."""
+def _bad_rows(n: int, count: int = 40) -> dict[int, str]:
+    """Spoil ``count`` samples of the PV: PI digital states, NaN and bad-quality flags."""
+    import numpy as np
+
+    states = ["Bad Input", "I/O Timeout", "Comm Fail", "Scan Off", "nan", "quality"]
+    idx = np.random.default_rng(5).choice(np.arange(10, n - 10), count, replace=False)
+    return {int(i): states[k % len(states)] for k, i in enumerate(sorted(idx))}
+
+
+def writers(n: int) -> dict[str, tuple[dict[str, str], Writer]]:
+    """file name suffix -> (signal names, writer): every format and layout relayid reads."""
+    from relayid.io import ros_export
+
+    bad = {NAMES["y"]: _bad_rows(n)}
     return {
-        ".csv": lambda p, s, e: export.write_csv(p, s, e),
-        ".parquet": lambda p, s, e: export.write_parquet(p, s, e),
+        ".csv": (NAMES, lambda p, s, e: export.write_csv(p, s, e)),
+        ".parquet": (NAMES, lambda p, s, e: export.write_parquet(p, s, e)),
+        ".long.csv": (NAMES, lambda p, s, e: export.write_csv(
+            p, s, e, layout="long", quality="text", bad=bad)),
+        ".long.parquet": (NAMES, lambda p, s, e: export.write_parquet(
+            p, s, e, layout="long", quality="opc", bad=bad)),
+        ".mcap": (TOPICS, lambda p, s, e: ros_export.write_mcap_ros2(p, s, e)),
+        ".json.mcap": (TOPICS, lambda p, s, e: ros_export.write_mcap_json(p, s, e)),
+        ".bag": (TOPICS, lambda p, s, e: ros_export.write_rosbag1(p, s, e, compression="lz4")),
+        ".ros2": (TOPICS, lambda p, s, e: ros_export.write_rosbag2(p, s, e, storage="sqlite3")),
     }
+
+
+#: which examples go out in which formats (all three in the wide tables; one in the rest)
+FORMATS_OF = {
+    "ex1_wood_berry": (".csv", ".parquet"),
+    "ex3_fopdt": (".csv", ".parquet"),
+    "ex4_sopdt": (".csv", ".parquet"),
+    "ex4_sopdt_50ms": (".long.csv", ".long.parquet", ".mcap", ".json.mcap", ".bag", ".ros2"),
+}
 
 
 def main() -> int:
     os.chdir(ROOT)  # report paths relative to the repository
     (OUT / "expected").mkdir(parents=True, exist_ok=True)
-    for name, (plant, delta_i, duration) in EXAMPLES.items():
-        sim = simulate(plant, Relay(1.0, delta_i), duration=duration, scan_time=0.01,
+    for name, (plant, delta_i, duration, scan) in EXAMPLES.items():
+        sim = simulate(plant, Relay(1.0, delta_i), duration=duration, scan_time=scan,
                        u0=U0, y0=Y0, pre_time=30.0, post_time=30.0)
-        series = sim.series(NAMES)
-        for suffix, write in writers().items():
+        for suffix in FORMATS_OF[name]:
+            names, write = writers(sim.t.size)[suffix]
             path = OUT / f"{name}{suffix}"
-            write(path, series, EPOCH)
+            if path.is_dir():
+                shutil.rmtree(path)
+            write(path, sim.series(names), EPOCH)
             rel = path.relative_to(ROOT)
-            report = analyze_file(rel, u=NAMES["u"], y=NAMES["y"], sp=NAMES["sp"])
+            report = analyze_file(rel, u=names["u"], y=names["y"], sp=names["sp"])
             write_report(report, OUT / "expected" / f"{path.name}.json")
-            print(f"wrote {rel} ({path.stat().st_size // 1024} KiB) and its expected report")
+            size = sum(f.stat().st_size for f in path.rglob("*")) if path.is_dir() else (
+                path.stat().st_size)
+            print(f"wrote {rel} ({size // 1024} KiB) and its expected report")
     return 0
 
 
