@@ -33,14 +33,23 @@ def run(plant: Plant, delta_o: float) -> dict[str, float]:
     Ku, wu = plant.ultimate()
     pu = 2 * math.pi / wu
     ts = min(0.01, pu / 2000)
-    sim = simulate(plant, Relay(1.0, 0.0, delta_o), duration=14 * pu / (1 - delta_o),
-                   scan_time=ts, pre_time=pu)
-    rec = Recording({"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
-                    SourceInfo("fig2", "simulation"))
+    sim = simulate(
+        plant, Relay(1.0, 0.0, delta_o), duration=14 * pu / (1 - delta_o), scan_time=ts, pre_time=pu
+    )
+    rec = Recording(
+        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
+        SourceInfo("fig2", "simulation"),
+    )
     test = find_relay_tests(rec)[0]
     e = paper_estimates(rec, test)
-    return {"ratio": abs(e["delta_a"].value) / e["a"].value, "Ku": e["Ku"].value,
-            "wu": e["wu"].value, "Kp": e["Kp"].value, "Ku_true": Ku, "wu_true": wu}
+    return {
+        "ratio": abs(e["delta_a"].value) / e["a"].value,
+        "Ku": e["Ku"].value,
+        "wu": e["wu"].value,
+        "Kp": e["Kp"].value,
+        "Ku_true": Ku,
+        "wu_true": wu,
+    }
 
 
 def for_ratio(plant: Plant, target: float) -> dict[str, float]:
@@ -63,18 +72,28 @@ def main() -> None:
     args = ap.parse_args()
     d_over_tau = [0.01, 0.1, 1.0] if args.quick else [0.01, 0.05, 0.1, 0.2, 0.5, 1.0]
     ratios = [0.0, 0.3, 0.6] if args.quick else [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
-    results = {(r, q): for_ratio(Plant.fopdt(1.0, TAU, r * TAU), q) for r in d_over_tau
-               for q in ratios}
+    results = {
+        (r, q): for_ratio(Plant.fopdt(1.0, TAU, r * TAU), q) for r in d_over_tau for q in ratios
+    }
     print(f"Figure 2 study (FOPDT, Kp = 1, tau = 10, output-biased relay h = 1); {machine()}\n")
     head = ["D/tau"] + [f"da/a={q:g}" for q in ratios]
-    for key, title, f in [
-        ("Ku", "(A) error of Ku = 4h/(pi a) against the true Ku, %",
-         lambda x: 100 * (x["Ku"] / x["Ku_true"] - 1)),
-        ("wu", "(B) error of wu = 2 pi/Pu against the true wu, %",
-         lambda x: 100 * (x["wu"] / x["wu_true"] - 1)),
-        ("Kp", "(C) error of the area-ratio Kp against the true Kp = 1, % "
-         "(the ideal relay has no net area)",
-         lambda x: 100 * (x["Kp"] - 1) if x["ratio"] > 0.02 else None),
+    for _key, title, f in [
+        (
+            "Ku",
+            "(A) error of Ku = 4h/(pi a) against the true Ku, %",
+            lambda x: 100 * (x["Ku"] / x["Ku_true"] - 1),
+        ),
+        (
+            "wu",
+            "(B) error of wu = 2 pi/Pu against the true wu, %",
+            lambda x: 100 * (x["wu"] / x["wu_true"] - 1),
+        ),
+        (
+            "Kp",
+            "(C) error of the area-ratio Kp against the true Kp = 1, % "
+            "(the ideal relay has no net area)",
+            lambda x: 100 * (x["Kp"] - 1) if x["ratio"] > 0.02 else None,
+        ),
     ]:
         rows = [[f"{r:g}"] + [f(results[(r, q)]) for q in ratios] for r in d_over_tau]
         print(title + "\n\n" + table(head, rows) + "\n")

@@ -57,10 +57,14 @@ def writers(n: int) -> dict[str, tuple[dict[str, str], Writer]]:
     return {
         ".csv": (NAMES, lambda p, s, e: export.write_csv(p, s, e)),
         ".parquet": (NAMES, lambda p, s, e: export.write_parquet(p, s, e)),
-        ".long.csv": (NAMES, lambda p, s, e: export.write_csv(
-            p, s, e, layout="long", quality="text", bad=bad)),
-        ".long.parquet": (NAMES, lambda p, s, e: export.write_parquet(
-            p, s, e, layout="long", quality="opc", bad=bad)),
+        ".long.csv": (
+            NAMES,
+            lambda p, s, e: export.write_csv(p, s, e, layout="long", quality="text", bad=bad),
+        ),
+        ".long.parquet": (
+            NAMES,
+            lambda p, s, e: export.write_parquet(p, s, e, layout="long", quality="opc", bad=bad),
+        ),
         ".mcap": (TOPICS, lambda p, s, e: ros_export.write_mcap_ros2(p, s, e)),
         ".json.mcap": (TOPICS, lambda p, s, e: ros_export.write_mcap_json(p, s, e)),
         ".bag": (TOPICS, lambda p, s, e: ros_export.write_rosbag1(p, s, e, compression="lz4")),
@@ -81,8 +85,16 @@ def main() -> int:
     os.chdir(ROOT)  # report paths relative to the repository
     (OUT / "expected").mkdir(parents=True, exist_ok=True)
     for name, (plant, delta_i, duration, scan) in EXAMPLES.items():
-        sim = simulate(plant, Relay(1.0, delta_i), duration=duration, scan_time=scan,
-                       u0=U0, y0=Y0, pre_time=30.0, post_time=30.0)
+        sim = simulate(
+            plant,
+            Relay(1.0, delta_i),
+            duration=duration,
+            scan_time=scan,
+            u0=U0,
+            y0=Y0,
+            pre_time=30.0,
+            post_time=30.0,
+        )
         for suffix in FORMATS_OF[name]:
             names, write = writers(sim.t.size)[suffix]
             path = OUT / f"{name}{suffix}"
@@ -92,8 +104,11 @@ def main() -> int:
             rel = path.relative_to(ROOT)
             report = analyze_file(rel, u=names["u"], y=names["y"], sp=names["sp"])
             write_report(report, OUT / "expected" / f"{path.name}.json")
-            size = sum(f.stat().st_size for f in path.rglob("*")) if path.is_dir() else (
-                path.stat().st_size)
+            size = (
+                sum(f.stat().st_size for f in path.rglob("*"))
+                if path.is_dir()
+                else (path.stat().st_size)
+            )
             print(f"wrote {rel} ({size // 1024} KiB) and its expected report")
     return 0
 

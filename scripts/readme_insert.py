@@ -17,7 +17,9 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 def main(name: str, output: str) -> int:
     text = README.read_text()
     body = Path(output).read_text().strip()
-    pat = re.compile(rf"(<!-- {re.escape(name)}:start -->\n).*?(<!-- {re.escape(name)}:end -->)", re.S)
+    pat = re.compile(
+        rf"(<!-- {re.escape(name)}:start -->\n).*?(<!-- {re.escape(name)}:end -->)", re.S
+    )
     if not pat.search(text):
         print(f"README.md has no block {name!r}", file=sys.stderr)
         return 1

@@ -7,8 +7,14 @@ EXAMPLES = {
     "ex1": {
         "plant": Plant.fopdt(12.8, 16.8, 1.0),
         "delta_i": 0.1,
-        "published": {"a": 0.7397, "delta_a": 0.0942, "Kp_df": 18.87, "Kp": 12.79, "Ku": 1.72,
-                      "wu": 1.616},
+        "published": {
+            "a": 0.7397,
+            "delta_a": 0.0942,
+            "Kp_df": 18.87,
+            "Kp": 12.79,
+            "Ku": 1.72,
+            "wu": 1.616,
+        },
     },
     # Example 3: e^{-2s}/(10 s + 1), h = 1, delta_i = 0.05
     "ex3": {

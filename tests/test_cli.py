@@ -9,8 +9,9 @@ from relayid.report import schema
 
 
 def _run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "relayid", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "relayid", *map(str, args)], capture_output=True, text=True, cwd=cwd
+    )
 
 
 def test_python_dash_m_relayid_runs():
@@ -23,8 +24,25 @@ def ex3_csv(tmp_path_factory):
     path = tmp_path_factory.mktemp("cli") / "ex3.csv"
     from relayid.cli import main
 
-    assert main(["simulate", str(path), "--den", "10 1", "--delay", "2", "--delta-i", "0.05",
-                 "--duration", "100", "--pre", "20"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                str(path),
+                "--den",
+                "10 1",
+                "--delay",
+                "2",
+                "--delta-i",
+                "0.05",
+                "--duration",
+                "100",
+                "--pre",
+                "20",
+            ]
+        )
+        == 0
+    )
     return path
 
 
@@ -49,9 +67,24 @@ def test_analyze_to_stdout_with_quiet(run_cli, ex3_csv):
 
 def test_simulate_parquet_holds_the_named_columns(run_cli, tmp_path):
     out = tmp_path / "s.parquet"
-    rc, _, err = run_cli("simulate", out, "--den", "16.8 1", "--gain", "12.8", "--delay", "1",
-                         "--delta-i", "0.1", "--duration", "20", "--names", "OP,PV,SP",
-                         "--start-time", "2026-03-05T08:00:00Z")
+    rc, _, err = run_cli(
+        "simulate",
+        out,
+        "--den",
+        "16.8 1",
+        "--gain",
+        "12.8",
+        "--delay",
+        "1",
+        "--delta-i",
+        "0.1",
+        "--duration",
+        "20",
+        "--names",
+        "OP,PV,SP",
+        "--start-time",
+        "2026-03-05T08:00:00Z",
+    )
     assert rc == 0, err
     table = pq.read_table(out)
     assert table.column_names == ["timestamp", "OP", "PV", "SP"]
@@ -66,10 +99,16 @@ def test_simulate_parquet_holds_the_named_columns(run_cli, tmp_path):
         (["analyze", "{garbage}"], 2, "{garbage}"),
         (["analyze", "{empty}"], 2, "the file is empty"),
         (["analyze", "{csv}", "--u", "nope"], 2, "no signal 'nope' for --u"),
-        (["simulate", "{out}", "--den", "__import__('os').system('true')", "--duration", "5"],
-         2, "is not a list of numbers"),
-        (["simulate", "{out}", "--den", "1 1", "--duration", "5", "--scan-time", "0"], 2,
-         "scan_time"),
+        (
+            ["simulate", "{out}", "--den", "__import__('os').system('true')", "--duration", "5"],
+            2,
+            "is not a list of numbers",
+        ),
+        (
+            ["simulate", "{out}", "--den", "1 1", "--duration", "5", "--scan-time", "0"],
+            2,
+            "scan_time",
+        ),
     ],
 )
 def test_bad_input_is_one_line_no_traceback_and_nonzero(tmp_path, ex3_csv, args, code, needle):
@@ -77,8 +116,13 @@ def test_bad_input_is_one_line_no_traceback_and_nonzero(tmp_path, ex3_csv, args,
     garbage.write_bytes(bytes(range(256)) * 10)
     empty = tmp_path / "empty.csv"
     empty.write_bytes(b"")
-    names = {"missing": tmp_path / "nope.csv", "garbage": garbage, "empty": empty,
-             "csv": ex3_csv, "out": tmp_path / "o.csv"}
+    names = {
+        "missing": tmp_path / "nope.csv",
+        "garbage": garbage,
+        "empty": empty,
+        "csv": ex3_csv,
+        "out": tmp_path / "o.csv",
+    }
     argv = [a.format(**names) for a in args]
     r = _run(*argv)
     assert r.returncode == code

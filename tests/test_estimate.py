@@ -34,24 +34,30 @@ def test_step_integral_holds_each_value_until_the_next_sample():
 
 def test_irregular_timestamps_give_the_same_kp_as_a_regular_log():
     """Each signal on its own (irregular, different) timestamps: exception-compressed u."""
-    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=120,
-                   scan_time=0.01, pre_time=20)
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=120, scan_time=0.01, pre_time=20
+    )
     rec = recording_of(sim)
     keep_u = np.r_[True, np.diff(sim.u) != 0]  # u only logged when it changes
     rng = np.random.default_rng(0)
     keep_y = rng.random(sim.t.size) < 0.5  # y at irregular instants
     keep_y[[0, -1]] = True
     sparse = Recording(
-        {"u": Signal(sim.t[keep_u], sim.u[keep_u], "u", kind="step"),
-         "y": Signal(sim.t[keep_y], sim.y[keep_y], "y")}, SourceInfo("sim", "simulation"))
+        {
+            "u": Signal(sim.t[keep_u], sim.u[keep_u], "u", kind="step"),
+            "y": Signal(sim.t[keep_y], sim.y[keep_y], "y"),
+        },
+        SourceInfo("sim", "simulation"),
+    )
     k_full = paper_estimates(rec, find_relay_tests(rec)[0])["Kp"].value
     k_sparse = paper_estimates(sparse, find_relay_tests(sparse)[0])["Kp"].value
     assert rel_err(k_sparse, 1.0) < 5e-3 and rel_err(k_full, 1.0) < 2e-4
 
 
 def test_area_windows_are_whole_periods_on_equal_y_levels():
-    sim = simulate(Plant.fopdt(12.8, 16.8, 1.0), Relay(1.0, 0.1), duration=60, scan_time=0.01,
-                   pre_time=10)
+    sim = simulate(
+        Plant.fopdt(12.8, 16.8, 1.0), Relay(1.0, 0.1), duration=60, scan_time=0.01, pre_time=10
+    )
     rec = recording_of(sim)
     test = find_relay_tests(rec)[0]
     wins = area_windows(rec, test)
@@ -66,16 +72,23 @@ def test_area_windows_are_whole_periods_on_equal_y_levels():
 
 def test_kp_with_a_sampling_jitter_prone_test_is_exact():
     # Example 1 at a 10 ms scan: ~0.03 u*s of net area per period against 0.02 per scan shift
-    sim = simulate(Plant.fopdt(12.8, 16.8, 1.0), Relay(1.0, 0.1), duration=60, scan_time=0.01,
-                   pre_time=10)
+    sim = simulate(
+        Plant.fopdt(12.8, 16.8, 1.0), Relay(1.0, 0.1), duration=60, scan_time=0.01, pre_time=10
+    )
     rec = recording_of(sim)
     est = paper_estimates(rec, find_relay_tests(rec)[0])
     assert rel_err(est["Kp"].value, 12.8) < 1e-3
 
 
 def test_negative_gain_plant_gives_negative_kp():
-    sim = simulate(Plant.fopdt(-2.0, 10.0, 2.0), Relay(1.0, 0.05), duration=150, pre_time=10,
-                   action=-1, scan_time=0.01)
+    sim = simulate(
+        Plant.fopdt(-2.0, 10.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=150,
+        pre_time=10,
+        action=-1,
+        scan_time=0.01,
+    )
     rec = recording_of(sim)
     est = paper_estimates(rec, find_relay_tests(rec)[0])
     assert rel_err(est["Kp"].value, -2.0) < 2e-3
@@ -84,15 +97,19 @@ def test_negative_gain_plant_gives_negative_kp():
 
 def test_units_follow_the_signals():
     sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=100, pre_time=10)
-    rec = Recording({"u": Signal(sim.t, sim.u, "OP", "%", "step"),
-                     "y": Signal(sim.t, sim.y, "PV", "degC")}, SourceInfo("s", "simulation"))
+    rec = Recording(
+        {"u": Signal(sim.t, sim.u, "OP", "%", "step"), "y": Signal(sim.t, sim.y, "PV", "degC")},
+        SourceInfo("s", "simulation"),
+    )
     est = paper_estimates(rec, find_relay_tests(rec)[0])
     assert est["Kp"].unit == "degC/%" and est["Ku"].unit == "%/degC"
     assert est["wu"].unit == "rad/s" and est["Pu"].unit == "s"
 
 
-@pytest.mark.parametrize("plant", [Plant.fopdt(1.0, 10.0, 2.0), Plant.sopdt(1.0, 10.0, 1.0, 2.0),
-                                   Plant.fopdt(1.0, 5.0, 0.37)])
+@pytest.mark.parametrize(
+    "plant",
+    [Plant.fopdt(1.0, 10.0, 2.0), Plant.sopdt(1.0, 10.0, 1.0, 2.0), Plant.fopdt(1.0, 5.0, 0.37)],
+)
 def test_observed_dead_time_from_the_first_response(plant):
     sim = simulate(plant, Relay(1.0, 0.05), duration=100, scan_time=0.01, pre_time=10)
     rec = recording_of(sim)

@@ -18,8 +18,16 @@ PLANT = Plant.fopdt(1.0, 10.0, 2.0)
 
 @pytest.fixture(scope="module")
 def sim():
-    return simulate(PLANT, Relay(1.0, 0.05), duration=100, scan_time=0.01, u0=50.0, y0=20.0,
-                    pre_time=20.0, post_time=10.0)
+    return simulate(
+        PLANT,
+        Relay(1.0, 0.05),
+        duration=100,
+        scan_time=0.01,
+        u0=50.0,
+        y0=20.0,
+        pre_time=20.0,
+        post_time=10.0,
+    )
 
 
 def _bad_rows(sim, n=25, seed=3):
@@ -42,34 +50,68 @@ def _series(sim, names):
 CASES = {
     "csv-wide": (TAGS, lambda p, s, sim: export.write_csv(p, s, EPOCH), ".csv"),
     "csv-wide-semicolon-decimal-comma-junk": (
-        TAGS, lambda p, s, sim: export.write_csv(
-            p, s, EPOCH, delimiter=";", decimal=",", time_style="historian",
-            timezone="Europe/Amsterdam", junk_before=["Export of unit 1", "by PI DataLink"],
-            junk_after=["End of report"]), ".csv"),
+        TAGS,
+        lambda p, s, sim: export.write_csv(
+            p,
+            s,
+            EPOCH,
+            delimiter=";",
+            decimal=",",
+            time_style="historian",
+            timezone="Europe/Amsterdam",
+            junk_before=["Export of unit 1", "by PI DataLink"],
+            junk_after=["End of report"],
+        ),
+        ".csv",
+    ),
     "csv-long-quality-bad-rows": (
-        TAGS, lambda p, s, sim: export.write_csv(
-            p, s, EPOCH, layout="long", quality="text",
-            bad={TAGS["y"]: _bad_rows(sim)}), ".csv"),
+        TAGS,
+        lambda p, s, sim: export.write_csv(
+            p, s, EPOCH, layout="long", quality="text", bad={TAGS["y"]: _bad_rows(sim)}
+        ),
+        ".csv",
+    ),
     "parquet-wide": (TAGS, lambda p, s, sim: export.write_parquet(p, s, EPOCH), ".parquet"),
     "parquet-long-opc-quality": (
-        TAGS, lambda p, s, sim: export.write_parquet(
-            p, s, EPOCH, layout="long", quality="opc", bad={TAGS["y"]: _bad_rows(sim)}),
-        ".parquet"),
-    "mcap-ros2-float64": (TOPICS, lambda p, s, sim: ros_export.write_mcap_ros2(p, s, EPOCH),
-                          ".mcap"),
-    "mcap-ros2-custom-type": (FIELDS, lambda p, s, sim: ros_export.write_mcap_ros2(p, s, EPOCH),
-                              ".mcap"),
+        TAGS,
+        lambda p, s, sim: export.write_parquet(
+            p, s, EPOCH, layout="long", quality="opc", bad={TAGS["y"]: _bad_rows(sim)}
+        ),
+        ".parquet",
+    ),
+    "mcap-ros2-float64": (
+        TOPICS,
+        lambda p, s, sim: ros_export.write_mcap_ros2(p, s, EPOCH),
+        ".mcap",
+    ),
+    "mcap-ros2-custom-type": (
+        FIELDS,
+        lambda p, s, sim: ros_export.write_mcap_ros2(p, s, EPOCH),
+        ".mcap",
+    ),
     "mcap-json": (TOPICS, lambda p, s, sim: ros_export.write_mcap_json(p, s, EPOCH), ".mcap"),
-    "mcap-protobuf": (TOPICS, lambda p, s, sim: ros_export.write_mcap_protobuf(p, s, EPOCH),
-                      ".mcap"),
+    "mcap-protobuf": (
+        TOPICS,
+        lambda p, s, sim: ros_export.write_mcap_protobuf(p, s, EPOCH),
+        ".mcap",
+    ),
     "rosbag1": (TOPICS, lambda p, s, sim: ros_export.write_rosbag1(p, s, EPOCH), ".bag"),
-    "rosbag1-lz4": (TOPICS, lambda p, s, sim: ros_export.write_rosbag1(
-        p, s, EPOCH, compression="lz4"), ".bag"),
-    "rosbag1-bz2": (FIELDS, lambda p, s, sim: ros_export.write_rosbag1(
-        p, s, EPOCH, compression="bz2"), ".bag"),
+    "rosbag1-lz4": (
+        TOPICS,
+        lambda p, s, sim: ros_export.write_rosbag1(p, s, EPOCH, compression="lz4"),
+        ".bag",
+    ),
+    "rosbag1-bz2": (
+        FIELDS,
+        lambda p, s, sim: ros_export.write_rosbag1(p, s, EPOCH, compression="bz2"),
+        ".bag",
+    ),
     "ros2bag-sqlite3": (TOPICS, lambda p, s, sim: ros_export.write_rosbag2(p, s, EPOCH), ""),
-    "ros2bag-mcap": (FIELDS, lambda p, s, sim: ros_export.write_rosbag2(
-        p, s, EPOCH, storage="mcap"), ""),
+    "ros2bag-mcap": (
+        FIELDS,
+        lambda p, s, sim: ros_export.write_rosbag2(p, s, EPOCH, storage="mcap"),
+        "",
+    ),
 }
 
 
@@ -86,8 +128,9 @@ def test_every_format_gives_the_same_estimates(case, sim, reference, tmp_path):
     path = tmp_path / f"rec{suffix}" if suffix else tmp_path / "bag"
     write(path, _series(sim, names), sim)
     tz = "Europe/Amsterdam" if "junk" in case else None  # naive local times in that one
-    rep = analyze_file(path, u=names["u"], y=names["y"],
-                       read_options=ReadOptions(timezone=tz)).to_dict()
+    rep = analyze_file(
+        path, u=names["u"], y=names["y"], read_options=ReadOptions(timezone=tz)
+    ).to_dict()
     [test] = rep["tests"]
     for key in ("Kp", "Ku", "wu"):
         got = test["estimates"][key]["value"]

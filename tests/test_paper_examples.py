@@ -26,8 +26,13 @@ def paper_csv(tmp_path_factory):
     d = tmp_path_factory.mktemp("paper")
     out = {}
     for name, ex in EXAMPLES.items():
-        sim = simulate(ex["plant"], Relay(1.0, ex["delta_i"]), duration=DURATION[name],
-                       scan_time=0.001, pre_time=20.0)
+        sim = simulate(
+            ex["plant"],
+            Relay(1.0, ex["delta_i"]),
+            duration=DURATION[name],
+            scan_time=0.001,
+            pre_time=20.0,
+        )
         write_csv(d / f"{name}.csv", sim.series())
         out[name] = d / f"{name}.csv"
     return out
@@ -94,9 +99,17 @@ def hour_csvs(tmp_path_factory):
     out = {}
     for name, ex in EXAMPLES.items():
         kw = dict(duration=DURATION[name], scan_time=0.01, u0=40.0, y0=60.0)
-        long = simulate(ex["plant"], Relay(1.0, ex["delta_i"]), pre_time=3600.0,
-                        post_time=1800.0, noise_std=0.003, test_noise_std=0.0,
-                        normal_pi=(0.3 / ex["plant"].gain, 10.0), seed=11, **kw)
+        long = simulate(
+            ex["plant"],
+            Relay(1.0, ex["delta_i"]),
+            pre_time=3600.0,
+            post_time=1800.0,
+            noise_std=0.003,
+            test_noise_std=0.0,
+            normal_pi=(0.3 / ex["plant"].gain, 10.0),
+            seed=11,
+            **kw,
+        )
         short = simulate(ex["plant"], Relay(1.0, ex["delta_i"]), pre_time=20.0, **kw)
         write_csv(d / f"{name}_hour.csv", long.series(), None)
         write_csv(d / f"{name}_alone.csv", short.series(), None)
@@ -127,8 +140,17 @@ def test_test_after_an_hour_of_noisy_operation_is_found_with_the_same_numbers(
 
 def test_recording_without_a_relay_test_is_a_clear_error(run_cli, tmp_path):
     ex = EXAMPLES["ex3"]
-    sim = simulate(ex["plant"], Relay(1.0, 0.05), duration=0.0, scan_time=0.05, pre_time=3600,
-                   noise_std=0.01, normal_pi=(0.3, 10.0), u0=40.0, y0=60.0)
+    sim = simulate(
+        ex["plant"],
+        Relay(1.0, 0.05),
+        duration=0.0,
+        scan_time=0.05,
+        pre_time=3600,
+        noise_std=0.01,
+        normal_pi=(0.3, 10.0),
+        u0=40.0,
+        y0=60.0,
+    )
     path = tmp_path / "normal.csv"
     write_csv(path, sim.series())
     out_json = tmp_path / "report.json"

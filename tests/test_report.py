@@ -13,8 +13,13 @@ from relayid.simulate import Relay, simulate
 
 @pytest.fixture(scope="module")
 def report():
-    sim = simulate(Plant.sopdt(1.0, 10.0, 1.0, 2.0), Relay(1.0, 0.05), duration=130,
-                   scan_time=0.01, pre_time=20)
+    sim = simulate(
+        Plant.sopdt(1.0, 10.0, 1.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=130,
+        scan_time=0.01,
+        pre_time=20,
+    )
     return analyze(recording_of(sim, path="ex4.csv"))
 
 

@@ -27,8 +27,11 @@ def _compare(got, want, where="report"):
 
 
 def test_every_sample_log_has_an_expected_report():
-    logs = [p for p in (REPO / "sample_logs").iterdir()
-            if p.name not in ("expected", "loops.toml", "README.md") and not p.name.startswith(".")]
+    logs = [
+        p
+        for p in (REPO / "sample_logs").iterdir()
+        if p.name not in ("expected", "loops.toml", "README.md") and not p.name.startswith(".")
+    ]
     assert logs, "sample_logs/ is empty"
     assert {p.name + ".json" for p in logs} == {p.name for p in EXPECTED}
 

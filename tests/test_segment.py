@@ -12,8 +12,16 @@ SOPDT = Plant.sopdt(1.0, 10.0, 1.0, 2.0)
 
 
 def test_window_levels_and_baseline_of_a_biased_relay_test():
-    sim = simulate(Plant.fopdt(2.0, 10.0, 2.0), Relay(h=5.0, delta_i=0.2, delta_o=1.5),
-                   duration=150, scan_time=0.01, u0=30.0, y0=70.0, pre_time=100, post_time=50)
+    sim = simulate(
+        Plant.fopdt(2.0, 10.0, 2.0),
+        Relay(h=5.0, delta_i=0.2, delta_o=1.5),
+        duration=150,
+        scan_time=0.01,
+        u0=30.0,
+        y0=70.0,
+        pre_time=100,
+        post_time=50,
+    )
     [t] = find_relay_tests(recording_of(sim))
     assert t.start == pytest.approx(100.0) and t.end == pytest.approx(250.0)
     assert (t.u0, t.y0) == (pytest.approx(30.0), pytest.approx(70.0))
@@ -25,8 +33,13 @@ def test_window_levels_and_baseline_of_a_biased_relay_test():
 
 
 def test_hysteresis_is_inferred_from_e_at_the_switches():
-    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, delta_i=0.05, hysteresis=0.02),
-                   duration=150, scan_time=0.01, pre_time=10)
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, delta_i=0.05, hysteresis=0.02),
+        duration=150,
+        scan_time=0.01,
+        pre_time=10,
+    )
     [t] = find_relay_tests(recording_of(sim))
     assert t.hysteresis == pytest.approx(0.02, abs=1e-3)
     assert t.delta_i == pytest.approx(0.05, abs=1e-3)
@@ -58,13 +71,16 @@ def test_startup_and_partial_trailing_periods_are_rejected_with_reasons():
 
 
 def test_a_disturbed_period_in_the_middle_is_rejected():
-    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=150, scan_time=0.01,
-                   pre_time=10)
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=150, scan_time=0.01, pre_time=10
+    )
     y = sim.y.copy()
     hit = (sim.t > 80) & (sim.t < 82)
     y[hit] += 0.05  # a load disturbance pulse
-    rec = Recording({"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, y, "y")},
-                    SourceInfo("sim", "simulation"))
+    rec = Recording(
+        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, y, "y")},
+        SourceInfo("sim", "simulation"),
+    )
     [t] = find_relay_tests(rec)
     bad = [r for r in t.rejected if r.start <= 81 <= r.end]
     assert bad and "disturbed" in bad[0].reason
@@ -72,20 +88,33 @@ def test_a_disturbed_period_in_the_middle_is_rejected():
 
 
 def test_gap_in_y_invalidates_the_period():
-    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=150, scan_time=0.01,
-                   pre_time=10)
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=150, scan_time=0.01, pre_time=10
+    )
     keep = ~((sim.t > 70) & (sim.t < 71))
-    rec = Recording({"u": Signal(sim.t, sim.u, "u", kind="step"),
-                     "y": Signal(sim.t[keep], sim.y[keep], "y")}, SourceInfo("sim", "simulation"))
+    rec = Recording(
+        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t[keep], sim.y[keep], "y")},
+        SourceInfo("sim", "simulation"),
+    )
     [t] = find_relay_tests(rec)
     gap = [r for r in t.rejected if r.start <= 70.5 <= r.end]
     assert gap and gap[0].reason.startswith("gap of 1 s in y")
 
 
 def test_hours_of_normal_operation_around_the_test_do_not_confuse_it():
-    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=100, scan_time=0.05,
-                   pre_time=7200, post_time=7200, noise_std=0.01, test_noise_std=0.0,
-                   normal_pi=(0.5, 10.0), u0=20, y0=50)
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=100,
+        scan_time=0.05,
+        pre_time=7200,
+        post_time=7200,
+        noise_std=0.01,
+        test_noise_std=0.0,
+        normal_pi=(0.5, 10.0),
+        u0=20,
+        y0=50,
+    )
     [t] = find_relay_tests(recording_of(sim))
     assert t.start == pytest.approx(7200, abs=0.06) and t.end == pytest.approx(7300, abs=0.06)
     assert t.noise_std == pytest.approx(0.01, rel=0.1)
@@ -107,8 +136,9 @@ def test_without_pre_test_data_the_setpoint_and_relay_centre_are_used():
 
 
 def test_reverse_acting_loop_is_recognised():
-    sim = simulate(Plant.fopdt(-1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=100, pre_time=10,
-                   action=-1)
+    sim = simulate(
+        Plant.fopdt(-1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=100, pre_time=10, action=-1
+    )
     [t] = find_relay_tests(recording_of(sim))
     assert t.action == -1 and t.delta_i == pytest.approx(0.05, abs=2e-3)
 
@@ -116,16 +146,23 @@ def test_reverse_acting_loop_is_recognised():
 def test_no_oscillation_is_no_relay_test():
     t = np.arange(0, 1000, 0.1)
     rng = np.random.default_rng(1)
-    rec = Recording({"u": Signal(t, 50 + 0.01 * np.cumsum(rng.normal(size=t.size)), "u", kind="step"),
-                     "y": Signal(t, rng.normal(size=t.size), "y")}, SourceInfo("x.csv", "csv"))
+    rec = Recording(
+        {
+            "u": Signal(t, 50 + 0.01 * np.cumsum(rng.normal(size=t.size)), "u", kind="step"),
+            "y": Signal(t, rng.normal(size=t.size), "y"),
+        },
+        SourceInfo("x.csv", "csv"),
+    )
     with pytest.raises(NoRelayTestError, match="x.csv: no relay test"):
         find_relay_tests(rec)
 
 
 def test_constant_u_is_no_relay_test():
     t = np.arange(0, 100, 0.1)
-    rec = Recording({"u": Signal(t, np.ones_like(t), "u", kind="step"),
-                     "y": Signal(t, np.zeros_like(t), "y")}, SourceInfo("c.csv", "csv"))
+    rec = Recording(
+        {"u": Signal(t, np.ones_like(t), "u", kind="step"), "y": Signal(t, np.zeros_like(t), "y")},
+        SourceInfo("c.csv", "csv"),
+    )
     with pytest.raises(NoRelayTestError, match="c.csv: u never switches"):
         find_relay_tests(rec)
 
@@ -138,8 +175,12 @@ def test_a_test_too_short_to_settle_raises_insufficient_periods():
 
 @pytest.mark.parametrize(
     "di, do, kind",
-    [(0, 0, "ideal"), (0.1, 0, "input-biased"), (0, 0.2, "output-biased"),
-     (0.1, 0.2, "input-and-output-biased")],
+    [
+        (0, 0, "ideal"),
+        (0.1, 0, "input-biased"),
+        (0, 0.2, "output-biased"),
+        (0.1, 0.2, "input-and-output-biased"),
+    ],
 )
 def test_relay_kind(di, do, kind):
     assert relay_kind(di, do, a=1.0, h=1.0) == kind

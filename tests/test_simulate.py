@@ -18,10 +18,18 @@ def _step_superposition(t, u, u0, step_response, delay):
 @pytest.mark.parametrize("delay", [2.0, 1.234, 0.005, 0.0])
 def test_fopdt_is_exact_at_the_samples_with_fractional_delay(delay):
     K, tau = 2.0, 5.0
-    sim = simulate(Plant.fopdt(K, tau, delay), Relay(1.0, 0.1), duration=60, scan_time=0.01,
-                   u0=0.3, y0=4.0, pre_time=5)
+    sim = simulate(
+        Plant.fopdt(K, tau, delay),
+        Relay(1.0, 0.1),
+        duration=60,
+        scan_time=0.01,
+        u0=0.3,
+        y0=4.0,
+        pre_time=5,
+    )
     expect = 4.0 + _step_superposition(
-        sim.t, sim.u, 0.3, lambda s: K * (1 - np.exp(-s / tau)), delay)
+        sim.t, sim.u, 0.3, lambda s: K * (1 - np.exp(-s / tau)), delay
+    )
     np.testing.assert_allclose(sim.y_true, expect, atol=1e-12)
     assert np.array_equal(sim.y, sim.y_true)  # no noise asked for
 
@@ -33,8 +41,9 @@ def test_sopdt_is_exact_at_the_samples():
         return K * (1 - (t1 * np.exp(-s / t1) - t2 * np.exp(-s / t2)) / (t1 - t2))
 
     sim = simulate(Plant.sopdt(K, t1, t2, D), Relay(0.5, 0.02), duration=80, scan_time=0.02)
-    np.testing.assert_allclose(sim.y_true, _step_superposition(sim.t, sim.u, 0.0, step, D),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        sim.y_true, _step_superposition(sim.t, sim.u, 0.0, step, D), atol=1e-12
+    )
 
 
 def test_relay_switches_when_e_crosses_the_biased_hysteresis_band():
@@ -60,15 +69,21 @@ def test_hammerstein_input_nonlinearity_feeds_the_linear_part():
     def f(u):
         return 2 * (1 - np.exp(-0.693 * u))
 
-    sim = simulate(Plant.sopdt(1.0, 5.0, 1.0, 1.0), Relay(1.0), duration=60, scan_time=0.01,
-                   input_nonlinearity=f)
+    sim = simulate(
+        Plant.sopdt(1.0, 5.0, 1.0, 1.0),
+        Relay(1.0),
+        duration=60,
+        scan_time=0.01,
+        input_nonlinearity=f,
+    )
     x = f(sim.u)
 
     def step(s):
         return 1 - (5 * np.exp(-s / 5) - np.exp(-s)) / 4
 
     np.testing.assert_allclose(
-        sim.y_true, _step_superposition(sim.t, x, f(np.asarray(0.0)), step, 1.0), atol=1e-12)
+        sim.y_true, _step_superposition(sim.t, x, f(np.asarray(0.0)), step, 1.0), atol=1e-12
+    )
     # the nonlinearity makes the oscillation of y asymmetric about y0 under an ideal relay
     late = sim.y[sim.t > 30]
     assert abs(late.max() + late.min()) > 0.05 * np.ptp(late)
@@ -86,8 +101,16 @@ def test_noise_is_seeded_and_only_on_the_measurement():
 
 
 def test_pre_and_post_segments_hold_u0_and_the_plant_settles_back():
-    sim = simulate(Plant.fopdt(1.0, 2.0, 0.5), Relay(1.0, 0.05), duration=30, scan_time=0.01,
-                   u0=50.0, y0=20.0, pre_time=10, post_time=40)
+    sim = simulate(
+        Plant.fopdt(1.0, 2.0, 0.5),
+        Relay(1.0, 0.05),
+        duration=30,
+        scan_time=0.01,
+        u0=50.0,
+        y0=20.0,
+        pre_time=10,
+        post_time=40,
+    )
     assert sim.test_start == pytest.approx(10) and sim.test_end == pytest.approx(40)
     assert np.all(sim.u[sim.t < 10] == 50.0) and np.all(sim.u[sim.t >= 40] == 50.0)
     assert sim.y[-1] == pytest.approx(20.0, abs=1e-6)
@@ -102,17 +125,27 @@ def test_phases_run_in_order_with_their_own_settings():
 
 
 def test_normal_operation_under_pi_keeps_y_at_the_setpoint():
-    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=60, scan_time=0.01,
-                   y0=3.0, u0=1.0, pre_time=600, noise_std=0.01, test_noise_std=0.0,
-                   normal_pi=(1.0, 10.0))
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=60,
+        scan_time=0.01,
+        y0=3.0,
+        u0=1.0,
+        pre_time=600,
+        noise_std=0.01,
+        test_noise_std=0.0,
+        normal_pi=(1.0, 10.0),
+    )
     pre = sim.t < 600
     assert np.mean(sim.y[pre]) == pytest.approx(3.0, abs=0.003)
     assert 0 < np.std(sim.u[pre]) < 0.05  # u moves, but far less than the relay's 2h
-    test = (sim.t >= 600)
+    test = sim.t >= 600
     assert np.std(sim.y[test] - sim.y_true[test]) == 0.0
 
 
 def test_record_every_decimates_the_log():
-    sim = simulate(Plant.fopdt(1.0, 5.0, 1.0), Relay(1.0), duration=10, scan_time=0.01,
-                   record_every=10)
+    sim = simulate(
+        Plant.fopdt(1.0, 5.0, 1.0), Relay(1.0), duration=10, scan_time=0.01, record_every=10
+    )
     assert len(sim.t) == 100 and np.allclose(np.diff(sim.t), 0.1)

@@ -50,14 +50,16 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         "path": src.path,
         "format": src.format,
         "sha256": src.sha256,
-        "signals": {r: src.names.get(r, rec.signals[r].name) if r in rec.signals else None
-                    for r in ("u", "y", "sp")},
+        "signals": {
+            r: src.names.get(r, rec.signals[r].name) if r in rec.signals else None
+            for r in ("u", "y", "sp")
+        },
         "epoch": rec.epoch.isoformat() if rec.epoch is not None else None,
         "samples": {r: len(s) for r, s in rec.signals.items()},
     }
     if src.details:
         source["details"] = dict(src.details)
-    processing = [
+    processing: list[dict[str, Any]] = [
         {"step": "read", "format": src.format},
         {"step": "segment", "options": asdict(opts.segment_options())},
         {"step": "estimate", "method": "paper (Shen, Wu & Yu 1996)"},

@@ -17,24 +17,38 @@ from .errors import AnalysisError, RelayIdError
 __all__ = ["main"]
 
 
-def _add_read_options(p: argparse.ArgumentParser) -> None:
+def _add_format_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("reading")
+    g.add_argument("--format", help="skip detection: csv, parquet, mcap, rosbag1, ros2bag")
+    g.add_argument(
+        "--sample-time",
+        type=float,
+        metavar="SECONDS",
+        help="sample interval of a file without a time column",
+    )
+    g.add_argument("--timezone", help="IANA zone of naive local timestamps, e.g. Europe/Amsterdam")
+    g.add_argument(
+        "--time-source",
+        choices=("log", "header"),
+        default="log",
+        help="MCAP/ROS: message log time (default) or header.stamp",
+    )
+
+
+def _add_read_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("signals")
     g.add_argument("--u", help="controller output: column, tag or /topic.field")
     g.add_argument("--y", help="process measurement: column, tag or /topic.field")
     g.add_argument("--sp", help="setpoint (optional)")
-    g.add_argument("--format", help="skip detection: csv, parquet, mcap, rosbag1, ros2bag")
-    g.add_argument("--sample-time", type=float, metavar="SECONDS",
-                   help="sample interval of a file without a time column")
-    g.add_argument("--timezone", help="IANA zone of naive local timestamps, e.g. Europe/Amsterdam")
-    g.add_argument("--time-source", choices=("log", "header"), default="log",
-                   help="MCAP/ROS: message log time (default) or header.stamp")
+    _add_format_options(p)
 
 
 def _read_options(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     from .io import ReadOptions
 
-    return ReadOptions(sample_time=args.sample_time, timezone=args.timezone,
-                       time_source=args.time_source)
+    return ReadOptions(
+        sample_time=args.sample_time, timezone=args.timezone, time_source=args.time_source
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -51,18 +65,18 @@ def _parser() -> argparse.ArgumentParser:
     g = a.add_argument_group("analysis")
     g.add_argument("--u0", type=float, help="baseline of u (default: from the data)")
     g.add_argument("--y0", type=float, help="baseline of y (default: from the data)")
-    a.add_argument("-o", "--output", metavar="REPORT.json",
-                   help="write the report here (atomically); default: standard output")
+    a.add_argument(
+        "-o",
+        "--output",
+        metavar="REPORT.json",
+        help="write the report here (atomically); default: standard output",
+    )
     a.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
 
-    g = sub.add_parser("signals", help="list the signals a recording offers")
-    g.add_argument("path", help="recording: CSV, Parquet, MCAP, ROS 1 bag or ROS 2 bag")
-    g.add_argument("--format", help="skip detection: csv, parquet, mcap, rosbag1, ros2bag")
-    g.add_argument("--sample-time", type=float, metavar="SECONDS",
-                   help="sample interval of a file without a time column")
-    g.add_argument("--timezone", help="IANA zone of naive local timestamps")
-    g.add_argument("--time-source", choices=("log", "header"), default="log")
-    g.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    sg = sub.add_parser("signals", help="list the signals a recording offers")
+    sg.add_argument("path", help="recording: CSV, Parquet, MCAP, ROS 1 bag or ROS 2 bag")
+    _add_format_options(sg)
+    sg.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
     s = sub.add_parser("simulate", help="simulate a relay test on a known plant, write a recording")
     s.add_argument("output", help="OUT.csv or OUT.parquet")
@@ -123,8 +137,13 @@ def _analyze(args: argparse.Namespace) -> int:
     from .report import format_summary, write_report
 
     report = analyze_file(
-        args.path, u=args.u, y=args.y, sp=args.sp, format=args.format,
-        read_options=_read_options(args), options=AnalysisOptions(u0=args.u0, y0=args.y0),
+        args.path,
+        u=args.u,
+        y=args.y,
+        sp=args.sp,
+        format=args.format,
+        read_options=_read_options(args),
+        options=AnalysisOptions(u0=args.u0, y0=args.y0),
     )
     if args.output:
         write_report(report, args.output)
@@ -143,18 +162,34 @@ def _signals(args: argparse.Namespace) -> int:
     fmt = args.format or detect_format(args.path)
     sigs = list_signals(args.path, format=fmt, options=_read_options(args))
     if args.json:
-        print(json.dumps({"path": args.path, "format": fmt,
-                          "signals": [s.to_dict() for s in sigs]}, indent=2))
+        print(
+            json.dumps(
+                {"path": args.path, "format": fmt, "signals": [s.to_dict() for s in sigs]}, indent=2
+            )
+        )
         return 0
     rows = [("signal", "type", "samples", "first [s]", "last [s]", "median dt [s]", "first time")]
     for s in sigs:
-        rows.append((s.name, s.type, str(s.count), _g(s.first_s), _g(s.last_s),
-                     _g(s.median_interval_s), s.first_time or "-"))
+        rows.append(
+            (
+                s.name,
+                s.type,
+                str(s.count),
+                _g(s.first_s),
+                _g(s.last_s),
+                _g(s.median_interval_s),
+                s.first_time or "-",
+            )
+        )
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     print(f"{args.path} ({fmt}): {len(sigs)} signals")
     for r in rows:
-        print("  ".join(c.ljust(w) if i in (0, 1, 6) else c.rjust(w)
-                        for i, (c, w) in enumerate(zip(r, widths, strict=True))).rstrip())
+        print(
+            "  ".join(
+                c.ljust(w) if i in (0, 1, 6) else c.rjust(w)
+                for i, (c, w) in enumerate(zip(r, widths, strict=True))
+            ).rstrip()
+        )
     return 0
 
 
@@ -170,8 +205,12 @@ def _simulate(args: argparse.Namespace) -> int:
     from .plant import Plant, parse_coefficients
     from .simulate import Relay, simulate
 
-    plant = Plant(parse_coefficients(args.num, "--num"), parse_coefficients(args.den, "--den"),
-                  args.delay, args.gain)
+    plant = Plant(
+        parse_coefficients(args.num, "--num"),
+        parse_coefficients(args.den, "--den"),
+        args.delay,
+        args.gain,
+    )
     names = [n.strip() for n in args.names.split(",")]
     if len(names) != 3 or not all(names):
         raise ConfigError("--names takes three comma-separated names: u,y,sp")
@@ -185,9 +224,16 @@ def _simulate(args: argparse.Namespace) -> int:
             epoch = epoch.replace(tzinfo=dt.timezone.utc)
     try:
         sim = simulate(
-            plant, Relay(args.h, args.delta_i, args.delta_o, args.hysteresis),
-            duration=args.duration, scan_time=args.scan_time, u0=args.u0, y0=args.y0,
-            pre_time=args.pre, post_time=args.post, noise_std=args.noise_std, seed=args.seed,
+            plant,
+            Relay(args.h, args.delta_i, args.delta_o, args.hysteresis),
+            duration=args.duration,
+            scan_time=args.scan_time,
+            u0=args.u0,
+            y0=args.y0,
+            pre_time=args.pre,
+            post_time=args.post,
+            noise_std=args.noise_std,
+            seed=args.seed,
             record_every=args.record_every,
         )
     except ValueError as err:

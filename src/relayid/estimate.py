@@ -134,8 +134,16 @@ def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
         seg = y.window(p.start, p.end).values
         ymax, ymin = float(np.max(seg)), float(np.min(seg))
         ysp = _ysp_mean(rec, test, p.start, p.end)
-        rows.append((p.start, p.length, iy, iu, 0.5 * (ymax - ymin),
-                     test.action * (ysp - 0.5 * (ymax + ymin))))
+        rows.append(
+            (
+                p.start,
+                p.length,
+                iy,
+                iu,
+                0.5 * (ymax - ymin),
+                test.action * (ysp - 0.5 * (ymax + ymin)),
+            )
+        )
     arr = np.array(rows, dtype=float).reshape(-1, 6)
     return PeriodValues(*(arr[:, i].copy() for i in range(6)))
 
@@ -153,7 +161,9 @@ def _units(rec: Recording) -> tuple[str, str]:
     return rec.u.unit or "u", rec.y.unit or "y"
 
 
-def paper_estimates(rec: Recording, test: RelayTest, pv: PeriodValues | None = None) -> dict[str, Estimate]:
+def paper_estimates(
+    rec: Recording, test: RelayTest, pv: PeriodValues | None = None
+) -> dict[str, Estimate]:
     """``Kp`` (Eq. 20), ``Kp_df`` (Eq. 18), ``a``, ``delta_a``, ``Ku`` (Eq. 1), ``Pu``, ``wu``.
 
     Returns

@@ -58,14 +58,15 @@ def fopdt_atv(
     if D_observed is not None and math.isfinite(D_observed) and D_observed > 0:
         checks["D_ratio"] = D / D_observed
     return ModelFit(
-        "fopdt", "atv", {"Kp": Kp, "tau": tau, "D": D},
-        {k: u[k] for k in ("Kp", "tau", "D")}, checks=checks,
+        "fopdt",
+        "atv",
+        {"Kp": Kp, "tau": tau, "D": D},
+        {k: u[k] for k in ("Kp", "tau", "D")},
+        checks=checks,
     )
 
 
-def sopdt_atv(
-    Kp: float, Ku: float, wu: float, D: float, *, gain_unit: str = "y/u"
-) -> ModelFit:
+def sopdt_atv(Kp: float, Ku: float, wu: float, D: float, *, gain_unit: str = "y/u") -> ModelFit:
     """SOPDT by Eqs. 32-33 with the dead time ``D`` [s] observed from the response.
 
     Raises
@@ -81,9 +82,7 @@ def sopdt_atv(
         raise FitError(f"SOPDT (atv): wu D = {wu * D:.4g} rad leaves no phase for the lags")
     c = 2.0 / g - math.cos(s)  # cos(alpha - beta)
     if not -1.0 <= c <= 1.0:
-        raise FitError(
-            f"SOPDT (atv): Eqs. 32-33 have no real solution (cos(alpha-beta) = {c:.4g})"
-        )
+        raise FitError(f"SOPDT (atv): Eqs. 32-33 have no real solution (cos(alpha-beta) = {c:.4g})")
     diff = math.acos(c)
     alpha, beta = 0.5 * (s + diff), 0.5 * (s - diff)
     if not (0 <= beta <= alpha < math.pi / 2):
@@ -91,6 +90,9 @@ def sopdt_atv(
     tau1, tau2 = math.tan(alpha) / wu, math.tan(beta) / wu
     u = _units(gain_unit)
     return ModelFit(
-        "sopdt", "atv", {"Kp": Kp, "tau1": tau1, "tau2": tau2, "D": D},
-        {k: u[k] for k in ("Kp", "tau1", "tau2", "D")}, checks={"D_observed": D},
+        "sopdt",
+        "atv",
+        {"Kp": Kp, "tau1": tau1, "tau2": tau2, "D": D},
+        {k: u[k] for k in ("Kp", "tau1", "tau2", "D")},
+        checks={"D_observed": D},
     )

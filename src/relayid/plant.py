@@ -60,8 +60,12 @@ class Plant:
     gain: float = 1.0
 
     def __post_init__(self) -> None:
-        num = tuple(float(c) for c in np.trim_zeros(np.atleast_1d(np.asarray(self.num, float)), "f"))
-        den = tuple(float(c) for c in np.trim_zeros(np.atleast_1d(np.asarray(self.den, float)), "f"))
+        num = tuple(
+            float(c) for c in np.trim_zeros(np.atleast_1d(np.asarray(self.num, float)), "f")
+        )
+        den = tuple(
+            float(c) for c in np.trim_zeros(np.atleast_1d(np.asarray(self.den, float)), "f")
+        )
         if not den:
             raise ConfigError("plant: the denominator is zero")
         if not num:
@@ -110,7 +114,9 @@ class Plant:
     def freqresp(self, w: np.ndarray | float) -> np.ndarray:
         """``G(j w)`` at angular frequencies ``w`` [rad/s] (complex array)."""
         s = 1j * np.asarray(w, dtype=float)
-        return self.gain * np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-self.delay * s)
+        return (
+            self.gain * np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-self.delay * s)
+        )
 
     def phase(self, w: np.ndarray | float) -> np.ndarray:
         """Unwrapped phase of ``G(j w)`` [rad], continuous in ``w`` from ``w -> 0``."""

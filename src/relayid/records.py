@@ -83,8 +83,9 @@ class Signal:
 
     def window(self, start: float, end: float) -> Signal:
         """The samples with ``start <= t <= end`` (a new Signal)."""
-        i0, i1 = np.searchsorted(self.t, [start, end], side="left")[0], np.searchsorted(
-            self.t, end, side="right"
+        i0, i1 = (
+            np.searchsorted(self.t, [start, end], side="left")[0],
+            np.searchsorted(self.t, end, side="right"),
         )
         return Signal(self.t[i0:i1], self.values[i0:i1], self.name, self.unit, self.kind)
 
@@ -156,7 +157,12 @@ class RejectedPeriod:
     reason: str
 
     def to_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "start_s": self.start, "end_s": self.end, "reason": self.reason}
+        return {
+            "index": self.index,
+            "start_s": self.start,
+            "end_s": self.end,
+            "reason": self.reason,
+        }
 
 
 RelayKind = Literal["ideal", "input-biased", "output-biased", "input-and-output-biased"]
@@ -238,7 +244,9 @@ class ModelFit:
         if self.fit_quality is not None:
             d["fit_quality"] = dict(self.fit_quality)
         if self.checks is not None:
-            d["checks"] = {k: _num(v) if isinstance(v, float) else v for k, v in self.checks.items()}
+            d["checks"] = {
+                k: _num(v) if isinstance(v, float) else v for k, v in self.checks.items()
+            }
         return d
 
 

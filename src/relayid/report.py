@@ -83,7 +83,9 @@ def format_summary(report: Mapping[str, Any]) -> str:
         )
         for k in ("Kp", "Kp_df", "Ku", "wu", "Pu", "a", "delta_a", "D_observed"):
             if k in e:
-                lines.append(f"  {k:<10} {_fmt(e[k]['value']):>10}  {e[k]['unit']:<8} {e[k]['method']}")
+                lines.append(
+                    f"  {k:<10} {_fmt(e[k]['value']):>10}  {e[k]['unit']:<8} {e[k]['method']}"
+                )
         for m in t["models"]:
             ps = ", ".join(f"{k}={_fmt(v)}" for k, v in m["params"].items())
             lines.append(f"  model {m['structure']} ({m['method']}): {ps}")

@@ -128,7 +128,7 @@ def _split_by_gaps(idx: np.ndarray, sign: np.ndarray, t: np.ndarray) -> list[_Ru
 
 def _held_level(u: Signal, i0: int, i1: int) -> float:
     """Median of u over samples i0 .. i1-1 (the value held after a jump at i0)."""
-    return float(np.median(u.values[i0:max(i1, i0 + 1)]))
+    return float(np.median(u.values[i0 : max(i1, i0 + 1)]))
 
 
 def _bracket_threshold(lo_vals: np.ndarray, hi_vals: np.ndarray) -> float:
@@ -146,9 +146,7 @@ def _max_gap(t: np.ndarray, a: float, b: float) -> float:
     return float(np.max(np.diff(seg))) if seg.size > 1 else float("inf")
 
 
-def find_relay_tests(
-    rec: Recording, options: SegmentOptions | None = None
-) -> list[RelayTest]:
+def find_relay_tests(rec: Recording, options: SegmentOptions | None = None) -> list[RelayTest]:
     """Find the relay test(s) in ``rec``.
 
     Returns
@@ -165,7 +163,7 @@ def find_relay_tests(
     """
     opts = options or SegmentOptions()
     path = rec.source.path
-    u, y = rec.u, rec.y
+    u = rec.u
     runs = _jump_runs(u, path)
     run = max(runs, key=lambda r: r.idx.size)
     if run.idx.size < 5:
@@ -253,7 +251,8 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
         warnings.append(
             Warning_(
                 "baseline-assumed",
-                "no steady data before the test: u0 taken as the relay centre (delta_o = 0 assumed)",
+                "no steady data before the test: u0 taken as the relay centre "
+                "(delta_o = 0 assumed)",
             )
         )
         source = source or "relay-center"
@@ -306,9 +305,7 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
         cands.append((i, a, b, float(dn[0])))
     n_complete = up.size - 1
     if t_end > up[-1]:
-        rejected.append(
-            RejectedPeriod(n_complete, float(up[-1]), t_end, "partial trailing period")
-        )
+        rejected.append(RejectedPeriod(n_complete, float(up[-1]), t_end, "partial trailing period"))
     # gaps
     dt_y = float(np.median(np.diff(y.t))) if y.t.size > 1 else np.inf
     dt_u = float(np.median(np.diff(u.t))) if u.t.size > 1 else np.inf
@@ -330,9 +327,7 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
     tolP = max(opts.settle_tolerance * P_ref, 2.0 * dt_u, 2.0 * dt_y, 3.0 * _robust_sd(P[-half:]))
     # a sampled peak misses the true one by up to one sample step of y
     step = float(np.median([_max_step(y, a, b) for _, a, b, _ in kept]))
-    tolA = max(
-        opts.settle_tolerance * A_ref, 3.0 * _robust_sd(A[-half:]), 3.0 * noise_std, step
-    )
+    tolA = max(opts.settle_tolerance * A_ref, 3.0 * _robust_sd(A[-half:]), 3.0 * noise_std, step)
     ok = (np.abs(P - P_ref) <= tolP) & (np.abs(A - A_ref) <= tolA)
     first = next(
         (j for j in range(len(kept)) if ok[j] and (j + 1 == len(kept) or ok[j + 1])), len(kept)
@@ -395,8 +390,10 @@ def _check_relay_signature(
         raise NoRelayTestError(f"{path}: no relay test found (y does not move while u switches)")
     yu = np.interp(up, y.t, y.values)
     yd = np.interp(down, y.t, y.values)
-    spread = max(_robust_sd(yu) if yu.size >= 3 else float(np.ptp(yu)),
-                 _robust_sd(yd) if yd.size >= 3 else float(np.ptp(yd)))
+    spread = max(
+        _robust_sd(yu) if yu.size >= 3 else float(np.ptp(yu)),
+        _robust_sd(yd) if yd.size >= 3 else float(np.ptp(yd)),
+    )
     if spread > 0.15 * p2p:
         raise NoRelayTestError(
             f"{path}: no relay test found (u switches between two levels, but not when y "

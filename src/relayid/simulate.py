@@ -235,9 +235,11 @@ def simulate(
         va = v[ia] if ia >= 0 else 0.0
         # the measurement at t_k sees the input held just before t_k (no algebraic loop)
         vb = v[ib] if 0 <= ib < k else (v[k - 1] if ib == k and k > 0 else 0.0)
-        yk = float(C @ x) + feed * (va if frac else vb) + y0 if x.size else feed * (
-            va if frac else vb
-        ) + y0
+        yk = (
+            float(C @ x) + feed * (va if frac else vb) + y0
+            if x.size
+            else feed * (va if frac else vb) + y0
+        )
         yt[k] = yk
         if n_pre <= k < n_pre + n_test:
             r = phases[int(phase_of[k - n_pre])].relay

@@ -88,4 +88,6 @@ def resolve_roles(
 
 def _listing(names: list[str], limit: int = 20) -> str:
     shown = ", ".join(names[:limit])
-    return shown + (f", ... ({len(names)} in all)" if len(names) > limit else "") if names else "none"
+    return (
+        shown + (f", ... ({len(names)} in all)" if len(names) > limit else "") if names else "none"
+    )
