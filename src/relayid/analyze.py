@@ -9,6 +9,7 @@ from typing import Any
 
 from . import estimate as _est
 from . import fit as _fit
+from . import identify as _identify
 from .errors import FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
@@ -105,10 +106,13 @@ def _test_entry(rec: Recording, test: RelayTest) -> dict[str, Any]:
             warnings.append(Warning_("fit-failed", str(err)))
     if not math.isfinite(est["Kp_df"].value):
         warnings.append(Warning_("kp-df-undefined", "Eq. 18 is undefined for this test"))
+    ident = _identify.identify(rec, test, {**est, "D_observed": d_obs})
+    models.extend(ident.models)
+    warnings.extend(ident.warnings)
     uu, yu = rec.u.unit, rec.y.unit
     estimates = {k: v.to_dict() for k, v in est.items()}
     estimates["D_observed"] = d_obs.to_dict()
-    return {
+    entry: dict[str, Any] = {
         "window": {
             "start_s": test.start,
             "end_s": test.end,
@@ -143,3 +147,5 @@ def _test_entry(rec: Recording, test: RelayTest) -> dict[str, Any]:
         "models": [m.to_dict() for m in models],
         "warnings": [w.to_dict() for w in warnings],
     }
+    entry.update(ident.fields)
+    return entry
