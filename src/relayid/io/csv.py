@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import ReaderError
 from ..records import Recording, Warning_
-from . import ReadOptions, SignalSummary, file_sha256
+from . import ReadOptions, SignalSummary
 from . import historian as hist
 from .roles import resolve_roles
 
@@ -342,6 +342,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     import pyarrow.compute as pc
 
     d = dialect(path)
+    digest = hist.BackgroundHash(path)
     layout = _layout(path, d, opts)
     warnings: list[Warning_] = []
     if layout.kind == "wide":
@@ -405,7 +406,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         timezone=opts.timezone,
         details=_details(d, layout, tab.table.num_rows),
         warnings=warnings,
-        sha256=file_sha256(path),
+        sha256=digest,
     )
 
 

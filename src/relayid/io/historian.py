@@ -701,13 +701,11 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
     t = arr.type
     if pa.types.is_timestamp(t):
         valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-        ns = np.asarray(
-            pc.cast(arr, pa.timestamp("ns", tz=t.tz))
-            .cast(pa.int64())
-            .fill_null(0)
-            .to_numpy(zero_copy_only=False),
-            dtype=np.int64,
-        )
+        as_ns = arr if t.unit == "ns" else pc.cast(arr, pa.timestamp("ns", tz=t.tz))
+        ints = as_ns.cast(pa.int64())
+        if ints.null_count:
+            ints = ints.fill_null(0)
+        ns = np.asarray(ints.to_numpy(zero_copy_only=False), dtype=np.int64)
         return Times("utc" if t.tz else "naive", valid, ns=ns, style=f"timestamp[{t.unit}]")
     if pa.types.is_date(t):
         ts = pc.cast(pc.cast(arr, pa.date32()), pa.timestamp("s"))
@@ -969,11 +967,16 @@ def numeric_values(arr: Any, *, empty_is_bad: bool) -> tuple[np.ndarray, np.ndar
     else:
         if pa.types.is_boolean(t):
             arr = arr.cast(pa.int8())
-        vals = np.asarray(
-            arr.cast(pa.float64()).fill_null(np.nan).to_numpy(zero_copy_only=False),
-            dtype=np.float64,
-        )
-        empty = np.asarray(arr.is_null().to_numpy(zero_copy_only=False), dtype=bool)
+        f64 = arr.cast(pa.float64()) if arr.type != pa.float64() else arr
+        if arr.null_count == 0:  # zero-copy, and done when every value is finite
+            vals = np.asarray(f64.to_numpy(zero_copy_only=False), dtype=np.float64)
+            finite = np.isfinite(vals)
+            if finite.all():
+                return vals, finite, reasons
+            empty = np.zeros(vals.size, dtype=bool)
+        else:
+            vals = np.asarray(f64.fill_null(np.nan).to_numpy(zero_copy_only=False), np.float64)
+            empty = np.asarray(arr.is_null().to_numpy(zero_copy_only=False), dtype=bool)
         keep = ~empty
     nan = keep & np.isnan(vals)
     inf = keep & np.isinf(vals)
@@ -1068,6 +1071,39 @@ def _numeric_quality(q: np.ndarray, empty: np.ndarray) -> tuple[np.ndarray, str]
 
 
 # --------------------------------------------------------------------------------------------
+# file hash, computed while pyarrow parses
+
+
+class BackgroundHash:
+    """``file_sha256(path)`` in a thread (hashlib and file reads release the GIL), so the hash
+    for :class:`SourceInfo` costs little wall time next to parsing.  ``result()`` joins."""
+
+    def __init__(self, path: str) -> None:
+        import threading
+
+        self.path = path
+        self._value: str | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="relayid-sha256", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        from . import file_sha256
+
+        try:
+            self._value = file_sha256(self.path)
+        except BaseException as err:  # re-raised in result()
+            self._error = err
+
+    def result(self) -> str:
+        self._thread.join()
+        if self._error is not None:
+            raise ReaderError(f"{self.path}: cannot read the file ({self._error})") from self._error
+        assert self._value is not None
+        return self._value
+
+
+# --------------------------------------------------------------------------------------------
 # assembling the Recording
 
 
@@ -1096,7 +1132,7 @@ def assemble(
     timezone: str | None,
     details: dict[str, Any],
     warnings: list[Warning_],
-    sha256: str,
+    sha256: str | BackgroundHash,
 ) -> Recording:
     """Drop bad samples, convert times, sort, and build the :class:`Recording`.
 
@@ -1146,13 +1182,13 @@ def assemble(
                     f"({_fmt_reasons(reasons)})",
                 )
             )
-        idx = np.flatnonzero(keep)
+        sel: Any = slice(None) if keep.all() else np.flatnonzero(keep)
         if times.kind == "relative":
             assert times.seconds is not None
-            tt = times.seconds[idx]
+            tt = times.seconds[sel]
         else:
             assert times.ns is not None
-            tt = times.ns[idx]
+            tt = times.ns[sel]
             if times.kind == "naive":
                 if timezone:
                     tt, notes = localize(tt, timezone, path=path, name=r.name)
@@ -1160,9 +1196,9 @@ def assemble(
                     tz_used = timezone
                 else:
                     tz_used = tz_used or "UTC (assumed)"
-        prepared.append((r, tt, vals[idx]))
-        if idx.size == 0:
+        if tt.size == 0:
             raise ReaderError(f"{path}: {r.role} {r.name!r} has no valid sample")
+        prepared.append((r, tt, vals[sel]))
     if any(r.times.kind == "naive" for r in raws) and not timezone:
         warnings.append(
             Warning_(
@@ -1181,10 +1217,24 @@ def assemble(
         epoch_ns = (first // _NS) * _NS
         epoch = _dt.datetime.fromtimestamp(epoch_ns // _NS, tz=_dt.timezone.utc)
     signals: dict[str, Signal] = {}
+    converted: dict[int, np.ndarray] = {}  # signals on the same time column share one array
     for r, tt, vv in prepared:
-        ts = (tt - epoch_ns).astype(np.float64) / _NS if absolute else np.asarray(tt, np.float64)
-        if ts.size > 1 and (np.diff(ts) < 0).any():
-            n_back = int((np.diff(ts) < 0).sum())
+        ts = (
+            converted.get(id(tt.base if tt.base is not None else tt))
+            if tt.size == len(r.times.valid)
+            else None
+        )
+        if ts is None:
+            if absolute:
+                ts = np.subtract(tt, epoch_ns).astype(np.float64)
+                ts /= _NS
+            else:
+                ts = np.asarray(tt, np.float64)
+            if tt.size == len(r.times.valid):
+                converted[id(tt.base if tt.base is not None else tt)] = ts
+        back = ts[1:] < ts[:-1]
+        if back.any():
+            n_back = int(back.sum())
             order = np.argsort(ts, kind="stable")
             ts, vv = ts[order], vv[order]
             hint = (
@@ -1204,6 +1254,8 @@ def assemble(
     if tz_used:
         details["timezone"] = tz_used
     details["time_style"] = raws[0].times.style if raws else None
+    if isinstance(sha256, BackgroundHash):
+        sha256 = sha256.result()
     src = SourceInfo(path, fmt, sha256, {r.role: r.name for r in raws}, details)
     return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)))
 

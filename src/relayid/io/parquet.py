@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import ReaderError, TruncatedFileError
 from ..records import Recording, Warning_
-from . import ReadOptions, SignalSummary, file_sha256
+from . import ReadOptions, SignalSummary
 from . import historian as hist
 from .roles import resolve_roles
 
@@ -266,6 +266,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     import pyarrow as pa
 
     pf = _open(path)
+    digest = hist.BackgroundHash(path)
     layout = _layout(path, pf, opts)
     warnings: list[Warning_] = []
     details: dict[str, Any] = {
@@ -352,7 +353,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         timezone=opts.timezone,
         details=details,
         warnings=warnings,
-        sha256=file_sha256(path),
+        sha256=digest,
     )
 
 
