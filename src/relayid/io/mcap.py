@@ -335,7 +335,7 @@ class _Decoder:
         """True when the type has exactly one numeric field (signal named by the topic)."""
         raise NotImplementedError
 
-    def decode(self, payloads: list[bytes], wanted: list[str]) -> _Decoded:
+    def decode(self, payloads: Any, wanted: list[str]) -> _Decoded:
         raise NotImplementedError
 
     def header_paths(self, sample: bytes | None) -> tuple[str, str] | None:
@@ -392,17 +392,20 @@ class _RosDecoder(_Decoder):
         )
         return w.run(self.msgtype)
 
-    def decode(self, payloads: list[bytes], wanted: list[str]) -> _Decoded:
+    def decode(self, payloads: Any, wanted: list[str]) -> _Decoded:
         n = len(payloads)
         values = {w: np.full(n, np.nan) for w in wanted}
         ok = {w: np.zeros(n, dtype=bool) for w in wanted}
         res = _Decoded(values, ok)
         if n == 0:
             return res
-        lens = np.fromiter(map(len, payloads), dtype=np.int64, count=n)
-        starts = np.zeros(n, dtype=np.int64)
-        np.cumsum(lens[:-1], out=starts[1:])
-        buf = np.frombuffer(b"".join(payloads) + bytes(8), dtype=np.uint8)
+        if isinstance(payloads, Packed):  # already one buffer: no per-message objects
+            buf, starts, lens = payloads.buf, payloads.starts, payloads.lens
+        else:
+            lens = np.fromiter(map(len, payloads), dtype=np.int64, count=n)
+            starts = np.zeros(n, dtype=np.int64)
+            np.cumsum(lens[:-1], out=starts[1:])
+            buf = np.frombuffer(b"".join(payloads) + bytes(8), dtype=np.uint8)
         if self.ros1:
             rep = np.ones(n, dtype=np.int64)
         else:
@@ -411,6 +414,8 @@ class _RosDecoder(_Decoder):
             rep = np.where(
                 short, -1, (buf[s4].astype(np.int64) << 8) | buf[np.minimum(s4 + 1, buf.size - 1)]
             )
+            if rep.size and (rep == rep[0]).all():  # one representation (the usual case)
+                rep = np.full(n, rep[0])
         wset = set(wanted)
         remaining = np.arange(n)
         layouts = 0
@@ -459,7 +464,7 @@ class _RosDecoder(_Decoder):
                     continue
                 prim, off = leaf[0], int(leaf[1])
                 dt = np.dtype(("<" if little else ">") + _PRIMS[prim][0])
-                values[w][s] = np.frombuffer(payloads[s], dtype=dt, count=1, offset=off)[0]
+                values[w][s] = np.frombuffer(bytes(payloads[s]), dtype=dt, count=1, offset=off)[0]
                 ok[w][s] = True
         return res
 
@@ -473,10 +478,23 @@ def _gather(buf: np.ndarray, starts: np.ndarray, off: int, dtype: np.dtype) -> n
     size = dtype.itemsize
     if starts.size == 0:
         return np.zeros(0)
-    idx = (starts + off)[:, None] + np.arange(size)
-    raw = np.ascontiguousarray(buf[idx])
+    raw = _rows(buf, starts + off, size)
     vals = raw.view(dtype).reshape(-1)
     return vals if dtype.kind == "u" and size == 4 else vals.astype(np.float64)
+
+
+def _rows(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """The ``width`` bytes at each of ``starts`` of ``buf`` (uint8), as a (len(starts), width)
+    array (rows of a sliding-window view: one gather, no index matrix)."""
+    if width == 0:
+        return np.zeros((starts.size, 0), np.uint8)
+    win = np.lib.stride_tricks.sliding_window_view(buf, width)
+    return win[starts]
+
+
+def _u32_at(buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Little-endian uint32 at each of ``starts`` of ``buf``, as int64."""
+    return _rows(buf, starts, 4).view("<u4").reshape(-1).astype(np.int64)
 
 
 def _flatten_json(obj: Any, prefix: str, out: dict[str, float], cap: int | None) -> None:
@@ -514,7 +532,7 @@ class _JsonDecoder(_Decoder):
     def single(self) -> bool:
         return bool(self._single)
 
-    def decode(self, payloads: list[bytes], wanted: list[str]) -> _Decoded:
+    def decode(self, payloads: Any, wanted: list[str]) -> _Decoded:
         n = len(payloads)
         values = {w: np.full(n, np.nan) for w in wanted}
         ok = {w: np.zeros(n, dtype=bool) for w in wanted}
@@ -739,7 +757,7 @@ class _ProtobufDecoder(_Decoder):
             return [float(struct.unpack(_PB_STRUCT[ftype], bytes(v))[0])]
         return []
 
-    def decode(self, payloads: list[bytes], wanted: list[str]) -> _Decoded:
+    def decode(self, payloads: Any, wanted: list[str]) -> _Decoded:
         n = len(payloads)
         values = {w: np.full(n, np.nan) for w in wanted}
         ok = {w: np.zeros(n, dtype=bool) for w in wanted}
@@ -812,19 +830,120 @@ def make_decoder(encoding: str, msgtype: str, schema_encoding: str, schema: byte
 # ---------------------------------------------------------------------------------------------
 
 
+class Packed:
+    """The payloads of one stream as one byte buffer: message ``i`` is
+    ``buf[starts[i] : starts[i] + lens[i]]``.  A read-only sequence of ``bytes`` for the code that
+    looks at single messages; the decoders use the arrays directly."""
+
+    __slots__ = ("buf", "starts", "lens")
+
+    def __init__(self, buf: np.ndarray, starts: np.ndarray, lens: np.ndarray) -> None:
+        self.buf = buf
+        self.starts = starts
+        self.lens = lens
+
+    def __len__(self) -> int:
+        return int(self.starts.size)
+
+    def __getitem__(self, i: int) -> bytes:
+        s = int(self.starts[i])
+        return self.buf[s : s + int(self.lens[i])].tobytes()
+
+    def __iter__(self) -> Any:
+        return (self[i] for i in range(len(self)))
+
+
+@dataclass
+class _Block:
+    """Messages of one stream found in bulk in one buffer (a chunk): log times, and when the
+    payloads are kept, their offsets and lengths in ``blob``."""
+
+    times: np.ndarray  # int64 [ns]
+    blob: Any = None
+    starts: np.ndarray | None = None
+    lens: np.ndarray | None = None
+
+
 @dataclass
 class Stream:
-    """The raw messages of one channel (MCAP), connection (ROS 1) or topic of one storage file."""
+    """The raw messages of one channel (MCAP), connection (ROS 1) or topic of one storage file.
+
+    While a container is scanned, messages are either appended one by one to ``times`` and
+    ``payloads`` (lists) or added in bulk with :meth:`add_block`; :func:`finish_streams` then
+    turns a stream with blocks into an int64 ``times`` array and a :class:`Packed`
+    ``payloads``, in file order."""
 
     topic: str
     msgtype: str
     encoding: str
     schema_encoding: str
     schema: bytes
-    times: list[int] = field(default_factory=list)  # log time [ns]
-    payloads: list[bytes] | None = None
+    times: Any = field(default_factory=list)  # log time [ns]: list[int], or int64 array
+    payloads: Any = None  # list of bytes-like, Packed, or None when not kept
     first: bytes | None = None
     count: int = 0  # messages seen (also when payloads are not kept)
+    blocks: list[_Block] = field(default_factory=list)
+
+    def add_block(
+        self, times: np.ndarray, blob: Any, starts: np.ndarray, lens: np.ndarray
+    ) -> None:
+        """Messages found in bulk in ``blob`` (kept only when the stream keeps payloads)."""
+        self._flush()
+        if self.payloads is not None:
+            self.blocks.append(_Block(times, blob, starts, lens))
+        else:
+            self.blocks.append(_Block(times))
+        self.count += int(times.size)
+
+    def _flush(self) -> None:
+        """Messages appended one by one so far become a block (keeps the file order)."""
+        if not len(self.times):
+            return
+        t = np.asarray(self.times, dtype=np.int64)
+        if self.payloads is not None:
+            p = list(self.payloads)
+            lens = np.fromiter(map(len, p), dtype=np.int64, count=len(p))
+            starts = np.zeros(len(p), dtype=np.int64)
+            np.cumsum(lens[:-1], out=starts[1:])
+            self.blocks.append(_Block(t, b"".join(p), starts, lens))
+            self.payloads = []
+        else:
+            self.blocks.append(_Block(t))
+        self.times = []
+
+
+def finish_streams(streams: Iterable[Stream]) -> None:
+    """Merge the blocks of every stream that has some (see :class:`Stream`).  The buffers that
+    hold kept payloads are joined once for all streams (no copy when there is only one)."""
+    streams = [s for s in streams if s.blocks]
+    for s in streams:
+        s._flush()
+    blobs: dict[int, Any] = {}
+    for s in streams:
+        for b in s.blocks:
+            if b.blob is not None:
+                blobs.setdefault(id(b.blob), b.blob)
+    base: dict[int, int] = {}
+    pos = 0
+    for k, b in blobs.items():
+        base[k] = pos
+        pos += len(b)
+    if len(blobs) == 1:
+        joined = next(iter(blobs.values()))
+    else:
+        joined = b"".join(blobs.values())
+    buf = np.frombuffer(joined, dtype=np.uint8) if blobs else np.zeros(0, np.uint8)
+    for s in streams:
+        blocks, s.blocks = s.blocks, []
+        s.times = np.concatenate([b.times for b in blocks]).astype(np.int64, copy=False)
+        if s.payloads is not None:
+            starts = [b.starts + base[id(b.blob)] for b in blocks if b.starts is not None]
+            lens = [b.lens for b in blocks if b.lens is not None]
+            s.payloads = Packed(
+                buf,
+                np.concatenate(starts).astype(np.int64, copy=False),
+                np.concatenate(lens).astype(np.int64, copy=False),
+            )
 
 
 @dataclass
@@ -1203,7 +1322,8 @@ _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
 _MSG = struct.Struct("<HIQ")
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6
-_OP_STATISTICS, _OP_DATA_END = 0x0B, 0x0F
+_OP_MESSAGE_INDEX, _OP_STATISTICS, _OP_DATA_END = 0x07, 0x0B, 0x0F
+_MAX_GAPS = 64  # non-message stretches of a chunk walked one record at a time in the bulk path
 
 
 def _str(buf: Any, pos: int) -> tuple[str, int]:
@@ -1309,7 +1429,12 @@ def _scan_records(
                 elif ch.first is None and st.keep_first:
                     ch.first = bytes(buf[body + 22 : nxt])
         elif op == _OP_CHUNK:
-            _chunk(st, buf, body, nxt, path)
+            index = None
+            if top:  # the message indexes that follow the chunk
+                index, after = _message_indexes(buf, nxt, end)
+            _chunk(st, buf, body, nxt, path, index)
+            if index is not None:
+                nxt = after
         elif op == _OP_SCHEMA:
             st.schema(buf, body)
         elif op == _OP_CHANNEL:
@@ -1322,7 +1447,112 @@ def _scan_records(
     return False, False
 
 
-def _chunk(st: _McapState, buf: Any, pos: int, end: int, path: str) -> None:
+def _message_indexes(buf: Any, pos: int, end: int) -> tuple[dict[int, list[np.ndarray]], int]:
+    """The Message Index records at ``buf[pos:end]`` (they follow their chunk): channel id ->
+    (log_time, offset) uint64 pairs, and the position after the last complete one."""
+    out: dict[int, list[np.ndarray]] = {}
+    u64 = _U64.unpack_from
+    while pos + 9 <= end and buf[pos] == _OP_MESSAGE_INDEX:
+        (ln,) = u64(buf, pos + 1)
+        body = pos + 9
+        if body + ln > end or ln < 6:
+            break
+        (cid,) = _U16.unpack_from(buf, body)
+        (rl,) = _U32.unpack_from(buf, body + 2)
+        if 6 + rl <= ln:
+            k = rl // 16
+            arr = np.frombuffer(buf, dtype="<u8", count=2 * k, offset=body + 6).reshape(k, 2)
+            out.setdefault(cid, []).append(arr)
+        pos = body + ln
+    return out, pos
+
+
+def _walk_gap(st: _McapState, buf: Any, pos: int, end: int) -> bool:
+    """Walk the records of a stretch of a chunk between indexed messages: schema and channel
+    records are taken; False when a record does not fit or is a message (the index missed it)."""
+    while pos < end:
+        if pos + 9 > end:
+            return False
+        op = buf[pos]
+        nxt = pos + 9 + _U64.unpack_from(buf, pos + 1)[0]
+        if nxt > end or op in (_OP_MESSAGE, _OP_CHUNK):
+            return False
+        if op == _OP_SCHEMA:
+            st.schema(buf, pos + 9)
+        elif op == _OP_CHANNEL:
+            st.channel(buf, pos + 9)
+        pos = nxt
+    return True
+
+
+def _chunk_bulk(st: _McapState, data: Any, index: dict[int, list[np.ndarray]]) -> bool:
+    """The messages of one decompressed chunk located from its Message Index records, without a
+    Python step per message.  False (nothing recorded) unless the index accounts for every
+    message of the chunk, so that the result is the one of walking the records one by one.
+
+    Layout: a Message record is opcode ``0x05`` (1 byte), record length (uint64), channel id
+    (uint16), sequence (uint32), log time (uint64), publish time (uint64), then the payload; the
+    index offsets point at the opcode.  Checked for every indexed message: opcode, channel id
+    equal to the index's, record inside the chunk, records not overlapping; the stretches between
+    them may only hold schema/channel records.  Times are the records' log times."""
+    if not index:
+        return False
+    arr = np.frombuffer(data, dtype=np.uint8)
+    n = arr.size
+    cids = []
+    offs = []
+    for cid, parts in index.items():
+        ent = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        if ent.size:
+            cids.append(np.full(ent.shape[0], cid, dtype=np.int64))
+            offs.append(ent[:, 1])
+    if not offs:
+        return False
+    off_u = np.concatenate(offs)
+    if int(off_u.max()) + 31 > n:
+        return False
+    off = off_u.astype(np.int64)
+    cid = np.concatenate(cids)
+    order = np.argsort(off, kind="stable")
+    off, cid = off[order], cid[order]
+    head = _rows(arr, off, 31)
+    ln = np.ascontiguousarray(head[:, 1:9]).view("<u8").reshape(-1)
+    if not ((head[:, 0] == _OP_MESSAGE).all() and (ln >= 22).all()):
+        return False
+    if int(ln.max()) > n:
+        return False
+    ends = off + 9 + ln.astype(np.int64)
+    if int(ends[-1]) > n or (ends[:-1] > off[1:]).any():
+        return False
+    gaps = np.flatnonzero(ends[:-1] < off[1:])
+    if gaps.size > _MAX_GAPS:
+        return False
+    stretches = [(0, int(off[0]))] + [(int(ends[g]), int(off[g + 1])) for g in gaps]
+    stretches.append((int(ends[-1]), n))
+    if not all(_walk_gap(st, data, a, b) for a, b in stretches if a < b):
+        return False
+    rec_cid = np.ascontiguousarray(head[:, 9:11]).view("<u2").reshape(-1)
+    if (rec_cid != cid).any() or any(int(c) not in st.channels for c in np.unique(cid)):
+        return False
+    times = np.ascontiguousarray(head[:, 15:23]).view("<u8").reshape(-1).astype(np.int64)
+    for c in np.unique(cid).tolist():
+        sel = np.flatnonzero(cid == c)
+        ch = st.channels[c]
+        ps, pl = off[sel] + 31, ln[sel].astype(np.int64) - 22
+        if ch.payloads is None and ch.first is None and st.keep_first:
+            ch.first = arr[ps[0] : ps[0] + pl[0]].tobytes()
+        ch.add_block(times[sel], data, ps, pl)
+    return True
+
+
+def _chunk(
+    st: _McapState,
+    buf: Any,
+    pos: int,
+    end: int,
+    path: str,
+    index: dict[int, list[np.ndarray]] | None = None,
+) -> None:
     st.chunks += 1
     usize = _U64.unpack_from(buf, pos + 16)[0]
     comp, p = _str(buf, pos + 28)
@@ -1351,6 +1581,8 @@ def _chunk(st: _McapState, buf: Any, pos: int, end: int, path: str) -> None:
             Warning_("corrupt-chunk", f"{path}: a {comp} chunk could not be decompressed ({err})")
         )
         return
+    if index and _chunk_bulk(st, data, index):
+        return
     _footer, trunc = _scan_records(st, data, 0, len(data), top=False, path=path)
     if trunc:
         st.warnings.append(Warning_("corrupt-chunk", f"{path}: a chunk ends inside a record"))
@@ -1372,6 +1604,7 @@ def scan_mcap(
         footer, trunc = _scan_records(st, data, 8, len(data), top=True, path=path)
     except (struct.error, _Malformed, IndexError) as err:
         raise ReaderError(f"{path}: corrupt MCAP record ({err})") from err
+    finish_streams(st.channels.values())
     warns = list(st.warnings)
     if not footer:
         trunc = True
