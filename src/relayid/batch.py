@@ -1,0 +1,980 @@
+"""Many recordings at once: ``relayid batch`` and ``relayid history``.
+
+:func:`run_batch` finds the recordings under its inputs (files, folders searched recursively,
+globs), pairs each with the loops of the config it belongs to, skips the pairs whose content,
+config and relayid version are unchanged since the last run into the same output folder,
+analyses the rest on an engine (a local process pool or a Dask cluster), and writes, under
+``DIR``:
+
+* ``reports/<loop>__<input-stem>.json`` -- one report per input x loop (atomically);
+* ``summary.csv`` and ``summary.parquet`` -- one row per input x loop of this run (atomically);
+* ``catalog.sqlite`` -- see :mod:`relayid.catalog`.
+
+Workers only analyse: they return the report text and the summary fields, and the driver writes
+every file and every catalog row (one writer).  A result is committed to the catalog only after
+its report file is in place, so a batch killed at any point and rerun ends complete and
+consistent.  One input failing never stops the others: it is a ``failed`` row with its one-line
+error, and the exit status (:attr:`BatchResult.exit_code`) is 1.
+"""
+
+from __future__ import annotations
+
+import glob as _glob
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import IO, Any
+
+from ._fs import atomic_write, atomic_write_text
+from ._version import __version__
+from .catalog import CATALOG_NAME, Catalog, PreviousResult, catalog_path
+from .config import BatchConfig, LoopSpec, default_config, load_config
+from .errors import ConfigError, RelayIdError
+
+__all__ = [
+    "BatchError",
+    "BatchResult",
+    "MissingExtraError",
+    "Task",
+    "discover",
+    "history",
+    "run_batch",
+    "summarize",
+]
+
+#: File suffixes that are recordings (even when their content is unreadable: then the input is a
+#: ``failed`` row).  Other files count only when their content is a binary recording format.
+RECORDING_SUFFIXES = frozenset({".csv", ".tsv", ".txt", ".parquet", ".pq", ".mcap", ".bag"})
+ENGINES = ("local", "dask")
+SUMMARY_HEAD = (
+    "input",
+    "loop",
+    "status",
+    "error",
+    "format",
+    "tests",
+    "periods",
+    "Kp",
+    "Ku",
+    "wu",
+    "Pu",
+    "warnings",
+    "model",
+    "model_method",
+    "model_reason",
+)
+SUMMARY_TAIL = ("report", "sha256")
+_INT_COLUMNS = frozenset({"tests", "periods", "warnings"})
+_LOCK_NAME = ".relayid-batch.lock"
+
+
+class BatchError(RelayIdError, RuntimeError):
+    """The batch cannot run (bad input path, output folder in use, scheduler unreachable)."""
+
+
+class MissingExtraError(BatchError, ImportError):
+    """An optional dependency of the requested engine is not installed."""
+
+
+# ---------------------------------------------------------------------------- discovery
+
+
+@dataclass(frozen=True)
+class Found:
+    """A recording found under an input: ``key`` (absolute path) identifies it in the catalog,
+    ``display`` is the path as found, ``relpath`` (``/``-separated) is what ``match`` sees."""
+
+    key: str
+    display: str
+    relpath: str
+
+
+def _is_bag_dir(p: str) -> bool:
+    return os.path.isfile(os.path.join(p, "metadata.yaml"))
+
+
+def _is_recording(p: str) -> bool:
+    if os.path.splitext(p)[1].lower() in RECORDING_SUFFIXES:
+        return True
+    from .io import detect_format
+
+    try:
+        return detect_format(p) != "csv"  # the CSV sniffer accepts any text: not enough
+    except RelayIdError:
+        return False
+
+
+def _walk(top: str, skip: set[str]) -> Iterator[str]:
+    """Recordings under folder ``top`` (sorted; hidden entries, ``skip`` and the insides of ROS 2
+    bag folders are not searched)."""
+    yield from sorted(_walk_unsorted(top, skip))
+
+
+def _walk_unsorted(top: str, skip: set[str]) -> Iterator[str]:
+    for dirpath, dirnames, filenames in os.walk(top):
+        keep = []
+        for d in sorted(dirnames):
+            full = os.path.join(dirpath, d)
+            if d.startswith(".") or os.path.realpath(full) in skip:
+                continue
+            if _is_bag_dir(full):
+                yield full
+            else:
+                keep.append(d)
+        dirnames[:] = keep
+        for f in sorted(filenames):
+            full = os.path.join(dirpath, f)
+            if not f.startswith(".") and _is_recording(full):
+                yield full
+
+
+def _glob_root(pattern: str) -> str:
+    parts = pattern.replace(os.sep, "/").split("/")
+    static = []
+    for part in parts:
+        if _glob.has_magic(part):
+            break
+        static.append(part)
+    root = "/".join(static)
+    return root if root else "."
+
+
+def _rel(path: str, root: str) -> str:
+    return os.path.relpath(path, root).replace(os.sep, "/")
+
+
+def discover(
+    inputs: Sequence[str | os.PathLike[str]], *, exclude: Sequence[str] = ()
+) -> tuple[list[Found], list[str]]:
+    """The recordings named by ``inputs``, in order, without duplicates; and warnings.
+
+    A file is taken as it is (an unreadable one becomes a ``failed`` row); a folder holding
+    ``metadata.yaml`` is a ROS 2 bag; any other folder is searched recursively for files with a
+    recording suffix (:data:`RECORDING_SUFFIXES`) or a binary recording format; a glob
+    (``*``, ``?``, ``[...]``, ``**``) is expanded, each match taken as above.  Folders in
+    ``exclude`` (the output folder) are not searched.
+
+    Raises
+    ------
+    BatchError
+        An input that is not a glob does not exist.
+    """
+    skip = {os.path.realpath(e) for e in exclude}
+    found: list[Found] = []
+    seen: set[str] = set()
+    notes: list[str] = []
+
+    def add(path: str, root: str, relpath: str | None = None) -> None:
+        key = os.path.abspath(path)
+        if key not in seen:
+            seen.add(key)
+            found.append(Found(key, path, relpath or _rel(path, root)))
+
+    def take(path: str, root: str | None) -> None:
+        if os.path.isdir(path) and not _is_bag_dir(path):
+            for p in _walk(path, skip):
+                add(p, root or path)
+        else:
+            base = os.path.dirname(os.path.abspath(path)) if root is None else root
+            add(path, base)
+
+    for item in inputs:
+        s = os.fspath(item)
+        if _glob.has_magic(s) and not os.path.exists(s):
+            matches = sorted(_glob.glob(s, recursive=True))
+            if not matches:
+                notes.append(f"{s}: the pattern matches nothing")
+            root = _glob_root(s)
+            for m in matches:
+                if os.path.isdir(m):
+                    if os.path.realpath(m) not in skip:
+                        take(m, root)
+                elif not os.path.basename(m).startswith(".") and _is_recording(m):
+                    take(m, root)
+            continue
+        if not os.path.exists(s):
+            raise BatchError(f"{s}: no such file or directory")
+        take(s, None)
+    return found, notes
+
+
+# ---------------------------------------------------------------------------- tasks
+
+
+@dataclass(frozen=True)
+class Task:
+    """One input x loop: what a worker needs (picklable, plain data)."""
+
+    path: str  # absolute
+    loop: LoopSpec
+
+
+def _one_line(msg: str) -> str:
+    return " ".join(str(msg).split()) or "error"
+
+
+def _work(task: Task) -> dict[str, Any]:
+    """Analyse one input for one loop (in a worker).  Never raises."""
+    t0 = time.perf_counter()
+    try:
+        from .analyze import analyze_file
+
+        report = analyze_file(task.path, **task.loop.analyze_kwargs())
+        d = report.to_dict()
+        return {
+            "status": "ok",
+            "error": None,
+            "report_json": report.to_json(),
+            "fields": summarize(d),
+            "recorded_at": _recorded_at(d),
+            "duration_s": time.perf_counter() - t0,
+        }
+    except RelayIdError as err:
+        msg = _one_line(str(err))
+    except MemoryError:
+        msg = f"{task.path}: out of memory"
+    except Exception as err:  # a bug must not stop the other inputs
+        msg = f"{task.path}: internal error: {type(err).__name__}: {_one_line(str(err))}"
+    return _failed(msg, time.perf_counter() - t0)
+
+
+def _failed(msg: str, duration: float | None = None) -> dict[str, Any]:
+    return {"status": "failed", "error": msg, "fields": {}, "duration_s": duration}
+
+
+def _worker_init() -> None:  # pragma: no cover - runs in pool workers
+    """Pool workers die with the driver (Linux), so a killed batch leaves no orphans."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        except Exception:
+            pass
+
+
+def _recorded_at(report: Mapping[str, Any]) -> str | None:
+    tests = report.get("tests") or []
+    if tests:
+        st = (tests[0].get("window") or {}).get("start_time")
+        if st:
+            return str(st)
+    ep = (report.get("source") or {}).get("epoch")
+    return str(ep) if ep else None
+
+
+def _num(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _recommended(test: Mapping[str, Any]) -> tuple[Mapping[str, Any] | None, str | None]:
+    """The recommended model of a test entry (``recommended`` when the report has it, else the
+    first FOPDT model) and the reason."""
+    models = [m for m in test.get("models") or [] if isinstance(m, Mapping)]
+    rec = test.get("recommended")
+    if isinstance(rec, Mapping):
+        for m in models:
+            if m.get("structure") == rec.get("structure") and (
+                rec.get("method") is None or m.get("method") == rec.get("method")
+            ):
+                return m, rec.get("reason")
+        if isinstance(rec.get("params"), Mapping):
+            return rec, rec.get("reason")
+    for m in models:
+        if m.get("structure") == "fopdt":
+            return m, None
+    return None, None
+
+
+def summarize(report: Mapping[str, Any]) -> dict[str, Any]:
+    """The summary fields of a report dict: format, number of tests, and of ``tests[0]`` the
+    periods, ``Kp``, ``Ku``, ``wu``, ``Pu``, the number of warnings, and the recommended model
+    (``model``, ``model_method``, ``model_reason``, ``model_<param>`` for each of its params)."""
+    src = report.get("source") or {}
+    tests = report.get("tests") or []
+    row: dict[str, Any] = {"format": src.get("format"), "tests": len(tests)}
+    n_warn = len(report.get("warnings") or [])
+    if tests:
+        t0 = tests[0]
+        est = t0.get("estimates") or {}
+        row["periods"] = (t0.get("periods") or {}).get("count")
+        for k in ("Kp", "Ku", "wu", "Pu"):
+            e = est.get(k)
+            row[k] = _num(e.get("value")) if isinstance(e, Mapping) else None
+        n_warn += len(t0.get("warnings") or [])
+        model, reason = _recommended(t0)
+        if model is not None:
+            row["model"] = model.get("structure")
+            row["model_method"] = model.get("method")
+            row["model_reason"] = reason
+            for k, v in (model.get("params") or {}).items():
+                if isinstance(v, (Mapping, list)):
+                    v = json.dumps(v)
+                row[f"model_{k}"] = _num(v)
+    row["warnings"] = n_warn
+    return row
+
+
+# ---------------------------------------------------------------------------- names
+
+
+def _safe(s: str, limit: int = 100) -> str:
+    out = re.sub(r"[^A-Za-z0-9._-]+", "_", s).strip("._-") or "_"
+    if len(out) > limit:
+        out = out[: limit - 9] + "-" + hashlib.sha256(s.encode()).hexdigest()[:8]
+    return out
+
+
+def _stem_and_ext(relpath: str) -> tuple[str, str]:
+    base, ext = os.path.splitext(relpath.rstrip("/"))
+    return base, ext
+
+
+def _allocate_names(
+    tasks: Sequence[tuple[Found, LoopSpec]], previous: Mapping[tuple[str, str], PreviousResult]
+) -> list[str]:
+    """``reports/<loop>__<stem>.json`` for each task, relative to DIR: the name it had in the
+    catalog, else the safe stem; where stems collide (``a.csv`` and ``a.parquet``), the suffix
+    is kept (``<loop>__a.csv.json``), and a hash of the path if that still collides."""
+    names: list[str | None] = [None] * len(tasks)
+    mine = {(f.key, s.name) for f, s in tasks}
+    taken = {p.report for k, p in previous.items() if p.report and k not in mine}
+    for i, (f, s) in enumerate(tasks):
+        prev = previous.get((f.key, s.name))
+        if prev is not None and prev.report:
+            names[i] = prev.report
+            taken.add(prev.report)
+    groups: dict[str, list[int]] = defaultdict(list)
+    for i, (f, s) in enumerate(tasks):
+        if names[i] is None:
+            stem, _ext = _stem_and_ext(f.relpath)
+            groups[f"reports/{_safe(s.name)}__{_safe(stem)}.json"].append(i)
+    for base, idx in groups.items():
+        if len(idx) == 1 and base not in taken:
+            names[idx[0]] = base
+            taken.add(base)
+            continue
+        for i in idx:
+            f, s = tasks[i]
+            stem, ext = _stem_and_ext(f.relpath)
+            cand = f"reports/{_safe(s.name)}__{_safe(stem + ext)}.json"
+            if cand in taken:
+                h = hashlib.sha256(f.key.encode()).hexdigest()[:8]
+                cand = f"reports/{_safe(s.name)}__{_safe(stem + ext)}-{h}.json"
+            names[i] = cand
+            taken.add(cand)
+    return [n for n in names if n is not None]
+
+
+def _inside(out: str, rel: str) -> str:
+    """``out/rel``, refusing anything that would land outside ``out``."""
+    full = os.path.abspath(os.path.join(out, rel))
+    base = os.path.abspath(out)
+    if os.path.commonpath([full, base]) != base or full == base:
+        raise BatchError(f"{rel}: a report path outside {out}")
+    return full
+
+
+# ---------------------------------------------------------------------------- progress
+
+
+class Progress:
+    """A progress bar on a terminal (counts, rate, ETA), else one log line per result;
+    ``quiet`` prints only failures."""
+
+    def __init__(self, total: int, stream: IO[str], mode: str) -> None:
+        self.total, self.stream, self.mode = total, stream, mode
+        self.done = self.failed = 0
+        self.t0 = time.monotonic()
+        self._last_draw = 0.0
+        if mode == "bar" and total:
+            self._draw(force=True)
+
+    def line(self, text: str) -> None:
+        if self.mode == "bar":
+            self.stream.write("\r\x1b[K")
+        self.stream.write(text + "\n")
+        if self.mode == "bar":
+            self._draw(force=True)
+        self.stream.flush()
+
+    def update(self, status: str, loop: str, display: str, error: str | None) -> None:
+        self.done += 1
+        if status == "failed":
+            self.failed += 1
+        n = f"[{self.done}/{self.total}]"
+        if status == "failed":
+            self.line(f"relayid batch: {n} failed {loop} {display}: {error}")
+        elif self.mode == "log":
+            self.line(f"relayid batch: {n} ok {loop} {display}")
+        elif self.mode == "bar":
+            self._draw()
+
+    def _draw(self, force: bool = False) -> None:
+        t = time.monotonic()
+        if not force and t - self._last_draw < 0.1 and self.done < self.total:
+            return
+        self._last_draw = t
+        el = t - self.t0
+        rate = self.done / el if el > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else None
+        width = max(10, min(40, shutil.get_terminal_size((80, 20)).columns - 60))
+        fill = int(width * self.done / self.total) if self.total else width
+        bar = "#" * fill + "-" * (width - fill)
+        eta_s = _clock(eta) if eta is not None else "--:--"
+        fail = f"  {self.failed} failed" if self.failed else ""
+        self.stream.write(
+            f"\r\x1b[Krelayid batch [{bar}] {self.done}/{self.total} "
+            f"{100 * self.done / max(self.total, 1):3.0f}%  {rate:.1f}/s  ETA {eta_s}{fail}"
+        )
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.mode == "bar" and self.total:
+            self._draw(force=True)
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _clock(seconds: float) -> str:
+    s = int(round(seconds))
+    h, rem = divmod(s, 3600)
+    m, s = divmod(rem, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m:d}:{s:02d}"
+
+
+# ---------------------------------------------------------------------------- engines
+
+OnResult = Callable[[int, dict[str, Any]], None]
+
+
+def _run_local(tasks: Sequence[Task], jobs: int, on_result: OnResult) -> None:
+    if jobs == 1 or len(tasks) <= 1:
+        for i, t in enumerate(tasks):
+            on_result(i, _work(t))
+        return
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    from . import analyze as _analyze  # noqa: F401 - imported once here, inherited by forks
+
+    broken: list[int] = []
+    ex = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), initializer=_worker_init)
+    try:
+        futs = {ex.submit(_work, t): i for i, t in enumerate(tasks)}
+        pending = set(futs)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                try:
+                    res = fut.result()
+                except BrokenProcessPool:
+                    broken.append(futs[fut])
+                    continue
+                on_result(futs[fut], res)
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+    # A worker died (crash, out of memory): rerun those inputs one by one, each in a fresh
+    # process, so that only the one that kills its worker fails.
+    for i in sorted(broken):
+        one = ProcessPoolExecutor(max_workers=1, initializer=_worker_init)
+        try:
+            res = one.submit(_work, tasks[i]).result()
+        except BrokenProcessPool:
+            res = _failed(f"{tasks[i].path}: the worker process died (crash or out of memory)")
+        finally:
+            one.shutdown(wait=True, cancel_futures=True)
+        on_result(i, res)
+
+
+@contextmanager
+def _dask_client(scheduler: str | None, jobs: int, client: Any) -> Iterator[Any]:
+    if client is not None:
+        yield client
+        return
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as err:
+        raise MissingExtraError(
+            "the dask engine needs dask.distributed: pip install 'relayid[dask]'"
+        ) from err
+    if scheduler:
+        try:
+            c = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as err:
+            raise BatchError(
+                f"cannot reach the dask scheduler at {scheduler}: {_one_line(str(err))}"
+            ) from err
+        try:
+            yield c
+        finally:
+            c.close()
+        return
+    cluster = LocalCluster(
+        n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    c = Client(cluster)
+    try:
+        yield c
+    finally:
+        c.close()
+        cluster.close()
+
+
+def _run_dask(tasks: Sequence[Task], client: Any, on_result: OnResult) -> None:
+    from dask.distributed import as_completed
+
+    futs = client.map(_work, list(tasks), pure=False)
+    index = {f.key: i for i, f in enumerate(futs)}
+    for fut in as_completed(futs):
+        i = index[fut.key]
+        try:
+            res = fut.result()
+        except Exception as err:  # KilledWorker, a lost worker, ...
+            res = _failed(f"{tasks[i].path}: dask: {type(err).__name__}: {_one_line(str(err))}")
+        on_result(i, res)
+        fut.release()
+
+
+# ---------------------------------------------------------------------------- the run
+
+
+@dataclass
+class BatchResult:
+    """What :func:`run_batch` did."""
+
+    out: str
+    rows: list[dict[str, Any]] = field(default_factory=list)  # the summary, one per input x loop
+    processed: int = 0  # analysed in this run
+    skipped: int = 0  # unchanged since the last run
+    ok: int = 0
+    failed: int = 0
+    ignored: int = 0  # recordings that matched no loop
+    elapsed_s: float = 0.0
+    run_id: int = 0
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        """0 every input x loop succeeded (or was unchanged), 1 some failed."""
+        return 1 if self.failed else 0
+
+    @property
+    def summary_csv(self) -> str:
+        return os.path.join(self.out, "summary.csv")
+
+    @property
+    def summary_parquet(self) -> str:
+        return os.path.join(self.out, "summary.parquet")
+
+
+@contextmanager
+def _lock(out: str) -> Iterator[None]:
+    path = os.path.join(out, _LOCK_NAME)
+    f = open(path, "a+")
+    try:
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - Windows: no lock
+            yield
+            return
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise BatchError(f"{out}: another relayid batch is writing here") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+    finally:
+        f.close()
+
+
+def _clean_tmp(*dirs: str) -> None:
+    """Remove temporary files a killed run left behind (we hold the lock: none is live)."""
+    for d in dirs:
+        try:
+            names = os.listdir(d)
+        except OSError:
+            continue
+        for n in names:
+            if n.startswith(".tmp-"):
+                try:
+                    os.unlink(os.path.join(d, n))
+                except OSError:
+                    pass
+
+
+def run_batch(
+    inputs: Sequence[str | os.PathLike[str]],
+    out: str | os.PathLike[str],
+    *,
+    config: str | os.PathLike[str] | BatchConfig | None = None,
+    jobs: int | None = None,
+    engine: str = "local",
+    scheduler: str | None = None,
+    force: bool = False,
+    progress: str = "auto",
+    stream: IO[str] | None = None,
+    dask_client: Any = None,
+) -> BatchResult:
+    """Analyse many recordings into ``out``; see the module docstring.
+
+    Parameters
+    ----------
+    inputs : files, folders or globs
+    out : the output folder (created)
+    config : a loop configuration (path or :class:`~relayid.config.BatchConfig`); None: one loop
+        ``default`` over every input, signals picked by name
+    jobs : workers (default: the number of CPUs)
+    engine : ``"local"`` (a process pool; ``jobs=1`` runs in this process) or ``"dask"``
+    scheduler : the address of a ``dask.distributed`` scheduler; None starts a ``LocalCluster``
+    force : redo every input, changed or not
+    progress : ``"auto"`` (a bar on a terminal, log lines otherwise), ``"bar"``, ``"log"`` or
+        ``"quiet"`` (failures only)
+    stream : where progress goes (default ``sys.stderr``)
+    dask_client : an existing ``dask.distributed.Client`` to use (``engine="dask"``)
+
+    Raises
+    ------
+    ConfigError
+        Invalid config, engine or jobs (before any work starts).
+    BatchError
+        An input does not exist, the output folder is in use, the scheduler is unreachable.
+    MissingExtraError
+        ``engine="dask"`` without dask installed.
+    """
+    t_start = time.monotonic()
+    stream = stream or sys.stderr
+    out_s = os.fspath(out)
+    if engine not in ENGINES:
+        raise ConfigError(f"unknown engine {engine!r}; choose local or dask")
+    if jobs is not None and jobs < 1:
+        raise ConfigError(f"--jobs must be at least 1, not {jobs}")
+    if scheduler and engine != "dask":
+        raise ConfigError("--scheduler needs --engine dask")
+    if progress not in ("auto", "bar", "log", "quiet"):
+        raise ConfigError(f"unknown progress mode {progress!r}")
+    n_jobs = jobs or os.cpu_count() or 1
+    if isinstance(config, BatchConfig):
+        cfg = config
+    elif config is not None:
+        cfg = load_config(config)
+    else:
+        cfg = default_config()
+    if engine == "dask" and dask_client is None:
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError as err:
+            raise MissingExtraError(
+                "the dask engine needs dask.distributed: pip install 'relayid[dask]'"
+            ) from err
+    if os.path.exists(out_s) and not os.path.isdir(out_s):
+        raise BatchError(f"{out_s}: the output must be a folder")
+
+    found, notes = discover(inputs, exclude=[out_s])
+    pairs: list[tuple[Found, LoopSpec]] = []
+    ignored = 0
+    for f in found:
+        specs = cfg.loops_for(f.relpath)
+        if not specs:
+            ignored += 1
+        pairs.extend((f, s) for s in specs)
+
+    if progress == "auto":
+        progress = "bar" if getattr(stream, "isatty", lambda: False)() else "log"
+    say = (lambda m: None) if progress == "quiet" else (lambda m: print(m, file=stream))
+    for n in notes:
+        say(f"relayid batch: warning: {n}")
+
+    reports_dir = os.path.join(out_s, "reports")
+    os.makedirs(reports_dir, exist_ok=True)
+    result = BatchResult(out_s, ignored=ignored, notes=notes)
+    with _lock(out_s), Catalog(os.path.join(out_s, CATALOG_NAME)) as cat:
+        _clean_tmp(out_s, reports_dir)
+        previous = cat.previous()
+        names = _allocate_names(pairs, previous)
+        for n in names:
+            _inside(out_s, n)
+        stats: dict[str, tuple[int | None, int | None, str | None]] = {}
+        for f, _s in pairs:
+            if f.key not in stats:
+                try:
+                    from .io import file_sha256
+
+                    st = os.stat(f.key)
+                    stats[f.key] = (_size(f.key, st), st.st_mtime_ns, file_sha256(f.key))
+                except OSError:
+                    stats[f.key] = (None, None, None)  # the worker reports why
+        rows: list[dict[str, Any] | None] = [None] * len(pairs)
+        todo: list[int] = []
+        for i, (f, s) in enumerate(pairs):
+            prev = previous.get((f.key, s.name))
+            sha = stats[f.key][2]
+            if (
+                not force
+                and prev is not None
+                and prev.status == "ok"
+                and sha is not None
+                and prev.sha256 == sha
+                and prev.config_hash == s.config_hash
+                and prev.tool_version == __version__
+                and prev.report == names[i]
+                and os.path.isfile(os.path.join(out_s, names[i]))
+            ):
+                rows[i] = _row(f, s, "skipped", None, prev.summary, names[i], sha)
+            else:
+                todo.append(i)
+        result.skipped = len(pairs) - len(todo)
+
+        where = (
+            f"{n_jobs} local worker{'s' if n_jobs > 1 else ''}"
+            if engine == "local"
+            else f"dask at {scheduler}"
+            if scheduler
+            else (f"a dask LocalCluster of {n_jobs}" if dask_client is None else "dask")
+        )
+        msg = f"relayid batch: {len(found)} recording{'s' if len(found) != 1 else ''}"
+        msg += f", {len(pairs)} input x loop"
+        if ignored:
+            msg += f" ({ignored} matched no loop, ignored)"
+        msg += f"; {result.skipped} unchanged since the last run, skipped"
+        msg += f"; processing {len(todo)}" + (f" on {where}" if todo else "")
+        say(msg)
+
+        run_id = cat.start_run(
+            tool_version=__version__,
+            config_path=os.path.abspath(cfg.path) if cfg.path else None,
+            config_sha256=cfg.sha256,
+            engine=engine,
+            jobs=n_jobs,
+            inputs=json.dumps([os.fspath(i) for i in inputs]),
+            n_tasks=len(pairs),
+        )
+        result.run_id = run_id
+        prog = Progress(len(todo), stream, progress)
+        tasks = [Task(pairs[i][0].key, pairs[i][1]) for i in todo]
+
+        def on_result(j: int, res: dict[str, Any]) -> None:
+            i = todo[j]
+            f, s = pairs[i]
+            size, mtime, sha = stats[f.key]
+            prev = previous.get((f.key, s.name))
+            rel = names[i]
+            status, error = res["status"], res.get("error")
+            if status == "ok":
+                atomic_write_text(_inside(out_s, rel), res["report_json"])  # then the row
+            cat.record(
+                input=f.key,
+                loop=s.name,
+                display=f.display,
+                size=size,
+                mtime_ns=mtime,
+                sha256=sha,
+                config_hash=s.config_hash,
+                status=status,
+                error=error,
+                report=rel if status == "ok" else None,
+                tool_version=__version__,
+                run_id=run_id,
+                duration_s=res.get("duration_s"),
+                summary=res.get("fields") or {},
+                recorded_at=res.get("recorded_at"),
+            )
+            if status != "ok" and prev is not None and prev.report:
+                try:  # a stale report of older content: gone with the failure
+                    os.unlink(_inside(out_s, prev.report))
+                except OSError:
+                    pass
+            rows[i] = _row(
+                f, s, status, error, res.get("fields") or {}, rel if status == "ok" else None, sha
+            )
+            result.processed += 1
+            prog.update(status, s.name, f.display, error)
+
+        try:
+            if tasks and engine == "local":
+                _run_local(tasks, n_jobs, on_result)
+            elif tasks:
+                with _dask_client(scheduler, n_jobs, dask_client) as client:
+                    _run_dask(tasks, client, on_result)
+        finally:
+            prog.close()
+            done_rows = [r for r in rows if r is not None]
+            result.ok = sum(r["status"] == "ok" for r in done_rows)
+            result.failed = sum(r["status"] == "failed" for r in done_rows)
+            cat.finish_run(run_id, n_ok=result.ok, n_failed=result.failed, n_skipped=result.skipped)
+    result.rows = [r for r in rows if r is not None]
+    write_summary(result.rows, out_s)
+    result.elapsed_s = time.monotonic() - t_start
+    rate = result.processed / result.elapsed_s if result.elapsed_s > 0 else 0.0
+    say(
+        f"relayid batch: {len(result.rows)} input x loop: {result.ok} ok, {result.failed} failed, "
+        f"{result.skipped} skipped (unchanged) in {result.elapsed_s:.1f} s"
+        + (f" ({rate:.1f}/s)" if result.processed else "")
+        + f"; summary in {result.summary_csv}"
+    )
+    return result
+
+
+def _size(path: str, st: os.stat_result) -> int:
+    if os.path.isdir(path):
+        return sum(
+            os.path.getsize(os.path.join(r, f)) for r, _d, files in os.walk(path) for f in files
+        )
+    return st.st_size
+
+
+def _row(
+    f: Found,
+    s: LoopSpec,
+    status: str,
+    error: str | None,
+    fields: Mapping[str, Any],
+    report: str | None,
+    sha: str | None,
+) -> dict[str, Any]:
+    row: dict[str, Any] = {"input": f.display, "loop": s.name, "status": status, "error": error}
+    row.update({k: v for k, v in fields.items() if k not in row})
+    row["report"] = report
+    row["sha256"] = sha
+    return row
+
+
+# ---------------------------------------------------------------------------- summaries
+
+
+def _columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    cols = list(SUMMARY_HEAD)
+    for r in rows:
+        for k in r:
+            if k not in cols and k not in SUMMARY_TAIL:
+                cols.append(k)
+    return cols + list(SUMMARY_TAIL)
+
+
+def _csv_value(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def write_summary(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike[str]) -> None:
+    """``summary.csv`` and ``summary.parquet`` in ``out`` (each atomically)."""
+    import csv
+    import io
+
+    cols = _columns(rows)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([_csv_value(r.get(c)) for c in cols])
+    atomic_write_text(os.path.join(os.fspath(out), "summary.csv"), buf.getvalue())
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = {}
+    for c in cols:
+        vals = [r.get(c) for r in rows]
+        present = [v for v in vals if v is not None]
+        if c in _INT_COLUMNS and all(isinstance(v, int) for v in present):
+            arrays[c] = pa.array(vals, pa.int64())
+        elif present and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in present
+        ):
+            arrays[c] = pa.array([None if v is None else float(v) for v in vals], pa.float64())
+        elif c in ("Kp", "Ku", "wu", "Pu") or (c.startswith("model_") and not present):
+            arrays[c] = pa.array([None] * len(vals), pa.float64())
+        else:
+            arrays[c] = pa.array([None if v is None else str(v) for v in vals], pa.string())
+    table = pa.table(arrays)
+    atomic_write(
+        os.path.join(os.fspath(out), "summary.parquet"), lambda tmp: pq.write_table(table, tmp)
+    )
+
+
+# ---------------------------------------------------------------------------- history
+
+
+def history(loop: str, catalog: str | os.PathLike[str] = ".") -> list[dict[str, Any]]:
+    """Every processing of ``loop`` recorded in the catalog at ``catalog`` (an output folder or
+    the ``catalog.sqlite`` file), oldest recording first: ``recorded_at``, ``processed_at``,
+    ``input``, ``status``, ``error``, ``Kp``, ``Ku``, ``wu``, ``Pu``, ``periods``, ``report``.
+
+    Raises
+    ------
+    CatalogError
+        No catalog there.
+    BatchError
+        The catalog has no such loop.
+    """
+    with Catalog(catalog_path(catalog), create=False) as cat:
+        rows = cat.history(loop)
+        if not rows:
+            known = cat.loops()
+            raise BatchError(
+                f"{cat.path}: no loop {loop!r} in the catalog"
+                + (f" (loops: {', '.join(known)})" if known else " (it is empty)")
+            )
+    keys: tuple[str, ...] = ("recorded_at", "processed_at", "input", "display", "status")
+    keys += ("error", "Kp", "Ku", "wu", "Pu", "periods", "report", "sha256", "run_id")
+    return [{k: r.get(k) for k in keys} for r in rows]
+
+
+def format_history(loop: str, rows: Sequence[Mapping[str, Any]]) -> str:
+    """A table of :func:`history` rows, with the change of ``Kp``, ``Ku``, ``wu`` against the
+    first successful row."""
+
+    def g(x: Any) -> str:
+        return "-" if x is None else f"{x:.5g}" if isinstance(x, float) else str(x)
+
+    ok = [r for r in rows if r["status"] == "ok"]
+    first = ok[0] if ok else None
+    head = ("recorded", "processed", "status", "Kp", "Ku", "wu", "Pu", "periods", "input")
+    table = [head]
+    for r in rows:
+        table.append(
+            (
+                (r["recorded_at"] or "-")[:19],
+                (r["processed_at"] or "-")[:19],
+                r["status"],
+                g(r["Kp"]),
+                g(r["Ku"]),
+                g(r["wu"]),
+                g(r["Pu"]),
+                g(r["periods"]),
+                r["display"] + (f"  ({r['error']})" if r["error"] else ""),
+            )
+        )
+    widths = [max(len(t[i]) for t in table) for i in range(len(head) - 1)]
+    lines = [f"loop {loop}: {len(rows)} processing(s), {len(ok)} ok"]
+    for t in table:
+        lines.append(
+            "  ".join(c.ljust(w) for c, w in zip(t[:-1], widths, strict=True)) + "  " + t[-1]
+        )
+    if first is not None and len(ok) > 1:
+        last = ok[-1]
+        drift = []
+        for k in ("Kp", "Ku", "wu"):
+            a, b = first[k], last[k]
+            if isinstance(a, float) and isinstance(b, float) and a != 0:
+                drift.append(f"{k} {100 * (b - a) / abs(a):+.1f} %")
+        if drift:
+            lines.append("change, first to last ok: " + ", ".join(drift))
+    return "\n".join(lines)
