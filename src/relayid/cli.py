@@ -100,7 +100,29 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--start-time", help="ISO 8601 time of t = 0 (absolute timestamps)")
     s.add_argument("--names", default="u,y,sp", help="column names for u,y,sp (default u,y,sp)")
     s.add_argument("--no-sp", action="store_true", help="do not write the setpoint column")
+    _add_batch_parsers(sub)
     return p
+
+
+def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    b = sub.add_parser(
+        "batch",
+        help="analyse many recordings into reports, summaries and a catalog (incremental)",
+        description="Exit status: 0 every input x loop succeeded, 1 some failed (the rest "
+        "done), 2 usage or config errors.",
+    )
+    b.add_argument("inputs", nargs="+", metavar="INPUT", help="files, folders or globs")
+    b.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    b.add_argument("--config", metavar="LOOPS.toml", help="loop configuration ([[loop]] tables)")
+    b.add_argument("--jobs", type=int, metavar="N", help="workers (default: the CPU count)")
+    b.add_argument("--engine", choices=("local", "dask"), default="local")
+    b.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler (default: LocalCluster)")
+    b.add_argument("--force", action="store_true", help="redo every input, changed or not")
+    b.add_argument("-q", "--quiet", action="store_true", help="print only failures")
+    h = sub.add_parser("history", help="a loop's estimates over time, from a batch catalog")
+    h.add_argument("loop", metavar="LOOP")
+    h.add_argument("--catalog", default=".", metavar="DIR", help="batch output folder or file")
+    h.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -114,6 +136,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _simulate(args)
         if args.command == "signals":
             return _signals(args)
+        if args.command == "batch":
+            return _batch(args)
+        if args.command == "history":
+            return _history(args)
     except AnalysisError as err:
         print(f"relayid: error: {err}", file=sys.stderr)
         return 1
@@ -195,6 +221,35 @@ def _signals(args: argparse.Namespace) -> int:
 
 def _g(x: float | None) -> str:
     return "-" if x is None else f"{x:.6g}"
+
+
+def _batch(args: argparse.Namespace) -> int:
+    from .batch import run_batch
+
+    result = run_batch(
+        args.inputs,
+        args.out,
+        config=args.config,
+        jobs=args.jobs,
+        engine=args.engine,
+        scheduler=args.scheduler,
+        force=args.force,
+        progress="quiet" if args.quiet else "auto",
+    )
+    return result.exit_code
+
+
+def _history(args: argparse.Namespace) -> int:
+    import json
+
+    from .batch import format_history, history
+
+    rows = history(args.loop, args.catalog)
+    if args.json:
+        print(json.dumps({"loop": args.loop, "history": rows}, indent=2))
+    else:
+        print(format_history(args.loop, rows))
+    return 0
 
 
 def _simulate(args: argparse.Namespace) -> int:
