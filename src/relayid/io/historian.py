@@ -515,38 +515,202 @@ def _days_from_civil(y: np.ndarray, m: np.ndarray, d: np.ndarray) -> np.ndarray:
     return era * 146097 + doe - 719468
 
 
-def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) -> Times:
-    """Parse strings of one style with a vectorised regex extraction."""
-    import pyarrow as pa
-    import pyarrow.compute as pc
+class _RegexFields:
+    """The named groups of a style's regex, extracted by pyarrow (any widths)."""
 
+    def __init__(self, strings: Any, regex: str) -> None:
+        import pyarrow.compute as pc
+
+        self.st = pc.extract_regex(strings, regex)
+        self.ok = self.st.is_valid()
+        self.matched = np.asarray(self.ok.to_numpy(zero_copy_only=False), dtype=bool)
+        self.n = len(strings)
+
+    def text(self, g: str) -> Any:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        return pc.if_else(self.ok, self.st.field(g), pa.scalar("", pa.string()))
+
+    def ints(self, g: str, default: int) -> np.ndarray:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        arr = self.text(g)
+        arr = pc.if_else(pc.equal(arr, ""), pa.scalar(None, pa.string()), arr)
+        v = pc.cast(arr, pa.int64(), safe=False).fill_null(default)
+        return np.asarray(v.to_numpy(zero_copy_only=False), dtype=np.int64)
+
+    def frac_ns(self) -> np.ndarray:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        fs = pc.replace_substring(self.text("f"), ",", ".")
+        fs = pc.binary_join_element_wise(pa.scalar("0"), fs, "")
+        frac = np.asarray(pc.cast(fs, pa.float64()).to_numpy(zero_copy_only=False))
+        return np.round(frac * _NS).astype(np.int64)
+
+    def ampm(self) -> tuple[np.ndarray, np.ndarray]:
+        import pyarrow.compute as pc
+
+        ap = pc.utf8_lower(self.text("ampm"))
+        pm = np.asarray(pc.equal(ap, "pm").to_numpy(zero_copy_only=False), dtype=bool)
+        has = np.asarray(pc.not_equal(ap, "").to_numpy(zero_copy_only=False), dtype=bool)
+        return has, pm
+
+    def month(self) -> np.ndarray:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        mon = pc.utf8_lower(pc.utf8_slice_codeunits(self.text("mon"), 0, 3))
+        names = list(_MONTHS) + list(_MONTHS_EXTRA)
+        nums = list(range(1, 13)) + list(_MONTHS_EXTRA.values())
+        idx = pc.index_in(mon, value_set=pa.array(names))
+        idxn = np.asarray(idx.fill_null(-1).to_numpy(zero_copy_only=False), dtype=np.int64)
+        return np.where(idxn >= 0, np.asarray(nums + [0])[idxn], 0)
+
+    def tz(self) -> tuple[np.ndarray, np.ndarray]:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        tzs = self.text("tz")
+        has_tz = np.asarray(pc.not_equal(tzs, "").to_numpy(zero_copy_only=False), dtype=bool)
+        z = pc.replace_substring(
+            pc.replace_substring(pc.replace_substring(tzs, "UTC", "Z"), "GMT", "Z"), ":", ""
+        )
+        sign = np.where(np.asarray(pc.starts_with(z, "-").to_numpy(zero_copy_only=False)), -1, 1)
+
+        def part(a: int, b: int) -> np.ndarray:
+            x = pc.utf8_slice_codeunits(z, a, b)
+            x = pc.if_else(pc.equal(x, ""), "0", x)
+            return np.asarray(pc.cast(x, pa.int64(), safe=False).to_numpy(zero_copy_only=False))
+
+        return has_tz, sign * (part(1, 3) * 3600 + part(3, 5) * 60)
+
+
+class _FixedFields:
+    """The same groups cut from fixed columns of the raw bytes, when every value has the width
+    and the literal characters of the first (``05-Mar-2026 08:00:00.000`` exports): no regex,
+    a few numpy operations on an ``(n, width)`` byte matrix."""
+
+    def __init__(self, mat: np.ndarray, spans: dict[str, tuple[int, int]]) -> None:
+        self.mat = mat
+        self.spans = spans
+        self.n = mat.shape[0]
+        self.matched = np.ones(self.n, dtype=bool)
+
+    @staticmethod
+    def build(strings: Any, regex: str) -> _FixedFields | None:
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        n = len(strings)
+        if n < 1000 or strings.null_count or not pa.types.is_string(strings.type):
+            return None  # small or irregular columns: the regex path is fine
+        lo, hi = pc.min_max(pc.binary_length(strings)).values()
+        if lo.as_py() != hi.as_py() or not lo.as_py():
+            return None
+        w = int(lo.as_py())
+        first = strings[0].as_py()
+        m = re.match(regex, first)
+        if m is None or m.groupdict().get("tz"):
+            return None
+        offs = np.frombuffer(
+            strings.buffers()[1], dtype=np.int32, count=n + 1, offset=strings.offset * 4
+        )
+        start = int(offs[0])
+        data = np.frombuffer(strings.buffers()[2], dtype=np.uint8)
+        if len(first.encode()) != w or data.size < start + n * w:
+            return None
+        mat = data[start : start + n * w].reshape(n, w)
+        spans = {g: m.span(g) for g, v in m.groupdict().items() if v}
+        lit = np.ones(w, dtype=bool)
+        for a, b in spans.values():
+            lit[a:b] = False
+        ref = np.frombuffer(first.encode(), dtype=np.uint8)
+        for c in np.flatnonzero(lit):  # literal characters equal in every row
+            if not (mat[:, c] == ref[c]).all():
+                return None
+        for g, (a, b) in spans.items():
+            for c in range(a, b):
+                col = mat[:, c]
+                if g in ("mon", "ampm"):
+                    ok = ((col | 0x20) - ord("a")) < 26
+                elif g == "f" and c == a:
+                    ok = (col == ord(".")) | (col == ord(","))
+                else:
+                    ok = (col - 48) < 10  # uint8 wraps below '0'
+                if not ok.all():
+                    return None
+        return _FixedFields(mat, spans)
+
+    def ints(self, g: str, default: int) -> np.ndarray:
+        if g not in self.spans:
+            return np.full(self.n, default, dtype=np.int64)
+        a, b = self.spans[g]
+        out = self.mat[:, a].astype(np.int32) - 48
+        for c in range(a + 1, b):
+            out *= 10
+            out += self.mat[:, c]
+            out -= 48
+        return out.astype(np.int64)
+
+    def frac_ns(self) -> np.ndarray:
+        a, b = self.spans["f"]
+        digits = b - a - 1
+        out = np.zeros(self.n, dtype=np.int64)
+        for c in range(a + 1, min(b, a + 10)):
+            out = out * 10 + (self.mat[:, c].astype(np.int64) - 48)
+        return out * 10 ** max(0, 9 - digits)
+
+    def ampm(self) -> tuple[np.ndarray, np.ndarray]:
+        a, _ = self.spans["ampm"]
+        pm = (self.mat[:, a] | 0x20) == ord("p")
+        return np.ones(self.n, dtype=bool), pm
+
+    def month(self) -> np.ndarray:
+        a, _ = self.spans["mon"]
+        low = (self.mat[:, a : a + 3] | 0x20).astype(np.int64)
+        code = low[:, 0] * 65536 + low[:, 1] * 256 + low[:, 2]
+        names = list(_MONTHS) + list(_MONTHS_EXTRA)
+        nums = list(range(1, 13)) + list(_MONTHS_EXTRA.values())
+        out = np.zeros(self.n, dtype=np.int64)
+        for nm, num in zip(names, nums, strict=True):
+            b = nm.encode("latin-1", "replace")[:3]
+            if len(b) == 3:
+                out[code == b[0] * 65536 + b[1] * 256 + b[2]] = num
+        return out
+
+    def tz(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(self.n, dtype=bool), np.zeros(self.n, dtype=np.int64)
+
+
+def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) -> Times:
+    """Parse strings of one style: fixed byte columns when every value has the same layout,
+    else a vectorised regex extraction."""
     groups = re.findall(r"\?P<(\w+)>", regex)
-    st = pc.extract_regex(strings, regex)
-    matched = np.asarray(st.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+    fixed = _FixedFields.build(strings, regex)
+    F: _RegexFields | _FixedFields
+    if fixed is None:
+        F = _RegexFields(strings, regex)
+    else:
+        F = fixed
+        groups = [g for g in groups if g in fixed.spans]
+    matched = F.matched.copy()
     n = len(strings)
     notes: list[Warning_] = []
 
     def fld(g: str, default: int = 0) -> np.ndarray:
         if g not in groups:
             return np.full(n, default, dtype=np.int64)
-        arr = pc.if_else(st.is_valid(), st.field(g), pa.scalar(None, pa.string()))
-        arr = pc.if_else(pc.equal(arr, ""), pa.scalar(None, pa.string()), arr)
-        v = pc.cast(arr, pa.int64(), safe=False).fill_null(default)
-        return np.asarray(v.to_numpy(zero_copy_only=False), dtype=np.int64)
+        return F.ints(g, default)
 
     H, M, S = fld("H"), fld("M"), fld("S")
-    if "f" in groups:
-        fs = pc.if_else(st.is_valid(), st.field("f"), pa.scalar("", pa.string()))
-        fs = pc.replace_substring(fs, ",", ".")
-        fs = pc.binary_join_element_wise(pa.scalar("0"), fs, "")
-        frac = np.asarray(pc.cast(fs, pa.float64()).to_numpy(zero_copy_only=False))
-        frac_ns = np.round(frac * _NS).astype(np.int64)
-    else:
-        frac_ns = np.zeros(n, dtype=np.int64)
+    frac_ns = F.frac_ns() if "f" in groups else np.zeros(n, dtype=np.int64)
+    has_ampm = False
     if "ampm" in groups:
-        ap = pc.utf8_lower(pc.if_else(st.is_valid(), st.field("ampm"), pa.scalar("", pa.string())))
-        pm = np.asarray(pc.equal(ap, "pm").to_numpy(zero_copy_only=False), dtype=bool)
-        has = np.asarray(pc.not_equal(ap, "").to_numpy(zero_copy_only=False), dtype=bool)
+        has, pm = F.ampm()
+        has_ampm = bool(has.any())
         bad_h = has & ((H < 1) | (H > 12))
         H = np.where(has, H % 12 + np.where(pm, 12, 0), H)
         matched &= ~bad_h
@@ -564,29 +728,13 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
     Y = fld("Y")
     Y = np.where((Y < 100) & (Y >= 0), np.where(Y < 70, 2000 + Y, 1900 + Y), Y)
     if "mon" in groups:
-        mon = pc.utf8_lower(
-            pc.utf8_slice_codeunits(
-                pc.if_else(st.is_valid(), st.field("mon"), pa.scalar("", pa.string())), 0, 3
-            )
-        )
-        names = list(_MONTHS) + list(_MONTHS_EXTRA)
-        nums = list(range(1, 13)) + list(_MONTHS_EXTRA.values())
-        idx = pc.index_in(mon, value_set=pa.array(names))
-        idxn = np.asarray(idx.fill_null(-1).to_numpy(zero_copy_only=False), dtype=np.int64)
-        mo = np.where(idxn >= 0, np.asarray(nums + [0])[idxn], 0)
+        mo = F.month()
         d = fld("d")
         label = "%d-%b-%Y %H:%M:%S"
     elif "a" in groups:
         a, b = fld("a"), fld("b")
         am = matched & (a > 12)
         bm = matched & (b > 12)
-        has_ampm = "ampm" in groups and bool(
-            np.any(
-                pc.not_equal(
-                    pc.if_else(st.is_valid(), st.field("ampm"), pa.scalar("", pa.string())), ""
-                ).to_numpy(zero_copy_only=False)
-            )
-        )
         if am.any() and not bm.any():
             day_first = True
         elif bm.any() and not am.any():
@@ -613,42 +761,29 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
             "dd.mm.yyyy": "%d.%m.%Y %H:%M:%S",
         }[style]
     valid = matched & (mo >= 1) & (mo <= 12) & (d >= 1) & (d <= 31) & (H < 24) & (M < 60) & (S < 61)
-    days = _days_from_civil(Y, np.clip(mo, 1, 12), np.clip(d, 1, 31))
+    # the calendar arithmetic once per run of equal dates (a recording has few dates)
+    ymd = Y * 10000 + mo * 100 + d
+    starts = np.flatnonzero(np.concatenate(([True], ymd[1:] != ymd[:-1])))
+    ry, rm, rd = Y[starts], np.clip(mo[starts], 1, 12), np.clip(d[starts], 1, 31)
+    rdays = _days_from_civil(ry, rm, rd)
     # reject 31 April etc.: the day must not overflow into the next month
     nxt = _days_from_civil(
-        np.where(mo == 12, Y + 1, Y), np.where(mo == 12, 1, np.clip(mo + 1, 1, 12)), np.ones_like(d)
+        np.where(rm == 12, ry + 1, ry), np.where(rm == 12, 1, rm + 1), np.ones_like(rd)
     )
-    valid &= days < nxt
+    lengths = np.diff(np.append(starts, ymd.size))
+    days = np.repeat(rdays, lengths)
+    valid &= np.repeat(rdays < nxt, lengths)
     ns = ((days * 86400 + H * 3600 + M * 60 + S) * _NS + frac_ns).astype(np.int64)
     kind = "naive"
     if "tz" in groups:
-        tzs = pc.if_else(st.is_valid(), st.field("tz"), pa.scalar("", pa.string()))
-        has_tz = np.asarray(pc.not_equal(tzs, "").to_numpy(zero_copy_only=False), dtype=bool)
+        has_tz, offset_s = F.tz()
         if has_tz[valid].any():
             if not has_tz[valid].all():
                 raise ReaderError(
                     f"{path}: times in {name!r} mix values with and without a UTC offset"
                 )
             kind = "utc"
-            z = pc.replace_substring(
-                pc.replace_substring(pc.replace_substring(tzs, "UTC", "Z"), "GMT", "Z"), ":", ""
-            )
-            sign = np.where(
-                np.asarray(pc.starts_with(z, "-").to_numpy(zero_copy_only=False)), -1, 1
-            )
-            hh = pc.utf8_slice_codeunits(z, 1, 3)
-            mm = pc.utf8_slice_codeunits(z, 3, 5)
-            oh = np.asarray(
-                pc.cast(pc.if_else(pc.equal(hh, ""), "0", hh), pa.int64(), safe=False).to_numpy(
-                    zero_copy_only=False
-                )
-            )
-            om = np.asarray(
-                pc.cast(pc.if_else(pc.equal(mm, ""), "0", mm), pa.int64(), safe=False).to_numpy(
-                    zero_copy_only=False
-                )
-            )
-            ns = ns - sign * (oh * 3600 + om * 60) * _NS
+            ns = ns - offset_s * _NS
             label += " with UTC offset"
     return Times(kind, valid, ns=np.where(valid, ns, 0), style=label, notes=notes)
 
@@ -1213,26 +1348,30 @@ def assemble(
     epoch_ns = 0
     absolute = "relative" not in kinds
     if absolute:
-        first = min(int(tt.min()) for _, tt, _ in prepared)
+        mins: dict[int, int] = {}
+        for r, tt, _ in prepared:
+            k = id(r.times) if tt.size == len(r.times.valid) and r.times.kind != "naive" else id(tt)
+            if k not in mins:
+                mins[k] = int(tt.min())
+        first = min(mins.values())
         epoch_ns = (first // _NS) * _NS
         epoch = _dt.datetime.fromtimestamp(epoch_ns // _NS, tz=_dt.timezone.utc)
     signals: dict[str, Signal] = {}
-    converted: dict[int, np.ndarray] = {}  # signals on the same time column share one array
+    # signals on the same time column and without dropped samples share one converted array
+    converted: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for r, tt, vv in prepared:
-        ts = (
-            converted.get(id(tt.base if tt.base is not None else tt))
-            if tt.size == len(r.times.valid)
-            else None
-        )
-        if ts is None:
+        key = id(r.times) if tt.size == len(r.times.valid) and r.times.kind != "naive" else None
+        if key is not None and key in converted:
+            ts, back = converted[key]
+        else:
             if absolute:
                 ts = np.subtract(tt, epoch_ns).astype(np.float64)
-                ts /= _NS
+                np.divide(ts, _NS, out=ts)
             else:
                 ts = np.asarray(tt, np.float64)
-            if tt.size == len(r.times.valid):
-                converted[id(tt.base if tt.base is not None else tt)] = ts
-        back = ts[1:] < ts[:-1]
+            back = ts[1:] < ts[:-1]
+            if key is not None:
+                converted[key] = (ts, back)
         if back.any():
             n_back = int(back.sum())
             order = np.argsort(ts, kind="stable")
