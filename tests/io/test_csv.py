@@ -556,11 +556,19 @@ def test_time_column_override_and_mixed_offsets(tmp_path):
         rio.read(p, time_column="when")
 
 
-def test_mixed_absolute_and_relative_times_in_a_long_export(tmp_path):
-    p = tmp_path / "rel.csv"
-    p.write_text("tag,time,value\nOP,0,1\nOP,1,1\nPV,1772697600,2\nPV,1772697601,2\n")
+def test_mixed_absolute_and_relative_times_are_refused():
+    import pyarrow as pa
+
+    from relayid.io import historian as hist
+
+    rel = hist.Times("relative", np.ones(2, bool), seconds=np.array([0.0, 1.0]))
+    utc = hist.Times("utc", np.ones(2, bool), ns=np.array([0, 10**9]))
+    raws = [
+        hist.RawSignal("u", "OP", rel, pa.array([1.0, 2.0])),
+        hist.RawSignal("y", "PV", utc, pa.array([1.0, 2.0])),
+    ]
     with pytest.raises(ReaderError, match=r"rel\.csv: the signals mix absolute and relative"):
-        rio.read(p)
+        hist.assemble("rel.csv", "csv", raws, timezone=None, details={}, warnings=[], sha256="")
 
 
 def test_unterminated_quote_drops_the_rows_it_swallows_with_a_warning(tmp_path):

@@ -374,15 +374,26 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         tab = _read_table(path, d, include, types, strings=False)
         warnings += _junk_warning(path, d, tab.invalid)
         table = tab.table
-        tagcol = table.column(layout.tag)
-        tags = [t for t in pc.unique(tagcol).to_pylist() if t is not None]
-        chosen, notes = resolve_roles([str(t) for t in tags], roles, path=path)
+        tags, _ = hist.group_rows(table.column(layout.tag))
+        chosen, notes = resolve_roles(tags, roles, path=path)
         if layout.time is None and not opts.sample_time:
             raise ReaderError(f"{path}: no time column in the long export; give --time-column")
+        table = table.filter(hist.tag_mask(table.column(layout.tag), list(chosen.values())))
+        times_all = _times(path, table, layout, opts, warnings) if layout.time else None
+        names, groups = hist.group_rows(table.column(layout.tag))
+        idx_of = dict(zip(names, groups, strict=True))
         raws = []
         for role, name in chosen.items():
-            sub = table.filter(pc.equal(tagcol.cast(pa.string()), name))
-            times = _times(path, sub, layout, opts, warnings if role == "u" else [])
+            idx = idx_of[name]
+            ia = pa.array(idx)
+            sub = table.take(ia)
+            times = (
+                times_all.take(idx)
+                if times_all is not None
+                else _times(path, sub, layout, opts, warnings)
+            )
+            if times_all is not None and role == "u":
+                times.notes = times_all.notes
             unit = None
             if layout.unit:
                 units = [u for u in pc.unique(sub.column(layout.unit)).to_pylist() if u]
@@ -414,7 +425,6 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
     """Every column (wide) or tag (long) of a CSV export, with count, first/last time and
     median interval of its valid samples."""
     import pyarrow as pa
-    import pyarrow.compute as pc
 
     d = dialect(path)
     layout = _layout(path, d, opts)
@@ -432,18 +442,18 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         types = {layout.tag: pa.dictionary(pa.int32(), pa.string()), layout.value: pa.float64()}
         tab = _read_table(path, d, layout.columns_for(()), types, strings=False)
         table = tab.table
-        tagcol = table.column(layout.tag).cast(pa.string())
+        times = _times(path, table, layout, opts, [])
+        names, groups = hist.group_rows(table.column(layout.tag))
         items = []
-        for tag in [t for t in pc.unique(tagcol).to_pylist() if t is not None]:
-            sub = table.filter(pc.equal(tagcol, tag))
-            times = _times(path, sub, layout, opts, [])
+        for tag, idx in zip(names, groups, strict=True):
+            ia = pa.array(idx)
             items.append(
                 (
-                    str(tag),
+                    tag,
                     "tag",
-                    times,
-                    sub.column(layout.value),
-                    sub.column(layout.quality) if layout.quality else None,
+                    times.take(idx),
+                    table.column(layout.value).take(ia),
+                    table.column(layout.quality).take(ia) if layout.quality else None,
                 )
             )
     return hist.summaries(items, timezone=opts.timezone, path=path)

@@ -58,6 +58,10 @@ __all__ = [
     "quality_good",
     "assemble",
     "summaries",
+    "tag_strings",
+    "group_rows",
+    "tag_mask",
+    "BackgroundHash",
 ]
 
 _NS = 1_000_000_000
@@ -628,8 +632,8 @@ class _FixedFields:
         for a, b in spans.values():
             lit[a:b] = False
         ref = np.frombuffer(first.encode(), dtype=np.uint8)
-        for c in np.flatnonzero(lit):  # literal characters equal in every row
-            if not (mat[:, c] == ref[c]).all():
+        for lc in np.flatnonzero(lit):  # literal characters equal in every row
+            if not (mat[:, lc] == ref[lc]).all():
                 return None
         for g, (a, b) in spans.items():
             for c in range(a, b):
@@ -1203,6 +1207,67 @@ def _numeric_quality(q: np.ndarray, empty: np.ndarray) -> tuple[np.ndarray, str]
     if real.size and ((real & 0xC0) == 0xC0).any():
         return ((q & 0xC0) == 0xC0) | empty, "OPC DA quality (good: q & 0xC0 == 0xC0)"
     return (q == 0) | empty, "status (0 = good)"
+
+
+# --------------------------------------------------------------------------------------------
+# long layouts
+
+
+def tag_strings(arr: Any) -> Any:
+    """A tag column chunk as strings (dictionary-decoded)."""
+    import pyarrow as pa
+
+    if pa.types.is_dictionary(arr.type):
+        arr = arr.dictionary_decode()
+    if not (pa.types.is_string(arr.type) or pa.types.is_large_string(arr.type)):
+        arr = arr.cast(pa.string())
+    return arr
+
+
+def group_rows(tags: Any) -> tuple[list[str], list[np.ndarray]]:
+    """Tag names (in order of first appearance) and the row indices of each."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    col = tags.combine_chunks() if isinstance(tags, pa.ChunkedArray) else tags
+    if not pa.types.is_dictionary(col.type):
+        col = pc.dictionary_encode(tag_strings(col))
+    codes = np.asarray(col.indices.fill_null(-1).to_numpy(zero_copy_only=False), dtype=np.int64)
+    names = tag_strings(col.dictionary).to_pylist()
+    if codes.size == 0:
+        return [], []
+    if np.all(codes[1:] >= codes[:-1]):
+        order = np.arange(codes.size)
+    else:
+        order = np.argsort(codes, kind="stable")
+    sc = codes[order]
+    cuts = np.flatnonzero(np.diff(sc)) + 1
+    starts = np.concatenate(([0], cuts))
+    groups = np.split(order, cuts)
+    first_row = [int(g.min()) for g in groups]
+    out = [
+        (first_row[k], str(names[sc[starts[k]]]), groups[k])
+        for k in range(len(groups))
+        if sc[starts[k]] >= 0
+    ]
+    out.sort()
+    return [n for _, n, _ in out], [g for _, _, g in out]
+
+
+def tag_mask(col: Any, wanted: Sequence[str]) -> Any:
+    """Boolean mask of the rows of ``col`` (ChunkedArray) whose tag is in ``wanted``."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    value_set = pa.array(list(wanted), type=pa.string())
+    chunks = []
+    for ch in col.chunks:
+        if pa.types.is_dictionary(ch.type):
+            dmask = pc.is_in(tag_strings(ch.dictionary), value_set=value_set)
+            chunks.append(pc.fill_null(dmask.take(ch.indices), False))
+        else:
+            chunks.append(pc.fill_null(pc.is_in(tag_strings(ch), value_set=value_set), False))
+    return pa.chunked_array(chunks, type=pa.bool_())
 
 
 # --------------------------------------------------------------------------------------------

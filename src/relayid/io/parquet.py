@@ -101,33 +101,6 @@ def _layout(path: str, pf: Any, opts: ReadOptions) -> hist.Layout:
     return layout
 
 
-def _tag_strings(arr: Any) -> Any:
-    """A tag column chunk as strings (dictionary-decoded)."""
-    import pyarrow as pa
-
-    if pa.types.is_dictionary(arr.type):
-        arr = arr.dictionary_decode()
-    if not (pa.types.is_string(arr.type) or pa.types.is_large_string(arr.type)):
-        arr = arr.cast(pa.string())
-    return arr
-
-
-def _tag_mask(col: Any, wanted: Sequence[str]) -> Any:
-    """Boolean mask of the rows of ``col`` (ChunkedArray) whose tag is in ``wanted``."""
-    import pyarrow as pa
-    import pyarrow.compute as pc
-
-    value_set = pa.array(list(wanted), type=pa.string())
-    chunks = []
-    for ch in col.chunks:
-        if pa.types.is_dictionary(ch.type):
-            dmask = pc.is_in(_tag_strings(ch.dictionary), value_set=value_set)
-            chunks.append(pc.fill_null(dmask.take(ch.indices), False))
-        else:
-            chunks.append(pc.fill_null(pc.is_in(_tag_strings(ch), value_set=value_set), False))
-    return pa.chunked_array(chunks, type=pa.bool_())
-
-
 def _rg_tag_range(pf: Any, rg: int, col_idx: int) -> tuple[Any, Any] | None:
     st = pf.metadata.row_group(rg).column(col_idx).statistics
     if st is None or not st.has_min_max:
@@ -162,7 +135,7 @@ def _all_tags(path: str, pf: Any, layout: hist.Layout) -> list[str]:
     for rg in range(pf.metadata.num_row_groups):
         col = _guard(path, pf.read_row_group, rg, columns=[layout.tag]).column(0)
         for ch in col.chunks:
-            for t in pc.unique(_tag_strings(ch)).to_pylist():
+            for t in pc.unique(hist.tag_strings(ch)).to_pylist():
                 if t is not None:
                     tags.setdefault(str(t), None)
     return list(tags)
@@ -186,7 +159,7 @@ def _read_long(path: str, pf: Any, layout: hist.Layout, wanted: Sequence[str]) -
             continue
         n_read += 1
         t = _guard(path, pf.read_row_group, rg, columns=cols)
-        mask = _tag_mask(t.column(layout.tag), wanted)
+        mask = hist.tag_mask(t.column(layout.tag), wanted)
         parts.append(t.filter(mask))
     if not parts:
         return pf.schema_arrow.empty_table().select(cols), 0
@@ -219,36 +192,6 @@ def _times(
         seconds=np.arange(n, dtype=np.float64) * float(opts.sample_time),
         style=f"sample time {opts.sample_time} s",
     )
-
-
-def _groups(tags: Any) -> tuple[list[str], list[np.ndarray]]:
-    """Tag names (in order of first appearance) and the row indices of each."""
-    import pyarrow as pa
-    import pyarrow.compute as pc
-
-    col = tags.combine_chunks() if isinstance(tags, pa.ChunkedArray) else tags
-    if not pa.types.is_dictionary(col.type):
-        col = pc.dictionary_encode(_tag_strings(col))
-    codes = np.asarray(col.indices.fill_null(-1).to_numpy(zero_copy_only=False), dtype=np.int64)
-    names = _tag_strings(col.dictionary).to_pylist()
-    if codes.size == 0:
-        return [], []
-    if np.all(codes[1:] >= codes[:-1]):
-        order = np.arange(codes.size)
-    else:
-        order = np.argsort(codes, kind="stable")
-    sc = codes[order]
-    cuts = np.flatnonzero(np.diff(sc)) + 1
-    starts = np.concatenate(([0], cuts))
-    groups = np.split(order, cuts)
-    first_row = [int(g.min()) for g in groups]
-    out = [
-        (first_row[k], str(names[sc[starts[k]]]), groups[k])
-        for k in range(len(groups))
-        if sc[starts[k]] >= 0
-    ]
-    out.sort()
-    return [n for _, n, _ in out], [g for _, _, g in out]
 
 
 def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recording:
@@ -303,7 +246,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         table = None
         if roles.get("u") and roles.get("y"):
             table, n_rg = _read_long(path, pf, layout, wanted)
-            found, _ = _groups(table.column(layout.tag))
+            found, _ = hist.group_rows(table.column(layout.tag))
             if set(wanted) <= set(found):
                 chosen, notes = resolve_roles(found, roles, path=path)
         if not chosen:  # pick names, or explain which are missing
@@ -318,7 +261,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             rows_read=table.num_rows,
         )
         times_all = _times(path, table, layout, opts, warnings) if layout.time else None
-        names, groups = _groups(table.column(layout.tag))
+        names, groups = hist.group_rows(table.column(layout.tag))
         idx_of = dict(zip(names, groups, strict=True))
         for role, name in chosen.items():
             idx = idx_of.get(name, np.zeros(0, dtype=np.int64))
@@ -384,7 +327,7 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         pf = _open(path, layout.tag)
         table = _guard(path, pf.read, columns=layout.columns_for(()))
         times = _times(path, table, layout, opts, [])
-        names, groups = _groups(table.column(layout.tag))
+        names, groups = hist.group_rows(table.column(layout.tag))
         for name, idx in zip(names, groups, strict=True):
             ia = pa.array(idx)
             items.append(
