@@ -291,3 +291,37 @@ def test_quality_conventions(values, good, convention):
     g, conv = hist.quality_good(pa.array(values))
     assert g.tolist() == good
     assert convention in conv
+
+
+@pytest.mark.parametrize(
+    "fmt",
+    [
+        "%d-%b-%Y %H:%M:%S",
+        "%d.%m.%Y %H:%M:%S",
+        "%Y/%m/%d %H:%M:%S",
+        "%m/%d/%Y %I:%M:%S %p",
+        "%d-%b-%y %H:%M:%S",
+        "%d/%m/%Y %H:%M:%S",
+    ],
+)
+def test_fixed_width_columns_take_the_byte_path_and_parse_exactly(fmt):
+    import pyarrow.compute as pc
+
+    # 1500 samples every 173.25 s across the end of February of a leap year
+    start_ms = ns_of(dt.datetime(2028, 2, 27, 21, 0)) // 10**6
+    ms = start_ms + np.arange(1500, dtype=np.int64) * 173_250
+    strings = pc.strftime(pa.array(ms, pa.timestamp("ms")), format=fmt)
+    style = next(rx for name, rx in hist._STYLES if hist.re.match(rx, strings[0].as_py()))
+    assert hist._FixedFields.build(strings, style) is not None
+    times = hist.parse_times(strings, path="f", name="t")
+    assert times.valid.all()
+    assert times.ns is not None and times.ns.tolist() == (ms * 10**6).tolist()
+    # one junk value of the same width: the regex path, the junk row alone is invalid
+    junk = strings.to_pylist()
+    junk[700] = "x" * len(junk[700])
+    with_junk = pa.array(junk)
+    assert hist._FixedFields.build(with_junk, style) is None
+    times = hist.parse_times(with_junk, path="f", name="t")
+    assert np.flatnonzero(~times.valid).tolist() == [700]
+    assert times.ns is not None
+    assert times.ns[times.valid].tolist() == np.delete(ms * 10**6, 700).tolist()
