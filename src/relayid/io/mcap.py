@@ -1155,6 +1155,9 @@ def build_recording(
     time_source = getattr(opts, "time_source", "log") or "log"
     if time_source not in ("log", "header"):
         raise ReaderError(f"{path}: time source must be 'log' or 'header', not {time_source!r}")
+    from .historian import BackgroundHash
+
+    sha = BackgroundHash(path)  # hashed while the container is read
     cat = catalog()
     topics = _topics(cat.streams)
     names, canonical = _name_map(topics)
@@ -1244,8 +1247,6 @@ def build_recording(
             None,
             "step" if role == "u" else "linear",
         )
-    from . import file_sha256
-
     details = dict(scan.details)
     details["message_counts"] = counts
     if scan.expected is not None:
@@ -1254,7 +1255,7 @@ def build_recording(
     source = SourceInfo(
         path=path,
         format=fmt,
-        sha256=file_sha256(path),
+        sha256=sha.result(),
         names={r: s.name for r, s in signals.items()},
         details=details,
     )

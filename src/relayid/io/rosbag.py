@@ -27,12 +27,18 @@ from typing import Any
 
 from ..errors import ReaderError
 from ..records import Recording, Warning_
+import numpy as np
+
 from .mcap import (
+    _MAX_GAPS,
     MCAP_MAGIC,
     Scan,
     Stream,
+    _rows,
+    _u32_at,
     build_recording,
     build_summaries,
+    finish_streams,
     mcap_catalog,
     scan_mcap,
 )
@@ -110,8 +116,9 @@ class _Bag1:
             s.payloads = []
         self.conns[cid] = s
 
-    def records(self, buf: Any, pos: int, end: int, *, top: bool) -> bool:
-        """Walk records of ``buf[pos:end]``; True when cut short."""
+    def records(self, buf: Any, pos: int, end: int, *, top: bool, inside: bool = False) -> bool:
+        """Walk records of ``buf[pos:end]`` (``inside``: the records of a chunk); True when cut
+        short."""
         u32 = _U32.unpack_from
         conns = self.conns
         while pos < end:
@@ -133,7 +140,8 @@ class _Bag1:
             if de > end:
                 if op == _OP_CHUNK and hdr.get("compression") == b"none":
                     self.chunks += 1
-                    self.records(buf, ds, end, top=False)  # the complete records of a cut chunk
+                    # the complete records of a cut chunk
+                    self.records(buf, ds, end, top=False, inside=True)
                 return True
             if op == _OP_MSG:
                 cid = u32(hdr["conn"])[0]
@@ -149,7 +157,12 @@ class _Bag1:
                     elif s.first is None and self.keep_first:
                         s.first = bytes(buf[ds:de])
             elif op == _OP_CHUNK:
-                self.chunk(hdr, buf, ds, de)
+                index = None
+                if not inside:  # the index data records that follow the chunk
+                    index, after = self.index_data(buf, de, end)
+                self.chunk(hdr, buf, ds, de, index)
+                if index is not None:
+                    de = after
             elif op == _OP_CONN:
                 self.conn(hdr, buf[ds:de])
             elif op == _OP_CHUNKINFO and top:
@@ -157,7 +170,143 @@ class _Bag1:
             pos = de
         return False
 
-    def chunk(self, hdr: dict[str, bytes], buf: Any, ds: int, de: int) -> None:
+    def index_data(self, buf: Any, pos: int, end: int) -> tuple[dict[int, list[Any]], int]:
+        """The Index Data records at ``buf[pos:end]`` (version 1; they follow their chunk):
+        connection id -> (sec, nsec, offset) uint32 rows, and the position after the last one."""
+        out: dict[int, list[Any]] = {}
+        u32 = _U32.unpack_from
+        while pos + 4 <= end:
+            (hlen,) = u32(buf, pos)
+            he = pos + 4 + hlen
+            if he + 4 > end:
+                break
+            ds = he + 4
+            de = ds + u32(buf, he)[0]
+            if de > end:
+                break
+            try:
+                hdr = _fields(buf, pos + 4, he)
+                if hdr.get("op", b"\xff")[:1] != bytes([_OP_INDEX]):
+                    break
+                ver, cid, count = (u32(hdr[k])[0] for k in ("ver", "conn", "count"))
+            except (_Cut, KeyError, struct.error):
+                break
+            if ver == 1 and 12 * count <= de - ds:
+                rows = np.frombuffer(buf, dtype="<u4", count=3 * count, offset=ds)
+                out.setdefault(cid, []).append(rows.reshape(count, 3))
+            pos = de
+        return out, pos
+
+    def gap(self, buf: Any, pos: int, end: int) -> bool:
+        """Walk a stretch of a chunk between indexed messages: connection records are taken;
+        False when a record does not fit or is a message (the index missed it)."""
+        u32 = _U32.unpack_from
+        try:
+            while pos < end:
+                if pos + 4 > end:
+                    return False
+                he = pos + 4 + u32(buf, pos)[0]
+                if he + 4 > end:
+                    return False
+                de = he + 4 + u32(buf, he)[0]
+                if de > end:
+                    return False
+                hdr = _fields(buf, pos + 4, he)
+                op = hdr.get("op", b"\xff")[0]
+                if op in (_OP_MSG, _OP_CHUNK):
+                    return False
+                if op == _OP_CONN:
+                    self.conn(hdr, buf[he + 4 : de])
+                pos = de
+        except (_Cut, KeyError, IndexError, struct.error):
+            return False
+        return True
+
+    def chunk_bulk(self, data: Any, index: dict[int, list[Any]]) -> bool:
+        """The messages of one decompressed chunk located from its Index Data records, without a
+        Python step per message.  False (nothing recorded) unless the index accounts for every
+        message of the chunk, so that the result is the one of walking the records one by one.
+
+        Layout: a record is header length (uint32), header fields (each a uint32 length and
+        ``name=value``), data length (uint32), data; the index offsets point at the header
+        length.  A message record's header holds ``op`` (1 byte, 0x02), ``conn`` (uint32) and
+        ``time`` (uint32 sec, uint32 nsec).  The records of one header length are checked to
+        share every header byte with the first one except the ``conn`` and ``time`` values;
+        ``conn`` must equal the index's connection, records lie inside the chunk and do not
+        overlap, and the stretches between them may only hold connection records.  Times are
+        the headers' ``time`` values."""
+        arr = np.frombuffer(data, dtype=np.uint8)
+        n = arr.size
+        cids, offs = [], []
+        for cid, parts in index.items():
+            ent = parts[0] if len(parts) == 1 else np.concatenate(parts)
+            if ent.size:
+                cids.append(np.full(ent.shape[0], cid, dtype=np.int64))
+                offs.append(ent[:, 2].astype(np.int64))
+        if not offs:
+            return False
+        off = np.concatenate(offs)
+        cid = np.concatenate(cids)
+        order = np.argsort(off, kind="stable")
+        off, cid = off[order], cid[order]
+        if int(off[-1]) + 8 > n:
+            return False
+        hlen = _u32_at(arr, off)
+        if int(hlen.max()) > n:
+            return False
+        rec_conn = np.zeros(off.size, dtype=np.int64)
+        times = np.zeros(off.size, dtype=np.int64)
+        lengths = np.unique(hlen)
+        if lengths.size > 8:
+            return False
+        for h in lengths.tolist():
+            sel = np.flatnonzero(hlen == h)
+            if int(off[sel].max()) + 8 + h > n:
+                return False
+            head = _rows(arr, off[sel] + 4, h)
+            spans = _header_spans(head[0].tobytes())
+            if spans is None:
+                return False
+            (cp, tp) = spans
+            const = np.ones(h, dtype=bool)
+            const[cp : cp + 4] = False
+            const[tp : tp + 8] = False
+            if not (head[:, const] == head[0, const]).all():
+                return False
+            rec_conn[sel] = np.ascontiguousarray(head[:, cp : cp + 4]).view("<u4").reshape(-1)
+            st = np.ascontiguousarray(head[:, tp : tp + 8]).view("<u4").reshape(-1, 2)
+            times[sel] = st[:, 0].astype(np.int64) * 1_000_000_000 + st[:, 1]
+        ds = off + 8 + hlen
+        dlen = _u32_at(arr, ds - 4)
+        ends = ds + dlen
+        if int(ends[-1]) > n or (ends[:-1] > off[1:]).any():
+            return False
+        gaps = np.flatnonzero(ends[:-1] < off[1:])
+        if gaps.size > _MAX_GAPS:
+            return False
+        stretches = [(0, int(off[0]))] + [(int(ends[g]), int(off[g + 1])) for g in gaps]
+        stretches.append((int(ends[-1]), n))
+        if not all(self.gap(data, a, b) for a, b in stretches if a < b):
+            return False
+        if (rec_conn != cid).any() or any(c not in self.conns for c in np.unique(cid).tolist()):
+            return False
+        for c in np.unique(cid).tolist():
+            sel = np.flatnonzero(cid == c)
+            s = self.conns[c]
+            ps, pl = ds[sel], dlen[sel]
+            if s.payloads is None and s.first is None and self.keep_first:
+                s.first = arr[ps[0] : ps[0] + pl[0]].tobytes()
+            s.add_block(times[sel], data, ps, pl)
+        return True
+
+    def chunk(
+        self,
+        hdr: dict[str, bytes],
+        buf: Any,
+        ds: int,
+        de: int,
+        index: dict[int, list[Any]] | None = None,
+    ) -> None:
         self.chunks += 1
         comp = hdr.get("compression", b"none").decode("ascii", "replace")
         raw = buf[ds:de]
@@ -183,13 +332,41 @@ class _Bag1:
                 )
             )
             return
-        if self.records(data, 0, len(data), top=False):
+        if index and self.chunk_bulk(data, index):
+            return
+        if self.records(data, 0, len(data), top=False, inside=True):
             self.warnings.append(Warning_("corrupt-chunk", f"{self.path}: a chunk is cut short"))
 
     def chunkinfo(self, buf: Any, ds: int, de: int) -> None:
         for p in range(ds, de - 7, 8):
             cid, n = struct.unpack_from("<II", buf, p)
             self.expected[cid] = self.expected.get(cid, 0) + n
+
+
+def _header_spans(head: bytes) -> tuple[int, int] | None:
+    """Positions of the ``conn`` and ``time`` values in a message record header, or None when
+    it is not one (``op`` 0x02, a 4-byte ``conn``, an 8-byte ``time``, no repeated field)."""
+    spans: dict[bytes, tuple[int, int]] = {}
+    pos = 0
+    while pos + 4 <= len(head):
+        (n,) = _U32.unpack_from(head, pos)
+        pos += 4
+        if pos + n > len(head):
+            return None
+        name, sep, _v = head[pos : pos + n].partition(b"=")
+        if sep:
+            if name in spans:
+                return None
+            spans[name] = (pos + len(name) + 1, n - len(name) - 1)
+        pos += n
+    if pos != len(head):
+        return None
+    op, conn, time = spans.get(b"op"), spans.get(b"conn"), spans.get(b"time")
+    if op is None or op[1] != 1 or head[op[0]] != _OP_MSG:
+        return None
+    if conn is None or conn[1] != 4 or time is None or time[1] != 8:
+        return None
+    return conn[0], time[0]
 
 
 def _bag1_bytes(path: str) -> bytes:
@@ -241,6 +418,7 @@ def scan_rosbag1(
             cut = bag.records(data, start, index_pos if indexed else size, top=False)
     except (struct.error, KeyError, IndexError) as err:
         raise ReaderError(f"{path}: corrupt ROS bag record ({err})") from err
+    finish_streams(bag.conns.values())
     warns = list(bag.warnings)
     truncated = cut or not indexed
     if truncated:
@@ -395,7 +573,11 @@ def _sqlite_connect(path: str) -> Any:
 
 
 def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_only: bool) -> Scan:
-    """The topics of one rosbag2 SQLite file, with their messages (``keep`` topics)."""
+    """The topics of one rosbag2 SQLite file, with their messages (``keep`` topics).
+
+    ``counts_only`` (the catalog before a read): the topics alone, without counting messages
+    (a pass over the table that the read repeats anyway).  Listing (``keep_first``): counts and
+    times of every topic.  Reading: the kept topics in bulk, see :func:`_sqlite_bulk`."""
     import sqlite3
 
     con = _sqlite_connect(path)
@@ -418,10 +600,17 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
             if keep is None or name in keep:
                 s.payloads = []
             streams[tid] = s
-        for tid, n in con.execute("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"):
-            if tid in streams:
-                streams[tid].count = n
-        if not counts_only:
+        listing = keep is None or keep_first
+        if listing:  # (reading: the counts are those of the bulk read; metadata.yaml checks)
+            for tid, n in con.execute("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"):
+                if tid in streams:
+                    streams[tid].count = n
+        if not counts_only and not listing:  # reading signals: the kept topics in bulk
+            kept = [tid for tid, s in streams.items() if s.payloads is not None]
+            if kept:
+                _sqlite_bulk(con, streams, kept)
+            finish_streams(streams.values())
+        elif not counts_only:
             kept = [tid for tid, s in streams.items() if s.payloads is not None]
             for tid, s in streams.items():
                 if s.payloads is None and keep_first:  # listing: times of every topic
@@ -451,6 +640,69 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
         con.close()
     expected = {s.topic: s.count for s in streams.values()}
     return Scan(list(streams.values()), expected)
+
+
+_SQLITE_BATCH = 1 << 18  # message ids per bulk query
+
+
+def _sqlite_bulk(con: Any, streams: dict[int, Stream], kept: list[int]) -> None:
+    """The messages of the ``kept`` topics, a range of message ids at a time, each range in one
+    row: ``group_concat`` of the topic ids, timestamps and payload lengths (decimal text, parsed
+    by numpy) and of the payloads themselves (one byte string), so that no Python object is made
+    per message.  Messages come in id (insertion) order; the decoders sort by time, stably, which
+    gives the order of ``ORDER BY timestamp`` (its index breaks ties by id).  A range whose
+    pieces disagree (a NULL payload ...) or that is too big for one SQLite string is fetched
+    row by row or split."""
+    lo, hi = con.execute("SELECT min(id), max(id) FROM messages").fetchone()
+    if lo is None:
+        return
+    marks = ",".join("?" * len(kept))
+    query = (
+        "SELECT count(*), group_concat(topic_id), group_concat(timestamp),"
+        " group_concat(length(CAST(data AS BLOB))), group_concat(CAST(data AS BLOB), '')"
+        f" FROM messages WHERE id BETWEEN ? AND ? AND topic_id IN ({marks})"
+    )
+    rows_q = (
+        "SELECT topic_id, timestamp, data FROM messages"
+        f" WHERE id BETWEEN ? AND ? AND topic_id IN ({marks}) ORDER BY id"
+    )
+    import sqlite3
+
+    factory = con.text_factory
+    todo = [(a, min(a + _SQLITE_BATCH - 1, hi)) for a in range(lo, hi + 1, _SQLITE_BATCH)]
+    todo.reverse()
+    while todo:
+        a, b = todo.pop()
+        con.text_factory = bytes
+        try:
+            n, tids, ts, lens, blob = con.execute(query, (a, b, *kept)).fetchone()
+        except (sqlite3.DataError, sqlite3.OperationalError) as err:
+            if "too big" not in str(err) or a == b:
+                raise
+            mid = (a + b) // 2
+            todo += [(mid + 1, b), (a, mid)]
+            continue
+        finally:
+            con.text_factory = factory
+        if not n:
+            continue
+        tid_a = np.fromstring(tids or b"", dtype=np.int64, sep=",")
+        ts_a = np.fromstring(ts or b"", dtype=np.int64, sep=",")
+        len_a = np.fromstring(lens or b"", dtype=np.int64, sep=",")
+        whole = tid_a.size == ts_a.size == len_a.size == n
+        if not (whole and int(len_a.sum()) == len(blob or b"")):
+            rows = con.execute(rows_q, (a, b, *kept)).fetchall()
+            for tid, t, data in rows:
+                streams[tid].times.append(t)
+                streams[tid].payloads.append(data)
+                streams[tid].count += 1
+            continue
+        starts = np.zeros(n, dtype=np.int64)
+        np.cumsum(len_a[:-1], out=starts[1:])
+        for tid in kept:
+            sel = np.flatnonzero(tid_a == tid)
+            if sel.size:
+                streams[tid].add_block(ts_a[sel], blob, starts[sel], len_a[sel])
 
 
 def _decompress_zstd(data: bytes, path: str) -> bytes:
