@@ -5,10 +5,12 @@ relayid has to parse everything a bare read parses), the same plus 16 other tags
 reads only the loop's columns), and a PI-style export (``;``, decimal comma,
 ``05-Mar-2026 08:00:00.000`` local times, junk lines; informational, no target).  Each
 contender runs in fresh child processes (pyarrow, pandas -- which pyarrow loads at its first
-``pa.array`` -- and relayid's readers are imported before the clock starts); best time and smallest peak-RSS increase are shown.
+``pa.array`` -- and relayid's readers are imported before the clock starts); best time and
+smallest peak-RSS increase are shown.
 
 Target (issue 3): at most 1.5x the time of a bare ``pyarrow.csv.read_csv``.  (relayid's time
-includes sniffing the dialect and the SHA-256 of the file.)
+includes sniffing the dialect and the SHA-256 of the file for the report's ``source``; it runs
+in a thread while pyarrow parses, and the last column shows what it costs alone.)
 
     python benchmarks/bench_read_csv.py [--quick] [--repeat N]
 """
@@ -99,7 +101,9 @@ def child(mode: str, path: str) -> None:
 
     base = rss_mib()
     t0 = time.perf_counter()
-    if mode == "bare":
+    if mode == "sha256":
+        rows = len(relayid.io.file_sha256(path))
+    elif mode == "bare":
         if "pi" in os.path.basename(path):
             ro = pacsv.ReadOptions(skip_rows=2)
             po = pacsv.ParseOptions(delimiter=";", invalid_row_handler=lambda r: "skip")
@@ -149,13 +153,13 @@ def main() -> int:
         print(f"{rows:,} rows per file\n")
         print(
             "| file | MiB | bare time [s] | relayid time [s] | time ratio | bare peak [MiB] "
-            "| relayid peak [MiB] | target |"
+            "| relayid peak [MiB] | target | sha256 alone [s] |"
         )
-        print("|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|")
         for name, extra, pi, target in cases:
             path = os.path.join(tmp, name)
             write(path, rows, extra, pi)
-            res: dict[str, list[dict[str, float]]] = {"bare": [], "relayid": []}
+            res: dict[str, list[dict[str, float]]] = {"bare": [], "relayid": [], "sha256": []}
             for _ in range(args.repeat):
                 for mode in res:
                     res[mode].append(run(mode, path))
@@ -170,7 +174,7 @@ def main() -> int:
             print(
                 f"| {name} | {os.path.getsize(path) / 2**20:.0f} | {best['bare']:.3f} | "
                 f"{best['relayid']:.3f} | {ratio:.2f} | {mem['bare']:.0f} | "
-                f"{mem['relayid']:.0f} | {verdict} |"
+                f"{mem['relayid']:.0f} | {verdict} | {best['sha256']:.3f} |"
             )
             os.unlink(path)
     finally:

@@ -4,8 +4,9 @@ The file: 100 tags x 2 days at 1 s (17.28 M rows: tag as dictionary, timestamp[n
 float64 value), sorted by tag, written with relayid's own writer in row groups of half a tag,
 so that the row-group statistics let a reader skip the other tags.  Both contenders run in
 fresh child processes (pyarrow, pandas -- which pyarrow loads at its first ``pa.array`` -- and
-relayid's readers are imported before the clock starts) (peak RSS is a per-process high-water mark), several times; the table
-shows the best time and the smallest peak-RSS increase over the process's RSS after imports.
+relayid's readers are imported before the clock starts; peak RSS, VmHWM, is a per-process
+high-water mark), several times; the table shows the best time and the smallest peak-RSS
+increase over the process's RSS after the imports.
 
 Target (issue 3): relayid.io.read of the loop's two tags takes no more time and peak memory
 than ``pyarrow.parquet.read_table`` of the whole file.  (relayid's time includes the SHA-256
