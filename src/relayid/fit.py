@@ -17,10 +17,30 @@ from __future__ import annotations
 
 import math
 
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
 from .errors import FitError
+from .plant import Plant
 from .records import ModelFit
 
-__all__ = ["fopdt_atv", "sopdt_atv"]
+__all__ = [
+    "fopdt_atv",
+    "sopdt_atv",
+    "STRUCTURES",
+    "model_plant",
+    "model_freqresp",
+    "structure_units",
+    "fit_frequency",
+    "OutputErrorData",
+    "output_error_data",
+    "zoh_filter",
+    "structure_filter",
+    "simulate_output",
+    "fit_output_error",
+]
 
 
 def _units(y_per_u: str) -> dict[str, str]:
@@ -95,4 +115,519 @@ def sopdt_atv(Kp: float, Ku: float, wu: float, D: float, *, gain_unit: str = "y/
         {"Kp": Kp, "tau1": tau1, "tau2": tau2, "D": D},
         {k: u[k] for k in ("Kp", "tau1", "tau2", "D")},
         checks={"D_observed": D},
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Fits on the whole log (issue 5): frequency-domain and output-error least squares.
+# ---------------------------------------------------------------------------------------------
+
+#: parameter names of each model structure (python-control's naming of the structures)
+STRUCTURES: dict[str, tuple[str, ...]] = {
+    "fopdt": ("Kp", "tau", "D"),  # Kp e^{-Ds} / (tau s + 1)
+    "sopdt": ("Kp", "tau1", "tau2", "D"),  # Kp e^{-Ds} / ((tau1 s + 1)(tau2 s + 1))
+    "ipdt": ("Kv", "D"),  # Kv e^{-Ds} / s
+    "foipdt": ("Kv", "tau", "D"),  # Kv e^{-Ds} / (s (tau s + 1))
+}
+INTEGRATING = frozenset({"ipdt", "foipdt"})
+
+
+def structure_units(structure: str, gain_unit: str = "y/u") -> dict[str, str]:
+    """Units of the parameters of ``structure`` (``Kv`` is a gain per second)."""
+    units = {"Kp": gain_unit, "Kv": f"{gain_unit}/s", "tau": "s", "tau1": "s", "tau2": "s"}
+    units["D"] = "s"
+    return {k: units[k] for k in _names(structure)}
+
+
+def _names(structure: str) -> tuple[str, ...]:
+    try:
+        return STRUCTURES[structure]
+    except KeyError:
+        raise FitError(
+            f"unknown model structure {structure!r} (known: {', '.join(STRUCTURES)})"
+        ) from None
+
+
+def model_plant(structure: str, params: Mapping[str, float]) -> Plant:
+    """The :class:`~relayid.plant.Plant` of a model ``structure`` with ``params``."""
+    p = {k: float(params[k]) for k in _names(structure)}
+    D = max(p["D"], 0.0)
+    if structure == "fopdt":
+        return Plant.fopdt(p["Kp"], max(p["tau"], 0.0), D)
+    if structure == "sopdt":
+        return Plant.sopdt(p["Kp"], max(p["tau1"], 0.0), max(p["tau2"], 0.0), D)
+    if structure == "ipdt":
+        return Plant((1.0,), (1.0, 0.0), D, p["Kv"])
+    return Plant((1.0,), (max(p["tau"], 0.0), 1.0, 0.0), D, p["Kv"])
+
+
+def model_freqresp(structure: str, x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``G(j w)`` of ``structure`` with parameter vector ``x`` (order of :data:`STRUCTURES`)."""
+    s = 1j * np.asarray(w, float)
+    if structure == "fopdt":
+        K, tau, D = x
+        return K * np.exp(-D * s) / (tau * s + 1)
+    if structure == "sopdt":
+        K, t1, t2, D = x
+        return K * np.exp(-D * s) / ((t1 * s + 1) * (t2 * s + 1))
+    if structure == "ipdt":
+        K, D = x
+        return K * np.exp(-D * s) / s
+    K, tau, D = x
+    return K * np.exp(-D * s) / (s * (tau * s + 1))
+
+
+def _canonical(structure: str, x: np.ndarray, se: np.ndarray | None) -> tuple[dict, dict | None]:
+    """Parameter dicts, ``tau1 >= tau2`` for the SOPDT."""
+    names = _names(structure)
+    x = np.array(x, float)
+    se = None if se is None else np.array(se, float)
+    if structure == "sopdt" and x[2] > x[1]:
+        x[[1, 2]] = x[[2, 1]]
+        if se is not None:
+            se[[1, 2]] = se[[2, 1]]
+    params = {k: float(v) for k, v in zip(names, x, strict=True)}
+    stderr = None if se is None else {k: float(v) for k, v in zip(names, se, strict=True)}
+    return params, stderr
+
+
+def _stderr_from_jac(jac: np.ndarray, cost2: float, dof: int) -> np.ndarray:
+    """Standard errors ``sqrt(diag(s^2 (J^T J)^-1))`` with ``s^2 = SSR / dof``."""
+    s2 = cost2 / dof if dof > 0 else math.nan
+    try:
+        JtJ = jac.T @ jac
+        cov = np.linalg.pinv(JtJ) * s2
+        return np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:  # pragma: no cover - pinv rarely fails
+        return np.full(jac.shape[1], math.nan)
+
+
+def _unwrapped_phase(G: complex) -> float:
+    """Phase of a relay cycle's response in ``(-2 pi, 0]`` [rad]."""
+    ph = math.atan2(G.imag, G.real)
+    return ph - 2 * math.pi if ph > 0 else ph
+
+
+def _start_points(
+    structure: str, w: np.ndarray, G: np.ndarray, Kp: float | None
+) -> list[np.ndarray]:
+    """Starting parameter vectors for the frequency fit, from the fundamental (and the DC gain)."""
+    w1, G1 = float(w[0]), complex(G[0])
+    m1, ph1 = abs(G1), _unwrapped_phase(G1)
+    if structure in ("fopdt", "sopdt"):
+        if Kp is None or not math.isfinite(Kp) or abs(Kp) <= m1:
+            # two points: 1/|G|^2 = (1 + tau^2 w^2)/Kp^2 is linear in (1/Kp^2, tau^2/Kp^2)
+            if len(w) >= 2:
+                A = np.c_[np.ones(len(w)), np.asarray(w) ** 2]
+                c = np.linalg.lstsq(A, 1 / np.abs(G) ** 2, rcond=None)[0]
+                Kp = math.copysign(1 / math.sqrt(c[0]), G1.real * -1) if c[0] > 0 else None
+            if Kp is None or abs(Kp) <= m1:
+                Kp = -3.0 * m1 if G1.real > 0 else 3.0 * m1
+        sign = 1.0 if Kp > 0 else -1.0
+        ph = ph1 if sign > 0 else _unwrapped_phase(-G1)
+        r = abs(Kp) / m1
+        if structure == "fopdt":
+            tau = math.sqrt(max(r * r - 1, 1e-12)) / w1
+            D = max((-ph - math.atan(tau * w1)) / w1, 0.0)
+            return [np.array([Kp, tau, D])]
+        out = []
+        for q in (0.05, 0.3, 1.0):
+            # |G1| fixes tau1 given tau2 = q tau1: (1 + x^2)(1 + q^2 x^2) = r^2, x = w1 tau1
+            qa = q * q
+            x2 = (-(1 + qa) + math.sqrt((1 + qa) ** 2 - 4 * qa * (1 - r * r))) / (2 * qa)
+            x = math.sqrt(max(x2, 1e-12))
+            t1, t2 = x / w1, q * x / w1
+            D = max((-ph - math.atan(x) - math.atan(q * x)) / w1, 0.0)
+            out.append(np.array([Kp, t1, t2, D]))
+        return out
+    # integrating: G1 = Kv e^{-j w D} / (j w (j w tau + 1))
+    sign = 1.0 if (-G1.imag if abs(ph1 + math.pi / 2) < math.pi / 2 else G1.imag) >= 0 else -1.0
+    ph = ph1 if sign > 0 else _unwrapped_phase(-G1)
+    if structure == "ipdt":
+        Kv = sign * m1 * w1
+        D = max((-ph - math.pi / 2) / w1, 0.0)
+        return [np.array([Kv, D])]
+    out = []
+    for frac in (0.1, 0.5):
+        lag = frac * max(-ph - math.pi / 2, 0.0)  # phase given to the lag
+        tau = math.tan(min(lag, 1.5)) / w1
+        Kv = sign * m1 * w1 * math.sqrt(1 + (tau * w1) ** 2)
+        D = max((-ph - math.pi / 2 - math.atan(tau * w1)) / w1, 0.0)
+        out.append(np.array([Kv, tau, D]))
+    return out
+
+
+def fit_frequency(
+    structure: str,
+    w: np.ndarray,
+    G: np.ndarray,
+    stderr: np.ndarray,
+    *,
+    Kp: float | None = None,
+    Kp_stderr: float | None = None,
+    rel_floor: float = 0.01,
+    gain_unit: str = "y/u",
+) -> ModelFit:
+    """Weighted least squares on points of the frequency response (method ``"frequency"``).
+
+    Minimises ``sum |G_model(j w_k) - G_k|^2 / sigma_k^2`` (real and imaginary parts), plus
+    ``((G_model(0) - Kp) / sigma_0)^2`` when a finite DC gain ``Kp`` is given (the area ratio;
+    ignored for the integrating structures).  ``sigma_k = sqrt(stderr_k^2 + (rel_floor |G_k|)^2)``:
+    the period-to-period standard error, floored at ``rel_floor`` of the largest ``|G_k|`` (the
+    fundamental's) so that noise-free points do not get infinite weight: absolute errors, so the
+    points near the crossover count most.  Started from the fundamental (the atv formulas with the exact point), several
+    starts for the SOPDT.
+
+    Parameters
+    ----------
+    structure : ``"fopdt"``, ``"sopdt"``, ``"ipdt"`` or ``"foipdt"``
+    w : array [rad/s]
+    G : complex array
+    stderr : array
+        Standard error of each ``G`` (complex modulus).
+
+    Raises
+    ------
+    FitError
+        Fewer real equations than parameters, or the optimiser fails.
+    """
+    from scipy.optimize import least_squares
+
+    names = _names(structure)
+    w = np.asarray(w, float)
+    G = np.asarray(G, complex)
+    if w.size == 0:
+        raise FitError(f"{structure.upper()} (frequency): no point of the frequency response")
+    se = np.nan_to_num(np.asarray(stderr, float), nan=0.0)
+    sig = np.sqrt(se**2 + (rel_floor * float(np.max(np.abs(G)))) ** 2)
+    sig = np.where(sig > 0, sig, 1e-12)
+    use_kp = structure not in INTEGRATING and Kp is not None and math.isfinite(Kp)
+    n_eq = 2 * w.size + (1 if use_kp else 0)
+    if n_eq < len(names):
+        raise FitError(
+            f"{structure.upper()} (frequency): {n_eq} equations for {len(names)} parameters"
+        )
+    if use_kp:
+        assert Kp is not None
+        s0 = math.hypot(
+            Kp_stderr if Kp_stderr is not None and math.isfinite(Kp_stderr) else 0.0,
+            rel_floor * abs(Kp),
+        )
+        s0 = s0 if s0 > 0 else 1e-12
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        d = (model_freqresp(structure, x, w) - G) / sig
+        r = np.concatenate([d.real, d.imag])
+        if use_kp:
+            r = np.append(r, (x[0] - Kp) / s0)
+        return r
+
+    lo = np.array([-np.inf] + [0.0] * (len(names) - 1))
+    best = None
+    for x0 in _start_points(structure, w, G, Kp if use_kp else None):
+        x0 = np.clip(x0, lo + 1e-12, np.inf)
+        try:
+            res = least_squares(resid, x0, bounds=(lo, np.inf), x_scale=np.abs(x0) + 1e-3,
+                                ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=2000)
+        except (ValueError, np.linalg.LinAlgError) as err:  # pragma: no cover - defensive
+            raise FitError(f"{structure.upper()} (frequency): {err}") from None
+        if best is None or res.cost < best.cost:
+            best = res
+    assert best is not None
+    if not np.all(np.isfinite(best.x)):
+        raise FitError(f"{structure.upper()} (frequency): the optimiser did not converge")
+    ssr = 2 * float(best.cost)
+    dof = n_eq - len(names)
+    sd = _stderr_from_jac(best.jac, ssr, dof) if dof > 0 else np.full(len(names), math.nan)
+    params, sdict = _canonical(structure, best.x, sd)
+    Gm = model_freqresp(structure, best.x, w)
+    quality = {
+        "n_points": int(w.size),
+        "uses_Kp": bool(use_kp),
+        "weighted_rms": math.sqrt(ssr / n_eq),
+        "max_rel_error": float(np.max(np.abs(Gm - G) / np.abs(G))),
+    }
+    return ModelFit(
+        structure, "frequency", params, structure_units(structure, gain_unit), sdict, quality
+    )
+
+
+@dataclass(frozen=True)
+class OutputErrorData:
+    """A relay-test log prepared for output-error fits.
+
+    ``v`` is ``u - u0`` on a uniform grid ``t0 + k Ts`` (the samples of ``u`` themselves when they
+    are uniform, else ``u`` read as a step-hold signal at the grid times); ``y`` holds the
+    observed ``y - y0`` at times ``ty`` inside the fit window, ``idx`` their grid indices when
+    they fall on the grid (else None: the model is interpolated linearly).
+    """
+
+    Ts: float
+    t0: float
+    v: np.ndarray
+    ty: np.ndarray
+    y: np.ndarray
+    idx: np.ndarray | None
+    scale: float  # [y] rms of y about its mean over the fit window (normalisation)
+
+    @property
+    def n(self) -> int:
+        return int(self.y.size)
+
+
+def output_error_data(
+    tu: np.ndarray,
+    u: np.ndarray,
+    ty: np.ndarray,
+    y: np.ndarray,
+    *,
+    u0: float,
+    y0: float,
+    start: float,
+    end: float,
+    fit_from: float | None = None,
+) -> OutputErrorData:
+    """Prepare the samples of ``u`` (step-hold) and ``y`` in ``[start, end]`` for
+    :func:`fit_output_error`; residuals count from ``fit_from`` (default ``start``).  The plant is
+    assumed at rest at ``(u0, y0)`` before ``start``.
+
+    Raises
+    ------
+    FitError
+        Too few samples of ``u`` or ``y`` in the window.
+    """
+    i0, i1 = np.searchsorted(tu, [start, end], side="left")
+    i1 = int(np.searchsorted(tu, end, side="right"))
+    if i1 - i0 < 4:
+        raise FitError("output-error: fewer than 4 samples of u in the fit window")
+    tw = tu[i0:i1]
+    dts = np.diff(tw)
+    Ts = float(np.median(dts))
+    if not Ts > 0:
+        raise FitError("output-error: the samples of u have no positive time step")
+    if np.max(np.abs(dts - Ts)) <= 1e-3 * Ts:
+        t0, v = float(tw[0]), u[i0:i1] - u0
+    else:  # irregular u: read it as a step-hold signal on a uniform grid
+        t0 = float(tw[0])
+        grid = t0 + Ts * np.arange(int(math.floor((tw[-1] - t0) / Ts)) + 1)
+        j = np.clip(np.searchsorted(tu, grid, side="right") - 1, 0, tu.size - 1)
+        v = u[j] - u0
+    lo = start if fit_from is None else max(start, fit_from)
+    k0, k1 = np.searchsorted(ty, [lo, end], side="left")
+    k1 = int(np.searchsorted(ty, min(end, t0 + Ts * (v.size - 1)), side="right"))
+    tyw, yw = ty[k0:k1], y[k0:k1] - y0
+    if tyw.size < 4:
+        raise FitError("output-error: fewer than 4 samples of y in the fit window")
+    pos = (tyw - t0) / Ts
+    idx = np.rint(pos).astype(np.int64)
+    exact = bool(np.all(np.abs(pos - idx) < 1e-6)) and idx.min() >= 0 and idx.max() < v.size
+    scale = float(np.sqrt(np.mean((yw - np.mean(yw)) ** 2)))
+    return OutputErrorData(
+        Ts,
+        t0,
+        np.ascontiguousarray(v, float),
+        tyw,
+        yw,
+        idx if exact else None,
+        scale if scale > 0 else 1.0,
+    )
+
+
+def zoh_filter(plant: Plant, Ts: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """``(b, a, d)``: the plant driven by a zero-order hold at ``Ts`` and sampled at the hold
+    instants, exactly, as ``y = z^{-d} b(z^-1)/a(z^-1) v`` (``scipy.signal.lfilter`` on the input
+    delayed by ``d`` whole samples).  The dead time ``D = d Ts + theta`` is exact: the fractional
+    part is the two-tap split of the held input (``theta`` seconds of ``v[k-d-1]``, then
+    ``v[k-d]``; see :func:`relayid.simulate.discretize`).  ``y[k]`` sees the input held before
+    ``t_k``.
+    """
+    from scipy.signal import ss2tf
+
+    from .simulate import discretize
+
+    Phi, Ga, Gb, C, _Dd, _g, d, frac = discretize(plant, Ts)
+    n = Phi.shape[0]
+    if n == 0:
+        raise FitError("output-error: a static model has no dynamics to simulate")
+    nb, den = ss2tf(Phi, Gb[:, None], C[None, :], np.zeros((1, 1)))
+    b = np.zeros(n + 2)
+    b[: n + 1] += nb[0]
+    if frac:
+        na, _ = ss2tf(Phi, Ga[:, None], C[None, :], np.zeros((1, 1)))
+        b[1 : n + 2] += na[0]
+    return b, np.asarray(den, float), int(d)
+
+
+def structure_filter(
+    structure: str, x: np.ndarray | Sequence[float], Ts: float
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """:func:`zoh_filter` of a model structure in closed form (no matrix exponential).
+
+    With the unit-step response written as a sum of terms ``c f(t)``, ``f`` one of ``1``, ``t``,
+    ``e^{-t/tau}``, ``t e^{-t/tau}``, the ZOH-sampled model with dead time ``D = d Ts + theta`` is
+    ``z^{-d} (1 - z^{-1}) sum_n S(n Ts - theta) z^{-n}`` (the modified z-transform), a sum of
+    first- and second-order rational terms in ``z^{-1}``.  Nearly equal SOPDT time constants
+    (within 1e-5) use the repeated-pole form; a zero time constant drops its term.  Exact to
+    rounding for every parameter value, including a vanishing ``tau2`` (where a matrix
+    exponential becomes stiff and slow).
+    """
+    vals = [float(v) for v in x]
+    D = max(vals[-1], 0.0)
+    d = int(math.floor(D / Ts + 1e-9))
+    th = D - d * Ts
+    if th < 1e-9 * Ts:
+        th = 0.0
+    terms: list[tuple[str, float, float]] = []  # (kind, coefficient, tau)
+    if structure == "fopdt":
+        K, tau = vals[0], max(vals[1], 0.0)
+        terms = [("1", K, 0.0), ("e", -K, tau)]
+    elif structure == "sopdt":
+        K, t1, t2 = vals[0], max(vals[1], 0.0), max(vals[2], 0.0)
+        t1, t2 = max(t1, t2), min(t1, t2)
+        if t1 == 0.0:
+            terms = [("1", K, 0.0)]
+        elif t1 - t2 <= 1e-5 * t1:
+            tau = 0.5 * (t1 + t2)
+            terms = [("1", K, 0.0), ("e", -K, tau), ("te", -K / tau, tau)]
+        else:
+            terms = [("1", K, 0.0), ("e", -K * t1 / (t1 - t2), t1), ("e", K * t2 / (t1 - t2), t2)]
+    elif structure == "ipdt":
+        terms = [("t", vals[0], 0.0)]
+    elif structure == "foipdt":
+        K, tau = vals[0], max(vals[1], 0.0)
+        terms = [("t", K, 0.0), ("1", -K * tau, 0.0), ("e", K * tau, tau)]
+    else:
+        _names(structure)
+    parts: list[tuple[np.ndarray, np.ndarray]] = []
+    for kind, c, tau in terms:
+        if c == 0.0:
+            continue
+        if kind == "1":
+            parts.append((np.array([0.0, c]), np.array([1.0])))
+        elif kind == "t":
+            parts.append((c * np.array([0.0, Ts - th, th]), np.array([1.0, -1.0])))
+        elif tau > 0:
+            a = math.exp(-Ts / tau)
+            q = math.exp(-(Ts - th) / tau)
+            if kind == "e":
+                num = np.convolve([0.0, c * q], [1.0, -1.0])
+                parts.append((num, np.array([1.0, -a])))
+            else:
+                num = np.convolve(c * q * np.array([0.0, Ts - th, th * a]), [1.0, -1.0])
+                parts.append((num, np.array([1.0, -2 * a, a * a])))
+    den = np.array([1.0])
+    for _, dn in parts:
+        den = np.convolve(den, dn)
+    num = np.zeros(den.size + 2)
+    for nm, dn in parts:
+        rest = np.array([1.0])
+        for _, other in parts:
+            if other is not dn:
+                rest = np.convolve(rest, other)
+        term = np.convolve(nm, rest)
+        num[: term.size] += term
+    return np.trim_zeros(num, "b") if np.any(num) else np.zeros(1), den, d
+
+
+def simulate_output(
+    model: Plant | tuple[str, np.ndarray | Sequence[float]], data: OutputErrorData
+) -> np.ndarray:
+    """The model's ``y - y0`` at the observation times of ``data`` (vectorised, exact ZOH).
+
+    ``model`` is a :class:`~relayid.plant.Plant` (discretised by :func:`zoh_filter`) or a pair
+    ``(structure, parameter vector)`` (discretised in closed form by :func:`structure_filter`).
+    """
+    from scipy.signal import lfilter
+
+    if isinstance(model, Plant):
+        b, a, d = zoh_filter(model, data.Ts)
+    else:
+        b, a, d = structure_filter(model[0], model[1], data.Ts)
+    v = data.v
+    if d > 0:
+        v = np.concatenate((np.zeros(min(d, v.size)), v[: max(v.size - d, 0)]))
+    yg = lfilter(b, a, v)
+    if data.idx is not None:
+        out: np.ndarray = yg[data.idx]
+        return out
+    tg = data.t0 + data.Ts * np.arange(yg.size)
+    interp: np.ndarray = np.interp(data.ty, tg, yg)
+    return interp
+
+
+def fit_output_error(
+    structure: str,
+    data: OutputErrorData,
+    start: Mapping[str, float],
+    *,
+    gain_unit: str = "y/u",
+    resolution: float = 0.0,
+    max_nfev: int = 200,
+    fit_offset: bool = False,
+) -> ModelFit:
+    """Output-error fit (method ``"output-error"``): simulate the model on the logged input and
+    fit its output to the logged ``y`` by nonlinear least squares.
+
+    The parameters are the structure's (with ``fit_offset``, also a constant offset of ``y``,
+    ``fit_quality.y_offset``, for when the baseline ``y0`` is only a guess).  Standard errors come from the Jacobian at the
+    optimum, ``s^2 (J^T J)^-1`` with ``s^2`` the residual variance (they assume white residuals:
+    with model error they are optimistic).  ``fit_quality``: ``rms`` [y], ``nrmse`` (rms of the
+    residuals over the rms of ``y`` about its mean), ``fit_percent`` (``100 (1 - nrmse)``),
+    ``n_samples``, ``n_params``, ``aic``, ``bic`` (``N ln(max(SSR/N, resolution^2)) + k p``).
+
+    Raises
+    ------
+    FitError
+        The optimiser fails or the parameters are not finite.
+    """
+    from scipy.optimize import least_squares
+
+    names = _names(structure)
+    npar = len(names)
+    x0 = np.array([float(start[k]) for k in names] + ([0.0] if fit_offset else []))
+    span = data.Ts * data.v.size
+    lo = np.array([-np.inf] + [0.0] * (npar - 1) + ([-np.inf] if fit_offset else []))
+    hi = np.array([np.inf] * (npar - 1) + [span] + ([np.inf] if fit_offset else []))
+    x0 = np.clip(x0, lo, hi)
+    scale = data.scale
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        r = simulate_output((structure, x[:npar]), data) - data.y
+        if fit_offset:
+            r = r + x[npar]
+        out: np.ndarray = r / scale
+        return out
+
+    xs = np.abs(x0) + 1e-3 * float(np.abs(x0[:npar]).max())
+    if fit_offset:
+        xs[npar] = 0.01 * scale
+    try:
+        res = least_squares(resid, x0, bounds=(lo, hi), x_scale=xs, ftol=1e-10, xtol=1e-10,
+                            gtol=1e-10, max_nfev=max_nfev)
+    except (ValueError, np.linalg.LinAlgError) as err:
+        raise FitError(f"{structure.upper()} (output-error): {err}") from None
+    if not np.all(np.isfinite(res.x)):
+        raise FitError(f"{structure.upper()} (output-error): the optimiser did not converge")
+    n, p = data.n, x0.size
+    ssr = float(np.sum(res.fun**2)) * scale**2
+    sd = _stderr_from_jac(res.jac * scale, ssr, n - p)
+    params, sdict = _canonical(structure, res.x[:npar], sd[:npar])
+    var = max(ssr / n, resolution**2, 1e-300)
+    rms = math.sqrt(ssr / n)
+    quality: dict[str, float | int | bool] = {
+        "rms": rms,
+        "nrmse": rms / scale,
+        "fit_percent": 100.0 * (1.0 - rms / scale),
+        "n_samples": n,
+        "n_params": p,
+        "aic": n * math.log(var) + 2 * p,
+        "bic": n * math.log(var) + p * math.log(n),
+        "nfev": int(res.nfev),
+        "converged": bool(res.status > 0),
+    }
+    if fit_offset:
+        quality["y_offset"] = float(res.x[npar])
+        quality["y_offset_stderr"] = float(sd[npar])
+    return ModelFit(
+        structure, "output-error", params, structure_units(structure, gain_unit), sdict, quality
     )

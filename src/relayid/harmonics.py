@@ -1,0 +1,258 @@
+"""Harmonic analysis of a relay test: exact points of the frequency response.
+
+Over the settled whole periods of a relay test the limit cycle is periodic, with fundamental
+``w0 = 2 pi / Pu``.  The Fourier coefficients of ``u`` and ``y`` at ``k w0`` give points of the
+plant's frequency response that owe nothing to the describing-function approximation::
+
+    G(j k w0) = Y_k / U_k,     X_k = (2/P) int_period (x(t) - x0) e^{-j k w0 (t - t_start)} dt
+
+Each signal is integrated on its own timestamps, exactly for what it is:
+
+* ``u`` is a step-hold signal (a controller output holds its value until the next sample): its
+  Fourier integral is a closed-form sum over the held segments -- no quadrature error at all;
+* ``y`` is a measurement, linear between samples: the integral of each linear piece against
+  ``e^{-j w t}`` is closed form too.  Linear interpolation attenuates a harmonic by
+  ``sinc^2(w Ts / 2)``, but the aliased higher harmonics of a relay cycle add back what it takes:
+  for a plant of relative degree one (``y`` kinked at the switches: FOPDT) the two cancel exactly,
+  for a smoother ``y`` the error is at most ``(k w0 Ts)^2 / 12`` -- 0.8 % at the 20 samples per
+  cycle required by default.  No correction is applied.
+
+Every settled period gives its own coefficients (with its own length, so the basis is orthogonal
+over it); the point estimate is the ratio of the summed coefficients at the mean frequency, and
+its standard error is the period-to-period scatter of the per-period ratios over ``sqrt(n)``.
+
+Which harmonics carry information: an ideal relay's square wave has only odd harmonics,
+``|U_k| = 4h/(k pi)``; a biased relay's unequal half periods also excite the even ones
+(``A_n``, n even, of the paper's Eq. 23).  A harmonic is used when its input amplitude is at least
+``min_input_ratio`` of the fundamental's, the period of that harmonic spans at least
+``min_samples_per_cycle`` samples of ``y``, and its relative standard error is below
+``max_rel_stderr``; every skipped harmonic keeps its reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .records import Recording, RelayTest
+
+__all__ = [
+    "HarmonicOptions",
+    "FrequencyPoint",
+    "Harmonics",
+    "fourier_step",
+    "fourier_linear",
+    "harmonics",
+]
+
+
+@dataclass(frozen=True)
+class HarmonicOptions:
+    """Options of the harmonic analysis.
+
+    Parameters
+    ----------
+    max_harmonic : int
+        Highest harmonic ``k`` examined.
+    min_input_ratio : float
+        Skip a harmonic whose input amplitude ``|U_k|`` is below this fraction of ``|U_1|``.
+    min_samples_per_cycle : float
+        Skip a harmonic with fewer samples of ``y`` per cycle (linear interpolation error).
+    max_rel_stderr : float
+        Skip a harmonic whose standard error exceeds this fraction of ``|G|``.
+    """
+
+    max_harmonic: int = 9
+    min_input_ratio: float = 0.05
+    min_samples_per_cycle: float = 20.0
+    max_rel_stderr: float = 0.25
+
+    def __post_init__(self) -> None:
+        if self.max_harmonic < 1:
+            raise ValueError(f"max_harmonic must be >= 1, got {self.max_harmonic}")
+        if not 0 < self.min_input_ratio < 1:
+            raise ValueError(f"min_input_ratio must lie in (0, 1), got {self.min_input_ratio}")
+
+
+@dataclass(frozen=True)
+class FrequencyPoint:
+    """One point of the frequency response: ``G(j w)`` at the harmonic ``k`` of the cycle."""
+
+    k: int
+    w: float  # [rad/s]
+    G: complex
+    stderr: float  # standard error of G (complex modulus), same units as G
+    U: complex  # input coefficient (mean over periods)
+    Y: complex
+
+    @property
+    def mag(self) -> float:
+        return abs(self.G)
+
+    @property
+    def phase_deg(self) -> float:
+        return math.degrees(math.atan2(self.G.imag, self.G.real))
+
+    def to_dict(self) -> dict[str, float | int | None]:
+        def num(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+
+        return {
+            "k": self.k,
+            "w": num(self.w),
+            "re": num(self.G.real),
+            "im": num(self.G.imag),
+            "mag": num(self.mag),
+            "phase_deg": num(self.phase_deg),
+            "stderr": num(self.stderr),
+        }
+
+
+@dataclass(frozen=True)
+class Harmonics:
+    """The result of :func:`harmonics`."""
+
+    w0: float  # [rad/s] fundamental of the settled cycle (mean over periods)
+    n_periods: int
+    points: tuple[FrequencyPoint, ...]  # the harmonics used, increasing k
+    skipped: tuple[tuple[int, str], ...]  # (k, reason)
+    U0: float  # mean of u - u0 over the periods
+    Y0: float  # mean of y - y0 over the periods
+    ts_y: float  # [s] median sample interval of y
+
+    @property
+    def used(self) -> list[int]:
+        return [p.k for p in self.points]
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "w0": self.w0,
+            "n_periods": self.n_periods,
+            "used": self.used,
+            "skipped": [{"k": k, "reason": r} for k, r in self.skipped],
+        }
+
+
+def fourier_step(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarray) -> np.ndarray:
+    """``int_a^b v(t) e^{-j w (t - a)} dt`` of a step-hold signal, exactly.
+
+    ``v[k]`` holds on ``[t[k], t[k+1])``; before the first sample the first value is assumed.
+    ``w`` is an array of angular frequencies [rad/s] (``w = 0`` gives the plain integral).
+    """
+    w = np.atleast_1d(np.asarray(w, dtype=float))
+    if b <= a:
+        return np.zeros(w.shape, complex)
+    i0 = max(int(np.searchsorted(t, a, side="right")) - 1, 0)
+    i1 = int(np.searchsorted(t, b, side="left"))
+    edges = np.concatenate(([a], t[i0 + 1 : i1], [b])) - a
+    vals = v[i0 : i0 + edges.size - 1]
+    lo, hi = edges[:-1], edges[1:]
+    out = np.empty(w.shape, complex)
+    for i, wi in enumerate(w):
+        if wi == 0.0:
+            out[i] = np.sum(vals * (hi - lo))
+        else:
+            # (e^{-jw lo} - e^{-jw hi}) / (jw) = e^{-jw lo} (1 - e^{-jw h}) / (jw)
+            h = hi - lo
+            out[i] = np.sum(vals * np.exp(-1j * wi * lo) * (-np.expm1(-1j * wi * h)) / (1j * wi))
+    return out
+
+
+def fourier_linear(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarray) -> np.ndarray:
+    """``int_a^b v(t) e^{-j w (t - a)} dt`` of a signal linear between samples, exactly.
+
+    The ends are interpolated linearly (outside the samples the end values hold).
+    """
+    w = np.atleast_1d(np.asarray(w, dtype=float))
+    if b <= a:
+        return np.zeros(w.shape, complex)
+    i0, i1 = np.searchsorted(t, [a, b], side="right")
+    tt = np.concatenate(([a], t[i0:i1], [b]))
+    vv = np.concatenate(([np.interp(a, t, v)], v[i0:i1], [np.interp(b, t, v)]))
+    keep = np.diff(tt) > 0
+    t0, h = tt[:-1][keep] - a, np.diff(tt)[keep]
+    y0, y1 = vv[:-1][keep], vv[1:][keep]
+    out = np.empty(w.shape, complex)
+    for i, wi in enumerate(w):
+        if wi == 0.0:
+            out[i] = np.sum(0.5 * (y0 + y1) * h)
+            continue
+        x = 1j * wi * h
+        # int_0^h (y0 + (y1-y0) s/h) e^{-x s/h} ds = h [y0 f1(x) + (y1 - y0) f2(x)]
+        # f1 = (1 - e^{-x})/x,  f2 = (1 - e^{-x})/x^2 - e^{-x}/x  (series for small |x|)
+        small = np.abs(x) < 1e-3
+        em1 = -np.expm1(-x)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(small, 1 - x / 2 + x * x / 6 - x**3 / 24, em1 / x)
+            f2 = np.where(
+                small, 0.5 - x / 3 + x * x / 8 - x**3 / 30, em1 / (x * x) - np.exp(-x) / x
+            )
+        out[i] = np.sum(np.exp(-1j * wi * t0) * h * (y0 * f1 + (y1 - y0) * f2))
+    return out
+
+
+def harmonics(
+    rec: Recording, test: RelayTest, options: HarmonicOptions | None = None
+) -> Harmonics:
+    """Fourier analysis of the settled periods of ``test``: points ``G(j k w0)``.
+
+    Raises
+    ------
+    ValueError
+        The test has no settled period, or ``u`` does not oscillate in them (``U_1 = 0``).
+    """
+    opts = options or HarmonicOptions()
+    periods = test.periods
+    if not periods:
+        raise ValueError("harmonics: the relay test has no settled period")
+    u, y = rec.u, rec.y
+    ks = np.arange(0, opts.max_harmonic + 1)
+    n = len(periods)
+    Uk = np.empty((n, ks.size), complex)
+    Yk = np.empty((n, ks.size), complex)
+    wi = np.empty(n)
+    uv, yv = u.values - test.u0, y.values - test.y0
+    for i, p in enumerate(periods):
+        P = p.length
+        w = 2 * math.pi / P * ks
+        Uk[i] = fourier_step(u.t, uv, p.start, p.end, w) * (2 / P)
+        Yk[i] = fourier_linear(y.t, yv, p.start, p.end, w) * (2 / P)
+        wi[i] = 2 * math.pi / P
+    w0 = float(np.mean(wi))
+    ts_y = float(np.median(np.diff(y.t))) if y.t.size > 1 else math.inf
+    U1 = abs(np.mean(Uk[:, 1]))
+    if not U1 > 0:
+        raise ValueError("harmonics: u does not oscillate over the settled periods (U_1 = 0)")
+    pts: list[FrequencyPoint] = []
+    skipped: list[tuple[int, str]] = []
+    for k in ks[1:]:
+        Um, Ym = np.mean(Uk[:, k]), np.mean(Yk[:, k])
+        ratio = abs(Um) / U1
+        spc = 2 * math.pi / (k * w0 * ts_y) if ts_y > 0 else math.inf
+        if ratio < opts.min_input_ratio:
+            skipped.append((int(k), f"input amplitude {ratio:.3g} of the fundamental's"))
+            continue
+        if spc < opts.min_samples_per_cycle:
+            skipped.append((int(k), f"{spc:.3g} samples of y per cycle"))
+            continue
+        G = complex(Ym / Um)
+        if n >= 2:
+            Gi = Yk[:, k] / Uk[:, k]
+            se = float(np.sqrt(np.var(Gi.real, ddof=1) + np.var(Gi.imag, ddof=1)) / math.sqrt(n))
+        else:
+            se = math.nan
+        if math.isfinite(se) and se > opts.max_rel_stderr * abs(G):
+            skipped.append((int(k), f"relative standard error {se / abs(G):.3g}"))
+            continue
+        pts.append(FrequencyPoint(int(k), float(k * w0), G, se, complex(Um), complex(Ym)))
+    return Harmonics(
+        w0=w0,
+        n_periods=n,
+        points=tuple(pts),
+        skipped=tuple(skipped),
+        U0=float(np.mean(Uk[:, 0]).real / 2),
+        Y0=float(np.mean(Yk[:, 0]).real / 2),
+        ts_y=ts_y,
+    )
