@@ -417,7 +417,7 @@ class _RosDecoder(_Decoder):
             if rep.size and (rep == rep[0]).all():  # one representation (the usual case)
                 rep = np.full(n, rep[0])
         wset = set(wanted)
-        remaining = np.arange(n)
+        remaining = self._decode_vector(buf, starts, lens, rep, wanted, res)
         layouts = 0
         while remaining.size and layouts < _MAX_LAYOUTS:
             s = int(remaining[0])
@@ -469,6 +469,167 @@ class _RosDecoder(_Decoder):
         return res
 
 
+    def _decode_vector(
+        self,
+        buf: np.ndarray,
+        starts: np.ndarray,
+        lens: np.ndarray,
+        rep: np.ndarray,
+        wanted: list[str],
+        res: _Decoded,
+    ) -> np.ndarray:
+        """Decode every message at once with :class:`_VecWalker`, one representation at a time;
+        the indices of the messages left to the layout-by-layout path (those that are cut short,
+        of an unknown representation, or of a type the vector walk does not handle)."""
+        left = []
+        reps = _distinct(rep)
+        for r in reps:
+            sub = np.arange(rep.size) if len(reps) == 1 else np.flatnonzero(rep == r)
+            if self.ros1:
+                little, maxalign = True, 1
+            elif r in (0, 1, 6, 7):
+                little, maxalign = r in (1, 7), 8 if r in (0, 1) else 4
+            else:
+                left.append(sub)
+                continue
+            w = _VecWalker(self.types, buf, starts[sub], lens[sub], self.ros1, little, maxalign)
+            try:
+                got = w.run(self.msgtype, set(wanted))
+            except _Unsupported:
+                left.append(sub)
+                continue
+            good = ~w.bad
+            res.mismatch += int(np.count_nonzero((lens[sub] - w.end > 8) & good))
+            bo = "<" if little else ">"
+            for leaf in wanted:
+                if leaf not in got:
+                    continue
+                prim, off, valid = got[leaf]
+                m = good if valid is None else good & valid
+                at = sub[m]
+                o = off if np.isscalar(off) else off[m]
+                res.values[leaf][at] = _gather(buf, starts[at], o, np.dtype(bo + _PRIMS[prim][0]))
+                res.ok[leaf][at] = True
+            left.append(sub[w.bad])
+        return np.sort(np.concatenate(left)) if left else np.zeros(0, np.int64)
+
+
+class _VecWalker:
+    """The message walk of :class:`_Walker` done for many payloads at once: positions are int64
+    arrays (one per payload, relative to its start; a plain int while no string or sequence has
+    made them differ).  Lengths of strings and sequences are gathered from ``buf``; a payload
+    whose reads run past its end is marked in ``bad`` (the caller decodes those one by one, to
+    report them as the record walk does).  Sequences of structures raise :class:`_Unsupported`
+    (their element counts differ per payload), and so does ``wstring``."""
+
+    def __init__(
+        self,
+        types: Mapping[str, Any],
+        buf: np.ndarray,
+        starts: np.ndarray,
+        lens: np.ndarray,
+        ros1: bool,
+        little: bool,
+        maxalign: int,
+    ) -> None:
+        self.types = types
+        self.buf = buf
+        self.starts = starts
+        self.lens = lens
+        self.origin = 0 if ros1 else 4
+        self.maxalign = 1 if ros1 else maxalign
+        self.ros1 = ros1
+        self.u32 = np.dtype("<u4" if little else ">u4")
+        self.bad = np.zeros(starts.size, dtype=bool)
+        self.end: Any = 0
+        self.leaves: dict[str, tuple[str, Any, np.ndarray | None]] = {}
+        self.wanted: set[str] = set()
+        self.want_idx: dict[str, list[int]] = {}
+
+    def run(self, tname: str, wanted: set[str]) -> dict[str, tuple[str, Any, np.ndarray | None]]:
+        """{leaf: (primitive, offset int or int64 array, valid mask or None)} of ``wanted``."""
+        self.wanted = wanted
+        for w in wanted:
+            for m in re.finditer(r"\[(\d+)\]", w):
+                self.want_idx.setdefault(w[: m.start()], []).append(int(m.group(1)))
+        end = self._walk(tname, "", self.origin)
+        self.bad |= np.asarray(end) > self.lens
+        self.end = end
+        return self.leaves
+
+    def _align(self, pos: Any, size: int) -> Any:
+        a = min(size, self.maxalign)
+        if a <= 1:
+            return pos
+        return self.origin + (pos - self.origin + a - 1) // a * a
+
+    def _length(self, pos: Any) -> tuple[Any, np.ndarray]:
+        p = self._align(pos, 4)
+        p_arr = np.broadcast_to(np.asarray(p, dtype=np.int64), self.starts.shape)
+        fits = p_arr + 4 <= self.lens
+        self.bad |= ~fits
+        n = np.zeros(self.starts.size, dtype=np.int64)
+        at = np.flatnonzero(fits)
+        if at.size:
+            got = _rows(self.buf, self.starts[at] + p_arr[at], 4).view(self.u32).reshape(-1)
+            n[at] = got
+        n[self.bad] = 0  # keeps the positions of bad payloads finite
+        return p + 4, n
+
+    def _fields(self, tname: str) -> list[Any]:
+        try:
+            return list(self.types[tname][1])
+        except KeyError:
+            raise _Unsupported(f"no definition of message type {tname}") from None
+
+    def _walk(self, tname: str, prefix: str, pos: Any) -> Any:
+        fields = self._fields(tname)
+        if not fields and not self.ros1:
+            return pos + 1
+        for fname, (kind, spec) in fields:
+            pos = self._node(int(kind), spec, prefix + fname, pos)
+        return pos
+
+    def _node(self, kind: int, spec: Any, path: str, pos: Any) -> Any:
+        if kind == _BASE:
+            prim = spec[0]
+            if prim == "string":
+                p, n = self._length(pos)
+                return p + n
+            if prim not in _PRIMS:
+                raise _Unsupported(f"primitive type {prim} is not handled in bulk")
+            size = _PRIMS[prim][1]
+            p = self._align(pos, size)
+            if path in self.wanted:
+                self.leaves[path] = (prim, p, None)
+            return p + size
+        if kind == _NAME:
+            return self._walk(spec, path + ".", pos)
+        sub, count = spec
+        skind, sspec = int(sub[0]), sub[1]
+        prim_elems = skind == _BASE and sspec[0] in _PRIMS
+        if kind == _ARRAY:
+            n = int(count)
+            if prim_elems:
+                size = _PRIMS[sspec[0]][1]
+                p = self._align(pos, size) if n else pos
+                for i in self.want_idx.get(path, ()):
+                    if i < n:
+                        self.leaves[f"{path}[{i}]"] = (sspec[0], p + i * size, None)
+                return p + n * size
+            for i in range(n):
+                pos = self._node(skind, sspec, f"{path}[{i}]", pos)
+            return pos
+        if kind == _SEQUENCE and prim_elems:
+            size = _PRIMS[sspec[0]][1]
+            p, cnt = self._length(pos)
+            p = np.where(cnt > 0, self._align(p, size), p)
+            for i in self.want_idx.get(path, ()):
+                self.leaves[f"{path}[{i}]"] = (sspec[0], p + i * size, cnt > i)
+            return p + cnt * size
+        raise _Unsupported("sequences of structures are not decoded in bulk")
+
+
 def _why(err: Exception) -> str:
     return str(err) if isinstance(err, _Unsupported) else "payload shorter than its type"
 
@@ -490,6 +651,15 @@ def _rows(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
         return np.zeros((starts.size, 0), np.uint8)
     win = np.lib.stride_tricks.sliding_window_view(buf, width)
     return win[starts]
+
+
+def _distinct(a: np.ndarray) -> list[Any]:
+    """The distinct values of ``a`` in increasing order (cheap when there is only one)."""
+    if a.size == 0:
+        return []
+    if (a == a[0]).all():
+        return [a[0].item()]
+    return list(np.unique(a).tolist())
 
 
 def _u32_at(buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
@@ -1533,10 +1703,11 @@ def _chunk_bulk(st: _McapState, data: Any, index: dict[int, list[np.ndarray]]) -
     if not all(_walk_gap(st, data, a, b) for a, b in stretches if a < b):
         return False
     rec_cid = np.ascontiguousarray(head[:, 9:11]).view("<u2").reshape(-1)
-    if (rec_cid != cid).any() or any(int(c) not in st.channels for c in np.unique(cid)):
+    chans = _distinct(cid)
+    if (rec_cid != cid).any() or any(c not in st.channels for c in chans):
         return False
     times = np.ascontiguousarray(head[:, 15:23]).view("<u8").reshape(-1).astype(np.int64)
-    for c in np.unique(cid).tolist():
+    for c in chans:
         sel = np.flatnonzero(cid == c)
         ch = st.channels[c]
         ps, pl = off[sel] + 31, ln[sel].astype(np.int64) - 22

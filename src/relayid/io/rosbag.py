@@ -25,15 +25,16 @@ import tempfile
 from collections.abc import Mapping
 from typing import Any
 
-from ..errors import ReaderError
-from ..records import Recording, Warning_
 import numpy as np
 
+from ..errors import ReaderError
+from ..records import Recording, Warning_
 from .mcap import (
     _MAX_GAPS,
     MCAP_MAGIC,
     Scan,
     Stream,
+    _distinct,
     _rows,
     _u32_at,
     build_recording,
@@ -256,10 +257,10 @@ class _Bag1:
             return False
         rec_conn = np.zeros(off.size, dtype=np.int64)
         times = np.zeros(off.size, dtype=np.int64)
-        lengths = np.unique(hlen)
-        if lengths.size > 8:
+        lengths = _distinct(hlen)
+        if len(lengths) > 8:
             return False
-        for h in lengths.tolist():
+        for h in lengths:
             sel = np.flatnonzero(hlen == h)
             if int(off[sel].max()) + 8 + h > n:
                 return False
@@ -288,9 +289,10 @@ class _Bag1:
         stretches.append((int(ends[-1]), n))
         if not all(self.gap(data, a, b) for a, b in stretches if a < b):
             return False
-        if (rec_conn != cid).any() or any(c not in self.conns for c in np.unique(cid).tolist()):
+        conns = _distinct(cid)
+        if (rec_conn != cid).any() or any(c not in self.conns for c in conns):
             return False
-        for c in np.unique(cid).tolist():
+        for c in conns:
             sel = np.flatnonzero(cid == c)
             s = self.conns[c]
             ps, pl = ds[sel], dlen[sel]
