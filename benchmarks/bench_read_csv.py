@@ -8,6 +8,9 @@ contender runs in fresh child processes (pyarrow, pandas -- which pyarrow loads 
 ``pa.array`` -- and relayid's readers are imported before the clock starts); best time and
 smallest peak-RSS increase are shown.
 
+The last column is the ratio of CPU time (user + system, all threads): less sensitive to other
+load on the machine than wall time.
+
 Target (issue 3): at most 1.5x the time of a bare ``pyarrow.csv.read_csv``.  (relayid's time
 includes sniffing the dialect and the SHA-256 of the file for the report's ``source``; it runs
 in a thread while pyarrow parses, and the last column shows what it costs alone.)
@@ -100,6 +103,7 @@ def child(mode: str, path: str) -> None:
         return status_mib("VmRSS")
 
     base = rss_mib()
+    c0 = os.times()
     t0 = time.perf_counter()
     if mode == "sha256":
         rows = len(relayid.io.file_sha256(path))
@@ -118,8 +122,12 @@ def child(mode: str, path: str) -> None:
         rec = relayid.io.read(path, u="OP", y="PV", sp="SP", timezone=tz)
         rows = len(rec.u)
     sec = time.perf_counter() - t0
+    c1 = os.times()
+    cpu = (c1.user - c0.user) + (c1.system - c0.system)  # all threads
     peak = status_mib("VmHWM")
-    print(json.dumps({"seconds": sec, "peak_mib": peak, "base_mib": base, "rows": rows}))
+    print(
+        json.dumps({"seconds": sec, "cpu": cpu, "peak_mib": peak, "base_mib": base, "rows": rows})
+    )
 
 
 def run(mode: str, path: str) -> dict[str, float]:
@@ -153,9 +161,9 @@ def main() -> int:
         print(f"{rows:,} rows per file\n")
         print(
             "| file | MiB | bare time [s] | relayid time [s] | time ratio | bare peak [MiB] "
-            "| relayid peak [MiB] | target | sha256 alone [s] |"
+            "| relayid peak [MiB] | target | sha256 alone [s] | CPU ratio |"
         )
-        print("|---|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for name, extra, pi, target in cases:
             path = os.path.join(tmp, name)
             write(path, rows, extra, pi)
@@ -164,6 +172,7 @@ def main() -> int:
                 for mode in res:
                     res[mode].append(run(mode, path))
             best = {m: min(r["seconds"] for r in rs) for m, rs in res.items()}
+            cpu = {m: min(r["cpu"] for r in rs) for m, rs in res.items()}
             mem = {m: min(r["peak_mib"] - r["base_mib"] for r in rs) for m, rs in res.items()}
             ratio = best["relayid"] / best["bare"]
             verdict = (
@@ -174,7 +183,8 @@ def main() -> int:
             print(
                 f"| {name} | {os.path.getsize(path) / 2**20:.0f} | {best['bare']:.3f} | "
                 f"{best['relayid']:.3f} | {ratio:.2f} | {mem['bare']:.0f} | "
-                f"{mem['relayid']:.0f} | {verdict} | {best['sha256']:.3f} |"
+                f"{mem['relayid']:.0f} | {verdict} | {best['sha256']:.3f} | "
+                f"{cpu['relayid'] / cpu['bare']:.2f} |"
             )
             os.unlink(path)
     finally:

@@ -88,6 +88,7 @@ def child(mode: str, path: str) -> None:
         return status_mib("VmRSS")
 
     base = rss_mib()
+    c0 = os.times()
     t0 = time.perf_counter()
     if mode == "bare":
         rows = pq.read_table(path).num_rows
@@ -95,8 +96,12 @@ def child(mode: str, path: str) -> None:
         rec = relayid.io.read(path, u=U, y=Y)
         rows = len(rec.u) + len(rec.y)
     sec = time.perf_counter() - t0
+    c1 = os.times()
+    cpu = (c1.user - c0.user) + (c1.system - c0.system)  # all threads
     peak = status_mib("VmHWM")
-    print(json.dumps({"seconds": sec, "peak_mib": peak, "base_mib": base, "rows": rows}))
+    print(
+        json.dumps({"seconds": sec, "cpu": cpu, "peak_mib": peak, "base_mib": base, "rows": rows})
+    )
 
 
 def run(mode: str, path: str) -> dict[str, float]:
@@ -141,17 +146,21 @@ def main() -> int:
             for mode in res:
                 res[mode].append(run(mode, path))
         best = {m: min(r["seconds"] for r in rs) for m, rs in res.items()}
+        cpu = {m: min(r["cpu"] for r in rs) for m, rs in res.items()}
         mem = {m: min(r["peak_mib"] - r["base_mib"] for r in rs) for m, rs in res.items()}
         rows = {m: rs[0]["rows"] for m, rs in res.items()}
-        print("| contender | rows returned | best time [s] | peak RSS increase [MiB] |")
-        print("|---|---|---|---|")
+        print(
+            "| contender | rows returned | best time [s] | best CPU time [s] "
+            "| peak RSS increase [MiB] |"
+        )
+        print("|---|---|---|---|---|")
         print(
             f"| pyarrow.parquet.read_table (whole file) | {rows['bare']:,} | "
-            f"{best['bare']:.3f} | {mem['bare']:.0f} |"
+            f"{best['bare']:.3f} | {cpu['bare']:.3f} | {mem['bare']:.0f} |"
         )
         print(
             f"| relayid.io.read (u, y) | {rows['relayid']:,} | {best['relayid']:.3f} | "
-            f"{mem['relayid']:.0f} |"
+            f"{cpu['relayid']:.3f} | {mem['relayid']:.0f} |"
         )
         rt = best["relayid"] / best["bare"]
         rm = mem["relayid"] / mem["bare"]
