@@ -588,3 +588,24 @@ def test_writer_refuses_inconsistent_options(tmp_path):
         export.write_csv(tmp_path / "x.csv", relay(3), EPOCH, bad={"PV": {9: "nan"}})
     with pytest.raises(ValueError, match="needs an epoch"):
         export.write_csv(tmp_path / "x.csv", relay(3), time_style="iso")
+
+
+def test_trailing_delimiters_make_no_signals(tmp_path):
+    p = tmp_path / "trail.csv"
+    p.write_text("t;OP;PV;;\n0;1;2;;\n1;1;3;;\n")
+    rec = rio.read(p)
+    np.testing.assert_array_equal(rec.y.values, [2, 3])
+    assert [s.name for s in rio.list_signals(p)] == ["OP", "PV"]
+
+
+def test_long_layout_with_many_extra_columns(tmp_path):
+    p = tmp_path / "wide_long.csv"
+    rows = ["Tag,Timestamp,Value,Quality,Units,Description,Area,Plant,Server,Source,Extra"]
+    for k in range(4):
+        for tag in ("OP", "PV"):
+            rows.append(f"{tag},2026-03-05T08:00:0{k}Z,{k},Good,%,loop 7,A1,P,pi01,scan,x")
+    p.write_text("\n".join(rows) + "\n")
+    rec = rio.read(p)
+    assert rec.source.details["layout"] == "long"
+    assert rec.y.unit == "%"
+    np.testing.assert_array_equal(rec.y.t, [0, 1, 2, 3])

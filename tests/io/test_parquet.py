@@ -238,3 +238,24 @@ def test_not_parquet_despite_the_magic(tmp_path):
     p.write_bytes(b"PAR1" + b"\x00" * 100 + b"PAR1")
     with pytest.raises(ReaderError, match=r"fake\.parquet: not a readable Parquet file"):
         rio.read(p)
+
+
+def test_dotted_column_names_and_units(tmp_path):
+    t = pa.array(np.arange(5.0))
+    p = tmp_path / "dot.parquet"
+    pq.write_table(pa.table({"time_s": t, "TIC101.OP": t, "TIC101.PV [degC]": t}), p)
+    rec = rio.read(p, u="TIC101.OP", y="TIC101.PV")
+    assert rec.y.unit == "degC"
+    np.testing.assert_array_equal(rec.y.values, np.arange(5.0))
+
+
+def test_integer_tag_ids(tmp_path):
+    p = tmp_path / "ids.parquet"
+    table = pa.table(
+        {"tag": [1, 1, 2, 2, 3], "time": [0.0, 1, 0, 1, 0], "value": [1.0, 2, 3, 4, 5]}
+    )
+    pq.write_table(table, p, row_group_size=2)
+    rec = rio.read(p, u="1", y="2")
+    np.testing.assert_array_equal(rec.u.values, [1, 2])
+    np.testing.assert_array_equal(rec.y.values, [3, 4])
+    assert [s.name for s in rio.list_signals(p)] == ["1", "2", "3"]

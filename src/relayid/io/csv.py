@@ -101,8 +101,9 @@ def dialect(path: str, *, strict: bool = True) -> Dialect:
             if len(_CACHE) > 32:
                 _CACHE.clear()
             _CACHE[key] = d
-    if strict and d.header and len(set(d.names)) != len(d.names):
-        dup = sorted({n for n in d.names if d.names.count(n) > 1})
+    named = [n for n in d.names if n]
+    if strict and d.header and len(set(named)) != len(named):
+        dup = sorted({n for n in named if named.count(n) > 1})
         raise ReaderError(f"{path}: duplicate column names in the header: {', '.join(dup)}")
     return d
 

@@ -355,7 +355,7 @@ def detect_layout(
     is_long = (
         tag is not None
         and value is not None
-        and (tag_column is not None or value_column is not None or len(names) <= 6)
+        and (tag_column is not None or value_column is not None or len(names) <= 12)
     )
     if is_long:
         quality = quality_column or first(_QUALITY_KEYS, [time, tag, value])
@@ -370,7 +370,7 @@ def detect_layout(
             time_unit=_time_unit_from_name(time) if time else None,
         )
     # wide
-    rest = [n for n in names if n != time]
+    rest = [n for n in names if n != time and n.strip()]  # unnamed columns: trailing delimiters
     quality_cols: dict[str, str] = {}  # value column -> its quality column
     plain = set(rest)
     by_base = {split_unit(n)[0]: n for n in rest}

@@ -108,6 +108,8 @@ def _rg_tag_range(pf: Any, rg: int, col_idx: int) -> tuple[Any, Any] | None:
     lo, hi = st.min, st.max
     if isinstance(lo, bytes):
         lo, hi = lo.decode("utf-8", "replace"), hi.decode("utf-8", "replace")
+    if not isinstance(lo, str) or not isinstance(hi, str):
+        return None  # numeric tags: compared as text below, so no pruning by their statistics
     return lo, hi
 
 
