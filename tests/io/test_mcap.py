@@ -286,3 +286,146 @@ def test_read_options_object_is_accepted(tmp_path):
         p, u="/plant/state.sp", y="/plant/state.y", options=ReadOptions(time_source="header")
     )
     assert rec.epoch == EPOCH
+
+
+# -- bulk paths (Message Index records, vector walk) against the plain record walk -------------
+
+
+def _bulk_series() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    s = _series(600)
+    rng = np.random.default_rng(11)
+    te = np.cumsum(rng.uniform(0.001, 0.03, 230))  # an irregular topic that is not read
+    s["/extra"] = (te, rng.normal(size=te.size))
+    return s
+
+
+def _snapshot(p, **kw):
+    rec = read(p, u="/loop/u", y="/plant/state.y", sp="/plant/state.sp", **kw)
+    return rec, {r: (s.t, s.values) for r, s in rec.signals.items()}
+
+
+def _same(a, b):
+    (ra, sa), (rb, sb) = a, b
+    assert ra.epoch == rb.epoch and ra.warnings == rb.warnings
+    assert ra.source.details == rb.source.details
+    for r in sa:
+        for x, y in zip(sa[r], sb[r], strict=True):
+            assert x.dtype == y.dtype
+            np.testing.assert_array_equal(x, y)  # bit-identical
+
+
+BULK_CASES = [(k, {}) for k in WRITERS] + [
+    (k, {"chunk_size": 3000}) for k in WRITERS if k.startswith("ros2")
+]
+
+
+@pytest.mark.parametrize(("kind", "kw"), BULK_CASES)
+def test_bulk_chunk_index_gives_the_plain_walks_values_and_times(tmp_path, monkeypatch, kind, kw):
+    p = WRITERS[kind](tmp_path / "rec.mcap", _bulk_series(), log_delay=0.03125, **kw)
+    taken: list[bool] = []
+    orig = rmcap._chunk_bulk
+
+    def spy(*a):
+        taken.append(orig(*a))
+        return taken[-1]
+
+    monkeypatch.setattr(rmcap, "_chunk_bulk", spy)
+    bulk = _snapshot(p)
+    assert taken and all(taken), "the bulk path was not taken"
+    with monkeypatch.context() as m:
+        m.setattr(rmcap, "BULK", False)
+        plain = _snapshot(p)
+        plain_list = list_signals(p)
+        plain_hdr = (
+            read(p, u="/plant/state.sp", y="/plant/state.y", time_source="header")
+            if kind.startswith("ros2")
+            else None
+        )
+    _same(bulk, plain)
+    assert list_signals(p) == plain_list
+    if plain_hdr is not None:
+        hdr = read(p, u="/plant/state.sp", y="/plant/state.y", time_source="header")
+        for r in ("u", "y"):
+            np.testing.assert_array_equal(hdr.signals[r].t, plain_hdr.signals[r].t)
+            np.testing.assert_array_equal(hdr.signals[r].values, plain_hdr.signals[r].values)
+
+
+@pytest.mark.parametrize("damage", ["drop", "shift"])
+def test_bulk_chunk_index_that_disagrees_falls_back_to_the_record_walk(
+    tmp_path, monkeypatch, damage
+):
+    p = WRITERS["ros2-lz4"](tmp_path / "rec.mcap", _bulk_series(), chunk_size=5000)
+    with monkeypatch.context() as m:
+        m.setattr(rmcap, "BULK", False)
+        plain = _snapshot(p)
+    orig = rmcap._message_indexes
+    results: list[bool] = []
+    orig_bulk = rmcap._chunk_bulk
+
+    def bad_index(buf, pos, end):
+        out, after = orig(buf, pos, end)
+        for parts in out.values():
+            rows = np.concatenate(parts).copy()
+            if damage == "drop":
+                rows = rows[:-1]
+            else:
+                rows[len(rows) // 2, 1] += 3
+            parts[:] = [rows]
+        return out, after
+
+    def bulk(*a):
+        results.append(orig_bulk(*a))
+        return results[-1]
+
+    monkeypatch.setattr(rmcap, "_message_indexes", bad_index)
+    monkeypatch.setattr(rmcap, "_chunk_bulk", bulk)
+    _same(_snapshot(p), plain)
+    assert results and not any(results)
+
+
+def test_vector_walk_matches_the_layout_walk_on_cut_and_odd_payloads():
+    """Payloads cut short, longer than the type, and of another CDR representation are decoded
+    (or refused) the same way by the vector walk and by the layout-by-layout path."""
+    p_types = rmcap._parse_definitions(
+        "t/msg/M",
+        "ros2msg",
+        "string a\nfloat64 x\nint32[] v\nuint8 b\nfloat32 z\n",
+    )
+    dec = rmcap._RosDecoder("t/msg/M", p_types, ros1=False)
+
+    def cdr(a: bytes, x: float, v: list[int], b: int, z: float, big: bool = False) -> bytes:
+        import struct
+
+        e = ">" if big else "<"
+        out = bytearray(b"\x00\x00\x00\x00" if big else b"\x00\x01\x00\x00")
+        body = bytearray()
+        body += struct.pack(e + "I", len(a) + 1) + a + b"\x00"
+        while len(body) % 8:
+            body += b"\x00"
+        body += struct.pack(e + "d", x)
+        body += struct.pack(e + "I", len(v)) + b"".join(struct.pack(e + "i", k) for k in v)
+        body += bytes([b])
+        while len(body) % 4:
+            body += b"\x00"
+        body += struct.pack(e + "f", z)
+        return bytes(out + body)
+
+    good = [cdr(b"x" * (i % 5), i * 0.5, list(range(i % 4)), i % 7, i / 3) for i in range(40)]
+    odd = [
+        good[3][:-2],  # cut short
+        good[5][:9],
+        good[6] + bytes(16),  # longer than the type
+        cdr(b"abc", 2.5, [1, 2], 3, 4.5, big=True),
+        b"\x00",
+    ]
+    payloads = good[:20] + odd + good[20:]
+    wanted = ["x", "v[1]", "b", "z"]
+    got = dec.decode(payloads, wanted)
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(rmcap, "BULK", False)
+        ref = dec.decode(payloads, wanted)
+    assert (got.failed, got.mismatch) == (ref.failed, ref.mismatch) == (3, 1)
+    assert got.ok["x"].sum() == 42 and got.ok["v[1]"].sum() == 22
+    for w in wanted:
+        np.testing.assert_array_equal(got.ok[w], ref.ok[w])
+        np.testing.assert_array_equal(got.values[w], ref.values[w])

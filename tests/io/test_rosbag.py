@@ -223,3 +223,123 @@ def test_sniffers_never_raise(tmp_path):
     assert rb.sniff(p) and rb.sniff(d)
     assert len(rb.read(p, {"u": "/loop/u", "y": "/plant/state.y"}, None).y) == 300
     assert rb.list_signals(d, None)
+
+
+# -- bulk paths (chunk indexes, sqlite group_concat, vector walk) against the plain walk --------
+
+
+def _bulk_series() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(7)
+    s = _series(420)
+    te = np.cumsum(rng.uniform(0.001, 0.05, 150))  # a topic that is not read, irregular
+    s["/extra"] = (te, rng.normal(size=te.size))
+    return s
+
+
+def _snapshot(p, **kw):
+    rec = read(p, u="/loop/u", y="/plant/state.y", sp="/plant/state.sp", **kw)
+    sig = {r: (s.t, s.values) for r, s in rec.signals.items()}
+    return sig, rec.epoch, rec.warnings, rec.source.details
+
+
+def _assert_same(a, b):
+    sa, ea, wa, da = a
+    sb, eb, wb, db = b
+    assert ea == eb and wa == wb and da == db
+    assert sa.keys() == sb.keys()
+    for r in sa:
+        for x, y in zip(sa[r], sb[r], strict=True):
+            assert x.dtype == y.dtype
+            np.testing.assert_array_equal(x, y)  # bit-identical (no tolerance)
+
+
+def _plain(monkeypatch, fn):
+    from relayid.io import mcap
+
+    with monkeypatch.context() as m:
+        m.setattr(mcap, "BULK", False)
+        return fn()
+
+
+BULK_KINDS = ["bag1-none", "bag1-lz4", "bag1-bz2", "bag2-sqlite3", "bag2-mcap"]
+
+
+@pytest.mark.parametrize("kind", BULK_KINDS)
+def test_bulk_paths_give_the_plain_walks_values_and_times(tmp_path, monkeypatch, kind):
+    from relayid.io import mcap
+
+    taken: list[bool] = []
+
+    def spy(fn):
+        def wrapped(*a, **k):
+            r = fn(*a, **k)
+            taken.append(r is None or bool(r))
+            return r
+
+        return wrapped
+
+    monkeypatch.setattr(rb._Bag1, "chunk_bulk", spy(rb._Bag1.chunk_bulk))
+    monkeypatch.setattr(mcap, "_chunk_bulk", spy(mcap._chunk_bulk))
+    monkeypatch.setattr(rb, "_sqlite_bulk", spy(rb._sqlite_bulk))
+    p = WRITERS[kind](tmp_path, _bulk_series(), log_delay=0.0625)
+    for kw in ({}, {"time_source": "header"}):
+        if kw:
+            args = {"u": "/plant/state.sp", "y": "/plant/state.y"}
+            got = read(p, **args, **kw)
+            ref = _plain(monkeypatch, lambda a=args, k=kw: read(p, **a, **k))
+            for r in ("u", "y"):
+                np.testing.assert_array_equal(got.signals[r].t, ref.signals[r].t)
+                np.testing.assert_array_equal(got.signals[r].values, ref.signals[r].values)
+            continue
+        taken.clear()
+        bulk = _snapshot(p)
+        assert taken and all(taken), "the bulk path was not taken"
+        _assert_same(bulk, _plain(monkeypatch, lambda: _snapshot(p)))
+    assert list_signals(p) == _plain(monkeypatch, lambda: list_signals(p))
+
+
+def test_bulk_ros1_index_missing_a_message_falls_back_to_the_record_walk(tmp_path, monkeypatch):
+    p = WRITERS["bag1-lz4"](tmp_path, _bulk_series())
+    ref = _plain(monkeypatch, lambda: _snapshot(p))
+    orig = rb._Bag1.index_data
+    results: list[bool] = []
+
+    def drop_last(self, buf, pos, end):
+        out, after = orig(self, buf, pos, end)
+        return {c: [rows[:-1] for rows in parts] for c, parts in out.items()}, after
+
+    orig_bulk = rb._Bag1.chunk_bulk
+
+    def bulk(self, data, index):
+        results.append(orig_bulk(self, data, index))
+        return results[-1]
+
+    monkeypatch.setattr(rb._Bag1, "index_data", drop_last)
+    monkeypatch.setattr(rb._Bag1, "chunk_bulk", bulk)
+    _assert_same(_snapshot(p), ref)
+    assert results and not any(results)
+
+
+def test_bulk_ros1_index_pointing_off_a_record_falls_back(tmp_path, monkeypatch):
+    p = WRITERS["bag1-none"](tmp_path, _bulk_series())
+    ref = _plain(monkeypatch, lambda: _snapshot(p))
+    orig = rb._Bag1.index_data
+
+    def shift(self, buf, pos, end):
+        out, after = orig(self, buf, pos, end)
+        bad = {}
+        for c, parts in out.items():
+            rows = np.concatenate(parts).copy()
+            rows[len(rows) // 2, 2] += 1
+            bad[c] = [rows]
+        return bad, after
+
+    monkeypatch.setattr(rb._Bag1, "index_data", shift)
+    _assert_same(_snapshot(p), ref)
+
+
+def test_bulk_sqlite_in_many_id_ranges(tmp_path, monkeypatch):
+    p = WRITERS["bag2-sqlite3"](tmp_path, _bulk_series())
+    ref = _plain(monkeypatch, lambda: _snapshot(p))
+    monkeypatch.setattr(rb, "_SQLITE_BATCH", 7)
+    _assert_same(_snapshot(p), ref)

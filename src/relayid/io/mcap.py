@@ -68,6 +68,9 @@ _BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
 _LIST_CAP = 64  # array elements offered by list_signals per array
 _MAX_LAYOUTS = 16  # distinct layouts decoded in bulk before falling back to message by message
 _ENC_NAME = re.compile(r"^(.*)\[(\d+)\]$")
+#: bulk paths on (chunk indexes, sqlite group_concat, vector walk); off, every message is walked
+#: and decoded the plain way -- the tests compare the two
+BULK = True
 
 
 class _Malformed(Exception):
@@ -417,7 +420,10 @@ class _RosDecoder(_Decoder):
             if rep.size and (rep == rep[0]).all():  # one representation (the usual case)
                 rep = np.full(n, rep[0])
         wset = set(wanted)
-        remaining = self._decode_vector(buf, starts, lens, rep, wanted, res)
+        if BULK:
+            remaining = self._decode_vector(buf, starts, lens, rep, wanted, res)
+        else:
+            remaining = np.arange(n)
         layouts = 0
         while remaining.size and layouts < _MAX_LAYOUTS:
             s = int(remaining[0])
@@ -467,7 +473,6 @@ class _RosDecoder(_Decoder):
                 values[w][s] = np.frombuffer(bytes(payloads[s]), dtype=dt, count=1, offset=off)[0]
                 ok[w][s] = True
         return res
-
 
     def _decode_vector(
         self,
@@ -609,15 +614,15 @@ class _VecWalker:
         skind, sspec = int(sub[0]), sub[1]
         prim_elems = skind == _BASE and sspec[0] in _PRIMS
         if kind == _ARRAY:
-            n = int(count)
+            k = int(count)
             if prim_elems:
                 size = _PRIMS[sspec[0]][1]
-                p = self._align(pos, size) if n else pos
+                p = self._align(pos, size) if k else pos
                 for i in self.want_idx.get(path, ()):
-                    if i < n:
+                    if i < k:
                         self.leaves[f"{path}[{i}]"] = (sspec[0], p + i * size, None)
-                return p + n * size
-            for i in range(n):
+                return p + k * size
+            for i in range(k):
                 pos = self._node(skind, sspec, f"{path}[{i}]", pos)
             return pos
         if kind == _SEQUENCE and prim_elems:
@@ -634,7 +639,7 @@ def _why(err: Exception) -> str:
     return str(err) if isinstance(err, _Unsupported) else "payload shorter than its type"
 
 
-def _gather(buf: np.ndarray, starts: np.ndarray, off: int, dtype: np.dtype) -> np.ndarray:
+def _gather(buf: np.ndarray, starts: np.ndarray, off: Any, dtype: np.dtype) -> np.ndarray:
     """Values of ``dtype`` at ``starts + off`` of ``buf`` (uint8), as float64 (uint32 kept)."""
     size = dtype.itemsize
     if starts.size == 0:
@@ -1054,9 +1059,7 @@ class Stream:
     count: int = 0  # messages seen (also when payloads are not kept)
     blocks: list[_Block] = field(default_factory=list)
 
-    def add_block(
-        self, times: np.ndarray, blob: Any, starts: np.ndarray, lens: np.ndarray
-    ) -> None:
+    def add_block(self, times: np.ndarray, blob: Any, starts: np.ndarray, lens: np.ndarray) -> None:
         """Messages found in bulk in ``blob`` (kept only when the stream keeps payloads)."""
         self._flush()
         if self.payloads is not None:
@@ -1683,9 +1686,9 @@ def _chunk_bulk(st: _McapState, data: Any, index: dict[int, list[np.ndarray]]) -
     if int(off_u.max()) + 31 > n:
         return False
     off = off_u.astype(np.int64)
-    cid = np.concatenate(cids)
+    cid_of = np.concatenate(cids)
     order = np.argsort(off, kind="stable")
-    off, cid = off[order], cid[order]
+    off, cid_of = off[order], cid_of[order]
     head = _rows(arr, off, 31)
     ln = np.ascontiguousarray(head[:, 1:9]).view("<u8").reshape(-1)
     if not ((head[:, 0] == _OP_MESSAGE).all() and (ln >= 22).all()):
@@ -1703,12 +1706,12 @@ def _chunk_bulk(st: _McapState, data: Any, index: dict[int, list[np.ndarray]]) -
     if not all(_walk_gap(st, data, a, b) for a, b in stretches if a < b):
         return False
     rec_cid = np.ascontiguousarray(head[:, 9:11]).view("<u2").reshape(-1)
-    chans = _distinct(cid)
-    if (rec_cid != cid).any() or any(c not in st.channels for c in chans):
+    chans = _distinct(cid_of)
+    if (rec_cid != cid_of).any() or any(c not in st.channels for c in chans):
         return False
     times = np.ascontiguousarray(head[:, 15:23]).view("<u8").reshape(-1).astype(np.int64)
     for c in chans:
-        sel = np.flatnonzero(cid == c)
+        sel = np.flatnonzero(cid_of == c)
         ch = st.channels[c]
         ps, pl = off[sel] + 31, ln[sel].astype(np.int64) - 22
         if ch.payloads is None and ch.first is None and st.keep_first:
@@ -1753,7 +1756,7 @@ def _chunk(
             Warning_("corrupt-chunk", f"{path}: a {comp} chunk could not be decompressed ({err})")
         )
         return
-    if index and _chunk_bulk(st, data, index):
+    if index and BULK and _chunk_bulk(st, data, index):
         return
     _footer, trunc = _scan_records(st, data, 0, len(data), top=False, path=path)
     if trunc:

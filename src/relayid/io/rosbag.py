@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import ReaderError
 from ..records import Recording, Warning_
+from . import mcap as _mcap
 from .mcap import (
     _MAX_GAPS,
     MCAP_MAGIC,
@@ -247,9 +248,9 @@ class _Bag1:
         if not offs:
             return False
         off = np.concatenate(offs)
-        cid = np.concatenate(cids)
+        cid_of = np.concatenate(cids)
         order = np.argsort(off, kind="stable")
-        off, cid = off[order], cid[order]
+        off, cid_of = off[order], cid_of[order]
         if int(off[-1]) + 8 > n:
             return False
         hlen = _u32_at(arr, off)
@@ -289,11 +290,11 @@ class _Bag1:
         stretches.append((int(ends[-1]), n))
         if not all(self.gap(data, a, b) for a, b in stretches if a < b):
             return False
-        conns = _distinct(cid)
-        if (rec_conn != cid).any() or any(c not in self.conns for c in conns):
+        conns = _distinct(cid_of)
+        if (rec_conn != cid_of).any() or any(c not in self.conns for c in conns):
             return False
         for c in conns:
-            sel = np.flatnonzero(cid == c)
+            sel = np.flatnonzero(cid_of == c)
             s = self.conns[c]
             ps, pl = ds[sel], dlen[sel]
             if s.payloads is None and s.first is None and self.keep_first:
@@ -334,7 +335,7 @@ class _Bag1:
                 )
             )
             return
-        if index and self.chunk_bulk(data, index):
+        if index and _mcap.BULK and self.chunk_bulk(data, index):
             return
         if self.records(data, 0, len(data), top=False, inside=True):
             self.warnings.append(Warning_("corrupt-chunk", f"{self.path}: a chunk is cut short"))
@@ -607,7 +608,7 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
             for tid, n in con.execute("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"):
                 if tid in streams:
                     streams[tid].count = n
-        if not counts_only and not listing:  # reading signals: the kept topics in bulk
+        if not counts_only and not listing and _mcap.BULK:  # reading: kept topics in bulk
             kept = [tid for tid, s in streams.items() if s.payloads is not None]
             if kept:
                 _sqlite_bulk(con, streams, kept)
@@ -636,6 +637,7 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
                 streams[tid].times = [r[0] for r in rows]
                 streams[tid].payloads = [r[1] for r in rows]
                 streams[tid].first = bytes(rows[0][1]) if rows else None
+                streams[tid].count = len(rows)
     except sqlite3.Error as err:
         raise ReaderError(f"{path}: the SQLite storage is damaged or cut short ({err})") from err
     finally:
