@@ -609,3 +609,33 @@ def test_long_layout_with_many_extra_columns(tmp_path):
     assert rec.source.details["layout"] == "long"
     assert rec.y.unit == "%"
     np.testing.assert_array_equal(rec.y.t, [0, 1, 2, 3])
+
+
+def test_units_row_under_the_header(tmp_path):
+    p = tmp_path / "units.csv"
+    p.write_text("Zeit;OP;PV\nms;%;[degC]\n0;10;20,5\n500;10;20,6\n1000;-10;20,7\n")
+    rec = rio.read(p)
+    assert rec.u.unit == "%" and rec.y.unit == "degC"
+    np.testing.assert_array_equal(rec.y.t, [0.0, 0.5, 1.0])
+    np.testing.assert_array_equal(rec.y.values, [20.5, 20.6, 20.7])
+    assert rec.source.details["units_row"] is True
+    assert rec.warnings[0].code == "signals-picked" and len(rec.warnings) == 1
+
+
+def test_digital_states_in_the_first_row_are_not_a_units_row(tmp_path):
+    p = tmp_path / "states_first.csv"
+    p.write_text("OP,PV\nShutdown,Shutdown\n1,2\n1,3\n")
+    rec = rio.read(p, sample_time=1.0)
+    np.testing.assert_array_equal(rec.y.t, [1.0, 2.0])
+    assert "Shutdown 1" in message(rec, "bad-values-dropped")
+
+
+def test_value_column_turning_text_after_the_first_block_is_still_read(tmp_path):
+    n = 60_000  # > 1 MiB: pyarrow infers the types from the first block only
+    t = np.arange(n) * 1.0
+    s = {"OP": (t, np.ones(n)), "PV": (t, np.sin(t))}
+    p = tmp_path / "late.csv"
+    export.write_csv(p, s, EPOCH, bad={"PV": {n - 5: "Bad Input", n - 3: "Calc Failed"}})
+    rec = rio.read(p)
+    assert len(rec.y) == n - 2
+    assert "Bad Input 1, Calc Failed 1" in message(rec, "bad-values-dropped")

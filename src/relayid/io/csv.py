@@ -16,6 +16,7 @@ Warning codes: ``junk-lines-skipped``, ``bad-values-dropped``, ``bad-timestamps-
 from __future__ import annotations
 
 import csv as _csv
+import dataclasses
 import os
 import re
 from collections.abc import Mapping
@@ -52,6 +53,8 @@ class Dialect:
     header: bool
     names: list[str]
     time_like: dict[str, bool] = field(default_factory=dict)
+    units: list[str] | None = None  # a units row under the header ("s", "%", "degC" ...)
+    data_start: int | None = None  # physical lines before the first data row, with a units row
 
 
 def _decode(head: bytes, complete: bool) -> tuple[str, str]:
@@ -163,11 +166,17 @@ def _dialect(path: str) -> Dialect:
     header_fields = [f.strip() for f in block[0]]
     data = block[1:]
     has_header = not all(_ANY_NUM.match(f.strip()) or not f.strip() for f in header_fields)
+    units: list[str] | None = None
+    data_start: int | None = None
     if not has_header:
         data = block
         names = [str(k + 1) for k in range(ncols)]
     else:
         names = [f.strip() for f in block[0]]
+        if len(data) >= 2 and _is_units_row(data[0]) and not _is_units_row(data[1]):
+            units = [f.strip().strip("[]()").strip() for f in data[0]]
+            data = data[1:]
+            data_start = [i for i in nonblank if i >= hi][1] + 1
 
     decimal = "."
     if delim != ",":
@@ -190,6 +199,20 @@ def _dialect(path: str) -> Dialect:
         header=has_header,
         names=names,
         time_like=time_like,
+        units=units,
+        data_start=data_start,
+    )
+
+
+def _is_units_row(row: list[str]) -> bool:
+    """A row of short texts and no numbers or times: the units under a header."""
+    cells = [f.strip() for f in row if f.strip()]
+    return bool(cells) and all(
+        len(c) <= 16
+        and not _ANY_NUM.match(c)
+        and c.lower() not in hist._STATE_BY_KEY
+        and not any(re.match(rx, c) for _, rx in hist._STYLES)
+        for c in cells
     )
 
 
@@ -224,8 +247,8 @@ def _read_table(
     if strings:
         types = {c: pa.string() for c in cols}
     ro = pacsv.ReadOptions(
-        skip_rows=d.skip_rows,
-        column_names=None if d.header else d.names,
+        skip_rows=d.skip_rows if d.data_start is None else d.data_start,
+        column_names=None if d.header and d.data_start is None else d.names,
         encoding=d.encoding,
     )
     po = pacsv.ParseOptions(delimiter=d.delimiter, invalid_row_handler=on_invalid)
@@ -268,7 +291,7 @@ def _junk_warning(path: str, d: Dialect, invalid: list[str]) -> list[Warning_]:
 
 
 def _layout(path: str, d: Dialect, opts: ReadOptions) -> hist.Layout:
-    return hist.detect_layout(
+    layout = hist.detect_layout(
         path,
         d.names,
         time_column=opts.time_column,
@@ -276,6 +299,18 @@ def _layout(path: str, d: Dialect, opts: ReadOptions) -> hist.Layout:
         value_column=opts.value_column,
         quality_column=opts.quality_column,
         time_like=d.time_like,
+    )
+    if d.units is None:
+        return layout
+    unit_of = {n: u for n, u in zip(d.names, d.units, strict=False) if u}
+    units = dict(layout.units)
+    for name, col in layout.signals.items():
+        units.setdefault(name, unit_of.get(col, ""))
+    time_unit = layout.time_unit
+    if layout.time and layout.time in unit_of and time_unit is None:
+        time_unit = hist._time_unit_from_name(f"t [{unit_of[layout.time]}]")
+    return dataclasses.replace(
+        layout, units={k: v for k, v in units.items() if v}, time_unit=time_unit
     )
 
 
@@ -316,6 +351,7 @@ def _details(d: Dialect, layout: hist.Layout, rows: int) -> dict[str, Any]:
         "decimal": d.decimal,
         "encoding": d.encoding,
         "header_line": d.skip_rows + 1 if d.header else None,
+        "units_row": d.units is not None,
         "time_column": layout.time,
         "rows": rows,
     }
