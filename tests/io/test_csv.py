@@ -639,3 +639,15 @@ def test_value_column_turning_text_after_the_first_block_is_still_read(tmp_path)
     rec = rio.read(p)
     assert len(rec.y) == n - 2
     assert "Bad Input 1, Calc Failed 1" in message(rec, "bad-values-dropped")
+
+
+def test_separate_date_and_time_columns(tmp_path):
+    p = tmp_path / "datetime.csv"
+    p.write_text(
+        "Datum;Uhrzeit;OP;PV\n25.10.2026;02:59:00;1;1\n25.10.2026;02:00:00;1;2\n"
+        "25.10.2026;03:00:00;-1;3\n"
+    )
+    rec = rio.read(p, timezone=AMS)
+    assert rec.source.details["date_column"] == "Datum"
+    assert rec.epoch == dt.datetime(2026, 10, 25, 0, 59, tzinfo=UTC)
+    np.testing.assert_array_equal(rec.y.t, [0.0, 60.0, 3660.0])

@@ -259,3 +259,21 @@ def test_integer_tag_ids(tmp_path):
     np.testing.assert_array_equal(rec.u.values, [1, 2])
     np.testing.assert_array_equal(rec.y.values, [3, 4])
     assert [s.name for s in rio.list_signals(p)] == ["1", "2", "3"]
+
+
+def test_parquet_with_date32_and_time32_columns(tmp_path):
+    p = tmp_path / "dt.parquet"
+    table = pa.table(
+        {
+            "date": pa.array([dt.date(2026, 3, 5)] * 3, pa.date32()),
+            "time": pa.array(
+                [dt.time(8, 0, 0), dt.time(8, 0, 1), dt.time(8, 0, 2, 500000)], pa.time64("us")
+            ),
+            "OP": [1.0, 1.0, -1.0],
+            "PV": [2.0, 3.0, 4.0],
+        }
+    )
+    pq.write_table(table, p)
+    rec = rio.read(p, timezone="UTC")
+    assert rec.epoch == dt.datetime(2026, 3, 5, 8, tzinfo=UTC)
+    np.testing.assert_allclose(rec.y.t, [0.0, 1.0, 2.5])

@@ -185,7 +185,7 @@ def _dialect(path: str) -> Dialect:
         if comma and not dot:
             decimal = ","
     time_like: dict[str, bool] = {}
-    for k, n in enumerate(names):
+    for k, n in enumerate(names[:3]):  # a time column without a telling name comes first
         vals = [row[k].strip() for row in data[:50] if k < len(row) and row[k].strip()]
         time_like[n] = bool(vals) and all(
             any(re.match(rx, v) for _, rx in hist._STYLES[:-1]) for v in vals
@@ -325,9 +325,7 @@ def _times(
                     f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
                 )
             )
-        return hist.parse_times(
-            table.column(layout.time), path=path, name=layout.time, unit=layout.time_unit
-        )
+        return hist.parse_layout_times(table, layout, path=path)
     if not opts.sample_time:
         raise ReaderError(
             f"{path}: no time column (time, timestamp, t, ...); give --sample-time SECONDS "
@@ -355,6 +353,8 @@ def _details(d: Dialect, layout: hist.Layout, rows: int) -> dict[str, Any]:
         "time_column": layout.time,
         "rows": rows,
     }
+    if layout.date:
+        det["date_column"] = layout.date
     if layout.kind == "long":
         det.update(tag_column=layout.tag, value_column=layout.value, quality_column=layout.quality)
     return det

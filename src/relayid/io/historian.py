@@ -166,6 +166,8 @@ _TIME_KEYS = {
     "eventtime",
     "_time",
 }
+_DATE_KEYS = {"date", "datum", "day", "dateutc", "datelocal"}
+_CLOCK_KEYS = {"time", "zeit", "uhrzeit", "timeofday", "clock", "timeutc", "timelocal", "hora"}
 _TAG_KEYS = {
     "tag",
     "tagname",
@@ -262,10 +264,13 @@ class Layout:
     quality: str | None = None
     unit: str | None = None
     time_unit: str | None = None  # unit of a numeric time column from its name ("ms", "s" ...)
+    date: str | None = None  # a separate date column, joined with the time-of-day column
 
     def columns_for(self, names: Iterable[str]) -> list[str]:
         """The columns needed to read the signals ``names`` (wide) or any tag (long)."""
         cols: list[str] = [self.time] if self.time else []
+        if self.date:
+            cols.insert(0, self.date)
         if self.kind == "long":
             cols += [c for c in (self.tag, self.value, self.quality, self.unit) if c]
         else:
@@ -344,14 +349,22 @@ def detect_layout(
         return None
 
     time = time_column
+    date = None
+    if time is None:  # separate date and time-of-day columns (data loggers, WinCC, Excel)
+        date = first(_DATE_KEYS)
+        clock = first(_CLOCK_KEYS, [date])
+        if date is not None and clock is not None:
+            time = clock
+        else:
+            date = None
     if time is None:
         time = first(_TIME_KEYS)
     if time is None and time_like:
         time = next((n for n in names if time_like.get(n)), None)
     if time is None:
         time = next((n for n in names if re.search(r"time|date|stamp", keys[n])), None)
-    tag = tag_column or first(_TAG_KEYS, [time])
-    value = value_column or first(_VALUE_KEYS, [time, tag])
+    tag = tag_column or first(_TAG_KEYS, [time, date])
+    value = value_column or first(_VALUE_KEYS, [time, tag, date])
     is_long = (
         tag is not None
         and value is not None
@@ -367,10 +380,11 @@ def detect_layout(
             value=value,
             quality=quality,
             unit=unit,
-            time_unit=_time_unit_from_name(time) if time else None,
+            time_unit=_time_unit_from_name(time) if time and not date else None,
+            date=date,
         )
     # wide
-    rest = [n for n in names if n != time and n.strip()]  # unnamed columns: trailing delimiters
+    rest = [n for n in names if n not in (time, date) and n.strip()]  # unnamed: trailing delimiters
     quality_cols: dict[str, str] = {}  # value column -> its quality column
     plain = set(rest)
     by_base = {split_unit(n)[0]: n for n in rest}
@@ -404,7 +418,8 @@ def detect_layout(
         signals=signals,
         units=units,
         quality_of=quality_of,
-        time_unit=_time_unit_from_name(time) if time else None,
+        time_unit=_time_unit_from_name(time) if time and not date else None,
+        date=date,
     )
 
 
@@ -943,6 +958,27 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
         f"{path}: cannot read the times in column {name!r} (e.g. {sample[0]!r}); "
         "expected ISO 8601, a historian style like '05-Mar-2026 08:00:00.000', epoch or seconds"
     )
+
+
+def parse_layout_times(table: Any, layout: Layout, *, path: str) -> Times:
+    """The times of a table by its layout: one time column, or a date and a time-of-day column
+    joined (``05.03.2026`` + ``08:00:00``)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    assert layout.time is not None
+    if layout.date is None:
+        return parse_times(
+            table.column(layout.time), path=path, name=layout.time, unit=layout.time_unit
+        )
+    parts = []
+    for col in (layout.date, layout.time):
+        arr = table.column(col)
+        if pa.types.is_dictionary(arr.type):
+            arr = arr.cast(arr.type.value_type)
+        parts.append(pc.utf8_trim_whitespace(pc.cast(arr, pa.string())))
+    joined = pc.binary_join_element_wise(parts[0], parts[1], " ")
+    return parse_times(joined, path=path, name=f"{layout.date} + {layout.time}")
 
 
 def _bad_examples(strings: Any, valid: np.ndarray, k: int = 3) -> list[str]:

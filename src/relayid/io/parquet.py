@@ -180,9 +180,7 @@ def _times(
                     f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
                 )
             )
-        return hist.parse_times(
-            table.column(layout.time), path=path, name=layout.time, unit=layout.time_unit
-        )
+        return hist.parse_layout_times(table, layout, path=path)
     if not opts.sample_time:
         raise ReaderError(f"{path}: no time column; give --sample-time SECONDS or --time-column")
     if opts.sample_time <= 0:
@@ -220,6 +218,8 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         "row_groups": pf.metadata.num_row_groups,
         "rows_in_file": pf.metadata.num_rows,
     }
+    if layout.date:
+        details["date_column"] = layout.date
     raws: list[hist.RawSignal] = []
     if layout.kind == "wide":
         aliases = {col: name for name, col in layout.signals.items()}
