@@ -138,22 +138,37 @@ def test_unknown_time_text_raises():
     zone=st.sampled_from(
         ["Europe/Amsterdam", "America/New_York", "Australia/Sydney", "Australia/Lord_Howe"]
     ),
-    step_min=st.sampled_from([1, 7, 10, 30]),
+    step_min=st.sampled_from([1, 7, 10, 29]),  # < the repeated span: the order resolves it
     offset_min=st.integers(0, 59),
 )
 def test_localize_inverts_zoneinfo_across_both_dst_changes(year, zone, step_min, offset_min):
     z = ZoneInfo(zone)
-    for month in (3, 4, 10, 11):
-        start = dt.datetime(year, month, 1, tzinfo=UTC) + dt.timedelta(minutes=offset_min)
-        utc = [
-            start + dt.timedelta(minutes=step_min * k) for k in range(0, 60 * 24 * 8 // step_min)
-        ]
-        # a week around the first Sunday(s) of the month holds the change in these zones
+
+    def off(t: dt.datetime) -> dt.timedelta | None:
+        return t.astimezone(z).utcoffset()
+
+    # the changes of that year, found by zoneinfo alone (daily scan, then hourly)
+    day = dt.datetime(year, 1, 1, tzinfo=UTC)
+    changes = []
+    for k in range(366):
+        a, b = day + dt.timedelta(days=k), day + dt.timedelta(days=k + 1)
+        if off(a) != off(b):
+            changes.append(
+                next(
+                    a + dt.timedelta(hours=h)
+                    for h in range(25)
+                    if off(a + dt.timedelta(hours=h)) != off(a)
+                )
+            )
+    assert len(changes) == 2
+    for change in changes:
+        start = change - dt.timedelta(hours=3, minutes=offset_min)
+        utc = [start + dt.timedelta(minutes=step_min * k) for k in range(6 * 60 // step_min)]
         wall = np.array([ns_of(t.astimezone(z).replace(tzinfo=None)) for t in utc])
         got, notes = hist.localize(wall, zone, path="f", name="x")
         want = np.array([ns_of(t.replace(tzinfo=None)) for t in utc])
         assert got.tolist() == want.tolist()
-        assert not [n for n in notes if n.code == "ambiguous-local-times"] or step_min > 30
+        assert not [n for n in notes if n.code == "ambiguous-local-times"]
 
 
 def test_localize_without_changes_and_with_an_unknown_zone():
