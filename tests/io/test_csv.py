@@ -651,3 +651,10 @@ def test_separate_date_and_time_columns(tmp_path):
     assert rec.source.details["date_column"] == "Datum"
     assert rec.epoch == dt.datetime(2026, 10, 25, 0, 59, tzinfo=UTC)
     np.testing.assert_array_equal(rec.y.t, [0.0, 60.0, 3660.0])
+
+
+def test_header_without_data_rows(tmp_path):
+    p = tmp_path / "h.csv"
+    p.write_text("t,OP,PV\n")
+    with pytest.raises(ReaderError, match=r"h\.csv: no data rows \(a header only\)"):
+        rio.read(p)

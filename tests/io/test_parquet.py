@@ -277,3 +277,12 @@ def test_parquet_with_date32_and_time32_columns(tmp_path):
     rec = rio.read(p, timezone="UTC")
     assert rec.epoch == dt.datetime(2026, 3, 5, 8, tzinfo=UTC)
     np.testing.assert_allclose(rec.y.t, [0.0, 1.0, 2.5])
+
+
+def test_parquet_without_rows(tmp_path):
+    p = tmp_path / "empty.parquet"
+    f64 = pa.array([], pa.float64())
+    pq.write_table(pa.table({"time_s": f64, "OP": f64, "PV": f64}), p)
+    with pytest.raises(ReaderError, match=r"empty\.parquet: the Parquet file has no rows"):
+        rio.read(p)
+    assert rio.list_signals(p) == []

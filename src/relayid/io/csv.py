@@ -270,6 +270,8 @@ def _read_table(
     except (OSError, pa.ArrowException, UnicodeError) as err:
         msg = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise ReaderError(f"{path}: not a readable CSV file ({msg})") from err
+    if table.num_rows == 0:
+        raise ReaderError(f"{path}: no data rows (a header only)")
     return _Table(table, invalid)
 
 

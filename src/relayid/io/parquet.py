@@ -209,6 +209,8 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     import pyarrow as pa
 
     pf = _open(path)
+    if pf.metadata.num_rows == 0:
+        raise ReaderError(f"{path}: the Parquet file has no rows")
     digest = hist.BackgroundHash(path)
     layout = _layout(path, pf, opts)
     warnings: list[Warning_] = []
@@ -307,6 +309,8 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
     import pyarrow as pa
 
     pf = _open(path)
+    if pf.metadata.num_rows == 0:
+        return []
     layout = _layout(path, pf, opts)
     items = []
     if layout.kind == "wide":
@@ -318,7 +322,7 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
             items.append(
                 (
                     name,
-                    str(pf.schema_arrow.field(col).type),
+                    "column",
                     times,
                     table.column(col),
                     table.column(q) if q else None,
