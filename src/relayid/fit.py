@@ -386,10 +386,13 @@ def output_error_data(
     start: float,
     end: float,
     fit_from: float | None = None,
+    max_samples: int = 6000,
 ) -> OutputErrorData:
     """Prepare the samples of ``u`` (step-hold) and ``y`` in ``[start, end]`` for
     :func:`fit_output_error`; residuals count from ``fit_from`` (default ``start``).  The plant is
-    assumed at rest at ``(u0, y0)`` before ``start``.
+    assumed at rest at ``(u0, y0)`` before ``start``.  The model is simulated on every sample of
+    ``u``; of the samples of ``y``, every m-th is kept so that at most ``max_samples`` residuals
+    remain (the cost of the least-squares steps grows with them, their information hardly).
 
     Raises
     ------
@@ -415,7 +418,8 @@ def output_error_data(
     lo = start if fit_from is None else max(start, fit_from)
     k0, k1 = np.searchsorted(ty, [lo, end], side="left")
     k1 = int(np.searchsorted(ty, min(end, t0 + Ts * (v.size - 1)), side="right"))
-    tyw, yw = ty[k0:k1], y[k0:k1] - y0
+    step = max(1, int(math.ceil((k1 - k0) / max_samples)))
+    tyw, yw = ty[k0:k1:step], y[k0:k1:step] - y0
     if tyw.size < 4:
         raise FitError("output-error: fewer than 4 samples of y in the fit window")
     pos = (tyw - t0) / Ts

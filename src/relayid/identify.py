@@ -2,19 +2,57 @@
 ultimate point, frequency-domain and output-error model fits, model choice, replay, tuning.
 
 :func:`identify` is called by :mod:`relayid.analyze` for every relay test; it returns the
-report fields it adds (``frequency_response``, ``ultimate``, ``recommended``, ``replay``,
-``tuning``), further ``models[]`` entries and warnings.
+report fields it adds (``harmonics``, ``frequency_response``, ``ultimate``, ``recommended``,
+``replay``, ``tuning``), further ``models[]`` entries and warnings.
+
+Steps:
+
+1. **Harmonics** (:mod:`relayid.harmonics`): exact points ``G(j k w0)`` from the Fourier
+   coefficients of ``u`` and ``y`` over the settled periods, with period-to-period standard
+   errors.
+2. **Frequency fits** (method ``"frequency"``): FOPDT and SOPDT by weighted least squares on those
+   points plus ``G(0) = Kp`` (the area ratio, weighted by its own period-to-period standard
+   error; left out when the relay has no net area); IPDT and FOIPDT on the points alone.
+3. **Output-error fits** (method ``"output-error"``), started from the frequency fits: each model
+   simulated on the logged ``u`` (exact ZOH, fractional dead time) and fitted to the logged ``y``
+   over the whole test, from the steady baseline before it (start-up transient included) to its
+   end.
+4. **Model choice**: the lowest BIC of the output-error fits, ``N ln(max(SSR/N, (1e-3 a)^2)) +
+   p ln N`` -- the residual variance is floored at a thousandth of the oscillation amplitude
+   ``a``, so that noise-free fits exact to rounding do not win on rounding -- except that a model
+   whose extra lag is below 2 % of the main one (``tau2 < 0.02 tau1``; FOIPDT ``tau < 0.02 D``)
+   gives way to the simpler model (the paper's Example 3 argument).  An integrating model that
+   wins is flagged (warning ``integrating-process``: a level loop?).  The paper's structure
+   check, the atv FOPDT's calculated dead time against the observed one, is reported alongside.
+5. **Ultimate point**: the phase crossover of the recommended model, corrected by the complex
+   ratio measured/model at the harmonic nearest to it (the fundamental, a few per cent from
+   ``wu``), found by root finding: where the model is exact the correction is 1, where it is
+   approximate (a fourth-order lag fitted by a SOPDT) the measured point next to ``wu`` pins it.
+   (Interpolating the ratio towards the second harmonic would import the model's error there.)
+   Without a usable model: interpolation between the two harmonics that bracket -180 degrees.
+6. **Replay**: the relay test re-simulated on the recommended model (same relay, scan time,
+   baseline) with :func:`relayid.simulate.simulate`; its period, amplitude and duty ratio (the
+   fraction of the period with ``u`` high) against the measured ones.
+7. **Tuning** (:mod:`relayid.tuning`) on the recommended model and on ``(Ku, 2 pi/wu)`` of the
+   exact ultimate point.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
+from . import fit as _fit
+from .errors import FitError
+from .harmonics import Harmonics, HarmonicOptions, harmonics
+from .plant import Plant
 from .records import Estimate, ModelFit, Recording, RelayTest, Warning_
 
-__all__ = ["Identification", "identify"]
+__all__ = ["Identification", "IdentifyOptions", "identify", "ultimate_point", "replay"]
 
 
 @dataclass(frozen=True)
@@ -24,8 +62,429 @@ class Identification:
     warnings: tuple[Warning_, ...] = ()
 
 
+@dataclass(frozen=True)
+class IdentifyOptions:
+    """Options of :func:`identify`.
+
+    Parameters
+    ----------
+    harmonics : HarmonicOptions
+    structures : tuple of str
+        Structures fitted (``fopdt``, ``sopdt``, ``ipdt``, ``foipdt``).
+    resolution : float
+        Floor of the residual standard deviation in the information criterion, as a fraction of
+        the oscillation amplitude ``a``.
+    min_extra_lag : float
+        A second lag below this fraction of the first does not count (parsimony).
+    replay : bool
+        Re-simulate the test on the recommended model.
+    tuning : bool
+    """
+
+    harmonics: HarmonicOptions = field(default_factory=HarmonicOptions)
+    structures: tuple[str, ...] = ("fopdt", "sopdt", "ipdt", "foipdt")
+    resolution: float = 1e-3
+    min_extra_lag: float = 0.02
+    replay: bool = True
+    tuning: bool = True
+
+
+def _num(x: float | None) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _kp_with_stderr(rec: Recording, test: RelayTest) -> tuple[float, float]:
+    """Area-ratio ``Kp`` (Eq. 20) and its period-to-period standard error; NaN without a net
+    input area (an ideal relay)."""
+    from .estimate import period_values
+
+    pv = period_values(rec, test)
+    ok = np.isfinite(pv.int_u) & np.isfinite(pv.int_y)
+    iu, iy = pv.int_u[ok], pv.int_y[ok]
+    if iu.size == 0:
+        return math.nan, math.nan
+    su = float(np.sum(iu))
+    # no net area: the mean of u - u0 below 0.5 % of h
+    if abs(su) <= 5e-3 * test.h * float(np.sum(pv.length[ok])):
+        return math.nan, math.nan
+    kp = float(np.sum(iy)) / su
+    n = iu.size
+    if n < 2:
+        return kp, math.nan
+    se = math.sqrt(float(np.sum((iy - kp * iu) ** 2)) / (n * (n - 1))) / abs(su / n)
+    return kp, se
+
+
 def identify(
-    rec: Recording, test: RelayTest, estimates: Mapping[str, Estimate]
+    rec: Recording,
+    test: RelayTest,
+    estimates: Mapping[str, Estimate],
+    options: IdentifyOptions | None = None,
 ) -> Identification:
-    """Everything the log tells beyond the paper's two Nyquist points (not written yet)."""
-    return Identification()
+    """Everything the log tells beyond the paper's two Nyquist points (see the module doc)."""
+    opts = options or IdentifyOptions()
+    warnings: list[Warning_] = []
+    fields: dict[str, Any] = {}
+    models: list[ModelFit] = []
+    gain_unit = estimates["Kp"].unit if "Kp" in estimates else "y/u"
+    a = estimates["a"].value if "a" in estimates else math.nan
+
+    # 1. harmonics ---------------------------------------------------------------------------
+    H: Harmonics | None
+    try:
+        H = harmonics(rec, test, opts.harmonics)
+    except ValueError as err:
+        H = None
+        warnings.append(Warning_("harmonics-failed", str(err)))
+    if H is not None:
+        fields["harmonics"] = {
+            "w0_rad_s": H.w0,
+            "n_periods": H.n_periods,
+            "used": H.used,
+            "skipped": [{"k": k, "reason": r} for k, r in H.skipped],
+            "method": "Fourier coefficients of u (step-hold, exact) and y (linear between "
+            "samples) over each settled period; G = Y_k/U_k, stderr from the period-to-period "
+            "scatter",
+        }
+        fields["frequency_response"] = [p.to_dict() for p in H.points]
+
+    # 2. frequency fits ----------------------------------------------------------------------
+    kp, kp_se = _kp_with_stderr(rec, test)
+    freq: dict[str, ModelFit] = {}
+    if H is not None and H.points:
+        w = np.array([p.w for p in H.points])
+        G = np.array([p.G for p in H.points])
+        se = np.array([p.stderr for p in H.points])
+        use_kp = math.isfinite(kp) and abs(kp) > abs(G[0]) and not kp_se > 0.5 * abs(kp)
+        for st in opts.structures:
+            try:
+                m = _fit.fit_frequency(
+                    st,
+                    w,
+                    G,
+                    se,
+                    Kp=kp if use_kp else None,
+                    Kp_stderr=kp_se if use_kp else None,
+                    gain_unit=gain_unit,
+                )
+            except FitError as err:
+                warnings.append(Warning_("fit-failed", str(err)))
+                continue
+            freq[st] = m
+            if st not in _fit.INTEGRATING:
+                models.append(m)
+
+    # 3. output-error fits -------------------------------------------------------------------
+    oe: dict[str, ModelFit] = {}
+    if freq:
+        steady = test.baseline_span is not None and "pre-test" in test.baseline_source
+        start = test.baseline_span[0] if steady and test.baseline_span else float(rec.u.t[0])
+        fit_from = start if steady else test.periods[0].start
+        try:
+            data = _fit.output_error_data(
+                rec.u.t,
+                rec.u.values,
+                rec.y.t,
+                rec.y.values,
+                u0=test.u0,
+                y0=test.y0,
+                start=start,
+                end=test.end,
+                fit_from=fit_from,
+            )
+        except FitError as err:
+            data = None
+            warnings.append(Warning_("fit-failed", str(err)))
+        res = opts.resolution * a if math.isfinite(a) else 0.0
+        for st, fm in freq.items() if data is not None else ():
+            assert data is not None
+            try:
+                m = _fit.fit_output_error(
+                    st,
+                    data,
+                    fm.params,
+                    gain_unit=gain_unit,
+                    resolution=res,
+                    fit_offset=not steady,
+                    max_nfev=60 if st in _fit.INTEGRATING else 200,
+                )
+            except FitError as err:
+                warnings.append(Warning_("fit-failed", str(err)))
+                continue
+            oe[st] = m
+            if st not in _fit.INTEGRATING:
+                models.append(m)
+
+    # 4. model choice --------------------------------------------------------------------------
+    rec_fit, reason = _recommend(oe, freq, opts)
+    atv_check = _paper_check(estimates)
+    if rec_fit is not None:
+        fields["recommended"] = {
+            "structure": rec_fit.structure,
+            "method": rec_fit.method,
+            "params": {k: _num(v) for k, v in rec_fit.params.items()},
+            "units": dict(rec_fit.units),
+            "reason": reason,
+            "criterion": "BIC",
+            "scores": {
+                k: _num(float(m.fit_quality["bic"]))
+                for k, m in oe.items()
+                if m.fit_quality is not None
+            },
+            "paper_check": atv_check,
+        }
+        if rec_fit.structure in _fit.INTEGRATING:
+            models.append(rec_fit)
+            warnings.append(
+                Warning_(
+                    "integrating-process",
+                    f"an integrating model ({rec_fit.structure}) fits the test better than the "
+                    "self-regulating ones: a level loop?",
+                )
+            )
+    plant = _fit.model_plant(rec_fit.structure, rec_fit.params) if rec_fit else None
+
+    # 5. ultimate point -------------------------------------------------------------------------
+    ult = ultimate_point(H, plant, rec_fit)
+    if ult is not None:
+        fields["ultimate"] = ult
+    else:
+        warnings.append(
+            Warning_("ultimate-undefined", "no phase crossover of -180 degrees was found")
+        )
+
+    # 6. replay ------------------------------------------------------------------------------------
+    if opts.replay and plant is not None:
+        try:
+            fields["replay"] = replay(rec, test, estimates, plant)
+        except (ValueError, FitError) as err:
+            warnings.append(Warning_("replay-failed", f"replay of the relay test failed: {err}"))
+        else:
+            worst = max(
+                abs(v)
+                for k, v in fields["replay"]["rel_error"].items()
+                if v is not None and k in ("period", "amplitude")
+            ) if any(v is not None for v in fields["replay"]["rel_error"].values()) else 0.0
+            if worst > 0.05:
+                warnings.append(
+                    Warning_(
+                        "replay-mismatch",
+                        f"the recommended model replays the relay test with a period or "
+                        f"amplitude off by {100 * worst:.3g} %",
+                    )
+                )
+
+    # 7. tuning ----------------------------------------------------------------------------------
+    if opts.tuning and plant is not None and rec_fit is not None:
+        from .tuning import tuning_table
+
+        Ku = ult["Ku"] if ult and ult["Ku"] is not None else None
+        Pu = 2 * math.pi / ult["wu"] if ult and ult["wu"] else None
+        try:
+            rows = tuning_table(plant, rec_fit.structure, rec_fit.params, Ku=Ku, Pu=Pu)
+        except ValueError as err:
+            warnings.append(Warning_("tuning-failed", str(err)))
+        else:
+            fields["tuning"] = {
+                "model": {"structure": rec_fit.structure, "method": rec_fit.method},
+                "form": "Kc (1 + 1/(Ti s) + Td s/(1 + Td s/N)), parallel, N = 10",
+                "derivative_filter_N": 10.0,
+                "settings": rows,
+            }
+    return Identification(fields, tuple(models), tuple(warnings))
+
+
+def _recommend(
+    oe: Mapping[str, ModelFit], freq: Mapping[str, ModelFit], opts: IdentifyOptions
+) -> tuple[ModelFit | None, str]:
+    if not oe:
+        for st in ("fopdt", "sopdt"):
+            if st in freq:
+                return freq[st], "no output-error fit succeeded: the frequency-domain fit"
+        return None, ""
+
+    def bic(m: ModelFit) -> float:
+        q = m.fit_quality or {}
+        return float(q.get("bic", math.inf))
+
+    order = sorted(oe, key=lambda k: bic(oe[k]))
+    best = order[0]
+    scores = ", ".join(f"{k} {bic(oe[k]):.6g}" for k in order)
+    reason = f"lowest BIC of the output-error fits ({scores})"
+    p = oe[best].params
+    simpler = {"sopdt": "fopdt", "foipdt": "ipdt"}.get(best)
+    if simpler in oe:
+        if best == "sopdt" and p["tau2"] < opts.min_extra_lag * p["tau1"]:
+            reason += (
+                f"; tau2 = {p['tau2']:.3g} s is below {100 * opts.min_extra_lag:g} % of "
+                f"tau1 = {p['tau1']:.4g} s: effectively first order, the FOPDT"
+            )
+            best = simpler
+        elif best == "foipdt" and p["tau"] < opts.min_extra_lag * max(p["D"], 1e-300):
+            reason += f"; the lag {p['tau']:.3g} s is negligible: the IPDT"
+            best = simpler
+    return oe[best], reason
+
+
+def _paper_check(estimates: Mapping[str, Estimate]) -> dict[str, Any]:
+    """The atv FOPDT's calculated dead time (Eq. 30) against the observed one."""
+    out: dict[str, Any] = {"method": "atv FOPDT dead time (Eq. 30) against the observed one"}
+    try:
+        d_obs = estimates["D_observed"].value if "D_observed" in estimates else None
+        m = _fit.fopdt_atv(
+            estimates["Kp"].value, estimates["Ku"].value, estimates["wu"].value, D_observed=d_obs
+        )
+    except (FitError, KeyError) as err:
+        out["error"] = str(err)
+        return out
+    dc = float(m.params["D"])
+    out["D_calculated_s"] = _num(dc)
+    out["D_observed_s"] = _num(d_obs)
+    if d_obs is not None and math.isfinite(d_obs) and d_obs > 0:
+        out["ratio"] = _num(dc / d_obs)
+        out["consistent"] = bool(abs(dc / d_obs - 1) <= 0.2)
+    return out
+
+
+def ultimate_point(
+    H: Harmonics | None, plant: Plant | None, model: ModelFit | None = None
+) -> dict[str, Any] | None:
+    """``{Ku, wu, method}``: the phase crossover of the identified response (see the module doc).
+
+    Returns None when neither the model nor the harmonics cross -180 degrees.
+    """
+    from scipy.optimize import brentq
+
+    pts = list(H.points) if H is not None else []
+    if plant is not None:
+        try:
+            Ku_m, wu_m = plant.ultimate()
+        except ValueError:
+            wu_m = math.nan
+        if math.isfinite(wu_m):
+            if pts:
+                # the harmonic nearest to the model's crossover (in log w): the fundamental
+                near = min(pts, key=lambda p: abs(math.log(p.w / wu_m)))
+                r = near.G / complex(plant.freqresp(near.w))
+                dph = math.atan2(r.imag, r.real)
+
+                def f(x: float) -> float:
+                    return float(plant.phase(x)) + dph + math.pi
+
+                lo, hi = wu_m / 1.5, wu_m * 1.5
+                if f(lo) > 0 > f(hi):
+                    wu = brentq(f, lo, hi, xtol=1e-12 * wu_m)
+                    g = abs(complex(plant.freqresp(wu))) * abs(r)
+                    desc = f"{model.structure} ({model.method})" if model else "model"
+                    return {
+                        "Ku": 1.0 / g,
+                        "wu": wu,
+                        "Pu_s": 2 * math.pi / wu,
+                        "method": f"phase crossover of the recommended {desc} model, corrected "
+                        f"by the measured/model ratio at the nearest harmonic (k = {near.k})",
+                        "correction": {"k": near.k, "mag_ratio": abs(r),
+                                       "phase_deg": math.degrees(dph)},
+                        "model_Ku": Ku_m,
+                        "model_wu": wu_m,
+                    }
+            return {
+                "Ku": Ku_m,
+                "wu": wu_m,
+                "Pu_s": 2 * math.pi / wu_m,
+                "method": "phase crossover of the recommended model",
+                "model_Ku": Ku_m,
+                "model_wu": wu_m,
+            }
+    # interpolation between the harmonics that bracket -180 degrees (phase unwrapped along k)
+    if len(pts) >= 2:
+        ph = np.unwrap([math.atan2(p.G.imag, p.G.real) for p in pts])
+        ph = ph - 2 * math.pi * math.ceil(ph[0] / (2 * math.pi)) if ph[0] > 0 else ph
+        for i in range(len(pts) - 1):
+            if ph[i] >= -math.pi > ph[i + 1]:
+                x0, x1 = math.log(pts[i].w), math.log(pts[i + 1].w)
+                s = (-math.pi - ph[i]) / (ph[i + 1] - ph[i])
+                lw = x0 + s * (x1 - x0)
+                lm = math.log(pts[i].mag) + s * (math.log(pts[i + 1].mag) - math.log(pts[i].mag))
+                wu = math.exp(lw)
+                return {
+                    "Ku": math.exp(-lm),
+                    "wu": wu,
+                    "Pu_s": 2 * math.pi / wu,
+                    "method": f"interpolated in log w between harmonics {pts[i].k} and "
+                    f"{pts[i + 1].k}",
+                }
+    return None
+
+
+def _cycle_stats(t: np.ndarray, u: np.ndarray, y: np.ndarray, mid: float) -> dict[str, float]:
+    """Period, half peak-to-peak amplitude of y and duty ratio of the last half of a test."""
+    du = np.diff(u)
+    up = t[1:][du > 0]
+    dn = t[1:][du < 0]
+    up = up[up >= mid]
+    if up.size < 3:
+        raise ValueError("the replayed loop does not oscillate")
+    P, A, duty = [], [], []
+    for a, b in zip(up[:-1], up[1:], strict=True):
+        d = dn[(dn > a) & (dn < b)]
+        if d.size != 1:
+            continue
+        seg = y[(t >= a) & (t <= b)]
+        P.append(b - a)
+        A.append(0.5 * float(np.ptp(seg)))
+        duty.append((d[0] - a) / (b - a))
+    if not P:
+        raise ValueError("the replayed loop has no clean period")
+    return {"period": float(np.mean(P)), "amplitude": float(np.mean(A)), "duty": float(np.mean(duty))}
+
+
+def replay(
+    rec: Recording, test: RelayTest, estimates: Mapping[str, Estimate], plant: Plant
+) -> dict[str, Any]:
+    """Re-simulate the relay test on ``plant`` and compare the limit cycle with the measured one.
+
+    Returns ``{measured, replayed, rel_error}`` each with ``period`` [s], ``amplitude`` [y],
+    ``duty`` (fraction of the period with ``u`` high), plus ``scan_time_s``: the controller's
+    scan time, or the multiple of it that gives 250 scans a period (a switch then comes late by
+    at most 0.4 % of a period); at most 30 periods are replayed, the last half compared.
+    """
+    from .simulate import Relay, simulate
+
+    ts = float(np.median(np.diff(rec.u.t)))
+    ps = test.periods
+    pu = float(np.mean([p.length for p in ps]))
+    if not (ts > 0 and pu > 0):
+        raise ValueError("no time base to replay on")
+    # the controller's scan, or a multiple of it with at least 250 scans a period; 30 periods
+    ts *= max(1, math.floor(pu / (250 * ts)))
+    dur = min(test.end - test.start, 30 * pu)
+    # the simulator's setpoint is y0: move the switching level by the setpoint's offset
+    sp_off = 0.0
+    if rec.sp is not None and rec.sp.t.size:
+        sp_off = float(np.median(rec.sp.window(test.start, test.end).values)) - test.y0
+    relay = Relay(
+        h=test.h,
+        delta_i=test.delta_i - test.action * sp_off,
+        delta_o=test.delta_o,
+        hysteresis=test.hysteresis,
+    )
+    sim = simulate(
+        plant, relay, duration=dur, scan_time=ts, u0=test.u0, y0=test.y0, action=test.action
+    )
+    got = _cycle_stats(sim.t, sim.u, sim.y, 0.5 * dur)
+    meas = {
+        "period": float(np.mean([p.length for p in ps])),
+        "amplitude": float(estimates["a"].value) if "a" in estimates else math.nan,
+        "duty": float(np.mean([(p.switch_down - p.start) / p.length for p in ps])),
+    }
+    rel = {k: _num((got[k] - meas[k]) / meas[k]) if meas[k] else None for k in meas}
+    return {
+        "measured": {k: _num(v) for k, v in meas.items()},
+        "replayed": {k: _num(v) for k, v in got.items()},
+        "rel_error": rel,
+        "scan_time_s": ts,
+        "units": {"period": "s", "amplitude": "y", "duty": "fraction of the period u is high"},
+    }
