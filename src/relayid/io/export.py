@@ -29,6 +29,14 @@ Keyword options (all writers):
     of the value (a PI digital state such as ``"Bad Input"``), ``"nan"``, ``"inf"``,
     ``"-inf"``, ``"empty"`` (empty cell), or ``"quality"`` (value kept, quality flagged bad;
     needs ``quality``).
+``sort``, ``names``
+    Long exports: rows grouped by ``"tag"`` (default) or interleaved by ``"time"``; the column
+    names (tag, time, value, quality), default ``("tag", "timestamp", "value", "quality")``.
+
+CSV only: ``delimiter``, ``decimal`` (``","`` for a decimal comma), ``junk_before`` /
+``junk_after`` lines, ``header``, ``line_end``.  Parquet only: ``row_group_size`` (rows; with
+``sort="tag"`` small row groups let a reader skip other tags), ``tag_dictionary``,
+``compression``.
 """
 
 from __future__ import annotations
