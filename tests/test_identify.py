@@ -1,0 +1,287 @@
+"""identify(): exact ultimate point, model fits, model choice, replay -- against known plants.
+
+Noise-to-signal ratio N/S = noise standard deviation / a, with a the half peak-to-peak
+amplitude of y (here the describing-function estimate 4h/(pi Ku) of the true plant, known
+before the test); noisy tests use a relay hysteresis of 3 noise standard deviations so that the
+relay does not chatter.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jsonschema
+import numpy as np
+import pytest
+from helpers import recording_of, rel_err
+from paper import EXAMPLES
+
+from relayid import fit
+from relayid.analyze import analyze
+from relayid.errors import FitError
+from relayid.identify import _cycle_stats, identify, ultimate_point
+from relayid.plant import Plant
+from relayid.report import schema
+from relayid.simulate import Relay, simulate
+
+
+def run(plant: Plant, *, bias: float = 0.25, ns: float = 0.0, periods: float = 20, seed=1):
+    """A relay test on ``plant`` (input bias ``bias * a``), about 120 scans a period."""
+    Ku, wu = plant.ultimate()
+    pu = 2 * math.pi / wu
+    a = 4 / (math.pi * Ku)
+    sigma = ns * a
+    lags = [abs(1 / r.real) for r in np.roots(plant.den) if r.real != 0]
+    dur = max(periods * pu, 4 * max(lags, default=0.0))
+    sim = simulate(
+        plant,
+        Relay(1.0, bias * a, hysteresis=3 * sigma),
+        duration=dur,
+        scan_time=pu / 120,
+        pre_time=3 * pu,
+        noise_std=sigma,
+        seed=seed,
+    )
+    return analyze(recording_of(sim)).to_dict()["tests"][0]
+
+
+GRID = {
+    "fopdt-D/tau=0.01": (Plant.fopdt(1.0, 10.0, 0.1), "fopdt"),
+    "fopdt-D/tau=0.1": (Plant.fopdt(2.0, 10.0, 1.0), "fopdt"),
+    "fopdt-D/tau=1": (Plant.fopdt(1.0, 5.0, 5.0), "fopdt"),
+    "sopdt-0.1": (Plant.sopdt(1.0, 10.0, 1.0, 1.0), "sopdt"),
+    "sopdt-0.5": (Plant.sopdt(1.5, 8.0, 4.0, 2.0), "sopdt"),
+    "sopdt-1": (Plant.sopdt(1.0, 5.0, 5.0, 1.0), "sopdt"),
+    "lag4": (Plant.lags(1.0, [1.0, 1.0, 1.0, 1.0]), None),
+}
+NOISY = ["fopdt-D/tau=0.1", "sopdt-0.5", "lag4"]
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return {k: run(p) for k, (p, _) in GRID.items()}
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    return {k: run(GRID[k][0], ns=0.02, bias=0.4, periods=30) for k in NOISY}
+
+
+def true_params(plant: Plant, structure: str) -> dict[str, float]:
+    if structure == "fopdt":
+        return {"Kp": plant.gain, "tau": plant.den[0], "D": plant.delay}
+    t1, t2 = sorted(-1 / np.roots(plant.den).real, reverse=True)
+    return {"Kp": plant.gain, "tau1": t1, "tau2": t2, "D": plant.delay}
+
+
+@pytest.mark.parametrize("case", list(GRID))
+def test_exact_ultimate_point_within_2_percent_noise_free(grid, case):
+    Ku, wu = GRID[case][0].ultimate()
+    u = grid[case]["ultimate"]
+    assert rel_err(u["Ku"], Ku) < 0.02 and rel_err(u["wu"], wu) < 0.02
+    assert u["Pu_s"] == pytest.approx(2 * math.pi / u["wu"])
+    assert "phase crossover" in u["method"]
+
+
+@pytest.mark.parametrize("case", [k for k in GRID if GRID[k][1]])
+def test_recommended_model_recovers_the_plant_noise_free(grid, case):
+    plant, structure = GRID[case]
+    r = grid[case]["recommended"]
+    assert r["structure"] == structure and r["method"] == "output-error"
+    tol = 0.05 if structure == "fopdt" else 0.10
+    for k, v in true_params(plant, structure).items():
+        assert abs(r["params"][k] - v) <= tol * abs(v), (k, r["params"][k], v)
+    assert "BIC" in r["reason"] and set(r["scores"]) == {"fopdt", "sopdt", "ipdt", "foipdt"}
+
+
+@pytest.mark.parametrize("case", NOISY)
+def test_noisy_tests_ns_0_02(noisy, case):
+    plant, structure = GRID[case]
+    t = noisy[case]
+    Ku, wu = plant.ultimate()
+    assert rel_err(t["ultimate"]["Ku"], Ku) < 0.05 and rel_err(t["ultimate"]["wu"], wu) < 0.03
+    if structure:
+        r = t["recommended"]
+        assert r["structure"] == structure
+        tol = 0.05 if structure == "fopdt" else 0.10
+        for k, v in true_params(plant, structure).items():
+            assert abs(r["params"][k] - v) <= tol * abs(v), (k, r["params"][k], v)
+        oe = next(m for m in t["models"] if m["method"] == "output-error"
+                  and m["structure"] == structure)
+        # the truth within 4 standard errors (+1 % for the closed-loop bias of the noise)
+        for k, v in true_params(plant, structure).items():
+            assert abs(oe["params"][k] - v) <= 4 * oe["stderr"][k] + 0.01 * abs(v), k
+        assert 0.015 < oe["fit_quality"]["nrmse"] < 0.1  # the noise, not a model error
+
+
+def test_describing_function_is_kept_beside_the_exact_point(grid):
+    plant, _ = GRID["fopdt-D/tau=0.1"]
+    t = grid["fopdt-D/tau=0.1"]
+    Ku, _ = plant.ultimate()
+    assert rel_err(t["estimates"]["Ku"]["value"], Ku) > 0.1  # 4h/(pi a) misses by > 10 %
+    assert rel_err(t["ultimate"]["Ku"], Ku) < 0.01
+
+
+def test_frequency_response_points_are_the_plants(grid):
+    plant, _ = GRID["sopdt-0.5"]
+    t = grid["sopdt-0.5"]
+    assert t["harmonics"]["used"][:3] == [1, 2, 3]  # the bias excites the even harmonics
+    assert [p["k"] for p in t["frequency_response"]] == t["harmonics"]["used"]
+    for p in t["frequency_response"][:3]:
+        G = complex(p["re"], p["im"])
+        Gt = complex(plant.freqresp(p["w"]))
+        assert abs(G - Gt) <= 0.01 * abs(Gt) + 3 * p["stderr"]
+        assert p["mag"] == pytest.approx(abs(G)) and p["phase_deg"] == pytest.approx(
+            math.degrees(math.atan2(G.imag, G.real))
+        )
+
+
+def test_replay_reproduces_the_measured_cycle(grid):
+    for case in ("fopdt-D/tau=0.1", "sopdt-0.5"):
+        rp = grid[case]["replay"]
+        for k in ("period", "amplitude", "duty"):
+            assert abs(rp["rel_error"][k]) < 0.01, (case, k, rp)
+
+
+def test_tuning_rows_on_the_recommended_model(grid):
+    tn = grid["sopdt-0.5"]["tuning"]
+    assert tn["model"] == {"structure": "sopdt", "method": "output-error"}
+    rules = {(r["rule"], r["controller"]) for r in tn["settings"]}
+    assert {("SIMC", "PI"), ("SIMC", "PID"), ("AMIGO", "PI"), ("lambda", "PI")} <= rules
+    assert {("Ziegler-Nichols", "PID"), ("Tyreus-Luyben", "PI")} <= rules
+    for r in tn["settings"]:
+        assert r["stable"] and r["gain_margin"] > 1 and r["Ms"] >= 1
+
+
+def test_report_with_the_new_fields_validates(grid):
+    for t in grid.values():
+        jsonschema.validate(
+            {"schema": "relayid.report/1", "relayid_version": "x", "warnings": [],
+             "source": {"path": "p", "format": "f", "sha256": None,
+                        "signals": {"u": "u", "y": "y", "sp": None}},
+             "tests": [t]},
+            schema(),
+        )
+
+
+# -- the paper's examples ---------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def paper_runs():
+    out = {}
+    for key in ("ex1", "ex3", "ex4"):
+        ex = EXAMPLES[key]
+        sim = simulate(ex["plant"], Relay(1.0, ex["delta_i"]), duration=150, scan_time=0.02,
+                       pre_time=20)
+        out[key] = analyze(recording_of(sim)).to_dict()["tests"][0]
+    return out
+
+
+def test_example3_fopdt_tau_and_dead_time(paper_runs):
+    t = paper_runs["ex3"]
+    for method in ("frequency", "output-error"):
+        m = next(m for m in t["models"] if m["structure"] == "fopdt" and m["method"] == method)
+        assert m["params"]["tau"] == pytest.approx(10.0, abs=0.2), method
+        assert m["params"]["D"] == pytest.approx(2.0, abs=0.04), method
+    # the paper's atv value stays beside it (8.12, the describing function's)
+    atv = next(m for m in t["models"] if m["structure"] == "fopdt" and m["method"] == "atv")
+    assert atv["params"]["tau"] == pytest.approx(8.12, abs=0.05)
+    assert t["recommended"]["structure"] == "fopdt"
+    assert t["recommended"]["paper_check"]["consistent"] is True
+
+
+def test_example4_paper_check_flags_the_fopdt(paper_runs):
+    t = paper_runs["ex4"]
+    chk = t["recommended"]["paper_check"]
+    assert chk["D_calculated_s"] == pytest.approx(2.89, abs=0.05)
+    assert chk["consistent"] is False
+    assert t["recommended"]["structure"] == "sopdt"
+    assert t["recommended"]["params"]["tau2"] == pytest.approx(1.0, rel=0.02)
+
+
+@pytest.mark.parametrize("key", ["ex1", "ex3", "ex4"])
+def test_paper_examples_true_ultimate_point(paper_runs, key):
+    Ku, wu = EXAMPLES[key]["plant"].ultimate()
+    u = paper_runs[key]["ultimate"]
+    assert rel_err(u["Ku"], Ku) < 0.01 and rel_err(u["wu"], wu) < 0.01
+    # Example 1: the relay gives 1.72, the plant's true Ku is 2.112
+    if key == "ex1":
+        assert u["Ku"] == pytest.approx(2.112, abs=0.01)
+
+
+# -- without a net area, integrating plants -------------------------------------------------
+def test_ideal_relay_fits_without_the_area_ratio():
+    t = run(Plant.fopdt(1.0, 10.0, 2.0), bias=0.0, periods=15)
+    m = next(m for m in t["models"] if m["structure"] == "fopdt" and m["method"] == "frequency")
+    assert m["fit_quality"]["uses_Kp"] is False
+    used = t["harmonics"]["used"]
+    assert used[:3] == [1, 3, 5] and all(k % 2 for k in used)  # only odd harmonics
+    assert all("input amplitude" in s["reason"] for s in t["harmonics"]["skipped"] if s["k"] % 2 == 0)
+    assert rel_err(t["recommended"]["params"]["tau"], 10.0) < 0.05
+
+
+def test_level_loop_is_flagged_integrating():
+    plant = Plant((1.0,), (1.0, 0.0), 2.0, 0.05)  # 0.05 e^{-2s}/s
+    sim = simulate(plant, Relay(1.0, 0.0), duration=150, scan_time=0.05, pre_time=20)
+    rep = analyze(recording_of(sim)).to_dict()["tests"][0]
+    assert rep["recommended"]["structure"] == "ipdt"
+    assert rep["recommended"]["params"]["Kv"] == pytest.approx(0.05, rel=0.01)
+    assert rep["recommended"]["params"]["D"] == pytest.approx(2.0, rel=0.01)
+    assert "integrating-process" in {w["code"] for w in rep["warnings"]}
+    assert any(m["structure"] == "ipdt" for m in rep["models"])
+
+
+# -- the output-error machinery -------------------------------------------------------------
+@pytest.mark.parametrize(
+    "structure, x, plant",
+    [
+        ("fopdt", [1.3, 7.0, 1.234], Plant.fopdt(1.3, 7.0, 1.234)),
+        ("sopdt", [1.3, 7.0, 2.0, 1.234], Plant.sopdt(1.3, 7.0, 2.0, 1.234)),
+        ("sopdt", [1.3, 3.0, 3.0, 1.234], Plant.sopdt(1.3, 3.0, 3.0, 1.234)),
+        ("ipdt", [0.2, 1.234], Plant((1.0,), (1.0, 0.0), 1.234, 0.2)),
+        ("foipdt", [0.2, 2.0, 1.234], Plant((1.0,), (2.0, 1.0, 0.0), 1.234, 0.2)),
+    ],
+)
+def test_output_error_simulation_is_exact_at_the_samples(structure, x, plant):
+    sim = simulate(plant, Relay(1.0, 0.0), duration=40, scan_time=0.05, pre_time=2)
+    d = fit.output_error_data(sim.t, sim.u, sim.t, sim.y_true, u0=0, y0=0, start=0, end=sim.t[-1])
+    assert np.max(np.abs(fit.simulate_output((structure, x), d) - d.y)) < 1e-10
+    assert np.max(np.abs(fit.simulate_output(plant, d) - d.y)) < 1e-10
+
+
+def test_fit_errors_are_fit_errors():
+    w, G = np.array([1.0]), np.array([-0.1 - 0.05j])
+    with pytest.raises(FitError, match="unknown model structure 'x'"):
+        fit.fit_frequency("x", w, G, np.zeros(1))
+    with pytest.raises(FitError, match="2 equations for 4 parameters"):
+        fit.fit_frequency("sopdt", w, G, np.zeros(1))
+    with pytest.raises(FitError, match="no point of the frequency response"):
+        fit.fit_frequency("fopdt", np.zeros(0), np.zeros(0, complex), np.zeros(0))
+    t = np.arange(10.0)
+    with pytest.raises(FitError, match="fewer than 4 samples of u"):
+        fit.output_error_data(t, t, t, t, u0=0, y0=0, start=0, end=2)
+    with pytest.raises(FitError, match="fewer than 4 samples of y"):
+        fit.output_error_data(t, t, t, t, u0=0, y0=0, start=0, end=9, fit_from=7.5)
+
+
+def test_no_crossover_and_no_oscillation():
+    assert ultimate_point(None, None) is None
+    t = np.arange(100.0)
+    with pytest.raises(ValueError, match="does not oscillate"):
+        _cycle_stats(t, np.zeros(100), np.zeros(100), 0.0)
+
+
+def test_identify_without_settled_periods_warns(paper_runs):
+    from dataclasses import replace
+
+    ex = EXAMPLES["ex3"]
+    sim = simulate(ex["plant"], Relay(1.0, 0.05), duration=40, scan_time=0.05, pre_time=10)
+    rec = recording_of(sim)
+    from relayid.estimate import paper_estimates
+    from relayid.segment import find_relay_tests
+
+    test = find_relay_tests(rec)[0]
+    est = paper_estimates(rec, test)
+    out = identify(rec, replace(test, periods=()), est)
+    assert [w.code for w in out.warnings][:1] == ["harmonics-failed"]
+    assert "no settled period" in out.warnings[0].message
+    assert out.models == () and "ultimate" not in out.fields
