@@ -1,0 +1,123 @@
+"""Harmonic analysis: exact Fourier integrals and exact points of the frequency response."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from helpers import recording_of
+
+from relayid.harmonics import HarmonicOptions, fourier_linear, fourier_step, harmonics
+from relayid.plant import Plant
+from relayid.records import Recording, Signal
+from relayid.segment import find_relay_tests
+from relayid.simulate import Relay, simulate
+
+
+def test_fourier_step_is_exact_for_a_held_signal_on_irregular_samples():
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.uniform(0, 10, 40))
+    v = rng.normal(size=40)
+    a, b = 1.3, 8.7
+    w = np.array([0.0, 0.7, 3.1])
+    got = fourier_step(t, v, a, b, w)
+    # analytic, segment by segment
+    edges = np.concatenate(([a], t[(t > a) & (t < b)], [b]))
+    vals = [v[np.searchsorted(t, x, side="right") - 1] for x in edges[:-1]]
+    for i, wi in enumerate(w):
+        ref = sum(
+            vk * ((e1 - e0) if wi == 0 else (np.exp(-1j * wi * (e0 - a)) -
+                                             np.exp(-1j * wi * (e1 - a))) / (1j * wi))
+            for vk, e0, e1 in zip(vals, edges[:-1], edges[1:], strict=True)
+        )
+        assert abs(got[i] - ref) < 1e-12
+
+
+def test_fourier_linear_is_exact_for_a_piecewise_linear_signal():
+    from scipy.integrate import quad
+
+    rng = np.random.default_rng(4)
+    t = np.sort(rng.uniform(0, 5, 25))
+    v = rng.normal(size=25)
+    a, b, wi = 0.4, 4.6, 2.3
+    got = fourier_linear(t, v, a, b, np.array([wi, 0.0]))
+    f = lambda x: np.interp(x, t, v)  # noqa: E731
+    pts = list(t[(t > a) & (t < b)])
+    re = quad(lambda x: f(x) * math.cos(wi * (x - a)), a, b, points=pts, limit=200)[0]
+    im = quad(lambda x: -f(x) * math.sin(wi * (x - a)), a, b, points=pts, limit=200)[0]
+    assert abs(got[0] - complex(re, im)) < 1e-9
+    assert abs(got[1] - quad(f, a, b, points=pts, limit=200)[0]) < 1e-9
+    # tiny w (series branch) agrees with the plain integral
+    small = fourier_linear(t, v, a, b, np.array([1e-7]))[0]
+    assert abs(small - got[1]) < 1e-6
+
+
+@pytest.fixture(scope="module")
+def biased():
+    plant = Plant.sopdt(1.0, 10.0, 1.0, 2.0)
+    sim = simulate(plant, Relay(1.0, 0.1), duration=120, scan_time=0.05, pre_time=10)
+    rec = recording_of(sim)
+    return plant, rec, find_relay_tests(rec)[0]
+
+
+def test_points_are_the_plants_frequency_response(biased):
+    plant, rec, test = biased
+    H = harmonics(rec, test)
+    assert H.n_periods == len(test.periods)
+    assert H.w0 == pytest.approx(np.mean([2 * math.pi / p.length for p in test.periods]))
+    assert H.used[:4] == [1, 2, 3, 4]  # a biased relay excites the even harmonics too
+    for p in H.points[:4]:
+        Gt = complex(plant.freqresp(p.w))
+        assert abs(p.G - Gt) <= 0.005 * abs(Gt) + 3 * p.stderr, p.k
+        assert p.w == pytest.approx(p.k * H.w0)
+    d = H.to_dict()
+    assert d["used"] == H.used and all({"k", "reason"} <= set(s) for s in d["skipped"])
+
+
+def test_ideal_relay_has_no_even_harmonics():
+    plant = Plant.fopdt(1.0, 10.0, 2.0)
+    sim = simulate(plant, Relay(1.0, 0.0), duration=100, scan_time=0.05, pre_time=10)
+    rec = recording_of(sim)
+    H = harmonics(rec, find_relay_tests(rec)[0])
+    assert all(k % 2 == 1 for k in H.used) and H.used[:3] == [1, 3, 5]
+    even = [r for k, r in H.skipped if k % 2 == 0]
+    assert even and all(r.startswith("input amplitude") for r in even)
+    U1 = H.points[0].U
+    assert abs(U1) == pytest.approx(4 / math.pi, rel=1e-3)  # the square wave's 4h/pi
+
+
+def test_noisy_points_carry_their_standard_error():
+    plant = Plant.fopdt(1.0, 10.0, 2.0)
+    a = 4 / (math.pi * plant.ultimate()[0])
+    sig = 0.02 * a
+    sim = simulate(plant, Relay(1.0, 0.05, hysteresis=3 * sig), duration=200, scan_time=0.05,
+                   pre_time=10, noise_std=sig, seed=2)
+    rec = recording_of(sim)
+    H = harmonics(rec, find_relay_tests(rec)[0])
+    for p in H.points[:3]:
+        Gt = complex(plant.freqresp(p.w))
+        assert p.stderr > 0
+        assert abs(p.G - Gt) <= 4 * p.stderr + 0.005 * abs(Gt), p.k
+
+
+def test_skips_with_few_samples_per_cycle(biased):
+    _, rec, test = biased
+    H = harmonics(rec, test, HarmonicOptions(min_samples_per_cycle=60.0))
+    assert any("samples of y per cycle" in r for _, r in H.skipped)
+    assert max(H.used) * H.w0 * H.ts_y <= 2 * math.pi / 60
+
+
+def test_errors(biased):
+    _, rec, test = biased
+    with pytest.raises(ValueError, match="max_harmonic must be >= 1"):
+        HarmonicOptions(max_harmonic=0)
+    with pytest.raises(ValueError, match=r"min_input_ratio must lie in \(0, 1\)"):
+        HarmonicOptions(min_input_ratio=1.5)
+    with pytest.raises(ValueError, match="no settled period"):
+        harmonics(rec, replace(test, periods=()))
+    flat = Recording({"u": Signal(rec.u.t, np.zeros(len(rec.u)), "u", kind="step"),
+                      "y": rec.y}, rec.source)
+    with pytest.raises(ValueError, match="U_1 = 0"):
+        harmonics(flat, replace(test, u0=0.0))
