@@ -182,9 +182,11 @@ def test_localize_without_changes_and_with_an_unknown_zone():
 # --------------------------------------------------------------------------------------------
 # CSV shapes
 
-junk_text = st.text(alphabet=string.ascii_letters + " :#-=", min_size=1, max_size=30).filter(
-    lambda s: s.strip() != ""
-)
+junk_text = st.text(
+    alphabet=string.ascii_letters + string.digits + " :#-=./", min_size=1, max_size=30
+).filter(lambda s: s.strip() != "")
+#: a junk line: one text, or two joined by the file's delimiter (fewer fields than the data)
+junk_line = st.lists(junk_text, min_size=1, max_size=2)
 finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False, width=64)
 
 
@@ -193,8 +195,8 @@ finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False, width=64)
 )
 @given(
     shape=st.sampled_from([(",", "."), (";", "."), (";", ","), ("\t", "."), ("\t", ",")]),
-    before=st.lists(junk_text, max_size=4),
-    after=st.lists(junk_text, max_size=3),
+    before=st.lists(junk_line, max_size=4),
+    after=st.lists(junk_line, max_size=3),
     ys=st.lists(finite, min_size=2, max_size=30),
     style=st.sampled_from(["arrow", "historian", "epoch-ms", "seconds", "local"]),
     layout=st.sampled_from(["wide", "long"]),
@@ -205,6 +207,8 @@ def test_csv_shapes_read_back_exactly(tmp_path_factory, shape, before, after, ys
     t = np.arange(n) * 0.5
     s = {"OP": (t, np.where(np.arange(n) % 4 < 2, 1.0, -1.0)), "PV": (t, np.array(ys))}
     epoch = None if style == "seconds" else dt.datetime(2026, 3, 5, 7, tzinfo=UTC)
+    before = [delimiter.join(parts) for parts in before]
+    after = [delimiter.join(parts) for parts in after]
     p = tmp_path_factory.mktemp("shape") / "s.csv"
     export.write_csv(
         p,

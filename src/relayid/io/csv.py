@@ -2,15 +2,15 @@
 
 The dialect is sniffed from the first 64 KiB (:func:`dialect`): encoding (UTF-8 with or without
 BOM, UTF-16 with BOM, else Latin-1), delimiter (``,`` ``;`` tab ``|``), decimal comma, the
-header line (the first line of the longest run of lines with the same number of fields; lines
-before it are junk) and whether there is a header at all.  Lines after the header with a
-different number of fields (junk after the data, a broken row) are skipped by pyarrow's
-``invalid_row_handler`` and counted.  A row of short texts under the header (``s;%;degC``) is a
-units row.  The layout (wide or long, a time column or a date and a time-of-day column) comes
-from the header, see
-:func:`relayid.io.historian.detect_layout`; without a time column ``ReadOptions.sample_time``
-numbers the rows.  Empty cells of a wide export are "no sample" (exception-compressed
-exports); in a long export an empty value is a bad sample.
+header line (the first line of the biggest block -- lines x fields -- of consecutive lines with
+the same number of fields; lines before it are junk) and whether there is a header at all.
+Lines after the header with a different number of fields (junk after the data, a broken row)
+are skipped by pyarrow's ``invalid_row_handler`` and counted.  A row of short texts under the
+header (``s;%;degC``) is a units row.  The layout (wide or long, a time column or a date and a
+time-of-day column) comes from the header, see :func:`relayid.io.historian.detect_layout`;
+without a time column ``ReadOptions.sample_time`` numbers the rows.  Empty cells of a wide
+export are "no sample" (exception-compressed exports); in a long export an empty value is a
+bad sample.
 
 Limits: the header must be within the first 400 lines (64 KiB) of the file; the junk lines
 before it must not have as many fields as the header.
@@ -146,7 +146,7 @@ def _dialect(path: str) -> Dialect:
     nonblank = [i for i, ln in enumerate(lines) if ln.strip()]
     if not nonblank:
         raise ReaderError(f"{path}: the file has no data (only blank lines)")
-    best: tuple[int, int, int, str] | None = None  # (run, nfields, -index, delim)
+    best: tuple[int, int, int, str] | None = None  # (cells, nfields, -index, delim)
     for delim in _DELIMS:
         counts = {i: len(_fields(lines[i], delim)) if delim in lines[i] else 1 for i in nonblank}
         run_from: dict[int, int] = {}
@@ -160,14 +160,15 @@ def _dialect(path: str) -> Dialect:
             c = counts[i]
             if c < 2:
                 continue
-            cand = (run_from[i], c, -i, delim)
+            cand = (run_from[i] * c, c, -i, delim)  # the biggest block of equal rows: the data
             if best is None or cand[:3] > best[:3]:
                 best = cand
     if best is None:
         raise ReaderError(
             f"{path}: no line with two or more fields separated by , ; tab or |; not a CSV export"
         )
-    run, ncols, neg_i, delim = best
+    cells, ncols, neg_i, delim = best
+    run = cells // ncols
     hi = -neg_i
     block = [_fields(lines[i], delim) for i in nonblank if i >= hi][:run]
     header_fields = [f.strip() for f in block[0]]
