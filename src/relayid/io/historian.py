@@ -632,8 +632,8 @@ class _FixedFields:
         w = int(lo.as_py())
         first = strings[0].as_py()
         m = re.match(regex, first)
-        if m is None or m.groupdict().get("tz"):
-            return None
+        if m is None or m.groupdict().get("tz") or not first.isascii():
+            return None  # (spans are in characters; the byte matrix needs ASCII)
         offs = np.frombuffer(
             strings.buffers()[1], dtype=np.int32, count=n + 1, offset=strings.offset * 4
         )
