@@ -280,7 +280,7 @@ def test_bulk_paths_give_the_plain_walks_values_and_times(tmp_path, monkeypatch,
 
     monkeypatch.setattr(rb._Bag1, "chunk_bulk", spy(rb._Bag1.chunk_bulk))
     monkeypatch.setattr(mcap, "_chunk_bulk", spy(mcap._chunk_bulk))
-    monkeypatch.setattr(rb, "_sqlite_bulk", spy(rb._sqlite_bulk))
+    monkeypatch.setattr(rb, "_sqlite_pages", spy(rb._sqlite_pages))
     p = WRITERS[kind](tmp_path, _bulk_series(), log_delay=0.0625)
     for kw in ({}, {"time_source": "header"}):
         if kw:
@@ -338,8 +338,80 @@ def test_bulk_ros1_index_pointing_off_a_record_falls_back(tmp_path, monkeypatch)
     _assert_same(_snapshot(p), ref)
 
 
-def test_bulk_sqlite_in_many_id_ranges(tmp_path, monkeypatch):
+def test_bulk_sqlite_group_concat_in_many_id_ranges(tmp_path, monkeypatch):
     p = WRITERS["bag2-sqlite3"](tmp_path, _bulk_series())
     ref = _plain(monkeypatch, lambda: _snapshot(p))
+    calls = []
+    orig = rb._sqlite_bulk
+    monkeypatch.setattr(rb, "_sqlite_pages", lambda *a: False)  # the SQLite query path
+    monkeypatch.setattr(rb, "_sqlite_bulk", lambda *a: calls.append(1) or orig(*a))
     monkeypatch.setattr(rb, "_SQLITE_BATCH", 7)
     _assert_same(_snapshot(p), ref)
+    assert calls
+
+
+def _messages_db(path, rows):
+    import sqlite3
+
+    con = sqlite3.connect(path)
+    con.execute(
+        "CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL,"
+        " timestamp INTEGER NOT NULL, data BLOB NOT NULL)"
+    )
+    con.executemany("INSERT INTO messages (topic_id, timestamp, data) VALUES (?,?,?)", rows)
+    con.commit()
+    con.close()
+
+
+def _pages(path, kept):
+    from relayid.io.mcap import Stream, finish_streams
+
+    streams = {t: Stream(f"/t{t}", "x", "cdr", "", b"") for t in kept}
+    for st in streams.values():
+        st.payloads = []
+    con = rb._sqlite_connect(str(path))
+    try:
+        ok = rb._sqlite_pages(str(path), con, streams, kept)
+    finally:
+        con.close()
+    finish_streams(streams.values())
+    return ok, streams
+
+
+def test_sqlite_pages_reader_matches_sqlite(tmp_path):
+    """Every integer serial type (0, 1, 8/9 constants, 1-8 bytes, negative), empty and
+    multi-byte-length blobs, rowids past the one- and two-byte varints, several b-tree levels."""
+    import sqlite3
+
+    rng = np.random.default_rng(5)
+    stamps = [0, 1, -1, 127, -300, 70_000, -(2**23), 2**40, -(2**47) - 3, 2**62, -(2**63)]
+    rows = []
+    for i in range(20_000):
+        t = stamps[i % len(stamps)] if i % 3 else 1_767_225_600_000_000_000 + i * 1000
+        data = rng.integers(0, 256, size=int(rng.integers(0, 300)), dtype=np.uint8).tobytes()
+        rows.append(((0, 1, 2, 300, 70_000)[i % 5], t, data))
+    db = tmp_path / "m.db3"
+    _messages_db(db, rows)
+    kept = [0, 1, 300, 70_000]
+    ok, streams = _pages(db, kept)
+    assert ok
+    con = sqlite3.connect(db)
+    for t in kept:
+        ref = con.execute(
+            "SELECT timestamp, data FROM messages WHERE topic_id=? ORDER BY id", (t,)
+        ).fetchall()
+        assert streams[t].count == len(ref)
+        np.testing.assert_array_equal(streams[t].times, [r[0] for r in ref])
+        assert list(streams[t].payloads) == [r[1] for r in ref]
+    con.close()
+
+
+def test_sqlite_pages_reader_declines_overflow_pages_and_wal(tmp_path):
+    db = tmp_path / "m.db3"
+    _messages_db(db, [(1, i, bytes(20)) for i in range(50)] + [(1, 99, bytes(9000))])
+    assert _pages(db, [1])[0] is False  # a payload on overflow pages: SQLite reads it
+    db2 = tmp_path / "n.db3"
+    _messages_db(db2, [(1, i, bytes(20)) for i in range(50)])
+    assert _pages(db2, [1])[0] is True
+    (tmp_path / "n.db3-wal").write_bytes(b"x" * 100)
+    assert _pages(db2, [1])[0] is False

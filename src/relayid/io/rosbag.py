@@ -540,10 +540,28 @@ def sniff_ros2bag(path: str) -> bool:
         return False
 
 
+_META_CACHE: dict[tuple[str, int, int], dict[str, Any]] = {}
+
+
 def _metadata(bagdir: str) -> dict[str, Any] | None:
+    """``rosbag2_bagfile_information`` of ``metadata.yaml`` (parsed once per file version: a read
+    looks at it for the catalog and again for the messages)."""
     mpath = os.path.join(bagdir, "metadata.yaml")
+    try:
+        st = os.stat(mpath)
+    except OSError:
+        return None
     if not os.path.isfile(mpath):
         return None
+    key = (os.path.abspath(mpath), st.st_mtime_ns, st.st_size)
+    if key not in _META_CACHE:
+        if len(_META_CACHE) > 64:
+            _META_CACHE.clear()
+        _META_CACHE[key] = _parse_metadata(mpath)
+    return _META_CACHE[key]
+
+
+def _parse_metadata(mpath: str) -> dict[str, Any]:
     from ruamel.yaml import YAML
 
     try:
@@ -610,7 +628,7 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
                     streams[tid].count = n
         if not counts_only and not listing and _mcap.BULK:  # reading: kept topics in bulk
             kept = [tid for tid, s in streams.items() if s.payloads is not None]
-            if kept:
+            if kept and not _sqlite_pages(path, con, streams, kept):
                 _sqlite_bulk(con, streams, kept)
             finish_streams(streams.values())
         elif not counts_only:
@@ -647,23 +665,240 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
 
 
 _SQLITE_BATCH = 1 << 18  # message ids per bulk query
+_SQLITE_INT_SIZE = {0: 0, 1: 1, 2: 2, 3: 3, 4: 4, 5: 6, 6: 8, 8: 0, 9: 0}  # serial type -> bytes
+_CELL_HEAD = 32  # bytes of a leaf cell read at once: varints of sizes, rowid and record header
+
+
+class _NoPages(Exception):
+    """The database is not laid out as :func:`_sqlite_pages` expects."""
+
+
+def _be(rows: np.ndarray) -> np.ndarray:
+    """Big-endian unsigned integers of the rows of a uint8 array, as int64."""
+    v = np.zeros(rows.shape[0], dtype=np.int64)
+    for j in range(rows.shape[1]):
+        v = (v << 8) | rows[:, j]
+    return v
+
+
+def _varints(head: np.ndarray, col: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """SQLite varints starting at column ``col`` of each row of ``head``: (values, lengths)."""
+    n, width = head.shape
+    flat = head.reshape(-1)
+    at = np.arange(0, n * width, width, dtype=np.int64) + col
+    if int(col.max(initial=0)) + 9 > width:
+        raise _NoPages
+    b = flat[at]
+    if not (b & 0x80).any():  # one byte each (the usual case)
+        return b.astype(np.int64), np.ones(n, dtype=np.int64)
+    val = (b & 0x7F).astype(np.int64)
+    length = np.ones(n, dtype=np.int64)
+    more = np.flatnonzero(b & 0x80)  # rows whose varint goes on
+    for i in range(1, 9):
+        b = flat[at[more] + i].astype(np.int64)
+        if i < 8:
+            val[more] = (val[more] << 7) | (b & 0x7F)
+        else:
+            val[more] = (val[more] << 8) | b
+        length[more] += 1
+        if i < 8:
+            more = more[(b & 0x80) != 0]
+        if more.size == 0:
+            break
+    return val, length
+
+
+def _sqlite_ints(buf: np.ndarray, pos: np.ndarray, serial: np.ndarray) -> np.ndarray:
+    """Integer column values of SQLite records: big-endian two's complement of the serial
+    type's size at ``pos`` (types 8 and 9 are the constants 0 and 1)."""
+    out = np.zeros(pos.size, dtype=np.int64)
+    for st in _distinct(serial):
+        sel = slice(None) if serial[0] == serial[-1] == st else np.flatnonzero(serial == st)
+        size = _SQLITE_INT_SIZE[st]
+        if st in (8, 9):
+            out[sel] = st - 8
+            continue
+        v = _be(_rows(buf, pos[sel], size))
+        if size < 8:
+            v = np.where(v >= 1 << (8 * size - 1), v - (1 << (8 * size)), v)
+        out[sel] = v
+    return out
+
+
+def _sqlite_pages(path: str, con: Any, streams: dict[int, Stream], kept: list[int]) -> bool:
+    """The messages of the ``kept`` topics read from the database file's pages, without SQLite
+    making a value per message; False (nothing recorded) when the file is not laid out as
+    expected, and the caller asks SQLite (:func:`_sqlite_bulk`).
+
+    Layout (https://sqlite.org/fileformat.html): ``messages`` is a rowid table whose b-tree is
+    walked from its root page; every leaf cell is a payload size and rowid (varints) and a record
+    whose header holds exactly the serial types of ``id`` (NULL: the rowid), ``topic_id`` and
+    ``timestamp`` (integers) and ``data`` (a blob), followed by the values.  Required: no WAL or
+    rollback journal next to the file, no payload spilling onto overflow pages, rowids strictly
+    increasing (so the order is the one of ``ORDER BY id``), the payload sizes matching the
+    records, and as many cells as ``count(*)``.  The payloads stay in the file buffer."""
+    for side in ("-wal", "-journal"):
+        if os.path.exists(path + side) and os.path.getsize(path + side) > 0:
+            return False
+    row = con.execute(
+        "SELECT rootpage, sql FROM sqlite_master WHERE type='table' AND name='messages'"
+    ).fetchone()
+    if row is None or not row[0]:
+        return False
+    cols = [r[1] for r in con.execute("PRAGMA table_info(messages)")]
+    if cols != ["id", "topic_id", "timestamp", "data"] or "WITHOUT ROWID" in str(row[1]).upper():
+        return False
+    (count,) = con.execute("SELECT count(*) FROM messages").fetchone()
+    try:
+        size = os.path.getsize(path)
+        raw = bytearray(size + _CELL_HEAD)  # zero padding: cell heads read near the end
+        with open(path, "rb") as f:
+            if f.readinto(memoryview(raw)[:size]) != size:
+                return False
+    except OSError:
+        return False
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    if size < 100 or bytes(raw[:16]) != SQLITE_MAGIC:
+        return False
+    psize = (int(buf[16]) << 8) | int(buf[17])
+    psize = 65536 if psize == 1 else psize
+    usable = psize - int(buf[20])
+    if psize < 512 or size % psize or buf[56:60].tolist() not in ([0, 0, 0, 1], [0, 0, 0, 0]):
+        return False
+    try:
+        leaves = _leaf_pages(buf, int(row[0]), psize, size // psize)
+        off, rowid, topic, ts, dpos, dlen = _leaf_cells(buf, leaves, psize, usable)
+    except (_NoPages, IndexError, RecursionError):
+        return False
+    if off.size != count or (off.size > 1 and (np.diff(rowid) <= 0).any()):
+        return False
+    for tid in kept:
+        sel = np.flatnonzero(topic == tid)
+        if sel.size:
+            streams[tid].add_block(ts[sel], raw, dpos[sel], dlen[sel])
+    return True
+
+
+def _leaf_pages(buf: np.ndarray, root: int, psize: int, npages: int) -> np.ndarray:
+    """Leaf page numbers of the table b-tree at ``root``, in key order."""
+    out: list[Any] = []
+    seen = 0
+
+    def visit(pg: int) -> None:
+        nonlocal seen
+        seen += 1
+        if not 1 < pg <= npages or seen > npages:
+            raise _NoPages
+        base = (pg - 1) * psize
+        kind = int(buf[base])
+        if kind == 0x0D:
+            out.append(np.array([pg], dtype=np.int64))
+            return
+        if kind != 0x05:
+            raise _NoPages
+        n = (int(buf[base + 3]) << 8) | int(buf[base + 4])
+        right = int(_be(buf[base + 8 : base + 12][None, :])[0])
+        ptrs = _be(buf[base + 12 : base + 12 + 2 * n].reshape(n, 2))
+        kids = _be(_rows(buf, base + ptrs, 4))
+        kids = np.append(kids, right)
+        if ((kids < 2) | (kids > npages)).any():
+            raise _NoPages
+        if (buf[(kids - 1) * psize] == 0x0D).all():  # the level above the leaves
+            seen += kids.size
+            out.append(kids)
+            return
+        for k in kids.tolist():
+            visit(k)
+
+    visit(root)
+    return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+
+def _leaf_cells(
+    buf: np.ndarray, leaves: np.ndarray, psize: int, usable: int
+) -> tuple[np.ndarray, ...]:
+    """Cells of the ``messages`` leaf pages: (cell offset, rowid, topic_id, timestamp, data
+    offset, data length), all int64 and in key order."""
+    if leaves.size == 0:
+        z = np.zeros(0, np.int64)
+        return z, z, z, z, z, z
+    base = (leaves - 1) * psize
+    ncell = (buf[base + 3].astype(np.int64) << 8) | buf[base + 4]
+    total = int(ncell.sum())
+    first = np.zeros(leaves.size, dtype=np.int64)
+    np.cumsum(ncell[:-1], out=first[1:])
+    page_of = np.repeat(np.arange(leaves.size), ncell)
+    j = np.arange(total) - first[page_of]
+    pp = base[page_of] + 8 + 2 * j
+    ptr = (buf[pp].astype(np.int64) << 8) | buf[pp + 1]
+    if ((ptr < 8) | (ptr >= usable)).any():
+        raise _NoPages
+    off = base[page_of] + ptr
+    head = _rows(buf, off, _CELL_HEAD)
+    zero = np.zeros(total, dtype=np.int64)
+    plen, l1 = _varints(head, zero)
+    rowid, l2 = _varints(head, l1)
+    rec = l1 + l2
+    hsize, l3 = _varints(head, rec)
+    c = rec + l3
+    st = []
+    for _ in range(4):
+        v, ln = _varints(head, c)
+        st.append(v)
+        c = c + ln
+    if (c != rec + hsize).any() or (plen > usable - 35).any():  # 4 columns; no overflow pages
+        raise _NoPages
+    s_id, s_topic, s_ts, s_data = st
+    for sv in (s_topic, s_ts):  # integers: serial types 1-6, 8, 9
+        if ((sv < 1) | (sv > 9) | (sv == 7)).any():
+            raise _NoPages
+    if (s_id != 0).any():
+        raise _NoPages
+    if ((s_data < 12) | (s_data % 2 == 1)).any():
+        raise _NoPages
+    size_of = np.zeros(10, dtype=np.int64)
+    for st_code, nbytes in _SQLITE_INT_SIZE.items():
+        size_of[st_code] = nbytes
+    body = off + rec + hsize
+    tpos = body + size_of[s_topic]
+    dpos = tpos + size_of[s_ts]
+    dlen = (s_data - 12) // 2
+    if (hsize + size_of[s_topic] + size_of[s_ts] + dlen != plen).any():
+        raise _NoPages
+    if ((off + rec + plen) > base[page_of] + usable).any():
+        raise _NoPages
+    topic = _sqlite_ints(buf, body, s_topic)
+    ts = _sqlite_ints(buf, tpos, s_ts)
+    return off, rowid, topic, ts, dpos, dlen
 
 
 def _sqlite_bulk(con: Any, streams: dict[int, Stream], kept: list[int]) -> None:
     """The messages of the ``kept`` topics, a range of message ids at a time, each range in one
-    row: ``group_concat`` of the topic ids, timestamps and payload lengths (decimal text, parsed
-    by numpy) and of the payloads themselves (one byte string), so that no Python object is made
-    per message.  Messages come in id (insertion) order; the decoders sort by time, stably, which
-    gives the order of ``ORDER BY timestamp`` (its index breaks ties by id).  A range whose
+    row: ``group_concat`` of the payload lengths with the topic ids (``length * k + topic_id``)
+    and of the timestamps (decimal text, parsed by numpy), and of the payloads themselves (one
+    byte string), so that no Python object is made per message.  Messages come in id
+    (insertion) order; the decoders sort by time, stably, which gives the order of
+    ``ORDER BY timestamp`` (its index breaks ties by id).  A range whose
     pieces disagree (a NULL payload ...) or that is too big for one SQLite string is fetched
     row by row or split."""
     lo, hi = con.execute("SELECT min(id), max(id) FROM messages").fetchone()
     if lo is None:
         return
     marks = ",".join("?" * len(kept))
+    k = max(kept) + 1  # length and topic id in one number: length * k + topic id
+    if min(kept) < 0 or k > 1 << 24:  # (would not fit an int64 for long payloads)
+        for tid, t, data in con.execute(
+            f"SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN ({marks})"
+            " ORDER BY id",
+            kept,
+        ):
+            streams[tid].times.append(t)
+            streams[tid].payloads.append(data)
+            streams[tid].count += 1
+        return
     query = (
-        "SELECT count(*), group_concat(topic_id), group_concat(timestamp),"
-        " group_concat(length(CAST(data AS BLOB))), group_concat(CAST(data AS BLOB), '')"
+        f"SELECT count(*), group_concat(length(CAST(data AS BLOB)) * {k} + topic_id),"
+        " group_concat(timestamp), group_concat(CAST(data AS BLOB), '')"
         f" FROM messages WHERE id BETWEEN ? AND ? AND topic_id IN ({marks})"
     )
     rows_q = (
@@ -679,7 +914,7 @@ def _sqlite_bulk(con: Any, streams: dict[int, Stream], kept: list[int]) -> None:
         a, b = todo.pop()
         con.text_factory = bytes
         try:
-            n, tids, ts, lens, blob = con.execute(query, (a, b, *kept)).fetchone()
+            n, lens_tids, ts, blob = con.execute(query, (a, b, *kept)).fetchone()
         except (sqlite3.DataError, sqlite3.OperationalError) as err:
             if "too big" not in str(err) or a == b:
                 raise
@@ -690,10 +925,10 @@ def _sqlite_bulk(con: Any, streams: dict[int, Stream], kept: list[int]) -> None:
             con.text_factory = factory
         if not n:
             continue
-        tid_a = np.fromstring(tids or b"", dtype=np.int64, sep=",")
+        lt_a = np.fromstring(lens_tids or b"", dtype=np.int64, sep=",")
         ts_a = np.fromstring(ts or b"", dtype=np.int64, sep=",")
-        len_a = np.fromstring(lens or b"", dtype=np.int64, sep=",")
-        whole = tid_a.size == ts_a.size == len_a.size == n
+        len_a, tid_a = np.divmod(lt_a, k)
+        whole = ts_a.size == len_a.size == n
         if not (whole and int(len_a.sum()) == len(blob or b"")):
             rows = con.execute(rows_q, (a, b, *kept)).fetchall()
             for tid, t, data in rows:
