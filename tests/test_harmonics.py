@@ -28,8 +28,12 @@ def test_fourier_step_is_exact_for_a_held_signal_on_irregular_samples():
     vals = [v[np.searchsorted(t, x, side="right") - 1] for x in edges[:-1]]
     for i, wi in enumerate(w):
         ref = sum(
-            vk * ((e1 - e0) if wi == 0 else (np.exp(-1j * wi * (e0 - a)) -
-                                             np.exp(-1j * wi * (e1 - a))) / (1j * wi))
+            vk
+            * (
+                (e1 - e0)
+                if wi == 0
+                else (np.exp(-1j * wi * (e0 - a)) - np.exp(-1j * wi * (e1 - a))) / (1j * wi)
+            )
             for vk, e0, e1 in zip(vals, edges[:-1], edges[1:], strict=True)
         )
         assert abs(got[i] - ref) < 1e-12
@@ -92,8 +96,15 @@ def test_noisy_points_carry_their_standard_error():
     plant = Plant.fopdt(1.0, 10.0, 2.0)
     a = 4 / (math.pi * plant.ultimate()[0])
     sig = 0.02 * a
-    sim = simulate(plant, Relay(1.0, 0.05, hysteresis=3 * sig), duration=200, scan_time=0.05,
-                   pre_time=10, noise_std=sig, seed=2)
+    sim = simulate(
+        plant,
+        Relay(1.0, 0.05, hysteresis=3 * sig),
+        duration=200,
+        scan_time=0.05,
+        pre_time=10,
+        noise_std=sig,
+        seed=2,
+    )
     rec = recording_of(sim)
     H = harmonics(rec, find_relay_tests(rec)[0])
     for p in H.points[:3]:
@@ -117,7 +128,8 @@ def test_errors(biased):
         HarmonicOptions(min_input_ratio=1.5)
     with pytest.raises(ValueError, match="no settled period"):
         harmonics(rec, replace(test, periods=()))
-    flat = Recording({"u": Signal(rec.u.t, np.zeros(len(rec.u)), "u", kind="step"),
-                      "y": rec.y}, rec.source)
+    flat = Recording(
+        {"u": Signal(rec.u.t, np.zeros(len(rec.u)), "u", kind="step"), "y": rec.y}, rec.source
+    )
     with pytest.raises(ValueError, match="U_1 = 0"):
         harmonics(flat, replace(test, u0=0.0))

@@ -106,8 +106,9 @@ def test_noisy_tests_ns_0_02(noisy, case):
         tol = 0.05 if structure == "fopdt" else 0.10
         for k, v in true_params(plant, structure).items():
             assert abs(r["params"][k] - v) <= tol * abs(v), (k, r["params"][k], v)
-        oe = next(m for m in t["models"] if m["method"] == "output-error"
-                  and m["structure"] == structure)
+        oe = next(
+            m for m in t["models"] if m["method"] == "output-error" and m["structure"] == structure
+        )
         # the truth within 4 standard errors (+1 % for the closed-loop bias of the noise)
         for k, v in true_params(plant, structure).items():
             assert abs(oe["params"][k] - v) <= 4 * oe["stderr"][k] + 0.01 * abs(v), k
@@ -156,10 +157,18 @@ def test_tuning_rows_on_the_recommended_model(grid):
 def test_report_with_the_new_fields_validates(grid):
     for t in grid.values():
         jsonschema.validate(
-            {"schema": "relayid.report/1", "relayid_version": "x", "warnings": [],
-             "source": {"path": "p", "format": "f", "sha256": None,
-                        "signals": {"u": "u", "y": "y", "sp": None}},
-             "tests": [t]},
+            {
+                "schema": "relayid.report/1",
+                "relayid_version": "x",
+                "warnings": [],
+                "source": {
+                    "path": "p",
+                    "format": "f",
+                    "sha256": None,
+                    "signals": {"u": "u", "y": "y", "sp": None},
+                },
+                "tests": [t],
+            },
             schema(),
         )
 
@@ -170,8 +179,9 @@ def paper_runs():
     out = {}
     for key in ("ex1", "ex3", "ex4"):
         ex = EXAMPLES[key]
-        sim = simulate(ex["plant"], Relay(1.0, ex["delta_i"]), duration=150, scan_time=0.02,
-                       pre_time=20)
+        sim = simulate(
+            ex["plant"], Relay(1.0, ex["delta_i"]), duration=150, scan_time=0.02, pre_time=20
+        )
         out[key] = analyze(recording_of(sim)).to_dict()["tests"][0]
     return out
 
@@ -215,7 +225,9 @@ def test_ideal_relay_fits_without_the_area_ratio():
     assert m["fit_quality"]["uses_Kp"] is False
     used = t["harmonics"]["used"]
     assert used[:3] == [1, 3, 5] and all(k % 2 for k in used)  # only odd harmonics
-    assert all("input amplitude" in s["reason"] for s in t["harmonics"]["skipped"] if s["k"] % 2 == 0)
+    assert all(
+        "input amplitude" in s["reason"] for s in t["harmonics"]["skipped"] if s["k"] % 2 == 0
+    )
     assert rel_err(t["recommended"]["params"]["tau"], 10.0) < 0.05
 
 
@@ -285,3 +297,13 @@ def test_identify_without_settled_periods_warns(paper_runs):
     assert [w.code for w in out.warnings][:1] == ["harmonics-failed"]
     assert "no settled period" in out.warnings[0].message
     assert out.models == () and "ultimate" not in out.fields
+
+
+def test_direct_acting_loop_negative_gain():
+    plant = Plant.fopdt(-1.5, 8.0, 2.0)
+    Ku, wu = Plant.fopdt(1.5, 8.0, 2.0).ultimate()
+    sim = simulate(plant, Relay(1.0, 0.03), duration=120, scan_time=0.05, pre_time=20, action=-1)
+    t = analyze(recording_of(sim)).to_dict()["tests"][0]
+    assert rel_err(t["ultimate"]["Ku"], Ku) < 0.02 and rel_err(t["ultimate"]["wu"], wu) < 0.02
+    assert t["recommended"]["params"]["Kp"] == pytest.approx(-1.5, rel=0.01)
+    assert all(r["Kc"] < 0 for r in t["tuning"]["settings"])

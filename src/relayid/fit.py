@@ -1,5 +1,11 @@
 """Model fits.
 
+Methods ``"frequency"`` and ``"output-error"`` (issue 5, below the paper's fits): weighted least
+squares on the exact points of the frequency response (:mod:`relayid.harmonics`) plus the DC
+gain, and the output-error fit of a model simulated on the logged ``u`` (exact zero-order hold,
+fractional dead time, closed-form discretisation and ``scipy.signal.lfilter``) to the logged
+``y``.  Structures: FOPDT, SOPDT, IPDT ``Kv e^{-Ds}/s`` and FOIPDT ``Kv e^{-Ds}/(s (tau s + 1))``.
+
 Method ``"atv"`` (autotune variation, Shen, Wu & Yu 1996, Eqs. 28-33): from the steady-state
 gain ``Kp`` (area ratio) and the describing-function ultimate point ``(Ku, wu)``.
 
@@ -16,7 +22,6 @@ gain ``Kp`` (area ratio) and the describing-function ultimate point ``(Ku, wu)``
 from __future__ import annotations
 
 import math
-
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -272,11 +277,11 @@ def fit_frequency(
 
     Minimises ``sum |G_model(j w_k) - G_k|^2 / sigma_k^2`` (real and imaginary parts), plus
     ``((G_model(0) - Kp) / sigma_0)^2`` when a finite DC gain ``Kp`` is given (the area ratio;
-    ignored for the integrating structures).  ``sigma_k = sqrt(stderr_k^2 + (rel_floor |G_k|)^2)``:
-    the period-to-period standard error, floored at ``rel_floor`` of the largest ``|G_k|`` (the
-    fundamental's) so that noise-free points do not get infinite weight: absolute errors, so the
-    points near the crossover count most.  Started from the fundamental (the atv formulas with the exact point), several
-    starts for the SOPDT.
+    ignored for the integrating structures).  ``sigma_k = sqrt(stderr_k^2 + (rel_floor
+    max|G|)^2)``: the period-to-period standard error, floored at ``rel_floor`` of the largest
+    ``|G_k|`` (the fundamental's) so that noise-free points do not get infinite weight; the
+    errors are absolute, so the points near the crossover count most.  Started from the
+    fundamental (the atv formulas with the exact point); several starts for the SOPDT.
 
     Parameters
     ----------
@@ -327,8 +332,16 @@ def fit_frequency(
     for x0 in _start_points(structure, w, G, Kp if use_kp else None):
         x0 = np.clip(x0, lo + 1e-12, np.inf)
         try:
-            res = least_squares(resid, x0, bounds=(lo, np.inf), x_scale=np.abs(x0) + 1e-3,
-                                ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=2000)
+            res = least_squares(
+                resid,
+                x0,
+                bounds=(lo, np.inf),
+                x_scale=np.abs(x0) + 1e-3,
+                ftol=1e-12,
+                xtol=1e-12,
+                gtol=1e-12,
+                max_nfev=2000,
+            )
         except (ValueError, np.linalg.LinAlgError) as err:  # pragma: no cover - defensive
             raise FitError(f"{structure.upper()} (frequency): {err}") from None
         if best is None or res.cost < best.cost:
@@ -573,11 +586,12 @@ def fit_output_error(
     fit its output to the logged ``y`` by nonlinear least squares.
 
     The parameters are the structure's (with ``fit_offset``, also a constant offset of ``y``,
-    ``fit_quality.y_offset``, for when the baseline ``y0`` is only a guess).  Standard errors come from the Jacobian at the
-    optimum, ``s^2 (J^T J)^-1`` with ``s^2`` the residual variance (they assume white residuals:
-    with model error they are optimistic).  ``fit_quality``: ``rms`` [y], ``nrmse`` (rms of the
-    residuals over the rms of ``y`` about its mean), ``fit_percent`` (``100 (1 - nrmse)``),
-    ``n_samples``, ``n_params``, ``aic``, ``bic`` (``N ln(max(SSR/N, resolution^2)) + k p``).
+    ``fit_quality.y_offset``, for when the baseline ``y0`` is only a guess).  Standard errors
+    come from the Jacobian at the optimum, ``s^2 (J^T J)^-1`` with ``s^2`` the residual
+    variance (they assume white residuals: with model error they are optimistic).
+    ``fit_quality``: ``rms`` [y], ``nrmse`` (rms of the residuals over the rms of ``y``
+    about its mean), ``fit_percent`` (``100 (1 - nrmse)``), ``n_samples``, ``n_params``,
+    ``aic``, ``bic`` (``N ln(max(SSR/N, resolution^2)) + k p``).
 
     Raises
     ------
@@ -606,8 +620,16 @@ def fit_output_error(
     if fit_offset:
         xs[npar] = 0.01 * scale
     try:
-        res = least_squares(resid, x0, bounds=(lo, hi), x_scale=xs, ftol=1e-10, xtol=1e-10,
-                            gtol=1e-10, max_nfev=max_nfev)
+        res = least_squares(
+            resid,
+            x0,
+            bounds=(lo, hi),
+            x_scale=xs,
+            ftol=1e-10,
+            xtol=1e-10,
+            gtol=1e-10,
+            max_nfev=max_nfev,
+        )
     except (ValueError, np.linalg.LinAlgError) as err:
         raise FitError(f"{structure.upper()} (output-error): {err}") from None
     if not np.all(np.isfinite(res.x)):

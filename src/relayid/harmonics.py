@@ -193,9 +193,7 @@ def fourier_linear(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarr
     return out
 
 
-def harmonics(
-    rec: Recording, test: RelayTest, options: HarmonicOptions | None = None
-) -> Harmonics:
+def harmonics(rec: Recording, test: RelayTest, options: HarmonicOptions | None = None) -> Harmonics:
     """Fourier analysis of the settled periods of ``test``: points ``G(j k w0)``.
 
     Raises

@@ -48,7 +48,7 @@ import numpy as np
 
 from . import fit as _fit
 from .errors import FitError
-from .harmonics import Harmonics, HarmonicOptions, harmonics
+from .harmonics import HarmonicOptions, Harmonics, harmonics
 from .plant import Plant
 from .records import Estimate, ModelFit, Recording, RelayTest, Warning_
 
@@ -263,11 +263,15 @@ def identify(
         except (ValueError, FitError) as err:
             warnings.append(Warning_("replay-failed", f"replay of the relay test failed: {err}"))
         else:
-            worst = max(
-                abs(v)
-                for k, v in fields["replay"]["rel_error"].items()
-                if v is not None and k in ("period", "amplitude")
-            ) if any(v is not None for v in fields["replay"]["rel_error"].values()) else 0.0
+            worst = (
+                max(
+                    abs(v)
+                    for k, v in fields["replay"]["rel_error"].items()
+                    if v is not None and k in ("period", "amplitude")
+                )
+                if any(v is not None for v in fields["replay"]["rel_error"].values())
+                else 0.0
+            )
             if worst > 0.05:
                 warnings.append(
                     Warning_(
@@ -315,7 +319,7 @@ def _recommend(
     scores = ", ".join(f"{k} {bic(oe[k]):.6g}" for k in order)
     reason = f"lowest BIC of the output-error fits ({scores})"
     p = oe[best].params
-    simpler = {"sopdt": "fopdt", "foipdt": "ipdt"}.get(best)
+    simpler = {"sopdt": "fopdt", "foipdt": "ipdt"}.get(best, "")
     if simpler in oe:
         if best == "sopdt" and p["tau2"] < opts.min_extra_lag * p["tau1"]:
             reason += (
@@ -359,6 +363,11 @@ def ultimate_point(
     from scipy.optimize import brentq
 
     pts = list(H.points) if H is not None else []
+    if plant is not None and plant.gain < 0:  # a direct-acting loop: work with -G
+        from dataclasses import replace
+
+        plant = Plant(plant.num, plant.den, plant.delay, -plant.gain)
+        pts = [replace(p, G=-p.G, Y=-p.Y) for p in pts]
     if plant is not None:
         try:
             Ku_m, wu_m = plant.ultimate()
@@ -385,8 +394,11 @@ def ultimate_point(
                         "Pu_s": 2 * math.pi / wu,
                         "method": f"phase crossover of the recommended {desc} model, corrected "
                         f"by the measured/model ratio at the nearest harmonic (k = {near.k})",
-                        "correction": {"k": near.k, "mag_ratio": abs(r),
-                                       "phase_deg": math.degrees(dph)},
+                        "correction": {
+                            "k": near.k,
+                            "mag_ratio": abs(r),
+                            "phase_deg": math.degrees(dph),
+                        },
                         "model_Ku": Ku_m,
                         "model_wu": wu_m,
                     }
@@ -438,7 +450,11 @@ def _cycle_stats(t: np.ndarray, u: np.ndarray, y: np.ndarray, mid: float) -> dic
         duty.append((d[0] - a) / (b - a))
     if not P:
         raise ValueError("the replayed loop has no clean period")
-    return {"period": float(np.mean(P)), "amplitude": float(np.mean(A)), "duty": float(np.mean(duty))}
+    return {
+        "period": float(np.mean(P)),
+        "amplitude": float(np.mean(A)),
+        "duty": float(np.mean(duty)),
+    }
 
 
 def replay(

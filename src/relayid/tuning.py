@@ -76,7 +76,9 @@ class Controller:
 
     def freqresp(self, w: np.ndarray | float) -> np.ndarray:
         s = 1j * np.asarray(w, dtype=float)
-        out: np.ndarray = self.Kc * (1 + 1 / (self.Ti * s) + self.Td * s / (1 + self.Td * s / self.N))
+        out: np.ndarray = self.Kc * (
+            1 + 1 / (self.Ti * s) + self.Td * s / (1 + self.Td * s / self.N)
+        )
         return out
 
 
