@@ -771,11 +771,16 @@ def run_batch(
             i = todo[j]
             f, s = pairs[i]
             size, mtime, sha = stats[f.key]
-            prev = previous.get((f.key, s.name))
             rel = names[i]
             status, error = res["status"], res.get("error")
+            # The file first, then the row: a committed ``ok`` row always has its report.
             if status == "ok":
-                atomic_write_text(_inside(out_s, rel), res["report_json"])  # then the row
+                atomic_write_text(_inside(out_s, rel), res["report_json"])
+            else:  # a stale report of older content (or of a killed run) goes with the failure
+                try:
+                    os.unlink(_inside(out_s, rel))  # the name is this input x loop's alone
+                except OSError:
+                    pass
             cat.record(
                 input=f.key,
                 loop=s.name,
@@ -793,11 +798,6 @@ def run_batch(
                 summary=res.get("fields") or {},
                 recorded_at=res.get("recorded_at"),
             )
-            if status != "ok" and prev is not None and prev.report:
-                try:  # a stale report of older content: gone with the failure
-                    os.unlink(_inside(out_s, prev.report))
-                except OSError:
-                    pass
             rows[i] = _row(
                 f, s, status, error, res.get("fields") or {}, rel if status == "ok" else None, sha
             )
