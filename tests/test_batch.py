@@ -506,3 +506,29 @@ def test_summarize_uses_the_recommended_model_and_any_params():
     row = summarize({"source": {"format": "csv"}, "tests": [test]})
     assert row["model"] == "fopdt" and row["model_tau"] == 4.0 and row["model_reason"] is None
     assert summarize({"source": {}, "tests": []}) == {"format": None, "tests": 0, "warnings": 0}
+
+
+def test_a_crashing_worker_fails_only_its_input(files, tmp_path, monkeypatch):
+    import multiprocessing
+
+    if multiprocessing.get_start_method() != "fork":
+        pytest.skip("the patched analysis reaches the workers only through fork")
+    import relayid.analyze
+
+    real = relayid.analyze.analyze_file
+
+    def crashing(path, **kw):
+        if str(path).endswith("crash.parquet"):
+            os._exit(3)  # a segfault or the OOM killer, as the pool sees it
+        return real(path, **kw)
+
+    monkeypatch.setattr(relayid.analyze, "analyze_file", crashing)
+    for name in ("a.parquet", "crash.parquet", "z.parquet"):
+        shutil.copy(files / "b.parquet", tmp_path / name)
+    res = run_batch([tmp_path], tmp_path / "o", jobs=2, progress="quiet")
+    by = {Path(r["input"]).name: r for r in res.rows}
+    assert by["crash.parquet"]["status"] == "failed"
+    assert "the worker process died" in by["crash.parquet"]["error"]
+    assert by["a.parquet"]["status"] == by["z.parquet"]["status"] == "ok"
+    assert res.exit_code == 1
+    _check_consistent(tmp_path / "o")
