@@ -664,6 +664,10 @@ def _distinct(a: np.ndarray) -> list[Any]:
         return []
     if (a == a[0]).all():
         return [a[0].item()]
+    if a.dtype.kind in "iu":
+        lo, hi = int(a.min()), int(a.max())
+        if hi - lo < 1 << 16:  # small integer range: counting beats hashing
+            return (np.flatnonzero(np.bincount((a - lo).astype(np.int64))) + lo).tolist()
     return list(np.unique(a).tolist())
 
 

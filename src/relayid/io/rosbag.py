@@ -827,16 +827,14 @@ def _leaf_cells(
     total = int(ncell.sum())
     first = np.zeros(leaves.size, dtype=np.int64)
     np.cumsum(ncell[:-1], out=first[1:])
-    page_of = np.repeat(np.arange(leaves.size), ncell)
-    j = np.arange(total) - first[page_of]
-    pp = base[page_of] + 8 + 2 * j
+    page_base = np.repeat(base, ncell)
+    pp = np.repeat(base + 8 - 2 * first, ncell) + 2 * np.arange(total, dtype=np.int64)
     ptr = (buf[pp].astype(np.int64) << 8) | buf[pp + 1]
-    if ((ptr < 8) | (ptr >= usable)).any():
+    if total and (int(ptr.min()) < 8 or int(ptr.max()) >= usable):
         raise _NoPages
-    off = base[page_of] + ptr
+    off = page_base + ptr
     head = _rows(buf, off, _CELL_HEAD)
-    zero = np.zeros(total, dtype=np.int64)
-    plen, l1 = _varints(head, zero)
+    plen, l1 = _varints(head, np.zeros(total, dtype=np.int64))
     rowid, l2 = _varints(head, l1)
     rec = l1 + l2
     hsize, l3 = _varints(head, rec)
@@ -845,16 +843,16 @@ def _leaf_cells(
     for _ in range(4):
         v, ln = _varints(head, c)
         st.append(v)
-        c = c + ln
-    if (c != rec + hsize).any() or (plen > usable - 35).any():  # 4 columns; no overflow pages
-        raise _NoPages
+        c += ln
     s_id, s_topic, s_ts, s_data = st
-    for sv in (s_topic, s_ts):  # integers: serial types 1-6, 8, 9
-        if ((sv < 1) | (sv > 9) | (sv == 7)).any():
-            raise _NoPages
-    if (s_id != 0).any():
+    if total and int(plen.max()) > usable - 35:  # no overflow pages
         raise _NoPages
-    if ((s_data < 12) | (s_data % 2 == 1)).any():
+    if (c != rec + hsize).any() or s_id.any():  # 4 columns, the first the rowid
+        raise _NoPages
+    for sv in (s_topic, s_ts):  # integers: serial types 1-6, 8, 9
+        if total and (int(sv.min()) < 1 or int(sv.max()) > 9 or (sv == 7).any()):
+            raise _NoPages
+    if total and (int(s_data.min()) < 12 or (s_data & 1).any()):  # blobs
         raise _NoPages
     size_of = np.zeros(10, dtype=np.int64)
     for st_code, nbytes in _SQLITE_INT_SIZE.items():
@@ -862,10 +860,10 @@ def _leaf_cells(
     body = off + rec + hsize
     tpos = body + size_of[s_topic]
     dpos = tpos + size_of[s_ts]
-    dlen = (s_data - 12) // 2
-    if (hsize + size_of[s_topic] + size_of[s_ts] + dlen != plen).any():
+    dlen = (s_data - 12) >> 1
+    if (dpos + dlen != off + rec + plen).any():  # the record fills the payload
         raise _NoPages
-    if ((off + rec + plen) > base[page_of] + usable).any():
+    if ((off + rec + plen) > page_base + usable).any():
         raise _NoPages
     topic = _sqlite_ints(buf, body, s_topic)
     ts = _sqlite_ints(buf, tpos, s_ts)
