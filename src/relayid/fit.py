@@ -625,9 +625,9 @@ def fit_output_error(
             x0,
             bounds=(lo, hi),
             x_scale=xs,
-            ftol=1e-10,
-            xtol=1e-10,
-            gtol=1e-10,
+            ftol=1e-8,
+            xtol=1e-8,
+            gtol=1e-8,
             max_nfev=max_nfev,
         )
     except (ValueError, np.linalg.LinAlgError) as err:
