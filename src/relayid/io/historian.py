@@ -1096,16 +1096,28 @@ def localize(
 # values and quality
 
 
-def numeric_values(arr: Any, *, empty_is_bad: bool) -> tuple[np.ndarray, np.ndarray, Counter[str]]:
+def numeric_values(
+    arr: Any, *, empty_is_bad: bool, lazy: bool = False
+) -> tuple[Any, np.ndarray, Counter[str]]:
     """``(values float64, keep mask, reasons)`` for a value column of any type.
 
     Text values are trimmed; numbers with a decimal comma are accepted; any other text (PI
     digital states such as ``Bad Input``) is dropped and counted under its own name.  NaN and
     inf are dropped; empty cells are dropped and counted when ``empty_is_bad``.
+
+    With ``lazy``, a float64 column whose every value is finite comes back as the pyarrow
+    array itself (no copy; :class:`Signal` makes its own numpy copy).
     """
     import pyarrow as pa
     import pyarrow.compute as pc
 
+    if (
+        lazy
+        and arr.type == pa.float64()
+        and arr.null_count == 0
+        and pc.all(pc.is_finite(arr)).as_py() is not False
+    ):
+        return arr, np.ones(len(arr), dtype=bool), Counter()
     if isinstance(arr, pa.ChunkedArray):
         arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
     reasons: Counter[str] = Counter()
@@ -1401,7 +1413,7 @@ def assemble(
             times = times.take(ok)
             values = values.take(ok)
             quality = None if quality is None else quality.take(ok)
-        vals, keep, reasons = numeric_values(values, empty_is_bad=r.empty_is_bad)
+        vals, keep, reasons = numeric_values(values, empty_is_bad=r.empty_is_bad, lazy=True)
         if quality is not None:
             good, conv = quality_good(quality)
             badq = keep & ~good
@@ -1419,6 +1431,8 @@ def assemble(
                 )
             )
         sel: Any = slice(None) if keep.all() else np.flatnonzero(keep)
+        if not isinstance(vals, np.ndarray) and not isinstance(sel, slice):
+            vals = np.asarray(vals, dtype=np.float64)  # a lazy pyarrow column, now filtered
         if times.kind == "relative":
             assert times.seconds is not None
             tt = times.seconds[sel]
@@ -1476,7 +1490,7 @@ def assemble(
         if back.any():
             n_back = int(back.sum())
             order = np.argsort(ts, kind="stable")
-            ts, vv = ts[order], vv[order]
+            ts, vv = ts[order], np.asarray(vv, dtype=np.float64)[order]
             hint = (
                 "; local times across a DST change? give --timezone"
                 if tz_used == "UTC (assumed)"
