@@ -658,3 +658,55 @@ def test_header_without_data_rows(tmp_path):
     p.write_text("t,OP,PV\n")
     with pytest.raises(ReaderError, match=r"h\.csv: no data rows \(a header only\)"):
         rio.read(p)
+
+
+def test_invalid_utf8_after_the_sniffed_head_is_a_reader_error(tmp_path):
+    p = tmp_path / "mixed.csv"
+    good = "".join(f"{k},1.0,2.0\n" for k in range(8000)).encode()
+    p.write_bytes(b"t,OP,PV\n" + good + b"8000,1.0,\xff\xfe\n")
+    with pytest.raises(ReaderError, match=r"mixed\.csv: not a readable CSV file"):
+        rio.read(p)
+
+
+def test_long_export_without_time_column(tmp_path):
+    p = tmp_path / "notime_long.csv"
+    p.write_text("tag,value\nOP,1\nPV,2\nOP,1\nPV,3\n")
+    with pytest.raises(ReaderError, match=r"notime_long\.csv: no time column in the long export"):
+        rio.read(p)
+    rec = rio.read(p, sample_time=2.0)
+    np.testing.assert_array_equal(rec.y.t, [0.0, 2.0])
+    np.testing.assert_array_equal(rec.y.values, [2.0, 3.0])
+
+
+def test_hash_of_a_vanished_file_is_a_reader_error(tmp_path):
+    from relayid.io import historian as hist
+
+    with pytest.raises(ReaderError, match=r"gone\.csv: cannot read the file"):
+        hist.BackgroundHash(str(tmp_path / "gone.csv")).result()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"layout": "diagonal"}, "unknown layout 'diagonal'"),
+        ({"time_style": "sundial"}, "unknown time_style 'sundial'"),
+        ({"quality": "stars"}, "unknown quality 'stars'"),
+        ({"layout": "long", "sort": "random"}, "unknown sort 'random'"),
+        ({"decimal": ";"}, "decimal must be"),
+        ({"time_style": "naive"}, "'naive' is for Parquet"),
+        ({"layout": "long", "time_style": "none"}, "a long export needs a time column"),
+        ({"bad": {"XX": {0: "nan"}}}, "unknown signal 'XX'"),
+    ],
+)
+def test_writer_option_errors(tmp_path, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        export.write_csv(tmp_path / "x.csv", relay(3), EPOCH, **kwargs)
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_writer_needs_an_aware_epoch_and_shared_times_without_time_column(tmp_path):
+    with pytest.raises(ValueError, match="epoch must be timezone-aware"):
+        export.write_csv(tmp_path / "x.csv", relay(3), dt.datetime(2026, 1, 1))
+    s = {"OP": (np.arange(3.0), np.ones(3)), "PV": (np.arange(4.0), np.ones(4))}
+    with pytest.raises(ValueError, match="'none' needs all signals on the same timestamps"):
+        export.write_csv(tmp_path / "x.csv", s, time_style="none")
