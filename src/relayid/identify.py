@@ -28,6 +28,8 @@ Steps:
    ratio measured/model at the harmonic nearest to it (the fundamental, a few per cent from
    ``wu``), found by root finding: where the model is exact the correction is 1, where it is
    approximate (a fourth-order lag fitted by a SOPDT) the measured point next to ``wu`` pins it.
+   The correction is applied only when the model misses that point by more than three of its
+   standard errors (and 0.2 %): otherwise the model's own crossover is the better estimate.
    (Interpolating the ratio towards the second harmonic would import the model's error there.)
    Without a usable model: interpolation between the two harmonics that bracket -180 degrees.
 6. **Replay**: the relay test re-simulated on the recommended model (same relay, scan time,
@@ -378,6 +380,17 @@ def ultimate_point(
                 # the harmonic nearest to the model's crossover (in log w): the fundamental
                 near = min(pts, key=lambda p: abs(math.log(p.w / wu_m)))
                 r = near.G / complex(plant.freqresp(near.w))
+                tol = max(3 * near.stderr / abs(near.G), 0.002) if near.stderr >= 0 else 0.002
+                if abs(r - 1) <= tol:  # the model agrees with the point: keep the model's own
+                    return {
+                        "Ku": Ku_m,
+                        "wu": wu_m,
+                        "Pu_s": 2 * math.pi / wu_m,
+                        "method": "phase crossover of the recommended model (it agrees with "
+                        f"the measured harmonic k = {near.k} within {100 * tol:.2g} %)",
+                        "model_Ku": Ku_m,
+                        "model_wu": wu_m,
+                    }
                 dph = math.atan2(r.imag, r.real)
 
                 def f(x: float) -> float:
