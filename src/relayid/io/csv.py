@@ -421,7 +421,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         tab = _read_table(path, d, include, types, strings=False)
         warnings += _junk_warning(path, d, tab.invalid)
         table = tab.table
-        tags, _ = hist.group_rows(table.column(layout.tag))
+        tags = [str(t) for t in pc.unique(table.column(layout.tag)).to_pylist() if t is not None]
         chosen, notes = resolve_roles(tags, roles, path=path)
         if layout.time is None and not opts.sample_time:
             raise ReaderError(f"{path}: no time column in the long export; give --time-column")
