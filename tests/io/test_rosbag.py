@@ -378,10 +378,14 @@ def _pages(path, kept):
     return ok, streams
 
 
-def test_sqlite_pages_reader_matches_sqlite(tmp_path):
+@pytest.mark.parametrize("block", [7, 1 << 14])
+def test_sqlite_pages_reader_matches_sqlite(tmp_path, monkeypatch, block):
     """Every integer serial type (0, 1, 8/9 constants, 1-8 bytes, negative), empty and
-    multi-byte-length blobs, rowids past the one- and two-byte varints, several b-tree levels."""
+    multi-byte-length blobs, rowids past the one- and two-byte varints, several b-tree levels,
+    cells decoded in blocks of several sizes."""
     import sqlite3
+
+    monkeypatch.setattr(rb, "_CELL_BLOCK", block)
 
     rng = np.random.default_rng(5)
     stamps = [0, 1, -1, 127, -300, 70_000, -(2**23), 2**40, -(2**47) - 3, 2**62, -(2**63)]
@@ -392,6 +396,10 @@ def test_sqlite_pages_reader_matches_sqlite(tmp_path):
         rows.append(((0, 1, 2, 300, 70_000)[i % 5], t, data))
     db = tmp_path / "m.db3"
     _messages_db(db, rows)
+    con = sqlite3.connect(db)  # a rowid of 9 varint bytes: a cell header past the narrow read
+    con.execute("INSERT INTO messages VALUES (?, 1, 5, ?)", (2**62, b"\x01\x02"))
+    con.commit()
+    con.close()
     kept = [0, 1, 300, 70_000]
     ok, streams = _pages(db, kept)
     assert ok

@@ -666,11 +666,17 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
 
 _SQLITE_BATCH = 1 << 18  # message ids per bulk query
 _SQLITE_INT_SIZE = {0: 0, 1: 1, 2: 2, 3: 3, 4: 4, 5: 6, 6: 8, 8: 0, 9: 0}  # serial type -> bytes
-_CELL_HEAD = 32  # bytes of a leaf cell read at once: varints of sizes, rowid and record header
+#: bytes of a leaf cell read at once (varints of size, rowid and the record header); the wider
+#: one when a cell's header does not fit the narrow one
+_CELL_HEAD, _CELL_HEAD_WIDE = 16, 48
 
 
 class _NoPages(Exception):
     """The database is not laid out as :func:`_sqlite_pages` expects."""
+
+
+class _Wide(_NoPages):
+    """A cell header runs past the bytes read for it."""
 
 
 def _be(rows: np.ndarray) -> np.ndarray:
@@ -681,20 +687,32 @@ def _be(rows: np.ndarray) -> np.ndarray:
     return v
 
 
-def _varints(head: np.ndarray, col: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """SQLite varints starting at column ``col`` of each row of ``head``: (values, lengths)."""
+def _varints(head: np.ndarray, col: Any) -> tuple[np.ndarray, Any]:
+    """SQLite varints starting at column ``col`` (an int, or one per row) of each row of
+    ``head``: (values, lengths); a length is a plain int when it is the same for every row."""
     n, width = head.shape
+    if isinstance(col, int):
+        if col >= width:
+            raise _Wide
+        b = head[:, col]
+        at = None
+    else:
+        if int(col.max(initial=0)) >= width:
+            raise _Wide
+        at = np.arange(0, n * width, width, dtype=np.int64) + col
+        b = head.reshape(-1)[at]
+    more = np.flatnonzero(b & 0x80)  # rows whose varint goes on
+    if more.size == 0:  # one byte each (the usual case)
+        return b.astype(np.int64), 1
+    if at is None:
+        at = np.arange(0, n * width, width, dtype=np.int64) + col
     flat = head.reshape(-1)
-    at = np.arange(0, n * width, width, dtype=np.int64) + col
-    if int(col.max(initial=0)) + 9 > width:
-        raise _NoPages
-    b = flat[at]
-    if not (b & 0x80).any():  # one byte each (the usual case)
-        return b.astype(np.int64), np.ones(n, dtype=np.int64)
     val = (b & 0x7F).astype(np.int64)
     length = np.ones(n, dtype=np.int64)
-    more = np.flatnonzero(b & 0x80)  # rows whose varint goes on
+    cols = np.broadcast_to(np.asarray(col, dtype=np.int64), (n,))
     for i in range(1, 9):
+        if int(cols[more].max(initial=0)) + i >= width:
+            raise _Wide
         b = flat[at[more] + i].astype(np.int64)
         if i < 8:
             val[more] = (val[more] << 7) | (b & 0x7F)
@@ -705,6 +723,8 @@ def _varints(head: np.ndarray, col: np.ndarray) -> tuple[np.ndarray, np.ndarray]
             more = more[(b & 0x80) != 0]
         if more.size == 0:
             break
+    if (length == length[0]).all():
+        return val, int(length[0])
     return val, length
 
 
@@ -712,16 +732,19 @@ def _sqlite_ints(buf: np.ndarray, pos: np.ndarray, serial: np.ndarray) -> np.nda
     """Integer column values of SQLite records: big-endian two's complement of the serial
     type's size at ``pos`` (types 8 and 9 are the constants 0 and 1)."""
     out = np.zeros(pos.size, dtype=np.int64)
-    for st in _distinct(serial):
-        sel = slice(None) if serial[0] == serial[-1] == st else np.flatnonzero(serial == st)
+    kinds = _distinct(serial)
+    for st in kinds:
+        sel = slice(None) if len(kinds) == 1 else np.flatnonzero(serial == st)
         size = _SQLITE_INT_SIZE[st]
         if st in (8, 9):
             out[sel] = st - 8
             continue
-        v = _be(_rows(buf, pos[sel], size))
-        if size < 8:
-            v = np.where(v >= 1 << (8 * size - 1), v - (1 << (8 * size)), v)
-        out[sel] = v
+        raw = _rows(buf, pos[sel], size)
+        if size in (1, 2, 4, 8):
+            out[sel] = raw.view(f">i{size}").reshape(-1)
+        else:  # 3 and 6 bytes
+            v = _be(raw)
+            out[sel] = np.where(v >= 1 << (8 * size - 1), v - (1 << (8 * size)), v)
     return out
 
 
@@ -751,7 +774,7 @@ def _sqlite_pages(path: str, con: Any, streams: dict[int, Stream], kept: list[in
     (count,) = con.execute("SELECT count(*) FROM messages").fetchone()
     try:
         size = os.path.getsize(path)
-        raw = bytearray(size + _CELL_HEAD)  # zero padding: cell heads read near the end
+        raw = bytearray(size + _CELL_HEAD_WIDE)  # zero padding: cell heads read near the end
         with open(path, "rb") as f:
             if f.readinto(memoryview(raw)[:size]) != size:
                 return False
@@ -767,7 +790,7 @@ def _sqlite_pages(path: str, con: Any, streams: dict[int, Stream], kept: list[in
         return False
     try:
         leaves = _leaf_pages(buf, int(row[0]), psize, size // psize)
-        off, rowid, topic, ts, dpos, dlen = _leaf_cells(buf, leaves, psize, usable)
+        off, rowid, topic, ts, dpos, dlen = _all_cells(buf, leaves, psize, usable)
     except (_NoPages, IndexError, RecursionError):
         return False
     if off.size != count or (off.size > 1 and (np.diff(rowid) <= 0).any()):
@@ -814,8 +837,31 @@ def _leaf_pages(buf: np.ndarray, root: int, psize: int, npages: int) -> np.ndarr
     return np.concatenate(out) if out else np.zeros(0, np.int64)
 
 
+_CELL_BLOCK = 1 << 14  # cells decoded together (temporaries stay in cache)
+
+
+def _all_cells(buf: np.ndarray, leaves: np.ndarray, psize: int, usable: int) -> list[np.ndarray]:
+    """:func:`_leaf_cells` of every leaf page, a block of pages at a time."""
+    base = (leaves - 1) * psize
+    ncell = (buf[base + 3].astype(np.int64) << 8) | buf[base + 4]
+    ends = np.cumsum(ncell)
+    parts = []
+    lo = 0
+    while lo < leaves.size:
+        done = int(ends[lo - 1]) if lo else 0
+        hi = max(lo + 1, int(np.searchsorted(ends, done + _CELL_BLOCK, side="right")))
+        try:
+            parts.append(_leaf_cells(buf, leaves[lo:hi], psize, usable, _CELL_HEAD))
+        except _Wide:
+            parts.append(_leaf_cells(buf, leaves[lo:hi], psize, usable, _CELL_HEAD_WIDE))
+        lo = hi
+    if not parts:
+        parts.append(_leaf_cells(buf, leaves, psize, usable, _CELL_HEAD))
+    return [np.concatenate(cols) for cols in zip(*parts, strict=True)]
+
+
 def _leaf_cells(
-    buf: np.ndarray, leaves: np.ndarray, psize: int, usable: int
+    buf: np.ndarray, leaves: np.ndarray, psize: int, usable: int, width: int
 ) -> tuple[np.ndarray, ...]:
     """Cells of the ``messages`` leaf pages: (cell offset, rowid, topic_id, timestamp, data
     offset, data length), all int64 and in key order."""
@@ -833,8 +879,8 @@ def _leaf_cells(
     if total and (int(ptr.min()) < 8 or int(ptr.max()) >= usable):
         raise _NoPages
     off = page_base + ptr
-    head = _rows(buf, off, _CELL_HEAD)
-    plen, l1 = _varints(head, np.zeros(total, dtype=np.int64))
+    head = _rows(buf, off, width)
+    plen, l1 = _varints(head, 0)
     rowid, l2 = _varints(head, l1)
     rec = l1 + l2
     hsize, l3 = _varints(head, rec)
@@ -843,7 +889,7 @@ def _leaf_cells(
     for _ in range(4):
         v, ln = _varints(head, c)
         st.append(v)
-        c += ln
+        c = c + ln
     s_id, s_topic, s_ts, s_data = st
     if total and int(plen.max()) > usable - 35:  # no overflow pages
         raise _NoPages
