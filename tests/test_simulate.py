@@ -149,3 +149,19 @@ def test_record_every_decimates_the_log():
         Plant.fopdt(1.0, 5.0, 1.0), Relay(1.0), duration=10, scan_time=0.01, record_every=10
     )
     assert len(sim.t) == 100 and np.allclose(np.diff(sim.t), 0.1)
+
+
+def test_output_disturbance_is_added_to_the_plant_output_and_seen_by_the_relay():
+    def d(t):
+        return np.where(t >= 5.0, 0.3, 0.0)
+
+    sim = simulate(
+        Plant.fopdt(1.0, 5.0, 1.0),
+        Relay(1.0),
+        duration=0.0,
+        scan_time=0.01,
+        pre_time=10,
+        output_disturbance=d,
+        y0=1.0,
+    )
+    np.testing.assert_allclose(sim.y_true, 1.0 + d(sim.t))

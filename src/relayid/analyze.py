@@ -10,6 +10,7 @@ from typing import Any
 from . import estimate as _est
 from . import fit as _fit
 from . import identify as _identify
+from . import quality as _quality
 from .errors import FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
@@ -45,7 +46,16 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     """
     opts = options or AnalysisOptions()
     tests = find_relay_tests(rec, opts.segment_options())
-    entries = [_test_entry(rec, t) for t in tests]
+    entries = []
+    prev: tuple[RelayTest, _est.PeriodValues] | None = None
+    for t in tests:
+        pv = _est.period_values(rec, t)
+        ref = _est.baseline_reference(rec, t)
+        if prev is not None and _same_levels(prev[0], t) and prev[0].kind != t.kind:
+            # two-step procedure: the input bias is measured against the oscillation before it
+            ref = _est.phase_reference(prev[1], prev[0], ref.noise_rate)
+        entries.append(_test_entry(rec, t, pv, ref))
+        prev = (t, pv)
     src = rec.source
     source = {
         "path": src.path,
@@ -88,11 +98,19 @@ def analyze_file(
     return analyze(rec, options)
 
 
-def _test_entry(rec: Recording, test: RelayTest) -> dict[str, Any]:
-    pv = _est.period_values(rec, test)
-    est = _est.paper_estimates(rec, test, pv)
+def _same_levels(a: RelayTest, b: RelayTest) -> bool:
+    tol = 0.02 * (a.u_high - a.u_low)
+    return abs(a.u_high - b.u_high) <= tol and abs(a.u_low - b.u_low) <= tol
+
+
+def _test_entry(
+    rec: Recording, test: RelayTest, pv: _est.PeriodValues, ref: _est.KpReference
+) -> dict[str, Any]:
+    est = _est.paper_estimates(rec, test, pv, ref)
     d_obs = _est.observed_dead_time(rec, test)
-    warnings = list(test.warnings)
+    diag = _quality.diagnose(rec, test, pv, est, ref)
+    est.update(diag.estimates)
+    warnings = list(test.warnings) + list(diag.warnings)
     kp, ku, wu = est["Kp"].value, est["Ku"].value, est["wu"].value
     gain_unit = est["Kp"].unit
     models: list[ModelFit] = []
@@ -147,5 +165,27 @@ def _test_entry(rec: Recording, test: RelayTest) -> dict[str, Any]:
         "models": [m.to_dict() for m in models],
         "warnings": [w.to_dict() for w in warnings],
     }
+    entry["kp_reference"] = {
+        "source": ref.source,
+        "u": ref.u,
+        "y": ref.y,
+        "u_stderr": ref.sigma_u,
+        "y_stderr": ref.sigma_y,
+    }
+    entry["per_period"] = _est.per_period(pv, test, ref)
+    entry["convergence"] = _est.convergence(pv, test, ref)
+    entry["periods_needed"] = _est.periods_needed(est, test, ref, pv)
+    entry.update(diag.fields)
     entry.update(ident.fields)
-    return entry
+    return _finite(entry)
+
+
+def _finite(x: Any) -> Any:
+    """NaN and inf become None (JSON has neither)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -66,6 +67,9 @@ class PeriodValues:
     int_u: np.ndarray  # [u*s] int (u - u0) dt
     half_p2p: np.ndarray  # [y] a of each period
     e_mid: np.ndarray  # [y] middle of the e oscillation (delta_a of each period)
+    win_len: np.ndarray  # [s] length of each period's area window (NaN: none)
+    win_mid: np.ndarray  # [s] middle of each period's area window (NaN: none)
+    a_fund: np.ndarray  # [y] amplitude of the fundamental of y in each period
 
 
 def area_windows(rec: Recording, test: RelayTest) -> list[tuple[float, float] | None]:
@@ -104,14 +108,16 @@ def area_windows(rec: Recording, test: RelayTest) -> list[tuple[float, float] | 
     if not cyc:
         return [(p.start, p.end) for p in test.periods]
     L = float(np.median([0.5 * (seg.values[k] + seg.values[-1]) for _, _, seg, k in cyc]))
+    # samples on each side of a crossing for its straight-line fit: 2 % of a period
+    pu = float(np.median(np.diff(ups))) if ups.size > 1 else test.end - test.start
+    dt = float(np.median(np.diff(y.t))) if y.t.size > 1 else pu
+    half = max(2, int(round(0.02 * pu / dt)))
     cross: dict[float, float] = {}
     for r, _f, seg, k in cyc:
         z = s * (seg.values[k:] - L)
         j = np.nonzero((z[:-1] < 0) & (z[1:] >= 0))[0]
         if j.size:
-            i = k + int(j[0])
-            t1, t2, z1, z2 = seg.t[i], seg.t[i + 1], z[j[0]], z[j[0] + 1]
-            cross[r] = float(t1 + (0 - z1) / (z2 - z1) * (t2 - t1))
+            cross[r] = _crossing(seg.t, seg.values, k + int(j[0]), L, half)
     if not cross:
         return [(p.start, p.end) for p in test.periods]
     out: list[tuple[float, float] | None] = []
@@ -121,18 +127,39 @@ def area_windows(rec: Recording, test: RelayTest) -> list[tuple[float, float] | 
     return out
 
 
+def _crossing(t: np.ndarray, v: np.ndarray, i: int, level: float, half: int) -> float:
+    """Time at which ``v`` crosses ``level`` between samples ``i`` and ``i + 1``.
+
+    A straight line fitted to ``half`` samples on either side locates the crossing of the
+    underlying smooth signal: measurement noise at the crossing would otherwise become a
+    boundary error of the area ratio (``tau`` times the noise, for a lag ``tau``).  The fit's
+    small curvature bias is the same at every crossing of a periodic waveform and cancels.
+    """
+    lo, hi = max(i - half + 1, 0), min(i + half + 1, t.size)
+    if hi - lo >= 4:
+        tt = t[lo:hi] - t[i]
+        m, b = np.polyfit(tt, v[lo:hi], 1)
+        if m != 0:
+            tc = t[i] + (level - b) / m
+            if t[lo] <= tc <= t[hi - 1]:
+                return float(tc)
+    z1, z2 = v[i] - level, v[i + 1] - level
+    return float(t[i] + (0 - z1) / (z2 - z1) * (t[i + 1] - t[i]))
+
+
 def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
     """Integrals (over :func:`area_windows`) and amplitudes of each settled period."""
     u, y = rec.u, rec.y
     rows = []
     for p, w in zip(test.periods, area_windows(rec, test), strict=True):
         if w is None:
-            iy = iu = math.nan
+            iy = iu = wl = wm = math.nan
         else:
             iy = integrate_linear(y.t, y.values - test.y0, w[0], w[1])
             iu = integrate_step(u.t, u.values - test.u0, w[0], w[1])
-        seg = y.window(p.start, p.end).values
-        ymax, ymin = float(np.max(seg)), float(np.min(seg))
+            wl, wm = w[1] - w[0], 0.5 * (w[0] + w[1])
+        seg = y.window(p.start, p.end)
+        ymax, ymin = float(np.max(seg.values)), float(np.min(seg.values))
         ysp = _ysp_mean(rec, test, p.start, p.end)
         rows.append(
             (
@@ -142,10 +169,31 @@ def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
                 iu,
                 0.5 * (ymax - ymin),
                 test.action * (ysp - 0.5 * (ymax + ymin)),
+                wl,
+                wm,
+                _fundamental_amplitude(y, p.start, p.end),
             )
         )
-    arr = np.array(rows, dtype=float).reshape(-1, 6)
-    return PeriodValues(*(arr[:, i].copy() for i in range(6)))
+    arr = np.array(rows, dtype=float).reshape(-1, 9)
+    return PeriodValues(*(arr[:, i].copy() for i in range(9)))
+
+
+def _fundamental_amplitude(y: Signal, a: float, b: float) -> float:
+    """``|Y_1|``: amplitude of the first harmonic of ``y`` over one period ``[a, b]``.
+
+    Noise averages out of this Fourier integral, while it adds to the peaks of ``y``: the
+    robust alternative to the half peak-to-peak ``a`` of Eq. 1.
+    """
+    w = 2 * math.pi / (b - a)
+    i0, i1 = np.searchsorted(y.t, [a, b], side="right")
+    tt = np.concatenate(([a], y.t[i0:i1], [b]))
+    yy = np.concatenate(
+        ([np.interp(a, y.t, y.values)], y.values[i0:i1], [np.interp(b, y.t, y.values)])
+    )
+    ph = np.exp(-1j * w * (tt - a))
+    f = yy * ph
+    c = np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(tt)) * 2.0 / (b - a)
+    return float(abs(c))
 
 
 def _ysp_mean(rec: Recording, test: RelayTest, a: float, b: float) -> float:
@@ -161,39 +209,329 @@ def _units(rec: Recording) -> tuple[str, str]:
     return rec.u.unit or "u", rec.y.unit or "y"
 
 
-def paper_estimates(
-    rec: Recording, test: RelayTest, pv: PeriodValues | None = None
-) -> dict[str, Estimate]:
-    """``Kp`` (Eq. 20), ``Kp_df`` (Eq. 18), ``a``, ``delta_a``, ``Ku`` (Eq. 1), ``Pu``, ``wu``.
+@dataclass(frozen=True)
+class KpReference:
+    """The operating point the area ratio is taken against, with its standard errors.
 
-    Returns
-    -------
-    dict of Estimate
-        Keys ``Kp, Kp_df, Ku, wu, Pu, a, delta_a``.  ``Kp_df`` is NaN when Eq. 18 is undefined
-        (``|delta_i - delta_a| > a``, or no bias at all).
+    ``source`` is ``"baseline"`` (the steady data before the test, or the user's ``u0/y0``) or
+    ``"previous-phase"`` (the settled oscillation of the phase before, with the same relay
+    levels: the paper's two-step procedure measures the input bias against the symmetric
+    output-biased oscillation, which holds the nonlinear process at its operating point).
+    """
+
+    u: float
+    y: float
+    sigma_u: float
+    sigma_y: float
+    source: str
+    noise_rate: float = 0.0  # [y^2 s] variance of the time integral of the noise of y, per s
+
+
+def baseline_reference(rec: Recording, test: RelayTest, blocks: int = 10) -> KpReference:
+    """``(u0, y0)`` of ``test`` with their standard errors, and the noise rate of ``y``.
+
+    The standard errors come from batch means of the baseline segment (cut into ``blocks``
+    pieces), which keeps them honest when the baseline noise is correlated (a PI loop in
+    normal operation); the same batch means give the long-run variance of the noise, i.e. the
+    variance of ``int noise dt`` per second (``sigma^2 dt`` for white noise).  Without a
+    baseline segment the standard errors are 0 and the noise rate is ``sigma^2 dt`` from the
+    residual noise of the test (white noise assumed).  A user's ``u0/y0`` are taken as exact.
+    """
+    su = sy = 0.0
+    rate = math.nan
+    if test.baseline_span is not None:
+        a, b = test.baseline_span
+        b = float(np.nextafter(b, -np.inf))  # b is the first relay step
+        for sig, attr in ((rec.y, "y"), (rec.u, "u")):
+            w = sig.window(a, b)
+            seg = w.values
+            if seg.size >= 2 * blocks:
+                parts = np.array_split(np.arange(seg.size), blocks)
+                m = np.array([seg[p].mean() for p in parts])
+                se = float(np.std(m, ddof=1) / math.sqrt(blocks))
+                if attr == "y":
+                    dur = float(w.t[-1] - w.t[0]) / blocks
+                    rate = float(np.var(m, ddof=1)) * dur
+            elif seg.size >= 2:
+                se = float(np.std(seg, ddof=1) / math.sqrt(seg.size))
+            else:
+                se = 0.0
+            if attr == "y":
+                sy = se
+            else:
+                su = se
+        if "user" in test.baseline_source:
+            su, sy = 0.0, 0.0
+    if not math.isfinite(rate):
+        ys = rec.y.window(test.start, test.end)
+        d2 = np.diff(ys.values, 2)
+        sigma = (
+            float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6))
+            if d2.size
+            else 0.0
+        )
+        dt = float(np.median(np.diff(ys.t))) if ys.t.size > 1 else 0.0
+        rate = sigma * sigma * dt
+    return KpReference(test.u0, test.y0, su, sy, "baseline", rate)
+
+
+def phase_reference(pv: PeriodValues, test: RelayTest, noise_rate: float) -> KpReference:
+    """The mean ``u`` and ``y`` of a settled phase, for the phase after it (two-step test)."""
+    has = np.isfinite(pv.win_len)
+    L = pv.win_len[has]
+    mu = test.u0 + pv.int_u[has] / L
+    my = test.y0 + pv.int_y[has] / L
+    n = int(has.sum())
+
+    def se(x: np.ndarray) -> float:
+        return float(np.std(x, ddof=1) / math.sqrt(n)) if n > 1 else 0.0
+
+    return KpReference(
+        float(np.sum(mu * L) / L.sum()),
+        float(np.sum(my * L) / L.sum()),
+        se(mu),
+        se(my),
+        "previous-phase",
+        noise_rate,
+    )
+
+
+def _t975(dof: int) -> float:
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, dof))
+
+
+def kp_interval(
+    int_y: np.ndarray, int_u: np.ndarray, length: np.ndarray, ref: KpReference
+) -> tuple[float, float | None, tuple[float, float] | None]:
+    """Area-ratio ``Kp = sum(int_y)/sum(int_u)`` over ``n`` periods, its standard error and
+    95 % interval.
+
+    ``Kp`` is a ratio of sums, but its two sums are not alike: ``u`` is the relay's own
+    command, known exactly, so the denominator has no error and all of the uncertainty sits in
+    the numerator.  For a linear plant ``int y = Kp int u + B(end) - B(start) + int noise``
+    over any window, ``B`` being the boundary terms (the state at the window's ends and the
+    jitter of the level crossing that places them).  The window of one period ends where the
+    next begins, so the interior ``B`` cancel in the sum and only those at the two ends of the
+    whole stretch remain -- which is why the naive period-to-period spread (and a delta-method,
+    Fieller or jackknife interval built on it) overstates the error of a long test, and
+    intervals from it cover 100 % at 10 periods in our Monte Carlo benchmark.  Instead the
+    error of the numerator is decomposed:
+
+    * noise: ``noise_rate * sum(L)``, with the long-run noise rate from the baseline;
+    * ends: ``2 V_B``, where the residuals ``r_i = int_y_i - Kp int_u_i`` (mean 0) have variance
+      ``noise_rate L + 2 V_B``, so ``V_B = (var(r) - noise_rate mean(L)) / 2`` (at least 0);
+    * reference point: ``sum(L)^2 (sigma_y^2 + Kp^2 sigma_u^2)``, common to all periods.
+
+    The interval is ``Kp +- t(n-1) se`` with Student's t on ``n - 1`` degrees of freedom (the
+    spread ``V_B`` is estimated from ``n`` residuals).  ``n = 1`` gives no interval.
+    """
+    n = int(int_y.size)
+    su, sy = float(np.sum(int_u)), float(np.sum(int_y))
+    if n == 0 or su == 0:
+        return math.nan, None, None
+    kp = sy / su
+    if n < 2:
+        return kp, None, None
+    r = int_y - kp * int_u
+    var_r = float(np.sum(r * r) / (n - 1))
+    Ltot, Lbar = float(np.sum(length)), float(np.mean(length))
+    rate = ref.noise_rate if math.isfinite(ref.noise_rate) else 0.0
+    v_b = max(0.0, 0.5 * (var_r - rate * Lbar))
+    var_num = rate * Ltot + 2.0 * v_b + Ltot**2 * (ref.sigma_y**2 + kp * kp * ref.sigma_u**2)
+    se = math.sqrt(var_num) / abs(su)
+    hw = _t975(n - 1) * se
+    return kp, se, (kp - hw, kp + hw)
+
+
+def _mean_interval(x: np.ndarray) -> tuple[float, float | None, tuple[float, float] | None]:
+    n = int(x.size)
+    m = float(np.mean(x)) if n else math.nan
+    if n < 2:
+        return m, None, None
+    se = float(np.std(x, ddof=1) / math.sqrt(n))
+    hw = _t975(n - 1) * se
+    return m, se, (m - hw, m + hw)
+
+
+def _kp_arrays(pv: PeriodValues, test: RelayTest, ref: KpReference):  # type: ignore[no-untyped-def]
+    has = np.isfinite(pv.win_len)
+    L = pv.win_len[has]
+    iy = pv.int_y[has] - (ref.y - test.y0) * L
+    iu = pv.int_u[has] - (ref.u - test.u0) * L
+    return has, iy, iu, L
+
+
+def paper_estimates(
+    rec: Recording,
+    test: RelayTest,
+    pv: PeriodValues | None = None,
+    reference: KpReference | None = None,
+) -> dict[str, Estimate]:
+    """``Kp`` (Eq. 20), ``Kp_df`` (Eq. 18), ``a``, ``delta_a``, ``Ku`` (Eq. 1), ``Pu``, ``wu``,
+    and ``Ku_fundamental``, each with ``stderr`` and ``ci95`` from the period-to-period spread.
+
+    Intervals use Student's t on ``n - 1`` degrees of freedom (``n`` settled periods): the mean
+    half peak-to-peak ``a`` and the mean period ``Pu`` get the t interval of a mean, mapped
+    through ``Ku = 4h/(pi a)`` and ``wu = 2 pi/Pu`` (monotone maps, so the interval keeps its
+    coverage); ``Kp`` gets Fieller's interval of a ratio (:func:`kp_interval`).  Under an ideal
+    relay there is no net input area and ``Kp`` is undefined (NaN): the paper's input bias is
+    what makes it observable.
+
+    ``Ku_fundamental`` replaces the peak-based ``a`` by the amplitude of the fundamental of
+    ``y``: measurement noise biases peaks upwards but averages out of a Fourier integral.
     """
     pv = pv or period_values(rec, test)
+    ref = reference or baseline_reference(rec, test)
     uu, yu = _units(rec)
     n = int(pv.length.size)
-    has = np.isfinite(pv.int_u)
-    su, sy = float(np.sum(pv.int_u[has])), float(np.sum(pv.int_y[has]))
-    kp = sy / su if su != 0 else math.nan
-    a = float(np.mean(pv.half_p2p))
-    da = float(np.mean(pv.e_mid))
-    pu = float(np.mean(pv.length))
+    has, iy, iu, L = _kp_arrays(pv, test, ref)
+    kp, kp_se, kp_ci = kp_interval(iy, iu, L, ref)
+    kp_method = "area-ratio (Eq. 20)" + (
+        " against the previous phase's operating point" if ref.source == "previous-phase" else ""
+    )
+    if test.kind == "ideal":
+        kp, kp_se, kp_ci = math.nan, None, None
+        kp_method = "undefined under an ideal relay (no net input area; Eq. 20 needs a bias)"
+    a, a_se, a_ci = _mean_interval(pv.half_p2p)
+    a1, a1_se, a1_ci = _mean_interval(pv.a_fund)
+    da, da_se, da_ci = _mean_interval(pv.e_mid)
+    pu, pu_se, pu_ci = _mean_interval(pv.length)
     arg = (test.delta_i - da) / a if a > 0 else math.nan
     denom = (2 * test.h / math.pi) * math.asin(arg) if abs(arg) <= 1 else math.nan
-    kp_df = test.action * da / denom if denom not in (0.0,) and math.isfinite(denom) else math.nan
-    ku = 4 * test.h / (math.pi * a) if a > 0 else math.nan
+    kp_df = test.action * da / denom if denom != 0.0 and math.isfinite(denom) else math.nan
+    k = 4 * test.h / math.pi
+
+    def inv(c: float, x: float, xs: float | None, xci: tuple[float, float] | None):  # type: ignore[no-untyped-def]
+        """Estimate parts of c/x from those of x."""
+        v = c / x if x > 0 else math.nan
+        se = v * xs / x if xs is not None and x > 0 else None
+        ci = (c / xci[1], c / xci[0]) if xci is not None and xci[0] > 0 else None
+        return v, se, ci
+
+    ku, ku_se, ku_ci = inv(k, a, a_se, a_ci)
+    kf, kf_se, kf_ci = inv(k, a1, a1_se, a1_ci)
+    wu, wu_se, wu_ci = inv(2 * math.pi, pu, pu_se, pu_ci)
     return {
-        "Kp": Estimate(kp, f"{yu}/{uu}", "area-ratio (Eq. 20)", int(np.count_nonzero(has))),
+        "Kp": Estimate(kp, f"{yu}/{uu}", kp_method, int(np.count_nonzero(has)), kp_ci, kp_se),
         "Kp_df": Estimate(kp_df, f"{yu}/{uu}", "describing function (Eq. 18)", n),
-        "Ku": Estimate(ku, f"{uu}/{yu}", "describing function 4h/(pi a) (Eq. 1)", n),
-        "wu": Estimate(2 * math.pi / pu, "rad/s", "2 pi / Pu (Eq. 2)", n),
-        "Pu": Estimate(pu, "s", "mean period, rising switch to rising switch", n),
-        "a": Estimate(a, yu, "mean half peak-to-peak of y", n),
-        "delta_a": Estimate(da, yu, "mean offset of the e oscillation", n),
+        "Ku": Estimate(
+            ku,
+            f"{uu}/{yu}",
+            "describing function 4h/(pi a) (Eq. 1), a = mean half peak-to-peak of y",
+            n,
+            ku_ci,
+            ku_se,
+        ),
+        "Ku_fundamental": Estimate(
+            kf,
+            f"{uu}/{yu}",
+            "4h/(pi a1), a1 = amplitude of the fundamental of y (robust to noise)",
+            n,
+            kf_ci,
+            kf_se,
+        ),
+        "wu": Estimate(wu, "rad/s", "2 pi / Pu (Eq. 2)", n, wu_ci, wu_se),
+        "Pu": Estimate(pu, "s", "mean period, rising switch to rising switch", n, pu_ci, pu_se),
+        "a": Estimate(a, yu, "mean half peak-to-peak of y", n, a_ci, a_se),
+        "delta_a": Estimate(da, yu, "mean offset of the e oscillation", n, da_ci, da_se),
     }
+
+
+def per_period(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dict[str, Any]]:
+    """One row per settled period: ``index, start_s, end_s, Pu, wu, a, Ku, Kp``."""
+    has = np.isfinite(pv.win_len)
+    rows = []
+    for i, p in enumerate(test.periods):
+        kp = math.nan
+        if has[i] and test.kind != "ideal":
+            L = pv.win_len[i]
+            iu = pv.int_u[i] - (ref.u - test.u0) * L
+            iy = pv.int_y[i] - (ref.y - test.y0) * L
+            kp = iy / iu if iu != 0 else math.nan
+        a = pv.half_p2p[i]
+        rows.append(
+            {
+                "index": p.index,
+                "start_s": p.start,
+                "end_s": p.end,
+                "Pu": p.length,
+                "wu": 2 * math.pi / p.length,
+                "a": a,
+                "Ku": 4 * test.h / (math.pi * a) if a > 0 else math.nan,
+                "Kp": kp,
+            }
+        )
+    return rows
+
+
+def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dict[str, Any]]:
+    """The estimates over the first ``n = 1 .. N`` settled periods (the paper's Figure 4)."""
+    rows = []
+    has_all = np.isfinite(pv.win_len)
+    for n in range(1, pv.length.size + 1):
+        sub = np.zeros_like(has_all)
+        sub[:n] = True
+        m = sub & has_all
+        L = pv.win_len[m]
+        iy = pv.int_y[m] - (ref.y - test.y0) * L
+        iu = pv.int_u[m] - (ref.u - test.u0) * L
+        kp, _, kp_ci = kp_interval(iy, iu, L, ref)
+        if test.kind == "ideal":
+            kp, kp_ci = math.nan, None
+        a, _, a_ci = _mean_interval(pv.half_p2p[:n])
+        pu, _, pu_ci = _mean_interval(pv.length[:n])
+        k = 4 * test.h / math.pi
+        rows.append(
+            {
+                "periods": n,
+                "Kp": kp,
+                "Kp_ci95": list(kp_ci) if kp_ci else None,
+                "Ku": k / a,
+                "Ku_ci95": [k / a_ci[1], k / a_ci[0]] if a_ci and a_ci[0] > 0 else None,
+                "wu": 2 * math.pi / pu,
+                "wu_ci95": [2 * math.pi / pu_ci[1], 2 * math.pi / pu_ci[0]]
+                if pu_ci and pu_ci[0] > 0
+                else None,
+            }
+        )
+    return rows
+
+
+def periods_needed(
+    est: dict[str, Estimate], test: RelayTest, ref: KpReference, pv: PeriodValues
+) -> dict[str, dict[str, int | None]]:
+    """For ``Kp``, ``Ku``, ``wu``: how many periods give a 95 % interval of +-5 % and +-1 %.
+
+    The per-period spread (``stderr * sqrt(n)``) is taken as observed; the part of the ``Kp``
+    error that comes from the reference point does not shrink with more periods, so a target
+    it alone exceeds is unreachable (None: a longer baseline is needed, not a longer test).
+    """
+    out: dict[str, dict[str, int | None]] = {}
+    n = int(pv.length.size)
+    for key in ("Kp", "Ku", "wu"):
+        e = est[key]
+        res: dict[str, int | None] = {"pm5pct": None, "pm1pct": None}
+        out[key] = res
+        if e.stderr is None or not math.isfinite(e.value) or e.value == 0 or n < 2:
+            continue
+        floor = 0.0
+        if key == "Kp":
+            _has, _iy, iu, L = _kp_arrays(pv, test, ref)
+            ub = float(np.mean(iu)) if iu.size else math.nan
+            floor = float(np.mean(L)) * math.hypot(ref.sigma_y, e.value * ref.sigma_u) / abs(ub)
+        per = math.sqrt(max(e.n_periods_or(n) * (e.stderr**2 - floor**2), 0.0))
+        for name, target in (("pm5pct", 0.05), ("pm1pct", 0.01)):
+            goal = target * abs(e.value)
+            room = goal**2 - (1.96 * floor) ** 2
+            if room <= 0:
+                continue  # the reference point alone is too uncertain
+            m = max(2, math.ceil((1.96 * per) ** 2 / room))
+            while _t975(m - 1) * math.hypot(per / math.sqrt(m), floor) > goal:
+                m += max(1, m // 20)
+            res[name] = m
+    return out
 
 
 def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:

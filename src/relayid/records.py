@@ -209,6 +209,9 @@ class Estimate:
     ci95: tuple[float, float] | None = None
     stderr: float | None = None
 
+    def n_periods_or(self, default: int) -> int:
+        return self.n_periods if self.n_periods is not None else default
+
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"value": _num(self.value), "unit": self.unit, "method": self.method}
         if self.n_periods is not None:

@@ -31,7 +31,7 @@ Steps (:func:`find_relay_tests`):
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -82,8 +82,13 @@ def relay_kind(delta_i: float, delta_o: float, a: float, h: float) -> str:
 
 @dataclass(frozen=True)
 class _Run:
-    idx: np.ndarray  # indices into u of the jumps (new value first seen at u.t[idx])
-    sign: np.ndarray  # +1 rising, -1 falling
+    """Transitions of u: a burst of chatter counts as one transition."""
+
+    idx: np.ndarray  # index into u of the first jump of each transition
+    last: np.ndarray  # index of its last jump (== idx without chatter)
+    sign: np.ndarray  # +1 rising, -1 falling (net)
+    jumps: int  # raw jumps of u in the run
+    glitches: int  # chatter bursts with no net change of level (dropped)
 
 
 def _jump_runs(u: Signal, path: str) -> list[_Run]:
@@ -102,26 +107,76 @@ def _jump_runs(u: Signal, path: str) -> list[_Run]:
         raise NoRelayTestError(f"{path}: u does not oscillate between two levels; no relay test")
     sign = np.sign(du[cand - 1]).astype(int)
     t = u.t[cand]
-    # split where the sign does not alternate
     runs: list[_Run] = []
     start = 0
-    for i in range(1, cand.size + 1):
+    for i in range(1, cand.size + 1):  # split where the sign does not alternate
         if i == cand.size or sign[i] == sign[i - 1]:
-            runs.extend(_split_by_gaps(cand[start:i], sign[start:i], t[start:i]))
+            merged = _merge_chatter(cand[start:i], sign[start:i], t[start:i])
+            runs.extend(_split_by_gaps(merged, u.t))
             start = i
     return runs
 
 
-def _split_by_gaps(idx: np.ndarray, sign: np.ndarray, t: np.ndarray) -> list[_Run]:
-    if idx.size < 2:
-        return [_Run(idx, sign)]
+def _merge_chatter(idx: np.ndarray, sign: np.ndarray, t: np.ndarray) -> _Run:
+    """Merge bursts of chatter (a relay without hysteresis on a noisy y switches many times
+    each time e crosses its threshold) into single transitions.
+
+    The gaps between jumps of a chattering relay fall into two groups, a few samples inside a
+    burst and half a period between bursts; the largest ratio between consecutive sorted gaps
+    separates them when it exceeds 10 (the two half-periods of a strongly biased relay differ
+    by less) and the short group holds at least half as many gaps as the long one (a stray
+    short gap, such as the relay stopping just after a switch, is not chatter).  A burst with
+    an odd number of jumps is one transition at its first jump; one with an even number leaves
+    the level as it was and is dropped.
+    """
+    n = idx.size
+    if n < 6:
+        return _Run(idx, idx, sign, n, 0)
     gaps = np.diff(t)
+    s = np.sort(gaps)
+    ratios = s[1:] / np.maximum(s[:-1], 1e-300)
+    # candidate split after s[i]: s[:i+1] short, s[i+1:] long; chatter means most
+    # transitions come with a burst, so the short group is not a stray few
+    n_short = np.arange(1, s.size)
+    n_long = s.size - n_short
+    ok = (n_long >= 3) & (n_short >= np.maximum(4, n_long // 2))
+    if not np.any(ok) or float(np.max(ratios[ok])) < 10.0:
+        return _Run(idx, idx, sign, n, 0)
+    i = int(np.argmax(np.where(ok, ratios, 0.0)))
+    thr = float(np.sqrt(s[i] * s[i + 1]))
+    first, last, sg = [], [], []
+    glitches = 0
+    b0 = 0
+    for j in range(1, n + 1):
+        if j == n or gaps[j - 1] > thr:
+            count = j - b0
+            if count % 2 == 1:
+                first.append(idx[b0])
+                last.append(idx[j - 1])
+                sg.append(sign[b0])
+            else:
+                glitches += 1
+            b0 = j
+    # dropping even bursts can leave two transitions of the same sign in a row: keep the first
+    f, la, sgn = np.array(first), np.array(last), np.array(sg)
+    keep = np.r_[True, sgn[1:] != sgn[:-1]] if sgn.size else np.array([], bool)
+    return _Run(f[keep], la[keep], sgn[keep], n, glitches)
+
+
+def _split_by_gaps(run: _Run, t_u: np.ndarray) -> list[_Run]:
+    """Split where the spacing of transitions exceeds eight times its median."""
+    if run.idx.size < 2:
+        return [run]
+    gaps = np.diff(t_u[run.idx])
     med = float(np.median(gaps))
     cut = np.nonzero(gaps > 8.0 * med)[0]
+    if not cut.size:
+        return [run]
     out = []
     lo = 0
-    for c in list(cut) + [idx.size - 1]:
-        out.append(_Run(idx[lo : c + 1], sign[lo : c + 1]))
+    for c in list(cut) + [run.idx.size - 1]:
+        sl = slice(lo, c + 1)
+        out.append(_Run(run.idx[sl], run.last[sl], run.sign[sl], run.jumps, run.glitches))
         lo = c + 1
     return out
 
@@ -146,84 +201,204 @@ def _max_gap(t: np.ndarray, a: float, b: float) -> float:
     return float(np.max(np.diff(seg))) if seg.size > 1 else float("inf")
 
 
+@dataclass(frozen=True)
+class _Phase:
+    """Relay switches of one phase (constant relay levels and switching thresholds)."""
+
+    start: float  # [s] the transition into the phase
+    end: float  # [s] the transition out of it, or the end of the data
+    u_hi: float
+    u_lo: float
+    up: np.ndarray  # [s] rising relay switches
+    down: np.ndarray  # [s] falling relay switches
+    jumps: int  # raw jumps of u in the phase (chatter included)
+    transitions: int
+
+
+@dataclass(frozen=True)
+class _Baseline:
+    u0: float
+    y0: float
+    source: str
+    span: tuple[float, float] | None
+    noise_std: float
+    warnings: tuple[Warning_, ...]
+
+
 def find_relay_tests(rec: Recording, options: SegmentOptions | None = None) -> list[RelayTest]:
-    """Find the relay test(s) in ``rec``.
+    """Find the relay test in ``rec`` and split it into its phases.
+
+    A phase is a stretch of constant relay settings: a change of the relay levels (an output
+    bias applied) or of the switching levels of ``e`` (an input bias applied) starts a new one,
+    as in the paper's two-step procedure (ideal, output-biased, then input-biased relay).  All
+    phases share the baseline measured before the test.
 
     Returns
     -------
     list of RelayTest
-        One entry per relay phase (currently the single longest test).
+        One entry per phase with enough settled periods, in time order.  A phase too short to
+        analyse is left out with a ``phase-skipped`` warning on its neighbour.
 
     Raises
     ------
     NoRelayTestError
-        ``u`` holds no sustained two-level oscillation.
+        ``u`` holds no sustained two-level oscillation that switches at a fixed level of ``y``.
     InsufficientPeriodsError
-        A test was found but fewer than ``min_settled_periods`` whole, settled periods.
+        A test was found but no phase has ``min_settled_periods`` whole, settled periods.
     """
     opts = options or SegmentOptions()
     path = rec.source.path
-    u = rec.u
+    u, y = rec.u, rec.y
     runs = _jump_runs(u, path)
     run = max(runs, key=lambda r: r.idx.size)
     if run.idx.size < 5:
         raise NoRelayTestError(
             f"{path}: no relay test found (u never oscillates for two whole periods)"
         )
-    return [_analyse_run(rec, run, opts)]
+    phases = _level_phases(u, run, path)
+    first = phases[0]
+    _check_relay_signature(path, y, first.up, first.down, first.start, first.end)
+    pu_est = float(np.median(np.diff(first.up))) if first.up.size > 1 else first.end - first.start
+    base = _baseline(rec, first, pu_est, opts)
+    split: list[_Phase] = []
+    for ph in phases:
+        split.extend(_threshold_phases(rec, ph, base))
+    tests: list[RelayTest] = []
+    pending: list[Warning_] = []
+    last_err: Exception | None = None
+    for i, ph in enumerate(split):
+        try:
+            _check_relay_signature(path, y, ph.up, ph.down, ph.start, ph.end)
+            test = _analyse_phase(rec, ph, base, opts)
+        except (InsufficientPeriodsError, NoRelayTestError) as err:
+            if len(split) == 1:
+                raise
+            last_err = err
+            msg = str(err).removeprefix(f"{path}: ")
+            pending.append(
+                Warning_(
+                    "phase-skipped",
+                    f"relay phase {i + 1} of {len(split)} "
+                    f"({ph.start:.4g}-{ph.end:.4g} s) left out: {msg}",
+                )
+            )
+            continue
+        if pending:
+            test = replace(test, warnings=tuple(pending) + test.warnings)
+            pending = []
+        tests.append(test)
+    if not tests:
+        assert last_err is not None
+        raise InsufficientPeriodsError(
+            f"{path}: no relay phase has {opts.min_settled_periods} settled whole periods"
+        ) from last_err
+    if pending:
+        tests[-1] = replace(tests[-1], warnings=tests[-1].warnings + tuple(pending))
+    return tests
 
 
-def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
-    path = rec.source.path
-    u, y = rec.u, rec.y
-    warnings: list[Warning_] = []
-    idx, sign = run.idx, run.sign
+def _level_phases(u: Signal, run: _Run, path: str) -> list[_Phase]:
+    """Cut the run where the relay levels change; find each phase's relay switches."""
+    idx, last, sign = run.idx, run.last, run.sign
     n_u = u.values.size
-    # level held after each jump of the run (the last one is after the test)
     nxt = np.r_[idx[1:], n_u]
-    held = np.array([_held_level(u, i, j) for i, j in zip(idx, nxt, strict=True)])
-    inner = np.arange(idx.size - 1)  # levels between jumps inside the run
-    hi_lv = held[inner][sign[inner] > 0]
-    lo_lv = held[inner][sign[inner] < 0]
-    if hi_lv.size < 2 or lo_lv.size < 2:
-        raise NoRelayTestError(f"{path}: no relay test found (u has no two repeated levels)")
-    u_hi, u_lo = float(np.median(hi_lv)), float(np.median(lo_lv))
-    h = 0.5 * (u_hi - u_lo)
-    if not h > 0:
-        raise NoRelayTestError(f"{path}: no relay test found (u levels do not alternate)")
-    tol = 0.1 * (u_hi - u_lo)
+    held = np.array([_held_level(u, i, j) for i, j in zip(last, nxt, strict=True)])
     before = np.r_[_held_level(u, max(idx[0] - 5, 0), idx[0]), held[:-1]]
-    is_switch = np.where(
-        sign > 0,
-        (np.abs(before - u_lo) < tol) & (np.abs(held - u_hi) < tol),
-        (np.abs(before - u_hi) < tol) & (np.abs(held - u_lo) < tol),
-    )
-    sw = np.nonzero(is_switch)[0]
-    if sw.size < 4:
-        raise NoRelayTestError(f"{path}: no relay test found (fewer than two relay periods)")
-    t_first = float(u.t[idx[0]])
-    if is_switch[0]:
-        # the first jump is already a relay switch: the test began before it, when u last
-        # entered the relay level (at the start of the data if it never left it)
-        lvl = u_lo if sign[0] > 0 else u_hi
-        off = np.nonzero(np.abs(u.values[: idx[0]] - lvl) >= tol)[0]
-        t_first = float(u.t[off[-1] + 1]) if off.size else float(u.t[0])
-    last_sw = sw[-1]
-    t_end = float(u.t[idx[last_sw + 1]]) if last_sw + 1 < idx.size else float(u.t[-1])
-    # a jump out of the run right after the last switch also ends the test
-    t_sw = u.t[idx[sw]]
-    up = t_sw[sign[sw] > 0]
-    down = t_sw[sign[sw] < 0]
-    _check_relay_signature(path, y, up, down, t_first, t_end)
-    med_half = float(np.median(np.diff(t_sw)))
-    pu_est = 2 * med_half
+    jump = np.abs(held - before)
+    # walk the transitions (the last one leaves the run); a held level unlike the phase's
+    # reference level of that direction starts a new phase
+    bounds = [0]
+    ref: dict[int, float] = {}
+    for j in range(idx.size - 1):
+        sj = int(sign[j])
+        tol = 0.05 * (abs(ref[1] - ref[-1]) if 1 in ref and -1 in ref else jump[j])
+        if sj in ref and abs(held[j] - ref[sj]) > tol:
+            # only a lasting change is a new phase: the next held level of this direction
+            # must agree with this one
+            later = [k for k in range(j + 1, idx.size - 1) if sign[k] == sj][:1]
+            if later and abs(held[later[0]] - held[j]) <= tol:
+                bounds.append(j)
+                ref = {}
+        ref.setdefault(sj, float(held[j]))
+    bounds.append(idx.size)
+    phases: list[_Phase] = []
+    for p, (j0, j1) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+        hi = held[j0:j1][sign[j0:j1] > 0]
+        lo = held[j0:j1][sign[j0:j1] < 0]
+        if j1 == idx.size:  # the last transition of the run leaves it: not a relay level
+            hi = held[j0 : j1 - 1][sign[j0 : j1 - 1] > 0]
+            lo = held[j0 : j1 - 1][sign[j0 : j1 - 1] < 0]
+        if hi.size < 2 or lo.size < 2:
+            if len(bounds) == 2:
+                raise NoRelayTestError(
+                    f"{path}: no relay test found (u has no two repeated levels)"
+                )
+            continue
+        u_hi, u_lo = float(np.median(hi)), float(np.median(lo))
+        if not u_hi > u_lo:
+            continue
+        tol = 0.1 * (u_hi - u_lo)
+        js = np.arange(j0, j1)
+        is_sw = np.where(
+            sign[js] > 0,
+            (np.abs(before[js] - u_lo) < tol) & (np.abs(held[js] - u_hi) < tol),
+            (np.abs(before[js] - u_hi) < tol) & (np.abs(held[js] - u_lo) < tol),
+        )
+        sw = js[is_sw]
+        t_start = float(u.t[idx[j0]])
+        if p == 0 and is_sw.size and is_sw[0]:
+            # the run starts with a relay switch: the test began before it, when u last
+            # entered the relay level (at the start of the data if it never left it)
+            lvl = u_lo if sign[j0] > 0 else u_hi
+            off = np.nonzero(np.abs(u.values[: idx[j0]] - lvl) >= tol)[0]
+            t_start = float(u.t[off[-1] + 1]) if off.size else float(u.t[0])
+        t_end = float(u.t[idx[j1]]) if j1 < idx.size else float(u.t[-1])
+        if j1 == idx.size and sw.size and sw[-1] == idx.size - 1:
+            t_end = float(u.t[-1])  # the data end inside the relay test
+        elif j1 == idx.size:
+            t_end = float(u.t[idx[-1]])
+        t_sw = u.t[idx[sw]]
+        jumps = (
+            int(np.sum([1 + (last[k] != idx[k]) for k in js]))
+            if run.jumps > idx.size
+            else (js.size)
+        )
+        phases.append(
+            _Phase(
+                t_start,
+                t_end,
+                u_hi,
+                u_lo,
+                t_sw[sign[sw] > 0],
+                t_sw[sign[sw] < 0],
+                jumps if run.jumps == idx.size else _raw_jumps(u, t_start, t_end),
+                int(js.size),
+            )
+        )
+    if not phases:
+        raise NoRelayTestError(f"{path}: no relay test found (u has no two repeated levels)")
+    return phases
 
-    # -- baseline ---------------------------------------------------------------------------
+
+def _raw_jumps(u: Signal, a: float, b: float) -> int:
+    seg = u.window(a, b).values
+    return int(np.count_nonzero(np.diff(seg))) if seg.size > 1 else 0
+
+
+def _baseline(rec: Recording, first: _Phase, pu_est: float, opts: SegmentOptions) -> _Baseline:
+    """``(u0, y0)`` from the user, the steady data before the test, or the setpoint."""
+    u, y = rec.u, rec.y
+    path = rec.source.path
+    t_first = first.start
+    warnings: list[Warning_] = []
     b_lo = max(float(u.t[0]), t_first - opts.baseline_periods * pu_est)
     pre_u = u.window(b_lo, np.nextafter(t_first, -np.inf))
     pre_y = y.window(b_lo, np.nextafter(t_first, -np.inf))
     span: tuple[float, float] | None = None
     noise_std = 0.0
+    u0_pre: float | None = None
+    y0_pre: float | None = None
+    source = ""
     if t_first > b_lo and pre_y.t.size >= 2 and pre_u.t.size >= 1:
         span = (b_lo, t_first)
         u0_pre = float(np.median(pre_u.values))
@@ -239,15 +414,11 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
                 )
             )
         source = "pre-test"
-    else:
-        u0_pre = None
-        y0_pre = None
-        source = ""
     if y0_pre is None and rec.sp is not None:
-        y0_pre = float(np.median(rec.sp.window(t_first, t_end).values))
+        y0_pre = float(np.median(rec.sp.window(t_first, first.end).values))
         source = "setpoint"
     if u0_pre is None:
-        u0_pre = 0.5 * (u_hi + u_lo)
+        u0_pre = 0.5 * (first.u_hi + first.u_lo)
         warnings.append(
             Warning_(
                 "baseline-assumed",
@@ -256,32 +427,120 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
             )
         )
         source = source or "relay-center"
-    if y0_pre is None:
+    if y0_pre is None and opts.y0 is None:
         raise InsufficientPeriodsError(
             f"{path}: no baseline for y (no data before the test and no setpoint); give --y0"
         )
     u0 = opts.u0 if opts.u0 is not None else u0_pre
     y0 = opts.y0 if opts.y0 is not None else y0_pre
+    assert y0 is not None
     if opts.u0 is not None or opts.y0 is not None:
         source = "user" if (opts.u0 is not None and opts.y0 is not None) else source + "+user"
+    return _Baseline(float(u0), float(y0), source, span, noise_std, tuple(warnings))
+
+
+def _switch_errors(
+    rec: Recording, times: np.ndarray, y0: float, action: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``e`` at the sample before each switch and at the sample that triggered it."""
+    y = rec.y
+    j = np.clip(np.searchsorted(y.t, times, side="right") - 1, 1, y.t.size - 1)
+    if rec.sp is not None and rec.sp.t.size:
+        ysp = np.interp(times, rec.sp.t, rec.sp.values)
+    else:
+        ysp = np.full(times.shape, y0)
+    return action * (ysp - y.values[j - 1]), action * (ysp - y.values[j])
+
+
+def _action(rec: Recording, ph: _Phase) -> int:
+    y = rec.y
+    yu = np.interp(ph.up, y.t, y.values)
+    yd = np.interp(ph.down, y.t, y.values)
+    return 1 if np.mean(yu) < np.mean(yd) else -1
+
+
+def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline) -> list[_Phase]:
+    """Split a phase where the switching level of e changes (an input bias applied)."""
+    if ph.up.size < 4 or ph.down.size < 4:
+        return [ph]
+    action = _action(rec, ph)
+    times = np.r_[ph.up, ph.down]
+    kinds = np.r_[np.ones(ph.up.size, int), -np.ones(ph.down.size, int)]
+    order = np.argsort(times)
+    times, kinds = times[order], kinds[order]
+    _, e_now = _switch_errors(rec, times, base.y0, action)
+    seg = rec.y.window(ph.start, ph.end).values
+    a = 0.5 * float(np.ptp(seg)) if seg.size else 0.0
+    tol = max(0.05 * a, 5.0 * base.noise_std)
+    cuts: list[float] = []
+    ref: dict[int, list[float]] = {1: [], -1: []}
+    for k in range(times.size):
+        kd = int(kinds[k])
+        r = ref[kd]
+        if len(r) >= 2:
+            m = float(np.median(r[-3:]))
+            dev = e_now[k] - m
+            nxt = [q for q in range(k + 1, times.size) if kinds[q] == kd][:1]
+            if (
+                abs(dev) > tol
+                and nxt
+                and abs(e_now[nxt[0]] - m) > tol
+                and np.sign(e_now[nxt[0]] - m) == np.sign(dev)
+            ):
+                cuts.append(float(times[k]))
+                ref = {1: [], -1: []}
+        ref[kd].append(float(e_now[k]))
+    if not cuts:
+        return [ph]
+    out = []
+    edges = [ph.start, *cuts, ph.end]
+    for a0, b0 in zip(edges[:-1], edges[1:], strict=True):
+        up = ph.up[(ph.up >= a0) & (ph.up < b0)]
+        down = ph.down[(ph.down >= a0) & (ph.down < b0)]
+        # the switch that shows the new threshold opens the new phase; it is not a relay
+        # switch of the settled oscillation of either phase
+        if a0 != ph.start:
+            up, down = up[up > a0], down[down > a0]
+        out.append(
+            _Phase(
+                a0,
+                b0,
+                ph.u_hi,
+                ph.u_lo,
+                up,
+                down,
+                _raw_jumps(rec.u, a0, b0),
+                int(up.size + down.size),
+            )
+        )
+    return out
+
+
+def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOptions) -> RelayTest:
+    path = rec.source.path
+    u, y = rec.u, rec.y
+    warnings: list[Warning_] = list(base.warnings)
+    up, down = ph.up, ph.down
+    t_first, t_end = ph.start, ph.end
+    u_hi, u_lo = ph.u_hi, ph.u_lo
+    h = 0.5 * (u_hi - u_lo)
+    u0, y0 = base.u0, base.y0
     delta_o = 0.5 * (u_hi + u_lo) - u0
+    noise_std = base.noise_std
+    if ph.jumps > 1.5 * max(ph.transitions, 1):
+        warnings.append(
+            Warning_(
+                "chatter",
+                f"u switched {ph.jumps} times for {ph.transitions} relay transitions: the "
+                "chatter of a relay without enough hysteresis on a noisy y was merged into "
+                "half-cycles (each starts at its first switch)",
+            )
+        )
 
     # -- error at the switches: action, delta_i, hysteresis ------------------------------------
-    def y_pair(ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        j = np.searchsorted(y.t, ts, side="right") - 1
-        j = np.clip(j, 1, y.t.size - 1)
-        return y.values[j - 1], y.values[j]
-
-    def ysp_at(ts: np.ndarray) -> np.ndarray:
-        if rec.sp is not None and rec.sp.t.size:
-            return np.interp(ts, rec.sp.t, rec.sp.values)
-        return np.full(ts.shape, y0)
-
-    yu_prev, yu_now = y_pair(up)
-    yd_prev, yd_now = y_pair(down)
-    action = 1 if np.mean(yu_now) < np.mean(yd_now) else -1
-    eu_prev, eu_now = action * (ysp_at(up) - yu_prev), action * (ysp_at(up) - yu_now)
-    ed_prev, ed_now = action * (ysp_at(down) - yd_prev), action * (ysp_at(down) - yd_now)
+    action = _action(rec, ph)
+    eu_prev, eu_now = _switch_errors(rec, up, y0, action)
+    ed_prev, ed_now = _switch_errors(rec, down, y0, action)
     e_up = _bracket_threshold(eu_prev, eu_now)  # rising: e went from <= T to > T
     e_dn = _bracket_threshold(ed_now, ed_prev)  # falling: e went from >= T to < T
     delta_i = 0.5 * (e_up + e_dn)
@@ -298,11 +557,13 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
     cands: list[tuple[int, float, float, float]] = []
     for i in range(up.size - 1):
         a, b = float(up[i]), float(up[i + 1])
-        dn = down[(down > a) & (down < b)]
-        if dn.size != 1:
-            rejected.append(RejectedPeriod(i, a, b, f"{dn.size} falling switches in the period"))
+        inside = down[(down > a) & (down < b)]
+        if inside.size != 1:
+            rejected.append(
+                RejectedPeriod(i, a, b, f"{inside.size} falling switches in the period")
+            )
             continue
-        cands.append((i, a, b, float(dn[0])))
+        cands.append((i, a, b, float(inside[0])))
     n_complete = up.size - 1
     if t_end > up[-1]:
         rejected.append(RejectedPeriod(n_complete, float(up[-1]), t_end, "partial trailing period"))
@@ -324,7 +585,7 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
     A = np.array([_half_p2p(y, a, b) for _, a, b, _ in kept])
     half = max(1, int(np.ceil(len(kept) / 2)))
     P_ref, A_ref = float(np.median(P[-half:])), float(np.median(A[-half:]))
-    tolP = max(opts.settle_tolerance * P_ref, 2.0 * dt_u, 2.0 * dt_y, 3.0 * _robust_sd(P[-half:]))
+    tolP = max(opts.settle_tolerance * P_ref, 2.5 * dt_u, 2.5 * dt_y, 3.0 * _robust_sd(P[-half:]))
     # a sampled peak misses the true one by up to one sample step of y
     step = float(np.median([_max_step(y, a, b) for _, a, b, _ in kept]))
     tolA = max(opts.settle_tolerance * A_ref, 3.0 * _robust_sd(A[-half:]), 3.0 * noise_std, step)
@@ -357,8 +618,8 @@ def _analyse_run(rec: Recording, run: _Run, opts: SegmentOptions) -> RelayTest:
         end=t_end,
         u0=float(u0),
         y0=float(y0),
-        baseline_source=source,
-        baseline_span=span,
+        baseline_source=base.source,
+        baseline_span=base.span,
         u_high=u_hi,
         u_low=u_lo,
         h=float(h),

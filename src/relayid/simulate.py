@@ -154,6 +154,7 @@ def simulate(
     seed: int | None = 0,
     action: int = 1,
     input_nonlinearity: Callable[[np.ndarray], np.ndarray] | None = None,
+    output_disturbance: Callable[[np.ndarray], np.ndarray] | None = None,
     record_every: int = 1,
 ) -> Simulation:
     """Simulate a relay-feedback test on ``plant``.
@@ -185,6 +186,9 @@ def simulate(
         +1: ``e = ysp - y`` (process with positive gain); -1: ``e = y - ysp``.
     input_nonlinearity : callable or None
         Static ``f(u)`` ahead of the linear plant (Hammerstein).
+    output_disturbance : callable or None
+        ``d(t)`` [y units] added to the plant output (a load change or drift the relay sees);
+        ``t`` is an array of times [s].
     record_every : int
         Keep every n-th scan in the recording (a slower logger).
     """
@@ -230,16 +234,18 @@ def simulate(
     # Before the test the plant is at rest (x = 0): y = y0 exactly, nothing to integrate --
     # unless a PI controller runs normal operation (then the loop starts at k = 0).
     e_prev = 0.0
-    for k in range(0 if normal_pi else n_pre, N):
+    dist = (
+        np.asarray(output_disturbance(np.arange(N) * Ts), float)
+        if output_disturbance is not None
+        else np.zeros(N)
+    )
+    start = 0 if (normal_pi or output_disturbance is not None) else n_pre
+    for k in range(start, N):
         ia, ib = k - d - 1, k - d
         va = v[ia] if ia >= 0 else 0.0
         # the measurement at t_k sees the input held just before t_k (no algebraic loop)
         vb = v[ib] if 0 <= ib < k else (v[k - 1] if ib == k and k > 0 else 0.0)
-        yk = (
-            float(C @ x) + feed * (va if frac else vb) + y0
-            if x.size
-            else feed * (va if frac else vb) + y0
-        )
+        yk = (float(C @ x) if x.size else 0.0) + feed * (va if frac else vb) + y0 + dist[k]
         yt[k] = yk
         if n_pre <= k < n_pre + n_test:
             r = phases[int(phase_of[k - n_pre])].relay

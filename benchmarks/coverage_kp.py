@@ -1,0 +1,143 @@
+"""Monte Carlo calibration of the 95 % intervals of Kp, Ku, wu.
+
+Noisy simulated biased-relay tests (measurement noise N/S = sigma/a = 0.02 as in the paper's
+Figure 4; relay without hysteresis, so it chatters and relayid merges the chatter) on several
+plants, many seeds each.  For n = 3, 5, 10, 20 settled periods (taken in order from the first,
+as ``tests[].convergence`` does) it counts how often the 95 % interval holds the true Kp of the
+plant, and how often the intervals of Ku and wu hold the describing-function values of the
+noise-free twin (their target: the DF values, not the plant's true ultimate point, which the
+describing function misses by 10-20 %).  Target: 93-97 % at n >= 5.
+
+Run:  python benchmarks/coverage_kp.py [--seeds 200] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import machine, table  # noqa: E402
+
+from relayid.analyze import analyze  # noqa: E402
+from relayid.errors import AnalysisError  # noqa: E402
+from relayid.plant import Plant  # noqa: E402
+from relayid.records import Recording, Signal, SourceInfo  # noqa: E402
+from relayid.simulate import Relay, simulate  # noqa: E402
+
+NS = (3, 5, 10, 20)
+PLANTS = {
+    "Wood-Berry, delta_i=0.1": (Plant.fopdt(12.8, 16.8, 1.0), 0.1),
+    "Wood-Berry, delta_i=0.3": (Plant.fopdt(12.8, 16.8, 1.0), 0.3),
+    "FOPDT 1/(10s+1) e^-2s, delta_i=0.05": (Plant.fopdt(1.0, 10.0, 2.0), 0.05),
+    "SOPDT 1/((10s+1)(s+1)) e^-2s, delta_i=0.05": (Plant.sopdt(1.0, 10.0, 1.0, 2.0), 0.05),
+}
+
+
+def _run(plant: Plant, delta_i: float, noise: float, seed: int, pu: float) -> dict | None:
+    sim = simulate(
+        plant,
+        Relay(1.0, delta_i),
+        duration=26 * pu,
+        scan_time=0.01,
+        pre_time=10 * pu,
+        noise_std=noise,
+        seed=seed,
+    )
+    rec = Recording(
+        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
+        SourceInfo(f"seed{seed}", "simulation"),
+    )
+    try:
+        rep = analyze(rec).to_dict()
+    except AnalysisError:
+        return None
+    return rep["tests"][0]
+
+
+def one(args: tuple[str, int]) -> tuple[str, int, dict | None]:
+    name, seed = args
+    plant, di = PLANTS[name]
+    clean = _clean(name)
+    noise = 0.02 * clean["a"]
+    return name, seed, _run(plant, di, noise, seed, clean["Pu"])
+
+
+_CLEAN: dict[str, dict[str, float]] = {}
+
+
+def _clean(name: str) -> dict[str, float]:
+    if name not in _CLEAN:
+        plant, di = PLANTS[name]
+        Ku, wu = plant.ultimate()
+        t = _run(plant, di, 0.0, 0, 2 * math.pi / wu)
+        assert t is not None
+        e = t["estimates"]
+        _CLEAN[name] = {
+            "a": e["a"]["value"],
+            "Pu": e["Pu"]["value"],
+            "Ku": e["Ku"]["value"],
+            "wu": e["wu"]["value"],
+        }
+    return _CLEAN[name]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=200)
+    ap.add_argument("--quick", action="store_true", help="40 seeds")
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args()
+    seeds = 40 if args.quick else args.seeds
+    jobs = [(name, s) for name in PLANTS for s in range(1, seeds + 1)]
+    with ProcessPoolExecutor(args.jobs) as ex:
+        results = list(ex.map(one, jobs, chunksize=4))
+    print(
+        f"Coverage of 95 % intervals, {seeds} seeds per plant, N/S = 0.02, relay without "
+        f"hysteresis; {machine()}\n"
+    )
+    rows_kp, rows_w = [], []
+    for name, (plant, _di) in PLANTS.items():
+        clean = _clean(name)
+        got = [t for nm, _s, t in results if nm == name and t is not None]
+        failed = seeds - len(got)
+        row_kp: list[object] = [name]
+        row_w: list[object] = [name]
+        for n in NS:
+            hit = tot = hit_ku = hit_wu = tot2 = 0
+            width = []
+            for t in got:
+                conv = t["convergence"]
+                if len(conv) < n:
+                    continue
+                r = conv[n - 1]
+                tot2 += 1
+                if r["Ku_ci95"] and r["Ku_ci95"][0] <= clean["Ku"] <= r["Ku_ci95"][1]:
+                    hit_ku += 1
+                if r["wu_ci95"] and r["wu_ci95"][0] <= clean["wu"] <= r["wu_ci95"][1]:
+                    hit_wu += 1
+                ci = r["Kp_ci95"]
+                tot += 1
+                if ci and ci[0] <= plant.gain <= ci[1]:
+                    hit += 1
+                if ci:
+                    width.append((ci[1] - ci[0]) / 2 / plant.gain)
+            w = sorted(width)[len(width) // 2] if width else None
+            row_kp.append(f"{100 * hit / tot:.1f} % (±{100 * w:.2g} %)" if tot and w else "-")
+            row_w.append(
+                f"{100 * hit_ku / tot2:.0f} / {100 * hit_wu / tot2:.0f} %" if tot2 else "-"
+            )
+        row_kp.append(str(failed))
+        rows_kp.append(row_kp)
+        rows_w.append(row_w)
+    print("Kp: coverage of the true gain (median half-width of the interval)\n")
+    print(table(["plant"] + [f"n={n}" for n in NS] + ["tests failed"], rows_kp))
+    print("\nKu / wu: coverage of the noise-free describing-function values\n")
+    print(table(["plant"] + [f"n={n}" for n in NS], rows_w))
+
+
+if __name__ == "__main__":
+    main()

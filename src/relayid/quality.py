@@ -1,0 +1,291 @@
+"""Data-quality diagnostics of a relay test: noise, drift and load steps, baseline
+sensitivity, clipping, quantisation, asymmetry, settling.
+
+Each check returns report fields and :class:`~relayid.records.Warning_` records with stable
+codes; none of them changes the estimates except the drift-corrected ``Kp``, which is reported
+beside the uncorrected one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .estimate import KpReference, PeriodValues, _kp_arrays
+from .records import Estimate, Recording, RelayTest, Warning_
+
+__all__ = [
+    "Diagnosis",
+    "MIN_GOOD_PERIODS",
+    "diagnose",
+    "noise_level",
+    "drift",
+]
+
+#: fewer settled periods than this gives a ``few-periods`` warning
+MIN_GOOD_PERIODS = 5
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    fields: dict[str, Any] = field(default_factory=dict)
+    estimates: dict[str, Estimate] = field(default_factory=dict)
+    warnings: tuple[Warning_, ...] = ()
+
+
+def noise_level(rec: Recording, test: RelayTest, a: float) -> dict[str, Any]:
+    """Measurement noise of ``y`` and the noise-to-signal ratio ``N/S = sigma / a``.
+
+    From the baseline (``relay.noise_std``: the spread of sample-to-sample differences) when
+    there is one; otherwise from the test itself, as the residual around a locally smooth
+    waveform: ``1.4826 MAD(second differences) / sqrt(6)`` (a smooth oscillation sampled fast
+    has second differences far below the noise).
+    """
+    if test.baseline_span is not None and test.noise_std > 0:
+        sigma, source = test.noise_std, "baseline"
+    else:
+        seg = rec.y.window(test.periods[0].start, test.periods[-1].end).values
+        d2 = np.diff(seg, 2)
+        sigma = (
+            float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6)) if d2.size else 0.0
+        )
+        source = "residual"
+    return {
+        "std": sigma,
+        "source": source,
+        "noise_to_signal": sigma / a if a > 0 else None,
+    }
+
+
+def drift(
+    pv: PeriodValues, test: RelayTest, ref: KpReference
+) -> tuple[dict[str, Any] | None, Estimate | None, list[Warning_]]:
+    """A trend or a step of a disturbance of ``y`` across the settled periods.
+
+    The loop fights a load change (the relay's duty cycle moves), so the disturbance shows in
+    the balance of the periods rather than in the mean of ``y``: with a disturbance ``d`` on
+    the output, ``int_y_i = Kp int_u_i + int_{w_i} d`` over each period's window.  Three models
+    of ``d`` are fitted to the periods by least squares: none; a ramp ``beta (t - t_start)``
+    starting with the test (the baseline was measured before it); a step at the best period.
+    A ramp whose slope lies more than three standard errors from zero and moves ``y`` by more
+    than 2 % of the oscillation amplitude over the test is a ``drift``, and the ramp model's
+    ``Kp`` is ``Kp_drift_corrected``.  A significant step that halves the residual of the
+    ramp is a ``load-step``; then no correction is offered.
+
+    The correction removes the drift's own area, not its effect on the window ends (the
+    windows sit at crossings of the measured ``y``, so the plant's share of ``y`` there moves by
+    the drift): a bias of about ``tau beta L / int_u`` per period remains for a lag ``tau``,
+    which only a model can remove (e.g. Example 3 drifting by 15 % of ``a`` over the test: 39 %
+    error uncorrected, 4.6 % corrected).
+    """
+    has = np.isfinite(pv.win_len)
+    n = int(has.sum())
+    if n < 5:
+        return None, None, []
+    _, iy, iu, L = _kp_arrays(pv, test, ref)
+    c = pv.win_mid[has]
+    ramp = L * (c - test.start)
+
+    def ols(cols: list[np.ndarray]) -> tuple[np.ndarray, float, np.ndarray]:
+        X = np.vstack(cols).T
+        coef, *_ = np.linalg.lstsq(X, iy, rcond=None)
+        res = iy - X @ coef
+        sse = float(res @ res)
+        dof = max(n - X.shape[1], 1)
+        cov = sse / dof * np.linalg.pinv(X.T @ X)
+        return coef, sse, cov
+
+    _c0, sse0, _ = ols([iu])
+    (kp1, beta), sse1, cov1 = ols([iu, ramp])
+    se_b = math.sqrt(max(cov1[1, 1], 0.0))
+    span = float(c[-1] - test.start)
+    a = float(np.mean(pv.half_p2p))
+    tstat = abs(beta) / se_b if se_b > 0 else math.inf
+    info: dict[str, Any] = {
+        "rate_per_s": float(beta),
+        "stderr_per_s": se_b,
+        "over_test": float(beta) * span,
+        "t_statistic": tstat,
+        "kind": None,
+    }
+    best_sse, best_k, best_t, best_s = math.inf, 0, 0.0, 0.0
+    for k in range(2, n - 1):
+        step = np.where(np.arange(n) >= k, L, 0.0)
+        (_kk, s_k), sse_k, cov_k = ols([iu, step])
+        if sse_k < best_sse:
+            se_s = math.sqrt(max(cov_k[1, 1], 0.0))
+            best_sse, best_k, best_s = sse_k, k, float(s_k)
+            best_t = abs(s_k) / se_s if se_s > 0 else math.inf
+    if best_t > 3 and abs(best_s) > 0.02 * a and best_sse < 0.5 * sse1:
+        info["kind"] = "step"
+        info["step_at_s"] = float(c[best_k])
+        info["step"] = best_s
+        return (
+            info,
+            None,
+            [
+                Warning_(
+                    "load-step",
+                    f"a load change of about {best_s:.3g} near t = {c[best_k]:.4g} s "
+                    "shifts the balance of the periods: the area ratio assumes none, Kp is not "
+                    "corrected",
+                )
+            ],
+        )
+    if not (tstat > 3 and abs(beta * span) > 0.02 * a):
+        return info, None, []
+    info["kind"] = "linear"
+    se_kp = math.sqrt(max(cov1[0, 0], 0.0))
+    from .estimate import _t975
+
+    hw = _t975(n - 2) * se_kp
+    est = Estimate(
+        float(kp1),
+        "",
+        "area-ratio with a linear output drift fitted out (least squares over the periods)",
+        n,
+        (kp1 - hw, kp1 + hw),
+        se_kp,
+    )
+    return (
+        info,
+        est,
+        [
+            Warning_(
+                "drift",
+                f"a disturbance drifts y by {beta:.3g} per s ({beta * span:.3g} over the "
+                f"test, {100 * abs(beta * span) / a:.2g} % of a); Kp_drift_corrected fits it out",
+            )
+        ],
+    )
+
+
+def _quantum(y: np.ndarray) -> float | None:
+    d = np.abs(np.diff(y))
+    d = d[d > 0]
+    if d.size < 20:
+        return None
+    q = float(np.percentile(d, 5))
+    if q <= 0:
+        return None
+    ratio = d / q
+    if np.mean(np.abs(ratio - np.round(ratio)) < 0.02) > 0.95:
+        return q
+    return None
+
+
+def diagnose(
+    rec: Recording,
+    test: RelayTest,
+    pv: PeriodValues,
+    est: dict[str, Estimate],
+    ref: KpReference,
+) -> Diagnosis:
+    """All checks of one relay test."""
+    warnings: list[Warning_] = []
+    fields: dict[str, Any] = {}
+    extra: dict[str, Estimate] = {}
+    a = est["a"].value
+    n = len(test.periods)
+    y = rec.y
+    noise = noise_level(rec, test, a)
+    fields["noise"] = noise
+    ns = noise["noise_to_signal"]
+    if ns is not None and ns > 0.01:
+        warnings.append(
+            Warning_(
+                "noisy-amplitude",
+                f"noise-to-signal {ns:.3g}: the peak-to-peak a (and Ku = 4h/(pi a)) "
+                "is biased by the noise; Ku_fundamental, from the amplitude of the fundamental, is "
+                "the robust alternative",
+            )
+        )
+    if n < MIN_GOOD_PERIODS:
+        warnings.append(
+            Warning_(
+                "few-periods",
+                f"only {n} settled periods; intervals rest on {n - 1} degrees of freedom",
+            )
+        )
+    # settling: a trend of the amplitude or period across the settled periods
+    if n >= 4:
+        i = np.arange(n)
+        for name, vals in (("amplitude", pv.half_p2p), ("period", pv.length)):
+            slope = float(np.polyfit(i, vals, 1)[0])
+            spread = float(np.std(vals, ddof=1))
+            if abs(slope * (n - 1)) > max(4 * spread / math.sqrt(n), 0.01 * abs(np.mean(vals))):
+                warnings.append(
+                    Warning_(
+                        "not-settled",
+                        f"the {name} still changes across the settled periods "
+                        f"({slope * (n - 1):+.3g} from first to last)",
+                    )
+                )
+    gaps = [r for r in test.rejected if r.reason.startswith("gap")]
+    if gaps:
+        warnings.append(Warning_("gap", f"{len(gaps)} period(s) rejected for gaps in the data"))
+    # drift and baseline sensitivity
+    info, kp_c, w = drift(pv, test, ref)
+    warnings.extend(w)
+    if info is not None:
+        fields["drift"] = info
+    if kp_c is not None:
+        extra["Kp_drift_corrected"] = Estimate(
+            kp_c.value, est["Kp"].unit, kp_c.method, kp_c.n_periods, kp_c.ci95, kp_c.stderr
+        )
+    _, _, iu, L = _kp_arrays(pv, test, ref)
+    su = float(np.sum(iu))
+    kp = est["Kp"].value
+    if su and math.isfinite(kp):
+        fields["baseline_sensitivity"] = {
+            "dKp_dy0": -float(np.sum(L)) / su,
+            "dKp_du0": kp * float(np.sum(L)) / su,
+            "y0_stderr": ref.sigma_y,
+            "u0_stderr": ref.sigma_u,
+            "reference": ref.source,
+        }
+    # clipping and quantisation of y
+    seg = y.window(test.periods[0].start, test.periods[-1].end).values
+    if seg.size > 20:
+        span = float(np.ptp(seg))
+        for side, v in (("top", float(np.max(seg))), ("bottom", float(np.min(seg)))):
+            flat = np.abs(seg - v) <= 1e-9 * max(span, 1e-300)
+            if flat.mean() > 0.02 and _longest_run(flat) >= 3:
+                warnings.append(
+                    Warning_(
+                        "y-clipped",
+                        f"y sits at its {side} value {v:.6g} for {100 * flat.mean():.2g} "
+                        "% of the test: saturation or clipping flattens the oscillation",
+                    )
+                )
+        q = _quantum(seg)
+        if q is not None and a > 0 and q > 1e-3 * a:
+            warnings.append(
+                Warning_(
+                    "quantised-y",
+                    f"y moves in steps of {q:.3g} ({a / q:.3g} steps per amplitude a): "
+                    "ADC or export rounding",
+                )
+            )
+    # asymmetry under an ideal relay: a nonlinear process (the paper's Example 2)
+    if test.kind == "ideal" and a > 0 and abs(est["delta_a"].value) > 0.05 * a:
+        warnings.append(
+            Warning_(
+                "asymmetric-oscillation",
+                f"an ideal relay gives an asymmetric oscillation "
+                f"(delta_a/a = {est['delta_a'].value / a:.3g}): the process is nonlinear; use an "
+                "output bias until y is symmetric, then the input bias (two-step procedure)",
+            )
+        )
+    return Diagnosis(fields, extra, tuple(warnings))
+
+
+def _longest_run(mask: np.ndarray) -> int:
+    best = cur = 0
+    for v in mask:
+        cur = cur + 1 if v else 0
+        best = max(best, cur)
+    return best

@@ -1,0 +1,230 @@
+"""Issue 4: intervals, convergence, noise, chatter, drift, nonlinearity and relay phases."""
+
+import math
+
+import numpy as np
+import pytest
+from helpers import recording_of, rel_err
+
+from relayid.analyze import analyze
+from relayid.plant import Plant
+from relayid.records import Recording, Signal, SourceInfo
+from relayid.simulate import Phase, Relay, simulate
+
+WB = Plant.fopdt(12.8, 16.8, 1.0)
+A_WB = 0.7397  # the paper's oscillation amplitude of Example 1 (delta_i = 0.1)
+
+
+def _wb(delta_i, seed, noise=0.02 * A_WB, duration=110.0):
+    """Example 1 with measurement noise N/S = 0.02 (sigma / a), relay without hysteresis."""
+    return simulate(
+        WB,
+        Relay(1.0, delta_i),
+        duration=duration,
+        scan_time=0.01,
+        pre_time=40.0,
+        noise_std=noise,
+        seed=seed,
+    )
+
+
+def _test(sim, **kw):
+    return analyze(recording_of(sim, **kw)).to_dict()["tests"]
+
+
+@pytest.fixture(scope="module")
+def wb_noisy():
+    return {(di, seed): _test(_wb(di, seed))[0] for di in (0.1, 0.3) for seed in (1, 2, 3)}
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_paper_noise_example_interval_holds_the_true_gain(wb_noisy, seed):
+    for di in (0.1, 0.3):
+        t = wb_noisy[(di, seed)]
+        lo, hi = t["estimates"]["Kp"]["ci95"]
+        assert lo <= 12.8 <= hi, (di, lo, hi)
+        row = t["convergence"][9]
+        assert row["periods"] == 10 and row["Kp_ci95"][0] <= 12.8 <= row["Kp_ci95"][1]
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_larger_input_bias_narrows_the_kp_interval(wb_noisy, seed):
+    """The paper's Figure 4: delta_i = 0.3 needs far fewer periods than 0.1."""
+    for n in (5, 10):
+        w = {}
+        for di in (0.1, 0.3):
+            lo, hi = wb_noisy[(di, seed)]["convergence"][n - 1]["Kp_ci95"]
+            w[di] = hi - lo
+        assert w[0.3] < 0.6 * w[0.1], (n, w)
+    need = {di: wb_noisy[(di, seed)]["periods_needed"]["Kp"]["pm5pct"] for di in (0.1, 0.3)}
+    assert need[0.3] is not None and (need[0.1] is None or need[0.3] < need[0.1])
+
+
+def test_chattering_noisy_test_has_the_period_count_of_its_noise_free_twin():
+    noisy = _test(_wb(0.1, 7))[0]
+    clean = _test(_wb(0.1, 7, noise=0.0))[0]
+    assert "chatter" in {w["code"] for w in noisy["warnings"]}
+    assert "chatter" not in {w["code"] for w in clean["warnings"]}
+    n_noisy = noisy["periods"]["count"] + len(noisy["periods"]["rejected"])
+    n_clean = clean["periods"]["count"] + len(clean["periods"]["rejected"])
+    assert abs(n_noisy - n_clean) <= 1
+    assert abs(noisy["periods"]["count"] - clean["periods"]["count"]) <= 1
+    assert rel_err(noisy["estimates"]["Pu"]["value"], clean["estimates"]["Pu"]["value"]) < 0.01
+
+
+def test_noise_is_reported_as_noise_to_signal():
+    t = _test(_wb(0.3, 4))[0]
+    assert t["noise"]["source"] == "baseline"
+    assert t["noise"]["std"] == pytest.approx(0.02 * A_WB, rel=0.1)
+    assert t["noise"]["noise_to_signal"] == pytest.approx(
+        t["noise"]["std"] / t["estimates"]["a"]["value"]
+    )
+    codes = {w["code"] for w in t["warnings"]}
+    assert "noisy-amplitude" in codes
+
+
+def test_fundamental_amplitude_is_the_robust_ku_under_noise():
+    clean = _test(_wb(0.3, 5, noise=0.0))[0]["estimates"]
+    noisy = _test(_wb(0.3, 5, noise=0.05 * A_WB))[0]["estimates"]
+    err_peak = rel_err(noisy["Ku"]["value"], clean["Ku"]["value"])
+    err_fund = rel_err(noisy["Ku_fundamental"]["value"], clean["Ku_fundamental"]["value"])
+    assert err_fund < 0.02 and err_fund < 0.5 * err_peak
+
+
+def test_intervals_and_per_period_values_are_consistent():
+    t = _test(_wb(0.3, 6))[0]
+    n = t["periods"]["count"]
+    assert len(t["per_period"]) == n and len(t["convergence"]) == n
+    assert [r["periods"] for r in t["convergence"]] == list(range(1, n + 1))
+    assert t["convergence"][0]["Kp_ci95"] is None  # one period gives no spread
+    for key in ("Kp", "Ku", "wu", "Pu", "a"):
+        e = t["estimates"][key]
+        assert e["ci95"][0] < e["value"] < e["ci95"][1] and e["stderr"] > 0
+    # the last convergence row is the full estimate
+    assert t["convergence"][-1]["Kp"] == pytest.approx(t["estimates"]["Kp"]["value"])
+    assert t["estimates"]["Pu"]["value"] == pytest.approx(
+        np.mean([r["Pu"] for r in t["per_period"]])
+    )
+    need = t["periods_needed"]
+    for key in ("Kp", "Ku", "wu"):
+        p5, p1 = need[key]["pm5pct"], need[key]["pm1pct"]
+        assert p5 is not None and (p1 is None or p1 >= p5)
+
+
+def test_baseline_sensitivity_predicts_the_effect_of_a_wrong_y0():
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=120, scan_time=0.01, pre_time=20
+    )
+    rec = recording_of(sim)
+    from relayid.analyze import AnalysisOptions
+
+    t0 = analyze(rec).to_dict()["tests"][0]
+    t1 = analyze(rec, AnalysisOptions(y0=0.001)).to_dict()["tests"][0]
+    dk = t1["estimates"]["Kp"]["value"] - t0["estimates"]["Kp"]["value"]
+    assert dk == pytest.approx(t0["baseline_sensitivity"]["dKp_dy0"] * 0.001, rel=1e-6)
+    assert t1["relay"]["baseline_source"] == "pre-test+user"
+
+
+def _with_y(sim, y):
+    return Recording(
+        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, y, "y")},
+        SourceInfo("sim", "simulation"),
+    )
+
+
+def test_linear_drift_is_detected_and_corrected():
+    plant = Plant.fopdt(1.0, 10.0, 2.0)
+    rate = 2e-4  # y units per second, starting with the test
+
+    def ramp(t):
+        return np.where(t > 20, rate * (t - 20), 0.0)
+
+    sim = simulate(
+        plant, Relay(1.0, 0.05), duration=150, scan_time=0.01, pre_time=20, output_disturbance=ramp
+    )
+    t = analyze(recording_of(sim)).to_dict()["tests"][0]
+    assert "drift" in {w["code"] for w in t["warnings"]}
+    assert t["drift"]["rate_per_s"] == pytest.approx(rate, rel=0.05)
+    err = rel_err(t["estimates"]["Kp"]["value"], 1.0)
+    assert err > 0.1  # the drift biases Eq. 20
+    # the correction removes the drift's area (not its effect at the window ends: see drift())
+    assert rel_err(t["estimates"]["Kp_drift_corrected"]["value"], 1.0) < 0.2 * err
+
+
+def test_load_step_is_flagged_not_corrected():
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=150,
+        scan_time=0.01,
+        pre_time=20,
+        output_disturbance=lambda t: np.where(t > 100, 0.02, 0.0),
+    )
+    tests = analyze(recording_of(sim)).to_dict()["tests"]
+    assert len(tests) == 1
+    t = tests[0]
+    codes = {w["code"] for w in t["warnings"]}
+    assert "load-step" in codes and "Kp_drift_corrected" not in t["estimates"]
+
+
+def test_clipped_and_quantised_y_and_few_periods_are_warned():
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=150, scan_time=0.01, pre_time=20
+    )
+    top = np.quantile(sim.y[sim.t > 40], 0.95)
+    t = analyze(_with_y(sim, np.minimum(sim.y, top))).to_dict()["tests"][0]
+    assert "y-clipped" in {w["code"] for w in t["warnings"]}
+    q = 0.005
+    t = analyze(_with_y(sim, np.round(sim.y / q) * q)).to_dict()["tests"][0]
+    w = [x for x in t["warnings"] if x["code"] == "quantised-y"]
+    assert w and "steps of 0.005" in w[0]["message"]
+    short = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=30, scan_time=0.01, pre_time=20
+    )
+    t = analyze(recording_of(short)).to_dict()["tests"][0]
+    assert "few-periods" in {w["code"] for w in t["warnings"]}
+
+
+def _two_step():
+    """Example 2: Hammerstein x = 2(1 - exp(-0.693 u)), e^{-s}/((5s+1)(s+1)): ideal relay,
+    then an output bias that makes y symmetric, then the input bias on top."""
+
+    def f(u):
+        return 2 * (1 - np.exp(-0.693 * u))
+
+    delta_o = -math.log(0.8) / 0.693  # f(delta_o + 1) = -f(delta_o - 1): symmetric x and y
+    phases = [
+        Phase(Relay(1.0), 70.0),
+        Phase(Relay(1.0, delta_o=delta_o), 70.0),
+        Phase(Relay(1.0, delta_i=0.1, delta_o=delta_o), 90.0),
+    ]
+    sim = simulate(
+        Plant.sopdt(1.0, 5.0, 1.0, 1.0), phases, scan_time=0.01, pre_time=30, input_nonlinearity=f
+    )
+    return sim, f, delta_o
+
+
+def test_two_step_procedure_gives_three_phases_with_their_kinds():
+    sim, f, delta_o = _two_step()
+    tests = analyze(recording_of(sim)).to_dict()["tests"]
+    assert [t["relay"]["kind"] for t in tests] == [
+        "ideal",
+        "output-biased",
+        "input-and-output-biased",
+    ]
+    starts = [t["window"]["start_s"] for t in tests]
+    assert starts[0] == pytest.approx(30.0) and starts[1] > 95 and starts[2] > 165
+    assert tests[1]["relay"]["delta_o"] == pytest.approx(delta_o, abs=1e-6)
+    assert tests[2]["relay"]["delta_i"] == pytest.approx(0.1, abs=0.01)
+    ideal_codes = {w["code"] for w in tests[0]["warnings"]}
+    assert "asymmetric-oscillation" in ideal_codes
+    assert "asymmetric-oscillation" not in {w["code"] for w in tests[1]["warnings"]}
+    # no Kp under the ideal relay; the input-biased phase carries it, measured against the
+    # symmetric output-biased oscillation: the relay's equivalent gain of the Hammerstein
+    # model, the chord of f between the two relay levels (1.2), not a sign-flipped artefact
+    assert tests[0]["estimates"]["Kp"]["value"] is None
+    assert tests[2]["kp_reference"]["source"] == "previous-phase"
+    chord = (f(delta_o + 1) - f(delta_o - 1)) / 2
+    assert rel_err(tests[2]["estimates"]["Kp"]["value"], chord) < 0.1
+    # the paper reports Kp = 1.267 for its two-step test of this plant (details not given)
+    assert rel_err(tests[2]["estimates"]["Kp"]["value"], 1.267) < 0.1
