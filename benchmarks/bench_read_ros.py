@@ -3,7 +3,9 @@
 Baselines (same files, same run): MCAP -- ``mcap_ros2``'s ``iter_decoded_messages``; ROS 1 and
 ROS 2 bags -- ``rosbags``' reader with ``deserialize_ros1`` / ``deserialize_cdr`` per message.
 Both read ``/loop/u`` (std_msgs/msg/Float64) and ``/plant/state.y`` (a custom type with a header
-and a string, so several layouts).  Target (issue 3): relayid at least 5x faster.
+and a string, so several layouts).  Target (issue 3): relayid at least 5x faster.  relayid's
+time is a whole ``relayid.io.read`` (catalog, messages, decoding, file hash); the two are timed
+alternately, best of the repeats.
 
     python benchmarks/bench_read_ros.py [--quick]
 """
@@ -26,13 +28,18 @@ from relayid.io import ros_export as rx
 EPOCH = dt.datetime(2026, 1, 1, tzinfo=dt.timezone.utc)
 
 
-def _best(fn: Callable[[], object], repeat: int) -> float:
-    best = float("inf")
+def _best_pair(
+    ours: Callable[[], object], base: Callable[[], object], repeat: int
+) -> tuple[float, float]:
+    """Best times of ``ours`` and ``base``, run alternately (so that a busy machine slows both
+    alike)."""
+    best = [float("inf"), float("inf")]
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        for i, fn in enumerate((ours, base)):
+            t0 = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return best[0], best[1]
 
 
 def _mcap_baseline(path: str) -> tuple[int, int]:
@@ -124,8 +131,11 @@ def main(argv: list[str] | None = None) -> int:
             rec = read(path, u="/loop/u", y="/plant/state.y")
             assert len(rec.u) == n and len(rec.y) == n, label
             assert baseline(path) == (n, n), label
-            ours = _best(lambda p=path: read(p, u="/loop/u", y="/plant/state.y"), repeat)
-            base = _best(lambda p=path, b=baseline: b(p), repeat)
+            ours, base = _best_pair(
+                lambda p=path: read(p, u="/loop/u", y="/plant/state.y"),
+                lambda p=path, b=baseline: b(p),
+                repeat,
+            )
             ratio = base / ours
             worst = min(worst, ratio)
             print(
