@@ -1393,6 +1393,7 @@ def assemble(
     if "relative" in kinds and len(kinds) > 1:
         raise ReaderError(f"{path}: the signals mix absolute and relative times")
     prepared: list[tuple[RawSignal, np.ndarray, np.ndarray]] = []
+    localized: dict[int, np.ndarray] = {}
     tz_used = None
     bad_q: dict[str, str] = {}
     for r in raws:
@@ -1441,8 +1442,14 @@ def assemble(
             tt = times.ns[sel]
             if times.kind == "naive":
                 if timezone:
-                    tt, notes = localize(tt, timezone, path=path, name=r.name)
-                    warnings.extend(notes)
+                    full = isinstance(sel, slice)
+                    if full and id(times) in localized:  # a shared time column, once
+                        tt = localized[id(times)]
+                    else:
+                        tt, notes = localize(tt, timezone, path=path, name=r.name)
+                        warnings.extend(notes)
+                        if full:
+                            localized[id(times)] = tt
                     tz_used = timezone
                 else:
                     tz_used = tz_used or "UTC (assumed)"
@@ -1465,7 +1472,7 @@ def assemble(
     if absolute:
         mins: dict[int, int] = {}
         for r, tt, _ in prepared:
-            k = id(r.times) if tt.size == len(r.times.valid) and r.times.kind != "naive" else id(tt)
+            k = id(r.times) if tt.size == len(r.times.valid) else id(tt)
             if k not in mins:
                 mins[k] = int(tt.min())
         first = min(mins.values())
@@ -1475,7 +1482,7 @@ def assemble(
     # signals on the same time column and without dropped samples share one converted array
     converted: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for r, tt, vv in prepared:
-        key = id(r.times) if tt.size == len(r.times.valid) and r.times.kind != "naive" else None
+        key = id(r.times) if tt.size == len(r.times.valid) else None
         if key is not None and key in converted:
             ts, back = converted[key]
         else:
