@@ -668,6 +668,8 @@ def run_batch(
     if progress not in ("auto", "bar", "log", "quiet"):
         raise ConfigError(f"unknown progress mode {progress!r}")
     n_jobs = jobs or os.cpu_count() or 1
+    if engine == "local" and n_jobs > 1:
+        _one_blas_thread_per_worker()
     if isinstance(config, BatchConfig):
         cfg = config
     elif config is not None:
@@ -827,6 +829,15 @@ def run_batch(
         + f"; summary in {result.summary_csv}"
     )
     return result
+
+
+def _one_blas_thread_per_worker() -> None:
+    """Workers of a pool run one BLAS thread each (as Dask's do), unless the environment says
+    otherwise: N workers x N BLAS threads oversubscribe the cores.  Effective only before numpy
+    is first imported (the ``relayid batch`` command)."""
+    if "numpy" not in sys.modules:
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
 
 
 def _size(path: str, st: os.stat_result) -> int:
