@@ -689,16 +689,25 @@ class _FixedFields:
 
     def month(self) -> np.ndarray:
         a, _ = self.spans["mon"]
-        low = (self.mat[:, a : a + 3] | 0x20).astype(np.int64)
-        code = low[:, 0] * 65536 + low[:, 1] * 256 + low[:, 2]
-        names = list(_MONTHS) + list(_MONTHS_EXTRA)
-        nums = list(range(1, 13)) + list(_MONTHS_EXTRA.values())
-        out = np.zeros(self.n, dtype=np.int64)
-        for nm, num in zip(names, nums, strict=True):
+        m = self.mat
+        code = (
+            ((m[:, a] | 0x20).astype(np.uint32) << 16)
+            | ((m[:, a + 1] | 0x20).astype(np.uint32) << 8)
+            | (m[:, a + 2] | 0x20).astype(np.uint32)
+        )
+        table: dict[int, int] = {}
+        for nm, num in zip(
+            list(_MONTHS) + list(_MONTHS_EXTRA),
+            list(range(1, 13)) + list(_MONTHS_EXTRA.values()),
+            strict=True,
+        ):
             b = nm.encode("latin-1", "replace")[:3]
             if len(b) == 3:
-                out[code == b[0] * 65536 + b[1] * 256 + b[2]] = num
-        return out
+                table[(b[0] << 16) | (b[1] << 8) | b[2]] = num
+        keys = np.array(sorted(table), dtype=np.uint32)
+        nums = np.array([table[int(k)] for k in keys], dtype=np.int64)
+        pos = np.clip(np.searchsorted(keys, code), 0, keys.size - 1)
+        return np.where(keys[pos] == code, nums[pos], 0)
 
     def tz(self) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(self.n, dtype=bool), np.zeros(self.n, dtype=np.int64)
