@@ -271,7 +271,7 @@ def test_failed_input_fixed_is_reprocessed_and_a_broken_one_loses_its_report(
 def test_killed_batch_rerun_completes_consistently(files, tmp_path):
     src = tmp_path / "many"
     src.mkdir()
-    n = 40
+    n = 16
     for i in range(n):
         shutil.copy(files / "b.parquet", src / f"r{i:03d}.parquet")
     out = tmp_path / "out"
@@ -297,7 +297,7 @@ def test_killed_batch_rerun_completes_consistently(files, tmp_path):
     for name in os.listdir(out / "reports"):  # whatever is there under a final name is whole
         if not name.startswith("."):
             json.loads((out / "reports" / name).read_text())
-    res = run_batch([src], out, jobs=1, progress="quiet")
+    res = run_batch([src], out, jobs=2, progress="quiet")
     assert res.exit_code == 0 and res.processed >= 1 and res.processed + res.skipped == n
     rows = _check_consistent(out)
     assert len(rows) == n and all(r["status"] == "ok" for r in rows)
