@@ -339,6 +339,14 @@ def kp_interval(
     Ltot, Lbar = float(np.sum(length)), float(np.mean(length))
     rate = ref.noise_rate if math.isfinite(ref.noise_rate) else 0.0
     v_b = max(0.0, 0.5 * (var_r - rate * Lbar))
+    if n >= 3:
+        # the end terms of a slow plant persist from one period to the next, and then the
+        # residual spread understates them; their own spread shows in the partial sums
+        # S_k = B_k - B_0 + noise (k = 0..n), whose variance estimates V_B whatever the
+        # persistence
+        part = np.concatenate(([0.0], np.cumsum(r)))
+        v_s = float(np.var(part, ddof=1)) - rate * Lbar * (n + 2) / 6.0
+        v_b = max(v_b, v_s)
     var_num = rate * Ltot + 2.0 * v_b + Ltot**2 * (ref.sigma_y**2 + kp * kp * ref.sigma_u**2)
     se = math.sqrt(var_num) / abs(su)
     hw = _t975(n - 1) * se
