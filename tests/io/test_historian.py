@@ -344,3 +344,13 @@ def test_fixed_width_columns_take_the_byte_path_and_parse_exactly(fmt):
     assert np.flatnonzero(~times.valid).tolist() == [700]
     assert times.ns is not None
     assert times.ns[times.valid].tolist() == np.delete(ms * 10**6, 700).tolist()
+
+
+def test_group_rows_gives_slices_for_runs_and_indices_for_interleaved_tags():
+    names, groups = hist.group_rows(pa.chunked_array([["b", "b"], ["a", "a", "c"]]))
+    assert names == ["b", "a", "c"]
+    assert groups == [slice(0, 2), slice(2, 4), slice(4, 5)]
+    names, groups = hist.group_rows(pa.array(["x", "y", "x", None, "y"]).dictionary_encode())
+    assert names == ["x", "y"]
+    assert [g.tolist() for g in groups] == [[0, 2], [1, 4]]
+    assert hist.as_indices(slice(2, 5)).tolist() == [2, 3, 4]

@@ -428,7 +428,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         table = table.filter(hist.tag_mask(table.column(layout.tag), list(chosen.values())))
         times_all = _times(path, table, layout, opts, warnings) if layout.time else None
         names, groups = hist.group_rows(table.column(layout.tag))
-        idx_of = dict(zip(names, groups, strict=True))
+        idx_of = {n: hist.as_indices(g) for n, g in zip(names, groups, strict=True)}
         raws = []
         for role, name in chosen.items():
             idx = idx_of[name]
@@ -482,8 +482,8 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         items = []
         for name, col in layout.signals.items():
             q = layout.quality_of.get(name)
-            arr = tab.table.column(col)
-            items.append((name, "column", times, arr, tab.table.column(q) if q else None))
+            good = hist.good_samples(tab.table.column(col), tab.table.column(q) if q else None)
+            items.append((name, "column", times, good))
     else:
         assert layout.tag is not None and layout.value is not None
         types = {layout.tag: pa.dictionary(pa.int32(), pa.string()), layout.value: pa.float64()}
@@ -491,16 +491,10 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         table = tab.table
         times = _times(path, table, layout, opts, [])
         names, groups = hist.group_rows(table.column(layout.tag))
-        items = []
-        for tag, idx in zip(names, groups, strict=True):
-            ia = pa.array(idx)
-            items.append(
-                (
-                    tag,
-                    "tag",
-                    times.take(idx),
-                    table.column(layout.value).take(ia),
-                    table.column(layout.quality).take(ia) if layout.quality else None,
-                )
-            )
+        good = hist.good_samples(
+            table.column(layout.value), table.column(layout.quality) if layout.quality else None
+        )
+        items = [
+            (tag, "tag", times.take(idx), good[idx]) for tag, idx in zip(names, groups, strict=True)
+        ]
     return hist.summaries(items, timezone=opts.timezone, path=path)

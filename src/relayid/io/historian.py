@@ -58,8 +58,10 @@ __all__ = [
     "quality_good",
     "assemble",
     "summaries",
+    "good_samples",
     "tag_strings",
     "group_rows",
+    "as_indices",
     "tag_mask",
     "BackgroundHash",
 ]
@@ -1281,34 +1283,43 @@ def tag_strings(arr: Any) -> Any:
     return arr
 
 
-def group_rows(tags: Any) -> tuple[list[str], list[np.ndarray]]:
-    """Tag names (in order of first appearance) and the row indices of each."""
+def group_rows(tags: Any) -> tuple[list[str], list[Any]]:
+    """Tag names (in order of first appearance) and the rows of each: a ``slice`` when the
+    tag's rows are one contiguous run (exports sorted by tag), else an index array."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
     col = tags.combine_chunks() if isinstance(tags, pa.ChunkedArray) else tags
     if not pa.types.is_dictionary(col.type):
         col = pc.dictionary_encode(tag_strings(col))
-    codes = np.asarray(col.indices.fill_null(-1).to_numpy(zero_copy_only=False), dtype=np.int64)
+    ind = col.indices if col.indices.null_count == 0 else col.indices.fill_null(-1)
+    codes = np.asarray(ind.to_numpy(zero_copy_only=False), dtype=np.int64)
     names = tag_strings(col.dictionary).to_pylist()
     if codes.size == 0:
         return [], []
-    if np.all(codes[1:] >= codes[:-1]):
-        order = np.arange(codes.size)
+    starts = np.flatnonzero(np.concatenate(([True], codes[1:] != codes[:-1])))
+    run_codes = codes[starts]
+    out: list[tuple[int, str, Any]] = []
+    if np.unique(run_codes).size == run_codes.size:  # one run per tag: slices, no copies
+        stops = np.append(starts[1:], codes.size)
+        for a, b, c in zip(starts.tolist(), stops.tolist(), run_codes.tolist(), strict=True):
+            if c >= 0:
+                out.append((a, str(names[c]), slice(a, b)))
     else:
         order = np.argsort(codes, kind="stable")
-    sc = codes[order]
-    cuts = np.flatnonzero(np.diff(sc)) + 1
-    starts = np.concatenate(([0], cuts))
-    groups = np.split(order, cuts)
-    first_row = [int(g.min()) for g in groups]
-    out = [
-        (first_row[k], str(names[sc[starts[k]]]), groups[k])
-        for k in range(len(groups))
-        if sc[starts[k]] >= 0
-    ]
-    out.sort()
+        sc = codes[order]
+        cuts = np.flatnonzero(sc[1:] != sc[:-1]) + 1
+        for g in np.split(order, cuts):
+            c = int(codes[g[0]])
+            if c >= 0:
+                out.append((int(g[0]), str(names[c]), g))  # stable: g[0] is the first row
+    out.sort(key=lambda item: item[0])
     return [n for _, n, _ in out], [g for _, _, g in out]
+
+
+def as_indices(rows: Any) -> np.ndarray:
+    """A :func:`group_rows` entry as an index array."""
+    return np.arange(rows.start, rows.stop) if isinstance(rows, slice) else rows
 
 
 def tag_mask(col: Any, wanted: Sequence[str]) -> Any:
@@ -1530,19 +1541,24 @@ def assemble(
     return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)))
 
 
+def good_samples(values: Any, quality: Any = None) -> np.ndarray:
+    """Mask of the rows whose value is a finite number with good (or no) quality."""
+    _vals, keep, _ = numeric_values(values, empty_is_bad=False)
+    if quality is not None:
+        keep &= quality_good(quality)[0]
+    return np.asarray(keep, dtype=bool)
+
+
 def summaries(
-    items: Iterable[tuple[str, str, Times, Any, Any]], *, timezone: str | None, path: str
+    items: Iterable[tuple[str, str, Times, np.ndarray]], *, timezone: str | None, path: str
 ) -> list[Any]:
-    """``SignalSummary`` of each ``(name, type, times, values, quality)``."""
+    """``SignalSummary`` of each ``(name, type, times, good)`` (``good``: :func:`good_samples`
+    of the signal's rows)."""
     from . import SignalSummary
 
     rows: list[tuple[str, str, np.ndarray, str]] = []
-    for name, typ, times, values, quality in items:
-        _vals, keep, _ = numeric_values(values, empty_is_bad=False)
-        if quality is not None:
-            keep &= quality_good(quality)[0]
-        keep &= times.valid
-        idx = np.flatnonzero(keep)
+    for name, typ, times, good in items:
+        idx = np.flatnonzero(good & times.valid)
         if times.kind == "relative":
             assert times.seconds is not None
             tt = np.sort(times.seconds[idx])

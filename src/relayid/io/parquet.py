@@ -266,7 +266,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         )
         times_all = _times(path, table, layout, opts, warnings) if layout.time else None
         names, groups = hist.group_rows(table.column(layout.tag))
-        idx_of = dict(zip(names, groups, strict=True))
+        idx_of = {n: hist.as_indices(g) for n, g in zip(names, groups, strict=True)}
         for role, name in chosen.items():
             idx = idx_of.get(name, np.zeros(0, dtype=np.int64))
             ia = pa.array(idx)
@@ -306,7 +306,6 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
 
 def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
     """Every column (wide) or tag (long) with count, first/last time and median interval."""
-    import pyarrow as pa
 
     pf = _open(path)
     if pf.metadata.num_rows == 0:
@@ -319,30 +318,19 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         times = _times(path, table, layout, opts, [])
         for name, col in layout.signals.items():
             q = layout.quality_of.get(name)
-            items.append(
-                (
-                    name,
-                    "column",
-                    times,
-                    table.column(col),
-                    table.column(q) if q else None,
-                )
-            )
+            good = hist.good_samples(table.column(col), table.column(q) if q else None)
+            items.append((name, "column", times, good))
     else:
         assert layout.tag is not None and layout.value is not None
         pf = _open(path, layout.tag)
         table = _guard(path, pf.read, columns=layout.columns_for(()))
         times = _times(path, table, layout, opts, [])
         names, groups = hist.group_rows(table.column(layout.tag))
-        for name, idx in zip(names, groups, strict=True):
-            ia = pa.array(idx)
-            items.append(
-                (
-                    name,
-                    "tag",
-                    times.take(idx),
-                    table.column(layout.value).take(ia),
-                    table.column(layout.quality).take(ia) if layout.quality else None,
-                )
-            )
+        good = hist.good_samples(
+            table.column(layout.value), table.column(layout.quality) if layout.quality else None
+        )
+        items = [
+            (name, "tag", times.take(idx), good[idx])
+            for name, idx in zip(names, groups, strict=True)
+        ]
     return hist.summaries(items, timezone=opts.timezone, path=path)
