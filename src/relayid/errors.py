@@ -19,6 +19,7 @@ __all__ = [
     "InsufficientPeriodsError",
     "FitError",
     "ConfigError",
+    "MissingExtraError",
 ]
 
 
@@ -63,3 +64,7 @@ class FitError(AnalysisError):
 
 class ConfigError(RelayIdError, ValueError):
     """A configuration file or a command-line option is invalid."""
+
+
+class MissingExtraError(RelayIdError, ImportError):
+    """An optional dependency is not installed (the message names the extra to install)."""
