@@ -168,6 +168,13 @@ class RejectedPeriod:
 RelayKind = Literal["ideal", "input-biased", "output-biased", "input-and-output-biased"]
 
 
+def relay_kind_of(input_biased: bool, output_biased: bool) -> RelayKind:
+    """The name of a relay with (or without) an input and an output bias."""
+    if input_biased:
+        return "input-and-output-biased" if output_biased else "input-biased"
+    return "output-biased" if output_biased else "ideal"
+
+
 @dataclass(frozen=True)
 class RelayTest:
     """One relay test (one phase of constant relay settings) found in a recording."""

@@ -36,7 +36,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .errors import InsufficientPeriodsError, NoRelayTestError
-from .records import Period, Recording, RejectedPeriod, RelayTest, Signal, Warning_
+from .records import (
+    Period,
+    Recording,
+    RejectedPeriod,
+    RelayTest,
+    Signal,
+    Warning_,
+    relay_kind_of,
+)
 
 __all__ = ["SegmentOptions", "find_relay_tests", "relay_kind"]
 
@@ -70,14 +78,7 @@ class SegmentOptions:
 
 def relay_kind(delta_i: float, delta_o: float, a: float, h: float) -> str:
     """Classify the relay: a bias counts when it exceeds 3 % of ``a`` (input) or ``h`` (output)."""
-    bi = abs(delta_i) > 0.03 * a
-    bo = abs(delta_o) > 0.03 * h
-    return {
-        (False, False): "ideal",
-        (True, False): "input-biased",
-        (False, True): "output-biased",
-        (True, True): "input-and-output-biased",
-    }[(bi, bo)]
+    return relay_kind_of(abs(delta_i) > 0.03 * a, abs(delta_o) > 0.03 * h)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .plant import Plant
+from .records import relay_kind_of
 
 __all__ = ["Relay", "Phase", "Simulation", "simulate", "discretize"]
 
@@ -56,13 +57,7 @@ class Relay:
 
     @property
     def kind(self) -> str:
-        bi, bo = self.delta_i != 0.0, self.delta_o != 0.0
-        return {
-            (False, False): "ideal",
-            (True, False): "input-biased",
-            (False, True): "output-biased",
-            (True, True): "input-and-output-biased",
-        }[(bi, bo)]
+        return relay_kind_of(self.delta_i != 0.0, self.delta_o != 0.0)
 
 
 @dataclass(frozen=True)
