@@ -72,6 +72,11 @@ def _parser() -> argparse.ArgumentParser:
         help="write the report here (atomically); default: standard output",
     )
     a.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
+    a.add_argument(
+        "--plot",
+        metavar="FIGURE",
+        help="also draw the post-mortem figure: .png, .svg or .pdf (needs relayid[plot])",
+    )
 
     sg = sub.add_parser("signals", help="list the signals a recording offers")
     sg.add_argument("path", help="recording: CSV, Parquet, MCAP, ROS 1 bag or ROS 2 bag")
@@ -119,6 +124,11 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
     b.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler (default: LocalCluster)")
     b.add_argument("--force", action="store_true", help="redo every input, changed or not")
     b.add_argument("-q", "--quiet", action="store_true", help="print only failures")
+    b.add_argument(
+        "--plots",
+        action="store_true",
+        help="also draw DIR/figures/<report-stem>.png for each report (needs relayid[plot])",
+    )
     h = sub.add_parser("history", help="a loop's estimates over time, from a batch catalog")
     h.add_argument("loop", metavar="LOOP")
     h.add_argument("--catalog", default=".", metavar="DIR", help="batch output folder or file")
@@ -162,6 +172,11 @@ def _analyze(args: argparse.Namespace) -> int:
     from .analyze import AnalysisOptions, analyze_file
     from .report import format_summary, write_report
 
+    if args.plot:  # a bad suffix or a missing extra fails before any work
+        from .plot import figure_format, require_matplotlib
+
+        figure_format(args.plot)
+        require_matplotlib()
     report = analyze_file(
         args.path,
         u=args.u,
@@ -171,12 +186,22 @@ def _analyze(args: argparse.Namespace) -> int:
         read_options=_read_options(args),
         options=AnalysisOptions(u0=args.u0, y0=args.y0),
     )
+    figures: list[str] = []
+    if args.plot:
+        from .io import read
+        from .plot import plot_report
+
+        opts = _read_options(args)
+        rec = read(args.path, u=args.u, y=args.y, sp=args.sp, format=args.format, options=opts)
+        figures = plot_report(report.to_dict(), rec, args.plot)
     if args.output:
         write_report(report, args.output)
     else:
         sys.stdout.write(report.to_json())
     if not args.quiet:
         print(format_summary(report.to_dict()), file=sys.stderr)
+        for f in figures:
+            print(f"relayid: wrote the figure {f}", file=sys.stderr)
     return 0
 
 
@@ -226,6 +251,10 @@ def _g(x: float | None) -> str:
 def _batch(args: argparse.Namespace) -> int:
     from .batch import run_batch
 
+    if args.plots:  # a missing extra fails before any work
+        from .plot import require_matplotlib
+
+        require_matplotlib()
     result = run_batch(
         args.inputs,
         args.out,
@@ -236,6 +265,16 @@ def _batch(args: argparse.Namespace) -> int:
         force=args.force,
         progress="quiet" if args.quiet else "auto",
     )
+    if args.plots:
+        from .plot import plot_batch
+
+        written, errors = plot_batch(result.rows, args.out, args.config, force=args.force)
+        for e in errors:
+            print(f"relayid batch: {e}", file=sys.stderr)
+        if not args.quiet:
+            print(f"relayid batch: {len(written)} figures written", file=sys.stderr)
+        if errors:
+            return 1
     return result.exit_code
 
 

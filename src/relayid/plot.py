@@ -39,7 +39,14 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from .records import Recording
 
-__all__ = ["FIGURE_FORMATS", "figure_format", "make_figures", "plot_report", "require_matplotlib"]
+__all__ = [
+    "FIGURE_FORMATS",
+    "figure_format",
+    "make_figures",
+    "plot_batch",
+    "plot_report",
+    "require_matplotlib",
+]
 
 #: figure suffix -> matplotlib format
 FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
@@ -161,6 +168,67 @@ def make_figures(
     return [
         _figure(report, t, i, len(tests), recording, true_values, loop) for i, t in enumerate(tests)
     ]
+
+
+def plot_batch(
+    rows: Sequence[Mapping[str, Any]],
+    out: str | os.PathLike[str],
+    config: str | os.PathLike[str] | None = None,
+    *,
+    force: bool = False,
+) -> tuple[list[str], list[str]]:
+    """Figures of a batch run: ``DIR/figures/<report-stem>.png`` for each summary row (of
+    :attr:`relayid.batch.BatchResult.rows`) that has a report.  A figure newer than its report
+    is kept (unless ``force``).  The recording is read again from the report's source with the
+    loop's read options from ``config``.
+
+    Returns ``(written, errors)``: the figures written and one line per input that failed.
+    """
+    import json
+
+    from .config import default_config, load_config
+
+    require_matplotlib()
+    cfg = load_config(config) if config is not None else default_config()
+    specs = {s.name: s for s in cfg.loops}
+    base = os.fspath(out)
+    written: list[str] = []
+    errors: list[str] = []
+    for row in rows:
+        rel = row.get("report")
+        if not rel or row.get("status") not in ("ok", "skipped"):
+            continue
+        rpath = os.path.join(base, rel)
+        stem = os.path.splitext(os.path.basename(rel))[0]
+        fpath = os.path.join(base, "figures", stem + ".png")
+        try:
+            if (
+                not force
+                and os.path.isfile(fpath)
+                and os.path.getmtime(fpath) >= os.path.getmtime(rpath)
+            ):
+                continue
+            with open(rpath, encoding="utf-8") as f:
+                report = json.load(f)
+            spec = specs.get(str(row.get("loop")))
+            kwargs = spec.analyze_kwargs() if spec is not None else {}
+            src = report.get("source") or {}
+            sig = src.get("signals") or {}
+            from .io import read
+
+            rec = read(
+                src["path"],
+                u=sig.get("u"),
+                y=sig.get("y"),
+                sp=sig.get("sp"),
+                format=src.get("format"),
+                options=kwargs.get("read_options"),
+            )
+            written += plot_report(report, rec, fpath, loop=str(row.get("loop") or "") or None)
+        except (OSError, ValueError, KeyError, RelayIdError) as err:
+            msg = " ".join(str(err).split())
+            errors.append(f"{row.get('input')} ({row.get('loop')}): figure failed: {msg}")
+    return written, errors
 
 
 def _metadata(fmt: str) -> dict[str, str | None]:
