@@ -532,3 +532,18 @@ def test_a_crashing_worker_fails_only_its_input(files, tmp_path, monkeypatch):
     assert by["a.parquet"]["status"] == by["z.parquet"]["status"] == "ok"
     assert res.exit_code == 1
     _check_consistent(tmp_path / "o")
+
+
+def test_unreachable_scheduler_is_refused_before_any_work(files, tmp_path, monkeypatch):
+    dd = pytest.importorskip("dask.distributed")
+
+    def refuse(address, **kw):
+        raise OSError(f"Timed out trying to connect to {address}")
+
+    monkeypatch.setattr(dd, "Client", refuse)
+    shutil.copy(files / "b.parquet", tmp_path / "b.parquet")
+    out = tmp_path / "o"
+    with pytest.raises(BatchError, match=r"cannot reach the dask scheduler at tcp://h:1: Timed"):
+        run_batch([tmp_path / "b.parquet"], out, engine="dask", scheduler="tcp://h:1")
+    assert not (out / "summary.csv").exists()
+    assert sqlite3.connect(out / "catalog.sqlite").execute("SELECT * FROM runs").fetchall() == []

@@ -30,7 +30,7 @@ import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from typing import IO, Any
 
@@ -704,7 +704,9 @@ def run_batch(
     reports_dir = os.path.join(out_s, "reports")
     os.makedirs(reports_dir, exist_ok=True)
     result = BatchResult(out_s, ignored=ignored, notes=notes)
-    with _lock(out_s), Catalog(os.path.join(out_s, CATALOG_NAME)) as cat:
+    with ExitStack() as stack:
+        stack.enter_context(_lock(out_s))
+        cat = stack.enter_context(Catalog(os.path.join(out_s, CATALOG_NAME)))
         _clean_tmp(out_s, reports_dir)
         previous = cat.previous()
         names = _allocate_names(pairs, previous)
@@ -740,6 +742,9 @@ def run_batch(
             else:
                 todo.append(i)
         result.skipped = len(pairs) - len(todo)
+        client = None
+        if todo and engine == "dask":  # connect before any work starts
+            client = stack.enter_context(_dask_client(scheduler, n_jobs, dask_client))
 
         where = (
             f"{n_jobs} local worker{'s' if n_jobs > 1 else ''}"
@@ -810,8 +815,7 @@ def run_batch(
             if tasks and engine == "local":
                 _run_local(tasks, n_jobs, on_result)
             elif tasks:
-                with _dask_client(scheduler, n_jobs, dask_client) as client:
-                    _run_dask(tasks, client, on_result)
+                _run_dask(tasks, client, on_result)
         finally:
             prog.close()
             done_rows = [r for r in rows if r is not None]
