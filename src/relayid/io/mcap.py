@@ -4,12 +4,17 @@ The container is parsed here (records, chunks, summary statistics) rather than t
 ``mcap`` package, so that a truncated file still yields the messages before the damage and so that
 numeric topics are decoded in bulk:
 
+* The messages of a chunk are located from the Message Index records that follow it, in bulk,
+  and checked against the records (:func:`_chunk_bulk`); a chunk without index, or whose index
+  disagrees, is walked record by record.  Payloads are kept as offsets into one buffer
+  (:class:`Packed`), not as one object per message.
 * ROS 2 CDR (``cdr``) and ROS 1 (``ros1``) channels are decoded from the message definitions
   embedded in the file (``ros2msg``, ``ros2idl``, ``ros1msg`` schemas; custom types included).
-  For each distinct *layout* (the positions of the wanted numeric fields, which only depend on the
-  lengths of the strings and sequences before them) the fields of every message sharing it are
-  gathered at once with numpy -- for fixed-size types such as ``std_msgs/msg/Float64`` that is one
-  ``np.frombuffer`` over all payloads.
+  The type is walked once over all payloads at a time (:class:`_VecWalker`: positions are arrays,
+  string and sequence lengths gathered with numpy), so a field costs one gather whatever the
+  layouts; payloads that are cut short, and types with sequences of structures, go through the
+  layout-by-layout path (the fields of every message sharing a layout gathered at once).
+  ``BULK = False`` switches the bulk paths off (the tests compare the two).
 * JSON channels: numeric leaves become fields (``/topic.a.b``, ``/topic.list[2]``).
 * protobuf channels: decoded from the ``FileDescriptorSet`` in the schema with a small wire-format
   decoder (no dependency on the ``protobuf`` package).

@@ -5,13 +5,17 @@ The registry maps both ``"ros2bag"`` and ``"rosbag1"`` to this module.
 * ROS 1 (``#ROSBAG V2.0``): the records are parsed here (uncompressed, ``lz4`` and ``bz2``
   chunks), so that a truncated or unindexed bag still yields the messages before the damage; the
   expected counts come from the chunk-info records of the index.  Message definitions come from
-  the connection records (custom types included).
+  the connection records (custom types included).  The messages of a chunk are located in bulk
+  from the Index Data records that follow it, checked against the records
+  (:meth:`_Bag1.chunk_bulk`); a chunk whose index disagrees is walked record by record.
 * ROS 2: a directory with ``metadata.yaml`` (split files, ``sqlite3`` and ``mcap`` storage,
   zstd file or message compression), or a single ``.db3``/``.mcap`` storage file.  The storage
   files are opened directly -- not through ``rosbags``' ``AnyReader``, which can yield 0 of the
   messages of a bag directory when its QoS matching disagrees with what rosbag2 wrote -- and the
   counts read are compared with ``metadata.yaml``.  Types without an embedded definition are
-  taken from the standard ROS 2 definitions.
+  taken from the standard ROS 2 definitions.  SQLite storage is read from the database pages
+  with numpy (:func:`_sqlite_pages`), else with one ``group_concat`` query per range of message
+  ids (:func:`_sqlite_bulk`), never a Python object per message.
 
 Decoding (bulk, from the message definitions) is shared with :mod:`relayid.io.mcap`.
 """
@@ -665,6 +669,7 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
 
 
 _SQLITE_BATCH = 1 << 18  # message ids per bulk query
+_PAGES_MAX_BYTES = 1 << 30  # database files read whole by _sqlite_pages
 _SQLITE_INT_SIZE = {0: 0, 1: 1, 2: 2, 3: 3, 4: 4, 5: 6, 6: 8, 8: 0, 9: 0}  # serial type -> bytes
 #: bytes of a leaf cell read at once (varints of size, rowid and the record header); the wider
 #: one when a cell's header does not fit the narrow one
@@ -759,10 +764,13 @@ def _sqlite_pages(path: str, con: Any, streams: dict[int, Stream], kept: list[in
     ``timestamp`` (integers) and ``data`` (a blob), followed by the values.  Required: no WAL or
     rollback journal next to the file, no payload spilling onto overflow pages, rowids strictly
     increasing (so the order is the one of ``ORDER BY id``), the payload sizes matching the
-    records, and as many cells as ``count(*)``.  The payloads stay in the file buffer."""
+    records, and as many cells as ``count(*)``.  The file is read whole (up to
+    ``_PAGES_MAX_BYTES``) and the payloads stay in that buffer."""
     for side in ("-wal", "-journal"):
         if os.path.exists(path + side) and os.path.getsize(path + side) > 0:
             return False
+    if os.path.getsize(path) > _PAGES_MAX_BYTES:  # held in memory: SQLite streams bigger ones
+        return False
     row = con.execute(
         "SELECT rootpage, sql FROM sqlite_master WHERE type='table' AND name='messages'"
     ).fetchone()
