@@ -626,16 +626,23 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
                 s.payloads = []
             streams[tid] = s
         listing = keep is None or keep_first
-        if listing:  # (reading: the counts are those of the bulk read; metadata.yaml checks)
+        paged = False
+        if listing and not counts_only and _mcap.BULK:  # times (and firsts) of every topic
+            paged = _sqlite_pages(path, con, streams, list(streams), keep_first=keep_first)
+            if paged:
+                finish_streams(streams.values())
+        if listing and not paged:  # (reading: the counts are those of the bulk read)
             for tid, n in con.execute("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"):
                 if tid in streams:
                     streams[tid].count = n
-        if not counts_only and not listing and _mcap.BULK:  # reading: kept topics in bulk
+        if paged or counts_only:
+            pass  # done, or the catalog: topics only
+        elif not listing and _mcap.BULK:  # reading: the kept topics in bulk
             kept = [tid for tid, s in streams.items() if s.payloads is not None]
             if kept and not _sqlite_pages(path, con, streams, kept):
                 _sqlite_bulk(con, streams, kept)
             finish_streams(streams.values())
-        elif not counts_only:
+        else:  # row by row
             kept = [tid for tid, s in streams.items() if s.payloads is not None]
             for tid, s in streams.items():
                 if s.payloads is None and keep_first:  # listing: times of every topic
@@ -753,8 +760,11 @@ def _sqlite_ints(buf: np.ndarray, pos: np.ndarray, serial: np.ndarray) -> np.nda
     return out
 
 
-def _sqlite_pages(path: str, con: Any, streams: dict[int, Stream], kept: list[int]) -> bool:
-    """The messages of the ``kept`` topics read from the database file's pages, without SQLite
+def _sqlite_pages(
+    path: str, con: Any, streams: dict[int, Stream], kept: list[int], *, keep_first: bool = False
+) -> bool:
+    """The messages of the ``kept`` topics read from the database file's pages (times only, and
+    with ``keep_first`` the first payload, for streams that keep no payloads), without SQLite
     making a value per message; False (nothing recorded) when the file is not laid out as
     expected, and the caller asks SQLite (:func:`_sqlite_bulk`).
 
@@ -806,7 +816,10 @@ def _sqlite_pages(path: str, con: Any, streams: dict[int, Stream], kept: list[in
     for tid in kept:
         sel = np.flatnonzero(topic == tid)
         if sel.size:
-            streams[tid].add_block(ts[sel], raw, dpos[sel], dlen[sel])
+            s = streams[tid]
+            if keep_first and s.payloads is None and s.first is None:
+                s.first = bytes(raw[dpos[sel[0]] : dpos[sel[0]] + dlen[sel[0]]])
+            s.add_block(ts[sel], raw, dpos[sel], dlen[sel])
     return True
 
 
