@@ -43,13 +43,14 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import tempfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Series", "atomic_path", "write_csv", "write_parquet", "BAD_QUALITY"]
+from .._fs import atomic_write
+
+__all__ = ["Series", "write_csv", "write_parquet", "BAD_QUALITY"]
 
 Series = Mapping[str, tuple[np.ndarray, np.ndarray]]
 Bad = Mapping[str, Mapping[int, str]]
@@ -58,24 +59,6 @@ Bad = Mapping[str, Mapping[int, str]]
 BAD_QUALITY = "quality"
 _SPECIAL = {"nan": float("nan"), "inf": float("inf"), "-inf": float("-inf")}
 _LONG_NAMES = ("tag", "timestamp", "value", "quality")
-
-
-def atomic_path(path: str | os.PathLike[str], write: Callable[[str], None]) -> None:
-    """Call ``write(tmp)`` with a temporary path beside ``path``, then rename it over ``path``."""
-    p = os.fspath(path)
-    d = os.path.dirname(os.path.abspath(p))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(p), dir=d)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def _epoch_ns(epoch: _dt.datetime) -> int:
@@ -359,7 +342,7 @@ def write_csv(
             for ln in junk_after:
                 f.write((ln + line_end).encode())
 
-    atomic_path(path, write)
+    atomic_write(path, write)
 
 
 def write_parquet(
@@ -399,7 +382,7 @@ def write_parquet(
         names=names,
         tag_dictionary=tag_dictionary,
     )
-    atomic_path(
+    atomic_write(
         path,
         lambda tmp: pq.write_table(
             table, tmp, row_group_size=row_group_size, compression=compression
