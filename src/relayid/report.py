@@ -69,8 +69,36 @@ def _fmt(x: Any, digits: int = 4) -> str:
     return str(x)
 
 
+def _cut(text: str, width: int) -> str:
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def _table(
+    rows: Sequence[Sequence[str]], indent: str = "  ", right: Sequence[int] = ()
+) -> list[str]:
+    """Rows as aligned columns (the first row is the header); ``right``: right-aligned columns."""
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return [
+        indent
+        + "  ".join(
+            c.rjust(w) if i in right else c.ljust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        ).rstrip()
+        for r in rows
+    ]
+
+
+def _interval(e: Mapping[str, Any]) -> str:
+    ci = e.get("ci95")
+    if ci and ci[0] is not None and ci[1] is not None:
+        return f"[{_fmt(ci[0], 5)}, {_fmt(ci[1], 5)}]"
+    return ""
+
+
 def format_summary(report: Mapping[str, Any]) -> str:
-    """A compact human summary of a report dict (for stderr)."""
+    """A compact human summary of a report dict (for stderr): per relay test the estimates with
+    their 95 % intervals, the exact ultimate point, the models, the recommended one, the
+    suggested tuning and the warnings, as aligned tables (at most about 100 columns)."""
     lines = [f"relayid {report['relayid_version']}: {report['source']['path']}"]
     for w in report.get("warnings", []):
         lines.append(f"  warning [{w['code']}]: {w['message']}")
@@ -81,14 +109,58 @@ def format_summary(report: Mapping[str, Any]) -> str:
             f"delta_o={_fmt(r['delta_o'])}, window {_fmt(t['window']['start_s'])}-"
             f"{_fmt(t['window']['end_s'])} s, {t['periods']['count']} settled periods"
         )
+        rows: list[tuple[str, ...]] = [("estimate", "value", "95 % interval", "unit", "method")]
         for k in ("Kp", "Kp_df", "Ku", "wu", "Pu", "a", "delta_a", "D_observed"):
             if k in e:
-                lines.append(
-                    f"  {k:<10} {_fmt(e[k]['value']):>10}  {e[k]['unit']:<8} {e[k]['method']}"
+                rows.append(
+                    (
+                        k,
+                        _fmt(e[k]["value"], 5),
+                        _interval(e[k]),
+                        str(e[k].get("unit") or ""),
+                        _cut(str(e[k].get("method") or ""), 44),
+                    )
                 )
+        ult = t.get("ultimate") or {}
+        if ult.get("Ku") is not None:
+            rows.append(("Ku exact", _fmt(ult["Ku"], 5), "", e.get("Ku", {}).get("unit", ""), ""))
+            rows.append(("wu exact", _fmt(ult.get("wu"), 5), "", "rad/s", "phase crossover"))
+        lines += _table(rows, right=(1,))
+        best = t.get("recommended") or {}
+        rows = [("model", "parameters", "fit")]
         for m in t["models"]:
             ps = ", ".join(f"{k}={_fmt(v)}" for k, v in m["params"].items())
-            lines.append(f"  model {m['structure']} ({m['method']}): {ps}")
+            q = m.get("fit_quality") or {}
+            fit = f"{q['fit_percent']:.2f} %" if q.get("fit_percent") is not None else ""
+            key = (m["structure"], m["method"])
+            mark = " *" if key == (best.get("structure"), best.get("method")) else ""
+            rows.append((f"{m['structure']} ({m['method']}){mark}", ps, fit))
+        if len(rows) > 1:
+            lines += _table(rows, right=(2,))
+        if best:
+            ps = ", ".join(f"{k}={_fmt(v)}" for k, v in (best.get("params") or {}).items())
+            lines.append(
+                f"  recommended (*): {best['structure']} ({best['method']}) {ps}"
+                + (f"; {_cut(str(best['reason']), 40)}" if best.get("reason") else "")
+            )
+        settings = (t.get("tuning") or {}).get("settings") or []
+        if settings:
+            rows = [("tuning", "ctrl", "Kc", "Ti [s]", "Td [s]", "GM", "PM [deg]", "Ms", "from")]
+            for s_ in settings:
+                rows.append(
+                    (
+                        str(s_.get("rule")),
+                        str(s_.get("controller")),
+                        _fmt(s_.get("Kc")),
+                        _fmt(s_.get("Ti_s")),
+                        _fmt(s_.get("Td_s")),
+                        _fmt(s_.get("gain_margin"), 3),
+                        _fmt(s_.get("phase_margin_deg"), 3),
+                        _fmt(s_.get("Ms"), 3),
+                        str(s_.get("source") or ""),
+                    )
+                )
+            lines += _table(rows, right=(2, 3, 4, 5, 6, 7))
         for w in t.get("warnings", []):
             lines.append(f"  warning [{w['code']}]: {w['message']}")
     return "\n".join(lines)
