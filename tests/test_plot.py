@@ -227,3 +227,13 @@ def test_without_matplotlib_the_library_raises_missing_extra(tmp_path):
         "plotting needs matplotlib, the optional extra: pip install 'relayid[plot]'"
     )
     assert MissingExtraError.__mro__[1] is RelayIdError
+
+
+def test_summary_tables(ex4):
+    from relayid.report import format_summary
+
+    text = format_summary(ex4[0])
+    assert "95 % interval" in text and "[0.99998, 1]" in text
+    assert "sopdt (output-error) *" in text and "recommended (*): sopdt (output-error)" in text
+    assert "Ku exact" in text and "Ziegler-Nichols" in text and "PM [deg]" in text
+    assert max(len(line) for line in text.splitlines() if "warning" not in line) <= 130
