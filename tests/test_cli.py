@@ -131,3 +131,14 @@ def test_bad_input_is_one_line_no_traceback_and_nonzero(tmp_path, ex3_csv, args,
     assert len(lines) == 1, r.stderr
     assert needle.format(**names) in lines[0]
     assert not (tmp_path / "o.csv").exists()
+
+
+def test_package_import_is_light_and_the_public_api_resolves():
+    code = (
+        "import sys, relayid; heavy = [m for m in ('scipy', 'pandas', 'pyarrow', 'matplotlib', "
+        "'mcap', 'rosbags', 'dask') if m in sys.modules]; print(heavy); "
+        "print(relayid.analyze.analyze.__name__, relayid.simulate.simulate.__name__, relayid.read.__name__)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == ["[]", "analyze simulate read"]

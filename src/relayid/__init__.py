@@ -1,5 +1,65 @@
-"""relayid: process models from recordings of (biased-)relay feedback tests."""
+"""relayid: process models from recordings of (biased-)relay feedback tests.
 
+The public API::
+
+    relayid.read(path, u=..., y=...)                  -> Recording   (relayid.io)
+    relayid.analyze_file(path, u=..., y=...)          -> Report
+    relayid.analyze.analyze(recording)                -> Report
+    relayid.simulate.simulate(plant, relay, ...)      -> Simulation
+    relayid.Plant, relayid.Relay, relayid.Phase, relayid.write_report, relayid.schema
+"""
+
+from __future__ import annotations
+
+# Every module imported here needs only numpy: scipy, pandas, pyarrow, matplotlib, mcap,
+# rosbags and dask are imported inside the functions that use them.  The modules
+# ``relayid.analyze`` and ``relayid.simulate`` keep their names (their main functions are
+# ``relayid.analyze.analyze`` and ``relayid.simulate.simulate``).
+from . import analyze, simulate
 from ._version import __version__
+from .analyze import AnalysisOptions, analyze_file  # noqa: E402
+from .errors import (
+    AnalysisError,
+    ConfigError,
+    FitError,
+    InsufficientPeriodsError,
+    NoRelayTestError,
+    ReaderError,
+    RelayIdError,
+    SignalNotFoundError,
+    UnknownFormatError,
+)
+from .io import ReadOptions, detect_format, list_signals, read  # noqa: E402
+from .plant import Plant  # noqa: E402
+from .records import Recording, Signal  # noqa: E402
+from .report import Report, schema, write_report  # noqa: E402
+from .simulate import Phase, Relay  # noqa: E402
 
-__all__ = ["__version__"]
+__all__ = [
+    "__version__",
+    "AnalysisError",
+    "ConfigError",
+    "FitError",
+    "InsufficientPeriodsError",
+    "NoRelayTestError",
+    "ReaderError",
+    "RelayIdError",
+    "SignalNotFoundError",
+    "UnknownFormatError",
+    "AnalysisOptions",
+    "analyze",  # the module
+    "analyze_file",
+    "ReadOptions",
+    "detect_format",
+    "list_signals",
+    "read",
+    "Plant",
+    "Recording",
+    "Signal",
+    "Report",
+    "schema",
+    "write_report",
+    "Phase",
+    "Relay",
+    "simulate",  # the module
+]
