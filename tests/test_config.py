@@ -173,7 +173,9 @@ def test_unreadable_config_files(tmp_path):
 
 def test_sample_logs_config_is_valid():
     cfg = load_config(REPO / "sample_logs" / "loops.toml")
-    assert {s.name for s in cfg.loops} == {"TIC101"}
+    assert {s.name for s in cfg.loops} == {"ex1_wood_berry", "ex3_fopdt", "ex4_sopdt"}
     assert cfg.loops_for("ex4_sopdt_50ms.ros2")[0].settings["u"] == "/tic101/op"
+    assert cfg.loops_for("ex4_sopdt_50ms.ros2")[0].settings["sp"] == "/tic101/sp"
+    assert cfg.loops_for("ex1_wood_berry.csv")[0].settings["sp"] == "TIC101.SP"  # [defaults]
     assert cfg.loops_for("ex3_fopdt.csv")[0].settings["u"] == "TIC101.OP"
     assert cfg.loops_for("ex4_sopdt_50ms.json.mcap")[0].settings["y"] == "/tic101/pv"
