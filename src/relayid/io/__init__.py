@@ -32,6 +32,7 @@ __all__ = [
     "read",
     "list_signals",
     "file_sha256",
+    "BackgroundHash",
 ]
 
 #: format name -> module (relative to this package), in detection order.
@@ -193,6 +194,34 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     else:
         _hash_file(p, h)
     return h.hexdigest()
+
+
+class BackgroundHash:
+    """:func:`file_sha256` of ``path`` in a thread (hashlib and file reads release the GIL),
+    so the hash for :class:`~relayid.records.SourceInfo` costs little wall time next to
+    parsing or decoding.  ``result()`` joins and raises a :class:`ReaderError` on failure."""
+
+    def __init__(self, path: str) -> None:
+        import threading
+
+        self.path = path
+        self._value: str | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="relayid-sha256", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            self._value = file_sha256(self.path)
+        except BaseException as err:  # re-raised in result()
+            self._error = err
+
+    def result(self) -> str:
+        self._thread.join()
+        if self._error is not None:
+            raise ReaderError(f"{self.path}: cannot read the file ({self._error})") from self._error
+        assert self._value is not None
+        return self._value
 
 
 def _hash_file(path: str, h: Any) -> None:

@@ -41,6 +41,7 @@ import numpy as np
 
 from ..errors import ReaderError
 from ..records import Recording, Signal, SourceInfo, Warning_
+from . import BackgroundHash
 
 if TYPE_CHECKING:  # pragma: no cover
     import pyarrow as pa
@@ -1340,35 +1341,6 @@ def tag_mask(col: Any, wanted: Sequence[str]) -> Any:
 
 # --------------------------------------------------------------------------------------------
 # file hash, computed while pyarrow parses
-
-
-class BackgroundHash:
-    """``file_sha256(path)`` in a thread (hashlib and file reads release the GIL), so the hash
-    for :class:`SourceInfo` costs little wall time next to parsing.  ``result()`` joins."""
-
-    def __init__(self, path: str) -> None:
-        import threading
-
-        self.path = path
-        self._value: str | None = None
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="relayid-sha256", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        from . import file_sha256
-
-        try:
-            self._value = file_sha256(self.path)
-        except BaseException as err:  # re-raised in result()
-            self._error = err
-
-    def result(self) -> str:
-        self._thread.join()
-        if self._error is not None:
-            raise ReaderError(f"{self.path}: cannot read the file ({self._error})") from self._error
-        assert self._value is not None
-        return self._value
 
 
 # --------------------------------------------------------------------------------------------

@@ -40,6 +40,7 @@ import numpy as np
 
 from ..errors import ReaderError, SignalNotFoundError, TruncatedFileError
 from ..records import Recording, Signal, SourceInfo, Warning_
+from . import BackgroundHash
 
 __all__ = ["sniff", "read", "list_signals", "MCAP_MAGIC"]
 
@@ -1323,35 +1324,6 @@ def _completeness(
     return warns
 
 
-class _BackgroundHash:
-    """``file_sha256(path)`` in a thread (hashlib and file reads release the GIL), joined by
-    ``result()``, so that the hash costs little wall time next to reading the container."""
-
-    def __init__(self, path: str) -> None:
-        import threading
-
-        self.path = path
-        self._value: str | None = None
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="relayid-sha256", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        from . import file_sha256
-
-        try:
-            self._value = file_sha256(self.path)
-        except BaseException as err:  # re-raised in result()
-            self._error = err
-
-    def result(self) -> str:
-        self._thread.join()
-        if self._error is not None:
-            raise ReaderError(f"{self.path}: cannot read the file ({self._error})") from self._error
-        assert self._value is not None
-        return self._value
-
-
 def build_recording(
     path: str,
     fmt: str,
@@ -1366,7 +1338,7 @@ def build_recording(
     time_source = getattr(opts, "time_source", "log") or "log"
     if time_source not in ("log", "header"):
         raise ReaderError(f"{path}: time source must be 'log' or 'header', not {time_source!r}")
-    sha = _BackgroundHash(path)  # hashed while the container is read
+    sha = BackgroundHash(path)  # hashed while the container is read
     cat = catalog()
     topics = _topics(cat.streams)
     names, canonical = _name_map(topics)
