@@ -2,6 +2,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -142,3 +143,26 @@ def test_package_import_is_light_and_the_public_api_resolves():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines() == ["[]", "analyze simulate read"]
+
+
+def test_time_column_option_picks_the_time_column(run_cli, tmp_path):
+    from relayid.io.export import write_csv
+    from relayid.plant import Plant
+    from relayid.simulate import Relay, simulate
+
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=100, scan_time=0.02, pre_time=20
+    )
+    n = np.arange(sim.t.size, dtype=float)  # a row counter first, the real seconds last
+    path = tmp_path / "odd.csv"
+    write_csv(
+        path,
+        {"n": (sim.t, n), "OP": (sim.t, sim.u), "PV": (sim.t, sim.y), "secs": (sim.t, sim.t)},
+        None,
+        time_style="none",
+    )
+    rc, out, err = run_cli("analyze", path, "--u", "OP", "--y", "PV", "-q", "--time-column", "secs")
+    assert rc == 0, err
+    e = json.loads(out)["tests"][0]["estimates"]
+    assert e["Kp"]["value"] == pytest.approx(1.0, rel=2e-3)
+    assert e["Pu"]["value"] == pytest.approx(7.37, rel=0.01)

@@ -33,6 +33,13 @@ def _add_format_options(p: argparse.ArgumentParser) -> None:
         default="log",
         help="MCAP/ROS: message log time (default) or header.stamp",
     )
+    for name, what in (
+        ("time", "the time column"),
+        ("tag", "the tag column of a long export"),
+        ("value", "the value column of a long export"),
+        ("quality", "the quality/status column"),
+    ):
+        g.add_argument(f"--{name}-column", metavar="NAME", help=f"CSV/Parquet: {what}")
 
 
 def _add_read_options(p: argparse.ArgumentParser) -> None:
@@ -47,7 +54,13 @@ def _read_options(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     from .io import ReadOptions
 
     return ReadOptions(
-        sample_time=args.sample_time, timezone=args.timezone, time_source=args.time_source
+        sample_time=args.sample_time,
+        timezone=args.timezone,
+        time_source=args.time_source,
+        time_column=args.time_column,
+        tag_column=args.tag_column,
+        value_column=args.value_column,
+        quality_column=args.quality_column,
     )
 
 

@@ -220,7 +220,7 @@ def test_damaged_parquet_data_pages_never_escape_as_pyarrow_errors(tmp_path):
 def test_parquet_without_time_column_needs_sample_time(tmp_path):
     p = tmp_path / "nt.parquet"
     export.write_parquet(p, relay(10), time_style="none")
-    with pytest.raises(ReaderError, match=r"nt\.parquet: no time column; give --sample-time"):
+    with pytest.raises(ReaderError, match=r"nt\.parquet: no time column .*give --sample-time"):
         rio.read(p)
     rec = rio.read(p, sample_time=0.2)
     np.testing.assert_allclose(rec.y.t, np.arange(10) * 0.2)

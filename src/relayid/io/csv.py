@@ -30,8 +30,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from ..errors import ReaderError
 from ..records import Recording, Warning_
 from . import ReadOptions, SignalSummary
@@ -324,34 +322,6 @@ def _layout(path: str, d: Dialect, opts: ReadOptions) -> hist.Layout:
     )
 
 
-def _times(
-    path: str, table: Any, layout: hist.Layout, opts: ReadOptions, warnings: list[Warning_]
-) -> hist.Times:
-    if layout.time is not None:
-        if opts.sample_time:
-            warnings.append(
-                Warning_(
-                    "sample-time-ignored",
-                    f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
-                )
-            )
-        return hist.parse_layout_times(table, layout, path=path)
-    if not opts.sample_time:
-        raise ReaderError(
-            f"{path}: no time column (time, timestamp, t, ...); give --sample-time SECONDS "
-            "or --time-column"
-        )
-    if opts.sample_time <= 0:
-        raise ReaderError(f"{path}: --sample-time must be positive, not {opts.sample_time}")
-    n = table.num_rows
-    return hist.Times(
-        "relative",
-        np.ones(n, dtype=bool),
-        seconds=np.arange(n, dtype=np.float64) * float(opts.sample_time),
-        style=f"sample time {opts.sample_time} s",
-    )
-
-
 def _details(d: Dialect, layout: hist.Layout, rows: int) -> dict[str, Any]:
     det: dict[str, Any] = {
         "layout": layout.kind,
@@ -399,7 +369,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         types = {layout.signals[n]: pa.float64() for n in chosen.values()}
         tab = _read_table(path, d, include, types, strings=False)
         warnings += _junk_warning(path, d, tab.invalid)
-        times = _times(path, tab.table, layout, opts, warnings)
+        times = hist.layout_times(path, tab.table, layout, opts.sample_time, warnings)
         raws = []
         for role, name in chosen.items():
             col = layout.signals[name]
@@ -426,7 +396,11 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         if layout.time is None and not opts.sample_time:
             raise ReaderError(f"{path}: no time column in the long export; give --time-column")
         table = table.filter(hist.tag_mask(table.column(layout.tag), list(chosen.values())))
-        times_all = _times(path, table, layout, opts, warnings) if layout.time else None
+        times_all = (
+            hist.layout_times(path, table, layout, opts.sample_time, warnings)
+            if layout.time
+            else None
+        )
         names, groups = hist.group_rows(table.column(layout.tag))
         idx_of = {n: hist.as_indices(g) for n, g in zip(names, groups, strict=True)}
         raws = []
@@ -437,7 +411,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             times = (
                 times_all.take(idx)
                 if times_all is not None
-                else _times(path, sub, layout, opts, warnings)
+                else hist.layout_times(path, sub, layout, opts.sample_time, warnings)
             )
             if times_all is not None and role == "u":
                 times.notes = times_all.notes
@@ -478,7 +452,7 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
     if layout.kind == "wide":
         types = {col: pa.float64() for col in layout.signals.values()}
         tab = _read_table(path, d, None, types, strings=False)
-        times = _times(path, tab.table, layout, opts, [])
+        times = hist.layout_times(path, tab.table, layout, opts.sample_time, [])
         items = []
         for name, col in layout.signals.items():
             q = layout.quality_of.get(name)
@@ -489,7 +463,7 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         types = {layout.tag: pa.dictionary(pa.int32(), pa.string()), layout.value: pa.float64()}
         tab = _read_table(path, d, layout.columns_for(()), types, strings=False)
         table = tab.table
-        times = _times(path, table, layout, opts, [])
+        times = hist.layout_times(path, table, layout, opts.sample_time, [])
         names, groups = hist.group_rows(table.column(layout.tag))
         good = hist.good_samples(
             table.column(layout.value), table.column(layout.quality) if layout.quality else None

@@ -1343,6 +1343,35 @@ def tag_mask(col: Any, wanted: Sequence[str]) -> Any:
 # file hash, computed while pyarrow parses
 
 
+def layout_times(
+    path: str, table: Any, layout: Layout, sample_time: float | None, warnings: list[Warning_]
+) -> Times:
+    """The times of a table: its time column(s), or row numbers times ``--sample-time``."""
+    if layout.time is not None:
+        if sample_time:
+            warnings.append(
+                Warning_(
+                    "sample-time-ignored",
+                    f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
+                )
+            )
+        return parse_layout_times(table, layout, path=path)
+    if not sample_time:
+        raise ReaderError(
+            f"{path}: no time column (time, timestamp, t, ...); give --sample-time SECONDS "
+            "or --time-column"
+        )
+    if sample_time <= 0:
+        raise ReaderError(f"{path}: --sample-time must be positive, not {sample_time}")
+    n = table.num_rows
+    return Times(
+        "relative",
+        np.ones(n, dtype=bool),
+        seconds=np.arange(n, dtype=np.float64) * float(sample_time),
+        style=f"sample time {sample_time} s",
+    )
+
+
 # --------------------------------------------------------------------------------------------
 # assembling the Recording
 

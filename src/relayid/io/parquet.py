@@ -169,31 +169,6 @@ def _read_long(path: str, pf: Any, layout: hist.Layout, wanted: Sequence[str]) -
     return table, n_read
 
 
-def _times(
-    path: str, table: Any, layout: hist.Layout, opts: ReadOptions, warnings: list[Warning_]
-) -> hist.Times:
-    if layout.time is not None:
-        if opts.sample_time:
-            warnings.append(
-                Warning_(
-                    "sample-time-ignored",
-                    f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
-                )
-            )
-        return hist.parse_layout_times(table, layout, path=path)
-    if not opts.sample_time:
-        raise ReaderError(f"{path}: no time column; give --sample-time SECONDS or --time-column")
-    if opts.sample_time <= 0:
-        raise ReaderError(f"{path}: --sample-time must be positive, not {opts.sample_time}")
-    n = table.num_rows
-    return hist.Times(
-        "relative",
-        np.ones(n, dtype=bool),
-        seconds=np.arange(n, dtype=np.float64) * float(opts.sample_time),
-        style=f"sample time {opts.sample_time} s",
-    )
-
-
 def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recording:
     """Read the ``u``/``y``/``sp`` signals of a Parquet export.
 
@@ -228,7 +203,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         given = {r: (aliases.get(n, n) if n else None) for r, n in roles.items()}
         chosen, notes = resolve_roles(list(layout.signals), given, path=path)
         table = _guard(path, pf.read, columns=layout.columns_for(chosen.values()))
-        times = _times(path, table, layout, opts, warnings)
+        times = hist.layout_times(path, table, layout, opts.sample_time, warnings)
         for role, name in chosen.items():
             q = layout.quality_of.get(name)
             raws.append(
@@ -264,7 +239,11 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             row_groups_read=n_rg,
             rows_read=table.num_rows,
         )
-        times_all = _times(path, table, layout, opts, warnings) if layout.time else None
+        times_all = (
+            hist.layout_times(path, table, layout, opts.sample_time, warnings)
+            if layout.time
+            else None
+        )
         names, groups = hist.group_rows(table.column(layout.tag))
         idx_of = {n: hist.as_indices(g) for n, g in zip(names, groups, strict=True)}
         for role, name in chosen.items():
@@ -273,7 +252,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             sub_times = (
                 times_all.take(idx)
                 if times_all is not None
-                else _times(path, table.take(ia), layout, opts, warnings)
+                else hist.layout_times(path, table.take(ia), layout, opts.sample_time, warnings)
             )
             if times_all is not None and role == "u":
                 sub_times.notes = times_all.notes
@@ -315,7 +294,7 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
     if layout.kind == "wide":
         cols = layout.columns_for(layout.signals)
         table = _guard(path, pf.read, columns=cols)
-        times = _times(path, table, layout, opts, [])
+        times = hist.layout_times(path, table, layout, opts.sample_time, [])
         for name, col in layout.signals.items():
             q = layout.quality_of.get(name)
             good = hist.good_samples(table.column(col), table.column(q) if q else None)
@@ -324,7 +303,7 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
         assert layout.tag is not None and layout.value is not None
         pf = _open(path, layout.tag)
         table = _guard(path, pf.read, columns=layout.columns_for(()))
-        times = _times(path, table, layout, opts, [])
+        times = hist.layout_times(path, table, layout, opts.sample_time, [])
         names, groups = hist.group_rows(table.column(layout.tag))
         good = hist.good_samples(
             table.column(layout.value), table.column(layout.quality) if layout.quality else None
