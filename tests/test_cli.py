@@ -138,7 +138,8 @@ def test_package_import_is_light_and_the_public_api_resolves():
     code = (
         "import sys, relayid; heavy = [m for m in ('scipy', 'pandas', 'pyarrow', 'matplotlib', "
         "'mcap', 'rosbags', 'dask') if m in sys.modules]; print(heavy); "
-        "print(relayid.analyze.analyze.__name__, relayid.simulate.simulate.__name__, relayid.read.__name__)"
+        "print(relayid.analyze.analyze.__name__, relayid.simulate.simulate.__name__, "
+        "relayid.read.__name__)"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
