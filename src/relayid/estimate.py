@@ -322,6 +322,9 @@ def kp_interval(
     * noise: ``noise_rate * sum(L)``, with the long-run noise rate from the baseline;
     * ends: ``2 V_B``, where the residuals ``r_i = int_y_i - Kp int_u_i`` (mean 0) have variance
       ``noise_rate L + 2 V_B``, so ``V_B = (var(r) - noise_rate mean(L)) / 2`` (at least 0);
+      for a slow plant whose end terms persist from period to period, ``V_B`` from the spread
+      of the partial sums of ``r``, corrected for the persistence measured in them, when
+      larger;
     * reference point: ``sum(L)^2 (sigma_y^2 + Kp^2 sigma_u^2)``, common to all periods.
 
     The interval is ``Kp +- t(n-1) se`` with Student's t on ``n - 1`` degrees of freedom (the
@@ -346,6 +349,14 @@ def kp_interval(
         # persistence
         part = np.concatenate(([0.0], np.cumsum(r)))
         v_s = float(np.var(part, ddof=1)) - rate * Lbar * (n + 2) / 6.0
+        if n >= 5 and v_s > 0:
+            # a persistent B varies little within one test: its sample variance over the n+1
+            # partial sums falls short of V_B by about 1 - (1 + rho) / ((1 - rho) (n + 1))
+            dev = part - part.mean()
+            rho = float(np.sum(dev[1:] * dev[:-1]) / np.sum(dev * dev))
+            rho = min(max(rho, 0.0), 0.9)
+            short = 1.0 - (1.0 + rho) / ((1.0 - rho) * (n + 1))
+            v_s /= max(short, 0.25)
         v_b = max(v_b, v_s)
     var_num = rate * Ltot + 2.0 * v_b + Ltot**2 * (ref.sigma_y**2 + kp * kp * ref.sigma_u**2)
     se = math.sqrt(var_num) / abs(su)
