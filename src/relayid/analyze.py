@@ -73,8 +73,10 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     processing: list[dict[str, Any]] = [
         {"step": "read", "format": src.format},
         {"step": "segment", "options": asdict(opts.segment_options())},
-        {"step": "estimate", "method": "paper (Shen, Wu & Yu 1996)"},
+        {"step": "estimate", "method": "paper (Shen, Wu & Yu 1996) with intervals"},
+        {"step": "diagnose", "checks": "noise, chatter, drift, clipping, quantisation"},
         {"step": "fit", "method": "atv"},
+        {"step": "identify", "methods": "harmonics, frequency and output-error fits, tuning"},
     ]
     return Report(source, entries, tuple(rec.warnings), processing)
 
