@@ -165,3 +165,15 @@ def test_output_disturbance_is_added_to_the_plant_output_and_seen_by_the_relay()
         y0=1.0,
     )
     np.testing.assert_allclose(sim.y_true, 1.0 + d(sim.t))
+
+
+def test_signal_copies_what_it_is_given_but_takes_a_handed_over_array_as_it_is():
+    from relayid.records import Signal, handover
+
+    t = np.arange(5.0)
+    v = np.ones(5)
+    s = Signal(t, v, "x")
+    v[0] = 7.0  # the caller's array changes; the record does not
+    assert s.values[0] == 1.0 and not s.values.flags.writeable
+    h = handover(np.arange(5.0))
+    assert Signal(h, h, "y").t is h

@@ -16,6 +16,7 @@ from typing import Any, Literal
 import numpy as np
 
 __all__ = [
+    "handover",
     "Warning_",
     "Signal",
     "SourceInfo",
@@ -31,7 +32,25 @@ SignalKind = Literal["step", "linear"]
 
 
 def _frozen_array(a: Any) -> np.ndarray:
+    """A read-only float64 array of ``a``.
+
+    A read-only 1-D float64 array is taken as it is: a reader hands its arrays over with
+    :func:`handover` instead of paying for a copy of millions of samples.  Anything else is
+    copied, so that the caller's later changes cannot reach the record.
+    """
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == 1 and not (
+        a.flags.writeable
+    ):
+        return a
     arr = np.array(a, dtype=np.float64, copy=True)
+    arr.setflags(write=False)
+    return arr
+
+
+def handover(a: Any) -> np.ndarray:
+    """Make ``a`` a read-only float64 array for a :class:`Signal` without copying it when it
+    already is float64 (the caller promises not to change it afterwards)."""
+    arr = np.ascontiguousarray(a, dtype=np.float64)
     arr.setflags(write=False)
     return arr
 

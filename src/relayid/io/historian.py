@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ReaderError
-from ..records import Recording, Signal, SourceInfo, Warning_
+from ..records import Recording, Signal, SourceInfo, Warning_, handover
 from . import BackgroundHash
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -1532,7 +1532,9 @@ def assemble(
                     f"by time{hint}",
                 )
             )
-        signals[r.role] = Signal(ts, vv, r.name, r.unit, "step" if r.role == "u" else "linear")
+        signals[r.role] = Signal(
+            handover(ts), handover(vv), r.name, r.unit, "step" if r.role == "u" else "linear"
+        )
     if tz_used:
         details["timezone"] = tz_used
     details["time_style"] = raws[0].times.style if raws else None

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ReaderError, SignalNotFoundError, TruncatedFileError
-from ..records import Recording, Signal, SourceInfo, Warning_
+from ..records import Recording, Signal, SourceInfo, Warning_, handover
 from . import BackgroundHash
 
 __all__ = ["sniff", "read", "list_signals", "MCAP_MAGIC"]
@@ -1422,8 +1422,8 @@ def build_recording(
         topic, leaf = targets[role]
         t, v = decoded[topic][leaf]
         signals[role] = Signal(
-            (t - epoch) / 1e9,
-            v,
+            handover((t - epoch) / 1e9),
+            handover(v),
             topics[topic].name(leaf),
             None,
             "step" if role == "u" else "linear",
