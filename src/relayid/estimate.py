@@ -322,9 +322,10 @@ def kp_interval(
     * noise: ``noise_rate * sum(L)``, with the long-run noise rate from the baseline;
     * ends: ``2 V_B``, where the residuals ``r_i = int_y_i - Kp int_u_i`` (mean 0) have variance
       ``noise_rate L + 2 V_B``, so ``V_B = (var(r) - noise_rate mean(L)) / 2`` (at least 0);
-      for a slow plant whose end terms persist from period to period, ``V_B`` from the spread
-      of the partial sums of ``r``, corrected for the persistence measured in them, when
-      larger;
+      for a slow plant whose end terms persist from period to period this understates them,
+      so ``V_B`` is also estimated from the spread of the partial sums of ``r`` (corrected for
+      the persistence measured in them) and from their semivariogram, and the largest of the
+      three is used;
     * reference point: ``sum(L)^2 (sigma_y^2 + Kp^2 sigma_u^2)``, common to all periods.
 
     The interval is ``Kp +- t(n-1) se`` with Student's t on ``n - 1`` degrees of freedom (the
@@ -358,6 +359,13 @@ def kp_interval(
             short = 1.0 - (1.0 + rho) / ((1.0 - rho) * (n + 1))
             v_s /= max(short, 0.25)
         v_b = max(v_b, v_s)
+        # and from the semivariogram of the partial sums, E (S_{j+m} - S_j)^2 = 2 g(m) +
+        # noise_rate L m, which grows with the lag m towards V_B: its largest value over the
+        # lags up to n/2 (enough pairs) bounds V_B from below
+        for m in range(2, n // 2 + 1):
+            d = part[m:] - part[:-m]
+            g = 0.5 * (float(np.mean(d * d)) - rate * Lbar * m)
+            v_b = max(v_b, g)
     var_num = rate * Ltot + 2.0 * v_b + Ltot**2 * (ref.sigma_y**2 + kp * kp * ref.sigma_u**2)
     se = math.sqrt(var_num) / abs(su)
     hw = _t975(n - 1) * se
