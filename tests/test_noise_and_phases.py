@@ -216,6 +216,10 @@ def test_two_step_procedure_gives_three_phases_with_their_kinds():
     assert starts[0] == pytest.approx(30.0) and starts[1] > 95 and starts[2] > 165
     assert tests[1]["relay"]["delta_o"] == pytest.approx(delta_o, abs=1e-6)
     assert tests[2]["relay"]["delta_i"] == pytest.approx(0.1, abs=0.01)
+    # only the first phase starts from rest: its first response times the dead time
+    d = [t["estimates"]["D_observed"] for t in tests]
+    assert d[0]["method"] == "first-response" and d[0]["value"] == pytest.approx(1.0, abs=0.01)
+    assert d[1]["method"] == d[2]["method"] == "switch-to-extremum"
     ideal_codes = {w["code"] for w in tests[0]["warnings"]}
     assert "asymmetric-oscillation" in ideal_codes
     assert "asymmetric-oscillation" not in {w["code"] for w in tests[1]["warnings"]}

@@ -574,7 +574,10 @@ def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
     """
     y = rec.y
     a = float(np.median([0.5 * (np.ptp(y.window(p.start, p.end).values)) for p in test.periods]))
-    if test.baseline_span is not None:
+    # only a test that starts from the steady baseline (not a later relay phase) has a first
+    # response to time
+    from_rest = test.baseline_span is not None and test.baseline_span[1] == test.start
+    if from_rest:
         band = max(4.0 * test.noise_std, 1e-6 * a)
         t0 = test.start
         nxt = [float(x[0]) for x in (test.switches_up, test.switches_down) if x.size]
