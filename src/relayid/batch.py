@@ -838,7 +838,9 @@ def run_batch(
 def _one_blas_thread_per_worker() -> None:
     """Workers of a pool run one BLAS thread each (as Dask's do), unless the environment says
     otherwise: N workers x N BLAS threads oversubscribe the cores.  Effective only before numpy
-    is first imported (the ``relayid batch`` command)."""
+    is first imported -- which ``import relayid`` already does, so from the command line it
+    changes nothing today (forked workers inherit the parent's BLAS threads); kept for callers
+    that set up the pool before importing numpy."""
     if "numpy" not in sys.modules:
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")
