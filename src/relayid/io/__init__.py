@@ -33,6 +33,7 @@ __all__ = [
     "list_signals",
     "file_sha256",
     "BackgroundHash",
+    "read_bytes",
 ]
 
 #: format name -> module (relative to this package), in detection order.
@@ -194,6 +195,18 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     else:
         _hash_file(p, h)
     return h.hexdigest()
+
+
+def read_bytes(path: str) -> bytes:
+    """The whole file; a one-line :class:`ReaderError` when it cannot be opened or is empty."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as err:
+        raise ReaderError(f"{path}: cannot open ({err.strerror or err})") from err
+    if not data:
+        raise ReaderError(f"{path}: the file is empty")
+    return data
 
 
 class BackgroundHash:

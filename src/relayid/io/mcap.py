@@ -40,7 +40,7 @@ import numpy as np
 
 from ..errors import ReaderError, SignalNotFoundError, TruncatedFileError
 from ..records import Recording, Signal, SourceInfo, Warning_, handover
-from . import BackgroundHash
+from . import BackgroundHash, read_bytes
 
 __all__ = ["sniff", "read", "list_signals", "MCAP_MAGIC"]
 
@@ -1528,13 +1528,7 @@ def sniff(path: str) -> bool:
 
 
 def _load_bytes(path: str) -> bytes:
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as err:
-        raise ReaderError(f"{path}: cannot open ({err.strerror or err})") from err
-    if not data:
-        raise ReaderError(f"{path}: the file is empty")
+    data = read_bytes(path)
     if data[:8] != MCAP_MAGIC:
         raise ReaderError(f"{path}: not an MCAP file (no MCAP magic at the start)")
     return data

@@ -34,6 +34,7 @@ import numpy as np
 from ..errors import ReaderError
 from ..records import Recording, Warning_
 from . import mcap as _mcap
+from . import read_bytes
 from .mcap import (
     _MAX_GAPS,
     MCAP_MAGIC,
@@ -377,13 +378,7 @@ def _header_spans(head: bytes) -> tuple[int, int] | None:
 
 
 def _bag1_bytes(path: str) -> bytes:
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as err:
-        raise ReaderError(f"{path}: cannot open ({err.strerror or err})") from err
-    if not data:
-        raise ReaderError(f"{path}: the file is empty")
+    data = read_bytes(path)
     if data[:13] != ROSBAG1_MAGIC:
         if data.startswith(b"#ROSBAG V1"):
             raise ReaderError(f"{path}: ROS bag format 1.x is not supported (only V2.0)")
