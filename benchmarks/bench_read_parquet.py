@@ -19,30 +19,16 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
-import json
 import os
-import platform
-import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import machine, measure_in_child, run_child  # noqa: E402
 
 U, Y = "AREA4.TAG042", "AREA4.TAG043"
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(
-                (ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu
-            )
-    except OSError:
-        pass
-    return (
-        f"{platform.system()} {platform.machine()}, {os.cpu_count()} CPUs ({cpu}), "
-        f"Python {platform.python_version()}, {dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC"
-    )
 
 
 def write(path: str, n_tags: int, seconds: int) -> None:
@@ -78,40 +64,19 @@ def child(mode: str, path: str) -> None:
     for mod in set(relayid.io.FORMATS.values()):  # detect_format imports every reader
         importlib.import_module(mod, "relayid.io")
 
-    def status_mib(key: str) -> float:
-        # VmHWM is the peak RSS of this process image (ru_maxrss would include the parent's)
-        with open("/proc/self/status") as f:
-            line = next(ln for ln in f if ln.startswith(key + ":"))
-        return int(line.split()[1]) / 1024
+    def work() -> int:
+        if mode == "bare":
+            rows = pq.read_table(path).num_rows
+        else:
+            rec = relayid.io.read(path, u=U, y=Y)
+            rows = len(rec.u) + len(rec.y)
+        return rows
 
-    def rss_mib() -> float:
-        return status_mib("VmRSS")
-
-    base = rss_mib()
-    c0 = os.times()
-    t0 = time.perf_counter()
-    if mode == "bare":
-        rows = pq.read_table(path).num_rows
-    else:
-        rec = relayid.io.read(path, u=U, y=Y)
-        rows = len(rec.u) + len(rec.y)
-    sec = time.perf_counter() - t0
-    c1 = os.times()
-    cpu = (c1.user - c0.user) + (c1.system - c0.system)  # all threads
-    peak = status_mib("VmHWM")
-    print(
-        json.dumps({"seconds": sec, "cpu": cpu, "peak_mib": peak, "base_mib": base, "rows": rows})
-    )
+    measure_in_child(work)
 
 
 def run(mode: str, path: str) -> dict[str, float]:
-    out = subprocess.run(
-        [sys.executable, __file__, "--child", mode, path],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    return run_child(__file__, mode, path)
 
 
 def main() -> int:
