@@ -332,6 +332,35 @@ class _Decoded:
     mismatch: int = 0  # payloads longer than their definition says (definition does not fit)
 
 
+def _decode_each(
+    payloads: Any,
+    wanted: list[str],
+    flatten: Callable[[Any, dict[str, float]], None],
+    errors: tuple[type[Exception], ...],
+    why: Callable[[Exception], str],
+) -> _Decoded:
+    """Decode payload by payload: ``flatten`` fills ``{leaf: value}`` of one message; a payload
+    raising one of ``errors`` counts as failed (the first reason kept)."""
+    n = len(payloads)
+    values = {w: np.full(n, np.nan) for w in wanted}
+    ok = {w: np.zeros(n, dtype=bool) for w in wanted}
+    res = _Decoded(values, ok)
+    for i, p in enumerate(payloads):
+        flat: dict[str, float] = {}
+        try:
+            flatten(p, flat)
+        except errors as err:
+            res.failed += 1
+            res.reason = res.reason or why(err)
+            continue
+        for w in wanted:
+            v = flat.get(w)
+            if v is not None:
+                values[w][i] = v
+                ok[w][i] = True
+    return res
+
+
 class _Decoder:
     """Base decoder: static leaves, leaves of a sample message, bulk decoding."""
 
@@ -718,24 +747,16 @@ class _JsonDecoder(_Decoder):
         return bool(self._single)
 
     def decode(self, payloads: Any, wanted: list[str]) -> _Decoded:
-        n = len(payloads)
-        values = {w: np.full(n, np.nan) for w in wanted}
-        ok = {w: np.zeros(n, dtype=bool) for w in wanted}
-        res = _Decoded(values, ok)
-        for i, p in enumerate(payloads):
-            flat: dict[str, float] = {}
-            try:
-                _flatten_json(json.loads(p), "", flat, None)
-            except (ValueError, UnicodeDecodeError, RecursionError):
-                res.failed += 1
-                res.reason = res.reason or "not valid JSON"
-                continue
-            for w in wanted:
-                v = flat.get(w)
-                if v is not None:
-                    values[w][i] = v
-                    ok[w][i] = True
-        return res
+        def flatten(p: Any, flat: dict[str, float]) -> None:
+            _flatten_json(json.loads(p), "", flat, None)
+
+        return _decode_each(
+            payloads,
+            wanted,
+            flatten,
+            (ValueError, UnicodeDecodeError, RecursionError),
+            lambda err: "not valid JSON",
+        )
 
 
 # -- protobuf (wire format and FileDescriptorSet, without the protobuf package) ---------------
@@ -943,24 +964,12 @@ class _ProtobufDecoder(_Decoder):
         return []
 
     def decode(self, payloads: Any, wanted: list[str]) -> _Decoded:
-        n = len(payloads)
-        values = {w: np.full(n, np.nan) for w in wanted}
-        ok = {w: np.zeros(n, dtype=bool) for w in wanted}
-        res = _Decoded(values, ok)
-        for i, p in enumerate(payloads):
-            flat: dict[str, float] = {}
-            try:
-                self._flat(p, self.msgtype, "", flat, None)
-            except (_Malformed, _Unsupported, RecursionError) as err:
-                res.failed += 1
-                res.reason = res.reason or _why(err)
-                continue
-            for w in wanted:
-                v = flat.get(w)
-                if v is not None:
-                    values[w][i] = v
-                    ok[w][i] = True
-        return res
+        def flatten(p: Any, flat: dict[str, float]) -> None:
+            self._flat(p, self.msgtype, "", flat, None)
+
+        return _decode_each(
+            payloads, wanted, flatten, (_Malformed, _Unsupported, RecursionError), _why
+        )
 
 
 def _PbVarint(ftype: int, x: int) -> float:  # noqa: N802 - reads like a conversion

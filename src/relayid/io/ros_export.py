@@ -341,6 +341,22 @@ def _ros_msg(ts: Any, top: _Topic, msg: Mapping[str, Any], ros1: bool) -> Any:
     return ts.types[top.msgtype](header=header, note=msg["note"], count=msg["count"], **values)
 
 
+def _write_messages(
+    w: Any, ts: Any, topics: Sequence[_Topic], log_delay: float, *, ros1: bool
+) -> None:
+    """Open a rosbags writer, add the topics, write every message in log-time order, close."""
+    w.open()
+    try:
+        conns = {
+            top.topic: w.add_connection(top.topic, top.msgtype, typestore=ts) for top in topics
+        }
+        serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+        for log_ns, top, msg in _interleave(topics, log_delay):
+            w.write(conns[top.topic], log_ns, serialize(_ros_msg(ts, top, msg, ros1), top.msgtype))
+    finally:
+        w.close()
+
+
 def write_rosbag1(
     path: str | os.PathLike[str],
     series: Series,
@@ -367,16 +383,7 @@ def write_rosbag1(
         raise ValueError(f"compression must be none, lz4 or bz2, not {compression!r}")
     if chunk_threshold is not None:
         w.chunk_threshold = chunk_threshold
-    w.open()
-    try:
-        conns = {
-            top.topic: w.add_connection(top.topic, top.msgtype, typestore=ts) for top in topics
-        }
-        for log_ns, top, msg in _interleave(topics, log_delay):
-            data = ts.serialize_ros1(_ros_msg(ts, top, msg, True), top.msgtype)
-            w.write(conns[top.topic], log_ns, data)
-    finally:
-        w.close()
+    _write_messages(w, ts, topics, log_delay, ros1=True)
     return p
 
 
@@ -405,14 +412,5 @@ def write_rosbag2(
         w.set_compression(mode, CompressionFormat.ZSTD)
     elif compression != "none":
         raise ValueError(f"compression must be none, file or message, not {compression!r}")
-    w.open()
-    try:
-        conns = {
-            top.topic: w.add_connection(top.topic, top.msgtype, typestore=ts) for top in topics
-        }
-        for log_ns, top, msg in _interleave(topics, log_delay):
-            data = ts.serialize_cdr(_ros_msg(ts, top, msg, False), top.msgtype)
-            w.write(conns[top.topic], log_ns, data)
-    finally:
-        w.close()
+    _write_messages(w, ts, topics, log_delay, ros1=False)
     return p
