@@ -396,40 +396,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         if layout.time is None and not opts.sample_time:
             raise ReaderError(f"{path}: no time column in the long export; give --time-column")
         table = table.filter(hist.tag_mask(table.column(layout.tag), list(chosen.values())))
-        times_all = (
-            hist.layout_times(path, table, layout, opts.sample_time, warnings)
-            if layout.time
-            else None
-        )
-        names, groups = hist.group_rows(table.column(layout.tag))
-        idx_of = {n: hist.as_indices(g) for n, g in zip(names, groups, strict=True)}
-        raws = []
-        for role, name in chosen.items():
-            idx = idx_of[name]
-            ia = pa.array(idx)
-            sub = table.take(ia)
-            times = (
-                times_all.take(idx)
-                if times_all is not None
-                else hist.layout_times(path, sub, layout, opts.sample_time, warnings)
-            )
-            if times_all is not None and role == "u":
-                times.notes = times_all.notes
-            unit = None
-            if layout.unit:
-                units = [u for u in pc.unique(sub.column(layout.unit)).to_pylist() if u]
-                unit = str(units[0]) if units else None
-            raws.append(
-                hist.RawSignal(
-                    role,
-                    name,
-                    times,
-                    sub.column(layout.value),
-                    sub.column(layout.quality) if layout.quality else None,
-                    unit,
-                    empty_is_bad=True,
-                )
-            )
+        raws = hist.long_signals(path, table, layout, chosen, opts.sample_time, warnings)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
     return hist.assemble(
         path,

@@ -1389,6 +1389,50 @@ class RawSignal:
     empty_is_bad: bool = False
 
 
+def long_signals(
+    path: str,
+    table: Any,
+    layout: Layout,
+    chosen: Mapping[str, str],
+    sample_time: float | None,
+    warnings: list[Warning_],
+) -> list[RawSignal]:
+    """The chosen tags of a long export (rows of tag, time, value[, quality][, unit]) as raw
+    signals, each on its own rows' times; the times are parsed once for all tags."""
+    import pyarrow as pa
+
+    times_all = layout_times(path, table, layout, sample_time, warnings) if layout.time else None
+    names, groups = group_rows(table.column(layout.tag))
+    idx_of = {n: as_indices(g) for n, g in zip(names, groups, strict=True)}
+    raws = []
+    for role, name in chosen.items():
+        idx = idx_of.get(name, np.zeros(0, dtype=np.int64))
+        ia = pa.array(idx)
+        sub = table.take(ia)
+        if times_all is not None:
+            times = times_all.take(idx)
+            if role == "u":
+                times.notes = times_all.notes
+        else:
+            times = layout_times(path, sub, layout, sample_time, warnings)
+        unit = None
+        if layout.unit:
+            units = [u for u in sub.column(layout.unit).unique().to_pylist() if u]
+            unit = str(units[0]) if units else None
+        raws.append(
+            RawSignal(
+                role,
+                name,
+                times,
+                sub.column(layout.value),
+                sub.column(layout.quality) if layout.quality else None,
+                unit,
+                empty_is_bad=True,
+            )
+        )
+    return raws
+
+
 def _fmt_reasons(reasons: Counter[str]) -> str:
     return ", ".join(f"{k} {v}" for k, v in sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0])))
 

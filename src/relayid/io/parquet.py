@@ -13,8 +13,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
 from ..errors import ReaderError, TruncatedFileError
 from ..records import Recording, Warning_
 from . import ReadOptions, SignalSummary
@@ -181,7 +179,6 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     SignalNotFoundError
         A named signal is absent, or ``u``/``y`` cannot be picked.
     """
-    import pyarrow as pa
 
     pf = _open(path)
     if pf.metadata.num_rows == 0:
@@ -239,38 +236,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             row_groups_read=n_rg,
             rows_read=table.num_rows,
         )
-        times_all = (
-            hist.layout_times(path, table, layout, opts.sample_time, warnings)
-            if layout.time
-            else None
-        )
-        names, groups = hist.group_rows(table.column(layout.tag))
-        idx_of = {n: hist.as_indices(g) for n, g in zip(names, groups, strict=True)}
-        for role, name in chosen.items():
-            idx = idx_of.get(name, np.zeros(0, dtype=np.int64))
-            ia = pa.array(idx)
-            sub_times = (
-                times_all.take(idx)
-                if times_all is not None
-                else hist.layout_times(path, table.take(ia), layout, opts.sample_time, warnings)
-            )
-            if times_all is not None and role == "u":
-                sub_times.notes = times_all.notes
-            unit = None
-            if layout.unit:
-                units = [u for u in table.column(layout.unit).take(ia).unique().to_pylist() if u]
-                unit = str(units[0]) if units else None
-            raws.append(
-                hist.RawSignal(
-                    role,
-                    name,
-                    sub_times,
-                    table.column(layout.value).take(ia),
-                    table.column(layout.quality).take(ia) if layout.quality else None,
-                    unit,
-                    empty_is_bad=True,
-                )
-            )
+        raws = hist.long_signals(path, table, layout, chosen, opts.sample_time, warnings)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
     return hist.assemble(
         path,
