@@ -4,9 +4,10 @@ Noisy simulated biased-relay tests (measurement noise N/S = sigma/a = 0.02 as in
 Figure 4; relay without hysteresis, so it chatters and relayid merges the chatter) on several
 plants, many seeds each.  For n = 3, 5, 10, 20 settled periods (taken in order from the first,
 as ``tests[].convergence`` does) it counts how often the 95 % interval holds the true Kp of the
-plant, and how often the intervals of Ku and wu hold the describing-function values of the
-noise-free twin (their target: the DF values, not the plant's true ultimate point, which the
-describing function misses by 10-20 %).  Target: 93-97 % at n >= 5.
+plant, and how often the intervals of Ku (from the peaks), Ku_fundamental and wu hold the
+values of the same estimators on the noise-free twin (their target: the describing-function
+values, not the plant's true ultimate point, which the describing function misses by 10-20 %).
+Target: 93-97 % at n >= 5.
 
 Run:  python benchmarks/coverage_kp.py [--seeds 200] [--quick]
 """
@@ -80,6 +81,7 @@ def _clean(name: str) -> dict[str, float]:
             "a": e["a"]["value"],
             "Pu": e["Pu"]["value"],
             "Ku": e["Ku"]["value"],
+            "Ku1": e["Ku_fundamental"]["value"],
             "wu": e["wu"]["value"],
         }
     return _CLEAN[name]
@@ -107,7 +109,7 @@ def main() -> None:
         row_kp: list[object] = [name]
         row_w: list[object] = [name]
         for n in NS:
-            hit = tot = hit_ku = hit_wu = tot2 = 0
+            hit = tot = hit_ku = hit_k1 = hit_wu = tot2 = 0
             width = []
             for t in got:
                 conv = t["convergence"]
@@ -117,6 +119,9 @@ def main() -> None:
                 tot2 += 1
                 if r["Ku_ci95"] and r["Ku_ci95"][0] <= clean["Ku"] <= r["Ku_ci95"][1]:
                     hit_ku += 1
+                k1 = r["Ku_fundamental_ci95"]
+                if k1 and k1[0] <= clean["Ku1"] <= k1[1]:
+                    hit_k1 += 1
                 if r["wu_ci95"] and r["wu_ci95"][0] <= clean["wu"] <= r["wu_ci95"][1]:
                     hit_wu += 1
                 ci = r["Kp_ci95"]
@@ -127,15 +132,17 @@ def main() -> None:
                     width.append((ci[1] - ci[0]) / 2 / plant.gain)
             w = sorted(width)[len(width) // 2] if width else None
             row_kp.append(f"{100 * hit / tot:.1f} % (±{100 * w:.2g} %)" if tot and w else "-")
-            row_w.append(
-                f"{100 * hit_ku / tot2:.0f} / {100 * hit_wu / tot2:.0f} %" if tot2 else "-"
-            )
+            cells = (hit_ku, hit_k1, hit_wu)
+            row_w.append(" / ".join(f"{100 * h / tot2:.0f}" for h in cells) + " %" if tot2 else "-")
         row_kp.append(str(failed))
         rows_kp.append(row_kp)
         rows_w.append(row_w)
     print("Kp: coverage of the true gain (median half-width of the interval)\n")
     print(table(["plant"] + [f"n={n}" for n in NS] + ["tests failed"], rows_kp))
-    print("\nKu / wu: coverage of the noise-free describing-function values\n")
+    print(
+        "\nKu (peaks) / Ku_fundamental / wu: coverage of the noise-free twin's values of the "
+        "same estimators\n"
+    )
     print(table(["plant"] + [f"n={n}" for n in NS], rows_w))
 
 

@@ -5,9 +5,11 @@ import pytest
 from helpers import recording_of, rel_err
 
 from relayid.estimate import (
+    KpReference,
     area_windows,
     integrate_linear,
     integrate_step,
+    kp_interval,
     observed_dead_time,
     paper_estimates,
 )
@@ -137,3 +139,41 @@ def test_ku_is_eq1_of_the_mean_half_peak_to_peak_and_wu_is_two_pi_over_pu():
     assert est["Ku"].value == pytest.approx(4 * 2.0 / (math.pi * a))
     assert est["wu"].value == pytest.approx(2 * math.pi / est["Pu"].value)
     assert est["Pu"].value == pytest.approx(np.mean([p.length for p in test.periods]))
+
+
+def _synthetic_windows(rng, n, gap_after=None, v_b=1e-4, rate=2e-6, sigma_y=2e-4):
+    """Per-window integrals of a linear plant (gain 2): int_y = K int_u + B_i - B_(i-1) + noise,
+    the end terms B independent, a common error of the reference y0."""
+    K, L = 2.0, np.full(n, 10.0)
+    iu = rng.normal(-0.4, 0.01, n)
+    ends = rng.normal(0.0, math.sqrt(v_b), n + 1)
+    dB = np.diff(ends)
+    if gap_after is not None:  # a dropped period: the next stretch has ends of its own
+        dB[gap_after] = ends[gap_after + 1] - rng.normal(0.0, math.sqrt(v_b))
+    noise = rng.normal(0.0, np.sqrt(rate * L))
+    y0_err = rng.normal(0.0, sigma_y)
+    iy = K * iu + dB + noise - y0_err * L
+    return iy, iu, L, KpReference(0.0, 0.0, 0.0, sigma_y, "baseline", rate)
+
+
+@pytest.mark.parametrize("n", [5, 10, 20])
+def test_kp_interval_covers_95_percent_of_synthetic_tests(n):
+    rng = np.random.default_rng(n)
+    hits = 0
+    for _ in range(4000):
+        iy, iu, L, ref = _synthetic_windows(rng, n)
+        _, se, (lo, hi) = kp_interval(iy, iu, L, ref)
+        hits += lo <= 2.0 <= hi
+    assert 0.94 <= hits / 4000 <= 0.965
+
+
+def test_kp_interval_counts_the_ends_of_each_contiguous_stretch():
+    rng = np.random.default_rng(7)
+    hit = {1: 0, 2: 0}
+    for _ in range(4000):
+        iy, iu, L, ref = _synthetic_windows(rng, 12, gap_after=5, rate=0.0, sigma_y=0.0)
+        for runs in hit:
+            _, _, (lo, hi) = kp_interval(iy, iu, L, ref, runs=runs)
+            hit[runs] += lo <= 2.0 <= hi
+    assert 0.94 <= hit[2] / 4000 <= 0.965  # two stretches, four ends
+    assert hit[1] / 4000 < 0.9  # counting two ends only is overconfident

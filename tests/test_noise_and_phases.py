@@ -232,3 +232,50 @@ def test_two_step_procedure_gives_three_phases_with_their_kinds():
     assert rel_err(tests[2]["estimates"]["Kp"]["value"], chord) < 0.1
     # the paper reports Kp = 1.267 for its two-step test of this plant (details not given)
     assert rel_err(tests[2]["estimates"]["Kp"]["value"], 1.267) < 0.1
+
+
+def test_periods_needed_predicts_the_interval_of_a_longer_test():
+    """The number of periods a short test says a +-1 % Kp interval needs is about what a longer
+    test (the same noise stream, run on) needs: the end terms shrink as 1/m, the noise as
+    1/sqrt(m); one 1/sqrt(m) law for both would ask for more periods than needed."""
+    for seed in (1, 2):
+        short = _test(_wb(0.1, seed))[0]
+        long = _test(_wb(0.1, seed, duration=320.0))[0]
+        n_short = short["periods"]["count"]
+        m = short["periods_needed"]["Kp"]["pm1pct"]
+        assert n_short < m <= long["periods"]["count"], m
+        lo, hi = long["convergence"][m - 1]["Kp_ci95"]
+        half = (hi - lo) / 2 / long["convergence"][m - 1]["Kp"]
+        assert 0.006 < half < 0.015, (seed, m, half)
+
+
+def test_noise_alone_rejects_no_period_as_disturbed():
+    """Heavy-tailed jitter of a noisy relay is not a disturbance: dropping a period from the
+    middle would leave two more end terms in the area ratio."""
+    for seed in (1, 2, 3, 4):
+        t = _test(_wb(0.1, seed))[0]
+        assert not [r for r in t["periods"]["rejected"] if "disturbed" in r["reason"]], seed
+
+
+def test_a_slow_plant_start_up_is_seen_through_noise_by_the_fundamental():
+    """On 1/((10s+1)(s+1)) e^-2s the first cycle's peaks are within noise of the settled ones
+    but its fundamental is 6 % low; counting it would shift Kp by about 1 % at 10 periods."""
+    plant = Plant.sopdt(1.0, 10.0, 1.0, 2.0)
+    clean = simulate(plant, Relay(1.0, 0.05), duration=270, scan_time=0.01, pre_time=100)
+    [tc] = analyze(recording_of(clean)).to_dict()["tests"]
+    first_clean = tc["per_period"][0]["index"]
+    a = tc["estimates"]["a"]["value"]
+    for seed in (1, 2, 3):
+        sim = simulate(
+            plant,
+            Relay(1.0, 0.05),
+            duration=270,
+            scan_time=0.01,
+            pre_time=100,
+            noise_std=0.02 * a,
+            seed=seed,
+        )
+        [t] = analyze(recording_of(sim)).to_dict()["tests"]
+        assert t["per_period"][0]["index"] == first_clean, seed
+        lo, hi = t["convergence"][9]["Kp_ci95"]
+        assert lo <= 1.0 <= hi

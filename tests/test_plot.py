@@ -37,6 +37,12 @@ def _png_size(data: bytes) -> tuple[int, int]:
     return w, h
 
 
+def _ci5(est: dict) -> str:
+    """An interval as the figures and tables print it (5 significant digits)."""
+    lo, hi = est["ci95"]
+    return f"[{lo:.5g}, {hi:.5g}]"
+
+
 def _titles(fig) -> dict[str, object]:
     return {ax.get_title(loc="left"): ax for ax in fig.axes if ax.get_title(loc="left")}
 
@@ -69,7 +75,9 @@ def test_every_panel_is_drawn_for_a_sample_log(ex4):
     ax4 = next(a for t, a in titles.items() if t.startswith("(4)"))
     assert "fit 100 %" in ax4.get_title(loc="left")  # the noise-free replay is exact
     text = _texts(fig)
-    assert "Kp = 0.99999 [0.99998, 1] y/u" in text and "recommended: SOPDT" in text
+    kp = report["tests"][0]["estimates"]["Kp"]
+    assert f"{kp['value']:.5g}" == "0.99999"  # the true gain is 1
+    assert f"Kp = 0.99999 {_ci5(kp)} y/u" in text and "recommended: SOPDT" in text
     assert "warning [signals-picked]" in text
     assert "sample_logs/ex4_sopdt.csv" in fig._suptitle.get_text()
 
@@ -233,7 +241,7 @@ def test_summary_tables(ex4):
     from relayid.report import format_summary
 
     text = format_summary(ex4[0])
-    assert "95 % interval" in text and "[0.99998, 1]" in text
+    assert "95 % interval" in text and _ci5(ex4[0]["tests"][0]["estimates"]["Kp"]) in text
     assert "sopdt (output-error) *" in text and "recommended (*): sopdt (output-error)" in text
     assert "Ku exact" in text and "Ziegler-Nichols" in text and "PM [deg]" in text
     assert max(len(line) for line in text.splitlines() if "warning" not in line) <= 130

@@ -15,9 +15,21 @@ pytestmark = pytest.mark.skipif(
 def test_teleop_commands_against_the_turtle_pose_are_no_relay_test(tmp_path):
     out = tmp_path / "r.json"
     r = subprocess.run(
-        [sys.executable, "-m", "relayid", "analyze", str(BAG), "--u",
-         "/turtle1/cmd_vel.linear.x", "--y", "/turtle1/pose.linear_velocity", "-o", str(out)],
-        capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "relayid",
+            "analyze",
+            str(BAG),
+            "--u",
+            "/turtle1/cmd_vel.linear.x",
+            "--y",
+            "/turtle1/pose.linear_velocity",
+            "-o",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
     )
     assert r.returncode == 1
     lines = r.stderr.strip().splitlines()

@@ -53,7 +53,7 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         ref = _est.baseline_reference(rec, t)
         if prev is not None and _same_levels(prev[0], t) and prev[0].kind != t.kind:
             # two-step procedure: the input bias is measured against the oscillation before it
-            ref = _est.phase_reference(prev[1], prev[0], ref.noise_rate)
+            ref = _est.phase_reference(prev[1], prev[0], ref.noise_rate, ref.rate_dof)
         entries.append(_test_entry(rec, t, pv, ref))
         prev = (t, pv)
     src = rec.source

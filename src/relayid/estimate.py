@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from .records import Estimate, Recording, RelayTest, Signal
+from .segment import fundamental_amplitude
 
 __all__ = [
     "area_windows",
@@ -171,29 +172,11 @@ def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
                 test.action * (ysp - 0.5 * (ymax + ymin)),
                 wl,
                 wm,
-                _fundamental_amplitude(y, p.start, p.end),
+                fundamental_amplitude(y, p.start, p.end),
             )
         )
     arr = np.array(rows, dtype=float).reshape(-1, 9)
     return PeriodValues(*(arr[:, i].copy() for i in range(9)))
-
-
-def _fundamental_amplitude(y: Signal, a: float, b: float) -> float:
-    """``|Y_1|``: amplitude of the first harmonic of ``y`` over one period ``[a, b]``.
-
-    Noise averages out of this Fourier integral, while it adds to the peaks of ``y``: the
-    robust alternative to the half peak-to-peak ``a`` of Eq. 1.
-    """
-    w = 2 * math.pi / (b - a)
-    i0, i1 = np.searchsorted(y.t, [a, b], side="right")
-    tt = np.concatenate(([a], y.t[i0:i1], [b]))
-    yy = np.concatenate(
-        ([np.interp(a, y.t, y.values)], y.values[i0:i1], [np.interp(b, y.t, y.values)])
-    )
-    ph = np.exp(-1j * w * (tt - a))
-    f = yy * ph
-    c = np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(tt)) * 2.0 / (b - a)
-    return float(abs(c))
 
 
 def _ysp_mean(rec: Recording, test: RelayTest, a: float, b: float) -> float:
@@ -225,6 +208,8 @@ class KpReference:
     sigma_y: float
     source: str
     noise_rate: float = 0.0  # [y^2 s] variance of the time integral of the noise of y, per s
+    dof: float = math.inf  # degrees of freedom of sigma_u, sigma_y (inf: exact)
+    rate_dof: float = math.inf  # of noise_rate
 
 
 def baseline_reference(rec: Recording, test: RelayTest, blocks: int = 10) -> KpReference:
@@ -239,6 +224,7 @@ def baseline_reference(rec: Recording, test: RelayTest, blocks: int = 10) -> KpR
     """
     su = sy = 0.0
     rate = math.nan
+    dof = rate_dof = math.inf
     if test.baseline_span is not None:
         a, b = test.baseline_span
         b = float(np.nextafter(b, -np.inf))  # b is the first relay step
@@ -252,8 +238,11 @@ def baseline_reference(rec: Recording, test: RelayTest, blocks: int = 10) -> KpR
                 if attr == "y":
                     dur = float(w.t[-1] - w.t[0]) / blocks
                     rate = float(np.var(m, ddof=1)) * dur
+                    dof = rate_dof = blocks - 1.0
             elif seg.size >= 2:
                 se = float(np.std(seg, ddof=1) / math.sqrt(seg.size))
+                if attr == "y":
+                    dof = seg.size - 1.0
             else:
                 se = 0.0
             if attr == "y":
@@ -266,16 +255,17 @@ def baseline_reference(rec: Recording, test: RelayTest, blocks: int = 10) -> KpR
         ys = rec.y.window(test.start, test.end)
         d2 = np.diff(ys.values, 2)
         sigma = (
-            float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6))
-            if d2.size
-            else 0.0
+            float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6)) if d2.size else 0.0
         )
         dt = float(np.median(np.diff(ys.t))) if ys.t.size > 1 else 0.0
         rate = sigma * sigma * dt
-    return KpReference(test.u0, test.y0, su, sy, "baseline", rate)
+        rate_dof = math.inf  # from thousands of samples of the test
+    return KpReference(test.u0, test.y0, su, sy, "baseline", rate, dof, rate_dof)
 
 
-def phase_reference(pv: PeriodValues, test: RelayTest, noise_rate: float) -> KpReference:
+def phase_reference(
+    pv: PeriodValues, test: RelayTest, noise_rate: float, rate_dof: float = math.inf
+) -> KpReference:
     """The mean ``u`` and ``y`` of a settled phase, for the phase after it (two-step test)."""
     has = np.isfinite(pv.win_len)
     L = pv.win_len[has]
@@ -293,17 +283,23 @@ def phase_reference(pv: PeriodValues, test: RelayTest, noise_rate: float) -> KpR
         se(my),
         "previous-phase",
         noise_rate,
+        max(n - 1.0, 1.0),
+        rate_dof,
     )
 
 
-def _t975(dof: int) -> float:
+def _t975(dof: float) -> float:
     from scipy.stats import t
 
     return float(t.ppf(0.975, dof))
 
 
 def kp_interval(
-    int_y: np.ndarray, int_u: np.ndarray, length: np.ndarray, ref: KpReference
+    int_y: np.ndarray,
+    int_u: np.ndarray,
+    length: np.ndarray,
+    ref: KpReference,
+    runs: int = 1,
 ) -> tuple[float, float | None, tuple[float, float] | None]:
     """Area-ratio ``Kp = sum(int_y)/sum(int_u)`` over ``n`` periods, its standard error and
     95 % interval.
@@ -320,56 +316,110 @@ def kp_interval(
     error of the numerator is decomposed:
 
     * noise: ``noise_rate * sum(L)``, with the long-run noise rate from the baseline;
-    * ends: ``2 V_B``, where the residuals ``r_i = int_y_i - Kp int_u_i`` (mean 0) have variance
-      ``noise_rate L + 2 V_B``, so ``V_B = (var(r) - noise_rate mean(L)) / 2`` (at least 0);
-      for a slow plant whose end terms persist from period to period this understates them,
-      so ``V_B`` is also estimated from the spread of the partial sums of ``r`` (corrected for
-      the persistence measured in them) and from their semivariogram, and the largest of the
-      three is used;
+    * ends: ``2 V_B``.  The residuals ``r_i = int_y_i - Kp int_u_i`` are ``B_i - B_(i-1) +
+      noise``: with end terms independent from one window boundary to the next (the Monte
+      Carlo benchmark measures their lag-1 correlation in ``r`` at -0.49 to -0.51, as that
+      implies) ``E sum r_i^2 = (n - 1) noise_rate mean(L) + 2 (n - 1/n) V_B``, since fitting
+      ``Kp`` removes the mean of ``r``; ``V_B`` follows (at least 0).  A period rejected as
+      disturbed splits the windows into ``runs`` contiguous stretches, each with two ends of
+      its own: ``2 runs V_B`` (and ``n - runs/n`` above);
     * reference point: ``sum(L)^2 (sigma_y^2 + Kp^2 sigma_u^2)``, common to all periods.
 
-    The interval is ``Kp +- t(n-1) se`` with Student's t on ``n - 1`` degrees of freedom (the
-    spread ``V_B`` is estimated from ``n`` residuals).  ``n = 1`` gives no interval.
+    The interval is ``Kp +- t(nu) se``, ``nu`` the Welch-Satterthwaite degrees of freedom of
+    the three parts (:meth:`KpErrorParts.dof`): ``n - 1`` for the end terms, whose spread is
+    estimated from ``n`` residuals (for independent Gaussian end terms the exact quantile of
+    that pivot is 2-5 % below t's at n = 3-10, so the interval is slightly conservative
+    there), and those of the baseline's batch means for the noise and the reference.
+    ``n = 1`` gives no interval.
     """
+    kp, parts = kp_error_parts(int_y, int_u, length, ref, runs)
+    if parts is None:
+        return kp, None, None
+    se = parts.se(kp)
+    hw = _t975(parts.dof(kp)) * se
+    return kp, se, (kp - hw, kp + hw)
+
+
+@dataclass(frozen=True)
+class KpErrorParts:
+    """The variance of the area ratio's numerator, by source (see :func:`kp_interval`)."""
+
+    sum_u: float  # [u*s] sum of int (u - u0) dt
+    total_length: float  # [s] sum of the window lengths
+    noise_rate: float  # [y^2 s] per s of window
+    v_b: float  # [(y*s)^2] variance of one end term
+    runs: int  # contiguous stretches of windows (each has two uncancelled ends)
+    sigma_y: float  # [y] standard error of the reference y
+    sigma_u: float  # [u] standard error of the reference u
+    n: int  # periods
+    ref: KpReference
+
+    def parts(self, kp: float) -> tuple[float, float, float]:
+        """Variances of the numerator from the noise, the end terms and the reference."""
+        ref = self.sigma_y**2 + kp * kp * self.sigma_u**2
+        return (
+            self.noise_rate * self.total_length,
+            2.0 * self.runs * self.v_b,
+            self.total_length**2 * ref,
+        )
+
+    def se(self, kp: float) -> float:
+        return math.sqrt(sum(self.parts(kp))) / abs(self.sum_u)
+
+    def dof(self, kp: float) -> float:
+        """Welch-Satterthwaite degrees of freedom of the variance.
+
+        The end terms' part is estimated from ``n`` residuals (``n - 1`` degrees of freedom);
+        the noise rate and the reference's standard errors from the baseline's batch means
+        (``blocks - 1``; one estimate, so one part when both come from the baseline) or are
+        exact.  Student's t on ``n - 1`` alone would treat the known parts as estimated from
+        the ``n`` periods and over-cover when they dominate (99 % at n = 5 on synthetic tests
+        whose noise and reference error are exact).
+        """
+        noise, ends, ref = self.parts(kp)
+        if self.ref.source == "baseline":
+            comps = [(noise + ref, self.ref.dof), (ends, self.n - 1.0)]
+        else:
+            comps = [(noise, self.ref.rate_dof), (ref, self.ref.dof), (ends, self.n - 1.0)]
+        total = sum(v for v, _ in comps)
+        den = sum(v * v / d for v, d in comps if v > 0 and math.isfinite(d))
+        if den <= 0:
+            return 1e6
+        return max(min(total * total / den, 1e6), 1.0)
+
+
+def kp_error_parts(
+    int_y: np.ndarray, int_u: np.ndarray, length: np.ndarray, ref: KpReference, runs: int = 1
+) -> tuple[float, KpErrorParts | None]:
+    """``Kp`` and the parts of its error (None for fewer than two periods)."""
     n = int(int_y.size)
     su, sy = float(np.sum(int_u)), float(np.sum(int_y))
     if n == 0 or su == 0:
-        return math.nan, None, None
+        return math.nan, None
     kp = sy / su
     if n < 2:
-        return kp, None, None
+        return kp, None
     r = int_y - kp * int_u
-    var_r = float(np.sum(r * r) / (n - 1))
-    Ltot, Lbar = float(np.sum(length)), float(np.mean(length))
+    Lbar = float(np.mean(length))
     rate = ref.noise_rate if math.isfinite(ref.noise_rate) else 0.0
-    v_b = max(0.0, 0.5 * (var_r - rate * Lbar))
-    if n >= 3:
-        # the end terms of a slow plant persist from one period to the next, and then the
-        # residual spread understates them; their own spread shows in the partial sums
-        # S_k = B_k - B_0 + noise (k = 0..n), whose variance estimates V_B whatever the
-        # persistence
-        part = np.concatenate(([0.0], np.cumsum(r)))
-        v_s = float(np.var(part, ddof=1)) - rate * Lbar * (n + 2) / 6.0
-        if n >= 5 and v_s > 0:
-            # a persistent B varies little within one test: its sample variance over the n+1
-            # partial sums falls short of V_B by about 1 - (1 + rho) / ((1 - rho) (n + 1))
-            dev = part - part.mean()
-            rho = float(np.sum(dev[1:] * dev[:-1]) / np.sum(dev * dev))
-            rho = min(max(rho, 0.0), 0.9)
-            short = 1.0 - (1.0 + rho) / ((1.0 - rho) * (n + 1))
-            v_s /= max(short, 0.25)
-        v_b = max(v_b, v_s)
-        # and from the semivariogram of the partial sums, E (S_{j+m} - S_j)^2 = 2 g(m) +
-        # noise_rate L m, which grows with the lag m towards V_B: its largest value over the
-        # lags up to n/2 (enough pairs) bounds V_B from below
-        for m in range(2, n // 2 + 1):
-            d = part[m:] - part[:-m]
-            g = 0.5 * (float(np.mean(d * d)) - rate * Lbar * m)
-            v_b = max(v_b, g)
-    var_num = rate * Ltot + 2.0 * v_b + Ltot**2 * (ref.sigma_y**2 + kp * kp * ref.sigma_u**2)
-    se = math.sqrt(var_num) / abs(su)
-    hw = _t975(n - 1) * se
-    return kp, se, (kp - hw, kp + hw)
+    # E sum r^2 = (n - 1) rate mean(L) + 2 (n - runs/n) V_B: each of the ``runs`` contiguous
+    # stretches telescopes to its own two end terms, and fitting Kp removes the mean of r
+    runs = max(1, min(runs, n))
+    v_b = max(0.0, (float(np.sum(r * r)) - (n - 1) * rate * Lbar) / (2.0 * (n - runs / n)))
+    parts = KpErrorParts(
+        su, float(np.sum(length)), rate, v_b, runs, ref.sigma_y, ref.sigma_u, n, ref
+    )
+    return kp, parts
+
+
+def window_runs(pv: PeriodValues, mask: np.ndarray) -> int:
+    """How many contiguous stretches the area windows selected by ``mask`` form."""
+    start = (pv.win_mid - 0.5 * pv.win_len)[mask]
+    end = (pv.win_mid + 0.5 * pv.win_len)[mask]
+    if start.size < 2:
+        return int(start.size)
+    tol = 1e-6 * float(np.median(pv.win_len[mask]))
+    return 1 + int(np.count_nonzero(np.abs(start[1:] - end[:-1]) > tol))
 
 
 def _mean_interval(x: np.ndarray) -> tuple[float, float | None, tuple[float, float] | None]:
@@ -402,7 +452,8 @@ def paper_estimates(
     Intervals use Student's t on ``n - 1`` degrees of freedom (``n`` settled periods): the mean
     half peak-to-peak ``a`` and the mean period ``Pu`` get the t interval of a mean, mapped
     through ``Ku = 4h/(pi a)`` and ``wu = 2 pi/Pu`` (monotone maps, so the interval keeps its
-    coverage); ``Kp`` gets Fieller's interval of a ratio (:func:`kp_interval`).  Under an ideal
+    coverage); ``Kp``, a ratio of sums with an exact denominator, gets the interval of
+    :func:`kp_interval`.  Under an ideal
     relay there is no net input area and ``Kp`` is undefined (NaN): the paper's input bias is
     what makes it observable.
 
@@ -414,7 +465,7 @@ def paper_estimates(
     uu, yu = _units(rec)
     n = int(pv.length.size)
     has, iy, iu, L = _kp_arrays(pv, test, ref)
-    kp, kp_se, kp_ci = kp_interval(iy, iu, L, ref)
+    kp, kp_se, kp_ci = kp_interval(iy, iu, L, ref, window_runs(pv, has))
     kp_method = "area-ratio (Eq. 20)" + (
         " against the previous phase's operating point" if ref.source == "previous-phase" else ""
     )
@@ -504,10 +555,11 @@ def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dic
         L = pv.win_len[m]
         iy = pv.int_y[m] - (ref.y - test.y0) * L
         iu = pv.int_u[m] - (ref.u - test.u0) * L
-        kp, _, kp_ci = kp_interval(iy, iu, L, ref)
+        kp, _, kp_ci = kp_interval(iy, iu, L, ref, window_runs(pv, m))
         if test.kind == "ideal":
             kp, kp_ci = math.nan, None
         a, _, a_ci = _mean_interval(pv.half_p2p[:n])
+        a1, _, a1_ci = _mean_interval(pv.a_fund[:n])
         pu, _, pu_ci = _mean_interval(pv.length[:n])
         k = 4 * test.h / math.pi
         rows.append(
@@ -517,6 +569,10 @@ def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dic
                 "Kp_ci95": list(kp_ci) if kp_ci else None,
                 "Ku": k / a,
                 "Ku_ci95": [k / a_ci[1], k / a_ci[0]] if a_ci and a_ci[0] > 0 else None,
+                "Ku_fundamental": k / a1,
+                "Ku_fundamental_ci95": [k / a1_ci[1], k / a1_ci[0]]
+                if a1_ci and a1_ci[0] > 0
+                else None,
                 "wu": 2 * math.pi / pu,
                 "wu_ci95": [2 * math.pi / pu_ci[1], 2 * math.pi / pu_ci[0]]
                 if pu_ci and pu_ci[0] > 0
@@ -531,9 +587,12 @@ def periods_needed(
 ) -> dict[str, dict[str, int | None]]:
     """For ``Kp``, ``Ku``, ``wu``: how many periods give a 95 % interval of +-5 % and +-1 %.
 
-    The per-period spread (``stderr * sqrt(n)``) is taken as observed; the part of the ``Kp``
-    error that comes from the reference point does not shrink with more periods, so a target
-    it alone exceeds is unreachable (None: a longer baseline is needed, not a longer test).
+    ``Ku`` and ``wu`` are means of per-period values: their per-period spread (``stderr *
+    sqrt(n)``) is taken as observed and the standard error falls as ``1/sqrt(m)``.  ``Kp``'s
+    error has the parts of :func:`kp_interval`, taken as observed and extrapolated to ``m``
+    periods of the mean window: the noise integral (falls as ``1/sqrt(m)``), the two end terms
+    (fall as ``1/m``) and the reference point (does not fall), so a target the reference alone
+    exceeds is unreachable (None: a longer baseline is needed, not a longer test).
     """
     out: dict[str, dict[str, int | None]] = {}
     n = int(pv.length.size)
@@ -543,21 +602,31 @@ def periods_needed(
         out[key] = res
         if e.stderr is None or not math.isfinite(e.value) or e.value == 0 or n < 2:
             continue
-        floor = 0.0
         if key == "Kp":
-            _has, _iy, iu, L = _kp_arrays(pv, test, ref)
-            ub = float(np.mean(iu)) if iu.size else math.nan
-            floor = float(np.mean(L)) * math.hypot(ref.sigma_y, e.value * ref.sigma_u) / abs(ub)
-        per = math.sqrt(max(e.n_periods_or(n) * (e.stderr**2 - floor**2), 0.0))
+            has, iy, iu, L = _kp_arrays(pv, test, ref)
+            _kp, parts = kp_error_parts(iy, iu, L, ref, window_runs(pv, has))
+            if parts is None:
+                continue
+            ub, lb = abs(float(np.mean(iu))), float(np.mean(L))
+            floor = lb * math.hypot(parts.sigma_y, e.value * parts.sigma_u) / ub
+            # per m periods: noise rate * m * lb and the two end terms, over (m * ub)^2
+            grow, fixed, scale = parts.noise_rate * lb, 2.0 * parts.v_b, ub
+        else:
+            floor = 0.0
+            # a mean of per-period values: per-period variance over m
+            grow, fixed, scale = e.stderr**2 * e.n_periods_or(n), 0.0, 1.0
+
+        def se_at(m: int, grow: float = grow, fixed: float = fixed, scale: float = scale) -> float:
+            return math.sqrt((grow * m + fixed) / (m * scale) ** 2)
+
         for name, target in (("pm5pct", 0.05), ("pm1pct", 0.01)):
             goal = target * abs(e.value)
-            room = goal**2 - (1.96 * floor) ** 2
-            if room <= 0:
+            if 1.96 * floor >= goal:
                 continue  # the reference point alone is too uncertain
-            m = max(2, math.ceil((1.96 * per) ** 2 / room))
-            while _t975(m - 1) * math.hypot(per / math.sqrt(m), floor) > goal:
+            m = 2
+            while _t975(m - 1) * math.hypot(se_at(m), floor) > goal and m < 1_000_000:
                 m += max(1, m // 20)
-            res[name] = m
+            res[name] = m if m < 1_000_000 else None
     return out
 
 

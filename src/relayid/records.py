@@ -38,8 +38,11 @@ def _frozen_array(a: Any) -> np.ndarray:
     :func:`handover` instead of paying for a copy of millions of samples.  Anything else is
     copied, so that the caller's later changes cannot reach the record.
     """
-    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == 1 and not (
-        a.flags.writeable
+    if (
+        isinstance(a, np.ndarray)
+        and a.dtype == np.float64
+        and a.ndim == 1
+        and not (a.flags.writeable)
     ):
         return a
     arr = np.array(a, dtype=np.float64, copy=True)

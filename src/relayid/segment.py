@@ -22,10 +22,11 @@ Steps (:func:`find_relay_tests`):
    intersection of those brackets (their median when noise makes it empty).
    ``delta_i = (e_up + e_down)/2`` and ``hysteresis = (e_up - e_down)/2`` (the half-width).
 5. **Periods.**  Rising switch to rising switch.  Leading periods are rejected as start-up until
-   two in a row have settled (length and half peak-to-peak amplitude within tolerance of the
-   median of the last half); later outliers are rejected as disturbed; periods with a gap in the
-   data are rejected; the part before the first rising switch and after the last one are not
-   whole periods.  Every rejected stretch keeps its reason.
+   two in a row have settled (length, half peak-to-peak amplitude and amplitude of the
+   fundamental within three robust standard deviations of the median of the last half); later
+   clear outliers (five robust standard deviations) are rejected as disturbed; periods with a
+   gap in the data are rejected; the part before the first rising switch and after the last one
+   are not whole periods.  Every rejected stretch keeps its reason.
 """
 
 from __future__ import annotations
@@ -584,27 +585,50 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
         raise InsufficientPeriodsError(f"{path}: no whole period of the relay test is usable")
     P = np.array([b - a for _, a, b, _ in kept])
     A = np.array([_half_p2p(y, a, b) for _, a, b, _ in kept])
-    half = max(1, int(np.ceil(len(kept) / 2)))
-    P_ref, A_ref = float(np.median(P[-half:])), float(np.median(A[-half:]))
-    tolP = max(opts.settle_tolerance * P_ref, 2.5 * dt_u, 2.5 * dt_y, 3.0 * _robust_sd(P[-half:]))
+    F = np.array([fundamental_amplitude(y, a, b) for _, a, b, _ in kept])
     # a sampled peak misses the true one by up to one sample step of y
     step = float(np.median([_max_step(y, a, b) for _, a, b, _ in kept]))
-    tolA = max(opts.settle_tolerance * A_ref, 3.0 * _robust_sd(A[-half:]), 3.0 * noise_std, step)
-    ok = (np.abs(P - P_ref) <= tolP) & (np.abs(A - A_ref) <= tolA)
+    # the relay switches on the scan: a period is one scan longer or shorter, and the shape of
+    # y, its fundamental included, changes by about twice that fraction
+    scan = max(dt_u, dt_y)
+    f_scan = 5.0 * scan / float(np.median(P)) * float(np.median(F))
+    floors = (2.5 * scan, max(3.0 * noise_std, step), f_scan)
+    names = ("period", "amplitude", "fundamental amplitude")
+    units = (" s", "", "")
+
+    def deviations(ref_from: int, k: float) -> tuple[np.ndarray, list[str]]:
+        """Per period: the largest deviation in units of its tolerance, and why."""
+        z = np.zeros(len(kept))
+        why = [""] * len(kept)
+        for x, floor, name, unit in zip((P, A, F), floors, names, units, strict=True):
+            tail = x[ref_from:]
+            ref = float(np.median(tail))
+            tol = max(opts.settle_tolerance * abs(ref), k * _robust_sd(tail), floor)
+            zx = np.abs(x - ref) / tol if tol > 0 else np.zeros_like(x)
+            for j in np.nonzero(zx > z)[0]:
+                z[j] = zx[j]
+                why[j] = f"{name} {x[j]:.4g}{unit} vs settled {ref:.4g}{unit}"
+        return z, why
+
+    # start-up: leading periods until two in a row are within 3 robust sd of the last half
+    # (the fundamental amplitude sees a start-up transient that noise hides from the peaks)
+    half = max(1, int(np.ceil(len(kept) / 2)))
+    z0, why0 = deviations(len(kept) - half, 3.0)
+    ok0 = z0 <= 1.0
     first = next(
-        (j for j in range(len(kept)) if ok[j] and (j + 1 == len(kept) or ok[j + 1])), len(kept)
+        (j for j in range(len(kept)) if ok0[j] and (j + 1 == len(kept) or ok0[j + 1])), len(kept)
     )
+    # disturbed: a later period beyond 5 robust sd of all the settled ones.  Noise alone makes
+    # the spread of period and amplitude heavy-tailed (a chatter burst merged one scan early
+    # or late), and every period dropped from the middle leaves two uncancelled end terms in
+    # the area ratio, so only clear outliers go.
+    z1, why1 = deviations(min(first, len(kept) - 1), 5.0)
     periods: list[Period] = []
     for j, (i, a, b, dn) in enumerate(kept):
-        why = (
-            f"period {P[j]:.4g} s vs settled {P_ref:.4g} s"
-            if abs(P[j] - P_ref) > tolP
-            else f"amplitude {A[j]:.4g} vs settled {A_ref:.4g}"
-        )
         if j < first:
-            rejected.append(RejectedPeriod(i, a, b, f"start-up: not settled ({why})"))
-        elif not ok[j]:
-            rejected.append(RejectedPeriod(i, a, b, f"disturbed ({why})"))
+            rejected.append(RejectedPeriod(i, a, b, f"start-up: not settled ({why0[j]})"))
+        elif z1[j] > 1.0:
+            rejected.append(RejectedPeriod(i, a, b, f"disturbed ({why1[j]})"))
         else:
             periods.append(Period(i, a, b, dn))
     if len(periods) < opts.min_settled_periods:
@@ -613,6 +637,7 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
             f"(need {opts.min_settled_periods})"
         )
     rejected.sort(key=lambda r: (r.start, r.index))
+    A_ref = float(np.median(A[len(kept) - half :]))
     kind = relay_kind(delta_i, delta_o, A_ref, h)
     return RelayTest(
         start=t_first,
@@ -661,6 +686,24 @@ def _check_relay_signature(
             f"{path}: no relay test found (u switches between two levels, but not when y "
             "crosses a fixed level)"
         )
+
+
+def fundamental_amplitude(y: Signal, a: float, b: float) -> float:
+    """``|Y_1|``: amplitude of the first harmonic of ``y`` over one period ``[a, b]``.
+
+    Noise averages out of this Fourier integral, while it adds to the peaks of ``y``: the
+    robust alternative to the half peak-to-peak ``a`` of Eq. 1, and the settling test's
+    measure of a start-up transient.
+    """
+    w = 2 * np.pi / (b - a)
+    i0, i1 = np.searchsorted(y.t, [a, b], side="right")
+    tt = np.concatenate(([a], y.t[i0:i1], [b]))
+    yy = np.concatenate(
+        ([np.interp(a, y.t, y.values)], y.values[i0:i1], [np.interp(b, y.t, y.values)])
+    )
+    f = yy * np.exp(-1j * w * (tt - a))
+    c = np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(tt)) * 2.0 / (b - a)
+    return float(abs(c))
 
 
 def _half_p2p(y: Signal, a: float, b: float) -> float:
