@@ -148,6 +148,7 @@ BAD = [
     ('[defaults]\nname = "X"\n[[loop]]\nname = "A"\n', 2, r"\[defaults\] cannot set 'name'"),
     ('[defaults]\ngap_factor = 0\n[[loop]]\nname = "A"\n', 2, r"\[defaults\]: 'gap_factor'"),
     ('[[loop]]\nname = "A"\n"y0" = "x"\n', 3, r"'y0' must be a number"),
+    ('[[loop]]\nname = "A"\nu_min = 100\nu_max = 0\n', 1, r"u_min \(100\) must be below"),
 ]
 
 

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import recording_of, rel_err
+from helpers import REPO, recording_of, rel_err
 
 from relayid.analyze import analyze
 from relayid.plant import Plant
@@ -279,3 +279,64 @@ def test_a_slow_plant_start_up_is_seen_through_noise_by_the_fundamental():
         assert t["per_period"][0]["index"] == first_clean, seed
         lo, hi = t["convergence"][9]["Kp_ci95"]
         assert lo <= 1.0 <= hi
+
+
+def _valve_test(u0, *, clip_log):
+    """A biased-relay test on a valve (u in %) at u0 +- 1 %, the actuator range 0-100 %."""
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=120,
+        scan_time=0.01,
+        u0=u0,
+        pre_time=20,
+        input_nonlinearity=lambda v: np.clip(v, 0.0, 100.0),
+    )
+    u = np.clip(sim.u, 0.0, 100.0) if clip_log else sim.u
+    return Recording(
+        {"u": Signal(sim.t, u, "u", unit="%", kind="step"), "y": Signal(sim.t, sim.y, "y")},
+        SourceInfo("valve", "simulation"),
+    )
+
+
+def _saturation_warnings(rec, **opts):
+    from relayid.analyze import AnalysisOptions
+
+    [t] = analyze(rec, AnalysisOptions(**opts)).to_dict()["tests"]
+    return [w["message"] for w in t["warnings"] if w["code"] == "u-saturated"], t
+
+
+def test_a_relay_level_beyond_the_valve_range_is_warned():
+    # the log holds the command (100.5 %), the valve stops at 100 %: the plant sees less
+    msgs, t = _saturation_warnings(_valve_test(99.5, clip_log=False))
+    assert len(msgs) == 1 and "high relay level 100.5 %" in msgs[0] and "beyond" in msgs[0]
+    # and the analysis of that log is off: the plant saw half the recorded high step
+    assert rel_err(t["estimates"]["Kp"]["value"], 1.0) > 0.05
+    # the log holds the valve position: pinned at the limit
+    msgs, t = _saturation_warnings(_valve_test(99.5, clip_log=True))
+    assert len(msgs) == 1 and "sits at the upper limit" in msgs[0]
+    assert t["relay"]["u_high"] == pytest.approx(100.0)
+    # the recorded levels are what the plant saw: the area ratio holds
+    assert rel_err(t["estimates"]["Kp"]["value"], 1.0) < 0.01
+
+
+def test_limits_of_u_come_from_the_user_or_a_percent_unit():
+    ok, _ = _saturation_warnings(_valve_test(50.0, clip_log=False))
+    assert ok == []
+    # the user's range overrides the percent default
+    msgs, _ = _saturation_warnings(_valve_test(50.0, clip_log=False), u_min=49.0, u_max=60.0)
+    assert len(msgs) == 1 and "low relay level 49 %" in msgs[0] and "lower limit" in msgs[0]
+
+
+def test_inverted_u_limits_are_a_usage_error(run_cli, tmp_path):
+    from relayid.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"u_min \(5.0\) must be below u_max \(1.0\)"):
+        from relayid.analyze import AnalysisOptions
+
+        AnalysisOptions(u_min=5.0, u_max=1.0)
+    rc, out, err = run_cli(
+        "analyze", REPO / "sample_logs" / "ex3_fopdt.csv", "--u-min", "5", "--u-max", "1", "-q"
+    )
+    assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "u_min (5.0) must be below u_max (1.0)" in err

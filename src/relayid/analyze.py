@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from . import estimate as _est
 from . import fit as _fit
 from . import identify as _identify
 from . import quality as _quality
-from .errors import FitError
+from .errors import ConfigError, FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
 from .records import ModelFit, Recording, RelayTest, Warning_
@@ -23,7 +23,13 @@ __all__ = ["AnalysisOptions", "analyze", "analyze_file"]
 
 @dataclass(frozen=True)
 class AnalysisOptions:
-    """Options of the analysis (the segmenter's, see :class:`~relayid.segment.SegmentOptions`)."""
+    """Options of the analysis: the segmenter's (see :class:`~relayid.segment.SegmentOptions`)
+    and the limits of ``u``.
+
+    u_min, u_max : float or None [u units]
+        The range of the actuator (a valve's 0-100 %).  A relay level at or beyond a limit is
+        warned as ``u-saturated``.  When both are None and ``u`` is in percent, 0 and 100.
+    """
 
     u0: float | None = None
     y0: float | None = None
@@ -31,9 +37,16 @@ class AnalysisOptions:
     baseline_periods: float = 10.0
     gap_factor: float = 5.0
     min_settled_periods: int = 2
+    u_min: float | None = None
+    u_max: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.u_min is not None and self.u_max is not None and self.u_min >= self.u_max:
+            raise ConfigError(f"u_min ({self.u_min}) must be below u_max ({self.u_max})")
 
     def segment_options(self) -> SegmentOptions:
-        return SegmentOptions(**asdict(self))
+        seg = {f.name for f in fields(SegmentOptions)}
+        return SegmentOptions(**{k: v for k, v in asdict(self).items() if k in seg})
 
 
 def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
@@ -54,7 +67,7 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         if prev is not None and _same_levels(prev[0], t) and prev[0].kind != t.kind:
             # two-step procedure: the input bias is measured against the oscillation before it
             ref = _est.phase_reference(prev[1], prev[0], ref.noise_rate, ref.rate_dof)
-        entries.append(_test_entry(rec, t, pv, ref))
+        entries.append(_test_entry(rec, t, pv, ref, (opts.u_min, opts.u_max)))
         prev = (t, pv)
     src = rec.source
     source = {
@@ -74,7 +87,11 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         {"step": "read", "format": src.format},
         {"step": "segment", "options": asdict(opts.segment_options())},
         {"step": "estimate", "method": "paper (Shen, Wu & Yu 1996) with intervals"},
-        {"step": "diagnose", "checks": "noise, chatter, drift, clipping, quantisation"},
+        {
+            "step": "diagnose",
+            "checks": "noise, chatter, drift, clipping, quantisation, saturation of u",
+            "u_limits": list(_quality.u_limits(rec, (opts.u_min, opts.u_max))),
+        },
         {"step": "fit", "method": "atv"},
         {"step": "identify", "methods": "harmonics, frequency and output-error fits, tuning"},
     ]
@@ -106,11 +123,15 @@ def _same_levels(a: RelayTest, b: RelayTest) -> bool:
 
 
 def _test_entry(
-    rec: Recording, test: RelayTest, pv: _est.PeriodValues, ref: _est.KpReference
+    rec: Recording,
+    test: RelayTest,
+    pv: _est.PeriodValues,
+    ref: _est.KpReference,
+    u_limits: tuple[float | None, float | None] = (None, None),
 ) -> dict[str, Any]:
     est = _est.paper_estimates(rec, test, pv, ref)
     d_obs = _est.observed_dead_time(rec, test)
-    diag = _quality.diagnose(rec, test, pv, est, ref)
+    diag = _quality.diagnose(rec, test, pv, est, ref, u_limits)
     est.update(diag.estimates)
     warnings = list(test.warnings) + list(diag.warnings)
     kp, ku, wu = est["Kp"].value, est["Ku"].value, est["wu"].value

@@ -78,6 +78,17 @@ def _parser() -> argparse.ArgumentParser:
     g = a.add_argument_group("analysis")
     g.add_argument("--u0", type=float, help="baseline of u (default: from the data)")
     g.add_argument("--y0", type=float, help="baseline of y (default: from the data)")
+    g.add_argument(
+        "--u-min",
+        type=float,
+        help="lower limit of u, the actuator range (default: 0 for a u in %%, else none)",
+    )
+    g.add_argument(
+        "--u-max",
+        type=float,
+        help="upper limit of u (default: 100 for a u in %%, else none); a relay level at or "
+        "beyond a limit is warned as u-saturated",
+    )
     a.add_argument(
         "-o",
         "--output",
@@ -197,7 +208,7 @@ def _analyze(args: argparse.Namespace) -> int:
         sp=args.sp,
         format=args.format,
         read_options=_read_options(args),
-        options=AnalysisOptions(u0=args.u0, y0=args.y0),
+        options=AnalysisOptions(u0=args.u0, y0=args.y0, u_min=args.u_min, u_max=args.u_max),
     )
     figures: list[str] = []
     if args.plot:

@@ -177,15 +177,70 @@ def _quantum(y: np.ndarray) -> float | None:
     return None
 
 
+PERCENT_UNITS = ("%", "percent", "pct", "% open")
+
+
+def u_limits(
+    rec: Recording, given: tuple[float | None, float | None]
+) -> tuple[float | None, float | None]:
+    """The range of ``u``: the user's, else 0-100 for a ``u`` in percent, else unknown."""
+    if given != (None, None):
+        return given
+    unit = (rec.u.unit or "").strip().lower()
+    return (0.0, 100.0) if unit in PERCENT_UNITS else (None, None)
+
+
+def saturation(
+    test: RelayTest, limits: tuple[float | None, float | None], unit: str | None
+) -> list[Warning_]:
+    """``u-saturated``: a relay level at or beyond a limit of ``u``.
+
+    At the limit the actuator is pinned there (a valve fully open or shut): the plant may be
+    saturated inside as well, and a level that the relay asked to go beyond is clipped, so the
+    relay is not the one planned (``h``, ``delta_o`` are those of the recorded levels).  Beyond
+    the limit the recorded ``u`` is a command the actuator cannot follow: the plant sees less
+    than the log says and ``Kp``, ``Ku`` are biased.
+    """
+    out: list[Warning_] = []
+    tol = 1e-3 * abs(test.u_high - test.u_low)
+    u = f" {unit}" if unit else ""
+    for name, level in (("high", test.u_high), ("low", test.u_low)):
+        for side, lim in (("lower", limits[0]), ("upper", limits[1])):
+            if lim is None:
+                continue
+            beyond = level < lim - tol if side == "lower" else level > lim + tol
+            at = abs(level - lim) <= tol
+            if beyond:
+                out.append(
+                    Warning_(
+                        "u-saturated",
+                        f"the {name} relay level {level:.6g}{u} is beyond the {side} limit of u "
+                        f"({lim:.6g}{u}): the actuator cannot follow it, so the plant sees less "
+                        "than the recorded u and Kp and Ku are biased",
+                    )
+                )
+            elif at:
+                out.append(
+                    Warning_(
+                        "u-saturated",
+                        f"the {name} relay level {level:.6g}{u} sits at the {side} limit of u: "
+                        "the actuator is pinned there (a relay step beyond it is clipped) and "
+                        "the plant may saturate; move u0 or reduce h",
+                    )
+                )
+    return out
+
+
 def diagnose(
     rec: Recording,
     test: RelayTest,
     pv: PeriodValues,
     est: dict[str, Estimate],
     ref: KpReference,
+    limits: tuple[float | None, float | None] = (None, None),
 ) -> Diagnosis:
-    """All checks of one relay test."""
-    warnings: list[Warning_] = []
+    """All checks of one relay test (``limits``: the range of ``u`` the user gave)."""
+    warnings: list[Warning_] = saturation(test, u_limits(rec, limits), rec.u.unit)
     fields: dict[str, Any] = {}
     extra: dict[str, Estimate] = {}
     a = est["a"].value
