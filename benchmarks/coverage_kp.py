@@ -21,6 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import numpy as np  # noqa: E402
 from _common import machine, table  # noqa: E402
 
 from relayid.analyze import analyze  # noqa: E402
@@ -61,10 +62,39 @@ def _run(plant: Plant, delta_i: float, noise: float, seed: int, pu: float) -> di
 
 def one(args: tuple[str, int]) -> tuple[str, int, dict | None]:
     name, seed = args
+    if name == DRIFT:
+        return name, seed, _drifting(seed)
     plant, di = PLANTS[name]
     clean = _clean(name)
     noise = 0.02 * clean["a"]
     return name, seed, _run(plant, di, noise, seed, clean["Pu"])
+
+
+DRIFT = "Wood-Berry, delta_i=0.3, drifting by 40 % of a"
+
+
+def _drifting(seed: int) -> dict | None:
+    """Example 1 with an output ramp from the first relay step: 40 % of a over 110 s."""
+    a = _clean("Wood-Berry, delta_i=0.3")["a"]
+    rate = 0.4 * a / 110.0
+    sim = simulate(
+        Plant.fopdt(12.8, 16.8, 1.0),
+        Relay(1.0, 0.3),
+        duration=110,
+        scan_time=0.01,
+        pre_time=40,
+        noise_std=0.02 * a,
+        seed=seed,
+        output_disturbance=lambda t: np.where(t > 40, rate * (t - 40), 0.0),
+    )
+    rec = Recording(
+        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
+        SourceInfo(f"seed{seed}", "simulation"),
+    )
+    try:
+        return analyze(rec).to_dict()["tests"][0]
+    except AnalysisError:
+        return None
 
 
 _CLEAN: dict[str, dict[str, float]] = {}
@@ -94,7 +124,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
     seeds = 40 if args.quick else args.seeds
-    jobs = [(name, s) for name in PLANTS for s in range(1, seeds + 1)]
+    jobs = [(name, s) for name in (*PLANTS, DRIFT) for s in range(1, seeds + 1)]
     with ProcessPoolExecutor(args.jobs) as ex:
         results = list(ex.map(one, jobs, chunksize=4))
     print(
@@ -139,6 +169,19 @@ def main() -> None:
         rows_w.append(row_w)
     print("Kp: coverage of the true gain (median half-width of the interval)\n")
     print(table(["plant"] + [f"n={n}" for n in NS] + ["tests failed"], rows_kp))
+    drift = [t for nm, _s, t in results if nm == DRIFT and t is not None]
+    rows_d = []
+    for key in ("Kp", "Kp_drift_corrected"):
+        hit = tot = 0
+        for t in drift:
+            e = t["estimates"].get(key)
+            if e is None or e.get("ci95") is None:
+                continue
+            tot += 1
+            hit += e["ci95"][0] <= 12.8 <= e["ci95"][1]
+        rows_d.append([key, f"{100 * hit / tot:.1f} %" if tot else "-", str(tot)])
+    print("\nWood-Berry, delta_i = 0.3, y drifting by 40 % of a over the test (all periods)\n")
+    print(table(["estimate", "coverage of 12.8", "tests with an interval"], rows_d))
     print(
         "\nKu (peaks) / Ku_fundamental / wu: coverage of the noise-free twin's values of the "
         "same estimators\n"

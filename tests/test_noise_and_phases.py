@@ -144,11 +144,41 @@ def test_linear_drift_is_detected_and_corrected():
     )
     t = analyze(recording_of(sim)).to_dict()["tests"][0]
     assert "drift" in {w["code"] for w in t["warnings"]}
-    assert t["drift"]["rate_per_s"] == pytest.approx(rate, rel=0.05)
+    # least squares on the measured balance is off by the window-end effect; the refit on the
+    # detrended balance is not
+    assert t["drift"]["rate_per_s_least_squares"] == pytest.approx(rate, rel=0.05)
+    assert t["drift"]["rate_per_s"] == pytest.approx(rate, rel=1e-3)
     err = rel_err(t["estimates"]["Kp"]["value"], 1.0)
-    assert err > 0.1  # the drift biases Eq. 20
-    # the correction removes the drift's area (not its effect at the window ends: see drift())
-    assert rel_err(t["estimates"]["Kp_drift_corrected"]["value"], 1.0) < 0.2 * err
+    assert err > 0.1  # the drift biases Eq. 20 (by 30 % here)
+    kc = t["estimates"]["Kp_drift_corrected"]
+    assert rel_err(kc["value"], 1.0) < 1e-4
+    assert kc["ci95"][0] <= 1.0 <= kc["ci95"][1]
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_drift_correction_under_noise_holds_the_true_gain(seed):
+    """Example 1 at N/S = 0.02, drifting by 40 % of a over the test."""
+    rate = 0.4 * A_WB / 110.0
+
+    def ramp(t):
+        return np.where(t > 40, rate * (t - 40), 0.0)
+
+    sim = simulate(
+        WB,
+        Relay(1.0, 0.3),
+        duration=110,
+        scan_time=0.01,
+        pre_time=40,
+        noise_std=0.02 * A_WB,
+        seed=seed,
+        output_disturbance=ramp,
+    )
+    t = analyze(recording_of(sim)).to_dict()["tests"][0]
+    assert "drift" in {w["code"] for w in t["warnings"]}
+    lo, hi = t["estimates"]["Kp"]["ci95"]
+    assert not lo <= 12.8 <= hi  # uncorrected, the interval misses the gain
+    kc = t["estimates"]["Kp_drift_corrected"]
+    assert kc["ci95"][0] <= 12.8 <= kc["ci95"][1], kc
 
 
 def test_load_step_is_flagged_not_corrected():

@@ -71,15 +71,13 @@ def drift(
     of ``d`` are fitted to the periods by least squares: none; a ramp ``beta (t - t_start)``
     starting with the test (the baseline was measured before it); a step at the best period.
     A ramp whose slope lies more than three standard errors from zero and moves ``y`` by more
-    than 2 % of the oscillation amplitude over the test is a ``drift``, and the ramp model's
-    ``Kp`` is ``Kp_drift_corrected``.  A significant step that halves the residual of the
-    ramp is a ``load-step``; then no correction is offered.
+    than 2 % of the oscillation amplitude over the test is a ``drift`` (corrected by
+    :func:`drift_corrected_kp`).  A significant step that halves the residual of the ramp is a
+    ``load-step``; then no correction is offered.
 
-    The correction removes the drift's own area, not its effect on the window ends (the
-    windows sit at crossings of the measured ``y``, so the plant's share of ``y`` there moves by
-    the drift): a bias of about ``tau beta L / int_u`` per period remains for a lag ``tau``,
-    which only a model can remove (e.g. Example 3 drifting by 15 % of ``a`` over the test: 39 %
-    error uncorrected, 4.6 % corrected).
+    Returns the drift's description, the least-squares ``Kp`` of the ramp model (which removes
+    the drift's own area but not its effect on the window ends; None without a drift) and the
+    warnings.
     """
     has = np.isfinite(pv.win_len)
     n = int(has.sum())
@@ -150,6 +148,7 @@ def drift(
         (kp1 - hw, kp1 + hw),
         se_kp,
     )
+    info["start_s"] = float(test.start)
     return (
         info,
         est,
@@ -161,6 +160,107 @@ def drift(
             )
         ],
     )
+
+
+def drift_corrected_kp(
+    rec: Recording, test: RelayTest, ref: KpReference, beta: float
+) -> tuple[Estimate, float, float]:
+    """``Kp`` with a linear drift ``beta (t - t_start)`` of ``y`` taken out, the refined slope
+    and its standard error.
+
+    The least-squares ramp model of :func:`drift` removes the drift's own area, but the windows
+    sit at crossings of the measured ``y``, so the plant's share of ``y`` at the window ends
+    moves with the drift and leaves about ``tau beta L`` per period for a lag ``tau``; and
+    under noise its slope is biased as well, because the relay's switching -- and so each
+    period's input area, a regressor -- moves with the same noise as the period's end terms.
+    Here the ramp is taken out of ``y`` before the windows are placed (which puts them back on
+    equal plant levels), and the slope is the one for which the two halves of the test give
+    the same area ratio: each half is a telescoping sum with two end terms, whatever the
+    switching did inside it.  Windows and slope are refined in turn until the slope settles.
+
+    The error is propagated linearly: with ``N_A``, ``N_B`` the numerator errors of the halves
+    (noise and end terms, as in :func:`~relayid.estimate.kp_interval`, sharing the end term
+    between them, so ``cov = -V_B``), the slope errs by ``(N_A/U_A - N_B/U_B) / D`` and ``Kp``
+    by ``(N_A + N_B)/U + K' e_beta``, where ``D`` and ``K'`` are the derivatives of the halves'
+    difference and of the whole ratio with respect to the slope, windows moving with it
+    (taken numerically: the window placement is part of ``K'``).  Plus the reference point's
+    error; Student's t on ``n - 2`` degrees of freedom.
+    """
+    from dataclasses import replace
+
+    from .estimate import _t975, kp_error_parts, period_values, window_runs
+
+    y = rec.y
+    ramp_t = np.maximum(y.t - test.start, 0.0)
+
+    def ratios(b: float):  # type: ignore[no-untyped-def]
+        flat = replace(y, values=y.values - b * ramp_t)
+        pv = period_values(replace(rec, signals={**rec.signals, "y": flat}), test)
+        has, iy, iu, L = _kp_arrays(pv, test, ref)
+        ramp = L * (pv.win_mid[has] - test.start)  # int (t - t_start) dt over each window
+        h = iy.size // 2
+        return pv, has, iy, iu, L, ramp, h
+
+    for _ in range(10):
+        pv, has, iy, iu, L, ramp, h = ratios(beta)
+        if h < 2:
+            break
+        A, B = slice(0, h), slice(h, iy.size)
+        ia, ib = float(np.sum(iu[A])), float(np.sum(iu[B]))
+        D = float(np.sum(ramp[A])) / ia - float(np.sum(ramp[B])) / ib
+        if D == 0:
+            break
+        step = (float(np.sum(iy[A])) / ia - float(np.sum(iy[B])) / ib) / D
+        beta += step
+        if abs(step) <= 1e-6 * abs(beta):
+            break
+    pv, has, iy, iu, L, ramp, h = ratios(beta)
+    n = int(iy.size)
+    su = float(np.sum(iu))
+    kp = float(np.sum(iy)) / su
+    se = None
+    se_b = math.nan
+    if h >= 2:
+        A, B = slice(0, h), slice(h, n)
+        ia, ib = float(np.sum(iu[A])), float(np.sum(iu[B]))
+        # derivatives with the windows moving with the slope
+        db = max(abs(beta) * 0.01, 1e-12)
+        diff, whole = [], []
+        for b_ in (beta - db, beta + db):
+            _pv, _h, iy_, iu_, _L, _r, _ = ratios(b_)
+            whole.append(float(np.sum(iy_)) / float(np.sum(iu_)))
+            if iy_.size == n:
+                diff.append(
+                    float(np.sum(iy_[A]) / np.sum(iu_[A]) - np.sum(iy_[B]) / np.sum(iu_[B]))
+                )
+        k1 = (whole[1] - whole[0]) / (2 * db)
+        bare = replace(ref, sigma_u=0.0, sigma_y=0.0)
+        _k, parts = kp_error_parts(iy, iu, L, bare, window_runs(pv, has))
+        if len(diff) == 2 and diff[1] != diff[0] and parts is not None:
+            Deff = -(diff[1] - diff[0]) / (2 * db)
+            vA = parts.noise_rate * float(np.sum(L[A])) + 2.0 * parts.v_b
+            vB = parts.noise_rate * float(np.sum(L[B])) + 2.0 * parts.v_b
+            cAB = -parts.v_b
+            var_b = (vA / ia**2 + vB / ib**2 - 2 * cAB / (ia * ib)) / Deff**2
+            aA = 1.0 / su + k1 / (Deff * ia)
+            aB = 1.0 / su - k1 / (Deff * ib)
+            var = aA * aA * vA + aB * aB * vB + 2 * aA * aB * cAB
+            var += (float(np.sum(L)) / su) ** 2 * (ref.sigma_y**2 + kp * kp * ref.sigma_u**2)
+            se, se_b = math.sqrt(max(var, 0.0)), math.sqrt(max(var_b, 0.0))
+    ci = None
+    if se is not None and n >= 3:
+        hw = _t975(n - 2) * se
+        ci = (kp - hw, kp + hw)
+    est = Estimate(
+        kp,
+        "",
+        "area-ratio of y with a linear drift taken out before the windows are placed, the "
+        "slope equalising the two halves' ratios",
+        n,
+        ci,
+        se,
+    )
+    return est, beta, se_b
 
 
 def _quantum(y: np.ndarray) -> float | None:
@@ -287,7 +387,13 @@ def diagnose(
     warnings.extend(w)
     if info is not None:
         fields["drift"] = info
-    if kp_c is not None:
+    if kp_c is not None and info is not None:
+        kp_c, beta, se_b = drift_corrected_kp(rec, test, ref, info["rate_per_s"])
+        info["rate_per_s_least_squares"] = info["rate_per_s"]
+        info["stderr_per_s_least_squares"] = info["stderr_per_s"]
+        info["over_test"] *= beta / info["rate_per_s"]
+        info["rate_per_s"] = beta
+        info["stderr_per_s"] = se_b
         extra["Kp_drift_corrected"] = Estimate(
             kp_c.value, est["Kp"].unit, kp_c.method, kp_c.n_periods, kp_c.ci95, kp_c.stderr
         )
