@@ -49,15 +49,19 @@ def _run(plant: Plant, delta_i: float, noise: float, seed: int, pu: float) -> di
         noise_std=noise,
         seed=seed,
     )
+    return _first_test(sim, seed)
+
+
+def _first_test(sim, seed: int) -> dict | None:  # type: ignore[no-untyped-def]
+    """The first test of the analysis of a simulation (None: no usable test)."""
     rec = Recording(
         {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
         SourceInfo(f"seed{seed}", "simulation"),
     )
     try:
-        rep = analyze(rec).to_dict()
+        return analyze(rec).to_dict()["tests"][0]
     except AnalysisError:
         return None
-    return rep["tests"][0]
 
 
 def one(args: tuple[str, int]) -> tuple[str, int, dict | None]:
@@ -87,14 +91,7 @@ def _drifting(seed: int) -> dict | None:
         seed=seed,
         output_disturbance=lambda t: np.where(t > 40, rate * (t - 40), 0.0),
     )
-    rec = Recording(
-        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
-        SourceInfo(f"seed{seed}", "simulation"),
-    )
-    try:
-        return analyze(rec).to_dict()["tests"][0]
-    except AnalysisError:
-        return None
+    return _first_test(sim, seed)
 
 
 _CLEAN: dict[str, dict[str, float]] = {}
