@@ -7,7 +7,8 @@ as ``tests[].convergence`` does) it counts how often the 95 % interval holds the
 plant, and how often the intervals of Ku (from the peaks), Ku_fundamental and wu hold the
 values of the same estimators on the noise-free twin (their target: the describing-function
 values, not the plant's true ultimate point, which the describing function misses by 10-20 %).
-Target: 93-97 % at n >= 5.
+Target: 93-97 % at n >= 5.  Over all periods it also counts how often the intervals of the
+exact ultimate point and of the recommended model's parameters hold the plant's true values.
 
 Run:  python benchmarks/coverage_kp.py [--seeds 200] [--quick]
 """
@@ -75,6 +76,16 @@ def one(args: tuple[str, int]) -> tuple[str, int, dict | None]:
 
 
 DRIFT = "Wood-Berry, delta_i=0.3, drifting by 40 % of a"
+_WB = ("fopdt", {"Kp": 12.8, "tau": 16.8, "D": 1.0})
+TRUE_MODELS = {
+    "Wood-Berry, delta_i=0.1": _WB,
+    "Wood-Berry, delta_i=0.3": _WB,
+    "FOPDT 1/(10s+1) e^-2s, delta_i=0.05": ("fopdt", {"Kp": 1.0, "tau": 10.0, "D": 2.0}),
+    "SOPDT 1/((10s+1)(s+1)) e^-2s, delta_i=0.05": (
+        "sopdt",
+        {"Kp": 1.0, "tau1": 10.0, "tau2": 1.0, "D": 2.0},
+    ),
+}
 
 
 def _drifting(seed: int) -> dict | None:
@@ -166,6 +177,39 @@ def main() -> None:
         rows_w.append(row_w)
     print("Kp: coverage of the true gain (median half-width of the interval)\n")
     print(table(["plant"] + [f"n={n}" for n in NS] + ["tests failed"], rows_kp))
+    # the exact identification: the ultimate point and the recommended model's parameters
+    rows_x = []
+    for name, (plant, _di) in PLANTS.items():
+        Ku, wu = plant.ultimate()
+        structure, truth = TRUE_MODELS[name]
+        got = [t for nm, _s, t in results if nm == name and t is not None]
+        cells = []
+        for key, val in (("Ku", Ku), ("wu", wu)):
+            ok = [
+                t["ultimate"][f"{key}_ci95"][0] <= val <= t["ultimate"][f"{key}_ci95"][1]
+                for t in got
+                if (t.get("ultimate") or {}).get(f"{key}_ci95")
+            ]
+            cells.append(f"{100 * sum(ok) / len(ok):.1f} %" if ok else "-")
+        same = [t for t in got if (t.get("recommended") or {}).get("structure") == structure]
+        ok = []
+        for t in same:
+            m = next(
+                m
+                for m in t["models"]
+                if (m["structure"], m["method"]) == (structure, "output-error")
+            )
+            ok += [m["ci95"][k][0] <= v <= m["ci95"][k][1] for k, v in truth.items()]
+        cells.append(f"{100 * sum(ok) / len(ok):.1f} %" if ok else "-")
+        cells.append(f"{structure} {len(same)}/{len(got)}")
+        rows_x.append([name, *cells])
+    print("\nExact identification (all periods): coverage of the plant's true values\n")
+    print(
+        table(
+            ["plant", "Ku exact", "wu exact", "model parameters", "recommended = true structure"],
+            rows_x,
+        )
+    )
     drift = [t for nm, _s, t in results if nm == DRIFT and t is not None]
     rows_d = []
     for key in ("Kp", "Kp_drift_corrected"):

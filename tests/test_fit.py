@@ -54,3 +54,33 @@ def test_sopdt_atv_without_real_solution_is_a_fit_error():
         sopdt_atv(1.0, 1.2, 0.5, 0.1)
     with pytest.raises(FitError, match="leaves no phase"):
         sopdt_atv(1.0, 7.0, 0.9, 4.0)
+
+
+def test_covariance_counts_correlated_residuals():
+    """Least squares on a line with AR(1) noise (rho = 0.8): the Gauss-Newton standard error
+    of the slope is about three times too small; inflated by (1 + rho)/(1 - rho) from the
+    residuals it matches the spread of the estimates over 400 replications."""
+    import numpy as np
+
+    from relayid.fit import _covariance
+
+    rng = np.random.default_rng(3)
+    n, rho = 2000, 0.8
+    x = np.linspace(0.0, 1.0, n)
+    X = np.vstack([np.ones(n), x]).T
+    slopes, se_plain, se_ar = [], [], []
+    for _ in range(400):
+        e = np.empty(n)
+        e[0] = rng.normal()
+        for i in range(1, n):
+            e[i] = rho * e[i - 1] + math.sqrt(1 - rho * rho) * rng.normal()
+        y = 1.0 + 2.0 * x + e
+        coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+        r = y - X @ coef
+        ssr = float(r @ r)
+        slopes.append(coef[1])
+        se_plain.append(math.sqrt(_covariance(X, ssr, n - 2)[1, 1]))
+        se_ar.append(math.sqrt(_covariance(X, ssr, n - 2, r)[1, 1]))
+    spread = float(np.std(slopes))
+    assert float(np.mean(se_plain)) < 0.45 * spread
+    assert 0.8 < float(np.mean(se_ar)) / spread < 1.25

@@ -307,3 +307,45 @@ def test_direct_acting_loop_negative_gain():
     assert rel_err(t["ultimate"]["Ku"], Ku) < 0.02 and rel_err(t["ultimate"]["wu"], wu) < 0.02
     assert t["recommended"]["params"]["Kp"] == pytest.approx(-1.5, rel=0.01)
     assert all(r["Kc"] < 0 for r in t["tuning"]["settings"])
+
+
+def _noisy_fopdt_test(seed):
+    """Example 3's plant at N/S = 0.02, relay without hysteresis (it chatters)."""
+    plant = Plant.fopdt(1.0, 10.0, 2.0)
+    a = 0.182  # the noise-free oscillation's half peak-to-peak (delta_i = 0.05)
+    sim = simulate(
+        plant,
+        Relay(1.0, 0.05),
+        duration=190,
+        scan_time=0.01,
+        pre_time=73,
+        noise_std=0.02 * a,
+        seed=seed,
+    )
+    return analyze(recording_of(sim)).to_dict()["tests"][0]
+
+
+def test_exact_intervals_are_calibrated_under_noise():
+    """Over 16 noisy tests the 95 % intervals of the exact Ku, wu and of the output-error
+    FOPDT's parameters hold the true values about 95 % of the time, with z-scores of unit
+    spread (the delta method through the crossover, the offset of y fitted with them)."""
+    true = {"Kp": 1.0, "tau": 10.0, "D": 2.0}
+    Ku, wu = Plant.fopdt(1.0, 10.0, 2.0).ultimate()
+    hits, z = [], []
+    for seed in range(1, 17):
+        t = _noisy_fopdt_test(seed)
+        u = t["ultimate"]
+        m = next(
+            m for m in t["models"] if (m["structure"], m["method"]) == ("fopdt", "output-error")
+        )
+        for key, val, lo_hi, se in (
+            ("Ku", Ku, u["Ku_ci95"], u["Ku_stderr"]),
+            ("wu", wu, u["wu_ci95"], u["wu_stderr"]),
+            *((k, v, m["ci95"][k], m["stderr"][k]) for k, v in true.items()),
+        ):
+            est = u[key] if key in ("Ku", "wu") else m["params"][key]
+            hits.append(lo_hi[0] <= val <= lo_hi[1])
+            z.append((est - val) / se)
+        assert rel_err(u["Ku"], Ku) < 0.005 and (u["Ku_ci95"][1] - u["Ku_ci95"][0]) < 0.01 * Ku
+    assert 0.85 <= np.mean(hits) <= 1.0, np.mean(hits)
+    assert 0.6 < float(np.std(z)) < 1.5, np.std(z)

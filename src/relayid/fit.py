@@ -182,6 +182,15 @@ def model_freqresp(structure: str, x: np.ndarray, w: np.ndarray) -> np.ndarray:
     return K * np.exp(-D * s) / (s * (tau * s + 1))
 
 
+@dataclass(frozen=True)
+class _Uncertainty:
+    """Standard errors, covariance and 95 % intervals of a fit, in canonical order."""
+
+    stderr: dict[str, float] | None
+    ci95: dict[str, tuple[float, float]] | None
+    covariance: tuple[tuple[float, ...], ...] | None
+
+
 def _canonical(structure: str, x: np.ndarray, se: np.ndarray | None) -> tuple[dict, dict | None]:
     """Parameter dicts, ``tau1 >= tau2`` for the SOPDT."""
     names = _names(structure)
@@ -196,15 +205,55 @@ def _canonical(structure: str, x: np.ndarray, se: np.ndarray | None) -> tuple[di
     return params, stderr
 
 
+def _uncertainty(structure: str, x: np.ndarray, cov: np.ndarray | None, dof: int) -> _Uncertainty:
+    """Canonical ``stderr``, ``ci95`` (Student's t on ``dof``) and covariance of ``x``."""
+    names = _names(structure)
+    k = len(names)
+    if cov is None or dof <= 0 or not np.all(np.isfinite(cov[:k, :k])):
+        return _Uncertainty(None, None, None)
+    c = np.array(cov[:k, :k], float)
+    x = np.array(x[:k], float)
+    if structure == "sopdt" and x[2] > x[1]:
+        order = [0, 2, 1, 3]
+        c, x = c[np.ix_(order, order)], x[order]
+    se = np.sqrt(np.clip(np.diag(c), 0.0, None))
+    from scipy.stats import t
+
+    q = float(t.ppf(0.975, dof))
+    return _Uncertainty(
+        {n: float(v) for n, v in zip(names, se, strict=True)},
+        {n: (float(v - q * e), float(v + q * e)) for n, v, e in zip(names, x, se, strict=True)},
+        tuple(tuple(float(v) for v in row) for row in c),
+    )
+
+
+def _covariance(jac: np.ndarray, cost2: float, dof: int, resid: np.ndarray | None = None):  # type: ignore[no-untyped-def]
+    """``s^2 (J^T J)^-1`` with ``s^2 = SSR / dof``.
+
+    With ``resid`` (residuals in time order) the variance is inflated by ``(1 + rho)/(1 - rho)``,
+    ``rho`` their lag-1 autocorrelation (at least 0): correlated residuals -- coloured noise,
+    or a model a little off -- carry less information than as many white ones, and the plain
+    Gauss-Newton covariance would be too small by that factor for AR(1) residuals.
+    """
+    s2 = cost2 / dof if dof > 0 else math.nan
+    if resid is not None and resid.size > 2:
+        r = resid - resid.mean()
+        den = float(r @ r)
+        rho = float(r[1:] @ r[:-1]) / den if den > 0 else 0.0
+        rho = min(max(rho, 0.0), 0.99)
+        s2 *= (1.0 + rho) / (1.0 - rho)
+    try:
+        return np.linalg.pinv(jac.T @ jac) * s2
+    except np.linalg.LinAlgError:  # pragma: no cover - pinv rarely fails
+        return None
+
+
 def _stderr_from_jac(jac: np.ndarray, cost2: float, dof: int) -> np.ndarray:
     """Standard errors ``sqrt(diag(s^2 (J^T J)^-1))`` with ``s^2 = SSR / dof``."""
-    s2 = cost2 / dof if dof > 0 else math.nan
-    try:
-        JtJ = jac.T @ jac
-        cov = np.linalg.pinv(JtJ) * s2
-        return np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    except np.linalg.LinAlgError:  # pragma: no cover - pinv rarely fails
+    cov = _covariance(jac, cost2, dof)
+    if cov is None:  # pragma: no cover
         return np.full(jac.shape[1], math.nan)
+    return np.sqrt(np.clip(np.diag(cov), 0.0, None))
 
 
 def _unwrapped_phase(G: complex) -> float:
@@ -351,8 +400,10 @@ def fit_frequency(
         raise FitError(f"{structure.upper()} (frequency): the optimiser did not converge")
     ssr = 2 * float(best.cost)
     dof = n_eq - len(names)
-    sd = _stderr_from_jac(best.jac, ssr, dof) if dof > 0 else np.full(len(names), math.nan)
-    params, sdict = _canonical(structure, best.x, sd)
+    cov = _covariance(best.jac, ssr, dof) if dof > 0 else None
+    unc = _uncertainty(structure, best.x, cov, dof)
+    params, sdict = _canonical(structure, best.x, None)
+    sdict = unc.stderr if unc.stderr is not None else {k: math.nan for k in names}
     Gm = model_freqresp(structure, best.x, w)
     quality = {
         "n_points": int(w.size),
@@ -361,7 +412,14 @@ def fit_frequency(
         "max_rel_error": float(np.max(np.abs(Gm - G) / np.abs(G))),
     }
     return ModelFit(
-        structure, "frequency", params, structure_units(structure, gain_unit), sdict, quality
+        structure,
+        "frequency",
+        params,
+        structure_units(structure, gain_unit),
+        sdict,
+        quality,
+        ci95=unc.ci95,
+        covariance=unc.covariance,
     )
 
 
@@ -636,8 +694,11 @@ def fit_output_error(
         raise FitError(f"{structure.upper()} (output-error): the optimiser did not converge")
     n, p = data.n, x0.size
     ssr = float(np.sum(res.fun**2)) * scale**2
-    sd = _stderr_from_jac(res.jac * scale, ssr, n - p)
-    params, sdict = _canonical(structure, res.x[:npar], sd[:npar])
+    cov = _covariance(res.jac * scale, ssr, n - p, res.fun)
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
+    unc = _uncertainty(structure, res.x, cov, n - p)
+    params, _ = _canonical(structure, res.x[:npar], None)
+    sdict = unc.stderr if unc.stderr is not None else {k: math.nan for k in names}
     var = max(ssr / n, resolution**2, 1e-300)
     rms = math.sqrt(ssr / n)
     quality: dict[str, float | int | bool] = {
@@ -655,5 +716,12 @@ def fit_output_error(
         quality["y_offset"] = float(res.x[npar])
         quality["y_offset_stderr"] = float(sd[npar])
     return ModelFit(
-        structure, "output-error", params, structure_units(structure, gain_unit), sdict, quality
+        structure,
+        "output-error",
+        params,
+        structure_units(structure, gain_unit),
+        sdict,
+        quality,
+        ci95=unc.ci95,
+        covariance=unc.covariance,
     )

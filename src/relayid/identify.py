@@ -210,7 +210,7 @@ def identify(
                     fm.params,
                     gain_unit=gain_unit,
                     resolution=res,
-                    fit_offset=not steady,
+                    fit_offset=True,
                     max_nfev=60 if st in _fit.INTEGRATING else 200,
                 )
             except FitError as err:
@@ -252,6 +252,8 @@ def identify(
     # 5. ultimate point -------------------------------------------------------------------------
     ult = ultimate_point(H, plant, rec_fit)
     if ult is not None:
+        if rec_fit is not None and "model_Ku" in ult:
+            ult.update(ultimate_uncertainty(rec_fit, ult, H))
         fields["ultimate"] = ult
     else:
         warnings.append(
@@ -442,6 +444,60 @@ def ultimate_point(
                     f"{pts[i + 1].k}",
                 }
     return None
+
+
+def ultimate_uncertainty(
+    model: ModelFit, ult: Mapping[str, Any], H: Harmonics | None
+) -> dict[str, Any]:
+    """Standard errors and 95 % intervals of the exact ``Ku`` and ``wu``.
+
+    The delta method on the model's parameter covariance: the gradient of the model's phase
+    crossover with respect to its parameters, by central differences.  When the crossover was
+    corrected by the measured harmonic, that harmonic's own relative error is added (on the
+    magnitude for ``Ku``; as a phase error, through the model's phase slope, for ``wu``).
+    Normal quantiles: the fits rest on thousands of samples.
+    """
+    if model.covariance is None:
+        return {}
+    names = list(model.params)
+    x = np.array([model.params[k] for k in names], float)
+    C = np.array(model.covariance, float)
+
+    def crossover(v: np.ndarray) -> tuple[float, float]:
+        pl = _fit.model_plant(model.structure, dict(zip(names, v, strict=True)))
+        if pl.gain < 0:
+            pl = Plant(pl.num, pl.den, pl.delay, -pl.gain)
+        return pl.ultimate()
+
+    try:
+        J = np.zeros((2, x.size))
+        for i in range(x.size):
+            h = 1e-6 * max(abs(x[i]), 1e-3 * float(np.max(np.abs(x))))
+            up, dn = x.copy(), x.copy()
+            up[i] += h
+            dn[i] -= h
+            J[:, i] = (np.array(crossover(up)) - np.array(crossover(dn))) / (2 * h)
+    except ValueError:
+        return {}
+    V = J @ C @ J.T
+    var_k, var_w = float(V[0, 0]), float(V[1, 1])
+    corr = ult.get("correction")
+    if corr is not None and H is not None:
+        near = next((p for p in H.points if p.k == corr["k"]), None)
+        if near is not None and near.stderr > 0 and abs(near.G) > 0:
+            rel = near.stderr / abs(near.G)
+            var_k += (rel * float(ult["Ku"])) ** 2
+            pl = _fit.model_plant(model.structure, model.params)
+            w = float(ult["wu"])
+            slope = (float(pl.phase(w * 1.001)) - float(pl.phase(w / 1.001))) / (w * 0.002)
+            if slope != 0:
+                var_w += (rel / slope) ** 2
+    out: dict[str, Any] = {"uncertainty": "delta method on the parameter covariance of the model"}
+    for key, v, var in (("Ku", float(ult["Ku"]), var_k), ("wu", float(ult["wu"]), var_w)):
+        se = math.sqrt(max(var, 0.0))
+        out[f"{key}_stderr"] = se
+        out[f"{key}_ci95"] = [v - 1.96 * se, v + 1.96 * se]
+    return out
 
 
 def _cycle_stats(t: np.ndarray, u: np.ndarray, y: np.ndarray, mid: float) -> dict[str, float]:

@@ -263,6 +263,9 @@ class ModelFit:
     stderr: Mapping[str, float] | None = None
     fit_quality: Mapping[str, Any] | None = None
     checks: Mapping[str, Any] | None = None
+    ci95: Mapping[str, tuple[float, float]] | None = None
+    # covariance of the parameters, in the order of ``params`` (None: not estimated)
+    covariance: tuple[tuple[float, ...], ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
@@ -273,6 +276,8 @@ class ModelFit:
         }
         if self.stderr is not None:
             d["stderr"] = {k: _num(v) for k, v in self.stderr.items()}
+        if self.ci95 is not None:
+            d["ci95"] = {k: [_num(lo), _num(hi)] for k, (lo, hi) in self.ci95.items()}
         if self.fit_quality is not None:
             d["fit_quality"] = dict(self.fit_quality)
         if self.checks is not None:

@@ -123,8 +123,11 @@ def format_summary(report: Mapping[str, Any]) -> str:
                 )
         ult = t.get("ultimate") or {}
         if ult.get("Ku") is not None:
-            rows.append(("Ku exact", _fmt(ult["Ku"], 5), "", e.get("Ku", {}).get("unit", ""), ""))
-            rows.append(("wu exact", _fmt(ult.get("wu"), 5), "", "rad/s", "phase crossover"))
+            ku_ci = _interval({"ci95": ult.get("Ku_ci95")})
+            wu_ci = _interval({"ci95": ult.get("wu_ci95")})
+            ku_unit = e.get("Ku", {}).get("unit", "")
+            rows.append(("Ku exact", _fmt(ult["Ku"], 5), ku_ci, ku_unit, "phase crossover"))
+            rows.append(("wu exact", _fmt(ult.get("wu"), 5), wu_ci, "rad/s", "phase crossover"))
         lines += _table(rows, right=(1,))
         best = t.get("recommended") or {}
         rows = [("model", "parameters", "fit")]
