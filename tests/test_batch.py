@@ -202,15 +202,23 @@ def test_rerun_unchanged_skips_and_retries_only_failed(plant, tmp_path):
 def test_unchanged_rerun_of_good_inputs_processes_nothing(files, tmp_path):
     p = _plant(files, tmp_path, bad=False)
     out = tmp_path / "out"
-    t0 = time.perf_counter()
     first = run_batch([p], out, jobs=1, progress="quiet")
-    t1 = time.perf_counter()
     again = run_batch([p], out, jobs=1, progress="quiet")
-    t2 = time.perf_counter()
-    assert first.processed == 4 and first.exit_code == 0
+    assert first.processed == 4 and first.exit_code == 0 and first.hashed == 4
     assert again.processed == 0 and again.skipped == 4 and again.exit_code == 0
     assert {r["status"] for r in again.rows} == {"skipped"}
-    assert t2 - t1 < t1 - t0  # loosely; the ratio is measured in benchmarks/bench_batch.py
+    # same size and modification time: the SHA-256 of the last run is kept, nothing re-read
+    # (the time it saves is measured in benchmarks/bench_batch.py)
+    assert again.hashed == 0
+    # a touched file is read again, found unchanged, and skipped
+    one = next(f for f in sorted(p.iterdir()) if f.is_file())
+    st = one.stat()
+    os.utime(one, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    touched = run_batch([p], out, jobs=1, progress="quiet")
+    assert touched.hashed == 1 and touched.processed == 0 and touched.skipped == 4
+    # --force reads and redoes everything
+    forced = run_batch([p], out, jobs=1, progress="quiet", force=True)
+    assert forced.hashed == 4 and forced.processed == 4
 
 
 def test_changed_content_reprocesses_only_that_input(plant, tmp_path, sim):

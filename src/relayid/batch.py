@@ -562,6 +562,7 @@ class BatchResult:
     ok: int = 0
     failed: int = 0
     ignored: int = 0  # recordings that matched no loop
+    hashed: int = 0  # inputs read for their SHA-256 (the others kept it: size and mtime same)
     elapsed_s: float = 0.0
     run_id: int = 0
     notes: list[str] = field(default_factory=list)
@@ -713,15 +714,30 @@ def run_batch(
         for n in names:
             _inside(out_s, n)
         stats: dict[str, tuple[int | None, int | None, str | None]] = {}
+        # an input whose size and modification time are those of the last run keeps its
+        # SHA-256 (as git's index and rsync do): a scheduled rerun over large exports reads
+        # only what changed.  --force reads everything again.
+        known: dict[str, tuple[int | None, int | None, str | None]] = {}
+        for p in previous.values():
+            if p.sha256 is not None and p.size is not None and p.mtime_ns is not None:
+                known[p.input] = (p.size, p.mtime_ns, p.sha256)
+        hashed = 0
         for f, _s in pairs:
             if f.key not in stats:
                 try:
                     from .io import file_sha256
 
                     st = os.stat(f.key)
-                    stats[f.key] = (_size(f.key, st), st.st_mtime_ns, file_sha256(f.key))
+                    size, mtime = _size(f.key, st), st.st_mtime_ns
+                    old = known.get(f.key)
+                    if not force and old is not None and old[:2] == (size, mtime):
+                        stats[f.key] = old
+                    else:
+                        stats[f.key] = (size, mtime, file_sha256(f.key))
+                        hashed += 1
                 except OSError:
                     stats[f.key] = (None, None, None)  # the worker reports why
+        result.hashed = hashed
         rows: list[dict[str, Any] | None] = [None] * len(pairs)
         todo: list[int] = []
         for i, (f, s) in enumerate(pairs):

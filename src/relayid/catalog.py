@@ -118,6 +118,8 @@ class PreviousResult:
     tool_version: str
     first_seen_at: str
     summary: Mapping[str, Any]
+    size: int | None = None
+    mtime_ns: int | None = None
 
 
 def _num(x: Any) -> float | None:
@@ -197,6 +199,8 @@ class Catalog:
                 r["tool_version"],
                 r["first_seen_at"],
                 json.loads(r["summary"]) if r["summary"] else {},
+                r["size"],
+                r["mtime_ns"],
             )
         return out
 
