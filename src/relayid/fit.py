@@ -639,12 +639,16 @@ def fit_output_error(
     resolution: float = 0.0,
     max_nfev: int = 200,
     fit_offset: bool = False,
+    y0_stderr: float | None = None,
 ) -> ModelFit:
     """Output-error fit (method ``"output-error"``): simulate the model on the logged input and
     fit its output to the logged ``y`` by nonlinear least squares.
 
     The parameters are the structure's (with ``fit_offset``, also a constant offset of ``y``,
-    ``fit_quality.y_offset``, for when the baseline ``y0`` is only a guess).  Standard errors
+    ``fit_quality.y_offset``, for when the baseline ``y0`` is only a guess).  ``y0_stderr`` is
+    the standard error of a measured ``y0`` (the baseline mean): its error is common to every
+    residual, and its effect on the parameters is added to their covariance (without it the
+    FOPDT's z-scores had a spread of 1.33 on noisy tests).  Standard errors
     come from the Jacobian at the optimum, ``s^2 (J^T J)^-1`` with ``s^2`` the residual
     variance (they assume white residuals: with model error they are optimistic).
     ``fit_quality``: ``rms`` [y], ``nrmse`` (rms of the residuals over the rms of ``y``
@@ -694,7 +698,13 @@ def fit_output_error(
         raise FitError(f"{structure.upper()} (output-error): the optimiser did not converge")
     n, p = data.n, x0.size
     ssr = float(np.sum(res.fun**2)) * scale**2
-    cov = _covariance(res.jac * scale, ssr, n - p, res.fun)
+    jac = res.jac * scale
+    cov = _covariance(jac, ssr, n - p, res.fun)
+    if cov is not None and y0_stderr and not fit_offset:
+        # y0 (the baseline mean) has an error of its own, common to every residual: it moves
+        # the estimate by g dy0, g = -(J^T J)^-1 J^T 1
+        g = -np.linalg.pinv(jac.T @ jac) @ jac.sum(axis=0)
+        cov = cov + float(y0_stderr) ** 2 * np.outer(g, g)
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
     unc = _uncertainty(structure, res.x, cov, n - p)
     params, _ = _canonical(structure, res.x[:npar], None)

@@ -201,6 +201,9 @@ def identify(
             data = None
             warnings.append(Warning_("fit-failed", str(err)))
         res = opts.resolution * a if math.isfinite(a) else 0.0
+        from .estimate import baseline_reference
+
+        y0_se = baseline_reference(rec, test).sigma_y
         for st, fm in freq.items() if data is not None else ():
             assert data is not None
             try:
@@ -210,7 +213,8 @@ def identify(
                     fm.params,
                     gain_unit=gain_unit,
                     resolution=res,
-                    fit_offset=True,
+                    fit_offset=not steady,
+                    y0_stderr=y0_se if steady else None,
                     max_nfev=60 if st in _fit.INTEGRATING else 200,
                 )
             except FitError as err:
