@@ -555,3 +555,41 @@ def test_unreachable_scheduler_is_refused_before_any_work(files, tmp_path, monke
         run_batch([tmp_path / "b.parquet"], out, engine="dask", scheduler="tcp://h:1")
     assert not (out / "summary.csv").exists()
     assert sqlite3.connect(out / "catalog.sqlite").execute("SELECT * FROM runs").fetchall() == []
+
+
+def test_an_input_over_the_timeout_fails_alone(files, tmp_path, run_cli):
+    """A recording that takes seconds to analyse (775 000 samples: 8 s here) fails as timed
+    out; the small ones beside it are done, and the batch exits 1 with the one failure."""
+    from relayid.io.export import write_parquet
+    from relayid.plant import Plant
+    from relayid.simulate import Relay, simulate
+
+    p = _plant(files, tmp_path, bad=False)
+    long = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=1500, scan_time=0.002, pre_time=50
+    )
+    write_parquet(p / "long.parquet", long.series(TAGS), EPOCH)
+    rc, _out, err = run_cli("batch", p, "--out", tmp_path / "o", "--jobs", "2", "--timeout", "2")
+    assert rc == 1, err
+    rows = {Path(r["input"]).name: r for r in _summary(tmp_path / "o")}
+    assert rows["long.parquet"]["status"] == "failed"
+    assert rows["long.parquet"]["error"].endswith("long.parquet: timed out after 2 s")
+    assert {n for n, r in rows.items() if r["status"] == "ok"} == {
+        "a.csv",
+        "b.parquet",
+        "c.mcap",
+        "d.bag",
+    }
+    assert not (tmp_path / "o" / "reports" / "long.parquet.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "msg"),
+    [
+        (("--timeout", "0"), "--timeout must be a positive number of seconds"),
+        (("--timeout", "5", "--engine", "dask"), "--timeout works with the local engine only"),
+    ],
+)
+def test_bad_timeouts_are_usage_errors(files, tmp_path, run_cli, args, msg):
+    rc, out, err = run_cli("batch", files / "a.csv", "--out", tmp_path / "o", *args)
+    assert rc == 2 and out == "" and msg in err and len(err.strip().splitlines()) == 1

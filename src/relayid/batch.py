@@ -460,43 +460,106 @@ def _clock(seconds: float) -> str:
 OnResult = Callable[[int, dict[str, Any]], None]
 
 
-def _run_local(tasks: Sequence[Task], jobs: int, on_result: OnResult) -> None:
-    if jobs == 1 or len(tasks) <= 1:
+def _run_local(
+    tasks: Sequence[Task], jobs: int, on_result: OnResult, timeout_s: float | None = None
+) -> None:
+    """Run ``tasks`` on a pool of ``jobs`` processes (in this process for one job and no
+    timeout), calling ``on_result(index, result)`` as each finishes.
+
+    With ``timeout_s`` an input still running after that many seconds is failed as timed out:
+    at most ``jobs`` tasks are in flight, each started when submitted, and an overdue one is
+    stopped by killing the pool's workers; the other inputs that were in flight are run again
+    in a fresh pool (they have lost nothing but time).
+    """
+    if timeout_s is None and (jobs == 1 or len(tasks) <= 1):
         for i, t in enumerate(tasks):
             on_result(i, _work(t))
         return
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     from . import analyze as _analyze  # noqa: F401 - imported once here, inherited by forks
 
+    workers = max(1, min(jobs, len(tasks)))
+    queue = list(range(len(tasks)))[::-1]  # pop() from the end: in order
     broken: list[int] = []
-    ex = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), initializer=_worker_init)
-    try:
-        futs = {ex.submit(_work, t): i for i, t in enumerate(tasks)}
-        pending = set(futs)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                try:
-                    res = fut.result()
-                except BrokenProcessPool:
-                    broken.append(futs[fut])
+    while queue:
+        ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+        running: dict[Future[dict[str, Any]], tuple[int, float]] = {}
+        restart = False
+        try:
+            while (queue or running) and not restart:
+                while queue and len(running) < workers:
+                    i = queue.pop()
+                    try:
+                        running[ex.submit(_work, tasks[i])] = (i, time.monotonic())
+                    except BrokenProcessPool:
+                        queue.append(i)
+                        restart = True
+                        break
+                if restart:
+                    break
+                wait_s = None
+                if timeout_s is not None:
+                    first = min(t0 for _i, t0 in running.values())
+                    wait_s = max(0.0, first + timeout_s - time.monotonic())
+                done, _ = wait(set(running), timeout=wait_s, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i, _t0 = running.pop(fut)
+                    try:
+                        res = fut.result()
+                    except BrokenProcessPool:
+                        broken.append(i)
+                        restart = True
+                        continue
+                    on_result(i, res)
+                if restart or timeout_s is None or done:
                     continue
-                on_result(futs[fut], res)
-    finally:
-        ex.shutdown(wait=True, cancel_futures=True)
+                now = time.monotonic()
+                late = [f for f, (_i, t0) in running.items() if now - t0 >= timeout_s]
+                if not late:
+                    continue
+                for fut in late:
+                    i, _t0 = running.pop(fut)
+                    on_result(i, _failed(f"{tasks[i].path}: timed out after {timeout_s:g} s"))
+                # the others in flight lost only time: back to the queue, for a fresh pool
+                queue.extend(i for i, _t0 in sorted(running.values(), reverse=True))
+                running.clear()
+                _kill_workers(ex)
+                restart = True
+        finally:
+            # a dead worker broke the pool: which input killed it is unknown, so every one in
+            # flight is retried alone below
+            broken.extend(i for i, _t0 in running.values())
+            ex.shutdown(wait=True, cancel_futures=True)
+        if not restart:
+            break
     # A worker died (crash, out of memory): rerun those inputs one by one, each in a fresh
     # process, so that only the one that kills its worker fails.
     for i in sorted(broken):
         one = ProcessPoolExecutor(max_workers=1, initializer=_worker_init)
         try:
-            res = one.submit(_work, tasks[i]).result()
+            fut = one.submit(_work, tasks[i])
+            res = fut.result(timeout=timeout_s)
         except BrokenProcessPool:
             res = _failed(f"{tasks[i].path}: the worker process died (crash or out of memory)")
+        except TimeoutError:
+            _kill_workers(one)
+            res = _failed(f"{tasks[i].path}: timed out after {timeout_s:g} s")
         finally:
             one.shutdown(wait=True, cancel_futures=True)
         on_result(i, res)
+
+
+def _kill_workers(ex: Any) -> None:
+    """SIGKILL the worker processes of a ProcessPoolExecutor (its only way to stop a task)."""
+    import signal
+
+    for proc in list(getattr(ex, "_processes", {}).values()):
+        try:
+            os.kill(proc.pid, signal.SIGKILL)
+        except (OSError, AttributeError):
+            pass
 
 
 @contextmanager
@@ -630,6 +693,7 @@ def run_batch(
     progress: str = "auto",
     stream: IO[str] | None = None,
     dask_client: Any = None,
+    timeout_s: float | None = None,
 ) -> BatchResult:
     """Analyse many recordings into ``out``; see the module docstring.
 
@@ -647,6 +711,8 @@ def run_batch(
         ``"quiet"`` (failures only)
     stream : where progress goes (default ``sys.stderr``)
     dask_client : an existing ``dask.distributed.Client`` to use (``engine="dask"``)
+    timeout_s : fail an input still running after this many seconds (local engine only: a
+        dask task cannot be stopped once it runs); None: no limit
 
     Raises
     ------
@@ -666,6 +732,12 @@ def run_batch(
         raise ConfigError(f"--jobs must be at least 1, not {jobs}")
     if scheduler and engine != "dask":
         raise ConfigError("--scheduler needs --engine dask")
+    if timeout_s is not None and not (timeout_s > 0 and math.isfinite(timeout_s)):
+        raise ConfigError(f"--timeout must be a positive number of seconds, not {timeout_s}")
+    if timeout_s is not None and engine != "local":
+        raise ConfigError(
+            "--timeout works with the local engine only (a dask task cannot be stopped)"
+        )
     if progress not in ("auto", "bar", "log", "quiet"):
         raise ConfigError(f"unknown progress mode {progress!r}")
     n_jobs = jobs or os.cpu_count() or 1
@@ -829,7 +901,7 @@ def run_batch(
 
         try:
             if tasks and engine == "local":
-                _run_local(tasks, n_jobs, on_result)
+                _run_local(tasks, n_jobs, on_result, timeout_s)
             elif tasks:
                 _run_dask(tasks, client, on_result)
         finally:

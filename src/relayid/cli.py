@@ -147,6 +147,12 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
     b.add_argument("--engine", choices=("local", "dask"), default="local")
     b.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler (default: LocalCluster)")
     b.add_argument("--force", action="store_true", help="redo every input, changed or not")
+    b.add_argument(
+        "--timeout",
+        type=float,
+        metavar="SECONDS",
+        help="fail an input still running after SECONDS (local engine; default: no limit)",
+    )
     b.add_argument("-q", "--quiet", action="store_true", help="print only failures")
     b.add_argument(
         "--plots",
@@ -288,6 +294,7 @@ def _batch(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         force=args.force,
         progress="quiet" if args.quiet else "auto",
+        timeout_s=args.timeout,
     )
     if args.plots:
         from .plot import plot_batch
