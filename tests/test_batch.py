@@ -593,3 +593,25 @@ def test_an_input_over_the_timeout_fails_alone(files, tmp_path, run_cli):
 def test_bad_timeouts_are_usage_errors(files, tmp_path, run_cli, args, msg):
     rc, out, err = run_cli("batch", files / "a.csv", "--out", tmp_path / "o", *args)
     assert rc == 2 and out == "" and msg in err and len(err.strip().splitlines()) == 1
+
+
+def test_prune_drops_the_results_of_deleted_inputs(files, tmp_path, run_cli):
+    p = _plant(files, tmp_path, bad=False)
+    out = tmp_path / "out"
+    first = run_batch([p], out, jobs=1, progress="quiet")
+    assert first.ok == 4
+    report = out / next(r["report"] for r in first.rows if r["input"] == str(p / "a.csv"))
+    os.remove(p / "a.csv")
+    kept = run_batch([p], out, jobs=1, progress="quiet")
+    assert kept.stale == 1 and kept.pruned == 0 and len(kept.rows) == 3
+    assert report.exists()  # without --prune nothing is lost
+    rc, _o, err = run_cli("batch", p, "--out", out, "--prune")
+    assert rc == 0 and "1 gone since the last run, pruned" in err
+    assert not report.exists()
+    assert len(list((out / "reports").iterdir())) == 3
+    with sqlite3.connect(out / "catalog.sqlite") as db:
+        inputs = {r[0] for r in db.execute("SELECT input FROM results")}
+        hist = {r[0] for r in db.execute("SELECT input FROM history")}
+    assert str(p / "a.csv") not in inputs and len(inputs) == 3
+    assert str(p / "a.csv") in hist  # the trend keeps what was measured
+    _check_consistent(out)

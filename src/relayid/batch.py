@@ -626,6 +626,8 @@ class BatchResult:
     failed: int = 0
     ignored: int = 0  # recordings that matched no loop
     hashed: int = 0  # inputs read for their SHA-256 (the others kept it: size and mtime same)
+    pruned: int = 0  # results of input x loop pairs gone since the last run, dropped (prune)
+    stale: int = 0  # such results kept (no prune)
     elapsed_s: float = 0.0
     run_id: int = 0
     notes: list[str] = field(default_factory=list)
@@ -694,6 +696,7 @@ def run_batch(
     stream: IO[str] | None = None,
     dask_client: Any = None,
     timeout_s: float | None = None,
+    prune: bool = False,
 ) -> BatchResult:
     """Analyse many recordings into ``out``; see the module docstring.
 
@@ -713,6 +716,8 @@ def run_batch(
     dask_client : an existing ``dask.distributed.Client`` to use (``engine="dask"``)
     timeout_s : fail an input still running after this many seconds (local engine only: a
         dask task cannot be stopped once it runs); None: no limit
+    prune : drop the catalog results and the reports of input x loop pairs that this run no
+        longer has (a deleted input, a removed loop); their history rows stay
 
     Raises
     ------
@@ -910,6 +915,19 @@ def run_batch(
             result.ok = sum(r["status"] == "ok" for r in done_rows)
             result.failed = sum(r["status"] == "failed" for r in done_rows)
             cat.finish_run(run_id, n_ok=result.ok, n_failed=result.failed, n_skipped=result.skipped)
+        current = {(f.key, s.name) for f, s in pairs}
+        gone = sorted(k for k in previous if k not in current)
+        in_use = set(names)
+        for key in gone if prune else ():
+            rep = previous[key].report
+            if rep and rep not in in_use:  # (a name handed on to a current pair stays)
+                try:
+                    os.unlink(_inside(out_s, rep))
+                except OSError:
+                    pass
+            cat.forget(*key)
+        result.pruned = len(gone) if prune else 0
+        result.stale = 0 if prune else len(gone)
     result.rows = [r for r in rows if r is not None]
     write_summary(result.rows, out_s)
     result.elapsed_s = time.monotonic() - t_start
@@ -918,6 +936,12 @@ def run_batch(
         f"relayid batch: {len(result.rows)} input x loop: {result.ok} ok, {result.failed} failed, "
         f"{result.skipped} skipped (unchanged) in {result.elapsed_s:.1f} s"
         + (f" ({rate:.1f}/s)" if result.processed else "")
+        + (f"; {result.pruned} gone since the last run, pruned" if result.pruned else "")
+        + (
+            f"; {result.stale} no longer among the inputs, kept (--prune drops them)"
+            if result.stale
+            else ""
+        )
         + f"; summary in {result.summary_csv}"
     )
     return result

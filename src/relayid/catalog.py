@@ -286,6 +286,11 @@ class Catalog:
                 ),
             )
 
+    def forget(self, input: str, loop: str) -> None:
+        """Drop the ``results`` row of ``(input, loop)`` (its ``history`` rows stay)."""
+        with self._tx():
+            self.db.execute("DELETE FROM results WHERE input = ? AND loop = ?", (input, loop))
+
     def history(self, loop: str) -> list[dict[str, Any]]:
         """Every processing of ``loop``, oldest recording first (then oldest processing)."""
         rows = self.db.execute(

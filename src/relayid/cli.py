@@ -153,6 +153,11 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
         metavar="SECONDS",
         help="fail an input still running after SECONDS (local engine; default: no limit)",
     )
+    b.add_argument(
+        "--prune",
+        action="store_true",
+        help="drop the reports and catalog results of inputs (or loops) gone since the last run",
+    )
     b.add_argument("-q", "--quiet", action="store_true", help="print only failures")
     b.add_argument(
         "--plots",
@@ -295,6 +300,7 @@ def _batch(args: argparse.Namespace) -> int:
         force=args.force,
         progress="quiet" if args.quiet else "auto",
         timeout_s=args.timeout,
+        prune=args.prune,
     )
     if args.plots:
         from .plot import plot_batch
