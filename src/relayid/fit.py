@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -227,6 +228,29 @@ def _uncertainty(structure: str, x: np.ndarray, cov: np.ndarray | None, dof: int
     )
 
 
+def _fitted(
+    structure: str,
+    method: str,
+    x: np.ndarray,
+    unc: _Uncertainty,
+    quality: Mapping[str, Any],
+    gain_unit: str,
+) -> ModelFit:
+    """The ModelFit of a least-squares fit: canonical parameters with their uncertainty."""
+    params, _ = _canonical(structure, x, None)
+    stderr = unc.stderr if unc.stderr is not None else {k: math.nan for k in params}
+    return ModelFit(
+        structure,
+        method,
+        params,
+        structure_units(structure, gain_unit),
+        stderr,
+        quality,
+        ci95=unc.ci95,
+        covariance=unc.covariance,
+    )
+
+
 def _covariance(jac: np.ndarray, cost2: float, dof: int, resid: np.ndarray | None = None):  # type: ignore[no-untyped-def]
     """``s^2 (J^T J)^-1`` with ``s^2 = SSR / dof``.
 
@@ -402,8 +426,6 @@ def fit_frequency(
     dof = n_eq - len(names)
     cov = _covariance(best.jac, ssr, dof) if dof > 0 else None
     unc = _uncertainty(structure, best.x, cov, dof)
-    params, sdict = _canonical(structure, best.x, None)
-    sdict = unc.stderr if unc.stderr is not None else {k: math.nan for k in names}
     Gm = model_freqresp(structure, best.x, w)
     quality = {
         "n_points": int(w.size),
@@ -411,16 +433,7 @@ def fit_frequency(
         "weighted_rms": math.sqrt(ssr / n_eq),
         "max_rel_error": float(np.max(np.abs(Gm - G) / np.abs(G))),
     }
-    return ModelFit(
-        structure,
-        "frequency",
-        params,
-        structure_units(structure, gain_unit),
-        sdict,
-        quality,
-        ci95=unc.ci95,
-        covariance=unc.covariance,
-    )
+    return _fitted(structure, "frequency", best.x, unc, quality, gain_unit)
 
 
 @dataclass(frozen=True)
@@ -707,8 +720,6 @@ def fit_output_error(
         cov = cov + float(y0_stderr) ** 2 * np.outer(g, g)
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
     unc = _uncertainty(structure, res.x, cov, n - p)
-    params, _ = _canonical(structure, res.x[:npar], None)
-    sdict = unc.stderr if unc.stderr is not None else {k: math.nan for k in names}
     var = max(ssr / n, resolution**2, 1e-300)
     rms = math.sqrt(ssr / n)
     quality: dict[str, float | int | bool] = {
@@ -725,13 +736,4 @@ def fit_output_error(
     if fit_offset:
         quality["y_offset"] = float(res.x[npar])
         quality["y_offset_stderr"] = float(sd[npar])
-    return ModelFit(
-        structure,
-        "output-error",
-        params,
-        structure_units(structure, gain_unit),
-        sdict,
-        quality,
-        ci95=unc.ci95,
-        covariance=unc.covariance,
-    )
+    return _fitted(structure, "output-error", res.x[:npar], unc, quality, gain_unit)
