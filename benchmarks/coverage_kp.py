@@ -1,8 +1,9 @@
 """Monte Carlo calibration of the 95 % intervals of Kp, Ku, wu.
 
 Noisy simulated biased-relay tests (measurement noise N/S = sigma/a = 0.02 as in the paper's
-Figure 4; relay without hysteresis, so it chatters and relayid merges the chatter) on several
-plants, many seeds each.  For n = 3, 5, 10, 20 settled periods (taken in order from the first,
+Figure 4; relay without hysteresis, so it chatters and relayid merges the chatter, and on two
+plants also with a hysteresis of 3 noise standard deviations) on several plants, many seeds
+each.  For n = 3, 5, 10, 20 settled periods (taken in order from the first,
 as ``tests[].convergence`` does) it counts how often the 95 % interval holds the true Kp of the
 plant, and how often the intervals of Ku (from the peaks), Ku_fundamental and wu hold the
 values of the same estimators on the noise-free twin (their target: the describing-function
@@ -32,18 +33,25 @@ from relayid.records import Recording, Signal, SourceInfo  # noqa: E402
 from relayid.simulate import Relay, simulate  # noqa: E402
 
 NS = (3, 5, 10, 20)
+_FO = Plant.fopdt(1.0, 10.0, 2.0)
+_SO = Plant.sopdt(1.0, 10.0, 1.0, 2.0)
+# name: (plant, delta_i, hysteresis in units of the noise's standard deviation)
 PLANTS = {
-    "Wood-Berry, delta_i=0.1": (Plant.fopdt(12.8, 16.8, 1.0), 0.1),
-    "Wood-Berry, delta_i=0.3": (Plant.fopdt(12.8, 16.8, 1.0), 0.3),
-    "FOPDT 1/(10s+1) e^-2s, delta_i=0.05": (Plant.fopdt(1.0, 10.0, 2.0), 0.05),
-    "SOPDT 1/((10s+1)(s+1)) e^-2s, delta_i=0.05": (Plant.sopdt(1.0, 10.0, 1.0, 2.0), 0.05),
+    "Wood-Berry, delta_i=0.1": (Plant.fopdt(12.8, 16.8, 1.0), 0.1, 0.0),
+    "Wood-Berry, delta_i=0.3": (Plant.fopdt(12.8, 16.8, 1.0), 0.3, 0.0),
+    "FOPDT 1/(10s+1) e^-2s, delta_i=0.05": (_FO, 0.05, 0.0),
+    "SOPDT 1/((10s+1)(s+1)) e^-2s, delta_i=0.05": (_SO, 0.05, 0.0),
+    "FOPDT as above, hysteresis 3 sigma": (_FO, 0.05, 3.0),
+    "SOPDT as above, hysteresis 3 sigma": (_SO, 0.05, 3.0),
 }
 
 
-def _run(plant: Plant, delta_i: float, noise: float, seed: int, pu: float) -> dict | None:
+def _run(
+    plant: Plant, delta_i: float, noise: float, seed: int, pu: float, hyst: float = 0.0
+) -> dict | None:
     sim = simulate(
         plant,
-        Relay(1.0, delta_i),
+        Relay(1.0, delta_i, hysteresis=hyst),
         duration=26 * pu,
         scan_time=0.01,
         pre_time=10 * pu,
@@ -69,10 +77,10 @@ def one(args: tuple[str, int]) -> tuple[str, int, dict | None]:
     name, seed = args
     if name == DRIFT:
         return name, seed, _drifting(seed)
-    plant, di = PLANTS[name]
+    plant, di, k = PLANTS[name]
     clean = _clean(name)
-    noise = 0.02 * clean["a"]
-    return name, seed, _run(plant, di, noise, seed, clean["Pu"])
+    noise = 0.02 * clean["a0"]
+    return name, seed, _run(plant, di, noise, seed, clean["Pu"], k * noise)
 
 
 DRIFT = "Wood-Berry, delta_i=0.3, drifting by 40 % of a"
@@ -86,11 +94,17 @@ TRUE_MODELS = {
         {"Kp": 1.0, "tau1": 10.0, "tau2": 1.0, "D": 2.0},
     ),
 }
+TRUE_MODELS["FOPDT as above, hysteresis 3 sigma"] = TRUE_MODELS[
+    "FOPDT 1/(10s+1) e^-2s, delta_i=0.05"
+]
+TRUE_MODELS["SOPDT as above, hysteresis 3 sigma"] = TRUE_MODELS[
+    "SOPDT 1/((10s+1)(s+1)) e^-2s, delta_i=0.05"
+]
 
 
 def _drifting(seed: int) -> dict | None:
     """Example 1 with an output ramp from the first relay step: 40 % of a over 110 s."""
-    a = _clean("Wood-Berry, delta_i=0.3")["a"]
+    a = _clean("Wood-Berry, delta_i=0.3")["a0"]
     rate = 0.4 * a / 110.0
     sim = simulate(
         Plant.fopdt(12.8, 16.8, 1.0),
@@ -109,13 +123,19 @@ _CLEAN: dict[str, dict[str, float]] = {}
 
 
 def _clean(name: str) -> dict[str, float]:
+    """The noise-free twin: its a, Pu, Ku, wu, Ku_fundamental (with the same hysteresis as the
+    noisy tests, whose noise is 0.02 a0, a0 the amplitude without hysteresis)."""
     if name not in _CLEAN:
-        plant, di = PLANTS[name]
+        plant, di, k = PLANTS[name]
         Ku, wu = plant.ultimate()
-        t = _run(plant, di, 0.0, 0, 2 * math.pi / wu)
+        t0 = _run(plant, di, 0.0, 0, 2 * math.pi / wu)
+        assert t0 is not None
+        a0 = t0["estimates"]["a"]["value"]
+        t = _run(plant, di, 0.0, 0, 2 * math.pi / wu, k * 0.02 * a0) if k else t0
         assert t is not None
         e = t["estimates"]
         _CLEAN[name] = {
+            "a0": a0,
             "a": e["a"]["value"],
             "Pu": e["Pu"]["value"],
             "Ku": e["Ku"]["value"],
@@ -140,7 +160,7 @@ def main() -> None:
         f"hysteresis; {machine()}\n"
     )
     rows_kp, rows_w = [], []
-    for name, (plant, _di) in PLANTS.items():
+    for name, (plant, _di, _k) in PLANTS.items():
         clean = _clean(name)
         got = [t for nm, _s, t in results if nm == name and t is not None]
         failed = seeds - len(got)
@@ -179,7 +199,7 @@ def main() -> None:
     print(table(["plant"] + [f"n={n}" for n in NS] + ["tests failed"], rows_kp))
     # the exact identification: the ultimate point and the recommended model's parameters
     rows_x = []
-    for name, (plant, _di) in PLANTS.items():
+    for name, (plant, _di, _k) in PLANTS.items():
         Ku, wu = plant.ultimate()
         structure, truth = TRUE_MODELS[name]
         got = [t for nm, _s, t in results if nm == name and t is not None]

@@ -76,8 +76,8 @@ def test_every_panel_is_drawn_for_a_sample_log(ex4):
     assert "fit 100 %" in ax4.get_title(loc="left")  # the noise-free replay is exact
     text = _texts(fig)
     kp = report["tests"][0]["estimates"]["Kp"]
-    assert f"{kp['value']:.5g}" == "0.99999"  # the true gain is 1
-    assert f"Kp = 0.99999 {_ci5(kp)} y/u" in text and "recommended: SOPDT" in text
+    assert abs(kp["value"] - 1.0) < 1e-5  # the true gain is 1
+    assert f"Kp = {kp['value']:.5g} {_ci5(kp)} y/u" in text and "recommended: SOPDT" in text
     assert "warning [signals-picked]" in text
     assert "sample_logs/ex4_sopdt.csv" in fig._suptitle.get_text()
 
@@ -149,7 +149,9 @@ def test_analyze_plot_writes_the_figure_and_the_report(run_cli, tmp_path):
     assert rc == 0 and out == ""
     assert f"wrote the figure {fig}" in err
     ET.parse(fig)
-    assert json.loads(rep.read_text())["tests"][0]["periods"]["count"] == 18
+    expected = json.loads((REPO / "sample_logs" / "expected" / "ex4_sopdt.csv.json").read_text())
+    count = expected["tests"][0]["periods"]["count"]
+    assert json.loads(rep.read_text())["tests"][0]["periods"]["count"] == count
     rc, out, err = run_cli("analyze", EX4, "-o", tmp_path / "x.json", "--plot", tmp_path / "x.gif")
     assert rc == 2 and err.count("\n") == 1 and ".gif" in err
     assert not (tmp_path / "x.json").exists()

@@ -618,6 +618,12 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
     first = next(
         (j for j in range(len(kept)) if ok0[j] and (j + 1 == len(kept) or ok0[j + 1])), len(kept)
     )
+    # a transient that was seen decays geometrically: the first period within tolerance after
+    # it still carries some of it (on the slow SOPDT with hysteresis at N/S 0.02 its start
+    # state varied 1.4 times as much as a settled one's), so one more period goes
+    burn_in = 0 < first < len(kept) - opts.min_settled_periods
+    if burn_in:
+        first += 1
     # disturbed: a later period beyond 5 robust sd of all the settled ones.  Noise alone makes
     # the spread of period and amplitude heavy-tailed (a chatter burst merged one scan early
     # or late), and every period dropped from the middle leaves two uncancelled end terms in
@@ -625,8 +631,12 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
     z1, why1 = deviations(min(first, len(kept) - 1), 5.0)
     periods: list[Period] = []
     for j, (i, a, b, dn) in enumerate(kept):
-        if j < first:
+        if j < first - 1 or (j == first - 1 and not burn_in):
             rejected.append(RejectedPeriod(i, a, b, f"start-up: not settled ({why0[j]})"))
+        elif j < first:
+            rejected.append(
+                RejectedPeriod(i, a, b, "start-up: the first period after the transient")
+            )
         elif z1[j] > 1.0:
             rejected.append(RejectedPeriod(i, a, b, f"disturbed ({why1[j]})"))
         else:
