@@ -157,7 +157,7 @@ def main() -> None:
         results = list(ex.map(one, jobs, chunksize=4))
     print(
         f"Coverage of 95 % intervals, {seeds} seeds per plant, N/S = 0.02, relay without "
-        f"hysteresis; {machine()}\n"
+        f"hysteresis unless the row says so; {machine()}\n"
     )
     rows_kp, rows_w = [], []
     for name, (plant, _di, _k) in PLANTS.items():
