@@ -63,11 +63,11 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     prev: tuple[RelayTest, _est.PeriodValues] | None = None
     for t in tests:
         pv = _est.period_values(rec, t)
-        ref = _est.baseline_reference(rec, t)
+        base = ref = _est.baseline_reference(rec, t)
         if prev is not None and _same_levels(prev[0], t) and prev[0].kind != t.kind:
             # two-step procedure: the input bias is measured against the oscillation before it
-            ref = _est.phase_reference(prev[1], prev[0], ref.noise_rate, ref.rate_dof)
-        entries.append(_test_entry(rec, t, pv, ref, (opts.u_min, opts.u_max)))
+            ref = _est.phase_reference(prev[1], prev[0], base.noise_rate, base.rate_dof)
+        entries.append(_test_entry(rec, t, pv, ref, (opts.u_min, opts.u_max), base.sigma_y))
         prev = (t, pv)
     src = rec.source
     source = {
@@ -128,6 +128,7 @@ def _test_entry(
     pv: _est.PeriodValues,
     ref: _est.KpReference,
     u_limits: tuple[float | None, float | None] = (None, None),
+    y0_stderr: float | None = None,
 ) -> dict[str, Any]:
     est = _est.paper_estimates(rec, test, pv, ref)
     d_obs = _est.observed_dead_time(rec, test)
@@ -147,7 +148,7 @@ def _test_entry(
             warnings.append(Warning_("fit-failed", str(err)))
     if not math.isfinite(est["Kp_df"].value):
         warnings.append(Warning_("kp-df-undefined", "Eq. 18 is undefined for this test"))
-    ident = _identify.identify(rec, test, {**est, "D_observed": d_obs})
+    ident = _identify.identify(rec, test, {**est, "D_observed": d_obs}, y0_stderr=y0_stderr)
     models.extend(ident.models)
     warnings.extend(ident.warnings)
     uu, yu = rec.u.unit, rec.y.unit

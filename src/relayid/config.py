@@ -304,9 +304,12 @@ def _build(doc: Mapping[str, Any], path: str, lines: _Lines, sha: str) -> BatchC
         settings: dict[str, Any] = {k: merged[k] for k in _SIGNAL_KEYS if k in merged}
         settings["read"] = {k: merged[k] for k in read_f if k in merged}
         settings["analysis"] = {k: merged[k] for k in analysis_f if k in merged}
-        lo, hi = settings["analysis"].get("u_min"), settings["analysis"].get("u_max")
-        if lo is not None and hi is not None and lo >= hi:
-            fail(head, f"{label}: u_min ({lo}) must be below u_max ({hi})")
+        try:  # the options' own cross-checks (u_min < u_max), with this table's line
+            from .analyze import AnalysisOptions
+
+            AnalysisOptions(**settings["analysis"])
+        except ConfigError as err:
+            fail(head, f"{label}: {err}")
         specs.append(LoopSpec(table["name"], match_t, settings, head, n))
     return BatchConfig(tuple(specs), path, sha)
 

@@ -349,14 +349,12 @@ class KpErrorParts:
     noise_rate: float  # [y^2 s] per s of window
     v_b: float  # [(y*s)^2] variance of one end term
     runs: int  # contiguous stretches of windows (each has two uncancelled ends)
-    sigma_y: float  # [y] standard error of the reference y
-    sigma_u: float  # [u] standard error of the reference u
     n: int  # periods
-    ref: KpReference
+    ref: KpReference  # the reference point (its standard errors and degrees of freedom)
 
     def parts(self, kp: float) -> tuple[float, float, float]:
         """Variances of the numerator from the noise, the end terms and the reference."""
-        ref = self.sigma_y**2 + kp * kp * self.sigma_u**2
+        ref = self.ref.sigma_y**2 + kp * kp * self.ref.sigma_u**2
         return (
             self.noise_rate * self.total_length,
             2.0 * self.runs * self.v_b,
@@ -406,10 +404,7 @@ def kp_error_parts(
     # stretches telescopes to its own two end terms, and fitting Kp removes the mean of r
     runs = max(1, min(runs, n))
     v_b = max(0.0, (float(np.sum(r * r)) - (n - 1) * rate * Lbar) / (2.0 * (n - runs / n)))
-    parts = KpErrorParts(
-        su, float(np.sum(length)), rate, v_b, runs, ref.sigma_y, ref.sigma_u, n, ref
-    )
-    return kp, parts
+    return kp, KpErrorParts(su, float(np.sum(length)), rate, v_b, runs, n, ref)
 
 
 def window_runs(pv: PeriodValues, mask: np.ndarray) -> int:
@@ -608,7 +603,7 @@ def periods_needed(
             if parts is None:
                 continue
             ub, lb = abs(float(np.mean(iu))), float(np.mean(L))
-            floor = lb * math.hypot(parts.sigma_y, e.value * parts.sigma_u) / ub
+            floor = lb * math.hypot(ref.sigma_y, e.value * ref.sigma_u) / ub
             # per m periods: noise rate * m * lb and the two end terms, over (m * ub)^2
             grow, fixed, scale = parts.noise_rate * lb, 2.0 * parts.v_b, ub
         else:

@@ -192,18 +192,11 @@ class _Uncertainty:
     covariance: tuple[tuple[float, ...], ...] | None
 
 
-def _canonical(structure: str, x: np.ndarray, se: np.ndarray | None) -> tuple[dict, dict | None]:
-    """Parameter dicts, ``tau1 >= tau2`` for the SOPDT."""
-    names = _names(structure)
-    x = np.array(x, float)
-    se = None if se is None else np.array(se, float)
+def _canonical_order(structure: str, x: np.ndarray) -> list[int]:
+    """Indices of ``x`` in canonical order: ``tau1 >= tau2`` for the SOPDT."""
     if structure == "sopdt" and x[2] > x[1]:
-        x[[1, 2]] = x[[2, 1]]
-        if se is not None:
-            se[[1, 2]] = se[[2, 1]]
-    params = {k: float(v) for k, v in zip(names, x, strict=True)}
-    stderr = None if se is None else {k: float(v) for k, v in zip(names, se, strict=True)}
-    return params, stderr
+        return [0, 2, 1, 3]
+    return list(range(len(_names(structure))))
 
 
 def _uncertainty(structure: str, x: np.ndarray, cov: np.ndarray | None, dof: int) -> _Uncertainty:
@@ -212,11 +205,9 @@ def _uncertainty(structure: str, x: np.ndarray, cov: np.ndarray | None, dof: int
     k = len(names)
     if cov is None or dof <= 0 or not np.all(np.isfinite(cov[:k, :k])):
         return _Uncertainty(None, None, None)
-    c = np.array(cov[:k, :k], float)
-    x = np.array(x[:k], float)
-    if structure == "sopdt" and x[2] > x[1]:
-        order = [0, 2, 1, 3]
-        c, x = c[np.ix_(order, order)], x[order]
+    order = _canonical_order(structure, x)
+    c = np.array(cov, float)[np.ix_(order, order)]
+    x = np.array(x, float)[order]
     se = np.sqrt(np.clip(np.diag(c), 0.0, None))
     from scipy.stats import t
 
@@ -237,7 +228,8 @@ def _fitted(
     gain_unit: str,
 ) -> ModelFit:
     """The ModelFit of a least-squares fit: canonical parameters with their uncertainty."""
-    params, _ = _canonical(structure, x, None)
+    names = _names(structure)
+    params = {n: float(x[i]) for n, i in zip(names, _canonical_order(structure, x), strict=True)}
     stderr = unc.stderr if unc.stderr is not None else {k: math.nan for k in params}
     return ModelFit(
         structure,
@@ -270,14 +262,6 @@ def _covariance(jac: np.ndarray, cost2: float, dof: int, resid: np.ndarray | Non
         return np.linalg.pinv(jac.T @ jac) * s2
     except np.linalg.LinAlgError:  # pragma: no cover - pinv rarely fails
         return None
-
-
-def _stderr_from_jac(jac: np.ndarray, cost2: float, dof: int) -> np.ndarray:
-    """Standard errors ``sqrt(diag(s^2 (J^T J)^-1))`` with ``s^2 = SSR / dof``."""
-    cov = _covariance(jac, cost2, dof)
-    if cov is None:  # pragma: no cover
-        return np.full(jac.shape[1], math.nan)
-    return np.sqrt(np.clip(np.diag(cov), 0.0, None))
 
 
 def _unwrapped_phase(G: complex) -> float:

@@ -125,8 +125,13 @@ def identify(
     test: RelayTest,
     estimates: Mapping[str, Estimate],
     options: IdentifyOptions | None = None,
+    *,
+    y0_stderr: float | None = None,
 ) -> Identification:
-    """Everything the log tells beyond the paper's two Nyquist points (see the module doc)."""
+    """Everything the log tells beyond the paper's two Nyquist points (see the module doc).
+
+    ``y0_stderr`` is the standard error of the baseline ``y0`` (None: taken from the baseline
+    here), which the output-error fits carry into their covariance."""
     opts = options or IdentifyOptions()
     warnings: list[Warning_] = []
     fields: dict[str, Any] = {}
@@ -201,9 +206,10 @@ def identify(
             data = None
             warnings.append(Warning_("fit-failed", str(err)))
         res = opts.resolution * a if math.isfinite(a) else 0.0
-        from .estimate import baseline_reference
+        if y0_stderr is None:
+            from .estimate import baseline_reference
 
-        y0_se = baseline_reference(rec, test).sigma_y
+            y0_stderr = baseline_reference(rec, test).sigma_y
         for st, fm in freq.items() if data is not None else ():
             assert data is not None
             try:
@@ -214,7 +220,7 @@ def identify(
                     gain_unit=gain_unit,
                     resolution=res,
                     fit_offset=not steady,
-                    y0_stderr=y0_se if steady else None,
+                    y0_stderr=y0_stderr if steady else None,
                     max_nfev=60 if st in _fit.INTEGRATING else 200,
                 )
             except FitError as err:

@@ -62,7 +62,7 @@ def noise_level(rec: Recording, test: RelayTest, a: float) -> dict[str, Any]:
 
 def drift(
     pv: PeriodValues, test: RelayTest, ref: KpReference
-) -> tuple[dict[str, Any] | None, Estimate | None, list[Warning_]]:
+) -> tuple[dict[str, Any] | None, list[Warning_]]:
     """A trend or a step of a disturbance of ``y`` across the settled periods.
 
     The loop fights a load change (the relay's duty cycle moves), so the disturbance shows in
@@ -75,14 +75,13 @@ def drift(
     :func:`drift_corrected_kp`).  A significant step that halves the residual of the ramp is a
     ``load-step``; then no correction is offered.
 
-    Returns the drift's description, the least-squares ``Kp`` of the ramp model (which removes
-    the drift's own area but not its effect on the window ends; None without a drift) and the
-    warnings.
+    Returns the drift's description (None for fewer than 5 periods; ``kind`` is ``"linear"``,
+    ``"step"`` or None) and the warnings.
     """
     has = np.isfinite(pv.win_len)
     n = int(has.sum())
     if n < 5:
-        return None, None, []
+        return None, []
     _, iy, iu, L = _kp_arrays(pv, test, ref)
     c = pv.win_mid[has]
     ramp = L * (c - test.start)
@@ -97,7 +96,7 @@ def drift(
         return coef, sse, cov
 
     _c0, sse0, _ = ols([iu])
-    (kp1, beta), sse1, cov1 = ols([iu, ramp])
+    (_kp1, beta), sse1, cov1 = ols([iu, ramp])
     se_b = math.sqrt(max(cov1[1, 1], 0.0))
     span = float(c[-1] - test.start)
     a = float(np.mean(pv.half_p2p))
@@ -123,7 +122,6 @@ def drift(
         info["step"] = best_s
         return (
             info,
-            None,
             [
                 Warning_(
                     "load-step",
@@ -134,24 +132,11 @@ def drift(
             ],
         )
     if not (tstat > 3 and abs(beta * span) > 0.02 * a):
-        return info, None, []
+        return info, []
     info["kind"] = "linear"
-    se_kp = math.sqrt(max(cov1[0, 0], 0.0))
-    from .estimate import _t975
-
-    hw = _t975(n - 2) * se_kp
-    est = Estimate(
-        float(kp1),
-        "",
-        "area-ratio with a linear output drift fitted out (least squares over the periods)",
-        n,
-        (kp1 - hw, kp1 + hw),
-        se_kp,
-    )
     info["start_s"] = float(test.start)
     return (
         info,
-        est,
         [
             Warning_(
                 "drift",
@@ -163,7 +148,7 @@ def drift(
 
 
 def drift_corrected_kp(
-    rec: Recording, test: RelayTest, ref: KpReference, beta: float
+    rec: Recording, test: RelayTest, ref: KpReference, beta: float, unit: str = ""
 ) -> tuple[Estimate, float, float]:
     """``Kp`` with a linear drift ``beta (t - t_start)`` of ``y`` taken out, the refined slope
     and its standard error.
@@ -253,7 +238,7 @@ def drift_corrected_kp(
         ci = (kp - hw, kp + hw)
     est = Estimate(
         kp,
-        "",
+        unit,
         "area-ratio of y with a linear drift taken out before the windows are placed, the "
         "slope equalising the two halves' ratios",
         n,
@@ -383,20 +368,18 @@ def diagnose(
     if gaps:
         warnings.append(Warning_("gap", f"{len(gaps)} period(s) rejected for gaps in the data"))
     # drift and baseline sensitivity
-    info, kp_c, w = drift(pv, test, ref)
+    info, w = drift(pv, test, ref)
     warnings.extend(w)
     if info is not None:
         fields["drift"] = info
-    if kp_c is not None and info is not None:
-        kp_c, beta, se_b = drift_corrected_kp(rec, test, ref, info["rate_per_s"])
+    if info is not None and info["kind"] == "linear":
+        kp_c, beta, se_b = drift_corrected_kp(rec, test, ref, info["rate_per_s"], est["Kp"].unit)
         info["rate_per_s_least_squares"] = info["rate_per_s"]
         info["stderr_per_s_least_squares"] = info["stderr_per_s"]
         info["over_test"] *= beta / info["rate_per_s"]
         info["rate_per_s"] = beta
         info["stderr_per_s"] = se_b
-        extra["Kp_drift_corrected"] = Estimate(
-            kp_c.value, est["Kp"].unit, kp_c.method, kp_c.n_periods, kp_c.ci95, kp_c.stderr
-        )
+        extra["Kp_drift_corrected"] = kp_c
     _, _, iu, L = _kp_arrays(pv, test, ref)
     su = float(np.sum(iu))
     kp = est["Kp"].value

@@ -621,8 +621,8 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
     # a transient that was seen decays geometrically: the first period within tolerance after
     # it still carries some of it (on the slow SOPDT with hysteresis at N/S 0.02 its start
     # state varied 1.4 times as much as a settled one's), so one more period goes
-    burn_in = 0 < first < len(kept) - opts.min_settled_periods
-    if burn_in:
+    settled_at = first
+    if 0 < first < len(kept) - opts.min_settled_periods:
         first += 1
     # disturbed: a later period beyond 5 robust sd of all the settled ones.  Noise alone makes
     # the spread of period and amplitude heavy-tailed (a chatter burst merged one scan early
@@ -631,7 +631,7 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
     z1, why1 = deviations(min(first, len(kept) - 1), 5.0)
     periods: list[Period] = []
     for j, (i, a, b, dn) in enumerate(kept):
-        if j < first - 1 or (j == first - 1 and not burn_in):
+        if j < settled_at:
             rejected.append(RejectedPeriod(i, a, b, f"start-up: not settled ({why0[j]})"))
         elif j < first:
             rejected.append(
