@@ -7,16 +7,20 @@ import os
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+import numpy as np
+
 from . import estimate as _est
 from . import fit as _fit
 from . import identify as _identify
 from . import quality as _quality
+from . import sampling as _sampling
+from . import switching as _switching
 from .errors import ConfigError, FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
 from .records import ModelFit, Recording, RelayTest, Warning_
 from .report import Report
-from .segment import SegmentOptions, find_relay_tests
+from .segment import SegmentOptions, find_relay_tests, relevel, with_instants
 
 __all__ = ["AnalysisOptions", "analyze", "analyze_file"]
 
@@ -39,6 +43,7 @@ class AnalysisOptions:
     min_settled_periods: int = 2
     u_min: float | None = None
     u_max: float | None = None
+    scan_time: float | None = None
 
     def __post_init__(self) -> None:
         if self.u_min is not None and self.u_max is not None and self.u_min >= self.u_max:
@@ -62,12 +67,8 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     entries = []
     prev: tuple[RelayTest, _est.PeriodValues] | None = None
     for t in tests:
-        pv = _est.period_values(rec, t)
-        base = ref = _est.baseline_reference(rec, t)
-        if prev is not None and _same_levels(prev[0], t) and prev[0].kind != t.kind:
-            # two-step procedure: the input bias is measured against the oscillation before it
-            ref = _est.phase_reference(prev[1], prev[0], base.noise_rate, base.rate_dof)
-        entries.append(_test_entry(rec, t, pv, ref, (opts.u_min, opts.u_max), base.sigma_y))
+        entry, t, pv = _analysed(rec, t, prev, opts)
+        entries.append(entry)
         prev = (t, pv)
     src = rec.source
     source = {
@@ -83,6 +84,7 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     }
     if src.details:
         source["details"] = dict(src.details)
+    source["sampling"] = _sampling.describe(rec, scan_time=opts.scan_time).to_dict()
     processing: list[dict[str, Any]] = [
         {"step": "read", "format": src.format},
         {"step": "segment", "options": asdict(opts.segment_options())},
@@ -115,6 +117,83 @@ def analyze_file(
 
         rec = replace(rec, source=replace(rec.source, sha256=file_sha256(path)))
     return analyze(rec, options)
+
+
+def _analysed(
+    rec: Recording,
+    t: RelayTest,
+    prev: tuple[RelayTest, _est.PeriodValues] | None,
+    opts: AnalysisOptions,
+) -> tuple[dict[str, Any], RelayTest, _est.PeriodValues]:
+    """The report entry of test ``t``.
+
+    When the switch instants were reconstructed from a coarse log, the test is analysed again
+    with better ones: first with the switching levels the output-error fit found, then (twice
+    at most) with each instant located by ``y``'s response to it under the recommended model
+    (:func:`relayid.switching.refine_instants`).
+    """
+
+    def one(t: RelayTest) -> tuple[dict[str, Any], _est.PeriodValues]:
+        # u with the switch instants the segmenter found (reconstructed on a coarse log)
+        rt = _switching.relay_u(rec, t)
+        pv = _est.period_values(rt, t)
+        base = ref = _est.baseline_reference(rt, t)
+        if prev is not None and _same_levels(prev[0], t) and prev[0].kind != t.kind:
+            # two-step procedure: the input bias is measured against the oscillation before it
+            ref = _est.phase_reference(prev[1], prev[0], base.noise_rate, base.rate_dof)
+        return _test_entry(rt, t, pv, ref, (opts.u_min, opts.u_max), base.sigma_y), pv
+
+    entry, pv = one(t)
+    if t.switch_source != "reconstructed":
+        return entry, t, pv
+    shift = _level_shift(entry)
+    if shift is not None:
+        t = relevel(rec, t, *shift)
+    pu = float(np.median([p.length for p in t.periods]))
+    for _ in range(2):
+        model = _recommended_oe(entry)
+        if model is None:
+            break
+        steady = t.baseline_span is not None and "pre-test" in t.baseline_source
+        start = t.baseline_span[0] if steady and t.baseline_span else float(rec.u.t[0])
+        up, dn, info = _switching.refine_instants(
+            _switching.relay_u(rec, t), t, model[0], model[1], start, t.noise_std
+        )
+        moved = float(
+            np.max(np.abs(np.r_[up - t.switches_up, dn - t.switches_down]), initial=0.0)
+        )
+        t = with_instants(t, up, dn, info)
+        entry, pv = one(t)
+        if moved <= 1e-4 * pu:
+            break
+    return entry, t, pv
+
+
+def _recommended_oe(entry: dict[str, Any]) -> tuple[str, dict[str, float]] | None:
+    """The recommended model when it is an output-error fit: (structure, params)."""
+    rec = entry.get("recommended") or {}
+    if rec.get("method") != "output-error" or rec.get("structure") not in ("fopdt", "sopdt"):
+        return None
+    params = rec.get("params") or {}
+    if any(v is None for v in params.values()):
+        return None
+    return str(rec["structure"]), {k: float(v) for k, v in params.items()}
+
+
+def _level_shift(entry: dict[str, Any]) -> tuple[float, float] | None:
+    """The moves of the switching levels found by the recommended output-error fit, when the
+    test's instants were reconstructed (None otherwise)."""
+    rec = entry.get("recommended") or {}
+    if rec.get("method") != "output-error":
+        return None
+    for m in entry.get("models", []):
+        if m.get("method") == "output-error" and m.get("structure") == rec.get("structure"):
+            q = m.get("fit_quality") or {}
+            up, dn = q.get("level_shift_up"), q.get("level_shift_down")
+            if up is None or dn is None:
+                return None
+            return float(up), float(dn)
+    return None
 
 
 def _same_levels(a: RelayTest, b: RelayTest) -> bool:
@@ -184,6 +263,10 @@ def _test_entry(
             "rejected": [r.to_dict() for r in test.rejected],
             "switches_up_s": [float(x) for x in test.switches_up],
             "switches_down_s": [float(x) for x in test.switches_down],
+        },
+        "sampling": {
+            **(test.sampling.to_dict() if test.sampling is not None else {}),
+            "switch_instants": dict(test.switch_info),
         },
         "estimates": estimates,
         "models": [m.to_dict() for m in models],

@@ -46,6 +46,10 @@ __all__ = [
     "structure_filter",
     "simulate_output",
     "fit_output_error",
+    "EventInput",
+    "event_input",
+    "event_response",
+    "step_and_impulse",
 ]
 
 
@@ -424,10 +428,14 @@ def fit_frequency(
 class OutputErrorData:
     """A relay-test log prepared for output-error fits.
 
-    ``v`` is ``u - u0`` on a uniform grid ``t0 + k Ts`` (the samples of ``u`` themselves when they
-    are uniform, else ``u`` read as a step-hold signal at the grid times); ``y`` holds the
-    observed ``y - y0`` at times ``ty`` inside the fit window, ``idx`` their grid indices when
-    they fall on the grid (else None: the model is interpolated linearly).
+    On a regular log ``v`` is ``u - u0`` on the uniform grid ``t0 + k Ts`` of ``u``'s own
+    samples, and ``y`` holds the observed ``y - y0`` at times ``ty`` inside the fit window,
+    ``idx`` their grid indices when they fall on the grid.  When ``u`` is irregular (stored on
+    change, or carrying reconstructed switch instants) or ``y`` is not on ``u``'s grid,
+    ``events`` holds ``u - u0`` as a step signal of arbitrary instants and the model is
+    simulated exactly at ``ty`` (:func:`event_response`); ``weight`` then gives each sample of
+    ``y`` the time it stands for (half the interval to each neighbour, mean 1), so that the
+    dense stretches of a compressed ``y`` do not outweigh the sparse ones.
     """
 
     Ts: float
@@ -437,10 +445,24 @@ class OutputErrorData:
     y: np.ndarray
     idx: np.ndarray | None
     scale: float  # [y] rms of y about its mean over the fit window (normalisation)
+    events: EventInput | None = None
+    weight: np.ndarray | None = None
 
     @property
     def n(self) -> int:
         return int(self.y.size)
+
+
+def _time_weights(t: np.ndarray) -> np.ndarray | None:
+    """Half the interval to each neighbour, normalised to mean 1 (None when uniform)."""
+    if t.size < 3:
+        return None
+    d = np.diff(t)
+    w = 0.5 * (np.r_[d[0], d] + np.r_[d, d[-1]])
+    m = float(np.mean(w))
+    if not m > 0 or np.max(np.abs(w - m)) <= 1e-3 * m:
+        return None
+    return w / m
 
 
 def output_error_data(
@@ -455,12 +477,17 @@ def output_error_data(
     end: float,
     fit_from: float | None = None,
     max_samples: int = 6000,
+    switches: EventInput | None = None,
 ) -> OutputErrorData:
     """Prepare the samples of ``u`` (step-hold) and ``y`` in ``[start, end]`` for
     :func:`fit_output_error`; residuals count from ``fit_from`` (default ``start``).  The plant is
     assumed at rest at ``(u0, y0)`` before ``start``.  The model is simulated on every sample of
     ``u``; of the samples of ``y``, every m-th is kept so that at most ``max_samples`` residuals
     remain (the cost of the least-squares steps grows with them, their information hardly).
+
+    ``switches`` (from :func:`relayid.switching`): the relay switches of ``u`` reconstructed
+    from ``y``, movable with the switching levels (see :class:`EventInput`); ``u`` then goes
+    in as events.
 
     Raises
     ------
@@ -469,40 +496,199 @@ def output_error_data(
     """
     i0, i1 = np.searchsorted(tu, [start, end], side="left")
     i1 = int(np.searchsorted(tu, end, side="right"))
-    if i1 - i0 < 4:
-        raise FitError("output-error: fewer than 4 samples of u in the fit window")
+    if i1 - i0 < 2 and switches is None:
+        raise FitError("output-error: fewer than 2 samples of u in the fit window")
     tw = tu[i0:i1]
     dts = np.diff(tw)
-    Ts = float(np.median(dts))
-    if not Ts > 0:
-        raise FitError("output-error: the samples of u have no positive time step")
-    if np.max(np.abs(dts - Ts)) <= 1e-3 * Ts:
-        t0, v = float(tw[0]), u[i0:i1] - u0
-    else:  # irregular u: read it as a step-hold signal on a uniform grid
-        t0 = float(tw[0])
-        grid = t0 + Ts * np.arange(int(math.floor((tw[-1] - t0) / Ts)) + 1)
-        j = np.clip(np.searchsorted(tu, grid, side="right") - 1, 0, tu.size - 1)
-        v = u[j] - u0
+    Ts = float(np.median(dts)) if dts.size else 0.0
+    regular_u = dts.size >= 3 and Ts > 0 and bool(np.max(np.abs(dts - Ts)) <= 1e-3 * Ts)
     lo = start if fit_from is None else max(start, fit_from)
-    k0, k1 = np.searchsorted(ty, [lo, end], side="left")
-    k1 = int(np.searchsorted(ty, min(end, t0 + Ts * (v.size - 1)), side="right"))
+    k0 = int(np.searchsorted(ty, lo, side="left"))
+    if regular_u and switches is None:
+        if i1 - i0 < 4:
+            raise FitError("output-error: fewer than 4 samples of u in the fit window")
+        t0, v = float(tw[0]), u[i0:i1] - u0
+        k1 = int(np.searchsorted(ty, min(end, t0 + Ts * (v.size - 1)), side="right"))
+        step = max(1, int(math.ceil((k1 - k0) / max_samples)))
+        tyw, yw = ty[k0:k1:step], y[k0:k1:step] - y0
+        if tyw.size < 4:
+            raise FitError("output-error: fewer than 4 samples of y in the fit window")
+        pos = (tyw - t0) / Ts
+        idx = np.rint(pos).astype(np.int64)
+        exact = bool(np.all(np.abs(pos - idx) < 1e-6)) and idx.min() >= 0 and idx.max() < v.size
+        if exact:
+            scale = float(np.sqrt(np.mean((yw - np.mean(yw)) ** 2)))
+            return OutputErrorData(
+                Ts, t0, np.ascontiguousarray(v, float), tyw, yw, idx, scale if scale > 0 else 1.0
+            )
+    # irregular u, or y off u's grid: u as events, the model simulated exactly at y's times
+    ev = switches if switches is not None else event_input(tu, u, u0, start, end)
+    k1 = int(np.searchsorted(ty, end, side="right"))
     step = max(1, int(math.ceil((k1 - k0) / max_samples)))
     tyw, yw = ty[k0:k1:step], y[k0:k1:step] - y0
     if tyw.size < 4:
         raise FitError("output-error: fewer than 4 samples of y in the fit window")
-    pos = (tyw - t0) / Ts
-    idx = np.rint(pos).astype(np.int64)
-    exact = bool(np.all(np.abs(pos - idx) < 1e-6)) and idx.min() >= 0 and idx.max() < v.size
+    if ev.t.size == 0:
+        raise FitError("output-error: u does not change in the fit window")
     scale = float(np.sqrt(np.mean((yw - np.mean(yw)) ** 2)))
     return OutputErrorData(
-        Ts,
-        t0,
-        np.ascontiguousarray(v, float),
+        Ts if Ts > 0 else float(end - start),
+        float(start),
+        np.zeros(0),
         tyw,
         yw,
-        idx if exact else None,
+        None,
         scale if scale > 0 else 1.0,
+        ev,
+        _time_weights(tyw),
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# Exact simulation on an input held between arbitrary instants (irregular and coarse logs).
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EventInput:
+    """``u - u0`` as a step signal of arbitrary instants: it changes by ``dv[j]`` at ``t[j]``.
+
+    ``movable`` (indices into ``t``) are relay switches reconstructed from the crossing of a
+    switching level by ``e``: they move with that level by ``d_level / rate`` (``rate`` the
+    slope of ``e`` at the crossing [y/s], ``kind`` +1 for the rising level, -1 for the falling
+    one), inside their log interval ``[lo, hi]``.
+    """
+
+    t: np.ndarray  # [s] sorted
+    dv: np.ndarray
+    movable: np.ndarray | None = None
+    rate: np.ndarray | None = None
+    kind: np.ndarray | None = None
+    lo: np.ndarray | None = None
+    hi: np.ndarray | None = None
+
+    def times(self, d_up: float = 0.0, d_down: float = 0.0) -> np.ndarray:
+        """The instants with the switching levels moved by ``d_up``, ``d_down`` [y]."""
+        if self.movable is None or (d_up == 0.0 and d_down == 0.0):
+            return self.t
+        assert self.rate is not None and self.kind is not None
+        assert self.lo is not None and self.hi is not None
+        t = self.t.copy()
+        d = np.where(self.kind > 0, d_up, d_down) / self.rate
+        t[self.movable] = np.clip(self.t[self.movable] + d, self.lo, self.hi)
+        return t
+
+
+def event_input(tu: np.ndarray, u: np.ndarray, u0: float, start: float, end: float) -> EventInput:
+    """The changes of a step signal ``u`` over ``[start, end]`` (the value held at ``start``
+    enters as a change from ``u0`` at ``start``)."""
+    i0 = max(int(np.searchsorted(tu, start, side="right")) - 1, 0)
+    i1 = int(np.searchsorted(tu, end, side="right"))
+    tw = np.r_[start, tu[i0 + 1 : i1]]
+    vw = np.r_[u[i0], u[i0 + 1 : i1]] - u0
+    dv = np.diff(np.r_[0.0, vw])
+    keep = dv != 0
+    return EventInput(np.ascontiguousarray(tw[keep]), np.ascontiguousarray(dv[keep]))
+
+
+def _expo_sums(
+    s: np.ndarray, dv: np.ndarray, t: np.ndarray, tau: float, second: bool
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """``z0(t) = sum_{s_j <= t} dv_j e^{-(t - s_j)/tau}`` and, with ``second``, ``z1(t) = sum
+    dv_j (t - s_j) e^{-(t - s_j)/tau}``, exactly, in time linear in the samples.
+
+    On a uniform grid ``g_n`` the sums obey ``z0[n] = a z0[n-1] + b[n]`` (``a = e^{-dg/tau}``,
+    ``b`` each change's weight at the first grid point at or after it), a first-order filter;
+    at an observation time between grid points the last grid value is carried forward and the
+    changes since it are added one by one.  Exact for any grid; the grid is as fine as the
+    observations or the changes are dense.
+    """
+    from scipy.signal import lfilter
+
+    n_t = t.size
+    z0 = np.zeros(n_t)
+    z1 = np.zeros(n_t) if second else None
+    if s.size == 0 or n_t == 0 or not tau > 0:
+        return z0, z1
+    t0 = min(float(s[0]), float(t[0]))
+    t1 = max(float(s[-1]), float(t[-1]))
+    span = t1 - t0
+    dg = span / max(n_t, s.size, 16) if span > 0 else 1.0
+    n_cells = int(math.floor(span / dg)) + 2
+    c = np.ceil((s - t0) / dg - 1e-12).astype(np.int64)
+    c = np.clip(c, 0, n_cells - 1)
+    g_c = t0 + c * dg
+    w = np.exp(-(g_c - s) / tau)
+    a = math.exp(-dg / tau)
+    b0 = np.zeros(n_cells)
+    np.add.at(b0, c, dv * w)
+    zg0 = lfilter([1.0], [1.0, -a], b0)
+    zg1 = None
+    if second:
+        b1 = np.zeros(n_cells)
+        np.add.at(b1, c, dv * (g_c - s) * w)
+        b1[1:] += a * dg * zg0[:-1]
+        zg1 = lfilter([1.0], [1.0, -a], b1)
+    n = np.clip(np.floor((t - t0) / dg).astype(np.int64), 0, n_cells - 1)
+    g = t0 + n * dg
+    dt = t - g
+    decay = np.exp(-dt / tau)
+    z0[:] = decay * zg0[n]
+    if second:
+        assert z1 is not None and zg1 is not None
+        z1[:] = decay * (zg1[n] + dt * zg0[n])
+    # changes after the grid point and at or before the observation
+    j_lo = np.searchsorted(c, n, side="right")
+    j_hi = np.searchsorted(s, t, side="right")
+    k = 0
+    while True:
+        j = j_lo + k
+        m = j < j_hi
+        if not np.any(m):
+            break
+        jj = j[m]
+        age = t[m] - s[jj]
+        e = np.exp(-age / tau) * dv[jj]
+        z0[m] += e
+        if second:
+            assert z1 is not None
+            z1[m] += age * e
+        k += 1
+    return z0, z1
+
+
+def event_response(
+    structure: str,
+    x: np.ndarray | Sequence[float],
+    t_ev: np.ndarray,
+    dv: np.ndarray,
+    t_obs: np.ndarray,
+) -> np.ndarray:
+    """The output (``y - y0``) of ``structure`` with parameters ``x`` at ``t_obs`` for an input
+    held between the instants ``t_ev`` (changes ``dv``), from rest: exact, by superposition of
+    the model's step responses ``y(t) = sum_j dv_j S(t - t_j - D)`` (:func:`_step_terms`)."""
+    vals = [float(v) for v in x]
+    D = max(vals[-1], 0.0)
+    ref = float(t_obs[0]) if t_obs.size else 0.0
+    s = np.asarray(t_ev, float) + D - ref
+    tt = np.asarray(t_obs, float) - ref
+    out = np.zeros(tt.size)
+    if s.size == 0:
+        return out
+    idx = np.searchsorted(s, tt, side="right")
+    c0 = np.r_[0.0, np.cumsum(dv)]
+    for kind, c, tau in _step_terms(structure, vals):
+        if c == 0.0:
+            continue
+        if kind == "1":
+            out += c * c0[idx]
+        elif kind == "t":
+            c1 = np.r_[0.0, np.cumsum(dv * s)]
+            out += c * (tt * c0[idx] - c1[idx])
+        elif tau > 0:
+            z0, z1 = _expo_sums(s, dv, tt, tau, kind == "te")
+            out += c * (z1 if kind == "te" and z1 is not None else z0)
+    return out
 
 
 def zoh_filter(plant: Plant, Ts: float) -> tuple[np.ndarray, np.ndarray, int]:
@@ -530,26 +716,40 @@ def zoh_filter(plant: Plant, Ts: float) -> tuple[np.ndarray, np.ndarray, int]:
     return b, np.asarray(den, float), int(d)
 
 
-def structure_filter(
-    structure: str, x: np.ndarray | Sequence[float], Ts: float
-) -> tuple[np.ndarray, np.ndarray, int]:
-    """:func:`zoh_filter` of a model structure in closed form (no matrix exponential).
-
-    With the unit-step response written as a sum of terms ``c f(t)``, ``f`` one of ``1``, ``t``,
-    ``e^{-t/tau}``, ``t e^{-t/tau}``, the ZOH-sampled model with dead time ``D = d Ts + theta`` is
-    ``z^{-d} (1 - z^{-1}) sum_n S(n Ts - theta) z^{-n}`` (the modified z-transform), a sum of
-    first- and second-order rational terms in ``z^{-1}``.  Nearly equal SOPDT time constants
-    (within 1e-5) use the repeated-pole form; a zero time constant drops its term.  Exact to
-    rounding for every parameter value, including a vanishing ``tau2`` (where a matrix
-    exponential becomes stiff and slow).
-    """
+def step_and_impulse(
+    structure: str, x: np.ndarray | Sequence[float], age: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The unit-step response ``S`` and its derivative ``g`` (the impulse response) of
+    ``structure`` at ``age`` seconds after the input step has reached the output (the dead time
+    already taken off; both are 0 for ``age < 0``)."""
     vals = [float(v) for v in x]
-    D = max(vals[-1], 0.0)
-    d = int(math.floor(D / Ts + 1e-9))
-    th = D - d * Ts
-    if th < 1e-9 * Ts:
-        th = 0.0
-    terms: list[tuple[str, float, float]] = []  # (kind, coefficient, tau)
+    a = np.asarray(age, float)
+    pos = a > 0
+    ap = np.where(pos, a, 0.0)
+    S = np.zeros(a.shape)
+    g = np.zeros(a.shape)
+    for kind, c, tau in _step_terms(structure, vals):
+        if kind == "1":
+            S += c
+        elif kind == "t":
+            S += c * ap
+            g += c
+        elif tau > 0:
+            e = np.exp(-ap / tau)
+            if kind == "e":
+                S += c * e
+                g += -c / tau * e
+            else:  # te
+                S += c * ap * e
+                g += c * (1.0 - ap / tau) * e
+    return np.where(pos, S, 0.0), np.where(pos, g, 0.0)
+
+
+def _step_terms(structure: str, vals: Sequence[float]) -> list[tuple[str, float, float]]:
+    """The unit-step response of ``structure`` (dead time left out) as a sum of terms
+    ``(kind, c, tau)``: ``c``, ``c t``, ``c e^{-t/tau}`` or ``c t e^{-t/tau}`` for the kinds
+    ``"1"``, ``"t"``, ``"e"``, ``"te"``."""
+    terms: list[tuple[str, float, float]] = []
     if structure == "fopdt":
         K, tau = vals[0], max(vals[1], 0.0)
         terms = [("1", K, 0.0), ("e", -K, tau)]
@@ -570,6 +770,29 @@ def structure_filter(
         terms = [("t", K, 0.0), ("1", -K * tau, 0.0), ("e", K * tau, tau)]
     else:
         _names(structure)
+    return terms
+
+
+def structure_filter(
+    structure: str, x: np.ndarray | Sequence[float], Ts: float
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """:func:`zoh_filter` of a model structure in closed form (no matrix exponential).
+
+    With the unit-step response written as a sum of terms ``c f(t)``, ``f`` one of ``1``, ``t``,
+    ``e^{-t/tau}``, ``t e^{-t/tau}``, the ZOH-sampled model with dead time ``D = d Ts + theta`` is
+    ``z^{-d} (1 - z^{-1}) sum_n S(n Ts - theta) z^{-n}`` (the modified z-transform), a sum of
+    first- and second-order rational terms in ``z^{-1}``.  Nearly equal SOPDT time constants
+    (within 1e-5) use the repeated-pole form; a zero time constant drops its term.  Exact to
+    rounding for every parameter value, including a vanishing ``tau2`` (where a matrix
+    exponential becomes stiff and slow).
+    """
+    vals = [float(v) for v in x]
+    D = max(vals[-1], 0.0)
+    d = int(math.floor(D / Ts + 1e-9))
+    th = D - d * Ts
+    if th < 1e-9 * Ts:
+        th = 0.0
+    terms = _step_terms(structure, vals)
     parts: list[tuple[np.ndarray, np.ndarray]] = []
     for kind, c, tau in terms:
         if c == 0.0:
@@ -611,6 +834,10 @@ def simulate_output(
     """
     from scipy.signal import lfilter
 
+    if data.events is not None:
+        if isinstance(model, Plant):
+            raise FitError("output-error: an irregular log is simulated for the model structures")
+        return event_response(model[0], model[1], data.events.t, data.events.dv, data.ty)
     if isinstance(model, Plant):
         b, a, d = zoh_filter(model, data.Ts)
     else:
@@ -637,17 +864,23 @@ def fit_output_error(
     max_nfev: int = 200,
     fit_offset: bool = False,
     y0_stderr: float | None = None,
+    fit_levels: bool = False,
 ) -> ModelFit:
     """Output-error fit (method ``"output-error"``): simulate the model on the logged input and
     fit its output to the logged ``y`` by nonlinear least squares.
 
     The parameters are the structure's (with ``fit_offset``, also a constant offset of ``y``,
-    ``fit_quality.y_offset``, for when the baseline ``y0`` is only a guess).  ``y0_stderr`` is
+    ``fit_quality.y_offset``, for when the baseline ``y0`` is only a guess).  With
+    ``fit_levels`` and reconstructed relay switches in ``data.events``, also the moves of the
+    two switching levels of ``e`` (``fit_quality.level_shift_up`` / ``_down`` [y]): each switch
+    instant moves with its level, and the response of ``y`` to the switches tells where they
+    were far more precisely than the brackets of a coarse log.  ``y0_stderr`` is
     the standard error of a measured ``y0`` (the baseline mean): its error is common to every
     residual, and its effect on the parameters is added to their covariance (without it the
     FOPDT's z-scores had a spread of 1.33 on noisy tests).  Standard errors
     come from the Jacobian at the optimum, ``s^2 (J^T J)^-1`` with ``s^2`` the residual
     variance (they assume white residuals: with model error they are optimistic).
+    Residuals are weighted by ``data.weight`` when it is set.
     ``fit_quality``: ``rms`` [y], ``nrmse`` (rms of the residuals over the rms of ``y``
     about its mean), ``fit_percent`` (``100 (1 - nrmse)``), ``n_samples``, ``n_params``,
     ``aic``, ``bic`` (``N ln(max(SSR/N, resolution^2)) + k p``).
@@ -661,23 +894,40 @@ def fit_output_error(
 
     names = _names(structure)
     npar = len(names)
-    x0 = np.array([float(start[k]) for k in names] + ([0.0] if fit_offset else []))
-    span = data.Ts * data.v.size
-    lo = np.array([-np.inf] + [0.0] * (npar - 1) + ([-np.inf] if fit_offset else []))
-    hi = np.array([np.inf] * (npar - 1) + [span] + ([np.inf] if fit_offset else []))
+    ev = data.events
+    levels = bool(fit_levels and ev is not None and ev.movable is not None and ev.movable.size)
+    nl = 2 if levels else 0
+    x0 = np.array([float(start[k]) for k in names] + [0.0] * nl + ([0.0] if fit_offset else []))
+    span = data.Ts * data.v.size if ev is None else float(data.ty[-1] - data.t0)
+    lo = np.array(
+        [-np.inf] + [0.0] * (npar - 1) + [-np.inf] * nl + ([-np.inf] if fit_offset else [])
+    )
+    hi = np.array([np.inf] * (npar - 1) + [span] + [np.inf] * nl + ([np.inf] if fit_offset else []))
     x0 = np.clip(x0, lo, hi)
     scale = data.scale
+    sw = np.sqrt(data.weight) if data.weight is not None else None
+
+    def model_y(x: np.ndarray) -> np.ndarray:
+        if levels:
+            assert ev is not None
+            t = ev.times(float(x[npar]), float(x[npar + 1]))
+            return event_response(structure, x[:npar], t, ev.dv, data.ty)
+        return simulate_output((structure, x[:npar]), data)
 
     def resid(x: np.ndarray) -> np.ndarray:
-        r = simulate_output((structure, x[:npar]), data) - data.y
+        r = model_y(x) - data.y
         if fit_offset:
-            r = r + x[npar]
+            r = r + x[npar + nl]
+        if sw is not None:
+            r = r * sw
         out: np.ndarray = r / scale
         return out
 
     xs = np.abs(x0) + 1e-3 * float(np.abs(x0[:npar]).max())
+    if levels:
+        xs[npar : npar + nl] = 0.01 * scale
     if fit_offset:
-        xs[npar] = 0.01 * scale
+        xs[npar + nl] = 0.01 * scale
     try:
         res = least_squares(
             resid,
@@ -700,10 +950,11 @@ def fit_output_error(
     if cov is not None and y0_stderr and not fit_offset:
         # y0 (the baseline mean) has an error of its own, common to every residual: it moves
         # the estimate by g dy0, g = -(J^T J)^-1 J^T 1
-        g = -np.linalg.pinv(jac.T @ jac) @ jac.sum(axis=0)
+        ones = sw if sw is not None else np.ones(n)
+        g = -np.linalg.pinv(jac.T @ jac) @ (jac.T @ ones)
         cov = cov + float(y0_stderr) ** 2 * np.outer(g, g)
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
-    unc = _uncertainty(structure, res.x, cov, n - p)
+    unc = _uncertainty(structure, res.x[:npar], cov, n - p)
     var = max(ssr / n, resolution**2, 1e-300)
     rms = math.sqrt(ssr / n)
     quality: dict[str, float | int | bool] = {
@@ -717,7 +968,14 @@ def fit_output_error(
         "nfev": int(res.nfev),
         "converged": bool(res.status > 0),
     }
+    if data.weight is not None:
+        quality["weighting"] = "time span of each sample of y"
+    if levels:
+        quality["level_shift_up"] = float(res.x[npar])
+        quality["level_shift_down"] = float(res.x[npar + 1])
+        quality["level_shift_up_stderr"] = float(sd[npar])
+        quality["level_shift_down_stderr"] = float(sd[npar + 1])
     if fit_offset:
-        quality["y_offset"] = float(res.x[npar])
-        quality["y_offset_stderr"] = float(sd[npar])
+        quality["y_offset"] = float(res.x[npar + nl])
+        quality["y_offset_stderr"] = float(sd[npar + nl])
     return _fitted(structure, "output-error", res.x[:npar], unc, quality, gain_unit)

@@ -81,6 +81,9 @@ class IdentifyOptions:
     replay : bool
         Re-simulate the test on the recommended model.
     tuning : bool
+    fit_levels : bool
+        With reconstructed switch instants (a coarse log), fit the two switching levels of
+        ``e`` together with each output-error model.
     """
 
     harmonics: HarmonicOptions = field(default_factory=HarmonicOptions)
@@ -89,6 +92,7 @@ class IdentifyOptions:
     min_extra_lag: float = 0.02
     replay: bool = True
     tuning: bool = True
+    fit_levels: bool = True
 
 
 def _num(x: float | None) -> float | None:
@@ -190,6 +194,8 @@ def identify(
         steady = test.baseline_span is not None and "pre-test" in test.baseline_source
         start = test.baseline_span[0] if steady and test.baseline_span else float(rec.u.t[0])
         fit_from = start if steady else test.periods[0].start
+        from .switching import switch_events
+
         try:
             data = _fit.output_error_data(
                 rec.u.t,
@@ -201,6 +207,7 @@ def identify(
                 start=start,
                 end=test.end,
                 fit_from=fit_from,
+                switches=switch_events(rec, test, start, test.end),
             )
         except FitError as err:
             data = None
@@ -222,6 +229,7 @@ def identify(
                     fit_offset=not steady,
                     y0_stderr=y0_stderr if steady else None,
                     max_nfev=60 if st in _fit.INTEGRATING else 200,
+                    fit_levels=opts.fit_levels,
                 )
             except FitError as err:
                 warnings.append(Warning_("fit-failed", str(err)))

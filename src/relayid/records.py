@@ -221,10 +221,19 @@ class RelayTest:
     rejected: tuple[RejectedPeriod, ...]
     warnings: tuple[Warning_, ...] = ()
     noise_std: float = 0.0  # [y units] standard deviation of y in the baseline
+    # "logged": the switch instants are the logged ones; "reconstructed": u was stored coarser
+    # than the relay acted and each instant is the crossing of the switching level by e
+    switch_source: str = "logged"
+    logged_up: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s] as logged
+    logged_down: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sampling: Any = None  # relayid.sampling.Sampling of the test window
+    switch_info: Mapping[str, Any] = field(default_factory=dict)  # how the instants were found
+    noise_source: str = "baseline"  # how noise_std was obtained
+    switch_geometry: Any = None  # relayid.switching.SwitchGeometry of reconstructed instants
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "switches_up", _frozen_array(self.switches_up))
-        object.__setattr__(self, "switches_down", _frozen_array(self.switches_down))
+        for name in ("switches_up", "switches_down", "logged_up", "logged_down"):
+            object.__setattr__(self, name, _frozen_array(getattr(self, name)))
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import sampling as _sampling
+from . import switching as _sw
 from .errors import InsufficientPeriodsError, NoRelayTestError
 from .records import (
     Period,
@@ -47,7 +49,7 @@ from .records import (
     relay_kind_of,
 )
 
-__all__ = ["SegmentOptions", "find_relay_tests", "relay_kind"]
+__all__ = ["SegmentOptions", "find_relay_tests", "relay_kind", "relevel", "with_instants"]
 
 MIN_SETTLED_PERIODS = 2
 
@@ -66,7 +68,11 @@ class SegmentOptions:
         How many (median) periods of pre-test data to use for the baseline at most.
     gap_factor : float
         A gap between samples longer than this many median sample intervals invalidates the
-        period that holds it.
+        period that holds it (for a compressed ``y``, an interval longer than half a period:
+        no straight line follows the oscillation through a turn).
+    scan_time : float or None [s]
+        The controller's scan, when known.  Without it the scan is inferred where the
+        timestamps tell it (:mod:`relayid.sampling`).
     """
 
     u0: float | None = None
@@ -75,6 +81,7 @@ class SegmentOptions:
     baseline_periods: float = 10.0
     gap_factor: float = 5.0
     min_settled_periods: int = MIN_SETTLED_PERIODS
+    scan_time: float | None = None
 
 
 def relay_kind(delta_i: float, delta_o: float, a: float, h: float) -> str:
@@ -188,15 +195,6 @@ def _held_level(u: Signal, i0: int, i1: int) -> float:
     return float(np.median(u.values[i0 : max(i1, i0 + 1)]))
 
 
-def _bracket_threshold(lo_vals: np.ndarray, hi_vals: np.ndarray) -> float:
-    """A threshold T with lo_vals <= T < hi_vals for every switch: the middle of the common
-    bracket, or the median of the bracket midpoints when noise leaves no common bracket."""
-    lo, hi = float(np.max(lo_vals)), float(np.min(hi_vals))
-    if lo <= hi:
-        return 0.5 * (lo + hi)
-    return float(np.median(0.5 * (lo_vals + hi_vals)))
-
-
 def _max_gap(t: np.ndarray, a: float, b: float) -> float:
     i0, i1 = np.searchsorted(t, [a, b])
     seg = t[max(i0 - 1, 0) : min(i1 + 1, t.size)]
@@ -225,6 +223,7 @@ class _Baseline:
     span: tuple[float, float] | None
     noise_std: float
     warnings: tuple[Warning_, ...]
+    noise_source: str = "baseline"
 
 
 def find_relay_tests(rec: Recording, options: SegmentOptions | None = None) -> list[RelayTest]:
@@ -251,6 +250,7 @@ def find_relay_tests(rec: Recording, options: SegmentOptions | None = None) -> l
     opts = options or SegmentOptions()
     path = rec.source.path
     u, y = rec.u, rec.y
+    whole = _sampling.describe(rec, scan_time=opts.scan_time)
     runs = _jump_runs(u, path)
     run = max(runs, key=lambda r: r.idx.size)
     if run.idx.size < 5:
@@ -261,17 +261,17 @@ def find_relay_tests(rec: Recording, options: SegmentOptions | None = None) -> l
     first = phases[0]
     _check_relay_signature(path, y, first.up, first.down, first.start, first.end)
     pu_est = float(np.median(np.diff(first.up))) if first.up.size > 1 else first.end - first.start
-    base = _baseline(rec, first, pu_est, opts)
+    base = _baseline(rec, first, pu_est, opts, whole)
     split: list[_Phase] = []
     for ph in phases:
-        split.extend(_threshold_phases(rec, ph, base))
+        split.extend(_threshold_phases(rec, ph, base, _mode(rec, ph, opts, whole)))
     tests: list[RelayTest] = []
     pending: list[Warning_] = []
     last_err: Exception | None = None
     for i, ph in enumerate(split):
         try:
             _check_relay_signature(path, y, ph.up, ph.down, ph.start, ph.end)
-            test = _analyse_phase(rec, ph, base, opts)
+            test = _analyse_phase(rec, ph, base, opts, _mode(rec, ph, opts, whole))
         except (InsufficientPeriodsError, NoRelayTestError) as err:
             if len(split) == 1:
                 raise
@@ -387,31 +387,71 @@ def _raw_jumps(u: Signal, a: float, b: float) -> int:
     return int(np.count_nonzero(np.diff(seg))) if seg.size > 1 else 0
 
 
-def _baseline(rec: Recording, first: _Phase, pu_est: float, opts: SegmentOptions) -> _Baseline:
-    """``(u0, y0)`` from the user, the steady data before the test, or the setpoint."""
+def _baseline(
+    rec: Recording,
+    first: _Phase,
+    pu_est: float,
+    opts: SegmentOptions,
+    samp: _sampling.Sampling | None = None,
+) -> _Baseline:
+    """``(u0, y0)`` from the user, the steady data before the test, or the setpoint.
+
+    A regular log gives the median of ``u`` and the mean of ``y`` over the steady segment,
+    and the noise of ``y`` from its sample-to-sample differences.  A signal stored on change
+    or compressed is read as what it is -- ``u`` held between its samples, ``y`` linear
+    between its archived points -- so a flat baseline archived as its two end points is a
+    valid baseline: its time average over the segment.  Its noise is not in the archive
+    (compression keeps nothing within its deviation) and is reported as 0 with that reason.
+    """
     u, y = rec.u, rec.y
     path = rec.source.path
     t_first = first.start
     warnings: list[Warning_] = []
     b_lo = max(float(u.t[0]), t_first - opts.baseline_periods * pu_est)
-    pre_u = u.window(b_lo, np.nextafter(t_first, -np.inf))
-    pre_y = y.window(b_lo, np.nextafter(t_first, -np.inf))
+    before = np.nextafter(t_first, -np.inf)
+    pre_u = u.window(b_lo, before)
+    pre_y = y.window(b_lo, before)
     span: tuple[float, float] | None = None
     noise_std = 0.0
+    noise_source = "baseline"
     u0_pre: float | None = None
     y0_pre: float | None = None
     source = ""
-    if t_first > b_lo and pre_y.t.size >= 2 and pre_u.t.size >= 1:
+    y_reg = _sampling.signal_sampling(y, b_lo, before).kind == "regular"
+    u_reg = _sampling.signal_sampling(u, b_lo, before).kind == "regular"
+    if t_first > b_lo and pre_y.t.size >= 2 and pre_u.t.size >= 1 and y_reg:
         span = (b_lo, t_first)
         u0_pre = float(np.median(pre_u.values))
         y0_pre = float(np.mean(pre_y.values))
         d = np.diff(pre_y.values)
         noise_std = float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2))
-        if t_first - b_lo < 0.5 * pu_est:
+    elif t_first > b_lo and y.t[0] < t_first and u.t[0] < t_first:
+        # stored on change or compressed: the signal between its samples is data
+        lo = max(b_lo, float(y.t[0]))
+        if t_first - lo > 0:
+            from .estimate import integrate_linear, integrate_step
+
+            span = (lo, t_first)
+            y0_pre = integrate_linear(y.t, y.values, lo, t_first) / (t_first - lo)
+            if pre_u.t.size >= 3 and u_reg:
+                u0_pre = float(np.median(pre_u.values))
+            else:
+                u0_pre = integrate_step(u.t, u.values, lo, t_first) / (t_first - lo)
+            if pre_y.t.size >= 20:
+                d = np.diff(pre_y.values)
+                noise_std = float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2))
+                noise_source = "baseline (archived points only)"
+            else:
+                noise_source = (
+                    f"not recorded: the baseline is archived as {pre_y.t.size} point(s) "
+                    "(compression keeps nothing within its deviation)"
+                )
+    if span is not None:
+        if t_first - span[0] < 0.5 * pu_est:
             warnings.append(
                 Warning_(
                     "baseline-short",
-                    f"only {t_first - b_lo:.3g} s of steady data before the test "
+                    f"only {t_first - span[0]:.3g} s of steady data before the test "
                     f"(half a period is {0.5 * pu_est:.3g} s)",
                 )
             )
@@ -438,20 +478,71 @@ def _baseline(rec: Recording, first: _Phase, pu_est: float, opts: SegmentOptions
     assert y0 is not None
     if opts.u0 is not None or opts.y0 is not None:
         source = "user" if (opts.u0 is not None and opts.y0 is not None) else source + "+user"
-    return _Baseline(float(u0), float(y0), source, span, noise_std, tuple(warnings))
+    return _Baseline(float(u0), float(y0), source, span, noise_std, tuple(warnings), noise_source)
 
 
-def _switch_errors(
-    rec: Recording, times: np.ndarray, y0: float, action: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """``e`` at the sample before each switch and at the sample that triggered it."""
-    y = rec.y
-    j = np.clip(np.searchsorted(y.t, times, side="right") - 1, 1, y.t.size - 1)
-    if rec.sp is not None and rec.sp.t.size:
-        ysp = np.interp(times, rec.sp.t, rec.sp.values)
+@dataclass(frozen=True)
+class _Mode:
+    """How the switches of one phase are read from the log (see :mod:`relayid.switching`)."""
+
+    sampling: _sampling.Sampling  # of the phase window
+    sampled_u: bool  # u stored at regular samples (not on change) in the phase
+    regular_y: bool
+    cubic: bool  # y a coarse regular log: cubic interpolation between its samples
+    reconstruct: bool  # switch instants from y (u stored coarser than the relay acted)
+    scan: float | None  # [s] the controller's scan when known
+    dt_u: float  # [s] interval of u's samples (sampled u), or the scan
+    dt_y: float  # [s] interval of y (mean interval when irregular)
+    pu: float  # [s] rough period
+    why: str
+
+    def kwargs(self) -> dict[str, object]:
+        return {
+            "sampled_u": self.sampled_u,
+            "cubic": self.cubic,
+            "regular_y": self.regular_y,
+            "scan": self.scan,
+        }
+
+
+#: a log with fewer samples a period than this, at an unknown scan, is taken as coarser than
+#: the relay acted (its switch instants are reconstructed from y)
+COARSE_SAMPLES_PER_PERIOD = 100.0
+
+
+def _mode(rec: Recording, ph: _Phase, opts: SegmentOptions, whole: _sampling.Sampling) -> _Mode:
+    samp = _sampling.describe(rec, ph.start, ph.end, scan_time=opts.scan_time)
+    su, sy = samp.signals["u"], samp.signals["y"]
+    pu = float(np.median(np.diff(ph.up))) if ph.up.size > 1 else ph.end - ph.start
+    # stored on change, u holds about one sample a transition; sampled, many more
+    sampled_u = su.n > 1.5 * max(ph.transitions, 1) + 2
+    regular_y = sy.kind == "regular"
+    dt_y = sy.interval_s if regular_y else sy.mean_interval_s
+    scan = samp.scan_s if samp.scan_s is not None else whole.scan_s
+    dt_u = su.interval_s if sampled_u else (scan if scan is not None else dt_y)
+    cubic = regular_y and dt_y > pu / COARSE_SAMPLES_PER_PERIOD
+    if not sampled_u:
+        rebuild, why = False, "u is stored on change: its timestamps are the switch instants"
+    elif scan is not None:
+        rebuild = dt_u > 1.5 * scan
+        why = (
+            f"u is logged every {dt_u:.4g} s, the controller scans every {scan:.4g} s"
+            if rebuild
+            else "u is logged at the controller's scan"
+        )
+    elif dt_y < dt_u / 1.5:
+        rebuild = True
+        why = f"u is logged every {dt_u:.4g} s, y every {dt_y:.4g} s: the relay acted finer"
     else:
-        ysp = np.full(times.shape, y0)
-    return action * (ysp - y.values[j - 1]), action * (ysp - y.values[j])
+        rebuild = dt_u > pu / COARSE_SAMPLES_PER_PERIOD
+        why = (
+            f"u is logged every {dt_u:.4g} s, {pu / dt_u:.3g} samples a period, at an unknown "
+            "scan: taken as coarser than the relay acted (give --scan-time if it is the scan)"
+            if rebuild
+            else f"u is logged every {dt_u:.4g} s ({pu / dt_u:.3g} samples a period): taken as "
+            "the controller's scan"
+        )
+    return _Mode(samp, sampled_u, regular_y, cubic, rebuild, scan, dt_u, dt_y, pu, why)
 
 
 def _action(rec: Recording, ph: _Phase) -> int:
@@ -461,8 +552,15 @@ def _action(rec: Recording, ph: _Phase) -> int:
     return 1 if np.mean(yu) < np.mean(yd) else -1
 
 
-def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline) -> list[_Phase]:
-    """Split a phase where the switching level of e changes (an input bias applied)."""
+def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) -> list[_Phase]:
+    """Split a phase where the switching level of e changes (an input bias applied).
+
+    Each switch brackets its level between the errors at the two ends of its time bracket
+    (one scan on a scan-rate log, one log interval on a coarse one).  A switch whose bracket
+    lies clear of the running level (the median bracket middle of the last three switches of
+    its direction) by more than the tolerance, followed by another of the same direction on the
+    same side, starts a new phase: a coarse log widens the brackets, not the level.
+    """
     if ph.up.size < 4 or ph.down.size < 4:
         return [ph]
     action = _action(rec, ph)
@@ -470,10 +568,21 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline) -> list[_Phas
     kinds = np.r_[np.ones(ph.up.size, int), -np.ones(ph.down.size, int)]
     order = np.argsort(times)
     times, kinds = times[order], kinds[order]
-    _, e_now = _switch_errors(rec, times, base.y0, action)
+    br = _sw.brackets(rec, times, base.y0, action, **mode.kwargs())  # type: ignore[arg-type]
+    lo, hi = np.minimum(br.e_lo, br.e_hi), np.maximum(br.e_lo, br.e_hi)
+    mid = 0.5 * (lo + hi)
     seg = rec.y.window(ph.start, ph.end).values
     a = 0.5 * float(np.ptp(seg)) if seg.size else 0.0
     tol = max(0.05 * a, 5.0 * base.noise_std)
+
+    def outside(q: int, m: float) -> float:
+        """Signed distance of bracket q from the level m (0 when it holds m)."""
+        if lo[q] > m:
+            return float(lo[q] - m)
+        if hi[q] < m:
+            return float(hi[q] - m)
+        return 0.0
+
     cuts: list[float] = []
     ref: dict[int, list[float]] = {1: [], -1: []}
     for k in range(times.size):
@@ -481,17 +590,17 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline) -> list[_Phas
         r = ref[kd]
         if len(r) >= 2:
             m = float(np.median(r[-3:]))
-            dev = e_now[k] - m
+            dev = outside(k, m)
             nxt = [q for q in range(k + 1, times.size) if kinds[q] == kd][:1]
             if (
                 abs(dev) > tol
                 and nxt
-                and abs(e_now[nxt[0]] - m) > tol
-                and np.sign(e_now[nxt[0]] - m) == np.sign(dev)
+                and abs(outside(nxt[0], m)) > tol
+                and np.sign(outside(nxt[0], m)) == np.sign(dev)
             ):
                 cuts.append(float(times[k]))
                 ref = {1: [], -1: []}
-        ref[kd].append(float(e_now[k]))
+        ref[kd].append(float(mid[k]))
     if not cuts:
         return [ph]
     out = []
@@ -518,7 +627,9 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline) -> list[_Phas
     return out
 
 
-def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOptions) -> RelayTest:
+def _analyse_phase(
+    rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOptions, mode: _Mode
+) -> RelayTest:
     path = rec.source.path
     u, y = rec.u, rec.y
     warnings: list[Warning_] = list(base.warnings)
@@ -541,12 +652,37 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
 
     # -- error at the switches: action, delta_i, hysteresis ------------------------------------
     action = _action(rec, ph)
-    eu_prev, eu_now = _switch_errors(rec, up, y0, action)
-    ed_prev, ed_now = _switch_errors(rec, down, y0, action)
-    e_up = _bracket_threshold(eu_prev, eu_now)  # rising: e went from <= T to > T
-    e_dn = _bracket_threshold(ed_now, ed_prev)  # falling: e went from >= T to < T
+    kw = mode.kwargs()
+    bu = _sw.brackets(rec, up, y0, action, **kw)  # type: ignore[arg-type]
+    bd = _sw.brackets(rec, down, y0, action, **kw)  # type: ignore[arg-type]
+    e_up = _sw.bracket_level(bu.e_lo, bu.e_hi)  # rising: e went from <= T to > T
+    e_dn = _sw.bracket_level(bd.e_hi, bd.e_lo)  # falling: e went from >= T to < T
     delta_i = 0.5 * (e_up + e_dn)
     hyst = 0.5 * (e_up - e_dn)
+    logged_up, logged_down = up, down
+    switch_info: dict[str, object] = {
+        "instants": "logged",
+        "reason": mode.why,
+        "e_up_bracket": [float(np.max(bu.e_lo)), float(np.min(bu.e_hi))] if up.size else None,
+        "e_down_bracket": [float(np.min(bd.e_lo)), float(np.max(bd.e_hi))] if down.size else None,
+    }
+    if mode.reconstruct:
+        up = _sw.reconstruct(rec, bu, e_up, 1, y0, action, cubic=mode.cubic, scan=mode.scan)
+        down = _sw.reconstruct(rec, bd, e_dn, -1, y0, action, cubic=mode.cubic, scan=mode.scan)
+        shift = np.r_[logged_up - up, logged_down - down]
+        switch_info.update(
+            {
+                "instants": "reconstructed",
+                "method": "crossing of the switching level of e by y's "
+                + ("local cubic" if mode.cubic else "linear")
+                + " interpolant inside each switch's log interval"
+                + (f", moved to the scan ({mode.scan:.4g} s)" if mode.scan else ""),
+                "shift_s": {
+                    "median": float(np.median(shift)) if shift.size else None,
+                    "max": float(np.max(shift)) if shift.size else None,
+                },
+            }
+        )
 
     # -- periods ------------------------------------------------------------------------------
     rejected: list[RejectedPeriod] = []
@@ -569,13 +705,17 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
     n_complete = up.size - 1
     if t_end > up[-1]:
         rejected.append(RejectedPeriod(n_complete, float(up[-1]), t_end, "partial trailing period"))
-    # gaps
+    # gaps: missing data, not compression (a compressed y is linear between its archived
+    # points; only an interval that spans a turn of the oscillation cannot be)
     dt_y = float(np.median(np.diff(y.t))) if y.t.size > 1 else np.inf
     dt_u = float(np.median(np.diff(u.t))) if u.t.size > 1 else np.inf
+    gap_limit = opts.gap_factor * dt_y
+    if not mode.regular_y:
+        gap_limit = max(gap_limit, 0.5 * mode.pu)
     kept: list[tuple[int, float, float, float]] = []
     for i, a, b, dn in cands:
         gy = _max_gap(y.t, a, b)
-        if gy > opts.gap_factor * dt_y:
+        if gy > gap_limit:
             rejected.append(
                 RejectedPeriod(i, a, b, f"gap of {gy:.3g} s in y (median interval {dt_y:.3g} s)")
             )
@@ -590,7 +730,12 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
     step = float(np.median([_max_step(y, a, b) for _, a, b, _ in kept]))
     # the relay switches on the scan: a period is one scan longer or shorter, and the shape of
     # y, its fundamental included, changes by about twice that fraction
-    scan = max(dt_u, dt_y)
+    if mode.reconstruct:  # instants to a fraction of the log interval (or on the scan)
+        scan = mode.scan if mode.scan is not None else 0.1 * mode.dt_u
+    elif not mode.sampled_u:  # on-change timestamps: exact to the scan
+        scan = mode.scan if mode.scan is not None else mode.dt_y
+    else:
+        scan = max(dt_u, dt_y)
     f_scan = 5.0 * scan / float(np.median(P)) * float(np.median(F))
     floors = (2.5 * scan, max(3.0 * noise_std, step), f_scan)
     names = ("period", "amplitude", "fundamental amplitude")
@@ -670,6 +815,15 @@ def _analyse_phase(rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOpt
         rejected=tuple(rejected),
         warnings=tuple(warnings),
         noise_std=noise_std,
+        switch_source="reconstructed" if mode.reconstruct else "logged",
+        logged_up=logged_up,
+        logged_down=logged_down,
+        sampling=mode.sampling,
+        switch_info=switch_info,
+        noise_source=base.noise_source,
+        switch_geometry=_sw.SwitchGeometry(bu, bd, e_up, e_dn, mode.cubic, mode.scan, action, y0)
+        if mode.reconstruct
+        else None,
     )
 
 
@@ -731,3 +885,54 @@ def _robust_sd(x: Sequence[float] | np.ndarray) -> float:
     if x.size < 3:
         return 0.0
     return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
+def relevel(rec: Recording, test: RelayTest, d_up: float, d_down: float) -> RelayTest:
+    """``test`` with its reconstructed switch instants found again for switching levels moved
+    by ``d_up``, ``d_down`` [y] (the output-error fit's estimate of them): instants, periods,
+    rejected stretches, ``delta_i`` and the hysteresis follow."""
+    geo = test.switch_geometry
+    if test.switch_source != "reconstructed" or geo is None:
+        return test
+    lu, ld = geo.level_up + d_up, geo.level_down + d_down
+    up = _sw.reconstruct(rec, geo.up, lu, 1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan)
+    dn = _sw.reconstruct(rec, geo.down, ld, -1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan)
+    info = {"levels_refined_by": "the output-error fit (the response of y to the switches)"}
+    info["level_shift"] = {"up": float(d_up), "down": float(d_down)}  # type: ignore[assignment]
+    moved = with_instants(test, up, dn, info)
+    return replace(
+        moved,
+        delta_i=0.5 * (lu + ld),
+        hysteresis=0.5 * (lu - ld),
+        switch_geometry=replace(geo, level_up=lu, level_down=ld),
+    )
+
+
+def with_instants(
+    test: RelayTest, up: np.ndarray, down: np.ndarray, info: dict[str, object] | None = None
+) -> RelayTest:
+    """``test`` with new switch instants (one for each of its switches, in the same order):
+    its periods and rejected stretches move with them; ``info`` is added to ``switch_info``."""
+    move = dict(zip(map(float, test.switches_up), map(float, up), strict=True))
+    move.update(zip(map(float, test.switches_down), map(float, down), strict=True))
+
+    def m(x: float) -> float:
+        return move.get(float(x), float(x))
+
+    periods = tuple(
+        replace(p, start=m(p.start), end=m(p.end), switch_down=m(p.switch_down))
+        for p in test.periods
+    )
+    rejected = tuple(replace(r, start=m(r.start), end=m(r.end)) for r in test.rejected)
+    sinfo = {**dict(test.switch_info), **(info or {})}
+    shift = np.r_[test.logged_up - up, test.logged_down - down]
+    if shift.size:
+        sinfo["shift_s"] = {"median": float(np.median(shift)), "max": float(np.max(shift))}
+    return replace(
+        test,
+        switches_up=up,
+        switches_down=down,
+        periods=periods,
+        rejected=rejected,
+        switch_info=sinfo,
+    )

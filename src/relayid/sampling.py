@@ -1,0 +1,195 @@
+"""How each signal of a recording was stored: its sampling model.
+
+A controller scans every ``Ts`` seconds; what reaches relayid is what an archive kept of it:
+
+* ``regular`` -- a sample every ``interval_s`` (the scan itself, or every n-th scan);
+* ``on-change`` -- a step signal (a controller output) stored only when it changes: a value
+  holds until the next one, and the timestamp of each change is exact;
+* ``compressed`` -- a measurement stored on exception or by swinging-door compression: linear
+  between the archived points (a long flat stretch held by two points is data, not a gap);
+* ``mixed`` -- regular over most of the window but with longer steps elsewhere (exception
+  reporting on a noisy signal, or a logger that drops samples).
+
+:func:`signal_sampling` infers the model of one signal from its timestamps and values,
+:func:`describe` that of every signal of a recording (or of a window of it), with the time grid
+all the timestamps sit on and, where it can be told, the controller's scan:
+
+* given by the user (``--scan-time``);
+* the grid of the timestamps of an on-change or compressed signal: the archive timestamps each
+  kept value with the scan that produced it, and many kept values at unrelated phases sit on
+  the scan's grid and no coarser one;
+* otherwise unknown: a regular log at one interval cannot tell the scan from a multiple of it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .records import Recording, Signal
+
+__all__ = ["SignalSampling", "Sampling", "signal_sampling", "describe", "time_grid"]
+
+#: a regular signal has at least this fraction of its intervals within 1 % of the median
+REGULAR_FRACTION = 0.95
+
+
+@dataclass(frozen=True)
+class SignalSampling:
+    """The sampling model of one signal over a window."""
+
+    kind: str  # "regular" | "on-change" | "compressed" | "mixed"
+    n: int
+    interval_s: float  # regular: the interval; otherwise the median interval
+    mean_interval_s: float  # [s] span / (n - 1): the density of the information
+    max_interval_s: float
+    grid_s: float | None  # [s] the time grid its timestamps sit on, or None
+
+    @property
+    def regular(self) -> bool:
+        return self.kind == "regular"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "samples": self.n,
+            "interval_s": _num(self.interval_s),
+            "mean_interval_s": _num(self.mean_interval_s),
+            "max_interval_s": _num(self.max_interval_s),
+            "grid_s": _num(self.grid_s),
+        }
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """The sampling of the signals of a recording (or of one test window).
+
+    ``scan_s`` is the controller's scan when it is known (``scan_source`` says how), else None.
+    """
+
+    signals: Mapping[str, SignalSampling]
+    grid_s: float | None  # the grid all timestamps sit on
+    scan_s: float | None
+    scan_source: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            **{k: v.to_dict() for k, v in self.signals.items()},
+            "grid_s": _num(self.grid_s),
+            "scan_s": _num(self.scan_s),
+            "scan_source": self.scan_source,
+        }
+
+
+def _num(x: float | None) -> float | None:
+    if x is None:
+        return None
+    return float(x) if math.isfinite(x) else None
+
+
+def time_grid(t: np.ndarray, tol: float = 1e-3) -> float | None:
+    """The coarsest step ``g`` with every timestamp on ``t0 + k g`` (to ``tol g``), or None.
+
+    Differences of timestamps are integer multiples of the grid; the smallest difference is a
+    candidate, refined by the greatest common divisor of the differences (so that two
+    decimated signals at different phases give their common grid).
+    """
+    t = np.asarray(t, float)
+    if t.size < 3:
+        return None
+    d = np.diff(np.unique(t))
+    d = d[d > 0]
+    if d.size < 2:
+        return None
+    g = float(np.min(d))
+    for _ in range(6):
+        r = d / g
+        off = np.abs(r - np.round(r))
+        bad = off > tol * np.maximum(1.0, r)
+        if not np.any(bad):
+            return g
+        # a remainder of the division is a finer common step
+        rem = (r[bad] - np.floor(r[bad])) * g
+        rem = np.minimum(rem, g - rem)
+        cand = float(np.min(rem[rem > tol * g])) if np.any(rem > tol * g) else 0.0
+        if not cand > 0 or cand < 1e-9 * g:
+            return None
+        g = cand
+    return None
+
+
+def signal_sampling(
+    sig: Signal, start: float | None = None, end: float | None = None
+) -> SignalSampling:
+    """The sampling model of ``sig`` over ``[start, end]`` (the whole signal by default)."""
+    if start is not None or end is not None:
+        lo = -math.inf if start is None else start
+        hi = math.inf if end is None else end
+        sig = sig.window(lo, hi)
+    t, v = sig.t, sig.values
+    n = int(t.size)
+    if n < 3:
+        return SignalSampling("regular", n, math.nan, math.nan, math.nan, None)
+    d = np.diff(t)
+    d = d[d > 0]
+    if d.size == 0:
+        return SignalSampling("regular", n, math.nan, math.nan, math.nan, None)
+    med = float(np.median(d))
+    mean = float(t[-1] - t[0]) / (n - 1)
+    mx = float(np.max(d))
+    near = np.abs(d - med) <= 0.01 * med
+    frac = float(np.mean(near))
+    grid = time_grid(t)
+    if frac >= REGULAR_FRACTION and mx <= 5.0 * med:
+        return SignalSampling("regular", n, med, mean, mx, grid)
+    if sig.kind == "step":
+        changes = float(np.mean(v[1:] != v[:-1]))
+        kind = "on-change" if changes >= 0.9 else "mixed"
+    else:
+        # a measurement stored on exception or compressed: long steps where it moves
+        # straight, short ones where it turns
+        kind = "mixed" if frac >= 0.5 else "compressed"
+    return SignalSampling(kind, n, med, mean, mx, grid)
+
+
+def describe(
+    rec: Recording,
+    start: float | None = None,
+    end: float | None = None,
+    *,
+    scan_time: float | None = None,
+) -> Sampling:
+    """The sampling of every signal of ``rec`` over ``[start, end]`` and the controller scan
+    where it can be told (``scan_time`` [s]: the user's)."""
+    sigs = {r: signal_sampling(s, start, end) for r, s in rec.signals.items()}
+    times = []
+    for s in rec.signals.values():
+        w = (
+            s
+            if start is None and end is None
+            else s.window(-math.inf if start is None else start, math.inf if end is None else end)
+        )
+        times.append(w.t)
+    union = np.unique(np.concatenate(times)) if times else np.zeros(0)
+    grid = time_grid(union)
+    if scan_time is not None:
+        return Sampling(sigs, grid, float(scan_time), "user (--scan-time)")
+    irregular = [r for r, s in sigs.items() if s.kind in ("on-change", "compressed") and s.n >= 10]
+    if irregular and grid is not None:
+        return Sampling(
+            sigs,
+            grid,
+            grid,
+            f"the time grid of the {', '.join(irregular)} timestamps (an archive stamps each "
+            "kept value with the scan that produced it)",
+        )
+    return Sampling(
+        sigs,
+        grid,
+        None,
+        "unknown: a regular log cannot tell the controller's scan from a multiple of it",
+    )
