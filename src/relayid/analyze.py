@@ -7,8 +7,6 @@ import os
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-import numpy as np
-
 from . import estimate as _est
 from . import fit as _fit
 from . import identify as _identify
@@ -20,7 +18,7 @@ from .io import ReadOptions, file_sha256
 from .io import read as _read
 from .records import ModelFit, Recording, RelayTest, Warning_
 from .report import Report
-from .segment import SegmentOptions, find_relay_tests, relevel, with_instants
+from .segment import SegmentOptions, find_relay_tests, with_instants
 
 __all__ = ["AnalysisOptions", "analyze", "analyze_file"]
 
@@ -127,13 +125,13 @@ def _analysed(
 ) -> tuple[dict[str, Any], RelayTest, _est.PeriodValues]:
     """The report entry of test ``t``.
 
-    When the switch instants were reconstructed from a coarse log, the test is analysed again
-    with better ones: first with the switching levels the output-error fit found, then (twice
-    at most) with each instant located by ``y``'s response to it under the recommended model
-    (:func:`relayid.switching.refine_instants`).
+    When the switch instants were reconstructed from a coarse log, the output-error fits
+    locate them from ``y``'s response (:func:`relayid.fit.fit_output_error` with
+    ``fit_instants``), and the test is analysed again with the recommended model's instants:
+    the areas, periods and harmonics then rest on where the switches were.
     """
 
-    def one(t: RelayTest) -> tuple[dict[str, Any], _est.PeriodValues]:
+    def one(t: RelayTest, fit_instants: bool) -> tuple[dict[str, Any], _est.PeriodValues]:
         # u with the switch instants the segmenter found (reconstructed on a coarse log)
         rt = _switching.relay_u(rec, t)
         pv = _est.period_values(rt, t)
@@ -141,59 +139,21 @@ def _analysed(
         if prev is not None and _same_levels(prev[0], t) and prev[0].kind != t.kind:
             # two-step procedure: the input bias is measured against the oscillation before it
             ref = _est.phase_reference(prev[1], prev[0], base.noise_rate, base.rate_dof)
-        return _test_entry(rt, t, pv, ref, (opts.u_min, opts.u_max), base.sigma_y), pv
+        lim = (opts.u_min, opts.u_max)
+        return _test_entry(rt, t, pv, ref, lim, base.sigma_y, fit_instants), pv
 
-    entry, pv = one(t)
-    if t.switch_source != "reconstructed":
-        return entry, t, pv
-    shift = _level_shift(entry)
-    if shift is not None:
-        t = relevel(rec, t, *shift)
-    pu = float(np.median([p.length for p in t.periods]))
-    for _ in range(2):
-        model = _recommended_oe(entry)
-        if model is None:
-            break
-        steady = t.baseline_span is not None and "pre-test" in t.baseline_source
-        start = t.baseline_span[0] if steady and t.baseline_span else float(rec.u.t[0])
-        up, dn, info = _switching.refine_instants(
-            _switching.relay_u(rec, t), t, model[0], model[1], start, t.noise_std
-        )
-        moved = float(
-            np.max(np.abs(np.r_[up - t.switches_up, dn - t.switches_down]), initial=0.0)
-        )
-        t = with_instants(t, up, dn, info)
-        entry, pv = one(t)
-        if moved <= 1e-4 * pu:
-            break
+    entry, pv = one(t, t.switch_source == "reconstructed")
+    inst = entry.pop("_instants", None)
+    if inst is not None and t.switch_source == "reconstructed":
+        n_up = t.switches_up.size
+        info = {
+            "instants_fitted_by": "the recommended output-error fit (y's response to each "
+            "switch, inside its log interval)"
+        }
+        t = with_instants(t, inst[:n_up], inst[n_up:], info)
+        entry, pv = one(t, False)
+        entry.pop("_instants", None)
     return entry, t, pv
-
-
-def _recommended_oe(entry: dict[str, Any]) -> tuple[str, dict[str, float]] | None:
-    """The recommended model when it is an output-error fit: (structure, params)."""
-    rec = entry.get("recommended") or {}
-    if rec.get("method") != "output-error" or rec.get("structure") not in ("fopdt", "sopdt"):
-        return None
-    params = rec.get("params") or {}
-    if any(v is None for v in params.values()):
-        return None
-    return str(rec["structure"]), {k: float(v) for k, v in params.items()}
-
-
-def _level_shift(entry: dict[str, Any]) -> tuple[float, float] | None:
-    """The moves of the switching levels found by the recommended output-error fit, when the
-    test's instants were reconstructed (None otherwise)."""
-    rec = entry.get("recommended") or {}
-    if rec.get("method") != "output-error":
-        return None
-    for m in entry.get("models", []):
-        if m.get("method") == "output-error" and m.get("structure") == rec.get("structure"):
-            q = m.get("fit_quality") or {}
-            up, dn = q.get("level_shift_up"), q.get("level_shift_down")
-            if up is None or dn is None:
-                return None
-            return float(up), float(dn)
-    return None
 
 
 def _same_levels(a: RelayTest, b: RelayTest) -> bool:
@@ -208,6 +168,7 @@ def _test_entry(
     ref: _est.KpReference,
     u_limits: tuple[float | None, float | None] = (None, None),
     y0_stderr: float | None = None,
+    fit_instants: bool = True,
 ) -> dict[str, Any]:
     est = _est.paper_estimates(rec, test, pv, ref)
     d_obs = _est.observed_dead_time(rec, test)
@@ -227,7 +188,13 @@ def _test_entry(
             warnings.append(Warning_("fit-failed", str(err)))
     if not math.isfinite(est["Kp_df"].value):
         warnings.append(Warning_("kp-df-undefined", "Eq. 18 is undefined for this test"))
-    ident = _identify.identify(rec, test, {**est, "D_observed": d_obs}, y0_stderr=y0_stderr)
+    ident = _identify.identify(
+        rec,
+        test,
+        {**est, "D_observed": d_obs},
+        _identify.IdentifyOptions(fit_instants=fit_instants),
+        y0_stderr=y0_stderr,
+    )
     models.extend(ident.models)
     warnings.extend(ident.warnings)
     uu, yu = rec.u.unit, rec.y.unit

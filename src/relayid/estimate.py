@@ -253,14 +253,41 @@ def baseline_reference(rec: Recording, test: RelayTest, blocks: int = 10) -> KpR
             su, sy = 0.0, 0.0
     if not math.isfinite(rate):
         ys = rec.y.window(test.start, test.end)
-        d2 = np.diff(ys.values, 2)
-        sigma = (
-            float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6)) if d2.size else 0.0
-        )
-        dt = float(np.median(np.diff(ys.t))) if ys.t.size > 1 else 0.0
+        sigma, _src = test_noise_std(rec, test, test.start, test.end)
+        dt = float(ys.t[-1] - ys.t[0]) / (ys.t.size - 1) if ys.t.size > 1 else 0.0
         rate = sigma * sigma * dt
         rate_dof = math.inf  # from thousands of samples of the test
     return KpReference(test.u0, test.y0, su, sy, "baseline", rate, dof, rate_dof)
+
+
+def test_noise_std(rec: Recording, test: RelayTest, a: float, b: float) -> tuple[float, str]:
+    """The measurement noise of ``y`` from the test itself over ``[a, b]`` [y], and how.
+
+    A smooth oscillation sampled fast has second differences far below the noise:
+    ``1.4826 MAD(d2 y) / sqrt(6)``.  A coarse log (fewer than 100 samples a period) has
+    second differences of the waveform itself; higher differences of a smooth waveform shrink
+    with their order while those of white noise grow as ``sqrt(C(2k, k))``, so the smallest of
+    the estimates of orders 2 to 4 is taken -- the sampling's steps are not noise.  A
+    compressed or exception-reported ``y`` holds no noise within its deviation: its noise is
+    the baseline's (0 when the archive did not keep it).
+    """
+    from math import comb
+
+    seg = rec.y.window(a, b)
+    v = seg.values
+    samp = test.sampling.signals.get("y") if test.sampling is not None else None
+    if samp is not None and samp.kind not in ("regular",):
+        return test.noise_std, f"{test.noise_source} (y is {samp.kind}: no noise in the test)"
+    pu = float(np.median([p.length for p in test.periods])) if test.periods else math.inf
+    dt = float(np.median(np.diff(seg.t))) if seg.t.size > 1 else 0.0
+    orders = (2, 3, 4) if dt > pu / 100 else (2,)
+    best = math.inf
+    for k in orders:
+        dk = np.diff(v, k)
+        if dk.size:
+            est = float(1.4826 * np.median(np.abs(dk - np.median(dk))) / math.sqrt(comb(2 * k, k)))
+            best = min(best, est)
+    return (best if math.isfinite(best) else 0.0), "residual"
 
 
 def phase_reference(

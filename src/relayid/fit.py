@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -496,8 +496,8 @@ def output_error_data(
     """
     i0, i1 = np.searchsorted(tu, [start, end], side="left")
     i1 = int(np.searchsorted(tu, end, side="right"))
-    if i1 - i0 < 2 and switches is None:
-        raise FitError("output-error: fewer than 2 samples of u in the fit window")
+    if i1 - i0 < 4 and switches is None:
+        raise FitError("output-error: fewer than 4 samples of u in the fit window")
     tw = tu[i0:i1]
     dts = np.diff(tw)
     Ts = float(np.median(dts)) if dts.size else 0.0
@@ -505,8 +505,6 @@ def output_error_data(
     lo = start if fit_from is None else max(start, fit_from)
     k0 = int(np.searchsorted(ty, lo, side="left"))
     if regular_u and switches is None:
-        if i1 - i0 < 4:
-            raise FitError("output-error: fewer than 4 samples of u in the fit window")
         t0, v = float(tw[0]), u[i0:i1] - u0
         k1 = int(np.searchsorted(ty, min(end, t0 + Ts * (v.size - 1)), side="right"))
         step = max(1, int(math.ceil((k1 - k0) / max_samples)))
@@ -553,30 +551,16 @@ def output_error_data(
 class EventInput:
     """``u - u0`` as a step signal of arbitrary instants: it changes by ``dv[j]`` at ``t[j]``.
 
-    ``movable`` (indices into ``t``) are relay switches reconstructed from the crossing of a
-    switching level by ``e``: they move with that level by ``d_level / rate`` (``rate`` the
-    slope of ``e`` at the crossing [y/s], ``kind`` +1 for the rising level, -1 for the falling
-    one), inside their log interval ``[lo, hi]``.
+    ``movable`` (indices into ``t``) are relay switches reconstructed from a coarse log; each
+    lies inside its log interval ``[lo, hi]``, and an output-error fit may move it there
+    (:func:`fit_output_error` with ``fit_instants``).
     """
 
     t: np.ndarray  # [s] sorted
     dv: np.ndarray
     movable: np.ndarray | None = None
-    rate: np.ndarray | None = None
-    kind: np.ndarray | None = None
     lo: np.ndarray | None = None
     hi: np.ndarray | None = None
-
-    def times(self, d_up: float = 0.0, d_down: float = 0.0) -> np.ndarray:
-        """The instants with the switching levels moved by ``d_up``, ``d_down`` [y]."""
-        if self.movable is None or (d_up == 0.0 and d_down == 0.0):
-            return self.t
-        assert self.rate is not None and self.kind is not None
-        assert self.lo is not None and self.hi is not None
-        t = self.t.copy()
-        d = np.where(self.kind > 0, d_up, d_down) / self.rate
-        t[self.movable] = np.clip(self.t[self.movable] + d, self.lo, self.hi)
-        return t
 
 
 def event_input(tu: np.ndarray, u: np.ndarray, u0: float, start: float, end: float) -> EventInput:
@@ -864,23 +848,25 @@ def fit_output_error(
     max_nfev: int = 200,
     fit_offset: bool = False,
     y0_stderr: float | None = None,
-    fit_levels: bool = False,
+    fit_instants: bool = False,
+    noise_std: float = 0.0,
 ) -> ModelFit:
     """Output-error fit (method ``"output-error"``): simulate the model on the logged input and
     fit its output to the logged ``y`` by nonlinear least squares.
 
     The parameters are the structure's (with ``fit_offset``, also a constant offset of ``y``,
-    ``fit_quality.y_offset``, for when the baseline ``y0`` is only a guess).  With
-    ``fit_levels`` and reconstructed relay switches in ``data.events``, also the moves of the
-    two switching levels of ``e`` (``fit_quality.level_shift_up`` / ``_down`` [y]): each switch
-    instant moves with its level, and the response of ``y`` to the switches tells where they
-    were far more precisely than the brackets of a coarse log.  ``y0_stderr`` is
+    ``fit_quality.y_offset``, for when the baseline ``y0`` is only a guess).  ``y0_stderr`` is
     the standard error of a measured ``y0`` (the baseline mean): its error is common to every
     residual, and its effect on the parameters is added to their covariance (without it the
     FOPDT's z-scores had a spread of 1.33 on noisy tests).  Standard errors
     come from the Jacobian at the optimum, ``s^2 (J^T J)^-1`` with ``s^2`` the residual
     variance (they assume white residuals: with model error they are optimistic).
     Residuals are weighted by ``data.weight`` when it is set.
+
+    ``fit_instants`` (FOPDT and SOPDT, with reconstructed relay switches in ``data.events``):
+    every reconstructed switch instant is fitted too, inside its log interval, see
+    :func:`_fit_with_instants`; the fitted instants are in ``ModelFit.instants``.
+
     ``fit_quality``: ``rms`` [y], ``nrmse`` (rms of the residuals over the rms of ``y``
     about its mean), ``fit_percent`` (``100 (1 - nrmse)``), ``n_samples``, ``n_params``,
     ``aic``, ``bic`` (``N ln(max(SSR/N, resolution^2)) + k p``).
@@ -895,39 +881,44 @@ def fit_output_error(
     names = _names(structure)
     npar = len(names)
     ev = data.events
-    levels = bool(fit_levels and ev is not None and ev.movable is not None and ev.movable.size)
-    nl = 2 if levels else 0
-    x0 = np.array([float(start[k]) for k in names] + [0.0] * nl + ([0.0] if fit_offset else []))
+    if (
+        fit_instants
+        and ev is not None
+        and ev.movable is not None
+        and ev.movable.size
+        and structure in ("fopdt", "sopdt")
+    ):
+        return _fit_with_instants(
+            structure,
+            data,
+            start,
+            gain_unit=gain_unit,
+            resolution=resolution,
+            max_nfev=max_nfev,
+            fit_offset=fit_offset,
+            y0_stderr=y0_stderr,
+            noise_std=noise_std,
+        )
+    x0 = np.array([float(start[k]) for k in names] + ([0.0] if fit_offset else []))
     span = data.Ts * data.v.size if ev is None else float(data.ty[-1] - data.t0)
-    lo = np.array(
-        [-np.inf] + [0.0] * (npar - 1) + [-np.inf] * nl + ([-np.inf] if fit_offset else [])
-    )
-    hi = np.array([np.inf] * (npar - 1) + [span] + [np.inf] * nl + ([np.inf] if fit_offset else []))
+    lo = np.array([-np.inf] + [0.0] * (npar - 1) + ([-np.inf] if fit_offset else []))
+    hi = np.array([np.inf] * (npar - 1) + [span] + ([np.inf] if fit_offset else []))
     x0 = np.clip(x0, lo, hi)
     scale = data.scale
     sw = np.sqrt(data.weight) if data.weight is not None else None
 
-    def model_y(x: np.ndarray) -> np.ndarray:
-        if levels:
-            assert ev is not None
-            t = ev.times(float(x[npar]), float(x[npar + 1]))
-            return event_response(structure, x[:npar], t, ev.dv, data.ty)
-        return simulate_output((structure, x[:npar]), data)
-
     def resid(x: np.ndarray) -> np.ndarray:
-        r = model_y(x) - data.y
+        r = simulate_output((structure, x[:npar]), data) - data.y
         if fit_offset:
-            r = r + x[npar + nl]
+            r = r + x[npar]
         if sw is not None:
             r = r * sw
         out: np.ndarray = r / scale
         return out
 
     xs = np.abs(x0) + 1e-3 * float(np.abs(x0[:npar]).max())
-    if levels:
-        xs[npar : npar + nl] = 0.01 * scale
     if fit_offset:
-        xs[npar + nl] = 0.01 * scale
+        xs[npar] = 0.01 * scale
     try:
         res = least_squares(
             resid,
@@ -954,10 +945,22 @@ def fit_output_error(
         g = -np.linalg.pinv(jac.T @ jac) @ (jac.T @ ones)
         cov = cov + float(y0_stderr) ** 2 * np.outer(g, g)
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
+    quality = _oe_quality(ssr, n, p, scale, resolution, int(res.nfev), bool(res.status > 0))
+    if data.weight is not None:
+        quality["weighting"] = "time span of each sample of y"
+    if fit_offset:
+        quality["y_offset"] = float(res.x[npar])
+        quality["y_offset_stderr"] = float(sd[npar])
     unc = _uncertainty(structure, res.x[:npar], cov, n - p)
+    return _fitted(structure, "output-error", res.x[:npar], unc, quality, gain_unit)
+
+
+def _oe_quality(
+    ssr: float, n: int, p: int, scale: float, resolution: float, nfev: int, converged: bool
+) -> dict[str, Any]:
     var = max(ssr / n, resolution**2, 1e-300)
     rms = math.sqrt(ssr / n)
-    quality: dict[str, float | int | bool] = {
+    return {
         "rms": rms,
         "nrmse": rms / scale,
         "fit_percent": 100.0 * (1.0 - rms / scale),
@@ -965,17 +968,181 @@ def fit_output_error(
         "n_params": p,
         "aic": n * math.log(var) + 2 * p,
         "bic": n * math.log(var) + p * math.log(n),
-        "nfev": int(res.nfev),
-        "converged": bool(res.status > 0),
+        "nfev": nfev,
+        "converged": converged,
     }
+
+
+def _fit_with_instants(
+    structure: str,
+    data: OutputErrorData,
+    start: Mapping[str, float],
+    *,
+    gain_unit: str,
+    resolution: float,
+    max_nfev: int,
+    fit_offset: bool,
+    y0_stderr: float | None,
+    noise_std: float,
+) -> ModelFit:
+    """The output-error fit with every reconstructed switch instant a parameter too.
+
+    A switch reconstructed from a coarse log is placed to within the interpolation of ``y``
+    and the controller's (unknown) scan; the plant saw it where it was, and ``y`` after it
+    carries that: ``y(t) = sum_j dv_j S(t - s_j - D)``, ``dy/ds_j = -dv_j g(t - s_j - D)``.
+    The instants ``s_j`` are fitted together with the model, each inside its log interval and
+    tied to its reconstructed value by a prior of a tenth of the interval over ``y``'s
+    resolution (``max(noise_std, resolution)``): a clean ``y`` moves them to its response, a
+    noisy one leaves them near the crossing.  The Jacobian is sparse (each instant acts on the
+    samples after it, up to ten time constants): trust-region least squares with LSMR, in
+    time linear in the samples.  The model's covariance is that of the parameters with the
+    instants eliminated (the Schur complement).  The instants are not counted in ``n_params``
+    (the same for every structure).
+    """
+    from scipy import sparse
+    from scipy.optimize import least_squares
+    from scipy.sparse.linalg import splu
+
+    ev = data.events
+    assert ev is not None and ev.movable is not None and ev.lo is not None and ev.hi is not None
+    names = _names(structure)
+    npar = len(names)
+    mov = ev.movable
+    m = int(mov.size)
+    no = 1 if fit_offset else 0
+    x0 = np.array([float(start[k]) for k in names])
+    span = float(data.ty[-1] - data.t0)
+    lo_p = np.array([-np.inf] + [0.0] * (npar - 1))
+    hi_p = np.array([np.inf] * (npar - 1) + [span])
+    x0 = np.clip(x0, lo_p, hi_p)
+    base = ev.t[mov]
+    d_lo = np.minimum(ev.lo - base, 0.0)
+    d_hi = np.maximum(ev.hi - base, 0.0)
+    lo = np.r_[lo_p, d_lo, [-np.inf] * no]
+    hi = np.r_[hi_p, d_hi, [np.inf] * no]
+    z0 = np.r_[x0, np.zeros(m), [0.0] * no]
+    scale = data.scale
+    n = data.n
+    sw = np.sqrt(data.weight) if data.weight is not None else np.ones(n)
+    sig_y = max(noise_std, resolution, 1e-12 * scale)
+    sig_p = np.maximum(0.1 * (ev.hi - ev.lo), 1e-9)
+    prior_w = sig_y / sig_p  # prior rows in units of y's resolution
+    dv_m = ev.dv[mov]
+
+    def times(z: np.ndarray) -> np.ndarray:
+        t = ev.t.copy()
+        t[mov] = base + z[npar : npar + m]
+        return t
+
+    def y_resid(z: np.ndarray) -> np.ndarray:
+        r = event_response(structure, z[:npar], times(z), ev.dv, data.ty) - data.y
+        if fit_offset:
+            r = r + z[npar + m]
+        out: np.ndarray = r * sw / scale
+        return out
+
+    def resid(z: np.ndarray) -> np.ndarray:
+        return np.r_[y_resid(z), prior_w * z[npar : npar + m] / scale]
+
+    def jac(z: np.ndarray) -> Any:
+        r0 = y_resid(z)
+        cols = []
+        for i in range(npar):
+            h = 1e-7 * max(abs(z[i]), 1e-3 * float(np.max(np.abs(z[:npar]))))
+            zi = z.copy()
+            zi[i] += h
+            if zi[i] > hi[i]:
+                zi[i] = z[i] - h
+                h = -h
+            cols.append((y_resid(zi) - r0) / h)
+        Jp = np.column_stack(cols)
+        # instants: -dv_j g(t - s_j - D) on the samples up to ten time constants after
+        D = max(float(z[npar - 1]), 0.0)
+        taus = [v for v in z[1 : npar - 1]]
+        horizon = 10.0 * max(max(taus) if taus else 0.0, 1e-9)
+        s = base + z[npar : npar + m] + D
+        a = np.searchsorted(data.ty, s, side="right")
+        b = np.searchsorted(data.ty, s + horizon, side="right")
+        cnt = b - a
+        rows = (
+            np.concatenate([np.arange(p, q) for p, q in zip(a, b, strict=True)])
+            if cnt.sum()
+            else (np.zeros(0, np.int64))
+        )
+        colj = np.repeat(np.arange(m), cnt)
+        _S, g = step_and_impulse(structure, z[:npar], data.ty[rows] - s[colj])
+        vals = -dv_m[colj] * g * sw[rows] / scale
+        Ji = sparse.csc_matrix((vals, (rows, colj)), shape=(n, m))
+        blocks = [[sparse.csc_matrix(Jp), Ji]]
+        prior = sparse.diags(prior_w / scale, format="csc")
+        blocks.append([sparse.csc_matrix((m, npar)), prior])
+        J = sparse.bmat(blocks, format="csr")
+        if fit_offset:
+            off = np.r_[sw / scale, np.zeros(m)]
+            J = sparse.hstack([J, sparse.csr_matrix(off[:, None])], format="csr")
+        return J
+
+    xs = np.r_[np.abs(x0) + 1e-3 * float(np.abs(x0).max()), sig_p, [0.01 * scale] * no]
+    try:
+        res = least_squares(
+            resid,
+            z0,
+            jac=jac,
+            bounds=(lo, hi),
+            x_scale=xs,
+            tr_solver="lsmr",
+            ftol=1e-10,
+            xtol=1e-10,
+            gtol=1e-10,
+            max_nfev=max_nfev,
+        )
+    except (ValueError, np.linalg.LinAlgError) as err:
+        raise FitError(f"{structure.upper()} (output-error): {err}") from None
+    if not np.all(np.isfinite(res.x)):
+        raise FitError(f"{structure.upper()} (output-error): the optimiser did not converge")
+    z = res.x
+    ry = y_resid(z)
+    ssr = float(np.sum(ry**2)) * scale**2
+    # covariance of the model parameters (and offset) with the instants eliminated
+    J = sparse.csr_matrix(jac(z)) * scale
+    keep = np.r_[np.arange(npar), np.arange(npar + m, npar + m + no)]
+    Jp = J[:, keep].toarray()
+    Ji = J[:, npar : npar + m].tocsc()
+    A = Jp.T @ Jp
+    B = (Ji.T @ Jp).T  # p x m
+    C = (Ji.T @ Ji).tocsc()
+    cov = None
+    p = npar + no
+    try:
+        lu = splu(C)
+        CiBt = lu.solve(np.ascontiguousarray(B.T))
+        Sch = A - B @ CiBt
+        r = ry[:n] * scale
+        rr = r - r.mean()
+        den = float(rr @ rr)
+        rho = float(rr[1:] @ rr[:-1]) / den if den > 0 else 0.0
+        rho = min(max(rho, 0.0), 0.99)
+        s2 = ssr / max(n - p, 1) * (1.0 + rho) / (1.0 - rho)
+        Si = np.linalg.pinv(Sch)
+        cov = Si * s2
+        if y0_stderr and not fit_offset:
+            ones = np.r_[sw, np.zeros(m)]
+            gp = Jp.T @ ones - B @ lu.solve(np.ascontiguousarray(Ji.T @ ones))
+            g = -Si @ gp
+            cov = cov + float(y0_stderr) ** 2 * np.outer(g, g)
+    except (RuntimeError, np.linalg.LinAlgError, ValueError):
+        cov = None
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
+    quality = _oe_quality(ssr, n, p, scale, resolution, int(res.nfev), bool(res.status > 0))
     if data.weight is not None:
         quality["weighting"] = "time span of each sample of y"
-    if levels:
-        quality["level_shift_up"] = float(res.x[npar])
-        quality["level_shift_down"] = float(res.x[npar + 1])
-        quality["level_shift_up_stderr"] = float(sd[npar])
-        quality["level_shift_down_stderr"] = float(sd[npar + 1])
+    shift = z[npar : npar + m]
+    quality["instants_fitted"] = m
+    quality["instant_shift_rms_s"] = float(np.sqrt(np.mean(shift**2))) if m else 0.0
+    quality["instant_shift_max_s"] = float(np.max(np.abs(shift))) if m else 0.0
     if fit_offset:
-        quality["y_offset"] = float(res.x[npar + nl])
-        quality["y_offset_stderr"] = float(sd[npar + nl])
-    return _fitted(structure, "output-error", res.x[:npar], unc, quality, gain_unit)
+        quality["y_offset"] = float(z[npar + m])
+        quality["y_offset_stderr"] = float(sd[npar])
+    unc = _uncertainty(structure, z[:npar], cov, n - p)
+    fitted = _fitted(structure, "output-error", z[:npar], unc, quality, gain_unit)
+    return replace(fitted, instants=times(z)[mov])

@@ -60,6 +60,11 @@ class HarmonicOptions:
         Skip a harmonic whose input amplitude ``|U_k|`` is below this fraction of ``|U_1|``.
     min_samples_per_cycle : float
         Skip a harmonic with fewer samples of ``y`` per cycle (linear interpolation error).
+    coarse_samples_per_cycle : float
+        On a coarse log that leaves fewer than two harmonics at ``min_samples_per_cycle``,
+        harmonics down to this many samples a cycle are kept, each with the bound of its
+        interpolation error (``interp_error``), which the fits and the checks add to its
+        uncertainty.
     max_rel_stderr : float
         Skip a harmonic whose standard error exceeds this fraction of ``|G|``.
     """
@@ -68,6 +73,7 @@ class HarmonicOptions:
     min_input_ratio: float = 0.05
     min_samples_per_cycle: float = 20.0
     max_rel_stderr: float = 0.25
+    coarse_samples_per_cycle: float = 6.0
 
     def __post_init__(self) -> None:
         if self.max_harmonic < 1:
@@ -86,6 +92,9 @@ class FrequencyPoint:
     stderr: float  # standard error of G (complex modulus), same units as G
     U: complex  # input coefficient (mean over periods)
     Y: complex
+    # relative bound of the error of a linear interpolant between coarse samples of y,
+    # (2 pi / N)^2 / 12 for N samples a cycle (0: fine enough to neglect)
+    interp_error: float = 0.0
 
     @property
     def mag(self) -> float:
@@ -107,6 +116,7 @@ class FrequencyPoint:
             "mag": num(self.mag),
             "phase_deg": num(self.phase_deg),
             "stderr": num(self.stderr),
+            **({"interpolation_error": num(self.interp_error)} if self.interp_error else {}),
         }
 
 
@@ -220,9 +230,40 @@ def harmonics(rec: Recording, test: RelayTest, options: HarmonicOptions | None =
         wi[i] = 2 * math.pi / P
     w0 = float(np.mean(wi))
     ts_y = float(np.median(np.diff(y.t))) if y.t.size > 1 else math.inf
+    # the information density of y: its mean interval over the periods (a compressed y is
+    # dense where it turns and sparse where it runs straight)
+    seg = y.window(periods[0].start, periods[-1].end)
+    if seg.t.size > 1:
+        ts_y = max(ts_y, float(seg.t[-1] - seg.t[0]) / (seg.t.size - 1))
     U1 = abs(np.mean(Uk[:, 1]))
     if not U1 > 0:
         raise ValueError("harmonics: u does not oscillate over the settled periods (U_1 = 0)")
+    pts, skipped = _select(opts.min_samples_per_cycle, Uk, Yk, ks, w0, ts_y, U1, n, opts)
+    if len(pts) < 2 and opts.coarse_samples_per_cycle < opts.min_samples_per_cycle:
+        pts, skipped = _select(opts.coarse_samples_per_cycle, Uk, Yk, ks, w0, ts_y, U1, n, opts)
+    return Harmonics(
+        w0=w0,
+        n_periods=n,
+        points=tuple(pts),
+        skipped=tuple(skipped),
+        U0=float(np.mean(Uk[:, 0]).real / 2),
+        Y0=float(np.mean(Yk[:, 0]).real / 2),
+        ts_y=ts_y,
+    )
+
+
+def _select(
+    min_spc: float,
+    Uk: np.ndarray,
+    Yk: np.ndarray,
+    ks: np.ndarray,
+    w0: float,
+    ts_y: float,
+    U1: float,
+    n: int,
+    opts: HarmonicOptions,
+) -> tuple[list[FrequencyPoint], list[tuple[int, str]]]:
+    """The harmonics usable with at least ``min_spc`` samples of y a cycle."""
     pts: list[FrequencyPoint] = []
     skipped: list[tuple[int, str]] = []
     for k in ks[1:]:
@@ -232,7 +273,7 @@ def harmonics(rec: Recording, test: RelayTest, options: HarmonicOptions | None =
         if ratio < opts.min_input_ratio:
             skipped.append((int(k), f"input amplitude {ratio:.3g} of the fundamental's"))
             continue
-        if spc < opts.min_samples_per_cycle:
+        if spc < min_spc:
             skipped.append((int(k), f"{spc:.3g} samples of y per cycle"))
             continue
         G = complex(Ym / Um)
@@ -244,13 +285,8 @@ def harmonics(rec: Recording, test: RelayTest, options: HarmonicOptions | None =
         if math.isfinite(se) and se > opts.max_rel_stderr * abs(G):
             skipped.append((int(k), f"relative standard error {se / abs(G):.3g}"))
             continue
-        pts.append(FrequencyPoint(int(k), float(k * w0), G, se, complex(Um), complex(Ym)))
-    return Harmonics(
-        w0=w0,
-        n_periods=n,
-        points=tuple(pts),
-        skipped=tuple(skipped),
-        U0=float(np.mean(Uk[:, 0]).real / 2),
-        Y0=float(np.mean(Yk[:, 0]).real / 2),
-        ts_y=ts_y,
-    )
+        bound = (2 * math.pi / spc) ** 2 / 12 if spc < opts.min_samples_per_cycle else 0.0
+        pts.append(
+            FrequencyPoint(int(k), float(k * w0), G, se, complex(Um), complex(Ym), bound)
+        )
+    return pts, skipped

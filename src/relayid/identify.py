@@ -81,9 +81,9 @@ class IdentifyOptions:
     replay : bool
         Re-simulate the test on the recommended model.
     tuning : bool
-    fit_levels : bool
-        With reconstructed switch instants (a coarse log), fit the two switching levels of
-        ``e`` together with each output-error model.
+    fit_instants : bool
+        With reconstructed switch instants (a coarse log), fit every instant together with
+        the FOPDT and SOPDT output-error models.
     """
 
     harmonics: HarmonicOptions = field(default_factory=HarmonicOptions)
@@ -92,7 +92,7 @@ class IdentifyOptions:
     min_extra_lag: float = 0.02
     replay: bool = True
     tuning: bool = True
-    fit_levels: bool = True
+    fit_instants: bool = True
 
 
 def _num(x: float | None) -> float | None:
@@ -168,7 +168,8 @@ def identify(
     if H is not None and H.points:
         w = np.array([p.w for p in H.points])
         G = np.array([p.G for p in H.points])
-        se = np.array([p.stderr for p in H.points])
+        # a coarse log's harmonics carry the error of interpolating y between its samples
+        se = np.array([math.hypot(p.stderr, p.interp_error * abs(p.G)) for p in H.points])
         use_kp = math.isfinite(kp) and abs(kp) > abs(G[0]) and not kp_se > 0.5 * abs(kp)
         for st in opts.structures:
             try:
@@ -229,7 +230,8 @@ def identify(
                     fit_offset=not steady,
                     y0_stderr=y0_stderr if steady else None,
                     max_nfev=60 if st in _fit.INTEGRATING else 200,
-                    fit_levels=opts.fit_levels,
+                    fit_instants=opts.fit_instants,
+                    noise_std=test.noise_std,
                 )
             except FitError as err:
                 warnings.append(Warning_("fit-failed", str(err)))
@@ -266,6 +268,8 @@ def identify(
                 )
             )
     plant = _fit.model_plant(rec_fit.structure, rec_fit.params) if rec_fit else None
+    if rec_fit is not None and rec_fit.instants is not None:
+        fields["_instants"] = np.asarray(rec_fit.instants)  # taken by relayid.analyze
 
     # 5. ultimate point -------------------------------------------------------------------------
     ult = ultimate_point(H, plant, rec_fit)
@@ -401,6 +405,7 @@ def ultimate_point(
                 near = min(pts, key=lambda p: abs(math.log(p.w / wu_m)))
                 r = near.G / complex(plant.freqresp(near.w))
                 tol = max(3 * near.stderr / abs(near.G), 0.002) if near.stderr >= 0 else 0.002
+                tol = max(tol, 2 * near.interp_error)
                 if abs(r - 1) <= tol:  # the model agrees with the point: keep the model's own
                     return {
                         "Ku": Ku_m,

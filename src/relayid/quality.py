@@ -39,25 +39,31 @@ class Diagnosis:
 def noise_level(rec: Recording, test: RelayTest, a: float) -> dict[str, Any]:
     """Measurement noise of ``y`` and the noise-to-signal ratio ``N/S = sigma / a``.
 
-    From the baseline (``relay.noise_std``: the spread of sample-to-sample differences) when
-    there is one; otherwise from the test itself, as the residual around a locally smooth
-    waveform: ``1.4826 MAD(second differences) / sqrt(6)`` (a smooth oscillation sampled fast
-    has second differences far below the noise).
+    From the baseline (``relay.noise_std``: the spread of sample-to-sample differences; 0 on
+    a noise-free baseline) when there is one; otherwise from the test itself
+    (:func:`~relayid.estimate.test_noise_std`: the residual around a locally smooth waveform,
+    which does not read the steps of a coarse log, compression or rounding as noise).
+    Rounding: when ``y`` moves in steps of ``q`` (``quantised-y``), its variance ``q^2/12``
+    is reported apart, as ``rounding_std``, and taken out of a residual estimate.
     """
-    if test.baseline_span is not None and test.noise_std > 0:
+    from .estimate import test_noise_std
+
+    seg = rec.y.window(test.periods[0].start, test.periods[-1].end).values
+    q = _quantum(seg) if seg.size > 20 else None
+    if test.baseline_span is not None and test.noise_source == "baseline":
         sigma, source = test.noise_std, "baseline"
     else:
-        seg = rec.y.window(test.periods[0].start, test.periods[-1].end).values
-        d2 = np.diff(seg, 2)
-        sigma = (
-            float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6)) if d2.size else 0.0
-        )
-        source = "residual"
-    return {
+        sigma, source = test_noise_std(rec, test, test.periods[0].start, test.periods[-1].end)
+        if q is not None and source == "residual":
+            sigma = math.sqrt(max(sigma * sigma - q * q / 12.0, 0.0))
+    out: dict[str, Any] = {
         "std": sigma,
         "source": source,
         "noise_to_signal": sigma / a if a > 0 else None,
     }
+    if q is not None:
+        out["rounding_std"] = q / math.sqrt(12.0)
+    return out
 
 
 def drift(

@@ -275,6 +275,9 @@ class ModelFit:
     ci95: Mapping[str, tuple[float, float]] | None = None
     # covariance of the parameters, in the order of ``params`` (None: not estimated)
     covariance: tuple[tuple[float, ...], ...] | None = None
+    # [s] relay switch instants fitted with the model (reconstructed switches of a coarse log,
+    # in the order of the fit's movable events); not part of the report
+    instants: Any = None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {

@@ -123,9 +123,17 @@ def time_grid(t: np.ndarray, tol: float = 1e-3) -> float | None:
 
 
 def signal_sampling(
-    sig: Signal, start: float | None = None, end: float | None = None
+    sig: Signal,
+    start: float | None = None,
+    end: float | None = None,
+    period: float | None = None,
 ) -> SignalSampling:
-    """The sampling model of ``sig`` over ``[start, end]`` (the whole signal by default)."""
+    """The sampling model of ``sig`` over ``[start, end]`` (the whole signal by default).
+
+    With the oscillation ``period`` [s], a signal regular but for long steps about as often as
+    the oscillation turns (an exception report that skips the flat tops of ``y``) is ``mixed``:
+    a logger that loses data does so far more rarely.
+    """
     if start is not None or end is not None:
         lo = -math.inf if start is None else start
         hi = math.inf if end is None else end
@@ -144,8 +152,12 @@ def signal_sampling(
     near = np.abs(d - med) <= 0.01 * med
     frac = float(np.mean(near))
     grid = time_grid(t)
-    if frac >= REGULAR_FRACTION and mx <= 5.0 * med:
+    n_long = int(np.count_nonzero(d > 3.0 * med))
+    turns = (float(t[-1] - t[0]) / period) if period and period > 0 else math.inf
+    if frac >= REGULAR_FRACTION and n_long < turns:  # (a rare gap leaves it regular)
         return SignalSampling("regular", n, med, mean, mx, grid)
+    if frac >= REGULAR_FRACTION and sig.kind != "step":
+        return SignalSampling("mixed", n, med, mean, mx, grid)
     if sig.kind == "step":
         changes = float(np.mean(v[1:] != v[:-1]))
         kind = "on-change" if changes >= 0.9 else "mixed"
@@ -162,10 +174,12 @@ def describe(
     end: float | None = None,
     *,
     scan_time: float | None = None,
+    period: float | None = None,
 ) -> Sampling:
     """The sampling of every signal of ``rec`` over ``[start, end]`` and the controller scan
-    where it can be told (``scan_time`` [s]: the user's)."""
-    sigs = {r: signal_sampling(s, start, end) for r, s in rec.signals.items()}
+    where it can be told (``scan_time`` [s]: the user's; ``period`` [s]: of the oscillation,
+    see :func:`signal_sampling`)."""
+    sigs = {r: signal_sampling(s, start, end, period) for r, s in rec.signals.items()}
     times = []
     for s in rec.signals.values():
         w = (

@@ -49,7 +49,7 @@ from .records import (
     relay_kind_of,
 )
 
-__all__ = ["SegmentOptions", "find_relay_tests", "relay_kind", "relevel", "with_instants"]
+__all__ = ["SegmentOptions", "find_relay_tests", "relay_kind", "with_instants"]
 
 MIN_SETTLED_PERIODS = 2
 
@@ -511,9 +511,9 @@ COARSE_SAMPLES_PER_PERIOD = 100.0
 
 
 def _mode(rec: Recording, ph: _Phase, opts: SegmentOptions, whole: _sampling.Sampling) -> _Mode:
-    samp = _sampling.describe(rec, ph.start, ph.end, scan_time=opts.scan_time)
-    su, sy = samp.signals["u"], samp.signals["y"]
     pu = float(np.median(np.diff(ph.up))) if ph.up.size > 1 else ph.end - ph.start
+    samp = _sampling.describe(rec, ph.start, ph.end, scan_time=opts.scan_time, period=pu)
+    su, sy = samp.signals["u"], samp.signals["y"]
     # stored on change, u holds about one sample a transition; sampled, many more
     sampled_u = su.n > 1.5 * max(ph.transitions, 1) + 2
     regular_y = sy.kind == "regular"
@@ -885,27 +885,6 @@ def _robust_sd(x: Sequence[float] | np.ndarray) -> float:
     if x.size < 3:
         return 0.0
     return float(1.4826 * np.median(np.abs(x - np.median(x))))
-
-
-def relevel(rec: Recording, test: RelayTest, d_up: float, d_down: float) -> RelayTest:
-    """``test`` with its reconstructed switch instants found again for switching levels moved
-    by ``d_up``, ``d_down`` [y] (the output-error fit's estimate of them): instants, periods,
-    rejected stretches, ``delta_i`` and the hysteresis follow."""
-    geo = test.switch_geometry
-    if test.switch_source != "reconstructed" or geo is None:
-        return test
-    lu, ld = geo.level_up + d_up, geo.level_down + d_down
-    up = _sw.reconstruct(rec, geo.up, lu, 1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan)
-    dn = _sw.reconstruct(rec, geo.down, ld, -1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan)
-    info = {"levels_refined_by": "the output-error fit (the response of y to the switches)"}
-    info["level_shift"] = {"up": float(d_up), "down": float(d_down)}  # type: ignore[assignment]
-    moved = with_instants(test, up, dn, info)
-    return replace(
-        moved,
-        delta_i=0.5 * (lu + ld),
-        hysteresis=0.5 * (lu - ld),
-        switch_geometry=replace(geo, level_up=lu, level_down=ld),
-    )
 
 
 def with_instants(

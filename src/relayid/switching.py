@@ -38,7 +38,6 @@ __all__ = [
     "Brackets",
     "SwitchGeometry",
     "switch_events",
-    "refine_instants",
     "y_interpolant",
     "error_at",
     "brackets",
@@ -233,149 +232,26 @@ def relay_u(rec: Recording, test: RelayTest) -> Recording:
     return replace(rec, signals={**rec.signals, "u": nu})
 
 
-def slopes(rec: Recording, geo: SwitchGeometry, times: np.ndarray) -> np.ndarray:
-    """``de/dt`` at ``times`` [y/s] (central difference of the interpolant over 1e-4 of the
-    brackets' median width)."""
-    yf = y_interpolant(rec.y, geo.cubic)
-    widths = np.r_[geo.up.t_hi - geo.up.t_lo, geo.down.t_hi - geo.down.t_lo]
-    h = 1e-4 * float(np.median(widths)) if widths.size else 1e-6
-    e1 = error_at(rec, yf, times + h, geo.y0, geo.action)
-    e0 = error_at(rec, yf, times - h, geo.y0, geo.action)
-    return (e1 - e0) / (2 * h)
-
-
 def switch_events(rec: Recording, test: RelayTest, start: float, end: float):  # type: ignore[no-untyped-def]
     """``u - u0`` of ``rec`` (already carrying the test's instants, :func:`relay_u`) over
     ``[start, end]`` as a :class:`relayid.fit.EventInput` whose reconstructed relay switches
-    move with the switching levels (None when the instants are the logged ones)."""
+    (rising, then falling, in the test's order) may move inside their log intervals; None when
+    the instants are the logged ones."""
     from .fit import EventInput, event_input
 
     geo = test.switch_geometry
     if test.switch_source != "reconstructed" or geo is None:
         return None
     ev = event_input(rec.u.t, rec.u.values, test.u0, start, end)
-    rows = []
-    for times, br, kind in ((test.switches_up, geo.up, 1), (test.switches_down, geo.down, -1)):
-        j = np.searchsorted(ev.t, times)
-        ok = (j < ev.t.size) & (ev.t[np.clip(j, 0, ev.t.size - 1)] == times)
-        rows.append((j[ok], br.t_lo[ok], br.t_hi[ok], np.full(int(ok.sum()), kind), times[ok]))
-    idx = np.concatenate([r[0] for r in rows]).astype(np.int64)
-    if idx.size == 0:
-        return ev
-    t_m = np.concatenate([r[4] for r in rows])
-    rate = slopes(rec, geo, t_m)
-    kind = np.concatenate([r[3] for r in rows])
-    # the level is crossed upwards (rising switch) or downwards: the instant moves by d / rate
-    good = np.abs(rate) > 0
+    times = np.r_[test.switches_up, test.switches_down]
+    j = np.searchsorted(ev.t, times)
+    jc = np.clip(j, 0, max(ev.t.size - 1, 0))
+    if ev.t.size == 0 or not np.all((j < ev.t.size) & (ev.t[jc] == times)):
+        return ev  # a switch outside the fit window: leave the instants as they are
     return EventInput(
         ev.t,
         ev.dv,
-        idx[good],
-        rate[good],
-        kind[good],
-        np.concatenate([r[1] for r in rows])[good],
-        np.concatenate([r[2] for r in rows])[good],
+        j.astype(np.int64),
+        np.r_[geo.up.t_lo, geo.down.t_lo],
+        np.r_[geo.up.t_hi, geo.down.t_hi],
     )
-
-
-def refine_instants(
-    rec: Recording,
-    test: RelayTest,
-    structure: str,
-    params: dict[str, float],
-    start: float,
-    noise_std: float = 0.0,
-) -> tuple[np.ndarray, np.ndarray, dict[str, object]]:
-    """Switch instants located by ``y``'s response to each switch, given a model.
-
-    The crossing of the switching level places each reconstructed switch to within the
-    interpolation of ``y`` and the (unknown) scan; but the plant saw the switch where it was,
-    and ``y`` after it carries that: ``y(t) = sum_j dv_j S(t - s_j - D)``.  For each switch
-    ``j`` the samples from its earliest possible onset (``t_lo + D``) to that of the next switch
-    hold the partial residual ``r_j = y - y_model + dv_j S(t - s_j - D)``, the model's response
-    with switch ``j``'s own contribution added back; ``s_j`` and a constant offset (which takes
-    up the slow tails of the other switches' errors) are fitted to it by Gauss-Newton, all
-    switches at once, within the switch's log interval.  Each instant is then the
-    inverse-variance mean of that estimate and the crossing (taken as uncertain to a tenth of
-    the log interval): a noisy ``y`` leaves the crossing, a clean one moves to the response.
-
-    ``rec`` carries the test's current instants (:func:`relay_u`).  Returns the rising and
-    the falling instants (in the test's order) and a summary for the report.
-    """
-    from .fit import STRUCTURES, event_input, event_response, step_and_impulse
-
-    geo = test.switch_geometry
-    if test.switch_source != "reconstructed" or geo is None:
-        return test.switches_up, test.switches_down, {}
-    x = np.array([float(params[k]) for k in STRUCTURES[structure]])
-    D = max(float(x[-1]), 0.0)
-    ev = event_input(rec.u.t, rec.u.values, test.u0, start, test.end)
-    yw = rec.y.window(start, test.end)
-    ty, yv = yw.t, yw.values - test.y0
-    resid = yv - event_response(structure, x, ev.t, ev.dv, ty)
-    s0 = np.r_[test.switches_up, test.switches_down]
-    lo = np.r_[geo.up.t_lo, geo.down.t_lo]
-    hi = np.r_[geo.up.t_hi, geo.down.t_hi]
-    n_up = test.switches_up.size
-    order = np.argsort(s0)
-    s0, lo, hi = s0[order], lo[order], hi[order]
-    j_ev = np.clip(np.searchsorted(ev.t, s0), 0, max(ev.t.size - 1, 0))
-    found = (ev.t.size > 0) & (ev.t[j_ev] == s0)
-    dv = np.where(found, ev.dv[j_ev] if ev.t.size else 0.0, 0.0)
-    # each switch's window of samples: [lo_j + D, lo_{j+1} + D)
-    a = np.searchsorted(ty, lo + D, side="left")
-    b = np.r_[a[1:], np.searchsorted(ty, test.end, side="right")]
-    b = np.maximum(b, a)
-    cnt = b - a
-    seg = np.repeat(np.arange(s0.size), cnt)
-    idx = (
-        np.concatenate([np.arange(p, q) for p, q in zip(a, b, strict=True)])
-        if cnt.sum()
-        else (np.zeros(0, np.int64))
-    )
-    tt = ty[idx]
-    S_old, _ = step_and_impulse(structure, x, tt - s0[seg] - D)
-    r = resid[idx] + dv[seg] * S_old
-    s = s0.copy()
-    c = np.zeros(s0.size)
-    nb = s0.size
-    ok = (cnt >= 3) & found
-    var_r = np.full(nb, np.inf)
-    for _ in range(8):
-        S, g = step_and_impulse(structure, x, tt - s[seg] - D)
-        e = r - c[seg] - dv[seg] * S
-        j2 = -dv[seg] * g  # d(prediction)/d s_j
-        n1 = np.bincount(seg, minlength=nb).astype(float)
-        s2 = np.bincount(seg, j2, minlength=nb)
-        s22 = np.bincount(seg, j2 * j2, minlength=nb)
-        b1 = np.bincount(seg, e, minlength=nb)
-        b2 = np.bincount(seg, j2 * e, minlength=nb)
-        det = n1 * s22 - s2 * s2
-        good = ok & (det > 1e-300) & (s22 > 0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            dc = np.where(good, (s22 * b1 - s2 * b2) / det, 0.0)
-            ds = np.where(good, (n1 * b2 - s2 * b1) / det, 0.0)
-        c = c + dc
-        s = np.clip(s + ds, lo, hi)
-        sse = np.bincount(seg, e * e, minlength=nb)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            sig2 = np.maximum(sse / np.maximum(n1 - 2, 1), noise_std**2)
-            var_r = np.where(good, sig2 * n1 / det, np.inf)
-        if float(np.max(np.abs(ds), initial=0.0)) <= 1e-9 * float(np.median(hi - lo)):
-            break
-    var_p = (0.1 * (hi - lo)) ** 2
-    w = np.where(np.isfinite(var_r), var_p / (var_p + var_r), 0.0)
-    new = s0 + w * (s - s0)
-    out = np.empty_like(new)
-    out[order] = new
-    wts = np.empty_like(w)
-    wts[order] = w
-    info: dict[str, object] = {
-        "instants_refined_by": f"y's response to each switch ({structure} model)",
-        "response_weight": {"median": float(np.median(wts)), "min": float(np.min(wts))},
-        "moved_s": {
-            "median": float(np.median(np.abs(out - np.r_[test.switches_up, test.switches_down]))),
-            "max": float(np.max(np.abs(out - np.r_[test.switches_up, test.switches_down]))),
-        },
-    }
-    return out[:n_up], out[n_up:], info

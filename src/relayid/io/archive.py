@@ -32,6 +32,7 @@ __all__ = [
     "swinging_door",
     "round_significant",
     "store",
+    "store_series",
     "parse_store",
 ]
 
@@ -184,3 +185,25 @@ def parse_store(how: str) -> tuple[str, tuple[float, ...]]:
     if kind == "every" and (args[0] < 1 or args[0] != int(args[0])):
         raise ValueError(f"storage {how!r}: N must be a whole number >= 1")
     return kind, args
+
+
+def store_series(
+    t: np.ndarray,
+    signals: dict[str, tuple[np.ndarray, str]],
+    *,
+    digits: int | None = None,
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Store several scan-rate signals sampled at ``t``, each by its own rule.
+
+    ``signals`` maps a name to ``(values, rule)`` (a rule of :func:`parse_store`); ``digits``
+    rounds every stored value to that many significant digits (after the rule has chosen the
+    samples, as an archive that keeps a value rounds it).  Returns ``{name: (t, values)}`` for
+    the writers of :mod:`relayid.io.export`.
+    """
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for name, (v, rule) in signals.items():
+        ts, vs = store(t, v, rule)
+        if digits is not None:
+            vs = round_significant(vs, digits)
+        out[name] = (ts, vs)
+    return out
