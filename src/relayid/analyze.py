@@ -125,15 +125,22 @@ def _analysed(
 ) -> tuple[dict[str, Any], RelayTest, _est.PeriodValues]:
     """The report entry of test ``t``.
 
-    When the switch instants were reconstructed from a coarse log, the output-error fits
-    locate them from ``y``'s response (:func:`relayid.fit.fit_output_error` with
-    ``fit_instants``), and the test is analysed again with the recommended model's instants:
-    the areas, periods and harmonics then rest on where the switches were.
+    On a coarse or compressed log the test is analysed a second time with what the first
+    analysis's recommended output-error model tells about the log:
+
+    * reconstructed switch instants are where the fit located them from ``y``'s response
+      (:func:`relayid.fit.fit_output_error` with ``fit_instants``);
+    * between its samples ``y`` follows the model's curve through them
+      (:func:`relayid.sampling.between_samples`), when the model fits the samples to within
+      their noise: the areas, peaks and harmonics are then those of the plant's ``y``, not of
+      straight lines between samples.
     """
 
-    def one(t: RelayTest, fit_instants: bool) -> tuple[dict[str, Any], _est.PeriodValues]:
+    def one(
+        t: RelayTest, fit_instants: bool, r: Recording = rec
+    ) -> tuple[dict[str, Any], _est.PeriodValues]:
         # u with the switch instants the segmenter found (reconstructed on a coarse log)
-        rt = _switching.relay_u(rec, t)
+        rt = _switching.relay_u(r, t)
         pv = _est.period_values(rt, t)
         base = ref = _est.baseline_reference(rt, t)
         if prev is not None and _same_levels(prev[0], t) and prev[0].kind != t.kind:
@@ -142,18 +149,59 @@ def _analysed(
         lim = (opts.u_min, opts.u_max)
         return _test_entry(rt, t, pv, ref, lim, base.sigma_y, fit_instants), pv
 
-    entry, pv = one(t, t.switch_source == "reconstructed")
+    reconstructed = t.switch_source == "reconstructed"
+    entry, pv = one(t, reconstructed)
     inst = entry.pop("_instants", None)
-    if inst is not None and t.switch_source == "reconstructed":
+    coarse = _sampling.coarse_y(t)
+    if not (reconstructed or coarse):
+        return entry, t, pv
+    if inst is not None and reconstructed:
         n_up = t.switches_up.size
         info = {
             "instants_fitted_by": "the recommended output-error fit (y's response to each "
             "switch, inside its log interval)"
         }
         t = with_instants(t, inst[:n_up], inst[n_up:], info)
-        entry, pv = one(t, False)
-        entry.pop("_instants", None)
+    model = _model_for_curve(entry, t)
+    r2 = rec
+    if coarse and model is not None:
+        steady = t.baseline_span is not None and "pre-test" in t.baseline_source
+        start = t.baseline_span[0] if steady and t.baseline_span else float(rec.u.t[0])
+        r2 = _sampling.between_samples(
+            _switching.relay_u(rec, t), t, model[0], model[1], start
+        )
+    if r2 is rec and inst is None:
+        return entry, t, pv
+    entry, pv = one(t, False, r2)
+    entry.pop("_instants", None)
+    if r2 is not rec:
+        entry["sampling"]["y_between_samples"] = (
+            f"the recommended {model[0] if model else ''} model's curve through the samples"
+        )
     return entry, t, pv
+
+
+def _model_for_curve(entry: dict[str, Any], t: RelayTest) -> tuple[str, dict[str, float]] | None:
+    """The recommended output-error model, when it fits the samples of y to within their
+    noise (rms residual below 1 % of y's rms, or twice the noise): (structure, params)."""
+    rec = entry.get("recommended") or {}
+    if rec.get("method") != "output-error" or rec.get("structure") not in ("fopdt", "sopdt"):
+        return None
+    params = rec.get("params") or {}
+    if any(v is None for v in params.values()):
+        return None
+    for m in entry.get("models", []):
+        if m.get("method") == "output-error" and m.get("structure") == rec["structure"]:
+            q = m.get("fit_quality") or {}
+            rms, scale = q.get("rms"), None
+            nrmse = q.get("nrmse")
+            if rms is None or nrmse is None:
+                return None
+            scale = rms / nrmse if nrmse else math.inf
+            noise = float((entry.get("noise") or {}).get("std") or 0.0)
+            if rms <= max(0.01 * scale, 2.0 * noise):
+                return str(rec["structure"]), {k: float(v) for k, v in params.items()}
+    return None
 
 
 def _same_levels(a: RelayTest, b: RelayTest) -> bool:

@@ -252,7 +252,7 @@ def baseline_reference(rec: Recording, test: RelayTest, blocks: int = 10) -> KpR
         if "user" in test.baseline_source:
             su, sy = 0.0, 0.0
     if not math.isfinite(rate):
-        ys = rec.y.window(test.start, test.end)
+        ys = rec.y_logged.window(test.start, test.end)
         sigma, _src = test_noise_std(rec, test, test.start, test.end)
         dt = float(ys.t[-1] - ys.t[0]) / (ys.t.size - 1) if ys.t.size > 1 else 0.0
         rate = sigma * sigma * dt
@@ -273,7 +273,7 @@ def test_noise_std(rec: Recording, test: RelayTest, a: float, b: float) -> tuple
     """
     from math import comb
 
-    seg = rec.y.window(a, b)
+    seg = rec.y_logged.window(a, b)
     v = seg.values
     samp = test.sampling.signals.get("y") if test.sampling is not None else None
     if samp is not None and samp.kind not in ("regular",):

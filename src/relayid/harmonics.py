@@ -38,6 +38,10 @@ import numpy as np
 
 from .records import Recording, RelayTest
 
+#: the relative error taken for the harmonics of a compressed y (straight lines between
+#: archived points within a deviation of up to about 2 % of the amplitude)
+COMPRESSED_BOUND = 0.02
+
 __all__ = [
     "HarmonicOptions",
     "FrequencyPoint",
@@ -238,7 +242,13 @@ def harmonics(rec: Recording, test: RelayTest, options: HarmonicOptions | None =
     U1 = abs(np.mean(Uk[:, 1]))
     if not U1 > 0:
         raise ValueError("harmonics: u does not oscillate over the settled periods (U_1 = 0)")
-    pts, skipped = _select(opts.min_samples_per_cycle, Uk, Yk, ks, w0, ts_y, U1, n, opts)
+    samp = test.sampling.signals.get("y") if test.sampling is not None else None
+    if samp is not None and samp.kind != "regular" and "y_logged" not in rec.signals:
+        # compressed or exception-reported: the straight lines between the archived points
+        # follow y to within the archive's deviation, however few they are
+        pts, skipped = _select(0.0, Uk, Yk, ks, w0, ts_y, U1, n, opts, COMPRESSED_BOUND)
+    else:
+        pts, skipped = _select(opts.min_samples_per_cycle, Uk, Yk, ks, w0, ts_y, U1, n, opts)
     if len(pts) < 2 and opts.coarse_samples_per_cycle < opts.min_samples_per_cycle:
         pts, skipped = _select(opts.coarse_samples_per_cycle, Uk, Yk, ks, w0, ts_y, U1, n, opts)
     return Harmonics(
@@ -262,8 +272,10 @@ def _select(
     U1: float,
     n: int,
     opts: HarmonicOptions,
+    fixed_bound: float | None = None,
 ) -> tuple[list[FrequencyPoint], list[tuple[int, str]]]:
-    """The harmonics usable with at least ``min_spc`` samples of y a cycle."""
+    """The harmonics usable with at least ``min_spc`` samples of y a cycle (``fixed_bound``:
+    the relative interpolation error of every point, else from the samples a cycle)."""
     pts: list[FrequencyPoint] = []
     skipped: list[tuple[int, str]] = []
     for k in ks[1:]:
@@ -286,6 +298,8 @@ def _select(
             skipped.append((int(k), f"relative standard error {se / abs(G):.3g}"))
             continue
         bound = (2 * math.pi / spc) ** 2 / 12 if spc < opts.min_samples_per_cycle else 0.0
+        if fixed_bound is not None:
+            bound = fixed_bound
         pts.append(
             FrequencyPoint(int(k), float(k * w0), G, se, complex(Um), complex(Ym), bound)
         )

@@ -84,6 +84,9 @@ class IdentifyOptions:
     fit_instants : bool
         With reconstructed switch instants (a coarse log), fit every instant together with
         the FOPDT and SOPDT output-error models.
+    trust_tolerance : float
+        A model is recommended only when its replay of the test (period, amplitude) and its
+        response at the measured fundamental are within this fraction of the measured ones.
     """
 
     harmonics: HarmonicOptions = field(default_factory=HarmonicOptions)
@@ -93,6 +96,7 @@ class IdentifyOptions:
     replay: bool = True
     tuning: bool = True
     fit_instants: bool = True
+    trust_tolerance: float = 0.05
 
 
 def _num(x: float | None) -> float | None:
@@ -201,8 +205,8 @@ def identify(
             data = _fit.output_error_data(
                 rec.u.t,
                 rec.u.values,
-                rec.y.t,
-                rec.y.values,
+                rec.y_logged.t,
+                rec.y_logged.values,
                 u0=test.u0,
                 y0=test.y0,
                 start=start,
@@ -240,15 +244,48 @@ def identify(
             if st not in _fit.INTEGRATING:
                 models.append(m)
 
-    # 4. model choice --------------------------------------------------------------------------
-    rec_fit, reason = _recommend(oe, freq, opts)
+    # 4.-6. model choice, ultimate point, replay: the best model that passes the checks ------
     atv_check = _paper_check(estimates)
-    if rec_fit is not None:
+    rec_fit: ModelFit | None = None
+    plant: Plant | None = None
+    ult: dict[str, Any] | None = None
+    tried: list[dict[str, Any]] = []
+    for n_cand, (cand, reason) in enumerate(_candidates(oe, freq, opts)):
+        cplant = _fit.model_plant(cand.structure, cand.params)
+        cult = ultimate_point(H, cplant, cand)
+        rp: dict[str, Any] | None = None
+        rp_err: str | None = None
+        if opts.replay:
+            try:
+                rp = replay(rec, test, estimates, cplant)
+            except (ValueError, FitError) as err:
+                rp_err = str(err)
+        check = _trust(cand, cplant, H, rp, rp_err, opts)
+        tried.append(check)
+        if n_cand == 0:
+            if rp_err is not None:
+                warnings.append(
+                    Warning_("replay-failed", f"replay of the relay test failed: {rp_err}")
+                )
+            elif check["replay"].get("worst_rel_error") is not None and not check["replay"]["ok"]:
+                worst = check["replay"]["worst_rel_error"]
+                warnings.append(
+                    Warning_(
+                        "replay-mismatch",
+                        f"the {cand.structure} ({cand.method}) model replays the relay test "
+                        f"with a period or amplitude off by {100 * worst:.3g} %",
+                    )
+                )
+        if not check["trusted"]:
+            continue
+        rec_fit, plant, ult = cand, cplant, cult
+        if n_cand:
+            reason = f"{reason}; the better-scoring models failed the checks (see trust)"
         fields["recommended"] = {
-            "structure": rec_fit.structure,
-            "method": rec_fit.method,
-            "params": {k: _num(v) for k, v in rec_fit.params.items()},
-            "units": dict(rec_fit.units),
+            "structure": cand.structure,
+            "method": cand.method,
+            "params": {k: _num(v) for k, v in cand.params.items()},
+            "units": dict(cand.units),
             "reason": reason,
             "criterion": "BIC",
             "scores": {
@@ -258,21 +295,45 @@ def identify(
             },
             "paper_check": atv_check,
         }
-        if rec_fit.structure in _fit.INTEGRATING:
-            models.append(rec_fit)
-            warnings.append(
-                Warning_(
-                    "integrating-process",
-                    f"an integrating model ({rec_fit.structure}) fits the test better than the "
-                    "self-regulating ones: a level loop?",
-                )
+        if rp is not None:
+            fields["replay"] = rp
+        break
+    fields["trust"] = {
+        "trusted": rec_fit is not None,
+        "criteria": f"the model replays the test (period and amplitude within "
+        f"{100 * opts.trust_tolerance:g} %) and agrees with the measured fundamental (within "
+        f"{100 * opts.trust_tolerance:g} %)",
+        "candidates": tried,
+    }
+    if rec_fit is None:
+        fields["recommended"] = None
+        why = (
+            "; ".join(f"{c['structure']} ({c['method']}): {c['reason']}" for c in tried)
+            if tried
+            else "no model could be fitted"
+        )
+        fields["trust"]["reason"] = why
+        warnings.append(
+            Warning_(
+                "no-trusted-model",
+                f"no model is recommended: none passes relayid's own checks ({why}); the "
+                "report gives no model-based tuning",
             )
-    plant = _fit.model_plant(rec_fit.structure, rec_fit.params) if rec_fit else None
+        )
+    elif rec_fit.structure in _fit.INTEGRATING:
+        models.append(rec_fit)
+        warnings.append(
+            Warning_(
+                "integrating-process",
+                f"an integrating model ({rec_fit.structure}) fits the test better than the "
+                "self-regulating ones: a level loop?",
+            )
+        )
     if rec_fit is not None and rec_fit.instants is not None:
         fields["_instants"] = np.asarray(rec_fit.instants)  # taken by relayid.analyze
 
-    # 5. ultimate point -------------------------------------------------------------------------
-    ult = ultimate_point(H, plant, rec_fit)
+    if ult is None and rec_fit is None:
+        ult = ultimate_point(H, None, None)  # measured: between the bracketing harmonics
     if ult is not None:
         if rec_fit is not None and "model_Ku" in ult:
             ult.update(ultimate_uncertainty(rec_fit, ult, H))
@@ -282,49 +343,109 @@ def identify(
             Warning_("ultimate-undefined", "no phase crossover of -180 degrees was found")
         )
 
-    # 6. replay ------------------------------------------------------------------------------------
-    if opts.replay and plant is not None:
-        try:
-            fields["replay"] = replay(rec, test, estimates, plant)
-        except (ValueError, FitError) as err:
-            warnings.append(Warning_("replay-failed", f"replay of the relay test failed: {err}"))
-        else:
-            worst = (
-                max(
-                    abs(v)
-                    for k, v in fields["replay"]["rel_error"].items()
-                    if v is not None and k in ("period", "amplitude")
-                )
-                if any(v is not None for v in fields["replay"]["rel_error"].values())
-                else 0.0
-            )
-            if worst > 0.05:
-                warnings.append(
-                    Warning_(
-                        "replay-mismatch",
-                        f"the recommended model replays the relay test with a period or "
-                        f"amplitude off by {100 * worst:.3g} %",
-                    )
-                )
-
     # 7. tuning ----------------------------------------------------------------------------------
-    if opts.tuning and plant is not None and rec_fit is not None:
+    if opts.tuning:
         from .tuning import tuning_table
 
-        Ku = ult["Ku"] if ult and ult["Ku"] is not None else None
-        Pu = 2 * math.pi / ult["wu"] if ult and ult["wu"] else None
+        Ku = ult["Ku"] if ult and ult.get("Ku") is not None else None
+        Pu = 2 * math.pi / ult["wu"] if ult and ult.get("wu") else None
+        ult_source = "the exact ultimate point"
+        if Ku is None or Pu is None:
+            df_ku, df_wu = estimates.get("Ku"), estimates.get("wu")
+            if df_ku is not None and df_wu is not None and df_wu.value > 0:
+                Ku, Pu = float(df_ku.value), 2 * math.pi / float(df_wu.value)
+                ult_source = "the describing-function ultimate point (Eqs. 1-2; no trusted one)"
         try:
-            rows = tuning_table(plant, rec_fit.structure, rec_fit.params, Ku=Ku, Pu=Pu)
+            rows = tuning_table(
+                plant,
+                rec_fit.structure if rec_fit is not None else None,
+                rec_fit.params if rec_fit is not None else None,
+                Ku=Ku,
+                Pu=Pu,
+                sign=float(test.action),
+            )
         except ValueError as err:
             warnings.append(Warning_("tuning-failed", str(err)))
         else:
-            fields["tuning"] = {
-                "model": {"structure": rec_fit.structure, "method": rec_fit.method},
-                "form": "Kc (1 + 1/(Ti s) + Td s/(1 + Td s/N)), parallel, N = 10",
-                "derivative_filter_N": 10.0,
-                "settings": rows,
-            }
+            if rows:
+                fields["tuning"] = {
+                    "model": {"structure": rec_fit.structure, "method": rec_fit.method}
+                    if rec_fit is not None
+                    else None,
+                    "ultimate_point": ult_source if Ku is not None else None,
+                    "form": "Kc (1 + 1/(Ti s) + Td s/(1 + Td s/N)), parallel, N = 10",
+                    "derivative_filter_N": 10.0,
+                    "settings": rows,
+                }
     return Identification(fields, tuple(models), tuple(warnings))
+
+
+def _candidates(
+    oe: Mapping[str, ModelFit], freq: Mapping[str, ModelFit], opts: IdentifyOptions
+) -> list[tuple[ModelFit, str]]:
+    """The models in the order they are offered for recommendation: the model choice of
+    :func:`_recommend` first, then the other output-error fits by BIC."""
+    first, reason = _recommend(oe, freq, opts)
+    if first is None:
+        return []
+    out = [(first, reason)]
+    rest = sorted(
+        (m for m in oe.values() if m is not first),
+        key=lambda m: float((m.fit_quality or {}).get("bic", math.inf)),
+    )
+    out += [(m, f"next lowest BIC of the output-error fits ({m.structure})") for m in rest]
+    return out
+
+
+def _trust(
+    model: ModelFit,
+    plant: Plant,
+    H: Harmonics | None,
+    rp: Mapping[str, Any] | None,
+    rp_err: str | None,
+    opts: IdentifyOptions,
+) -> dict[str, Any]:
+    """relayid's own checks of a model: it replays the relay test (period and amplitude within
+    ``trust_tolerance``) and its response at the measured fundamental agrees with the measured
+    point (``|G_measured / G_model - 1|`` within ``trust_tolerance``: magnitude and phase)."""
+    tol = opts.trust_tolerance
+    out: dict[str, Any] = {"structure": model.structure, "method": model.method}
+    reasons = []
+    rep: dict[str, Any] = {"ok": False}
+    if rp is None:
+        reasons.append(f"the replay failed ({rp_err})" if rp_err else "no replay")
+    else:
+        errs = [
+            abs(v)
+            for k, v in rp["rel_error"].items()
+            if v is not None and k in ("period", "amplitude")
+        ]
+        worst = max(errs) if errs else None
+        rep = {"ok": worst is not None and worst <= tol, "worst_rel_error": worst}
+        if worst is None:
+            reasons.append("the replay has no period or amplitude to compare")
+        elif worst > tol:
+            reasons.append(f"its replay misses the period or amplitude by {100 * worst:.3g} %")
+    out["replay"] = rep
+    fund: dict[str, Any] = {"ok": False}
+    pts = list(H.points) if H is not None else []
+    if not pts:
+        reasons.append("no measured harmonic to check it against")
+    else:
+        p1 = min(pts, key=lambda p: p.k)
+        r = p1.G / complex(plant.freqresp(p1.w))
+        rel = abs(r - 1)
+        fund = {"ok": rel <= tol, "k": p1.k, "rel_error": _num(rel)}
+        if rel > tol:
+            dph = math.degrees(math.atan2(r.imag, r.real))
+            reasons.append(
+                f"it misses the measured harmonic k = {p1.k} by {100 * rel:.3g} % "
+                f"(magnitude ratio {abs(r):.4g}, phase {dph:.3g} deg)"
+            )
+    out["fundamental"] = fund
+    out["trusted"] = bool(rep["ok"] and fund["ok"])
+    out["reason"] = "; ".join(reasons) if reasons else "passes"
+    return out
 
 
 def _recommend(
@@ -561,9 +682,19 @@ def replay(
     """
     from .simulate import Relay, simulate
 
-    ts = float(np.median(np.diff(rec.u.t)))
     ps = test.periods
     pu = float(np.mean([p.length for p in ps]))
+    samp = test.sampling
+    scan = samp.scan_s if samp is not None else None
+    if (
+        scan is None
+        and test.switch_source == "logged"
+        and (samp is None or samp.signals["u"].regular)
+    ):
+        scan = float(np.median(np.diff(rec.u.t)))  # the logged instants are on the scan
+    if scan is None or not scan > 0 or scan > pu / 100:
+        scan = pu / 500  # unknown (a coarse or on-change log): a relay acting 500 times a period
+    ts = scan
     if not (ts > 0 and pu > 0):
         raise ValueError("no time base to replay on")
     # the controller's scan, or a multiple of it with at least 250 scans a period; 30 periods
@@ -577,7 +708,7 @@ def replay(
         h=test.h,
         delta_i=test.delta_i - test.action * sp_off,
         delta_o=test.delta_o,
-        hysteresis=test.hysteresis,
+        hysteresis=max(test.hysteresis, 0.0),  # a coarse log can leave it a little below 0
     )
     sim = simulate(
         plant, relay, duration=dur, scan_time=ts, u0=test.u0, y0=test.y0, action=test.action

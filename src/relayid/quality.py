@@ -48,8 +48,10 @@ def noise_level(rec: Recording, test: RelayTest, a: float) -> dict[str, Any]:
     """
     from .estimate import test_noise_std
 
-    seg = rec.y.window(test.periods[0].start, test.periods[-1].end).values
-    q = _quantum(seg) if seg.size > 20 else None
+    seg = rec.y_logged.window(test.periods[0].start, test.periods[-1].end).values
+    samp = test.sampling.signals.get("y") if test.sampling is not None else None
+    regular = samp is None or samp.kind == "regular"
+    q = _quantum(seg) if seg.size > 20 and regular else None
     if test.baseline_span is not None and test.noise_source == "baseline":
         sigma, source = test.noise_std, "baseline"
     else:
@@ -336,7 +338,8 @@ def diagnose(
     extra: dict[str, Estimate] = {}
     a = est["a"].value
     n = len(test.periods)
-    y = rec.y
+    y = rec.y_logged
+    regular_y = test.sampling is None or test.sampling.signals["y"].kind == "regular"
     noise = noise_level(rec, test, a)
     fields["noise"] = noise
     ns = noise["noise_to_signal"]
@@ -411,7 +414,7 @@ def diagnose(
                         "% of the test: saturation or clipping flattens the oscillation",
                     )
                 )
-        q = _quantum(seg)
+        q = _quantum(seg) if regular_y else None  # compression steps are not rounding
         if q is not None and a > 0 and q > 1e-3 * a:
             warnings.append(
                 Warning_(

@@ -148,6 +148,12 @@ class Recording:
     def sp(self) -> Signal | None:
         return self.signals.get("sp")
 
+    @property
+    def y_logged(self) -> Signal:
+        """The samples of ``y`` as logged: ``y`` itself, unless ``y`` holds a denser curve
+        through them (role ``"y_logged"``; see :func:`relayid.sampling.between_samples`)."""
+        return self.signals.get("y_logged", self.signals["y"])
+
     def time_at(self, t: float) -> str | None:
         """ISO 8601 (UTC) of ``t`` seconds after the epoch, or None without an epoch."""
         if self.epoch is None:

@@ -25,14 +25,22 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from .records import Recording, Signal
 
-__all__ = ["SignalSampling", "Sampling", "signal_sampling", "describe", "time_grid"]
+__all__ = [
+    "SignalSampling",
+    "Sampling",
+    "signal_sampling",
+    "describe",
+    "time_grid",
+    "coarse_y",
+    "between_samples",
+]
 
 #: a regular signal has at least this fraction of its intervals within 1 % of the median
 REGULAR_FRACTION = 0.95
@@ -207,3 +215,59 @@ def describe(
         None,
         "unknown: a regular log cannot tell the controller's scan from a multiple of it",
     )
+
+
+def coarse_y(test: Any) -> bool:
+    """True when ``y`` in the test is too coarse for a straight line between its samples: a
+    regular log with fewer than 100 samples a period, or a compressed or exception-reported
+    ``y`` (linear between its archived points only to within their deviation)."""
+    samp = getattr(test, "sampling", None)
+    if samp is None or "y" not in samp.signals or not test.periods:
+        return False
+    sy = samp.signals["y"]
+    pu = float(np.median([p.length for p in test.periods]))
+    dt = sy.interval_s if sy.kind == "regular" else sy.mean_interval_s
+    return sy.kind != "regular" or (math.isfinite(dt) and dt > pu / 100.0)
+
+
+def between_samples(
+    rec: Recording,
+    test: Any,
+    structure: str,
+    params: Mapping[str, float],
+    start: float,
+    max_points: int = 2_000_000,
+) -> Recording:
+    """``rec`` with ``y`` over the test following the identified model's curve between its
+    logged samples, which it still passes through exactly.
+
+    A coarse or compressed log keeps ``y`` only at its samples; a straight line between them
+    cuts every turn of the oscillation (the area, the peaks and the harmonics of ``y`` all
+    err with it).  When a model replays the log, its output ``m(t)`` has the right shape
+    between the samples: ``y(t) = y_lin(t) + m(t) - m_lin(t)``, with ``y_lin`` and ``m_lin``
+    the straight lines between the samples.  The curve is sampled at a tenth of ``y``'s mean
+    interval (at most 500 points a period, ``max_points`` in all); the logged samples stay in
+    the recording as ``y_logged``, which the fits and the noise and quantisation checks use.
+    """
+    from .fit import STRUCTURES, event_input, event_response
+
+    y = rec.y_logged
+    a, b = float(test.start), float(test.end)
+    seg = y.window(a, b)
+    if seg.t.size < 4:
+        return rec
+    pu = float(np.median([p.length for p in test.periods]))
+    mean_dt = float(seg.t[-1] - seg.t[0]) / (seg.t.size - 1)
+    step = max((b - a) / max_points, min(pu / 500.0, mean_dt / 10.0))
+    grid = np.unique(np.r_[a + step * np.arange(int((b - a) / step) + 1), seg.t])
+    x = np.array([float(params[k]) for k in STRUCTURES[structure]])
+    ev = event_input(rec.u.t, rec.u.values, test.u0, start, b)
+    m_grid = event_response(structure, x, ev.t, ev.dv, grid) + test.y0
+    m_samp = event_response(structure, x, ev.t, ev.dv, seg.t) + test.y0
+    dense = np.interp(grid, seg.t, seg.values) + m_grid - np.interp(grid, seg.t, m_samp)
+    before = y.t < a
+    after = y.t > b
+    t_all = np.r_[y.t[before], grid, y.t[after]]
+    v_all = np.r_[y.values[before], dense, y.values[after]]
+    curve = Signal(t_all, v_all, y.name, y.unit, y.kind)
+    return replace(rec, signals={**rec.signals, "y": curve, "y_logged": y})

@@ -432,7 +432,11 @@ def _baseline(
             from .estimate import integrate_linear, integrate_step
 
             span = (lo, t_first)
-            y0_pre = integrate_linear(y.t, y.values, lo, t_first) / (t_first - lo)
+            # linear between the archived points before the test, the last one held to its
+            # start: the line to the first point inside the test would carry the response
+            k = int(np.searchsorted(y.t, t_first, side="right"))
+            ty_b, vy_b = np.r_[y.t[:k], t_first], np.r_[y.values[:k], y.values[k - 1]]
+            y0_pre = integrate_linear(ty_b, vy_b, lo, t_first) / (t_first - lo)
             if pre_u.t.size >= 3 and u_reg:
                 u0_pre = float(np.median(pre_u.values))
             else:
@@ -546,9 +550,30 @@ def _mode(rec: Recording, ph: _Phase, opts: SegmentOptions, whole: _sampling.Sam
 
 
 def _action(rec: Recording, ph: _Phase) -> int:
+    """+1 for a reverse-acting loop (``e = sp - y``: ``u`` goes high as ``y`` falls through the
+    switching level), -1 for a direct-acting one.
+
+    Told by the direction ``y`` moves at the switches (over a fiftieth of a period): it is
+    moving fast there, while the levels of ``y`` at rising and falling switches differ only by
+    the hysteresis -- nothing at all without one, and less than the interpolation error of a
+    coarse or compressed log.  The levels decide when the slopes do not.
+    """
     y = rec.y
     yu = np.interp(ph.up, y.t, y.values)
     yd = np.interp(ph.down, y.t, y.values)
+    if ph.up.size > 1:
+        w = 0.02 * float(np.median(np.diff(ph.up)))
+
+        def slope(t: np.ndarray) -> float:
+            return float(
+                np.median(np.interp(t + w, y.t, y.values) - np.interp(t - w, y.t, y.values))
+            )
+
+        s_up, s_dn = slope(ph.up), slope(ph.down)
+        if s_up < 0 < s_dn:
+            return 1
+        if s_dn < 0 < s_up:
+            return -1
     return 1 if np.mean(yu) < np.mean(yd) else -1
 
 

@@ -89,7 +89,13 @@ class Margins:
     Ms: float  # [-] maximum sensitivity
     wc: float  # [rad/s] gain crossover (of the smallest phase margin)
     w180: float  # [rad/s] phase crossover (of the smallest gain margin)
-    stable: bool  # gain margin > 1 and phase margin > 0 (open loop stable or integrating)
+    stable: bool | None  # gain margin > 1 and phase margin > 0 (None: no model to tell)
+
+    @classmethod
+    def unknown(cls) -> Margins:
+        """No trusted model: the margins cannot be computed."""
+        nan = math.nan
+        return cls(nan, nan, nan, nan, nan, None)
 
 
 def _series_to_parallel(Kc: float, Ti: float, Td: float) -> tuple[float, float, float]:
@@ -310,32 +316,36 @@ def _num(x: float) -> float | None:
 
 
 def tuning_table(
-    plant: Plant,
-    structure: str,
-    params: Mapping[str, float],
+    plant: Plant | None,
+    structure: str | None,
+    params: Mapping[str, float] | None,
     *,
     Ku: float | None = None,
     Pu: float | None = None,
+    sign: float | None = None,
 ) -> list[dict[str, Any]]:
     """Every applicable rule with its settings and the margins it gives on ``plant``.
 
     Rows: ``{rule, controller, source, Kc, Ti_s, Td_s, gain_margin, phase_margin_deg, Ms,
     wc_rad_s, w180_rad_s, stable, note}``; ``source`` is ``"model"`` or ``"ultimate"``.
+    Without a (trusted) ``plant`` there are no model rules and no margins: only the
+    ultimate-point rules, their margins null (``sign``: the sign of the process gain).
     """
     rows: list[tuple[str, Controller, str, str]] = []
-    try:
-        rows += [(r, c, n, "model") for r, c, n in model_rules(structure, params)]
-    except ValueError:
-        pass
+    if plant is not None and structure is not None and params is not None:
+        try:
+            rows += [(r, c, n, "model") for r, c, n in model_rules(structure, params)]
+        except ValueError:
+            pass
     if Ku is not None and Pu is not None:
         try:
-            sign = 1.0 if plant.gain >= 0 else -1.0
-            rows += [(r, c, n, "ultimate") for r, c, n in ultimate_rules(Ku, Pu, sign)]
+            sg = sign if sign is not None else (1.0 if plant is None or plant.gain >= 0 else -1.0)
+            rows += [(r, c, n, "ultimate") for r, c, n in ultimate_rules(Ku, Pu, sg)]
         except ValueError:
             pass
     out = []
     for rule, c, note, source in rows:
-        mg = margins(plant, c)
+        mg = margins(plant, c) if plant is not None else Margins.unknown()
         out.append(
             {
                 "rule": rule,
