@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
+
+import numpy as np
 
 from . import estimate as _est
 from . import fit as _fit
@@ -61,13 +63,16 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         The recording holds no usable relay test.
     """
     opts = options or AnalysisOptions()
-    tests = find_relay_tests(rec, opts.segment_options())
-    entries = []
-    prev: tuple[RelayTest, _est.PeriodValues] | None = None
-    for t in tests:
-        entry, t, pv = _analysed(rec, t, prev, opts)
-        entries.append(entry)
-        prev = (t, pv)
+    seg_opts = opts.segment_options()
+    tests = find_relay_tests(rec, seg_opts)
+    entries, late = _analyse_all(rec, tests, opts)
+    if late is not None:
+        # the logged switches come late by a varying part of a log interval: the log is
+        # coarser than the relay; analyse it as such
+        tests = find_relay_tests(rec, replace(seg_opts, force_reconstruct=True))
+        entries, _ = _analyse_all(rec, tests, opts)
+        for e in entries:
+            e["sampling"]["switch_instants"]["late_switches"] = late
     src = rec.source
     source = {
         "path": src.path,
@@ -115,6 +120,105 @@ def analyze_file(
 
         rec = replace(rec, source=replace(rec.source, sha256=file_sha256(path)))
     return analyze(rec, options)
+
+
+def _analyse_all(
+    rec: Recording, tests: list[RelayTest], opts: AnalysisOptions
+) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
+    """The report entries of the tests, and the evidence of switches logged late (the first
+    test's, see :func:`_late_switches`) when the log was taken at the scan without being so."""
+    entries = []
+    late = None
+    prev: tuple[RelayTest, _est.PeriodValues] | None = None
+    for i, t in enumerate(tests):
+        entry, t, pv = _analysed(rec, t, prev, opts)
+        if i == 0:
+            late = _late_switches(rec, t, entry)
+        entries.append(entry)
+        prev = (t, pv)
+    return entries, late
+
+
+#: switches logged late: their spread (after the model) exceeds this fraction of the log
+#: interval and three of its standard errors
+LATE_SPREAD = 0.05
+
+
+def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[str, Any] | None:
+    """Evidence that a regular log taken as the controller's scan is coarser than the relay.
+
+    At the scan a logged switch is where the relay switched; on a log of every n-th scan it
+    is up to one log interval late, by a different amount at each switch.  Under the
+    recommended model, the shift of each switch that best explains ``y``'s response to it is
+    one Gauss-Newton step of the instant (template ``-dv_j g(t - s_j - D)``).  A constant
+    shift is the model's dead time; a model a little off shifts all switches of a direction
+    alike.  Only a spread of the shifts within each direction of more than ``LATE_SPREAD``
+    of the interval and three standard errors says that the switches were logged late.
+    Returns that evidence, or None.
+    """
+    from .fit import STRUCTURES, event_input, event_response, step_and_impulse
+
+    samp = t.sampling
+    if (
+        t.switch_source != "logged"
+        or samp is None
+        or samp.scan_s is not None
+        or not samp.signals["u"].regular
+    ):
+        return None
+    best = entry.get("recommended") or {}
+    if best.get("method") != "output-error" or best.get("structure") not in ("fopdt", "sopdt"):
+        return None
+    dt_u = samp.signals["u"].interval_s
+    pu = float(np.median([p.length for p in t.periods]))
+    if not (dt_u > 0 and pu / dt_u < 1000):
+        return None
+    structure = str(best["structure"])
+    x = np.array([float(best["params"][k]) for k in STRUCTURES[structure]])
+    D = max(float(x[-1]), 0.0)
+    steady = t.baseline_span is not None and "pre-test" in t.baseline_source
+    start = t.baseline_span[0] if steady and t.baseline_span else float(rec.u.t[0])
+    ev = event_input(rec.u.t, rec.u.values, t.u0, start, t.end)
+    yw = rec.y_logged.window(start, t.end)
+    ty, r = yw.t, yw.values - t.y0
+    r = r - event_response(structure, x, ev.t, ev.dv, ty)
+    s0 = np.sort(np.r_[t.switches_up, t.switches_down])
+    j = np.clip(np.searchsorted(ev.t, s0), 0, max(ev.t.size - 1, 0))
+    if ev.t.size == 0:
+        return None
+    dv = ev.dv[j]
+    a = np.searchsorted(ty, s0 + D)
+    b = np.r_[a[1:], ty.size]
+    s2 = float(r @ r) / max(r.size, 1)
+    shift, se, up = [], [], []
+    for k in range(s0.size):
+        tt = ty[a[k] : b[k]]
+        if tt.size < 3:
+            continue
+        _S, g = step_and_impulse(structure, x, tt - s0[k] - D)
+        gj = -dv[k] * g
+        den = float(gj @ gj)
+        if den > 0:
+            shift.append(float(gj @ r[a[k] : b[k]]) / den)
+            se.append(math.sqrt(s2 / den))
+            up.append(dv[k] > 0)
+    if len(shift) < 6:
+        return None
+    sh, upm = np.array(shift), np.array(up)
+    res = np.r_[sh[upm] - np.median(sh[upm]), sh[~upm] - np.median(sh[~upm])]
+    spread = float(1.4826 * np.median(np.abs(res)))
+    se_med = float(np.median(se))
+    if spread > LATE_SPREAD * dt_u and spread > 3.0 * se_med:
+        return {
+            "spread_s": spread,
+            "log_interval_s": dt_u,
+            "stderr_s": se_med,
+            "reason": f"under the {structure} model the logged switches are late by a "
+            f"varying {spread:.3g} s (robust spread; {100 * spread / dt_u:.3g} % of the log "
+            f"interval, {spread / se_med:.3g} standard errors): the log is coarser than the "
+            "relay, so its switch instants were reconstructed",
+        }
+    return None
 
 
 def _analysed(

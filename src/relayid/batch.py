@@ -280,9 +280,13 @@ def _num(x: Any) -> Any:
 
 
 def _recommended(test: Mapping[str, Any]) -> tuple[Mapping[str, Any] | None, str | None]:
-    """The recommended model of a test entry (``recommended`` when the report has it, else the
-    first FOPDT model) and the reason."""
+    """The recommended model of a test entry and the reason.  A report whose ``recommended``
+    is null (no model passed relayid's checks) has none: the reason says why.  Reports from
+    before the trust gate (no ``recommended`` key) fall back to their first FOPDT model."""
     models = [m for m in test.get("models") or [] if isinstance(m, Mapping)]
+    if "recommended" in test and test["recommended"] is None:
+        why = (test.get("trust") or {}).get("reason") or "no model could be fitted"
+        return None, f"no trusted model: {why}"
     rec = test.get("recommended")
     if isinstance(rec, Mapping):
         for m in models:
@@ -315,6 +319,8 @@ def summarize(report: Mapping[str, Any]) -> dict[str, Any]:
             row[k] = _num(e.get("value")) if isinstance(e, Mapping) else None
         n_warn += len(t0.get("warnings") or [])
         model, reason = _recommended(t0)
+        if model is None and reason:
+            row["model_reason"] = reason
         if model is not None:
             row["model"] = model.get("structure")
             row["model_method"] = model.get("method")

@@ -1091,10 +1091,10 @@ def _fit_with_instants(
             bounds=(lo, hi),
             x_scale=xs,
             tr_solver="lsmr",
-            ftol=1e-10,
-            xtol=1e-10,
-            gtol=1e-10,
-            max_nfev=max_nfev,
+            ftol=1e-9,
+            xtol=1e-9,
+            gtol=1e-9,
+            max_nfev=min(max_nfev, 60),
         )
     except (ValueError, np.linalg.LinAlgError) as err:
         raise FitError(f"{structure.upper()} (output-error): {err}") from None
@@ -1138,6 +1138,7 @@ def _fit_with_instants(
         quality["weighting"] = "time span of each sample of y"
     shift = z[npar : npar + m]
     quality["instants_fitted"] = m
+    quality["instants_nfev"] = int(res.nfev)
     quality["instant_shift_rms_s"] = float(np.sqrt(np.mean(shift**2))) if m else 0.0
     quality["instant_shift_max_s"] = float(np.max(np.abs(shift))) if m else 0.0
     if fit_offset:

@@ -169,6 +169,7 @@ def identify(
     # 2. frequency fits ----------------------------------------------------------------------
     kp, kp_se = _kp_with_stderr(rec, test)
     freq: dict[str, ModelFit] = {}
+    alt: dict[str, ModelFit] = {}  # second starts (coarse logs)
     if H is not None and H.points:
         w = np.array([p.w for p in H.points])
         G = np.array([p.G for p in H.points])
@@ -192,6 +193,13 @@ def identify(
             freq[st] = m
             if st not in _fit.INTEGRATING:
                 models.append(m)
+            if use_kp and test.switch_source == "reconstructed" and st in ("fopdt", "sopdt"):
+                # on a coarse log the area ratio still rests on reconstructed instants: the
+                # harmonics alone give a second start for the output-error fit
+                try:
+                    alt[st] = _fit.fit_frequency(st, w, G, se, gain_unit=gain_unit)
+                except FitError:
+                    pass
 
     # 3. output-error fits -------------------------------------------------------------------
     oe: dict[str, ModelFit] = {}
@@ -224,22 +232,38 @@ def identify(
             y0_stderr = baseline_reference(rec, test).sigma_y
         for st, fm in freq.items() if data is not None else ():
             assert data is not None
-            try:
-                m = _fit.fit_output_error(
-                    st,
-                    data,
-                    fm.params,
-                    gain_unit=gain_unit,
-                    resolution=res,
-                    fit_offset=not steady,
-                    y0_stderr=y0_stderr if steady else None,
-                    max_nfev=60 if st in _fit.INTEGRATING else 200,
-                    fit_instants=opts.fit_instants,
-                    noise_std=test.noise_std,
-                )
-            except FitError as err:
-                warnings.append(Warning_("fit-failed", str(err)))
+            fits: list[ModelFit] = []
+            errs: list[str] = []
+            starts = [(fm.params, data), *([(alt[st].params, data)] if st in alt else [])]
+            if (
+                data.events is not None
+                and data.events.movable is not None
+                and opts.fit_instants
+                and st in ("fopdt", "sopdt")
+            ):
+                starts = _level_starts(rec, test, st, data, starts, res, steady)
+            for params0, data_k in starts:
+                try:
+                    fits.append(
+                        _fit.fit_output_error(
+                            st,
+                            data_k,
+                            params0,
+                            gain_unit=gain_unit,
+                            resolution=res,
+                            fit_offset=not steady,
+                            y0_stderr=y0_stderr if steady else None,
+                            max_nfev=60 if st in _fit.INTEGRATING else 200,
+                            fit_instants=opts.fit_instants,
+                            noise_std=test.noise_std,
+                        )
+                    )
+                except FitError as err:
+                    errs.append(str(err))
+            if not fits:
+                warnings.extend(Warning_("fit-failed", e) for e in errs[:1])
                 continue
+            m = min(fits, key=lambda f: float((f.fit_quality or {}).get("rms", math.inf)))
             oe[st] = m
             if st not in _fit.INTEGRATING:
                 models.append(m)
@@ -378,6 +402,45 @@ def identify(
                     "settings": rows,
                 }
     return Identification(fields, tuple(models), tuple(warnings))
+
+
+def _level_starts(
+    rec: Recording,
+    test: RelayTest,
+    structure: str,
+    data: _fit.OutputErrorData,
+    starts: list[tuple[Mapping[str, float], _fit.OutputErrorData]],
+    resolution: float,
+    steady: bool,
+) -> list[tuple[Mapping[str, float], _fit.OutputErrorData]]:
+    """The start of the joint fit of model and switch instants on a coarse log: of the
+    switching levels the brackets allow (:func:`relayid.switching.level_candidates`) and the
+    given starting models, the pair whose output-error fit (instants held) leaves the smallest
+    residual -- the duty cycle is found by search, not left to a local descent."""
+    from dataclasses import replace
+
+    from .switching import events_at_levels, level_candidates
+
+    best: tuple[float, Mapping[str, float], _fit.OutputErrorData] | None = None
+    for lu, ld in level_candidates(test):
+        ev = events_at_levels(rec, test, data.events, lu, ld)
+        d_k = replace(data, events=ev)
+        for params0, _d in starts[:1]:
+            try:
+                m = _fit.fit_output_error(
+                    structure,
+                    d_k,
+                    params0,
+                    resolution=resolution,
+                    fit_offset=not steady,
+                    max_nfev=40,
+                )
+            except FitError:
+                continue
+            rms = float((m.fit_quality or {}).get("rms", math.inf))
+            if best is None or rms < best[0]:
+                best = (rms, m.params, d_k)
+    return starts if best is None else [(best[1], best[2])]
 
 
 def _candidates(

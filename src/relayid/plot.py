@@ -792,7 +792,13 @@ def _panel_replay(
     title = "(4) the recommended model simulated on the logged u"
     if not best or not best.get("structure") or not best.get("params"):
         ar.set_title(title, loc="left", fontsize=9.5)
-        _note(ar, "no recommended model in the report")
+        why = (test.get("trust") or {}).get("reason")
+        _note(
+            ar,
+            "no model is recommended: none passes relayid's own checks"
+            if why
+            else "no recommended model in the report",
+        )
         return
     structure, params = str(best["structure"]), best["params"]
     relay = test.get("relay") or {}
@@ -932,6 +938,9 @@ def _footer(
                 f" ({'consistent' if chk.get('consistent') else 'the FOPDT structure is wrong'})"
             )
         lines.append((txt, "k"))
+    elif "recommended" in test:
+        why = (test.get("trust") or {}).get("reason") or "no model could be fitted"
+        lines.append((f"no model is recommended (none passes relayid's checks): {why}", "#8b0000"))
     rej = [
         f"R{k + 1} {_g(r.get('start_s'))}–{_g(r.get('end_s'))} s {r.get('reason')}"
         for k, r in enumerate((test.get("periods") or {}).get("rejected") or [])

@@ -146,7 +146,20 @@ def format_summary(report: Mapping[str, Any]) -> str:
                 f"  recommended (*): {best['structure']} ({best['method']}) {ps}"
                 + (f"; {_cut(str(best['reason']), 40)}" if best.get("reason") else "")
             )
-        settings = (t.get("tuning") or {}).get("settings") or []
+        elif "recommended" in t:
+            why = (t.get("trust") or {}).get("reason") or "no model could be fitted"
+            lines.append(
+                "  no model is recommended: none passes relayid's own checks "
+                f"({_cut(str(why), 160)}); no model-based tuning"
+            )
+        tun = t.get("tuning") or {}
+        df_point = str(tun.get("ultimate_point") or "").startswith("the describing")
+        if df_point:
+            lines.append(
+                "  tuning from the describing-function ultimate point (no trusted exact one): "
+                "the paper's approximation, 10-20 % off Ku on typical plants"
+            )
+        settings = tun.get("settings") or []
         if settings:
             rows = [("tuning", "ctrl", "Kc", "Ti [s]", "Td [s]", "GM", "PM [deg]", "Ms", "from")]
             for s_ in settings:
@@ -160,7 +173,9 @@ def format_summary(report: Mapping[str, Any]) -> str:
                         _fmt(s_.get("gain_margin"), 3),
                         _fmt(s_.get("phase_margin_deg"), 3),
                         _fmt(s_.get("Ms"), 3),
-                        str(s_.get("source") or ""),
+                        "DF point"
+                        if df_point and s_.get("source") == "ultimate"
+                        else str(s_.get("source") or ""),
                     )
                 )
             lines += _table(rows, right=(2, 3, 4, 5, 6, 7))

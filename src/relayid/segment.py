@@ -73,6 +73,9 @@ class SegmentOptions:
     scan_time : float or None [s]
         The controller's scan, when known.  Without it the scan is inferred where the
         timestamps tell it (:mod:`relayid.sampling`).
+    force_reconstruct : bool
+        Reconstruct the switch instants of a regular ``u`` from ``y`` even when its interval
+        could be the scan (set by the analysis when the logged switches prove late).
     """
 
     u0: float | None = None
@@ -82,6 +85,7 @@ class SegmentOptions:
     gap_factor: float = 5.0
     min_settled_periods: int = MIN_SETTLED_PERIODS
     scan_time: float | None = None
+    force_reconstruct: bool = False
 
 
 def relay_kind(delta_i: float, delta_o: float, a: float, h: float) -> str:
@@ -533,6 +537,12 @@ def _mode(rec: Recording, ph: _Phase, opts: SegmentOptions, whole: _sampling.Sam
             f"u is logged every {dt_u:.4g} s, the controller scans every {scan:.4g} s"
             if rebuild
             else "u is logged at the controller's scan"
+        )
+    elif opts.force_reconstruct:
+        rebuild = True
+        why = (
+            f"u is logged every {dt_u:.4g} s and its logged switches are late by a varying "
+            "part of that: the log is coarser than the relay"
         )
     elif dt_y < dt_u / 1.5:
         rebuild = True

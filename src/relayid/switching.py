@@ -38,6 +38,8 @@ __all__ = [
     "Brackets",
     "SwitchGeometry",
     "switch_events",
+    "level_candidates",
+    "events_at_levels",
     "y_interpolant",
     "error_at",
     "brackets",
@@ -255,3 +257,49 @@ def switch_events(rec: Recording, test: RelayTest, start: float, end: float):  #
         np.r_[geo.up.t_lo, geo.down.t_lo],
         np.r_[geo.up.t_hi, geo.down.t_hi],
     )
+
+
+def level_candidates(test: RelayTest, n: int = 3) -> list[tuple[float, float]]:
+    """Switching levels to start from, spanning what the brackets allow.
+
+    The levels pin the duty cycle, and with it the small net input area of a biased relay:
+    on a coarse log the bracket intersections leave them uncertain by a good part of the
+    bias, and an output-error fit started at their middles can stay in the wrong duty cycle
+    (a model of the wrong gain that replays the oscillation as well).  The candidates are the
+    ``n x n`` grid over the two intersections (or over the median +- the spread of the
+    bracket middles when noise leaves one empty).
+    """
+    geo = test.switch_geometry
+    if geo is None:
+        return []
+
+    def span(lo_vals: np.ndarray, hi_vals: np.ndarray, mid: float) -> np.ndarray:
+        lo, hi = float(np.max(lo_vals)), float(np.min(hi_vals))
+        if not lo <= hi:
+            half = float(np.std(0.5 * (lo_vals + hi_vals)))
+            lo, hi = mid - half, mid + half
+        return np.linspace(lo, hi, n + 2)[1:-1] if n > 1 else np.array([mid])
+
+    ups = span(geo.up.e_lo, geo.up.e_hi, geo.level_up)
+    dns = span(geo.down.e_hi, geo.down.e_lo, geo.level_down)
+    return [(float(a), float(b)) for a in ups for b in dns]
+
+
+def events_at_levels(rec: Recording, test: RelayTest, ev, level_up: float, level_down: float):  # type: ignore[no-untyped-def]
+    """``ev`` (:func:`switch_events`) with its movable switches reconstructed again for the
+    switching levels ``level_up``, ``level_down`` [y]."""
+    from .fit import EventInput
+
+    geo = test.switch_geometry
+    if geo is None or ev is None or ev.movable is None:
+        return ev
+    up = reconstruct(rec, geo.up, level_up, 1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan)
+    dn = reconstruct(
+        rec, geo.down, level_down, -1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
+    )
+    t = ev.t.copy()
+    t[ev.movable] = np.r_[up, dn]
+    order = np.argsort(t, kind="stable")
+    if np.any(order != np.arange(t.size)):
+        return ev  # the moved switches would pass another change of u: keep the instants
+    return EventInput(t, ev.dv, ev.movable, ev.lo, ev.hi)
