@@ -85,7 +85,7 @@ def simulate_test(plant: Plant, noise: float, seed: int = 1):  # type: ignore[no
         plant,
         relay,
         duration=20 * pu,
-        scan_time=pu / 300,
+        scan_time=pu / 307.3,
         u0=50.0,
         y0=20.0,
         pre_time=5 * pu,

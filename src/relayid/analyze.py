@@ -255,57 +255,49 @@ def _analysed(
 
     reconstructed = t.switch_source == "reconstructed"
     entry, pv = one(t, reconstructed)
-    inst = entry.pop("_instants", None)
+    cand = entry.pop("_candidate", None)
     coarse = _sampling.coarse_y(t)
-    if not (reconstructed or coarse):
+    if not (reconstructed or coarse) or cand is None:
         return entry, t, pv
+    inst = cand["instants"]
     if inst is not None and reconstructed:
-        n_up = t.switches_up.size
+        n_up, n_sw = t.switches_up.size, t.switches_up.size + t.switches_down.size
         info = {
-            "instants_fitted_by": "the recommended output-error fit (y's response to each "
-            "switch, inside its log interval)"
+            "instants_fitted_by": f"the {cand['structure']} output-error fit (y's response to "
+            "each switch, inside its log interval)"
         }
-        t = with_instants(t, inst[:n_up], inst[n_up:], info)
-    model = _model_for_curve(entry, t)
+        entry_step = float(inst[n_sw]) if inst.size > n_sw else None
+        t = with_instants(t, inst[:n_up], inst[n_up:n_sw], info, start=entry_step)
     r2 = rec
-    if coarse and model is not None:
+    if coarse and _fits_to_noise(cand, entry):
         steady = t.baseline_span is not None and "pre-test" in t.baseline_source
         start = t.baseline_span[0] if steady and t.baseline_span else float(rec.u.t[0])
         r2 = _sampling.between_samples(
-            _switching.relay_u(rec, t), t, model[0], model[1], start
+            _switching.relay_u(rec, t), t, cand["structure"], cand["params"], start
         )
     if r2 is rec and inst is None:
         return entry, t, pv
     entry, pv = one(t, False, r2)
-    entry.pop("_instants", None)
+    entry.pop("_candidate", None)
     if r2 is not rec:
         entry["sampling"]["y_between_samples"] = (
-            f"the recommended {model[0] if model else ''} model's curve through the samples"
+            f"the {cand['structure']} output-error model's curve through the samples"
         )
     return entry, t, pv
 
 
-def _model_for_curve(entry: dict[str, Any], t: RelayTest) -> tuple[str, dict[str, float]] | None:
-    """The recommended output-error model, when it fits the samples of y to within their
-    noise (rms residual below 1 % of y's rms, or twice the noise): (structure, params)."""
-    rec = entry.get("recommended") or {}
-    if rec.get("method") != "output-error" or rec.get("structure") not in ("fopdt", "sopdt"):
-        return None
-    params = rec.get("params") or {}
-    if any(v is None for v in params.values()):
-        return None
-    for m in entry.get("models", []):
-        if m.get("method") == "output-error" and m.get("structure") == rec["structure"]:
-            q = m.get("fit_quality") or {}
-            rms, scale = q.get("rms"), None
-            nrmse = q.get("nrmse")
-            if rms is None or nrmse is None:
-                return None
-            scale = rms / nrmse if nrmse else math.inf
-            noise = float((entry.get("noise") or {}).get("std") or 0.0)
-            if rms <= max(0.01 * scale, 2.0 * noise):
-                return str(rec["structure"]), {k: float(v) for k, v in params.items()}
-    return None
+def _fits_to_noise(cand: dict[str, Any], entry: dict[str, Any]) -> bool:
+    """The model fits the samples of y to within their noise (rms residual below 1 % of y's
+    rms, or twice the noise): its curve may stand for y between the samples."""
+    if cand["structure"] not in ("fopdt", "sopdt"):
+        return False
+    q = cand["fit_quality"]
+    rms, nrmse = q.get("rms"), q.get("nrmse")
+    if rms is None or not nrmse:
+        return False
+    scale = rms / nrmse
+    noise = float((entry.get("noise") or {}).get("std") or 0.0)
+    return bool(rms <= max(0.01 * scale, 2.0 * noise))
 
 
 def _same_levels(a: RelayTest, b: RelayTest) -> bool:

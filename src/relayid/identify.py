@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -201,6 +201,14 @@ def identify(
                 except FitError:
                     pass
 
+    # too few harmonics for a SOPDT of its own (a coarse log): start it from the FOPDT's lag,
+    # a second lag a fifth of the first taken out of the dead time
+    if "fopdt" in freq and "sopdt" not in freq and "sopdt" in opts.structures:
+        pf = (alt.get("fopdt") or freq["fopdt"]).params
+        t2 = min(0.2 * pf["tau"], 0.5 * pf["D"]) if pf["D"] > 0 else 0.2 * pf["tau"]
+        guess = {"Kp": pf["Kp"], "tau1": pf["tau"], "tau2": t2, "D": max(pf["D"] - t2, 0.0)}
+        freq["sopdt"] = replace(freq["fopdt"], structure="sopdt", params=guess)
+
     # 3. output-error fits -------------------------------------------------------------------
     oe: dict[str, ModelFit] = {}
     if freq:
@@ -234,7 +242,9 @@ def identify(
             assert data is not None
             fits: list[ModelFit] = []
             errs: list[str] = []
-            starts = [(fm.params, data), *([(alt[st].params, data)] if st in alt else [])]
+            # on a coarse log the area ratio rests on instants not yet fitted: the harmonics
+            # alone start first
+            starts = [*([(alt[st].params, data)] if st in alt else []), (fm.params, data)]
             if (
                 data.events is not None
                 and data.events.movable is not None
@@ -242,7 +252,10 @@ def identify(
                 and st in ("fopdt", "sopdt")
             ):
                 starts = _level_starts(rec, test, st, data, starts, res, steady)
+            floor = max(2.0 * test.noise_std, 1e-3 * data.scale)
             for params0, data_k in starts:
+                if fits and _fits_down_to(fits, floor):
+                    break  # a start reached the noise: the others cannot do better
                 try:
                     fits.append(
                         _fit.fit_output_error(
@@ -353,8 +366,16 @@ def identify(
                 "self-regulating ones: a level loop?",
             )
         )
-    if rec_fit is not None and rec_fit.instants is not None:
-        fields["_instants"] = np.asarray(rec_fit.instants)  # taken by relayid.analyze
+    # for relayid.analyze's second analysis of a coarse log: the best-scoring output-error
+    # model (trusted or not: the second analysis has the last word) and its instants
+    first = next((c for c, _r in _candidates(oe, freq, opts) if c.method == "output-error"), None)
+    if first is not None:
+        fields["_candidate"] = {
+            "structure": first.structure,
+            "params": dict(first.params),
+            "fit_quality": dict(first.fit_quality or {}),
+            "instants": None if first.instants is None else np.asarray(first.instants),
+        }
 
     if ult is None and rec_fit is None:
         ult = ultimate_point(H, None, None)  # measured: between the bracketing harmonics
@@ -373,7 +394,11 @@ def identify(
 
         Ku = ult["Ku"] if ult and ult.get("Ku") is not None else None
         Pu = 2 * math.pi / ult["wu"] if ult and ult.get("wu") else None
-        ult_source = "the exact ultimate point"
+        ult_source = (
+            "the measured ultimate point (" + str(ult.get("method")) + ")"
+            if ult and "model_Ku" not in ult
+            else "the exact ultimate point of the recommended model"
+        )
         if Ku is None or Pu is None:
             df_ku, df_wu = estimates.get("Ku"), estimates.get("wu")
             if df_ku is not None and df_wu is not None and df_wu.value > 0:
@@ -421,7 +446,7 @@ def _level_starts(
 
     from .switching import events_at_levels, level_candidates
 
-    best: tuple[float, Mapping[str, float], _fit.OutputErrorData] | None = None
+    found: list[tuple[float, Mapping[str, float], _fit.OutputErrorData]] = []
     for lu, ld in level_candidates(test):
         ev = events_at_levels(rec, test, data.events, lu, ld)
         d_k = replace(data, events=ev)
@@ -437,10 +462,19 @@ def _level_starts(
                 )
             except FitError:
                 continue
-            rms = float((m.fit_quality or {}).get("rms", math.inf))
-            if best is None or rms < best[0]:
-                best = (rms, m.params, d_k)
-    return starts if best is None else [(best[1], best[2])]
+            found.append((float((m.fit_quality or {}).get("rms", math.inf)), m.params, d_k))
+    found.sort(key=lambda f: f[0])
+    # the joint fit is tried from the best few, and from the given starts after them
+    return [(p, d) for _r, p, d in found[:LEVEL_STARTS]] + starts
+
+
+#: joint fits of model and instants tried from this many of the best switching levels
+LEVEL_STARTS = 3
+
+
+def _fits_down_to(fits: list[ModelFit], floor: float) -> bool:
+    """Some fit leaves residuals no larger than ``floor`` [y] (rms)."""
+    return any(float((f.fit_quality or {}).get("rms", math.inf)) <= floor for f in fits)
 
 
 def _candidates(

@@ -236,6 +236,9 @@ class RelayTest:
     switch_info: Mapping[str, Any] = field(default_factory=dict)  # how the instants were found
     noise_source: str = "baseline"  # how noise_std was obtained
     switch_geometry: Any = None  # relayid.switching.SwitchGeometry of reconstructed instants
+    # [s] the logged time of the step into the test when the instants are reconstructed (the
+    # step itself, ``start``, may then be placed earlier inside its log interval)
+    logged_start: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("switches_up", "switches_down", "logged_up", "logged_down"):

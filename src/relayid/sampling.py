@@ -114,10 +114,13 @@ def time_grid(t: np.ndarray, tol: float = 1e-3) -> float | None:
     if d.size < 2:
         return None
     g = float(np.min(d))
+    g_min = g / 50.0  # a grid much finer than the closest samples explains nothing
     for _ in range(6):
+        if g < g_min:
+            return None
         r = d / g
         off = np.abs(r - np.round(r))
-        bad = off > tol * np.maximum(1.0, r)
+        bad = off > tol * np.maximum(1.0, np.sqrt(r))
         if not np.any(bad):
             return g
         # a remainder of the division is a finer common step
@@ -157,7 +160,7 @@ def signal_sampling(
     med = float(np.median(d))
     mean = float(t[-1] - t[0]) / (n - 1)
     mx = float(np.max(d))
-    near = np.abs(d - med) <= 0.01 * med
+    near = np.abs(d - med) <= max(0.01 * med, 1.1e-3)  # (timestamps kept to the ms)
     frac = float(np.mean(near))
     grid = time_grid(t)
     n_long = int(np.count_nonzero(d > 3.0 * med))

@@ -859,6 +859,7 @@ def _analyse_phase(
         switch_geometry=_sw.SwitchGeometry(bu, bd, e_up, e_dn, mode.cubic, mode.scan, action, y0)
         if mode.reconstruct
         else None,
+        logged_start=t_first if mode.reconstruct else None,
     )
 
 
@@ -923,10 +924,15 @@ def _robust_sd(x: Sequence[float] | np.ndarray) -> float:
 
 
 def with_instants(
-    test: RelayTest, up: np.ndarray, down: np.ndarray, info: dict[str, object] | None = None
+    test: RelayTest,
+    up: np.ndarray,
+    down: np.ndarray,
+    info: dict[str, object] | None = None,
+    start: float | None = None,
 ) -> RelayTest:
     """``test`` with new switch instants (one for each of its switches, in the same order):
-    its periods and rejected stretches move with them; ``info`` is added to ``switch_info``."""
+    its periods and rejected stretches move with them; ``info`` is added to ``switch_info``.
+    ``start`` [s]: a new instant of the step into the test (the baseline ends there)."""
     move = dict(zip(map(float, test.switches_up), map(float, up), strict=True))
     move.update(zip(map(float, test.switches_down), map(float, down), strict=True))
 
@@ -942,6 +948,12 @@ def with_instants(
     shift = np.r_[test.logged_up - up, test.logged_down - down]
     if shift.size:
         sinfo["shift_s"] = {"median": float(np.median(shift)), "max": float(np.max(shift))}
+    extra: dict[str, object] = {}
+    if start is not None and test.logged_start is not None:
+        extra["start"] = float(start)
+        if test.baseline_span is not None and test.baseline_span[1] == test.start:
+            extra["baseline_span"] = (test.baseline_span[0], float(start))
+        sinfo["start_shift_s"] = float(test.logged_start - start)
     return replace(
         test,
         switches_up=up,
@@ -949,4 +961,5 @@ def with_instants(
         periods=periods,
         rejected=rejected,
         switch_info=sinfo,
+        **extra,  # type: ignore[arg-type]
     )

@@ -223,6 +223,8 @@ def relay_u(rec: Recording, test: RelayTest) -> Recording:
     u = rec.u
     new_t = np.r_[test.switches_up, test.switches_down]
     logged = np.r_[test.logged_up, test.logged_down]
+    if test.logged_start is not None and test.start < test.logged_start:
+        new_t, logged = np.r_[new_t, test.start], np.r_[logged, test.logged_start]
     k = np.searchsorted(u.t, logged, side="left")
     k = np.clip(k, 0, u.t.size - 1)
     vals = u.values[k]
@@ -246,17 +248,18 @@ def switch_events(rec: Recording, test: RelayTest, start: float, end: float):  #
         return None
     ev = event_input(rec.u.t, rec.u.values, test.u0, start, end)
     times = np.r_[test.switches_up, test.switches_down]
+    lo, hi = np.r_[geo.up.t_lo, geo.down.t_lo], np.r_[geo.up.t_hi, geo.down.t_hi]
+    if test.logged_start is not None and start < test.start:
+        # the step into the test: somewhere in the log interval before its logged sample
+        k = int(np.searchsorted(rec.u.t, test.logged_start, side="left"))
+        prev = float(rec.u.t[k - 1]) if k > 0 else float(test.logged_start)
+        times = np.r_[times, test.start]
+        lo, hi = np.r_[lo, min(prev, test.start)], np.r_[hi, test.logged_start]
     j = np.searchsorted(ev.t, times)
     jc = np.clip(j, 0, max(ev.t.size - 1, 0))
     if ev.t.size == 0 or not np.all((j < ev.t.size) & (ev.t[jc] == times)):
         return ev  # a switch outside the fit window: leave the instants as they are
-    return EventInput(
-        ev.t,
-        ev.dv,
-        j.astype(np.int64),
-        np.r_[geo.up.t_lo, geo.down.t_lo],
-        np.r_[geo.up.t_hi, geo.down.t_hi],
-    )
+    return EventInput(ev.t, ev.dv, j.astype(np.int64), lo, hi)
 
 
 def level_candidates(test: RelayTest, n: int = 3) -> list[tuple[float, float]]:
@@ -298,7 +301,7 @@ def events_at_levels(rec: Recording, test: RelayTest, ev, level_up: float, level
         rec, geo.down, level_down, -1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
     )
     t = ev.t.copy()
-    t[ev.movable] = np.r_[up, dn]
+    t[ev.movable[: up.size + dn.size]] = np.r_[up, dn]  # (the step into the test stays)
     order = np.argsort(t, kind="stable")
     if np.any(order != np.arange(t.size)):
         return ev  # the moved switches would pass another change of u: keep the instants

@@ -98,7 +98,10 @@ def swinging_door(
     narrows the range of slopes a straight line from ``A`` may take and still pass within
     ``deviation`` of every value since ``A``.  When the range closes, the previous value is
     archived and becomes the new pivot.  The first and the last sample are always archived,
-    so a flat stretch is stored as its two end points.  ``max_interval`` [s] archives a value
+    so a flat stretch is stored as its two end points.  As in the classic algorithm the
+    archived point is the last value itself, not a point on the doors, so the straight line
+    between archived points passes within twice the deviation of every value (1.7 times on a
+    smooth signal).  ``max_interval`` [s] archives a value
     at least that often (PI's CompMax).
     """
     t = np.asarray(t, float)

@@ -93,7 +93,10 @@ def _time_array(
     if style == "arrow":
         return utc
     zone = timezone or "UTC"
-    local = pc.cast(pc.cast(utc, pa.timestamp("ms", tz="UTC")), pa.timestamp("ms", tz=zone))
+    # the text styles keep milliseconds, as historians do: rounded to the nearest one
+    utc_ms = pa.array(np.floor_divide(ns + 500_000, 1_000_000), type=pa.timestamp("ms", tz="UTC"))
+    utc = pc.cast(utc_ms, pa.timestamp("ns", tz="UTC"))
+    local = pc.cast(utc_ms, pa.timestamp("ms", tz=zone))
     if style == "naive":
         if fmt != "parquet":
             raise ValueError("time_style 'naive' is for Parquet; use 'local' for CSV")

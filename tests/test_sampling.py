@@ -1,0 +1,388 @@
+"""Historian-grade recordings (issue 11): a relay test simulated at a fine controller scan,
+then stored the way archives store it -- every n-th scan, on change, exception-reported,
+swinging-door compressed, rounded, u and y at other rates and phases -- written with the real
+CSV (wide, with blank cells between events; long) and Parquet writers, and analysed from the
+file.  Every case asserts the goal's bounds against the true plant: one relay test; area-ratio
+Kp within 1 %; exact Ku, wu within 2 %; the recommended model's parameters within 5 % (FOPDT)
+or 10 % (SOPDT); no noise read from the sampling."""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+
+import numpy as np
+import pytest
+
+from relayid.analyze import analyze, analyze_file
+from relayid.io import archive, read
+from relayid.io.export import write_csv, write_parquet
+from relayid.plant import Plant
+from relayid.records import Recording, Signal, SourceInfo
+from relayid.sampling import describe, signal_sampling, time_grid
+from relayid.simulate import Relay, simulate
+
+EPOCH = dt.datetime(2026, 3, 5, 8, tzinfo=dt.timezone.utc)
+
+PLANTS = {
+    "fopdt-lag": (Plant.fopdt(2.5, 40.0, 8.0), "fopdt"),
+    "fopdt-delay": (Plant.fopdt(1.0, 5.0, 10.0), "fopdt"),
+    "sopdt": (Plant.sopdt(2.0, 30.0, 5.0, 4.0), "sopdt"),
+    "negative": (Plant.sopdt(-0.8, 12.0, 3.0, 1.5), "sopdt"),
+    "lag4": (Plant.lags(1.5, [5.0, 5.0, 5.0, 5.0]), None),
+}
+_SIMS: dict[tuple[str, float], tuple] = {}
+
+
+def _test_of(name: str, h: float = 1.0):  # type: ignore[no-untyped-def]
+    """The scan-rate relay test of a plant (300 scans a period, input bias 0.25 a, 20 periods,
+    5 periods of steady baseline), its oscillation amplitude and its true ultimate point."""
+    key = (name, h)
+    if key not in _SIMS:
+        plant, _ = PLANTS[name]
+        Ku, wu = Plant(plant.num, plant.den, plant.delay, abs(plant.gain)).ultimate()
+        pu = 2 * math.pi / wu
+        a = 4 * h / (math.pi * Ku)
+        sim = simulate(
+            plant,
+            Relay(h=h, delta_i=0.25 * a),
+            duration=20 * pu,
+            scan_time=pu / 307.3,
+            u0=50.0,
+            y0=20.0,
+            pre_time=5 * pu,
+            action=1 if plant.gain > 0 else -1,
+        )
+        _SIMS[key] = (sim, a, Ku, wu)
+    return _SIMS[key]
+
+
+def _store(case: str, a: float) -> tuple[str, str, int | None]:
+    """(rule for u, rule for y, digits) of a storage case."""
+    if case.startswith("every:"):
+        return case, case, None
+    if case == "rates":  # u every 10th scan, y every 4th from the scan after
+        return "every:10", "every:4:1", None
+    if case == "exception":  # u on change, y deadband 0.5 % of a (PI-style, with previous)
+        return "on-change", f"deadband:{0.005 * a!r}", None
+    if case.startswith("sd:"):  # u on change, y swinging door, deviation in % of a
+        return "on-change", f"swinging-door:{float(case[3:]) / 100 * a!r}", None
+    if case == "round4":
+        return "every:10", "every:10", 4
+    raise AssertionError(case)
+
+
+def _write(tmp_path, sim, store, fmt):  # type: ignore[no-untyped-def]
+    ru, ry, digits = store
+    series = archive.store_series(
+        sim.t, {"TIC101.OP": (sim.u, ru), "TIC101.PV": (sim.y, ry)}, digits=digits
+    )
+    if fmt == "parquet":
+        path = tmp_path / "log.parquet"
+        write_parquet(path, series, EPOCH)
+    elif fmt == "csv-wide":  # signals on their own timestamps: blank cells between events
+        path = tmp_path / "log.csv"
+        write_csv(path, series, EPOCH, time_style="iso")
+    else:  # a PI-style long export
+        path = tmp_path / "log.csv"
+        write_csv(path, series, EPOCH, layout="long", time_style="historian", quality="text")
+    return path
+
+
+MATRIX = [
+    ("sopdt", "every:1", "parquet"),
+    ("fopdt-lag", "every:2", "parquet"),
+    ("fopdt-lag", "every:20", "csv-wide"),
+    ("fopdt-lag", "exception", "csv-long"),
+    ("fopdt-lag", "sd:2", "csv-wide"),
+    ("fopdt-delay", "every:10", "csv-long"),
+    ("fopdt-delay", "rates", "csv-wide"),
+    ("fopdt-delay", "sd:1", "parquet"),
+    ("sopdt", "every:5", "csv-wide"),
+    ("sopdt", "every:20", "parquet"),
+    ("sopdt", "exception", "csv-long"),
+    ("sopdt", "sd:0.5", "parquet"),
+    ("negative", "every:2", "csv-long"),
+    ("negative", "every:20", "parquet"),
+    ("negative", "sd:2", "csv-wide"),
+    ("lag4", "every:10", "parquet"),
+    ("lag4", "exception", "csv-long"),
+    ("lag4", "sd:1", "csv-wide"),
+    ("fopdt-lag", "round4", "parquet"),
+    ("sopdt", "round4", "csv-wide"),
+]
+
+
+@pytest.mark.parametrize(("plant", "storage", "fmt"), MATRIX, ids=lambda x: str(x))
+def test_stored_log_gives_the_true_plant(tmp_path, plant, storage, fmt):
+    # rounding to 4 significant digits of y ~ 20 is a step of 0.01: a relay of h = 2 makes it
+    # about 1 % of the amplitude, as on a temperature loop swinging by 1 degree
+    h = 2.0 if storage == "round4" else 1.0
+    sim, a, Ku, wu = _test_of(plant, h)
+    true_plant, structure = PLANTS[plant]
+    path = _write(tmp_path, sim, _store(storage, a), fmt)
+    rep = analyze_file(path, u="TIC101.OP", y="TIC101.PV").to_dict()
+    assert len(rep["tests"]) == 1, [t["window"] for t in rep["tests"]]
+    t = rep["tests"][0]
+    kp = t["estimates"]["Kp"]["value"]
+    assert abs(kp / true_plant.dc_gain - 1) <= 0.01, kp
+    ult = t["ultimate"]
+    assert abs(ult["Ku"] / Ku - 1) <= 0.02, ult
+    assert abs(ult["wu"] / wu - 1) <= 0.02, ult
+    rec = t["recommended"]
+    assert rec is not None, t["trust"]
+    assert t["trust"]["trusted"]
+    if structure is not None:
+        assert rec["structure"] == structure
+        tol = 0.05 if structure == "fopdt" else 0.10
+        p = rec["params"]
+        truth = {"Kp": true_plant.gain, "D": true_plant.delay}
+        if structure == "fopdt":
+            truth["tau"] = true_plant.den[0]
+        else:
+            t1, t2 = sorted(-1 / np.roots(true_plant.den).real, reverse=True)
+            truth.update(tau1=t1, tau2=t2)
+        for k, v in truth.items():
+            assert abs(p[k] / v - 1) <= tol, (k, p[k], v)
+    # nothing read from the sampling as noise, drift or a phase change
+    codes = {w["code"] for w in t["warnings"]}
+    assert not codes & {"noisy-amplitude", "drift", "phase-skipped", "no-trusted-model"}, codes
+    assert t["noise"]["noise_to_signal"] is not None
+    assert t["noise"]["noise_to_signal"] < (0.01 if storage == "round4" else 0.003)
+    kinds = t["sampling"]
+    ru, ry, _ = _store(storage, a)
+    assert kinds["u"]["kind"] == ("on-change" if ru == "on-change" else "regular")
+    assert kinds["y"]["kind"] == ("regular" if ry.startswith("every") else kinds["y"]["kind"])
+    if ry.startswith(("swinging", "deadband")):
+        assert kinds["y"]["kind"] in ("compressed", "mixed")
+
+
+def test_the_issue_rows(tmp_path):
+    """The five logs of the issue's table, as a new user would write them."""
+    cases = [
+        # FOPDT 2.5 e^-8s/(40s+1), 0.1 s scan, every 1 s, wide CSV: one test, Kp 2.5, Ku 3.40
+        (Plant.fopdt(2.5, 40, 8), Relay(h=2, delta_i=0.27), 0.1, 500, "every:10", "every:10"),
+        # SOPDT -0.8 e^-1.5s/((12s+1)(3s+1)), 0.05 s scan, every 0.2 s
+        (Plant.sopdt(-0.8, 12, 3, 1.5), Relay(h=2, delta_i=0.1), 0.05, 300, "every:4", "every:4"),
+        # SOPDT 2 e^-4s/((30s+1)(5s+1)), 0.1 s scan, every 2 s (14 samples a period)
+        (Plant.sopdt(2, 30, 5, 4), Relay(h=1, delta_i=0.15), 0.1, 600, "every:20", "every:20"),
+        # lag-dominant FOPDT, y swinging-door compressed (1 % of a ~ 0.001), u on change
+        (Plant.fopdt(1.0, 50, 3), Relay(h=2, delta_i=0.05), 0.1, 400, "on-change", "sd"),
+    ]
+    for plant, relay, ts, dur, ru, ry in cases:
+        pre = 400.0 if ry == "sd" else 200.0
+        y0 = 62.0 if ry == "sd" else 20.0
+        sim = simulate(
+            plant,
+            relay,
+            duration=dur,
+            scan_time=ts,
+            u0=50.0,
+            y0=y0,
+            pre_time=pre,
+            action=1 if plant.gain > 0 else -1,
+        )
+        ry = "swinging-door:0.001" if ry == "sd" else ry
+        series = archive.store_series(sim.t, {"TIC.OP": (sim.u, ru), "TIC.PV": (sim.y, ry)})
+        path = tmp_path / "issue.csv"
+        write_csv(path, series, EPOCH, time_style="iso")
+        rep = analyze_file(path, u="TIC.OP", y="TIC.PV").to_dict()
+        assert len(rep["tests"]) == 1
+        t = rep["tests"][0]
+        Ku, wu = Plant(plant.num, plant.den, plant.delay, abs(plant.gain)).ultimate()
+        assert abs(t["estimates"]["Kp"]["value"] / plant.dc_gain - 1) < 0.01
+        assert abs(t["ultimate"]["Ku"] / Ku - 1) < 0.02
+        assert t["recommended"] is not None
+        assert abs(t["recommended"]["params"]["Kp"] / plant.dc_gain - 1) < 0.05
+        assert t["relay"]["baseline_source"] == "pre-test"
+        assert abs(t["relay"]["y0"] - y0) < 1e-3
+
+
+def test_the_fourth_order_lag_exception_log_prints_no_wild_tuning(tmp_path, run_cli):
+    """The issue's worst row: 1.5/(5s+1)^4, PI-style long CSV, u on change, y deadband
+    0.002.  relayid 0.1 recommended FOPDT Kp 0.278, tau 0.027 s and printed Ziegler-Nichols
+    Kc 58,900; now every printed controller gain is that of a model within a few per cent of
+    the plant's ultimate point."""
+    plant = Plant.lags(1.5, [5.0, 5.0, 5.0, 5.0])
+    sim = simulate(
+        plant, Relay(h=1, delta_i=0.1), duration=600, scan_time=0.1, u0=50.0, y0=20.0, pre_time=200
+    )
+    series = archive.store_series(
+        sim.t, {"TIC.OP": (sim.u, "on-change"), "TIC.PV": (sim.y, "deadband:0.002")}
+    )
+    path = tmp_path / "pi.csv"
+    write_csv(path, series, EPOCH, layout="long", time_style="historian", quality="text")
+    out = tmp_path / "r.json"
+    rc, _, err = run_cli("analyze", path, "--u", "TIC.OP", "--y", "TIC.PV", "-o", out)
+    assert rc == 0
+    import json
+
+    t = json.loads(out.read_text())["tests"][0]
+    Ku, _wu = plant.ultimate()
+    assert abs(t["ultimate"]["Ku"] / Ku - 1) < 0.02
+    assert t["recommended"] is not None and t["recommended"]["params"]["Kp"] == pytest.approx(
+        1.5, rel=0.05
+    )
+    for row in t["tuning"]["settings"]:
+        assert 0 < row["Kc"] < Ku, row  # no controller gain beyond the ultimate gain
+    assert "Kc 5" not in err
+
+
+# -- the trust gate --------------------------------------------------------------------------
+
+
+def _inverse_response_log(every: int = 1):  # type: ignore[no-untyped-def]
+    """A plant with an inverse response, e^{-2s} (1 - 5s)/((10s + 1)(3s + 1)): no FOPDT or
+    SOPDT replays its relay test."""
+    plant = Plant((-5.0, 1.0), (30.0, 13.0, 1.0), 2.0, 1.0)
+    Ku, wu = plant.ultimate()
+    pu = 2 * math.pi / wu
+    a = 4 / (math.pi * Ku)
+    sim = simulate(
+        plant,
+        Relay(h=1, delta_i=0.25 * a),
+        duration=20 * pu,
+        scan_time=pu / 300,
+        pre_time=5 * pu,
+        u0=50.0,
+        y0=20.0,
+    )
+    sl = slice(None, None, every)
+    rec = Recording(
+        {
+            "u": Signal(sim.t[sl], sim.u[sl], "u", kind="step"),
+            "y": Signal(sim.t[sl], sim.y[sl], "y"),
+        },
+        SourceInfo("inverse.csv", "simulation"),
+    )
+    return rec, Ku, wu
+
+
+@pytest.mark.parametrize("every", [1, 10])
+def test_a_model_that_fails_its_own_checks_is_not_recommended(every):
+    rec, Ku, _wu = _inverse_response_log(every)
+    t = analyze(rec).to_dict()["tests"][0]
+    assert t["recommended"] is None
+    trust = t["trust"]
+    assert trust["trusted"] is False and trust["candidates"]
+    assert all(not c["trusted"] for c in trust["candidates"])
+    assert "replay misses" in trust["reason"] or "misses the measured harmonic" in trust["reason"]
+    codes = [w["code"] for w in t["warnings"]]
+    assert "no-trusted-model" in codes
+    # no model-based tuning; the ultimate-point rows say which point they use, no margins
+    rows = (t.get("tuning") or {}).get("settings") or []
+    assert rows and all(r["source"] == "ultimate" for r in rows)
+    assert all(r["gain_margin"] is None and r["stable"] is None for r in rows)
+    assert t["tuning"]["model"] is None
+    assert (
+        "measured" in t["tuning"]["ultimate_point"] or "describing" in t["tuning"]["ultimate_point"]
+    )
+
+
+def test_the_terminal_batch_and_figure_say_no_model_is_trusted(tmp_path, run_cli):
+    from relayid.batch import summarize
+    from relayid.report import format_summary
+
+    rec, _Ku, _wu = _inverse_response_log(1)
+    rep = analyze(rec).to_dict()
+    text = format_summary(rep)
+    assert "no model is recommended: none passes relayid's own checks" in text
+    assert " model\n" not in text and "  model" not in text.split("tuning")[-1]
+    row = summarize(rep)
+    assert row.get("model") is None
+    assert row["model_reason"].startswith("no trusted model")
+    import jsonschema
+
+    from relayid.report import schema
+
+    jsonschema.validate(rep, schema())  # recommended: null is a valid report
+
+
+# -- the pieces ------------------------------------------------------------------------------
+
+
+def test_swinging_door_keeps_every_sample_within_its_deviation():
+    t = np.arange(0, 200, 0.1)
+    v = np.sin(t / 7.0) + 0.3 * np.sin(t / 2.3)
+    for dev in (0.001, 0.01, 0.05):
+        ta, va = archive.swinging_door(t, v, dev)
+        assert ta[0] == t[0] and ta[-1] == t[-1]
+        # the classic algorithm archives the last value, not a point on the doors: the line
+        # between archived points passes within twice the deviation of every value
+        err = np.max(np.abs(np.interp(t, ta, va) - v))
+        assert dev < err <= 2 * dev * (1 + 1e-9)
+        assert ta.size < t.size
+    flat = np.full(4000, 62.0)
+    ta, va = archive.swinging_door(np.arange(4000.0), flat, 0.01)
+    assert ta.tolist() == [0.0, 3999.0]  # a flat stretch is its two end points
+
+
+def test_exception_report_keeps_the_value_before_each_exception():
+    t = np.arange(100.0)
+    v = np.r_[np.zeros(50), np.linspace(0, 1, 50)]
+    ta, va = archive.exception_report(t, v, 0.1)
+    assert np.max(np.abs(np.interp(t, ta, va) - v)) <= 0.1 + 1e-12
+    assert ta[0] == 0 and ta[-1] == 99
+
+
+def test_storage_rules_are_parsed_never_evaluated():
+    assert archive.parse_store("every:5:2") == ("every", (5.0, 2.0))
+    for bad in ("every:2.5", "every", "swinging-door:-1", "__import__('os')", "deadband:x"):
+        with pytest.raises(ValueError):
+            archive.parse_store(bad)
+    assert archive.round_significant(np.array([62.3456, -0.0012345, 0.0]), 4).tolist() == [
+        62.35,
+        -0.001234,
+        0.0,
+    ]
+
+
+def test_time_grid_of_signals_at_other_phases():
+    assert time_grid(np.arange(0, 100, 1.0)) == pytest.approx(1.0)
+    both = np.unique(np.r_[np.arange(0, 100, 1.0), np.arange(0.3, 100, 1.0)])
+    assert time_grid(both) == pytest.approx(0.1)
+    assert time_grid(np.array([0.0, 0.1])) is None
+    assert time_grid(np.array([0.0, 0.1, 0.1 * math.pi])) is None  # no common grid
+
+
+def test_sampling_models_are_inferred_from_the_data():
+    sim, a, _Ku, _wu = _test_of("fopdt-lag")
+    u = Signal(*archive.on_change(sim.t, sim.u), "u", kind="step")
+    y = Signal(*archive.swinging_door(sim.t, sim.y, 0.01 * a), "y")
+    rec = Recording({"u": u, "y": y}, SourceInfo("x", "simulation"))
+    s = describe(rec)
+    assert s.signals["u"].kind == "on-change"
+    assert s.signals["y"].kind == "compressed"
+    assert s.scan_s == pytest.approx(sim.scan_time, rel=1e-6)  # from the archive's timestamps
+    reg = Signal(sim.t[::10], sim.y[::10], "y")
+    assert signal_sampling(reg).kind == "regular"
+    assert signal_sampling(reg).interval_s == pytest.approx(10 * sim.scan_time)
+    # a lost stretch of data leaves a regular log regular (the gap rule rejects its period)
+    keep = np.ones(reg.t.size, bool)
+    keep[300:320] = False
+    assert signal_sampling(Signal(reg.t[keep], reg.values[keep], "y")).kind == "regular"
+    # a regular log is silent about the scan
+    rr = Recording(
+        {"u": Signal(sim.t[::10], sim.u[::10], "u", kind="step"), "y": reg},
+        SourceInfo("x", "simulation"),
+    )
+    assert describe(rr).scan_s is None
+
+
+def test_reconstructed_switches_land_within_the_scan_of_the_true_ones(tmp_path):
+    sim, _a, _Ku, _wu = _test_of("fopdt-lag")
+    du = np.diff(sim.u)
+    true_up, true_dn = sim.t[1:][du > 0], sim.t[1:][du < 0]
+    path = _write(tmp_path, sim, ("every:20", "every:20", None), "parquet")
+    t = analyze(read(path, u="TIC101.OP", y="TIC101.PV")).to_dict()["tests"][0]
+    info = t["sampling"]["switch_instants"]
+    assert info["instants"] == "reconstructed"
+    for got, true in (
+        (t["periods"]["switches_up_s"], true_up),
+        (t["periods"]["switches_down_s"], true_dn),
+    ):
+        got = np.array(got)
+        j = np.clip(np.searchsorted(true, got), 1, true.size - 1)
+        near = np.minimum(np.abs(true[j] - got), np.abs(true[j - 1] - got))
+        # the log keeps one scan in 20; each instant is found to within one scan
+        assert np.max(near) <= 1.05 * sim.scan_time
