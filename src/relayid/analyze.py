@@ -65,14 +65,18 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     opts = options or AnalysisOptions()
     seg_opts = opts.segment_options()
     tests = find_relay_tests(rec, seg_opts)
-    entries, late = _analyse_all(rec, tests, opts)
+    entries, late, _rms = _analyse_all(rec, tests, opts)
     if late is not None:
-        # the logged switches come late by a varying part of a log interval: the log is
-        # coarser than the relay; analyse it as such
-        tests = find_relay_tests(rec, replace(seg_opts, force_reconstruct=True))
-        entries, _ = _analyse_all(rec, tests, opts)
-        for e in entries:
-            e["sampling"]["switch_instants"]["late_switches"] = late
+        # the logged switches come late by part of a log interval: the log may be coarser
+        # than the relay; analysed as such, the fit must then be clearly better (a model a
+        # little off can mimic late switches)
+        forced = find_relay_tests(rec, replace(seg_opts, force_reconstruct=True))
+        entries2, _late, rms2 = _analyse_all(rec, forced, opts)
+        rms1 = late["fit_rms"]
+        if rms2 is not None and rms1 is not None and rms2 <= rms1 / 3.0:
+            entries = entries2
+            for e in entries:
+                e["sampling"]["switch_instants"]["late_switches"] = late
     src = rec.source
     source = {
         "path": src.path,
@@ -124,19 +128,26 @@ def analyze_file(
 
 def _analyse_all(
     rec: Recording, tests: list[RelayTest], opts: AnalysisOptions
-) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
-    """The report entries of the tests, and the evidence of switches logged late (the first
-    test's, see :func:`_late_switches`) when the log was taken at the scan without being so."""
+) -> tuple[list[dict[str, Any]], dict[str, Any] | None, float | None]:
+    """The report entries of the tests, the evidence of switches logged late (the first
+    test's, see :func:`_late_switches`) when the log was taken at the scan without being so,
+    and the rms residual of the first test's best output-error fit [y]."""
     entries = []
     late = None
+    rms = None
     prev: tuple[RelayTest, _est.PeriodValues] | None = None
     for i, t in enumerate(tests):
         entry, t, pv = _analysed(rec, t, prev, opts)
         if i == 0:
+            cand = entry.get("_candidate") or {}
+            rms = (cand.get("fit_quality") or {}).get("rms")
             late = _late_switches(rec, t, entry)
+            if late is not None:
+                late["fit_rms"] = rms
+        entry.pop("_candidate", None)
         entries.append(entry)
         prev = (t, pv)
-    return entries, late
+    return entries, late, rms
 
 
 #: switches logged late: their spread (after the model) exceeds this fraction of the log
@@ -166,8 +177,8 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
         or not samp.signals["u"].regular
     ):
         return None
-    best = entry.get("recommended") or {}
-    if best.get("method") != "output-error" or best.get("structure") not in ("fopdt", "sopdt"):
+    best = entry.get("_candidate") or {}  # the best-scoring output-error model
+    if best.get("structure") not in ("fopdt", "sopdt"):
         return None
     dt_u = samp.signals["u"].interval_s
     pu = float(np.median([p.length for p in t.periods]))
@@ -205,18 +216,32 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
     if len(shift) < 6:
         return None
     sh, upm = np.array(shift), np.array(up)
+    if upm.sum() < 3 or (~upm).sum() < 3:
+        return None
     res = np.r_[sh[upm] - np.median(sh[upm]), sh[~upm] - np.median(sh[~upm])]
     spread = float(1.4826 * np.median(np.abs(res)))
     se_med = float(np.median(se))
-    if spread > LATE_SPREAD * dt_u and spread > 3.0 * se_med:
+    # the relay's period is a whole number of scans: when the log interval divides it, every
+    # switch of a direction is late by the same amount, and only the duty cycle shows it
+    duty = float(np.median(sh[upm]) - np.median(sh[~upm]))
+    se_duty = se_med * math.sqrt(math.pi / 2 * (1 / upm.sum() + 1 / (~upm).sum()))
+    varying = spread > LATE_SPREAD * dt_u and spread > 3.0 * se_med
+    constant = abs(duty) > LATE_SPREAD * dt_u and abs(duty) > 4.0 * max(se_duty, spread)
+    if varying or constant:
+        what = (
+            f"late by a varying {spread:.3g} s (robust spread, {spread / se_med:.3g} standard "
+            "errors)"
+            if varying
+            else f"late by {abs(duty):.3g} s more in one direction than in the other (every "
+            "switch at the same phase of the log)"
+        )
         return {
             "spread_s": spread,
+            "duty_shift_s": duty,
             "log_interval_s": dt_u,
             "stderr_s": se_med,
-            "reason": f"under the {structure} model the logged switches are late by a "
-            f"varying {spread:.3g} s (robust spread; {100 * spread / dt_u:.3g} % of the log "
-            f"interval, {spread / se_med:.3g} standard errors): the log is coarser than the "
-            "relay, so its switch instants were reconstructed",
+            "reason": f"under the {structure} model the logged switches are {what}: the log is "
+            "coarser than the relay, so its switch instants were reconstructed",
         }
     return None
 
@@ -255,11 +280,19 @@ def _analysed(
 
     reconstructed = t.switch_source == "reconstructed"
     entry, pv = one(t, reconstructed)
-    cand = entry.pop("_candidate", None)
+    cand = entry.get("_candidate")
     coarse = _sampling.coarse_y(t)
     if not (reconstructed or coarse) or cand is None:
         return entry, t, pv
     inst = cand["instants"]
+    if inst is not None and reconstructed:
+        n_sw = t.switches_up.size + t.switches_down.size
+        verdict = _switching.instants_consistent(
+            rec, t, inst[: t.switches_up.size], inst[t.switches_up.size : n_sw]
+        )
+        if not verdict["consistent"]:
+            t = replace(t, switch_info={**t.switch_info, "fitted_instants_rejected": verdict})
+            inst = None
     if inst is not None and reconstructed:
         n_up, n_sw = t.switches_up.size, t.switches_up.size + t.switches_down.size
         info = {
@@ -278,7 +311,6 @@ def _analysed(
     if r2 is rec and inst is None:
         return entry, t, pv
     entry, pv = one(t, False, r2)
-    entry.pop("_candidate", None)
     if r2 is not rec:
         entry["sampling"]["y_between_samples"] = (
             f"the {cand['structure']} output-error model's curve through the samples"

@@ -592,9 +592,10 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
 
     Each switch brackets its level between the errors at the two ends of its time bracket
     (one scan on a scan-rate log, one log interval on a coarse one).  A switch whose bracket
-    lies clear of the running level (the median bracket middle of the last three switches of
-    its direction) by more than the tolerance, followed by another of the same direction on the
-    same side, starts a new phase: a coarse log widens the brackets, not the level.
+    lies clear of the running level (the intersection of the brackets of the last three
+    switches of its direction) by more than the tolerance, followed by another of the same
+    direction on the same side, starts a new phase: a coarse log widens the brackets, not the
+    level.
     """
     if ph.up.size < 4 or ph.down.size < 4:
         return [ph]
@@ -610,32 +611,40 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
     a = 0.5 * float(np.ptp(seg)) if seg.size else 0.0
     tol = max(0.05 * a, 5.0 * base.noise_std)
 
-    def outside(q: int, m: float) -> float:
-        """Signed distance of bracket q from the level m (0 when it holds m)."""
-        if lo[q] > m:
-            return float(lo[q] - m)
-        if hi[q] < m:
-            return float(hi[q] - m)
+    def outside(q: int, ref_lo: float, ref_hi: float) -> float:
+        """Signed distance of bracket q from the running level range (0 when they meet)."""
+        if lo[q] > ref_hi:
+            return float(lo[q] - ref_hi)
+        if hi[q] < ref_lo:
+            return float(hi[q] - ref_lo)
         return 0.0
 
+    def level_range(r: list[int]) -> tuple[float, float]:
+        """The level the last three brackets of a direction allow: their intersection, or the
+        span of their middles when noise leaves it empty."""
+        ll, hh = float(np.max(lo[r])), float(np.min(hi[r]))
+        if ll <= hh:
+            return ll, hh
+        return float(np.min(mid[r])), float(np.max(mid[r]))
+
     cuts: list[float] = []
-    ref: dict[int, list[float]] = {1: [], -1: []}
+    ref: dict[int, list[int]] = {1: [], -1: []}
     for k in range(times.size):
         kd = int(kinds[k])
         r = ref[kd]
         if len(r) >= 2:
-            m = float(np.median(r[-3:]))
-            dev = outside(k, m)
+            r_lo, r_hi = level_range(r[-3:])
+            dev = outside(k, r_lo, r_hi)
             nxt = [q for q in range(k + 1, times.size) if kinds[q] == kd][:1]
             if (
                 abs(dev) > tol
                 and nxt
-                and abs(outside(nxt[0], m)) > tol
-                and np.sign(outside(nxt[0], m)) == np.sign(dev)
+                and abs(outside(nxt[0], r_lo, r_hi)) > tol
+                and np.sign(outside(nxt[0], r_lo, r_hi)) == np.sign(dev)
             ):
                 cuts.append(float(times[k]))
                 ref = {1: [], -1: []}
-        ref[kd].append(float(mid[k]))
+        ref[kd].append(k)
     if not cuts:
         return [ph]
     out = []

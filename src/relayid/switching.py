@@ -38,6 +38,7 @@ __all__ = [
     "Brackets",
     "SwitchGeometry",
     "switch_events",
+    "instants_consistent",
     "level_candidates",
     "events_at_levels",
     "y_interpolant",
@@ -306,3 +307,41 @@ def events_at_levels(rec: Recording, test: RelayTest, ev, level_up: float, level
     if np.any(order != np.arange(t.size)):
         return ev  # the moved switches would pass another change of u: keep the instants
     return EventInput(t, ev.dv, ev.movable, ev.lo, ev.hi)
+
+
+def instants_consistent(
+    rec: Recording, test: RelayTest, up: np.ndarray, down: np.ndarray
+) -> dict[str, object]:
+    """Whether switch instants fitted with a model still describe a relay.
+
+    A relay switches where ``e`` passes one fixed level a direction; the brackets of the log
+    say where that level can lie (their intersection).  Instants that a model placed to absorb
+    its own misfit (a fourth-order lag fitted by a SOPDT) imply levels -- ``e`` at the fitted
+    instants, median over each direction -- outside that range.  Accepted when both medians lie
+    within the intersections widened by their own width on each side.
+    """
+    geo = test.switch_geometry
+    if geo is None:
+        return {"consistent": True}
+    yf = y_interpolant(rec.y_logged, geo.cubic)
+    out: dict[str, object] = {"consistent": True}
+    for name, times, br, up_dir in (("up", up, geo.up, True), ("down", down, geo.down, False)):
+        if times.size == 0:
+            continue
+        implied = float(np.median(error_at(rec, yf, times, geo.y0, geo.action)))
+        lo_v, hi_v = (br.e_lo, br.e_hi) if up_dir else (br.e_hi, br.e_lo)
+        lo, hi = float(np.max(lo_v)), float(np.min(hi_v))
+        if lo > hi:
+            lo, hi = hi, lo
+        w = max(hi - lo, 1e-12)
+        ok = lo - w <= implied <= hi + w
+        out[f"level_{name}"] = implied
+        out[f"level_{name}_range"] = [lo, hi]
+        if not ok:
+            out["consistent"] = False
+            out["reason"] = (
+                f"the fitted instants put the {name} switching level at {implied:.4g}, outside "
+                f"the {lo:.4g}-{hi:.4g} the log's switch brackets allow: the model's misfit "
+                "moved them, so the reconstructed crossings are kept"
+            )
+    return out
