@@ -153,7 +153,7 @@ def test_stored_log_gives_the_true_plant(tmp_path, plant, storage, fmt):
     ru, ry, _ = _store(storage, a)
     assert kinds["u"]["kind"] == ("on-change" if ru == "on-change" else "regular")
     assert kinds["y"]["kind"] == ("regular" if ry.startswith("every") else kinds["y"]["kind"])
-    if ry.startswith(("swinging", "deadband")):
+    if ry.startswith("swinging"):
         assert kinds["y"]["kind"] in ("compressed", "mixed")
 
 

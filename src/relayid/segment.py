@@ -774,14 +774,16 @@ def _analyse_phase(
     step = float(np.median([_max_step(y, a, b) for _, a, b, _ in kept]))
     # the relay switches on the scan: a period is one scan longer or shorter, and the shape of
     # y, its fundamental included, changes by about twice that fraction
-    if mode.reconstruct:  # instants to a fraction of the log interval (or on the scan)
-        scan = mode.scan if mode.scan is not None else 0.1 * mode.dt_u
+    if mode.reconstruct:
+        # the relay's own period moves by whole scans, and an unknown scan may be as long as
+        # half the log interval
+        scan_p = mode.scan if mode.scan is not None else 0.5 * mode.dt_u
     elif not mode.sampled_u:  # on-change timestamps: exact to the scan
-        scan = mode.scan if mode.scan is not None else mode.dt_y
+        scan_p = mode.scan if mode.scan is not None else mode.dt_y
     else:
-        scan = max(dt_u, dt_y)
-    f_scan = 5.0 * scan / float(np.median(P)) * float(np.median(F))
-    floors = (2.5 * scan, max(3.0 * noise_std, step), f_scan)
+        scan_p = max(dt_u, dt_y)
+    f_scan = 5.0 * scan_p / float(np.median(P)) * float(np.median(F))
+    floors = (2.5 * scan_p, max(3.0 * noise_std, step), f_scan)
     names = ("period", "amplitude", "fundamental amplitude")
     units = (" s", "", "")
 
