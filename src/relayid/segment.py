@@ -775,23 +775,28 @@ def _analyse_phase(
     # the relay switches on the scan: a period is one scan longer or shorter, and the shape of
     # y, its fundamental included, changes by about twice that fraction
     if mode.reconstruct:
-        # the relay's own period moves by whole scans, and an unknown scan may be as long as
-        # half the log interval
-        scan_p = mode.scan if mode.scan is not None else 0.5 * mode.dt_u
+        # instants to a fraction of the log interval for the start-up; but the relay's own
+        # period moves by whole scans, and an unknown scan may be as long as half the log
+        # interval, which a later period may show without being disturbed
+        scan = mode.scan if mode.scan is not None else 0.1 * mode.dt_u
+        scan_d = mode.scan if mode.scan is not None else 0.5 * mode.dt_u
     elif not mode.sampled_u:  # on-change timestamps: exact to the scan
-        scan_p = mode.scan if mode.scan is not None else mode.dt_y
+        scan = scan_d = mode.scan if mode.scan is not None else mode.dt_y
     else:
-        scan_p = max(dt_u, dt_y)
-    f_scan = 5.0 * scan_p / float(np.median(P)) * float(np.median(F))
-    floors = (2.5 * scan_p, max(3.0 * noise_std, step), f_scan)
+        scan = scan_d = max(dt_u, dt_y)
+
+    def floors_for(sc: float) -> tuple[float, float, float]:
+        f_scan = 5.0 * sc / float(np.median(P)) * float(np.median(F))
+        return (2.5 * sc, max(3.0 * noise_std, step), f_scan)
+
     names = ("period", "amplitude", "fundamental amplitude")
     units = (" s", "", "")
 
-    def deviations(ref_from: int, k: float) -> tuple[np.ndarray, list[str]]:
+    def deviations(ref_from: int, k: float, sc: float) -> tuple[np.ndarray, list[str]]:
         """Per period: the largest deviation in units of its tolerance, and why."""
         z = np.zeros(len(kept))
         why = [""] * len(kept)
-        for x, floor, name, unit in zip((P, A, F), floors, names, units, strict=True):
+        for x, floor, name, unit in zip((P, A, F), floors_for(sc), names, units, strict=True):
             tail = x[ref_from:]
             ref = float(np.median(tail))
             tol = max(opts.settle_tolerance * abs(ref), k * _robust_sd(tail), floor)
@@ -804,7 +809,7 @@ def _analyse_phase(
     # start-up: leading periods until two in a row are within 3 robust sd of the last half
     # (the fundamental amplitude sees a start-up transient that noise hides from the peaks)
     half = max(1, int(np.ceil(len(kept) / 2)))
-    z0, why0 = deviations(len(kept) - half, 3.0)
+    z0, why0 = deviations(len(kept) - half, 3.0, scan)
     ok0 = z0 <= 1.0
     first = next(
         (j for j in range(len(kept)) if ok0[j] and (j + 1 == len(kept) or ok0[j + 1])), len(kept)
@@ -819,7 +824,7 @@ def _analyse_phase(
     # the spread of period and amplitude heavy-tailed (a chatter burst merged one scan early
     # or late), and every period dropped from the middle leaves two uncancelled end terms in
     # the area ratio, so only clear outliers go.
-    z1, why1 = deviations(min(first, len(kept) - 1), 5.0)
+    z1, why1 = deviations(min(first, len(kept) - 1), 5.0, scan_d)
     periods: list[Period] = []
     for j, (i, a, b, dn) in enumerate(kept):
         if j < settled_at:
