@@ -334,7 +334,10 @@ def instants_consistent(
         if lo > hi:
             lo, hi = hi, lo
         w = max(hi - lo, 1e-12)
-        ok = lo - w <= implied <= hi + w
+        # the relay switched at the first scan past the level: e there is beyond the level by
+        # up to its change over a scan, at most a log interval (a bracket's width)
+        past = float(np.median(np.abs(br.e_hi - br.e_lo)))
+        ok = lo - w - (0.0 if up_dir else past) <= implied <= hi + w + (past if up_dir else 0.0)
         out[f"level_{name}"] = implied
         out[f"level_{name}_range"] = [lo, hi]
         if not ok:
