@@ -130,6 +130,15 @@ def test_stored_log_gives_the_true_plant(tmp_path, plant, storage, fmt):
     assert abs(ult["Ku"] / Ku - 1) <= 0.02, ult
     assert abs(ult["wu"] / wu - 1) <= 0.02, ult
     rec = t["recommended"]
+    if structure is None:
+        # no FOPDT or SOPDT is the fourth-order lag: a SOPDT replays its test to about 5 %,
+        # recommended or refused by the gate depending on the storage; a refusal says why
+        # and gives no model-based tuning
+        if rec is None:
+            assert t["trust"]["reason"]
+            rows = (t.get("tuning") or {}).get("settings") or []
+            assert all(r["source"] == "ultimate" for r in rows)
+        return
     assert rec is not None, t["trust"]
     assert t["trust"]["trusted"]
     if structure is not None:

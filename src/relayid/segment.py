@@ -780,8 +780,8 @@ def _analyse_phase(
         # interval, which a later period may show without being disturbed
         scan = mode.scan if mode.scan is not None else 0.1 * mode.dt_u
         scan_d = mode.scan if mode.scan is not None else 0.5 * mode.dt_u
-    elif not mode.sampled_u:  # on-change timestamps: exact to the scan
-        scan = scan_d = mode.scan if mode.scan is not None else mode.dt_y
+    elif not mode.sampled_u:  # on-change timestamps: exact to the (unknown) scan
+        scan = scan_d = mode.scan if mode.scan is not None else min(mode.dt_y, mode.pu / 200)
     else:
         scan = scan_d = max(dt_u, dt_y)
 
