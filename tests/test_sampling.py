@@ -240,9 +240,14 @@ def test_the_fourth_order_lag_exception_log_prints_no_wild_tuning(tmp_path, run_
 # -- the trust gate --------------------------------------------------------------------------
 
 
+_INVERSE: dict[int, tuple] = {}
+
+
 def _inverse_response_log(every: int = 1):  # type: ignore[no-untyped-def]
     """A plant with an inverse response, e^{-2s} (1 - 5s)/((10s + 1)(3s + 1)): no FOPDT or
-    SOPDT replays its relay test."""
+    SOPDT replays its relay test.  The recording and its report (cached)."""
+    if every in _INVERSE:
+        return _INVERSE[every]
     plant = Plant((-5.0, 1.0), (30.0, 13.0, 1.0), 2.0, 1.0)
     Ku, wu = plant.ultimate()
     pu = 2 * math.pi / wu
@@ -250,9 +255,9 @@ def _inverse_response_log(every: int = 1):  # type: ignore[no-untyped-def]
     sim = simulate(
         plant,
         Relay(h=1, delta_i=0.25 * a),
-        duration=20 * pu,
-        scan_time=pu / 300,
-        pre_time=5 * pu,
+        duration=12 * pu,
+        scan_time=pu / 200,
+        pre_time=3 * pu,
         u0=50.0,
         y0=20.0,
     )
@@ -264,13 +269,14 @@ def _inverse_response_log(every: int = 1):  # type: ignore[no-untyped-def]
         },
         SourceInfo("inverse.csv", "simulation"),
     )
-    return rec, Ku, wu
+    _INVERSE[every] = (rec, analyze(rec).to_dict())
+    return _INVERSE[every]
 
 
-@pytest.mark.parametrize("every", [1, 10])
+@pytest.mark.parametrize("every", [1, 8])
 def test_a_model_that_fails_its_own_checks_is_not_recommended(every):
-    rec, Ku, _wu = _inverse_response_log(every)
-    t = analyze(rec).to_dict()["tests"][0]
+    _rec, rep = _inverse_response_log(every)
+    t = rep["tests"][0]
     assert t["recommended"] is None
     trust = t["trust"]
     assert trust["trusted"] is False and trust["candidates"]
@@ -292,8 +298,7 @@ def test_the_terminal_batch_and_figure_say_no_model_is_trusted(tmp_path, run_cli
     from relayid.batch import summarize
     from relayid.report import format_summary
 
-    rec, _Ku, _wu = _inverse_response_log(1)
-    rep = analyze(rec).to_dict()
+    _rec, rep = _inverse_response_log(1)
     text = format_summary(rep)
     assert "no model is recommended: none passes relayid's own checks" in text
     assert " model\n" not in text and "  model" not in text.split("tuning")[-1]
