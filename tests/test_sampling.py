@@ -160,6 +160,11 @@ def test_stored_log_gives_the_true_plant(tmp_path, plant, storage, fmt):
     assert t["noise"]["noise_to_signal"] < (0.01 if storage == "round4" else 0.003)
     kinds = t["sampling"]
     ru, ry, _ = _store(storage, a)
+    pu = 2 * math.pi / wu
+    if ry.startswith("every") and kinds["y"]["interval_s"] > pu / 20:
+        assert "coarse-sampling" in codes
+    if ry.startswith("swinging"):
+        assert "compressed-signal" in codes
     assert kinds["u"]["kind"] == ("on-change" if ru == "on-change" else "regular")
     assert kinds["y"]["kind"] == ("regular" if ry.startswith("every") else kinds["y"]["kind"])
     if ry.startswith("swinging"):
@@ -400,3 +405,33 @@ def test_reconstructed_switches_land_within_the_scan_of_the_true_ones(tmp_path):
         near = np.minimum(np.abs(true[j] - got), np.abs(true[j - 1] - got))
         # the log keeps one scan in 20; each instant is found to within one scan
         assert np.max(near) <= 1.05 * sim.scan_time
+
+
+def test_the_scan_time_given_places_the_switches_on_the_scan(tmp_path, run_cli):
+    """``--scan-time``: a log of every 5th scan has its switches reconstructed and moved to
+    the controller's scan; a negative scan is a usage error."""
+    sim, a, Ku, wu = _test_of("fopdt-lag")
+    path = _write(tmp_path, sim, ("every:5", "every:5", None), "parquet")
+    out = tmp_path / "r.json"
+    rc, _out, err = run_cli(
+        "analyze",
+        path,
+        "--u",
+        "TIC101.OP",
+        "--y",
+        "TIC101.PV",
+        "--scan-time",
+        repr(sim.scan_time),
+        "-o",
+        out,
+        "-q",
+    )
+    assert rc == 0, err
+    import json
+
+    t = json.loads(out.read_text())["tests"][0]
+    assert t["sampling"]["scan_s"] == pytest.approx(sim.scan_time)
+    assert t["sampling"]["switch_instants"]["instants"] == "reconstructed"
+    assert abs(t["estimates"]["Kp"]["value"] / 2.5 - 1) < 0.01
+    rc, _out, err = run_cli("analyze", path, "--scan-time", "-1", "-q")
+    assert rc == 2 and "scan_time must be a positive" in err and "Traceback" not in err

@@ -33,6 +33,9 @@ class AnalysisOptions:
     u_min, u_max : float or None [u units]
         The range of the actuator (a valve's 0-100 %).  A relay level at or beyond a limit is
         warned as ``u-saturated``.  When both are None and ``u`` is in percent, 0 and 100.
+    scan_time : float or None [s]
+        The controller's scan.  A log of ``u`` coarser than it has its switch instants
+        reconstructed from ``y``; None: inferred where the timestamps tell it.
     """
 
     u0: float | None = None
@@ -46,6 +49,12 @@ class AnalysisOptions:
     scan_time: float | None = None
 
     def __post_init__(self) -> None:
+        if self.scan_time is not None and not (
+            math.isfinite(self.scan_time) and self.scan_time > 0
+        ):
+            raise ConfigError(
+                f"scan_time must be a positive number of seconds, not {self.scan_time}"
+            )
         if self.u_min is not None and self.u_max is not None and self.u_min >= self.u_max:
             raise ConfigError(f"u_min ({self.u_min}) must be below u_max ({self.u_max})")
 

@@ -89,6 +89,13 @@ def _parser() -> argparse.ArgumentParser:
         help="upper limit of u (default: 100 for a u in %%, else none); a relay level at or "
         "beyond a limit is warned as u-saturated",
     )
+    g.add_argument(
+        "--scan-time",
+        type=float,
+        metavar="SECONDS",
+        help="the controller's scan, when known: a log of u coarser than it has its switch "
+        "instants reconstructed from y (default: inferred where the timestamps tell it)",
+    )
     a.add_argument(
         "-o",
         "--output",
@@ -219,7 +226,13 @@ def _analyze(args: argparse.Namespace) -> int:
         sp=args.sp,
         format=args.format,
         read_options=_read_options(args),
-        options=AnalysisOptions(u0=args.u0, y0=args.y0, u_min=args.u_min, u_max=args.u_max),
+        options=AnalysisOptions(
+            u0=args.u0,
+            y0=args.y0,
+            u_min=args.u_min,
+            u_max=args.u_max,
+            scan_time=args.scan_time,
+        ),
     )
     figures: list[str] = []
     if args.plot:

@@ -380,9 +380,13 @@ def _check_key(
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if not math.isfinite(value):
             fail(line(), f"{where} must be finite")
-        if key in ("sample_time", "settle_tolerance", "baseline_periods", "gap_factor") and (
-            value <= 0
-        ):
+        if key in (
+            "sample_time",
+            "settle_tolerance",
+            "baseline_periods",
+            "gap_factor",
+            "scan_time",
+        ) and (value <= 0):
             fail(line(), f"{where} must be positive")
         if key == "min_settled_periods" and value < 1:
             fail(line(), f"{where} must be at least 1")

@@ -324,6 +324,44 @@ def saturation(
     return out
 
 
+def sampling_warnings(test: RelayTest) -> list[Warning_]:
+    """``coarse-sampling``: a signal logged at more than a twentieth of the period;
+    ``compressed-signal``: ``y`` exception-reported or compressed (linear between archived
+    points only to within the archive's deviation)."""
+    samp = test.sampling
+    if samp is None or not test.periods:
+        return []
+    out: list[Warning_] = []
+    pu = float(np.median([p.length for p in test.periods]))
+    for role, sig in samp.signals.items():
+        if sig.kind == "regular" and math.isfinite(sig.interval_s) and sig.interval_s > pu / 20:
+            how = (
+                "its switch instants were reconstructed from y"
+                if role == "u" and test.switch_source == "reconstructed"
+                else "y between its samples follows the identified model"
+                if role == "y"
+                else "its logged switches are taken as the instants"
+            )
+            out.append(
+                Warning_(
+                    "coarse-sampling",
+                    f"{role} is logged every {sig.interval_s:.4g} s, {pu / sig.interval_s:.3g} "
+                    f"samples a period (more than Pu/20): {how}",
+                )
+            )
+    sy = samp.signals.get("y")
+    if sy is not None and sy.kind in ("compressed", "mixed"):
+        out.append(
+            Warning_(
+                "compressed-signal",
+                f"y is {sy.kind} ({sy.n} archived points, mean interval {sy.mean_interval_s:.3g}"
+                " s): read as linear between them, its noise within the archive's deviation "
+                "is not in the log",
+            )
+        )
+    return out
+
+
 def diagnose(
     rec: Recording,
     test: RelayTest,
@@ -340,6 +378,7 @@ def diagnose(
     n = len(test.periods)
     y = rec.y_logged
     regular_y = test.sampling is None or test.sampling.signals["y"].kind == "regular"
+    warnings.extend(sampling_warnings(test))
     noise = noise_level(rec, test, a)
     fields["noise"] = noise
     ns = noise["noise_to_signal"]
