@@ -1,6 +1,6 @@
 """Accuracy on logs stored the way historians store them (issue 11).
 
-Each plant's relay test is simulated at a fine controller scan (300 scans a period, input bias
+Each plant's relay test is simulated at a fine controller scan (307.3 scans a period, input bias
 0.25 a, 20 periods, a steady baseline of 5 periods before), then stored as an archive would:
 
 * ``scan`` -- every scan (the reference);
@@ -96,8 +96,15 @@ def simulate_test(plant: Plant, noise: float, seed: int = 1):  # type: ignore[no
     return sim, a, Ku, wu
 
 
-def run_case(plant: Plant, structure: str | None, store: dict[str, str], digits: int | None,
-             noise: float, folder: Path, name: str) -> dict[str, object]:
+def run_case(
+    plant: Plant,
+    structure: str | None,
+    store: dict[str, str],
+    digits: int | None,
+    noise: float,
+    folder: Path,
+    name: str,
+) -> dict[str, object]:
     sim, a, Ku, wu = simulate_test(plant, noise)
     series = store_series(
         sim.t, {"TIC.OP": (sim.u, store["u"]), "TIC.PV": (sim.y, store["y"])}, digits=digits
@@ -117,8 +124,10 @@ def run_case(plant: Plant, structure: str | None, store: dict[str, str], digits:
     perr = None
     if rec and truth and rec["structure"] == structure:
         perr = max(abs(rec["params"][k] - v) / abs(v) for k, v in truth.items())
+
     def pct(x: float | None, ref: float) -> float | None:
         return None if x is None else 100 * (x - ref) / abs(ref)
+
     return {
         "tests": len(tests),
         "kp": pct(kp, plant.dc_gain),
@@ -144,7 +153,7 @@ def main() -> None:
     elif args.quick:
         plants = [PLANTS[0], PLANTS[2]]
     print(
-        "Accuracy on stored logs (relay h = 1, input bias 0.25 a, 300 scans a period, 20 "
+        "Accuracy on stored logs (relay h = 1, input bias 0.25 a, 307.3 scans a period, 20 "
         f"periods, N/S = {noise:g}; errors in % of the plant's true values); {machine()}"
     )
     print()
@@ -158,16 +167,45 @@ def main() -> None:
             for i, (sname, store, digits) in enumerate(sts):
                 r = run_case(plant, structure, store, digits, noise, Path(tmp), f"c{i}")
                 if "error" in r:
-                    rows.append([pname, sname, "-", "-", "-", "-", "error: " + str(r["error"])[:60], "-"])
+                    rows.append(
+                        [pname, sname, "-", "-", "-", "-", "error: " + str(r["error"])[:60], "-"]
+                    )
                 else:
-                    rows.append([
-                        pname, sname, r["samples_y"], r["tests"], r["kp"], r["ku"], r["wu"],
-                        r["model"], r["perr"], ", ".join(r["warnings"]) or "-",
-                    ])
-                print("  ".join(str(c) if not isinstance(c, float) else f"{c:.3g}" for c in rows[-1]),
-                      file=sys.stderr)
-    print(table(["plant", "storage", "samples of y", "tests", "Kp", "Ku exact", "wu exact",
-                 "recommended", "max param err", "warnings"], rows))
+                    rows.append(
+                        [
+                            pname,
+                            sname,
+                            r["samples_y"],
+                            r["tests"],
+                            r["kp"],
+                            r["ku"],
+                            r["wu"],
+                            r["model"],
+                            r["perr"],
+                            ", ".join(r["warnings"]) or "-",
+                        ]
+                    )
+                print(
+                    "  ".join(str(c) if not isinstance(c, float) else f"{c:.3g}" for c in rows[-1]),
+                    file=sys.stderr,
+                )
+    print(
+        table(
+            [
+                "plant",
+                "storage",
+                "samples of y",
+                "tests",
+                "Kp",
+                "Ku exact",
+                "wu exact",
+                "recommended",
+                "max param err",
+                "warnings",
+            ],
+            rows,
+        )
+    )
 
 
 if __name__ == "__main__":
