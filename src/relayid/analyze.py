@@ -73,13 +73,14 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     """
     opts = options or AnalysisOptions()
     seg_opts = opts.segment_options()
-    tests = find_relay_tests(rec, seg_opts)
+    whole = _sampling.describe(rec, scan_time=opts.scan_time)
+    tests = find_relay_tests(rec, seg_opts, whole)
     entries, late, _rms = _analyse_all(rec, tests, opts)
     if late is not None:
         # the logged switches come late by part of a log interval: the log may be coarser
         # than the relay; analysed as such, the fit must then be clearly better (a model a
         # little off can mimic late switches)
-        forced = find_relay_tests(rec, replace(seg_opts, force_reconstruct=True))
+        forced = find_relay_tests(rec, replace(seg_opts, force_reconstruct=True), whole)
         entries2, _late, rms2 = _analyse_all(rec, forced, opts)
         rms1 = late["fit_rms"]
         if rms2 is not None and rms1 is not None and rms2 <= rms1 / 3.0:
@@ -100,7 +101,7 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     }
     if src.details:
         source["details"] = dict(src.details)
-    source["sampling"] = _sampling.describe(rec, scan_time=opts.scan_time).to_dict()
+    source["sampling"] = whole.to_dict()
     processing: list[dict[str, Any]] = [
         {"step": "read", "format": src.format},
         {"step": "segment", "options": asdict(opts.segment_options())},
@@ -169,12 +170,15 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
 
     At the scan a logged switch is where the relay switched; on a log of every n-th scan it
     is up to one log interval late, by a different amount at each switch.  Under the
-    recommended model, the shift of each switch that best explains ``y``'s response to it is
-    one Gauss-Newton step of the instant (template ``-dv_j g(t - s_j - D)``).  A constant
-    shift is the model's dead time; a model a little off shifts all switches of a direction
-    alike.  Only a spread of the shifts within each direction of more than ``LATE_SPREAD``
-    of the interval and three standard errors says that the switches were logged late.
-    Returns that evidence, or None.
+    best-scoring output-error model, the shift of each switch that best explains ``y``'s
+    response to it is one Gauss-Newton step of the instant (template ``-dv_j g(t - s_j - D)``).
+    A shift common to all switches is the model's dead time.  Late switches show as a spread
+    of the shifts within each direction of more than ``LATE_SPREAD`` of the interval and three
+    standard errors, or -- when the log interval divides the relay's period, so that every
+    switch of a direction sits at the same phase of the log -- as a difference between the
+    directions of more than ``LATE_SPREAD`` and four standard errors.  A model a little off
+    can mimic the latter; :func:`analyze` therefore keeps the reanalysis only when it fits
+    clearly better.  Returns that evidence, or None.
     """
     from .fit import STRUCTURES, event_input, event_response, step_and_impulse
 
@@ -196,8 +200,7 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
     structure = str(best["structure"])
     x = np.array([float(best["params"][k]) for k in STRUCTURES[structure]])
     D = max(float(x[-1]), 0.0)
-    steady = t.baseline_span is not None and "pre-test" in t.baseline_source
-    start = t.baseline_span[0] if steady and t.baseline_span else float(rec.u.t[0])
+    start, _steady = _identify.fit_start(rec, t)
     ev = event_input(rec.u.t, rec.u.values, t.u0, start, t.end)
     yw = rec.y_logged.window(start, t.end)
     ty, r = yw.t, yw.values - t.y0
@@ -293,27 +296,23 @@ def _analysed(
     coarse = _sampling.coarse_y(t)
     if not (reconstructed or coarse) or cand is None:
         return entry, t, pv
-    inst = cand["instants"]
-    if inst is not None and reconstructed:
-        n_sw = t.switches_up.size + t.switches_down.size
-        verdict = _switching.instants_consistent(
-            rec, t, inst[: t.switches_up.size], inst[t.switches_up.size : n_sw]
-        )
+    inst = cand["instants"] if reconstructed else None
+    if inst is not None:
+        n_up, n_sw = t.switches_up.size, t.switches_up.size + t.switches_down.size
+        verdict = _switching.instants_consistent(rec, t, inst[:n_up], inst[n_up:n_sw])
         if not verdict["consistent"]:
             t = replace(t, switch_info={**t.switch_info, "fitted_instants_rejected": verdict})
             inst = None
-    if inst is not None and reconstructed:
-        n_up, n_sw = t.switches_up.size, t.switches_up.size + t.switches_down.size
-        info = {
-            "instants_fitted_by": f"the {cand['structure']} output-error fit (y's response to "
-            "each switch, inside its log interval)"
-        }
-        entry_step = float(inst[n_sw]) if inst.size > n_sw else None
-        t = with_instants(t, inst[:n_up], inst[n_up:n_sw], info, start=entry_step)
+        else:
+            info = {
+                "instants_fitted_by": f"the {cand['structure']} output-error fit (y's response "
+                "to each switch, inside its log interval)"
+            }
+            entry_step = float(inst[n_sw]) if inst.size > n_sw else None
+            t = with_instants(t, inst[:n_up], inst[n_up:n_sw], info, start=entry_step)
     r2 = rec
     if coarse and _fits_to_noise(cand, entry):
-        steady = t.baseline_span is not None and "pre-test" in t.baseline_source
-        start = t.baseline_span[0] if steady and t.baseline_span else float(rec.u.t[0])
+        start, _steady = _identify.fit_start(rec, t)
         r2 = _sampling.between_samples(
             _switching.relay_u(rec, t), t, cand["structure"], cand["params"], start
         )

@@ -256,16 +256,24 @@ def _covariance(jac: np.ndarray, cost2: float, dof: int, resid: np.ndarray | Non
     Gauss-Newton covariance would be too small by that factor for AR(1) residuals.
     """
     s2 = cost2 / dof if dof > 0 else math.nan
-    if resid is not None and resid.size > 2:
-        r = resid - resid.mean()
-        den = float(r @ r)
-        rho = float(r[1:] @ r[:-1]) / den if den > 0 else 0.0
-        rho = min(max(rho, 0.0), 0.99)
-        s2 *= (1.0 + rho) / (1.0 - rho)
+    if resid is not None:
+        s2 *= _lag1_inflation(resid)
     try:
         return np.linalg.pinv(jac.T @ jac) * s2
     except np.linalg.LinAlgError:  # pragma: no cover - pinv rarely fails
         return None
+
+
+def _lag1_inflation(resid: np.ndarray) -> float:
+    """``(1 + rho)/(1 - rho)``, ``rho`` the lag-1 autocorrelation of ``resid`` (in time order)
+    clipped to ``[0, 0.99]``: the variance factor of AR(1) residuals."""
+    if resid.size <= 2:
+        return 1.0
+    r = resid - resid.mean()
+    den = float(r @ r)
+    rho = float(r[1:] @ r[:-1]) / den if den > 0 else 0.0
+    rho = min(max(rho, 0.0), 0.99)
+    return (1.0 + rho) / (1.0 - rho)
 
 
 def _unwrapped_phase(G: complex) -> float:
@@ -485,9 +493,9 @@ def output_error_data(
     ``u``; of the samples of ``y``, every m-th is kept so that at most ``max_samples`` residuals
     remain (the cost of the least-squares steps grows with them, their information hardly).
 
-    ``switches`` (from :func:`relayid.switching`): the relay switches of ``u`` reconstructed
-    from ``y``, movable with the switching levels (see :class:`EventInput`); ``u`` then goes
-    in as events.
+    ``switches`` (:func:`relayid.switching.switch_events`): ``u`` as events whose relay
+    switches were reconstructed from ``y`` and may move inside their log intervals (see
+    :class:`EventInput`).
 
     Raises
     ------
@@ -1101,10 +1109,10 @@ def _fit_with_instants(
     if not np.all(np.isfinite(res.x)):
         raise FitError(f"{structure.upper()} (output-error): the optimiser did not converge")
     z = res.x
-    ry = y_resid(z)
+    ry = res.fun[:n]  # the weighted residuals of y (the prior rows follow)
     ssr = float(np.sum(ry**2)) * scale**2
     # covariance of the model parameters (and offset) with the instants eliminated
-    J = sparse.csr_matrix(jac(z)) * scale
+    J = sparse.csr_matrix(res.jac) * scale
     keep = np.r_[np.arange(npar), np.arange(npar + m, npar + m + no)]
     Jp = J[:, keep].toarray()
     Ji = J[:, npar : npar + m].tocsc()
@@ -1117,12 +1125,7 @@ def _fit_with_instants(
         lu = splu(C)
         CiBt = lu.solve(np.ascontiguousarray(B.T))
         Sch = A - B @ CiBt
-        r = ry[:n] * scale
-        rr = r - r.mean()
-        den = float(rr @ rr)
-        rho = float(rr[1:] @ rr[:-1]) / den if den > 0 else 0.0
-        rho = min(max(rho, 0.0), 0.99)
-        s2 = ssr / max(n - p, 1) * (1.0 + rho) / (1.0 - rho)
+        s2 = ssr / max(n - p, 1) * _lag1_inflation(ry)
         Si = np.linalg.pinv(Sch)
         cov = Si * s2
         if y0_stderr and not fit_offset:

@@ -300,7 +300,5 @@ def _select(
         bound = (2 * math.pi / spc) ** 2 / 12 if spc < opts.min_samples_per_cycle else 0.0
         if fixed_bound is not None:
             bound = fixed_bound
-        pts.append(
-            FrequencyPoint(int(k), float(k * w0), G, se, complex(Um), complex(Ym), bound)
-        )
+        pts.append(FrequencyPoint(int(k), float(k * w0), G, se, complex(Um), complex(Ym), bound))
     return pts, skipped

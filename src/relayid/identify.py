@@ -106,6 +106,14 @@ def _num(x: float | None) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def fit_start(rec: Recording, test: RelayTest) -> tuple[float, bool]:
+    """Where the output-error fits start [s], and whether that is a steady baseline (the plant
+    at rest at ``(u0, y0)``): the start of the pre-test baseline, else the start of the data."""
+    steady = test.baseline_span is not None and "pre-test" in test.baseline_source
+    start = test.baseline_span[0] if steady and test.baseline_span else float(rec.u.t[0])
+    return start, steady
+
+
 def _kp_with_stderr(rec: Recording, test: RelayTest) -> tuple[float, float]:
     """Area-ratio ``Kp`` (Eq. 20) and its period-to-period standard error; NaN without a net
     input area (an ideal relay)."""
@@ -212,8 +220,7 @@ def identify(
     # 3. output-error fits -------------------------------------------------------------------
     oe: dict[str, ModelFit] = {}
     if freq:
-        steady = test.baseline_span is not None and "pre-test" in test.baseline_source
-        start = test.baseline_span[0] if steady and test.baseline_span else float(rec.u.t[0])
+        start, steady = fit_start(rec, test)
         fit_from = start if steady else test.periods[0].start
         from .switching import switch_events
 
@@ -287,7 +294,8 @@ def identify(
     plant: Plant | None = None
     ult: dict[str, Any] | None = None
     tried: list[dict[str, Any]] = []
-    for n_cand, (cand, reason) in enumerate(_candidates(oe, freq, opts)):
+    candidates = _candidates(oe, freq, opts)
+    for n_cand, (cand, reason) in enumerate(candidates):
         cplant = _fit.model_plant(cand.structure, cand.params)
         cult = ultimate_point(H, cplant, cand)
         rp: dict[str, Any] | None = None
@@ -368,7 +376,7 @@ def identify(
         )
     # for relayid.analyze's second analysis of a coarse log: the best-scoring output-error
     # model (trusted or not: the second analysis has the last word) and its instants
-    first = next((c for c, _r in _candidates(oe, freq, opts) if c.method == "output-error"), None)
+    first = next((c for c, _r in candidates if c.method == "output-error"), None)
     if first is not None:
         fields["_candidate"] = {
             "structure": first.structure,
@@ -438,31 +446,24 @@ def _level_starts(
     resolution: float,
     steady: bool,
 ) -> list[tuple[Mapping[str, float], _fit.OutputErrorData]]:
-    """The start of the joint fit of model and switch instants on a coarse log: of the
-    switching levels the brackets allow (:func:`relayid.switching.level_candidates`) and the
-    given starting models, the pair whose output-error fit (instants held) leaves the smallest
-    residual -- the duty cycle is found by search, not left to a local descent."""
-    from dataclasses import replace
-
+    """The starts of the joint fit of model and switch instants on a coarse log: for each of
+    the switching levels the brackets allow (:func:`relayid.switching.level_candidates`) the
+    output-error fit from the first of ``starts`` with the instants held; the ``LEVEL_STARTS``
+    that leave the smallest residual come first, then ``starts`` -- the duty cycle is found by
+    search, not left to a local descent."""
     from .switching import events_at_levels, level_candidates
 
+    params0 = starts[0][0]
     found: list[tuple[float, Mapping[str, float], _fit.OutputErrorData]] = []
     for lu, ld in level_candidates(test):
-        ev = events_at_levels(rec, test, data.events, lu, ld)
-        d_k = replace(data, events=ev)
-        for params0, _d in starts[:1]:
-            try:
-                m = _fit.fit_output_error(
-                    structure,
-                    d_k,
-                    params0,
-                    resolution=resolution,
-                    fit_offset=not steady,
-                    max_nfev=40,
-                )
-            except FitError:
-                continue
-            found.append((float((m.fit_quality or {}).get("rms", math.inf)), m.params, d_k))
+        d_k = replace(data, events=events_at_levels(rec, test, data.events, lu, ld))
+        try:
+            m = _fit.fit_output_error(
+                structure, d_k, params0, resolution=resolution, fit_offset=not steady, max_nfev=40
+            )
+        except FitError:
+            continue
+        found.append((float((m.fit_quality or {}).get("rms", math.inf)), m.params, d_k))
     found.sort(key=lambda f: f[0])
     # the joint fit is tried from the best few, and from the given starts after them
     return [(p, d) for _r, p, d in found[:LEVEL_STARTS]] + starts

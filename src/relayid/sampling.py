@@ -45,6 +45,10 @@ __all__ = [
 #: a regular signal has at least this fraction of its intervals within 1 % of the median
 REGULAR_FRACTION = 0.95
 
+#: fewer samples a period than this is a coarse log: a straight line between samples of y
+#: misses its turns, and at an unknown scan u is taken as coarser than the relay acted
+COARSE_SAMPLES_PER_PERIOD = 100.0
+
 
 @dataclass(frozen=True)
 class SignalSampling:
@@ -230,7 +234,7 @@ def coarse_y(test: Any) -> bool:
     sy = samp.signals["y"]
     pu = float(np.median([p.length for p in test.periods]))
     dt = sy.interval_s if sy.kind == "regular" else sy.mean_interval_s
-    return sy.kind != "regular" or (math.isfinite(dt) and dt > pu / 100.0)
+    return sy.kind != "regular" or (math.isfinite(dt) and dt > pu / COARSE_SAMPLES_PER_PERIOD)
 
 
 def between_samples(

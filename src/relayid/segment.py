@@ -230,13 +230,19 @@ class _Baseline:
     noise_source: str = "baseline"
 
 
-def find_relay_tests(rec: Recording, options: SegmentOptions | None = None) -> list[RelayTest]:
+def find_relay_tests(
+    rec: Recording,
+    options: SegmentOptions | None = None,
+    sampling: _sampling.Sampling | None = None,
+) -> list[RelayTest]:
     """Find the relay test in ``rec`` and split it into its phases.
 
     A phase is a stretch of constant relay settings: a change of the relay levels (an output
     bias applied) or of the switching levels of ``e`` (an input bias applied) starts a new one,
     as in the paper's two-step procedure (ideal, output-biased, then input-biased relay).  All
     phases share the baseline measured before the test.
+
+    ``sampling``: the recording's :func:`relayid.sampling.describe` when the caller has it.
 
     Returns
     -------
@@ -254,7 +260,7 @@ def find_relay_tests(rec: Recording, options: SegmentOptions | None = None) -> l
     opts = options or SegmentOptions()
     path = rec.source.path
     u, y = rec.u, rec.y
-    whole = _sampling.describe(rec, scan_time=opts.scan_time)
+    whole = sampling or _sampling.describe(rec, scan_time=opts.scan_time)
     runs = _jump_runs(u, path)
     run = max(runs, key=lambda r: r.idx.size)
     if run.idx.size < 5:
@@ -513,9 +519,7 @@ class _Mode:
         }
 
 
-#: a log with fewer samples a period than this, at an unknown scan, is taken as coarser than
-#: the relay acted (its switch instants are reconstructed from y)
-COARSE_SAMPLES_PER_PERIOD = 100.0
+COARSE_SAMPLES_PER_PERIOD = _sampling.COARSE_SAMPLES_PER_PERIOD
 
 
 def _mode(rec: Recording, ph: _Phase, opts: SegmentOptions, whole: _sampling.Sampling) -> _Mode:
