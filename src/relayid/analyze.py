@@ -277,29 +277,59 @@ def _analysed(
       straight lines between samples.
     """
 
-    def one(
-        t: RelayTest, fit_instants: bool, r: Recording = rec
-    ) -> tuple[dict[str, Any], _est.PeriodValues]:
-        # u with the switch instants the segmenter found (reconstructed on a coarse log)
-        rt = _switching.relay_u(r, t)
-        pv = _est.period_values(rt, t)
+    refs: list[_est.KpReference] = []
+
+    def reference(rt: Recording, t: RelayTest) -> tuple[_est.KpReference, _est.KpReference]:
+        """The reference point of Kp, and the baseline's."""
         base = ref = _est.baseline_reference(rt, t)
         if prev is not None and _same_levels(prev[0], t) and prev[0].kind != t.kind:
             # two-step procedure: the input bias is measured against the oscillation before it
             ref = _est.phase_reference(prev[1], prev[0], base.noise_rate, base.rate_dof)
+        return ref, base
+
+    def one(
+        t: RelayTest, fit_instants: bool, r: Recording = rec, joint: Any = None
+    ) -> tuple[dict[str, Any], _est.PeriodValues]:
+        # u with the switch instants the segmenter found (reconstructed on a coarse log)
+        rt = _switching.relay_u(r, t)
+        pv = _est.period_values(rt, t)
+        ref, base = reference(rt, t)
+        refs.append(ref)
         lim = (opts.u_min, opts.u_max)
-        return _test_entry(rt, t, pv, ref, lim, base.sigma_y, fit_instants), pv
+        entry = _test_entry(rt, t, pv, ref, lim, base.sigma_y, fit_instants, joint)
+        return entry, pv
+
+    def kp_at(t: RelayTest, r: Recording) -> float:
+        """The area-ratio Kp of ``t`` (its instants as they are) on ``r``."""
+        rt = _switching.relay_u(r, t)
+        pv = _est.period_values(rt, t)
+        _has, iy, iu, _L = _est._kp_arrays(pv, t, reference(rt, t)[0])
+        su = float(np.sum(iu))
+        return float(np.sum(iy)) / su if su else math.nan
 
     reconstructed = t.switch_source == "reconstructed"
     entry, pv = one(t, reconstructed)
+    joint = entry.pop("_joint_covariance", None)
     cand = entry.get("_candidate")
     coarse = _sampling.coarse_y(t)
     if not (reconstructed or coarse) or cand is None:
+        if reconstructed:
+            _kp_instants(entry, t, None, rec, kp_at, pv, refs[-1])
         return entry, t, pv
     inst = cand["instants"] if reconstructed else None
+    fits = _fits_to_noise(cand, entry)
     if inst is not None:
         n_up, n_sw = t.switches_up.size, t.switches_up.size + t.switches_down.size
         verdict = _switching.instants_consistent(rec, t, inst[:n_up], inst[n_up:n_sw])
+        if verdict["consistent"] and not fits:
+            q = cand["fit_quality"]
+            verdict = {
+                "consistent": False,
+                "fit_nrmse": q.get("nrmse"),
+                "reason": f"the {cand['structure']} model misses y by more than its noise "
+                f"(nrmse {q.get('nrmse', math.nan):.3g}): the instants it fitted absorb its "
+                "misfit, so the reconstructed crossings are kept",
+            }
         if not verdict["consistent"]:
             t = replace(t, switch_info={**t.switch_info, "fitted_instants_rejected": verdict})
             inst = None
@@ -311,24 +341,130 @@ def _analysed(
             entry_step = float(inst[n_sw]) if inst.size > n_sw else None
             t = with_instants(t, inst[:n_up], inst[n_up:n_sw], info, start=entry_step)
     r2 = rec
-    if coarse and _fits_to_noise(cand, entry):
+    if coarse and fits:
         start, _steady = _identify.fit_start(rec, t)
         r2 = _sampling.between_samples(
             _switching.relay_u(rec, t), t, cand["structure"], cand["params"], start
         )
-    if r2 is rec and inst is None:
-        return entry, t, pv
-    entry, pv = one(t, False, r2)
-    if r2 is not rec:
-        entry["sampling"]["y_between_samples"] = (
-            f"the {cand['structure']} output-error model's curve through the samples"
-        )
+    if not (r2 is rec and inst is None):
+        # the model's uncertainty is the joint fit's: the instants are held where it put them
+        entry, pv = one(t, False, r2, joint if inst is not None else None)
+        entry.pop("_joint_covariance", None)
+        if r2 is not rec:
+            entry["sampling"]["y_between_samples"] = (
+                f"the {cand['structure']} output-error model's curve through the samples"
+            )
+    if reconstructed:
+        fitted = cand if inst is not None else None
+        _kp_instants(entry, t, fitted, r2, kp_at, pv, refs[-1])
     return entry, t, pv
+
+
+#: a Kp whose switch instants leave it uncertain by more than this fraction is flagged
+KP_INSTANTS_WARN = 0.05
+
+
+def _kp_instants(
+    entry: dict[str, Any],
+    t: RelayTest,
+    fitted: dict[str, Any] | None,
+    r: Recording,
+    kp_at: Any,
+    pv: _est.PeriodValues,
+    ref: _est.KpReference,
+) -> None:
+    """Widen the area-ratio ``Kp``'s interval by what the reconstructed switch instants leave
+    open (a coarse log does not say when the relay switched; the small net input area of a
+    biased relay moves by ``2h`` per second a switch moves).
+
+    * Instants fitted with a model that fits ``y`` to its noise: the standard error of the
+      input area from the fit's covariance of the instants (model parameters eliminated).
+    * Crossings of the switching levels: the levels are known only to the intersection of
+      the brackets (widened by ``y``'s rounding); ``Kp`` at the four corners of that range
+      bounds what the instants leave open.
+
+    The half-width goes into ``ci95`` in quadrature with the period-to-period part;
+    ``estimates.Kp.switch_instants`` says how, and ``kp-instants-uncertain`` warns when it
+    exceeds 5 % of ``Kp``.
+    """
+    kpe = entry["estimates"].get("Kp") or {}
+    kp = kpe.get("value")
+    if kp is None or not math.isfinite(kp) or kp == 0:
+        return
+    _has, _iy, iu, _L = _est._kp_arrays(pv, t, ref)
+    su = float(np.sum(iu))
+    if not su:
+        return
+    lo_s, hi_s = t.periods[0].start, t.periods[-1].end
+    info: dict[str, Any]
+    if fitted is not None and fitted.get("instants_cov") is not None:
+        inst = np.asarray(fitted["instants"], float)
+        n_up, n_dn = t.switches_up.size, t.switches_down.size
+        dv = np.r_[np.full(n_up, 2.0 * t.h), np.full(n_dn, -2.0 * t.h)]
+        g = np.zeros(inst.size)
+        inside = (inst[: n_up + n_dn] > lo_s) & (inst[: n_up + n_dn] < hi_s)
+        g[: n_up + n_dn] = np.where(inside, -dv, 0.0)  # d(int u)/d(instant)
+        var = fitted["instants_cov"].var(g)
+        se = abs(kp) * math.sqrt(max(var, 0.0)) / abs(su)
+        r_lo = r_hi = 1.96 * se
+        info = {
+            "method": "the output-error fit's covariance of the switch instants",
+            "stderr": se,
+        }
+    else:
+        geo = t.switch_geometry
+        if geo is None:
+            return
+        kps = []
+        up_r, dn_r = geo.up.level_range(True), geo.down.level_range(False)
+        if not (up_r[0] <= up_r[1] and dn_r[0] <= dn_r[1]):
+            return
+        for lu in up_r:
+            for ld in dn_r:
+                up = _switching.reconstruct(
+                    r, geo.up, lu, 1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
+                )
+                dn = _switching.reconstruct(
+                    r, geo.down, ld, -1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
+                )
+                try:
+                    kps.append(kp_at(with_instants(t, up, dn), r))
+                except (ValueError, IndexError):
+                    continue
+        kps = [k for k in kps if math.isfinite(k)]
+        if not kps:
+            return
+        r_lo, r_hi = max(0.0, kp - min(kps)), max(0.0, max(kps) - kp)
+        info = {
+            "method": "Kp at the corners of the switching levels the brackets allow",
+            "range": [min(kps), max(kps)],
+        }
+    ci = kpe.get("ci95")
+    if ci is not None:
+        kpe["ci95"] = [
+            kp - math.hypot(kp - ci[0], r_lo),
+            kp + math.hypot(ci[1] - kp, r_hi),
+        ]
+    if kpe.get("stderr") is not None:
+        kpe["stderr"] = math.hypot(kpe["stderr"], 0.5 * (r_lo + r_hi) / 1.96)
+    rel = max(r_lo, r_hi) / abs(kp)
+    info["relative_half_width"] = rel
+    kpe["switch_instants"] = info
+    if rel > KP_INSTANTS_WARN:
+        entry["warnings"].append(
+            Warning_(
+                "kp-instants-uncertain",
+                f"the area-ratio Kp rests on switch instants the log does not pin: they "
+                f"leave it uncertain by +-{100 * rel:.2g} % (u logged coarser than the relay "
+                "acted; a log of u at the controller's scan, or on change, removes this)",
+            ).to_dict()
+        )
 
 
 def _fits_to_noise(cand: dict[str, Any], entry: dict[str, Any]) -> bool:
     """The model fits the samples of y to within their noise (rms residual below 1 % of y's
-    rms, or twice the noise): its curve may stand for y between the samples."""
+    rms, or twice the noise and rounding): its curve may stand for y between the samples, and
+    the switch instants it fitted for the relay's."""
     if cand["structure"] not in ("fopdt", "sopdt"):
         return False
     q = cand["fit_quality"]
@@ -336,7 +472,9 @@ def _fits_to_noise(cand: dict[str, Any], entry: dict[str, Any]) -> bool:
     if rms is None or not nrmse:
         return False
     scale = rms / nrmse
-    noise = float((entry.get("noise") or {}).get("std") or 0.0)
+    nz = entry.get("noise") or {}
+    # rounding of the stored y is noise to a fit
+    noise = math.hypot(float(nz.get("std") or 0.0), float(nz.get("rounding_std") or 0.0))
     return bool(rms <= max(0.01 * scale, 2.0 * noise))
 
 
@@ -353,6 +491,7 @@ def _test_entry(
     u_limits: tuple[float | None, float | None] = (None, None),
     y0_stderr: float | None = None,
     fit_instants: bool = True,
+    joint_covariance: Any = None,
 ) -> dict[str, Any]:
     est = _est.paper_estimates(rec, test, pv, ref)
     d_obs = _est.observed_dead_time(rec, test)
@@ -376,7 +515,7 @@ def _test_entry(
         rec,
         test,
         {**est, "D_observed": d_obs},
-        _identify.IdentifyOptions(fit_instants=fit_instants),
+        _identify.IdentifyOptions(fit_instants=fit_instants, joint_covariance=joint_covariance),
         y0_stderr=y0_stderr,
     )
     models.extend(ident.models)

@@ -223,6 +223,30 @@ def _uncertainty(structure: str, x: np.ndarray, cov: np.ndarray | None, dof: int
     )
 
 
+def with_covariance(fit: ModelFit, cov: np.ndarray, note: str | None = None) -> ModelFit:
+    """``fit`` with the covariance ``cov`` of its parameters (in the order of ``params``):
+    ``stderr`` and ``ci95`` (Student's t on the fit's own degrees of freedom) follow."""
+    names = list(fit.params)
+    x = np.array([fit.params[k] for k in names], float)
+    c = np.asarray(cov, float)
+    se = np.sqrt(np.clip(np.diag(c), 0.0, None))
+    q_ = fit.fit_quality or {}
+    dof = int(q_.get("n_samples", 0)) - int(q_.get("n_params", len(names)))
+    from scipy.stats import t
+
+    q = float(t.ppf(0.975, max(dof, 1)))
+    quality = dict(q_)
+    if note:
+        quality["covariance"] = note
+    return replace(
+        fit,
+        stderr={n: float(e) for n, e in zip(names, se, strict=True)},
+        ci95={n: (float(v - q * e), float(v + q * e)) for n, v, e in zip(names, x, se, strict=True)},
+        covariance=tuple(tuple(float(v) for v in row) for row in c),
+        fit_quality=quality,
+    )
+
+
 def _fitted(
     structure: str,
     method: str,
@@ -981,6 +1005,25 @@ def _oe_quality(
     }
 
 
+@dataclass(frozen=True)
+class InstantCovariance:
+    """The covariance of the switch instants of a joint fit (model parameters eliminated):
+    ``s2 (C^-1 + C^-1 B' Si B C^-1)`` with ``C`` the instants' block of the normal matrix,
+    ``B`` the parameters' cross block and ``Si`` the inverse Schur complement; kept factored,
+    so that a linear combination costs one sparse solve."""
+
+    lu: Any  # scipy.sparse.linalg.SuperLU of C
+    cib: np.ndarray  # C^-1 B'  (m x p)
+    si: np.ndarray  # Si  (p x p)
+    s2: float  # residual variance [y^2, in the fit's scaled units]
+
+    def var(self, g: np.ndarray) -> float:
+        """The variance of ``g . s`` [s^2 g^2]."""
+        g = np.asarray(g, float)
+        w = self.cib.T @ g
+        return float(self.s2 * (g @ self.lu.solve(g) + w @ self.si @ w))
+
+
 def _fit_with_instants(
     structure: str,
     data: OutputErrorData,
@@ -1120,6 +1163,7 @@ def _fit_with_instants(
     B = (Ji.T @ Jp).T  # p x m
     C = (Ji.T @ Ji).tocsc()
     cov = None
+    icov = None
     p = npar + no
     try:
         lu = splu(C)
@@ -1128,6 +1172,7 @@ def _fit_with_instants(
         s2 = ssr / max(n - p, 1) * _lag1_inflation(ry)
         Si = np.linalg.pinv(Sch)
         cov = Si * s2
+        icov = InstantCovariance(lu, CiBt, Si, s2)
         if y0_stderr and not fit_offset:
             ones = np.r_[sw, np.zeros(m)]
             gp = Jp.T @ ones - B @ lu.solve(np.ascontiguousarray(Ji.T @ ones))
@@ -1149,4 +1194,4 @@ def _fit_with_instants(
         quality["y_offset_stderr"] = float(sd[npar])
     unc = _uncertainty(structure, z[:npar], cov, n - p)
     fitted = _fitted(structure, "output-error", z[:npar], unc, quality, gain_unit)
-    return replace(fitted, instants=times(z)[mov])
+    return replace(fitted, instants=times(z)[mov], instants_cov=icov)

@@ -87,6 +87,10 @@ class IdentifyOptions:
     trust_tolerance : float
         A model is recommended only when its replay of the test (period, amplitude) and its
         response at the measured fundamental are within this fraction of the measured ones.
+    joint_covariance : mapping
+        Per structure, the covariance of the parameters from the joint fit of model and switch
+        instants (a first analysis of a coarse log).  A fit with the instants held where that
+        fit put them is blind to what they leave open, and takes this covariance instead.
     """
 
     harmonics: HarmonicOptions = field(default_factory=HarmonicOptions)
@@ -97,6 +101,7 @@ class IdentifyOptions:
     tuning: bool = True
     fit_instants: bool = True
     trust_tolerance: float = 0.05
+    joint_covariance: Mapping[str, Any] | None = None
 
 
 def _num(x: float | None) -> float | None:
@@ -284,6 +289,7 @@ def identify(
                 warnings.extend(Warning_("fit-failed", e) for e in errs[:1])
                 continue
             m = min(fits, key=lambda f: float((f.fit_quality or {}).get("rms", math.inf)))
+            m = _instant_uncertainty(m, test, opts)
             oe[st] = m
             if st not in _fit.INTEGRATING:
                 models.append(m)
@@ -375,14 +381,19 @@ def identify(
             )
         )
     # for relayid.analyze's second analysis of a coarse log: the best-scoring output-error
-    # model (trusted or not: the second analysis has the last word) and its instants
+    # model (trusted or not: the second analysis has the last word) and its instants, and the
+    # covariances of the joint fits of models and instants
     first = next((c for c, _r in candidates if c.method == "output-error"), None)
+    joint = {st: m.covariance for st, m in oe.items() if m.instants is not None and m.covariance}
+    if joint:
+        fields["_joint_covariance"] = joint
     if first is not None:
         fields["_candidate"] = {
             "structure": first.structure,
             "params": dict(first.params),
             "fit_quality": dict(first.fit_quality or {}),
             "instants": None if first.instants is None else np.asarray(first.instants),
+            "instants_cov": first.instants_cov,
         }
 
     if ult is None and rec_fit is None:
@@ -476,6 +487,40 @@ LEVEL_STARTS = 3
 def _fits_down_to(fits: list[ModelFit], floor: float) -> bool:
     """Some fit leaves residuals no larger than ``floor`` [y] (rms)."""
     return any(float((f.fit_quality or {}).get("rms", math.inf)) <= floor for f in fits)
+
+
+def _instant_uncertainty(m: ModelFit, test: RelayTest, opts: IdentifyOptions) -> ModelFit:
+    """The covariance of an output-error model ``m`` with what reconstructed switch instants
+    leave open.
+
+    * Held at the instants a joint fit placed (the second analysis of a coarse log), the
+      model takes that joint fit's covariance (``opts.joint_covariance``).
+    * At an unknown controller scan the relay acted up to one scan after ``e`` crossed its
+      level, and the scan may be as long as the log interval of ``u``: every instant then
+      shares an unknown lag, which only the dead time absorbs (``D`` and a common shift of the
+      instants are one and the same to ``y``).  ``D``'s variance gets that of a lag uniform over
+      the log interval, ``dt_u^2 / 12``; ``--scan-time`` removes it.
+    """
+    geo = test.switch_geometry
+    if test.switch_source != "reconstructed" or geo is None or m.covariance is None:
+        return m
+    cov = np.array(m.covariance, float)
+    note = None
+    joint = (opts.joint_covariance or {}).get(m.structure)
+    if m.instants is None and joint is not None and np.shape(joint) == cov.shape:
+        cov = np.array(joint, float)
+        note = "the joint fit of the model and the switch instants"
+    names = list(m.params)
+    if geo.scan is None and "D" in names and geo.up.t_hi.size:
+        dt_u = float(np.median(geo.up.t_hi - geo.up.t_lo))
+        k = names.index("D")
+        cov[k, k] += dt_u * dt_u / 12.0
+        note = (note + "; " if note else "") + (
+            f"D with an unknown relay lag of up to the log interval ({dt_u:.3g} s)"
+        )
+    if note is None:
+        return m
+    return _fit.with_covariance(m, cov, note)
 
 
 def _candidates(

@@ -16,6 +16,7 @@ import numpy as np
 
 from .estimate import KpReference, PeriodValues, _kp_arrays
 from .records import Estimate, Recording, RelayTest, Warning_
+from .sampling import value_step
 
 __all__ = [
     "Diagnosis",
@@ -51,7 +52,7 @@ def noise_level(rec: Recording, test: RelayTest, a: float) -> dict[str, Any]:
     seg = rec.y_logged.window(test.periods[0].start, test.periods[-1].end).values
     samp = test.sampling.signals.get("y") if test.sampling is not None else None
     regular = samp is None or samp.kind == "regular"
-    q = _quantum(seg) if seg.size > 20 and regular else None
+    q = value_step(seg) if seg.size > 20 and regular else None
     if test.baseline_span is not None and test.noise_source == "baseline":
         sigma, source = test.noise_std, "baseline"
     else:
@@ -256,20 +257,6 @@ def drift_corrected_kp(
     return est, beta, se_b
 
 
-def _quantum(y: np.ndarray) -> float | None:
-    d = np.abs(np.diff(y))
-    d = d[d > 0]
-    if d.size < 20:
-        return None
-    q = float(np.percentile(d, 5))
-    if q <= 0:
-        return None
-    ratio = d / q
-    if np.mean(np.abs(ratio - np.round(ratio)) < 0.02) > 0.95:
-        return q
-    return None
-
-
 PERCENT_UNITS = ("%", "percent", "pct", "% open")
 
 
@@ -453,7 +440,7 @@ def diagnose(
                         "% of the test: saturation or clipping flattens the oscillation",
                     )
                 )
-        q = _quantum(seg) if regular_y else None  # compression steps are not rounding
+        q = value_step(seg) if regular_y else None  # compression steps are not rounding
         if q is not None and a > 0 and q > 1e-3 * a:
             warnings.append(
                 Warning_(

@@ -287,6 +287,9 @@ class ModelFit:
     # [s] relay switch instants fitted with the model (reconstructed switches of a coarse log,
     # in the order of the fit's movable events); not part of the report
     instants: Any = None
+    # the covariance of those instants, as an object with ``var(g)`` [s^2]: the variance of
+    # ``g . instants`` (relayid.fit.InstantCovariance); not part of the report
+    instants_cov: Any = None
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {

@@ -33,6 +33,7 @@ import numpy as np
 from .records import Recording, Signal
 
 __all__ = [
+    "value_step",
     "SignalSampling",
     "Sampling",
     "signal_sampling",
@@ -101,6 +102,35 @@ def _num(x: float | None) -> float | None:
     if x is None:
         return None
     return float(x) if math.isfinite(x) else None
+
+
+def value_step(values: np.ndarray) -> float | None:
+    """The step ``q`` a signal's stored values move in (ADC or export rounding), or None.
+
+    The values then sit on a grid ``v0 + k q``.  The candidates are the smallest changes
+    between samples (an ADC's step) and the decimal steps ``1, 2, 5 x 10^k`` (rounding to
+    digits); ``q`` is the largest that at least 99 % of the values sit on, to 2 % of it.
+    Steps finer than 1e-9 of the values (float resolution) or than 1e-6 of their range are
+    not rounding."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if v.size < 20:
+        return None
+    d = np.abs(np.diff(v))
+    d = d[d > 0]
+    if d.size < 20:
+        return None
+    floor = max(1e-9 * float(np.max(np.abs(v))), 1e-6 * float(np.ptp(v)), 1e-300)
+    top = float(np.median(d))
+    cands = {float(np.min(d)), float(np.percentile(d, 5))}
+    for k in range(math.floor(math.log10(floor)), math.ceil(math.log10(top)) + 1):
+        cands.update(m * 10.0**k for m in (1.0, 2.0, 5.0))
+    rel = v - v[0]
+    for q in sorted((c for c in cands if floor <= c <= top), reverse=True):
+        r = rel / q
+        if np.mean(np.abs(r - np.round(r)) < 0.02) >= 0.99:
+            return q
+    return None
 
 
 def time_grid(t: np.ndarray, tol: float = 1e-3) -> float | None:

@@ -609,7 +609,8 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
     order = np.argsort(times)
     times, kinds = times[order], kinds[order]
     br = _sw.brackets(rec, times, base.y0, action, **mode.kwargs())  # type: ignore[arg-type]
-    lo, hi = np.minimum(br.e_lo, br.e_hi), np.maximum(br.e_lo, br.e_hi)
+    lo = np.minimum(br.e_lo, br.e_hi) - br.half_step
+    hi = np.maximum(br.e_lo, br.e_hi) + br.half_step
     mid = 0.5 * (lo + hi)
     seg = rec.y.window(ph.start, ph.end).values
     a = 0.5 * float(np.ptp(seg)) if seg.size else 0.0
@@ -703,16 +704,16 @@ def _analyse_phase(
     kw = mode.kwargs()
     bu = _sw.brackets(rec, up, y0, action, **kw)  # type: ignore[arg-type]
     bd = _sw.brackets(rec, down, y0, action, **kw)  # type: ignore[arg-type]
-    e_up = _sw.bracket_level(bu.e_lo, bu.e_hi)  # rising: e went from <= T to > T
-    e_dn = _sw.bracket_level(bd.e_hi, bd.e_lo)  # falling: e went from >= T to < T
+    e_up = _sw.bracket_level(bu, rising=True)  # rising: e went from <= T to > T
+    e_dn = _sw.bracket_level(bd, rising=False)  # falling: e went from >= T to < T
     delta_i = 0.5 * (e_up + e_dn)
     hyst = 0.5 * (e_up - e_dn)
     logged_up, logged_down = up, down
     switch_info: dict[str, object] = {
         "instants": "logged",
         "reason": mode.why,
-        "e_up_bracket": [float(np.max(bu.e_lo)), float(np.min(bu.e_hi))] if up.size else None,
-        "e_down_bracket": [float(np.min(bd.e_lo)), float(np.max(bd.e_hi))] if down.size else None,
+        "e_up_bracket": list(bu.level_range(True)) if up.size else None,
+        "e_down_bracket": list(bd.level_range(False))[::-1] if down.size else None,
     }
     if mode.reconstruct:
         up = _sw.reconstruct(rec, bu, e_up, 1, y0, action, cubic=mode.cubic, scan=mode.scan)

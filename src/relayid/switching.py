@@ -33,6 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .records import Recording, RelayTest, Signal
+from .sampling import value_step
 
 __all__ = [
     "Brackets",
@@ -58,6 +59,17 @@ class Brackets:
     t_hi: np.ndarray  # [s] ... and at or before this one (the logged switch)
     e_lo: np.ndarray  # [y] e at t_lo
     e_hi: np.ndarray  # [y] e at t_hi
+    #: [y] half the step y's stored values move in (rounding): each e is known to +- this
+    half_step: float = 0.0
+
+    def level_range(self, rising: bool) -> tuple[float, float]:
+        """The levels all switches of a direction allow [y]: the intersection of their
+        brackets, each widened by the rounding of ``y`` (``lo > hi`` when it is empty)."""
+        lo_v, hi_v = (self.e_lo, self.e_hi) if rising else (self.e_hi, self.e_lo)
+        return (
+            float(np.max(lo_v)) - self.half_step,
+            float(np.min(hi_v)) + self.half_step,
+        )
 
 
 @dataclass(frozen=True)
@@ -139,6 +151,9 @@ def brackets(
     if times.size == 0:
         z = np.zeros(0)
         return Brackets(z, z, z, z)
+    # rounding of the stored y: e at a bracket's ends is known to half its step
+    q = value_step(y.window(float(times.min()), float(times.max())).values)
+    half = 0.5 * q if q is not None else 0.0
     if not sampled_u and regular_y:
         # what the controller saw: the samples of y at or before the switch
         j = np.clip(np.searchsorted(y.t, times, side="right") - 1, 1, y.t.size - 1)
@@ -149,7 +164,7 @@ def brackets(
             ysp = np.full(times.shape, y0)
         e_lo = action * (ysp - y.values[j - 1])
         e_hi = action * (ysp - y.values[j])
-        return Brackets(np.asarray(t_lo), np.asarray(t_hi), e_lo, e_hi)
+        return Brackets(np.asarray(t_lo), np.asarray(t_hi), e_lo, e_hi, half)
     yf = y_interpolant(y, cubic)
     if sampled_u:
         k = np.searchsorted(u.t, times, side="left")
@@ -161,17 +176,22 @@ def brackets(
         t_lo = np.minimum(y.t[j], times - 1e-9)
     t_hi = times
     return Brackets(
-        t_lo, t_hi, error_at(rec, yf, t_lo, y0, action), error_at(rec, yf, t_hi, y0, action)
+        t_lo,
+        t_hi,
+        error_at(rec, yf, t_lo, y0, action),
+        error_at(rec, yf, t_hi, y0, action),
+        half,
     )
 
 
-def bracket_level(lo_vals: np.ndarray, hi_vals: np.ndarray) -> float:
-    """A level ``T`` with ``lo_vals <= T < hi_vals`` for every switch: the middle of the common
-    bracket, or the median of the bracket midpoints when noise leaves no common bracket."""
-    lo, hi = float(np.max(lo_vals)), float(np.min(hi_vals))
+def bracket_level(br: Brackets, rising: bool) -> float:
+    """A level ``T`` with ``e_lo <= T < e_hi`` (rising; ``e_hi < T <= e_lo`` falling) for
+    every switch, to the rounding of ``y``: the middle of the common bracket, or the median of
+    the bracket midpoints when noise leaves no common bracket."""
+    lo, hi = br.level_range(rising)
     if lo <= hi:
         return 0.5 * (lo + hi)
-    return float(np.median(0.5 * (lo_vals + hi_vals)))
+    return float(np.median(0.5 * (br.e_lo + br.e_hi)))
 
 
 def reconstruct(
@@ -277,15 +297,15 @@ def level_candidates(test: RelayTest, n: int = 3) -> list[tuple[float, float]]:
     if geo is None:
         return []
 
-    def span(lo_vals: np.ndarray, hi_vals: np.ndarray, mid: float) -> np.ndarray:
-        lo, hi = float(np.max(lo_vals)), float(np.min(hi_vals))
+    def span(br: Brackets, rising: bool, mid: float) -> np.ndarray:
+        lo, hi = br.level_range(rising)
         if not lo <= hi:
-            half = float(np.std(0.5 * (lo_vals + hi_vals)))
+            half = float(np.std(0.5 * (br.e_lo + br.e_hi)))
             lo, hi = mid - half, mid + half
         return np.linspace(lo, hi, n + 2)[1:-1] if n > 1 else np.array([mid])
 
-    ups = span(geo.up.e_lo, geo.up.e_hi, geo.level_up)
-    dns = span(geo.down.e_hi, geo.down.e_lo, geo.level_down)
+    ups = span(geo.up, True, geo.level_up)
+    dns = span(geo.down, False, geo.level_down)
     return [(float(a), float(b)) for a in ups for b in dns]
 
 
@@ -329,8 +349,7 @@ def instants_consistent(
         if times.size == 0:
             continue
         implied = float(np.median(error_at(rec, yf, times, geo.y0, geo.action)))
-        lo_v, hi_v = (br.e_lo, br.e_hi) if up_dir else (br.e_hi, br.e_lo)
-        lo, hi = float(np.max(lo_v)), float(np.min(hi_v))
+        lo, hi = br.level_range(up_dir)
         if lo > hi:
             lo, hi = hi, lo
         w = max(hi - lo, 1e-12)
