@@ -19,7 +19,7 @@ from relayid.io import archive, read
 from relayid.io.export import write_csv, write_parquet
 from relayid.plant import Plant
 from relayid.records import Recording, Signal, SourceInfo
-from relayid.sampling import describe, signal_sampling, time_grid
+from relayid.sampling import describe, signal_sampling, time_grid, value_step
 from relayid.simulate import Relay, simulate
 
 EPOCH = dt.datetime(2026, 3, 5, 8, tzinfo=dt.timezone.utc)
@@ -435,3 +435,74 @@ def test_the_scan_time_given_places_the_switches_on_the_scan(tmp_path, run_cli):
     assert abs(t["estimates"]["Kp"]["value"] / 2.5 - 1) < 0.01
     rc, _out, err = run_cli("analyze", path, "--scan-time", "-1", "-q")
     assert rc == 2 and "scan_time must be a positive" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("plant", "storage"),
+    [("fopdt-lag", "round4"), ("sopdt", "round4"), ("lag4", "every:20"), ("lag4", "every:5")],
+    ids=str,
+)
+def test_a_kp_the_log_cannot_pin_says_so_and_its_interval_holds_the_gain(
+    tmp_path, plant, storage
+):
+    # h = 1: rounding y ~ 20 to 4 digits is a step of 2.7 % (FOPDT) and 3.6 % (SOPDT) of a;
+    # the fourth-order lag has no FOPDT/SOPDT to fit the instants with
+    sim, a, _Ku, _wu = _test_of(plant, 1.0)
+    true_plant, _structure = PLANTS[plant]
+    path = _write(tmp_path, sim, _store(storage, a), "parquet")
+    t = analyze_file(path, u="TIC101.OP", y="TIC101.PV").to_dict()["tests"][0]
+    kp = t["estimates"]["Kp"]
+    lo, hi = kp["ci95"]
+    assert lo <= true_plant.dc_gain <= hi, kp
+    assert kp["switch_instants"]["relative_half_width"] > 0
+    codes = {w["code"] for w in t["warnings"]}
+    err = abs(kp["value"] / true_plant.dc_gain - 1)
+    if err > 0.01:  # the goal's bound missed: the report must say the log cannot pin Kp
+        assert "kp-instants-uncertain" in codes, (err, kp)
+        assert kp["switch_instants"]["relative_half_width"] >= err
+    if storage == "round4":
+        assert "quantised-y" in codes
+    if plant == "fopdt-lag":  # the rounding no longer collapses the switch brackets
+        assert err <= 0.01, kp
+
+
+def test_a_model_held_at_fitted_instants_keeps_their_uncertainty(tmp_path):
+    """Noise N/S 0.01 on a log of every 10th scan: the dead time shares an unknown relay lag
+    with the instants, and the model held at the fitted instants inherits the joint fit's
+    covariance (held alone, D came out 8.048 +- 0.003 for a true 8)."""
+    plant = Plant.fopdt(2.5, 40.0, 8.0)
+    Ku, wu = plant.ultimate()
+    pu = 2 * math.pi / wu
+    a = 4 / (math.pi * Ku)
+    sim = simulate(
+        plant,
+        Relay(h=1.0, delta_i=0.25 * a, hysteresis=0.03 * a),
+        duration=20 * pu,
+        scan_time=pu / 307.3,
+        u0=50.0,
+        y0=20.0,
+        pre_time=5 * pu,
+        noise_std=0.01 * a,
+        seed=1,
+    )
+    path = _write(tmp_path, sim, ("every:10", "every:10", None), "parquet")
+    t = analyze_file(path, u="TIC101.OP", y="TIC101.PV").to_dict()["tests"][0]
+    rec = t["recommended"]
+    assert rec is not None and rec["structure"] == "fopdt"
+    m = next(m for m in t["models"] if (m["structure"], m["method"]) == ("fopdt", "output-error"))
+    assert "joint fit" in m["fit_quality"]["covariance"]
+    for k, v in {"Kp": 2.5, "tau": 40.0, "D": 8.0}.items():
+        assert m["ci95"][k][0] <= v <= m["ci95"][k][1], (k, m["params"][k], m["ci95"][k])
+    lo, hi = t["estimates"]["Kp"]["ci95"]
+    assert lo <= 2.5 <= hi
+    assert t["ultimate"]["Ku_ci95"][0] <= Ku <= t["ultimate"]["Ku_ci95"][1]
+
+
+def test_value_step_finds_rounding_and_adc_steps():
+    rng = np.random.default_rng(3)
+    v = 20 + 0.3 * np.sin(np.linspace(0, 60, 2000)) + 0.001 * rng.standard_normal(2000)
+    assert value_step(v) is None  # stored as measured
+    assert value_step(np.round(v, 2)) == pytest.approx(0.01)
+    # an ADC of 12 bits over 0-150 with an offset: steps of 150/4096, not a decimal
+    adc = 3.7 + np.round((v - 3.7) / (150 / 4096)) * (150 / 4096)
+    assert value_step(adc) == pytest.approx(150 / 4096, rel=1e-6)

@@ -914,7 +914,10 @@ def fundamental_amplitude(y: Signal, a: float, b: float) -> float:
 
     Noise averages out of this Fourier integral, while it adds to the peaks of ``y``: the
     robust alternative to the half peak-to-peak ``a`` of Eq. 1, and the settling test's
-    measure of a start-up transient.
+    measure of a start-up transient.  The integral is exact for ``y`` linear between its
+    samples (a trapezoid rule on ``y e^{-iwt}`` would err by several % on a compressed ``y``
+    with a few points a period): with ``E = e^{-iw(t-a)}`` and ``s_k`` the slope of segment
+    ``k``, ``int y E dt = [i y E / w]_a^b + sum_k s_k (E_(k+1) - E_k) / w^2``.
     """
     w = 2 * np.pi / (b - a)
     i0, i1 = np.searchsorted(y.t, [a, b], side="right")
@@ -922,8 +925,13 @@ def fundamental_amplitude(y: Signal, a: float, b: float) -> float:
     yy = np.concatenate(
         ([np.interp(a, y.t, y.values)], y.values[i0:i1], [np.interp(b, y.t, y.values)])
     )
-    f = yy * np.exp(-1j * w * (tt - a))
-    c = np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(tt)) * 2.0 / (b - a)
+    dt = np.diff(tt)
+    ok = dt > 0
+    E = np.exp(-1j * w * (tt - a))
+    slope = np.zeros(dt.size)
+    slope[ok] = np.diff(yy)[ok] / dt[ok]
+    integral = 1j * (yy[-1] * E[-1] - yy[0] * E[0]) / w + np.sum(slope * np.diff(E)) / w**2
+    c = integral * 2.0 / (b - a)
     return float(abs(c))
 
 
