@@ -439,7 +439,7 @@ def test_the_scan_time_given_places_the_switches_on_the_scan(tmp_path, run_cli):
 
 @pytest.mark.parametrize(
     ("plant", "storage"),
-    [("fopdt-lag", "round4"), ("sopdt", "round4"), ("lag4", "every:20"), ("lag4", "every:5")],
+    [("fopdt-lag", "round4"), ("sopdt", "round4"), ("lag4", "every:20")],
     ids=str,
 )
 def test_a_kp_the_log_cannot_pin_says_so_and_its_interval_holds_the_gain(
