@@ -176,7 +176,9 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
     of the shifts within each direction of more than ``LATE_SPREAD`` of the interval and three
     standard errors, or -- when the log interval divides the relay's period, so that every
     switch of a direction sits at the same phase of the log -- as a difference between the
-    directions of more than ``LATE_SPREAD`` and four standard errors.  A model a little off
+    directions of more than ``LATE_SPREAD`` and four standard errors; a switch is late by less
+    than one interval, so a spread beyond half of it, or a difference beyond 1.5 of it, is
+    the model's misfit and no evidence.  A model a little off
     can mimic the latter; :func:`analyze` therefore keeps the reanalysis only when it fits
     clearly better.  Returns that evidence, or None.
     """
@@ -237,8 +239,12 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
     # switch of a direction is late by the same amount, and only the duty cycle shows it
     duty = float(np.median(sh[upm]) - np.median(sh[~upm]))
     se_duty = se_med * math.sqrt(math.pi / 2 * (1 / upm.sum() + 1 / (~upm).sum()))
-    varying = spread > LATE_SPREAD * dt_u and spread > 3.0 * se_med
-    constant = abs(duty) > LATE_SPREAD * dt_u and abs(duty) > 4.0 * max(se_duty, spread)
+    # a switch logged late is late by less than one log interval: shifts beyond that are the
+    # model's misfit (a nonlinear plant, a wrong structure), not the log
+    varying = LATE_SPREAD * dt_u < spread <= 0.5 * dt_u and spread > 3.0 * se_med
+    constant = (
+        LATE_SPREAD * dt_u < abs(duty) <= 1.5 * dt_u and abs(duty) > 4.0 * max(se_duty, spread)
+    )
     if varying or constant:
         what = (
             f"late by a varying {spread:.3g} s (robust spread, {spread / se_med:.3g} standard "
