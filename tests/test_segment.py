@@ -163,7 +163,7 @@ def test_constant_u_is_no_relay_test():
         {"u": Signal(t, np.ones_like(t), "u", kind="step"), "y": Signal(t, np.zeros_like(t), "y")},
         SourceInfo("c.csv", "csv"),
     )
-    with pytest.raises(NoRelayTestError, match="c.csv: u never switches"):
+    with pytest.raises(NoRelayTestError, match="c.csv: u never changes"):
         find_relay_tests(rec)
 
 

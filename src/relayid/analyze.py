@@ -20,7 +20,7 @@ from .io import ReadOptions, file_sha256
 from .io import read as _read
 from .records import ModelFit, Recording, RelayTest, Warning_
 from .report import Report
-from .segment import SegmentOptions, find_relay_tests, with_instants
+from .segment import SegmentOptions, find_relay_tests, segment, with_instants
 
 __all__ = ["AnalysisOptions", "analyze", "analyze_file"]
 
@@ -74,7 +74,8 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     opts = options or AnalysisOptions()
     seg_opts = opts.segment_options()
     whole = _sampling.describe(rec, scan_time=opts.scan_time)
-    tests = find_relay_tests(rec, seg_opts, whole)
+    seg = segment(rec, seg_opts, whole)
+    tests = seg.tests
     entries, late, _rms = _analyse_all(rec, tests, opts)
     if late is not None:
         # the logged switches come late by part of a log interval: the log may be coarser
@@ -114,7 +115,15 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         {"step": "fit", "method": "atv"},
         {"step": "identify", "methods": "harmonics, frequency and output-error fits, tuning"},
     ]
-    return Report(source, entries, tuple(rec.warnings), processing)
+    rejected = [
+        {
+            **r.to_dict(),
+            "start_time": rec.time_at(r.start),
+            "end_time": rec.time_at(r.end),
+        }
+        for r in seg.rejected
+    ]
+    return Report(source, entries, tuple(rec.warnings), processing, seg.found, rejected)
 
 
 def analyze_file(
@@ -146,8 +155,13 @@ def _analyse_all(
     late = None
     rms = None
     prev: tuple[RelayTest, _est.PeriodValues] | None = None
+    phase: dict[int, int] = {}
     for i, t in enumerate(tests):
+        if prev is not None and prev[0].test_index != t.test_index:
+            prev = None  # the two-step reference is the previous phase of the same test
         entry, t, pv = _analysed(rec, t, prev, opts)
+        entry = {"test": t.test_index, "phase": phase.get(t.test_index, 0), **entry}
+        phase[t.test_index] = entry["phase"] + 1
         if i == 0:
             cand = entry.get("_candidate") or {}
             rms = (cand.get("fit_quality") or {}).get("rms")

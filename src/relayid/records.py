@@ -204,6 +204,26 @@ def relay_kind_of(input_biased: bool, output_biased: bool) -> RelayKind:
 
 
 @dataclass(frozen=True)
+class RejectedTest:
+    """A stretch of relay-like activity (u jumping back and forth) that was not analysed."""
+
+    index: int  # its index among the relay-like stretches of the recording (tests[].test)
+    start: float  # [s] its first jump
+    end: float  # [s] its last jump
+    transitions: int  # jumps of u between the two levels
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "test": self.index,
+            "start_s": self.start,
+            "end_s": self.end,
+            "transitions": self.transitions,
+            "reason": self.reason,
+        }
+
+
+@dataclass(frozen=True)
 class RelayTest:
     """One relay test (one phase of constant relay settings) found in a recording."""
 
@@ -239,6 +259,9 @@ class RelayTest:
     # [s] the logged time of the step into the test when the instants are reconstructed (the
     # step itself, ``start``, may then be placed earlier inside its log interval)
     logged_start: float | None = None
+    # which relay test of the recording this phase belongs to (its index among the stretches
+    # of relay-like activity, in time order: stable whatever is analysed or rejected)
+    test_index: int = 0
 
     def __post_init__(self) -> None:
         for name in ("switches_up", "switches_down", "logged_up", "logged_down"):

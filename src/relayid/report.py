@@ -32,13 +32,21 @@ class Report:
     tests: Sequence[Mapping[str, Any]]
     warnings: Sequence[Warning_] = ()
     processing: Sequence[Mapping[str, Any]] = field(default_factory=list)
+    #: stretches of relay-like activity in the recording (analysed or not); None: not counted
+    tests_found: int | None = None
+    #: the stretches that were not analysed, with the reason
+    rejected_tests: Sequence[Mapping[str, Any]] = ()
 
     def to_dict(self) -> dict[str, Any]:
+        n_tests = len({t.get("test", i) for i, t in enumerate(self.tests)})
         return {
             "schema": SCHEMA,
             "relayid_version": __version__,
             "source": dict(self.source),
             "warnings": [w.to_dict() for w in self.warnings],
+            "tests_found": self.tests_found if self.tests_found is not None else n_tests,
+            "tests_analysed": n_tests,
+            "rejected_tests": [dict(r) for r in self.rejected_tests],
             "tests": [dict(t) for t in self.tests],
             "processing": [dict(p) for p in self.processing],
         }
@@ -102,12 +110,25 @@ def format_summary(report: Mapping[str, Any]) -> str:
     lines = [f"relayid {report['relayid_version']}: {report['source']['path']}"]
     for w in report.get("warnings", []):
         lines.append(f"  warning [{w['code']}]: {w['message']}")
+    found = report.get("tests_found")
+    rejected = report.get("rejected_tests") or []
+    if found is not None and (found > 1 or rejected):
+        lines.append(
+            f"{found} relay test(s) found, {report.get('tests_analysed', found)} analysed"
+            + (f", {len(rejected)} not:" if rejected else "")
+        )
+        for r in rejected:
+            when = r.get("start_time") or f"{_fmt(r['start_s'])} s"
+            lines.append(f"  test {r['test']} at {when}: {r['reason']}")
     for i, t in enumerate(report["tests"]):
         r, e = t["relay"], t["estimates"]
+        label = f"test {t['test']}, phase {t['phase']}" if "test" in t else f"test {i + 1}"
+        when = t["window"].get("start_time") or f"{_fmt(t['window']['start_s'])} s"
         lines.append(
-            f"test {i + 1}: {r['kind']} relay, h={_fmt(r['h'])}, delta_i={_fmt(r['delta_i'])}, "
-            f"delta_o={_fmt(r['delta_o'])}, window {_fmt(t['window']['start_s'])}-"
-            f"{_fmt(t['window']['end_s'])} s, {t['periods']['count']} settled periods"
+            f"{label} (from {when}): {r['kind']} relay, h={_fmt(r['h'])}, "
+            f"delta_i={_fmt(r['delta_i'])}, delta_o={_fmt(r['delta_o'])}, window "
+            f"{_fmt(t['window']['start_s'])}-{_fmt(t['window']['end_s'])} s, "
+            f"{t['periods']['count']} settled periods"
         )
         rows: list[tuple[str, ...]] = [("estimate", "value", "95 % interval", "unit", "method")]
         for k in ("Kp", "Kp_df", "Ku", "wu", "Pu", "a", "delta_a", "D_observed"):

@@ -9,7 +9,8 @@ Steps (:func:`find_relay_tests`):
 1. **Jumps of u.**  A relay switch is a jump of ``u`` larger than 30 % of the 8th-largest jump in
    the recording (a test of even a few periods has at least eight jumps of size ``2h``; normal
    operation moves ``u`` in small steps).  Consecutive jumps of alternating sign, none separated
-   by more than eight times their median spacing, form a run; the longest run is the test.
+   by more than eight times their median spacing, form a run; every run of at least three
+   transitions is a relay test (numbered in time order), analysed or listed as rejected.
 2. **Levels.**  The value held after each rising (falling) jump gives the high (low) level;
    ``h = (u_high - u_low)/2``; the jump into the run from the baseline and the jump out of it are
    not relay switches.
@@ -43,13 +44,21 @@ from .records import (
     Period,
     Recording,
     RejectedPeriod,
+    RejectedTest,
     RelayTest,
     Signal,
     Warning_,
     relay_kind_of,
 )
 
-__all__ = ["SegmentOptions", "find_relay_tests", "relay_kind", "with_instants"]
+__all__ = [
+    "SegmentOptions",
+    "Segmentation",
+    "segment",
+    "find_relay_tests",
+    "relay_kind",
+    "with_instants",
+]
 
 MIN_SETTLED_PERIODS = 2
 
@@ -112,12 +121,12 @@ def _jump_runs(u: Signal, path: str) -> list[_Run]:
     mag = np.abs(du)
     nz = mag[mag > 0]
     if nz.size < 4:
-        raise NoRelayTestError(f"{path}: u never switches; no relay test found")
+        raise NoRelayTestError(_no_relay_message(u, path))
     k = min(8, nz.size)
     ref = np.partition(nz, nz.size - k)[nz.size - k]
     cand = np.nonzero(mag > 0.3 * ref)[0] + 1
     if cand.size < 4:
-        raise NoRelayTestError(f"{path}: u does not oscillate between two levels; no relay test")
+        raise NoRelayTestError(_no_relay_message(u, path))
     sign = np.sign(du[cand - 1]).astype(int)
     t = u.t[cand]
     runs: list[_Run] = []
@@ -130,6 +139,10 @@ def _jump_runs(u: Signal, path: str) -> list[_Run]:
     return runs
 
 
+#: the jumps of a burst of chatter are at most this many samples of u apart (median)
+CHATTER_SAMPLES = 5
+
+
 def _merge_chatter(idx: np.ndarray, sign: np.ndarray, t: np.ndarray) -> _Run:
     """Merge bursts of chatter (a relay without hysteresis on a noisy y switches many times
     each time e crosses its threshold) into single transitions.
@@ -137,8 +150,10 @@ def _merge_chatter(idx: np.ndarray, sign: np.ndarray, t: np.ndarray) -> _Run:
     The gaps between jumps of a chattering relay fall into two groups, a few samples inside a
     burst and half a period between bursts; the largest ratio between consecutive sorted gaps
     separates them when it exceeds 10 (the two half-periods of a strongly biased relay differ
-    by less) and the short group holds at least half as many gaps as the long one (a stray
-    short gap, such as the relay stopping just after a switch, is not chatter).  A burst with
+    by less), the short group holds at least half as many gaps as the long one (a stray
+    short gap, such as the relay stopping just after a switch, is not chatter), and its jumps
+    are at most ``CHATTER_SAMPLES`` samples of u apart (a long export's tests, hours apart,
+    make half-periods look short).  A burst with
     an odd number of jumps is one transition at its first jump; one with an even number leaves
     the level as it was and is dropped.
     """
@@ -157,6 +172,11 @@ def _merge_chatter(idx: np.ndarray, sign: np.ndarray, t: np.ndarray) -> _Run:
         return _Run(idx, idx, sign, n, 0)
     i = int(np.argmax(np.where(ok, ratios, 0.0)))
     thr = float(np.sqrt(s[i] * s[i + 1]))
+    # a burst of chatter lasts while noise keeps e at its threshold: a few samples of u; short
+    # gaps of many samples are half-periods, and the long ones the time between two tests
+    short = gaps[gaps <= thr]
+    if np.median(np.diff(idx)[gaps <= thr]) > CHATTER_SAMPLES or short.size == 0:
+        return _Run(idx, idx, sign, n, 0)
     first, last, sg = [], [], []
     glitches = 0
     b0 = 0
@@ -235,7 +255,8 @@ def find_relay_tests(
     options: SegmentOptions | None = None,
     sampling: _sampling.Sampling | None = None,
 ) -> list[RelayTest]:
-    """Find the relay test in ``rec`` and split it into its phases.
+    """Find every relay test in ``rec`` and split each into its phases (:func:`segment`,
+    without the stretches it rejected).
 
     A phase is a stretch of constant relay settings: a change of the relay levels (an output
     bias applied) or of the switching levels of ``e`` (an input bias applied) starts a new one,
@@ -247,8 +268,9 @@ def find_relay_tests(
     Returns
     -------
     list of RelayTest
-        One entry per phase with enough settled periods, in time order.  A phase too short to
-        analyse is left out with a ``phase-skipped`` warning on its neighbour.
+        One entry per phase with enough settled periods, in time order, every test's
+        (``test_index``).  A phase too short to analyse is left out with a ``phase-skipped``
+        warning on its neighbour.
 
     Raises
     ------
@@ -257,21 +279,104 @@ def find_relay_tests(
     InsufficientPeriodsError
         A test was found but no phase has ``min_settled_periods`` whole, settled periods.
     """
+    return segment(rec, options, sampling).tests
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """Every relay test of a recording: the phases analysed, and the stretches that were not."""
+
+    tests: list[RelayTest]  # every analysable phase of every test, in time order
+    rejected: list[RejectedTest]  # relay-like stretches not analysed, with the reason
+    found: int  # stretches of relay-like activity (analysed or not)
+
+
+#: a stretch of u with at least this many alternating jumps between two levels is relay-like
+MIN_RELAY_TRANSITIONS = 3
+
+
+def segment(
+    rec: Recording,
+    options: SegmentOptions | None = None,
+    sampling: _sampling.Sampling | None = None,
+) -> Segmentation:
+    """Find every relay test in ``rec``, in time order (see :func:`find_relay_tests`).
+
+    Each stretch of relay-like activity -- ``u`` jumping back and forth, at least three
+    times, between two levels -- is a test; the tests are numbered in time order
+    (``RelayTest.test_index``) and each is split into its phases.  A stretch that cannot be
+    analysed (too short, never settled, ...) is listed in ``rejected`` with the reason.  The
+    baseline of a test is looked for only after the previous test (the second half of the time
+    between them), never in its oscillation.
+
+    Raises
+    ------
+    NoRelayTestError, InsufficientPeriodsError
+        No test can be analysed: the error of the longest stretch.
+    """
     opts = options or SegmentOptions()
     path = rec.source.path
-    u, y = rec.u, rec.y
+    u = rec.u
     whole = sampling or _sampling.describe(rec, scan_time=opts.scan_time)
-    runs = _jump_runs(u, path)
-    run = max(runs, key=lambda r: r.idx.size)
+    runs = [r for r in _jump_runs(u, path) if r.idx.size >= MIN_RELAY_TRANSITIONS]
+    if not runs:
+        raise NoRelayTestError(_no_relay_message(u, path))
+    runs.sort(key=lambda r: float(u.t[r.idx[0]]))
+    longest = max(range(len(runs)), key=lambda k: runs[k].idx.size)
+    tests: list[RelayTest] = []
+    rejected: list[RejectedTest] = []
+    errors: dict[int, Exception] = {}
+    for k, run in enumerate(runs):
+        t0, t1 = float(u.t[run.idx[0]]), float(u.t[run.last[-1]])
+        prev_end = float(u.t[runs[k - 1].last[-1]]) if k else -np.inf
+        not_before = 0.5 * (prev_end + t0) if k else -np.inf
+        try:
+            found = _tests_of_run(rec, run, opts, whole, not_before)
+        except (InsufficientPeriodsError, NoRelayTestError) as err:
+            errors[k] = err
+            msg = str(err).removeprefix(f"{path}: ")
+            rejected.append(RejectedTest(k, t0, t1, int(run.idx.size), msg))
+            continue
+        tests.extend(replace(t, test_index=k) for t in found)
+    if not tests:
+        raise errors[longest]
+    return Segmentation(tests, rejected, len(runs))
+
+
+def _no_relay_message(u: Signal, path: str) -> str:
+    """What ``u`` does, for the error that no relay test was found in it."""
+    d = np.diff(u.values)
+    jumps = int(np.count_nonzero(d))
+    if jumps == 0:
+        return f"{path}: u never changes ({u.values.size} samples); no relay test found"
+    return (
+        f"{path}: no relay test found: u changes {jumps} time(s) but never jumps back and forth "
+        "between two levels three times (a relay test needs at least one whole period)"
+    )
+
+
+def _tests_of_run(
+    rec: Recording,
+    run: _Run,
+    opts: SegmentOptions,
+    whole: _sampling.Sampling,
+    not_before: float,
+) -> list[RelayTest]:
+    """The phases of the relay test in one stretch of relay-like activity."""
+    path = rec.source.path
+    u, y = rec.u, rec.y
     if run.idx.size < 5:
-        raise NoRelayTestError(
-            f"{path}: no relay test found (u never oscillates for two whole periods)"
+        n = int(run.idx.size)
+        raise InsufficientPeriodsError(
+            f"{path}: u switches only {n} times between its two levels "
+            f"({'one whole period' if n >= 3 else 'one half period'}); a relay test needs two "
+            "whole periods (five switches)"
         )
     phases = _level_phases(u, run, path)
     first = phases[0]
     _check_relay_signature(path, y, first.up, first.down, first.start, first.end)
     pu_est = float(np.median(np.diff(first.up))) if first.up.size > 1 else first.end - first.start
-    base = _baseline(rec, first, pu_est, opts, whole)
+    base = _baseline(rec, first, pu_est, opts, whole, not_before)
     split: list[_Phase] = []
     for ph in phases:
         split.extend(_threshold_phases(rec, ph, base, _mode(rec, ph, opts, whole)))
@@ -403,6 +508,7 @@ def _baseline(
     pu_est: float,
     opts: SegmentOptions,
     samp: _sampling.Sampling | None = None,
+    not_before: float = -np.inf,
 ) -> _Baseline:
     """``(u0, y0)`` from the user, the steady data before the test, or the setpoint.
 
@@ -417,7 +523,7 @@ def _baseline(
     path = rec.source.path
     t_first = first.start
     warnings: list[Warning_] = []
-    b_lo = max(float(u.t[0]), t_first - opts.baseline_periods * pu_est)
+    b_lo = max(float(u.t[0]), t_first - opts.baseline_periods * pu_est, not_before)
     before = np.nextafter(t_first, -np.inf)
     pre_u = u.window(b_lo, before)
     pre_y = y.window(b_lo, before)
