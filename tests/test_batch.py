@@ -369,7 +369,7 @@ def test_sample_logs_batch_exits_zero(tmp_path, run_cli):
     ros2 = [r for r in rows if r["input"].endswith(".ros2")]
     assert len(ros2) == 1 and ros2[0]["format"] == "ros2bag"  # one input, not a folder
     rc, out, _err = run_cli("history", "ex4_sopdt", "--catalog", tmp_path / "o")
-    assert rc == 0 and "loop ex4_sopdt: 8 processing(s), 8 ok" in out
+    assert rc == 0 and "loop ex4_sopdt: 8 test(s) processed, 8 ok" in out
 
 
 def test_history_shows_estimates_across_runs(files, tmp_path, run_cli, sim):

@@ -5,6 +5,7 @@ against its own plant."""
 from __future__ import annotations
 
 import datetime as dt
+import json
 import math
 
 import numpy as np
@@ -70,9 +71,16 @@ def fouling(tmp_path_factory):  # type: ignore[no-untyped-def]
     return path, gains, blocks
 
 
-def test_every_test_of_a_long_export_is_found_and_checked_against_its_plant(fouling):
+@pytest.fixture(scope="module")
+def fouling_report(fouling):  # type: ignore[no-untyped-def]
+    return analyze_file(fouling[0], u="TIC.OP", y="TIC.PV").to_dict()
+
+
+def test_every_test_of_a_long_export_is_found_and_checked_against_its_plant(
+    fouling, fouling_report
+):
     path, gains, blocks = fouling
-    rep = analyze_file(path, u="TIC.OP", y="TIC.PV").to_dict()
+    rep = fouling_report
     assert rep["tests_found"] == 4
     assert rep["tests_analysed"] == 3
     tests = rep["tests"]
@@ -107,3 +115,102 @@ def test_a_single_back_and_forth_is_named_for_what_it_is():
         segment(rec)
     msg = str(err.value)
     assert "never changes" not in msg and "changes 2 time(s)" in msg, msg
+
+
+def test_a_window_or_a_test_number_picks_one_test_and_keeps_its_number(
+    fouling, fouling_report, run_cli, tmp_path
+):
+    path, gains, _blocks = fouling
+    full = fouling_report["tests"]
+    out = tmp_path / "t3.json"
+    rc, _o, err = run_cli("analyze", path, "--u", "TIC.OP", "--y", "TIC.PV", "--test", 3, "-o", out)
+    assert rc == 0, err
+    (t,) = json.loads(out.read_text())["tests"]
+    assert t["test"] == 3
+    assert t["estimates"]["Kp"]["value"] == pytest.approx(full[2]["estimates"]["Kp"]["value"])
+    # a window by absolute time: the test keeps the recording's number
+    start = full[1]["window"]["start_time"][:16]  # minutes: just before the test's first switch
+    rc, _o, err = run_cli(
+        "analyze", path, "--u", "TIC.OP", "--y", "TIC.PV", "--start", start,
+        "--end", full[2]["window"]["start_s"] - 600, "-o", out,
+    )  # fmt: skip
+    assert rc == 0, err
+    rep = json.loads(out.read_text())
+    assert [t["test"] for t in rep["tests"]] == [1]
+    assert abs(rep["tests"][0]["estimates"]["Kp"]["value"] / gains[1] - 1) <= 0.05
+    assert {"step": "window", "start": start, "end": str(full[2]["window"]["start_s"] - 600),
+            "test": None} in rep["processing"]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["--test", "9"], "relay test 9 does not exist: the recording has 4 relay test(s)"),
+        (["--test", "2"], "relay test 2 was not analysed"),
+        (["--start", "yesterday"], "'yesterday' is neither a number of seconds nor an ISO 8601"),
+        (["--start", "5000", "--end", "100"], "is not before its end"),
+    ],
+)
+def test_a_window_that_holds_no_test_is_a_one_line_error(fouling, run_cli, tmp_path, args, says):
+    path, _g, _b = fouling
+    out = tmp_path / "r.json"
+    rc, _o, err = run_cli("analyze", path, "--u", "TIC.OP", "--y", "TIC.PV", *args, "-o", out)
+    assert rc != 0
+    assert says in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_batch_writes_a_row_per_test_and_history_flags_the_change(fouling, run_cli, tmp_path):
+    path, gains, _blocks = fouling
+    out = tmp_path / "out"
+    rc, _o, err = run_cli("batch", path, "--out", out, "--jobs", "1")
+    assert rc == 0, err
+    import csv
+
+    with open(out / "summary.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["test"] for r in rows] == ["0", "1", "3"]
+    assert all(r["status"] == "ok" and r["tests_found"] == "4" for r in rows)
+    assert len({r["report"] for r in rows}) == 1  # one report holds the three tests
+    for r, g in zip(rows, gains, strict=True):
+        assert abs(float(r["Kp"]) / g - 1) <= 0.05
+        assert float(r["Kp_ci95_low"]) <= float(r["Kp"]) <= float(r["Kp_ci95_high"])
+        assert r["test_start"].startswith("2026-03-05T")
+    rc, text, err = run_cli("history", "default", "--catalog", out)
+    assert rc == 0, err
+    assert "3 test(s) processed, 3 ok" in text
+    assert text.count(" *") == 2  # 2.0 -> 2.3 -> 2.6: each change beyond the intervals
+    assert "beyond both intervals: the process has changed" in text
+    rc, js, _e = run_cli("history", "default", "--catalog", out, "--format", "json")
+    doc = json.loads(js)
+    assert [h["test"] for h in doc["history"]] == [0, 1, 3]
+    assert doc["trend"]["since_first_significant"]
+    assert doc["trend"]["Kp_since_first_pct"] == pytest.approx(30, abs=3)
+    rc, csv_text, _e = run_cli("history", "default", "--catalog", out, "--format", "csv")
+    assert csv_text.splitlines()[0].startswith("recorded_at,") and len(csv_text.splitlines()) == 4
+
+
+def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
+    """A test stopped after 2.3 periods (the first one start-up), between stretches of PI
+    operation: Ku and Pu from what it has,
+    within 10 % / 5 % of the long test of the same relay, said to be provisional, with no
+    interval made up from one period."""
+    from helpers import recording_of
+
+    from relayid.analyze import analyze
+
+    def run(periods: float):  # type: ignore[no-untyped-def]
+        sim, _Ku, _wu = _block(2.0, 1, periods=periods, pi_time=600.0)
+        return analyze(recording_of(sim)).to_dict()["tests"][0]
+
+    long, short = run(20.0), run(2.3)
+    assert long["periods"]["count"] >= 15 and short["periods"]["count"] == 1
+    for k, tol in (("Ku", 0.10), ("Pu", 0.05)):
+        ref = long["estimates"][k]["value"]
+        assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
+        assert short["estimates"][k]["ci95"] is None  # one period: no spread to build one on
+    codes = {w["code"] for w in short["warnings"]}
+    assert {"not-settled", "few-periods"} <= codes
+    msg = next(w["message"] for w in short["warnings"] if w["code"] == "not-settled")
+    assert msg.startswith("provisional")

@@ -442,9 +442,7 @@ def test_the_scan_time_given_places_the_switches_on_the_scan(tmp_path, run_cli):
     [("fopdt-lag", "round4"), ("sopdt", "round4"), ("lag4", "every:20")],
     ids=str,
 )
-def test_a_kp_the_log_cannot_pin_says_so_and_its_interval_holds_the_gain(
-    tmp_path, plant, storage
-):
+def test_a_kp_the_log_cannot_pin_says_so_and_its_interval_holds_the_gain(tmp_path, plant, storage):
     # h = 1: rounding y ~ 20 to 4 digits is a step of 2.7 % (FOPDT) and 3.6 % (SOPDT) of a;
     # the fourth-order lag has no FOPDT/SOPDT to fit the instants with
     sim, a, _Ku, _wu = _test_of(plant, 1.0)

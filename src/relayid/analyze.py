@@ -15,12 +15,18 @@ from . import identify as _identify
 from . import quality as _quality
 from . import sampling as _sampling
 from . import switching as _switching
-from .errors import ConfigError, FitError
+from .errors import AnalysisError, ConfigError, FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
 from .records import ModelFit, Recording, RelayTest, Warning_
 from .report import Report
-from .segment import SegmentOptions, find_relay_tests, segment, with_instants
+from .segment import (
+    SegmentOptions,
+    find_relay_tests,
+    relay_stretches,
+    segment,
+    with_instants,
+)
 
 __all__ = ["AnalysisOptions", "analyze", "analyze_file"]
 
@@ -36,6 +42,12 @@ class AnalysisOptions:
     scan_time : float or None [s]
         The controller's scan.  A log of ``u`` coarser than it has its switch instants
         reconstructed from ``y``; None: inferred where the timestamps tell it.
+    start, end : float, str or None
+        Analyse only this window of the recording: seconds in the report's time base
+        (``window.start_s``), or ISO 8601 times (UTC when no zone is given).
+    test : int or None
+        Analyse only the relay test of this index (``tests[].test``: the recording's relay
+        tests in time order, from 0).
     """
 
     u0: float | None = None
@@ -47,8 +59,13 @@ class AnalysisOptions:
     u_min: float | None = None
     u_max: float | None = None
     scan_time: float | None = None
+    start: float | str | None = None
+    end: float | str | None = None
+    test: int | None = None
 
     def __post_init__(self) -> None:
+        if self.test is not None and (isinstance(self.test, bool) or self.test < 0):
+            raise ConfigError(f"test must be a test index (0, 1, ...), not {self.test}")
         if self.scan_time is not None and not (
             math.isfinite(self.scan_time) and self.scan_time > 0
         ):
@@ -73,9 +90,26 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     """
     opts = options or AnalysisOptions()
     seg_opts = opts.segment_options()
+    numbering = None
+    if opts.start is not None or opts.end is not None:
+        numbering = relay_stretches(rec)  # the tests keep the recording's numbers
+        rec = _window(rec, opts)
     whole = _sampling.describe(rec, scan_time=opts.scan_time)
-    seg = segment(rec, seg_opts, whole)
+    seg = segment(rec, seg_opts, whole, numbering)
     tests = seg.tests
+    if opts.test is not None:
+        tests = [t for t in tests if t.test_index == opts.test]
+        if not tests:
+            why = next((r.reason for r in seg.rejected if r.index == opts.test), None)
+            raise AnalysisError(
+                f"{rec.source.path}: relay test {opts.test} "
+                + (
+                    f"was not analysed: {why}"
+                    if why
+                    else f"does not exist: the recording has {seg.found} relay test(s), "
+                    f"0 to {seg.found - 1}"
+                )
+            )
     entries, late, _rms = _analyse_all(rec, tests, opts)
     if late is not None:
         # the logged switches come late by part of a log interval: the log may be coarser
@@ -105,6 +139,11 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     source["sampling"] = whole.to_dict()
     processing: list[dict[str, Any]] = [
         {"step": "read", "format": src.format},
+        *(
+            [{"step": "window", "start": opts.start, "end": opts.end, "test": opts.test}]
+            if (opts.start, opts.end, opts.test) != (None, None, None)
+            else []
+        ),
         {"step": "segment", "options": asdict(opts.segment_options())},
         {"step": "estimate", "method": "paper (Shen, Wu & Yu 1996) with intervals"},
         {
@@ -124,6 +163,26 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         for r in seg.rejected
     ]
     return Report(source, entries, tuple(rec.warnings), processing, seg.found, rejected)
+
+
+def _window(rec: Recording, opts: AnalysisOptions) -> Recording:
+    """``rec`` cut to the window of ``opts.start``/``opts.end``."""
+    path = rec.source.path
+    try:
+        lo = rec.seconds_at(opts.start) if opts.start is not None else None
+        hi = rec.seconds_at(opts.end) if opts.end is not None else None
+    except ValueError as err:
+        raise ConfigError(f"{path}: --start/--end: {err}") from None
+    if lo is not None and hi is not None and not lo < hi:
+        raise ConfigError(f"{path}: the window's start ({lo:g} s) is not before its end ({hi:g} s)")
+    cut = rec.window(lo, hi)
+    if len(cut.u) < 10 or len(cut.y) < 10:
+        raise AnalysisError(
+            f"{path}: the window {lo if lo is not None else '-inf'}-"
+            f"{hi if hi is not None else 'inf'} s holds {len(cut.u)} samples of u and "
+            f"{len(cut.y)} of y: too few for a relay test"
+        )
+    return cut
 
 
 def analyze_file(
@@ -256,8 +315,8 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
     # a switch logged late is late by less than one log interval: shifts beyond that are the
     # model's misfit (a nonlinear plant, a wrong structure), not the log
     varying = LATE_SPREAD * dt_u < spread <= 0.5 * dt_u and spread > 3.0 * se_med
-    constant = (
-        LATE_SPREAD * dt_u < abs(duty) <= 1.5 * dt_u and abs(duty) > 4.0 * max(se_duty, spread)
+    constant = LATE_SPREAD * dt_u < abs(duty) <= 1.5 * dt_u and abs(duty) > 4.0 * max(
+        se_duty, spread
     )
     if varying or constant:
         what = (
@@ -354,7 +413,7 @@ def _analysed(
             t = replace(t, switch_info={**t.switch_info, "fitted_instants_rejected": verdict})
             inst = None
         else:
-            info = {
+            info: dict[str, object] = {
                 "instants_fitted_by": f"the {cand['structure']} output-error fit (y's response "
                 "to each switch, inside its log interval)"
             }

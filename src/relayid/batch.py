@@ -47,6 +47,7 @@ __all__ = [
     "Task",
     "discover",
     "history",
+    "history_trend",
     "run_batch",
     "summarize",
 ]
@@ -58,6 +59,8 @@ ENGINES = ("local", "dask")
 SUMMARY_HEAD = (
     "input",
     "loop",
+    "test",
+    "test_start",
     "status",
     "error",
     "format",
@@ -73,7 +76,7 @@ SUMMARY_HEAD = (
     "model_reason",
 )
 SUMMARY_TAIL = ("report", "sha256")
-_INT_COLUMNS = frozenset({"tests", "periods", "warnings"})
+_INT_COLUMNS = frozenset({"tests", "tests_found", "test", "periods", "warnings"})
 _LOCK_NAME = ".relayid-batch.lock"
 
 
@@ -302,33 +305,74 @@ def _recommended(test: Mapping[str, Any]) -> tuple[Mapping[str, Any] | None, str
     return None, None
 
 
+def _phase_of(entries: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+    """The entry that stands for a test in the summary: its (last) phase with a finite ``Kp``
+    (the input-biased phase of a two-step test), else its first phase."""
+    with_kp = [
+        t
+        for t in entries
+        if isinstance((t.get("estimates") or {}).get("Kp"), Mapping)
+        and _num((t.get("estimates") or {})["Kp"].get("value")) is not None
+    ]
+    return with_kp[-1] if with_kp else entries[0]
+
+
+def _test_fields(t0: Mapping[str, Any]) -> dict[str, Any]:
+    """The summary fields of one test entry."""
+    row: dict[str, Any] = {}
+    est = t0.get("estimates") or {}
+    row["periods"] = (t0.get("periods") or {}).get("count")
+    for k in ("Kp", "Ku", "wu", "Pu"):
+        e = est.get(k)
+        row[k] = _num(e.get("value")) if isinstance(e, Mapping) else None
+    kp = est.get("Kp")
+    ci = kp.get("ci95") if isinstance(kp, Mapping) else None
+    if ci and len(ci) == 2:
+        row["Kp_ci95_low"], row["Kp_ci95_high"] = _num(ci[0]), _num(ci[1])
+    model, reason = _recommended(t0)
+    if model is None and reason:
+        row["model_reason"] = reason
+    if model is not None:
+        row["model"] = model.get("structure")
+        row["model_method"] = model.get("method")
+        row["model_reason"] = reason
+        for k, v in (model.get("params") or {}).items():
+            if isinstance(v, (Mapping, list)):
+                v = json.dumps(v)
+            row[f"model_{k}"] = _num(v)
+    return row
+
+
 def summarize(report: Mapping[str, Any]) -> dict[str, Any]:
-    """The summary fields of a report dict: format, number of tests, and of ``tests[0]`` the
-    periods, ``Kp``, ``Ku``, ``wu``, ``Pu``, the number of warnings, and the recommended model
-    (``model``, ``model_method``, ``model_reason``, ``model_<param>`` for each of its params)."""
+    """The summary fields of a report dict: format, number of tests, and of the first test the
+    periods, ``Kp`` (and its interval), ``Ku``, ``wu``, ``Pu``, the number of warnings, and the
+    recommended model (``model``, ``model_method``, ``model_reason``, ``model_<param>`` for each
+    of its params); and ``per_test``: those fields for every test of the recording
+    (``test``, ``test_start``), in time order.  A test stands by its phase with a ``Kp`` (the
+    input-biased phase of a two-step test), else its first phase."""
     src = report.get("source") or {}
     tests = report.get("tests") or []
     row: dict[str, Any] = {"format": src.get("format"), "tests": len(tests)}
     n_warn = len(report.get("warnings") or [])
     if tests:
-        t0 = tests[0]
-        est = t0.get("estimates") or {}
-        row["periods"] = (t0.get("periods") or {}).get("count")
-        for k in ("Kp", "Ku", "wu", "Pu"):
-            e = est.get(k)
-            row[k] = _num(e.get("value")) if isinstance(e, Mapping) else None
-        n_warn += len(t0.get("warnings") or [])
-        model, reason = _recommended(t0)
-        if model is None and reason:
-            row["model_reason"] = reason
-        if model is not None:
-            row["model"] = model.get("structure")
-            row["model_method"] = model.get("method")
-            row["model_reason"] = reason
-            for k, v in (model.get("params") or {}).items():
-                if isinstance(v, (Mapping, list)):
-                    v = json.dumps(v)
-                row[f"model_{k}"] = _num(v)
+        groups: dict[int, list[Mapping[str, Any]]] = {}
+        for i, t in enumerate(tests):
+            groups.setdefault(int(t.get("test", 0 if "test" not in t else i)), []).append(t)
+        per_test = []
+        for k, entries in groups.items():
+            t = _phase_of(entries)
+            one = {
+                "test": k,
+                "test_start": (t.get("window") or {}).get("start_time"),
+                **_test_fields(t),
+                "warnings": n_warn + sum(len(e.get("warnings") or []) for e in entries),
+            }
+            per_test.append(one)
+        row.update({k: v for k, v in per_test[0].items() if k not in ("test", "test_start")})
+        row["per_test"] = per_test
+        if report.get("tests_found") is not None:
+            row["tests_found"] = report["tests_found"]
+        return row
     row["warnings"] = n_warn
     return row
 
@@ -821,7 +865,7 @@ def run_batch(
                 except OSError:
                     stats[f.key] = (None, None, None)  # the worker reports why
         result.hashed = hashed
-        rows: list[dict[str, Any] | None] = [None] * len(pairs)
+        rows: list[list[dict[str, Any]] | None] = [None] * len(pairs)
         todo: list[int] = []
         for i, (f, s) in enumerate(pairs):
             prev = previous.get((f.key, s.name))
@@ -917,7 +961,7 @@ def run_batch(
                 _run_dask(tasks, client, on_result)
         finally:
             prog.close()
-            done_rows = [r for r in rows if r is not None]
+            done_rows = [rs[0] for rs in rows if rs is not None]
             result.ok = sum(r["status"] == "ok" for r in done_rows)
             result.failed = sum(r["status"] == "failed" for r in done_rows)
             cat.finish_run(run_id, n_ok=result.ok, n_failed=result.failed, n_skipped=result.skipped)
@@ -934,12 +978,13 @@ def run_batch(
             cat.forget(*key)
         result.pruned = len(gone) if prune else 0
         result.stale = 0 if prune else len(gone)
-    result.rows = [r for r in rows if r is not None]
+    pairs_done = [rs for rs in rows if rs is not None]
+    result.rows = [r for rs in pairs_done for r in rs]
     write_summary(result.rows, out_s)
     result.elapsed_s = time.monotonic() - t_start
     rate = result.processed / result.elapsed_s if result.elapsed_s > 0 else 0.0
     say(
-        f"relayid batch: {len(result.rows)} input x loop: {result.ok} ok, {result.failed} failed, "
+        f"relayid batch: {len(pairs_done)} input x loop: {result.ok} ok, {result.failed} failed, "
         f"{result.skipped} skipped (unchanged) in {result.elapsed_s:.1f} s"
         + (f" ({rate:.1f}/s)" if result.processed else "")
         + (f"; {result.pruned} gone since the last run, pruned" if result.pruned else "")
@@ -980,12 +1025,20 @@ def _row(
     fields: Mapping[str, Any],
     report: str | None,
     sha: str | None,
-) -> dict[str, Any]:
-    row: dict[str, Any] = {"input": f.display, "loop": s.name, "status": status, "error": error}
-    row.update({k: v for k, v in fields.items() if k not in row})
-    row["report"] = report
-    row["sha256"] = sha
-    return row
+) -> list[dict[str, Any]]:
+    """The summary rows of one input x loop: one per relay test of the recording (columns
+    ``test`` and ``test_start``), or one when it has none (a failure)."""
+    base: dict[str, Any] = {"input": f.display, "loop": s.name, "status": status, "error": error}
+    per_test = fields.get("per_test") or [{}]
+    rows = []
+    for one in per_test:
+        row = dict(base)
+        row.update({k: v for k, v in fields.items() if k not in row and k != "per_test"})
+        row.update({k: v for k, v in one.items() if k not in base})
+        row["report"] = report
+        row["sha256"] = sha
+        rows.append(row)
+    return rows
 
 
 # ---------------------------------------------------------------------------- summaries
@@ -1067,9 +1120,98 @@ def history(loop: str, catalog: str | os.PathLike[str] = ".") -> list[dict[str, 
                 f"{cat.path}: no loop {loop!r} in the catalog"
                 + (f" (loops: {', '.join(known)})" if known else " (it is empty)")
             )
-    keys: tuple[str, ...] = ("recorded_at", "processed_at", "input", "display", "status")
-    keys += ("error", "Kp", "Ku", "wu", "Pu", "periods", "report", "sha256", "run_id")
-    return [{k: r.get(k) for k in keys} for r in rows]
+    keys: tuple[str, ...] = ("recorded_at", "processed_at", "input", "display", "test")
+    keys += ("status", "error", "Kp", "Ku", "wu", "Pu", "periods", "report", "sha256", "run_id")
+    out = []
+    prev: dict[str, Any] | None = None
+    for r in rows:
+        row = {k: r.get(k) for k in keys}
+        try:
+            extra = json.loads(r.get("summary") or "{}")
+        except ValueError:
+            extra = {}
+        lo, hi = extra.get("Kp_ci95_low"), extra.get("Kp_ci95_high")
+        row["Kp_ci95"] = [lo, hi] if lo is not None and hi is not None else None
+        row["model"] = extra.get("model")
+        row["Kp_change_pct"] = row["Kp_change_significant"] = None
+        if row["status"] == "ok" and isinstance(row["Kp"], float):
+            if prev is not None and prev["Kp"]:
+                row["Kp_change_pct"] = 100.0 * (row["Kp"] - prev["Kp"]) / abs(prev["Kp"])
+                row["Kp_change_significant"] = _significant(prev, row)
+            prev = row
+        out.append(row)
+    return out
+
+
+def _significant(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool | None:
+    """Whether ``Kp`` changed between two history rows by more than their 95 % intervals
+    allow: ``|Kp_b - Kp_a| > sqrt(h_a^2 + h_b^2)``, ``h`` the half-widths (None: an interval
+    is missing)."""
+    if not a.get("Kp_ci95") or not b.get("Kp_ci95"):
+        return None
+    ha = 0.5 * (a["Kp_ci95"][1] - a["Kp_ci95"][0])
+    hb = 0.5 * (b["Kp_ci95"][1] - b["Kp_ci95"][0])
+    return bool(abs(b["Kp"] - a["Kp"]) > math.hypot(ha, hb))
+
+
+def history_trend(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any] | None:
+    """The trend of ``Kp`` over a loop's history (its ok rows with a test time; at least three):
+    the change since the first test and whether it exceeds both tests' intervals
+    (``since_first_significant``), and the weighted least-squares slope against time, in % of
+    the first ``Kp`` per day, with its standard error and whether it is significant at 95 %.
+
+    Each test weighs by its own interval (``se = half-width / 1.96``); when the tests scatter
+    about the line more than their intervals say (reduced chi-square above 1) the standard error
+    grows by its square root and Student's t on ``n - 2`` replaces the normal quantile.  Without
+    intervals: ordinary least squares and Student's t."""
+    import datetime as _dt
+
+    import numpy as np
+
+    pts = []
+    for r in rows:
+        kp = r.get("Kp")
+        if r.get("status") != "ok" or not isinstance(kp, float) or not r.get("recorded_at"):
+            continue
+        try:
+            when = _dt.datetime.fromisoformat(str(r["recorded_at"]))
+        except ValueError:
+            continue
+        ci = r.get("Kp_ci95")
+        se_i = 0.5 * (ci[1] - ci[0]) / 1.96 if ci and ci[1] > ci[0] else math.nan
+        pts.append((when.timestamp() / 86400.0, float(kp), se_i))
+    if len(pts) < 3:
+        return None
+    x, y, se_i = (np.array(v, float) for v in zip(*pts, strict=True))
+    if np.ptp(x) <= 0 or y[0] == 0:
+        return None
+    n = x.size
+    known = bool(np.all(np.isfinite(se_i)) and np.all(se_i > 0))
+    w = 1.0 / se_i**2 if known else np.ones(n)
+    xm, ym = float(np.sum(w * x) / np.sum(w)), float(np.sum(w * y) / np.sum(w))
+    sxx = float(np.sum(w * (x - xm) ** 2))
+    slope = float(np.sum(w * (x - xm) * (y - ym)) / sxx)
+    resid = y - ym - slope * (x - xm)
+    chi2 = float(np.sum(w * resid**2)) / (n - 2)
+    from .estimate import _t975
+
+    if known and chi2 <= 1.0:
+        se, q = math.sqrt(1.0 / sxx), 1.96
+    else:
+        se, q = math.sqrt(chi2 / sxx), _t975(n - 2)
+    first = {"Kp": float(y[0]), "Kp_ci95": [y[0] - 1.96 * se_i[0], y[0] + 1.96 * se_i[0]]}
+    last = {"Kp": float(y[-1]), "Kp_ci95": [y[-1] - 1.96 * se_i[-1], y[-1] + 1.96 * se_i[-1]]}
+    return {
+        "tests": n,
+        "span_days": float(np.ptp(x)),
+        "Kp_since_first_pct": 100.0 * (y[-1] - y[0]) / abs(y[0]),
+        "since_first_significant": _significant(first, last) if known else None,
+        "Kp_slope_pct_per_day": 100.0 * slope / abs(y[0]),
+        "Kp_slope_stderr_pct_per_day": 100.0 * se / abs(y[0]),
+        "Kp_change_pct": 100.0 * slope * float(np.ptp(x)) / abs(y[0]),
+        "weights": "the tests' Kp intervals" if known else "equal (no intervals)",
+        "significant": bool(abs(slope) > q * se) if se > 0 else bool(slope != 0),
+    }
 
 
 def format_history(loop: str, rows: Sequence[Mapping[str, Any]]) -> str:
@@ -1081,15 +1223,22 @@ def format_history(loop: str, rows: Sequence[Mapping[str, Any]]) -> str:
 
     ok = [r for r in rows if r["status"] == "ok"]
     first = ok[0] if ok else None
-    head = ("recorded", "processed", "status", "Kp", "Ku", "wu", "Pu", "periods", "input")
-    table = [head]
+    head: tuple[str, ...] = ("test at", "processed", "test", "status", "Kp", "change", "Ku")
+    head += ("wu", "Pu", "periods", "input")
+    table: list[tuple[str, ...]] = [head]
     for r in rows:
+        ch = r.get("Kp_change_pct")
+        change = (
+            "-" if ch is None else f"{ch:+.1f} %" + (" *" if r.get("Kp_change_significant") else "")
+        )
         table.append(
             (
                 (r["recorded_at"] or "-")[:19],
                 (r["processed_at"] or "-")[:19],
+                g(r.get("test")),
                 r["status"],
                 g(r["Kp"]),
+                change,
                 g(r["Ku"]),
                 g(r["wu"]),
                 g(r["Pu"]),
@@ -1098,7 +1247,7 @@ def format_history(loop: str, rows: Sequence[Mapping[str, Any]]) -> str:
             )
         )
     widths = [max(len(t[i]) for t in table) for i in range(len(head) - 1)]
-    lines = [f"loop {loop}: {len(rows)} processing(s), {len(ok)} ok"]
+    lines = [f"loop {loop}: {len(rows)} test(s) processed, {len(ok)} ok"]
     for t in table:
         lines.append(
             "  ".join(c.ljust(w) for c, w in zip(t[:-1], widths, strict=True)) + "  " + t[-1]
@@ -1112,4 +1261,22 @@ def format_history(loop: str, rows: Sequence[Mapping[str, Any]]) -> str:
                 drift.append(f"{k} {100 * (b - a) / abs(a):+.1f} %")
         if drift:
             lines.append("change, first to last ok: " + ", ".join(drift))
+    if any(r.get("Kp_change_significant") for r in rows):
+        lines.append("* Kp changed from the previous test by more than their 95 % intervals allow")
+    trend = history_trend(rows)
+    if trend is not None:
+        since = trend["since_first_significant"]
+        lines.append(
+            f"Kp {trend['Kp_since_first_pct']:+.1f} % since the first test"
+            + (
+                ", beyond both intervals: the process has changed"
+                if since
+                else ", within the intervals"
+                if since is not None
+                else ""
+            )
+            + f"; trend over {trend['tests']} tests and {trend['span_days']:.3g} days "
+            f"{trend['Kp_slope_pct_per_day']:+.3g} +- {trend['Kp_slope_stderr_pct_per_day']:.2g}"
+            " % a day, " + ("significant" if trend["significant"] else "not significant")
+        )
     return "\n".join(lines)

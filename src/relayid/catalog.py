@@ -5,8 +5,11 @@ Tables:
 * ``results`` -- the current state of every input x loop ever processed into ``DIR``: path,
   size, mtime, sha256, format, config hash, status, error, report path (relative to ``DIR``),
   tool version, timestamps and the summary row (JSON).  A rerun compares against it.
-* ``history`` -- append-only, one row per processing: the estimates (``Kp``, ``Ku``, ``wu``,
-  ``Pu``, periods) with the recording's and the processing's time; ``relayid history`` reads it.
+* ``history`` -- append-only, one row per relay test of each processing: the test's index in
+  its recording (``test``), its estimates (``Kp``, ``Ku``, ``wu``, ``Pu``, periods; the row's
+  ``summary`` JSON holds the interval of ``Kp`` and the model) with the test's start and the
+  processing's time; ``relayid history`` reads it.  (Schema 1 catalogs gain the ``test`` column
+  when a batch next writes to them.)
 * ``runs`` -- one row per ``relayid batch`` run: times, version, config, counts.
 
 The catalog is in WAL mode and has one writer (the driver).  A result is committed only after
@@ -31,7 +34,7 @@ from .errors import RelayIdError
 __all__ = ["CATALOG_NAME", "Catalog", "CatalogError", "PreviousResult", "catalog_path", "now"]
 
 CATALOG_NAME = "catalog.sqlite"
-_SCHEMA_VERSION = 1
+_SCHEMA_VERSION = 2  # 2: history.test (one history row per relay test of a recording)
 
 _DDL = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -83,7 +86,8 @@ CREATE TABLE IF NOT EXISTS history (
     processed_at  TEXT NOT NULL,
     Kp REAL, Ku REAL, wu REAL, Pu REAL, periods INTEGER,
     report        TEXT,
-    summary       TEXT
+    summary       TEXT,
+    test          INTEGER
 );
 CREATE INDEX IF NOT EXISTS history_loop ON history (loop, recorded_at, processed_at);
 """
@@ -148,7 +152,11 @@ class Catalog:
             if version == 0 and not tables and create:
                 self.db.executescript(_DDL)
                 self.db.execute(f"PRAGMA user_version={_SCHEMA_VERSION}")
-            elif version != _SCHEMA_VERSION or "results" not in tables:
+            elif version == 1 and "history" in tables and create:
+                # schema 1 had one history row per recording: the column of the test is added
+                self.db.execute("ALTER TABLE history ADD COLUMN test INTEGER")
+                self.db.execute(f"PRAGMA user_version={_SCHEMA_VERSION}")
+            elif version not in (1, _SCHEMA_VERSION) or "results" not in tables:
                 raise CatalogError(
                     f"{self.path}: not a relayid catalog (schema {version}, tables "
                     f"{', '.join(sorted(tables)) or 'none'})"
@@ -261,30 +269,34 @@ class Catalog:
                     blob,
                 ),
             )
-            self.db.execute(
-                """INSERT INTO history (run_id, input, loop, display, sha256, config_hash, status,
-                       error, recorded_at, processed_at, Kp, Ku, wu, Pu, periods, report, summary)
-                   VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
-                (
-                    run_id,
-                    input,
-                    loop,
-                    display,
-                    sha256,
-                    config_hash,
-                    status,
-                    error,
-                    recorded_at,
-                    t,
-                    _num(summary.get("Kp")),
-                    _num(summary.get("Ku")),
-                    _num(summary.get("wu")),
-                    _num(summary.get("Pu")),
-                    summary.get("periods"),
-                    report,
-                    blob,
-                ),
-            )
+            # one history row per relay test of the recording (one for a failure)
+            for one in summary.get("per_test") or [dict(summary)]:
+                self.db.execute(
+                    """INSERT INTO history (run_id, input, loop, display, sha256, config_hash,
+                           status, error, recorded_at, processed_at, Kp, Ku, wu, Pu, periods,
+                           report, summary, test)
+                       VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
+                    (
+                        run_id,
+                        input,
+                        loop,
+                        display,
+                        sha256,
+                        config_hash,
+                        status,
+                        error,
+                        one.get("test_start") or recorded_at,
+                        t,
+                        _num(one.get("Kp")),
+                        _num(one.get("Ku")),
+                        _num(one.get("wu")),
+                        _num(one.get("Pu")),
+                        one.get("periods"),
+                        report,
+                        json.dumps(dict(one), allow_nan=False, default=str),
+                        one.get("test"),
+                    ),
+                )
 
     def forget(self, input: str, loop: str) -> None:
         """Drop the ``results`` row of ``(input, loop)`` (its ``history`` rows stay)."""

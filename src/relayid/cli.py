@@ -96,6 +96,20 @@ def _parser() -> argparse.ArgumentParser:
         help="the controller's scan, when known: a log of u coarser than it has its switch "
         "instants reconstructed from y (default: inferred where the timestamps tell it)",
     )
+    g = a.add_argument_group("window")
+    g.add_argument(
+        "--start",
+        metavar="WHEN",
+        help="analyse from this time: ISO 8601 (UTC unless a zone is given) or seconds in the "
+        "report's time base (window.start_s)",
+    )
+    g.add_argument("--end", metavar="WHEN", help="analyse up to this time (as --start)")
+    g.add_argument(
+        "--test",
+        type=int,
+        metavar="N",
+        help="analyse only relay test N of the recording (tests[].test: 0, 1, ... in time order)",
+    )
     a.add_argument(
         "-o",
         "--output",
@@ -175,6 +189,13 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
     h.add_argument("loop", metavar="LOOP")
     h.add_argument("--catalog", default=".", metavar="DIR", help="batch output folder or file")
     h.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    h.add_argument(
+        "--format",
+        choices=("table", "json", "csv"),
+        default="table",
+        dest="history_format",
+        help="table (default), json (the rows and the trend) or csv (one row per test)",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -232,6 +253,9 @@ def _analyze(args: argparse.Namespace) -> int:
             u_min=args.u_min,
             u_max=args.u_max,
             scan_time=args.scan_time,
+            start=args.start,
+            end=args.end,
+            test=args.test,
         ),
     )
     figures: list[str] = []
@@ -331,11 +355,23 @@ def _batch(args: argparse.Namespace) -> int:
 def _history(args: argparse.Namespace) -> int:
     import json
 
-    from .batch import format_history, history
+    from .batch import format_history, history, history_trend
 
     rows = history(args.loop, args.catalog)
-    if args.json:
-        print(json.dumps({"loop": args.loop, "history": rows}, indent=2))
+    fmt = "json" if args.json else args.history_format
+    if fmt == "json":
+        doc = {"loop": args.loop, "history": rows, "trend": history_trend(rows)}
+        print(json.dumps(doc, indent=2))
+    elif fmt == "csv":
+        import csv
+
+        cols = [k for k in rows[0] if k != "Kp_ci95"] + ["Kp_ci95_low", "Kp_ci95_high"]
+        w = csv.writer(sys.stdout, lineterminator="\n")
+        w.writerow(cols)
+        for r in rows:
+            ci = r.get("Kp_ci95") or [None, None]
+            vals = {**r, "Kp_ci95_low": ci[0], "Kp_ci95_high": ci[1]}
+            w.writerow(["" if vals.get(c) is None else vals[c] for c in cols])
     else:
         print(format_history(args.loop, rows))
     return 0

@@ -241,7 +241,9 @@ def with_covariance(fit: ModelFit, cov: np.ndarray, note: str | None = None) -> 
     return replace(
         fit,
         stderr={n: float(e) for n, e in zip(names, se, strict=True)},
-        ci95={n: (float(v - q * e), float(v + q * e)) for n, v, e in zip(names, x, se, strict=True)},
+        ci95={
+            n: (float(v - q * e), float(v + q * e)) for n, v, e in zip(names, x, se, strict=True)
+        },
         covariance=tuple(tuple(float(v) for v in row) for row in c),
         fit_quality=quality,
     )

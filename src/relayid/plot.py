@@ -194,10 +194,12 @@ def plot_batch(
     base = os.fspath(out)
     written: list[str] = []
     errors: list[str] = []
+    seen: set[str] = set()
     for row in rows:
         rel = row.get("report")
-        if not rel or row.get("status") not in ("ok", "skipped"):
-            continue
+        if not rel or row.get("status") not in ("ok", "skipped") or rel in seen:
+            continue  # (a report with several tests has a summary row for each)
+        seen.add(rel)
         rpath = os.path.join(base, rel)
         stem = os.path.splitext(os.path.basename(rel))[0]
         fpath = os.path.join(base, "figures", stem + ".png")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import datetime as _dt
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -160,6 +160,40 @@ class Recording:
             return None
         return (self.epoch + _dt.timedelta(seconds=float(t))).isoformat()
 
+    def seconds_at(self, when: float | str) -> float:
+        """``when`` in the recording's time base [s after the epoch]: a number is taken as
+        such (the ``start_s``/``end_s`` of a report); a string as an ISO 8601 time (a time
+        without a zone is UTC).
+
+        Raises
+        ------
+        ValueError
+            A string that is no ISO 8601 time, or a recording without an epoch.
+        """
+        if not isinstance(when, str):
+            return float(when)
+        try:
+            return float(when)
+        except ValueError:
+            pass
+        try:
+            at = _dt.datetime.fromisoformat(when.strip().replace("Z", "+00:00"))
+        except ValueError:
+            raise ValueError(
+                f"{when!r} is neither a number of seconds nor an ISO 8601 time"
+            ) from None
+        if self.epoch is None:
+            raise ValueError(f"{when!r}: the recording has relative times only; give seconds")
+        if at.tzinfo is None:
+            at = at.replace(tzinfo=_dt.timezone.utc)
+        return (at - self.epoch).total_seconds()
+
+    def window(self, start: float | None, end: float | None) -> Recording:
+        """The recording cut to ``start <= t <= end`` [s] (None: open)."""
+        lo = -np.inf if start is None else float(start)
+        hi = np.inf if end is None else float(end)
+        return replace(self, signals={r: s.window(lo, hi) for r, s in self.signals.items()})
+
 
 @dataclass(frozen=True)
 class Period:
@@ -286,10 +320,16 @@ class Estimate:
         d: dict[str, Any] = {"value": _num(self.value), "unit": self.unit, "method": self.method}
         if self.n_periods is not None:
             d["n_periods"] = self.n_periods
+        # an estimate over periods always says its interval: null where it is undefined (one
+        # period, an undefined formula), never made up
         if self.ci95 is not None:
             d["ci95"] = [_num(self.ci95[0]), _num(self.ci95[1])]
+        elif self.n_periods is not None:
+            d["ci95"] = None
         if self.stderr is not None:
             d["stderr"] = _num(self.stderr)
+        elif self.n_periods is not None:
+            d["stderr"] = None
         return d
 
 

@@ -123,12 +123,18 @@ def format_summary(report: Mapping[str, Any]) -> str:
     for i, t in enumerate(report["tests"]):
         r, e = t["relay"], t["estimates"]
         label = f"test {t['test']}, phase {t['phase']}" if "test" in t else f"test {i + 1}"
-        when = t["window"].get("start_time") or f"{_fmt(t['window']['start_s'])} s"
+        win = t["window"]
         lines.append(
-            f"{label} (from {when}): {r['kind']} relay, h={_fmt(r['h'])}, "
-            f"delta_i={_fmt(r['delta_i'])}, delta_o={_fmt(r['delta_o'])}, window "
-            f"{_fmt(t['window']['start_s'])}-{_fmt(t['window']['end_s'])} s, "
-            f"{t['periods']['count']} settled periods"
+            f"{label}: {r['kind']} relay, h={_fmt(r['h'])}, delta_i={_fmt(r['delta_i'])}, "
+            f"delta_o={_fmt(r['delta_o'])}, {t['periods']['count']} settled periods"
+        )
+        lines.append(
+            f"  window {_fmt(win['start_s'])}-{_fmt(win['end_s'])} s"
+            + (
+                f" ({win['start_time'][:19]} to {win['end_time'][:19]})"
+                if win.get("start_time")
+                else ""
+            )
         )
         rows: list[tuple[str, ...]] = [("estimate", "value", "95 % interval", "unit", "method")]
         for k in ("Kp", "Kp_df", "Ku", "wu", "Pu", "a", "delta_a", "D_observed"):

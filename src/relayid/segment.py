@@ -55,6 +55,7 @@ __all__ = [
     "SegmentOptions",
     "Segmentation",
     "segment",
+    "relay_stretches",
     "find_relay_tests",
     "relay_kind",
     "with_instants",
@@ -295,10 +296,22 @@ class Segmentation:
 MIN_RELAY_TRANSITIONS = 3
 
 
+def relay_stretches(rec: Recording) -> list[tuple[float, float]]:
+    """The ``(first jump, last jump)`` [s] of every stretch of relay-like activity of ``rec``,
+    in time order: the numbering of its tests (``RelayTest.test_index``)."""
+    u = rec.u
+    try:
+        runs = [r for r in _jump_runs(u, rec.source.path) if r.idx.size >= MIN_RELAY_TRANSITIONS]
+    except NoRelayTestError:
+        return []
+    return sorted((float(u.t[r.idx[0]]), float(u.t[r.last[-1]])) for r in runs)
+
+
 def segment(
     rec: Recording,
     options: SegmentOptions | None = None,
     sampling: _sampling.Sampling | None = None,
+    numbering: Sequence[tuple[float, float]] | None = None,
 ) -> Segmentation:
     """Find every relay test in ``rec``, in time order (see :func:`find_relay_tests`).
 
@@ -307,7 +320,8 @@ def segment(
     (``RelayTest.test_index``) and each is split into its phases.  A stretch that cannot be
     analysed (too short, never settled, ...) is listed in ``rejected`` with the reason.  The
     baseline of a test is looked for only after the previous test (the second half of the time
-    between them), never in its oscillation.
+    between them), never in its oscillation.  ``numbering``: the :func:`relay_stretches` of the
+    whole recording when ``rec`` is a window of it, so that a test keeps its index.
 
     Raises
     ------
@@ -326,6 +340,13 @@ def segment(
     tests: list[RelayTest] = []
     rejected: list[RejectedTest] = []
     errors: dict[int, Exception] = {}
+
+    def index_of(k: int, t0: float, t1: float) -> int:
+        if not numbering:
+            return k
+        over = [i for i, (a, b) in enumerate(numbering) if a <= t1 and t0 <= b]
+        return over[0] if over else k
+
     for k, run in enumerate(runs):
         t0, t1 = float(u.t[run.idx[0]]), float(u.t[run.last[-1]])
         prev_end = float(u.t[runs[k - 1].last[-1]]) if k else -np.inf
@@ -335,12 +356,12 @@ def segment(
         except (InsufficientPeriodsError, NoRelayTestError) as err:
             errors[k] = err
             msg = str(err).removeprefix(f"{path}: ")
-            rejected.append(RejectedTest(k, t0, t1, int(run.idx.size), msg))
+            rejected.append(RejectedTest(index_of(k, t0, t1), t0, t1, int(run.idx.size), msg))
             continue
-        tests.extend(replace(t, test_index=k) for t in found)
+        tests.extend(replace(t, test_index=index_of(k, t0, t1)) for t in found)
     if not tests:
         raise errors[longest]
-    return Segmentation(tests, rejected, len(runs))
+    return Segmentation(tests, rejected, len(numbering) if numbering else len(runs))
 
 
 def _no_relay_message(u: Signal, path: str) -> str:
@@ -368,9 +389,9 @@ def _tests_of_run(
     if run.idx.size < 5:
         n = int(run.idx.size)
         raise InsufficientPeriodsError(
-            f"{path}: u switches only {n} times between its two levels "
-            f"({'one whole period' if n >= 3 else 'one half period'}); a relay test needs two "
-            "whole periods (five switches)"
+            f"{path}: u switches only {n} times between its two levels (less than one whole "
+            "period from rising switch to rising switch); a relay test needs at least five, "
+            "the step into the test included"
         )
     phases = _level_phases(u, run, path)
     first = phases[0]
@@ -386,7 +407,11 @@ def _tests_of_run(
     for i, ph in enumerate(split):
         try:
             _check_relay_signature(path, y, ph.up, ph.down, ph.start, ph.end)
-            test = _analyse_phase(rec, ph, base, opts, _mode(rec, ph, opts, whole))
+            # a test of one phase that is short is analysed provisionally; a short phase of a
+            # two-step test is left out (its neighbours carry the test)
+            test = _analyse_phase(
+                rec, ph, base, opts, _mode(rec, ph, opts, whole), provisional=len(split) == 1
+            )
         except (InsufficientPeriodsError, NoRelayTestError) as err:
             if len(split) == 1:
                 raise
@@ -783,7 +808,12 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
 
 
 def _analyse_phase(
-    rec: Recording, ph: _Phase, base: _Baseline, opts: SegmentOptions, mode: _Mode
+    rec: Recording,
+    ph: _Phase,
+    base: _Baseline,
+    opts: SegmentOptions,
+    mode: _Mode,
+    provisional: bool = False,
 ) -> RelayTest:
     path = rec.source.path
     u, y = rec.u, rec.y
@@ -949,9 +979,25 @@ def _analyse_phase(
         else:
             periods.append(Period(i, a, b, dn))
     if len(periods) < opts.min_settled_periods:
-        raise InsufficientPeriodsError(
-            f"{path}: only {len(periods)} settled whole period(s) in the relay test "
-            f"(need {opts.min_settled_periods})"
+        if not (provisional and kept):
+            raise InsufficientPeriodsError(
+                f"{path}: only {len(periods)} settled whole period(s) in the relay test "
+                f"(need {opts.min_settled_periods})"
+            )
+        # a short or aborted test: what it has, said to be provisional (a post-mortem needs
+        # Ku and Pu from the cycles there are)
+        n_settled = len(periods)
+        if not periods:
+            i, a, b, dn = kept[-1]
+            periods = [Period(i, a, b, dn)]
+            rejected = [r for r in rejected if not (r.index == i and r.start == a)]
+        warnings.append(
+            Warning_(
+                "not-settled",
+                f"provisional: the test has {len(kept)} whole period(s), {n_settled} of them "
+                f"settled (a settled oscillation needs {opts.min_settled_periods}); its numbers "
+                f"rest on {len(periods)} period(s) that may still carry the start-up",
+            )
         )
     rejected.sort(key=lambda r: (r.start, r.index))
     A_ref = float(np.median(A[len(kept) - half :]))

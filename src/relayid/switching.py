@@ -276,11 +276,11 @@ def switch_events(rec: Recording, test: RelayTest, start: float, end: float):  #
         prev = float(rec.u.t[k - 1]) if k > 0 else float(test.logged_start)
         times = np.r_[times, test.start]
         lo, hi = np.r_[lo, min(prev, test.start)], np.r_[hi, test.logged_start]
-    j = np.searchsorted(ev.t, times)
+    j = np.asarray(np.searchsorted(ev.t, times), np.int64)
     jc = np.clip(j, 0, max(ev.t.size - 1, 0))
     if ev.t.size == 0 or not np.all((j < ev.t.size) & (ev.t[jc] == times)):
         return ev  # a switch outside the fit window: leave the instants as they are
-    return EventInput(ev.t, ev.dv, j.astype(np.int64), lo, hi)
+    return EventInput(ev.t, ev.dv, j, lo, hi)
 
 
 def level_candidates(test: RelayTest, n: int = 3) -> list[tuple[float, float]]:
