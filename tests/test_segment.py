@@ -167,8 +167,17 @@ def test_constant_u_is_no_relay_test():
         find_relay_tests(rec)
 
 
-def test_a_test_too_short_to_settle_raises_insufficient_periods():
+def test_a_test_too_short_to_settle_is_analysed_provisionally():
+    # one whole period: analysed (a post-mortem needs its Ku and Pu), and said to be provisional
     sim = simulate(SOPDT, Relay(1.0, 0.05), duration=24, scan_time=0.01, pre_time=10)
+    (t,) = find_relay_tests(recording_of(sim))
+    assert len(t.periods) == 1
+    (w,) = [w for w in t.warnings if w.code == "not-settled"]
+    assert w.message.startswith("provisional: the test has 1 whole period(s)")
+
+
+def test_less_than_a_whole_period_is_a_clear_error():
+    sim = simulate(SOPDT, Relay(1.0, 0.05), duration=9, scan_time=0.01, pre_time=10)
     with pytest.raises((InsufficientPeriodsError, NoRelayTestError), match="sim: "):
         find_relay_tests(recording_of(sim))
 

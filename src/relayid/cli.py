@@ -281,15 +281,27 @@ def _signals(args: argparse.Namespace) -> int:
     import json
 
     from .io import detect_format, list_signals
+    from .io.topics import list_topics
 
     fmt = args.format or detect_format(args.path)
     sigs = list_signals(args.path, format=fmt, options=_read_options(args))
+    names = {s.name for s in sigs}
+    # topics without a numeric field relayid reads (a String, an image): listed, not analysable
+    other = [
+        t
+        for t in list_topics(args.path, fmt) or []
+        if t.name not in names and not any(n.startswith(t.name + ".") for n in names)
+    ]
     if args.json:
-        print(
-            json.dumps(
-                {"path": args.path, "format": fmt, "signals": [s.to_dict() for s in sigs]}, indent=2
-            )
-        )
+        doc = {
+            "path": args.path,
+            "format": fmt,
+            "signals": [s.to_dict() for s in sigs],
+            "not_analysable": [
+                {**t.to_dict(), "reason": "no numeric field relayid reads"} for t in other
+            ],
+        }
+        print(json.dumps(doc, indent=2))
         return 0
     rows = [("signal", "type", "samples", "first [s]", "last [s]", "median dt [s]", "first time")]
     for s in sigs:
@@ -313,6 +325,13 @@ def _signals(args: argparse.Namespace) -> int:
                 for i, (c, w) in enumerate(zip(r, widths, strict=True))
             ).rstrip()
         )
+    if other:
+        print(f"{len(other)} topic(s) without a numeric field relayid reads (not analysable):")
+        tw = max(len(t.name) for t in other)
+        yw = max(len(t.type) for t in other)
+        for t in other:
+            n = "?" if t.count is None else str(t.count)
+            print(f"  {t.name.ljust(tw)}  {t.type.ljust(yw)}  {n} message(s)")
     return 0
 
 

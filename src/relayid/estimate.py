@@ -22,6 +22,7 @@ import numpy as np
 
 from .records import Estimate, Recording, RelayTest, Signal
 from .segment import fundamental_amplitude
+from .switching import interp_at
 
 __all__ = [
     "area_windows",
@@ -40,7 +41,8 @@ def integrate_linear(t: np.ndarray, v: np.ndarray, a: float, b: float) -> float:
         return 0.0
     i0, i1 = np.searchsorted(t, [a, b], side="right")
     tt = np.concatenate(([a], t[i0:i1], [b]))
-    vv = np.concatenate(([np.interp(a, t, v)], v[i0:i1], [np.interp(b, t, v)]))
+    ends = interp_at(np.array([a, b]), t, v)
+    vv = np.concatenate(([ends[0]], v[i0:i1], [ends[1]]))
     return float(np.sum(0.5 * (vv[1:] + vv[:-1]) * np.diff(tt)))
 
 
@@ -156,9 +158,11 @@ def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
         if w is None:
             iy = iu = wl = wm = math.nan
         else:
-            iy = integrate_linear(y.t, y.values - test.y0, w[0], w[1])
-            iu = integrate_step(u.t, u.values - test.u0, w[0], w[1])
+            # (the baselines come off the integrals, not the whole signals: linear in the
+            # samples of the test, not of the recording)
             wl, wm = w[1] - w[0], 0.5 * (w[0] + w[1])
+            iy = integrate_linear(y.t, y.values, w[0], w[1]) - test.y0 * wl
+            iu = integrate_step(u.t, u.values, w[0], w[1]) - test.u0 * wl
         seg = y.window(p.start, p.end)
         ymax, ymin = float(np.max(seg.values)), float(np.min(seg.values))
         ysp = _ysp_mean(rec, test, p.start, p.end)

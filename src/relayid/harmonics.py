@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .records import Recording, RelayTest
+from .switching import interp_at
 
 #: the relative error taken for the harmonics of a compressed y (straight lines between
 #: archived points within a deviation of up to about 2 % of the amplitude)
@@ -184,7 +185,8 @@ def fourier_linear(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarr
         return np.zeros(w.shape, complex)
     i0, i1 = np.searchsorted(t, [a, b], side="right")
     tt = np.concatenate(([a], t[i0:i1], [b]))
-    vv = np.concatenate(([np.interp(a, t, v)], v[i0:i1], [np.interp(b, t, v)]))
+    ends = interp_at(np.array([a, b]), t, v)
+    vv = np.concatenate(([ends[0]], v[i0:i1], [ends[1]]))
     keep = np.diff(tt) > 0
     t0, h = tt[:-1][keep] - a, np.diff(tt)[keep]
     y0, y1 = vv[:-1][keep], vv[1:][keep]

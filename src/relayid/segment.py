@@ -301,7 +301,7 @@ def relay_stretches(rec: Recording) -> list[tuple[float, float]]:
     in time order: the numbering of its tests (``RelayTest.test_index``)."""
     u = rec.u
     try:
-        runs = [r for r in _jump_runs(u, rec.source.path) if r.idx.size >= MIN_RELAY_TRANSITIONS]
+        runs = [r for r in _jump_runs(u, rec.source.path) if _relay_like(u, r)]
     except NoRelayTestError:
         return []
     return sorted((float(u.t[r.idx[0]]), float(u.t[r.last[-1]])) for r in runs)
@@ -332,7 +332,7 @@ def segment(
     path = rec.source.path
     u = rec.u
     whole = sampling or _sampling.describe(rec, scan_time=opts.scan_time)
-    runs = [r for r in _jump_runs(u, path) if r.idx.size >= MIN_RELAY_TRANSITIONS]
+    runs = [r for r in _jump_runs(u, path) if _relay_like(u, r)]
     if not runs:
         raise NoRelayTestError(_no_relay_message(u, path))
     runs.sort(key=lambda r: float(u.t[r.idx[0]]))
@@ -362,6 +362,20 @@ def segment(
     if not tests:
         raise errors[longest]
     return Segmentation(tests, rejected, len(numbering) if numbering else len(runs))
+
+
+def _relay_like(u: Signal, run: _Run) -> bool:
+    """A run of jumps is a relay's when it has at least ``MIN_RELAY_TRANSITIONS`` of them and
+    ``u`` holds its level between them (at least three samples between transitions, and few
+    changes besides the jumps): a PI controller on a noisy ``y`` moves ``u`` at nearly every
+    sample, and its larger moves alternate in sign too."""
+    if run.idx.size < MIN_RELAY_TRANSITIONS:
+        return False
+    i0, i1 = int(run.idx[0]), int(run.last[-1])
+    if float(np.median(np.diff(run.idx))) < 3:  # a relay holds for a half-period between
+        return False
+    changes = int(np.count_nonzero(np.diff(u.values[i0 : i1 + 1])))
+    return changes <= 2 * run.jumps + 0.1 * (i1 - i0)
 
 
 def _no_relay_message(u: Signal, path: str) -> str:
@@ -704,14 +718,14 @@ def _action(rec: Recording, ph: _Phase) -> int:
     coarse or compressed log.  The levels decide when the slopes do not.
     """
     y = rec.y
-    yu = np.interp(ph.up, y.t, y.values)
-    yd = np.interp(ph.down, y.t, y.values)
+    yu = _sw.interp_at(ph.up, y.t, y.values)
+    yd = _sw.interp_at(ph.down, y.t, y.values)
     if ph.up.size > 1:
         w = 0.02 * float(np.median(np.diff(ph.up)))
 
         def slope(t: np.ndarray) -> float:
             return float(
-                np.median(np.interp(t + w, y.t, y.values) - np.interp(t - w, y.t, y.values))
+                np.median(_sw.interp_at(t + w, y.t, y.values) - _sw.interp_at(t - w, y.t, y.values))
             )
 
         s_up, s_dn = slope(ph.up), slope(ph.down)
@@ -1048,8 +1062,8 @@ def _check_relay_signature(
     p2p = float(np.ptp(seg.values))
     if not p2p > 0:
         raise NoRelayTestError(f"{path}: no relay test found (y does not move while u switches)")
-    yu = np.interp(up, y.t, y.values)
-    yd = np.interp(down, y.t, y.values)
+    yu = _sw.interp_at(up, y.t, y.values)
+    yd = _sw.interp_at(down, y.t, y.values)
     spread = max(
         _robust_sd(yu) if yu.size >= 3 else float(np.ptp(yu)),
         _robust_sd(yd) if yd.size >= 3 else float(np.ptp(yd)),
@@ -1074,9 +1088,8 @@ def fundamental_amplitude(y: Signal, a: float, b: float) -> float:
     w = 2 * np.pi / (b - a)
     i0, i1 = np.searchsorted(y.t, [a, b], side="right")
     tt = np.concatenate(([a], y.t[i0:i1], [b]))
-    yy = np.concatenate(
-        ([np.interp(a, y.t, y.values)], y.values[i0:i1], [np.interp(b, y.t, y.values)])
-    )
+    ends = _sw.interp_at(np.array([a, b]), y.t, y.values)
+    yy = np.concatenate(([ends[0]], y.values[i0:i1], [ends[1]]))
     dt = np.diff(tt)
     ok = dt > 0
     E = np.exp(-1j * w * (tt - a))

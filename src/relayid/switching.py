@@ -87,12 +87,26 @@ class SwitchGeometry:
     y0: float
 
 
+def interp_at(q: np.ndarray, t: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``np.interp(q, t, v)`` for a few ``q`` in a long signal: a binary search per point,
+    ``O(len(q) log len(t))`` (``np.interp`` costs ``O(len(t))`` a call, 10 ms on a month at
+    1 s, and the bisections call it thousands of times)."""
+    q = np.asarray(q, float)
+    if t.size < 2:
+        return np.full(q.shape, float(v[0]) if v.size else np.nan)
+    j = np.clip(np.searchsorted(t, q, side="right") - 1, 0, t.size - 2)
+    t0, t1 = t[j], t[j + 1]
+    w = np.clip(np.where(t1 > t0, (q - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0), 0.0, 1.0)
+    out: np.ndarray = v[j] + w * (v[j + 1] - v[j])
+    return out
+
+
 def y_interpolant(y: Signal, cubic: bool) -> Callable[[np.ndarray], np.ndarray]:
     """``y`` at arbitrary times: linear between samples, or the cubic through the four samples
     around each time (Lagrange, on the samples' own, possibly uneven, times)."""
     t, v = y.t, y.values
     if not cubic or t.size < 4:
-        return lambda q: np.interp(q, t, v)
+        return lambda q: interp_at(q, t, v)
 
     def f(q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, float)
@@ -106,7 +120,7 @@ def y_interpolant(y: Signal, cubic: bool) -> Callable[[np.ndarray], np.ndarray]:
                     w *= (q - t[idx[b]]) / (t[idx[a]] - t[idx[b]])
             out += w * v[idx[a]]
         inside = (q >= t[0]) & (q <= t[-1])
-        return np.where(inside, out, np.interp(q, t, v))
+        return np.where(inside, out, interp_at(q, t, v))
 
     return f
 
@@ -121,7 +135,7 @@ def error_at(
     """``e = action (sp - y)`` at ``times`` (``sp`` linear between its samples, else ``y0``)."""
     times = np.asarray(times, float)
     if rec.sp is not None and rec.sp.t.size:
-        ysp = np.interp(times, rec.sp.t, rec.sp.values)
+        ysp = interp_at(times, rec.sp.t, rec.sp.values)
     else:
         ysp = np.full(times.shape, y0)
     return action * (ysp - yf(times))
@@ -159,7 +173,7 @@ def brackets(
         j = np.clip(np.searchsorted(y.t, times, side="right") - 1, 1, y.t.size - 1)
         t_lo, t_hi = y.t[j - 1], y.t[j]
         if rec.sp is not None and rec.sp.t.size:
-            ysp = np.interp(times, rec.sp.t, rec.sp.values)
+            ysp = interp_at(times, rec.sp.t, rec.sp.values)
         else:
             ysp = np.full(times.shape, y0)
         e_lo = action * (ysp - y.values[j - 1])

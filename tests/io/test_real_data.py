@@ -199,3 +199,22 @@ def test_no_messages_bag_reads_zero_messages():
     scan = rb.scan_rosbag1(str(p), None)
     assert sum(s.count for s in scan.streams) == 0 and not scan.truncated
     assert all(s.count == 0 for s in list_signals(p))
+
+
+@pytest.mark.parametrize(
+    ("name", "topic", "msgtype", "count"),
+    [
+        ("ros2/mcap_talker", "/topic", "std_msgs/msg/String", 10),
+        ("ros2/sqlite3_talker", "/topic", "std_msgs/msg/String", 10),
+        ("ros2/mcap_talker/talker.mcap", "/topic", "std_msgs/msg/String", 10),
+    ],
+)
+def test_signals_lists_the_topics_it_cannot_analyse(run_cli, name, topic, msgtype, count):
+    import json
+
+    rc, out, err = run_cli("signals", REAL / name, "--json")
+    assert rc == 0, err
+    other = {t["topic"]: t for t in json.loads(out)["not_analysable"]}
+    assert other[topic]["type"] == msgtype and other[topic]["messages"] == count
+    rc, text, _e = run_cli("signals", REAL / name)
+    assert re.search(rf"{re.escape(topic)}\s+{re.escape(msgtype)}\s+{count} message\(s\)", text)

@@ -1,0 +1,208 @@
+"""A month's export with four relay tests: relayid analyze vs a bare pyarrow read (issue 12).
+
+The recording: 30 days of one loop at 1 s (2.59 M samples a tag) under normal operation (u
+held by a PI controller: a slow random walk of 0.05 % around 40 %, y its noisy response around
+80), with four relay tests on days 3, 10, 17 and 24, each simulated by ``relayid.simulate`` on
+``2 e^-20s/(120s+1)`` with PI operation an hour before and after (process gains 2.0, 2.2, 2.4,
+2.6 as an exchanger fouls).  It is written twice:
+
+* a wide CSV (ISO 8601 timestamps, ``TIC.OP``, ``TIC.PV``);
+* a plant-wide long Parquet of 100 tags (``tag``, ``time``, ``value``): the loop's two tags at
+  1 s and 98 others at 60 s (10.2 M rows).
+
+Both contenders run in fresh child processes with their imports done before the clock starts
+(peak RSS is the process's high-water mark, VmHWM): the bare read is ``pyarrow.csv.read_csv``
+/ ``pyarrow.parquet.read_table`` of the whole file, relayid is ``relayid.analyze.analyze_file``
+of the loop (reading, finding the four tests, analysing each).  Goal (issue 12): time and peak
+memory within 1.3x of the bare read.
+
+    python benchmarks/bench_long_export.py [--repeat N] [--keep DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import machine, measure_in_child, run_child  # noqa: E402
+
+U, Y = "TIC.OP", "TIC.PV"
+DAYS = 30
+EPOCH = dt.datetime(2026, 3, 1, tzinfo=dt.timezone.utc)
+TEST_DAYS = (3, 10, 17, 24)
+GAINS = (2.0, 2.2, 2.4, 2.6)
+
+
+def _loop_signals():  # type: ignore[no-untyped-def]
+    """Times [s] and u, y of the month (1 s)."""
+    import numpy as np
+
+    from relayid.plant import Plant
+    from relayid.simulate import Relay, simulate
+
+    n = DAYS * 86400
+    t = np.arange(n, dtype=np.float64)
+    rng = np.random.default_rng(0)
+    # normal operation: PI holds u near 40 (a slow random walk), y noisy around 80
+    walk = np.cumsum(rng.standard_normal(n)) * 2e-4
+    c = np.cumsum(np.r_[0.0, walk])  # minus its hour-long moving mean: no drift over hours
+    lo, hi = np.clip(np.arange(n) - 1800, 0, n), np.clip(np.arange(n) + 1801, 0, n)
+    walk -= (c[hi] - c[lo]) / (hi - lo)
+    u = 40.0 + walk
+    y = 80.0 + 0.002 * rng.standard_normal(n)
+    for day, gain in zip(TEST_DAYS, GAINS, strict=True):
+        plant = Plant.fopdt(gain, 120.0, 20.0)
+        Ku, wu = plant.ultimate()
+        a = 8.0 / (math.pi * Ku)
+        sim = simulate(
+            plant,
+            Relay(h=2.0, delta_i=0.25 * a),
+            duration=12 * 2 * math.pi / wu,
+            scan_time=1.0,
+            u0=40.0,
+            y0=80.0,
+            pre_time=3600.0,
+            post_time=3600.0,
+            noise_std=0.002,
+            normal_pi=(0.5 / gain, 120.0),
+            seed=day,
+        )
+        i0 = day * 86400
+        k = min(sim.t.size, n - i0)
+        u[i0 : i0 + k] = sim.u[:k]
+        y[i0 : i0 + k] = sim.y[:k]
+    return t, u, y
+
+
+def write(d: str) -> tuple[str, str]:
+    """The wide CSV and the long Parquet of the month in ``d``."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    t, u, y = _loop_signals()
+    ns = np.datetime64(EPOCH.replace(tzinfo=None), "ns") + (t * 1e9).astype("timedelta64[ns]")
+    csv_path = os.path.join(d, "month_wide.csv")
+    wide = pa.table(
+        {
+            "timestamp": pa.array(np.datetime_as_string(ns, unit="s", timezone="UTC")),
+            U: pa.array(np.round(u, 5)),
+            Y: pa.array(np.round(y, 5)),
+        }
+    )
+    pacsv.write_csv(wide, csv_path)
+    # long: the loop at 1 s, 98 other tags at 60 s, sorted by tag, in row groups
+    rng = np.random.default_rng(1)
+    tags, times, values = [U, Y], [ns, ns], [u, y]
+    slow = ns[::60]
+    for k in range(98):
+        tags.append(f"AREA{k // 10}.TAG{k:03d}")
+        times.append(slow)
+        values.append(
+            50 + np.sin(np.arange(slow.size) / 500.0 + k) + 0.01 * rng.standard_normal(slow.size)
+        )
+    order = np.argsort(tags, kind="stable")
+    tag_col = np.concatenate([np.full(times[i].size, tags[i], dtype=object) for i in order])
+    long = pa.table(
+        {
+            "tag": pa.array(tag_col).dictionary_encode(),
+            "time": pa.array(np.concatenate([times[i] for i in order]), pa.timestamp("ns", "UTC")),
+            "value": pa.array(np.concatenate([values[i] for i in order])),
+        }
+    )
+    pq_path = os.path.join(d, "plant_long_100tags.parquet")
+    pq.write_table(long, pq_path, row_group_size=1 << 20)
+    return csv_path, pq_path
+
+
+def child(mode: str, path: str) -> None:
+    import pandas  # noqa: F401  (pyarrow imports it at its first pa.array(); not measured)
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+    import scipy.optimize  # noqa: F401
+    import scipy.signal  # noqa: F401
+
+    import relayid.analyze as an
+    import relayid.io.csv  # noqa: F401
+    import relayid.io.parquet  # noqa: F401
+
+    def work() -> int:
+        if mode == "bare":
+            if path.endswith(".csv"):
+                return int(pacsv.read_csv(path).num_rows)
+            return int(pq.read_table(path).num_rows)
+        rep = an.analyze_file(path, u=U, y=Y).to_dict()
+        return int(sum(t["periods"]["count"] for t in rep["tests"]))
+
+    measure_in_child(work)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--keep", help="write (or reuse) the files in this directory")
+    ap.add_argument("--child", nargs=2, metavar=("MODE", "PATH"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        child(*args.child)
+        return 0
+    tmp = None
+    d = args.keep or (tmp := tempfile.mkdtemp(prefix="bench-long-"))
+    paths = [os.path.join(d, "month_wide.csv"), os.path.join(d, "plant_long_100tags.parquet")]
+    try:
+        if not all(os.path.exists(p) for p in paths):
+            t0 = time.perf_counter()
+            paths = list(write(d))
+            print(f"wrote the month in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        print(
+            f"A month at 1 s with four relay tests among PI operation; {machine()}\n\n"
+            "| file | size [MiB] | contender | result | best time [s] | peak RSS increase "
+            "[MiB] |\n|---|---|---|---|---|---|"
+        )
+        ratios = []
+        for path in paths:
+            res: dict[str, list[dict[str, float]]] = {"bare": [], "relayid": []}
+            for _ in range(args.repeat):  # interleaved, so drifts hit both alike
+                for mode in res:
+                    res[mode].append(run_child(__file__, mode, path))
+            best = {m: min(r["seconds"] for r in rs) for m, rs in res.items()}
+            mem = {m: min(r["peak_mib"] - r["base_mib"] for r in rs) for m, rs in res.items()}
+            size = os.path.getsize(path) / 2**20
+            name = os.path.basename(path)
+            bare = "pyarrow read_csv" if path.endswith(".csv") else "pyarrow read_table"
+            print(
+                f"| {name} | {size:.0f} | {bare} (whole file) | {res['bare'][0]['rows']:,.0f} rows "
+                f"| {best['bare']:.2f} | {mem['bare']:.0f} |"
+            )
+            print(
+                f"| {name} | {size:.0f} | relayid analyze_file | "
+                f"{res['relayid'][0]['rows']:.0f} settled periods | {best['relayid']:.2f} | "
+                f"{mem['relayid']:.0f} |"
+            )
+            ratios.append(
+                (name, best["relayid"] / best["bare"], mem["relayid"] / max(mem["bare"], 1e-9))
+            )
+        print()
+        for name, rt, rm in ratios:
+            ok = rt <= 1.3 and rm <= 1.3
+            print(
+                f"{name}: relayid / bare read: time {rt:.2f}, peak memory {rm:.2f} "
+                f"(goal <= 1.3: {'met' if ok else 'NOT met'})"
+            )
+    finally:
+        if tmp:
+            for f in os.listdir(tmp):
+                os.unlink(os.path.join(tmp, f))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
