@@ -301,7 +301,8 @@ def relay_stretches(rec: Recording) -> list[tuple[float, float]]:
     in time order: the numbering of its tests (``RelayTest.test_index``)."""
     u = rec.u
     try:
-        runs = [r for r in _jump_runs(u, rec.source.path) if _relay_like(u, r)]
+        step = _sample_step(u)
+        runs = [r for r in _jump_runs(u, rec.source.path) if _relay_like(u, r, step)]
     except NoRelayTestError:
         return []
     return sorted((float(u.t[r.idx[0]]), float(u.t[r.last[-1]])) for r in runs)
@@ -332,7 +333,8 @@ def segment(
     path = rec.source.path
     u = rec.u
     whole = sampling or _sampling.describe(rec, scan_time=opts.scan_time)
-    runs = [r for r in _jump_runs(u, path) if _relay_like(u, r)]
+    step = _sample_step(u)
+    runs = [r for r in _jump_runs(u, path) if _relay_like(u, r, step)]
     if not runs:
         raise NoRelayTestError(_no_relay_message(u, path))
     runs.sort(key=lambda r: float(u.t[r.idx[0]]))
@@ -364,15 +366,24 @@ def segment(
     return Segmentation(tests, rejected, len(numbering) if numbering else len(runs))
 
 
-def _relay_like(u: Signal, run: _Run) -> bool:
+def _sample_step(u: Signal) -> float:
+    """The time grid of ``u``'s timestamps [s] (:func:`relayid.sampling.time_grid`: the scan of
+    a log at the scan, the interval of a decimated one), or 0 when they have none that the
+    samples explain (``u`` stored on change, whose closest samples are half-periods apart)."""
+    return _sampling.time_grid(u.t) or 0.0
+
+
+def _relay_like(u: Signal, run: _Run, step: float) -> bool:
     """A run of jumps is a relay's when it has at least ``MIN_RELAY_TRANSITIONS`` of them and
-    ``u`` holds its level between them (at least three samples between transitions, and few
-    changes besides the jumps): a PI controller on a noisy ``y`` moves ``u`` at nearly every
-    sample, and its larger moves alternate in sign too."""
+    ``u`` holds its level between them: few changes besides the jumps, and transitions at
+    least three sample steps apart (median; ``step`` from :func:`_sample_step`).  A PI
+    controller on a noisy ``y`` moves ``u`` at nearly every sample, and its larger moves
+    alternate in sign too; a ``u`` stored on change has only its jumps, each a half-period
+    after the last."""
     if run.idx.size < MIN_RELAY_TRANSITIONS:
         return False
     i0, i1 = int(run.idx[0]), int(run.last[-1])
-    if float(np.median(np.diff(run.idx))) < 3:  # a relay holds for a half-period between
+    if float(np.median(np.diff(u.t[run.idx]))) < 3.0 * step:
         return False
     changes = int(np.count_nonzero(np.diff(u.values[i0 : i1 + 1])))
     return changes <= 2 * run.jumps + 0.1 * (i1 - i0)
