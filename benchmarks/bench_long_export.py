@@ -8,7 +8,7 @@ held by a PI controller: a slow random walk of 0.05 % around 40 %, y its noisy r
 
 * a wide CSV (ISO 8601 timestamps, ``TIC.OP``, ``TIC.PV``);
 * a plant-wide long Parquet of 100 tags (``tag``, ``time``, ``value``): the loop's two tags at
-  1 s and 98 others at 60 s (10.2 M rows).
+  1 s and 98 others at 60 s (9.4 M rows).
 
 Both contenders run in fresh child processes with their imports done before the clock starts
 (peak RSS is the process's high-water mark, VmHWM): the bare read is ``pyarrow.csv.read_csv``
