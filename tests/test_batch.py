@@ -615,3 +615,26 @@ def test_prune_drops_the_results_of_deleted_inputs(files, tmp_path, run_cli):
     assert str(p / "a.csv") not in inputs and len(inputs) == 3
     assert str(p / "a.csv") in hist  # the trend keeps what was measured
     _check_consistent(out)
+
+
+def test_a_schema_1_catalog_gains_the_test_column_and_stays_readable(tmp_path):
+    import sqlite3
+
+    from relayid.catalog import Catalog
+
+    path = tmp_path / "catalog.sqlite"
+    with Catalog(path):
+        pass
+    db = sqlite3.connect(path)  # what relayid before issue 12 wrote: no history.test
+    db.execute("ALTER TABLE history DROP COLUMN test")
+    db.execute("PRAGMA user_version=1")
+    db.commit()
+    db.close()
+    with Catalog(path, create=False) as cat:  # reading (relayid history) leaves it as it is
+        assert cat.history("x") == []
+    assert sqlite3.connect(path).execute("PRAGMA user_version").fetchone()[0] == 1
+    with Catalog(path):  # a batch writing to it migrates it
+        pass
+    db = sqlite3.connect(path)
+    cols = [r[1] for r in db.execute("PRAGMA table_info(history)")]
+    assert "test" in cols and db.execute("PRAGMA user_version").fetchone()[0] == 2

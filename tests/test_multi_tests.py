@@ -214,3 +214,19 @@ def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
     assert {"not-settled", "few-periods"} <= codes
     msg = next(w["message"] for w in short["warnings"] if w["code"] == "not-settled")
     assert msg.startswith("provisional")
+
+
+def test_a_loop_table_picks_a_test_by_window_and_number(fouling, run_cli, tmp_path):
+    path, gains, _blocks = fouling
+    cfg = tmp_path / "loops.toml"
+    cfg.write_text(
+        '[[loop]]\nname = "TIC"\nu = "TIC.OP"\ny = "TIC.PV"\n'
+        'start = "2026-03-05T04:00:00Z"\ntest = 3\n'
+    )
+    rc, _o, err = run_cli("batch", path, "--out", tmp_path / "o", "--config", cfg, "--jobs", "1")
+    assert rc == 0, err
+    import csv
+
+    with open(tmp_path / "o" / "summary.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["test"] == "3" and abs(float(row["Kp"]) / gains[2] - 1) <= 0.05

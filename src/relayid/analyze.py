@@ -22,7 +22,6 @@ from .records import ModelFit, Recording, RelayTest, Warning_
 from .report import Report
 from .segment import (
     SegmentOptions,
-    find_relay_tests,
     relay_stretches,
     segment,
     with_instants,
@@ -115,7 +114,9 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         # the logged switches come late by part of a log interval: the log may be coarser
         # than the relay; analysed as such, the fit must then be clearly better (a model a
         # little off can mimic late switches)
-        forced = find_relay_tests(rec, replace(seg_opts, force_reconstruct=True), whole)
+        forced = segment(rec, replace(seg_opts, force_reconstruct=True), whole, numbering).tests
+        if opts.test is not None:
+            forced = [t for t in forced if t.test_index == opts.test]
         entries2, _late, rms2 = _analyse_all(rec, forced, opts)
         rms1 = late["fit_rms"]
         if rms2 is not None and rms1 is not None and rms2 <= rms1 / 3.0:

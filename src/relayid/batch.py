@@ -356,8 +356,8 @@ def summarize(report: Mapping[str, Any]) -> dict[str, Any]:
     n_warn = len(report.get("warnings") or [])
     if tests:
         groups: dict[int, list[Mapping[str, Any]]] = {}
-        for i, t in enumerate(tests):
-            groups.setdefault(int(t.get("test", 0 if "test" not in t else i)), []).append(t)
+        for t in tests:
+            groups.setdefault(int(t.get("test", 0)), []).append(t)  # (older reports: one)
         per_test = []
         for k, entries in groups.items():
             t = _phase_of(entries)
