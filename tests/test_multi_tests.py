@@ -149,6 +149,7 @@ def test_a_window_or_a_test_number_picks_one_test_and_keeps_its_number(
         (["--test", "2"], "relay test 2 was not analysed"),
         (["--start", "yesterday"], "'yesterday' is neither a number of seconds nor an ISO 8601"),
         (["--start", "5000", "--end", "100"], "is not before its end"),
+        (["--start", "3000", "--end", "5000", "--test", "1"], "is outside the window"),
     ],
 )
 def test_a_window_that_holds_no_test_is_a_one_line_error(fouling, run_cli, tmp_path, args, says):

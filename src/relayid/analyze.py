@@ -100,15 +100,17 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         tests = [t for t in tests if t.test_index == opts.test]
         if not tests:
             why = next((r.reason for r in seg.rejected if r.index == opts.test), None)
-            raise AnalysisError(
-                f"{rec.source.path}: relay test {opts.test} "
-                + (
-                    f"was not analysed: {why}"
-                    if why
-                    else f"does not exist: the recording has {seg.found} relay test(s), "
+            if why:
+                what = f"was not analysed: {why}"
+            elif numbering is not None and opts.test < len(numbering):
+                a, b = numbering[opts.test]
+                what = f"({a:g}-{b:g} s) is outside the window --start/--end"
+            else:
+                what = (
+                    f"does not exist: the recording has {seg.found} relay test(s), "
                     f"0 to {seg.found - 1}"
                 )
-            )
+            raise AnalysisError(f"{rec.source.path}: relay test {opts.test} {what}")
     entries, late, _rms = _analyse_all(rec, tests, opts)
     if late is not None:
         # the logged switches come late by part of a log interval: the log may be coarser
