@@ -167,3 +167,49 @@ def test_time_column_option_picks_the_time_column(run_cli, tmp_path):
     e = json.loads(out)["tests"][0]["estimates"]
     assert e["Kp"]["value"] == pytest.approx(1.0, rel=2e-3)
     assert e["Pu"]["value"] == pytest.approx(7.37, rel=0.01)
+
+
+def _ex3():  # type: ignore[no-untyped-def]
+    from helpers import REPO
+
+    return REPO / "sample_logs" / "ex3_fopdt.csv"
+
+
+@pytest.mark.parametrize("target", ["folder", "symlink", "device"])
+def test_a_report_target_relayid_must_not_replace_is_a_one_line_error(
+    tmp_path, run_cli, target
+):
+    import os
+
+    keep = tmp_path / "keep.txt"
+    keep.write_text("the user's file\n")
+    out = {
+        "folder": tmp_path,
+        "symlink": tmp_path / "link.json",
+        "device": "/dev/null",
+    }[target]
+    if target == "symlink":
+        os.symlink(keep, out)
+    rc, stdout, err = run_cli("analyze", _ex3(), "-q", "-o", out)
+    assert rc == 2 and stdout == ""
+    assert len(err.strip().splitlines()) == 1 and str(out) in err and "Traceback" not in err
+    assert keep.read_text() == "the user's file\n"
+    if target == "symlink":
+        assert os.path.islink(out)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
+
+
+@pytest.mark.skipif(not __import__("os").path.exists("/dev/full"), reason="no /dev/full here")
+def test_a_full_standard_output_is_a_one_line_error():
+    with open("/dev/full", "w") as full:
+        res = subprocess.run(
+            [sys.executable, "-m", "relayid", "analyze", str(_ex3()), "-q"],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            check=False,
+        )
+    assert res.returncode == 2
+    assert res.stderr.strip() == (
+        "relayid: error: cannot write the report to standard output (No space left on device)"
+    )

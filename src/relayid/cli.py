@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from ._version import __version__
-from .errors import AnalysisError, RelayIdError
+from .errors import AnalysisError, ConfigError, RelayIdError
 
 __all__ = ["main"]
 
@@ -235,6 +235,8 @@ def _analyze(args: argparse.Namespace) -> int:
     from .analyze import AnalysisOptions, analyze_file
     from .report import format_summary, write_report
 
+    if args.output:  # an unusable target fails before any work
+        _check_output_file(args.output)
     if args.plot:  # a bad suffix or a missing extra fails before any work
         from .plot import figure_format, require_matplotlib
 
@@ -267,14 +269,53 @@ def _analyze(args: argparse.Namespace) -> int:
         rec = read(args.path, u=args.u, y=args.y, sp=args.sp, format=args.format, options=opts)
         figures = plot_report(report.to_dict(), rec, args.plot)
     if args.output:
-        write_report(report, args.output)
+        try:
+            write_report(report, args.output)
+        except OSError as err:
+            raise ConfigError(
+                f"{args.output}: cannot write the report ({err.strerror or err})"
+            ) from None
     else:
-        sys.stdout.write(report.to_json())
+        try:
+            sys.stdout.write(report.to_json())
+            sys.stdout.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as err:
+            raise ConfigError(
+                f"cannot write the report to standard output ({err.strerror or err})"
+            ) from None
     if not args.quiet:
         print(format_summary(report.to_dict()), file=sys.stderr)
         for f in figures:
             print(f"relayid: wrote the figure {f}", file=sys.stderr)
     return 0
+
+
+def _check_output_file(path: str) -> None:
+    """Refuse a report target that relayid must not replace: a folder, a symlink, a device or
+    a FIFO (the report is renamed into place, which would replace the link or device itself).
+
+    Raises
+    ------
+    ConfigError
+        One line naming the path and the reason.
+    """
+    import os
+    import stat
+
+    if os.path.islink(path):
+        raise ConfigError(f"{path}: is a symbolic link; relayid writes reports to regular files")
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return  # a new file (its folder is made if need be)
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot write the report ({err.strerror or err})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ConfigError(f"{path}: is a folder; give the report's file name")
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigError(f"{path}: is not a regular file; relayid does not replace it")
 
 
 def _signals(args: argparse.Namespace) -> int:
