@@ -176,9 +176,7 @@ def _ex3():  # type: ignore[no-untyped-def]
 
 
 @pytest.mark.parametrize("target", ["folder", "symlink", "device"])
-def test_a_report_target_relayid_must_not_replace_is_a_one_line_error(
-    tmp_path, run_cli, target
-):
+def test_a_report_target_relayid_must_not_replace_is_a_one_line_error(tmp_path, run_cli, target):
     import os
 
     keep = tmp_path / "keep.txt"
