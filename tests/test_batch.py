@@ -638,3 +638,23 @@ def test_a_schema_1_catalog_gains_the_test_column_and_stays_readable(tmp_path):
     db = sqlite3.connect(path)
     cols = [r[1] for r in db.execute("PRAGMA table_info(history)")]
     assert "test" in cols and db.execute("PRAGMA user_version").fetchone()[0] == 2
+
+
+def test_summary_csv_cells_never_start_a_formula(tmp_path, run_cli):
+    import csv
+
+    cfg = tmp_path / "loops.toml"
+    cfg.write_text('[[loop]]\nname = "=HYPERLINK(1)"\nmatch = "ex3_fopdt.csv"\n')
+    rc, _o, err = run_cli(
+        "batch", REPO / "sample_logs", "--out", tmp_path / "o", "--config", cfg, "--jobs", "1"
+    )
+    assert rc == 0, err
+    with open(tmp_path / "o" / "summary.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["loop"] == "'=HYPERLINK(1)"  # text to a spreadsheet, not a formula
+    assert float(row["Kp"]) > 0  # numbers stay numbers
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(tmp_path / "o" / "summary.parquet").column("loop")[0].as_py() == (
+        "=HYPERLINK(1)"
+    )

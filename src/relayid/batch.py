@@ -420,8 +420,9 @@ def _allocate_names(
             f, s = tasks[i]
             stem, ext = _stem_and_ext(f.relpath)
             cand = f"reports/{_safe(s.name)}__{_safe(stem + ext)}.json"
-            if cand in taken:
-                h = hashlib.sha256(f.key.encode()).hexdigest()[:8]
+            if cand in taken:  # (loops TIC_101 and TIC/101 share a safe name: the hash
+                # is of the input and the loop's own name)
+                h = hashlib.sha256(f"{f.key}\0{s.name}".encode()).hexdigest()[:8]
                 cand = f"reports/{_safe(s.name)}__{_safe(stem + ext)}-{h}.json"
             names[i] = cand
             taken.add(cand)
@@ -1053,11 +1054,17 @@ def _columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return cols + list(SUMMARY_TAIL)
 
 
+#: a text cell starting with one of these is a formula to a spreadsheet (CSV injection)
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
 def _csv_value(v: Any) -> str:
     if v is None:
         return ""
     if isinstance(v, float):
         return repr(v)
+    if isinstance(v, str) and v.startswith(_FORMULA_START):
+        return "'" + v  # shown as text, not evaluated (summary.parquet keeps the value)
     return str(v)
 
 
