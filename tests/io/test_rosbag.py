@@ -423,3 +423,22 @@ def test_sqlite_pages_reader_declines_overflow_pages_and_wal(tmp_path):
     assert _pages(db2, [1])[0] is True
     (tmp_path / "n.db3-wal").write_bytes(b"x" * 100)
     assert _pages(db2, [1])[0] is False
+
+
+def test_a_wal_mode_sqlite_bag_is_read_without_writing_beside_it(tmp_path, run_cli):
+    """Inputs are sacred: opened read-only, a WAL-mode database would still get -shm and -wal
+    files beside it; relayid opens it immutable."""
+    import sqlite3
+
+    bag = rx.write_rosbag2(tmp_path / "bag", _series(), EPOCH)
+    (db,) = [p for p in os.listdir(bag) if p.endswith(".db3")]
+    con = sqlite3.connect(os.path.join(bag, db))
+    assert con.execute("PRAGMA journal_mode=WAL").fetchone()[0] == "wal"
+    con.close()
+    before = sorted(os.listdir(bag))
+    assert not any(n.endswith(("-shm", "-wal")) for n in before)
+    rec = read(bag, u="/loop/u", y="/plant/state.y")
+    assert len(rec.u) == 100 and len(rec.y) == 300
+    rc, _out, err = run_cli("signals", bag)
+    assert rc == 0, err
+    assert sorted(os.listdir(bag)) == before

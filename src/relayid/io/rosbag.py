@@ -528,7 +528,9 @@ def sniff_ros2bag(path: str) -> bool:
         if os.path.isfile(path) and _magic(path) == SQLITE_MAGIC:
             import sqlite3
 
-            con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+            # immutable: a WAL-mode database opened read-only would still get -shm/-wal files
+            # beside the user's bag; a finished recording does not change under the reader
+            con = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
             try:
                 tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master")}
             finally:
@@ -578,13 +580,10 @@ def _parse_metadata(mpath: str) -> dict[str, Any]:
 def _sqlite_connect(path: str) -> Any:
     import sqlite3
 
+    # immutable: opened read-only, a WAL-mode database would still get -shm/-wal files beside
+    # the user's bag (inputs are never modified, nothing is written beside them); a finished
+    # recording does not change under the reader
     try:
-        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
-        con.execute("SELECT name FROM sqlite_master").fetchall()
-        return con
-    except sqlite3.Error:
-        pass
-    try:  # read-only directory and a WAL-mode database
         con = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
         con.execute("SELECT name FROM sqlite_master").fetchall()
         return con
