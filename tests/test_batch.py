@@ -658,3 +658,26 @@ def test_summary_csv_cells_never_start_a_formula(tmp_path, run_cli):
     assert pq.read_table(tmp_path / "o" / "summary.parquet").column("loop")[0].as_py() == (
         "=HYPERLINK(1)"
     )
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this platform")
+def test_a_fifo_among_the_inputs_fails_alone_and_never_hangs(tmp_path, run_cli):
+    import csv
+    import shutil
+
+    d = tmp_path / "in"
+    d.mkdir()
+    shutil.copy(REPO / "sample_logs" / "ex3_fopdt.csv", d)
+    os.mkfifo(d / "pipe.csv")  # found in a folder: not a recording, skipped
+    named = tmp_path / "named.csv"
+    os.mkfifo(named)  # named on the command line: a failed row
+    rc, _o, err = run_cli("batch", d, named, "--out", tmp_path / "o", "--jobs", "1")
+    assert rc == 1, err
+    with open(tmp_path / "o" / "summary.csv", newline="") as f:
+        rows = {os.path.basename(r["input"]): r for r in csv.DictReader(f)}
+    assert set(rows) == {"ex3_fopdt.csv", "named.csv"}
+    assert rows["ex3_fopdt.csv"]["status"] == "ok"
+    assert rows["named.csv"]["status"] == "failed" and "is a FIFO" in rows["named.csv"]["error"]
+    for cmd in (["analyze", named, "-q"], ["signals", named]):
+        rc, out, err = run_cli(*cmd)
+        assert rc == 2 and out == "" and err.strip().endswith("relayid reads regular files")

@@ -24,6 +24,7 @@ import hashlib
 import json
 import math
 import os
+import stat
 import re
 import shutil
 import sys
@@ -106,6 +107,8 @@ def _is_bag_dir(p: str) -> bool:
 
 
 def _is_recording(p: str) -> bool:
+    if not os.path.isfile(p):  # a FIFO or a device found in a folder is no recording
+        return False
     if os.path.splitext(p)[1].lower() in RECORDING_SUFFIXES:
         return True
     from .io import detect_format
@@ -856,6 +859,8 @@ def run_batch(
                     from .io import file_sha256
 
                     st = os.stat(f.key)
+                    if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+                        raise OSError("not a regular file")  # a FIFO would block the hash
                     size, mtime = _size(f.key, st), st.st_mtime_ns
                     old = known.get(f.key)
                     if not force and old is not None and old[:2] == (size, mtime):

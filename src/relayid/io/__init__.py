@@ -116,8 +116,7 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         No reader recognises the content.
     """
     p = os.fspath(path)
-    if not os.path.exists(p):
-        raise ReaderError(f"{p}: no such file or directory")
+    _check_input(p)
     if os.path.isfile(p) and os.path.getsize(p) == 0:
         raise ReaderError(f"{p}: the file is empty")
     for fmt in FORMATS:
@@ -129,6 +128,28 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         except Exception:  # a sniffer must never raise; treat as "not mine"
             continue
     raise UnknownFormatError(f"{p}: not a recording relayid can read (CSV, Parquet, MCAP, ROS bag)")
+
+
+def _check_input(p: str) -> None:
+    """A recording is a regular file or a folder (a ROS 2 bag): a FIFO or a device would block
+    the reader, or never end.
+
+    Raises
+    ------
+    ReaderError
+        The path does not exist, or is neither a file nor a folder.
+    """
+    import stat
+
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        raise ReaderError(f"{p}: no such file or directory") from None
+    except OSError as err:
+        raise ReaderError(f"{p}: cannot open ({err.strerror or err})") from None
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        what = "a FIFO" if stat.S_ISFIFO(mode) else "a device or socket"
+        raise ReaderError(f"{p}: is {what}, not a recording file; relayid reads regular files")
 
 
 def read(
@@ -161,6 +182,7 @@ def read(
     ReaderError, UnknownFormatError, SignalNotFoundError
     """
     p = os.fspath(path)
+    _check_input(p)
     opts = options or ReadOptions(**option_kwargs)
     fmt = format or detect_format(p)
     mod = _module(fmt)
@@ -174,6 +196,7 @@ def list_signals(
 ) -> list[SignalSummary]:
     """Every signal the file offers, with sample count, first/last time and median interval."""
     p = os.fspath(path)
+    _check_input(p)
     opts = options or ReadOptions()
     fmt = format or detect_format(p)
     mod = _module(fmt)
