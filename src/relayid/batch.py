@@ -24,9 +24,9 @@ import hashlib
 import json
 import math
 import os
-import stat
 import re
 import shutil
+import stat
 import sys
 import time
 from collections import defaultdict
