@@ -217,17 +217,18 @@ def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
     assert msg.startswith("provisional")
 
 
-def test_a_loop_table_picks_a_test_by_window_and_number(fouling, run_cli, tmp_path):
-    path, gains, _blocks = fouling
+def test_a_loop_table_takes_a_window_and_a_test_number(tmp_path):
+    # the analysis of a window and a test is the CLI test's above; here the loop table
+    from relayid.config import load_config
+    from relayid.errors import ConfigError
+
     cfg = tmp_path / "loops.toml"
     cfg.write_text(
         '[[loop]]\nname = "TIC"\nu = "TIC.OP"\ny = "TIC.PV"\n'
-        'start = "2026-03-05T04:00:00Z"\ntest = 3\n'
+        'start = "2026-03-05T04:00:00Z"\nend = 30000\ntest = 3\n'
     )
-    rc, _o, err = run_cli("batch", path, "--out", tmp_path / "o", "--config", cfg, "--jobs", "1")
-    assert rc == 0, err
-    import csv
-
-    with open(tmp_path / "o" / "summary.csv", newline="") as f:
-        (row,) = list(csv.DictReader(f))
-    assert row["test"] == "3" and abs(float(row["Kp"]) / gains[2] - 1) <= 0.05
+    opts = load_config(cfg).loops[0].analyze_kwargs()["options"]
+    assert (opts.start, opts.end, opts.test) == ("2026-03-05T04:00:00Z", 30000, 3)
+    cfg.write_text('[[loop]]\nname = "TIC"\ntest = -1\n')
+    with pytest.raises(ConfigError, match="test must be a test index"):
+        load_config(cfg)
