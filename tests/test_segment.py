@@ -193,3 +193,15 @@ def test_less_than_a_whole_period_is_a_clear_error():
 )
 def test_relay_kind(di, do, kind):
     assert relay_kind(di, do, a=1.0, h=1.0) == kind
+
+
+def test_a_relay_test_on_a_noisy_valve_position_is_still_a_test():
+    # u logged as the valve's position: the relay's two levels with a little noise on them
+    sim = simulate(SOPDT, Relay(1.0, 0.05), duration=80, scan_time=0.01, pre_time=10)
+    u = sim.u + 0.005 * np.random.default_rng(2).standard_normal(sim.u.size)
+    rec = Recording(
+        {"u": Signal(sim.t, u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
+        SourceInfo("sim", "simulation"),
+    )
+    (t,) = find_relay_tests(rec)
+    assert len(t.periods) >= 3 and abs(t.h - 1.0) < 0.01

@@ -375,18 +375,24 @@ def _sample_step(u: Signal) -> float:
 
 def _relay_like(u: Signal, run: _Run, step: float) -> bool:
     """A run of jumps is a relay's when it has at least ``MIN_RELAY_TRANSITIONS`` of them and
-    ``u`` holds its level between them: few changes besides the jumps, and transitions at
-    least three sample steps apart (median; ``step`` from :func:`_sample_step`).  A PI
-    controller on a noisy ``y`` moves ``u`` at nearly every sample, and its larger moves
-    alternate in sign too; a ``u`` stored on change has only its jumps, each a half-period
-    after the last."""
+    ``u`` holds its level between them: transitions at least three sample steps apart (median;
+    ``step`` from :func:`_sample_step`), and between two transitions ``u`` stays within a
+    quarter of a jump (median over the holds: a valve position logged as ``u`` may carry a
+    little noise).  A PI controller on a noisy ``y`` moves ``u`` at nearly every sample, and its
+    larger moves alternate in sign too; a ``u`` stored on change has only its jumps, each a
+    half-period after the last."""
     if run.idx.size < MIN_RELAY_TRANSITIONS:
         return False
-    i0, i1 = int(run.idx[0]), int(run.last[-1])
     if float(np.median(np.diff(u.t[run.idx]))) < 3.0 * step:
         return False
-    changes = int(np.count_nonzero(np.diff(u.values[i0 : i1 + 1])))
-    return changes <= 2 * run.jumps + 0.1 * (i1 - i0)
+    v = u.values
+    jump = float(np.median(np.abs(v[run.idx] - v[run.idx - 1])))
+    # the holds: from the last jump of each transition to the first of the next
+    bounds = np.empty(2 * (run.idx.size - 1), dtype=np.int64)
+    bounds[0::2], bounds[1::2] = run.last[:-1], run.idx[1:]
+    hi = np.maximum.reduceat(v, bounds)[0::2]
+    lo = np.minimum.reduceat(v, bounds)[0::2]
+    return bool(np.median(hi - lo) <= 0.25 * jump)
 
 
 def _no_relay_message(u: Signal, path: str) -> str:
