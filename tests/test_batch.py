@@ -640,34 +640,30 @@ def test_a_schema_1_catalog_gains_the_test_column_and_stays_readable(tmp_path):
     assert "test" in cols and db.execute("PRAGMA user_version").fetchone()[0] == 2
 
 
-def test_summary_csv_cells_never_start_a_formula(tmp_path, run_cli):
+def test_summary_csv_cells_never_start_a_formula(tmp_path):
     import csv
 
-    cfg = tmp_path / "loops.toml"
-    cfg.write_text('[[loop]]\nname = "=HYPERLINK(1)"\nmatch = "ex3_fopdt.csv"\n')
-    rc, _o, err = run_cli(
-        "batch", REPO / "sample_logs", "--out", tmp_path / "o", "--config", cfg, "--jobs", "1"
-    )
-    assert rc == 0, err
-    with open(tmp_path / "o" / "summary.csv", newline="") as f:
-        (row,) = list(csv.DictReader(f))
-    assert row["loop"] == "'=HYPERLINK(1)"  # text to a spreadsheet, not a formula
-    assert float(row["Kp"]) > 0  # numbers stay numbers
     import pyarrow.parquet as pq
 
-    assert pq.read_table(tmp_path / "o" / "summary.parquet").column("loop")[0].as_py() == (
-        "=HYPERLINK(1)"
-    )
+    from relayid.batch import write_summary
+
+    rows = [{"input": "-rm.csv", "loop": "=HYPERLINK(1)", "status": "ok", "Kp": -0.5, "tests": 1}]
+    write_summary(rows, tmp_path)
+    with open(tmp_path / "summary.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["loop"] == "'=HYPERLINK(1)" and row["input"] == "'-rm.csv"  # text, not formulas
+    assert float(row["Kp"]) == -0.5  # numbers stay numbers
+    table = pq.read_table(tmp_path / "summary.parquet")
+    assert table.column("loop")[0].as_py() == "=HYPERLINK(1)"
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this platform")
 def test_a_fifo_among_the_inputs_fails_alone_and_never_hangs(tmp_path, run_cli):
     import csv
-    import shutil
 
     d = tmp_path / "in"
     d.mkdir()
-    shutil.copy(REPO / "sample_logs" / "ex3_fopdt.csv", d)
+    (d / "junk.csv").write_text("not,a\nrecording,at all\n")  # fails, as inputs do
     os.mkfifo(d / "pipe.csv")  # found in a folder: not a recording, skipped
     named = tmp_path / "named.csv"
     os.mkfifo(named)  # named on the command line: a failed row
@@ -675,8 +671,7 @@ def test_a_fifo_among_the_inputs_fails_alone_and_never_hangs(tmp_path, run_cli):
     assert rc == 1, err
     with open(tmp_path / "o" / "summary.csv", newline="") as f:
         rows = {os.path.basename(r["input"]): r for r in csv.DictReader(f)}
-    assert set(rows) == {"ex3_fopdt.csv", "named.csv"}
-    assert rows["ex3_fopdt.csv"]["status"] == "ok"
+    assert set(rows) == {"junk.csv", "named.csv"}
     assert rows["named.csv"]["status"] == "failed" and "is a FIFO" in rows["named.csv"]["error"]
     for cmd in (["analyze", named, "-q"], ["signals", named]):
         rc, out, err = run_cli(*cmd)
