@@ -301,11 +301,16 @@ def relay_stretches(rec: Recording) -> list[tuple[float, float]]:
     in time order: the numbering of its tests (``RelayTest.test_index``)."""
     u = rec.u
     try:
-        step = _sample_step(u)
-        runs = [r for r in _jump_runs(u, rec.source.path) if _relay_like(u, r, step)]
+        runs = _relay_runs(u, rec.source.path, _sample_step(u))
     except NoRelayTestError:
         return []
-    return sorted((float(u.t[r.idx[0]]), float(u.t[r.last[-1]])) for r in runs)
+    return [(float(u.t[r.idx[0]]), float(u.t[r.last[-1]])) for r in runs]
+
+
+def _relay_runs(u: Signal, path: str, step: float) -> list[_Run]:
+    """The relay-like runs of jumps of ``u`` (:func:`_relay_like`), in time order."""
+    runs = [r for r in _jump_runs(u, path) if _relay_like(u, r, step)]
+    return sorted(runs, key=lambda r: float(u.t[r.idx[0]]))
 
 
 def segment(
@@ -333,11 +338,12 @@ def segment(
     path = rec.source.path
     u = rec.u
     whole = sampling or _sampling.describe(rec, scan_time=opts.scan_time)
-    step = _sample_step(u)
-    runs = [r for r in _jump_runs(u, path) if _relay_like(u, r, step)]
+    su = whole.signals.get("u")
+    # the grid of u's timestamps: the recording's description has it already
+    step = (su.grid_s or 0.0) if su is not None else _sample_step(u)
+    runs = _relay_runs(u, path, step)
     if not runs:
         raise NoRelayTestError(_no_relay_message(u, path))
-    runs.sort(key=lambda r: float(u.t[r.idx[0]]))
     longest = max(range(len(runs)), key=lambda k: runs[k].idx.size)
     tests: list[RelayTest] = []
     rejected: list[RejectedTest] = []
