@@ -221,19 +221,39 @@ def _analyse_all(
     for i, t in enumerate(tests):
         if prev is not None and prev[0].test_index != t.test_index:
             prev = None  # the two-step reference is the previous phase of the same test
-        entry, t, pv = _analysed(rec, t, prev, opts)
+        rt = test_window(rec, t)
+        entry, t, pv = _analysed(rt, t, prev, opts)
         entry = {"test": t.test_index, "phase": phase.get(t.test_index, 0), **entry}
         phase[t.test_index] = entry["phase"] + 1
         if i == 0:
             cand = entry.get("_candidate") or {}
             rms = (cand.get("fit_quality") or {}).get("rms")
-            late = _late_switches(rec, t, entry)
+            late = _late_switches(rt, t, entry)
             if late is not None:
                 late["fit_rms"] = rms
         entry.pop("_candidate", None)
         entries.append(entry)
         prev = (t, pv)
     return entries, late, rms
+
+
+def test_window(rec: Recording, t: RelayTest) -> Recording:
+    """``rec`` cut to what the analysis of test ``t`` reads: from its baseline (or, without
+    one, a lead as long as the test itself) to one test length after its end.  Every stage
+    after segmentation then costs in proportion to the test, not to the recording (a month's
+    export holds a few tests among weeks of normal operation)."""
+    length = max(t.end - t.start, 0.0)
+    lo, hi = t.start - length, t.end + length
+    if t.baseline_span is not None:
+        lo = min(lo, t.baseline_span[0])
+    sigs = {}
+    for role, s in rec.signals.items():
+        i0 = int(np.searchsorted(s.t, lo, side="left"))
+        if s.kind == "step" and i0 > 0:
+            i0 -= 1  # a held signal (u on change): the value held at the window's start
+        i1 = int(np.searchsorted(s.t, hi, side="right"))
+        sigs[role] = replace(s, t=s.t[i0:i1], values=s.values[i0:i1])
+    return replace(rec, signals=sigs)
 
 
 #: switches logged late: their spread (after the model) exceeds this fraction of the log

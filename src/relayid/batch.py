@@ -1205,12 +1205,12 @@ def history_trend(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any] | None:
     slope = float(np.sum(w * (x - xm) * (y - ym)) / sxx)
     resid = y - ym - slope * (x - xm)
     chi2 = float(np.sum(w * resid**2)) / (n - 2)
-    from .estimate import _t975
+    from .estimate import t975
 
     if known and chi2 <= 1.0:
         se, q = math.sqrt(1.0 / sxx), 1.96
     else:
-        se, q = math.sqrt(chi2 / sxx), _t975(n - 2)
+        se, q = math.sqrt(chi2 / sxx), t975(n - 2)
     first = {"Kp": float(y[0]), "Kp_ci95": [y[0] - 1.96 * se_i[0], y[0] + 1.96 * se_i[0]]}
     last = {"Kp": float(y[-1]), "Kp_ci95": [y[-1] - 1.96 * se_i[-1], y[-1] + 1.96 * se_i[-1]]}
     return {

@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -319,10 +320,16 @@ def phase_reference(
     )
 
 
-def _t975(dof: float) -> float:
-    from scipy.stats import t
+@functools.lru_cache(maxsize=4096)
+def t975(dof: float) -> float:
+    """The 97.5 % quantile of Student's t on ``dof`` degrees of freedom (a two-sided 95 %
+    interval's factor).  ``scipy.special.stdtrit``: the same numbers as ``scipy.stats.t.ppf``
+    without importing ``scipy.stats`` (1 s on this machine)."""
+    from scipy.special import stdtrit
 
-    return float(t.ppf(0.975, dof))
+    return float(stdtrit(dof, 0.975))
+
+
 
 
 def kp_interval(
@@ -367,7 +374,7 @@ def kp_interval(
     if parts is None:
         return kp, None, None
     se = parts.se(kp)
-    hw = _t975(parts.dof(kp)) * se
+    hw = t975(parts.dof(kp)) * se
     return kp, se, (kp - hw, kp + hw)
 
 
@@ -454,7 +461,7 @@ def _mean_interval(x: np.ndarray) -> tuple[float, float | None, tuple[float, flo
     if n < 2:
         return m, None, None
     se = float(np.std(x, ddof=1) / math.sqrt(n))
-    hw = _t975(n - 1) * se
+    hw = t975(n - 1) * se
     return m, se, (m - hw, m + hw)
 
 
@@ -650,7 +657,7 @@ def periods_needed(
             if 1.96 * floor >= goal:
                 continue  # the reference point alone is too uncertain
             m = 2
-            while _t975(m - 1) * math.hypot(se_at(m), floor) > goal and m < 1_000_000:
+            while t975(m - 1) * math.hypot(se_at(m), floor) > goal and m < 1_000_000:
                 m += max(1, m // 20)
             res[name] = m if m < 1_000_000 else None
     return out

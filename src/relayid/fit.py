@@ -213,9 +213,9 @@ def _uncertainty(structure: str, x: np.ndarray, cov: np.ndarray | None, dof: int
     c = np.array(cov, float)[np.ix_(order, order)]
     x = np.array(x, float)[order]
     se = np.sqrt(np.clip(np.diag(c), 0.0, None))
-    from scipy.stats import t
+    from .estimate import t975
 
-    q = float(t.ppf(0.975, dof))
+    q = t975(dof)
     return _Uncertainty(
         {n: float(v) for n, v in zip(names, se, strict=True)},
         {n: (float(v - q * e), float(v + q * e)) for n, v, e in zip(names, x, se, strict=True)},
@@ -232,9 +232,9 @@ def with_covariance(fit: ModelFit, cov: np.ndarray, note: str | None = None) -> 
     se = np.sqrt(np.clip(np.diag(c), 0.0, None))
     q_ = fit.fit_quality or {}
     dof = int(q_.get("n_samples", 0)) - int(q_.get("n_params", len(names)))
-    from scipy.stats import t
+    from .estimate import t975
 
-    q = float(t.ppf(0.975, max(dof, 1)))
+    q = t975(max(dof, 1))
     quality = dict(q_)
     if note:
         quality["covariance"] = note

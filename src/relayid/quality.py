@@ -182,7 +182,7 @@ def drift_corrected_kp(
     """
     from dataclasses import replace
 
-    from .estimate import _t975, kp_error_parts, period_values, window_runs
+    from .estimate import t975, kp_error_parts, period_values, window_runs
 
     y = rec.y
     ramp_t = np.maximum(y.t - test.start, 0.0)
@@ -243,7 +243,7 @@ def drift_corrected_kp(
             se, se_b = math.sqrt(max(var, 0.0)), math.sqrt(max(var_b, 0.0))
     ci = None
     if se is not None and n >= 3:
-        hw = _t975(n - 2) * se
+        hw = t975(n - 2) * se
         ci = (kp - hw, kp + hw)
     est = Estimate(
         kp,

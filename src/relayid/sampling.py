@@ -143,7 +143,9 @@ def time_grid(t: np.ndarray, tol: float = 1e-3) -> float | None:
     t = np.asarray(t, float)
     if t.size < 3:
         return None
-    d = np.diff(np.unique(t))
+    d = np.diff(t)
+    if np.any(d < 0):  # (a recording's times are sorted: no sort then)
+        d = np.diff(np.sort(t))
     d = d[d > 0]
     if d.size < 2:
         return None
@@ -233,8 +235,10 @@ def describe(
             else s.window(-math.inf if start is None else start, math.inf if end is None else end)
         )
         times.append(w.t)
-    union = np.unique(np.concatenate(times)) if times else np.zeros(0)
-    grid = time_grid(union)
+    if times and all(w.size == times[0].size and np.array_equal(w, times[0]) for w in times[1:]):
+        grid = next(iter(sigs.values())).grid_s  # one time column for all (a wide export)
+    else:
+        grid = time_grid(np.unique(np.concatenate(times)) if times else np.zeros(0))
     if scan_time is not None:
         return Sampling(sigs, grid, float(scan_time), "user (--scan-time)")
     irregular = [r for r, s in sigs.items() if s.kind in ("on-change", "compressed") and s.n >= 10]

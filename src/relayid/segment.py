@@ -481,7 +481,13 @@ def _level_phases(u: Signal, run: _Run, path: str) -> list[_Phase]:
     idx, last, sign = run.idx, run.last, run.sign
     n_u = u.values.size
     nxt = np.r_[idx[1:], n_u]
-    held = np.array([_held_level(u, i, j) for i, j in zip(last, nxt, strict=True)])
+    # the hold after the run's last jump lasts to the next run (days of normal operation in a
+    # long export): its level is read over a few of the run's holds, not all of it
+    lens = nxt - last
+    cap = int(max(3 * np.median(lens[:-1]) if lens.size > 1 else lens[0], 16))
+    held = np.array(
+        [_held_level(u, i, min(j, i + cap)) for i, j in zip(last, nxt, strict=True)]
+    )
     before = np.r_[_held_level(u, max(idx[0] - 5, 0), idx[0]), held[:-1]]
     jump = np.abs(held - before)
     # walk the transitions (the last one leaves the run); a held level unlike the phase's
@@ -929,8 +935,11 @@ def _analyse_phase(
         rejected.append(RejectedPeriod(n_complete, float(up[-1]), t_end, "partial trailing period"))
     # gaps: missing data, not compression (a compressed y is linear between its archived
     # points; only an interval that spans a turn of the oscillation cannot be)
-    dt_y = float(np.median(np.diff(y.t))) if y.t.size > 1 else np.inf
-    dt_u = float(np.median(np.diff(u.t))) if u.t.size > 1 else np.inf
+    # (the intervals in the phase: a long export's elsewhere are not this test's)
+    ty, tu = y.window(t_first, t_end).t, u.window(t_first, t_end).t
+    ty, tu = (ty if ty.size > 1 else y.t), (tu if tu.size > 1 else u.t)
+    dt_y = float(np.median(np.diff(ty))) if ty.size > 1 else np.inf
+    dt_u = float(np.median(np.diff(tu))) if tu.size > 1 else np.inf
     gap_limit = opts.gap_factor * dt_y
     if not mode.regular_y:
         gap_limit = max(gap_limit, 0.5 * mode.pu)
