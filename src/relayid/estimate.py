@@ -330,8 +330,6 @@ def t975(dof: float) -> float:
     return float(stdtrit(dof, 0.975))
 
 
-
-
 def kp_interval(
     int_y: np.ndarray,
     int_u: np.ndarray,

@@ -182,7 +182,7 @@ def drift_corrected_kp(
     """
     from dataclasses import replace
 
-    from .estimate import t975, kp_error_parts, period_values, window_runs
+    from .estimate import kp_error_parts, period_values, t975, window_runs
 
     y = rec.y
     ramp_t = np.maximum(y.t - test.start, 0.0)

@@ -485,9 +485,7 @@ def _level_phases(u: Signal, run: _Run, path: str) -> list[_Phase]:
     # long export): its level is read over a few of the run's holds, not all of it
     lens = nxt - last
     cap = int(max(3 * np.median(lens[:-1]) if lens.size > 1 else lens[0], 16))
-    held = np.array(
-        [_held_level(u, i, min(j, i + cap)) for i, j in zip(last, nxt, strict=True)]
-    )
+    held = np.array([_held_level(u, i, min(j, i + cap)) for i, j in zip(last, nxt, strict=True)])
     before = np.r_[_held_level(u, max(idx[0] - 5, 0), idx[0]), held[:-1]]
     jump = np.abs(held - before)
     # walk the transitions (the last one leaves the run); a held level unlike the phase's
