@@ -1029,7 +1029,15 @@ def _analyse_phase(
                 f"(need {opts.min_settled_periods})"
             )
         # a short or aborted test: what it has, said to be provisional (a post-mortem needs
-        # Ku and Pu from the cycles there are)
+        # Ku and Pu from the cycles there are) -- if y answers the relay at all: a few jumps of
+        # u in normal operation whose y "oscillation" is its noise are no test
+        f_y = float(np.median(F))
+        if not f_y > 2.0 * noise_std:
+            raise InsufficientPeriodsError(
+                f"{path}: {len(kept)} whole period(s) of u switching between two levels, but y "
+                f"does not oscillate above its noise (amplitude {f_y:.3g}, noise sd "
+                f"{noise_std:.3g}): not a relay test"
+            )
         n_settled = len(periods)
         if not periods:
             i, a, b, dn = kept[-1]
