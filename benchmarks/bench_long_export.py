@@ -139,6 +139,14 @@ def child(mode: str, path: str) -> None:
             if path.endswith(".csv"):
                 return int(pacsv.read_csv(path).num_rows)
             return int(pq.read_table(path).num_rows)
+        if mode == "find":  # reading, the sampling model and the segmenter: what the month costs
+            from relayid import io, sampling, segment
+
+            rec = io.read(path, u=U, y=Y)
+            found = segment.segment(
+                rec, an.AnalysisOptions().segment_options(), sampling.describe(rec)
+            )
+            return len(found.tests)
         rep = an.analyze_file(path, u=U, y=Y).to_dict()
         return int(sum(t["periods"]["count"] for t in rep["tests"]))
 
@@ -169,7 +177,7 @@ def main() -> int:
         )
         ratios = []
         for path in paths:
-            res: dict[str, list[dict[str, float]]] = {"bare": [], "relayid": []}
+            res: dict[str, list[dict[str, float]]] = {"bare": [], "find": [], "relayid": []}
             for _ in range(args.repeat):  # interleaved, so drifts hit both alike
                 for mode in res:
                     res[mode].append(run_child(__file__, mode, path))
@@ -183,18 +191,26 @@ def main() -> int:
                 f"| {best['bare']:.2f} | {mem['bare']:.0f} |"
             )
             print(
+                f"| {name} | {size:.0f} | relayid read + find the tests | "
+                f"{res['find'][0]['rows']:.0f} tests | {best['find']:.2f} | {mem['find']:.0f} |"
+            )
+            print(
                 f"| {name} | {size:.0f} | relayid analyze_file | "
                 f"{res['relayid'][0]['rows']:.0f} settled periods | {best['relayid']:.2f} | "
                 f"{mem['relayid']:.0f} |"
             )
-            ratios.append(
-                (name, best["relayid"] / best["bare"], mem["relayid"] / max(mem["bare"], 1e-9))
-            )
+            for m in ("find", "relayid"):
+                ratios.append((name, m, best[m] / best["bare"], mem[m] / max(mem["bare"], 1e-9)))
+            ratios.append((name, "per test", (best["relayid"] - best["find"]) / 4, math.nan))
         print()
-        for name, rt, rm in ratios:
+        for name, m, rt, rm in ratios:
+            if m == "per test":
+                print(f"{name}: the analysis of one test (estimates, fits, replay): {rt:.2f} s")
+                continue
+            what = "read + find the tests" if m == "find" else "analyze_file"
             ok = rt <= 1.3 and rm <= 1.3
             print(
-                f"{name}: relayid / bare read: time {rt:.2f}, peak memory {rm:.2f} "
+                f"{name}: relayid {what} / bare read: time {rt:.2f}, peak memory {rm:.2f} "
                 f"(goal <= 1.3: {'met' if ok else 'NOT met'})"
             )
     finally:
