@@ -660,12 +660,15 @@ def test_header_without_data_rows(tmp_path):
         rio.read(p)
 
 
-def test_invalid_utf8_after_the_sniffed_head_is_a_reader_error(tmp_path):
+def test_invalid_utf8_after_the_sniffed_head_is_a_bad_value_not_a_bad_file(tmp_path):
+    # (it was refused whole; the same value in ASCII was dropped with a warning: issue 13)
     p = tmp_path / "mixed.csv"
     good = "".join(f"{k},1.0,2.0\n" for k in range(8000)).encode()
     p.write_bytes(b"t,OP,PV\n" + good + b"8000,1.0,\xff\xfe\n")
-    with pytest.raises(ReaderError, match=r"mixed\.csv: not a readable CSV file"):
-        rio.read(p)
+    rec = rio.read(p)
+    assert rec.u.t.size == 8001 and rec.y.t.size == 8000
+    codes = {w.code for w in rec.warnings}
+    assert {"not-utf8", "bad-values-dropped"} <= codes
 
 
 def test_long_export_without_time_column(tmp_path):

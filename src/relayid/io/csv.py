@@ -169,6 +169,12 @@ def _dialect(path: str) -> Dialect:
     run = cells // ncols
     hi = -neg_i
     block = [_fields(lines[i], delim) for i in nonblank if i >= hi][:run]
+    if len(block) > 1 and _like(_kinds(block[0]), _kinds(block[1])):
+        # the block starts with data: a junk row (a wrong number of fields) cut the data in
+        # the head; the data and the header go on above it
+        hi = _data_top(lines, nonblank, hi, delim, ncols, _kinds(block[1]))
+        block = [_fields(lines[i], delim) for i in nonblank if i >= hi]
+        block = [r for r in block if len(r) == ncols]
     header_fields = [f.strip() for f in block[0]]
     data = block[1:]
     has_header = not all(_ANY_NUM.match(f.strip()) or not f.strip() for f in header_fields)
@@ -210,6 +216,45 @@ def _dialect(path: str) -> Dialect:
     )
 
 
+def _kinds(row: list[str]) -> tuple[str, ...]:
+    """Per field: ``e`` empty, ``n`` a number, ``t`` a time, ``x`` other text."""
+
+    def kind(f: str) -> str:
+        f = f.strip()
+        if not f:
+            return "e"
+        if _ANY_NUM.match(f):
+            return "n"
+        if any(re.match(rx, f) for _, rx in hist._STYLES[:-1]):
+            return "t"
+        return "x"
+
+    return tuple(kind(f) for f in row)
+
+
+def _like(a: tuple[str, ...], b: tuple[str, ...]) -> bool:
+    """Two rows of the same shape (an empty field is like any)."""
+    return len(a) == len(b) and all(x == y or "e" in (x, y) for x, y in zip(a, b, strict=True))
+
+
+def _data_top(
+    lines: list[str], nonblank: list[int], hi: int, delim: str, ncols: int, data: tuple[str, ...]
+) -> int:
+    """The first line of the data block that ends below ``hi`` (its header, if it has one):
+    rows of ``ncols`` fields like the data continue it, rows of another count are junk inside
+    it (skipped by the reader with a warning), and the first row of ``ncols`` fields unlike the
+    data is its header."""
+    top = hi
+    for i in reversed([i for i in nonblank if i < hi]):
+        row = _fields(lines[i], delim) if delim in lines[i] else [lines[i]]
+        if len(row) != ncols:
+            continue
+        top = i
+        if not _like(_kinds(row), data):
+            break
+    return top
+
+
 def _is_units_row(row: list[str]) -> bool:
     """A row of short texts and no numbers or times: the units under a header."""
     cells = [f.strip() for f in row if f.strip()]
@@ -229,6 +274,53 @@ def sniff(path: str) -> bool:
         return True
     except Exception:
         return False
+
+
+#: marks the reading with bytes that are not UTF-8 replaced (see :func:`_junk_warning`)
+_NOT_UTF8 = "\0not-utf8"
+
+
+def _not_utf8(path: str) -> bool:
+    """The file holds bytes that are not UTF-8 (read in blocks; never raises)."""
+    import codecs
+
+    dec = codecs.getincrementaldecoder("utf-8")()
+    try:
+        with open(path, "rb") as f:
+            while block := f.read(1 << 22):
+                dec.decode(block)
+            dec.decode(b"", final=True)
+    except UnicodeDecodeError:
+        return True
+    except OSError:
+        return False
+    return False
+
+
+def _utf8_replacing() -> str:
+    """The name of a codec that reads UTF-8 with bad bytes replaced (U+FFFD), registered once:
+    pyarrow's transcoding takes a codec name and decodes strictly."""
+    import codecs
+
+    name = "relayid_utf8_replace"
+
+    def search(n: str) -> codecs.CodecInfo | None:
+        if n != name:
+            return None
+        u = codecs.lookup("utf-8")
+        return codecs.CodecInfo(
+            name=name,
+            encode=u.encode,
+            decode=lambda b, errors="replace": u.decode(b, "replace"),
+            incrementalencoder=u.incrementalencoder,
+            incrementaldecoder=lambda errors="replace": u.incrementaldecoder("replace"),
+        )
+
+    try:
+        codecs.lookup(name)
+    except LookupError:
+        codecs.register(search)
+    return name
 
 
 @dataclass
@@ -266,24 +358,47 @@ def _read_table(
         strings_can_be_null=True,
         quoted_strings_can_be_null=True,
     )
+    import sys
+
+    hook = sys.unraisablehook  # pyarrow reports a row it cannot decode for the handler there
+    sys.unraisablehook = lambda _u: None
     try:
         table = pacsv.read_csv(path, read_options=ro, parse_options=po, convert_options=co)
     except pa.ArrowInvalid as err:
         msg = str(err).splitlines()[0] if str(err) else type(err).__name__
+        if d.encoding == "utf8" and _not_utf8(path):
+            # bytes that are not UTF-8 past the sniffed head (a junk row from a serial
+            # line): read again with them replaced, so that the row is a bad row, not the file
+            d2 = dataclasses.replace(d, encoding=_utf8_replacing())
+            tab = _read_table(path, d2, include, types, strings)
+            tab.invalid.insert(0, _NOT_UTF8)
+            return tab
         if "conversion error" in msg.lower() and not strings:
             return _read_table(path, d, include, types, strings=True)
         raise ReaderError(f"{path}: not a readable CSV file ({msg})") from err
     except (OSError, pa.ArrowException, UnicodeError) as err:
         msg = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise ReaderError(f"{path}: not a readable CSV file ({msg})") from err
+    finally:
+        sys.unraisablehook = hook
     if table.num_rows == 0:
         raise ReaderError(f"{path}: no data rows (a header only)")
     return _Table(table, invalid)
 
 
 def _junk_warning(path: str, d: Dialect, invalid: list[str]) -> list[Warning_]:
+    out = []
+    if _NOT_UTF8 in invalid:
+        invalid = [r for r in invalid if r != _NOT_UTF8]
+        out.append(
+            Warning_(
+                "not-utf8",
+                f"{path}: bytes that are not UTF-8 text were read as U+FFFD (a value holding "
+                "one is not a number; a row holding one may be skipped below)",
+            )
+        )
     if not d.junk_before and not invalid:
-        return []
+        return out
     parts = []
     if d.junk_before:
         parts.append(
@@ -295,7 +410,8 @@ def _junk_warning(path: str, d: Dialect, invalid: list[str]) -> list[Warning_]:
         parts.append(f"{lines} with a wrong number of fields (e.g. {ex!r})")
     n = d.junk_before + lines
     what = "lines that are not data rows" if n != 1 else "line that is not a data row"
-    return [Warning_("junk-lines-skipped", f"{path}: skipped {n} {what}: " + ", ".join(parts))]
+    out.append(Warning_("junk-lines-skipped", f"{path}: skipped {n} {what}: " + ", ".join(parts)))
+    return out
 
 
 def _layout(path: str, d: Dialect, opts: ReadOptions) -> hist.Layout:
