@@ -80,3 +80,74 @@ def test_a_value_that_is_not_utf8_is_a_bad_value_not_a_bad_file(tmp_path, sim):
     assert {"not-utf8", "bad-values-dropped"} <= _codes(rep)
     assert math.isfinite(_kp(rep))
     assert np.isclose(_kp(rep), PLANT.dc_gain, rtol=1e-3)
+
+
+# -- ROS 2 bags and MCAP -------------------------------------------------------------------------
+
+
+def _bag(tmp_path, sim, name="bag"):  # type: ignore[no-untyped-def]
+    from relayid.io.ros_export import write_rosbag2
+
+    return write_rosbag2(tmp_path / name, sim.series(), EPOCH)
+
+
+def test_a_metadata_topic_entry_that_is_a_string_is_warned_not_a_traceback(tmp_path, sim):
+    bag = _bag(tmp_path, sim)
+    meta = tmp_path / "bag" / "metadata.yaml"
+    text = meta.read_text()
+    i = text.index("  - message_count: 3400\n    topic_metadata:\n      name: sp")
+    meta.write_text(text[:i] + "  - sp\n" + text[text.index("  version:") :])
+    rep = analyze_file(bag)
+    assert "bad-metadata" in _codes(rep)
+    assert _kp(rep) == pytest.approx(PLANT.dc_gain, rel=1e-3)
+
+
+@pytest.mark.parametrize("stamp", [-(2**63), 0, 2**63 - 1])
+def test_one_message_stamped_far_outside_the_recording_is_dropped_not_the_epoch(
+    tmp_path, sim, stamp
+):
+    """A log time of INT64_MIN (an OverflowError), 0 or 2262 (which moved the epoch and the
+    recommended model): dropped with a warning, the epoch and Kp as without it."""
+    import sqlite3
+
+    clean = analyze_file(_bag(tmp_path, sim, "clean")).to_dict()
+    bag = _bag(tmp_path, sim)
+    con = sqlite3.connect(tmp_path / "bag" / "bag.db3")
+    with con:
+        con.execute("UPDATE messages SET timestamp = ? WHERE id = 500", (stamp,))
+    con.close()
+    rep = analyze_file(bag)
+    d = rep.to_dict()
+    assert "implausible-times" in _codes(rep)
+    assert d["source"]["epoch"] == clean["source"]["epoch"]
+    assert sum(d["source"]["samples"].values()) == sum(clean["source"]["samples"].values()) - 1
+    assert _kp(rep) == pytest.approx(clean["tests"][0]["estimates"]["Kp"]["value"], rel=1e-4)
+
+
+def test_a_protobuf_double_cut_short_is_an_undecodable_message(tmp_path, sim):
+    """A protobuf message whose last fixed64 field ends early (``struct.error`` before): that
+    message is undecodable and counted, the rest of the topic is read."""
+    from mcap.writer import Writer
+
+    from relayid.io import ros_export as rx
+
+    path = tmp_path / "cut.mcap"
+    topics = rx._topics(sim.series(), EPOCH)
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="test")
+        chans = {}
+        for top in topics:
+            name, fds = rx._pb_schema(top)
+            chans[top.topic] = w.register_channel(
+                top.topic, "protobuf", w.register_schema(name, "protobuf", fds)
+            )
+        for k, (log_ns, top, msg) in enumerate(rx._interleave(topics, 0.0)):
+            payload = rx._pb_encode(top, msg)
+            if k == 900:
+                payload = payload[:-3]  # the double's last 3 bytes are gone
+            w.add_message(chans[top.topic], log_ns, payload, log_ns)
+        w.finish()
+    rep = analyze_file(path)
+    assert "undecodable-messages" in _codes(rep)
+    assert _kp(rep) == pytest.approx(PLANT.dc_gain, rel=1e-3)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
 import re
 import struct
@@ -960,7 +961,11 @@ class _ProtobufDecoder(_Decoder):
         if wt == 0:
             return [_PbVarint(ftype, v)]
         if ftype in _PB_STRUCT:
-            return [float(struct.unpack(_PB_STRUCT[ftype], bytes(v))[0])]
+            st = struct.Struct(_PB_STRUCT[ftype])
+            b = bytes(v)
+            if len(b) != st.size:
+                raise _Malformed(f"a {st.size}-byte field holds {len(b)} bytes")
+            return [float(st.unpack(b)[0])]
         return []
 
     def decode(self, payloads: Any, wanted: list[str]) -> _Decoded:
@@ -1252,6 +1257,56 @@ def _no_signals_error(path: str, topics: Mapping[str, _TopicInfo]) -> ReaderErro
     return SignalNotFoundError(f"{path}: no topic has a numeric field ({listing})")
 
 
+#: stamps beyond the central 98 % of a recording's by more than its span (and a minute) are
+#: corruption (a log time of 0, of 2262, a flipped bit), not data
+_STAMP_MARGIN_NS = 60_000_000_000
+
+
+def plausible_stamps(
+    times: Mapping[str, np.ndarray], path: str
+) -> tuple[dict[str, np.ndarray], list[Warning_]]:
+    """Per signal, the mask of the stamps [ns] that belong to the recording, and a warning for
+    each signal that had others.  The recording's extent is the 1-99 % range of all stamps;
+    a stamp more than that range (and a minute) outside it would move the epoch and stretch the
+    time base by years, so it is dropped.  Negative stamps are dropped always."""
+    arrs = [np.asarray(t) for t in times.values() if np.asarray(t).size]
+    masks = {k: np.ones(np.asarray(t).size, bool) for k, t in times.items()}
+    if not arrs:
+        return masks, []
+    allt = np.concatenate(arrs).astype(np.float64)
+    allt = allt[allt >= 0]
+    if allt.size >= 50:
+        lo, hi = np.quantile(allt, [0.01, 0.99])
+        margin = max(float(hi - lo), _STAMP_MARGIN_NS)
+        lo, hi = lo - margin, hi + margin
+    else:
+        lo, hi = 0.0, math.inf
+    warns = []
+    for k, t in times.items():
+        tf = np.asarray(t).astype(np.float64)
+        m = (tf >= max(lo, 0.0)) & (tf <= hi)
+        masks[k] = m
+        bad = np.asarray(t)[~m]
+        if bad.size:
+            ex = ", ".join(_stamp_text(int(x)) for x in bad[:3])
+            warns.append(
+                Warning_(
+                    "implausible-times",
+                    f"{path}: {k}: dropped {bad.size} of {m.size} message(s) stamped far "
+                    f"outside the recording ({ex}{', ...' if bad.size > 3 else ''}); they "
+                    "would have moved its start",
+                )
+            )
+    return masks, warns
+
+
+def _stamp_text(ns: int) -> str:
+    try:
+        return _to_datetime(ns).isoformat()
+    except (OverflowError, ValueError):
+        return f"{ns} ns"
+
+
 def _epoch_ns(t0: int) -> int:
     return t0 - t0 % 1000  # microseconds, so that the datetime epoch is exact
 
@@ -1415,6 +1470,16 @@ def build_recording(
                     )
                 )
     warns += _completeness(scan, sorted(need), counts, path)
+    keys = {role: f"{topic}.{leaf}" if leaf else topic for role, (topic, leaf) in targets.items()}
+    masks, stamp_warns = plausible_stamps(
+        {keys[r]: decoded[tp][lf][0] for r, (tp, lf) in targets.items()}, path
+    )
+    warns += stamp_warns
+    for role, (topic, leaf) in targets.items():
+        m = masks[keys[role]]
+        if not m.all():
+            t, v = decoded[topic][leaf]
+            decoded[topic][leaf] = (t[m], v[m])
     firsts = []
     for topic, leaf in targets.values():
         t, _v = decoded[topic][leaf]
@@ -1480,6 +1545,8 @@ def build_summaries(path: str, opts: Any, scan: Scan) -> list[Any]:
             arrs = [np.asarray(s.times, dtype=np.int64) for s, _d in info.decoders]
             t = np.concatenate(arrs) if arrs else np.zeros(0, np.int64)
             times[topic] = np.sort(t, kind="stable")
+    masks, _w = plausible_stamps(times, path)
+    times = {k: t[masks[k]] for k, t in times.items()}
     starts = [int(t[0]) for t in times.values() if t.size]
     epoch = _epoch_ns(min(starts)) if starts else 0
     out = []

@@ -1055,9 +1055,9 @@ def scan_ros2bag(
     meta = _metadata(bagdir)
     warns: list[Warning_] = []
     if meta is not None:
-        rel = [str(p) for p in (meta.get("relative_file_paths") or [])]
+        rel = [str(p) for p in _meta_list(meta, "relative_file_paths", warns, bagdir, str)]
         if not rel:
-            rel = [str(f.get("path")) for f in (meta.get("files") or []) if isinstance(f, dict)]
+            rel = [str(f.get("path")) for f in _meta_list(meta, "files", warns, bagdir, dict)]
     else:
         rel = sorted(n for n in os.listdir(bagdir) if n.endswith((".db3", ".mcap", ".zstd")))
         warns.append(
@@ -1101,10 +1101,17 @@ def scan_ros2bag(
     if meta is not None:
         meta_counts: dict[str, int] = {}
         types: dict[str, tuple[str, str]] = {}
-        for entry in meta.get("topics_with_message_count") or []:
-            tm = entry.get("topic_metadata") or {}
-            t = str(tm.get("name"))
-            meta_counts[t] = meta_counts.get(t, 0) + int(entry.get("message_count") or 0)
+        for entry in _meta_list(meta, "topics_with_message_count", warns, bagdir, dict):
+            tm = entry.get("topic_metadata")
+            count = entry.get("message_count") or 0
+            if not isinstance(tm, dict) or not isinstance(tm.get("name"), str):
+                warns.append(_bad_meta(bagdir, "a topic entry without a topic_metadata name"))
+                continue
+            if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+                warns.append(_bad_meta(bagdir, f"topic {tm['name']}: message_count {count!r}"))
+                count = 0
+            t = str(tm["name"])
+            meta_counts[t] = meta_counts.get(t, 0) + count
             types[t] = (str(tm.get("type", "")), str(tm.get("serialization_format", "cdr")))
         for t, n in meta_counts.items():
             expected[t] = max(n, expected.get(t, 0))
@@ -1117,6 +1124,29 @@ def scan_ros2bag(
         "storage": str((meta or {}).get("storage_identifier") or ""),
     }
     return Scan(streams, expected, warns, truncated, details)
+
+
+def _bad_meta(bagdir: str, what: str) -> Warning_:
+    return Warning_("bad-metadata", f"{bagdir}: metadata.yaml: {what}; ignored")
+
+
+def _meta_list(
+    meta: Mapping[str, Any], key: str, warns: list[Warning_], bagdir: str, kind: type
+) -> list[Any]:
+    """``meta[key]`` as a list of ``kind`` (a hand-edited or damaged metadata.yaml holds
+    anything: what is not is warned and left out)."""
+    v = meta.get(key)
+    if v is None:
+        return []
+    if not isinstance(v, list):
+        warns.append(_bad_meta(bagdir, f"{key} is not a list"))
+        return []
+    good = [x for x in v if isinstance(x, kind)]
+    if len(good) < len(v):
+        warns.append(
+            _bad_meta(bagdir, f"{len(v) - len(good)} entr(y/ies) of {key} not a {kind.__name__}")
+        )
+    return good
 
 
 def read_ros2bag(path: str, roles: Mapping[str, str | None], opts: Any) -> Recording:
