@@ -151,3 +151,101 @@ def test_a_protobuf_double_cut_short_is_an_undecodable_message(tmp_path, sim):
     rep = analyze_file(path)
     assert "undecodable-messages" in _codes(rep)
     assert _kp(rep) == pytest.approx(PLANT.dc_gain, rel=1e-3)
+
+
+# -- wild samples and numeric extremes -----------------------------------------------------------
+
+
+def _with(rec, role, f):  # type: ignore[no-untyped-def]
+    from dataclasses import replace
+
+    s = rec.signals[role]
+    t, v = f(s.t.copy(), s.values.copy())
+    return replace(rec, signals={**rec.signals, role: replace(s, t=t, values=v)})
+
+
+def _set(k, x):  # type: ignore[no-untyped-def]
+    def f(t, v):  # type: ignore[no-untyped-def]
+        v[k] = x
+        return t, v
+
+    return f
+
+
+@pytest.mark.parametrize(
+    "role, changes",
+    [
+        ("y", [(2000, 1e300), (2500, -1e300)]),  # Kp was -1.9e297
+        ("y", [(2000, 1.7e308)]),  # OverflowError in fit_frequency
+        ("u", [(2000, 9.2e18)]),  # Kp 0.45 +- 3.2e16
+        ("y", [(2000, 116.0), (2001, 116.0), (2002, 116.0)]),  # a corrupted chunk (y ~ 0)
+    ],
+)
+def test_wild_samples_are_dropped_with_a_warning_and_the_plant_is_found(sim, role, changes):
+    from helpers import recording_of
+
+    from relayid.analyze import analyze
+
+    rec = recording_of(sim)
+    for k, x in changes:
+        rec = _with(rec, role, _set(k, x))
+    rep = analyze(rec)
+    d = rep.to_dict()
+    assert "wild-samples" in _codes(rep)
+    assert d["source"]["samples"][role] == sim.t.size - len(changes)
+    kp = d["tests"][0]["estimates"]["Kp"]
+    assert kp["value"] == pytest.approx(PLANT.dc_gain, rel=1e-4)
+    assert kp["ci95"][0] <= PLANT.dc_gain * (1 + 1e-4) and kp["ci95"][1] >= PLANT.dc_gain * (
+        1 - 1e-4
+    )
+
+
+@pytest.mark.parametrize(
+    "what, f, message",
+    [
+        ("values x1e300", lambda t, v: (t, v * 1e300), "rescale the signal"),
+        ("values x1e-300", lambda t, v: (t, v * 1e-300 + 1e-300), "rescale the signal"),
+        ("times x1e300", lambda t, v: (t * 1e300, v), "not seconds"),
+    ],
+)
+def test_numbers_beyond_the_estimators_range_are_a_clear_error(
+    tmp_path, sim, run_cli, what, f, message
+):
+    """Overflow and division by zero deep inside the fits before; now one line naming the file
+    and the problem, exit 1, no report."""
+    from relayid.io.export import write_parquet
+
+    path = tmp_path / "extreme.parquet"
+    write_parquet(path, {k: f(t.copy(), v.copy()) for k, (t, v) in sim.series().items()})
+    out = tmp_path / "r.json"
+    rc, _o, err = run_cli("analyze", path, "-o", out)
+    assert rc == 1 and "Traceback" not in err and not out.exists()
+    line = err.strip().splitlines()[-1]
+    assert "extreme.parquet" in line and message in line, err
+
+
+def test_epochs_in_picoseconds_are_refused_and_a_period_of_months_is_warned(tmp_path, sim, run_cli):
+    """Epoch picoseconds were read as seconds (Pu = 7.4e12 s, no warning)."""
+    rows = ["t,u,y"]
+    t0 = 1.772697600e21  # 2026-03-05 in ps
+    rows += [
+        f"{t0 + t * 1e12:.17g},{u:.9g},{y:.9g}" for t, u, y in zip(sim.t, sim.u, sim.y, strict=True)
+    ]
+    ps = tmp_path / "ps.csv"
+    ps.write_text("\n".join(rows) + "\n")
+    rc, _o, err = run_cli("analyze", ps, "-o", tmp_path / "r.json")
+    assert rc == 1 and "Traceback" not in err
+    assert "ps.csv" in err and "not seconds" in err.strip().splitlines()[-1]
+    from relayid import io as rio
+
+    # the reader says no epoch unit fits
+    assert "implausible-time-unit" in {w.code for w in rio.read(ps).warnings}
+    # relative microseconds without a unit: read as seconds, the relay's period is 85 days
+    us = tmp_path / "us.csv"
+    rows = ["t,u,y"] + [
+        f"{t * 1e6:.9g},{u:.9g},{y:.9g}" for t, u, y in zip(sim.t, sim.u, sim.y, strict=True)
+    ]
+    us.write_text("\n".join(rows) + "\n")
+    rep = analyze_file(us)
+    assert "implausible-time-unit" in _codes(rep)
+    assert rep.to_dict()["tests"][0]["estimates"]["Pu"]["value"] == pytest.approx(7.4e6, rel=1e-3)

@@ -14,6 +14,7 @@ from . import fit as _fit
 from . import identify as _identify
 from . import quality as _quality
 from . import sampling as _sampling
+from . import screen as _screen
 from . import switching as _switching
 from .errors import AnalysisError, ConfigError, FitError
 from .io import ReadOptions, file_sha256
@@ -88,6 +89,7 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         The recording holds no usable relay test.
     """
     opts = options or AnalysisOptions()
+    rec = _screen.screen(rec)  # wild samples out, values and times the numerics can carry
     seg_opts = opts.segment_options()
     numbering = None
     if opts.start is not None or opts.end is not None:
@@ -600,6 +602,9 @@ def _test_entry(
     diag = _quality.diagnose(rec, test, pv, est, ref, u_limits)
     est.update(diag.estimates)
     warnings = list(test.warnings) + list(diag.warnings)
+    unit_warning = _screen.period_unit_warning(est["Pu"].value)
+    if unit_warning is not None:
+        warnings.append(unit_warning)
     kp, ku, wu = est["Kp"].value, est["Ku"].value, est["wu"].value
     gain_unit = est["Kp"].unit
     models: list[ModelFit] = []

@@ -836,11 +836,21 @@ def _numeric_times(values: np.ndarray, valid: np.ndarray, unit: str | None) -> T
         return Times("utc", finite, ns=np.where(finite, ns, 0), style=f"epoch {epoch_unit}")
     u = unit or "s"
     sec = values.astype(np.float64) * scale[u]
+    notes = []
+    if unit is None and mag >= 1e19:
+        notes.append(
+            Warning_(
+                "implausible-time-unit",
+                f"numeric times of {mag:.3g} are no epoch in s, ms, us or ns (picoseconds?): "
+                "read as relative seconds; give the unit in the column name ([ps] is not read)",
+            )
+        )
     return Times(
         "relative",
         finite,
         seconds=np.where(finite, sec, np.nan),
         style="seconds" if u == "s" else f"relative {u}",
+        notes=notes,
     )
 
 

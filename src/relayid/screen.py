@@ -1,0 +1,110 @@
+"""Plausibility of the samples, before anything is estimated from them.
+
+A corrupted chunk, a flipped bit or a sensor fault puts a few samples where no process goes
+(two samples at +-1e300 once gave Kp = -1.9e297; a ROS 1 chunk with y jumping from 20 to 116,
+Kp = -914).  :func:`screen` drops such **wild samples** and says how many and where:
+
+* a sample of ``u`` or ``y`` more than ``WILD_RANGES`` times the signal's robust range (its
+  0.1-99.9 % quantiles) outside that range is wild.  A relay test, a setpoint step or a month of
+  normal operation all stay inside it; a value a sensor or a decoder made up does not.
+
+And it refuses what relayid's numerics cannot carry, with a message that says why, instead of
+an overflow deep inside a fit:
+
+* values whose magnitude or range is beyond ``1e100`` (or a range below ``1e-100``): rescale
+  the signal;
+* times spanning more than ``1e10`` s (317 years): a time unit the reader could not tell (an
+  epoch in picoseconds read as seconds).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from .errors import AnalysisError
+from .records import Recording, Warning_
+
+__all__ = ["screen", "WILD_RANGES", "MAX_MAGNITUDE", "MAX_SPAN_S"]
+
+#: a sample beyond the robust range of its signal by this many ranges is wild
+WILD_RANGES = 10.0
+#: values (or their range) beyond this, or a range below its inverse, are refused
+MAX_MAGNITUDE = 1e100
+#: a recording spanning more than this [s] is in a time unit that is not seconds
+MAX_SPAN_S = 1e10
+
+
+def screen(rec: Recording) -> Recording:
+    """``rec`` without wild samples of ``u`` and ``y`` (a ``wild-samples`` warning each).
+
+    Raises
+    ------
+    AnalysisError
+        Values or times beyond what the estimators can carry (see the module doc).
+    """
+    path = rec.source.path
+    signals = dict(rec.signals)
+    warns: list[Warning_] = []
+    for role in ("u", "y"):
+        s = signals.get(role)
+        if s is None or s.values.size == 0:
+            continue
+        v = s.values
+        span = float(s.t[-1] - s.t[0]) if s.t.size else 0.0
+        if not span <= MAX_SPAN_S:
+            raise AnalysisError(
+                f"{path}: the times of {role} span {span:.3g} s ({span / 3.156e7:.3g} years): "
+                "not seconds -- give the time unit (a column name with [ms], [us], [ns]) or "
+                "check the time column"
+            )
+        if v.size < 20:
+            continue
+        lo, hi = np.quantile(v, [0.001, 0.999])
+        rng = float(hi - lo)
+        big = max(abs(float(lo)), abs(float(hi)), rng)
+        if not big <= MAX_MAGNITUDE or (0 < rng < 1 / MAX_MAGNITUDE and big < 1 / MAX_MAGNITUDE):
+            raise AnalysisError(
+                f"{path}: {role} {s.name!r} holds values of {big:.3g}: relayid's estimators "
+                f"need values and their range between {1 / MAX_MAGNITUDE:g} and "
+                f"{MAX_MAGNITUDE:g} (rescale the signal)"
+            )
+        if rng <= 0:
+            continue
+        wild = (v < lo - WILD_RANGES * rng) | (v > hi + WILD_RANGES * rng)
+        n = int(np.count_nonzero(wild))
+        if n == 0:
+            continue
+        where = s.t[wild]
+        at = ", ".join(_at(rec, float(x)) for x in where[:3]) + (", ..." if n > 3 else "")
+        ex = ", ".join(f"{x:.3g}" for x in v[wild][:3])
+        warns.append(
+            Warning_(
+                "wild-samples",
+                f"{path}: {role} {s.name!r}: dropped {n} of {v.size} sample(s) far outside its "
+                f"range {float(lo):.4g} to {float(hi):.4g} (values {ex}{', ...' if n > 3 else ''}"
+                f" at {at}): a corrupted record or a sensor fault, not the process",
+            )
+        )
+        signals[role] = replace(s, t=s.t[~wild], values=v[~wild])
+    if not warns:
+        return rec
+    return replace(rec, signals=signals, warnings=tuple(rec.warnings) + tuple(warns))
+
+
+def _at(rec: Recording, t: float) -> str:
+    when = rec.time_at(t) if rec.epoch is not None else None
+    return f"{t:.6g} s" + (f" ({when})" if when else "")
+
+
+def period_unit_warning(pu: float) -> Warning_ | None:
+    """A relay period of more than a week is a time unit that is not seconds."""
+    if math.isfinite(pu) and pu > 7 * 86400:
+        return Warning_(
+            "implausible-time-unit",
+            f"the relay's period is {pu:.3g} s ({pu / 86400:.3g} days): are the timestamps in "
+            "another unit than the reader took (ps, ns, ms)?",
+        )
+    return None
