@@ -249,3 +249,44 @@ def test_epochs_in_picoseconds_are_refused_and_a_period_of_months_is_warned(tmp_
     rep = analyze_file(us)
     assert "implausible-time-unit" in _codes(rep)
     assert rep.to_dict()["tests"][0]["estimates"]["Pu"]["value"] == pytest.approx(7.4e6, rel=1e-3)
+
+
+def _records(buf: bytes, pos: int, end: int):  # type: ignore[no-untyped-def]
+    """(opcode, body start, body end) of the MCAP records in ``buf[pos:end]``."""
+    import struct
+
+    while pos + 9 <= end:
+        op, ln = buf[pos], struct.unpack_from("<Q", buf, pos + 1)[0]
+        yield op, pos + 9, pos + 9 + ln
+        pos += 9 + ln
+
+
+def test_an_mcap_chunk_whose_crc_fails_is_left_out_with_a_warning(tmp_path, sim):
+    """One corrupted log time in an uncompressed chunk moved the epoch from 2026 to 2024 with
+    a normal report; the chunk's CRC says it is damaged, as the mcap library would."""
+    import struct
+
+    from relayid.io.ros_export import write_mcap_ros2
+
+    path = tmp_path / "crc.mcap"
+    write_mcap_ros2(path, sim.series(), EPOCH, compression="none", chunk_size=1 << 15)
+    clean = analyze_file(path).to_dict()
+    buf = bytearray(path.read_bytes())
+    chunks = [(b, e) for op, b, e in _records(bytes(buf), 8, len(buf)) if op == 0x06]
+    assert len(chunks) > 5
+    b, e = chunks[len(chunks) // 2]  # inside the test
+    (n,) = struct.unpack_from("<I", buf, b + 28)  # compression string length (empty)
+    recs = b + 32 + n + 8
+    op, mb, _me = next(r for r in _records(bytes(buf), recs, e) if r[0] == 0x05)
+    buf[mb + 6 + 6] ^= 0x01  # a bit of the log time: 2.3 years earlier, a new epoch
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(buf))
+    rep = analyze_file(bad)
+    d = rep.to_dict()
+    assert "corrupt-chunk" in _codes(rep)
+    assert sum(d["source"]["samples"].values()) < sum(clean["source"]["samples"].values())
+    assert d["source"]["epoch"] == clean["source"]["epoch"]
+    # the periods across the hole are rejected as a gap; Kp from the others
+    kp0 = clean["tests"][0]["estimates"]["Kp"]["value"]
+    assert _kp(rep) == pytest.approx(kp0, rel=1e-5)
+    assert any("gap" in r["reason"] for r in d["tests"][0]["periods"]["rejected"])

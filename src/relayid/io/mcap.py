@@ -33,6 +33,7 @@ import math
 import os
 import re
 import struct
+import zlib
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -1832,6 +1833,19 @@ def _chunk(
         st.bad_chunks += 1
         st.warnings.append(
             Warning_("corrupt-chunk", f"{path}: a {comp} chunk could not be decompressed ({err})")
+        )
+        return
+    (crc,) = _U32.unpack_from(buf, pos + 24)
+    if len(data) != usize or (crc and zlib.crc32(data) != crc):
+        # what the mcap library refuses: a chunk whose records are not the ones written
+        st.bad_chunks += 1
+        what = (
+            f"{len(data)} bytes where the chunk says {usize}"
+            if len(data) != usize
+            else "its CRC does not match its records"
+        )
+        st.warnings.append(
+            Warning_("corrupt-chunk", f"{path}: a chunk was left out: {what} (damaged data)")
         )
         return
     if index and BULK and _chunk_bulk(st, data, index):
