@@ -290,3 +290,75 @@ def test_an_mcap_chunk_whose_crc_fails_is_left_out_with_a_warning(tmp_path, sim)
     kp0 = clean["tests"][0]["estimates"]["Kp"]["value"]
     assert _kp(rep) == pytest.approx(kp0, rel=1e-5)
     assert any("gap" in r["reason"] for r in d["tests"][0]["periods"]["rejected"])
+
+
+# -- output: a full disk in batch, a symlink under --out -----------------------------------------
+
+
+def _two_inputs(tmp_path, sim):  # type: ignore[no-untyped-def]
+    """``a.csv`` with one relay test and ``b.csv`` with four (a report four times the size)."""
+    src = tmp_path / "in"
+    src.mkdir()
+    write_csv(src / "a.csv", sim.series(), EPOCH, time_style="iso")
+    gap = sim.t[-1] + 60.0
+    four = {
+        k: (np.concatenate([t + j * gap for j in range(4)]), np.tile(v, 4))
+        for k, (t, v) in sim.series().items()
+    }
+    write_csv(src / "b.csv", four, EPOCH, time_style="iso")
+    return src
+
+
+def _batch(src, out, fsize=None):  # type: ignore[no-untyped-def]
+    import resource
+    import signal
+    import subprocess
+    import sys
+
+    def limit() -> None:  # writes beyond fsize fail with EFBIG, as on a full disk with ENOSPC
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+
+    return subprocess.run(
+        [sys.executable, "-m", "relayid", "batch", str(src), "--out", str(out), "--jobs", "1"],
+        capture_output=True,
+        text=True,
+        preexec_fn=limit if fsize else None,
+        timeout=300,
+    )
+
+
+def test_a_batch_that_cannot_write_stops_cleanly_keeps_what_it_finished(tmp_path, sim):
+    """A full disk aborted the whole batch with ``OSError: [Errno 28]``.  Now: one line naming
+    the file and the reason, exit 2, the finished report and its catalog row kept, nothing
+    half-written, and a rerun does only the rest."""
+    src = _two_inputs(tmp_path, sim)
+    free = tmp_path / "free"
+    assert _batch(src, free).returncode == 0
+    sizes = {p.name: p.stat().st_size for p in (free / "reports").iterdir()}
+    (a_name,) = [n for n in sizes if "__a" in n]
+    (b_name,) = [n for n in sizes if "__b" in n]
+    fsize = sizes[b_name] * 3 // 4  # (the catalog and its write-ahead log stay below it)
+    assert sizes[a_name] < fsize
+    out = tmp_path / "out"
+    proc = _batch(src, out, fsize)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert b_name in last and "cannot write" in last and "stopped after 1 of 2" in last, last
+    assert sorted(p.name for p in (out / "reports").iterdir()) == [a_name]  # no temporary
+    assert (out / "reports" / a_name).read_bytes() == (free / "reports" / a_name).read_bytes()
+    again = _batch(src, out)
+    assert again.returncode == 0 and "1 ok, 0 failed, 1 skipped" in again.stdout + again.stderr
+
+
+def test_a_symlink_at_out_reports_is_refused_not_followed(tmp_path, sim, run_cli):
+    src = _two_inputs(tmp_path, sim)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "reports").symlink_to(elsewhere)
+    rc, _o, err = run_cli("batch", src, "--out", out)
+    assert rc == 2 and "symlink" in err.strip().splitlines()[-1]
+    assert list(elsewhere.iterdir()) == []

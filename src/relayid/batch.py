@@ -85,6 +85,15 @@ class BatchError(RelayIdError, RuntimeError):
     """The batch cannot run (bad input path, output folder in use, scheduler unreachable)."""
 
 
+class _OutputFailed(Exception):
+    """Writing a result into ``--out`` failed: the batch stops (see :func:`run_batch`)."""
+
+    def __init__(self, path: str, err: BaseException) -> None:
+        super().__init__(path)
+        self.path = path
+        self.reason = getattr(err, "strerror", None) or str(err) or type(err).__name__
+
+
 class MissingExtraError(BatchError, ImportError):
     """An optional dependency of the requested engine is not installed."""
 
@@ -834,6 +843,15 @@ def run_batch(
         say(f"relayid batch: warning: {n}")
 
     reports_dir = os.path.join(out_s, "reports")
+    if os.path.islink(reports_dir) or (
+        os.path.lexists(reports_dir) and not os.path.isdir(reports_dir)
+    ):
+        what = (
+            f"a symlink to {os.readlink(reports_dir)}"
+            if os.path.islink(reports_dir)
+            else ("not a folder")
+        )
+        raise BatchError(f"{reports_dir}: is {what}; relayid writes only inside --out (remove it)")
     os.makedirs(reports_dir, exist_ok=True)
     result = BatchResult(out_s, ignored=ignored, notes=notes)
     with ExitStack() as stack:
@@ -923,6 +941,14 @@ def run_batch(
         prog = Progress(len(todo), stream, progress)
         tasks = [Task(pairs[i][0].key, pairs[i][1]) for i in todo]
 
+        def _record(**row: Any) -> None:
+            import sqlite3
+
+            try:
+                cat.record(**row)
+            except (OSError, sqlite3.Error) as err:  # "database or disk is full"
+                raise _OutputFailed(cat.path, err) from err
+
         def on_result(j: int, res: dict[str, Any]) -> None:
             i = todo[j]
             f, s = pairs[i]
@@ -931,13 +957,16 @@ def run_batch(
             status, error = res["status"], res.get("error")
             # The file first, then the row: a committed ``ok`` row always has its report.
             if status == "ok":
-                atomic_write_text(_inside(out_s, rel), res["report_json"])
+                try:
+                    atomic_write_text(_inside(out_s, rel), res["report_json"])
+                except OSError as err:  # a full disk, a read-only or vanished --out
+                    raise _OutputFailed(os.path.join(out_s, rel), err) from err
             else:  # a stale report of older content (or of a killed run) goes with the failure
                 try:
                     os.unlink(_inside(out_s, rel))  # the name is this input x loop's alone
                 except OSError:
                     pass
-            cat.record(
+            _record(
                 input=f.key,
                 loop=s.name,
                 display=f.display,
@@ -960,17 +989,32 @@ def run_batch(
             result.processed += 1
             prog.update(status, s.name, f.display, error)
 
+        stopped: _OutputFailed | None = None
         try:
             if tasks and engine == "local":
                 _run_local(tasks, n_jobs, on_result, timeout_s)
             elif tasks:
                 _run_dask(tasks, client, on_result)
+        except _OutputFailed as err:
+            stopped = err
         finally:
             prog.close()
             done_rows = [rs[0] for rs in rows if rs is not None]
             result.ok = sum(r["status"] == "ok" for r in done_rows)
             result.failed = sum(r["status"] == "failed" for r in done_rows)
-            cat.finish_run(run_id, n_ok=result.ok, n_failed=result.failed, n_skipped=result.skipped)
+            try:
+                cat.finish_run(
+                    run_id, n_ok=result.ok, n_failed=result.failed, n_skipped=result.skipped
+                )
+            except Exception:  # (the disk that stopped the batch may refuse this too)
+                if stopped is None:
+                    raise
+        if stopped is not None:
+            raise BatchError(
+                f"{stopped.path}: cannot write ({stopped.reason}): the batch stopped after "
+                f"{result.processed} of {len(todo)} input x loop; what it finished is kept in "
+                f"{out_s} (reports and catalog rows); free the space and rerun to do the rest"
+            )
         current = {(f.key, s.name) for f, s in pairs}
         gone = sorted(k for k in previous if k not in current)
         in_use = set(names)
@@ -986,7 +1030,13 @@ def run_batch(
         result.stale = 0 if prune else len(gone)
     pairs_done = [rs for rs in rows if rs is not None]
     result.rows = [r for rs in pairs_done for r in rs]
-    write_summary(result.rows, out_s)
+    try:
+        write_summary(result.rows, out_s)
+    except OSError as err:
+        raise BatchError(
+            f"{out_s}: cannot write the summary ({err.strerror or err}); the reports and "
+            "catalog rows of this run are kept: rerun to write it"
+        ) from err
     result.elapsed_s = time.monotonic() - t_start
     rate = result.processed / result.elapsed_s if result.elapsed_s > 0 else 0.0
     say(
