@@ -361,14 +361,14 @@ def _check_key(
     if key == "format":
         from .io import FORMATS
 
-        if value not in FORMATS:
+        if not isinstance(value, str) or value not in FORMATS:
             fail(line(), f"{where} must be one of {', '.join(FORMATS)}, not {value!r}")
         return
     tp = read_f.get(key, analysis_f.get(key))
     msg = _type_error(value, tp)
     if msg:
         fail(line(), f"{where} {msg}")
-    if key == "time_source" and value not in _TIME_SOURCES:
+    if key == "time_source" and (not isinstance(value, str) or value not in _TIME_SOURCES):
         fail(line(), f"{where} must be one of {', '.join(_TIME_SOURCES)}, not {value!r}")
     if key == "timezone":
         import zoneinfo

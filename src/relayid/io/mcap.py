@@ -1097,7 +1097,7 @@ class Stream:
         """Messages appended one by one so far become a block (keeps the file order)."""
         if not len(self.times):
             return
-        t = np.asarray(self.times, dtype=np.int64)
+        t = ns_array(self.times)
         if self.payloads is not None:
             p = list(self.payloads)
             lens = np.fromiter(map(len, p), dtype=np.int64, count=len(p))
@@ -1258,6 +1258,20 @@ def _no_signals_error(path: str, topics: Mapping[str, _TopicInfo]) -> ReaderErro
     return SignalNotFoundError(f"{path}: no topic has a numeric field ({listing})")
 
 
+def ns_array(times: Any) -> np.ndarray:
+    """Log times [ns] as int64.  A uint64 time beyond int64 (a damaged record) becomes -1,
+    which :func:`plausible_stamps` drops."""
+    if isinstance(times, np.ndarray) and times.dtype == np.int64:
+        return times
+    try:
+        return np.asarray(times, dtype=np.int64)
+    except OverflowError:
+        a = np.asarray(times, dtype=np.uint64)
+        out = a.astype(np.int64)
+        out[a > np.uint64(np.iinfo(np.int64).max)] = -1
+        return out
+
+
 #: stamps beyond the central 98 % of a recording's by more than its span (and a minute) are
 #: corruption (a log time of 0, of 2262, a flipped bit), not data
 _STAMP_MARGIN_NS = 60_000_000_000
@@ -1348,7 +1362,7 @@ def _decode_topic(
             t = sec * 1_000_000_000 + np.where(hok, res.values[hdr[1]], 0).astype(np.int64)
         else:
             hok = np.ones(len(payloads), dtype=bool)
-            t = np.asarray(s.times, dtype=np.int64)
+            t = ns_array(s.times)
         for leaf in leaves:
             m = res.ok[leaf] & hok
             parts[leaf].append((t[m], res.values[leaf][m]))
@@ -1477,9 +1491,20 @@ def build_recording(
     )
     warns += stamp_warns
     for role, (topic, leaf) in targets.items():
+        t, v = decoded[topic][leaf]
         m = masks[keys[role]]
+        finite = np.isfinite(v)
+        if not finite.all():  # a damaged payload decodes to NaN or inf
+            n_bad = int(np.count_nonzero(~finite & m))
+            warns.append(
+                Warning_(
+                    "bad-values-dropped",
+                    f"{path}: {keys[role]}: dropped {n_bad} of {v.size} values that are not "
+                    "finite numbers (NaN or inf)",
+                )
+            )
+            m = m & finite
         if not m.all():
-            t, v = decoded[topic][leaf]
             decoded[topic][leaf] = (t[m], v[m])
     firsts = []
     for topic, leaf in targets.values():
@@ -1543,7 +1568,7 @@ def build_summaries(path: str, opts: Any, scan: Scan) -> list[Any]:
             dec, _n, _f, _r = _decode_topic(info, [leaf], "header", path)
             times[topic] = dec[leaf][0]
         else:
-            arrs = [np.asarray(s.times, dtype=np.int64) for s, _d in info.decoders]
+            arrs = [ns_array(s.times) for s, _d in info.decoders]
             t = np.concatenate(arrs) if arrs else np.zeros(0, np.int64)
             times[topic] = np.sort(t, kind="stable")
     masks, _w = plausible_stamps(times, path)

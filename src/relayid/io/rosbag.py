@@ -418,8 +418,9 @@ def scan_rosbag1(
             start = 13 + 4 + _U32.unpack_from(data, 13)[0]
             start += 4 + _U32.unpack_from(data, start)[0]  # the padded bag header data
             cut = bag.records(data, start, index_pos if indexed else size, top=False)
-    except (struct.error, KeyError, IndexError) as err:
-        raise ReaderError(f"{path}: corrupt ROS bag record ({err})") from err
+    except (struct.error, KeyError, IndexError, _Cut) as err:
+        why = str(err) or "a record's header runs past its end"
+        raise ReaderError(f"{path}: corrupt ROS bag record ({why})") from err
     finish_streams(bag.conns.values())
     warns = list(bag.warnings)
     truncated = cut or not indexed
@@ -967,7 +968,17 @@ def _sqlite_bulk(con: Any, streams: dict[int, Stream], kept: list[int]) -> None:
     import sqlite3
 
     factory = con.text_factory
-    todo = [(a, min(a + _SQLITE_BATCH - 1, hi)) for a in range(lo, hi + 1, _SQLITE_BATCH)]
+    (count,) = con.execute("SELECT count(*) FROM messages").fetchone()
+    if hi - lo + 1 <= 4 * count + _SQLITE_BATCH:
+        todo = [(a, min(a + _SQLITE_BATCH - 1, hi)) for a in range(lo, hi + 1, _SQLITE_BATCH)]
+    else:  # sparse ids (a damaged row id of 2^40): ranges from the ids there are
+        ids = np.fromiter(
+            (r[0] for r in con.execute("SELECT id FROM messages ORDER BY id")), np.int64, count
+        )
+        todo = [
+            (int(ids[i]), int(ids[min(i + _SQLITE_BATCH, ids.size) - 1]))
+            for i in range(0, ids.size, _SQLITE_BATCH)
+        ]
     todo.reverse()
     while todo:
         a, b = todo.pop()
