@@ -362,3 +362,37 @@ def test_a_symlink_at_out_reports_is_refused_not_followed(tmp_path, sim, run_cli
     rc, _o, err = run_cli("batch", src, "--out", out)
     assert rc == 2 and "symlink" in err.strip().splitlines()[-1]
     assert list(elsewhere.iterdir()) == []
+
+
+def test_a_huge_padded_mcap_is_read_by_offset_not_into_memory(tmp_path, sim):
+    """A valid MCAP padded with zeros to 10 GB was read whole (MemoryError under a 4 GB limit).
+    Padded here to 1.5 GiB and read in a child whose data segment is limited to 512 MiB: the
+    signals are the clean file's, and the padding is warned.  (The SHA-256 of the file still
+    reads all of it, in blocks.)"""
+    import subprocess
+    import sys
+
+    from relayid.io.ros_export import write_mcap_ros2
+
+    path = tmp_path / "padded.mcap"
+    write_mcap_ros2(path, sim.series(), EPOCH)
+    size = path.stat().st_size
+    with open(path, "r+b") as f:
+        f.truncate(size + (3 << 29))  # sparse: no disk used
+    code = (
+        "import resource, sys, json\n"
+        "resource.setrlimit(resource.RLIMIT_DATA, (1 << 29, 1 << 29))\n"
+        "from relayid import io\n"
+        "rec = io.read(sys.argv[1])\n"
+        "print(json.dumps({'n': {r: len(s) for r, s in rec.signals.items()},"
+        " 'codes': [w.code for w in rec.warnings]}))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr[-1500:]
+    import json
+
+    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert got["n"] == {"u": sim.t.size, "y": sim.t.size, "sp": sim.t.size}
+    assert "trailing-bytes" in got["codes"]

@@ -220,16 +220,23 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     return h.hexdigest()
 
 
-def read_bytes(path: str) -> bytes:
-    """The whole file; a one-line :class:`ReaderError` when it cannot be opened or is empty."""
+def read_bytes(path: str) -> Any:
+    """The file's bytes, memory-mapped read-only (``mmap``: indexing, slicing and
+    ``struct.unpack_from`` as on ``bytes``; only the pages a reader touches are read, so a
+    10 GB file of which the records use a few MB costs a few MB).  A one-line
+    :class:`ReaderError` when it cannot be opened or is empty."""
+    import mmap
+
     try:
         with open(path, "rb") as f:
-            data = f.read()
+            size = os.fstat(f.fileno()).st_size
+            if size == 0:
+                raise ReaderError(f"{path}: the file is empty")
+            return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
     except OSError as err:
+        if isinstance(err, ReaderError):
+            raise
         raise ReaderError(f"{path}: cannot open ({err.strerror or err})") from err
-    if not data:
-        raise ReaderError(f"{path}: the file is empty")
-    return data
 
 
 class BackgroundHash:

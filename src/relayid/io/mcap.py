@@ -1645,6 +1645,7 @@ class _McapState:
         self.stats: dict[int, int] | None = None
         self.warnings: list[Warning_] = []
         self.orphans = 0
+        self.footer_end: int | None = None  # where the footer record ends
         self.chunks = 0
         self.bad_chunks = 0
 
@@ -1720,6 +1721,7 @@ def _scan_records(
         elif op == _OP_STATISTICS and top:
             st.statistics(buf, body)
         elif op == _OP_FOOTER and top:
+            st.footer_end = nxt
             return True, False
         pos = nxt
     return False, False
@@ -1900,6 +1902,14 @@ def scan_mcap(
     warns = list(st.warnings)
     if not footer:
         trunc = True
+    elif st.footer_end is not None and len(data) > st.footer_end + 8:
+        warns.append(
+            Warning_(
+                "trailing-bytes",
+                f"{path}: {len(data) - st.footer_end - 8} bytes after the MCAP footer and its "
+                "magic were ignored (the file was padded or appended to)",
+            )
+        )
     if trunc:
         n = sum(c.count for c in st.channels.values())
         warns.insert(

@@ -380,7 +380,7 @@ def _header_spans(head: bytes) -> tuple[int, int] | None:
 def _bag1_bytes(path: str) -> bytes:
     data = read_bytes(path)
     if data[:13] != ROSBAG1_MAGIC:
-        if data.startswith(b"#ROSBAG V1"):
+        if data[:10] == b"#ROSBAG V1":
             raise ReaderError(f"{path}: ROS bag format 1.x is not supported (only V2.0)")
         raise ReaderError(f"{path}: not a ROS 1 bag (no '#ROSBAG V2.0' at the start)")
     return data
