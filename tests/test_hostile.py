@@ -396,3 +396,21 @@ def test_a_huge_padded_mcap_is_read_by_offset_not_into_memory(tmp_path, sim):
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     assert got["n"] == {"u": sim.t.size, "y": sim.t.size, "sp": sim.t.size}
     assert "trailing-bytes" in got["codes"]
+
+
+@pytest.mark.parametrize("stray", ["1999-01-01T00:00:00Z", "2261-12-31T00:00:00Z"])
+def test_a_csv_row_stamped_in_another_century_does_not_move_the_epoch(tmp_path, sim, stray):
+    clean = tmp_path / "clean.csv"
+    write_csv(clean, sim.series(), EPOCH, time_style="iso")
+    lines = clean.read_text().splitlines()
+    k = len(lines) // 2
+    lines[k] = stray + lines[k][lines[k].index(",") :]
+    bad = tmp_path / "stray.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    rep0, rep = analyze_file(clean).to_dict(), analyze_file(bad)
+    d = rep.to_dict()
+    assert "implausible-times" in _codes(rep)
+    assert d["source"]["epoch"] == rep0["source"]["epoch"]
+    t, t0 = d["tests"][0], rep0["tests"][0]
+    assert t["window"]["start_time"] == t0["window"]["start_time"]
+    assert _kp(rep) == pytest.approx(t0["estimates"]["Kp"]["value"], rel=1e-6)

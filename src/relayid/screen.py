@@ -48,6 +48,8 @@ def screen(rec: Recording) -> Recording:
     path = rec.source.path
     signals = dict(rec.signals)
     warns: list[Warning_] = []
+    rec = _stray_times(rec, warns)
+    signals = dict(rec.signals)
     for role in ("u", "y"):
         s = signals.get(role)
         if s is None or s.values.size == 0:
@@ -92,6 +94,54 @@ def screen(rec: Recording) -> Recording:
     if not warns:
         return rec
     return replace(rec, signals=signals, warnings=tuple(rec.warnings) + tuple(warns))
+
+
+#: samples beyond the 1-99 % range of a recording's times by more than that range and a
+#: minute are stray (a corrupted timestamp), not data
+STRAY_MARGIN_S = 60.0
+
+
+def _stray_times(rec: Recording, warns: list[Warning_]) -> Recording:
+    """``rec`` without samples stamped far outside the recording (``implausible-times``), its
+    time base starting at the first sample that is left: a stray stamp in 1999 or 2262 must
+    not move the epoch.  (The ROS readers apply the same rule to their stamps.)"""
+    ts = [s.t for s in rec.signals.values() if s.t.size]
+    if not ts:
+        return rec
+    allt = np.concatenate(ts)
+    if allt.size < 50:
+        return rec
+    lo, hi = np.quantile(allt, [0.01, 0.99])
+    margin = max(float(hi - lo), STRAY_MARGIN_S)
+    lo, hi = lo - margin, hi + margin
+    signals = dict(rec.signals)
+    changed = False
+    for role, s in rec.signals.items():
+        m = (s.t >= lo) & (s.t <= hi)
+        n = int(m.size - np.count_nonzero(m))
+        if n == 0:
+            continue
+        changed = True
+        at = ", ".join(_at(rec, float(x)) for x in s.t[~m][:3]) + (", ..." if n > 3 else "")
+        warns.append(
+            Warning_(
+                "implausible-times",
+                f"{rec.source.path}: {role} {s.name!r}: dropped {n} of {m.size} sample(s) "
+                f"stamped far outside the recording ({at}): a corrupted timestamp",
+            )
+        )
+        signals[role] = replace(s, t=s.t[m], values=s.values[m])
+    if not changed:
+        return rec
+    t0 = min(float(s.t[0]) for s in signals.values() if s.t.size)
+    epoch = rec.epoch
+    if epoch is not None and t0 != 0.0:
+        import datetime as dt
+
+        shift = round(t0 * 1e6) / 1e6  # (the epoch to the microsecond, as the readers keep it)
+        epoch = epoch + dt.timedelta(microseconds=round(t0 * 1e6))
+        signals = {r: replace(s, t=s.t - shift) for r, s in signals.items()}
+    return replace(rec, signals=signals, epoch=epoch)
 
 
 def _at(rec: Recording, t: float) -> str:
