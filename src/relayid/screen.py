@@ -96,28 +96,43 @@ def screen(rec: Recording) -> Recording:
     return replace(rec, signals=signals, warnings=tuple(rec.warnings) + tuple(warns))
 
 
-#: samples beyond the 1-99 % range of a recording's times by more than that range and a
-#: minute are stray (a corrupted timestamp), not data
-STRAY_MARGIN_S = 60.0
+#: a stamp farther than ten times the span of the recording's core (and this many seconds)
+#: outside it is stray (a corrupted timestamp), not data
+STRAY_SPANS = 10.0
+STRAY_MIN_S = 3600.0
+
+
+def stray_masks(times: list[np.ndarray]) -> list[np.ndarray]:
+    """Per array of times [s], the mask of the samples that belong to the recording.
+
+    The core of the recording is all its samples but the few (3, or 0.1 %) at each end; a
+    sample farther outside the core than ten times its span (and an hour) is stray: a log
+    time of 0 or of 2262, a row stamped in another century.  A sparse stretch of real data (a
+    compressed flat baseline, a setpoint published once) lies within that distance."""
+    arrs = [np.asarray(t, float) for t in times]
+    masks = [np.ones(a.size, bool) for a in arrs]
+    allt = np.sort(np.concatenate(arrs)) if arrs else np.zeros(0)
+    allt = allt[np.isfinite(allt)]
+    n = allt.size
+    k = max(3, n // 1000)
+    if n <= 2 * k + 2:
+        return masks
+    core_lo, core_hi = allt[k], allt[n - 1 - k]
+    reach = max(STRAY_SPANS * float(core_hi - core_lo), STRAY_MIN_S)
+    return [(a >= core_lo - reach) & (a <= core_hi + reach) for a in arrs]
 
 
 def _stray_times(rec: Recording, warns: list[Warning_]) -> Recording:
-    """``rec`` without samples stamped far outside the recording (``implausible-times``), its
-    time base starting at the first sample that is left: a stray stamp in 1999 or 2262 must
-    not move the epoch.  (The ROS readers apply the same rule to their stamps.)"""
-    ts = [s.t for s in rec.signals.values() if s.t.size]
-    if not ts:
-        return rec
-    allt = np.concatenate(ts)
-    if allt.size < 50:
-        return rec
-    lo, hi = np.quantile(allt, [0.01, 0.99])
-    margin = max(float(hi - lo), STRAY_MARGIN_S)
-    lo, hi = lo - margin, hi + margin
+    """``rec`` without samples stamped far outside the recording (:func:`stray_masks`;
+    ``implausible-times``), its time base starting at the first sample that is left: a stray
+    stamp in 1999 or 2262 must not move the epoch.  (The ROS and MCAP readers apply the same
+    rule to their stamps, before they choose the epoch.)"""
+    roles = list(rec.signals)
+    masks = dict(zip(roles, stray_masks([rec.signals[r].t for r in roles]), strict=True))
     signals = dict(rec.signals)
     changed = False
     for role, s in rec.signals.items():
-        m = (s.t >= lo) & (s.t <= hi)
+        m = masks[role]
         n = int(m.size - np.count_nonzero(m))
         if n == 0:
             continue

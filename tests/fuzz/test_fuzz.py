@@ -18,20 +18,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from harness import FORMATS  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 N = int(os.environ.get("RELAYID_FUZZ_N", "40"))
 SEED = int(os.environ.get("RELAYID_FUZZ_SEED", "0"))
-FORMATS = (
-    "csv-wide",
-    "csv-long",
-    "parquet",
-    "mcap-ros2",
-    "mcap-json",
-    "mcap-protobuf",
-    "rosbag1",
-    "rosbag2-sqlite3",
-    "rosbag2-mcap",
-)
 
 
 @pytest.mark.parametrize("fmt", FORMATS)

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import math
 import os
 import re
 import struct
@@ -1272,42 +1271,33 @@ def ns_array(times: Any) -> np.ndarray:
         return out
 
 
-#: stamps beyond the central 98 % of a recording's by more than its span (and a minute) are
-#: corruption (a log time of 0, of 2262, a flipped bit), not data
-_STAMP_MARGIN_NS = 60_000_000_000
-
-
 def plausible_stamps(
     times: Mapping[str, np.ndarray], path: str
 ) -> tuple[dict[str, np.ndarray], list[Warning_]]:
     """Per signal, the mask of the stamps [ns] that belong to the recording, and a warning for
-    each signal that had others.  The recording's extent is the 1-99 % range of all stamps;
-    a stamp more than that range (and a minute) outside it would move the epoch and stretch the
-    time base by years, so it is dropped.  Negative stamps are dropped always."""
-    arrs = [np.asarray(t) for t in times.values() if np.asarray(t).size]
-    masks = {k: np.ones(np.asarray(t).size, bool) for k, t in times.items()}
-    if not arrs:
-        return masks, []
-    allt = np.concatenate(arrs).astype(np.float64)
-    allt = allt[allt >= 0]
-    if allt.size >= 50:
-        lo, hi = np.quantile(allt, [0.01, 0.99])
-        margin = max(float(hi - lo), _STAMP_MARGIN_NS)
-        lo, hi = lo - margin, hi + margin
-    else:
-        lo, hi = 0.0, math.inf
+    each signal that had others: negative stamps, and stamps far outside the recording
+    (:func:`relayid.screen.stray_masks`: a log time of 0 or of 2262, a flipped bit), which
+    would move the epoch and stretch the time base by years."""
+    from ..screen import stray_masks
+
+    keys = list(times)
+    arrs = [np.asarray(times[k]) for k in keys]
+    ok = [a >= 0 for a in arrs]
+    ref = min((float(np.min(a[m])) for a, m in zip(arrs, ok, strict=True) if m.any()), default=0)
+    secs = [
+        np.where(m, (a.astype(np.float64) - ref) / 1e9, np.nan)
+        for a, m in zip(arrs, ok, strict=True)
+    ]
+    masks = {k: m & s for k, m, s in zip(keys, ok, stray_masks(secs), strict=True)}
     warns = []
-    for k, t in times.items():
-        tf = np.asarray(t).astype(np.float64)
-        m = (tf >= max(lo, 0.0)) & (tf <= hi)
-        masks[k] = m
-        bad = np.asarray(t)[~m]
+    for k, a in zip(keys, arrs, strict=True):
+        bad = a[~masks[k]]
         if bad.size:
             ex = ", ".join(_stamp_text(int(x)) for x in bad[:3])
             warns.append(
                 Warning_(
                     "implausible-times",
-                    f"{path}: {k}: dropped {bad.size} of {m.size} message(s) stamped far "
+                    f"{path}: {k}: dropped {bad.size} of {a.size} message(s) stamped far "
                     f"outside the recording ({ex}{', ...' if bad.size > 3 else ''}); they "
                     "would have moved its start",
                 )
