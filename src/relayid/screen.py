@@ -4,6 +4,8 @@ A corrupted chunk, a flipped bit or a sensor fault puts a few samples where no p
 (two samples at +-1e300 once gave Kp = -1.9e297; a ROS 1 chunk with y jumping from 20 to 116,
 Kp = -914).  :func:`screen` drops such **wild samples** and says how many and where:
 
+* a sample of any signal stamped far outside the recording (:func:`stray_masks`) is dropped
+  and the time base starts at the first sample left;
 * a sample of ``u`` or ``y`` more than ``WILD_RANGES`` times the signal's robust range (its
   0.1-99.9 % quantiles) outside that range is wild.  A relay test, a setpoint step or a month of
   normal operation all stay inside it; a value a sensor or a decoder made up does not.
@@ -38,7 +40,8 @@ MAX_SPAN_S = 1e10
 
 
 def screen(rec: Recording) -> Recording:
-    """``rec`` without wild samples of ``u`` and ``y`` (a ``wild-samples`` warning each).
+    """``rec`` without samples stamped far outside it (``implausible-times``) and without wild
+    samples of ``u`` and ``y`` (``wild-samples``).
 
     Raises
     ------
@@ -46,7 +49,6 @@ def screen(rec: Recording) -> Recording:
         Values or times beyond what the estimators can carry (see the module doc).
     """
     path = rec.source.path
-    signals = dict(rec.signals)
     warns: list[Warning_] = []
     rec = _stray_times(rec, warns)
     signals = dict(rec.signals)
