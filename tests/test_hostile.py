@@ -261,7 +261,8 @@ def _records(buf: bytes, pos: int, end: int):  # type: ignore[no-untyped-def]
         pos += 9 + ln
 
 
-def test_an_mcap_chunk_whose_crc_fails_is_left_out_with_a_warning(tmp_path, sim):
+@pytest.mark.parametrize("which", [0, 7])
+def test_an_mcap_chunk_whose_crc_fails_is_left_out_with_a_warning(tmp_path, sim, which):
     """One corrupted log time in an uncompressed chunk moved the epoch from 2026 to 2024 with
     a normal report; the chunk's CRC says it is damaged, as the mcap library would."""
     import struct
@@ -274,7 +275,7 @@ def test_an_mcap_chunk_whose_crc_fails_is_left_out_with_a_warning(tmp_path, sim)
     buf = bytearray(path.read_bytes())
     chunks = [(b, e) for op, b, e in _records(bytes(buf), 8, len(buf)) if op == 0x06]
     assert len(chunks) > 5
-    b, e = chunks[len(chunks) // 2]  # inside the test
+    b, e = chunks[which]  # the first holds the channel records, the middle one is in the test
     (n,) = struct.unpack_from("<I", buf, b + 28)  # compression string length (empty)
     recs = b + 32 + n + 8
     op, mb, _me = next(r for r in _records(bytes(buf), recs, e) if r[0] == 0x05)
@@ -285,11 +286,17 @@ def test_an_mcap_chunk_whose_crc_fails_is_left_out_with_a_warning(tmp_path, sim)
     d = rep.to_dict()
     assert "corrupt-chunk" in _codes(rep)
     assert sum(d["source"]["samples"].values()) < sum(clean["source"]["samples"].values())
-    assert d["source"]["epoch"] == clean["source"]["epoch"]
-    # the periods across the hole are rejected as a gap; Kp from the others
+    # (absolute times are those of the clean file; without the first chunk the recording
+    # starts at its first sound sample)
+    w, w0 = d["tests"][0]["window"], clean["tests"][0]["window"]
+    assert (w["start_time"], w["end_time"]) == (w0["start_time"], w0["end_time"])
     kp0 = clean["tests"][0]["estimates"]["Kp"]["value"]
-    assert _kp(rep) == pytest.approx(kp0, rel=1e-5)
-    assert any("gap" in r["reason"] for r in d["tests"][0]["periods"]["rejected"])
+    if which:  # the periods across the hole are rejected as a gap; Kp from the others
+        assert d["source"]["epoch"] == clean["source"]["epoch"]
+        assert _kp(rep) == pytest.approx(kp0, rel=1e-5)
+        assert any("gap" in r["reason"] for r in d["tests"][0]["periods"]["rejected"])
+    else:  # the channels come from the summary section; the baseline is shorter
+        assert _kp(rep) == pytest.approx(kp0, rel=1e-4)
 
 
 # -- output: a full disk in batch, a symlink under --out -----------------------------------------

@@ -250,6 +250,7 @@ def identify(
             from .estimate import baseline_reference
 
             y0_stderr = baseline_reference(rec, test).sigma_y
+        level_events: dict[tuple[float, float], Any] = {}  # the same for every structure
         for st, fm in freq.items() if data is not None else ():
             assert data is not None
             fits: list[ModelFit] = []
@@ -263,7 +264,7 @@ def identify(
                 and opts.fit_instants
                 and st in ("fopdt", "sopdt")
             ):
-                starts = _level_starts(rec, test, st, data, starts, res, steady)
+                starts = _level_starts(rec, test, st, data, starts, res, steady, level_events)
             floor = max(2.0 * test.noise_std, 1e-3 * data.scale)
             for params0, data_k in starts:
                 if fits and _fits_down_to(fits, floor):
@@ -456,18 +457,24 @@ def _level_starts(
     starts: list[tuple[Mapping[str, float], _fit.OutputErrorData]],
     resolution: float,
     steady: bool,
+    cache: dict[tuple[float, float], Any] | None = None,
 ) -> list[tuple[Mapping[str, float], _fit.OutputErrorData]]:
     """The starts of the joint fit of model and switch instants on a coarse log: for each of
     the switching levels the brackets allow (:func:`relayid.switching.level_candidates`) the
     output-error fit from the first of ``starts`` with the instants held; the ``LEVEL_STARTS``
     that leave the smallest residual come first, then ``starts`` -- the duty cycle is found by
-    search, not left to a local descent."""
+    search, not left to a local descent.  ``cache`` keeps the events at each pair of levels
+    for the next structure (they do not depend on the model)."""
     from .switching import events_at_levels, level_candidates
 
     params0 = starts[0][0]
     found: list[tuple[float, Mapping[str, float], _fit.OutputErrorData]] = []
+    cache = {} if cache is None else cache
     for lu, ld in level_candidates(test):
-        d_k = replace(data, events=events_at_levels(rec, test, data.events, lu, ld))
+        key = (float(lu), float(ld))
+        if key not in cache:  # (the switch instants at these levels: a bisection per switch)
+            cache[key] = events_at_levels(rec, test, data.events, lu, ld)
+        d_k = replace(data, events=cache[key])
         try:
             m = _fit.fit_output_error(
                 structure, d_k, params0, resolution=resolution, fit_offset=not steady, max_nfev=40

@@ -1884,6 +1884,7 @@ def scan_mcap(
     if data is None:
         data = _load_bytes(path)
     st = _McapState(keep, keep_first)
+    _summary_channels(st, data, path)
     try:
         footer, trunc = _scan_records(st, data, 8, len(data), top=True, path=path)
     except (struct.error, _Malformed, IndexError) as err:
@@ -1918,6 +1919,25 @@ def scan_mcap(
             expected[topic] = expected.get(topic, 0) + c
     details = {"chunks": st.chunks}
     return Scan(list(st.channels.values()), expected, warns, trunc, details)
+
+
+def _summary_channels(st: _McapState, data: Any, path: str) -> None:
+    """Register the schemas and channels of the summary section (when the file has an intact
+    footer) before the data section is walked: a damaged chunk that held a channel's record
+    then loses its own messages only, not every later message of that channel."""
+    end = len(data)
+    if end < 8 + 8 + 37 or data[end - 8 :] != MCAP_MAGIC or data[end - 37] != _OP_FOOTER:
+        return
+    sstart = _U64.unpack_from(data, end - 28)[0]
+    if sstart == 0 or sstart >= end - 37:
+        return
+    pre = _McapState(st.keep, st.keep_first)
+    try:
+        _scan_records(pre, data, sstart, end - 37, top=True, path=path)
+    except (struct.error, _Malformed, IndexError):
+        return  # a damaged summary: the data section's own records are used
+    st.schemas.update(pre.schemas)
+    st.channels.update(pre.channels)
 
 
 def mcap_summary(path: str, data: bytes | None = None) -> Scan | None:
