@@ -13,7 +13,7 @@ Kp = -914).  :func:`screen` drops such **wild samples** and says how many and wh
 And it refuses what relayid's numerics cannot carry, with a message that says why, instead of
 an overflow deep inside a fit:
 
-* values whose magnitude or range is beyond ``1e100`` (or a range below ``1e-100``): rescale
+* values whose magnitude or range is beyond ``1e100`` (or both below ``1e-100``): rescale
   the signal;
 * times spanning more than ``1e10`` s (317 years): a time unit the reader could not tell (an
   epoch in picoseconds read as seconds).
@@ -72,8 +72,8 @@ def screen(rec: Recording) -> Recording:
         if not big <= MAX_MAGNITUDE or (0 < rng < 1 / MAX_MAGNITUDE and big < 1 / MAX_MAGNITUDE):
             raise AnalysisError(
                 f"{path}: {role} {s.name!r} holds values of {big:.3g}: relayid's estimators "
-                f"need values and their range between {1 / MAX_MAGNITUDE:g} and "
-                f"{MAX_MAGNITUDE:g} (rescale the signal)"
+                f"need a magnitude and range below {MAX_MAGNITUDE:g}, not all below "
+                f"{1 / MAX_MAGNITUDE:g} (rescale the signal)"
             )
         if rng <= 0:
             continue
