@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import datetime as dt
 import math
+import os
 
 import numpy as np
 import pytest
@@ -395,7 +396,12 @@ def test_a_huge_padded_mcap_is_read_by_offset_not_into_memory(tmp_path, sim):
         " 'codes': [w.code for w in rec.warnings]}))\n"
     )
     proc = subprocess.run(
-        [sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", code, str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        # one BLAS thread: on a machine with many cores its buffers alone would eat the limit
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
     )
     assert proc.returncode == 0, proc.stderr[-1500:]
     import json

@@ -34,6 +34,8 @@ def test_mutants_give_a_clean_error_or_a_sane_recording(fmt):
     sample counts are warned (see ``harness.py``)."""
     src = str(HERE.parents[1] / "src")
     env = {**os.environ, "PYTHONPATH": src + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    # one BLAS thread: on a machine with many cores its buffers alone would eat the limit
+    env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     proc = subprocess.run(
         [sys.executable, str(HERE / "harness.py"), "--format", fmt, "--n", str(N)]
         + ["--seed", str(SEED), "--memory-mib", "2048"],
