@@ -112,14 +112,14 @@ def stray_masks(times: list[np.ndarray]) -> list[np.ndarray]:
     time of 0 or of 2262, a row stamped in another century.  A sparse stretch of real data (a
     compressed flat baseline, a setpoint published once) lies within that distance."""
     arrs = [np.asarray(t, float) for t in times]
-    masks = [np.ones(a.size, bool) for a in arrs]
-    allt = np.sort(np.concatenate(arrs)) if arrs else np.zeros(0)
+    allt = np.concatenate(arrs) if arrs else np.zeros(0)
     allt = allt[np.isfinite(allt)]
     n = allt.size
     k = max(3, n // 1000)
     if n <= 2 * k + 2:
-        return masks
-    core_lo, core_hi = allt[k], allt[n - 1 - k]
+        return [np.ones(a.size, bool) for a in arrs]
+    # the two order statistics only (a partition, linear; a month at 1 s is 7.8 M stamps)
+    core_lo, core_hi = np.partition(allt, (k, n - 1 - k))[[k, n - 1 - k]]
     reach = max(STRAY_SPANS * float(core_hi - core_lo), STRAY_MIN_S)
     return [(a >= core_lo - reach) & (a <= core_hi + reach) for a in arrs]
 

@@ -1921,19 +1921,27 @@ def scan_mcap(
     return Scan(list(st.channels.values()), expected, warns, trunc, details)
 
 
+def _summary_span(data: Any) -> tuple[int, int] | None:
+    """``(start, end)`` of the summary section when the file ends in an intact footer."""
+    end = len(data)
+    if end < 8 + 8 + 37 or data[end - 8 :] != MCAP_MAGIC or data[end - 37] != _OP_FOOTER:
+        return None
+    sstart = _U64.unpack_from(data, end - 28)[0]
+    if sstart == 0 or sstart >= end - 37:
+        return None
+    return int(sstart), end - 37
+
+
 def _summary_channels(st: _McapState, data: Any, path: str) -> None:
     """Register the schemas and channels of the summary section (when the file has an intact
     footer) before the data section is walked: a damaged chunk that held a channel's record
     then loses its own messages only, not every later message of that channel."""
-    end = len(data)
-    if end < 8 + 8 + 37 or data[end - 8 :] != MCAP_MAGIC or data[end - 37] != _OP_FOOTER:
-        return
-    sstart = _U64.unpack_from(data, end - 28)[0]
-    if sstart == 0 or sstart >= end - 37:
+    span = _summary_span(data)
+    if span is None:
         return
     pre = _McapState(st.keep, st.keep_first)
     try:
-        _scan_records(pre, data, sstart, end - 37, top=True, path=path)
+        _scan_records(pre, data, *span, top=True, path=path)
     except (struct.error, _Malformed, IndexError):
         return  # a damaged summary: the data section's own records are used
     st.schemas.update(pre.schemas)
@@ -1944,15 +1952,12 @@ def mcap_summary(path: str, data: bytes | None = None) -> Scan | None:
     """Channels and statistics from the summary section, or None when it has no channels."""
     if data is None:
         data = _load_bytes(path)
-    end = len(data)
-    if end < 8 + 8 + 37 or data[end - 8 :] != MCAP_MAGIC or data[end - 37] != _OP_FOOTER:
-        return None
-    sstart = _U64.unpack_from(data, end - 28)[0]
-    if sstart == 0 or sstart >= end - 37:
+    span = _summary_span(data)
+    if span is None:
         return None
     st = _McapState(set(), False)
     try:
-        _scan_records(st, data, sstart, end - 37, top=True, path=path)
+        _scan_records(st, data, *span, top=True, path=path)
     except (struct.error, _Malformed, IndexError):
         return None
     if not st.channels or st.stats is None:
