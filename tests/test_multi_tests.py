@@ -232,3 +232,38 @@ def test_a_loop_table_takes_a_window_and_a_test_number(tmp_path):
     cfg.write_text('[[loop]]\nname = "TIC"\ntest = -1\n')
     with pytest.raises(ConfigError, match="test must be a test index"):
         load_config(cfg)
+
+
+@pytest.mark.parametrize(
+    "store_u, store_y",
+    [("scan", "scan"), ("every:2", "every:2"), ("on-change", "swinging-door:0.003")],
+)
+def test_a_test_that_is_a_sliver_of_a_quiet_export_is_found_not_dropped_as_wild(
+    tmp_path, store_u, store_y
+):
+    """Twelve days of quiet operation at 1 s around one relay test: the test is under 0.1 % of
+    the samples, far outside the robust range of the export; it must be analysed, not screened
+    out as wild samples (it once was: "no relay test found" on a month's export)."""
+    n = 12 * 86400
+    rng = np.random.default_rng(5)
+    t = np.arange(n, dtype=float)
+    u = 40.0 + 1e-3 * rng.standard_normal(n)
+    y = 80.0 + 2e-3 * rng.standard_normal(n)
+    sim, Ku, _wu = _block(2.0, 1, pi_time=300.0)
+    keep = slice(None, None, 2)  # the block at the export's 1 s
+    i0 = 6 * 86400
+    k = sim.t[keep].size
+    u[i0 : i0 + k], y[i0 : i0 + k] = sim.u[keep], sim.y[keep]
+    series = store_series(t, {"TIC.OP": (u, store_u), "TIC.PV": (y, store_y)})
+    path = tmp_path / "quiet.parquet"
+    write_parquet(path, series, EPOCH)
+    rep = analyze_file(path, u="TIC.OP", y="TIC.PV").to_dict()
+    assert "wild-samples" not in {w["code"] for w in rep["warnings"]}
+    (test,) = rep["tests"]
+    assert abs(test["ultimate"]["Ku"] / Ku - 1) <= 0.03, (Ku, test["ultimate"])
+    kp = test["estimates"]["Kp"]
+    if store_y.startswith("swinging"):
+        # the compressed quiet baseline leaves y0, and so Kp, loose: the interval must say so
+        assert kp["ci95"][0] <= 2.0 <= kp["ci95"][1], kp
+    else:
+        assert abs(kp["value"] / 2.0 - 1) <= 0.05, kp

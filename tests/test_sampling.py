@@ -464,6 +464,37 @@ def test_a_kp_the_log_cannot_pin_says_so_and_its_interval_holds_the_gain(tmp_pat
         assert err <= 0.01, kp
 
 
+def test_a_kp_the_log_interval_locks_out_is_null_not_a_number(tmp_path):
+    """A biased relay whose period (75 s, on a 0.5 s scan) is exactly 25 log intervals of 3 s:
+    every switch is seen at the same phase of the log, the brackets never narrow, and the
+    instants they allow move the net input area through zero (Kp was -1.31 +- 1.4 for a true
+    2.0, the range of Kp at the corners [-1.32, 1.43] missing it).  Kp is then undetermined:
+    null, with the reason, no interval made up, and no model-based tuning."""
+    from helpers import recording_of  # noqa: F401  (the tests' path)
+    from test_multi_tests import _block
+
+    from relayid.io.archive import store_series
+
+    sim, _Ku, _wu = _block(2.0, 1, pi_time=300.0)
+    t, u, y = sim.t[::2], sim.u[::2], sim.y[::2]
+    series = store_series(t, {"TIC.OP": (u, "every:3"), "TIC.PV": (y, "every:3")})
+    path = tmp_path / "locked.parquet"
+    write_parquet(path, series, dt.datetime(2026, 3, 5, tzinfo=dt.timezone.utc))
+    test = analyze_file(path, u="TIC.OP", y="TIC.PV").to_dict()["tests"][0]
+    kp = test["estimates"]["Kp"]
+    assert kp["value"] is None and kp["ci95"] is None, kp
+    si = kp["switch_instants"]
+    assert si["undetermined"] is True
+    lo, hi = si["input_area_range"]
+    assert lo < 0 < hi
+    msg = next(w["message"] for w in test["warnings"] if w["code"] == "kp-instants-uncertain")
+    assert "undetermined" in msg
+    assert all(row["Kp"] is None for row in test["convergence"])
+    # no model rests on it: the only tuning is the measured ultimate point's (Ku, Pu)
+    assert test.get("recommended") is None and test["tuning"]["model"] is None
+    assert {s["source"] for s in test["tuning"]["settings"]} == {"ultimate"}
+
+
 def test_a_model_held_at_fitted_instants_keeps_their_uncertainty(tmp_path):
     """Noise N/S 0.01 on a log of every 10th scan: the dead time shares an unknown relay lag
     with the instants, and the model held at the fitted instants inherits the joint fit's

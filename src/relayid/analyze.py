@@ -403,13 +403,13 @@ def _analysed(
         entry = _test_entry(rt, t, pv, ref, lim, base.sigma_y, fit_instants, joint)
         return entry, pv
 
-    def kp_at(t: RelayTest, r: Recording) -> float:
-        """The area-ratio Kp of ``t`` (its instants as they are) on ``r``."""
+    def kp_at(t: RelayTest, r: Recording) -> tuple[float, float]:
+        """The output and input areas of the area-ratio Kp of ``t`` (its instants as they
+        are) on ``r``."""
         rt = _switching.relay_u(r, t)
         pv = _est.period_values(rt, t)
         _has, iy, iu, _L = _est._kp_arrays(pv, t, reference(rt, t)[0])
-        su = float(np.sum(iu))
-        return float(np.sum(iy)) / su if su else math.nan
+        return float(np.sum(iy)), float(np.sum(iu))
 
     reconstructed = t.switch_source == "reconstructed"
     entry, pv = one(t, reconstructed)
@@ -490,6 +490,12 @@ def _kp_instants(
     The half-width goes into ``ci95`` in quadrature with the period-to-period part;
     ``estimates.Kp.switch_instants`` says how, and ``kp-instants-uncertain`` warns when it
     exceeds 5 % of ``Kp``.
+
+    When the instants the log allows put the net input area on both sides of zero (the area
+    of a small bias is less than what the brackets leave open: a relay period locked to the
+    log interval never samples another phase), ``Kp = int y / int u`` is not bounded at all:
+    its value and interval are null, ``switch_instants.undetermined`` is true and the warning
+    says so (the corners of ``Kp`` itself would bound nothing: it passes through infinity).
     """
     kpe = entry["estimates"].get("Kp") or {}
     kp = kpe.get("value")
@@ -515,11 +521,12 @@ def _kp_instants(
             "method": "the output-error fit's covariance of the switch instants",
             "stderr": se,
         }
+        su_lo, su_hi = su - 1.96 * math.sqrt(max(var, 0.0)), su + 1.96 * math.sqrt(max(var, 0.0))
     else:
         geo = t.switch_geometry
         if geo is None:
             return
-        kps = []
+        areas = []
         up_r, dn_r = geo.up.level_range(True), geo.down.level_range(False)
         if not (up_r[0] <= up_r[1] and dn_r[0] <= dn_r[1]):
             return
@@ -532,17 +539,43 @@ def _kp_instants(
                     r, geo.down, ld, -1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
                 )
                 try:
-                    kps.append(kp_at(with_instants(t, up, dn), r))
+                    areas.append(kp_at(with_instants(t, up, dn), r))
                 except (ValueError, IndexError):
                     continue
-        kps = [k for k in kps if math.isfinite(k)]
-        if not kps:
+        areas = [(iy, iu) for iy, iu in areas if math.isfinite(iy) and math.isfinite(iu)]
+        if not areas:
             return
-        r_lo, r_hi = max(0.0, kp - min(kps)), max(0.0, max(kps) - kp)
+        su_lo, su_hi = min(a[1] for a in areas), max(a[1] for a in areas)
+        kps = [iy / iu for iy, iu in areas if iu]
         info = {
             "method": "Kp at the corners of the switching levels the brackets allow",
-            "range": [min(kps), max(kps)],
+            "range": [min(kps), max(kps)] if kps else None,
         }
+        r_lo = max(0.0, kp - min(kps)) if kps else math.inf
+        r_hi = max(0.0, max(kps) - kp) if kps else math.inf
+    if not (su_lo > 0 or su_hi < 0):
+        # the net input area may be zero or of the other sign: Kp is not bounded
+        info["range"] = None
+        info["input_area_range"] = [su_lo, su_hi]
+        info["undetermined"] = True
+        kpe["value"], kpe["ci95"], kpe["stderr"] = None, None, None
+        kpe["switch_instants"] = info
+        for row in entry.get("convergence") or []:  # (each rests on the same instants)
+            row["Kp"], row["Kp_ci95"] = None, None
+        for row in entry.get("per_period") or []:
+            row["Kp"] = None
+        entry["warnings"].append(
+            Warning_(
+                "kp-instants-uncertain",
+                "the area-ratio Kp is undetermined: the switch instants the log allows put "
+                f"the net input area anywhere from {su_lo:.3g} to {su_hi:.3g} (u*s), zero "
+                "included, so int y / int u is not bounded (u logged coarser than the relay "
+                "acted, at a relay period the log interval does not sample at other phases; "
+                "a log of u at the controller's scan, or on change, removes this)",
+            ).to_dict()
+        )
+        return
+    info["undetermined"] = False
     ci = kpe.get("ci95")
     if ci is not None:
         kpe["ci95"] = [

@@ -6,9 +6,14 @@ Kp = -914).  :func:`screen` drops such **wild samples** and says how many and wh
 
 * a sample of any signal stamped far outside the recording (:func:`stray_masks`) is dropped
   and the time base starts at the first sample left;
-* a sample of ``u`` or ``y`` more than ``WILD_RANGES`` times the signal's robust range (its
-  0.1-99.9 % quantiles) outside that range is wild.  A relay test, a setpoint step or a month of
-  normal operation all stay inside it; a value a sensor or a decoder made up does not.
+* a sample of ``u`` or ``y`` is wild when it is absurd for its signal (more than ``ABSURD``
+  times the signal's typical magnitude: 9.2e18 in a valve position, 1e300), or when it lies more
+  than ``WILD_RANGES`` times the signal's robust range (its 0.1-99.9 % quantiles) outside that
+  range in a short, isolated run: at most ``WILD_RUN`` consecutive samples with no other such
+  sample within ``WILD_ISOLATION`` samples (a corrupted chunk, a spike).  A relay test in a
+  month of quiet operation lies far outside the month's robust range too (its samples are
+  fewer than the 0.1 % the quantiles cut), but it is a long run, or many short ones close
+  together when the historian stored few samples of each swing: it is kept.
 
 And it refuses what relayid's numerics cannot carry, with a message that says why, instead of
 an overflow deep inside a fit:
@@ -29,10 +34,26 @@ import numpy as np
 from .errors import AnalysisError
 from .records import Recording, Warning_
 
-__all__ = ["screen", "WILD_RANGES", "MAX_MAGNITUDE", "MAX_SPAN_S"]
+__all__ = [
+    "screen",
+    "WILD_RANGES",
+    "WILD_RUN",
+    "WILD_ISOLATION",
+    "ABSURD",
+    "MAX_MAGNITUDE",
+    "MAX_SPAN_S",
+]
 
-#: a sample beyond the robust range of its signal by this many ranges is wild
+#: a short, isolated run of samples beyond the robust range of its signal by this many ranges
+#: is wild
 WILD_RANGES = 10.0
+#: at most this many consecutive samples ...
+WILD_RUN = 5
+#: ... with no other sample beyond the range within this many samples on either side
+WILD_ISOLATION = 50
+#: a sample beyond this many times the signal's magnitude (its largest robust quantile in
+#: absolute value, at least 1) is wild wherever it lies
+ABSURD = 1e6
 #: values (or their range) beyond this, or a range below its inverse, are refused
 MAX_MAGNITUDE = 1e100
 #: a recording spanning more than this [s] is in a time unit that is not seconds
@@ -77,7 +98,7 @@ def screen(rec: Recording) -> Recording:
             )
         if rng <= 0:
             continue
-        wild = (v < lo - WILD_RANGES * rng) | (v > hi + WILD_RANGES * rng)
+        wild = _wild(v, float(lo), float(hi))
         n = int(np.count_nonzero(wild))
         if n == 0:
             continue
@@ -96,6 +117,32 @@ def screen(rec: Recording) -> Recording:
     if not warns:
         return rec
     return replace(rec, signals=signals, warnings=tuple(rec.warnings) + tuple(warns))
+
+
+def _wild(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """The mask of the wild samples of ``v`` (time order), its robust quantiles ``lo``, ``hi``
+    (the rule in the module doc)."""
+    rng = hi - lo
+    scale = max(abs(lo), abs(hi), 1.0)
+    with np.errstate(invalid="ignore"):
+        wild = ~(np.abs(v) <= ABSURD * scale)  # (NaN and inf too)
+        far = wild | (v < lo - WILD_RANGES * rng) | (v > hi + WILD_RANGES * rng)
+    idx = np.flatnonzero(far & ~wild)
+    if idx.size == 0:
+        return wild
+    # runs of consecutive far samples, and the gap to the next far sample on either side
+    far_idx = np.flatnonzero(far)
+    brk = np.flatnonzero(np.diff(far_idx) > 1)
+    starts = far_idx[np.r_[0, brk + 1]]
+    ends = far_idx[np.r_[brk, far_idx.size - 1]]
+    gap_before = np.r_[np.inf, starts[1:] - ends[:-1] - 1]
+    gap_after = np.r_[starts[1:] - ends[:-1] - 1, np.inf]
+    short = (ends - starts + 1 <= WILD_RUN) & (gap_before > WILD_ISOLATION)
+    short &= gap_after > WILD_ISOLATION
+    edge = np.zeros(v.size + 1, np.int64)
+    np.add.at(edge, starts[short], 1)
+    np.add.at(edge, ends[short] + 1, -1)
+    return wild | (np.cumsum(edge[:-1]) > 0)
 
 
 #: a stamp farther than ten times the span of the recording's core (and this many seconds)
