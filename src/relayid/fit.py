@@ -638,13 +638,11 @@ def _expo_sums(
     g_c = t0 + c * dg
     w = np.exp(-(g_c - s) / tau)
     a = math.exp(-dg / tau)
-    b0 = np.zeros(n_cells)
-    np.add.at(b0, c, dv * w)
+    b0 = np.bincount(c, dv * w, minlength=n_cells)
     zg0 = lfilter([1.0], [1.0, -a], b0)
     zg1 = None
     if second:
-        b1 = np.zeros(n_cells)
-        np.add.at(b1, c, dv * (g_c - s) * w)
+        b1 = np.bincount(c, dv * (g_c - s) * w, minlength=n_cells)
         b1[1:] += a * dg * zg0[:-1]
         zg1 = lfilter([1.0], [1.0, -a], b1)
     n = np.clip(np.floor((t - t0) / dg).astype(np.int64), 0, n_cells - 1)

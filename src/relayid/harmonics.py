@@ -32,7 +32,9 @@ Which harmonics carry information: an ideal relay's square wave has only odd har
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -150,11 +152,32 @@ class Harmonics:
         }
 
 
+def _phasors(t0: np.ndarray, w: np.ndarray) -> Iterator[np.ndarray]:
+    """``e^{-j w_i t0}`` for each ``w_i``.  On a ladder of harmonics (``w_i = i w_1``, the
+    case of :func:`harmonics`) by powers of ``e^{-j w_1 t0}``: one complex exponential over
+    the samples instead of one per harmonic (the products' rounding grows as ``i`` times the
+    unit roundoff: 1e-15 at the 20th harmonic)."""
+    ladder = (
+        w.size > 2 and w[0] == 0.0 and bool(np.allclose(w, np.arange(w.size) * w[1], rtol=1e-12))
+    )
+    if not ladder:
+        for wi in w:
+            yield np.exp(-1j * wi * t0)
+        return
+    e1 = np.exp(-1j * w[1] * t0)
+    cur = np.ones(t0.shape, complex)
+    for _ in range(w.size):
+        yield cur
+        cur = cur * e1
+
+
 def fourier_step(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarray) -> np.ndarray:
     """``int_a^b v(t) e^{-j w (t - a)} dt`` of a step-hold signal, exactly.
 
     ``v[k]`` holds on ``[t[k], t[k+1])``; before the first sample the first value is assumed.
     ``w`` is an array of angular frequencies [rad/s] (``w = 0`` gives the plain integral).
+    Runs of equal samples are one step (a relay's ``u`` at a 1 ms scan: a few steps a period,
+    not thousands of samples).
     """
     w = np.atleast_1d(np.asarray(w, dtype=float))
     if b <= a:
@@ -163,22 +186,44 @@ def fourier_step(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarray
     i1 = int(np.searchsorted(t, b, side="left"))
     edges = np.concatenate(([a], t[i0 + 1 : i1], [b])) - a
     vals = v[i0 : i0 + edges.size - 1]
-    lo, hi = edges[:-1], edges[1:]
+    first = np.r_[0, np.flatnonzero(vals[1:] != vals[:-1]) + 1]  # the first sample of each run
+    lo = edges[first]
+    hi = np.r_[edges[first[1:]], edges[-1]]
+    vals = vals[first]
+    h = hi - lo
     out = np.empty(w.shape, complex)
-    for i, wi in enumerate(w):
+    for i, (wi, e) in enumerate(zip(w, _phasors(lo, w), strict=True)):
         if wi == 0.0:
-            out[i] = np.sum(vals * (hi - lo))
+            out[i] = np.sum(vals * h)
         else:
             # (e^{-jw lo} - e^{-jw hi}) / (jw) = e^{-jw lo} (1 - e^{-jw h}) / (jw)
-            h = hi - lo
-            out[i] = np.sum(vals * np.exp(-1j * wi * lo) * (-np.expm1(-1j * wi * h)) / (1j * wi))
+            out[i] = np.sum(vals * e * (-np.expm1(-1j * wi * h)) / (1j * wi))
     return out
+
+
+def _f12(x: complex | np.ndarray) -> tuple[Any, Any]:
+    """``f1 = (1 - e^{-x})/x`` and ``f2 = (1 - e^{-x})/x^2 - e^{-x}/x`` (series for small
+    ``|x|``)."""
+    if isinstance(x, complex):
+        if abs(x) < 1e-3:
+            return 1 - x / 2 + x * x / 6 - x**3 / 24, 0.5 - x / 3 + x * x / 8 - x**3 / 30
+        em1 = -np.expm1(-x)
+        return em1 / x, em1 / (x * x) - np.exp(-x) / x
+    small = np.abs(x) < 1e-3
+    em1 = -np.expm1(-x)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f1 = np.where(small, 1 - x / 2 + x * x / 6 - x**3 / 24, em1 / x)
+        f2 = np.where(small, 0.5 - x / 3 + x * x / 8 - x**3 / 30, em1 / (x * x) - np.exp(-x) / x)
+    return f1, f2
 
 
 def fourier_linear(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarray) -> np.ndarray:
     """``int_a^b v(t) e^{-j w (t - a)} dt`` of a signal linear between samples, exactly.
 
-    The ends are interpolated linearly (outside the samples the end values hold).
+    The ends are interpolated linearly (outside the samples the end values hold).  On a
+    regular grid (every interval the same to 1e-9 of itself, the two partial end intervals
+    aside) the kernel of each interval is one number per frequency: a sum of products over the
+    samples, not a complex exponential per sample and frequency.
     """
     w = np.atleast_1d(np.asarray(w, dtype=float))
     if b <= a:
@@ -190,22 +235,25 @@ def fourier_linear(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarr
     keep = np.diff(tt) > 0
     t0, h = tt[:-1][keep] - a, np.diff(tt)[keep]
     y0, y1 = vv[:-1][keep], vv[1:][keep]
+    dy = y1 - y0
+    # the inner intervals of a regular log share one kernel; the (partial) end ones get theirs
+    hu = float(np.median(h[1:-1])) if h.size > 2 else math.nan
+    regular = h.size > 2 and bool(np.all(np.abs(h[1:-1] - hu) <= 1e-9 * hu))
     out = np.empty(w.shape, complex)
-    for i, wi in enumerate(w):
+    for i, (wi, e) in enumerate(zip(w, _phasors(t0, w), strict=True)):
         if wi == 0.0:
             out[i] = np.sum(0.5 * (y0 + y1) * h)
             continue
-        x = 1j * wi * h
         # int_0^h (y0 + (y1-y0) s/h) e^{-x s/h} ds = h [y0 f1(x) + (y1 - y0) f2(x)]
-        # f1 = (1 - e^{-x})/x,  f2 = (1 - e^{-x})/x^2 - e^{-x}/x  (series for small |x|)
-        small = np.abs(x) < 1e-3
-        em1 = -np.expm1(-x)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            f1 = np.where(small, 1 - x / 2 + x * x / 6 - x**3 / 24, em1 / x)
-            f2 = np.where(
-                small, 0.5 - x / 3 + x * x / 8 - x**3 / 30, em1 / (x * x) - np.exp(-x) / x
-            )
-        out[i] = np.sum(np.exp(-1j * wi * t0) * h * (y0 * f1 + (y1 - y0) * f2))
+        if regular:
+            f1, f2 = _f12(complex(1j * wi * hu))
+            inner = hu * (f1 * np.dot(e[1:-1], y0[1:-1]) + f2 * np.dot(e[1:-1], dy[1:-1]))
+            g1, g2 = _f12(1j * wi * h[[0, -1]])
+            edge = np.sum(e[[0, -1]] * h[[0, -1]] * (y0[[0, -1]] * g1 + dy[[0, -1]] * g2))
+            out[i] = inner + edge
+        else:
+            f1, f2 = _f12(1j * wi * h)
+            out[i] = np.sum(e * h * (y0 * f1 + dy * f2))
     return out
 
 

@@ -250,7 +250,7 @@ def identify(
             from .estimate import baseline_reference
 
             y0_stderr = baseline_reference(rec, test).sigma_y
-        level_events: dict[tuple[float, float], Any] = {}  # the same for every structure
+        level_events: dict[Any, Any] = {}  # the same for every structure
         for st, fm in freq.items() if data is not None else ():
             assert data is not None
             fits: list[ModelFit] = []
@@ -457,20 +457,24 @@ def _level_starts(
     starts: list[tuple[Mapping[str, float], _fit.OutputErrorData]],
     resolution: float,
     steady: bool,
-    cache: dict[tuple[float, float], Any] | None = None,
+    cache: dict[Any, Any] | None = None,
 ) -> list[tuple[Mapping[str, float], _fit.OutputErrorData]]:
     """The starts of the joint fit of model and switch instants on a coarse log: for each of
     the switching levels the brackets allow (:func:`relayid.switching.level_candidates`) the
     output-error fit from the first of ``starts`` with the instants held; the ``LEVEL_STARTS``
     that leave the smallest residual come first, then ``starts`` -- the duty cycle is found by
     search, not left to a local descent.  ``cache`` keeps the events at each pair of levels
-    for the next structure (they do not depend on the model)."""
+    for the next structure (they do not depend on the model), and the order in which the
+    first structure ranked them: the next structure searches only the ``LEVEL_STARTS + 1``
+    best of them (the duty cycle is the plant's, not the model's; a third of the fits)."""
     from .switching import events_at_levels, level_candidates
 
     params0 = starts[0][0]
-    found: list[tuple[float, Mapping[str, float], _fit.OutputErrorData]] = []
+    found: list[tuple[float, Mapping[str, float], _fit.OutputErrorData, Any]] = []
     cache = {} if cache is None else cache
-    for lu, ld in level_candidates(test):
+    ranked = cache.get("ranked")
+    levels = ranked[: LEVEL_STARTS + 1] if ranked else level_candidates(test)
+    for lu, ld in levels:
         key = (float(lu), float(ld))
         if key not in cache:  # (the switch instants at these levels: a bisection per switch)
             cache[key] = events_at_levels(rec, test, data.events, lu, ld)
@@ -481,10 +485,12 @@ def _level_starts(
             )
         except FitError:
             continue
-        found.append((float((m.fit_quality or {}).get("rms", math.inf)), m.params, d_k))
+        found.append((float((m.fit_quality or {}).get("rms", math.inf)), m.params, d_k, key))
     found.sort(key=lambda f: f[0])
+    if not ranked:
+        cache["ranked"] = [f[3] for f in found]
     # the joint fit is tried from the best few, and from the given starts after them
-    return [(p, d) for _r, p, d in found[:LEVEL_STARTS]] + starts
+    return [(p, d) for _r, p, d, _k in found[:LEVEL_STARTS]] + starts
 
 
 #: joint fits of model and instants tried from this many of the best switching levels

@@ -126,7 +126,14 @@ def value_step(values: np.ndarray) -> float | None:
     for k in range(math.floor(math.log10(floor)), math.ceil(math.log10(top)) + 1):
         cands.update(m * 10.0**k for m in (1.0, 2.0, 5.0))
     rel = v - v[0]
+    # a candidate is tried on an even subsample first (20,000 values tell a fraction to
+    # +-0.2 %): only one within reach of 99 % is tried on every value (linear, not a pass
+    # over a million samples per candidate)
+    sub = rel[:: max(1, rel.size // 20000)]
     for q in sorted((c for c in cands if floor <= c <= top), reverse=True):
+        r = sub / q
+        if sub.size < rel.size and np.mean(np.abs(r - np.round(r)) < 0.02) < 0.97:
+            continue
         r = rel / q
         if np.mean(np.abs(r - np.round(r)) < 0.02) >= 0.99:
             return q
