@@ -657,6 +657,7 @@ def _test_entry(
         {**est, "D_observed": d_obs},
         _identify.IdentifyOptions(fit_instants=fit_instants, joint_covariance=joint_covariance),
         y0_stderr=y0_stderr,
+        period_values=pv,
     )
     models.extend(ident.models)
     warnings.extend(ident.warnings)

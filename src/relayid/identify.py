@@ -119,12 +119,13 @@ def fit_start(rec: Recording, test: RelayTest) -> tuple[float, bool]:
     return start, steady
 
 
-def _kp_with_stderr(rec: Recording, test: RelayTest) -> tuple[float, float]:
+def _kp_with_stderr(rec: Recording, test: RelayTest, pv: Any = None) -> tuple[float, float]:
     """Area-ratio ``Kp`` (Eq. 20) and its period-to-period standard error; NaN without a net
-    input area (an ideal relay)."""
+    input area (an ideal relay).  ``pv``: the test's :class:`relayid.estimate.PeriodValues`
+    when the caller has them (computed here otherwise)."""
     from .estimate import period_values
 
-    pv = period_values(rec, test)
+    pv = pv if pv is not None else period_values(rec, test)
     ok = np.isfinite(pv.int_u) & np.isfinite(pv.int_y)
     iu, iy = pv.int_u[ok], pv.int_y[ok]
     if iu.size == 0:
@@ -148,11 +149,13 @@ def identify(
     options: IdentifyOptions | None = None,
     *,
     y0_stderr: float | None = None,
+    period_values: Any = None,
 ) -> Identification:
     """Everything the log tells beyond the paper's two Nyquist points (see the module doc).
 
     ``y0_stderr`` is the standard error of the baseline ``y0`` (None: taken from the baseline
-    here), which the output-error fits carry into their covariance."""
+    here), which the output-error fits carry into their covariance; ``period_values`` the
+    test's :class:`relayid.estimate.PeriodValues` on ``rec`` when the caller has them."""
     opts = options or IdentifyOptions()
     warnings: list[Warning_] = []
     fields: dict[str, Any] = {}
@@ -180,7 +183,7 @@ def identify(
         fields["frequency_response"] = [p.to_dict() for p in H.points]
 
     # 2. frequency fits ----------------------------------------------------------------------
-    kp, kp_se = _kp_with_stderr(rec, test)
+    kp, kp_se = _kp_with_stderr(rec, test, period_values)
     freq: dict[str, ModelFit] = {}
     alt: dict[str, ModelFit] = {}  # second starts (coarse logs)
     if H is not None and H.points:

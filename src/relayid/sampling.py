@@ -121,8 +121,11 @@ def value_step(values: np.ndarray) -> float | None:
     if d.size < 20:
         return None
     floor = max(1e-9 * float(np.max(np.abs(v))), 1e-6 * float(np.ptp(v)), 1e-300)
-    top = float(np.median(d))
-    cands = {float(np.min(d)), float(np.percentile(d, 5))}
+    # the typical and the small changes from an even subsample of them (quantiles of
+    # 20,000 changes; the smallest from all)
+    ds = d[:: max(1, d.size // 20000)]
+    top = float(np.median(ds))
+    cands = {float(np.min(d)), float(np.percentile(ds, 5))}
     for k in range(math.floor(math.log10(floor)), math.ceil(math.log10(top)) + 1):
         cands.update(m * 10.0**k for m in (1.0, 2.0, 5.0))
     rel = v - v[0]
@@ -153,7 +156,11 @@ def time_grid(t: np.ndarray, tol: float = 1e-3) -> float | None:
     d = np.diff(t)
     if np.any(d < 0):  # (a recording's times are sorted: no sort then)
         d = np.diff(np.sort(t))
-    d = d[d > 0]
+    return _grid_of_steps(d[d > 0], tol)
+
+
+def _grid_of_steps(d: np.ndarray, tol: float = 1e-3) -> float | None:
+    """:func:`time_grid` from the positive differences ``d`` of sorted timestamps."""
     if d.size < 2:
         return None
     g = float(np.min(d))
@@ -200,12 +207,13 @@ def signal_sampling(
     d = d[d > 0]
     if d.size == 0:
         return SignalSampling("regular", n, math.nan, math.nan, math.nan, None)
-    med = float(np.median(d))
+    mn, mx = float(np.min(d)), float(np.max(d))
+    # (a regular log's steps agree to float noise: their middle is the median, no partition)
+    med = 0.5 * (mn + mx) if mx - mn <= 1e-9 * mx else float(np.median(d))
     mean = float(t[-1] - t[0]) / (n - 1)
-    mx = float(np.max(d))
     near = np.abs(d - med) <= max(0.01 * med, 1.1e-3)  # (timestamps kept to the ms)
     frac = float(np.mean(near))
-    grid = time_grid(t)
+    grid = _grid_of_steps(d)
     n_long = int(np.count_nonzero(d > 3.0 * med))
     turns = (float(t[-1] - t[0]) / period) if period and period > 0 else math.inf
     if frac >= REGULAR_FRACTION and n_long < turns:  # (a rare gap leaves it regular)
