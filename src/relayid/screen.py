@@ -159,14 +159,25 @@ def stray_masks(times: list[np.ndarray]) -> list[np.ndarray]:
     time of 0 or of 2262, a row stamped in another century.  A sparse stretch of real data (a
     compressed flat baseline, a setpoint published once) lies within that distance."""
     arrs = [np.asarray(t, float) for t in times]
-    allt = np.concatenate(arrs) if arrs else np.zeros(0)
-    allt = allt[np.isfinite(allt)]
-    n = allt.size
+    n = sum(a.size for a in arrs)
     k = max(3, n // 1000)
-    if n <= 2 * k + 2:
-        return [np.ones(a.size, bool) for a in arrs]
-    # the two order statistics only (a partition, linear; a month at 1 s is 7.8 M stamps)
-    core_lo, core_hi = np.partition(allt, (k, n - 1 - k))[[k, n - 1 - k]]
+    if all(a.size < 2 or bool(np.all(a[1:] >= a[:-1])) for a in arrs):  # (no NaN either)
+        # sorted arrays: the k-th smallest of them all is among the k + 1 first of each
+        if n <= 2 * k + 2:
+            return [np.ones(a.size, bool) for a in arrs]
+        head = np.concatenate([a[: k + 1] for a in arrs])
+        tail = np.concatenate([a[-(k + 1) :] for a in arrs])
+        core_lo = np.partition(head, k)[k]
+        core_hi = np.partition(tail, tail.size - 1 - k)[tail.size - 1 - k]
+    else:
+        allt = np.concatenate(arrs) if arrs else np.zeros(0)
+        allt = allt[np.isfinite(allt)]
+        n = allt.size
+        k = max(3, n // 1000)
+        if n <= 2 * k + 2:
+            return [np.ones(a.size, bool) for a in arrs]
+        # the two order statistics only (a partition, linear; a month at 1 s is 7.8 M stamps)
+        core_lo, core_hi = np.partition(allt, (k, n - 1 - k))[[k, n - 1 - k]]
     reach = max(STRAY_SPANS * float(core_hi - core_lo), STRAY_MIN_S)
     return [(a >= core_lo - reach) & (a <= core_hi + reach) for a in arrs]
 

@@ -1,0 +1,207 @@
+"""Whole-pipeline speed (issue 14): relayid analyze against a bare pyarrow read, whole process,
+and where the time of one analysis goes, stage by stage.
+
+Cases:
+
+* the small log ``sample_logs/ex3_fopdt.csv``: ``python -m relayid analyze FILE -o OUT -q``
+  against ``python -c "import numpy, pyarrow.csv; pyarrow.csv.read_csv(FILE)"``;
+* a relay test at a 1 ms scan (``e^-2s/(10s+1)``, input-biased relay, noise 1 % of the
+  amplitude) of 1 M and 4 M samples, as a Parquet file (``t``, ``u``, ``y``): the CLI against
+  ``python -c "import pyarrow.parquet; pyarrow.parquet.read_table(FILE)"``; and t(4 M)/t(1 M).
+
+Every contender runs in a fresh process (interpreter start-up and imports included, as a user
+sees them); the best of ``--repeat`` runs, interleaved.  The stage table times one analysis in
+a child process by wrapping the pipeline's stage functions (import, read, screen + segment,
+estimates, diagnosis, identification, report): the stages are those of
+``relayid.analyze.analyze``; "other" is what lies between them.
+
+Goals (issue 14): small log <= 3.5x the bare read; a 4 M-sample test <= 8x the bare read of it,
+t(4 M)/t(1 M) <= 4.4.
+
+    python benchmarks/bench_pipeline.py [--repeat N] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import machine  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+SMALL = ROOT / "sample_logs" / "ex3_fopdt.csv"
+
+
+def write_test(path: str, n: int) -> None:
+    """A relay test of ``n`` samples at a 1 ms scan, as Parquet (t [s], u, y)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from relayid.plant import Plant
+    from relayid.simulate import Relay, simulate
+
+    plant = Plant.fopdt(1.0, 10.0, 2.0)
+    Ku, _wu = plant.ultimate()
+    a = 4 / (math.pi * Ku)
+    sim = simulate(
+        plant,
+        Relay(h=1.0, delta_i=0.25 * a),
+        duration=n * 1e-3 - 20.0,
+        scan_time=1e-3,
+        pre_time=20.0,
+        noise_std=0.01 * a,
+        seed=1,
+    )
+    pq.write_table(pa.table({"t": sim.t, "u": sim.u, "y": sim.y}), path, row_group_size=1 << 20)
+
+
+def _run(cmd: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def _bare(path: str) -> list[str]:
+    if path.endswith(".csv"):
+        code = f"import numpy, pyarrow.csv; pyarrow.csv.read_csv({path!r})"
+    else:
+        code = f"import numpy, pyarrow.parquet; pyarrow.parquet.read_table({path!r})"
+    return [sys.executable, "-c", code]
+
+
+def _relayid(path: str, out: str) -> list[str]:
+    return [sys.executable, "-m", "relayid", "analyze", path, "-o", out, "-q"]
+
+
+STAGES = (
+    ("read", "relayid.analyze", "_read"),
+    ("screen", "relayid.screen", "screen"),
+    ("segment", "relayid.analyze", "segment"),
+    ("estimates", "relayid.estimate", "paper_estimates"),
+    ("period values", "relayid.estimate", "period_values"),
+    ("diagnosis", "relayid.quality", "diagnose"),
+    ("identification", "relayid.identify", "identify"),
+    ("report", "relayid.report", "Report.to_json"),
+)
+
+
+def stage_child(path: str) -> None:
+    """Time the stages of one analysis of ``path`` (this process is fresh); print JSON."""
+    import importlib
+
+    t0 = time.perf_counter()
+    import relayid.analyze as an
+
+    t_import = time.perf_counter() - t0
+    spent: dict[str, float] = {}
+    depth = [0]
+
+    def wrap(name: str, f):  # type: ignore[no-untyped-def]
+        def g(*a, **k):  # type: ignore[no-untyped-def]
+            if depth[0]:  # (a stage inside another counts for the outer one)
+                return f(*a, **k)
+            depth[0] += 1
+            s = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.perf_counter() - s
+                depth[0] -= 1
+
+        return g
+
+    for name, mod, attr in STAGES:
+        m = importlib.import_module(mod)
+        if "." in attr:
+            cls, meth = attr.split(".")
+            c = getattr(m, cls)
+            setattr(c, meth, wrap(name, getattr(c, meth)))
+        else:
+            # (analyze() reaches the others through their modules, which this patches)
+            setattr(m, attr, wrap(name, getattr(m, attr)))
+    with tempfile.TemporaryDirectory() as d:
+        s = time.perf_counter()
+        rep = an.analyze_file(path)
+        Path(d, "r.json").write_text(rep.to_json())
+        total = time.perf_counter() - s
+    print(json.dumps({"import": t_import, "total": total, **spent}))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="1 M only, one run")
+    ap.add_argument("--stage-child", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.stage_child:
+        stage_child(args.stage_child)
+        return 0
+    repeat = 1 if args.quick else args.repeat
+    sizes = (1_000_000,) if args.quick else (1_000_000, 4_000_000)
+    with tempfile.TemporaryDirectory(prefix="bench-pipeline-") as d:
+        files = {"small log (ex3_fopdt.csv)": str(SMALL)}
+        for n in sizes:
+            p = os.path.join(d, f"test_{n // 1_000_000}M.parquet")
+            write_test(p, n)
+            files[f"{n / 1e6:.0f} M-sample test, 1 ms scan (Parquet)"] = p
+        out = os.path.join(d, "out.json")
+        best: dict[str, dict[str, float]] = {}
+        for name, p in files.items():
+            runs: dict[str, list[float]] = {"bare": [], "relayid": []}
+            for _ in range(repeat):
+                runs["bare"].append(_run(_bare(p)))
+                runs["relayid"].append(_run(_relayid(p, out)))
+            best[name] = {k: min(v) for k, v in runs.items()}
+        stages = {}
+        for name, p in files.items():
+            if name.startswith("small") or name.startswith("4") or len(files) == 2:
+                res = subprocess.run(
+                    [sys.executable, __file__, "--stage-child", p],
+                    check=True,
+                    capture_output=True,
+                    text=True,
+                ).stdout
+                stages[name] = json.loads(res.strip().splitlines()[-1])
+    print(f"relayid analyze, whole process, against a bare pyarrow read; {machine()}\n")
+    print("| input | bare read [s] | relayid analyze [s] | ratio | goal |")
+    print("|---|---|---|---|---|")
+    for name, b in best.items():
+        goal = "<= 3.5" if name.startswith("small") else ("<= 8" if name.startswith("4") else "")
+        print(
+            f"| {name} | {b['bare']:.2f} | {b['relayid']:.2f} | "
+            f"{b['relayid'] / b['bare']:.1f}x | {goal} |"
+        )
+    big = [b["relayid"] for n, b in best.items() if not n.startswith("small")]
+    if len(big) == 2:
+        print(f"\nt(4 M) / t(1 M) = {big[1] / big[0]:.2f} (goal <= 4.4: linear)")
+    names = ["import"] + [s[0] for s in STAGES] + ["other"]
+    print("\nWhere one analysis spends its time [s] (one run, in process after the interpreter):\n")
+    print("| stage | " + " | ".join(stages) + " |")
+    print("|---|" + "---|" * len(stages))
+    for st in names:
+        cells = []
+        for r in stages.values():
+            if st == "other":
+                v = r["total"] - sum(r.get(s[0], 0.0) for s in STAGES)
+            else:
+                v = r.get(st, 0.0)
+            cells.append(f"{v:.3f}")
+        print(f"| {st} | " + " | ".join(cells) + " |")
+    print(
+        "| total (without import) | "
+        + " | ".join(f"{r['total']:.3f}" for r in stages.values())
+        + " |"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
