@@ -577,7 +577,7 @@ def _kp_instants(
         return
     info["undetermined"] = False
     ci = kpe.get("ci95")
-    if ci is not None:
+    if ci is not None and None not in ci:
         kpe["ci95"] = [
             kp - math.hypot(kp - ci[0], r_lo),
             kp + math.hypot(ci[1] - kp, r_hi),

@@ -8,8 +8,8 @@ Kp = -914).  :func:`screen` drops such **wild samples** and says how many and wh
   and the time base starts at the first sample left;
 * a sample of ``u`` or ``y`` is wild when it is absurd for its signal (more than ``ABSURD``
   times the signal's typical magnitude: 9.2e18 in a valve position, 1e300), or when it lies more
-  than ``WILD_RANGES`` times the signal's robust range (its 0.1-99.9 % quantiles) outside that
-  range in a short, isolated run: at most ``WILD_RUN`` consecutive samples with no other such
+  than ``WILD_RANGES`` times the signal's robust range (from the ``max(3, 0.1 %)``-th smallest
+  to the as-many-th largest value) outside that range in a short, isolated run: at most ``WILD_RUN`` consecutive samples with no other such
   sample within ``WILD_ISOLATION`` samples (a corrupted chunk, a spike).  A relay test in a
   month of quiet operation lies far outside the month's robust range too (its samples are
   fewer than the 0.1 % the quantiles cut), but it is a long run, or many short ones close
@@ -87,7 +87,10 @@ def screen(rec: Recording) -> Recording:
             )
         if v.size < 20:
             continue
-        lo, hi = np.quantile(v, [0.001, 0.999])
+        # robust range: the order statistics that leave out k = max(3, 0.1 %) samples at each
+        # end (interpolated 0.1 % quantiles of 900 samples take in a single wild one)
+        k = max(3, v.size // 1000)
+        lo, hi = np.partition(v, (k, v.size - 1 - k))[[k, v.size - 1 - k]]
         rng = float(hi - lo)
         big = max(abs(float(lo)), abs(float(hi)), rng)
         if not big <= MAX_MAGNITUDE or (0 < rng < 1 / MAX_MAGNITUDE and big < 1 / MAX_MAGNITUDE):

@@ -233,6 +233,64 @@ _UNIT_SUFFIX = re.compile(
 )
 
 
+def _bits(buf: Any, off: int, n: int) -> np.ndarray:
+    bits = np.unpackbits(np.frombuffer(buf, np.uint8), bitorder="little")
+    return bits[off : off + n].astype(bool)
+
+
+def _no_nulls(arr: Any) -> Any:
+    """``arr`` with its validity bitmap dropped (the values under the nulls are whatever the
+    buffer holds)."""
+    import pyarrow as pa
+
+    return pa.Array.from_buffers(arr.type, len(arr), [None, arr.buffers()[1]], 0, arr.offset)
+
+
+def arrow_numpy(arr: Any, fill: Any = None) -> np.ndarray:
+    """A pyarrow array (or chunked array) as numpy, like ``to_numpy(zero_copy_only=False)``
+    (with ``fill``: like ``fill_null(fill).to_numpy(...)``), without importing pandas when it
+    can: pyarrow's ``to_numpy``, ``pa.scalar`` and ``fill_null`` import pandas (0.8 s of a small
+    log's analysis).  Fixed-width numbers and booleans are read from their buffers (a view, or
+    the bits unpacked; nulls set to ``fill``); anything else goes through pyarrow."""
+    import pyarrow as pa
+
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+    typ = arr.type
+    n, off = len(arr), arr.offset
+    if (
+        arr.null_count
+        and fill is not None
+        and (pa.types.is_boolean(typ) or pa.types.is_floating(typ) or pa.types.is_integer(typ))
+    ):
+        valid = _bits(arr.buffers()[0], off, n)
+        vals = arrow_numpy(_no_nulls(arr))
+        out = np.array(vals, copy=True)
+        out[~valid] = fill
+        return out
+    if arr.null_count and fill is not None:
+        return np.asarray(arr.fill_null(fill).to_numpy(zero_copy_only=False))
+    if arr.null_count == 0:
+        if pa.types.is_boolean(typ):
+            buf = arr.buffers()[1]
+            return np.zeros(n, bool) if buf is None else _bits(buf, off, n)
+        if (
+            pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_timestamp(typ)
+        ) and typ.bit_width % 8 == 0:
+            buf = arr.buffers()[1]
+            dt = np.dtype(f"<f{typ.bit_width // 8}") if pa.types.is_floating(typ) else None
+            if dt is None:
+                signed = pa.types.is_signed_integer(typ) or pa.types.is_timestamp(typ)
+                dt = np.dtype(f"<{'i' if signed else 'u'}{typ.bit_width // 8}")
+            if buf is None:
+                return np.zeros(n, dt)
+            out = np.frombuffer(buf, dt, count=off + n)[off:]
+            if pa.types.is_timestamp(typ):
+                out = out.view(f"datetime64[{typ.unit}]")
+            return out
+    return np.asarray(arr.to_numpy(zero_copy_only=False))
+
+
 def _key(name: str) -> str:
     return re.sub(r"[^0-9a-z_]", "", name.strip().lower()).replace("_", "") or name.strip()
 
@@ -545,7 +603,7 @@ class _RegexFields:
 
         self.st = pc.extract_regex(strings, regex)
         self.ok = self.st.is_valid()
-        self.matched = np.asarray(self.ok.to_numpy(zero_copy_only=False), dtype=bool)
+        self.matched = np.asarray(arrow_numpy(self.ok), dtype=bool)
         self.n = len(strings)
 
     def text(self, g: str) -> Any:
@@ -561,7 +619,7 @@ class _RegexFields:
         arr = self.text(g)
         arr = pc.if_else(pc.equal(arr, ""), pa.scalar(None, pa.string()), arr)
         v = pc.cast(arr, pa.int64(), safe=False).fill_null(default)
-        return np.asarray(v.to_numpy(zero_copy_only=False), dtype=np.int64)
+        return np.asarray(arrow_numpy(v), dtype=np.int64)
 
     def frac_ns(self) -> np.ndarray:
         import pyarrow as pa
@@ -569,15 +627,15 @@ class _RegexFields:
 
         fs = pc.replace_substring(self.text("f"), ",", ".")
         fs = pc.binary_join_element_wise(pa.scalar("0"), fs, "")
-        frac = np.asarray(pc.cast(fs, pa.float64()).to_numpy(zero_copy_only=False))
+        frac = np.asarray(arrow_numpy(pc.cast(fs, pa.float64())))
         return np.round(frac * _NS).astype(np.int64)
 
     def ampm(self) -> tuple[np.ndarray, np.ndarray]:
         import pyarrow.compute as pc
 
         ap = pc.utf8_lower(self.text("ampm"))
-        pm = np.asarray(pc.equal(ap, "pm").to_numpy(zero_copy_only=False), dtype=bool)
-        has = np.asarray(pc.not_equal(ap, "").to_numpy(zero_copy_only=False), dtype=bool)
+        pm = np.asarray(arrow_numpy(pc.equal(ap, "pm")), dtype=bool)
+        has = np.asarray(arrow_numpy(pc.not_equal(ap, "")), dtype=bool)
         return has, pm
 
     def month(self) -> np.ndarray:
@@ -588,7 +646,7 @@ class _RegexFields:
         names = list(_MONTHS) + list(_MONTHS_EXTRA)
         nums = list(range(1, 13)) + list(_MONTHS_EXTRA.values())
         idx = pc.index_in(mon, value_set=pa.array(names))
-        idxn = np.asarray(idx.fill_null(-1).to_numpy(zero_copy_only=False), dtype=np.int64)
+        idxn = np.asarray(arrow_numpy(idx, fill=-1), dtype=np.int64)
         return np.where(idxn >= 0, np.asarray(nums + [0])[idxn], 0)
 
     def tz(self) -> tuple[np.ndarray, np.ndarray]:
@@ -596,16 +654,16 @@ class _RegexFields:
         import pyarrow.compute as pc
 
         tzs = self.text("tz")
-        has_tz = np.asarray(pc.not_equal(tzs, "").to_numpy(zero_copy_only=False), dtype=bool)
+        has_tz = np.asarray(arrow_numpy(pc.not_equal(tzs, "")), dtype=bool)
         z = pc.replace_substring(
             pc.replace_substring(pc.replace_substring(tzs, "UTC", "Z"), "GMT", "Z"), ":", ""
         )
-        sign = np.where(np.asarray(pc.starts_with(z, "-").to_numpy(zero_copy_only=False)), -1, 1)
+        sign = np.where(np.asarray(arrow_numpy(pc.starts_with(z, "-"))), -1, 1)
 
         def part(a: int, b: int) -> np.ndarray:
             x = pc.utf8_slice_codeunits(z, a, b)
             x = pc.if_else(pc.equal(x, ""), "0", x)
-            return np.asarray(pc.cast(x, pa.int64(), safe=False).to_numpy(zero_copy_only=False))
+            return np.asarray(arrow_numpy(pc.cast(x, pa.int64(), safe=False)))
 
         return has_tz, sign * (part(1, 3) * 3600 + part(3, 5) * 60)
 
@@ -876,33 +934,27 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
         arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
     t = arr.type
     if pa.types.is_timestamp(t):
-        valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+        valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
         as_ns = arr if t.unit == "ns" else pc.cast(arr, pa.timestamp("ns", tz=t.tz))
         ints = as_ns.cast(pa.int64())
         if ints.null_count:
             ints = ints.fill_null(0)
-        ns = np.asarray(ints.to_numpy(zero_copy_only=False), dtype=np.int64)
+        ns = np.asarray(arrow_numpy(ints), dtype=np.int64)
         return Times("utc" if t.tz else "naive", valid, ns=ns, style=f"timestamp[{t.unit}]")
     if pa.types.is_date(t):
         ts = pc.cast(pc.cast(arr, pa.date32()), pa.timestamp("s"))
         return parse_times(ts, path=path, name=name)
     if pa.types.is_duration(t):
-        valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+        valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
         ns = np.asarray(
-            pc.cast(arr, pa.duration("ns"))
-            .cast(pa.int64())
-            .fill_null(0)
-            .to_numpy(zero_copy_only=False),
+            arrow_numpy(pc.cast(arr, pa.duration("ns")).cast(pa.int64()).fill_null(0)),
             dtype=np.int64,
         )
         return Times("relative", valid, seconds=np.where(valid, ns / _NS, np.nan), style="duration")
     if pa.types.is_time(t):  # a time of day: seconds since midnight, continuing past midnight
-        valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+        valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
         ns = np.asarray(
-            pc.cast(arr, pa.time64("ns"))
-            .cast(pa.int64())
-            .fill_null(0)
-            .to_numpy(zero_copy_only=False),
+            arrow_numpy(pc.cast(arr, pa.time64("ns")).cast(pa.int64()).fill_null(0)),
             dtype=np.int64,
         )
         sec = ns / _NS
@@ -913,12 +965,12 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
             sec = sec + wraps
         return Times("relative", valid, seconds=np.where(valid, sec, np.nan), style="HH:MM:SS")
     if pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_decimal(t):
-        valid = np.asarray(arr.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+        valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
         if pa.types.is_integer(t):
-            vals = np.asarray(arr.cast(pa.int64()).fill_null(0).to_numpy(zero_copy_only=False))
+            vals = np.asarray(arrow_numpy(arr.cast(pa.int64()), fill=0))
         else:
             vals = np.asarray(
-                arr.cast(pa.float64()).fill_null(np.nan).to_numpy(zero_copy_only=False),
+                arrow_numpy(arr.cast(pa.float64()), fill=np.nan),
                 dtype=np.float64,
             )
         return _numeric_times(vals, valid, unit)
@@ -932,10 +984,11 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
     if nums >= 0.9 * len(sample):
         s2 = pc.replace_substring(s, ",", ".")
         ok = pc.match_substring_regex(s2, r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
-        okn = np.asarray(ok.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
+        okn = np.asarray(arrow_numpy(ok, fill=False), dtype=bool)
         vals = np.asarray(
-            pc.cast(pc.if_else(ok, s2, pa.scalar("nan")), pa.float64()).to_numpy(
-                zero_copy_only=False
+            arrow_numpy(
+                pc.cast(pc.if_else(ok, s2, pa.nulls(len(s2), pa.string())), pa.float64()),
+                fill=np.nan,
             ),
             dtype=np.float64,
         )
@@ -943,7 +996,7 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
             ints = pc.cast(
                 pc.if_else(pc.match_substring_regex(s2, r"^[+-]?\d+$"), s2, "0"), pa.int64()
             )
-            vals_i = np.asarray(ints.to_numpy(zero_copy_only=False), dtype=np.int64)
+            vals_i = np.asarray(arrow_numpy(ints), dtype=np.int64)
             out = _numeric_times(vals_i, okn, unit)
         else:
             out = _numeric_times(vals, okn, unit)
@@ -957,9 +1010,9 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
         if all(zoned) or not any(zoned):
             try:
                 arr_ns = pc.cast(s, pa.timestamp("ns", tz=tz))
-                valid = np.asarray(arr_ns.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+                valid = np.asarray(arrow_numpy(arr_ns.is_valid()), dtype=bool)
                 ns = np.asarray(
-                    arr_ns.cast(pa.int64()).fill_null(0).to_numpy(zero_copy_only=False),
+                    arrow_numpy(arr_ns.cast(pa.int64()), fill=0),
                     dtype=np.int64,
                 )
                 return Times(
@@ -1127,8 +1180,8 @@ def numeric_values(
     digital states such as ``Bad Input``) is dropped and counted under its own name.  NaN and
     inf are dropped; empty cells are dropped and counted when ``empty_is_bad``.
 
-    With ``lazy``, a float64 column whose every value is finite comes back as the pyarrow
-    array itself (no copy; :class:`Signal` makes its own numpy copy).
+    With ``lazy``, a float64 column whose every value is finite comes back as a view of its
+    buffer (no copy).
     """
     import pyarrow as pa
     import pyarrow.compute as pc
@@ -1139,7 +1192,7 @@ def numeric_values(
         and arr.null_count == 0
         and pc.all(pc.is_finite(arr)).as_py() is not False
     ):
-        return arr, np.ones(len(arr), dtype=bool), Counter()
+        return arrow_numpy(arr), np.ones(len(arr), dtype=bool), Counter()
     if isinstance(arr, pa.ChunkedArray):
         arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
     reasons: Counter[str] = Counter()
@@ -1155,20 +1208,19 @@ def numeric_values(
         ok = pc.match_substring_regex(
             s2, r"^[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|(?i:nan|inf|infinity))$"
         )
-        okn = np.asarray(ok.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
+        okn = np.asarray(arrow_numpy(ok, fill=False), dtype=bool)
         vals = np.asarray(
-            pc.cast(pc.if_else(ok, s2, pa.scalar("nan")), pa.float64()).to_numpy(
-                zero_copy_only=False
+            arrow_numpy(
+                pc.cast(pc.if_else(ok, s2, pa.nulls(len(s2), pa.string())), pa.float64()),
+                fill=np.nan,
             ),
             dtype=np.float64,
         )
-        null = np.asarray(s.is_null().to_numpy(zero_copy_only=False), dtype=bool)
-        empty = null | np.asarray(
-            pc.equal(s, "").fill_null(False).to_numpy(zero_copy_only=False), dtype=bool
-        )
+        null = np.asarray(arrow_numpy(s.is_null()), dtype=bool)
+        empty = null | (arrow_numpy(pc.utf8_length(s), fill=-1) == 0)  # (no "" scalar)
         text = ~okn & ~empty
         if text.any():
-            vc = pc.value_counts(s.filter(pa.array(text)))
+            vc = pc.value_counts(s.filter(bool_array(text)))
             for item in vc.to_pylist():
                 label = _STATE_BY_KEY.get(str(item["values"]).lower())
                 reasons[label or "non-numeric"] += int(item["counts"])
@@ -1178,14 +1230,14 @@ def numeric_values(
             arr = arr.cast(pa.int8())
         f64 = arr.cast(pa.float64()) if arr.type != pa.float64() else arr
         if arr.null_count == 0:  # zero-copy, and done when every value is finite
-            vals = np.asarray(f64.to_numpy(zero_copy_only=False), dtype=np.float64)
+            vals = np.asarray(arrow_numpy(f64), dtype=np.float64)
             finite = np.isfinite(vals)
             if finite.all():
                 return vals, finite, reasons
             empty = np.zeros(vals.size, dtype=bool)
         else:
-            vals = np.asarray(f64.fill_null(np.nan).to_numpy(zero_copy_only=False), np.float64)
-            empty = np.asarray(arr.is_null().to_numpy(zero_copy_only=False), dtype=bool)
+            vals = np.asarray(arrow_numpy(f64, fill=np.nan), np.float64)
+            empty = np.asarray(arrow_numpy(arr.is_null()), dtype=bool)
         keep = ~empty
     nan = keep & np.isnan(vals)
     inf = keep & np.isinf(vals)
@@ -1230,38 +1282,31 @@ def quality_good(arr: Any) -> tuple[np.ndarray, str]:
     t = arr.type
     n = len(arr)
     if pa.types.is_boolean(t):
-        return np.asarray(arr.fill_null(True).to_numpy(zero_copy_only=False), dtype=bool), "bool"
+        return np.asarray(arrow_numpy(arr, fill=True), dtype=bool), "bool"
     if pa.types.is_integer(t) or pa.types.is_floating(t):
-        q = np.asarray(arr.cast(pa.float64()).fill_null(np.nan).to_numpy(zero_copy_only=False))
+        q = np.asarray(arrow_numpy(arr.cast(pa.float64()), fill=np.nan))
         empty = np.isnan(q)
         return _numeric_quality(np.where(empty, 0, q).astype(np.int64), empty)
     s = pc.utf8_lower(_as_string_array(arr))
     isnum = np.asarray(
-        pc.match_substring_regex(s, r"^(0x[0-9a-f]+|\d+)$")
-        .fill_null(False)
-        .to_numpy(zero_copy_only=False),
+        arrow_numpy(pc.match_substring_regex(s, r"^(0x[0-9a-f]+|\d+)$"), fill=False),
         dtype=bool,
     )
-    empty = np.asarray(
-        pc.fill_null(pc.equal(s, ""), True).to_numpy(zero_copy_only=False), dtype=bool
-    )
+    empty = arrow_numpy(pc.utf8_length(s), fill=0) == 0  # (null counts as empty)
     if isnum.any() and (isnum | empty).all():
-        vals = [int(v, 0) if v else 0 for v in s.fill_null("").to_pylist()]
+        vals = [int(v, 0) if v else 0 for v in s.to_pylist()]
         return _numeric_quality(np.asarray(vals, dtype=np.int64), empty)
     key = pc.replace_substring_regex(s, r"[^a-z]", "")
     good = pc.or_(
-        pc.is_in(key, value_set=pa.array(sorted(_GOOD_TEXT))), pc.starts_with(key, "good")
+        pc.is_in(key, value_set=string_array(sorted(_GOOD_TEXT))), pc.starts_with(key, "good")
     )
-    g = np.asarray(good.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
+    g = np.asarray(arrow_numpy(good, fill=False), dtype=bool)
     if n and isnum.any():
         g |= (
             isnum
             & _numeric_quality(
                 np.asarray(
-                    [
-                        int(v, 0) if isnum[i] else 0
-                        for i, v in enumerate(s.fill_null("").to_pylist())
-                    ],
+                    [int(v, 0) if isnum[i] else 0 for i, v in enumerate(s.to_pylist())],
                     dtype=np.int64,
                 ),
                 ~isnum,
@@ -1304,7 +1349,7 @@ def group_rows(tags: Any) -> tuple[list[str], list[Any]]:
     if not pa.types.is_dictionary(col.type):
         col = pc.dictionary_encode(tag_strings(col))
     ind = col.indices if col.indices.null_count == 0 else col.indices.fill_null(-1)
-    codes = np.asarray(ind.to_numpy(zero_copy_only=False), dtype=np.int64)
+    codes = np.asarray(arrow_numpy(ind), dtype=np.int64)
     names = tag_strings(col.dictionary).to_pylist()
     if codes.size == 0:
         return [], []
@@ -1333,19 +1378,47 @@ def as_indices(rows: Any) -> np.ndarray:
     return np.arange(rows.start, rows.stop) if isinstance(rows, slice) else rows
 
 
+def string_array(values: Sequence[str]) -> Any:
+    """A pyarrow string array of ``values`` from its buffers: ``pa.array`` and ``pa.scalar``
+    import pandas (0.8 s) to check their argument."""
+    import pyarrow as pa
+
+    enc = [str(v).encode() for v in values]
+    offsets = np.r_[0, np.cumsum([len(e) for e in enc], dtype=np.int64)].astype(np.int32)
+    return pa.StringArray.from_buffers(
+        len(enc), pa.py_buffer(offsets.tobytes()), pa.py_buffer(b"".join(enc))
+    )
+
+
+def bool_array(mask: np.ndarray) -> Any:
+    """A pyarrow boolean array of a numpy one, from its bits (``pa.array`` imports pandas)."""
+    import pyarrow as pa
+
+    m = np.asarray(mask, bool)
+    bits = np.packbits(m, bitorder="little")
+    return pa.Array.from_buffers(pa.bool_(), m.size, [None, pa.py_buffer(bits)])
+
+
+def _false_for_null(mask: Any) -> Any:
+    """``fill_null(mask, False)`` without a pyarrow scalar (which imports pandas)."""
+    import pyarrow.compute as pc
+
+    return pc.and_kleene(mask, pc.is_valid(mask)) if mask.null_count else mask
+
+
 def tag_mask(col: Any, wanted: Sequence[str]) -> Any:
     """Boolean mask of the rows of ``col`` (ChunkedArray) whose tag is in ``wanted``."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    value_set = pa.array(list(wanted), type=pa.string())
+    value_set = string_array(wanted)
     chunks = []
     for ch in col.chunks:
         if pa.types.is_dictionary(ch.type):
             dmask = pc.is_in(tag_strings(ch.dictionary), value_set=value_set)
-            chunks.append(pc.fill_null(dmask.take(ch.indices), False))
+            chunks.append(_false_for_null(dmask.take(ch.indices)))
         else:
-            chunks.append(pc.fill_null(pc.is_in(tag_strings(ch), value_set=value_set), False))
+            chunks.append(_false_for_null(pc.is_in(tag_strings(ch), value_set=value_set)))
     return pa.chunked_array(chunks, type=pa.bool_())
 
 
@@ -1417,7 +1490,9 @@ def long_signals(
     raws = []
     for role, name in chosen.items():
         idx = idx_of.get(name, np.zeros(0, dtype=np.int64))
-        ia = pa.array(idx)
+        ia = pa.Array.from_buffers(
+            pa.int64(), idx.size, [None, pa.py_buffer(np.ascontiguousarray(idx, np.int64))]
+        )  # (pa.array would import pandas to check its argument)
         sub = table.take(ia)
         if times_all is not None:
             times = times_all.take(idx)
