@@ -9,8 +9,9 @@ Kp = -914).  :func:`screen` drops such **wild samples** and says how many and wh
 * a sample of ``u`` or ``y`` is wild when it is absurd for its signal (more than ``ABSURD``
   times the signal's typical magnitude: 9.2e18 in a valve position, 1e300), or when it lies more
   than ``WILD_RANGES`` times the signal's robust range (from the ``max(3, 0.1 %)``-th smallest
-  to the as-many-th largest value) outside that range in a short, isolated run: at most ``WILD_RUN`` consecutive samples with no other such
-  sample within ``WILD_ISOLATION`` samples (a corrupted chunk, a spike).  A relay test in a
+  to the as-many-th largest value) outside that range in a short, isolated run: at most
+  ``WILD_RUN`` consecutive samples with no other such sample within ``WILD_ISOLATION``
+  samples (a corrupted chunk, a spike).  A relay test in a
   month of quiet operation lies far outside the month's robust range too (its samples are
   fewer than the 0.1 % the quantiles cut), but it is a long run, or many short ones close
   together when the historian stored few samples of each swing: it is kept.
