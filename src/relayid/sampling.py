@@ -164,13 +164,18 @@ def _grid_of_steps(d: np.ndarray, tol: float = 1e-3) -> float | None:
     if d.size < 2:
         return None
     g = float(np.min(d))
+    if float(np.max(d)) - g <= tol * g:  # every step the same: a regular log's grid
+        return g
     g_min = g / 50.0  # a grid much finer than the closest samples explains nothing
     for _ in range(6):
         if g < g_min:
             return None
         r = d / g
         off = np.abs(r - np.round(r))
-        bad = off > tol * np.maximum(1.0, np.sqrt(r))
+        # (the square root only where the offset could be too large: off > tol)
+        near = off > tol
+        bad = np.zeros(d.size, bool)
+        bad[near] = off[near] > tol * np.sqrt(np.maximum(r[near], 1.0))
         if not np.any(bad):
             return g
         # a remainder of the division is a finer common step

@@ -806,13 +806,20 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
 
     cuts: list[float] = []
     ref: dict[int, list[int]] = {1: [], -1: []}
+    # the next switch of the same direction after each (one pass from the end: linear)
+    next_same = [-1] * times.size
+    last = {1: -1, -1: -1}
+    for k in range(times.size - 1, -1, -1):
+        kd = int(kinds[k])
+        next_same[k] = last[kd]
+        last[kd] = k
     for k in range(times.size):
         kd = int(kinds[k])
         r = ref[kd]
         if len(r) >= 2:
             r_lo, r_hi = level_range(r[-3:])
             dev = outside(k, r_lo, r_hi)
-            nxt = [q for q in range(k + 1, times.size) if kinds[q] == kd][:1]
+            nxt = [next_same[k]] if next_same[k] >= 0 else []
             if (
                 abs(dev) > tol
                 and nxt
@@ -1129,11 +1136,28 @@ def fundamental_amplitude(y: Signal, a: float, b: float) -> float:
     ends = _sw.interp_at(np.array([a, b]), y.t, y.values)
     yy = np.concatenate(([ends[0]], y.values[i0:i1], [ends[1]]))
     dt = np.diff(tt)
-    ok = dt > 0
-    E = np.exp(-1j * w * (tt - a))
-    slope = np.zeros(dt.size)
-    slope[ok] = np.diff(yy)[ok] / dt[ok]
-    integral = 1j * (yy[-1] * E[-1] - yy[0] * E[0]) / w + np.sum(slope * np.diff(E)) / w**2
+    ends = 1j * (yy[-1] * np.exp(-1j * w * (b - a)) - yy[0]) / w
+    inner = dt[1:-1]
+    h = float(inner[0]) if inner.size else 0.0
+    if inner.size > 2 and h > 0 and float(np.max(inner)) - float(np.min(inner)) <= 1e-9 * h:
+        # a regular log: the inner segments share E_(k+1) - E_k = E_k (e^{-iwh} - 1), so the
+        # sum is two real dot products with the slopes (no complex array); the two partial end
+        # segments are added apart
+        dy = np.diff(yy)
+        x = w * (tt[1:-2] - a)
+        s_in = dy[1:-1] / h
+        z = (np.dot(s_in, np.cos(x)) - 1j * np.dot(s_in, np.sin(x))) * (np.exp(-1j * w * h) - 1)
+        for k in (0, dt.size - 1):
+            if dt[k] > 0:
+                ek = np.exp(-1j * w * (tt[k + 1] - a)) - np.exp(-1j * w * (tt[k] - a))
+                z += dy[k] / dt[k] * ek
+        integral = ends + z / w**2
+    else:
+        ok = dt > 0
+        E = np.exp(-1j * w * (tt - a))
+        slope = np.zeros(dt.size)
+        slope[ok] = np.diff(yy)[ok] / dt[ok]
+        integral = ends + np.sum(slope * np.diff(E)) / w**2
     c = integral * 2.0 / (b - a)
     return float(abs(c))
 
