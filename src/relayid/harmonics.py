@@ -237,8 +237,9 @@ def fourier_linear(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarr
     y0, y1 = vv[:-1][keep], vv[1:][keep]
     dy = y1 - y0
     # the inner intervals of a regular log share one kernel; the (partial) end ones get theirs
-    hu = float(np.median(h[1:-1])) if h.size > 2 else math.nan
-    regular = h.size > 2 and bool(np.all(np.abs(h[1:-1] - hu) <= 1e-9 * hu))
+    inner_h = h[1:-1]
+    hu = float(inner_h[0]) if inner_h.size else math.nan
+    regular = inner_h.size > 0 and float(np.ptp(inner_h)) <= 1e-9 * hu
     out = np.empty(w.shape, complex)
     for i, (wi, e) in enumerate(zip(w, _phasors(t0, w), strict=True)):
         if wi == 0.0:
@@ -248,8 +249,10 @@ def fourier_linear(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarr
         if regular:
             f1, f2 = _f12(complex(1j * wi * hu))
             inner = hu * (f1 * np.dot(e[1:-1], y0[1:-1]) + f2 * np.dot(e[1:-1], dy[1:-1]))
-            g1, g2 = _f12(1j * wi * h[[0, -1]])
-            edge = np.sum(e[[0, -1]] * h[[0, -1]] * (y0[[0, -1]] * g1 + dy[[0, -1]] * g2))
+            edge = 0j
+            for j in (0, h.size - 1):  # (the two partial end intervals, as scalars)
+                g1, g2 = _f12(complex(1j * wi * h[j]))
+                edge += e[j] * h[j] * (y0[j] * g1 + dy[j] * g2)
             out[i] = inner + edge
         else:
             f1, f2 = _f12(1j * wi * h)
