@@ -467,17 +467,16 @@ def _level_starts(
     output-error fit from the first of ``starts`` with the instants held; the ``LEVEL_STARTS``
     that leave the smallest residual come first, then ``starts`` -- the duty cycle is found by
     search, not left to a local descent.  ``cache`` keeps the events at each pair of levels
-    for the next structure (they do not depend on the model), and the order in which the
-    first structure ranked them: the next structure searches only the ``LEVEL_STARTS + 1``
-    best of them (the duty cycle is the plant's, not the model's; a third of the fits)."""
+    for the next structure (they do not depend on the model).  (Searching the next structure
+    only at the first one's best levels saved a third of these fits but moved the median Kp
+    error of an SOPDT logged every 10th scan from 2.0 % to 3.1 % in
+    ``benchmarks/coverage_stored.py``: every structure searches every level.)"""
     from .switching import events_at_levels, level_candidates
 
     params0 = starts[0][0]
     found: list[tuple[float, Mapping[str, float], _fit.OutputErrorData, Any]] = []
     cache = {} if cache is None else cache
-    ranked = cache.get("ranked")
-    levels = ranked[: LEVEL_STARTS + 1] if ranked else level_candidates(test)
-    for lu, ld in levels:
+    for lu, ld in level_candidates(test):
         key = (float(lu), float(ld))
         if key not in cache:  # (the switch instants at these levels: a bisection per switch)
             cache[key] = events_at_levels(rec, test, data.events, lu, ld)
@@ -490,8 +489,6 @@ def _level_starts(
             continue
         found.append((float((m.fit_quality or {}).get("rms", math.inf)), m.params, d_k, key))
     found.sort(key=lambda f: f[0])
-    if not ranked:
-        cache["ranked"] = [f[3] for f in found]
     # the joint fit is tried from the best few, and from the given starts after them
     return [(p, d) for _r, p, d, _k in found[:LEVEL_STARTS]] + starts
 
