@@ -7,7 +7,11 @@ Cases:
   against ``python -c "import numpy, pyarrow.csv; pyarrow.csv.read_csv(FILE)"``;
 * a relay test at a 1 ms scan (``e^-2s/(10s+1)``, input-biased relay, noise 1 % of the
   amplitude) of 1 M and 4 M samples, as a Parquet file (``t``, ``u``, ``y``): the CLI against
-  ``python -c "import pyarrow.parquet; pyarrow.parquet.read_table(FILE)"``; and t(4 M)/t(1 M).
+  ``python -c "import pyarrow.parquet; pyarrow.parquet.read_table(FILE)"``; and t(4 M)/t(1 M);
+* the readers' benchmark files: a 2 M-row, 8-column wide CSV of one loop
+  (``bench_read_csv.py``'s ``plant.csv`` with 5 extra tags) and a 17.3 M-row plant-wide long
+  Parquet of 100 tags, 2 of them the loop (``bench_read_parquet.py``'s), each analysed for its
+  loop (``--u``/``--y``, and the operating point: their square-wave relay has no baseline).
 
 Every contender runs in a fresh process (interpreter start-up and imports included, as a user
 sees them); the best of ``--repeat`` runs, interleaved.  The stage table times one analysis in
@@ -16,7 +20,7 @@ estimates, diagnosis, identification, report): the stages are those of
 ``relayid.analyze.analyze``; "other" is what lies between them.
 
 Goals (issue 14): small log <= 3.5x the bare read; a 4 M-sample test <= 8x the bare read of it,
-t(4 M)/t(1 M) <= 4.4.
+t(4 M)/t(1 M) <= 4.4; the 2 M-row CSV <= 1.3x; the 17.3 M-row Parquet <= 0.6x.
 
     python benchmarks/bench_pipeline.py [--repeat N] [--quick]
 """
@@ -77,8 +81,8 @@ def _bare(path: str) -> list[str]:
     return [sys.executable, "-c", code]
 
 
-def _relayid(path: str, out: str) -> list[str]:
-    return [sys.executable, "-m", "relayid", "analyze", path, "-o", out, "-q"]
+def _relayid(path: str, out: str, args: list[str] | None = None) -> list[str]:
+    return [sys.executable, "-m", "relayid", "analyze", path, "-o", out, "-q", *(args or [])]
 
 
 STAGES = (
@@ -139,6 +143,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="1 M only, one run")
+    ap.add_argument("--no-readers", action="store_true", help="leave out the two reader files")
     ap.add_argument("--stage-child", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.stage_child:
@@ -148,21 +153,45 @@ def main() -> int:
     sizes = (1_000_000,) if args.quick else (1_000_000, 4_000_000)
     with tempfile.TemporaryDirectory(prefix="bench-pipeline-") as d:
         files = {"small log (ex3_fopdt.csv)": str(SMALL)}
+        roles: dict[str, list[str]] = {}
         for n in sizes:
             p = os.path.join(d, f"test_{n // 1_000_000}M.parquet")
             write_test(p, n)
             files[f"{n / 1e6:.0f} M-sample test, 1 ms scan (Parquet)"] = p
+        if not (args.quick or args.no_readers):
+            import bench_read_csv
+            import bench_read_parquet
+
+            p = os.path.join(d, "plant.csv")
+            bench_read_csv.write(p, 2_000_000, 5, False)
+            files["2 M-row wide CSV, 8 columns, one loop"] = p
+            # (a square-wave relay on a sine: no steady baseline, the setpoint column is y0)
+            roles["2 M-row wide CSV, 8 columns, one loop"] = [
+                "--u",
+                "OP",
+                "--y",
+                "PV",
+                "--sp",
+                "SP",
+            ]
+            p = os.path.join(d, "plant_long.parquet")
+            bench_read_parquet.write(p, 100, 2 * 86400)
+            files["17.3 M-row long Parquet, 2 of 100 tags"] = p
+            roles["17.3 M-row long Parquet, 2 of 100 tags"] = [
+                *("--u", bench_read_parquet.U, "--y", bench_read_parquet.Y),
+                *("--u0", "50", "--y0", "50"),  # (no baseline, no setpoint tag)
+            ]
         out = os.path.join(d, "out.json")
         best: dict[str, dict[str, float]] = {}
         for name, p in files.items():
             runs: dict[str, list[float]] = {"bare": [], "relayid": []}
             for _ in range(repeat):
                 runs["bare"].append(_run(_bare(p)))
-                runs["relayid"].append(_run(_relayid(p, out)))
+                runs["relayid"].append(_run(_relayid(p, out, roles.get(name))))
             best[name] = {k: min(v) for k, v in runs.items()}
         stages = {}
         for name, p in files.items():
-            if name.startswith("small") or name.startswith("4") or len(files) == 2:
+            if name.startswith("small") or name.startswith("4 M") or len(files) == 2:
                 res = subprocess.run(
                     [sys.executable, __file__, "--stage-child", p],
                     check=True,
@@ -174,12 +203,14 @@ def main() -> int:
     print("| input | bare read [s] | relayid analyze [s] | ratio | goal |")
     print("|---|---|---|---|---|")
     for name, b in best.items():
-        goal = "<= 3.5" if name.startswith("small") else ("<= 8" if name.startswith("4") else "")
+        goal = {"small": "<= 3.5", "4 M": "<= 8", "2 M": "<= 1.3", "17.3": "<= 0.6"}.get(
+            next((k for k in ("small", "4 M", "2 M", "17.3") if name.startswith(k)), ""), ""
+        )
         print(
             f"| {name} | {b['bare']:.2f} | {b['relayid']:.2f} | "
             f"{b['relayid'] / b['bare']:.1f}x | {goal} |"
         )
-    big = [b["relayid"] for n, b in best.items() if not n.startswith("small")]
+    big = [b["relayid"] for n, b in best.items() if "M-sample test" in n]
     if len(big) == 2:
         print(f"\nt(4 M) / t(1 M) = {big[1] / big[0]:.2f} (goal <= 4.4: linear)")
     names = ["import"] + [s[0] for s in STAGES] + ["other"]
