@@ -514,14 +514,14 @@ def _kp_instants(
         g = np.zeros(inst.size)
         inside = (inst[: n_up + n_dn] > lo_s) & (inst[: n_up + n_dn] < hi_s)
         g[: n_up + n_dn] = np.where(inside, -dv, 0.0)  # d(int u)/d(instant)
-        var = fitted["instants_cov"].var(g)
-        se = abs(kp) * math.sqrt(max(var, 0.0)) / abs(su)
+        su_se = math.sqrt(max(fitted["instants_cov"].var(g), 0.0))  # of the input area
+        se = abs(kp) * su_se / abs(su)
         r_lo = r_hi = 1.96 * se
         info = {
             "method": "the output-error fit's covariance of the switch instants",
             "stderr": se,
         }
-        su_lo, su_hi = su - 1.96 * math.sqrt(max(var, 0.0)), su + 1.96 * math.sqrt(max(var, 0.0))
+        su_lo, su_hi = su - 1.96 * su_se, su + 1.96 * su_se
     else:
         geo = t.switch_geometry
         if geo is None:

@@ -474,7 +474,7 @@ def _level_starts(
     from .switching import events_at_levels, level_candidates
 
     params0 = starts[0][0]
-    found: list[tuple[float, Mapping[str, float], _fit.OutputErrorData, Any]] = []
+    found: list[tuple[float, Mapping[str, float], _fit.OutputErrorData]] = []
     cache = {} if cache is None else cache
     for lu, ld in level_candidates(test):
         key = (float(lu), float(ld))
@@ -487,10 +487,10 @@ def _level_starts(
             )
         except FitError:
             continue
-        found.append((float((m.fit_quality or {}).get("rms", math.inf)), m.params, d_k, key))
+        found.append((float((m.fit_quality or {}).get("rms", math.inf)), m.params, d_k))
     found.sort(key=lambda f: f[0])
     # the joint fit is tried from the best few, and from the given starts after them
-    return [(p, d) for _r, p, d, _k in found[:LEVEL_STARTS]] + starts
+    return [(p, d) for _r, p, d in found[:LEVEL_STARTS]] + starts
 
 
 #: joint fits of model and instants tried from this many of the best switching levels

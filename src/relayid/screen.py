@@ -131,8 +131,7 @@ def _wild(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
     with np.errstate(invalid="ignore"):
         wild = ~(np.abs(v) <= ABSURD * scale)  # (NaN and inf too)
         far = wild | (v < lo - WILD_RANGES * rng) | (v > hi + WILD_RANGES * rng)
-    idx = np.flatnonzero(far & ~wild)
-    if idx.size == 0:
+    if not np.any(far & ~wild):
         return wild
     # runs of consecutive far samples, and the gap to the next far sample on either side
     far_idx = np.flatnonzero(far)
@@ -163,25 +162,22 @@ def stray_masks(times: list[np.ndarray]) -> list[np.ndarray]:
     time of 0 or of 2262, a row stamped in another century.  A sparse stretch of real data (a
     compressed flat baseline, a setpoint published once) lies within that distance."""
     arrs = [np.asarray(t, float) for t in times]
-    n = sum(a.size for a in arrs)
-    k = max(3, n // 1000)
     if all(a.size < 2 or bool(np.all(a[1:] >= a[:-1])) for a in arrs):  # (no NaN either)
-        # sorted arrays: the k-th smallest of them all is among the k + 1 first of each
-        if n <= 2 * k + 2:
-            return [np.ones(a.size, bool) for a in arrs]
-        head = np.concatenate([a[: k + 1] for a in arrs])
-        tail = np.concatenate([a[-(k + 1) :] for a in arrs])
-        core_lo = np.partition(head, k)[k]
-        core_hi = np.partition(tail, tail.size - 1 - k)[tail.size - 1 - k]
-    else:
-        allt = np.concatenate(arrs) if arrs else np.zeros(0)
-        allt = allt[np.isfinite(allt)]
-        n = allt.size
+        n = sum(a.size for a in arrs)
         k = max(3, n // 1000)
-        if n <= 2 * k + 2:
-            return [np.ones(a.size, bool) for a in arrs]
-        # the two order statistics only (a partition, linear; a month at 1 s is 7.8 M stamps)
-        core_lo, core_hi = np.partition(allt, (k, n - 1 - k))[[k, n - 1 - k]]
+        # sorted arrays: the k-th smallest of them all is among the k + 1 first of each
+        head = np.concatenate([a[: k + 1] for a in arrs]) if arrs else np.zeros(0)
+        tail = np.concatenate([a[-(k + 1) :] for a in arrs]) if arrs else np.zeros(0)
+    else:
+        allt = np.concatenate(arrs)
+        head = tail = allt[np.isfinite(allt)]
+        n = head.size
+        k = max(3, n // 1000)
+    if n <= 2 * k + 2:
+        return [np.ones(a.size, bool) for a in arrs]
+    # the two order statistics only (partitions, linear; a month at 1 s is 7.8 M stamps)
+    core_lo = np.partition(head, k)[k]
+    core_hi = np.partition(tail, tail.size - 1 - k)[tail.size - 1 - k]
     reach = max(STRAY_SPANS * float(core_hi - core_lo), STRAY_MIN_S)
     return [(a >= core_lo - reach) & (a <= core_hi + reach) for a in arrs]
 

@@ -819,12 +819,12 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
         if len(r) >= 2:
             r_lo, r_hi = level_range(r[-3:])
             dev = outside(k, r_lo, r_hi)
-            nxt = [next_same[k]] if next_same[k] >= 0 else []
+            q = next_same[k]
             if (
                 abs(dev) > tol
-                and nxt
-                and abs(outside(nxt[0], r_lo, r_hi)) > tol
-                and np.sign(outside(nxt[0], r_lo, r_hi)) == np.sign(dev)
+                and q >= 0
+                and abs(outside(q, r_lo, r_hi)) > tol
+                and np.sign(outside(q, r_lo, r_hi)) == np.sign(dev)
             ):
                 cuts.append(float(times[k]))
                 ref = {1: [], -1: []}
@@ -1126,39 +1126,13 @@ def fundamental_amplitude(y: Signal, a: float, b: float) -> float:
     Noise averages out of this Fourier integral, while it adds to the peaks of ``y``: the
     robust alternative to the half peak-to-peak ``a`` of Eq. 1, and the settling test's
     measure of a start-up transient.  The integral is exact for ``y`` linear between its
-    samples (a trapezoid rule on ``y e^{-iwt}`` would err by several % on a compressed ``y``
-    with a few points a period): with ``E = e^{-iw(t-a)}`` and ``s_k`` the slope of segment
-    ``k``, ``int y E dt = [i y E / w]_a^b + sum_k s_k (E_(k+1) - E_k) / w^2``.
+    samples (:func:`relayid.harmonics.fourier_linear`; a trapezoid rule on ``y e^{-iwt}`` would
+    err by several % on a compressed ``y`` with a few points a period).
     """
+    from .harmonics import fourier_linear
+
     w = 2 * np.pi / (b - a)
-    i0, i1 = np.searchsorted(y.t, [a, b], side="right")
-    tt = np.concatenate(([a], y.t[i0:i1], [b]))
-    ends = _sw.interp_at(np.array([a, b]), y.t, y.values)
-    yy = np.concatenate(([ends[0]], y.values[i0:i1], [ends[1]]))
-    dt = np.diff(tt)
-    ends = 1j * (yy[-1] * np.exp(-1j * w * (b - a)) - yy[0]) / w
-    inner = dt[1:-1]
-    h = float(inner[0]) if inner.size else 0.0
-    if inner.size > 2 and h > 0 and float(np.max(inner)) - float(np.min(inner)) <= 1e-9 * h:
-        # a regular log: the inner segments share E_(k+1) - E_k = E_k (e^{-iwh} - 1), so the
-        # sum is two real dot products with the slopes (no complex array); the two partial end
-        # segments are added apart
-        dy = np.diff(yy)
-        x = w * (tt[1:-2] - a)
-        s_in = dy[1:-1] / h
-        z = (np.dot(s_in, np.cos(x)) - 1j * np.dot(s_in, np.sin(x))) * (np.exp(-1j * w * h) - 1)
-        for k in (0, dt.size - 1):
-            if dt[k] > 0:
-                ek = np.exp(-1j * w * (tt[k + 1] - a)) - np.exp(-1j * w * (tt[k] - a))
-                z += dy[k] / dt[k] * ek
-        integral = ends + z / w**2
-    else:
-        ok = dt > 0
-        E = np.exp(-1j * w * (tt - a))
-        slope = np.zeros(dt.size)
-        slope[ok] = np.diff(yy)[ok] / dt[ok]
-        integral = ends + np.sum(slope * np.diff(E)) / w**2
-    c = integral * 2.0 / (b - a)
+    c = fourier_linear(y.t, y.values, a, b, np.array([w]))[0] * 2.0 / (b - a)
     return float(abs(c))
 
 
