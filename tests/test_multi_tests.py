@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from relayid.analyze import analyze_file
-from relayid.errors import NoRelayTestError
+from relayid.errors import InsufficientPeriodsError, NoRelayTestError
 from relayid.io.archive import store_series
 from relayid.io.export import write_parquet
 from relayid.plant import Plant
@@ -23,15 +23,16 @@ from relayid.simulate import Relay, simulate
 EPOCH = dt.datetime(2026, 3, 5, 0, tzinfo=dt.timezone.utc)
 
 
-def _block(gain: float, seed: int, periods: float = 12.0, pi_time: float = 3600.0):  # type: ignore[no-untyped-def]
+def _block(gain: float, seed: int, periods: float = 12.0, pi_time: float = 3600.0, bias: float = 0.25):  # type: ignore[no-untyped-def]
     """PI operation, a relay test of ``periods`` periods on 2 e^-20s/(120s+1) scaled to ``gain``,
-    PI operation again; and the plant's true ultimate point."""
+    PI operation again; and the plant's true ultimate point.  ``bias``: the relay's input bias
+    in units of the amplitude (its sign decides whether the relay's first switch rises or falls)."""
     plant = Plant.fopdt(gain, 120.0, 20.0)
     Ku, wu = plant.ultimate()
     a = 4 * 2.0 / (math.pi * Ku)
     sim = simulate(
         plant,
-        Relay(h=2.0, delta_i=0.25 * a),
+        Relay(h=2.0, delta_i=bias * a),
         duration=periods * 2 * math.pi / wu,
         scan_time=0.5,
         u0=40.0,
@@ -215,6 +216,55 @@ def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
     assert {"not-settled", "few-periods"} <= codes
     msg = next(w["message"] for w in short["warnings"] if w["code"] == "not-settled")
     assert msg.startswith("provisional")
+
+
+@pytest.mark.parametrize("periods", [1.6, 1.8])
+def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
+    """A test stopped after 1.6-1.8 periods has one whole period (rising switch to rising switch,
+    after the step into the test) and was refused as "too few switches": now Ku and Pu come from
+    it, provisional, within 10 % / 5 % of the long test of the same relay, stored every 2nd
+    scan as a historian keeps it; and 1.3 periods, no whole one, are still refused with what u
+    did."""
+    def run(p: float, name: str):  # type: ignore[no-untyped-def]
+        path = _export(tmp_path / name, [_block(2.0, 1, periods=p, pi_time=600.0)])
+        return analyze_file(path, u="TIC.OP", y="TIC.PV").to_dict()["tests"]
+
+    for d in ("long", "short", "none"):
+        (tmp_path / d).mkdir()
+    (long,) = run(20.0, "long")
+    (short,) = run(periods, "short")
+    assert short["periods"]["count"] == 1 and short["periods"]["starts_on"] == "rising"
+    for k, tol in (("Ku", 0.10), ("Pu", 0.05)):
+        ref = long["estimates"][k]["value"]
+        assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
+        assert short["estimates"][k]["ci95"] is None
+    codes = {w["code"] for w in short["warnings"]}
+    assert {"not-settled", "few-periods", "no-trusted-model"} <= codes
+    with pytest.raises(InsufficientPeriodsError, match="only 4 times .* less than one whole period"):
+        run(1.3, "none")
+
+
+def test_a_short_test_that_starts_and_ends_falling_takes_its_periods_falling_to_falling(tmp_path):
+    """A relay whose first switch falls, stopped after 2.6 periods, has two whole periods from
+    falling switch to falling switch but one from rising to rising: both are used, the report
+    says so (``starts_on``), and Ku and Pu are within 10 % / 5 % of the long test's, stored
+    every 2nd scan."""
+    def run(p: float, name: str):  # type: ignore[no-untyped-def]
+        (tmp_path / name).mkdir()
+        blk = _block(2.0, 1, periods=p, pi_time=600.0, bias=-0.25)
+        return analyze_file(_export(tmp_path / name, [blk]), u="TIC.OP", y="TIC.PV").to_dict()
+
+    long, short = run(20.0, "long")["tests"][0], run(2.6, "short")["tests"][0]
+    per = short["periods"]
+    assert per["count"] == 2 and per["starts_on"] == "falling", per
+    downs = np.array(per["switches_down_s"])
+    for a, b in per["bounds_s"]:
+        assert np.min(np.abs(downs - a)) < 1e-9 and np.min(np.abs(downs - b)) < 1e-9
+    assert long["periods"]["starts_on"] == "rising"
+    for k, tol in (("Ku", 0.10), ("Pu", 0.05)):
+        ref = long["estimates"][k]["value"]
+        assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
+    assert "not-settled" not in {w["code"] for w in short["warnings"]}
 
 
 def test_a_loop_table_takes_a_window_and_a_test_number(tmp_path):

@@ -94,9 +94,11 @@ def area_windows(rec: Recording, test: RelayTest) -> list[tuple[float, float] | 
     (a waveform with no quiet stretch) every window is the switch-to-switch period.
     """
     y = rec.y
-    s = test.action
     ups = np.asarray(test.switches_up)
     downs = np.asarray(test.switches_down)
+    s = test.action
+    if not all(p.rising_first for p in test.periods):  # falling-to-falling periods: mirrored
+        ups, downs, s = downs, ups, -s
     # per rising switch: the extremum after it and the y level at the following falling switch
     cyc = []
     for r in ups:
@@ -542,7 +544,16 @@ def paper_estimates(
             kf_se,
         ),
         "wu": Estimate(wu, "rad/s", "2 pi / Pu (Eq. 2)", n, wu_ci, wu_se),
-        "Pu": Estimate(pu, "s", "mean period, rising switch to rising switch", n, pu_ci, pu_se),
+        "Pu": Estimate(
+            pu,
+            "s",
+            "mean period, rising switch to rising switch"
+            if all(p.rising_first for p in test.periods)
+            else "mean period, falling switch to falling switch",
+            n,
+            pu_ci,
+            pu_se,
+        ),
         "a": Estimate(a, yu, "mean half peak-to-peak of y", n, a_ci, a_se),
         "delta_a": Estimate(da, yu, "mean offset of the e oscillation", n, da_ci, da_se),
     }
@@ -700,8 +711,8 @@ def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
     lags = []
     for p in test.periods:
         # after a rising switch of u a positive-gain loop's y still falls: a minimum follows
-        lags.append(_to_extremum(y, p.start, p.switch_down, find_max=test.action < 0))
-        lags.append(_to_extremum(y, p.switch_down, p.end, find_max=test.action > 0))
+        for a, b, high in p.halves():
+            lags.append(_to_extremum(y, a, b, find_max=(test.action < 0) == high))
     lags = [v for v in lags if math.isfinite(v)]
     return Estimate(float(np.median(lags)) if lags else math.nan, "s", "switch-to-extremum", None)
 

@@ -873,7 +873,7 @@ def replay(
     meas = {
         "period": float(np.mean([p.length for p in ps])),
         "amplitude": float(estimates["a"].value) if "a" in estimates else math.nan,
-        "duty": float(np.mean([(p.switch_down - p.start) / p.length for p in ps])),
+        "duty": float(np.mean([p.duty for p in ps])),
     }
     rel = {k: _num((got[k] - meas[k]) / meas[k]) if meas[k] else None for k in meas}
     return {

@@ -197,16 +197,35 @@ class Recording:
 
 @dataclass(frozen=True)
 class Period:
-    """One complete oscillation period: rising switch of ``u`` to the next rising switch."""
+    """One complete oscillation period: rising switch of ``u`` to the next rising switch, or
+    (a short test that has more of them) falling switch to the next falling switch."""
 
     index: int
     start: float  # [s]
     end: float  # [s]
-    switch_down: float  # [s] the falling switch inside the period
+    switch_down: float  # [s] the falling switch of the period (its start if it starts falling)
+    switch_up: float | None = None  # [s] the rising switch inside a falling-to-falling period
 
     @property
     def length(self) -> float:
         return self.end - self.start
+
+    @property
+    def rising_first(self) -> bool:
+        """True for a rising-to-rising period."""
+        return self.switch_up is None
+
+    @property
+    def duty(self) -> float:
+        """The fraction of the period with ``u`` high."""
+        high = self.switch_down - self.start if self.switch_up is None else self.end - self.switch_up
+        return high / self.length
+
+    def halves(self) -> tuple[tuple[float, float, bool], tuple[float, float, bool]]:
+        """The period's two half-cycles in time order: ``(start, end, u_high)`` [s]."""
+        if self.switch_up is None:
+            return (self.start, self.switch_down, True), (self.switch_down, self.end, False)
+        return (self.start, self.switch_up, False), (self.switch_up, self.end, True)
 
 
 @dataclass(frozen=True)

@@ -426,9 +426,9 @@ def _tests_of_run(
     if run.idx.size < 5:
         n = int(run.idx.size)
         raise InsufficientPeriodsError(
-            f"{path}: u switches only {n} times between its two levels (less than one whole "
-            "period from rising switch to rising switch); a relay test needs at least five, "
-            "the step into the test included"
+            f"{path}: u switches only {n} times between its two levels, the steps into and "
+            "out of the test included: less than one whole period (two switches of one "
+            "direction with one of the other between); a relay test needs at least five"
         )
     phases = _level_phases(u, run, path)
     first = phases[0]
@@ -918,26 +918,18 @@ def _analyse_phase(
         )
 
     # -- periods ------------------------------------------------------------------------------
-    rejected: list[RejectedPeriod] = []
-    if up.size < 2:
+    # rising switch to rising switch; a short test with more whole periods from falling switch
+    # to falling switch (one that starts and ends falling) is taken that way instead
+    rising = _whole_periods(up, down, t_first, t_end, "rising", "falling")
+    falling = _whole_periods(down, up, t_first, t_end, "falling", "rising")
+    if len(rising[0]) >= opts.min_settled_periods + 2 or len(rising[0]) >= len(falling[0]):
+        cands, rejected = rising
+        starts_rising = True
+    else:
+        cands, rejected = falling
+        starts_rising = False
+    if not cands and max(up.size, down.size) < 2:
         raise InsufficientPeriodsError(f"{path}: the relay test has no whole period")
-    if up[0] > t_first:
-        rejected.append(
-            RejectedPeriod(-1, t_first, float(up[0]), "lead-in before the first rising switch")
-        )
-    cands: list[tuple[int, float, float, float]] = []
-    for i in range(up.size - 1):
-        a, b = float(up[i]), float(up[i + 1])
-        inside = down[(down > a) & (down < b)]
-        if inside.size != 1:
-            rejected.append(
-                RejectedPeriod(i, a, b, f"{inside.size} falling switches in the period")
-            )
-            continue
-        cands.append((i, a, b, float(inside[0])))
-    n_complete = up.size - 1
-    if t_end > up[-1]:
-        rejected.append(RejectedPeriod(n_complete, float(up[-1]), t_end, "partial trailing period"))
     # gaps: missing data, not compression (a compressed y is linear between its archived
     # points; only an interval that spans a turn of the oscillation cannot be)
     # (the intervals in the phase: a long export's elsewhere are not this test's)
@@ -949,14 +941,14 @@ def _analyse_phase(
     if not mode.regular_y:
         gap_limit = max(gap_limit, 0.5 * mode.pu)
     kept: list[tuple[int, float, float, float]] = []
-    for i, a, b, dn in cands:
+    for i, a, b, mid in cands:
         gy = _max_gap(y.t, a, b)
         if gy > gap_limit:
             rejected.append(
                 RejectedPeriod(i, a, b, f"gap of {gy:.3g} s in y (median interval {dt_y:.3g} s)")
             )
             continue
-        kept.append((i, a, b, dn))
+        kept.append((i, a, b, mid))
     if not kept:
         raise InsufficientPeriodsError(f"{path}: no whole period of the relay test is usable")
     P = np.array([b - a for _, a, b, _ in kept])
@@ -1017,8 +1009,11 @@ def _analyse_phase(
     # or late), and every period dropped from the middle leaves two uncancelled end terms in
     # the area ratio, so only clear outliers go.
     z1, why1 = deviations(min(first, len(kept) - 1), 5.0, scan_d)
+    def period(i: int, a: float, b: float, mid: float) -> Period:
+        return Period(i, a, b, mid) if starts_rising else Period(i, a, b, a, switch_up=mid)
+
     periods: list[Period] = []
-    for j, (i, a, b, dn) in enumerate(kept):
+    for j, (i, a, b, mid) in enumerate(kept):
         if j < settled_at:
             rejected.append(RejectedPeriod(i, a, b, f"start-up: not settled ({why0[j]})"))
         elif j < first:
@@ -1028,7 +1023,7 @@ def _analyse_phase(
         elif z1[j] > 1.0:
             rejected.append(RejectedPeriod(i, a, b, f"disturbed ({why1[j]})"))
         else:
-            periods.append(Period(i, a, b, dn))
+            periods.append(period(i, a, b, mid))
     if len(periods) < opts.min_settled_periods:
         if not (provisional and kept):
             raise InsufficientPeriodsError(
@@ -1040,15 +1035,16 @@ def _analyse_phase(
         # u in normal operation whose y "oscillation" is its noise are no test
         f_y = float(np.median(F))
         if not f_y > 2.0 * noise_std:
-            raise InsufficientPeriodsError(
-                f"{path}: {len(kept)} whole period(s) of u switching between two levels, but y "
+            raise NoRelayTestError(
+                f"{path}: no relay test found: {len(kept)} whole period(s) of u switching "
+                "between two levels, but y "
                 f"does not oscillate above its noise (amplitude {f_y:.3g}, noise sd "
                 f"{noise_std:.3g}): not a relay test"
             )
         n_settled = len(periods)
         if not periods:
-            i, a, b, dn = kept[-1]
-            periods = [Period(i, a, b, dn)]
+            i, a, b, mid = kept[-1]
+            periods = [period(i, a, b, mid)]
             rejected = [r for r in rejected if not (r.index == i and r.start == a)]
         warnings.append(
             Warning_(
@@ -1095,6 +1091,32 @@ def _analyse_phase(
     )
 
 
+def _whole_periods(
+    starts: np.ndarray, mids: np.ndarray, t_first: float, t_end: float, one: str, other: str
+) -> tuple[list[tuple[int, float, float, float]], list[RejectedPeriod]]:
+    """Candidate whole periods from each switch in ``starts`` to the next, with the one switch
+    of the other direction inside (``(index, start, end, that switch)``), and the stretches that
+    are not whole periods, with why."""
+    rejected: list[RejectedPeriod] = []
+    if starts.size and starts[0] > t_first:
+        rejected.append(
+            RejectedPeriod(-1, t_first, float(starts[0]), f"lead-in before the first {one} switch")
+        )
+    cands: list[tuple[int, float, float, float]] = []
+    for i in range(starts.size - 1):
+        a, b = float(starts[i]), float(starts[i + 1])
+        inside = mids[(mids > a) & (mids < b)]
+        if inside.size != 1:
+            rejected.append(RejectedPeriod(i, a, b, f"{inside.size} {other} switches in the period"))
+            continue
+        cands.append((i, a, b, float(inside[0])))
+    if starts.size and t_end > starts[-1]:
+        rejected.append(
+            RejectedPeriod(starts.size - 1, float(starts[-1]), t_end, "partial trailing period")
+        )
+    return cands, rejected
+
+
 def _check_relay_signature(
     path: str, y: Signal, up: np.ndarray, down: np.ndarray, t0: float, t1: float
 ) -> None:
@@ -1102,8 +1124,13 @@ def _check_relay_signature(
     falling ones) must agree to a fraction of the oscillation of y.  A teleoperated or
     scheduled square wave of u does not have this property."""
     seg = y.window(t0, t1)
-    if up.size < 2 or down.size < 2 or seg.t.size < 4:
-        raise NoRelayTestError(f"{path}: no relay test found (too few switches of u with y data)")
+    # one whole period at least: two switches of one direction and one of the other between
+    if max(up.size, down.size) < 2 or min(up.size, down.size) < 1 or seg.t.size < 4:
+        raise NoRelayTestError(
+            f"{path}: no relay test found (u switches {up.size} time(s) up and {down.size} "
+            "time(s) down between its relay levels with y data: a relay test needs one whole "
+            "period, two switches of one direction with one of the other between)"
+        )
     p2p = float(np.ptp(seg.values))
     if not p2p > 0:
         raise NoRelayTestError(f"{path}: no relay test found (y does not move while u switches)")
@@ -1170,7 +1197,13 @@ def with_instants(
         return move.get(float(x), float(x))
 
     periods = tuple(
-        replace(p, start=m(p.start), end=m(p.end), switch_down=m(p.switch_down))
+        replace(
+            p,
+            start=m(p.start),
+            end=m(p.end),
+            switch_down=m(p.switch_down),
+            switch_up=None if p.switch_up is None else m(p.switch_up),
+        )
         for p in test.periods
     )
     rejected = tuple(replace(r, start=m(r.start), end=m(r.end)) for r in test.rejected)
