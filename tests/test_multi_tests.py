@@ -23,7 +23,9 @@ from relayid.simulate import Relay, simulate
 EPOCH = dt.datetime(2026, 3, 5, 0, tzinfo=dt.timezone.utc)
 
 
-def _block(gain: float, seed: int, periods: float = 12.0, pi_time: float = 3600.0, bias: float = 0.25):  # type: ignore[no-untyped-def]
+def _block(
+    gain: float, seed: int, periods: float = 12.0, pi_time: float = 3600.0, bias: float = 0.25
+):  # type: ignore[no-untyped-def]
     """PI operation, a relay test of ``periods`` periods on 2 e^-20s/(120s+1) scaled to ``gain``,
     PI operation again; and the plant's true ultimate point.  ``bias``: the relay's input bias
     in units of the amplitude (its sign decides whether the relay's first switch rises or falls)."""
@@ -225,6 +227,7 @@ def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
     it, provisional, within 10 % / 5 % of the long test of the same relay, stored every 2nd
     scan as a historian keeps it; and 1.3 periods, no whole one, are still refused with what u
     did."""
+
     def run(p: float, name: str):  # type: ignore[no-untyped-def]
         path = _export(tmp_path / name, [_block(2.0, 1, periods=p, pi_time=600.0)])
         return analyze_file(path, u="TIC.OP", y="TIC.PV").to_dict()["tests"]
@@ -240,7 +243,9 @@ def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
         assert short["estimates"][k]["ci95"] is None
     codes = {w["code"] for w in short["warnings"]}
     assert {"not-settled", "few-periods", "no-trusted-model"} <= codes
-    with pytest.raises(InsufficientPeriodsError, match="only 4 times .* less than one whole period"):
+    with pytest.raises(
+        InsufficientPeriodsError, match="only 4 times .* less than one whole period"
+    ):
         run(1.3, "none")
 
 
@@ -249,6 +254,7 @@ def test_a_short_test_that_starts_and_ends_falling_takes_its_periods_falling_to_
     falling switch to falling switch but one from rising to rising: both are used, the report
     says so (``starts_on``), and Ku and Pu are within 10 % / 5 % of the long test's, stored
     every 2nd scan."""
+
     def run(p: float, name: str):  # type: ignore[no-untyped-def]
         (tmp_path / name).mkdir()
         blk = _block(2.0, 1, periods=p, pi_time=600.0, bias=-0.25)

@@ -218,7 +218,9 @@ class Period:
     @property
     def duty(self) -> float:
         """The fraction of the period with ``u`` high."""
-        high = self.switch_down - self.start if self.switch_up is None else self.end - self.switch_up
+        high = (
+            self.switch_down - self.start if self.switch_up is None else self.end - self.switch_up
+        )
         return high / self.length
 
     def halves(self) -> tuple[tuple[float, float, bool], tuple[float, float, bool]]:

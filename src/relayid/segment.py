@@ -1009,6 +1009,7 @@ def _analyse_phase(
     # or late), and every period dropped from the middle leaves two uncancelled end terms in
     # the area ratio, so only clear outliers go.
     z1, why1 = deviations(min(first, len(kept) - 1), 5.0, scan_d)
+
     def period(i: int, a: float, b: float, mid: float) -> Period:
         return Period(i, a, b, mid) if starts_rising else Period(i, a, b, a, switch_up=mid)
 
@@ -1107,7 +1108,9 @@ def _whole_periods(
         a, b = float(starts[i]), float(starts[i + 1])
         inside = mids[(mids > a) & (mids < b)]
         if inside.size != 1:
-            rejected.append(RejectedPeriod(i, a, b, f"{inside.size} {other} switches in the period"))
+            rejected.append(
+                RejectedPeriod(i, a, b, f"{inside.size} {other} switches in the period")
+            )
             continue
         cands.append((i, a, b, float(inside[0])))
     if starts.size and t_end > starts[-1]:
