@@ -187,6 +187,24 @@ def model_freqresp(structure: str, x: np.ndarray, w: np.ndarray) -> np.ndarray:
     return K * np.exp(-D * s) / (s * (tau * s + 1))
 
 
+def model_freqresp_jac(structure: str, x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``dG(j w)/dx`` (complex, one column per parameter of :func:`model_freqresp`):
+    ``G/K`` for the gain, ``-j w G`` for the dead time, ``-j w G/(j w tau + 1)`` for a lag."""
+    s = 1j * np.asarray(w, float)
+    vals = [float(v) for v in x]
+    K = vals[0]
+    e = np.exp(-vals[-1] * s)
+    lags = vals[1:-1]
+    den = np.ones_like(s)
+    for tau in lags:
+        den = den * (tau * s + 1)
+    if structure in INTEGRATING:
+        den = den * s
+    G = K * e / den
+    cols = [e / den] + [-s * G / (tau * s + 1) for tau in lags] + [-s * G]
+    return np.column_stack(cols)
+
+
 @dataclass(frozen=True)
 class _Uncertainty:
     """Standard errors, covariance and 95 % intervals of a fit, in canonical order."""
@@ -422,6 +440,15 @@ def fit_frequency(
             r = np.append(r, (x[0] - Kp) / s0)
         return r
 
+    def jac(x: np.ndarray) -> np.ndarray:
+        d = model_freqresp_jac(structure, x, w) / sig[:, None]
+        J = np.vstack([d.real, d.imag])
+        if use_kp:
+            row = np.zeros((1, x.size))
+            row[0, 0] = 1.0 / s0
+            J = np.vstack([J, row])
+        return J
+
     lo = np.array([-np.inf] + [0.0] * (len(names) - 1))
     best = None
     for x0 in _start_points(structure, w, G, Kp if use_kp else None):
@@ -430,6 +457,7 @@ def fit_frequency(
             res = least_squares(
                 resid,
                 x0,
+                jac=jac,
                 bounds=(lo, np.inf),
                 x_scale=np.abs(x0) + 1e-3,
                 ftol=1e-12,
@@ -707,6 +735,62 @@ def event_response(
     return out
 
 
+def event_response_jac(
+    structure: str,
+    x: np.ndarray | Sequence[float],
+    t_ev: np.ndarray,
+    dv: np.ndarray,
+    t_obs: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`event_response` and its Jacobian with respect to the parameters ``x`` (columns
+    in :data:`STRUCTURES` order), exactly, from the same exponential sums: with
+    ``z0(tau) = sum dv_j e^{-age_j/tau}`` and ``z1(tau) = sum dv_j age_j e^{-age_j/tau}``
+    (``age_j = t - t_j - D``), ``d z0/d tau = z1/tau^2`` and ``d z0/d D = z0/tau``.  One
+    evaluation instead of the ``1 + p`` of a finite difference.  FOPDT, and SOPDT with distinct
+    time constants; None for the other cases (the caller differences them) and at a bound
+    where a parameter is clipped (``tau < 0``, ``D < 0``)."""
+    vals = [float(v) for v in x]
+    if structure not in ("fopdt", "sopdt") or vals[-1] < 0 or min(vals[1:-1]) <= 0:
+        return None
+    D = vals[-1]
+    ref = float(t_obs[0]) if t_obs.size else 0.0
+    s = np.asarray(t_ev, float) + D - ref
+    tt = np.asarray(t_obs, float) - ref
+    n = tt.size
+    J = np.zeros((n, len(vals)))
+    if s.size == 0:
+        return np.zeros(n), J
+    c0 = np.r_[0.0, np.cumsum(dv)][np.searchsorted(s, tt, side="right")]
+    K = vals[0]
+    if structure == "fopdt":
+        tau = vals[1]
+        z0, z1 = _expo_sums(s, dv, tt, tau, True)
+        assert z1 is not None
+        J[:, 0] = c0 - z0
+        J[:, 1] = -K * z1 / (tau * tau)
+        J[:, 2] = -K * z0 / tau
+        return K * J[:, 0], J
+    t1, t2 = vals[1], vals[2]
+    swap = t1 < t2
+    if swap:
+        t1, t2 = t2, t1
+    d = t1 - t2
+    if d <= 1e-5 * t1:
+        return None  # the repeated-pole form: differenced
+    za, za1 = _expo_sums(s, dv, tt, t1, True)
+    zb, zb1 = _expo_sums(s, dv, tt, t2, True)
+    assert za1 is not None and zb1 is not None
+    A, B = -K * t1 / d, K * t2 / d  # y = K c0 + A za + B zb
+    y = K * c0 + A * za + B * zb
+    J[:, 0] = y / K if K != 0 else c0 - t1 / d * za + t2 / d * zb
+    dd = d * d
+    j1 = K * t2 / dd * za + A * za1 / (t1 * t1) - K * t2 / dd * zb  # d/d t1 (larger)
+    j2 = -K * t1 / dd * za + K * t1 / dd * zb + B * zb1 / (t2 * t2)  # d/d t2 (smaller)
+    J[:, 1], J[:, 2] = (j2, j1) if swap else (j1, j2)
+    J[:, 3] = A * za / t1 + B * zb / t2
+    return y, J
+
+
 def zoh_filter(plant: Plant, Ts: float) -> tuple[np.ndarray, np.ndarray, int]:
     """``(b, a, d)``: the plant driven by a zero-order hold at ``Ts`` and sampled at the hold
     instants, exactly, as ``y = z^{-d} b(z^-1)/a(z^-1) v`` (``scipy.signal.lfilter`` on the input
@@ -948,6 +1032,20 @@ def fit_output_error(
         out: np.ndarray = r / scale
         return out
 
+    def jac(x: np.ndarray) -> np.ndarray:
+        """Exact (:func:`event_response_jac`), or a forward difference where it has none."""
+        assert ev is not None
+        got = event_response_jac(structure, x[:npar], ev.t, ev.dv, data.ty)
+        if got is None:
+            Jm = _forward_difference(resid, x, hi)
+        else:
+            Jm = got[1] / scale
+            if sw is not None:
+                Jm = Jm * sw[:, None]
+            if fit_offset:
+                Jm = np.column_stack((Jm, (sw if sw is not None else np.ones(data.n)) / scale))
+        return Jm
+
     xs = np.abs(x0) + 1e-3 * float(np.abs(x0[:npar]).max())
     if fit_offset:
         xs[npar] = 0.01 * scale
@@ -955,6 +1053,7 @@ def fit_output_error(
         res = least_squares(
             resid,
             x0,
+            jac=jac if ev is not None and structure in ("fopdt", "sopdt") else "2-point",
             bounds=(lo, hi),
             x_scale=xs,
             ftol=1e-8,
@@ -985,6 +1084,21 @@ def fit_output_error(
         quality["y_offset_stderr"] = float(sd[npar])
     unc = _uncertainty(structure, res.x[:npar], cov, n - p)
     return _fitted(structure, "output-error", res.x[:npar], unc, quality, gain_unit)
+
+
+def _forward_difference(f: Any, x: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The Jacobian of ``f`` at ``x`` by forward differences (backward at an upper bound)."""
+    r0 = f(x)
+    cols = []
+    for i in range(x.size):
+        h = 1e-7 * max(abs(x[i]), 1e-3 * float(np.max(np.abs(x))), 1e-12)
+        xi = x.copy()
+        xi[i] += h
+        if xi[i] > hi[i]:
+            xi[i] = x[i] - 2 * h
+            h = -2 * h
+        cols.append((f(xi) - r0) / h)
+    return np.column_stack(cols)
 
 
 def _oe_quality(
@@ -1096,17 +1210,21 @@ def _fit_with_instants(
         return np.r_[y_resid(z), prior_w * z[npar : npar + m] / scale]
 
     def jac(z: np.ndarray) -> Any:
-        r0 = y_resid(z)
-        cols = []
-        for i in range(npar):
-            h = 1e-7 * max(abs(z[i]), 1e-3 * float(np.max(np.abs(z[:npar]))))
-            zi = z.copy()
-            zi[i] += h
-            if zi[i] > hi[i]:
-                zi[i] = z[i] - h
-                h = -h
-            cols.append((y_resid(zi) - r0) / h)
-        Jp = np.column_stack(cols)
+        got = event_response_jac(structure, z[:npar], times(z), ev.dv, data.ty)
+        if got is not None:
+            Jp = got[1] * (sw / scale)[:, None]
+        else:
+            r0 = y_resid(z)
+            cols = []
+            for i in range(npar):
+                h = 1e-7 * max(abs(z[i]), 1e-3 * float(np.max(np.abs(z[:npar]))))
+                zi = z.copy()
+                zi[i] += h
+                if zi[i] > hi[i]:
+                    zi[i] = z[i] - h
+                    h = -h
+                cols.append((y_resid(zi) - r0) / h)
+            Jp = np.column_stack(cols)
         # instants: -dv_j g(t - s_j - D) on the samples up to ten time constants after
         D = max(float(z[npar - 1]), 0.0)
         taus = [v for v in z[1 : npar - 1]]
