@@ -177,3 +177,30 @@ def test_signal_copies_what_it_is_given_but_takes_a_handed_over_array_as_it_is()
     assert s.values[0] == 1.0 and not s.values.flags.writeable
     h = handover(np.arange(5.0))
     assert Signal(h, h, "y").t is h
+
+
+@pytest.mark.parametrize(
+    "structure, x, relay, action",
+    [
+        ("fopdt", [2.0, 12.0, 3.0], Relay(1.0, 0.1), 1),
+        ("sopdt", [1.5, 10.0, 3.0, 2.0], Relay(2.0, -0.05, 0.3, 0.02), 1),
+        ("sopdt", [1.0, 5.0, 5.0, 1.0], Relay(1.0, 0.1), 1),  # repeated lag
+        ("sopdt", [-1.5, 10.0, 0.0, 2.0], Relay(2.0, 0.05), -1),  # direct acting, one lag
+        ("ipdt", [0.05, 2.0], Relay(1.0, 0.0, 0.1, 0.01), 1),
+        ("foipdt", [0.05, 4.0, 2.0], Relay(1.0, 0.02), 1),
+    ],
+)
+def test_the_half_cycle_relay_loop_is_the_scan_by_scan_simulation(structure, x, relay, action):
+    """relay_loop (the replay of a fitted model) switches on exactly the scans ``simulate``
+    does, and its y is the same to rounding (both are exact ZOH responses)."""
+    from relayid.fit import STRUCTURES, model_plant
+    from relayid.simulate import relay_loop
+
+    plant = model_plant(structure, dict(zip(STRUCTURES[structure], x, strict=True)))
+    kw = {"duration": 300.0, "scan_time": 0.05, "u0": 3.0, "y0": 7.0, "action": action}
+    sim = simulate(plant, relay, **kw)
+    t, u, y = relay_loop(structure, x, relay, **kw)
+    np.testing.assert_array_equal(t, sim.t)
+    np.testing.assert_array_equal(u, sim.u)
+    assert np.count_nonzero(np.diff(u)) >= 20  # it oscillates
+    np.testing.assert_allclose(y, sim.y, rtol=0, atol=1e-11 * float(np.ptp(sim.y)))

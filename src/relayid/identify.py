@@ -312,7 +312,7 @@ def identify(
         rp_err: str | None = None
         if opts.replay:
             try:
-                rp = replay(rec, test, estimates, cplant)
+                rp = replay(rec, test, estimates, cplant, cand)
             except (ValueError, FitError) as err:
                 rp_err = str(err)
         check = _trust(cand, cplant, H, rp, rp_err, opts)
@@ -827,7 +827,11 @@ def _cycle_stats(t: np.ndarray, u: np.ndarray, y: np.ndarray, mid: float) -> dic
 
 
 def replay(
-    rec: Recording, test: RelayTest, estimates: Mapping[str, Estimate], plant: Plant
+    rec: Recording,
+    test: RelayTest,
+    estimates: Mapping[str, Estimate],
+    plant: Plant,
+    model: ModelFit | None = None,
 ) -> dict[str, Any]:
     """Re-simulate the relay test on ``plant`` and compare the limit cycle with the measured one.
 
@@ -835,8 +839,10 @@ def replay(
     ``duty`` (fraction of the period with ``u`` high), plus ``scan_time_s``: the controller's
     scan time, or the multiple of it that gives 250 scans a period (a switch then comes late by
     at most 0.4 % of a period); at most 30 periods are replayed, the last half compared.
+    ``model``: the fit ``plant`` is made of, whose structure is replayed a half-cycle at a time
+    (:func:`relayid.simulate.relay_loop`, the same scans and switches as ``simulate``).
     """
-    from .simulate import Relay, simulate
+    from .simulate import Relay, relay_loop, simulate
 
     ps = test.periods
     pu = float(np.mean([p.length for p in ps]))
@@ -866,10 +872,24 @@ def replay(
         delta_o=test.delta_o,
         hysteresis=max(test.hysteresis, 0.0),  # a coarse log can leave it a little below 0
     )
-    sim = simulate(
-        plant, relay, duration=dur, scan_time=ts, u0=test.u0, y0=test.y0, action=test.action
-    )
-    got = _cycle_stats(sim.t, sim.u, sim.y, 0.5 * dur)
+    if model is not None and model.structure in _fit.STRUCTURES:
+        x = [float(model.params[k]) for k in _fit.STRUCTURES[model.structure]]
+        t_r, u_r, y_r = relay_loop(
+            model.structure,
+            x,
+            relay,
+            duration=dur,
+            scan_time=ts,
+            u0=test.u0,
+            y0=test.y0,
+            action=test.action,
+        )
+    else:
+        sim = simulate(
+            plant, relay, duration=dur, scan_time=ts, u0=test.u0, y0=test.y0, action=test.action
+        )
+        t_r, u_r, y_r = sim.t, sim.u, sim.y
+    got = _cycle_stats(t_r, u_r, y_r, 0.5 * dur)
     meas = {
         "period": float(np.mean([p.length for p in ps])),
         "amplitude": float(estimates["a"].value) if "a" in estimates else math.nan,

@@ -284,3 +284,60 @@ def simulate(
         test_end=(n_pre + n_test) * Ts,
         meta={"noise_std": noise_std, "seed": seed, "action": action},
     )
+
+
+def relay_loop(
+    structure: str,
+    params: Sequence[float],
+    relay: Relay,
+    *,
+    duration: float,
+    scan_time: float,
+    u0: float = 0.0,
+    y0: float = 0.0,
+    action: int = 1,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t, u, y)`` of the noise-free relay loop on a model structure (``fopdt``, ``sopdt``,
+    ``ipdt``, ``foipdt`` with the parameter vector of :data:`relayid.fit.STRUCTURES`): the same
+    scans, switches and outputs as :func:`simulate` from rest, computed a half-cycle at a time.
+    Between two switches ``u`` is held, so ``y`` at the scans up to the next switch is the
+    exact response to the switches so far (:func:`relayid.fit.event_response`), one vectorised
+    evaluation per half-cycle instead of one Python step per scan (the replay of a model:
+    30 periods of 250 scans took 0.12 s, now a few ms)."""
+    from .fit import event_response
+
+    Ts = float(scan_time)
+    N = int(round(duration / Ts))
+    t = np.arange(N) * Ts
+    u = np.full(N, float(u0))
+    if N == 0:
+        return t, u, np.zeros(0)
+    x = np.asarray(params, float)
+    lo, hi = relay.delta_i - relay.hysteresis, relay.delta_i + relay.hysteresis
+    # the first scan sees the plant at rest (y = y0, e = 0)
+    high = 0.0 > hi
+    ev_t = [0.0]
+    ev_dv = [relay.delta_o + (relay.h if high else -relay.h)]
+    k = 0
+    span = 64
+    while k + 1 < N:
+        stop = min(N, k + 1 + span)
+        tt = t[k + 1 : stop]
+        yk = y0 + event_response(structure, x, np.asarray(ev_t), np.asarray(ev_dv), tt)
+        e = action * (y0 - yk)
+        flip = np.nonzero(e < lo if high else e > hi)[0]
+        if not flip.size:
+            if stop == N:
+                break
+            span *= 2  # no switch yet: look further ahead
+            continue
+        k = k + 1 + int(flip[0])
+        high = not high
+        ev_t.append(float(t[k]))
+        ev_dv.append(2.0 * relay.h if high else -2.0 * relay.h)
+        span = max(64, 2 * (k - int(round(ev_t[-2] / Ts))))
+    ks = np.round(np.asarray(ev_t) / Ts).astype(np.int64)
+    levels = u0 + np.cumsum(ev_dv)
+    u[:] = np.repeat(levels, np.diff(np.r_[ks, N]))
+    y = y0 + event_response(structure, x, np.asarray(ev_t), np.asarray(ev_dv), t)
+    return t, u, y
