@@ -123,14 +123,27 @@ class Plant:
         w = np.asarray(w, dtype=float)
         s = 1j * w
         ph = np.zeros_like(w)
-        for r in np.roots(self.num) if len(self.num) > 1 else []:
+        zeros, poles = self._roots()
+        for r in zeros:
             ph = ph + np.angle(s - r) - (np.angle(-r) if r != 0 else 0.0)
-        for r in np.roots(self.den) if len(self.den) > 1 else []:
+        for r in poles:
             ph = ph - np.angle(s - r) + (np.angle(-r) if r != 0 else 0.0)
         lead = 0.0 if self.gain * self.num[-1] / (self.den[-1] or 1.0) >= 0 else -math.pi
         if self.integrating:
             lead = 0.0 if self.gain * self.num[-1] * self._den_lowest() >= 0 else -math.pi
         return ph - self.delay * w + lead
+
+    def _roots(self) -> tuple[tuple[complex, ...], tuple[complex, ...]]:
+        """The zeros and poles, computed once (a phase crossover search asks for them
+        hundreds of times)."""
+        got = self.__dict__.get("_roots_cache")
+        if got is None:
+            got = (
+                tuple(np.roots(self.num)) if len(self.num) > 1 else (),
+                tuple(np.roots(self.den)) if len(self.den) > 1 else (),
+            )
+            object.__setattr__(self, "_roots_cache", got)
+        return got  # type: ignore[no-any-return]
 
     def _den_lowest(self) -> float:
         nz = [c for c in self.den if c != 0.0]
