@@ -204,3 +204,50 @@ def test_the_half_cycle_relay_loop_is_the_scan_by_scan_simulation(structure, x, 
     np.testing.assert_array_equal(u, sim.u)
     assert np.count_nonzero(np.diff(u)) >= 20  # it oscillates
     np.testing.assert_allclose(y, sim.y, rtol=0, atol=1e-11 * float(np.ptp(sim.y)))
+
+
+@pytest.mark.parametrize(
+    "b, a",
+    [
+        ([1.0], [1.0, -0.999]),
+        ([0.0, 0.2, 0.1], [1.0, -1.6, 0.64]),  # a repeated pole
+        ([0.5, 0.1, 0.02, 0.003], [1.0, -2.5, 2.1, -0.59]),
+        ([2.0], [4.0]),
+        ([1.0, 2.0], [2.0, -1.0]),  # an unstable pole, a[0] != 1
+        ([1.0], [1.0, -1.0]),  # an integrator
+    ],
+)
+def test_relayids_lfilter_is_scipys(b, a):
+    """relayid._lti.lfilter (a LAPACK triangular solve, so that an analysis need not import
+    scipy.signal) gives scipy.signal.lfilter's output to rounding."""
+    from scipy.signal import lfilter as scipy_lfilter
+
+    from relayid import _lti
+
+    x = np.random.default_rng(0).standard_normal(5000)
+    want = scipy_lfilter(b, a, x)
+    for n in (1, 2, 5, 5000):
+        got = _lti.lfilter(b, a, x[:n])
+        np.testing.assert_allclose(got, want[:n], rtol=0, atol=1e-12 * max(1.0, np.abs(want).max()))
+
+
+@pytest.mark.parametrize(
+    "num, den",
+    [
+        ([2.0], [10.0, 1.0]),
+        ([1.0], [10.0, 11.0, 1.0]),
+        ([3.0, 1.0], [1.0, 4.0, 5.0, 2.0]),
+        ([1.0, 0.0, 2.0], [1.0, 3.0, 3.0]),
+        ([5.0], [2.0]),
+    ],
+)
+def test_relayids_state_space_conversions_are_scipys(num, den):
+    from scipy import signal
+
+    from relayid import _lti
+
+    for got, want in zip(_lti.tf2ss(num, den), signal.tf2ss(num, den), strict=True):
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    A, B, C, D = signal.tf2ss(num, den)
+    for got, want in zip(_lti.ss2tf(A, B, C, D), signal.ss2tf(A, B, C, D), strict=True):
+        np.testing.assert_allclose(np.atleast_2d(got), np.atleast_2d(want), atol=1e-12)

@@ -66,3 +66,16 @@ def test_arrow_numpy_is_pyarrows_to_numpy():
         got = arrow_numpy(arr)
         assert got.dtype == ref.dtype, (arr.type, got.dtype, ref.dtype)
         np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize("name", ["ex3_fopdt.csv", "ex4_sopdt_50ms.mcap"])
+def test_analysing_a_small_log_does_not_import_scipy_signal_or_stats(name):
+    """scipy.signal imports scipy.stats: 0.85 s here, more than the warm analysis of a small
+    log.  The fits filter through relayid._lti (LAPACK) up to 65,536 samples instead."""
+    path = ROOT / "sample_logs" / name
+    mods = _modules_after(f"from relayid.analyze import analyze_file\nanalyze_file({str(path)!r})")
+    assert "relayid.identify" in mods  # the whole analysis ran, fits included
+    assert not {"scipy.signal", "scipy.stats", "pandas"} & mods, {
+        "scipy.signal",
+        "scipy.stats",
+    } & mods

@@ -3,8 +3,9 @@
 Methods ``"frequency"`` and ``"output-error"`` (issue 5, below the paper's fits): weighted least
 squares on the exact points of the frequency response (:mod:`relayid.harmonics`) plus the DC
 gain, and the output-error fit of a model simulated on the logged ``u`` (exact zero-order hold,
-fractional dead time, closed-form discretisation and ``scipy.signal.lfilter``) to the logged
-``y``.  Structures: FOPDT, SOPDT, IPDT ``Kv e^{-Ds}/s`` and FOIPDT ``Kv e^{-Ds}/(s (tau s + 1))``.
+fractional dead time, closed-form discretisation and the linear filter of ``relayid._lti``) to
+the logged ``y``.  Structures: FOPDT, SOPDT, IPDT ``Kv e^{-Ds}/s`` and FOIPDT
+``Kv e^{-Ds}/(s (tau s + 1))``.
 
 Method ``"atv"`` (autotune variation, Shen, Wu & Yu 1996, Eqs. 28-33): from the steady-state
 gain ``Kp`` (area ratio) and the describing-function ultimate point ``(Ku, wu)``.
@@ -649,7 +650,7 @@ def _expo_sums(
     changes since it are added one by one.  Exact for any grid; the grid is as fine as the
     observations or the changes are dense.
     """
-    from scipy.signal import lfilter
+    from ._lti import lfilter
 
     n_t = t.size
     z0 = np.zeros(n_t)
@@ -793,14 +794,13 @@ def event_response_jac(
 
 def zoh_filter(plant: Plant, Ts: float) -> tuple[np.ndarray, np.ndarray, int]:
     """``(b, a, d)``: the plant driven by a zero-order hold at ``Ts`` and sampled at the hold
-    instants, exactly, as ``y = z^{-d} b(z^-1)/a(z^-1) v`` (``scipy.signal.lfilter`` on the input
-    delayed by ``d`` whole samples).  The dead time ``D = d Ts + theta`` is exact: the fractional
-    part is the two-tap split of the held input (``theta`` seconds of ``v[k-d-1]``, then
+    instants, exactly, as ``y = z^{-d} b(z^-1)/a(z^-1) v`` (``relayid._lti.lfilter`` on the
+    input delayed by ``d`` whole samples).  The dead time ``D = d Ts + theta`` is exact: the
+    fractional part is the two-tap split of the held input (``theta`` seconds of ``v[k-d-1]``, then
     ``v[k-d]``; see :func:`relayid.simulate.discretize`).  ``y[k]`` sees the input held before
     ``t_k``.
     """
-    from scipy.signal import ss2tf
-
+    from ._lti import ss2tf
     from .simulate import discretize
 
     Phi, Ga, Gb, C, _Dd, _g, d, frac = discretize(plant, Ts)
@@ -932,7 +932,7 @@ def simulate_output(
     ``model`` is a :class:`~relayid.plant.Plant` (discretised by :func:`zoh_filter`) or a pair
     ``(structure, parameter vector)`` (discretised in closed form by :func:`structure_filter`).
     """
-    from scipy.signal import lfilter
+    from ._lti import lfilter
 
     if data.events is not None:
         if isinstance(model, Plant):

@@ -1,0 +1,100 @@
+"""Linear time-invariant helpers that keep ``scipy.signal`` out of an ordinary analysis.
+
+Importing ``scipy.signal`` takes about 0.85 s on this machine (it imports ``scipy.stats``),
+more than the whole warm analysis of a small log.  The fits need three of its functions:
+
+* :func:`lfilter` -- ``y = b(z^-1)/a(z^-1) x`` from rest.  Up to :data:`DIRECT_SAMPLES`
+  samples (every fit of an ordinary log) it is the FIR part ``b * x`` and then the recursion
+  ``a * y = w`` as a banded lower-triangular Toeplitz solve by LAPACK's ``dtbtrs`` (forward
+  substitution: the recursion itself, in compiled code; as fast as ``scipy.signal.lfilter``
+  on 900 samples, 1.8x its time on 7,000, 4-5x on 1 M).  Longer inputs go to
+  ``scipy.signal.lfilter``, whose import is then a small part of the analysis.
+* :func:`tf2ss` -- the controllable canonical form (as ``scipy.signal.tf2ss``);
+* :func:`ss2tf` -- numerator and denominator of a single-input single-output state-space
+  system, ``poly(A - B C) - poly(A) + D poly(A)`` (as ``scipy.signal.ss2tf``).
+
+``tests/test_simulate.py`` checks each against ``scipy.signal``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: inputs up to this many samples are filtered by the LAPACK solve (longer: scipy.signal)
+DIRECT_SAMPLES = 65536
+
+
+def lfilter(b: np.ndarray | list[float], a: np.ndarray | list[float], x: np.ndarray) -> np.ndarray:
+    """The output of the filter ``b/a`` (coefficients of ``z^-1``, ``a[0] != 0``) for input
+    ``x`` from zero initial state."""
+    x = np.asarray(x, float)
+    if x.size > DIRECT_SAMPLES:  # (by size only: a result must not depend on other imports)
+        from scipy.signal import lfilter as _lfilter
+
+        out: np.ndarray = _lfilter(b, a, x)
+        return out
+    from scipy.linalg.lapack import dtbtrs
+
+    bb = np.atleast_1d(np.asarray(b, float))
+    aa = np.atleast_1d(np.trim_zeros(np.asarray(a, float), "b"))
+    if aa.size == 0 or aa[0] == 0:
+        raise ValueError("lfilter: a[0] must be non-zero")
+    bb, aa = bb / aa[0], aa / aa[0]
+    n = x.size
+    if n == 0:
+        return np.zeros(0)
+    w = np.convolve(x, bb)[:n] if bb.size > 1 else bb[0] * x
+    kd = min(aa.size - 1, n - 1)
+    if kd <= 0:
+        return np.array(w, float)
+    ab = np.empty((kd + 1, n))
+    ab[:] = aa[: kd + 1, None]  # ab[i, j] = A[j + i, j]; the tail of each row is not read
+    y, info = dtbtrs(ab, w, uplo="L", diag="U")
+    if info != 0:  # pragma: no cover - a unit diagonal is never singular
+        raise ValueError(f"lfilter: LAPACK dtbtrs failed ({info})")
+    res: np.ndarray = np.asarray(y, float).reshape(n)
+    return res
+
+
+def tf2ss(
+    num: np.ndarray | list[float] | tuple[float, ...],
+    den: np.ndarray | list[float] | tuple[float, ...],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C, D)`` of ``num(s)/den(s)`` (highest power first) in controllable canonical
+    form."""
+    nu = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+    de = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
+    if de.size == 0:
+        raise ValueError("tf2ss: the denominator is zero")
+    if nu.size > de.size:
+        raise ValueError("tf2ss: improper transfer function (numerator of higher order)")
+    nu, de = nu / de[0], de / de[0]
+    n = de.size - 1
+    nu = np.r_[np.zeros(de.size - nu.size), nu]
+    D = np.array([[nu[0]]])
+    if n == 0:  # a static gain: one zero state, as scipy.signal.tf2ss gives it
+        z = np.zeros((1, 1))
+        return z, z.copy(), z.copy(), D
+    A = np.zeros((n, n))
+    A[0, :] = -de[1:]
+    A[1:, :-1] = np.eye(n - 1)
+    B = np.zeros((n, 1))
+    B[0, 0] = 1.0
+    C = (nu[1:] - nu[0] * de[1:]).reshape(1, n)
+    return A, B, C, D
+
+
+def ss2tf(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(num, den)`` of a single-input single-output state-space system; ``num`` as a
+    ``(1, n + 1)`` array."""
+    A = np.atleast_2d(np.asarray(A, float))
+    d = float(np.asarray(D, float).reshape(-1)[0]) if np.size(D) else 0.0
+    if A.size == 0:
+        return np.array([[d]]), np.ones(1)
+    Bc = np.asarray(B, float).reshape(-1, 1)
+    Cr = np.asarray(C, float).reshape(1, -1)
+    den = np.poly(A)
+    num = np.poly(A - Bc @ Cr) - den + d * den
+    return num.reshape(1, -1), den
