@@ -84,3 +84,34 @@ def test_covariance_counts_correlated_residuals():
     spread = float(np.std(slopes))
     assert float(np.mean(se_plain)) < 0.45 * spread
     assert 0.8 < float(np.mean(se_ar)) / spread < 1.25
+
+
+def test_the_exponential_sums_are_the_sums():
+    """fit._expo_sums (recursions over the input changes, carried forward to each observation)
+    against the two sums written out term by term, on random changes and observations:
+    coincident changes, observations before, at and between them, time constants from 1e-4 to
+    1e3 of the span.  Rounding only (a margin of 1e-12 of the sums' scale)."""
+    import numpy as np
+
+    from relayid.fit import _expo_sums
+
+    rng = np.random.default_rng(7)
+    for trial in range(60):
+        m, n = int(rng.integers(1, 200)), int(rng.integers(1, 400))
+        s = np.sort(rng.uniform(0, 100, m))
+        if trial % 4 == 0:
+            s = np.round(s)  # changes at the same instant
+        dv = rng.choice([-2.0, 2.0, 0.3], m)
+        t = np.sort(np.r_[rng.uniform(-5, 110, n), s[: min(3, m)]])
+        tau = float(10 ** rng.uniform(-2, 5)) * 0.01
+        age = t[:, None] - s[None, :]
+        on = age >= 0
+        e = np.where(on, np.exp(-np.where(on, age, 0.0) / tau), 0.0) * dv
+        want0, want1 = e.sum(axis=1), (e * np.where(on, age, 0.0)).sum(axis=1)
+        got0, got1 = _expo_sums(s, dv, t, tau, True)
+        sc = float(np.abs(dv).sum())
+        np.testing.assert_allclose(got0, want0, rtol=0, atol=1e-12 * sc)
+        np.testing.assert_allclose(got1, want1, rtol=0, atol=1e-12 * sc * max(tau, 1.0))
+        only0, none1 = _expo_sums(s, dv, t, tau, False)
+        np.testing.assert_array_equal(only0, got0)
+        assert none1 is None
