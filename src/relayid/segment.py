@@ -22,12 +22,14 @@ Steps (:func:`find_relay_tests`):
    brackets its threshold between two samples of ``e``; the thresholds are taken from the
    intersection of those brackets (their median when noise makes it empty).
    ``delta_i = (e_up + e_down)/2`` and ``hysteresis = (e_up - e_down)/2`` (the half-width).
-5. **Periods.**  Rising switch to rising switch.  Leading periods are rejected as start-up until
-   two in a row have settled (length, half peak-to-peak amplitude and amplitude of the
-   fundamental within three robust standard deviations of the median of the last half); later
-   clear outliers (five robust standard deviations) are rejected as disturbed; periods with a
-   gap in the data are rejected; the part before the first rising switch and after the last one
-   are not whole periods.  Every rejected stretch keeps its reason.
+5. **Periods.**  Rising switch to rising switch (a short test with more whole periods from
+   falling switch to falling switch is cut that way).  Leading periods are rejected as
+   start-up until two in a row have settled (length, half peak-to-peak amplitude and
+   amplitude of the fundamental within three robust standard deviations of the median of the
+   last half); later clear outliers (five robust standard deviations) are rejected as
+   disturbed; periods with a gap in the data are rejected; the part before the first switch
+   the periods start on and after the last one are not whole periods.  Every rejected stretch
+   keeps its reason.
 """
 
 from __future__ import annotations
