@@ -204,7 +204,13 @@ def test_unchanged_rerun_of_good_inputs_processes_nothing(files, tmp_path):
     out = tmp_path / "out"
     first = run_batch([p], out, jobs=1, progress="quiet")
     again = run_batch([p], out, jobs=1, progress="quiet")
-    assert first.processed == 4 and first.exit_code == 0 and first.hashed == 4
+    # inputs the catalog has never seen are analysed anyway: the parent does not read them
+    # for a hash, the workers' reports carry the SHA-256 of what they analysed
+    assert first.processed == 4 and first.exit_code == 0 and first.hashed == 0
+    from relayid.io import file_sha256
+
+    for r in first.rows:
+        assert r["sha256"] == file_sha256(str(p / r["input"])), r
     assert again.processed == 0 and again.skipped == 4 and again.exit_code == 0
     assert {r["status"] for r in again.rows} == {"skipped"}
     # same size and modification time: the SHA-256 of the last run is kept, nothing re-read
@@ -216,9 +222,9 @@ def test_unchanged_rerun_of_good_inputs_processes_nothing(files, tmp_path):
     os.utime(one, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
     touched = run_batch([p], out, jobs=1, progress="quiet")
     assert touched.hashed == 1 and touched.processed == 0 and touched.skipped == 4
-    # --force reads and redoes everything
+    # --force redoes everything (the workers read every input; the parent none)
     forced = run_batch([p], out, jobs=1, progress="quiet", force=True)
-    assert forced.hashed == 4 and forced.processed == 4
+    assert forced.hashed == 0 and forced.processed == 4
 
 
 def test_changed_content_reprocesses_only_that_input(plant, tmp_path, sim):

@@ -248,6 +248,7 @@ def _work(task: Task) -> dict[str, Any]:
         return {
             "status": "ok",
             "error": None,
+            "sha256": (d.get("source") or {}).get("sha256"),  # read once, by the worker
             "report_json": report.to_json(),
             "fields": summarize(d),
             "recorded_at": _recorded_at(d),
@@ -688,7 +689,7 @@ class BatchResult:
     ok: int = 0
     failed: int = 0
     ignored: int = 0  # recordings that matched no loop
-    hashed: int = 0  # inputs read for their SHA-256 (the others kept it: size and mtime same)
+    hashed: int = 0  # inputs the parent read for their SHA-256 (a changed size or mtime)
     pruned: int = 0  # results of input x loop pairs gone since the last run, dropped (prune)
     stale: int = 0  # such results kept (no prune)
     elapsed_s: float = 0.0
@@ -865,7 +866,9 @@ def run_batch(
         stats: dict[str, tuple[int | None, int | None, str | None]] = {}
         # an input whose size and modification time are those of the last run keeps its
         # SHA-256 (as git's index and rsync do): a scheduled rerun over large exports reads
-        # only what changed.  --force reads everything again.
+        # only what changed.  An input the catalog has never seen (and every input under
+        # --force) is analysed whatever its hash, so the parent does not read it: the
+        # worker's report carries the SHA-256 of the bytes it analysed.
         known: dict[str, tuple[int | None, int | None, str | None]] = {}
         for p in previous.values():
             if p.sha256 is not None and p.size is not None and p.mtime_ns is not None:
@@ -883,6 +886,8 @@ def run_batch(
                     old = known.get(f.key)
                     if not force and old is not None and old[:2] == (size, mtime):
                         stats[f.key] = old
+                    elif force or old is None:
+                        stats[f.key] = (size, mtime, None)  # the worker's hash, below
                     else:
                         stats[f.key] = (size, mtime, file_sha256(f.key))
                         hashed += 1
@@ -953,6 +958,9 @@ def run_batch(
             i = todo[j]
             f, s = pairs[i]
             size, mtime, sha = stats[f.key]
+            if sha is None and res.get("sha256"):
+                sha = str(res["sha256"])
+                stats[f.key] = (size, mtime, sha)  # (the input's other loops)
             rel = names[i]
             status, error = res["status"], res.get("error")
             # The file first, then the row: a committed ``ok`` row always has its report.
