@@ -142,10 +142,12 @@ def child(mode: str, path: str) -> None:
         if mode == "find":  # reading, the sampling model and the segmenter: what the month costs
             from relayid import io, sampling, segment
 
-            rec = io.read(path, u=U, y=Y)
+            # as analyze_file reads: the SHA-256 joined after the segmenter, and counted
+            rec = io.read(path, u=U, y=Y, defer_hash=True)
             found = segment.segment(
                 rec, an.AnalysisOptions().segment_options(), sampling.describe(rec)
             )
+            assert rec.source.resolved().sha256 is not None
             return len(found.tests)
         rep = an.analyze_file(path, u=U, y=Y).to_dict()
         return int(sum(t["periods"]["count"] for t in rep["tests"]))

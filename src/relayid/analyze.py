@@ -127,7 +127,7 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
             entries = entries2
             for e in entries:
                 e["sampling"]["switch_instants"]["late_switches"] = late
-    src = rec.source
+    src = rec.source.resolved()
     source = {
         "path": src.path,
         "format": src.format,
@@ -201,10 +201,10 @@ def analyze_file(
     options: AnalysisOptions | None = None,
 ) -> Report:
     """Read ``path`` (see :func:`relayid.io.read`) and :func:`analyze` it."""
-    rec = _read(path, u=u, y=y, sp=sp, format=format, options=read_options)
-    if rec.source.sha256 is None:
-        from dataclasses import replace
-
+    # the input's SHA-256 runs beside the analysis; the report joins it (Recording.source)
+    ropts = replace(read_options or ReadOptions(), defer_hash=True)
+    rec = _read(path, u=u, y=y, sp=sp, format=format, options=ropts)
+    if rec.source.sha256 is None and rec.source.pending_sha256 is None:
         rec = replace(rec, source=replace(rec.source, sha256=file_sha256(path)))
     return analyze(rec, options)
 

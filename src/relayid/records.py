@@ -114,13 +114,24 @@ class Signal:
 
 @dataclass(frozen=True)
 class SourceInfo:
-    """Where a recording came from."""
+    """Where a recording came from.
+
+    ``pending_sha256``: a reader asked to defer the hash (``ReadOptions(defer_hash=True)``)
+    leaves ``sha256`` None and the hash computing in a thread here; :meth:`resolved` joins it.
+    """
 
     path: str
     format: str
     sha256: str | None = None
     names: Mapping[str, str] = field(default_factory=dict)  # role -> name in the source
     details: Mapping[str, Any] = field(default_factory=dict)  # reader-specific facts
+    pending_sha256: Any = field(default=None, compare=False, repr=False)
+
+    def resolved(self) -> SourceInfo:
+        """This source with its SHA-256 (a deferred one joined; raises its ``ReaderError``)."""
+        if self.sha256 is not None or self.pending_sha256 is None:
+            return self
+        return replace(self, sha256=self.pending_sha256.result(), pending_sha256=None)
 
 
 @dataclass(frozen=True)

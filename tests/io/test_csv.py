@@ -38,6 +38,23 @@ def message(rec, code: str) -> str:
 # wide layout
 
 
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_a_deferred_hash_is_the_files_sha256_once_joined(tmp_path, fmt):
+    """ReadOptions(defer_hash=True) (what analyze_file uses, so that the hash runs beside the
+    analysis): the same samples, ``sha256`` None until ``source.resolved()``, then the file's.
+    (That analyze_file's reports carry the file's SHA-256 is test_sample_logs': every expected
+    report holds it.)"""
+    s = relay()
+    p = tmp_path / f"wide.{fmt}"
+    (export.write_csv if fmt == "csv" else export.write_parquet)(p, s, EPOCH)
+    plain = rio.read(p, u="OP", y="PV")
+    late = rio.read(p, u="OP", y="PV", defer_hash=True)
+    assert late.source.sha256 is None and late.source.pending_sha256 is not None
+    assert late.source.resolved().sha256 == plain.source.sha256 == rio.file_sha256(p)
+    np.testing.assert_array_equal(late.y.values, plain.y.values)
+    np.testing.assert_array_equal(late.u.t, plain.u.t)
+
+
 def test_wide_csv_reads_back_the_written_values_and_timestamps(tmp_path):
     s = relay()
     p = tmp_path / "wide.csv"

@@ -60,6 +60,11 @@ class ReadOptions:
         MCAP/ROS: message log time, or ``header.stamp``.
     time_column, tag_column, value_column, quality_column : str or None
         Override layout detection of CSV/Parquet exports.
+    defer_hash : bool
+        CSV/Parquet: start the file's SHA-256 after the parse and leave it computing in a
+        thread (``source.sha256`` None, ``source.resolved()`` joins it), so that it runs
+        beside the single-threaded stages after the read instead of beside pyarrow's parser
+        threads.  ``analyze_file`` does this; the other formats hash as they read.
     """
 
     sample_time: float | None = None
@@ -69,6 +74,7 @@ class ReadOptions:
     tag_column: str | None = None
     value_column: str | None = None
     quality_column: str | None = None
+    defer_hash: bool = False
 
 
 @dataclass(frozen=True)

@@ -475,7 +475,8 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     import pyarrow.compute as pc
 
     d = dialect(path)
-    digest = hist.BackgroundHash(path)
+    # deferred: started after the parse, beside the stages that follow it
+    digest = None if opts.defer_hash else hist.BackgroundHash(path)
     layout = _layout(path, d, opts)
     warnings: list[Warning_] = []
     if layout.kind == "wide":
@@ -521,7 +522,8 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         timezone=opts.timezone,
         details=_details(d, layout, tab.table.num_rows),
         warnings=warnings,
-        sha256=digest,
+        sha256=digest if digest is not None else hist.BackgroundHash(path),
+        defer=opts.defer_hash,
     )
 
 

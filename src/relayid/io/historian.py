@@ -1531,8 +1531,10 @@ def assemble(
     details: dict[str, Any],
     warnings: list[Warning_],
     sha256: str | BackgroundHash,
+    defer: bool = False,
 ) -> Recording:
-    """Drop bad samples, convert times, sort, and build the :class:`Recording`.
+    """Drop bad samples, convert times, sort, and build the :class:`Recording` (``defer``: a
+    :class:`BackgroundHash` is left running in ``source.pending_sha256``).
 
     Raises
     ------
@@ -1667,9 +1669,15 @@ def assemble(
     if tz_used:
         details["timezone"] = tz_used
     details["time_style"] = raws[0].times.style if raws else None
+    pending = None
     if isinstance(sha256, BackgroundHash):
-        sha256 = sha256.result()
-    src = SourceInfo(path, fmt, sha256, {r.role: r.name for r in raws}, details)
+        if defer:
+            sha256, pending = None, sha256  # type: ignore[assignment]
+        else:
+            sha256 = sha256.result()
+    src = SourceInfo(
+        path, fmt, sha256, {r.role: r.name for r in raws}, details, pending_sha256=pending
+    )
     return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)))
 
 

@@ -183,7 +183,8 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     pf = _open(path)
     if pf.metadata.num_rows == 0:
         raise ReaderError(f"{path}: the Parquet file has no rows")
-    digest = hist.BackgroundHash(path)
+    # deferred: started after the parse, beside the stages that follow it
+    digest = None if opts.defer_hash else hist.BackgroundHash(path)
     layout = _layout(path, pf, opts)
     warnings: list[Warning_] = []
     details: dict[str, Any] = {
@@ -245,7 +246,8 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         timezone=opts.timezone,
         details=details,
         warnings=warnings,
-        sha256=digest,
+        sha256=digest if digest is not None else hist.BackgroundHash(path),
+        defer=opts.defer_hash,
     )
 
 
