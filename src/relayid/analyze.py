@@ -691,7 +691,7 @@ def _test_entry(
             "count": len(test.periods),
             "bounds_s": [[p.start, p.end] for p in test.periods],
             "indices": [p.index for p in test.periods],
-            "starts_on": "rising" if all(p.rising_first for p in test.periods) else "falling",
+            "starts_on": test.starts_on,
             "rejected": [r.to_dict() for r in test.rejected],
             "switches_up_s": [float(x) for x in test.switches_up],
             "switches_down_s": [float(x) for x in test.switches_down],

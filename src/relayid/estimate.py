@@ -97,7 +97,7 @@ def area_windows(rec: Recording, test: RelayTest) -> list[tuple[float, float] | 
     ups = np.asarray(test.switches_up)
     downs = np.asarray(test.switches_down)
     s = test.action
-    if not all(p.rising_first for p in test.periods):  # falling-to-falling periods: mirrored
+    if test.starts_on == "falling":  # falling-to-falling periods: mirrored
         ups, downs, s = downs, ups, -s
     # per rising switch: the extremum after it and the y level at the following falling switch
     cyc = []
@@ -547,9 +547,7 @@ def paper_estimates(
         "Pu": Estimate(
             pu,
             "s",
-            "mean period, rising switch to rising switch"
-            if all(p.rising_first for p in test.periods)
-            else "mean period, falling switch to falling switch",
+            f"mean period, {test.starts_on} switch to {test.starts_on} switch",
             n,
             pu_ci,
             pu_se,

@@ -1081,8 +1081,8 @@ def _forward_difference(f: Any, x: np.ndarray, hi: np.ndarray) -> np.ndarray:
         xi = x.copy()
         xi[i] += h
         if xi[i] > hi[i]:
-            xi[i] = x[i] - 2 * h
-            h = -2 * h
+            xi[i] = x[i] - h
+            h = -h
         cols.append((f(xi) - r0) / h)
     return np.column_stack(cols)
 
@@ -1200,17 +1200,8 @@ def _fit_with_instants(
         if got is not None:
             Jp = got[1] * (sw / scale)[:, None]
         else:
-            r0 = y_resid(z)
-            cols = []
-            for i in range(npar):
-                h = 1e-7 * max(abs(z[i]), 1e-3 * float(np.max(np.abs(z[:npar]))))
-                zi = z.copy()
-                zi[i] += h
-                if zi[i] > hi[i]:
-                    zi[i] = z[i] - h
-                    h = -h
-                cols.append((y_resid(zi) - r0) / h)
-            Jp = np.column_stack(cols)
+            rest = z[npar:]
+            Jp = _forward_difference(lambda p: y_resid(np.r_[p, rest]), z[:npar], hi[:npar])
         # instants: -dv_j g(t - s_j - D) on the samples up to ten time constants after
         D = max(float(z[npar - 1]), 0.0)
         taus = [v for v in z[1 : npar - 1]]

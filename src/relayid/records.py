@@ -333,6 +333,12 @@ class RelayTest:
         for name in ("switches_up", "switches_down", "logged_up", "logged_down"):
             object.__setattr__(self, name, _frozen_array(getattr(self, name)))
 
+    @property
+    def starts_on(self) -> str:
+        """``"rising"``, or ``"falling"`` when the periods run falling switch to falling switch
+        (a short test that has more whole periods that way)."""
+        return "rising" if all(p.rising_first for p in self.periods) else "falling"
+
 
 @dataclass(frozen=True)
 class Estimate:

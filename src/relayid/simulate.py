@@ -317,14 +317,13 @@ def relay_loop(
     lo, hi = relay.delta_i - relay.hysteresis, relay.delta_i + relay.hysteresis
     # the first scan sees the plant at rest (y = y0, e = 0)
     high = 0.0 > hi
-    ev_t = [0.0]
+    ks = [0]  # the scans u switches at (the first: the step into the test)
     ev_dv = [relay.delta_o + (relay.h if high else -relay.h)]
-    k = 0
     span = 64
-    while k + 1 < N:
+    while ks[-1] + 1 < N:
+        k = ks[-1]
         stop = min(N, k + 1 + span)
-        tt = t[k + 1 : stop]
-        yk = y0 + event_response(structure, x, np.asarray(ev_t), np.asarray(ev_dv), tt)
+        yk = y0 + event_response(structure, x, t[ks], np.asarray(ev_dv), t[k + 1 : stop])
         e = action * (y0 - yk)
         flip = np.nonzero(e < lo if high else e > hi)[0]
         if not flip.size:
@@ -332,13 +331,11 @@ def relay_loop(
                 break
             span *= 2  # no switch yet: look further ahead
             continue
-        k = k + 1 + int(flip[0])
+        ks.append(k + 1 + int(flip[0]))
         high = not high
-        ev_t.append(float(t[k]))
         ev_dv.append(2.0 * relay.h if high else -2.0 * relay.h)
-        span = max(64, 2 * (k - int(round(ev_t[-2] / Ts))))
-    ks = np.round(np.asarray(ev_t) / Ts).astype(np.int64)
+        span = max(64, 2 * (ks[-1] - k))
     levels = u0 + np.cumsum(ev_dv)
     u[:] = np.repeat(levels, np.diff(np.r_[ks, N]))
-    y = y0 + event_response(structure, x, np.asarray(ev_t), np.asarray(ev_dv), t)
+    y = y0 + event_response(structure, x, t[ks], np.asarray(ev_dv), t)
     return t, u, y
