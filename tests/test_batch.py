@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from relayid.batch import (
@@ -564,17 +565,21 @@ def test_unreachable_scheduler_is_refused_before_any_work(files, tmp_path, monke
 
 
 def test_an_input_over_the_timeout_fails_alone(files, tmp_path, run_cli):
-    """A recording that takes seconds to analyse (775 000 samples: 8 s here) fails as timed
-    out; the small ones beside it are done, and the batch exits 1 with the one failure."""
+    """A recording that takes seconds to analyse (6.2 M samples: a relay test at a 0.25 ms scan,
+    about 8 s here) fails as timed out; the small ones beside it are done, and the batch exits 1
+    with the one failure."""
     from relayid.io.export import write_parquet
     from relayid.plant import Plant
     from relayid.simulate import Relay, simulate
 
     p = _plant(files, tmp_path, bad=False)
-    long = simulate(
-        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=1500, scan_time=0.002, pre_time=50
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=1500, scan_time=0.01, pre_time=50
     )
-    write_parquet(p / "long.parquet", long.series(TAGS), EPOCH)
+    t = np.arange(int(sim.t[-1] / 2.5e-4)) * 2.5e-4  # (held u, interpolated y: 40x finer)
+    j = np.searchsorted(sim.t, t, side="right") - 1
+    fine = {"u": (t, sim.u[j]), "y": (t, np.interp(t, sim.t, sim.y))}
+    write_parquet(p / "long.parquet", {TAGS[k]: v for k, v in fine.items()}, EPOCH)
     rc, _out, err = run_cli("batch", p, "--out", tmp_path / "o", "--jobs", "2", "--timeout", "2")
     assert rc == 1, err
     rows = {Path(r["input"]).name: r for r in _summary(tmp_path / "o")}

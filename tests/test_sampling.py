@@ -535,3 +535,28 @@ def test_value_step_finds_rounding_and_adc_steps():
     # an ADC of 12 bits over 0-150 with an offset: steps of 150/4096, not a decimal
     adc = 3.7 + np.round((v - 3.7) / (150 / 4096)) * (150 / 4096)
     assert value_step(adc) == pytest.approx(150 / 4096, rel=1e-6)
+
+
+def test_switch_instants_solver_finds_the_first_crossing_to_float_resolution():
+    """The multisection behind the reconstructed switch instants: each bracket's first
+    crossing, to a few ulps of the times (a month's times are ~2.6e6 s), also when the
+    function crosses five times inside the bracket (noise on y)."""
+    from relayid.switching import _first_past
+
+    rng = np.random.default_rng(3)
+    base = np.sort(np.r_[10.0, 2.6e6, rng.uniform(0, 2.6e6, 30)])
+    root = base + rng.uniform(0.01, 0.99, base.size)
+    calls = []
+
+    def g(q):
+        calls.append(q.size)
+        return q - root[np.searchsorted(base, q) - 1]
+
+    b = _first_past(g, base, base + 1.0)
+    ulp = np.spacing(base + 1.0)
+    assert np.all(b >= root) and np.all(b - root <= 8 * ulp)
+    # 16 sections a step: the steps to shrink 1 s to 4 ulps of the smallest time (t = 10 s)
+    assert len(calls) <= math.ceil(math.log(1.0 / (4 * np.spacing(11.0)), 16))
+    # -cos(5 pi x) rises through zero at x = 0.1, falls at 0.3, rises at 0.5 ...: the first
+    first = _first_past(lambda q: -np.cos(5 * np.pi * (q - 100.0)), np.r_[100.0], np.r_[101.0])
+    assert abs(first[0] - 100.1) < 1e-12

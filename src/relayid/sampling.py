@@ -209,13 +209,19 @@ def signal_sampling(
     if n < 3:
         return SignalSampling("regular", n, math.nan, math.nan, math.nan, None)
     d = np.diff(t)
-    d = d[d > 0]
-    if d.size == 0:
-        return SignalSampling("regular", n, math.nan, math.nan, math.nan, None)
-    mn, mx = float(np.min(d)), float(np.max(d))
-    # (a regular log's steps agree to float noise: their middle is the median, no partition)
-    med = 0.5 * (mn + mx) if mx - mn <= 1e-9 * mx else float(np.median(d))
+    mn = float(np.min(d))
+    if not mn > 0:
+        d = d[d > 0]
+        if d.size == 0:
+            return SignalSampling("regular", n, math.nan, math.nan, math.nan, None)
+        mn = float(np.min(d))
+    mx = float(np.max(d))
     mean = float(t[-1] - t[0]) / (n - 1)
+    if mx - mn <= 1e-9 * mx:
+        # a regular log's steps agree to float noise: their middle is the median, every step
+        # is near it, none is long, and the grid is the step (four passes over a month, not 12)
+        return SignalSampling("regular", n, 0.5 * (mn + mx), mean, mx, mn)
+    med = float(np.median(d))
     near = np.abs(d - med) <= max(0.01 * med, 1.1e-3)  # (timestamps kept to the ms)
     frac = float(np.mean(near))
     grid = _grid_of_steps(d)
@@ -246,7 +252,19 @@ def describe(
     """The sampling of every signal of ``rec`` over ``[start, end]`` and the controller scan
     where it can be told (``scan_time`` [s]: the user's; ``period`` [s]: of the oscillation,
     see :func:`signal_sampling`)."""
-    sigs = {r: signal_sampling(s, start, end, period) for r, s in rec.signals.items()}
+    sigs: dict[str, SignalSampling] = {}
+    # signals on one time array (a wide export) share its model: a regular one always, else
+    # those of one kind (only a step signal's irregular model reads its values)
+    by_time: dict[tuple[int, bool], SignalSampling] = {}
+    for r, s in rec.signals.items():
+        key = (id(s.t), s.kind == "step")
+        hit = by_time.get(key)
+        other = by_time.get((id(s.t), s.kind != "step"))
+        if hit is None and other is not None and other.regular:
+            hit = other
+        if hit is None:
+            hit = by_time[key] = signal_sampling(s, start, end, period)
+        sigs[r] = hit
     times = []
     for s in rec.signals.values():
         w = (

@@ -208,6 +208,34 @@ def bracket_level(br: Brackets, rising: bool) -> float:
     return float(np.median(0.5 * (br.e_lo + br.e_hi)))
 
 
+def _first_past(
+    g: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray, sections: int = 16
+) -> np.ndarray:
+    """For brackets with ``g(a) <= 0 < g(b)``, the first time past the first crossing of
+    ``g`` in each (``g > 0`` there), to the float resolution of the times.
+
+    Multisection, vectorised over the brackets: each step evaluates ``sections - 1`` points
+    inside every bracket in one call of ``g`` and keeps the section of the first sign change
+    (a 1 s bracket in 8 calls where 50 halvings made 50; the cost is the calls, not the
+    points)."""
+    a, b = a.astype(float).copy(), b.astype(float).copy()
+    tol = 4.0 * np.finfo(float).eps * np.maximum(np.abs(a), np.abs(b))
+    frac = np.arange(1, sections) / sections
+    live = np.flatnonzero(b - a > tol)
+    while live.size:
+        al, bl = a[live], b[live]
+        q = al[:, None] + (bl - al)[:, None] * frac[None, :]
+        past = np.c_[g(q.ravel()).reshape(q.shape) > 0, np.ones(live.size, bool)]
+        k = np.argmax(past, axis=1)  # the first section end past the level
+        q = np.c_[al, q, bl]
+        rows = np.arange(live.size)
+        new_a, new_b = q[rows, k], q[rows, k + 1]
+        stuck = (new_a == al) & (new_b == bl)  # (float resolution: no point inside)
+        a[live], b[live] = new_a, new_b
+        live = live[(new_b - new_a > tol[live]) & ~stuck]
+    return b
+
+
 def reconstruct(
     rec: Recording,
     br: Brackets,
@@ -222,10 +250,11 @@ def reconstruct(
     """The instants at which ``e`` crossed ``level`` inside each bracket [s].
 
     ``direction`` +1: ``e`` rose through the level (a rising switch of ``u``), -1: it fell.
-    Bisection on ``y``'s interpolant (50 halvings: to rounding); a bracket whose ends do not
-    straddle the level (noise) keeps the end that is on the far side.  With the controller's
-    ``scan`` the instant is moved to the first scan at or after the crossing, counted back
-    from the logged switch (which is on a scan).
+    Multisection on ``y``'s interpolant (:func:`_first_past`), to the float resolution of the
+    times: the first time past the level's first crossing in the bracket; a bracket whose
+    ends do not straddle the level (noise) keeps the end that is on the far side.  With the
+    controller's ``scan`` the instant is moved to the first scan at or after the crossing,
+    counted back from the logged switch (which is on a scan).
     """
     yf = y_interpolant(rec.y, cubic)
     lo = br.t_lo.astype(float).copy()
@@ -236,14 +265,9 @@ def reconstruct(
     early = s_lo > 0  # already past the level at the start of the bracket
     out[early] = lo[early]
     todo = (s_lo <= 0) & (s_hi > 0)
-    a, b = lo[todo], hi[todo]
-    for _ in range(50):
-        m = 0.5 * (a + b)
-        sm = direction * (error_at(rec, yf, m, y0, action) - level)
-        past = sm > 0
-        b = np.where(past, m, b)
-        a = np.where(past, a, m)
-    out[todo] = b
+    out[todo] = _first_past(
+        lambda q: direction * (error_at(rec, yf, q, y0, action) - level), lo[todo], hi[todo]
+    )
     if scan is not None and scan > 0:
         back = np.floor((br.t_hi - out) / scan + 1e-9)
         out = np.maximum(br.t_hi - back * scan, br.t_lo + 1e-12 * scan)

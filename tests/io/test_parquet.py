@@ -92,6 +92,7 @@ def test_long_parquet_reads_only_the_row_groups_of_the_wanted_tags(tmp_path):
     assert d["rows_in_file"] == sum(len(t) for t, _ in s.values())
     assert d["rows_read"] == 800
     assert d["row_groups_read"] <= 3 < d["row_groups"]
+    assert rec.u.t is rec.y.t  # logged together: one time base, as in a wide export
     for role, name in (("u", "LOOP7.OP"), ("y", "LOOP7.PV")):
         np.testing.assert_array_equal(rec.signals[role].t, s[name][0])
         np.testing.assert_array_equal(rec.signals[role].values, s[name][1])
@@ -102,8 +103,38 @@ def test_long_parquet_sorted_by_time_still_gives_each_tag_its_own_times(tmp_path
     p = tmp_path / "bytime.parquet"
     export.write_parquet(p, s, EPOCH, layout="long", sort="time", row_group_size=128)
     rec = rio.read(p, u="LOOP7.OP", y="AREA0.TAG002.PV")
+    assert rec.u.t is not rec.y.t
+    np.testing.assert_array_equal(rec.u.t, s["LOOP7.OP"][0])
     np.testing.assert_array_equal(rec.y.t, s["AREA0.TAG002.PV"][0])
     np.testing.assert_array_equal(rec.y.values, s["AREA0.TAG002.PV"][1])
+
+
+def test_long_parquet_in_blocks_of_tags_reads_each_tag_whole(tmp_path):
+    """Rows in blocks of a few tags (a historian writing one buffer per tag in turn): the
+    wanted rows lie in a few runs of each row group, read as views of it, in order."""
+    s = relay(120)
+    rows = []
+    for b in range(12):  # blocks of 10 samples: OP, PV, then an other tag
+        for name in ("OP", "PV", "OTHER"):
+            t, v = s["PV" if name == "OTHER" else name]
+            rows += [
+                (name, EPOCH + dt.timedelta(seconds=float(t[i])), float(v[i]))
+                for i in range(b * 10, b * 10 + 10)
+            ]
+    table = pa.table(
+        {
+            "tag": pa.array([r[0] for r in rows]),
+            "time": pa.array([r[1] for r in rows], pa.timestamp("us", "UTC")),
+            "value": pa.array([r[2] for r in rows]),
+        }
+    )
+    p = tmp_path / "blocks.parquet"
+    pq.write_table(table, p, row_group_size=100)
+    rec = rio.read(p, u="OP", y="PV")
+    assert rec.source.details["rows_read"] == 240
+    for role, name in (("u", "OP"), ("y", "PV")):
+        np.testing.assert_allclose(rec.signals[role].t, s[name][0], atol=1e-6)
+        np.testing.assert_array_equal(rec.signals[role].values, s[name][1])
 
 
 def test_long_parquet_picks_names_from_the_tags(tmp_path):

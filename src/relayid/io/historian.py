@@ -64,6 +64,7 @@ __all__ = [
     "group_rows",
     "as_indices",
     "tag_mask",
+    "tag_mask_numpy",
     "BackgroundHash",
 ]
 
@@ -505,7 +506,8 @@ class Times:
     notes: list[Warning_] = field(default_factory=list)
     bad_examples: list[str] = field(default_factory=list)
 
-    def take(self, idx: np.ndarray) -> Times:
+    def take(self, idx: np.ndarray | slice) -> Times:
+        """The rows ``idx`` (a ``slice`` is a view, no copy)."""
         return Times(
             self.kind,
             self.valid[idx],
@@ -1422,6 +1424,25 @@ def tag_mask(col: Any, wanted: Sequence[str]) -> Any:
     return pa.chunked_array(chunks, type=pa.bool_())
 
 
+def tag_mask_numpy(col: Any, wanted: Sequence[str]) -> np.ndarray:
+    """:func:`tag_mask` as a numpy array, dictionary chunks looked up by their codes in numpy
+    (pyarrow's ``take`` of a boolean array by the codes is several times slower)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    value_set = string_array(wanted)
+    out = []
+    for ch in col.chunks:
+        if pa.types.is_dictionary(ch.type):
+            dm = arrow_numpy(pc.is_in(tag_strings(ch.dictionary), value_set=value_set), False)
+            ind = ch.indices
+            codes = arrow_numpy(ind, -1) if ind.null_count else arrow_numpy(ind)
+            out.append(np.append(dm, False)[codes])  # a null code (-1) is not wanted
+        else:
+            out.append(arrow_numpy(_false_for_null(pc.is_in(tag_strings(ch), value_set=value_set))))
+    return np.concatenate(out) if len(out) != 1 else out[0]
+
+
 # --------------------------------------------------------------------------------------------
 # file hash, computed while pyarrow parses
 
@@ -1486,14 +1507,17 @@ def long_signals(
 
     times_all = layout_times(path, table, layout, sample_time, warnings) if layout.time else None
     names, groups = group_rows(table.column(layout.tag))
-    idx_of = {n: as_indices(g) for n, g in zip(names, groups, strict=True)}
+    rows_of = dict(zip(names, groups, strict=True))
     raws = []
     for role, name in chosen.items():
-        idx = idx_of.get(name, np.zeros(0, dtype=np.int64))
-        ia = pa.Array.from_buffers(
-            pa.int64(), idx.size, [None, pa.py_buffer(np.ascontiguousarray(idx, np.int64))]
-        )  # (pa.array would import pandas to check its argument)
-        sub = table.take(ia)
+        idx = rows_of.get(name, np.zeros(0, dtype=np.int64))
+        if isinstance(idx, slice):  # an export sorted by tag: a view of the table, no copy
+            sub = table.slice(idx.start, idx.stop - idx.start)
+        else:
+            ia = pa.Array.from_buffers(
+                pa.int64(), idx.size, [None, pa.py_buffer(np.ascontiguousarray(idx, np.int64))]
+            )  # (pa.array would import pandas to check its argument)
+            sub = table.take(ia)
         if times_all is not None:
             times = times_all.take(idx)
             if role == "u":
@@ -1632,11 +1656,19 @@ def assemble(
         epoch = _dt.datetime.fromtimestamp(epoch_ns // _NS, tz=_dt.timezone.utc)
     signals: dict[str, Signal] = {}
     # signals on the same time column and without dropped samples share one converted array
-    converted: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    converted: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     for r, tt, vv in prepared:
         key = id(r.times) if tt.size == len(r.times.valid) else None
+        if key is not None and key not in converted:
+            # the tags of a long export logged together (one scan) have equal times: one array
+            # for them, so that later stages see one time base
+            same = [k for k, (raw, _, _) in converted.items() if raw.size == tt.size]
+            for k in same:
+                if np.array_equal(converted[k][0], tt):
+                    converted[key] = converted[k]
+                    break
         if key is not None and key in converted:
-            ts, back = converted[key]
+            _, ts, back = converted[key]
         else:
             if absolute:
                 ts = np.subtract(tt, epoch_ns).astype(np.float64)
@@ -1645,7 +1677,7 @@ def assemble(
                 ts = np.asarray(tt, np.float64)
             back = ts[1:] < ts[:-1]
             if key is not None:
-                converted[key] = (ts, back)
+                converted[key] = (tt, ts, back)
         if back.any():
             n_back = int(back.sum())
             order = np.argsort(ts, kind="stable")

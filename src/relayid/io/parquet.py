@@ -13,6 +13,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from ..errors import ReaderError, TruncatedFileError
 from ..records import Recording, Warning_
 from . import ReadOptions, SignalSummary
@@ -141,6 +143,37 @@ def _all_tags(path: str, pf: Any, layout: hist.Layout) -> list[str]:
     return list(tags)
 
 
+#: row groups decoded together (pyarrow decodes them in parallel) while their undecoded size
+#: stays under this many bytes: most of the speed of a whole read, a bounded share of its memory
+_BATCH_BYTES = 96 << 20
+
+
+def _wanted_part(t: Any, tag: str, wanted: Sequence[str]) -> Any:
+    """The rows of ``t`` whose tag is in ``wanted``: views of ``t`` when they lie in a few runs
+    (an export sorted by tag), else a filtered copy."""
+    import pyarrow as pa
+
+    m = hist.tag_mask_numpy(t.column(tag), wanted)
+    if m.all():
+        return t
+    edges = np.flatnonzero(m[1:] != m[:-1]) + 1
+    starts = edges[~m[edges - 1]] if edges.size else edges
+    if m[0]:
+        starts = np.r_[0, starts]
+    stops = edges[m[edges - 1]] if edges.size else edges
+    if m[-1]:
+        stops = np.r_[stops, m.size]
+    if starts.size <= 64:
+        return (
+            pa.concat_tables(
+                [t.slice(int(a), int(b - a)) for a, b in zip(starts, stops, strict=True)]
+            )
+            if starts.size
+            else t.slice(0, 0)
+        )
+    return t.filter(hist.bool_array(m))
+
+
 def _read_long(path: str, pf: Any, layout: hist.Layout, wanted: Sequence[str]) -> tuple[Any, int]:
     """The rows of the ``wanted`` tags, reading only the row groups that can hold them.
 
@@ -151,20 +184,29 @@ def _read_long(path: str, pf: Any, layout: hist.Layout, wanted: Sequence[str]) -
     assert layout.tag is not None
     cols = layout.columns_for(())
     j = _leaf_index(pf, layout.tag)
-    parts = []
-    n_read = 0
-    for rg in range(pf.metadata.num_row_groups):
+    md = pf.metadata
+    picked = []
+    for rg in range(md.num_row_groups):
         rng = _rg_tag_range(pf, rg, j) if j >= 0 else None
-        if rng is not None and not any(rng[0] <= w <= rng[1] for w in wanted):
-            continue
-        n_read += 1
-        t = _guard(path, pf.read_row_group, rg, columns=cols)
-        mask = hist.tag_mask(t.column(layout.tag), wanted)
-        parts.append(t.filter(mask))
-    if not parts:
+        if rng is None or any(rng[0] <= w <= rng[1] for w in wanted):
+            picked.append(rg)
+    if not picked:
         return pf.schema_arrow.empty_table().select(cols), 0
+    batches: list[list[int]] = [[]]
+    size = 0
+    for rg in picked:
+        b = md.row_group(rg).total_byte_size
+        if batches[-1] and size + b > _BATCH_BYTES:
+            batches.append([])
+            size = 0
+        batches[-1].append(rg)
+        size += b
+    parts = [
+        _wanted_part(_guard(path, pf.read_row_groups, rgs, columns=cols), layout.tag, wanted)
+        for rgs in batches
+    ]
     table = pa.concat_tables(parts, promote_options="permissive") if len(parts) > 1 else parts[0]
-    return table, n_read
+    return table, len(picked)
 
 
 def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recording:
