@@ -1124,6 +1124,10 @@ class InstantCovariance:
         return float(self.s2 * (g @ self.lu.solve(g) + w @ self.si @ w))
 
 
+#: the joint fit of model and instants uses a dense Jacobian up to this many entries
+DENSE_JACOBIAN_ENTRIES = 400_000
+
+
 def _fit_with_instants(
     structure: str,
     data: OutputErrorData,
@@ -1146,7 +1150,8 @@ def _fit_with_instants(
     resolution (``max(noise_std, resolution)``): a clean ``y`` moves them to its response, a
     noisy one leaves them near the crossing.  The Jacobian is sparse (each instant acts on the
     samples after it, up to ten time constants): trust-region least squares with LSMR, in
-    time linear in the samples.  The model's covariance is that of the parameters with the
+    time linear in the samples (a small problem, up to ``DENSE_JACOBIAN_ENTRIES``, dense
+    with the exact solver: the sparse machinery costs more than it saves there).  The model's covariance is that of the parameters with the
     instants eliminated (the Schur complement).  The instants are not counted in ``n_params``
     (the same for every structure).
     """
@@ -1179,6 +1184,9 @@ def _fit_with_instants(
     sig_p = np.maximum(0.1 * (ev.hi - ev.lo), 1e-9)
     prior_w = sig_y / sig_p  # prior rows in units of y's resolution
     dv_m = ev.dv[mov]
+    # a small problem (a test of a few thousand samples) as a dense Jacobian with the exact
+    # trust-region solver (an SVD a step, a few ms); a long one sparse with LSMR
+    dense = (n + m) * (npar + m + no) <= DENSE_JACOBIAN_ENTRIES
 
     def times(z: np.ndarray) -> np.ndarray:
         t = ev.t.copy()
@@ -1218,6 +1226,14 @@ def _fit_with_instants(
         colj = np.repeat(np.arange(m), cnt)
         _S, g = step_and_impulse(structure, z[:npar], data.ty[rows] - s[colj])
         vals = -dv_m[colj] * g * sw[rows] / scale
+        if dense:
+            Jd = np.zeros((n + m, npar + m + no))
+            Jd[:n, :npar] = Jp
+            Jd[rows, npar + colj] = vals
+            Jd[n + np.arange(m), npar + np.arange(m)] = prior_w / scale
+            if fit_offset:
+                Jd[:n, npar + m] = sw / scale
+            return Jd
         Ji = sparse.csc_matrix((vals, (rows, colj)), shape=(n, m))
         blocks = [[sparse.csc_matrix(Jp), Ji]]
         prior = sparse.diags(prior_w / scale, format="csc")
@@ -1236,7 +1252,7 @@ def _fit_with_instants(
             jac=jac,
             bounds=(lo, hi),
             x_scale=xs,
-            tr_solver="lsmr",
+            tr_solver="exact" if dense else "lsmr",
             ftol=1e-9,
             xtol=1e-9,
             gtol=1e-9,
