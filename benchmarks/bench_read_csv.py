@@ -66,8 +66,6 @@ def write(path: str, rows: int, extra: int, pi_style: bool) -> None:
 
 
 def child(mode: str, path: str) -> None:
-    import importlib
-
     import pandas  # noqa: F401  (pyarrow imports it at its first pa.array(); not measured)
     import pyarrow.compute  # noqa: F401
     import pyarrow.csv as pacsv
@@ -75,8 +73,8 @@ def child(mode: str, path: str) -> None:
     import relayid.io
     import relayid.io.csv  # noqa: F401
 
-    for mod in set(relayid.io.FORMATS.values()):  # detect_format imports every reader
-        importlib.import_module(mod, "relayid.io")
+    for entry in relayid.io.FORMATS.values():  # detect_format imports every reader
+        entry.load()
 
     def work() -> int:
         if mode == "sha256":

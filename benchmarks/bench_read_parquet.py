@@ -52,8 +52,6 @@ def write(path: str, n_tags: int, seconds: int) -> None:
 
 def child(mode: str, path: str) -> None:
     """Run one contender and print JSON: seconds, peak RSS and RSS after the imports [MiB]."""
-    import importlib
-
     import pandas  # noqa: F401  (pyarrow imports it at its first pa.array(); not measured)
     import pyarrow.compute  # noqa: F401
     import pyarrow.parquet as pq
@@ -61,8 +59,8 @@ def child(mode: str, path: str) -> None:
     import relayid.io
     import relayid.io.parquet  # noqa: F401  (imports are not part of the measurement)
 
-    for mod in set(relayid.io.FORMATS.values()):  # detect_format imports every reader
-        importlib.import_module(mod, "relayid.io")
+    for entry in relayid.io.FORMATS.values():  # detect_format imports every reader
+        entry.load()
 
     def work() -> int:
         if mode == "bare":

@@ -14,18 +14,27 @@ Heavy or optional imports happen inside the reader that needs them, never at pac
 
 from __future__ import annotations
 
-import hashlib
-import importlib
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from ..errors import ReaderError, UnknownFormatError
 from ..records import Recording
+from ._base import (
+    BackgroundHash,
+    Reader,
+    ReadOptions,
+    SignalSummary,
+    check_input,
+    file_sha256,
+    read_bytes,
+)
 
 __all__ = [
     "FORMATS",
+    "Format",
+    "Reader",
     "ReadOptions",
     "SignalSummary",
     "detect_format",
@@ -36,79 +45,81 @@ __all__ = [
     "read_bytes",
 ]
 
-#: format name -> module (relative to this package), in detection order.
-FORMATS: dict[str, str] = {
-    "ros2bag": ".rosbag",
-    "mcap": ".mcap",
-    "rosbag1": ".rosbag",
-    "parquet": ".parquet",
-    "csv": ".csv",
+
+@dataclass(frozen=True)
+class _Functions:
+    """A :class:`Reader` made of one format's functions (a module may hold two formats)."""
+
+    sniff: Callable[[str], bool]
+    read: Callable[[str, Mapping[str, str | None], ReadOptions], Recording]
+    list_signals: Callable[[str, ReadOptions], list[SignalSummary]]
+
+
+@dataclass(frozen=True)
+class Format:
+    """One row of the reader table: the format's name, the module its reader lives in, and
+    ``load()``, which imports that module (only then) and returns its :class:`Reader`."""
+
+    name: str
+    module: str
+    load: Callable[[], Reader]
+
+
+# One loader per format, each with a literal import, so that the table is visible to static
+# tools and a reader's heavy imports happen only when that format is sniffed or read.
+
+
+def _ros2bag() -> Reader:
+    from . import rosbag
+
+    return _Functions(rosbag.sniff_ros2bag, rosbag.read_ros2bag, rosbag.list_signals_ros2bag)
+
+
+def _mcap() -> Reader:
+    from . import mcap
+
+    return _Functions(mcap.sniff, mcap.read, mcap.list_signals)
+
+
+def _rosbag1() -> Reader:
+    from . import rosbag
+
+    return _Functions(rosbag.sniff_rosbag1, rosbag.read_rosbag1, rosbag.list_signals_rosbag1)
+
+
+def _parquet() -> Reader:
+    from . import parquet
+
+    return parquet
+
+
+def _csv() -> Reader:
+    from . import csv
+
+    return csv
+
+
+#: format name -> :class:`Format`, in detection order.
+FORMATS: dict[str, Format] = {
+    f.name: f
+    for f in (
+        Format("ros2bag", "relayid.io.rosbag", _ros2bag),
+        Format("mcap", "relayid.io.mcap", _mcap),
+        Format("rosbag1", "relayid.io.rosbag", _rosbag1),
+        Format("parquet", "relayid.io.parquet", _parquet),
+        Format("csv", "relayid.io.csv", _csv),
+    )
 }
 
 
-@dataclass(frozen=True)
-class ReadOptions:
-    """Options that change how a file is read (the CLI's ``--sample-time`` etc.).
-
-    Parameters
-    ----------
-    sample_time : float or None [s]
-        For files without a time column: the sample interval.
-    timezone : str or None
-        IANA zone (``"Europe/Amsterdam"``) of naive local timestamps.
-    time_source : ``"log"`` or ``"header"``
-        MCAP/ROS: message log time, or ``header.stamp``.
-    time_column, tag_column, value_column, quality_column : str or None
-        Override layout detection of CSV/Parquet exports.
-    defer_hash : bool
-        CSV/Parquet: start the file's SHA-256 after the parse and leave it computing in a
-        thread (``source.sha256`` None, ``source.resolved()`` joins it), so that it runs
-        beside the single-threaded stages after the read instead of beside pyarrow's parser
-        threads.  ``analyze_file`` does this; the other formats hash as they read.
-    """
-
-    sample_time: float | None = None
-    timezone: str | None = None
-    time_source: str = "log"
-    time_column: str | None = None
-    tag_column: str | None = None
-    value_column: str | None = None
-    quality_column: str | None = None
-    defer_hash: bool = False
-
-
-@dataclass(frozen=True)
-class SignalSummary:
-    """One signal a file offers, for ``relayid signals``."""
-
-    name: str
-    type: str  # e.g. "float64", "column", "tag"
-    count: int
-    first_s: float | None  # [s] from the file's epoch
-    last_s: float | None
-    median_interval_s: float | None
-    first_time: str | None = None  # ISO 8601 UTC, where the file has absolute times
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "type": self.type,
-            "count": self.count,
-            "first_s": self.first_s,
-            "last_s": self.last_s,
-            "median_interval_s": self.median_interval_s,
-            "first_time": self.first_time,
-        }
-
-
-def _module(fmt: str) -> Any:
+def _reader(fmt: str) -> Reader:
     try:
-        modname = FORMATS[fmt]
+        entry = FORMATS[fmt]
     except KeyError:
         raise UnknownFormatError(
             f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}"
         ) from None
-    return importlib.import_module(modname, __name__)
+    return entry.load()
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
@@ -122,40 +133,17 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         No reader recognises the content.
     """
     p = os.fspath(path)
-    _check_input(p)
+    check_input(p)
     if os.path.isfile(p) and os.path.getsize(p) == 0:
         raise ReaderError(f"{p}: the file is empty")
     for fmt in FORMATS:
-        mod = _module(fmt)
-        sniff = getattr(mod, f"sniff_{fmt}", None) or mod.sniff
+        sniff = _reader(fmt).sniff
         try:
             if sniff(p):
                 return fmt
         except Exception:  # a sniffer must never raise; treat as "not mine"
             continue
     raise UnknownFormatError(f"{p}: not a recording relayid can read (CSV, Parquet, MCAP, ROS bag)")
-
-
-def _check_input(p: str) -> None:
-    """A recording is a regular file or a folder (a ROS 2 bag): a FIFO or a device would block
-    the reader, or never end.
-
-    Raises
-    ------
-    ReaderError
-        The path does not exist, or is neither a file nor a folder.
-    """
-    import stat
-
-    try:
-        mode = os.stat(p).st_mode
-    except FileNotFoundError:
-        raise ReaderError(f"{p}: no such file or directory") from None
-    except OSError as err:
-        raise ReaderError(f"{p}: cannot open ({err.strerror or err})") from None
-    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
-        what = "a FIFO" if stat.S_ISFIFO(mode) else "a device or socket"
-        raise ReaderError(f"{p}: is {what}, not a recording file; relayid reads regular files")
 
 
 def read(
@@ -188,13 +176,11 @@ def read(
     ReaderError, UnknownFormatError, SignalNotFoundError
     """
     p = os.fspath(path)
-    _check_input(p)
+    check_input(p)
     opts = options or ReadOptions(**option_kwargs)
     fmt = format or detect_format(p)
-    mod = _module(fmt)
-    reader = getattr(mod, f"read_{fmt}", None) or mod.read
     roles: Mapping[str, str | None] = {"u": u, "y": y, "sp": sp}
-    return reader(p, roles, opts)
+    return _reader(fmt).read(p, roles, opts)
 
 
 def list_signals(
@@ -202,78 +188,7 @@ def list_signals(
 ) -> list[SignalSummary]:
     """Every signal the file offers, with sample count, first/last time and median interval."""
     p = os.fspath(path)
-    _check_input(p)
+    check_input(p)
     opts = options or ReadOptions()
     fmt = format or detect_format(p)
-    mod = _module(fmt)
-    lister = getattr(mod, f"list_signals_{fmt}", None) or mod.list_signals
-    result: list[SignalSummary] = lister(p, opts)
-    return result
-
-
-def file_sha256(path: str | os.PathLike[str]) -> str:
-    """SHA-256 of a file, or of a directory's files (sorted by relative path)."""
-    p = os.fspath(path)
-    h = hashlib.sha256()
-    if os.path.isdir(p):
-        for root, _dirs, files in sorted(os.walk(p)):
-            for name in sorted(files):
-                fp = os.path.join(root, name)
-                h.update(os.path.relpath(fp, p).encode())
-                _hash_file(fp, h)
-    else:
-        _hash_file(p, h)
-    return h.hexdigest()
-
-
-def read_bytes(path: str) -> Any:
-    """The file's bytes, memory-mapped read-only (``mmap``: indexing, slicing and
-    ``struct.unpack_from`` as on ``bytes``; only the pages a reader touches are read, so a
-    10 GB file of which the records use a few MB costs a few MB).  A one-line
-    :class:`ReaderError` when it cannot be opened or is empty."""
-    import mmap
-
-    try:
-        with open(path, "rb") as f:
-            size = os.fstat(f.fileno()).st_size
-            if size == 0:
-                raise ReaderError(f"{path}: the file is empty")
-            return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
-    except OSError as err:
-        if isinstance(err, ReaderError):
-            raise
-        raise ReaderError(f"{path}: cannot open ({err.strerror or err})") from err
-
-
-class BackgroundHash:
-    """:func:`file_sha256` of ``path`` in a thread (hashlib and file reads release the GIL),
-    so the hash for :class:`~relayid.records.SourceInfo` costs little wall time next to
-    parsing or decoding.  ``result()`` joins and raises a :class:`ReaderError` on failure."""
-
-    def __init__(self, path: str) -> None:
-        import threading
-
-        self.path = path
-        self._value: str | None = None
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="relayid-sha256", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        try:
-            self._value = file_sha256(self.path)
-        except BaseException as err:  # re-raised in result()
-            self._error = err
-
-    def result(self) -> str:
-        self._thread.join()
-        if self._error is not None:
-            raise ReaderError(f"{self.path}: cannot read the file ({self._error})") from self._error
-        assert self._value is not None
-        return self._value
-
-
-def _hash_file(path: str, h: Any) -> None:
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
+    return _reader(fmt).list_signals(p, opts)

@@ -32,8 +32,8 @@ from typing import Any
 
 from ..errors import ReaderError
 from ..records import Recording, Warning_
-from . import ReadOptions, SignalSummary
 from . import historian as hist
+from ._base import ReadOptions, SignalSummary
 from .roles import resolve_roles
 
 __all__ = ["sniff", "read", "list_signals", "dialect", "Dialect"]

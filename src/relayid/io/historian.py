@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import ReaderError
 from ..records import Recording, Signal, SourceInfo, Warning_, handover
-from . import BackgroundHash
+from ._base import BackgroundHash
 
 if TYPE_CHECKING:  # pragma: no cover
     import pyarrow as pa
@@ -1726,7 +1726,7 @@ def summaries(
 ) -> list[Any]:
     """``SignalSummary`` of each ``(name, type, times, good)`` (``good``: :func:`good_samples`
     of the signal's rows)."""
-    from . import SignalSummary
+    from ._base import SignalSummary
 
     rows: list[tuple[str, str, np.ndarray, str]] = []
     for name, typ, times, good in items:

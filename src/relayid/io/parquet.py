@@ -17,8 +17,8 @@ import numpy as np
 
 from ..errors import ReaderError, TruncatedFileError
 from ..records import Recording, Warning_
-from . import ReadOptions, SignalSummary
 from . import historian as hist
+from ._base import ReadOptions, SignalSummary
 from .roles import resolve_roles
 
 __all__ = ["sniff", "read", "list_signals"]
