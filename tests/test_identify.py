@@ -74,11 +74,19 @@ def true_params(plant: Plant, structure: str) -> dict[str, float]:
     return {"Kp": plant.gain, "tau1": t1, "tau2": t2, "D": plant.delay}
 
 
+#: noise-free, a FOPDT or SOPDT plant is identified exactly (the README's exact table: errors
+#: of 1e-13 to 1e-10 %); 1e-6 leaves room for float noise and fails on any modelling error
+EXACT = 1e-6
+
+
 @pytest.mark.parametrize("case", list(GRID))
-def test_exact_ultimate_point_within_2_percent_noise_free(grid, case):
+def test_exact_ultimate_point_noise_free(grid, case):
     Ku, wu = GRID[case][0].ultimate()
     u = grid[case]["ultimate"]
-    assert rel_err(u["Ku"], Ku) < 0.02 and rel_err(u["wu"], wu) < 0.02
+    # a fourth-order lag is no SOPDT: its crossover from the harmonics and the SOPDT between
+    # them (README exact table: 0.125 % on Ku, 0.324 % on wu), 0.4 % here
+    tol = 0.004 if GRID[case][1] is None else EXACT
+    assert rel_err(u["Ku"], Ku) < tol and rel_err(u["wu"], wu) < tol
     assert u["Pu_s"] == pytest.approx(2 * math.pi / u["wu"])
     assert "phase crossover" in u["method"]
 
@@ -88,8 +96,9 @@ def test_recommended_model_recovers_the_plant_noise_free(grid, case):
     plant, structure = GRID[case]
     r = grid[case]["recommended"]
     assert r["structure"] == structure and r["method"] == "output-error"
-    tol = 0.05 if structure == "fopdt" else 0.10
     for k, v in true_params(plant, structure).items():
+        # a double lag (tau1 = tau2) leaves the two apart ill-conditioned: 2.8e-7 measured
+        tol = 1e-5 if case == "sopdt-1" and k in ("tau1", "tau2") else EXACT
         assert abs(r["params"][k] - v) <= tol * abs(v), (k, r["params"][k], v)
     assert "BIC" in r["reason"] and set(r["scores"]) == {"fopdt", "sopdt", "ipdt", "foipdt"}
 
@@ -120,7 +129,7 @@ def test_describing_function_is_kept_beside_the_exact_point(grid):
     t = grid["fopdt-D/tau=0.1"]
     Ku, _ = plant.ultimate()
     assert rel_err(t["estimates"]["Ku"]["value"], Ku) > 0.1  # 4h/(pi a) misses by > 10 %
-    assert rel_err(t["ultimate"]["Ku"], Ku) < 0.01
+    assert rel_err(t["ultimate"]["Ku"], Ku) < EXACT
 
 
 def test_frequency_response_points_are_the_plants(grid):
@@ -141,7 +150,9 @@ def test_replay_reproduces_the_measured_cycle(grid):
     for case in ("fopdt-D/tau=0.1", "sopdt-0.5"):
         rp = grid[case]["replay"]
         for k in ("period", "amplitude", "duty"):
-            assert abs(rp["rel_error"][k]) < 0.01, (case, k, rp)
+            # the exact model replayed with a relay acting on a scan grid (here 120 scans a
+            # period): a fraction of a scan off the measured cycle (6.8e-4 measured)
+            assert abs(rp["rel_error"][k]) < 2e-3, (case, k, rp)
 
 
 def test_tuning_rows_on_the_recommended_model(grid):
@@ -188,10 +199,12 @@ def paper_runs():
 
 def test_example3_fopdt_tau_and_dead_time(paper_runs):
     t = paper_runs["ex3"]
-    for method in ("frequency", "output-error"):
+    # the output-error fit is exact; the frequency fit rests on harmonics of y taken linear
+    # between 20 ms samples (1.4e-4 on tau measured): 1e-3
+    for method, tol in (("frequency", 1e-3), ("output-error", EXACT)):
         m = next(m for m in t["models"] if m["structure"] == "fopdt" and m["method"] == method)
-        assert m["params"]["tau"] == pytest.approx(10.0, abs=0.2), method
-        assert m["params"]["D"] == pytest.approx(2.0, abs=0.04), method
+        assert m["params"]["tau"] == pytest.approx(10.0, rel=tol), method
+        assert m["params"]["D"] == pytest.approx(2.0, rel=tol), method
     # the paper's atv value stays beside it (8.12, the describing function's)
     atv = next(m for m in t["models"] if m["structure"] == "fopdt" and m["method"] == "atv")
     assert atv["params"]["tau"] == pytest.approx(8.12, abs=0.05)
@@ -205,14 +218,15 @@ def test_example4_paper_check_flags_the_fopdt(paper_runs):
     assert chk["D_calculated_s"] == pytest.approx(2.89, abs=0.05)
     assert chk["consistent"] is False
     assert t["recommended"]["structure"] == "sopdt"
-    assert t["recommended"]["params"]["tau2"] == pytest.approx(1.0, rel=0.02)
+    for k, v in {"Kp": 1.0, "tau1": 10.0, "tau2": 1.0, "D": 2.0}.items():
+        assert t["recommended"]["params"][k] == pytest.approx(v, rel=EXACT), k
 
 
 @pytest.mark.parametrize("key", ["ex1", "ex3", "ex4"])
 def test_paper_examples_true_ultimate_point(paper_runs, key):
     Ku, wu = EXAMPLES[key]["plant"].ultimate()
     u = paper_runs[key]["ultimate"]
-    assert rel_err(u["Ku"], Ku) < 0.01 and rel_err(u["wu"], wu) < 0.01
+    assert rel_err(u["Ku"], Ku) < EXACT and rel_err(u["wu"], wu) < EXACT
     # Example 1: the relay gives 1.72, the plant's true Ku is 2.112
     if key == "ex1":
         assert u["Ku"] == pytest.approx(2.112, abs=0.01)
@@ -228,7 +242,8 @@ def test_ideal_relay_fits_without_the_area_ratio():
     assert all(
         "input amplitude" in s["reason"] for s in t["harmonics"]["skipped"] if s["k"] % 2 == 0
     )
-    assert rel_err(t["recommended"]["params"]["tau"], 10.0) < 0.05
+    for k, v in {"Kp": 1.0, "tau": 10.0, "D": 2.0}.items():
+        assert rel_err(t["recommended"]["params"][k], v) < EXACT, k
 
 
 def test_level_loop_is_flagged_integrating():
@@ -236,8 +251,8 @@ def test_level_loop_is_flagged_integrating():
     sim = simulate(plant, Relay(1.0, 0.0), duration=150, scan_time=0.05, pre_time=20)
     rep = analyze(recording_of(sim)).to_dict()["tests"][0]
     assert rep["recommended"]["structure"] == "ipdt"
-    assert rep["recommended"]["params"]["Kv"] == pytest.approx(0.05, rel=0.01)
-    assert rep["recommended"]["params"]["D"] == pytest.approx(2.0, rel=0.01)
+    assert rep["recommended"]["params"]["Kv"] == pytest.approx(0.05, rel=EXACT)
+    assert rep["recommended"]["params"]["D"] == pytest.approx(2.0, rel=EXACT)
     assert "integrating-process" in {w["code"] for w in rep["warnings"]}
     assert any(m["structure"] == "ipdt" for m in rep["models"])
 
@@ -304,8 +319,8 @@ def test_direct_acting_loop_negative_gain():
     Ku, wu = Plant.fopdt(1.5, 8.0, 2.0).ultimate()
     sim = simulate(plant, Relay(1.0, 0.03), duration=120, scan_time=0.05, pre_time=20, action=-1)
     t = analyze(recording_of(sim)).to_dict()["tests"][0]
-    assert rel_err(t["ultimate"]["Ku"], Ku) < 0.02 and rel_err(t["ultimate"]["wu"], wu) < 0.02
-    assert t["recommended"]["params"]["Kp"] == pytest.approx(-1.5, rel=0.01)
+    assert rel_err(t["ultimate"]["Ku"], Ku) < EXACT and rel_err(t["ultimate"]["wu"], wu) < EXACT
+    assert t["recommended"]["params"]["Kp"] == pytest.approx(-1.5, rel=EXACT)
     assert all(r["Kc"] < 0 for r in t["tuning"]["settings"])
 
 
