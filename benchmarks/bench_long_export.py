@@ -131,8 +131,8 @@ def child(mode: str, path: str) -> None:
     import scipy.signal  # noqa: F401
 
     import relayid.analyze as an
-    import relayid.io.csv  # noqa: F401
-    import relayid.io.parquet  # noqa: F401
+    import relayid.io.tabular.csv  # noqa: F401
+    import relayid.io.tabular.parquet  # noqa: F401
 
     def work() -> int:
         if mode == "bare":

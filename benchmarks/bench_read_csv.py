@@ -71,7 +71,7 @@ def child(mode: str, path: str) -> None:
     import pyarrow.csv as pacsv
 
     import relayid.io
-    import relayid.io.csv  # noqa: F401
+    import relayid.io.tabular.csv  # noqa: F401
 
     for entry in relayid.io.FORMATS.values():  # detect_format imports every reader
         entry.load()

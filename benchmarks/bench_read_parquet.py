@@ -57,7 +57,7 @@ def child(mode: str, path: str) -> None:
     import pyarrow.parquet as pq
 
     import relayid.io
-    import relayid.io.parquet  # noqa: F401  (imports are not part of the measurement)
+    import relayid.io.tabular.parquet  # noqa: F401  (imports are not part of the measurement)
 
     for entry in relayid.io.FORMATS.values():  # detect_format imports every reader
         entry.load()

@@ -36,7 +36,7 @@ def test_importing_the_cli_loads_no_heavy_module():
 @pytest.mark.parametrize("name", ["ex3_fopdt.csv", "ex3_fopdt.parquet", "ex4_sopdt_50ms.long.csv"])
 def test_reading_a_historian_export_does_not_import_pandas(tmp_path, name):
     """pyarrow's ``to_numpy`` imports pandas (0.8 s): the readers take numbers and booleans
-    from the arrays' buffers (``relayid.io.historian.arrow_numpy``)."""
+    from the arrays' buffers (``relayid.io.tabular.values.arrow_numpy``)."""
     path = ROOT / "sample_logs" / name
     mods = _modules_after(f"import relayid.io as io\nio.read({str(path)!r})")
     assert "pandas" not in mods
@@ -45,7 +45,7 @@ def test_reading_a_historian_export_does_not_import_pandas(tmp_path, name):
 def test_arrow_numpy_is_pyarrows_to_numpy():
     import pyarrow as pa
 
-    from relayid.io.historian import arrow_numpy
+    from relayid.io.tabular.values import arrow_numpy
 
     rng = np.random.default_rng(0)
     f = rng.standard_normal(1000)

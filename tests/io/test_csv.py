@@ -10,8 +10,8 @@ import pytest
 
 import relayid.io as rio
 from relayid.errors import ReaderError, SignalNotFoundError
-from relayid.io import csv as rcsv
 from relayid.io import export
+from relayid.io.tabular import csv as rcsv
 
 UTC = dt.timezone.utc
 EPOCH = dt.datetime(2026, 3, 5, 7, 0, 0, tzinfo=UTC)
@@ -576,16 +576,17 @@ def test_time_column_override_and_mixed_offsets(tmp_path):
 def test_mixed_absolute_and_relative_times_are_refused():
     import pyarrow as pa
 
-    from relayid.io import historian as hist
+    from relayid.io.tabular.assemble import RawSignal, assemble
+    from relayid.io.tabular.times import Times
 
-    rel = hist.Times("relative", np.ones(2, bool), seconds=np.array([0.0, 1.0]))
-    utc = hist.Times("utc", np.ones(2, bool), ns=np.array([0, 10**9]))
+    rel = Times("relative", np.ones(2, bool), seconds=np.array([0.0, 1.0]))
+    utc = Times("utc", np.ones(2, bool), ns=np.array([0, 10**9]))
     raws = [
-        hist.RawSignal("u", "OP", rel, pa.array([1.0, 2.0])),
-        hist.RawSignal("y", "PV", utc, pa.array([1.0, 2.0])),
+        RawSignal("u", "OP", rel, pa.array([1.0, 2.0])),
+        RawSignal("y", "PV", utc, pa.array([1.0, 2.0])),
     ]
     with pytest.raises(ReaderError, match=r"rel\.csv: the signals mix absolute and relative"):
-        hist.assemble("rel.csv", "csv", raws, timezone=None, details={}, warnings=[], sha256="")
+        assemble("rel.csv", "csv", raws, timezone=None, details={}, warnings=[], sha256="")
 
 
 def test_unterminated_quote_drops_the_rows_it_swallows_with_a_warning(tmp_path):
@@ -699,10 +700,10 @@ def test_long_export_without_time_column(tmp_path):
 
 
 def test_hash_of_a_vanished_file_is_a_reader_error(tmp_path):
-    from relayid.io import historian as hist
+    from relayid.io import BackgroundHash
 
     with pytest.raises(ReaderError, match=r"gone\.csv: cannot read the file"):
-        hist.BackgroundHash(str(tmp_path / "gone.csv")).result()
+        BackgroundHash(str(tmp_path / "gone.csv")).result()
 
 
 @pytest.mark.parametrize(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import re
 import string
 from zoneinfo import ZoneInfo
 
@@ -15,7 +16,10 @@ from hypothesis import strategies as st
 import relayid.io as rio
 from relayid.errors import ReaderError
 from relayid.io import export
-from relayid.io import historian as hist
+from relayid.io.tabular.layout import as_indices, detect_layout, group_rows
+from relayid.io.tabular.times import STYLES as TIME_STYLES
+from relayid.io.tabular.times import Times, _FixedFields, localize, parse_times
+from relayid.io.tabular.values import numeric_values, quality_good
 
 UTC = dt.timezone.utc
 FAST = settings(
@@ -32,8 +36,8 @@ def ns_of(d: dt.datetime) -> int:
     return int((d - dt.datetime(1970, 1, 1)) // dt.timedelta(milliseconds=1)) * 1_000_000
 
 
-def parse(values: list[str]) -> hist.Times:
-    return hist.parse_times(pa.array(values), path="f.csv", name="time")
+def parse(values: list[str]) -> Times:
+    return parse_times(pa.array(values), path="f.csv", name="time")
 
 
 # --------------------------------------------------------------------------------------------
@@ -81,7 +85,7 @@ def test_epoch_numbers_by_magnitude(d, unit):
     if d.year < 1974:  # below 1e8 s an epoch in seconds cannot be told from relative seconds
         return
     value = {"s": ns // 10**9, "ms": ns // 10**6, "ns": ns}[unit]
-    times = hist.parse_times(pa.array([value, value + 1]), path="f", name="t")
+    times = parse_times(pa.array([value, value + 1]), path="f", name="t")
     assert times.kind == "utc"
     step = {"s": 10**9, "ms": 10**6, "ns": 1}[unit]
     assert times.ns is not None
@@ -93,7 +97,7 @@ def test_epoch_numbers_by_magnitude(d, unit):
 @FAST
 @given(x=st.lists(st.floats(0, 1e7, allow_nan=False), min_size=1, max_size=10))
 def test_plain_seconds_are_relative(x):
-    times = hist.parse_times(pa.array(x, pa.float64()), path="f", name="t")
+    times = parse_times(pa.array(x, pa.float64()), path="f", name="t")
     assert times.kind == "relative"
     assert times.seconds is not None and times.seconds.tolist() == x
 
@@ -125,7 +129,7 @@ def test_unknown_time_text_raises():
     with pytest.raises(ReaderError, match="has no values"):
         parse(["", ""])
     with pytest.raises(ReaderError, match="has type bool, not a time"):
-        hist.parse_times(pa.array([True]), path="f", name="time")
+        parse_times(pa.array([True]), path="f", name="time")
 
 
 # --------------------------------------------------------------------------------------------
@@ -165,7 +169,7 @@ def test_localize_inverts_zoneinfo_across_both_dst_changes(year, zone, step_min,
         start = change - dt.timedelta(hours=3, minutes=offset_min)
         utc = [start + dt.timedelta(minutes=step_min * k) for k in range(6 * 60 // step_min)]
         wall = np.array([ns_of(t.astimezone(z).replace(tzinfo=None)) for t in utc])
-        got, notes = hist.localize(wall, zone, path="f", name="x")
+        got, notes = localize(wall, zone, path="f", name="x")
         want = np.array([ns_of(t.replace(tzinfo=None)) for t in utc])
         assert got.tolist() == want.tolist()
         assert not [n for n in notes if n.code == "ambiguous-local-times"]
@@ -173,10 +177,10 @@ def test_localize_inverts_zoneinfo_across_both_dst_changes(year, zone, step_min,
 
 def test_localize_without_changes_and_with_an_unknown_zone():
     wall = np.array([0, 10**9])
-    got, notes = hist.localize(wall, "Asia/Kolkata", path="f", name="x")
+    got, notes = localize(wall, "Asia/Kolkata", path="f", name="x")
     assert got.tolist() == [-19800 * 10**9, -19799 * 10**9] and notes == []
     with pytest.raises(ReaderError, match="unknown time zone 'No/Where'"):
-        hist.localize(wall, "No/Where", path="f", name="x")
+        localize(wall, "No/Where", path="f", name="x")
 
 
 # --------------------------------------------------------------------------------------------
@@ -239,14 +243,12 @@ def test_csv_shapes_read_back_exactly(tmp_path_factory, shape, before, after, ys
 
 
 def test_detect_layout_wide_long_and_quality_columns():
-    w = hist.detect_layout(
-        "f", ["Date Time", "FIC1.PV [m3/h]", "FIC1.PV [m3/h] Quality", "FIC1.OP"]
-    )
+    w = detect_layout("f", ["Date Time", "FIC1.PV [m3/h]", "FIC1.PV [m3/h] Quality", "FIC1.OP"])
     assert w.kind == "wide" and w.time == "Date Time"
     assert dict(w.signals) == {"FIC1.PV": "FIC1.PV [m3/h]", "FIC1.OP": "FIC1.OP"}
     assert dict(w.quality_of) == {"FIC1.PV": "FIC1.PV [m3/h] Quality"}
     assert dict(w.units) == {"FIC1.PV": "m3/h"}
-    lg = hist.detect_layout("f", ["TagName", "TimeStamp", "Value", "Quality", "Units"])
+    lg = detect_layout("f", ["TagName", "TimeStamp", "Value", "Quality", "Units"])
     assert (lg.kind, lg.tag, lg.time, lg.value, lg.quality, lg.unit) == (
         "long",
         "TagName",
@@ -255,14 +257,14 @@ def test_detect_layout_wide_long_and_quality_columns():
         "Quality",
         "Units",
     )
-    assert hist.detect_layout("f", ["time_ms", "u", "y"]).time_unit == "ms"
-    assert hist.detect_layout("f", ["Zeit [s]", "u", "y"]).time_unit == "s"
+    assert detect_layout("f", ["time_ms", "u", "y"]).time_unit == "ms"
+    assert detect_layout("f", ["Zeit [s]", "u", "y"]).time_unit == "s"
     with pytest.raises(ReaderError, match=r"f: no column 'x' for --tag-column"):
-        hist.detect_layout("f", ["a", "b"], tag_column="x")
+        detect_layout("f", ["a", "b"], tag_column="x")
 
 
 def test_numeric_values_from_text():
-    vals, keep, reasons = hist.numeric_values(
+    vals, keep, reasons = numeric_values(
         pa.array(
             [
                 " 1,5",
@@ -307,7 +309,7 @@ def test_numeric_values_from_text():
     ],
 )
 def test_quality_conventions(values, good, convention):
-    g, conv = hist.quality_good(pa.array(values))
+    g, conv = quality_good(pa.array(values))
     assert g.tolist() == good
     assert convention in conv
 
@@ -330,27 +332,27 @@ def test_fixed_width_columns_take_the_byte_path_and_parse_exactly(fmt):
     start_ms = ns_of(dt.datetime(2028, 2, 27, 21, 0)) // 10**6
     ms = start_ms + np.arange(1500, dtype=np.int64) * 173_250
     strings = pc.strftime(pa.array(ms, pa.timestamp("ms")), format=fmt)
-    style = next(rx for name, rx in hist._STYLES if hist.re.match(rx, strings[0].as_py()))
-    assert hist._FixedFields.build(strings, style) is not None
-    times = hist.parse_times(strings, path="f", name="t")
+    style = next(rx for name, rx in TIME_STYLES if re.match(rx, strings[0].as_py()))
+    assert _FixedFields.build(strings, style) is not None
+    times = parse_times(strings, path="f", name="t")
     assert times.valid.all()
     assert times.ns is not None and times.ns.tolist() == (ms * 10**6).tolist()
     # one junk value of the same width: the regex path, the junk row alone is invalid
     junk = strings.to_pylist()
     junk[700] = "x" * len(junk[700])
     with_junk = pa.array(junk)
-    assert hist._FixedFields.build(with_junk, style) is None
-    times = hist.parse_times(with_junk, path="f", name="t")
+    assert _FixedFields.build(with_junk, style) is None
+    times = parse_times(with_junk, path="f", name="t")
     assert np.flatnonzero(~times.valid).tolist() == [700]
     assert times.ns is not None
     assert times.ns[times.valid].tolist() == np.delete(ms * 10**6, 700).tolist()
 
 
 def test_group_rows_gives_slices_for_runs_and_indices_for_interleaved_tags():
-    names, groups = hist.group_rows(pa.chunked_array([["b", "b"], ["a", "a", "c"]]))
+    names, groups = group_rows(pa.chunked_array([["b", "b"], ["a", "a", "c"]]))
     assert names == ["b", "a", "c"]
     assert groups == [slice(0, 2), slice(2, 4), slice(4, 5)]
-    names, groups = hist.group_rows(pa.array(["x", "y", "x", None, "y"]).dictionary_encode())
+    names, groups = group_rows(pa.array(["x", "y", "x", None, "y"]).dictionary_encode())
     assert names == ["x", "y"]
     assert [g.tolist() for g in groups] == [[0, 2], [1, 4]]
-    assert hist.as_indices(slice(2, 5)).tolist() == [2, 3, 4]
+    assert as_indices(slice(2, 5)).tolist() == [2, 3, 4]

@@ -12,7 +12,7 @@ import pytest
 import relayid.io as rio
 from relayid.errors import ReaderError, SignalNotFoundError, TruncatedFileError
 from relayid.io import export
-from relayid.io import parquet as rpq
+from relayid.io.tabular import parquet as rpq
 
 UTC = dt.timezone.utc
 EPOCH = dt.datetime(2026, 3, 5, 7, 0, 0, tzinfo=UTC)

@@ -88,13 +88,13 @@ def _rosbag1() -> Reader:
 
 
 def _parquet() -> Reader:
-    from . import parquet
+    from .tabular import parquet
 
     return parquet
 
 
 def _csv() -> Reader:
-    from . import csv
+    from .tabular import csv
 
     return csv
 
@@ -106,8 +106,8 @@ FORMATS: dict[str, Format] = {
         Format("ros2bag", "relayid.io.rosbag", _ros2bag),
         Format("mcap", "relayid.io.mcap", _mcap),
         Format("rosbag1", "relayid.io.rosbag", _rosbag1),
-        Format("parquet", "relayid.io.parquet", _parquet),
-        Format("csv", "relayid.io.csv", _csv),
+        Format("parquet", "relayid.io.tabular.parquet", _parquet),
+        Format("csv", "relayid.io.tabular.csv", _csv),
     )
 }
 

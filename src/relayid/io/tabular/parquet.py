@@ -5,7 +5,7 @@ wanted tags are read (their tag-column statistics are checked first, so a plant-
 sorted by tag costs little more than the loop's own rows), one row group at a time, keeping
 only the wanted tags' rows -- peak memory stays near one row group plus the result.
 
-Warning codes as for CSV (see :mod:`relayid.io.csv`), without the junk lines.
+Warning codes as for CSV (see :mod:`relayid.io.tabular.csv`), without the junk lines.
 """
 
 from __future__ import annotations
@@ -15,11 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ReaderError, TruncatedFileError
-from ..records import Recording, Warning_
-from . import historian as hist
-from ._base import ReadOptions, SignalSummary
-from .roles import resolve_roles
+from ...errors import ReaderError, TruncatedFileError
+from ...records import Recording, Warning_
+from .._base import BackgroundHash, ReadOptions, SignalSummary
+from ..roles import resolve_roles
+from .assemble import RawSignal, assemble, layout_times, long_signals, summaries
+from .layout import Layout, detect_layout, group_rows, tag_mask_numpy, tag_strings
+from .values import bool_array, good_samples
 
 __all__ = ["sniff", "read", "list_signals"]
 
@@ -71,14 +73,14 @@ def _guard(path: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
         raise ReaderError(f"{path}: damaged Parquet file ({_first_line(err)})") from err
 
 
-def _layout(path: str, pf: Any, opts: ReadOptions) -> hist.Layout:
+def _layout(path: str, pf: Any, opts: ReadOptions) -> Layout:
     import pyarrow as pa
 
     schema = pf.schema_arrow
     time_like = {
         f.name: bool(pa.types.is_timestamp(f.type) or pa.types.is_date(f.type)) for f in schema
     }
-    layout = hist.detect_layout(
+    layout = detect_layout(
         path,
         schema.names,
         time_column=opts.time_column,
@@ -121,7 +123,7 @@ def _leaf_index(pf: Any, name: str) -> int:
     return -1
 
 
-def _all_tags(path: str, pf: Any, layout: hist.Layout) -> list[str]:
+def _all_tags(path: str, pf: Any, layout: Layout) -> list[str]:
     """Every tag of a long export: from the row-group statistics when each row group holds one
     tag, else by reading the tag column alone."""
     import pyarrow.compute as pc
@@ -137,7 +139,7 @@ def _all_tags(path: str, pf: Any, layout: hist.Layout) -> list[str]:
     for rg in range(pf.metadata.num_row_groups):
         col = _guard(path, pf.read_row_group, rg, columns=[layout.tag]).column(0)
         for ch in col.chunks:
-            for t in pc.unique(hist.tag_strings(ch)).to_pylist():
+            for t in pc.unique(tag_strings(ch)).to_pylist():
                 if t is not None:
                     tags.setdefault(str(t), None)
     return list(tags)
@@ -153,7 +155,7 @@ def _wanted_part(t: Any, tag: str, wanted: Sequence[str]) -> Any:
     (an export sorted by tag), else a filtered copy."""
     import pyarrow as pa
 
-    m = hist.tag_mask_numpy(t.column(tag), wanted)
+    m = tag_mask_numpy(t.column(tag), wanted)
     if m.all():
         return t
     edges = np.flatnonzero(m[1:] != m[:-1]) + 1
@@ -171,10 +173,10 @@ def _wanted_part(t: Any, tag: str, wanted: Sequence[str]) -> Any:
             if starts.size
             else t.slice(0, 0)
         )
-    return t.filter(hist.bool_array(m))
+    return t.filter(bool_array(m))
 
 
-def _read_long(path: str, pf: Any, layout: hist.Layout, wanted: Sequence[str]) -> tuple[Any, int]:
+def _read_long(path: str, pf: Any, layout: Layout, wanted: Sequence[str]) -> tuple[Any, int]:
     """The rows of the ``wanted`` tags, reading only the row groups that can hold them.
 
     Returns ``(table, row groups read)``.
@@ -226,7 +228,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     if pf.metadata.num_rows == 0:
         raise ReaderError(f"{path}: the Parquet file has no rows")
     # deferred: started after the parse, beside the stages that follow it
-    digest = None if opts.defer_hash else hist.BackgroundHash(path)
+    digest = None if opts.defer_hash else BackgroundHash(path)
     layout = _layout(path, pf, opts)
     warnings: list[Warning_] = []
     details: dict[str, Any] = {
@@ -237,17 +239,17 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     }
     if layout.date:
         details["date_column"] = layout.date
-    raws: list[hist.RawSignal] = []
+    raws: list[RawSignal] = []
     if layout.kind == "wide":
         aliases = {col: name for name, col in layout.signals.items()}
         given = {r: (aliases.get(n, n) if n else None) for r, n in roles.items()}
         chosen, notes = resolve_roles(list(layout.signals), given, path=path)
         table = _guard(path, pf.read, columns=layout.columns_for(chosen.values()))
-        times = hist.layout_times(path, table, layout, opts.sample_time, warnings)
+        times = layout_times(path, table, layout, opts.sample_time, warnings)
         for role, name in chosen.items():
             q = layout.quality_of.get(name)
             raws.append(
-                hist.RawSignal(
+                RawSignal(
                     role,
                     name,
                     times,
@@ -265,7 +267,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         table = None
         if roles.get("u") and roles.get("y"):
             table, n_rg = _read_long(path, pf, layout, wanted)
-            found, _ = hist.group_rows(table.column(layout.tag))
+            found, _ = group_rows(table.column(layout.tag))
             if set(wanted) <= set(found):
                 chosen, notes = resolve_roles(found, roles, path=path)
         if not chosen:  # pick names, or explain which are missing
@@ -279,16 +281,16 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             row_groups_read=n_rg,
             rows_read=table.num_rows,
         )
-        raws = hist.long_signals(path, table, layout, chosen, opts.sample_time, warnings)
+        raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
-    return hist.assemble(
+    return assemble(
         path,
         "parquet",
         raws,
         timezone=opts.timezone,
         details=details,
         warnings=warnings,
-        sha256=digest if digest is not None else hist.BackgroundHash(path),
+        sha256=digest if digest is not None else BackgroundHash(path),
         defer=opts.defer_hash,
     )
 
@@ -304,22 +306,22 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
     if layout.kind == "wide":
         cols = layout.columns_for(layout.signals)
         table = _guard(path, pf.read, columns=cols)
-        times = hist.layout_times(path, table, layout, opts.sample_time, [])
+        times = layout_times(path, table, layout, opts.sample_time, [])
         for name, col in layout.signals.items():
             q = layout.quality_of.get(name)
-            good = hist.good_samples(table.column(col), table.column(q) if q else None)
+            good = good_samples(table.column(col), table.column(q) if q else None)
             items.append((name, "column", times, good))
     else:
         assert layout.tag is not None and layout.value is not None
         pf = _open(path, layout.tag)
         table = _guard(path, pf.read, columns=layout.columns_for(()))
-        times = hist.layout_times(path, table, layout, opts.sample_time, [])
-        names, groups = hist.group_rows(table.column(layout.tag))
-        good = hist.good_samples(
+        times = layout_times(path, table, layout, opts.sample_time, [])
+        names, groups = group_rows(table.column(layout.tag))
+        good = good_samples(
             table.column(layout.value), table.column(layout.quality) if layout.quality else None
         )
         items = [
             (name, "tag", times.take(idx), good[idx])
             for name, idx in zip(names, groups, strict=True)
         ]
-    return hist.summaries(items, timezone=opts.timezone, path=path)
+    return summaries(items, timezone=opts.timezone, path=path)

@@ -7,7 +7,7 @@ the same number of fields; lines before it are junk) and whether there is a head
 Lines after the header with a different number of fields (junk after the data, a broken row)
 are skipped by pyarrow's ``invalid_row_handler`` and counted.  A row of short texts under the
 header (``s;%;degC``) is a units row.  The layout (wide or long, a time column or a date and a
-time-of-day column) comes from the header, see :func:`relayid.io.historian.detect_layout`;
+time-of-day column) comes from the header, see :func:`relayid.io.tabular.layout.detect_layout`;
 without a time column ``ReadOptions.sample_time`` numbers the rows.  Empty cells of a wide
 export are "no sample" (exception-compressed exports); in a long export an empty value is a
 bad sample.
@@ -30,11 +30,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..errors import ReaderError
-from ..records import Recording, Warning_
-from . import historian as hist
-from ._base import ReadOptions, SignalSummary
-from .roles import resolve_roles
+from ...errors import ReaderError
+from ...records import Recording, Warning_
+from .._base import BackgroundHash, ReadOptions, SignalSummary
+from ..roles import resolve_roles
+from .assemble import RawSignal, assemble, layout_times, long_signals, summaries
+from .layout import Layout, detect_layout, group_rows, tag_mask, time_unit_from_name
+from .times import STYLES
+from .values import STATE_BY_KEY, good_samples
 
 __all__ = ["sniff", "read", "list_signals", "dialect", "Dialect"]
 
@@ -200,7 +203,7 @@ def _dialect(path: str) -> Dialect:
     for k, n in enumerate(names[:3]):  # a time column without a telling name comes first
         vals = [row[k].strip() for row in data[:50] if k < len(row) and row[k].strip()]
         time_like[n] = bool(vals) and all(
-            any(re.match(rx, v) for _, rx in hist._STYLES[:-1]) for v in vals
+            any(re.match(rx, v) for _, rx in STYLES[:-1]) for v in vals
         )
     return Dialect(
         encoding=encoding,
@@ -225,7 +228,7 @@ def _kinds(row: list[str]) -> tuple[str, ...]:
             return "e"
         if _ANY_NUM.match(f):
             return "n"
-        if any(re.match(rx, f) for _, rx in hist._STYLES[:-1]):
+        if any(re.match(rx, f) for _, rx in STYLES[:-1]):
             return "t"
         return "x"
 
@@ -261,8 +264,8 @@ def _is_units_row(row: list[str]) -> bool:
     return bool(cells) and all(
         len(c) <= 16
         and not _ANY_NUM.match(c)
-        and c.lower() not in hist._STATE_BY_KEY
-        and not any(re.match(rx, c) for _, rx in hist._STYLES)
+        and c.lower() not in STATE_BY_KEY
+        and not any(re.match(rx, c) for _, rx in STYLES)
         for c in cells
     )
 
@@ -414,8 +417,8 @@ def _junk_warning(path: str, d: Dialect, invalid: list[str]) -> list[Warning_]:
     return out
 
 
-def _layout(path: str, d: Dialect, opts: ReadOptions) -> hist.Layout:
-    layout = hist.detect_layout(
+def _layout(path: str, d: Dialect, opts: ReadOptions) -> Layout:
+    layout = detect_layout(
         path,
         d.names,
         time_column=opts.time_column,
@@ -432,13 +435,13 @@ def _layout(path: str, d: Dialect, opts: ReadOptions) -> hist.Layout:
         units.setdefault(name, unit_of.get(col, ""))
     time_unit = layout.time_unit
     if layout.time and layout.time in unit_of and time_unit is None:
-        time_unit = hist._time_unit_from_name(f"t [{unit_of[layout.time]}]")
+        time_unit = time_unit_from_name(f"t [{unit_of[layout.time]}]")
     return dataclasses.replace(
         layout, units={k: v for k, v in units.items() if v}, time_unit=time_unit
     )
 
 
-def _details(d: Dialect, layout: hist.Layout, rows: int) -> dict[str, Any]:
+def _details(d: Dialect, layout: Layout, rows: int) -> dict[str, Any]:
     det: dict[str, Any] = {
         "layout": layout.kind,
         "delimiter": d.delimiter,
@@ -476,7 +479,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
 
     d = dialect(path)
     # deferred: started after the parse, beside the stages that follow it
-    digest = None if opts.defer_hash else hist.BackgroundHash(path)
+    digest = None if opts.defer_hash else BackgroundHash(path)
     layout = _layout(path, d, opts)
     warnings: list[Warning_] = []
     if layout.kind == "wide":
@@ -486,13 +489,13 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         types = {layout.signals[n]: pa.float64() for n in chosen.values()}
         tab = _read_table(path, d, include, types, strings=False)
         warnings += _junk_warning(path, d, tab.invalid)
-        times = hist.layout_times(path, tab.table, layout, opts.sample_time, warnings)
+        times = layout_times(path, tab.table, layout, opts.sample_time, warnings)
         raws = []
         for role, name in chosen.items():
             col = layout.signals[name]
             q = layout.quality_of.get(name)
             raws.append(
-                hist.RawSignal(
+                RawSignal(
                     role,
                     name,
                     times,
@@ -512,17 +515,17 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         chosen, notes = resolve_roles(tags, roles, path=path)
         if layout.time is None and not opts.sample_time:
             raise ReaderError(f"{path}: no time column in the long export; give --time-column")
-        table = table.filter(hist.tag_mask(table.column(layout.tag), list(chosen.values())))
-        raws = hist.long_signals(path, table, layout, chosen, opts.sample_time, warnings)
+        table = table.filter(tag_mask(table.column(layout.tag), list(chosen.values())))
+        raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
-    return hist.assemble(
+    return assemble(
         path,
         "csv",
         raws,
         timezone=opts.timezone,
         details=_details(d, layout, tab.table.num_rows),
         warnings=warnings,
-        sha256=digest if digest is not None else hist.BackgroundHash(path),
+        sha256=digest if digest is not None else BackgroundHash(path),
         defer=opts.defer_hash,
     )
 
@@ -537,23 +540,23 @@ def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
     if layout.kind == "wide":
         types = {col: pa.float64() for col in layout.signals.values()}
         tab = _read_table(path, d, None, types, strings=False)
-        times = hist.layout_times(path, tab.table, layout, opts.sample_time, [])
+        times = layout_times(path, tab.table, layout, opts.sample_time, [])
         items = []
         for name, col in layout.signals.items():
             q = layout.quality_of.get(name)
-            good = hist.good_samples(tab.table.column(col), tab.table.column(q) if q else None)
+            good = good_samples(tab.table.column(col), tab.table.column(q) if q else None)
             items.append((name, "column", times, good))
     else:
         assert layout.tag is not None and layout.value is not None
         types = {layout.tag: pa.dictionary(pa.int32(), pa.string()), layout.value: pa.float64()}
         tab = _read_table(path, d, layout.columns_for(()), types, strings=False)
         table = tab.table
-        times = hist.layout_times(path, table, layout, opts.sample_time, [])
-        names, groups = hist.group_rows(table.column(layout.tag))
-        good = hist.good_samples(
+        times = layout_times(path, table, layout, opts.sample_time, [])
+        names, groups = group_rows(table.column(layout.tag))
+        good = good_samples(
             table.column(layout.value), table.column(layout.quality) if layout.quality else None
         )
         items = [
             (tag, "tag", times.take(idx), good[idx]) for tag, idx in zip(names, groups, strict=True)
         ]
-    return hist.summaries(items, timezone=opts.timezone, path=path)
+    return summaries(items, timezone=opts.timezone, path=path)

@@ -1,0 +1,344 @@
+"""Raw signals of a historian export -> :class:`~relayid.records.Recording`.
+
+:func:`layout_times` (a table's times, or row numbers times ``--sample-time``),
+:func:`long_signals` (the wanted tags of a long export as :class:`RawSignal`),
+:func:`assemble` (drop bad samples, convert times, sort, build the ``Recording``) and
+:func:`summaries` (``SignalSummary`` rows for ``relayid signals``).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ...errors import ReaderError
+from ...records import Recording, Signal, SourceInfo, Warning_, handover
+from .._base import BackgroundHash, SignalSummary
+from .layout import Layout, group_rows
+from .times import NS, Times, localize, parse_layout_times
+from .values import numeric_values, quality_good
+
+__all__ = [
+    "RawSignal",
+    "layout_times",
+    "long_signals",
+    "assemble",
+    "summaries",
+]
+
+
+def layout_times(
+    path: str, table: Any, layout: Layout, sample_time: float | None, warnings: list[Warning_]
+) -> Times:
+    """The times of a table: its time column(s), or row numbers times ``--sample-time``."""
+    if layout.time is not None:
+        if sample_time:
+            warnings.append(
+                Warning_(
+                    "sample-time-ignored",
+                    f"{path}: --sample-time ignored: the file has a time column {layout.time!r}",
+                )
+            )
+        return parse_layout_times(table, layout, path=path)
+    if not sample_time:
+        raise ReaderError(
+            f"{path}: no time column (time, timestamp, t, ...); give --sample-time SECONDS "
+            "or --time-column"
+        )
+    if sample_time <= 0:
+        raise ReaderError(f"{path}: --sample-time must be positive, not {sample_time}")
+    n = table.num_rows
+    return Times(
+        "relative",
+        np.ones(n, dtype=bool),
+        seconds=np.arange(n, dtype=np.float64) * float(sample_time),
+        style=f"sample time {sample_time} s",
+    )
+
+
+@dataclass
+class RawSignal:
+    """One signal as read, before bad samples are dropped."""
+
+    role: str
+    name: str
+    times: Times
+    values: Any  # pyarrow array
+    quality: Any = None  # pyarrow array or None
+    unit: str | None = None
+    empty_is_bad: bool = False
+
+
+def long_signals(
+    path: str,
+    table: Any,
+    layout: Layout,
+    chosen: Mapping[str, str],
+    sample_time: float | None,
+    warnings: list[Warning_],
+) -> list[RawSignal]:
+    """The chosen tags of a long export (rows of tag, time, value[, quality][, unit]) as raw
+    signals, each on its own rows' times; the times are parsed once for all tags."""
+    import pyarrow as pa
+
+    times_all = layout_times(path, table, layout, sample_time, warnings) if layout.time else None
+    names, groups = group_rows(table.column(layout.tag))
+    rows_of = dict(zip(names, groups, strict=True))
+    raws = []
+    for role, name in chosen.items():
+        idx = rows_of.get(name, np.zeros(0, dtype=np.int64))
+        if isinstance(idx, slice):  # an export sorted by tag: a view of the table, no copy
+            sub = table.slice(idx.start, idx.stop - idx.start)
+        else:
+            ia = pa.Array.from_buffers(
+                pa.int64(), idx.size, [None, pa.py_buffer(np.ascontiguousarray(idx, np.int64))]
+            )  # (pa.array would import pandas to check its argument)
+            sub = table.take(ia)
+        if times_all is not None:
+            times = times_all.take(idx)
+            if role == "u":
+                times.notes = times_all.notes
+        else:
+            times = layout_times(path, sub, layout, sample_time, warnings)
+        unit = None
+        if layout.unit:
+            units = [u for u in sub.column(layout.unit).unique().to_pylist() if u]
+            unit = str(units[0]) if units else None
+        raws.append(
+            RawSignal(
+                role,
+                name,
+                times,
+                sub.column(layout.value),
+                sub.column(layout.quality) if layout.quality else None,
+                unit,
+                empty_is_bad=True,
+            )
+        )
+    return raws
+
+
+def _fmt_reasons(reasons: Counter[str]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0])))
+
+
+def assemble(
+    path: str,
+    fmt: str,
+    raws: Sequence[RawSignal],
+    *,
+    timezone: str | None,
+    details: dict[str, Any],
+    warnings: list[Warning_],
+    sha256: str | BackgroundHash,
+    defer: bool = False,
+) -> Recording:
+    """Drop bad samples, convert times, sort, and build the :class:`Recording` (``defer``: a
+    :class:`BackgroundHash` is left running in ``source.pending_sha256``).
+
+    Raises
+    ------
+    ReaderError
+        A signal has no valid sample left, or the signals mix absolute and relative times.
+    """
+    kinds = {r.times.kind for r in raws}
+    if "relative" in kinds and len(kinds) > 1:
+        raise ReaderError(f"{path}: the signals mix absolute and relative times")
+    prepared: list[tuple[RawSignal, np.ndarray, np.ndarray]] = []
+    localized: dict[int, np.ndarray] = {}
+    tz_used = None
+    bad_q: dict[str, str] = {}
+    for r in raws:
+        warnings.extend(r.times.notes)
+        times, values, quality = r.times, r.values, r.quality
+        n_rows = len(times.valid)
+        if not times.valid.all():
+            # a row whose time cannot be read is reported once, as a bad time
+            ex = ", ".join(repr(e) for e in times.bad_examples[:2])
+            warnings.append(
+                Warning_(
+                    "bad-timestamps-dropped",
+                    f"{path}: {r.role} {r.name!r}: dropped {int((~times.valid).sum())} of {n_rows} "
+                    f"samples whose time cannot be read" + (f" (e.g. {ex})" if ex else ""),
+                )
+            )
+            ok = np.flatnonzero(times.valid)
+            times = times.take(ok)
+            values = values.take(ok)
+            quality = None if quality is None else quality.take(ok)
+        vals, keep, reasons = numeric_values(values, empty_is_bad=r.empty_is_bad, lazy=True)
+        if quality is not None:
+            good, conv = quality_good(quality)
+            badq = keep & ~good
+            bad_q[r.role] = conv
+            if badq.any():
+                reasons["bad quality"] += int(badq.sum())
+            keep &= good
+        if reasons:
+            ndrop = sum(reasons.values())
+            warnings.append(
+                Warning_(
+                    "bad-values-dropped",
+                    f"{path}: {r.role} {r.name!r}: dropped {ndrop} of {n_rows} samples "
+                    f"({_fmt_reasons(reasons)})",
+                )
+            )
+        sel: Any = slice(None) if keep.all() else np.flatnonzero(keep)
+        if not isinstance(vals, np.ndarray) and not isinstance(sel, slice):
+            vals = np.asarray(vals, dtype=np.float64)  # a lazy pyarrow column, now filtered
+        if times.kind == "relative":
+            assert times.seconds is not None
+            tt = times.seconds[sel]
+        else:
+            assert times.ns is not None
+            tt = times.ns[sel]
+            if times.kind == "naive":
+                if timezone:
+                    full = isinstance(sel, slice)
+                    if full and id(times) in localized:  # a shared time column, once
+                        tt = localized[id(times)]
+                    else:
+                        tt, notes = localize(tt, timezone, path=path, name=r.name)
+                        warnings.extend(notes)
+                        if full:
+                            localized[id(times)] = tt
+                    tz_used = timezone
+                else:
+                    tz_used = tz_used or "UTC (assumed)"
+        if tt.size == 0:
+            raise ReaderError(f"{path}: {r.role} {r.name!r} has no valid sample")
+        prepared.append((r, tt, vals[sel]))
+    if any(r.times.kind == "naive" for r in raws) and not timezone:
+        warnings.append(
+            Warning_(
+                "timezone-assumed-utc",
+                f"{path}: the times have no UTC offset; read as UTC "
+                "(give --timezone for local times)",
+            )
+        )
+    if bad_q:
+        details["quality_convention"] = dict(bad_q)
+    epoch = None
+    epoch_ns = 0
+    absolute = "relative" not in kinds
+    if absolute:
+        mins: dict[int, int] = {}
+        for r, tt, _ in prepared:
+            k = id(r.times) if tt.size == len(r.times.valid) else id(tt)
+            if k not in mins:
+                mins[k] = int(tt.min())
+        first = min(mins.values())
+        epoch_ns = (first // NS) * NS
+        epoch = _dt.datetime.fromtimestamp(epoch_ns // NS, tz=_dt.timezone.utc)
+    signals: dict[str, Signal] = {}
+    # signals on the same time column and without dropped samples share one converted array
+    converted: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    for r, tt, vv in prepared:
+        key = id(r.times) if tt.size == len(r.times.valid) else None
+        if key is not None and key not in converted:
+            # the tags of a long export logged together (one scan) have equal times: one array
+            # for them, so that later stages see one time base
+            same = [k for k, (raw, _, _) in converted.items() if raw.size == tt.size]
+            for k in same:
+                if np.array_equal(converted[k][0], tt):
+                    converted[key] = converted[k]
+                    break
+        if key is not None and key in converted:
+            _, ts, back = converted[key]
+        else:
+            if absolute:
+                ts = np.subtract(tt, epoch_ns).astype(np.float64)
+                np.divide(ts, NS, out=ts)
+            else:
+                ts = np.asarray(tt, np.float64)
+            back = ts[1:] < ts[:-1]
+            if key is not None:
+                converted[key] = (tt, ts, back)
+        if back.any():
+            n_back = int(back.sum())
+            order = np.argsort(ts, kind="stable")
+            ts, vv = ts[order], np.asarray(vv, dtype=np.float64)[order]
+            hint = (
+                "; local times across a DST change? give --timezone"
+                if tz_used == "UTC (assumed)"
+                else ""
+            )
+            warnings.append(
+                Warning_(
+                    "times-sorted",
+                    f"{path}: {r.role} {r.name!r}: the times go back {n_back} times; "
+                    "samples sorted "
+                    f"by time{hint}",
+                )
+            )
+        signals[r.role] = Signal(
+            handover(ts), handover(vv), r.name, r.unit, "step" if r.role == "u" else "linear"
+        )
+    if tz_used:
+        details["timezone"] = tz_used
+    details["time_style"] = raws[0].times.style if raws else None
+    pending = None
+    digest: str | None
+    if isinstance(sha256, BackgroundHash):
+        if defer:
+            digest, pending = None, sha256
+        else:
+            digest = sha256.result()
+    else:
+        digest = sha256
+    src = SourceInfo(
+        path, fmt, digest, {r.role: r.name for r in raws}, details, pending_sha256=pending
+    )
+    return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)))
+
+
+def summaries(
+    items: Iterable[tuple[str, str, Times, np.ndarray]], *, timezone: str | None, path: str
+) -> list[SignalSummary]:
+    """``SignalSummary`` of each ``(name, type, times, good)`` (``good``:
+    :func:`.values.good_samples` of the signal's rows)."""
+    rows: list[tuple[str, str, np.ndarray, str]] = []
+    for name, typ, times, good in items:
+        idx = np.flatnonzero(good & times.valid)
+        if times.kind == "relative":
+            assert times.seconds is not None
+            tt = np.sort(times.seconds[idx])
+        else:
+            assert times.ns is not None
+            tt = times.ns[idx]
+            if times.kind == "naive" and timezone:
+                tt, _ = localize(tt, timezone, path=path, name=name)
+            tt = np.sort(tt)
+        rows.append((name, typ, tt, times.kind))
+    absolute = all(k != "relative" for *_, k in rows)
+    firsts = [int(tt[0]) for _, _, tt, _ in rows if tt.size]
+    epoch_ns = (min(firsts) // NS) * NS if absolute and firsts else 0
+    out = []
+    for name, typ, tt, kind in rows:
+        if kind == "relative":
+            ts = tt.astype(np.float64)
+        else:
+            ts = (tt - epoch_ns).astype(np.float64) / NS
+        first_time = None
+        if kind != "relative" and tt.size:
+            first_time = (
+                _dt.datetime.fromtimestamp(int(tt[0]) // NS, tz=_dt.timezone.utc)
+                + _dt.timedelta(microseconds=(int(tt[0]) % NS) // 1000)
+            ).isoformat()
+        out.append(
+            SignalSummary(
+                name,
+                typ,
+                int(ts.size),
+                float(ts[0]) if ts.size else None,
+                float(ts[-1]) if ts.size else None,
+                float(np.median(np.diff(ts))) if ts.size > 1 else None,
+                first_time,
+            )
+        )
+    return out

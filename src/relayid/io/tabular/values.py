@@ -1,0 +1,353 @@
+"""Values and their quality in historian exports, and pyarrow arrays as numpy.
+
+Bad values (:func:`numeric_values`, :func:`quality_good`): PI digital states (``Bad Input``,
+``I/O Timeout`` ... any text that is not a number), empty cells of long exports, NaN and inf,
+and samples whose quality is not good are dropped and counted per signal.
+
+:func:`arrow_numpy`, :func:`string_array` and :func:`bool_array` move data between pyarrow and
+numpy without importing pandas (which pyarrow's ``to_numpy``, ``pa.array`` and ``pa.scalar`` do).
+Heavy imports (pyarrow) happen inside the functions.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pyarrow as pa
+
+__all__ = [
+    "PI_DIGITAL_STATES",
+    "STATE_BY_KEY",
+    "arrow_numpy",
+    "is_string",
+    "as_string_array",
+    "string_array",
+    "bool_array",
+    "numeric_values",
+    "quality_good",
+    "good_samples",
+]
+
+#: PI "SYSTEM" digital states (and a few from other historians); any non-number is dropped,
+#: these are just named in the warning.
+PI_DIGITAL_STATES: tuple[str, ...] = (
+    "Bad Input",
+    "I/O Timeout",
+    "Shutdown",
+    "No Data",
+    "Pt Created",
+    "Comm Fail",
+    "Scan Off",
+    "Scan On",
+    "Calc Failed",
+    "Calc Timeout",
+    "Calc Overflow",
+    "Calc Off",
+    "Over Range",
+    "Under Range",
+    "Bad",
+    "Bad Data",
+    "Bad Output",
+    "Bad Quality",
+    "Bad Value",
+    "Configure",
+    "Intf Shut",
+    "Equip Fail",
+    "Invalid Data",
+    "Invalid Float",
+    "Failed",
+    "No Sample",
+    "No Result",
+    "Not Connect",
+    "Out of Serv",
+    "Out of Service",
+    "Arc Off-line",
+    "Wrong Type",
+    "Inp OutRange",
+    "Overflow_st",
+    "Access Denied",
+    "Manual",
+    "Doubtful",
+    "Set to Bad",
+    "Error",
+    "Snapfix",
+    "Unit Down",
+    "Not Converge",
+    "Bad Total",
+    "Under LCL",
+    "Over UCL",
+    "Under LSL",
+    "Over USL",
+    "Digital State",
+    "Good",
+)
+STATE_BY_KEY = {s.lower(): s for s in PI_DIGITAL_STATES}
+
+
+def _bits(buf: Any, off: int, n: int) -> np.ndarray:
+    bits = np.unpackbits(np.frombuffer(buf, np.uint8), bitorder="little")
+    return bits[off : off + n].astype(bool)
+
+
+def _no_nulls(arr: Any) -> Any:
+    """``arr`` with its validity bitmap dropped (the values under the nulls are whatever the
+    buffer holds)."""
+    import pyarrow as pa
+
+    return pa.Array.from_buffers(arr.type, len(arr), [None, arr.buffers()[1]], 0, arr.offset)
+
+
+def arrow_numpy(arr: Any, fill: Any = None) -> np.ndarray:
+    """A pyarrow array (or chunked array) as numpy, like ``to_numpy(zero_copy_only=False)``
+    (with ``fill``: like ``fill_null(fill).to_numpy(...)``), without importing pandas when it
+    can: pyarrow's ``to_numpy``, ``pa.scalar`` and ``fill_null`` import pandas (0.8 s of a small
+    log's analysis).  Fixed-width numbers and booleans are read from their buffers (a view, or
+    the bits unpacked; nulls set to ``fill``); anything else goes through pyarrow."""
+    import pyarrow as pa
+
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+    typ = arr.type
+    n, off = len(arr), arr.offset
+    if (
+        arr.null_count
+        and fill is not None
+        and (pa.types.is_boolean(typ) or pa.types.is_floating(typ) or pa.types.is_integer(typ))
+    ):
+        valid = _bits(arr.buffers()[0], off, n)
+        vals = arrow_numpy(_no_nulls(arr))
+        out = np.array(vals, copy=True)
+        out[~valid] = fill
+        return out
+    if arr.null_count and fill is not None:
+        return np.asarray(arr.fill_null(fill).to_numpy(zero_copy_only=False))
+    if arr.null_count == 0:
+        if pa.types.is_boolean(typ):
+            buf = arr.buffers()[1]
+            return np.zeros(n, bool) if buf is None else _bits(buf, off, n)
+        if (
+            pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_timestamp(typ)
+        ) and typ.bit_width % 8 == 0:
+            buf = arr.buffers()[1]
+            dt = np.dtype(f"<f{typ.bit_width // 8}") if pa.types.is_floating(typ) else None
+            if dt is None:
+                signed = pa.types.is_signed_integer(typ) or pa.types.is_timestamp(typ)
+                dt = np.dtype(f"<{'i' if signed else 'u'}{typ.bit_width // 8}")
+            if buf is None:
+                return np.zeros(n, dt)
+            out = np.frombuffer(buf, dt, count=off + n)[off:]
+            if pa.types.is_timestamp(typ):
+                out = out.view(f"datetime64[{typ.unit}]")
+            return out
+    return np.asarray(arr.to_numpy(zero_copy_only=False))
+
+
+def is_string(t: pa.DataType) -> bool:
+    import pyarrow as pa
+
+    return bool(
+        pa.types.is_string(t)
+        or pa.types.is_large_string(t)
+        or pa.types.is_dictionary(t)
+        or pa.types.is_string_view(t)
+    )
+
+
+def as_string_array(arr: Any) -> Any:
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+    if pa.types.is_dictionary(arr.type):
+        arr = arr.cast(arr.type.value_type)
+    if not (pa.types.is_string(arr.type) or pa.types.is_large_string(arr.type)):
+        arr = pc.cast(arr, pa.string())
+    return pc.utf8_trim_whitespace(arr)
+
+
+def string_array(values: Sequence[str]) -> Any:
+    """A pyarrow string array of ``values`` from its buffers: ``pa.array`` and ``pa.scalar``
+    import pandas (0.8 s) to check their argument."""
+    import pyarrow as pa
+
+    enc = [str(v).encode() for v in values]
+    offsets = np.r_[0, np.cumsum([len(e) for e in enc], dtype=np.int64)].astype(np.int32)
+    return pa.StringArray.from_buffers(
+        len(enc), pa.py_buffer(offsets.tobytes()), pa.py_buffer(b"".join(enc))
+    )
+
+
+def bool_array(mask: np.ndarray) -> Any:
+    """A pyarrow boolean array of a numpy one, from its bits (``pa.array`` imports pandas)."""
+    import pyarrow as pa
+
+    m = np.asarray(mask, bool)
+    bits = np.packbits(m, bitorder="little")
+    return pa.Array.from_buffers(pa.bool_(), m.size, [None, pa.py_buffer(bits)])
+
+
+def numeric_values(
+    arr: Any, *, empty_is_bad: bool, lazy: bool = False
+) -> tuple[Any, np.ndarray, Counter[str]]:
+    """``(values float64, keep mask, reasons)`` for a value column of any type.
+
+    Text values are trimmed; numbers with a decimal comma are accepted; any other text (PI
+    digital states such as ``Bad Input``) is dropped and counted under its own name.  NaN and
+    inf are dropped; empty cells are dropped and counted when ``empty_is_bad``.
+
+    With ``lazy``, a float64 column whose every value is finite comes back as a view of its
+    buffer (no copy).
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if (
+        lazy
+        and arr.type == pa.float64()
+        and arr.null_count == 0
+        and pc.all(pc.is_finite(arr)).as_py() is not False
+    ):
+        return arrow_numpy(arr), np.ones(len(arr), dtype=bool), Counter()
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+    reasons: Counter[str] = Counter()
+    t = arr.type
+    if pa.types.is_null(t):
+        n = len(arr)
+        if empty_is_bad and n:
+            reasons["empty"] = n
+        return np.full(n, np.nan), np.zeros(n, dtype=bool), reasons
+    if is_string(t):
+        s = as_string_array(arr)
+        s2 = pc.replace_substring(s, ",", ".")
+        ok = pc.match_substring_regex(
+            s2, r"^[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|(?i:nan|inf|infinity))$"
+        )
+        okn = np.asarray(arrow_numpy(ok, fill=False), dtype=bool)
+        vals = np.asarray(
+            arrow_numpy(
+                pc.cast(pc.if_else(ok, s2, pa.nulls(len(s2), pa.string())), pa.float64()),
+                fill=np.nan,
+            ),
+            dtype=np.float64,
+        )
+        null = np.asarray(arrow_numpy(s.is_null()), dtype=bool)
+        empty = null | (arrow_numpy(pc.utf8_length(s), fill=-1) == 0)  # (no "" scalar)
+        text = ~okn & ~empty
+        if text.any():
+            vc = pc.value_counts(s.filter(bool_array(text)))
+            for item in vc.to_pylist():
+                label = STATE_BY_KEY.get(str(item["values"]).lower())
+                reasons[label or "non-numeric"] += int(item["counts"])
+        keep = okn.copy()
+    else:
+        if pa.types.is_boolean(t):
+            arr = arr.cast(pa.int8())
+        f64 = arr.cast(pa.float64()) if arr.type != pa.float64() else arr
+        if arr.null_count == 0:  # zero-copy, and done when every value is finite
+            vals = np.asarray(arrow_numpy(f64), dtype=np.float64)
+            finite = np.isfinite(vals)
+            if finite.all():
+                return vals, finite, reasons
+            empty = np.zeros(vals.size, dtype=bool)
+        else:
+            vals = np.asarray(arrow_numpy(f64, fill=np.nan), np.float64)
+            empty = np.asarray(arrow_numpy(arr.is_null()), dtype=bool)
+        keep = ~empty
+    nan = keep & np.isnan(vals)
+    inf = keep & np.isinf(vals)
+    if nan.any():
+        reasons["NaN"] += int(nan.sum())
+    if inf.any():
+        reasons["inf"] += int(inf.sum())
+    keep &= ~(nan | inf)
+    if empty_is_bad and empty.any():
+        reasons["empty"] += int(empty.sum())
+    return vals, keep, reasons
+
+
+_GOOD_TEXT = {
+    "good",
+    "ok",
+    "valid",
+    "g",
+    "true",
+    "yes",
+    "substituted",
+    "annotated",
+    "normal",
+    "goodlocaloverride",
+}
+
+
+def quality_good(arr: Any) -> tuple[np.ndarray, str]:
+    """``(good mask, convention)`` of a quality/status column.
+
+    Text: ``Good...``, ``OK``, ``Valid`` (and PI's ``Substituted``/``Annotated``) are good;
+    ``Bad...``, ``Uncertain...``, ``Questionable`` and any other text are not; empty is good.
+    Numbers: with any value > 255 an OPC UA StatusCode (good when the two top bits are 0);
+    else, when some value has the OPC DA good bits (``q & 0xC0 == 0xC0``, 192 = good), OPC DA
+    quality; else a status where 0 is good.  Booleans: True is good.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+    t = arr.type
+    n = len(arr)
+    if pa.types.is_boolean(t):
+        return np.asarray(arrow_numpy(arr, fill=True), dtype=bool), "bool"
+    if pa.types.is_integer(t) or pa.types.is_floating(t):
+        q = np.asarray(arrow_numpy(arr.cast(pa.float64()), fill=np.nan))
+        empty = np.isnan(q)
+        return _numeric_quality(np.where(empty, 0, q).astype(np.int64), empty)
+    s = pc.utf8_lower(as_string_array(arr))
+    isnum = np.asarray(
+        arrow_numpy(pc.match_substring_regex(s, r"^(0x[0-9a-f]+|\d+)$"), fill=False),
+        dtype=bool,
+    )
+    empty = arrow_numpy(pc.utf8_length(s), fill=0) == 0  # (null counts as empty)
+    if isnum.any() and (isnum | empty).all():
+        vals = [int(v, 0) if v else 0 for v in s.to_pylist()]
+        return _numeric_quality(np.asarray(vals, dtype=np.int64), empty)
+    key = pc.replace_substring_regex(s, r"[^a-z]", "")
+    good = pc.or_(
+        pc.is_in(key, value_set=string_array(sorted(_GOOD_TEXT))), pc.starts_with(key, "good")
+    )
+    g = np.asarray(arrow_numpy(good, fill=False), dtype=bool)
+    if n and isnum.any():
+        g |= (
+            isnum
+            & _numeric_quality(
+                np.asarray(
+                    [int(v, 0) if isnum[i] else 0 for i, v in enumerate(s.to_pylist())],
+                    dtype=np.int64,
+                ),
+                ~isnum,
+            )[0]
+        )
+    return g | empty, "text"
+
+
+def _numeric_quality(q: np.ndarray, empty: np.ndarray) -> tuple[np.ndarray, str]:
+    real = q[~empty]
+    if real.size and (real > 255).any():
+        return ((q & 0xC0000000) == 0) | empty, "OPC UA status code (good: top bits 00)"
+    if real.size and ((real & 0xC0) == 0xC0).any():
+        return ((q & 0xC0) == 0xC0) | empty, "OPC DA quality (good: q & 0xC0 == 0xC0)"
+    return (q == 0) | empty, "status (0 = good)"
+
+
+def good_samples(values: Any, quality: Any = None) -> np.ndarray:
+    """Mask of the rows whose value is a finite number with good (or no) quality."""
+    _vals, keep, _ = numeric_values(values, empty_is_bad=False)
+    if quality is not None:
+        keep &= quality_good(quality)[0]
+    return np.asarray(keep, dtype=bool)
