@@ -14,3 +14,53 @@ def run_cli(capsys):
         return rc, out, err
 
     return _run
+
+
+#: ``RELAYID_TEST_MUTATION``: a deliberate error planted in the core estimates, for
+#: tests/test_mutations.py, which runs the accuracy tests with it and expects them to fail.
+MUTATIONS = {
+    "kp": "the area-ratio Kp 1e-4 (relative) high",
+    "ku": "the exact Ku 0.1 % high",
+}
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _planted_mutation():
+    """(Session scope: before the module-scoped fixtures that run the analyses.)"""
+    import os
+
+    which = os.environ.get("RELAYID_TEST_MUTATION")
+    if not which:
+        yield
+        return
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        _plant(monkeypatch, which)
+        yield
+
+
+def _plant(monkeypatch, which):
+    from importlib import import_module  # (``relayid.identify`` is also a function's name)
+
+    if which == "kp":
+        estimate = import_module("relayid.estimate")
+        real = estimate.kp_interval
+
+        def kp_interval(*args, **kwargs):
+            kp, se, ci = real(*args, **kwargs)
+            f = 1.0 + 1e-4
+            return kp * f, se, None if ci is None else (ci[0] * f, ci[1] * f)
+
+        monkeypatch.setattr(estimate, "kp_interval", kp_interval)
+    elif which == "ku":
+        identify = import_module("relayid.identify")
+        real_up = identify.ultimate_point
+
+        def ultimate_point(*args, **kwargs):
+            out = real_up(*args, **kwargs)
+            if out is not None and out.get("Ku") is not None:
+                out = {**out, "Ku": out["Ku"] * 1.001}
+            return out
+
+        monkeypatch.setattr(identify, "ultimate_point", ultimate_point)
+    else:
+        raise ValueError(f"RELAYID_TEST_MUTATION={which!r}: not one of {sorted(MUTATIONS)}")

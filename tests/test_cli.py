@@ -56,7 +56,7 @@ def test_analyze_writes_the_report_and_a_summary(run_cli, ex3_csv, tmp_path):
 
     jsonschema.validate(rep, schema())
     kp = rep["tests"][0]["estimates"]["Kp"]["value"]
-    assert kp == pytest.approx(1.0, rel=2e-3)
+    assert kp == pytest.approx(1.0, rel=4e-6)  # README: within 4e-6 at a 10 ms scan
     assert "Kp" in stderr and "fopdt (atv)" in stderr
 
 
@@ -147,7 +147,7 @@ def test_package_import_is_light_and_the_public_api_resolves():
 
 
 def test_time_column_option_picks_the_time_column(run_cli, tmp_path):
-    from relayid.io.export import write_csv
+    from relayid.io.writers import write_csv
     from relayid.plant import Plant
     from relayid.simulate import Relay, simulate
 
@@ -165,7 +165,8 @@ def test_time_column_option_picks_the_time_column(run_cli, tmp_path):
     rc, out, err = run_cli("analyze", path, "--u", "OP", "--y", "PV", "-q", "--time-column", "secs")
     assert rc == 0, err
     e = json.loads(out)["tests"][0]["estimates"]
-    assert e["Kp"]["value"] == pytest.approx(1.0, rel=2e-3)
+    # Example 3 at 20 ms: 1.3e-7 in the README's Kp-against-scan table
+    assert e["Kp"]["value"] == pytest.approx(1.0, rel=1e-6)
     assert e["Pu"]["value"] == pytest.approx(7.37, rel=0.01)
 
 

@@ -72,14 +72,36 @@ def test_area_windows_are_whole_periods_on_equal_y_levels():
         assert abs((b - a) - p.length) < 0.03
 
 
-def test_kp_with_a_sampling_jitter_prone_test_is_exact():
-    # Example 1 at a 10 ms scan: ~0.03 u*s of net area per period against 0.02 per scan shift
-    sim = simulate(
-        Plant.fopdt(12.8, 16.8, 1.0), Relay(1.0, 0.1), duration=60, scan_time=0.01, pre_time=10
-    )
+#: the paper's Examples 1, 3, 4 (plant, delta_i), as benchmarks/accuracy_kp_scan.py runs them
+KP_EXAMPLES = {
+    "ex1": (Plant.fopdt(12.8, 16.8, 1.0), 0.1),
+    "ex3": (Plant.fopdt(1.0, 10.0, 2.0), 0.05),
+    "ex4": (Plant.sopdt(1.0, 10.0, 1.0, 2.0), 0.05),
+}
+
+
+def _kp_of(key: str, scan: float) -> float:
+    plant, delta_i = KP_EXAMPLES[key]
+    pu = 2 * math.pi / plant.ultimate()[1]
+    sim = simulate(plant, Relay(1.0, delta_i), duration=20 * pu, scan_time=scan, pre_time=10)
     rec = recording_of(sim)
-    est = paper_estimates(rec, find_relay_tests(rec)[0])
-    assert rel_err(est["Kp"].value, 12.8) < 1e-3
+    return paper_estimates(rec, find_relay_tests(rec)[0])["Kp"].value
+
+
+@pytest.mark.parametrize("scan", [0.005, 0.01])
+@pytest.mark.parametrize("key", list(KP_EXAMPLES))
+def test_area_ratio_kp_is_exact_at_fine_scans(key, scan):
+    """README: noise-free at 5-10 ms scans, Kp within 4e-6 of the true gain in Examples 1, 3
+    and 4 (Example 1 at 10 ms: ~0.03 u*s of net area per period against 0.02 per scan shift,
+    the case the alignment of the windows on equal y is for)."""
+    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < 4e-6
+
+
+@pytest.mark.parametrize(("key", "scan", "bound"), [("ex1", 0.2, 1.8e-3), ("ex4", 0.1, 5.9e-3)])
+def test_area_ratio_kp_at_coarse_scans_within_the_readme_bounds(key, scan, bound):
+    """README: up to 1.8e-3 (Example 1, 200 ms) and 5.9e-3 (Example 4, 100 ms); the bounds
+    are deterministic (noise-free), 5 % over the README's rounded figure for float noise."""
+    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < 1.05 * bound
 
 
 def test_negative_gain_plant_gives_negative_kp():

@@ -1,0 +1,50 @@
+"""The accuracy tests catch the errors they exist for: each run here with a small error planted
+in a core estimate (``RELAYID_TEST_MUTATION``, see conftest.py) must fail, every case of it.
+
+* the area-ratio Kp 1e-4 too high: the README claims 4e-6 at fine scans;
+* the exact Ku 0.1 % too high: the README claims exact (1e-10 %) noise-free identification.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve().parent
+
+CASES = {
+    "kp": [
+        "test_estimate.py::test_area_ratio_kp_is_exact_at_fine_scans",
+        "test_cli.py::test_analyze_writes_the_report_and_a_summary",
+    ],
+    "ku": [
+        "test_identify.py::test_paper_examples_true_ultimate_point",
+        "test_identify.py::test_direct_acting_loop_negative_gain",
+    ],
+}
+
+
+def _run(tests: list[str], mutation: str | None) -> tuple[int, str]:
+    env = {**os.environ, "RELAYID_TEST_MUTATION": mutation or ""}
+    r = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist", *tests],
+        cwd=HERE,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    return r.returncode, r.stdout + r.stderr
+
+
+@pytest.mark.parametrize("mutation", list(CASES))
+def test_the_accuracy_tests_catch_a_planted_error(mutation):
+    rc, out = _run(CASES[mutation], mutation)
+    assert rc == 1, out[-2000:]
+    summary = out.strip().splitlines()[-1]
+    assert "passed" not in summary, summary  # every case fails, none slips through
+    assert "failed" in summary, summary
