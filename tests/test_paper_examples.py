@@ -6,7 +6,7 @@ import pytest
 from helpers import rel_err
 from paper import EXAMPLES
 
-from relayid.io.export import write_csv
+from relayid.io.writers import write_csv
 from relayid.simulate import Relay, simulate
 
 DURATION = {"ex1": 60.0, "ex3": 100.0, "ex4": 130.0}
@@ -38,13 +38,20 @@ def paper_csv(tmp_path_factory):
     return out
 
 
+#: README (benchmarks/accuracy_paper.py's table): every printed value within 0.4 % (the paper
+#: prints 3-4 digits); tested at 0.5 %
+PAPER = 0.005
+
+
 @pytest.mark.parametrize("name", ["ex1", "ex3", "ex4"])
-def test_kp_ku_wu_match_the_published_values_within_1_percent(run_cli, paper_csv, name):
+def test_kp_ku_wu_match_the_published_values(run_cli, paper_csv, name):
     test, _ = _analyse(run_cli, paper_csv[name])
     pub = EXAMPLES[name]["published"]
     e = test["estimates"]
     for key in ("Kp", "Ku", "wu"):
-        assert rel_err(e[key]["value"], pub[key]) < 0.01, (key, e[key]["value"], pub[key])
+        assert rel_err(e[key]["value"], pub[key]) < PAPER, (key, e[key]["value"], pub[key])
+    # the paper's own Kp (12.79, 0.999, 0.998) is 0.08-0.2 % low; the area ratio is exact
+    assert rel_err(e["Kp"]["value"], EXAMPLES[name]["plant"].gain) < 4e-5
     assert test["relay"]["kind"] == "input-biased"
     assert test["relay"]["h"] == pytest.approx(1.0, rel=1e-9)
     assert test["relay"]["delta_i"] == pytest.approx(EXAMPLES[name]["delta_i"], abs=2e-4)
@@ -55,12 +62,11 @@ def test_kp_ku_wu_match_the_published_values_within_1_percent(run_cli, paper_csv
 def test_example1_describing_function_kp_and_oscillation_shape(run_cli, paper_csv):
     test, _ = _analyse(run_cli, paper_csv["ex1"])
     e, pub = test["estimates"], EXAMPLES["ex1"]["published"]
-    assert rel_err(e["Kp_df"]["value"], pub["Kp_df"]) < 0.05
-    assert rel_err(e["a"]["value"], pub["a"]) < 0.01
-    assert rel_err(e["delta_a"]["value"], pub["delta_a"]) < 0.01
-    # Eq. 18 overestimates Kp by ~47 %, the area ratio is within 1 % of the true 12.8
+    for key in ("Kp_df", "a", "delta_a"):
+        assert rel_err(e[key]["value"], pub[key]) < PAPER, (key, e[key]["value"], pub[key])
+    # Eq. 18 overestimates Kp by ~47 %, the area ratio is exact (1 ms scan)
     assert e["Kp_df"]["value"] > 1.4 * 12.8
-    assert rel_err(e["Kp"]["value"], 12.8) < 0.01
+    assert rel_err(e["Kp"]["value"], 12.8) < 4e-5
 
 
 def _model(test, structure):
@@ -68,27 +74,28 @@ def _model(test, structure):
     return m
 
 
-def test_example3_atv_fits_within_2_percent(run_cli, paper_csv):
+def test_example3_atv_fits_match_the_paper(run_cli, paper_csv):
     test, _ = _analyse(run_cli, paper_csv["ex3"])
     f = _model(test, "fopdt")["params"]
-    assert rel_err(f["tau"], 8.118) < 0.02 and rel_err(f["D"], 2.005) < 0.02
+    assert rel_err(f["tau"], 8.118) < PAPER and rel_err(f["D"], 2.005) < PAPER
     s = _model(test, "sopdt")["params"]
-    assert rel_err(s["tau1"], 8.118) < 0.02
-    assert s["tau2"] < 0.05 * s["tau1"]  # "effectively a first-order system"
+    assert rel_err(s["tau1"], 8.118) < PAPER
+    # "effectively a first-order system": the paper's tau2 = 0.0035; README: within 2e-4 s
+    assert s["tau2"] == pytest.approx(0.0035, abs=2e-4)
     checks = _model(test, "fopdt")["checks"]
     assert checks["D_observed"] == pytest.approx(2.0, abs=0.01)
-    assert checks["D_calculated"] == pytest.approx(f["D"])
+    assert rel_err(checks["D_calculated"], 2.005) < PAPER  # Eq. 30, as the paper prints it
 
 
-def test_example4_sopdt_atv_fit_within_2_percent(run_cli, paper_csv):
+def test_example4_sopdt_atv_fit_matches_the_paper(run_cli, paper_csv):
     test, _ = _analyse(run_cli, paper_csv["ex4"])
     s = _model(test, "sopdt")["params"]
-    assert rel_err(s["tau1"], 9.14) < 0.02 and rel_err(s["tau2"], 1.044) < 0.02
+    assert rel_err(s["tau1"], 9.14) < PAPER and rel_err(s["tau2"], 1.044) < PAPER
     f = _model(test, "fopdt")["params"]
-    assert rel_err(f["tau"], 10.82) < 0.02
+    assert rel_err(f["tau"], 10.82) < PAPER
     # the paper's own Eq. 30 gives D = 2.89 here (it prints 2.00): the calculated dead time
     # disagrees with the observed 2.0, which is the hint that FOPDT is the wrong structure
-    assert f["D"] == pytest.approx(2.89, abs=0.05)
+    assert rel_err(f["D"], 2.89) < PAPER
     assert _model(test, "fopdt")["checks"]["D_observed"] == pytest.approx(2.0, abs=0.02)
 
 
