@@ -35,7 +35,7 @@ from _common import machine, table  # noqa: E402
 
 from relayid.analyze import analyze_file  # noqa: E402
 from relayid.io.archive import store_series  # noqa: E402
-from relayid.io.export import write_parquet  # noqa: E402
+from relayid.io.writers import write_parquet  # noqa: E402
 from relayid.plant import Plant  # noqa: E402
 from relayid.simulate import Relay, simulate  # noqa: E402
 

@@ -29,7 +29,7 @@ from _common import machine, table  # noqa: E402
 
 
 def make_inputs(folder: str, n: int, fmt: str) -> None:
-    from relayid.io.export import write_csv, write_parquet
+    from relayid.io.writers import write_csv, write_parquet
     from relayid.plant import Plant
     from relayid.simulate import Relay, simulate
 

@@ -34,7 +34,7 @@ from _common import machine, measure_in_child, run_child  # noqa: E402
 def write(path: str, rows: int, extra: int, pi_style: bool) -> None:
     import numpy as np
 
-    from relayid.io import export
+    from relayid.io import writers
 
     t = np.arange(rows) * 0.1
     rng = np.random.default_rng(0)
@@ -50,7 +50,7 @@ def write(path: str, rows: int, extra: int, pi_style: bool) -> None:
         s[f"TAG{k:02d}"] = (t, np.round(rng.standard_normal(rows), 4))
     epoch = dt.datetime(2026, 3, 5, 7, tzinfo=dt.timezone.utc)
     if pi_style:
-        export.write_csv(
+        writers.write_csv(
             path,
             s,
             epoch,
@@ -62,7 +62,7 @@ def write(path: str, rows: int, extra: int, pi_style: bool) -> None:
             junk_after=["End of data"],
         )
     else:
-        export.write_csv(path, s, epoch)
+        writers.write_csv(path, s, epoch)
 
 
 def child(mode: str, path: str) -> None:

@@ -34,7 +34,7 @@ U, Y = "AREA4.TAG042", "AREA4.TAG043"
 def write(path: str, n_tags: int, seconds: int) -> None:
     import numpy as np
 
-    from relayid.io import export
+    from relayid.io import writers
 
     t = np.arange(seconds, dtype=np.float64)
     rng = np.random.default_rng(0)
@@ -47,7 +47,7 @@ def write(path: str, n_tags: int, seconds: int) -> None:
             v = 50 + np.sin(2 * np.pi * t / 120 - 0.7) + 0.01 * rng.standard_normal(seconds)
         series[name] = (t, v)
     epoch = dt.datetime(2026, 3, 1, tzinfo=dt.timezone.utc)
-    export.write_parquet(path, series, epoch, layout="long", row_group_size=max(seconds // 2, 1))
+    writers.write_parquet(path, series, epoch, layout="long", row_group_size=max(seconds // 2, 1))
 
 
 def child(mode: str, path: str) -> None:

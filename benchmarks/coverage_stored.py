@@ -29,7 +29,7 @@ from accuracy_sampling import EPOCH, PLANTS, simulate_test, true_params  # noqa:
 from relayid.analyze import analyze_file  # noqa: E402
 from relayid.errors import RelayIdError  # noqa: E402
 from relayid.io.archive import store_series  # noqa: E402
-from relayid.io.export import write_parquet  # noqa: E402
+from relayid.io.writers import write_parquet  # noqa: E402
 
 #: the plants of accuracy_sampling used here (lag-dominant FOPDT, SOPDT)
 PLANT_INDICES = (0, 2)

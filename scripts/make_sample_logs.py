@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from relayid.analyze import analyze_file
-from relayid.io import export
+from relayid.io.writers import write_csv, write_parquet
 from relayid.plant import Plant
 from relayid.report import write_report
 from relayid.simulate import Relay, simulate
@@ -55,15 +55,15 @@ def writers(n: int) -> dict[str, tuple[dict[str, str], Writer]]:
 
     bad = {NAMES["y"]: _bad_rows(n)}
     return {
-        ".csv": (NAMES, lambda p, s, e: export.write_csv(p, s, e)),
-        ".parquet": (NAMES, lambda p, s, e: export.write_parquet(p, s, e)),
+        ".csv": (NAMES, lambda p, s, e: write_csv(p, s, e)),
+        ".parquet": (NAMES, lambda p, s, e: write_parquet(p, s, e)),
         ".long.csv": (
             NAMES,
-            lambda p, s, e: export.write_csv(p, s, e, layout="long", quality="text", bad=bad),
+            lambda p, s, e: write_csv(p, s, e, layout="long", quality="text", bad=bad),
         ),
         ".long.parquet": (
             NAMES,
-            lambda p, s, e: export.write_parquet(p, s, e, layout="long", quality="opc", bad=bad),
+            lambda p, s, e: write_parquet(p, s, e, layout="long", quality="opc", bad=bad),
         ),
         ".mcap": (TOPICS, lambda p, s, e: ros_export.write_mcap_ros2(p, s, e)),
         ".json.mcap": (TOPICS, lambda p, s, e: ros_export.write_mcap_json(p, s, e)),

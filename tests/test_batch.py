@@ -72,7 +72,7 @@ def sim():
 @pytest.fixture(scope="module")
 def files(sim, tmp_path_factory):
     """One recording in every format (written once; copied into each test's folder)."""
-    from relayid.io.export import write_csv, write_parquet
+    from relayid.io.writers import write_csv, write_parquet
     from relayid.io.ros_export import write_mcap_ros2, write_rosbag1
 
     d = tmp_path_factory.mktemp("recordings")
@@ -229,7 +229,7 @@ def test_unchanged_rerun_of_good_inputs_processes_nothing(files, tmp_path):
 
 
 def test_changed_content_reprocesses_only_that_input(plant, tmp_path, sim):
-    from relayid.io.export import write_csv
+    from relayid.io.writers import write_csv
 
     out = tmp_path / "out"
     cfg = tmp_path / "loops.toml"
@@ -380,7 +380,7 @@ def test_sample_logs_batch_exits_zero(tmp_path, run_cli):
 
 
 def test_history_shows_estimates_across_runs(files, tmp_path, run_cli, sim):
-    from relayid.io.export import write_parquet
+    from relayid.io.writers import write_parquet
 
     src = tmp_path / "nightly"
     src.mkdir()
@@ -568,7 +568,7 @@ def test_an_input_over_the_timeout_fails_alone(files, tmp_path, run_cli):
     """A recording that takes seconds to analyse (6.2 M samples: a relay test at a 0.25 ms scan,
     about 8 s here) fails as timed out; the small ones beside it are done, and the batch exits 1
     with the one failure."""
-    from relayid.io.export import write_parquet
+    from relayid.io.writers import write_parquet
     from relayid.plant import Plant
     from relayid.simulate import Relay, simulate
 

@@ -48,10 +48,10 @@ def _series(sim, names):
 
 
 CASES = {
-    "csv-wide": (TAGS, lambda p, s, sim: export.write_csv(p, s, EPOCH), ".csv"),
+    "csv-wide": (TAGS, lambda p, s, sim: writers.write_csv(p, s, EPOCH), ".csv"),
     "csv-wide-semicolon-decimal-comma-junk": (
         TAGS,
-        lambda p, s, sim: export.write_csv(
+        lambda p, s, sim: writers.write_csv(
             p,
             s,
             EPOCH,
@@ -66,15 +66,15 @@ CASES = {
     ),
     "csv-long-quality-bad-rows": (
         TAGS,
-        lambda p, s, sim: export.write_csv(
+        lambda p, s, sim: writers.write_csv(
             p, s, EPOCH, layout="long", quality="text", bad={TAGS["y"]: _bad_rows(sim)}
         ),
         ".csv",
     ),
-    "parquet-wide": (TAGS, lambda p, s, sim: export.write_parquet(p, s, EPOCH), ".parquet"),
+    "parquet-wide": (TAGS, lambda p, s, sim: writers.write_parquet(p, s, EPOCH), ".parquet"),
     "parquet-long-opc-quality": (
         TAGS,
-        lambda p, s, sim: export.write_parquet(
+        lambda p, s, sim: writers.write_parquet(
             p, s, EPOCH, layout="long", quality="opc", bad={TAGS["y"]: _bad_rows(sim)}
         ),
         ".parquet",
@@ -118,7 +118,7 @@ CASES = {
 @pytest.fixture(scope="module")
 def reference(sim, tmp_path_factory):
     path = tmp_path_factory.mktemp("ref") / "ref.csv"
-    export.write_csv(path, _series(sim, TAGS), None)
+    writers.write_csv(path, _series(sim, TAGS), None)
     return analyze_file(path, u=TAGS["u"], y=TAGS["y"]).to_dict()["tests"][0]["estimates"]
 
 

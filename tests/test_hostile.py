@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from relayid.analyze import analyze_file
-from relayid.io.export import write_csv
+from relayid.io.writers import write_csv
 from relayid.plant import Plant
 from relayid.simulate import Relay, simulate
 
@@ -214,7 +214,7 @@ def test_numbers_beyond_the_estimators_range_are_a_clear_error(
 ):
     """Overflow and division by zero deep inside the fits before; now one line naming the file
     and the problem, exit 1, no report."""
-    from relayid.io.export import write_parquet
+    from relayid.io.writers import write_parquet
 
     path = tmp_path / "extreme.parquet"
     write_parquet(path, {k: f(t.copy(), v.copy()) for k, (t, v) in sim.series().items()})

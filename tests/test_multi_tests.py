@@ -14,7 +14,7 @@ import pytest
 from relayid.analyze import analyze_file
 from relayid.errors import InsufficientPeriodsError, NoRelayTestError
 from relayid.io.archive import store_series
-from relayid.io.export import write_parquet
+from relayid.io.writers import write_parquet
 from relayid.plant import Plant
 from relayid.records import Recording, Signal, SourceInfo
 from relayid.segment import segment

@@ -16,7 +16,7 @@ import pytest
 
 from relayid.analyze import analyze, analyze_file
 from relayid.io import archive, read
-from relayid.io.export import write_csv, write_parquet
+from relayid.io.writers import write_csv, write_parquet
 from relayid.plant import Plant
 from relayid.records import Recording, Signal, SourceInfo
 from relayid.sampling import describe, signal_sampling, time_grid, value_step

@@ -441,7 +441,7 @@ def _simulate(args: argparse.Namespace) -> int:
     import datetime as dt
 
     from .errors import ConfigError
-    from .io.export import write_csv, write_parquet
+    from .io.writers import write_csv, write_parquet
     from .plant import Plant, parse_coefficients
     from .simulate import Relay, simulate
 

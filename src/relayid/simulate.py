@@ -89,7 +89,7 @@ class Simulation:
     def series(
         self, names: Mapping[str, str] | None = None, *, with_sp: bool = True
     ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """``{name: (t, values)}`` for the writers in :mod:`relayid.io.export`."""
+        """``{name: (t, values)}`` for the writers in :mod:`relayid.io.writers`."""
         n = {"u": "u", "y": "y", "sp": "sp", **(names or {})}
         out = {n["u"]: (self.t, self.u), n["y"]: (self.t, self.y)}
         if with_sp:

@@ -74,15 +74,15 @@ def write_clean(fmt: str, d: str) -> str:
     s = _series()
     if fmt == "csv-wide":
         p = os.path.join(d, "w.csv")
-        export.write_csv(p, s, EPOCH, time_style="iso")
+        writers.write_csv(p, s, EPOCH, time_style="iso")
         return p
     if fmt == "csv-long":
         p = os.path.join(d, "l.csv")
-        export.write_csv(p, s, EPOCH, layout="long", time_style="iso")
+        writers.write_csv(p, s, EPOCH, layout="long", time_style="iso")
         return p
     if fmt == "parquet":
         p = os.path.join(d, "w.parquet")
-        export.write_parquet(p, s, EPOCH)
+        writers.write_parquet(p, s, EPOCH)
         return p
     if fmt == "mcap-ros2":
         return ros_export.write_mcap_ros2(os.path.join(d, "r.mcap"), s, EPOCH, chunk_size=1 << 13)

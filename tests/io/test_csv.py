@@ -10,7 +10,7 @@ import pytest
 
 import relayid.io as rio
 from relayid.errors import ReaderError, SignalNotFoundError
-from relayid.io import export
+from relayid.io import writers
 from relayid.io.tabular import csv as rcsv
 
 UTC = dt.timezone.utc
@@ -46,7 +46,7 @@ def test_a_deferred_hash_is_the_files_sha256_once_joined(tmp_path, fmt):
     report holds it.)"""
     s = relay()
     p = tmp_path / f"wide.{fmt}"
-    (export.write_csv if fmt == "csv" else export.write_parquet)(p, s, EPOCH)
+    (writers.write_csv if fmt == "csv" else writers.write_parquet)(p, s, EPOCH)
     plain = rio.read(p, u="OP", y="PV")
     late = rio.read(p, u="OP", y="PV", defer_hash=True)
     assert late.source.sha256 is None and late.source.pending_sha256 is not None
@@ -58,7 +58,7 @@ def test_a_deferred_hash_is_the_files_sha256_once_joined(tmp_path, fmt):
 def test_wide_csv_reads_back_the_written_values_and_timestamps(tmp_path):
     s = relay()
     p = tmp_path / "wide.csv"
-    export.write_csv(p, s, EPOCH)
+    writers.write_csv(p, s, EPOCH)
     rec = rio.read(p, u="OP", y="PV")
     assert rec.source.format == "csv"
     assert rec.source.sha256 == rio.file_sha256(p)
@@ -77,7 +77,7 @@ def test_wide_csv_picks_op_pv_and_setpoint_and_says_so(tmp_path):
     s = relay()
     s["SP"] = (s["PV"][0], np.zeros_like(s["PV"][0]))
     p = tmp_path / "picked.csv"
-    export.write_csv(p, s, EPOCH)
+    writers.write_csv(p, s, EPOCH)
     rec = rio.read(p)
     assert rec.source.names == {"u": "OP", "y": "PV", "sp": "SP"}
     assert "signals-picked" in codes(rec)
@@ -91,7 +91,7 @@ def test_wide_csv_picks_op_pv_and_setpoint_and_says_so(tmp_path):
 def test_delimiters_and_decimal_comma(tmp_path, delimiter, decimal):
     s = relay(50)
     p = tmp_path / "d.csv"
-    export.write_csv(p, s, EPOCH, delimiter=delimiter, decimal=decimal, time_style="historian")
+    writers.write_csv(p, s, EPOCH, delimiter=delimiter, decimal=decimal, time_style="historian")
     rec = rio.read(p, u="OP", y="PV")
     assert rec.source.details["delimiter"] == delimiter
     assert rec.source.details["decimal"] == decimal
@@ -102,7 +102,7 @@ def test_delimiters_and_decimal_comma(tmp_path, delimiter, decimal):
 def test_junk_lines_before_the_header_and_after_the_data_are_counted(tmp_path):
     s = relay(30)
     p = tmp_path / "junk.csv"
-    export.write_csv(
+    writers.write_csv(
         p,
         s,
         EPOCH,
@@ -122,7 +122,7 @@ def test_junk_lines_before_the_header_and_after_the_data_are_counted(tmp_path):
 def test_windows_line_ends_and_utf8_bom(tmp_path):
     s = relay(20)
     p = tmp_path / "crlf.csv"
-    export.write_csv(p, s, EPOCH, line_end="\r\n")
+    writers.write_csv(p, s, EPOCH, line_end="\r\n")
     raw = p.read_bytes()
     p.write_bytes(b"\xef\xbb\xbf" + raw)
     rec = rio.read(p, u="OP", y="PV")
@@ -154,7 +154,7 @@ def test_wide_export_with_empty_cells_keeps_each_signal_on_its_own_times(tmp_pat
     t_y = np.arange(0, 10, 0.25)
     s = {"OP": (t_u, np.sign(np.sin(t_u)) + 0.5), "PV": (t_y, np.cos(t_y))}
     p = tmp_path / "union.csv"
-    export.write_csv(p, s, EPOCH)
+    writers.write_csv(p, s, EPOCH)
     rec = rio.read(p)
     np.testing.assert_array_equal(rec.u.t, t_u)
     np.testing.assert_array_equal(rec.y.t, t_y)
@@ -165,8 +165,8 @@ def test_wide_export_with_empty_cells_keeps_each_signal_on_its_own_times(tmp_pat
 def test_wide_quality_column_per_signal(tmp_path):
     s = relay(40)
     p = tmp_path / "q.csv"
-    bad = {"PV": {3: export.BAD_QUALITY, 7: export.BAD_QUALITY, 9: "Bad Input"}}
-    export.write_csv(p, s, EPOCH, quality="text", bad=bad)
+    bad = {"PV": {3: writers.BAD_QUALITY, 7: writers.BAD_QUALITY, 9: "Bad Input"}}
+    writers.write_csv(p, s, EPOCH, quality="text", bad=bad)
     rec = rio.read(p, u="OP", y="PV")
     assert len(rec.y) == 37 and len(rec.u) == 40
     assert "dropped 3 of 40 samples (bad quality 2, Bad Input 1)" in message(
@@ -182,7 +182,7 @@ def test_pi_digital_states_nan_and_inf_are_dropped_and_counted_per_signal(tmp_pa
         "OP": {4: "No Data", 6: "inf", 7: "-inf", 9: "Pt Created", 10: "Comm Fail"},
     }
     p = tmp_path / "states.csv"
-    export.write_csv(p, s, EPOCH, bad=bad)
+    writers.write_csv(p, s, EPOCH, bad=bad)
     rec = rio.read(p, u="OP", y="PV")
     assert len(rec.y) == 95 and len(rec.u) == 95
     m = message(rec, "bad-values-dropped")
@@ -229,7 +229,7 @@ def test_unsorted_times_are_sorted_with_a_warning(tmp_path):
 def test_time_styles_give_the_same_utc_times(tmp_path, style):
     s = relay(40, dt_s=0.25)
     p = tmp_path / f"{style}.csv"
-    export.write_csv(p, s, EPOCH, time_style=style, timezone=AMS)
+    writers.write_csv(p, s, EPOCH, time_style=style, timezone=AMS)
     rec = rio.read(p, u="OP", y="PV", timezone=AMS)
     assert rec.epoch == EPOCH
     np.testing.assert_allclose(rec.y.t, s["PV"][0], atol=1e-6)
@@ -239,7 +239,7 @@ def test_time_styles_give_the_same_utc_times(tmp_path, style):
 def test_plain_seconds_give_relative_times(tmp_path):
     s = relay(20)
     p = tmp_path / "sec.csv"
-    export.write_csv(p, s)
+    writers.write_csv(p, s)
     rec = rio.read(p, u="OP", y="PV")
     assert rec.epoch is None
     np.testing.assert_array_equal(rec.u.t, s["OP"][0])
@@ -257,7 +257,7 @@ def test_arduino_millis_column_is_relative_milliseconds(tmp_path):
 def test_no_time_column_uses_sample_time(tmp_path):
     s = relay(10)
     p = tmp_path / "notime.csv"
-    export.write_csv(p, s, time_style="none")
+    writers.write_csv(p, s, time_style="none")
     rec = rio.read(p, u="OP", y="PV", sample_time=0.1)
     assert rec.epoch is None
     np.testing.assert_allclose(rec.u.t, np.arange(10) * 0.1)
@@ -278,7 +278,7 @@ def test_headerless_log_with_sample_time(tmp_path):
 
 def test_sample_time_with_a_time_column_is_ignored_with_a_warning(tmp_path):
     p = tmp_path / "both.csv"
-    export.write_csv(p, relay(5))
+    writers.write_csv(p, relay(5))
     rec = rio.read(p, u="OP", y="PV", sample_time=3.0)
     assert "sample-time-ignored" in codes(rec)
     np.testing.assert_array_equal(rec.u.t, relay(5)["OP"][0])
@@ -295,7 +295,7 @@ def test_day_first_dates_are_recognised_by_a_day_above_12(tmp_path):
 
 def test_naive_times_without_timezone_are_read_as_utc_with_a_warning(tmp_path):
     p = tmp_path / "naive.csv"
-    export.write_csv(p, relay(5), EPOCH, time_style="local")
+    writers.write_csv(p, relay(5), EPOCH, time_style="local")
     rec = rio.read(p)
     assert rec.epoch == EPOCH
     assert "timezone-assumed-utc" in codes(rec)
@@ -386,17 +386,17 @@ def test_long_csv_with_text_quality_and_injected_bad_rows(tmp_path):
     }
     bad = {
         "TIC101.PV": {
-            0: export.BAD_QUALITY,
+            0: writers.BAD_QUALITY,
             10: "Bad Input",
             11: "empty",
             50: "I/O Timeout",
-            51: export.BAD_QUALITY,
-            52: export.BAD_QUALITY,
+            51: writers.BAD_QUALITY,
+            52: writers.BAD_QUALITY,
         },
         "TIC101.OP": {5: "Scan Off"},
     }
     p = tmp_path / "long.csv"
-    export.write_csv(
+    writers.write_csv(
         p,
         s,
         EPOCH,
@@ -426,13 +426,13 @@ def test_long_csv_with_numeric_opc_quality(tmp_path):
     t = np.arange(20.0)
     s = {"OP": (t, np.ones(20)), "PV": (t, t * 2)}
     p = tmp_path / "opc.csv"
-    export.write_csv(
+    writers.write_csv(
         p,
         s,
         EPOCH,
         layout="long",
         quality="opc",
-        bad={"PV": {2: export.BAD_QUALITY, 3: export.BAD_QUALITY}},
+        bad={"PV": {2: writers.BAD_QUALITY, 3: writers.BAD_QUALITY}},
     )
     rec = rio.read(p)
     assert len(rec.y) == 18
@@ -458,7 +458,7 @@ def test_list_signals_of_wide_and_long_exports(tmp_path):
     t_y = np.arange(0, 10, 0.5)
     s = {"OP": (t_u, np.ones(10)), "PV": (t_y, np.zeros(20))}
     p = tmp_path / "long.csv"
-    export.write_csv(p, s, EPOCH, layout="long", bad={"PV": {3: "Bad Input"}})
+    writers.write_csv(p, s, EPOCH, layout="long", bad={"PV": {3: "Bad Input"}})
     sig = {x.name: x for x in rio.list_signals(p)}
     assert set(sig) == {"OP", "PV"}
     assert sig["OP"].count == 10 and sig["PV"].count == 19
@@ -467,7 +467,7 @@ def test_list_signals_of_wide_and_long_exports(tmp_path):
     assert sig["PV"].first_time == "2026-03-05T07:00:00+00:00"
     assert sig["OP"].type == "tag"
     pw = tmp_path / "wide.csv"
-    export.write_csv(pw, relay(10), EPOCH, quality="opc")
+    writers.write_csv(pw, relay(10), EPOCH, quality="opc")
     names = [x.name for x in rio.list_signals(pw)]
     assert names == ["OP", "PV"]  # the quality columns are not signals
 
@@ -478,7 +478,7 @@ def test_list_signals_of_wide_and_long_exports(tmp_path):
 
 def test_unknown_signal_lists_the_candidates(tmp_path):
     p = tmp_path / "w.csv"
-    export.write_csv(p, relay(5), EPOCH)
+    writers.write_csv(p, relay(5), EPOCH)
     with pytest.raises(
         SignalNotFoundError, match=r"w\.csv: no signal 'nope' for --y; it has: OP, PV"
     ):
@@ -487,7 +487,7 @@ def test_unknown_signal_lists_the_candidates(tmp_path):
 
 def test_unknown_tag_in_long_export_lists_the_tags(tmp_path):
     p = tmp_path / "l.csv"
-    export.write_csv(p, relay(5), EPOCH, layout="long")
+    writers.write_csv(p, relay(5), EPOCH, layout="long")
     with pytest.raises(SignalNotFoundError, match=r"no signal 'X' for --u; it has: OP, PV"):
         rio.read(p, u="X", y="PV")
 
@@ -495,7 +495,7 @@ def test_unknown_tag_in_long_export_lists_the_tags(tmp_path):
 def test_ambiguous_names_cannot_be_picked(tmp_path):
     p = tmp_path / "amb.csv"
     t = np.arange(5.0)
-    export.write_csv(p, {"a": (t, t), "b": (t, t)}, EPOCH)
+    writers.write_csv(p, {"a": (t, t), "b": (t, t)}, EPOCH)
     with pytest.raises(SignalNotFoundError, match=r"cannot pick --u/--y .*candidates: a, b"):
         rio.read(p)
 
@@ -533,7 +533,7 @@ def test_unreadable_time_column(tmp_path):
 
 def test_unknown_timezone(tmp_path):
     p = tmp_path / "tz.csv"
-    export.write_csv(p, relay(5), EPOCH, time_style="local")
+    writers.write_csv(p, relay(5), EPOCH, time_style="local")
     with pytest.raises(ReaderError, match=r"tz\.csv: unknown time zone 'Mars/Olympus'"):
         rio.read(p, timezone="Mars/Olympus")
 
@@ -554,7 +554,7 @@ def test_duplicate_column_names(tmp_path):
 
 def test_override_names_a_missing_column(tmp_path):
     p = tmp_path / "o.csv"
-    export.write_csv(p, relay(5), EPOCH)
+    writers.write_csv(p, relay(5), EPOCH)
     with pytest.raises(ReaderError, match=r"o\.csv: no column 'when' for --time-column"):
         rio.read(p, time_column="when")
 
@@ -599,13 +599,13 @@ def test_unterminated_quote_drops_the_rows_it_swallows_with_a_warning(tmp_path):
 
 def test_writer_refuses_inconsistent_options(tmp_path):
     with pytest.raises(ValueError, match="decimal mark and the delimiter must differ"):
-        export.write_csv(tmp_path / "x.csv", relay(3), EPOCH, decimal=",")
+        writers.write_csv(tmp_path / "x.csv", relay(3), EPOCH, decimal=",")
     with pytest.raises(ValueError, match="need quality"):
-        export.write_csv(tmp_path / "x.csv", relay(3), EPOCH, bad={"PV": {0: "quality"}})
+        writers.write_csv(tmp_path / "x.csv", relay(3), EPOCH, bad={"PV": {0: "quality"}})
     with pytest.raises(ValueError, match="out of range"):
-        export.write_csv(tmp_path / "x.csv", relay(3), EPOCH, bad={"PV": {9: "nan"}})
+        writers.write_csv(tmp_path / "x.csv", relay(3), EPOCH, bad={"PV": {9: "nan"}})
     with pytest.raises(ValueError, match="needs an epoch"):
-        export.write_csv(tmp_path / "x.csv", relay(3), time_style="iso")
+        writers.write_csv(tmp_path / "x.csv", relay(3), time_style="iso")
 
 
 def test_trailing_delimiters_make_no_signals(tmp_path):
@@ -653,7 +653,7 @@ def test_value_column_turning_text_after_the_first_block_is_still_read(tmp_path)
     t = np.arange(n) * 1.0
     s = {"OP": (t, np.ones(n)), "PV": (t, np.sin(t))}
     p = tmp_path / "late.csv"
-    export.write_csv(p, s, EPOCH, bad={"PV": {n - 5: "Bad Input", n - 3: "Calc Failed"}})
+    writers.write_csv(p, s, EPOCH, bad={"PV": {n - 5: "Bad Input", n - 3: "Calc Failed"}})
     rec = rio.read(p)
     assert len(rec.y) == n - 2
     assert "Bad Input 1, Calc Failed 1" in message(rec, "bad-values-dropped")
@@ -721,13 +721,13 @@ def test_hash_of_a_vanished_file_is_a_reader_error(tmp_path):
 )
 def test_writer_option_errors(tmp_path, kwargs, match):
     with pytest.raises(ValueError, match=match):
-        export.write_csv(tmp_path / "x.csv", relay(3), EPOCH, **kwargs)
+        writers.write_csv(tmp_path / "x.csv", relay(3), EPOCH, **kwargs)
     assert not (tmp_path / "x.csv").exists()
 
 
 def test_writer_needs_an_aware_epoch_and_shared_times_without_time_column(tmp_path):
     with pytest.raises(ValueError, match="epoch must be timezone-aware"):
-        export.write_csv(tmp_path / "x.csv", relay(3), dt.datetime(2026, 1, 1))
+        writers.write_csv(tmp_path / "x.csv", relay(3), dt.datetime(2026, 1, 1))
     s = {"OP": (np.arange(3.0), np.ones(3)), "PV": (np.arange(4.0), np.ones(4))}
     with pytest.raises(ValueError, match="'none' needs all signals on the same timestamps"):
-        export.write_csv(tmp_path / "x.csv", s, time_style="none")
+        writers.write_csv(tmp_path / "x.csv", s, time_style="none")

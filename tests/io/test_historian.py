@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 import relayid.io as rio
 from relayid.errors import ReaderError
-from relayid.io import export
+from relayid.io import writers
 from relayid.io.tabular.layout import as_indices, detect_layout, group_rows
 from relayid.io.tabular.times import STYLES as TIME_STYLES
 from relayid.io.tabular.times import Times, _FixedFields, localize, parse_times
@@ -214,7 +214,7 @@ def test_csv_shapes_read_back_exactly(tmp_path_factory, shape, before, after, ys
     before = [delimiter.join(parts) for parts in before]
     after = [delimiter.join(parts) for parts in after]
     p = tmp_path_factory.mktemp("shape") / "s.csv"
-    export.write_csv(
+    writers.write_csv(
         p,
         s,
         epoch,

@@ -11,7 +11,7 @@ import pytest
 
 import relayid.io as rio
 from relayid.errors import ReaderError, SignalNotFoundError, TruncatedFileError
-from relayid.io import export
+from relayid.io import writers
 from relayid.io.tabular import parquet as rpq
 
 UTC = dt.timezone.utc
@@ -46,7 +46,7 @@ def message(rec, code: str) -> str:
 def test_wide_parquet_reads_back_values_and_timestamps(tmp_path):
     s = relay()
     p = tmp_path / "wide.parquet"
-    export.write_parquet(p, s, EPOCH)
+    writers.write_parquet(p, s, EPOCH)
     assert rio.detect_format(p) == "parquet"
     rec = rio.read(p, u="OP", y="PV")
     assert rec.source.format == "parquet" and rec.source.details["layout"] == "wide"
@@ -66,7 +66,7 @@ def test_wide_parquet_reads_back_values_and_timestamps(tmp_path):
 def test_time_styles_and_layouts_agree(tmp_path, style, layout):
     s = relay(50, 0.25)
     p = tmp_path / "x.parquet"
-    export.write_parquet(p, s, EPOCH, layout=layout, time_style=style, timezone="Europe/Amsterdam")
+    writers.write_parquet(p, s, EPOCH, layout=layout, time_style=style, timezone="Europe/Amsterdam")
     rec = rio.read(p, u="OP", y="PV", timezone="Europe/Amsterdam")
     assert rec.epoch == EPOCH
     np.testing.assert_allclose(rec.y.t, s["PV"][0], atol=1e-6)
@@ -76,7 +76,7 @@ def test_time_styles_and_layouts_agree(tmp_path, style, layout):
 def test_relative_seconds_parquet(tmp_path):
     s = relay(20)
     p = tmp_path / "rel.parquet"
-    export.write_parquet(p, s)
+    writers.write_parquet(p, s)
     rec = rio.read(p)
     assert rec.epoch is None
     np.testing.assert_array_equal(rec.y.t, s["PV"][0])
@@ -85,7 +85,7 @@ def test_relative_seconds_parquet(tmp_path):
 def test_long_parquet_reads_only_the_row_groups_of_the_wanted_tags(tmp_path):
     s = plant()
     p = tmp_path / "plant.parquet"
-    export.write_parquet(p, s, EPOCH, layout="long", row_group_size=400)
+    writers.write_parquet(p, s, EPOCH, layout="long", row_group_size=400)
     rec = rio.read(p, u="LOOP7.OP", y="LOOP7.PV")
     d = rec.source.details
     assert d["layout"] == "long"
@@ -101,7 +101,7 @@ def test_long_parquet_reads_only_the_row_groups_of_the_wanted_tags(tmp_path):
 def test_long_parquet_sorted_by_time_still_gives_each_tag_its_own_times(tmp_path):
     s = plant(6, 100)
     p = tmp_path / "bytime.parquet"
-    export.write_parquet(p, s, EPOCH, layout="long", sort="time", row_group_size=128)
+    writers.write_parquet(p, s, EPOCH, layout="long", sort="time", row_group_size=128)
     rec = rio.read(p, u="LOOP7.OP", y="AREA0.TAG002.PV")
     assert rec.u.t is not rec.y.t
     np.testing.assert_array_equal(rec.u.t, s["LOOP7.OP"][0])
@@ -140,7 +140,7 @@ def test_long_parquet_in_blocks_of_tags_reads_each_tag_whole(tmp_path):
 def test_long_parquet_picks_names_from_the_tags(tmp_path):
     s = {"TIC1.OUT": relay()["OP"], "TIC1.PV": relay()["PV"], "FI9.FLOW": relay()["PV"]}
     p = tmp_path / "pick.parquet"
-    export.write_parquet(p, s, EPOCH, layout="long", row_group_size=200)
+    writers.write_parquet(p, s, EPOCH, layout="long", row_group_size=200)
     rec = rio.read(p)
     assert rec.source.names == {"u": "TIC1.OUT", "y": "TIC1.PV"}
     assert rec.source.details["row_groups_read"] == 2
@@ -150,7 +150,7 @@ def test_long_parquet_picks_names_from_the_tags(tmp_path):
 def test_long_parquet_unknown_tag_lists_the_tags(tmp_path):
     s = plant(3, 10)
     p = tmp_path / "missing.parquet"
-    export.write_parquet(p, s, EPOCH, layout="long", row_group_size=10)
+    writers.write_parquet(p, s, EPOCH, layout="long", row_group_size=10)
     with pytest.raises(
         SignalNotFoundError, match=r"missing\.parquet: no signal 'LOOP7.XX' for --y; it has: "
     ):
@@ -161,11 +161,11 @@ def test_long_parquet_quality_and_digital_states(tmp_path):
     t = np.arange(100.0)
     s = {"OP": (t, np.ones(100)), "PV": (t, np.sin(t)), "OTHER": (t, t)}
     bad = {
-        "PV": {1: "Bad Input", 2: "Calc Failed", 3: export.BAD_QUALITY, 4: "nan", 5: "empty"},
-        "OP": {10: export.BAD_QUALITY},
+        "PV": {1: "Bad Input", 2: "Calc Failed", 3: writers.BAD_QUALITY, 4: "nan", 5: "empty"},
+        "OP": {10: writers.BAD_QUALITY},
     }
     p = tmp_path / "q.parquet"
-    export.write_parquet(p, s, EPOCH, layout="long", quality="opc", bad=bad)
+    writers.write_parquet(p, s, EPOCH, layout="long", quality="opc", bad=bad)
     rec = rio.read(p, u="OP", y="PV")
     m = message(rec, "bad-values-dropped")
     assert (
@@ -180,7 +180,7 @@ def test_long_parquet_quality_and_digital_states(tmp_path):
 def test_wide_parquet_quality_columns(tmp_path):
     s = relay(30)
     p = tmp_path / "wq.parquet"
-    export.write_parquet(p, s, EPOCH, quality="text", bad={"OP": {0: export.BAD_QUALITY}})
+    writers.write_parquet(p, s, EPOCH, quality="text", bad={"OP": {0: writers.BAD_QUALITY}})
     rec = rio.read(p, u="OP", y="PV")
     assert len(rec.u) == 29 and len(rec.y) == 30
     assert [x.name for x in rio.list_signals(p)] == ["OP", "PV"]
@@ -190,7 +190,7 @@ def test_list_signals_of_a_long_parquet(tmp_path):
     t1, t2 = np.arange(0, 10, 1.0), np.arange(0, 10, 0.25)
     s = {"A": (t1, t1), "B": (t2 + 5, t2)}
     p = tmp_path / "ls.parquet"
-    export.write_parquet(p, s, EPOCH, layout="long", bad={"B": {0: "Bad Input"}})
+    writers.write_parquet(p, s, EPOCH, layout="long", bad={"B": {0: "Bad Input"}})
     sig = {x.name: x for x in rio.list_signals(p)}
     assert sig["A"].count == 10 and sig["B"].count == 39
     assert sig["A"].first_s == 0.0 and sig["B"].first_s == 5.25 and sig["B"].last_s == 14.75
@@ -218,7 +218,7 @@ def test_hand_written_long_parquet_with_other_column_names(tmp_path):
 
 def test_truncated_parquet_is_a_clear_error(tmp_path):
     p = tmp_path / "cut.parquet"
-    export.write_parquet(p, relay(), EPOCH)
+    writers.write_parquet(p, relay(), EPOCH)
     data = p.read_bytes()
     p.write_bytes(data[: len(data) // 2])
     with pytest.raises(TruncatedFileError, match=r"cut\.parquet: truncated Parquet file"):
@@ -229,7 +229,7 @@ def test_truncated_parquet_is_a_clear_error(tmp_path):
 
 def test_damaged_parquet_footer_is_a_reader_error(tmp_path):
     p = tmp_path / "bad.parquet"
-    export.write_parquet(p, relay(), EPOCH)
+    writers.write_parquet(p, relay(), EPOCH)
     data = bytearray(p.read_bytes())
     n = int.from_bytes(data[-8:-4], "little")
     data[-8 - n : -8] = b"\xff" * n
@@ -240,7 +240,7 @@ def test_damaged_parquet_footer_is_a_reader_error(tmp_path):
 
 def test_damaged_parquet_data_pages_never_escape_as_pyarrow_errors(tmp_path):
     p = tmp_path / "pages.parquet"
-    export.write_parquet(p, relay(2000), EPOCH)
+    writers.write_parquet(p, relay(2000), EPOCH)
     data = bytearray(p.read_bytes())
     data[100:4000] = b"\x07" * 3900
     p.write_bytes(bytes(data))
@@ -250,7 +250,7 @@ def test_damaged_parquet_data_pages_never_escape_as_pyarrow_errors(tmp_path):
 
 def test_parquet_without_time_column_needs_sample_time(tmp_path):
     p = tmp_path / "nt.parquet"
-    export.write_parquet(p, relay(10), time_style="none")
+    writers.write_parquet(p, relay(10), time_style="none")
     with pytest.raises(ReaderError, match=r"nt\.parquet: no time column .*give --sample-time"):
         rio.read(p)
     rec = rio.read(p, sample_time=0.2)

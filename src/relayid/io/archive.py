@@ -201,7 +201,7 @@ def store_series(
     ``signals`` maps a name to ``(values, rule)`` (a rule of :func:`parse_store`); ``digits``
     rounds every stored value to that many significant digits (after the rule has chosen the
     samples, as an archive that keeps a value rounds it).  Returns ``{name: (t, values)}`` for
-    the writers of :mod:`relayid.io.export`.
+    the writers of :mod:`relayid.io.writers`.
     """
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for name, (v, rule) in signals.items():
