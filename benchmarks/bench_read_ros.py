@@ -22,8 +22,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from relayid import testing as rx
 from relayid.io import read
-from relayid.io import ros_export as rx
 
 EPOCH = dt.datetime(2026, 1, 1, tzinfo=dt.timezone.utc)
 

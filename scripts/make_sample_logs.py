@@ -51,7 +51,7 @@ def _bad_rows(n: int, count: int = 40) -> dict[int, str]:
 
 def writers(n: int) -> dict[str, tuple[dict[str, str], Writer]]:
     """file name suffix -> (signal names, writer): every format and layout relayid reads."""
-    from relayid.io import ros_export
+    from relayid import testing
 
     bad = {NAMES["y"]: _bad_rows(n)}
     return {
@@ -65,10 +65,10 @@ def writers(n: int) -> dict[str, tuple[dict[str, str], Writer]]:
             NAMES,
             lambda p, s, e: write_parquet(p, s, e, layout="long", quality="opc", bad=bad),
         ),
-        ".mcap": (TOPICS, lambda p, s, e: ros_export.write_mcap_ros2(p, s, e)),
-        ".json.mcap": (TOPICS, lambda p, s, e: ros_export.write_mcap_json(p, s, e)),
-        ".bag": (TOPICS, lambda p, s, e: ros_export.write_rosbag1(p, s, e, compression="lz4")),
-        ".ros2": (TOPICS, lambda p, s, e: ros_export.write_rosbag2(p, s, e, storage="sqlite3")),
+        ".mcap": (TOPICS, lambda p, s, e: testing.write_mcap_ros2(p, s, e)),
+        ".json.mcap": (TOPICS, lambda p, s, e: testing.write_mcap_json(p, s, e)),
+        ".bag": (TOPICS, lambda p, s, e: testing.write_rosbag1(p, s, e, compression="lz4")),
+        ".ros2": (TOPICS, lambda p, s, e: testing.write_rosbag2(p, s, e, storage="sqlite3")),
     }
 
 

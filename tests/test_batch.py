@@ -73,7 +73,7 @@ def sim():
 def files(sim, tmp_path_factory):
     """One recording in every format (written once; copied into each test's folder)."""
     from relayid.io.writers import write_csv, write_parquet
-    from relayid.io.ros_export import write_mcap_ros2, write_rosbag1
+    from relayid.testing import write_mcap_ros2, write_rosbag1
 
     d = tmp_path_factory.mktemp("recordings")
     write_csv(d / "a.csv", sim.series(TAGS), EPOCH)

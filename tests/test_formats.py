@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from helpers import rel_err
 
+from relayid import testing
 from relayid.analyze import analyze_file
-from relayid.io import ReadOptions, export, ros_export
+from relayid.io import ReadOptions, writers
 from relayid.plant import Plant
 from relayid.simulate import Relay, simulate
 
@@ -81,35 +82,35 @@ CASES = {
     ),
     "mcap-ros2-float64": (
         TOPICS,
-        lambda p, s, sim: ros_export.write_mcap_ros2(p, s, EPOCH),
+        lambda p, s, sim: testing.write_mcap_ros2(p, s, EPOCH),
         ".mcap",
     ),
     "mcap-ros2-custom-type": (
         FIELDS,
-        lambda p, s, sim: ros_export.write_mcap_ros2(p, s, EPOCH),
+        lambda p, s, sim: testing.write_mcap_ros2(p, s, EPOCH),
         ".mcap",
     ),
-    "mcap-json": (TOPICS, lambda p, s, sim: ros_export.write_mcap_json(p, s, EPOCH), ".mcap"),
+    "mcap-json": (TOPICS, lambda p, s, sim: testing.write_mcap_json(p, s, EPOCH), ".mcap"),
     "mcap-protobuf": (
         TOPICS,
-        lambda p, s, sim: ros_export.write_mcap_protobuf(p, s, EPOCH),
+        lambda p, s, sim: testing.write_mcap_protobuf(p, s, EPOCH),
         ".mcap",
     ),
-    "rosbag1": (TOPICS, lambda p, s, sim: ros_export.write_rosbag1(p, s, EPOCH), ".bag"),
+    "rosbag1": (TOPICS, lambda p, s, sim: testing.write_rosbag1(p, s, EPOCH), ".bag"),
     "rosbag1-lz4": (
         TOPICS,
-        lambda p, s, sim: ros_export.write_rosbag1(p, s, EPOCH, compression="lz4"),
+        lambda p, s, sim: testing.write_rosbag1(p, s, EPOCH, compression="lz4"),
         ".bag",
     ),
     "rosbag1-bz2": (
         FIELDS,
-        lambda p, s, sim: ros_export.write_rosbag1(p, s, EPOCH, compression="bz2"),
+        lambda p, s, sim: testing.write_rosbag1(p, s, EPOCH, compression="bz2"),
         ".bag",
     ),
-    "ros2bag-sqlite3": (TOPICS, lambda p, s, sim: ros_export.write_rosbag2(p, s, EPOCH), ""),
+    "ros2bag-sqlite3": (TOPICS, lambda p, s, sim: testing.write_rosbag2(p, s, EPOCH), ""),
     "ros2bag-mcap": (
         FIELDS,
-        lambda p, s, sim: ros_export.write_rosbag2(p, s, EPOCH, storage="mcap"),
+        lambda p, s, sim: testing.write_rosbag2(p, s, EPOCH, storage="mcap"),
         "",
     ),
 }

@@ -87,7 +87,7 @@ def test_a_value_that_is_not_utf8_is_a_bad_value_not_a_bad_file(tmp_path, sim):
 
 
 def _bag(tmp_path, sim, name="bag"):  # type: ignore[no-untyped-def]
-    from relayid.io.ros_export import write_rosbag2
+    from relayid.testing import write_rosbag2
 
     return write_rosbag2(tmp_path / name, sim.series(), EPOCH)
 
@@ -130,7 +130,7 @@ def test_a_protobuf_double_cut_short_is_an_undecodable_message(tmp_path, sim):
     message is undecodable and counted, the rest of the topic is read."""
     from mcap.writer import Writer
 
-    from relayid.io import ros_export as rx
+    from relayid import testing as rx
 
     path = tmp_path / "cut.mcap"
     topics = rx._topics(sim.series(), EPOCH)
@@ -268,7 +268,7 @@ def test_an_mcap_chunk_whose_crc_fails_is_left_out_with_a_warning(tmp_path, sim,
     a normal report; the chunk's CRC says it is damaged, as the mcap library would."""
     import struct
 
-    from relayid.io.ros_export import write_mcap_ros2
+    from relayid.testing import write_mcap_ros2
 
     path = tmp_path / "crc.mcap"
     write_mcap_ros2(path, sim.series(), EPOCH, compression="none", chunk_size=1 << 15)
@@ -380,7 +380,7 @@ def test_a_huge_padded_mcap_is_read_by_offset_not_into_memory(tmp_path, sim):
     import subprocess
     import sys
 
-    from relayid.io.ros_export import write_mcap_ros2
+    from relayid.testing import write_mcap_ros2
 
     path = tmp_path / "padded.mcap"
     write_mcap_ros2(path, sim.series(), EPOCH)

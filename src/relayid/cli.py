@@ -322,7 +322,7 @@ def _signals(args: argparse.Namespace) -> int:
     import json
 
     from .io import detect_format, list_signals
-    from .io.topics import list_topics
+    from .io.ros.topics import list_topics
 
     fmt = args.format or detect_format(args.path)
     sigs = list_signals(args.path, format=fmt, options=_read_options(args))

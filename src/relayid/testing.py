@@ -160,8 +160,13 @@ def write_mcap_ros2(
             w.write_message(
                 top.topic, schemas[top.topic], msg, log_time=log_ns, publish_time=log_ns
             )
-        w.finish()
+        _finish(w)
     return p
+
+
+def _finish(writer: Any) -> None:
+    """``writer.finish()`` of an ``mcap``/``mcap_ros2`` writer (untyped in those packages)."""
+    writer.finish()
 
 
 def _interleave(topics: Sequence[_Topic], log_delay: float) -> list[tuple[int, _Topic, Any]]:
@@ -201,7 +206,7 @@ def write_mcap_json(
             chans[top.topic] = w.register_channel(top.topic, "json", sid)
         for log_ns, top, msg in _interleave(topics, log_delay):
             w.add_message(chans[top.topic], log_ns, json.dumps(msg).encode(), log_ns)
-        w.finish()
+        _finish(w)
     return p
 
 
@@ -306,7 +311,7 @@ def write_mcap_protobuf(
             chans[top.topic] = w.register_channel(top.topic, "protobuf", sid)
         for log_ns, top, msg in _interleave(topics, log_delay):
             w.add_message(chans[top.topic], log_ns, _pb_encode(top, msg), log_ns)
-        w.finish()
+        _finish(w)
     return p
 
 

@@ -69,7 +69,8 @@ def _series() -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 def write_clean(fmt: str, d: str) -> str:
     """The clean file of ``fmt`` in folder ``d``."""
-    from relayid.io import export, ros_export
+    from relayid import testing
+    from relayid.io import writers
 
     s = _series()
     if fmt == "csv-wide":
@@ -85,17 +86,17 @@ def write_clean(fmt: str, d: str) -> str:
         writers.write_parquet(p, s, EPOCH)
         return p
     if fmt == "mcap-ros2":
-        return ros_export.write_mcap_ros2(os.path.join(d, "r.mcap"), s, EPOCH, chunk_size=1 << 13)
+        return testing.write_mcap_ros2(os.path.join(d, "r.mcap"), s, EPOCH, chunk_size=1 << 13)
     if fmt == "mcap-json":
-        return ros_export.write_mcap_json(os.path.join(d, "j.mcap"), s, EPOCH)
+        return testing.write_mcap_json(os.path.join(d, "j.mcap"), s, EPOCH)
     if fmt == "mcap-protobuf":
-        return ros_export.write_mcap_protobuf(os.path.join(d, "p.mcap"), s, EPOCH)
+        return testing.write_mcap_protobuf(os.path.join(d, "p.mcap"), s, EPOCH)
     if fmt == "rosbag1":
-        return ros_export.write_rosbag1(os.path.join(d, "b.bag"), s, EPOCH, chunk_threshold=1 << 13)
+        return testing.write_rosbag1(os.path.join(d, "b.bag"), s, EPOCH, chunk_threshold=1 << 13)
     if fmt == "rosbag2-sqlite3":
-        return ros_export.write_rosbag2(os.path.join(d, "bag2"), s, EPOCH)
+        return testing.write_rosbag2(os.path.join(d, "bag2"), s, EPOCH)
     if fmt == "rosbag2-mcap":
-        return ros_export.write_rosbag2(os.path.join(d, "bag2m"), s, EPOCH, storage="mcap")
+        return testing.write_rosbag2(os.path.join(d, "bag2m"), s, EPOCH, storage="mcap")
     raise ValueError(fmt)
 
 

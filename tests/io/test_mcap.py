@@ -9,10 +9,11 @@ import sys
 import numpy as np
 import pytest
 
+from relayid import testing as rx
 from relayid.errors import ReaderError, SignalNotFoundError, TruncatedFileError
 from relayid.io import ReadOptions, detect_format, list_signals, read
-from relayid.io import mcap as rmcap
-from relayid.io import ros_export as rx
+from relayid.io.ros import decoding, msgdefs
+from relayid.io.ros import mcap as rmcap
 
 EPOCH = dt.datetime(2026, 3, 5, 8, 0, 0, 250000, tzinfo=dt.timezone.utc)
 
@@ -125,7 +126,7 @@ def test_mcap_many_layouts_fall_back_to_message_by_message(tmp_path, monkeypatch
     s = _series()
     p = rx.write_mcap_ros2(tmp_path / "rec.mcap", s, EPOCH)
     bulk = read(p, u="/plant/state.sp", y="/plant/state.y")
-    monkeypatch.setattr(rmcap, "_MAX_LAYOUTS", 1)
+    monkeypatch.setattr(msgdefs, "_MAX_LAYOUTS", 1)
     slow = read(p, u="/plant/state.sp", y="/plant/state.y")
     np.testing.assert_array_equal(bulk.y.values, slow.y.values)
     np.testing.assert_array_equal(slow.y.values, s["/plant/state.y"][1])
@@ -333,7 +334,7 @@ def test_bulk_chunk_index_gives_the_plain_walks_values_and_times(tmp_path, monke
     bulk = _snapshot(p)
     assert taken and all(taken), "the bulk path was not taken"
     with monkeypatch.context() as m:
-        m.setattr(rmcap, "BULK", False)
+        m.setattr(decoding, "BULK", False)
         plain = _snapshot(p)
         plain_list = list_signals(p)
         plain_hdr = (
@@ -356,7 +357,7 @@ def test_bulk_chunk_index_that_disagrees_falls_back_to_the_record_walk(
 ):
     p = WRITERS["ros2-lz4"](tmp_path / "rec.mcap", _bulk_series(), chunk_size=5000)
     with monkeypatch.context() as m:
-        m.setattr(rmcap, "BULK", False)
+        m.setattr(decoding, "BULK", False)
         plain = _snapshot(p)
     orig = rmcap._message_indexes
     results: list[bool] = []
@@ -386,12 +387,12 @@ def test_bulk_chunk_index_that_disagrees_falls_back_to_the_record_walk(
 def test_vector_walk_matches_the_layout_walk_on_cut_and_odd_payloads():
     """Payloads cut short, longer than the type, and of another CDR representation are decoded
     (or refused) the same way by the vector walk and by the layout-by-layout path."""
-    p_types = rmcap._parse_definitions(
+    p_types = msgdefs.parse_definitions(
         "t/msg/M",
         "ros2msg",
         "string a\nfloat64 x\nint32[] v\nuint8 b\nfloat32 z\n",
     )
-    dec = rmcap._RosDecoder("t/msg/M", p_types, ros1=False)
+    dec = msgdefs.RosDecoder("t/msg/M", p_types, ros1=False)
 
     def cdr(a: bytes, x: float, v: list[int], b: int, z: float, big: bool = False) -> bytes:
         import struct
@@ -422,7 +423,7 @@ def test_vector_walk_matches_the_layout_walk_on_cut_and_odd_payloads():
     wanted = ["x", "v[1]", "b", "z"]
     got = dec.decode(payloads, wanted)
     with pytest.MonkeyPatch.context() as m:
-        m.setattr(rmcap, "BULK", False)
+        m.setattr(decoding, "BULK", False)
         ref = dec.decode(payloads, wanted)
     assert (got.failed, got.mismatch) == (ref.failed, ref.mismatch) == (3, 1)
     assert got.ok["x"].sum() == 42 and got.ok["v[1]"].sum() == 22

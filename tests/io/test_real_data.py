@@ -11,7 +11,7 @@ import pytest
 
 from relayid.errors import ReaderError, SignalNotFoundError
 from relayid.io import list_signals, read
-from relayid.io import rosbag as rb
+from relayid.io.ros import bag1, bag2
 
 REAL = Path(__file__).resolve().parents[2] / ".." / "shared" / "real_data"
 pytestmark = pytest.mark.skipif(
@@ -52,7 +52,7 @@ def _one_line(err: BaseException, path: Path) -> None:
 def test_ros2_bag_is_read_completely(name):
     d = REAL / "ros2" / name
     expected = _metadata_counts(d)
-    scan = rb.scan_ros2bag(str(d), None)
+    scan = bag2.scan_ros2bag(str(d), None)
     got: dict[str, int] = {}
     for s in scan.streams:
         got[s.topic] = got.get(s.topic, 0) + len(s.payloads or [])
@@ -89,11 +89,12 @@ def test_cdr_test_arrays_decoded_like_rosbags():
     """Bulk decoding of every numeric leaf of test_msgs/Arrays equals rosbags' deserializer."""
     from rosbags.typesys import Stores, get_typestore
 
-    from relayid.io import mcap as rm
+    from relayid.io.ros import mcap as rm
+    from relayid.io.ros import streams
 
     scan = rm.scan_mcap(str(REAL / "ros2" / "mcap_cdr_test" / "cdr_test_0.mcap"), None)
     for s in scan.streams:
-        dec = rm.make_decoder(s.encoding, s.msgtype, s.schema_encoding, s.schema)
+        dec = streams.make_decoder(s.encoding, s.msgtype, s.schema_encoding, s.schema)
         payloads = [bytes(p) for p in s.payloads or []]
         leaves = list(dec.leaves(payloads[0]))
         res = dec.decode(payloads, leaves)
@@ -154,7 +155,7 @@ def test_ros1_bag_is_read_completely(name):
         expected: dict[str, int] = {}
         for c in ref.connections:
             expected[c.topic] = expected.get(c.topic, 0) + c.msgcount
-    scan = rb.scan_rosbag1(str(p), None)
+    scan = bag1.scan_rosbag1(str(p), None)
     got: dict[str, int] = {}
     for s in scan.streams:
         got[s.topic] = got.get(s.topic, 0) + len(s.payloads or [])
@@ -196,7 +197,7 @@ def test_example_bag_variants_give_the_same_signals_as_rosbags():
 
 def test_no_messages_bag_reads_zero_messages():
     p = REAL / "ros1" / "no-messages.bag"
-    scan = rb.scan_rosbag1(str(p), None)
+    scan = bag1.scan_rosbag1(str(p), None)
     assert sum(s.count for s in scan.streams) == 0 and not scan.truncated
     assert all(s.count == 0 for s in list_signals(p))
 

@@ -9,10 +9,11 @@ import os
 import numpy as np
 import pytest
 
+from relayid import testing as rx
 from relayid.errors import ReaderError, SignalNotFoundError, TruncatedFileError
-from relayid.io import detect_format, list_signals, read
-from relayid.io import ros_export as rx
-from relayid.io import rosbag as rb
+from relayid.io import ReadOptions, detect_format, list_signals, read
+from relayid.io.ros import bag1, bag2, db3, decoding
+from relayid.io.ros import mcap as rmcap
 
 EPOCH = dt.datetime(2025, 11, 2, 1, 30, 0, 500, tzinfo=dt.timezone.utc)
 
@@ -217,12 +218,11 @@ def test_ros2_errors(tmp_path):
 def test_sniffers_never_raise(tmp_path):
     p = rx.write_rosbag1(tmp_path / "r.bag", _series(), EPOCH)
     d = rx.write_rosbag2(tmp_path / "bag", _series(), EPOCH)
-    assert rb.sniff_rosbag1(p) and not rb.sniff_rosbag1(d)
-    assert rb.sniff_ros2bag(d) and not rb.sniff_ros2bag(p)
-    assert not rb.sniff_ros2bag(str(tmp_path / "missing"))
-    assert rb.sniff(p) and rb.sniff(d)
-    assert len(rb.read(p, {"u": "/loop/u", "y": "/plant/state.y"}, None).y) == 300
-    assert rb.list_signals(d, None)
+    assert bag1.sniff(p) and not bag1.sniff(d)
+    assert bag2.sniff(d) and not bag2.sniff(p)
+    assert not bag2.sniff(str(tmp_path / "missing"))
+    assert len(bag1.read(p, {"u": "/loop/u", "y": "/plant/state.y"}, ReadOptions()).y) == 300
+    assert bag2.list_signals(d, ReadOptions())
 
 
 # -- bulk paths (chunk indexes, sqlite group_concat, vector walk) against the plain walk --------
@@ -254,10 +254,8 @@ def _assert_same(a, b):
 
 
 def _plain(monkeypatch, fn):
-    from relayid.io import mcap
-
     with monkeypatch.context() as m:
-        m.setattr(mcap, "BULK", False)
+        m.setattr(decoding, "BULK", False)
         return fn()
 
 
@@ -266,8 +264,6 @@ BULK_KINDS = ["bag1-none", "bag1-lz4", "bag1-bz2", "bag2-sqlite3", "bag2-mcap"]
 
 @pytest.mark.parametrize("kind", BULK_KINDS)
 def test_bulk_paths_give_the_plain_walks_values_and_times(tmp_path, monkeypatch, kind):
-    from relayid.io import mcap
-
     taken: list[bool] = []
 
     def spy(fn):
@@ -278,9 +274,9 @@ def test_bulk_paths_give_the_plain_walks_values_and_times(tmp_path, monkeypatch,
 
         return wrapped
 
-    monkeypatch.setattr(rb._Bag1, "chunk_bulk", spy(rb._Bag1.chunk_bulk))
-    monkeypatch.setattr(mcap, "_chunk_bulk", spy(mcap._chunk_bulk))
-    monkeypatch.setattr(rb, "_sqlite_pages", spy(rb._sqlite_pages))
+    monkeypatch.setattr(bag1._Bag1, "chunk_bulk", spy(bag1._Bag1.chunk_bulk))
+    monkeypatch.setattr(rmcap, "_chunk_bulk", spy(rmcap._chunk_bulk))
+    monkeypatch.setattr(db3, "_sqlite_pages", spy(db3._sqlite_pages))
     p = WRITERS[kind](tmp_path, _bulk_series(), log_delay=0.0625)
     for kw in ({}, {"time_source": "header"}):
         if kw:
@@ -301,21 +297,21 @@ def test_bulk_paths_give_the_plain_walks_values_and_times(tmp_path, monkeypatch,
 def test_bulk_ros1_index_missing_a_message_falls_back_to_the_record_walk(tmp_path, monkeypatch):
     p = WRITERS["bag1-lz4"](tmp_path, _bulk_series())
     ref = _plain(monkeypatch, lambda: _snapshot(p))
-    orig = rb._Bag1.index_data
+    orig = bag1._Bag1.index_data
     results: list[bool] = []
 
     def drop_last(self, buf, pos, end):
         out, after = orig(self, buf, pos, end)
         return {c: [rows[:-1] for rows in parts] for c, parts in out.items()}, after
 
-    orig_bulk = rb._Bag1.chunk_bulk
+    orig_bulk = bag1._Bag1.chunk_bulk
 
     def bulk(self, data, index):
         results.append(orig_bulk(self, data, index))
         return results[-1]
 
-    monkeypatch.setattr(rb._Bag1, "index_data", drop_last)
-    monkeypatch.setattr(rb._Bag1, "chunk_bulk", bulk)
+    monkeypatch.setattr(bag1._Bag1, "index_data", drop_last)
+    monkeypatch.setattr(bag1._Bag1, "chunk_bulk", bulk)
     _assert_same(_snapshot(p), ref)
     assert results and not any(results)
 
@@ -323,7 +319,7 @@ def test_bulk_ros1_index_missing_a_message_falls_back_to_the_record_walk(tmp_pat
 def test_bulk_ros1_index_pointing_off_a_record_falls_back(tmp_path, monkeypatch):
     p = WRITERS["bag1-none"](tmp_path, _bulk_series())
     ref = _plain(monkeypatch, lambda: _snapshot(p))
-    orig = rb._Bag1.index_data
+    orig = bag1._Bag1.index_data
 
     def shift(self, buf, pos, end):
         out, after = orig(self, buf, pos, end)
@@ -334,7 +330,7 @@ def test_bulk_ros1_index_pointing_off_a_record_falls_back(tmp_path, monkeypatch)
             bad[c] = [rows]
         return bad, after
 
-    monkeypatch.setattr(rb._Bag1, "index_data", shift)
+    monkeypatch.setattr(bag1._Bag1, "index_data", shift)
     _assert_same(_snapshot(p), ref)
 
 
@@ -342,10 +338,10 @@ def test_bulk_sqlite_group_concat_in_many_id_ranges(tmp_path, monkeypatch):
     p = WRITERS["bag2-sqlite3"](tmp_path, _bulk_series())
     ref = _plain(monkeypatch, lambda: _snapshot(p))
     calls = []
-    orig = rb._sqlite_bulk
-    monkeypatch.setattr(rb, "_sqlite_pages", lambda *a: False)  # the SQLite query path
-    monkeypatch.setattr(rb, "_sqlite_bulk", lambda *a: calls.append(1) or orig(*a))
-    monkeypatch.setattr(rb, "_SQLITE_BATCH", 7)
+    orig = db3._sqlite_bulk
+    monkeypatch.setattr(db3, "_sqlite_pages", lambda *a: False)  # the SQLite query path
+    monkeypatch.setattr(db3, "_sqlite_bulk", lambda *a: calls.append(1) or orig(*a))
+    monkeypatch.setattr(db3, "_SQLITE_BATCH", 7)
     _assert_same(_snapshot(p), ref)
     assert calls
 
@@ -364,14 +360,14 @@ def _messages_db(path, rows):
 
 
 def _pages(path, kept):
-    from relayid.io.mcap import Stream, finish_streams
+    from relayid.io.ros.streams import Stream, finish_streams
 
     streams = {t: Stream(f"/t{t}", "x", "cdr", "", b"") for t in kept}
     for st in streams.values():
         st.payloads = []
-    con = rb._sqlite_connect(str(path))
+    con = db3._sqlite_connect(str(path))
     try:
-        ok = rb._sqlite_pages(str(path), con, streams, kept)
+        ok = db3._sqlite_pages(str(path), con, streams, kept)
     finally:
         con.close()
     finish_streams(streams.values())
@@ -385,7 +381,7 @@ def test_sqlite_pages_reader_matches_sqlite(tmp_path, monkeypatch, block):
     cells decoded in blocks of several sizes."""
     import sqlite3
 
-    monkeypatch.setattr(rb, "_CELL_BLOCK", block)
+    monkeypatch.setattr(db3, "_CELL_BLOCK", block)
 
     rng = np.random.default_rng(5)
     stamps = [0, 1, -1, 127, -300, 70_000, -(2**23), 2**40, -(2**47) - 3, 2**62, -(2**63)]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from relayid.io.topics import list_topics
+from relayid.io.ros.topics import list_topics
 
 
 def _mcap_with_a_string_topic(path):  # type: ignore[no-untyped-def]

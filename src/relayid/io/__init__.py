@@ -70,21 +70,21 @@ class Format:
 
 
 def _ros2bag() -> Reader:
-    from . import rosbag
+    from .ros import bag2
 
-    return _Functions(rosbag.sniff_ros2bag, rosbag.read_ros2bag, rosbag.list_signals_ros2bag)
+    return bag2
 
 
 def _mcap() -> Reader:
-    from . import mcap
+    from .ros import mcap
 
-    return _Functions(mcap.sniff, mcap.read, mcap.list_signals)
+    return mcap
 
 
 def _rosbag1() -> Reader:
-    from . import rosbag
+    from .ros import bag1
 
-    return _Functions(rosbag.sniff_rosbag1, rosbag.read_rosbag1, rosbag.list_signals_rosbag1)
+    return bag1
 
 
 def _parquet() -> Reader:
@@ -103,9 +103,9 @@ def _csv() -> Reader:
 FORMATS: dict[str, Format] = {
     f.name: f
     for f in (
-        Format("ros2bag", "relayid.io.rosbag", _ros2bag),
-        Format("mcap", "relayid.io.mcap", _mcap),
-        Format("rosbag1", "relayid.io.rosbag", _rosbag1),
+        Format("ros2bag", "relayid.io.ros.bag2", _ros2bag),
+        Format("mcap", "relayid.io.ros.mcap", _mcap),
+        Format("rosbag1", "relayid.io.ros.bag1", _rosbag1),
         Format("parquet", "relayid.io.tabular.parquet", _parquet),
         Format("csv", "relayid.io.tabular.csv", _csv),
     )

@@ -1,0 +1,274 @@
+"""ROS 2 bag reader: a directory with ``metadata.yaml`` (split files, ``sqlite3`` and ``mcap``
+storage, zstd file or message compression), or a single ``.db3``/``.mcap`` storage file.
+
+The storage files are opened directly -- not through ``rosbags``' ``AnyReader``, which can yield
+0 of the messages of a bag directory when its QoS matching disagrees with what rosbag2 wrote --
+and the counts read are compared with ``metadata.yaml``.  Types without an embedded definition
+are taken from the standard ROS 2 definitions.  SQLite storage is read by :mod:`.db3`, MCAP
+storage by :mod:`.mcap`.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Mapping
+from typing import Any
+
+from ...errors import ReaderError
+from ...records import Recording, Warning_
+from .._base import ReadOptions, SignalSummary
+from .db3 import SQLITE_MAGIC, scan_sqlite
+from .mcap import MCAP_MAGIC, mcap_catalog, scan_mcap
+from .streams import Scan, Stream, build_recording, build_summaries, fill_firsts
+
+__all__ = ["sniff", "read", "list_signals", "scan_ros2bag"]
+
+
+def _bag_dir(path: str) -> str | None:
+    """The bag directory of ``path`` (a directory, or its metadata.yaml), else None."""
+    if os.path.isdir(path):
+        return path
+    if os.path.basename(path) == "metadata.yaml" and os.path.isfile(path):
+        return os.path.dirname(path) or "."
+    return None
+
+
+def _magic(path: str, n: int = 16) -> bytes:
+    with open(path, "rb") as f:
+        return f.read(n)
+
+
+def sniff(path: str) -> bool:
+    """True for a ROS 2 bag directory (``metadata.yaml``, or storage files), its
+    ``metadata.yaml``, or a rosbag2 SQLite storage file (``.db3``)."""
+    try:
+        d = _bag_dir(path)
+        if d is not None:
+            if os.path.isfile(os.path.join(d, "metadata.yaml")):
+                return True
+            names = os.listdir(d)
+            return any(n.endswith((".db3", ".mcap")) for n in names)
+        if os.path.isfile(path) and _magic(path) == SQLITE_MAGIC:
+            import sqlite3
+
+            # immutable: a WAL-mode database opened read-only would still get -shm/-wal files
+            # beside the user's bag; a finished recording does not change under the reader
+            con = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
+            try:
+                tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master")}
+            finally:
+                con.close()
+            return {"topics", "messages"} <= tables
+        return False
+    except Exception:
+        return False
+
+
+_META_CACHE: dict[tuple[str, int, int], dict[str, Any]] = {}
+
+
+def _metadata(bagdir: str) -> dict[str, Any] | None:
+    """``rosbag2_bagfile_information`` of ``metadata.yaml`` (parsed once per file version: a read
+    looks at it for the catalog and again for the messages)."""
+    mpath = os.path.join(bagdir, "metadata.yaml")
+    try:
+        st = os.stat(mpath)
+    except OSError:
+        return None
+    if not os.path.isfile(mpath):
+        return None
+    key = (os.path.abspath(mpath), st.st_mtime_ns, st.st_size)
+    if key not in _META_CACHE:
+        if len(_META_CACHE) > 64:
+            _META_CACHE.clear()
+        _META_CACHE[key] = _parse_metadata(mpath)
+    return _META_CACHE[key]
+
+
+def _parse_metadata(mpath: str) -> dict[str, Any]:
+    from ruamel.yaml import YAML
+
+    try:
+        with open(mpath, encoding="utf-8") as f:
+            doc = YAML(typ="safe", pure=True).load(f)
+        info = doc["rosbag2_bagfile_information"]
+        if not isinstance(info, dict):
+            raise TypeError("not a mapping")
+        return info
+    except Exception as err:
+        line = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ReaderError(f"{mpath}: not a rosbag2 metadata.yaml ({line})") from err
+
+
+def _decompress_zstd(data: bytes, path: str) -> bytes:
+    try:
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+    except Exception as err:
+        raise ReaderError(f"{path}: cannot decompress the zstd storage file ({err})") from err
+
+
+def _scan_storage(fpath: str, keep: set[str] | None, *, keep_first: bool, catalog: bool) -> Scan:
+    """One storage file of a ROS 2 bag (``.db3``, ``.mcap``, or either compressed ``.zstd``)."""
+    try:
+        head = _magic(fpath)
+    except OSError as err:
+        raise ReaderError(f"{fpath}: cannot open ({err.strerror or err})") from err
+    if head[:4] == b"\x28\xb5\x2f\xfd":  # zstd file compression
+        with open(fpath, "rb") as f:
+            data = _decompress_zstd(f.read(), fpath)
+        if data[:8] == MCAP_MAGIC:
+            if catalog:
+                return mcap_catalog(fpath, data)
+            return scan_mcap(fpath, keep, keep_first=keep_first, data=data)
+        with tempfile.TemporaryDirectory() as tmp:
+            tpath = os.path.join(tmp, "storage.db3")
+            with open(tpath, "wb") as f:
+                f.write(data)
+            return scan_sqlite(tpath, keep, keep_first=keep_first, counts_only=catalog)
+    if head[:8] == MCAP_MAGIC:
+        if catalog:
+            return mcap_catalog(fpath)
+        return scan_mcap(fpath, keep, keep_first=keep_first)
+    if head == SQLITE_MAGIC:
+        return scan_sqlite(fpath, keep, keep_first=keep_first, counts_only=catalog)
+    if not head:
+        raise ReaderError(f"{fpath}: the storage file is empty")
+    raise ReaderError(f"{fpath}: not a rosbag2 storage file (neither SQLite nor MCAP)")
+
+
+def scan_ros2bag(
+    path: str, keep: set[str] | None, *, keep_first: bool = False, catalog: bool = False
+) -> Scan:
+    """All storage files of a ROS 2 bag (directory) or one storage file, merged."""
+    bagdir = _bag_dir(path)
+    if bagdir is None:
+        if not os.path.exists(path):
+            raise ReaderError(f"{path}: no such file or directory")
+        scan = _scan_storage(path, keep, keep_first=keep_first, catalog=catalog)
+        scan.details.setdefault("storage_files", 1)
+        return scan
+    meta = _metadata(bagdir)
+    warns: list[Warning_] = []
+    if meta is not None:
+        rel = [str(p) for p in _meta_list(meta, "relative_file_paths", warns, bagdir, str)]
+        if not rel:
+            rel = [str(f.get("path")) for f in _meta_list(meta, "files", warns, bagdir, dict)]
+    else:
+        rel = sorted(n for n in os.listdir(bagdir) if n.endswith((".db3", ".mcap", ".zstd")))
+        warns.append(
+            Warning_(
+                "no-metadata",
+                f"{bagdir}: no metadata.yaml; read the storage files {', '.join(rel) or '(none)'}"
+                " without counts to compare with",
+            )
+        )
+    if not rel and meta is None:
+        raise ReaderError(f"{bagdir}: no metadata.yaml and no storage files")
+    comp_mode = str((meta or {}).get("compression_mode") or "").lower()
+    streams: list[Stream] = []
+    file_expected: dict[str, int] = {}
+    truncated = False
+    for name in rel:
+        fpath = os.path.join(bagdir, name)
+        if not os.path.exists(fpath) and os.path.exists(fpath + ".zstd"):
+            fpath += ".zstd"
+        if not os.path.exists(fpath):
+            warns.append(
+                Warning_(
+                    "missing-file",
+                    f"{bagdir}: storage file {name} listed in metadata.yaml is missing",
+                )
+            )
+            continue
+        scan = _scan_storage(fpath, keep, keep_first=keep_first, catalog=catalog)
+        streams += scan.streams
+        warns += scan.warnings
+        truncated = truncated or scan.truncated
+        for t, n in (scan.expected or {}).items():
+            file_expected[t] = file_expected.get(t, 0) + n
+    if comp_mode == "message":
+        for s in streams:
+            if s.payloads:
+                s.payloads = [_decompress_zstd(bytes(p), path) for p in s.payloads]
+            if s.first is not None:
+                s.first = _decompress_zstd(s.first, path)
+    expected = dict(file_expected)
+    if meta is not None:
+        meta_counts: dict[str, int] = {}
+        types: dict[str, tuple[str, str]] = {}
+        for entry in _meta_list(meta, "topics_with_message_count", warns, bagdir, dict):
+            tm = entry.get("topic_metadata")
+            count = entry.get("message_count") or 0
+            if not isinstance(tm, dict) or not isinstance(tm.get("name"), str):
+                warns.append(_bad_meta(bagdir, "a topic entry without a topic_metadata name"))
+                continue
+            if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+                warns.append(_bad_meta(bagdir, f"topic {tm['name']}: message_count {count!r}"))
+                count = 0
+            t = str(tm["name"])
+            meta_counts[t] = meta_counts.get(t, 0) + count
+            types[t] = (str(tm.get("type", "")), str(tm.get("serialization_format", "cdr")))
+        for t, n in meta_counts.items():
+            expected[t] = max(n, expected.get(t, 0))
+        known = {s.topic for s in streams}
+        for t, (mtype, ser) in types.items():  # topics only metadata.yaml knows about
+            if t not in known:
+                streams.append(Stream(t, mtype, ser, "", b""))
+    details = {
+        "storage_files": len(rel),
+        "storage": str((meta or {}).get("storage_identifier") or ""),
+    }
+    return Scan(streams, expected, warns, truncated, details)
+
+
+def _bad_meta(bagdir: str, what: str) -> Warning_:
+    return Warning_("bad-metadata", f"{bagdir}: metadata.yaml: {what}; ignored")
+
+
+def _meta_list(
+    meta: Mapping[str, Any], key: str, warns: list[Warning_], bagdir: str, kind: type
+) -> list[Any]:
+    """``meta[key]`` as a list of ``kind`` (a hand-edited or damaged metadata.yaml holds
+    anything: what is not is warned and left out)."""
+    v = meta.get(key)
+    if v is None:
+        return []
+    if not isinstance(v, list):
+        warns.append(_bad_meta(bagdir, f"{key} is not a list"))
+        return []
+    good = [x for x in v if isinstance(x, kind)]
+    if len(good) < len(v):
+        warns.append(
+            _bad_meta(bagdir, f"{len(v) - len(good)} entr(y/ies) of {key} not a {kind.__name__}")
+        )
+    return good
+
+
+def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recording:
+    """Read the ``u``/``y``/``sp`` signals of a ROS 2 bag directory or storage file.
+
+    Raises
+    ------
+    ReaderError, TruncatedFileError, SignalNotFoundError
+    """
+    path = os.fspath(path)
+
+    def catalog() -> Scan:
+        return scan_ros2bag(path, set(), catalog=True)
+
+    def load(need: set[str]) -> Scan:
+        return scan_ros2bag(path, need)
+
+    return build_recording(path, "ros2bag", roles, opts, catalog, load)
+
+
+def list_signals(path: str, opts: ReadOptions) -> list[SignalSummary]:
+    """Every numeric signal of a ROS 2 bag, with count, first/last time and median interval."""
+    path = os.fspath(path)
+    header = (opts.time_source or "log") == "header"
+    scan = scan_ros2bag(path, None if header else set(), keep_first=True)
+    fill_firsts(scan)
+    return build_summaries(path, opts, scan)

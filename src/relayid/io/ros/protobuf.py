@@ -1,0 +1,235 @@
+"""protobuf channels, decoded from the ``FileDescriptorSet`` in the MCAP schema with a small
+wire-format decoder (no dependency on the ``protobuf`` package)."""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from .decoding import LIST_CAP, Decoded, Decoder, Malformed, Unsupported, decode_each, why
+
+__all__ = ["ProtobufDecoder"]
+
+# -- protobuf (wire format and FileDescriptorSet, without the protobuf package) ---------------
+
+_PB_VARINT_TYPES = {3: "int64", 4: "uint64", 5: "int32", 8: "bool", 13: "uint32", 14: "enum"}
+_PB_ZIGZAG = {17: "sint32", 18: "sint64"}
+_PB_FIXED64 = {1: "double", 6: "fixed64", 16: "sfixed64"}
+_PB_FIXED32 = {2: "float", 7: "fixed32", 15: "sfixed32"}
+_PB_NAMES = {**_PB_VARINT_TYPES, **_PB_ZIGZAG, **_PB_FIXED64, **_PB_FIXED32}
+_PB_STRUCT = {1: "<d", 6: "<Q", 16: "<q", 2: "<f", 7: "<I", 15: "<i"}
+
+
+def _pb_varint(buf: bytes, pos: int) -> tuple[int, int]:
+    shift = result = 0
+    while True:
+        if pos >= len(buf) or shift > 70:
+            raise Malformed
+        b = buf[pos]
+        pos += 1
+        result |= (b & 0x7F) << shift
+        if not b & 0x80:
+            return result, pos
+        shift += 7
+
+
+def _pb_fields(buf: bytes) -> Iterable[tuple[int, int, Any]]:
+    """(field number, wire type, value) of one serialized message (value bytes for LEN)."""
+    pos = 0
+    n = len(buf)
+    v: Any
+    while pos < n:
+        key, pos = _pb_varint(buf, pos)
+        num, wt = key >> 3, key & 7
+        if wt == 0:
+            v, pos = _pb_varint(buf, pos)
+        elif wt == 1:
+            if pos + 8 > n:
+                raise Malformed
+            v, pos = buf[pos : pos + 8], pos + 8
+        elif wt == 2:
+            ln, pos = _pb_varint(buf, pos)
+            if pos + ln > n:
+                raise Malformed
+            v, pos = buf[pos : pos + ln], pos + ln
+        elif wt == 5:
+            if pos + 4 > n:
+                raise Malformed
+            v, pos = buf[pos : pos + 4], pos + 4
+        else:
+            raise Unsupported(f"protobuf wire type {wt} is not supported")
+        yield num, wt, v
+
+
+@dataclass
+class _PbField:
+    name: str
+    number: int
+    type: int  # FieldDescriptorProto.Type
+    repeated: bool
+    type_name: str
+
+
+def _pb_descriptors(fds: bytes) -> dict[str, dict[int, _PbField]]:
+    """Message types of a FileDescriptorSet: full name -> {field number: field}."""
+    out: dict[str, dict[int, _PbField]] = {}
+
+    def message(buf: bytes, scope: str) -> None:
+        name = ""
+        fields: list[_PbField] = []
+        nested: list[bytes] = []
+        for num, _wt, v in _pb_fields(buf):
+            if num == 1:
+                name = bytes(v).decode()
+            elif num == 2:
+                f = _PbField("", 0, 0, False, "")
+                for fnum, _fwt, fv in _pb_fields(v):
+                    if fnum == 1:
+                        f.name = bytes(fv).decode()
+                    elif fnum == 3:
+                        f.number = fv
+                    elif fnum == 4:
+                        f.repeated = fv == 3
+                    elif fnum == 5:
+                        f.type = fv
+                    elif fnum == 6:
+                        f.type_name = bytes(fv).decode().lstrip(".")
+                fields.append(f)
+            elif num == 3:
+                nested.append(v)
+        full = f"{scope}.{name}" if scope else name
+        out[full] = {f.number: f for f in fields}
+        for nb in nested:
+            message(nb, full)
+
+    for num, _wt, fbytes in _pb_fields(fds):
+        if num != 1:
+            continue
+        package = ""
+        msgs: list[bytes] = []
+        for fnum, _fwt, fv in _pb_fields(fbytes):
+            if fnum == 2:
+                package = bytes(fv).decode()
+            elif fnum == 4:
+                msgs.append(fv)
+        for m in msgs:
+            message(m, package)
+    return out
+
+
+class ProtobufDecoder(Decoder):
+    """protobuf channels, from the FileDescriptorSet in the MCAP schema."""
+
+    kind = "protobuf"
+
+    def __init__(self, msgtype: str, schema: bytes) -> None:
+        try:
+            self.types = _pb_descriptors(schema)
+        except (Malformed, Unsupported, UnicodeDecodeError) as err:
+            raise Unsupported("the protobuf schema is not a valid FileDescriptorSet") from err
+        if msgtype not in self.types:
+            raise Unsupported(f"the protobuf schema does not define {msgtype}")
+        self.msgtype = msgtype
+        self._static: dict[str, str] = {}
+        self._static_leaves(msgtype, "", self._static, 0)
+
+    def _static_leaves(self, t: str, prefix: str, out: dict[str, str], depth: int) -> None:
+        if depth > 16:
+            return
+        for f in self.types.get(t, {}).values():
+            path = prefix + f.name
+            if f.type == 11 and not f.repeated:
+                self._static_leaves(f.type_name, path + ".", out, depth + 1)
+            elif f.type in _PB_NAMES and not f.repeated:
+                out[path] = _PB_NAMES[f.type]
+
+    def single(self) -> bool:
+        return len(self._static) == 1
+
+    def leaves(self, sample: bytes | None) -> dict[str, str]:
+        if sample is None:
+            return dict(self._static)
+        out: dict[str, float] = {}
+        try:
+            self._flat(sample, self.msgtype, "", out, LIST_CAP)
+        except (Malformed, Unsupported):
+            return dict(self._static)
+        types: dict[str, str] = dict(self._static)
+        for k in out:
+            types.setdefault(k, "protobuf number")
+        return types
+
+    def _flat(
+        self, buf: bytes, t: str, prefix: str, out: dict[str, float], cap: int | None
+    ) -> None:
+        fields = self.types.get(t, {})
+        counts: dict[int, int] = {}
+        for f in fields.values():  # proto3: absent scalars are zero
+            if f.type in _PB_NAMES and not f.repeated:
+                out.setdefault(prefix + f.name, 0.0)
+        for num, wt, v in _pb_fields(buf):
+            fd = fields.get(num)
+            if fd is None:
+                continue
+            f = fd
+            path = prefix + f.name
+            if f.type == 11:
+                if f.repeated:
+                    i = counts.get(num, 0)
+                    counts[num] = i + 1
+                    if cap is None or i < cap:
+                        self._flat(v, f.type_name, f"{path}[{i}].", out, cap)
+                else:
+                    self._flat(v, f.type_name, path + ".", out, cap)
+                continue
+            if f.type not in _PB_NAMES:
+                continue
+            vals = self._scalars(f.type, wt, v)
+            if f.repeated:
+                i = counts.get(num, 0)
+                for x in vals:
+                    if cap is None or i < cap:
+                        out[f"{path}[{i}]"] = x
+                    i += 1
+                counts[num] = i
+            elif vals:
+                out[path] = vals[-1]
+
+    @staticmethod
+    def _scalars(ftype: int, wt: int, v: Any) -> list[float]:
+        if wt == 2:  # packed
+            vals: list[float] = []
+            buf = bytes(v)
+            pos = 0
+            if ftype in _PB_STRUCT:
+                st = struct.Struct(_PB_STRUCT[ftype])
+                return [float(x[0]) for x in st.iter_unpack(buf[: len(buf) // st.size * st.size])]
+            while pos < len(buf):
+                x, pos = _pb_varint(buf, pos)
+                vals.append(_PbVarint(ftype, x))
+            return vals
+        if wt == 0:
+            return [_PbVarint(ftype, v)]
+        if ftype in _PB_STRUCT:
+            st = struct.Struct(_PB_STRUCT[ftype])
+            b = bytes(v)
+            if len(b) != st.size:
+                raise Malformed(f"a {st.size}-byte field holds {len(b)} bytes")
+            return [float(st.unpack(b)[0])]
+        return []
+
+    def decode(self, payloads: Any, wanted: list[str]) -> Decoded:
+        def flatten(p: Any, flat: dict[str, float]) -> None:
+            self._flat(p, self.msgtype, "", flat, None)
+
+        return decode_each(payloads, wanted, flatten, (Malformed, Unsupported, RecursionError), why)
+
+
+def _PbVarint(ftype: int, x: int) -> float:  # noqa: N802 - reads like a conversion
+    if ftype in (17, 18):
+        return float((x >> 1) ^ -(x & 1))
+    if ftype in (3, 5, 14) and x >= 1 << 63:
+        return float(x - (1 << 64))
+    return float(x)
