@@ -189,9 +189,17 @@ def main() -> None:
                 if ci:
                     width.append((ci[1] - ci[0]) / 2 / plant.gain)
             w = sorted(width)[len(width) // 2] if width else None
-            row_kp.append(f"{100 * hit / tot:.1f} % (±{100 * w:.2g} %)" if tot and w else "-")
+            short = len(got) - tot  # tests with fewer than n settled periods: not in this cell
+            note = f"; {short} with < {n} periods left out" if short else ""
+            row_kp.append(f"{100 * hit / tot:.1f} % (±{100 * w:.2g} %{note})" if tot and w else "-")
             cells = (hit_ku, hit_k1, hit_wu)
-            row_w.append(" / ".join(f"{100 * h / tot2:.0f}" for h in cells) + " %" if tot2 else "-")
+            row_w.append(
+                " / ".join(f"{100 * h / tot2:.0f}" for h in cells)
+                + " %"
+                + (f" ({short} left out)" if short else "")
+                if tot2
+                else "-"
+            )
         row_kp.append(str(failed))
         rows_kp.append(row_kp)
         rows_w.append(row_w)
