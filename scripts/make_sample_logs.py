@@ -81,9 +81,43 @@ FORMATS_OF = {
 }
 
 
+def write_truth() -> Path:
+    """``sample_logs/expected/truth.json``: the true plant of every sample log beside its
+    expected report (structure, parameters, exact ultimate point, scan), for
+    tests/test_sample_logs.py to check the reports against the truth, not only against the
+    previous run."""
+    import json
+
+    import numpy as np
+
+    truth = {}
+    for name, (plant, delta_i, duration, scan) in EXAMPLES.items():
+        Ku, wu = plant.ultimate()
+        lags = sorted((-1.0 / r.real for r in np.roots(plant.den)), reverse=True)
+        if len(lags) == 1:
+            structure, params = "fopdt", {"Kp": plant.gain, "tau": lags[0], "D": plant.delay}
+        else:
+            structure = "sopdt"
+            params = {"Kp": plant.gain, "tau1": lags[0], "tau2": lags[1], "D": plant.delay}
+        truth[name] = {
+            "structure": structure,
+            "params": params,
+            "Ku": Ku,
+            "wu_rad_s": wu,
+            "scan_s": scan,
+            "relay": {"h": 1.0, "delta_i": delta_i},
+            "test_duration_s": duration,
+            "files": [f"{name}{suffix}" for suffix in FORMATS_OF[name]],
+        }
+    path = OUT / "expected" / "truth.json"
+    path.write_text(json.dumps(truth, indent=2) + "\n")
+    return path
+
+
 def main() -> int:
     os.chdir(ROOT)  # report paths relative to the repository
     (OUT / "expected").mkdir(parents=True, exist_ok=True)
+    write_truth()
     for name, (plant, delta_i, duration, scan) in EXAMPLES.items():
         sim = simulate(
             plant,
