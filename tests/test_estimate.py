@@ -199,3 +199,41 @@ def test_kp_interval_counts_the_ends_of_each_contiguous_stretch():
             hit[runs] += lo <= 2.0 <= hi
     assert 0.94 <= hit[2] / 4000 <= 0.965  # two stretches, four ends
     assert hit[1] / 4000 < 0.9  # counting two ends only is overconfident
+
+
+def test_convergence_rows_are_the_estimates_of_each_prefix():
+    """Row n of ``convergence`` (running sums, linear in the periods) is what
+    ``paper_estimates`` gives on the first n periods alone, interval for interval -- with noise,
+    and with one window missing in the middle (two stretches: its end terms count twice)."""
+    from dataclasses import fields, replace
+
+    from relayid.estimate import baseline_reference, convergence, period_values
+
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, 0.05, hysteresis=0.015),
+        duration=120,
+        scan_time=0.02,
+        pre_time=20,
+        noise_std=0.005,
+        seed=4,
+    )
+    rec = recording_of(sim)
+    test = find_relay_tests(rec)[0]
+    ref = baseline_reference(rec, test)
+    pv = period_values(rec, test)
+    assert pv.length.size >= 10
+    hole = pv.win_len.copy()
+    hole[4] = np.nan  # (a window lost: the windows form two stretches from here on)
+    for p in (pv, replace(pv, win_len=hole)):
+        rows = convergence(p, test, ref)
+        for n, row in enumerate(rows, start=1):
+            prefix = replace(p, **{f.name: getattr(p, f.name)[:n] for f in fields(p)})
+            e = paper_estimates(rec, test, prefix, ref)
+            for key in ("Kp", "Ku", "Ku_fundamental", "wu"):
+                assert row[key] == pytest.approx(e[key].value, rel=1e-12, nan_ok=True), (n, key)
+                want = e[key].ci95
+                got = row[f"{key}_ci95"]
+                assert (got is None) == (want is None), (n, key)
+                if want is not None:
+                    assert got == pytest.approx(list(want), rel=1e-9), (n, key)

@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass
@@ -584,24 +585,85 @@ def per_period(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dict
     return rows
 
 
+class _Running:
+    """Mean and Student-t interval of a growing sample, one value at a time (Welford):
+    :func:`_mean_interval` of every prefix in linear time."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.mean = 0.0
+        self.m2 = 0.0
+
+    def add(self, x: float) -> tuple[float, tuple[float, float] | None]:
+        self.n += 1
+        d = x - self.mean
+        self.mean += d / self.n
+        self.m2 += d * (x - self.mean)
+        if self.n < 2:
+            return self.mean, None
+        se = math.sqrt(max(self.m2, 0.0) / (self.n - 1)) / math.sqrt(self.n)
+        hw = t975(self.n - 1) * se
+        return self.mean, (self.mean - hw, self.mean + hw)
+
+
 def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dict[str, Any]]:
-    """The estimates over the first ``n = 1 .. N`` settled periods (the paper's Figure 4)."""
-    rows = []
+    """The estimates over the first ``n = 1 .. N`` settled periods (the paper's Figure 4).
+
+    Every row is what :func:`paper_estimates` gives on the first ``n`` periods, updated from
+    the row before (running sums; the residual sum of the area ratio about a fixed pivot gain,
+    so no cancellation): linear in the periods, where recomputing each prefix was quadratic
+    (5 s of a 3,333-period test)."""
+    rows: list[dict[str, Any]] = []
     has_all = np.isfinite(pv.win_len)
+    Lw = np.where(has_all, pv.win_len, 0.0)
+    iy_all = np.where(has_all, pv.int_y - (ref.y - test.y0) * Lw, 0.0)
+    iu_all = np.where(has_all, pv.int_u - (ref.u - test.u0) * Lw, 0.0)
+    su_all = float(np.sum(iu_all))
+    k0 = float(np.sum(iy_all)) / su_all if su_all != 0 else 0.0  # the pivot
+    starts = pv.win_mid - 0.5 * pv.win_len
+    ends = pv.win_mid + 0.5 * pv.win_len
+    rate = ref.noise_rate if math.isfinite(ref.noise_rate) else 0.0
+    c = 0  # windows so far
+    su = sy = sl = sdd = sdu = suu = 0.0
+    lens: list[float] = []  # sorted window lengths (their median sets window_runs' tolerance)
+    gaps: list[float] = []  # sorted gaps between consecutive windows
+    last_end = math.nan
+    a_run, a1_run, pu_run = _Running(), _Running(), _Running()
+    k = 4 * test.h / math.pi
     for n in range(1, pv.length.size + 1):
-        sub = np.zeros_like(has_all)
-        sub[:n] = True
-        m = sub & has_all
-        L = pv.win_len[m]
-        iy = pv.int_y[m] - (ref.y - test.y0) * L
-        iu = pv.int_u[m] - (ref.u - test.u0) * L
-        kp, _, kp_ci = kp_interval(iy, iu, L, ref, window_runs(pv, m))
+        i = n - 1
+        if has_all[i]:
+            if c:
+                bisect.insort(gaps, abs(float(starts[i]) - last_end))
+            last_end = float(ends[i])
+            bisect.insort(lens, float(pv.win_len[i]))
+            c += 1
+            x_u, x_y, x_l = float(iu_all[i]), float(iy_all[i]), float(Lw[i])
+            d = x_y - k0 * x_u
+            su, sy, sl = su + x_u, sy + x_y, sl + x_l
+            sdd, sdu, suu = sdd + d * d, sdu + d * x_u, suu + x_u * x_u
+        kp: float = math.nan
+        kp_ci: tuple[float, float] | None = None
+        if c and su != 0:
+            kp = sy / su
+            if c >= 2:
+                m = len(lens)
+                med = lens[m // 2] if m % 2 else 0.5 * (lens[m // 2 - 1] + lens[m // 2])
+                tol = 1e-6 * med
+                runs = 1 + (len(gaps) - bisect.bisect_right(gaps, tol))
+                runs = max(1, min(runs, c))
+                dk = kp - k0
+                ssr = sdd - 2.0 * dk * sdu + dk * dk * suu  # sum (iy - kp iu)^2
+                v_b = max(0.0, (ssr - (c - 1) * rate * (sl / c)) / (2.0 * (c - runs / c)))
+                parts = KpErrorParts(su, sl, rate, v_b, runs, c, ref)
+                se = parts.se(kp)
+                hw = t975(parts.dof(kp)) * se
+                kp_ci = (kp - hw, kp + hw)
         if test.kind == "ideal":
             kp, kp_ci = math.nan, None
-        a, _, a_ci = _mean_interval(pv.half_p2p[:n])
-        a1, _, a1_ci = _mean_interval(pv.a_fund[:n])
-        pu, _, pu_ci = _mean_interval(pv.length[:n])
-        k = 4 * test.h / math.pi
+        a, a_ci = a_run.add(float(pv.half_p2p[i]))
+        a1, a1_ci = a1_run.add(float(pv.a_fund[i]))
+        pu, pu_ci = pu_run.add(float(pv.length[i]))
         rows.append(
             {
                 "periods": n,
