@@ -8,6 +8,7 @@ in a core estimate (``RELAYID_TEST_MUTATION``, see conftest.py) must fail, every
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -41,10 +42,20 @@ def _run(tests: list[str], mutation: str | None) -> tuple[int, str]:
     return r.returncode, r.stdout + r.stderr
 
 
+def _counts(out: str) -> dict[str, int]:
+    """The ``N failed, M passed`` of pytest's final summary line (plugins may print after
+    it, e.g. a warning)."""
+    for line in reversed(out.splitlines()):
+        found = dict((k, int(n)) for n, k in re.findall(r"(\d+) (failed|passed|error)", line))
+        if found and " in " in line:
+            return found
+    return {}
+
+
 @pytest.mark.parametrize("mutation", list(CASES))
 def test_the_accuracy_tests_catch_a_planted_error(mutation):
     rc, out = _run(CASES[mutation], mutation)
     assert rc == 1, out[-2000:]
-    summary = out.strip().splitlines()[-1]
-    assert "passed" not in summary, summary  # every case fails, none slips through
-    assert "failed" in summary, summary
+    counts = _counts(out)
+    assert counts.get("failed", 0) > 0, out[-2000:]
+    assert counts.get("passed", 0) == 0, out[-2000:]  # every case fails, none slips through
