@@ -47,15 +47,6 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class _Functions:
-    """A :class:`Reader` made of one format's functions (a module may hold two formats)."""
-
-    sniff: Callable[[str], bool]
-    read: Callable[[str, Mapping[str, str | None], ReadOptions], Recording]
-    list_signals: Callable[[str, ReadOptions], list[SignalSummary]]
-
-
-@dataclass(frozen=True)
 class Format:
     """One row of the reader table: the format's name, the module its reader lives in, and
     ``load()``, which imports that module (only then) and returns its :class:`Reader`."""
