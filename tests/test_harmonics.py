@@ -133,3 +133,39 @@ def test_errors(biased):
     )
     with pytest.raises(ValueError, match="U_1 = 0"):
         harmonics(flat, replace(test, u0=0.0))
+
+
+@pytest.mark.parametrize("grid", ["regular", "irregular", "on-change"])
+def test_batched_transforms_equal_the_per_window_ones(grid):
+    """``fourier_linear_periods`` / ``fourier_step_periods`` (all windows at once, as
+    ``harmonics`` uses them) give each window's ``fourier_linear`` / ``fourier_step`` at its
+    harmonics to rounding: windows inside, across and past the data, touching, empty."""
+    from relayid.harmonics import (
+        fourier_linear,
+        fourier_linear_periods,
+        fourier_step,
+        fourier_step_periods,
+    )
+
+    rng = np.random.default_rng(7)
+    if grid == "regular":
+        t = np.arange(0.0, 200.0, 0.05)
+    elif grid == "irregular":
+        t = np.sort(rng.uniform(0.0, 200.0, 3000))
+    else:  # a few samples a period (exception-reported)
+        t = np.sort(rng.uniform(0.0, 200.0, 150))
+    y = np.sin(0.7 * t) + 0.1 * rng.standard_normal(t.size)
+    u = np.where(np.sin(0.7 * t + 0.3) > 0, 1.0, -1.0)
+    a = np.r_[-3.0, 1.0, 11.3, 20.0, 50.0, 50.0, 120.7, 199.0]
+    b = np.r_[1.0, 11.3, 20.0, 35.5, 50.0, 52.0, 130.0, 205.0]
+    kmax = 20
+    Y = fourier_linear_periods(t, y, a, b, kmax)
+    U = fourier_step_periods(t, u, a, b, kmax)
+    for i in range(a.size):
+        w = 2 * np.pi / (b[i] - a[i]) * np.arange(kmax + 1) if b[i] > a[i] else np.zeros(1)
+        want_y = fourier_linear(t, y, a[i], b[i], w)
+        want_u = fourier_step(t, u, a[i], b[i], w)
+        scale_y = max(float(np.max(np.abs(want_y))), 1e-300)
+        scale_u = max(float(np.max(np.abs(want_u))), 1e-300)
+        np.testing.assert_allclose(Y[i, : w.size], want_y, rtol=0, atol=1e-13 * scale_y)
+        np.testing.assert_allclose(U[i, : w.size], want_u, rtol=0, atol=1e-13 * scale_u)

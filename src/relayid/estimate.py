@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from .records import Estimate, Recording, RelayTest, Signal
-from .segment import fundamental_amplitude
+from .segment import fundamental_amplitudes
 from .switching import interp_at
 
 __all__ = [
@@ -158,7 +158,10 @@ def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
     """Integrals (over :func:`area_windows`) and amplitudes of each settled period."""
     u, y = rec.u, rec.y
     rows = []
-    for p, w in zip(test.periods, area_windows(rec, test), strict=True):
+    fund = fundamental_amplitudes(
+        y, np.array([p.start for p in test.periods]), np.array([p.end for p in test.periods])
+    )
+    for p, w, a1 in zip(test.periods, area_windows(rec, test), fund, strict=True):
         if w is None:
             iy = iu = wl = wm = math.nan
         else:
@@ -180,7 +183,7 @@ def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
                 test.action * (ysp - 0.5 * (ymax + ymin)),
                 wl,
                 wm,
-                fundamental_amplitude(y, p.start, p.end),
+                float(a1),
             )
         )
     arr = np.array(rows, dtype=float).reshape(-1, 9)

@@ -1151,9 +1151,10 @@ def _fit_with_instants(
     noisy one leaves them near the crossing.  The Jacobian is sparse (each instant acts on the
     samples after it, up to ten time constants): trust-region least squares with LSMR, in
     time linear in the samples (a small problem, up to ``DENSE_JACOBIAN_ENTRIES``, dense
-    with the exact solver: the sparse machinery costs more than it saves there).  The model's covariance is that of the parameters with the
-    instants eliminated (the Schur complement).  The instants are not counted in ``n_params``
-    (the same for every structure).
+    with the exact solver: the sparse machinery costs more than it saves there).  The
+    model's covariance is that of the parameters with the instants eliminated (the Schur
+    complement).  The instants are not counted in ``n_params`` (the same for every
+    structure).
     """
     from scipy import sparse
     from scipy.optimize import least_squares

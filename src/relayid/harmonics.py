@@ -51,6 +51,8 @@ __all__ = [
     "Harmonics",
     "fourier_step",
     "fourier_linear",
+    "fourier_step_periods",
+    "fourier_linear_periods",
     "harmonics",
 ]
 
@@ -260,6 +262,214 @@ def fourier_linear(t: np.ndarray, v: np.ndarray, a: float, b: float, w: np.ndarr
     return out
 
 
+#: the batched transforms handle this many samples at a time (memory: ~40 bytes a sample)
+_CHUNK_SAMPLES = 1 << 20
+
+
+def _chunks(i0: np.ndarray, i1: np.ndarray) -> Iterator[slice]:
+    """Consecutive runs of windows holding about ``_CHUNK_SAMPLES`` samples together."""
+    n = i0.size
+    size = np.maximum(i1 - i0, 0) + 2
+    csum = np.cumsum(size)
+    lo = 0
+    while lo < n:
+        base = csum[lo - 1] if lo else 0
+        hi = int(np.searchsorted(csum, base + _CHUNK_SAMPLES, side="right"))
+        hi = min(max(hi, lo + 1), n)
+        yield slice(lo, hi)
+        lo = hi
+
+
+def _windows(
+    t: np.ndarray, v: np.ndarray, a: np.ndarray, b: np.ndarray, i0: np.ndarray, i1: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nodes of the windows ``[a_p, b_p]`` one after another: each window's start, the
+    samples ``t[i0_p:i1_p]`` inside it, its end; with the window index of each node and the
+    value ``v`` there (``v`` at the samples; the caller fills the two ends)."""
+    cnt = np.maximum(i1 - i0, 0)
+    n_nodes = cnt + 2
+    first = np.r_[0, np.cumsum(n_nodes)[:-1]]  # the start node of each window
+    total = int(n_nodes.sum())
+    pid = np.repeat(np.arange(a.size), n_nodes)
+    pos = np.arange(total) - first[pid]  # 0 = start, 1..cnt = samples, cnt+1 = end
+    src = i0[pid] + pos - 1  # the sample of an inner node
+    inner = (pos > 0) & (pos <= cnt[pid])
+    tt = np.where(inner, t[np.clip(src, 0, t.size - 1)], 0.0)
+    vv = np.where(inner, v[np.clip(src, 0, v.size - 1)], 0.0)
+    tt[first] = a
+    last = first + n_nodes - 1
+    tt[last] = b
+    return tt, vv, pid
+
+
+def fourier_linear_periods(
+    t: np.ndarray, v: np.ndarray, a: np.ndarray, b: np.ndarray, kmax: int
+) -> np.ndarray:
+    """:func:`fourier_linear` of every window ``[a_p, b_p]`` at its harmonics
+    ``w = k 2 pi / (b_p - a_p)``, ``k = 0 .. kmax``: an ``(n, kmax + 1)`` array.
+
+    The same exact integrals of ``y`` linear between samples, in one pass over the samples
+    per harmonic for all windows at once (a loop over the harmonics, not over the periods:
+    3,333 periods of a 2 M-sample log took 10,000 calls).  On a window whose inner intervals
+    are equal to 1e-9 the kernel of those intervals is one number per harmonic, as in
+    :func:`fourier_linear`."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    out = np.zeros((a.size, kmax + 1), complex)
+    if a.size == 0 or t.size == 0:
+        return out
+    i0 = np.searchsorted(t, a, side="right")
+    i1 = np.searchsorted(t, b, side="right")
+    for ch in _chunks(i0, i1):
+        out[ch] = _fourier_linear_chunk(t, v, a[ch], b[ch], i0[ch], i1[ch], kmax)
+    out[~(b > a)] = 0.0
+    return out
+
+
+def _fourier_linear_chunk(
+    t: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    i0: np.ndarray,
+    i1: np.ndarray,
+    kmax: int,
+) -> np.ndarray:
+    n = a.size
+    tt, vv, pid = _windows(t, v, a, b, i0, i1)
+    n_nodes = np.maximum(i1 - i0, 0) + 2
+    first = np.r_[0, np.cumsum(n_nodes)[:-1]]
+    last = first + n_nodes - 1
+    ends = interp_at(np.r_[a, b], t, v)
+    vv[first], vv[last] = ends[:n], ends[n:]
+    # intervals: node j to j + 1 inside one window, of positive length
+    seg = np.ones(tt.size, bool)
+    seg[last] = False
+    seg[-1] = False
+    j = np.flatnonzero(seg)
+    h = tt[j + 1] - tt[j]
+    keep = h > 0
+    j, h = j[keep], h[keep]
+    q = pid[j]
+    t0 = tt[j] - a[q]
+    y0 = vv[j]
+    dy = vv[j + 1] - y0
+    # the first and last kept interval of each window are its (partial) ends
+    cnt = np.bincount(q, minlength=n)
+    start = np.r_[0, np.cumsum(cnt)[:-1]]
+    is_end = np.zeros(j.size, bool)
+    has = cnt > 0
+    is_end[start[has]] = True
+    is_end[(start + cnt - 1)[has]] = True
+    # a regular window: its inner intervals (all but the two ends) agree to 1e-9 of the first
+    inner = ~is_end
+    hu = np.full(n, math.nan)
+    with_inner = cnt >= 3
+    hu[with_inner] = h[start[with_inner] + 1]
+    hmax = _segment_sums(h[inner], q[inner], n, np.maximum, -math.inf)
+    hmin = _segment_sums(h[inner], q[inner], n, np.minimum, math.inf)
+    regular = with_inner & (hmax - hmin <= 1e-9 * hu)
+    shared = inner & regular[q]  # intervals whose kernel is their window's
+    own = ~shared
+    w1 = 2 * math.pi / np.where(b > a, b - a, 1.0)  # (empty windows: zeros, set below)
+    out = np.zeros((n, kmax + 1), complex)
+    out[:, 0] = _segment_sums(0.5 * (y0 + y0 + dy) * h, q, n)
+    if kmax == 0:
+        return out
+    e1 = _unit_phasors(w1[q] * t0)
+    # the two sets as contiguous arrays, once (intervals are in window order)
+    qs, y0s, dys, e1s = q[shared], y0[shared], dy[shared], e1[shared]
+    qo, ho, y0o, dyo, e1o = q[own], h[own], y0[own], dy[own], e1[own]
+    es = np.ones(qs.size, complex)
+    eo = np.ones(qo.size, complex)
+    reg = np.flatnonzero(regular)
+    for k in range(1, kmax + 1):
+        wk = k * w1
+        acc = np.zeros(n, complex)
+        if qs.size:
+            es *= e1s
+            s0 = _segment_sums(es * y0s, qs, n)
+            s1 = _segment_sums(es * dys, qs, n)
+            f1, f2 = _f12(1j * wk[reg] * hu[reg])
+            acc[reg] = hu[reg] * (f1 * s0[reg] + f2 * s1[reg])
+        if qo.size:
+            eo *= e1o
+            g1, g2 = _f12(1j * wk[qo] * ho)
+            acc += _segment_sums(eo * ho * (y0o * g1 + dyo * g2), qo, n)
+        out[:, k] = acc
+    return out
+
+
+def _unit_phasors(x: np.ndarray) -> np.ndarray:
+    """``e^{-j x}`` from a cosine and a sine (numpy's complex ``exp`` is 3x slower)."""
+    out = np.empty(x.shape, complex)
+    out.real = np.cos(x)
+    out.imag = -np.sin(x)
+    return out
+
+
+def _segment_sums(
+    x: np.ndarray, q: np.ndarray, n: int, op: Any = np.add, empty: float = 0.0
+) -> np.ndarray:
+    """``op``-reduction (sum by default) of ``x`` by window ``q`` (sorted; ``empty`` for
+    windows without entries)."""
+    out = np.full(n, empty, x.dtype)
+    if q.size == 0:
+        return out
+    starts = np.flatnonzero(np.r_[True, q[1:] != q[:-1]])
+    out[q[starts]] = op.reduceat(x, starts)
+    return out
+
+
+def fourier_step_periods(
+    t: np.ndarray, v: np.ndarray, a: np.ndarray, b: np.ndarray, kmax: int
+) -> np.ndarray:
+    """:func:`fourier_step` of every window ``[a_p, b_p]`` at its harmonics ``k = 0 ..
+    kmax``, for all windows at once (runs of equal samples are one step, as there)."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    n = a.size
+    out = np.zeros((n, kmax + 1), complex)
+    if n == 0 or t.size == 0:
+        return out
+    i0 = np.maximum(np.searchsorted(t, a, side="right") - 1, 0)
+    i1 = np.searchsorted(t, b, side="left")
+    # edges: a, t[i0+1 : i1], b; the value on [edge_m, edge_m+1) is v[i0 + m]
+    tt, _vv, pid = _windows(t, v, a, b, i0 + 1, i1)
+    n_nodes = np.maximum(i1 - i0 - 1, 0) + 2
+    first = np.r_[0, np.cumsum(n_nodes)[:-1]]
+    pos = np.arange(tt.size) - first[pid]
+    vals = v[np.clip(i0[pid] + pos, 0, v.size - 1)]
+    last = first + n_nodes - 1
+    seg = np.ones(tt.size, bool)
+    seg[last] = False
+    j = np.flatnonzero(seg)  # step m of window p: [tt[j], tt[j + 1]), value vals[j]
+    q = pid[j]
+    vj = vals[j]
+    # runs of equal values inside a window are one step
+    new = np.r_[True, (q[1:] != q[:-1]) | (vj[1:] != vj[:-1])]
+    rs = np.flatnonzero(new)
+    re = np.r_[rs[1:], j.size] - 1  # the last step of each run
+    qr = q[rs]
+    lo = tt[j[rs]] - a[qr]
+    hi = tt[j[re] + 1] - a[qr]
+    vr = vj[rs]
+    hr = hi - lo
+    out[:, 0] = np.bincount(qr, weights=vr * hr, minlength=n)
+    w1 = 2 * math.pi / np.where(b > a, b - a, 1.0)  # (empty windows: zeros, set below)
+    e1 = _unit_phasors(w1[qr] * lo)
+    e = np.ones(rs.size, complex)
+    for k in range(1, kmax + 1):
+        e = e * e1
+        wk = k * w1[qr]
+        term = vr * e * (-np.expm1(-1j * wk * hr)) / (1j * wk)
+        out[:, k] = np.bincount(qr, weights=term.real, minlength=n) + 1j * np.bincount(
+            qr, weights=term.imag, minlength=n
+        )
+    out[~(b > a)] = 0.0
+    return out
+
+
 def harmonics(rec: Recording, test: RelayTest, options: HarmonicOptions | None = None) -> Harmonics:
     """Fourier analysis of the settled periods of ``test``: points ``G(j k w0)``.
 
@@ -275,16 +485,13 @@ def harmonics(rec: Recording, test: RelayTest, options: HarmonicOptions | None =
     u, y = rec.u, rec.y
     ks = np.arange(0, opts.max_harmonic + 1)
     n = len(periods)
-    Uk = np.empty((n, ks.size), complex)
-    Yk = np.empty((n, ks.size), complex)
-    wi = np.empty(n)
     uv, yv = u.values - test.u0, y.values - test.y0
-    for i, p in enumerate(periods):
-        P = p.length
-        w = 2 * math.pi / P * ks
-        Uk[i] = fourier_step(u.t, uv, p.start, p.end, w) * (2 / P)
-        Yk[i] = fourier_linear(y.t, yv, p.start, p.end, w) * (2 / P)
-        wi[i] = 2 * math.pi / P
+    a = np.array([p.start for p in periods])
+    b = np.array([p.end for p in periods])
+    P = b - a
+    Uk = fourier_step_periods(u.t, uv, a, b, opts.max_harmonic) * (2 / P)[:, None]
+    Yk = fourier_linear_periods(y.t, yv, a, b, opts.max_harmonic) * (2 / P)[:, None]
+    wi = 2 * math.pi / P
     w0 = float(np.mean(wi))
     ts_y = float(np.median(np.diff(y.t))) if y.t.size > 1 else math.inf
     # the information density of y: its mean interval over the periods (a compressed y is

@@ -955,7 +955,9 @@ def _analyse_phase(
         raise InsufficientPeriodsError(f"{path}: no whole period of the relay test is usable")
     P = np.array([b - a for _, a, b, _ in kept])
     A = np.array([_half_p2p(y, a, b) for _, a, b, _ in kept])
-    F = np.array([fundamental_amplitude(y, a, b) for _, a, b, _ in kept])
+    F = fundamental_amplitudes(
+        y, np.array([a for _, a, _, _ in kept]), np.array([b for _, _, b, _ in kept])
+    )
     # a sampled peak misses the true one by up to one sample step of y
     step = float(np.median([_max_step(y, a, b) for _, a, b, _ in kept]))
     # the relay switches on the scan: a period is one scan longer or shorter, and the shape of
@@ -1158,14 +1160,24 @@ def fundamental_amplitude(y: Signal, a: float, b: float) -> float:
     Noise averages out of this Fourier integral, while it adds to the peaks of ``y``: the
     robust alternative to the half peak-to-peak ``a`` of Eq. 1, and the settling test's
     measure of a start-up transient.  The integral is exact for ``y`` linear between its
-    samples (:func:`relayid.harmonics.fourier_linear`; a trapezoid rule on ``y e^{-iwt}`` would
-    err by several % on a compressed ``y`` with a few points a period).
+    samples (:func:`relayid.harmonics.fourier_linear_periods`; a trapezoid rule on
+    ``y e^{-iwt}`` would err by several % on a compressed ``y`` with a few points a period).
     """
-    from .harmonics import fourier_linear
+    return float(fundamental_amplitudes(y, np.array([a]), np.array([b]))[0])
 
-    w = 2 * np.pi / (b - a)
-    c = fourier_linear(y.t, y.values, a, b, np.array([w]))[0] * 2.0 / (b - a)
-    return float(abs(c))
+
+def fundamental_amplitudes(y: Signal, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`fundamental_amplitude` of every period ``[a_i, b_i]`` at once
+    (:func:`relayid.harmonics.fourier_linear_periods`: one pass over the samples, not a call
+    per period)."""
+    from .harmonics import fourier_linear_periods
+
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    if a.size == 0:
+        return np.zeros(0)
+    c = fourier_linear_periods(y.t, y.values, a, b, 1)[:, 1]
+    return np.abs(c * 2.0 / np.where(b > a, b - a, np.nan))
 
 
 def _half_p2p(y: Signal, a: float, b: float) -> float:
