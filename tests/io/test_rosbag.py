@@ -143,13 +143,12 @@ def test_ros2_truncated_sqlite_is_a_clear_error(tmp_path):
     data = open(db3, "rb").read()
     with open(db3, "wb") as f:
         f.write(data[: len(data) // 2])
-    try:
-        rec = read(d, u="/loop/u", y="/plant/state.y")
-    except ReaderError as err:
-        assert str(err).startswith(d) or str(err).startswith(db3)
-        assert "\n" not in str(err)
-    else:  # what sqlite could give back is reported as incomplete
-        assert "missing-messages" in [w.code for w in rec.warnings]
+    # README: a truncated bag gives a clear error (or the data before the damage with
+    # truncated-file); SQLite refuses a database cut short, so here it is the error
+    with pytest.raises(ReaderError) as err:
+        read(d, u="/loop/u", y="/plant/state.y")
+    msg = str(err.value)
+    assert msg.startswith(db3) and "not a readable SQLite database" in msg and "\n" not in msg
 
 
 def test_ros1_truncated_in_half_gives_messages_before_damage(tmp_path):
@@ -330,8 +329,17 @@ def test_bulk_ros1_index_pointing_off_a_record_falls_back(tmp_path, monkeypatch)
             bad[c] = [rows]
         return bad, after
 
+    orig_bulk = bag1._Bag1.chunk_bulk
+    results: list[bool] = []
+
+    def bulk(self, data, index):
+        results.append(orig_bulk(self, data, index))
+        return results[-1]
+
     monkeypatch.setattr(bag1._Bag1, "index_data", shift)
+    monkeypatch.setattr(bag1._Bag1, "chunk_bulk", bulk)
     _assert_same(_snapshot(p), ref)
+    assert results and not all(results)  # the bulk walk declined the bad chunk: the fallback ran
 
 
 def test_bulk_sqlite_group_concat_in_many_id_ranges(tmp_path, monkeypatch):
