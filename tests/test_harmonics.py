@@ -135,11 +135,13 @@ def test_errors(biased):
         harmonics(flat, replace(test, u0=0.0))
 
 
+@pytest.mark.parametrize("batched", [True, False])
 @pytest.mark.parametrize("grid", ["regular", "irregular", "on-change"])
-def test_batched_transforms_equal_the_per_window_ones(grid):
+def test_batched_transforms_equal_the_per_window_ones(grid, batched, monkeypatch):
     """``fourier_linear_periods`` / ``fourier_step_periods`` (all windows at once, as
     ``harmonics`` uses them) give each window's ``fourier_linear`` / ``fourier_step`` at its
     harmonics to rounding: windows inside, across and past the data, touching, empty."""
+    from relayid import harmonics as hm
     from relayid.harmonics import (
         fourier_linear,
         fourier_linear_periods,
@@ -147,6 +149,8 @@ def test_batched_transforms_equal_the_per_window_ones(grid):
         fourier_step_periods,
     )
 
+    # (long windows go one at a time: both paths must agree)
+    monkeypatch.setattr(hm, "PER_WINDOW_SAMPLES", 10**9 if batched else 0)
     rng = np.random.default_rng(7)
     if grid == "regular":
         t = np.arange(0.0, 200.0, 0.05)

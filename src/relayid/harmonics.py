@@ -320,9 +320,32 @@ def fourier_linear_periods(
         return out
     i0 = np.searchsorted(t, a, side="right")
     i1 = np.searchsorted(t, b, side="right")
+    if _long_windows(i0, i1):
+        return _each_window(fourier_linear, t, v, a, b, kmax)
     for ch in _chunks(i0, i1):
         out[ch] = _fourier_linear_chunk(t, v, a[ch], b[ch], i0[ch], i1[ch], kmax)
     out[~(b > a)] = 0.0
+    return out
+
+
+#: windows of more samples than this on average are transformed one at a time (views of the
+#: samples, a few numpy calls per harmonic); the batched path copies every sample into its
+#: interval arrays, which only pays off for many short windows
+PER_WINDOW_SAMPLES = 2000
+
+
+def _long_windows(i0: np.ndarray, i1: np.ndarray) -> bool:
+    return bool(np.mean(np.maximum(i1 - i0, 0)) > PER_WINDOW_SAMPLES)
+
+
+def _each_window(
+    fn: Any, t: np.ndarray, v: np.ndarray, a: np.ndarray, b: np.ndarray, kmax: int
+) -> np.ndarray:
+    out = np.zeros((a.size, kmax + 1), complex)
+    ks = np.arange(kmax + 1)
+    for i in range(a.size):
+        if b[i] > a[i]:
+            out[i] = fn(t, v, float(a[i]), float(b[i]), 2 * math.pi / (b[i] - a[i]) * ks)
     return out
 
 
@@ -434,6 +457,8 @@ def fourier_step_periods(
         return out
     i0 = np.maximum(np.searchsorted(t, a, side="right") - 1, 0)
     i1 = np.searchsorted(t, b, side="left")
+    if _long_windows(i0, i1):
+        return _each_window(fourier_step, t, v, a, b, kmax)
     # edges: a, t[i0+1 : i1], b; the value on [edge_m, edge_m+1) is v[i0 + m]
     tt, _vv, pid = _windows(t, v, a, b, i0 + 1, i1)
     n_nodes = np.maximum(i1 - i0 - 1, 0) + 2
