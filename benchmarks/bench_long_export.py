@@ -205,6 +205,19 @@ def main() -> int:
                 ratios.append((name, m, best[m] / best["bare"], mem[m] / max(mem["bare"], 1e-9)))
             ratios.append((name, "per test", (best["relayid"] - best["find"]) / 4, math.nan))
         print()
+        # what the analysis found (untimed, in this process): each test's area-ratio Kp
+        from relayid.analyze import analyze_file
+
+        for path in paths:
+            kps = [
+                t["estimates"]["Kp"]["value"]
+                for t in analyze_file(path, u=U, y=Y).to_dict()["tests"]
+            ]
+            print(
+                f"{os.path.basename(path)}: Kp of the tests found "
+                + ", ".join(f"{k:.4g}" for k in kps)
+                + f" (process gains {', '.join(f'{g:g}' for g in GAINS)})"
+            )
         for name, m, rt, rm in ratios:
             if m == "per test":
                 print(f"{name}: the analysis of one test (estimates, fits, replay): {rt:.2f} s")
