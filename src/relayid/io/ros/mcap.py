@@ -125,6 +125,10 @@ def _scan_records(
         if pos + 9 > end:
             return False, True
         op = buf[pos]
+        if op == 0:
+            # opcode 0x00 is reserved: not a record but damage (a file's zeroed or sparse
+            # tail would otherwise be walked nine bytes at a time, 10 GB for hours)
+            return False, True
         (ln,) = u64(buf, pos + 1)
         body = pos + 9
         nxt = body + ln
