@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 import relayid.io as rio
 from relayid.errors import ReaderError
 from relayid.io import writers
-from relayid.io.tabular.layout import as_indices, detect_layout, group_rows
+from relayid.io.tabular.layout import detect_layout, group_rows
 from relayid.io.tabular.times import STYLES as TIME_STYLES
 from relayid.io.tabular.times import Times, _FixedFields, localize, parse_times
 from relayid.io.tabular.values import numeric_values, quality_good
@@ -355,4 +355,3 @@ def test_group_rows_gives_slices_for_runs_and_indices_for_interleaved_tags():
     names, groups = group_rows(pa.array(["x", "y", "x", None, "y"]).dictionary_encode())
     assert names == ["x", "y"]
     assert [g.tolist() for g in groups] == [[0, 2], [1, 4]]
-    assert as_indices(slice(2, 5)).tolist() == [2, 3, 4]

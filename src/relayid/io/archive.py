@@ -136,7 +136,7 @@ def swinging_door(
 def round_significant(v: np.ndarray, digits: int) -> np.ndarray:
     """``v`` rounded to ``digits`` significant digits (as an archive that stores 4 digits)."""
     v = np.asarray(v, float)
-    out = v.copy()
+    out: np.ndarray = v.copy()
     nz = (v != 0) & np.isfinite(v)
     mag = np.floor(np.log10(np.abs(v[nz])))
     scale = 10.0 ** (digits - 1 - mag)

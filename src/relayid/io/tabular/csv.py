@@ -37,7 +37,7 @@ from ..roles import resolve_roles
 from .assemble import RawSignal, assemble, layout_times, long_signals, summaries
 from .layout import Layout, detect_layout, group_rows, tag_mask, time_unit_from_name
 from .times import STYLES
-from .values import STATE_BY_KEY, good_samples
+from .values import STATE_BY_KEY, bool_array, good_samples
 
 __all__ = ["sniff", "read", "list_signals", "dialect", "Dialect"]
 
@@ -515,7 +515,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         chosen, notes = resolve_roles(tags, roles, path=path)
         if layout.time is None and not opts.sample_time:
             raise ReaderError(f"{path}: no time column in the long export; give --time-column")
-        table = table.filter(tag_mask(table.column(layout.tag), list(chosen.values())))
+        table = table.filter(bool_array(tag_mask(table.column(layout.tag), list(chosen.values()))))
         raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
     return assemble(

@@ -5,8 +5,8 @@
 * **long** (narrow) -- one row per sample: a tag column, a time column, a value column and
   optionally a quality/status column and a unit column.
 
-The rows of each tag of a long export: :func:`group_rows`, :func:`tag_mask`,
-:func:`tag_mask_numpy`.  Heavy imports (pyarrow) happen inside the functions.
+The rows of each tag of a long export: :func:`group_rows`, :func:`tag_mask`.
+Heavy imports (pyarrow) happen inside the functions.
 """
 
 from __future__ import annotations
@@ -29,9 +29,7 @@ __all__ = [
     "time_unit_from_name",
     "tag_strings",
     "group_rows",
-    "as_indices",
     "tag_mask",
-    "tag_mask_numpy",
 ]
 
 _TIME_KEYS = {
@@ -377,11 +375,6 @@ def group_rows(tags: Any) -> tuple[list[str], list[Any]]:
     return [n for _, n, _ in out], [g for _, _, g in out]
 
 
-def as_indices(rows: Any) -> np.ndarray:
-    """A :func:`group_rows` entry as an index array."""
-    return np.arange(rows.start, rows.stop) if isinstance(rows, slice) else rows
-
-
 def _false_for_null(mask: Any) -> Any:
     """``fill_null(mask, False)`` without a pyarrow scalar (which imports pandas)."""
     import pyarrow.compute as pc
@@ -389,25 +382,10 @@ def _false_for_null(mask: Any) -> Any:
     return pc.and_kleene(mask, pc.is_valid(mask)) if mask.null_count else mask
 
 
-def tag_mask(col: Any, wanted: Sequence[str]) -> Any:
-    """Boolean mask of the rows of ``col`` (ChunkedArray) whose tag is in ``wanted``."""
-    import pyarrow as pa
-    import pyarrow.compute as pc
-
-    value_set = string_array(wanted)
-    chunks = []
-    for ch in col.chunks:
-        if pa.types.is_dictionary(ch.type):
-            dmask = pc.is_in(tag_strings(ch.dictionary), value_set=value_set)
-            chunks.append(_false_for_null(dmask.take(ch.indices)))
-        else:
-            chunks.append(_false_for_null(pc.is_in(tag_strings(ch), value_set=value_set)))
-    return pa.chunked_array(chunks, type=pa.bool_())
-
-
-def tag_mask_numpy(col: Any, wanted: Sequence[str]) -> np.ndarray:
-    """:func:`tag_mask` as a numpy array, dictionary chunks looked up by their codes in numpy
-    (pyarrow's ``take`` of a boolean array by the codes is several times slower)."""
+def tag_mask(col: Any, wanted: Sequence[str]) -> np.ndarray:
+    """Boolean mask (numpy) of the rows of ``col`` (ChunkedArray) whose tag is in ``wanted``;
+    dictionary chunks are looked up by their codes in numpy (pyarrow's ``take`` of a boolean
+    array by the codes is several times slower)."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
@@ -421,4 +399,6 @@ def tag_mask_numpy(col: Any, wanted: Sequence[str]) -> np.ndarray:
             out.append(np.append(dm, False)[codes])  # a null code (-1) is not wanted
         else:
             out.append(arrow_numpy(_false_for_null(pc.is_in(tag_strings(ch), value_set=value_set))))
+    if not out:
+        return np.zeros(0, bool)
     return np.concatenate(out) if len(out) != 1 else out[0]

@@ -20,7 +20,7 @@ from ...records import Recording, Warning_
 from .._base import BackgroundHash, ReadOptions, SignalSummary
 from ..roles import resolve_roles
 from .assemble import RawSignal, assemble, layout_times, long_signals, summaries
-from .layout import Layout, detect_layout, group_rows, tag_mask_numpy, tag_strings
+from .layout import Layout, detect_layout, group_rows, tag_mask, tag_strings
 from .values import bool_array, good_samples
 
 __all__ = ["sniff", "read", "list_signals"]
@@ -155,7 +155,7 @@ def _wanted_part(t: Any, tag: str, wanted: Sequence[str]) -> Any:
     (an export sorted by tag), else a filtered copy."""
     import pyarrow as pa
 
-    m = tag_mask_numpy(t.column(tag), wanted)
+    m = tag_mask(t.column(tag), wanted)
     if m.all():
         return t
     edges = np.flatnonzero(m[1:] != m[:-1]) + 1
