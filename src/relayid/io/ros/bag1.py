@@ -1,12 +1,32 @@
 """ROS 1 bag reader (``#ROSBAG V2.0``).
 
-The records are parsed here (uncompressed, ``lz4`` and ``bz2`` chunks), so that a truncated or
-unindexed bag still yields the messages before the damage; the expected counts come from the
-chunk-info records of the index.  Message definitions come from the connection records (custom
-types included).  The messages of a chunk are located in bulk from the Index Data records that
-follow it, checked against the records (:meth:`_Bag1.chunk_bulk`); a chunk whose index disagrees
-is walked record by record.  Decoding (bulk, from the message definitions) is shared with the
-other containers of :mod:`relayid.io.ros`.
+What parses what:
+
+* **An intact, indexed bag -- its container through ``rosbags.rosbag1``.**  The library's
+  ``Reader.open`` parses the bag header, the connection records (topic, type normalised to
+  ``pkg/msg/Type``, message definition), the chunk-info records (the per-connection counts
+  that the read is checked against) and the chunk headers (position, size, compression), by
+  offset in the file.  Its one override, :meth:`_Index.read_index_data`, keeps each Index Data
+  record as raw bytes for numpy instead of one ``IndexData`` tuple per message.  relayid then
+  reads each chunk by offset, decompresses it and locates its messages in bulk from those
+  index rows, checked against the records (:meth:`_Bag1.chunk_bulk`); a chunk whose index
+  disagrees is walked record by record (:meth:`_Bag1.records`).
+* **Why the messages are not read through the library:** its ``Reader.messages`` yields one
+  tuple per message after parsing each record header into a dict, and ``Reader.open`` builds
+  one ``IndexData`` per message.  Measured on the benchmark's bag (400,000 messages, 200,000
+  per topic, lz4 chunks): ``Reader.open`` 2.27 s and ``messages()`` 4.52 s, where the whole
+  relayid read took 0.29 s and rosbags' read with ``deserialize_ros1`` 5.80 s -- through the
+  library the >= 5x floor (issue 15) could not be kept (open alone: 2.5x at best).
+  ``Reader.open`` with the override above costs a few ms.
+* **A damaged bag -- by hand.**  The library refuses a bag that is not indexed (a recording
+  that was interrupted), cut short or whose index is damaged (``rosbags.rosbag1.ReaderError``
+  and the errors of its parsers); then the records are walked here from the start (uncompressed,
+  ``lz4`` and ``bz2`` chunks), so that the messages before the damage are read, with a
+  ``truncated-file`` warning.  A bag without chunks (no messages) takes this path too (the
+  library then reads no connection).
+
+Decoding (bulk, from the message definitions) is shared with the other containers of
+:mod:`relayid.io.ros`.
 """
 
 from __future__ import annotations
@@ -365,6 +385,88 @@ def _index_pos(data: bytes, path: str) -> int:
         raise ReaderError(f"{path}: the ROS bag header is damaged or cut short") from err
 
 
+def _open_indexed(path: str) -> Any:
+    """``rosbags.rosbag1``'s reader opened on ``path`` (header, connections, chunk infos, chunk
+    headers), its Index Data records read by the library but kept as the file span after
+    their chunk (``spans[chunk_pos] = (start, end)``); None when the library refuses the bag
+    (not indexed, cut short, damaged index, no chunks ...)."""
+    from rosbags.rosbag1 import Reader
+    from rosbags.rosbag1.reader import Header, RecordType, read_bytes, read_uint32
+
+    class _Index(Reader):
+        spans: dict[int, tuple[int, int]]
+
+        def read_index_data(self, pos: int, indexes: Any) -> None:
+            """One Index Data record, parsed and checked by the library (its header, its
+            data's length); its file span kept instead of one tuple per message."""
+            assert self.bio is not None
+            start = self.bio.tell()
+            Header.read(self.bio, RecordType.IDXDATA)
+            read_bytes(self.bio, read_uint32(self.bio))
+            a, _b = self.spans.get(pos, (start, start))
+            self.spans[pos] = (a, self.bio.tell())
+
+    r = _Index(path)
+    r.spans = {}
+    try:
+        r.open()
+    except Exception:  # noqa: BLE001 - rosbags' ReaderError, and its parsers' errors
+        return None
+    if not r.chunk_infos or r.bio is None:
+        r.close()
+        return None
+    return r
+
+
+def _scan_indexed(
+    path: str, keep: set[str] | None, keep_first: bool, index_only: bool
+) -> Scan | None:
+    """The pass of :func:`scan_rosbag1` over a bag the library opens (see the module
+    docstring); None when it does not."""
+    r = _open_indexed(path)
+    if r is None:
+        return None
+    bag = _Bag1(path, keep, keep_first)
+    try:
+        for c in r.connections:
+            s = Stream(c.topic, c.msgtype, "ros1", "ros1msg", c.msgdef.data.encode("utf-8"))
+            if keep is None or c.topic in keep:
+                s.payloads = []
+            bag.conns.setdefault(c.id, s)
+        for info in r.chunk_infos:
+            for cid, n in info.connection_counts.items():
+                bag.expected[cid] = bag.expected.get(cid, 0) + n
+        if not index_only:
+            names = {id(v): k for k, v in _decompressors().items()}
+            for info in sorted(r.chunk_infos, key=lambda i: i.pos):
+                ch = r.chunks[info.pos]
+                end = r.spans.get(info.pos, (0, ch.datapos + ch.datasize))[1]
+                r.bio.seek(ch.datapos)
+                buf = r.bio.read(end - ch.datapos)  # the chunk's data and its index records
+                index, _after = bag.index_data(buf, ch.datasize, len(buf))
+                comp = names.get(id(ch.decompressor), "none").encode()
+                bag.chunk({"compression": comp}, buf, 0, ch.datasize, index)
+    finally:
+        r.close()
+    finish_streams(bag.conns.values())
+    expected: dict[str, int] = {}
+    for cid, n in bag.expected.items():
+        topic = bag.conns[cid].topic if cid in bag.conns else f"<connection {cid}>"
+        expected[topic] = expected.get(topic, 0) + n
+    if index_only:
+        for cid, s in bag.conns.items():
+            s.count = bag.expected.get(cid, 0)
+    return Scan(
+        list(bag.conns.values()), expected, list(bag.warnings), False, {"chunks": bag.chunks}
+    )
+
+
+def _decompressors() -> dict[str, Any]:
+    from rosbags.rosbag1.reader import decompressors
+
+    return dict(decompressors)
+
+
 def scan_rosbag1(
     path: str, keep: set[str] | None, *, keep_first: bool = False, index_only: bool = False
 ) -> Scan:
@@ -373,6 +475,9 @@ def scan_rosbag1(
     data = _bag1_bytes(path)
     size = len(data)
     index_pos = _index_pos(data, path)
+    scan = _scan_indexed(path, keep, keep_first, index_only)
+    if scan is not None:
+        return scan
     bag = _Bag1(path, keep, keep_first)
     indexed = 0 < index_pos <= size
     try:
