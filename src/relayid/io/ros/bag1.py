@@ -406,9 +406,9 @@ def _open_indexed(path: str) -> Any:
             a, _b = self.spans.get(pos, (start, start))
             self.spans[pos] = (a, self.bio.tell())
 
-    r = _Index(path)
-    r.spans = {}
     try:
+        r = _Index(path)
+        r.spans = {}
         r.open()
     except Exception:  # noqa: BLE001 - rosbags' ReaderError, and its parsers' errors
         return None
