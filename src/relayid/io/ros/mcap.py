@@ -20,7 +20,8 @@ What parses what:
   before the damage are read.  ``RecordLengthLimitExceeded``: damage (truncated) when the
   record would run past the end of the file, else a one-line :class:`ReaderError`.
   ``CRCValidationError`` or a chunk that does not decompress: ``corrupt-chunk``, the chunk left
-  out; an unknown compression (or ``UnsupportedCompressionError``): ``unreadable-chunk``.
+  out; an unknown compression (or the library's ``UnsupportedCompressionError``):
+  ``unreadable-chunk``.
 * **Message Index records and Message records -- by relayid**, from the bytes the library reads
   (:meth:`_Records._read_record`, the one override of the stream reader): message indexes as
   raw bytes for numpy, and each Message record's 22-byte prefix (channel id, sequence, log
@@ -394,7 +395,7 @@ def _chunk_bulk(st: _McapState, data: Any, index: dict[int, list[np.ndarray]]) -
 def _chunk(st: _McapState, chunk: Any, index: list[bytes], path: str) -> None:
     """One Chunk record: decompressed and CRC-checked by the library, its messages located in
     bulk from ``index`` (the raw Message Index records that follow it) or walked."""
-    from mcap.exceptions import UnsupportedCompressionError
+    from mcap.exceptions import McapError
     from mcap.stream_reader import CRCValidationError, get_chunk_data_stream
 
     st.chunks += 1
@@ -412,7 +413,7 @@ def _chunk(st: _McapState, chunk: Any, index: list[bytes], path: str) -> None:
         try:
             stream, n = get_chunk_data_stream(chunk, validate_crc=True)
             data = stream.read(n)
-        except UnsupportedCompressionError as err:
+        except McapError as err:  # UnsupportedCompressionError (zstandard or lz4 absent)
             st.bad_chunks += 1
             st.warnings.append(Warning_("unreadable-chunk", f"{path}: {err}"))
             return
