@@ -118,3 +118,21 @@ def test_an_unindexed_bag_is_refused_by_rosbags_and_walked_by_hand(tmp_path):
     assert rec.warnings[0].code == "truncated-file"
     assert "not indexed" in rec.warnings[0].message
     np.testing.assert_array_equal(rec.y.values, s["/plant/state.y"][1])
+
+
+def test_a_message_header_without_its_time_is_a_one_line_error(tmp_path):
+    """A damaged record inside a chunk of a bag the library opened: the error of the hand walk
+    (one line naming the file), not a traceback."""
+    from relayid.errors import ReaderError
+
+    p = Path(rx.write_rosbag1(tmp_path / "r.bag", _series(), EPOCH, compression="none"))
+    buf = bytearray(p.read_bytes())
+    k = buf.index(b"time=", buf.index(b"op=\x02"))  # in the first message record's header
+    buf[k : k + 5] = b"tame="
+    bad = tmp_path / "bad.bag"
+    bad.write_bytes(bytes(buf))
+    assert bag1._open_indexed(str(bad)) is not None
+    with pytest.raises(ReaderError) as err:
+        read(bad, u="/loop/u", y="/plant/state.y")
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith(f"{bad}: corrupt ROS bag record")

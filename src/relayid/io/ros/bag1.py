@@ -446,6 +446,9 @@ def _scan_indexed(
                 index, _after = bag.index_data(buf, ch.datasize, len(buf))
                 comp = names.get(id(ch.decompressor), "none").encode()
                 bag.chunk({"compression": comp}, buf, 0, ch.datasize, index)
+    except (struct.error, KeyError, IndexError, _Cut) as err:  # as in the hand walk
+        why = str(err) or "a record's header runs past its end"
+        raise ReaderError(f"{path}: corrupt ROS bag record ({why})") from err
     finally:
         r.close()
     finish_streams(bag.conns.values())
