@@ -4,6 +4,12 @@ The public API::
 
     relayid.read(path, u=..., y=...)                  -> Recording   (relayid.io)
     relayid.analyze_file(path, u=..., y=...)          -> Report
+    relayid.analyze_frame(df, u=..., y=...)           -> Report      (relayid.frames)
+    relayid.analyze_arrays(t, u, y)                   -> Report
+    relayid.recording_from_frame(df, ...), relayid.recording_from_arrays(t, u, y)
+                                                      -> Recording   (relayid.io.frame)
+    report.estimates_frame(), .models(), ...          (relayid.frames, relayid.models)
+    relayid.read_summary(out_dir), relayid.history_frame(catalog, loop)   -> DataFrame
     relayid.analyze.analyze(recording)                -> Report
     relayid.simulate.simulate(plant, relay, ...)      -> Simulation
     relayid.Plant, relayid.Relay, relayid.Phase, relayid.write_report, relayid.schema
@@ -29,10 +35,13 @@ from .errors import (
     SignalNotFoundError,
     UnknownFormatError,
 )
+from .frames import analyze_arrays, analyze_frame, history_frame, read_summary  # noqa: E402
 from .io import ReadOptions, detect_format, list_signals, read  # noqa: E402
+from .io.frame import recording_from_arrays, recording_from_frame  # noqa: E402
+from .models import Model  # noqa: E402
 from .plant import Plant  # noqa: E402
 from .records import Recording, Signal  # noqa: E402
-from .report import Report, schema, write_report  # noqa: E402
+from .report import Report, TestResult, schema, write_report  # noqa: E402
 from .simulate import Phase, Relay  # noqa: E402
 
 __all__ = [
@@ -49,6 +58,14 @@ __all__ = [
     "AnalysisOptions",
     "analyze",  # the module
     "analyze_file",
+    "analyze_frame",
+    "analyze_arrays",
+    "recording_from_frame",
+    "recording_from_arrays",
+    "read_summary",
+    "history_frame",
+    "Model",
+    "TestResult",
     "ReadOptions",
     "detect_format",
     "list_signals",

@@ -13,13 +13,16 @@ import json
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ._fs import atomic_write_text
 from ._version import __version__
 from .records import Warning_
 
-__all__ = ["SCHEMA", "Report", "schema", "write_report"]
+if TYPE_CHECKING:
+    from .models import Model
+
+__all__ = ["SCHEMA", "Report", "TestResult", "schema", "write_report"]
 
 SCHEMA = "relayid.report/1"
 
@@ -53,6 +56,122 @@ class Report:
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent, allow_nan=False) + "\n"
+
+    # -- from Python: DataFrames (relayid.frames) and model objects (relayid.models); each
+    # ``*_frame`` covers every entry of ``tests`` (columns ``test``, ``phase``), or entry
+    # ``test`` only; pandas is imported when one is called
+
+    def test(self, i: int = 0) -> TestResult:
+        """Entry ``i`` of :attr:`tests` (one per relay test phase; ``test(i).entry["test"]``
+        is its number in the recording), with the same frame and model methods."""
+        self.tests[i]  # IndexError now rather than later
+        return TestResult(self, i)
+
+    def estimates_frame(self, test: int | None = None) -> Any:
+        """See :func:`relayid.frames.estimates_frame`."""
+        from .frames import estimates_frame
+
+        return estimates_frame(self, test)
+
+    def periods_frame(self, test: int | None = None) -> Any:
+        """See :func:`relayid.frames.periods_frame`."""
+        from .frames import periods_frame
+
+        return periods_frame(self, test)
+
+    def convergence_frame(self, test: int | None = None) -> Any:
+        """See :func:`relayid.frames.convergence_frame`."""
+        from .frames import convergence_frame
+
+        return convergence_frame(self, test)
+
+    def models_frame(self, test: int | None = None) -> Any:
+        """See :func:`relayid.frames.models_frame`."""
+        from .frames import models_frame
+
+        return models_frame(self, test)
+
+    def tuning_frame(self, test: int | None = None) -> Any:
+        """See :func:`relayid.frames.tuning_frame`."""
+        from .frames import tuning_frame
+
+        return tuning_frame(self, test)
+
+    def warnings_frame(self, test: int | None = None) -> Any:
+        """See :func:`relayid.frames.warnings_frame`."""
+        from .frames import warnings_frame
+
+        return warnings_frame(self, test)
+
+    def to_frame(self, loop: str | None = None) -> Any:
+        """The report's batch-summary rows (see :func:`relayid.frames.summary_frame`)."""
+        from .frames import summary_frame
+
+        return summary_frame(self, loop=loop)
+
+    def models(self, test: int | None = None) -> list[Model]:
+        """The fitted models as :class:`relayid.models.Model` objects (``freqresp``,
+        ``to_control``), of every entry or of entry ``test``."""
+        from .models import models_of
+
+        return models_of(self, test)
+
+    def recommended_model(self, test: int = 0) -> Model | None:
+        """The recommended model of entry ``test`` (None: no model passed the checks)."""
+        return next((m for m in self.models(test) if m.recommended), None)
+
+    def _repr_html_(self) -> str:
+        from .frames import report_html
+
+        return report_html(self)
+
+
+@dataclass(frozen=True)
+class TestResult:
+    """One entry of :attr:`Report.tests` (``report.test(i)``), with the report's frame and
+    model methods for it alone."""
+
+    __test__ = False  # (not a pytest test class)
+
+    report: Report
+    index: int
+
+    @property
+    def entry(self) -> Mapping[str, Any]:
+        """The entry's dict, as in the JSON report."""
+        return self.report.tests[self.index]
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.entry)
+
+    def estimates_frame(self) -> Any:
+        return self.report.estimates_frame(self.index)
+
+    def periods_frame(self) -> Any:
+        return self.report.periods_frame(self.index)
+
+    def convergence_frame(self) -> Any:
+        return self.report.convergence_frame(self.index)
+
+    def models_frame(self) -> Any:
+        return self.report.models_frame(self.index)
+
+    def tuning_frame(self) -> Any:
+        return self.report.tuning_frame(self.index)
+
+    def warnings_frame(self) -> Any:
+        return self.report.warnings_frame(self.index)
+
+    def models(self) -> list[Model]:
+        return self.report.models(self.index)
+
+    def recommended_model(self) -> Model | None:
+        return self.report.recommended_model(self.index)
+
+    def _repr_html_(self) -> str:
+        from .frames import report_html
+
+        return report_html(self.report, self.index)
 
 
 def write_report(report: Report, path: str | os.PathLike[str]) -> None:
