@@ -164,3 +164,22 @@ def test_models_and_frames_import_no_heavy_module():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO
     )
     assert out.stdout.strip() == "[]"
+
+
+def test_the_readme_example_runs(monkeypatch):
+    """README, "From Python": the DataFrame -> report -> frames -> python-control example."""
+    pytest.importorskip("control")
+    text = (REPO / "README.md").read_text()
+    marker = "<!-- the example below is run by tests/test_models_out.py -->\n```python\n"
+    code = text[text.index(marker) + len(marker) :].split("```", 1)[0]
+    assert len(code.strip().splitlines()) <= 12
+    monkeypatch.chdir(REPO)
+    ns: dict = {}
+    exec(compile(code, "README.md", "exec"), ns)
+    rep = ns["report"]
+    ult = rep.tests[0]["ultimate"]
+    assert list(ns["est"]["estimate"][:2]) == ["Kp", "Kp_df"]
+    assert ns["model"].structure == "fopdt" and len(ns["models"]) and len(ns["tuning"])
+    g = complex(ns["G"](1j * ult["wu"]))
+    assert abs(g * ult["Ku"] + 1.0) < pade_phase_error(5, ult["wu"] * ns["model"].delay) + 1e-12
+    assert pade_phase_error(5, ult["wu"] * ns["model"].delay) < 3.5e-8  # the README's "3e-8"
