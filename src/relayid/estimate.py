@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _ranges as _rg
 from .records import Estimate, Recording, RelayTest, Signal
 from .segment import fundamental_amplitudes
 from .switching import interp_at
@@ -101,30 +102,25 @@ def area_windows(rec: Recording, test: RelayTest) -> list[tuple[float, float] | 
     if test.starts_on == "falling":  # falling-to-falling periods: mirrored
         ups, downs, s = downs, ups, -s
     # per rising switch: the extremum after it and the y level at the following falling switch
-    cyc = []
-    for r in ups:
-        nxt = downs[downs > r]
-        if not nxt.size:
-            continue
-        f = float(nxt[0])
-        seg = y.window(r, f)
-        if seg.t.size < 4:
-            continue
-        k = int(np.argmin(s * seg.values))
-        cyc.append((float(r), f, seg, k))
-    if not cyc:
+    nxt = np.searchsorted(downs, ups, side="right")
+    has = nxt < downs.size
+    i0, i1 = _rg.bounds(y.t, ups[has], downs[nxt[has]])
+    r_of = ups[has][(i1 - i0) >= 4]
+    i0, i1 = i0[(i1 - i0) >= 4], i1[(i1 - i0) >= 4]
+    if not r_of.size:
         return [(p.start, p.end) for p in test.periods]
-    L = float(np.median([0.5 * (seg.values[k] + seg.values[-1]) for _, _, seg, k in cyc]))
+    k_ext = _rg.range_argext(y.values, i0, i1, find_max=s < 0)  # the extremum of s * y
+    L = float(np.median(0.5 * (y.values[k_ext] + y.values[i1 - 1])))
     # samples on each side of a crossing for its straight-line fit: 2 % of a period
     pu = float(np.median(np.diff(ups))) if ups.size > 1 else test.end - test.start
     dt = float(np.median(np.diff(y.t))) if y.t.size > 1 else pu
     half = max(2, int(round(0.02 * pu / dt)))
     cross: dict[float, float] = {}
-    for r, _f, seg, k in cyc:
-        z = s * (seg.values[k:] - L)
+    for r, a0, b0, k in zip(r_of.tolist(), i0.tolist(), i1.tolist(), k_ext.tolist()):
+        z = s * (y.values[k:b0] - L)
         j = np.nonzero((z[:-1] < 0) & (z[1:] >= 0))[0]
         if j.size:
-            cross[r] = _crossing(seg.t, seg.values, k + int(j[0]), L, half)
+            cross[r] = _crossing(y.t[a0:b0], y.values[a0:b0], k - a0 + int(j[0]), L, half)
     if not cross:
         return [(p.start, p.end) for p in test.periods]
     out: list[tuple[float, float] | None] = []
@@ -145,7 +141,13 @@ def _crossing(t: np.ndarray, v: np.ndarray, i: int, level: float, half: int) -> 
     lo, hi = max(i - half + 1, 0), min(i + half + 1, t.size)
     if hi - lo >= 4:
         tt = t[lo:hi] - t[i]
-        m, b = np.polyfit(tt, v[lo:hi], 1)
+        vv = v[lo:hi]
+        # the least-squares line (np.polyfit's, without its overhead: thousands of crossings)
+        tm, vm = float(tt.mean()), float(vv.mean())
+        dtt = tt - tm
+        sxx = float(dtt @ dtt)
+        m = float(dtt @ (vv - vm)) / sxx if sxx > 0 else 0.0
+        b = vm - m * tm
         if m != 0:
             tc = t[i] + (level - b) / m
             if t[lo] <= tc <= t[hi - 1]:
@@ -155,48 +157,56 @@ def _crossing(t: np.ndarray, v: np.ndarray, i: int, level: float, half: int) -> 
 
 
 def period_values(rec: Recording, test: RelayTest) -> PeriodValues:
-    """Integrals (over :func:`area_windows`) and amplitudes of each settled period."""
+    """Integrals (over :func:`area_windows`) and amplitudes of each settled period.
+
+    All periods at once (:mod:`relayid._ranges`): the baselines come off the integrals, not
+    the whole signals, so the cost is linear in the samples of the test, not of the recording.
+    """
     u, y = rec.u, rec.y
-    rows = []
-    fund = fundamental_amplitudes(
-        y, np.array([p.start for p in test.periods]), np.array([p.end for p in test.periods])
+    starts = np.array([p.start for p in test.periods], float)
+    ends = np.array([p.end for p in test.periods], float)
+    known = [p.a_fund for p in test.periods]
+    if all(f is not None for f in known):  # the segmenter's, on these very periods
+        fund = np.array(known, float)
+    else:
+        fund = fundamental_amplitudes(y, starts, ends)
+    wins = area_windows(rec, test)
+    wa = np.array([w[0] if w is not None else math.nan for w in wins], float)
+    wb = np.array([w[1] if w is not None else math.nan for w in wins], float)
+    has = np.isfinite(wa)
+    wl, wm = wb - wa, 0.5 * (wa + wb)
+    iy = np.full(starts.shape, math.nan)
+    iu = np.full(starts.shape, math.nan)
+    if has.any():
+        iy[has] = _rg.integrate_linear_many(y.t, y.values, wa[has], wb[has], test.y0)
+        iu[has] = _rg.integrate_step_many(u.t, u.values, wa[has], wb[has], test.u0)
+    i0, i1 = _rg.bounds(y.t, starts, ends)
+    ymax = _rg.range_reduce(np.maximum, y.values, i0, i1)
+    ymin = _rg.range_reduce(np.minimum, y.values, i0, i1)
+    ysp = _ysp_means(rec, test, starts, ends)
+    return PeriodValues(
+        start=starts,
+        length=np.array([p.length for p in test.periods], float),
+        int_y=iy,
+        int_u=iu,
+        half_p2p=0.5 * (ymax - ymin),
+        e_mid=test.action * (ysp - 0.5 * (ymax + ymin)),
+        win_len=wl,
+        win_mid=wm,
+        a_fund=np.asarray(fund, float),
     )
-    for p, w, a1 in zip(test.periods, area_windows(rec, test), fund, strict=True):
-        if w is None:
-            iy = iu = wl = wm = math.nan
-        else:
-            # (the baselines come off the integrals, not the whole signals: linear in the
-            # samples of the test, not of the recording)
-            wl, wm = w[1] - w[0], 0.5 * (w[0] + w[1])
-            iy = integrate_linear(y.t, y.values, w[0], w[1]) - test.y0 * wl
-            iu = integrate_step(u.t, u.values, w[0], w[1]) - test.u0 * wl
-        seg = y.window(p.start, p.end)
-        ymax, ymin = float(np.max(seg.values)), float(np.min(seg.values))
-        ysp = _ysp_mean(rec, test, p.start, p.end)
-        rows.append(
-            (
-                p.start,
-                p.length,
-                iy,
-                iu,
-                0.5 * (ymax - ymin),
-                test.action * (ysp - 0.5 * (ymax + ymin)),
-                wl,
-                wm,
-                float(a1),
-            )
-        )
-    arr = np.array(rows, dtype=float).reshape(-1, 9)
-    return PeriodValues(*(arr[:, i].copy() for i in range(9)))
 
 
-def _ysp_mean(rec: Recording, test: RelayTest, a: float, b: float) -> float:
+def _ysp_means(rec: Recording, test: RelayTest, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Mean of the setpoint over each ``[a, b]`` (``y0`` without a setpoint)."""
     sp = rec.sp
     if sp is None or sp.t.size == 0:
-        return test.y0
-    if sp.t.size == 1 or b <= a:
-        return float(sp.values[0])
-    return integrate_linear(sp.t, sp.values, a, b) / (b - a)
+        return np.full(a.shape, test.y0)
+    if sp.t.size == 1:
+        return np.full(a.shape, float(sp.values[0]))
+    d = b - a
+    mean = _rg.integrate_linear_many(sp.t, sp.values, a, b) / np.where(d > 0, d, 1.0)
+    return np.where(d > 0, mean, float(sp.values[0]))
 
 
 def _units(rec: Recording) -> tuple[str, str]:
@@ -747,7 +757,10 @@ def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
     to it.
     """
     y = rec.y
-    a = float(np.median([0.5 * (np.ptp(y.window(p.start, p.end).values)) for p in test.periods]))
+    pa, pb = _rg.bounds(
+        y.t, [p.start for p in test.periods], [p.end for p in test.periods]
+    )
+    a = float(np.median(0.5 * _rg.range_ptp(y.values, pa, pb)))
     # only a test that starts from the steady baseline (not a later relay phase) has a first
     # response to time
     from_rest = test.baseline_span is not None and test.baseline_span[1] == test.start
@@ -771,13 +784,18 @@ def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
                 tc = min(tc, _extrapolated_onset(seg.t, dev, band, k))
             return Estimate(float(tc - t0), "s", "first-response", None)
     # fall back: switch to the next extremum of y
+    # after a rising switch of u a positive-gain loop's y still falls: a minimum follows
+    halves = [h for p in test.periods for h in p.halves()]
+    ha, hb = _rg.bounds(y.t, [h[0] for h in halves], [h[1] for h in halves])
     lags = []
-    for p in test.periods:
-        # after a rising switch of u a positive-gain loop's y still falls: a minimum follows
-        for a, b, high in p.halves():
-            lags.append(_to_extremum(y, a, b, find_max=(test.action < 0) == high))
-    lags = [v for v in lags if math.isfinite(v)]
-    return Estimate(float(np.median(lags)) if lags else math.nan, "s", "switch-to-extremum", None)
+    for find_max in (False, True):
+        sel = np.array([(test.action < 0) == h[2] for h in halves], bool) == find_max
+        sel &= (hb - ha) >= 3
+        k = _rg.range_argext(y.values, ha[sel], hb[sel], find_max)
+        lags.append(y.t[k] - np.array([h[0] for h in halves], float)[sel])
+    lag = np.concatenate(lags)
+    lag = lag[np.isfinite(lag)]
+    return Estimate(float(np.median(lag)) if lag.size else math.nan, "s", "switch-to-extremum", None)
 
 
 def _extrapolated_onset(t: np.ndarray, dev: np.ndarray, band: float, k: int) -> float:
@@ -803,12 +821,3 @@ def _extrapolated_onset(t: np.ndarray, dev: np.ndarray, band: float, k: int) -> 
         if res < best[0]:
             best = (res, -b / m)
     return best[1]
-
-
-def _to_extremum(y: Signal, a: float, b: float, find_max: bool) -> float:
-    """Time from a switch at ``a`` to the maximum (or minimum) of ``y`` before ``b`` [s]."""
-    seg = y.window(a, b)
-    if seg.t.size < 3:
-        return math.nan
-    k = int(np.argmax(seg.values) if find_max else np.argmin(seg.values))
-    return float(seg.t[k] - a)

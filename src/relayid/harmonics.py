@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from ._ranges import span
 from .records import Recording, RelayTest
 from .switching import interp_at
 
@@ -455,6 +456,14 @@ def fourier_step_periods(
     out = np.zeros((n, kmax + 1), complex)
     if n == 0 or t.size == 0:
         return out
+    # a step-hold signal is the same function without the samples that repeat the value
+    # before them (a relay's u logged at every scan: two changes a period, not thousands)
+    sl = span(t, a, b)
+    t, v = t[sl], v[sl]
+    if t.size > 1:
+        changed = np.r_[True, v[1:] != v[:-1]]
+        if not changed.all():
+            t, v = t[changed], v[changed]
     i0 = np.maximum(np.searchsorted(t, a, side="right") - 1, 0)
     i1 = np.searchsorted(t, b, side="left")
     if _long_windows(i0, i1):
@@ -510,12 +519,15 @@ def harmonics(rec: Recording, test: RelayTest, options: HarmonicOptions | None =
     u, y = rec.u, rec.y
     ks = np.arange(0, opts.max_harmonic + 1)
     n = len(periods)
-    uv, yv = u.values - test.u0, y.values - test.y0
     a = np.array([p.start for p in periods])
     b = np.array([p.end for p in periods])
+    # the samples of the periods (and their neighbours), not the whole recording
+    su, sy = span(u.t, a, b), span(y.t, a, b)
+    ut, uv = u.t[su], u.values[su] - test.u0
+    yt, yv = y.t[sy], y.values[sy] - test.y0
     P = b - a
-    Uk = fourier_step_periods(u.t, uv, a, b, opts.max_harmonic) * (2 / P)[:, None]
-    Yk = fourier_linear_periods(y.t, yv, a, b, opts.max_harmonic) * (2 / P)[:, None]
+    Uk = fourier_step_periods(ut, uv, a, b, opts.max_harmonic) * (2 / P)[:, None]
+    Yk = fourier_linear_periods(yt, yv, a, b, opts.max_harmonic) * (2 / P)[:, None]
     wi = 2 * math.pi / P
     w0 = float(np.mean(wi))
     ts_y = float(np.median(np.diff(y.t))) if y.t.size > 1 else math.inf

@@ -104,7 +104,7 @@ def drift(
         cov = sse / dof * np.linalg.pinv(X.T @ X)
         return coef, sse, cov
 
-    _c0, sse0, _ = ols([iu])
+    c0, sse0, _ = ols([iu])
     (_kp1, beta), sse1, cov1 = ols([iu, ramp])
     se_b = math.sqrt(max(cov1[1, 1], 0.0))
     span = float(c[-1] - test.start)
@@ -117,14 +117,27 @@ def drift(
         "t_statistic": tstat,
         "kind": None,
     }
+    # the step at each period k = 2 .. n-2 at once: with iu regressed out first
+    # (Frisch-Waugh), a step's reduction of the residual is (r . s_k)^2 / |s_k - proj s_k|^2,
+    # from suffix sums of residual-sized terms (no cancellation against the total sum of squares)
+    r0 = iy - float(c0[0]) * iu
+    suu = float(iu @ iu)
+
+    def suffix(x: np.ndarray) -> np.ndarray:
+        return np.cumsum(x[::-1])[::-1]
+
+    k_all = np.arange(2, n - 1)
+    rk = suffix(r0 * L)[k_all]
+    dk = suffix(L * L)[k_all] - suffix(iu * L)[k_all] ** 2 / suu if suu > 0 else suffix(L * L)[k_all]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sse_steps = np.where(dk > 0, sse0 - rk * rk / dk, sse0)
     best_sse, best_k, best_t, best_s = math.inf, 0, 0.0, 0.0
-    for k in range(2, n - 1):
-        step = np.where(np.arange(n) >= k, L, 0.0)
-        (_kk, s_k), sse_k, cov_k = ols([iu, step])
-        if sse_k < best_sse:
-            se_s = math.sqrt(max(cov_k[1, 1], 0.0))
-            best_sse, best_k, best_s = sse_k, k, float(s_k)
-            best_t = abs(s_k) / se_s if se_s > 0 else math.inf
+    if k_all.size:
+        best_k = int(k_all[int(np.argmin(sse_steps))])
+        (_kk, s_k), best_sse, cov_k = ols([iu, np.where(np.arange(n) >= best_k, L, 0.0)])
+        se_s = math.sqrt(max(cov_k[1, 1], 0.0))
+        best_s = float(s_k)
+        best_t = abs(s_k) / se_s if se_s > 0 else math.inf
     if best_t > 3 and abs(best_s) > 0.02 * a and best_sse < 0.5 * sse1:
         info["kind"] = "step"
         info["step_at_s"] = float(c[best_k])

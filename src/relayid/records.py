@@ -216,6 +216,9 @@ class Period:
     end: float  # [s]
     switch_down: float  # [s] the falling switch of the period (its start if it starts falling)
     switch_up: float | None = None  # [s] the rising switch inside a falling-to-falling period
+    #: [y] amplitude of the fundamental of y over the period, as the segmenter measured it
+    #: (None when the period was moved since, e.g. to reconstructed switch instants)
+    a_fund: float | None = None
 
     @property
     def length(self) -> float:

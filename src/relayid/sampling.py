@@ -113,14 +113,18 @@ def value_step(values: np.ndarray) -> float | None:
     Steps finer than 1e-9 of the values (float resolution) or than 1e-6 of their range are
     not rounding."""
     v = np.asarray(values, float)
-    v = v[np.isfinite(v)]
+    vmax, vmin = (float(np.max(v)), float(np.min(v))) if v.size else (0.0, 0.0)
+    if not (math.isfinite(vmax) and math.isfinite(vmin)):  # (NaN or inf: drop them)
+        v = v[np.isfinite(v)]
+        vmax, vmin = (float(np.max(v)), float(np.min(v))) if v.size else (0.0, 0.0)
     if v.size < 20:
         return None
     d = np.abs(np.diff(v))
-    d = d[d > 0]
+    moved = np.flatnonzero(d > 0)
+    d = d[moved]
     if d.size < 20:
         return None
-    floor = max(1e-9 * float(np.max(np.abs(v))), 1e-6 * float(np.ptp(v)), 1e-300)
+    floor = max(1e-9 * max(abs(vmax), abs(vmin)), 1e-6 * (vmax - vmin), 1e-300)
     # the typical and the small changes from an even subsample of them (quantiles of
     # 20,000 changes; the smallest from all)
     ds = d[:: max(1, d.size // 20000)]
@@ -133,12 +137,21 @@ def value_step(values: np.ndarray) -> float | None:
     # +-0.2 %): only one within reach of 99 % is tried on every value (linear, not a pass
     # over a million samples per candidate)
     sub = rel[:: max(1, rel.size // 20000)]
+    # a held signal (a relay's u, a step-hold log) is checked once per run of equal values,
+    # each weighted by its length
+    weight: np.ndarray | None = None
+    if moved.size < rel.size // 4:
+        first = np.r_[0, moved + 1]
+        weight = np.diff(np.r_[first, rel.size])
+        rel = rel[first]
     for q in sorted((c for c in cands if floor <= c <= top), reverse=True):
         r = sub / q
-        if sub.size < rel.size and np.mean(np.abs(r - np.round(r)) < 0.02) < 0.97:
+        if sub.size < v.size and np.mean(np.abs(r - np.round(r)) < 0.02) < 0.97:
             continue
         r = rel / q
-        if np.mean(np.abs(r - np.round(r)) < 0.02) >= 0.99:
+        on = np.abs(r - np.round(r)) < 0.02
+        frac = np.mean(on) if weight is None else float(weight @ on) / v.size
+        if frac >= 0.99:
             return q
     return None
 

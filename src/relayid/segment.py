@@ -39,6 +39,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import _ranges as _rg
 from . import sampling as _sampling
 from . import switching as _sw
 from .errors import InsufficientPeriodsError, NoRelayTestError
@@ -222,10 +223,17 @@ def _held_level(u: Signal, i0: int, i1: int) -> float:
     return float(np.median(u.values[i0 : max(i1, i0 + 1)]))
 
 
-def _max_gap(t: np.ndarray, a: float, b: float) -> float:
-    i0, i1 = np.searchsorted(t, [a, b])
-    seg = t[max(i0 - 1, 0) : min(i1 + 1, t.size)]
-    return float(np.max(np.diff(seg))) if seg.size > 1 else float("inf")
+def _max_gaps(t: np.ndarray, cands: Sequence[tuple[int, float, float, float]]) -> list[float]:
+    """The longest sample interval of ``t`` over each candidate period ``(i, a, b, mid)``,
+    the intervals into and out of it included (inf without one)."""
+    if not cands:
+        return []
+    i0 = np.searchsorted(t, [c[1] for c in cands])
+    i1 = np.searchsorted(t, [c[2] for c in cands])
+    s0, s1 = np.maximum(i0 - 1, 0), np.minimum(i1 + 1, t.size)
+    lo, hi = int(s0.min()), int(s1.max())
+    gaps = np.diff(t[lo:hi])
+    return _rg.range_reduce(np.maximum, gaps, s0 - lo, s1 - 1 - lo, empty=np.inf).tolist()
 
 
 @dataclass(frozen=True)
@@ -487,7 +495,7 @@ def _level_phases(u: Signal, run: _Run, path: str) -> list[_Phase]:
     # long export): its level is read over a few of the run's holds, not all of it
     lens = nxt - last
     cap = int(max(3 * np.median(lens[:-1]) if lens.size > 1 else lens[0], 16))
-    held = np.array([_held_level(u, i, min(j, i + cap)) for i, j in zip(last, nxt, strict=True)])
+    held = _rg.range_median(u.values, last, np.maximum(np.minimum(nxt, last + cap), last + 1))
     before = np.r_[_held_level(u, max(idx[0] - 5, 0), idx[0]), held[:-1]]
     jump = np.abs(held - before)
     # walk the transitions (the last one leaves the run); a held level unlike the phase's
@@ -683,6 +691,7 @@ class _Mode:
     dt_y: float  # [s] interval of y (mean interval when irregular)
     pu: float  # [s] rough period
     why: str
+    y_step: float | None  # [y] the rounding step of the stored y in the phase (None: none)
 
     def kwargs(self) -> dict[str, object]:
         return {
@@ -690,6 +699,7 @@ class _Mode:
             "cubic": self.cubic,
             "regular_y": self.regular_y,
             "scan": self.scan,
+            "y_step": self.y_step,
         }
 
 
@@ -734,7 +744,9 @@ def _mode(rec: Recording, ph: _Phase, opts: SegmentOptions, whole: _sampling.Sam
             else f"u is logged every {dt_u:.4g} s ({pu / dt_u:.3g} samples a period): taken as "
             "the controller's scan"
         )
-    return _Mode(samp, sampled_u, regular_y, cubic, rebuild, scan, dt_u, dt_y, pu, why)
+    # (once for the phase: every bracket of its switches knows e to half of it)
+    y_step = _sampling.value_step(rec.y.window(ph.start, ph.end).values)
+    return _Mode(samp, sampled_u, regular_y, cubic, rebuild, scan, dt_u, dt_y, pu, why, y_step)
 
 
 def _action(rec: Recording, ph: _Phase) -> int:
@@ -786,25 +798,27 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
     lo = np.minimum(br.e_lo, br.e_hi) - br.half_step
     hi = np.maximum(br.e_lo, br.e_hi) + br.half_step
     mid = 0.5 * (lo + hi)
+    # (Python floats for the walk below: a few per switch, thousands of switches)
+    lo_l, hi_l, mid_l = lo.tolist(), hi.tolist(), mid.tolist()
     seg = rec.y.window(ph.start, ph.end).values
     a = 0.5 * float(np.ptp(seg)) if seg.size else 0.0
     tol = max(0.05 * a, 5.0 * base.noise_std)
 
     def outside(q: int, ref_lo: float, ref_hi: float) -> float:
         """Signed distance of bracket q from the running level range (0 when they meet)."""
-        if lo[q] > ref_hi:
-            return float(lo[q] - ref_hi)
-        if hi[q] < ref_lo:
-            return float(hi[q] - ref_lo)
+        if lo_l[q] > ref_hi:
+            return lo_l[q] - ref_hi
+        if hi_l[q] < ref_lo:
+            return hi_l[q] - ref_lo
         return 0.0
 
     def level_range(r: list[int]) -> tuple[float, float]:
         """The level the last three brackets of a direction allow: their intersection, or the
         span of their middles when noise leaves it empty."""
-        ll, hh = float(np.max(lo[r])), float(np.min(hi[r]))
+        ll, hh = max(lo_l[i] for i in r), min(hi_l[i] for i in r)
         if ll <= hh:
             return ll, hh
-        return float(np.min(mid[r])), float(np.max(mid[r]))
+        return min(mid_l[i] for i in r), max(mid_l[i] for i in r)
 
     cuts: list[float] = []
     ref: dict[int, list[int]] = {1: [], -1: []}
@@ -826,7 +840,7 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
                 abs(dev) > tol
                 and q >= 0
                 and abs(outside(q, r_lo, r_hi)) > tol
-                and np.sign(outside(q, r_lo, r_hi)) == np.sign(dev)
+                and (outside(q, r_lo, r_hi) > 0) == (dev > 0)
             ):
                 cuts.append(float(times[k]))
                 ref = {1: [], -1: []}
@@ -943,8 +957,7 @@ def _analyse_phase(
     if not mode.regular_y:
         gap_limit = max(gap_limit, 0.5 * mode.pu)
     kept: list[tuple[int, float, float, float]] = []
-    for i, a, b, mid in cands:
-        gy = _max_gap(y.t, a, b)
+    for (i, a, b, mid), gy in zip(cands, _max_gaps(y.t, cands), strict=True):
         if gy > gap_limit:
             rejected.append(
                 RejectedPeriod(i, a, b, f"gap of {gy:.3g} s in y (median interval {dt_y:.3g} s)")
@@ -954,12 +967,16 @@ def _analyse_phase(
     if not kept:
         raise InsufficientPeriodsError(f"{path}: no whole period of the relay test is usable")
     P = np.array([b - a for _, a, b, _ in kept])
-    A = np.array([_half_p2p(y, a, b) for _, a, b, _ in kept])
+    ka, kb = _rg.bounds(y.t, [a for _, a, _, _ in kept], [b for _, _, b, _ in kept])
+    A = 0.5 * _rg.range_ptp(y.values, ka, kb)
     F = fundamental_amplitudes(
         y, np.array([a for _, a, _, _ in kept]), np.array([b for _, _, b, _ in kept])
     )
     # a sampled peak misses the true one by up to one sample step of y
-    step = float(np.median([_max_step(y, a, b) for _, a, b, _ in kept]))
+    # the largest sample-to-sample step of each period: steps k .. k+1 inside its samples
+    lo, hi = int(ka.min()), int(kb.max())
+    dy = np.abs(np.diff(y.values[lo:hi]))
+    step = float(np.median(_rg.range_reduce(np.maximum, dy, ka - lo, kb - 1 - lo, empty=0.0)))
     # the relay switches on the scan: a period is one scan longer or shorter, and the shape of
     # y, its fundamental included, changes by about twice that fraction
     if mode.reconstruct:
@@ -1014,8 +1031,10 @@ def _analyse_phase(
     # the area ratio, so only clear outliers go.
     z1, why1 = deviations(min(first, len(kept) - 1), 5.0, scan_d)
 
-    def period(i: int, a: float, b: float, mid: float) -> Period:
-        return Period(i, a, b, mid) if starts_rising else Period(i, a, b, a, switch_up=mid)
+    def period(i: int, a: float, b: float, mid: float, f: float) -> Period:
+        if starts_rising:
+            return Period(i, a, b, mid, a_fund=f)
+        return Period(i, a, b, a, switch_up=mid, a_fund=f)
 
     periods: list[Period] = []
     for j, (i, a, b, mid) in enumerate(kept):
@@ -1028,7 +1047,7 @@ def _analyse_phase(
         elif z1[j] > 1.0:
             rejected.append(RejectedPeriod(i, a, b, f"disturbed ({why1[j]})"))
         else:
-            periods.append(period(i, a, b, mid))
+            periods.append(period(i, a, b, mid, float(F[j])))
     if len(periods) < opts.min_settled_periods:
         if not (provisional and kept):
             raise InsufficientPeriodsError(
@@ -1049,7 +1068,7 @@ def _analyse_phase(
         n_settled = len(periods)
         if not periods:
             i, a, b, mid = kept[-1]
-            periods = [period(i, a, b, mid)]
+            periods = [period(i, a, b, mid, float(F[-1]))]
             rejected = [r for r in rejected if not (r.index == i and r.start == a)]
         warnings.append(
             Warning_(
@@ -1180,16 +1199,6 @@ def fundamental_amplitudes(y: Signal, a: np.ndarray, b: np.ndarray) -> np.ndarra
     return np.abs(c * 2.0 / np.where(b > a, b - a, np.nan))
 
 
-def _half_p2p(y: Signal, a: float, b: float) -> float:
-    seg = y.window(a, b).values
-    return 0.5 * float(np.max(seg) - np.min(seg)) if seg.size else float("nan")
-
-
-def _max_step(y: Signal, a: float, b: float) -> float:
-    seg = y.window(a, b).values
-    return float(np.max(np.abs(np.diff(seg)))) if seg.size > 1 else 0.0
-
-
 def _robust_sd(x: Sequence[float] | np.ndarray) -> float:
     x = np.asarray(x, float)
     if x.size < 3:
@@ -1220,6 +1229,7 @@ def with_instants(
             end=m(p.end),
             switch_down=m(p.switch_down),
             switch_up=None if p.switch_up is None else m(p.switch_up),
+            a_fund=None,
         )
         for p in test.periods
     )

@@ -151,6 +151,7 @@ def brackets(
     cubic: bool,
     regular_y: bool,
     scan: float | None,
+    y_step: float | None = -1.0,
 ) -> Brackets:
     """The bracket of each logged switch at ``times`` (see the module doc).
 
@@ -158,7 +159,9 @@ def brackets(
     sample and the logged one; otherwise ``u`` is stored on change and ``times`` are exact: the
     bracket is the scan before the switch (``scan``), or the interval of ``y`` before it.
     ``regular_y`` with an exact switch keeps what the controller saw: the last sample of ``y``
-    at or before the switch and the one before it.
+    at or before the switch and the one before it.  ``y_step`` [y]: the rounding step of the
+    stored ``y`` (:func:`relayid.sampling.value_step`; None: not rounded; negative: measured
+    here over the switches' span).
     """
     u, y = rec.u, rec.y
     times = np.asarray(times, float)
@@ -166,7 +169,9 @@ def brackets(
         z = np.zeros(0)
         return Brackets(z, z, z, z)
     # rounding of the stored y: e at a bracket's ends is known to half its step
-    q = value_step(y.window(float(times.min()), float(times.max())).values)
+    q = y_step
+    if q is not None and q < 0:
+        q = value_step(y.window(float(times.min()), float(times.max())).values)
     half = 0.5 * q if q is not None else 0.0
     if not sampled_u and regular_y:
         # what the controller saw: the samples of y at or before the switch
