@@ -173,6 +173,38 @@ def test_wide_frame_with_a_naive_index_is_the_parquet_file(sim, naive_file):
     assert b.source["epoch"] == (EPOCH + dt.timedelta(hours=1)).isoformat()
 
 
+def test_signals_on_their_own_timestamps_as_nan_gaps(sim, tmp_path):
+    """u logged on change, y every scan: the CSV writer puts them on the union of their times
+    with empty cells; pandas joins the two series with NaN.  NaN in a wide frame is no sample
+    (as an empty cell), not a bad one."""
+    ch = np.r_[0, np.flatnonzero(np.diff(sim.u)) + 1]
+    p = tmp_path / "on_change.csv"
+    writers.write_csv(p, {U: (sim.t[ch], sim.u[ch]), Y: (sim.t, sim.y)}, EPOCH)
+    ns = _ns(sim)
+    su = pd.Series(sim.u[ch], index=pd.to_datetime(ns[ch], utc=True), name=U)
+    sy = pd.Series(sim.y, index=pd.to_datetime(ns, utc=True), name=Y)
+    df = pd.concat([su, sy], axis=1, sort=True)
+    assert df[U].isna().sum() == sim.t.size - ch.size
+    a, b = relayid.analyze_file(p, u=U, y=Y), relayid.analyze_frame(df, u=U, y=Y)
+    _compare(a, b)
+    assert b.source["samples"] == {"u": ch.size, "y": sim.t.size} and not b.warnings
+
+
+def test_historian_states_among_the_numbers(sim, tmp_path):
+    """An object column of floats and texts (``Bad Input``), as a historian API returns it,
+    is read as the CSV's text column: the states are dropped and counted by name."""
+    bad = {i: "Bad Input" for i in _bad(sim)}
+    p = tmp_path / "states.csv"
+    writers.write_csv(p, {U: (sim.t, sim.u), Y: (sim.t, sim.y)}, EPOCH, bad={Y: bad})
+    y = sim.y.astype(object)
+    y[list(bad)] = "Bad Input"
+    df = pd.DataFrame({U: sim.u, Y: y}, index=_utc_index(sim))
+    a, b = relayid.analyze_file(p, u=U, y=Y), relayid.analyze_frame(df, u=U, y=Y)
+    _compare(a, b)
+    msg = b.warnings_frame().set_index("code").loc["bad-values-dropped", "message"]
+    assert "dropped 20 of 13000 samples (Bad Input 20)" in msg
+
+
 # ---------------------------------------------------------------------------- long frames
 
 
