@@ -291,9 +291,10 @@ def test_recording_from_frame_reads_only(sim):
     assert rec.epoch == EPOCH and (rec.u.unit, rec.y.unit) == ("%", "degC")
     np.testing.assert_array_equal(rec.y.values, sim.y)
     np.testing.assert_allclose(rec.u.t, sim.t, rtol=0, atol=1e-9)
-    if hasattr(relayid.Recording, "from_frame"):
-        same = relayid.Recording.from_frame(df, u=U, y=Y)
-        assert same.source.sha256 == rec.source.sha256
+    same = relayid.Recording.from_frame(df, u=U, y=Y, timezone=ZONE)  # (ignored: tz-aware)
+    assert same.source == rec.source and same.epoch == rec.epoch
+    for role in ("u", "y"):
+        np.testing.assert_array_equal(same.signals[role].t, rec.signals[role].t)
 
 
 def test_analysis_options_pass_through(sim):

@@ -205,6 +205,22 @@ class Recording:
         hi = np.inf if end is None else float(end)
         return replace(self, signals={r: s.window(lo, hi) for r, s in self.signals.items()})
 
+    @classmethod
+    def from_frame(
+        cls,
+        df: Any,
+        u: str | None = None,
+        y: str | None = None,
+        sp: str | None = None,
+        time: str | None = None,
+        **options: Any,
+    ) -> Recording:
+        """A recording of a pandas DataFrame, wide or long, read as a CSV/Parquet export is
+        (see :func:`relayid.io.frame.recording_from_frame`; ``options``: its keywords)."""
+        from .io.frame import recording_from_frame
+
+        return recording_from_frame(df, u, y, sp, time, **options)
+
 
 @dataclass(frozen=True)
 class Period:
