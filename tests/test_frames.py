@@ -291,6 +291,10 @@ def test_recording_from_frame_reads_only(sim):
     assert rec.epoch == EPOCH and (rec.u.unit, rec.y.unit) == ("%", "degC")
     np.testing.assert_array_equal(rec.y.values, sim.y)
     np.testing.assert_allclose(rec.u.t, sim.t, rtol=0, atol=1e-9)
+    numbered = pd.DataFrame({0: sim.u, 1: sim.y}, index=_utc_index(sim))  # names as text
+    by_number = relayid.recording_from_frame(numbered, u=0, y=1)
+    assert (by_number.u.name, by_number.y.name) == ("0", "1")
+    np.testing.assert_array_equal(by_number.y.values, sim.y)
     same = relayid.Recording.from_frame(df, u=U, y=Y, timezone=ZONE)  # (ignored: tz-aware)
     assert same.source == rec.source and same.epoch == rec.epoch
     for role in ("u", "y"):

@@ -22,7 +22,6 @@ pandas is imported inside the functions (``import relayid`` stays light).
 
 from __future__ import annotations
 
-import html
 import math
 import os
 from collections.abc import Iterator, Mapping, Sequence
@@ -462,6 +461,8 @@ def history_frame(catalog: str | os.PathLike[str], loop: str) -> Any:
 
 
 def _num(x: Any, digits: int = 5) -> str:
+    import html
+
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "&ndash;"
     if isinstance(x, float):
@@ -470,6 +471,8 @@ def _num(x: Any, digits: int = 5) -> str:
 
 
 def _html_test(t: Mapping[str, Any]) -> list[str]:
+    import html
+
     est = t.get("estimates") or {}
     ult = t.get("ultimate") or {}
     relay = t.get("relay") or {}
@@ -520,6 +523,8 @@ def report_html(report: Report, test: int | None = None) -> str:
     """A compact HTML view of a report (Jupyter's ``_repr_html_``): the source, the
     recording's warnings, and per test entry the main estimates with their 95 % intervals, the
     exact ultimate point, the recommended model and the test's warnings.  No pandas."""
+    import html
+
     from ._version import __version__
 
     src = report.source

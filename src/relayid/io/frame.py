@@ -210,6 +210,8 @@ def recording_from_frame(
         An unknown option.
     """
     opts = _options(options, option_kwargs)
+    # column names are read as text (a frame's may be numbers): so are the names asked for
+    u, y, sp = (None if n is None else str(n) for n in (u, y, sp))
     table, index_time = _frame_table(df, name, time)
     if time is None and index_time is not None and opts.time_column is None:
         time = index_time
