@@ -333,6 +333,18 @@ class _Bag1:
         if self.records(data, 0, len(data), top=False, inside=True):
             self.warnings.append(Warning_("corrupt-chunk", f"{self.path}: a chunk is cut short"))
 
+    def expected_counts(self, index_only: bool) -> dict[str, int]:
+        """Topic -> message count of the chunk infos (``index_only``: also as the streams'
+        counts, no message having been read)."""
+        expected: dict[str, int] = {}
+        for cid, n in self.expected.items():
+            topic = self.conns[cid].topic if cid in self.conns else f"<connection {cid}>"
+            expected[topic] = expected.get(topic, 0) + n
+        if index_only:
+            for cid, s in self.conns.items():
+                s.count = self.expected.get(cid, 0)
+        return expected
+
     def chunkinfo(self, buf: Any, ds: int, de: int) -> None:
         for p in range(ds, de - 7, 8):
             cid, n = struct.unpack_from("<II", buf, p)
@@ -452,13 +464,7 @@ def _scan_indexed(
     finally:
         r.close()
     finish_streams(bag.conns.values())
-    expected: dict[str, int] = {}
-    for cid, n in bag.expected.items():
-        topic = bag.conns[cid].topic if cid in bag.conns else f"<connection {cid}>"
-        expected[topic] = expected.get(topic, 0) + n
-    if index_only:
-        for cid, s in bag.conns.items():
-            s.count = bag.expected.get(cid, 0)
+    expected = bag.expected_counts(index_only)
     return Scan(
         list(bag.conns.values()), expected, list(bag.warnings), False, {"chunks": bag.chunks}
     )
@@ -514,15 +520,7 @@ def scan_rosbag1(
                 f"{path}: the bag is {why}; read the {n} messages before the damage",
             ),
         )
-    expected: dict[str, int] | None = None
-    if indexed:
-        expected = {}
-        for cid, n in bag.expected.items():
-            topic = bag.conns[cid].topic if cid in bag.conns else f"<connection {cid}>"
-            expected[topic] = expected.get(topic, 0) + n
-        if index_only:
-            for cid, s in bag.conns.items():
-                s.count = bag.expected.get(cid, 0)
+    expected = bag.expected_counts(index_only) if indexed else None
     return Scan(list(bag.conns.values()), expected, warns, truncated, {"chunks": bag.chunks})
 
 
