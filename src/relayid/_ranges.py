@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "bounds",
@@ -30,7 +31,7 @@ __all__ = [
 ]
 
 
-def bounds(t: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def bounds(t: np.ndarray, a: ArrayLike, b: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Index ranges ``[i0, i1)`` of the samples with ``a <= t <= b`` (``Signal.window``)."""
     i0 = np.searchsorted(t, np.asarray(a, float), side="left")
     i1 = np.searchsorted(t, np.asarray(b, float), side="right")
@@ -83,7 +84,7 @@ def range_argext(x: np.ndarray, i0: np.ndarray, i1: np.ndarray, find_max: bool) 
     """Index (into ``x``) of the first maximum (or minimum) of each range; -1 for an empty one."""
     arg: Callable[[np.ndarray], np.intp] = np.argmax if find_max else np.argmin
     out = np.full(np.shape(i0), -1, np.intp)
-    for k, (a, b) in enumerate(zip(np.asarray(i0).tolist(), np.asarray(i1).tolist())):
+    for k, (a, b) in enumerate(zip(np.asarray(i0).tolist(), np.asarray(i1).tolist(), strict=True)):
         if b > a:
             out[k] = a + int(arg(x[a:b]))
     return out
@@ -122,11 +123,7 @@ def integrate_linear_many(
     inner = i1 > i0
     j0 = np.minimum(i0, tt.size - 1)
     j1 = np.maximum(i1 - 1, 0)
-    full = (
-        0.5 * (va + vv[j0]) * (tt[j0] - a)
-        + (T[j1] - T[j0])
-        + 0.5 * (vv[j1] + vb) * (b - tt[j1])
-    )
+    full = 0.5 * (va + vv[j0]) * (tt[j0] - a) + (T[j1] - T[j0]) + 0.5 * (vv[j1] + vb) * (b - tt[j1])
     out[ok] = np.where(inner, full, 0.5 * (va + vb) * (b - a))
     return out
 

@@ -16,6 +16,7 @@ from . import quality as _quality
 from . import sampling as _sampling
 from . import screen as _screen
 from . import switching as _switching
+from ._json import finite_tree as _finite
 from .errors import AnalysisError, ConfigError, FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
@@ -408,7 +409,7 @@ def _analysed(
         are) on ``r``."""
         rt = _switching.relay_u(r, t)
         pv = _est.period_values(rt, t)
-        _has, iy, iu, _L = _est._kp_arrays(pv, t, reference(rt, t)[0])
+        _has, iy, iu, _L = _est.kp_arrays(pv, t, reference(rt, t)[0])
         return float(np.sum(iy)), float(np.sum(iu))
 
     reconstructed = t.switch_source == "reconstructed"
@@ -501,7 +502,7 @@ def _kp_instants(
     kp = kpe.get("value")
     if kp is None or not math.isfinite(kp) or kp == 0:
         return
-    _has, _iy, iu, _L = _est._kp_arrays(pv, t, ref)
+    _has, _iy, iu, _L = _est.kp_arrays(pv, t, ref)
     su = float(np.sum(iu))
     if not su:
         return
@@ -717,14 +718,3 @@ def _test_entry(
     entry.update(diag.fields)
     entry.update(ident.fields)
     return _finite(entry)
-
-
-def _finite(x: Any) -> Any:
-    """NaN and inf become None (JSON has neither)."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x

@@ -39,7 +39,7 @@ from ._fs import atomic_write, atomic_write_text
 from ._version import __version__
 from .catalog import CATALOG_NAME, Catalog, PreviousResult, catalog_path
 from .config import BatchConfig, LoopSpec, default_config, load_config
-from .errors import ConfigError, RelayIdError
+from .errors import BatchError, ConfigError, MissingExtraError, RelayIdError
 
 __all__ = [
     "BatchError",
@@ -81,10 +81,6 @@ _INT_COLUMNS = frozenset({"tests", "tests_found", "test", "periods", "warnings"}
 _LOCK_NAME = ".relayid-batch.lock"
 
 
-class BatchError(RelayIdError, RuntimeError):
-    """The batch cannot run (bad input path, output folder in use, scheduler unreachable)."""
-
-
 class _OutputFailed(Exception):
     """Writing a result into ``--out`` failed: the batch stops (see :func:`run_batch`)."""
 
@@ -92,10 +88,6 @@ class _OutputFailed(Exception):
         super().__init__(path)
         self.path = path
         self.reason = getattr(err, "strerror", None) or str(err) or type(err).__name__
-
-
-class MissingExtraError(BatchError, ImportError):
-    """An optional dependency of the requested engine is not installed."""
 
 
 # ---------------------------------------------------------------------------- discovery

@@ -22,14 +22,14 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import math
 import os
 import sqlite3
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .errors import RelayIdError
+from ._json import finite_or_none as _num
+from .errors import CatalogError
 
 __all__ = ["CATALOG_NAME", "Catalog", "CatalogError", "PreviousResult", "catalog_path", "now"]
 
@@ -93,10 +93,6 @@ CREATE INDEX IF NOT EXISTS history_loop ON history (loop, recorded_at, processed
 """
 
 
-class CatalogError(RelayIdError, OSError):
-    """The catalog cannot be opened, or is not a relayid catalog."""
-
-
 def now() -> str:
     """The current UTC time, ISO 8601 with microseconds."""
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="microseconds")
@@ -124,10 +120,6 @@ class PreviousResult:
     summary: Mapping[str, Any]
     size: int | None = None
     mtime_ns: int | None = None
-
-
-def _num(x: Any) -> float | None:
-    return float(x) if isinstance(x, (int, float)) and math.isfinite(x) else None
 
 
 class Catalog:

@@ -20,6 +20,8 @@ __all__ = [
     "FitError",
     "ConfigError",
     "MissingExtraError",
+    "BatchError",
+    "CatalogError",
 ]
 
 
@@ -68,3 +70,11 @@ class ConfigError(RelayIdError, ValueError):
 
 class MissingExtraError(RelayIdError, ImportError):
     """An optional dependency is not installed (the message names the extra to install)."""
+
+
+class BatchError(RelayIdError, RuntimeError):
+    """The batch cannot run (bad input path, output folder in use, scheduler unreachable)."""
+
+
+class CatalogError(RelayIdError, OSError):
+    """The catalog cannot be opened, or is not a relayid catalog."""

@@ -23,13 +23,14 @@ from typing import Any
 import numpy as np
 
 from . import _ranges as _rg
-from .records import Estimate, Recording, RelayTest, Signal
+from .records import Estimate, Recording, RelayTest
 from .segment import fundamental_amplitudes
 from .switching import interp_at
 
 __all__ = [
     "area_windows",
     "integrate_linear",
+    "kp_arrays",
     "integrate_step",
     "PeriodValues",
     "period_values",
@@ -116,7 +117,7 @@ def area_windows(rec: Recording, test: RelayTest) -> list[tuple[float, float] | 
     dt = float(np.median(np.diff(y.t))) if y.t.size > 1 else pu
     half = max(2, int(round(0.02 * pu / dt)))
     cross: dict[float, float] = {}
-    for r, a0, b0, k in zip(r_of.tolist(), i0.tolist(), i1.tolist(), k_ext.tolist()):
+    for r, a0, b0, k in zip(r_of.tolist(), i0.tolist(), i1.tolist(), k_ext.tolist(), strict=True):
         z = s * (y.values[k:b0] - L)
         j = np.nonzero((z[:-1] < 0) & (z[1:] >= 0))[0]
         if j.size:
@@ -479,7 +480,11 @@ def _mean_interval(x: np.ndarray) -> tuple[float, float | None, tuple[float, flo
     return m, se, (m - hw, m + hw)
 
 
-def _kp_arrays(pv: PeriodValues, test: RelayTest, ref: KpReference):  # type: ignore[no-untyped-def]
+def kp_arrays(
+    pv: PeriodValues, test: RelayTest, ref: KpReference
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The periods with an area window (a mask over ``pv``) and, for those, the areas of ``y``
+    and ``u`` against the reference point [y*s], [u*s] and the window lengths [s]."""
     has = np.isfinite(pv.win_len)
     L = pv.win_len[has]
     iy = pv.int_y[has] - (ref.y - test.y0) * L
@@ -511,7 +516,7 @@ def paper_estimates(
     ref = reference or baseline_reference(rec, test)
     uu, yu = _units(rec)
     n = int(pv.length.size)
-    has, iy, iu, L = _kp_arrays(pv, test, ref)
+    has, iy, iu, L = kp_arrays(pv, test, ref)
     kp, kp_se, kp_ci = kp_interval(iy, iu, L, ref, window_runs(pv, has))
     kp_method = "area-ratio (Eq. 20)" + (
         " against the previous phase's operating point" if ref.source == "previous-phase" else ""
@@ -718,7 +723,7 @@ def periods_needed(
         if e.stderr is None or not math.isfinite(e.value) or e.value == 0 or n < 2:
             continue
         if key == "Kp":
-            has, iy, iu, L = _kp_arrays(pv, test, ref)
+            has, iy, iu, L = kp_arrays(pv, test, ref)
             _kp, parts = kp_error_parts(iy, iu, L, ref, window_runs(pv, has))
             if parts is None:
                 continue
@@ -757,9 +762,7 @@ def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
     to it.
     """
     y = rec.y
-    pa, pb = _rg.bounds(
-        y.t, [p.start for p in test.periods], [p.end for p in test.periods]
-    )
+    pa, pb = _rg.bounds(y.t, [p.start for p in test.periods], [p.end for p in test.periods])
     a = float(np.median(0.5 * _rg.range_ptp(y.values, pa, pb)))
     # only a test that starts from the steady baseline (not a later relay phase) has a first
     # response to time
@@ -791,11 +794,13 @@ def observed_dead_time(rec: Recording, test: RelayTest) -> Estimate:
     for find_max in (False, True):
         sel = np.array([(test.action < 0) == h[2] for h in halves], bool) == find_max
         sel &= (hb - ha) >= 3
-        k = _rg.range_argext(y.values, ha[sel], hb[sel], find_max)
-        lags.append(y.t[k] - np.array([h[0] for h in halves], float)[sel])
+        at = _rg.range_argext(y.values, ha[sel], hb[sel], find_max)
+        lags.append(y.t[at] - np.array([h[0] for h in halves], float)[sel])
     lag = np.concatenate(lags)
     lag = lag[np.isfinite(lag)]
-    return Estimate(float(np.median(lag)) if lag.size else math.nan, "s", "switch-to-extremum", None)
+    return Estimate(
+        float(np.median(lag)) if lag.size else math.nan, "s", "switch-to-extremum", None
+    )
 
 
 def _extrapolated_onset(t: np.ndarray, dev: np.ndarray, band: float, k: int) -> float:

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from ._json import finite_or_none as _num
 from ._ranges import span
 from .records import Recording, RelayTest
 from .switching import interp_at
@@ -115,18 +116,15 @@ class FrequencyPoint:
         return math.degrees(math.atan2(self.G.imag, self.G.real))
 
     def to_dict(self) -> dict[str, float | int | None]:
-        def num(x: float) -> float | None:
-            return float(x) if math.isfinite(x) else None
-
         return {
             "k": self.k,
-            "w": num(self.w),
-            "re": num(self.G.real),
-            "im": num(self.G.imag),
-            "mag": num(self.mag),
-            "phase_deg": num(self.phase_deg),
-            "stderr": num(self.stderr),
-            **({"interpolation_error": num(self.interp_error)} if self.interp_error else {}),
+            "w": _num(self.w),
+            "re": _num(self.G.real),
+            "im": _num(self.G.imag),
+            "mag": _num(self.mag),
+            "phase_deg": _num(self.phase_deg),
+            "stderr": _num(self.stderr),
+            **({"interpolation_error": _num(self.interp_error)} if self.interp_error else {}),
         }
 
 

@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from . import fit as _fit
+from ._json import finite_or_none as _num
 from .errors import FitError
 from .harmonics import HarmonicOptions, Harmonics, harmonics
 from .plant import Plant
@@ -102,13 +103,6 @@ class IdentifyOptions:
     fit_instants: bool = True
     trust_tolerance: float = 0.05
     joint_covariance: Mapping[str, Any] | None = None
-
-
-def _num(x: float | None) -> float | None:
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def fit_start(rec: Recording, test: RelayTest) -> tuple[float, bool]:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .estimate import KpReference, PeriodValues, _kp_arrays
+from .estimate import KpReference, PeriodValues, kp_arrays
 from .records import Estimate, Recording, RelayTest, Warning_
 from .sampling import value_step
 
@@ -91,7 +91,7 @@ def drift(
     n = int(has.sum())
     if n < 5:
         return None, []
-    _, iy, iu, L = _kp_arrays(pv, test, ref)
+    _, iy, iu, L = kp_arrays(pv, test, ref)
     c = pv.win_mid[has]
     ramp = L * (c - test.start)
 
@@ -128,7 +128,9 @@ def drift(
 
     k_all = np.arange(2, n - 1)
     rk = suffix(r0 * L)[k_all]
-    dk = suffix(L * L)[k_all] - suffix(iu * L)[k_all] ** 2 / suu if suu > 0 else suffix(L * L)[k_all]
+    dk = (
+        suffix(L * L)[k_all] - suffix(iu * L)[k_all] ** 2 / suu if suu > 0 else suffix(L * L)[k_all]
+    )
     with np.errstate(divide="ignore", invalid="ignore"):
         sse_steps = np.where(dk > 0, sse0 - rk * rk / dk, sse0)
     best_sse, best_k, best_t, best_s = math.inf, 0, 0.0, 0.0
@@ -203,7 +205,7 @@ def drift_corrected_kp(
     def ratios(b: float):  # type: ignore[no-untyped-def]
         flat = replace(y, values=y.values - b * ramp_t)
         pv = period_values(replace(rec, signals={**rec.signals, "y": flat}), test)
-        has, iy, iu, L = _kp_arrays(pv, test, ref)
+        has, iy, iu, L = kp_arrays(pv, test, ref)
         ramp = L * (pv.win_mid[has] - test.start)  # int (t - t_start) dt over each window
         h = iy.size // 2
         return pv, has, iy, iu, L, ramp, h
@@ -428,7 +430,7 @@ def diagnose(
         info["rate_per_s"] = beta
         info["stderr_per_s"] = se_b
         extra["Kp_drift_corrected"] = kp_c
-    _, _, iu, L = _kp_arrays(pv, test, ref)
+    _, _, iu, L = kp_arrays(pv, test, ref)
     su = float(np.sum(iu))
     kp = est["Kp"].value
     if su and math.isfinite(kp):

@@ -15,6 +15,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ._json import finite_or_none as _num
+
 __all__ = [
     "handover",
     "Warning_",
@@ -429,11 +431,3 @@ class ModelFit:
                 k: _num(v) if isinstance(v, float) else v for k, v in self.checks.items()
             }
         return d
-
-
-def _num(x: float | None) -> float | None:
-    """JSON has no NaN/inf: they become null."""
-    if x is None:
-        return None
-    x = float(x)
-    return x if np.isfinite(x) else None

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ._json import finite_or_none as _num
 from .records import Recording, Signal
 
 __all__ = [
@@ -96,12 +97,6 @@ class Sampling:
             "scan_s": _num(self.scan_s),
             "scan_source": self.scan_source,
         }
-
-
-def _num(x: float | None) -> float | None:
-    if x is None:
-        return None
-    return float(x) if math.isfinite(x) else None
 
 
 def value_step(values: np.ndarray) -> float | None:

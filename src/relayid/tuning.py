@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from ._json import finite_or_none as _num
 from .plant import Plant
 
 __all__ = ["Controller", "Margins", "margins", "model_rules", "ultimate_rules", "tuning_table"]
@@ -309,10 +310,6 @@ def ultimate_rules(Ku: float, Pu: float, sign: float = 1.0) -> list[tuple[str, C
         ("Tyreus-Luyben", Controller(s * Ku / 3.2, 2.2 * Pu), "from Ku, Pu"),
         ("Tyreus-Luyben", Controller(s * Ku / 2.2, 2.2 * Pu, Pu / 6.3), "from Ku, Pu"),
     ]
-
-
-def _num(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
 
 
 def tuning_table(
