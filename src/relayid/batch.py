@@ -271,6 +271,24 @@ def _worker_init() -> None:  # pragma: no cover - runs in pool workers
             pass
 
 
+#: modules an analysis imports on first use (scipy's fits and t quantile, pyarrow's readers)
+_PRELOAD = ("scipy.optimize", "scipy.special", "scipy.linalg", "pyarrow.csv", "pyarrow.parquet")
+
+
+def _preload() -> None:
+    """Import :data:`_PRELOAD` in the parent before the pool forks: every worker inherits them,
+    so a fresh pool -- the first one, or the one after a timeout killed the last -- does not
+    pay about a second of imports per worker, and a ``--timeout`` measures the analysis, not
+    the imports."""
+    import importlib
+
+    for name in _PRELOAD:
+        try:
+            importlib.import_module(name)
+        except ImportError:  # pragma: no cover - a partial install fails later, per input
+            pass
+
+
 def _recorded_at(report: Mapping[str, Any]) -> str | None:
     tests = report.get("tests") or []
     if tests:
@@ -535,6 +553,8 @@ def _run_local(
     from concurrent.futures.process import BrokenProcessPool
 
     from . import analyze as _analyze  # noqa: F401 - imported once here, inherited by forks
+
+    _preload()
 
     workers = max(1, min(jobs, len(tasks)))
     queue = list(range(len(tasks)))[::-1]  # pop() from the end: in order
