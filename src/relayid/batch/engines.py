@@ -1,0 +1,251 @@
+"""Where the analyses run: a local process pool (with per-input timeouts, and a retry alone
+for the inputs a dying worker took with it) or a Dask cluster.  Workers only analyse: they
+return the report text and the summary fields; the driver writes (:mod:`.run`)."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any
+
+from ..errors import BatchError, MissingExtraError, RelayIdError
+from .plan import Task
+from .summary import recorded_at, summarize
+
+ENGINES = ("local", "dask")
+
+
+def _one_line(msg: str) -> str:
+    return " ".join(str(msg).split()) or "error"
+
+
+def _work(task: Task) -> dict[str, Any]:
+    """Analyse one input for one loop (in a worker).  Never raises."""
+    t0 = time.perf_counter()
+    try:
+        from ..analyze import analyze_file
+
+        report = analyze_file(task.path, **task.loop.analyze_kwargs())
+        d = report.to_dict()
+        return {
+            "status": "ok",
+            "error": None,
+            "sha256": (d.get("source") or {}).get("sha256"),  # read once, by the worker
+            "report_json": report.to_json(),
+            "fields": summarize(d),
+            "recorded_at": recorded_at(d),
+            "duration_s": time.perf_counter() - t0,
+        }
+    except RelayIdError as err:
+        msg = _one_line(str(err))
+    except MemoryError:
+        msg = f"{task.path}: out of memory"
+    except Exception as err:  # a bug must not stop the other inputs
+        msg = f"{task.path}: internal error: {type(err).__name__}: {_one_line(str(err))}"
+    return _failed(msg, time.perf_counter() - t0)
+
+
+def _failed(msg: str, duration: float | None = None) -> dict[str, Any]:
+    return {"status": "failed", "error": msg, "fields": {}, "duration_s": duration}
+
+
+def _worker_init() -> None:  # pragma: no cover - runs in pool workers
+    """Pool workers die with the driver (Linux), so a killed batch leaves no orphans."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        except Exception:
+            pass
+
+
+#: modules an analysis imports on first use (scipy's fits and t quantile, pyarrow's readers)
+_PRELOAD = ("scipy.optimize", "scipy.special", "scipy.linalg", "pyarrow.csv", "pyarrow.parquet")
+
+
+def _preload() -> None:
+    """Import :data:`_PRELOAD` in the parent before the pool forks: every worker inherits them,
+    so a fresh pool -- the first one, or the one after a timeout killed the last -- does not
+    pay about a second of imports per worker, and a ``--timeout`` measures the analysis, not
+    the imports."""
+    import importlib
+
+    for name in _PRELOAD:
+        try:
+            importlib.import_module(name)
+        except ImportError:  # pragma: no cover - a partial install fails later, per input
+            pass
+
+
+# ---------------------------------------------------------------------------- engines
+
+OnResult = Callable[[int, dict[str, Any]], None]
+
+
+def run_local(
+    tasks: Sequence[Task], jobs: int, on_result: OnResult, timeout_s: float | None = None
+) -> None:
+    """Run ``tasks`` on a pool of ``jobs`` processes (in this process for one job and no
+    timeout), calling ``on_result(index, result)`` as each finishes.
+
+    With ``timeout_s`` an input still running after that many seconds is failed as timed out:
+    at most ``jobs`` tasks are in flight, each started when submitted, and an overdue one is
+    stopped by killing the pool's workers; the other inputs that were in flight are run again
+    in a fresh pool (they have lost nothing but time).
+    """
+    if timeout_s is None and (jobs == 1 or len(tasks) <= 1):
+        for i, t in enumerate(tasks):
+            on_result(i, _work(t))
+        return
+    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    from .. import analyze as _analyze  # noqa: F401 - imported once here, inherited by forks
+
+    _preload()
+
+    workers = max(1, min(jobs, len(tasks)))
+    queue = list(range(len(tasks)))[::-1]  # pop() from the end: in order
+    broken: list[int] = []
+    while queue:
+        ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+        running: dict[Future[dict[str, Any]], tuple[int, float]] = {}
+        restart = False
+        try:
+            while (queue or running) and not restart:
+                while queue and len(running) < workers:
+                    i = queue.pop()
+                    try:
+                        running[ex.submit(_work, tasks[i])] = (i, time.monotonic())
+                    except BrokenProcessPool:
+                        queue.append(i)
+                        restart = True
+                        break
+                if restart:
+                    break
+                wait_s = None
+                if timeout_s is not None:
+                    first = min(t0 for _i, t0 in running.values())
+                    wait_s = max(0.0, first + timeout_s - time.monotonic())
+                done, _ = wait(set(running), timeout=wait_s, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i, _t0 = running.pop(fut)
+                    try:
+                        res = fut.result()
+                    except BrokenProcessPool:
+                        broken.append(i)
+                        restart = True
+                        continue
+                    on_result(i, res)
+                if restart or timeout_s is None or done:
+                    continue
+                now = time.monotonic()
+                late = [f for f, (_i, t0) in running.items() if now - t0 >= timeout_s]
+                if not late:
+                    continue
+                for fut in late:
+                    i, _t0 = running.pop(fut)
+                    on_result(i, _failed(f"{tasks[i].path}: timed out after {timeout_s:g} s"))
+                # the others in flight lost only time: back to the queue, for a fresh pool
+                queue.extend(i for i, _t0 in sorted(running.values(), reverse=True))
+                running.clear()
+                _kill_workers(ex)
+                restart = True
+        finally:
+            # a dead worker broke the pool: which input killed it is unknown, so every one in
+            # flight is retried alone below
+            broken.extend(i for i, _t0 in running.values())
+            ex.shutdown(wait=True, cancel_futures=True)
+        if not restart:
+            break
+    # A worker died (crash, out of memory): rerun those inputs one by one, each in a fresh
+    # process, so that only the one that kills its worker fails.
+    for i in sorted(broken):
+        one = ProcessPoolExecutor(max_workers=1, initializer=_worker_init)
+        try:
+            fut = one.submit(_work, tasks[i])
+            res = fut.result(timeout=timeout_s)
+        except BrokenProcessPool:
+            res = _failed(f"{tasks[i].path}: the worker process died (crash or out of memory)")
+        except TimeoutError:
+            _kill_workers(one)
+            res = _failed(f"{tasks[i].path}: timed out after {timeout_s:g} s")
+        finally:
+            one.shutdown(wait=True, cancel_futures=True)
+        on_result(i, res)
+
+
+def _kill_workers(ex: Any) -> None:
+    """SIGKILL the worker processes of a ProcessPoolExecutor (its only way to stop a task)."""
+    import signal
+
+    for proc in list(getattr(ex, "_processes", {}).values()):
+        try:
+            os.kill(proc.pid, signal.SIGKILL)
+        except (OSError, AttributeError):
+            pass
+
+
+@contextmanager
+def dask_session(scheduler: str | None, jobs: int, client: Any) -> Iterator[Any]:
+    if client is not None:
+        yield client
+        return
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as err:
+        raise MissingExtraError(
+            "the dask engine needs dask.distributed: pip install 'relayid[dask]'"
+        ) from err
+    if scheduler:
+        try:
+            c = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as err:
+            raise BatchError(
+                f"cannot reach the dask scheduler at {scheduler}: {_one_line(str(err))}"
+            ) from err
+        try:
+            yield c
+        finally:
+            c.close()
+        return
+    cluster = LocalCluster(
+        n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    c = Client(cluster)
+    try:
+        yield c
+    finally:
+        c.close()
+        cluster.close()
+
+
+def run_dask(tasks: Sequence[Task], client: Any, on_result: OnResult) -> None:
+    from dask.distributed import as_completed
+
+    futs = client.map(_work, list(tasks), pure=False)
+    index = {f.key: i for i, f in enumerate(futs)}
+    for fut in as_completed(futs):
+        i = index[fut.key]
+        try:
+            res = fut.result()
+        except Exception as err:  # KilledWorker, a lost worker, ...
+            res = _failed(f"{tasks[i].path}: dask: {type(err).__name__}: {_one_line(str(err))}")
+        on_result(i, res)
+        fut.release()
+
+
+def one_blas_thread_per_worker() -> None:
+    """Workers of a pool run one BLAS thread each (as Dask's do), unless the environment says
+    otherwise: N workers x N BLAS threads oversubscribe the cores.  Effective only before numpy
+    is first imported -- which ``import relayid`` already does, so from the command line it
+    changes nothing today (forked workers inherit the parent's BLAS threads); kept for callers
+    that set up the pool before importing numpy."""
+    if "numpy" not in sys.modules:
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(var, "1")

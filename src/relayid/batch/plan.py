@@ -1,0 +1,225 @@
+"""What a batch will do, decided before any work: the recordings under the inputs (files,
+folders searched recursively, globs), each paired with its loops, the report name of each
+pair, and which pairs are unchanged since the last run (skipped).  No analysis, no writing."""
+
+from __future__ import annotations
+
+import glob as _glob
+import hashlib
+import os
+import re
+from collections import defaultdict
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+
+from ..catalog import PreviousResult
+from ..config import LoopSpec
+from ..errors import BatchError, RelayIdError
+
+#: File suffixes that are recordings (even when their content is unreadable: then the input is a
+#: ``failed`` row).  Other files count only when their content is a binary recording format.
+RECORDING_SUFFIXES = frozenset({".csv", ".tsv", ".txt", ".parquet", ".pq", ".mcap", ".bag"})
+
+
+# ---------------------------------------------------------------------------- discovery
+
+
+@dataclass(frozen=True)
+class Found:
+    """A recording found under an input: ``key`` (absolute path) identifies it in the catalog,
+    ``display`` is the path as found, ``relpath`` (``/``-separated) is what ``match`` sees."""
+
+    key: str
+    display: str
+    relpath: str
+
+
+def _is_bag_dir(p: str) -> bool:
+    return os.path.isfile(os.path.join(p, "metadata.yaml"))
+
+
+def _is_recording(p: str) -> bool:
+    if not os.path.isfile(p):  # a FIFO or a device found in a folder is no recording
+        return False
+    if os.path.splitext(p)[1].lower() in RECORDING_SUFFIXES:
+        return True
+    from ..io import detect_format
+
+    try:
+        return detect_format(p) != "csv"  # the CSV sniffer accepts any text: not enough
+    except RelayIdError:
+        return False
+
+
+def _walk(top: str, skip: set[str]) -> Iterator[str]:
+    """Recordings under folder ``top`` (sorted; hidden entries, ``skip`` and the insides of ROS 2
+    bag folders are not searched)."""
+    yield from sorted(_walk_unsorted(top, skip))
+
+
+def _walk_unsorted(top: str, skip: set[str]) -> Iterator[str]:
+    for dirpath, dirnames, filenames in os.walk(top):
+        keep = []
+        for d in sorted(dirnames):
+            full = os.path.join(dirpath, d)
+            if d.startswith(".") or os.path.realpath(full) in skip:
+                continue
+            if _is_bag_dir(full):
+                yield full
+            else:
+                keep.append(d)
+        dirnames[:] = keep
+        for f in sorted(filenames):
+            full = os.path.join(dirpath, f)
+            if not f.startswith(".") and _is_recording(full):
+                yield full
+
+
+def _glob_root(pattern: str) -> str:
+    parts = pattern.replace(os.sep, "/").split("/")
+    static = []
+    for part in parts:
+        if _glob.has_magic(part):
+            break
+        static.append(part)
+    root = "/".join(static)
+    return root if root else "."
+
+
+def _rel(path: str, root: str) -> str:
+    return os.path.relpath(path, root).replace(os.sep, "/")
+
+
+def discover(
+    inputs: Sequence[str | os.PathLike[str]], *, exclude: Sequence[str] = ()
+) -> tuple[list[Found], list[str]]:
+    """The recordings named by ``inputs``, in order, without duplicates; and warnings.
+
+    A file is taken as it is (an unreadable one becomes a ``failed`` row); a folder holding
+    ``metadata.yaml`` is a ROS 2 bag; any other folder is searched recursively for files with a
+    recording suffix (:data:`RECORDING_SUFFIXES`) or a binary recording format; a glob
+    (``*``, ``?``, ``[...]``, ``**``) is expanded, each match taken as above.  Folders in
+    ``exclude`` (the output folder) are not searched.
+
+    Raises
+    ------
+    BatchError
+        An input that is not a glob does not exist.
+    """
+    skip = {os.path.realpath(e) for e in exclude}
+    found: list[Found] = []
+    seen: set[str] = set()
+    notes: list[str] = []
+
+    def add(path: str, root: str, relpath: str | None = None) -> None:
+        key = os.path.abspath(path)
+        if key not in seen:
+            seen.add(key)
+            found.append(Found(key, path, relpath or _rel(path, root)))
+
+    def take(path: str, root: str | None) -> None:
+        if os.path.isdir(path) and not _is_bag_dir(path):
+            for p in _walk(path, skip):
+                add(p, root or path)
+        else:
+            base = os.path.dirname(os.path.abspath(path)) if root is None else root
+            add(path, base)
+
+    for item in inputs:
+        s = os.fspath(item)
+        if _glob.has_magic(s) and not os.path.exists(s):
+            matches = sorted(_glob.glob(s, recursive=True))
+            if not matches:
+                notes.append(f"{s}: the pattern matches nothing")
+            root = _glob_root(s)
+            for m in matches:
+                if os.path.isdir(m):
+                    if os.path.realpath(m) not in skip:
+                        take(m, root)
+                elif not os.path.basename(m).startswith(".") and _is_recording(m):
+                    take(m, root)
+            continue
+        if not os.path.exists(s):
+            raise BatchError(f"{s}: no such file or directory")
+        take(s, None)
+    return found, notes
+
+
+# ---------------------------------------------------------------------------- tasks
+
+
+@dataclass(frozen=True)
+class Task:
+    """One input x loop: what a worker needs (picklable, plain data)."""
+
+    path: str  # absolute
+    loop: LoopSpec
+
+
+# ---------------------------------------------------------------------------- names
+
+
+def _safe(s: str, limit: int = 100) -> str:
+    out = re.sub(r"[^A-Za-z0-9._-]+", "_", s).strip("._-") or "_"
+    if len(out) > limit:
+        out = out[: limit - 9] + "-" + hashlib.sha256(s.encode()).hexdigest()[:8]
+    return out
+
+
+def _stem_and_ext(relpath: str) -> tuple[str, str]:
+    base, ext = os.path.splitext(relpath.rstrip("/"))
+    return base, ext
+
+
+def allocate_names(
+    tasks: Sequence[tuple[Found, LoopSpec]], previous: Mapping[tuple[str, str], PreviousResult]
+) -> list[str]:
+    """``reports/<loop>__<stem>.json`` for each task, relative to DIR: the name it had in the
+    catalog, else the safe stem; where stems collide (``a.csv`` and ``a.parquet``), the suffix
+    is kept (``<loop>__a.csv.json``), and a hash of the path if that still collides."""
+    names: list[str | None] = [None] * len(tasks)
+    mine = {(f.key, s.name) for f, s in tasks}
+    taken = {p.report for k, p in previous.items() if p.report and k not in mine}
+    for i, (f, s) in enumerate(tasks):
+        prev = previous.get((f.key, s.name))
+        if prev is not None and prev.report:
+            names[i] = prev.report
+            taken.add(prev.report)
+    groups: dict[str, list[int]] = defaultdict(list)
+    for i, (f, s) in enumerate(tasks):
+        if names[i] is None:
+            stem, _ext = _stem_and_ext(f.relpath)
+            groups[f"reports/{_safe(s.name)}__{_safe(stem)}.json"].append(i)
+    for base, idx in groups.items():
+        if len(idx) == 1 and base not in taken:
+            names[idx[0]] = base
+            taken.add(base)
+            continue
+        for i in idx:
+            f, s = tasks[i]
+            stem, ext = _stem_and_ext(f.relpath)
+            cand = f"reports/{_safe(s.name)}__{_safe(stem + ext)}.json"
+            if cand in taken:  # (loops TIC_101 and TIC/101 share a safe name: the hash
+                # is of the input and the loop's own name)
+                h = hashlib.sha256(f"{f.key}\0{s.name}".encode()).hexdigest()[:8]
+                cand = f"reports/{_safe(s.name)}__{_safe(stem + ext)}-{h}.json"
+            names[i] = cand
+            taken.add(cand)
+    return [n for n in names if n is not None]
+
+
+def inside(out: str, rel: str) -> str:
+    """``out/rel``, refusing anything that would land outside ``out``."""
+    full = os.path.abspath(os.path.join(out, rel))
+    base = os.path.abspath(out)
+    if os.path.commonpath([full, base]) != base or full == base:
+        raise BatchError(f"{rel}: a report path outside {out}")
+    return full
+
+
+def input_size(path: str, st: os.stat_result) -> int:
+    if os.path.isdir(path):
+        return sum(
+            os.path.getsize(os.path.join(r, f)) for r, _d, files in os.walk(path) for f in files
+        )
+    return st.st_size

@@ -1,0 +1,237 @@
+"""The batch summary: one row per input x loop x test (``summary.csv`` and ``summary.parquet``,
+written atomically), and :func:`summarize`, the summary fields of one report."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from .._fs import atomic_write, atomic_write_text
+from ..config import LoopSpec
+from .plan import Found
+
+SUMMARY_HEAD = (
+    "input",
+    "loop",
+    "test",
+    "test_start",
+    "status",
+    "error",
+    "format",
+    "tests",
+    "periods",
+    "Kp",
+    "Ku",
+    "wu",
+    "Pu",
+    "warnings",
+    "model",
+    "model_method",
+    "model_reason",
+)
+
+
+SUMMARY_TAIL = ("report", "sha256")
+
+
+_INT_COLUMNS = frozenset({"tests", "tests_found", "test", "periods", "warnings"})
+
+
+def recorded_at(report: Mapping[str, Any]) -> str | None:
+    tests = report.get("tests") or []
+    if tests:
+        st = (tests[0].get("window") or {}).get("start_time")
+        if st:
+            return str(st)
+    ep = (report.get("source") or {}).get("epoch")
+    return str(ep) if ep else None
+
+
+def _num(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _recommended(test: Mapping[str, Any]) -> tuple[Mapping[str, Any] | None, str | None]:
+    """The recommended model of a test entry and the reason.  A report whose ``recommended``
+    is null (no model passed relayid's checks) has none: the reason says why.  Reports from
+    before the trust gate (no ``recommended`` key) fall back to their first FOPDT model."""
+    models = [m for m in test.get("models") or [] if isinstance(m, Mapping)]
+    if "recommended" in test and test["recommended"] is None:
+        why = (test.get("trust") or {}).get("reason") or "no model could be fitted"
+        return None, f"no trusted model: {why}"
+    rec = test.get("recommended")
+    if isinstance(rec, Mapping):
+        for m in models:
+            if m.get("structure") == rec.get("structure") and (
+                rec.get("method") is None or m.get("method") == rec.get("method")
+            ):
+                return m, rec.get("reason")
+        if isinstance(rec.get("params"), Mapping):
+            return rec, rec.get("reason")
+    for m in models:
+        if m.get("structure") == "fopdt":
+            return m, None
+    return None, None
+
+
+def _phase_of(entries: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+    """The entry that stands for a test in the summary: its (last) phase with a finite ``Kp``
+    (the input-biased phase of a two-step test), else its first phase."""
+    with_kp = [
+        t
+        for t in entries
+        if isinstance((t.get("estimates") or {}).get("Kp"), Mapping)
+        and _num((t.get("estimates") or {})["Kp"].get("value")) is not None
+    ]
+    return with_kp[-1] if with_kp else entries[0]
+
+
+def _test_fields(t0: Mapping[str, Any]) -> dict[str, Any]:
+    """The summary fields of one test entry."""
+    row: dict[str, Any] = {}
+    est = t0.get("estimates") or {}
+    row["periods"] = (t0.get("periods") or {}).get("count")
+    for k in ("Kp", "Ku", "wu", "Pu"):
+        e = est.get(k)
+        row[k] = _num(e.get("value")) if isinstance(e, Mapping) else None
+    kp = est.get("Kp")
+    ci = kp.get("ci95") if isinstance(kp, Mapping) else None
+    if ci and len(ci) == 2:
+        row["Kp_ci95_low"], row["Kp_ci95_high"] = _num(ci[0]), _num(ci[1])
+    model, reason = _recommended(t0)
+    if model is None and reason:
+        row["model_reason"] = reason
+    if model is not None:
+        row["model"] = model.get("structure")
+        row["model_method"] = model.get("method")
+        row["model_reason"] = reason
+        for k, v in (model.get("params") or {}).items():
+            if isinstance(v, (Mapping, list)):
+                v = json.dumps(v)
+            row[f"model_{k}"] = _num(v)
+    return row
+
+
+def summarize(report: Mapping[str, Any]) -> dict[str, Any]:
+    """The summary fields of a report dict: format, number of tests, and of the first test the
+    periods, ``Kp`` (and its interval), ``Ku``, ``wu``, ``Pu``, the number of warnings, and the
+    recommended model (``model``, ``model_method``, ``model_reason``, ``model_<param>`` for each
+    of its params); and ``per_test``: those fields for every test of the recording
+    (``test``, ``test_start``), in time order.  A test stands by its phase with a ``Kp`` (the
+    input-biased phase of a two-step test), else its first phase."""
+    src = report.get("source") or {}
+    tests = report.get("tests") or []
+    row: dict[str, Any] = {"format": src.get("format"), "tests": len(tests)}
+    n_warn = len(report.get("warnings") or [])
+    if tests:
+        groups: dict[int, list[Mapping[str, Any]]] = {}
+        for t in tests:
+            groups.setdefault(int(t.get("test", 0)), []).append(t)  # (older reports: one)
+        per_test = []
+        for k, entries in groups.items():
+            t = _phase_of(entries)
+            one = {
+                "test": k,
+                "test_start": (t.get("window") or {}).get("start_time"),
+                **_test_fields(t),
+                "warnings": n_warn + sum(len(e.get("warnings") or []) for e in entries),
+            }
+            per_test.append(one)
+        row.update({k: v for k, v in per_test[0].items() if k not in ("test", "test_start")})
+        row["per_test"] = per_test
+        if report.get("tests_found") is not None:
+            row["tests_found"] = report["tests_found"]
+        return row
+    row["warnings"] = n_warn
+    return row
+
+
+def summary_row(
+    f: Found,
+    s: LoopSpec,
+    status: str,
+    error: str | None,
+    fields: Mapping[str, Any],
+    report: str | None,
+    sha: str | None,
+) -> list[dict[str, Any]]:
+    """The summary rows of one input x loop: one per relay test of the recording (columns
+    ``test`` and ``test_start``), or one when it has none (a failure)."""
+    base: dict[str, Any] = {"input": f.display, "loop": s.name, "status": status, "error": error}
+    per_test = fields.get("per_test") or [{}]
+    rows = []
+    for one in per_test:
+        row = dict(base)
+        row.update({k: v for k, v in fields.items() if k not in row and k != "per_test"})
+        row.update({k: v for k, v in one.items() if k not in base})
+        row["report"] = report
+        row["sha256"] = sha
+        rows.append(row)
+    return rows
+
+
+# ---------------------------------------------------------------------------- summaries
+
+
+def summary_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    cols = list(SUMMARY_HEAD)
+    for r in rows:
+        for k in r:
+            if k not in cols and k not in SUMMARY_TAIL:
+                cols.append(k)
+    return cols + list(SUMMARY_TAIL)
+
+
+#: a text cell starting with one of these is a formula to a spreadsheet (CSV injection)
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def _csv_value(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str) and v.startswith(_FORMULA_START):
+        return "'" + v  # shown as text, not evaluated (summary.parquet keeps the value)
+    return str(v)
+
+
+def write_summary(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike[str]) -> None:
+    """``summary.csv`` and ``summary.parquet`` in ``out`` (each atomically)."""
+    import csv
+    import io
+
+    cols = summary_columns(rows)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([_csv_value(r.get(c)) for c in cols])
+    atomic_write_text(os.path.join(os.fspath(out), "summary.csv"), buf.getvalue())
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = {}
+    for c in cols:
+        vals = [r.get(c) for r in rows]
+        present = [v for v in vals if v is not None]
+        if c in _INT_COLUMNS and all(isinstance(v, int) for v in present):
+            arrays[c] = pa.array(vals, pa.int64())
+        elif present and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in present
+        ):
+            arrays[c] = pa.array([None if v is None else float(v) for v in vals], pa.float64())
+        elif c in ("Kp", "Ku", "wu", "Pu") or (c.startswith("model_") and not present):
+            arrays[c] = pa.array([None] * len(vals), pa.float64())
+        else:
+            arrays[c] = pa.array([None if v is None else str(v) for v in vals], pa.string())
+    table = pa.table(arrays)
+    atomic_write(
+        os.path.join(os.fspath(out), "summary.parquet"), lambda tmp: pq.write_table(table, tmp)
+    )
