@@ -375,18 +375,19 @@ def warnings_frame(report: Report, test: int | None = None) -> Any:
 
 def summary_frame(report: Report, *, loop: str | None = None) -> Any:
     """The report's rows of a batch summary (``summary.csv``): one per relay test of the
-    recording, built by the batch's own row function (:func:`relayid.batch.summarize` and its
-    ``_row``), with ``input`` the report's ``source.path``, ``loop`` as given (default empty)
-    and ``report`` empty (no report file)."""
-    from .batch import Found, _columns, _row, summarize
+    recording, built by the batch's own row function (:func:`relayid.batch.summarize` and
+    :func:`relayid.batch.summary_row`), with ``input`` the report's ``source.path``,
+    ``loop`` as given (default empty) and ``report`` empty (no report file)."""
+    from .batch import Found, summarize, summary_columns, summary_row
     from .config import LoopSpec
 
     d = report.to_dict()
     src = d.get("source") or {}
     path = str(src.get("path"))
     found = Found(path, path, path)
-    rows = _row(found, LoopSpec(loop or ""), "ok", None, summarize(d), None, src.get("sha256"))
-    return _frame(rows, _columns(rows))
+    fields = summarize(d)
+    rows = summary_row(found, LoopSpec(loop or ""), "ok", None, fields, None, src.get("sha256"))
+    return _frame(rows, summary_columns(rows))
 
 
 def read_summary(out_dir: str | os.PathLike[str]) -> Any:
