@@ -8,12 +8,14 @@ import glob as _glob
 import hashlib
 import os
 import re
+import stat
 from collections import defaultdict
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from ..catalog import PreviousResult
-from ..config import LoopSpec
+from ..config import BatchConfig, LoopSpec
 from ..errors import BatchError, RelayIdError
 
 #: File suffixes that are recordings (even when their content is unreadable: then the input is a
@@ -223,3 +225,102 @@ def input_size(path: str, st: os.stat_result) -> int:
             os.path.getsize(os.path.join(r, f)) for r, _d, files in os.walk(path) for f in files
         )
     return st.st_size
+
+
+# ---------------------------------------------------------------------------- what to do
+
+#: per input: (size [bytes], mtime [ns], SHA-256) -- None where unknown
+Stats = dict[str, tuple[int | None, int | None, str | None]]
+
+
+def pair_loops(
+    found: Sequence[Found], cfg: BatchConfig
+) -> tuple[list[tuple[Found, LoopSpec]], int]:
+    """Each recording with each loop of the config it belongs to, and the number of
+    recordings that belong to none."""
+    pairs: list[tuple[Found, LoopSpec]] = []
+    ignored = 0
+    for f in found:
+        specs = cfg.loops_for(f.relpath)
+        if not specs:
+            ignored += 1
+        pairs.extend((f, s) for s in specs)
+    return pairs, ignored
+
+
+def input_stats(
+    pairs: Sequence[tuple[Found, LoopSpec]],
+    previous: Mapping[tuple[str, str], PreviousResult],
+    force: bool,
+) -> tuple[Stats, int]:
+    """Size, modification time and SHA-256 of every input, and how many were hashed here.
+
+    An input whose size and modification time are those of the last run keeps its SHA-256
+    (as git's index and rsync do): a scheduled rerun over large exports reads only what
+    changed.  An input the catalog has never seen (and every input under ``force``) is
+    analysed whatever its hash, so it is not read here: the worker's report carries the
+    SHA-256 of the bytes it analysed.  An input that cannot be stat'ed gets no numbers (the
+    worker reports why)."""
+    from ..io import file_sha256
+
+    known: Stats = {}
+    for p in previous.values():
+        if p.sha256 is not None and p.size is not None and p.mtime_ns is not None:
+            known[p.input] = (p.size, p.mtime_ns, p.sha256)
+    stats: Stats = {}
+    hashed = 0
+    for f, _s in pairs:
+        if f.key in stats:
+            continue
+        try:
+            st = os.stat(f.key)
+            if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+                raise OSError("not a regular file")  # a FIFO would block the hash
+            size, mtime = input_size(f.key, st), st.st_mtime_ns
+            old = known.get(f.key)
+            if not force and old is not None and old[:2] == (size, mtime):
+                stats[f.key] = old
+            elif force or old is None:
+                stats[f.key] = (size, mtime, None)  # the worker's hash
+            else:
+                stats[f.key] = (size, mtime, file_sha256(f.key))
+                hashed += 1
+        except OSError:
+            stats[f.key] = (None, None, None)
+    return stats, hashed
+
+
+def unchanged(
+    pairs: Sequence[tuple[Found, LoopSpec]],
+    names: Sequence[str],
+    stats: Stats,
+    previous: Mapping[tuple[str, str], PreviousResult],
+    force: bool,
+    out: str,
+    version: str,
+) -> tuple[list[list[dict[str, Any]] | None], list[int]]:
+    """The summary rows of the pairs that are skipped (same content, loop config and relayid
+    version as their last ``ok`` run, whose report is still there), None for the others, and
+    the indices of the others (to do)."""
+    from .summary import summary_row
+
+    rows: list[list[dict[str, Any]] | None] = [None] * len(pairs)
+    todo: list[int] = []
+    for i, (f, s) in enumerate(pairs):
+        prev = previous.get((f.key, s.name))
+        sha = stats[f.key][2]
+        if (
+            not force
+            and prev is not None
+            and prev.status == "ok"
+            and sha is not None
+            and prev.sha256 == sha
+            and prev.config_hash == s.config_hash
+            and prev.tool_version == version
+            and prev.report == names[i]
+            and os.path.isfile(os.path.join(out, names[i]))
+        ):
+            rows[i] = summary_row(f, s, "skipped", None, prev.summary, names[i], sha)
+        else:
+            todo.append(i)
+    return rows, todo

@@ -8,21 +8,20 @@ from __future__ import annotations
 import json
 import math
 import os
-import stat
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from typing import IO, Any
 
 from .._fs import atomic_write_text
 from .._version import __version__
-from ..catalog import CATALOG_NAME, Catalog
+from ..catalog import CATALOG_NAME, Catalog, PreviousResult
 from ..config import BatchConfig, LoopSpec, default_config, load_config
 from ..errors import BatchError, ConfigError, MissingExtraError
 from .engines import ENGINES, dask_session, one_blas_thread_per_worker, run_dask, run_local
-from .plan import Found, Task, allocate_names, discover, input_size, inside
+from .plan import Found, Task, allocate_names, discover, input_stats, inside, pair_loops, unchanged
 from .progress import Progress
 from .summary import summary_row, write_summary
 
@@ -110,6 +109,42 @@ def _clean_tmp(*dirs: str) -> None:
                     pass
 
 
+@dataclass(frozen=True)
+class BatchOptions:
+    """How a batch runs (see :func:`run_batch` for each field); :meth:`check` refuses a bad one
+    before any work starts."""
+
+    jobs: int | None = None
+    engine: str = "local"
+    scheduler: str | None = None
+    force: bool = False
+    progress: str = "auto"
+    timeout_s: float | None = None
+    prune: bool = False
+
+    def check(self) -> None:
+        """Raise :class:`~relayid.errors.ConfigError` for an option that cannot work."""
+        if self.engine not in ENGINES:
+            raise ConfigError(f"unknown engine {self.engine!r}; choose local or dask")
+        if self.jobs is not None and self.jobs < 1:
+            raise ConfigError(f"--jobs must be at least 1, not {self.jobs}")
+        if self.scheduler and self.engine != "dask":
+            raise ConfigError("--scheduler needs --engine dask")
+        t = self.timeout_s
+        if t is not None and not (t > 0 and math.isfinite(t)):
+            raise ConfigError(f"--timeout must be a positive number of seconds, not {t}")
+        if t is not None and self.engine != "local":
+            raise ConfigError(
+                "--timeout works with the local engine only (a dask task cannot be stopped)"
+            )
+        if self.progress not in ("auto", "bar", "log", "quiet"):
+            raise ConfigError(f"unknown progress mode {self.progress!r}")
+
+    @property
+    def n_jobs(self) -> int:
+        return self.jobs or os.cpu_count() or 1
+
+
 def run_batch(
     inputs: Sequence[str | os.PathLike[str]],
     out: str | os.PathLike[str],
@@ -125,7 +160,7 @@ def run_batch(
     timeout_s: float | None = None,
     prune: bool = False,
 ) -> BatchResult:
-    """Analyse many recordings into ``out``; see the module docstring.
+    """Analyse many recordings into ``out``; see the package docstring.
 
     Parameters
     ----------
@@ -158,65 +193,17 @@ def run_batch(
     t_start = time.monotonic()
     stream = stream or sys.stderr
     out_s = os.fspath(out)
-    if engine not in ENGINES:
-        raise ConfigError(f"unknown engine {engine!r}; choose local or dask")
-    if jobs is not None and jobs < 1:
-        raise ConfigError(f"--jobs must be at least 1, not {jobs}")
-    if scheduler and engine != "dask":
-        raise ConfigError("--scheduler needs --engine dask")
-    if timeout_s is not None and not (timeout_s > 0 and math.isfinite(timeout_s)):
-        raise ConfigError(f"--timeout must be a positive number of seconds, not {timeout_s}")
-    if timeout_s is not None and engine != "local":
-        raise ConfigError(
-            "--timeout works with the local engine only (a dask task cannot be stopped)"
-        )
-    if progress not in ("auto", "bar", "log", "quiet"):
-        raise ConfigError(f"unknown progress mode {progress!r}")
-    n_jobs = jobs or os.cpu_count() or 1
-    if engine == "local" and n_jobs > 1:
-        one_blas_thread_per_worker()
-    if isinstance(config, BatchConfig):
-        cfg = config
-    elif config is not None:
-        cfg = load_config(config)
-    else:
-        cfg = default_config()
-    if engine == "dask" and dask_client is None:
-        try:
-            import dask.distributed  # noqa: F401
-        except ImportError as err:
-            raise MissingExtraError(
-                "the dask engine needs dask.distributed: pip install 'relayid[dask]'"
-            ) from err
-    if os.path.exists(out_s) and not os.path.isdir(out_s):
-        raise BatchError(f"{out_s}: the output must be a folder")
-
+    opts = BatchOptions(jobs, engine, scheduler, force, progress, timeout_s, prune)
+    cfg = _prepare(opts, config, out_s, dask_client)
     found, notes = discover(inputs, exclude=[out_s])
-    pairs: list[tuple[Found, LoopSpec]] = []
-    ignored = 0
-    for f in found:
-        specs = cfg.loops_for(f.relpath)
-        if not specs:
-            ignored += 1
-        pairs.extend((f, s) for s in specs)
-
-    if progress == "auto":
-        progress = "bar" if getattr(stream, "isatty", lambda: False)() else "log"
-    say = (lambda m: None) if progress == "quiet" else (lambda m: print(m, file=stream))
+    pairs, ignored = pair_loops(found, cfg)
+    mode = opts.progress
+    if mode == "auto":
+        mode = "bar" if getattr(stream, "isatty", lambda: False)() else "log"
+    say = (lambda m: None) if mode == "quiet" else (lambda m: print(m, file=stream))
     for n in notes:
         say(f"relayid batch: warning: {n}")
-
-    reports_dir = os.path.join(out_s, "reports")
-    if os.path.islink(reports_dir) or (
-        os.path.lexists(reports_dir) and not os.path.isdir(reports_dir)
-    ):
-        what = (
-            f"a symlink to {os.readlink(reports_dir)}"
-            if os.path.islink(reports_dir)
-            else ("not a folder")
-        )
-        raise BatchError(f"{reports_dir}: is {what}; relayid writes only inside --out (remove it)")
-    os.makedirs(reports_dir, exist_ok=True)
+    reports_dir = _reports_dir(out_s)
     result = BatchResult(out_s, ignored=ignored, notes=notes)
     with ExitStack() as stack:
         stack.enter_context(_lock(out_s))
@@ -226,179 +213,26 @@ def run_batch(
         names = allocate_names(pairs, previous)
         for n in names:
             inside(out_s, n)
-        stats: dict[str, tuple[int | None, int | None, str | None]] = {}
-        # an input whose size and modification time are those of the last run keeps its
-        # SHA-256 (as git's index and rsync do): a scheduled rerun over large exports reads
-        # only what changed.  An input the catalog has never seen (and every input under
-        # --force) is analysed whatever its hash, so the parent does not read it: the
-        # worker's report carries the SHA-256 of the bytes it analysed.
-        known: dict[str, tuple[int | None, int | None, str | None]] = {}
-        for p in previous.values():
-            if p.sha256 is not None and p.size is not None and p.mtime_ns is not None:
-                known[p.input] = (p.size, p.mtime_ns, p.sha256)
-        hashed = 0
-        for f, _s in pairs:
-            if f.key not in stats:
-                try:
-                    from ..io import file_sha256
-
-                    st = os.stat(f.key)
-                    if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
-                        raise OSError("not a regular file")  # a FIFO would block the hash
-                    size, mtime = input_size(f.key, st), st.st_mtime_ns
-                    old = known.get(f.key)
-                    if not force and old is not None and old[:2] == (size, mtime):
-                        stats[f.key] = old
-                    elif force or old is None:
-                        stats[f.key] = (size, mtime, None)  # the worker's hash, below
-                    else:
-                        stats[f.key] = (size, mtime, file_sha256(f.key))
-                        hashed += 1
-                except OSError:
-                    stats[f.key] = (None, None, None)  # the worker reports why
-        result.hashed = hashed
-        rows: list[list[dict[str, Any]] | None] = [None] * len(pairs)
-        todo: list[int] = []
-        for i, (f, s) in enumerate(pairs):
-            prev = previous.get((f.key, s.name))
-            sha = stats[f.key][2]
-            if (
-                not force
-                and prev is not None
-                and prev.status == "ok"
-                and sha is not None
-                and prev.sha256 == sha
-                and prev.config_hash == s.config_hash
-                and prev.tool_version == __version__
-                and prev.report == names[i]
-                and os.path.isfile(os.path.join(out_s, names[i]))
-            ):
-                rows[i] = summary_row(f, s, "skipped", None, prev.summary, names[i], sha)
-            else:
-                todo.append(i)
+        stats, result.hashed = input_stats(pairs, previous, opts.force)
+        rows, todo = unchanged(pairs, names, stats, previous, opts.force, out_s, __version__)
         result.skipped = len(pairs) - len(todo)
         client = None
-        if todo and engine == "dask":  # connect before any work starts
-            client = stack.enter_context(dask_session(scheduler, n_jobs, dask_client))
-
-        where = (
-            f"{n_jobs} local worker{'s' if n_jobs > 1 else ''}"
-            if engine == "local"
-            else f"dask at {scheduler}"
-            if scheduler
-            else (f"a dask LocalCluster of {n_jobs}" if dask_client is None else "dask")
-        )
-        msg = f"relayid batch: {len(found)} recording{'s' if len(found) != 1 else ''}"
-        msg += f", {len(pairs)} input x loop"
-        if ignored:
-            msg += f" ({ignored} matched no loop, ignored)"
-        msg += f"; {result.skipped} unchanged since the last run, skipped"
-        msg += f"; processing {len(todo)}" + (f" on {where}" if todo else "")
-        say(msg)
-
-        run_id = cat.start_run(
+        if todo and opts.engine == "dask":  # connect before any work starts
+            client = stack.enter_context(dask_session(opts.scheduler, opts.n_jobs, dask_client))
+        say(_start_line(found, pairs, ignored, result.skipped, todo, opts, dask_client))
+        result.run_id = cat.start_run(
             tool_version=__version__,
             config_path=os.path.abspath(cfg.path) if cfg.path else None,
             config_sha256=cfg.sha256,
-            engine=engine,
-            jobs=n_jobs,
+            engine=opts.engine,
+            jobs=opts.n_jobs,
             inputs=json.dumps([os.fspath(i) for i in inputs]),
             n_tasks=len(pairs),
         )
-        result.run_id = run_id
-        prog = Progress(len(todo), stream, progress)
-        tasks = [Task(pairs[i][0].key, pairs[i][1]) for i in todo]
-
-        def _record(**row: Any) -> None:
-            import sqlite3
-
-            try:
-                cat.record(**row)
-            except (OSError, sqlite3.Error) as err:  # "database or disk is full"
-                raise _OutputFailed(cat.path, err) from err
-
-        def on_result(j: int, res: dict[str, Any]) -> None:
-            i = todo[j]
-            f, s = pairs[i]
-            size, mtime, sha = stats[f.key]
-            if sha is None and res.get("sha256"):
-                sha = str(res["sha256"])
-                stats[f.key] = (size, mtime, sha)  # (the input's other loops)
-            rel = names[i]
-            status, error = res["status"], res.get("error")
-            # The file first, then the row: a committed ``ok`` row always has its report.
-            if status == "ok":
-                try:
-                    atomic_write_text(inside(out_s, rel), res["report_json"])
-                except OSError as err:  # a full disk, a read-only or vanished --out
-                    raise _OutputFailed(os.path.join(out_s, rel), err) from err
-            else:  # a stale report of older content (or of a killed run) goes with the failure
-                try:
-                    os.unlink(inside(out_s, rel))  # the name is this input x loop's alone
-                except OSError:
-                    pass
-            _record(
-                input=f.key,
-                loop=s.name,
-                display=f.display,
-                size=size,
-                mtime_ns=mtime,
-                sha256=sha,
-                config_hash=s.config_hash,
-                status=status,
-                error=error,
-                report=rel if status == "ok" else None,
-                tool_version=__version__,
-                run_id=run_id,
-                duration_s=res.get("duration_s"),
-                summary=res.get("fields") or {},
-                recorded_at=res.get("recorded_at"),
-            )
-            rows[i] = summary_row(
-                f, s, status, error, res.get("fields") or {}, rel if status == "ok" else None, sha
-            )
-            result.processed += 1
-            prog.update(status, s.name, f.display, error)
-
-        stopped: _OutputFailed | None = None
-        try:
-            if tasks and engine == "local":
-                run_local(tasks, n_jobs, on_result, timeout_s)
-            elif tasks:
-                run_dask(tasks, client, on_result)
-        except _OutputFailed as err:
-            stopped = err
-        finally:
-            prog.close()
-            done_rows = [rs[0] for rs in rows if rs is not None]
-            result.ok = sum(r["status"] == "ok" for r in done_rows)
-            result.failed = sum(r["status"] == "failed" for r in done_rows)
-            try:
-                cat.finish_run(
-                    run_id, n_ok=result.ok, n_failed=result.failed, n_skipped=result.skipped
-                )
-            except Exception:  # (the disk that stopped the batch may refuse this too)
-                if stopped is None:
-                    raise
-        if stopped is not None:
-            raise BatchError(
-                f"{stopped.path}: cannot write ({stopped.reason}): the batch stopped after "
-                f"{result.processed} of {len(todo)} input x loop; what it finished is kept in "
-                f"{out_s} (reports and catalog rows); free the space and rerun to do the rest"
-            )
-        current = {(f.key, s.name) for f, s in pairs}
-        gone = sorted(k for k in previous if k not in current)
-        in_use = set(names)
-        for key in gone if prune else ():
-            rep = previous[key].report
-            if rep and rep not in in_use:  # (a name handed on to a current pair stays)
-                try:
-                    os.unlink(inside(out_s, rep))
-                except OSError:
-                    pass
-            cat.forget(*key)
-        result.pruned = len(gone) if prune else 0
-        result.stale = 0 if prune else len(gone)
+        commit = _Committer(out_s, cat, pairs, names, stats, rows, todo, result)
+        commit.prog = Progress(len(todo), stream, mode)
+        _run_tasks(commit, opts, client)
+        result.pruned, result.stale = _prune(out_s, cat, previous, pairs, names, opts.prune)
     pairs_done = [rs for rs in rows if rs is not None]
     result.rows = [r for rs in pairs_done for r in rs]
     try:
@@ -409,9 +243,82 @@ def run_batch(
             "catalog rows of this run are kept: rerun to write it"
         ) from err
     result.elapsed_s = time.monotonic() - t_start
+    say(_end_line(result, len(pairs_done)))
+    return result
+
+
+def _prepare(
+    opts: BatchOptions,
+    config: str | os.PathLike[str] | BatchConfig | None,
+    out: str,
+    dask_client: Any,
+) -> BatchConfig:
+    """Every check that can fail before any work starts; the loop configuration."""
+    opts.check()
+    if opts.engine == "local" and opts.n_jobs > 1:
+        one_blas_thread_per_worker()
+    if isinstance(config, BatchConfig):
+        cfg = config
+    else:
+        cfg = load_config(config) if config is not None else default_config()
+    if opts.engine == "dask" and dask_client is None:
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError as err:
+            raise MissingExtraError(
+                "the dask engine needs dask.distributed: pip install 'relayid[dask]'"
+            ) from err
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise BatchError(f"{out}: the output must be a folder")
+    return cfg
+
+
+def _reports_dir(out: str) -> str:
+    """``out/reports``, created; refused when it is a symlink or not a folder."""
+    reports_dir = os.path.join(out, "reports")
+    if os.path.islink(reports_dir) or (
+        os.path.lexists(reports_dir) and not os.path.isdir(reports_dir)
+    ):
+        what = (
+            f"a symlink to {os.readlink(reports_dir)}"
+            if os.path.islink(reports_dir)
+            else ("not a folder")
+        )
+        raise BatchError(f"{reports_dir}: is {what}; relayid writes only inside --out (remove it)")
+    os.makedirs(reports_dir, exist_ok=True)
+    return reports_dir
+
+
+def _start_line(
+    found: Sequence[Found],
+    pairs: Sequence[tuple[Found, LoopSpec]],
+    ignored: int,
+    skipped: int,
+    todo: Sequence[int],
+    opts: BatchOptions,
+    dask_client: Any,
+) -> str:
+    n_jobs = opts.n_jobs
+    where = (
+        f"{n_jobs} local worker{'s' if n_jobs > 1 else ''}"
+        if opts.engine == "local"
+        else f"dask at {opts.scheduler}"
+        if opts.scheduler
+        else (f"a dask LocalCluster of {n_jobs}" if dask_client is None else "dask")
+    )
+    msg = f"relayid batch: {len(found)} recording{'s' if len(found) != 1 else ''}"
+    msg += f", {len(pairs)} input x loop"
+    if ignored:
+        msg += f" ({ignored} matched no loop, ignored)"
+    msg += f"; {skipped} unchanged since the last run, skipped"
+    msg += f"; processing {len(todo)}" + (f" on {where}" if todo else "")
+    return msg
+
+
+def _end_line(result: BatchResult, n_done: int) -> str:
     rate = result.processed / result.elapsed_s if result.elapsed_s > 0 else 0.0
-    say(
-        f"relayid batch: {len(pairs_done)} input x loop: {result.ok} ok, {result.failed} failed, "
+    return (
+        f"relayid batch: {n_done} input x loop: {result.ok} ok, {result.failed} failed, "
         f"{result.skipped} skipped (unchanged) in {result.elapsed_s:.1f} s"
         + (f" ({rate:.1f}/s)" if result.processed else "")
         + (f"; {result.pruned} gone since the last run, pruned" if result.pruned else "")
@@ -422,4 +329,134 @@ def run_batch(
         )
         + f"; summary in {result.summary_csv}"
     )
-    return result
+
+
+class _Committer:
+    """Commits each result as it comes: the report file first, then the catalog row (a
+    committed ``ok`` row always has its report), then the summary rows."""
+
+    def __init__(
+        self,
+        out: str,
+        cat: Catalog,
+        pairs: Sequence[tuple[Found, LoopSpec]],
+        names: Sequence[str],
+        stats: dict[str, tuple[int | None, int | None, str | None]],
+        rows: list[list[dict[str, Any]] | None],
+        todo: Sequence[int],
+        result: BatchResult,
+    ) -> None:
+        self.out, self.cat, self.pairs, self.names = out, cat, pairs, names
+        self.stats, self.rows, self.todo, self.result = stats, rows, todo, result
+        self.prog: Progress | None = None
+        self.tasks = [Task(pairs[i][0].key, pairs[i][1]) for i in todo]
+
+    def _record(self, **row: Any) -> None:
+        import sqlite3
+
+        try:
+            self.cat.record(**row)
+        except (OSError, sqlite3.Error) as err:  # "database or disk is full"
+            raise _OutputFailed(self.cat.path, err) from err
+
+    def __call__(self, j: int, res: dict[str, Any]) -> None:
+        i = self.todo[j]
+        f, s = self.pairs[i]
+        size, mtime, sha = self.stats[f.key]
+        if sha is None and res.get("sha256"):
+            sha = str(res["sha256"])
+            self.stats[f.key] = (size, mtime, sha)  # (the input's other loops)
+        rel = self.names[i]
+        status, error = res["status"], res.get("error")
+        if status == "ok":
+            try:
+                atomic_write_text(inside(self.out, rel), res["report_json"])
+            except OSError as err:  # a full disk, a read-only or vanished --out
+                raise _OutputFailed(os.path.join(self.out, rel), err) from err
+        else:  # a stale report of older content (or of a killed run) goes with the failure
+            try:
+                os.unlink(inside(self.out, rel))  # the name is this input x loop's alone
+            except OSError:
+                pass
+        self._record(
+            input=f.key,
+            loop=s.name,
+            display=f.display,
+            size=size,
+            mtime_ns=mtime,
+            sha256=sha,
+            config_hash=s.config_hash,
+            status=status,
+            error=error,
+            report=rel if status == "ok" else None,
+            tool_version=__version__,
+            run_id=self.result.run_id,
+            duration_s=res.get("duration_s"),
+            summary=res.get("fields") or {},
+            recorded_at=res.get("recorded_at"),
+        )
+        self.rows[i] = summary_row(
+            f, s, status, error, res.get("fields") or {}, rel if status == "ok" else None, sha
+        )
+        self.result.processed += 1
+        if self.prog is not None:
+            self.prog.update(status, s.name, f.display, error)
+
+
+def _run_tasks(commit: _Committer, opts: BatchOptions, client: Any) -> None:
+    """Run the tasks on the engine, committing each result; a result that cannot be written
+    stops the batch with what it finished kept."""
+    result = commit.result
+    stopped: _OutputFailed | None = None
+    try:
+        if commit.tasks and opts.engine == "local":
+            run_local(commit.tasks, opts.n_jobs, commit, opts.timeout_s)
+        elif commit.tasks:
+            run_dask(commit.tasks, client, commit)
+    except _OutputFailed as err:
+        stopped = err
+    finally:
+        if commit.prog is not None:
+            commit.prog.close()
+        done_rows = [rs[0] for rs in commit.rows if rs is not None]
+        result.ok = sum(r["status"] == "ok" for r in done_rows)
+        result.failed = sum(r["status"] == "failed" for r in done_rows)
+        try:
+            commit.cat.finish_run(
+                result.run_id, n_ok=result.ok, n_failed=result.failed, n_skipped=result.skipped
+            )
+        except Exception:  # (the disk that stopped the batch may refuse this too)
+            if stopped is None:
+                raise
+    if stopped is not None:
+        raise BatchError(
+            f"{stopped.path}: cannot write ({stopped.reason}): the batch stopped after "
+            f"{result.processed} of {len(commit.todo)} input x loop; what it finished is kept "
+            f"in {commit.out} (reports and catalog rows); free the space and rerun to do the rest"
+        )
+
+
+def _prune(
+    out: str,
+    cat: Catalog,
+    previous: Mapping[tuple[str, str], PreviousResult],
+    pairs: Sequence[tuple[Found, LoopSpec]],
+    names: Sequence[str],
+    prune: bool,
+) -> tuple[int, int]:
+    """Results of input x loop pairs gone since the last run: dropped with their reports
+    (``prune``) or kept; returns (pruned, stale)."""
+    current = {(f.key, s.name) for f, s in pairs}
+    gone = sorted(k for k in previous if k not in current)
+    if not prune:
+        return 0, len(gone)
+    in_use = set(names)
+    for key in gone:
+        rep = previous[key].report
+        if rep and rep not in in_use:  # (a name handed on to a current pair stays)
+            try:
+                os.unlink(inside(out, rep))
+            except OSError:
+                pass
+        cat.forget(*key)
+    return len(gone), 0
