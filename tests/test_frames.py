@@ -339,6 +339,9 @@ def test_bad_frames_raise_relayid_errors(sim):
     long = pd.DataFrame({"tag": [U, Y], "time": [0.0, 0.0], "value": [1.0, 2.0]})
     with pytest.raises(SignalNotFoundError, match="no signal 'TIC101.SP'"):
         relayid.analyze_frame(long, u=U, y=Y, sp="TIC101.SP")
+    dicts = df.assign(**{U: [{"OP": 1.0}] * len(df)})
+    with pytest.raises(ReaderError, match="the values of 'TIC101.OP' have type struct"):
+        relayid.analyze_frame(dicts, u=U, y=Y)
     cols = pd.MultiIndex.from_tuples([("a", U), ("a", Y)])
     with pytest.raises(ReaderError, match="MultiIndex"):
         relayid.analyze_frame(pd.DataFrame(np.zeros((3, 2)), columns=cols))
@@ -355,6 +358,24 @@ def test_bad_arrays_raise_relayid_errors(sim):
         relayid.analyze_arrays(np.array(["x", "y"]), [1.0, 2.0], [1.0, 2.0])
     with pytest.raises(ReaderError, match="t must be a 1-D array of times"):
         relayid.analyze_arrays([], [], [])
+    with pytest.raises(ReaderError, match="u holds complex numbers"):
+        relayid.analyze_arrays(sim.t, sim.u + 1j, sim.y)
+
+
+def test_times_as_python_datetimes_and_pandas_series(sim):
+    """t as Python datetimes (naive: UTC assumed; aware: absolute) or a pandas Series of
+    tz-aware times is read as the same times as datetime64 / a DatetimeIndex."""
+    n = 500
+    ns = _ns(sim)[:n]
+    ref = relayid.recording_from_arrays(ns.astype("datetime64[ns]"), sim.u[:n], sim.y[:n])
+    aware = pd.to_datetime(ns, utc=True)
+    for t in (list(aware.tz_localize(None).to_pydatetime()), list(aware.to_pydatetime())):
+        rec = relayid.recording_from_arrays(t, sim.u[:n], sim.y[:n])
+        assert rec.epoch == ref.epoch == EPOCH
+        np.testing.assert_array_equal(rec.u.t, ref.u.t)
+    rec = relayid.recording_from_arrays(pd.Series(aware.tz_convert(ZONE)), sim.u[:n], sim.y[:n])
+    assert rec.epoch == EPOCH and not rec.warnings
+    np.testing.assert_array_equal(rec.y.t, ref.y.t)
 
 
 # ---------------------------------------------------------------------------- frames out

@@ -115,12 +115,34 @@ def read_table(
         chosen, notes = resolve_roles(found, roles, path=name)
         info.update(tag_column=layout.tag, value_column=layout.value, quality_column=layout.quality)
         raws = long_signals(name, table, layout, chosen, opts.sample_time, warnings)
+    for r in raws:
+        _check_type(name, r.name, r.values.type, "values")
+        if r.quality is not None:
+            _check_type(name, r.name, r.quality.type, "quality")
     warnings += [Warning_("signals-picked", f"{name}: {n}") for n in notes]
     # the digest is of the signals as read: set once they are (below)
     rec = assemble(
         name, fmt, raws, timezone=opts.timezone, details=info, warnings=warnings, sha256=""
     )
     return replace(rec, source=replace(rec.source, sha256=signals_sha256(rec)))
+
+
+def _check_type(name: str, signal: str, typ: Any, what: str) -> None:
+    """The values (or quality) of a signal are numbers, booleans or text (a frame may hold
+    anything: a column of dicts arrives as a struct)."""
+    import pyarrow as pa
+
+    t = typ.value_type if pa.types.is_dictionary(typ) else typ
+    if not (
+        pa.types.is_integer(t)
+        or pa.types.is_floating(t)
+        or pa.types.is_boolean(t)
+        or pa.types.is_decimal(t)
+        or pa.types.is_string(t)
+        or pa.types.is_large_string(t)
+        or pa.types.is_null(t)
+    ):
+        raise ReaderError(f"{name}: the {what} of {signal!r} have type {typ}, not numbers")
 
 
 def _layout(name: str, table: Any, opts: ReadOptions) -> Any:
@@ -366,11 +388,13 @@ def _f64_arrow(a: np.ndarray) -> Any:
 def _time_arrow(t: Any, name: str) -> Any:
     import pyarrow as pa
 
-    if getattr(t, "tz", None) is not None:  # a tz-aware pandas DatetimeIndex or Series
-        arr = pa.array(t)
-        if not pa.types.is_timestamp(arr.type):
-            raise ReaderError(f"{name}: t has type {arr.type}, not times")
-        return arr
+    if type(t).__module__.split(".")[0] == "pandas":  # a DatetimeIndex, a Series of times
+        try:
+            arr = pa.array(t)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+            arr = None
+        if arr is not None and (pa.types.is_timestamp(arr.type) or pa.types.is_duration(arr.type)):
+            return arr
     a = np.asarray(t)
     if a.ndim != 1 or a.size == 0:
         raise ReaderError(f"{name}: t must be a 1-D array of times, not of shape {a.shape}")
@@ -383,6 +407,13 @@ def _time_arrow(t: Any, name: str) -> Any:
         mask = None if valid.all() else pa.py_buffer(np.packbits(valid, bitorder="little"))
         typ = pa.timestamp("ns") if a.dtype.kind == "M" else pa.duration("ns")
         return pa.Array.from_buffers(typ, a.size, [mask, pa.py_buffer(ints)])
+    if a.dtype.kind == "O":  # Python datetimes (naive, or aware: absolute)
+        try:
+            arr = pa.array(list(a))
+        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+            arr = None
+        if arr is not None and (pa.types.is_timestamp(arr.type) or pa.types.is_duration(arr.type)):
+            return arr
     if a.dtype.kind not in "fiub":
         raise ReaderError(
             f"{name}: t must hold seconds (numbers) or datetime64 values, not {a.dtype}"
@@ -396,6 +427,8 @@ def _values_arrow(v: Any, n: int, name: str, role: str) -> Any:
         raise ReaderError(f"{name}: {role} must be a 1-D array, not of shape {a.shape}")
     if a.size != n:
         raise ReaderError(f"{name}: {role} has {a.size} values and t {n}; they must be as long")
+    if a.dtype.kind == "c":
+        raise ReaderError(f"{name}: {role} holds complex numbers; give their real part")
     if a.dtype.kind not in "fiub":
         try:
             a = a.astype(np.float64)
