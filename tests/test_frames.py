@@ -533,3 +533,31 @@ def test_batch_output_errors(batch_out, tmp_path):
         relayid.read_summary(tmp_path)
     with pytest.raises(BatchError, match="no loop 'TIC999' in the catalog.*ex3_fopdt"):
         relayid.history_frame(out, "TIC999")
+
+
+def test_frames_of_a_two_phase_test():
+    """The two-step procedure (an ideal relay, then a biased one): two entries of the same
+    test, phases 0 and 1, in every frame; one summary row for the one test."""
+    from relayid.simulate import Phase
+
+    sim = simulate(
+        PLANT,
+        [Phase(Relay(1.0, 0.0), 60), Phase(Relay(1.0, 0.05), 80)],
+        scan_time=0.01,
+        u0=50.0,
+        y0=20.0,
+        pre_time=20.0,
+        post_time=10.0,
+    )
+    rep = relayid.analyze_arrays(sim.t, sim.u, sim.y)
+    assert [(t["test"], t["phase"]) for t in rep.tests] == [(0, 0), (0, 1)]
+    for frame in (rep.estimates_frame(), rep.periods_frame(), rep.models_frame()):
+        assert sorted(set(frame["phase"])) == [0, 1] and set(frame["test"]) == {0}
+    per = rep.periods_frame()
+    for i, t in enumerate(rep.tests):
+        assert per[(per["phase"] == i) & per["used"]].shape[0] == t["periods"]["count"]
+        assert rep.estimates_frame(i)["phase"].eq(i).all()
+        best = rep.recommended_model(i)
+        assert best is not None and best.phase == i and best.structure == "fopdt"
+    assert len(rep.to_frame()) == 1
+    assert rep._repr_html_().count("<table>") == 2
