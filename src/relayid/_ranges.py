@@ -63,7 +63,8 @@ def range_reduce(
 
 def range_ptp(x: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
     """Peak-to-peak of each range (NaN for an empty one)."""
-    return range_reduce(np.maximum, x, i0, i1) - range_reduce(np.minimum, x, i0, i1)
+    out_: np.ndarray = range_reduce(np.maximum, x, i0, i1) - range_reduce(np.minimum, x, i0, i1)
+    return out_
 
 
 def range_median(x: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
@@ -77,7 +78,8 @@ def range_median(x: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
     for k in np.nonzero(hi != lo)[0]:  # NaN != NaN: empty ranges stay NaN
         if i1[k] > i0[k]:
             out[k] = float(np.median(x[i0[k] : i1[k]]))
-    return out
+    out_: np.ndarray = out
+    return out_
 
 
 def range_argext(x: np.ndarray, i0: np.ndarray, i1: np.ndarray, find_max: bool) -> np.ndarray:

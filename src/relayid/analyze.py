@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
@@ -642,10 +643,11 @@ def _test_entry(
     kp, ku, wu = est["Kp"].value, est["Ku"].value, est["wu"].value
     gain_unit = est["Kp"].unit
     models: list[ModelFit] = []
-    for build in (
+    builders: tuple[Callable[[], ModelFit], ...] = (
         lambda: _fit.fopdt_atv(kp, ku, wu, D_observed=d_obs.value, gain_unit=gain_unit),
         lambda: _fit.sopdt_atv(kp, ku, wu, d_obs.value, gain_unit=gain_unit),
-    ):
+    )
+    for build in builders:
         try:
             models.append(build())
         except FitError as err:
@@ -717,4 +719,5 @@ def _test_entry(
     entry["periods_needed"] = _est.periods_needed(est, test, ref, pv)
     entry.update(diag.fields)
     entry.update(ident.fields)
-    return _finite(entry)
+    out_: dict[str, Any] = _finite(entry)
+    return out_

@@ -177,15 +177,19 @@ def model_freqresp(structure: str, x: np.ndarray, w: np.ndarray) -> np.ndarray:
     s = 1j * np.asarray(w, float)
     if structure == "fopdt":
         K, tau, D = x
-        return K * np.exp(-D * s) / (tau * s + 1)
+        out_: np.ndarray = K * np.exp(-D * s) / (tau * s + 1)
+        return out_
     if structure == "sopdt":
         K, t1, t2, D = x
-        return K * np.exp(-D * s) / ((t1 * s + 1) * (t2 * s + 1))
+        out_ = K * np.exp(-D * s) / ((t1 * s + 1) * (t2 * s + 1))
+        return out_
     if structure == "ipdt":
         K, D = x
-        return K * np.exp(-D * s) / s
+        out_ = K * np.exp(-D * s) / s
+        return out_
     K, tau, D = x
-    return K * np.exp(-D * s) / (s * (tau * s + 1))
+    out_ = K * np.exp(-D * s) / (s * (tau * s + 1))
+    return out_
 
 
 def model_freqresp_jac(structure: str, x: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -525,7 +529,8 @@ def _time_weights(t: np.ndarray) -> np.ndarray | None:
     m = float(np.mean(w))
     if not m > 0 or np.max(np.abs(w - m)) <= 1e-3 * m:
         return None
-    return w / m
+    out_: np.ndarray = w / m
+    return out_
 
 
 def output_error_data(
@@ -1053,13 +1058,13 @@ def fit_output_error(
         raise FitError(f"{structure.upper()} (output-error): the optimiser did not converge")
     n, p = data.n, x0.size
     ssr = float(np.sum(res.fun**2)) * scale**2
-    jac = res.jac * scale
-    cov = _covariance(jac, ssr, n - p, res.fun)
+    J = np.asarray(res.jac) * scale
+    cov = _covariance(J, ssr, n - p, res.fun)
     if cov is not None and y0_stderr and not fit_offset:
         # y0 (the baseline mean) has an error of its own, common to every residual: it moves
         # the estimate by g dy0, g = -(J^T J)^-1 J^T 1
         ones = sw if sw is not None else np.ones(n)
-        g = -np.linalg.pinv(jac.T @ jac) @ (jac.T @ ones)
+        g = -np.linalg.pinv(J.T @ J) @ (J.T @ ones)
         cov = cov + float(y0_stderr) ** 2 * np.outer(g, g)
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
     quality = _oe_quality(ssr, n, p, scale, resolution, int(res.nfev), bool(res.status > 0))
@@ -1192,7 +1197,8 @@ def _fit_with_instants(
     def times(z: np.ndarray) -> np.ndarray:
         t = ev.t.copy()
         t[mov] = base + z[npar : npar + m]
-        return t
+        out_: np.ndarray = t
+        return out_
 
     def y_resid(z: np.ndarray) -> np.ndarray:
         r = event_response(structure, z[:npar], times(z), ev.dv, data.ty) - data.y
@@ -1202,7 +1208,8 @@ def _fit_with_instants(
         return out
 
     def resid(z: np.ndarray) -> np.ndarray:
-        return np.r_[y_resid(z), prior_w * z[npar : npar + m] / scale]
+        out_: np.ndarray = np.r_[y_resid(z), prior_w * z[npar : npar + m] / scale]
+        return out_
 
     def jac(z: np.ndarray) -> Any:
         got = event_response_jac(structure, z[:npar], times(z), ev.dv, data.ty)

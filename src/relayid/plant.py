@@ -143,7 +143,7 @@ class Plant:
                 tuple(np.roots(self.den)) if len(self.den) > 1 else (),
             )
             object.__setattr__(self, "_roots_cache", got)
-        return got  # type: ignore[no-any-return]
+        return got
 
     def _den_lowest(self) -> float:
         nz = [c for c in self.den if c != 0.0]

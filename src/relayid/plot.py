@@ -356,7 +356,9 @@ def _value(test: Mapping[str, Any], key: str) -> float:
     return _num(e.get("value"))
 
 
-def _thin(t: np.ndarray, v: np.ndarray, lo: float, hi: float, n: int = 3000) -> tuple:
+def _thin(
+    t: np.ndarray, v: np.ndarray, lo: float, hi: float, n: int = 3000
+) -> tuple[np.ndarray, np.ndarray]:
     """The samples in ``[lo, hi]``, min/max-decimated to about ``2 n`` points when there are
     many more (hours of a historian log draw fast and look the same)."""
     i0, i1 = np.searchsorted(t, [lo, hi])
@@ -915,7 +917,8 @@ def _footer(
 ) -> None:
     lines: list[tuple[str, str]] = []
     est = test.get("estimates") or {}
-    for keys in (("Kp", "Ku", "wu"), ("Pu", "a", "D_observed")):
+    rows: tuple[tuple[str, ...], ...] = (("Kp", "Ku", "wu"), ("Pu", "a", "D_observed"))
+    for keys in rows:
         parts = []
         for k in keys:
             e = est.get(k)

@@ -132,7 +132,8 @@ def _wild(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
         wild = ~(np.abs(v) <= ABSURD * scale)  # (NaN and inf too)
         far = wild | (v < lo - WILD_RANGES * rng) | (v > hi + WILD_RANGES * rng)
     if not np.any(far & ~wild):
-        return wild
+        out_: np.ndarray = wild
+        return out_
     # runs of consecutive far samples, and the gap to the next far sample on either side
     far_idx = np.flatnonzero(far)
     brk = np.flatnonzero(np.diff(far_idx) > 1)
@@ -145,7 +146,8 @@ def _wild(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
     edge = np.zeros(v.size + 1, np.int64)
     np.add.at(edge, starts[short], 1)
     np.add.at(edge, ends[short] + 1, -1)
-    return wild | (np.cumsum(edge[:-1]) > 0)
+    out_ = wild | (np.cumsum(edge[:-1]) > 0)
+    return out_
 
 
 #: a stamp farther than ten times the span of the recording's core (and this many seconds)

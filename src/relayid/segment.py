@@ -233,7 +233,10 @@ def _max_gaps(t: np.ndarray, cands: Sequence[tuple[int, float, float, float]]) -
     s0, s1 = np.maximum(i0 - 1, 0), np.minimum(i1 + 1, t.size)
     lo, hi = int(s0.min()), int(s1.max())
     gaps = np.diff(t[lo:hi])
-    return _rg.range_reduce(np.maximum, gaps, s0 - lo, s1 - 1 - lo, empty=np.inf).tolist()
+    out_: list[float] = _rg.range_reduce(
+        np.maximum, gaps, s0 - lo, s1 - 1 - lo, empty=np.inf
+    ).tolist()
+    return out_
 
 
 @dataclass(frozen=True)
@@ -807,9 +810,11 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
     def outside(q: int, ref_lo: float, ref_hi: float) -> float:
         """Signed distance of bracket q from the running level range (0 when they meet)."""
         if lo_l[q] > ref_hi:
-            return lo_l[q] - ref_hi
+            out_: float = lo_l[q] - ref_hi
+            return out_
         if hi_l[q] < ref_lo:
-            return hi_l[q] - ref_lo
+            out_ = hi_l[q] - ref_lo
+            return out_
         return 0.0
 
     def level_range(r: list[int]) -> tuple[float, float]:

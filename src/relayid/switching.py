@@ -138,7 +138,8 @@ def error_at(
         ysp = interp_at(times, rec.sp.t, rec.sp.values)
     else:
         ysp = np.full(times.shape, y0)
-    return action * (ysp - yf(times))
+    out_: np.ndarray = action * (ysp - yf(times))
+    return out_
 
 
 def brackets(
@@ -276,7 +277,8 @@ def reconstruct(
     if scan is not None and scan > 0:
         back = np.floor((br.t_hi - out) / scan + 1e-9)
         out = np.maximum(br.t_hi - back * scan, br.t_lo + 1e-12 * scan)
-    return out
+    out_: np.ndarray = out
+    return out_
 
 
 def relay_u(rec: Recording, test: RelayTest) -> Recording:

@@ -144,7 +144,8 @@ def margins(plant: Plant, ctrl: Controller, *, points: int = 4000) -> Margins:
             ph = ph + np.angle(s - r)
         for r in poles:
             ph = ph - np.angle(s - r)
-        return ph - pl.delay * xc + np.angle(c.freqresp(xc))
+        out_: np.ndarray = ph - pl.delay * xc + np.angle(c.freqresp(xc))
+        return out_
 
     def loop(x: np.ndarray | float) -> np.ndarray:
         xc = np.asarray(x, float)
@@ -154,7 +155,8 @@ def margins(plant: Plant, ctrl: Controller, *, points: int = 4000) -> Margins:
         return out
 
     def mag(x: np.ndarray | float) -> np.ndarray:
-        return np.abs(loop(x))
+        out_: np.ndarray = np.abs(loop(x))
+        return out_
 
     ph, mg = phase(w), mag(w)
     # phase crossovers: phase = -pi - 2 pi m

@@ -200,7 +200,11 @@ def run_batch(
     mode = opts.progress
     if mode == "auto":
         mode = "bar" if getattr(stream, "isatty", lambda: False)() else "log"
-    say = (lambda m: None) if mode == "quiet" else (lambda m: print(m, file=stream))
+
+    def say(m: str) -> None:
+        if mode != "quiet":
+            print(m, file=stream)
+
     for n in notes:
         say(f"relayid batch: warning: {n}")
     reports_dir = _reports_dir(out_s)
