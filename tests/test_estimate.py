@@ -53,7 +53,9 @@ def test_irregular_timestamps_give_the_same_kp_as_a_regular_log():
     )
     k_full = paper_estimates(rec, find_relay_tests(rec)[0])["Kp"].value
     k_sparse = paper_estimates(sparse, find_relay_tests(sparse)[0])["Kp"].value
-    assert rel_err(k_sparse, 1.0) < 5e-3 and rel_err(k_full, 1.0) < 2e-4
+    # docs/method.md: Kp within 4e-6 at 10 ms (Example 3; 4.0e-8 measured); margin: float noise.
+    # The sparse log has no claim: a sanity bound (1.1e-5 to 1.0e-4 over rng seeds 0-4)
+    assert rel_err(k_sparse, 1.0) < 5e-3 and rel_err(k_full, 1.0) < 4e-6
 
 
 def test_area_windows_are_whole_periods_on_equal_y_levels():
@@ -67,8 +69,12 @@ def test_area_windows_are_whole_periods_on_equal_y_levels():
     got = [w for w in wins if w is not None]
     ya = np.interp([a for a, _ in got], sim.t, sim.y)
     yb = np.interp([b for _, b in got], sim.t, sim.y)
-    np.testing.assert_allclose(ya, yb, atol=1e-3)
+    # docs/method.md: each window between two crossings of y through the same level (1.0e-8
+    # measured, a = 0.75); margin: the crossings' root tolerance and float noise
+    np.testing.assert_allclose(ya, yb, atol=1e-6)
     for (a, b), p in zip(got, test.periods, strict=False):
+        # no claim: a window is a whole period, not the switch-to-switch one (8.5e-3 s at most
+        # measured, 3 scans): a sanity bound
         assert abs((b - a) - p.length) < 0.03
 
 
@@ -115,7 +121,9 @@ def test_negative_gain_plant_gives_negative_kp():
     )
     rec = recording_of(sim)
     est = paper_estimates(rec, find_relay_tests(rec)[0])
-    assert rel_err(est["Kp"].value, -2.0) < 2e-3
+    # docs/method.md: Kp within 4e-6 at 5-10 ms (Example 3, here with gain -2: 2.0e-7
+    # measured); margin: float noise
+    assert rel_err(est["Kp"].value, -2.0) < 4e-6
     assert rel_err(est["Kp_df"].value, -2.0) < 0.5  # Eq. 18 keeps the sign
 
 
@@ -139,6 +147,8 @@ def test_observed_dead_time_from_the_first_response(plant):
     rec = recording_of(sim)
     d = observed_dead_time(rec, find_relay_tests(rec)[0])
     assert d.method == "first-response"
+    # no numeric claim (docs/method.md describes the method): one 10 ms scan + 10 % as a
+    # sanity bound (at most 3.9e-4 s measured, the SOPDT)
     assert d.value == pytest.approx(plant.delay, abs=0.011)
 
 
@@ -148,6 +158,7 @@ def test_observed_dead_time_without_a_steady_start_is_an_upper_bound():
     rec = recording_of(sim, with_sp=True)
     d = observed_dead_time(rec, find_relay_tests(rec)[0])
     assert d.method == "switch-to-extremum"
+    # docs/method.md: an upper bound; the 1.5 s above it is a sanity bound (no claim)
     assert plant.delay < d.value < plant.delay + 1.5
 
 

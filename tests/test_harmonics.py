@@ -36,7 +36,7 @@ def test_fourier_step_is_exact_for_a_held_signal_on_irregular_samples():
             )
             for vk, e0, e1 in zip(vals, edges[:-1], edges[1:], strict=True)
         )
-        assert abs(got[i] - ref) < 1e-12
+        assert abs(got[i] - ref) < 1e-12  # exact (docs/method.md); margin: float noise
 
 
 def test_fourier_linear_is_exact_for_a_piecewise_linear_signal():
@@ -51,9 +51,12 @@ def test_fourier_linear_is_exact_for_a_piecewise_linear_signal():
     pts = list(t[(t > a) & (t < b)])
     re = quad(lambda x: f(x) * math.cos(wi * (x - a)), a, b, points=pts, limit=200)[0]
     im = quad(lambda x: -f(x) * math.sin(wi * (x - a)), a, b, points=pts, limit=200)[0]
+    # exact (docs/method.md); margin: float noise and quad's own error
     assert abs(got[0] - complex(re, im)) < 1e-9
     assert abs(got[1] - quad(f, a, b, points=pts, limit=200)[0]) < 1e-9
-    # tiny w (series branch) agrees with the plain integral
+    # tiny w (series branch) agrees with the plain integral: not float noise, the coefficient
+    # itself moves by w * int (x - a) f = 1.2e-7 at w = 1e-7 (measured; the real parts agree
+    # to 1e-14): 1e-6 is a sanity bound on the series branch
     small = fourier_linear(t, v, a, b, np.array([1e-7]))[0]
     assert abs(small - got[1]) < 1e-6
 
@@ -74,6 +77,8 @@ def test_points_are_the_plants_frequency_response(biased):
     assert H.used[:4] == [1, 2, 3, 4]  # a biased relay excites the even harmonics too
     for p in H.points[:4]:
         Gt = complex(plant.freqresp(p.w))
+        # no numeric claim for the points: 3 standard errors (the period-to-period scatter of the
+        # start-up, noise-free) + 0.5 % as a sanity bound (0.16-1.2 % off measured)
         assert abs(p.G - Gt) <= 0.005 * abs(Gt) + 3 * p.stderr, p.k
         assert p.w == pytest.approx(p.k * H.w0)
     d = H.to_dict()
@@ -89,7 +94,9 @@ def test_ideal_relay_has_no_even_harmonics():
     even = [r for k, r in H.skipped if k % 2 == 0]
     assert even and all(r.startswith("input amplitude") for r in even)
     U1 = H.points[0].U
-    assert abs(U1) == pytest.approx(4 / math.pi, rel=1e-3)  # the square wave's 4h/pi
+    # the square wave's 4h/pi; docs/method.md: u's coefficients exact per held segment (0
+    # measured); margin: float noise
+    assert abs(U1) == pytest.approx(4 / math.pi, rel=1e-9)
 
 
 def test_noisy_points_carry_their_standard_error():
@@ -110,6 +117,8 @@ def test_noisy_points_carry_their_standard_error():
     for p in H.points[:3]:
         Gt = complex(plant.freqresp(p.w))
         assert p.stderr > 0
+        # no numeric claim: 4 standard errors + 0.5 % (Monte Carlo, seeds 2-6: |G - Gt| at most
+        # 1.06 standard errors): a sanity bound on the standard error's scale
         assert abs(p.G - Gt) <= 4 * p.stderr + 0.005 * abs(Gt), p.k
 
 

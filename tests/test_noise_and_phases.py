@@ -55,6 +55,7 @@ def test_a_larger_input_bias_narrows_the_kp_interval(wb_noisy, seed):
         for di in (0.1, 0.3):
             lo, hi = wb_noisy[(di, seed)]["convergence"][n - 1]["Kp_ci95"]
             w[di] = hi - lo
+        # the paper's Figure 4 is qualitative ("far fewer periods"): 0.6 is a sanity bound
         assert w[0.3] < 0.6 * w[0.1], (n, w)
     need = {di: wb_noisy[(di, seed)]["periods_needed"]["Kp"]["pm5pct"] for di in (0.1, 0.3)}
     assert need[0.3] is not None and (need[0.1] is None or need[0.3] < need[0.1])
@@ -69,12 +70,15 @@ def test_chattering_noisy_test_has_the_period_count_of_its_noise_free_twin():
     n_clean = clean["periods"]["count"] + len(clean["periods"]["rejected"])
     assert abs(n_noisy - n_clean) <= 1
     assert abs(noisy["periods"]["count"] - clean["periods"]["count"]) <= 1
+    # no claim: a sanity bound on Pu under chatter (1 %)
     assert rel_err(noisy["estimates"]["Pu"]["value"], clean["estimates"]["Pu"]["value"]) < 0.01
 
 
 def test_noise_is_reported_as_noise_to_signal():
     t = _test(_wb(0.3, 4))[0]
     assert t["noise"]["source"] == "baseline"
+    # no claim; Monte Carlo: the std of ~4000 baseline samples errs by ~1.1 % (seeds 4-7:
+    # -2.2 to +1.0 %): rel=0.1 is a sanity bound (~9 sigma)
     assert t["noise"]["std"] == pytest.approx(0.02 * A_WB, rel=0.1)
     assert t["noise"]["noise_to_signal"] == pytest.approx(
         t["noise"]["std"] / t["estimates"]["a"]["value"]
@@ -88,6 +92,7 @@ def test_fundamental_amplitude_is_the_robust_ku_under_noise():
     noisy = _test(_wb(0.3, 5, noise=0.05 * A_WB))[0]["estimates"]
     err_peak = rel_err(noisy["Ku"]["value"], clean["Ku"]["value"])
     err_fund = rel_err(noisy["Ku_fundamental"]["value"], clean["Ku_fundamental"]["value"])
+    # no claim; a sanity bound (Monte Carlo, seeds 5-7: err_fund 0.15-0.29 %, err_peak 4.5-5.3 %)
     assert err_fund < 0.02 and err_fund < 0.5 * err_peak
 
 
@@ -121,6 +126,7 @@ def test_baseline_sensitivity_predicts_the_effect_of_a_wrong_y0():
     t0 = analyze(rec).to_dict()["tests"][0]
     t1 = analyze(rec, AnalysisOptions(y0=0.001)).to_dict()["tests"][0]
     dk = t1["estimates"]["Kp"]["value"] - t0["estimates"]["Kp"]["value"]
+    # Kp is linear in y0: the derivative is exact; margin: float noise
     assert dk == pytest.approx(t0["baseline_sensitivity"]["dKp_dy0"] * 0.001, rel=1e-6)
     assert t1["relay"]["baseline_source"] == "pre-test+user"
 
@@ -146,12 +152,16 @@ def test_linear_drift_is_detected_and_corrected():
     assert "drift" in {w["code"] for w in t["warnings"]}
     # least squares on the measured balance is off by the window-end effect; the refit on the
     # detrended balance is not
+    # docs/method.md: the least-squares slope 4 % low (-3.9 % measured): a 5 % sanity bound
     assert t["drift"]["rate_per_s_least_squares"] == pytest.approx(rate, rel=0.05)
+    # no claim for the refined slope (2.6e-6 measured): a regression guard
     assert t["drift"]["rate_per_s"] == pytest.approx(rate, rel=1e-3)
     err = rel_err(t["estimates"]["Kp"]["value"], 1.0)
     assert err > 0.1  # the drift biases Eq. 20 (by 30 % here)
     kc = t["estimates"]["Kp_drift_corrected"]
-    assert rel_err(kc["value"], 1.0) < 1e-4
+    # docs/method.md: the refined correction gives Kp within 1e-6 without noise (9.0e-7
+    # measured); margin: float noise (noise-free, deterministic)
+    assert rel_err(kc["value"], 1.0) < 1e-6
     assert kc["ci95"][0] <= 1.0 <= kc["ci95"][1]
 
 
@@ -244,10 +254,13 @@ def test_two_step_procedure_gives_three_phases_with_their_kinds():
     ]
     starts = [t["window"]["start_s"] for t in tests]
     assert starts[0] == pytest.approx(30.0) and starts[1] > 95 and starts[2] > 165
+    # noise-free: delta_o exact (0 measured) at 1e-6; delta_i, the bracket of a switch (no
+    # claim): a sanity bound, 1.9e-4 measured
     assert tests[1]["relay"]["delta_o"] == pytest.approx(delta_o, abs=1e-6)
     assert tests[2]["relay"]["delta_i"] == pytest.approx(0.1, abs=0.01)
     # only the first phase starts from rest: its first response times the dead time
     d = [t["estimates"]["D_observed"] for t in tests]
+    # no claim for the observed dead time: one 10 ms scan as a sanity bound (1.4e-4 s measured)
     assert d[0]["method"] == "first-response" and d[0]["value"] == pytest.approx(1.0, abs=0.01)
     assert d[1]["method"] == d[2]["method"] == "switch-to-extremum"
     ideal_codes = {w["code"] for w in tests[0]["warnings"]}
@@ -259,8 +272,10 @@ def test_two_step_procedure_gives_three_phases_with_their_kinds():
     assert tests[0]["estimates"]["Kp"]["value"] is None
     assert tests[2]["kp_reference"]["source"] == "previous-phase"
     chord = (f(delta_o + 1) - f(delta_o - 1)) / 2
+    # docs/method.md: "about 1.2" (the chord; 8.6e-4 off measured): 10 % is a sanity bound
     assert rel_err(tests[2]["estimates"]["Kp"]["value"], chord) < 0.1
-    # the paper reports Kp = 1.267 for its two-step test of this plant (details not given)
+    # the paper reports Kp = 1.267 for its two-step test of this plant (details not given;
+    # 5.2 % from relayid's 1.2007 measured): 10 % is a sanity bound
     assert rel_err(tests[2]["estimates"]["Kp"]["value"], 1.267) < 0.1
 
 
@@ -341,13 +356,16 @@ def test_a_relay_level_beyond_the_valve_range_is_warned():
     msgs, t = _saturation_warnings(_valve_test(99.5, clip_log=False))
     assert len(msgs) == 1 and "high relay level 100.5 %" in msgs[0] and "beyond" in msgs[0]
     # and the analysis of that log is off: the plant saw half the recorded high step
+    # docs/method.md: Kp -0.37 (1.37 off measured): a lower bound, not a precision
     assert rel_err(t["estimates"]["Kp"]["value"], 1.0) > 0.05
     # the log holds the valve position: pinned at the limit
     msgs, t = _saturation_warnings(_valve_test(99.5, clip_log=True))
     assert len(msgs) == 1 and "sits at the upper limit" in msgs[0]
     assert t["relay"]["u_high"] == pytest.approx(100.0)
     # the recorded levels are what the plant saw: the area ratio holds
-    assert rel_err(t["estimates"]["Kp"]["value"], 1.0) < 0.01
+    # docs/method.md: pinned at the limit Kp is right to 1e-8 (7.2e-9 measured); margin: float
+    # noise (noise-free, deterministic)
+    assert rel_err(t["estimates"]["Kp"]["value"], 1.0) < 1e-8
 
 
 def test_limits_of_u_come_from_the_user_or_a_percent_unit():
