@@ -92,6 +92,7 @@ def test_every_test_of_a_long_export_is_found_and_checked_against_its_plant(
     starts = [t["window"]["start_s"] for t in tests]
     assert starts == sorted(starts)
     for t, g, (_sim, Ku, _wu) in zip(tests, gains, [blocks[0], blocks[1], blocks[3]], strict=True):
+        # no claim for tests in PI operation at N/S 0.002: 5 % / 3 % are sanity bounds
         assert abs(t["estimates"]["Kp"]["value"] / g - 1) <= 0.05, (g, t["estimates"]["Kp"])
         assert abs(t["ultimate"]["Ku"] / Ku - 1) <= 0.03, (Ku, t["ultimate"])
         assert t["window"]["start_time"].startswith("2026-03-05T")
@@ -140,7 +141,7 @@ def test_a_window_or_a_test_number_picks_one_test_and_keeps_its_number(
     assert rc == 0, err
     rep = json.loads(out.read_text())
     assert [t["test"] for t in rep["tests"]] == [1]
-    assert abs(rep["tests"][0]["estimates"]["Kp"]["value"] / gains[1] - 1) <= 0.05
+    assert abs(rep["tests"][0]["estimates"]["Kp"]["value"] / gains[1] - 1) <= 0.05  # sanity bound
     assert {"step": "window", "start": start, "end": str(full[2]["window"]["start_s"] - 600),
             "test": None} in rep["processing"]  # fmt: skip
 
@@ -178,7 +179,7 @@ def test_batch_writes_a_row_per_test_and_history_flags_the_change(fouling, run_c
     assert all(r["status"] == "ok" and r["tests_found"] == "4" for r in rows)
     assert len({r["report"] for r in rows}) == 1  # one report holds the three tests
     for r, g in zip(rows, gains, strict=True):
-        assert abs(float(r["Kp"]) / g - 1) <= 0.05
+        assert abs(float(r["Kp"]) / g - 1) <= 0.05  # sanity bound (no claim)
         assert float(r["Kp_ci95_low"]) <= float(r["Kp"]) <= float(r["Kp_ci95_high"])
         assert r["test_start"].startswith("2026-03-05T")
     rc, text, err = run_cli("history", "default", "--catalog", out)
@@ -190,6 +191,8 @@ def test_batch_writes_a_row_per_test_and_history_flags_the_change(fouling, run_c
     doc = json.loads(js)
     assert [h["test"] for h in doc["history"]] == [0, 1, 3]
     assert doc["trend"]["since_first_significant"]
+    # the true change is 30 % (2.0 -> 2.6; docs/every-test.md: +30.5 % printed): 3 points is a
+    # sanity bound (the noisy PI-operation tests, no claim)
     assert doc["trend"]["Kp_since_first_pct"] == pytest.approx(30, abs=3)
     rc, csv_text, _e = run_cli("history", "default", "--catalog", out, "--format", "csv")
     assert csv_text.splitlines()[0].startswith("recorded_at,") and len(csv_text.splitlines()) == 4
@@ -198,7 +201,7 @@ def test_batch_writes_a_row_per_test_and_history_flags_the_change(fouling, run_c
 def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
     """A test stopped after 2.3 periods (the first one start-up), between stretches of PI
     operation: Ku and Pu from what it has,
-    within 10 % / 5 % of the long test of the same relay, said to be provisional, with no
+    within 0.6 % / 0.7 % of the long test of the same relay, said to be provisional, with no
     interval made up from one period."""
     from helpers import recording_of
 
@@ -210,7 +213,10 @@ def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
 
     long, short = run(20.0), run(2.3)
     assert long["periods"]["count"] >= 15 and short["periods"]["count"] == 1
-    for k, tol in (("Ku", 0.10), ("Pu", 0.05)):
+    # Monte Carlo (seeds 1-6 of _block): Ku -0.35 to +0.09 % (sd 0.14 %; mean + 3 sd 0.53 %),
+    # docs/method.md 0.12 % for seed 1; Pu 0.0 in every seed (the switches on the 0.5 s scan):
+    # one scan of Pu = 75 s, 0.67 %
+    for k, tol in (("Ku", 0.006), ("Pu", 0.007)):
         ref = long["estimates"][k]["value"]
         assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
         assert short["estimates"][k]["ci95"] is None  # one period: no spread to build one on
@@ -224,7 +230,7 @@ def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
 def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
     """A test stopped after 1.6-1.8 periods has one whole period (rising switch to rising switch,
     after the step into the test) and was refused as "too few switches": now Ku and Pu come from
-    it, provisional, within 10 % / 5 % of the long test of the same relay, stored every 2nd
+    it, provisional, within 0.6 % / 0.1 % of the long test of the same relay, stored every 2nd
     scan as a historian keeps it; and 1.3 periods, no whole one, are still refused with what u
     did."""
 
@@ -237,7 +243,9 @@ def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
     (long,) = run(20.0, "long")
     (short,) = run(periods, "short")
     assert short["periods"]["count"] == 1 and short["periods"]["starts_on"] == "rising"
-    for k, tol in (("Ku", 0.10), ("Pu", 0.05)):
+    # Monte Carlo (seeds 1-4 of _block, 1.6 and 1.8 periods): Ku -0.19 to -0.05 % (mean + 3 sd
+    # 0.27 %), Pu -0.008 to +0.032 % (mean + 3 sd 0.05 %) -> 0.6 % / 0.1 %
+    for k, tol in (("Ku", 0.006), ("Pu", 0.001)):
         ref = long["estimates"][k]["value"]
         assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
         assert short["estimates"][k]["ci95"] is None
@@ -252,7 +260,7 @@ def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
 def test_a_short_test_that_starts_and_ends_falling_takes_its_periods_falling_to_falling(tmp_path):
     """A relay whose first switch falls, stopped after 2.6 periods, has two whole periods from
     falling switch to falling switch but one from rising to rising: both are used, the report
-    says so (``starts_on``), and Ku and Pu are within 10 % / 5 % of the long test's, stored
+    says so (``starts_on``), and Ku and Pu are within 0.6 % / 0.1 % of the long test's, stored
     every 2nd scan."""
 
     def run(p: float, name: str):  # type: ignore[no-untyped-def]
@@ -267,7 +275,9 @@ def test_a_short_test_that_starts_and_ends_falling_takes_its_periods_falling_to_
     for a, b in per["bounds_s"]:
         assert np.min(np.abs(downs - a)) < 1e-9 and np.min(np.abs(downs - b)) < 1e-9
     assert long["periods"]["starts_on"] == "rising"
-    for k, tol in (("Ku", 0.10), ("Pu", 0.05)):
+    # Monte Carlo (seeds 1-4 of _block): Ku -0.05 to +0.02 %, Pu -0.009 to +0.005 %; the 0.6 % /
+    # 0.1 % of the 1.6-1.8-period test (3 sd of its spread) hold these too
+    for k, tol in (("Ku", 0.006), ("Pu", 0.001)):
         ref = long["estimates"][k]["value"]
         assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
     assert "not-settled" not in {w["code"] for w in short["warnings"]}
@@ -316,6 +326,7 @@ def test_a_test_that_is_a_sliver_of_a_quiet_export_is_found_not_dropped_as_wild(
     rep = analyze_file(path, u="TIC.OP", y="TIC.PV").to_dict()
     assert "wild-samples" not in {w["code"] for w in rep["warnings"]}
     (test,) = rep["tests"]
+    # no claim for a stored month's export: 3 % / 5 % are sanity bounds
     assert abs(test["ultimate"]["Ku"] / Ku - 1) <= 0.03, (Ku, test["ultimate"])
     kp = test["estimates"]["Kp"]
     if store_y.startswith("swinging"):
