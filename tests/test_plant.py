@@ -10,10 +10,12 @@ from relayid.plant import Plant, parse_coefficients
 def test_fopdt_ultimate_point_solves_phase_and_magnitude_conditions():
     K, tau, D = 1.0, 10.0, 2.0
     Ku, wu = Plant.fopdt(K, tau, D).ultimate()
-    # -pi = -atan(tau wu) - D wu and Ku = sqrt(1 + (tau wu)^2)/K
+    # -pi = -atan(tau wu) - D wu and Ku = sqrt(1 + (tau wu)^2)/K; exact, margin: the root
+    # solver's tolerance and float noise
     assert math.atan(tau * wu) + D * wu == pytest.approx(math.pi, abs=1e-10)
     assert Ku == pytest.approx(math.sqrt(1 + (tau * wu) ** 2) / K, rel=1e-10)
-    # the paper quotes Ku = 8.502, wu = 0.8443 for Example 3's plant
+    # the paper quotes Ku = 8.502, wu = 0.8443 for Example 3's plant: half a unit of its last
+    # digit
     assert Ku == pytest.approx(8.502, abs=5e-4) and wu == pytest.approx(0.8443, abs=5e-5)
 
 

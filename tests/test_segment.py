@@ -27,6 +27,8 @@ def test_window_levels_and_baseline_of_a_biased_relay_test():
     assert (t.u0, t.y0) == (pytest.approx(30.0), pytest.approx(70.0))
     assert t.u_high == pytest.approx(36.5) and t.u_low == pytest.approx(26.5)
     assert t.h == pytest.approx(5.0) and t.delta_o == pytest.approx(1.5)
+    # docs/method.md: delta_i from the intersection of the switches' brackets (no numeric
+    # claim; -2.6e-4 measured): a sanity bound
     assert t.delta_i == pytest.approx(0.2, abs=2e-3)
     assert t.kind == "input-and-output-biased"
     assert t.baseline_source == "pre-test" and t.action == 1
@@ -41,6 +43,8 @@ def test_hysteresis_is_inferred_from_e_at_the_switches():
         pre_time=10,
     )
     [t] = find_relay_tests(recording_of(sim))
+    # docs/method.md: from the intersection of the switches' brackets (no numeric claim;
+    # -9.6e-5 and 1.8e-4 measured): sanity bounds
     assert t.hysteresis == pytest.approx(0.02, abs=1e-3)
     assert t.delta_i == pytest.approx(0.05, abs=1e-3)
 
@@ -67,6 +71,8 @@ def test_startup_and_partial_trailing_periods_are_rejected_with_reasons():
     assert all(p.index not in reasons for p in t.periods)
     # the settled periods agree with each other to the tolerance
     lengths = np.array([p.length for p in t.periods])
+    # src/relayid/segment.py: settle_tolerance 0.5 % of the period (~0.03 s here), a setting;
+    # noise-free 1.4e-14 s measured
     assert np.ptp(lengths) < 0.03
 
 
@@ -116,6 +122,8 @@ def test_hours_of_normal_operation_around_the_test_do_not_confuse_it():
         y0=50,
     )
     [t] = find_relay_tests(recording_of(sim))
+    # one 50 ms scan + 20 % (0.0 measured); the noise level has no claim: a sanity bound (+2.4 %
+    # measured)
     assert t.start == pytest.approx(7200, abs=0.06) and t.end == pytest.approx(7300, abs=0.06)
     assert t.noise_std == pytest.approx(0.01, rel=0.1)
 
@@ -140,6 +148,7 @@ def test_reverse_acting_loop_is_recognised():
         Plant.fopdt(-1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=100, pre_time=10, action=-1
     )
     [t] = find_relay_tests(recording_of(sim))
+    # no numeric claim for delta_i (-2.2e-5 measured): a sanity bound
     assert t.action == -1 and t.delta_i == pytest.approx(0.05, abs=2e-3)
 
 
@@ -204,4 +213,5 @@ def test_a_relay_test_on_a_noisy_valve_position_is_still_a_test():
         SourceInfo("sim", "simulation"),
     )
     (t,) = find_relay_tests(rec)
+    # no claim: h under 0.5 % noise on u, a sanity bound (rng seeds 2-4: at most 7.7e-5 off)
     assert len(t.periods) >= 3 and abs(t.h - 1.0) < 0.01

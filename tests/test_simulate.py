@@ -30,6 +30,8 @@ def test_fopdt_is_exact_at_the_samples_with_fractional_delay(delay):
     expect = 4.0 + _step_superposition(
         sim.t, sim.u, 0.3, lambda s: K * (1 - np.exp(-s / tau)), delay
     )
+    # docs/method.md: the simulator is exact at the samples to 1e-12 (here and below); margin:
+    # float noise
     np.testing.assert_allclose(sim.y_true, expect, atol=1e-12)
     assert np.array_equal(sim.y, sim.y_true)  # no noise asked for
 
@@ -86,7 +88,7 @@ def test_hammerstein_input_nonlinearity_feeds_the_linear_part():
     )
     # the nonlinearity makes the oscillation of y asymmetric about y0 under an ideal relay
     late = sim.y[sim.t > 30]
-    assert abs(late.max() + late.min()) > 0.05 * np.ptp(late)
+    assert abs(late.max() + late.min()) > 0.05 * np.ptp(late)  # a qualitative check: no claim
 
 
 def test_noise_is_seeded_and_only_on_the_measurement():
@@ -96,6 +98,7 @@ def test_noise_is_seeded_and_only_on_the_measurement():
     c = simulate(Plant.fopdt(1.0, 5.0, 1.0), Relay(1.0, 0.05, hysteresis=0.05), seed=8, **kw)
     assert np.array_equal(a.y, b.y) and not np.array_equal(a.y, c.y)
     pre = a.t < 10
+    # Monte Carlo: the std of 1000 samples errs by 1/sqrt(2000) = 2.2 % -> rel 0.1 is 4.5 sigma
     assert np.std(a.y[pre] - a.y_true[pre]) == pytest.approx(0.01, rel=0.1)
     assert np.all(a.y_true[pre] == a.y0)
 
@@ -113,6 +116,8 @@ def test_pre_and_post_segments_hold_u0_and_the_plant_settles_back():
     )
     assert sim.test_start == pytest.approx(10) and sim.test_end == pytest.approx(40)
     assert np.all(sim.u[sim.t < 10] == 50.0) and np.all(sim.u[sim.t >= 40] == 50.0)
+    # 40 s after the test is 20 time constants: e^-20 ~ 2e-9 of the swing left; 1e-6: that
+    # plus float noise
     assert sim.y[-1] == pytest.approx(20.0, abs=1e-6)
 
 
@@ -138,6 +143,7 @@ def test_normal_operation_under_pi_keeps_y_at_the_setpoint():
         normal_pi=(1.0, 10.0),
     )
     pre = sim.t < 600
+    # no claim: a sanity bound (0.3 sigma of the 0.01 noise) on the PI loop's mean
     assert np.mean(sim.y[pre]) == pytest.approx(3.0, abs=0.003)
     assert 0 < np.std(sim.u[pre]) < 0.05  # u moves, but far less than the relay's 2h
     test = sim.t >= 600

@@ -21,9 +21,10 @@ def test_simc_pi_on_a_fopdt_gives_skogestads_margins():
     c = simc_pi(p)
     assert c.Kc == pytest.approx(2.5) and c.Ti == pytest.approx(10.0)
     m = margins(Plant.fopdt(1.0, 10.0, 2.0), c)
-    assert m.gain_margin == pytest.approx(3.14, abs=0.01)
-    assert m.phase_margin_deg == pytest.approx(61.4, abs=0.1)
-    assert m.Ms == pytest.approx(1.59, abs=0.01)
+    # Skogestad's printed digits: half a unit of the last one (3.1416, 61.352, 1.5905 measured)
+    assert m.gain_margin == pytest.approx(3.14, abs=0.005)
+    assert m.phase_margin_deg == pytest.approx(61.4, abs=0.05)
+    assert m.Ms == pytest.approx(1.59, abs=0.005)
     assert m.stable
 
 
@@ -32,9 +33,10 @@ def test_simc_pi_on_an_integrating_process_gives_skogestads_margins():
     plant = Plant((1.0,), (1.0, 0.0), 2.0, 0.1)
     c = next(c for r, c, _ in model_rules("ipdt", {"Kv": 0.1, "D": 2.0}) if r == "SIMC")
     m = margins(plant, c)
-    assert m.gain_margin == pytest.approx(2.96, abs=0.01)
-    assert m.phase_margin_deg == pytest.approx(46.9, abs=0.1)
-    assert m.Ms == pytest.approx(1.70, abs=0.01)
+    # Skogestad's printed digits: half a unit of the last one (2.9634, 46.864, 1.7035 measured)
+    assert m.gain_margin == pytest.approx(2.96, abs=0.005)
+    assert m.phase_margin_deg == pytest.approx(46.9, abs=0.05)
+    assert m.Ms == pytest.approx(1.70, abs=0.005)
 
 
 @pytest.mark.parametrize("plant", [Plant.fopdt(2.0, 10.0, 2.0), Plant.sopdt(1.0, 8.0, 2.0, 1.0)])
@@ -43,12 +45,14 @@ def test_margins_agree_with_the_loop_itself(plant):
     m = margins(plant, c)
     L = lambda w: complex(plant.freqresp(w) * c.freqresp(w))  # noqa: E731
     # at the phase crossover, GM * L = -1 (the loop with the gain raised by GM is marginal)
+    # no claim: the crossovers' root tolerance (1e-16 measured); margin: float noise
     assert abs(m.gain_margin * L(m.w180) + 1) < 1e-8
     assert abs(abs(L(m.wc)) - 1) < 1e-9
     ang = math.degrees(math.atan2(L(m.wc).imag, L(m.wc).real))
     assert m.phase_margin_deg == pytest.approx(180 + ang if ang < 0 else ang - 180, abs=1e-6)
     w = np.geomspace(1e-3, 1e2, 400_000)
     S = 1 / np.abs(1 + plant.freqresp(w) * c.freqresp(w))
+    # the 400,000-point grid's resolution (2.2e-10 measured); margin: float noise
     assert m.Ms == pytest.approx(S.max(), rel=1e-6) and m.Ms >= S.max()
 
 
