@@ -183,12 +183,15 @@ def main() -> int:
             ]
         out = os.path.join(d, "out.json")
         best: dict[str, dict[str, float]] = {}
+        periods: dict[str, int] = {}
         for name, p in files.items():
             runs: dict[str, list[float]] = {"bare": [], "relayid": []}
             for _ in range(repeat):
                 runs["bare"].append(_run(_bare(p)))
                 runs["relayid"].append(_run(_relayid(p, out, roles.get(name))))
             best[name] = {k: min(v) for k, v in runs.items()}
+            with open(out) as fh:  # the report of the last run: how much the test holds
+                periods[name] = sum(t["periods"]["count"] for t in json.load(fh)["tests"])
         stages = {}
         for name, p in files.items():
             if name.startswith("small") or name.startswith("4 M") or len(files) == 2:
@@ -200,14 +203,14 @@ def main() -> int:
                 ).stdout
                 stages[name] = json.loads(res.strip().splitlines()[-1])
     print(f"relayid analyze, whole process, against a bare pyarrow read; {machine()}\n")
-    print("| input | bare read [s] | relayid analyze [s] | ratio | goal |")
-    print("|---|---|---|---|---|")
+    print("| input | periods | bare read [s] | relayid analyze [s] | ratio | goal |")
+    print("|---|---|---|---|---|---|")
     for name, b in best.items():
         goal = {"small": "<= 3.5", "4 M": "<= 8", "2 M": "<= 1.3", "17.3": "<= 0.6"}.get(
             next((k for k in ("small", "4 M", "2 M", "17.3") if name.startswith(k)), ""), ""
         )
         print(
-            f"| {name} | {b['bare']:.2f} | {b['relayid']:.2f} | "
+            f"| {name} | {periods[name]:,} | {b['bare']:.2f} | {b['relayid']:.2f} | "
             f"{b['relayid'] / b['bare']:.1f}x | {goal} |"
         )
     big = [b["relayid"] for n, b in best.items() if "M-sample test" in n]

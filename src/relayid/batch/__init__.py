@@ -38,10 +38,6 @@ from .summary import (
     write_summary,
 )
 
-# (the names relayid.frames used before the split)
-_row = summary_row
-_columns = summary_columns
-
 __all__ = [
     "BatchError",
     "BatchResult",
