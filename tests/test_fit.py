@@ -10,17 +10,21 @@ from relayid.plant import Plant
 
 def test_fopdt_atv_reproduces_example3_from_its_published_estimates():
     m = fopdt_atv(0.999, 7.023, 0.855)
+    # the paper's inputs are printed to 3-4 digits (wu 0.855: 5.8e-4 relative): their rounding,
+    # not float noise, sets 1e-3 here and below (measured: tau 5.0e-4, D 2.7e-4)
     assert rel_err(m.params["tau"], 8.118) < 1e-3 and rel_err(m.params["D"], 2.005) < 1e-3
     assert m.units == {"Kp": "y/u", "tau": "s", "D": "s"}
 
 
 def test_sopdt_atv_reproduces_example4_from_its_published_estimates():
     m = sopdt_atv(0.998, 6.553, 0.597, 2.0)
+    # the printed inputs' rounding (wu 0.597: 8.4e-4 relative); measured tau1 5.6e-4, tau2 1.5e-3
     assert rel_err(m.params["tau1"], 9.14) < 1e-3 and rel_err(m.params["tau2"], 1.044) < 2e-3
 
 
 def test_fopdt_atv_of_example4_gives_the_d_of_eq30_not_the_printed_one():
     m = fopdt_atv(0.998, 6.553, 0.597, D_observed=2.0)
+    # the printed inputs' rounding; measured tau 5.3e-4 relative, D 2.9e-4 s, D_ratio 1.4e-4
     assert rel_err(m.params["tau"], 10.82) < 1e-3
     assert m.params["D"] == pytest.approx(2.888, abs=1e-3)
     assert m.checks["D_observed"] == 2.0 and m.checks["D_ratio"] == pytest.approx(1.444, abs=1e-3)
@@ -30,6 +34,7 @@ def test_fopdt_atv_of_example4_gives_the_d_of_eq30_not_the_printed_one():
 def test_fopdt_atv_is_exact_on_the_true_ultimate_point(plant):
     Ku, wu = plant.ultimate()
     m = fopdt_atv(plant.gain, Ku, wu)
+    # exact: float noise and the ultimate point's root solver
     assert m.params["tau"] == pytest.approx(plant.den[0], rel=1e-9)
     assert m.params["D"] == pytest.approx(plant.delay, rel=1e-9)
 
@@ -82,7 +87,10 @@ def test_covariance_counts_correlated_residuals():
         se_plain.append(math.sqrt(_covariance(X, ssr, n - 2)[1, 1]))
         se_ar.append(math.sqrt(_covariance(X, ssr, n - 2, r)[1, 1]))
     spread = float(np.std(slopes))
-    assert float(np.mean(se_plain)) < 0.45 * spread
+    # docs/method.md: plain a third of the spread (sqrt((1 - rho)/(1 + rho)) = 0.333), inflated
+    # within 25 %. Monte Carlo: n=400, the spread's own error 1/sqrt(800) = 3.5 %; seeds 3-5
+    # plain 0.327-0.340 (sd 0.007), inflated 0.974-1.015 -> a third + 3 sigma: 0.37
+    assert float(np.mean(se_plain)) < 0.37 * spread
     assert 0.8 < float(np.mean(se_ar)) / spread < 1.25
 
 
