@@ -99,20 +99,30 @@ def span(t: np.ndarray, a: np.ndarray, b: np.ndarray) -> slice:
     return slice(lo, hi)
 
 
+def _prologue(
+    t: np.ndarray, v: np.ndarray, a: ArrayLike, b: ArrayLike, ref: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The zero result, the mask of non-empty windows (all False without samples), their ends,
+    and the samples of their span less ``ref``."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    out = np.zeros(a.shape)
+    ok = (b > a) & (t.size > 0)
+    if not ok.any():
+        return out, ok, a, b, t[:0], v[:0]
+    a, b = a[ok], b[ok]
+    sl = span(t, a, b)
+    return out, ok, a, b, t[sl], v[sl] - ref
+
+
 def integrate_linear_many(
     t: np.ndarray, v: np.ndarray, a: np.ndarray, b: np.ndarray, ref: float = 0.0
 ) -> np.ndarray:
     """``int_a^b (v - ref) dt`` for each window, ``v`` linear between samples (trapezoid with
     interpolated ends, as :func:`relayid.estimate.integrate_linear`); 0 where ``b <= a``."""
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    out = np.zeros(a.shape)
-    ok = b > a
-    if not ok.any() or t.size == 0:
+    out, ok, a, b, tt, vv = _prologue(t, v, a, b, ref)
+    if not ok.any():
         return out
-    a, b = a[ok], b[ok]
-    sl = span(t, a, b)
-    tt, vv = t[sl], v[sl] - ref
     if tt.size < 2:
         out[ok] = (float(vv[0]) if vv.size else 0.0) * (b - a)
         return out
@@ -136,15 +146,9 @@ def integrate_step_many(
     """``int_a^b (v - ref) dt`` for each window of a step-hold ``v`` (``v[k]`` on
     ``[t[k], t[k+1])``, the first value before the first sample), as
     :func:`relayid.estimate.integrate_step`; 0 where ``b <= a``."""
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    out = np.zeros(a.shape)
-    ok = b > a
-    if not ok.any() or t.size == 0:
+    out, ok, a, b, tt, vv = _prologue(t, v, a, b, ref)
+    if not ok.any():
         return out
-    a, b = a[ok], b[ok]
-    sl = span(t, a, b)
-    tt, vv = t[sl], v[sl] - ref
     S = np.concatenate(([0.0], np.cumsum(vv[:-1] * np.diff(tt))))  # int from tt[0] to tt[k]
     i0 = np.maximum(np.searchsorted(tt, a, side="right") - 1, 0)  # the sample held at a
     i1 = np.searchsorted(tt, b, side="left")  # samples i0+1 .. i1-1 switch inside (a, b)

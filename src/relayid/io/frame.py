@@ -74,7 +74,7 @@ def read_table(
         A named signal is absent, or ``u``/``y`` cannot be picked.
     """
     from ..records import Warning_
-    from .tabular.assemble import RawSignal, assemble, layout_times, long_signals
+    from .tabular.assemble import assemble, long_signals, wide_signals
 
     if table.num_rows == 0:
         raise ReaderError(f"{name}: no rows")
@@ -95,19 +95,7 @@ def read_table(
         aliases = {col: n for n, col in layout.signals.items()}
         given = {r: (aliases.get(n, n) if n else None) for r, n in roles.items()}
         chosen, notes = resolve_roles(list(layout.signals), given, path=name)
-        times = layout_times(name, table, layout, opts.sample_time, warnings)
-        for role, sig in chosen.items():
-            q = layout.quality_of.get(sig)
-            raws.append(
-                RawSignal(
-                    role,
-                    sig,
-                    times,
-                    table.column(layout.signals[sig]),
-                    table.column(q) if q else None,
-                    layout.units.get(sig),
-                )
-            )
+        raws = wide_signals(name, table, layout, chosen, opts.sample_time, warnings)
     else:
         from .tabular.layout import group_rows
 

@@ -32,6 +32,32 @@ __all__ = [
 ]
 
 
+def wide_signals(
+    path: str,
+    table: Any,
+    layout: Layout,
+    chosen: Mapping[str, str],
+    sample_time: float | None,
+    warnings: list[Warning_],
+) -> list[RawSignal]:
+    """The chosen signals (role -> name) of a wide table, on the table's one time base."""
+    times = layout_times(path, table, layout, sample_time, warnings)
+    raws = []
+    for role, name in chosen.items():
+        q = layout.quality_of.get(name)
+        raws.append(
+            RawSignal(
+                role,
+                name,
+                times,
+                table.column(layout.signals[name]),
+                table.column(q) if q else None,
+                layout.units.get(name),
+            )
+        )
+    return raws
+
+
 def layout_times(
     path: str, table: Any, layout: Layout, sample_time: float | None, warnings: list[Warning_]
 ) -> Times:

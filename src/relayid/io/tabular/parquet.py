@@ -19,7 +19,7 @@ from ...errors import ReaderError, TruncatedFileError
 from ...records import Recording, Warning_
 from .._base import BackgroundHash, ReadOptions, SignalSummary
 from ..roles import resolve_roles
-from .assemble import RawSignal, assemble, layout_times, long_signals, summaries
+from .assemble import RawSignal, assemble, layout_times, long_signals, summaries, wide_signals
 from .layout import Layout, detect_layout, group_rows, tag_mask, tag_strings
 from .values import bool_array, good_samples
 
@@ -245,19 +245,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         given = {r: (aliases.get(n, n) if n else None) for r, n in roles.items()}
         chosen, notes = resolve_roles(list(layout.signals), given, path=path)
         table = _guard(path, pf.read, columns=layout.columns_for(chosen.values()))
-        times = layout_times(path, table, layout, opts.sample_time, warnings)
-        for role, name in chosen.items():
-            q = layout.quality_of.get(name)
-            raws.append(
-                RawSignal(
-                    role,
-                    name,
-                    times,
-                    table.column(layout.signals[name]),
-                    table.column(q) if q else None,
-                    layout.units.get(name),
-                )
-            )
+        raws = wide_signals(path, table, layout, chosen, opts.sample_time, warnings)
     else:
         assert layout.tag is not None and layout.value is not None
         pf = _open(path, layout.tag)
