@@ -34,7 +34,7 @@ from ...errors import ReaderError
 from ...records import Recording, Warning_
 from .._base import BackgroundHash, ReadOptions, SignalSummary
 from ..roles import resolve_roles
-from .assemble import RawSignal, assemble, layout_times, long_signals, summaries
+from .assemble import assemble, layout_times, long_signals, summaries, wide_signals
 from .layout import Layout, detect_layout, group_rows, tag_mask, time_unit_from_name
 from .times import STYLES
 from .values import STATE_BY_KEY, bool_array, good_samples
@@ -489,21 +489,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         types = {layout.signals[n]: pa.float64() for n in chosen.values()}
         tab = _read_table(path, d, include, types, strings=False)
         warnings += _junk_warning(path, d, tab.invalid)
-        times = layout_times(path, tab.table, layout, opts.sample_time, warnings)
-        raws = []
-        for role, name in chosen.items():
-            col = layout.signals[name]
-            q = layout.quality_of.get(name)
-            raws.append(
-                RawSignal(
-                    role,
-                    name,
-                    times,
-                    tab.table.column(col),
-                    tab.table.column(q) if q else None,
-                    layout.units.get(name),
-                )
-            )
+        raws = wide_signals(path, tab.table, layout, chosen, opts.sample_time, warnings)
     else:
         assert layout.tag is not None and layout.value is not None
         include = layout.columns_for(())
