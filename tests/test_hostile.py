@@ -80,7 +80,9 @@ def test_a_value_that_is_not_utf8_is_a_bad_value_not_a_bad_file(tmp_path, sim):
     assert sum(n.values()) == sum(n0.values()) - 1, (n, n0)
     assert {"not-utf8", "bad-values-dropped"} <= _codes(rep)
     assert math.isfinite(_kp(rep))
-    assert np.isclose(_kp(rep), PLANT.dc_gain, rtol=1e-3)
+    # docs/benchmarks.md (kp_scan): Example 3 at 50 ms -3.6e-6, the same measured here; 1e-5:
+    # that plus room for the dropped value (0 measured) and float noise
+    assert np.isclose(_kp(rep), PLANT.dc_gain, rtol=1e-5)
 
 
 # -- ROS 2 bags and MCAP -------------------------------------------------------------------------
@@ -100,7 +102,9 @@ def test_a_metadata_topic_entry_that_is_a_string_is_warned_not_a_traceback(tmp_p
     meta.write_text(text[:i] + "  - sp\n" + text[text.index("  version:") :])
     rep = analyze_file(bag)
     assert "bad-metadata" in _codes(rep)
-    assert _kp(rep) == pytest.approx(PLANT.dc_gain, rel=1e-3)
+    # docs/benchmarks.md (kp_scan): Example 3 at 50 ms -3.6e-6, the same measured here; 1e-5:
+    # that plus room for the warned metadata (0 measured) and float noise
+    assert _kp(rep) == pytest.approx(PLANT.dc_gain, rel=1e-5)
 
 
 @pytest.mark.parametrize("stamp", [-(2**63), 0, 2**63 - 1])
@@ -151,7 +155,9 @@ def test_a_protobuf_double_cut_short_is_an_undecodable_message(tmp_path, sim):
         w.finish()
     rep = analyze_file(path)
     assert "undecodable-messages" in _codes(rep)
-    assert _kp(rep) == pytest.approx(PLANT.dc_gain, rel=1e-3)
+    # docs/benchmarks.md (kp_scan): Example 3 at 50 ms -3.6e-6, the same measured here; 1e-5:
+    # that plus room for the dropped message (0 measured) and float noise
+    assert _kp(rep) == pytest.approx(PLANT.dc_gain, rel=1e-5)
 
 
 # -- wild samples and numeric extremes -----------------------------------------------------------
