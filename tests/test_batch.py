@@ -153,7 +153,10 @@ def test_batch_folder_of_formats_isolates_bad_inputs(plant, tmp_path, run_cli):
     for name in good:
         r = by[(str(plant / name), "TIC101")]
         assert r["status"] == "ok" and r["error"] == ""
-        assert abs(float(r["Kp"]) - 1.0) < 1e-3 and int(r["periods"]) >= 5
+        # docs/method.md: Kp within 4e-6 at 5-10 ms; this 20 ms, 13-period Example 3 gives
+        # -7.2e-7 in every format (measured; kp_scan at 20 ms, 20 periods: 1.3e-7); margin: the
+        # summary's printed digits and float noise
+        assert abs(float(r["Kp"]) - 1.0) < 4e-6 and int(r["periods"]) >= 5
         assert r["model"] == "fopdt" and float(r["model_tau"]) > 0 and r["model_D"]
         rep = json.loads((out / r["report"]).read_text())
         assert rep["tests"][0]["estimates"]["Kp"]["value"] == pytest.approx(float(r["Kp"]))
@@ -394,7 +397,9 @@ def test_history_shows_estimates_across_runs(files, tmp_path, run_cli, sim):
         assert run_batch([src], out, jobs=1, progress="quiet").processed == 1
     rows = history("default", out)
     assert [r["status"] for r in rows] == ["ok", "ok"]
-    assert rows[1]["Kp"] / rows[0]["Kp"] == pytest.approx(1.5, rel=1e-3)
+    # no docs claim: the area ratio is linear in y about y0, exact (2.4e-15 measured); noise-free
+    # exact at 1e-6
+    assert rows[1]["Kp"] / rows[0]["Kp"] == pytest.approx(1.5, rel=1e-6)
     assert rows[0]["recorded_at"] < rows[1]["recorded_at"]
     rc, text, _err = run_cli("history", "default", "--catalog", out)
     assert rc == 0 and "Kp +50.0 %" in text and "night1.parquet" in text

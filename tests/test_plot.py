@@ -76,7 +76,9 @@ def test_every_panel_is_drawn_for_a_sample_log(ex4):
     assert "fit 100 %" in ax4.get_title(loc="left")  # the noise-free replay is exact
     text = _texts(fig)
     kp = report["tests"][0]["estimates"]["Kp"]
-    assert abs(kp["value"] - 1.0) < 1e-5  # the true gain is 1
+    # the true gain is 1; README: the sample logs' Kp to 4e-6 at 10 ms (-3.91e-6 measured, as
+    # tests/test_sample_logs.py asserts for this file); noise-free, deterministic
+    assert abs(kp["value"] - 1.0) < 4e-6
     assert f"Kp = {kp['value']:.5g} {_ci5(kp)} y/u" in text and "recommended: SOPDT" in text
     assert "warning [signals-picked]" in text
     assert "sample_logs/ex4_sopdt.csv" in fig._suptitle.get_text()
