@@ -125,6 +125,8 @@ def test_stored_log_gives_the_true_plant(tmp_path, plant, storage, fmt):
     assert len(rep["tests"]) == 1, [t["window"] for t in rep["tests"]]
     t = rep["tests"][0]
     kp = t["estimates"]["Kp"]["value"]
+    # docs/benchmarks.md (sampling): the bounds are Kp 1 %, Ku / wu 2 %, the model's parameters
+    # 5 % (FOPDT) / 10 % (SOPDT): the claim itself, per storage (the table's rows, measured)
     assert abs(kp / true_plant.dc_gain - 1) <= 0.01, kp
     ult = t["ultimate"]
     assert abs(ult["Ku"] / Ku - 1) <= 0.02, ult
@@ -157,6 +159,7 @@ def test_stored_log_gives_the_true_plant(tmp_path, plant, storage, fmt):
     codes = {w["code"] for w in t["warnings"]}
     assert not codes & {"noisy-amplitude", "drift", "phase-skipped", "no-trusted-model"}, codes
     assert t["noise"]["noise_to_signal"] is not None
+    # no claim: the rounding's (step / sqrt(12) of a ~ 1 %) or nothing's noise, a sanity bound
     assert t["noise"]["noise_to_signal"] < (0.01 if storage == "round4" else 0.003)
     kinds = t["sampling"]
     ru, ry, _ = _store(storage, a)
@@ -204,12 +207,13 @@ def test_the_issue_rows(tmp_path):
         assert len(rep["tests"]) == 1
         t = rep["tests"][0]
         Ku, wu = Plant(plant.num, plant.den, plant.delay, abs(plant.gain)).ultimate()
+        # the sampling table's bounds (docs/benchmarks.md: Kp 1 %, Ku 2 %, the model 5 %)
         assert abs(t["estimates"]["Kp"]["value"] / plant.dc_gain - 1) < 0.01
         assert abs(t["ultimate"]["Ku"] / Ku - 1) < 0.02
         assert t["recommended"] is not None
         assert abs(t["recommended"]["params"]["Kp"] / plant.dc_gain - 1) < 0.05
         assert t["relay"]["baseline_source"] == "pre-test"
-        assert abs(t["relay"]["y0"] - y0) < 1e-3
+        assert abs(t["relay"]["y0"] - y0) < 1e-3  # no claim: a sanity bound on the baseline
 
 
 def test_the_fourth_order_lag_exception_log_prints_no_wild_tuning(tmp_path, run_cli):
@@ -233,6 +237,7 @@ def test_the_fourth_order_lag_exception_log_prints_no_wild_tuning(tmp_path, run_
 
     t = json.loads(out.read_text())["tests"][0]
     Ku, _wu = plant.ultimate()
+    # the sampling table's bounds (docs/benchmarks.md: Ku 2 %; the model's Kp 5 %)
     assert abs(t["ultimate"]["Ku"] / Ku - 1) < 0.02
     assert t["recommended"] is not None and t["recommended"]["params"]["Kp"] == pytest.approx(
         1.5, rel=0.05
@@ -432,7 +437,7 @@ def test_the_scan_time_given_places_the_switches_on_the_scan(tmp_path, run_cli):
     t = json.loads(out.read_text())["tests"][0]
     assert t["sampling"]["scan_s"] == pytest.approx(sim.scan_time)
     assert t["sampling"]["switch_instants"]["instants"] == "reconstructed"
-    assert abs(t["estimates"]["Kp"]["value"] / 2.5 - 1) < 0.01
+    assert abs(t["estimates"]["Kp"]["value"] / 2.5 - 1) < 0.01  # the sampling table's Kp bound
     rc, _out, err = run_cli("analyze", path, "--scan-time", "-1", "-q")
     assert rc == 2 and "scan_time must be a positive" in err and "Traceback" not in err
 
@@ -455,6 +460,7 @@ def test_a_kp_the_log_cannot_pin_says_so_and_its_interval_holds_the_gain(tmp_pat
     assert kp["switch_instants"]["relative_half_width"] > 0
     codes = {w["code"] for w in t["warnings"]}
     err = abs(kp["value"] / true_plant.dc_gain - 1)
+    # the sampling table's Kp bound (docs/benchmarks.md: 1 %)
     if err > 0.01:  # the goal's bound missed: the report must say the log cannot pin Kp
         assert "kp-instants-uncertain" in codes, (err, kp)
         assert kp["switch_instants"]["relative_half_width"] >= err
