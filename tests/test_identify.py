@@ -108,20 +108,28 @@ def test_noisy_tests_ns_0_02(noisy, case):
     plant, structure = GRID[case]
     t = noisy[case]
     Ku, wu = plant.ultimate()
-    assert rel_err(t["ultimate"]["Ku"], Ku) < 0.05 and rel_err(t["ultimate"]["wu"], wu) < 0.03
+    # docs/benchmarks.md (exact, N/S 0.02): Ku within 0.08 %, wu 0.05 %, but the fourth-order
+    # lag's -1.21 % / 0.44 %. Monte Carlo (seeds 1-4 of run()): lag4 Ku -1.21, -1.07, -1.15 %,
+    # wu 0.44-0.45 %, the others at most 0.15 % / 0.04 % -> 3 sigma: 2 % / 1 % (were 5 % / 3 %)
+    assert rel_err(t["ultimate"]["Ku"], Ku) < 0.02 and rel_err(t["ultimate"]["wu"], wu) < 0.01
     if structure:
         r = t["recommended"]
         assert r["structure"] == structure
-        tol = 0.05 if structure == "fopdt" else 0.10
+        # the table's noisy rows: parameters within 0.83 %; Monte Carlo (seeds 1-4): FOPDT at
+        # most 0.64, 0.09, 0.19, 0.49 % (mean + 3 sd 1.1 %), SOPDT 1.6, 1.9, 2.0, 3.1 % of either
+        # sign (tau2: |mean| + 3 sd 7.5 %) -> 2 % / 8 % (were 5 % / 10 %)
+        tol = 0.02 if structure == "fopdt" else 0.08
         for k, v in true_params(plant, structure).items():
             assert abs(r["params"][k] - v) <= tol * abs(v), (k, r["params"][k], v)
         oe = next(
             m for m in t["models"] if m["method"] == "output-error" and m["structure"] == structure
         )
-        # the truth within 4 standard errors (+1 % for the closed-loop bias of the noise)
+        # the truth within 4 standard errors (+1 % for the closed-loop bias of the noise): a
+        # calibration bound (the intervals' coverage is docs/benchmarks.md's coverage table)
         for k, v in true_params(plant, structure).items():
             assert abs(oe["params"][k] - v) <= 4 * oe["stderr"][k] + 0.01 * abs(v), k
-        assert 0.015 < oe["fit_quality"]["nrmse"] < 0.1  # the noise, not a model error
+        # the noise, not a model error (no claim: a sanity band around N/S = 0.02)
+        assert 0.015 < oe["fit_quality"]["nrmse"] < 0.1
 
 
 def test_describing_function_is_kept_beside_the_exact_point(grid):
@@ -140,6 +148,8 @@ def test_frequency_response_points_are_the_plants(grid):
     for p in t["frequency_response"][:3]:
         G = complex(p["re"], p["im"])
         Gt = complex(plant.freqresp(p["w"]))
+        # no numeric claim for the points: 3 standard errors (the start-up's period-to-period
+        # scatter, noise-free) + 1 %, a sanity bound (0.07-0.93 % off measured)
         assert abs(G - Gt) <= 0.01 * abs(Gt) + 3 * p["stderr"]
         assert p["mag"] == pytest.approx(abs(G)) and p["phase_deg"] == pytest.approx(
             math.degrees(math.atan2(G.imag, G.real))
@@ -207,7 +217,9 @@ def test_example3_fopdt_tau_and_dead_time(paper_runs):
         assert m["params"]["D"] == pytest.approx(2.0, rel=tol), method
     # the paper's atv value stays beside it (8.12, the describing function's)
     atv = next(m for m in t["models"] if m["structure"] == "fopdt" and m["method"] == "atv")
-    assert atv["params"]["tau"] == pytest.approx(8.12, abs=0.05)
+    # docs/benchmarks.md: relayid's atv 8.127 (1 ms scan), the paper's 8.118; 8.1279 measured at
+    # this 20 ms scan: 0.01 holds both to the paper's printed 8.12
+    assert atv["params"]["tau"] == pytest.approx(8.12, abs=0.01)
     assert t["recommended"]["structure"] == "fopdt"
     assert t["recommended"]["paper_check"]["consistent"] is True
 
@@ -215,7 +227,9 @@ def test_example3_fopdt_tau_and_dead_time(paper_runs):
 def test_example4_paper_check_flags_the_fopdt(paper_runs):
     t = paper_runs["ex4"]
     chk = t["recommended"]["paper_check"]
-    assert chk["D_calculated_s"] == pytest.approx(2.89, abs=0.05)
+    # docs/method.md, docs/benchmarks.md: calculated D 2.89 s; half a unit of its last digit
+    # (2.8926 measured at this 20 ms scan)
+    assert chk["D_calculated_s"] == pytest.approx(2.89, abs=0.005)
     assert chk["consistent"] is False
     assert t["recommended"]["structure"] == "sopdt"
     for k, v in {"Kp": 1.0, "tau1": 10.0, "tau2": 1.0, "D": 2.0}.items():
@@ -229,7 +243,8 @@ def test_paper_examples_true_ultimate_point(paper_runs, key):
     assert rel_err(u["Ku"], Ku) < EXACT and rel_err(u["wu"], wu) < EXACT
     # Example 1: the relay gives 1.72, the plant's true Ku is 2.112
     if key == "ex1":
-        assert u["Ku"] == pytest.approx(2.112, abs=0.01)
+        # docs/benchmarks.md: exact Ku 2.112; half a unit of its last digit (2.11168 measured)
+        assert u["Ku"] == pytest.approx(2.112, abs=5e-4)
 
 
 # -- without a net area, integrating plants -------------------------------------------------
@@ -361,6 +376,8 @@ def test_exact_intervals_are_calibrated_under_noise():
             est = u[key] if key in ("Ku", "wu") else m["params"][key]
             hits.append(lo_hi[0] <= val <= lo_hi[1])
             z.append((est - val) / se)
+        # no claim: 0.5 % and a 1 % wide interval are sanity bounds per seed (the calibration
+        # is the claim, asserted below)
         assert rel_err(u["Ku"], Ku) < 0.005 and (u["Ku_ci95"][1] - u["Ku_ci95"][0]) < 0.01 * Ku
     assert 0.85 <= np.mean(hits) <= 1.0, np.mean(hits)
     assert 0.6 < float(np.std(z)) < 1.5, np.std(z)
