@@ -218,6 +218,13 @@ def main() -> int:
                 + ", ".join(f"{k:.4g}" for k in kps)
                 + f" (process gains {', '.join(f'{g:g}' for g in GAINS)})"
             )
+        # the SHA-256 every report carries, alone (hashlib over the file, in this process)
+        from relayid.io import file_sha256
+
+        for path in paths:
+            t0 = time.perf_counter()
+            file_sha256(path)
+            print(f"{os.path.basename(path)}: its SHA-256 alone: {time.perf_counter() - t0:.2f} s")
         for name, m, rt, rm in ratios:
             if m == "per test":
                 print(f"{name}: the analysis of one test (estimates, fits, replay): {rt:.2f} s")
