@@ -136,21 +136,9 @@ def _check_type(name: str, signal: str, typ: Any, what: str) -> None:
 def _layout(name: str, table: Any, opts: ReadOptions) -> Any:
     import pyarrow as pa
 
-    from .tabular.layout import detect_layout
+    from .tabular.parquet import schema_layout
 
-    time_like = {
-        f.name: bool(pa.types.is_timestamp(f.type) or pa.types.is_date(f.type))
-        for f in table.schema
-    }
-    layout = detect_layout(
-        name,
-        table.column_names,
-        time_column=opts.time_column,
-        tag_column=opts.tag_column,
-        value_column=opts.value_column,
-        quality_column=opts.quality_column,
-        time_like=time_like,
-    )
+    layout = schema_layout(name, table.schema, opts)
     if layout.kind == "long":
         ttype = table.schema.field(layout.tag).type
         if pa.types.is_dictionary(ttype):

@@ -73,14 +73,15 @@ def _guard(path: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
         raise ReaderError(f"{path}: damaged Parquet file ({_first_line(err)})") from err
 
 
-def _layout(path: str, pf: Any, opts: ReadOptions) -> Layout:
+def schema_layout(path: str, schema: Any, opts: ReadOptions) -> Layout:
+    """:func:`~.layout.detect_layout` of an Arrow schema: its timestamp and date columns are
+    time-like whatever their names (a Parquet file's or a DataFrame's)."""
     import pyarrow as pa
 
-    schema = pf.schema_arrow
     time_like = {
         f.name: bool(pa.types.is_timestamp(f.type) or pa.types.is_date(f.type)) for f in schema
     }
-    layout = detect_layout(
+    return detect_layout(
         path,
         schema.names,
         time_column=opts.time_column,
@@ -89,6 +90,13 @@ def _layout(path: str, pf: Any, opts: ReadOptions) -> Layout:
         quality_column=opts.quality_column,
         time_like=time_like,
     )
+
+
+def _layout(path: str, pf: Any, opts: ReadOptions) -> Layout:
+    import pyarrow as pa
+
+    schema = pf.schema_arrow
+    layout = schema_layout(path, schema, opts)
     if layout.kind == "long":
         assert layout.tag is not None
         ttype = schema.field(layout.tag).type
