@@ -134,22 +134,9 @@ def _check_type(name: str, signal: str, typ: Any, what: str) -> None:
 
 
 def _layout(name: str, table: Any, opts: ReadOptions) -> Any:
-    import pyarrow as pa
-
     from .tabular.parquet import schema_layout
 
-    layout = schema_layout(name, table.schema, opts)
-    if layout.kind == "long":
-        ttype = table.schema.field(layout.tag).type
-        if pa.types.is_dictionary(ttype):
-            ttype = ttype.value_type
-        if not (
-            pa.types.is_string(ttype)
-            or pa.types.is_large_string(ttype)
-            or pa.types.is_integer(ttype)
-        ):
-            raise ReaderError(f"{name}: tag column {layout.tag!r} has type {ttype}, not text")
-    return layout
+    return schema_layout(name, table.schema, opts)
 
 
 def _options(options: ReadOptions | None, kwargs: Mapping[str, Any]) -> ReadOptions:

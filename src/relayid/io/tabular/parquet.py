@@ -74,14 +74,15 @@ def _guard(path: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
 
 
 def schema_layout(path: str, schema: Any, opts: ReadOptions) -> Layout:
-    """:func:`~.layout.detect_layout` of an Arrow schema: its timestamp and date columns are
-    time-like whatever their names (a Parquet file's or a DataFrame's)."""
+    """:func:`~.layout.detect_layout` of an Arrow schema (a Parquet file's or a DataFrame's):
+    its timestamp and date columns are time-like whatever their names, and a long layout's
+    tag column must hold text (or integer tags)."""
     import pyarrow as pa
 
     time_like = {
         f.name: bool(pa.types.is_timestamp(f.type) or pa.types.is_date(f.type)) for f in schema
     }
-    return detect_layout(
+    layout = detect_layout(
         path,
         schema.names,
         time_column=opts.time_column,
@@ -90,13 +91,6 @@ def schema_layout(path: str, schema: Any, opts: ReadOptions) -> Layout:
         quality_column=opts.quality_column,
         time_like=time_like,
     )
-
-
-def _layout(path: str, pf: Any, opts: ReadOptions) -> Layout:
-    import pyarrow as pa
-
-    schema = pf.schema_arrow
-    layout = schema_layout(path, schema, opts)
     if layout.kind == "long":
         assert layout.tag is not None
         ttype = schema.field(layout.tag).type
@@ -109,6 +103,10 @@ def _layout(path: str, pf: Any, opts: ReadOptions) -> Layout:
         ):
             raise ReaderError(f"{path}: tag column {layout.tag!r} has type {ttype}, not text")
     return layout
+
+
+def _layout(path: str, pf: Any, opts: ReadOptions) -> Layout:
+    return schema_layout(path, pf.schema_arrow, opts)
 
 
 def _rg_tag_range(pf: Any, rg: int, col_idx: int) -> tuple[Any, Any] | None:
