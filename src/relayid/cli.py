@@ -122,6 +122,12 @@ def _parser() -> argparse.ArgumentParser:
         metavar="FIGURE",
         help="also draw the post-mortem figure: .png, .svg or .pdf (needs relayid[plot])",
     )
+    a.add_argument(
+        "--html",
+        metavar="PAGE.html",
+        help="also write the post-mortem page: one self-contained HTML file (atomically; the "
+        "figure inline as SVG when matplotlib is installed)",
+    )
 
     sg = sub.add_parser("signals", help="list the signals a recording offers")
     sg.add_argument("path", help="recording: CSV, Parquet, MCAP, ROS 1 bag or ROS 2 bag")
@@ -185,6 +191,12 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
         action="store_true",
         help="also draw DIR/figures/<report-stem>.png for each report (needs relayid[plot])",
     )
+    b.add_argument(
+        "--html",
+        action="store_true",
+        help="also write DIR/index.html (every test, with trends per loop) and a post-mortem "
+        "page per report, DIR/reports/<name>.html",
+    )
     h = sub.add_parser("history", help="a loop's estimates over time, from a batch catalog")
     h.add_argument("loop", metavar="LOOP")
     h.add_argument("--catalog", default=".", metavar="DIR", help="batch output folder or file")
@@ -242,6 +254,10 @@ def _analyze(args: argparse.Namespace) -> int:
 
         figure_format(args.plot)
         require_matplotlib()
+    if args.html:  # an unusable page target fails before any work
+        from .html import check_page_target
+
+        check_page_target(args.html)
     report = analyze_file(
         args.path,
         u=args.u,
@@ -261,12 +277,15 @@ def _analyze(args: argparse.Namespace) -> int:
         ),
     )
     figures: list[str] = []
-    if args.plot:
+    rec = None
+    if args.plot or args.html:
         from .io import read
-        from .plot import plot_report
 
         opts = _read_options(args)
         rec = read(args.path, u=args.u, y=args.y, sp=args.sp, format=args.format, options=opts)
+    if args.plot:
+        from .plot import plot_report
+
         figures = plot_report(report.to_dict(), rec, args.plot)
     if args.output:
         try:
@@ -285,10 +304,16 @@ def _analyze(args: argparse.Namespace) -> int:
             raise ConfigError(
                 f"cannot write the report to standard output ({err.strerror or err})"
             ) from None
+    if args.html:
+        from .html import write_page
+
+        write_page(report, args.html, recording=rec)
     if not args.quiet:
         print(format_summary(report.to_dict()), file=sys.stderr)
         for f in figures:
             print(f"relayid: wrote the figure {f}", file=sys.stderr)
+        if args.html:
+            print(f"relayid: wrote the page {args.html}", file=sys.stderr)
     return 0
 
 
@@ -408,6 +433,20 @@ def _batch(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"relayid batch: {len(written)} figures written", file=sys.stderr)
         if errors:
+            return 1
+    if args.html:
+        from .html import write_batch_html
+
+        pages = write_batch_html(args.out, config=args.config, force=args.force)
+        for e in pages.errors:
+            print(f"relayid batch: {e}", file=sys.stderr)
+        if not args.quiet:
+            print(
+                f"relayid batch: wrote {pages.index} ({len(pages.pages)} pages written, "
+                f"{len(pages.kept)} unchanged)",
+                file=sys.stderr,
+            )
+        if pages.errors:
             return 1
     return result.exit_code
 

@@ -1,0 +1,1129 @@
+"""Post-mortem pages: one self-contained HTML file per report, and a batch's index (issue 17).
+
+:func:`write_page` writes a report as one HTML file that needs nothing else: no network, no
+scripts, no external fonts or stylesheets (one inline ``<style>``), the post-mortem figure of
+:mod:`relayid.plot` inline as SVG (without matplotlib the page says so and has no figure).  It
+holds the key numbers, the recommendation and its reason (or relayid's refusal, as the report
+states it), the estimates with their 95 % intervals, the periods, the models with relayid's
+checks, the tuning with its margins, the warnings, and the source: the inputs' SHA-256, the
+relayid version and the report schema.  It reads on a phone (tables scroll sideways in their
+own box) and prints (``@media print``).
+
+:func:`write_batch_html` writes ``index.html`` in a batch's output folder: one row per input x
+loop x test of the summary (status, ``Kp``, ``Ku``, ``wu``, the recommended model, the
+warnings, a link to the test on its report's page) and, per loop, a small SVG trend of ``Kp``
+and ``Ku`` over the loop's history in the catalog; each report's page is written next to it
+(``reports/<name>.html``).
+
+Every number comes from the :class:`~relayid.report.Report` through its accessors (the frames
+of :mod:`relayid.frames`, :meth:`~relayid.report.Report.models`), printed by :func:`fmt` (five
+significant digits, as the terminal summary); every text from the report is HTML-escaped.
+Files are written atomically (:mod:`relayid._fs`).  pandas and matplotlib are imported inside
+the functions.
+"""
+
+from __future__ import annotations
+
+import html as _html
+import json
+import math
+import numbers
+import os
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+from urllib.parse import quote
+
+from ._fs import atomic_write_text
+from ._version import __version__
+from .errors import ConfigError, MissingExtraError, RelayIdError
+from .records import Warning_
+from .report import SCHEMA, Report
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .records import Recording
+
+__all__ = [
+    "DIGITS",
+    "BatchPages",
+    "check_page_target",
+    "figure_svgs",
+    "fmt",
+    "index_html",
+    "page_html",
+    "read_report",
+    "report_from_dict",
+    "trend_svg",
+    "write_batch_html",
+    "write_page",
+]
+
+#: significant digits of the numbers on a page (as ``relayid analyze``'s summary)
+DIGITS = 5
+
+_NO_MPL = "The figure is not included: matplotlib is not installed (pip install 'relayid[plot]')."
+
+# ----------------------------------------------------------------------------- text helpers
+
+
+class _Raw(str):
+    """HTML that is inserted as it is (already escaped or built here)."""
+
+
+def _safe(s: str) -> str:
+    """Lone surrogates (a file name's undecodable bytes) as U+FFFD: the page stays UTF-8."""
+    return s.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+
+
+def esc(x: Any) -> _Raw:
+    """``x`` as text, HTML-escaped (quotes too)."""
+    if isinstance(x, _Raw):
+        return x
+    return _Raw(_html.escape(_safe(str(x)), quote=True))
+
+
+def _missing(x: Any) -> bool:
+    if x is None:
+        return True
+    if isinstance(x, numbers.Real) and not isinstance(x, numbers.Integral):
+        return not math.isfinite(float(x))
+    return type(x).__name__ in ("NAType", "NaTType")
+
+
+def fmt(x: Any, digits: int = DIGITS) -> str:
+    """A number as the pages print it: floats to ``digits`` significant digits
+    (``f"{x:.5g}"``), integers as they are, a missing or non-finite number as an en dash."""
+    if _missing(x):
+        return "\u2013"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, numbers.Integral):
+        return str(int(x))
+    if isinstance(x, numbers.Real):
+        return f"{float(x):.{digits}g}"
+    return _safe(str(x))
+
+
+def _num(x: Any, digits: int = DIGITS) -> _Raw:
+    return esc(fmt(x, digits))
+
+
+def _interval(lo: Any, hi: Any) -> _Raw:
+    if _missing(lo) or _missing(hi):
+        return _Raw("")
+    return esc(f"[{fmt(lo)}, {fmt(hi)}]")
+
+
+def _pct(x: Any) -> str:
+    return "\u2013" if _missing(x) else f"{100 * float(x):.3g} %"
+
+
+def _text(x: Any) -> str:
+    """A text cell: missing values empty."""
+    return "" if _missing(x) else _safe(str(x))
+
+
+def _table(
+    head: Sequence[str],
+    rows: Iterable[Sequence[Any]],
+    *,
+    numeric: Iterable[int] = (),
+    wide: Iterable[int] = (),
+    cls: str = "",
+    caption: str | None = None,
+) -> str:
+    """A table in a box that scrolls sideways on a narrow screen: cells do not wrap, except
+    the ``wide`` (text) columns; ``numeric`` columns are right-aligned.  Cells are escaped
+    unless they are :class:`_Raw`."""
+    nums, texts = set(numeric), set(wide)
+    out = ['<div class="scroll">', f'<table class="{esc(cls)}">' if cls else "<table>"]
+    if caption:
+        out.append(f"<caption>{esc(caption)}</caption>")
+    out.append(
+        "<thead><tr>"
+        + "".join(f'<th scope="col"{_cl(i, nums, texts)}>{esc(h)}</th>' for i, h in enumerate(head))
+        + "</tr></thead><tbody>"
+    )
+    for r in rows:
+        out.append(
+            "<tr>"
+            + "".join(f"<td{_cl(i, nums, texts)}>{esc(c)}</td>" for i, c in enumerate(r))
+            + "</tr>"
+        )
+    out.append("</tbody></table></div>")
+    return "\n".join(out)
+
+
+def _cl(i: int, nums: set[int], texts: set[int]) -> str:
+    return ' class="n"' if i in nums else ' class="w"' if i in texts else ""
+
+
+_CSS = """
+:root { color-scheme: light; --ink: #1b1b1b; --muted: #5b5b5b; --line: #dcdcdc;
+  --ok: #17692b; --bad: #a4161a; --okbg: #eef7f0; --badbg: #fbeeee; --warnbg: #fff7e0; }
+* { box-sizing: border-box; }
+html { -webkit-text-size-adjust: 100%; text-size-adjust: 100%; }
+body { margin: 0; color: var(--ink); background: #fff; overflow-wrap: anywhere;
+  font: 15px/1.45 system-ui, -apple-system, "Segoe UI", Roboto, "DejaVu Sans", sans-serif; }
+main { max-width: 75rem; margin: 0 auto; padding: 1rem 1.25rem 2rem; }
+h1 { font-size: 1.45rem; margin: 0.2rem 0 0.3rem; }
+h2 { font-size: 1.2rem; margin: 1.8rem 0 0.5rem; padding-bottom: 0.2rem;
+  border-bottom: 2px solid var(--line); }
+h3 { font-size: 1rem; margin: 1.2rem 0 0.4rem; }
+p { margin: 0.35rem 0; }
+.muted, caption { color: var(--muted); }
+caption { text-align: left; font-size: 0.9em; padding: 0.2rem 0; }
+code, .mono { font-family: ui-monospace, "DejaVu Sans Mono", Menlo, Consolas, monospace;
+  font-size: 0.92em; word-break: break-all; }
+.scroll { overflow-x: auto; max-width: 100%; margin: 0.3rem 0 0.6rem; }
+table { border-collapse: collapse; font-variant-numeric: tabular-nums; }
+th, td { padding: 0.25rem 0.55rem; border-bottom: 1px solid var(--line); text-align: left;
+  vertical-align: top; overflow-wrap: normal; white-space: nowrap; }
+td.w { white-space: normal; min-width: 15rem; overflow-wrap: anywhere; }
+th { font-weight: 600; background: #f6f6f6; white-space: nowrap; }
+td.n, th.n { text-align: right; white-space: nowrap; }
+table.kv th { background: none; }
+dl.key { display: flex; flex-wrap: wrap; gap: 0.5rem; margin: 0.6rem 0; }
+dl.key div { border: 1px solid var(--line); border-radius: 6px; padding: 0.35rem 0.7rem;
+  min-width: 8.5rem; }
+dl.key dt { font-size: 0.85em; color: var(--muted); }
+dl.key dd { margin: 0; font-size: 1.25rem; font-variant-numeric: tabular-nums; }
+.box { border-left: 4px solid; padding: 0.45rem 0.8rem; margin: 0.6rem 0; border-radius: 2px; }
+.box.ok { border-color: var(--ok); background: var(--okbg); }
+.box.refused { border-color: var(--bad); background: var(--badbg); }
+.box.note { border-color: #b58a00; background: var(--warnbg); }
+.pass { color: var(--ok); font-weight: 600; }
+.fail { color: var(--bad); font-weight: 600; }
+ul.warnings { padding-left: 1.2rem; margin: 0.3rem 0; }
+ul.warnings li { margin: 0.2rem 0; }
+figure { margin: 0.6rem 0; }
+figure svg { display: block; width: 100%; height: auto; max-width: 68rem; }
+svg.trend { display: inline-block; vertical-align: middle; }
+footer { margin-top: 2rem; font-size: 0.85em; color: var(--muted); }
+a { color: #0b57a4; }
+@media (max-width: 40rem) {
+  body { font-size: 14px; }
+  main { padding: 0.6rem 0.7rem 1.5rem; }
+  dl.key div { min-width: 45%; }
+  figure { overflow-x: auto; }
+  figure svg { min-width: 46rem; }
+}
+@media print {
+  body { font-size: 9.5pt; }
+  main { max-width: none; padding: 0; }
+  .scroll { overflow: visible; }
+  a { color: inherit; text-decoration: none; }
+  section.test + section.test { break-before: page; }
+  figure, dl.key, .box, tr { break-inside: avoid; }
+  h2, h3 { break-after: avoid; }
+  th { background: none; }
+}
+"""
+
+
+def _document(title: str, body: Sequence[str]) -> str:
+    return "\n".join(
+        [
+            "<!DOCTYPE html>",
+            '<html lang="en">',
+            "<head>",
+            '<meta charset="utf-8">',
+            '<meta name="viewport" content="width=device-width, initial-scale=1">',
+            f'<meta name="generator" content="relayid {esc(__version__)}">',
+            f"<title>{esc(title)}</title>",
+            f"<style>{_CSS}</style>",
+            "</head>",
+            "<body>",
+            "<main>",
+            *body,
+            "</main>",
+            "</body>",
+            "</html>",
+            "",
+        ]
+    )
+
+
+# ----------------------------------------------------------------------------- reports
+
+
+def report_from_dict(d: Mapping[str, Any]) -> Report:
+    """A :class:`~relayid.report.Report` from its JSON form (``Report.to_dict()`` or a parsed
+    report file), so that its accessors (frames, models) work on a report read back.
+
+    Raises
+    ------
+    ConfigError
+        Not a relayid report.
+    """
+    schema = d.get("schema") if isinstance(d, Mapping) else None
+    if not isinstance(schema, str) or not schema.startswith("relayid.report/"):
+        raise ConfigError(f"not a relayid report (schema {schema!r}, expected {SCHEMA!r})")
+    return Report(
+        source=dict(d.get("source") or {}),
+        tests=[dict(t) for t in d.get("tests") or []],
+        warnings=tuple(
+            Warning_(str(w.get("code")), str(w.get("message"))) for w in d.get("warnings") or []
+        ),
+        processing=[dict(p) for p in d.get("processing") or []],
+        tests_found=d.get("tests_found"),
+        rejected_tests=[dict(r) for r in d.get("rejected_tests") or []],
+    )
+
+
+def read_report(path: str | os.PathLike[str]) -> tuple[Report, dict[str, Any]]:
+    """A report file as a :class:`~relayid.report.Report` and its parsed JSON.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable, not JSON, or not a relayid report (the message names the file).
+    """
+    p = os.fspath(path)
+    try:
+        with open(p, encoding="utf-8") as f:
+            d = json.load(f)
+    except OSError as err:
+        raise ConfigError(f"{p}: cannot read the report ({err.strerror or err})") from None
+    except ValueError as err:
+        raise ConfigError(f"{p}: not a JSON report ({err})") from None
+    try:
+        return report_from_dict(d), d
+    except ConfigError as err:
+        raise ConfigError(f"{p}: {err}") from None
+
+
+# ----------------------------------------------------------------------------- the figure
+
+_PROLOG = re.compile(r"\A.*?(?=<svg\b)", re.S)
+_METADATA = re.compile(r"<metadata>.*?</metadata>\s*", re.S)
+_SIZE = re.compile(r'\s(?:width|height)="[^"]*"')
+
+
+def _inline_svg(svg: str, label: str) -> str:
+    """matplotlib's SVG document as an element of the page: no XML prolog or DOCTYPE, no RDF
+    metadata, scaled by CSS (width/height off the root, its viewBox kept)."""
+    svg = _METADATA.sub("", _PROLOG.sub("", svg, count=1), count=1)
+    head_end = svg.index(">")
+    root = _SIZE.sub("", svg[:head_end])
+    return f'{root} role="img" aria-label="{esc(label)}"{svg[head_end:]}'
+
+
+def figure_svgs(report: Report, recording: Recording, *, loop: str | None = None) -> list[str]:
+    """The post-mortem figures of ``report`` (one per test entry, drawn by
+    :func:`relayid.plot.make_figures`) as inline ``<svg>`` elements (text as text).
+
+    Raises
+    ------
+    MissingExtraError
+        matplotlib is not installed.
+    """
+    import io
+
+    from .plot import make_figures, require_matplotlib
+
+    mpl = require_matplotlib()
+    figs = make_figures(report.to_dict(), recording, loop=loop)
+    out = []
+    for i, f in enumerate(figs):
+        buf = io.StringIO()
+        with mpl.rc_context({"svg.fonttype": "none", "svg.hashsalt": f"relayid-{i}"}):
+            f.savefig(buf, format="svg", metadata={"Creator": "relayid", "Date": None})
+        out.append(_inline_svg(buf.getvalue(), f"post-mortem figure of test entry {i}"))
+    return out
+
+
+# ----------------------------------------------------------------------------- the page
+
+
+def _records(df: Any) -> list[dict[str, Any]]:
+    """A DataFrame's rows as dicts (pandas' missing values as None)."""
+    rows: list[dict[str, Any]] = df.to_dict("records")
+    return [{k: (None if _missing(v) else v) for k, v in r.items()} for r in rows]
+
+
+def _source_section(report: Report, version: str, schema: str) -> list[str]:
+    src = report.source
+    sig = src.get("signals") or {}
+    samples = src.get("samples") or {}
+    rows: list[tuple[str, Any]] = [
+        ("file", _Raw(f"<code>{esc(src.get('path'))}</code>")),
+        ("format", _text(src.get("format"))),
+    ]
+    for role, what in (("u", "controller output"), ("y", "measurement"), ("sp", "setpoint")):
+        if sig.get(role) is not None:
+            n = samples.get(role)
+            extra = f" ({fmt(n)} samples)" if n is not None else ""
+            rows.append((f"{role}, {what}", _Raw(f"<code>{esc(sig[role])}</code>{esc(extra)}")))
+    if src.get("epoch"):
+        rows.append(("time zero", _text(src.get("epoch"))))
+    rows.append(("input SHA-256", _Raw(f"<code>{esc(src.get('sha256') or 'none')}</code>")))
+    rows.append(("relayid version", version))
+    rows.append(("report schema", _Raw(f"<code>{esc(schema)}</code>")))
+    n_entries = len(report.tests)
+    n_tests = len({int(t.get("test", i)) for i, t in enumerate(report.tests)})
+    found = report.tests_found if report.tests_found is not None else n_tests
+    rows.append(("relay tests", f"{found} found, {n_tests} analysed ({n_entries} entries)"))
+    body = "\n".join(f'<tr><th scope="row">{esc(k)}</th><td>{esc(v)}</td></tr>' for k, v in rows)
+    out = [
+        '<section id="source">',
+        "<h2>Source</h2>",
+        f'<div class="scroll"><table class="kv"><tbody>\n{body}\n</tbody></table></div>',
+    ]
+    if report.rejected_tests:
+        out.append(
+            _table(
+                ("test", "start [s]", "end [s]", "start time", "why it was not analysed"),
+                (
+                    (
+                        fmt(r.get("test")),
+                        fmt(r.get("start_s")),
+                        fmt(r.get("end_s")),
+                        _text(r.get("start_time")),
+                        _text(r.get("reason")),
+                    )
+                    for r in report.rejected_tests
+                ),
+                numeric=(0, 1, 2),
+                wide=(4,),
+                caption="Relay-like stretches that were not analysed",
+            )
+        )
+    out.append("</section>")
+    return out
+
+
+def _recording_warnings(report: Report) -> list[str]:
+    rows = [w for w in _records(report.warnings_frame()) if w["scope"] == "recording"]
+    if not rows:
+        return []
+    return [
+        '<section id="recording-warnings">',
+        "<h2>Warnings about the recording</h2>",
+        _warnings_list(rows),
+        "</section>",
+    ]
+
+
+def _warnings_list(rows: Sequence[Mapping[str, Any]]) -> str:
+    if not rows:
+        return '<p class="muted">None.</p>'
+    items = "\n".join(
+        f"<li><code>{esc(w.get('code'))}</code>: {esc(w.get('message'))}</li>" for w in rows
+    )
+    return f'<ul class="warnings">\n{items}\n</ul>'
+
+
+def _params(params: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={fmt(v)}" for k, v in params.items())
+
+
+def _test_id(entry: Mapping[str, Any], i: int) -> str:
+    return f"test-{int(entry.get('test', i))}-phase-{int(entry.get('phase', 0))}"
+
+
+def _key_numbers(est: Mapping[str, Mapping[str, Any]]) -> str:
+    items: list[tuple[str, str, Mapping[str, Any]]] = []
+    if "Kp" in est:
+        items.append(("Kp", "steady-state gain Kp", est["Kp"]))
+    for name in ("Ku", "wu"):
+        if f"{name}_exact" in est and not _missing(est[f"{name}_exact"].get("value")):
+            items.append((name, f"{name}, exact (phase crossover)", est[f"{name}_exact"]))
+        elif name in est:
+            items.append((name, f"{name}, describing function", est[name]))
+    cells = []
+    for key, label, e in items:
+        unit = _text(e.get("unit"))
+        cells.append(
+            f'<div><dt>{esc(label)}</dt><dd data-key="{esc(key)}">{_num(e.get("value"))}'
+            + (f' <span class="muted">{esc(unit)}</span>' if unit else "")
+            + "</dd></div>"
+        )
+    return '<dl class="key">' + "".join(cells) + "</dl>" if cells else ""
+
+
+def _recommendation(entry: Mapping[str, Any], model: Any) -> str:
+    """What the report says: the recommended model and the reason, or the refusal."""
+    if "recommended" not in entry:
+        return '<p class="box note">This report has no recommendation field.</p>'
+    rec = entry.get("recommended")
+    if isinstance(rec, Mapping):
+        name = f"{rec.get('structure')} ({rec.get('method')})"
+        params = model.params if model is not None else rec.get("params") or {}
+        reason = rec.get("reason")
+        return (
+            '<div class="box ok"><p><b>Recommended model:</b> '
+            f'<span data-key="recommended">{esc(name)}</span>, {esc(_params(params))}</p>'
+            + (f"<p>Why: {esc(reason)}</p>" if reason else "")
+            + "</div>"
+        )
+    why = (entry.get("trust") or {}).get("reason") or "no model could be fitted"
+    return (
+        '<div class="box refused"><p><b>No model is recommended</b>: none passes '
+        "relayid's own checks, and the report gives no model-based tuning.</p>"
+        f"<p>Why: {esc(why)}</p></div>"
+    )
+
+
+def _checks(entry: Mapping[str, Any]) -> dict[tuple[str, str], Mapping[str, Any]]:
+    cands = (entry.get("trust") or {}).get("candidates") or []
+    return {
+        (str(c.get("structure")), str(c.get("method"))): c for c in cands if isinstance(c, Mapping)
+    }
+
+
+def _check_cell(c: Mapping[str, Any] | None) -> _Raw:
+    if c is None:
+        return _Raw('<span class="muted">not checked</span>')
+    parts = []
+    for key, label in (("replay", "replay"), ("fundamental", "fundamental")):
+        v = c.get(key) or {}
+        err = v.get("worst_rel_error", v.get("rel_error"))
+        ok = bool(v.get("ok"))
+        parts.append(
+            f'{label} <span class="{"pass" if ok else "fail"}">{"pass" if ok else "fail"}'
+            f"</span>" + (f" ({esc(_pct(err))})" if not _missing(err) else "")
+        )
+    verdict = "" if c.get("trusted") else f"<br>{esc(c.get('reason'))}"
+    return _Raw("; ".join(parts) + verdict)
+
+
+def _models_table(tr: Any, entry: Mapping[str, Any]) -> str:
+    models = tr.models()
+    if not models:
+        return '<p class="muted">No model was fitted.</p>'
+    checks = _checks(entry)
+    rows = []
+    for m in models:
+        q = m.fit_quality or {}
+        rows.append(
+            (
+                _Raw(f"<b>{esc(m.structure)}</b>") if m.recommended else m.structure,
+                m.method,
+                "recommended" if m.recommended else "",
+                _params(m.params),
+                fmt(q.get("fit_percent"), 4) if q.get("fit_percent") is not None else "",
+                _check_cell(checks.get((m.structure, m.method))),
+            )
+        )
+    return _table(
+        ("structure", "method", "", "parameters", "fit [%]", "relayid's checks"),
+        rows,
+        numeric=(4,),
+        wide=(5,),
+        caption="Fits: atv and frequency (the paper's and the exact frequency points), "
+        "output-error (simulated on the logged u). Checks: the replay of the relay test "
+        "(period and amplitude) and the measured fundamental, for the candidates relayid "
+        "tried in its order of preference.",
+    )
+
+
+def _estimates_table(est_rows: Sequence[Mapping[str, Any]]) -> str:
+    return _table(
+        ("estimate", "value", "95 % interval", "unit", "method", "periods"),
+        (
+            (
+                r["estimate"],
+                _num(r["value"]),
+                _interval(r["ci95_low"], r["ci95_high"]),
+                _text(r["unit"]),
+                _text(r["method"]),
+                fmt(r["n_periods"]) if r["n_periods"] is not None else "",
+            )
+            for r in est_rows
+        ),
+        numeric=(1, 5),
+        wide=(4,),
+    )
+
+
+def _periods_section(tr: Any, entry: Mapping[str, Any]) -> list[str]:
+    per = entry.get("periods") or {}
+    rows = _records(tr.periods_frame())
+    used = [r for r in rows if r["used"]]
+    left = [r for r in rows if not r["used"]]
+    out = [
+        f"<p>{fmt(per.get('count'))} settled periods used (each from a "
+        f"{esc(_text(per.get('starts_on')) or '?')} switch to the next), {len(left)} "
+        "stretch(es) left out.</p>"
+    ]
+    need = entry.get("periods_needed") or {}
+    if need:
+        out.append(
+            _table(
+                ("estimate", "periods for \u00b15 %", "periods for \u00b11 %"),
+                (
+                    (k, fmt(v.get("pm5pct")), fmt(v.get("pm1pct")))
+                    for k, v in need.items()
+                    if isinstance(v, Mapping)
+                ),
+                numeric=(1, 2),
+                caption="Periods needed for a 95 % interval of \u00b15 % and \u00b11 %",
+            )
+        )
+    if rows:
+        out.append(
+            _table(
+                ("period", "start [s]", "end [s]", "used", "Pu [s]", "Ku", "Kp", "reason"),
+                (
+                    (
+                        fmt(r["index"]),
+                        fmt(r["start_s"]),
+                        fmt(r["end_s"]),
+                        "yes" if r["used"] else "no",
+                        fmt(r.get("Pu")),
+                        fmt(r.get("Ku")),
+                        fmt(r.get("Kp")),
+                        _text(r.get("reason")),
+                    )
+                    for r in used + left
+                ),
+                numeric=(0, 1, 2, 4, 5, 6),
+                wide=(7,),
+                caption="Each period alone (Ku, Kp of that period), and what was left out",
+            )
+        )
+    return out
+
+
+def _tuning_section(tr: Any, entry: Mapping[str, Any]) -> list[str]:
+    rows = _records(tr.tuning_frame())
+    if not rows:
+        return []
+    tun = entry.get("tuning") or {}
+    out = ["<h3>Tuning</h3>"]
+    point = _text(tun.get("ultimate_point"))
+    if point.startswith("the describing"):
+        out.append(
+            '<p class="box note">The ultimate-point rules use the describing-function '
+            "ultimate point (no trusted exact one): the paper's approximation, 10-20 % off Ku "
+            "on typical plants.</p>"
+        )
+    if tun.get("form"):
+        out.append(f'<p class="muted">Controller form: {esc(tun.get("form"))}.</p>')
+    out.append(
+        _table(
+            (
+                "rule",
+                "controller",
+                "from",
+                "Kc",
+                "Ti [s]",
+                "Td [s]",
+                "GM",
+                "PM [deg]",
+                "Ms",
+                "stable",
+                "note",
+            ),
+            (
+                (
+                    _text(r.get("rule")),
+                    _text(r.get("controller")),
+                    _text(r.get("source")),
+                    fmt(r.get("Kc"), 4),
+                    fmt(r.get("Ti_s"), 4),
+                    fmt(r.get("Td_s"), 4),
+                    fmt(r.get("gain_margin"), 3),
+                    fmt(r.get("phase_margin_deg"), 3),
+                    fmt(r.get("Ms"), 3),
+                    fmt(r.get("stable")),
+                    _text(r.get("note")),
+                )
+                for r in rows
+            ),
+            numeric=(3, 4, 5, 6, 7, 8),
+            wide=(10,),
+            caption="Margins of each setting on the model it rests on (GM gain margin, PM "
+            "phase margin, Ms peak sensitivity)",
+        )
+    )
+    return out
+
+
+def _test_section(report: Report, i: int, figure: str | None, figure_note: str | None) -> list[str]:
+    tr = report.test(i)
+    entry = tr.entry
+    k, ph = int(entry.get("test", i)), int(entry.get("phase", 0))
+    first_of_test = all(int(t.get("test", j)) != k for j, t in enumerate(report.tests[:i]))
+    anchor = f'<span id="test-{k}"></span>' if first_of_test else ""
+    relay = entry.get("relay") or {}
+    win = entry.get("window") or {}
+    est_rows = _records(tr.estimates_frame())
+    est = {str(r["estimate"]): r for r in est_rows}
+    model = tr.recommended_model()
+    out = [
+        f'<section class="test" id="{_test_id(entry, i)}">{anchor}',
+        f"<h2>Test {k}, phase {ph}</h2>",
+        f"<p>{esc(_text(relay.get('kind')))} relay, h = {fmt(relay.get('h'))}, "
+        f"\u03b4<sub>i</sub> = {fmt(relay.get('delta_i'))}, "
+        f"\u03b4<sub>o</sub> = {fmt(relay.get('delta_o'))}; baseline u0 = "
+        f"{fmt(relay.get('u0'))}, y0 = {fmt(relay.get('y0'))} "
+        f"({esc(_text(relay.get('baseline_source')))}); window {fmt(win.get('start_s'))} to "
+        f"{fmt(win.get('end_s'))} s"
+        + (
+            f" ({esc(_text(win.get('start_time')))} to {esc(_text(win.get('end_time')))})"
+            if win.get("start_time")
+            else ""
+        )
+        + ".</p>",
+        _key_numbers(est),
+        _recommendation(entry, model),
+    ]
+    if figure is not None:
+        out.append(f"<figure>{figure}</figure>")
+    elif figure_note:
+        out.append(f'<p class="box note">{esc(figure_note)}</p>')
+    out += ["<h3>Estimates</h3>", _estimates_table(est_rows)]
+    out += ["<h3>Periods</h3>", *_periods_section(tr, entry)]
+    out += ["<h3>Models</h3>", _models_table(tr, entry)]
+    out += _tuning_section(tr, entry)
+    out += ["<h3>Warnings</h3>", _warnings_list(_records(tr.warnings_frame()))]
+    out.append("</section>")
+    return out
+
+
+def page_html(
+    report: Report,
+    *,
+    figures: Sequence[str] | None = None,
+    figure_note: str | None = None,
+    relayid_version: str | None = None,
+    schema: str | None = None,
+    back: tuple[str, str] | None = None,
+) -> str:
+    """The post-mortem page of ``report`` as one HTML document (see the module doc).
+
+    Parameters
+    ----------
+    figures : inline ``<svg>`` elements, one per test entry (:func:`figure_svgs`); None: no
+        figure, and ``figure_note`` says why
+    relayid_version, schema : of the report (default: this relayid's; a report read back from
+        a file passes its own)
+    back : ``(href, text)`` of a link back (the batch index)
+    """
+    d_version = relayid_version or __version__
+    d_schema = schema or SCHEMA
+    path = _text(report.source.get("path"))
+    body = [
+        "<header>",
+        f'<p class="muted"><a href="{esc(back[0])}">{esc(back[1])}</a></p>' if back else "",
+        "<h1>Relay test post-mortem</h1>",
+        f"<p><code>{esc(path)}</code> \u00b7 relayid {esc(d_version)}</p>",
+        "</header>",
+    ]
+    body += _recording_warnings(report)
+    if not report.tests:
+        body.append('<p class="box refused">The report holds no analysed relay test.</p>')
+    for i in range(len(report.tests)):
+        fig = figures[i] if figures is not None and i < len(figures) else None
+        body += _test_section(report, i, fig, None if fig is not None else figure_note)
+    body += _source_section(report, d_version, d_schema)
+    body.append(
+        f"<footer>Made by relayid {esc(__version__)} from a report of relayid "
+        f"{esc(d_version)} (schema <code>{esc(d_schema)}</code>). Numbers to "
+        f"{DIGITS} significant digits; the JSON report holds them in full.</footer>"
+    )
+    return _document(f"relayid post-mortem: {path}", [b for b in body if b])
+
+
+def check_page_target(path: str | os.PathLike[str]) -> None:
+    """Refuse a page target relayid must not replace: a folder, a symlink, a device or a FIFO.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the path and the reason.
+    """
+    import stat
+
+    p = os.fspath(path)
+    if os.path.islink(p):
+        raise ConfigError(f"{p}: is a symbolic link; relayid writes pages to regular files")
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        return
+    except OSError as err:
+        raise ConfigError(f"{p}: cannot write the page ({err.strerror or err})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ConfigError(f"{p}: is a folder; give the page's file name (e.g. report.html)")
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigError(f"{p}: is not a regular file; relayid does not replace it")
+
+
+def _figures_or_note(
+    report: Report, recording: Recording | None, loop: str | None
+) -> tuple[list[str] | None, str | None]:
+    if recording is None:
+        return None, "The figure is not included: the recording was not given."
+    try:
+        return figure_svgs(report, recording, loop=loop), None
+    except MissingExtraError:
+        return None, _NO_MPL
+    except (KeyError, TypeError, ValueError, IndexError, ArithmeticError, RelayIdError) as err:
+        return None, f"The figure could not be drawn: {' '.join(str(err).split())}"
+
+
+def write_page(
+    report: Report,
+    path: str | os.PathLike[str],
+    *,
+    recording: Recording | None = None,
+    loop: str | None = None,
+    relayid_version: str | None = None,
+    schema: str | None = None,
+    back: tuple[str, str] | None = None,
+) -> str:
+    """Write the post-mortem page of ``report`` to ``path`` (atomically: the page is rendered
+    in full, written to a temporary file in the same folder and renamed over ``path``).  The
+    figure is drawn from ``recording`` when matplotlib is installed; otherwise the page says
+    why there is none.  Returns the path.
+
+    Raises
+    ------
+    ConfigError
+        ``path`` is a folder, a symlink or not a regular file, or cannot be written.
+    """
+    p = os.fspath(path)
+    check_page_target(p)
+    figures, note = _figures_or_note(report, recording, loop)
+    text = page_html(
+        report,
+        figures=figures,
+        figure_note=note,
+        relayid_version=relayid_version,
+        schema=schema,
+        back=back,
+    )
+    try:
+        atomic_write_text(p, text)
+    except OSError as err:
+        raise ConfigError(f"{p}: cannot write the page ({err.strerror or err})") from None
+    return p
+
+
+# ----------------------------------------------------------------------------- the batch index
+
+
+def trend_svg(values: Sequence[Any], label: str, *, width: int = 150, height: int = 34) -> str:
+    """A small inline SVG line of ``values`` (oldest first; missing ones skipped), with its
+    first and last value as text beside it; an empty string when there is no finite value."""
+    pts = [(i, float(v)) for i, v in enumerate(values) if not _missing(v)]
+    if not pts:
+        return ""
+    lo = min(v for _i, v in pts)
+    hi = max(v for _i, v in pts)
+    n = max(len(values) - 1, 1)
+    pad = 4.0
+
+    def xy(i: int, v: float) -> tuple[float, float]:
+        x = pad + (width - 2 * pad) * (i / n if len(values) > 1 else 0.5)
+        y = height / 2 if hi == lo else pad + (height - 2 * pad) * (hi - v) / (hi - lo)
+        return x, y
+
+    coords = [xy(i, v) for i, v in pts]
+    line = " ".join(f"{x:.1f},{y:.1f}" for x, y in coords)
+    dots = "".join(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="2"/>' for x, y in coords)
+    desc = (
+        f"{label} over {len(pts)} test(s): first {fmt(pts[0][1])}, last {fmt(pts[-1][1])}, "
+        f"range {fmt(lo)} to {fmt(hi)}"
+    )
+    return (
+        f'<svg class="trend" viewBox="0 0 {width} {height}" width="{width}" height="{height}" '
+        f'role="img" aria-label="{esc(desc)}"><title>{esc(desc)}</title>'
+        f'<rect x="0.5" y="0.5" width="{width - 1}" height="{height - 1}" fill="none" '
+        'stroke="#dcdcdc"/>'
+        f'<polyline points="{line}" fill="none" stroke="#0b57a4" stroke-width="1.5"/>'
+        f'<g fill="#0b57a4">{dots}</g></svg>'
+    )
+
+
+@dataclass
+class BatchPages:
+    """What :func:`write_batch_html` wrote."""
+
+    index: str
+    pages: list[str] = field(default_factory=list)  # written in this call
+    kept: list[str] = field(default_factory=list)  # newer than their report: kept
+    errors: list[str] = field(default_factory=list)  # one line per report without a page
+
+
+def _int(x: Any) -> int | None:
+    return None if _missing(x) else int(x)
+
+
+def _loop_reader(config: str | os.PathLike[str] | None) -> Any:
+    """``read(report_dict, loop) -> Recording``: the report's recording read again with the
+    loop's read options (as ``--plots`` reads it)."""
+    from .config import default_config, load_config
+    from .io import read
+
+    cfg = load_config(config) if config is not None else default_config()
+    specs = {s.name: s for s in cfg.loops}
+
+    def _read(d: Mapping[str, Any], loop: str) -> Recording:
+        spec = specs.get(loop)
+        kwargs = spec.analyze_kwargs() if spec is not None else {}
+        src = d.get("source") or {}
+        sig = src.get("signals") or {}
+        if not src.get("path"):
+            raise RelayIdError("the report names no source recording")
+        return read(
+            src["path"],
+            u=sig.get("u"),
+            y=sig.get("y"),
+            sp=sig.get("sp"),
+            format=src.get("format"),
+            options=kwargs.get("read_options"),
+        )
+
+    return _read
+
+
+def _page_rel(report_rel: str) -> str:
+    stem = report_rel[:-5] if report_rel.endswith(".json") else report_rel
+    return stem + ".html"
+
+
+def write_batch_html(
+    out: str | os.PathLike[str],
+    *,
+    config: str | os.PathLike[str] | None = None,
+    force: bool = False,
+    figures: bool = True,
+) -> BatchPages:
+    """``index.html`` in a batch's output folder ``out`` and a page per report next to it.
+
+    The rows are the batch summary's (:func:`relayid.read_summary`), the trends the catalog's
+    history of each loop (:func:`relayid.history_frame`).  A report's page
+    (``reports/<name>.html``) is written when it is older than the report (or ``force``), with
+    the figure when matplotlib is installed and ``figures`` (the recording read again with the
+    loop's read options from ``config``).  A report that cannot be read or drawn is a line in
+    :attr:`BatchPages.errors` and a row without a link; a failed input is a failed row with its
+    error.  Nothing is written outside ``out``.
+
+    Raises
+    ------
+    ReaderError
+        ``out`` holds no batch summary.
+    ConfigError
+        The index cannot be written.
+    """
+    from .batch.plan import inside
+    from .frames import read_summary
+
+    base = os.fspath(out)
+    summary = _records(read_summary(base))
+    result = BatchPages(os.path.join(base, "index.html"))
+    reports: dict[str, tuple[Report, dict[str, Any]] | None] = {}
+    pages: dict[str, str] = {}
+    reader: Any = None
+    have_mpl = figures
+    if figures:
+        from .plot import require_matplotlib
+
+        try:
+            require_matplotlib()
+        except MissingExtraError:
+            have_mpl = False
+    for row in summary:
+        rel = row.get("report")
+        if not rel or row.get("status") not in ("ok", "skipped") or rel in reports:
+            continue
+        rel = str(rel)
+        reports[rel] = None
+        try:
+            rpath = inside(base, rel)
+            prel = _page_rel(rel)
+            ppath = inside(base, prel)
+            rep, d = read_report(rpath)
+            reports[rel] = (rep, d)
+            if (
+                not force
+                and os.path.isfile(ppath)
+                and not os.path.islink(ppath)
+                and os.path.getmtime(ppath) >= os.path.getmtime(rpath)
+            ):
+                result.kept.append(ppath)
+                pages[rel] = prel
+                continue
+            loop = str(row.get("loop") or "")
+            rec = None
+            note = None if have_mpl else _NO_MPL
+            if have_mpl:
+                if reader is None:
+                    reader = _loop_reader(config)
+                try:
+                    rec = reader(d, loop)
+                except (OSError, ValueError, KeyError, RelayIdError) as err:
+                    note = (
+                        "The figure is not included: the recording could not be read again "
+                        f"({' '.join(str(err).split())})."
+                    )
+            index_href = os.path.relpath(result.index, os.path.dirname(ppath))
+            back = (quote(index_href.replace(os.sep, "/")), "\u2190 batch index")
+            if rec is not None:
+                write_page(
+                    rep,
+                    ppath,
+                    recording=rec,
+                    loop=loop or None,
+                    relayid_version=d.get("relayid_version"),
+                    schema=d.get("schema"),
+                    back=back,
+                )
+            else:
+                check_page_target(ppath)
+                text = page_html(
+                    rep,
+                    figure_note=note,
+                    relayid_version=d.get("relayid_version"),
+                    schema=d.get("schema"),
+                    back=back,
+                )
+                atomic_write_text(ppath, text)
+            result.pages.append(ppath)
+            pages[rel] = prel
+        except (OSError, ValueError, KeyError, RelayIdError) as err:
+            msg = " ".join(str(err).split())
+            result.errors.append(f"{row.get('input')} ({row.get('loop')}): page failed: {msg}")
+    trends = _trends(base, summary)
+    text = index_html(summary, reports, pages, trends)
+    try:
+        atomic_write_text(result.index, text)
+    except OSError as err:
+        raise ConfigError(
+            f"{result.index}: cannot write the index ({err.strerror or err})"
+        ) from None
+    return result
+
+
+def _trends(base: str, summary: Sequence[Mapping[str, Any]]) -> dict[str, tuple[str, str, int]]:
+    """Per loop: the SVG trends of Kp and Ku over its history, and the number of tests."""
+    from .errors import BatchError, CatalogError
+    from .frames import history_frame
+
+    out: dict[str, tuple[str, str, int]] = {}
+    for loop in dict.fromkeys(str(r.get("loop")) for r in summary):
+        try:
+            h = _records(history_frame(base, loop))
+        except (BatchError, CatalogError):
+            continue
+        ok = [r for r in h if r.get("status") == "ok"]
+        out[loop] = (
+            trend_svg([r.get("Kp") for r in ok], f"Kp of loop {loop}"),
+            trend_svg([r.get("Ku") for r in ok], f"Ku of loop {loop}"),
+            len(ok),
+        )
+    return out
+
+
+def _row_codes(rep: Report | None, test: int | None) -> list[str]:
+    """The warning codes of one test of a report (the recording's and its entries')."""
+    if rep is None:
+        return []
+    codes = []
+    for w in _records(rep.warnings_frame()):
+        if w["scope"] == "recording" or (test is not None and _int(w["test"]) == test):
+            codes.append(str(w["code"]))
+    return codes
+
+
+def index_html(
+    summary: Sequence[Mapping[str, Any]],
+    reports: Mapping[str, tuple[Report, Mapping[str, Any]] | None],
+    pages: Mapping[str, str],
+    trends: Mapping[str, tuple[str, str, int]],
+) -> str:
+    """The batch index: per loop its trends and one row per input x test of the summary."""
+    loops: dict[str, list[Mapping[str, Any]]] = {}
+    for r in summary:
+        loops.setdefault(str(r.get("loop")), []).append(r)
+    n_failed = sum(1 for r in summary if r.get("status") == "failed")
+    body = [
+        "<header>",
+        "<h1>relayid batch</h1>",
+        f"<p>{len(summary)} row(s) (input \u00d7 loop \u00d7 relay test) in {len(loops)} "
+        f"loop(s); {n_failed} failed. Kp is the area-ratio gain, Ku and wu the describing "
+        "function's (as in <code>summary.csv</code>); the exact ultimate point and everything "
+        "else is on each test's page.</p>",
+        "</header>",
+    ]
+    for loop, rows in loops.items():
+        body.append(f'<section class="loop" id="loop-{esc(quote(loop, safe=""))}">')
+        body.append(f"<h2>Loop <code>{esc(loop)}</code></h2>")
+        kp_svg, ku_svg, n = trends.get(loop, ("", "", 0))
+        if kp_svg or ku_svg:
+            body.append(
+                f'<p class="trend">History ({n} test(s), oldest first): Kp {_Raw(kp_svg)} '
+                f"&nbsp; Ku {_Raw(ku_svg)}</p>"
+            )
+        out_rows = []
+        for r in rows:
+            rel = r.get("report")
+            got = reports.get(str(rel)) if rel else None
+            rep = got[0] if got else None
+            test = _int(r.get("test"))
+            href = pages.get(str(rel)) if rel else None
+            status = _text(r.get("status"))
+            st_cls = "fail" if status == "failed" else "pass"
+            name = _Raw(f"<code>{esc(r.get('input'))}</code>")
+            if status == "failed":
+                out_rows.append(
+                    _Raw(
+                        f'<td>{name}</td><td class="n">{fmt(test)}</td>'
+                        f'<td><span class="{st_cls}">{esc(status)}</span></td>'
+                        f'<td colspan="7" class="error">{esc(_text(r.get("error")))}</td>'
+                    )
+                )
+                continue
+            codes = _row_codes(rep, test)
+            model = _text(r.get("model"))
+            if model:
+                model = f"{model} ({_text(r.get('model_method'))})"
+            else:
+                model = _text(r.get("model_reason")) or "none"
+            link = (
+                f'<a href="{esc(quote(href.replace(os.sep, "/")))}#test-{fmt(test)}">page</a>'
+                if href and test is not None
+                else (f'<a href="{esc(quote(href.replace(os.sep, "/")))}">page</a>' if href else "")
+            )
+            n_warn = _int(r.get("warnings"))
+            warn = "" if n_warn is None else str(n_warn)
+            if codes:
+                warn += ": " + ", ".join(f"<code>{esc(c)}</code>" for c in dict.fromkeys(codes))
+            out_rows.append(
+                _Raw(
+                    f'<td>{name}</td><td class="n">{fmt(test)}</td>'
+                    f'<td><span class="{st_cls}">{esc(status)}</span></td>'
+                    f'<td class="n" data-key="Kp">{_num(r.get("Kp"))}</td>'
+                    f'<td class="n" data-key="Ku">{_num(r.get("Ku"))}</td>'
+                    f'<td class="n" data-key="wu">{_num(r.get("wu"))}</td>'
+                    f'<td class="n">{fmt(r.get("periods"))}</td>'
+                    f"<td>{esc(model)}</td><td>{warn}</td><td>{link}</td>"
+                )
+            )
+        head = (
+            "input",
+            "test",
+            "status",
+            "Kp",
+            "Ku",
+            "wu",
+            "periods",
+            "recommended model",
+            "warnings",
+            "",
+        )
+        body.append(
+            '<div class="scroll"><table><thead><tr>'
+            + "".join(f'<th scope="col">{esc(h)}</th>' for h in head)
+            + "</tr></thead><tbody>\n"
+            + "\n".join(f"<tr>{c}</tr>" for c in out_rows)
+            + "\n</tbody></table></div>"
+        )
+        body.append("</section>")
+    body.append(f"<footer>Made by relayid {esc(__version__)}.</footer>")
+    return _document("relayid batch index", body)
