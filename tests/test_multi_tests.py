@@ -107,6 +107,21 @@ def test_every_test_of_a_long_export_is_found_and_checked_against_its_plant(
     assert rej["start_time"].startswith("2026-03-05T")
 
 
+def test_the_tests_analysed_in_two_processes_give_the_same_report(fouling, fouling_report):
+    """``jobs=2`` analyses the export's tests in a pool: the report is the one of ``jobs=1``,
+    byte for byte (the same code on the same windows)."""
+    rep2 = analyze_file(fouling[0], u="TIC.OP", y="TIC.PV", jobs=2).to_dict()
+    assert json.dumps(rep2, sort_keys=True) == json.dumps(fouling_report, sort_keys=True)
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True])
+def test_jobs_must_be_a_number_of_processes(fouling, jobs):  # type: ignore[no-untyped-def]
+    from relayid.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="jobs must be a number of processes"):
+        analyze_file(fouling[0], u="TIC.OP", y="TIC.PV", jobs=jobs)
+
+
 def test_a_single_back_and_forth_is_named_for_what_it_is():
     # u steps 0 -> 1 and back once: not "u never switches"
     t = np.arange(0.0, 100.0, 0.1)

@@ -82,8 +82,12 @@ class AnalysisOptions:
         return SegmentOptions(**{k: v for k, v in asdict(self).items() if k in seg})
 
 
-def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
+def analyze(rec: Recording, options: AnalysisOptions | None = None, *, jobs: int = 1) -> Report:
     """Analyse a recording: find its relay test(s), estimate, fit, and build the report.
+
+    ``jobs``: the relay tests of the recording are analysed in up to this many processes at
+    once (a month's export holds several; one test's phases stay together).  The report is the
+    same whatever ``jobs`` is.
 
     Raises
     ------
@@ -91,6 +95,7 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         The recording holds no usable relay test.
     """
     opts = options or AnalysisOptions()
+    _check_jobs(jobs)
     rec = _screen.screen(rec)  # wild samples out, values and times the numerics can carry
     seg_opts = opts.segment_options()
     numbering = None
@@ -115,7 +120,7 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
                     f"0 to {seg.found - 1}"
                 )
             raise AnalysisError(f"{rec.source.path}: relay test {opts.test} {what}")
-    entries, late, _rms = _analyse_all(rec, tests, opts)
+    entries, late, _rms = _analyse_all(rec, tests, opts, jobs)
     if late is not None:
         # the logged switches come late by part of a log interval: the log may be coarser
         # than the relay; analysed as such, the fit must then be clearly better (a model a
@@ -123,7 +128,7 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
         forced = segment(rec, replace(seg_opts, force_reconstruct=True), whole, numbering).tests
         if opts.test is not None:
             forced = [t for t in forced if t.test_index == opts.test]
-        entries2, _late, rms2 = _analyse_all(rec, forced, opts)
+        entries2, _late, rms2 = _analyse_all(rec, forced, opts, jobs)
         rms1 = late["fit_rms"]
         if rms2 is not None and rms1 is not None and rms2 <= rms1 / 3.0:
             entries = entries2
@@ -172,6 +177,11 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None) -> Report:
     return Report(source, entries, tuple(rec.warnings), processing, seg.found, rejected)
 
 
+def _check_jobs(jobs: object) -> None:
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ConfigError(f"jobs must be a number of processes (1, 2, ...), not {jobs!r}")
+
+
 def _window(rec: Recording, opts: AnalysisOptions) -> Recording:
     """``rec`` cut to the window of ``opts.start``/``opts.end``."""
     path = rec.source.path
@@ -201,35 +211,59 @@ def analyze_file(
     format: str | None = None,
     read_options: ReadOptions | None = None,
     options: AnalysisOptions | None = None,
+    jobs: int = 1,
 ) -> Report:
-    """Read ``path`` (see :func:`relayid.io.read`) and :func:`analyze` it."""
+    """Read ``path`` (see :func:`relayid.io.read`) and :func:`analyze` it (``jobs``: as there)."""
+    _check_jobs(jobs)  # before the read
     # the input's SHA-256 runs beside the analysis; the report joins it (Recording.source)
     ropts = replace(read_options or ReadOptions(), defer_hash=True)
     rec = _read(path, u=u, y=y, sp=sp, format=format, options=ropts)
     if rec.source.sha256 is None and rec.source.pending_sha256 is None:
         rec = replace(rec, source=replace(rec.source, sha256=file_sha256(path)))
-    return analyze(rec, options)
+    return analyze(rec, options, jobs=jobs)
 
 
 def _analyse_all(
-    rec: Recording, tests: list[RelayTest], opts: AnalysisOptions
+    rec: Recording, tests: list[RelayTest], opts: AnalysisOptions, jobs: int = 1
 ) -> tuple[list[dict[str, Any]], dict[str, Any] | None, float | None]:
     """The report entries of the tests, the evidence of switches logged late (the first
     test's, see :func:`_late_switches`) when the log was taken at the scan without being so,
-    and the rms residual of the first test's best output-error fit [y]."""
+    and the rms residual of the first test's best output-error fit [y].
+
+    The tests are independent (a test's phases are not: the two-step reference is the
+    previous phase of the same test), so with ``jobs > 1`` each test's phases go to a
+    process of a pool; every process gets only its test's windows of the recording."""
+    groups: list[list[tuple[Recording, RelayTest]]] = []
+    for t in tests:
+        w = (test_window(rec, t), t)
+        if groups and groups[-1][0][1].test_index == t.test_index:
+            groups[-1].append(w)
+        else:
+            groups.append([w])
+    workers = min(int(jobs), len(groups))
+    if workers > 1:
+        done = _in_pool(groups, opts, workers)
+    else:
+        done = [_analyse_test(g, opts, first=k == 0) for k, g in enumerate(groups)]
+    entries = [e for got in done for e in got[0]]
+    late, rms = (done[0][1], done[0][2]) if done else (None, None)
+    return entries, late, rms
+
+
+def _analyse_test(
+    phases: list[tuple[Recording, RelayTest]], opts: AnalysisOptions, first: bool
+) -> tuple[list[dict[str, Any]], dict[str, Any] | None, float | None]:
+    """The report entries of one relay test's phases (``(window, phase)`` in time order); for
+    the recording's ``first`` test also the late-switch evidence and the first phase's best
+    rms, as :func:`_analyse_all` returns them."""
     entries = []
     late = None
     rms = None
     prev: tuple[RelayTest, _est.PeriodValues] | None = None
-    phase: dict[int, int] = {}
-    for i, t in enumerate(tests):
-        if prev is not None and prev[0].test_index != t.test_index:
-            prev = None  # the two-step reference is the previous phase of the same test
-        rt = test_window(rec, t)
+    for i, (rt, t) in enumerate(phases):
         entry, t, pv = _analysed(rt, t, prev, opts)
-        entry = {"test": t.test_index, "phase": phase.get(t.test_index, 0), **entry}
-        phase[t.test_index] = entry["phase"] + 1
-        if i == 0:
+        entry = {"test": t.test_index, "phase": i, **entry}
+        if first and i == 0:
             cand = entry.get("_candidate") or {}
             rms = (cand.get("fit_quality") or {}).get("rms")
             late = _late_switches(rt, t, entry)
@@ -239,6 +273,24 @@ def _analyse_all(
         entries.append(entry)
         prev = (t, pv)
     return entries, late, rms
+
+
+def _in_pool(
+    groups: list[list[tuple[Recording, RelayTest]]], opts: AnalysisOptions, workers: int
+) -> list[tuple[list[dict[str, Any]], dict[str, Any] | None, float | None]]:
+    """:func:`_analyse_test` of each group on a pool of ``workers`` processes, in order."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    # a deferred SHA-256 (a thread of this process) stays here: the windows travel without it
+    sent = [
+        [(replace(r, source=replace(r.source, pending_sha256=None)), t) for r, t in g]
+        for g in groups
+    ]
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+        futures = [ex.submit(_analyse_test, g, opts, k == 0) for k, g in enumerate(sent)]
+        return [f.result() for f in futures]
 
 
 def test_window(rec: Recording, t: RelayTest) -> Recording:

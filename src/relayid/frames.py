@@ -94,11 +94,14 @@ def analyze_frame(
     read_options: ReadOptions | None = None,
     options: AnalysisOptions | None = None,
     name: str = "<DataFrame>",
+    jobs: int = 1,
     **kwargs: Any,
 ) -> Report:
     """Analyse a pandas DataFrame, wide or long, as :func:`relayid.analyze_file` analyses a
     CSV/Parquet export of the same data (the same reader code: see
     :func:`relayid.io.frame.recording_from_frame` for the layouts and the time rules).
+    ``jobs``: the recording's relay tests analysed in up to this many processes
+    (:func:`relayid.analyze.analyze`).
 
     Raises
     ------
@@ -113,7 +116,7 @@ def analyze_frame(
 
     ropts, aopts = split_options(read_options, options, kwargs)
     rec = recording_from_frame(df, u, y, sp, time, options=ropts, name=name)
-    return analyze(rec, aopts)
+    return analyze(rec, aopts, jobs=jobs)
 
 
 def analyze_arrays(
@@ -127,6 +130,7 @@ def analyze_arrays(
     read_options: ReadOptions | None = None,
     options: AnalysisOptions | None = None,
     name: str = "<arrays>",
+    jobs: int = 1,
     **kwargs: Any,
 ) -> Report:
     """Analyse arrays of sample times and values (``t`` in seconds, ``datetime64`` or a
@@ -143,7 +147,7 @@ def analyze_arrays(
 
     ropts, aopts = split_options(read_options, options, kwargs)
     rec = recording_from_arrays(t, u, y, sp, names=names, units=units, options=ropts, name=name)
-    return analyze(rec, aopts)
+    return analyze(rec, aopts, jobs=jobs)
 
 
 # ---------------------------------------------------------------------------- results out
