@@ -1000,23 +1000,41 @@ def write_batch_html(
     return result
 
 
-def _trends(base: str, summary: Sequence[Mapping[str, Any]]) -> dict[str, tuple[str, str, int]]:
-    """Per loop: the SVG trends of Kp and Ku over its history, and the number of tests."""
+def _trends(base: str, summary: Sequence[Mapping[str, Any]]) -> dict[str, str]:
+    """Per loop: its history in the catalog as a small table of SVG trends of Kp and Ku."""
     from .errors import BatchError, CatalogError
     from .frames import history_frame
 
-    out: dict[str, tuple[str, str, int]] = {}
+    out: dict[str, str] = {}
     for loop in dict.fromkeys(str(r.get("loop")) for r in summary):
         try:
             h = _records(history_frame(base, loop))
         except (BatchError, CatalogError):
             continue
         ok = [r for r in h if r.get("status") == "ok"]
-        out[loop] = (
-            trend_svg([r.get("Kp") for r in ok], f"Kp of loop {loop}"),
-            trend_svg([r.get("Ku") for r in ok], f"Ku of loop {loop}"),
-            len(ok),
-        )
+        rows = []
+        for key in ("Kp", "Ku"):
+            vals = [r.get(key) for r in ok]
+            finite = [float(v) for v in vals if v is not None and not _missing(v)]
+            if not finite:
+                continue
+            rows.append(
+                (
+                    key,
+                    _Raw(trend_svg(vals, f"{key} of loop {loop}")),
+                    fmt(finite[0]),
+                    fmt(finite[-1]),
+                    f"{fmt(min(finite))} to {fmt(max(finite))}",
+                )
+            )
+        if rows:
+            out[loop] = _table(
+                ("", "trend", "first", "last", "range"),
+                rows,
+                numeric=(2, 3),
+                caption=f"History of the loop in the catalog: {len(ok)} test(s), oldest "
+                f"recording first (relayid history {loop})",
+            )
     return out
 
 
@@ -1031,13 +1049,64 @@ def _row_codes(rep: Report | None, test: int | None) -> list[str]:
     return codes
 
 
+def _href(page: str, test: int | None) -> str:
+    url = quote(page.replace(os.sep, "/"))
+    return url + (f"#test-{test}" if test is not None else "")
+
+
+def _index_row(
+    r: Mapping[str, Any],
+    reports: Mapping[str, tuple[Report, Mapping[str, Any]] | None],
+    pages: Mapping[str, str],
+) -> str:
+    """One ``<tr>`` of the index: a summary row, or a failed one with its error."""
+    rel = r.get("report")
+    got = reports.get(str(rel)) if rel else None
+    test = _int(r.get("test"))
+    status = _text(r.get("status"))
+    st_cls = {"failed": "fail", "ok": "pass"}.get(status, "muted")
+    head = (
+        f'<td><code>{esc(r.get("input"))}</code></td><td class="n">{fmt(test)}</td>'
+        f'<td><span class="{st_cls}">{esc(status)}</span></td>'
+    )
+    if status == "failed":
+        return f'<tr>{head}<td colspan="7" class="w error">{esc(_text(r.get("error")))}</td></tr>'
+    model = _text(r.get("model"))
+    if model:
+        model_cell = f"<td>{esc(model)} ({esc(_text(r.get('model_method')))})</td>"
+    else:
+        model_cell = f'<td class="w">{esc(_text(r.get("model_reason")) or "none")}</td>'
+    codes = _row_codes(got[0] if got else None, test)
+    n_warn = _int(r.get("warnings"))
+    warn = "" if n_warn is None else str(n_warn)
+    if codes:
+        warn += ": " + ", ".join(f"<code>{esc(c)}</code>" for c in dict.fromkeys(codes))
+    href = pages.get(str(rel)) if rel else None
+    link = f'<a href="{esc(_href(href, test))}">page</a>' if href else ""
+    return (
+        f"<tr>{head}"
+        f'<td class="n" data-key="Kp">{_num(r.get("Kp"))}</td>'
+        f'<td class="n" data-key="Ku">{_num(r.get("Ku"))}</td>'
+        f'<td class="n" data-key="wu">{_num(r.get("wu"))}</td>'
+        f'<td class="n">{fmt(r.get("periods"))}</td>'
+        f"{model_cell}<td>{warn}</td><td>{link}</td></tr>"
+    )
+
+
+_INDEX_HEAD = ("input", "test", "status", "Kp", "Ku", "wu", "periods", "recommended model")
+
+
 def index_html(
     summary: Sequence[Mapping[str, Any]],
     reports: Mapping[str, tuple[Report, Mapping[str, Any]] | None],
     pages: Mapping[str, str],
-    trends: Mapping[str, tuple[str, str, int]],
+    trends: Mapping[str, str],
 ) -> str:
-    """The batch index: per loop its trends and one row per input x test of the summary."""
+    """The batch index: per loop its trends and one row per input x test of the summary.
+
+    ``summary``: the summary rows; ``reports``: report path (as in the rows) -> the report
+    and its JSON (None: unreadable); ``pages``: report path -> its page, relative to the
+    index; ``trends``: loop -> the HTML of its history (:func:`trend_svg`)."""
     loops: dict[str, list[Mapping[str, Any]]] = {}
     for r in summary:
         loops.setdefault(str(r.get("loop")), []).append(r)
@@ -1051,79 +1120,21 @@ def index_html(
         "else is on each test's page.</p>",
         "</header>",
     ]
+    nums = {"test", "Kp", "Ku", "wu", "periods"}
+    n_cls = ' class="n"'
+    head = "".join(
+        f'<th scope="col"{n_cls if h in nums else ""}>{esc(h)}</th>'
+        for h in (*_INDEX_HEAD, "warnings", "")
+    )
     for loop, rows in loops.items():
-        body.append(f'<section class="loop" id="loop-{esc(quote(loop, safe=""))}">')
-        body.append(f"<h2>Loop <code>{esc(loop)}</code></h2>")
-        kp_svg, ku_svg, n = trends.get(loop, ("", "", 0))
-        if kp_svg or ku_svg:
-            body.append(
-                f'<p class="trend">History ({n} test(s), oldest first): Kp {_Raw(kp_svg)} '
-                f"&nbsp; Ku {_Raw(ku_svg)}</p>"
-            )
-        out_rows = []
-        for r in rows:
-            rel = r.get("report")
-            got = reports.get(str(rel)) if rel else None
-            rep = got[0] if got else None
-            test = _int(r.get("test"))
-            href = pages.get(str(rel)) if rel else None
-            status = _text(r.get("status"))
-            st_cls = "fail" if status == "failed" else "pass"
-            name = _Raw(f"<code>{esc(r.get('input'))}</code>")
-            if status == "failed":
-                out_rows.append(
-                    _Raw(
-                        f'<td>{name}</td><td class="n">{fmt(test)}</td>'
-                        f'<td><span class="{st_cls}">{esc(status)}</span></td>'
-                        f'<td colspan="7" class="error">{esc(_text(r.get("error")))}</td>'
-                    )
-                )
-                continue
-            codes = _row_codes(rep, test)
-            model = _text(r.get("model"))
-            if model:
-                model = f"{model} ({_text(r.get('model_method'))})"
-            else:
-                model = _text(r.get("model_reason")) or "none"
-            link = (
-                f'<a href="{esc(quote(href.replace(os.sep, "/")))}#test-{fmt(test)}">page</a>'
-                if href and test is not None
-                else (f'<a href="{esc(quote(href.replace(os.sep, "/")))}">page</a>' if href else "")
-            )
-            n_warn = _int(r.get("warnings"))
-            warn = "" if n_warn is None else str(n_warn)
-            if codes:
-                warn += ": " + ", ".join(f"<code>{esc(c)}</code>" for c in dict.fromkeys(codes))
-            out_rows.append(
-                _Raw(
-                    f'<td>{name}</td><td class="n">{fmt(test)}</td>'
-                    f'<td><span class="{st_cls}">{esc(status)}</span></td>'
-                    f'<td class="n" data-key="Kp">{_num(r.get("Kp"))}</td>'
-                    f'<td class="n" data-key="Ku">{_num(r.get("Ku"))}</td>'
-                    f'<td class="n" data-key="wu">{_num(r.get("wu"))}</td>'
-                    f'<td class="n">{fmt(r.get("periods"))}</td>'
-                    f"<td>{esc(model)}</td><td>{warn}</td><td>{link}</td>"
-                )
-            )
-        head = (
-            "input",
-            "test",
-            "status",
-            "Kp",
-            "Ku",
-            "wu",
-            "periods",
-            "recommended model",
-            "warnings",
-            "",
-        )
-        body.append(
-            '<div class="scroll"><table><thead><tr>'
-            + "".join(f'<th scope="col">{esc(h)}</th>' for h in head)
-            + "</tr></thead><tbody>\n"
-            + "\n".join(f"<tr>{c}</tr>" for c in out_rows)
-            + "\n</tbody></table></div>"
-        )
-        body.append("</section>")
+        body += [
+            f'<section class="loop" id="loop-{esc(quote(loop, safe=""))}">',
+            f"<h2>Loop <code>{esc(loop)}</code></h2>",
+            trends.get(loop, ""),
+            f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>',
+            *(_index_row(r, reports, pages) for r in rows),
+            "</tbody></table></div>",
+            "</section>",
+        ]
     body.append(f"<footer>Made by relayid {esc(__version__)}.</footer>")
-    return _document("relayid batch index", body)
+    return _document("relayid batch index", [b for b in body if b])
