@@ -27,7 +27,7 @@ Long = tuple[str, int, str, int]  # path, line, qualified name, lines
 def long_functions(root: Path, max_lines: int) -> list[Long]:
     """(path, line, qualified name, lines) of every function longer than ``max_lines``."""
     found: list[Long] = []
-    for path in sorted(root.rglob("*.py")):
+    for path in [root] if root.is_file() else sorted(root.rglob("*.py")):
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
         found.extend(_walk(tree, path, "", max_lines))
     return found

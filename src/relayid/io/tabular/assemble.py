@@ -175,71 +175,20 @@ def assemble(
     kinds = {r.times.kind for r in raws}
     if "relative" in kinds and len(kinds) > 1:
         raise ReaderError(f"{path}: the signals mix absolute and relative times")
-    prepared: list[tuple[RawSignal, np.ndarray, np.ndarray]] = []
+    naive = any(r.times.kind == "naive" for r in raws)
+    tz_used = (timezone or "UTC (assumed)") if naive else None
+    prepared: list[_Prepared] = []
     localized: dict[int, np.ndarray] = {}
-    tz_used = None
     bad_q: dict[str, str] = {}
     for r in raws:
         warnings.extend(r.times.notes)
-        times, values, quality = r.times, r.values, r.quality
-        n_rows = len(times.valid)
-        if not times.valid.all():
-            # a row whose time cannot be read is reported once, as a bad time
-            ex = ", ".join(repr(e) for e in times.bad_examples[:2])
-            warnings.append(
-                Warning_(
-                    "bad-timestamps-dropped",
-                    f"{path}: {r.role} {r.name!r}: dropped {int((~times.valid).sum())} of {n_rows} "
-                    f"samples whose time cannot be read" + (f" (e.g. {ex})" if ex else ""),
-                )
-            )
-            ok = np.flatnonzero(times.valid)
-            times = times.take(ok)
-            values = values.take(ok)
-            quality = None if quality is None else quality.take(ok)
-        vals, keep, reasons = numeric_values(values, empty_is_bad=r.empty_is_bad, lazy=True)
-        if quality is not None:
-            good, conv = quality_good(quality)
-            badq = keep & ~good
-            bad_q[r.role] = conv
-            if badq.any():
-                reasons["bad quality"] += int(badq.sum())
-            keep &= good
-        if reasons:
-            ndrop = sum(reasons.values())
-            warnings.append(
-                Warning_(
-                    "bad-values-dropped",
-                    f"{path}: {r.role} {r.name!r}: dropped {ndrop} of {n_rows} samples "
-                    f"({_fmt_reasons(reasons)})",
-                )
-            )
-        sel: Any = slice(None) if keep.all() else np.flatnonzero(keep)
-        if not isinstance(vals, np.ndarray) and not isinstance(sel, slice):
-            vals = np.asarray(vals, dtype=np.float64)  # a lazy pyarrow column, now filtered
-        if times.kind == "relative":
-            assert times.seconds is not None
-            tt = times.seconds[sel]
-        else:
-            assert times.ns is not None
-            tt = times.ns[sel]
-            if times.kind == "naive":
-                if timezone:
-                    full = isinstance(sel, slice)
-                    if full and id(times) in localized:  # a shared time column, once
-                        tt = localized[id(times)]
-                    else:
-                        tt, notes = localize(tt, timezone, path=path, name=r.name)
-                        warnings.extend(notes)
-                        if full:
-                            localized[id(times)] = tt
-                    tz_used = timezone
-                else:
-                    tz_used = tz_used or "UTC (assumed)"
+        times, values, quality = _drop_unreadable_times(path, r, warnings)
+        vals, sel = _good_values(path, r, len(r.times.valid), values, quality, bad_q, warnings)
+        tt = _selected_times(path, r.name, times, sel, timezone, localized, warnings)
         if tt.size == 0:
             raise ReaderError(f"{path}: {r.role} {r.name!r} has no valid sample")
         prepared.append((r, tt, vals[sel]))
-    if any(r.times.kind == "naive" for r in raws) and not timezone:
+    if naive and not timezone:
         warnings.append(
             Warning_(
                 "timezone-assumed-utc",
@@ -249,31 +198,136 @@ def assemble(
         )
     if bad_q:
         details["quality_convention"] = dict(bad_q)
-    epoch = None
-    epoch_ns = 0
     absolute = "relative" not in kinds
-    if absolute:
-        mins: dict[int, int] = {}
-        for r, tt, _ in prepared:
-            k = id(r.times) if tt.size == len(r.times.valid) else id(tt)
-            if k not in mins:
-                mins[k] = int(tt.min())
-        first = min(mins.values())
-        epoch_ns = (first // NS) * NS
-        epoch = _dt.datetime.fromtimestamp(epoch_ns // NS, tz=_dt.timezone.utc)
+    epoch, epoch_ns = _epoch(prepared) if absolute else (None, 0)
+    signals = _signals(path, prepared, absolute, epoch_ns, tz_used, warnings)
+    if tz_used:
+        details["timezone"] = tz_used
+    details["time_style"] = raws[0].times.style if raws else None
+    digest, pending = _digest(sha256, defer)
+    src = SourceInfo(
+        path, fmt, digest, {r.role: r.name for r in raws}, details, pending_sha256=pending
+    )
+    return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)))
+
+
+# a signal after its bad samples are dropped: the raw signal, its times (ns or s), its values
+_Prepared = tuple[RawSignal, np.ndarray, np.ndarray]
+
+
+def _drop_unreadable_times(
+    path: str, r: RawSignal, warnings: list[Warning_]
+) -> tuple[Times, Any, Any]:
+    """The signal's times, values and quality without the rows whose time cannot be read
+    (reported once, as bad times)."""
+    times, values, quality = r.times, r.values, r.quality
+    if times.valid.all():
+        return times, values, quality
+    n_rows = len(times.valid)
+    ex = ", ".join(repr(e) for e in times.bad_examples[:2])
+    warnings.append(
+        Warning_(
+            "bad-timestamps-dropped",
+            f"{path}: {r.role} {r.name!r}: dropped {int((~times.valid).sum())} of {n_rows} "
+            f"samples whose time cannot be read" + (f" (e.g. {ex})" if ex else ""),
+        )
+    )
+    ok = np.flatnonzero(times.valid)
+    return times.take(ok), values.take(ok), None if quality is None else quality.take(ok)
+
+
+def _good_values(
+    path: str,
+    r: RawSignal,
+    n_rows: int,
+    values: Any,
+    quality: Any,
+    bad_q: dict[str, str],
+    warnings: list[Warning_],
+) -> tuple[Any, Any]:
+    """The values (numpy, or a lazy pyarrow column when all are kept) and the selection of the
+    good ones (``slice(None)`` or indices); the dropped ones are counted by reason in a warning
+    and the quality convention used goes into ``bad_q``."""
+    vals, keep, reasons = numeric_values(values, empty_is_bad=r.empty_is_bad, lazy=True)
+    if quality is not None:
+        good, conv = quality_good(quality)
+        badq = keep & ~good
+        bad_q[r.role] = conv
+        if badq.any():
+            reasons["bad quality"] += int(badq.sum())
+        keep &= good
+    if reasons:
+        ndrop = sum(reasons.values())
+        warnings.append(
+            Warning_(
+                "bad-values-dropped",
+                f"{path}: {r.role} {r.name!r}: dropped {ndrop} of {n_rows} samples "
+                f"({_fmt_reasons(reasons)})",
+            )
+        )
+    sel: Any = slice(None) if keep.all() else np.flatnonzero(keep)
+    if not isinstance(vals, np.ndarray) and not isinstance(sel, slice):
+        vals = np.asarray(vals, dtype=np.float64)  # a lazy pyarrow column, now filtered
+    return vals, sel
+
+
+def _selected_times(
+    path: str,
+    name: str,
+    times: Times,
+    sel: Any,
+    timezone: str | None,
+    localized: dict[int, np.ndarray],
+    warnings: list[Warning_],
+) -> np.ndarray:
+    """The selected times: seconds (relative), or UTC nanoseconds (naive times localized in
+    ``timezone`` if given, a time column shared by several signals once, in ``localized``)."""
+    if times.kind == "relative":
+        assert times.seconds is not None
+        seconds: np.ndarray = times.seconds[sel]
+        return seconds
+    assert times.ns is not None
+    tt: np.ndarray = times.ns[sel]
+    if times.kind != "naive" or not timezone:
+        return tt
+    full = isinstance(sel, slice)
+    if full and id(times) in localized:  # a shared time column, once
+        return localized[id(times)]
+    tt, notes = localize(tt, timezone, path=path, name=name)
+    warnings.extend(notes)
+    if full:
+        localized[id(times)] = tt
+    return tt
+
+
+def _epoch(prepared: Sequence[_Prepared]) -> tuple[_dt.datetime, int]:
+    """The recording's epoch: the whole second at or before the first sample (UTC ns)."""
+    mins: dict[int, int] = {}
+    for r, tt, _ in prepared:
+        k = id(r.times) if tt.size == len(r.times.valid) else id(tt)
+        if k not in mins:
+            mins[k] = int(tt.min())
+    first = min(mins.values())
+    epoch_ns = (first // NS) * NS
+    return _dt.datetime.fromtimestamp(epoch_ns // NS, tz=_dt.timezone.utc), epoch_ns
+
+
+def _signals(
+    path: str,
+    prepared: Sequence[_Prepared],
+    absolute: bool,
+    epoch_ns: int,
+    tz_used: str | None,
+    warnings: list[Warning_],
+) -> dict[str, Signal]:
+    """The signals, by role, their times in seconds since the epoch, sorted by time."""
     signals: dict[str, Signal] = {}
     # signals on the same time column and without dropped samples share one converted array
     converted: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     for r, tt, vv in prepared:
         key = id(r.times) if tt.size == len(r.times.valid) else None
         if key is not None and key not in converted:
-            # the tags of a long export logged together (one scan) have equal times: one array
-            # for them, so that later stages see one time base
-            same = [k for k, (raw, _, _) in converted.items() if raw.size == tt.size]
-            for k in same:
-                if np.array_equal(converted[k][0], tt):
-                    converted[key] = converted[k]
-                    break
+            _share_equal_times(converted, key, tt)
         if key is not None and key in converted:
             _, ts, back = converted[key]
         else:
@@ -286,41 +340,59 @@ def assemble(
             if key is not None:
                 converted[key] = (tt, ts, back)
         if back.any():
-            n_back = int(back.sum())
-            order = np.argsort(ts, kind="stable")
-            ts, vv = ts[order], np.asarray(vv, dtype=np.float64)[order]
-            hint = (
-                "; local times across a DST change? give --timezone"
-                if tz_used == "UTC (assumed)"
-                else ""
-            )
-            warnings.append(
-                Warning_(
-                    "times-sorted",
-                    f"{path}: {r.role} {r.name!r}: the times go back {n_back} times; "
-                    "samples sorted "
-                    f"by time{hint}",
-                )
-            )
+            ts, vv = _sort_by_time(path, r, ts, vv, back, tz_used, warnings)
         signals[r.role] = Signal(
             handover(ts), handover(vv), r.name, r.unit, "step" if r.role == "u" else "linear"
         )
-    if tz_used:
-        details["timezone"] = tz_used
-    details["time_style"] = raws[0].times.style if raws else None
-    pending = None
-    digest: str | None
-    if isinstance(sha256, BackgroundHash):
-        if defer:
-            digest, pending = None, sha256
-        else:
-            digest = sha256.result()
-    else:
-        digest = sha256
-    src = SourceInfo(
-        path, fmt, digest, {r.role: r.name for r in raws}, details, pending_sha256=pending
+    return signals
+
+
+def _share_equal_times(
+    converted: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]], key: int, tt: np.ndarray
+) -> None:
+    """The tags of a long export logged together (one scan) have equal times: one array for
+    them, so that later stages see one time base."""
+    same = [k for k, (raw, _, _) in converted.items() if raw.size == tt.size]
+    for k in same:
+        if np.array_equal(converted[k][0], tt):
+            converted[key] = converted[k]
+            break
+
+
+def _sort_by_time(
+    path: str,
+    r: RawSignal,
+    ts: np.ndarray,
+    vv: np.ndarray,
+    back: np.ndarray,
+    tz_used: str | None,
+    warnings: list[Warning_],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Times and values sorted by time (stable), with a warning of how often the times go
+    back."""
+    n_back = int(back.sum())
+    order = np.argsort(ts, kind="stable")
+    hint = (
+        "; local times across a DST change? give --timezone" if tz_used == "UTC (assumed)" else ""
     )
-    return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)))
+    warnings.append(
+        Warning_(
+            "times-sorted",
+            f"{path}: {r.role} {r.name!r}: the times go back {n_back} times; "
+            "samples sorted "
+            f"by time{hint}",
+        )
+    )
+    return ts[order], np.asarray(vv, dtype=np.float64)[order]
+
+
+def _digest(sha256: str | BackgroundHash, defer: bool) -> tuple[str | None, BackgroundHash | None]:
+    """The file's SHA-256 now, or (``defer``) ``None`` and the hash left running."""
+    if not isinstance(sha256, BackgroundHash):
+        return sha256, None
+    if defer:
+        return None, sha256
+    return sha256.result(), None
 
 
 def summaries(

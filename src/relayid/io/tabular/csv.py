@@ -127,6 +127,35 @@ def _dialect(path: str) -> Dialect:
     ReaderError
         Unreadable, not text, empty, or no line with two or more fields.
     """
+    encoding, lines = _head_lines(path)
+    nonblank = [i for i, ln in enumerate(lines) if ln.strip()]
+    if not nonblank:
+        raise ReaderError(f"{path}: the file has no data (only blank lines)")
+    best = _biggest_block(lines, nonblank)
+    if best is None:
+        raise ReaderError(
+            f"{path}: no line with two or more fields separated by , ; tab or |; not a CSV export"
+        )
+    cells, ncols, neg_i, delim = best
+    hi, block = _data_block(lines, nonblank, -neg_i, delim, ncols, cells // ncols)
+    has_header, names, data, units, data_start = _header(block, nonblank, hi, ncols)
+    return Dialect(
+        encoding=encoding,
+        delimiter=delim,
+        decimal=_decimal_mark(delim, data),
+        skip_rows=hi,
+        junk_before=sum(1 for i in nonblank if i < hi),
+        header=has_header,
+        names=names,
+        time_like=_time_like(names, data),
+        units=units,
+        data_start=data_start,
+    )
+
+
+def _head_lines(path: str) -> tuple[str, list[str]]:
+    """The encoding and the complete lines of the file's first ``_HEAD`` bytes (at most
+    ``_MAX_LINES``, no trailing empty line)."""
     try:
         with open(path, "rb") as f:
             head = f.read(_HEAD + 1)
@@ -143,10 +172,13 @@ def _dialect(path: str) -> Dialect:
         lines = lines[:-1]  # a partial last line
     if lines and lines[-1] == "":
         lines = lines[:-1]
-    lines = lines[:_MAX_LINES]
-    nonblank = [i for i, ln in enumerate(lines) if ln.strip()]
-    if not nonblank:
-        raise ReaderError(f"{path}: the file has no data (only blank lines)")
+    return encoding, lines[:_MAX_LINES]
+
+
+def _biggest_block(lines: list[str], nonblank: list[int]) -> tuple[int, int, int, str] | None:
+    """``(cells, nfields, -index, delimiter)`` of the biggest block (lines x fields) of
+    consecutive non-blank lines with the same number (2 or more) of fields, over the
+    delimiters; the first such block on a tie; ``None`` if no line has two fields."""
     best: tuple[int, int, int, str] | None = None  # (cells, nfields, -index, delim)
     for delim in _DELIMS:
         counts = {i: len(_fields(lines[i], delim)) if delim in lines[i] else 1 for i in nonblank}
@@ -164,13 +196,14 @@ def _dialect(path: str) -> Dialect:
             cand = (run_from[i] * c, c, -i, delim)  # the biggest block of equal rows: the data
             if best is None or cand[:3] > best[:3]:
                 best = cand
-    if best is None:
-        raise ReaderError(
-            f"{path}: no line with two or more fields separated by , ; tab or |; not a CSV export"
-        )
-    cells, ncols, neg_i, delim = best
-    run = cells // ncols
-    hi = -neg_i
+    return best
+
+
+def _data_block(
+    lines: list[str], nonblank: list[int], hi: int, delim: str, ncols: int, run: int
+) -> tuple[int, list[list[str]]]:
+    """The index of the block's first line (the header, if any) and the block's rows split
+    into fields."""
     block = [_fields(lines[i], delim) for i in nonblank if i >= hi][:run]
     if len(block) > 1 and _like(_kinds(block[0]), _kinds(block[1])):
         # the block starts with data: a junk row (a wrong number of fields) cut the data in
@@ -178,45 +211,49 @@ def _dialect(path: str) -> Dialect:
         hi = _data_top(lines, nonblank, hi, delim, ncols, _kinds(block[1]))
         block = [_fields(lines[i], delim) for i in nonblank if i >= hi]
         block = [r for r in block if len(r) == ncols]
-    header_fields = [f.strip() for f in block[0]]
-    data = block[1:]
-    has_header = not all(_ANY_NUM.match(f.strip()) or not f.strip() for f in header_fields)
-    units: list[str] | None = None
-    data_start: int | None = None
-    if not has_header:
-        data = block
-        names = [str(k + 1) for k in range(ncols)]
-    else:
-        names = [f.strip() for f in block[0]]
-        if len(data) >= 2 and _is_units_row(data[0]) and not _is_units_row(data[1]):
-            units = [f.strip().strip("[]()").strip() for f in data[0]]
-            data = data[1:]
-            data_start = [i for i in nonblank if i >= hi][1] + 1
+    return hi, block
 
-    decimal = "."
+
+def _header(
+    block: list[list[str]], nonblank: list[int], hi: int, ncols: int
+) -> tuple[bool, list[str], list[list[str]], list[str] | None, int | None]:
+    """``(has_header, names, data rows, units, data_start)`` of a block: a first row not all
+    numbers (or empty) is the header, and a row of units may follow it (``data_start``: the
+    line the data then starts on)."""
+    header_fields = [f.strip() for f in block[0]]
+    has_header = not all(_ANY_NUM.match(f.strip()) or not f.strip() for f in header_fields)
+    if not has_header:
+        return False, [str(k + 1) for k in range(ncols)], block, None, None
+    names = [f.strip() for f in block[0]]
+    data = block[1:]
+    if len(data) >= 2 and _is_units_row(data[0]) and not _is_units_row(data[1]):
+        units = [f.strip().strip("[]()").strip() for f in data[0]]
+        data_start = [i for i in nonblank if i >= hi][1] + 1
+        return True, names, data[1:], units, data_start
+    return True, names, data, None, None
+
+
+def _decimal_mark(delim: str, data: list[list[str]]) -> str:
+    """``,`` if the fields of the data have decimal commas and no decimal points (not with a
+    ``,`` delimiter), else ``.``."""
     if delim != ",":
         comma = sum(1 for row in data for f in row if _COMMA_NUM.match(f.strip()))
         dot = sum(1 for row in data for f in row if _DOT_NUM.match(f.strip()))
         if comma and not dot:
-            decimal = ","
+            return ","
+    return "."
+
+
+def _time_like(names: list[str], data: list[list[str]]) -> dict[str, bool]:
+    """Of the first three columns, whether the first 50 non-empty values all look like times
+    (a time column without a telling name comes first)."""
     time_like: dict[str, bool] = {}
-    for k, n in enumerate(names[:3]):  # a time column without a telling name comes first
+    for k, n in enumerate(names[:3]):
         vals = [row[k].strip() for row in data[:50] if k < len(row) and row[k].strip()]
         time_like[n] = bool(vals) and all(
             any(re.match(rx, v) for _, rx in STYLES[:-1]) for v in vals
         )
-    return Dialect(
-        encoding=encoding,
-        delimiter=delim,
-        decimal=decimal,
-        skip_rows=hi,
-        junk_before=sum(1 for i in nonblank if i < hi),
-        header=has_header,
-        names=names,
-        time_like=time_like,
-        units=units,
-        data_start=data_start,
-    )
+    return time_like
 
 
 def _kinds(row: list[str]) -> tuple[str, ...]:

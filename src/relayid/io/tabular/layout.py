@@ -236,50 +236,29 @@ def detect_layout(
     ReaderError
         An override names a column the file does not have.
     """
-    for what, col in (
-        ("time", time_column),
-        ("tag", tag_column),
-        ("value", value_column),
-        ("quality", quality_column),
-    ):
-        if col is not None and col not in names:
-            raise ReaderError(
-                f"{path}: no column {col!r} for --{what}-column; columns: {', '.join(names)}"
-            )
+    _check_overrides(
+        path,
+        names,
+        (
+            ("time", time_column),
+            ("tag", tag_column),
+            ("value", value_column),
+            ("quality", quality_column),
+        ),
+    )
     keys = {n: _key(split_unit(n)[0]) for n in names}
-
-    def first(cands: set[str], exclude: Iterable[str | None] = ()) -> str | None:
-        ex = set(exclude)
-        for n in names:
-            if n not in ex and keys[n] in cands:
-                return n
-        return None
-
-    time = time_column
-    date = None
-    if time is None:  # separate date and time-of-day columns (data loggers, WinCC, Excel)
-        date = first(_DATE_KEYS)
-        clock = first(_CLOCK_KEYS, [date])
-        if date is not None and clock is not None:
-            time = clock
-        else:
-            date = None
-    if time is None:
-        time = first(_TIME_KEYS)
-    if time is None and time_like:
-        time = next((n for n in names if time_like.get(n)), None)
-    if time is None:
-        time = next((n for n in names if re.search(r"time|date|stamp", keys[n])), None)
-    tag = tag_column or first(_TAG_KEYS, [time, date])
-    value = value_column or first(_VALUE_KEYS, [time, tag, date])
+    time, date = _time_columns(names, keys, time_column, time_like)
+    tag = tag_column or _first(names, keys, _TAG_KEYS, [time, date])
+    value = value_column or _first(names, keys, _VALUE_KEYS, [time, tag, date])
+    time_unit = time_unit_from_name(time) if time and not date else None
     is_long = (
         tag is not None
         and value is not None
         and (tag_column is not None or value_column is not None or len(names) <= 12)
     )
     if is_long:
-        quality = quality_column or first(_QUALITY_KEYS, [time, tag, value])
-        unit = first(_UNIT_KEYS, [time, tag, value, quality])
+        quality = quality_column or _first(names, keys, _QUALITY_KEYS, [time, tag, value])
+        unit = _first(names, keys, _UNIT_KEYS, [time, tag, value, quality])
         return Layout(
             "long",
             time,
@@ -287,12 +266,77 @@ def detect_layout(
             value=value,
             quality=quality,
             unit=unit,
-            time_unit=time_unit_from_name(time) if time and not date else None,
+            time_unit=time_unit,
             date=date,
         )
-    # wide
     rest = [n for n in names if n not in (time, date) and n.strip()]  # unnamed: trailing delimiters
-    quality_cols: dict[str, str] = {}  # value column -> its quality column
+    quality_cols = _quality_columns(rest, quality_column)
+    signals, units = _signal_columns(rest, set(quality_cols.values()))
+    quality_of = {name: quality_cols[col] for name, col in signals.items() if col in quality_cols}
+    return Layout(
+        "wide",
+        time,
+        signals=signals,
+        units=units,
+        quality_of=quality_of,
+        time_unit=time_unit,
+        date=date,
+    )
+
+
+def _check_overrides(
+    path: str, names: Sequence[str], overrides: Iterable[tuple[str, str | None]]
+) -> None:
+    """Each ``(what, column)`` override (``--what-column``) names a column of the file."""
+    for what, col in overrides:
+        if col is not None and col not in names:
+            raise ReaderError(
+                f"{path}: no column {col!r} for --{what}-column; columns: {', '.join(names)}"
+            )
+
+
+def _first(
+    names: Sequence[str],
+    keys: Mapping[str, str],
+    cands: set[str],
+    exclude: Iterable[str | None] = (),
+) -> str | None:
+    """The first column, not in ``exclude``, whose key is one of ``cands``."""
+    ex = set(exclude)
+    for n in names:
+        if n not in ex and keys[n] in cands:
+            return n
+    return None
+
+
+def _time_columns(
+    names: Sequence[str],
+    keys: Mapping[str, str],
+    time_column: str | None,
+    time_like: Mapping[str, bool] | None,
+) -> tuple[str | None, str | None]:
+    """The time column and a separate date column (``None``: none), the override first."""
+    if time_column is not None:
+        return time_column, None
+    # separate date and time-of-day columns (data loggers, WinCC, Excel)
+    date = _first(names, keys, _DATE_KEYS)
+    clock = _first(names, keys, _CLOCK_KEYS, [date])
+    if date is not None and clock is not None:
+        return clock, date
+    time = _first(names, keys, _TIME_KEYS)
+    if time is None and time_like:
+        time = next((n for n in names if time_like.get(n)), None)
+    if time is None:
+        time = next((n for n in names if re.search(r"time|date|stamp", keys[n])), None)
+    return time, None
+
+
+def _quality_columns(rest: Sequence[str], quality_column: str | None) -> dict[str, str]:
+    """Value column -> its quality column (``TIC101.PV Quality``, ``PV_status`` ...), or every
+    column -> the ``--quality-column``."""
+    if quality_column is not None:
+        return {n: quality_column for n in rest if n != quality_column}
+    quality_cols: dict[str, str] = {}
     plain = set(rest)
     by_base = {split_unit(n)[0]: n for n in rest}
     for n in rest:
@@ -303,9 +347,13 @@ def detect_layout(
         col = base if base in plain else by_base.get(base)
         if col is not None and col != n:
             quality_cols[col] = n
-    if quality_column is not None:
-        quality_cols = {n: quality_column for n in rest if n != quality_column}
-    qset = set(quality_cols.values())
+    return quality_cols
+
+
+def _signal_columns(rest: Sequence[str], qset: set[str]) -> tuple[dict[str, str], dict[str, str]]:
+    """Signal name -> column and signal name -> unit of a wide table's value columns (a
+    column's name without its bracketed unit, where that is unambiguous)."""
+    plain = set(rest)
     signals: dict[str, str] = {}
     units: dict[str, str] = {}
     stripped = [split_unit(n) for n in rest if n not in qset]
@@ -318,16 +366,7 @@ def detect_layout(
         signals[name] = n
         if unit:
             units[name] = unit
-    quality_of = {name: quality_cols[col] for name, col in signals.items() if col in quality_cols}
-    return Layout(
-        "wide",
-        time,
-        signals=signals,
-        units=units,
-        quality_of=quality_of,
-        time_unit=time_unit_from_name(time) if time and not date else None,
-        date=date,
-    )
+    return signals, units
 
 
 def tag_strings(arr: Any) -> Any:

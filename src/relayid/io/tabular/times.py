@@ -338,42 +338,14 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
     if style == "elapsed":
         valid = matched & (M < 60) & (S < 61)
         sec = (H * 3600 + M * 60 + S).astype(np.float64) + frac_ns / NS
-        # a time of day that wraps past midnight continues on the next day
-        ok = np.flatnonzero(valid)
-        if ok.size > 1:
-            wraps = np.zeros(n, dtype=np.float64)
-            back = np.diff(sec[ok]) < -43200
-            wraps[ok[1:]] = np.cumsum(back) * 86400.0
-            sec = sec + wraps
+        sec = _past_midnight(sec, valid)
         return Times("relative", valid, seconds=np.where(valid, sec, np.nan), style="HH:MM:SS")
     Y = fld("Y")
     Y = np.where((Y < 100) & (Y >= 0), np.where(Y < 70, 2000 + Y, 1900 + Y), Y)
     if "mon" in groups:
-        mo = F.month()
-        d = fld("d")
-        label = "%d-%b-%Y %H:%M:%S"
+        mo, d, label = F.month(), fld("d"), "%d-%b-%Y %H:%M:%S"
     elif "a" in groups:
-        a, b = fld("a"), fld("b")
-        am = matched & (a > 12)
-        bm = matched & (b > 12)
-        if am.any() and not bm.any():
-            day_first = True
-        elif bm.any() and not am.any():
-            day_first = False
-        else:
-            day_first = not has_ampm
-            if not am.any() and not bm.any():
-                order = "day/month" if day_first else "month/day"
-                notes.append(
-                    Warning_(
-                        "ambiguous-date-order",
-                        f"{path}: dates in {name!r} could be day/month or month/day; "
-                        f"read as {order}" + (" (AM/PM times)" if has_ampm else ""),
-                    )
-                )
-        d, mo = (a, b) if day_first else (b, a)
-        sep = style[1]
-        label = f"%d{sep}%m{sep}%Y %H:%M:%S" if day_first else f"%m{sep}%d{sep}%Y %H:%M:%S"
+        d, mo, label = _day_month(fld("a"), fld("b"), matched, has_ampm, style, notes, path, name)
     else:
         d, mo = fld("d"), fld("m")
         label = {
@@ -382,18 +354,8 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
             "dd.mm.yyyy": "%d.%m.%Y %H:%M:%S",
         }[style]
     valid = matched & (mo >= 1) & (mo <= 12) & (d >= 1) & (d <= 31) & (H < 24) & (M < 60) & (S < 61)
-    # the calendar arithmetic once per run of equal dates (a recording has few dates)
-    ymd = Y * 10000 + mo * 100 + d
-    starts = np.flatnonzero(np.concatenate(([True], ymd[1:] != ymd[:-1])))
-    ry, rm, rd = Y[starts], np.clip(mo[starts], 1, 12), np.clip(d[starts], 1, 31)
-    rdays = _days_from_civil(ry, rm, rd)
-    # reject 31 April etc.: the day must not overflow into the next month
-    nxt = _days_from_civil(
-        np.where(rm == 12, ry + 1, ry), np.where(rm == 12, 1, rm + 1), np.ones_like(rd)
-    )
-    lengths = np.diff(np.append(starts, ymd.size))
-    days = np.repeat(rdays, lengths)
-    valid &= np.repeat(rdays < nxt, lengths)
+    days, real = _calendar_days(Y, mo, d)
+    valid &= real
     ns = ((days * 86400 + H * 3600 + M * 60 + S) * NS + frac_ns).astype(np.int64)
     kind = "naive"
     if "tz" in groups:
@@ -407,6 +369,57 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
             ns = ns - offset_s * NS
             label += " with UTC offset"
     return Times(kind, valid, ns=np.where(valid, ns, 0), style=label, notes=notes)
+
+
+def _day_month(
+    a: np.ndarray,
+    b: np.ndarray,
+    matched: np.ndarray,
+    has_ampm: bool,
+    style: str,
+    notes: list[Warning_],
+    path: str,
+    name: str,
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """Day, month and the style's label of dates ``a/b/yyyy``: day first if only ``a`` goes
+    over 12, month first if only ``b`` does, else day first unless AM/PM times (a note says
+    so when neither goes over 12)."""
+    am = matched & (a > 12)
+    bm = matched & (b > 12)
+    if am.any() and not bm.any():
+        day_first = True
+    elif bm.any() and not am.any():
+        day_first = False
+    else:
+        day_first = not has_ampm
+        if not am.any() and not bm.any():
+            order = "day/month" if day_first else "month/day"
+            notes.append(
+                Warning_(
+                    "ambiguous-date-order",
+                    f"{path}: dates in {name!r} could be day/month or month/day; "
+                    f"read as {order}" + (" (AM/PM times)" if has_ampm else ""),
+                )
+            )
+    sep = style[1]
+    if day_first:
+        return a, b, f"%d{sep}%m{sep}%Y %H:%M:%S"
+    return b, a, f"%m{sep}%d{sep}%Y %H:%M:%S"
+
+
+def _calendar_days(Y: np.ndarray, mo: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Days since 1970-01-01 of each date, and whether the date exists (not 31 April); the
+    calendar arithmetic once per run of equal dates (a recording has few dates)."""
+    ymd = Y * 10000 + mo * 100 + d
+    starts = np.flatnonzero(np.concatenate(([True], ymd[1:] != ymd[:-1])))
+    ry, rm, rd = Y[starts], np.clip(mo[starts], 1, 12), np.clip(d[starts], 1, 31)
+    rdays = _days_from_civil(ry, rm, rd)
+    # reject 31 April etc.: the day must not overflow into the next month
+    nxt = _days_from_civil(
+        np.where(rm == 12, ry + 1, ry), np.where(rm == 12, 1, rm + 1), np.ones_like(rd)
+    )
+    lengths = np.diff(np.append(starts, ymd.size))
+    return np.repeat(rdays, lengths), np.repeat(rdays < nxt, lengths)
 
 
 def _numeric_times(values: np.ndarray, valid: np.ndarray, unit: str | None) -> Times:
@@ -466,95 +479,101 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
         arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
     t = arr.type
     if pa.types.is_timestamp(t):
-        valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
-        as_ns = arr if t.unit == "ns" else pc.cast(arr, pa.timestamp("ns", tz=t.tz))
-        ints = as_ns.cast(pa.int64())
-        if ints.null_count:
-            ints = ints.fill_null(0)
-        ns = np.asarray(arrow_numpy(ints), dtype=np.int64)
-        return Times("utc" if t.tz else "naive", valid, ns=ns, style=f"timestamp[{t.unit}]")
+        return _timestamp_times(arr)
     if pa.types.is_date(t):
         ts = pc.cast(pc.cast(arr, pa.date32()), pa.timestamp("s"))
         return parse_times(ts, path=path, name=name)
     if pa.types.is_duration(t):
-        valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
-        ns = np.asarray(
-            arrow_numpy(pc.cast(arr, pa.duration("ns")).cast(pa.int64()).fill_null(0)),
-            dtype=np.int64,
-        )
-        return Times("relative", valid, seconds=np.where(valid, ns / NS, np.nan), style="duration")
-    if pa.types.is_time(t):  # a time of day: seconds since midnight, continuing past midnight
-        valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
-        ns = np.asarray(
-            arrow_numpy(pc.cast(arr, pa.time64("ns")).cast(pa.int64()).fill_null(0)),
-            dtype=np.int64,
-        )
-        sec = ns / NS
-        ok = np.flatnonzero(valid)
-        if ok.size > 1:
-            wraps = np.zeros(sec.size)
-            wraps[ok[1:]] = np.cumsum(np.diff(sec[ok]) < -43200) * 86400.0
-            sec = sec + wraps
-        return Times("relative", valid, seconds=np.where(valid, sec, np.nan), style="HH:MM:SS")
+        return _duration_times(arr)
+    if pa.types.is_time(t):
+        return _time_of_day_times(arr)
     if pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_decimal(t):
-        valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
-        if pa.types.is_integer(t):
-            vals = np.asarray(arrow_numpy(arr.cast(pa.int64()), fill=0))
-        else:
-            vals = np.asarray(
-                arrow_numpy(arr.cast(pa.float64()), fill=np.nan),
-                dtype=np.float64,
-            )
-        return _numeric_times(vals, valid, unit)
+        return _number_column_times(arr, unit)
     if not is_string(t):
         raise ReaderError(f"{path}: time column {name!r} has type {t}, not a time")
-    s = as_string_array(arr)
+    return _string_times(as_string_array(arr), path=path, name=name, unit=unit)
+
+
+def _timestamp_times(arr: Any) -> Times:
+    """An Arrow timestamp column: UTC if it has a time zone, else naive."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    t = arr.type
+    valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
+    as_ns = arr if t.unit == "ns" else pc.cast(arr, pa.timestamp("ns", tz=t.tz))
+    ints = as_ns.cast(pa.int64())
+    if ints.null_count:
+        ints = ints.fill_null(0)
+    ns = np.asarray(arrow_numpy(ints), dtype=np.int64)
+    return Times("utc" if t.tz else "naive", valid, ns=ns, style=f"timestamp[{t.unit}]")
+
+
+def _duration_times(arr: Any) -> Times:
+    """An Arrow duration column: relative seconds."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
+    ns = np.asarray(
+        arrow_numpy(pc.cast(arr, pa.duration("ns")).cast(pa.int64()).fill_null(0)),
+        dtype=np.int64,
+    )
+    return Times("relative", valid, seconds=np.where(valid, ns / NS, np.nan), style="duration")
+
+
+def _time_of_day_times(arr: Any) -> Times:
+    """An Arrow time-of-day column: seconds since midnight, continuing past midnight."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
+    ns = np.asarray(
+        arrow_numpy(pc.cast(arr, pa.time64("ns")).cast(pa.int64()).fill_null(0)),
+        dtype=np.int64,
+    )
+    sec = _past_midnight(ns / NS, valid)
+    return Times("relative", valid, seconds=np.where(valid, sec, np.nan), style="HH:MM:SS")
+
+
+def _past_midnight(sec: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Times of day (s) of the valid rows, a time that wraps past midnight continuing on the
+    next day."""
+    ok = np.flatnonzero(valid)
+    if ok.size > 1:
+        wraps = np.zeros(sec.size, dtype=np.float64)
+        wraps[ok[1:]] = np.cumsum(np.diff(sec[ok]) < -43200) * 86400.0
+        sec = sec + wraps
+    return sec
+
+
+def _number_column_times(arr: Any, unit: str | None) -> Times:
+    """An Arrow integer, floating-point or decimal column: epoch or relative times."""
+    import pyarrow as pa
+
+    valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
+    if pa.types.is_integer(arr.type):
+        vals = np.asarray(arrow_numpy(arr.cast(pa.int64()), fill=0))
+    else:
+        vals = np.asarray(
+            arrow_numpy(arr.cast(pa.float64()), fill=np.nan),
+            dtype=np.float64,
+        )
+    return _numeric_times(vals, valid, unit)
+
+
+def _string_times(s: Any, *, path: str, name: str, unit: str | None) -> Times:
+    """A string time column: numbers, ISO 8601 (Arrow's cast), or the first style of
+    :data:`STYLES` that half of a sample of the values match."""
     sample = _sample(s)
     if not sample:
         raise ReaderError(f"{path}: time column {name!r} has no values")
     nums = sum(1 for v in sample if _NUMBER.match(v))
     if nums >= 0.9 * len(sample):
-        s2 = pc.replace_substring(s, ",", ".")
-        ok = pc.match_substring_regex(s2, r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
-        okn = np.asarray(arrow_numpy(ok, fill=False), dtype=bool)
-        vals = np.asarray(
-            arrow_numpy(
-                pc.cast(pc.if_else(ok, s2, pa.nulls(len(s2), pa.string())), pa.float64()),
-                fill=np.nan,
-            ),
-            dtype=np.float64,
-        )
-        if all(re.fullmatch(r"[+-]?\d+", v) for v in sample) and okn.any():
-            ints = pc.cast(
-                pc.if_else(pc.match_substring_regex(s2, r"^[+-]?\d+$"), s2, "0"), pa.int64()
-            )
-            vals_i = np.asarray(arrow_numpy(ints), dtype=np.int64)
-            out = _numeric_times(vals_i, okn, unit)
-        else:
-            out = _numeric_times(vals, okn, unit)
-        out.bad_examples = _bad_examples(s, out.valid)
-        return out
-    # fast path: ISO 8601 understood by Arrow's own cast
-    iso_re = STYLES[0][1]
-    if all(re.match(iso_re, v) for v in sample):
-        zoned = [bool(re.search(r"(Z|UTC|GMT|[+-]\d{2}(:?\d{2})?)$", v)) for v in sample]
-        tz = "UTC" if all(zoned) else None
-        if all(zoned) or not any(zoned):
-            try:
-                arr_ns = pc.cast(s, pa.timestamp("ns", tz=tz))
-                valid = np.asarray(arrow_numpy(arr_ns.is_valid()), dtype=bool)
-                ns = np.asarray(
-                    arrow_numpy(arr_ns.cast(pa.int64()), fill=0),
-                    dtype=np.int64,
-                )
-                return Times(
-                    "utc" if tz else "naive",
-                    valid,
-                    ns=ns,
-                    style="ISO 8601" + (" with UTC offset" if tz else ""),
-                )
-            except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
-                pass  # some bad values or an unusual spelling: the regex parser below
+        return _number_string_times(s, sample, unit)
+    iso = _iso_times(s, sample)
+    if iso is not None:
+        return iso
     for style, regex in STYLES:
         hits = sum(1 for v in sample if re.match(regex, v))
         if hits >= 0.5 * len(sample):
@@ -565,6 +584,62 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
         f"{path}: cannot read the times in column {name!r} (e.g. {sample[0]!r}); "
         "expected ISO 8601, a historian style like '05-Mar-2026 08:00:00.000', epoch or seconds"
     )
+
+
+def _number_string_times(s: Any, sample: list[str], unit: str | None) -> Times:
+    """Numbers written as strings (a decimal comma allowed): epoch or relative times; integers
+    exactly if the sample is all integers."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    s2 = pc.replace_substring(s, ",", ".")
+    ok = pc.match_substring_regex(s2, r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+    okn = np.asarray(arrow_numpy(ok, fill=False), dtype=bool)
+    vals = np.asarray(
+        arrow_numpy(
+            pc.cast(pc.if_else(ok, s2, pa.nulls(len(s2), pa.string())), pa.float64()),
+            fill=np.nan,
+        ),
+        dtype=np.float64,
+    )
+    if all(re.fullmatch(r"[+-]?\d+", v) for v in sample) and okn.any():
+        ints = pc.cast(pc.if_else(pc.match_substring_regex(s2, r"^[+-]?\d+$"), s2, "0"), pa.int64())
+        vals_i = np.asarray(arrow_numpy(ints), dtype=np.int64)
+        out = _numeric_times(vals_i, okn, unit)
+    else:
+        out = _numeric_times(vals, okn, unit)
+    out.bad_examples = _bad_examples(s, out.valid)
+    return out
+
+
+def _iso_times(s: Any, sample: list[str]) -> Times | None:
+    """The fast path: ISO 8601 times read by Arrow's own cast, if the sample is all ISO 8601,
+    all or none with a UTC offset, and the cast reads every value; else ``None``."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    iso_re = STYLES[0][1]
+    if not all(re.match(iso_re, v) for v in sample):
+        return None
+    zoned = [bool(re.search(r"(Z|UTC|GMT|[+-]\d{2}(:?\d{2})?)$", v)) for v in sample]
+    tz = "UTC" if all(zoned) else None
+    if not (all(zoned) or not any(zoned)):
+        return None
+    try:
+        arr_ns = pc.cast(s, pa.timestamp("ns", tz=tz))
+        valid = np.asarray(arrow_numpy(arr_ns.is_valid()), dtype=bool)
+        ns = np.asarray(
+            arrow_numpy(arr_ns.cast(pa.int64()), fill=0),
+            dtype=np.int64,
+        )
+        return Times(
+            "utc" if tz else "naive",
+            valid,
+            ns=ns,
+            style="ISO 8601" + (" with UTC offset" if tz else ""),
+        )
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+        return None  # some bad values or an unusual spelling: the regex parser
 
 
 def parse_layout_times(table: Any, layout: Layout, *, path: str) -> Times:
