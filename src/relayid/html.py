@@ -199,6 +199,7 @@ ul.warnings { padding-left: 1.2rem; margin: 0.3rem 0; }
 ul.warnings li { margin: 0.2rem 0; }
 figure { margin: 0.6rem 0; }
 figure svg { display: block; width: 100%; height: auto; max-width: 68rem; }
+figure svg * { stroke-linejoin: round; stroke-linecap: butt; }
 svg.trend { display: inline-block; vertical-align: middle; }
 footer { margin-top: 2rem; font-size: 0.85em; color: var(--muted); }
 a { color: #0b57a4; }
@@ -299,12 +300,16 @@ def read_report(path: str | os.PathLike[str]) -> tuple[Report, dict[str, Any]]:
 _PROLOG = re.compile(r"\A.*?(?=<svg\b)", re.S)
 _METADATA = re.compile(r"<metadata>.*?</metadata>\s*", re.S)
 _SIZE = re.compile(r'\s(?:width|height)="[^"]*"')
+_SVG_STYLE = re.compile(r"<style[^>]*>.*?</style>\s*", re.S)
 
 
 def _inline_svg(svg: str, label: str) -> str:
     """matplotlib's SVG document as an element of the page: no XML prolog or DOCTYPE, no RDF
-    metadata, scaled by CSS (width/height off the root, its viewBox kept)."""
+    metadata, scaled by CSS (width/height off the root, its viewBox kept), and no ``<style>``
+    of its own (in HTML a style sheet applies to the whole page: the page's CSS has its rule,
+    ``* {stroke-linejoin: round; stroke-linecap: butt}``, for the figure only)."""
     svg = _METADATA.sub("", _PROLOG.sub("", svg, count=1), count=1)
+    svg = _SVG_STYLE.sub("", svg)
     head_end = svg.index(">")
     root = _SIZE.sub("", svg[:head_end])
     return f'{root} role="img" aria-label="{esc(label)}"{svg[head_end:]}'
@@ -427,20 +432,26 @@ def _key_numbers(est: Mapping[str, Mapping[str, Any]]) -> str:
     items: list[tuple[str, str, Mapping[str, Any]]] = []
     if "Kp" in est:
         items.append(("Kp", "steady-state gain Kp", est["Kp"]))
+    method = ""
     for name in ("Ku", "wu"):
         if f"{name}_exact" in est and not _missing(est[f"{name}_exact"].get("value")):
-            items.append((name, f"{name}, exact (phase crossover)", est[f"{name}_exact"]))
+            items.append((name, f"{name}, ultimate point", est[f"{name}_exact"]))
+            method = _text(est[f"{name}_exact"].get("method"))
         elif name in est:
             items.append((name, f"{name}, describing function", est[name]))
     cells = []
     for key, label, e in items:
         unit = _text(e.get("unit"))
         cells.append(
-            f'<div><dt>{esc(label)}</dt><dd data-key="{esc(key)}">{_num(e.get("value"))}'
+            f"<div><dt>{esc(label)}</dt>"
+            f'<dd><span data-key="{esc(key)}">{_num(e.get("value"))}</span>'
             + (f' <span class="muted">{esc(unit)}</span>' if unit else "")
             + "</dd></div>"
         )
-    return '<dl class="key">' + "".join(cells) + "</dl>" if cells else ""
+    if not cells:
+        return ""
+    how = f'<p class="muted">The ultimate point: {esc(method)}.</p>' if method else ""
+    return '<dl class="key">' + "".join(cells) + "</dl>" + how
 
 
 def _recommendation(entry: Mapping[str, Any], model: Any) -> str:
@@ -600,6 +611,8 @@ def _tuning_section(tr: Any, entry: Mapping[str, Any]) -> list[str]:
             "ultimate point (no trusted exact one): the paper's approximation, 10-20 % off Ku "
             "on typical plants.</p>"
         )
+    elif point:
+        out.append(f'<p class="muted">The ultimate-point rules use {esc(point)}.</p>')
     if tun.get("form"):
         out.append(f'<p class="muted">Controller form: {esc(tun.get("form"))}.</p>')
     out.append(
