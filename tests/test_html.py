@@ -28,7 +28,14 @@ from helpers import rel_err
 
 import relayid
 from relayid.errors import ConfigError
-from relayid.html import fmt, page_html, read_report, write_batch_html, write_page
+from relayid.html import (
+    fmt,
+    page_html,
+    read_report,
+    report_from_dict,
+    write_batch_html,
+    write_page,
+)
 from relayid.io import writers
 from relayid.plant import Plant
 from relayid.simulate import Relay, simulate
@@ -246,6 +253,50 @@ def test_hostile_names_are_text_not_html(report, page):
     d = _assert_self_contained(text)  # (no script or img tag, no on* attribute)
     shown = " ".join(d.text)
     assert HOSTILE_U in shown and HOSTILE_FILE in shown  # shown as the text they are
+
+
+def test_undecodable_bytes_of_a_file_name_show_as_replacement_characters(report):
+    """A file name with bytes that are not UTF-8 reaches Python as lone surrogates
+    (``os.fsdecode``): the page shows U+FFFD and is still valid UTF-8."""
+    name = os.fsdecode(b"caf\xe9 <b>.csv")
+    d = report.to_dict()
+    text = page_html(report_from_dict({**d, "source": {**d["source"], "path": name}}))
+    assert "caf\ufffd &lt;b&gt;.csv" in text
+    text.encode("utf-8")  # (would raise on a lone surrogate)
+
+
+def test_a_recording_with_two_tests_has_a_section_and_a_figure_each(tmp_path):
+    """Two relay tests one after the other (gains 1 and 1.5): one section per test, each with
+    its figure, its anchor and its own numbers."""
+    ts, us, ys, off = [], [], [], 0.0
+    for gain in (1.0, 1.5):
+        s = simulate(
+            Plant.fopdt(gain, 10.0, 2.0),
+            Relay(1.0, 0.05),
+            duration=60,
+            scan_time=0.02,
+            u0=50.0,
+            y0=20.0,
+            pre_time=20.0,
+            post_time=80.0,
+        )
+        ts.append(s.t + off)
+        us.append(s.u)
+        ys.append(s.y)
+        off = float(ts[-1][-1]) + 0.02
+    t, u, y = (np.concatenate(a) for a in (ts, us, ys))
+    rep = relayid.analyze_arrays(t, u, y, name="two.csv")
+    assert [(e["test"], e["phase"]) for e in rep.tests] == [(0, 0), (1, 0)]
+    path = write_page(rep, tmp_path / "two.html", recording=relayid.recording_from_arrays(t, u, y))
+    d = _assert_self_contained(Path(path).read_text(encoding="utf-8"))
+    ids = {a.get("id") for _t, a in d.tags}
+    assert {"test-0", "test-1", "test-0-phase-0", "test-1-phase-0"} <= ids
+    assert sum(1 for t_, _a in d.tags if t_ == "figure") == 2
+    est = rep.estimates_frame().set_index(["test", "estimate"])["value"]
+    assert d.key["Kp"] == [f"{est[(k, 'Kp')]:.5g}" for k in (0, 1)]
+    assert d.key["Ku"] == [f"{est[(k, 'Ku_exact')]:.5g}" for k in (0, 1)]
+    ku, _wu = PLANT.ultimate()
+    assert rel_err(est[(1, "Ku_exact")], ku / 1.5) < 1e-3  # the second plant's (sanity bound)
 
 
 def test_a_refusal_is_rendered_as_the_report_states_it(tmp_path):
@@ -512,6 +563,17 @@ def test_the_page_in_chromium(browser, report, page, tmp_path):
         assert v in text, (k, v)
     assert HOSTILE_U in text  # as text
     assert (tmp_path / "page-phone.png").stat().st_size > 10_000
+    # printed: the scroll boxes open up (no table cut at the paper's edge), and a PDF is made
+    p = browser.new_page()
+    p.goto(page.resolve().as_uri())
+    p.emulate_media(media="print")
+    overflow = p.evaluate(
+        "[...document.querySelectorAll('.scroll')].map(e => getComputedStyle(e).overflowX)"
+    )
+    assert overflow and set(overflow) == {"visible"}
+    p.pdf(path=str(tmp_path / "page.pdf"), format="A4")
+    p.close()
+    assert (tmp_path / "page.pdf").read_bytes()[:5] == b"%PDF-"
 
 
 def test_the_batch_index_in_chromium(browser, batch_out, tmp_path):

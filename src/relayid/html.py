@@ -788,11 +788,13 @@ def write_page(
     relayid_version: str | None = None,
     schema: str | None = None,
     back: tuple[str, str] | None = None,
+    no_figure: str | None = None,
 ) -> str:
     """Write the post-mortem page of ``report`` to ``path`` (atomically: the page is rendered
     in full, written to a temporary file in the same folder and renamed over ``path``).  The
     figure is drawn from ``recording`` when matplotlib is installed; otherwise the page says
-    why there is none.  Returns the path.
+    why there is none (``no_figure``: what it says when ``recording`` is None).  Returns the
+    path.
 
     Raises
     ------
@@ -801,7 +803,10 @@ def write_page(
     """
     p = os.fspath(path)
     check_page_target(p)
-    figures, note = _figures_or_note(report, recording, loop)
+    figures: list[str] | None = None
+    note: str | None = no_figure
+    if recording is not None or no_figure is None:
+        figures, note = _figures_or_note(report, recording, loop)
     text = page_html(
         report,
         figures=figures,
@@ -900,6 +905,81 @@ def _page_rel(report_rel: str) -> str:
     return stem + ".html"
 
 
+@dataclass
+class _BatchPager:
+    """Writes the page of each report of a batch's summary rows (one per report)."""
+
+    base: str
+    config: str | os.PathLike[str] | None
+    force: bool
+    figures: bool
+    result: BatchPages
+    #: report path (as in the summary) -> the report and its JSON (None: unreadable)
+    reports: dict[str, tuple[Report, dict[str, Any]] | None] = field(default_factory=dict)
+    #: report path -> its page, relative to ``base``
+    pages: dict[str, str] = field(default_factory=dict)
+    _reader: Any = None
+
+    def add(self, row: Mapping[str, Any]) -> None:
+        """The page of ``row``'s report, unless done, failed, or newer than the report."""
+        from .batch.plan import inside
+
+        rel = row.get("report")
+        if not rel or row.get("status") not in ("ok", "skipped") or str(rel) in self.reports:
+            return
+        rel = str(rel)
+        self.reports[rel] = None
+        try:
+            rpath, prel = inside(self.base, rel), _page_rel(rel)
+            ppath = inside(self.base, prel)
+            rep, d = read_report(rpath)
+            self.reports[rel] = (rep, d)
+            if (
+                not self.force
+                and os.path.isfile(ppath)
+                and not os.path.islink(ppath)
+                and os.path.getmtime(ppath) >= os.path.getmtime(rpath)
+            ):
+                self.result.kept.append(ppath)
+            else:
+                loop = str(row.get("loop") or "")
+                rec, note = self._recording(d, loop)
+                index_href = os.path.relpath(self.result.index, os.path.dirname(ppath))
+                write_page(
+                    rep,
+                    ppath,
+                    recording=rec,
+                    loop=loop or None,
+                    relayid_version=d.get("relayid_version"),
+                    schema=d.get("schema"),
+                    back=(quote(index_href.replace(os.sep, "/")), "\u2190 batch index"),
+                    no_figure=note,
+                )
+                self.result.pages.append(ppath)
+            self.pages[rel] = prel
+        except (OSError, ValueError, KeyError, RelayIdError) as err:
+            msg = " ".join(str(err).split())
+            self.result.errors.append(f"{row.get('input')} ({row.get('loop')}): page failed: {msg}")
+
+    def _recording(self, d: Mapping[str, Any], loop: str) -> tuple[Recording | None, str | None]:
+        """The report's recording for the figure, or None and why there is no figure."""
+        if not self.figures:
+            return None, _NO_MPL
+        from .plot import require_matplotlib
+
+        try:
+            require_matplotlib()
+        except MissingExtraError:
+            return None, _NO_MPL
+        if self._reader is None:
+            self._reader = _loop_reader(self.config)
+        try:
+            return self._reader(d, loop), None
+        except (OSError, ValueError, KeyError, RelayIdError) as err:
+            why = " ".join(str(err).split())
+            return None, f"The figure is not included: the recording could not be read ({why})."
+
+
 def write_batch_html(
     out: str | os.PathLike[str],
     *,
@@ -924,86 +1004,15 @@ def write_batch_html(
     ConfigError
         The index cannot be written.
     """
-    from .batch.plan import inside
     from .frames import read_summary
 
     base = os.fspath(out)
     summary = _records(read_summary(base))
     result = BatchPages(os.path.join(base, "index.html"))
-    reports: dict[str, tuple[Report, dict[str, Any]] | None] = {}
-    pages: dict[str, str] = {}
-    reader: Any = None
-    have_mpl = figures
-    if figures:
-        from .plot import require_matplotlib
-
-        try:
-            require_matplotlib()
-        except MissingExtraError:
-            have_mpl = False
+    pager = _BatchPager(base, config, force, figures, result)
     for row in summary:
-        rel = row.get("report")
-        if not rel or row.get("status") not in ("ok", "skipped") or rel in reports:
-            continue
-        rel = str(rel)
-        reports[rel] = None
-        try:
-            rpath = inside(base, rel)
-            prel = _page_rel(rel)
-            ppath = inside(base, prel)
-            rep, d = read_report(rpath)
-            reports[rel] = (rep, d)
-            if (
-                not force
-                and os.path.isfile(ppath)
-                and not os.path.islink(ppath)
-                and os.path.getmtime(ppath) >= os.path.getmtime(rpath)
-            ):
-                result.kept.append(ppath)
-                pages[rel] = prel
-                continue
-            loop = str(row.get("loop") or "")
-            rec = None
-            note = None if have_mpl else _NO_MPL
-            if have_mpl:
-                if reader is None:
-                    reader = _loop_reader(config)
-                try:
-                    rec = reader(d, loop)
-                except (OSError, ValueError, KeyError, RelayIdError) as err:
-                    note = (
-                        "The figure is not included: the recording could not be read again "
-                        f"({' '.join(str(err).split())})."
-                    )
-            index_href = os.path.relpath(result.index, os.path.dirname(ppath))
-            back = (quote(index_href.replace(os.sep, "/")), "\u2190 batch index")
-            if rec is not None:
-                write_page(
-                    rep,
-                    ppath,
-                    recording=rec,
-                    loop=loop or None,
-                    relayid_version=d.get("relayid_version"),
-                    schema=d.get("schema"),
-                    back=back,
-                )
-            else:
-                check_page_target(ppath)
-                text = page_html(
-                    rep,
-                    figure_note=note,
-                    relayid_version=d.get("relayid_version"),
-                    schema=d.get("schema"),
-                    back=back,
-                )
-                atomic_write_text(ppath, text)
-            result.pages.append(ppath)
-            pages[rel] = prel
-        except (OSError, ValueError, KeyError, RelayIdError) as err:
-            msg = " ".join(str(err).split())
-            result.errors.append(f"{row.get('input')} ({row.get('loop')}): page failed: {msg}")
-    trends = _trends(base, summary)
-    text = index_html(summary, reports, pages, trends)
+        pager.add(row)
+    text = index_html(summary, pager.reports, pager.pages, _trends(base, summary))
     try:
         atomic_write_text(result.index, text)
     except OSError as err:
