@@ -133,10 +133,7 @@ class _Bag1:
                 return True
             op = hdr.get("op", b"\xff")[0]
             if de > end:
-                if op == _OP_CHUNK and hdr.get("compression") == b"none":
-                    self.chunks += 1
-                    # the complete records of a cut chunk
-                    self.records(buf, ds, end, top=False, inside=True)
+                self.cut_record(op, hdr, buf, ds, end)
                 return True
             if op == _OP_MSG:
                 cid = u32(hdr["conn"])[0]
@@ -152,18 +149,32 @@ class _Bag1:
                     elif s.first is None and self.keep_first:
                         s.first = bytes(buf[ds:de])
             elif op == _OP_CHUNK:
-                index = None
-                if not inside:  # the index data records that follow the chunk
-                    index, after = self.index_data(buf, de, end)
-                self.chunk(hdr, buf, ds, de, index)
-                if index is not None:
-                    de = after
+                de = self.chunk_record(hdr, buf, ds, de, end, inside)
             elif op == _OP_CONN:
                 self.conn(hdr, buf[ds:de])
             elif op == _OP_CHUNKINFO and top:
                 self.chunkinfo(buf, ds, de)
             pos = de
         return False
+
+    def cut_record(self, op: int, hdr: dict[str, bytes], buf: Any, ds: int, end: int) -> None:
+        """A record whose data runs past ``end``: the complete records of an uncompressed
+        chunk are read."""
+        if op == _OP_CHUNK and hdr.get("compression") == b"none":
+            self.chunks += 1
+            self.records(buf, ds, end, top=False, inside=True)
+
+    def chunk_record(
+        self, hdr: dict[str, bytes], buf: Any, ds: int, de: int, end: int, inside: bool
+    ) -> int:
+        """Read a chunk record at ``buf[ds:de]`` and, at the top level, the Index Data records
+        that follow it; the position after them."""
+        if inside:
+            self.chunk(hdr, buf, ds, de, None)
+            return de
+        index, after = self.index_data(buf, de, end)
+        self.chunk(hdr, buf, ds, de, index)
+        return after
 
     def index_data(self, buf: Any, pos: int, end: int) -> tuple[dict[int, list[Any]], int]:
         """The Index Data records at ``buf[pos:end]`` (version 1; they follow their chunk):
@@ -232,56 +243,25 @@ class _Bag1:
         the headers' ``time`` values."""
         arr = np.frombuffer(data, dtype=np.uint8)
         n = arr.size
-        cids, offs = [], []
-        for cid, parts in index.items():
-            ent = parts[0] if len(parts) == 1 else np.concatenate(parts)
-            if ent.size:
-                cids.append(np.full(ent.shape[0], cid, dtype=np.int64))
-                offs.append(ent[:, 2].astype(np.int64))
-        if not offs:
+        located = _index_offsets(index)
+        if located is None:
             return False
-        off = np.concatenate(offs)
-        cid_of = np.concatenate(cids)
-        order = np.argsort(off, kind="stable")
-        off, cid_of = off[order], cid_of[order]
+        off, cid_of = located
         if int(off[-1]) + 8 > n:
             return False
         hlen = u32_at(arr, off)
         if int(hlen.max()) > n:
             return False
-        rec_conn = np.zeros(off.size, dtype=np.int64)
-        times = np.zeros(off.size, dtype=np.int64)
-        lengths = distinct(hlen)
-        if len(lengths) > 8:
+        headers = _message_headers(arr, off, hlen)
+        if headers is None:
             return False
-        for h in lengths:
-            sel = np.flatnonzero(hlen == h)
-            if int(off[sel].max()) + 8 + h > n:
-                return False
-            head = rows(arr, off[sel] + 4, h)
-            spans = _header_spans(head[0].tobytes())
-            if spans is None:
-                return False
-            (cp, tp) = spans
-            const = np.ones(h, dtype=bool)
-            const[cp : cp + 4] = False
-            const[tp : tp + 8] = False
-            if not (head[:, const] == head[0, const]).all():
-                return False
-            rec_conn[sel] = np.ascontiguousarray(head[:, cp : cp + 4]).view("<u4").reshape(-1)
-            st = np.ascontiguousarray(head[:, tp : tp + 8]).view("<u4").reshape(-1, 2)
-            times[sel] = st[:, 0].astype(np.int64) * 1_000_000_000 + st[:, 1]
+        rec_conn, times = headers
         ds = off + 8 + hlen
         dlen = u32_at(arr, ds - 4)
         ends = ds + dlen
         if int(ends[-1]) > n or (ends[:-1] > off[1:]).any():
             return False
-        gaps = np.flatnonzero(ends[:-1] < off[1:])
-        if gaps.size > MAX_GAPS:
-            return False
-        stretches = [(0, int(off[0]))] + [(int(ends[g]), int(off[g + 1])) for g in gaps]
-        stretches.append((int(ends[-1]), n))
-        if not all(self.gap(data, a, b) for a, b in stretches if a < b):
+        if not self.gaps(data, n, off, ends):
             return False
         conns = distinct(cid_of)
         if (rec_conn != cid_of).any() or any(c not in self.conns for c in conns):
@@ -294,6 +274,17 @@ class _Bag1:
                 s.first = arr[ps[0] : ps[0] + pl[0]].tobytes()
             s.add_block(times[sel], data, ps, pl)
         return True
+
+    def gaps(self, data: Any, n: int, off: np.ndarray, ends: np.ndarray) -> bool:
+        """The stretches of a chunk (``n`` bytes) before, between and after the records at
+        ``off:ends`` (sorted, not overlapping) hold only connection records (at most
+        ``MAX_GAPS`` between)."""
+        gaps = np.flatnonzero(ends[:-1] < off[1:])
+        if gaps.size > MAX_GAPS:
+            return False
+        stretches = [(0, int(off[0]))] + [(int(ends[g]), int(off[g + 1])) for g in gaps]
+        stretches.append((int(ends[-1]), n))
+        return all(self.gap(data, a, b) for a, b in stretches if a < b)
 
     def chunk(
         self,
@@ -349,6 +340,56 @@ class _Bag1:
         for p in range(ds, de - 7, 8):
             cid, n = struct.unpack_from("<II", buf, p)
             self.expected[cid] = self.expected.get(cid, 0) + n
+
+
+def _index_offsets(index: dict[int, list[Any]]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The record offsets of a chunk's Index Data rows, sorted, and the connection of each;
+    None when the index is empty."""
+    cids, offs = [], []
+    for cid, parts in index.items():
+        ent = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        if ent.size:
+            cids.append(np.full(ent.shape[0], cid, dtype=np.int64))
+            offs.append(ent[:, 2].astype(np.int64))
+    if not offs:
+        return None
+    off = np.concatenate(offs)
+    cid_of = np.concatenate(cids)
+    order = np.argsort(off, kind="stable")
+    return off[order], cid_of[order]
+
+
+def _message_headers(
+    arr: np.ndarray, off: np.ndarray, hlen: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The ``conn`` and ``time`` (ns) values of the message record headers at ``off`` (of
+    lengths ``hlen``), in bulk per header length; None unless the records of one length share
+    every other header byte with the first one, which is a message header (at most 8 header
+    lengths)."""
+    n = arr.size
+    rec_conn = np.zeros(off.size, dtype=np.int64)
+    times = np.zeros(off.size, dtype=np.int64)
+    lengths = distinct(hlen)
+    if len(lengths) > 8:
+        return None
+    for h in lengths:
+        sel = np.flatnonzero(hlen == h)
+        if int(off[sel].max()) + 8 + h > n:
+            return None
+        head = rows(arr, off[sel] + 4, h)
+        spans = _header_spans(head[0].tobytes())
+        if spans is None:
+            return None
+        (cp, tp) = spans
+        const = np.ones(h, dtype=bool)
+        const[cp : cp + 4] = False
+        const[tp : tp + 8] = False
+        if not (head[:, const] == head[0, const]).all():
+            return None
+        rec_conn[sel] = np.ascontiguousarray(head[:, cp : cp + 4]).view("<u4").reshape(-1)
+        st = np.ascontiguousarray(head[:, tp : tp + 8]).view("<u4").reshape(-1, 2)
+        times[sel] = st[:, 0].astype(np.int64) * 1_000_000_000 + st[:, 1]
+    return rec_conn, times
 
 
 def _header_spans(head: bytes) -> tuple[int, int] | None:

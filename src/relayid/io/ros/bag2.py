@@ -152,25 +152,54 @@ def scan_ros2bag(
         return scan
     meta = _metadata(bagdir)
     warns: list[Warning_] = []
+    rel = _storage_names(bagdir, meta, warns)
+    streams: list[Stream] = []
+    file_expected: dict[str, int] = {}
+    truncated = False
+    for fpath in _storage_paths(bagdir, rel, warns):
+        scan = _scan_storage(fpath, keep, keep_first=keep_first, catalog=catalog)
+        streams += scan.streams
+        warns += scan.warnings
+        truncated = truncated or scan.truncated
+        for t, n in (scan.expected or {}).items():
+            file_expected[t] = file_expected.get(t, 0) + n
+    if str((meta or {}).get("compression_mode") or "").lower() == "message":
+        _decompress_messages(streams, path)
+    expected = dict(file_expected)
+    if meta is not None:
+        _merge_metadata_topics(meta, bagdir, streams, expected, warns)
+    details = {
+        "storage_files": len(rel),
+        "storage": str((meta or {}).get("storage_identifier") or ""),
+    }
+    return Scan(streams, expected, warns, truncated, details)
+
+
+def _storage_names(bagdir: str, meta: Mapping[str, Any] | None, warns: list[Warning_]) -> list[str]:
+    """The storage files of a bag directory, as metadata.yaml lists them, else the ``.db3``,
+    ``.mcap`` and ``.zstd`` files in it (with a ``no-metadata`` warning)."""
     if meta is not None:
         rel = [str(p) for p in _meta_list(meta, "relative_file_paths", warns, bagdir, str)]
         if not rel:
             rel = [str(f.get("path")) for f in _meta_list(meta, "files", warns, bagdir, dict)]
-    else:
-        rel = sorted(n for n in os.listdir(bagdir) if n.endswith((".db3", ".mcap", ".zstd")))
-        warns.append(
-            Warning_(
-                "no-metadata",
-                f"{bagdir}: no metadata.yaml; read the storage files {', '.join(rel) or '(none)'}"
-                " without counts to compare with",
-            )
+        return rel
+    rel = sorted(n for n in os.listdir(bagdir) if n.endswith((".db3", ".mcap", ".zstd")))
+    warns.append(
+        Warning_(
+            "no-metadata",
+            f"{bagdir}: no metadata.yaml; read the storage files {', '.join(rel) or '(none)'}"
+            " without counts to compare with",
         )
-    if not rel and meta is None:
+    )
+    if not rel:
         raise ReaderError(f"{bagdir}: no metadata.yaml and no storage files")
-    comp_mode = str((meta or {}).get("compression_mode") or "").lower()
-    streams: list[Stream] = []
-    file_expected: dict[str, int] = {}
-    truncated = False
+    return rel
+
+
+def _storage_paths(bagdir: str, rel: list[str], warns: list[Warning_]) -> list[str]:
+    """The paths of the storage files that exist (``NAME.zstd`` for a compressed ``NAME``); a
+    ``missing-file`` warning for each of the others."""
+    paths = []
     for name in rel:
         fpath = os.path.join(bagdir, name)
         if not os.path.exists(fpath) and os.path.exists(fpath + ".zstd"):
@@ -183,45 +212,48 @@ def scan_ros2bag(
                 )
             )
             continue
-        scan = _scan_storage(fpath, keep, keep_first=keep_first, catalog=catalog)
-        streams += scan.streams
-        warns += scan.warnings
-        truncated = truncated or scan.truncated
-        for t, n in (scan.expected or {}).items():
-            file_expected[t] = file_expected.get(t, 0) + n
-    if comp_mode == "message":
-        for s in streams:
-            if s.payloads:
-                s.payloads = [_decompress_zstd(bytes(p), path) for p in s.payloads]
-            if s.first is not None:
-                s.first = _decompress_zstd(s.first, path)
-    expected = dict(file_expected)
-    if meta is not None:
-        meta_counts: dict[str, int] = {}
-        types: dict[str, tuple[str, str]] = {}
-        for entry in _meta_list(meta, "topics_with_message_count", warns, bagdir, dict):
-            tm = entry.get("topic_metadata")
-            count = entry.get("message_count") or 0
-            if not isinstance(tm, dict) or not isinstance(tm.get("name"), str):
-                warns.append(_bad_meta(bagdir, "a topic entry without a topic_metadata name"))
-                continue
-            if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-                warns.append(_bad_meta(bagdir, f"topic {tm['name']}: message_count {count!r}"))
-                count = 0
-            t = str(tm["name"])
-            meta_counts[t] = meta_counts.get(t, 0) + count
-            types[t] = (str(tm.get("type", "")), str(tm.get("serialization_format", "cdr")))
-        for t, n in meta_counts.items():
-            expected[t] = max(n, expected.get(t, 0))
-        known = {s.topic for s in streams}
-        for t, (mtype, ser) in types.items():  # topics only metadata.yaml knows about
-            if t not in known:
-                streams.append(Stream(t, mtype, ser, "", b""))
-    details = {
-        "storage_files": len(rel),
-        "storage": str((meta or {}).get("storage_identifier") or ""),
-    }
-    return Scan(streams, expected, warns, truncated, details)
+        paths.append(fpath)
+    return paths
+
+
+def _decompress_messages(streams: list[Stream], path: str) -> None:
+    """The payloads (and first messages) of a bag compressed per message, decompressed."""
+    for s in streams:
+        if s.payloads:
+            s.payloads = [_decompress_zstd(bytes(p), path) for p in s.payloads]
+        if s.first is not None:
+            s.first = _decompress_zstd(s.first, path)
+
+
+def _merge_metadata_topics(
+    meta: Mapping[str, Any],
+    bagdir: str,
+    streams: list[Stream],
+    expected: dict[str, int],
+    warns: list[Warning_],
+) -> None:
+    """metadata.yaml's message counts into ``expected`` (the larger of it and the storage
+    files'), and a stream without messages for each topic only metadata.yaml knows about."""
+    meta_counts: dict[str, int] = {}
+    types: dict[str, tuple[str, str]] = {}
+    for entry in _meta_list(meta, "topics_with_message_count", warns, bagdir, dict):
+        tm = entry.get("topic_metadata")
+        count = entry.get("message_count") or 0
+        if not isinstance(tm, dict) or not isinstance(tm.get("name"), str):
+            warns.append(_bad_meta(bagdir, "a topic entry without a topic_metadata name"))
+            continue
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            warns.append(_bad_meta(bagdir, f"topic {tm['name']}: message_count {count!r}"))
+            count = 0
+        t = str(tm["name"])
+        meta_counts[t] = meta_counts.get(t, 0) + count
+        types[t] = (str(tm.get("type", "")), str(tm.get("serialization_format", "cdr")))
+    for t, n in meta_counts.items():
+        expected[t] = max(n, expected.get(t, 0))
+    known = {s.topic for s in streams}
+    for t, (mtype, ser) in types.items():  # topics only metadata.yaml knows about
+        if t not in known:
+            streams.append(Stream(t, mtype, ser, "", b""))
 
 
 def _bad_meta(bagdir: str, what: str) -> Warning_:

@@ -47,72 +47,101 @@ def scan_sqlite(path: str, keep: set[str] | None, *, keep_first: bool, counts_on
 
     con = _sqlite_connect(path)
     try:
-        tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-        if not {"topics", "messages"} <= tables:
-            raise ReaderError(f"{path}: not a rosbag2 SQLite storage file (no topics/messages)")
-        defs: dict[str, tuple[str, bytes]] = {}
-        if "message_definitions" in tables:
-            for t, enc, text in con.execute(
-                "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions"
-            ):
-                defs[t] = (enc, (text or "").encode())
-        streams: dict[int, Stream] = {}
-        for tid, name, mtype, ser in con.execute(
-            "SELECT id, name, type, serialization_format FROM topics"
-        ):
-            enc, text = defs.get(mtype, ("", b""))
-            s = Stream(name, mtype, ser, enc if enc in ("ros2msg", "ros2idl") else "", text)
-            if keep is None or name in keep:
-                s.payloads = []
-            streams[tid] = s
+        streams = _sqlite_streams(path, con, keep)
         listing = keep is None or keep_first
-        paged = False
-        if listing and not counts_only and decoding.BULK:  # times (and firsts) of every topic
-            paged = _sqlite_pages(path, con, streams, list(streams), keep_first=keep_first)
-            if paged:
-                finish_streams(streams.values())
-        if listing and not paged:  # (reading: the counts are those of the bulk read)
-            for tid, n in con.execute("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"):
-                if tid in streams:
-                    streams[tid].count = n
-        if paged or counts_only:
-            pass  # done, or the catalog: topics only
-        elif not listing and decoding.BULK:  # reading: the kept topics in bulk
-            kept = [tid for tid, s in streams.items() if s.payloads is not None]
-            if kept and not _sqlite_pages(path, con, streams, kept):
-                _sqlite_bulk(con, streams, kept)
-            finish_streams(streams.values())
-        else:  # row by row
-            kept = [tid for tid, s in streams.items() if s.payloads is not None]
-            for tid, s in streams.items():
-                if s.payloads is None and keep_first:  # listing: times of every topic
-                    s.times = [
-                        r[0]
-                        for r in con.execute(
-                            "SELECT timestamp FROM messages WHERE topic_id=? ORDER BY timestamp",
-                            (tid,),
-                        )
-                    ]
-                    if keep_first:
-                        row = con.execute(
-                            "SELECT data FROM messages WHERE topic_id=? LIMIT 1", (tid,)
-                        ).fetchone()
-                        s.first = bytes(row[0]) if row else None
-            for tid in kept:
-                rows = con.execute(
-                    "SELECT timestamp, data FROM messages WHERE topic_id=? ORDER BY timestamp",
-                    (tid,),
-                ).fetchall()
-                streams[tid].times = [r[0] for r in rows]
-                streams[tid].payloads = [r[1] for r in rows]
-                streams[tid].first = bytes(rows[0][1]) if rows else None
-                streams[tid].count = len(rows)
+        _sqlite_messages(
+            path, con, streams, listing, keep_first=keep_first, counts_only=counts_only
+        )
     except sqlite3.Error as err:
         raise ReaderError(f"{path}: the SQLite storage is damaged or cut short ({err})") from err
     finally:
         con.close()
     expected = {s.topic: s.count for s in streams.values()}
     return Scan(list(streams.values()), expected)
+
+
+def _sqlite_streams(path: str, con: Any, keep: set[str] | None) -> dict[int, Stream]:
+    """Topic id -> stream of each topic, with its message definition when the file has them
+    (``payloads`` set to a list for the ``keep`` topics)."""
+    tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    if not {"topics", "messages"} <= tables:
+        raise ReaderError(f"{path}: not a rosbag2 SQLite storage file (no topics/messages)")
+    defs: dict[str, tuple[str, bytes]] = {}
+    if "message_definitions" in tables:
+        for t, enc, text in con.execute(
+            "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions"
+        ):
+            defs[t] = (enc, (text or "").encode())
+    streams: dict[int, Stream] = {}
+    for tid, name, mtype, ser in con.execute(
+        "SELECT id, name, type, serialization_format FROM topics"
+    ):
+        enc, text = defs.get(mtype, ("", b""))
+        s = Stream(name, mtype, ser, enc if enc in ("ros2msg", "ros2idl") else "", text)
+        if keep is None or name in keep:
+            s.payloads = []
+        streams[tid] = s
+    return streams
+
+
+def _sqlite_messages(
+    path: str,
+    con: Any,
+    streams: dict[int, Stream],
+    listing: bool,
+    *,
+    keep_first: bool,
+    counts_only: bool,
+) -> None:
+    """The counts, times and payloads of the streams (``listing``: of every topic; see
+    :func:`scan_sqlite`)."""
+    paged = False
+    if listing and not counts_only and decoding.BULK:  # times (and firsts) of every topic
+        paged = _sqlite_pages(path, con, streams, list(streams), keep_first=keep_first)
+        if paged:
+            finish_streams(streams.values())
+    if listing and not paged:  # (reading: the counts are those of the bulk read)
+        for tid, n in con.execute("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"):
+            if tid in streams:
+                streams[tid].count = n
+    if paged or counts_only:
+        return  # done, or the catalog: topics only
+    kept = [tid for tid, s in streams.items() if s.payloads is not None]
+    if not listing and decoding.BULK:  # reading: the kept topics in bulk
+        if kept and not _sqlite_pages(path, con, streams, kept):
+            _sqlite_bulk(con, streams, kept)
+        finish_streams(streams.values())
+    else:
+        _sqlite_rows(con, streams, kept, keep_first=keep_first)
+
+
+def _sqlite_rows(
+    con: Any, streams: dict[int, Stream], kept: list[int], *, keep_first: bool
+) -> None:
+    """Row by row: the times (and first message) of every topic when listing, the times and
+    payloads of the ``kept`` topics."""
+    for tid, s in streams.items():
+        if s.payloads is None and keep_first:  # listing: times of every topic
+            s.times = [
+                r[0]
+                for r in con.execute(
+                    "SELECT timestamp FROM messages WHERE topic_id=? ORDER BY timestamp",
+                    (tid,),
+                )
+            ]
+            row = con.execute(
+                "SELECT data FROM messages WHERE topic_id=? LIMIT 1", (tid,)
+            ).fetchone()
+            s.first = bytes(row[0]) if row else None
+    for tid in kept:
+        rows = con.execute(
+            "SELECT timestamp, data FROM messages WHERE topic_id=? ORDER BY timestamp",
+            (tid,),
+        ).fetchall()
+        streams[tid].times = [r[0] for r in rows]
+        streams[tid].payloads = [r[1] for r in rows]
+        streams[tid].first = bytes(rows[0][1]) if rows else None
+        streams[tid].count = len(rows)
 
 
 _SQLITE_BATCH = 1 << 18  # message ids per bulk query

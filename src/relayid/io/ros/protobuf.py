@@ -75,48 +75,58 @@ class _PbField:
 def _pb_descriptors(fds: bytes) -> dict[str, dict[int, _PbField]]:
     """Message types of a FileDescriptorSet: full name -> {field number: field}."""
     out: dict[str, dict[int, _PbField]] = {}
-
-    def message(buf: bytes, scope: str) -> None:
-        name = ""
-        fields: list[_PbField] = []
-        nested: list[bytes] = []
-        for num, _wt, v in _pb_fields(buf):
-            if num == 1:
-                name = bytes(v).decode()
-            elif num == 2:
-                f = _PbField("", 0, 0, False, "")
-                for fnum, _fwt, fv in _pb_fields(v):
-                    if fnum == 1:
-                        f.name = bytes(fv).decode()
-                    elif fnum == 3:
-                        f.number = fv
-                    elif fnum == 4:
-                        f.repeated = fv == 3
-                    elif fnum == 5:
-                        f.type = fv
-                    elif fnum == 6:
-                        f.type_name = bytes(fv).decode().lstrip(".")
-                fields.append(f)
-            elif num == 3:
-                nested.append(v)
-        full = f"{scope}.{name}" if scope else name
-        out[full] = {f.number: f for f in fields}
-        for nb in nested:
-            message(nb, full)
-
     for num, _wt, fbytes in _pb_fields(fds):
-        if num != 1:
-            continue
-        package = ""
-        msgs: list[bytes] = []
-        for fnum, _fwt, fv in _pb_fields(fbytes):
-            if fnum == 2:
-                package = bytes(fv).decode()
-            elif fnum == 4:
-                msgs.append(fv)
-        for m in msgs:
-            message(m, package)
+        if num == 1:  # FileDescriptorSet.file
+            _pb_file(fbytes, out)
     return out
+
+
+def _pb_file(buf: bytes, out: dict[str, dict[int, _PbField]]) -> None:
+    """The message types of a FileDescriptorProto (package 2, message_type 4) into ``out``."""
+    package = ""
+    msgs: list[bytes] = []
+    for fnum, _fwt, fv in _pb_fields(buf):
+        if fnum == 2:
+            package = bytes(fv).decode()
+        elif fnum == 4:
+            msgs.append(fv)
+    for m in msgs:
+        _pb_message(m, package, out)
+
+
+def _pb_message(buf: bytes, scope: str, out: dict[str, dict[int, _PbField]]) -> None:
+    """A DescriptorProto (name 1, field 2, nested_type 3) and its nested types into ``out``."""
+    name = ""
+    fields: list[_PbField] = []
+    nested: list[bytes] = []
+    for num, _wt, v in _pb_fields(buf):
+        if num == 1:
+            name = bytes(v).decode()
+        elif num == 2:
+            fields.append(_pb_field(v))
+        elif num == 3:
+            nested.append(v)
+    full = f"{scope}.{name}" if scope else name
+    out[full] = {f.number: f for f in fields}
+    for nb in nested:
+        _pb_message(nb, full, out)
+
+
+def _pb_field(buf: bytes) -> _PbField:
+    """A FieldDescriptorProto: name 1, number 3, label 4 (3: repeated), type 5, type_name 6."""
+    f = _PbField("", 0, 0, False, "")
+    for fnum, _fwt, fv in _pb_fields(buf):
+        if fnum == 1:
+            f.name = bytes(fv).decode()
+        elif fnum == 3:
+            f.number = fv
+        elif fnum == 4:
+            f.repeated = fv == 3
+        elif fnum == 5:
+            f.type = fv
+        elif fnum == 6:
+            f.type_name = bytes(fv).decode().lstrip(".")
+    return f
 
 
 class ProtobufDecoder(Decoder):

@@ -442,109 +442,23 @@ def build_recording(
     load: Callable[[set[str]], Scan],
 ) -> Recording:
     """Shared ``read``: names from ``catalog()``, payloads of the needed topics from ``load``."""
-    from ..roles import resolve_roles
-
     time_source = opts.time_source or "log"
     if time_source not in ("log", "header"):
         raise ReaderError(f"{path}: time source must be 'log' or 'header', not {time_source!r}")
     sha = BackgroundHash(path)  # hashed while the container is read
     cat = catalog()
     topics = _topics(cat.streams)
-    names, canonical = _name_map(topics)
-    given = {r: n for r, n in roles.items() if n is not None}
     cut = f"{path}: the file is truncated and holds no complete message of %s before the damage"
-    if roles.get("u") is None or roles.get("y") is None:
-        err = _no_signals_error(path, topics)
-        if err is not None:
-            if cat.truncated:
-                raise TruncatedFileError(cut % "any numeric signal") from err
-            raise err
-    targets: dict[str, tuple[str, str]] = {}
-    for role, name in given.items():
-        try:
-            targets[role] = _lookup(name, names, topics, path)
-        except SignalNotFoundError as err:
-            if cat.truncated:
-                raise TruncatedFileError(cut % repr(name)) from err
-            raise
-    canon_roles = {
-        r: (topics[targets[r][0]].name(targets[r][1]) if r in targets else None) for r in roles
-    }
-    avail = list(canonical) + [
-        topics[t].name(leaf) for t, leaf in targets.values() if topics[t].name(leaf) not in names
-    ]
-    picked, notes = resolve_roles(avail, canon_roles, path=path)
-    for role, name in picked.items():
-        if role not in targets:
-            targets[role] = names[name]
+    targets, notes = _role_targets(path, roles, cat, topics, cut)
     need = {t for t, _ in targets.values()}
     scan = load(need)
     loaded = _topics([s for s in scan.streams if s.topic in need])
     warns = list(scan.warnings)
     warns += [Warning_("signals-picked", n) for n in notes]
-    decoded: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
-    counts: dict[str, int] = {}
-    for topic in sorted(need):
-        info = loaded.get(topic)
-        if info is None or not info.decoders:
-            if info is not None and info.error:
-                raise ReaderError(f"{path}: {info.error}")
-            raise ReaderError(f"{path}: no messages on topic {topic}")
-        leaves = sorted({leaf for t, leaf in targets.values() if t == topic})
-        decoded[topic], counts[topic], failed, reason = _decode_topic(
-            info, leaves, time_source, path
-        )
-        if reason and not failed:
-            warns.append(Warning_("definition-mismatch", f"{path}: {topic}: {reason}"))
-        if failed:
-            warns.append(
-                Warning_(
-                    "undecodable-messages",
-                    f"{path}: {failed} of {counts[topic]} messages on {topic} could not be decoded"
-                    f" ({reason})",
-                )
-            )
-        for leaf in leaves:
-            got = decoded[topic][leaf][0].size
-            if got < counts[topic] - failed:
-                warns.append(
-                    Warning_(
-                        "missing-values",
-                        f"{path}: {topic}.{leaf} is absent from {counts[topic] - failed - got}"
-                        f" of {counts[topic]} messages",
-                    )
-                )
+    decoded, counts = _decode_targets(path, loaded, targets, sorted(need), time_source, warns)
     warns += _completeness(scan, sorted(need), counts, path)
-    keys = {role: f"{topic}.{leaf}" if leaf else topic for role, (topic, leaf) in targets.items()}
-    masks, stamp_warns = plausible_stamps(
-        {keys[r]: decoded[tp][lf][0] for r, (tp, lf) in targets.items()}, path
-    )
-    warns += stamp_warns
-    for role, (topic, leaf) in targets.items():
-        t, v = decoded[topic][leaf]
-        m = masks[keys[role]]
-        finite = np.isfinite(v)
-        if not finite.all():  # a damaged payload decodes to NaN or inf
-            n_bad = int(np.count_nonzero(~finite & m))
-            warns.append(
-                Warning_(
-                    "bad-values-dropped",
-                    f"{path}: {keys[role]}: dropped {n_bad} of {v.size} values that are not "
-                    "finite numbers (NaN or inf)",
-                )
-            )
-            m = m & finite
-        if not m.all():
-            decoded[topic][leaf] = (t[m], v[m])
-    firsts = []
-    for topic, leaf in targets.values():
-        t, _v = decoded[topic][leaf]
-        if t.size == 0:
-            if scan.truncated:
-                raise TruncatedFileError(cut % repr(topics[topic].name(leaf)))
-            raise ReaderError(f"{path}: signal {topics[topic].name(leaf)} has no samples")
-        firsts.append(int(t[0]))
-    epoch = _epoch_ns(min(firsts))
+    _drop_bad_samples(path, targets, decoded, warns)
+    epoch = _epoch_ns(min(_first_stamps(path, targets, decoded, topics, scan.truncated, cut)))
     signals: dict[str, Signal] = {}
     for role in ("u", "y", "sp"):
         if role not in targets:
@@ -571,6 +485,160 @@ def build_recording(
         details=details,
     )
     return Recording(signals, source, _to_datetime(epoch), tuple(_dedupe(warns)))
+
+
+# role -> (topic, leaf) of the signals read
+_Targets = dict[str, tuple[str, str]]
+# topic -> leaf -> (stamps [ns], values)
+_Decoded = dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]
+
+
+def _role_targets(
+    path: str,
+    roles: Mapping[str, str | None],
+    cat: Scan,
+    topics: Mapping[str, _TopicInfo],
+    cut: str,
+) -> tuple[_Targets, list[str]]:
+    """The topic and leaf of each role: the given names looked up, the others picked by
+    :func:`~relayid.io.roles.resolve_roles` (and its notes of what it picked); a name not
+    found in a truncated file is a :class:`TruncatedFileError`."""
+    from ..roles import resolve_roles
+
+    names, canonical = _name_map(topics)
+    given = {r: n for r, n in roles.items() if n is not None}
+    if roles.get("u") is None or roles.get("y") is None:
+        err = _no_signals_error(path, topics)
+        if err is not None:
+            if cat.truncated:
+                raise TruncatedFileError(cut % "any numeric signal") from err
+            raise err
+    targets: _Targets = {}
+    for role, name in given.items():
+        try:
+            targets[role] = _lookup(name, names, topics, path)
+        except SignalNotFoundError as err:
+            if cat.truncated:
+                raise TruncatedFileError(cut % repr(name)) from err
+            raise
+    canon_roles = {
+        r: (topics[targets[r][0]].name(targets[r][1]) if r in targets else None) for r in roles
+    }
+    avail = list(canonical) + [
+        topics[t].name(leaf) for t, leaf in targets.values() if topics[t].name(leaf) not in names
+    ]
+    picked, notes = resolve_roles(avail, canon_roles, path=path)
+    for role, name in picked.items():
+        if role not in targets:
+            targets[role] = names[name]
+    return targets, notes
+
+
+def _decode_targets(
+    path: str,
+    loaded: Mapping[str, _TopicInfo],
+    targets: _Targets,
+    need: list[str],
+    time_source: str,
+    warns: list[Warning_],
+) -> tuple[_Decoded, dict[str, int]]:
+    """The needed topics' leaves decoded, and each topic's message count; warnings of
+    messages that could not be decoded or lack a leaf."""
+    decoded: _Decoded = {}
+    counts: dict[str, int] = {}
+    for topic in need:
+        info = loaded.get(topic)
+        if info is None or not info.decoders:
+            if info is not None and info.error:
+                raise ReaderError(f"{path}: {info.error}")
+            raise ReaderError(f"{path}: no messages on topic {topic}")
+        leaves = sorted({leaf for t, leaf in targets.values() if t == topic})
+        decoded[topic], counts[topic], failed, reason = _decode_topic(
+            info, leaves, time_source, path
+        )
+        warns += _decode_warnings(path, topic, decoded[topic], counts[topic], failed, reason)
+    return decoded, counts
+
+
+def _decode_warnings(
+    path: str,
+    topic: str,
+    leaves: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    count: int,
+    failed: int,
+    reason: str,
+) -> list[Warning_]:
+    """The warnings of one topic's decoding: a definition that does not fit, messages that
+    could not be decoded, leaves absent from some messages."""
+    warns: list[Warning_] = []
+    if reason and not failed:
+        warns.append(Warning_("definition-mismatch", f"{path}: {topic}: {reason}"))
+    if failed:
+        warns.append(
+            Warning_(
+                "undecodable-messages",
+                f"{path}: {failed} of {count} messages on {topic} could not be decoded ({reason})",
+            )
+        )
+    for leaf, (t, _v) in leaves.items():
+        got = t.size
+        if got < count - failed:
+            warns.append(
+                Warning_(
+                    "missing-values",
+                    f"{path}: {topic}.{leaf} is absent from {count - failed - got}"
+                    f" of {count} messages",
+                )
+            )
+    return warns
+
+
+def _drop_bad_samples(
+    path: str, targets: _Targets, decoded: _Decoded, warns: list[Warning_]
+) -> None:
+    """Drop, in ``decoded``, the samples of implausible stamps (:func:`plausible_stamps`) and
+    the values that are not finite (a damaged payload decodes to NaN or inf)."""
+    keys = {role: f"{topic}.{leaf}" if leaf else topic for role, (topic, leaf) in targets.items()}
+    masks, stamp_warns = plausible_stamps(
+        {keys[r]: decoded[tp][lf][0] for r, (tp, lf) in targets.items()}, path
+    )
+    warns += stamp_warns
+    for role, (topic, leaf) in targets.items():
+        t, v = decoded[topic][leaf]
+        m = masks[keys[role]]
+        finite = np.isfinite(v)
+        if not finite.all():  # a damaged payload decodes to NaN or inf
+            n_bad = int(np.count_nonzero(~finite & m))
+            warns.append(
+                Warning_(
+                    "bad-values-dropped",
+                    f"{path}: {keys[role]}: dropped {n_bad} of {v.size} values that are not "
+                    "finite numbers (NaN or inf)",
+                )
+            )
+            m = m & finite
+        if not m.all():
+            decoded[topic][leaf] = (t[m], v[m])
+
+
+def _first_stamps(
+    path: str,
+    targets: _Targets,
+    decoded: _Decoded,
+    topics: Mapping[str, _TopicInfo],
+    truncated: bool,
+    cut: str,
+) -> list[int]:
+    """The first stamp (ns) of each signal; a signal without samples is an error."""
+    firsts = []
+    for topic, leaf in targets.values():
+        t, _v = decoded[topic][leaf]
+        if t.size == 0:
+            if truncated:
+                raise TruncatedFileError(cut % repr(topics[topic].name(leaf)))
+            raise ReaderError(f"{path}: signal {topics[topic].name(leaf)} has no samples")
+        firsts.append(int(t[0]))
+    return firsts
 
 
 def _dedupe(warns: list[Warning_]) -> list[Warning_]:
