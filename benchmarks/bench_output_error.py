@@ -27,11 +27,11 @@ import numpy as np  # noqa: E402
 from _common import machine, table  # noqa: E402
 
 from relayid import fit  # noqa: E402
-from relayid.estimate import observed_dead_time, paper_estimates  # noqa: E402
+from relayid.estimate import estimate  # noqa: E402
 from relayid.harmonics import harmonics  # noqa: E402
 from relayid.identify import identify  # noqa: E402
 from relayid.plant import Plant  # noqa: E402
-from relayid.records import Recording, Signal, SourceInfo  # noqa: E402
+from relayid.records import Recording, Signal, SourceInfo, TestWindow  # noqa: E402
 from relayid.segment import find_relay_tests  # noqa: E402
 from relayid.simulate import Relay, simulate  # noqa: E402
 
@@ -66,8 +66,8 @@ def main() -> None:
             SourceInfo("bench", "simulation"),
         )
         test = find_relay_tests(rec)[0]
-        est = paper_estimates(rec, test)
-        est["D_observed"] = observed_dead_time(rec, test)
+        window = TestWindow(rec, test)
+        est = estimate(window)
         H = harmonics(rec, test)
         w = np.array([p.w for p in H.points])
         G = np.array([p.G for p in H.points])
@@ -102,7 +102,7 @@ def main() -> None:
                     m.params.get("tau", m.params.get("tau1")),
                 ]
             )
-        dt = best_of(lambda rec=rec, test=test, est=est: identify(rec, test, est), reps)
+        dt = best_of(lambda window=window, est=est: identify(window, est), reps)
         rows.append(
             [f"{ts * 1e3:g} ms", len(test.periods), len(rec.u), "identify() total", dt, "-", "-"]
         )

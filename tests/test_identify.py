@@ -318,12 +318,13 @@ def test_identify_without_settled_periods_warns(paper_runs):
     ex = EXAMPLES["ex3"]
     sim = simulate(ex["plant"], Relay(1.0, 0.05), duration=40, scan_time=0.05, pre_time=10)
     rec = recording_of(sim)
-    from relayid.estimate import paper_estimates
+    from relayid.estimate import estimate
+    from relayid.records import TestWindow
     from relayid.segment import find_relay_tests
 
     test = find_relay_tests(rec)[0]
-    est = paper_estimates(rec, test)
-    out = identify(rec, replace(test, periods=()), est)
+    est = estimate(TestWindow(rec, test))
+    out = identify(TestWindow(rec, replace(test, periods=())), est)
     assert [w.code for w in out.warnings][:1] == ["harmonics-failed"]
     assert "no settled period" in out.warnings[0].message
     assert out.models == () and "ultimate" not in out.fields

@@ -17,12 +17,11 @@ from . import quality as _quality
 from . import sampling as _sampling
 from . import screen as _screen
 from . import switching as _switching
-from ._json import finite_tree as _finite
 from .errors import AnalysisError, ConfigError, FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
-from .records import ModelFit, Recording, RelayTest, Warning_
-from .report import Report
+from .records import ModelFit, Recording, RelayTest, TestAnalysis, TestWindow, Warning_
+from .report import Report, test_entry
 from .segment import (
     SegmentOptions,
     relay_stretches,
@@ -453,8 +452,8 @@ def _analysed(
         pv = _est.period_values(rt, t)
         ref, base = reference(rt, t)
         refs.append(ref)
-        lim = (opts.u_min, opts.u_max)
-        entry = _test_entry(rt, t, pv, ref, lim, base.sigma_y, fit_instants, joint)
+        window = TestWindow(rt, t, (opts.u_min, opts.u_max))
+        entry = test_entry(_test_result(window, pv, ref, base, fit_instants, joint))
         return entry, pv
 
     def kp_at(t: RelayTest, r: Recording) -> tuple[float, float]:
@@ -674,102 +673,47 @@ def _same_levels(a: RelayTest, b: RelayTest) -> bool:
     return abs(a.u_high - b.u_high) <= tol and abs(a.u_low - b.u_low) <= tol
 
 
-def _test_entry(
-    rec: Recording,
-    test: RelayTest,
+def _test_result(
+    window: TestWindow,
     pv: _est.PeriodValues,
     ref: _est.KpReference,
-    u_limits: tuple[float | None, float | None] = (None, None),
-    y0_stderr: float | None = None,
+    base: _est.KpReference,
     fit_instants: bool = True,
     joint_covariance: Any = None,
-) -> dict[str, Any]:
-    est = _est.paper_estimates(rec, test, pv, ref)
-    d_obs = _est.observed_dead_time(rec, test)
-    diag = _quality.diagnose(rec, test, pv, est, ref, u_limits)
-    est.update(diag.estimates)
+) -> TestAnalysis:
+    """One pass of the stages over a test window: estimate, diagnose, the paper's models,
+    identify (each entered once, with the window)."""
+    test = window.test
+    est = _est.estimate(window, pv, ref, base)
+    diag = _quality.diagnose(window, est)
+    values = dict(est.values)
+    values.update(diag.estimates)
+    est = replace(est, values=values)
     warnings = list(test.warnings) + list(diag.warnings)
-    unit_warning = _screen.period_unit_warning(est["Pu"].value)
+    unit_warning = _screen.period_unit_warning(values["Pu"].value)
     if unit_warning is not None:
         warnings.append(unit_warning)
-    kp, ku, wu = est["Kp"].value, est["Ku"].value, est["wu"].value
-    gain_unit = est["Kp"].unit
+    kp, ku, wu = values["Kp"].value, values["Ku"].value, values["wu"].value
+    d_obs = values["D_observed"].value
+    gain_unit = values["Kp"].unit
     models: list[ModelFit] = []
     builders: tuple[Callable[[], ModelFit], ...] = (
-        lambda: _fit.fopdt_atv(kp, ku, wu, D_observed=d_obs.value, gain_unit=gain_unit),
-        lambda: _fit.sopdt_atv(kp, ku, wu, d_obs.value, gain_unit=gain_unit),
+        lambda: _fit.fopdt_atv(kp, ku, wu, D_observed=d_obs, gain_unit=gain_unit),
+        lambda: _fit.sopdt_atv(kp, ku, wu, d_obs, gain_unit=gain_unit),
     )
     for build in builders:
         try:
             models.append(build())
         except FitError as err:
             warnings.append(Warning_("fit-failed", str(err)))
-    if not math.isfinite(est["Kp_df"].value):
+    if not math.isfinite(values["Kp_df"].value):
         warnings.append(Warning_("kp-df-undefined", "Eq. 18 is undefined for this test"))
     ident = _identify.identify(
-        rec,
-        test,
-        {**est, "D_observed": d_obs},
+        window,
+        est,
         _identify.IdentifyOptions(fit_instants=fit_instants, joint_covariance=joint_covariance),
-        y0_stderr=y0_stderr,
-        period_values=pv,
     )
     models.extend(ident.models)
     warnings.extend(ident.warnings)
-    uu, yu = rec.u.unit, rec.y.unit
-    estimates = {k: v.to_dict() for k, v in est.items()}
-    estimates["D_observed"] = d_obs.to_dict()
-    entry: dict[str, Any] = {
-        "window": {
-            "start_s": test.start,
-            "end_s": test.end,
-            "start_time": rec.time_at(test.start),
-            "end_time": rec.time_at(test.end),
-        },
-        "units": {"time": "s", "frequency": "rad/s", "u": uu, "y": yu},
-        "relay": {
-            "kind": test.kind,
-            "h": test.h,
-            "delta_i": test.delta_i,
-            "delta_o": test.delta_o,
-            "hysteresis": test.hysteresis,
-            "u0": test.u0,
-            "y0": test.y0,
-            "u_high": test.u_high,
-            "u_low": test.u_low,
-            "action": "reverse" if test.action > 0 else "direct",
-            "baseline_source": test.baseline_source,
-            "baseline_span_s": list(test.baseline_span) if test.baseline_span else None,
-            "noise_std": test.noise_std,
-        },
-        "periods": {
-            "count": len(test.periods),
-            "bounds_s": [[p.start, p.end] for p in test.periods],
-            "indices": [p.index for p in test.periods],
-            "starts_on": test.starts_on,
-            "rejected": [r.to_dict() for r in test.rejected],
-            "switches_up_s": [float(x) for x in test.switches_up],
-            "switches_down_s": [float(x) for x in test.switches_down],
-        },
-        "sampling": {
-            **(test.sampling.to_dict() if test.sampling is not None else {}),
-            "switch_instants": dict(test.switch_info),
-        },
-        "estimates": estimates,
-        "models": [m.to_dict() for m in models],
-        "warnings": [w.to_dict() for w in warnings],
-    }
-    entry["kp_reference"] = {
-        "source": ref.source,
-        "u": ref.u,
-        "y": ref.y,
-        "u_stderr": ref.sigma_u,
-        "y_stderr": ref.sigma_y,
-    }
-    entry["per_period"] = _est.per_period(pv, test, ref)
-    entry["convergence"] = _est.convergence(pv, test, ref)
-    entry["periods_needed"] = _est.periods_needed(est, test, ref, pv)
-    entry.update(diag.fields)
-    entry.update(ident.fields)
-    out_: dict[str, Any] = _finite(entry)
-    return out_
+    needed = _est.periods_needed(values, test, ref, pv)
+    return TestAnalysis(window, est, diag, ident, tuple(models), tuple(warnings), needed)

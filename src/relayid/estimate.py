@@ -17,13 +17,14 @@ from __future__ import annotations
 import bisect
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from . import _ranges as _rg
-from .records import Estimate, Recording, RelayTest
+from .records import Estimate, Recording, RelayTest, TestWindow
 from .segment import fundamental_amplitudes
 from .switching import interp_at
 
@@ -36,6 +37,8 @@ __all__ = [
     "period_values",
     "paper_estimates",
     "observed_dead_time",
+    "Estimates",
+    "estimate",
 ]
 
 
@@ -826,3 +829,55 @@ def _extrapolated_onset(t: np.ndarray, dev: np.ndarray, band: float, k: int) -> 
         if res < best[0]:
             best = (res, -b / m)
     return best[1]
+
+
+@dataclass(frozen=True)
+class Estimates:
+    """The estimate stage's record of one :class:`relayid.records.TestWindow`.
+
+    ``values``: the paper's estimates (:func:`paper_estimates`: ``Kp`` [y/u], ``Kp_df`` [y/u],
+    ``Ku``, ``Ku_fundamental`` [u/y], ``wu`` [rad/s], ``Pu`` [s], ``a``, ``delta_a`` [y]),
+    ``D_observed`` [s] (:func:`observed_dead_time`) and, after the diagnose stage, its own
+    (``Kp_drift_corrected`` ...); ``periods`` the per-period quantities they rest on;
+    ``reference`` the operating point ``Kp`` is taken against and ``baseline`` the steady
+    baseline's (its ``sigma_y`` [y] is the baseline mean's standard error); ``per_period`` and
+    ``convergence`` the report's rows of :func:`per_period` and :func:`convergence`."""
+
+    values: Mapping[str, Estimate]
+    periods: PeriodValues
+    reference: KpReference
+    baseline: KpReference
+    per_period: tuple[Mapping[str, Any], ...]
+    convergence: tuple[Mapping[str, Any], ...]
+
+    def __getitem__(self, key: str) -> Estimate:
+        return self.values[key]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self.values
+
+
+def estimate(
+    window: TestWindow,
+    periods: PeriodValues | None = None,
+    reference: KpReference | None = None,
+    baseline: KpReference | None = None,
+) -> Estimates:
+    """The estimate stage: the paper's estimates of ``window``'s test with their intervals,
+    the observed dead time, and the per-period and convergence rows.  ``periods``,
+    ``reference``, ``baseline``: when the caller has them (default: from the window; the
+    reference is the baseline's)."""
+    rec, test = window.recording, window.test
+    pv = periods if periods is not None else period_values(rec, test)
+    base = baseline if baseline is not None else baseline_reference(rec, test)
+    ref = reference if reference is not None else base
+    values = dict(paper_estimates(rec, test, pv, ref))
+    values["D_observed"] = observed_dead_time(rec, test)
+    return Estimates(
+        values,
+        pv,
+        ref,
+        base,
+        tuple(per_period(pv, test, ref)),
+        tuple(convergence(pv, test, ref)),
+    )

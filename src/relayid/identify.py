@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -53,7 +53,10 @@ from ._json import finite_or_none as _num
 from .errors import FitError
 from .harmonics import HarmonicOptions, Harmonics, harmonics
 from .plant import Plant
-from .records import Estimate, ModelFit, Recording, RelayTest, Warning_
+from .records import Estimate, ModelFit, Recording, RelayTest, TestWindow, Warning_
+
+if TYPE_CHECKING:
+    from .estimate import Estimates
 
 __all__ = ["Identification", "IdentifyOptions", "identify", "ultimate_point", "replay"]
 
@@ -137,25 +140,25 @@ def _kp_with_stderr(rec: Recording, test: RelayTest, pv: Any = None) -> tuple[fl
 
 
 def identify(
-    rec: Recording,
-    test: RelayTest,
-    estimates: Mapping[str, Estimate],
+    window: TestWindow,
+    estimates: Estimates,
     options: IdentifyOptions | None = None,
-    *,
-    y0_stderr: float | None = None,
-    period_values: Any = None,
 ) -> Identification:
-    """Everything the log tells beyond the paper's two Nyquist points (see the module doc).
+    """The identify stage: everything the log tells beyond the paper's two Nyquist points (see
+    the module doc), from the test window and the estimate (and diagnose) stages' record.
 
-    ``y0_stderr`` is the standard error of the baseline ``y0`` (None: taken from the baseline
-    here), which the output-error fits carry into their covariance; ``period_values`` the
-    test's :class:`relayid.estimate.PeriodValues` on ``rec`` when the caller has them."""
+    The output-error fits carry the standard error of the baseline ``y0``
+    (``estimates.baseline.sigma_y``) into their covariance."""
+    rec, test = window.recording, window.test
+    est: Mapping[str, Estimate] = estimates.values
+    period_values = estimates.periods
+    y0_stderr = estimates.baseline.sigma_y
     opts = options or IdentifyOptions()
     warnings: list[Warning_] = []
     fields: dict[str, Any] = {}
     models: list[ModelFit] = []
-    gain_unit = estimates["Kp"].unit if "Kp" in estimates else "y/u"
-    a = estimates["a"].value if "a" in estimates else math.nan
+    gain_unit = est["Kp"].unit if "Kp" in est else "y/u"
+    a = est["a"].value if "a" in est else math.nan
 
     # 1. harmonics ---------------------------------------------------------------------------
     H: Harmonics | None
@@ -243,10 +246,6 @@ def identify(
             data = None
             warnings.append(Warning_("fit-failed", str(err)))
         res = opts.resolution * a if math.isfinite(a) else 0.0
-        if y0_stderr is None:
-            from .estimate import baseline_reference
-
-            y0_stderr = baseline_reference(rec, test).sigma_y
         level_events: dict[Any, Any] = {}  # the same for every structure
         for st, fm in freq.items() if data is not None else ():
             assert data is not None
@@ -293,7 +292,7 @@ def identify(
                 models.append(m)
 
     # 4.-6. model choice, ultimate point, replay: the best model that passes the checks ------
-    atv_check = _paper_check(estimates)
+    atv_check = _paper_check(est)
     rec_fit: ModelFit | None = None
     plant: Plant | None = None
     ult: dict[str, Any] | None = None
@@ -306,7 +305,7 @@ def identify(
         rp_err: str | None = None
         if opts.replay:
             try:
-                rp = replay(rec, test, estimates, cplant, cand)
+                rp = replay(rec, test, est, cplant, cand)
             except (ValueError, FitError) as err:
                 rp_err = str(err)
         check = _trust(cand, cplant, H, rp, rp_err, opts)
@@ -417,7 +416,7 @@ def identify(
             else "the exact ultimate point of the recommended model"
         )
         if Ku is None or Pu is None:
-            df_ku, df_wu = estimates.get("Ku"), estimates.get("wu")
+            df_ku, df_wu = est.get("Ku"), est.get("wu")
             if df_ku is not None and df_wu is not None and df_wu.value > 0:
                 Ku, Pu = float(df_ku.value), 2 * math.pi / float(df_wu.value)
                 ult_source = "the describing-function ultimate point (Eqs. 1-2; no trusted one)"

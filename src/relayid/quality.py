@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from .estimate import KpReference, PeriodValues, kp_arrays
-from .records import Estimate, Recording, RelayTest, Warning_
+from .estimate import Estimates, KpReference, PeriodValues, kp_arrays
+from .records import Estimate, Recording, RelayTest, TestWindow, Warning_
 from .sampling import value_step
 
 __all__ = [
@@ -32,6 +32,10 @@ MIN_GOOD_PERIODS = 5
 
 @dataclass(frozen=True)
 class Diagnosis:
+    """The diagnose stage's record: report fields of the checks (``noise``, ``drift``,
+    ``baseline_sensitivity``: their units in the schema), the estimates it adds
+    (``Kp_drift_corrected`` [y/u]) and its warnings."""
+
     fields: dict[str, Any] = field(default_factory=dict)
     estimates: dict[str, Estimate] = field(default_factory=dict)
     warnings: tuple[Warning_, ...] = ()
@@ -364,15 +368,11 @@ def sampling_warnings(test: RelayTest) -> list[Warning_]:
     return out
 
 
-def diagnose(
-    rec: Recording,
-    test: RelayTest,
-    pv: PeriodValues,
-    est: dict[str, Estimate],
-    ref: KpReference,
-    limits: tuple[float | None, float | None] = (None, None),
-) -> Diagnosis:
-    """All checks of one relay test (``limits``: the range of ``u`` the user gave)."""
+def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
+    """The diagnose stage: all checks of one relay test window (its ``u_limits``: the range
+    of ``u`` the user gave) with the estimate stage's record."""
+    rec, test, limits = window.recording, window.test, window.u_limits
+    pv, est, ref = estimates.periods, estimates.values, estimates.reference
     warnings: list[Warning_] = saturation(test, u_limits(rec, limits), rec.u.unit)
     fields: dict[str, Any] = {}
     extra: dict[str, Estimate] = {}

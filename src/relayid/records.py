@@ -1,6 +1,7 @@
 """Frozen records passed between the stages of the pipeline.
 
-``read -> Recording -> segment -> RelayTest -> estimate / fit -> Report``
+``read -> Recording -> segment -> RelayTest -> TestWindow -> estimate (Estimates) ->
+diagnose (Diagnosis) -> identify (Identification) -> TestAnalysis -> Report``
 
 Records are never mutated: a stage returns a new record.  Arrays inside them are made read-only.
 Times are float64 seconds from the recording's epoch; each signal keeps its own timestamps.
@@ -11,11 +12,16 @@ from __future__ import annotations
 import datetime as _dt
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from ._json import finite_or_none as _num
+
+if TYPE_CHECKING:  # the stage records of later stages (they import this module)
+    from .estimate import Estimates
+    from .identify import Identification
+    from .quality import Diagnosis
 
 __all__ = [
     "handover",
@@ -26,8 +32,10 @@ __all__ = [
     "Period",
     "RejectedPeriod",
     "RelayTest",
+    "TestWindow",
     "Estimate",
     "ModelFit",
+    "TestAnalysis",
 ]
 
 SignalKind = Literal["step", "linear"]
@@ -431,3 +439,54 @@ class ModelFit:
                 k: _num(v) if isinstance(v, float) else v for k, v in self.checks.items()
             }
         return d
+
+
+@dataclass(frozen=True)
+class TestWindow:
+    """One relay test (phase) and the part of the recording its analysis reads: the input of
+    every stage after segmentation (:func:`relayid.estimate.estimate`,
+    :func:`relayid.quality.diagnose`, :func:`relayid.identify.identify`).
+
+    ``recording`` is cut once (:func:`relayid.analyze.test_window`) from the test's baseline
+    (or a lead as long as the test) to one test length after its end, its ``u`` carrying the
+    switch instants the segmenter found (reconstructed on a coarse log): the stages cost in
+    the window's samples, not the recording's.  ``u_limits`` [u units] is the actuator range
+    the user gave (None: not given).
+    """
+
+    __test__ = False  # (not a pytest test class)
+
+    recording: Recording
+    test: RelayTest
+    u_limits: tuple[float | None, float | None] = (None, None)
+
+    @property
+    def periods(self) -> tuple[Period, ...]:
+        """The settled whole periods [s] the estimates rest on."""
+        return self.test.periods
+
+    @property
+    def baseline_span(self) -> tuple[float, float] | None:
+        """[s] the steady stretch before the test the baseline came from (None: none)."""
+        return self.test.baseline_span
+
+
+@dataclass(frozen=True)
+class TestAnalysis:
+    """What the analysis found of one :class:`TestWindow`: the typed ``tests[]`` entry of a
+    report, written as JSON by :func:`relayid.report.test_entry` (the only module that knows
+    the JSON keys).
+
+    ``models`` are all fitted models, the paper's (``atv``) first; ``warnings`` the test's,
+    the segmenter's and every stage's; ``periods_needed`` the periods a next test needs for
+    95 % intervals of +-5 % and +-1 % (:func:`relayid.estimate.periods_needed`)."""
+
+    __test__ = False  # (not a pytest test class)
+
+    window: TestWindow
+    estimates: Estimates
+    diagnosis: Diagnosis
+    identification: Identification
+    models: tuple[ModelFit, ...]
+    warnings: tuple[Warning_, ...]
+    periods_needed: Mapping[str, Mapping[str, int | None]]

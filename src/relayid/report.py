@@ -16,13 +16,15 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from ._fs import atomic_write_text
+from ._json import finite_tree
 from ._version import __version__
 from .records import Warning_
 
 if TYPE_CHECKING:
     from .models import Model
+    from .records import TestAnalysis
 
-__all__ = ["SCHEMA", "Report", "TestResult", "schema", "write_report"]
+__all__ = ["SCHEMA", "Report", "TestResult", "schema", "test_entry", "write_report"]
 
 SCHEMA = "relayid.report/1"
 
@@ -172,6 +174,76 @@ class TestResult:
         from .frames import report_html
 
         return report_html(self.report, self.index)
+
+
+def test_entry(result: TestAnalysis) -> dict[str, Any]:
+    """The ``tests[]`` entry of the schema of one analysis pass's record (non-finite numbers
+    as None).  Keys that start with ``_`` (the identify stage's hand-over to the second
+    analysis of a coarse log) are removed by :mod:`relayid.analyze` before the report."""
+    window, est, diag, ident = (
+        result.window,
+        result.estimates,
+        result.diagnosis,
+        result.identification,
+    )
+    rec, test, ref = window.recording, window.test, est.reference
+    values = {k: v.to_dict() for k, v in est.values.items() if k != "D_observed"}
+    if "D_observed" in est.values:
+        values["D_observed"] = est.values["D_observed"].to_dict()
+    entry: dict[str, Any] = {
+        "window": {
+            "start_s": test.start,
+            "end_s": test.end,
+            "start_time": rec.time_at(test.start),
+            "end_time": rec.time_at(test.end),
+        },
+        "units": {"time": "s", "frequency": "rad/s", "u": rec.u.unit, "y": rec.y.unit},
+        "relay": {
+            "kind": test.kind,
+            "h": test.h,
+            "delta_i": test.delta_i,
+            "delta_o": test.delta_o,
+            "hysteresis": test.hysteresis,
+            "u0": test.u0,
+            "y0": test.y0,
+            "u_high": test.u_high,
+            "u_low": test.u_low,
+            "action": "reverse" if test.action > 0 else "direct",
+            "baseline_source": test.baseline_source,
+            "baseline_span_s": list(test.baseline_span) if test.baseline_span else None,
+            "noise_std": test.noise_std,
+        },
+        "periods": {
+            "count": len(test.periods),
+            "bounds_s": [[p.start, p.end] for p in test.periods],
+            "indices": [p.index for p in test.periods],
+            "starts_on": test.starts_on,
+            "rejected": [r.to_dict() for r in test.rejected],
+            "switches_up_s": [float(x) for x in test.switches_up],
+            "switches_down_s": [float(x) for x in test.switches_down],
+        },
+        "sampling": {
+            **(test.sampling.to_dict() if test.sampling is not None else {}),
+            "switch_instants": dict(test.switch_info),
+        },
+        "estimates": values,
+        "models": [m.to_dict() for m in result.models],
+        "warnings": [w.to_dict() for w in result.warnings],
+        "kp_reference": {
+            "source": ref.source,
+            "u": ref.u,
+            "y": ref.y,
+            "u_stderr": ref.sigma_u,
+            "y_stderr": ref.sigma_y,
+        },
+        "per_period": [dict(r) for r in est.per_period],
+        "convergence": [dict(r) for r in est.convergence],
+        "periods_needed": {k: dict(v) for k, v in result.periods_needed.items()},
+    }
+    entry.update(diag.fields)
+    entry.update(ident.fields)
+    out: dict[str, Any] = finite_tree(entry)
+    return out
 
 
 def write_report(report: Report, path: str | os.PathLike[str]) -> None:
