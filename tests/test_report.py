@@ -62,3 +62,28 @@ def test_write_report_is_atomic_and_leaves_nothing_on_failure(tmp_path, report):
         write_report(broken, path)
     assert path.read_text() == good  # the old report is untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]  # no temporary left
+
+
+def test_a_report_read_back_is_the_report_written(tmp_path, report):
+    """Report.from_json / read_report: the JSON of a report read back is the JSON written, and
+    its accessors work on it (the recommended model's Ku at wu is the report's)."""
+    from relayid.errors import ConfigError
+    from relayid.report import read_report
+
+    text = report.to_json()
+    back = Report.from_json(text)
+    assert back.to_json() == text
+    path = tmp_path / "r.json"
+    write_report(report, path)
+    again, d = read_report(path)
+    assert again.to_dict() == report.to_dict() == d
+    t = d["tests"][0]
+    m = again.recommended_model()
+    assert m is not None and m.structure == t["recommended"]["structure"]
+    g = complex(m.freqresp(t["ultimate"]["wu"]))
+    assert abs(g + 1 / t["ultimate"]["Ku"]) <= 1e-6 * abs(g)
+    (tmp_path / "x.json").write_text('{"schema": "other/1"}')
+    with pytest.raises(ConfigError, match=r"x\.json: not a relayid report"):
+        read_report(tmp_path / "x.json")
+    with pytest.raises(ConfigError, match="not a JSON report"):
+        Report.from_json("{")

@@ -25,7 +25,6 @@ the functions.
 from __future__ import annotations
 
 import html as _html
-import json
 import math
 import numbers
 import os
@@ -38,8 +37,7 @@ from urllib.parse import quote
 from ._fs import atomic_write_text
 from ._version import __version__
 from .errors import ConfigError, MissingExtraError, RelayIdError
-from .records import Warning_
-from .report import SCHEMA, Report
+from .report import SCHEMA, Report, read_report
 
 if TYPE_CHECKING:  # pragma: no cover
     from .records import Recording
@@ -250,49 +248,8 @@ def _document(title: str, body: Sequence[str]) -> str:
 
 
 def report_from_dict(d: Mapping[str, Any]) -> Report:
-    """A :class:`~relayid.report.Report` from its JSON form (``Report.to_dict()`` or a parsed
-    report file), so that its accessors (frames, models) work on a report read back.
-
-    Raises
-    ------
-    ConfigError
-        Not a relayid report.
-    """
-    schema = d.get("schema") if isinstance(d, Mapping) else None
-    if not isinstance(schema, str) or not schema.startswith("relayid.report/"):
-        raise ConfigError(f"not a relayid report (schema {schema!r}, expected {SCHEMA!r})")
-    return Report(
-        source=dict(d.get("source") or {}),
-        tests=[dict(t) for t in d.get("tests") or []],
-        warnings=tuple(
-            Warning_(str(w.get("code")), str(w.get("message"))) for w in d.get("warnings") or []
-        ),
-        processing=[dict(p) for p in d.get("processing") or []],
-        tests_found=d.get("tests_found"),
-        rejected_tests=[dict(r) for r in d.get("rejected_tests") or []],
-    )
-
-
-def read_report(path: str | os.PathLike[str]) -> tuple[Report, dict[str, Any]]:
-    """A report file as a :class:`~relayid.report.Report` and its parsed JSON.
-
-    Raises
-    ------
-    ConfigError
-        Unreadable, not JSON, or not a relayid report (the message names the file).
-    """
-    p = os.fspath(path)
-    try:
-        with open(p, encoding="utf-8") as f:
-            d = json.load(f)
-    except OSError as err:
-        raise ConfigError(f"{p}: cannot read the report ({err.strerror or err})") from None
-    except ValueError as err:
-        raise ConfigError(f"{p}: not a JSON report ({err})") from None
-    try:
-        return report_from_dict(d), d
-    except ConfigError as err:
-        raise ConfigError(f"{p}: {err}") from None
+    """:meth:`relayid.report.Report.from_dict` (kept for this module's callers)."""
+    return Report.from_dict(d)
 
 
 # ----------------------------------------------------------------------------- the figure

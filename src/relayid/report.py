@@ -24,7 +24,15 @@ if TYPE_CHECKING:
     from .models import Model
     from .records import TestAnalysis
 
-__all__ = ["SCHEMA", "Report", "TestResult", "schema", "test_entry", "write_report"]
+__all__ = [
+    "SCHEMA",
+    "Report",
+    "TestResult",
+    "read_report",
+    "schema",
+    "test_entry",
+    "write_report",
+]
 
 SCHEMA = "relayid.report/1"
 
@@ -58,6 +66,52 @@ class Report:
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent, allow_nan=False) + "\n"
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Report:
+        """The report of its JSON form (:meth:`to_dict`, or a parsed report file of any
+        ``relayid.report/`` version: later versions only add fields), so that its accessors
+        (frames, models, pages) work on a report read back;
+        ``Report.from_dict(r.to_dict()).to_dict() == r.to_dict()``.
+
+        Raises
+        ------
+        ConfigError
+            Not a relayid report.
+        """
+        from .errors import ConfigError
+
+        schema = d.get("schema") if isinstance(d, Mapping) else None
+        if not isinstance(schema, str) or not schema.startswith("relayid.report/"):
+            raise ConfigError(f"not a relayid report (schema {schema!r}, expected {SCHEMA!r})")
+        return cls(
+            source=dict(d.get("source") or {}),
+            tests=[dict(t) for t in d.get("tests") or []],
+            warnings=tuple(
+                Warning_(str(w.get("code")), str(w.get("message")))
+                for w in d.get("warnings") or []
+            ),
+            processing=[dict(p) for p in d.get("processing") or []],
+            tests_found=d.get("tests_found"),
+            rejected_tests=[dict(r) for r in d.get("rejected_tests") or []],
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> Report:
+        """:meth:`from_dict` of a report's JSON text.
+
+        Raises
+        ------
+        ConfigError
+            Not JSON, or not a relayid report.
+        """
+        from .errors import ConfigError
+
+        try:
+            d = json.loads(text)
+        except ValueError as err:
+            raise ConfigError(f"not a JSON report ({err})") from None
+        return cls.from_dict(d)
 
     # -- from Python: DataFrames (relayid.frames) and model objects (relayid.models); each
     # ``*_frame`` covers every entry of ``tests`` (columns ``test``, ``phase``), or entry
@@ -244,6 +298,30 @@ def test_entry(result: TestAnalysis) -> dict[str, Any]:
     entry.update(ident.fields)
     out: dict[str, Any] = finite_tree(entry)
     return out
+
+
+def read_report(path: str | os.PathLike[str]) -> tuple[Report, dict[str, Any]]:
+    """A report file as a :class:`Report` and its parsed JSON.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable, not JSON, or not a relayid report (the message names the file).
+    """
+    from .errors import ConfigError
+
+    p = os.fspath(path)
+    try:
+        with open(p, encoding="utf-8") as f:
+            d = json.load(f)
+    except OSError as err:
+        raise ConfigError(f"{p}: cannot read the report ({err.strerror or err})") from None
+    except ValueError as err:
+        raise ConfigError(f"{p}: not a JSON report ({err})") from None
+    try:
+        return Report.from_dict(d), d
+    except ConfigError as err:
+        raise ConfigError(f"{p}: {err}") from None
 
 
 def write_report(report: Report, path: str | os.PathLike[str]) -> None:
