@@ -332,64 +332,85 @@ def _check_key(
             + (f" (did you mean {hint!r}?)" if hint else f" (known: {', '.join(known)})"),
         )
     where = f"{label}: {key!r}"
-    if key == "name":
-        if not isinstance(value, str) or not value.strip():
-            fail(line(), f"{where} must be a non-empty string")
-        if any(ord(c) < 32 for c in value) or len(value) > 100:
-            fail(line(), f"{where} must be one line of at most 100 characters")
-        return
-    if key == "match":
-        pats = [value] if isinstance(value, str) else value
-        if (
-            not isinstance(pats, list)
-            or not pats
-            or not all(isinstance(p, str) and p for p in pats)
-        ):
-            fail(line(), f"{where} must be a glob or a non-empty list of globs")
-        for p in pats:
-            if p.startswith("/") or ".." in p.split("/"):
-                fail(line(), f"{where}: {p!r} must be relative to the input folder")
-            try:
-                glob_regex(p)
-            except re.error as err:
-                fail(line(), f"{where}: {p!r} is not a valid glob ({err})")
-        return
-    if key in ("u", "y", "sp"):
-        if not isinstance(value, str) or not value:
-            fail(line(), f"{where} must be a non-empty string (a column, tag or /topic.field)")
-        return
-    if key == "format":
-        from .io import FORMATS
+    check = _KEY_CHECKS.get(key)
+    if check is not None:
+        msg = check(value, where)
+    else:
+        msg = _option_error(key, value, where, read_f.get(key, analysis_f.get(key)))
+    if msg:
+        fail(line(), msg)
 
-        if not isinstance(value, str) or value not in FORMATS:
-            fail(line(), f"{where} must be one of {', '.join(FORMATS)}, not {value!r}")
-        return
-    tp = read_f.get(key, analysis_f.get(key))
+
+def _name_error(value: Any, where: str) -> str | None:
+    if not isinstance(value, str) or not value.strip():
+        return f"{where} must be a non-empty string"
+    if any(ord(c) < 32 for c in value) or len(value) > 100:
+        return f"{where} must be one line of at most 100 characters"
+    return None
+
+
+def _match_error(value: Any, where: str) -> str | None:
+    pats = [value] if isinstance(value, str) else value
+    if not isinstance(pats, list) or not pats or not all(isinstance(p, str) and p for p in pats):
+        return f"{where} must be a glob or a non-empty list of globs"
+    for p in pats:
+        if p.startswith("/") or ".." in p.split("/"):
+            return f"{where}: {p!r} must be relative to the input folder"
+        try:
+            glob_regex(p)
+        except re.error as err:
+            return f"{where}: {p!r} is not a valid glob ({err})"
+    return None
+
+
+def _signal_error(value: Any, where: str) -> str | None:
+    if not isinstance(value, str) or not value:
+        return f"{where} must be a non-empty string (a column, tag or /topic.field)"
+    return None
+
+
+def _format_error(value: Any, where: str) -> str | None:
+    from .io import FORMATS
+
+    if not isinstance(value, str) or value not in FORMATS:
+        return f"{where} must be one of {', '.join(FORMATS)}, not {value!r}"
+    return None
+
+
+# the keys that are not a field of ReadOptions or AnalysisOptions: their own checks
+_KEY_CHECKS: dict[str, typing.Callable[[Any, str], str | None]] = {
+    "name": _name_error,
+    "match": _match_error,
+    "u": _signal_error,
+    "y": _signal_error,
+    "sp": _signal_error,
+    "format": _format_error,
+}
+_POSITIVE_KEYS = ("sample_time", "settle_tolerance", "baseline_periods", "gap_factor", "scan_time")
+
+
+def _option_error(key: str, value: Any, where: str, tp: Any) -> str | None:
+    """Why ``value`` does not fit the option ``key`` (annotated ``tp``), or None."""
     msg = _type_error(value, tp)
     if msg:
-        fail(line(), f"{where} {msg}")
+        return f"{where} {msg}"
     if key == "time_source" and (not isinstance(value, str) or value not in _TIME_SOURCES):
-        fail(line(), f"{where} must be one of {', '.join(_TIME_SOURCES)}, not {value!r}")
+        return f"{where} must be one of {', '.join(_TIME_SOURCES)}, not {value!r}"
     if key == "timezone":
         import zoneinfo
 
         try:
             zoneinfo.ZoneInfo(value)
         except (zoneinfo.ZoneInfoNotFoundError, ValueError):
-            fail(line(), f"{where}: {value!r} is not an IANA time zone (e.g. Europe/Amsterdam)")
+            return f"{where}: {value!r} is not an IANA time zone (e.g. Europe/Amsterdam)"
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if not math.isfinite(value):
-            fail(line(), f"{where} must be finite")
-        if key in (
-            "sample_time",
-            "settle_tolerance",
-            "baseline_periods",
-            "gap_factor",
-            "scan_time",
-        ) and (value <= 0):
-            fail(line(), f"{where} must be positive")
+            return f"{where} must be finite"
+        if key in _POSITIVE_KEYS and value <= 0:
+            return f"{where} must be positive"
         if key == "min_settled_periods" and value < 1:
-            fail(line(), f"{where} must be at least 1")
+            return f"{where} must be at least 1"
+    return None
 
 
 def _type_error(value: Any, tp: Any) -> str | None:
