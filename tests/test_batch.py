@@ -459,6 +459,61 @@ def test_progress_bar_on_a_terminal(files, tmp_path):
     run_batch([tmp_path], tmp_path / "o", jobs=1, stream=stream)
     text = stream.getvalue()
     assert "\r" in text and "3/3" in text and "/s" in text and "ETA" in text
+    assert "[1/3] ok" not in text  # a bar, not the log lines
+
+
+def test_progress_bar_forced_on_shows_done_total_and_failures(files, tmp_path):
+    """``progress="bar"`` draws tqdm's bar on any stream (here no terminal): the counts, and
+    each failure as a line of its own above the bar and as a count on it."""
+    for i in range(2):
+        shutil.copy(files / "b.parquet", tmp_path / f"b{i}.parquet")
+    (tmp_path / "bad.csv").write_text("time,x\n0,1\n")  # no relay test in it
+    stream = io.StringIO()
+    res = run_batch([tmp_path], tmp_path / "o", jobs=1, progress="bar", stream=stream)
+    assert (res.ok, res.failed) == (2, 1)
+    text = stream.getvalue()
+    last = text.rstrip("\n").split("\r")[-1]  # the bar as left on the screen
+    assert "relayid batch" in last and "3/3" in last and "100%" in last and "1 failed" in last
+    assert "/s" in last and "ETA" in last
+    failure = [ln for ln in text.replace("\r", "\n").splitlines() if " failed default " in ln]
+    assert len(failure) == 1 and failure[0].startswith("relayid batch: [")
+    assert "bad.csv" in failure[0]
+    assert "ok default" not in text  # no log lines under a bar
+
+
+def test_progress_log_lines_when_the_stream_is_no_terminal(files, tmp_path):
+    shutil.copy(files / "b.parquet", tmp_path / "b.parquet")
+    stream = io.StringIO()  # not a terminal: "auto" writes log lines, no bar
+    run_batch([tmp_path], tmp_path / "o", jobs=1, stream=stream)
+    text = stream.getvalue()
+    assert "relayid batch: [1/1] ok default " in text and "\r" not in text and "%|" not in text
+
+
+def test_the_bar_is_drawn_with_tqdm_imported_only_then():
+    import io as _io
+
+    from relayid.batch.progress import Progress
+
+    code = "import relayid.batch, relayid.cli, sys; print('tqdm' in sys.modules)"
+    out = subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=REPO
+    ).stdout
+    assert out.strip() == "False"
+    s = _io.StringIO()
+    p = Progress(2, s, "bar")
+    p.update("ok", "L", "a.csv", None)
+    p.update("failed", "L", "b.csv", "b.csv: no relay test")
+    p.close()
+    assert "tqdm" in sys.modules and p.done == 2 and p.failed == 1
+    text = s.getvalue()
+    assert "relayid batch: [2/2] failed L b.csv: b.csv: no relay test\n" in text
+    assert "2/2" in text.split("\r")[-1] and "1 failed" in text.split("\r")[-1]
+    quiet = _io.StringIO()
+    q = Progress(2, quiet, "quiet")
+    q.update("ok", "L", "a.csv", None)
+    q.update("failed", "L", "b.csv", "boom")
+    q.close()
+    assert quiet.getvalue() == "relayid batch: [2/2] failed L b.csv: boom\n"
 
 
 def test_usage_errors_exit_2_with_one_line(tmp_path, run_cli, monkeypatch):

@@ -102,9 +102,6 @@ def run_local(
         for i, t in enumerate(tasks):
             on_result(i, _work(t))
         return
-    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
-
     from .. import analyze as _analyze  # noqa: F401 - imported once here, inherited by forks
 
     _preload()
@@ -113,71 +110,141 @@ def run_local(
     queue = list(range(len(tasks)))[::-1]  # pop() from the end: in order
     broken: list[int] = []
     while queue:
-        ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
-        running: dict[Future[dict[str, Any]], tuple[int, float]] = {}
-        restart = False
-        try:
-            while (queue or running) and not restart:
-                while queue and len(running) < workers:
-                    i = queue.pop()
-                    try:
-                        running[ex.submit(_work, tasks[i])] = (i, time.monotonic())
-                    except BrokenProcessPool:
-                        queue.append(i)
-                        restart = True
-                        break
-                if restart:
-                    break
-                wait_s = None
-                if timeout_s is not None:
-                    first = min(t0 for _i, t0 in running.values())
-                    wait_s = max(0.0, first + timeout_s - time.monotonic())
-                done, _ = wait(set(running), timeout=wait_s, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    i, _t0 = running.pop(fut)
-                    try:
-                        res = fut.result()
-                    except BrokenProcessPool:
-                        broken.append(i)
-                        restart = True
-                        continue
-                    on_result(i, res)
-                if restart or timeout_s is None or done:
-                    continue
-                now = time.monotonic()
-                late = [f for f, (_i, t0) in running.items() if now - t0 >= timeout_s]
-                if not late:
-                    continue
-                for fut in late:
-                    i, _t0 = running.pop(fut)
-                    on_result(i, _failed(f"{tasks[i].path}: timed out after {timeout_s:g} s"))
-                # the others in flight lost only time: back to the queue, for a fresh pool
-                queue.extend(i for i, _t0 in sorted(running.values(), reverse=True))
-                running.clear()
-                _kill_workers(ex)
-                restart = True
-        finally:
-            # a dead worker broke the pool: which input killed it is unknown, so every one in
-            # flight is retried alone below
-            broken.extend(i for i, _t0 in running.values())
-            ex.shutdown(wait=True, cancel_futures=True)
-        if not restart:
+        if not _pool_round(tasks, workers, queue, broken, on_result, timeout_s):
             break
     # A worker died (crash, out of memory): rerun those inputs one by one, each in a fresh
     # process, so that only the one that kills its worker fails.
     for i in sorted(broken):
-        one = ProcessPoolExecutor(max_workers=1, initializer=_worker_init)
+        on_result(i, _work_alone(tasks[i], timeout_s))
+
+
+# future -> (task index, time submitted)
+_Running = dict[Any, tuple[int, float]]
+
+
+def _pool_round(
+    tasks: Sequence[Task],
+    workers: int,
+    queue: list[int],
+    broken: list[int],
+    on_result: OnResult,
+    timeout_s: float | None,
+) -> bool:
+    """Run the ``queue`` (task indices, popped from the end) on one fresh pool; True when the
+    pool broke or was killed (for an overdue input) with inputs left in ``queue`` for the next
+    one.  The inputs in flight when a worker died go to ``broken``."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+    running: _Running = {}
+    restart = False
+    try:
+        while (queue or running) and not restart:
+            restart = _submit(ex, tasks, queue, running, workers)
+            if not restart:
+                restart = _collect(ex, tasks, queue, running, broken, on_result, timeout_s)
+    finally:
+        # a dead worker broke the pool: which input killed it is unknown, so every one in
+        # flight is retried alone
+        broken.extend(i for i, _t0 in running.values())
+        ex.shutdown(wait=True, cancel_futures=True)
+    return restart
+
+
+def _submit(
+    ex: Any, tasks: Sequence[Task], queue: list[int], running: _Running, workers: int
+) -> bool:
+    """Submit from ``queue`` until ``workers`` tasks are in flight; True when the pool is
+    broken (the task goes back to the queue)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    while queue and len(running) < workers:
+        i = queue.pop()
         try:
-            fut = one.submit(_work, tasks[i])
-            res = fut.result(timeout=timeout_s)
+            running[ex.submit(_work, tasks[i])] = (i, time.monotonic())
         except BrokenProcessPool:
-            res = _failed(f"{tasks[i].path}: the worker process died (crash or out of memory)")
-        except TimeoutError:
-            _kill_workers(one)
-            res = _failed(f"{tasks[i].path}: timed out after {timeout_s:g} s")
-        finally:
-            one.shutdown(wait=True, cancel_futures=True)
+            queue.append(i)
+            return True
+    return False
+
+
+def _collect(
+    ex: Any,
+    tasks: Sequence[Task],
+    queue: list[int],
+    running: _Running,
+    broken: list[int],
+    on_result: OnResult,
+    timeout_s: float | None,
+) -> bool:
+    """Wait for the first result (at most until the oldest task is overdue), hand on what
+    finished, fail what is overdue; True when the pool must be replaced."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    wait_s = None
+    if timeout_s is not None:
+        first = min(t0 for _i, t0 in running.values())
+        wait_s = max(0.0, first + timeout_s - time.monotonic())
+    done, _ = wait(set(running), timeout=wait_s, return_when=FIRST_COMPLETED)
+    restart = False
+    for fut in done:
+        i, _t0 = running.pop(fut)
+        try:
+            res = fut.result()
+        except BrokenProcessPool:
+            broken.append(i)
+            restart = True
+            continue
         on_result(i, res)
+    if restart or timeout_s is None or done:
+        return restart
+    return _stop_overdue(ex, tasks, queue, running, on_result, timeout_s)
+
+
+def _stop_overdue(
+    ex: Any,
+    tasks: Sequence[Task],
+    queue: list[int],
+    running: _Running,
+    on_result: OnResult,
+    timeout_s: float,
+) -> bool:
+    """Fail the tasks running for ``timeout_s`` or more and kill the pool's workers (its only
+    way to stop a task); the others in flight go back to ``queue``.  True if any was
+    overdue."""
+    now = time.monotonic()
+    late = [f for f, (_i, t0) in running.items() if now - t0 >= timeout_s]
+    if not late:
+        return False
+    for fut in late:
+        i, _t0 = running.pop(fut)
+        on_result(i, _failed(f"{tasks[i].path}: timed out after {timeout_s:g} s"))
+    # the others in flight lost only time: back to the queue, for a fresh pool
+    queue.extend(i for i, _t0 in sorted(running.values(), reverse=True))
+    running.clear()
+    _kill_workers(ex)
+    return True
+
+
+def _work_alone(task: Task, timeout_s: float | None) -> dict[str, Any]:
+    """One task in a fresh process of its own: its result, or why it failed (the worker died,
+    or it timed out)."""
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    one = ProcessPoolExecutor(max_workers=1, initializer=_worker_init)
+    try:
+        fut = one.submit(_work, task)
+        res: dict[str, Any] = fut.result(timeout=timeout_s)
+    except BrokenProcessPool:
+        res = _failed(f"{task.path}: the worker process died (crash or out of memory)")
+    except TimeoutError:
+        _kill_workers(one)
+        res = _failed(f"{task.path}: timed out after {timeout_s:g} s")
+    finally:
+        one.shutdown(wait=True, cancel_futures=True)
+    return res
 
 
 def _kill_workers(ex: Any) -> None:

@@ -1,32 +1,33 @@
-"""Progress of a batch on the terminal: a bar on a terminal, one log line per input for cron."""
+"""Progress of a batch: a ``tqdm`` bar on a terminal, one log line per input for cron.
+
+The bar goes to the batch's stream (``sys.stderr`` by default); ``run_batch`` draws it only when
+that stream is a terminal (``progress="auto"``) or when asked (``progress="bar"``), else it
+writes the log lines.  ``tqdm`` is imported when a bar is drawn, not with the package.
+"""
 
 from __future__ import annotations
 
-import shutil
-import time
-from typing import IO
+from typing import IO, Any
 
 # ---------------------------------------------------------------------------- progress
 
 
 class Progress:
-    """A progress bar on a terminal (counts, rate, ETA), else one log line per result;
-    ``quiet`` prints only failures."""
+    """A progress bar on a terminal (done/total, rate, ETA, failures), else one log line per
+    result; ``quiet`` prints only failures.  A failure is always a line of its own, above the
+    bar."""
 
     def __init__(self, total: int, stream: IO[str], mode: str) -> None:
         self.total, self.stream, self.mode = total, stream, mode
         self.done = self.failed = 0
-        self.t0 = time.monotonic()
-        self._last_draw = 0.0
-        if mode == "bar" and total:
-            self._draw(force=True)
+        self._bar: Any = _bar(total, stream) if mode == "bar" and total else None
 
     def line(self, text: str) -> None:
-        if self.mode == "bar":
-            self.stream.write("\r\x1b[K")
-        self.stream.write(text + "\n")
-        if self.mode == "bar":
-            self._draw(force=True)
+        """One line of text (above the bar, which is drawn again below it)."""
+        if self._bar is not None:
+            self._bar.write(text, file=self.stream)
+        else:
+            self.stream.write(text + "\n")
         self.stream.flush()
 
     def update(self, status: str, loop: str, display: str, error: str | None) -> None:
@@ -38,37 +39,36 @@ class Progress:
             self.line(f"relayid batch: {n} failed {loop} {display}: {error}")
         elif self.mode == "log":
             self.line(f"relayid batch: {n} ok {loop} {display}")
-        elif self.mode == "bar":
-            self._draw()
-
-    def _draw(self, force: bool = False) -> None:
-        t = time.monotonic()
-        if not force and t - self._last_draw < 0.1 and self.done < self.total:
-            return
-        self._last_draw = t
-        el = t - self.t0
-        rate = self.done / el if el > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else None
-        width = max(10, min(40, shutil.get_terminal_size((80, 20)).columns - 60))
-        fill = int(width * self.done / self.total) if self.total else width
-        bar = "#" * fill + "-" * (width - fill)
-        eta_s = _clock(eta) if eta is not None else "--:--"
-        fail = f"  {self.failed} failed" if self.failed else ""
-        self.stream.write(
-            f"\r\x1b[Krelayid batch [{bar}] {self.done}/{self.total} "
-            f"{100 * self.done / max(self.total, 1):3.0f}%  {rate:.1f}/s  ETA {eta_s}{fail}"
-        )
-        self.stream.flush()
+        if self._bar is not None:
+            if status == "failed":
+                self._bar.set_postfix_str(f"{self.failed} failed", refresh=False)
+            self._bar.update(1)
 
     def close(self) -> None:
-        if self.mode == "bar" and self.total:
-            self._draw(force=True)
-            self.stream.write("\n")
+        """The bar drawn a last time, complete, and left on its line."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
             self.stream.flush()
 
 
-def _clock(seconds: float) -> str:
-    s = int(round(seconds))
-    h, rem = divmod(s, 3600)
-    m, s = divmod(rem, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m:d}:{s:02d}"
+def _bar(total: int, stream: IO[str]) -> Any:
+    """A ``tqdm`` bar of ``total`` inputs on ``stream``, drawn at most every 0.1 s."""
+    from tqdm import tqdm
+
+    class _Bar(tqdm):  # type: ignore[misc]  # (tqdm ships no type hints)
+        # no monitor thread: the local engine forks its workers while the bar is up
+        monitor_interval = 0
+
+    return _Bar(
+        total=total,
+        file=stream,
+        desc="relayid batch",
+        unit="input",
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+        "[{elapsed}, ETA {remaining}, {rate_fmt}{postfix}]",
+        dynamic_ncols=True,
+        mininterval=0.1,
+        disable=False,  # the caller decided: a bar even when the stream is no terminal
+        leave=True,
+    )

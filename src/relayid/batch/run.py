@@ -10,7 +10,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from typing import IO, Any
@@ -21,7 +21,17 @@ from ..catalog import CATALOG_NAME, Catalog, PreviousResult
 from ..config import BatchConfig, LoopSpec, default_config, load_config
 from ..errors import BatchError, ConfigError, MissingExtraError
 from .engines import ENGINES, dask_session, one_blas_thread_per_worker, run_dask, run_local
-from .plan import Found, Task, allocate_names, discover, input_stats, inside, pair_loops, unchanged
+from .plan import (
+    Found,
+    Stats,
+    Task,
+    allocate_names,
+    discover,
+    input_stats,
+    inside,
+    pair_loops,
+    unchanged,
+)
 from .progress import Progress
 from .summary import summary_row, write_summary
 
@@ -197,14 +207,8 @@ def run_batch(
     cfg = _prepare(opts, config, out_s, dask_client)
     found, notes = discover(inputs, exclude=[out_s])
     pairs, ignored = pair_loops(found, cfg)
-    mode = opts.progress
-    if mode == "auto":
-        mode = "bar" if getattr(stream, "isatty", lambda: False)() else "log"
-
-    def say(m: str) -> None:
-        if mode != "quiet":
-            print(m, file=stream)
-
+    mode = _progress_mode(opts.progress, stream)
+    say = _printer(stream, mode)
     for n in notes:
         say(f"relayid batch: warning: {n}")
     reports_dir = _reports_dir(out_s)
@@ -214,41 +218,88 @@ def run_batch(
         cat = stack.enter_context(Catalog(os.path.join(out_s, CATALOG_NAME)))
         _clean_tmp(out_s, reports_dir)
         previous = cat.previous()
-        names = allocate_names(pairs, previous)
-        for n in names:
-            inside(out_s, n)
-        stats, result.hashed = input_stats(pairs, previous, opts.force)
-        rows, todo = unchanged(pairs, names, stats, previous, opts.force, out_s, __version__)
-        result.skipped = len(pairs) - len(todo)
+        names, stats, rows, todo = _plan(out_s, pairs, previous, opts.force, result)
         client = None
         if todo and opts.engine == "dask":  # connect before any work starts
             client = stack.enter_context(dask_session(opts.scheduler, opts.n_jobs, dask_client))
         say(_start_line(found, pairs, ignored, result.skipped, todo, opts, dask_client))
-        result.run_id = cat.start_run(
-            tool_version=__version__,
-            config_path=os.path.abspath(cfg.path) if cfg.path else None,
-            config_sha256=cfg.sha256,
-            engine=opts.engine,
-            jobs=opts.n_jobs,
-            inputs=json.dumps([os.fspath(i) for i in inputs]),
-            n_tasks=len(pairs),
-        )
+        result.run_id = _start_run(cat, cfg, opts, inputs, len(pairs))
         commit = _Committer(out_s, cat, pairs, names, stats, rows, todo, result)
         commit.prog = Progress(len(todo), stream, mode)
         _run_tasks(commit, opts, client)
         result.pruned, result.stale = _prune(out_s, cat, previous, pairs, names, opts.prune)
     pairs_done = [rs for rs in rows if rs is not None]
     result.rows = [r for rs in pairs_done for r in rs]
-    try:
-        write_summary(result.rows, out_s)
-    except OSError as err:
-        raise BatchError(
-            f"{out_s}: cannot write the summary ({err.strerror or err}); the reports and "
-            "catalog rows of this run are kept: rerun to write it"
-        ) from err
+    _write_summary(result.rows, out_s)
     result.elapsed_s = time.monotonic() - t_start
     say(_end_line(result, len(pairs_done)))
     return result
+
+
+def _plan(
+    out: str,
+    pairs: Sequence[tuple[Found, LoopSpec]],
+    previous: Mapping[tuple[str, str], PreviousResult],
+    force: bool,
+    result: BatchResult,
+) -> tuple[list[str], Stats, list[list[dict[str, Any]] | None], list[int]]:
+    """The report name of each pair (checked to be inside ``out``), the inputs' stats, the
+    summary rows of the unchanged pairs and the indices of the pairs to do (``result``: how
+    many inputs were hashed, how many pairs are skipped)."""
+    names = allocate_names(pairs, previous)
+    for n in names:
+        inside(out, n)
+    stats, result.hashed = input_stats(pairs, previous, force)
+    rows, todo = unchanged(pairs, names, stats, previous, force, out, __version__)
+    result.skipped = len(pairs) - len(todo)
+    return names, stats, rows, todo
+
+
+def _write_summary(rows: list[dict[str, Any]], out: str) -> None:
+    try:
+        write_summary(rows, out)
+    except OSError as err:
+        raise BatchError(
+            f"{out}: cannot write the summary ({err.strerror or err}); the reports and "
+            "catalog rows of this run are kept: rerun to write it"
+        ) from err
+
+
+def _printer(stream: IO[str], mode: str) -> Callable[[str], None]:
+    """Print a line of the batch's own (not a result's) on ``stream``, unless ``quiet``."""
+
+    def say(m: str) -> None:
+        if mode != "quiet":
+            print(m, file=stream)
+
+    return say
+
+
+def _progress_mode(progress: str, stream: IO[str]) -> str:
+    """``progress``, ``"auto"`` resolved: a bar on a terminal, else log lines."""
+    if progress != "auto":
+        return progress
+    return "bar" if getattr(stream, "isatty", lambda: False)() else "log"
+
+
+def _start_run(
+    cat: Catalog,
+    cfg: BatchConfig,
+    opts: BatchOptions,
+    inputs: Sequence[str | os.PathLike[str]],
+    n_tasks: int,
+) -> int:
+    """The catalog's row of this run: what ran, with which configuration, on what."""
+    run_id: int = cat.start_run(
+        tool_version=__version__,
+        config_path=os.path.abspath(cfg.path) if cfg.path else None,
+        config_sha256=cfg.sha256,
+        engine=opts.engine,
+        jobs=opts.n_jobs,
+        inputs=json.dumps([os.fspath(i) for i in inputs]),
+        n_tasks=n_tasks,
+    )
+    return run_id
 
 
 def _prepare(
