@@ -115,8 +115,6 @@ def margins(plant: Plant, ctrl: Controller, *, points: int = 4000) -> Margins:
     ValueError
         The plant has no dynamics (a pure gain) or a zero gain.
     """
-    from scipy.optimize import brentq, minimize_scalar
-
     if plant.gain == 0 or len(plant.den) < 2:
         raise ValueError("margins: the plant must have a non-zero gain and at least one pole")
     pl = Plant(plant.num, plant.den, plant.delay, abs(plant.gain))
@@ -126,40 +124,59 @@ def margins(plant: Plant, ctrl: Controller, *, points: int = 4000) -> Margins:
     scales = [1.0 / c.Ti] + fast + ([1.0 / pl.delay] if pl.delay > 0 else [])
     lo, hi = 1e-3 * min(scales), 1e3 * max(scales) * (c.N if c.Td > 0 else 1.0)
     w = np.geomspace(lo, hi, points)
+    L = _Loop(pl, c, poles, lo)
+    ph, mg = L.phase(w), L.mag(w)
+    gm, w180 = _gain_margin(L, w, ph, mg)
+    pm, wc = _phase_margin(L, w, mg)
+    ms = _max_sensitivity(L, w)
+    return Margins(gm, pm, ms, wc, w180, bool(gm > 1 and pm > 0))
 
-    zeros = np.roots(pl.num) if len(pl.num) > 1 else np.zeros(0)
-    lead = float(pl.phase(np.array([lo]))[0])  # the analytic unwrapped phase at the low end
-    for r in zeros:
-        lead -= float(np.angle(1j * lo - r))
-    for r in poles:
-        lead += float(np.angle(1j * lo - r))
-    lead += pl.delay * lo
 
-    def phase(x: np.ndarray | float) -> np.ndarray:
+class _Loop:
+    """The loop ``L = C G`` of a plant (positive gain) and a controller: its frequency
+    response and its phase, unwrapped analytically from the low end ``lo`` of the grid."""
+
+    def __init__(self, pl: Plant, c: Controller, poles: np.ndarray, lo: float) -> None:
+        self.pl, self.c, self.poles = pl, c, poles
+        self.zeros = np.roots(pl.num) if len(pl.num) > 1 else np.zeros(0)
+        lead = float(pl.phase(np.array([lo]))[0])  # the analytic unwrapped phase at the low end
+        for r in self.zeros:
+            lead -= float(np.angle(1j * lo - r))
+        for r in poles:
+            lead += float(np.angle(1j * lo - r))
+        lead += pl.delay * lo
+        self.lead = lead
+
+    def phase(self, x: np.ndarray | float) -> np.ndarray:
         # unwrapped: each root's angle is continuous in w > 0, C's phase lies in (-90, 90) deg
         xc = np.asarray(x, float)
         s = 1j * xc
-        ph = np.full(xc.shape, lead)
-        for r in zeros:
+        ph = np.full(xc.shape, self.lead)
+        for r in self.zeros:
             ph = ph + np.angle(s - r)
-        for r in poles:
+        for r in self.poles:
             ph = ph - np.angle(s - r)
-        out_: np.ndarray = ph - pl.delay * xc + np.angle(c.freqresp(xc))
+        out_: np.ndarray = ph - self.pl.delay * xc + np.angle(self.c.freqresp(xc))
         return out_
 
-    def loop(x: np.ndarray | float) -> np.ndarray:
+    def response(self, x: np.ndarray | float) -> np.ndarray:
+        pl = self.pl
         xc = np.asarray(x, float)
         s = 1j * xc
         g = pl.gain * np.polyval(pl.num, s) / np.polyval(pl.den, s) * np.exp(-pl.delay * s)
-        out: np.ndarray = g * c.freqresp(xc)
+        out: np.ndarray = g * self.c.freqresp(xc)
         return out
 
-    def mag(x: np.ndarray | float) -> np.ndarray:
-        out_: np.ndarray = np.abs(loop(x))
+    def mag(self, x: np.ndarray | float) -> np.ndarray:
+        out_: np.ndarray = np.abs(self.response(x))
         return out_
 
-    ph, mg = phase(w), mag(w)
-    # phase crossovers: phase = -pi - 2 pi m
+
+def _gain_margin(L: _Loop, w: np.ndarray, ph: np.ndarray, mg: np.ndarray) -> tuple[float, float]:
+    """The smallest gain margin ``1/|L|`` over the phase crossovers (phase = -pi - 2 pi m)
+    where ``|L|`` is near its largest, and its frequency; ``(inf, nan)`` without one."""
+    from scipy.optimize import brentq
+
     m = np.floor((-ph - math.pi) / (2 * math.pi))
     gm, w180 = math.inf, math.nan
     cross = np.nonzero(np.diff(m) != 0)[0]
@@ -168,36 +185,50 @@ def margins(plant: Plant, ctrl: Controller, *, points: int = 4000) -> Margins:
         cross = cross[big >= 0.5 * big.max()][:20]
     for i in cross:
         target = -math.pi - 2 * math.pi * max(m[i], m[i + 1])
-        f = lambda x, t=target: float(phase(x)) - t  # noqa: E731
+        f = lambda x, t=target: float(L.phase(x)) - t  # noqa: E731
         try:
             wx = brentq(f, w[i], w[i + 1], xtol=1e-14 * w[i], maxiter=200)
         except ValueError:
             continue
-        g = 1.0 / float(mag(wx))
+        g = 1.0 / float(L.mag(wx))
         if g < gm:
             gm, w180 = g, wx
-    # gain crossovers
+    return gm, w180
+
+
+def _phase_margin(L: _Loop, w: np.ndarray, mg: np.ndarray) -> tuple[float, float]:
+    """The smallest phase margin [deg] over the gain crossovers, and its frequency; ``(inf,
+    nan)`` without one."""
+    from scipy.optimize import brentq
+
     pm, wc = math.inf, math.nan
     lm = np.log(mg)
     for i in np.nonzero(np.sign(lm[:-1]) != np.sign(lm[1:]))[0]:
-        wx = brentq(lambda x: math.log(float(mag(x))), w[i], w[i + 1], xtol=1e-14 * w[i])
-        p = math.degrees(float(phase(wx)) + math.pi)
+        wx = brentq(lambda x: math.log(float(L.mag(x))), w[i], w[i + 1], xtol=1e-14 * w[i])
+        p = math.degrees(float(L.phase(wx)) + math.pi)
         p = (p + 180.0) % 360.0 - 180.0
         if p < pm:
             pm, wc = p, wx
-    S = 1.0 / np.abs(1 + loop(w))
+    return pm, wc
+
+
+def _max_sensitivity(L: _Loop, w: np.ndarray) -> float:
+    """``Ms = max |1/(1 + L)|``: the grid's maximum, refined between its neighbours."""
+    from scipy.optimize import minimize_scalar
+
+    S = 1.0 / np.abs(1 + L.response(w))
     j = int(np.argmax(S))
     a, b = math.log(w[max(j - 1, 0)]), math.log(w[min(j + 1, w.size - 1)])
     ms = float(S[j])
     if b > a:
         r = minimize_scalar(
-            lambda lx: -1.0 / abs(1 + complex(loop(math.exp(lx)))),
+            lambda lx: -1.0 / abs(1 + complex(L.response(math.exp(lx)))),
             bounds=(a, b),
             method="bounded",
             options={"xatol": 1e-10},
         )
         ms = max(ms, -float(r.fun))
-    return Margins(gm, pm, ms, wc, w180, bool(gm > 1 and pm > 0))
+    return ms
 
 
 def _fo_equivalent(structure: str, p: Mapping[str, float]) -> tuple[float, float, float]:
@@ -219,80 +250,99 @@ def model_rules(structure: str, p: Mapping[str, float]) -> list[tuple[str, Contr
         Unknown structure, or a model without dead time and lag (no rule applies).
     """
     out: list[tuple[str, Controller, str]] = []
-
-    def add(rule: str, Kc: float, Ti: float, Td: float, note: str) -> None:
-        try:
-            out.append((rule, Controller(Kc, Ti, Td), note))
-        except ValueError:
-            pass
-
     if structure in ("fopdt", "sopdt"):
-        K, tau, th = _fo_equivalent(structure, p)
-        if not (K != 0 and tau > 0 and th > 0):
-            raise ValueError(f"tuning: the {structure} model needs a lag and a dead time > 0")
-        half = " (half-rule FOPDT of the SOPDT)" if structure == "sopdt" else ""
-        tc = th
-        add("SIMC", tau / (K * (tc + th)), min(tau, 4 * (tc + th)), 0.0, "tau_c = theta" + half)
-        if structure == "sopdt":
-            t1, t2 = max(p["tau1"], p["tau2"]), min(p["tau1"], p["tau2"])
-            D = p["D"]
-            if t2 > 0 and D > 0:
-                kc, ti, td = _series_to_parallel(t1 / (K * 2 * D), min(t1, 8 * D), t2)
-                add("SIMC", kc, ti, td, "tau_c = theta, series Td = tau2, in parallel form")
-        L, T = th, tau
-        add(
-            "AMIGO",
-            0.15 / K + (0.35 - L * T / (L + T) ** 2) * T / (K * L),
-            0.35 * L + 13 * L * T * T / (T * T + 12 * L * T + 7 * L * L),
-            0.0,
-            "FOPDT rule" + half,
-        )
-        add(
-            "AMIGO",
-            (0.2 + 0.45 * T / L) / K,
-            L * (0.4 * L + 0.8 * T) / (L + 0.1 * T),
-            0.5 * L * T / (0.3 * L + T),
-            "FOPDT rule" + half,
-        )
-        lam = max(tau, 3 * th)
-        add("lambda", tau / (K * (lam + th)), tau, 0.0, f"lambda = {lam:.4g} s" + half)
-        if structure == "sopdt" and min(p["tau1"], p["tau2"]) > 0:
-            t1, t2, D = p["tau1"], p["tau2"], p["D"]
-            lam2 = max(t1 + t2, 3 * D)
-            ti = t1 + t2
-            add("lambda", ti / (K * (lam2 + D)), ti, t1 * t2 / ti, f"lambda = {lam2:.4g} s")
-        else:
-            add(
-                "lambda",
-                (2 * tau + th) / (K * (2 * lam + th)),
-                tau + th / 2,
-                tau * th / (2 * tau + th),
-                f"lambda = {lam:.4g} s, Pade dead time (Rivera et al.)",
-            )
+        _self_regulating_rules(structure, p, out)
         return out
     if structure in ("ipdt", "foipdt"):
-        Kv, D = p["Kv"], p["D"]
-        tau = p.get("tau", 0.0)
-        th = D + tau
-        if not (Kv != 0 and th > 0):
-            raise ValueError(f"tuning: the {structure} model needs a dead time > 0")
-        note = " (lag added to the dead time)" if structure == "foipdt" else ""
-        add("SIMC", 1 / (Kv * 2 * th), 8 * th, 0.0, "tau_c = theta" + note)
-        if structure == "foipdt" and tau > 0 and D > 0:
-            kc, ti, td = _series_to_parallel(1 / (Kv * 2 * D), 8 * D, tau)
-            add("SIMC", kc, ti, td, "tau_c = theta, series Td = tau, in parallel form")
-        add("AMIGO", 0.35 / (Kv * th), 13.4 * th, 0.0, "integrating rule" + note)
-        add("AMIGO", 0.45 / (Kv * th), 8 * th, 0.5 * th, "integrating rule" + note)
-        lam = 3 * th
-        add(
-            "lambda",
-            (2 * lam + th) / (Kv * (lam + th) ** 2),
-            2 * lam + th,
-            0.0,
-            f"lambda = {lam:.4g} s" + note,
-        )
+        _integrating_rules(structure, p, out)
         return out
     raise ValueError(f"tuning: unknown model structure {structure!r}")
+
+
+_Rules = list[tuple[str, Controller, str]]
+
+
+def _add(out: _Rules, rule: str, Kc: float, Ti: float, Td: float, note: str) -> None:
+    """The rule's controller, unless its settings are no controller (a rule left out)."""
+    try:
+        out.append((rule, Controller(Kc, Ti, Td), note))
+    except ValueError:
+        pass
+
+
+def _self_regulating_rules(structure: str, p: Mapping[str, float], out: _Rules) -> None:
+    """SIMC, AMIGO and lambda rules of a FOPDT or SOPDT model."""
+    K, tau, th = _fo_equivalent(structure, p)
+    if not (K != 0 and tau > 0 and th > 0):
+        raise ValueError(f"tuning: the {structure} model needs a lag and a dead time > 0")
+    half = " (half-rule FOPDT of the SOPDT)" if structure == "sopdt" else ""
+    tc = th
+    _add(out, "SIMC", tau / (K * (tc + th)), min(tau, 4 * (tc + th)), 0.0, "tau_c = theta" + half)
+    if structure == "sopdt":
+        t1, t2 = max(p["tau1"], p["tau2"]), min(p["tau1"], p["tau2"])
+        D = p["D"]
+        if t2 > 0 and D > 0:
+            kc, ti, td = _series_to_parallel(t1 / (K * 2 * D), min(t1, 8 * D), t2)
+            _add(out, "SIMC", kc, ti, td, "tau_c = theta, series Td = tau2, in parallel form")
+    L, T = th, tau
+    _add(
+        out,
+        "AMIGO",
+        0.15 / K + (0.35 - L * T / (L + T) ** 2) * T / (K * L),
+        0.35 * L + 13 * L * T * T / (T * T + 12 * L * T + 7 * L * L),
+        0.0,
+        "FOPDT rule" + half,
+    )
+    _add(
+        out,
+        "AMIGO",
+        (0.2 + 0.45 * T / L) / K,
+        L * (0.4 * L + 0.8 * T) / (L + 0.1 * T),
+        0.5 * L * T / (0.3 * L + T),
+        "FOPDT rule" + half,
+    )
+    lam = max(tau, 3 * th)
+    _add(out, "lambda", tau / (K * (lam + th)), tau, 0.0, f"lambda = {lam:.4g} s" + half)
+    if structure == "sopdt" and min(p["tau1"], p["tau2"]) > 0:
+        t1, t2, D = p["tau1"], p["tau2"], p["D"]
+        lam2 = max(t1 + t2, 3 * D)
+        ti = t1 + t2
+        _add(out, "lambda", ti / (K * (lam2 + D)), ti, t1 * t2 / ti, f"lambda = {lam2:.4g} s")
+    else:
+        _add(
+            out,
+            "lambda",
+            (2 * tau + th) / (K * (2 * lam + th)),
+            tau + th / 2,
+            tau * th / (2 * tau + th),
+            f"lambda = {lam:.4g} s, Pade dead time (Rivera et al.)",
+        )
+
+
+def _integrating_rules(structure: str, p: Mapping[str, float], out: _Rules) -> None:
+    """SIMC, AMIGO and lambda rules of an IPDT or FOIPDT model (its lag added to the dead
+    time)."""
+    Kv, D = p["Kv"], p["D"]
+    tau = p.get("tau", 0.0)
+    th = D + tau
+    if not (Kv != 0 and th > 0):
+        raise ValueError(f"tuning: the {structure} model needs a dead time > 0")
+    note = " (lag added to the dead time)" if structure == "foipdt" else ""
+    _add(out, "SIMC", 1 / (Kv * 2 * th), 8 * th, 0.0, "tau_c = theta" + note)
+    if structure == "foipdt" and tau > 0 and D > 0:
+        kc, ti, td = _series_to_parallel(1 / (Kv * 2 * D), 8 * D, tau)
+        _add(out, "SIMC", kc, ti, td, "tau_c = theta, series Td = tau, in parallel form")
+    _add(out, "AMIGO", 0.35 / (Kv * th), 13.4 * th, 0.0, "integrating rule" + note)
+    _add(out, "AMIGO", 0.45 / (Kv * th), 8 * th, 0.5 * th, "integrating rule" + note)
+    lam = 3 * th
+    _add(
+        out,
+        "lambda",
+        (2 * lam + th) / (Kv * (lam + th) ** 2),
+        2 * lam + th,
+        0.0,
+        f"lambda = {lam:.4g} s" + note,
+    )
 
 
 def ultimate_rules(Ku: float, Pu: float, sign: float = 1.0) -> list[tuple[str, Controller, str]]:
