@@ -114,6 +114,15 @@ def test_the_tests_analysed_in_two_processes_give_the_same_report(fouling, fouli
     assert json.dumps(rep2, sort_keys=True) == json.dumps(fouling_report, sort_keys=True)
 
 
+def test_analyze_jobs_2_writes_the_report_of_jobs_1(fouling, fouling_report, run_cli, tmp_path):
+    out = tmp_path / "r.json"
+    rc, _o, err = run_cli(
+        "analyze", fouling[0], "--u", "TIC.OP", "--y", "TIC.PV", "--jobs", 2, "-o", out
+    )
+    assert rc == 0, err
+    assert json.loads(out.read_text())["tests"] == fouling_report["tests"]
+
+
 @pytest.mark.parametrize("jobs", [0, -1, 1.5, True])
 def test_jobs_must_be_a_number_of_processes(fouling, jobs):  # type: ignore[no-untyped-def]
     from relayid.errors import ConfigError
@@ -169,6 +178,7 @@ def test_a_window_or_a_test_number_picks_one_test_and_keeps_its_number(
         (["--start", "yesterday"], "'yesterday' is neither a number of seconds nor an ISO 8601"),
         (["--start", "5000", "--end", "100"], "is not before its end"),
         (["--start", "3000", "--end", "5000", "--test", "1"], "is outside the window"),
+        (["--jobs", "0"], "jobs must be a number of processes (1, 2, ...), not 0"),
     ],
 )
 def test_a_window_that_holds_no_test_is_a_one_line_error(fouling, run_cli, tmp_path, args, says):

@@ -8,6 +8,7 @@ stderr, never as a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -109,6 +110,13 @@ def _parser() -> argparse.ArgumentParser:
         type=int,
         metavar="N",
         help="analyse only relay test N of the recording (tests[].test: 0, 1, ... in time order)",
+    )
+    a.add_argument(
+        "--jobs",
+        type=int,
+        metavar="N",
+        help="analyse the recording's relay tests in up to N processes (default: the CPU "
+        "count; the report is the same for any N)",
     )
     a.add_argument(
         "-o",
@@ -275,6 +283,7 @@ def _analyze(args: argparse.Namespace) -> int:
             end=args.end,
             test=args.test,
         ),
+        jobs=args.jobs if args.jobs is not None else (os.cpu_count() or 1),
     )
     figures: list[str] = []
     rec = None
@@ -477,11 +486,10 @@ def _history(args: argparse.Namespace) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    import datetime as dt
-
     from .errors import ConfigError
-    from .io.writers import write_csv, write_parquet
+    from .io.writers import write_log
     from .plant import Plant, parse_coefficients
+    from .records import parse_iso_time
     from .simulate import Relay, simulate
 
     plant = Plant(
@@ -493,14 +501,10 @@ def _simulate(args: argparse.Namespace) -> int:
     names = [n.strip() for n in args.names.split(",")]
     if len(names) != 3 or not all(names):
         raise ConfigError("--names takes three comma-separated names: u,y,sp")
-    epoch = None
-    if args.start_time:
-        try:
-            epoch = dt.datetime.fromisoformat(args.start_time.replace("Z", "+00:00"))
-        except ValueError:
-            raise ConfigError(f"--start-time: {args.start_time!r} is not ISO 8601") from None
-        if epoch.tzinfo is None:
-            epoch = epoch.replace(tzinfo=dt.timezone.utc)
+    try:
+        epoch = parse_iso_time(args.start_time) if args.start_time else None
+    except ValueError:
+        raise ConfigError(f"--start-time: {args.start_time!r} is not ISO 8601") from None
     try:
         sim = simulate(
             plant,
@@ -519,12 +523,10 @@ def _simulate(args: argparse.Namespace) -> int:
         raise ConfigError(f"simulate: {err}") from err
     series = sim.series(dict(zip(("u", "y", "sp"), names, strict=True)), with_sp=not args.no_sp)
     out = args.output
-    if out.lower().endswith(".parquet"):
-        write_parquet(out, series, epoch)
-    elif out.lower().endswith(".csv"):
-        write_csv(out, series, epoch)
-    else:
-        raise ConfigError(f"{out}: the output must end in .csv or .parquet")
+    try:
+        write_log(out, series, epoch)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
     print(f"relayid: wrote {len(sim.t)} samples to {out}", file=sys.stderr)
     return 0
 

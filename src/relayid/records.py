@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # the stage records of later stages (they import this module)
 
 __all__ = [
     "handover",
+    "parse_iso_time",
     "Warning_",
     "Signal",
     "SourceInfo",
@@ -58,6 +59,18 @@ def _frozen_array(a: Any) -> np.ndarray:
     arr = np.array(a, dtype=np.float64, copy=True)
     arr.setflags(write=False)
     return arr
+
+
+def parse_iso_time(text: str) -> _dt.datetime:
+    """The tz-aware time of an ISO 8601 string (``Z`` for UTC; a time without a zone is UTC).
+
+    Raises
+    ------
+    ValueError
+        Not an ISO 8601 time.
+    """
+    at = _dt.datetime.fromisoformat(text.strip().replace("Z", "+00:00"))
+    return at if at.tzinfo is not None else at.replace(tzinfo=_dt.timezone.utc)
 
 
 def handover(a: Any) -> np.ndarray:
@@ -198,15 +211,13 @@ class Recording:
         except ValueError:
             pass
         try:
-            at = _dt.datetime.fromisoformat(when.strip().replace("Z", "+00:00"))
+            at = parse_iso_time(when)
         except ValueError:
             raise ValueError(
                 f"{when!r} is neither a number of seconds nor an ISO 8601 time"
             ) from None
         if self.epoch is None:
             raise ValueError(f"{when!r}: the recording has relative times only; give seconds")
-        if at.tzinfo is None:
-            at = at.replace(tzinfo=_dt.timezone.utc)
         return (at - self.epoch).total_seconds()
 
     def window(self, start: float | None, end: float | None) -> Recording:

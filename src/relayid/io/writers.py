@@ -391,3 +391,23 @@ def write_parquet(
             table, tmp, row_group_size=row_group_size, compression=compression
         ),
     )
+
+
+def write_log(
+    path: str | os.PathLike[str], series: Series, epoch: _dt.datetime | None = None
+) -> None:
+    """Write ``series`` as :func:`write_csv` or :func:`write_parquet`, by the suffix of
+    ``path`` (``.csv``, ``.parquet``; atomically, as they do).
+
+    Raises
+    ------
+    ValueError
+        Another suffix.
+    """
+    name = os.fspath(path).lower()
+    if name.endswith(".parquet"):
+        write_parquet(path, series, epoch)
+    elif name.endswith(".csv"):
+        write_csv(path, series, epoch)
+    else:
+        raise ValueError(f"{os.fspath(path)}: the output must end in .csv or .parquet")
