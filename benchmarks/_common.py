@@ -57,8 +57,21 @@ def measure_in_child(work: Callable[[], int]) -> None:
     c1 = os.times()
     cpu = (c1.user - c0.user) + (c1.system - c0.system)
     peak = _status_mib("VmHWM")
+    import resource
+
+    # the largest peak RSS of the processes this one started (a pool's workers) [MiB]
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
     print(
-        json.dumps({"seconds": sec, "cpu": cpu, "peak_mib": peak, "base_mib": base, "rows": rows})
+        json.dumps(
+            {
+                "seconds": sec,
+                "cpu": cpu,
+                "peak_mib": peak,
+                "base_mib": base,
+                "children_peak_mib": kids,
+                "rows": rows,
+            }
+        )
     )
 
 

@@ -13,8 +13,11 @@ held by a PI controller: a slow random walk of 0.05 % around 40 %, y its noisy r
 Both contenders run in fresh child processes with their imports done before the clock starts
 (peak RSS is the process's high-water mark, VmHWM): the bare read is ``pyarrow.csv.read_csv``
 / ``pyarrow.parquet.read_table`` of the whole file, relayid is ``relayid.analyze.analyze_file``
-of the loop (reading, finding the four tests, analysing each).  Goal (issue 12): time and peak
-memory within 1.3x of the bare read.
+of the loop (reading, finding the four tests, analysing each), in this process (``jobs=1``,
+the library's default) and with the tests in a pool of one process per CPU (``relayid
+analyze``'s default; the peak RSS is then the main process's, and the workers' largest is
+given beside it: they are forked after the read and share its pages).  Goal (issue 12): time
+and peak memory within 1.3x of the bare read.
 
     python benchmarks/bench_long_export.py [--repeat N] [--keep DIR]
 """
@@ -149,7 +152,8 @@ def child(mode: str, path: str) -> None:
             )
             assert rec.source.resolved().sha256 is not None
             return len(found.tests)
-        rep = an.analyze_file(path, u=U, y=Y).to_dict()
+        jobs = (os.cpu_count() or 1) if mode == "jobs" else 1  # jobs: as `relayid analyze`
+        rep = an.analyze_file(path, u=U, y=Y, jobs=jobs).to_dict()
         return int(sum(t["periods"]["count"] for t in rep["tests"]))
 
     measure_in_child(work)
@@ -179,7 +183,12 @@ def main() -> int:
         )
         ratios = []
         for path in paths:
-            res: dict[str, list[dict[str, float]]] = {"bare": [], "find": [], "relayid": []}
+            res: dict[str, list[dict[str, float]]] = {
+                "bare": [],
+                "find": [],
+                "relayid": [],
+                "jobs": [],
+            }
             for _ in range(args.repeat):  # interleaved, so drifts hit both alike
                 for mode in res:
                     res[mode].append(run_child(__file__, mode, path))
@@ -201,7 +210,14 @@ def main() -> int:
                 f"{res['relayid'][0]['rows']:.0f} settled periods | {best['relayid']:.2f} | "
                 f"{mem['relayid']:.0f} |"
             )
-            for m in ("find", "relayid"):
+            kids = max(r["children_peak_mib"] for r in res["jobs"])
+            print(
+                f"| {name} | {size:.0f} | relayid analyze_file, jobs={os.cpu_count()} "
+                f"(`relayid analyze`'s default) | {res['jobs'][0]['rows']:.0f} settled periods | "
+                f"{best['jobs']:.2f} | {mem['jobs']:.0f} (+ workers' peak RSS {kids:.0f}, "
+                "pages shared with it) |"
+            )
+            for m in ("find", "relayid", "jobs"):
                 ratios.append((name, m, best[m] / best["bare"], mem[m] / max(mem["bare"], 1e-9)))
             ratios.append((name, "per test", (best["relayid"] - best["find"]) / 4, math.nan))
         print()
@@ -229,7 +245,11 @@ def main() -> int:
             if m == "per test":
                 print(f"{name}: the analysis of one test (estimates, fits, replay): {rt:.2f} s")
                 continue
-            what = "read + find the tests" if m == "find" else "analyze_file"
+            what = {
+                "find": "read + find the tests",
+                "relayid": "analyze_file",
+                "jobs": f"analyze_file (jobs={os.cpu_count()})",
+            }[m]
             ok = rt <= 1.3 and rm <= 1.3
             print(
                 f"{name}: relayid {what} / bare read: time {rt:.2f}, peak memory {rm:.2f} "
