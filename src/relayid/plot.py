@@ -412,7 +412,34 @@ def _panel_test(
     lo, hi = _span(test, rec)
     relay = test.get("relay") or {}
     periods = test.get("periods") or {}
-    w = test.get("window") or {}
+    uv = _draw_signals(ay, au, rec, relay, lo, hi)
+    # accepted periods, alternately shaded; rejected stretches in red with their reason
+    _shade_accepted(ay, au, periods.get("bounds_s") or [])
+    _shade_rejected(ay, au, periods.get("rejected") or [], hi - lo)
+    _mark_window(ay, au, test.get("window") or {}, relay)
+    _mark_switches(au, periods, relay, uv)
+    _shade_others(ay, au, others)
+    ay.set_xlim(lo, hi)
+    _headroom(ay, top=0.45, bottom=0.25)
+    _headroom(au, top=0.35, bottom=0.35)
+    ay.set_ylabel(_label("y", yu))
+    au.set_ylabel(_label("u", uu))
+    au.set_xlabel("time [s]")
+    ay.tick_params(labelbottom=False)
+    ay.set_title(
+        "(1) the test: accepted periods shaded, rejected ones hatched with their reason",
+        loc="left",
+        fontsize=9.5,
+    )
+    ay.legend(loc="upper right", fontsize=7, ncol=6, framealpha=0.85)
+    au.legend(loc="upper right", fontsize=7, ncol=6, framealpha=0.85)
+
+
+def _draw_signals(
+    ay: Axes, au: Axes, rec: Recording, relay: Mapping[str, Any], lo: float, hi: float
+) -> np.ndarray:
+    """y and the setpoint on ``ay``, u on ``au`` (thinned to the span), their baselines; the u
+    values drawn."""
     ty, yv = _thin(rec.y.t, rec.y.values, lo, hi)
     tu, uv = _thin(rec.u.t, rec.u.values, lo, hi)
     ay.plot(ty, yv, color="tab:blue", lw=1.0, label=f"y ({rec.y.name})", zorder=3)
@@ -425,8 +452,12 @@ def _panel_test(
         ay.axhline(y0, color="k", ls="--", lw=0.8, label=f"baseline y0 = {_g(y0)}", zorder=2)
     if u0 is not None:
         au.axhline(u0, color="k", ls="--", lw=0.8, label=f"baseline u0 = {_g(u0)}")
-    # accepted periods, alternately shaded; rejected stretches in red with their reason
-    for k, (s, e) in enumerate(periods.get("bounds_s") or []):
+    return uv
+
+
+def _shade_accepted(ay: Axes, au: Axes, bounds: Sequence[Sequence[float]]) -> None:
+    """The accepted periods, alternately shaded, on both axes."""
+    for k, (s, e) in enumerate(bounds):
         for ax in (ay, au):
             ax.axvspan(
                 s,
@@ -436,8 +467,14 @@ def _panel_test(
                 lw=0,
                 label="accepted period" if k == 0 and ax is ay else None,
             )
-    width = hi - lo
-    for k, r in enumerate(periods.get("rejected") or []):
+
+
+def _shade_rejected(
+    ay: Axes, au: Axes, rejected: Sequence[Mapping[str, Any]], width: float
+) -> None:
+    """The rejected stretches hatched in red, each tagged R# (and its reason, if it is wide
+    enough) at the foot of ``ay``."""
+    for k, r in enumerate(rejected):
         s, e = r.get("start_s"), r.get("end_s")
         if s is None or e is None:
             continue
@@ -468,7 +505,10 @@ def _panel_test(
             clip_on=True,
             zorder=5,
         )
-    # the test window and the baseline span
+
+
+def _mark_window(ay: Axes, au: Axes, w: Mapping[str, Any], relay: Mapping[str, Any]) -> None:
+    """The test window (lines on both axes) and the baseline span (shaded on ``au``)."""
     t0, t1 = w.get("start_s"), w.get("end_s")
     for ax in (ay, au):
         for j, x in enumerate((t0, t1)):
@@ -485,7 +525,12 @@ def _panel_test(
             lw=0,
             label=f"baseline span ({relay.get('baseline_source', '')})",
         )
-    # the switching instants on u
+
+
+def _mark_switches(
+    au: Axes, periods: Mapping[str, Any], relay: Mapping[str, Any], uv: np.ndarray
+) -> None:
+    """The switching instants on u: rising at the relay's high level, falling at its low."""
     up, dn = periods.get("switches_up_s") or [], periods.get("switches_down_s") or []
     uh, ul = relay.get("u_high"), relay.get("u_low")
     if up:
@@ -510,6 +555,10 @@ def _panel_test(
             label="falling switch",
             zorder=5,
         )
+
+
+def _shade_others(ay: Axes, au: Axes, others: Sequence[Mapping[str, Any]]) -> None:
+    """The windows of the recording's other relay tests, shaded grey."""
     for k, o in enumerate(others):
         ow = o.get("window") or {}
         if ow.get("start_s") is None or ow.get("end_s") is None:
@@ -523,20 +572,6 @@ def _panel_test(
                 lw=0,
                 label="other relay test" if k == 0 and ax is ay else None,
             )
-    ay.set_xlim(lo, hi)
-    _headroom(ay, top=0.45, bottom=0.25)
-    _headroom(au, top=0.35, bottom=0.35)
-    ay.set_ylabel(_label("y", yu))
-    au.set_ylabel(_label("u", uu))
-    au.set_xlabel("time [s]")
-    ay.tick_params(labelbottom=False)
-    ay.set_title(
-        "(1) the test: accepted periods shaded, rejected ones hatched with their reason",
-        loc="left",
-        fontsize=9.5,
-    )
-    ay.legend(loc="upper right", fontsize=7, ncol=6, framealpha=0.85)
-    au.legend(loc="upper right", fontsize=7, ncol=6, framealpha=0.85)
 
 
 def _headroom(ax: Axes, top: float, bottom: float) -> None:
@@ -654,7 +689,27 @@ def _panel_nyquist(ax: Axes, al: Axes, test: Mapping[str, Any]) -> None:
     sign = -1.0 if (test.get("relay") or {}).get("action", "reverse") != "direct" else 1.0
     box: list[complex] = [0j]
     pts = [p for p in fr if p.get("re") is not None and p.get("im") is not None and p.get("w")]
-    w_pts = np.array([float(p["w"]) for p in pts])
+    _nyquist_models(ax, test, np.array([float(p["w"]) for p in pts]))
+    if pts:
+        box += _nyquist_points(ax, pts)
+    else:
+        _note(ax, "no frequency response in the report")
+    box += _nyquist_ultimate(ax, test, sign)
+    _nyquist_kp_and_limits(ax, _value(test, "Kp"), np.array(box))
+    ax.axhline(0, color="0.6", lw=0.6, zorder=1)
+    ax.axvline(0, color="0.6", lw=0.6, zorder=1)
+    ax.set_xlabel(_label("Re G(jw)", gain_unit), fontsize=8)
+    ax.set_ylabel(_label("Im G(jw)", gain_unit), fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_title("(3) Nyquist: harmonics, ultimate points, models", loc="left", fontsize=9.5)
+    h, lab = ax.get_legend_handles_labels()
+    al.legend(h, lab, loc="center left", fontsize=7, frameon=False, borderaxespad=0.0)
+
+
+def _nyquist_models(ax: Axes, test: Mapping[str, Any], w_pts: np.ndarray) -> None:
+    """The Nyquist curve of each model in the report, the recommended one bold, from 1e-3 of
+    the lowest measured frequency (or ``wu``) to 1.3 times the highest."""
     wu = _value(test, "wu")
     w_ref = float(w_pts.min()) if w_pts.size else (wu if math.isfinite(wu) else 1.0)
     w_top = float(w_pts.max()) * 1.3 if w_pts.size else 10 * w_ref
@@ -670,39 +725,48 @@ def _panel_nyquist(ax: Axes, al: Axes, test: Mapping[str, Any]) -> None:
             label=f"{structure.upper()} ({method})" + (", recommended" if best else ""),
             zorder=4 if best else 3,
         )
-    if pts:
-        re = np.array([float(p["re"]) for p in pts])
-        im = np.array([float(p["im"]) for p in pts])
-        se = np.array([1.96 * _num(p.get("stderr")) for p in pts])
-        se = np.where(np.isfinite(se), se, 0.0)
-        ax.errorbar(
-            re,
-            im,
-            xerr=se,
-            yerr=se,
-            fmt="o",
-            ms=5,
+
+
+def _nyquist_points(ax: Axes, pts: Sequence[Mapping[str, Any]]) -> list[complex]:
+    """The measured harmonics with their 95 % bars (the first three labelled ``k=``); the
+    corners of the bars, for the limits."""
+    re = np.array([float(p["re"]) for p in pts])
+    im = np.array([float(p["im"]) for p in pts])
+    se = np.array([1.96 * _num(p.get("stderr")) for p in pts])
+    se = np.where(np.isfinite(se), se, 0.0)
+    ax.errorbar(
+        re,
+        im,
+        xerr=se,
+        yerr=se,
+        fmt="o",
+        ms=5,
+        color="tab:blue",
+        mec="k",
+        mew=0.5,
+        ecolor="tab:blue",
+        capsize=2,
+        label="measured G(j k w0) ± 95 %",
+        zorder=6,
+    )
+    for p, x, y in list(zip(pts, re, im, strict=True))[:3]:  # the rest crowd the origin
+        ax.annotate(
+            f"k={p.get('k', '?')}",
+            (x, y),
+            xytext=(4, 3),
+            textcoords="offset points",
+            fontsize=6.5,
             color="tab:blue",
-            mec="k",
-            mew=0.5,
-            ecolor="tab:blue",
-            capsize=2,
-            label="measured G(j k w0) ± 95 %",
-            zorder=6,
         )
-        for p, x, y in list(zip(pts, re, im, strict=True))[:3]:  # the rest crowd the origin
-            ax.annotate(
-                f"k={p.get('k', '?')}",
-                (x, y),
-                xytext=(4, 3),
-                textcoords="offset points",
-                fontsize=6.5,
-                color="tab:blue",
-            )
-        box += [complex(x + s, y + s) for x, y, s in zip(re, im, se, strict=True)]
-        box += [complex(x - s, y - s) for x, y, s in zip(re, im, se, strict=True)]
-    else:
-        _note(ax, "no frequency response in the report")
+    box = [complex(x + s, y + s) for x, y, s in zip(re, im, se, strict=True)]
+    box += [complex(x - s, y - s) for x, y, s in zip(re, im, se, strict=True)]
+    return box
+
+
+def _nyquist_ultimate(ax: Axes, test: Mapping[str, Any], sign: float) -> list[complex]:
+    """The describing function's and the exact ultimate points ``sign/Ku`` on the real axis;
+    the points drawn, for the limits."""
+    box: list[complex] = []
     ku_df = _value(test, "Ku")
     if math.isfinite(ku_df) and ku_df > 0:
         x = sign / ku_df
@@ -734,8 +798,12 @@ def _panel_nyquist(ax: Axes, al: Axes, test: Mapping[str, Any]) -> None:
             label=f"exact ultimate point, Ku = {_g(ku)}",
         )
         box.append(complex(x, 0))
-    kp = _value(test, "Kp")
-    b = np.array(box)
+    return box
+
+
+def _nyquist_kp_and_limits(ax: Axes, kp: float, b: np.ndarray) -> None:
+    """The static gain on the real axis (an arrow towards it when it lies far outside the
+    points ``b``), and equal-aspect limits around what is drawn."""
     xr = (float(b.real.min()), float(b.real.max()))
     yr = (float(b.imag.min()), float(b.imag.max()))
     ext = max(xr[1] - xr[0], yr[1] - yr[0], 1e-12)
@@ -767,15 +835,6 @@ def _panel_nyquist(ax: Axes, al: Axes, test: Mapping[str, Any]) -> None:
     half = 0.62 * ext
     ax.set_xlim(cx - 1.25 * half, cx + 1.25 * half)
     ax.set_ylim(cy - half, cy + half)
-    ax.axhline(0, color="0.6", lw=0.6, zorder=1)
-    ax.axvline(0, color="0.6", lw=0.6, zorder=1)
-    ax.set_xlabel(_label("Re G(jw)", gain_unit), fontsize=8)
-    ax.set_ylabel(_label("Im G(jw)", gain_unit), fontsize=8)
-    ax.tick_params(labelsize=7)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_title("(3) Nyquist: harmonics, ultimate points, models", loc="left", fontsize=9.5)
-    h, lab = ax.get_legend_handles_labels()
-    al.legend(h, lab, loc="center left", fontsize=7, frameon=False, borderaxespad=0.0)
 
 
 # ----------------------------------------------------------------------------- panel 4
@@ -785,8 +844,6 @@ def _panel_replay(
     ar: Axes, ae: Axes, test: Mapping[str, Any], rec: Recording, yu: str | None
 ) -> None:
     from matplotlib.ticker import MaxNLocator
-
-    from . import fit as _fit
 
     ae.set_xlabel("time [s]")
     ar.set_ylabel(_label("y", yu))
@@ -805,39 +862,7 @@ def _panel_replay(
         )
         return
     structure, params = str(best["structure"]), best["params"]
-    relay = test.get("relay") or {}
-    w = test.get("window") or {}
-    periods = test.get("periods") or {}
-    u0, y0 = float(relay["u0"]), float(relay["y0"])
-    bspan = relay.get("baseline_span_s")
-    steady = bool(bspan) and "pre-test" in str(relay.get("baseline_source") or "")
-    # the output-error fit's window (relayid.identify): from the steady baseline, or else from
-    # the first settled period (the model is at rest at (u0, y0) before the start)
-    start = float(bspan[0]) if steady and bspan else float(rec.u.t[0])
-    bounds = periods.get("bounds_s") or []
-    fit_from = start if steady or not bounds else float(bounds[0][0])
-    end = float(w["end_s"])
-    data = _fit.output_error_data(
-        rec.u.t,
-        rec.u.values,
-        rec.y.t,
-        rec.y.values,
-        u0=u0,
-        y0=y0,
-        start=start,
-        end=end,
-        fit_from=fit_from,
-        max_samples=12000,
-    )
-    x = np.array([float(params[k]) for k in _fit.STRUCTURES[structure]])
-    ym = _fit.simulate_output((structure, x), data)
-    offset, fq = 0.0, dict[str, Any]()
-    for m in test.get("models") or []:
-        if m.get("structure") == structure and m.get("method") == best.get("method"):
-            fq = m.get("fit_quality") or {}
-            offset = float(fq.get("y_offset") or 0.0)
-    model = y0 + ym + offset  # the fit's residual is sim - y + offset
-    meas = y0 + data.y
+    data, meas, model, fq = _replay(test, rec, structure, params, best.get("method"))
     resid = meas - model
     ar.plot(data.ty, meas, color="tab:blue", lw=1.0, label="measured y")
     ps = ", ".join(f"{k}={_g(v)}" for k, v in params.items())
@@ -869,6 +894,53 @@ def _panel_replay(
     ae.set_xlabel("time [s]")
     ae.yaxis.set_major_locator(MaxNLocator(3))
     ar.yaxis.set_major_locator(MaxNLocator(4))
+
+
+def _replay(
+    test: Mapping[str, Any],
+    rec: Recording,
+    structure: str,
+    params: Mapping[str, Any],
+    method: Any,
+) -> tuple[Any, np.ndarray, np.ndarray, Mapping[str, Any]]:
+    """The output-error fit's data (its window as relayid.identify takes it: from the steady
+    baseline, or else from the first settled period, the model at rest at (u0, y0) before the
+    start), the measured y and the model's output on it (with the fit's offset), and the
+    model's fit quality."""
+    from . import fit as _fit
+
+    relay = test.get("relay") or {}
+    w = test.get("window") or {}
+    periods = test.get("periods") or {}
+    u0, y0 = float(relay["u0"]), float(relay["y0"])
+    bspan = relay.get("baseline_span_s")
+    steady = bool(bspan) and "pre-test" in str(relay.get("baseline_source") or "")
+    start = float(bspan[0]) if steady and bspan else float(rec.u.t[0])
+    bounds = periods.get("bounds_s") or []
+    fit_from = start if steady or not bounds else float(bounds[0][0])
+    end = float(w["end_s"])
+    data = _fit.output_error_data(
+        rec.u.t,
+        rec.u.values,
+        rec.y.t,
+        rec.y.values,
+        u0=u0,
+        y0=y0,
+        start=start,
+        end=end,
+        fit_from=fit_from,
+        max_samples=12000,
+    )
+    x = np.array([float(params[k]) for k in _fit.STRUCTURES[structure]])
+    ym = _fit.simulate_output((structure, x), data)
+    offset, fq = 0.0, dict[str, Any]()
+    for m in test.get("models") or []:
+        if m.get("structure") == structure and m.get("method") == method:
+            fq = m.get("fit_quality") or {}
+            offset = float(fq.get("y_offset") or 0.0)
+    model: np.ndarray = y0 + ym + offset  # the fit's residual is sim - y + offset
+    meas: np.ndarray = y0 + data.y
+    return data, meas, model, fq
 
 
 # ----------------------------------------------------------------------------- text
