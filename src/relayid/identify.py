@@ -147,28 +147,46 @@ def identify(
     """The identify stage: everything the log tells beyond the paper's two Nyquist points (see
     the module doc), from the test window and the estimate (and diagnose) stages' record.
 
-    The output-error fits carry the standard error of the baseline ``y0``
-    (``estimates.baseline.sigma_y``) into their covariance."""
-    rec, test = window.recording, window.test
-    est: Mapping[str, Estimate] = estimates.values
-    period_values = estimates.periods
-    y0_stderr = estimates.baseline.sigma_y
+    The steps: harmonics (1), frequency fits (2), output-error fits (3), the model choice with
+    relayid's own checks, the ultimate point and the replay (4-6), tuning (7).  The output-error
+    fits carry the standard error of the baseline ``y0`` (``estimates.baseline.sigma_y``) into
+    their covariance."""
     opts = options or IdentifyOptions()
-    warnings: list[Warning_] = []
-    fields: dict[str, Any] = {}
-    models: list[ModelFit] = []
-    gain_unit = est["Kp"].unit if "Kp" in est else "y/u"
-    a = est["a"].value if "a" in est else math.nan
+    est: Mapping[str, Estimate] = estimates.values
+    out = _Steps(window.recording, window.test, est, opts)
+    H = out.harmonics()
+    kp, kp_se = _kp_with_stderr(out.rec, out.test, estimates.periods)
+    freq, alt = out.frequency_fits(H, kp, kp_se)
+    oe = out.output_error_fits(freq, alt, estimates.baseline.sigma_y) if freq else {}
+    rec_fit, plant, ult, candidates = out.choose(H, oe, freq)
+    out.hand_over(candidates, oe)
+    ult = out.ultimate(H, rec_fit, ult)
+    if opts.tuning:
+        out.tuning(rec_fit, plant, ult)
+    return Identification(out.fields, tuple(out.models), tuple(out.warnings))
 
-    # 1. harmonics ---------------------------------------------------------------------------
-    H: Harmonics | None
-    try:
-        H = harmonics(rec, test, opts.harmonics)
-    except ValueError as err:
-        H = None
-        warnings.append(Warning_("harmonics-failed", str(err)))
-    if H is not None:
-        fields["harmonics"] = {
+
+class _Steps:
+    """The steps of :func:`identify` on one test, collecting the report fields, the models
+    and the warnings as they go."""
+
+    def __init__(
+        self, rec: Recording, test: RelayTest, est: Mapping[str, Estimate], opts: IdentifyOptions
+    ) -> None:
+        self.rec, self.test, self.est, self.opts = rec, test, est, opts
+        self.warnings: list[Warning_] = []
+        self.fields: dict[str, Any] = {}
+        self.models: list[ModelFit] = []
+        self.gain_unit = est["Kp"].unit if "Kp" in est else "y/u"
+
+    def harmonics(self) -> Harmonics | None:
+        """1. The harmonics of the settled periods (None: none; warned)."""
+        try:
+            H = harmonics(self.rec, self.test, self.opts.harmonics)
+        except ValueError as err:
+            self.warnings.append(Warning_("harmonics-failed", str(err)))
+            return None
+        self.fields["harmonics"] = {
             "w0_rad_s": H.w0,
             "n_periods": H.n_periods,
             "used": H.used,
@@ -177,54 +195,66 @@ def identify(
             "samples) over each settled period; G = Y_k/U_k, stderr from the period-to-period "
             "scatter",
         }
-        fields["frequency_response"] = [p.to_dict() for p in H.points]
+        self.fields["frequency_response"] = [p.to_dict() for p in H.points]
+        return H
 
-    # 2. frequency fits ----------------------------------------------------------------------
-    kp, kp_se = _kp_with_stderr(rec, test, period_values)
-    freq: dict[str, ModelFit] = {}
-    alt: dict[str, ModelFit] = {}  # second starts (coarse logs)
-    if H is not None and H.points:
-        w = np.array([p.w for p in H.points])
-        G = np.array([p.G for p in H.points])
-        # a coarse log's harmonics carry the error of interpolating y between its samples
-        se = np.array([math.hypot(p.stderr, p.interp_error * abs(p.G)) for p in H.points])
-        use_kp = math.isfinite(kp) and abs(kp) > abs(G[0]) and not kp_se > 0.5 * abs(kp)
-        for st in opts.structures:
-            try:
-                m = _fit.fit_frequency(
-                    st,
-                    w,
-                    G,
-                    se,
-                    Kp=kp if use_kp else None,
-                    Kp_stderr=kp_se if use_kp else None,
-                    gain_unit=gain_unit,
-                )
-            except FitError as err:
-                warnings.append(Warning_("fit-failed", str(err)))
-                continue
-            freq[st] = m
-            if st not in _fit.INTEGRATING:
-                models.append(m)
-            if use_kp and test.switch_source == "reconstructed" and st in ("fopdt", "sopdt"):
-                # on a coarse log the area ratio still rests on reconstructed instants: the
-                # harmonics alone give a second start for the output-error fit
+    def frequency_fits(
+        self, H: Harmonics | None, kp: float, kp_se: float
+    ) -> tuple[dict[str, ModelFit], dict[str, ModelFit]]:
+        """2. Each structure fitted to the harmonics (with the area-ratio ``Kp`` as the DC
+        point when it is sound), and on a coarse log the second starts from the harmonics
+        alone; a SOPDT start from the FOPDT's when too few harmonics fit one."""
+        test, opts = self.test, self.opts
+        freq: dict[str, ModelFit] = {}
+        alt: dict[str, ModelFit] = {}  # second starts (coarse logs)
+        if H is not None and H.points:
+            w = np.array([p.w for p in H.points])
+            G = np.array([p.G for p in H.points])
+            # a coarse log's harmonics carry the error of interpolating y between its samples
+            se = np.array([math.hypot(p.stderr, p.interp_error * abs(p.G)) for p in H.points])
+            use_kp = math.isfinite(kp) and abs(kp) > abs(G[0]) and not kp_se > 0.5 * abs(kp)
+            for st in opts.structures:
                 try:
-                    alt[st] = _fit.fit_frequency(st, w, G, se, gain_unit=gain_unit)
-                except FitError:
-                    pass
+                    m = _fit.fit_frequency(
+                        st,
+                        w,
+                        G,
+                        se,
+                        Kp=kp if use_kp else None,
+                        Kp_stderr=kp_se if use_kp else None,
+                        gain_unit=self.gain_unit,
+                    )
+                except FitError as err:
+                    self.warnings.append(Warning_("fit-failed", str(err)))
+                    continue
+                freq[st] = m
+                if st not in _fit.INTEGRATING:
+                    self.models.append(m)
+                reconstructed = test.switch_source == "reconstructed"
+                if use_kp and reconstructed and st in ("fopdt", "sopdt"):
+                    # on a coarse log the area ratio still rests on reconstructed instants:
+                    # the harmonics alone give a second start for the output-error fit
+                    try:
+                        alt[st] = _fit.fit_frequency(st, w, G, se, gain_unit=self.gain_unit)
+                    except FitError:
+                        pass
 
-    # too few harmonics for a SOPDT of its own (a coarse log): start it from the FOPDT's lag,
-    # a second lag a fifth of the first taken out of the dead time
-    if "fopdt" in freq and "sopdt" not in freq and "sopdt" in opts.structures:
-        pf = (alt.get("fopdt") or freq["fopdt"]).params
-        t2 = min(0.2 * pf["tau"], 0.5 * pf["D"]) if pf["D"] > 0 else 0.2 * pf["tau"]
-        guess = {"Kp": pf["Kp"], "tau1": pf["tau"], "tau2": t2, "D": max(pf["D"] - t2, 0.0)}
-        freq["sopdt"] = replace(freq["fopdt"], structure="sopdt", params=guess)
+        # too few harmonics for a SOPDT of its own (a coarse log): start it from the FOPDT's
+        # lag, a second lag a fifth of the first taken out of the dead time
+        if "fopdt" in freq and "sopdt" not in freq and "sopdt" in opts.structures:
+            pf = (alt.get("fopdt") or freq["fopdt"]).params
+            t2 = min(0.2 * pf["tau"], 0.5 * pf["D"]) if pf["D"] > 0 else 0.2 * pf["tau"]
+            guess = {"Kp": pf["Kp"], "tau1": pf["tau"], "tau2": t2, "D": max(pf["D"] - t2, 0.0)}
+            freq["sopdt"] = replace(freq["fopdt"], structure="sopdt", params=guess)
+        return freq, alt
 
-    # 3. output-error fits -------------------------------------------------------------------
-    oe: dict[str, ModelFit] = {}
-    if freq:
+    def output_error_fits(
+        self, freq: Mapping[str, ModelFit], alt: Mapping[str, ModelFit], y0_stderr: float
+    ) -> dict[str, ModelFit]:
+        """3. Each structure's output-error fit, from its frequency fit (and on a coarse log
+        from the best switching levels and the harmonics-only start first); the best start
+        by rms."""
+        rec, test, opts = self.rec, self.test, self.opts
         start, steady = fit_start(rec, test)
         fit_from = start if steady else test.periods[0].start
         from .switching import switch_events
@@ -243,14 +273,13 @@ def identify(
                 switches=switch_events(rec, test, start, test.end),
             )
         except FitError as err:
-            data = None
-            warnings.append(Warning_("fit-failed", str(err)))
+            self.warnings.append(Warning_("fit-failed", str(err)))
+            return {}
+        a = self.est["a"].value if "a" in self.est else math.nan
         res = opts.resolution * a if math.isfinite(a) else 0.0
+        oe: dict[str, ModelFit] = {}
         level_events: dict[Any, Any] = {}  # the same for every structure
-        for st, fm in freq.items() if data is not None else ():
-            assert data is not None
-            fits: list[ModelFit] = []
-            errs: list[str] = []
+        for st, fm in freq.items():
             # on a coarse log the area ratio rests on instants not yet fitted: the harmonics
             # alone start first
             starts = [*([(alt[st].params, data)] if st in alt else []), (fm.params, data)]
@@ -261,151 +290,206 @@ def identify(
                 and st in ("fopdt", "sopdt")
             ):
                 starts = _level_starts(rec, test, st, data, starts, res, steady, level_events)
-            floor = max(2.0 * test.noise_std, 1e-3 * data.scale)
-            for params0, data_k in starts:
-                if fits and _fits_down_to(fits, floor):
-                    break  # a start reached the noise: the others cannot do better
-                try:
-                    fits.append(
-                        _fit.fit_output_error(
-                            st,
-                            data_k,
-                            params0,
-                            gain_unit=gain_unit,
-                            resolution=res,
-                            fit_offset=not steady,
-                            y0_stderr=y0_stderr if steady else None,
-                            max_nfev=60 if st in _fit.INTEGRATING else 200,
-                            fit_instants=opts.fit_instants,
-                            noise_std=test.noise_std,
-                        )
-                    )
-                except FitError as err:
-                    errs.append(str(err))
-            if not fits:
-                warnings.extend(Warning_("fit-failed", e) for e in errs[:1])
+            m = self._best_start(st, starts, data, res, steady, y0_stderr)
+            if m is None:
                 continue
-            m = min(fits, key=lambda f: float((f.fit_quality or {}).get("rms", math.inf)))
-            m = _instant_uncertainty(m, test, opts)
             oe[st] = m
             if st not in _fit.INTEGRATING:
-                models.append(m)
+                self.models.append(m)
+        return oe
 
-    # 4.-6. model choice, ultimate point, replay: the best model that passes the checks ------
-    atv_check = _paper_check(est)
-    rec_fit: ModelFit | None = None
-    plant: Plant | None = None
-    ult: dict[str, Any] | None = None
-    tried: list[dict[str, Any]] = []
-    candidates = _candidates(oe, freq, opts)
-    for n_cand, (cand, reason) in enumerate(candidates):
-        cplant = _fit.model_plant(cand.structure, cand.params)
-        cult = ultimate_point(H, cplant, cand)
-        rp: dict[str, Any] | None = None
-        rp_err: str | None = None
-        if opts.replay:
+    def _best_start(
+        self,
+        st: str,
+        starts: list[tuple[Mapping[str, float], _fit.OutputErrorData]],
+        data: _fit.OutputErrorData,
+        res: float,
+        steady: bool,
+        y0_stderr: float,
+    ) -> ModelFit | None:
+        """The output-error fit of ``st`` from each start in turn (until one reaches the
+        noise), the one of least rms with what reconstructed instants leave open; None (and
+        the first error warned) when every start fails."""
+        test, opts = self.test, self.opts
+        fits: list[ModelFit] = []
+        errs: list[str] = []
+        floor = max(2.0 * test.noise_std, 1e-3 * data.scale)
+        for params0, data_k in starts:
+            if fits and _fits_down_to(fits, floor):
+                break  # a start reached the noise: the others cannot do better
             try:
-                rp = replay(rec, test, est, cplant, cand)
-            except (ValueError, FitError) as err:
-                rp_err = str(err)
-        check = _trust(cand, cplant, H, rp, rp_err, opts)
-        tried.append(check)
-        if n_cand == 0:
-            if rp_err is not None:
-                warnings.append(
-                    Warning_("replay-failed", f"replay of the relay test failed: {rp_err}")
-                )
-            elif check["replay"].get("worst_rel_error") is not None and not check["replay"]["ok"]:
-                worst = check["replay"]["worst_rel_error"]
-                warnings.append(
-                    Warning_(
-                        "replay-mismatch",
-                        f"the {cand.structure} ({cand.method}) model replays the relay test "
-                        f"with a period or amplitude off by {100 * worst:.3g} %",
+                fits.append(
+                    _fit.fit_output_error(
+                        st,
+                        data_k,
+                        params0,
+                        gain_unit=self.gain_unit,
+                        resolution=res,
+                        fit_offset=not steady,
+                        y0_stderr=y0_stderr if steady else None,
+                        max_nfev=60 if st in _fit.INTEGRATING else 200,
+                        fit_instants=opts.fit_instants,
+                        noise_std=test.noise_std,
                     )
                 )
-        if not check["trusted"]:
-            continue
-        rec_fit, plant, ult = cand, cplant, cult
-        if n_cand:
-            reason = f"{reason}; the better-scoring models failed the checks (see trust)"
-        fields["recommended"] = {
-            "structure": cand.structure,
-            "method": cand.method,
-            "params": {k: _num(v) for k, v in cand.params.items()},
-            "units": dict(cand.units),
-            "reason": reason,
-            "criterion": "BIC",
-            "scores": {
-                k: _num(float(m.fit_quality["bic"]))
-                for k, m in oe.items()
-                if m.fit_quality is not None
-            },
-            "paper_check": atv_check,
-        }
-        if rp is not None:
-            fields["replay"] = rp
-        break
-    fields["trust"] = {
-        "trusted": rec_fit is not None,
-        "criteria": f"the model replays the test (period and amplitude within "
-        f"{100 * opts.trust_tolerance:g} %) and agrees with the measured fundamental (within "
-        f"{100 * opts.trust_tolerance:g} %)",
-        "candidates": tried,
-    }
-    if rec_fit is None:
-        fields["recommended"] = None
-        why = (
-            "; ".join(f"{c['structure']} ({c['method']}): {c['reason']}" for c in tried)
-            if tried
-            else "no model could be fitted"
-        )
-        fields["trust"]["reason"] = why
-        warnings.append(
-            Warning_(
-                "no-trusted-model",
-                f"no model is recommended: none passes relayid's own checks ({why}); the "
-                "report gives no model-based tuning",
-            )
-        )
-    elif rec_fit.structure in _fit.INTEGRATING:
-        models.append(rec_fit)
-        warnings.append(
-            Warning_(
-                "integrating-process",
-                f"an integrating model ({rec_fit.structure}) fits the test better than the "
-                "self-regulating ones: a level loop?",
-            )
-        )
-    # for relayid.analyze's second analysis of a coarse log: the best-scoring output-error
-    # model (trusted or not: the second analysis has the last word) and its instants, and the
-    # covariances of the joint fits of models and instants
-    first = next((c for c, _r in candidates if c.method == "output-error"), None)
-    joint = {st: m.covariance for st, m in oe.items() if m.instants is not None and m.covariance}
-    if joint:
-        fields["_joint_covariance"] = joint
-    if first is not None:
-        fields["_candidate"] = {
-            "structure": first.structure,
-            "params": dict(first.params),
-            "fit_quality": dict(first.fit_quality or {}),
-            "instants": None if first.instants is None else np.asarray(first.instants),
-            "instants_cov": first.instants_cov,
-        }
+            except FitError as err:
+                errs.append(str(err))
+        if not fits:
+            self.warnings.extend(Warning_("fit-failed", e) for e in errs[:1])
+            return None
+        m = min(fits, key=lambda f: float((f.fit_quality or {}).get("rms", math.inf)))
+        return _instant_uncertainty(m, test, opts)
 
-    if ult is None and rec_fit is None:
-        ult = ultimate_point(H, None, None)  # measured: between the bracketing harmonics
-    if ult is not None:
+    def choose(
+        self, H: Harmonics | None, oe: Mapping[str, ModelFit], freq: Mapping[str, ModelFit]
+    ) -> tuple[
+        ModelFit | None,
+        Plant | None,
+        dict[str, Any] | None,
+        list[tuple[ModelFit, str]],
+    ]:
+        """4.-6. The model choice, ultimate point and replay: the best model that passes the
+        checks (recommended, with its plant and exact ultimate point), and the candidates in
+        the order they were offered."""
+        rec, test, opts = self.rec, self.test, self.opts
+        atv_check = _paper_check(self.est)
+        tried: list[dict[str, Any]] = []
+        candidates = _candidates(oe, freq, opts)
+        chosen: tuple[ModelFit | None, Plant | None, dict[str, Any] | None] = (None, None, None)
+        for n_cand, (cand, reason) in enumerate(candidates):
+            cplant = _fit.model_plant(cand.structure, cand.params)
+            cult = ultimate_point(H, cplant, cand)
+            rp: dict[str, Any] | None = None
+            rp_err: str | None = None
+            if opts.replay:
+                try:
+                    rp = replay(rec, test, self.est, cplant, cand)
+                except (ValueError, FitError) as err:
+                    rp_err = str(err)
+            check = _trust(cand, cplant, H, rp, rp_err, opts)
+            tried.append(check)
+            if n_cand == 0:
+                self._warn_replay(cand, check, rp_err)
+            if not check["trusted"]:
+                continue
+            chosen = (cand, cplant, cult)
+            if n_cand:
+                reason = f"{reason}; the better-scoring models failed the checks (see trust)"
+            self.fields["recommended"] = {
+                "structure": cand.structure,
+                "method": cand.method,
+                "params": {k: _num(v) for k, v in cand.params.items()},
+                "units": dict(cand.units),
+                "reason": reason,
+                "criterion": "BIC",
+                "scores": {
+                    k: _num(float(m.fit_quality["bic"]))
+                    for k, m in oe.items()
+                    if m.fit_quality is not None
+                },
+                "paper_check": atv_check,
+            }
+            if rp is not None:
+                self.fields["replay"] = rp
+            break
+        self._trust_fields(chosen[0], tried)
+        return (*chosen, candidates)
+
+    def _warn_replay(self, cand: ModelFit, check: Mapping[str, Any], rp_err: str | None) -> None:
+        """The first candidate's replay failed or missed: warned whatever is chosen."""
+        if rp_err is not None:
+            self.warnings.append(
+                Warning_("replay-failed", f"replay of the relay test failed: {rp_err}")
+            )
+        elif check["replay"].get("worst_rel_error") is not None and not check["replay"]["ok"]:
+            worst = check["replay"]["worst_rel_error"]
+            self.warnings.append(
+                Warning_(
+                    "replay-mismatch",
+                    f"the {cand.structure} ({cand.method}) model replays the relay test "
+                    f"with a period or amplitude off by {100 * worst:.3g} %",
+                )
+            )
+
+    def _trust_fields(self, rec_fit: ModelFit | None, tried: list[dict[str, Any]]) -> None:
+        """The ``trust`` field; no recommendation (and why) when no candidate passed; the
+        integrating model warned when one is recommended."""
+        tol = self.opts.trust_tolerance
+        self.fields["trust"] = {
+            "trusted": rec_fit is not None,
+            "criteria": f"the model replays the test (period and amplitude within "
+            f"{100 * tol:g} %) and agrees with the measured fundamental (within "
+            f"{100 * tol:g} %)",
+            "candidates": tried,
+        }
+        if rec_fit is None:
+            self.fields["recommended"] = None
+            why = (
+                "; ".join(f"{c['structure']} ({c['method']}): {c['reason']}" for c in tried)
+                if tried
+                else "no model could be fitted"
+            )
+            self.fields["trust"]["reason"] = why
+            self.warnings.append(
+                Warning_(
+                    "no-trusted-model",
+                    f"no model is recommended: none passes relayid's own checks ({why}); the "
+                    "report gives no model-based tuning",
+                )
+            )
+        elif rec_fit.structure in _fit.INTEGRATING:
+            self.models.append(rec_fit)
+            self.warnings.append(
+                Warning_(
+                    "integrating-process",
+                    f"an integrating model ({rec_fit.structure}) fits the test better than the "
+                    "self-regulating ones: a level loop?",
+                )
+            )
+
+    def hand_over(self, candidates: list[tuple[ModelFit, str]], oe: Mapping[str, ModelFit]) -> None:
+        """For relayid.analyze's second analysis of a coarse log: the best-scoring
+        output-error model (trusted or not: the second analysis has the last word) and its
+        instants, and the covariances of the joint fits of models and instants."""
+        first = next((c for c, _r in candidates if c.method == "output-error"), None)
+        joint = {
+            st: m.covariance for st, m in oe.items() if m.instants is not None and m.covariance
+        }
+        if joint:
+            self.fields["_joint_covariance"] = joint
+        if first is not None:
+            self.fields["_candidate"] = {
+                "structure": first.structure,
+                "params": dict(first.params),
+                "fit_quality": dict(first.fit_quality or {}),
+                "instants": None if first.instants is None else np.asarray(first.instants),
+                "instants_cov": first.instants_cov,
+            }
+
+    def ultimate(
+        self, H: Harmonics | None, rec_fit: ModelFit | None, ult: dict[str, Any] | None
+    ) -> dict[str, Any] | None:
+        """The ``ultimate`` field: the recommended model's exact ultimate point with its
+        uncertainty, or without a recommendation the measured one (between the bracketing
+        harmonics); warned when there is none."""
+        if ult is None and rec_fit is None:
+            ult = ultimate_point(H, None, None)  # measured: between the bracketing harmonics
+        if ult is None:
+            self.warnings.append(
+                Warning_("ultimate-undefined", "no phase crossover of -180 degrees was found")
+            )
+            return None
         if rec_fit is not None and "model_Ku" in ult:
             ult.update(ultimate_uncertainty(rec_fit, ult, H))
-        fields["ultimate"] = ult
-    else:
-        warnings.append(
-            Warning_("ultimate-undefined", "no phase crossover of -180 degrees was found")
-        )
+        self.fields["ultimate"] = ult
+        return ult
 
-    # 7. tuning ----------------------------------------------------------------------------------
-    if opts.tuning:
+    def tuning(
+        self, rec_fit: ModelFit | None, plant: Plant | None, ult: Mapping[str, Any] | None
+    ) -> None:
+        """7. The tuning table: from the recommended model and its exact ultimate point, from
+        the measured ultimate point without one, or from the describing function's when there
+        is no trusted point at all."""
         from .tuning import tuning_table
 
         Ku = ult["Ku"] if ult and ult.get("Ku") is not None else None
@@ -416,7 +500,7 @@ def identify(
             else "the exact ultimate point of the recommended model"
         )
         if Ku is None or Pu is None:
-            df_ku, df_wu = est.get("Ku"), est.get("wu")
+            df_ku, df_wu = self.est.get("Ku"), self.est.get("wu")
             if df_ku is not None and df_wu is not None and df_wu.value > 0:
                 Ku, Pu = float(df_ku.value), 2 * math.pi / float(df_wu.value)
                 ult_source = "the describing-function ultimate point (Eqs. 1-2; no trusted one)"
@@ -427,22 +511,21 @@ def identify(
                 rec_fit.params if rec_fit is not None else None,
                 Ku=Ku,
                 Pu=Pu,
-                sign=float(test.action),
+                sign=float(self.test.action),
             )
         except ValueError as err:
-            warnings.append(Warning_("tuning-failed", str(err)))
-        else:
-            if rows:
-                fields["tuning"] = {
-                    "model": {"structure": rec_fit.structure, "method": rec_fit.method}
-                    if rec_fit is not None
-                    else None,
-                    "ultimate_point": ult_source if Ku is not None else None,
-                    "form": "Kc (1 + 1/(Ti s) + Td s/(1 + Td s/N)), parallel, N = 10",
-                    "derivative_filter_N": 10.0,
-                    "settings": rows,
-                }
-    return Identification(fields, tuple(models), tuple(warnings))
+            self.warnings.append(Warning_("tuning-failed", str(err)))
+            return
+        if rows:
+            self.fields["tuning"] = {
+                "model": {"structure": rec_fit.structure, "method": rec_fit.method}
+                if rec_fit is not None
+                else None,
+                "ultimate_point": ult_source if Ku is not None else None,
+                "form": "Kc (1 + 1/(Ti s) + Td s/(1 + Td s/N)), parallel, N = 10",
+                "derivative_filter_N": 10.0,
+                "settings": rows,
+            }
 
 
 def _level_starts(
