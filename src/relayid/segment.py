@@ -491,7 +491,29 @@ def _tests_of_run(
 
 def _level_phases(u: Signal, run: _Run, path: str) -> list[_Phase]:
     """Cut the run where the relay levels change; find each phase's relay switches."""
-    idx, last, sign = run.idx, run.last, run.sign
+    held, before = _held_levels(u, run)
+    bounds = _level_bounds(held, before, run.sign)
+    phases: list[_Phase] = []
+    for p, (j0, j1) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+        levels = _relay_levels(held, run.sign, j0, j1)
+        if levels is None:
+            if len(bounds) == 2:
+                raise NoRelayTestError(
+                    f"{path}: no relay test found (u has no two repeated levels)"
+                )
+            continue
+        u_hi, u_lo = levels
+        if not u_hi > u_lo:
+            continue
+        phases.append(_level_phase(u, run, held, before, j0, j1, p == 0, u_hi, u_lo))
+    if not phases:
+        raise NoRelayTestError(f"{path}: no relay test found (u has no two repeated levels)")
+    return phases
+
+
+def _held_levels(u: Signal, run: _Run) -> tuple[np.ndarray, np.ndarray]:
+    """The level u holds after each transition of the run, and before it."""
+    idx, last = run.idx, run.last
     n_u = u.values.size
     nxt = np.r_[idx[1:], n_u]
     # the hold after the run's last jump lasts to the next run (days of normal operation in a
@@ -500,80 +522,96 @@ def _level_phases(u: Signal, run: _Run, path: str) -> list[_Phase]:
     cap = int(max(3 * np.median(lens[:-1]) if lens.size > 1 else lens[0], 16))
     held = _rg.range_median(u.values, last, np.maximum(np.minimum(nxt, last + cap), last + 1))
     before = np.r_[_held_level(u, max(idx[0] - 5, 0), idx[0]), held[:-1]]
+    return held, before
+
+
+def _level_bounds(held: np.ndarray, before: np.ndarray, sign: np.ndarray) -> list[int]:
+    """The transitions where a new phase of relay levels starts (first 0, last the run's size)."""
     jump = np.abs(held - before)
+    n = sign.size
     # walk the transitions (the last one leaves the run); a held level unlike the phase's
     # reference level of that direction starts a new phase
     bounds = [0]
     ref: dict[int, float] = {}
-    for j in range(idx.size - 1):
+    for j in range(n - 1):
         sj = int(sign[j])
         tol = 0.05 * (abs(ref[1] - ref[-1]) if 1 in ref and -1 in ref else jump[j])
         if sj in ref and abs(held[j] - ref[sj]) > tol:
             # only a lasting change is a new phase: the next held level of this direction
             # must agree with this one
-            later = [k for k in range(j + 1, idx.size - 1) if sign[k] == sj][:1]
+            later = [k for k in range(j + 1, n - 1) if sign[k] == sj][:1]
             if later and abs(held[later[0]] - held[j]) <= tol:
                 bounds.append(j)
                 ref = {}
         ref.setdefault(sj, float(held[j]))
-    bounds.append(idx.size)
-    phases: list[_Phase] = []
-    for p, (j0, j1) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+    bounds.append(n)
+    return bounds
+
+
+def _relay_levels(
+    held: np.ndarray, sign: np.ndarray, j0: int, j1: int
+) -> tuple[float, float] | None:
+    """``(u_hi, u_lo)`` of the phase of transitions ``j0 .. j1-1``: the medians of the levels
+    held after its rising and falling ones (None: not two of each)."""
+    if j1 == sign.size:  # the last transition of the run leaves it: not a relay level
+        hi = held[j0 : j1 - 1][sign[j0 : j1 - 1] > 0]
+        lo = held[j0 : j1 - 1][sign[j0 : j1 - 1] < 0]
+    else:
         hi = held[j0:j1][sign[j0:j1] > 0]
         lo = held[j0:j1][sign[j0:j1] < 0]
-        if j1 == idx.size:  # the last transition of the run leaves it: not a relay level
-            hi = held[j0 : j1 - 1][sign[j0 : j1 - 1] > 0]
-            lo = held[j0 : j1 - 1][sign[j0 : j1 - 1] < 0]
-        if hi.size < 2 or lo.size < 2:
-            if len(bounds) == 2:
-                raise NoRelayTestError(
-                    f"{path}: no relay test found (u has no two repeated levels)"
-                )
-            continue
-        u_hi, u_lo = float(np.median(hi)), float(np.median(lo))
-        if not u_hi > u_lo:
-            continue
-        tol = 0.1 * (u_hi - u_lo)
-        js = np.arange(j0, j1)
-        is_sw = np.where(
-            sign[js] > 0,
-            (np.abs(before[js] - u_lo) < tol) & (np.abs(held[js] - u_hi) < tol),
-            (np.abs(before[js] - u_hi) < tol) & (np.abs(held[js] - u_lo) < tol),
-        )
-        sw = js[is_sw]
-        t_start = float(u.t[idx[j0]])
-        if p == 0 and is_sw.size and is_sw[0]:
-            # the run starts with a relay switch: the test began before it, when u last
-            # entered the relay level (at the start of the data if it never left it)
-            lvl = u_lo if sign[j0] > 0 else u_hi
-            off = np.nonzero(np.abs(u.values[: idx[j0]] - lvl) >= tol)[0]
-            t_start = float(u.t[off[-1] + 1]) if off.size else float(u.t[0])
-        t_end = float(u.t[idx[j1]]) if j1 < idx.size else float(u.t[-1])
-        if j1 == idx.size and sw.size and sw[-1] == idx.size - 1:
-            t_end = float(u.t[-1])  # the data end inside the relay test
-        elif j1 == idx.size:
-            t_end = float(u.t[idx[-1]])
-        t_sw = u.t[idx[sw]]
-        jumps = (
-            int(np.sum([1 + (last[k] != idx[k]) for k in js]))
-            if run.jumps > idx.size
-            else (js.size)
-        )
-        phases.append(
-            _Phase(
-                t_start,
-                t_end,
-                u_hi,
-                u_lo,
-                t_sw[sign[sw] > 0],
-                t_sw[sign[sw] < 0],
-                jumps if run.jumps == idx.size else _raw_jumps(u, t_start, t_end),
-                int(js.size),
-            )
-        )
-    if not phases:
-        raise NoRelayTestError(f"{path}: no relay test found (u has no two repeated levels)")
-    return phases
+    if hi.size < 2 or lo.size < 2:
+        return None
+    return float(np.median(hi)), float(np.median(lo))
+
+
+def _level_phase(
+    u: Signal,
+    run: _Run,
+    held: np.ndarray,
+    before: np.ndarray,
+    j0: int,
+    j1: int,
+    opens_run: bool,
+    u_hi: float,
+    u_lo: float,
+) -> _Phase:
+    """The phase of transitions ``j0 .. j1-1``: its span and relay switches (a transition from
+    one relay level to the other, to a tenth of ``u_hi - u_lo``)."""
+    idx, last, sign = run.idx, run.last, run.sign
+    tol = 0.1 * (u_hi - u_lo)
+    js = np.arange(j0, j1)
+    is_sw = np.where(
+        sign[js] > 0,
+        (np.abs(before[js] - u_lo) < tol) & (np.abs(held[js] - u_hi) < tol),
+        (np.abs(before[js] - u_hi) < tol) & (np.abs(held[js] - u_lo) < tol),
+    )
+    sw = js[is_sw]
+    t_start = float(u.t[idx[j0]])
+    if opens_run and is_sw.size and is_sw[0]:
+        # the run starts with a relay switch: the test began before it, when u last
+        # entered the relay level (at the start of the data if it never left it)
+        lvl = u_lo if sign[j0] > 0 else u_hi
+        off = np.nonzero(np.abs(u.values[: idx[j0]] - lvl) >= tol)[0]
+        t_start = float(u.t[off[-1] + 1]) if off.size else float(u.t[0])
+    t_end = float(u.t[idx[j1]]) if j1 < idx.size else float(u.t[-1])
+    if j1 == idx.size and sw.size and sw[-1] == idx.size - 1:
+        t_end = float(u.t[-1])  # the data end inside the relay test
+    elif j1 == idx.size:
+        t_end = float(u.t[idx[-1]])
+    t_sw = u.t[idx[sw]]
+    jumps = (
+        int(np.sum([1 + (last[k] != idx[k]) for k in js])) if run.jumps > idx.size else (js.size)
+    )
+    return _Phase(
+        t_start,
+        t_end,
+        u_hi,
+        u_lo,
+        t_sw[sign[sw] > 0],
+        t_sw[sign[sw] < 0],
+        jumps if run.jumps == idx.size else _raw_jumps(u, t_start, t_end),
+        int(js.size),
+    )
 
 
 def _raw_jumps(u: Signal, a: float, b: float) -> int:
@@ -598,59 +636,18 @@ def _baseline(
     valid baseline: its time average over the segment.  Its noise is not in the archive
     (compression keeps nothing within its deviation) and is reported as 0 with that reason.
     """
-    u, y = rec.u, rec.y
-    path = rec.source.path
     t_first = first.start
     warnings: list[Warning_] = []
-    b_lo = max(float(u.t[0]), t_first - opts.baseline_periods * pu_est, not_before)
-    before = np.nextafter(t_first, -np.inf)
-    pre_u = u.window(b_lo, before)
-    pre_y = y.window(b_lo, before)
-    span: tuple[float, float] | None = None
-    noise_std = 0.0
-    noise_source = "baseline"
-    u0_pre: float | None = None
-    y0_pre: float | None = None
+    b_lo = max(float(rec.u.t[0]), t_first - opts.baseline_periods * pu_est, not_before)
+    pre = _pre_test(rec, b_lo, t_first)
+    u0_pre, y0_pre = pre.u0, pre.y0
     source = ""
-    y_reg = _sampling.signal_sampling(y, b_lo, before).kind == "regular"
-    u_reg = _sampling.signal_sampling(u, b_lo, before).kind == "regular"
-    if t_first > b_lo and pre_y.t.size >= 2 and pre_u.t.size >= 1 and y_reg:
-        span = (b_lo, t_first)
-        u0_pre = float(np.median(pre_u.values))
-        y0_pre = float(np.mean(pre_y.values))
-        d = np.diff(pre_y.values)
-        noise_std = float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2))
-    elif t_first > b_lo and y.t[0] < t_first and u.t[0] < t_first:
-        # stored on change or compressed: the signal between its samples is data
-        lo = max(b_lo, float(y.t[0]))
-        if t_first - lo > 0:
-            from .estimate import integrate_linear, integrate_step
-
-            span = (lo, t_first)
-            # linear between the archived points before the test, the last one held to its
-            # start: the line to the first point inside the test would carry the response
-            k = int(np.searchsorted(y.t, t_first, side="right"))
-            ty_b, vy_b = np.r_[y.t[:k], t_first], np.r_[y.values[:k], y.values[k - 1]]
-            y0_pre = integrate_linear(ty_b, vy_b, lo, t_first) / (t_first - lo)
-            if pre_u.t.size >= 3 and u_reg:
-                u0_pre = float(np.median(pre_u.values))
-            else:
-                u0_pre = integrate_step(u.t, u.values, lo, t_first) / (t_first - lo)
-            if pre_y.t.size >= 20:
-                d = np.diff(pre_y.values)
-                noise_std = float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2))
-                noise_source = "baseline (archived points only)"
-            else:
-                noise_source = (
-                    f"not recorded: the baseline is archived as {pre_y.t.size} point(s) "
-                    "(compression keeps nothing within its deviation)"
-                )
-    if span is not None:
-        if t_first - span[0] < 0.5 * pu_est:
+    if pre.span is not None:
+        if t_first - pre.span[0] < 0.5 * pu_est:
             warnings.append(
                 Warning_(
                     "baseline-short",
-                    f"only {t_first - span[0]:.3g} s of steady data before the test "
+                    f"only {t_first - pre.span[0]:.3g} s of steady data before the test "
                     f"(half a period is {0.5 * pu_est:.3g} s)",
                 )
             )
@@ -670,14 +667,87 @@ def _baseline(
         source = source or "relay-center"
     if y0_pre is None and opts.y0 is None:
         raise InsufficientPeriodsError(
-            f"{path}: no baseline for y (no data before the test and no setpoint); give --y0"
+            f"{rec.source.path}: no baseline for y (no data before the test and no setpoint); "
+            "give --y0"
         )
     u0 = opts.u0 if opts.u0 is not None else u0_pre
     y0 = opts.y0 if opts.y0 is not None else y0_pre
     assert y0 is not None
     if opts.u0 is not None or opts.y0 is not None:
         source = "user" if (opts.u0 is not None and opts.y0 is not None) else source + "+user"
-    return _Baseline(float(u0), float(y0), source, span, noise_std, tuple(warnings), noise_source)
+    return _Baseline(
+        float(u0), float(y0), source, pre.span, pre.noise_std, tuple(warnings), pre.noise_source
+    )
+
+
+@dataclass(frozen=True)
+class _PreTest:
+    """What the data before a test tell of its baseline (None: nothing)."""
+
+    span: tuple[float, float] | None = None  # [s] the steady segment read
+    u0: float | None = None
+    y0: float | None = None
+    noise_std: float = 0.0  # [y]
+    noise_source: str = "baseline"
+
+
+def _pre_test(rec: Recording, b_lo: float, t_first: float) -> _PreTest:
+    """The baseline of the steady data from ``b_lo`` to the test's start ``t_first``: a regular
+    log's samples, or a signal stored on change or compressed read between its samples."""
+    u, y = rec.u, rec.y
+    before = np.nextafter(t_first, -np.inf)
+    pre_u = u.window(b_lo, before)
+    pre_y = y.window(b_lo, before)
+    y_reg = _sampling.signal_sampling(y, b_lo, before).kind == "regular"
+    u_reg = _sampling.signal_sampling(u, b_lo, before).kind == "regular"
+    if t_first > b_lo and pre_y.t.size >= 2 and pre_u.t.size >= 1 and y_reg:
+        return _PreTest(
+            (b_lo, t_first),
+            float(np.median(pre_u.values)),
+            float(np.mean(pre_y.values)),
+            _diff_noise(pre_y.values),
+        )
+    if t_first > b_lo and y.t[0] < t_first and u.t[0] < t_first:
+        # stored on change or compressed: the signal between its samples is data
+        lo = max(b_lo, float(y.t[0]))
+        if t_first - lo > 0:
+            return _archived_pre_test(rec, pre_u, pre_y, lo, t_first, u_reg)
+    return _PreTest()
+
+
+def _archived_pre_test(
+    rec: Recording, pre_u: Signal, pre_y: Signal, lo: float, t_first: float, u_reg: bool
+) -> _PreTest:
+    """The baseline from ``lo`` to ``t_first`` of a signal stored on change or compressed: the
+    time averages of ``u`` held and ``y`` linear between their samples."""
+    from .estimate import integrate_linear, integrate_step
+
+    u, y = rec.u, rec.y
+    # linear between the archived points before the test, the last one held to its
+    # start: the line to the first point inside the test would carry the response
+    k = int(np.searchsorted(y.t, t_first, side="right"))
+    ty_b, vy_b = np.r_[y.t[:k], t_first], np.r_[y.values[:k], y.values[k - 1]]
+    y0_pre = integrate_linear(ty_b, vy_b, lo, t_first) / (t_first - lo)
+    if pre_u.t.size >= 3 and u_reg:
+        u0_pre = float(np.median(pre_u.values))
+    else:
+        u0_pre = integrate_step(u.t, u.values, lo, t_first) / (t_first - lo)
+    if pre_y.t.size >= 20:
+        noise_std = _diff_noise(pre_y.values)
+        noise_source = "baseline (archived points only)"
+    else:
+        noise_std = 0.0
+        noise_source = (
+            f"not recorded: the baseline is archived as {pre_y.t.size} point(s) "
+            "(compression keeps nothing within its deviation)"
+        )
+    return _PreTest((lo, t_first), u0_pre, y0_pre, noise_std, noise_source)
+
+
+def _diff_noise(values: np.ndarray) -> float:
+    """Robust sd of the noise of ``values`` from their sample-to-sample differences."""
+    d = np.diff(values)
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2))
 
 
 @dataclass(frozen=True)
@@ -798,60 +868,83 @@ def _threshold_phases(rec: Recording, ph: _Phase, base: _Baseline, mode: _Mode) 
     order = np.argsort(times)
     times, kinds = times[order], kinds[order]
     br = _sw.brackets(rec, times, base.y0, action, **mode.kwargs())  # type: ignore[arg-type]
-    lo = np.minimum(br.e_lo, br.e_hi) - br.half_step
-    hi = np.maximum(br.e_lo, br.e_hi) + br.half_step
-    mid = 0.5 * (lo + hi)
-    # (Python floats for the walk below: a few per switch, thousands of switches)
-    lo_l, hi_l, mid_l = lo.tolist(), hi.tolist(), mid.tolist()
     seg = rec.y.window(ph.start, ph.end).values
     a = 0.5 * float(np.ptp(seg)) if seg.size else 0.0
     tol = max(0.05 * a, 5.0 * base.noise_std)
+    cuts = _LevelWalk(br).cuts(times, kinds, tol)
+    if not cuts:
+        return [ph]
+    return _split_phase(rec, ph, cuts)
 
-    def outside(q: int, ref_lo: float, ref_hi: float) -> float:
+
+class _LevelWalk:
+    """The brackets of the switching level of a phase's switches, in time order, widened by
+    half the rounding step of y, walked for a change of the level (:func:`_threshold_phases`)."""
+
+    def __init__(self, br: _sw.Brackets) -> None:
+        lo = np.minimum(br.e_lo, br.e_hi) - br.half_step
+        hi = np.maximum(br.e_lo, br.e_hi) + br.half_step
+        mid = 0.5 * (lo + hi)
+        # (Python floats for the walk below: a few per switch, thousands of switches)
+        self.lo: list[float] = lo.tolist()
+        self.hi: list[float] = hi.tolist()
+        self.mid: list[float] = mid.tolist()
+
+    def outside(self, q: int, ref_lo: float, ref_hi: float) -> float:
         """Signed distance of bracket q from the running level range (0 when they meet)."""
-        if lo_l[q] > ref_hi:
-            out_: float = lo_l[q] - ref_hi
-            return out_
-        if hi_l[q] < ref_lo:
-            out_ = hi_l[q] - ref_lo
-            return out_
+        if self.lo[q] > ref_hi:
+            return self.lo[q] - ref_hi
+        if self.hi[q] < ref_lo:
+            return self.hi[q] - ref_lo
         return 0.0
 
-    def level_range(r: list[int]) -> tuple[float, float]:
+    def level_range(self, r: list[int]) -> tuple[float, float]:
         """The level the last three brackets of a direction allow: their intersection, or the
         span of their middles when noise leaves it empty."""
-        ll, hh = max(lo_l[i] for i in r), min(hi_l[i] for i in r)
+        ll, hh = max(self.lo[i] for i in r), min(self.hi[i] for i in r)
         if ll <= hh:
             return ll, hh
-        return min(mid_l[i] for i in r), max(mid_l[i] for i in r)
+        return min(self.mid[i] for i in r), max(self.mid[i] for i in r)
 
-    cuts: list[float] = []
-    ref: dict[int, list[int]] = {1: [], -1: []}
-    # the next switch of the same direction after each (one pass from the end: linear)
-    next_same = [-1] * times.size
+    def cuts(self, times: np.ndarray, kinds: np.ndarray, tol: float) -> list[float]:
+        """[s] the switches that start a new phase: clear of the running level of their
+        direction by more than ``tol``, and the next switch of that direction on the same side."""
+        cuts: list[float] = []
+        ref: dict[int, list[int]] = {1: [], -1: []}
+        next_same = _next_same(kinds)
+        for k in range(times.size):
+            kd = int(kinds[k])
+            r = ref[kd]
+            if len(r) >= 2:
+                r_lo, r_hi = self.level_range(r[-3:])
+                dev = self.outside(k, r_lo, r_hi)
+                q = next_same[k]
+                if (
+                    abs(dev) > tol
+                    and q >= 0
+                    and abs(self.outside(q, r_lo, r_hi)) > tol
+                    and (self.outside(q, r_lo, r_hi) > 0) == (dev > 0)
+                ):
+                    cuts.append(float(times[k]))
+                    ref = {1: [], -1: []}
+            ref[kd].append(k)
+        return cuts
+
+
+def _next_same(kinds: np.ndarray) -> list[int]:
+    """The next switch of the same direction after each (-1: none)."""
+    # (one pass from the end: linear)
+    next_same = [-1] * kinds.size
     last = {1: -1, -1: -1}
-    for k in range(times.size - 1, -1, -1):
+    for k in range(kinds.size - 1, -1, -1):
         kd = int(kinds[k])
         next_same[k] = last[kd]
         last[kd] = k
-    for k in range(times.size):
-        kd = int(kinds[k])
-        r = ref[kd]
-        if len(r) >= 2:
-            r_lo, r_hi = level_range(r[-3:])
-            dev = outside(k, r_lo, r_hi)
-            q = next_same[k]
-            if (
-                abs(dev) > tol
-                and q >= 0
-                and abs(outside(q, r_lo, r_hi)) > tol
-                and (outside(q, r_lo, r_hi) > 0) == (dev > 0)
-            ):
-                cuts.append(float(times[k]))
-                ref = {1: [], -1: []}
-        ref[kd].append(k)
-    if not cuts:
-        return [ph]
+    return next_same
+
+
+def _split_phase(rec: Recording, ph: _Phase, cuts: list[float]) -> list[_Phase]:
+    """``ph`` cut at the instants ``cuts`` [s] where its switching level changed."""
     out = []
     edges = [ph.start, *cuts, ph.end]
     for a0, b0 in zip(edges[:-1], edges[1:], strict=True):
@@ -884,36 +977,78 @@ def _analyse_phase(
     mode: _Mode,
     provisional: bool = False,
 ) -> RelayTest:
+    """The relay test of one phase: its switches and switching levels of e, its whole periods,
+    settled or rejected with why (``provisional``: a short test keeps what it has)."""
     path = rec.source.path
-    u, y = rec.u, rec.y
     warnings: list[Warning_] = list(base.warnings)
-    up, down = ph.up, ph.down
-    t_first, t_end = ph.start, ph.end
-    u_hi, u_lo = ph.u_hi, ph.u_lo
-    h = 0.5 * (u_hi - u_lo)
-    u0, y0 = base.u0, base.y0
-    delta_o = 0.5 * (u_hi + u_lo) - u0
-    noise_std = base.noise_std
-    if ph.jumps > 1.5 * max(ph.transitions, 1):
-        warnings.append(
-            Warning_(
-                "chatter",
-                f"u switched {ph.jumps} times for {ph.transitions} relay transitions: the "
-                "chatter of a relay without enough hysteresis on a noisy y was merged into "
-                "half-cycles (each starts at its first switch)",
+    chatter = _chatter_warning(ph)
+    if chatter is not None:
+        warnings.append(chatter)
+    sw = _phase_switches(rec, ph, base.y0, mode)
+    cands, rejected, starts_rising = _candidate_periods(sw.up, sw.down, ph, opts, path)
+    kept, dt_u, dt_y = _gap_free_periods(rec, ph, cands, rejected, opts, mode)
+    ms = _period_measures(rec.y, kept)
+    scan, scan_d = _scan_resolution(mode, dt_u, dt_y)
+    st = _settling(ms, opts, base.noise_std, scan, scan_d)
+    periods = _settled_periods(kept, ms.F, st, starts_rising, rejected)
+    if len(periods) < opts.min_settled_periods:
+        if not (provisional and kept):
+            raise InsufficientPeriodsError(
+                f"{path}: only {len(periods)} settled whole period(s) in the relay test "
+                f"(need {opts.min_settled_periods})"
             )
+        periods, rejected = _provisional_periods(
+            path, kept, ms.F, periods, rejected, starts_rising, opts, base.noise_std, warnings
         )
+    rejected.sort(key=lambda r: (r.start, r.index))
+    A_ref = float(np.median(ms.A[len(kept) - st.half :]))
+    return _relay_test(ph, base, mode, sw, A_ref, periods, rejected, warnings)
 
-    # -- error at the switches: action, delta_i, hysteresis ------------------------------------
+
+def _chatter_warning(ph: _Phase) -> Warning_ | None:
+    """The warning that u chattered in the phase (None: it did not)."""
+    if ph.jumps > 1.5 * max(ph.transitions, 1):
+        return Warning_(
+            "chatter",
+            f"u switched {ph.jumps} times for {ph.transitions} relay transitions: the "
+            "chatter of a relay without enough hysteresis on a noisy y was merged into "
+            "half-cycles (each starts at its first switch)",
+        )
+    return None
+
+
+@dataclass(frozen=True)
+class _Switches:
+    """The relay switches of a phase and the error at them: action, switching levels of e."""
+
+    action: int
+    bu: _sw.Brackets  # of the rising switches (as logged)
+    bd: _sw.Brackets  # of the falling ones
+    e_up: float  # [y] switching level of e at the rising switches
+    e_dn: float  # [y] ... at the falling ones
+    up: np.ndarray  # [s] rising switch instants (logged or reconstructed)
+    down: np.ndarray  # [s] falling ones
+    info: dict[str, object]  # RelayTest.switch_info
+
+    @property
+    def delta_i(self) -> float:
+        return 0.5 * (self.e_up + self.e_dn)
+
+    @property
+    def hysteresis(self) -> float:
+        return 0.5 * (self.e_up - self.e_dn)
+
+
+def _phase_switches(rec: Recording, ph: _Phase, y0: float, mode: _Mode) -> _Switches:
+    """Error at the switches: action, ``delta_i``, hysteresis; the switch instants rebuilt from
+    y when u is logged coarser than the relay acted."""
+    up, down = ph.up, ph.down
     action = _action(rec, ph)
     kw = mode.kwargs()
     bu = _sw.brackets(rec, up, y0, action, **kw)  # type: ignore[arg-type]
     bd = _sw.brackets(rec, down, y0, action, **kw)  # type: ignore[arg-type]
     e_up = _sw.bracket_level(bu, rising=True)  # rising: e went from <= T to > T
     e_dn = _sw.bracket_level(bd, rising=False)  # falling: e went from >= T to < T
-    delta_i = 0.5 * (e_up + e_dn)
-    hyst = 0.5 * (e_up - e_dn)
-    logged_up, logged_down = up, down
     switch_info: dict[str, object] = {
         "instants": "logged",
         "reason": mode.why,
@@ -923,7 +1058,7 @@ def _analyse_phase(
     if mode.reconstruct:
         up = _sw.reconstruct(rec, bu, e_up, 1, y0, action, cubic=mode.cubic, scan=mode.scan)
         down = _sw.reconstruct(rec, bd, e_dn, -1, y0, action, cubic=mode.cubic, scan=mode.scan)
-        shift = np.r_[logged_up - up, logged_down - down]
+        shift = np.r_[ph.up - up, ph.down - down]
         switch_info.update(
             {
                 "instants": "reconstructed",
@@ -937,12 +1072,21 @@ def _analyse_phase(
                 },
             }
         )
+    return _Switches(action, bu, bd, e_up, e_dn, up, down, switch_info)
 
-    # -- periods ------------------------------------------------------------------------------
+
+_Cand = tuple[int, float, float, float]  # a candidate period: (index, start, end, mid switch)
+
+
+def _candidate_periods(
+    up: np.ndarray, down: np.ndarray, ph: _Phase, opts: SegmentOptions, path: str
+) -> tuple[list[_Cand], list[RejectedPeriod], bool]:
+    """The candidate whole periods, the stretches that are not, and whether they start on
+    rising switches."""
     # rising switch to rising switch; a short test with more whole periods from falling switch
     # to falling switch (one that starts and ends falling) is taken that way instead
-    rising = _whole_periods(up, down, t_first, t_end, "rising", "falling")
-    falling = _whole_periods(down, up, t_first, t_end, "falling", "rising")
+    rising = _whole_periods(up, down, ph.start, ph.end, "rising", "falling")
+    falling = _whole_periods(down, up, ph.start, ph.end, "falling", "rising")
     if len(rising[0]) >= opts.min_settled_periods + 2 or len(rising[0]) >= len(falling[0]):
         cands, rejected = rising
         starts_rising = True
@@ -951,17 +1095,31 @@ def _analyse_phase(
         starts_rising = False
     if not cands and max(up.size, down.size) < 2:
         raise InsufficientPeriodsError(f"{path}: the relay test has no whole period")
+    return cands, rejected, starts_rising
+
+
+def _gap_free_periods(
+    rec: Recording,
+    ph: _Phase,
+    cands: list[_Cand],
+    rejected: list[RejectedPeriod],
+    opts: SegmentOptions,
+    mode: _Mode,
+) -> tuple[list[_Cand], float, float]:
+    """The candidate periods without a gap in y (the others go to ``rejected``), and the
+    median sample intervals [s] of u and y in the phase."""
+    u, y = rec.u, rec.y
     # gaps: missing data, not compression (a compressed y is linear between its archived
     # points; only an interval that spans a turn of the oscillation cannot be)
     # (the intervals in the phase: a long export's elsewhere are not this test's)
-    ty, tu = y.window(t_first, t_end).t, u.window(t_first, t_end).t
+    ty, tu = y.window(ph.start, ph.end).t, u.window(ph.start, ph.end).t
     ty, tu = (ty if ty.size > 1 else y.t), (tu if tu.size > 1 else u.t)
     dt_y = float(np.median(np.diff(ty))) if ty.size > 1 else np.inf
     dt_u = float(np.median(np.diff(tu))) if tu.size > 1 else np.inf
     gap_limit = opts.gap_factor * dt_y
     if not mode.regular_y:
         gap_limit = max(gap_limit, 0.5 * mode.pu)
-    kept: list[tuple[int, float, float, float]] = []
+    kept: list[_Cand] = []
     for (i, a, b, mid), gy in zip(cands, _max_gaps(y.t, cands), strict=True):
         if gy > gap_limit:
             rejected.append(
@@ -970,7 +1128,24 @@ def _analyse_phase(
             continue
         kept.append((i, a, b, mid))
     if not kept:
-        raise InsufficientPeriodsError(f"{path}: no whole period of the relay test is usable")
+        raise InsufficientPeriodsError(
+            f"{rec.source.path}: no whole period of the relay test is usable"
+        )
+    return kept, dt_u, dt_y
+
+
+@dataclass(frozen=True)
+class _Measures:
+    """What the settling test compares, per kept period."""
+
+    P: np.ndarray  # [s] length
+    A: np.ndarray  # [y] half peak-to-peak amplitude of y
+    F: np.ndarray  # [y] amplitude of the fundamental of y
+    step: float  # [y] median of each period's largest sample-to-sample step of y
+
+
+def _period_measures(y: Signal, kept: list[_Cand]) -> _Measures:
+    """Length, amplitude and fundamental amplitude of every kept period (all at once)."""
     P = np.array([b - a for _, a, b, _ in kept])
     ka, kb = _rg.bounds(y.t, [a for _, a, _, _ in kept], [b for _, _, b, _ in kept])
     A = 0.5 * _rg.range_ptp(y.values, ka, kb)
@@ -982,6 +1157,12 @@ def _analyse_phase(
     lo, hi = int(ka.min()), int(kb.max())
     dy = np.abs(np.diff(y.values[lo:hi]))
     step = float(np.median(_rg.range_reduce(np.maximum, dy, ka - lo, kb - 1 - lo, empty=0.0)))
+    return _Measures(P, A, F, step)
+
+
+def _scan_resolution(mode: _Mode, dt_u: float, dt_y: float) -> tuple[float, float]:
+    """[s] how far a switch may be off the relay's own instant: for the start-up test, and for
+    the test of a disturbed period."""
     # the relay switches on the scan: a period is one scan longer or shorter, and the shape of
     # y, its fundamental included, changes by about twice that fraction
     if mode.reconstruct:
@@ -994,129 +1175,195 @@ def _analyse_phase(
         scan = scan_d = mode.scan if mode.scan is not None else min(mode.dt_y, mode.pu / 200)
     else:
         scan = scan_d = max(dt_u, dt_y)
+    return scan, scan_d
 
-    def floors_for(sc: float) -> tuple[float, float, float]:
-        f_scan = 5.0 * sc / float(np.median(P)) * float(np.median(F))
-        return (2.5 * sc, max(3.0 * noise_std, step), f_scan)
 
-    names = ("period", "amplitude", "fundamental amplitude")
-    units = (" s", "", "")
+_MEASURE_NAMES = ("period", "amplitude", "fundamental amplitude")
+_MEASURE_UNITS = (" s", "", "")
 
-    def deviations(ref_from: int, k: float, sc: float) -> tuple[np.ndarray, list[str]]:
-        """Per period: the largest deviation in units of its tolerance, and why."""
-        z = np.zeros(len(kept))
-        why = [""] * len(kept)
-        for x, floor, name, unit in zip((P, A, F), floors_for(sc), names, units, strict=True):
-            tail = x[ref_from:]
-            ref = float(np.median(tail))
-            tol = max(opts.settle_tolerance * abs(ref), k * _robust_sd(tail), floor)
-            zx = np.abs(x - ref) / tol if tol > 0 else np.zeros_like(x)
-            for j in np.nonzero(zx > z)[0]:
-                z[j] = zx[j]
-                why[j] = f"{name} {x[j]:.4g}{unit} vs settled {ref:.4g}{unit}"
-        return z, why
 
+def _floors(ms: _Measures, noise_std: float, sc: float) -> tuple[float, float, float]:
+    """The least tolerances of period, amplitude and fundamental amplitude for a scan ``sc``."""
+    f_scan = 5.0 * sc / float(np.median(ms.P)) * float(np.median(ms.F))
+    return (2.5 * sc, max(3.0 * noise_std, ms.step), f_scan)
+
+
+def _deviations(
+    ms: _Measures, floors: tuple[float, float, float], ref_from: int, k: float, settle: float
+) -> tuple[np.ndarray, list[str]]:
+    """Per period: the largest deviation in units of its tolerance, and why."""
+    n = ms.P.size
+    z = np.zeros(n)
+    why = [""] * n
+    for x, floor, name, unit in zip(
+        (ms.P, ms.A, ms.F), floors, _MEASURE_NAMES, _MEASURE_UNITS, strict=True
+    ):
+        tail = x[ref_from:]
+        ref = float(np.median(tail))
+        tol = max(settle * abs(ref), k * _robust_sd(tail), floor)
+        zx = np.abs(x - ref) / tol if tol > 0 else np.zeros_like(x)
+        for j in np.nonzero(zx > z)[0]:
+            z[j] = zx[j]
+            why[j] = f"{name} {x[j]:.4g}{unit} vs settled {ref:.4g}{unit}"
+    return z, why
+
+
+@dataclass(frozen=True)
+class _Settling:
+    """Which kept periods are start-up and which are disturbed."""
+
+    half: int  # the last half of the periods: the start-up test's reference
+    settled_at: int  # the first period within tolerance after the start-up
+    first: int  # the first settled period (one more after a transient that was seen)
+    why0: list[str]  # per period: why it is not settled
+    z1: np.ndarray  # per period: its deviation from the settled ones, in tolerances
+    why1: list[str]  # ... and why
+
+
+def _settling(
+    ms: _Measures, opts: SegmentOptions, noise_std: float, scan: float, scan_d: float
+) -> _Settling:
+    """The start-up periods and the disturbed ones among the kept periods."""
+    n = ms.P.size
+    settle = opts.settle_tolerance
     # start-up: leading periods until two in a row are within 3 robust sd of the last half
     # (the fundamental amplitude sees a start-up transient that noise hides from the peaks)
-    half = max(1, int(np.ceil(len(kept) / 2)))
-    z0, why0 = deviations(len(kept) - half, 3.0, scan)
+    half = max(1, int(np.ceil(n / 2)))
+    z0, why0 = _deviations(ms, _floors(ms, noise_std, scan), n - half, 3.0, settle)
     ok0 = z0 <= 1.0
-    first = next(
-        (j for j in range(len(kept)) if ok0[j] and (j + 1 == len(kept) or ok0[j + 1])), len(kept)
-    )
+    first = next((j for j in range(n) if ok0[j] and (j + 1 == n or ok0[j + 1])), n)
     # a transient that was seen decays geometrically: the first period within tolerance after
     # it still carries some of it (on the slow SOPDT with hysteresis at N/S 0.02 its start
     # state varied 1.4 times as much as a settled one's), so one more period goes
     settled_at = first
-    if 0 < first < len(kept) - opts.min_settled_periods:
+    if 0 < first < n - opts.min_settled_periods:
         first += 1
     # disturbed: a later period beyond 5 robust sd of all the settled ones.  Noise alone makes
     # the spread of period and amplitude heavy-tailed (a chatter burst merged one scan early
     # or late), and every period dropped from the middle leaves two uncancelled end terms in
     # the area ratio, so only clear outliers go.
-    z1, why1 = deviations(min(first, len(kept) - 1), 5.0, scan_d)
+    z1, why1 = _deviations(ms, _floors(ms, noise_std, scan_d), min(first, n - 1), 5.0, settle)
+    return _Settling(half, settled_at, first, why0, z1, why1)
 
-    def period(i: int, a: float, b: float, mid: float, f: float) -> Period:
-        if starts_rising:
-            return Period(i, a, b, mid, a_fund=f)
-        return Period(i, a, b, a, switch_up=mid, a_fund=f)
 
+def _period(starts_rising: bool, i: int, a: float, b: float, mid: float, f: float) -> Period:
+    """The Period ``i`` from ``a`` to ``b`` [s], its switch of the other direction at ``mid``."""
+    if starts_rising:
+        return Period(i, a, b, mid, a_fund=f)
+    return Period(i, a, b, a, switch_up=mid, a_fund=f)
+
+
+def _settled_periods(
+    kept: list[_Cand],
+    F: np.ndarray,
+    st: _Settling,
+    starts_rising: bool,
+    rejected: list[RejectedPeriod],
+) -> list[Period]:
+    """The settled periods; the start-up and disturbed ones go to ``rejected`` with why."""
     periods: list[Period] = []
     for j, (i, a, b, mid) in enumerate(kept):
-        if j < settled_at:
-            rejected.append(RejectedPeriod(i, a, b, f"start-up: not settled ({why0[j]})"))
-        elif j < first:
+        if j < st.settled_at:
+            rejected.append(RejectedPeriod(i, a, b, f"start-up: not settled ({st.why0[j]})"))
+        elif j < st.first:
             rejected.append(
                 RejectedPeriod(i, a, b, "start-up: the first period after the transient")
             )
-        elif z1[j] > 1.0:
-            rejected.append(RejectedPeriod(i, a, b, f"disturbed ({why1[j]})"))
+        elif st.z1[j] > 1.0:
+            rejected.append(RejectedPeriod(i, a, b, f"disturbed ({st.why1[j]})"))
         else:
-            periods.append(period(i, a, b, mid, float(F[j])))
-    if len(periods) < opts.min_settled_periods:
-        if not (provisional and kept):
-            raise InsufficientPeriodsError(
-                f"{path}: only {len(periods)} settled whole period(s) in the relay test "
-                f"(need {opts.min_settled_periods})"
-            )
-        # a short or aborted test: what it has, said to be provisional (a post-mortem needs
-        # Ku and Pu from the cycles there are) -- if y answers the relay at all: a few jumps of
-        # u in normal operation whose y "oscillation" is its noise are no test
-        f_y = float(np.median(F))
-        if not f_y > 2.0 * noise_std:
-            raise NoRelayTestError(
-                f"{path}: no relay test found: {len(kept)} whole period(s) of u switching "
-                "between two levels, but y "
-                f"does not oscillate above its noise (amplitude {f_y:.3g}, noise sd "
-                f"{noise_std:.3g}): not a relay test"
-            )
-        n_settled = len(periods)
-        if not periods:
-            i, a, b, mid = kept[-1]
-            periods = [period(i, a, b, mid, float(F[-1]))]
-            rejected = [r for r in rejected if not (r.index == i and r.start == a)]
-        warnings.append(
-            Warning_(
-                "not-settled",
-                f"provisional: the test has {len(kept)} whole period(s), {n_settled} of them "
-                f"settled (a settled oscillation needs {opts.min_settled_periods}); its numbers "
-                f"rest on {len(periods)} period(s) that may still carry the start-up",
-            )
+            periods.append(_period(starts_rising, i, a, b, mid, float(F[j])))
+    return periods
+
+
+def _provisional_periods(
+    path: str,
+    kept: list[_Cand],
+    F: np.ndarray,
+    periods: list[Period],
+    rejected: list[RejectedPeriod],
+    starts_rising: bool,
+    opts: SegmentOptions,
+    noise_std: float,
+    warnings: list[Warning_],
+) -> tuple[list[Period], list[RejectedPeriod]]:
+    """The periods of a short or aborted test, with the ``not-settled`` warning (appended to
+    ``warnings``): the settled ones, or the last period when none is."""
+    # a short or aborted test: what it has, said to be provisional (a post-mortem needs
+    # Ku and Pu from the cycles there are) -- if y answers the relay at all: a few jumps of
+    # u in normal operation whose y "oscillation" is its noise are no test
+    f_y = float(np.median(F))
+    if not f_y > 2.0 * noise_std:
+        raise NoRelayTestError(
+            f"{path}: no relay test found: {len(kept)} whole period(s) of u switching "
+            "between two levels, but y "
+            f"does not oscillate above its noise (amplitude {f_y:.3g}, noise sd "
+            f"{noise_std:.3g}): not a relay test"
         )
-    rejected.sort(key=lambda r: (r.start, r.index))
-    A_ref = float(np.median(A[len(kept) - half :]))
+    n_settled = len(periods)
+    if not periods:
+        i, a, b, mid = kept[-1]
+        periods = [_period(starts_rising, i, a, b, mid, float(F[-1]))]
+        rejected = [r for r in rejected if not (r.index == i and r.start == a)]
+    warnings.append(
+        Warning_(
+            "not-settled",
+            f"provisional: the test has {len(kept)} whole period(s), {n_settled} of them "
+            f"settled (a settled oscillation needs {opts.min_settled_periods}); its numbers "
+            f"rest on {len(periods)} period(s) that may still carry the start-up",
+        )
+    )
+    return periods, rejected
+
+
+def _relay_test(
+    ph: _Phase,
+    base: _Baseline,
+    mode: _Mode,
+    sw: _Switches,
+    A_ref: float,
+    periods: list[Period],
+    rejected: list[RejectedPeriod],
+    warnings: list[Warning_],
+) -> RelayTest:
+    """The RelayTest of a phase, from its parts."""
+    h = 0.5 * (ph.u_hi - ph.u_lo)
+    delta_o = 0.5 * (ph.u_hi + ph.u_lo) - base.u0
+    delta_i = sw.delta_i
     kind = relay_kind(delta_i, delta_o, A_ref, h)
     return RelayTest(
-        start=t_first,
-        end=t_end,
-        u0=float(u0),
-        y0=float(y0),
+        start=ph.start,
+        end=ph.end,
+        u0=float(base.u0),
+        y0=float(base.y0),
         baseline_source=base.source,
         baseline_span=base.span,
-        u_high=u_hi,
-        u_low=u_lo,
+        u_high=ph.u_hi,
+        u_low=ph.u_lo,
         h=float(h),
         delta_o=float(delta_o),
         delta_i=float(delta_i),
-        hysteresis=float(hyst),
-        action=action,
+        hysteresis=float(sw.hysteresis),
+        action=sw.action,
         kind=kind,  # type: ignore[arg-type]
-        switches_up=up,
-        switches_down=down,
+        switches_up=sw.up,
+        switches_down=sw.down,
         periods=tuple(periods),
         rejected=tuple(rejected),
         warnings=tuple(warnings),
-        noise_std=noise_std,
+        noise_std=base.noise_std,
         switch_source="reconstructed" if mode.reconstruct else "logged",
-        logged_up=logged_up,
-        logged_down=logged_down,
+        logged_up=ph.up,
+        logged_down=ph.down,
         sampling=mode.sampling,
-        switch_info=switch_info,
+        switch_info=sw.info,
         noise_source=base.noise_source,
-        switch_geometry=_sw.SwitchGeometry(bu, bd, e_up, e_dn, mode.cubic, mode.scan, action, y0)
+        switch_geometry=_sw.SwitchGeometry(
+            sw.bu, sw.bd, sw.e_up, sw.e_dn, mode.cubic, mode.scan, sw.action, base.y0
+        )
         if mode.reconstruct
         else None,
-        logged_start=t_first if mode.reconstruct else None,
+        logged_start=ph.start if mode.reconstruct else None,
     )
 
 
