@@ -21,8 +21,9 @@ from .errors import AnalysisError, ConfigError, FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
 from .records import ModelFit, Recording, RelayTest, TestAnalysis, TestWindow, Warning_
-from .report import Report, test_entry
+from .report import Report, build_report, test_entry
 from .segment import (
+    Segmentation,
     SegmentOptions,
     relay_stretches,
     segment,
@@ -103,77 +104,58 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None, *, jobs: int
         rec = _window(rec, opts)
     whole = _sampling.describe(rec, scan_time=opts.scan_time)
     seg = segment(rec, seg_opts, whole, numbering)
-    tests = seg.tests
-    if opts.test is not None:
-        tests = [t for t in tests if t.test_index == opts.test]
-        if not tests:
-            why = next((r.reason for r in seg.rejected if r.index == opts.test), None)
-            if why:
-                what = f"was not analysed: {why}"
-            elif numbering is not None and opts.test < len(numbering):
-                a, b = numbering[opts.test]
-                what = f"({a:g}-{b:g} s) is outside the window --start/--end"
-            else:
-                what = (
-                    f"does not exist: the recording has {seg.found} relay test(s), "
-                    f"0 to {seg.found - 1}"
-                )
-            raise AnalysisError(f"{rec.source.path}: relay test {opts.test} {what}")
+    tests = _chosen(seg, opts, numbering, rec.source.path)
     entries, late, _rms = _analyse_all(rec, tests, opts, jobs)
     if late is not None:
         # the logged switches come late by part of a log interval: the log may be coarser
         # than the relay; analysed as such, the fit must then be clearly better (a model a
         # little off can mimic late switches)
-        forced = segment(rec, replace(seg_opts, force_reconstruct=True), whole, numbering).tests
-        if opts.test is not None:
-            forced = [t for t in forced if t.test_index == opts.test]
-        entries2, _late, rms2 = _analyse_all(rec, forced, opts, jobs)
+        forced = segment(rec, replace(seg_opts, force_reconstruct=True), whole, numbering)
+        entries2, _late, rms2 = _analyse_all(rec, _chosen(forced, opts), opts, jobs)
         rms1 = late["fit_rms"]
         if rms2 is not None and rms1 is not None and rms2 <= rms1 / 3.0:
             entries = entries2
             for e in entries:
                 e["sampling"]["switch_instants"]["late_switches"] = late
-    src = rec.source.resolved()
-    source = {
-        "path": src.path,
-        "format": src.format,
-        "sha256": src.sha256,
-        "signals": {
-            r: src.names.get(r, rec.signals[r].name) if r in rec.signals else None
-            for r in ("u", "y", "sp")
-        },
-        "epoch": rec.epoch.isoformat() if rec.epoch is not None else None,
-        "samples": {r: len(s) for r, s in rec.signals.items()},
-    }
-    if src.details:
-        source["details"] = dict(src.details)
-    source["sampling"] = whole.to_dict()
-    processing: list[dict[str, Any]] = [
-        {"step": "read", "format": src.format},
-        *(
-            [{"step": "window", "start": opts.start, "end": opts.end, "test": opts.test}]
-            if (opts.start, opts.end, opts.test) != (None, None, None)
-            else []
-        ),
-        {"step": "segment", "options": asdict(opts.segment_options())},
-        {"step": "estimate", "method": "paper (Shen, Wu & Yu 1996) with intervals"},
-        {
-            "step": "diagnose",
-            "checks": "noise, chatter, drift, clipping, quantisation, saturation of u",
-            "u_limits": list(_quality.u_limits(rec, (opts.u_min, opts.u_max))),
-        },
-        {"step": "fit", "method": "atv"},
-        {"step": "identify", "methods": "harmonics, frequency and output-error fits, tuning"},
-    ]
-    rejected = [
-        {
-            **r.to_dict(),
-            "start_time": rec.time_at(r.start),
-            "end_time": rec.time_at(r.end),
-        }
-        for r in seg.rejected
-    ]
-    return Report(source, entries, tuple(rec.warnings), processing, seg.found, rejected)
+    window = (opts.start, opts.end, opts.test)
+    return build_report(
+        rec,
+        whole,
+        seg,
+        entries,
+        window=window if window != (None, None, None) else None,
+        segment_options=asdict(seg_opts),
+        u_limits=_quality.u_limits(rec, (opts.u_min, opts.u_max)),
+    )
+
+
+def _chosen(
+    seg: Segmentation,
+    opts: AnalysisOptions,
+    numbering: list[tuple[float, float]] | None = None,
+    path: str | None = None,
+) -> list[RelayTest]:
+    """The tests of ``seg`` to analyse: all, or test ``opts.test`` alone.
+
+    Raises
+    ------
+    AnalysisError
+        (with ``path``) ``opts.test`` was not analysed, is outside the window, or does not
+        exist."""
+    if opts.test is None:
+        return list(seg.tests)
+    tests = [t for t in seg.tests if t.test_index == opts.test]
+    if tests or path is None:
+        return tests
+    why = next((r.reason for r in seg.rejected if r.index == opts.test), None)
+    if why:
+        what = f"was not analysed: {why}"
+    elif numbering is not None and opts.test < len(numbering):
+        a, b = numbering[opts.test]
+        what = f"({a:g}-{b:g} s) is outside the window --start/--end"
+    else:
+        what = f"does not exist: the recording has {seg.found} relay test(s), 0 to {seg.found - 1}"
+    raise AnalysisError(f"{path}: relay test {opts.test} {what}")
 
 
 def _check_jobs(jobs: object) -> None:

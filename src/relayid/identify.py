@@ -739,8 +739,6 @@ def ultimate_point(
 
     Returns None when neither the model nor the harmonics cross -180 degrees.
     """
-    from scipy.optimize import brentq
-
     pts = list(H.points) if H is not None else []
     if plant is not None and plant.gain < 0:  # a direct-acting loop: work with -G
         from dataclasses import replace
@@ -753,47 +751,8 @@ def ultimate_point(
         except ValueError:
             wu_m = math.nan
         if math.isfinite(wu_m):
-            if pts:
-                # the harmonic nearest to the model's crossover (in log w): the fundamental
-                near = min(pts, key=lambda p: abs(math.log(p.w / wu_m)))
-                r = near.G / complex(plant.freqresp(near.w))
-                tol = max(3 * near.stderr / abs(near.G), 0.002) if near.stderr >= 0 else 0.002
-                tol = max(tol, 2 * near.interp_error)
-                if abs(r - 1) <= tol:  # the model agrees with the point: keep the model's own
-                    return {
-                        "Ku": Ku_m,
-                        "wu": wu_m,
-                        "Pu_s": 2 * math.pi / wu_m,
-                        "method": "phase crossover of the recommended model (it agrees with "
-                        f"the measured harmonic k = {near.k} within {100 * tol:.2g} %)",
-                        "model_Ku": Ku_m,
-                        "model_wu": wu_m,
-                    }
-                dph = math.atan2(r.imag, r.real)
-
-                def f(x: float) -> float:
-                    return float(plant.phase(x)) + dph + math.pi
-
-                lo, hi = wu_m / 1.5, wu_m * 1.5
-                if f(lo) > 0 > f(hi):
-                    wu = brentq(f, lo, hi, xtol=1e-12 * wu_m)
-                    g = abs(complex(plant.freqresp(wu))) * abs(r)
-                    desc = f"{model.structure} ({model.method})" if model else "model"
-                    return {
-                        "Ku": 1.0 / g,
-                        "wu": wu,
-                        "Pu_s": 2 * math.pi / wu,
-                        "method": f"phase crossover of the recommended {desc} model, corrected "
-                        f"by the measured/model ratio at the nearest harmonic (k = {near.k})",
-                        "correction": {
-                            "k": near.k,
-                            "mag_ratio": abs(r),
-                            "phase_deg": math.degrees(dph),
-                        },
-                        "model_Ku": Ku_m,
-                        "model_wu": wu_m,
-                    }
-            return {
+            got = _model_crossover(plant, model, pts, Ku_m, wu_m) if pts else None
+            return got or {
                 "Ku": Ku_m,
                 "wu": wu_m,
                 "Pu_s": 2 * math.pi / wu_m,
@@ -801,24 +760,74 @@ def ultimate_point(
                 "model_Ku": Ku_m,
                 "model_wu": wu_m,
             }
-    # interpolation between the harmonics that bracket -180 degrees (phase unwrapped along k)
-    if len(pts) >= 2:
-        ph = np.unwrap([math.atan2(p.G.imag, p.G.real) for p in pts])
-        ph = ph - 2 * math.pi * math.ceil(ph[0] / (2 * math.pi)) if ph[0] > 0 else ph
-        for i in range(len(pts) - 1):
-            if ph[i] >= -math.pi > ph[i + 1]:
-                x0, x1 = math.log(pts[i].w), math.log(pts[i + 1].w)
-                s = (-math.pi - ph[i]) / (ph[i + 1] - ph[i])
-                lw = x0 + s * (x1 - x0)
-                lm = math.log(pts[i].mag) + s * (math.log(pts[i + 1].mag) - math.log(pts[i].mag))
-                wu = math.exp(lw)
-                return {
-                    "Ku": math.exp(-lm),
-                    "wu": wu,
-                    "Pu_s": 2 * math.pi / wu,
-                    "method": f"interpolated in log w between harmonics {pts[i].k} and "
-                    f"{pts[i + 1].k}",
-                }
+    return _measured_crossover(pts)
+
+
+def _model_crossover(
+    plant: Plant, model: ModelFit | None, pts: list[Any], Ku_m: float, wu_m: float
+) -> dict[str, Any] | None:
+    """The model's crossover checked against the harmonic nearest to it (in log w: the
+    fundamental): the model's own when they agree, else the model's phase corrected by the
+    measured/model ratio there; None when the corrected phase does not cross near ``wu_m``."""
+    from scipy.optimize import brentq
+
+    near = min(pts, key=lambda p: abs(math.log(p.w / wu_m)))
+    r = near.G / complex(plant.freqresp(near.w))
+    tol = max(3 * near.stderr / abs(near.G), 0.002) if near.stderr >= 0 else 0.002
+    tol = max(tol, 2 * near.interp_error)
+    if abs(r - 1) <= tol:  # the model agrees with the point: keep the model's own
+        return {
+            "Ku": Ku_m,
+            "wu": wu_m,
+            "Pu_s": 2 * math.pi / wu_m,
+            "method": "phase crossover of the recommended model (it agrees with "
+            f"the measured harmonic k = {near.k} within {100 * tol:.2g} %)",
+            "model_Ku": Ku_m,
+            "model_wu": wu_m,
+        }
+    dph = math.atan2(r.imag, r.real)
+
+    def f(x: float) -> float:
+        return float(plant.phase(x)) + dph + math.pi
+
+    lo, hi = wu_m / 1.5, wu_m * 1.5
+    if not f(lo) > 0 > f(hi):
+        return None
+    wu = brentq(f, lo, hi, xtol=1e-12 * wu_m)
+    g = abs(complex(plant.freqresp(wu))) * abs(r)
+    desc = f"{model.structure} ({model.method})" if model else "model"
+    return {
+        "Ku": 1.0 / g,
+        "wu": wu,
+        "Pu_s": 2 * math.pi / wu,
+        "method": f"phase crossover of the recommended {desc} model, corrected "
+        f"by the measured/model ratio at the nearest harmonic (k = {near.k})",
+        "correction": {"k": near.k, "mag_ratio": abs(r), "phase_deg": math.degrees(dph)},
+        "model_Ku": Ku_m,
+        "model_wu": wu_m,
+    }
+
+
+def _measured_crossover(pts: list[Any]) -> dict[str, Any] | None:
+    """Interpolation between the harmonics that bracket -180 degrees (phase unwrapped along
+    k); None when none do."""
+    if len(pts) < 2:
+        return None
+    ph = np.unwrap([math.atan2(p.G.imag, p.G.real) for p in pts])
+    ph = ph - 2 * math.pi * math.ceil(ph[0] / (2 * math.pi)) if ph[0] > 0 else ph
+    for i in range(len(pts) - 1):
+        if ph[i] >= -math.pi > ph[i + 1]:
+            x0, x1 = math.log(pts[i].w), math.log(pts[i + 1].w)
+            s = (-math.pi - ph[i]) / (ph[i + 1] - ph[i])
+            lw = x0 + s * (x1 - x0)
+            lm = math.log(pts[i].mag) + s * (math.log(pts[i + 1].mag) - math.log(pts[i].mag))
+            wu = math.exp(lw)
+            return {
+                "Ku": math.exp(-lm),
+                "wu": wu,
+                "Pu_s": 2 * math.pi / wu,
+                "method": f"interpolated in log w between harmonics {pts[i].k} and {pts[i + 1].k}",
+            }
     return None
 
 

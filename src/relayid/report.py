@@ -22,12 +22,15 @@ from .records import Warning_
 
 if TYPE_CHECKING:
     from .models import Model
-    from .records import TestAnalysis
+    from .records import Recording, TestAnalysis
+    from .sampling import Sampling
+    from .segment import Segmentation
 
 __all__ = [
     "SCHEMA",
     "Report",
     "TestResult",
+    "build_report",
     "read_report",
     "schema",
     "test_entry",
@@ -88,8 +91,7 @@ class Report:
             source=dict(d.get("source") or {}),
             tests=[dict(t) for t in d.get("tests") or []],
             warnings=tuple(
-                Warning_(str(w.get("code")), str(w.get("message")))
-                for w in d.get("warnings") or []
+                Warning_(str(w.get("code")), str(w.get("message"))) for w in d.get("warnings") or []
             ),
             processing=[dict(p) for p in d.get("processing") or []],
             tests_found=d.get("tests_found"),
@@ -228,6 +230,59 @@ class TestResult:
         from .frames import report_html
 
         return report_html(self.report, self.index)
+
+
+def build_report(
+    rec: Recording,
+    sampling: Sampling,
+    seg: Segmentation,
+    entries: Sequence[Mapping[str, Any]],
+    *,
+    window: tuple[Any, Any, Any] | None,
+    segment_options: Mapping[str, Any],
+    u_limits: tuple[float | None, float | None],
+) -> Report:
+    """The report of an analysis: its ``source`` (the recording's, the SHA-256 joined if it was
+    deferred, its sampling), the ``processing`` steps, the tests' ``entries``
+    (:func:`test_entry`) and the segmenter's rejected stretches.  ``window``: the
+    ``(start, end, test)`` the user chose (None: the whole recording)."""
+    src = rec.source.resolved()
+    source: dict[str, Any] = {
+        "path": src.path,
+        "format": src.format,
+        "sha256": src.sha256,
+        "signals": {
+            r: src.names.get(r, rec.signals[r].name) if r in rec.signals else None
+            for r in ("u", "y", "sp")
+        },
+        "epoch": rec.epoch.isoformat() if rec.epoch is not None else None,
+        "samples": {r: len(s) for r, s in rec.signals.items()},
+    }
+    if src.details:
+        source["details"] = dict(src.details)
+    source["sampling"] = sampling.to_dict()
+    processing: list[dict[str, Any]] = [
+        {"step": "read", "format": src.format},
+        *(
+            [{"step": "window", "start": window[0], "end": window[1], "test": window[2]}]
+            if window is not None
+            else []
+        ),
+        {"step": "segment", "options": dict(segment_options)},
+        {"step": "estimate", "method": "paper (Shen, Wu & Yu 1996) with intervals"},
+        {
+            "step": "diagnose",
+            "checks": "noise, chatter, drift, clipping, quantisation, saturation of u",
+            "u_limits": list(u_limits),
+        },
+        {"step": "fit", "method": "atv"},
+        {"step": "identify", "methods": "harmonics, frequency and output-error fits, tuning"},
+    ]
+    rejected = [
+        {**r.to_dict(), "start_time": rec.time_at(r.start), "end_time": rec.time_at(r.end)}
+        for r in seg.rejected
+    ]
+    return Report(source, entries, tuple(rec.warnings), processing, seg.found, rejected)
 
 
 def test_entry(result: TestAnalysis) -> dict[str, Any]:
