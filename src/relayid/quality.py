@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -98,18 +98,8 @@ def drift(
     _, iy, iu, L = kp_arrays(pv, test, ref)
     c = pv.win_mid[has]
     ramp = L * (c - test.start)
-
-    def ols(cols: list[np.ndarray]) -> tuple[np.ndarray, float, np.ndarray]:
-        X = np.vstack(cols).T
-        coef, *_ = np.linalg.lstsq(X, iy, rcond=None)
-        res = iy - X @ coef
-        sse = float(res @ res)
-        dof = max(n - X.shape[1], 1)
-        cov = sse / dof * np.linalg.pinv(X.T @ X)
-        return coef, sse, cov
-
-    c0, sse0, _ = ols([iu])
-    (_kp1, beta), sse1, cov1 = ols([iu, ramp])
+    c0, sse0, _ = _ols([iu], iy)
+    (_kp1, beta), sse1, cov1 = _ols([iu, ramp], iy)
     se_b = math.sqrt(max(cov1[1, 1], 0.0))
     span = float(c[-1] - test.start)
     a = float(np.mean(pv.half_p2p))
@@ -121,29 +111,7 @@ def drift(
         "t_statistic": tstat,
         "kind": None,
     }
-    # the step at each period k = 2 .. n-2 at once: with iu regressed out first
-    # (Frisch-Waugh), a step's reduction of the residual is (r . s_k)^2 / |s_k - proj s_k|^2,
-    # from suffix sums of residual-sized terms (no cancellation against the total sum of squares)
-    r0 = iy - float(c0[0]) * iu
-    suu = float(iu @ iu)
-
-    def suffix(x: np.ndarray) -> np.ndarray:
-        return np.cumsum(x[::-1])[::-1]
-
-    k_all = np.arange(2, n - 1)
-    rk = suffix(r0 * L)[k_all]
-    dk = (
-        suffix(L * L)[k_all] - suffix(iu * L)[k_all] ** 2 / suu if suu > 0 else suffix(L * L)[k_all]
-    )
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sse_steps = np.where(dk > 0, sse0 - rk * rk / dk, sse0)
-    best_sse, best_k, best_t, best_s = math.inf, 0, 0.0, 0.0
-    if k_all.size:
-        best_k = int(k_all[int(np.argmin(sse_steps))])
-        (_kk, s_k), best_sse, cov_k = ols([iu, np.where(np.arange(n) >= best_k, L, 0.0)])
-        se_s = math.sqrt(max(cov_k[1, 1], 0.0))
-        best_s = float(s_k)
-        best_t = abs(s_k) / se_s if se_s > 0 else math.inf
+    best_sse, best_k, best_t, best_s = _best_step(iy, iu, L, float(c0[0]), sse0)
     if best_t > 3 and abs(best_s) > 0.02 * a and best_sse < 0.5 * sse1:
         info["kind"] = "step"
         info["step_at_s"] = float(c[best_k])
@@ -175,6 +143,83 @@ def drift(
     )
 
 
+def _ols(cols: list[np.ndarray], iy: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """Least squares of the areas ``iy`` on the columns ``cols``: coefficients, residual sum of
+    squares and the coefficients' covariance."""
+    n = iy.size
+    X = np.vstack(cols).T
+    coef, *_ = np.linalg.lstsq(X, iy, rcond=None)
+    res = iy - X @ coef
+    sse = float(res @ res)
+    dof = max(n - X.shape[1], 1)
+    cov = sse / dof * np.linalg.pinv(X.T @ X)
+    return coef, sse, cov
+
+
+def _suffix(x: np.ndarray) -> np.ndarray:
+    """Suffix sums: ``out[k] = sum(x[k:])``."""
+    return np.cumsum(x[::-1])[::-1]
+
+
+def _best_step(
+    iy: np.ndarray, iu: np.ndarray, L: np.ndarray, kp0: float, sse0: float
+) -> tuple[float, int, float, float]:
+    """The best load step of the periods: its model's residual sum of squares, the period it
+    starts at, its t statistic and its size (``inf, 0, 0, 0`` for too few periods)."""
+    n = iy.size
+    # the step at each period k = 2 .. n-2 at once: with iu regressed out first
+    # (Frisch-Waugh), a step's reduction of the residual is (r . s_k)^2 / |s_k - proj s_k|^2,
+    # from suffix sums of residual-sized terms (no cancellation against the total sum of squares)
+    r0 = iy - kp0 * iu
+    suu = float(iu @ iu)
+    k_all = np.arange(2, n - 1)
+    rk = _suffix(r0 * L)[k_all]
+    dk = (
+        _suffix(L * L)[k_all] - _suffix(iu * L)[k_all] ** 2 / suu
+        if suu > 0
+        else _suffix(L * L)[k_all]
+    )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sse_steps = np.where(dk > 0, sse0 - rk * rk / dk, sse0)
+    best_sse, best_k, best_t, best_s = math.inf, 0, 0.0, 0.0
+    if k_all.size:
+        best_k = int(k_all[int(np.argmin(sse_steps))])
+        (_kk, s_k), best_sse, cov_k = _ols([iu, np.where(np.arange(n) >= best_k, L, 0.0)], iy)
+        se_s = math.sqrt(max(cov_k[1, 1], 0.0))
+        best_s = float(s_k)
+        best_t = abs(s_k) / se_s if se_s > 0 else math.inf
+    return best_sse, best_k, best_t, best_s
+
+
+class _Detrended(NamedTuple):
+    """The areas of the periods with a ramp taken out of ``y`` before the windows are placed."""
+
+    pv: PeriodValues
+    has: np.ndarray  # the periods with an area window
+    iy: np.ndarray  # [y*s]
+    iu: np.ndarray  # [u*s]
+    L: np.ndarray  # [s] window lengths
+    ramp: np.ndarray  # [s^2] int (t - t_start) dt over each window
+    h: int  # periods in the first half
+
+
+def _detrended(
+    rec: Recording, test: RelayTest, ref: KpReference, ramp_t: np.ndarray, b: float
+) -> _Detrended:
+    """:class:`_Detrended` for the slope ``b`` [y/s] (``ramp_t``: ``t - t_start`` of y, >= 0)."""
+    from dataclasses import replace
+
+    from .estimate import period_values
+
+    y = rec.y
+    flat = replace(y, values=y.values - b * ramp_t)
+    pv = period_values(replace(rec, signals={**rec.signals, "y": flat}), test)
+    has, iy, iu, L = kp_arrays(pv, test, ref)
+    ramp = L * (pv.win_mid[has] - test.start)  # int (t - t_start) dt over each window
+    h = iy.size // 2
+    return _Detrended(pv, has, iy, iu, L, ramp, h)
+
+
 def drift_corrected_kp(
     rec: Recording, test: RelayTest, ref: KpReference, beta: float, unit: str = ""
 ) -> tuple[Estimate, float, float]:
@@ -189,77 +234,21 @@ def drift_corrected_kp(
     Here the ramp is taken out of ``y`` before the windows are placed (which puts them back on
     equal plant levels), and the slope is the one for which the two halves of the test give
     the same area ratio: each half is a telescoping sum with two end terms, whatever the
-    switching did inside it.  Windows and slope are refined in turn until the slope settles.
-
-    The error is propagated linearly: with ``N_A``, ``N_B`` the numerator errors of the halves
-    (noise and end terms, as in :func:`~relayid.estimate.kp_interval`, sharing the end term
-    between them, so ``cov = -V_B``), the slope errs by ``(N_A/U_A - N_B/U_B) / D`` and ``Kp``
-    by ``(N_A + N_B)/U + K' e_beta``, where ``D`` and ``K'`` are the derivatives of the halves'
-    difference and of the whole ratio with respect to the slope, windows moving with it
-    (taken numerically: the window placement is part of ``K'``).  Plus the reference point's
-    error; Student's t on ``n - 2`` degrees of freedom.
+    switching did inside it.  Windows and slope are refined in turn until the slope settles
+    (:func:`_refined_slope`); the errors are :func:`_drift_errors`'.
     """
-    from dataclasses import replace
+    from .estimate import t975
 
-    from .estimate import kp_error_parts, period_values, t975, window_runs
-
-    y = rec.y
-    ramp_t = np.maximum(y.t - test.start, 0.0)
-
-    def ratios(b: float):  # type: ignore[no-untyped-def]
-        flat = replace(y, values=y.values - b * ramp_t)
-        pv = period_values(replace(rec, signals={**rec.signals, "y": flat}), test)
-        has, iy, iu, L = kp_arrays(pv, test, ref)
-        ramp = L * (pv.win_mid[has] - test.start)  # int (t - t_start) dt over each window
-        h = iy.size // 2
-        return pv, has, iy, iu, L, ramp, h
-
-    for _ in range(10):
-        pv, has, iy, iu, L, ramp, h = ratios(beta)
-        if h < 2:
-            break
-        A, B = slice(0, h), slice(h, iy.size)
-        ia, ib = float(np.sum(iu[A])), float(np.sum(iu[B]))
-        D = float(np.sum(ramp[A])) / ia - float(np.sum(ramp[B])) / ib
-        if D == 0:
-            break
-        step = (float(np.sum(iy[A])) / ia - float(np.sum(iy[B])) / ib) / D
-        beta += step
-        if abs(step) <= 1e-6 * abs(beta):
-            break
-    pv, has, iy, iu, L, ramp, h = ratios(beta)
-    n = int(iy.size)
-    su = float(np.sum(iu))
-    kp = float(np.sum(iy)) / su
+    ramp_t = np.maximum(rec.y.t - test.start, 0.0)
+    beta = _refined_slope(rec, test, ref, ramp_t, beta)
+    d = _detrended(rec, test, ref, ramp_t, beta)
+    n = int(d.iy.size)
+    su = float(np.sum(d.iu))
+    kp = float(np.sum(d.iy)) / su
     se = None
     se_b = math.nan
-    if h >= 2:
-        A, B = slice(0, h), slice(h, n)
-        ia, ib = float(np.sum(iu[A])), float(np.sum(iu[B]))
-        # derivatives with the windows moving with the slope
-        db = max(abs(beta) * 0.01, 1e-12)
-        diff, whole = [], []
-        for b_ in (beta - db, beta + db):
-            _pv, _h, iy_, iu_, _L, _r, _ = ratios(b_)
-            whole.append(float(np.sum(iy_)) / float(np.sum(iu_)))
-            if iy_.size == n:
-                diff.append(
-                    float(np.sum(iy_[A]) / np.sum(iu_[A]) - np.sum(iy_[B]) / np.sum(iu_[B]))
-                )
-        k1 = (whole[1] - whole[0]) / (2 * db)
-        bare = replace(ref, sigma_u=0.0, sigma_y=0.0)
-        _k, parts = kp_error_parts(iy, iu, L, bare, window_runs(pv, has))
-        if len(diff) == 2 and diff[1] != diff[0] and parts is not None:
-            Deff = -(diff[1] - diff[0]) / (2 * db)
-            vA = parts.noise_rate * float(np.sum(L[A])) + 2.0 * parts.v_b
-            vB = parts.noise_rate * float(np.sum(L[B])) + 2.0 * parts.v_b
-            cAB = -parts.v_b
-            var_b = (vA / ia**2 + vB / ib**2 - 2 * cAB / (ia * ib)) / Deff**2
-            aA = 1.0 / su + k1 / (Deff * ia)
-            aB = 1.0 / su - k1 / (Deff * ib)
-            var = aA * aA * vA + aB * aB * vB + 2 * aA * aB * cAB
-            var += (float(np.sum(L)) / su) ** 2 * (ref.sigma_y**2 + kp * kp * ref.sigma_u**2)
-            se, se_b = math.sqrt(max(var, 0.0)), math.sqrt(max(var_b, 0.0))
+    if d.h >= 2:
+        se, se_b = _drift_errors(rec, test, ref, ramp_t, beta, d, kp)
     ci = None
     if se is not None and n >= 3:
         hw = t975(n - 2) * se
@@ -274,6 +263,80 @@ def drift_corrected_kp(
         se,
     )
     return est, beta, se_b
+
+
+def _refined_slope(
+    rec: Recording, test: RelayTest, ref: KpReference, ramp_t: np.ndarray, beta: float
+) -> float:
+    """The slope [y/s] for which the two halves of the test give the same area ratio, the
+    windows placed anew on ``y`` with the ramp taken out at each step (Newton, at most ten)."""
+    for _ in range(10):
+        _pv, _has, iy, iu, _L, ramp, h = _detrended(rec, test, ref, ramp_t, beta)
+        if h < 2:
+            break
+        A, B = slice(0, h), slice(h, iy.size)
+        ia, ib = float(np.sum(iu[A])), float(np.sum(iu[B]))
+        D = float(np.sum(ramp[A])) / ia - float(np.sum(ramp[B])) / ib
+        if D == 0:
+            break
+        step = (float(np.sum(iy[A])) / ia - float(np.sum(iy[B])) / ib) / D
+        beta += step
+        if abs(step) <= 1e-6 * abs(beta):
+            break
+    return beta
+
+
+def _drift_errors(
+    rec: Recording,
+    test: RelayTest,
+    ref: KpReference,
+    ramp_t: np.ndarray,
+    beta: float,
+    d: _Detrended,
+    kp: float,
+) -> tuple[float | None, float]:
+    """The standard errors of the drift-corrected ``Kp`` and of its slope (None, nan: not
+    propagated).
+
+    The error is propagated linearly: with ``N_A``, ``N_B`` the numerator errors of the halves
+    (noise and end terms, as in :func:`~relayid.estimate.kp_interval`, sharing the end term
+    between them, so ``cov = -V_B``), the slope errs by ``(N_A/U_A - N_B/U_B) / D`` and ``Kp``
+    by ``(N_A + N_B)/U + K' e_beta``, where ``D`` and ``K'`` are the derivatives of the halves'
+    difference and of the whole ratio with respect to the slope, windows moving with it
+    (taken numerically: the window placement is part of ``K'``).  Plus the reference point's
+    error; Student's t on ``n - 2`` degrees of freedom.
+    """
+    from dataclasses import replace
+
+    from .estimate import kp_error_parts, window_runs
+
+    iy, iu, L, n = d.iy, d.iu, d.L, int(d.iy.size)
+    su = float(np.sum(iu))
+    A, B = slice(0, d.h), slice(d.h, n)
+    ia, ib = float(np.sum(iu[A])), float(np.sum(iu[B]))
+    # derivatives with the windows moving with the slope
+    db = max(abs(beta) * 0.01, 1e-12)
+    diff, whole = [], []
+    for b_ in (beta - db, beta + db):
+        _pv, _h, iy_, iu_, _L, _r, _ = _detrended(rec, test, ref, ramp_t, b_)
+        whole.append(float(np.sum(iy_)) / float(np.sum(iu_)))
+        if iy_.size == n:
+            diff.append(float(np.sum(iy_[A]) / np.sum(iu_[A]) - np.sum(iy_[B]) / np.sum(iu_[B])))
+    k1 = (whole[1] - whole[0]) / (2 * db)
+    bare = replace(ref, sigma_u=0.0, sigma_y=0.0)
+    _k, parts = kp_error_parts(iy, iu, L, bare, window_runs(d.pv, d.has))
+    if not (len(diff) == 2 and diff[1] != diff[0] and parts is not None):
+        return None, math.nan
+    Deff = -(diff[1] - diff[0]) / (2 * db)
+    vA = parts.noise_rate * float(np.sum(L[A])) + 2.0 * parts.v_b
+    vB = parts.noise_rate * float(np.sum(L[B])) + 2.0 * parts.v_b
+    cAB = -parts.v_b
+    var_b = (vA / ia**2 + vB / ib**2 - 2 * cAB / (ia * ib)) / Deff**2
+    aA = 1.0 / su + k1 / (Deff * ia)
+    aB = 1.0 / su - k1 / (Deff * ib)
+    var = aA * aA * vA + aB * aB * vB + 2 * aA * aB * cAB
+    var += (float(np.sum(L)) / su) ** 2 * (ref.sigma_y**2 + kp * kp * ref.sigma_u**2)
+    return math.sqrt(max(var, 0.0)), math.sqrt(max(var_b, 0.0))
 
 
 PERCENT_UNITS = ("%", "percent", "pct", "% open")
@@ -378,21 +441,12 @@ def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
     extra: dict[str, Estimate] = {}
     a = est["a"].value
     n = len(test.periods)
-    y = rec.y_logged
-    regular_y = test.sampling is None or test.sampling.signals["y"].kind == "regular"
     warnings.extend(sampling_warnings(test))
     noise = noise_level(rec, test, a)
     fields["noise"] = noise
-    ns = noise["noise_to_signal"]
-    if ns is not None and ns > 0.01:
-        warnings.append(
-            Warning_(
-                "noisy-amplitude",
-                f"noise-to-signal {ns:.3g}: the peak-to-peak a (and Ku = 4h/(pi a)) "
-                "is biased by the noise; Ku_fundamental, from the amplitude of the fundamental, is "
-                "the robust alternative",
-            )
-        )
+    noisy = _noisy_amplitude(noise["noise_to_signal"])
+    if noisy is not None:
+        warnings.append(noisy)
     if n < MIN_GOOD_PERIODS:
         warnings.append(
             Warning_(
@@ -400,20 +454,7 @@ def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
                 f"only {n} settled periods; intervals rest on {n - 1} degrees of freedom",
             )
         )
-    # settling: a trend of the amplitude or period across the settled periods
-    if n >= 4:
-        i = np.arange(n)
-        for name, vals in (("amplitude", pv.half_p2p), ("period", pv.length)):
-            slope = float(np.polyfit(i, vals, 1)[0])
-            spread = float(np.std(vals, ddof=1))
-            if abs(slope * (n - 1)) > max(4 * spread / math.sqrt(n), 0.01 * abs(np.mean(vals))):
-                warnings.append(
-                    Warning_(
-                        "not-settled",
-                        f"the {name} still changes across the settled periods "
-                        f"({slope * (n - 1):+.3g} from first to last)",
-                    )
-                )
+    warnings.extend(_settling_warnings(pv, n))
     gaps = [r for r in test.rejected if r.reason.startswith("gap")]
     if gaps:
         warnings.append(Warning_("gap", f"{len(gaps)} period(s) rejected for gaps in the data"))
@@ -423,47 +464,11 @@ def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
     if info is not None:
         fields["drift"] = info
     if info is not None and info["kind"] == "linear":
-        kp_c, beta, se_b = drift_corrected_kp(rec, test, ref, info["rate_per_s"], est["Kp"].unit)
-        info["rate_per_s_least_squares"] = info["rate_per_s"]
-        info["stderr_per_s_least_squares"] = info["stderr_per_s"]
-        info["over_test"] *= beta / info["rate_per_s"]
-        info["rate_per_s"] = beta
-        info["stderr_per_s"] = se_b
-        extra["Kp_drift_corrected"] = kp_c
-    _, _, iu, L = kp_arrays(pv, test, ref)
-    su = float(np.sum(iu))
-    kp = est["Kp"].value
-    if su and math.isfinite(kp):
-        fields["baseline_sensitivity"] = {
-            "dKp_dy0": -float(np.sum(L)) / su,
-            "dKp_du0": kp * float(np.sum(L)) / su,
-            "y0_stderr": ref.sigma_y,
-            "u0_stderr": ref.sigma_u,
-            "reference": ref.source,
-        }
-    # clipping and quantisation of y
-    seg = y.window(test.periods[0].start, test.periods[-1].end).values
-    if seg.size > 20:
-        span = float(np.ptp(seg))
-        for side, v in (("top", float(np.max(seg))), ("bottom", float(np.min(seg)))):
-            flat = np.abs(seg - v) <= 1e-9 * max(span, 1e-300)
-            if flat.mean() > 0.02 and _longest_run(flat) >= 3:
-                warnings.append(
-                    Warning_(
-                        "y-clipped",
-                        f"y sits at its {side} value {v:.6g} for {100 * flat.mean():.2g} "
-                        "% of the test: saturation or clipping flattens the oscillation",
-                    )
-                )
-        q = value_step(seg) if regular_y else None  # compression steps are not rounding
-        if q is not None and a > 0 and q > 1e-3 * a:
-            warnings.append(
-                Warning_(
-                    "quantised-y",
-                    f"y moves in steps of {q:.3g} ({a / q:.3g} steps per amplitude a): "
-                    "ADC or export rounding",
-                )
-            )
+        extra["Kp_drift_corrected"] = _correct_drift(rec, test, ref, info, est["Kp"].unit)
+    sensitivity = _baseline_sensitivity(pv, test, ref, est["Kp"].value)
+    if sensitivity is not None:
+        fields["baseline_sensitivity"] = sensitivity
+    warnings.extend(_y_shape_warnings(rec, test, a))
     # asymmetry under an ideal relay: a nonlinear process (the paper's Example 2)
     if test.kind == "ideal" and a > 0 and abs(est["delta_a"].value) > 0.05 * a:
         warnings.append(
@@ -475,6 +480,102 @@ def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
             )
         )
     return Diagnosis(fields, extra, tuple(warnings))
+
+
+def _noisy_amplitude(ns: float | None) -> Warning_ | None:
+    """``noisy-amplitude``: a noise-to-signal ratio ``ns`` over 1 % (None: not)."""
+    if ns is not None and ns > 0.01:
+        return Warning_(
+            "noisy-amplitude",
+            f"noise-to-signal {ns:.3g}: the peak-to-peak a (and Ku = 4h/(pi a)) "
+            "is biased by the noise; Ku_fundamental, from the amplitude of the fundamental, is "
+            "the robust alternative",
+        )
+    return None
+
+
+def _settling_warnings(pv: PeriodValues, n: int) -> list[Warning_]:
+    """``not-settled``: a trend of the amplitude or period across the ``n`` settled periods."""
+    out: list[Warning_] = []
+    if n < 4:
+        return out
+    i = np.arange(n)
+    for name, vals in (("amplitude", pv.half_p2p), ("period", pv.length)):
+        slope = float(np.polyfit(i, vals, 1)[0])
+        spread = float(np.std(vals, ddof=1))
+        if abs(slope * (n - 1)) > max(4 * spread / math.sqrt(n), 0.01 * abs(np.mean(vals))):
+            out.append(
+                Warning_(
+                    "not-settled",
+                    f"the {name} still changes across the settled periods "
+                    f"({slope * (n - 1):+.3g} from first to last)",
+                )
+            )
+    return out
+
+
+def _correct_drift(
+    rec: Recording, test: RelayTest, ref: KpReference, info: dict[str, Any], unit: str
+) -> Estimate:
+    """The drift-corrected ``Kp``; ``info`` (the drift's report fields) gets the refined slope
+    and keeps the least-squares one beside it."""
+    kp_c, beta, se_b = drift_corrected_kp(rec, test, ref, info["rate_per_s"], unit)
+    info["rate_per_s_least_squares"] = info["rate_per_s"]
+    info["stderr_per_s_least_squares"] = info["stderr_per_s"]
+    info["over_test"] *= beta / info["rate_per_s"]
+    info["rate_per_s"] = beta
+    info["stderr_per_s"] = se_b
+    return kp_c
+
+
+def _baseline_sensitivity(
+    pv: PeriodValues, test: RelayTest, ref: KpReference, kp: float
+) -> dict[str, Any] | None:
+    """How ``Kp`` moves with the baseline ``(u0, y0)`` (None: no input area or no ``Kp``)."""
+    _, _, iu, L = kp_arrays(pv, test, ref)
+    su = float(np.sum(iu))
+    if not (su and math.isfinite(kp)):
+        return None
+    return {
+        "dKp_dy0": -float(np.sum(L)) / su,
+        "dKp_du0": kp * float(np.sum(L)) / su,
+        "y0_stderr": ref.sigma_y,
+        "u0_stderr": ref.sigma_u,
+        "reference": ref.source,
+    }
+
+
+def _y_shape_warnings(rec: Recording, test: RelayTest, a: float) -> list[Warning_]:
+    """``y-clipped`` and ``quantised-y``: clipping and quantisation of y over the settled
+    periods (amplitude ``a``)."""
+    # clipping and quantisation of y
+    y = rec.y_logged
+    regular_y = test.sampling is None or test.sampling.signals["y"].kind == "regular"
+    out: list[Warning_] = []
+    seg = y.window(test.periods[0].start, test.periods[-1].end).values
+    if seg.size <= 20:
+        return out
+    span = float(np.ptp(seg))
+    for side, v in (("top", float(np.max(seg))), ("bottom", float(np.min(seg)))):
+        flat = np.abs(seg - v) <= 1e-9 * max(span, 1e-300)
+        if flat.mean() > 0.02 and _longest_run(flat) >= 3:
+            out.append(
+                Warning_(
+                    "y-clipped",
+                    f"y sits at its {side} value {v:.6g} for {100 * flat.mean():.2g} "
+                    "% of the test: saturation or clipping flattens the oscillation",
+                )
+            )
+    q = value_step(seg) if regular_y else None  # compression steps are not rounding
+    if q is not None and a > 0 and q > 1e-3 * a:
+        out.append(
+            Warning_(
+                "quantised-y",
+                f"y moves in steps of {q:.3g} ({a / q:.3g} steps per amplitude a): "
+                "ADC or export rounding",
+            )
+        )
+    return out
 
 
 def _longest_run(mask: np.ndarray) -> int:
