@@ -519,36 +519,17 @@ def paper_estimates(
     ref = reference or baseline_reference(rec, test)
     uu, yu = _units(rec)
     n = int(pv.length.size)
-    has, iy, iu, L = kp_arrays(pv, test, ref)
-    kp, kp_se, kp_ci = kp_interval(iy, iu, L, ref, window_runs(pv, has))
-    kp_method = "area-ratio (Eq. 20)" + (
-        " against the previous phase's operating point" if ref.source == "previous-phase" else ""
-    )
-    if test.kind == "ideal":
-        kp, kp_se, kp_ci = math.nan, None, None
-        kp_method = "undefined under an ideal relay (no net input area; Eq. 20 needs a bias)"
     a, a_se, a_ci = _mean_interval(pv.half_p2p)
     a1, a1_se, a1_ci = _mean_interval(pv.a_fund)
     da, da_se, da_ci = _mean_interval(pv.e_mid)
     pu, pu_se, pu_ci = _mean_interval(pv.length)
-    arg = (test.delta_i - da) / a if a > 0 else math.nan
-    denom = (2 * test.h / math.pi) * math.asin(arg) if abs(arg) <= 1 else math.nan
-    kp_df = test.action * da / denom if denom != 0.0 and math.isfinite(denom) else math.nan
     k = 4 * test.h / math.pi
-
-    def inv(c: float, x: float, xs: float | None, xci: tuple[float, float] | None):  # type: ignore[no-untyped-def]
-        """Estimate parts of c/x from those of x."""
-        v = c / x if x > 0 else math.nan
-        se = v * xs / x if xs is not None and x > 0 else None
-        ci = (c / xci[1], c / xci[0]) if xci is not None and xci[0] > 0 else None
-        return v, se, ci
-
-    ku, ku_se, ku_ci = inv(k, a, a_se, a_ci)
-    kf, kf_se, kf_ci = inv(k, a1, a1_se, a1_ci)
-    wu, wu_se, wu_ci = inv(2 * math.pi, pu, pu_se, pu_ci)
+    ku, ku_se, ku_ci = _inverse(k, a, a_se, a_ci)
+    kf, kf_se, kf_ci = _inverse(k, a1, a1_se, a1_ci)
+    wu, wu_se, wu_ci = _inverse(2 * math.pi, pu, pu_se, pu_ci)
     return {
-        "Kp": Estimate(kp, f"{yu}/{uu}", kp_method, int(np.count_nonzero(has)), kp_ci, kp_se),
-        "Kp_df": Estimate(kp_df, f"{yu}/{uu}", "describing function (Eq. 18)", n),
+        "Kp": _area_ratio_kp(pv, test, ref, f"{yu}/{uu}"),
+        "Kp_df": Estimate(_kp_df(test, a, da), f"{yu}/{uu}", "describing function (Eq. 18)", n),
         "Ku": Estimate(
             ku,
             f"{uu}/{yu}",
@@ -577,6 +558,38 @@ def paper_estimates(
         "a": Estimate(a, yu, "mean half peak-to-peak of y", n, a_ci, a_se),
         "delta_a": Estimate(da, yu, "mean offset of the e oscillation", n, da_ci, da_se),
     }
+
+
+def _area_ratio_kp(pv: PeriodValues, test: RelayTest, ref: KpReference, unit: str) -> Estimate:
+    """``Kp`` by the area ratio (Eq. 20) with the interval of :func:`kp_interval`; NaN under an
+    ideal relay."""
+    has, iy, iu, L = kp_arrays(pv, test, ref)
+    kp, kp_se, kp_ci = kp_interval(iy, iu, L, ref, window_runs(pv, has))
+    kp_method = "area-ratio (Eq. 20)" + (
+        " against the previous phase's operating point" if ref.source == "previous-phase" else ""
+    )
+    if test.kind == "ideal":
+        kp, kp_se, kp_ci = math.nan, None, None
+        kp_method = "undefined under an ideal relay (no net input area; Eq. 20 needs a bias)"
+    return Estimate(kp, unit, kp_method, int(np.count_nonzero(has)), kp_ci, kp_se)
+
+
+def _kp_df(test: RelayTest, a: float, da: float) -> float:
+    """``Kp`` by the describing function (Eq. 18) from the mean amplitude ``a`` and offset
+    ``da`` of the oscillation (NaN where the arcsine is undefined)."""
+    arg = (test.delta_i - da) / a if a > 0 else math.nan
+    denom = (2 * test.h / math.pi) * math.asin(arg) if abs(arg) <= 1 else math.nan
+    return test.action * da / denom if denom != 0.0 and math.isfinite(denom) else math.nan
+
+
+def _inverse(
+    c: float, x: float, xs: float | None, xci: tuple[float, float] | None
+) -> tuple[float, float | None, tuple[float, float] | None]:
+    """Estimate parts of c/x from those of x."""
+    v = c / x if x > 0 else math.nan
+    se = v * xs / x if xs is not None and x > 0 else None
+    ci = (c / xci[1], c / xci[0]) if xci is not None and xci[0] > 0 else None
+    return v, se, ci
 
 
 def per_period(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dict[str, Any]]:
