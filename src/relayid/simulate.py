@@ -188,103 +188,163 @@ def simulate(
     record_every : int
         Keep every n-th scan in the recording (a slower logger).
     """
-    phases: tuple[Phase, ...]
+    phases = _phase_list(relay, duration)
+    if scan_time <= 0:
+        raise ValueError("scan_time must be > 0")
+    loop = _Loop(plant, phases, float(scan_time), u0, y0, pre_time, post_time, input_nonlinearity)
+    noise = loop.noise(noise_std, test_noise_std, seed)
+    u, yt = loop.run(noise, action, normal_pi, output_disturbance)
+    return loop.recorded(
+        u, yt, noise, record_every, {"noise_std": noise_std, "seed": seed, "action": action}
+    )
+
+
+def _phase_list(relay: Relay | Sequence[Phase], duration: float | None) -> tuple[Phase, ...]:
+    """The phases of the test: one relay for ``duration`` seconds, or the phases given."""
     if isinstance(relay, Relay):
         if duration is None:
             raise ValueError("duration is required with a single relay")
-        phases = (Phase(relay, float(duration)),)
-    else:
-        phases = tuple(relay)
-    if scan_time <= 0:
-        raise ValueError("scan_time must be > 0")
-    Ts = float(scan_time)
-    f = input_nonlinearity or (lambda x: x)
-    f0 = float(np.asarray(f(np.asarray(u0, float))))
+        return (Phase(relay, float(duration)),)
+    return tuple(relay)
 
-    Phi, Ga, Gb, C, Dd, _gain, d, frac = discretize(plant, Ts)
-    n_pre = int(round(pre_time / Ts))
-    n_test = sum(int(round(p.duration / Ts)) for p in phases)
-    n_post = int(round(post_time / Ts))
-    N = n_pre + n_test + n_post
-    rng = np.random.default_rng(seed)
-    noise = rng.normal(0.0, 1.0, N)
-    scale = np.full(N, float(noise_std))
-    if test_noise_std is not None:
-        scale[n_pre : n_pre + n_test] = test_noise_std
-    noise *= scale
 
-    u = np.full(N, float(u0))
-    v = np.zeros(N)  # f(u) - f(u0), the input of the linear part
-    yt = np.full(N, float(y0))
-    x = np.zeros(Phi.shape[0])
-    feed = float(Dd[0]) if Dd.size else 0.0
-    phase_of = np.empty(n_test, dtype=np.int64)
-    k0 = n_pre
-    for i, p in enumerate(phases):
-        m = int(round(p.duration / Ts))
-        phase_of[k0 - n_pre : k0 - n_pre + m] = i
-        k0 += m
+class _Loop:
+    """One simulation's discretised plant and scans: ``n_pre`` before the test, ``n_test`` in
+    its phases, ``n_post`` after it (``N`` in all), run scan by scan by :meth:`run`."""
 
-    high = False
-    first = True
-    # Before the test the plant is at rest (x = 0): y = y0 exactly, nothing to integrate --
-    # unless a PI controller runs normal operation (then the loop starts at k = 0).
-    e_prev = 0.0
-    dist = (
-        np.asarray(output_disturbance(np.arange(N) * Ts), float)
-        if output_disturbance is not None
-        else np.zeros(N)
-    )
-    start = 0 if (normal_pi or output_disturbance is not None) else n_pre
-    for k in range(start, N):
-        ia, ib = k - d - 1, k - d
-        va = v[ia] if ia >= 0 else 0.0
-        # the measurement at t_k sees the input held just before t_k (no algebraic loop)
-        vb = v[ib] if 0 <= ib < k else (v[k - 1] if ib == k and k > 0 else 0.0)
-        yk = (float(C @ x) if x.size else 0.0) + feed * (va if frac else vb) + y0 + dist[k]
-        yt[k] = yk
-        if n_pre <= k < n_pre + n_test:
-            r = phases[int(phase_of[k - n_pre])].relay
-            e = action * (y0 - (yk + noise[k]))
-            if first:
-                high = e > r.delta_i + r.hysteresis
-                first = False
-            elif high and e < r.delta_i - r.hysteresis:
-                high = False
-            elif not high and e > r.delta_i + r.hysteresis:
-                high = True
-            u[k] = u0 + r.delta_o + (r.h if high else -r.h)
-            v[k] = float(np.asarray(f(np.asarray(u[k])))) - f0
-        elif normal_pi is not None:  # velocity-form PI on the noisy measurement
-            kc, ti = normal_pi
-            e = action * (y0 - (yk + noise[k]))
-            prev = u[k - 1] if k > 0 and (k - 1 < n_pre or k - 1 >= n_pre + n_test) else u0
-            u[k] = prev + kc * (e - e_prev) + kc * Ts / ti * e
-            e_prev = e
-            v[k] = float(np.asarray(f(np.asarray(u[k])))) - f0
-        # else: u stays at u0 and v at 0
-        if x.size:  # advance over [t_k, t_k+1): v[k-d-1] for theta seconds, then v[k-d]
-            x = Phi @ x + Ga * va + Gb * (v[ib] if ib >= 0 else 0.0)
+    def __init__(
+        self,
+        plant: Plant,
+        phases: tuple[Phase, ...],
+        Ts: float,
+        u0: float,
+        y0: float,
+        pre_time: float,
+        post_time: float,
+        input_nonlinearity: Callable[[np.ndarray], np.ndarray] | None,
+    ) -> None:
+        self.plant, self.phases, self.Ts = plant, phases, Ts
+        self.u0, self.y0 = u0, y0
+        self.f = input_nonlinearity or (lambda x: x)
+        self.f0 = float(np.asarray(self.f(np.asarray(u0, float))))
+        self.Phi, self.Ga, self.Gb, self.C, self.Dd, _gain, self.d, self.frac = discretize(
+            plant, Ts
+        )
+        self.n_pre = int(round(pre_time / Ts))
+        self.n_test = sum(int(round(p.duration / Ts)) for p in phases)
+        self.n_post = int(round(post_time / Ts))
+        self.N = self.n_pre + self.n_test + self.n_post
 
-    t = np.arange(N) * Ts
-    y = yt + noise
-    sp = np.full(N, float(y0))
-    sl = slice(None, None, max(1, int(record_every)))
-    return Simulation(
-        t=t[sl],
-        u=u[sl],
-        y=y[sl],
-        y_true=yt[sl],
-        sp=sp[sl],
-        plant=plant,
-        phases=phases,
-        u0=float(u0),
-        y0=float(y0),
-        scan_time=Ts,
-        test_start=n_pre * Ts,
-        test_end=(n_pre + n_test) * Ts,
-        meta={"noise_std": noise_std, "seed": seed, "action": action},
-    )
+    def noise(self, noise_std: float, test_noise_std: float | None, seed: int | None) -> np.ndarray:
+        """The measurement noise of every scan [y] (``test_noise_std`` in the relay phases)."""
+        rng = np.random.default_rng(seed)
+        noise = rng.normal(0.0, 1.0, self.N)
+        scale = np.full(self.N, float(noise_std))
+        if test_noise_std is not None:
+            scale[self.n_pre : self.n_pre + self.n_test] = test_noise_std
+        noise *= scale
+        return noise
+
+    def phase_of(self) -> np.ndarray:
+        """The index of the phase of every scan of the test."""
+        phase_of = np.empty(self.n_test, dtype=np.int64)
+        k0 = self.n_pre
+        for i, p in enumerate(self.phases):
+            m = int(round(p.duration / self.Ts))
+            phase_of[k0 - self.n_pre : k0 - self.n_pre + m] = i
+            k0 += m
+        return phase_of
+
+    def run(
+        self,
+        noise: np.ndarray,
+        action: int,
+        normal_pi: tuple[float, float] | None,
+        output_disturbance: Callable[[np.ndarray], np.ndarray] | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(u, y_true)`` of every scan: the relay (or the PI controller of normal operation)
+        on the noisy measurement, the plant advanced exactly over each scan."""
+        # (locals: the loop runs once per scan)
+        N, n_pre, n_test, Ts = self.N, self.n_pre, self.n_test, self.Ts
+        u0, y0, f, f0, phases = self.u0, self.y0, self.f, self.f0, self.phases
+        Phi, Ga, Gb, C, Dd, d, frac = self.Phi, self.Ga, self.Gb, self.C, self.Dd, self.d, self.frac
+        u = np.full(N, float(u0))
+        v = np.zeros(N)  # f(u) - f(u0), the input of the linear part
+        yt = np.full(N, float(y0))
+        x = np.zeros(Phi.shape[0])
+        feed = float(Dd[0]) if Dd.size else 0.0
+        phase_of = self.phase_of()
+
+        high = False
+        first = True
+        # Before the test the plant is at rest (x = 0): y = y0 exactly, nothing to integrate --
+        # unless a PI controller runs normal operation (then the loop starts at k = 0).
+        e_prev = 0.0
+        dist = (
+            np.asarray(output_disturbance(np.arange(N) * Ts), float)
+            if output_disturbance is not None
+            else np.zeros(N)
+        )
+        start = 0 if (normal_pi or output_disturbance is not None) else n_pre
+        for k in range(start, N):
+            ia, ib = k - d - 1, k - d
+            va = v[ia] if ia >= 0 else 0.0
+            # the measurement at t_k sees the input held just before t_k (no algebraic loop)
+            vb = v[ib] if 0 <= ib < k else (v[k - 1] if ib == k and k > 0 else 0.0)
+            yk = (float(C @ x) if x.size else 0.0) + feed * (va if frac else vb) + y0 + dist[k]
+            yt[k] = yk
+            if n_pre <= k < n_pre + n_test:
+                r = phases[int(phase_of[k - n_pre])].relay
+                e = action * (y0 - (yk + noise[k]))
+                if first:
+                    high = e > r.delta_i + r.hysteresis
+                    first = False
+                elif high and e < r.delta_i - r.hysteresis:
+                    high = False
+                elif not high and e > r.delta_i + r.hysteresis:
+                    high = True
+                u[k] = u0 + r.delta_o + (r.h if high else -r.h)
+                v[k] = float(np.asarray(f(np.asarray(u[k])))) - f0
+            elif normal_pi is not None:  # velocity-form PI on the noisy measurement
+                kc, ti = normal_pi
+                e = action * (y0 - (yk + noise[k]))
+                prev = u[k - 1] if k > 0 and (k - 1 < n_pre or k - 1 >= n_pre + n_test) else u0
+                u[k] = prev + kc * (e - e_prev) + kc * Ts / ti * e
+                e_prev = e
+                v[k] = float(np.asarray(f(np.asarray(u[k])))) - f0
+            # else: u stays at u0 and v at 0
+            if x.size:  # advance over [t_k, t_k+1): v[k-d-1] for theta seconds, then v[k-d]
+                x = Phi @ x + Ga * va + Gb * (v[ib] if ib >= 0 else 0.0)
+        return u, yt
+
+    def recorded(
+        self,
+        u: np.ndarray,
+        yt: np.ndarray,
+        noise: np.ndarray,
+        record_every: int,
+        meta: Mapping[str, object],
+    ) -> Simulation:
+        """The Simulation: every ``record_every``-th scan of the loop, ``y`` with its noise."""
+        t = np.arange(self.N) * self.Ts
+        y = yt + noise
+        sp = np.full(self.N, float(self.y0))
+        sl = slice(None, None, max(1, int(record_every)))
+        return Simulation(
+            t=t[sl],
+            u=u[sl],
+            y=y[sl],
+            y_true=yt[sl],
+            sp=sp[sl],
+            plant=self.plant,
+            phases=self.phases,
+            u0=float(self.u0),
+            y0=float(self.y0),
+            scan_time=self.Ts,
+            test_start=self.n_pre * self.Ts,
+            test_end=(self.n_pre + self.n_test) * self.Ts,
+            meta=meta,
+        )
 
 
 def relay_loop(
