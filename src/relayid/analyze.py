@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
@@ -315,7 +315,7 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
     can mimic the latter; :func:`analyze` therefore keeps the reanalysis only when it fits
     clearly better.  Returns that evidence, or None.
     """
-    from .fit import STRUCTURES, event_input, event_response, step_and_impulse
+    from .fit import STRUCTURES
 
     samp = t.sampling
     if (
@@ -334,34 +334,10 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
         return None
     structure = str(best["structure"])
     x = np.array([float(best["params"][k]) for k in STRUCTURES[structure]])
-    D = max(float(x[-1]), 0.0)
-    start, _steady = _identify.fit_start(rec, t)
-    ev = event_input(rec.u.t, rec.u.values, t.u0, start, t.end)
-    yw = rec.y_logged.window(start, t.end)
-    ty, r = yw.t, yw.values - t.y0
-    r = r - event_response(structure, x, ev.t, ev.dv, ty)
-    s0 = np.sort(np.r_[t.switches_up, t.switches_down])
-    j = np.clip(np.searchsorted(ev.t, s0), 0, max(ev.t.size - 1, 0))
-    if ev.t.size == 0:
+    got = _switch_shifts(rec, t, structure, x)
+    if got is None:
         return None
-    dv = ev.dv[j]
-    a = np.searchsorted(ty, s0 + D)
-    b = np.r_[a[1:], ty.size]
-    s2 = float(r @ r) / max(r.size, 1)
-    shift, se, up = [], [], []
-    for k in range(s0.size):
-        tt = ty[a[k] : b[k]]
-        if tt.size < 3:
-            continue
-        _S, g = step_and_impulse(structure, x, tt - s0[k] - D)
-        gj = -dv[k] * g
-        den = float(gj @ gj)
-        if den > 0:
-            shift.append(float(gj @ r[a[k] : b[k]]) / den)
-            se.append(math.sqrt(s2 / den))
-            up.append(dv[k] > 0)
-    if len(shift) < 6:
-        return None
+    shift, se, up = got
     sh, upm = np.array(shift), np.array(up)
     if upm.sum() < 3 or (~upm).sum() < 3:
         return None
@@ -395,6 +371,44 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
             "coarser than the relay, so its switch instants were reconstructed",
         }
     return None
+
+
+def _switch_shifts(
+    rec: Recording, t: RelayTest, structure: str, x: np.ndarray
+) -> tuple[list[float], list[float], list[bool]] | None:
+    """For each logged switch of ``t`` (with at least 3 samples of ``y`` after it), the shift
+    [s] that best explains ``y``'s response to it under the model ``(structure, x)`` -- one
+    Gauss-Newton step of the instant, template ``-dv_j g(t - s_j - D)`` -- its standard error
+    [s], and whether it rises; None without at least 6 of them."""
+    from .fit import event_input, event_response, step_and_impulse
+
+    D = max(float(x[-1]), 0.0)
+    start, _steady = _identify.fit_start(rec, t)
+    ev = event_input(rec.u.t, rec.u.values, t.u0, start, t.end)
+    yw = rec.y_logged.window(start, t.end)
+    ty, r = yw.t, yw.values - t.y0
+    r = r - event_response(structure, x, ev.t, ev.dv, ty)
+    s0 = np.sort(np.r_[t.switches_up, t.switches_down])
+    j = np.clip(np.searchsorted(ev.t, s0), 0, max(ev.t.size - 1, 0))
+    if ev.t.size == 0:
+        return None
+    dv = ev.dv[j]
+    a = np.searchsorted(ty, s0 + D)
+    b = np.r_[a[1:], ty.size]
+    s2 = float(r @ r) / max(r.size, 1)
+    shift, se, up = [], [], []
+    for k in range(s0.size):
+        tt = ty[a[k] : b[k]]
+        if tt.size < 3:
+            continue
+        _S, g = step_and_impulse(structure, x, tt - s0[k] - D)
+        gj = -dv[k] * g
+        den = float(gj @ gj)
+        if den > 0:
+            shift.append(float(gj @ r[a[k] : b[k]]) / den)
+            se.append(math.sqrt(s2 / den))
+            up.append(bool(dv[k] > 0))
+    return (shift, se, up) if len(shift) >= 6 else None
 
 
 def _analysed(
@@ -455,30 +469,8 @@ def _analysed(
         if reconstructed:
             _kp_instants(entry, t, None, rec, kp_at, pv, refs[-1])
         return entry, t, pv
-    inst = cand["instants"] if reconstructed else None
     fits = _fits_to_noise(cand, entry)
-    if inst is not None:
-        n_up, n_sw = t.switches_up.size, t.switches_up.size + t.switches_down.size
-        verdict = _switching.instants_consistent(rec, t, inst[:n_up], inst[n_up:n_sw])
-        if verdict["consistent"] and not fits:
-            q = cand["fit_quality"]
-            verdict = {
-                "consistent": False,
-                "fit_nrmse": q.get("nrmse"),
-                "reason": f"the {cand['structure']} model misses y by more than its noise "
-                f"(nrmse {q.get('nrmse', math.nan):.3g}): the instants it fitted absorb its "
-                "misfit, so the reconstructed crossings are kept",
-            }
-        if not verdict["consistent"]:
-            t = replace(t, switch_info={**t.switch_info, "fitted_instants_rejected": verdict})
-            inst = None
-        else:
-            info: dict[str, object] = {
-                "instants_fitted_by": f"the {cand['structure']} output-error fit (y's response "
-                "to each switch, inside its log interval)"
-            }
-            entry_step = float(inst[n_sw]) if inst.size > n_sw else None
-            t = with_instants(t, inst[:n_up], inst[n_up:n_sw], info, start=entry_step)
+    t, inst = _held_instants(rec, t, cand, fits) if reconstructed else (t, None)
     r2 = rec
     if coarse and fits:
         start, _steady = _identify.fit_start(rec, t)
@@ -497,6 +489,37 @@ def _analysed(
         fitted = cand if inst is not None else None
         _kp_instants(entry, t, fitted, r2, kp_at, pv, refs[-1])
     return entry, t, pv
+
+
+def _held_instants(
+    rec: Recording, t: RelayTest, cand: Mapping[str, Any], fits: bool
+) -> tuple[RelayTest, np.ndarray | None]:
+    """Test ``t`` with the switch instants the first analysis's best output-error model
+    (``cand``) fitted, and those instants; or, when they are not consistent with the log's
+    brackets or the model misses ``y`` by more than its noise (``fits`` False: its instants
+    absorb its misfit), ``t`` with the reason in ``switch_info`` and None."""
+    inst = cand["instants"]
+    if inst is None:
+        return t, None
+    n_up, n_sw = t.switches_up.size, t.switches_up.size + t.switches_down.size
+    verdict = _switching.instants_consistent(rec, t, inst[:n_up], inst[n_up:n_sw])
+    if verdict["consistent"] and not fits:
+        q = cand["fit_quality"]
+        verdict = {
+            "consistent": False,
+            "fit_nrmse": q.get("nrmse"),
+            "reason": f"the {cand['structure']} model misses y by more than its noise "
+            f"(nrmse {q.get('nrmse', math.nan):.3g}): the instants it fitted absorb its "
+            "misfit, so the reconstructed crossings are kept",
+        }
+    if not verdict["consistent"]:
+        return replace(t, switch_info={**t.switch_info, "fitted_instants_rejected": verdict}), None
+    info: dict[str, object] = {
+        "instants_fitted_by": f"the {cand['structure']} output-error fit (y's response "
+        "to each switch, inside its log interval)"
+    }
+    entry_step = float(inst[n_sw]) if inst.size > n_sw else None
+    return with_instants(t, inst[:n_up], inst[n_up:n_sw], info, start=entry_step), inst
 
 
 #: a Kp whose switch instants leave it uncertain by more than this fraction is flagged
@@ -540,75 +563,16 @@ def _kp_instants(
     su = float(np.sum(iu))
     if not su:
         return
-    lo_s, hi_s = t.periods[0].start, t.periods[-1].end
-    info: dict[str, Any]
+    got: _KpRange | None
     if fitted is not None and fitted.get("instants_cov") is not None:
-        inst = np.asarray(fitted["instants"], float)
-        n_up, n_dn = t.switches_up.size, t.switches_down.size
-        dv = np.r_[np.full(n_up, 2.0 * t.h), np.full(n_dn, -2.0 * t.h)]
-        g = np.zeros(inst.size)
-        inside = (inst[: n_up + n_dn] > lo_s) & (inst[: n_up + n_dn] < hi_s)
-        g[: n_up + n_dn] = np.where(inside, -dv, 0.0)  # d(int u)/d(instant)
-        su_se = math.sqrt(max(fitted["instants_cov"].var(g), 0.0))  # of the input area
-        se = abs(kp) * su_se / abs(su)
-        r_lo = r_hi = 1.96 * se
-        info = {
-            "method": "the output-error fit's covariance of the switch instants",
-            "stderr": se,
-        }
-        su_lo, su_hi = su - 1.96 * su_se, su + 1.96 * su_se
+        got = _kp_range_fitted(t, fitted, kp, su)
     else:
-        geo = t.switch_geometry
-        if geo is None:
-            return
-        areas = []
-        up_r, dn_r = geo.up.level_range(True), geo.down.level_range(False)
-        if not (up_r[0] <= up_r[1] and dn_r[0] <= dn_r[1]):
-            return
-        for lu in up_r:
-            for ld in dn_r:
-                up = _switching.reconstruct(
-                    r, geo.up, lu, 1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
-                )
-                dn = _switching.reconstruct(
-                    r, geo.down, ld, -1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
-                )
-                try:
-                    areas.append(kp_at(with_instants(t, up, dn), r))
-                except (ValueError, IndexError):
-                    continue
-        areas = [(iy, iu) for iy, iu in areas if math.isfinite(iy) and math.isfinite(iu)]
-        if not areas:
-            return
-        su_lo, su_hi = min(a[1] for a in areas), max(a[1] for a in areas)
-        kps = [iy / iu for iy, iu in areas if iu]
-        info = {
-            "method": "Kp at the corners of the switching levels the brackets allow",
-            "range": [min(kps), max(kps)] if kps else None,
-        }
-        r_lo = max(0.0, kp - min(kps)) if kps else math.inf
-        r_hi = max(0.0, max(kps) - kp) if kps else math.inf
+        got = _kp_range_corners(t, r, kp_at, kp)
+    if got is None:
+        return
+    info, (r_lo, r_hi), (su_lo, su_hi) = got
     if not (su_lo > 0 or su_hi < 0):
-        # the net input area may be zero or of the other sign: Kp is not bounded
-        info["range"] = None
-        info["input_area_range"] = [su_lo, su_hi]
-        info["undetermined"] = True
-        kpe["value"], kpe["ci95"], kpe["stderr"] = None, None, None
-        kpe["switch_instants"] = info
-        for row in entry.get("convergence") or []:  # (each rests on the same instants)
-            row["Kp"], row["Kp_ci95"] = None, None
-        for row in entry.get("per_period") or []:
-            row["Kp"] = None
-        entry["warnings"].append(
-            Warning_(
-                "kp-instants-uncertain",
-                "the area-ratio Kp is undetermined: the switch instants the log allows put "
-                f"the net input area anywhere from {su_lo:.3g} to {su_hi:.3g} (u*s), zero "
-                "included, so int y / int u is not bounded (u logged coarser than the relay "
-                "acted, at a relay period the log interval does not sample at other phases; "
-                "a log of u at the controller's scan, or on change, removes this)",
-            ).to_dict()
-        )
+        _kp_undetermined(entry, info, su_lo, su_hi)
         return
     info["undetermined"] = False
     ci = kpe.get("ci95")
@@ -631,6 +595,88 @@ def _kp_instants(
                 "acted; a log of u at the controller's scan, or on change, removes this)",
             ).to_dict()
         )
+
+
+def _kp_undetermined(
+    entry: dict[str, Any], info: dict[str, Any], su_lo: float, su_hi: float
+) -> None:
+    """The net input area may be zero or of the other sign (``su_lo`` to ``su_hi`` [u*s]):
+    ``Kp`` is not bounded, its value, interval and per-period values are null, and warned."""
+    kpe = entry["estimates"]["Kp"]
+    info["range"] = None
+    info["input_area_range"] = [su_lo, su_hi]
+    info["undetermined"] = True
+    kpe["value"], kpe["ci95"], kpe["stderr"] = None, None, None
+    kpe["switch_instants"] = info
+    for row in entry.get("convergence") or []:  # (each rests on the same instants)
+        row["Kp"], row["Kp_ci95"] = None, None
+    for row in entry.get("per_period") or []:
+        row["Kp"] = None
+    entry["warnings"].append(
+        Warning_(
+            "kp-instants-uncertain",
+            "the area-ratio Kp is undetermined: the switch instants the log allows put "
+            f"the net input area anywhere from {su_lo:.3g} to {su_hi:.3g} (u*s), zero "
+            "included, so int y / int u is not bounded (u logged coarser than the relay "
+            "acted, at a relay period the log interval does not sample at other phases; "
+            "a log of u at the controller's scan, or on change, removes this)",
+        ).to_dict()
+    )
+
+
+_KpRange = tuple[dict[str, Any], tuple[float, float], tuple[float, float]]
+
+
+def _kp_range_fitted(t: RelayTest, fitted: Mapping[str, Any], kp: float, su: float) -> _KpRange:
+    """What fitted switch instants leave open of ``Kp``: its ``switch_instants`` info, the
+    95 % half-widths below and above ``kp`` [y/u], and the range of the net input area [u*s]
+    (from the fit's covariance of the instants, model parameters eliminated)."""
+    lo_s, hi_s = t.periods[0].start, t.periods[-1].end
+    inst = np.asarray(fitted["instants"], float)
+    n_up, n_dn = t.switches_up.size, t.switches_down.size
+    dv = np.r_[np.full(n_up, 2.0 * t.h), np.full(n_dn, -2.0 * t.h)]
+    g = np.zeros(inst.size)
+    inside = (inst[: n_up + n_dn] > lo_s) & (inst[: n_up + n_dn] < hi_s)
+    g[: n_up + n_dn] = np.where(inside, -dv, 0.0)  # d(int u)/d(instant)
+    su_se = math.sqrt(max(fitted["instants_cov"].var(g), 0.0))  # of the input area
+    se = abs(kp) * su_se / abs(su)
+    info = {"method": "the output-error fit's covariance of the switch instants", "stderr": se}
+    return info, (1.96 * se, 1.96 * se), (su - 1.96 * su_se, su + 1.96 * su_se)
+
+
+def _kp_range_corners(t: RelayTest, r: Recording, kp_at: Any, kp: float) -> _KpRange | None:
+    """As :func:`_kp_range_fitted` for reconstructed crossings: ``Kp`` at the four corners
+    of the switching levels the brackets allow; None when the geometry allows none."""
+    geo = t.switch_geometry
+    if geo is None:
+        return None
+    areas = []
+    up_r, dn_r = geo.up.level_range(True), geo.down.level_range(False)
+    if not (up_r[0] <= up_r[1] and dn_r[0] <= dn_r[1]):
+        return None
+    for lu in up_r:
+        for ld in dn_r:
+            up = _switching.reconstruct(
+                r, geo.up, lu, 1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
+            )
+            dn = _switching.reconstruct(
+                r, geo.down, ld, -1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
+            )
+            try:
+                areas.append(kp_at(with_instants(t, up, dn), r))
+            except (ValueError, IndexError):
+                continue
+    areas = [(iy, iu) for iy, iu in areas if math.isfinite(iy) and math.isfinite(iu)]
+    if not areas:
+        return None
+    kps = [iy / iu for iy, iu in areas if iu]
+    info = {
+        "method": "Kp at the corners of the switching levels the brackets allow",
+        "range": [min(kps), max(kps)] if kps else None,
+    }
+    r_lo = max(0.0, kp - min(kps)) if kps else math.inf
+    r_hi = max(0.0, max(kps) - kp) if kps else math.inf
+    return info, (r_lo, r_hi), (min(a[1] for a in areas), max(a[1] for a in areas))
 
 
 def _fits_to_noise(cand: dict[str, Any], entry: dict[str, Any]) -> bool:
