@@ -431,6 +431,20 @@ def format_summary(report: Mapping[str, Any]) -> str:
     """A compact human summary of a report dict (for stderr): per relay test the estimates with
     their 95 % intervals, the exact ultimate point, the models, the recommended one, the
     suggested tuning and the warnings, as aligned tables (at most about 100 columns)."""
+    lines = _summary_head(report)
+    for i, t in enumerate(report["tests"]):
+        lines += _summary_header(i, t)
+        lines += _table(_estimate_rows(t), right=(1,))
+        lines += _summary_models(t)
+        lines += _summary_tuning(t)
+        for w in t.get("warnings", []):
+            lines.append(f"  warning [{w['code']}]: {w['message']}")
+    return "\n".join(lines)
+
+
+def _summary_head(report: Mapping[str, Any]) -> list[str]:
+    """The summary's first lines: the source, the report's warnings, the tests found and those
+    not analysed."""
     lines = [f"relayid {report['relayid_version']}: {report['source']['path']}"]
     for w in report.get("warnings", []):
         lines.append(f"  warning [{w['code']}]: {w['message']}")
@@ -444,92 +458,110 @@ def format_summary(report: Mapping[str, Any]) -> str:
         for r in rejected:
             when = r.get("start_time") or f"{_fmt(r['start_s'])} s"
             lines.append(f"  test {r['test']} at {when}: {r['reason']}")
-    for i, t in enumerate(report["tests"]):
-        r, e = t["relay"], t["estimates"]
-        label = f"test {t['test']}, phase {t['phase']}" if "test" in t else f"test {i + 1}"
-        win = t["window"]
-        lines.append(
-            f"{label}: {r['kind']} relay, h={_fmt(r['h'])}, delta_i={_fmt(r['delta_i'])}, "
-            f"delta_o={_fmt(r['delta_o'])}, {t['periods']['count']} settled periods"
-        )
-        lines.append(
-            f"  window {_fmt(win['start_s'])}-{_fmt(win['end_s'])} s"
-            + (
-                f" ({win['start_time'][:19]} to {win['end_time'][:19]})"
-                if win.get("start_time")
-                else ""
-            )
-        )
-        rows: list[tuple[str, ...]] = [("estimate", "value", "95 % interval", "unit", "method")]
-        for k in ("Kp", "Kp_df", "Ku", "wu", "Pu", "a", "delta_a", "D_observed"):
-            if k in e:
-                rows.append(
-                    (
-                        k,
-                        _fmt(e[k]["value"], 5),
-                        _interval(e[k]),
-                        str(e[k].get("unit") or ""),
-                        _cut(str(e[k].get("method") or ""), 44),
-                    )
+    return lines
+
+
+def _summary_header(i: int, t: Mapping[str, Any]) -> list[str]:
+    """The relay and the window of the ``i``-th entry of ``tests[]``."""
+    r = t["relay"]
+    label = f"test {t['test']}, phase {t['phase']}" if "test" in t else f"test {i + 1}"
+    win = t["window"]
+    return [
+        f"{label}: {r['kind']} relay, h={_fmt(r['h'])}, delta_i={_fmt(r['delta_i'])}, "
+        f"delta_o={_fmt(r['delta_o'])}, {t['periods']['count']} settled periods",
+        f"  window {_fmt(win['start_s'])}-{_fmt(win['end_s'])} s"
+        + (
+            f" ({win['start_time'][:19]} to {win['end_time'][:19]})"
+            if win.get("start_time")
+            else ""
+        ),
+    ]
+
+
+def _estimate_rows(t: Mapping[str, Any]) -> list[tuple[str, ...]]:
+    """The rows of the estimates table: the estimates, then the exact ultimate point."""
+    e = t["estimates"]
+    rows: list[tuple[str, ...]] = [("estimate", "value", "95 % interval", "unit", "method")]
+    for k in ("Kp", "Kp_df", "Ku", "wu", "Pu", "a", "delta_a", "D_observed"):
+        if k in e:
+            rows.append(
+                (
+                    k,
+                    _fmt(e[k]["value"], 5),
+                    _interval(e[k]),
+                    str(e[k].get("unit") or ""),
+                    _cut(str(e[k].get("method") or ""), 44),
                 )
-        ult = t.get("ultimate") or {}
-        if ult.get("Ku") is not None:
-            ku_ci = _interval({"ci95": ult.get("Ku_ci95")})
-            wu_ci = _interval({"ci95": ult.get("wu_ci95")})
-            ku_unit = e.get("Ku", {}).get("unit", "")
-            rows.append(("Ku exact", _fmt(ult["Ku"], 5), ku_ci, ku_unit, "phase crossover"))
-            rows.append(("wu exact", _fmt(ult.get("wu"), 5), wu_ci, "rad/s", "phase crossover"))
-        lines += _table(rows, right=(1,))
-        best = t.get("recommended") or {}
-        rows = [("model", "parameters", "fit")]
-        for m in t["models"]:
-            ps = ", ".join(f"{k}={_fmt(v)}" for k, v in m["params"].items())
-            q = m.get("fit_quality") or {}
-            fit = f"{q['fit_percent']:.2f} %" if q.get("fit_percent") is not None else ""
-            key = (m["structure"], m["method"])
-            mark = " *" if key == (best.get("structure"), best.get("method")) else ""
-            rows.append((f"{m['structure']} ({m['method']}){mark}", ps, fit))
-        if len(rows) > 1:
-            lines += _table(rows, right=(2,))
-        if best:
-            ps = ", ".join(f"{k}={_fmt(v)}" for k, v in (best.get("params") or {}).items())
-            lines.append(
-                f"  recommended (*): {best['structure']} ({best['method']}) {ps}"
-                + (f"; {_cut(str(best['reason']), 40)}" if best.get("reason") else "")
             )
-        elif "recommended" in t:
-            why = (t.get("trust") or {}).get("reason") or "no model could be fitted"
-            lines.append(
-                "  no model is recommended: none passes relayid's own checks "
-                f"({_cut(str(why), 160)}); no model-based tuning"
+    ult = t.get("ultimate") or {}
+    if ult.get("Ku") is not None:
+        ku_ci = _interval({"ci95": ult.get("Ku_ci95")})
+        wu_ci = _interval({"ci95": ult.get("wu_ci95")})
+        ku_unit = e.get("Ku", {}).get("unit", "")
+        rows.append(("Ku exact", _fmt(ult["Ku"], 5), ku_ci, ku_unit, "phase crossover"))
+        rows.append(("wu exact", _fmt(ult.get("wu"), 5), wu_ci, "rad/s", "phase crossover"))
+    return rows
+
+
+def _summary_models(t: Mapping[str, Any]) -> list[str]:
+    """The models table (the recommended one marked ``*``) and the recommendation, or why there
+    is none."""
+    lines: list[str] = []
+    best = t.get("recommended") or {}
+    rows = [("model", "parameters", "fit")]
+    for m in t["models"]:
+        ps = ", ".join(f"{k}={_fmt(v)}" for k, v in m["params"].items())
+        q = m.get("fit_quality") or {}
+        fit = f"{q['fit_percent']:.2f} %" if q.get("fit_percent") is not None else ""
+        key = (m["structure"], m["method"])
+        mark = " *" if key == (best.get("structure"), best.get("method")) else ""
+        rows.append((f"{m['structure']} ({m['method']}){mark}", ps, fit))
+    if len(rows) > 1:
+        lines += _table(rows, right=(2,))
+    if best:
+        ps = ", ".join(f"{k}={_fmt(v)}" for k, v in (best.get("params") or {}).items())
+        lines.append(
+            f"  recommended (*): {best['structure']} ({best['method']}) {ps}"
+            + (f"; {_cut(str(best['reason']), 40)}" if best.get("reason") else "")
+        )
+    elif "recommended" in t:
+        why = (t.get("trust") or {}).get("reason") or "no model could be fitted"
+        lines.append(
+            "  no model is recommended: none passes relayid's own checks "
+            f"({_cut(str(why), 160)}); no model-based tuning"
+        )
+    return lines
+
+
+def _summary_tuning(t: Mapping[str, Any]) -> list[str]:
+    """The tuning table, with a note when it rests on the describing-function ultimate point."""
+    lines: list[str] = []
+    tun = t.get("tuning") or {}
+    df_point = str(tun.get("ultimate_point") or "").startswith("the describing")
+    if df_point:
+        lines.append(
+            "  tuning from the describing-function ultimate point (no trusted exact one): "
+            "the paper's approximation, 10-20 % off Ku on typical plants"
+        )
+    settings = tun.get("settings") or []
+    if not settings:
+        return lines
+    rows = [("tuning", "ctrl", "Kc", "Ti [s]", "Td [s]", "GM", "PM [deg]", "Ms", "from")]
+    for s_ in settings:
+        rows.append(
+            (
+                str(s_.get("rule")),
+                str(s_.get("controller")),
+                _fmt(s_.get("Kc")),
+                _fmt(s_.get("Ti_s")),
+                _fmt(s_.get("Td_s")),
+                _fmt(s_.get("gain_margin"), 3),
+                _fmt(s_.get("phase_margin_deg"), 3),
+                _fmt(s_.get("Ms"), 3),
+                "DF point"
+                if df_point and s_.get("source") == "ultimate"
+                else str(s_.get("source") or ""),
             )
-        tun = t.get("tuning") or {}
-        df_point = str(tun.get("ultimate_point") or "").startswith("the describing")
-        if df_point:
-            lines.append(
-                "  tuning from the describing-function ultimate point (no trusted exact one): "
-                "the paper's approximation, 10-20 % off Ku on typical plants"
-            )
-        settings = tun.get("settings") or []
-        if settings:
-            rows = [("tuning", "ctrl", "Kc", "Ti [s]", "Td [s]", "GM", "PM [deg]", "Ms", "from")]
-            for s_ in settings:
-                rows.append(
-                    (
-                        str(s_.get("rule")),
-                        str(s_.get("controller")),
-                        _fmt(s_.get("Kc")),
-                        _fmt(s_.get("Ti_s")),
-                        _fmt(s_.get("Td_s")),
-                        _fmt(s_.get("gain_margin"), 3),
-                        _fmt(s_.get("phase_margin_deg"), 3),
-                        _fmt(s_.get("Ms"), 3),
-                        "DF point"
-                        if df_point and s_.get("source") == "ultimate"
-                        else str(s_.get("source") or ""),
-                    )
-                )
-            lines += _table(rows, right=(2, 3, 4, 5, 6, 7))
-        for w in t.get("warnings", []):
-            lines.append(f"  warning [{w['code']}]: {w['message']}")
-    return "\n".join(lines)
+        )
+    lines += _table(rows, right=(2, 3, 4, 5, 6, 7))
+    return lines
