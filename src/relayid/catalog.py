@@ -93,6 +93,46 @@ CREATE INDEX IF NOT EXISTS history_loop ON history (loop, recorded_at, processed
 """
 
 
+#: upsert of a ``results`` row (:meth:`Catalog.record`)
+_UPSERT_RESULT = """INSERT INTO results (input, loop, display, size, mtime_ns, sha256, format,
+       config_hash, status, error, report, tool_version, first_seen_at,
+       processed_at, run_id, duration_s, summary)
+   VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)
+   ON CONFLICT (input, loop) DO UPDATE SET
+       display = excluded.display, size = excluded.size,
+       mtime_ns = excluded.mtime_ns, sha256 = excluded.sha256,
+       format = excluded.format, config_hash = excluded.config_hash,
+       status = excluded.status, error = excluded.error,
+       report = excluded.report, tool_version = excluded.tool_version,
+       processed_at = excluded.processed_at, run_id = excluded.run_id,
+       duration_s = excluded.duration_s, summary = excluded.summary"""
+
+#: a ``history`` row (:meth:`Catalog.record`)
+_INSERT_HISTORY = """INSERT INTO history (run_id, input, loop, display, sha256, config_hash,
+       status, error, recorded_at, processed_at, Kp, Ku, wu, Pu, periods,
+       report, summary, test)
+   VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"""
+
+
+def _history_values(
+    one: Mapping[str, Any], recorded_at: str | None, processed_at: str, report: str | None
+) -> tuple[Any, ...]:
+    """The columns of a ``history`` row from ``recorded_at`` on, for the summary row ``one`` of
+    one relay test (the test's start, else the recording's time)."""
+    return (
+        one.get("test_start") or recorded_at,
+        processed_at,
+        _num(one.get("Kp")),
+        _num(one.get("Ku")),
+        _num(one.get("wu")),
+        _num(one.get("Pu")),
+        one.get("periods"),
+        report,
+        json.dumps(dict(one), allow_nan=False, default=str),
+        one.get("test"),
+    )
+
+
 def now() -> str:
     """The current UTC time, ISO 8601 with microseconds."""
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="microseconds")
@@ -229,18 +269,7 @@ class Catalog:
         blob = json.dumps(dict(summary), allow_nan=False, default=str)
         with self._tx():
             self.db.execute(
-                """INSERT INTO results (input, loop, display, size, mtime_ns, sha256, format,
-                       config_hash, status, error, report, tool_version, first_seen_at,
-                       processed_at, run_id, duration_s, summary)
-                   VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)
-                   ON CONFLICT (input, loop) DO UPDATE SET
-                       display = excluded.display, size = excluded.size,
-                       mtime_ns = excluded.mtime_ns, sha256 = excluded.sha256,
-                       format = excluded.format, config_hash = excluded.config_hash,
-                       status = excluded.status, error = excluded.error,
-                       report = excluded.report, tool_version = excluded.tool_version,
-                       processed_at = excluded.processed_at, run_id = excluded.run_id,
-                       duration_s = excluded.duration_s, summary = excluded.summary""",
+                _UPSERT_RESULT,
                 (
                     input,
                     loop,
@@ -264,30 +293,9 @@ class Catalog:
             # one history row per relay test of the recording (one for a failure)
             for one in summary.get("per_test") or [dict(summary)]:
                 self.db.execute(
-                    """INSERT INTO history (run_id, input, loop, display, sha256, config_hash,
-                           status, error, recorded_at, processed_at, Kp, Ku, wu, Pu, periods,
-                           report, summary, test)
-                       VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
-                    (
-                        run_id,
-                        input,
-                        loop,
-                        display,
-                        sha256,
-                        config_hash,
-                        status,
-                        error,
-                        one.get("test_start") or recorded_at,
-                        t,
-                        _num(one.get("Kp")),
-                        _num(one.get("Ku")),
-                        _num(one.get("wu")),
-                        _num(one.get("Pu")),
-                        one.get("periods"),
-                        report,
-                        json.dumps(dict(one), allow_nan=False, default=str),
-                        one.get("test"),
-                    ),
+                    _INSERT_HISTORY,
+                    (run_id, input, loop, display, sha256, config_hash, status, error)
+                    + _history_values(one, recorded_at, t, report),
                 )
 
     def forget(self, input: str, loop: str) -> None:
