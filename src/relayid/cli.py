@@ -73,44 +73,19 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"relayid {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    _add_analyze_parser(sub)
+    _add_signals_parser(sub)
+    _add_simulate_parser(sub)
+    _add_batch_parsers(sub)
+    return p
+
+
+def _add_analyze_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """``relayid analyze``: one recording to its JSON report."""
     a = sub.add_parser("analyze", help="analyse one recording and write its JSON report")
     a.add_argument("path", help="recording: CSV, Parquet, MCAP, ROS 1 bag or ROS 2 bag")
     _add_read_options(a)
-    g = a.add_argument_group("analysis")
-    g.add_argument("--u0", type=float, help="baseline of u (default: from the data)")
-    g.add_argument("--y0", type=float, help="baseline of y (default: from the data)")
-    g.add_argument(
-        "--u-min",
-        type=float,
-        help="lower limit of u, the actuator range (default: 0 for a u in %%, else none)",
-    )
-    g.add_argument(
-        "--u-max",
-        type=float,
-        help="upper limit of u (default: 100 for a u in %%, else none); a relay level at or "
-        "beyond a limit is warned as u-saturated",
-    )
-    g.add_argument(
-        "--scan-time",
-        type=float,
-        metavar="SECONDS",
-        help="the controller's scan, when known: a log of u coarser than it has its switch "
-        "instants reconstructed from y (default: inferred where the timestamps tell it)",
-    )
-    g = a.add_argument_group("window")
-    g.add_argument(
-        "--start",
-        metavar="WHEN",
-        help="analyse from this time: ISO 8601 (UTC unless a zone is given) or seconds in the "
-        "report's time base (window.start_s)",
-    )
-    g.add_argument("--end", metavar="WHEN", help="analyse up to this time (as --start)")
-    g.add_argument(
-        "--test",
-        type=int,
-        metavar="N",
-        help="analyse only relay test N of the recording (tests[].test: 0, 1, ... in time order)",
-    )
+    _add_analysis_options(a)
     a.add_argument(
         "--jobs",
         type=int,
@@ -137,11 +112,56 @@ def _parser() -> argparse.ArgumentParser:
         "figure inline as SVG when matplotlib is installed)",
     )
 
+
+def _add_analysis_options(p: argparse.ArgumentParser) -> None:
+    """``relayid analyze``'s groups "analysis" (baseline, u's range, scan) and "window"."""
+    g = p.add_argument_group("analysis")
+    g.add_argument("--u0", type=float, help="baseline of u (default: from the data)")
+    g.add_argument("--y0", type=float, help="baseline of y (default: from the data)")
+    g.add_argument(
+        "--u-min",
+        type=float,
+        help="lower limit of u, the actuator range (default: 0 for a u in %%, else none)",
+    )
+    g.add_argument(
+        "--u-max",
+        type=float,
+        help="upper limit of u (default: 100 for a u in %%, else none); a relay level at or "
+        "beyond a limit is warned as u-saturated",
+    )
+    g.add_argument(
+        "--scan-time",
+        type=float,
+        metavar="SECONDS",
+        help="the controller's scan, when known: a log of u coarser than it has its switch "
+        "instants reconstructed from y (default: inferred where the timestamps tell it)",
+    )
+    g = p.add_argument_group("window")
+    g.add_argument(
+        "--start",
+        metavar="WHEN",
+        help="analyse from this time: ISO 8601 (UTC unless a zone is given) or seconds in the "
+        "report's time base (window.start_s)",
+    )
+    g.add_argument("--end", metavar="WHEN", help="analyse up to this time (as --start)")
+    g.add_argument(
+        "--test",
+        type=int,
+        metavar="N",
+        help="analyse only relay test N of the recording (tests[].test: 0, 1, ... in time order)",
+    )
+
+
+def _add_signals_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """``relayid signals``: the signals a recording offers."""
     sg = sub.add_parser("signals", help="list the signals a recording offers")
     sg.add_argument("path", help="recording: CSV, Parquet, MCAP, ROS 1 bag or ROS 2 bag")
     _add_format_options(sg)
     sg.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
+
+def _add_simulate_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """``relayid simulate``: a relay test on a known plant, written as a recording."""
     s = sub.add_parser("simulate", help="simulate a relay test on a known plant, write a recording")
     s.add_argument("output", help="OUT.csv or OUT.parquet")
     s.add_argument("--num", default="1", help='numerator coefficients, e.g. "1" (default)')
@@ -164,8 +184,6 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--start-time", help="ISO 8601 time of t = 0 (absolute timestamps)")
     s.add_argument("--names", default="u,y,sp", help="column names for u,y,sp (default u,y,sp)")
     s.add_argument("--no-sp", action="store_true", help="do not write the setpoint column")
-    _add_batch_parsers(sub)
-    return p
 
 
 def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
