@@ -1161,106 +1161,18 @@ def _fit_with_instants(
     complement).  The instants are not counted in ``n_params`` (the same for every
     structure).
     """
-    from scipy import sparse
     from scipy.optimize import least_squares
-    from scipy.sparse.linalg import splu
 
-    ev = data.events
-    assert ev is not None and ev.movable is not None and ev.lo is not None and ev.hi is not None
-    names = _names(structure)
-    npar = len(names)
-    mov = ev.movable
-    m = int(mov.size)
-    no = 1 if fit_offset else 0
-    x0 = np.array([float(start[k]) for k in names])
-    span = float(data.ty[-1] - data.t0)
-    lo_p = np.array([-np.inf] + [0.0] * (npar - 1))
-    hi_p = np.array([np.inf] * (npar - 1) + [span])
-    x0 = np.clip(x0, lo_p, hi_p)
-    base = ev.t[mov]
-    d_lo = np.minimum(ev.lo - base, 0.0)
-    d_hi = np.maximum(ev.hi - base, 0.0)
-    lo = np.r_[lo_p, d_lo, [-np.inf] * no]
-    hi = np.r_[hi_p, d_hi, [np.inf] * no]
-    z0 = np.r_[x0, np.zeros(m), [0.0] * no]
-    scale = data.scale
-    n = data.n
-    sw = np.sqrt(data.weight) if data.weight is not None else np.ones(n)
-    sig_y = max(noise_std, resolution, 1e-12 * scale)
-    sig_p = np.maximum(0.1 * (ev.hi - ev.lo), 1e-9)
-    prior_w = sig_y / sig_p  # prior rows in units of y's resolution
-    dv_m = ev.dv[mov]
-    # a small problem (a test of a few thousand samples) as a dense Jacobian with the exact
-    # trust-region solver (an SVD a step, a few ms); a long one sparse with LSMR
-    dense = (n + m) * (npar + m + no) <= DENSE_JACOBIAN_ENTRIES
-
-    def times(z: np.ndarray) -> np.ndarray:
-        t = ev.t.copy()
-        t[mov] = base + z[npar : npar + m]
-        out_: np.ndarray = t
-        return out_
-
-    def y_resid(z: np.ndarray) -> np.ndarray:
-        r = event_response(structure, z[:npar], times(z), ev.dv, data.ty) - data.y
-        if fit_offset:
-            r = r + z[npar + m]
-        out: np.ndarray = r * sw / scale
-        return out
-
-    def resid(z: np.ndarray) -> np.ndarray:
-        out_: np.ndarray = np.r_[y_resid(z), prior_w * z[npar : npar + m] / scale]
-        return out_
-
-    def jac(z: np.ndarray) -> Any:
-        got = event_response_jac(structure, z[:npar], times(z), ev.dv, data.ty)
-        if got is not None:
-            Jp = got[1] * (sw / scale)[:, None]
-        else:
-            rest = z[npar:]
-            Jp = _forward_difference(lambda p: y_resid(np.r_[p, rest]), z[:npar], hi[:npar])
-        # instants: -dv_j g(t - s_j - D) on the samples up to ten time constants after
-        D = max(float(z[npar - 1]), 0.0)
-        taus = [v for v in z[1 : npar - 1]]
-        horizon = 10.0 * max(max(taus) if taus else 0.0, 1e-9)
-        s = base + z[npar : npar + m] + D
-        a = np.searchsorted(data.ty, s, side="right")
-        b = np.searchsorted(data.ty, s + horizon, side="right")
-        cnt = b - a
-        rows = (
-            np.concatenate([np.arange(p, q) for p, q in zip(a, b, strict=True)])
-            if cnt.sum()
-            else (np.zeros(0, np.int64))
-        )
-        colj = np.repeat(np.arange(m), cnt)
-        _S, g = step_and_impulse(structure, z[:npar], data.ty[rows] - s[colj])
-        vals = -dv_m[colj] * g * sw[rows] / scale
-        if dense:
-            Jd = np.zeros((n + m, npar + m + no))
-            Jd[:n, :npar] = Jp
-            Jd[rows, npar + colj] = vals
-            Jd[n + np.arange(m), npar + np.arange(m)] = prior_w / scale
-            if fit_offset:
-                Jd[:n, npar + m] = sw / scale
-            return Jd
-        Ji = sparse.csc_matrix((vals, (rows, colj)), shape=(n, m))
-        blocks = [[sparse.csc_matrix(Jp), Ji]]
-        prior = sparse.diags(prior_w / scale, format="csc")
-        blocks.append([sparse.csc_matrix((m, npar)), prior])
-        J = sparse.bmat(blocks, format="csr")
-        if fit_offset:
-            off = np.r_[sw / scale, np.zeros(m)]
-            J = sparse.hstack([J, sparse.csr_matrix(off[:, None])], format="csr")
-        return J
-
-    xs = np.r_[np.abs(x0) + 1e-3 * float(np.abs(x0).max()), sig_p, [0.01 * scale] * no]
+    P = _JointFit(structure, data, start, fit_offset, max(noise_std, resolution))
+    npar, m, no, n, scale = P.npar, P.m, P.no, data.n, data.scale
     try:
         res = least_squares(
-            resid,
-            z0,
-            jac=jac,
-            bounds=(lo, hi),
-            x_scale=xs,
-            tr_solver="exact" if dense else "lsmr",
+            P.resid,
+            P.z0,
+            jac=P.jac,
+            bounds=(P.lo, P.hi),
+            x_scale=P.x_scale,
+            tr_solver="exact" if P.dense else "lsmr",
             ftol=1e-9,
             xtol=1e-9,
             gtol=1e-9,
@@ -1274,16 +1186,169 @@ def _fit_with_instants(
     ry = res.fun[:n]  # the weighted residuals of y (the prior rows follow)
     ssr = float(np.sum(ry**2)) * scale**2
     # covariance of the model parameters (and offset) with the instants eliminated
-    J = sparse.csr_matrix(res.jac) * scale
+    p = npar + no
+    y0_se = y0_stderr if y0_stderr and not fit_offset else None
+    cov, icov = _eliminated_covariance(res.jac, ry, ssr, scale, npar, m, no, P.sw, y0_se)
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
+    quality = _oe_quality(ssr, n, p, scale, resolution, int(res.nfev), bool(res.status > 0))
+    if data.weight is not None:
+        quality["weighting"] = "time span of each sample of y"
+    shift = z[npar : npar + m]
+    quality.update(
+        instants_fitted=m,
+        instants_nfev=int(res.nfev),
+        instant_shift_rms_s=float(np.sqrt(np.mean(shift**2))) if m else 0.0,
+        instant_shift_max_s=float(np.max(np.abs(shift))) if m else 0.0,
+    )
+    if fit_offset:
+        quality["y_offset"] = float(z[npar + m])
+        quality["y_offset_stderr"] = float(sd[npar])
+    unc = _uncertainty(structure, z[:npar], cov, n - p)
+    fitted = _fitted(structure, "output-error", z[:npar], unc, quality, gain_unit)
+    return replace(fitted, instants=P.times(z)[P.mov], instants_cov=icov)
+
+
+class _JointFit:
+    """The least-squares problem of :func:`_fit_with_instants`: the parameters ``z`` are the
+    model's, the movable instants' shifts from their reconstructed values [s] (each inside its
+    log interval, with a prior of a tenth of the interval over ``y``'s resolution ``sig_y``
+    [y]) and, with ``fit_offset``, an offset of ``y``."""
+
+    def __init__(
+        self,
+        structure: str,
+        data: OutputErrorData,
+        start: Mapping[str, float],
+        fit_offset: bool,
+        sig_y: float,
+    ) -> None:
+        ev = data.events
+        assert ev is not None and ev.movable is not None
+        assert ev.lo is not None and ev.hi is not None
+        self.structure, self.data, self.ev = structure, data, ev
+        names = _names(structure)
+        self.npar = npar = len(names)
+        self.mov = mov = ev.movable
+        self.m = m = int(mov.size)
+        self.no = no = 1 if fit_offset else 0
+        self.fit_offset = fit_offset
+        x0 = np.array([float(start[k]) for k in names])
+        span = float(data.ty[-1] - data.t0)
+        lo_p = np.array([-np.inf] + [0.0] * (npar - 1))
+        hi_p = np.array([np.inf] * (npar - 1) + [span])
+        x0 = np.clip(x0, lo_p, hi_p)
+        self.base = base = ev.t[mov]
+        self.lo = np.r_[lo_p, np.minimum(ev.lo - base, 0.0), [-np.inf] * no]
+        self.hi = np.r_[hi_p, np.maximum(ev.hi - base, 0.0), [np.inf] * no]
+        self.z0 = np.r_[x0, np.zeros(m), [0.0] * no]
+        scale = data.scale
+        n = data.n
+        self.sw = np.sqrt(data.weight) if data.weight is not None else np.ones(n)
+        sig_y = max(sig_y, 1e-12 * scale)
+        sig_p = np.maximum(0.1 * (ev.hi - ev.lo), 1e-9)
+        self.prior_w = sig_y / sig_p  # prior rows in units of y's resolution
+        self.dv_m = ev.dv[mov]
+        # a small problem (a test of a few thousand samples) as a dense Jacobian with the
+        # exact trust-region solver (an SVD a step, a few ms); a long one sparse with LSMR
+        self.dense = (n + m) * (npar + m + no) <= DENSE_JACOBIAN_ENTRIES
+        self.x_scale = np.r_[
+            np.abs(x0) + 1e-3 * float(np.abs(x0).max()), sig_p, [0.01 * scale] * no
+        ]
+
+    def times(self, z: np.ndarray) -> np.ndarray:
+        t = self.ev.t.copy()
+        t[self.mov] = self.base + z[self.npar : self.npar + self.m]
+        out_: np.ndarray = t
+        return out_
+
+    def y_resid(self, z: np.ndarray) -> np.ndarray:
+        d, npar = self.data, self.npar
+        r = event_response(self.structure, z[:npar], self.times(z), self.ev.dv, d.ty) - d.y
+        if self.fit_offset:
+            r = r + z[npar + self.m]
+        out: np.ndarray = r * self.sw / d.scale
+        return out
+
+    def resid(self, z: np.ndarray) -> np.ndarray:
+        npar, m = self.npar, self.m
+        out_: np.ndarray = np.r_[
+            self.y_resid(z), self.prior_w * z[npar : npar + m] / self.data.scale
+        ]
+        return out_
+
+    def jac(self, z: np.ndarray) -> Any:
+        d, npar, m, sw, scale = self.data, self.npar, self.m, self.sw, self.data.scale
+        got = event_response_jac(self.structure, z[:npar], self.times(z), self.ev.dv, d.ty)
+        if got is not None:
+            Jp = got[1] * (sw / scale)[:, None]
+        else:
+            rest = z[npar:]
+            Jp = _forward_difference(
+                lambda p: self.y_resid(np.r_[p, rest]), z[:npar], self.hi[:npar]
+            )
+        # instants: -dv_j g(t - s_j - D) on the samples up to ten time constants after
+        rows, colj, g = _instant_columns(
+            self.structure, z[:npar], self.base + z[npar : npar + m], d
+        )
+        vals = -self.dv_m[colj] * g * sw[rows] / scale
+        off = sw / scale if self.fit_offset else None
+        return _joint_jacobian(Jp, (rows, colj, vals), self.prior_w / scale, off, self.dense)
+
+
+def _instant_columns(
+    structure: str, x: np.ndarray, s_j: np.ndarray, data: OutputErrorData
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nonzero entries of the instants' columns of the Jacobian before their factor
+    ``-dv_j w / scale``: the impulse response ``g(t - s_j - D)`` of model ``x`` on the
+    samples of ``y`` up to ten time constants after each instant ``s_j`` [s] (rows, columns,
+    values)."""
+    npar = x.size
+    D = max(float(x[npar - 1]), 0.0)
+    taus = [v for v in x[1 : npar - 1]]
+    horizon = 10.0 * max(max(taus) if taus else 0.0, 1e-9)
+    s = s_j + D
+    a = np.searchsorted(data.ty, s, side="right")
+    b = np.searchsorted(data.ty, s + horizon, side="right")
+    cnt = b - a
+    rows = (
+        np.concatenate([np.arange(p, q) for p, q in zip(a, b, strict=True)])
+        if cnt.sum()
+        else (np.zeros(0, np.int64))
+    )
+    colj = np.repeat(np.arange(s_j.size), cnt)
+    _S, g = step_and_impulse(structure, x, data.ty[rows] - s[colj])
+    return rows, colj, g
+
+
+def _eliminated_covariance(
+    jac: Any,
+    ry: np.ndarray,
+    ssr: float,
+    scale: float,
+    npar: int,
+    m: int,
+    no: int,
+    sw: np.ndarray,
+    y0_stderr: float | None,
+) -> tuple[np.ndarray | None, InstantCovariance | None]:
+    """The covariance of the model parameters (and offset) of a joint fit with its ``m``
+    instants eliminated (the Schur complement of their block of the normal matrix; the
+    residual variance inflated for lag-1 correlation), plus the effect of the baseline's
+    ``y0_stderr`` (common to every residual), and the instants' own covariance; None for
+    what a singular block leaves undefined."""
+    from scipy import sparse
+    from scipy.sparse.linalg import splu
+
+    n = ry.size
+    J = sparse.csr_matrix(jac) * scale
     keep = np.r_[np.arange(npar), np.arange(npar + m, npar + m + no)]
     Jp = J[:, keep].toarray()
     Ji = J[:, npar : npar + m].tocsc()
     A = Jp.T @ Jp
     B = (Ji.T @ Jp).T  # p x m
     C = (Ji.T @ Ji).tocsc()
-    cov = None
-    icov = None
     p = npar + no
+    icov = None
     try:
         lu = splu(C)
         CiBt = lu.solve(np.ascontiguousarray(B.T))
@@ -1292,25 +1357,45 @@ def _fit_with_instants(
         Si = np.linalg.pinv(Sch)
         cov = Si * s2
         icov = InstantCovariance(lu, CiBt, Si, s2)
-        if y0_stderr and not fit_offset:
+        if y0_stderr:
             ones = np.r_[sw, np.zeros(m)]
             gp = Jp.T @ ones - B @ lu.solve(np.ascontiguousarray(Ji.T @ ones))
             g = -Si @ gp
             cov = cov + float(y0_stderr) ** 2 * np.outer(g, g)
     except (RuntimeError, np.linalg.LinAlgError, ValueError):
-        cov = None
-    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
-    quality = _oe_quality(ssr, n, p, scale, resolution, int(res.nfev), bool(res.status > 0))
-    if data.weight is not None:
-        quality["weighting"] = "time span of each sample of y"
-    shift = z[npar : npar + m]
-    quality["instants_fitted"] = m
-    quality["instants_nfev"] = int(res.nfev)
-    quality["instant_shift_rms_s"] = float(np.sqrt(np.mean(shift**2))) if m else 0.0
-    quality["instant_shift_max_s"] = float(np.max(np.abs(shift))) if m else 0.0
-    if fit_offset:
-        quality["y_offset"] = float(z[npar + m])
-        quality["y_offset_stderr"] = float(sd[npar])
-    unc = _uncertainty(structure, z[:npar], cov, n - p)
-    fitted = _fitted(structure, "output-error", z[:npar], unc, quality, gain_unit)
-    return replace(fitted, instants=times(z)[mov], instants_cov=icov)
+        return None, icov
+    return cov, icov
+
+
+def _joint_jacobian(
+    Jp: np.ndarray,
+    inst: tuple[np.ndarray, np.ndarray, np.ndarray],
+    prior: np.ndarray,
+    offset: np.ndarray | None,
+    dense: bool,
+) -> Any:
+    """The Jacobian of a joint fit: the model's columns ``Jp`` (n x p), the instants' (their
+    nonzero ``(rows, columns, values)``) over the ``m`` prior rows ``diag(prior)``, and the
+    offset's column ``offset`` (None: no offset); a dense array or a sparse CSR matrix."""
+    from scipy import sparse
+
+    rows, colj, vals = inst
+    n, npar = Jp.shape
+    m = prior.size
+    no = 0 if offset is None else 1
+    if dense:
+        Jd = np.zeros((n + m, npar + m + no))
+        Jd[:n, :npar] = Jp
+        Jd[rows, npar + colj] = vals
+        Jd[n + np.arange(m), npar + np.arange(m)] = prior
+        if offset is not None:
+            Jd[:n, npar + m] = offset
+        return Jd
+    Ji = sparse.csc_matrix((vals, (rows, colj)), shape=(n, m))
+    blocks = [[sparse.csc_matrix(Jp), Ji]]
+    blocks.append([sparse.csc_matrix((m, npar)), sparse.diags(prior, format="csc")])
+    J = sparse.bmat(blocks, format="csr")
+    if offset is not None:
+        off = np.r_[offset, np.zeros(m)]
+        J = sparse.hstack([J, sparse.csr_matrix(off[:, None])], format="csr")
+    return J
