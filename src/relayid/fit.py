@@ -414,8 +414,6 @@ def fit_frequency(
     FitError
         Fewer real equations than parameters, or the optimiser fails.
     """
-    from scipy.optimize import least_squares
-
     names = _names(structure)
     w = np.asarray(w, float)
     G = np.asarray(G, complex)
@@ -430,33 +428,42 @@ def fit_frequency(
         raise FitError(
             f"{structure.upper()} (frequency): {n_eq} equations for {len(names)} parameters"
         )
+    dc: tuple[float, float] | None = None
     if use_kp:
         assert Kp is not None
         s0 = math.hypot(
             Kp_stderr if Kp_stderr is not None and math.isfinite(Kp_stderr) else 0.0,
             rel_floor * abs(Kp),
         )
-        s0 = s0 if s0 > 0 else 1e-12
+        dc = (Kp, s0 if s0 > 0 else 1e-12)
+    resid, jac = _frequency_problem(structure, w, G, sig, dc)
+    best = _best_of_starts(
+        structure, resid, jac, _start_points(structure, w, G, Kp if use_kp else None)
+    )
+    if not np.all(np.isfinite(best.x)):
+        raise FitError(f"{structure.upper()} (frequency): the optimiser did not converge")
+    ssr = 2 * float(best.cost)
+    dof = n_eq - len(names)
+    cov = _covariance(best.jac, ssr, dof) if dof > 0 else None
+    unc = _uncertainty(structure, best.x, cov, dof)
+    Gm = model_freqresp(structure, best.x, w)
+    quality = {
+        "n_points": int(w.size),
+        "uses_Kp": bool(use_kp),
+        "weighted_rms": math.sqrt(ssr / n_eq),
+        "max_rel_error": float(np.max(np.abs(Gm - G) / np.abs(G))),
+    }
+    return _fitted(structure, "frequency", best.x, unc, quality, gain_unit)
 
-    def resid(x: np.ndarray) -> np.ndarray:
-        d = (model_freqresp(structure, x, w) - G) / sig
-        r = np.concatenate([d.real, d.imag])
-        if use_kp:
-            r = np.append(r, (x[0] - Kp) / s0)
-        return r
 
-    def jac(x: np.ndarray) -> np.ndarray:
-        d = model_freqresp_jac(structure, x, w) / sig[:, None]
-        J = np.vstack([d.real, d.imag])
-        if use_kp:
-            row = np.zeros((1, x.size))
-            row[0, 0] = 1.0 / s0
-            J = np.vstack([J, row])
-        return J
+def _best_of_starts(structure: str, resid: Any, jac: Any, starts: list[np.ndarray]) -> Any:
+    """The least-squares solution of least cost from each of ``starts`` (the parameters but
+    the gain bounded below by 0)."""
+    from scipy.optimize import least_squares
 
-    lo = np.array([-np.inf] + [0.0] * (len(names) - 1))
+    lo = np.array([-np.inf] + [0.0] * (len(_names(structure)) - 1))
     best = None
-    for x0 in _start_points(structure, w, G, Kp if use_kp else None):
+    for x0 in starts:
         x0 = np.clip(x0, lo + 1e-12, np.inf)
         try:
             res = least_squares(
@@ -475,20 +482,37 @@ def fit_frequency(
         if best is None or res.cost < best.cost:
             best = res
     assert best is not None
-    if not np.all(np.isfinite(best.x)):
-        raise FitError(f"{structure.upper()} (frequency): the optimiser did not converge")
-    ssr = 2 * float(best.cost)
-    dof = n_eq - len(names)
-    cov = _covariance(best.jac, ssr, dof) if dof > 0 else None
-    unc = _uncertainty(structure, best.x, cov, dof)
-    Gm = model_freqresp(structure, best.x, w)
-    quality = {
-        "n_points": int(w.size),
-        "uses_Kp": bool(use_kp),
-        "weighted_rms": math.sqrt(ssr / n_eq),
-        "max_rel_error": float(np.max(np.abs(Gm - G) / np.abs(G))),
-    }
-    return _fitted(structure, "frequency", best.x, unc, quality, gain_unit)
+    return best
+
+
+def _frequency_problem(
+    structure: str,
+    w: np.ndarray,
+    G: np.ndarray,
+    sig: np.ndarray,
+    dc: tuple[float, float] | None,
+) -> tuple[Any, Any]:
+    """The weighted residuals of :func:`fit_frequency` (real parts, imaginary parts, and with
+    ``dc = (Kp, sigma_0)`` the DC gain's row) and their Jacobian, as functions of the
+    structure's parameters."""
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        d = (model_freqresp(structure, x, w) - G) / sig
+        r = np.concatenate([d.real, d.imag])
+        if dc is not None:
+            r = np.append(r, (x[0] - dc[0]) / dc[1])
+        return r
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        d = model_freqresp_jac(structure, x, w) / sig[:, None]
+        J = np.vstack([d.real, d.imag])
+        if dc is not None:
+            row = np.zeros((1, x.size))
+            row[0, 0] = 1.0 / dc[1]
+            J = np.vstack([J, row])
+        return J
+
+    return resid, jac
 
 
 @dataclass(frozen=True)
@@ -983,10 +1007,6 @@ def fit_output_error(
     FitError
         The optimiser fails or the parameters are not finite.
     """
-    from scipy.optimize import least_squares
-
-    names = _names(structure)
-    npar = len(names)
     ev = data.events
     if (
         fit_instants
@@ -1006,6 +1026,35 @@ def fit_output_error(
             y0_stderr=y0_stderr,
             noise_std=noise_std,
         )
+    return _fit_output_error_held(
+        structure,
+        data,
+        start,
+        gain_unit=gain_unit,
+        resolution=resolution,
+        max_nfev=max_nfev,
+        fit_offset=fit_offset,
+        y0_stderr=y0_stderr,
+    )
+
+
+def _fit_output_error_held(
+    structure: str,
+    data: OutputErrorData,
+    start: Mapping[str, float],
+    *,
+    gain_unit: str,
+    resolution: float,
+    max_nfev: int,
+    fit_offset: bool,
+    y0_stderr: float | None,
+) -> ModelFit:
+    """:func:`fit_output_error` with the input as logged (the switch instants held)."""
+    from scipy.optimize import least_squares
+
+    names = _names(structure)
+    npar = len(names)
+    ev = data.events
     x0 = np.array([float(start[k]) for k in names] + ([0.0] if fit_offset else []))
     span = data.Ts * data.v.size if ev is None else float(data.ty[-1] - data.t0)
     lo = np.array([-np.inf] + [0.0] * (npar - 1) + ([-np.inf] if fit_offset else []))
@@ -1013,30 +1062,7 @@ def fit_output_error(
     x0 = np.clip(x0, lo, hi)
     scale = data.scale
     sw = np.sqrt(data.weight) if data.weight is not None else None
-
-    def resid(x: np.ndarray) -> np.ndarray:
-        r = simulate_output((structure, x[:npar]), data) - data.y
-        if fit_offset:
-            r = r + x[npar]
-        if sw is not None:
-            r = r * sw
-        out: np.ndarray = r / scale
-        return out
-
-    def jac(x: np.ndarray) -> np.ndarray:
-        """Exact (:func:`event_response_jac`), or a forward difference where it has none."""
-        assert ev is not None
-        got = event_response_jac(structure, x[:npar], ev.t, ev.dv, data.ty)
-        if got is None:
-            Jm = _forward_difference(resid, x, hi)
-        else:
-            Jm = got[1] / scale
-            if sw is not None:
-                Jm = Jm * sw[:, None]
-            if fit_offset:
-                Jm = np.column_stack((Jm, (sw if sw is not None else np.ones(data.n)) / scale))
-        return Jm
-
+    resid, jac = _output_error_problem(structure, data, fit_offset, hi)
     xs = np.abs(x0) + 1e-3 * float(np.abs(x0[:npar]).max())
     if fit_offset:
         xs[npar] = 0.01 * scale
@@ -1075,6 +1101,44 @@ def fit_output_error(
         quality["y_offset_stderr"] = float(sd[npar])
     unc = _uncertainty(structure, res.x[:npar], cov, n - p)
     return _fitted(structure, "output-error", res.x[:npar], unc, quality, gain_unit)
+
+
+def _output_error_problem(
+    structure: str, data: OutputErrorData, fit_offset: bool, hi: np.ndarray
+) -> tuple[Any, Any]:
+    """The residuals of :func:`fit_output_error` (the model simulated on the logged input
+    minus ``y``, plus the offset, weighted, over ``data.scale``) and their exact Jacobian
+    (:func:`event_response_jac`, or a forward difference where it has none), as functions of
+    the parameters (and the offset)."""
+    npar = len(_names(structure))
+    ev = data.events
+    scale = data.scale
+    sw = np.sqrt(data.weight) if data.weight is not None else None
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        r = simulate_output((structure, x[:npar]), data) - data.y
+        if fit_offset:
+            r = r + x[npar]
+        if sw is not None:
+            r = r * sw
+        out: np.ndarray = r / scale
+        return out
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        """Exact (:func:`event_response_jac`), or a forward difference where it has none."""
+        assert ev is not None
+        got = event_response_jac(structure, x[:npar], ev.t, ev.dv, data.ty)
+        if got is None:
+            Jm = _forward_difference(resid, x, hi)
+        else:
+            Jm = got[1] / scale
+            if sw is not None:
+                Jm = Jm * sw[:, None]
+            if fit_offset:
+                Jm = np.column_stack((Jm, (sw if sw is not None else np.ones(data.n)) / scale))
+        return Jm
+
+    return resid, jac
 
 
 def _forward_difference(f: Any, x: np.ndarray, hi: np.ndarray) -> np.ndarray:
