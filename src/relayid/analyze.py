@@ -268,8 +268,13 @@ def _in_pool(
         [(replace(r, source=replace(r.source, pending_sha256=None)), t) for r, t in g]
         for g in groups
     ]
+    from ._pool import one_blas_thread, preload
+
+    preload()  # inherited by the workers, and their BLAS libraries limited by one_blas_thread
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=one_blas_thread
+    ) as ex:
         futures = [ex.submit(_analyse_test, g, opts, k == 0) for k, g in enumerate(sent)]
         return [f.result() for f in futures]
 

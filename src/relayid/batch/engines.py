@@ -53,7 +53,11 @@ def _failed(msg: str, duration: float | None = None) -> dict[str, Any]:
 
 
 def _worker_init() -> None:  # pragma: no cover - runs in pool workers
-    """Pool workers die with the driver (Linux), so a killed batch leaves no orphans."""
+    """Pool workers die with the driver (Linux), so a killed batch leaves no orphans; each
+    uses one BLAS thread (:func:`relayid._pool.one_blas_thread`)."""
+    from .._pool import one_blas_thread
+
+    one_blas_thread()
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -64,22 +68,13 @@ def _worker_init() -> None:  # pragma: no cover - runs in pool workers
             pass
 
 
-#: modules an analysis imports on first use (scipy's fits and t quantile, pyarrow's readers)
-_PRELOAD = ("scipy.optimize", "scipy.special", "scipy.linalg", "pyarrow.csv", "pyarrow.parquet")
-
-
 def _preload() -> None:
-    """Import :data:`_PRELOAD` in the parent before the pool forks: every worker inherits them,
-    so a fresh pool -- the first one, or the one after a timeout killed the last -- does not
-    pay about a second of imports per worker, and a ``--timeout`` measures the analysis, not
-    the imports."""
-    import importlib
+    """:func:`relayid._pool.preload` in the parent before the pool forks: a fresh pool -- the
+    first one, or the one after a timeout killed the last -- does not pay about a second of
+    imports per worker, and a ``--timeout`` measures the analysis, not the imports."""
+    from .._pool import preload
 
-    for name in _PRELOAD:
-        try:
-            importlib.import_module(name)
-        except ImportError:  # pragma: no cover - a partial install fails later, per input
-            pass
+    preload()
 
 
 # ---------------------------------------------------------------------------- engines

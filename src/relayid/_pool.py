@@ -1,0 +1,44 @@
+"""Setting up the worker processes of a pool (``analyze(..., jobs=N)``, ``relayid batch``).
+
+* :func:`preload`, in the parent before the pool forks: the modules an analysis imports on
+  first use, so that every worker inherits them instead of paying about a second of imports
+  (and a batch's ``--timeout`` measures the analysis, not the imports).
+* :func:`one_blas_thread`, in each worker: numpy and scipy ship OpenBLAS, which starts a
+  thread per core for a matrix product or an SVD.  relayid's matrices are small (a few
+  parameters by a few thousand samples): in a pool of one process per core, every process's
+  BLAS threads then compete for the same cores.  Measured on the month's export of
+  ``benchmarks/bench_long_export.py`` (four tests, 2 cores): ``jobs=2`` took 7.4-15.1 s with
+  OpenBLAS's default threads and 5.2-6.4 s with ``OPENBLAS_NUM_THREADS=1`` (three runs each);
+  with this function, 6.6-6.8 s against ``jobs=1``'s 9.6-10.1 s in the same minutes.  A forked
+  worker inherits OpenBLAS initialised, so an environment variable set then is too late:
+  threadpoolctl sets the limit through each loaded BLAS library's own call -- of the
+  libraries loaded by then, hence the preload (scipy's BLAS is its own library).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+#: modules an analysis imports on first use (scipy's fits and t quantile, pyarrow's readers)
+PRELOAD = ("scipy.optimize", "scipy.special", "scipy.linalg", "pyarrow.csv", "pyarrow.parquet")
+
+
+def preload(names: Sequence[str] = PRELOAD) -> None:
+    """Import ``names`` (those that are installed) in this process."""
+    import importlib
+
+    for name in names:
+        try:
+            importlib.import_module(name)
+        except ImportError:  # pragma: no cover - a partial install fails later, per input
+            pass
+
+
+def one_blas_thread() -> None:
+    """Limit every BLAS library loaded in this process to one thread (for pool workers)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency; without it the default threads
+        return
+    threadpool_limits(limits=1, user_api="blas")
+
