@@ -6,7 +6,7 @@ import os
 import tempfile
 from collections.abc import Callable
 
-__all__ = ["atomic_write", "atomic_write_text"]
+__all__ = ["atomic_write", "atomic_write_text", "check_target"]
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> None:
@@ -42,3 +42,32 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
             f.write(text)
 
     atomic_write(path, _w)
+
+
+def check_target(path: str | os.PathLike[str], what: str, example: str) -> None:
+    """Refuse a target of ``what`` (``"report"``, ``"page"``) that relayid must not replace: a
+    folder, a symlink, a device or a FIFO (the file is renamed into place, which would replace
+    the link or device itself).  A path that does not exist yet is fine.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the path and the reason (``example``: a file name to suggest).
+    """
+    import stat
+
+    from .errors import ConfigError
+
+    p = os.fspath(path)
+    if os.path.islink(p):
+        raise ConfigError(f"{p}: is a symbolic link; relayid writes {what}s to regular files")
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        return  # a new file (its folder is made if need be)
+    except OSError as err:
+        raise ConfigError(f"{p}: cannot write the {what} ({err.strerror or err})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ConfigError(f"{p}: is a folder; give the {what}'s file name{example}")
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigError(f"{p}: is not a regular file; relayid does not replace it")

@@ -353,21 +353,9 @@ def _check_output_file(path: str) -> None:
     ConfigError
         One line naming the path and the reason.
     """
-    import os
-    import stat
+    from ._fs import check_target
 
-    if os.path.islink(path):
-        raise ConfigError(f"{path}: is a symbolic link; relayid writes reports to regular files")
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        return  # a new file (its folder is made if need be)
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot write the report ({err.strerror or err})") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise ConfigError(f"{path}: is a folder; give the report's file name")
-    if not stat.S_ISREG(st.st_mode):
-        raise ConfigError(f"{path}: is not a regular file; relayid does not replace it")
+    check_target(path, "report", "")
 
 
 def _signals(args: argparse.Namespace) -> int:

@@ -34,10 +34,10 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 from urllib.parse import quote
 
-from ._fs import atomic_write_text
+from ._fs import atomic_write_text, check_target
 from ._version import __version__
 from .errors import ConfigError, MissingExtraError, RelayIdError
-from .report import SCHEMA, Report, read_report
+from .report import SCHEMA, Report, read_report, read_source
 
 if TYPE_CHECKING:  # pragma: no cover
     from .records import Recording
@@ -706,21 +706,7 @@ def check_page_target(path: str | os.PathLike[str]) -> None:
     ConfigError
         One line naming the path and the reason.
     """
-    import stat
-
-    p = os.fspath(path)
-    if os.path.islink(p):
-        raise ConfigError(f"{p}: is a symbolic link; relayid writes pages to regular files")
-    try:
-        st = os.stat(p)
-    except FileNotFoundError:
-        return
-    except OSError as err:
-        raise ConfigError(f"{p}: cannot write the page ({err.strerror or err})") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise ConfigError(f"{p}: is a folder; give the page's file name (e.g. report.html)")
-    if not stat.S_ISREG(st.st_mode):
-        raise ConfigError(f"{p}: is not a regular file; relayid does not replace it")
+    check_target(path, "page", " (e.g. report.html)")
 
 
 def _figures_or_note(
@@ -833,7 +819,6 @@ def _loop_reader(config: str | os.PathLike[str] | None) -> Any:
     """``read(report_dict, loop) -> Recording``: the report's recording read again with the
     loop's read options (as ``--plots`` reads it)."""
     from .config import default_config, load_config
-    from .io import read
 
     cfg = load_config(config) if config is not None else default_config()
     specs = {s.name: s for s in cfg.loops}
@@ -841,18 +826,7 @@ def _loop_reader(config: str | os.PathLike[str] | None) -> Any:
     def _read(d: Mapping[str, Any], loop: str) -> Recording:
         spec = specs.get(loop)
         kwargs = spec.analyze_kwargs() if spec is not None else {}
-        src = d.get("source") or {}
-        sig = src.get("signals") or {}
-        if not src.get("path"):
-            raise RelayIdError("the report names no source recording")
-        return read(
-            src["path"],
-            u=sig.get("u"),
-            y=sig.get("y"),
-            sp=sig.get("sp"),
-            format=src.get("format"),
-            options=kwargs.get("read_options"),
-        )
+        return read_source(d, kwargs.get("read_options"))
 
     return _read
 

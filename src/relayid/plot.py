@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import ConfigError, MissingExtraError, RelayIdError
+from .report import read_source
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -126,7 +127,7 @@ def plot_report(
     fmt = figure_format(path)
     require_matplotlib()
     if recording is None:
-        recording = _read_source(report)
+        recording = read_source(report)
     figs = make_figures(report, recording, true_values=true_values, loop=loop)
     p = os.fspath(path)
     written: list[str] = []
@@ -214,18 +215,7 @@ def plot_batch(
                 report = json.load(f)
             spec = specs.get(str(row.get("loop")))
             kwargs = spec.analyze_kwargs() if spec is not None else {}
-            src = report.get("source") or {}
-            sig = src.get("signals") or {}
-            from .io import read
-
-            rec = read(
-                src["path"],
-                u=sig.get("u"),
-                y=sig.get("y"),
-                sp=sig.get("sp"),
-                format=src.get("format"),
-                options=kwargs.get("read_options"),
-            )
+            rec = read_source(report, kwargs.get("read_options"))
             written += plot_report(report, rec, fpath, loop=str(row.get("loop") or "") or None)
         except (OSError, ValueError, KeyError, RelayIdError) as err:
             msg = " ".join(str(err).split())
@@ -239,18 +229,6 @@ def _metadata(fmt: str) -> dict[str, str | None]:
     if fmt == "svg":
         return {"Creator": "relayid", "Date": None}  # no date: reproducible files
     return {"Creator": "relayid"}
-
-
-def _read_source(report: Mapping[str, Any]) -> Recording:
-    from .io import read
-
-    src = report.get("source") or {}
-    if not src.get("path"):
-        raise RelayIdError("the report names no source recording to plot")
-    sig = src.get("signals") or {}
-    return read(
-        src["path"], u=sig.get("u"), y=sig.get("y"), sp=sig.get("sp"), format=src.get("format")
-    )
 
 
 # ----------------------------------------------------------------------------- the figure

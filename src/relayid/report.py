@@ -32,6 +32,7 @@ __all__ = [
     "TestResult",
     "build_report",
     "read_report",
+    "read_source",
     "schema",
     "test_entry",
     "write_report",
@@ -377,6 +378,33 @@ def read_report(path: str | os.PathLike[str]) -> tuple[Report, dict[str, Any]]:
         return Report.from_dict(d), d
     except ConfigError as err:
         raise ConfigError(f"{p}: {err}") from None
+
+
+def read_source(report: Mapping[str, Any], read_options: Any = None) -> Recording:
+    """The recording a report (its JSON form) was made from, read again from the path, format
+    and signals its ``source`` names (``read_options``: a :class:`relayid.io.ReadOptions`, as
+    the analysis had them).
+
+    Raises
+    ------
+    RelayIdError
+        The report names no source recording (or the reader's error).
+    """
+    from .errors import RelayIdError
+    from .io import read
+
+    src = report.get("source") or {}
+    if not src.get("path"):
+        raise RelayIdError("the report names no source recording")
+    sig = src.get("signals") or {}
+    return read(
+        src["path"],
+        u=sig.get("u"),
+        y=sig.get("y"),
+        sp=sig.get("sp"),
+        format=src.get("format"),
+        options=read_options,
+    )
 
 
 def write_report(report: Report, path: str | os.PathLike[str]) -> None:

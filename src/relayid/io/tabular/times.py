@@ -27,7 +27,7 @@ import numpy as np
 from ...errors import ReaderError
 from ...records import Warning_
 from .layout import Layout
-from .values import arrow_numpy, as_string_array, is_string
+from .values import NUMBER, arrow_numpy, as_string_array, decimal_strings, is_string
 
 __all__ = [
     "NS",
@@ -592,16 +592,7 @@ def _number_string_times(s: Any, sample: list[str], unit: str | None) -> Times:
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    s2 = pc.replace_substring(s, ",", ".")
-    ok = pc.match_substring_regex(s2, r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
-    okn = np.asarray(arrow_numpy(ok, fill=False), dtype=bool)
-    vals = np.asarray(
-        arrow_numpy(
-            pc.cast(pc.if_else(ok, s2, pa.nulls(len(s2), pa.string())), pa.float64()),
-            fill=np.nan,
-        ),
-        dtype=np.float64,
-    )
+    s2, okn, vals = decimal_strings(s, NUMBER)
     if all(re.fullmatch(r"[+-]?\d+", v) for v in sample) and okn.any():
         ints = pc.cast(pc.if_else(pc.match_substring_regex(s2, r"^[+-]?\d+$"), s2, "0"), pa.int64())
         vals_i = np.asarray(arrow_numpy(ints), dtype=np.int64)

@@ -192,6 +192,32 @@ def bool_array(mask: np.ndarray) -> Any:
     return pa.Array.from_buffers(pa.bool_(), m.size, [None, pa.py_buffer(bits)])
 
 
+#: a number written as text (after a decimal comma became a point), with ``nan``/``inf``
+NUMBER_OR_NAN = r"^[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|(?i:nan|inf|infinity))$"
+#: the same without ``nan``/``inf`` (times)
+NUMBER = r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$"
+
+
+def decimal_strings(s: Any, pattern: str) -> tuple[Any, np.ndarray, np.ndarray]:
+    """Numbers written as strings in Arrow array ``s`` (a decimal comma allowed): the strings
+    with the comma as a point, which of them match ``pattern``, and their values (NaN where
+    they do not), all without a Python loop."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    s2 = pc.replace_substring(s, ",", ".")
+    ok = pc.match_substring_regex(s2, pattern)
+    okn = np.asarray(arrow_numpy(ok, fill=False), dtype=bool)
+    vals = np.asarray(
+        arrow_numpy(
+            pc.cast(pc.if_else(ok, s2, pa.nulls(len(s2), pa.string())), pa.float64()),
+            fill=np.nan,
+        ),
+        dtype=np.float64,
+    )
+    return s2, okn, vals
+
+
 def numeric_values(
     arr: Any, *, empty_is_bad: bool, lazy: bool = False
 ) -> tuple[Any, np.ndarray, Counter[str]]:
@@ -225,18 +251,7 @@ def numeric_values(
         return np.full(n, np.nan), np.zeros(n, dtype=bool), reasons
     if is_string(t):
         s = as_string_array(arr)
-        s2 = pc.replace_substring(s, ",", ".")
-        ok = pc.match_substring_regex(
-            s2, r"^[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|(?i:nan|inf|infinity))$"
-        )
-        okn = np.asarray(arrow_numpy(ok, fill=False), dtype=bool)
-        vals = np.asarray(
-            arrow_numpy(
-                pc.cast(pc.if_else(ok, s2, pa.nulls(len(s2), pa.string())), pa.float64()),
-                fill=np.nan,
-            ),
-            dtype=np.float64,
-        )
+        s2, okn, vals = decimal_strings(s, NUMBER_OR_NAN)
         null = np.asarray(arrow_numpy(s.is_null()), dtype=bool)
         empty = null | (arrow_numpy(pc.utf8_length(s), fill=-1) == 0)  # (no "" scalar)
         text = ~okn & ~empty
