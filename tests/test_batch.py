@@ -590,14 +590,14 @@ def test_a_crashing_worker_fails_only_its_input(files, tmp_path, monkeypatch):
         pytest.skip("the patched analysis reaches the workers only through fork")
     import relayid.analyze
 
-    real = relayid.analyze.analyze_file
+    real = relayid.analyze.read_and_analyze  # what a worker calls
 
     def crashing(path, **kw):
         if str(path).endswith("crash.parquet"):
             os._exit(3)  # a segfault or the OOM killer, as the pool sees it
         return real(path, **kw)
 
-    monkeypatch.setattr(relayid.analyze, "analyze_file", crashing)
+    monkeypatch.setattr(relayid.analyze, "read_and_analyze", crashing)
     for name in ("a.parquet", "crash.parquet", "z.parquet"):
         shutil.copy(files / "b.parquet", tmp_path / name)
     res = run_batch([tmp_path], tmp_path / "o", jobs=2, progress="quiet")

@@ -30,7 +30,7 @@ from .segment import (
     with_instants,
 )
 
-__all__ = ["AnalysisOptions", "analyze", "analyze_file"]
+__all__ = ["AnalysisOptions", "analyze", "analyze_file", "read_and_analyze"]
 
 
 @dataclass(frozen=True)
@@ -195,13 +195,38 @@ def analyze_file(
     jobs: int = 1,
 ) -> Report:
     """Read ``path`` (see :func:`relayid.io.read`) and :func:`analyze` it (``jobs``: as there)."""
+    return read_and_analyze(
+        path,
+        u=u,
+        y=y,
+        sp=sp,
+        format=format,
+        read_options=read_options,
+        options=options,
+        jobs=jobs,
+    )[1]
+
+
+def read_and_analyze(
+    path: str | os.PathLike[str],
+    *,
+    u: str | None = None,
+    y: str | None = None,
+    sp: str | None = None,
+    format: str | None = None,
+    read_options: ReadOptions | None = None,
+    options: AnalysisOptions | None = None,
+    jobs: int = 1,
+) -> tuple[Recording, Report]:
+    """:func:`analyze_file` that also returns the recording it read (for figures drawn from
+    the same samples, without a second read)."""
     _check_jobs(jobs)  # before the read
     # the input's SHA-256 runs beside the analysis; the report joins it (Recording.source)
     ropts = replace(read_options or ReadOptions(), defer_hash=True)
     rec = _read(path, u=u, y=y, sp=sp, format=format, options=ropts)
     if rec.source.sha256 is None and rec.source.pending_sha256 is None:
         rec = replace(rec, source=replace(rec.source, sha256=file_sha256(path)))
-    return analyze(rec, options, jobs=jobs)
+    return rec, analyze(rec, options, jobs=jobs)
 
 
 def _analyse_all(

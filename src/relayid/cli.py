@@ -438,31 +438,40 @@ def _batch(args: argparse.Namespace) -> int:
         progress="quiet" if args.quiet else "auto",
         timeout_s=args.timeout,
         prune=args.prune,
+        plots=bool(args.plots),
+        html=bool(args.html),
     )
+    for e in result.output_errors:  # figures and pages the workers drew
+        print(f"relayid batch: {e}", file=sys.stderr)
     if args.plots:
+        # the inputs skipped as unchanged whose figures are missing or older than the report
         from .plot import plot_batch
 
-        written, errors = plot_batch(result.rows, args.out, args.config, force=args.force)
+        written, errors = plot_batch(result.rows, args.out, args.config, force=False)
         for e in errors:
             print(f"relayid batch: {e}", file=sys.stderr)
         if not args.quiet:
-            print(f"relayid batch: {len(written)} figures written", file=sys.stderr)
+            n = len(written) + sum(f.endswith(".png") for f in result.drawn)
+            print(f"relayid batch: {n} figures written", file=sys.stderr)
         if errors:
             return 1
     if args.html:
         from .html import write_batch_html
 
-        pages = write_batch_html(args.out, config=args.config, force=args.force)
+        pages = write_batch_html(args.out, config=args.config, force=False)
         for e in pages.errors:
             print(f"relayid batch: {e}", file=sys.stderr)
         if not args.quiet:
+            by_workers = sum(f.endswith(".html") for f in result.drawn)
             print(
-                f"relayid batch: wrote {pages.index} ({len(pages.pages)} pages written, "
-                f"{len(pages.kept)} unchanged)",
+                f"relayid batch: wrote {pages.index} ({len(pages.pages) + by_workers} pages "
+                f"written, {len(pages.kept) - by_workers} unchanged)",
                 file=sys.stderr,
             )
         if pages.errors:
             return 1
+    if result.output_errors:
+        return 1
     return result.exit_code
 
 

@@ -45,7 +45,9 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "DIGITS",
     "BatchPages",
+    "batch_page",
     "check_page_target",
+    "page_rel",
     "figure_svgs",
     "fmt",
     "index_html",
@@ -829,6 +831,24 @@ def _loop_reader(config: str | os.PathLike[str] | None) -> Any:
         return read_source(d, kwargs.get("read_options"))
 
     return _read
+
+
+def batch_page(report: Report, recording: Recording | None, loop: str | None) -> str:
+    """The page of one report of a batch (``reports/<name>.html``, its link back to
+    ``index.html``), its figure drawn from ``recording`` (None, or no matplotlib: the page
+    says why there is none); what a batch's workers return to the driver."""
+    note: str | None = _NO_MPL
+    figures: list[str] | None = None
+    if recording is not None:
+        figures, note = _figures_or_note(report, recording, loop)
+    return page_html(
+        report, figures=figures, figure_note=note, back=("../index.html", "\u2190 batch index")
+    )
+
+
+def page_rel(report_rel: str) -> str:
+    """The page of the report ``report_rel`` (``reports/<name>.json``): its ``.html`` beside it."""
+    return _page_rel(report_rel)
 
 
 def _page_rel(report_rel: str) -> str:

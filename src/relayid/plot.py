@@ -141,9 +141,7 @@ def plot_report(
 
         atomic_write(p, _pdf)
         return [p]
-    stem, suffix = os.path.splitext(p)
-    for i, f in enumerate(figs):
-        target = p if i == 0 else f"{stem}-test{i + 1}{suffix}"
+    for f, target in zip(figs, figure_targets(p, len(figs)), strict=True):
 
         def _save(tmp: str, f: Figure = f) -> None:
             f.savefig(tmp, format=fmt, dpi=dpi, metadata=_metadata(fmt))
@@ -151,6 +149,30 @@ def plot_report(
         atomic_write(target, _save)
         written.append(target)
     return written
+
+
+def figure_targets(path: str | os.PathLike[str], n: int) -> list[str]:
+    """The files of ``n`` figures drawn to ``path`` (PNG, SVG): ``path`` for the first test,
+    ``<stem>-test<i><suffix>`` for test ``i >= 2``."""
+    p = os.fspath(path)
+    stem, suffix = os.path.splitext(p)
+    return [p if i == 0 else f"{stem}-test{i + 1}{suffix}" for i in range(n)]
+
+
+def figure_pngs(
+    report: Mapping[str, Any], recording: Recording, *, loop: str | None = None, dpi: float = 100
+) -> list[bytes]:
+    """The post-mortem figures of ``report`` as PNG files in memory (what :func:`plot_report`
+    writes to a ``.png``; a batch's workers return them to the driver, which writes them)."""
+    import io
+
+    require_matplotlib()
+    out = []
+    for f in make_figures(report, recording, loop=loop):
+        buf = io.BytesIO()
+        f.savefig(buf, format="png", dpi=dpi, metadata=_metadata("png"))
+        out.append(buf.getvalue())
+    return out
 
 
 def make_figures(

@@ -26,9 +26,9 @@ def _work(task: Task) -> dict[str, Any]:
     """Analyse one input for one loop (in a worker).  Never raises."""
     t0 = time.perf_counter()
     try:
-        from ..analyze import analyze_file
+        from ..analyze import read_and_analyze
 
-        report = analyze_file(task.path, **task.loop.analyze_kwargs())
+        rec, report = read_and_analyze(task.path, **task.loop.analyze_kwargs())
         d = report.to_dict()
         return {
             "status": "ok",
@@ -38,6 +38,7 @@ def _work(task: Task) -> dict[str, Any]:
             "fields": summarize(d),
             "recorded_at": recorded_at(d),
             "duration_s": time.perf_counter() - t0,
+            **_drawn(task, report, d, rec),
         }
     except RelayIdError as err:
         msg = _one_line(str(err))
@@ -46,6 +47,26 @@ def _work(task: Task) -> dict[str, Any]:
     except Exception as err:  # a bug must not stop the other inputs
         msg = f"{task.path}: internal error: {type(err).__name__}: {_one_line(str(err))}"
     return _failed(msg, time.perf_counter() - t0)
+
+
+def _drawn(task: Task, report: Any, d: dict[str, Any], rec: Any) -> dict[str, Any]:
+    """The figures (PNG bytes) and the page (HTML text) of ``task.outputs``, drawn from the
+    recording the worker read; a drawing that fails is an ``output_error`` (the analysis
+    stands)."""
+    out: dict[str, Any] = {}
+    loop = task.loop.name
+    try:
+        if "png" in task.outputs:
+            from ..plot import figure_pngs
+
+            out["pngs"] = figure_pngs(d, rec, loop=loop)
+        if "page" in task.outputs:
+            from ..html import batch_page
+
+            out["page_html"] = batch_page(report, rec, loop)
+    except (RelayIdError, KeyError, TypeError, ValueError, IndexError, ArithmeticError) as err:
+        out["output_error"] = f"{task.path} ({loop}): drawing failed: {_one_line(str(err))}"
+    return out
 
 
 def _failed(msg: str, duration: float | None = None) -> dict[str, Any]:

@@ -156,6 +156,9 @@ class Task:
 
     path: str  # absolute
     loop: LoopSpec
+    #: what the worker also draws from the recording it read: "png" (the figures of
+    #: ``--plots``), "page" (the post-mortem page of ``--html``)
+    outputs: tuple[str, ...] = ()
 
 
 # ---------------------------------------------------------------------------- names

@@ -67,6 +67,9 @@ class BatchResult:
     elapsed_s: float = 0.0
     run_id: int = 0
     notes: list[str] = field(default_factory=list)
+    #: figures and pages the workers drew (plots, html), as written; the drawings that failed
+    drawn: list[str] = field(default_factory=list)
+    output_errors: list[str] = field(default_factory=list)
 
     @property
     def exit_code(self) -> int:
@@ -131,6 +134,8 @@ class BatchOptions:
     progress: str = "auto"
     timeout_s: float | None = None
     prune: bool = False
+    plots: bool = False
+    html: bool = False
 
     def check(self) -> None:
         """Raise :class:`~relayid.errors.ConfigError` for an option that cannot work."""
@@ -169,6 +174,8 @@ def run_batch(
     dask_client: Any = None,
     timeout_s: float | None = None,
     prune: bool = False,
+    plots: bool = False,
+    html: bool = False,
 ) -> BatchResult:
     """Analyse many recordings into ``out``; see the package docstring.
 
@@ -190,6 +197,11 @@ def run_batch(
         dask task cannot be stopped once it runs); None: no limit
     prune : drop the catalog results and the reports of input x loop pairs that this run no
         longer has (a deleted input, a removed loop); their history rows stay
+    plots, html : the workers also draw each analysed report's figures
+        (``figures/<report-stem>.png``, ``-test<i>.png`` for test ``i >= 2``) and its
+        post-mortem page (``reports/<name>.html``) from the recording they read, and the
+        driver writes them (atomically) after the report; a drawing that fails is a line in
+        :attr:`BatchResult.output_errors`
 
     Raises
     ------
@@ -203,7 +215,7 @@ def run_batch(
     t_start = time.monotonic()
     stream = stream or sys.stderr
     out_s = os.fspath(out)
-    opts = BatchOptions(jobs, engine, scheduler, force, progress, timeout_s, prune)
+    opts = BatchOptions(jobs, engine, scheduler, force, progress, timeout_s, prune, plots, html)
     cfg = _prepare(opts, config, out_s, dask_client)
     found, notes = discover(inputs, exclude=[out_s])
     pairs, ignored = pair_loops(found, cfg)
@@ -224,7 +236,8 @@ def run_batch(
             client = stack.enter_context(dask_session(opts.scheduler, opts.n_jobs, dask_client))
         say(_start_line(found, pairs, ignored, result.skipped, todo, opts, dask_client))
         result.run_id = _start_run(cat, cfg, opts, inputs, len(pairs))
-        commit = _Committer(out_s, cat, pairs, names, stats, rows, todo, result)
+        outputs = (*(("png",) if opts.plots else ()), *(("page",) if opts.html else ()))
+        commit = _Committer(out_s, cat, pairs, names, stats, rows, todo, result, outputs)
         commit.prog = Progress(len(todo), stream, mode)
         _run_tasks(commit, opts, client)
         result.pruned, result.stale = _prune(out_s, cat, previous, pairs, names, opts.prune)
@@ -400,11 +413,12 @@ class _Committer:
         rows: list[list[dict[str, Any]] | None],
         todo: Sequence[int],
         result: BatchResult,
+        outputs: tuple[str, ...] = (),
     ) -> None:
         self.out, self.cat, self.pairs, self.names = out, cat, pairs, names
         self.stats, self.rows, self.todo, self.result = stats, rows, todo, result
         self.prog: Progress | None = None
-        self.tasks = [Task(pairs[i][0].key, pairs[i][1]) for i in todo]
+        self.tasks = [Task(pairs[i][0].key, pairs[i][1], outputs) for i in todo]
 
     def _record(self, **row: Any) -> None:
         import sqlite3
@@ -413,6 +427,14 @@ class _Committer:
             self.cat.record(**row)
         except (OSError, sqlite3.Error) as err:  # "database or disk is full"
             raise _OutputFailed(self.cat.path, err) from err
+
+    def _drawings(self, rel: str, res: Mapping[str, Any]) -> None:
+        if res.get("output_error"):
+            self.result.output_errors.append(str(res["output_error"]))
+        try:
+            self.result.drawn += _write_drawings(self.out, rel, res)
+        except OSError as err:  # the report stands; the figure is said to have failed
+            self.result.output_errors.append(f"{rel}: cannot write its figure or page ({err})")
 
     def __call__(self, j: int, res: dict[str, Any]) -> None:
         i = self.todo[j]
@@ -428,6 +450,7 @@ class _Committer:
                 atomic_write_text(inside(self.out, rel), res["report_json"])
             except OSError as err:  # a full disk, a read-only or vanished --out
                 raise _OutputFailed(os.path.join(self.out, rel), err) from err
+            self._drawings(rel, res)
         else:  # a stale report of older content (or of a killed run) goes with the failure
             try:
                 os.unlink(inside(self.out, rel))  # the name is this input x loop's alone
@@ -456,6 +479,34 @@ class _Committer:
         self.result.processed += 1
         if self.prog is not None:
             self.prog.update(status, s.name, f.display, error)
+
+
+def _write_drawings(out: str, rel: str, res: Mapping[str, Any]) -> list[str]:
+    """Write the figures and the page a worker drew for the report ``rel`` (after it, so
+    that they are newer than it); returns the files written."""
+    from .._fs import atomic_write
+
+    written: list[str] = []
+    if res.get("pngs"):
+        from ..plot import figure_targets
+
+        stem = os.path.splitext(os.path.basename(rel))[0]
+        first = inside(out, os.path.join("figures", stem + ".png"))
+        for data, target in zip(res["pngs"], figure_targets(first, len(res["pngs"])), strict=True):
+
+            def _save(tmp: str, data: bytes = data) -> None:
+                with open(tmp, "wb") as f:
+                    f.write(data)
+
+            atomic_write(target, _save)
+            written.append(target)
+    if res.get("page_html"):
+        from ..html import page_rel
+
+        page = inside(out, page_rel(rel))
+        atomic_write_text(page, res["page_html"])
+        written.append(page)
+    return written
 
 
 def _run_tasks(commit: _Committer, opts: BatchOptions, client: Any) -> None:
