@@ -41,4 +41,3 @@ def one_blas_thread() -> None:
     except ImportError:  # pragma: no cover - a dependency; without it the default threads
         return
     threadpool_limits(limits=1, user_api="blas")
-

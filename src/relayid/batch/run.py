@@ -159,6 +159,11 @@ class BatchOptions:
     def n_jobs(self) -> int:
         return self.jobs or os.cpu_count() or 1
 
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """What the workers draw besides the report (:attr:`relayid.batch.plan.Task.outputs`)."""
+        return (*(("png",) if self.plots else ()), *(("page",) if self.html else ()))
+
 
 def run_batch(
     inputs: Sequence[str | os.PathLike[str]],
@@ -191,17 +196,15 @@ def run_batch(
     force : redo every input, changed or not
     progress : ``"auto"`` (a bar on a terminal, log lines otherwise), ``"bar"``, ``"log"`` or
         ``"quiet"`` (failures only)
-    stream : where progress goes (default ``sys.stderr``)
-    dask_client : an existing ``dask.distributed.Client`` to use (``engine="dask"``)
+    stream : where progress goes (default ``sys.stderr``); dask_client : an existing
+        ``dask.distributed.Client`` to use (``engine="dask"``)
     timeout_s : fail an input still running after this many seconds (local engine only: a
         dask task cannot be stopped once it runs); None: no limit
     prune : drop the catalog results and the reports of input x loop pairs that this run no
         longer has (a deleted input, a removed loop); their history rows stay
-    plots, html : the workers also draw each analysed report's figures
-        (``figures/<report-stem>.png``, ``-test<i>.png`` for test ``i >= 2``) and its
-        post-mortem page (``reports/<name>.html``) from the recording they read, and the
-        driver writes them (atomically) after the report; a drawing that fails is a line in
-        :attr:`BatchResult.output_errors`
+    plots, html : the workers also draw each report's figures (``figures/<stem>.png``) and
+        page (``reports/<name>.html``) from the recording they read; the driver writes them
+        after the report (failures: :attr:`BatchResult.output_errors`)
 
     Raises
     ------
@@ -236,14 +239,24 @@ def run_batch(
             client = stack.enter_context(dask_session(opts.scheduler, opts.n_jobs, dask_client))
         say(_start_line(found, pairs, ignored, result.skipped, todo, opts, dask_client))
         result.run_id = _start_run(cat, cfg, opts, inputs, len(pairs))
-        outputs = (*(("png",) if opts.plots else ()), *(("page",) if opts.html else ()))
-        commit = _Committer(out_s, cat, pairs, names, stats, rows, todo, result, outputs)
+        commit = _Committer(out_s, cat, pairs, names, stats, rows, todo, result, opts.outputs)
         commit.prog = Progress(len(todo), stream, mode)
         _run_tasks(commit, opts, client)
         result.pruned, result.stale = _prune(out_s, cat, previous, pairs, names, opts.prune)
+    return _finish(result, rows, out_s, t_start, say)
+
+
+def _finish(
+    result: BatchResult,
+    rows: list[list[dict[str, Any]] | None],
+    out: str,
+    t_start: float,
+    say: Callable[[str], None],
+) -> BatchResult:
+    """The summary rows of the pairs done, written; the time taken; the last line said."""
     pairs_done = [rs for rs in rows if rs is not None]
     result.rows = [r for rs in pairs_done for r in rs]
-    _write_summary(result.rows, out_s)
+    _write_summary(result.rows, out)
     result.elapsed_s = time.monotonic() - t_start
     say(_end_line(result, len(pairs_done)))
     return result
