@@ -270,7 +270,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _analyze(args: argparse.Namespace) -> int:
-    from .analyze import AnalysisOptions, analyze_file
+    from .analyze import AnalysisOptions, read_and_analyze
     from .report import format_summary, write_report
 
     if args.output:  # an unusable target fails before any work
@@ -284,7 +284,7 @@ def _analyze(args: argparse.Namespace) -> int:
         from .html import check_page_target
 
         check_page_target(args.html)
-    report = analyze_file(
+    rec, report = read_and_analyze(  # the recording too: figures from the same read
         args.path,
         u=args.u,
         y=args.y,
@@ -304,12 +304,6 @@ def _analyze(args: argparse.Namespace) -> int:
         jobs=args.jobs if args.jobs is not None else (os.cpu_count() or 1),
     )
     figures: list[str] = []
-    rec = None
-    if args.plot or args.html:
-        from .io import read
-
-        opts = _read_options(args)
-        rec = read(args.path, u=args.u, y=args.y, sp=args.sp, format=args.format, options=opts)
     if args.plot:
         from .plot import plot_report
 
