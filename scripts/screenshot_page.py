@@ -16,18 +16,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+import relayid.testing as relayid_testing
+
 ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+CHROMIUM, ARGS = relayid_testing.CHROMIUM, relayid_testing.CHROMIUM_ARGS
 
 
 def main(argv: list[str] | None = None) -> int:

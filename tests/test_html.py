@@ -27,6 +27,7 @@ import pytest
 from helpers import rel_err
 
 import relayid
+import relayid.testing as relayid_testing
 from relayid.errors import ConfigError
 from relayid.html import (
     fmt,
@@ -503,17 +504,7 @@ def test_write_batch_html_keeps_pages_newer_than_their_reports(batch_out):
 
 # ---------------------------------------------------------------------------- in a browser
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+CHROMIUM, ARGS = relayid_testing.CHROMIUM, relayid_testing.CHROMIUM_ARGS
 
 
 @pytest.fixture(scope="module")

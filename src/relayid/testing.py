@@ -27,6 +27,8 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "CHROMIUM",
+    "CHROMIUM_ARGS",
     "write_mcap_ros2",
     "write_mcap_json",
     "write_mcap_protobuf",
@@ -419,3 +421,20 @@ def write_rosbag2(
         raise ValueError(f"compression must be none, file or message, not {compression!r}")
     _write_messages(w, ts, topics, log_delay, ros1=False)
     return p
+
+
+#: Debian's chromium (``apt-get install chromium``), for the page's browser tests and the
+#: README's screenshot
+CHROMIUM = "/usr/bin/chromium"
+#: its flags on this closed network: headless as root, and no background connections (without
+#: them chromium's requests are refused, many at a time)
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
