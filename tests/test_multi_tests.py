@@ -359,3 +359,28 @@ def test_a_test_that_is_a_sliver_of_a_quiet_export_is_found_not_dropped_as_wild(
         assert kp["ci95"][0] <= 2.0 <= kp["ci95"][1], kp
     else:
         assert abs(kp["value"] / 2.0 - 1) <= 0.05, kp
+
+
+def test_a_worker_that_dies_is_a_one_line_error(fouling, monkeypatch):
+    """A process of the pool killed (out of memory, a signal) is an AnalysisError naming the
+    file and the way out, not a traceback."""
+    import multiprocessing
+    import os
+
+    import relayid.analyze as an
+    from relayid.errors import AnalysisError
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("the patched analysis reaches the workers only through fork")
+    real = an._analysed  # (called in the forked worker, which has this module's state)
+
+    def dying(rt, t, prev, opts):  # type: ignore[no-untyped-def]
+        if t.test_index == 1:
+            os._exit(9)
+        return real(rt, t, prev, opts)
+
+    monkeypatch.setattr(an, "_analysed", dying)
+    with pytest.raises(
+        AnalysisError, match=r"month\.parquet: a process analysing its relay tests died"
+    ):
+        analyze_file(fouling[0], u="TIC.OP", y="TIC.PV", jobs=2)

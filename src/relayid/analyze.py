@@ -297,11 +297,20 @@ def _in_pool(
 
     preload()  # inherited by the workers, and their BLAS libraries limited by one_blas_thread
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    with ProcessPoolExecutor(
-        max_workers=workers, mp_context=ctx, initializer=one_blas_thread
-    ) as ex:
-        futures = [ex.submit(_analyse_test, g, opts, k == 0) for k, g in enumerate(sent)]
-        return [f.result() for f in futures]
+    from concurrent.futures.process import BrokenProcessPool
+
+    try:
+        with ProcessPoolExecutor(
+            max_workers=workers, mp_context=ctx, initializer=one_blas_thread
+        ) as ex:
+            futures = [ex.submit(_analyse_test, g, opts, k == 0) for k, g in enumerate(sent)]
+            return [f.result() for f in futures]
+    except BrokenProcessPool:  # a worker killed (out of memory, a signal)
+        path = groups[0][0][0].source.path
+        raise AnalysisError(
+            f"{path}: a process analysing its relay tests died (out of memory?); "
+            "--jobs 1 analyses them one at a time in this process"
+        ) from None
 
 
 def test_window(rec: Recording, t: RelayTest) -> Recording:
