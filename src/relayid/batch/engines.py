@@ -326,9 +326,9 @@ def run_dask(tasks: Sequence[Task], client: Any, on_result: OnResult) -> None:
 def one_blas_thread_per_worker() -> None:
     """Workers of a pool run one BLAS thread each (as Dask's do), unless the environment says
     otherwise: N workers x N BLAS threads oversubscribe the cores.  Effective only before numpy
-    is first imported -- which ``import relayid`` already does, so from the command line it
-    changes nothing today (forked workers inherit the parent's BLAS threads); kept for callers
-    that set up the pool before importing numpy."""
+    is first imported -- which ``import relayid`` already does; the local pool's workers are
+    limited after the fork instead (:func:`_worker_init`, :func:`relayid._pool.one_blas_thread`).
+    Kept for callers that set up a pool (Dask's) before importing numpy."""
     if "numpy" not in sys.modules:
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")
