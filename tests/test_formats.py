@@ -5,13 +5,12 @@ import datetime as dt
 
 import numpy as np
 import pytest
-from helpers import rel_err
+from helpers import example3_test, rel_err
 
 from relayid import testing
 from relayid.analyze import analyze_file
 from relayid.io import ReadOptions, writers
 from relayid.plant import Plant
-from relayid.simulate import Relay, simulate
 
 EPOCH = dt.datetime(2026, 3, 5, 8, 0, tzinfo=dt.timezone.utc)
 PLANT = Plant.fopdt(1.0, 10.0, 2.0)
@@ -19,16 +18,7 @@ PLANT = Plant.fopdt(1.0, 10.0, 2.0)
 
 @pytest.fixture(scope="module")
 def sim():
-    return simulate(
-        PLANT,
-        Relay(1.0, 0.05),
-        duration=100,
-        scan_time=0.01,
-        u0=50.0,
-        y0=20.0,
-        pre_time=20.0,
-        post_time=10.0,
-    )
+    return example3_test(PLANT)
 
 
 def _bad_rows(sim, n=25, seed=3):

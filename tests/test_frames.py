@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import REPO, rel_err
+from helpers import REPO, example3_test, rel_err
 
 import relayid
 from relayid.batch import SUMMARY_HEAD, BatchError, run_batch
@@ -33,16 +33,7 @@ ZONE = "Europe/Amsterdam"
 
 @pytest.fixture(scope="module")
 def sim():
-    return simulate(
-        PLANT,
-        Relay(1.0, 0.05),
-        duration=100,
-        scan_time=0.01,
-        u0=50.0,
-        y0=20.0,
-        pre_time=20.0,
-        post_time=10.0,
-    )
+    return example3_test(PLANT)
 
 
 def _ns(sim):

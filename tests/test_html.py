@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import rel_err
+from helpers import example3_test, rel_err
 
 import relayid
 import relayid.testing as relayid_testing
@@ -32,13 +32,12 @@ from relayid.errors import ConfigError
 from relayid.html import (
     fmt,
     page_html,
-    read_report,
-    report_from_dict,
     write_batch_html,
     write_page,
 )
 from relayid.io import writers
 from relayid.plant import Plant
+from relayid.report import Report, read_report
 from relayid.simulate import Relay, simulate
 
 EPOCH = dt.datetime(2026, 3, 5, 8, 0, tzinfo=dt.timezone.utc)
@@ -50,16 +49,7 @@ HOSTILE_FILE = "<img src=x onerror=alert(3)>.csv"
 
 
 def _sim(gain: float = 1.0):  # type: ignore[no-untyped-def]
-    return simulate(
-        Plant.fopdt(gain, 10.0, 2.0),
-        Relay(1.0, 0.05),
-        duration=100,
-        scan_time=0.01,
-        u0=50.0,
-        y0=20.0,
-        pre_time=20.0,
-        post_time=10.0,
-    )
+    return example3_test(Plant.fopdt(gain, 10.0, 2.0))
 
 
 @pytest.fixture(scope="module")
@@ -261,7 +251,7 @@ def test_undecodable_bytes_of_a_file_name_show_as_replacement_characters(report)
     (``os.fsdecode``): the page shows U+FFFD and is still valid UTF-8."""
     name = os.fsdecode(b"caf\xe9 <b>.csv")
     d = report.to_dict()
-    text = page_html(report_from_dict({**d, "source": {**d["source"], "path": name}}))
+    text = page_html(Report.from_dict({**d, "source": {**d["source"], "path": name}}))
     assert "caf\ufffd &lt;b&gt;.csv" in text
     text.encode("utf-8")  # (would raise on a lone surrogate)
 

@@ -19,8 +19,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-#: modules an analysis imports on first use (scipy's fits and t quantile, pyarrow's readers)
-PRELOAD = ("scipy.optimize", "scipy.special", "scipy.linalg", "pyarrow.csv", "pyarrow.parquet")
+#: the modules the fits import on first use (scipy's optimiser, t quantile and BLAS)
+FIT_MODULES = ("scipy.optimize", "scipy.special", "scipy.linalg")
+#: those and pyarrow's readers: what an analysis of a file imports on first use
+PRELOAD = (*FIT_MODULES, "pyarrow.csv", "pyarrow.parquet")
 
 
 def preload(names: Sequence[str] = PRELOAD) -> None:

@@ -293,9 +293,11 @@ def _in_pool(
         [(replace(r, source=replace(r.source, pending_sha256=None)), t) for r, t in g]
         for g in groups
     ]
-    from ._pool import one_blas_thread, preload
+    from ._pool import FIT_MODULES, one_blas_thread, preload
 
-    preload()  # inherited by the workers, and their BLAS libraries limited by one_blas_thread
+    # the fits' modules (the recording is read): inherited by the workers, whose BLAS
+    # libraries one_blas_thread limits
+    preload(FIT_MODULES)
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     from concurrent.futures.process import BrokenProcessPool
 

@@ -52,8 +52,6 @@ __all__ = [
     "fmt",
     "index_html",
     "page_html",
-    "read_report",
-    "report_from_dict",
     "trend_svg",
     "write_batch_html",
     "write_page",
@@ -244,14 +242,6 @@ def _document(title: str, body: Sequence[str]) -> str:
             "",
         ]
     )
-
-
-# ----------------------------------------------------------------------------- reports
-
-
-def report_from_dict(d: Mapping[str, Any]) -> Report:
-    """:meth:`relayid.report.Report.from_dict` (kept for this module's callers)."""
-    return Report.from_dict(d)
 
 
 # ----------------------------------------------------------------------------- the figure
@@ -848,10 +838,6 @@ def batch_page(report: Report, recording: Recording | None, loop: str | None) ->
 
 def page_rel(report_rel: str) -> str:
     """The page of the report ``report_rel`` (``reports/<name>.json``): its ``.html`` beside it."""
-    return _page_rel(report_rel)
-
-
-def _page_rel(report_rel: str) -> str:
     stem = report_rel[:-5] if report_rel.endswith(".json") else report_rel
     return stem + ".html"
 
@@ -881,7 +867,7 @@ class _BatchPager:
         rel = str(rel)
         self.reports[rel] = None
         try:
-            rpath, prel = inside(self.base, rel), _page_rel(rel)
+            rpath, prel = inside(self.base, rel), page_rel(rel)
             ppath = inside(self.base, prel)
             rep, d = read_report(rpath)
             self.reports[rel] = (rep, d)

@@ -471,16 +471,6 @@ class TestWindow:
     test: RelayTest
     u_limits: tuple[float | None, float | None] = (None, None)
 
-    @property
-    def periods(self) -> tuple[Period, ...]:
-        """The settled whole periods [s] the estimates rest on."""
-        return self.test.periods
-
-    @property
-    def baseline_span(self) -> tuple[float, float] | None:
-        """[s] the steady stretch before the test the baseline came from (None: none)."""
-        return self.test.baseline_span
-
 
 @dataclass(frozen=True)
 class TestAnalysis:

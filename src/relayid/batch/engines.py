@@ -89,15 +89,6 @@ def _worker_init() -> None:  # pragma: no cover - runs in pool workers
             pass
 
 
-def _preload() -> None:
-    """:func:`relayid._pool.preload` in the parent before the pool forks: a fresh pool -- the
-    first one, or the one after a timeout killed the last -- does not pay about a second of
-    imports per worker, and a ``--timeout`` measures the analysis, not the imports."""
-    from .._pool import preload
-
-    preload()
-
-
 # ---------------------------------------------------------------------------- engines
 
 OnResult = Callable[[int, dict[str, Any]], None]
@@ -119,8 +110,11 @@ def run_local(
             on_result(i, _work(t))
         return
     from .. import analyze as _analyze  # noqa: F401 - imported once here, inherited by forks
+    from .._pool import preload
 
-    _preload()
+    # a fresh pool (the first, or the one after a timeout killed the last) does not pay about
+    # a second of imports per worker, and a --timeout measures the analysis, not the imports
+    preload()
 
     workers = max(1, min(jobs, len(tasks)))
     queue = list(range(len(tasks)))[::-1]  # pop() from the end: in order
