@@ -15,16 +15,29 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from ._fs import atomic_write_text
-from ._json import finite_tree
-from ._version import __version__
-from .records import Warning_
+from .._fs import atomic_write_text
+from .._json import finite_tree
+from .._version import __version__
+from ..records import Estimate, ModelFit, RejectedTest, Warning_
+from ..results import (
+    PeriodBounds,
+    Recommendation,
+    RelaySettings,
+    Replay,
+    ReportSource,
+    ResponsePoint,
+    TestSpan,
+    Trust,
+    Tuning,
+    UltimatePoint,
+)
+from . import codec
 
 if TYPE_CHECKING:
-    from .models import Model
-    from .records import Recording, TestAnalysis
-    from .sampling import Sampling
-    from .segment import Segmentation
+    from ..models import Model
+    from ..records import Recording, TestAnalysis
+    from ..sampling import Sampling
+    from ..segment import Segmentation
 
 __all__ = [
     "SCHEMA",
@@ -83,7 +96,7 @@ class Report:
         ConfigError
             Not a relayid report.
         """
-        from .errors import ConfigError
+        from ..errors import ConfigError
 
         schema = d.get("schema") if isinstance(d, Mapping) else None
         if not isinstance(schema, str) or not schema.startswith("relayid.report/"):
@@ -108,13 +121,26 @@ class Report:
         ConfigError
             Not JSON, or not a relayid report.
         """
-        from .errors import ConfigError
+        from ..errors import ConfigError
 
         try:
             d = json.loads(text)
         except ValueError as err:
             raise ConfigError(f"not a JSON report ({err})") from None
         return cls.from_dict(d)
+
+    @property
+    def source_info(self) -> ReportSource:
+        """The :attr:`source` as a typed record."""
+        return codec.source_of(self.source)
+
+    def results(self) -> tuple[TestResult, ...]:
+        """Every entry of :attr:`tests` as a :class:`TestResult`."""
+        return tuple(TestResult(self, i) for i in range(len(self.tests)))
+
+    def rejected(self) -> tuple[RejectedTest, ...]:
+        """The stretches of relay-like activity that were not analysed (``rejected_tests``)."""
+        return tuple(codec.rejected_test_of(r) for r in self.rejected_tests)
 
     # -- from Python: DataFrames (relayid.frames) and model objects (relayid.models); each
     # ``*_frame`` covers every entry of ``tests`` (columns ``test``, ``phase``), or entry
@@ -128,50 +154,50 @@ class Report:
 
     def estimates_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.estimates_frame`."""
-        from .frames import estimates_frame
+        from ..frames import estimates_frame
 
         return estimates_frame(self, test)
 
     def periods_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.periods_frame`."""
-        from .frames import periods_frame
+        from ..frames import periods_frame
 
         return periods_frame(self, test)
 
     def convergence_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.convergence_frame`."""
-        from .frames import convergence_frame
+        from ..frames import convergence_frame
 
         return convergence_frame(self, test)
 
     def models_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.models_frame`."""
-        from .frames import models_frame
+        from ..frames import models_frame
 
         return models_frame(self, test)
 
     def tuning_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.tuning_frame`."""
-        from .frames import tuning_frame
+        from ..frames import tuning_frame
 
         return tuning_frame(self, test)
 
     def warnings_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.warnings_frame`."""
-        from .frames import warnings_frame
+        from ..frames import warnings_frame
 
         return warnings_frame(self, test)
 
     def to_frame(self, loop: str | None = None) -> Any:
         """The report's batch-summary rows (see :func:`relayid.frames.summary_frame`)."""
-        from .frames import summary_frame
+        from ..frames import summary_frame
 
         return summary_frame(self, loop=loop)
 
     def models(self, test: int | None = None) -> list[Model]:
         """The fitted models as :class:`relayid.models.Model` objects (``freqresp``,
         ``to_control``), of every entry or of entry ``test``."""
-        from .models import models_of
+        from ..models import models_of
 
         return models_of(self, test)
 
@@ -180,7 +206,7 @@ class Report:
         return next((m for m in self.models(test) if m.recommended), None)
 
     def _repr_html_(self) -> str:
-        from .frames import report_html
+        from ..frames import report_html
 
         return report_html(self)
 
@@ -202,6 +228,94 @@ class TestResult:
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.entry)
+
+    # -- the entry as typed records (relayid.results, relayid.records); None where the
+    # entry has no such part (a refusal has no ``recommended``, a test without a crossover
+    # no ``ultimate``)
+
+    @property
+    def test_id(self) -> int:
+        """The test's number in the recording (``tests[].test``)."""
+        return int(self.entry.get("test", self.index))
+
+    @property
+    def phase(self) -> int:
+        """The phase within the test (two-step tests have two)."""
+        return int(self.entry.get("phase", 0))
+
+    @property
+    def span(self) -> TestSpan:
+        return codec.span_of(self.entry["window"])
+
+    @property
+    def relay(self) -> RelaySettings:
+        return codec.relay_of(self.entry["relay"])
+
+    @property
+    def periods(self) -> PeriodBounds:
+        return codec.periods_of(self.entry.get("periods") or {})
+
+    @property
+    def estimates(self) -> dict[str, Estimate]:
+        """The estimates by name (``Kp``, ``Ku``, ``wu``, ``Pu``, ``a`` ...)."""
+        return {k: codec.estimate_of(v) for k, v in (self.entry.get("estimates") or {}).items()}
+
+    @property
+    def fits(self) -> tuple[ModelFit, ...]:
+        """Every fitted model (``tests[].models``), the paper's (``atv``) first."""
+        return tuple(codec.fit_of(m) for m in self.entry.get("models") or [])
+
+    @property
+    def warnings(self) -> tuple[Warning_, ...]:
+        return tuple(codec.warning_of(w) for w in self.entry.get("warnings") or [])
+
+    @property
+    def recommended(self) -> Recommendation | None:
+        d = self.entry.get("recommended")
+        return codec.recommendation_of(d) if d else None
+
+    @property
+    def trust(self) -> Trust | None:
+        d = self.entry.get("trust")
+        return codec.trust_of(d) if d else None
+
+    @property
+    def ultimate(self) -> UltimatePoint | None:
+        d = self.entry.get("ultimate")
+        return codec.ultimate_of(d) if d else None
+
+    @property
+    def replay(self) -> Replay | None:
+        d = self.entry.get("replay")
+        return codec.replay_of(d) if d else None
+
+    @property
+    def tuning(self) -> Tuning | None:
+        d = self.entry.get("tuning")
+        return codec.tuning_of(d) if d else None
+
+    @property
+    def frequency_response(self) -> tuple[ResponsePoint, ...]:
+        """The measured harmonics, increasing ``k``."""
+        return tuple(codec.response_point_of(p) for p in self.entry.get("frequency_response") or [])
+
+    @property
+    def per_period(self) -> tuple[Mapping[str, Any], ...]:
+        """The per-period rows (``index``, ``start_s``, ``end_s``, ``Pu`` [s], ``wu`` [rad/s],
+        ``a`` [y], ``Ku`` [u/y], ``Kp`` [y/u]): a table, keyed by column."""
+        return tuple(self.entry.get("per_period") or [])
+
+    @property
+    def convergence(self) -> tuple[Mapping[str, Any], ...]:
+        """The convergence rows (estimates and intervals over the first ``periods``): a
+        table, keyed by column."""
+        return tuple(self.entry.get("convergence") or [])
+
+    @property
+    def periods_needed(self) -> Mapping[str, Mapping[str, int | None]]:
+        """Periods a next test needs for 95 % intervals of +-5 % (``pm5pct``) and +-1 %
+        (``pm1pct``), by estimate."""
+        return dict(self.entry.get("periods_needed") or {})
 
     def estimates_frame(self) -> Any:
         return self.report.estimates_frame(self.index)
@@ -228,7 +342,7 @@ class TestResult:
         return self.report.recommended_model(self.index)
 
     def _repr_html_(self) -> str:
-        from .frames import report_html
+        from ..frames import report_html
 
         return report_html(self.report, self.index)
 
@@ -364,7 +478,7 @@ def read_report(path: str | os.PathLike[str]) -> tuple[Report, dict[str, Any]]:
     ConfigError
         Unreadable, not JSON, or not a relayid report (the message names the file).
     """
-    from .errors import ConfigError
+    from ..errors import ConfigError
 
     p = os.fspath(path)
     try:
@@ -390,8 +504,8 @@ def read_source(report: Mapping[str, Any], read_options: Any = None) -> Recordin
     RelayIdError
         The report names no source recording (or the reader's error).
     """
-    from .errors import RelayIdError
-    from .io import read
+    from ..errors import RelayIdError
+    from ..io import read
 
     src = report.get("source") or {}
     if not src.get("path"):

@@ -1,0 +1,412 @@
+"""The JSON form of the result records (:mod:`relayid.results`, and the estimates, models and
+warnings of :mod:`relayid.records`), both ways: ``*_json`` writes a record as the schema's
+object, ``*_of`` reads one back from a parsed report.  Non-finite numbers are written as
+null; a null read back is None.  The readers take reports of any ``relayid.report/``
+version (later versions only add keys: unknown keys are ignored, absent optional ones are
+None)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from .._json import finite_or_none as _num
+from ..records import Estimate, ModelFit, RejectedTest, Warning_
+from ..results import (
+    Correction,
+    Oscillation,
+    PaperCheck,
+    PeriodBounds,
+    Recommendation,
+    RelaySettings,
+    Replay,
+    ReportSource,
+    ResponsePoint,
+    TestSpan,
+    Trust,
+    TrustCheck,
+    Tuning,
+    TuningSetting,
+    UltimatePoint,
+)
+
+__all__ = [
+    "estimate_of",
+    "fit_of",
+    "oscillation_json",
+    "paper_check_json",
+    "periods_of",
+    "recommendation_json",
+    "recommendation_of",
+    "rejected_test_of",
+    "relay_of",
+    "replay_json",
+    "replay_of",
+    "response_point_of",
+    "source_of",
+    "span_of",
+    "trust_json",
+    "trust_of",
+    "tuning_json",
+    "tuning_of",
+    "ultimate_json",
+    "ultimate_of",
+    "warning_of",
+]
+
+Json = Mapping[str, Any]
+
+#: the units block of ``replay``
+_REPLAY_UNITS = {"period": "s", "amplitude": "y", "duty": "fraction of the period u is high"}
+
+
+def _pair(v: Any) -> tuple[float, float] | None:
+    """A two-number list as a tuple (None: absent or null)."""
+    if not isinstance(v, Sequence) or len(v) != 2 or v[0] is None or v[1] is None:
+        return None
+    return float(v[0]), float(v[1])
+
+
+def _float(v: Any) -> float | None:
+    return None if v is None else float(v)
+
+
+# -- writing ------------------------------------------------------------------------------
+
+
+def oscillation_json(o: Oscillation) -> dict[str, Any]:
+    return {"period": _num(o.period), "amplitude": _num(o.amplitude), "duty": _num(o.duty)}
+
+
+def replay_json(r: Replay) -> dict[str, Any]:
+    return {
+        "measured": oscillation_json(r.measured),
+        "replayed": oscillation_json(r.replayed),
+        "rel_error": oscillation_json(r.rel_error),
+        "scan_time_s": r.scan_time_s,
+        "units": dict(_REPLAY_UNITS),
+    }
+
+
+def trust_check_json(c: TrustCheck) -> dict[str, Any]:
+    rep: dict[str, Any] = {"ok": c.replay_ok}
+    if c.replay_checked:
+        rep["worst_rel_error"] = c.replay_worst_rel_error
+    fund: dict[str, Any] = {"ok": c.fundamental_ok}
+    if c.fundamental_k is not None:
+        fund.update(k=c.fundamental_k, rel_error=_num(c.fundamental_rel_error))
+    return {
+        "structure": c.structure,
+        "method": c.method,
+        "replay": rep,
+        "fundamental": fund,
+        "trusted": c.trusted,
+        "reason": c.reason,
+    }
+
+
+def trust_json(t: Trust) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "trusted": t.trusted,
+        "criteria": t.criteria,
+        "candidates": [trust_check_json(c) for c in t.candidates],
+    }
+    if t.reason is not None:
+        out["reason"] = t.reason
+    return out
+
+
+def paper_check_json(p: PaperCheck) -> dict[str, Any]:
+    out: dict[str, Any] = {"method": p.method}
+    if p.error is not None:
+        out["error"] = p.error
+        return out
+    out["D_calculated_s"] = _num(p.D_calculated_s)
+    out["D_observed_s"] = _num(p.D_observed_s)
+    if p.ratio is not None:
+        out["ratio"] = _num(p.ratio)
+        out["consistent"] = p.consistent
+    return out
+
+
+def recommendation_json(r: Recommendation) -> dict[str, Any]:
+    return {
+        "structure": r.structure,
+        "method": r.method,
+        "params": {k: _num(v) for k, v in r.params.items()},
+        "units": dict(r.units),
+        "reason": r.reason,
+        "criterion": r.criterion,
+        "scores": {k: _num(v) for k, v in r.scores.items()},
+        "paper_check": paper_check_json(r.paper_check) if r.paper_check is not None else None,
+    }
+
+
+def ultimate_json(u: UltimatePoint) -> dict[str, Any]:
+    out: dict[str, Any] = {"Ku": u.Ku, "wu": u.wu, "Pu_s": u.Pu_s, "method": u.method}
+    if u.correction is not None:
+        c = u.correction
+        out["correction"] = {"k": c.k, "mag_ratio": c.mag_ratio, "phase_deg": c.phase_deg}
+    if u.model_Ku is not None:
+        out["model_Ku"] = u.model_Ku
+        out["model_wu"] = u.model_wu
+    if u.uncertainty is not None:
+        out["uncertainty"] = u.uncertainty
+        for key, se, ci in (("Ku", u.Ku_stderr, u.Ku_ci95), ("wu", u.wu_stderr, u.wu_ci95)):
+            out[f"{key}_stderr"] = se
+            out[f"{key}_ci95"] = list(ci) if ci is not None else None
+    return out
+
+
+def _setting_json(s: TuningSetting) -> dict[str, Any]:
+    return {
+        "rule": s.rule,
+        "controller": s.controller,
+        "source": s.source,
+        "Kc": s.Kc,
+        "Ti_s": s.Ti_s,
+        "Td_s": s.Td_s,
+        "gain_margin": _num(s.gain_margin),
+        "phase_margin_deg": _num(s.phase_margin_deg),
+        "Ms": _num(s.Ms),
+        "wc_rad_s": _num(s.wc_rad_s),
+        "w180_rad_s": _num(s.w180_rad_s),
+        "stable": s.stable,
+        "note": s.note,
+    }
+
+
+def tuning_json(t: Tuning) -> dict[str, Any]:
+    return {
+        "model": {"structure": t.model[0], "method": t.model[1]} if t.model else None,
+        "ultimate_point": t.ultimate_point,
+        "form": t.form,
+        "derivative_filter_N": t.derivative_filter_N,
+        "settings": [_setting_json(s) for s in t.settings],
+    }
+
+
+# -- reading ------------------------------------------------------------------------------
+
+
+def span_of(d: Json) -> TestSpan:
+    return TestSpan(float(d["start_s"]), float(d["end_s"]), d.get("start_time"), d.get("end_time"))
+
+
+def relay_of(d: Json) -> RelaySettings:
+    span = _pair(d.get("baseline_span_s"))
+    return RelaySettings(
+        kind=str(d.get("kind")),
+        h=float(d["h"]),
+        u0=float(d["u0"]),
+        y0=float(d["y0"]),
+        u_high=float(d["u_high"]),
+        u_low=float(d["u_low"]),
+        action=str(d.get("action", "reverse")),
+        delta_i=float(d.get("delta_i") or 0.0),
+        delta_o=float(d.get("delta_o") or 0.0),
+        hysteresis=float(d.get("hysteresis") or 0.0),
+        baseline_source=d.get("baseline_source"),
+        baseline_span_s=span,
+        noise_std=_float(d.get("noise_std")),
+    )
+
+
+def periods_of(d: Json) -> PeriodBounds:
+    bounds = tuple((float(a), float(b)) for a, b in d.get("bounds_s") or [])
+    return PeriodBounds(
+        count=int(d.get("count", len(bounds))),
+        bounds_s=bounds,
+        indices=tuple(int(i) for i in d.get("indices") or []),
+        starts_on=d.get("starts_on"),
+        rejected=tuple(
+            (int(r["index"]), float(r["start_s"]), float(r["end_s"]), str(r["reason"]))
+            for r in d.get("rejected") or []
+        ),
+        switches_up_s=tuple(float(x) for x in d.get("switches_up_s") or []),
+        switches_down_s=tuple(float(x) for x in d.get("switches_down_s") or []),
+    )
+
+
+def estimate_of(d: Json) -> Estimate:
+    """An estimate (its value NaN where the report has null)."""
+    v = d.get("value")
+    return Estimate(
+        value=float("nan") if v is None else float(v),
+        unit=str(d.get("unit", "")),
+        method=str(d.get("method", "")),
+        n_periods=d.get("n_periods"),
+        ci95=_pair(d.get("ci95")),
+        stderr=_float(d.get("stderr")),
+    )
+
+
+def fit_of(d: Json) -> ModelFit:
+    """A fitted model of ``tests[].models`` (its covariance is not in the report)."""
+    nan = float("nan")
+    ci = d.get("ci95")
+    return ModelFit(
+        structure=str(d["structure"]),
+        method=str(d["method"]),
+        params={k: nan if v is None else float(v) for k, v in (d.get("params") or {}).items()},
+        units=dict(d.get("units") or {}),
+        stderr={k: nan if v is None else float(v) for k, v in d["stderr"].items()}
+        if d.get("stderr") is not None
+        else None,
+        fit_quality=dict(d["fit_quality"]) if d.get("fit_quality") is not None else None,
+        checks=dict(d["checks"]) if d.get("checks") is not None else None,
+        ci95={k: p for k, v in ci.items() if (p := _pair(v)) is not None}
+        if ci is not None
+        else None,
+    )
+
+
+def response_point_of(d: Json) -> ResponsePoint:
+    return ResponsePoint(
+        k=int(d["k"]),
+        w=float(d["w"]),
+        G=complex(float(d["re"]), float(d["im"])),
+        stderr=_float(d.get("stderr")),
+        interpolation_error=float(d.get("interpolation_error") or 0.0),
+    )
+
+
+def source_of(d: Json) -> ReportSource:
+    return ReportSource(
+        path=d.get("path"),
+        format=d.get("format"),
+        sha256=d.get("sha256"),
+        signals={str(k): v for k, v in (d.get("signals") or {}).items()},
+        epoch=d.get("epoch"),
+        samples={str(k): int(v) for k, v in (d.get("samples") or {}).items()},
+    )
+
+
+def rejected_test_of(d: Json) -> RejectedTest:
+    return RejectedTest(
+        index=int(d.get("test", -1)),
+        start=float(d["start_s"]),
+        end=float(d["end_s"]),
+        transitions=int(d.get("transitions") or 0),
+        reason=str(d.get("reason", "")),
+    )
+
+
+def warning_of(d: Json) -> Warning_:
+    return Warning_(str(d.get("code")), str(d.get("message")))
+
+
+def _oscillation_of(d: Json | None) -> Oscillation:
+    d = d or {}
+    return Oscillation(_float(d.get("period")), _float(d.get("amplitude")), _float(d.get("duty")))
+
+
+def replay_of(d: Json) -> Replay:
+    return Replay(
+        measured=_oscillation_of(d.get("measured")),
+        replayed=_oscillation_of(d.get("replayed")),
+        rel_error=_oscillation_of(d.get("rel_error")),
+        scan_time_s=float(d.get("scan_time_s") or 0.0),
+    )
+
+
+def _trust_check_of(d: Json) -> TrustCheck:
+    rep, fund = d.get("replay") or {}, d.get("fundamental") or {}
+    return TrustCheck(
+        structure=str(d.get("structure")),
+        method=str(d.get("method")),
+        trusted=bool(d.get("trusted")),
+        reason=str(d.get("reason", "")),
+        replay_ok=bool(rep.get("ok")),
+        replay_worst_rel_error=_float(rep.get("worst_rel_error")),
+        replay_checked="worst_rel_error" in rep,
+        fundamental_ok=bool(fund.get("ok")),
+        fundamental_k=fund.get("k"),
+        fundamental_rel_error=_float(fund.get("rel_error")),
+    )
+
+
+def trust_of(d: Json) -> Trust:
+    return Trust(
+        trusted=bool(d.get("trusted")),
+        criteria=str(d.get("criteria", "")),
+        candidates=tuple(_trust_check_of(c) for c in d.get("candidates") or []),
+        reason=d.get("reason"),
+    )
+
+
+def _paper_check_of(d: Json | None) -> PaperCheck | None:
+    if d is None:
+        return None
+    return PaperCheck(
+        method=str(d.get("method", "")),
+        D_calculated_s=_float(d.get("D_calculated_s")),
+        D_observed_s=_float(d.get("D_observed_s")),
+        ratio=_float(d.get("ratio")),
+        consistent=d.get("consistent"),
+        error=d.get("error"),
+    )
+
+
+def recommendation_of(d: Json) -> Recommendation:
+    return Recommendation(
+        structure=str(d["structure"]),
+        method=str(d["method"]),
+        params={k: _float(v) for k, v in (d.get("params") or {}).items()},
+        units=dict(d.get("units") or {}),
+        reason=str(d.get("reason", "")),
+        criterion=str(d.get("criterion", "BIC")),
+        scores={k: _float(v) for k, v in (d.get("scores") or {}).items()},
+        paper_check=_paper_check_of(d.get("paper_check")),
+    )
+
+
+def ultimate_of(d: Json) -> UltimatePoint | None:
+    """The ultimate point (None: the report has null ``Ku`` or ``wu``)."""
+    if d.get("Ku") is None or d.get("wu") is None:
+        return None
+    c = d.get("correction")
+    return UltimatePoint(
+        Ku=float(d["Ku"]),
+        wu=float(d["wu"]),
+        method=str(d.get("method", "")),
+        model_Ku=_float(d.get("model_Ku")),
+        model_wu=_float(d.get("model_wu")),
+        correction=Correction(int(c["k"]), float(c["mag_ratio"]), float(c["phase_deg"]))
+        if c
+        else None,
+        uncertainty=d.get("uncertainty"),
+        Ku_stderr=_float(d.get("Ku_stderr")),
+        Ku_ci95=_pair(d.get("Ku_ci95")),
+        wu_stderr=_float(d.get("wu_stderr")),
+        wu_ci95=_pair(d.get("wu_ci95")),
+    )
+
+
+def _setting_of(d: Json) -> TuningSetting:
+    return TuningSetting(
+        rule=str(d["rule"]),
+        controller=str(d["controller"]),
+        source=str(d.get("source", "")),
+        Kc=float("nan") if d.get("Kc") is None else float(d["Kc"]),
+        Ti_s=_float(d.get("Ti_s")),
+        Td_s=_float(d.get("Td_s")),
+        gain_margin=_float(d.get("gain_margin")),
+        phase_margin_deg=_float(d.get("phase_margin_deg")),
+        Ms=_float(d.get("Ms")),
+        wc_rad_s=_float(d.get("wc_rad_s")),
+        w180_rad_s=_float(d.get("w180_rad_s")),
+        stable=d.get("stable"),
+        note=str(d.get("note", "")),
+    )
+
+
+def tuning_of(d: Json) -> Tuning:
+    m = d.get("model")
+    return Tuning(
+        model=(str(m["structure"]), str(m["method"])) if m else None,
+        ultimate_point=d.get("ultimate_point"),
+        settings=tuple(_setting_of(s) for s in d.get("settings") or []),
+        form=str(d.get("form", Tuning.form)),
+        derivative_filter_N=float(d.get("derivative_filter_N") or 10.0),
+    )

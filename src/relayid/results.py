@@ -1,0 +1,277 @@
+"""Typed records of what the analysis of one relay test found: the parts of a report's
+``tests[]`` entry past the estimates.
+
+The identify stage returns them (:class:`relayid.identify.Identification`); a report read back
+gives the same records (``Report.test(i).recommended``, ``.trust``, ``.ultimate``, ...).  Only
+:mod:`relayid.report` turns them into JSON and back.  Units: times in seconds, frequencies in
+rad/s, ``Kp`` in units of y per unit of u, ``Ku`` in units of u per unit of y.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+__all__ = [
+    "Correction",
+    "Oscillation",
+    "PaperCheck",
+    "PeriodBounds",
+    "Recommendation",
+    "RelaySettings",
+    "Replay",
+    "ReportSource",
+    "ResponsePoint",
+    "TestSpan",
+    "Trust",
+    "TrustCheck",
+    "Tuning",
+    "TuningSetting",
+    "UltimatePoint",
+]
+
+
+@dataclass(frozen=True)
+class ReportSource:
+    """The recording a report was made from: its path, format, SHA-256, the source's names
+    of the roles ``u``, ``y``, ``sp`` (None: not read), its epoch (ISO 8601; None: relative
+    time) and the samples read of each role."""
+
+    path: str | None
+    format: str | None
+    sha256: str | None = None
+    signals: Mapping[str, str | None] = field(default_factory=dict)
+    epoch: str | None = None
+    samples: Mapping[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ResponsePoint:
+    """A measured point of the frequency response: ``G(j w)`` [y/u] at harmonic ``k`` of the
+    cycle, ``w`` [rad/s], its standard error (complex modulus, None: undefined) and the
+    relative bound of the interpolation error of a coarse log (0: negligible)."""
+
+    k: int
+    w: float
+    G: complex
+    stderr: float | None = None
+    interpolation_error: float = 0.0
+
+    @property
+    def mag(self) -> float:
+        return abs(self.G)
+
+    @property
+    def phase_deg(self) -> float:
+        return math.degrees(math.atan2(self.G.imag, self.G.real))
+
+
+@dataclass(frozen=True)
+class TestSpan:
+    """Where a test lies in its recording: ``start_s``/``end_s`` [s from the recording's
+    start] and, with an epoch, the absolute times (ISO 8601; None without one)."""
+
+    __test__ = False  # (not a pytest test class)
+
+    start_s: float
+    end_s: float
+    start_time: str | None = None
+    end_time: str | None = None
+
+
+@dataclass(frozen=True)
+class RelaySettings:
+    """The relay the segmenter found: amplitude ``h`` [u], input bias ``delta_i`` [u], output
+    bias ``delta_o`` [u], ``hysteresis`` [y], the operating point ``u0`` [u] / ``y0`` [y], the
+    levels ``u_high``/``u_low`` [u], ``action`` ("reverse" or "direct"), the baseline's source
+    and span [s] (None: none) and the baseline's noise ``noise_std`` [y]."""
+
+    kind: str
+    h: float
+    u0: float
+    y0: float
+    u_high: float
+    u_low: float
+    action: str
+    delta_i: float = 0.0
+    delta_o: float = 0.0
+    hysteresis: float = 0.0
+    baseline_source: str | None = None
+    baseline_span_s: tuple[float, float] | None = None
+    noise_std: float | None = None
+
+
+@dataclass(frozen=True)
+class PeriodBounds:
+    """The test's settled whole periods: ``bounds_s`` [s] ``(start, end)`` of each, their
+    ``indices`` in the test, ``starts_on`` ("rising" or "falling"), the rejected stretches
+    (``(index, start_s, end_s, reason)``) and the switch instants of u [s]."""
+
+    count: int
+    bounds_s: tuple[tuple[float, float], ...]
+    indices: tuple[int, ...] = ()
+    starts_on: str | None = None
+    rejected: tuple[tuple[int, float, float, str], ...] = ()
+    switches_up_s: tuple[float, ...] = ()
+    switches_down_s: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class Oscillation:
+    """A limit cycle: ``period`` [s], ``amplitude`` [y] (half the peak-to-peak of y) and
+    ``duty`` (the fraction of the period u is high).  As relative errors, dimensionless and
+    None where the measured value is 0."""
+
+    period: float | None
+    amplitude: float | None
+    duty: float | None
+
+
+@dataclass(frozen=True)
+class Replay:
+    """The relay test re-simulated on a model: the measured and replayed limit cycles, their
+    relative errors (replayed/measured - 1) and the scan ``scan_time_s`` [s] replayed at."""
+
+    measured: Oscillation
+    replayed: Oscillation
+    rel_error: Oscillation
+    scan_time_s: float
+
+    def worst_rel_error(self) -> float | None:
+        """The larger relative error of the period and the amplitude (None: neither)."""
+        errs = [abs(v) for v in (self.rel_error.period, self.rel_error.amplitude) if v is not None]
+        return max(errs) if errs else None
+
+
+@dataclass(frozen=True)
+class TrustCheck:
+    """relayid's own checks of one candidate model: its replay (``replay_ok``, the worst
+    relative error of period and amplitude) and its response at the measured fundamental
+    (harmonic ``fundamental_k``, ``|G_measured / G_model - 1|``); trusted when both pass;
+    ``reason`` says why not ("passes" when trusted)."""
+
+    structure: str
+    method: str
+    trusted: bool
+    reason: str
+    replay_ok: bool = False
+    replay_worst_rel_error: float | None = None
+    replay_checked: bool = False  # False: no replay to compare (its error is then absent)
+    fundamental_ok: bool = False
+    fundamental_k: int | None = None
+    fundamental_rel_error: float | None = None
+
+
+@dataclass(frozen=True)
+class Trust:
+    """Whether a model is recommended (``trusted``), the criteria, every candidate's checks in
+    the order they were offered, and without a recommendation the ``reason``."""
+
+    trusted: bool
+    criteria: str
+    candidates: tuple[TrustCheck, ...] = ()
+    reason: str | None = None
+
+
+@dataclass(frozen=True)
+class PaperCheck:
+    """The atv FOPDT's calculated dead time (the paper's Eq. 30) against the observed one
+    [s]: their ``ratio`` and whether they agree within 20 % (``consistent``); ``error`` when
+    the atv model could not be made."""
+
+    method: str
+    D_calculated_s: float | None = None
+    D_observed_s: float | None = None
+    ratio: float | None = None
+    consistent: bool | None = None
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class Recommendation:
+    """The recommended model: its structure, fit method, parameters (``units`` by name), why
+    it was chosen (``reason``, ``criterion`` and the output-error fits' ``scores``) and the
+    paper's dead-time check."""
+
+    structure: str
+    method: str
+    params: Mapping[str, float | None]
+    units: Mapping[str, str]
+    reason: str
+    criterion: str = "BIC"
+    scores: Mapping[str, float | None] = field(default_factory=dict)
+    paper_check: PaperCheck | None = None
+
+
+@dataclass(frozen=True)
+class Correction:
+    """The measured/model ratio at harmonic ``k`` a model's crossover was corrected by:
+    magnitude ratio and phase [deg]."""
+
+    k: int
+    mag_ratio: float
+    phase_deg: float
+
+
+@dataclass(frozen=True)
+class UltimatePoint:
+    """The ultimate point: ``Ku`` [u/y], ``wu`` [rad/s] and how it was found (``method``);
+    from a model, the model's own crossover (``model_Ku``, ``model_wu``), the ``correction``
+    by a measured harmonic, and the delta-method standard errors and 95 % intervals."""
+
+    Ku: float
+    wu: float
+    method: str
+    model_Ku: float | None = None
+    model_wu: float | None = None
+    correction: Correction | None = None
+    uncertainty: str | None = None
+    Ku_stderr: float | None = None
+    Ku_ci95: tuple[float, float] | None = None
+    wu_stderr: float | None = None
+    wu_ci95: tuple[float, float] | None = None
+
+    @property
+    def Pu_s(self) -> float:
+        """The ultimate period [s]."""
+        return 2 * math.pi / self.wu if self.wu else math.nan
+
+    @property
+    def from_model(self) -> bool:
+        """The point is a model's crossover (not interpolated between measured harmonics)."""
+        return self.model_Ku is not None
+
+
+@dataclass(frozen=True)
+class TuningSetting:
+    """One rule's PID settings ``Kc`` [u/y], ``Ti_s``, ``Td_s`` [s] (from the ``"model"`` or
+    the ``"ultimate"`` point) and the margins they give on the recommended model (None
+    without one): gain margin, phase margin [deg], ``Ms``, crossover and -180 degree
+    frequencies [rad/s]."""
+
+    rule: str
+    controller: str
+    source: str
+    Kc: float
+    Ti_s: float | None
+    Td_s: float | None
+    gain_margin: float | None = None
+    phase_margin_deg: float | None = None
+    Ms: float | None = None
+    wc_rad_s: float | None = None
+    w180_rad_s: float | None = None
+    stable: bool | None = None
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """The tuning table: the model it rests on (``(structure, method)``, None without a
+    trusted one), the ultimate point's source, the controller form and its rows."""
+
+    model: tuple[str, str] | None
+    ultimate_point: str | None
+    settings: tuple[TuningSetting, ...]
+    form: str = "Kc (1 + 1/(Ti s) + Td s/(1 + Td s/N)), parallel, N = 10"
+    derivative_filter_N: float = 10.0
