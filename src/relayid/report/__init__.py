@@ -138,6 +138,16 @@ class Report:
         """Every entry of :attr:`tests` as a :class:`TestResult`."""
         return tuple(TestResult(self, i) for i in range(len(self.tests)))
 
+    def by_test(self) -> dict[int, tuple[TestResult, ...]]:
+        """The entries grouped by relay test (:attr:`TestResult.test_id`, its phases in
+        order); a report from before the tests were numbered (no ``tests[].test``) is one
+        test, 0."""
+        groups: dict[int, list[TestResult]] = {}
+        for r in self.results():
+            groups.setdefault(r.test_id if "test" in r.entry else 0, []).append(r)
+        return {k: tuple(v) for k, v in groups.items()}
+
+
     def rejected(self) -> tuple[RejectedTest, ...]:
         """The stretches of relay-like activity that were not analysed (``rejected_tests``)."""
         return tuple(codec.rejected_test_of(r) for r in self.rejected_tests)
