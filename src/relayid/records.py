@@ -318,6 +318,7 @@ class RejectedTest:
     end: float  # [s] its last jump
     transitions: int  # jumps of u between the two levels
     reason: str
+    start_time: str | None = None  # ISO 8601 of ``start`` (a report read back; None: no epoch)
 
     def to_dict(self) -> dict[str, Any]:
         return {

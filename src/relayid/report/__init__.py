@@ -66,6 +66,10 @@ class Report:
     tests_found: int | None = None
     #: the stretches that were not analysed, with the reason
     rejected_tests: Sequence[Mapping[str, Any]] = ()
+    #: of a report read back (:meth:`from_dict`): the relayid version and the schema that
+    #: wrote it (None: made here; :meth:`to_dict` writes this relayid's)
+    written_by: str | None = field(default=None, compare=False)
+    written_schema: str | None = field(default=None, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         n_tests = len({t.get("test", i) for i, t in enumerate(self.tests)})
@@ -110,6 +114,8 @@ class Report:
             processing=[dict(p) for p in d.get("processing") or []],
             tests_found=d.get("tests_found"),
             rejected_tests=[dict(r) for r in d.get("rejected_tests") or []],
+            written_by=d.get("relayid_version"),
+            written_schema=schema,
         )
 
     @classmethod
@@ -266,6 +272,16 @@ class TestResult:
         return codec.periods_of(self.entry.get("periods") or {})
 
     @property
+    def u_unit(self) -> str | None:
+        """The unit of u as the recording names it (``tests[].units.u``; None: none)."""
+        return (self.entry.get("units") or {}).get("u")
+
+    @property
+    def y_unit(self) -> str | None:
+        """The unit of y as the recording names it (``tests[].units.y``; None: none)."""
+        return (self.entry.get("units") or {}).get("y")
+
+    @property
     def estimates(self) -> dict[str, Estimate]:
         """The estimates by name (``Kp``, ``Ku``, ``wu``, ``Pu``, ``a`` ...)."""
         return {k: codec.estimate_of(v) for k, v in (self.entry.get("estimates") or {}).items()}
@@ -283,6 +299,12 @@ class TestResult:
     def recommended(self) -> Recommendation | None:
         d = self.entry.get("recommended")
         return codec.recommendation_of(d) if d else None
+
+    @property
+    def refused(self) -> bool:
+        """relayid states that no model is recommended (``recommended`` is null: none passes
+        its checks); False when there is a recommendation, or no such field at all."""
+        return "recommended" in self.entry and not self.entry["recommended"]
 
     @property
     def trust(self) -> Trust | None:

@@ -289,6 +289,7 @@ def rejected_test_of(d: Json) -> RejectedTest:
         end=float(d["end_s"]),
         transitions=int(d.get("transitions") or 0),
         reason=str(d.get("reason", "")),
+        start_time=d.get("start_time"),
     )
 
 
