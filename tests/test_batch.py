@@ -560,7 +560,10 @@ def test_second_batch_on_the_same_folder_is_refused(tmp_path):
 
 
 def test_summarize_uses_the_recommended_model_and_any_params():
+    from relayid.report import Report
+
     test = {
+        "window": {"start_s": 0.0, "end_s": 60.0},
         "estimates": {"Kp": {"value": 2.0}, "Ku": {"value": 3.0}, "wu": {"value": 0.5}},
         "periods": {"count": 9},
         "models": [
@@ -573,14 +576,14 @@ def test_summarize_uses_the_recommended_model_and_any_params():
         ],
         "recommended": {"structure": "sopdt", "method": "fd-ls", "reason": "smallest residual"},
     }
-    row = summarize({"source": {"format": "csv"}, "tests": [test]})
+    row = summarize(Report({"format": "csv"}, [test]))
     assert row["model"] == "sopdt" and row["model_method"] == "fd-ls"
     assert row["model_zeta"] == 1.2 and row["model_reason"] == "smallest residual"
     assert row["Pu"] is None and row["periods"] == 9
     del test["recommended"]
-    row = summarize({"source": {"format": "csv"}, "tests": [test]})
+    row = summarize(Report({"format": "csv"}, [test]))
     assert row["model"] == "fopdt" and row["model_tau"] == 4.0 and row["model_reason"] is None
-    assert summarize({"source": {}, "tests": []}) == {"format": None, "tests": 0, "warnings": 0}
+    assert summarize(Report({}, [])) == {"format": None, "tests": 0, "warnings": 0}
 
 
 def test_a_crashing_worker_fails_only_its_input(files, tmp_path, monkeypatch):

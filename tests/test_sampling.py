@@ -306,13 +306,13 @@ def test_a_model_that_fails_its_own_checks_is_not_recommended(every):
 
 def test_the_terminal_batch_and_figure_say_no_model_is_trusted(tmp_path, run_cli):
     from relayid.batch import summarize
-    from relayid.report import format_summary
+    from relayid.report import Report, format_summary
 
     _rec, rep = _inverse_response_log(1)
     text = format_summary(rep)
     assert "no model is recommended: none passes relayid's own checks" in text
     assert " model\n" not in text and "  model" not in text.split("tuning")[-1]
-    row = summarize(rep)
+    row = summarize(Report.from_dict(rep))
     assert row.get("model") is None
     assert row["model_reason"].startswith("no trusted model")
     import jsonschema

@@ -9,11 +9,14 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import BatchError, MissingExtraError, RelayIdError
 from .plan import Task
 from .summary import recorded_at, summarize
+
+if TYPE_CHECKING:
+    from ..report import Report
 
 ENGINES = ("local", "dask")
 
@@ -29,16 +32,15 @@ def _work(task: Task) -> dict[str, Any]:
         from ..analyze import read_and_analyze
 
         rec, report = read_and_analyze(task.path, **task.loop.analyze_kwargs())
-        d = report.to_dict()
         return {
             "status": "ok",
             "error": None,
-            "sha256": (d.get("source") or {}).get("sha256"),  # read once, by the worker
+            "sha256": report.source_info.sha256,  # read once, by the worker
             "report_json": report.to_json(),
-            "fields": summarize(d),
-            "recorded_at": recorded_at(d),
+            "fields": summarize(report),
+            "recorded_at": recorded_at(report),
             "duration_s": time.perf_counter() - t0,
-            **_drawn(task, report, d, rec),
+            **_drawn(task, report, rec),
         }
     except RelayIdError as err:
         msg = _one_line(str(err))
@@ -49,7 +51,7 @@ def _work(task: Task) -> dict[str, Any]:
     return _failed(msg, time.perf_counter() - t0)
 
 
-def _drawn(task: Task, report: Any, d: dict[str, Any], rec: Any) -> dict[str, Any]:
+def _drawn(task: Task, report: Report, rec: Any) -> dict[str, Any]:
     """The figures (PNG bytes) and the page (HTML text) of ``task.outputs``, drawn from the
     recording the worker read; a drawing that fails is an ``output_error`` (the analysis
     stands)."""
@@ -59,7 +61,7 @@ def _drawn(task: Task, report: Any, d: dict[str, Any], rec: Any) -> dict[str, An
         if "png" in task.outputs:
             from ..plot import figure_pngs
 
-            out["pngs"] = figure_pngs(d, rec, loop=loop)
+            out["pngs"] = figure_pngs(report.to_dict(), rec, loop=loop)
         if "page" in task.outputs:
             from ..html import batch_page
 

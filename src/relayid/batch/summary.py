@@ -3,15 +3,18 @@ written atomically), and :func:`summarize`, the summary fields of one report."""
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .._fs import atomic_write, atomic_write_text
 from ..config import LoopSpec
 from .plan import Found
+
+if TYPE_CHECKING:
+    from ..records import Estimate
+    from ..report import Report, TestResult
 
 SUMMARY_HEAD = (
     "input",
@@ -40,13 +43,15 @@ SUMMARY_TAIL = ("report", "sha256")
 _INT_COLUMNS = frozenset({"tests", "tests_found", "test", "periods", "warnings"})
 
 
-def recorded_at(report: Mapping[str, Any]) -> str | None:
-    tests = report.get("tests") or []
-    if tests:
-        st = (tests[0].get("window") or {}).get("start_time")
+def recorded_at(report: Report) -> str | None:
+    """When the recording was made: its first test's start, else the recording's epoch
+    (None: relative times only)."""
+    results = report.results()
+    if results:
+        st = results[0].span.start_time
         if st:
             return str(st)
-    ep = (report.get("source") or {}).get("epoch")
+    ep = report.source_info.epoch
     return str(ep) if ep else None
 
 
@@ -56,96 +61,87 @@ def _num(x: Any) -> Any:
     return x
 
 
-def _recommended(test: Mapping[str, Any]) -> tuple[Mapping[str, Any] | None, str | None]:
+#: a model as the summary shows it: structure, method, parameters
+_Chosen = tuple[str, str, Mapping[str, float | None]]
+
+
+def _recommended(test: TestResult) -> tuple[_Chosen | None, str | None]:
     """The recommended model of a test entry and the reason.  A report whose ``recommended``
     is null (no model passed relayid's checks) has none: the reason says why.  Reports from
     before the trust gate (no ``recommended`` key) fall back to their first FOPDT model."""
-    models = [m for m in test.get("models") or [] if isinstance(m, Mapping)]
-    if "recommended" in test and test["recommended"] is None:
-        why = (test.get("trust") or {}).get("reason") or "no model could be fitted"
+    fits, rec, trust = test.fits, test.recommended, test.trust
+    if rec is None and trust is not None:  # (the trust gate's null)
+        why = trust.reason or "no model could be fitted"
         return None, f"no trusted model: {why}"
-    rec = test.get("recommended")
-    if isinstance(rec, Mapping):
-        for m in models:
-            if m.get("structure") == rec.get("structure") and (
-                rec.get("method") is None or m.get("method") == rec.get("method")
-            ):
-                return m, rec.get("reason")
-        if isinstance(rec.get("params"), Mapping):
-            return rec, rec.get("reason")
-    for m in models:
-        if m.get("structure") == "fopdt":
-            return m, None
+    if rec is not None:
+        for m in fits:
+            if (m.structure, m.method) == (rec.structure, rec.method):
+                return (m.structure, m.method, m.params), rec.reason
+        return (rec.structure, rec.method, rec.params), rec.reason
+    for m in fits:
+        if m.structure == "fopdt":
+            return (m.structure, m.method, m.params), None
     return None, None
 
 
-def _phase_of(entries: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+def _phase_of(entries: Sequence[TestResult]) -> TestResult:
     """The entry that stands for a test in the summary: its (last) phase with a finite ``Kp``
     (the input-biased phase of a two-step test), else its first phase."""
-    with_kp = [
-        t
-        for t in entries
-        if isinstance((t.get("estimates") or {}).get("Kp"), Mapping)
-        and _num((t.get("estimates") or {})["Kp"].get("value")) is not None
-    ]
+    with_kp = [t for t in entries if _num(_value(t.estimates.get("Kp"))) is not None]
     return with_kp[-1] if with_kp else entries[0]
 
 
-def _test_fields(t0: Mapping[str, Any]) -> dict[str, Any]:
+def _value(e: Estimate | None) -> float | None:
+    return e.value if e is not None else None
+
+
+def _test_fields(t0: TestResult) -> dict[str, Any]:
     """The summary fields of one test entry."""
     row: dict[str, Any] = {}
-    est = t0.get("estimates") or {}
-    row["periods"] = (t0.get("periods") or {}).get("count")
+    est = t0.estimates
+    row["periods"] = t0.periods.count
     for k in ("Kp", "Ku", "wu", "Pu"):
-        e = est.get(k)
-        row[k] = _num(e.get("value")) if isinstance(e, Mapping) else None
+        row[k] = _num(_value(est.get(k)))
     kp = est.get("Kp")
-    ci = kp.get("ci95") if isinstance(kp, Mapping) else None
-    if ci and len(ci) == 2:
+    ci = kp.ci95 if kp is not None else None
+    if ci is not None:
         row["Kp_ci95_low"], row["Kp_ci95_high"] = _num(ci[0]), _num(ci[1])
     model, reason = _recommended(t0)
     if model is None and reason:
         row["model_reason"] = reason
     if model is not None:
-        row["model"] = model.get("structure")
-        row["model_method"] = model.get("method")
+        row["model"], row["model_method"], params = model
         row["model_reason"] = reason
-        for k, v in (model.get("params") or {}).items():
-            if isinstance(v, (Mapping, list)):
-                v = json.dumps(v)
+        for k, v in params.items():
             row[f"model_{k}"] = _num(v)
     return row
 
 
-def summarize(report: Mapping[str, Any]) -> dict[str, Any]:
-    """The summary fields of a report dict: format, number of tests, and of the first test the
+def summarize(report: Report) -> dict[str, Any]:
+    """The summary fields of a report: format, number of tests, and of the first test the
     periods, ``Kp`` (and its interval), ``Ku``, ``wu``, ``Pu``, the number of warnings, and the
     recommended model (``model``, ``model_method``, ``model_reason``, ``model_<param>`` for each
     of its params); and ``per_test``: those fields for every test of the recording
     (``test``, ``test_start``), in time order.  A test stands by its phase with a ``Kp`` (the
     input-biased phase of a two-step test), else its first phase."""
-    src = report.get("source") or {}
-    tests = report.get("tests") or []
-    row: dict[str, Any] = {"format": src.get("format"), "tests": len(tests)}
-    n_warn = len(report.get("warnings") or [])
-    if tests:
-        groups: dict[int, list[Mapping[str, Any]]] = {}
-        for t in tests:
-            groups.setdefault(int(t.get("test", 0)), []).append(t)  # (older reports: one)
+    results = report.results()
+    row: dict[str, Any] = {"format": report.source_info.format, "tests": len(results)}
+    n_warn = len(report.warnings)
+    if results:
         per_test = []
-        for k, entries in groups.items():
+        for k, entries in report.by_test().items():
             t = _phase_of(entries)
             one = {
                 "test": k,
-                "test_start": (t.get("window") or {}).get("start_time"),
+                "test_start": t.span.start_time,
                 **_test_fields(t),
-                "warnings": n_warn + sum(len(e.get("warnings") or []) for e in entries),
+                "warnings": n_warn + sum(len(e.warnings) for e in entries),
             }
             per_test.append(one)
         row.update({k: v for k, v in per_test[0].items() if k not in ("test", "test_start")})
         row["per_test"] = per_test
-        if report.get("tests_found") is not None:
-            row["tests_found"] = report["tests_found"]
+        if report.tests_found is not None:
+            row["tests_found"] = report.tests_found
         return row
     row["warnings"] = n_warn
     return row
