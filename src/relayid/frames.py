@@ -26,12 +26,16 @@ import math
 import os
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .analyze import AnalysisOptions, analyze
 from .errors import ConfigError, ReaderError
 from .io import ReadOptions
 from .report import Report
+
+if TYPE_CHECKING:
+    from .records import ModelFit
+    from .report import TestResult
 
 __all__ = [
     "analyze_frame",
@@ -153,26 +157,31 @@ def analyze_arrays(
 # ---------------------------------------------------------------------------- results out
 
 
-def _entries(report: Report, test: int | None) -> Iterator[tuple[int, int, Mapping[str, Any]]]:
+def _entries(report: Report, test: int | None) -> Iterator[tuple[int, int, TestResult]]:
     """``(test number, phase, entry)`` of the selected entries of ``report.tests``."""
-    tests = list(report.tests)
+    results = report.results()
     if test is not None:
-        if isinstance(test, bool) or not -len(tests) <= test < len(tests):
+        if isinstance(test, bool) or not -len(results) <= test < len(results):
             raise IndexError(
-                f"test={test!r}: the report has {len(tests)} test entr"
-                + ("y" if len(tests) == 1 else "ies")
+                f"test={test!r}: the report has {len(results)} test entr"
+                + ("y" if len(results) == 1 else "ies")
             )
-        picked = [tests[test]]
+        picked = [results[test]]
     else:
-        picked = tests
-    for i, t in enumerate(picked):
-        yield int(t.get("test", i)), int(t.get("phase", 0)), t
+        picked = list(results)
+    for t in picked:
+        yield t.test_id, t.phase, t
 
 
 def _ci(v: Any) -> tuple[Any, Any]:
     if isinstance(v, (list, tuple)) and len(v) == 2:
         return v[0], v[1]
     return None, None
+
+
+def _none_if_nan(v: float | None) -> float | None:
+    """A number read back from a report, None where the report has null (read as NaN)."""
+    return None if v is None or math.isnan(v) else v
 
 
 def _frame(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> Any:
@@ -215,40 +224,42 @@ def estimates_frame(report: Report, test: int | None = None) -> Any:
     ``value``, ``ci95_low``, ``ci95_high``, ``stderr``, ``unit``, ``method``, ``n_periods``."""
     rows: list[dict[str, Any]] = []
     for k, ph, t in _entries(report, test):
-        for name, e in (t.get("estimates") or {}).items():
-            if not isinstance(e, Mapping):
-                continue
-            lo, hi = _ci(e.get("ci95"))
+        estimates = t.estimates
+        for name, e in estimates.items():
+            lo, hi = _ci(e.ci95)
             rows.append(
                 {
                     "test": k,
                     "phase": ph,
                     "estimate": name,
-                    "value": e.get("value"),
+                    "value": _none_if_nan(e.value),
                     "ci95_low": lo,
                     "ci95_high": hi,
-                    "stderr": e.get("stderr"),
-                    "unit": e.get("unit"),
-                    "method": e.get("method"),
-                    "n_periods": e.get("n_periods"),
+                    "stderr": e.stderr,
+                    "unit": e.unit,
+                    "method": e.method,
+                    "n_periods": e.n_periods,
                 }
             )
-        ult = t.get("ultimate") or {}
-        if ult.get("Ku") is not None:
-            ku_unit = ((t.get("estimates") or {}).get("Ku") or {}).get("unit")
-            for name, unit in (("Ku", ku_unit), ("wu", "rad/s")):
-                lo, hi = _ci(ult.get(f"{name}_ci95"))
+        ult = t.ultimate
+        if ult is not None:
+            ku = estimates.get("Ku")
+            for name, unit, value, stderr, ci in (
+                ("Ku", ku.unit if ku is not None else None, ult.Ku, ult.Ku_stderr, ult.Ku_ci95),
+                ("wu", "rad/s", ult.wu, ult.wu_stderr, ult.wu_ci95),
+            ):
+                lo, hi = _ci(ci)
                 rows.append(
                     {
                         "test": k,
                         "phase": ph,
                         "estimate": f"{name}_exact",
-                        "value": ult.get(name),
+                        "value": value,
                         "ci95_low": lo,
                         "ci95_high": hi,
-                        "stderr": ult.get(f"{name}_stderr"),
+                        "stderr": stderr,
                         "unit": unit,
-                        "method": ult.get("method"),
+                        "method": ult.method,
                         "n_periods": None,
                     }
                 )
@@ -263,10 +274,20 @@ def periods_frame(report: Report, test: int | None = None) -> Any:
     period alone) and the periods left out (``used`` False, with the ``reason``)."""
     rows: list[dict[str, Any]] = []
     for k, ph, t in _entries(report, test):
-        for p in t.get("per_period") or []:
+        for p in t.per_period:
             rows.append({"test": k, "phase": ph, **p, "used": True, "reason": None})
-        for r in (t.get("periods") or {}).get("rejected") or []:
-            rows.append({"test": k, "phase": ph, **r, "used": False})
+        for index, start, end, reason in t.periods.rejected:
+            rows.append(
+                {
+                    "test": k,
+                    "phase": ph,
+                    "index": index,
+                    "start_s": start,
+                    "end_s": end,
+                    "reason": reason,
+                    "used": False,
+                }
+            )
     cols = ("test", "phase", "index", "start_s", "end_s", "used", "Pu", "wu", "a", "Ku", "Kp")
     df = _frame(rows, (*cols, "reason"))
     if len(df):
@@ -280,7 +301,7 @@ def convergence_frame(report: Report, test: int | None = None) -> Any:
     ``Ku_fundamental``, ``wu`` ... with their intervals)."""
     rows: list[dict[str, Any]] = []
     for k, ph, t in _entries(report, test):
-        for c in t.get("convergence") or []:
+        for c in t.convergence:
             row: dict[str, Any] = {"test": k, "phase": ph}
             for key, v in c.items():
                 if key.endswith("_ci95"):
@@ -291,12 +312,9 @@ def convergence_frame(report: Report, test: int | None = None) -> Any:
     return _frame(rows, ("test", "phase", "periods"))
 
 
-def _is_recommended(t: Mapping[str, Any], m: Mapping[str, Any]) -> bool:
-    rec = t.get("recommended")
-    return isinstance(rec, Mapping) and (rec.get("structure"), rec.get("method")) == (
-        m.get("structure"),
-        m.get("method"),
-    )
+def _is_recommended(t: TestResult, m: ModelFit) -> bool:
+    rec = t.recommended
+    return rec is not None and (rec.structure, rec.method) == (m.structure, m.method)
 
 
 def models_frame(report: Report, test: int | None = None) -> Any:
@@ -307,23 +325,23 @@ def models_frame(report: Report, test: int | None = None) -> Any:
     values="value")``."""
     rows: list[dict[str, Any]] = []
     for k, ph, t in _entries(report, test):
-        for m in t.get("models") or []:
-            q = m.get("fit_quality") or {}
-            std = m.get("stderr") or {}
-            ci = m.get("ci95") or {}
-            units = m.get("units") or {}
-            for p, v in (m.get("params") or {}).items():
+        for m in t.fits:
+            q = m.fit_quality or {}
+            std = m.stderr or {}
+            ci = m.ci95 or {}
+            units = m.units
+            for p, v in m.params.items():
                 lo, hi = _ci(ci.get(p))
                 rows.append(
                     {
                         "test": k,
                         "phase": ph,
-                        "structure": m.get("structure"),
-                        "method": m.get("method"),
+                        "structure": m.structure,
+                        "method": m.method,
                         "recommended": _is_recommended(t, m),
                         "param": p,
-                        "value": v,
-                        "stderr": std.get(p),
+                        "value": _none_if_nan(v),
+                        "stderr": _none_if_nan(std.get(p)),
                         "ci95_low": lo,
                         "ci95_high": hi,
                         "unit": units.get(p),
@@ -343,16 +361,20 @@ def tuning_frame(report: Report, test: int | None = None) -> Any:
     model they rest on (``model_structure``, ``model_method``)."""
     rows: list[dict[str, Any]] = []
     for k, ph, t in _entries(report, test):
-        tun = t.get("tuning") or {}
-        model = tun.get("model") or {}
-        for s in tun.get("settings") or []:
+        tun = t.tuning
+        if tun is None:
+            continue
+        model = tun.model or (None, None)
+        for s in tun.settings:
+            setting = {f.name: getattr(s, f.name) for f in fields(s)}
+            setting["Kc"] = _none_if_nan(s.Kc)
             rows.append(
                 {
                     "test": k,
                     "phase": ph,
-                    **s,
-                    "model_structure": model.get("structure"),
-                    "model_method": model.get("method"),
+                    **setting,
+                    "model_structure": model[0],
+                    "model_method": model[1],
                 }
             )
     cols = ("test", "phase", "rule", "controller", "source", "Kc", "Ti_s", "Td_s")
@@ -369,8 +391,8 @@ def warnings_frame(report: Report, test: int | None = None) -> Any:
             d = w.to_dict()
             rows.append({"scope": "recording", "test": None, "phase": None, **d})
     for k, ph, t in _entries(report, test):
-        for w in t.get("warnings") or []:
-            rows.append({"scope": "test", "test": k, "phase": ph, **w})
+        for w in t.warnings:
+            rows.append({"scope": "test", "test": k, "phase": ph, **w.to_dict()})
     df = _frame(rows, ("scope", "test", "phase", "code", "message"))
     df["test"] = df["test"].astype("Int64")
     df["phase"] = df["phase"].astype("Int64")
@@ -385,12 +407,13 @@ def summary_frame(report: Report, *, loop: str | None = None) -> Any:
     from .batch import Found, summarize, summary_columns, summary_row
     from .config import LoopSpec
 
-    d = report.to_dict()
-    src = d.get("source") or {}
-    path = str(src.get("path"))
+    src = report.source_info
+    path = str(src.path)
     found = Found(path, path, path)
-    fields = summarize(d)
-    rows = summary_row(found, LoopSpec(loop or ""), "ok", None, fields, None, src.get("sha256"))
+    if report.tests_found is None:  # counted as the report's JSON counts it
+        report = replace(report, tests_found=len({r.test_id for r in report.results()}))
+    fields = summarize(report)
+    rows = summary_row(found, LoopSpec(loop or ""), "ok", None, fields, None, src.sha256)
     return _frame(rows, summary_columns(rows))
 
 
@@ -475,51 +498,46 @@ def _num(x: Any, digits: int = 5) -> str:
     return html.escape(str(x))
 
 
-def _html_test(t: Mapping[str, Any]) -> list[str]:
+def _html_test(t: TestResult) -> list[str]:
     import html
 
-    est = t.get("estimates") or {}
-    ult = t.get("ultimate") or {}
-    relay = t.get("relay") or {}
+    est = t.estimates
     head = (
-        f"test {t.get('test', 0)}, phase {t.get('phase', 0)}: "
-        f"{html.escape(str(relay.get('kind')))} relay, "
-        f"{(t.get('periods') or {}).get('count')} settled periods"
+        f"test {t.test_id}, phase {t.phase}: {html.escape(t.relay.kind)} relay, "
+        f"{t.periods.count} settled periods"
     )
     out = [f"<p style='margin:0.4em 0 0.2em'><b>{head}</b></p>", "<table>"]
     out.append("<tr><th>estimate</th><th>value</th><th>95 % interval</th><th>unit</th></tr>")
-    items = [(k, est[k]) for k in ("Kp", "Ku", "wu", "Pu") if isinstance(est.get(k), Mapping)]
-    if ult.get("Ku") is not None:
-        ku_unit = (est.get("Ku") or {}).get("unit")
-        items.append(
-            ("Ku exact", {"value": ult["Ku"], "ci95": ult.get("Ku_ci95"), "unit": ku_unit})
-        )
-        items.append(
-            ("wu exact", {"value": ult.get("wu"), "ci95": ult.get("wu_ci95"), "unit": "rad/s"})
-        )
-    for k, e in items:
-        lo, hi = _ci(e.get("ci95"))
+    items: list[tuple[str, float, tuple[float, float] | None, str | None]] = [
+        (k, e.value, e.ci95, e.unit)
+        for k in ("Kp", "Ku", "wu", "Pu")
+        if (e := est.get(k)) is not None
+    ]
+    ult = t.ultimate
+    if ult is not None:
+        ku_unit = est["Ku"].unit if "Ku" in est else None
+        items.append(("Ku exact", ult.Ku, ult.Ku_ci95, ku_unit))
+        items.append(("wu exact", ult.wu, ult.wu_ci95, "rad/s"))
+    for k, value, interval, unit in items:
+        lo, hi = _ci(interval)
         ci = f"[{_num(lo)}, {_num(hi)}]" if lo is not None and hi is not None else ""
         out.append(
-            f"<tr><td>{html.escape(k)}</td><td style='text-align:right'>{_num(e.get('value'))}"
-            f"</td><td>{ci}</td><td>{html.escape(str(e.get('unit') or ''))}</td></tr>"
+            f"<tr><td>{html.escape(k)}</td><td style='text-align:right'>{_num(value)}"
+            f"</td><td>{ci}</td><td>{html.escape(str(unit or ''))}</td></tr>"
         )
     out.append("</table>")
-    best = t.get("recommended")
-    if isinstance(best, Mapping):
-        ps = ", ".join(
-            f"{html.escape(k)}={_num(v, 4)}" for k, v in (best.get("params") or {}).items()
-        )
+    best = t.recommended
+    if best is not None:
+        ps = ", ".join(f"{html.escape(k)}={_num(v, 4)}" for k, v in best.params.items())
         out.append(
-            f"<p style='margin:0.2em 0'>recommended: {html.escape(str(best.get('structure')))} "
-            f"({html.escape(str(best.get('method')))}) {ps}</p>"
+            f"<p style='margin:0.2em 0'>recommended: {html.escape(best.structure)} "
+            f"({html.escape(best.method)}) {ps}</p>"
         )
-    elif "recommended" in t:
+    elif t.trust is not None:  # (the trust gate's null ``recommended``)
         out.append("<p style='margin:0.2em 0'>no model is recommended</p>")
-    for w in t.get("warnings") or []:
+    for w in t.warnings:
         out.append(
-            f"<p style='margin:0'>&#9888; [{html.escape(str(w.get('code')))}] "
-            f"{html.escape(str(w.get('message')))}</p>"
+            f"<p style='margin:0'>&#9888; [{html.escape(w.code)}] {html.escape(w.message)}</p>"
         )
     return out
 
@@ -532,11 +550,11 @@ def report_html(report: Report, test: int | None = None) -> str:
 
     from ._version import __version__
 
-    src = report.source
+    src = report.source_info
     out = [
         "<div class='relayid-report'>",
         f"<p style='margin:0 0 0.3em'><b>relayid {html.escape(__version__)}</b>: "
-        f"{html.escape(str(src.get('path')))} ({html.escape(str(src.get('format')))})</p>",
+        f"{html.escape(str(src.path))} ({html.escape(str(src.format))})</p>",
     ]
     if test is None:
         for w in report.warnings:

@@ -20,12 +20,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .errors import ConfigError, FitError, MissingExtraError
 from .plant import Plant
+
+if TYPE_CHECKING:
+    from .records import ModelFit
+    from .report import Report
 
 __all__ = ["Model", "models_of", "pade_phase_error"]
 
@@ -87,6 +91,27 @@ class Model:
             stderr=dict(m["stderr"]) if m.get("stderr") is not None else None,
             ci95={k: (v[0], v[1]) for k, v in ci.items()} if ci is not None else None,
             fit_quality=dict(m["fit_quality"]) if m.get("fit_quality") is not None else None,
+            recommended=recommended,
+            test=test,
+            phase=phase,
+        )
+
+    @classmethod
+    def from_fit(
+        cls, m: ModelFit, *, recommended: bool = False, test: int = 0, phase: int = 0
+    ) -> Model:
+        """A model from a fitted model read back from a report (:attr:`TestResult.fits`; its
+        nulls, read as NaN, are None again, as in :meth:`from_dict`)."""
+        return cls(
+            structure=m.structure,
+            method=m.method,
+            params={k: _none_if_nan(v) for k, v in m.params.items()},
+            units=dict(m.units),
+            stderr={k: _none_if_nan(v) for k, v in m.stderr.items()}
+            if m.stderr is not None
+            else None,
+            ci95={k: (lo, hi) for k, (lo, hi) in m.ci95.items()} if m.ci95 is not None else None,
+            fit_quality=dict(m.fit_quality) if m.fit_quality is not None else None,
             recommended=recommended,
             test=test,
             phase=phase,
@@ -182,26 +207,29 @@ class Model:
         return f"{self.structure} ({self.method}{mark}): {ps}"
 
 
+def _none_if_nan(v: float) -> Any:
+    return None if math.isnan(v) else v
+
+
 def _finite(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def models_of(report: Any, test: int | None = None) -> list[Model]:
+def models_of(report: Report, test: int | None = None) -> list[Model]:
     """The models of every entry of ``report.tests`` (``test``: of that entry only), in the
     report's order, as :class:`Model` objects."""
-    tests = list(report.tests)
-    picked = list(enumerate(tests)) if test is None else [(test, tests[test])]
+    picked = report.results() if test is None else (report.test(test),)
     out = []
-    for i, t in picked:
-        rec = t.get("recommended")
-        best = (rec.get("structure"), rec.get("method")) if isinstance(rec, Mapping) else None
-        for m in t.get("models") or []:
+    for t in picked:
+        rec = t.recommended
+        best = (rec.structure, rec.method) if rec is not None else None
+        for m in t.fits:
             out.append(
-                Model.from_dict(
+                Model.from_fit(
                     m,
-                    recommended=best == (m.get("structure"), m.get("method")),
-                    test=int(t.get("test", i)),
-                    phase=int(t.get("phase", 0)),
+                    recommended=best == (m.structure, m.method),
+                    test=t.test_id,
+                    phase=t.phase,
                 )
             )
     return out
