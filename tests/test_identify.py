@@ -327,7 +327,7 @@ def test_identify_without_settled_periods_warns(paper_runs):
     out = identify(TestWindow(rec, replace(test, periods=())), est)
     assert [w.code for w in out.warnings][:1] == ["harmonics-failed"]
     assert "no settled period" in out.warnings[0].message
-    assert out.models == () and "ultimate" not in out.fields
+    assert out.models == () and out.ultimate is None and out.harmonics is None
 
 
 def test_direct_acting_loop_negative_gain():

@@ -86,19 +86,19 @@ def test_tuning_table_covers_the_rules_and_negative_gains():
         Ku=Ku,
         Pu=2 * math.pi / wu,
     )
-    assert {r["rule"] for r in rows} == {
+    assert {r.rule for r in rows} == {
         "SIMC",
         "AMIGO",
         "lambda",
         "Ziegler-Nichols",
         "Tyreus-Luyben",
     }
-    assert all(r["Kc"] < 0 for r in rows)  # a negative-gain plant needs a direct-acting controller
+    assert all(r.Kc < 0 for r in rows)  # a negative-gain plant needs a direct-acting controller
     for r in rows:
-        if r["rule"] in ("SIMC", "AMIGO", "lambda"):
-            assert r["stable"] and 1.0 < r["Ms"] < 2.0, r
-    amigo = [r for r in rows if r["rule"] == "AMIGO"]
-    assert all(r["Ms"] < 1.6 for r in amigo)  # AMIGO aims at Ms = 1.4
+        if r.rule in ("SIMC", "AMIGO", "lambda"):
+            assert r.stable and r.Ms is not None and 1.0 < r.Ms < 2.0, r
+    amigo = [r for r in rows if r.rule == "AMIGO"]
+    assert all(r.Ms is not None and r.Ms < 1.6 for r in amigo)  # AMIGO aims at Ms = 1.4
 
 
 def test_errors():

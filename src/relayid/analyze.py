@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
@@ -267,15 +267,13 @@ def _analyse_test(
     rms = None
     prev: tuple[RelayTest, _est.PeriodValues] | None = None
     for i, (rt, t) in enumerate(phases):
-        entry, t, pv = _analysed(rt, t, prev, opts)
+        entry, t, pv, cand = _analysed(rt, t, prev, opts)
         entry = {"test": t.test_index, "phase": i, **entry}
         if first and i == 0:
-            cand = entry.get("_candidate") or {}
-            rms = (cand.get("fit_quality") or {}).get("rms")
-            late = _late_switches(rt, t, entry)
+            rms = (cand.fit_quality or {}).get("rms") if cand is not None else None
+            late = _late_switches(rt, t, cand)
             if late is not None:
                 late["fit_rms"] = rms
-        entry.pop("_candidate", None)
         entries.append(entry)
         prev = (t, pv)
     return entries, late, rms
@@ -339,7 +337,7 @@ def test_window(rec: Recording, t: RelayTest) -> Recording:
 LATE_SPREAD = 0.05
 
 
-def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[str, Any] | None:
+def _late_switches(rec: Recording, t: RelayTest, best: ModelFit | None) -> dict[str, Any] | None:
     """Evidence that a regular log taken as the controller's scan is coarser than the relay.
 
     At the scan a logged switch is where the relay switched; on a log of every n-th scan it
@@ -366,15 +364,14 @@ def _late_switches(rec: Recording, t: RelayTest, entry: dict[str, Any]) -> dict[
         or not samp.signals["u"].regular
     ):
         return None
-    best = entry.get("_candidate") or {}  # the best-scoring output-error model
-    if best.get("structure") not in ("fopdt", "sopdt"):
+    if best is None or best.structure not in ("fopdt", "sopdt"):
         return None
     dt_u = samp.signals["u"].interval_s
     pu = float(np.median([p.length for p in t.periods]))
     if not (dt_u > 0 and pu / dt_u < 1000):
         return None
-    structure = str(best["structure"])
-    x = np.array([float(best["params"][k]) for k in STRUCTURES[structure]])
+    structure = best.structure
+    x = np.array([float(best.params[k]) for k in STRUCTURES[structure]])
     got = _switch_shifts(rec, t, structure, x)
     if got is None:
         return None
@@ -457,8 +454,9 @@ def _analysed(
     t: RelayTest,
     prev: tuple[RelayTest, _est.PeriodValues] | None,
     opts: AnalysisOptions,
-) -> tuple[dict[str, Any], RelayTest, _est.PeriodValues]:
-    """The report entry of test ``t``.
+) -> tuple[dict[str, Any], RelayTest, _est.PeriodValues, ModelFit | None]:
+    """The report entry of test ``t``, the test as analysed, its period values and the
+    best-scoring output-error model (:attr:`relayid.identify.Identification.candidate`).
 
     On a coarse or compressed log the test is analysed a second time with what the first
     analysis's recommended output-error model tells about the log:
@@ -483,15 +481,15 @@ def _analysed(
 
     def one(
         t: RelayTest, fit_instants: bool, r: Recording = rec, joint: Any = None
-    ) -> tuple[dict[str, Any], _est.PeriodValues]:
+    ) -> tuple[dict[str, Any], _est.PeriodValues, _identify.Identification]:
         # u with the switch instants the segmenter found (reconstructed on a coarse log)
         rt = _switching.relay_u(r, t)
         pv = _est.period_values(rt, t)
         ref, base = reference(rt, t)
         refs.append(ref)
         window = TestWindow(rt, t, (opts.u_min, opts.u_max))
-        entry = test_entry(_test_result(window, pv, ref, base, fit_instants, joint))
-        return entry, pv
+        result = _test_result(window, pv, ref, base, fit_instants, joint)
+        return test_entry(result), pv, result.identification
 
     def kp_at(t: RelayTest, r: Recording) -> tuple[float, float]:
         """The output and input areas of the area-ratio Kp of ``t`` (its instants as they
@@ -502,61 +500,59 @@ def _analysed(
         return float(np.sum(iy)), float(np.sum(iu))
 
     reconstructed = t.switch_source == "reconstructed"
-    entry, pv = one(t, reconstructed)
-    joint = entry.pop("_joint_covariance", None)
-    cand = entry.get("_candidate")
+    entry, pv, ident = one(t, reconstructed)
+    joint, cand = ident.joint_covariance, ident.candidate
     coarse = _sampling.coarse_y(t)
     if not (reconstructed or coarse) or cand is None:
         if reconstructed:
             _kp_instants(entry, t, None, rec, kp_at, pv, refs[-1])
-        return entry, t, pv
+        return entry, t, pv, cand
     fits = _fits_to_noise(cand, entry)
     t, inst = _held_instants(rec, t, cand, fits) if reconstructed else (t, None)
     r2 = rec
     if coarse and fits:
         start, _steady = _identify.fit_start(rec, t)
         r2 = _sampling.between_samples(
-            _switching.relay_u(rec, t), t, cand["structure"], cand["params"], start
+            _switching.relay_u(rec, t), t, cand.structure, cand.params, start
         )
     if not (r2 is rec and inst is None):
         # the model's uncertainty is the joint fit's: the instants are held where it put them
-        entry, pv = one(t, False, r2, joint if inst is not None else None)
-        entry.pop("_joint_covariance", None)
+        entry, pv, ident = one(t, False, r2, joint if inst is not None else None)
         if r2 is not rec:
             entry["sampling"]["y_between_samples"] = (
-                f"the {cand['structure']} output-error model's curve through the samples"
+                f"the {cand.structure} output-error model's curve through the samples"
             )
     if reconstructed:
         fitted = cand if inst is not None else None
         _kp_instants(entry, t, fitted, r2, kp_at, pv, refs[-1])
-    return entry, t, pv
+    return entry, t, pv, ident.candidate
 
 
 def _held_instants(
-    rec: Recording, t: RelayTest, cand: Mapping[str, Any], fits: bool
+    rec: Recording, t: RelayTest, cand: ModelFit, fits: bool
 ) -> tuple[RelayTest, np.ndarray | None]:
     """Test ``t`` with the switch instants the first analysis's best output-error model
     (``cand``) fitted, and those instants; or, when they are not consistent with the log's
     brackets or the model misses ``y`` by more than its noise (``fits`` False: its instants
     absorb its misfit), ``t`` with the reason in ``switch_info`` and None."""
-    inst = cand["instants"]
-    if inst is None:
+    if cand.instants is None:
         return t, None
+    inst = np.asarray(cand.instants)
     n_up, n_sw = t.switches_up.size, t.switches_up.size + t.switches_down.size
     verdict = _switching.instants_consistent(rec, t, inst[:n_up], inst[n_up:n_sw])
     if verdict["consistent"] and not fits:
-        q = cand["fit_quality"]
+        q = cand.fit_quality or {}
         verdict = {
             "consistent": False,
             "fit_nrmse": q.get("nrmse"),
-            "reason": f"the {cand['structure']} model misses y by more than its noise "
+            "reason": f"the {cand.structure} model misses y by more than its noise "
             f"(nrmse {q.get('nrmse', math.nan):.3g}): the instants it fitted absorb its "
             "misfit, so the reconstructed crossings are kept",
         }
     if not verdict["consistent"]:
         return replace(t, switch_info={**t.switch_info, "fitted_instants_rejected": verdict}), None
     info: dict[str, object] = {
-        "instants_fitted_by": f"the {cand['structure']} output-error fit (y's response "
+        "instants_fitted_by": f"the {cand.structure} output-error fit (y's response "
         "to each switch, inside its log interval)"
     }
     entry_step = float(inst[n_sw]) if inst.size > n_sw else None
@@ -570,7 +566,7 @@ KP_INSTANTS_WARN = 0.05
 def _kp_instants(
     entry: dict[str, Any],
     t: RelayTest,
-    fitted: dict[str, Any] | None,
+    fitted: ModelFit | None,
     r: Recording,
     kp_at: Any,
     pv: _est.PeriodValues,
@@ -605,7 +601,7 @@ def _kp_instants(
     if not su:
         return
     got: _KpRange | None
-    if fitted is not None and fitted.get("instants_cov") is not None:
+    if fitted is not None and fitted.instants_cov is not None:
         got = _kp_range_fitted(t, fitted, kp, su)
     else:
         got = _kp_range_corners(t, r, kp_at, kp)
@@ -668,18 +664,18 @@ def _kp_undetermined(
 _KpRange = tuple[dict[str, Any], tuple[float, float], tuple[float, float]]
 
 
-def _kp_range_fitted(t: RelayTest, fitted: Mapping[str, Any], kp: float, su: float) -> _KpRange:
+def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _KpRange:
     """What fitted switch instants leave open of ``Kp``: its ``switch_instants`` info, the
     95 % half-widths below and above ``kp`` [y/u], and the range of the net input area [u*s]
     (from the fit's covariance of the instants, model parameters eliminated)."""
     lo_s, hi_s = t.periods[0].start, t.periods[-1].end
-    inst = np.asarray(fitted["instants"], float)
+    inst = np.asarray(fitted.instants, float)
     n_up, n_dn = t.switches_up.size, t.switches_down.size
     dv = np.r_[np.full(n_up, 2.0 * t.h), np.full(n_dn, -2.0 * t.h)]
     g = np.zeros(inst.size)
     inside = (inst[: n_up + n_dn] > lo_s) & (inst[: n_up + n_dn] < hi_s)
     g[: n_up + n_dn] = np.where(inside, -dv, 0.0)  # d(int u)/d(instant)
-    su_se = math.sqrt(max(fitted["instants_cov"].var(g), 0.0))  # of the input area
+    su_se = math.sqrt(max(fitted.instants_cov.var(g), 0.0))  # of the input area
     se = abs(kp) * su_se / abs(su)
     info = {"method": "the output-error fit's covariance of the switch instants", "stderr": se}
     return info, (1.96 * se, 1.96 * se), (su - 1.96 * su_se, su + 1.96 * su_se)
@@ -720,13 +716,13 @@ def _kp_range_corners(t: RelayTest, r: Recording, kp_at: Any, kp: float) -> _KpR
     return info, (r_lo, r_hi), (min(a[1] for a in areas), max(a[1] for a in areas))
 
 
-def _fits_to_noise(cand: dict[str, Any], entry: dict[str, Any]) -> bool:
+def _fits_to_noise(cand: ModelFit, entry: dict[str, Any]) -> bool:
     """The model fits the samples of y to within their noise (rms residual below 1 % of y's
     rms, or twice the noise and rounding): its curve may stand for y between the samples, and
     the switch instants it fitted for the relay's."""
-    if cand["structure"] not in ("fopdt", "sopdt"):
+    if cand.structure not in ("fopdt", "sopdt"):
         return False
-    q = cand["fit_quality"]
+    q = cand.fit_quality or {}
     rms, nrmse = q.get("rms"), q.get("nrmse")
     if rms is None or not nrmse:
         return False

@@ -54,6 +54,17 @@ from .errors import FitError
 from .harmonics import HarmonicOptions, Harmonics, harmonics
 from .plant import Plant
 from .records import Estimate, ModelFit, Recording, RelayTest, TestWindow, Warning_
+from .results import (
+    Correction,
+    Oscillation,
+    PaperCheck,
+    Recommendation,
+    Replay,
+    Trust,
+    TrustCheck,
+    Tuning,
+    UltimatePoint,
+)
 
 if TYPE_CHECKING:
     from .estimate import Estimates
@@ -63,9 +74,32 @@ __all__ = ["Identification", "IdentifyOptions", "identify", "ultimate_point", "r
 
 @dataclass(frozen=True)
 class Identification:
-    fields: Mapping[str, Any] = field(default_factory=dict)  # extra keys of tests[]
-    models: tuple[ModelFit, ...] = ()  # appended to tests[].models
+    """The identify stage's record of one test window.
+
+    ``harmonics``: the measured frequency response (None: none); ``recommended`` the model
+    that passes relayid's own checks (None: none does, ``trust.reason`` says why), ``trust``
+    every candidate's checks, ``replay`` the recommended model's re-simulation of the test,
+    ``ultimate`` the ultimate point (the recommended model's exact crossover, or measured
+    between harmonics), ``tuning`` the tuning table; ``models`` the fitted models (appended
+    to ``tests[].models``) and ``warnings``.  ``trust`` is None only when no model choice was
+    made.
+
+    For the second analysis of a coarse log (:mod:`relayid.analyze`), not in the report:
+    ``candidate`` the best-scoring output-error model, trusted or not, with the switch
+    instants it fitted, and ``joint_covariance`` per structure the covariance of the joint
+    fits of model and instants.
+    """
+
+    harmonics: Harmonics | None = None
+    recommended: Recommendation | None = None
+    trust: Trust | None = None
+    replay: Replay | None = None
+    ultimate: UltimatePoint | None = None
+    tuning: Tuning | None = None
+    models: tuple[ModelFit, ...] = ()
     warnings: tuple[Warning_, ...] = ()
+    candidate: ModelFit | None = None
+    joint_covariance: Mapping[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -159,24 +193,36 @@ def identify(
     freq, alt = out.frequency_fits(H, kp, kp_se)
     oe = out.output_error_fits(freq, alt, estimates.baseline.sigma_y) if freq else {}
     rec_fit, plant, ult, candidates = out.choose(H, oe, freq)
-    out.hand_over(candidates, oe)
+    candidate, joint = _hand_over(candidates, oe)
     ult = out.ultimate(H, rec_fit, ult)
-    if opts.tuning:
-        out.tuning(rec_fit, plant, ult)
-    return Identification(out.fields, tuple(out.models), tuple(out.warnings))
+    tuning = out.tuning(rec_fit, plant, ult) if opts.tuning else None
+    return Identification(
+        harmonics=H,
+        recommended=out.recommended,
+        trust=out.trust,
+        replay=out.replay,
+        ultimate=ult,
+        tuning=tuning,
+        models=tuple(out.models),
+        warnings=tuple(out.warnings),
+        candidate=candidate,
+        joint_covariance=joint,
+    )
 
 
 class _Steps:
-    """The steps of :func:`identify` on one test, collecting the report fields, the models
-    and the warnings as they go."""
+    """The steps of :func:`identify` on one test, collecting the recommendation, the checks,
+    the models and the warnings as they go."""
 
     def __init__(
         self, rec: Recording, test: RelayTest, est: Mapping[str, Estimate], opts: IdentifyOptions
     ) -> None:
         self.rec, self.test, self.est, self.opts = rec, test, est, opts
         self.warnings: list[Warning_] = []
-        self.fields: dict[str, Any] = {}
         self.models: list[ModelFit] = []
+        self.recommended: Recommendation | None = None
+        self.trust: Trust | None = None
+        self.replay: Replay | None = None
         self.gain_unit = est["Kp"].unit if "Kp" in est else "y/u"
 
     def harmonics(self) -> Harmonics | None:
@@ -186,16 +232,6 @@ class _Steps:
         except ValueError as err:
             self.warnings.append(Warning_("harmonics-failed", str(err)))
             return None
-        self.fields["harmonics"] = {
-            "w0_rad_s": H.w0,
-            "n_periods": H.n_periods,
-            "used": H.used,
-            "skipped": [{"k": k, "reason": r} for k, r in H.skipped],
-            "method": "Fourier coefficients of u (step-hold, exact) and y (linear between "
-            "samples) over each settled period; G = Y_k/U_k, stderr from the period-to-period "
-            "scatter",
-        }
-        self.fields["frequency_response"] = [p.to_dict() for p in H.points]
         return H
 
     def frequency_fits(
@@ -345,7 +381,7 @@ class _Steps:
     ) -> tuple[
         ModelFit | None,
         Plant | None,
-        dict[str, Any] | None,
+        UltimatePoint | None,
         list[tuple[ModelFit, str]],
     ]:
         """4.-6. The model choice, ultimate point and replay: the best model that passes the
@@ -353,13 +389,13 @@ class _Steps:
         the order they were offered."""
         rec, test, opts = self.rec, self.test, self.opts
         atv_check = _paper_check(self.est)
-        tried: list[dict[str, Any]] = []
+        tried: list[TrustCheck] = []
         candidates = _candidates(oe, freq, opts)
-        chosen: tuple[ModelFit | None, Plant | None, dict[str, Any] | None] = (None, None, None)
+        chosen: tuple[ModelFit | None, Plant | None, UltimatePoint | None] = (None, None, None)
         for n_cand, (cand, reason) in enumerate(candidates):
             cplant = _fit.model_plant(cand.structure, cand.params)
             cult = ultimate_point(H, cplant, cand)
-            rp: dict[str, Any] | None = None
+            rp: Replay | None = None
             rp_err: str | None = None
             if opts.replay:
                 try:
@@ -370,39 +406,38 @@ class _Steps:
             tried.append(check)
             if n_cand == 0:
                 self._warn_replay(cand, check, rp_err)
-            if not check["trusted"]:
+            if not check.trusted:
                 continue
             chosen = (cand, cplant, cult)
             if n_cand:
                 reason = f"{reason}; the better-scoring models failed the checks (see trust)"
-            self.fields["recommended"] = {
-                "structure": cand.structure,
-                "method": cand.method,
-                "params": {k: _num(v) for k, v in cand.params.items()},
-                "units": dict(cand.units),
-                "reason": reason,
-                "criterion": "BIC",
-                "scores": {
-                    k: _num(float(m.fit_quality["bic"]))
+            self.recommended = Recommendation(
+                structure=cand.structure,
+                method=cand.method,
+                params=dict(cand.params),
+                units=dict(cand.units),
+                reason=reason,
+                criterion="BIC",
+                scores={
+                    k: float(m.fit_quality["bic"])
                     for k, m in oe.items()
                     if m.fit_quality is not None
                 },
-                "paper_check": atv_check,
-            }
-            if rp is not None:
-                self.fields["replay"] = rp
+                paper_check=atv_check,
+            )
+            self.replay = rp
             break
         self._trust_fields(chosen[0], tried)
         return (*chosen, candidates)
 
-    def _warn_replay(self, cand: ModelFit, check: Mapping[str, Any], rp_err: str | None) -> None:
+    def _warn_replay(self, cand: ModelFit, check: TrustCheck, rp_err: str | None) -> None:
         """The first candidate's replay failed or missed: warned whatever is chosen."""
         if rp_err is not None:
             self.warnings.append(
                 Warning_("replay-failed", f"replay of the relay test failed: {rp_err}")
             )
-        elif check["replay"].get("worst_rel_error") is not None and not check["replay"]["ok"]:
-            worst = check["replay"]["worst_rel_error"]
+        elif check.replay_worst_rel_error is not None and not check.replay_ok:
+            worst = check.replay_worst_rel_error
             self.warnings.append(
                 Warning_(
                     "replay-mismatch",
@@ -411,25 +446,23 @@ class _Steps:
                 )
             )
 
-    def _trust_fields(self, rec_fit: ModelFit | None, tried: list[dict[str, Any]]) -> None:
-        """The ``trust`` field; no recommendation (and why) when no candidate passed; the
+    def _trust_fields(self, rec_fit: ModelFit | None, tried: list[TrustCheck]) -> None:
+        """The trust record; no recommendation (and why) when no candidate passed; the
         integrating model warned when one is recommended."""
         tol = self.opts.trust_tolerance
-        self.fields["trust"] = {
-            "trusted": rec_fit is not None,
-            "criteria": f"the model replays the test (period and amplitude within "
-            f"{100 * tol:g} %) and agrees with the measured fundamental (within "
-            f"{100 * tol:g} %)",
-            "candidates": tried,
-        }
+        criteria = (
+            f"the model replays the test (period and amplitude within {100 * tol:g} %) and "
+            f"agrees with the measured fundamental (within {100 * tol:g} %)"
+        )
+        self.trust = Trust(rec_fit is not None, criteria, tuple(tried))
         if rec_fit is None:
-            self.fields["recommended"] = None
+            self.recommended = None
             why = (
-                "; ".join(f"{c['structure']} ({c['method']}): {c['reason']}" for c in tried)
+                "; ".join(f"{c.structure} ({c.method}): {c.reason}" for c in tried)
                 if tried
                 else "no model could be fitted"
             )
-            self.fields["trust"]["reason"] = why
+            self.trust = replace(self.trust, reason=why)
             self.warnings.append(
                 Warning_(
                     "no-trusted-model",
@@ -447,29 +480,10 @@ class _Steps:
                 )
             )
 
-    def hand_over(self, candidates: list[tuple[ModelFit, str]], oe: Mapping[str, ModelFit]) -> None:
-        """For relayid.analyze's second analysis of a coarse log: the best-scoring
-        output-error model (trusted or not: the second analysis has the last word) and its
-        instants, and the covariances of the joint fits of models and instants."""
-        first = next((c for c, _r in candidates if c.method == "output-error"), None)
-        joint = {
-            st: m.covariance for st, m in oe.items() if m.instants is not None and m.covariance
-        }
-        if joint:
-            self.fields["_joint_covariance"] = joint
-        if first is not None:
-            self.fields["_candidate"] = {
-                "structure": first.structure,
-                "params": dict(first.params),
-                "fit_quality": dict(first.fit_quality or {}),
-                "instants": None if first.instants is None else np.asarray(first.instants),
-                "instants_cov": first.instants_cov,
-            }
-
     def ultimate(
-        self, H: Harmonics | None, rec_fit: ModelFit | None, ult: dict[str, Any] | None
-    ) -> dict[str, Any] | None:
-        """The ``ultimate`` field: the recommended model's exact ultimate point with its
+        self, H: Harmonics | None, rec_fit: ModelFit | None, ult: UltimatePoint | None
+    ) -> UltimatePoint | None:
+        """The ultimate point: the recommended model's exact ultimate point with its
         uncertainty, or without a recommendation the measured one (between the bracketing
         harmonics); warned when there is none."""
         if ult is None and rec_fit is None:
@@ -479,24 +493,23 @@ class _Steps:
                 Warning_("ultimate-undefined", "no phase crossover of -180 degrees was found")
             )
             return None
-        if rec_fit is not None and "model_Ku" in ult:
-            ult.update(ultimate_uncertainty(rec_fit, ult, H))
-        self.fields["ultimate"] = ult
+        if rec_fit is not None and ult.from_model:
+            ult = ultimate_uncertainty(rec_fit, ult, H)
         return ult
 
     def tuning(
-        self, rec_fit: ModelFit | None, plant: Plant | None, ult: Mapping[str, Any] | None
-    ) -> None:
+        self, rec_fit: ModelFit | None, plant: Plant | None, ult: UltimatePoint | None
+    ) -> Tuning | None:
         """7. The tuning table: from the recommended model and its exact ultimate point, from
         the measured ultimate point without one, or from the describing function's when there
         is no trusted point at all."""
         from .tuning import tuning_table
 
-        Ku = ult["Ku"] if ult and ult.get("Ku") is not None else None
-        Pu = 2 * math.pi / ult["wu"] if ult and ult.get("wu") else None
+        Ku = ult.Ku if ult is not None else None
+        Pu = 2 * math.pi / ult.wu if ult is not None and ult.wu else None
         ult_source = (
-            "the measured ultimate point (" + str(ult.get("method")) + ")"
-            if ult and "model_Ku" not in ult
+            "the measured ultimate point (" + ult.method + ")"
+            if ult is not None and not ult.from_model
             else "the exact ultimate point of the recommended model"
         )
         if Ku is None or Pu is None:
@@ -515,17 +528,25 @@ class _Steps:
             )
         except ValueError as err:
             self.warnings.append(Warning_("tuning-failed", str(err)))
-            return
-        if rows:
-            self.fields["tuning"] = {
-                "model": {"structure": rec_fit.structure, "method": rec_fit.method}
-                if rec_fit is not None
-                else None,
-                "ultimate_point": ult_source if Ku is not None else None,
-                "form": "Kc (1 + 1/(Ti s) + Td s/(1 + Td s/N)), parallel, N = 10",
-                "derivative_filter_N": 10.0,
-                "settings": rows,
-            }
+            return None
+        if not rows:
+            return None
+        return Tuning(
+            model=(rec_fit.structure, rec_fit.method) if rec_fit is not None else None,
+            ultimate_point=ult_source if Ku is not None else None,
+            settings=tuple(rows),
+        )
+
+
+def _hand_over(
+    candidates: list[tuple[ModelFit, str]], oe: Mapping[str, ModelFit]
+) -> tuple[ModelFit | None, dict[str, Any] | None]:
+    """For relayid.analyze's second analysis of a coarse log: the best-scoring output-error
+    model (trusted or not: the second analysis has the last word) with its instants, and the
+    covariances of the joint fits of models and instants (None: no joint fit)."""
+    first = next((c for c, _r in candidates if c.method == "output-error"), None)
+    joint = {st: m.covariance for st, m in oe.items() if m.instants is not None and m.covariance}
+    return first, joint or None
 
 
 def _level_starts(
@@ -633,51 +654,53 @@ def _trust(
     model: ModelFit,
     plant: Plant,
     H: Harmonics | None,
-    rp: Mapping[str, Any] | None,
+    rp: Replay | None,
     rp_err: str | None,
     opts: IdentifyOptions,
-) -> dict[str, Any]:
+) -> TrustCheck:
     """relayid's own checks of a model: it replays the relay test (period and amplitude within
     ``trust_tolerance``) and its response at the measured fundamental agrees with the measured
     point (``|G_measured / G_model - 1|`` within ``trust_tolerance``: magnitude and phase)."""
     tol = opts.trust_tolerance
-    out: dict[str, Any] = {"structure": model.structure, "method": model.method}
     reasons = []
-    rep: dict[str, Any] = {"ok": False}
+    worst: float | None = None
     if rp is None:
         reasons.append(f"the replay failed ({rp_err})" if rp_err else "no replay")
     else:
-        errs = [
-            abs(v)
-            for k, v in rp["rel_error"].items()
-            if v is not None and k in ("period", "amplitude")
-        ]
-        worst = max(errs) if errs else None
-        rep = {"ok": worst is not None and worst <= tol, "worst_rel_error": worst}
+        worst = rp.worst_rel_error()
         if worst is None:
             reasons.append("the replay has no period or amplitude to compare")
         elif worst > tol:
             reasons.append(f"its replay misses the period or amplitude by {100 * worst:.3g} %")
-    out["replay"] = rep
-    fund: dict[str, Any] = {"ok": False}
+    replay_ok = worst is not None and worst <= tol
     pts = list(H.points) if H is not None else []
+    fund_k: int | None = None
+    rel: float | None = None
     if not pts:
         reasons.append("no measured harmonic to check it against")
     else:
         p1 = min(pts, key=lambda p: p.k)
         r = p1.G / complex(plant.freqresp(p1.w))
-        rel = abs(r - 1)
-        fund = {"ok": rel <= tol, "k": p1.k, "rel_error": _num(rel)}
+        fund_k, rel = p1.k, abs(r - 1)
         if rel > tol:
             dph = math.degrees(math.atan2(r.imag, r.real))
             reasons.append(
                 f"it misses the measured harmonic k = {p1.k} by {100 * rel:.3g} % "
                 f"(magnitude ratio {abs(r):.4g}, phase {dph:.3g} deg)"
             )
-    out["fundamental"] = fund
-    out["trusted"] = bool(rep["ok"] and fund["ok"])
-    out["reason"] = "; ".join(reasons) if reasons else "passes"
-    return out
+    fund_ok = rel is not None and rel <= tol
+    return TrustCheck(
+        structure=model.structure,
+        method=model.method,
+        trusted=bool(replay_ok and fund_ok),
+        reason="; ".join(reasons) if reasons else "passes",
+        replay_ok=replay_ok,
+        replay_worst_rel_error=worst,
+        replay_checked=rp is not None,
+        fundamental_ok=fund_ok,
+        fundamental_k=fund_k,
+        fundamental_rel_error=_num(rel),
+    )
 
 
 def _recommend(
@@ -712,30 +735,27 @@ def _recommend(
     return oe[best], reason
 
 
-def _paper_check(estimates: Mapping[str, Estimate]) -> dict[str, Any]:
+def _paper_check(estimates: Mapping[str, Estimate]) -> PaperCheck:
     """The atv FOPDT's calculated dead time (Eq. 30) against the observed one."""
-    out: dict[str, Any] = {"method": "atv FOPDT dead time (Eq. 30) against the observed one"}
+    method = "atv FOPDT dead time (Eq. 30) against the observed one"
     try:
         d_obs = estimates["D_observed"].value if "D_observed" in estimates else None
         m = _fit.fopdt_atv(
             estimates["Kp"].value, estimates["Ku"].value, estimates["wu"].value, D_observed=d_obs
         )
     except (FitError, KeyError) as err:
-        out["error"] = str(err)
-        return out
+        return PaperCheck(method, error=str(err))
     dc = float(m.params["D"])
-    out["D_calculated_s"] = _num(dc)
-    out["D_observed_s"] = _num(d_obs)
     if d_obs is not None and math.isfinite(d_obs) and d_obs > 0:
-        out["ratio"] = _num(dc / d_obs)
-        out["consistent"] = bool(abs(dc / d_obs - 1) <= 0.2)
-    return out
+        ratio = dc / d_obs
+        return PaperCheck(method, dc, d_obs, ratio, bool(abs(ratio - 1) <= 0.2))
+    return PaperCheck(method, _num(dc), _num(d_obs))
 
 
 def ultimate_point(
     H: Harmonics | None, plant: Plant | None, model: ModelFit | None = None
-) -> dict[str, Any] | None:
-    """``{Ku, wu, method}``: the phase crossover of the identified response (see the module doc).
+) -> UltimatePoint | None:
+    """The phase crossover of the identified response (see the module doc).
 
     Returns None when neither the model nor the harmonics cross -180 degrees.
     """
@@ -752,20 +772,15 @@ def ultimate_point(
             wu_m = math.nan
         if math.isfinite(wu_m):
             got = _model_crossover(plant, model, pts, Ku_m, wu_m) if pts else None
-            return got or {
-                "Ku": Ku_m,
-                "wu": wu_m,
-                "Pu_s": 2 * math.pi / wu_m,
-                "method": "phase crossover of the recommended model",
-                "model_Ku": Ku_m,
-                "model_wu": wu_m,
-            }
+            return got or UltimatePoint(
+                Ku_m, wu_m, "phase crossover of the recommended model", Ku_m, wu_m
+            )
     return _measured_crossover(pts)
 
 
 def _model_crossover(
     plant: Plant, model: ModelFit | None, pts: list[Any], Ku_m: float, wu_m: float
-) -> dict[str, Any] | None:
+) -> UltimatePoint | None:
     """The model's crossover checked against the harmonic nearest to it (in log w: the
     fundamental): the model's own when they agree, else the model's phase corrected by the
     measured/model ratio there; None when the corrected phase does not cross near ``wu_m``."""
@@ -776,15 +791,14 @@ def _model_crossover(
     tol = max(3 * near.stderr / abs(near.G), 0.002) if near.stderr >= 0 else 0.002
     tol = max(tol, 2 * near.interp_error)
     if abs(r - 1) <= tol:  # the model agrees with the point: keep the model's own
-        return {
-            "Ku": Ku_m,
-            "wu": wu_m,
-            "Pu_s": 2 * math.pi / wu_m,
-            "method": "phase crossover of the recommended model (it agrees with "
+        return UltimatePoint(
+            Ku_m,
+            wu_m,
+            "phase crossover of the recommended model (it agrees with "
             f"the measured harmonic k = {near.k} within {100 * tol:.2g} %)",
-            "model_Ku": Ku_m,
-            "model_wu": wu_m,
-        }
+            Ku_m,
+            wu_m,
+        )
     dph = math.atan2(r.imag, r.real)
 
     def f(x: float) -> float:
@@ -796,19 +810,18 @@ def _model_crossover(
     wu = brentq(f, lo, hi, xtol=1e-12 * wu_m)
     g = abs(complex(plant.freqresp(wu))) * abs(r)
     desc = f"{model.structure} ({model.method})" if model else "model"
-    return {
-        "Ku": 1.0 / g,
-        "wu": wu,
-        "Pu_s": 2 * math.pi / wu,
-        "method": f"phase crossover of the recommended {desc} model, corrected "
+    return UltimatePoint(
+        1.0 / g,
+        wu,
+        f"phase crossover of the recommended {desc} model, corrected "
         f"by the measured/model ratio at the nearest harmonic (k = {near.k})",
-        "correction": {"k": near.k, "mag_ratio": abs(r), "phase_deg": math.degrees(dph)},
-        "model_Ku": Ku_m,
-        "model_wu": wu_m,
-    }
+        Ku_m,
+        wu_m,
+        correction=Correction(near.k, abs(r), math.degrees(dph)),
+    )
 
 
-def _measured_crossover(pts: list[Any]) -> dict[str, Any] | None:
+def _measured_crossover(pts: list[Any]) -> UltimatePoint | None:
     """Interpolation between the harmonics that bracket -180 degrees (phase unwrapped along
     k); None when none do."""
     if len(pts) < 2:
@@ -822,19 +835,17 @@ def _measured_crossover(pts: list[Any]) -> dict[str, Any] | None:
             lw = x0 + s * (x1 - x0)
             lm = math.log(pts[i].mag) + s * (math.log(pts[i + 1].mag) - math.log(pts[i].mag))
             wu = math.exp(lw)
-            return {
-                "Ku": math.exp(-lm),
-                "wu": wu,
-                "Pu_s": 2 * math.pi / wu,
-                "method": f"interpolated in log w between harmonics {pts[i].k} and {pts[i + 1].k}",
-            }
+            return UltimatePoint(
+                math.exp(-lm),
+                wu,
+                f"interpolated in log w between harmonics {pts[i].k} and {pts[i + 1].k}",
+            )
     return None
 
 
-def ultimate_uncertainty(
-    model: ModelFit, ult: Mapping[str, Any], H: Harmonics | None
-) -> dict[str, Any]:
-    """Standard errors and 95 % intervals of the exact ``Ku`` and ``wu``.
+def ultimate_uncertainty(model: ModelFit, ult: UltimatePoint, H: Harmonics | None) -> UltimatePoint:
+    """``ult`` with the standard errors and 95 % intervals of the exact ``Ku`` and ``wu``
+    (``ult`` as it is when the model has no covariance).
 
     The delta method on the model's parameter covariance: the gradient of the model's phase
     crossover with respect to its parameters, by central differences.  When the crossover was
@@ -843,7 +854,7 @@ def ultimate_uncertainty(
     Normal quantiles: the fits rest on thousands of samples.
     """
     if model.covariance is None:
-        return {}
+        return ult
     names = list(model.params)
     x = np.array([model.params[k] for k in names], float)
     C = np.array(model.covariance, float)
@@ -863,26 +874,29 @@ def ultimate_uncertainty(
             dn[i] -= h
             J[:, i] = (np.array(crossover(up)) - np.array(crossover(dn))) / (2 * h)
     except ValueError:
-        return {}
+        return ult
     V = J @ C @ J.T
     var_k, var_w = float(V[0, 0]), float(V[1, 1])
-    corr = ult.get("correction")
+    corr = ult.correction
     if corr is not None and H is not None:
-        near = next((p for p in H.points if p.k == corr["k"]), None)
+        near = next((p for p in H.points if p.k == corr.k), None)
         if near is not None and near.stderr > 0 and abs(near.G) > 0:
             rel = near.stderr / abs(near.G)
-            var_k += (rel * float(ult["Ku"])) ** 2
+            var_k += (rel * ult.Ku) ** 2
             pl = _fit.model_plant(model.structure, model.params)
-            w = float(ult["wu"])
+            w = ult.wu
             slope = (float(pl.phase(w * 1.001)) - float(pl.phase(w / 1.001))) / (w * 0.002)
             if slope != 0:
                 var_w += (rel / slope) ** 2
-    out: dict[str, Any] = {"uncertainty": "delta method on the parameter covariance of the model"}
-    for key, v, var in (("Ku", float(ult["Ku"]), var_k), ("wu", float(ult["wu"]), var_w)):
-        se = math.sqrt(max(var, 0.0))
-        out[f"{key}_stderr"] = se
-        out[f"{key}_ci95"] = [v - 1.96 * se, v + 1.96 * se]
-    return out
+    se_k, se_w = math.sqrt(max(var_k, 0.0)), math.sqrt(max(var_w, 0.0))
+    return replace(
+        ult,
+        uncertainty="delta method on the parameter covariance of the model",
+        Ku_stderr=se_k,
+        Ku_ci95=(ult.Ku - 1.96 * se_k, ult.Ku + 1.96 * se_k),
+        wu_stderr=se_w,
+        wu_ci95=(ult.wu - 1.96 * se_w, ult.wu + 1.96 * se_w),
+    )
 
 
 def _cycle_stats(t: np.ndarray, u: np.ndarray, y: np.ndarray, mid: float) -> dict[str, float]:
@@ -917,11 +931,12 @@ def replay(
     estimates: Mapping[str, Estimate],
     plant: Plant,
     model: ModelFit | None = None,
-) -> dict[str, Any]:
+) -> Replay:
     """Re-simulate the relay test on ``plant`` and compare the limit cycle with the measured one.
 
-    Returns ``{measured, replayed, rel_error}`` each with ``period`` [s], ``amplitude`` [y],
-    ``duty`` (fraction of the period with ``u`` high), plus ``scan_time_s``: the controller's
+    Returns the measured and replayed :class:`~relayid.results.Oscillation` (``period`` [s],
+    ``amplitude`` [y], ``duty``: fraction of the period with ``u`` high), their relative
+    errors and ``scan_time_s``: the controller's
     scan time, or the multiple of it that gives 250 scans a period (a switch then comes late by
     at most 0.4 % of a period); at most 30 periods are replayed, the last half compared.
     ``model``: the fit ``plant`` is made of, whose structure is replayed a half-cycle at a time
@@ -981,10 +996,9 @@ def replay(
         "duty": float(np.mean([p.duty for p in ps])),
     }
     rel = {k: _num((got[k] - meas[k]) / meas[k]) if meas[k] else None for k in meas}
-    return {
-        "measured": {k: _num(v) for k, v in meas.items()},
-        "replayed": {k: _num(v) for k, v in got.items()},
-        "rel_error": rel,
-        "scan_time_s": ts,
-        "units": {"period": "s", "amplitude": "y", "duty": "fraction of the period u is high"},
-    }
+    return Replay(
+        measured=Oscillation(*(_num(meas[k]) for k in ("period", "amplitude", "duty"))),
+        replayed=Oscillation(*(_num(got[k]) for k in ("period", "amplitude", "duty"))),
+        rel_error=Oscillation(rel["period"], rel["amplitude"], rel["duty"]),
+        scan_time_s=ts,
+    )

@@ -40,12 +40,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from ._json import finite_or_none as _num
 from .plant import Plant
+from .results import TuningSetting
 
 __all__ = ["Controller", "Margins", "margins", "model_rules", "ultimate_rules", "tuning_table"]
 
@@ -372,11 +372,9 @@ def tuning_table(
     Ku: float | None = None,
     Pu: float | None = None,
     sign: float | None = None,
-) -> list[dict[str, Any]]:
-    """Every applicable rule with its settings and the margins it gives on ``plant``.
-
-    Rows: ``{rule, controller, source, Kc, Ti_s, Td_s, gain_margin, phase_margin_deg, Ms,
-    wc_rad_s, w180_rad_s, stable, note}``; ``source`` is ``"model"`` or ``"ultimate"``.
+) -> list[TuningSetting]:
+    """Every applicable rule with its settings and the margins it gives on ``plant``
+    (:class:`relayid.results.TuningSetting`; ``source`` is ``"model"`` or ``"ultimate"``).
     Without a (trusted) ``plant`` there are no model rules and no margins: only the
     ultimate-point rules, their margins null (``sign``: the sign of the process gain).
     """
@@ -396,20 +394,20 @@ def tuning_table(
     for rule, c, note, source in rows:
         mg = margins(plant, c) if plant is not None else Margins.unknown()
         out.append(
-            {
-                "rule": rule,
-                "controller": c.kind,
-                "source": source,
-                "Kc": c.Kc,
-                "Ti_s": c.Ti,
-                "Td_s": c.Td,
-                "gain_margin": _num(mg.gain_margin),
-                "phase_margin_deg": _num(mg.phase_margin_deg),
-                "Ms": _num(mg.Ms),
-                "wc_rad_s": _num(mg.wc),
-                "w180_rad_s": _num(mg.w180),
-                "stable": mg.stable,
-                "note": note,
-            }
+            TuningSetting(
+                rule=rule,
+                controller=c.kind,
+                source=source,
+                Kc=c.Kc,
+                Ti_s=c.Ti,
+                Td_s=c.Td,
+                gain_margin=_num(mg.gain_margin),
+                phase_margin_deg=_num(mg.phase_margin_deg),
+                Ms=_num(mg.Ms),
+                wc_rad_s=_num(mg.wc),
+                w180_rad_s=_num(mg.w180),
+                stable=mg.stable,
+                note=note,
+            )
         )
     return out

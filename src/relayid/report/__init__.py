@@ -153,7 +153,6 @@ class Report:
             groups.setdefault(r.test_id if "test" in r.entry else 0, []).append(r)
         return {k: tuple(v) for k, v in groups.items()}
 
-
     def rejected(self) -> tuple[RejectedTest, ...]:
         """The stretches of relay-like activity that were not analysed (``rejected_tests``)."""
         return tuple(codec.rejected_test_of(r) for r in self.rejected_tests)
@@ -434,8 +433,7 @@ def build_report(
 
 def test_entry(result: TestAnalysis) -> dict[str, Any]:
     """The ``tests[]`` entry of the schema of one analysis pass's record (non-finite numbers
-    as None).  Keys that start with ``_`` (the identify stage's hand-over to the second
-    analysis of a coarse log) are removed by :mod:`relayid.analyze` before the report."""
+    as None)."""
     window, est, diag, ident = (
         result.window,
         result.estimates,
@@ -497,7 +495,7 @@ def test_entry(result: TestAnalysis) -> dict[str, Any]:
         "periods_needed": {k: dict(v) for k, v in result.periods_needed.items()},
     }
     entry.update(diag.fields)
-    entry.update(ident.fields)
+    entry.update(codec.identification_json(ident))
     out: dict[str, Any] = finite_tree(entry)
     return out
 

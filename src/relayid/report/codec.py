@@ -8,7 +8,7 @@ None)."""
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .._json import finite_or_none as _num
 from ..records import Estimate, ModelFit, RejectedTest, Warning_
@@ -30,9 +30,15 @@ from ..results import (
     UltimatePoint,
 )
 
+if TYPE_CHECKING:
+    from ..harmonics import Harmonics
+    from ..identify import Identification
+
 __all__ = [
     "estimate_of",
     "fit_of",
+    "harmonics_json",
+    "identification_json",
     "oscillation_json",
     "paper_check_json",
     "periods_of",
@@ -184,6 +190,41 @@ def tuning_json(t: Tuning) -> dict[str, Any]:
         "derivative_filter_N": t.derivative_filter_N,
         "settings": [_setting_json(s) for s in t.settings],
     }
+
+
+def harmonics_json(H: Harmonics) -> dict[str, Any]:
+    """The ``harmonics`` summary (the points themselves are ``frequency_response``)."""
+    return {
+        "w0_rad_s": H.w0,
+        "n_periods": H.n_periods,
+        "used": H.used,
+        "skipped": [{"k": k, "reason": r} for k, r in H.skipped],
+        "method": "Fourier coefficients of u (step-hold, exact) and y (linear between "
+        "samples) over each settled period; G = Y_k/U_k, stderr from the period-to-period "
+        "scatter",
+    }
+
+
+def identification_json(ident: Identification) -> dict[str, Any]:
+    """The keys of a ``tests[]`` entry the identify stage fills (absent where it found no
+    such part; ``recommended`` null when no model passed the checks)."""
+    out: dict[str, Any] = {}
+    H = ident.harmonics
+    if H is not None:
+        out["harmonics"] = harmonics_json(H)
+        out["frequency_response"] = [p.to_dict() for p in H.points]
+    if ident.trust is not None:
+        out["recommended"] = (
+            recommendation_json(ident.recommended) if ident.recommended is not None else None
+        )
+        if ident.recommended is not None and ident.replay is not None:
+            out["replay"] = replay_json(ident.replay)
+        out["trust"] = trust_json(ident.trust)
+    if ident.ultimate is not None:
+        out["ultimate"] = ultimate_json(ident.ultimate)
+    if ident.tuning is not None:
+        out["tuning"] = tuning_json(ident.tuning)
+    return out
 
 
 # -- reading ------------------------------------------------------------------------------
