@@ -533,7 +533,7 @@ def _html_test(t: TestResult) -> list[str]:
             f"<p style='margin:0.2em 0'>recommended: {html.escape(best.structure)} "
             f"({html.escape(best.method)}) {ps}</p>"
         )
-    elif t.trust is not None:  # (the trust gate's null ``recommended``)
+    elif t.refused:
         out.append("<p style='margin:0.2em 0'>no model is recommended</p>")
     for w in t.warnings:
         out.append(

@@ -69,9 +69,10 @@ def _recommended(test: TestResult) -> tuple[_Chosen | None, str | None]:
     """The recommended model of a test entry and the reason.  A report whose ``recommended``
     is null (no model passed relayid's checks) has none: the reason says why.  Reports from
     before the trust gate (no ``recommended`` key) fall back to their first FOPDT model."""
-    fits, rec, trust = test.fits, test.recommended, test.trust
-    if rec is None and trust is not None:  # (the trust gate's null)
-        why = trust.reason or "no model could be fitted"
+    fits, rec = test.fits, test.recommended
+    if test.refused:
+        trust = test.trust
+        why = (trust.reason if trust is not None else None) or "no model could be fitted"
         return None, f"no trusted model: {why}"
     if rec is not None:
         for m in fits:
