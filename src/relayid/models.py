@@ -81,20 +81,11 @@ class Model:
     def from_dict(
         cls, m: Mapping[str, Any], *, recommended: bool = False, test: int = 0, phase: int = 0
     ) -> Model:
-        """A model from its report entry (``tests[].models[]``)."""
-        ci = m.get("ci95")
-        return cls(
-            structure=str(m["structure"]),
-            method=str(m.get("method")),
-            params=dict(m.get("params") or {}),
-            units=dict(m.get("units") or {}),
-            stderr=dict(m["stderr"]) if m.get("stderr") is not None else None,
-            ci95={k: (v[0], v[1]) for k, v in ci.items()} if ci is not None else None,
-            fit_quality=dict(m["fit_quality"]) if m.get("fit_quality") is not None else None,
-            recommended=recommended,
-            test=test,
-            phase=phase,
-        )
+        """A model from its report entry (``tests[].models[]``, read as
+        :func:`relayid.report.codec.fit_of` reads it)."""
+        from .report.codec import fit_of
+
+        return cls.from_fit(fit_of(m), recommended=recommended, test=test, phase=phase)
 
     @classmethod
     def from_fit(
