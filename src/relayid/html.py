@@ -37,10 +37,11 @@ from urllib.parse import quote
 from ._fs import atomic_write_text, check_target
 from ._version import __version__
 from .errors import ConfigError, MissingExtraError, RelayIdError
-from .report import SCHEMA, Report, read_report, read_source
+from .report import SCHEMA, Report, TestResult, read_report, read_source
 
 if TYPE_CHECKING:  # pragma: no cover
     from .records import Recording
+    from .results import TrustCheck
 
 __all__ = [
     "DIGITS",
@@ -278,7 +279,7 @@ def figure_svgs(report: Report, recording: Recording, *, loop: str | None = None
     from .plot import make_figures, require_matplotlib
 
     mpl = require_matplotlib()
-    figs = make_figures(report.to_dict(), recording, loop=loop)
+    figs = make_figures(report, recording, loop=loop)
     out = []
     for i, f in enumerate(figs):
         buf = io.StringIO()
@@ -298,46 +299,40 @@ def _records(df: Any) -> list[dict[str, Any]]:
 
 
 def _source_section(report: Report, version: str, schema: str) -> list[str]:
-    src = report.source
-    sig = src.get("signals") or {}
-    samples = src.get("samples") or {}
+    src = report.source_info
     rows: list[tuple[str, Any]] = [
-        ("file", _Raw(f"<code>{esc(src.get('path'))}</code>")),
-        ("format", _text(src.get("format"))),
+        ("file", _Raw(f"<code>{esc(src.path)}</code>")),
+        ("format", _text(src.format)),
     ]
     for role, what in (("u", "controller output"), ("y", "measurement"), ("sp", "setpoint")):
-        if sig.get(role) is not None:
-            n = samples.get(role)
+        name = src.signals.get(role)
+        if name is not None:
+            n = src.samples.get(role)
             extra = f" ({fmt(n)} samples)" if n is not None else ""
-            rows.append((f"{role}, {what}", _Raw(f"<code>{esc(sig[role])}</code>{esc(extra)}")))
-    if src.get("epoch"):
-        rows.append(("time zero", _text(src.get("epoch"))))
-    rows.append(("input SHA-256", _Raw(f"<code>{esc(src.get('sha256') or 'none')}</code>")))
+            rows.append((f"{role}, {what}", _Raw(f"<code>{esc(name)}</code>{esc(extra)}")))
+    if src.epoch:
+        rows.append(("time zero", _text(src.epoch)))
+    rows.append(("input SHA-256", _Raw(f"<code>{esc(src.sha256 or 'none')}</code>")))
     rows.append(("relayid version", version))
     rows.append(("report schema", _Raw(f"<code>{esc(schema)}</code>")))
-    n_entries = len(report.tests)
-    n_tests = len({int(t.get("test", i)) for i, t in enumerate(report.tests)})
+    results = report.results()
+    n_tests = len({r.test_id for r in results})
     found = report.tests_found if report.tests_found is not None else n_tests
-    rows.append(("relay tests", f"{found} found, {n_tests} analysed ({n_entries} entries)"))
+    rows.append(("relay tests", f"{found} found, {n_tests} analysed ({len(results)} entries)"))
     body = "\n".join(f'<tr><th scope="row">{esc(k)}</th><td>{esc(v)}</td></tr>' for k, v in rows)
     out = [
         '<section id="source">',
         "<h2>Source</h2>",
         f'<div class="scroll"><table class="kv"><tbody>\n{body}\n</tbody></table></div>',
     ]
-    if report.rejected_tests:
+    rejected = report.rejected()
+    if rejected:
         out.append(
             _table(
                 ("test", "start [s]", "end [s]", "start time", "why it was not analysed"),
                 (
-                    (
-                        fmt(r.get("test")),
-                        fmt(r.get("start_s")),
-                        fmt(r.get("end_s")),
-                        _text(r.get("start_time")),
-                        _text(r.get("reason")),
-                    )
-                    for r in report.rejected_tests
+                    (fmt(r.index), fmt(r.start), fmt(r.end), _text(r.start_time), _text(r.reason))
+                    for r in rejected
                 ),
                 numeric=(0, 1, 2),
                 wide=(4,),
@@ -373,8 +368,8 @@ def _params(params: Mapping[str, Any]) -> str:
     return ", ".join(f"{k}={fmt(v)}" for k, v in params.items())
 
 
-def _test_id(entry: Mapping[str, Any], i: int) -> str:
-    return f"test-{int(entry.get('test', i))}-phase-{int(entry.get('phase', 0))}"
+def _test_id(tr: TestResult) -> str:
+    return f"test-{tr.test_id}-phase-{tr.phase}"
 
 
 def _key_numbers(est: Mapping[str, Mapping[str, Any]]) -> str:
@@ -403,22 +398,22 @@ def _key_numbers(est: Mapping[str, Mapping[str, Any]]) -> str:
     return '<dl class="key">' + "".join(cells) + "</dl>" + how
 
 
-def _recommendation(entry: Mapping[str, Any], model: Any) -> str:
+def _recommendation(tr: TestResult, model: Any) -> str:
     """What the report says: the recommended model and the reason, or the refusal."""
-    if "recommended" not in entry:
-        return '<p class="box note">This report has no recommendation field.</p>'
-    rec = entry.get("recommended")
-    if isinstance(rec, Mapping):
-        name = f"{rec.get('structure')} ({rec.get('method')})"
-        params = model.params if model is not None else rec.get("params") or {}
-        reason = rec.get("reason")
+    rec = tr.recommended
+    if rec is not None:
+        name = f"{rec.structure} ({rec.method})"
+        params = model.params if model is not None else rec.params
         return (
             '<div class="box ok"><p><b>Recommended model:</b> '
             f'<span data-key="recommended">{esc(name)}</span>, {esc(_params(params))}</p>'
-            + (f"<p>Why: {esc(reason)}</p>" if reason else "")
+            + (f"<p>Why: {esc(rec.reason)}</p>" if rec.reason else "")
             + "</div>"
         )
-    why = (entry.get("trust") or {}).get("reason") or "no model could be fitted"
+    if not tr.refused:
+        return '<p class="box note">This report has no recommendation field.</p>'
+    trust = tr.trust
+    why = (trust.reason if trust is not None else None) or "no model could be fitted"
     return (
         '<div class="box refused"><p><b>No model is recommended</b>: none passes '
         "relayid's own checks, and the report gives no model-based tuning.</p>"
@@ -426,34 +421,32 @@ def _recommendation(entry: Mapping[str, Any], model: Any) -> str:
     )
 
 
-def _checks(entry: Mapping[str, Any]) -> dict[tuple[str, str], Mapping[str, Any]]:
-    cands = (entry.get("trust") or {}).get("candidates") or []
-    return {
-        (str(c.get("structure")), str(c.get("method"))): c for c in cands if isinstance(c, Mapping)
-    }
+def _checks(tr: TestResult) -> dict[tuple[str, str], TrustCheck]:
+    trust = tr.trust
+    return {(c.structure, c.method): c for c in (trust.candidates if trust is not None else ())}
 
 
-def _check_cell(c: Mapping[str, Any] | None) -> _Raw:
+def _check_cell(c: TrustCheck | None) -> _Raw:
     if c is None:
         return _Raw('<span class="muted">not checked</span>')
     parts = []
-    for key, label in (("replay", "replay"), ("fundamental", "fundamental")):
-        v = c.get(key) or {}
-        err = v.get("worst_rel_error", v.get("rel_error"))
-        ok = bool(v.get("ok"))
+    for label, ok, err in (
+        ("replay", c.replay_ok, c.replay_worst_rel_error),
+        ("fundamental", c.fundamental_ok, c.fundamental_rel_error),
+    ):
         parts.append(
             f'{label} <span class="{"pass" if ok else "fail"}">{"pass" if ok else "fail"}'
             f"</span>" + (f" ({esc(_pct(err))})" if not _missing(err) else "")
         )
-    verdict = "" if c.get("trusted") else f"<br>{esc(c.get('reason'))}"
+    verdict = "" if c.trusted else f"<br>{esc(c.reason)}"
     return _Raw("; ".join(parts) + verdict)
 
 
-def _models_table(tr: Any, entry: Mapping[str, Any]) -> str:
+def _models_table(tr: TestResult) -> str:
     models = tr.models()
     if not models:
         return '<p class="muted">No model was fitted.</p>'
-    checks = _checks(entry)
+    checks = _checks(tr)
     rows = []
     for m in models:
         q = m.fit_quality or {}
@@ -498,17 +491,17 @@ def _estimates_table(est_rows: Sequence[Mapping[str, Any]]) -> str:
     )
 
 
-def _periods_section(tr: Any, entry: Mapping[str, Any]) -> list[str]:
-    per = entry.get("periods") or {}
+def _periods_section(tr: TestResult) -> list[str]:
+    per = tr.periods
     rows = _records(tr.periods_frame())
     used = [r for r in rows if r["used"]]
     left = [r for r in rows if not r["used"]]
     out = [
-        f"<p>{fmt(per.get('count'))} settled periods used (each from a "
-        f"{esc(_text(per.get('starts_on')) or '?')} switch to the next), {len(left)} "
+        f"<p>{fmt(per.count)} settled periods used (each from a "
+        f"{esc(_text(per.starts_on) or '?')} switch to the next), {len(left)} "
         "stretch(es) left out.</p>"
     ]
-    need = entry.get("periods_needed") or {}
+    need = tr.periods_needed
     if need:
         out.append(
             _table(
@@ -547,13 +540,13 @@ def _periods_section(tr: Any, entry: Mapping[str, Any]) -> list[str]:
     return out
 
 
-def _tuning_section(tr: Any, entry: Mapping[str, Any]) -> list[str]:
+def _tuning_section(tr: TestResult) -> list[str]:
     rows = _records(tr.tuning_frame())
     if not rows:
         return []
-    tun = entry.get("tuning") or {}
+    tun = tr.tuning
     out = ["<h3>Tuning</h3>"]
-    point = _text(tun.get("ultimate_point"))
+    point = _text(tun.ultimate_point) if tun is not None else ""
     if point.startswith("the describing"):
         out.append(
             '<p class="box note">The ultimate-point rules use the describing-function '
@@ -562,8 +555,8 @@ def _tuning_section(tr: Any, entry: Mapping[str, Any]) -> list[str]:
         )
     elif point:
         out.append(f'<p class="muted">The ultimate-point rules use {esc(point)}.</p>')
-    if tun.get("form"):
-        out.append(f'<p class="muted">Controller form: {esc(tun.get("form"))}.</p>')
+    if tun is not None and tun.form:
+        out.append(f'<p class="muted">Controller form: {esc(tun.form)}.</p>')
     out.append(
         _table(
             (
@@ -606,41 +599,39 @@ def _tuning_section(tr: Any, entry: Mapping[str, Any]) -> list[str]:
 
 def _test_section(report: Report, i: int, figure: str | None, figure_note: str | None) -> list[str]:
     tr = report.test(i)
-    entry = tr.entry
-    k, ph = int(entry.get("test", i)), int(entry.get("phase", 0))
-    first_of_test = all(int(t.get("test", j)) != k for j, t in enumerate(report.tests[:i]))
+    k, ph = tr.test_id, tr.phase
+    first_of_test = all(r.test_id != k for r in report.results()[:i])
     anchor = f'<span id="test-{k}"></span>' if first_of_test else ""
-    relay = entry.get("relay") or {}
-    win = entry.get("window") or {}
+    relay, win = tr.relay, tr.span
     est_rows = _records(tr.estimates_frame())
     est = {str(r["estimate"]): r for r in est_rows}
     model = tr.recommended_model()
     out = [
-        f'<section class="test" id="{_test_id(entry, i)}">{anchor}',
+        f'<section class="test" id="{_test_id(tr)}">{anchor}',
         f"<h2>Test {k}, phase {ph}</h2>",
-        f"<p>{esc(_text(relay.get('kind')))} relay, h = {fmt(relay.get('h'))}, "
-        f"\u03b4<sub>i</sub> = {fmt(relay.get('delta_i'))}, "
-        f"\u03b4<sub>o</sub> = {fmt(relay.get('delta_o'))}; baseline u0 = "
-        f"{fmt(relay.get('u0'))}, y0 = {fmt(relay.get('y0'))} "
-        f"({esc(_text(relay.get('baseline_source')))}); window {fmt(win.get('start_s'))} to "
-        f"{fmt(win.get('end_s'))} s"
+        f"<p>{esc(_text(relay.kind))} relay, h = {fmt(relay.h)}, "
+        f"\u03b4<sub>i</sub> = {fmt(relay.delta_i)}, "
+        f"\u03b4<sub>o</sub> = {fmt(relay.delta_o)}; baseline u0 = "
+        f"{fmt(relay.u0)}, y0 = {fmt(relay.y0)} "
+        f"({esc(_text(relay.baseline_source))}); window {fmt(win.start_s)} to "
+        f"{fmt(win.end_s)} s"
         + (
-            f" ({esc(_text(win.get('start_time')))} to {esc(_text(win.get('end_time')))})"
-            if win.get("start_time")
+            f" ({esc(_text(win.start_time))} to {esc(_text(win.end_time))})"
+            if win.start_time
             else ""
         )
         + ".</p>",
         _key_numbers(est),
-        _recommendation(entry, model),
+        _recommendation(tr, model),
     ]
     if figure is not None:
         out.append(f"<figure>{figure}</figure>")
     elif figure_note:
         out.append(f'<p class="box note">{esc(figure_note)}</p>')
     out += ["<h3>Estimates</h3>", _estimates_table(est_rows)]
-    out += ["<h3>Periods</h3>", *_periods_section(tr, entry)]
-    out += ["<h3>Models</h3>", _models_table(tr, entry)]
-    out += _tuning_section(tr, entry)
+    out += ["<h3>Periods</h3>", *_periods_section(tr)]
+    out += ["<h3>Models</h3>", _models_table(tr)]
+    out += _tuning_section(tr)
     out += ["<h3>Warnings</h3>", _warnings_list(_records(tr.warnings_frame()))]
     out.append("</section>")
     return out
@@ -667,7 +658,7 @@ def page_html(
     """
     d_version = relayid_version or __version__
     d_schema = schema or SCHEMA
-    path = _text(report.source.get("path"))
+    path = _text(report.source_info.path)
     body = [
         "<header>",
         f'<p class="muted"><a href="{esc(back[0])}">{esc(back[1])}</a></p>' if back else "",
@@ -676,9 +667,10 @@ def page_html(
         "</header>",
     ]
     body += _recording_warnings(report)
-    if not report.tests:
+    results = report.results()
+    if not results:
         body.append('<p class="box refused">The report holds no analysed relay test.</p>')
-    for i in range(len(report.tests)):
+    for i in range(len(results)):
         fig = figures[i] if figures is not None and i < len(figures) else None
         body += _test_section(report, i, fig, None if fig is not None else figure_note)
     body += _source_section(report, d_version, d_schema)
@@ -887,8 +879,8 @@ class _BatchPager:
                     ppath,
                     recording=rec,
                     loop=loop or None,
-                    relayid_version=d.get("relayid_version"),
-                    schema=d.get("schema"),
+                    relayid_version=rep.written_by,
+                    schema=rep.written_schema,
                     back=(quote(index_href.replace(os.sep, "/")), "\u2190 batch index"),
                     no_figure=note,
                 )

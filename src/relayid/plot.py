@@ -32,13 +32,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import ConfigError, MissingExtraError, RelayIdError
-from .report import read_source
+from .report import Report, TestResult, read_source
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from .records import Recording
+    from .records import Estimate, Recording
+    from .results import PeriodBounds, RelaySettings, ResponsePoint, TestSpan
 
 __all__ = [
     "FIGURE_FORMATS",
@@ -89,7 +90,7 @@ def figure_format(path: str | os.PathLike[str]) -> str:
 
 
 def plot_report(
-    report: Mapping[str, Any],
+    report: Report | Mapping[str, Any],
     recording: Recording | None,
     path: str | os.PathLike[str],
     *,
@@ -97,13 +98,14 @@ def plot_report(
     loop: str | None = None,
     dpi: float = 100,
 ) -> list[str]:
-    """Draw the post-mortem figure(s) of ``report`` (a report dict) and write them to ``path``.
+    """Draw the post-mortem figure(s) of ``report`` and write them to ``path``.
 
     Parameters
     ----------
-    report : the report dict (:meth:`relayid.report.Report.to_dict` or the parsed JSON)
+    report : the :class:`~relayid.report.Report` (or its dict: ``Report.to_dict()`` or the
+        parsed JSON)
     recording : the :class:`~relayid.records.Recording` the report was made from; None reads it
-        again from ``report["source"]`` (path, format and signal names)
+        again from the report's ``source`` (path, format and signal names)
     path : ``.png``, ``.svg`` or ``.pdf``.  A PDF holds one page per relay test; for PNG and SVG
         the first test goes to ``path`` and test ``i`` (i >= 2) to ``<stem>-test<i><suffix>``.
     true_values : ``{"Kp": .., "Ku": .., "wu": ..}`` of a known plant, drawn in the convergence
@@ -120,14 +122,14 @@ def plot_report(
     MissingExtraError
         matplotlib is not installed.
     ConfigError
-        The suffix is not .png, .svg or .pdf.
+        The suffix is not .png, .svg or .pdf, or ``report`` is not a relayid report.
     """
     from ._fs import atomic_write
 
     fmt = figure_format(path)
     require_matplotlib()
     if recording is None:
-        recording = read_source(report)
+        recording = read_source(report.to_dict() if isinstance(report, Report) else report)
     figs = make_figures(report, recording, true_values=true_values, loop=loop)
     p = os.fspath(path)
     written: list[str] = []
@@ -160,7 +162,11 @@ def figure_targets(path: str | os.PathLike[str], n: int) -> list[str]:
 
 
 def figure_pngs(
-    report: Mapping[str, Any], recording: Recording, *, loop: str | None = None, dpi: float = 100
+    report: Report | Mapping[str, Any],
+    recording: Recording,
+    *,
+    loop: str | None = None,
+    dpi: float = 100,
 ) -> list[bytes]:
     """The post-mortem figures of ``report`` as PNG files in memory (what :func:`plot_report`
     writes to a ``.png``; a batch's workers return them to the driver, which writes them)."""
@@ -176,20 +182,23 @@ def figure_pngs(
 
 
 def make_figures(
-    report: Mapping[str, Any],
+    report: Report | Mapping[str, Any],
     recording: Recording,
     *,
     true_values: Mapping[str, float] | None = None,
     loop: str | None = None,
 ) -> list[Figure]:
-    """One :class:`matplotlib.figure.Figure` per relay test of ``report`` (see the module doc).
-    A report without tests gives one figure with the recording and a note."""
+    """One :class:`matplotlib.figure.Figure` per relay test of ``report`` (a
+    :class:`~relayid.report.Report` or its dict; see the module doc).  A report without tests
+    gives one figure with the recording and a note."""
     require_matplotlib()
-    tests = list(report.get("tests") or [])
+    rep = report if isinstance(report, Report) else Report.from_dict(report)
+    tests = rep.results()
     if not tests:
-        return [_figure(report, {}, 0, 0, recording, true_values, loop)]
+        empty = TestResult(Report(source={}, tests=[{}]), 0)  # (every part absent)
+        return [_figure(rep, empty, 0, 0, recording, true_values, loop)]
     return [
-        _figure(report, t, i, len(tests), recording, true_values, loop) for i, t in enumerate(tests)
+        _figure(rep, t, i, len(tests), recording, true_values, loop) for i, t in enumerate(tests)
     ]
 
 
@@ -207,9 +216,8 @@ def plot_batch(
 
     Returns ``(written, errors)``: the figures written and one line per input that failed.
     """
-    import json
-
     from .config import default_config, load_config
+    from .report import read_report
 
     require_matplotlib()
     cfg = load_config(config) if config is not None else default_config()
@@ -233,11 +241,10 @@ def plot_batch(
                 and os.path.getmtime(fpath) >= os.path.getmtime(rpath)
             ):
                 continue
-            with open(rpath, encoding="utf-8") as f:
-                report = json.load(f)
+            report, d = read_report(rpath)
             spec = specs.get(str(row.get("loop")))
             kwargs = spec.analyze_kwargs() if spec is not None else {}
-            rec = read_source(report, kwargs.get("read_options"))
+            rec = read_source(d, kwargs.get("read_options"))
             written += plot_report(report, rec, fpath, loop=str(row.get("loop") or "") or None)
         except (OSError, ValueError, KeyError, RelayIdError) as err:
             msg = " ".join(str(err).split())
@@ -257,8 +264,8 @@ def _metadata(fmt: str) -> dict[str, str | None]:
 
 
 def _figure(
-    report: Mapping[str, Any],
-    test: Mapping[str, Any],
+    report: Report,
+    test: TestResult,
     i: int,
     n: int,
     rec: Recording,
@@ -268,8 +275,7 @@ def _figure(
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(12, 9.5), dpi=100)
-    units = test.get("units") or {}
-    uu, yu = units.get("u"), units.get("y")
+    uu, yu = test.u_unit, test.y_unit
     outer = fig.add_gridspec(
         3,
         2,
@@ -296,7 +302,7 @@ def _figure(
     ae = fig.add_subplot(g4[1], sharex=ay)
 
     notes: list[str] = []
-    others = [t for k, t in enumerate(report.get("tests") or []) if k != i]
+    others = [t for t in report.results() if t.index != i]
     _guard(notes, "time-series panel", [ay, au], _panel_test, ay, au, test, rec, others, uu, yu)
     _guard(notes, "convergence panel", ac, _panel_convergence, ac, test, true_values)
     _guard(notes, "Nyquist panel", [an], _panel_nyquist, an, al, test)
@@ -351,9 +357,10 @@ def _num(x: Any) -> float:
     return math.nan if x is None else float(x)
 
 
-def _value(test: Mapping[str, Any], key: str) -> float:
-    e = (test.get("estimates") or {}).get(key) or {}
-    return _num(e.get("value"))
+def _value(test: TestResult, key: str) -> float:
+    """The value of estimate ``key`` (NaN: absent or null)."""
+    e = test.estimates.get(key)
+    return e.value if e is not None else math.nan
 
 
 def _thin(
@@ -377,17 +384,39 @@ def _thin(
     return np.asarray(out_t), np.asarray(out_v)
 
 
-def _span(test: Mapping[str, Any], rec: Recording) -> tuple[float, float]:
+def _unit(test: TestResult, key: str) -> str | None:
+    """The unit of estimate ``key`` (None: absent)."""
+    e = test.estimates.get(key)
+    return e.unit if e is not None else None
+
+
+def _relay(test: TestResult) -> RelaySettings | None:
+    """The test's relay; None where the entry has none (or a malformed one)."""
+    try:
+        return test.relay
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _window(test: TestResult) -> TestSpan | None:
+    """The test's window; None where the entry has none (or a malformed one)."""
+    try:
+        return test.span
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _span(test: TestResult, rec: Recording) -> tuple[float, float]:
     """The time range shown: the test window and the baseline span before it, plus 4 %."""
     tmin = float(min(rec.u.t[0], rec.y.t[0]))
     tmax = float(max(rec.u.t[-1], rec.y.t[-1]))
-    w = test.get("window") or {}
-    t0, t1 = w.get("start_s"), w.get("end_s")
-    if t0 is None or t1 is None:
+    w = _window(test)
+    if w is None:
         return tmin, tmax
-    bspan = (test.get("relay") or {}).get("baseline_span_s")
-    lo = float(min(t0, bspan[0])) if bspan else float(t0)
-    hi = float(t1)
+    relay = _relay(test)
+    bspan = relay.baseline_span_s if relay is not None else None
+    lo = float(min(w.start_s, bspan[0])) if bspan else float(w.start_s)
+    hi = float(w.end_s)
     pad = 0.04 * (hi - lo)
     return max(lo - pad, tmin), min(hi + pad, tmax)
 
@@ -403,20 +432,20 @@ def _short_reason(reason: str) -> str:
 def _panel_test(
     ay: Axes,
     au: Axes,
-    test: Mapping[str, Any],
+    test: TestResult,
     rec: Recording,
-    others: Sequence[Mapping[str, Any]],
+    others: Sequence[TestResult],
     uu: str | None,
     yu: str | None,
 ) -> None:
     lo, hi = _span(test, rec)
-    relay = test.get("relay") or {}
-    periods = test.get("periods") or {}
+    relay = _relay(test)
+    periods = test.periods
     uv = _draw_signals(ay, au, rec, relay, lo, hi)
     # accepted periods, alternately shaded; rejected stretches in red with their reason
-    _shade_accepted(ay, au, periods.get("bounds_s") or [])
-    _shade_rejected(ay, au, periods.get("rejected") or [], hi - lo)
-    _mark_window(ay, au, test.get("window") or {}, relay)
+    _shade_accepted(ay, au, periods.bounds_s)
+    _shade_rejected(ay, au, periods.rejected, hi - lo)
+    _mark_window(ay, au, _window(test), relay)
     _mark_switches(au, periods, relay, uv)
     _shade_others(ay, au, others)
     ay.set_xlim(lo, hi)
@@ -436,7 +465,7 @@ def _panel_test(
 
 
 def _draw_signals(
-    ay: Axes, au: Axes, rec: Recording, relay: Mapping[str, Any], lo: float, hi: float
+    ay: Axes, au: Axes, rec: Recording, relay: RelaySettings | None, lo: float, hi: float
 ) -> np.ndarray:
     """y and the setpoint on ``ay``, u on ``au`` (thinned to the span), their baselines; the u
     values drawn."""
@@ -447,10 +476,9 @@ def _draw_signals(
         ts, sv = _thin(rec.sp.t, rec.sp.values, lo, hi)
         ay.plot(ts, sv, color="0.45", lw=0.8, label=f"setpoint ({rec.sp.name})", zorder=2)
     au.plot(tu, uv, color="tab:orange", lw=1.0, drawstyle="steps-post", label=f"u ({rec.u.name})")
-    y0, u0 = relay.get("y0"), relay.get("u0")
-    if y0 is not None:
+    if relay is not None:
+        y0, u0 = relay.y0, relay.u0
         ay.axhline(y0, color="k", ls="--", lw=0.8, label=f"baseline y0 = {_g(y0)}", zorder=2)
-    if u0 is not None:
         au.axhline(u0, color="k", ls="--", lw=0.8, label=f"baseline u0 = {_g(u0)}")
     return uv
 
@@ -470,14 +498,11 @@ def _shade_accepted(ay: Axes, au: Axes, bounds: Sequence[Sequence[float]]) -> No
 
 
 def _shade_rejected(
-    ay: Axes, au: Axes, rejected: Sequence[Mapping[str, Any]], width: float
+    ay: Axes, au: Axes, rejected: Sequence[tuple[int, float, float, str]], width: float
 ) -> None:
     """The rejected stretches hatched in red, each tagged R# (and its reason, if it is wide
     enough) at the foot of ``ay``."""
-    for k, r in enumerate(rejected):
-        s, e = r.get("start_s"), r.get("end_s")
-        if s is None or e is None:
-            continue
+    for k, (_index, s, e, reason) in enumerate(rejected):
         for ax in (ay, au):
             ax.axvspan(
                 s,
@@ -491,7 +516,7 @@ def _shade_rejected(
             )
         tag = f"R{k + 1}"
         if (e - s) >= 0.12 * width:
-            tag += " " + _short_reason(str(r.get("reason", "rejected")))
+            tag += " " + _short_reason(reason)
         ay.text(
             0.5 * (s + e),
             0.03,
@@ -507,36 +532,34 @@ def _shade_rejected(
         )
 
 
-def _mark_window(ay: Axes, au: Axes, w: Mapping[str, Any], relay: Mapping[str, Any]) -> None:
+def _mark_window(ay: Axes, au: Axes, w: TestSpan | None, relay: RelaySettings | None) -> None:
     """The test window (lines on both axes) and the baseline span (shaded on ``au``)."""
-    t0, t1 = w.get("start_s"), w.get("end_s")
-    for ax in (ay, au):
-        for j, x in enumerate((t0, t1)):
-            if x is not None:
+    if w is not None:
+        for ax in (ay, au):
+            for j, x in enumerate((w.start_s, w.end_s)):
                 label = "test window" if j == 0 and ax is ay else None
                 ax.axvline(x, color="k", lw=1.1, zorder=4, label=label)
-    bspan = relay.get("baseline_span_s")
-    if bspan:
+    bspan = relay.baseline_span_s if relay is not None else None
+    if relay is not None and bspan:
         au.axvspan(
             bspan[0],
             bspan[1],
             color="tab:blue",
             alpha=0.08,
             lw=0,
-            label=f"baseline span ({relay.get('baseline_source', '')})",
+            label=f"baseline span ({relay.baseline_source})",
         )
 
 
 def _mark_switches(
-    au: Axes, periods: Mapping[str, Any], relay: Mapping[str, Any], uv: np.ndarray
+    au: Axes, periods: PeriodBounds, relay: RelaySettings | None, uv: np.ndarray
 ) -> None:
     """The switching instants on u: rising at the relay's high level, falling at its low."""
-    up, dn = periods.get("switches_up_s") or [], periods.get("switches_down_s") or []
-    uh, ul = relay.get("u_high"), relay.get("u_low")
+    up, dn = periods.switches_up_s, periods.switches_down_s
     if up:
         au.plot(
             up,
-            [uh if uh is not None else np.nanmax(uv)] * len(up),
+            [relay.u_high if relay is not None else np.nanmax(uv)] * len(up),
             ls="none",
             marker="^",
             ms=4,
@@ -547,7 +570,7 @@ def _mark_switches(
     if dn:
         au.plot(
             dn,
-            [ul if ul is not None else np.nanmin(uv)] * len(dn),
+            [relay.u_low if relay is not None else np.nanmin(uv)] * len(dn),
             ls="none",
             marker="v",
             ms=4,
@@ -557,16 +580,16 @@ def _mark_switches(
         )
 
 
-def _shade_others(ay: Axes, au: Axes, others: Sequence[Mapping[str, Any]]) -> None:
+def _shade_others(ay: Axes, au: Axes, others: Sequence[TestResult]) -> None:
     """The windows of the recording's other relay tests, shaded grey."""
     for k, o in enumerate(others):
-        ow = o.get("window") or {}
-        if ow.get("start_s") is None or ow.get("end_s") is None:
+        ow = _window(o)
+        if ow is None:
             continue
         for ax in (ay, au):
             ax.axvspan(
-                ow["start_s"],
-                ow["end_s"],
+                ow.start_s,
+                ow.end_s,
                 color="0.5",
                 alpha=0.12,
                 lw=0,
@@ -584,10 +607,9 @@ def _headroom(ax: Axes, top: float, bottom: float) -> None:
 
 
 def _panel_convergence(
-    axes: Sequence[Axes], test: Mapping[str, Any], true_values: Mapping[str, float] | None
+    axes: Sequence[Axes], test: TestResult, true_values: Mapping[str, float] | None
 ) -> None:
-    conv = test.get("convergence") or []
-    est = test.get("estimates") or {}
+    conv = test.convergence
     if not conv:
         _note(axes[1], "no convergence table in the report")
     n = np.array([c.get("periods", k + 1) for k, c in enumerate(conv)], float)
@@ -597,8 +619,7 @@ def _panel_convergence(
         ci = [c.get(f"{key}_ci95") or (None, None) for c in conv]
         lo = np.array([_num(a) for a, _ in ci], float)
         hi = np.array([_num(b) for _, b in ci], float)
-        unit = (est.get(key) or {}).get("unit")
-        ax.set_ylabel(_label(names[key], unit), fontsize=8)
+        ax.set_ylabel(_label(names[key], _unit(test, key)), fontsize=8)
         final = _value(test, key)
         true = (true_values or {}).get(key)
         if v.size and np.isfinite(lo).any():
@@ -655,41 +676,45 @@ def _panel_convergence(
 # ----------------------------------------------------------------------------- panel 3
 
 
-def _model_curves(test: Mapping[str, Any]) -> list[tuple[str, str, Any, bool]]:
+def _model_curves(test: TestResult) -> list[tuple[str, str, Any, bool]]:
     """(structure, method, Plant, recommended?) of each model in the report, recommended last."""
     from .fit import model_plant
 
-    rec = test.get("recommended") or {}
-    key = (rec.get("structure"), rec.get("method"))
+    best = test.recommended
+    key = (best.structure, best.method) if best is not None else (None, None)
     out, seen = [], set()
-    for m in test.get("models") or []:
-        k = (m.get("structure"), m.get("method"))
-        params = m.get("params") or {}
-        if k in seen or any(v is None for v in params.values()):
+    for m in test.fits:
+        k = (m.structure, m.method)
+        if k in seen or any(math.isnan(v) for v in m.params.values()):
             continue
         try:
-            plant = model_plant(str(k[0]), params)
+            plant = model_plant(m.structure, m.params)
         except (KeyError, ValueError, RelayIdError):
             continue
         seen.add(k)
-        out.append((str(k[0]), str(k[1]), plant, k == key))
-    if key[0] and key not in seen and rec.get("params"):
+        out.append((m.structure, m.method, plant, k == key))
+    if best is not None and best.structure and key not in seen and best.params:
         try:
-            out.append((str(key[0]), str(key[1]), model_plant(str(key[0]), rec["params"]), True))
+            plant = model_plant(best.structure, best.params)  # type: ignore[arg-type]
+            out.append((best.structure, best.method, plant, True))
         except (KeyError, ValueError, TypeError, RelayIdError):
             pass
     out.sort(key=lambda c: c[3])
     return out
 
 
-def _panel_nyquist(ax: Axes, al: Axes, test: Mapping[str, Any]) -> None:
-    fr = test.get("frequency_response") or []
-    est = test.get("estimates") or {}
-    gain_unit = (est.get("Kp") or {}).get("unit")
-    sign = -1.0 if (test.get("relay") or {}).get("action", "reverse") != "direct" else 1.0
+def _sign(test: TestResult) -> float:
+    """-1 for a reverse-acting loop (a positive gain: the ultimate point at -1/Ku), else 1."""
+    relay = _relay(test)
+    return -1.0 if (relay.action if relay is not None else "reverse") != "direct" else 1.0
+
+
+def _panel_nyquist(ax: Axes, al: Axes, test: TestResult) -> None:
+    gain_unit = _unit(test, "Kp")
+    sign = _sign(test)
     box: list[complex] = [0j]
-    pts = [p for p in fr if p.get("re") is not None and p.get("im") is not None and p.get("w")]
-    _nyquist_models(ax, test, np.array([float(p["w"]) for p in pts]))
+    pts = [p for p in test.frequency_response if p.w]
+    _nyquist_models(ax, test, np.array([p.w for p in pts]))
     if pts:
         box += _nyquist_points(ax, pts)
     else:
@@ -707,7 +732,7 @@ def _panel_nyquist(ax: Axes, al: Axes, test: Mapping[str, Any]) -> None:
     al.legend(h, lab, loc="center left", fontsize=7, frameon=False, borderaxespad=0.0)
 
 
-def _nyquist_models(ax: Axes, test: Mapping[str, Any], w_pts: np.ndarray) -> None:
+def _nyquist_models(ax: Axes, test: TestResult, w_pts: np.ndarray) -> None:
     """The Nyquist curve of each model in the report, the recommended one bold, from 1e-3 of
     the lowest measured frequency (or ``wu``) to 1.3 times the highest."""
     wu = _value(test, "wu")
@@ -727,12 +752,12 @@ def _nyquist_models(ax: Axes, test: Mapping[str, Any], w_pts: np.ndarray) -> Non
         )
 
 
-def _nyquist_points(ax: Axes, pts: Sequence[Mapping[str, Any]]) -> list[complex]:
+def _nyquist_points(ax: Axes, pts: Sequence[ResponsePoint]) -> list[complex]:
     """The measured harmonics with their 95 % bars (the first three labelled ``k=``); the
     corners of the bars, for the limits."""
-    re = np.array([float(p["re"]) for p in pts])
-    im = np.array([float(p["im"]) for p in pts])
-    se = np.array([1.96 * _num(p.get("stderr")) for p in pts])
+    re = np.array([p.G.real for p in pts])
+    im = np.array([p.G.imag for p in pts])
+    se = np.array([1.96 * _num(p.stderr) for p in pts])
     se = np.where(np.isfinite(se), se, 0.0)
     ax.errorbar(
         re,
@@ -751,7 +776,7 @@ def _nyquist_points(ax: Axes, pts: Sequence[Mapping[str, Any]]) -> list[complex]
     )
     for p, x, y in list(zip(pts, re, im, strict=True))[:3]:  # the rest crowd the origin
         ax.annotate(
-            f"k={p.get('k', '?')}",
+            f"k={p.k}",
             (x, y),
             xytext=(4, 3),
             textcoords="offset points",
@@ -763,7 +788,7 @@ def _nyquist_points(ax: Axes, pts: Sequence[Mapping[str, Any]]) -> list[complex]
     return box
 
 
-def _nyquist_ultimate(ax: Axes, test: Mapping[str, Any], sign: float) -> list[complex]:
+def _nyquist_ultimate(ax: Axes, test: TestResult, sign: float) -> list[complex]:
     """The describing function's and the exact ultimate points ``sign/Ku`` on the real axis;
     the points drawn, for the limits."""
     box: list[complex] = []
@@ -782,8 +807,8 @@ def _nyquist_ultimate(ax: Axes, test: Mapping[str, Any], sign: float) -> list[co
             label=f"describing function, Ku = {_g(ku_df)}",
         )
         box.append(complex(x, 0))
-    ult = test.get("ultimate") or {}
-    ku = _num(ult.get("Ku"))
+    ult = test.ultimate
+    ku = ult.Ku if ult is not None else math.nan
     if math.isfinite(ku) and ku > 0:
         x = sign / ku
         ax.plot(
@@ -840,29 +865,27 @@ def _nyquist_kp_and_limits(ax: Axes, kp: float, b: np.ndarray) -> None:
 # ----------------------------------------------------------------------------- panel 4
 
 
-def _panel_replay(
-    ar: Axes, ae: Axes, test: Mapping[str, Any], rec: Recording, yu: str | None
-) -> None:
+def _panel_replay(ar: Axes, ae: Axes, test: TestResult, rec: Recording, yu: str | None) -> None:
     from matplotlib.ticker import MaxNLocator
 
     ae.set_xlabel("time [s]")
     ar.set_ylabel(_label("y", yu))
     ae.set_ylabel(_label("residual", yu), fontsize=8)
     ar.tick_params(labelbottom=False)
-    best = test.get("recommended")
+    best = test.recommended
     title = "(4) the recommended model simulated on the logged u"
-    if not best or not best.get("structure") or not best.get("params"):
+    if best is None or not best.structure or not best.params:
         ar.set_title(title, loc="left", fontsize=9.5)
-        why = (test.get("trust") or {}).get("reason")
+        trust = test.trust
         _note(
             ar,
             "no model is recommended: none passes relayid's own checks"
-            if why
+            if trust is not None and trust.reason
             else "no recommended model in the report",
         )
         return
-    structure, params = str(best["structure"]), best["params"]
-    data, meas, model, fq = _replay(test, rec, structure, params, best.get("method"))
+    structure, params = best.structure, best.params
+    data, meas, model, fq = _replay(test, rec, structure, params, best.method)
     resid = meas - model
     ar.plot(data.ty, meas, color="tab:blue", lw=1.0, label="measured y")
     ps = ", ".join(f"{k}={_g(v)}" for k, v in params.items())
@@ -872,7 +895,7 @@ def _panel_replay(
         color="k",
         lw=1.0,
         ls="--",
-        label=f"{structure.upper()} ({best.get('method')}): {ps}",
+        label=f"{structure.upper()} ({best.method}): {ps}",
     )
     big = float(np.max(np.abs(resid))) if resid.size else 0.0
     exp = int(math.floor(math.log10(big))) if big > 0 and math.isfinite(big) else 0
@@ -897,11 +920,11 @@ def _panel_replay(
 
 
 def _replay(
-    test: Mapping[str, Any],
+    test: TestResult,
     rec: Recording,
     structure: str,
-    params: Mapping[str, Any],
-    method: Any,
+    params: Mapping[str, float | None],
+    method: str,
 ) -> tuple[Any, np.ndarray, np.ndarray, Mapping[str, Any]]:
     """The output-error fit's data (its window as relayid.identify takes it: from the steady
     baseline, or else from the first settled period, the model at rest at (u0, y0) before the
@@ -909,16 +932,14 @@ def _replay(
     model's fit quality."""
     from . import fit as _fit
 
-    relay = test.get("relay") or {}
-    w = test.get("window") or {}
-    periods = test.get("periods") or {}
-    u0, y0 = float(relay["u0"]), float(relay["y0"])
-    bspan = relay.get("baseline_span_s")
-    steady = bool(bspan) and "pre-test" in str(relay.get("baseline_source") or "")
+    relay = test.relay
+    u0, y0 = relay.u0, relay.y0
+    bspan = relay.baseline_span_s
+    steady = bool(bspan) and "pre-test" in str(relay.baseline_source or "")
     start = float(bspan[0]) if steady and bspan else float(rec.u.t[0])
-    bounds = periods.get("bounds_s") or []
+    bounds = test.periods.bounds_s
     fit_from = start if steady or not bounds else float(bounds[0][0])
-    end = float(w["end_s"])
+    end = test.span.end_s
     data = _fit.output_error_data(
         rec.u.t,
         rec.u.values,
@@ -931,12 +952,12 @@ def _replay(
         fit_from=fit_from,
         max_samples=12000,
     )
-    x = np.array([float(params[k]) for k in _fit.STRUCTURES[structure]])
+    x = np.array([float(params[k]) for k in _fit.STRUCTURES[structure]])  # type: ignore[arg-type]
     ym = _fit.simulate_output((structure, x), data)
     offset, fq = 0.0, dict[str, Any]()
-    for m in test.get("models") or []:
-        if m.get("structure") == structure and m.get("method") == method:
-            fq = m.get("fit_quality") or {}
+    for m in test.fits:
+        if m.structure == structure and m.method == method:
+            fq = dict(m.fit_quality or {})
             offset = float(fq.get("y_offset") or 0.0)
     model: np.ndarray = y0 + ym + offset  # the fit's residual is sim - y + offset
     meas: np.ndarray = y0 + data.y
@@ -948,28 +969,28 @@ def _replay(
 
 def _title(
     fig: Figure,
-    report: Mapping[str, Any],
-    test: Mapping[str, Any],
+    report: Report,
+    test: TestResult,
     i: int,
     n: int,
     rec: Recording,
     loop: str | None,
 ) -> None:
-    src = report.get("source") or {}
-    sig = src.get("signals") or {}
-    head = str(src.get("path") or rec.source.path)
+    src = report.source_info
+    head = str(src.path or rec.source.path)
     head += f"  —  loop {loop}" if loop else ""
-    head += f"  (u = {sig.get('u') or rec.u.name}, y = {sig.get('y') or rec.y.name})"
+    u_name, y_name = src.signals.get("u"), src.signals.get("y")
+    head += f"  (u = {u_name or rec.u.name}, y = {y_name or rec.y.name})"
     if n == 0:
         fig.suptitle(head + "\nno relay test in the report", fontsize=12, y=0.985)
         return
-    r = test.get("relay") or {}
-    p = test.get("periods") or {}
-    w = test.get("window") or {}
+    r, w = _relay(test), _window(test)
+    count = test.periods.count
     sub = (
-        f"relay test {i + 1} of {n}: {r.get('kind', '?')} relay, h = {_g(r.get('h'))}, "
-        f"delta_i = {_g(r.get('delta_i'))}, delta_o = {_g(r.get('delta_o'))}, window "
-        f"{_g(w.get('start_s'))}–{_g(w.get('end_s'))} s, {p.get('count', '?')} settled periods"
+        f"relay test {i + 1} of {n}: {r.kind if r else '?'} relay, h = {_g(r.h if r else None)}, "
+        f"delta_i = {_g(r.delta_i if r else None)}, delta_o = {_g(r.delta_o if r else None)}, "
+        f"window {_g(w.start_s if w else None)}–{_g(w.end_s if w else None)} s, "
+        f"{count} settled periods"
     )
     if n > 1:
         sub += f"  (one figure per test; {'the others are' if n > 2 else 'the other is'} grey)"
@@ -977,55 +998,62 @@ def _title(
     fig.text(0.5, 0.948, sub, ha="center", va="center", fontsize=9.5)
 
 
-def _ci(e: Mapping[str, Any]) -> str:
-    ci = e.get("ci95")
-    if ci and ci[0] is not None and ci[1] is not None:
-        return f" [{_g(ci[0], 5)}, {_g(ci[1], 5)}]"
+def _ci(e: Estimate) -> str:
+    if e.ci95 is not None:
+        return f" [{_g(e.ci95[0], 5)}, {_g(e.ci95[1], 5)}]"
     return ""
 
 
-def _footer(
-    fig: Figure, report: Mapping[str, Any], test: Mapping[str, Any], notes: Sequence[str]
-) -> None:
+def _estimate_lines(test: TestResult) -> list[tuple[str, str]]:
+    """The footer's lines of the estimates (95 % intervals) and the exact ultimate point."""
     lines: list[tuple[str, str]] = []
-    est = test.get("estimates") or {}
+    est = test.estimates
+    ult = test.ultimate
     rows: tuple[tuple[str, ...], ...] = (("Kp", "Ku", "wu"), ("Pu", "a", "D_observed"))
     for keys in rows:
         parts = []
         for k in keys:
             e = est.get(k)
-            if e and e.get("value") is not None:
-                parts.append(f"{k} = {_g(e['value'], 5)}{_ci(e)} {e.get('unit') or ''}".rstrip())
-        ult = test.get("ultimate") or {}
-        if keys[0] == "Pu" and ult.get("Ku") is not None:
-            parts.append(
-                f"exact ultimate point Ku = {_g(ult['Ku'], 5)}, wu = {_g(ult.get('wu'), 5)} rad/s"
-            )
+            if e is not None and not math.isnan(e.value):
+                parts.append(f"{k} = {_g(e.value, 5)}{_ci(e)} {e.unit}".rstrip())
+        if keys[0] == "Pu" and ult is not None:
+            parts.append(f"exact ultimate point Ku = {_g(ult.Ku, 5)}, wu = {_g(ult.wu, 5)} rad/s")
         if parts:
             head = "estimates, 95 % intervals: " if keys[0] == "Kp" else "    "
             lines.append((head + ";  ".join(parts), "k"))
-    best = test.get("recommended")
-    if best:
-        ps = ", ".join(f"{k} = {_g(v)}" for k, v in (best.get("params") or {}).items())
-        txt = f"recommended: {str(best.get('structure')).upper()} ({best.get('method')}) {ps}"
-        chk = best.get("paper_check") or {}
-        if chk.get("ratio") is not None:
+    return lines
+
+
+def _recommendation_line(test: TestResult) -> list[tuple[str, str]]:
+    """The footer's line of the recommended model (and the paper's check), or the refusal."""
+    best = test.recommended
+    if best is not None:
+        ps = ", ".join(f"{k} = {_g(v)}" for k, v in best.params.items())
+        txt = f"recommended: {best.structure.upper()} ({best.method}) {ps}"
+        chk = best.paper_check
+        if chk is not None and chk.ratio is not None:
             txt += (
-                f";  paper check D_calculated/D_observed = {_g(chk['ratio'], 3)}"
-                f" ({'consistent' if chk.get('consistent') else 'the FOPDT structure is wrong'})"
+                f";  paper check D_calculated/D_observed = {_g(chk.ratio, 3)}"
+                f" ({'consistent' if chk.consistent else 'the FOPDT structure is wrong'})"
             )
-        lines.append((txt, "k"))
-    elif "recommended" in test:
-        why = (test.get("trust") or {}).get("reason") or "no model could be fitted"
-        lines.append((f"no model is recommended (none passes relayid's checks): {why}", "#8b0000"))
+        return [(txt, "k")]
+    if test.refused:
+        trust = test.trust
+        why = (trust.reason if trust is not None else None) or "no model could be fitted"
+        return [(f"no model is recommended (none passes relayid's checks): {why}", "#8b0000")]
+    return []
+
+
+def _footer(fig: Figure, report: Report, test: TestResult, notes: Sequence[str]) -> None:
+    lines = _estimate_lines(test) + _recommendation_line(test)
     rej = [
-        f"R{k + 1} {_g(r.get('start_s'))}–{_g(r.get('end_s'))} s {r.get('reason')}"
-        for k, r in enumerate((test.get("periods") or {}).get("rejected") or [])
+        f"R{k + 1} {_g(s)}–{_g(e)} s {reason}"
+        for k, (_index, s, e, reason) in enumerate(test.periods.rejected)
     ]
     if rej:
         lines.append(("rejected: " + ";  ".join(rej), "#8b0000"))
-    warns = [*(report.get("warnings") or []), *(test.get("warnings") or [])]
-    msgs = [f"warning [{w.get('code')}]: {w.get('message')}" for w in warns]
+    warns = [*report.warnings, *test.warnings]
+    msgs = [f"warning [{w.code}]: {w.message}" for w in warns]
     msgs += [f"note: {m}" for m in notes]
     room = max(8 - len(lines), 1)
     if len(msgs) > room:
