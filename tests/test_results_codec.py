@@ -23,6 +23,9 @@ PARTS = {
     "ultimate": (codec.ultimate_of, codec.ultimate_json),
     "replay": (codec.replay_of, codec.replay_json),
     "tuning": (codec.tuning_of, codec.tuning_json),
+    "noise": (codec.noise_of, codec.noise_json),
+    "drift": (codec.drift_of, codec.drift_json),
+    "baseline_sensitivity": (codec.baseline_sensitivity_of, codec.baseline_sensitivity_json),
 }
 
 
@@ -63,3 +66,102 @@ def test_records_hold_the_true_plant() -> None:
     kp = t.estimates["Kp"]
     assert kp.ci95 is not None and kp.ci95[0] <= kp.value <= kp.ci95[1]
     assert r.source_info.sha256 == r.source["sha256"]
+
+
+def _variants() -> list[tuple[object, object, object]]:
+    """Records in the forms the sample reports do not show: a refusal, a corrected and a
+    measured crossover, a failed paper check, drifts of both kinds, rounding noise."""
+    from relayid.results import (
+        BaselineSensitivity,
+        Correction,
+        Drift,
+        NoiseLevel,
+        PaperCheck,
+        Recommendation,
+        Trust,
+        TrustCheck,
+        Tuning,
+        TuningSetting,
+        UltimatePoint,
+    )
+
+    unchecked = TrustCheck("sopdt", "output-error", False, "the replay failed (no cycle)")
+    missed = TrustCheck(
+        "fopdt", "output-error", False, "it misses ...", True, 0.01, True, False, 1, 0.2
+    )
+    return [
+        (
+            Trust(False, "criteria", (unchecked, missed), "none passes"),
+            codec.trust_json,
+            codec.trust_of,
+        ),
+        (
+            UltimatePoint(2.0, 1.5, "corrected", 2.1, 1.4, Correction(1, 0.95, -3.0)),
+            codec.ultimate_json,
+            codec.ultimate_of,
+        ),
+        (UltimatePoint(2.0, 1.5, "interpolated"), codec.ultimate_json, codec.ultimate_of),
+        (
+            UltimatePoint(
+                2.0, 1.5, "m", 2.0, 1.5, None, "delta", 0.1, (1.8, 2.2), 0.01, (1.48, 1.52)
+            ),
+            codec.ultimate_json,
+            codec.ultimate_of,
+        ),
+        (
+            Recommendation(
+                "fopdt",
+                "frequency",
+                {"Kp": 1.0},
+                {"Kp": "y/u"},
+                "r",
+                "BIC",
+                {},
+                PaperCheck("m", error="no Ku"),
+            ),
+            codec.recommendation_json,
+            codec.recommendation_of,
+        ),
+        (
+            Tuning(
+                None,
+                "the describing-function ultimate point",
+                (TuningSetting("ZN", "PI", "ultimate", 1.0, 2.0, 0.0),),
+            ),
+            codec.tuning_json,
+            codec.tuning_of,
+        ),
+        (
+            Drift(0.1, 0.01, 2.0, 10.0, "step", step_at_s=30.0, step=0.5),
+            codec.drift_json,
+            codec.drift_of,
+        ),
+        (
+            Drift(
+                0.1,
+                0.01,
+                2.0,
+                10.0,
+                "linear",
+                start_s=5.0,
+                rate_per_s_least_squares=0.11,
+                stderr_per_s_least_squares=0.02,
+            ),
+            codec.drift_json,
+            codec.drift_of,
+        ),
+        (NoiseLevel(0.01, "residual", 0.002, 0.003), codec.noise_json, codec.noise_of),
+        (
+            BaselineSensitivity(1.0, -2.0, 0.0, 0.0, "baseline"),
+            codec.baseline_sensitivity_json,
+            codec.baseline_sensitivity_of,
+        ),
+    ]
+
+
+@pytest.mark.parametrize("i", range(10))
+def test_record_variants_round_trip(i: int) -> None:
+    """A record written as JSON and read back is the same record."""
+    record, write, read = _variants()[i]
+    d = write(record)
+    assert read(json.loads(json.dumps(d))) == record

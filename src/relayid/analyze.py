@@ -17,11 +17,13 @@ from . import quality as _quality
 from . import sampling as _sampling
 from . import screen as _screen
 from . import switching as _switching
+from ._json import finite_or_none
 from .errors import AnalysisError, ConfigError, FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
 from .records import ModelFit, Recording, RelayTest, TestAnalysis, TestWindow, Warning_
 from .report import Report, build_report, test_entry
+from .results import NoiseLevel
 from .segment import (
     Segmentation,
     SegmentOptions,
@@ -481,7 +483,7 @@ def _analysed(
 
     def one(
         t: RelayTest, fit_instants: bool, r: Recording = rec, joint: Any = None
-    ) -> tuple[dict[str, Any], _est.PeriodValues, _identify.Identification]:
+    ) -> tuple[dict[str, Any], _est.PeriodValues, TestAnalysis]:
         # u with the switch instants the segmenter found (reconstructed on a coarse log)
         rt = _switching.relay_u(r, t)
         pv = _est.period_values(rt, t)
@@ -489,7 +491,7 @@ def _analysed(
         refs.append(ref)
         window = TestWindow(rt, t, (opts.u_min, opts.u_max))
         result = _test_result(window, pv, ref, base, fit_instants, joint)
-        return test_entry(result), pv, result.identification
+        return test_entry(result), pv, result
 
     def kp_at(t: RelayTest, r: Recording) -> tuple[float, float]:
         """The output and input areas of the area-ratio Kp of ``t`` (its instants as they
@@ -500,14 +502,14 @@ def _analysed(
         return float(np.sum(iy)), float(np.sum(iu))
 
     reconstructed = t.switch_source == "reconstructed"
-    entry, pv, ident = one(t, reconstructed)
-    joint, cand = ident.joint_covariance, ident.candidate
+    entry, pv, result = one(t, reconstructed)
+    joint, cand = result.identification.joint_covariance, result.identification.candidate
     coarse = _sampling.coarse_y(t)
     if not (reconstructed or coarse) or cand is None:
         if reconstructed:
             _kp_instants(entry, t, None, rec, kp_at, pv, refs[-1])
         return entry, t, pv, cand
-    fits = _fits_to_noise(cand, entry)
+    fits = _fits_to_noise(cand, result.diagnosis.noise)
     t, inst = _held_instants(rec, t, cand, fits) if reconstructed else (t, None)
     r2 = rec
     if coarse and fits:
@@ -517,7 +519,7 @@ def _analysed(
         )
     if not (r2 is rec and inst is None):
         # the model's uncertainty is the joint fit's: the instants are held where it put them
-        entry, pv, ident = one(t, False, r2, joint if inst is not None else None)
+        entry, pv, result = one(t, False, r2, joint if inst is not None else None)
         if r2 is not rec:
             entry["sampling"]["y_between_samples"] = (
                 f"the {cand.structure} output-error model's curve through the samples"
@@ -525,7 +527,7 @@ def _analysed(
     if reconstructed:
         fitted = cand if inst is not None else None
         _kp_instants(entry, t, fitted, r2, kp_at, pv, refs[-1])
-    return entry, t, pv, ident.candidate
+    return entry, t, pv, result.identification.candidate
 
 
 def _held_instants(
@@ -716,7 +718,7 @@ def _kp_range_corners(t: RelayTest, r: Recording, kp_at: Any, kp: float) -> _KpR
     return info, (r_lo, r_hi), (min(a[1] for a in areas), max(a[1] for a in areas))
 
 
-def _fits_to_noise(cand: ModelFit, entry: dict[str, Any]) -> bool:
+def _fits_to_noise(cand: ModelFit, nz: NoiseLevel) -> bool:
     """The model fits the samples of y to within their noise (rms residual below 1 % of y's
     rms, or twice the noise and rounding): its curve may stand for y between the samples, and
     the switch instants it fitted for the relay's."""
@@ -727,9 +729,8 @@ def _fits_to_noise(cand: ModelFit, entry: dict[str, Any]) -> bool:
     if rms is None or not nrmse:
         return False
     scale = rms / nrmse
-    nz = entry.get("noise") or {}
-    # rounding of the stored y is noise to a fit
-    noise = math.hypot(float(nz.get("std") or 0.0), float(nz.get("rounding_std") or 0.0))
+    # rounding of the stored y is noise to a fit (a noise that is not finite counts as none)
+    noise = math.hypot(finite_or_none(nz.std) or 0.0, finite_or_none(nz.rounding_std) or 0.0)
     return bool(rms <= max(0.01 * scale, 2.0 * noise))
 
 

@@ -9,13 +9,14 @@ beside the uncorrected one.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
 from .estimate import Estimates, KpReference, PeriodValues, kp_arrays
 from .records import Estimate, Recording, RelayTest, TestWindow, Warning_
+from .results import BaselineSensitivity, Drift, NoiseLevel
 from .sampling import value_step
 
 __all__ = [
@@ -32,16 +33,18 @@ MIN_GOOD_PERIODS = 5
 
 @dataclass(frozen=True)
 class Diagnosis:
-    """The diagnose stage's record: report fields of the checks (``noise``, ``drift``,
-    ``baseline_sensitivity``: their units in the schema), the estimates it adds
-    (``Kp_drift_corrected`` [y/u]) and its warnings."""
+    """The diagnose stage's record: the noise of y, the drift of a disturbance (None: fewer
+    than 5 periods) and the sensitivity of ``Kp`` to the baseline (None: no ``Kp``), the
+    estimates it adds (``Kp_drift_corrected`` [y/u]) and its warnings."""
 
-    fields: dict[str, Any] = field(default_factory=dict)
+    noise: NoiseLevel
+    drift: Drift | None = None
+    baseline_sensitivity: BaselineSensitivity | None = None
     estimates: dict[str, Estimate] = field(default_factory=dict)
     warnings: tuple[Warning_, ...] = ()
 
 
-def noise_level(rec: Recording, test: RelayTest, a: float) -> dict[str, Any]:
+def noise_level(rec: Recording, test: RelayTest, a: float) -> NoiseLevel:
     """Measurement noise of ``y`` and the noise-to-signal ratio ``N/S = sigma / a``.
 
     From the baseline (``relay.noise_std``: the spread of sample-to-sample differences; 0 on
@@ -63,19 +66,17 @@ def noise_level(rec: Recording, test: RelayTest, a: float) -> dict[str, Any]:
         sigma, source = test_noise_std(rec, test, test.periods[0].start, test.periods[-1].end)
         if q is not None and source == "residual":
             sigma = math.sqrt(max(sigma * sigma - q * q / 12.0, 0.0))
-    out: dict[str, Any] = {
-        "std": sigma,
-        "source": source,
-        "noise_to_signal": sigma / a if a > 0 else None,
-    }
-    if q is not None:
-        out["rounding_std"] = q / math.sqrt(12.0)
-    return out
+    return NoiseLevel(
+        std=sigma,
+        source=source,
+        noise_to_signal=sigma / a if a > 0 else None,
+        rounding_std=q / math.sqrt(12.0) if q is not None else None,
+    )
 
 
 def drift(
     pv: PeriodValues, test: RelayTest, ref: KpReference
-) -> tuple[dict[str, Any] | None, list[Warning_]]:
+) -> tuple[Drift | None, list[Warning_]]:
     """A trend or a step of a disturbance of ``y`` across the settled periods.
 
     The loop fights a load change (the relay's duty cycle moves), so the disturbance shows in
@@ -104,20 +105,11 @@ def drift(
     span = float(c[-1] - test.start)
     a = float(np.mean(pv.half_p2p))
     tstat = abs(beta) / se_b if se_b > 0 else math.inf
-    info: dict[str, Any] = {
-        "rate_per_s": float(beta),
-        "stderr_per_s": se_b,
-        "over_test": float(beta) * span,
-        "t_statistic": tstat,
-        "kind": None,
-    }
+    info = Drift(float(beta), se_b, float(beta) * span, tstat)
     best_sse, best_k, best_t, best_s = _best_step(iy, iu, L, float(c0[0]), sse0)
     if best_t > 3 and abs(best_s) > 0.02 * a and best_sse < 0.5 * sse1:
-        info["kind"] = "step"
-        info["step_at_s"] = float(c[best_k])
-        info["step"] = best_s
         return (
-            info,
+            replace(info, kind="step", step_at_s=float(c[best_k]), step=best_s),
             [
                 Warning_(
                     "load-step",
@@ -129,10 +121,8 @@ def drift(
         )
     if not (tstat > 3 and abs(beta * span) > 0.02 * a):
         return info, []
-    info["kind"] = "linear"
-    info["start_s"] = float(test.start)
     return (
-        info,
+        replace(info, kind="linear", start_s=float(test.start)),
         [
             Warning_(
                 "drift",
@@ -437,14 +427,12 @@ def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
     rec, test, limits = window.recording, window.test, window.u_limits
     pv, est, ref = estimates.periods, estimates.values, estimates.reference
     warnings: list[Warning_] = saturation(test, u_limits(rec, limits), rec.u.unit)
-    fields: dict[str, Any] = {}
     extra: dict[str, Estimate] = {}
     a = est["a"].value
     n = len(test.periods)
     warnings.extend(sampling_warnings(test))
     noise = noise_level(rec, test, a)
-    fields["noise"] = noise
-    noisy = _noisy_amplitude(noise["noise_to_signal"])
+    noisy = _noisy_amplitude(noise.noise_to_signal)
     if noisy is not None:
         warnings.append(noisy)
     if n < MIN_GOOD_PERIODS:
@@ -461,13 +449,9 @@ def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
     # drift and baseline sensitivity
     info, w = drift(pv, test, ref)
     warnings.extend(w)
-    if info is not None:
-        fields["drift"] = info
-    if info is not None and info["kind"] == "linear":
-        extra["Kp_drift_corrected"] = _correct_drift(rec, test, ref, info, est["Kp"].unit)
+    if info is not None and info.kind == "linear":
+        extra["Kp_drift_corrected"], info = _correct_drift(rec, test, ref, info, est["Kp"].unit)
     sensitivity = _baseline_sensitivity(pv, test, ref, est["Kp"].value)
-    if sensitivity is not None:
-        fields["baseline_sensitivity"] = sensitivity
     warnings.extend(_y_shape_warnings(rec, test, a))
     # asymmetry under an ideal relay: a nonlinear process (the paper's Example 2)
     if test.kind == "ideal" and a > 0 and abs(est["delta_a"].value) > 0.05 * a:
@@ -479,7 +463,7 @@ def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
                 "output bias until y is symmetric, then the input bias (two-step procedure)",
             )
         )
-    return Diagnosis(fields, extra, tuple(warnings))
+    return Diagnosis(noise, info, sensitivity, extra, tuple(warnings))
 
 
 def _noisy_amplitude(ns: float | None) -> Warning_ | None:
@@ -515,34 +499,36 @@ def _settling_warnings(pv: PeriodValues, n: int) -> list[Warning_]:
 
 
 def _correct_drift(
-    rec: Recording, test: RelayTest, ref: KpReference, info: dict[str, Any], unit: str
-) -> Estimate:
-    """The drift-corrected ``Kp``; ``info`` (the drift's report fields) gets the refined slope
-    and keeps the least-squares one beside it."""
-    kp_c, beta, se_b = drift_corrected_kp(rec, test, ref, info["rate_per_s"], unit)
-    info["rate_per_s_least_squares"] = info["rate_per_s"]
-    info["stderr_per_s_least_squares"] = info["stderr_per_s"]
-    info["over_test"] *= beta / info["rate_per_s"]
-    info["rate_per_s"] = beta
-    info["stderr_per_s"] = se_b
-    return kp_c
+    rec: Recording, test: RelayTest, ref: KpReference, info: Drift, unit: str
+) -> tuple[Estimate, Drift]:
+    """The drift-corrected ``Kp``, and the drift with the refined slope and the least-squares
+    one beside it."""
+    kp_c, beta, se_b = drift_corrected_kp(rec, test, ref, info.rate_per_s, unit)
+    return kp_c, replace(
+        info,
+        rate_per_s_least_squares=info.rate_per_s,
+        stderr_per_s_least_squares=info.stderr_per_s,
+        over_test=info.over_test * beta / info.rate_per_s,
+        rate_per_s=beta,
+        stderr_per_s=se_b,
+    )
 
 
 def _baseline_sensitivity(
     pv: PeriodValues, test: RelayTest, ref: KpReference, kp: float
-) -> dict[str, Any] | None:
+) -> BaselineSensitivity | None:
     """How ``Kp`` moves with the baseline ``(u0, y0)`` (None: no input area or no ``Kp``)."""
     _, _, iu, L = kp_arrays(pv, test, ref)
     su = float(np.sum(iu))
     if not (su and math.isfinite(kp)):
         return None
-    return {
-        "dKp_dy0": -float(np.sum(L)) / su,
-        "dKp_du0": kp * float(np.sum(L)) / su,
-        "y0_stderr": ref.sigma_y,
-        "u0_stderr": ref.sigma_u,
-        "reference": ref.source,
-    }
+    return BaselineSensitivity(
+        dKp_dy0=-float(np.sum(L)) / su,
+        dKp_du0=kp * float(np.sum(L)) / su,
+        y0_stderr=ref.sigma_y,
+        u0_stderr=ref.sigma_u,
+        reference=ref.source,
+    )
 
 
 def _y_shape_warnings(rec: Recording, test: RelayTest, a: float) -> list[Warning_]:

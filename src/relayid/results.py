@@ -14,7 +14,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 __all__ = [
+    "BaselineSensitivity",
     "Correction",
+    "Drift",
+    "NoiseLevel",
     "Oscillation",
     "PaperCheck",
     "PeriodBounds",
@@ -275,3 +278,49 @@ class Tuning:
     settings: tuple[TuningSetting, ...]
     form: str = "Kc (1 + 1/(Ti s) + Td s/(1 + Td s/N)), parallel, N = 10"
     derivative_filter_N: float = 10.0
+
+
+@dataclass(frozen=True)
+class NoiseLevel:
+    """The measurement noise of y: its standard deviation ``std`` [y], where it was measured
+    (``"baseline"`` or ``"residual"``), the noise-to-signal ratio ``std / a`` (None: no
+    amplitude) and, when y moves in steps of ``q``, their ``rounding_std = q/sqrt(12)`` [y]."""
+
+    std: float
+    source: str
+    noise_to_signal: float | None
+    rounding_std: float | None = None
+
+
+@dataclass(frozen=True)
+class Drift:
+    """A trend or step of a disturbance of y across the settled periods: the slope
+    ``rate_per_s`` [y/s] with its standard error, its effect ``over_test`` [y], its
+    t-statistic, and ``kind`` (``"linear"``, ``"step"`` or None: neither is significant).  A
+    step: where (``step_at_s`` [s]) and how large (``step`` [y]).  A linear drift: its start
+    ``start_s`` [s], and the least-squares slope and standard error the corrected ``Kp``'s
+    refinement replaced (``*_least_squares``)."""
+
+    rate_per_s: float
+    stderr_per_s: float
+    over_test: float
+    t_statistic: float
+    kind: str | None = None
+    step_at_s: float | None = None
+    step: float | None = None
+    start_s: float | None = None
+    rate_per_s_least_squares: float | None = None
+    stderr_per_s_least_squares: float | None = None
+
+
+@dataclass(frozen=True)
+class BaselineSensitivity:
+    """How the area-ratio ``Kp`` moves with the baseline: ``dKp_dy0`` [1/u] and ``dKp_du0``
+    [y/u^2], the standard errors of the baseline ``y0`` [y] and ``u0`` [u], and which
+    reference ``Kp`` is taken against."""
+
+    dKp_dy0: float
+    dKp_du0: float
+    y0_stderr: float
+    u0_stderr: float
+    reference: str

@@ -20,6 +20,9 @@ from .._json import finite_tree
 from .._version import __version__
 from ..records import Estimate, ModelFit, RejectedTest, Warning_
 from ..results import (
+    BaselineSensitivity,
+    Drift,
+    NoiseLevel,
     PeriodBounds,
     Recommendation,
     RelaySettings,
@@ -326,6 +329,22 @@ class TestResult:
         return codec.tuning_of(d) if d else None
 
     @property
+    def noise(self) -> NoiseLevel | None:
+        d = self.entry.get("noise")
+        return codec.noise_of(d) if d else None
+
+    @property
+    def drift(self) -> Drift | None:
+        """The drift of a disturbance across the periods (None: fewer than 5 periods)."""
+        d = self.entry.get("drift")
+        return codec.drift_of(d) if d else None
+
+    @property
+    def baseline_sensitivity(self) -> BaselineSensitivity | None:
+        d = self.entry.get("baseline_sensitivity")
+        return codec.baseline_sensitivity_of(d) if d else None
+
+    @property
     def frequency_response(self) -> tuple[ResponsePoint, ...]:
         """The measured harmonics, increasing ``k``."""
         return tuple(codec.response_point_of(p) for p in self.entry.get("frequency_response") or [])
@@ -494,7 +513,7 @@ def test_entry(result: TestAnalysis) -> dict[str, Any]:
         "convergence": [dict(r) for r in est.convergence],
         "periods_needed": {k: dict(v) for k, v in result.periods_needed.items()},
     }
-    entry.update(diag.fields)
+    entry.update(codec.diagnosis_json(diag))
     entry.update(codec.identification_json(ident))
     out: dict[str, Any] = finite_tree(entry)
     return out

@@ -13,7 +13,10 @@ from typing import TYPE_CHECKING, Any
 from .._json import finite_or_none as _num
 from ..records import Estimate, ModelFit, RejectedTest, Warning_
 from ..results import (
+    BaselineSensitivity,
     Correction,
+    Drift,
+    NoiseLevel,
     Oscillation,
     PaperCheck,
     PeriodBounds,
@@ -33,12 +36,20 @@ from ..results import (
 if TYPE_CHECKING:
     from ..harmonics import Harmonics
     from ..identify import Identification
+    from ..quality import Diagnosis
 
 __all__ = [
+    "baseline_sensitivity_json",
+    "baseline_sensitivity_of",
+    "diagnosis_json",
+    "drift_json",
+    "drift_of",
     "estimate_of",
     "fit_of",
     "harmonics_json",
     "identification_json",
+    "noise_json",
+    "noise_of",
     "oscillation_json",
     "paper_check_json",
     "periods_of",
@@ -67,10 +78,11 @@ _REPLAY_UNITS = {"period": "s", "amplitude": "y", "duty": "fraction of the perio
 
 
 def _pair(v: Any) -> tuple[float, float] | None:
-    """A two-number list as a tuple (None: absent or null)."""
-    if not isinstance(v, Sequence) or len(v) != 2 or v[0] is None or v[1] is None:
+    """A two-number list as a tuple, a null end as NaN (None: absent or null)."""
+    if not isinstance(v, Sequence) or isinstance(v, str) or len(v) != 2:
         return None
-    return float(v[0]), float(v[1])
+    nan = float("nan")
+    return (nan if v[0] is None else float(v[0]), nan if v[1] is None else float(v[1]))
 
 
 def _float(v: Any) -> float | None:
@@ -203,6 +215,45 @@ def harmonics_json(H: Harmonics) -> dict[str, Any]:
         "samples) over each settled period; G = Y_k/U_k, stderr from the period-to-period "
         "scatter",
     }
+
+
+def noise_json(n: NoiseLevel) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "std": _num(n.std),
+        "source": n.source,
+        "noise_to_signal": _num(n.noise_to_signal),
+    }
+    if n.rounding_std is not None:
+        out["rounding_std"] = n.rounding_std
+    return out
+
+
+def drift_json(d: Drift) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "rate_per_s": _num(d.rate_per_s),
+        "stderr_per_s": _num(d.stderr_per_s),
+        "over_test": _num(d.over_test),
+        "t_statistic": _num(d.t_statistic),
+        "kind": d.kind,
+    }
+    if d.kind == "step":
+        out.update(step_at_s=d.step_at_s, step=d.step)
+    elif d.kind == "linear":
+        out["start_s"] = d.start_s
+    if d.rate_per_s_least_squares is not None:
+        out["rate_per_s_least_squares"] = d.rate_per_s_least_squares
+        out["stderr_per_s_least_squares"] = d.stderr_per_s_least_squares
+    return out
+
+
+def diagnosis_json(diag: Diagnosis) -> dict[str, Any]:
+    """The keys of a ``tests[]`` entry the diagnose stage fills."""
+    out: dict[str, Any] = {"noise": noise_json(diag.noise)}
+    if diag.drift is not None:
+        out["drift"] = drift_json(diag.drift)
+    if diag.baseline_sensitivity is not None:
+        out["baseline_sensitivity"] = baseline_sensitivity_json(diag.baseline_sensitivity)
+    return out
 
 
 def identification_json(ident: Identification) -> dict[str, Any]:
@@ -452,3 +503,55 @@ def tuning_of(d: Json) -> Tuning:
         form=str(d.get("form", Tuning.form)),
         derivative_filter_N=float(d.get("derivative_filter_N") or 10.0),
     )
+
+
+def noise_of(d: Json) -> NoiseLevel:
+    std = d.get("std")
+    return NoiseLevel(
+        std=float("nan") if std is None else float(std),
+        source=str(d.get("source", "")),
+        noise_to_signal=_float(d.get("noise_to_signal")),
+        rounding_std=_float(d.get("rounding_std")),
+    )
+
+
+def drift_of(d: Json) -> Drift:
+    nan = float("nan")
+
+    def num(key: str) -> float:
+        v = d.get(key)
+        return nan if v is None else float(v)
+
+    return Drift(
+        rate_per_s=num("rate_per_s"),
+        stderr_per_s=num("stderr_per_s"),
+        over_test=num("over_test"),
+        t_statistic=num("t_statistic"),
+        kind=d.get("kind"),
+        step_at_s=_float(d.get("step_at_s")),
+        step=_float(d.get("step")),
+        start_s=_float(d.get("start_s")),
+        rate_per_s_least_squares=_float(d.get("rate_per_s_least_squares")),
+        stderr_per_s_least_squares=_float(d.get("stderr_per_s_least_squares")),
+    )
+
+
+def baseline_sensitivity_of(d: Json) -> BaselineSensitivity:
+    nan = float("nan")
+    return BaselineSensitivity(
+        **{
+            k: nan if d.get(k) is None else float(d[k])
+            for k in ("dKp_dy0", "dKp_du0", "y0_stderr", "u0_stderr")
+        },
+        reference=str(d.get("reference", "")),
+    )
+
+
+def baseline_sensitivity_json(b: BaselineSensitivity) -> dict[str, Any]:
+    return {
+        "dKp_dy0": _num(b.dKp_dy0),
+        "dKp_du0": _num(b.dKp_du0),
+        "y0_stderr": _num(b.y0_stderr),
+        "u0_stderr": _num(b.u0_stderr),
+        "reference": b.reference,
+    }
