@@ -113,12 +113,14 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None, *, jobs: int
         # than the relay; analysed as such, the fit must then be clearly better (a model a
         # little off can mimic late switches)
         forced = segment(rec, replace(seg_opts, force_reconstruct=True), whole, numbering)
-        entries2, _late, rms2 = _analyse_all(rec, _chosen(forced, opts), opts, jobs)
+        said = [
+            replace(t, switch_info={**t.switch_info, "late_switches": late})
+            for t in _chosen(forced, opts)
+        ]
+        entries2, _late, rms2 = _analyse_all(rec, said, opts, jobs)
         rms1 = late["fit_rms"]
         if rms2 is not None and rms1 is not None and rms2 <= rms1 / 3.0:
             entries = entries2
-            for e in entries:
-                e["sampling"]["switch_instants"]["late_switches"] = late
     window = (opts.start, opts.end, opts.test)
     return build_report(
         rec,
@@ -269,8 +271,9 @@ def _analyse_test(
     rms = None
     prev: tuple[RelayTest, _est.PeriodValues] | None = None
     for i, (rt, t) in enumerate(phases):
-        entry, t, pv, cand = _analysed(rt, t, prev, opts)
-        entry = {"test": t.test_index, "phase": i, **entry}
+        result, pv, cand = _analysed(rt, t, prev, opts)
+        t = result.window.test
+        entry = test_entry(replace(result, phase=i))
         if first and i == 0:
             rms = (cand.fit_quality or {}).get("rms") if cand is not None else None
             late = _late_switches(rt, t, cand)
@@ -456,9 +459,10 @@ def _analysed(
     t: RelayTest,
     prev: tuple[RelayTest, _est.PeriodValues] | None,
     opts: AnalysisOptions,
-) -> tuple[dict[str, Any], RelayTest, _est.PeriodValues, ModelFit | None]:
-    """The report entry of test ``t``, the test as analysed, its period values and the
-    best-scoring output-error model (:attr:`relayid.identify.Identification.candidate`).
+) -> tuple[TestAnalysis, _est.PeriodValues, ModelFit | None]:
+    """The analysis of test ``t`` (its window's test: ``t`` as analysed), its period values
+    and the best-scoring output-error model
+    (:attr:`relayid.identify.Identification.candidate`).
 
     On a coarse or compressed log the test is analysed a second time with what the first
     analysis's recommended output-error model tells about the log:
@@ -483,15 +487,14 @@ def _analysed(
 
     def one(
         t: RelayTest, fit_instants: bool, r: Recording = rec, joint: Any = None
-    ) -> tuple[dict[str, Any], _est.PeriodValues, TestAnalysis]:
+    ) -> tuple[TestAnalysis, _est.PeriodValues]:
         # u with the switch instants the segmenter found (reconstructed on a coarse log)
         rt = _switching.relay_u(r, t)
         pv = _est.period_values(rt, t)
         ref, base = reference(rt, t)
         refs.append(ref)
         window = TestWindow(rt, t, (opts.u_min, opts.u_max))
-        result = _test_result(window, pv, ref, base, fit_instants, joint)
-        return test_entry(result), pv, result
+        return _test_result(window, pv, ref, base, fit_instants, joint), pv
 
     def kp_at(t: RelayTest, r: Recording) -> tuple[float, float]:
         """The output and input areas of the area-ratio Kp of ``t`` (its instants as they
@@ -502,13 +505,13 @@ def _analysed(
         return float(np.sum(iy)), float(np.sum(iu))
 
     reconstructed = t.switch_source == "reconstructed"
-    entry, pv, result = one(t, reconstructed)
+    result, pv = one(t, reconstructed)
     joint, cand = result.identification.joint_covariance, result.identification.candidate
     coarse = _sampling.coarse_y(t)
     if not (reconstructed or coarse) or cand is None:
         if reconstructed:
-            _kp_instants(entry, t, None, rec, kp_at, pv, refs[-1])
-        return entry, t, pv, cand
+            result = _kp_instants(result, None, rec, kp_at, pv, refs[-1])
+        return result, pv, cand
     fits = _fits_to_noise(cand, result.diagnosis.noise)
     t, inst = _held_instants(rec, t, cand, fits) if reconstructed else (t, None)
     r2 = rec
@@ -519,15 +522,18 @@ def _analysed(
         )
     if not (r2 is rec and inst is None):
         # the model's uncertainty is the joint fit's: the instants are held where it put them
-        entry, pv, result = one(t, False, r2, joint if inst is not None else None)
+        result, pv = one(t, False, r2, joint if inst is not None else None)
         if r2 is not rec:
-            entry["sampling"]["y_between_samples"] = (
-                f"the {cand.structure} output-error model's curve through the samples"
+            result = replace(
+                result,
+                y_between_samples=(
+                    f"the {cand.structure} output-error model's curve through the samples"
+                ),
             )
     if reconstructed:
         fitted = cand if inst is not None else None
-        _kp_instants(entry, t, fitted, r2, kp_at, pv, refs[-1])
-    return entry, t, pv, result.identification.candidate
+        result = _kp_instants(result, fitted, r2, kp_at, pv, refs[-1])
+    return result, pv, result.identification.candidate
 
 
 def _held_instants(
@@ -566,14 +572,13 @@ KP_INSTANTS_WARN = 0.05
 
 
 def _kp_instants(
-    entry: dict[str, Any],
-    t: RelayTest,
+    result: TestAnalysis,
     fitted: ModelFit | None,
     r: Recording,
     kp_at: Any,
     pv: _est.PeriodValues,
     ref: _est.KpReference,
-) -> None:
+) -> TestAnalysis:
     """Widen the area-ratio ``Kp``'s interval by what the reconstructed switch instants leave
     open (a coarse log does not say when the relay switched; the small net input area of a
     biased relay moves by ``2h`` per second a switch moves).
@@ -594,73 +599,75 @@ def _kp_instants(
     its value and interval are null, ``switch_instants.undetermined`` is true and the warning
     says so (the corners of ``Kp`` itself would bound nothing: it passes through infinity).
     """
-    kpe = entry["estimates"].get("Kp") or {}
-    kp = kpe.get("value")
-    if kp is None or not math.isfinite(kp) or kp == 0:
-        return
+    t = result.window.test
+    kpe = result.estimates.values.get("Kp")
+    kp = kpe.value if kpe is not None else math.nan
+    if kpe is None or not math.isfinite(kp) or kp == 0:
+        return result
     _has, _iy, iu, _L = _est.kp_arrays(pv, t, ref)
     su = float(np.sum(iu))
     if not su:
-        return
+        return result
     got: _KpRange | None
     if fitted is not None and fitted.instants_cov is not None:
         got = _kp_range_fitted(t, fitted, kp, su)
     else:
         got = _kp_range_corners(t, r, kp_at, kp)
     if got is None:
-        return
+        return result
     info, (r_lo, r_hi), (su_lo, su_hi) = got
     if not (su_lo > 0 or su_hi < 0):
-        _kp_undetermined(entry, info, su_lo, su_hi)
-        return
+        return _kp_undetermined(result, info, su_lo, su_hi)
     info["undetermined"] = False
-    ci = kpe.get("ci95")
-    if ci is not None and None not in ci:
-        kpe["ci95"] = [
-            kp - math.hypot(kp - ci[0], r_lo),
-            kp + math.hypot(ci[1] - kp, r_hi),
-        ]
-    if kpe.get("stderr") is not None:
-        kpe["stderr"] = math.hypot(kpe["stderr"], 0.5 * (r_lo + r_hi) / 1.96)
+    ci, se = kpe.ci95, kpe.stderr
+    if ci is not None and all(math.isfinite(x) for x in ci):
+        ci = (kp - math.hypot(kp - ci[0], r_lo), kp + math.hypot(ci[1] - kp, r_hi))
+    if se is not None and math.isfinite(se):
+        se = math.hypot(se, 0.5 * (r_lo + r_hi) / 1.96)
     rel = max(r_lo, r_hi) / abs(kp)
     info["relative_half_width"] = rel
-    kpe["switch_instants"] = info
+    warn: tuple[Warning_, ...] = ()
     if rel > KP_INSTANTS_WARN:
-        entry["warnings"].append(
+        warn = (
             Warning_(
                 "kp-instants-uncertain",
                 f"the area-ratio Kp rests on switch instants the log does not pin: they "
                 f"leave it uncertain by +-{100 * rel:.2g} % (u logged coarser than the relay "
                 "acted; a log of u at the controller's scan, or on change, removes this)",
-            ).to_dict()
+            ),
         )
+    est = result.estimates
+    kp_new = replace(kpe, ci95=ci, stderr=se, switch_instants=info)
+    est = replace(est, values={**est.values, "Kp": kp_new})
+    return replace(result, estimates=est, warnings=result.warnings + warn)
 
 
 def _kp_undetermined(
-    entry: dict[str, Any], info: dict[str, Any], su_lo: float, su_hi: float
-) -> None:
+    result: TestAnalysis, info: dict[str, Any], su_lo: float, su_hi: float
+) -> TestAnalysis:
     """The net input area may be zero or of the other sign (``su_lo`` to ``su_hi`` [u*s]):
     ``Kp`` is not bounded, its value, interval and per-period values are null, and warned."""
-    kpe = entry["estimates"]["Kp"]
     info["range"] = None
     info["input_area_range"] = [su_lo, su_hi]
     info["undetermined"] = True
-    kpe["value"], kpe["ci95"], kpe["stderr"] = None, None, None
-    kpe["switch_instants"] = info
-    for row in entry.get("convergence") or []:  # (each rests on the same instants)
-        row["Kp"], row["Kp_ci95"] = None, None
-    for row in entry.get("per_period") or []:
-        row["Kp"] = None
-    entry["warnings"].append(
-        Warning_(
-            "kp-instants-uncertain",
-            "the area-ratio Kp is undetermined: the switch instants the log allows put "
-            f"the net input area anywhere from {su_lo:.3g} to {su_hi:.3g} (u*s), zero "
-            "included, so int y / int u is not bounded (u logged coarser than the relay "
-            "acted, at a relay period the log interval does not sample at other phases; "
-            "a log of u at the controller's scan, or on change, removes this)",
-        ).to_dict()
+    est = result.estimates
+    kpe = replace(est["Kp"], value=math.nan, ci95=None, stderr=None, switch_instants=info)
+    est = replace(
+        est,
+        values={**est.values, "Kp": kpe},
+        # (each rests on the same instants)
+        convergence=tuple({**row, "Kp": None, "Kp_ci95": None} for row in est.convergence),
+        per_period=tuple({**row, "Kp": None} for row in est.per_period),
     )
+    warn = Warning_(
+        "kp-instants-uncertain",
+        "the area-ratio Kp is undetermined: the switch instants the log allows put "
+        f"the net input area anywhere from {su_lo:.3g} to {su_hi:.3g} (u*s), zero "
+        "included, so int y / int u is not bounded (u logged coarser than the relay "
+        "acted, at a relay period the log interval does not sample at other phases; "
+        "a log of u at the controller's scan, or on change, removes this)",
+    )
+    return replace(result, estimates=est, warnings=(*result.warnings, warn))
 
 
 _KpRange = tuple[dict[str, Any], tuple[float, float], tuple[float, float]]

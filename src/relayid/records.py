@@ -391,6 +391,9 @@ class Estimate:
     n_periods: int | None = None
     ci95: tuple[float, float] | None = None
     stderr: float | None = None
+    # how reconstructed switch instants widened the interval (the area-ratio Kp of a coarse
+    # log: relayid.analyze); None: they did not enter
+    switch_instants: Mapping[str, Any] | None = None
 
     def n_periods_or(self, default: int) -> int:
         return self.n_periods if self.n_periods is not None else default
@@ -409,6 +412,8 @@ class Estimate:
             d["stderr"] = _num(self.stderr)
         elif self.n_periods is not None:
             d["stderr"] = None
+        if self.switch_instants is not None:
+            d["switch_instants"] = dict(self.switch_instants)
         return d
 
 
@@ -492,3 +497,7 @@ class TestAnalysis:
     models: tuple[ModelFit, ...]
     warnings: tuple[Warning_, ...]
     periods_needed: Mapping[str, Mapping[str, int | None]]
+    #: the phase within the test (two-step tests have two)
+    phase: int = 0
+    #: how ``y`` between its samples was read, when not as straight lines (a coarse log)
+    y_between_samples: str | None = None

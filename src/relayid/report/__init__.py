@@ -464,6 +464,8 @@ def test_entry(result: TestAnalysis) -> dict[str, Any]:
     if "D_observed" in est.values:
         values["D_observed"] = est.values["D_observed"].to_dict()
     entry: dict[str, Any] = {
+        "test": test.test_index,
+        "phase": result.phase,
         "window": {
             "start_s": test.start,
             "end_s": test.end,
@@ -498,6 +500,11 @@ def test_entry(result: TestAnalysis) -> dict[str, Any]:
         "sampling": {
             **(test.sampling.to_dict() if test.sampling is not None else {}),
             "switch_instants": dict(test.switch_info),
+            **(
+                {"y_between_samples": result.y_between_samples}
+                if result.y_between_samples is not None
+                else {}
+            ),
         },
         "estimates": values,
         "models": [m.to_dict() for m in result.models],
