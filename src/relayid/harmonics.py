@@ -38,7 +38,6 @@ from typing import Any
 
 import numpy as np
 
-from ._json import finite_or_none as _num
 from ._ranges import span
 from .records import Recording, RelayTest
 from .switching import interp_at
@@ -116,16 +115,10 @@ class FrequencyPoint:
         return math.degrees(math.atan2(self.G.imag, self.G.real))
 
     def to_dict(self) -> dict[str, float | int | None]:
-        return {
-            "k": self.k,
-            "w": _num(self.w),
-            "re": _num(self.G.real),
-            "im": _num(self.G.imag),
-            "mag": _num(self.mag),
-            "phase_deg": _num(self.phase_deg),
-            "stderr": _num(self.stderr),
-            **({"interpolation_error": _num(self.interp_error)} if self.interp_error else {}),
-        }
+        """The report schema\'s JSON form (:func:`relayid.report.codec.frequency_point_json`)."""
+        from .report.codec import frequency_point_json
+
+        return frequency_point_json(self)
 
 
 @dataclass(frozen=True)
@@ -145,12 +138,10 @@ class Harmonics:
         return [p.k for p in self.points]
 
     def to_dict(self) -> dict[str, object]:
-        return {
-            "w0": self.w0,
-            "n_periods": self.n_periods,
-            "used": self.used,
-            "skipped": [{"k": k, "reason": r} for k, r in self.skipped],
-        }
+        """The report schema's JSON form (:func:`relayid.report.codec.harmonics_json`)."""
+        from .report.codec import harmonics_json
+
+        return harmonics_json(self)
 
 
 def _phasors(t0: np.ndarray, w: np.ndarray) -> Iterator[np.ndarray]:

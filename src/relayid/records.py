@@ -16,8 +16,6 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from ._json import finite_or_none as _num
-
 if TYPE_CHECKING:  # the stage records of later stages (they import this module)
     from .estimate import Estimates
     from .identify import Identification
@@ -89,7 +87,10 @@ class Warning_:
     message: str
 
     def to_dict(self) -> dict[str, str]:
-        return {"code": self.code, "message": self.message}
+        """The report schema\'s JSON form (:func:`relayid.report.codec.warning_json`)."""
+        from .report.codec import warning_json
+
+        return warning_json(self)
 
 
 @dataclass(frozen=True)
@@ -291,12 +292,10 @@ class RejectedPeriod:
     reason: str
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "index": self.index,
-            "start_s": self.start,
-            "end_s": self.end,
-            "reason": self.reason,
-        }
+        """The report schema\'s JSON form (:func:`relayid.report.codec.rejected_period_json`)."""
+        from .report.codec import rejected_period_json
+
+        return rejected_period_json(self)
 
 
 RelayKind = Literal["ideal", "input-biased", "output-biased", "input-and-output-biased"]
@@ -321,13 +320,10 @@ class RejectedTest:
     start_time: str | None = None  # ISO 8601 of ``start`` (a report read back; None: no epoch)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "test": self.index,
-            "start_s": self.start,
-            "end_s": self.end,
-            "transitions": self.transitions,
-            "reason": self.reason,
-        }
+        """The report schema\'s JSON form (:func:`relayid.report.codec.rejected_test_json`)."""
+        from .report.codec import rejected_test_json
+
+        return rejected_test_json(self)
 
 
 @dataclass(frozen=True)
@@ -399,22 +395,10 @@ class Estimate:
         return self.n_periods if self.n_periods is not None else default
 
     def to_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"value": _num(self.value), "unit": self.unit, "method": self.method}
-        if self.n_periods is not None:
-            d["n_periods"] = self.n_periods
-        # an estimate over periods always says its interval: null where it is undefined (one
-        # period, an undefined formula), never made up
-        if self.ci95 is not None:
-            d["ci95"] = [_num(self.ci95[0]), _num(self.ci95[1])]
-        elif self.n_periods is not None:
-            d["ci95"] = None
-        if self.stderr is not None:
-            d["stderr"] = _num(self.stderr)
-        elif self.n_periods is not None:
-            d["stderr"] = None
-        if self.switch_instants is not None:
-            d["switch_instants"] = dict(self.switch_instants)
-        return d
+        """The report schema\'s JSON form (:func:`relayid.report.codec.estimate_json`)."""
+        from .report.codec import estimate_json
+
+        return estimate_json(self)
 
 
 @dataclass(frozen=True)
@@ -439,23 +423,10 @@ class ModelFit:
     instants_cov: Any = None
 
     def to_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {
-            "structure": self.structure,
-            "method": self.method,
-            "params": {k: _num(v) for k, v in self.params.items()},
-            "units": dict(self.units),
-        }
-        if self.stderr is not None:
-            d["stderr"] = {k: _num(v) for k, v in self.stderr.items()}
-        if self.ci95 is not None:
-            d["ci95"] = {k: [_num(lo), _num(hi)] for k, (lo, hi) in self.ci95.items()}
-        if self.fit_quality is not None:
-            d["fit_quality"] = dict(self.fit_quality)
-        if self.checks is not None:
-            d["checks"] = {
-                k: _num(v) if isinstance(v, float) else v for k, v in self.checks.items()
-            }
-        return d
+        """The report schema\'s JSON form (:func:`relayid.report.codec.fit_json`)."""
+        from .report.codec import fit_json
+
+        return fit_json(self)
 
 
 @dataclass(frozen=True)

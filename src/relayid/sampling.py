@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 
-from ._json import finite_or_none as _num
 from .records import Recording, Signal
 
 __all__ = [
@@ -68,14 +67,10 @@ class SignalSampling:
         return self.kind == "regular"
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "kind": self.kind,
-            "samples": self.n,
-            "interval_s": _num(self.interval_s),
-            "mean_interval_s": _num(self.mean_interval_s),
-            "max_interval_s": _num(self.max_interval_s),
-            "grid_s": _num(self.grid_s),
-        }
+        """The report schema\'s JSON form (:func:`relayid.report.codec.sampling_json`)."""
+        from .report.codec import signal_sampling_json
+
+        return signal_sampling_json(self)
 
 
 @dataclass(frozen=True)
@@ -91,12 +86,10 @@ class Sampling:
     scan_source: str
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            **{k: v.to_dict() for k, v in self.signals.items()},
-            "grid_s": _num(self.grid_s),
-            "scan_s": _num(self.scan_s),
-            "scan_source": self.scan_source,
-        }
+        """The report schema\'s JSON form (:func:`relayid.report.codec.sampling_json`)."""
+        from .report.codec import sampling_json
+
+        return sampling_json(self)
 
 
 def value_step(values: np.ndarray) -> float | None:

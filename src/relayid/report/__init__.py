@@ -80,7 +80,7 @@ class Report:
             "schema": SCHEMA,
             "relayid_version": __version__,
             "source": dict(self.source),
-            "warnings": [w.to_dict() for w in self.warnings],
+            "warnings": [codec.warning_json(w) for w in self.warnings],
             "tests_found": self.tests_found if self.tests_found is not None else n_tests,
             "tests_analysed": n_tests,
             "rejected_tests": [dict(r) for r in self.rejected_tests],
@@ -425,7 +425,7 @@ def build_report(
     }
     if src.details:
         source["details"] = dict(src.details)
-    source["sampling"] = sampling.to_dict()
+    source["sampling"] = codec.sampling_json(sampling)
     processing: list[dict[str, Any]] = [
         {"step": "read", "format": src.format},
         *(
@@ -444,7 +444,11 @@ def build_report(
         {"step": "identify", "methods": "harmonics, frequency and output-error fits, tuning"},
     ]
     rejected = [
-        {**r.to_dict(), "start_time": rec.time_at(r.start), "end_time": rec.time_at(r.end)}
+        {
+            **codec.rejected_test_json(r),
+            "start_time": rec.time_at(r.start),
+            "end_time": rec.time_at(r.end),
+        }
         for r in seg.rejected
     ]
     return Report(source, entries, tuple(rec.warnings), processing, seg.found, rejected)
@@ -460,9 +464,9 @@ def test_entry(result: TestAnalysis) -> dict[str, Any]:
         result.identification,
     )
     rec, test, ref = window.recording, window.test, est.reference
-    values = {k: v.to_dict() for k, v in est.values.items() if k != "D_observed"}
+    values = {k: codec.estimate_json(v) for k, v in est.values.items() if k != "D_observed"}
     if "D_observed" in est.values:
-        values["D_observed"] = est.values["D_observed"].to_dict()
+        values["D_observed"] = codec.estimate_json(est.values["D_observed"])
     entry: dict[str, Any] = {
         "test": test.test_index,
         "phase": result.phase,
@@ -493,12 +497,12 @@ def test_entry(result: TestAnalysis) -> dict[str, Any]:
             "bounds_s": [[p.start, p.end] for p in test.periods],
             "indices": [p.index for p in test.periods],
             "starts_on": test.starts_on,
-            "rejected": [r.to_dict() for r in test.rejected],
+            "rejected": [codec.rejected_period_json(r) for r in test.rejected],
             "switches_up_s": [float(x) for x in test.switches_up],
             "switches_down_s": [float(x) for x in test.switches_down],
         },
         "sampling": {
-            **(test.sampling.to_dict() if test.sampling is not None else {}),
+            **(codec.sampling_json(test.sampling) if test.sampling is not None else {}),
             "switch_instants": dict(test.switch_info),
             **(
                 {"y_between_samples": result.y_between_samples}
@@ -507,8 +511,8 @@ def test_entry(result: TestAnalysis) -> dict[str, Any]:
             ),
         },
         "estimates": values,
-        "models": [m.to_dict() for m in result.models],
-        "warnings": [w.to_dict() for w in result.warnings],
+        "models": [codec.fit_json(m) for m in result.models],
+        "warnings": [codec.warning_json(w) for w in result.warnings],
         "kp_reference": {
             "source": ref.source,
             "u": ref.u,

@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from .._json import finite_or_none as _num
-from ..records import Estimate, ModelFit, RejectedTest, Warning_
+from ..records import Estimate, ModelFit, RejectedPeriod, RejectedTest, Warning_
 from ..results import (
     BaselineSensitivity,
     Correction,
@@ -34,9 +34,10 @@ from ..results import (
 )
 
 if TYPE_CHECKING:
-    from ..harmonics import Harmonics
+    from ..harmonics import FrequencyPoint, Harmonics
     from ..identify import Identification
     from ..quality import Diagnosis
+    from ..sampling import Sampling, SignalSampling
 
 __all__ = [
     "baseline_sensitivity_json",
@@ -44,8 +45,11 @@ __all__ = [
     "diagnosis_json",
     "drift_json",
     "drift_of",
+    "estimate_json",
     "estimate_of",
+    "fit_json",
     "fit_of",
+    "frequency_point_json",
     "harmonics_json",
     "identification_json",
     "noise_json",
@@ -55,11 +59,15 @@ __all__ = [
     "periods_of",
     "recommendation_json",
     "recommendation_of",
+    "rejected_period_json",
+    "rejected_test_json",
     "rejected_test_of",
     "relay_of",
     "replay_json",
     "replay_of",
     "response_point_of",
+    "sampling_json",
+    "signal_sampling_json",
     "source_of",
     "span_of",
     "trust_json",
@@ -68,6 +76,7 @@ __all__ = [
     "tuning_of",
     "ultimate_json",
     "ultimate_of",
+    "warning_json",
     "warning_of",
 ]
 
@@ -263,7 +272,7 @@ def identification_json(ident: Identification) -> dict[str, Any]:
     H = ident.harmonics
     if H is not None:
         out["harmonics"] = harmonics_json(H)
-        out["frequency_response"] = [p.to_dict() for p in H.points]
+        out["frequency_response"] = [frequency_point_json(p) for p in H.points]
     if ident.trust is not None:
         out["recommended"] = (
             recommendation_json(ident.recommended) if ident.recommended is not None else None
@@ -276,6 +285,112 @@ def identification_json(ident: Identification) -> dict[str, Any]:
     if ident.tuning is not None:
         out["tuning"] = tuning_json(ident.tuning)
     return out
+
+
+# -- the records of relayid.records, harmonics and sampling (their ``to_dict`` calls these)
+
+
+def warning_json(x: Warning_) -> dict[str, str]:
+    """A warning: its stable ``code`` and its message."""
+    return {"code": x.code, "message": x.message}
+
+
+def rejected_period_json(x: RejectedPeriod) -> dict[str, Any]:
+    """A period left out of the estimates, and why."""
+    return {
+        "index": x.index,
+        "start_s": x.start,
+        "end_s": x.end,
+        "reason": x.reason,
+    }
+
+
+def rejected_test_json(x: RejectedTest) -> dict[str, Any]:
+    """A stretch of relay-like activity that was not analysed (``rejected_tests[]``, without
+    its absolute times)."""
+    return {
+        "test": x.index,
+        "start_s": x.start,
+        "end_s": x.end,
+        "transitions": x.transitions,
+        "reason": x.reason,
+    }
+
+
+def estimate_json(x: Estimate) -> dict[str, Any]:
+    """An estimate: an estimate over periods always says its interval, null where it is
+    undefined (one period, an undefined formula), never made up."""
+    d: dict[str, Any] = {"value": _num(x.value), "unit": x.unit, "method": x.method}
+    if x.n_periods is not None:
+        d["n_periods"] = x.n_periods
+    # an estimate over periods always says its interval: null where it is undefined (one
+    # period, an undefined formula), never made up
+    if x.ci95 is not None:
+        d["ci95"] = [_num(x.ci95[0]), _num(x.ci95[1])]
+    elif x.n_periods is not None:
+        d["ci95"] = None
+    if x.stderr is not None:
+        d["stderr"] = _num(x.stderr)
+    elif x.n_periods is not None:
+        d["stderr"] = None
+    if x.switch_instants is not None:
+        d["switch_instants"] = dict(x.switch_instants)
+    return d
+
+
+def fit_json(x: ModelFit) -> dict[str, Any]:
+    """A fitted model (``tests[].models[]``; its covariance and fitted instants stay out)."""
+    d: dict[str, Any] = {
+        "structure": x.structure,
+        "method": x.method,
+        "params": {k: _num(v) for k, v in x.params.items()},
+        "units": dict(x.units),
+    }
+    if x.stderr is not None:
+        d["stderr"] = {k: _num(v) for k, v in x.stderr.items()}
+    if x.ci95 is not None:
+        d["ci95"] = {k: [_num(lo), _num(hi)] for k, (lo, hi) in x.ci95.items()}
+    if x.fit_quality is not None:
+        d["fit_quality"] = dict(x.fit_quality)
+    if x.checks is not None:
+        d["checks"] = {k: _num(v) if isinstance(v, float) else v for k, v in x.checks.items()}
+    return d
+
+
+def frequency_point_json(x: FrequencyPoint) -> dict[str, float | int | None]:
+    """A measured point of the frequency response (``tests[].frequency_response[]``)."""
+    return {
+        "k": x.k,
+        "w": _num(x.w),
+        "re": _num(x.G.real),
+        "im": _num(x.G.imag),
+        "mag": _num(x.mag),
+        "phase_deg": _num(x.phase_deg),
+        "stderr": _num(x.stderr),
+        **({"interpolation_error": _num(x.interp_error)} if x.interp_error else {}),
+    }
+
+
+def signal_sampling_json(x: SignalSampling) -> dict[str, Any]:
+    """One signal's sampling (``source.sampling.u`` ...)."""
+    return {
+        "kind": x.kind,
+        "samples": x.n,
+        "interval_s": _num(x.interval_s),
+        "mean_interval_s": _num(x.mean_interval_s),
+        "max_interval_s": _num(x.max_interval_s),
+        "grid_s": _num(x.grid_s),
+    }
+
+
+def sampling_json(x: Sampling) -> dict[str, Any]:
+    """The sampling of the signals (``source.sampling``, ``tests[].sampling``)."""
+    return {
+        **{k: signal_sampling_json(v) for k, v in x.signals.items()},
+        "grid_s": _num(x.grid_s),
+        "scan_s": _num(x.scan_s),
+        "scan_source": x.scan_source,
+    }
 
 
 # -- reading ------------------------------------------------------------------------------
