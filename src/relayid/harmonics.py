@@ -40,6 +40,7 @@ import numpy as np
 
 from ._ranges import span
 from .records import Recording, RelayTest
+from .results import ComplexPoint
 from .switching import interp_at
 
 #: the relative error taken for the harmonics of a compressed y (straight lines between
@@ -93,7 +94,7 @@ class HarmonicOptions:
 
 
 @dataclass(frozen=True)
-class FrequencyPoint:
+class FrequencyPoint(ComplexPoint):
     """One point of the frequency response: ``G(j w)`` at the harmonic ``k`` of the cycle."""
 
     k: int
@@ -105,14 +106,6 @@ class FrequencyPoint:
     # relative bound of the error of a linear interpolant between coarse samples of y,
     # (2 pi / N)^2 / 12 for N samples a cycle (0: fine enough to neglect)
     interp_error: float = 0.0
-
-    @property
-    def mag(self) -> float:
-        return abs(self.G)
-
-    @property
-    def phase_deg(self) -> float:
-        return math.degrees(math.atan2(self.G.imag, self.G.real))
 
     def to_dict(self) -> dict[str, float | int | None]:
         """The report schema\'s JSON form (:func:`relayid.report.codec.frequency_point_json`)."""

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 __all__ = [
     "BaselineSensitivity",
+    "ComplexPoint",
     "Correction",
     "Drift",
     "NoiseLevel",
@@ -49,8 +50,22 @@ class ReportSource:
     samples: Mapping[str, int] = field(default_factory=dict)
 
 
+class ComplexPoint:
+    """Magnitude and phase of a point ``G`` of a frequency response (a mixin)."""
+
+    G: complex
+
+    @property
+    def mag(self) -> float:
+        return abs(self.G)
+
+    @property
+    def phase_deg(self) -> float:
+        return math.degrees(math.atan2(self.G.imag, self.G.real))
+
+
 @dataclass(frozen=True)
-class ResponsePoint:
+class ResponsePoint(ComplexPoint):
     """A measured point of the frequency response: ``G(j w)`` [y/u] at harmonic ``k`` of the
     cycle, ``w`` [rad/s], its standard error (complex modulus, None: undefined) and the
     relative bound of the interpolation error of a coarse log (0: negligible)."""
@@ -60,14 +75,6 @@ class ResponsePoint:
     G: complex
     stderr: float | None = None
     interpolation_error: float = 0.0
-
-    @property
-    def mag(self) -> float:
-        return abs(self.G)
-
-    @property
-    def phase_deg(self) -> float:
-        return math.degrees(math.atan2(self.G.imag, self.G.real))
 
 
 @dataclass(frozen=True)
