@@ -42,6 +42,31 @@ def test_reading_a_historian_export_does_not_import_pandas(tmp_path, name):
     assert "pandas" not in mods
 
 
+@pytest.mark.parametrize(
+    ("name", "loaded"),
+    [
+        ("ex3_fopdt.csv", {"relayid.io.tabular.csv"}),
+        ("ex3_fopdt.parquet", {"relayid.io.tabular.parquet"}),
+        ("ex4_sopdt_50ms.mcap", {"relayid.io.ros.mcap"}),
+    ],
+)
+def test_detecting_a_format_loads_only_the_readers_it_could_be(name, loaded):
+    """A file's first bytes rule out the binary formats it does not start like: reading a
+    CSV loads neither the Parquet nor the ROS readers (nor the ROS libraries)."""
+    path = ROOT / "sample_logs" / name
+    mods = _modules_after(f"import relayid.io as io\nio.read({str(path)!r})")
+    readers = {
+        "relayid.io.tabular.csv",
+        "relayid.io.tabular.parquet",
+        "relayid.io.ros.mcap",
+        "relayid.io.ros.bag1",
+        "relayid.io.ros.bag2",
+    }
+    assert readers & mods == loaded
+    if "relayid.io.ros.mcap" not in loaded:
+        assert not {"mcap", "rosbags", "sqlite3"} & mods
+
+
 def test_arrow_numpy_is_pyarrows_to_numpy():
     import pyarrow as pa
 

@@ -22,6 +22,10 @@ from typing import Any
 from ..errors import ReaderError, UnknownFormatError
 from ..records import Recording
 from ._base import (
+    MCAP_MAGIC,
+    PARQUET_MAGIC,
+    ROSBAG1_MAGIC,
+    SQLITE_MAGIC,
     BackgroundHash,
     Reader,
     ReadOptions,
@@ -113,6 +117,27 @@ def _reader(fmt: str) -> Reader:
     return entry.load()
 
 
+def _candidates(p: str) -> list[str]:
+    """The formats whose sniffer could recognise ``p``, in detection order: a binary format
+    only when the file starts with its magic, a ROS 2 bag only for a directory, a
+    ``metadata.yaml`` or an SQLite file.  (Each sniffer checks the same and more; this spares
+    loading the readers -- and the ROS libraries -- of the formats a file cannot be.)"""
+    if os.path.isdir(p):
+        return list(FORMATS)
+    try:
+        with open(p, "rb") as f:
+            head = f.read(16)
+    except OSError:
+        return list(FORMATS)  # (the sniffers say no; the reader then says why)
+    ruled_out = {
+        "ros2bag": not (os.path.basename(p) == "metadata.yaml" or head.startswith(SQLITE_MAGIC)),
+        "mcap": not head.startswith(MCAP_MAGIC),
+        "rosbag1": not head.startswith(ROSBAG1_MAGIC),
+        "parquet": not head.startswith(PARQUET_MAGIC),
+    }
+    return [fmt for fmt in FORMATS if not ruled_out.get(fmt, False)]
+
+
 def detect_format(path: str | os.PathLike[str]) -> str:
     """The format of ``path`` by its content (not its name).
 
@@ -127,7 +152,7 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     check_input(p)
     if os.path.isfile(p) and os.path.getsize(p) == 0:
         raise ReaderError(f"{p}: the file is empty")
-    for fmt in FORMATS:
+    for fmt in _candidates(p):
         sniff = _reader(fmt).sniff
         try:
             if sniff(p):

@@ -30,6 +30,14 @@ __all__ = [
 ]
 
 
+#: the first bytes of the binary formats: a file that does not start so is not of that format
+#: (relayid.io.detect_format then does not load that format's reader)
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+ROSBAG1_MAGIC = b"#ROSBAG V2.0\n"
+SQLITE_MAGIC = b"SQLite format 3\x00"
+PARQUET_MAGIC = b"PAR1"
+
+
 @dataclass(frozen=True)
 class ReadOptions:
     """Options that change how a file is read (the CLI's ``--sample-time`` etc.).

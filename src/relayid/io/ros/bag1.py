@@ -41,7 +41,7 @@ import numpy as np
 
 from ...errors import ReaderError
 from ...records import Recording, Warning_
-from .._base import ReadOptions, SignalSummary, read_bytes
+from .._base import ROSBAG1_MAGIC, ReadOptions, SignalSummary, read_bytes
 from . import decoding
 from .decoding import MAX_GAPS, distinct, rows, u32_at
 from .streams import (
@@ -55,7 +55,6 @@ from .streams import (
 
 __all__ = ["sniff", "read", "list_signals", "scan_rosbag1", "ROSBAG1_MAGIC"]
 
-ROSBAG1_MAGIC = b"#ROSBAG V2.0\n"
 
 _U32 = struct.Struct("<I")
 _OP_MSG, _OP_BAGHDR, _OP_INDEX, _OP_CHUNK, _OP_CHUNKINFO, _OP_CONN = 2, 3, 4, 5, 6, 7

@@ -14,13 +14,12 @@ from typing import Any
 import numpy as np
 
 from ...errors import ReaderError
+from .._base import SQLITE_MAGIC
 from . import decoding
 from .decoding import distinct, rows
 from .streams import Scan, Stream, finish_streams
 
 __all__ = ["SQLITE_MAGIC", "scan_sqlite"]
-
-SQLITE_MAGIC = b"SQLite format 3\x00"
 
 
 def _sqlite_connect(path: str) -> Any:

@@ -58,7 +58,7 @@ import numpy as np
 
 from ...errors import ReaderError
 from ...records import Recording, Warning_
-from .._base import ReadOptions, SignalSummary, read_bytes
+from .._base import MCAP_MAGIC, ReadOptions, SignalSummary, read_bytes
 from . import decoding
 from .decoding import MAX_GAPS, distinct, rows
 from .streams import Scan, Stream, build_recording, build_summaries, finish_streams
@@ -73,7 +73,6 @@ __all__ = [
     "mcap_catalog",
 ]
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 #: the largest record (a chunk, an attachment) relayid lets the library read into memory, and
 #: the largest uncompressed chunk
 RECORD_LIMIT = 1 << 30

@@ -17,7 +17,7 @@ import numpy as np
 
 from ...errors import ReaderError, TruncatedFileError
 from ...records import Recording, Warning_
-from .._base import BackgroundHash, ReadOptions, SignalSummary
+from .._base import PARQUET_MAGIC, BackgroundHash, ReadOptions, SignalSummary
 from ..roles import resolve_roles
 from .assemble import RawSignal, assemble, layout_times, long_signals, summaries, wide_signals
 from .layout import Layout, detect_layout, group_rows, tag_mask, tag_strings
@@ -30,7 +30,7 @@ def sniff(path: str) -> bool:
     """True when the file starts with the Parquet magic ``PAR1`` (never raises)."""
     try:
         with open(path, "rb") as f:
-            return f.read(4) == b"PAR1"
+            return f.read(4) == PARQUET_MAGIC
     except OSError:
         return False
 
