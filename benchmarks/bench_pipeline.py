@@ -14,10 +14,11 @@ Cases:
   loop (``--u``/``--y``, and the operating point: their square-wave relay has no baseline).
 
 Every contender runs in a fresh process (interpreter start-up and imports included, as a user
-sees them); the best of ``--repeat`` runs, interleaved.  The stage table times one analysis in
-a child process by wrapping the pipeline's stage functions (import, read, screen + segment,
-estimates, diagnosis, identification, report): the stages are those of
-``relayid.analyze.analyze``; "other" is what lies between them.
+sees them); the best of ``--repeat`` runs, interleaved.  relayid's modules are compiled to
+bytecode first, as ``pip install`` does (pyarrow's and numpy's come so from their wheels).
+The stage table times one analysis in a child process by wrapping the pipeline's stage
+functions (import, read, screen + segment, estimates, diagnosis, identification, report): the
+stages are those of ``relayid.analyze.analyze``; "other" is what lies between them.
 
 Goals (issue 14): small log <= 3.5x the bare read; a 4 M-sample test <= 8x the bare read of it,
 t(4 M)/t(1 M) <= 4.4; the 2 M-row CSV <= 1.3x; the 17.3 M-row Parquet <= 0.6x.
@@ -65,6 +66,19 @@ def write_test(path: str, n: int) -> None:
         seed=1,
     )
     pq.write_table(pa.table({"t": sim.t, "u": sim.u, "y": sim.y}), path, row_group_size=1 << 20)
+
+
+def _compile_relayid() -> int:
+    """Compile relayid's modules to bytecode (what ``pip install`` does for a wheel; an
+    editable install leaves it to the first import, which PYTHONDONTWRITEBYTECODE or a
+    read-only checkout forbids): the number of modules."""
+    import compileall
+
+    import relayid
+
+    pkg = Path(relayid.__file__).resolve().parent
+    compileall.compile_dir(str(pkg), quiet=1)
+    return sum(1 for _ in pkg.rglob("*.py"))
 
 
 def _run(cmd: list[str]) -> float:
@@ -150,6 +164,7 @@ def main() -> int:
         stage_child(args.stage_child)
         return 0
     repeat = 1 if args.quick else args.repeat
+    compiled = _compile_relayid()
     sizes = (1_000_000,) if args.quick else (1_000_000, 4_000_000)
     with tempfile.TemporaryDirectory(prefix="bench-pipeline-") as d:
         files = {"small log (ex3_fopdt.csv)": str(SMALL)}
@@ -203,6 +218,11 @@ def main() -> int:
                 ).stdout
                 stages[name] = json.loads(res.strip().splitlines()[-1])
     print(f"relayid analyze, whole process, against a bare pyarrow read; {machine()}\n")
+    print(
+        f"(relayid's bytecode compiled first, as `pip install` does: {compiled} modules; "
+        "without it, an interpreter that may not write __pycache__ -- PYTHONDONTWRITEBYTECODE, "
+        "a read-only checkout -- compiles relayid's source on every start)\n"
+    )
     print("| input | periods | bare read [s] | relayid analyze [s] | ratio | goal |")
     print("|---|---|---|---|---|---|")
     for name, b in best.items():
