@@ -165,3 +165,19 @@ def test_record_variants_round_trip(i: int) -> None:
     record, write, read = _variants()[i]
     d = write(record)
     assert read(json.loads(json.dumps(d))) == record
+
+
+def test_the_typed_records_example_of_the_docs_runs(monkeypatch) -> None:
+    """docs/python.md, "The results as typed records": its code runs, and its records hold the
+    true plant's ultimate point (to the README's 1e-6)."""
+    text = (REPO / "docs" / "python.md").read_text()
+    head = text.index("## The results as typed records")
+    start = text.index("```python\n", head) + len("```python\n")
+    code = text[start : text.index("```", start)]
+    monkeypatch.chdir(REPO)
+    ns: dict = {}
+    exec(compile(code, "docs/python.md", "exec"), ns)
+    truth = json.loads((REPO / "sample_logs" / "expected" / "truth.json").read_text())["ex3_fopdt"]
+    t = ns["t"]
+    assert abs(t.ultimate.Ku / truth["Ku"] - 1) < 1e-6
+    assert t.recommended.structure == truth["structure"] and not t.refused
