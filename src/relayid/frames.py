@@ -411,7 +411,7 @@ def summary_frame(report: Report, *, loop: str | None = None) -> Any:
     path = str(src.path)
     found = Found(path, path, path)
     if report.tests_found is None:  # counted as the report's JSON counts it
-        report = replace(report, tests_found=len({r.test_id for r in report.results()}))
+        report = replace(report, tests_found=report.n_found)
     fields = summarize(report)
     rows = summary_row(found, LoopSpec(loop or ""), "ok", None, fields, None, src.sha256)
     return _frame(rows, summary_columns(rows))

@@ -315,10 +315,12 @@ def _source_section(report: Report, version: str, schema: str) -> list[str]:
     rows.append(("input SHA-256", _Raw(f"<code>{esc(src.sha256 or 'none')}</code>")))
     rows.append(("relayid version", version))
     rows.append(("report schema", _Raw(f"<code>{esc(schema)}</code>")))
-    results = report.results()
-    n_tests = len({r.test_id for r in results})
-    found = report.tests_found if report.tests_found is not None else n_tests
-    rows.append(("relay tests", f"{found} found, {n_tests} analysed ({len(results)} entries)"))
+    rows.append(
+        (
+            "relay tests",
+            f"{report.n_found} found, {report.n_analysed} analysed ({len(report.tests)} entries)",
+        )
+    )
     body = "\n".join(f'<tr><th scope="row">{esc(k)}</th><td>{esc(v)}</td></tr>' for k, v in rows)
     out = [
         '<section id="source">',

@@ -74,15 +74,25 @@ class Report:
     written_by: str | None = field(default=None, compare=False)
     written_schema: str | None = field(default=None, compare=False)
 
+    @property
+    def n_analysed(self) -> int:
+        """The relay tests analysed (the distinct ``tests[].test``; its phases count once)."""
+        return len({r.test_id for r in self.results()})
+
+    @property
+    def n_found(self) -> int:
+        """The stretches of relay-like activity found (:attr:`tests_found`; when not counted,
+        the tests analysed)."""
+        return self.tests_found if self.tests_found is not None else self.n_analysed
+
     def to_dict(self) -> dict[str, Any]:
-        n_tests = len({t.get("test", i) for i, t in enumerate(self.tests)})
         return {
             "schema": SCHEMA,
             "relayid_version": __version__,
             "source": dict(self.source),
             "warnings": [codec.warning_json(w) for w in self.warnings],
-            "tests_found": self.tests_found if self.tests_found is not None else n_tests,
-            "tests_analysed": n_tests,
+            "tests_found": self.n_found,
+            "tests_analysed": self.n_analysed,
             "rejected_tests": [dict(r) for r in self.rejected_tests],
             "tests": [dict(t) for t in self.tests],
             "processing": [dict(p) for p in self.processing],
@@ -111,9 +121,7 @@ class Report:
         return cls(
             source=dict(d.get("source") or {}),
             tests=[dict(t) for t in d.get("tests") or []],
-            warnings=tuple(
-                Warning_(str(w.get("code")), str(w.get("message"))) for w in d.get("warnings") or []
-            ),
+            warnings=tuple(codec.warning_of(w) for w in d.get("warnings") or []),
             processing=[dict(p) for p in d.get("processing") or []],
             tests_found=d.get("tests_found"),
             rejected_tests=[dict(r) for r in d.get("rejected_tests") or []],
