@@ -307,7 +307,7 @@ def _analyze(args: argparse.Namespace) -> int:
     if args.plot:
         from .plot import plot_report
 
-        figures = plot_report(report.to_dict(), rec, args.plot)
+        figures = plot_report(report, rec, args.plot)
     if args.output:
         try:
             write_report(report, args.output)

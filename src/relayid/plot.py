@@ -129,7 +129,7 @@ def plot_report(
     fmt = figure_format(path)
     require_matplotlib()
     if recording is None:
-        recording = read_source(report.to_dict() if isinstance(report, Report) else report)
+        recording = read_source(report)
     figs = make_figures(report, recording, true_values=true_values, loop=loop)
     p = os.fspath(path)
     written: list[str] = []

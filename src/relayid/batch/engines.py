@@ -61,7 +61,7 @@ def _drawn(task: Task, report: Report, rec: Any) -> dict[str, Any]:
         if "png" in task.outputs:
             from ..plot import figure_pngs
 
-            out["pngs"] = figure_pngs(report.to_dict(), rec, loop=loop)
+            out["pngs"] = figure_pngs(report, rec, loop=loop)
         if "page" in task.outputs:
             from ..html import batch_page
 

@@ -562,10 +562,10 @@ def read_report(path: str | os.PathLike[str]) -> tuple[Report, dict[str, Any]]:
         raise ConfigError(f"{p}: {err}") from None
 
 
-def read_source(report: Mapping[str, Any], read_options: Any = None) -> Recording:
-    """The recording a report (its JSON form) was made from, read again from the path, format
-    and signals its ``source`` names (``read_options``: a :class:`relayid.io.ReadOptions`, as
-    the analysis had them).
+def read_source(report: Report | Mapping[str, Any], read_options: Any = None) -> Recording:
+    """The recording a report (a :class:`Report` or its JSON form) was made from, read again
+    from the path, format and signals its ``source`` names (``read_options``: a
+    :class:`relayid.io.ReadOptions`, as the analysis had them).
 
     Raises
     ------
@@ -575,16 +575,19 @@ def read_source(report: Mapping[str, Any], read_options: Any = None) -> Recordin
     from ..errors import RelayIdError
     from ..io import read
 
-    src = report.get("source") or {}
-    if not src.get("path"):
+    src = (
+        report.source_info
+        if isinstance(report, Report)
+        else codec.source_of(report.get("source") or {})
+    )
+    if not src.path:
         raise RelayIdError("the report names no source recording")
-    sig = src.get("signals") or {}
     return read(
-        src["path"],
-        u=sig.get("u"),
-        y=sig.get("y"),
-        sp=sig.get("sp"),
-        format=src.get("format"),
+        src.path,
+        u=src.signals.get("u"),
+        y=src.signals.get("y"),
+        sp=src.signals.get("sp"),
+        format=src.format,
         options=read_options,
     )
 
