@@ -52,12 +52,25 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Format:
-    """One row of the reader table: the format's name, the module its reader lives in, and
-    ``load()``, which imports that module (only then) and returns its :class:`Reader`."""
+    """One row of the reader table: the format's name, the module its reader lives in,
+    ``load()``, which imports that module (only then) and returns its :class:`Reader`, and
+    ``could_be(path, head)``: False when a file whose first 16 bytes are ``head`` cannot be
+    of this format (its sniffer checks the same and more; a False spares loading the reader,
+    and the ROS libraries, to ask it)."""
 
     name: str
     module: str
     load: Callable[[], Reader]
+    could_be: Callable[[str, bytes], bool] = lambda _path, _head: True
+
+
+def _starts_with(magic: bytes) -> Callable[[str, bytes], bool]:
+    return lambda _path, head: head.startswith(magic)
+
+
+def _ros2bag_file(path: str, head: bytes) -> bool:
+    """A file of a ROS 2 bag: its ``metadata.yaml`` or an SQLite storage file."""
+    return os.path.basename(path) == "metadata.yaml" or head.startswith(SQLITE_MAGIC)
 
 
 # One loader per format, each with a literal import, so that the table is visible to static
@@ -98,10 +111,10 @@ def _csv() -> Reader:
 FORMATS: dict[str, Format] = {
     f.name: f
     for f in (
-        Format("ros2bag", "relayid.io.ros.bag2", _ros2bag),
-        Format("mcap", "relayid.io.ros.mcap", _mcap),
-        Format("rosbag1", "relayid.io.ros.bag1", _rosbag1),
-        Format("parquet", "relayid.io.tabular.parquet", _parquet),
+        Format("ros2bag", "relayid.io.ros.bag2", _ros2bag, _ros2bag_file),
+        Format("mcap", "relayid.io.ros.mcap", _mcap, _starts_with(MCAP_MAGIC)),
+        Format("rosbag1", "relayid.io.ros.bag1", _rosbag1, _starts_with(ROSBAG1_MAGIC)),
+        Format("parquet", "relayid.io.tabular.parquet", _parquet, _starts_with(PARQUET_MAGIC)),
         Format("csv", "relayid.io.tabular.csv", _csv),
     )
 }
@@ -118,24 +131,17 @@ def _reader(fmt: str) -> Reader:
 
 
 def _candidates(p: str) -> list[str]:
-    """The formats whose sniffer could recognise ``p``, in detection order: a binary format
-    only when the file starts with its magic, a ROS 2 bag only for a directory, a
-    ``metadata.yaml`` or an SQLite file.  (Each sniffer checks the same and more; this spares
-    loading the readers -- and the ROS libraries -- of the formats a file cannot be.)"""
+    """The formats whose sniffer could recognise ``p`` (:attr:`Format.could_be`), in
+    detection order; every format for a directory or a file that cannot be opened (the
+    sniffers say no; the reader then says why)."""
     if os.path.isdir(p):
         return list(FORMATS)
     try:
         with open(p, "rb") as f:
             head = f.read(16)
     except OSError:
-        return list(FORMATS)  # (the sniffers say no; the reader then says why)
-    ruled_out = {
-        "ros2bag": not (os.path.basename(p) == "metadata.yaml" or head.startswith(SQLITE_MAGIC)),
-        "mcap": not head.startswith(MCAP_MAGIC),
-        "rosbag1": not head.startswith(ROSBAG1_MAGIC),
-        "parquet": not head.startswith(PARQUET_MAGIC),
-    }
-    return [fmt for fmt in FORMATS if not ruled_out.get(fmt, False)]
+        return list(FORMATS)
+    return [name for name, f in FORMATS.items() if f.could_be(p, head)]
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
