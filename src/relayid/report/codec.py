@@ -90,12 +90,16 @@ def _pair(v: Any) -> tuple[float, float] | None:
     """A two-number list as a tuple, a null end as NaN (None: absent or null)."""
     if not isinstance(v, Sequence) or isinstance(v, str) or len(v) != 2:
         return None
-    nan = float("nan")
-    return (nan if v[0] is None else float(v[0]), nan if v[1] is None else float(v[1]))
+    return _number(v[0]), _number(v[1])
 
 
 def _float(v: Any) -> float | None:
     return None if v is None else float(v)
+
+
+def _number(v: Any) -> float:
+    """A number of the report as a float, a null as NaN (the record's missing number)."""
+    return float("nan") if v is None else float(v)
 
 
 # -- writing ------------------------------------------------------------------------------
@@ -439,7 +443,7 @@ def estimate_of(d: Json) -> Estimate:
     """An estimate (its value NaN where the report has null)."""
     v = d.get("value")
     return Estimate(
-        value=float("nan") if v is None else float(v),
+        value=_number(v),
         unit=str(d.get("unit", "")),
         method=str(d.get("method", "")),
         n_periods=d.get("n_periods"),
@@ -450,14 +454,13 @@ def estimate_of(d: Json) -> Estimate:
 
 def fit_of(d: Json) -> ModelFit:
     """A fitted model of ``tests[].models`` (its covariance is not in the report)."""
-    nan = float("nan")
     ci = d.get("ci95")
     return ModelFit(
         structure=str(d["structure"]),
         method=str(d["method"]),
-        params={k: nan if v is None else float(v) for k, v in (d.get("params") or {}).items()},
+        params={k: _number(v) for k, v in (d.get("params") or {}).items()},
         units=dict(d.get("units") or {}),
-        stderr={k: nan if v is None else float(v) for k, v in d["stderr"].items()}
+        stderr={k: _number(v) for k, v in d["stderr"].items()}
         if d.get("stderr") is not None
         else None,
         fit_quality=dict(d["fit_quality"]) if d.get("fit_quality") is not None else None,
@@ -596,7 +599,7 @@ def _setting_of(d: Json) -> TuningSetting:
         rule=str(d["rule"]),
         controller=str(d["controller"]),
         source=str(d.get("source", "")),
-        Kc=float("nan") if d.get("Kc") is None else float(d["Kc"]),
+        Kc=_number(d.get("Kc")),
         Ti_s=_float(d.get("Ti_s")),
         Td_s=_float(d.get("Td_s")),
         gain_margin=_float(d.get("gain_margin")),
@@ -621,9 +624,8 @@ def tuning_of(d: Json) -> Tuning:
 
 
 def noise_of(d: Json) -> NoiseLevel:
-    std = d.get("std")
     return NoiseLevel(
-        std=float("nan") if std is None else float(std),
+        std=_number(d.get("std")),
         source=str(d.get("source", "")),
         noise_to_signal=_float(d.get("noise_to_signal")),
         rounding_std=_float(d.get("rounding_std")),
@@ -631,17 +633,11 @@ def noise_of(d: Json) -> NoiseLevel:
 
 
 def drift_of(d: Json) -> Drift:
-    nan = float("nan")
-
-    def num(key: str) -> float:
-        v = d.get(key)
-        return nan if v is None else float(v)
-
     return Drift(
-        rate_per_s=num("rate_per_s"),
-        stderr_per_s=num("stderr_per_s"),
-        over_test=num("over_test"),
-        t_statistic=num("t_statistic"),
+        rate_per_s=_number(d.get("rate_per_s")),
+        stderr_per_s=_number(d.get("stderr_per_s")),
+        over_test=_number(d.get("over_test")),
+        t_statistic=_number(d.get("t_statistic")),
         kind=d.get("kind"),
         step_at_s=_float(d.get("step_at_s")),
         step=_float(d.get("step")),
@@ -652,12 +648,11 @@ def drift_of(d: Json) -> Drift:
 
 
 def baseline_sensitivity_of(d: Json) -> BaselineSensitivity:
-    nan = float("nan")
     return BaselineSensitivity(
-        **{
-            k: nan if d.get(k) is None else float(d[k])
-            for k in ("dKp_dy0", "dKp_du0", "y0_stderr", "u0_stderr")
-        },
+        dKp_dy0=_number(d.get("dKp_dy0")),
+        dKp_du0=_number(d.get("dKp_du0")),
+        y0_stderr=_number(d.get("y0_stderr")),
+        u0_stderr=_number(d.get("u0_stderr")),
         reference=str(d.get("reference", "")),
     )
 
