@@ -9,6 +9,11 @@ more than the whole warm analysis of a small log.  The fits need three of its fu
   substitution: the recursion itself, in compiled code; as fast as ``scipy.signal.lfilter``
   on 900 samples, 1.8x its time on 7,000, 4-5x on 1 M).  Longer inputs go to
   ``scipy.signal.lfilter``, whose import is then a small part of the analysis.
+* :func:`first_order_recursion` -- ``Z_k = c_k Z_{k-1} + r_k`` with variable decays (the
+  exponential sums of ``relayid.fit``): up to :data:`LOOP_TERMS` terms a Python loop (the
+  forward substitution itself, no import; 1.9x ``dtbtrs``'s time at 100 terms, 6.7x at
+  1,000), longer by ``dtbtrs``.  (A numpy doubling scan of the ``(c, r)`` pairs was as
+  accurate but 9.8x, 5.9x and 3.4x ``dtbtrs``'s time at 100, 1e4 and 1e6 terms.)
 * :func:`tf2ss` -- the controllable canonical form (as ``scipy.signal.tf2ss``);
 * :func:`ss2tf` -- numerator and denominator of a single-input single-output state-space
   system, ``poly(A - B C) - poly(A) + D poly(A)`` (as ``scipy.signal.ss2tf``).
@@ -53,6 +58,41 @@ def lfilter(b: np.ndarray | list[float], a: np.ndarray | list[float], x: np.ndar
     if info != 0:  # pragma: no cover - a unit diagonal is never singular
         raise ValueError(f"lfilter: LAPACK dtbtrs failed ({info})")
     res: np.ndarray = np.asarray(y, float).reshape(n)
+    return res
+
+
+#: first-order recursions up to this many terms run as a Python loop (longer: LAPACK dtbtrs)
+LOOP_TERMS = 512
+
+
+def first_order_recursion(c: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``Z`` with ``Z_0 = r_0`` and ``Z_k = c_{k-1} Z_{k-1} + r_k`` (``c`` one shorter than
+    ``r``): the forward substitution, so every step is one multiply-add; with decays
+    ``0 <= c <= 1`` nothing grows.  By size only (a result must not depend on other imports):
+    up to :data:`LOOP_TERMS` terms a Python loop, longer a unit lower-bidiagonal ``dtbtrs``."""
+    rr = np.asarray(r, float).reshape(-1)
+    cc = np.asarray(c, float).reshape(-1)
+    m = rr.size
+    if cc.size != max(m - 1, 0):
+        raise ValueError("first_order_recursion: c must be one shorter than r")
+    if m <= 1:
+        return np.array(rr, float)
+    if m <= LOOP_TERMS:
+        out = rr.tolist()
+        z = out[0]
+        for k, ck in enumerate(cc.tolist(), 1):
+            z = ck * z + out[k]
+            out[k] = z
+        return np.array(out, float)
+    from scipy.linalg.lapack import dtbtrs
+
+    ab = np.zeros((2, m))
+    ab[0] = 1.0
+    ab[1, :-1] = -cc
+    y, info = dtbtrs(ab, rr, uplo="L", diag="U")
+    if info != 0:  # pragma: no cover - a unit diagonal is never singular
+        raise ValueError(f"first_order_recursion: LAPACK dtbtrs failed ({info})")
+    res: np.ndarray = np.asarray(y, float).reshape(m)
     return res
 
 
