@@ -1,6 +1,8 @@
 """relayid._lti.first_order_recursion (the exponential sums' ``Z_k = c_{k-1} Z_{k-1} + r_k``)
 against a plain loop in extended precision, on both of its paths (the Python loop up to
-LOOP_TERMS terms, LAPACK above), with decays that underflow to 0 and the edge sizes."""
+LOOP_TERMS terms, LAPACK above), with decays that underflow to 0 and the edge sizes; and
+relayid._lti.pole_recursion (one constant pole) with the model structures' sections that the
+output-error fits simulate with it."""
 
 import numpy as np
 import pytest
@@ -57,3 +59,67 @@ def test_the_short_path_needs_no_scipy():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def _pole_loop(a, w):
+    """``y_k = a y_{k-1} + w_k`` in extended precision."""
+    y = np.zeros(w.size, np.longdouble)
+    acc = np.longdouble(0.0)
+    for k in range(w.size):
+        acc = np.longdouble(a) * acc + np.longdouble(w[k])
+        y[k] = acc
+    return y
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 63, 64, 65, 4097, 20000])
+@pytest.mark.parametrize("a", [0.0, 0.5, 0.999, 0.99999, 1.0])
+def test_the_pole_recursion_is_the_loop_to_rounding(n, a):
+    """The blocked recursion (numpy, no import) against the loop: the docstring claims at most
+    4e-15 of the output's scale (measured up to 2.8e-15 against scipy.signal.lfilter)."""
+    w = np.random.default_rng(n).standard_normal(n)
+    w[n // 3 : n // 2] = 1.0  # a step, the fits' input
+    got = _lti.pole_recursion(a, w)
+    want = _pole_loop(a, w)
+    assert got.shape == (n,)
+    if n:
+        err = float(np.max(np.abs(got - want)))
+        assert err <= 4e-15 * float(np.max(np.abs(want))), err
+
+
+def test_the_sections_are_the_structure_filter():
+    """Each model structure simulated as its sections in numpy is the combined filter of
+    ``structure_filter`` (scipy.signal.lfilter of it agrees to 1e-10 of the output's scale),
+    and is exact to 1e-14 of the scale against the sections in extended precision, where the
+    direct form errs by up to 1.6e-11 (measured: the sections 3e-16 to 2.5e-15): FOPDT, SOPDT
+    (apart, nearly equal, a vanishing tau2), IPDT and FOIPDT, whole and fractional dead
+    times, on a relay-like input with noise."""
+    from scipy.signal import lfilter
+
+    from relayid.fit import _sections_response, structure_filter, structure_sections
+
+    rng = np.random.default_rng(3)
+    v = np.where(np.sin(np.arange(3000) / 40.0) > 0, 1.0, -0.6) + 0.01 * rng.standard_normal(3000)
+    cases = [
+        ("fopdt", [1.3, 10.0, 2.0]),
+        ("fopdt", [-0.7, 0.05, 0.013]),
+        ("sopdt", [1.0, 10.0, 3.0, 1.05]),
+        ("sopdt", [2.0, 5.0, 5.0 * (1 - 1e-7), 0.5]),
+        ("sopdt", [1.0, 8.0, 1e-9, 0.0]),
+        ("ipdt", [0.02, 0.73]),
+        ("foipdt", [0.05, 4.0, 1.5]),
+    ]
+    for structure, x in cases:
+        b, a, d = structure_filter(structure, x, 0.1)
+        parts, d2 = structure_sections(structure, x, 0.1)
+        assert d2 == d
+        w = np.concatenate((np.zeros(d), v[: v.size - d]))
+        exact = np.zeros(w.size, np.longdouble)
+        for num, pole, order in parts:
+            z = np.convolve(w.astype(np.longdouble), num.astype(np.longdouble))[: w.size]
+            for _ in range(order):
+                z = _pole_loop(pole, z)
+            exact += z
+        scale = float(np.max(np.abs(exact)))
+        got = _sections_response(parts, w)
+        assert float(np.max(np.abs(got - exact))) <= 1e-14 * scale, (structure, x)
+        assert float(np.max(np.abs(lfilter(b, a, w) - exact))) <= 1e-10 * scale, (structure, x)

@@ -3,12 +3,15 @@
 Importing ``scipy.signal`` takes about 0.85 s on this machine (it imports ``scipy.stats``),
 more than the whole warm analysis of a small log.  The fits need three of its functions:
 
-* :func:`lfilter` -- ``y = b(z^-1)/a(z^-1) x`` from rest.  Up to :data:`DIRECT_SAMPLES`
-  samples (every fit of an ordinary log) it is the FIR part ``b * x`` and then the recursion
-  ``a * y = w`` as a banded lower-triangular Toeplitz solve by LAPACK's ``dtbtrs`` (forward
-  substitution: the recursion itself, in compiled code; as fast as ``scipy.signal.lfilter``
-  on 900 samples, 1.8x its time on 7,000, 4-5x on 1 M).  Longer inputs go to
-  ``scipy.signal.lfilter``, whose import is then a small part of the analysis.
+* :func:`lfilter` -- ``y = b(z^-1)/a(z^-1) x`` from rest, for a general filter (a
+  :class:`~relayid.plant.Plant`'s ZOH discretisation).  Up to :data:`DIRECT_SAMPLES` samples
+  it is the FIR part ``b * x`` and then the recursion ``a * y = w`` as a banded
+  lower-triangular Toeplitz solve by LAPACK's ``dtbtrs``; longer inputs go to
+  ``scipy.signal.lfilter``.  The fits' model structures do not come here up to
+  :data:`DIRECT_SAMPLES` samples (see :func:`pole_recursion`).
+* :func:`pole_recursion` -- ``y_k = a y_{k-1} + w_k`` with one constant pole, in numpy
+  blocks: the fits simulate a model structure as a sum of such sections
+  (``relayid.fit.structure_sections``) up to :data:`DIRECT_SAMPLES` samples, with no import.
 * :func:`first_order_recursion` -- ``Z_k = c_k Z_{k-1} + r_k`` with variable decays (the
   exponential sums of ``relayid.fit``): up to :data:`LOOP_TERMS` terms a Python loop (the
   forward substitution itself, no import; 1.9x ``dtbtrs``'s time at 100 terms, 6.7x at
@@ -94,6 +97,43 @@ def first_order_recursion(c: np.ndarray, r: np.ndarray) -> np.ndarray:
         raise ValueError(f"first_order_recursion: LAPACK dtbtrs failed ({info})")
     res: np.ndarray = np.asarray(y, float).reshape(m)
     return res
+
+
+#: the block length of :func:`pole_recursion`
+BLOCK = 64
+_LAG = np.arange(BLOCK)[:, None] - np.arange(BLOCK)[None, :]
+_LOWER = _LAG >= 0
+_LAG_IDX = np.where(_LOWER, _LAG, 0)
+_POWERS = np.arange(BLOCK)
+
+
+def pole_recursion(a: float, w: np.ndarray) -> np.ndarray:
+    """``y_k = a y_{k-1} + w_k`` from ``y_{-1} = 0``, for a constant pole ``|a| <= 1`` (the
+    fits' ``e^{-Ts/tau}``, or 1), in numpy alone and in time linear in the samples.
+
+    In blocks of :data:`BLOCK` samples: within a block ``y`` is the block's own response, one
+    product with the lower-triangular Toeplitz matrix of ``a^(j-i)``, plus ``a^(j+1)`` times
+    ``y`` at the end of the block before; those ends obey the same recursion with the pole
+    ``a^BLOCK`` (solved the same way, so the depth is ``log_64 n``).  Every factor is a power
+    of ``a``: nothing grows that rounding could amplify, and each output is a sum of at most
+    64 rounded terms per level: at most 4e-15 of the output's scale (2.8e-15 measured against
+    ``scipy.signal.lfilter`` at poles 0.5, 0.999 and 1; ``tests/test_recursions.py``)."""
+    ww = np.asarray(w, float).reshape(-1)
+    n = ww.size
+    if n <= 1:
+        return np.array(ww, float)
+    nb = -(-n // BLOCK)
+    flat = np.zeros(nb * BLOCK)
+    flat[:n] = ww
+    W = flat.reshape(nb, BLOCK)
+    P = float(a) ** _POWERS
+    T = np.where(_LOWER, P[_LAG_IDX], 0.0)  # T[j, i] = a^(j - i)
+    y = W @ T.T
+    if nb > 1:
+        ends = pole_recursion(float(a) ** BLOCK, y[:, -1])  # y at each block's end
+        y[1:] += np.outer(ends[:-1], float(a) * P)
+    out: np.ndarray = y.reshape(-1)[:n]
+    return out
 
 
 def tf2ss(

@@ -459,7 +459,7 @@ def fit_frequency(
 def _best_of_starts(structure: str, resid: Any, jac: Any, starts: list[np.ndarray]) -> Any:
     """The least-squares solution of least cost from each of ``starts`` (the parameters but
     the gain bounded below by 0)."""
-    from scipy.optimize import least_squares
+    from ._lsq import least_squares
 
     lo = np.array([-np.inf] + [0.0] * (len(_names(structure)) - 1))
     best = None
@@ -675,35 +675,24 @@ def _expo_sums(
 
     At the changes themselves the sums obey first-order recursions,
     ``Z_k = c_k Z_{k-1} + dv_k`` and ``W_k = c_k (W_{k-1} + g_k Z_{k-1})`` with the gaps
-    ``g_k = s_k - s_{k-1}`` and ``c_k = e^{-g_k/tau} <= 1`` (a unit lower-bidiagonal solve,
-    LAPACK ``dtbtrs``); at an observation they are carried forward from the last change at or
-    before it, ``z0 = e^{-a/tau} Z_k`` and ``z1 = e^{-a/tau} (W_k + a Z_k)`` (``a`` its age).
+    ``g_k = s_k - s_{k-1}`` and ``c_k = e^{-g_k/tau} <= 1``
+    (:func:`relayid._lti.first_order_recursion`); at an observation they are carried forward
+    from the last change at or before it, ``z0 = e^{-a/tau} Z_k`` and
+    ``z1 = e^{-a/tau} (W_k + a Z_k)`` (``a`` its age).
     Every factor is a decay, so nothing grows that rounding could amplify.  (It replaced a
     first-order filter on a uniform grid as fine as the observations: equal to 3e-13 of the
     sums' scale over 300 random cases, 2.5-4x faster.)
     """
-    from scipy.linalg.lapack import dtbtrs
+    from ._lti import first_order_recursion
 
     n_t = t.size
     z0 = np.zeros(n_t)
     z1 = np.zeros(n_t) if second else None
     if s.size == 0 or n_t == 0 or not tau > 0:
         return z0, z1
-    m = s.size
     gap = np.diff(s)
     c = np.exp(-gap / tau)
-    ab = np.zeros((2, m))
-    ab[0] = 1.0
-    ab[1, :-1] = -c
-
-    def recur(r: np.ndarray) -> np.ndarray:
-        if m == 1:
-            return np.array(r, float)
-        z, _info = dtbtrs(ab, r, uplo="L", diag="U")
-        out: np.ndarray = np.asarray(z, float).reshape(m)
-        return out
-
-    Z = recur(np.asarray(dv, float))
+    Z = first_order_recursion(c, np.asarray(dv, float))
     k = np.searchsorted(s, t, side="right") - 1
     has = k >= 0
     kk = k[has]
@@ -712,7 +701,7 @@ def _expo_sums(
     z0[has] = dec * Z[kk]
     if second:
         assert z1 is not None
-        W = recur(np.r_[0.0, c * gap * Z[:-1]])
+        W = first_order_recursion(c, np.r_[0.0, c * gap * Z[:-1]])
         z1[has] = dec * (W[kk] + age * Z[kk])
     return z0, z1
 
@@ -896,47 +885,72 @@ def structure_filter(
     With the unit-step response written as a sum of terms ``c f(t)``, ``f`` one of ``1``, ``t``,
     ``e^{-t/tau}``, ``t e^{-t/tau}``, the ZOH-sampled model with dead time ``D = d Ts + theta`` is
     ``z^{-d} (1 - z^{-1}) sum_n S(n Ts - theta) z^{-n}`` (the modified z-transform), a sum of
-    first- and second-order rational terms in ``z^{-1}``.  Nearly equal SOPDT time constants
-    (within 1e-5) use the repeated-pole form; a zero time constant drops its term.  Exact to
-    rounding for every parameter value, including a vanishing ``tau2`` (where a matrix
-    exponential becomes stiff and slow).
+    first- and second-order rational terms in ``z^{-1}`` (:func:`structure_sections`).  Nearly
+    equal SOPDT time constants (within 1e-5) use the repeated-pole form; a zero time constant
+    drops its term.  Exact to rounding for every parameter value, including a vanishing
+    ``tau2`` (where a matrix exponential becomes stiff and slow).
     """
+    parts, d = structure_sections(structure, x, Ts)
+    dens = [np.poly([pole] * order) if order else np.array([1.0]) for _, pole, order in parts]
+    den = np.array([1.0])
+    for dn in dens:
+        den = np.convolve(den, dn)
+    num = np.zeros(den.size + 2)
+    for i, (nm, _, _) in enumerate(parts):
+        rest = np.array([1.0])
+        for j, other in enumerate(dens):
+            if j != i:
+                rest = np.convolve(rest, other)
+        term = np.convolve(nm, rest)
+        num[: term.size] += term
+    return np.trim_zeros(num, "b") if np.any(num) else np.zeros(1), den, d
+
+
+def structure_sections(
+    structure: str, x: np.ndarray | Sequence[float], Ts: float
+) -> tuple[list[tuple[np.ndarray, float, int]], int]:
+    """The terms of :func:`structure_filter` apart, and the whole samples of dead time ``d``:
+    ``(num, pole, order)`` for ``num(z^-1) / (1 - pole z^-1)^order`` (order 0: ``num`` alone;
+    the pole is ``e^{-Ts/tau}``, or 1 for the integrator's ramp)."""
     vals = [float(v) for v in x]
     D = max(vals[-1], 0.0)
     d = int(math.floor(D / Ts + 1e-9))
     th = D - d * Ts
     if th < 1e-9 * Ts:
         th = 0.0
-    terms = _step_terms(structure, vals)
-    parts: list[tuple[np.ndarray, np.ndarray]] = []
-    for kind, c, tau in terms:
+    parts: list[tuple[np.ndarray, float, int]] = []
+    for kind, c, tau in _step_terms(structure, vals):
         if c == 0.0:
             continue
         if kind == "1":
-            parts.append((np.array([0.0, c]), np.array([1.0])))
+            parts.append((np.array([0.0, c]), 0.0, 0))
         elif kind == "t":
-            parts.append((c * np.array([0.0, Ts - th, th]), np.array([1.0, -1.0])))
+            parts.append((c * np.array([0.0, Ts - th, th]), 1.0, 1))
         elif tau > 0:
             a = math.exp(-Ts / tau)
             q = math.exp(-(Ts - th) / tau)
             if kind == "e":
-                num = np.convolve([0.0, c * q], [1.0, -1.0])
-                parts.append((num, np.array([1.0, -a])))
+                parts.append((np.convolve([0.0, c * q], [1.0, -1.0]), a, 1))
             else:
                 num = np.convolve(c * q * np.array([0.0, Ts - th, th * a]), [1.0, -1.0])
-                parts.append((num, np.array([1.0, -2 * a, a * a])))
-    den = np.array([1.0])
-    for _, dn in parts:
-        den = np.convolve(den, dn)
-    num = np.zeros(den.size + 2)
-    for nm, dn in parts:
-        rest = np.array([1.0])
-        for _, other in parts:
-            if other is not dn:
-                rest = np.convolve(rest, other)
-        term = np.convolve(nm, rest)
-        num[: term.size] += term
-    return np.trim_zeros(num, "b") if np.any(num) else np.zeros(1), den, d
+                parts.append((num, a, 2))
+    return parts, d
+
+
+def _sections_response(parts: list[tuple[np.ndarray, float, int]], v: np.ndarray) -> np.ndarray:
+    """The sum of the sections' outputs for input ``v`` from rest: each its FIR numerator and
+    then its pole's first-order recursion, once or twice (:func:`relayid._lti.pole_recursion`:
+    numpy only, every factor a power of a pole in (0, 1])."""
+    from ._lti import pole_recursion
+
+    n = v.size
+    y = np.zeros(n)
+    for num, pole, order in parts:
+        w = np.convolve(v, num)[:n]
+        for _ in range(order):
+            w = pole_recursion(pole, w)
+        y += w
+    return y
 
 
 def simulate_output(
@@ -947,20 +961,25 @@ def simulate_output(
     ``model`` is a :class:`~relayid.plant.Plant` (discretised by :func:`zoh_filter`) or a pair
     ``(structure, parameter vector)`` (discretised in closed form by :func:`structure_filter`).
     """
-    from ._lti import lfilter
+    from ._lti import DIRECT_SAMPLES, lfilter
 
     if data.events is not None:
         if isinstance(model, Plant):
             raise FitError("output-error: an irregular log is simulated for the model structures")
         return event_response(model[0], model[1], data.events.t, data.events.dv, data.ty)
+    v = data.v
     if isinstance(model, Plant):
         b, a, d = zoh_filter(model, data.Ts)
+    elif v.size <= DIRECT_SAMPLES:
+        parts, d = structure_sections(model[0], model[1], data.Ts)
     else:
         b, a, d = structure_filter(model[0], model[1], data.Ts)
-    v = data.v
     if d > 0:
         v = np.concatenate((np.zeros(min(d, v.size)), v[: max(v.size - d, 0)]))
-    yg = lfilter(b, a, v)
+    if isinstance(model, Plant) or v.size > DIRECT_SAMPLES:
+        yg = lfilter(b, a, v)
+    else:
+        yg = _sections_response(parts, v)
     if data.idx is not None:
         out: np.ndarray = yg[data.idx]
         return out
@@ -1050,7 +1069,7 @@ def _fit_output_error_held(
     y0_stderr: float | None,
 ) -> ModelFit:
     """:func:`fit_output_error` with the input as logged (the switch instants held)."""
-    from scipy.optimize import least_squares
+    from ._lsq import least_squares
 
     names = _names(structure)
     npar = len(names)
@@ -1225,23 +1244,10 @@ def _fit_with_instants(
     complement).  The instants are not counted in ``n_params`` (the same for every
     structure).
     """
-    from scipy.optimize import least_squares
-
     P = _JointFit(structure, data, start, fit_offset, max(noise_std, resolution))
     npar, m, no, n, scale = P.npar, P.m, P.no, data.n, data.scale
     try:
-        res = least_squares(
-            P.resid,
-            P.z0,
-            jac=P.jac,
-            bounds=(P.lo, P.hi),
-            x_scale=P.x_scale,
-            tr_solver="exact" if P.dense else "lsmr",
-            ftol=1e-9,
-            xtol=1e-9,
-            gtol=1e-9,
-            max_nfev=min(max_nfev, 60),
-        )
+        res = _solve_joint(P, min(max_nfev, 60))
     except (ValueError, np.linalg.LinAlgError) as err:
         raise FitError(f"{structure.upper()} (output-error): {err}") from None
     if not np.all(np.isfinite(res.x)):
@@ -1270,6 +1276,27 @@ def _fit_with_instants(
     unc = _uncertainty(structure, z[:npar], cov, n - p)
     fitted = _fitted(structure, "output-error", z[:npar], unc, quality, gain_unit)
     return replace(fitted, instants=P.times(z)[P.mov], instants_cov=icov)
+
+
+def _solve_joint(P: _JointFit, max_nfev: int) -> Any:
+    """The joint least-squares problem solved: a small (dense) one by ``relayid._lsq``, a
+    large one by scipy's trust-region solver with LSMR on the sparse Jacobian."""
+    kw: dict[str, Any] = dict(
+        jac=P.jac,
+        bounds=(P.lo, P.hi),
+        x_scale=P.x_scale,
+        ftol=1e-9,
+        xtol=1e-9,
+        gtol=1e-9,
+        max_nfev=max_nfev,
+    )
+    if P.dense:
+        from ._lsq import least_squares as dense_least_squares
+
+        return dense_least_squares(P.resid, P.z0, **kw)
+    from scipy.optimize import least_squares
+
+    return least_squares(P.resid, P.z0, tr_solver="lsmr", **kw)
 
 
 class _JointFit:

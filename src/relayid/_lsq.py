@@ -1,0 +1,201 @@
+"""Bounded nonlinear least squares for the fits' small dense problems, in numpy alone.
+
+``scipy.optimize`` costs about 0.55 s to import on this machine (0.3 s of it scipy's common
+modules), more than the whole warm analysis of a small log, whose fits have 3-6 parameters,
+or a few tens with the switch instants, and a few thousand residuals.  This module solves
+those problems with the same calling convention as ``scipy.optimize.least_squares`` (the
+subset relayid uses); large sparse problems (the joint fit of a long test) stay with scipy's
+trust-region solver and LSMR.
+
+Method: Levenberg-Marquardt in the variables scaled by ``x_scale`` (damping ``1e-5`` of the
+largest diagonal of ``J^T J`` at the start, then Nielsen's update from the gain ratio; the
+starts the fits give are good ones, and ``1e-3`` took about 10 % more evaluations on the
+sample logs), with bounds kept by an active set and a projection:
+
+* each iterate stays strictly inside the bounds, ``1e-10 max(1, |bound|)`` from them (as
+  scipy's ``make_strictly_feasible`` places ``x0``), so a model is never evaluated on a bound
+  (a time constant of exactly 0);
+* a variable at a bound whose gradient pushes it outwards is held for that iteration; the
+  step of the others solves ``min |J_F p + f|^2 + lam |p|^2`` through the QR factors of
+  ``J_F`` and the SVD of its small triangle (no normal equations, whose conditioning is the
+  square of ``J``'s);
+* a trial point is the projected step; it is accepted when it lowers the cost, and the gain
+  ratio of actual to predicted reduction (of the projected step) sets the damping.
+
+Termination follows scipy's tests: ``ftol`` (the cost fell by less than ``ftol`` of itself
+with a gain ratio above 0.25), ``xtol`` (the scaled step below ``xtol (xtol + |x|)``),
+``gtol`` (the free variables' scaled gradient below ``gtol``), or ``max_nfev`` evaluations of
+``fun`` (status 0; a finite-difference Jacobian's evaluations are not counted, as in scipy).
+``tests/test_lsq.py`` checks the minima against scipy's on the fits' own problems.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+_EPS = float(np.finfo(float).eps)
+
+Fun = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class LsqResult:
+    """The solution, as ``scipy.optimize.OptimizeResult`` names it: ``cost`` is half the sum
+    of squared residuals ``fun`` at ``x``, ``jac`` the Jacobian there; ``status`` 0 when
+    ``max_nfev`` ran out, 1 ``gtol``, 2 ``ftol``, 3 ``xtol``."""
+
+    x: np.ndarray
+    cost: float
+    fun: np.ndarray
+    jac: np.ndarray
+    nfev: int
+    njev: int
+    status: int
+
+    @property
+    def success(self) -> bool:
+        return self.status > 0
+
+
+def _margin(bound: np.ndarray, rel: float) -> np.ndarray:
+    """``rel max(1, |bound|)`` for a finite bound, 0 for an infinite one."""
+    return np.where(np.isfinite(bound), rel * np.maximum(1.0, np.abs(bound)), 0.0)
+
+
+def _strictly_feasible(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``x`` clipped into the bounds and moved ``1e-10 max(1, |bound|)`` off any it is on
+    (to the middle when the bounds are closer than that)."""
+    lo_in, hi_in = lo + _margin(lo, 1e-10), hi - _margin(hi, 1e-10)
+    out: np.ndarray = np.clip(x, lo_in, hi_in)
+    tight = lo_in >= hi_in
+    out[tight] = 0.5 * (lo[tight] + hi[tight])
+    return out
+
+
+def forward_difference(
+    fun: Fun, x: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> np.ndarray:
+    """The Jacobian of ``fun`` at ``x`` by forward differences, steps ``sqrt(eps) max(1,
+    |x|)`` with the sign of ``x`` (scipy's ``2-point``), turned back at an upper bound."""
+    h = _EPS**0.5 * np.where(x >= 0, 1.0, -1.0) * np.maximum(1.0, np.abs(x))
+    over = (x + h > hi) | (x + h < lo)
+    h[over] = -h[over]
+    J = np.empty((f.size, x.size))
+    for i in range(x.size):
+        xi = x.copy()
+        xi[i] = x[i] + h[i]
+        dx = xi[i] - x[i]  # the step as represented
+        J[:, i] = (np.asarray(fun(xi), float) - f) / dx
+    return J
+
+
+def least_squares(
+    fun: Fun,
+    x0: np.ndarray,
+    *,
+    jac: Callable[[np.ndarray], np.ndarray] | str = "2-point",
+    bounds: tuple[np.ndarray | float, np.ndarray | float] = (-np.inf, np.inf),
+    x_scale: np.ndarray | float = 1.0,
+    ftol: float = 1e-8,
+    xtol: float = 1e-8,
+    gtol: float = 1e-8,
+    max_nfev: int = 1000,
+) -> LsqResult:
+    """Minimise ``0.5 |fun(x)|^2`` with ``bounds[0] <= x <= bounds[1]`` (see the module).
+
+    Raises
+    ------
+    ValueError
+        ``x0`` outside the bounds, or a lower bound not below its upper bound (as scipy).
+    """
+    x0 = np.atleast_1d(np.asarray(x0, float))
+    n = x0.size
+    lo = np.broadcast_to(np.asarray(bounds[0], float), (n,)).copy()
+    hi = np.broadcast_to(np.asarray(bounds[1], float), (n,)).copy()
+    if np.any(lo >= hi):
+        raise ValueError("each lower bound must be strictly less than its upper bound")
+    if np.any(x0 < lo) or np.any(x0 > hi):
+        raise ValueError("x0 is infeasible")
+    xs = np.broadcast_to(np.asarray(x_scale, float), (n,)).copy()
+    if np.any(~(xs > 0)) or not np.all(np.isfinite(xs)):
+        raise ValueError("x_scale must be positive and finite")
+    lm = _Marquardt(fun, jac, lo, hi, xs, _strictly_feasible(x0, lo, hi))
+    status = 0
+    while status == 0 and lm.nfev < max_nfev:
+        status = lm.iteration(ftol, xtol, gtol, max_nfev)
+    return LsqResult(lm.x, lm.cost, lm.f, lm.J, lm.nfev, lm.njev, status)
+
+
+class _Marquardt:
+    """The iterate (``x``, residuals ``f``, Jacobian ``J``, ``cost``), the damping and the
+    evaluation counts of :func:`least_squares`."""
+
+    def __init__(
+        self,
+        fun: Fun,
+        jac: Callable[[np.ndarray], np.ndarray] | str,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        xs: np.ndarray,
+        x: np.ndarray,
+    ) -> None:
+        self.fun, self.jac, self.lo, self.hi, self.xs = fun, jac, lo, hi, xs
+        self.lo_near, self.hi_near = lo + _margin(lo, 2e-10), hi - _margin(hi, 2e-10)
+        self.x = x
+        self.f = np.asarray(fun(x), float)
+        self.nfev, self.njev = 1, 1
+        self.J = self.jacobian(x, self.f)
+        self.cost = 0.5 * float(self.f @ self.f)
+        self.lam = -1.0  # set from the first Jacobian
+        self.nu = 2.0
+
+    def jacobian(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
+        if callable(self.jac):
+            return np.atleast_2d(np.asarray(self.jac(x), float))
+        return forward_difference(self.fun, x, f, self.lo, self.hi)
+
+    def iteration(self, ftol: float, xtol: float, gtol: float, max_nfev: int) -> int:
+        """Damped steps from ``x`` until one lowers the cost (then ``x`` moves there) or a
+        test ends the search; the status (0: go on)."""
+        Js = self.J * self.xs
+        g = Js.T @ self.f  # the gradient of the cost in the scaled variables
+        held = ((self.x <= self.lo_near) & (g > 0)) | ((self.x >= self.hi_near) & (g < 0))
+        free = ~held
+        if not np.any(free) or float(np.max(np.abs(g[free]))) < gtol:
+            return 1
+        Q, R = np.linalg.qr(Js[:, free])
+        U, s, Vt = np.linalg.svd(R)
+        qf = U.T @ (Q.T @ self.f)
+        if self.lam < 0:
+            self.lam = 1e-5 * float(np.max(np.sum(Js[:, free] ** 2, axis=0)))
+        while self.nfev < max_nfev:
+            p = np.zeros(self.x.size)
+            p[free] = -(Vt.T @ (s / (s * s + self.lam) * qf))
+            x_new = _strictly_feasible(self.x + self.xs * p, self.lo, self.hi)
+            step = x_new - self.x
+            lin = self.f + self.J @ step
+            predicted = self.cost - 0.5 * float(lin @ lin)
+            f_new = np.asarray(self.fun(x_new), float)
+            self.nfev += 1
+            cost_new = 0.5 * float(f_new @ f_new) if np.all(np.isfinite(f_new)) else np.inf
+            actual = self.cost - cost_new
+            small_step = float(np.linalg.norm(step / self.xs)) < xtol * (
+                xtol + float(np.linalg.norm(self.x / self.xs))
+            )
+            if actual > 0:
+                rho = actual / predicted if predicted > 0 else 0.0
+                self.lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                self.nu = 2.0
+                status = 2 if actual < ftol * self.cost and rho > 0.25 else 3 if small_step else 0
+                self.x, self.f, self.cost = x_new, f_new, cost_new
+                self.J = self.jacobian(x_new, f_new)
+                self.njev += 1
+                return status
+            if small_step:  # no step that lowers the cost is left
+                return 3
+            self.lam *= self.nu
+            self.nu *= 2.0
+        return 0
