@@ -16,9 +16,9 @@ sample logs), with bounds kept by an active set and a projection:
   scipy's ``make_strictly_feasible`` places ``x0``), so a model is never evaluated on a bound
   (a time constant of exactly 0);
 * a variable at a bound whose gradient pushes it outwards is held for that iteration; the
-  step of the others solves ``min |J_F p + f|^2 + lam |p|^2`` through the QR factors of
-  ``J_F`` and the SVD of its small triangle (no normal equations, whose conditioning is the
-  square of ``J``'s);
+  step of the others solves ``min |J_F p + f|^2 + lam |p|^2`` through the triangle of the QR
+  factorisation of ``[J_F f]`` (``R`` and ``Q^T f``; ``Q`` is never formed) and the SVD of
+  ``R`` (no normal equations, whose conditioning is the square of ``J``'s);
 * a trial point is the projected step; it is accepted when it lowers the cost, and the gain
   ratio of actual to predicted reduction (of the projected step) sets the damping.
 
@@ -166,9 +166,11 @@ class _Marquardt:
         free = ~held
         if not np.any(free) or float(np.max(np.abs(g[free]))) < gtol:
             return 1
-        Q, R = np.linalg.qr(Js[:, free])
-        U, s, Vt = np.linalg.svd(R)
-        qf = U.T @ (Q.T @ self.f)
+        # the triangle of [J_F f]: R of J_F and Q^T f in its last column (Q never formed)
+        Ra = np.linalg.qr(np.column_stack((Js[:, free], self.f)), mode="r")
+        k = int(np.count_nonzero(free))
+        U, s, Vt = np.linalg.svd(Ra[:k, :k])
+        qf = U.T @ Ra[:k, k]
         if self.lam < 0:
             self.lam = 1e-5 * float(np.max(np.sum(Js[:, free] ** 2, axis=0)))
         while self.nfev < max_nfev:
