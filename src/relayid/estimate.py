@@ -343,11 +343,12 @@ def phase_reference(
 @functools.lru_cache(maxsize=4096)
 def t975(dof: float) -> float:
     """The 97.5 % quantile of Student's t on ``dof`` degrees of freedom (a two-sided 95 %
-    interval's factor).  ``scipy.special.stdtrit``: the same numbers as ``scipy.stats.t.ppf``
-    without importing ``scipy.stats`` (1 s on this machine)."""
-    from scipy.special import stdtrit
+    interval's factor), for a real ``dof`` (a Welch-Satterthwaite one too).
+    :func:`relayid._scalar.t_quantile`: ``scipy.special.stdtrit``'s numbers (within 2e-14) without
+    importing ``scipy.special`` (0.3 s on this machine) or ``scipy.stats`` (1 s)."""
+    from relayid._scalar import t_quantile
 
-    return float(stdtrit(dof, 0.975))
+    return t_quantile(0.975, dof)
 
 
 def kp_interval(
