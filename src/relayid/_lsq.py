@@ -167,7 +167,7 @@ class _Marquardt:
         if not np.any(free) or float(np.max(np.abs(g[free]))) < gtol:
             return 1
         # the triangle of [J_F f]: R of J_F and Q^T f in its last column (Q never formed)
-        Ra = np.linalg.qr(np.column_stack((Js[:, free], self.f)), mode="r")
+        Ra: np.ndarray = np.asarray(np.linalg.qr(np.column_stack((Js[:, free], self.f)), mode="r"))
         k = int(np.count_nonzero(free))
         U, s, Vt = np.linalg.svd(Ra[:k, :k])
         qf = U.T @ Ra[:k, k]
