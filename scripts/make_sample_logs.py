@@ -2,6 +2,9 @@
 in every supported format, each with its expected report under ``sample_logs/expected/``.
 
 Run from the repository root:  python scripts/make_sample_logs.py
+With ``--reports-only`` the committed logs are kept and only their expected reports are
+rewritten (after a change of the analysis's numerics; tests/test_sample_logs.py then checks
+the new reports against the true plant).
 The recordings are deterministic (no random noise), so a fresh analysis must reproduce the
 expected reports; tests/test_sample_logs.py checks that it does.
 """
@@ -9,6 +12,7 @@ expected reports; tests/test_sample_logs.py checks that it does.
 from __future__ import annotations
 
 import datetime as dt
+import json
 import os
 import shutil
 import sys
@@ -86,8 +90,6 @@ def write_truth() -> Path:
     expected report (structure, parameters, exact ultimate point, scan), for
     tests/test_sample_logs.py to check the reports against the truth, not only against the
     previous run."""
-    import json
-
     import numpy as np
 
     truth = {}
@@ -114,7 +116,23 @@ def write_truth() -> Path:
     return path
 
 
+def rewrite_reports() -> int:
+    """Analyse the committed logs again and rewrite their expected reports."""
+    os.chdir(ROOT)
+    for name in EXAMPLES:
+        for suffix in FORMATS_OF[name]:
+            expected = OUT / "expected" / f"{name}{suffix}.json"
+            source = json.loads(expected.read_text())["source"]
+            s = source["signals"]
+            report = analyze_file(source["path"], u=s["u"], y=s["y"], sp=s["sp"])
+            write_report(report, expected)
+            print(f"rewrote {expected.relative_to(ROOT)}")
+    return 0
+
+
 def main() -> int:
+    if sys.argv[1:] == ["--reports-only"]:
+        return rewrite_reports()
     os.chdir(ROOT)  # report paths relative to the repository
     (OUT / "expected").mkdir(parents=True, exist_ok=True)
     write_truth()

@@ -46,7 +46,9 @@ def test_t_quantile_matches_stdtrit_away_from_the_centre(log_dof, log_q, upper):
 
 def _mp_rel_error(t: float, p: float, dof: float) -> float:
     """|F(t) - p| / (f(t) |t|) at 50 digits: the relative error of ``t`` as a p quantile."""
-    mp = pytest.importorskip("mpmath").mp
+    import mpmath
+
+    mp = mpmath.mp
     mp.dps = 50
     T, D, P = mp.mpf(t), mp.mpf(dof), mp.mpf(p)
     if math.isinf(dof):

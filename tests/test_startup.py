@@ -93,14 +93,17 @@ def test_arrow_numpy_is_pyarrows_to_numpy():
         np.testing.assert_array_equal(got, ref)
 
 
-@pytest.mark.parametrize("name", ["ex3_fopdt.csv", "ex4_sopdt_50ms.mcap"])
-def test_analysing_a_small_log_does_not_import_scipy_signal_or_stats(name):
-    """scipy.signal imports scipy.stats: 0.85 s here, more than the warm analysis of a small
-    log.  The fits filter through relayid._lti (LAPACK) up to 65,536 samples instead."""
+@pytest.mark.parametrize(
+    "name", ["ex3_fopdt.csv", "ex4_sopdt_50ms.mcap", "ex1_wood_berry.parquet", "ex4_sopdt.csv"]
+)
+def test_analysing_a_small_log_imports_no_scipy(name):
+    """Any of scipy costs 0.3 s to import here (its common modules; scipy.optimize 0.55 s,
+    scipy.signal 0.85 s), more than the warm analysis of a small log.  The fits solve with
+    relayid._lsq and simulate with relayid._lti's numpy recursions, the intervals take the t
+    quantile from relayid._scalar; scipy is for long tests (over 65,536 samples, or a sparse
+    joint fit) and the simulator."""
     path = ROOT / "sample_logs" / name
     mods = _modules_after(f"from relayid.analyze import analyze_file\nanalyze_file({str(path)!r})")
     assert "relayid.identify" in mods  # the whole analysis ran, fits included
-    assert not {"scipy.signal", "scipy.stats", "pandas"} & mods, {
-        "scipy.signal",
-        "scipy.stats",
-    } & mods
+    assert not {m for m in mods if m == "scipy" or m.startswith("scipy.")}
+    assert "pandas" not in mods
