@@ -111,8 +111,19 @@ STAGES = (
 )
 
 
-def stage_child(path: str) -> None:
-    """Time the stages of one analysis of ``path`` (this process is fresh); print JSON."""
+def _kwargs(args: list[str]) -> dict[str, object]:
+    """``analyze_file`` keywords of the CLI options ``--u``, ``--y``, ``--sp``, ``--u0``,
+    ``--y0`` in ``args``."""
+    kw: dict[str, object] = {}
+    for flag, value in zip(args[::2], args[1::2], strict=True):
+        key = flag.lstrip("-")
+        kw[key] = float(value) if key in ("u0", "y0") else value
+    return kw
+
+
+def stage_child(path: str, roles: list[str] | None = None) -> None:
+    """Time the stages of one analysis of ``path`` (this process is fresh) with the CLI
+    options ``roles``; print JSON."""
     import importlib
 
     t0 = time.perf_counter()
@@ -147,7 +158,7 @@ def stage_child(path: str) -> None:
             setattr(m, attr, wrap(name, getattr(m, attr)))
     with tempfile.TemporaryDirectory() as d:
         s = time.perf_counter()
-        rep = an.analyze_file(path)
+        rep = an.analyze_file(path, **_kwargs(roles or []))  # type: ignore[arg-type]
         Path(d, "r.json").write_text(rep.to_json())
         total = time.perf_counter() - s
     print(json.dumps({"import": t_import, "total": total, **spent}))
@@ -159,9 +170,10 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="1 M only, one run")
     ap.add_argument("--no-readers", action="store_true", help="leave out the two reader files")
     ap.add_argument("--stage-child", help=argparse.SUPPRESS)
+    ap.add_argument("--roles", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.stage_child:
-        stage_child(args.stage_child)
+        stage_child(args.stage_child, json.loads(args.roles) if args.roles else None)
         return 0
     repeat = 1 if args.quick else args.repeat
     compiled = _compile_relayid()
@@ -209,9 +221,12 @@ def main() -> int:
                 periods[name] = sum(t["periods"]["count"] for t in json.load(fh)["tests"])
         stages = {}
         for name, p in files.items():
-            if name.startswith("small") or name.startswith("4 M") or len(files) == 2:
+            if not name.startswith("1 M") or len(files) == 2:
                 res = subprocess.run(
-                    [sys.executable, __file__, "--stage-child", p],
+                    [
+                        *(sys.executable, __file__, "--stage-child", p),
+                        *("--roles", json.dumps(roles.get(name, []))),
+                    ],
                     check=True,
                     capture_output=True,
                     text=True,

@@ -23,10 +23,14 @@ of the residuals, Jacobians by difference included, against Nielsen's 1,127 and 
 * a trial point is the projected step; it is accepted when it lowers the cost, and the gain
   ratio of actual to predicted reduction (of the projected step) sets the damping.
 
-Termination follows scipy's tests: ``ftol`` (the cost fell by less than ``ftol`` of itself
-with a gain ratio above 0.25), ``xtol`` (the scaled step below ``xtol (xtol + |x|)``),
-``gtol`` (the free variables' scaled gradient below ``gtol``), or ``max_nfev`` evaluations of
-``fun`` (status 0; a finite-difference Jacobian's evaluations are not counted, as in scipy).
+Termination: ``ftol`` as scipy's (the cost fell by less than ``ftol`` of itself with a gain
+ratio above 0.25); ``xtol`` when both the step taken and the undamped Gauss-Newton step are
+below ``xtol (xtol + |x|)`` in the scaled variables (a damped step alone is small long before
+the minimum); ``gtol`` as MINPACK's, the largest cosine between the residuals and a free
+column of ``J`` below ``gtol`` (scipy's absolute gradient test stopped noise-free fits whose
+residuals were 1e-10, a cost of 1e-19 where a few more steps reach 1e-25); or ``max_nfev``
+evaluations of ``fun`` (status 0; a finite-difference Jacobian's evaluations are not
+counted, as in scipy).
 ``tests/test_lsq.py`` checks the minima against scipy's on the fits' own problems.
 """
 
@@ -74,6 +78,19 @@ def _strictly_feasible(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndar
     tight = lo_in >= hi_in
     out[tight] = 0.5 * (lo[tight] + hi[tight])
     return out
+
+
+def _cosine(J: np.ndarray, f: np.ndarray, g: np.ndarray) -> float:
+    """The largest cosine of the angle between the residuals ``f`` and a column of ``J``
+    (``g = J^T f``): MINPACK's ``gtol`` test, 0 when ``f`` is orthogonal to every column
+    (a minimum), and independent of the scale of the residuals."""
+    fn = float(np.linalg.norm(f))
+    if fn == 0.0:
+        return 0.0
+    cols = np.linalg.norm(J, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where(cols > 0, np.abs(g) / (cols * fn), 0.0)
+    return float(np.max(c))
 
 
 def forward_difference(
@@ -165,13 +182,15 @@ class _Marquardt:
         g = Js.T @ self.f  # the gradient of the cost in the scaled variables
         held = ((self.x <= self.lo_near) & (g > 0)) | ((self.x >= self.hi_near) & (g < 0))
         free = ~held
-        if not np.any(free) or float(np.max(np.abs(g[free]))) < gtol:
+        if not np.any(free) or _cosine(Js[:, free], self.f, g[free]) < gtol:
             return 1
         # the triangle of [J_F f]: R of J_F and Q^T f in its last column (Q never formed)
         Ra: np.ndarray = np.asarray(np.linalg.qr(np.column_stack((Js[:, free], self.f)), mode="r"))
         k = int(np.count_nonzero(free))
         U, s, Vt = np.linalg.svd(Ra[:k, :k])
         qf = U.T @ Ra[:k, k]
+        with np.errstate(divide="ignore", invalid="ignore"):  # (a zero singular value: inf)
+            gn_norm = float(np.linalg.norm(qf / s))  # the undamped (Gauss-Newton) step's
         if self.lam < 0:
             self.lam = 1e-5 * float(np.max(np.sum(Js[:, free] ** 2, axis=0)))
         while self.nfev < max_nfev:
@@ -185,14 +204,15 @@ class _Marquardt:
             self.nfev += 1
             cost_new = 0.5 * float(f_new @ f_new) if np.all(np.isfinite(f_new)) else np.inf
             actual = self.cost - cost_new
-            small_step = float(np.linalg.norm(step / self.xs)) < xtol * (
-                xtol + float(np.linalg.norm(self.x / self.xs))
-            )
+            x_tol = xtol * (xtol + float(np.linalg.norm(self.x / self.xs)))
+            small_step = float(np.linalg.norm(step / self.xs)) < x_tol
             if actual > 0:
                 rho = actual / predicted if predicted > 0 else 0.0
                 self.lam *= 0.1 if rho > 0.75 else max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 self.nu = 2.0
-                status = 2 if actual < ftol * self.cost and rho > 0.25 else 3 if small_step else 0
+                # xtol: the Gauss-Newton step is that small too (a damped step is smaller)
+                converged = small_step and gn_norm < x_tol
+                status = 2 if actual < ftol * self.cost and rho > 0.25 else 3 if converged else 0
                 self.x, self.f, self.cost = x_new, f_new, cost_new
                 self.J = self.jacobian(x_new, f_new)
                 self.njev += 1
