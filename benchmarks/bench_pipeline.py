@@ -6,8 +6,9 @@ Cases:
 * the small log ``sample_logs/ex3_fopdt.csv``: ``python -m relayid analyze FILE -o OUT -q``
   against ``python -c "import numpy, pyarrow.csv; pyarrow.csv.read_csv(FILE)"``;
 * a relay test at a 1 ms scan (``e^-2s/(10s+1)``, input-biased relay, noise 1 % of the
-  amplitude) of 1 M and 4 M samples, as a Parquet file (``t``, ``u``, ``y``): the CLI against
-  ``python -c "import pyarrow.parquet; pyarrow.parquet.read_table(FILE)"``; and t(4 M)/t(1 M);
+  amplitude) of 1 M, 4 M and 10 M samples, as a Parquet file (``t``, ``u``, ``y``): the CLI
+  against ``python -c "import pyarrow.parquet; pyarrow.parquet.read_table(FILE)"``; and
+  t(4 M)/t(1 M), t(10 M)/t(1 M) (``--no-10m`` leaves the 10 M test out);
 * the readers' benchmark files: a 2 M-row, 8-column wide CSV of one loop
   (``bench_read_csv.py``'s ``plant.csv`` with 5 extra tags) and a 17.3 M-row plant-wide long
   Parquet of 100 tags, 2 of them the loop (``bench_read_parquet.py``'s), each analysed for its
@@ -23,7 +24,7 @@ stages are those of ``relayid.analyze.analyze``; "other" is what lies between th
 Goals (issue 14): small log <= 3.5x the bare read; a 4 M-sample test <= 8x the bare read of it,
 t(4 M)/t(1 M) <= 4.4; the 2 M-row CSV <= 1.3x; the 17.3 M-row Parquet <= 0.6x.
 
-    python benchmarks/bench_pipeline.py [--repeat N] [--quick]
+    python benchmarks/bench_pipeline.py [--repeat N] [--quick] [--no-readers] [--no-10m]
 """
 
 from __future__ import annotations
@@ -113,11 +114,19 @@ STAGES = (
 
 def _kwargs(args: list[str]) -> dict[str, object]:
     """``analyze_file`` keywords of the CLI options ``--u``, ``--y``, ``--sp``, ``--u0``,
-    ``--y0`` in ``args``."""
+    ``--y0`` in ``args`` (the baselines as ``AnalysisOptions``)."""
+    from relayid.analyze import AnalysisOptions
+
     kw: dict[str, object] = {}
+    base: dict[str, float] = {}
     for flag, value in zip(args[::2], args[1::2], strict=True):
         key = flag.lstrip("-")
-        kw[key] = float(value) if key in ("u0", "y0") else value
+        if key in ("u0", "y0"):
+            base[key] = float(value)
+        else:
+            kw[key] = value
+    if base:
+        kw["options"] = AnalysisOptions(**base)
     return kw
 
 
@@ -169,6 +178,7 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="1 M only, one run")
     ap.add_argument("--no-readers", action="store_true", help="leave out the two reader files")
+    ap.add_argument("--no-10m", action="store_true", help="leave out the 10 M-sample test")
     ap.add_argument("--stage-child", help=argparse.SUPPRESS)
     ap.add_argument("--roles", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -177,7 +187,9 @@ def main() -> int:
         return 0
     repeat = 1 if args.quick else args.repeat
     compiled = _compile_relayid()
-    sizes = (1_000_000,) if args.quick else (1_000_000, 4_000_000)
+    sizes = (1_000_000,) if args.quick else (1_000_000, 4_000_000, 10_000_000)
+    if args.no_10m:
+        sizes = sizes[:2]
     with tempfile.TemporaryDirectory(prefix="bench-pipeline-") as d:
         files = {"small log (ex3_fopdt.csv)": str(SMALL)}
         roles: dict[str, list[str]] = {}
@@ -221,7 +233,7 @@ def main() -> int:
                 periods[name] = sum(t["periods"]["count"] for t in json.load(fh)["tests"])
         stages = {}
         for name, p in files.items():
-            if not name.startswith("1 M") or len(files) == 2:
+            if not name.startswith(("1 M", "10 M")) or len(files) == 2:
                 res = subprocess.run(
                     [
                         *(sys.executable, __file__, "--stage-child", p),
@@ -249,8 +261,10 @@ def main() -> int:
             f"{b['relayid'] / b['bare']:.1f}x | {goal} |"
         )
     big = [b["relayid"] for n, b in best.items() if "M-sample test" in n]
-    if len(big) == 2:
+    if len(big) >= 2:
         print(f"\nt(4 M) / t(1 M) = {big[1] / big[0]:.2f} (goal <= 4.4: linear)")
+    if len(big) == 3:
+        print(f"t(10 M) / t(1 M) = {big[2] / big[0]:.2f} (linear: <= 11)")
     names = ["import"] + [s[0] for s in STAGES] + ["other"]
     print("\nWhere one analysis spends its time [s] (one run, in process after the interpreter):\n")
     print("| stage | " + " | ".join(stages) + " |")

@@ -519,10 +519,11 @@ def _frequency_problem(
 class OutputErrorData:
     """A relay-test log prepared for output-error fits.
 
-    On a regular log ``v`` is ``u - u0`` on the uniform grid ``t0 + k Ts`` of ``u``'s own
-    samples, and ``y`` holds the observed ``y - y0`` at times ``ty`` inside the fit window,
-    ``idx`` their grid indices when they fall on the grid.  When ``u`` is irregular (stored on
-    change, or carrying reconstructed switch instants) or ``y`` is not on ``u``'s grid,
+    On a regular log whose ``u`` changes often (at one sample in :data:`EVENTS_BELOW` or more)
+    ``v`` is ``u - u0`` on the uniform grid ``t0 + k Ts`` of ``u``'s own samples, and ``y``
+    holds the observed ``y - y0`` at times ``ty`` inside the fit window, ``idx`` their grid
+    indices.  When ``u`` changes seldom (a relay: a few times a period), is irregular (stored
+    on change, or carrying reconstructed switch instants) or ``y`` is not on ``u``'s grid,
     ``events`` holds ``u - u0`` as a step signal of arbitrary instants and the model is
     simulated exactly at ``ty`` (:func:`event_response`); ``weight`` then gives each sample of
     ``y`` the time it stands for (half the interval to each neighbour, mean 1), so that the
@@ -555,6 +556,14 @@ def _time_weights(t: np.ndarray) -> np.ndarray | None:
         return None
     out_: np.ndarray = w / m
     return out_
+
+
+#: a regular log whose u changes at fewer than one sample in this many is fitted as events:
+#: the same zero-order-hold model, simulated at the kept samples of y alone (time linear in
+#: those and the changes, not in every sample of u) with exact Jacobians.  On Example 3 at a
+#: 1 ms scan (168,000 samples, benchmarks/bench_output_error.py) identify() took 1.68 s on the
+#: grid and 0.27 s as events.
+EVENTS_BELOW = 8
 
 
 def output_error_data(
@@ -597,20 +606,9 @@ def output_error_data(
     lo = start if fit_from is None else max(start, fit_from)
     k0 = int(np.searchsorted(ty, lo, side="left"))
     if regular_u and switches is None:
-        t0, v = float(tw[0]), u[i0:i1] - u0
-        k1 = int(np.searchsorted(ty, min(end, t0 + Ts * (v.size - 1)), side="right"))
-        step = max(1, int(math.ceil((k1 - k0) / max_samples)))
-        tyw, yw = ty[k0:k1:step], y[k0:k1:step] - y0
-        if tyw.size < 4:
-            raise FitError("output-error: fewer than 4 samples of y in the fit window")
-        pos = (tyw - t0) / Ts
-        idx = np.rint(pos).astype(np.int64)
-        exact = bool(np.all(np.abs(pos - idx) < 1e-6)) and idx.min() >= 0 and idx.max() < v.size
-        if exact:
-            scale = float(np.sqrt(np.mean((yw - np.mean(yw)) ** 2)))
-            return OutputErrorData(
-                Ts, t0, np.ascontiguousarray(v, float), tyw, yw, idx, scale if scale > 0 else 1.0
-            )
+        grid = _grid_data(tu, u, ty, y, u0, y0, start, end, i0, i1, k0, Ts, max_samples)
+        if grid is not None:
+            return grid
     # irregular u, or y off u's grid: u as events, the model simulated exactly at y's times
     ev = switches if switches is not None else event_input(tu, u, u0, start, end)
     k1 = int(np.searchsorted(ty, end, side="right"))
@@ -631,6 +629,50 @@ def output_error_data(
         scale if scale > 0 else 1.0,
         ev,
         _time_weights(tyw),
+    )
+
+
+def _grid_data(
+    tu: np.ndarray,
+    u: np.ndarray,
+    ty: np.ndarray,
+    y: np.ndarray,
+    u0: float,
+    y0: float,
+    start: float,
+    end: float,
+    i0: int,
+    i1: int,
+    k0: int,
+    Ts: float,
+    max_samples: int,
+) -> OutputErrorData | None:
+    """:func:`output_error_data` of a regular ``u`` (samples ``i0:i1``, period ``Ts``) when the
+    kept samples of ``y`` (from ``k0``) fall on its grid; None when they do not."""
+    t0, v = float(tu[i0]), u[i0:i1] - u0
+    k1 = int(np.searchsorted(ty, min(end, t0 + Ts * (v.size - 1)), side="right"))
+    step = max(1, int(math.ceil((k1 - k0) / max_samples)))
+    tyw, yw = ty[k0:k1:step], y[k0:k1:step] - y0
+    if tyw.size < 4:
+        raise FitError("output-error: fewer than 4 samples of y in the fit window")
+    pos = (tyw - t0) / Ts
+    idx = np.rint(pos).astype(np.int64)
+    if not (bool(np.all(np.abs(pos - idx) < 1e-6)) and idx.min() >= 0 and idx.max() < v.size):
+        return None
+    scale = float(np.sqrt(np.mean((yw - np.mean(yw)) ** 2)))
+    # a relay's u changes a few times a period: the structures are then simulated from its
+    # changes at the samples of y alone, with exact Jacobians (the grid stays for a Plant)
+    few = np.count_nonzero(np.diff(v)) <= v.size // EVENTS_BELOW
+    ev = event_input(tu, u, u0, start, end) if few else None
+    return OutputErrorData(
+        Ts,
+        t0,
+        np.ascontiguousarray(v, float),
+        tyw,
+        yw,
+        idx,
+        scale if scale > 0 else 1.0,
+        ev if ev is not None and ev.t.size else None,
     )
 
 
@@ -963,10 +1005,10 @@ def simulate_output(
     """
     from ._lti import DIRECT_SAMPLES, lfilter
 
-    if data.events is not None:
-        if isinstance(model, Plant):
-            raise FitError("output-error: an irregular log is simulated for the model structures")
+    if data.events is not None and not isinstance(model, Plant):
         return event_response(model[0], model[1], data.events.t, data.events.dv, data.ty)
+    if isinstance(model, Plant) and data.v.size == 0:
+        raise FitError("output-error: an irregular log is simulated for the model structures")
     v = data.v
     if isinstance(model, Plant):
         b, a, d = zoh_filter(model, data.Ts)
