@@ -41,8 +41,6 @@ def lfilter(b: np.ndarray | list[float], a: np.ndarray | list[float], x: np.ndar
 
         out: np.ndarray = _lfilter(b, a, x)
         return out
-    from scipy.linalg.lapack import dtbtrs
-
     bb = np.atleast_1d(np.asarray(b, float))
     aa = np.atleast_1d(np.trim_zeros(np.asarray(a, float), "b"))
     if aa.size == 0 or aa[0] == 0:
@@ -57,11 +55,7 @@ def lfilter(b: np.ndarray | list[float], a: np.ndarray | list[float], x: np.ndar
         return np.array(w, float)
     ab = np.empty((kd + 1, n))
     ab[:] = aa[: kd + 1, None]  # ab[i, j] = A[j + i, j]; the tail of each row is not read
-    y, info = dtbtrs(ab, w, uplo="L", diag="U")
-    if info != 0:  # pragma: no cover - a unit diagonal is never singular
-        raise ValueError(f"lfilter: LAPACK dtbtrs failed ({info})")
-    res: np.ndarray = np.asarray(y, float).reshape(n)
-    return res
+    return _unit_lower_solve(ab, w, "lfilter")
 
 
 #: first-order recursions up to this many terms run as a Python loop (longer: LAPACK dtbtrs)
@@ -87,15 +81,21 @@ def first_order_recursion(c: np.ndarray, r: np.ndarray) -> np.ndarray:
             z = ck * z + out[k]
             out[k] = z
         return np.array(out, float)
-    from scipy.linalg.lapack import dtbtrs
-
     ab = np.zeros((2, m))
     ab[0] = 1.0
     ab[1, :-1] = -cc
-    y, info = dtbtrs(ab, rr, uplo="L", diag="U")
+    return _unit_lower_solve(ab, rr, "first_order_recursion")
+
+
+def _unit_lower_solve(ab: np.ndarray, w: np.ndarray, who: str) -> np.ndarray:
+    """The unit lower-banded triangular system of band ``ab`` (LAPACK's storage) solved for
+    ``w`` by ``dtbtrs``: forward substitution in compiled code."""
+    from scipy.linalg.lapack import dtbtrs
+
+    y, info = dtbtrs(ab, w, uplo="L", diag="U")
     if info != 0:  # pragma: no cover - a unit diagonal is never singular
-        raise ValueError(f"first_order_recursion: LAPACK dtbtrs failed ({info})")
-    res: np.ndarray = np.asarray(y, float).reshape(m)
+        raise ValueError(f"{who}: LAPACK dtbtrs failed ({info})")
+    res: np.ndarray = np.asarray(y, float).reshape(w.size)
     return res
 
 

@@ -105,36 +105,36 @@ def _lgamma_ratio(a: float, b: float) -> float:
     )
 
 
+_TINY = 1e-300
+
+
+def _lentz(aa: float, c: float, d: float) -> tuple[float, float]:
+    """One step of the modified Lentz method with the partial numerator ``aa``: the new
+    ``(c, d)``, each kept off zero by :data:`_TINY` (their product is the step's factor)."""
+    d = 1.0 + aa * d
+    if abs(d) < _TINY:
+        d = _TINY
+    c = 1.0 + aa / c
+    if abs(c) < _TINY:
+        c = _TINY
+    return c, 1.0 / d
+
+
 def _betacf(a: float, b: float, x: float) -> float:
     """The continued fraction of the incomplete beta function (Numerical Recipes ``betacf``,
     modified Lentz), converged to a relative ``4e-16``."""
-    tiny = 1e-300
     qab, qap, qam = a + b, a + 1.0, a - 1.0
     c = 1.0
     d = 1.0 - qab * x / qap
-    if abs(d) < tiny:
-        d = tiny
+    if abs(d) < _TINY:
+        d = _TINY
     d = 1.0 / d
     h = d
     for m in range(1, 100000):
         m2 = 2 * m
-        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
-        d = 1.0 + aa * d
-        if abs(d) < tiny:
-            d = tiny
-        c = 1.0 + aa / c
-        if abs(c) < tiny:
-            c = tiny
-        d = 1.0 / d
+        c, d = _lentz(m * (b - m) * x / ((qam + m2) * (a + m2)), c, d)
         h *= d * c
-        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
-        d = 1.0 + aa * d
-        if abs(d) < tiny:
-            d = tiny
-        c = 1.0 + aa / c
-        if abs(c) < tiny:
-            c = tiny
-        d = 1.0 / d
+        c, d = _lentz(-(a + m) * (qab + m) * x / ((a + m2) * (qap + m2)), c, d)
         de = d * c
         h *= de
         if abs(de - 1.0) <= 4e-16:
