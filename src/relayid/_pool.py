@@ -19,7 +19,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-#: the modules the fits import on first use (scipy's optimiser, t quantile and BLAS)
+#: the modules a long test's fits import on first use (scipy's sparse trust-region solver,
+#: ``scipy.signal.lfilter`` over 65,536 samples, LAPACK) -- a small log's need none of them,
+#: but a worker must have scipy's BLAS loaded before :func:`one_blas_thread` limits it
 FIT_MODULES = ("scipy.optimize", "scipy.special", "scipy.linalg")
 #: those and pyarrow's readers: what an analysis of a file imports on first use
 PRELOAD = (*FIT_MODULES, "pyarrow.csv", "pyarrow.parquet")
