@@ -208,7 +208,8 @@ class _Marquardt:
             small_step = float(np.linalg.norm(step / self.xs)) < x_tol
             if actual > 0:
                 rho = actual / predicted if predicted > 0 else 0.0
-                self.lam *= 0.1 if rho > 0.75 else max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                cut = 0.1 if rho > 0.75 else max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                self.lam = max(self.lam * cut, 1e-300)  # (never 0: a zero singular value)
                 self.nu = 2.0
                 # xtol: the Gauss-Newton step is that small too (a damped step is smaller)
                 converged = small_step and gn_norm < x_tol
