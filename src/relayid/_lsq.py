@@ -193,6 +193,7 @@ class _Marquardt:
             gn_norm = float(np.linalg.norm(qf / s))  # the undamped (Gauss-Newton) step's
         if self.lam < 0:
             self.lam = 1e-5 * float(np.max(np.sum(Js[:, free] ** 2, axis=0)))
+        x_tol = xtol * (xtol + float(np.linalg.norm(self.x / self.xs)))
         while self.nfev < max_nfev:
             p = np.zeros(self.x.size)
             p[free] = -(Vt.T @ (s / (s * s + self.lam) * qf))
@@ -204,7 +205,6 @@ class _Marquardt:
             self.nfev += 1
             cost_new = 0.5 * float(f_new @ f_new) if np.all(np.isfinite(f_new)) else np.inf
             actual = self.cost - cost_new
-            x_tol = xtol * (xtol + float(np.linalg.norm(self.x / self.xs)))
             small_step = float(np.linalg.norm(step / self.xs)) < x_tol
             if actual > 0:
                 rho = actual / predicted if predicted > 0 else 0.0

@@ -995,6 +995,13 @@ def _sections_response(parts: list[tuple[np.ndarray, float, int]], v: np.ndarray
     return y
 
 
+def _delayed(v: np.ndarray, d: int) -> np.ndarray:
+    """``v`` delayed by ``d`` samples from rest (zeros in front, the same length)."""
+    if d <= 0:
+        return v
+    return np.concatenate((np.zeros(min(d, v.size)), v[: max(v.size - d, 0)]))
+
+
 def simulate_output(
     model: Plant | tuple[str, np.ndarray | Sequence[float]], data: OutputErrorData
 ) -> np.ndarray:
@@ -1012,16 +1019,13 @@ def simulate_output(
     v = data.v
     if isinstance(model, Plant):
         b, a, d = zoh_filter(model, data.Ts)
+        yg = lfilter(b, a, _delayed(v, d))
     elif v.size <= DIRECT_SAMPLES:
         parts, d = structure_sections(model[0], model[1], data.Ts)
+        yg = _sections_response(parts, _delayed(v, d))
     else:
         b, a, d = structure_filter(model[0], model[1], data.Ts)
-    if d > 0:
-        v = np.concatenate((np.zeros(min(d, v.size)), v[: max(v.size - d, 0)]))
-    if isinstance(model, Plant) or v.size > DIRECT_SAMPLES:
-        yg = lfilter(b, a, v)
-    else:
-        yg = _sections_response(parts, v)
+        yg = lfilter(b, a, _delayed(v, d))
     if data.idx is not None:
         out: np.ndarray = yg[data.idx]
         return out
