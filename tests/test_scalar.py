@@ -39,9 +39,15 @@ def test_t_quantile_matches_stdtrit_on_the_grid():
     st.booleans(),
 )
 def test_t_quantile_matches_stdtrit_away_from_the_centre(log_dof, log_q, upper):
+    """Within 2e-13 of stdtrit, or, where they differ by more (stdtrit's own error: 4.5e-13
+    measured at dof 2.94, p 0.205, where ours is 4.6e-16 from the exact value), exact to the
+    claimed 5e-14 by the 50-digit reference while stdtrit is not."""
     dof, q = 10.0**log_dof, 10.0**log_q
     p = 1.0 - q if upper else q
-    assert _rel(t_quantile(p, dof), float(special.stdtrit(dof, p))) <= 2e-13
+    got, ref = t_quantile(p, dof), float(special.stdtrit(dof, p))
+    if _rel(got, ref) > 2e-13:
+        assert _mp_rel_error(got, p, dof) <= 5e-14
+        assert _mp_rel_error(ref, p, dof) > 5e-14
 
 
 def _mp_rel_error(t: float, p: float, dof: float) -> float:
