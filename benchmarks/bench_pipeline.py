@@ -21,7 +21,7 @@ The stage table times one analysis in a child process by wrapping the pipeline's
 functions (import, read, screen + segment, estimates, diagnosis, identification, report): the
 stages are those of ``relayid.analyze.analyze``; "other" is what lies between them.
 
-Goals (issue 14): small log <= 3.5x the bare read; a 4 M-sample test <= 8x the bare read of it,
+Goals (issue 14; the small log's 3.5x retired by issue 35): a 4 M-sample test <= 8x the bare read,
 t(4 M)/t(1 M) <= 4.4; the 2 M-row CSV <= 1.3x; the 17.3 M-row Parquet <= 0.6x.
 
     python benchmarks/bench_pipeline.py [--repeat N] [--quick] [--no-readers] [--no-10m]
@@ -253,8 +253,9 @@ def main() -> int:
     print("| input | periods | bare read [s] | relayid analyze [s] | ratio | goal |")
     print("|---|---|---|---|---|---|")
     for name, b in best.items():
-        goal = {"small": "<= 3.5", "4 M": "<= 8", "2 M": "<= 1.3", "17.3": "<= 0.6"}.get(
-            next((k for k in ("small", "4 M", "2 M", "17.3") if name.startswith(k)), ""), ""
+        # (the small log's start-up goal, 3.5x, is retired: issue 35 -- the fits import scipy)
+        goal = {"4 M": "<= 8", "2 M": "<= 1.3", "17.3": "<= 0.6"}.get(
+            next((k for k in ("4 M", "2 M", "17.3") if name.startswith(k)), ""), ""
         )
         print(
             f"| {name} | {periods[name]:,} | {b['bare']:.2f} | {b['relayid']:.2f} | "

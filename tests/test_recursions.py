@@ -1,13 +1,13 @@
-"""relayid._lti.first_order_recursion (the exponential sums' ``Z_k = c_{k-1} Z_{k-1} + r_k``)
+"""relayid.fit.first_order_recursion (the exponential sums' ``Z_k = c_{k-1} Z_{k-1} + r_k``)
 against a plain loop in extended precision, on both of its paths (the Python loop up to
-LOOP_TERMS terms, LAPACK above), with decays that underflow to 0 and the edge sizes; and
-relayid._lti.pole_recursion (one constant pole) with the model structures' sections that the
-output-error fits simulate with it."""
+LOOP_TERMS terms, LAPACK above), with decays that underflow to 0 and the edge sizes; and the
+model structures' sections that the output-error fits simulate (scipy.signal.lfilter of each
+pole) against the same sections in extended precision."""
 
 import numpy as np
 import pytest
 
-from relayid import _lti
+from relayid import fit
 
 
 def _exact(c, r):
@@ -19,7 +19,7 @@ def _exact(c, r):
     return z
 
 
-@pytest.mark.parametrize("m", [2, 3, 100, _lti.LOOP_TERMS, _lti.LOOP_TERMS + 1, 5000])
+@pytest.mark.parametrize("m", [2, 3, 100, fit.LOOP_TERMS, fit.LOOP_TERMS + 1, 5000])
 def test_the_recursion_is_the_loop_to_rounding(m):
     rng = np.random.default_rng(m)
     gap = rng.exponential(1.0, m - 1)
@@ -27,7 +27,7 @@ def test_the_recursion_is_the_loop_to_rounding(m):
     c = np.exp(-gap / 2.0)
     assert np.any(c == 0.0) or m < 6
     r = rng.choice([-2.0, 2.0, 0.3], m) * rng.uniform(0.5, 1.5, m)
-    got = _lti.first_order_recursion(c, r)
+    got = fit.first_order_recursion(c, r)
     # claimed: |error| <= 1e-14 of sum|r| (decays <= 1, so |Z| <= sum|r|); measured ~2e-16
     err = float(np.max(np.abs(got - _exact(c, r))))
     assert err <= 1e-14 * float(np.abs(r).sum()), err
@@ -36,29 +36,15 @@ def test_the_recursion_is_the_loop_to_rounding(m):
 def test_a_zero_decay_restarts_and_unit_decays_accumulate():
     r = np.array([1.0, 2.0, 3.0, 4.0])
     np.testing.assert_array_equal(
-        _lti.first_order_recursion(np.array([1.0, 0.0, 1.0]), r), [1.0, 3.0, 3.0, 7.0]
+        fit.first_order_recursion(np.array([1.0, 0.0, 1.0]), r), [1.0, 3.0, 3.0, 7.0]
     )
 
 
 def test_edge_sizes():
-    assert _lti.first_order_recursion(np.zeros(0), np.zeros(0)).size == 0
-    np.testing.assert_array_equal(_lti.first_order_recursion(np.zeros(0), np.array([2.5])), [2.5])
+    assert fit.first_order_recursion(np.zeros(0), np.zeros(0)).size == 0
+    np.testing.assert_array_equal(fit.first_order_recursion(np.zeros(0), np.array([2.5])), [2.5])
     with pytest.raises(ValueError):
-        _lti.first_order_recursion(np.ones(3), np.ones(3))
-
-
-def test_the_short_path_needs_no_scipy():
-    import subprocess
-    import sys
-
-    code = (
-        "import sys, numpy as np\n"
-        "from relayid._lti import first_order_recursion as f, LOOP_TERMS\n"
-        "f(np.full(LOOP_TERMS - 1, 0.5), np.ones(LOOP_TERMS))\n"
-        "print(any(k.startswith('scipy') for k in sys.modules))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+        fit.first_order_recursion(np.ones(3), np.ones(3))
 
 
 def _pole_loop(a, w):
@@ -71,23 +57,8 @@ def _pole_loop(a, w):
     return y
 
 
-@pytest.mark.parametrize("n", [0, 1, 2, 63, 64, 65, 4097, 20000])
-@pytest.mark.parametrize("a", [0.0, 0.5, 0.999, 0.99999, 1.0])
-def test_the_pole_recursion_is_the_loop_to_rounding(n, a):
-    """The blocked recursion (numpy, no import) against the loop: the docstring claims at most
-    4e-15 of the output's scale (measured up to 2.8e-15 against scipy.signal.lfilter)."""
-    w = np.random.default_rng(n).standard_normal(n)
-    w[n // 3 : n // 2] = 1.0  # a step, the fits' input
-    got = _lti.pole_recursion(a, w)
-    want = _pole_loop(a, w)
-    assert got.shape == (n,)
-    if n:
-        err = float(np.max(np.abs(got - want)))
-        assert err <= 4e-15 * float(np.max(np.abs(want))), err
-
-
 def test_the_sections_are_the_structure_filter():
-    """Each model structure simulated as its sections in numpy is the combined filter of
+    """Each model structure simulated as its sections is the combined filter of
     ``structure_filter`` (scipy.signal.lfilter of it agrees to 1e-10 of the output's scale),
     and is exact to 1e-14 of the scale against the sections in extended precision, where the
     direct form errs by up to 1.6e-11 (measured: the sections 3e-16 to 2.5e-15): FOPDT, SOPDT

@@ -93,17 +93,14 @@ def test_arrow_numpy_is_pyarrows_to_numpy():
         np.testing.assert_array_equal(got, ref)
 
 
-@pytest.mark.parametrize(
-    "name", ["ex3_fopdt.csv", "ex4_sopdt_50ms.mcap", "ex1_wood_berry.parquet", "ex4_sopdt.csv"]
-)
-def test_analysing_a_small_log_imports_no_scipy(name):
-    """Any of scipy costs 0.3 s to import here (its common modules; scipy.optimize 0.55 s,
-    scipy.signal 0.85 s), more than the warm analysis of a small log.  The fits solve with
-    relayid._lsq and simulate with relayid._lti's numpy recursions, the intervals take the t
-    quantile from relayid._scalar; scipy is for long tests (over 65,536 samples, or a sparse
-    joint fit) and the simulator."""
+@pytest.mark.parametrize("name", ["ex3_fopdt.csv", "ex4_sopdt_50ms.mcap", "ex1_wood_berry.parquet"])
+def test_listing_the_signals_of_a_log_imports_no_scipy(name):
+    """``relayid signals`` reads and lists: no fit, so none of scipy (0.3-0.9 s to import
+    here; the analysis itself takes scipy's solvers and filters, imported inside the fits)."""
     path = ROOT / "sample_logs" / name
-    mods = _modules_after(f"from relayid.analyze import analyze_file\nanalyze_file({str(path)!r})")
-    assert "relayid.identify" in mods  # the whole analysis ran, fits included
+    argv = ["relayid", "signals", str(path)]
+    code = f"import sys\nfrom relayid.cli import main\nsys.argv = {argv!r}\nmain()"
+    mods = _modules_after(code)
+    assert "relayid.cli" in mods
     assert not {m for m in mods if m == "scipy" or m.startswith("scipy.")}
     assert "pandas" not in mods

@@ -21,10 +21,10 @@ import os
 import sys
 from collections.abc import Sequence
 
-#: the modules a long test's fits import on first use (scipy's sparse trust-region solver,
-#: ``scipy.signal.lfilter`` over 65,536 samples, LAPACK) -- a small log's need none of them,
-#: but a worker must have scipy's BLAS loaded before :func:`one_blas_thread` limits it
-FIT_MODULES = ("scipy.optimize", "scipy.special", "scipy.linalg")
+#: the modules the fits import on first use (``scipy.optimize.least_squares``,
+#: ``scipy.signal.lfilter``, ``scipy.special.stdtrit``, LAPACK): a worker must have scipy's
+#: BLAS loaded before :func:`one_blas_thread` limits it
+FIT_MODULES = ("scipy.optimize", "scipy.special", "scipy.linalg", "scipy.signal")
 #: those and pyarrow's readers: what an analysis of a file imports on first use
 PRELOAD = (*FIT_MODULES, "pyarrow.csv", "pyarrow.parquet")
 

@@ -350,11 +350,10 @@ def phase_reference(
 def t975(dof: float) -> float:
     """The 97.5 % quantile of Student's t on ``dof`` degrees of freedom (a two-sided 95 %
     interval's factor), for a real ``dof`` (a Welch-Satterthwaite one too).
-    :func:`relayid._scalar.t_quantile`: ``scipy.special.stdtrit``'s numbers (within 2e-14) without
-    importing ``scipy.special`` (0.3 s on this machine) or ``scipy.stats`` (1 s)."""
-    from relayid._scalar import t_quantile
+    ``scipy.special.stdtrit`` (``dof`` may be ``inf``: the normal quantile)."""
+    from scipy.special import stdtrit
 
-    return t_quantile(0.975, dof)
+    return float(stdtrit(dof, 0.975))
 
 
 def kp_interval(

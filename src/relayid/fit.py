@@ -3,7 +3,7 @@
 Methods ``"frequency"`` and ``"output-error"`` (issue 5, below the paper's fits): weighted least
 squares on the exact points of the frequency response (:mod:`relayid.harmonics`) plus the DC
 gain, and the output-error fit of a model simulated on the logged ``u`` (exact zero-order hold,
-fractional dead time, closed-form discretisation and the linear filter of ``relayid._lti``) to
+fractional dead time, closed-form discretisation and ``scipy.signal.lfilter``) to
 the logged ``y``.  Structures: FOPDT, SOPDT, IPDT ``Kv e^{-Ds}/s`` and FOIPDT
 ``Kv e^{-Ds}/(s (tau s + 1))``.
 
@@ -477,7 +477,7 @@ def fit_frequency(
 def _best_of_starts(structure: str, resid: Any, jac: Any, starts: list[np.ndarray]) -> Any:
     """The least-squares solution of least cost from each of ``starts`` (the parameters but
     the gain bounded below by 0)."""
-    from ._lsq import least_squares
+    from scipy.optimize import least_squares
 
     lo = np.array([-np.inf] + [0.0] * (len(_names(structure)) - 1))
     best = None
@@ -488,6 +488,7 @@ def _best_of_starts(structure: str, resid: Any, jac: Any, starts: list[np.ndarra
                 resid,
                 x0,
                 jac=jac,
+                method="trf",
                 bounds=(lo, np.inf),
                 x_scale=np.abs(x0) + 1e-3,
                 ftol=1e-12,
@@ -736,15 +737,13 @@ def _expo_sums(
     At the changes themselves the sums obey first-order recursions,
     ``Z_k = c_k Z_{k-1} + dv_k`` and ``W_k = c_k (W_{k-1} + g_k Z_{k-1})`` with the gaps
     ``g_k = s_k - s_{k-1}`` and ``c_k = e^{-g_k/tau} <= 1``
-    (:func:`relayid._lti.first_order_recursion`); at an observation they are carried forward
+    (:func:`first_order_recursion`); at an observation they are carried forward
     from the last change at or before it, ``z0 = e^{-a/tau} Z_k`` and
     ``z1 = e^{-a/tau} (W_k + a Z_k)`` (``a`` its age).
     Every factor is a decay, so nothing grows that rounding could amplify.  (It replaced a
     first-order filter on a uniform grid as fine as the observations: equal to 3e-13 of the
     sums' scale over 300 random cases, 2.5-4x faster.)
     """
-    from ._lti import first_order_recursion
-
     n_t = t.size
     z0 = np.zeros(n_t)
     z1 = np.zeros(n_t) if second else None
@@ -764,6 +763,44 @@ def _expo_sums(
         W = first_order_recursion(c, np.r_[0.0, c * gap * Z[:-1]])
         z1[has] = dec * (W[kk] + age * Z[kk])
     return z0, z1
+
+
+#: first-order recursions up to this many terms run as a Python loop (longer: LAPACK dtbtrs)
+LOOP_TERMS = 32
+
+
+def first_order_recursion(c: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``Z`` with ``Z_0 = r_0`` and ``Z_k = c_{k-1} Z_{k-1} + r_k`` (``c`` one shorter than
+    ``r``): the forward substitution, one multiply-add a step (with decays ``0 <= c <= 1``
+    nothing grows).  scipy has no filter with a coefficient per sample; this is the unit
+    lower-bidiagonal solve by LAPACK's ``dtbtrs`` (``scipy.linalg.lapack``), but up to
+    :data:`LOOP_TERMS` terms a Python loop, whose call costs less (measured on the 2-core
+    benchmark machine: 0.9 against 2.2 us at 4 terms, 1.7 against 2.4 us at 16, 3.3 against
+    2.7 us at 40, 48 against 8.6 us at 512)."""
+    rr = np.asarray(r, float).reshape(-1)
+    cc = np.asarray(c, float).reshape(-1)
+    m = rr.size
+    if cc.size != max(m - 1, 0):
+        raise ValueError("first_order_recursion: c must be one shorter than r")
+    if m <= 1:
+        return np.array(rr, float)
+    if m <= LOOP_TERMS:
+        out = rr.tolist()
+        z = out[0]
+        for k, ck in enumerate(cc.tolist(), 1):
+            z = ck * z + out[k]
+            out[k] = z
+        return np.array(out, float)
+    from scipy.linalg.lapack import dtbtrs
+
+    ab = np.zeros((2, m))
+    ab[0] = 1.0
+    ab[1, :-1] = -cc
+    y, info = dtbtrs(ab, rr, uplo="L", diag="U")
+    if info != 0:  # pragma: no cover - a unit diagonal is never singular
+        raise ValueError(f"first_order_recursion: LAPACK dtbtrs failed ({info})")
+    res: np.ndarray = np.asarray(y, float).reshape(m)
+    return res
 
 
 def event_response(
@@ -858,13 +895,14 @@ def event_response_jac(
 
 def zoh_filter(plant: Plant, Ts: float) -> tuple[np.ndarray, np.ndarray, int]:
     """``(b, a, d)``: the plant driven by a zero-order hold at ``Ts`` and sampled at the hold
-    instants, exactly, as ``y = z^{-d} b(z^-1)/a(z^-1) v`` (``relayid._lti.lfilter`` on the
+    instants, exactly, as ``y = z^{-d} b(z^-1)/a(z^-1) v`` (``scipy.signal.lfilter`` on the
     input delayed by ``d`` whole samples).  The dead time ``D = d Ts + theta`` is exact: the
     fractional part is the two-tap split of the held input (``theta`` seconds of ``v[k-d-1]``, then
     ``v[k-d]``; see :func:`relayid.simulate.discretize`).  ``y[k]`` sees the input held before
     ``t_k``.
     """
-    from ._lti import ss2tf
+    from scipy.signal import ss2tf
+
     from .simulate import discretize
 
     Phi, Ga, Gb, C, _Dd, _g, d, frac = discretize(plant, Ts)
@@ -999,16 +1037,17 @@ def structure_sections(
 
 def _sections_response(parts: list[tuple[np.ndarray, float, int]], v: np.ndarray) -> np.ndarray:
     """The sum of the sections' outputs for input ``v`` from rest: each its FIR numerator and
-    then its pole's first-order recursion, once or twice (:func:`relayid._lti.pole_recursion`:
-    numpy only, every factor a power of a pole in (0, 1])."""
-    from ._lti import pole_recursion
+    then its pole's first-order recursion, once or twice (``scipy.signal.lfilter`` of one
+    pole in (0, 1]: more accurate than the combined direct form, which errs by up to 1.6e-11
+    of the output's scale on a double lag)."""
+    from scipy.signal import lfilter
 
     n = v.size
     y = np.zeros(n)
     for num, pole, order in parts:
-        w = np.convolve(v, num)[:n]
-        for _ in range(order):
-            w = pole_recursion(pole, w)
+        w = lfilter(num, [1.0, -pole], v) if order else np.convolve(v, num)[:n]
+        for _ in range(order - 1):
+            w = lfilter([1.0], [1.0, -pole], w)
         y += w
     return y
 
@@ -1028,7 +1067,7 @@ def simulate_output(
     ``model`` is a :class:`~relayid.plant.Plant` (discretised by :func:`zoh_filter`) or a pair
     ``(structure, parameter vector)`` (discretised in closed form by :func:`structure_filter`).
     """
-    from ._lti import DIRECT_SAMPLES, lfilter
+    from scipy.signal import lfilter
 
     if data.events is not None and not isinstance(model, Plant):
         return event_response(model[0], model[1], data.events.t, data.events.dv, data.ty)
@@ -1038,12 +1077,9 @@ def simulate_output(
     if isinstance(model, Plant):
         b, a, d = zoh_filter(model, data.Ts)
         yg = lfilter(b, a, _delayed(v, d))
-    elif v.size <= DIRECT_SAMPLES:
+    else:
         parts, d = structure_sections(model[0], model[1], data.Ts)
         yg = _sections_response(parts, _delayed(v, d))
-    else:
-        b, a, d = structure_filter(model[0], model[1], data.Ts)
-        yg = lfilter(b, a, _delayed(v, d))
     if data.idx is not None:
         out: np.ndarray = yg[data.idx]
         return out
@@ -1133,7 +1169,7 @@ def _fit_output_error_held(
     y0_stderr: float | None,
 ) -> ModelFit:
     """:func:`fit_output_error` with the input as logged (the switch instants held)."""
-    from ._lsq import least_squares
+    from scipy.optimize import least_squares
 
     names = _names(structure)
     npar = len(names)
@@ -1161,6 +1197,7 @@ def _fit_output_error_held(
             resid,
             x0,
             jac=jac if ev is not None and structure in ("fopdt", "sopdt") else "2-point",
+            method="trf",
             bounds=(lo, hi),
             x_scale=xs,
             ftol=1e-8,
@@ -1305,9 +1342,7 @@ def _fit_with_instants(
     resolution (``max(noise_std, resolution)``): a clean ``y`` moves them to its response, a
     noisy one leaves them near the crossing.  The Jacobian is sparse (each instant acts on the
     samples after it, up to ten time constants), and the instants' block of the normal matrix
-    banded: Levenberg-Marquardt with that block eliminated (:mod:`relayid._lsq_blocked`),
-    in time linear in the samples and the switches (a dense QR of the whole Jacobian costs
-    ``n m^2``: 0.46 s a fit at 2,000 samples and 115 switches, 0.10 s now).  The
+    banded (:func:`_solve_joint`).  The
     model's covariance is that of the parameters with the instants eliminated (the Schur
     complement).  The instants are not counted in ``n_params`` (the same for every
     structure).
@@ -1347,16 +1382,19 @@ def _fit_with_instants(
 
 
 def _solve_joint(P: _JointFit, max_nfev: int) -> Any:
-    """The joint least-squares problem solved by :mod:`relayid._lsq_blocked`: Levenberg-Marquardt
-    with the instants' banded block of the normal matrix eliminated, in time linear in the
-    switches (the model's columns dense, the instants' sparse)."""
-    from ._lsq_blocked import least_squares_blocked
+    """The joint least-squares problem by ``scipy.optimize.least_squares`` (trust-region
+    reflective): the Jacobian sparse (the model's columns dense, each instant's a short run of
+    the rows after it), the steps by LSMR on it when it is large, else by the exact solver on
+    its dense form (:data:`DENSE_JOINT` entries)."""
+    from scipy.optimize import least_squares
 
-    return least_squares_blocked(
+    dense = (P.data.n + P.m) * (P.npar + P.m + P.no) <= DENSE_JOINT
+    return least_squares(
         P.resid,
         P.z0,
-        jac=P.jac_blocks,
-        sparse_idx=np.arange(P.npar, P.npar + P.m),
+        jac=(lambda z: P.jacobian(z, dense=True)) if dense else P.jacobian,
+        method="trf",
+        tr_solver="exact" if dense else "lsmr",
         bounds=(P.lo, P.hi),
         x_scale=P.x_scale,
         ftol=1e-9,
@@ -1364,6 +1402,10 @@ def _solve_joint(P: _JointFit, max_nfev: int) -> Any:
         gtol=1e-9,
         max_nfev=max_nfev,
     )
+
+
+#: a joint fit whose Jacobian has at most this many entries is solved on its dense form
+DENSE_JOINT = 400_000
 
 
 class _JointFit:
@@ -1432,13 +1474,14 @@ class _JointFit:
         ]
         return out_
 
-    def jac_blocks(self, z: np.ndarray) -> tuple[np.ndarray, Any]:
-        """The Jacobian as :func:`relayid._lsq_blocked.least_squares_blocked` takes it: the
-        model's (and the offset's) columns dense over the rows of ``y`` and the prior, the
-        instants' sparse (their rows of ``y``, then the prior's diagonal)."""
+    def jacobian(self, z: np.ndarray, dense: bool = False) -> Any:
+        """The Jacobian (sparse CSR, or with ``dense`` an array; columns the model's, the
+        instants', the offset's): the model's (and the offset's) columns over the rows of
+        ``y``, each instant's on the samples up to ten time constants after it and its own
+        row of the prior."""
         from scipy import sparse
 
-        d, npar, m, sw, scale = self.data, self.npar, self.m, self.sw, self.data.scale
+        d, npar, m, no, sw, scale = self.data, self.npar, self.m, self.no, self.sw, self.data.scale
         n = d.n
         got = event_response_jac(self.structure, z[:npar], self.times(z), self.ev.dv, d.ty)
         if got is not None:
@@ -1448,21 +1491,28 @@ class _JointFit:
             Jp = _forward_difference(
                 lambda p: self.y_resid(np.r_[p, rest]), z[:npar], self.hi[:npar]
             )
-        Jd = np.zeros((n + m, npar + self.no))
-        Jd[:n, :npar] = Jp
-        if self.fit_offset:
-            Jd[:n, npar] = sw / scale
         # instants: -dv_j g(t - s_j - D) on the samples up to ten time constants after
         rows, colj, g = _instant_columns(
             self.structure, z[:npar], self.base + z[npar : npar + m], d
         )
         vals = -self.dv_m[colj] * g * sw[rows] / scale
         k = np.arange(m)
+        if dense:
+            J = np.zeros((n + m, npar + m + no))
+            J[:n, :npar] = Jp
+            if no:
+                J[:n, npar + m] = sw / scale
+            J[rows, npar + colj] = vals
+            J[n + k, npar + k] = self.prior_w / scale
+            return J
         Js = sparse.csc_matrix(
             (np.r_[vals, self.prior_w / scale], (np.r_[rows, n + k], np.r_[colj, k])),
             shape=(n + m, m),
         )
-        return Jd, Js
+        cols = [sparse.csc_matrix(np.vstack((Jp, np.zeros((m, npar))))), Js]
+        if no:
+            cols.append(sparse.csc_matrix(np.r_[sw / scale, np.zeros(m)][:, None]))
+        return sparse.hstack(cols, format="csr")
 
 
 def _ordered_intervals(ev: EventInput) -> tuple[np.ndarray, np.ndarray]:
@@ -1508,11 +1558,8 @@ def _instant_columns(
     a = np.searchsorted(data.ty, s, side="right")
     b = np.searchsorted(data.ty, s + horizon, side="right")
     cnt = b - a
-    rows = (
-        np.concatenate([np.arange(p, q) for p, q in zip(a, b, strict=True)])
-        if cnt.sum()
-        else (np.zeros(0, np.int64))
-    )
+    # the runs a[j] .. b[j] - 1 one after another: each position minus its run's offset
+    rows = np.arange(int(cnt.sum())) + np.repeat(a - (np.cumsum(cnt) - cnt), cnt)
     colj = np.repeat(np.arange(s_j.size), cnt)
     _S, g = step_and_impulse(structure, x, data.ty[rows] - s[colj])
     return rows, colj, g

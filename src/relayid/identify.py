@@ -902,7 +902,7 @@ def _model_crossover(
     """The model's crossover checked against the harmonic nearest to it (in log w: the
     fundamental): the model's own when they agree, else the model's phase corrected by the
     measured/model ratio there; None when the corrected phase does not cross near ``wu_m``."""
-    from relayid._scalar import brentq
+    from scipy.optimize import brentq
 
     near = min(pts, key=lambda p: abs(math.log(p.w / wu_m)))
     r = near.G / complex(plant.freqresp(near.w))

@@ -157,7 +157,7 @@ class Plant:
         ValueError
             The phase never reaches ``-pi`` (no finite ultimate gain).
         """
-        from relayid._scalar import brentq
+        from scipy.optimize import brentq
 
         def f(w: float) -> float:
             return float(self.phase(w)) + math.pi

@@ -106,8 +106,7 @@ def discretize(
     ``frac`` whether a fractional part ``theta > 0`` exists (then ``Gamma_a`` is non-zero).
     """
     from scipy.linalg import expm
-
-    from ._lti import tf2ss
+    from scipy.signal import tf2ss
 
     A, B, C, Dd = tf2ss(np.asarray(plant.num) * plant.gain, plant.den)
     n = A.shape[0]

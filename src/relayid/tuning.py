@@ -177,7 +177,7 @@ class _Loop:
 def _gain_margin(L: _Loop, w: np.ndarray, ph: np.ndarray, mg: np.ndarray) -> tuple[float, float]:
     """The smallest gain margin ``1/|L|`` over the phase crossovers (phase = -pi - 2 pi m)
     where ``|L|`` is near its largest, and its frequency; ``(inf, nan)`` without one."""
-    from relayid._scalar import brentq
+    from scipy.optimize import brentq
 
     m = np.floor((-ph - math.pi) / (2 * math.pi))
     gm, w180 = math.inf, math.nan
@@ -201,7 +201,7 @@ def _gain_margin(L: _Loop, w: np.ndarray, ph: np.ndarray, mg: np.ndarray) -> tup
 def _phase_margin(L: _Loop, w: np.ndarray, mg: np.ndarray) -> tuple[float, float]:
     """The smallest phase margin [deg] over the gain crossovers, and its frequency; ``(inf,
     nan)`` without one."""
-    from relayid._scalar import brentq
+    from scipy.optimize import brentq
 
     pm, wc = math.inf, math.nan
     lm = np.log(mg)
@@ -216,17 +216,20 @@ def _phase_margin(L: _Loop, w: np.ndarray, mg: np.ndarray) -> tuple[float, float
 
 def _max_sensitivity(L: _Loop, w: np.ndarray) -> float:
     """``Ms = max |1/(1 + L)|``: the grid's maximum, refined between its neighbours."""
-    from relayid._scalar import minimize_bounded
+    from scipy.optimize import minimize_scalar
 
     S = 1.0 / np.abs(1 + L.response(w))
     j = int(np.argmax(S))
     a, b = math.log(w[max(j - 1, 0)]), math.log(w[min(j + 1, w.size - 1)])
     ms = float(S[j])
     if b > a:
-        _, fun = minimize_bounded(
-            lambda lx: -1.0 / abs(1 + complex(L.response(math.exp(lx)))), a, b, xatol=1e-10
+        res = minimize_scalar(
+            lambda lx: -1.0 / abs(1 + complex(L.response(math.exp(lx)))),
+            bounds=(a, b),
+            method="bounded",
+            options={"xatol": 1e-10},
         )
-        ms = max(ms, -fun)
+        ms = max(ms, -float(res.fun))
     return ms
 
 
