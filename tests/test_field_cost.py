@@ -92,10 +92,15 @@ def test_a_window_that_holds_a_test_gives_the_same_result(on_off):
         [g] = got.to_dict()["tests"]
         assert g["test"] == want["test"]
         assert g["window"]["end_s"] == pytest.approx(hi, abs=1e-12)
-        assert g["periods"]["bounds_s"] == want["periods"]["bounds_s"]
+        # (the bounds are the switch instants the joint fit placed: an iterative solver's
+        # result, equal to far below the 0.2 ms scan -- 1.6e-8 s apart with scipy's trf)
+        gb, wb = np.asarray(g["periods"]["bounds_s"]), np.asarray(want["periods"]["bounds_s"])
+        assert gb.shape == wb.shape and np.max(np.abs(gb - wb)) <= 1e-6
         for key in ("Pu", "Ku", "Kp", "a"):
             w, v = want["estimates"][key]["value"], g["estimates"][key]["value"]
-            assert v == pytest.approx(w, rel=1e-9, abs=1e-12), (k, key, v, w)
+            # (1e-6: the fitted instants behind them are the trf/LSMR solver's, converged to
+            # its tolerance; they differed by 6e-8 of Pu, the test's noise leaves 1e-3 open)
+            assert v == pytest.approx(w, rel=1e-6, abs=1e-12), (k, key, v, w)
 
 
 def test_one_warning_entry_per_code_names_what_it_covers():

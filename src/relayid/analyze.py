@@ -512,7 +512,7 @@ def _analysed(
         return ref, base
 
     def one(
-        t: RelayTest, fit_instants: bool, r: Recording = rec, joint: Any = None
+        t: RelayTest, fit_instants: bool, r: Recording = rec, joint: Any = None, warm: Any = None
     ) -> tuple[TestAnalysis, _est.PeriodValues]:
         # u with the switch instants the segmenter found (reconstructed on a coarse log)
         rt = _switching.relay_u(r, t)
@@ -520,7 +520,7 @@ def _analysed(
         ref, base = reference(rt, t)
         refs.append(ref)
         window = TestWindow(rt, t, (opts.u_min, opts.u_max))
-        return _test_result(window, pv, ref, base, fit_instants, joint), pv
+        return _test_result(window, pv, ref, base, fit_instants, joint, warm), pv
 
     def kp_at(t: RelayTest, r: Recording) -> tuple[float, float]:
         """The output and input areas of the area-ratio Kp of ``t`` (its instants as they
@@ -547,8 +547,10 @@ def _analysed(
             _switching.relay_u(rec, t), t, cand.structure, cand.params, start
         )
     if not (r2 is rec and inst is None):
-        # the model's uncertainty is the joint fit's: the instants are held where it put them
-        result, pv = one(t, False, r2, joint if inst is not None else None)
+        # the model's uncertainty is the joint fit's: the instants are held where it put them;
+        # each fit starts where the first analysis's ended (one fit per structure)
+        warm = result.identification.warm_starts
+        result, pv = one(t, False, r2, joint if inst is not None else None, warm)
         if r2 is not rec:
             result = replace(
                 result,
@@ -828,6 +830,7 @@ def _test_result(
     base: _est.KpReference,
     fit_instants: bool = True,
     joint_covariance: Any = None,
+    warm_starts: Any = None,
 ) -> TestAnalysis:
     """One pass of the stages over a test window: estimate, diagnose, the paper's models,
     identify (each entered once, with the window)."""
@@ -869,7 +872,9 @@ def _test_result(
     ident = _identify.identify(
         window,
         est,
-        _identify.IdentifyOptions(fit_instants=fit_instants, joint_covariance=joint_covariance),
+        _identify.IdentifyOptions(
+            fit_instants=fit_instants, joint_covariance=joint_covariance, warm_starts=warm_starts
+        ),
     )
     models.extend(ident.models)
     warnings.extend(ident.warnings)

@@ -408,6 +408,7 @@ def fit_frequency(
     Kp_stderr: float | None = None,
     rel_floor: float = 0.01,
     gain_unit: str = "y/u",
+    start: Mapping[str, float] | None = None,
 ) -> ModelFit:
     """Weighted least squares on points of the frequency response (method ``"frequency"``).
 
@@ -417,7 +418,8 @@ def fit_frequency(
     max|G|)^2)``: the period-to-period standard error, floored at ``rel_floor`` of the largest
     ``|G_k|`` (the fundamental's) so that noise-free points do not get infinite weight; the
     errors are absolute, so the points near the crossover count most.  Started from the
-    fundamental (the atv formulas with the exact point); several starts for the SOPDT.
+    fundamental (the atv formulas with the exact point); several starts for the SOPDT; from
+    ``start`` alone when it is given (a warm start).
 
     Parameters
     ----------
@@ -455,9 +457,12 @@ def fit_frequency(
         )
         dc = (Kp, s0 if s0 > 0 else 1e-12)
     resid, jac = _frequency_problem(structure, w, G, sig, dc)
-    best = _best_of_starts(
-        structure, resid, jac, _start_points(structure, w, G, Kp if use_kp else None)
+    starts = (
+        [np.array([float(start[k]) for k in names])]
+        if start is not None
+        else _start_points(structure, w, G, Kp if use_kp else None)
     )
+    best = _best_of_starts(structure, resid, jac, starts)
     if not np.all(np.isfinite(best.x)):
         raise FitError(f"{structure.upper()} (frequency): the optimiser did not converge")
     ssr = 2 * float(best.cost)
@@ -1384,11 +1389,11 @@ def _fit_with_instants(
 def _solve_joint(P: _JointFit, max_nfev: int) -> Any:
     """The joint least-squares problem by ``scipy.optimize.least_squares`` (trust-region
     reflective): the Jacobian sparse (the model's columns dense, each instant's a short run of
-    the rows after it), the steps by LSMR on it when it is large, else by the exact solver on
-    its dense form (:data:`DENSE_JOINT` entries)."""
+    the rows after it), the steps by LSMR on it, or with at most :data:`DENSE_JOINT` columns
+    by the exact solver (an SVD each step, ``n (p + m)^2``) on its dense form."""
     from scipy.optimize import least_squares
 
-    dense = (P.data.n + P.m) * (P.npar + P.m + P.no) <= DENSE_JOINT
+    dense = P.npar + P.m + P.no <= DENSE_JOINT
     return least_squares(
         P.resid,
         P.z0,
@@ -1404,8 +1409,11 @@ def _solve_joint(P: _JointFit, max_nfev: int) -> Any:
     )
 
 
-#: a joint fit whose Jacobian has at most this many entries is solved on its dense form
-DENSE_JOINT = 400_000
+#: a joint fit with at most this many parameters is solved on its dense Jacobian: on
+#: ``bench_field_cost.py`` (2026-12-25, a load of 25 on 2 cores) a joint fit of 115 switches
+#: took 0.78 s dense and one of 232 switches 0.21 s by LSMR; at 40 switches (a 20-period test,
+#: ``bench_per_test.py``) the two took 0.10 / 0.07 s (FOPDT) and 0.14 / 0.16 s (SOPDT)
+DENSE_JOINT = 48
 
 
 class _JointFit:

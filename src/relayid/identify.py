@@ -86,8 +86,9 @@ class Identification:
 
     For the second analysis of a coarse log (:mod:`relayid.analyze`), not in the report:
     ``candidate`` the best-scoring output-error model, trusted or not, with the switch
-    instants it fitted, and ``joint_covariance`` per structure the covariance of the joint
-    fits of model and instants.
+    instants it fitted, ``joint_covariance`` per structure the covariance of the joint
+    fits of model and instants, and ``warm_starts`` the parameters of every fit, keyed
+    ``"frequency:fopdt"``, ``"output-error:sopdt"`` ... (the second analysis starts there).
     """
 
     harmonics: Harmonics | None = None
@@ -100,6 +101,7 @@ class Identification:
     warnings: tuple[Warning_, ...] = ()
     candidate: ModelFit | None = None
     joint_covariance: Mapping[str, Any] | None = None
+    warm_starts: Mapping[str, Mapping[str, float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -129,6 +131,12 @@ class IdentifyOptions:
         Per structure, the covariance of the parameters from the joint fit of model and switch
         instants (a first analysis of a coarse log).  A fit with the instants held where that
         fit put them is blind to what they leave open, and takes this covariance instead.
+    warm_starts : mapping
+        :attr:`Identification.warm_starts` of a first analysis of the same test: each
+        frequency and output-error fit then starts from its first-analysis parameters alone
+        (one fit per structure, no search over starts or switching levels), as the second
+        analysis of a coarse log does -- its data differ from the first's only by the held
+        instants and ``y`` between its samples.
     """
 
     harmonics: HarmonicOptions = field(default_factory=HarmonicOptions)
@@ -140,6 +148,7 @@ class IdentifyOptions:
     fit_instants: bool = True
     trust_tolerance: float = 0.05
     joint_covariance: Mapping[str, Any] | None = None
+    warm_starts: Mapping[str, Mapping[str, float]] | None = None
 
 
 def fit_start(rec: Recording, test: RelayTest) -> tuple[float, bool]:
@@ -268,6 +277,10 @@ def identify(
         warnings=tuple(out.warnings),
         candidate=candidate,
         joint_covariance=joint,
+        warm_starts={
+            **{f"frequency:{k}": dict(m.params) for k, m in freq.items()},
+            **{f"output-error:{k}": dict(m.params) for k, m in oe.items()},
+        },
     )
 
 
@@ -304,6 +317,7 @@ class _Steps:
         test, opts = self.test, self.opts
         freq: dict[str, ModelFit] = {}
         alt: dict[str, ModelFit] = {}  # second starts (coarse logs)
+        warm = opts.warm_starts or {}
         if H is not None and H.points:
             w = np.array([p.w for p in H.points])
             G = np.array([p.G for p in H.points])
@@ -320,6 +334,7 @@ class _Steps:
                         Kp=kp if use_kp else None,
                         Kp_stderr=kp_se if use_kp else None,
                         gain_unit=self.gain_unit,
+                        start=warm.get(f"frequency:{st}"),
                     )
                 except FitError as err:
                     self.warnings.append(Warning_("fit-failed", str(err)))
@@ -328,7 +343,7 @@ class _Steps:
                 if st not in _fit.INTEGRATING:
                     self.models.append(m)
                 reconstructed = test.switch_source == "reconstructed"
-                if use_kp and reconstructed and st in ("fopdt", "sopdt"):
+                if use_kp and reconstructed and st in ("fopdt", "sopdt") and not warm:
                     # on a coarse log the area ratio still rests on reconstructed instants:
                     # the harmonics alone give a second start for the output-error fit
                     try:
@@ -383,7 +398,10 @@ class _Steps:
             # on a coarse log the area ratio rests on instants not yet fitted: the harmonics
             # alone start first
             starts = [*([(alt[st].params, data)] if st in alt else []), (fm.params, data)]
-            if (
+            warm = (opts.warm_starts or {}).get(f"output-error:{st}")
+            if warm is not None:
+                starts = [(warm, data)]  # (the first analysis searched the starts)
+            elif (
                 data.events is not None
                 and data.events.movable is not None
                 and opts.fit_instants
