@@ -1207,7 +1207,9 @@ def _fit_output_error_held(
             x_scale=xs,
             ftol=1e-8,
             xtol=1e-8,
-            gtol=1e-8,
+            # (scipy's gtol is absolute: at 1e-8 it stopped noise-free SOPDT fits at 1.3e-11
+            # of Kp, against the 1e-12 the docs claim)
+            gtol=1e-12,
             max_nfev=max_nfev,
         )
     except (ValueError, np.linalg.LinAlgError) as err:
