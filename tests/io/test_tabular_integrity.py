@@ -57,6 +57,57 @@ def test_parquet_page_checksum_mismatch_is_one_line(tmp_path):
     assert "\n" not in str(err.value) and "CRC" in str(err.value).upper()
 
 
+def _flip_in_a_page(p, column: str) -> None:
+    """One bit flipped in the last byte of ``column``'s chunk in the first row group: the data
+    of its last page (compressed), not a page header."""
+    rg = pq.ParquetFile(p).metadata.row_group(0)
+    [col] = [rg.column(i) for i in range(rg.num_columns) if rg.column(i).path_in_schema == column]
+    start = col.data_page_offset
+    if col.has_dictionary_page and col.dictionary_page_offset:
+        start = min(start, col.dictionary_page_offset)
+    data = bytearray(p.read_bytes())
+    data[start + col.total_compressed_size - 1] ^= 0x01
+    p.write_bytes(bytes(data))
+
+
+def _summary_rows() -> list[dict[str, object]]:
+    return [
+        {"input": f"log{i}.csv", "loop": "TIC101", "test": 1, "Kp": 0.9 + i / 100, "ok": "yes"}
+        for i in range(50)
+    ]
+
+
+@pytest.mark.parametrize("what", ["wide", "long", "summary"])
+def test_relayids_own_parquet_files_carry_page_checksums(tmp_path, what):
+    """What relayid writes as Parquet (``write_parquet``: exports and the sample logs, wide and
+    long; a batch's ``summary.parquet``) has page CRCs: read back with verification it is the
+    data written, and one flipped bit in a page is a CRC failure (without CRCs pyarrow has
+    nothing to verify and reads on)."""
+    from relayid.batch.summary import write_summary
+
+    s = relay()
+    if what == "summary":
+        write_summary(_summary_rows(), tmp_path)
+        p, column = tmp_path / "summary.parquet", "Kp"
+        want = [r["Kp"] for r in _summary_rows()]
+    else:
+        p, column = tmp_path / f"{what}.parquet", "LOOP7.PV" if what == "wide" else "value"
+        writers.write_parquet(p, s, EPOCH, layout=what)
+        want = s["LOOP7.PV"][1] if what == "wide" else None
+    got = pq.read_table(p, page_checksum_verification=True).column(column).to_pylist()
+    if want is not None:
+        np.testing.assert_array_equal(got, want)
+    else:  # long: the PV rows among the OP rows
+        np.testing.assert_array_equal(sorted(got), sorted([*s["LOOP7.PV"][1], *s["LOOP7.OP"][1]]))
+    _flip_in_a_page(p, column)
+    with pytest.raises(OSError, match="CRC checksum verification failed"):
+        pq.read_table(p, page_checksum_verification=True)
+    if what != "summary":  # relayid's reader verifies them: one line naming the file
+        with pytest.raises(ReaderError, match=rf"{what}\.parquet: damaged Parquet file") as err:
+            rio.read(p, u="LOOP7.OP", y="LOOP7.PV")
+        assert "\n" not in str(err.value) and "CRC" in str(err.value).upper()
+
+
 def _long(tmp_path, name="long.parquet"):
     s = relay()
     p = tmp_path / name

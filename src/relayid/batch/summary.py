@@ -274,5 +274,6 @@ def write_summary(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike[str]
             arrays[c] = pa.array([None if v is None else str(v) for v in vals], pa.string())
     table = pa.table(arrays)
     atomic_write(
-        os.path.join(os.fspath(out), "summary.parquet"), lambda tmp: pq.write_table(table, tmp)
+        os.path.join(os.fspath(out), "summary.parquet"),
+        lambda tmp: pq.write_table(table, tmp, write_page_checksum=True),  # page CRCs
     )

@@ -388,7 +388,11 @@ def write_parquet(
     atomic_write(
         path,
         lambda tmp: pq.write_table(
-            table, tmp, row_group_size=row_group_size, compression=compression
+            table,
+            tmp,
+            row_group_size=row_group_size,
+            compression=compression,
+            write_page_checksum=True,  # page CRCs: a reader verifying them catches a flipped bit
         ),
     )
 
