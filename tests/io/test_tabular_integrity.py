@@ -108,6 +108,21 @@ def test_relayids_own_parquet_files_carry_page_checksums(tmp_path, what):
         assert "\n" not in str(err.value) and "CRC" in str(err.value).upper()
 
 
+@pytest.mark.parametrize("name", ["ex3_fopdt.parquet", "ex4_sopdt_50ms.long.parquet"])
+def test_the_committed_parquet_sample_logs_carry_page_checksums(tmp_path, name):
+    import shutil
+
+    from helpers import REPO
+
+    p = tmp_path / name
+    shutil.copy(REPO / "sample_logs" / name, p)
+    column = "value" if ".long." in name else "TIC101.PV"
+    pq.read_table(p, page_checksum_verification=True)
+    _flip_in_a_page(p, column)
+    with pytest.raises(OSError, match="CRC checksum verification failed"):
+        pq.read_table(p, page_checksum_verification=True)
+
+
 def _long(tmp_path, name="long.parquet"):
     s = relay()
     p = tmp_path / name
