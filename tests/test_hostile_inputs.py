@@ -380,6 +380,167 @@ def test_a_bz2_bomb_in_a_ros1_chunk_is_left_out_bounded(tmp_path, sim):
     assert 0 < got["n"]["y"] < sim.t.size
 
 
+# -- ROS 1 bags: every size the index and the chunks state, bounded ------------------------------
+
+_HUGE = 0xFFFFFFFF
+
+
+def _ros1_records(buf: bytes) -> list[tuple[int, int, dict[bytes, int], int]]:
+    """The top-level records of a ROS 1 bag: (position, header length, field name -> offset of
+    its value in ``buf``, data length)."""
+    import struct
+
+    out, pos = [], len(b"#ROSBAG V2.0\n")
+    while pos < len(buf):
+        (hlen,) = struct.unpack_from("<I", buf, pos)
+        fields, f = {}, pos + 4
+        while f < pos + 4 + hlen:
+            (n,) = struct.unpack_from("<I", buf, f)
+            name = buf[f + 4 : f + 4 + n].partition(b"=")[0]
+            fields[name] = f + 4 + len(name) + 1
+            f += 4 + n
+        (dlen,) = struct.unpack_from("<I", buf, pos + 4 + hlen)
+        out.append((pos, hlen, fields, dlen))
+        pos += 8 + hlen + dlen
+    return out
+
+
+def _op(buf: bytes, fields: dict[bytes, int]) -> int:
+    return buf[fields[b"op"]]
+
+
+def _ros1_bag(tmp_path, sim, compression="lz4"):  # type: ignore[no-untyped-def]
+    """A clean bag of several chunks, its bytes and top-level records."""
+    from relayid import testing as rx
+
+    clean = tmp_path / "clean.bag"
+    rx.write_rosbag1(clean, sim.series(), EPOCH, compression=compression, chunk_threshold=1 << 14)
+    buf = clean.read_bytes()
+    return buf, _ros1_records(buf)
+
+
+def _put_u32(buf: bytes, at: int, value: int) -> bytes:
+    import struct
+
+    return buf[:at] + struct.pack("<I", value) + buf[at + 4 :]
+
+
+@pytest.mark.parametrize("what", ["connections", "messages", "total"])
+def test_a_ros1_chunk_info_stating_impossible_counts_is_one_line(tmp_path, sim, what):
+    """A chunk info record whose ``count`` of connections does not fill its data, or whose
+    message count (one, or their sum over the bag) exceeds the Index Data entries the file has
+    room for (12 bytes a message): the index is refused in one line, by ``signals`` (which
+    takes the counts from the index) and ``analyze``.  Before, the library read 4 billion pairs
+    till the end of the file, and ``signals`` listed 4294967295 messages."""
+    buf, recs = _ros1_bag(tmp_path, sim)
+    infos = [(pos, hlen, f) for pos, hlen, f, _d in recs if _op(buf, f) == 6]
+    pos, hlen, f = infos[0]
+    if what == "connections":
+        bad, needle = _put_u32(buf, f[b"count"], _HUGE), "states 4294967295 connections"
+    elif what == "messages":  # the first pair's message count
+        bad, needle = _put_u32(buf, pos + 8 + hlen + 4, _HUGE), "connection "
+    else:  # every chunk info's first count a third of what the file can hold: the sum is over
+        third = len(buf) // 12 // 3 + 1
+        bad = buf
+        for p, h, _f in infos:
+            bad = _put_u32(bad, p + 8 + h + 4, third)
+        needle = "more than a bag of"
+    path = tmp_path / "counts.bag"
+    path.write_bytes(bad)
+    for cmd in (["signals", path], ["analyze", path, "-o", tmp_path / "r.json"]):
+        rc, _o, err = _cli(*cmd, limit_as=AS_LIMIT)
+        line = _one_clean_line(rc, err, "counts.bag", "damaged ROS bag index", needle)
+        assert len(line) < 400, line
+    assert not (tmp_path / "r.json").exists()
+
+
+def _peak_traced(path) -> dict:  # type: ignore[no-untyped-def]
+    """``relayid.io.read(path)`` in a child with ``tracemalloc`` on (what Python allocated,
+    whether or not the pages were touched): the peak, the counts and the warnings."""
+    import json
+
+    code = (
+        "import sys, json, tracemalloc\n"
+        "from relayid import io\n"
+        "tracemalloc.start()\n"
+        "rec = io.read(sys.argv[1])\n"
+        "peak = tracemalloc.get_traced_memory()[1]\n"
+        "print(json.dumps({'peak': peak, 'n': {r: len(s) for r, s in rec.signals.items()},"
+        " 'codes': [w.code for w in rec.warnings]}))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-W", "default", "-c", code, str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
+    )
+    assert proc.returncode == 0 and "Warning" not in proc.stderr, proc.stderr[-1500:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("what", ["index data", "connection header"])
+def test_a_ros1_length_past_the_end_is_not_allocated(tmp_path, sim, what):
+    """The data length of an Index Data record, or the header length of a connection record
+    of the index, stated 4 GiB in a bag of 200 KB: ``rosbags``' reader asked ``read`` for 4 GiB
+    (allocated whole before it checked what it got: a 4 GiB peak under ``tracemalloc``).  Its
+    reads now ask for at most the bytes left in the file; the library refuses the bag, and the
+    hand walk reads what is sound with a warning."""
+    buf, recs = _ros1_bag(tmp_path, sim)
+    if what == "index data":
+        pos, hlen, _f, _d = next(r for r in recs if _op(buf, r[2]) == 4)
+        bad = _put_u32(buf, pos + 4 + hlen, _HUGE)
+    else:
+        pos, _h, _f, _d = next(r for r in recs if _op(buf, r[2]) == 7)
+        bad = _put_u32(buf, pos, _HUGE)
+    path = tmp_path / "long.bag"
+    path.write_bytes(bad)
+    got = _peak_traced(path)
+    assert got["peak"] < 256 << 20, got
+    assert "truncated-file" in got["codes"], got
+    assert got["n"]["u"] > 0 and got["n"]["y"] > 0
+
+
+def test_a_ros1_chunk_stating_a_size_past_the_end_is_not_read(tmp_path, sim):
+    """The last chunk's data length stated 4 GiB, its chunk info listing no connection (so the
+    library reads no Index Data after it and opens the bag): relayid read 4 GiB from the
+    library's file (a ``MemoryError`` traceback under a 2 GiB address space).  A chunk running
+    past the file is now not read through the library; the hand walk keeps the chunks before
+    it, ``truncated-file``."""
+    import struct
+
+    buf, recs = _ros1_bag(tmp_path, sim)
+    chunk = [r for r in recs if _op(buf, r[2]) == 5][-1]
+    pos, hlen, _f, _d = chunk
+    infos = [r for r in recs if _op(buf, r[2]) == 6]
+    ipos, ihlen, ifields, idlen = next(
+        r for r in infos if struct.unpack_from("<Q", buf, r[2][b"chunk_pos"])[0] == pos
+    )
+    info = _put_u32(buf[ipos : ipos + 4 + ihlen], ifields[b"count"] - ipos, 0)
+    bad = buf[:ipos] + info + struct.pack("<I", 0) + buf[ipos + 8 + ihlen + idlen :]
+    bad = _put_u32(bad, pos + 4 + hlen, _HUGE)
+    path = tmp_path / "past.bag"
+    path.write_bytes(bad)
+    got = _read_in_child(path, limit_as=AS_LIMIT)
+    assert "truncated-file" in got["codes"], got
+    assert 0 < got["n"]["y"] < sim.t.size
+
+
+def test_a_ros1_chunk_stating_a_huge_uncompressed_size_is_left_out(tmp_path, sim):
+    """An lz4 chunk of an intact, indexed bag whose header states 4 GiB uncompressed: the
+    library's path ignored the stated size (the hand walk checked it).  Now both refuse it
+    before inflating (over the ratio limit): ``corrupt-chunk`` naming the size, the other
+    chunks read."""
+    buf, recs = _ros1_bag(tmp_path, sim)
+    _p, _h, fields, _d = [r for r in recs if _op(buf, r[2]) == 5][2]
+    path = tmp_path / "size.bag"
+    path.write_bytes(_put_u32(buf, fields[b"size"], _HUGE))
+    got = _read_in_child(path, limit_as=AS_LIMIT)
+    assert "corrupt-chunk" in got["codes"], got
+    assert any("size.bag" in m and "states 4294967295 bytes" in m for m in got["messages"]), got
+    assert 0 < got["n"]["y"] < sim.t.size
+
+
 def test_a_protobuf_length_past_the_schema_is_refused_before_allocating(tmp_path, sim):
     """A FileDescriptorSet whose field-name length is a varint of 1.5e9 (it allocated 4.4 GB):
     the length is checked against the bytes left; one line, under a 1 GiB address space."""

@@ -58,6 +58,9 @@ __all__ = ["sniff", "read", "list_signals", "scan_rosbag1", "ROSBAG1_MAGIC"]
 
 _U32 = struct.Struct("<I")
 _OP_MSG, _OP_BAGHDR, _OP_INDEX, _OP_CHUNK, _OP_CHUNKINFO, _OP_CONN = 2, 3, 4, 5, 6, 7
+#: bytes of Index Data a message of an indexed bag has in the file (uint32 sec, nsec, offset):
+#: no count of an index can exceed the file's size over it
+_INDEX_ENTRY = 12
 
 
 class _Cut(Exception):
@@ -96,6 +99,7 @@ class _Bag1:
         self.warnings: list[Warning_] = []
         self.orphans = 0
         self.chunks = 0
+        self.expected_total = 0
 
     def conn(self, hdr: dict[str, bytes], data: Any) -> None:
         cid = _U32.unpack_from(hdr["conn"])[0]
@@ -152,7 +156,7 @@ class _Bag1:
             elif op == _OP_CONN:
                 self.conn(hdr, buf[ds:de])
             elif op == _OP_CHUNKINFO and top:
-                self.chunkinfo(buf, ds, de)
+                self.chunkinfo(hdr, buf, ds, de)
             pos = de
         return False
 
@@ -331,9 +335,31 @@ class _Bag1:
                 s.count = self.expected.get(cid, 0)
         return expected
 
-    def chunkinfo(self, buf: Any, ds: int, de: int) -> None:
+    def chunkinfo(self, hdr: dict[str, bytes], buf: Any, ds: int, de: int) -> None:
+        """The per-connection message counts of a Chunk Info record at ``buf[ds:de]`` (``buf``
+        the whole file), each bounded before it is used: the ``count`` of (connection id,
+        message count) pairs must fill the record's data exactly, and no count, nor their sum
+        over the bag, may exceed the Index Data entries the file has room for (12 bytes a
+        message).  A damaged or hostile index is one line (:class:`ReaderError`)."""
+        stated = hdr.get("count")
+        if isinstance(stated, bytes) and len(stated) == 4:
+            (pairs,) = _U32.unpack(stated)
+            if 8 * pairs != de - ds:
+                raise ReaderError(
+                    f"{self.path}: damaged ROS bag index: a chunk info record states {pairs}"
+                    f" connections in {de - ds} bytes (8 bytes a connection)"
+                )
+        most = len(buf) // _INDEX_ENTRY
         for p in range(ds, de - 7, 8):
             cid, n = struct.unpack_from("<II", buf, p)
+            self.expected_total += n
+            if self.expected_total > most:
+                raise ReaderError(
+                    f"{self.path}: damaged ROS bag index: its chunk info records state"
+                    f" {self.expected_total if n <= most else n} messages (connection {cid}:"
+                    f" {n}), more than a bag of {len(buf)} bytes can hold"
+                    f" ({_INDEX_ENTRY} bytes of index a message)"
+                )
             self.expected[cid] = self.expected.get(cid, 0) + n
 
 
@@ -433,16 +459,58 @@ def _index_pos(data: bytes, path: str) -> int:
         raise ReaderError(f"{path}: the ROS bag header is damaged or cut short") from err
 
 
+class _Clamped:
+    """A binary file of ``size`` bytes whose ``read(n)`` asks for at most the bytes left: a
+    length of 4 GiB stated in a small file would otherwise be allocated whole by ``read``
+    before the library checks how many bytes it got."""
+
+    def __init__(self, f: Any, size: int) -> None:
+        self._f, self._size = f, size
+
+    def read(self, n: int | None = -1) -> bytes:
+        if n is None or n < 0:
+            return bytes(self._f.read())
+        return bytes(self._f.read(min(n, max(0, self._size - self._f.tell()))))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._f, name)
+
+
+class _ClampedPath:
+    """What ``rosbags``' reader opens (``self.path.open('rb')``): the file, reads clamped."""
+
+    def __init__(self, path: Any, size: int) -> None:
+        self._path, self._size = path, size
+
+    def open(self, mode: str = "rb") -> _Clamped:
+        return _Clamped(self._path.open(mode), self._size)
+
+    def __str__(self) -> str:
+        return str(self._path)
+
+
 def _open_indexed(path: str) -> Any:
     """``rosbags.rosbag1``'s reader opened on ``path`` (header, connections, chunk infos, chunk
     headers), its Index Data records read by the library but kept as the file span after
     their chunk (``spans[chunk_pos] = (start, end)``); None when the library refuses the bag
-    (not indexed, cut short, damaged index, no chunks ...)."""
+    (not indexed, cut short, damaged index, no chunks ...) or a chunk's stated size runs
+    past the file's end.  Every read of the library asks for at most the bytes left
+    in the file (:class:`_Clamped`), so no stated length is allocated before it is checked."""
     from rosbags.rosbag1 import Reader
     from rosbags.rosbag1.reader import Header, RecordType, read_bytes, read_uint32
 
+    size = os.stat(path).st_size
+
     class _Index(Reader):
         spans: dict[int, tuple[int, int]]
+
+        def open(self) -> None:
+            real = self.path
+            self.path = _ClampedPath(real, size)  # type: ignore[assignment]
+            try:
+                super().open()
+            finally:
+                self.path = real
 
         def read_index_data(self, pos: int, indexes: Any) -> None:
             """One Index Data record, parsed and checked by the library (its header, its
@@ -460,17 +528,21 @@ def _open_indexed(path: str) -> Any:
         r.open()
     except Exception:  # noqa: BLE001 - rosbags' ReaderError, and its parsers' errors
         return None
-    if not r.chunk_infos or r.bio is None:
+    if (
+        not r.chunk_infos
+        or r.bio is None
+        or any(c.datapos + c.datasize > size for c in r.chunks.values())
+    ):
         r.close()
         return None
     return r
 
 
 def _scan_indexed(
-    path: str, keep: set[str] | None, keep_first: bool, index_only: bool
+    path: str, data: Any, keep: set[str] | None, keep_first: bool, index_only: bool
 ) -> Scan | None:
     """The pass of :func:`scan_rosbag1` over a bag the library opens (see the module
-    docstring); None when it does not."""
+    docstring; ``data`` its bytes); None when it does not."""
     r = _open_indexed(path)
     if r is None:
         return None
@@ -493,7 +565,9 @@ def _scan_indexed(
                 buf = r.bio.read(end - ch.datapos)  # the chunk's data and its index records
                 index, _after = bag.index_data(buf, ch.datasize, len(buf))
                 comp = names.get(id(ch.decompressor), "none").encode()
-                bag.chunk({"compression": comp}, buf, 0, ch.datasize, index)
+                # the uncompressed size the chunk's header states: inflated to exactly that
+                declared = _record_header(data, info.pos).get("size", b"")
+                bag.chunk({"compression": comp, "size": declared}, buf, 0, ch.datasize, index)
     except (struct.error, KeyError, IndexError, _Cut) as err:  # as in the hand walk
         why = str(err) or "a record's header runs past its end"
         raise ReaderError(f"{path}: corrupt ROS bag record ({why})") from err
@@ -506,10 +580,30 @@ def _scan_indexed(
     )
 
 
+def _record_header(data: Any, pos: int) -> dict[str, bytes]:
+    """The header fields of the record at ``data[pos]`` ({} when they do not fit the file)."""
+    try:
+        (hlen,) = _U32.unpack_from(data, pos)
+        return _fields(data, pos + 4, min(pos + 4 + hlen, len(data)))
+    except (struct.error, _Cut):
+        return {}
+
+
 def _decompressors() -> dict[str, Any]:
     from rosbags.rosbag1.reader import decompressors
 
     return dict(decompressors)
+
+
+def _check_index(path: str, data: Any, index_pos: int) -> None:
+    """The index section's chunk info counts bounded by the file (:meth:`_Bag1.chunkinfo`: a
+    one-line :class:`ReaderError`) before the library or the hand walk reads it; a record that
+    is merely damaged or cut is left to them."""
+    if 0 < index_pos <= len(data):
+        try:
+            _Bag1(path, set(), False).records(data, index_pos, len(data), top=True)
+        except (struct.error, KeyError, IndexError, _Cut):
+            pass
 
 
 def scan_rosbag1(
@@ -520,7 +614,8 @@ def scan_rosbag1(
     data = _bag1_bytes(path)
     size = len(data)
     index_pos = _index_pos(data, path)
-    scan = _scan_indexed(path, keep, keep_first, index_only)
+    _check_index(path, data, index_pos)
+    scan = _scan_indexed(path, data, keep, keep_first, index_only)
     if scan is not None:
         return scan
     bag = _Bag1(path, keep, keep_first)
