@@ -242,7 +242,11 @@ def allocate_names(
 ) -> list[str]:
     """``reports/<loop>__<stem>.json`` for each task, relative to DIR: the name it had in the
     catalog, else the safe stem; where stems collide (``a.csv`` and ``a.parquet``), the suffix
-    is kept (``<loop>__a.csv.json``), and a hash of the path if that still collides."""
+    is kept (``<loop>__a.csv.json``), and a hash of the path if that still collides.
+
+    A collision is among all the tasks, those named in the catalog included: after a batch
+    killed mid-way, the rerun names its remaining tasks as the uninterrupted batch would have
+    (``a.parquet`` stays ``<loop>__a.parquet.json`` though ``a.csv`` alone is left to do)."""
     names: list[str | None] = [None] * len(tasks)
     mine = {(f.key, s.name) for f, s in tasks}
     taken = {p.report for k, p in previous.items() if p.report and k not in mine}
@@ -253,11 +257,11 @@ def allocate_names(
             taken.add(prev.report)
     groups: dict[str, list[int]] = defaultdict(list)
     for i, (f, s) in enumerate(tasks):
-        if names[i] is None:
-            stem, _ext = _stem_and_ext(f.relpath)
-            groups[f"reports/{_safe(s.name)}__{_safe(stem)}.json"].append(i)
-    for base, idx in groups.items():
-        if len(idx) == 1 and base not in taken:
+        stem, _ext = _stem_and_ext(f.relpath)
+        groups[f"reports/{_safe(s.name)}__{_safe(stem)}.json"].append(i)
+    for base, members in groups.items():
+        idx = [i for i in members if names[i] is None]
+        if len(members) == 1 and idx and base not in taken:
             names[idx[0]] = base
             taken.add(base)
             continue
