@@ -123,6 +123,37 @@ def test_the_committed_parquet_sample_logs_carry_page_checksums(tmp_path, name):
         pq.read_table(p, page_checksum_verification=True)
 
 
+def _text_column(values: list[bytes]) -> pa.Array:
+    """A string array of these bytes as they are (pyarrow checks nothing when built so)."""
+    offsets = np.concatenate([[0], np.cumsum([len(v) for v in values])]).astype(np.int32)
+    return pa.Array.from_buffers(
+        pa.string(), len(values), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(values))]
+    )
+
+
+@pytest.mark.parametrize("damage", [None, "byte", "split"])
+def test_text_values_that_are_not_utf8_are_caught_ascii_or_not(tmp_path, damage):
+    """PV stored as text: all ASCII (read, the check one pass over the bytes), one byte 0xff,
+    or an "é" split across two values (the column's bytes are valid UTF-8 as a whole, its
+    values are not): one line naming the column."""
+    s = relay()
+    t = s["LOOP7.PV"][0]
+    vals = [f"{v:.17g}".encode() for v in s["LOOP7.PV"][1]]
+    if damage == "byte":
+        vals[300] = vals[300][:3] + b"\xff" + vals[300][3:]
+    elif damage == "split":
+        vals[300], vals[301] = vals[300] + b"\xc3", b"\xa9" + vals[301]
+        b"".join(vals).decode("utf-8")  # valid as a whole
+    p = tmp_path / "text.parquet"
+    pq.write_table(pa.table({"time_s": t, "OP": s["LOOP7.OP"][1], "PV": _text_column(vals)}), p)
+    if damage is None:
+        rec = rio.read(p, u="OP", y="PV")
+        np.testing.assert_array_equal(rec.y.values, s["LOOP7.PV"][1])
+        return
+    with pytest.raises(ReaderError, match=r"text\.parquet: column 'PV' holds text that is not"):
+        rio.read(p, u="OP", y="PV")
+
+
 def _long(tmp_path, name="long.parquet"):
     s = relay()
     p = tmp_path / name

@@ -88,17 +88,35 @@ def _guard(path: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
 
 def _utf8_checked(path: str, table: Any) -> Any:
     """``table``, its text columns checked to be UTF-8 (Parquet does not check it on reading:
-    a flipped bit in a tag or a text value raised UnicodeDecodeError or ArrowInvalid later)."""
+    a flipped bit in a tag or a text value raised UnicodeDecodeError or ArrowInvalid later).
+
+    pyarrow's full validation checks each value (0.20 s for 17 M values of a plain text
+    column, 13 % of reading it); a chunk whose data bytes are all ASCII is valid UTF-8 whatever
+    its value boundaries, which one vectorised pass tells (0.03 s, 2 %), so only a chunk with
+    a byte >= 0x80 is validated value by value.  Dictionary columns (the tags: read as
+    dictionaries) are validated fully: their text is the dictionary, a few values."""
     import pyarrow as pa
 
     for name, col in zip(table.column_names, table.columns, strict=True):
         t = col.type.value_type if pa.types.is_dictionary(col.type) else col.type
         if pa.types.is_string(t) or pa.types.is_large_string(t):
             try:
-                col.validate(full=True)
+                for chunk in col.chunks:
+                    if pa.types.is_dictionary(chunk.type) or not _ascii(chunk):
+                        chunk.validate(full=True)
             except pa.ArrowInvalid as err:
                 raise ReaderError(f"{path}: column {name!r} holds text that is not UTF-8") from err
     return table
+
+
+def _ascii(chunk: Any) -> bool:
+    """Every byte of a (large) string array's data buffer is below 0x80 (its structure
+    checked first, cheaply)."""
+    import numpy as np
+
+    chunk.validate()
+    data = chunk.buffers()[2]
+    return data is None or data.size == 0 or int(np.frombuffer(data, np.uint8).max()) < 0x80
 
 
 def schema_layout(path: str, schema: Any, opts: ReadOptions) -> Layout:
