@@ -541,6 +541,65 @@ def test_a_ros1_chunk_stating_a_huge_uncompressed_size_is_left_out(tmp_path, sim
     assert 0 < got["n"]["y"] < sim.t.size
 
 
+def test_a_ros1_index_of_many_records_at_one_offset_is_not_gathered(tmp_path, sim):
+    """A chunk of 4 MiB whose first four bytes state a record header of 4 MiB, and an Index
+    Data record listing 300,000 messages all at that offset (the library opens the bag: its
+    chunk info lists them): the bulk locator gathered each record's header, 300,000 x 4 MiB
+    (a ``MemoryError`` traceback).  Records do not overlap, so their headers must fit the chunk
+    together before any is gathered; the chunk is walked record by record instead."""
+    import struct
+
+    buf, recs = _ros1_bag(tmp_path, sim, compression="none")
+    [(bh_pos, _h, bh, _d)] = [r for r in recs if _op(buf, r[2]) == 3]
+    (index_pos,) = struct.unpack_from("<Q", buf, bh[b"index_pos"])
+    (chunk_count,) = struct.unpack_from("<I", buf, bh[b"chunk_count"])
+    cid = next(r for r in recs if _op(buf, r[2]) == 7 and r[0] >= index_pos)[2][b"conn"]
+    conn = buf[cid : cid + 4]
+
+    def record(fields: dict[bytes, bytes], data: bytes) -> bytes:
+        hdr = b"".join(
+            struct.pack("<I", len(k) + 1 + len(v)) + k + b"=" + v for k, v in fields.items()
+        )
+        return struct.pack("<I", len(hdr)) + hdr + struct.pack("<I", len(data)) + data
+
+    n, k = 4 << 20, 300_000
+    blob = struct.pack("<I", n - 16) + bytes(n - 4)
+    chunk = record({b"op": b"\x05", b"compression": b"none", b"size": struct.pack("<I", n)}, blob)
+    entries = b"".join([struct.pack("<III", 1, 0, 0)] * k)
+    index = record(
+        {
+            b"op": b"\x04",
+            b"ver": struct.pack("<I", 1),
+            b"conn": conn,
+            b"count": struct.pack("<I", k),
+        },
+        entries,
+    )
+    info = record(
+        {
+            b"op": b"\x06",
+            b"ver": struct.pack("<I", 1),
+            b"chunk_pos": struct.pack("<Q", index_pos),
+            b"start_time": struct.pack("<II", 1, 0),
+            b"end_time": struct.pack("<II", 1, 0),
+            b"count": struct.pack("<I", 1),
+        },
+        conn + struct.pack("<I", k),
+    )
+    bad = buf[:index_pos] + chunk + index + buf[index_pos:] + info
+    bad = (
+        bad[: bh[b"index_pos"]]
+        + struct.pack("<Q", index_pos + len(chunk) + len(index))
+        + bad[bh[b"index_pos"] + 8 :]
+    )
+    bad = _put_u32(bad, bh[b"chunk_count"], chunk_count + 1)
+    assert bh_pos < index_pos
+    path = tmp_path / "gather.bag"
+    path.write_bytes(bad)
+    got = _read_in_child(path, limit_as=AS_LIMIT)
+    assert got["n"]["u"] > 0 and got["n"]["y"] > 0, got
+
+
 def test_a_protobuf_length_past_the_schema_is_refused_before_allocating(tmp_path, sim):
     """A FileDescriptorSet whose field-name length is a varint of 1.5e9 (it allocated 4.4 GB):
     the length is checked against the bytes left; one line, under a 1 GiB address space."""

@@ -253,7 +253,9 @@ class _Bag1:
         if int(off[-1]) + 8 > n:
             return False
         hlen = u32_at(arr, off)
-        if int(hlen.max()) > n:
+        # records do not overlap: their headers fit the chunk together, which bounds what
+        # _message_headers gathers (one row of hlen bytes a record) by the chunk's size
+        if int(hlen.max()) > n or int(hlen.sum()) + 8 * off.size > n:
             return False
         headers = _message_headers(arr, off, hlen)
         if headers is None:
