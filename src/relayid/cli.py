@@ -272,6 +272,18 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
         help="exit 0 when there is nothing to analyse (a glob that matches nothing, an empty "
         "folder); default: exit 1, so that a cron job notices an unmounted share",
     )
+    b.add_argument(
+        "--tags",
+        metavar="OUT.csv|OUT.parquet",
+        help="also write the results as historian tags: one row per tag and test end, columns "
+        "tag, time (UTC), value, quality (Good/Uncertain/Bad), atomically",
+    )
+    b.add_argument(
+        "--tag-pattern",
+        metavar="PATTERN",
+        help="how --tags names a tag: {loop}, {name} (KP, KU ...), {input}, {test} (default: "
+        "the loop's config key tag_pattern, else '{loop}.RELAYID.{name}')",
+    )
     h = sub.add_parser("history", help="a loop's estimates over time, from a batch catalog")
     h.add_argument(
         "loop",
@@ -501,6 +513,7 @@ def _batch(args: argparse.Namespace) -> int:
         from .plot import require_matplotlib
 
         require_matplotlib()
+    _check_tags_options(args)
     result = run_batch(
         args.inputs,
         args.out,
@@ -546,9 +559,39 @@ def _batch(args: argparse.Namespace) -> int:
             )
         if pages.errors:
             return 1
+    if args.tags:
+        _write_tags(args, result)
     if result.output_errors:
         return 1
     return result.exit_code
+
+
+def _check_tags_options(args: argparse.Namespace) -> None:
+    """``--tags`` and ``--tag-pattern`` checked before any work (one line each)."""
+    if args.tag_pattern is not None and not args.tags:
+        raise ConfigError("--tag-pattern needs --tags OUT.csv|OUT.parquet")
+    if not args.tags:
+        return
+    from .batch.tags import check_pattern, check_tags_target
+
+    check_tags_target(args.tags)
+    if args.tag_pattern is not None:
+        msg = check_pattern(args.tag_pattern)
+        if msg:
+            raise ConfigError(msg)
+
+
+def _write_tags(args: argparse.Namespace, result: Any) -> None:
+    from ._words import count
+    from .batch.tags import write_batch_tags
+
+    n, notes = write_batch_tags(
+        args.tags, result.rows, args.out, config=args.config, pattern=args.tag_pattern
+    )
+    for note in notes:
+        print(f"relayid batch: note: {note}", file=sys.stderr)
+    if not args.quiet:
+        print(f"relayid batch: wrote {args.tags} ({count(n, 'tag row')})", file=sys.stderr)
 
 
 def _history(args: argparse.Namespace) -> int:

@@ -71,7 +71,7 @@ def _option_fields() -> tuple[dict[str, Any], dict[str, Any]]:
 def loop_keys() -> tuple[str, ...]:
     """Every key a ``[[loop]]`` table accepts."""
     read, analysis = _option_fields()
-    return ("name", "match", *_SIGNAL_KEYS, *read, *analysis)
+    return ("name", "match", *_SIGNAL_KEYS, "tag_pattern", *read, *analysis)
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,8 @@ class LoopSpec:
     settings: Mapping[str, Any] = field(default_factory=dict)
     line: int | None = None  # of the [[loop]] header in the config file
     index: int = 0
+    #: how ``batch --tags`` names this loop's tags (None: the default); not in the hash
+    tag_pattern: str | None = None
 
     @property
     def config_hash(self) -> str:
@@ -269,7 +271,7 @@ def _build(doc: Mapping[str, Any], path: str, lines: _Lines, sha: str) -> BatchC
                 f"unknown key {key!r} (known: loop, defaults)",
             )
     read_f, analysis_f = _option_fields()
-    known = ("name", "match", *_SIGNAL_KEYS, *read_f, *analysis_f)
+    known = ("name", "match", *_SIGNAL_KEYS, "tag_pattern", *read_f, *analysis_f)
 
     defaults = doc.get("defaults", {})
     if not isinstance(defaults, dict):
@@ -320,7 +322,8 @@ def _build(doc: Mapping[str, Any], path: str, lines: _Lines, sha: str) -> BatchC
             AnalysisOptions(**settings["analysis"])
         except ConfigError as err:
             fail(head, f"{label}: {err}")
-        specs.append(LoopSpec(table["name"], match_t, settings, head, n))
+        pattern = merged.get("tag_pattern")
+        specs.append(LoopSpec(table["name"], match_t, settings, head, n, pattern))
     return BatchConfig(tuple(specs), path, sha)
 
 
@@ -387,6 +390,12 @@ def _format_error(value: Any, where: str) -> str | None:
     return None
 
 
+def _tag_pattern_error(value: Any, where: str) -> str | None:
+    from .batch.tags import check_pattern
+
+    return check_pattern(value, where)
+
+
 # the keys that are not a field of ReadOptions or AnalysisOptions: their own checks
 _KEY_CHECKS: dict[str, typing.Callable[[Any, str], str | None]] = {
     "name": _name_error,
@@ -396,6 +405,7 @@ _KEY_CHECKS: dict[str, typing.Callable[[Any, str], str | None]] = {
     "sp": _signal_error,
     "y0_from": _signal_error,
     "format": _format_error,
+    "tag_pattern": _tag_pattern_error,
 }
 _POSITIVE_KEYS = ("sample_time", "settle_tolerance", "baseline_periods", "gap_factor", "scan_time")
 
