@@ -453,8 +453,9 @@ def test_the_batch_links_resolve_and_the_pages_hold_the_reports(batch_out):
     _rc, out = batch_out
     d = _parse((out / "index.html").read_text(encoding="utf-8"))
     links = [a["href"] for t, a in d.tags if t == "a" and a.get("href")]
-    assert len(links) == 2
-    for href in links:
+    # each ok row: its "page" link and its input's name, both to the test on its page
+    assert len(links) == 4 and len(set(links)) == 2
+    for href in sorted(set(links)):
         rel, _, frag = href.partition("#")
         page = out / rel
         assert page.is_file() and page.parent == out / "reports" and frag == "test-0"
@@ -481,6 +482,33 @@ def test_the_batch_index_shows_each_loops_trend(batch_out):
     assert len(trends) == 3  # Kp, Ku and Ku exact of the one loop
     assert "Ku_exact of loop default" in (trends[2].get("aria-label") or "")
     assert f"first {first}, last {last}" in (trends[0].get("aria-label") or "")
+    assert "+50 %" in " ".join(d.text)  # Kp's change since the first test
+
+
+def _trend_ys(svg: str) -> list[float]:
+    d = _parse(svg)
+    return [float(a["cy"]) for t, a in d.tags if t == "circle"]
+
+
+def test_a_trend_of_a_tenth_of_a_percent_is_a_small_step_on_a_labelled_axis():
+    """Issue 34: the trend lines had no axis, and each was scaled to its own range, so that
+    1.000 -> 1.001 went from the bottom of the box to its top."""
+    from relayid.html import TREND_MIN_SPAN, trend_svg
+
+    svg = trend_svg([1.0, 1.0005, 1.001], "Kp")
+    ys = _trend_ys(svg)
+    height = 40 - 2 * 5  # the plot's height inside its padding
+    # 0.1 % of a scale of 2 %: 1/20 of the height
+    # (the points are drawn to 0.1 px)
+    assert ys[0] - ys[-1] == pytest.approx(height * 0.001 / TREND_MIN_SPAN / 1.001, abs=0.11)
+    d = _parse(svg)
+    labels = [x for x in d.text if x.strip()]
+    # the axis' bottom and top: the values' middle -+ 1 % of their size
+    assert labels[-2:] == [f"{1.0005 + 0.01 * 1.001:.5g}", f"{1.0005 - 0.01 * 1.001:.5g}"]
+    assert "the axis from 0.99049 to 1.0105" in svg
+    # a change larger than the minimum span fills the box: 1 -> 1.5 from bottom to top
+    big = _trend_ys(trend_svg([1.0, 1.5], "Kp"))
+    assert big[0] - big[1] == pytest.approx(height, abs=0.11)
 
 
 def test_write_batch_html_keeps_pages_newer_than_their_reports(batch_out):
@@ -575,4 +603,26 @@ def test_the_batch_index_in_chromium(browser, batch_out, tmp_path):
     page.wait_for_load_state("load")
     assert page.url.endswith(".html#test-0") and "/reports/" in page.url
     assert "Relay test post-mortem" in page.inner_text("body")
+    page.close()
+
+
+def test_the_batch_index_links_are_visible_at_1280_px(browser, batch_out):
+    """Issue 34: at 1600 px the "page" link was the last column, off-screen in a table that
+    scrolls sideways; now the status and page come first and the input's name is a link."""
+    _rc, out = batch_out
+    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    page.goto((out / "index.html").resolve().as_uri())
+    heads = page.locator("table.index th").all_inner_texts()
+    assert heads[:3] == ["status", "page", "input"]
+    links = page.locator("table.index td a")
+    assert links.count() == 4  # two ok rows: "page" and the input's name each
+    for k in range(links.count()):
+        a = links.nth(k)
+        assert a.is_visible()
+        box = a.bounding_box()
+        scroll = a.evaluate("e => e.closest('.scroll').getBoundingClientRect().right")
+        # inside the window and inside the table's scroll box without scrolling it
+        assert box is not None and 0 <= box["x"] and box["x"] + box["width"] <= min(1280, scroll)
+    names = page.locator("table.index td a.input").all_inner_texts()
+    assert sorted(n.rsplit("/", 1)[-1] for n in names) == ["monday.csv", "tuesday.csv"]
     page.close()

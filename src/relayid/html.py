@@ -780,34 +780,63 @@ def write_page(
 # ----------------------------------------------------------------------------- the batch index
 
 
-def trend_svg(values: Sequence[Any], label: str, *, width: int = 150, height: int = 34) -> str:
-    """A small inline SVG line of ``values`` (oldest first; missing ones skipped), with its
-    first and last value as text beside it; an empty string when there is no finite value."""
+#: a trend's scale spans at least this fraction of its values' size: a 0.1 % change is a
+#: small step, not a cliff from the bottom of the box to its top
+TREND_MIN_SPAN = 0.02
+
+
+def _trend_scale(lo: float, hi: float) -> tuple[float, float]:
+    """The bottom and top of a trend's scale: the values' range, widened about its middle to
+    :data:`TREND_MIN_SPAN` of their size when narrower (``(-1, 1)`` for values all 0)."""
+    need = TREND_MIN_SPAN * max(abs(lo), abs(hi))
+    if hi - lo < need:
+        mid = 0.5 * (lo + hi)
+        lo, hi = mid - 0.5 * need, mid + 0.5 * need
+    if hi == lo:
+        lo, hi = lo - 1.0, hi + 1.0
+    return lo, hi
+
+
+def trend_svg(values: Sequence[Any], label: str, *, width: int = 210, height: int = 40) -> str:
+    """A small inline SVG line of ``values`` (oldest first; missing ones skipped) with a value
+    axis: the bottom and top of its scale written at the left, the scale at least
+    :data:`TREND_MIN_SPAN` of the values' size (so that 1.000 to 1.001 shows as the 0.1 % it
+    is); an empty string when there is no finite value."""
     pts = [(i, float(v)) for i, v in enumerate(values) if not _missing(v)]
     if not pts:
         return ""
     lo = min(v for _i, v in pts)
     hi = max(v for _i, v in pts)
+    bottom, top = _trend_scale(lo, hi)
     n = max(len(values) - 1, 1)
-    pad = 4.0
+    pad, left = 5.0, 50.0  # the axis labels take the left 50 px
 
     def xy(i: int, v: float) -> tuple[float, float]:
-        x = pad + (width - 2 * pad) * (i / n if len(values) > 1 else 0.5)
-        y = height / 2 if hi == lo else pad + (height - 2 * pad) * (hi - v) / (hi - lo)
+        x = left + 4 + (width - left - 4 - pad) * (i / n if len(values) > 1 else 0.5)
+        y = pad + (height - 2 * pad) * (top - v) / (top - bottom)
         return x, y
 
     coords = [xy(i, v) for i, v in pts]
     line = " ".join(f"{x:.1f},{y:.1f}" for x, y in coords)
     dots = "".join(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="2"/>' for x, y in coords)
     desc = (
-        f"{label} over {len(pts)} test(s): first {fmt(pts[0][1])}, last {fmt(pts[-1][1])}, "
-        f"range {fmt(lo)} to {fmt(hi)}"
+        f"{label} over {count(len(pts), 'test')}: first {fmt(pts[0][1])}, last "
+        f"{fmt(pts[-1][1])}, range {fmt(lo)} to {fmt(hi)}; the axis from {fmt(bottom)} to "
+        f"{fmt(top)}"
+    )
+    axis = (
+        f'<line x1="{left:.0f}" y1="{pad:.0f}" x2="{left:.0f}" y2="{height - pad:.0f}" '
+        'stroke="#8a8a8a"/>'
+        f'<g font-size="9" fill="#5b5b5b" text-anchor="end">'
+        f'<text x="{left - 3:.0f}" y="{pad + 6:.0f}">{esc(fmt(top))}</text>'
+        f'<text x="{left - 3:.0f}" y="{height - pad:.0f}">{esc(fmt(bottom))}</text></g>'
     )
     return (
         f'<svg class="trend" viewBox="0 0 {width} {height}" width="{width}" height="{height}" '
         f'role="img" aria-label="{esc(desc)}"><title>{esc(desc)}</title>'
-        f'<rect x="0.5" y="0.5" width="{width - 1}" height="{height - 1}" fill="none" '
-        'stroke="#dcdcdc"/>'
+        f'<rect x="{left:.0f}.5" y="0.5" width="{width - left - 1:.0f}" height="{height - 1}" '
+        'fill="none" stroke="#dcdcdc"/>'
+        f"{axis}"
         f'<polyline points="{line}" fill="none" stroke="#0b57a4" stroke-width="1.5"/>'
         f'<g fill="#0b57a4">{dots}</g></svg>'
     )
@@ -997,22 +1026,29 @@ def _trends(base: str, summary: Sequence[Mapping[str, Any]]) -> dict[str, str]:
             finite = [float(v) for v in vals if v is not None and not _missing(v)]
             if not finite:
                 continue
+            change = (
+                f"{100.0 * (finite[-1] - finite[0]) / abs(finite[0]):+.3g} %"
+                if finite[0] != 0
+                else ""
+            )
             rows.append(
                 (
                     key,
                     _Raw(trend_svg(vals, f"{key} of loop {loop}")),
                     fmt(finite[0]),
                     fmt(finite[-1]),
+                    change,
                     f"{fmt(min(finite))} to {fmt(max(finite))}",
                 )
             )
         if rows:
             out[loop] = _table(
-                ("", "trend", "first", "last", "range"),
+                ("", "trend", "first", "last", "change", "range"),
                 rows,
-                numeric=(2, 3),
-                caption=f"History of the loop in the catalog: {len(ok)} test(s), oldest "
-                f"recording first (relayid history {loop})",
+                numeric=(2, 3, 4),
+                caption=f"History of the loop in the catalog: {count(len(ok), 'test')}, oldest "
+                f"recording first (relayid history {loop}); each trend's axis spans at least "
+                f"{100 * TREND_MIN_SPAN:g} % of its values",
             )
     return out
 
@@ -1044,12 +1080,17 @@ def _index_row(
     test = _int(r.get("test"))
     status = _text(r.get("status"))
     st_cls = {"failed": "fail", "ok": "pass"}.get(status, "muted")
+    href = pages.get(str(rel)) if rel else None
+    url = esc(_href(href, test)) if href else None
+    name = f"<code>{esc(r.get('input'))}</code>"
     head = (
-        f'<td><code>{esc(r.get("input"))}</code></td><td class="n">{fmt(test)}</td>'
         f'<td><span class="{st_cls}">{esc(status)}</span></td>'
+        + (f'<td><a href="{url}">page</a></td>' if url else "<td></td>")
+        + (f'<td><a class="input" href="{url}">{name}</a></td>' if url else f"<td>{name}</td>")
+        + f'<td class="n">{fmt(test)}</td>'
     )
     if status == "failed":
-        return f'<tr>{head}<td colspan="9" class="w error">{esc(_text(r.get("error")))}</td></tr>'
+        return f'<tr>{head}<td colspan="8" class="w error">{esc(_text(r.get("error")))}</td></tr>'
     model = _text(r.get("model"))
     if model:
         model_cell = f"<td>{esc(model)} ({esc(_text(r.get('model_method')))})</td>"
@@ -1060,8 +1101,6 @@ def _index_row(
     warn = "" if n_warn is None else str(n_warn)
     if codes:
         warn += ": " + ", ".join(f"<code>{esc(c)}</code>" for c in dict.fromkeys(codes))
-    href = pages.get(str(rel)) if rel else None
-    link = f'<a href="{esc(_href(href, test))}">page</a>' if href else ""
     return (
         f"<tr>{head}"
         f'<td class="n" data-key="Kp">{_num(r.get("Kp"))}</td>'
@@ -1070,14 +1109,15 @@ def _index_row(
         f'<td class="n" data-key="Ku_exact">{_num(r.get("Ku_exact"))}</td>'
         f'<td class="n" data-key="wu_exact">{_num(r.get("wu_exact"))}</td>'
         f'<td class="n">{fmt(r.get("periods"))}</td>'
-        f"{model_cell}<td>{warn}</td><td>{link}</td></tr>"
+        f"{model_cell}<td>{warn}</td></tr>"
     )
 
 
 _INDEX_HEAD = (
+    "status",
+    "page",
     "input",
     "test",
-    "status",
     "Kp",
     "Ku",
     "wu",
@@ -1106,24 +1146,25 @@ def index_html(
     body = [
         "<header>",
         "<h1>relayid batch</h1>",
-        f"<p>{len(summary)} row(s) (input \u00d7 loop \u00d7 relay test) in {len(loops)} "
-        f"loop(s); {n_failed} failed. Kp is the area-ratio gain, Ku and wu the describing "
-        "function's, Ku exact and wu exact the exact ultimate point (blank: none trusted), as "
-        "in <code>summary.csv</code>; everything else is on each test's page.</p>",
+        f"<p>{count(len(summary), 'row')} (input \u00d7 loop \u00d7 relay test) in "
+        f"{count(len(loops), 'loop')}; {n_failed} failed. Kp is the area-ratio gain, Ku and wu "
+        "the describing function's, Ku exact and wu exact the exact ultimate point (blank: none "
+        "trusted), as in <code>summary.csv</code>; everything else is on each test's page (the "
+        "input's name and <em>page</em> link to it).</p>",
         "</header>",
     ]
     nums = {"test", "Kp", "Ku", "wu", "Ku exact", "wu exact", "periods"}
     n_cls = ' class="n"'
     head = "".join(
         f'<th scope="col"{n_cls if h in nums else ""}>{esc(h)}</th>'
-        for h in (*_INDEX_HEAD, "warnings", "")
+        for h in (*_INDEX_HEAD, "warnings")
     )
     for loop, rows in loops.items():
         body += [
             f'<section class="loop" id="loop-{esc(quote(loop, safe=""))}">',
             f"<h2>Loop <code>{esc(loop)}</code></h2>",
             trends.get(loop, ""),
-            f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>',
+            f'<div class="scroll"><table class="index"><thead><tr>{head}</tr></thead><tbody>',
             *(_index_row(r, reports, pages) for r in rows),
             "</tbody></table></div>",
             "</section>",
