@@ -61,7 +61,7 @@ def test_analyze_writes_the_report_and_a_summary(run_cli, ex3_csv, tmp_path):
 
 
 def test_analyze_to_stdout_with_quiet(run_cli, ex3_csv):
-    rc, stdout, stderr = run_cli("analyze", ex3_csv, "-q", "--u", "u", "--y", "y")
+    rc, stdout, stderr = run_cli("analyze", ex3_csv, "-q", "--u", "u", "--y", "y", "-o", "-")
     assert rc == 0 and stderr == ""
     assert json.loads(stdout)["source"]["signals"] == {"u": "u", "y": "y", "sp": None}
 
@@ -99,7 +99,7 @@ def test_simulate_parquet_holds_the_named_columns(run_cli, tmp_path):
         (["analyze", "{missing}"], 2, "no such file"),
         (["analyze", "{garbage}"], 2, "{garbage}"),
         (["analyze", "{empty}"], 2, "the file is empty"),
-        (["analyze", "{csv}", "--u", "nope"], 2, "no signal 'nope' for --u"),
+        (["analyze", "{csv}", "--u", "nope"], 2, "no signal 'nope' for u"),
         (
             ["simulate", "{out}", "--den", "__import__('os').system('true')", "--duration", "5"],
             2,
@@ -162,7 +162,9 @@ def test_time_column_option_picks_the_time_column(run_cli, tmp_path):
         None,
         time_style="none",
     )
-    rc, out, err = run_cli("analyze", path, "--u", "OP", "--y", "PV", "-q", "--time-column", "secs")
+    rc, out, err = run_cli(
+        "analyze", path, "--u", "OP", "--y", "PV", "-q", "--time-column", "secs", "-o", "-"
+    )
     assert rc == 0, err
     e = json.loads(out)["tests"][0]["estimates"]
     # Example 3 at 20 ms: 1.3e-7 in the README's Kp-against-scan table
@@ -202,7 +204,7 @@ def test_a_report_target_relayid_must_not_replace_is_a_one_line_error(tmp_path, 
 def test_a_full_standard_output_is_a_one_line_error():
     with open("/dev/full", "w") as full:
         res = subprocess.run(
-            [sys.executable, "-m", "relayid", "analyze", str(_ex3()), "-q"],
+            [sys.executable, "-m", "relayid", "analyze", str(_ex3()), "-q", "-o", "-"],
             stdout=full,
             stderr=subprocess.PIPE,
             text=True,
@@ -211,4 +213,16 @@ def test_a_full_standard_output_is_a_one_line_error():
     assert res.returncode == 2
     assert res.stderr.strip() == (
         "relayid: error: cannot write the report to standard output (No space left on device)"
+    )
+    with open("/dev/full", "w") as full:  # without -o the summary is the output
+        res = subprocess.run(
+            [sys.executable, "-m", "relayid", "analyze", str(_ex3()), "-q"],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            check=False,
+        )
+    assert res.returncode == 2
+    assert res.stderr.strip() == (
+        "relayid: error: cannot write the summary to standard output (No space left on device)"
     )

@@ -13,7 +13,7 @@ DURATION = {"ex1": 60.0, "ex3": 100.0, "ex4": 130.0}
 
 
 def _analyse(run_cli, path):
-    rc, out, err = run_cli("analyze", path)
+    rc, out, err = run_cli("analyze", path, "-o", "-")
     assert rc == 0, err
     report = json.loads(out)
     assert len(report["tests"]) == 1

@@ -18,6 +18,7 @@ from . import sampling as _sampling
 from . import screen as _screen
 from . import switching as _switching
 from ._json import finite_or_none
+from ._stages import SILENT, Stages
 from .errors import AnalysisError, ConfigError, FitError
 from .io import ReadOptions, file_sha256
 from .io import read as _read
@@ -101,12 +102,19 @@ class AnalysisOptions:
         return SegmentOptions(**{k: v for k, v in asdict(self).items() if k in seg})
 
 
-def analyze(rec: Recording, options: AnalysisOptions | None = None, *, jobs: int = 1) -> Report:
+def analyze(
+    rec: Recording,
+    options: AnalysisOptions | None = None,
+    *,
+    jobs: int = 1,
+    stages: Stages = SILENT,
+) -> Report:
     """Analyse a recording: find its relay test(s), estimate, fit, and build the report.
 
     ``jobs``: the relay tests of the recording are analysed in up to this many processes at
     once (a month's export holds several; one test's phases stay together).  The report is the
-    same whatever ``jobs`` is.
+    same whatever ``jobs`` is.  ``stages``: told of each stage and test (the progress bar of
+    ``relayid analyze``, :mod:`relayid._stages`).
 
     Raises
     ------
@@ -122,10 +130,11 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None, *, jobs: int
     if opts.start is not None or opts.end is not None:
         numbering = relay_stretches(rec)  # the tests keep the recording's numbers
         rec = _window(rec, opts)
+    stages.stage("segmenting")
     whole = _sampling.describe(rec, scan_time=opts.scan_time)
     seg = segment(rec, seg_opts, whole, numbering)
     tests = _chosen(seg, opts, numbering, rec.source.path)
-    entries, late, _rms = _analyse_all(rec, tests, opts, jobs)
+    entries, late, _rms = _analyse_all(rec, tests, opts, jobs, stages)
     if late is not None:
         # the logged switches come late by part of a log interval: the log may be coarser
         # than the relay; analysed as such, the fit must then be clearly better (a model a
@@ -135,7 +144,8 @@ def analyze(rec: Recording, options: AnalysisOptions | None = None, *, jobs: int
             replace(t, switch_info={**t.switch_info, "late_switches": late})
             for t in _chosen(forced, opts)
         ]
-        entries2, _late, rms2 = _analyse_all(rec, said, opts, jobs)
+        stages.stage("reanalysing (switches logged late)")
+        entries2, _late, rms2 = _analyse_all(rec, said, opts, jobs, stages)
         rms1 = late["fit_rms"]
         if rms2 is not None and rms1 is not None and rms2 <= rms1 / 3.0:
             entries = entries2
@@ -179,7 +189,12 @@ def _chosen(
         a, b = numbering[opts.test]
         what = f"({a:g}-{b:g} s) is outside the window --start/--end"
     else:
-        what = f"does not exist: the recording has {seg.found} relay test(s), 0 to {seg.found - 1}"
+        from ._words import count
+
+        n = count(seg.found, "relay test")
+        what = f"does not exist: the recording has {n}, " + (
+            f"0 to {seg.found - 1}" if seg.found > 1 else "number 0"
+        )
     raise AnalysisError(f"{path}: relay test {opts.test} {what}")
 
 
@@ -247,20 +262,26 @@ def read_and_analyze(
     options: AnalysisOptions | None = None,
     jobs: int = 1,
     y0_from: str | None = None,
+    stages: Stages = SILENT,
 ) -> tuple[Recording, Report]:
     """:func:`analyze_file` that also returns the recording it read (for figures drawn from
-    the same samples, without a second read)."""
+    the same samples, without a second read); ``stages`` as in :func:`analyze`."""
     _check_jobs(jobs)  # before the read
     # the input's SHA-256 runs beside the analysis; the report joins it (Recording.source)
     ropts = replace(read_options or ReadOptions(), defer_hash=True)
+    stages.stage("reading")
     rec = _read(path, u=u, y=y, sp=sp, format=format, options=ropts, y0_from=y0_from)
     if rec.source.sha256 is None and rec.source.pending_sha256 is None:
         rec = replace(rec, source=replace(rec.source, sha256=file_sha256(path)))
-    return rec, analyze(rec, options, jobs=jobs)
+    return rec, analyze(rec, options, jobs=jobs, stages=stages)
 
 
 def _analyse_all(
-    rec: Recording, tests: list[RelayTest], opts: AnalysisOptions, jobs: int = 1
+    rec: Recording,
+    tests: list[RelayTest],
+    opts: AnalysisOptions,
+    jobs: int = 1,
+    stages: Stages = SILENT,
 ) -> tuple[list[dict[str, Any]], dict[str, Any] | None, float | None]:
     """The report entries of the tests, the evidence of switches logged late (the first
     test's, see :func:`_late_switches`) when the log was taken at the scan without being so,
@@ -277,10 +298,14 @@ def _analyse_all(
         else:
             groups.append([w])
     workers = min(int(jobs), len(groups))
+    stages.tests(len(groups))
     if workers > 1:
-        done = _in_pool(groups, opts, workers)
+        done = _in_pool(groups, opts, workers, stages)
     else:
-        done = [_analyse_test(g, opts, first=k == 0) for k, g in enumerate(groups)]
+        done = []
+        for k, g in enumerate(groups):
+            done.append(_analyse_test(g, opts, first=k == 0))
+            stages.test_done()
     entries = [e for got in done for e in got[0]]
     late, rms = (done[0][1], done[0][2]) if done else (None, None)
     return entries, late, rms
@@ -298,6 +323,7 @@ def _analyse_test(
     prev: tuple[RelayTest, _est.PeriodValues] | None = None
     for i, (rt, t) in enumerate(phases):
         result, pv, cand = _analysed(rt, t, prev, opts)
+        result = _scan_time_hint(result, opts)
         t = result.window.test
         entry = test_entry(replace(result, phase=i))
         if first and i == 0:
@@ -310,8 +336,43 @@ def _analyse_test(
     return entries, late, rms
 
 
+#: ``scan-time-would-help`` when the exact Ku's 95 % interval is wider than this (+-, relative)
+SCAN_HINT_WIDTH = 0.01
+
+
+def _scan_time_hint(result: TestAnalysis, opts: AnalysisOptions) -> TestAnalysis:
+    """The warning ``scan-time-would-help``: no ``--scan-time`` was given and none is known, u
+    is logged coarser than the relay acted (the switch instants are reconstructed inside
+    their log intervals), and the exact ``Ku``'s interval is wider than
+    :data:`SCAN_HINT_WIDTH` -- the scan would pin the instants (on a 10x decimated log of
+    ``e^{-2s}/(10s+1)``: +-3.7 % without it, +-0.001 % with it)."""
+    t = result.window.test
+    ult = result.identification.ultimate
+    sampling = t.sampling
+    if opts.scan_time is not None or t.switch_source != "reconstructed" or ult is None:
+        return result
+    if getattr(sampling, "scan_s", None) is not None or ult.Ku_ci95 is None or not ult.Ku > 0:
+        return result
+    half = 0.5 * (ult.Ku_ci95[1] - ult.Ku_ci95[0]) / ult.Ku
+    if not half > SCAN_HINT_WIDTH:
+        return result
+    u_dt = getattr(getattr(sampling, "signals", {}).get("u"), "interval_s", None)
+    logged = f"u is logged every {u_dt:.3g} s" if u_dt else "u is logged"
+    msg = (
+        f"the exact Ku's 95 % interval is +-{100 * half:.2g} %: {logged} at an unknown scan, "
+        "so the switch instants are only known inside their log intervals; if the "
+        "controller's scan time is known, --scan-time SECONDS (AnalysisOptions.scan_time, the "
+        "batch key scan_time) "
+        "pins them and can narrow it many times"
+    )
+    return replace(result, warnings=(*result.warnings, Warning_("scan-time-would-help", msg)))
+
+
 def _in_pool(
-    groups: list[list[tuple[Recording, RelayTest]]], opts: AnalysisOptions, workers: int
+    groups: list[list[tuple[Recording, RelayTest]]],
+    opts: AnalysisOptions,
+    workers: int,
+    stages: Stages = SILENT,
 ) -> list[tuple[list[dict[str, Any]], dict[str, Any] | None, float | None]]:
     """:func:`_analyse_test` of each group on a pool of ``workers`` processes, in order."""
     import multiprocessing as mp
@@ -335,6 +396,8 @@ def _in_pool(
             max_workers=workers, mp_context=ctx, initializer=worker_init, initargs=(os.getpid(),)
         ) as ex:
             futures = [ex.submit(_analyse_test, g, opts, k == 0) for k, g in enumerate(sent)]
+            for f in futures:
+                f.add_done_callback(lambda _f: stages.test_done())
             return [f.result() for f in futures]
     except BrokenProcessPool:  # a worker killed (out of memory, a signal)
         path = groups[0][0][0].source.path

@@ -108,9 +108,12 @@ def _add_analyze_parser(sub: argparse._SubParsersAction) -> None:  # type: ignor
         "-o",
         "--output",
         metavar="REPORT.json",
-        help="write the report here (atomically); default: standard output",
+        help="write the report here (atomically), and the summary on stderr; '-o -': the "
+        "report's JSON on standard output; default: no report, the summary on standard output",
     )
-    a.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
+    a.add_argument(
+        "-q", "--quiet", action="store_true", help="no summary, progress bar or notes on stderr"
+    )
     a.add_argument(
         "--plot",
         metavar="FIGURE",
@@ -349,11 +352,65 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _analyze(args: argparse.Namespace) -> int:
-    from ._fs import check_not_input
     from .analyze import read_and_analyze
     from .report import format_summary, write_report
 
-    if args.output:  # an unusable target fails before any work
+    to_file = args.output not in (None, "-")
+    _check_analyze_targets(args, to_file)
+    from ._stages import SILENT, stages_bar
+
+    bar = SILENT if args.quiet else stages_bar(sys.stderr, f"relayid {args.path}")
+    try:
+        rec, report = read_and_analyze(  # the recording too: figures from the same read
+            args.path,
+            **_read_kwargs(args),
+            options=_analysis_options(args, pv_range=args.pv_range, op_range=args.op_range),
+            jobs=args.jobs if args.jobs is not None else (os.cpu_count() or 1),
+            stages=bar,
+        )
+    finally:
+        bar.close()
+    figures: list[str] = []
+    if args.plot:
+        from .plot import plot_report
+
+        figures = plot_report(report, rec, args.plot)
+    if to_file:
+        try:
+            write_report(report, args.output)
+        except OSError as err:
+            raise ConfigError(
+                f"{args.output}: cannot write the report ({err.strerror or err})"
+            ) from None
+    elif args.output == "-":
+        _out(report.to_json(), "the report", end="")
+    if args.html:
+        from .html import write_page
+
+        write_page(report, args.html, recording=rec)
+    summary = format_summary(report.to_dict())
+    if args.output is None:  # the summary is the output: -o writes (or, -o -, prints) the JSON
+        _out(summary, "the summary")
+    elif not args.quiet:
+        print(summary, file=sys.stderr)
+    if not args.quiet:
+        for f in figures:
+            print(f"relayid: wrote the figure {f}", file=sys.stderr)
+        if args.html:
+            print(f"relayid: wrote the page {args.html}", file=sys.stderr)
+        if args.output is None:
+            print(
+                "relayid: no report written (-o REPORT.json writes it; -o - prints the JSON)",
+                file=sys.stderr,
+            )
+    return 0
+
+
+def _check_analyze_targets(args: argparse.Namespace, to_file: bool) -> None:
+    """The report, figure and page targets of ``analyze``, checked before any work."""
+    from ._fs import check_not_input
+
+    if to_file:  # an unusable target fails before any work
         _check_output_file(args.output)
         check_not_input(args.output, args.path, "report")
     if args.plot:  # a bad suffix or a missing extra fails before any work
@@ -368,37 +425,6 @@ def _analyze(args: argparse.Namespace) -> int:
         check_not_input(args.html, args.path, "page")
     if args.plot:
         check_not_input(args.plot, args.path, "figure")
-    rec, report = read_and_analyze(  # the recording too: figures from the same read
-        args.path,
-        **_read_kwargs(args),
-        options=_analysis_options(args, pv_range=args.pv_range, op_range=args.op_range),
-        jobs=args.jobs if args.jobs is not None else (os.cpu_count() or 1),
-    )
-    figures: list[str] = []
-    if args.plot:
-        from .plot import plot_report
-
-        figures = plot_report(report, rec, args.plot)
-    if args.output:
-        try:
-            write_report(report, args.output)
-        except OSError as err:
-            raise ConfigError(
-                f"{args.output}: cannot write the report ({err.strerror or err})"
-            ) from None
-    else:
-        _out(report.to_json(), "the report", end="")
-    if args.html:
-        from .html import write_page
-
-        write_page(report, args.html, recording=rec)
-    if not args.quiet:
-        print(format_summary(report.to_dict()), file=sys.stderr)
-        for f in figures:
-            print(f"relayid: wrote the figure {f}", file=sys.stderr)
-        if args.html:
-            print(f"relayid: wrote the page {args.html}", file=sys.stderr)
-    return 0
 
 
 def _check_output_file(path: str) -> None:
@@ -418,6 +444,7 @@ def _check_output_file(path: str) -> None:
 def _signals(args: argparse.Namespace) -> int:
     import json
 
+    from ._words import count
     from .io import detect_format, list_signals
     from .io.ros.topics import list_topics
 
@@ -469,15 +496,13 @@ def _signals(args: argparse.Namespace) -> int:
         )
     if other:
         lines.append(
-            f"{len(other)} topic(s) without a signal relayid can analyse (not analysable):"
+            f"{count(len(other), 'topic')} without a signal relayid can analyse (not analysable):"
         )
         tw = max(len(t["topic"]) for t in other)
         yw = max(len(t["type"]) for t in other)
         for t in other:
-            n = "?" if t["messages"] is None else str(t["messages"])
-            lines.append(
-                f"  {t['topic'].ljust(tw)}  {t['type'].ljust(yw)}  {n} message(s): {t['reason']}"
-            )
+            n = "? messages" if t["messages"] is None else count(t["messages"], "message")
+            lines.append(f"  {t['topic'].ljust(tw)}  {t['type'].ljust(yw)}  {n}: {t['reason']}")
     for w in warns:
         lines.append(f"warning [{w.code}]: {w.message}")
     _out("\n".join(lines), "the signals")
