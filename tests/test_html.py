@@ -440,7 +440,10 @@ def test_the_batch_index_has_every_row_and_a_failed_one(batch_out):
     flat = " ".join(" ".join(d.text).split())
     failed = summary[summary["status"] == "failed"]
     assert list(failed["input"].str.endswith("flat.csv")) == [True]
-    assert " ".join(str(failed["error"].iloc[0]).split()) in flat
+    error = str(failed["error"].iloc[0])
+    path, _, why = error.partition(": ")
+    assert path.endswith("flat.csv") and " ".join(why.split()) in flat
+    assert flat.count("flat.csv") == 1  # the input's name, not repeated in its error
     ok = summary[summary["status"] == "ok"].sort_values("input")
     assert d.key["Kp"] == [f"{v:.5g}" for v in summary[summary["status"] == "ok"]["Kp"]]
     for r in ok.itertuples():

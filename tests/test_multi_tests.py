@@ -173,7 +173,7 @@ def test_a_window_or_a_test_number_picks_one_test_and_keeps_its_number(
 @pytest.mark.parametrize(
     ("args", "says"),
     [
-        (["--test", "9"], "relay test 9 does not exist: the recording has 4 relay test(s)"),
+        (["--test", "9"], "relay test 9 does not exist: the recording has 4 relay tests, 0 to 3"),
         (["--test", "2"], "relay test 2 was not analysed"),
         (["--start", "yesterday"], "'yesterday' is neither a number of seconds nor an ISO 8601"),
         (["--start", "5000", "--end", "100"], "is not before its end"),

@@ -44,6 +44,12 @@ def test_the_notebook_runs_to_the_page(tmp_path: Path):
     client.execute()
     errors = [o for c in nb.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert errors == []
+    # the first cell shows five rows of the frame (it showed an empty iloc[1500:1505] of a
+    # frame of 1,400 rows: issue 34)
+    first = next(c for c in nb.cells if c.cell_type == "code")
+    shown = "".join(o.get("data", {}).get("text/plain", "") for c in [first] for o in c.outputs)
+    rows = [ln for ln in shown.splitlines() if ln.startswith("2026-03-05")]
+    assert len(rows) == 5, shown
     assert sorted(p.name for p in tmp_path.iterdir()) == ["postmortem.html", "postmortem.json"]
     assert sorted(p.name for p in NOTEBOOK.parent.iterdir()) == before  # nothing in docs/
     rep = json.loads((tmp_path / "postmortem.json").read_text(encoding="utf-8"))

@@ -1090,7 +1090,10 @@ def _index_row(
         + f'<td class="n">{fmt(test)}</td>'
     )
     if status == "failed":
-        return f'<tr>{head}<td colspan="8" class="w error">{esc(_text(r.get("error")))}</td></tr>'
+        from .batch.progress import without_path
+
+        why = without_path(_text(r.get("error")), str(r.get("input") or ""))
+        return f'<tr>{head}<td colspan="8" class="w error">{esc(why)}</td></tr>'
     model = _text(r.get("model"))
     if model:
         model_cell = f"<td>{esc(model)} ({esc(_text(r.get('model_method')))})</td>"

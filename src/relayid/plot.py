@@ -482,8 +482,40 @@ def _panel_test(
         loc="left",
         fontsize=9.5,
     )
-    ay.legend(loc="upper right", fontsize=7, ncol=6, framealpha=0.85)
-    au.legend(loc="upper right", fontsize=7, ncol=6, framealpha=0.85)
+    for ax in (ay, au):
+        _legend_clear_of_traces(ax, ax.legend(loc="upper right", fontsize=7, ncol=6))
+
+
+def _legend_clear_of_traces(ax: Axes, legend: Any) -> None:
+    """Raise the top of ``ax`` until its data lie below ``legend`` (a strip across the top):
+    the legends of panel 1 covered the peaks of y and the rising switches of u."""
+    if legend is None:
+        return
+    try:
+        box = legend.get_window_extent()
+        axes_box = ax.get_window_extent()
+    except (AttributeError, RuntimeError, ValueError):  # no renderer: as drawn
+        return
+    if not axes_box.height > 0:
+        return
+    # the legend's share of the height, with a margin of 6 px below it
+    share = (axes_box.y1 - box.y0 + 6.0) / axes_box.height
+    if not 0.0 < share < 0.75:
+        return
+    lo, top = ax.get_ylim()
+    # the lines in data coordinates (not axvline's 0..1 of the axes)
+    ys = [
+        np.asarray(line.get_ydata(), float)
+        for line in ax.get_lines()
+        if line.get_transform() == ax.transData and len(line.get_ydata())
+    ]
+    finite = [float(np.nanmax(y)) for y in ys if np.isfinite(y).any()]
+    data_top = max(finite, default=None)
+    if data_top is None or not math.isfinite(data_top) or not data_top > lo:
+        return
+    needed = lo + (data_top - lo) / (1.0 - share)
+    if needed > top:
+        ax.set_ylim(lo, needed)
 
 
 def _draw_signals(
@@ -934,7 +966,7 @@ def _panel_replay(ar: Axes, ae: Axes, test: TestResult, rec: Recording, yu: str 
         title += f": rms residual {_g(rms, 3)}"
     ar.set_title(title, loc="left", fontsize=9.5)
     _headroom(ar, top=0.35, bottom=0.08)
-    ar.legend(loc="upper right", fontsize=7, ncol=2, framealpha=0.85)
+    _legend_clear_of_traces(ar, ar.legend(loc="upper right", fontsize=7, ncol=2, framealpha=0.85))
     ae.tick_params(labelsize=7)
     ae.set_xlabel("time [s]")
     ae.yaxis.set_major_locator(MaxNLocator(3))
@@ -1072,20 +1104,45 @@ def _footer(fig: Figure, report: Report, test: TestResult, notes: Sequence[str])
         f"R{k + 1} {_g(s)}–{_g(e)} s {reason}"
         for k, (_index, s, e, reason) in enumerate(test.periods.rejected)
     ]
-    if rej:
-        lines.append(("rejected: " + ";  ".join(rej), "#8b0000"))
+    lines = [(piece, c) for text, c in lines for piece in _wrapped(text)]
+    lines += _rejected_lines(rej, room=max(_FOOTER_LINES - 1 - len(lines), 1))
     warns = [*report.warnings, *test.warnings]
     msgs = [f"warning [{w.code}]: {w.message}" for w in warns]
     msgs += [f"note: {m}" for m in notes]
-    room = max(8 - len(lines), 1)
+    room = max(_FOOTER_LINES - len(lines), 1)
     if len(msgs) > room:
         msgs = msgs[: room - 1] + [f"... and {len(msgs) - room + 1} more (see the report)"]
-    lines += [(m, "#8b0000") for m in msgs]
+    lines += [(m if len(m) <= _WIDTH else m[: _WIDTH - 1] + "…", "#8b0000") for m in msgs]
     if not warns and not notes:
         lines.append(("no warnings", "0.35"))
     y = 0.122
     for text, color in lines:
-        if len(text) > 190:
-            text = text[:189] + "…"
         fig.text(0.012, y, text, fontsize=8, color=color, ha="left", va="top")
         y -= 0.0148
+
+
+#: the footer's lines (below panel 4) and the characters a line holds at 8 pt
+_FOOTER_LINES, _WIDTH = 8, 190
+
+
+def _wrapped(text: str, indent: str = "    ") -> list[str]:
+    """``text`` in lines of at most :data:`_WIDTH` characters, broken at spaces."""
+    import textwrap
+
+    return textwrap.wrap(text, _WIDTH, subsequent_indent=indent, break_long_words=True) or [""]
+
+
+def _rejected_lines(rej: Sequence[str], room: int) -> list[tuple[str, str]]:
+    """The rejected stretches, whole, wrapped in up to ``room`` lines (it was one line cut
+    at 190 characters with an ellipsis); beyond that the first ones and how many more."""
+    if not rej:
+        return []
+    for shown in range(len(rej), 0, -1):
+        more = len(rej) - shown
+        text = "rejected: " + ";  ".join(rej[:shown])
+        if more:
+            text += f";  and {more} more (see the report's periods.rejected)"
+        pieces = _wrapped(text)
+        if len(pieces) <= room:
+            return [(p, "#8b0000") for p in pieces]
+    return [(f"rejected: {len(rej)} stretches (see the report's periods.rejected)", "#8b0000")]

@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._words import count as _count
 from .estimate import Estimates, KpReference, PeriodValues, kp_arrays
 from .records import Estimate, Recording, RelayTest, TestWindow, Warning_
 from .results import BaselineSensitivity, Drift, NoiseLevel
@@ -579,7 +580,9 @@ def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
     warnings.extend(_settling_warnings(pv, n))
     gaps = [r for r in test.rejected if r.reason.startswith("gap")]
     if gaps:
-        warnings.append(Warning_("gap", f"{len(gaps)} period(s) rejected for gaps in the data"))
+        warnings.append(
+            Warning_("gap", f"{_count(len(gaps), 'period')} rejected for gaps in the data")
+        )
     # drift and baseline sensitivity
     info, w = drift(pv, test, ref)
     warnings.extend(w)

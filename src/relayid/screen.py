@@ -117,7 +117,7 @@ def screen(rec: Recording) -> Recording:
         warns.append(
             Warning_(
                 "wild-samples",
-                f"{path}: {role} {s.name!r}: dropped {n} of {v.size} sample(s) far outside its "
+                f"{path}: {role} {s.name!r}: dropped {n} of {v.size} samples far outside its "
                 f"range {float(lo):.4g} to {float(hi):.4g} (values {ex}{', ...' if n > 3 else ''}"
                 f" at {at}): a corrupted record or a sensor fault, not the process",
             )
@@ -263,7 +263,7 @@ def _stray_times(rec: Recording, warns: list[Warning_]) -> Recording:
         warns.append(
             Warning_(
                 "implausible-times",
-                f"{rec.source.path}: {role} {s.name!r}: dropped {n} of {m.size} sample(s) "
+                f"{rec.source.path}: {role} {s.name!r}: dropped {n} of {m.size} samples "
                 f"stamped far outside the recording ({at}): a corrupted timestamp",
             )
         )

@@ -480,7 +480,7 @@ def test_unknown_signal_lists_the_candidates(tmp_path):
     p = tmp_path / "w.csv"
     writers.write_csv(p, relay(5), EPOCH)
     with pytest.raises(
-        SignalNotFoundError, match=r"w\.csv: no signal 'nope' for --y; it has: OP, PV"
+        SignalNotFoundError, match=r"w\.csv: no signal 'nope' for y; it has: OP, PV"
     ):
         rio.read(p, u="OP", y="nope")
 
@@ -488,7 +488,7 @@ def test_unknown_signal_lists_the_candidates(tmp_path):
 def test_unknown_tag_in_long_export_lists_the_tags(tmp_path):
     p = tmp_path / "l.csv"
     writers.write_csv(p, relay(5), EPOCH, layout="long")
-    with pytest.raises(SignalNotFoundError, match=r"no signal 'X' for --u; it has: OP, PV"):
+    with pytest.raises(SignalNotFoundError, match=r"no signal 'X' for u; it has: OP, PV"):
         rio.read(p, u="X", y="PV")
 
 
@@ -496,7 +496,7 @@ def test_ambiguous_names_cannot_be_picked(tmp_path):
     p = tmp_path / "amb.csv"
     t = np.arange(5.0)
     writers.write_csv(p, {"a": (t, t), "b": (t, t)}, EPOCH)
-    with pytest.raises(SignalNotFoundError, match=r"cannot pick --u/--y .*candidates: a, b"):
+    with pytest.raises(SignalNotFoundError, match=r"cannot pick u/y .*candidates: a, b"):
         rio.read(p)
 
 

@@ -164,7 +164,7 @@ def test_signals_lists_an_undecodable_topic_with_its_count(tmp_path):
     assert (o["topic"], o["messages"]) == ("/only", N)
     assert "flatbuffer" in o["reason"]
     rc, out, err = _signals(str(p))
-    assert rc == 0 and "/only" in out and f"{N} message(s)" in out and "flatbuffer" in out
+    assert rc == 0 and "/only" in out and f"{N} messages" in out and "flatbuffer" in out
 
 
 def test_signals_shows_reader_warnings_in_text_and_json(tmp_path):

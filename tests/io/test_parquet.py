@@ -152,7 +152,7 @@ def test_long_parquet_unknown_tag_lists_the_tags(tmp_path):
     p = tmp_path / "missing.parquet"
     writers.write_parquet(p, s, EPOCH, layout="long", row_group_size=10)
     with pytest.raises(
-        SignalNotFoundError, match=r"missing\.parquet: no signal 'LOOP7.XX' for --y; it has: "
+        SignalNotFoundError, match=r"missing\.parquet: no signal 'LOOP7.XX' for y; it has: "
     ):
         rio.read(p, u="LOOP7.OP", y="LOOP7.XX")
 

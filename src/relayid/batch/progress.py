@@ -7,7 +7,28 @@ writes the log lines.  ``tqdm`` is imported when a bar is drawn, not with the pa
 
 from __future__ import annotations
 
+import os
 from typing import IO, Any
+
+
+def without_path(error: str | None, display: str) -> str:
+    """``error`` without its leading ``"<path>: "`` when that path is the input ``display``
+    names (as given, or the same file by another name): a line that names the input already
+    need not repeat it (``failed default in/x.csv: /abs/in/x.csv: cannot pick ...``)."""
+    text = error or ""
+    head, sep, rest = text.partition(": ")
+    if not sep or not rest:
+        return text
+    if head == display:
+        return rest
+    try:
+        same = os.path.basename(head) == os.path.basename(display) and (
+            os.path.realpath(head) == os.path.realpath(display)
+        )
+    except (OSError, ValueError):
+        same = False
+    return rest if same else text
+
 
 # ---------------------------------------------------------------------------- progress
 
@@ -36,7 +57,7 @@ class Progress:
             self.failed += 1
         n = f"[{self.done}/{self.total}]"
         if status == "failed":
-            self.line(f"relayid batch: {n} failed {loop} {display}: {error}")
+            self.line(f"relayid batch: {n} failed {loop} {display}: {without_path(error, display)}")
         elif self.mode == "log":
             self.line(f"relayid batch: {n} ok {loop} {display}")
         if self._bar is not None:

@@ -52,7 +52,7 @@ def resolve_roles(
             continue
         if name not in names:
             raise SignalNotFoundError(
-                f"{path}: no signal {name!r} for --{role}; it has: {_listing(names)}"
+                f"{path}: no signal {name!r} for {role}; it has: {_listing(names)}"
             )
         out[role] = name
     notes: list[str] = []
@@ -73,7 +73,7 @@ def resolve_roles(
         if len(found) != 1:
             what = "several pairs match" if found else "no conventional pair of names"
             raise SignalNotFoundError(
-                f"{path}: cannot pick --u/--y ({what}); name them, candidates: {_listing(names)}"
+                f"{path}: cannot pick u/y ({what}); name them, candidates: {_listing(names)}"
             )
         out.setdefault("u", found[0][0])
         out.setdefault("y", found[0][1])

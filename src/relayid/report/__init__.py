@@ -236,6 +236,23 @@ class Report:
 
         return report_html(self)
 
+    def __repr__(self) -> str:
+        """One line: the source, its format and the tests (``print(report)`` printed the
+        whole report, 28 kB; ``to_json()`` gives it all, ``format_summary`` the tables)."""
+        from .._words import count
+
+        src = self.source_info
+        tests = ", ".join(repr(t) for t in self.results()[:3])
+        more = f", ... ({self.n_analysed} tests)" if len(self.results()) > 3 else ""
+        return (
+            f"<relayid Report of {src.path!r} ({src.format}): "
+            f"{count(self.n_analysed, 'relay test')} analysed"
+            f"{', ' + count(len(self.warnings), 'warning') if self.warnings else ''}"
+            f"{': ' + tests + more if tests else ''}>"
+        )
+
+    __str__ = __repr__
+
 
 @dataclass(frozen=True)
 class TestResult:
@@ -246,6 +263,22 @@ class TestResult:
 
     report: Report
     index: int
+
+    def __repr__(self) -> str:
+        """One line: the test (and phase), its Kp and Ku, the exact Ku and the recommended
+        model (``print(report.test(0))`` printed its report whole)."""
+
+        def g(name: str) -> str:
+            e = self.estimates.get(name)
+            return "-" if e is None or e.value is None else f"{e.value:.5g}"
+
+        ult, rec = self.ultimate, self.recommended
+        phase = f" phase {self.phase}" if self.phase else ""
+        exact = f", Ku exact {ult.Ku:.5g}" if ult is not None else ""
+        model = f", {rec.structure} ({rec.method})" if rec is not None else ", no trusted model"
+        return f"<test {self.test_id}{phase}: Kp {g('Kp')}, Ku {g('Ku')}{exact}{model}>"
+
+    __str__ = __repr__
 
     @property
     def entry(self) -> Mapping[str, Any]:
@@ -659,6 +692,8 @@ def format_summary(report: Mapping[str, Any]) -> str:
 def _summary_head(report: Mapping[str, Any]) -> list[str]:
     """The summary's first lines: the source, the report's warnings, the tests found and those
     not analysed."""
+    from .._words import count
+
     lines = [f"relayid {report['relayid_version']}: {report['source']['path']}"]
     for w in report.get("warnings", []):
         lines.append(f"  warning [{w['code']}]: {w['message']}")
@@ -666,7 +701,7 @@ def _summary_head(report: Mapping[str, Any]) -> list[str]:
     rejected = report.get("rejected_tests") or []
     if found is not None and (found > 1 or rejected):
         lines.append(
-            f"{found} relay test(s) found, {report.get('tests_analysed', found)} analysed"
+            f"{count(found, 'relay test')} found, {report.get('tests_analysed', found)} analysed"
             + (f", {len(rejected)} not:" if rejected else "")
         )
         for r in rejected:
