@@ -507,9 +507,9 @@ def _legend_clear_of_traces(ax: Axes, legend: Any) -> None:
     ys = [
         np.asarray(line.get_ydata(), float)
         for line in ax.get_lines()
-        if line.get_transform() == ax.transData and len(line.get_ydata())
+        if line.get_transform() == ax.transData
     ]
-    finite = [float(np.nanmax(y)) for y in ys if np.isfinite(y).any()]
+    finite = [float(np.nanmax(y)) for y in ys if y.size and np.isfinite(y).any()]
     data_top = max(finite, default=None)
     if data_top is None or not math.isfinite(data_top) or not data_top > lo:
         return
