@@ -197,6 +197,18 @@ def test_bad_tag_options_are_one_line_usage_errors_before_any_work(tmp_path, run
     assert not (tmp_path / "o").exists()
 
 
+def test_a_tag_file_inside_an_input_folder_is_refused_but_inside_out_is_fine(tmp_path, run_cli):
+    inp = tmp_path / "in"
+    inp.mkdir()
+    rc, _o, err = run_cli("batch", inp, "--out", inp / "o", "--tags", inp / "tags.csv")
+    assert rc == 2 and "is inside the input folder" in err and len(err.splitlines()) == 1
+    rc, _o, err = run_cli(
+        "batch", inp, "--out", inp / "o", "--tags", inp / "o" / "tags.csv", "--allow-empty"
+    )
+    assert rc == 0, err
+    assert (inp / "o" / "tags.csv").read_text() == "tag,time,value,quality\n"
+
+
 def test_a_bad_tag_pattern_in_the_config_names_the_line(tmp_path, run_cli):
     (tmp_path / "in").mkdir()
     cfg = tmp_path / "loops.toml"

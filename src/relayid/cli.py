@@ -600,10 +600,30 @@ def _check_tags_options(args: argparse.Namespace) -> None:
     from .batch.tags import check_pattern, check_tags_target
 
     check_tags_target(args.tags)
+    _tags_not_among_inputs(args.tags, args.inputs, args.out)
     if args.tag_pattern is not None:
         msg = check_pattern(args.tag_pattern)
         if msg:
             raise ConfigError(msg)
+
+
+def _tags_not_among_inputs(tags: str, inputs: Sequence[str], out: str) -> None:
+    """Refuse a tag file inside an input folder (outside ``--out``, which discovery skips):
+    the next batch would take it for a recording."""
+
+    def under(path: str, folder: str) -> bool:
+        f = os.path.realpath(folder)
+        return path == f or path.startswith(f.rstrip(os.sep) + os.sep)
+
+    t = os.path.realpath(tags)
+    if under(t, out):
+        return
+    for inp in inputs:
+        if os.path.isdir(inp) and under(t, inp):
+            raise ConfigError(
+                f"{tags}: is inside the input folder {inp}; the next batch would read the tag "
+                "file as a recording (write it into --out or elsewhere)"
+            )
 
 
 def _write_tags(args: argparse.Namespace, result: Any) -> None:
