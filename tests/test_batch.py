@@ -506,7 +506,8 @@ def test_the_bar_is_drawn_with_tqdm_imported_only_then():
     p.close()
     assert "tqdm" in sys.modules and p.done == 2 and p.failed == 1
     text = s.getvalue()
-    assert "relayid batch: [2/2] failed L b.csv: b.csv: no relay test\n" in text
+    # the error's own "b.csv: " not repeated after the input's name (issue 34)
+    assert "relayid batch: [2/2] failed L b.csv: no relay test\n" in text
     assert "2/2" in text.split("\r")[-1] and "1 failed" in text.split("\r")[-1]
     quiet = _io.StringIO()
     q = Progress(2, quiet, "quiet")

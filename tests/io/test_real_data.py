@@ -222,4 +222,4 @@ def test_signals_lists_the_topics_it_cannot_analyse(run_cli, name, topic, msgtyp
     other = {t["topic"]: t for t in json.loads(out)["not_analysable"]}
     assert other[topic]["type"] == msgtype and other[topic]["messages"] == count
     rc, text, _e = run_cli("signals", REAL / name)
-    assert re.search(rf"{re.escape(topic)}\s+{re.escape(msgtype)}\s+{count} message\(s\)", text)
+    assert re.search(rf"{re.escape(topic)}\s+{re.escape(msgtype)}\s+{count} messages", text)
