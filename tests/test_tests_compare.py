@@ -45,8 +45,9 @@ def test_tests_table_has_one_line_per_phase(run_cli):
     assert lines[1].split()[:2] == ["test", "phase"]
     row = lines[2].split()
     # test 0, phase 0, 30-180 s, input-biased relay 49/51, 20 settled periods of 7.3655 s
-    assert row[:7] == ["0", "0", "30", "180", "2026-03-05T08:00:30+00:00", "input-biased", "49"]
-    assert row[7:11] == ["51", "0.05", "20", "7.3655"]
+    # (the start time shown with its zone: the file's times are UTC, said as such)
+    assert row[:9] == ["0", "0", "30", "180", "2026-03-05", "08:00:30", "UTC", "input-biased", "49"]
+    assert row[9:13] == ["51", "0.05", "20", "7.3655"]
 
 
 def test_tests_of_a_recording_without_a_relay_test_exit_1(run_cli, tmp_path):

@@ -197,16 +197,30 @@ def _window(rec: Recording, opts: AnalysisOptions) -> Recording:
     except ValueError as err:
         raise ConfigError(f"{path}: --start/--end: {err}") from None
     if lo is not None and hi is not None and not lo < hi:
-        raise ConfigError(f"{path}: the window's start ({lo:g} s) is not before its end ({hi:g} s)")
+        raise ConfigError(
+            f"{path}: the window's start ({_when(rec, lo)}) is not before its end "
+            f"({_when(rec, hi)}); {rec.span()}"
+        )
     cut = rec.window(lo, hi)
     # (u stored on change has a sample a switch: five hold two whole periods)
     if len(cut.u) < 5 or len(cut.y) < 10:
+        secs = f"{lo if lo is not None else '-inf'}-{hi if hi is not None else 'inf'} s"
+        a = rec.local_time_at(lo) if lo is not None else "the start"
+        b = rec.local_time_at(hi) if hi is not None else "the end"
         raise AnalysisError(
-            f"{path}: the window {lo if lo is not None else '-inf'}-"
-            f"{hi if hi is not None else 'inf'} s holds {len(cut.u)} samples of u and "
-            f"{len(cut.y)} of y: too few for a relay test"
+            f"{path}: the window {secs}"
+            + (f" ({a} to {b})" if rec.epoch is not None else "")
+            + f" holds {len(cut.u)} samples of u and {len(cut.y)} of y: too few for a relay "
+            f"test; {rec.span()}"
         )
     return cut
+
+
+def _when(rec: Recording, t: float) -> str:
+    """``t`` [s] in an error: the seconds and the time in the recording's zone
+    (``3660 s, 2026-03-01 10:01:00 +01:00``), the seconds alone without an epoch."""
+    at = rec.local_time_at(t)
+    return f"{t:g} s, {at}" if at else f"{t:g} s"
 
 
 def analyze_file(

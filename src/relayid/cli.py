@@ -28,7 +28,11 @@ def _add_format_options(p: argparse.ArgumentParser) -> None:
         metavar="SECONDS",
         help="sample interval of a file without a time column",
     )
-    g.add_argument("--timezone", help="IANA zone of naive local timestamps, e.g. Europe/Amsterdam")
+    g.add_argument(
+        "--timezone",
+        help="IANA zone (e.g. Europe/Amsterdam) of naive local timestamps, of --start/--end "
+        "without a zone, and of the times shown (default: the file's zone, else UTC)",
+    )
     g.add_argument(
         "--time-source",
         choices=("log", "header"),
@@ -151,8 +155,9 @@ def _add_analysis_options(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--start",
         metavar="WHEN",
-        help="analyse from this time: ISO 8601 (UTC unless a zone is given) or seconds in the "
-        "report's time base (window.start_s)",
+        help="analyse from this time: ISO 8601 (without a zone: in --timezone, else in the "
+        "zone of the file's times, else UTC) or seconds in the report's time base "
+        "(window.start_s)",
     )
     g.add_argument("--end", metavar="WHEN", help="analyse up to this time (as --start)")
     g.add_argument(
@@ -281,6 +286,11 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
     )
     h.add_argument("--catalog", default=".", metavar="DIR", help="batch output folder or file")
     h.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    h.add_argument(
+        "--timezone",
+        help="show the times in this zone, e.g. Europe/Amsterdam (default: each test's in the "
+        "zone of its report, the processing's in UTC)",
+    )
     h.add_argument(
         "--format",
         choices=("table", "json", "csv"),
@@ -556,6 +566,13 @@ def _history(args: argparse.Namespace) -> int:
 
     from .batch import format_history, history, history_trend
 
+    if args.timezone is not None:
+        from ._zones import zone_of
+
+        try:
+            zone_of(args.timezone)
+        except ValueError as err:
+            raise ConfigError(f"--timezone: {err}") from None
     rows = history(args.loop, args.catalog)
     fmt = "json" if args.json else args.history_format
     if fmt == "json":
@@ -578,7 +595,7 @@ def _history(args: argparse.Namespace) -> int:
             w.writerow([csv_cell(vals.get(c)) for c in cols])
         _out(buf.getvalue(), "the history", end="")
     else:
-        _out(format_history(args.loop, rows), "the history")
+        _out(format_history(args.loop, rows, args.timezone), "the history")
     return 0
 
 

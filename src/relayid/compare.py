@@ -78,6 +78,7 @@ def _side(path: str, report: Any, t: Any) -> dict[str, Any]:
         "start_s": span.start_s,
         "start_time": span.start_time,
         "end_time": span.end_time,
+        "timezone": report.source_info.timezone,
     }
 
 
@@ -205,10 +206,12 @@ def _interval(ci: Any) -> str:
 def format_comparison(doc: Mapping[str, Any]) -> str:
     """:func:`compare_tests`' result as a text table; a change beyond both intervals is
     starred, as in ``relayid history``."""
+    from ._zones import local_text
+
     lines = []
     for side in ("a", "b"):
         s = doc[side]
-        when = s["start_time"] or f"{s['start_s']:g} s"
+        when = local_text(s["start_time"], s.get("timezone")) or f"{s['start_s']:g} s"
         lines.append(f"{side.upper()}: {s['report']} test {s['test']} (phase {s['phase']}), {when}")
     head = ("quantity", "A", "A 95 % interval", "B", "B 95 % interval", "change", "unit")
     table: list[tuple[str, ...]] = [head]

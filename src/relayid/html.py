@@ -37,6 +37,7 @@ from urllib.parse import quote
 from ._fs import atomic_write_text, check_target
 from ._version import __version__
 from ._words import count
+from ._zones import local_text, zone_name
 from .errors import ConfigError, MissingExtraError, RelayIdError
 from .report import SCHEMA, Report, TestResult, read_report, read_source
 
@@ -312,7 +313,8 @@ def _source_section(report: Report, version: str, schema: str) -> list[str]:
             extra = f" ({fmt(n)} samples)" if n is not None else ""
             rows.append((f"{role}, {what}", _Raw(f"<code>{esc(name)}</code>{esc(extra)}")))
     if src.epoch:
-        rows.append(("time zero", _text(src.epoch)))
+        rows.append(("time zero", _text(local_text(src.epoch, src.timezone))))
+        rows.append(("times shown in", _text(zone_name(src.timezone))))
     rows.append(("input SHA-256", _Raw(f"<code>{esc(src.sha256 or 'none')}</code>")))
     rows.append(("relayid version", version))
     rows.append(("report schema", _Raw(f"<code>{esc(schema)}</code>")))
@@ -335,7 +337,13 @@ def _source_section(report: Report, version: str, schema: str) -> list[str]:
             _table(
                 ("test", "start [s]", "end [s]", "start time", "why it was not analysed"),
                 (
-                    (fmt(r.index), fmt(r.start), fmt(r.end), _text(r.start_time), _text(r.reason))
+                    (
+                        fmt(r.index),
+                        fmt(r.start),
+                        fmt(r.end),
+                        _text(local_text(r.start_time, src.timezone)),
+                        _text(r.reason),
+                    )
                     for r in rejected
                 ),
                 numeric=(0, 1, 2),
@@ -631,6 +639,7 @@ def _test_section(report: Report, i: int, figure: str | None, figure_note: str |
     first_of_test = all(r.test_id != k for r in report.results()[:i])
     anchor = f'<span id="test-{k}"></span>' if first_of_test else ""
     relay, win = tr.relay, tr.span
+    zone = report.source_info.timezone
     est_rows = _records(tr.estimates_frame())
     est = {str(r["estimate"]): r for r in est_rows}
     model = tr.recommended_model()
@@ -644,7 +653,8 @@ def _test_section(report: Report, i: int, figure: str | None, figure_note: str |
         f"({esc(_text(relay.baseline_source))}); window {fmt(win.start_s)} to "
         f"{fmt(win.end_s)} s"
         + (
-            f" ({esc(_text(win.start_time))} to {esc(_text(win.end_time))})"
+            f" ({esc(_text(local_text(win.start_time, zone)))} to "
+            f"{esc(_text(local_text(win.end_time, zone)))})"
             if win.start_time
             else ""
         )

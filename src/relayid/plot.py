@@ -475,7 +475,7 @@ def _panel_test(
     _headroom(au, top=0.35, bottom=0.35)
     ay.set_ylabel(_label("y", yu))
     au.set_ylabel(_label("u", uu))
-    au.set_xlabel("time [s]")
+    au.set_xlabel(_time_label(rec))
     ay.tick_params(labelbottom=False)
     ay.set_title(
         "(1) the test: accepted periods shaded, rejected ones hatched with their reason",
@@ -989,6 +989,19 @@ def _replay(
 # ----------------------------------------------------------------------------- text
 
 
+def _local(when: str | None, zone: str | None) -> str:
+    """An ISO 8601 time of the report in its zone, with the zone."""
+    from ._zones import local_text
+
+    return local_text(when, zone) or "-"
+
+
+def _time_label(rec: Recording) -> str:
+    """The time axis: seconds, and after what time (in the recording's zone) when known."""
+    t0 = rec.local_time_at(0.0)
+    return f"time [s] after {t0}" if t0 else "time [s]"
+
+
 def _title(
     fig: Figure,
     report: Report,
@@ -1011,8 +1024,9 @@ def _title(
     sub = (
         f"relay test {i + 1} of {n}: {r.kind if r else '?'} relay, h = {_g(r.h if r else None)}, "
         f"delta_i = {_g(r.delta_i if r else None)}, delta_o = {_g(r.delta_o if r else None)}, "
-        f"window {_g(w.start_s if w else None)}–{_g(w.end_s if w else None)} s, "
-        f"{count} settled periods"
+        f"window {_g(w.start_s if w else None)}–{_g(w.end_s if w else None)} s"
+        + (f" (from {_local(w.start_time, src.timezone)})" if w and w.start_time else "")
+        + f", {count} settled periods"
     )
     if n > 1:
         sub += f"  (one figure per test; {'the others are' if n > 2 else 'the other is'} grey)"

@@ -186,13 +186,16 @@ class Recording:
     """The signals of one recording, by role (``"u"``, ``"y"``, optionally ``"sp"``).
 
     ``epoch`` is the absolute time (tz-aware, UTC) of ``t = 0``, or None when the file only has
-    relative times.
+    relative times.  ``zone``: the zone its times are shown in and a time typed without a zone
+    is read in (``--timezone``, else the zone of the file's own times: an IANA name or an offset
+    such as ``+01:00``); None is UTC.
     """
 
     signals: Mapping[str, Signal]
     source: SourceInfo
     epoch: _dt.datetime | None = None
     warnings: tuple[Warning_, ...] = ()
+    zone: str | None = None
 
     @property
     def u(self) -> Signal:
@@ -218,10 +221,29 @@ class Recording:
             return None
         return (self.epoch + _dt.timedelta(seconds=float(t))).isoformat()
 
+    def local_time_at(self, t: float) -> str | None:
+        """``t`` seconds after the epoch as shown, in :attr:`zone` with the zone
+        (``2026-03-01 09:01:00 +01:00``, ``... UTC``), or None without an epoch."""
+        from ._zones import local_text
+
+        return local_text(self.time_at(t), self.zone)
+
+    def span(self) -> str:
+        """Where the recording's samples lie: ``the recording runs from A to B (0-3600 s)``,
+        the times in :attr:`zone` (the seconds alone without an epoch)."""
+        from ._zones import span_text
+
+        starts = [float(s.t[0]) for s in self.signals.values() if len(s)]
+        ends = [float(s.t[-1]) for s in self.signals.values() if len(s)]
+        if not starts:
+            return "the recording holds no sample"
+        a, b = min(starts), max(ends)
+        return span_text(self.time_at(a), self.time_at(b), self.zone, a, b)
+
     def seconds_at(self, when: float | str) -> float:
         """``when`` in the recording's time base [s after the epoch]: a number is taken as
         such (the ``start_s``/``end_s`` of a report); a string as an ISO 8601 time (a time
-        without a zone is UTC).
+        without a zone is in :attr:`zone`: ``--timezone``, else the file's zone, else UTC).
 
         Raises
         ------
@@ -234,8 +256,10 @@ class Recording:
             return float(when)
         except ValueError:
             pass
+        from ._zones import parse_local
+
         try:
-            at = parse_iso_time(when)
+            at = parse_local(when, self.zone)
         except ValueError:
             raise ValueError(
                 f"{when!r} is neither a number of seconds nor an ISO 8601 time"

@@ -42,7 +42,8 @@ __all__ = [
 class ReportSource:
     """The recording a report was made from: its path, format, SHA-256, the source's names
     of the roles ``u``, ``y``, ``sp`` (None: not read), its epoch (ISO 8601; None: relative
-    time) and the samples read of each role."""
+    time), the samples read of each role and the zone its times are shown in (``timezone``:
+    an IANA name, an offset such as ``+01:00`` or ``UTC``; None without an epoch)."""
 
     path: str | None
     format: str | None
@@ -50,6 +51,7 @@ class ReportSource:
     signals: Mapping[str, str | None] = field(default_factory=dict)
     epoch: str | None = None
     samples: Mapping[str, int] = field(default_factory=dict)
+    timezone: str | None = None
 
 
 class ComplexPoint:

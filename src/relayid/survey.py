@@ -31,6 +31,7 @@ def survey(rec: Recording, options: Any = None) -> dict[str, Any]:
     """
     from . import sampling as _sampling
     from . import screen as _screen
+    from ._zones import zone_name
     from .analyze import AnalysisOptions, _chosen, _window
     from .segment import relay_stretches, segment
 
@@ -64,6 +65,7 @@ def survey(rec: Recording, options: Any = None) -> dict[str, Any]:
         "path": rec.source.path,
         "format": rec.source.format,
         "signals": {k: s.name for k, s in rec.signals.items() if k in ("u", "y", "sp")},
+        "timezone": zone_name(rec.zone) if rec.epoch is not None else None,
         "tests_found": seg.found,
         "phases": phases,
         "rejected": rejected,
@@ -133,7 +135,10 @@ def _g(x: Any, digits: int = 5) -> str:
 def format_survey(doc: dict[str, Any]) -> str:
     """:func:`survey`'s result as a text table: one line per phase, then the stretches not
     analysed and the warnings."""
+    from ._zones import local_text
+
     phases, rejected = doc["phases"], doc["rejected"]
+    zone = doc.get("timezone")
     n_tests = len({p["test"] for p in phases})
     found = doc["tests_found"]
     lines = [
@@ -152,7 +157,7 @@ def format_survey(doc: dict[str, Any]) -> str:
                 str(p["phase"]),
                 _g(p["start_s"], 6),
                 _g(p["end_s"], 6),
-                p["start_time"] or "-",
+                local_text(p["start_time"], zone) or "-",
                 p["kind"],
                 _g(p["u_low"]),
                 _g(p["u_high"]),
@@ -171,7 +176,7 @@ def format_survey(doc: dict[str, Any]) -> str:
             ).rstrip()
         )
     for r in rejected:
-        when = r["start_time"] if r["start_time"] else f"{_g(r['start_s'], 6)} s"
+        when = local_text(r["start_time"], zone) or f"{_g(r['start_s'], 6)} s"
         lines.append(f"test {r['test']} at {when} not analysable: {r['reason']}")
     for w in doc["warnings"] + [w for p in phases for w in p["warnings"]]:
         lines.append(f"warning [{w['code']}]: {w['message']}")

@@ -52,6 +52,7 @@ def history(loop: str, catalog: str | os.PathLike[str] = ".") -> list[dict[str, 
         lo, hi = extra.get("Kp_ci95_low"), extra.get("Kp_ci95_high")
         row["Kp_ci95"] = [lo, hi] if lo is not None and hi is not None else None
         row["model"] = extra.get("model")
+        row["timezone"] = extra.get("timezone")
         row.update(_exact_of(extra))
         row["Kp_change_pct"] = row["Kp_change_significant"] = None
         if row["status"] == "ok" and isinstance(row["Kp"], float):
@@ -163,9 +164,13 @@ def _trend(rows: Sequence[Mapping[str, Any]], key: str) -> dict[str, Any] | None
     }
 
 
-def format_history(loop: str, rows: Sequence[Mapping[str, Any]]) -> str:
+def format_history(
+    loop: str, rows: Sequence[Mapping[str, Any]], timezone: str | None = None
+) -> str:
     """A table of :func:`history` rows, with the change of ``Kp``, ``Ku``, ``wu`` against the
-    first successful row."""
+    first successful row; the test's time in ``timezone`` (None: the zone of its report,
+    else UTC) and the processing's in UTC, each with its zone."""
+    from .._zones import local_text
 
     def g(x: Any) -> str:
         return "-" if x is None else f"{x:.5g}" if isinstance(x, float) else str(x)
@@ -182,8 +187,8 @@ def format_history(loop: str, rows: Sequence[Mapping[str, Any]]) -> str:
         )
         table.append(
             (
-                (r["recorded_at"] or "-")[:19],
-                (r["processed_at"] or "-")[:19],
+                local_text(r["recorded_at"], timezone or r.get("timezone")) or "-",
+                local_text(r["processed_at"], timezone) or "-",
                 g(r.get("test")),
                 r["status"],
                 g(r["Kp"]),

@@ -177,11 +177,14 @@ def summarize(report: Report) -> dict[str, Any]:
             one = {
                 "test": k,
                 "test_start": t.span.start_time,
+                "timezone": report.source_info.timezone,
                 **_test_fields(t),
                 "warnings": n_warn + sum(len(e.warnings) for e in entries),
             }
             per_test.append(one)
-        row.update({k: v for k, v in per_test[0].items() if k not in ("test", "test_start")})
+        row.update(
+            {k: v for k, v in per_test[0].items() if k not in ("test", "test_start", "timezone")}
+        )
         row["per_test"] = per_test
         if report.tests_found is not None:
             row["tests_found"] = report.tests_found

@@ -204,11 +204,36 @@ def read(
     p = os.fspath(path)
     check_input(p)
     opts = options or ReadOptions(**option_kwargs)
+    check_timezone(opts.timezone, p)
     fmt = format or detect_format(p)
     roles: dict[str, str | None] = {"u": u, "y": y, "sp": sp}
     if y0_from is not None:
         roles["ambient"] = y0_from
-    return _reader(fmt).read(p, roles, opts)
+    rec = _reader(fmt).read(p, roles, opts)
+    if opts.timezone is not None and rec.zone != opts.timezone:
+        # the zone asked for is the zone shown, also for times the file gives with a zone
+        import dataclasses
+
+        rec = dataclasses.replace(rec, zone=opts.timezone)
+    return rec
+
+
+def check_timezone(zone: str | None, path: str) -> None:
+    """Refuse an unknown ``--timezone`` (with one line naming the file), also for a file
+    whose times carry their own zone.
+
+    Raises
+    ------
+    ReaderError
+    """
+    if zone is None:
+        return
+    from .._zones import zone_of
+
+    try:
+        zone_of(zone)
+    except ValueError as err:
+        raise ReaderError(f"{path}: {err} (--timezone)") from None
 
 
 def list_signals(
@@ -218,5 +243,6 @@ def list_signals(
     p = os.fspath(path)
     check_input(p)
     opts = options or ReadOptions()
+    check_timezone(opts.timezone, p)
     fmt = format or detect_format(p)
     return _reader(fmt).list_signals(p, opts)

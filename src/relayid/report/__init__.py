@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 from .._fs import atomic_write_text
 from .._json import finite_tree
 from .._version import __version__
+from .._zones import local_text, zone_name
 from ..records import Estimate, ModelFit, RejectedTest, Warning_, merge_warnings
 from ..results import (
     BaselineSensitivity,
@@ -429,6 +430,7 @@ def build_report(
             for r in ("u", "y", "sp")
         },
         "epoch": rec.epoch.isoformat() if rec.epoch is not None else None,
+        "timezone": zone_name(rec.zone) if rec.epoch is not None else None,
         "samples": {r: len(s) for r, s in rec.signals.items()},
     }
     if src.details:
@@ -645,8 +647,9 @@ def format_summary(report: Mapping[str, Any]) -> str:
     their 95 % intervals, the exact ultimate point, the models, the recommended one, the
     suggested tuning and the warnings, as aligned tables (at most about 100 columns)."""
     lines = _summary_head(report)
+    zone = report["source"].get("timezone")
     for i, t in enumerate(report["tests"]):
-        lines += _summary_header(i, t)
+        lines += _summary_header(i, t, zone)
         lines += _summary_lead(t)
         lines += _table(_estimate_rows(t), right=(1,))
         lines += _summary_models(t)
@@ -669,14 +672,16 @@ def _summary_head(report: Mapping[str, Any]) -> list[str]:
             f"{found} relay test(s) found, {report.get('tests_analysed', found)} analysed"
             + (f", {len(rejected)} not:" if rejected else "")
         )
+        zone = report["source"].get("timezone")
         for r in rejected:
-            when = r.get("start_time") or f"{_fmt(r['start_s'])} s"
+            when = local_text(r.get("start_time"), zone) or f"{_fmt(r['start_s'])} s"
             lines.append(f"  test {r['test']} at {when}: {r['reason']}")
     return lines
 
 
-def _summary_header(i: int, t: Mapping[str, Any]) -> list[str]:
-    """The relay and the window of the ``i``-th entry of ``tests[]``."""
+def _summary_header(i: int, t: Mapping[str, Any], zone: str | None = None) -> list[str]:
+    """The relay and the window of the ``i``-th entry of ``tests[]`` (its times in ``zone``,
+    with the zone)."""
     r = t["relay"]
     label = f"test {t['test']}, phase {t['phase']}" if "test" in t else f"test {i + 1}"
     win = t["window"]
@@ -685,7 +690,7 @@ def _summary_header(i: int, t: Mapping[str, Any]) -> list[str]:
         f"delta_o={_fmt(r['delta_o'])}, {t['periods']['count']} settled periods",
         f"  window {_fmt(win['start_s'])}-{_fmt(win['end_s'])} s"
         + (
-            f" ({win['start_time'][:19]} to {win['end_time'][:19]})"
+            f" ({local_text(win['start_time'], zone)} to {local_text(win['end_time'], zone)})"
             if win.get("start_time")
             else ""
         ),

@@ -512,6 +512,7 @@ def source_of(d: Json) -> ReportSource:
         signals={str(k): v for k, v in (d.get("signals") or {}).items()},
         epoch=d.get("epoch"),
         samples={str(k): int(v) for k, v in (d.get("samples") or {}).items()},
+        timezone=d.get("timezone"),
     )
 
 

@@ -220,7 +220,9 @@ def assemble(
     src = SourceInfo(
         path, fmt, digest, {r.role: r.name for r in raws}, details, pending_sha256=pending
     )
-    return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)))
+    zones = {r.times.zone for r in raws}
+    zone = timezone if naive else (zones.pop() if len(zones) == 1 else None)
+    return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)), zone=zone)
 
 
 # a signal after its bad samples are dropped: the raw signal, its times (ns or s), its values

@@ -584,6 +584,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         table = table.filter(bool_array(tag_mask(table.column(layout.tag), list(chosen.values()))))
         raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
+    _file_zone(path, d, layout, raws)
     return assemble(
         path,
         "csv",
@@ -594,6 +595,35 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         sha256=digest if digest is not None else BackgroundHash(path),
         defer=opts.defer_hash,
     )
+
+
+def _file_zone(path: str, d: Dialect, layout: Layout, raws: list[Any]) -> None:
+    """The zone of times pyarrow's parser read with a UTC offset (it keeps none): the one
+    offset of the first and last rows' times (``+01:00``), else none (UTC; a file whose offset
+    changes, at a DST change, has no one zone), set on the raw signals' times."""
+    from .times import _sample_zone
+
+    utc = [r for r in raws if r.times.kind == "utc" and r.times.style.startswith("timestamp")]
+    if not utc or layout.time is None or layout.date is not None or layout.time not in d.names:
+        return
+    k = d.names.index(layout.time)
+    texts: list[str] = []
+    try:
+        with open(path, "rb") as f:
+            head = f.read(_HEAD)
+            f.seek(max(0, os.path.getsize(path) - _HEAD))
+            tail = f.read(_HEAD)
+    except OSError:
+        return
+    for chunk, rows in ((head, slice(1, 21)), (tail, slice(-20, -1))):
+        lines = re.split(r"\r\n|\n|\r", chunk.decode(d.encoding, errors="replace"))
+        for line in lines[rows]:
+            fields = _fields(line, d.delimiter)
+            if len(fields) == len(d.names) and re.match(STYLES[0][1], fields[k].strip()):
+                texts.append(fields[k].strip())
+    zone = _sample_zone(texts) if texts else None
+    for r in utc:
+        r.times.zone = zone
 
 
 def list_signals(path: str, opts: ReadOptions) -> SignalList:

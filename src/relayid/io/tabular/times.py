@@ -47,7 +47,8 @@ class Times:
 
     ``ns`` int64 nanoseconds since 1970 (UTC when ``kind == "utc"``, wall clock when
     ``"naive"``), or ``seconds`` float64 relative seconds when ``kind == "relative"``.
-    ``valid`` marks rows whose time parsed.
+    ``valid`` marks rows whose time parsed.  ``zone``: the file's own zone of times with a UTC
+    offset (``+01:00``, an Arrow timestamp's zone), when one zone holds for all; else None.
     """
 
     kind: str  # "utc" | "naive" | "relative"
@@ -57,6 +58,7 @@ class Times:
     style: str = ""
     notes: list[Warning_] = field(default_factory=list)
     bad_examples: list[str] = field(default_factory=list)
+    zone: str | None = None
 
     def take(self, idx: np.ndarray | slice) -> Times:
         """The rows ``idx`` (a ``slice`` is a view, no copy)."""
@@ -66,6 +68,7 @@ class Times:
             None if self.ns is None else self.ns[idx],
             None if self.seconds is None else self.seconds[idx],
             self.style,
+            zone=self.zone,
         )
 
 
@@ -369,7 +372,32 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
             kind = "utc"
             ns = ns - offset_s * NS
             label += " with UTC offset"
+            offsets = np.unique(offset_s[valid])
+            zone = _offset_zone(int(offsets[0])) if offsets.size == 1 else None
+            ns = np.where(valid, ns, 0)
+            return Times(kind, valid, ns=ns, style=label, notes=notes, zone=zone)
     return Times(kind, valid, ns=np.where(valid, ns, 0), style=label, notes=notes)
+
+
+def _offset_zone(seconds: int) -> str:
+    from ..._zones import offset_name
+
+    return offset_name(seconds)
+
+
+def _sample_zone(sample: list[str]) -> str | None:
+    """The one UTC offset of a sample of ISO 8601 times (``Z``: UTC), None if they differ."""
+    offs = set()
+    for v in sample:
+        m = re.search(r"(Z|UTC|GMT|([+-])(\d{2}):?(\d{2})?)$", v.strip())
+        if m is None:
+            return None
+        if m.group(2) is None:
+            offs.add(0)
+        else:
+            sec = int(m.group(3)) * 3600 + int(m.group(4) or 0) * 60
+            offs.add(-sec if m.group(2) == "-" else sec)
+    return _offset_zone(offs.pop()) if len(offs) == 1 else None
 
 
 def _day_month(
@@ -507,7 +535,9 @@ def _timestamp_times(arr: Any) -> Times:
     if ints.null_count:
         ints = ints.fill_null(0)
     ns = np.asarray(arrow_numpy(ints), dtype=np.int64)
-    return Times("utc" if t.tz else "naive", valid, ns=ns, style=f"timestamp[{t.unit}]")
+    return Times(
+        "utc" if t.tz else "naive", valid, ns=ns, style=f"timestamp[{t.unit}]", zone=t.tz or None
+    )
 
 
 def _duration_times(arr: Any) -> Times:
@@ -638,6 +668,7 @@ def _iso_times(s: Any, sample: list[str]) -> Times | None:
             valid,
             ns=ns,
             style="ISO 8601" + (" with UTC offset" if tz else ""),
+            zone=_sample_zone(sample) if tz else None,
         )
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
         return None  # some bad values or an unusual spelling: the regex parser
@@ -670,14 +701,12 @@ def _bad_examples(strings: Any, valid: np.ndarray, k: int = 3) -> list[str]:
 
 
 def _zone(tz: str, path: str) -> Any:
-    from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+    from ..._zones import zone_of
 
     try:
-        return ZoneInfo(tz)
-    except (ZoneInfoNotFoundError, ValueError, OSError) as err:  # (a folder: IsADirectoryError)
-        raise ReaderError(
-            f"{path}: unknown time zone {tz!r} (use an IANA name such as 'Europe/Amsterdam')"
-        ) from err
+        return zone_of(tz)
+    except ValueError as err:
+        raise ReaderError(f"{path}: {err}") from None
 
 
 def _transitions(zone: Any, lo_s: int, hi_s: int) -> tuple[list[int], list[int]]:
