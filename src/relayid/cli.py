@@ -416,6 +416,7 @@ def _check_output_file(path: str) -> None:
 def _signals(args: argparse.Namespace) -> int:
     import json
 
+    from ._zones import local_text
     from .io import detect_format, list_signals
     from .io.ros.topics import list_topics
 
@@ -453,7 +454,7 @@ def _signals(args: argparse.Namespace) -> int:
                 _g(s.first_s),
                 _g(s.last_s),
                 _g(s.median_interval_s),
-                s.first_time or "-",
+                local_text(s.first_time, args.timezone) or "-",
             )
         )
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

@@ -222,8 +222,12 @@ def _data_block(
     lines: list[str], nonblank: list[int], hi: int, delim: str, ncols: int, run: int
 ) -> tuple[int, list[list[str]]]:
     """The index of the block's first line (the header, if any) and the block's rows split
-    into fields."""
+    into fields (title rows at its top left out, :func:`_title_rows`)."""
     block = [_fields(lines[i], delim) for i in nonblank if i >= hi][:run]
+    titles = _title_rows(block)
+    if titles:
+        hi = [i for i in nonblank if i >= hi][titles]
+        block = block[titles:]
     if len(block) > 1 and _like(_kinds(block[0]), _kinds(block[1])):
         # the block starts with data: a junk row (a wrong number of fields) cut the data in
         # the head; the data and the header go on above it
@@ -231,6 +235,31 @@ def _data_block(
         block = [_fields(lines[i], delim) for i in nonblank if i >= hi]
         block = [r for r in block if len(r) == ncols]
     return hi, block
+
+
+def _title_rows(block: list[list[str]]) -> int:
+    """How many rows at the top of a block are titles above the header, not the header: a
+    title (``PI DataLink export;;``, ``Server: PISRV01;;``) has text in its first field, fewer
+    non-empty fields than the rows below it and only empty ones after its last text; the
+    header under the titles holds text.  (A header with an unnamed first column,
+    ``;TIC101.OP;TIC101.PV``, is not a title.)"""
+
+    def filled(row: list[str]) -> int:
+        return sum(1 for f in row if f.strip())
+
+    k = 0
+    while k + 2 < len(block):
+        row = block[k]
+        below = max(filled(r) for r in block[k + 1 : k + 6])
+        n = filled(row)
+        packed = all(f.strip() for f in row[:n]) and n >= 1
+        text = "x" in _kinds(row)
+        if not (packed and text and n < below):
+            break
+        k += 1
+    if k and "x" not in _kinds(block[k]):
+        return 0  # no header under them: the first row stays the header, as before
+    return k
 
 
 def _header(
