@@ -2,7 +2,8 @@
 in every supported format, each with its expected report under ``sample_logs/expected/``.
 
 Run from the repository root:  python scripts/make_sample_logs.py
-With ``--reports-only`` the committed logs are kept and only their expected reports are
+With ``--only SUFFIX`` (``.datalink.xlsx``) only the logs of that format are written, with
+their expected reports.  With ``--reports-only`` the committed logs are kept and only their expected reports are
 rewritten (after a change of the analysis's numerics; tests/test_sample_logs.py then checks
 the new reports against the true plant).
 The recordings are deterministic (no random noise), so a fresh analysis must reproduce the
@@ -73,6 +74,8 @@ def writers(n: int) -> dict[str, tuple[dict[str, str], Writer]]:
         ".json.mcap": (TOPICS, lambda p, s, e: testing.write_mcap_json(p, s, e)),
         ".bag": (TOPICS, lambda p, s, e: testing.write_rosbag1(p, s, e, compression="lz4")),
         ".ros2": (TOPICS, lambda p, s, e: testing.write_rosbag2(p, s, e, storage="sqlite3")),
+        # a PI DataLink export in Excel: title rows above the header, a notes sheet first
+        ".datalink.xlsx": (NAMES, lambda p, s, e: testing.write_datalink_xlsx(p, s, e)),
     }
 
 
@@ -81,7 +84,15 @@ FORMATS_OF = {
     "ex1_wood_berry": (".csv", ".parquet"),
     "ex3_fopdt": (".csv", ".parquet"),
     "ex4_sopdt": (".csv", ".parquet"),
-    "ex4_sopdt_50ms": (".long.csv", ".long.parquet", ".mcap", ".json.mcap", ".bag", ".ros2"),
+    "ex4_sopdt_50ms": (
+        ".long.csv",
+        ".long.parquet",
+        ".mcap",
+        ".json.mcap",
+        ".bag",
+        ".ros2",
+        ".datalink.xlsx",
+    ),
 }
 
 
@@ -133,6 +144,7 @@ def rewrite_reports() -> int:
 def main() -> int:
     if sys.argv[1:] == ["--reports-only"]:
         return rewrite_reports()
+    only = sys.argv[2] if sys.argv[1:2] == ["--only"] and len(sys.argv) == 3 else None
     os.chdir(ROOT)  # report paths relative to the repository
     (OUT / "expected").mkdir(parents=True, exist_ok=True)
     write_truth()
@@ -148,6 +160,8 @@ def main() -> int:
             post_time=30.0,
         )
         for suffix in FORMATS_OF[name]:
+            if only is not None and suffix != only:
+                continue
             names, write = writers(sim.t.size)[suffix]
             path = OUT / f"{name}{suffix}"
             if path.is_dir():

@@ -21,7 +21,7 @@ __all__ = ["main"]
 
 def _add_format_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("reading")
-    g.add_argument("--format", help="skip detection: csv, parquet, mcap, rosbag1, ros2bag")
+    g.add_argument("--format", help="skip detection: csv, parquet, excel, mcap, rosbag1, ros2bag")
     g.add_argument(
         "--sample-time",
         type=float,

@@ -10,7 +10,8 @@ their times.  The log time of every message is its sample time plus ``log_delay`
 the header stamp and the log time can be told apart).
 
 Writers used: ``mcap_ros2.writer`` (ROS 2 CDR in MCAP), ``mcap.writer`` (JSON, protobuf),
-``rosbags.rosbag1.Writer`` and ``rosbags.rosbag2.Writer``.
+``rosbags.rosbag1.Writer`` and ``rosbags.rosbag2.Writer``; and ``openpyxl`` for a PI DataLink
+workbook (:func:`write_datalink_xlsx`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ __all__ = [
     "write_mcap_protobuf",
     "write_rosbag1",
     "write_rosbag2",
+    "write_datalink_xlsx",
+    "DATALINK_TITLES",
 ]
 
 Series = Mapping[str, tuple[Any, Any]]
@@ -438,3 +441,50 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+
+
+#: the title rows of a PI DataLink export above its header (a "PI DataLink export" sheet)
+DATALINK_TITLES: tuple[tuple[str, ...], ...] = (
+    ("PI DataLink export",),
+    ("Server: PISRV01",),
+    ("Start:", "05-Mar-2026 08:00:00"),
+    (),
+)
+
+
+def write_datalink_xlsx(
+    path: str | os.PathLike[str],
+    series: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    epoch: _dt.datetime,
+    *,
+    titles: Sequence[Sequence[str]] = DATALINK_TITLES,
+    sheets: Sequence[str] = ("Notes",),
+) -> None:
+    """An Excel workbook as PI DataLink (Excel's "Sampled Data"/"Timed Data") writes one: a
+    sheet ``Data`` with ``titles`` rows, the header (``Timestamp`` and the tag names), then
+    one row per sample time of the signals (all on the same times), the timestamps as Excel
+    date cells holding the naive wall-clock time of ``epoch + t`` in UTC; before it, small
+    sheets named ``sheets`` (a note each), which the reader must pass over.  Needs openpyxl
+    (the test extra)."""
+    import openpyxl
+
+    names = list(series)
+    t = series[names[0]][0]
+    for n in names[1:]:
+        if not np.array_equal(series[n][0], t):
+            raise ValueError("write_datalink_xlsx: the signals must share their times")
+    wb = openpyxl.Workbook()
+    wb.remove(wb.active)
+    for s in sheets:
+        wb.create_sheet(s).append([f"{s}: exported with PI DataLink"])
+    ws = wb.create_sheet("Data")
+    for row in titles:
+        ws.append(list(row))
+    ws.append(["Timestamp", *names])
+    wall = epoch.astimezone(_dt.timezone.utc).replace(tzinfo=None)
+    cols = [np.asarray(series[n][1], dtype=float) for n in names]
+    for k, tk in enumerate(np.asarray(t, dtype=float)):
+        ws.append([wall + _dt.timedelta(seconds=float(tk)), *(float(c[k]) for c in cols)])
+    for (cell,) in ws.iter_rows(min_row=len(titles) + 2, min_col=1, max_col=1):
+        cell.number_format = "yyyy-mm-dd hh:mm:ss.000"
+    wb.save(os.fspath(path))

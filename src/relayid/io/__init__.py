@@ -1,7 +1,8 @@
 """Readers: every supported file becomes the same :class:`~relayid.records.Recording`.
 
 Formats are detected by content, in a fixed order (ObsPy-style sniffing): a directory holding
-``metadata.yaml`` (ROS 2 bag), the MCAP magic, ``#ROSBAG V2.0``, ``PAR1`` (Parquet), then CSV.
+``metadata.yaml`` (ROS 2 bag), the MCAP magic, ``#ROSBAG V2.0``, ``PAR1`` (Parquet), an Excel
+workbook (a zip holding ``xl/workbook.xml``, or an OLE2 ``.xls``), then CSV.
 ``format=`` skips detection.  Each format lives in its own module with
 
 * ``sniff(path) -> bool`` -- never raises, leaves no file open;
@@ -73,6 +74,11 @@ def _ros2bag_file(path: str, head: bytes) -> bool:
     return os.path.basename(path) == "metadata.yaml" or head.startswith(SQLITE_MAGIC)
 
 
+def _workbook(path: str, head: bytes) -> bool:
+    """An ``.xlsx`` (a zip) or an ``.xls`` (an OLE2 file)."""
+    return head.startswith(b"PK\x03\x04") or head.startswith(b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1")
+
+
 # One loader per format, each with a literal import, so that the table is visible to static
 # tools and a reader's heavy imports happen only when that format is sniffed or read.
 
@@ -101,6 +107,12 @@ def _parquet() -> Reader:
     return parquet
 
 
+def _excel() -> Reader:
+    from .tabular import excel
+
+    return excel
+
+
 def _csv() -> Reader:
     from .tabular import csv
 
@@ -115,6 +127,7 @@ FORMATS: dict[str, Format] = {
         Format("mcap", "relayid.io.ros.mcap", _mcap, _starts_with(MCAP_MAGIC)),
         Format("rosbag1", "relayid.io.ros.bag1", _rosbag1, _starts_with(ROSBAG1_MAGIC)),
         Format("parquet", "relayid.io.tabular.parquet", _parquet, _starts_with(PARQUET_MAGIC)),
+        Format("excel", "relayid.io.tabular.excel", _excel, _workbook),
         Format("csv", "relayid.io.tabular.csv", _csv),
     )
 }
@@ -165,7 +178,9 @@ def detect_format(path: str | os.PathLike[str]) -> str:
                 return fmt
         except Exception:  # a sniffer must never raise; treat as "not mine"
             continue
-    raise UnknownFormatError(f"{p}: not a recording relayid can read (CSV, Parquet, MCAP, ROS bag)")
+    raise UnknownFormatError(
+        f"{p}: not a recording relayid can read (CSV, Parquet, Excel, MCAP, ROS bag)"
+    )
 
 
 def read(
