@@ -3,9 +3,9 @@ in every supported format, each with its expected report under ``sample_logs/exp
 
 Run from the repository root:  python scripts/make_sample_logs.py
 With ``--only SUFFIX`` (``.datalink.xlsx``) only the logs of that format are written, with
-their expected reports.  With ``--reports-only`` the committed logs are kept and only their expected reports are
-rewritten (after a change of the analysis's numerics; tests/test_sample_logs.py then checks
-the new reports against the true plant).
+their expected reports.  With ``--reports-only`` the committed logs are kept and only their
+expected reports are rewritten (after a change of the analysis's numerics;
+tests/test_sample_logs.py then checks the new reports against the true plant).
 The recordings are deterministic (no random noise), so a fresh analysis must reproduce the
 expected reports; tests/test_sample_logs.py checks that it does.
 """
