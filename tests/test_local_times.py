@@ -97,8 +97,13 @@ def test_summary_times_are_in_the_timezone_across_the_dst_change(run_cli, across
     rc, got, err = run_cli("tests", across_dst, "--timezone", AMS)
     assert rc == 0, err
     assert "2026-03-29 01:58:30 +01:00" in got
-    rc, got, err = run_cli("compare", out, out, "--tests", "0", "0")
-    assert "2026-03-29 01:58:30 +01:00" in got or "compared with itself" in err
+    # compare: each side in its report's zone (B read without --timezone: UTC, said as such)
+    other = tmp_path / "utc.json"
+    assert run_cli("analyze", across_dst, "-o", other, "-q")[0] == 0
+    rc, got, err = run_cli("compare", out, other)
+    assert rc == 0, err
+    a, b = got.splitlines()[:2]
+    assert a.endswith("2026-03-29 01:58:30 +01:00") and b.endswith("2026-03-29 01:58:30 UTC")
 
 
 def test_a_naive_start_is_in_the_timezone(run_cli, across_dst, tmp_path):
@@ -228,3 +233,17 @@ def test_history_shows_each_tests_time_in_its_reports_zone():
     assert "2026-03-29 03:00:30 +02:00" in text and "2026-12-25 06:00:00 UTC" in text
     text = format_history("default", [row], "UTC")
     assert "2026-03-29 01:00:30 UTC" in text
+
+
+def test_a_dataframe_keeps_its_zone():
+    import pandas as pd
+
+    from relayid.io.frame import recording_from_frame
+
+    idx = pd.date_range("2026-03-29 01:58", periods=200, freq="s", tz=AMS)
+    k = pd.Series(range(200), index=idx)
+    df = pd.DataFrame({"u": 50 + (k % 20 < 10), "y": 20 + k / 100}, index=idx)
+    rec = recording_from_frame(df)
+    assert rec.zone == AMS and rec.epoch == dt.datetime(2026, 3, 29, 0, 58, tzinfo=UTC)
+    assert rec.local_time_at(120) == "2026-03-29 03:00:00 +02:00"
+    assert recording_from_frame(df, timezone="UTC").local_time_at(0) == "2026-03-29 00:58:00 UTC"

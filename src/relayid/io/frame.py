@@ -78,6 +78,13 @@ def read_table(
 
     if table.num_rows == 0:
         raise ReaderError(f"{name}: no rows")
+    if opts.timezone is not None:  # refused also when the times carry their own zone
+        from .._zones import zone_of
+
+        try:
+            zone_of(opts.timezone)
+        except ValueError as err:
+            raise ReaderError(f"{name}: {err} (timezone=)") from None
     if layout is None:
         layout = _layout(name, table, opts)
     if layout.time is None and not opts.sample_time:
@@ -112,7 +119,9 @@ def read_table(
     rec = assemble(
         name, fmt, raws, timezone=opts.timezone, details=info, warnings=warnings, sha256=""
     )
-    return replace(rec, source=replace(rec.source, sha256=signals_sha256(rec)))
+    # the zone asked for is the zone shown (relayid.io.read does the same for files)
+    zone = opts.timezone if opts.timezone is not None else rec.zone
+    return replace(rec, source=replace(rec.source, sha256=signals_sha256(rec)), zone=zone)
 
 
 def _check_type(name: str, signal: str, typ: Any, what: str) -> None:
