@@ -46,7 +46,7 @@ from .layout import Layout, detect_layout, group_rows, tag_mask, time_unit_from_
 from .times import STYLES
 from .values import STATE_BY_KEY, bool_array, good_samples
 
-__all__ = ["sniff", "read", "list_signals", "dialect", "Dialect"]
+__all__ = ["sniff", "read", "list_signals", "dialect", "Dialect", "title_rows", "header_rows"]
 
 _HEAD = 1 << 16
 _MAX_HEAD = 1 << 26  # a header line may be read up to this long
@@ -151,7 +151,7 @@ def _dialect(path: str) -> Dialect:
         )
     cells, ncols, neg_i, delim = best
     hi, block = _data_block(lines, nonblank, -neg_i, delim, ncols, cells // ncols)
-    has_header, names, data, units, data_start = _header(block, nonblank, hi, ncols)
+    has_header, names, data, units, data_start = header_rows(block, nonblank, hi, ncols)
     return Dialect(
         encoding=encoding,
         delimiter=delim,
@@ -222,9 +222,9 @@ def _data_block(
     lines: list[str], nonblank: list[int], hi: int, delim: str, ncols: int, run: int
 ) -> tuple[int, list[list[str]]]:
     """The index of the block's first line (the header, if any) and the block's rows split
-    into fields (title rows at its top left out, :func:`_title_rows`)."""
+    into fields (title rows at its top left out, :func:`title_rows`)."""
     block = [_fields(lines[i], delim) for i in nonblank if i >= hi][:run]
-    titles = _title_rows(block)
+    titles = title_rows(block)
     if titles:
         hi = [i for i in nonblank if i >= hi][titles]
         block = block[titles:]
@@ -237,7 +237,7 @@ def _data_block(
     return hi, block
 
 
-def _title_rows(block: list[list[str]]) -> int:
+def title_rows(block: list[list[str]]) -> int:
     """How many rows at the top of a block are titles above the header, not the header: a
     title (``PI DataLink export;;``, ``Server: PISRV01;;``) has text in its first field, fewer
     non-empty fields than the rows below it and only empty ones after its last text; the
@@ -262,7 +262,7 @@ def _title_rows(block: list[list[str]]) -> int:
     return k
 
 
-def _header(
+def header_rows(
     block: list[list[str]], nonblank: list[int], hi: int, ncols: int
 ) -> tuple[bool, list[str], list[list[str]], list[str] | None, int | None]:
     """``(has_header, names, data rows, units, data_start)`` of a block: a first row not all
@@ -630,7 +630,7 @@ def _file_zone(path: str, d: Dialect, layout: Layout, raws: list[Any]) -> None:
     """The zone of times pyarrow's parser read with a UTC offset (it keeps none): the one
     offset of the first and last rows' times (``+01:00``), else none (UTC; a file whose offset
     changes, at a DST change, has no one zone), set on the raw signals' times."""
-    from .times import _sample_zone
+    from .times import sample_zone
 
     utc = [r for r in raws if r.times.kind == "utc" and r.times.style.startswith("timestamp")]
     if not utc or layout.time is None or layout.date is not None or layout.time not in d.names:
@@ -650,7 +650,7 @@ def _file_zone(path: str, d: Dialect, layout: Layout, raws: list[Any]) -> None:
             fields = _fields(line, d.delimiter)
             if len(fields) == len(d.names) and re.match(STYLES[0][1], fields[k].strip()):
                 texts.append(fields[k].strip())
-    zone = _sample_zone(texts) if texts else None
+    zone = sample_zone(texts) if texts else None
     for r in utc:
         r.times.zone = zone
 

@@ -209,10 +209,10 @@ def _text(cell: Any) -> str:
 
 def _header_of(path: str, rows: list[list[Any]]) -> tuple[int, list[str], list[str] | None, int]:
     """``(header row, names, units, first data row)`` of a sheet's rows: rows at the top with
-    fewer than two filled cells and title rows (:func:`relayid.io.tabular.csv._title_rows`)
+    fewer than two filled cells and title rows (:func:`relayid.io.tabular.csv.title_rows`)
     are skipped (blank rows are not looked at); the next row is the header unless it holds
     numbers and times only."""
-    from .csv import _header, _title_rows
+    from .csv import header_rows, title_rows
 
     texts = [[_text(c) for c in r] for r in rows]
     width = max((len(r) for r in texts), default=0)
@@ -221,10 +221,10 @@ def _header_of(path: str, rows: list[list[Any]]) -> tuple[int, list[str], list[s
     first = next((k for k, i in enumerate(nonblank) if sum(1 for c in texts[i] if c) >= 2), None)
     if first is None:
         raise ReaderError(f"{path}: no row with two or more filled cells; not a data export")
-    first += _title_rows([texts[i] for i in nonblank[first:]])
+    first += title_rows([texts[i] for i in nonblank[first:]])
     top = nonblank[first]
     block = [texts[i] for i in nonblank[first:]]
-    has_header, names, _data, units, data_start = _header(block, nonblank, top, width)
+    has_header, names, _data, units, data_start = header_rows(block, nonblank, top, width)
     if not has_header:
         return top, [f"column {k + 1}" for k in range(width)], None, top
     named = [n or f"column {k + 1}" for k, n in enumerate(names)]

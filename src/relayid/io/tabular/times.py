@@ -36,6 +36,7 @@ __all__ = [
     "parse_times",
     "parse_layout_times",
     "localize",
+    "sample_zone",
 ]
 
 NS = 1_000_000_000
@@ -385,7 +386,7 @@ def _offset_zone(seconds: int) -> str:
     return offset_name(seconds)
 
 
-def _sample_zone(sample: list[str]) -> str | None:
+def sample_zone(sample: list[str]) -> str | None:
     """The one UTC offset of a sample of ISO 8601 times (``Z``: UTC), None if they differ."""
     offs = set()
     for v in sample:
@@ -668,7 +669,7 @@ def _iso_times(s: Any, sample: list[str]) -> Times | None:
             valid,
             ns=ns,
             style="ISO 8601" + (" with UTC offset" if tz else ""),
-            zone=_sample_zone(sample) if tz else None,
+            zone=sample_zone(sample) if tz else None,
         )
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
         return None  # some bad values or an unusual spelling: the regex parser
