@@ -46,7 +46,7 @@ from .layout import Layout, detect_layout, group_rows, tag_mask, time_unit_from_
 from .times import STYLES
 from .values import STATE_BY_KEY, bool_array, good_samples
 
-__all__ = ["sniff", "read", "list_signals", "dialect", "Dialect"]
+__all__ = ["sniff", "read", "list_signals", "dialect", "Dialect", "title_rows", "header_rows"]
 
 _HEAD = 1 << 16
 _MAX_HEAD = 1 << 26  # a header line may be read up to this long
@@ -151,7 +151,7 @@ def _dialect(path: str) -> Dialect:
         )
     cells, ncols, neg_i, delim = best
     hi, block = _data_block(lines, nonblank, -neg_i, delim, ncols, cells // ncols)
-    has_header, names, data, units, data_start = _header(block, nonblank, hi, ncols)
+    has_header, names, data, units, data_start = header_rows(block, nonblank, hi, ncols)
     return Dialect(
         encoding=encoding,
         delimiter=delim,
@@ -222,8 +222,12 @@ def _data_block(
     lines: list[str], nonblank: list[int], hi: int, delim: str, ncols: int, run: int
 ) -> tuple[int, list[list[str]]]:
     """The index of the block's first line (the header, if any) and the block's rows split
-    into fields."""
+    into fields (title rows at its top left out, :func:`title_rows`)."""
     block = [_fields(lines[i], delim) for i in nonblank if i >= hi][:run]
+    titles = title_rows(block)
+    if titles:
+        hi = [i for i in nonblank if i >= hi][titles]
+        block = block[titles:]
     if len(block) > 1 and _like(_kinds(block[0]), _kinds(block[1])):
         # the block starts with data: a junk row (a wrong number of fields) cut the data in
         # the head; the data and the header go on above it
@@ -233,7 +237,32 @@ def _data_block(
     return hi, block
 
 
-def _header(
+def title_rows(block: list[list[str]]) -> int:
+    """How many rows at the top of a block are titles above the header, not the header: a
+    title (``PI DataLink export;;``, ``Server: PISRV01;;``) has text in its first field, fewer
+    non-empty fields than the rows below it and only empty ones after its last text; the
+    header under the titles holds text.  (A header with an unnamed first column,
+    ``;TIC101.OP;TIC101.PV``, is not a title.)"""
+
+    def filled(row: list[str]) -> int:
+        return sum(1 for f in row if f.strip())
+
+    k = 0
+    while k + 2 < len(block):
+        row = block[k]
+        below = max(filled(r) for r in block[k + 1 : k + 6])
+        n = filled(row)
+        packed = all(f.strip() for f in row[:n]) and n >= 1
+        text = "x" in _kinds(row)
+        if not (packed and text and n < below):
+            break
+        k += 1
+    if k and "x" not in _kinds(block[k]):
+        return 0  # no header under them: the first row stays the header, as before
+    return k
+
+
+def header_rows(
     block: list[list[str]], nonblank: list[int], hi: int, ncols: int
 ) -> tuple[bool, list[str], list[list[str]], list[str] | None, int | None]:
     """``(has_header, names, data rows, units, data_start)`` of a block: a first row not all
@@ -584,6 +613,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         table = table.filter(bool_array(tag_mask(table.column(layout.tag), list(chosen.values()))))
         raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
+    _file_zone(path, d, layout, raws)
     return assemble(
         path,
         "csv",
@@ -594,6 +624,35 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         sha256=digest if digest is not None else BackgroundHash(path),
         defer=opts.defer_hash,
     )
+
+
+def _file_zone(path: str, d: Dialect, layout: Layout, raws: list[Any]) -> None:
+    """The zone of times pyarrow's parser read with a UTC offset (it keeps none): the one
+    offset of the first and last rows' times (``+01:00``), else none (UTC; a file whose offset
+    changes, at a DST change, has no one zone), set on the raw signals' times."""
+    from .times import sample_zone
+
+    utc = [r for r in raws if r.times.kind == "utc" and r.times.style.startswith("timestamp")]
+    if not utc or layout.time is None or layout.date is not None or layout.time not in d.names:
+        return
+    k = d.names.index(layout.time)
+    texts: list[str] = []
+    try:
+        with open(path, "rb") as f:
+            head = f.read(_HEAD)
+            f.seek(max(0, os.path.getsize(path) - _HEAD))
+            tail = f.read(_HEAD)
+    except OSError:
+        return
+    for chunk, rows in ((head, slice(1, 21)), (tail, slice(-20, -1))):
+        lines = re.split(r"\r\n|\n|\r", chunk.decode(d.encoding, errors="replace"))
+        for line in lines[rows]:
+            fields = _fields(line, d.delimiter)
+            if len(fields) == len(d.names) and re.match(STYLES[0][1], fields[k].strip()):
+                texts.append(fields[k].strip())
+    zone = sample_zone(texts) if texts else None
+    for r in utc:
+        r.times.zone = zone
 
 
 def list_signals(path: str, opts: ReadOptions) -> SignalList:
