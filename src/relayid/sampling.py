@@ -130,28 +130,47 @@ def value_step(values: np.ndarray) -> float | None:
     cands = {float(np.min(d)), float(np.percentile(ds, 5))}
     for k in range(math.floor(math.log10(floor)), math.ceil(math.log10(top)) + 1):
         cands.update(m * 10.0**k for m in (1.0, 2.0, 5.0))
-    rel = v - v[0]
+    v0 = v[0]
     # a candidate is tried on an even subsample first (20,000 values tell a fraction to
     # +-0.2 %): only one within reach of 99 % is tried on every value (linear, not a pass
     # over a million samples per candidate)
-    sub = rel[:: max(1, rel.size // 20000)]
+    sub = v[:: max(1, v.size // 20000)] - v0
     # a held signal (a relay's u, a step-hold log) is checked once per run of equal values,
     # each weighted by its length
     weight: np.ndarray | None = None
-    if moved.size < rel.size // 4:
+    held = v
+    if moved.size < v.size // 4:
         first = np.r_[0, moved + 1]
-        weight = np.diff(np.r_[first, rel.size])
-        rel = rel[first]
+        weight = np.diff(np.r_[first, v.size])
+        held = v[first]
     for q in sorted((c for c in cands if floor <= c <= top), reverse=True):
         r = sub / q
         if sub.size < v.size and np.mean(np.abs(r - np.round(r)) < 0.02) < 0.97:
             continue
-        r = rel / q
-        on = np.abs(r - np.round(r)) < 0.02
-        frac = np.mean(on) if weight is None else float(weight @ on) / v.size
-        if frac >= 0.99:
+        if _on_grid(held, v0, q, weight) / v.size >= 0.99:
             return q
     return None
+
+
+def _on_grid(v: np.ndarray, v0: float, q: float, weight: np.ndarray | None) -> float:
+    """How many of ``v`` (each counted ``weight`` times) lie within 2 % of ``q`` of the grid
+    ``v0 + k q``: in blocks of 64 k values through two buffers (a 2 M-sample phase then costs
+    no fresh arrays of its size: 0.3 s of its segmentation with them)."""
+    block = 1 << 16
+    r = np.empty(min(block, v.size))
+    k = np.empty_like(r)
+    total = 0.0
+    for i in range(0, v.size, block):
+        j = min(i + block, v.size)
+        rb, kb = r[: j - i], k[: j - i]
+        np.subtract(v[i:j], v0, out=rb)
+        np.divide(rb, q, out=rb)
+        np.round(rb, out=kb)
+        np.subtract(rb, kb, out=rb)
+        np.abs(rb, out=rb)
+        on = rb < 0.02
+        total += float(np.count_nonzero(on)) if weight is None else float(weight[i:j] @ on)
+    return total
 
 
 def time_grid(t: np.ndarray, tol: float = 1e-3) -> float | None:
