@@ -49,14 +49,26 @@ def range_reduce(
     if x.size == 0 or i0.size == 0:
         return out
     # reduceat over the interleaved starts and ends: entry 2k reduces x[i0[k]:i1[k]] (the odd
-    # entries, between an end and the next start, are not used); a sentinel keeps the indices
-    # in bounds when a range ends at the last sample
-    xs = np.append(x, x[-1])
-    idx = np.empty(2 * i0.size, np.intp)
-    idx[0::2] = np.clip(i0, 0, x.size)
-    idx[1::2] = np.clip(i1, 0, x.size)
-    red = ufunc.reduceat(xs, idx)[0::2]
+    # entries, between an end and the next start, are not used), on the span of the ranges
+    # and the sample after it (a view: a copy of x with a sentinel cost 5 ms a call on a month
+    # at 1 s); a range that ends at the last sample is reduced to the one before it, and the
+    # last sample joined after
     has = i1 > i0
+    if not has.any():
+        return out
+    lo = int(np.clip(i0[has], 0, x.size).min())
+    hi = min(int(i1[has].max()) + 1, x.size)
+    xs = x[lo:hi]
+    last = xs.size - 1
+    idx = np.empty(2 * i0.size, np.intp)
+    idx[0::2] = np.clip(i0 - lo, 0, last)
+    idx[1::2] = np.clip(i1 - lo, 0, last)
+    red = ufunc.reduceat(xs, idx)[0::2]
+    tail = has & (i1 - lo > last)  # (ends at x's last sample)
+    if tail.any():
+        one = tail & (i0 - lo >= last)  # that sample alone
+        red[tail & ~one] = ufunc(red[tail & ~one], xs[last])
+        red[one] = xs[last]
     out[has] = red[has]
     return out
 

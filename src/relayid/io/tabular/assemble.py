@@ -334,10 +334,48 @@ def first_plausible(arrays: Sequence[np.ndarray]) -> int:
     from ...screen import stray_masks
 
     arrs = [a for a in arrays if a.size]
+    if all(a.size < 2 or bool(np.all(a[1:] >= a[:-1])) for a in arrs):
+        return _first_plausible_sorted(arrs)
     ref = min(int(a.min()) for a in arrs)
     secs = [(a.astype(np.float64) - float(ref)) / NS for a in arrs]
     masks = stray_masks(secs)
     firsts = [int(a[m].min()) for a, m in zip(arrs, masks, strict=True) if m.any()]
+    return min(firsts) if firsts else ref
+
+
+class _Seconds:
+    """Sorted UTC ns as seconds since ``ref`` where sliced or indexed (as
+    :func:`first_plausible` converts them: float64, less ``ref``, over 1e9)."""
+
+    def __init__(self, a: np.ndarray, ref: int) -> None:
+        self.a, self.ref = a, float(ref)
+
+    def __getitem__(self, k: Any) -> Any:
+        return (np.asarray(self.a[k]).astype(np.float64) - self.ref) / NS
+
+
+def _first_plausible_sorted(arrs: list[np.ndarray]) -> int:
+    """:func:`first_plausible` of sorted arrays: the stray limits from their ends, then a
+    bisection for each array's first sample inside them (the general rule converted every
+    stamp to seconds and masked them: 0.2 s of a month's read at 1 s)."""
+    from ...screen import stray_limits_sorted
+
+    ref = min(int(a[0]) for a in arrs)
+    secs = [_Seconds(a, ref) for a in arrs]
+    lim = stray_limits_sorted(secs, sum(a.size for a in arrs))  # type: ignore[arg-type]
+    if lim is None:
+        return ref
+    firsts = []
+    for a, s in zip(arrs, secs, strict=True):
+        lo, hi = 0, a.size  # the first sample at or above the lower limit
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if s[mid] >= lim[0]:
+                hi = mid
+            else:
+                lo = mid + 1
+        if lo < a.size and s[lo] <= lim[1]:
+            firsts.append(int(a[lo]))
     return min(firsts) if firsts else ref
 
 
@@ -348,6 +386,8 @@ def seconds_since(tt: np.ndarray, epoch_ns: int) -> np.ndarray:
     np.divide(ts, NS, out=ts)
     lim = 1 << 62
     lo, hi = max(epoch_ns - lim, -(1 << 63)), min(epoch_ns + lim, (1 << 63) - 1)
+    if tt.size == 0 or (int(tt.min()) >= lo and int(tt.max()) <= hi):
+        return ts  # (two reductions, no masks: the usual case)
     far = (tt < lo) | (tt > hi)
     if far.any():
         f = tt[far]
