@@ -16,10 +16,13 @@ Both contenders run in fresh child processes with their imports done before the 
 of the loop (reading, finding the four tests, analysing each), in this process (``jobs=1``,
 the library's default) and with the tests in a pool of one process per CPU (``relayid
 analyze``'s default; the peak RSS is then the main process's, and the workers' largest is
-given beside it: they are forked after the read and share its pages).  Goal (issue 12): time
-and peak memory within 1.3x of the bare read.
+given beside it: they are forked after the read and share its pages).  Goals (issue 35): read
+and find the tests within 1.5x the bare read, the whole analysis within 4x (issue 12's 1.3x
+in time and peak memory is retired; the memory ratio is still printed).  Each contender's CPU
+time (all its threads) is given beside its wall time: on a shared machine the ratios of CPU
+times move less than those of wall times.
 
-    python benchmarks/bench_long_export.py [--repeat N] [--keep DIR]
+    python benchmarks/bench_long_export.py [--repeat N] [--quick] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -162,6 +165,7 @@ def child(mode: str, path: str) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="one run of each, no jobs=N run")
     ap.add_argument("--keep", help="write (or reuse) the files in this directory")
     ap.add_argument("--child", nargs=2, metavar=("MODE", "PATH"), help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -176,50 +180,64 @@ def main() -> int:
             t0 = time.perf_counter()
             paths = list(write(d))
             print(f"wrote the month in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
-        print(
-            f"A month at 1 s with four relay tests among PI operation; {machine()}\n\n"
-            "| file | size [MiB] | contender | result | best time [s] | peak RSS increase "
-            "[MiB] |\n|---|---|---|---|---|---|"
-        )
-        ratios = []
+        repeat = 1 if args.quick else args.repeat
+        load0 = os.getloadavg()[0]
+        rows, ratios = [], []
         for path in paths:
-            res: dict[str, list[dict[str, float]]] = {
-                "bare": [],
-                "find": [],
-                "relayid": [],
-                "jobs": [],
-            }
-            for _ in range(args.repeat):  # interleaved, so drifts hit both alike
+            res: dict[str, list[dict[str, float]]] = {"bare": [], "find": [], "relayid": []}
+            if not args.quick:
+                res["jobs"] = []
+            for _ in range(repeat):  # interleaved, so drifts hit both alike
                 for mode in res:
                     res[mode].append(run_child(__file__, mode, path))
             best = {m: min(r["seconds"] for r in rs) for m, rs in res.items()}
+            cpu = {m: min(r["cpu"] for r in rs) for m, rs in res.items()}
             mem = {m: min(r["peak_mib"] - r["base_mib"] for r in rs) for m, rs in res.items()}
             size = os.path.getsize(path) / 2**20
             name = os.path.basename(path)
             bare = "pyarrow read_csv" if path.endswith(".csv") else "pyarrow read_table"
-            print(
-                f"| {name} | {size:.0f} | {bare} (whole file) | {res['bare'][0]['rows']:,.0f} rows "
-                f"| {best['bare']:.2f} | {mem['bare']:.0f} |"
-            )
-            print(
-                f"| {name} | {size:.0f} | relayid read + find the tests | "
-                f"{res['find'][0]['rows']:.0f} tests | {best['find']:.2f} | {mem['find']:.0f} |"
-            )
-            print(
-                f"| {name} | {size:.0f} | relayid analyze_file | "
-                f"{res['relayid'][0]['rows']:.0f} settled periods | {best['relayid']:.2f} | "
-                f"{mem['relayid']:.0f} |"
-            )
-            kids = max(r["children_peak_mib"] for r in res["jobs"])
-            print(
-                f"| {name} | {size:.0f} | relayid analyze_file, jobs={os.cpu_count()} "
-                f"(`relayid analyze`'s default) | {res['jobs'][0]['rows']:.0f} settled periods | "
-                f"{best['jobs']:.2f} | {mem['jobs']:.0f} (+ workers' peak RSS {kids:.0f}, "
-                "pages shared with it) |"
-            )
-            for m in ("find", "relayid", "jobs"):
-                ratios.append((name, m, best[m] / best["bare"], mem[m] / max(mem["bare"], 1e-9)))
-            ratios.append((name, "per test", (best["relayid"] - best["find"]) / 4, math.nan))
+            what = {
+                "bare": f"{bare} (whole file)",
+                "find": "relayid read + find the tests",
+                "relayid": "relayid analyze_file",
+                "jobs": f"relayid analyze_file, jobs={os.cpu_count()} (`relayid analyze`'s "
+                "default)",
+            }
+            for m in res:
+                got = res[m][0]["rows"]
+                result = {
+                    "bare": f"{got:,.0f} rows",
+                    "find": f"{got:.0f} tests",
+                }.get(m, f"{got:.0f} settled periods")
+                extra = ""
+                if m == "jobs":
+                    kids = max(r["children_peak_mib"] for r in res["jobs"])
+                    extra = f" (+ workers' peak RSS {kids:.0f}, pages shared with it)"
+                rows.append(
+                    f"| {name} | {size:.0f} | {what[m]} | {result} | {best[m]:.2f} | {cpu[m]:.2f} "
+                    f"| {mem[m]:.0f}{extra} |"
+                )
+            for m in res:
+                if m != "bare":
+                    ratios.append(
+                        (
+                            name,
+                            m,
+                            best[m] / best["bare"],
+                            cpu[m] / cpu["bare"],
+                            mem[m] / max(mem["bare"], 1e-9),
+                        )
+                    )
+            ratios.append((name, "per test", (best["relayid"] - best["find"]) / 4, math.nan, 0.0))
+        load1 = os.getloadavg()[0]
+        print(
+            f"A month at 1 s with four relay tests among PI operation; {machine()}\n\n"
+            f"(best of {repeat} fresh processes each, interleaved; load average {load0:.1f} "
+            f"before, {load1:.1f} after)\n\n"
+            "| file | size [MiB] | contender | result | best time [s] | best CPU time [s] "
+            "| peak RSS increase [MiB] |\n|---|---|---|---|---|---|---|"
+        )
+        print("\n".join(rows))
         print()
         # what the analysis found (untimed, in this process): each test's area-ratio Kp
         from relayid.analyze import analyze_file
@@ -241,7 +259,8 @@ def main() -> int:
             t0 = time.perf_counter()
             file_sha256(path)
             print(f"{os.path.basename(path)}: its SHA-256 alone: {time.perf_counter() - t0:.2f} s")
-        for name, m, rt, rm in ratios:
+        goals = {"find": 1.5, "relayid": 4.0, "jobs": 4.0}
+        for name, m, rt, rc, rm in ratios:
             if m == "per test":
                 print(f"{name}: the analysis of one test (estimates, fits, replay): {rt:.2f} s")
                 continue
@@ -250,10 +269,10 @@ def main() -> int:
                 "relayid": "analyze_file",
                 "jobs": f"analyze_file (jobs={os.cpu_count()})",
             }[m]
-            ok = rt <= 1.3 and rm <= 1.3
+            ok = rt <= goals[m]
             print(
-                f"{name}: relayid {what} / bare read: time {rt:.2f}, peak memory {rm:.2f} "
-                f"(goal <= 1.3: {'met' if ok else 'NOT met'})"
+                f"{name}: relayid {what} / bare read: time {rt:.2f} (CPU time {rc:.2f}), peak "
+                f"memory {rm:.2f} (goal: time <= {goals[m]:g}: {'met' if ok else 'NOT met'})"
             )
     finally:
         if tmp:

@@ -143,9 +143,16 @@ def _pool_round(
     ex = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),))
     running: _Running = {}
     restart = False
+    # Without a timeout, a second task per worker waits in the pool's queue: a worker that
+    # finishes starts the next at once, while this process commits the result (the report
+    # file and the catalog row, each fsync'ed: 10-20 ms, during which a worker with nothing
+    # queued sat idle -- 2 workers gave 1.5-1.8x of one on 200 small recordings). With a
+    # timeout, a task's clock starts when it is submitted, so only as many as there are
+    # workers are in flight.
+    depth = workers if timeout_s is not None else 2 * workers
     try:
         while (queue or running) and not restart:
-            restart = _submit(ex, tasks, queue, running, workers)
+            restart = _submit(ex, tasks, queue, running, depth)
             if not restart:
                 restart = _collect(ex, tasks, queue, running, broken, on_result, timeout_s)
     finally:
@@ -159,8 +166,8 @@ def _pool_round(
 def _submit(
     ex: Any, tasks: Sequence[Task], queue: list[int], running: _Running, workers: int
 ) -> bool:
-    """Submit from ``queue`` until ``workers`` tasks are in flight; True when the pool is
-    broken (the task goes back to the queue)."""
+    """Submit from ``queue`` until ``workers`` tasks are in flight (submitted, not finished);
+    True when the pool is broken (the task goes back to the queue)."""
     from concurrent.futures.process import BrokenProcessPool
 
     while queue and len(running) < workers:
