@@ -130,11 +130,10 @@ def _jump_runs(u: Signal, path: str) -> list[_Run]:
         raise NoRelayTestError(f"{path}: too few samples of u ({v.size}) for a relay test")
     du = np.diff(v)
     mag = np.abs(du)
-    nz = mag[mag > 0]
-    if nz.size < 4:
+    n_moved = int(np.count_nonzero(mag))
+    if n_moved < 4:
         raise NoRelayTestError(_no_relay_message(u, path))
-    k = min(8, nz.size)
-    ref = np.partition(nz, nz.size - k)[nz.size - k]
+    ref = _kth_largest(mag, min(8, n_moved))
     cand = np.nonzero(mag > 0.3 * ref)[0] + 1
     if cand.size < 4:
         raise NoRelayTestError(_no_relay_message(u, path))
@@ -152,6 +151,16 @@ def _jump_runs(u: Signal, path: str) -> list[_Run]:
             runs.extend(_split_by_gaps(merged, u.t))
             start = i
     return runs
+
+
+def _kth_largest(x: np.ndarray, k: int) -> float:
+    """The ``k``-th largest of ``x`` (no NaN): partitioned among the values at or above the
+    ``k``-th largest of an even subsample (at least ``k`` of them), not all of ``x`` (a copy
+    and a partition of a month's 2.6 M changes of u: 0.1 s)."""
+    if x.size > 64 * k * 16:
+        sub = x[:: max(1, x.size // 65536)]
+        x = x[x >= np.partition(sub, sub.size - k)[sub.size - k]]
+    return float(np.partition(x, x.size - k)[x.size - k])
 
 
 #: the jumps of a burst of chatter are at most this many samples of u apart (median)
