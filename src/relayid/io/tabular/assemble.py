@@ -107,13 +107,16 @@ def long_signals(
     chosen: Mapping[str, str],
     sample_time: float | None,
     warnings: list[Warning_],
+    grouped: tuple[list[str], list[Any]] | None = None,
 ) -> list[RawSignal]:
     """The chosen tags of a long export (rows of tag, time, value[, quality][, unit]) as raw
-    signals, each on its own rows' times; the times are parsed once for all tags."""
+    signals, each on its own rows' times; the times are parsed once for all tags.
+    ``grouped``: :func:`~.layout.group_rows` of the table's tag column, when the caller has
+    it."""
     import pyarrow as pa
 
     times_all = layout_times(path, table, layout, sample_time, warnings) if layout.time else None
-    names, groups = group_rows(table.column(layout.tag))
+    names, groups = grouped if grouped is not None else group_rows(table.column(layout.tag))
     rows_of = dict(zip(names, groups, strict=True))
     raws = []
     for role, name in chosen.items():

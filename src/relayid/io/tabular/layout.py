@@ -390,7 +390,9 @@ def group_rows(tags: Any) -> tuple[list[str], list[Any]]:
     if not pa.types.is_dictionary(col.type):
         col = pc.dictionary_encode(tag_strings(col))
     ind = col.indices if col.indices.null_count == 0 else col.indices.fill_null(-1)
-    codes = np.asarray(arrow_numpy(ind), dtype=np.int64)
+    # (the codes as Arrow holds them, a view: a copy to int64 of a month's two tags at 1 s
+    # was 41 MB of fresh pages)
+    codes = arrow_numpy(ind)
     names = tag_strings(col.dictionary).to_pylist()
     if codes.size == 0:
         return [], []

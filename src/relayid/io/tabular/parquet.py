@@ -344,15 +344,17 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         chosen = {}
         notes = []
         table = None
+        grouped = None  # (the rows of each tag of the table read: once, for long_signals too)
         warnings += stats_warnings(path, pf, layout.tag)
         if roles.get("u") and roles.get("y"):
             table, n_rg, nulls = _read_long(path, pf, layout, wanted)
-            found, _ = group_rows(table.column(layout.tag))
-            if set(wanted) <= set(found):
-                chosen, notes = resolve_roles(found, roles, path=path)
+            grouped = group_rows(table.column(layout.tag))
+            if set(wanted) <= set(grouped[0]):
+                chosen, notes = resolve_roles(grouped[0], roles, path=path)
         if not chosen:  # pick names, or explain which are missing
             chosen, notes = resolve_roles(_all_tags(path, pf, layout), roles, path=path)
             table, n_rg, nulls = _read_long(path, pf, layout, list(chosen.values()))
+            grouped = None
         assert table is not None
         warnings += null_tag_warning(path, nulls, layout.tag)
         details.update(
@@ -362,7 +364,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             row_groups_read=n_rg,
             rows_read=table.num_rows,
         )
-        raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings)
+        raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings, grouped)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
     return assemble(
         path,
