@@ -120,10 +120,12 @@ def main() -> int:
             bare = min(r["seconds"] for r in res["bare"])
             found = int(res["segment"][0]["rows"])
             ok = seg / m <= GOAL_S_PER_M
+            ok_cpu = cpu / m <= GOAL_S_PER_M
             print(
                 f"| {NAMES[name]} ({name}) | {n.num_rows:,} | {found % 1000}, {found // 1000:,} | "
                 f"{bare:.3f} | {seg:.3f} | {cpu:.3f} | {seg / m:.3f} | {cpu / m:.3f} | "
-                f"<= {GOAL_S_PER_M}: {'met' if ok else 'NOT met'} |"
+                f"<= {GOAL_S_PER_M}: {'met' if ok else 'NOT met'} "
+                f"(CPU time: {'met' if ok_cpu else 'NOT met'}) |"
             )
     finally:
         if tmp:
