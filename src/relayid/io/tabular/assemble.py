@@ -385,7 +385,7 @@ def _first_plausible_sorted(arrs: list[np.ndarray]) -> int:
 def seconds_since(tt: np.ndarray, epoch_ns: int) -> np.ndarray:
     """``(tt - epoch_ns) / 1e9`` [s] as float64, without the int64 overflow of a stamp more than
     292 years from the epoch (those, strays, are split into whole seconds and the rest)."""
-    ts = np.subtract(tt, epoch_ns).astype(np.float64)
+    ts: np.ndarray = np.subtract(tt, epoch_ns).astype(np.float64)
     np.divide(ts, NS, out=ts)
     lim = 1 << 62
     lo, hi = max(epoch_ns - lim, -(1 << 63)), min(epoch_ns + lim, (1 << 63) - 1)
