@@ -292,6 +292,10 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
         help="how --tags names a tag: {loop}, {name} (KP, KU ...), {input}, {test} (default: "
         "the loop's config key tag_pattern, else '{loop}.RELAYID.{name}')",
     )
+    _add_history_parser(sub)
+
+
+def _add_history_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     h = sub.add_parser("history", help="a loop's estimates over time, from a batch catalog")
     h.add_argument(
         "loop",
