@@ -31,7 +31,36 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         "src/relayid/harmonics.py",
         ["tests/test_harmonics.py", "tests/test_harmonics_kernels.py"],
     ),
-    "estimate": ("src/relayid/estimate.py", ["tests/test_estimate.py"]),
+    "estimate": (
+        "src/relayid/estimate.py",
+        ["tests/test_estimate.py", "tests/test_intervals.py", "tests/test_noise_and_phases.py"],
+    ),
+    "ultimate": ("src/relayid/identify.py", ["tests/test_identify.py", "tests/test_intervals.py"]),
+    "times": (
+        "src/relayid/io/tabular/times.py",
+        ["tests/io/test_historian.py", "tests/io/test_csv.py"],
+    ),
+    "protobuf": ("src/relayid/io/ros/protobuf.py", ["tests/io/test_protobuf_crosscheck.py"]),
+    "rerun": ("src/relayid/batch/plan.py", ["tests/test_batch.py"]),
+}
+
+#: module -> the mutants run (fnmatch patterns of mutmut's names), where only part of a file is
+#: the module: the ultimate point and its uncertainty are five functions of identify.py
+FUNCTIONS: dict[str, list[str]] = {
+    "ultimate": [
+        f"relayid.identify.x_{f}__mutmut_*"
+        for f in (
+            "ultimate_point",
+            "_model_crossover",
+            "_measured_crossover",
+            "ultimate_uncertainty",
+            "ultimate_doubt",
+        )
+    ],
+    "rerun": [
+        f"relayid.batch.plan.x_{f}__mutmut_*"
+        for f in ("input_size", "pair_loops", "input_stats", "unchanged")
+    ],
 }
 
 
@@ -62,13 +91,17 @@ def _scratch(module: str) -> Path:
     return work
 
 
-def _statuses(work: Path) -> dict[str, str]:
+def _statuses(work: Path, module: str) -> dict[str, str]:
+    from fnmatch import fnmatch
+
     from mutmut.stats import status_by_exit_code  # mutmut's own reading of its exit codes
 
+    pats = FUNCTIONS.get(module, ["*"])
     out: dict[str, str] = {}
     for meta in (work / "mutants").rglob("*.meta"):
         for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
-            out[name] = status_by_exit_code[code]
+            if any(fnmatch(name, p) for p in pats):
+                out[name] = status_by_exit_code[code]
     return out
 
 
@@ -76,12 +109,13 @@ def run(module: str, children: int) -> dict[str, str]:
     work = _scratch(module)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     subprocess.run(
-        [sys.executable, "-m", "mutmut", "run", "--max-children", str(children)],
+        [sys.executable, "-m", "mutmut", "run", "--max-children", str(children)]
+        + FUNCTIONS.get(module, []),
         cwd=work,
         env=env,
         check=False,
     )
-    return _statuses(work)
+    return _statuses(work, module)
 
 
 def row(module: str, st: dict[str, str]) -> str:
@@ -107,11 +141,12 @@ def main() -> None:
     ARGS = ap.parse_args()
     if ARGS.list or not ARGS.modules:
         for m, (path, tests) in MODULES.items():
-            print(f"{m}: {path} against {' '.join(tests)}")
+            only = f" (only {' '.join(FUNCTIONS[m])})" if m in FUNCTIONS else ""
+            print(f"{m}: {path}{only} against {' '.join(tests)}")
         return
     rows = []
     for m in ARGS.modules:
-        st = _statuses(ROOT / ".mutation" / m) if ARGS.report_only else run(m, ARGS.children)
+        st = _statuses(ROOT / ".mutation" / m, m) if ARGS.report_only else run(m, ARGS.children)
         rows.append(row(m, st))
         for name, v in sorted(st.items()):
             if v != "killed" and not ARGS.table_only:

@@ -1,5 +1,10 @@
 """The same simulated relay test, written in every format and layout with the real writers,
-gives the same Kp, Ku and wu (within 0.5 %) -- and the true ones."""
+gives the same Kp, Ku and wu -- and the true ones.
+
+Measured 2026-12-25: every format and layout gives the reference CSV's ``Kp``, ``Ku``, ``wu`` to
+8e-15 (the same samples, the same arithmetic); the two that drop 25 bad rows of ``y`` move
+``Kp`` by 9.5e-9 (``Ku``, ``wu`` to 0); ``Kp`` is within 4.9e-9 of the true gain.  The
+tolerances below are those figures' decade (docs/formats.md says 1e-8)."""
 
 import datetime as dt
 
@@ -14,6 +19,12 @@ from relayid.plant import Plant
 
 EPOCH = dt.datetime(2026, 3, 5, 8, 0, tzinfo=dt.timezone.utc)
 PLANT = Plant.fopdt(1.0, 10.0, 2.0)
+#: the same samples in another format: the same numbers, to rounding
+SAME_FORMAT_TOL = 1e-12
+#: 25 bad rows of y dropped (docs/formats.md: "within 1e-8 of each other")
+BAD_ROWS_TOL = 1e-8
+#: Kp against the true gain on every format
+KP_TRUTH_TOL = 1e-8
 
 
 @pytest.fixture(scope="module")
@@ -123,10 +134,11 @@ def test_every_format_gives_the_same_estimates(case, sim, reference, tmp_path):
         path, u=names["u"], y=names["y"], read_options=ReadOptions(timezone=tz)
     ).to_dict()
     [test] = rep["tests"]
+    tol = BAD_ROWS_TOL if "bad-rows" in case or "quality" in case else SAME_FORMAT_TOL
     for key in ("Kp", "Ku", "wu"):
         got = test["estimates"][key]["value"]
-        assert rel_err(got, reference[key]["value"]) < 0.005, (case, key, got)
-    assert rel_err(test["estimates"]["Kp"]["value"], PLANT.gain) < 0.005
+        assert rel_err(got, reference[key]["value"]) < tol, (case, key, got)
+    assert rel_err(test["estimates"]["Kp"]["value"], PLANT.gain) < KP_TRUTH_TOL
     assert test["window"]["start_time"].startswith("2026-03-05T08:00:20")
     if "bad-rows" in case or "quality" in case:
         codes = {w["code"] for w in rep["warnings"]}

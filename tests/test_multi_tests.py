@@ -22,6 +22,14 @@ from relayid.simulate import Relay, simulate
 
 EPOCH = dt.datetime(2026, 3, 5, 0, tzinfo=dt.timezone.utc)
 
+# The short tests' claims (docs/method.md, docs/every-test.md), asserted at their printed
+# precision on the recordings they are measured on (seed 1 of _block, deterministic):
+#: 2.3 periods, the recording at the scan: Ku "0.12 %" (-0.1249 % measured 2026-12-25), Pu "0.0 %"
+SHORT_KU_TOL, SHORT_PU_TOL = 0.00125, 0.0005
+#: 1.6 and 1.8 periods stored every 2nd scan: Ku "within 0.07 %" (-0.042, -0.050 %), Pu "within
+#: 0.02 %" (+0.021, +0.010 %); the 2.6-period falling test is held to the same (+0.033, -0.008 %)
+ONE_PERIOD_KU_TOL, ONE_PERIOD_PU_TOL = 0.0007, 0.00025
+
 
 def _block(
     gain: float, seed: int, periods: float = 12.0, pi_time: float = 3600.0, bias: float = 0.25
@@ -226,8 +234,8 @@ def test_batch_writes_a_row_per_test_and_history_flags_the_change(fouling, run_c
 def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
     """A test stopped after 2.3 periods (the first one start-up), between stretches of PI
     operation: Ku and Pu from what it has,
-    within 0.6 % / 0.7 % of the long test of the same relay, said to be provisional, with no
-    interval made up from one period."""
+    within 0.12 % / 0.0 % of the long test of the same relay (the claim of docs/method.md), said
+    to be provisional, with no interval made up from one period."""
     from helpers import recording_of
 
     from relayid.analyze import analyze
@@ -238,10 +246,9 @@ def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
 
     long, short = run(20.0), run(2.3)
     assert long["periods"]["count"] >= 15 and short["periods"]["count"] == 1
-    # Monte Carlo (seeds 1-6 of _block): Ku -0.35 to +0.09 % (sd 0.14 %; mean + 3 sd 0.53 %),
-    # docs/method.md 0.12 % for seed 1; Pu 0.0 in every seed (the switches on the 0.5 s scan):
-    # one scan of Pu = 75 s, 0.67 %
-    for k, tol in (("Ku", 0.006), ("Pu", 0.007)):
+    # other seeds (1-6 of _block): Ku -0.35 to +0.09 %, Pu 0.0 in every seed (the switches on
+    # the 0.5 s scan); the claim is seed 1's
+    for k, tol in (("Ku", SHORT_KU_TOL), ("Pu", SHORT_PU_TOL)):
         ref = long["estimates"][k]["value"]
         assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
         assert short["estimates"][k]["ci95"] is None  # one period: no spread to build one on
@@ -255,7 +262,7 @@ def test_an_aborted_test_of_2_3_periods_gives_provisional_ku_and_pu():
 def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
     """A test stopped after 1.6-1.8 periods has one whole period (rising switch to rising switch,
     after the step into the test) and was refused as "too few switches": now Ku and Pu come from
-    it, provisional, within 0.6 % / 0.1 % of the long test of the same relay, stored every 2nd
+    it, provisional, within 0.07 % / 0.02 % of the long test of the same relay, stored every 2nd
     scan as a historian keeps it, and its FOPDT is recommended with the exact Ku within 2 % of
     the plant's; and 1.3 periods, no whole one, are still refused with what u did."""
 
@@ -268,9 +275,8 @@ def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
     (long,) = run(20.0, "long")
     (short,) = run(periods, "short")
     assert short["periods"]["count"] == 1 and short["periods"]["starts_on"] == "rising"
-    # Monte Carlo (seeds 1-4 of _block, 1.6 and 1.8 periods): Ku -0.19 to -0.05 % (mean + 3 sd
-    # 0.27 %), Pu -0.008 to +0.032 % (mean + 3 sd 0.05 %) -> 0.6 % / 0.1 %
-    for k, tol in (("Ku", 0.006), ("Pu", 0.001)):
+    # seed 1, the claim's; over seeds 1-4: Ku -0.19 to -0.05 %, Pu -0.008 to +0.032 %
+    for k, tol in (("Ku", ONE_PERIOD_KU_TOL), ("Pu", ONE_PERIOD_PU_TOL)):
         ref = long["estimates"][k]["value"]
         assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
         assert short["estimates"][k]["ci95"] is None
@@ -295,7 +301,7 @@ def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
 def test_a_short_test_that_starts_and_ends_falling_takes_its_periods_falling_to_falling(tmp_path):
     """A relay whose first switch falls, stopped after 2.6 periods, has two whole periods from
     falling switch to falling switch but one from rising to rising: both are used, the report
-    says so (``starts_on``), and Ku and Pu are within 0.6 % / 0.1 % of the long test's, stored
+    says so (``starts_on``), and Ku and Pu are within 0.07 % / 0.02 % of the long test's, stored
     every 2nd scan."""
 
     def run(p: float, name: str):  # type: ignore[no-untyped-def]
@@ -310,9 +316,8 @@ def test_a_short_test_that_starts_and_ends_falling_takes_its_periods_falling_to_
     for a, b in per["bounds_s"]:
         assert np.min(np.abs(downs - a)) < 1e-9 and np.min(np.abs(downs - b)) < 1e-9
     assert long["periods"]["starts_on"] == "rising"
-    # Monte Carlo (seeds 1-4 of _block): Ku -0.05 to +0.02 %, Pu -0.009 to +0.005 %; the 0.6 % /
-    # 0.1 % of the 1.6-1.8-period test (3 sd of its spread) hold these too
-    for k, tol in (("Ku", 0.006), ("Pu", 0.001)):
+    # seed 1: Ku +0.033 %, Pu -0.008 % (seeds 1-4: -0.05 to +0.02 %, -0.009 to +0.005 %)
+    for k, tol in (("Ku", ONE_PERIOD_KU_TOL), ("Pu", ONE_PERIOD_PU_TOL)):
         ref = long["estimates"][k]["value"]
         assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
     assert "not-settled" not in {w["code"] for w in short["warnings"]}
