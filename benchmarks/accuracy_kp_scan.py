@@ -7,6 +7,9 @@ The README's statement of Kp's precision comes from this table.
 
     python benchmarks/accuracy_kp_scan.py > /tmp/kp_scan.txt
     python scripts/readme_insert.py kp_scan /tmp/kp_scan.txt
+
+``--quick``: Example 3's row alone (the same columns; tests/test_benchmark_tables.py checks the
+committed table against it).
 """
 
 from __future__ import annotations
@@ -44,8 +47,11 @@ def kp_error(plant: Plant, delta_i: float, scan: float) -> float:
 
 
 def main() -> int:
+    quick = "--quick" in sys.argv[1:]
     rows = []
     for name, (plant, delta_i) in EXAMPLES.items():
+        if quick and not name.startswith("Example 3"):
+            continue
         pu = 2 * math.pi / plant.ultimate()[1]
         errs = [kp_error(plant, delta_i, s) for s in SCANS]
         rows.append([name, f"{pu / SCANS[0]:.0f}-{pu / SCANS[-1]:.0f}", *errs])

@@ -9,6 +9,9 @@ tolerance the README states from this table.
 
     python benchmarks/accuracy_paper.py > /tmp/paper.txt
     python scripts/readme_insert.py paper /tmp/paper.txt
+
+``--quick``: Example 3's rows alone (the same columns; tests/test_benchmark_tables.py checks the
+committed table against it).
 """
 
 from __future__ import annotations
@@ -77,9 +80,12 @@ def relayid_values(test: dict) -> dict[str, float]:  # type: ignore[type-arg]
 
 
 def main() -> int:
+    quick = "--quick" in sys.argv[1:]
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for name, (plant, delta_i, duration, printed) in EXAMPLES.items():
+            if quick and name != "Example 3":
+                continue
             sim = simulate(
                 plant, Relay(1.0, delta_i), duration=duration, scan_time=0.001, pre_time=20.0
             )

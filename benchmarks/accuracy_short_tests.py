@@ -9,6 +9,9 @@ test adds).
 
 Usage:  python benchmarks/accuracy_short_tests.py > /tmp/short.txt
         python scripts/readme_insert.py short_tests /tmp/short.txt docs/every-test.md
+
+``--quick``: the input bias +0.25 a, stopped after 1.3, 1.6 and 2.3 periods (the same columns;
+tests/test_benchmark_tables.py checks the committed table against it).
 """
 
 from __future__ import annotations
@@ -60,13 +63,14 @@ def rel(t: dict, ref: dict, k: str) -> str:  # type: ignore[type-arg]
 
 
 def main() -> int:
+    quick = "--quick" in sys.argv[1:]
     tmp = Path(tempfile.mkdtemp(prefix="relayid-short-"))
     rows = []
-    for bias in (0.25, -0.25):
+    for bias in (0.25,) if quick else (0.25, -0.25):
         ref = analyze_file(
             export(tmp / f"long{bias}.parquet", 20.0, bias), u="TIC.OP", y="TIC.PV"
         ).to_dict()["tests"][0]
-        for periods in (1.3, 1.6, 1.8, 2.3, 2.6, 3.3):
+        for periods in (1.3, 1.6, 2.3) if quick else (1.3, 1.6, 1.8, 2.3, 2.6, 3.3):
             path = export(tmp / f"{periods}{bias}.parquet", periods, bias)
             try:
                 t = analyze_file(path, u="TIC.OP", y="TIC.PV").to_dict()["tests"][0]

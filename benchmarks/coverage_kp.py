@@ -11,7 +11,11 @@ values, not the plant's true ultimate point, which the describing function misse
 Target: 93-97 % at n >= 5.  Over all periods it also counts how often the intervals of the
 exact ultimate point and of the recommended model's parameters hold the plant's true values.
 
-Run:  python benchmarks/coverage_kp.py [--seeds 200] [--quick]
+Run:  python benchmarks/coverage_kp.py [--seeds 200] [--quick] [--plants 2,3]
+
+``--plants``: the indices of the plants run (of PLANTS, in order), without the drifting test;
+tests/test_benchmark_tables.py runs ``--seeds 20 --plants 2`` and checks the committed table's
+cells of that plant within their Monte Carlo error.
 """
 
 from __future__ import annotations
@@ -150,9 +154,16 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=200)
     ap.add_argument("--quick", action="store_true", help="40 seeds")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--plants", help="comma-separated indices of PLANTS (no drifting test)")
     args = ap.parse_args()
     seeds = 40 if args.quick else args.seeds
-    jobs = [(name, s) for name in (*PLANTS, DRIFT) for s in range(1, seeds + 1)]
+    if args.plants:
+        keep = [list(PLANTS)[int(i)] for i in args.plants.split(",")]
+        for name in list(PLANTS):
+            if name not in keep:
+                del PLANTS[name]
+    names = (*PLANTS, DRIFT) if not args.plants else tuple(PLANTS)
+    jobs = [(name, s) for name in names for s in range(1, seeds + 1)]
     with ProcessPoolExecutor(args.jobs) as ex:
         results = list(ex.map(one, jobs, chunksize=4))
     print(

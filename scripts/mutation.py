@@ -31,11 +31,15 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         "src/relayid/harmonics.py",
         ["tests/test_harmonics.py", "tests/test_harmonics_kernels.py"],
     ),
-    "estimate": (
-        "src/relayid/estimate.py",
-        ["tests/test_estimate.py", "tests/test_intervals.py", "tests/test_noise_and_phases.py"],
+    "estimate": ("src/relayid/estimate.py", ["tests/test_estimate.py"]),
+    "ultimate": (
+        "src/relayid/identify.py",
+        [
+            "tests/test_ultimate.py",
+            "tests/test_identify.py::test_exact_ultimate_standard_errors_are_the_analytic_delta_method",
+            "tests/test_intervals.py::test_an_extrapolated_or_wide_exact_point_is_withheld_with_the_harmonics_that_would_settle_it",
+        ],
     ),
-    "ultimate": ("src/relayid/identify.py", ["tests/test_identify.py", "tests/test_intervals.py"]),
     "times": (
         "src/relayid/io/tabular/times.py",
         ["tests/io/test_historian.py", "tests/io/test_csv.py"],
@@ -77,14 +81,22 @@ def _config(module: str) -> str:
     )
 
 
-def _scratch(module: str) -> Path:
-    """A copy of src/, tests/ and pyproject.toml with ``[tool.mutmut]`` for ``module``."""
+def _scratch(module: str, resume: bool = False) -> Path:
+    """A copy of src/, tests/ and pyproject.toml with ``[tool.mutmut]`` for ``module``.
+
+    ``resume``: keep the scratch and mutmut's results, copying tests/ over again: mutmut 3 then
+    runs the mutants not run yet, and again the survivors of the functions that edited or new
+    tests cover (a new test *file* in the selection changes the config: everything reruns)."""
     work = ROOT / ".mutation" / module
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    if resume and work.exists():
+        shutil.copytree(ROOT / "tests", work / "tests", ignore=ignore, dirs_exist_ok=True)
+        return work
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
     for d in ("src", "tests"):
-        shutil.copytree(ROOT / d, work / d, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        shutil.copytree(ROOT / d, work / d, ignore=ignore)
     text = (ROOT / "pyproject.toml").read_text()
     text = re.sub(r"\[tool\.mutmut\]\n(?:[^\[\n][^\n]*\n|\n)*", _config(module) + "\n", text)
     (work / "pyproject.toml").write_text(text)
@@ -105,8 +117,8 @@ def _statuses(work: Path, module: str) -> dict[str, str]:
     return out
 
 
-def run(module: str, children: int) -> dict[str, str]:
-    work = _scratch(module)
+def run(module: str, children: int, resume: bool = False) -> dict[str, str]:
+    work = _scratch(module, resume)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     subprocess.run(
         [sys.executable, "-m", "mutmut", "run", "--max-children", str(children)]
@@ -137,6 +149,9 @@ def main() -> None:
     ap.add_argument("--list", action="store_true")
     ap.add_argument("-j", "--children", type=int, default=2)
     ap.add_argument("--report-only", action="store_true", help="read the last run's results")
+    ap.add_argument(
+        "--resume", action="store_true", help="keep the last run's results, run what is left"
+    )
     ap.add_argument("--table-only", action="store_true", help="print the table alone")
     ARGS = ap.parse_args()
     if ARGS.list or not ARGS.modules:
@@ -146,7 +161,11 @@ def main() -> None:
         return
     rows = []
     for m in ARGS.modules:
-        st = _statuses(ROOT / ".mutation" / m, m) if ARGS.report_only else run(m, ARGS.children)
+        st = (
+            _statuses(ROOT / ".mutation" / m, m)
+            if ARGS.report_only
+            else run(m, ARGS.children, ARGS.resume)
+        )
         rows.append(row(m, st))
         for name, v in sorted(st.items()):
             if v != "killed" and not ARGS.table_only:

@@ -55,7 +55,7 @@ def test_irregular_timestamps_give_the_same_kp_as_a_regular_log():
     k_sparse = paper_estimates(sparse, find_relay_tests(sparse)[0])["Kp"].value
     # docs/method.md: Kp within 4e-6 at 10 ms (Example 3; 4.0e-8 measured); margin: float noise.
     # The sparse log has no claim: a sanity bound (1.1e-5 to 1.0e-4 over rng seeds 0-4)
-    assert rel_err(k_sparse, 1.0) < 5e-3 and rel_err(k_full, 1.0) < 4e-6
+    assert rel_err(k_sparse, 1.0) < 5e-3 and rel_err(k_full, 1.0) < KP_FINE_SCAN
 
 
 def test_area_windows_are_whole_periods_on_equal_y_levels():
@@ -79,6 +79,12 @@ def test_area_windows_are_whole_periods_on_equal_y_levels():
 
 
 #: the paper's Examples 1, 3, 4 (plant, delta_i), as benchmarks/accuracy_kp_scan.py runs them
+#: README, docs/method.md, docs/benchmarks.md (the kp_scan table): noise-free at 5-10 ms scans,
+#: the area-ratio Kp within 4e-6 of the true gain (Examples 1, 3, 4)
+KP_FINE_SCAN = 4e-6
+#: docs/method.md: "up to 1.8e-3 for Example 1 at 200 ms" and 5.9e-3 for Example 4 at 100 ms, at
+#: their printed precision (measured 1.82e-3 and 5.92e-3)
+KP_COARSE_EX1, KP_COARSE_EX4 = 1.85e-3, 5.95e-3
 KP_EXAMPLES = {
     "ex1": (Plant.fopdt(12.8, 16.8, 1.0), 0.1),
     "ex3": (Plant.fopdt(1.0, 10.0, 2.0), 0.05),
@@ -100,14 +106,16 @@ def test_area_ratio_kp_is_exact_at_fine_scans(key, scan):
     """README: noise-free at 5-10 ms scans, Kp within 4e-6 of the true gain in Examples 1, 3
     and 4 (Example 1 at 10 ms: ~0.03 u*s of net area per period against 0.02 per scan shift,
     the case the alignment of the windows on equal y is for)."""
-    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < 4e-6
+    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < KP_FINE_SCAN
 
 
-@pytest.mark.parametrize(("key", "scan", "bound"), [("ex1", 0.2, 1.8e-3), ("ex4", 0.1, 5.9e-3)])
+@pytest.mark.parametrize(
+    ("key", "scan", "bound"), [("ex1", 0.2, KP_COARSE_EX1), ("ex4", 0.1, KP_COARSE_EX4)]
+)
 def test_area_ratio_kp_at_coarse_scans_within_the_readme_bounds(key, scan, bound):
     """README: up to 1.8e-3 (Example 1, 200 ms) and 5.9e-3 (Example 4, 100 ms); the bounds
     are deterministic (noise-free), 5 % over the README's rounded figure for float noise."""
-    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < 1.05 * bound
+    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < bound
 
 
 def test_negative_gain_plant_gives_negative_kp():
@@ -248,3 +256,88 @@ def test_convergence_rows_are_the_estimates_of_each_prefix():
                 assert (got is None) == (want is None), (n, key)
                 if want is not None:
                     assert got == pytest.approx(list(want), rel=1e-9), (n, key)
+
+
+# ------------------------------------------------------------- the integrals and references
+# (mutation testing, issue 33: these pin the edge cases at the exact values)
+
+
+def test_an_empty_or_reversed_window_integrates_to_zero():
+    t = np.array([0.0, 1.0, 2.0])
+    v = np.array([5.0, 5.0, 5.0])
+    for integ in (integrate_linear, integrate_step):
+        assert integ(t, v, 1.5, 1.5) == 0.0
+        assert integ(t, v, 1.7, 0.2) == 0.0
+
+
+def test_step_integral_just_after_a_change_holds_the_new_value():
+    # a window opening between the samples of a change: the value held is the new one only
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
+    v = np.array([7.0, -3.0, 2.0, 2.0, 2.0])
+    assert integrate_step(t, v, 2.25, 3.5) == 2.0 * 1.25
+    assert integrate_step(t, v, 1.5, 2.5) == -3.0 * 0.5 + 2.0 * 0.5
+    # at a sample instant the sample's own value holds from there
+    assert integrate_step(t, v, 1.0, 2.0) == -3.0
+    assert integrate_step(t, v, -1.0, 0.5) == 7.0 * 1.5  # the first value before the first sample
+
+
+def test_linear_integral_at_sample_instants_is_the_trapezoid():
+    t = np.array([0.0, 1.0, 2.0, 4.0])
+    v = np.array([0.0, 2.0, -2.0, 6.0])
+    assert integrate_linear(t, v, 1.0, 2.0) == 0.0
+    assert integrate_linear(t, v, 0.0, 4.0) == pytest.approx(1.0 + 0.0 + 4.0, abs=1e-15)
+    # int_0.5^3 of the piecewise line: 0.75 + 0 + (-2 + 2)/2 * 1 = 0.75
+    assert integrate_linear(t, v, 0.5, 3.0) == pytest.approx(0.75, abs=1e-15)
+
+
+def _two_step_pv():
+    from relayid.estimate import period_values
+
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=150,
+        scan_time=0.01,
+        pre_time=20,
+        noise_std=0.01,
+        seed=4,
+    )
+    rec = recording_of(sim)
+    test = find_relay_tests(rec)[0]
+    return period_values(rec, test), test
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, None])
+def test_phase_reference_is_the_weighted_mean_with_its_standard_error_and_dof(n):
+    """The two-step test's reference (the previous phase's means of u and y) against its
+    formulas: window-length-weighted means, the period-to-period standard error of the
+    means (ddof 1, / sqrt n; 0 for one period), n - 1 degrees of freedom (at least 1)."""
+    import dataclasses
+
+    from relayid.estimate import phase_reference
+
+    pv, test = _two_step_pv()
+    has = np.flatnonzero(np.isfinite(pv.win_len))
+    keep = has if n is None else has[:n]
+    arrays = {
+        f.name: getattr(pv, f.name)[keep]
+        for f in dataclasses.fields(pv)
+        if isinstance(getattr(pv, f.name), np.ndarray)
+        and getattr(pv, f.name).shape == pv.win_len.shape
+    }
+    sub = dataclasses.replace(pv, **arrays)
+    ref = phase_reference(sub, test, 0.125, rate_dof=7.0)
+    L = pv.win_len[keep]
+    mu = test.u0 + pv.int_u[keep] / L
+    my = test.y0 + pv.int_y[keep] / L
+    k = keep.size
+    assert ref.u == pytest.approx(np.dot(mu, L) / L.sum(), rel=1e-14)
+    assert ref.y == pytest.approx(np.dot(my, L) / L.sum(), rel=1e-14)
+    se_u = np.std(mu, ddof=1) / math.sqrt(k) if k > 1 else 0.0
+    se_y = np.std(my, ddof=1) / math.sqrt(k) if k > 1 else 0.0
+    assert ref.sigma_u == pytest.approx(se_u, rel=1e-12, abs=0.0)
+    assert ref.sigma_y == pytest.approx(se_y, rel=1e-12, abs=0.0)
+    if k > 1:
+        assert ref.sigma_y > 0
+    assert ref.dof == max(k - 1.0, 1.0)
+    assert (ref.source, ref.noise_rate, ref.rate_dof) == ("previous-phase", 0.125, 7.0)

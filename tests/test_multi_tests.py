@@ -27,8 +27,11 @@ EPOCH = dt.datetime(2026, 3, 5, 0, tzinfo=dt.timezone.utc)
 #: 2.3 periods, the recording at the scan: Ku "0.12 %" (-0.1249 % measured 2026-12-25), Pu "0.0 %"
 SHORT_KU_TOL, SHORT_PU_TOL = 0.00125, 0.0005
 #: 1.6 and 1.8 periods stored every 2nd scan: Ku "within 0.07 %" (-0.042, -0.050 %), Pu "within
-#: 0.02 %" (+0.021, +0.010 %); the 2.6-period falling test is held to the same (+0.033, -0.008 %)
+#: 0.02 %" (+0.021, +0.010 %)
 ONE_PERIOD_KU_TOL, ONE_PERIOD_PU_TOL = 0.0007, 0.00025
+#: 2.6 periods, the relay starting falling, stored every 2nd scan: "within 0.06 % / 0.01 %"
+#: (+0.033 %, -0.0084 % measured 2026-12-25)
+FALLING_KU_TOL, FALLING_PU_TOL = 0.0006, 0.00015
 
 
 def _block(
@@ -301,7 +304,7 @@ def test_a_test_of_one_whole_period_is_analysed_not_refused(tmp_path, periods):
 def test_a_short_test_that_starts_and_ends_falling_takes_its_periods_falling_to_falling(tmp_path):
     """A relay whose first switch falls, stopped after 2.6 periods, has two whole periods from
     falling switch to falling switch but one from rising to rising: both are used, the report
-    says so (``starts_on``), and Ku and Pu are within 0.07 % / 0.02 % of the long test's, stored
+    says so (``starts_on``), and Ku and Pu are within 0.06 % / 0.01 % of the long test's, stored
     every 2nd scan."""
 
     def run(p: float, name: str):  # type: ignore[no-untyped-def]
@@ -317,7 +320,7 @@ def test_a_short_test_that_starts_and_ends_falling_takes_its_periods_falling_to_
         assert np.min(np.abs(downs - a)) < 1e-9 and np.min(np.abs(downs - b)) < 1e-9
     assert long["periods"]["starts_on"] == "rising"
     # seed 1: Ku +0.033 %, Pu -0.008 % (seeds 1-4: -0.05 to +0.02 %, -0.009 to +0.005 %)
-    for k, tol in (("Ku", ONE_PERIOD_KU_TOL), ("Pu", ONE_PERIOD_PU_TOL)):
+    for k, tol in (("Ku", FALLING_KU_TOL), ("Pu", FALLING_PU_TOL)):
         ref = long["estimates"][k]["value"]
         assert abs(short["estimates"][k]["value"] / ref - 1) <= tol, (k, short["estimates"][k])
     assert "not-settled" not in {w["code"] for w in short["warnings"]}

@@ -39,8 +39,8 @@ def paper_csv(tmp_path_factory):
 
 
 #: README (benchmarks/accuracy_paper.py's table): every printed value within 0.4 % (the paper
-#: prints 3-4 digits); tested at 0.5 %
-PAPER = 0.005
+#: prints 3-4 digits; Example 3's second lag excepted); tested at the claim
+PAPER = 0.004
 
 
 @pytest.mark.parametrize("name", ["ex1", "ex3", "ex4"])

@@ -23,6 +23,9 @@ from relayid.sampling import describe, signal_sampling, time_grid, value_step
 from relayid.simulate import Relay, simulate
 
 EPOCH = dt.datetime(2026, 3, 5, 8, tzinfo=dt.timezone.utc)
+#: docs/benchmarks.md (sampling), the goal for noise-free logs up to Pu/15: Kp within 1 %, the
+#: exact Ku, wu within 2 %, the recommended model within 5 % (FOPDT) / 10 % (SOPDT)
+KP_GOAL, ULTIMATE_GOAL, FOPDT_GOAL, SOPDT_GOAL = 0.01, 0.02, 0.05, 0.10
 
 PLANTS = {
     "fopdt-lag": (Plant.fopdt(2.5, 40.0, 8.0), "fopdt"),
@@ -127,7 +130,7 @@ def test_stored_log_gives_the_true_plant(tmp_path, plant, storage, fmt):
     kp = t["estimates"]["Kp"]["value"]
     # docs/benchmarks.md (sampling): the bounds are Kp 1 %, Ku / wu 2 %, the model's parameters
     # 5 % (FOPDT) / 10 % (SOPDT): the claim itself, per storage (the table's rows, measured)
-    assert abs(kp / true_plant.dc_gain - 1) <= 0.01, kp
+    assert abs(kp / true_plant.dc_gain - 1) <= KP_GOAL, kp
     ult = t.get("ultimate")
     if ult is None and structure is None:
         # the SOPDT of the fourth-order lag logged every 10th scan: its exact point is 0.5 %
@@ -135,8 +138,8 @@ def test_stored_log_gives_the_true_plant(tmp_path, plant, storage, fmt):
         # ultimate-uncertain (issue 31: an interval wider than +-50 % is not a point to tune on)
         assert "ultimate-uncertain" in {w["code"] for w in t["warnings"]}
     else:
-        assert abs(ult["Ku"] / Ku - 1) <= 0.02, ult
-        assert abs(ult["wu"] / wu - 1) <= 0.02, ult
+        assert abs(ult["Ku"] / Ku - 1) <= ULTIMATE_GOAL, ult
+        assert abs(ult["wu"] / wu - 1) <= ULTIMATE_GOAL, ult
     rec = t["recommended"]
     if structure is None:
         # no FOPDT or SOPDT is the fourth-order lag: a SOPDT replays its test to about 5 %,
@@ -151,7 +154,7 @@ def test_stored_log_gives_the_true_plant(tmp_path, plant, storage, fmt):
     assert t["trust"]["trusted"]
     if structure is not None:
         assert rec["structure"] == structure
-        tol = 0.05 if structure == "fopdt" else 0.10
+        tol = FOPDT_GOAL if structure == "fopdt" else SOPDT_GOAL
         p = rec["params"]
         truth = {"Kp": true_plant.gain, "D": true_plant.delay}
         if structure == "fopdt":
@@ -214,10 +217,10 @@ def test_the_issue_rows(tmp_path):
         t = rep["tests"][0]
         Ku, wu = Plant(plant.num, plant.den, plant.delay, abs(plant.gain)).ultimate()
         # the sampling table's bounds (docs/benchmarks.md: Kp 1 %, Ku 2 %, the model 5 %)
-        assert abs(t["estimates"]["Kp"]["value"] / plant.dc_gain - 1) < 0.01
-        assert abs(t["ultimate"]["Ku"] / Ku - 1) < 0.02
+        assert abs(t["estimates"]["Kp"]["value"] / plant.dc_gain - 1) < KP_GOAL
+        assert abs(t["ultimate"]["Ku"] / Ku - 1) < ULTIMATE_GOAL
         assert t["recommended"] is not None
-        assert abs(t["recommended"]["params"]["Kp"] / plant.dc_gain - 1) < 0.05
+        assert abs(t["recommended"]["params"]["Kp"] / plant.dc_gain - 1) < FOPDT_GOAL
         assert t["relay"]["baseline_source"] == "pre-test"
         assert abs(t["relay"]["y0"] - y0) < 1e-3  # no claim: a sanity bound on the baseline
 
@@ -244,9 +247,9 @@ def test_the_fourth_order_lag_exception_log_prints_no_wild_tuning(tmp_path, run_
     t = json.loads(out.read_text())["tests"][0]
     Ku, _wu = plant.ultimate()
     # the sampling table's bounds (docs/benchmarks.md: Ku 2 %; the model's Kp 5 %)
-    assert abs(t["ultimate"]["Ku"] / Ku - 1) < 0.02
+    assert abs(t["ultimate"]["Ku"] / Ku - 1) < ULTIMATE_GOAL
     assert t["recommended"] is not None and t["recommended"]["params"]["Kp"] == pytest.approx(
-        1.5, rel=0.05
+        1.5, rel=FOPDT_GOAL
     )
     for row in t["tuning"]["settings"]:
         assert 0 < row["Kc"] < Ku, row  # no controller gain beyond the ultimate gain

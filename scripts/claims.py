@@ -1,0 +1,369 @@
+"""The precision claims of the prose and the test constants that assert them (issue 33).
+
+    python scripts/claims.py            # print the table
+    python scripts/claims.py --write    # put it into docs/claims.md (<!-- claims:start -->)
+
+Each precision claim of the prose in SCOPE ("within 1e-10 %", "to 1e-8", ...) is a row of
+CLAIMS (the test file and the module-level constant that asserts it, read here from the test's
+source, and the claimed bound as a fraction) or of OTHERS (why no test asserts it: a threshold
+of the code, a dated one-off measurement, a benchmark table's figure). tests/test_claims.py
+fails when a phrase of the prose has no row, a row's quote is no longer in its file, a test's
+constant is looser than its claim, or the table in docs/claims.md is not this script's output.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: the pages whose precision phrases must each have a row (the others: not audited this way)
+SCOPE = [
+    "README.md",
+    "docs/method.md",
+    "docs/formats.md",
+    "docs/every-test.md",
+    "docs/benchmarks.md",
+]
+
+#: a precision phrase: "within 0.4 %", "within 1e-10 %", "to 1e-8", "within 4e-6"
+PHRASE = re.compile(r"\bwithin (?:about )?\d[\d.]*(?:e-\d+)? ?%?|\bto \d[\d.]*e-\d+\b")
+
+
+@dataclass(frozen=True)
+class Claim:
+    file: str
+    quote: str  # a part of the line that makes the claim, word for word
+    bound: float  # the claim as a relative bound (a fraction: 0.4 % -> 0.004)
+    test: str  # the test file holding the constant
+    constant: str  # its module-level name
+    what: str  # what is claimed, in a few words
+
+
+@dataclass(frozen=True)
+class Other:
+    file: str
+    quote: str
+    why: str
+
+
+CLAIMS = [
+    Claim(
+        "README.md",
+        "and model within 1e-10 % on",
+        1e-12,
+        "tests/test_identify.py",
+        "CLAIMED",
+        "noise-free exact Ku, wu and model (FOPDT, SOPDT of distinct lags)",
+    ),
+    Claim(
+        "docs/benchmarks.md",
+        "the model noise-free within 1e-10 % on the FOPDT plants",
+        1e-12,
+        "tests/test_identify.py",
+        "CLAIMED",
+        "the same, beside the `exact` table",
+    ),
+    Claim(
+        "docs/benchmarks.md",
+        "every printed value within 0.4 %",
+        0.004,
+        "tests/test_paper_examples.py",
+        "PAPER",
+        "the paper's printed values of Examples 1, 3, 4",
+    ),
+    Claim(
+        "docs/benchmarks.md",
+        "(within 4e-6 at 5-10 ms;",
+        4e-6,
+        "tests/test_estimate.py",
+        "KP_FINE_SCAN",
+        "noise-free area-ratio Kp at 5-10 ms scans",
+    ),
+    Claim(
+        "docs/method.md",
+        "`Kp` is then within 4e-6 of the true gain",
+        4e-6,
+        "tests/test_estimate.py",
+        "KP_FINE_SCAN",
+        "the same",
+    ),
+    Claim(
+        "docs/method.md",
+        "up to 1.8e-3 for Example 1 at 200 ms",
+        1.85e-3,
+        "tests/test_estimate.py",
+        "KP_COARSE_EX1",
+        "noise-free Kp of Example 1 at a 200 ms scan (printed precision)",
+    ),
+    Claim(
+        "docs/benchmarks.md",
+        "up to 1.8e-3 and 5.9e-3 at the coarsest scans",
+        5.95e-3,
+        "tests/test_estimate.py",
+        "KP_COARSE_EX4",
+        "noise-free Kp of Example 4 at a 100 ms scan (printed precision)",
+    ),
+    Claim(
+        "docs/formats.md",
+        "`Ku`, `wu` within 1e-12 of each other",
+        1e-12,
+        "tests/test_formats.py",
+        "SAME_FORMAT_TOL",
+        "every format and layout against the reference CSV",
+    ),
+    Claim(
+        "docs/formats.md",
+        "rows of `y` are dropped) and `Kp` within 1e-8",
+        1e-8,
+        "tests/test_formats.py",
+        "BAD_ROWS_TOL",
+        "the layouts that drop 25 bad rows",
+    ),
+    Claim(
+        "docs/formats.md",
+        "rows of `y` are dropped) and `Kp` within 1e-8",
+        1e-8,
+        "tests/test_formats.py",
+        "KP_TRUTH_TOL",
+        "Kp against the true gain, every format",
+    ),
+    Claim(
+        "docs/method.md",
+        "`Ku` and `Pu` come within 0.12 % and 0.0 %",
+        0.00125,
+        "tests/test_multi_tests.py",
+        "SHORT_KU_TOL",
+        "Ku of a test stopped after 2.3 periods",
+    ),
+    Claim(
+        "docs/method.md",
+        "`Ku` and `Pu` come within 0.12 % and 0.0 %",
+        0.0005,
+        "tests/test_multi_tests.py",
+        "SHORT_PU_TOL",
+        "Pu of the same",
+    ),
+    Claim(
+        "docs/every-test.md",
+        "`Ku` 0.12 % and `Pu` 0.0 % off",
+        0.00125,
+        "tests/test_multi_tests.py",
+        "SHORT_KU_TOL",
+        "the same (every-test.md)",
+    ),
+    Claim(
+        "docs/method.md",
+        "gives `Ku` within 0.07 % and `Pu` within 0.02 %",
+        0.0007,
+        "tests/test_multi_tests.py",
+        "ONE_PERIOD_KU_TOL",
+        "Ku of tests of one whole period (1.6, 1.8 periods)",
+    ),
+    Claim(
+        "docs/method.md",
+        "gives `Ku` within 0.07 % and `Pu` within 0.02 %",
+        0.00025,
+        "tests/test_multi_tests.py",
+        "ONE_PERIOD_PU_TOL",
+        "Pu of the same",
+    ),
+    Claim(
+        "docs/method.md",
+        "and `Ku`, `Pu` within 0.06 % / 0.01 % of the long test",
+        0.0006,
+        "tests/test_multi_tests.py",
+        "FALLING_KU_TOL",
+        "Ku of the 2.6-period test that starts falling",
+    ),
+    Claim(
+        "docs/method.md",
+        "and `Ku`, `Pu` within 0.06 % / 0.01 % of the long test",
+        0.00015,
+        "tests/test_multi_tests.py",
+        "FALLING_PU_TOL",
+        "Pu of the same",
+    ),
+    Claim(
+        "docs/benchmarks.md",
+        "`Kp` within 1 %, exact `Ku`, `wu` within 2 %",
+        0.01,
+        "tests/test_sampling.py",
+        "KP_GOAL",
+        "stored logs up to Pu/15: Kp",
+    ),
+    Claim(
+        "docs/benchmarks.md",
+        "`Kp` within 1 %, exact `Ku`, `wu` within 2 %",
+        0.02,
+        "tests/test_sampling.py",
+        "ULTIMATE_GOAL",
+        "stored logs: the exact Ku, wu",
+    ),
+    Claim(
+        "docs/benchmarks.md",
+        "recommended model within 5 % (FOPDT) / 10 % (SOPDT)",
+        0.05,
+        "tests/test_sampling.py",
+        "FOPDT_GOAL",
+        "stored logs: the FOPDT's parameters",
+    ),
+    Claim(
+        "docs/benchmarks.md",
+        "recommended model within 5 % (FOPDT) / 10 % (SOPDT)",
+        0.10,
+        "tests/test_sampling.py",
+        "SOPDT_GOAL",
+        "stored logs: the SOPDT's parameters",
+    ),
+]
+
+_ONE_OFF = "a dated one-off measurement of a narrative (docs/claims.md's audit row)"
+_RULE = "a threshold of the code (a definition, not a measurement)"
+OTHERS = [
+    Other("README.md", "within 10^6 times the magnitude", "a limit of the readers: a definition"),
+    Other("README.md", "the exact ultimate point (to 3e-8 rad)", "a code example's comment"),
+    Other(
+        "docs/benchmarks.md",
+        "relayid's area ratio is within 4e-5 of them",
+        "the `paper` table's Kp rows (tests/test_benchmark_tables.py)",
+    ),
+    Other(
+        "docs/benchmarks.md",
+        "`Kp` is within 1e-5 % (at most 7.9e-6 %)",
+        "the `fig2` table (C) (the table is its script's output)",
+    ),
+    Other("docs/benchmarks.md", "the 41 tests within 30 s", "a speed figure (benchmarks only)"),
+    Other("docs/benchmarks.md", "every parameter agreed to 1e-12", _ONE_OFF),
+    Other("docs/benchmarks.md", "crossings lie within 10^3 of", "a mutation-testing argument"),
+    Other("docs/benchmarks.md", "both branches agree to 2e-13", "a mutation-testing argument"),
+    Other("docs/every-test.md", "Peak memory is now within 1.35x", "a speed/memory figure"),
+    Other("docs/every-test.md", "A whole analysis within 1.3x", "a speed figure"),
+    Other("docs/every-test.md", "the recommended model's parameters to 1e-6", _ONE_OFF),
+    Other("docs/method.md", "Pu is within 0.08 % (1 s) and 0.31 % (3 s", _ONE_OFF),
+    Other("docs/method.md", "`Ku` of the fundamental within 0.41 % and 0.89 %", _ONE_OFF),
+    Other("docs/method.md", "peak-to-peak `Ku` within 2.2 % at 1 s", _ONE_OFF),
+    Other("docs/method.md", "gives one) within 0.81 %", _ONE_OFF),
+    Other("docs/method.md", "the exact ultimate point is within 1 % of the", _ONE_OFF),
+    Other("docs/method.md", "from the rest point (heater off first) it is exact to 1e-6", _ONE_OFF),
+    Other("docs/method.md", "whose steps lie within 50 % of their", _RULE),
+    Other("docs/method.md", "98.9 % within 1.5-4.5 s", _ONE_OFF),
+    Other("docs/method.md", "tests: within 0.02 + 30 % of the true bias", _ONE_OFF),
+    Other("docs/method.md", "`Ku_fundamental` within 0.8 % of", _ONE_OFF),
+    Other("docs/method.md", "within 0.4 % of the true `Ku` at N/S 0.05", _ONE_OFF),
+    Other("docs/method.md", "Pu stays within 3.3 % of the FFT peak", _ONE_OFF),
+    Other("docs/method.md", "The refined correction gives `Kp` within 1e-6", _ONE_OFF),
+    Other("docs/method.md", "to 1e-8 (-0.370 and 7e-9 on the valve test", _ONE_OFF),
+    Other(
+        "docs/method.md",
+        "the test asserts null with `kp-sign`, and within 1e-8",
+        "asserted by tests/test_noise_and_phases.py with a literal 1e-8 (not yet a constant)",
+    ),
+    Other("docs/method.md", "the exact `Ku` within 4.2 %", _ONE_OFF),
+    Other("docs/method.md", "the interpolated crossing is within 0.55 %", _ONE_OFF),
+    Other("docs/method.md", "the inflated one within 25 % of it", _ONE_OFF),
+    Other("docs/method.md", "(period and amplitude within 5 %", _RULE),
+    Other("docs/method.md", "`|G_measured/G_model - 1|` within 5 %", _RULE),
+    Other("docs/method.md", "within 3.9 %, `D` 0.2 %", _ONE_OFF),
+    Other("docs/method.md", "`consistent` within 20 %", _RULE),
+    Other("docs/method.md", "(replayed 3.1 % short, within 5 %)", _RULE),
+    Other("docs/method.md", "period, within 5 %)", _RULE),
+    Other("docs/method.md", "against analytic step responses to 1e-12", _ONE_OFF),
+]
+
+
+def constants(test: str) -> dict[str, object]:
+    """The module-level constants of a test file (``A = 1e-8``, ``A, B = 1, 2``), read from
+    its source without importing it."""
+    out: dict[str, object] = {}
+    for node in ast.parse((ROOT / test).read_text(encoding="utf-8")).body:
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and node.value:
+            node = ast.Assign([node.target], node.value)
+        if not isinstance(node, ast.Assign) or len(node.targets) != 1:
+            continue
+        target = node.targets[0]
+        try:
+            value = ast.literal_eval(node.value)
+        except ValueError:
+            continue
+        if isinstance(target, ast.Name):
+            out[target.id] = value
+        elif isinstance(target, ast.Tuple) and isinstance(value, tuple):
+            for t, v in zip(target.elts, value, strict=True):
+                if isinstance(t, ast.Name):
+                    out[t.id] = v
+    return out
+
+
+def _prose(file: str) -> list[str]:
+    """The lines of ``file`` with the benchmark blocks blanked (scripts' output, not prose)."""
+    text = (ROOT / file).read_text(encoding="utf-8")
+    text = re.sub(
+        r"<!-- (\w+):start -->.*?<!-- \1:end -->",
+        lambda m: "\n" * m.group(0).count("\n"),
+        text,
+        flags=re.S,
+    )
+    return text.splitlines()
+
+
+def unclaimed() -> list[str]:
+    """``file:line: text`` of each precision phrase in SCOPE with no row."""
+    rows = [(c.file, c.quote) for c in CLAIMS] + [(o.file, o.quote) for o in OTHERS]
+    out = []
+    for file in SCOPE:
+        for i, line in enumerate(_prose(file), 1):
+            for m in PHRASE.finditer(line):
+                if not any(f == file and q in line for f, q in rows):
+                    out.append(f"{file}:{i}: {m.group(0)!r} in {line.strip()!r}")
+    return out
+
+
+def where(file: str, quote: str) -> int | None:
+    for i, line in enumerate((ROOT / file).read_text(encoding="utf-8").splitlines(), 1):
+        if quote in line:
+            return i
+    return None
+
+
+def render() -> str:
+    lines = [
+        "| claim (page) | claimed | what | asserted by | tolerance | tolerance / claim |",
+        "|---|---:|---|---|---:|---:|",
+    ]
+    for c in CLAIMS:
+        tol = constants(c.test).get(c.constant)
+        ok = isinstance(tol, float | int)
+        lines.append(
+            f'| "{c.quote}" (`{c.file}`) | {c.bound:.3g} | {c.what} | `{c.test}` `{c.constant}` | '
+            + (f"{tol:.3g} | {tol / c.bound:.3g} |" if ok else "missing | missing |")
+        )
+    lines += ["", "Precision phrases of those pages that no test asserts, and why:", ""]
+    lines += ["| phrase (page) | why no test asserts it |", "|---|---|"]
+    lines += [f'| "{o.quote}" (`{o.file}`) | {o.why} |' for o in OTHERS]
+    return "\n".join(lines) + "\n"
+
+
+BLOCK = re.compile(r"(<!-- claims:start -->\n)(.*?)(<!-- claims:end -->)", re.S)
+
+
+def main() -> int:
+    table = render()
+    if "--write" not in sys.argv[1:]:
+        print(table, end="")
+        return 0
+    path = ROOT / "docs" / "claims.md"
+    text = path.read_text(encoding="utf-8")
+    if not BLOCK.search(text):
+        print(f"{path}: no <!-- claims:start --> block", file=sys.stderr)
+        return 1
+    path.write_text(BLOCK.sub(lambda m: m.group(1) + table + m.group(3), text), encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,204 @@
+"""The ultimate point and its uncertainty (identify.ultimate_point, ultimate_uncertainty)
+against analytic values: the crossover interpolated between harmonics, the model's crossover
+kept or corrected by the measured harmonic, and the delta-method standard errors with the
+harmonic's own error added.  Fast unit tests: the mutation testing of these functions
+(scripts/mutation.py ultimate) runs them for every mutant."""
+
+from __future__ import annotations
+
+import cmath
+import math
+
+import numpy as np
+import pytest
+from test_identify import _fopdt_crossover_gradient
+
+from relayid.identify import ultimate_point, ultimate_uncertainty
+from relayid.plant import Plant
+from relayid.records import ModelFit
+
+# ---------------------------------------------------------- the crossover between harmonics
+# (mutation testing, issue 33): where no model is given, the ultimate point is interpolated in
+# log w between the harmonics that bracket -180 degrees.  On a response whose phase and log
+# magnitude are linear in log w the interpolation is exact: the analytic crossover.
+
+
+def _loglinear_points(ks, w0=0.1, c=0.8, n=1.3, phase_at=(0.2, -2.9), slope=1.48):
+    from relayid.harmonics import FrequencyPoint
+
+    w1, ph1 = phase_at
+    a = -ph1 - slope * math.log(w1)  # phase(w) = -(a + slope ln w)
+
+    def G(w):
+        return c * w**-n * cmath.exp(-1j * (a + slope * math.log(w)))
+
+    pts = [FrequencyPoint(k, k * w0, G(k * w0), 0.0, 1 + 0j, G(k * w0)) for k in ks]
+    wu = math.exp((math.pi - a) / slope)
+    return pts, 1 / (c * wu**-n), wu
+
+
+def _harm(pts, w0=0.1):
+    from relayid.harmonics import Harmonics
+
+    return Harmonics(w0, 5, tuple(pts), (), 0.0, 0.0, 0.01)
+
+
+def test_the_measured_crossover_is_exact_on_a_log_linear_response():
+    pts, Ku, wu = _loglinear_points([1, 2, 3, 4])
+    assert pts[1].w < wu < pts[2].w  # bracketed by k = 2 and 3
+    ult = ultimate_point(_harm(pts), None)
+    assert ult is not None
+    assert ult.Ku == pytest.approx(Ku, rel=1e-12) and ult.wu == pytest.approx(wu, rel=1e-12)
+    assert ult.method == "interpolated in log w between harmonics 2 and 3"
+    assert ult.model_Ku is None and ult.Ku_stderr is None
+    # bracketed by the first two: the same formula from i = 0
+    pts, Ku, wu = _loglinear_points([1, 2, 3], phase_at=(0.1, -2.9))
+    ult = ultimate_point(_harm(pts), None)
+    assert ult.method == "interpolated in log w between harmonics 1 and 2"
+    assert (ult.Ku, ult.wu) == (pytest.approx(Ku, rel=1e-12), pytest.approx(wu, rel=1e-12))
+    # exactly at -180 degrees at a harmonic: that harmonic is the point
+    pts, Ku, wu = _loglinear_points([1, 2, 3], phase_at=(0.2, -math.pi))
+    ult = ultimate_point(_harm(pts), None)
+    assert ult.method == "interpolated in log w between harmonics 2 and 3"
+    assert (ult.Ku, ult.wu) == (pytest.approx(Ku, rel=1e-12), pytest.approx(0.2, rel=1e-12))
+
+
+def test_no_measured_crossover_without_a_bracket():
+    pts, _Ku, _wu = _loglinear_points([1, 2, 3, 4], phase_at=(0.4, -3.0))  # all above -180
+    assert ultimate_point(_harm(pts), None) is None
+    pts, _Ku, _wu = _loglinear_points([2, 3], phase_at=(0.1, -3.3))  # all below -180
+    assert ultimate_point(_harm(pts), None) is None
+    pts, _Ku, _wu = _loglinear_points([1, 2, 3], phase_at=(0.2, -2.9))
+    assert ultimate_point(_harm(pts[:1]), None) is None  # one harmonic brackets nothing
+    assert ultimate_point(None, None) is None
+
+
+def _points_of(plant, ks, w0, ratio=1.0 + 0j, stderr=0.0):
+    from relayid.harmonics import FrequencyPoint
+
+    G = [ratio * complex(plant.freqresp(k * w0)) for k in ks]
+    return [FrequencyPoint(k, k * w0, g, stderr, 1 + 0j, g) for k, g in zip(ks, G, strict=True)]
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_model_crossover_is_the_models_where_the_harmonic_agrees(sign):
+    plant = Plant.sopdt(sign * 2.0, 10.0, 1.0, 2.0)
+    Ku, wu = Plant.sopdt(2.0, 10.0, 1.0, 2.0).ultimate()
+    w0 = 0.97 * wu  # the fundamental near the crossover, as in a relay test
+    pts = _points_of(plant, [1, 3, 5], w0, ratio=1.0015)  # within the 0.2 % floor
+    ult = ultimate_point(_harm(pts, w0), plant)
+    assert (ult.Ku, ult.wu) == (pytest.approx(Ku, rel=1e-12), pytest.approx(wu, rel=1e-12))
+    assert (ult.model_Ku, ult.model_wu) == (ult.Ku, ult.wu) and ult.correction is None
+    assert "agrees with the measured harmonic k = 1 within 0.2 %" in ult.method
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_model_crossover_is_corrected_by_the_measured_ratio_at_the_nearest_harmonic(sign):
+    """The measured harmonic differs from the model by r: the crossover is where the model's
+    phase plus arg r is -180 degrees, its gain |G| |r| there (the analytic root)."""
+    from scipy.optimize import brentq
+
+    pos = Plant.sopdt(2.0, 10.0, 1.0, 2.0)
+    plant = Plant.sopdt(sign * 2.0, 10.0, 1.0, 2.0)
+    Ku_m, wu_m = pos.ultimate()
+    r = 1.04 * cmath.exp(-0.03j)
+    w0 = 0.3 * wu_m  # k = 3 is the nearest harmonic to the crossover
+    pts = _points_of(plant, [1, 3, 5], w0, ratio=r, stderr=0.001)
+    ult = ultimate_point(_harm(pts, w0), plant)
+    wu = brentq(lambda x: float(pos.phase(x)) - 0.03 + math.pi, wu_m / 1.5, wu_m * 1.5, xtol=1e-15)
+    Ku = 1 / (abs(complex(pos.freqresp(wu))) * 1.04)
+    assert ult.wu == pytest.approx(wu, rel=1e-10) and ult.Ku == pytest.approx(Ku, rel=1e-10)
+    assert (ult.model_Ku, ult.model_wu) == (pytest.approx(Ku_m), pytest.approx(wu_m))
+    c = ult.correction
+    assert c.k == 3 and c.mag_ratio == pytest.approx(1.04, rel=1e-12)
+    assert c.phase_deg == pytest.approx(math.degrees(-0.03), rel=1e-10)
+    assert "corrected by the measured/model ratio at the nearest harmonic (k = 3)" in ult.method
+    # a large correction moves the crossing out of [wu/1.5, 1.5 wu]: no corrected point, and
+    # with no measured bracket either, the model's own
+    far = _points_of(plant, [1, 3, 5], w0, ratio=cmath.exp(-1.2j), stderr=0.001)
+    ult = ultimate_point(_harm(far, w0), plant)
+    assert (ult.Ku, ult.wu) == (pytest.approx(Ku_m, rel=1e-12), pytest.approx(wu_m, rel=1e-12))
+    assert ult.method == "phase crossover of the recommended model"
+
+
+def test_the_agreement_tolerance_is_three_standard_errors_or_the_interpolation_bound():
+    from dataclasses import replace
+
+    plant = Plant.sopdt(2.0, 10.0, 1.0, 2.0)
+    Ku, wu = plant.ultimate()
+    w0 = 0.97 * wu
+    pts = _points_of(plant, [1, 3], w0, ratio=1.01, stderr=0.0)
+    G1 = abs(pts[0].G)
+    # 1 % off: outside 3 stderr of 0.3 %, inside 3 stderr of 0.4 %, inside 2 x an interpolation
+    # bound of 0.6 %
+    for stderr, interp, agrees in [(0.001, 0.0, False), (0.0034, 0.0, True), (0.0, 0.006, True)]:
+        near = replace(pts[0], stderr=stderr * G1, interp_error=interp)
+        ult = ultimate_point(_harm([near, pts[1]], w0), plant)
+        assert (ult.correction is None) == agrees, (stderr, interp)
+    # a negative stderr (none known): the 0.2 % floor alone
+    near = replace(pts[0], stderr=-1.0)
+    assert ultimate_point(_harm([near, pts[1]], w0), plant).correction is not None
+
+
+def _fopdt_model(K, tau, D, seed=7):
+    names = ("Kp", "tau", "D")
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(3, 3)) * np.array([0.01 * abs(K), 0.05, 0.02])
+    C = A.T @ A
+    model = ModelFit(
+        "fopdt",
+        "output-error",
+        dict(zip(names, (K, tau, D), strict=True)),
+        {},
+        covariance=tuple(tuple(float(c) for c in row) for row in C),
+    )
+    return model, C
+
+
+@pytest.mark.parametrize("K", [1.0, -1.5])
+def test_a_corrected_crossover_adds_the_harmonics_own_error(K):
+    """Corrected by harmonic k, the standard errors are the model's delta method plus that
+    harmonic's relative error: on the magnitude for Ku, through the model's phase slope for
+    wu (analytic for a FOPDT: -tau/(1 + w^2 tau^2) - D)."""
+    tau, D = 10.0, 2.0
+    model, C = _fopdt_model(K, tau, D)
+    plant = Plant.fopdt(K, tau, D)
+    Ku_m, wu_m = Plant.fopdt(abs(K), tau, D).ultimate()
+    w0 = 0.3 * wu_m
+    pts = _points_of(plant, [1, 3, 5], w0, ratio=1.04 * cmath.exp(-0.03j))
+    rel = 0.01  # 3 stderr = 3 % < |r - 1| = 5 %: corrected
+    pts[1] = type(pts[1])(3, pts[1].w, pts[1].G, rel * abs(pts[1].G), pts[1].U, pts[1].Y)
+    H = _harm(pts, w0)
+    ult = ultimate_point(H, plant, model)
+    assert ult.correction is not None and ult.correction.k == 3
+    got = ultimate_uncertainty(model, ult, H)
+    _Ku, _wu, J = _fopdt_crossover_gradient(abs(K), tau, D)
+    J[0, 0] *= math.copysign(1.0, K)
+    J[1, 0] = 0.0
+    V = J @ C @ J.T
+    slope = -tau / (1 + (ult.wu * tau) ** 2) - D
+    se_k = math.sqrt(V[0, 0] + (rel * ult.Ku) ** 2)
+    se_w = math.sqrt(V[1, 1] + (rel / slope) ** 2)
+    assert got.Ku_stderr == pytest.approx(se_k, rel=1e-6)
+    # the code's slope divides the phase difference over [w/1.001, 1.001 w] by 0.002 w, not by
+    # the 0.001999 w between them: 5e-4 relative in the slope, 1.1e-4 measured in se_w here
+    assert got.wu_stderr == pytest.approx(se_w, rel=3e-4)
+    assert got.Ku_ci95 == pytest.approx(
+        (ult.Ku * math.exp(-1.96 * se_k / ult.Ku), ult.Ku * math.exp(1.96 * se_k / ult.Ku)),
+        rel=1e-6,
+    )
+    assert (got.Ku, got.wu, got.correction) == (ult.Ku, ult.wu, ult.correction)
+    assert got.uncertainty.startswith("delta method on the parameter covariance")
+    # without the harmonics (or with an unknown error) the model's delta method alone
+    alone = ultimate_uncertainty(model, ult, None)
+    assert alone.Ku_stderr == pytest.approx(math.sqrt(V[0, 0]), rel=1e-6)
+    assert alone.wu_stderr == pytest.approx(math.sqrt(V[1, 1]), rel=1e-6)
+    pts[1] = type(pts[1])(3, pts[1].w, pts[1].G, 0.0, pts[1].U, pts[1].Y)
+    none = ultimate_uncertainty(model, ult, _harm(pts, w0))
+    assert none.Ku_stderr == pytest.approx(math.sqrt(V[0, 0]), rel=1e-6)
+
+
+def test_a_model_without_covariance_leaves_the_point_as_it_is():
+    model = ModelFit("fopdt", "atv", {"Kp": 1.0, "tau": 10.0, "D": 2.0}, {})
+    ult = ultimate_point(None, Plant.fopdt(1.0, 10.0, 2.0))
+    assert ultimate_uncertainty(model, ult, None) is ult
