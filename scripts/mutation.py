@@ -20,6 +20,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -111,7 +112,13 @@ def _statuses(work: Path, module: str) -> dict[str, str]:
     pats = FUNCTIONS.get(module, ["*"])
     out: dict[str, str] = {}
     for meta in (work / "mutants").rglob("*.meta"):
-        for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
+        for _ in range(20):  # mutmut may be rewriting it (a run under way)
+            try:
+                data = json.loads(meta.read_text())
+                break
+            except json.JSONDecodeError:
+                time.sleep(0.1)
+        for name, code in data["exit_code_by_key"].items():
             if any(fnmatch(name, p) for p in pats):
                 out[name] = status_by_exit_code[code]
     return out

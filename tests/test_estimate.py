@@ -341,3 +341,118 @@ def test_phase_reference_is_the_weighted_mean_with_its_standard_error_and_dof(n)
         assert ref.sigma_y > 0
     assert ref.dof == max(k - 1.0, 1.0)
     assert (ref.source, ref.noise_rate, ref.rate_dof) == ("previous-phase", 0.125, 7.0)
+
+
+def _kp_formula(iy, iu, L, ref, runs):
+    """kp_interval's decomposition written out (its docstring): Kp, se, Welch dof."""
+    from scipy.stats import t as student
+
+    n = iy.size
+    kp = iy.sum() / iu.sum()
+    r = iy - kp * iu
+    runs = max(1, min(runs, n))
+    v_b = max(0.0, (np.sum(r**2) - (n - 1) * ref.noise_rate * L.mean()) / (2 * (n - runs / n)))
+    noise = ref.noise_rate * L.sum()
+    ends = 2 * runs * v_b
+    refv = L.sum() ** 2 * (ref.sigma_y**2 + kp**2 * ref.sigma_u**2)
+    se = math.sqrt(noise + ends + refv) / abs(iu.sum())
+    if ref.source == "baseline":
+        comps = [(noise + refv, ref.dof), (ends, n - 1.0)]
+    else:
+        comps = [(noise, ref.rate_dof), (refv, ref.dof), (ends, n - 1.0)]
+    den = sum(v * v / d for v, d in comps if v > 0 and math.isfinite(d))
+    tot = sum(v for v, _ in comps)
+    dof = 1e6 if den <= 0 else max(min(tot * tot / den, 1e6), 1.0)
+    return kp, se, dof, float(student.ppf(0.975, dof))
+
+
+@pytest.mark.parametrize("source", ["baseline", "previous-phase"])
+@pytest.mark.parametrize("runs", [1, 2, 9])
+def test_kp_interval_is_its_documented_decomposition(source, runs):
+    """The noise, end-term and reference parts, the Welch-Satterthwaite dof and Student's t,
+    against the formulas of kp_interval's docstring written out here."""
+    rng = np.random.default_rng(11)
+    n = 6
+    L = 10.0 + rng.random(n)
+    iu = 3.0 * L + rng.normal(0, 0.1, n)
+    iy = 1.7 * iu + rng.normal(0, 0.05, n)
+    ref = KpReference(0.2, 0.3, 0.004, 0.003, source, 2e-5, 9.0, 4.0)
+    kp, se, ci = kp_interval(iy, iu, L, ref, runs=runs)
+    k0, se0, dof0, t0 = _kp_formula(iy, iu, L, ref, runs)
+    assert kp == pytest.approx(k0, rel=1e-14)
+    assert se == pytest.approx(se0, rel=1e-12)
+    assert ci == pytest.approx((k0 - t0 * se0, k0 + t0 * se0), rel=1e-12)
+    assert 1.0 <= dof0 < 1e6
+    from relayid.estimate import kp_error_parts
+
+    _k, parts = kp_error_parts(iy, iu, L, ref, runs)
+    assert parts.dof(kp) == pytest.approx(dof0, rel=1e-12)
+    assert (parts.n, parts.runs, parts.sum_u) == (n, min(runs, n), pytest.approx(iu.sum()))
+
+
+def test_kp_interval_edge_cases():
+    ref = KpReference(0.0, 0.0, 0.0, 0.0, "baseline", 0.0, math.inf, math.inf)
+    one = np.array([2.0])
+    assert kp_interval(one * 3, one, one, ref) == (3.0, None, None)  # one period: no interval
+    kp, se, ci = kp_interval(np.array([]), np.array([]), np.array([]), ref)
+    assert math.isnan(kp) and se is None and ci is None
+    kp, se, ci = kp_interval(np.array([1.0, 1.0]), np.array([1.0, -1.0]), np.ones(2), ref)
+    assert math.isnan(kp) and se is None  # no net input area: no Kp
+    # exact data, exact reference: a zero-width interval on Kp (the dof is capped at 1e6)
+    L = np.array([1.0, 2.0, 3.0])
+    kp, se, ci = kp_interval(2.5 * L, L, L, ref)
+    assert (kp, se) == (2.5, 0.0) and ci == (2.5, 2.5)
+    # an infinite noise rate (no baseline to measure it) counts as none
+    inf = KpReference(0.0, 0.0, 0.0, 0.0, "baseline", math.inf, math.inf, math.inf)
+    assert kp_interval(2.5 * L, L, L, inf)[1] == 0.0
+
+
+def test_window_runs_counts_the_contiguous_stretches():
+    import dataclasses
+
+    from relayid.estimate import window_runs
+
+    pv, _test = _two_step_pv()
+    has = np.isfinite(pv.win_len)
+    n = int(has.sum())
+    assert n >= 5
+    assert window_runs(pv, has) == 1  # each window starts where the one before ends
+    mask = has.copy()
+    mask[np.flatnonzero(has)[2]] = False  # one period left out: two stretches
+    assert window_runs(pv, mask) == 2
+    one = np.zeros_like(has)
+    one[np.flatnonzero(has)[0]] = True
+    assert window_runs(pv, one) == 1 and window_runs(pv, np.zeros_like(has)) == 0
+    # a gap of 1e-5 of a window is a new stretch; 1e-7 is rounding
+    for gap, want in ((1e-5, 2), (1e-7, 1)):
+        mid = pv.win_mid.copy()
+        i = np.flatnonzero(has)[3]
+        mid[i:] += gap * np.median(pv.win_len[has])
+        assert window_runs(dataclasses.replace(pv, win_mid=mid), has) == want
+
+
+def test_mean_and_positive_intervals_are_student_t_and_log_space():
+    from scipy.stats import t as student
+
+    from relayid.estimate import _mean_interval, _positive_interval, log_interval
+
+    x = np.array([2.0, 2.5, 1.5, 2.2, 1.9])
+    m, se, ci = _mean_interval(x)
+    se0 = np.std(x, ddof=1) / math.sqrt(5)
+    q = student.ppf(0.975, 4)
+    assert (m, se) == (pytest.approx(2.02, rel=1e-15), pytest.approx(se0, rel=1e-14))
+    assert ci == pytest.approx((2.02 - q * se0, 2.02 + q * se0), rel=1e-12)
+    m, se, ci = _positive_interval(x)
+    assert ci == pytest.approx((2.02 * math.exp(-q * se0 / 2.02), 2.02 * math.exp(q * se0 / 2.02)))
+    assert _mean_interval(np.array([3.0])) == (3.0, None, None)
+    assert _positive_interval(np.array([3.0])) == (3.0, None, None)
+    m, se, ci = _mean_interval(np.array([]))
+    assert math.isnan(m) and se is None and ci is None
+    assert log_interval(2.0, 0.1, 1.96) == pytest.approx(
+        (2.0 * math.exp(-0.098), 2.0 * math.exp(0.098)), rel=1e-15
+    )
+    assert log_interval(2.0, 0.0, 1.96) == (2.0, 2.0)
+    assert log_interval(0.0, 0.1, 1.96) is None and log_interval(-1.0, 0.1, 1.96) is None
+    assert log_interval(2.0, math.inf, 1.96) is None and log_interval(2.0, -0.1, 1.96) is None
+    lo, hi = log_interval(1.0, 1e3, 1.0)  # capped: stays a positive float
+    assert lo == pytest.approx(math.exp(-300.0), rel=1e-15) and hi == math.exp(300.0)

@@ -202,3 +202,64 @@ def test_a_model_without_covariance_leaves_the_point_as_it_is():
     model = ModelFit("fopdt", "atv", {"Kp": 1.0, "tau": 10.0, "D": 2.0}, {})
     ult = ultimate_point(None, Plant.fopdt(1.0, 10.0, 2.0))
     assert ultimate_uncertainty(model, ult, None) is ult
+
+
+def _point(k, w, G):
+    from relayid.harmonics import FrequencyPoint
+
+    return FrequencyPoint(k, w, G, 0.0, 1 + 0j, G)
+
+
+def test_two_harmonics_that_bracket_give_the_crossover():
+    pts, Ku, wu = _loglinear_points([2, 3])
+    ult = ultimate_point(_harm(pts), None)
+    assert ult is not None and ult.method == "interpolated in log w between harmonics 2 and 3"
+    assert (ult.Ku, ult.wu) == (pytest.approx(Ku, rel=1e-12), pytest.approx(wu, rel=1e-12))
+
+
+def test_a_harmonic_exactly_at_minus_180_degrees_is_the_point():
+    # atan2(-0.0, -0.5) is exactly -pi: the crossing is at k = 2, from the pair (2, 3)
+    pts = [
+        _point(1, 0.1, 0.8 * cmath.exp(-2.5j)),
+        _point(2, 0.2, complex(-0.5, -0.0)),
+        _point(3, 0.3, 0.3 * cmath.exp(-3.6j)),
+    ]
+    ult = ultimate_point(_harm(pts), None)
+    assert ult.method == "interpolated in log w between harmonics 2 and 3"
+    assert (ult.Ku, ult.wu) == (2.0, pytest.approx(0.2, rel=1e-15))
+
+
+def test_a_first_harmonic_past_minus_360_degrees_is_not_taken_for_a_lead():
+    """A lag of 343 degrees at k = 1 reads +17 degrees from atan2: the phases are taken a
+    turn lower (below -180 degrees from the start), so nothing brackets -180 degrees; read as
+    a lead, the unwrapped phases would cross it between k = 3 and 4 (a wrong point)."""
+    pts, _Ku, _wu = _loglinear_points([1, 2, 3, 4], phase_at=(0.1, -(2 * math.pi - 0.3)))
+    assert math.atan2(pts[0].G.imag, pts[0].G.real) == pytest.approx(0.3)
+    assert ultimate_point(_harm(pts), None) is None
+
+
+def _doubt_point(Ku, wu, se=None):
+    from relayid.results import UltimatePoint
+
+    return UltimatePoint(Ku, wu, "m", Ku, wu, Ku_stderr=se)
+
+
+def test_ultimate_doubt_at_its_bounds():
+    from relayid.identify import ultimate_doubt
+
+    H = _harm([_point(1, 0.5, -0.5 + 0j)], w0=0.5)
+    assert ultimate_doubt(_doubt_point(1.96, 0.55, 0.5), H) is None  # exactly +-50 %: kept
+    why = ultimate_doubt(_doubt_point(1.96, 0.55, 0.5001), H)
+    assert why is not None and "its Ku is uncertain by +-50 % (95 %)" in why
+    why = ultimate_doubt(_doubt_point(0.5, 0.55, 0.2), H)  # a Ku below 1 is judged too
+    assert why is not None and "its Ku is uncertain by +-78.4 %" in why
+    assert ultimate_doubt(_doubt_point(0.0, 0.55, 0.2), H) is None  # no relative width of 0
+    # the crossing exactly 0.25 w0 beyond the top harmonic: not yet extrapolated
+    assert ultimate_doubt(_doubt_point(2.0, 0.625), H) is None
+    why = ultimate_doubt(_doubt_point(2.0, 0.6251), H)
+    assert why is not None and "beyond the highest harmonic used (k = 1, 0.5 rad/s)" in why
+    # no harmonics (a model alone): only the interval can make it doubtful
+    assert ultimate_doubt(_doubt_point(2.0, 9.0), None) is None
+    assert ultimate_doubt(_doubt_point(2.0, 9.0), _harm([], w0=0.5)) is None
+    why = ultimate_doubt(_doubt_point(2.0, 9.0, 1.0), None)
+    assert why is not None and why.startswith("its Ku is uncertain by +-98 % (95 %)")
