@@ -62,6 +62,28 @@ FUNCTIONS: dict[str, list[str]] = {
             "ultimate_doubt",
         )
     ],
+    # the area-ratio Kp and its interval: the integrals, the reference, the error parts
+    "estimate": [
+        f"relayid.estimate.x{f}__mutmut_*"
+        for f in (
+            "_integrate_linear",
+            "_integrate_step",
+            "_phase_reference",
+            "_kp_interval",
+            "_kp_error_parts",
+            "ǁKpErrorPartsǁparts",
+            "ǁKpErrorPartsǁse",
+            "ǁKpErrorPartsǁdof",
+            "_window_runs",
+            "__mean_interval",
+            "_log_interval",
+            "__positive_interval",
+            "_kp_arrays",
+            "__kp_df",
+            "__inverse",
+            "__area_ratio_kp",
+        )
+    ],
     "rerun": [
         f"relayid.batch.plan.x_{f}__mutmut_*"
         for f in ("input_size", "pair_loops", "input_stats", "unchanged")

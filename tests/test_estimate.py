@@ -456,3 +456,37 @@ def test_mean_and_positive_intervals_are_student_t_and_log_space():
     assert log_interval(2.0, math.inf, 1.96) is None and log_interval(2.0, -0.1, 1.96) is None
     lo, hi = log_interval(1.0, 1e3, 1.0)  # capped: stays a positive float
     assert lo == pytest.approx(math.exp(-300.0), rel=1e-15) and hi == math.exp(300.0)
+
+
+def test_kp_df_is_eq_18_with_the_output_bias():
+    import dataclasses
+
+    from relayid.estimate import _kp_df
+
+    _pv, test = _two_step_pv()
+    t = dataclasses.replace(test, h=1.5, delta_i=0.2, delta_o=0.1, action=1)
+    a, da = 0.8, 0.05
+    want = -da / (0.1 - (2 * 1.5 / math.pi) * math.asin((0.2 - da) / a))
+    assert _kp_df(t, a, da) == pytest.approx(want, rel=1e-15)
+    assert _kp_df(dataclasses.replace(t, action=-1), a, da) == pytest.approx(-want, rel=1e-15)
+    assert math.isnan(_kp_df(t, 0.1, da))  # |arg| > 1: the arcsine is undefined
+    assert math.isnan(_kp_df(t, 0.0, da)) and math.isnan(_kp_df(t, -1.0, da))
+    from relayid.records import NO_BASELINE
+
+    assert math.isnan(_kp_df(dataclasses.replace(t, baseline_source=NO_BASELINE), a, da))
+    # the arcsine's argument exactly 1 is defined; a mean input of exactly 0 is not
+    te = dataclasses.replace(t, delta_i=0.75)  # (0.75 - 0.25) / 0.5 = 1 exactly
+    edge = -0.25 / (0.1 - (2 * 1.5 / math.pi) * math.asin(1.0))
+    assert _kp_df(te, 0.5, 0.25) == pytest.approx(edge, rel=1e-15)
+    assert math.isnan(_kp_df(dataclasses.replace(t, delta_o=0.0, delta_i=da), a, da))
+
+
+def test_inverse_maps_the_estimate_of_x_to_c_over_x():
+    from relayid.estimate import _inverse
+
+    v, se, ci = _inverse(4.0, 2.0, 0.1, (1.8, 2.2))
+    assert (v, se) == (2.0, pytest.approx(0.1, rel=1e-15)) and ci == (4.0 / 2.2, 4.0 / 1.8)
+    assert _inverse(4.0, 2.0, None, None)[1:] == (None, None)
+    v, se, ci = _inverse(4.0, 0.0, 0.1, (-0.1, 0.1))
+    assert math.isnan(v) and se is None and ci is None
+    assert _inverse(4.0, 2.0, 0.1, (0.0, 4.0))[2] is None  # an interval reaching 0

@@ -80,10 +80,10 @@ def _points_of(plant, ks, w0, ratio=1.0 + 0j, stderr=0.0):
     return [FrequencyPoint(k, k * w0, g, stderr, 1 + 0j, g) for k, g in zip(ks, G, strict=True)]
 
 
-@pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_the_model_crossover_is_the_models_where_the_harmonic_agrees(sign):
-    plant = Plant.sopdt(sign * 2.0, 10.0, 1.0, 2.0)
-    Ku, wu = Plant.sopdt(2.0, 10.0, 1.0, 2.0).ultimate()
+@pytest.mark.parametrize("gain", [2.0, 0.5, -1.0])
+def test_the_model_crossover_is_the_models_where_the_harmonic_agrees(gain):
+    plant = Plant.sopdt(gain, 10.0, 1.0, 2.0)
+    Ku, wu = Plant.sopdt(abs(gain), 10.0, 1.0, 2.0).ultimate()
     w0 = 0.97 * wu  # the fundamental near the crossover, as in a relay test
     pts = _points_of(plant, [1, 3, 5], w0, ratio=1.0015)  # within the 0.2 % floor
     ult = ultimate_point(_harm(pts, w0), plant)
@@ -115,10 +115,15 @@ def test_the_model_crossover_is_corrected_by_the_measured_ratio_at_the_nearest_h
     assert "corrected by the measured/model ratio at the nearest harmonic (k = 3)" in ult.method
     # a large correction moves the crossing out of [wu/1.5, 1.5 wu]: no corrected point, and
     # with no measured bracket either, the model's own
-    far = _points_of(plant, [1, 3, 5], w0, ratio=cmath.exp(-1.2j), stderr=0.001)
-    ult = ultimate_point(_harm(far, w0), plant)
-    assert (ult.Ku, ult.wu) == (pytest.approx(Ku_m, rel=1e-12), pytest.approx(wu_m, rel=1e-12))
-    assert ult.method == "phase crossover of the recommended model"
+    for turn in (-1.2, 1.0):  # lagging: no sign change below; leading: none up to 1.5 wu
+        far = _points_of(plant, [1, 3, 5], w0, ratio=cmath.exp(1j * turn), stderr=0.001)
+        ult = ultimate_point(_harm(far, w0), plant)
+        assert (ult.Ku, ult.wu) == (pytest.approx(Ku_m, rel=1e-12), pytest.approx(wu_m, rel=1e-12))
+        assert (ult.model_Ku, ult.model_wu) == (ult.Ku, ult.wu)
+        assert ult.method == "phase crossover of the recommended model"
+    # no harmonics: the model's own
+    ult = ultimate_point(None, plant)
+    assert (ult.Ku, ult.wu, ult.model_Ku, ult.model_wu) == (Ku_m, wu_m, Ku_m, wu_m)
 
 
 def test_the_agreement_tolerance_is_three_standard_errors_or_the_interpolation_bound():
@@ -131,10 +136,22 @@ def test_the_agreement_tolerance_is_three_standard_errors_or_the_interpolation_b
     G1 = abs(pts[0].G)
     # 1 % off: outside 3 stderr of 0.3 %, inside 3 stderr of 0.4 %, inside 2 x an interpolation
     # bound of 0.6 %
-    for stderr, interp, agrees in [(0.001, 0.0, False), (0.0034, 0.0, True), (0.0, 0.006, True)]:
+    cases = [
+        (0.001, 0.0, False),
+        (0.003, 0.0, False),  # 0.9 % < 1 %
+        (0.0034, 0.0, True),
+        (0.0, 0.004, False),  # 2 x 0.4 % < 1 %
+        (0.0, 0.006, True),
+    ]
+    for stderr, interp, agrees in cases:
         near = replace(pts[0], stderr=stderr * G1, interp_error=interp)
         ult = ultimate_point(_harm([near, pts[1]], w0), plant)
         assert (ult.correction is None) == agrees, (stderr, interp)
+    # the tolerance is named in the method: 3 x 0.32 %
+    half = _points_of(plant, [1, 3], w0, ratio=1.005)
+    near = replace(half[0], stderr=0.0032 * abs(half[0].G))
+    ult = ultimate_point(_harm([near, half[1]], w0), plant)
+    assert "agrees with the measured harmonic k = 1 within 0.96 %" in ult.method
     # a negative stderr (none known): the 0.2 % floor alone
     near = replace(pts[0], stderr=-1.0)
     assert ultimate_point(_harm([near, pts[1]], w0), plant).correction is not None
@@ -171,6 +188,7 @@ def test_a_corrected_crossover_adds_the_harmonics_own_error(K):
     H = _harm(pts, w0)
     ult = ultimate_point(H, plant, model)
     assert ult.correction is not None and ult.correction.k == 3
+    assert "recommended fopdt (output-error) model, corrected by the measured" in ult.method
     got = ultimate_uncertainty(model, ult, H)
     _Ku, _wu, J = _fopdt_crossover_gradient(abs(K), tau, D)
     J[0, 0] *= math.copysign(1.0, K)
@@ -263,3 +281,15 @@ def test_ultimate_doubt_at_its_bounds():
     assert ultimate_doubt(_doubt_point(2.0, 9.0), _harm([], w0=0.5)) is None
     why = ultimate_doubt(_doubt_point(2.0, 9.0, 1.0), None)
     assert why is not None and why.startswith("its Ku is uncertain by +-98 % (95 %)")
+
+
+def test_a_plant_with_no_crossover_leaves_the_measured_one():
+    """A first-order lag without dead time never reaches -180 degrees: the point comes from
+    the harmonics (here log-linear: exact)."""
+    lag = Plant.fopdt(1.0, 10.0, 0.0)
+    with pytest.raises(ValueError):
+        lag.ultimate()
+    pts, Ku, wu = _loglinear_points([1, 2, 3, 4])
+    ult = ultimate_point(_harm(pts), lag)
+    assert ult.method == "interpolated in log w between harmonics 2 and 3"
+    assert (ult.Ku, ult.wu) == (pytest.approx(Ku, rel=1e-12), pytest.approx(wu, rel=1e-12))
