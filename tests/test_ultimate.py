@@ -251,8 +251,9 @@ def test_a_first_harmonic_past_minus_360_degrees_is_not_taken_for_a_lead():
     """A lag of 343 degrees at k = 1 reads +17 degrees from atan2: the phases are taken a
     turn lower (below -180 degrees from the start), so nothing brackets -180 degrees; read as
     a lead, the unwrapped phases would cross it between k = 3 and 4 (a wrong point)."""
-    pts, _Ku, _wu = _loglinear_points([1, 2, 3, 4], phase_at=(0.1, -(2 * math.pi - 0.3)))
-    assert math.atan2(pts[0].G.imag, pts[0].G.real) == pytest.approx(0.3)
+    pts, _Ku, _wu = _loglinear_points([1, 2, 3, 4], phase_at=(0.1, -(2 * math.pi - 0.3)), slope=3.0)
+    read = np.unwrap([math.atan2(p.G.imag, p.G.real) for p in pts])
+    assert read[0] == pytest.approx(0.3) and read[2] > -math.pi > read[3]  # a lead would cross
     assert ultimate_point(_harm(pts), None) is None
 
 
