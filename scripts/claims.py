@@ -238,6 +238,8 @@ OTHERS = [
         "the `fig2` table (C) (the table is its script's output)",
     ),
     Other("docs/benchmarks.md", "the 41 tests within 30 s", "a speed figure (benchmarks only)"),
+    Other("docs/benchmarks.md", "within 1.05 % of the truth).", "the 2026-12-16 table's rows"),
+    Other("docs/benchmarks.md", "the same root to 3e-12", "a mutation-testing argument"),
     Other("docs/benchmarks.md", "every parameter agreed to 1e-12", _ONE_OFF),
     Other("docs/benchmarks.md", "crossings lie within 10^3 of", "a mutation-testing argument"),
     Other("docs/benchmarks.md", "both branches agree to 2e-13", "a mutation-testing argument"),
