@@ -20,6 +20,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,6 +33,61 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         ["tests/test_harmonics.py", "tests/test_harmonics_kernels.py"],
     ),
     "estimate": ("src/relayid/estimate.py", ["tests/test_estimate.py"]),
+    "ultimate": (
+        "src/relayid/identify.py",
+        [
+            "tests/test_ultimate.py",
+            "tests/test_identify.py::test_exact_ultimate_standard_errors_are_the_analytic_delta_method",
+            "tests/test_intervals.py::test_an_extrapolated_or_wide_exact_point_is_withheld_with_the_harmonics_that_would_settle_it",
+        ],
+    ),
+    "times": (
+        "src/relayid/io/tabular/times.py",
+        ["tests/io/test_historian.py", "tests/io/test_csv.py"],
+    ),
+    "protobuf": ("src/relayid/io/ros/protobuf.py", ["tests/io/test_protobuf_crosscheck.py"]),
+    "rerun": ("src/relayid/batch/plan.py", ["tests/test_batch.py"]),
+}
+
+#: module -> the mutants run (fnmatch patterns of mutmut's names), where only part of a file is
+#: the module: the ultimate point and its uncertainty are five functions of identify.py
+FUNCTIONS: dict[str, list[str]] = {
+    "ultimate": [
+        f"relayid.identify.x_{f}__mutmut_*"
+        for f in (
+            "ultimate_point",
+            "_model_crossover",
+            "_measured_crossover",
+            "ultimate_uncertainty",
+            "ultimate_doubt",
+        )
+    ],
+    # the area-ratio Kp and its interval: the integrals, the reference, the error parts
+    "estimate": [
+        f"relayid.estimate.x{f}__mutmut_*"
+        for f in (
+            "_integrate_linear",
+            "_integrate_step",
+            "_phase_reference",
+            "_kp_interval",
+            "_kp_error_parts",
+            "ǁKpErrorPartsǁparts",
+            "ǁKpErrorPartsǁse",
+            "ǁKpErrorPartsǁdof",
+            "_window_runs",
+            "__mean_interval",
+            "_log_interval",
+            "__positive_interval",
+            "_kp_arrays",
+            "__kp_df",
+            "__inverse",
+            "__area_ratio_kp",
+        )
+    ],
+    "rerun": [
+        f"relayid.batch.plan.x_{f}__mutmut_*"
+        for f in ("input_size", "pair_loops", "input_stats", "unchanged")
+    ],
 }
 
 
@@ -48,40 +104,59 @@ def _config(module: str) -> str:
     )
 
 
-def _scratch(module: str) -> Path:
-    """A copy of src/, tests/ and pyproject.toml with ``[tool.mutmut]`` for ``module``."""
+def _scratch(module: str, resume: bool = False) -> Path:
+    """A copy of src/, tests/ and pyproject.toml with ``[tool.mutmut]`` for ``module``.
+
+    ``resume``: keep the scratch and mutmut's results, copying tests/ over again: mutmut 3 then
+    runs the mutants not run yet, and again the survivors of the functions that edited or new
+    tests cover (a new test *file* in the selection changes the config: everything reruns)."""
     work = ROOT / ".mutation" / module
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    if resume and work.exists():
+        shutil.copytree(ROOT / "tests", work / "tests", ignore=ignore, dirs_exist_ok=True)
+        return work
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
     for d in ("src", "tests"):
-        shutil.copytree(ROOT / d, work / d, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        shutil.copytree(ROOT / d, work / d, ignore=ignore)
     text = (ROOT / "pyproject.toml").read_text()
     text = re.sub(r"\[tool\.mutmut\]\n(?:[^\[\n][^\n]*\n|\n)*", _config(module) + "\n", text)
     (work / "pyproject.toml").write_text(text)
     return work
 
 
-def _statuses(work: Path) -> dict[str, str]:
+def _statuses(work: Path, module: str) -> dict[str, str]:
+    from fnmatch import fnmatch
+
     from mutmut.stats import status_by_exit_code  # mutmut's own reading of its exit codes
 
+    pats = FUNCTIONS.get(module, ["*"])
     out: dict[str, str] = {}
     for meta in (work / "mutants").rglob("*.meta"):
-        for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
-            out[name] = status_by_exit_code[code]
+        for _ in range(20):  # mutmut may be rewriting it (a run under way)
+            try:
+                data = json.loads(meta.read_text())
+                break
+            except json.JSONDecodeError:
+                time.sleep(0.1)
+        for name, code in data["exit_code_by_key"].items():
+            if any(fnmatch(name, p) for p in pats):
+                out[name] = status_by_exit_code[code]
     return out
 
 
-def run(module: str, children: int) -> dict[str, str]:
-    work = _scratch(module)
+def run(module: str, children: int, resume: bool = False) -> dict[str, str]:
+    work = _scratch(module, resume)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     subprocess.run(
-        [sys.executable, "-m", "mutmut", "run", "--max-children", str(children)],
+        [sys.executable, "-m", "mutmut", "run", "--max-children", str(children)]
+        + FUNCTIONS.get(module, []),
         cwd=work,
         env=env,
         check=False,
     )
-    return _statuses(work)
+    return _statuses(work, module)
 
 
 def row(module: str, st: dict[str, str]) -> str:
@@ -103,15 +178,23 @@ def main() -> None:
     ap.add_argument("--list", action="store_true")
     ap.add_argument("-j", "--children", type=int, default=2)
     ap.add_argument("--report-only", action="store_true", help="read the last run's results")
+    ap.add_argument(
+        "--resume", action="store_true", help="keep the last run's results, run what is left"
+    )
     ap.add_argument("--table-only", action="store_true", help="print the table alone")
     ARGS = ap.parse_args()
     if ARGS.list or not ARGS.modules:
         for m, (path, tests) in MODULES.items():
-            print(f"{m}: {path} against {' '.join(tests)}")
+            only = f" (only {' '.join(FUNCTIONS[m])})" if m in FUNCTIONS else ""
+            print(f"{m}: {path}{only} against {' '.join(tests)}")
         return
     rows = []
     for m in ARGS.modules:
-        st = _statuses(ROOT / ".mutation" / m) if ARGS.report_only else run(m, ARGS.children)
+        st = (
+            _statuses(ROOT / ".mutation" / m, m)
+            if ARGS.report_only
+            else run(m, ARGS.children, ARGS.resume)
+        )
         rows.append(row(m, st))
         for name, v in sorted(st.items()):
             if v != "killed" and not ARGS.table_only:

@@ -55,7 +55,7 @@ def test_irregular_timestamps_give_the_same_kp_as_a_regular_log():
     k_sparse = paper_estimates(sparse, find_relay_tests(sparse)[0])["Kp"].value
     # docs/method.md: Kp within 4e-6 at 10 ms (Example 3; 4.0e-8 measured); margin: float noise.
     # The sparse log has no claim: a sanity bound (1.1e-5 to 1.0e-4 over rng seeds 0-4)
-    assert rel_err(k_sparse, 1.0) < 5e-3 and rel_err(k_full, 1.0) < 4e-6
+    assert rel_err(k_sparse, 1.0) < 5e-3 and rel_err(k_full, 1.0) < KP_FINE_SCAN
 
 
 def test_area_windows_are_whole_periods_on_equal_y_levels():
@@ -79,6 +79,12 @@ def test_area_windows_are_whole_periods_on_equal_y_levels():
 
 
 #: the paper's Examples 1, 3, 4 (plant, delta_i), as benchmarks/accuracy_kp_scan.py runs them
+#: README, docs/method.md, docs/benchmarks.md (the kp_scan table): noise-free at 5-10 ms scans,
+#: the area-ratio Kp within 4e-6 of the true gain (Examples 1, 3, 4)
+KP_FINE_SCAN = 4e-6
+#: docs/method.md: "up to 1.8e-3 for Example 1 at 200 ms" and 5.9e-3 for Example 4 at 100 ms, at
+#: their printed precision (measured 1.82e-3 and 5.92e-3)
+KP_COARSE_EX1, KP_COARSE_EX4 = 1.85e-3, 5.95e-3
 KP_EXAMPLES = {
     "ex1": (Plant.fopdt(12.8, 16.8, 1.0), 0.1),
     "ex3": (Plant.fopdt(1.0, 10.0, 2.0), 0.05),
@@ -100,14 +106,16 @@ def test_area_ratio_kp_is_exact_at_fine_scans(key, scan):
     """README: noise-free at 5-10 ms scans, Kp within 4e-6 of the true gain in Examples 1, 3
     and 4 (Example 1 at 10 ms: ~0.03 u*s of net area per period against 0.02 per scan shift,
     the case the alignment of the windows on equal y is for)."""
-    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < 4e-6
+    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < KP_FINE_SCAN
 
 
-@pytest.mark.parametrize(("key", "scan", "bound"), [("ex1", 0.2, 1.8e-3), ("ex4", 0.1, 5.9e-3)])
+@pytest.mark.parametrize(
+    ("key", "scan", "bound"), [("ex1", 0.2, KP_COARSE_EX1), ("ex4", 0.1, KP_COARSE_EX4)]
+)
 def test_area_ratio_kp_at_coarse_scans_within_the_readme_bounds(key, scan, bound):
     """README: up to 1.8e-3 (Example 1, 200 ms) and 5.9e-3 (Example 4, 100 ms); the bounds
     are deterministic (noise-free), 5 % over the README's rounded figure for float noise."""
-    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < 1.05 * bound
+    assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < bound
 
 
 def test_negative_gain_plant_gives_negative_kp():
@@ -248,3 +256,237 @@ def test_convergence_rows_are_the_estimates_of_each_prefix():
                 assert (got is None) == (want is None), (n, key)
                 if want is not None:
                     assert got == pytest.approx(list(want), rel=1e-9), (n, key)
+
+
+# ------------------------------------------------------------- the integrals and references
+# (mutation testing, issue 33: these pin the edge cases at the exact values)
+
+
+def test_an_empty_or_reversed_window_integrates_to_zero():
+    t = np.array([0.0, 1.0, 2.0])
+    v = np.array([5.0, 5.0, 5.0])
+    for integ in (integrate_linear, integrate_step):
+        assert integ(t, v, 1.5, 1.5) == 0.0
+        assert integ(t, v, 1.7, 0.2) == 0.0
+
+
+def test_step_integral_just_after_a_change_holds_the_new_value():
+    # a window opening between the samples of a change: the value held is the new one only
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
+    v = np.array([7.0, -3.0, 2.0, 2.0, 2.0])
+    assert integrate_step(t, v, 2.25, 3.5) == 2.0 * 1.25
+    assert integrate_step(t, v, 1.5, 2.5) == -3.0 * 0.5 + 2.0 * 0.5
+    # at a sample instant the sample's own value holds from there
+    assert integrate_step(t, v, 1.0, 2.0) == -3.0
+    assert integrate_step(t, v, -1.0, 0.5) == 7.0 * 1.5  # the first value before the first sample
+
+
+def test_linear_integral_at_sample_instants_is_the_trapezoid():
+    t = np.array([0.0, 1.0, 2.0, 4.0])
+    v = np.array([0.0, 2.0, -2.0, 6.0])
+    assert integrate_linear(t, v, 1.0, 2.0) == 0.0
+    assert integrate_linear(t, v, 0.0, 4.0) == pytest.approx(1.0 + 0.0 + 4.0, abs=1e-15)
+    # int_0.5^3 of the piecewise line: 0.75 + 0 + (-2 + 2)/2 * 1 = 0.75
+    assert integrate_linear(t, v, 0.5, 3.0) == pytest.approx(0.75, abs=1e-15)
+
+
+def _two_step_pv():
+    from relayid.estimate import period_values
+
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=150,
+        scan_time=0.01,
+        pre_time=20,
+        noise_std=0.01,
+        seed=4,
+    )
+    rec = recording_of(sim)
+    test = find_relay_tests(rec)[0]
+    return period_values(rec, test), test
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, None])
+def test_phase_reference_is_the_weighted_mean_with_its_standard_error_and_dof(n):
+    """The two-step test's reference (the previous phase's means of u and y) against its
+    formulas: window-length-weighted means, the period-to-period standard error of the
+    means (ddof 1, / sqrt n; 0 for one period), n - 1 degrees of freedom (at least 1)."""
+    import dataclasses
+
+    from relayid.estimate import phase_reference
+
+    pv, test = _two_step_pv()
+    has = np.flatnonzero(np.isfinite(pv.win_len))
+    keep = has if n is None else has[:n]
+    arrays = {
+        f.name: getattr(pv, f.name)[keep]
+        for f in dataclasses.fields(pv)
+        if isinstance(getattr(pv, f.name), np.ndarray)
+        and getattr(pv, f.name).shape == pv.win_len.shape
+    }
+    sub = dataclasses.replace(pv, **arrays)
+    ref = phase_reference(sub, test, 0.125, rate_dof=7.0)
+    L = pv.win_len[keep]
+    mu = test.u0 + pv.int_u[keep] / L
+    my = test.y0 + pv.int_y[keep] / L
+    k = keep.size
+    assert ref.u == pytest.approx(np.dot(mu, L) / L.sum(), rel=1e-14)
+    assert ref.y == pytest.approx(np.dot(my, L) / L.sum(), rel=1e-14)
+    se_u = np.std(mu, ddof=1) / math.sqrt(k) if k > 1 else 0.0
+    se_y = np.std(my, ddof=1) / math.sqrt(k) if k > 1 else 0.0
+    assert ref.sigma_u == pytest.approx(se_u, rel=1e-12, abs=0.0)
+    assert ref.sigma_y == pytest.approx(se_y, rel=1e-12, abs=0.0)
+    if k > 1:
+        assert ref.sigma_y > 0
+    assert ref.dof == max(k - 1.0, 1.0)
+    assert (ref.source, ref.noise_rate, ref.rate_dof) == ("previous-phase", 0.125, 7.0)
+
+
+def _kp_formula(iy, iu, L, ref, runs):
+    """kp_interval's decomposition written out (its docstring): Kp, se, Welch dof."""
+    from scipy.stats import t as student
+
+    n = iy.size
+    kp = iy.sum() / iu.sum()
+    r = iy - kp * iu
+    runs = max(1, min(runs, n))
+    v_b = max(0.0, (np.sum(r**2) - (n - 1) * ref.noise_rate * L.mean()) / (2 * (n - runs / n)))
+    noise = ref.noise_rate * L.sum()
+    ends = 2 * runs * v_b
+    refv = L.sum() ** 2 * (ref.sigma_y**2 + kp**2 * ref.sigma_u**2)
+    se = math.sqrt(noise + ends + refv) / abs(iu.sum())
+    if ref.source == "baseline":
+        comps = [(noise + refv, ref.dof), (ends, n - 1.0)]
+    else:
+        comps = [(noise, ref.rate_dof), (refv, ref.dof), (ends, n - 1.0)]
+    den = sum(v * v / d for v, d in comps if v > 0 and math.isfinite(d))
+    tot = sum(v for v, _ in comps)
+    dof = 1e6 if den <= 0 else max(min(tot * tot / den, 1e6), 1.0)
+    return kp, se, dof, float(student.ppf(0.975, dof))
+
+
+@pytest.mark.parametrize("source", ["baseline", "previous-phase"])
+@pytest.mark.parametrize("runs", [1, 2, 9])
+def test_kp_interval_is_its_documented_decomposition(source, runs):
+    """The noise, end-term and reference parts, the Welch-Satterthwaite dof and Student's t,
+    against the formulas of kp_interval's docstring written out here."""
+    rng = np.random.default_rng(11)
+    n = 6
+    L = 10.0 + rng.random(n)
+    iu = 3.0 * L + rng.normal(0, 0.1, n)
+    iy = 1.7 * iu + rng.normal(0, 0.05, n)
+    ref = KpReference(0.2, 0.3, 0.004, 0.003, source, 2e-5, 9.0, 4.0)
+    kp, se, ci = kp_interval(iy, iu, L, ref, runs=runs)
+    k0, se0, dof0, t0 = _kp_formula(iy, iu, L, ref, runs)
+    assert kp == pytest.approx(k0, rel=1e-14)
+    assert se == pytest.approx(se0, rel=1e-12)
+    assert ci == pytest.approx((k0 - t0 * se0, k0 + t0 * se0), rel=1e-12)
+    assert 1.0 <= dof0 < 1e6
+    from relayid.estimate import kp_error_parts
+
+    _k, parts = kp_error_parts(iy, iu, L, ref, runs)
+    assert parts.dof(kp) == pytest.approx(dof0, rel=1e-12)
+    assert (parts.n, parts.runs, parts.sum_u) == (n, min(runs, n), pytest.approx(iu.sum()))
+
+
+def test_kp_interval_edge_cases():
+    ref = KpReference(0.0, 0.0, 0.0, 0.0, "baseline", 0.0, math.inf, math.inf)
+    one = np.array([2.0])
+    assert kp_interval(one * 3, one, one, ref) == (3.0, None, None)  # one period: no interval
+    kp, se, ci = kp_interval(np.array([]), np.array([]), np.array([]), ref)
+    assert math.isnan(kp) and se is None and ci is None
+    kp, se, ci = kp_interval(np.array([1.0, 1.0]), np.array([1.0, -1.0]), np.ones(2), ref)
+    assert math.isnan(kp) and se is None  # no net input area: no Kp
+    # exact data, exact reference: a zero-width interval on Kp (the dof is capped at 1e6)
+    L = np.array([1.0, 2.0, 3.0])
+    kp, se, ci = kp_interval(2.5 * L, L, L, ref)
+    assert (kp, se) == (2.5, 0.0) and ci == (2.5, 2.5)
+    # an infinite noise rate (no baseline to measure it) counts as none
+    inf = KpReference(0.0, 0.0, 0.0, 0.0, "baseline", math.inf, math.inf, math.inf)
+    assert kp_interval(2.5 * L, L, L, inf)[1] == 0.0
+
+
+def test_window_runs_counts_the_contiguous_stretches():
+    import dataclasses
+
+    from relayid.estimate import window_runs
+
+    pv, _test = _two_step_pv()
+    has = np.isfinite(pv.win_len)
+    n = int(has.sum())
+    assert n >= 5
+    assert window_runs(pv, has) == 1  # each window starts where the one before ends
+    mask = has.copy()
+    mask[np.flatnonzero(has)[2]] = False  # one period left out: two stretches
+    assert window_runs(pv, mask) == 2
+    one = np.zeros_like(has)
+    one[np.flatnonzero(has)[0]] = True
+    assert window_runs(pv, one) == 1 and window_runs(pv, np.zeros_like(has)) == 0
+    # a gap of 1e-5 of a window is a new stretch; 1e-7 is rounding
+    for gap, want in ((1e-5, 2), (1e-7, 1)):
+        mid = pv.win_mid.copy()
+        i = np.flatnonzero(has)[3]
+        mid[i:] += gap * np.median(pv.win_len[has])
+        assert window_runs(dataclasses.replace(pv, win_mid=mid), has) == want
+
+
+def test_mean_and_positive_intervals_are_student_t_and_log_space():
+    from scipy.stats import t as student
+
+    from relayid.estimate import _mean_interval, _positive_interval, log_interval
+
+    x = np.array([2.0, 2.5, 1.5, 2.2, 1.9])
+    m, se, ci = _mean_interval(x)
+    se0 = np.std(x, ddof=1) / math.sqrt(5)
+    q = student.ppf(0.975, 4)
+    assert (m, se) == (pytest.approx(2.02, rel=1e-15), pytest.approx(se0, rel=1e-14))
+    assert ci == pytest.approx((2.02 - q * se0, 2.02 + q * se0), rel=1e-12)
+    m, se, ci = _positive_interval(x)
+    assert ci == pytest.approx((2.02 * math.exp(-q * se0 / 2.02), 2.02 * math.exp(q * se0 / 2.02)))
+    assert _mean_interval(np.array([3.0])) == (3.0, None, None)
+    assert _positive_interval(np.array([3.0])) == (3.0, None, None)
+    m, se, ci = _mean_interval(np.array([]))
+    assert math.isnan(m) and se is None and ci is None
+    assert log_interval(2.0, 0.1, 1.96) == pytest.approx(
+        (2.0 * math.exp(-0.098), 2.0 * math.exp(0.098)), rel=1e-15
+    )
+    assert log_interval(2.0, 0.0, 1.96) == (2.0, 2.0)
+    assert log_interval(0.0, 0.1, 1.96) is None and log_interval(-1.0, 0.1, 1.96) is None
+    assert log_interval(2.0, math.inf, 1.96) is None and log_interval(2.0, -0.1, 1.96) is None
+    lo, hi = log_interval(1.0, 1e3, 1.0)  # capped: stays a positive float
+    assert lo == pytest.approx(math.exp(-300.0), rel=1e-15) and hi == math.exp(300.0)
+
+
+def test_kp_df_is_eq_18_with_the_output_bias():
+    import dataclasses
+
+    from relayid.estimate import _kp_df
+
+    _pv, test = _two_step_pv()
+    t = dataclasses.replace(test, h=1.5, delta_i=0.2, delta_o=0.1, action=1)
+    a, da = 0.8, 0.05
+    want = -da / (0.1 - (2 * 1.5 / math.pi) * math.asin((0.2 - da) / a))
+    assert _kp_df(t, a, da) == pytest.approx(want, rel=1e-15)
+    assert _kp_df(dataclasses.replace(t, action=-1), a, da) == pytest.approx(-want, rel=1e-15)
+    assert math.isnan(_kp_df(t, 0.1, da))  # |arg| > 1: the arcsine is undefined
+    assert math.isnan(_kp_df(t, 0.0, da)) and math.isnan(_kp_df(t, -1.0, da))
+    from relayid.records import NO_BASELINE
+
+    assert math.isnan(_kp_df(dataclasses.replace(t, baseline_source=NO_BASELINE), a, da))
+    # the arcsine's argument exactly 1 is defined; a mean input of exactly 0 is not
+    te = dataclasses.replace(t, delta_i=0.75)  # (0.75 - 0.25) / 0.5 = 1 exactly
+    edge = -0.25 / (0.1 - (2 * 1.5 / math.pi) * math.asin(1.0))
+    assert _kp_df(te, 0.5, 0.25) == pytest.approx(edge, rel=1e-15)
+    assert math.isnan(_kp_df(dataclasses.replace(t, delta_o=0.0, delta_i=da), a, da))
+
+
+def test_inverse_maps_the_estimate_of_x_to_c_over_x():
+    from relayid.estimate import _inverse
+
+    v, se, ci = _inverse(4.0, 2.0, 0.1, (1.8, 2.2))
+    assert (v, se) == (2.0, pytest.approx(0.1, rel=1e-15)) and ci == (4.0 / 2.2, 4.0 / 1.8)
+    assert _inverse(4.0, 2.0, None, None)[1:] == (None, None)
+    v, se, ci = _inverse(4.0, 0.0, 0.1, (-0.1, 0.1))
+    assert math.isnan(v) and se is None and ci is None
+    assert _inverse(4.0, 2.0, 0.1, (0.0, 4.0))[2] is None  # an interval reaching 0
