@@ -1,21 +1,35 @@
 """Monte Carlo calibration of the 95 % intervals on logs stored as historians store them.
 
-The calibration of ``coverage_kp.py`` (scan-rate logs) extended to stored logs (issue 11):
-each plant's relay test is simulated at a fine scan (307.3 scans a period, input bias 0.25 a,
-20 periods, hysteresis 3 noise standard deviations, measurement noise N/S = sigma/a), then
-stored as an archive would -- every 10th scan (about 31 samples a period), u on change with y
-exception-reported (deadband 0.5 % of a), u on change with y swinging-door compressed
-(deviation 1 % of a) -- written as Parquet with the real writer and analysed by
-``relayid.analyze_file``.  Over many seeds it counts how often the 95 % interval of the
-area-ratio ``Kp``, of the exact ``Ku`` and ``wu`` (``tests[].ultimate``) and of the
-recommended model's parameters hold the plant's true values.  Target: 93-97 %.
+The calibration of ``coverage_kp.py`` (scan-rate logs) extended to stored logs (issues 11, 31).
 
-Run:  python benchmarks/coverage_stored.py [--seeds 40] [--noise 0.01]
+The grid (the default): two plants -- FOPDT 1/(10s+1) e^-2s at a 0.05 s controller scan (149
+scans a period) and SOPDT 2.5 e^-8s/((40s+1)(8s+1)) at 0.34 s (the same 149 scans a period) --
+x measurement noise N/S = sigma/a 1, 2, 5 % x stored every 1st, 5th, 10th, 20th scan (u and y,
+written as Parquet with the real writer and read back by ``relayid.analyze_file``) x relay input
+bias delta_i/h 0.05 and 0.25; 20 periods after a steady baseline of 5 periods, relay hysteresis
+3 noise standard deviations.  A cell counts over its seeds how often the 95 % interval of the
+headline area-ratio ``Kp`` (``tests[].estimates.Kp``) holds the plant's true gain, with the
+Monte Carlo standard error of that count (binomial, sqrt(p (1 - p) / n)), the median
+half-width of the interval and the spread of the errors, and the coverage of the exact ``Ku``
+and ``wu`` (``tests[].ultimate``, where given).  Target: 93-97 %.
+
+``--kinds``: the earlier table of storage kinds (every 10th, exception-reported,
+swinging-door) at N/S 1 % and input bias 0.25 a.
+
+Run:  python benchmarks/coverage_stored.py [--seeds 200] [--jobs 2] [--cache DIR]
+      python benchmarks/coverage_stored.py --kinds [--seeds 40] [--noise 0.01]
+
+``--cache DIR`` keeps each cell's results in DIR (a cell already there is not run again), so
+that the grid can be run in bursts; ``--cells`` runs only some cells (``fo:2:10:0.05``:
+plant, N/S in %, storage step, bias; comma-separated, ``*`` for any part).
 """
 
 from __future__ import annotations
 
 import argparse
+import fnmatch
+import json
+import math
 import sys
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
@@ -30,8 +44,175 @@ from relayid.analyze import analyze_file  # noqa: E402
 from relayid.errors import RelayIdError  # noqa: E402
 from relayid.io.archive import store_series  # noqa: E402
 from relayid.io.writers import write_parquet  # noqa: E402
+from relayid.plant import Plant  # noqa: E402
+from relayid.simulate import Relay, simulate  # noqa: E402
 
-#: the plants of accuracy_sampling used here (lag-dominant FOPDT, SOPDT)
+# ---------------------------------------------------------------------------------------------
+# the grid (issue 31)
+
+#: name: (plant, controller scan [s])
+GRID_PLANTS = {
+    "fo": ("FOPDT 1/(10s+1) e^-2s", Plant.fopdt(1.0, 10.0, 2.0), 0.05),
+    "so": ("SOPDT 2.5 e^-8s/((40s+1)(8s+1))", Plant.sopdt(2.5, 40.0, 8.0, 8.0), 0.34),
+}
+NOISES = (1, 2, 5)  # N/S [%]
+STEPS = (1, 5, 10, 20)  # stored every k-th scan
+BIASES = (0.05, 0.25)  # delta_i / h
+PERIODS, BASELINE_PERIODS = 20, 5
+
+
+def cell_key(plant: str, noise: int, step: int, bias: float) -> str:
+    return f"{plant}:{noise}:{step}:{bias:g}"
+
+
+def grid_log(plant: str, noise: int, step: int, bias: float, seed: int):  # type: ignore[no-untyped-def]
+    """The stored log of one seed of a cell: ``{name: (t, v)}``, the true gain, Ku and wu."""
+    _name, p, scan = GRID_PLANTS[plant]
+    Ku, wu = p.ultimate()
+    pu = 2 * math.pi / wu
+    a = 4 / (math.pi * Ku)
+    sigma = noise / 100 * a
+    sim = simulate(
+        p,
+        Relay(h=1.0, delta_i=bias, hysteresis=3 * sigma),
+        duration=PERIODS * pu,
+        scan_time=scan,
+        u0=50.0,
+        y0=20.0,
+        pre_time=BASELINE_PERIODS * pu,
+        noise_std=sigma,
+        seed=seed,
+    )
+    rule = "scan" if step == 1 else f"every:{step}"
+    series = store_series(sim.t, {"TIC.OP": (sim.u, rule), "TIC.PV": (sim.y, rule)})
+    return series, p.dc_gain, Ku, wu
+
+
+def grid_one(args: tuple[str, int, int, float, int]) -> tuple[str, int, dict | None]:
+    """One seed of a cell: what its report says of Kp and the exact ultimate point."""
+    plant, noise, step, bias, seed = args
+    key = cell_key(plant, noise, step, bias)
+    series, gain, Ku, wu = grid_log(plant, noise, step, bias, seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "log.parquet"
+        write_parquet(path, series, EPOCH)
+        try:
+            rep = analyze_file(path, u="TIC.OP", y="TIC.PV").to_dict()
+        except RelayIdError:
+            return key, seed, None
+    t = max(rep["tests"], key=lambda x: x["periods"]["count"])
+    kp = t["estimates"]["Kp"]
+    ult = t.get("ultimate") or {}
+    rec = t.get("recommended") or {}
+    return (
+        key,
+        seed,
+        {
+            "gain": gain,
+            "Ku": Ku,
+            "wu": wu,
+            "kp": kp["value"],
+            "kp_ci": kp.get("ci95"),
+            "kp_se": kp.get("stderr"),
+            "instants": (kp.get("switch_instants") or {}).get("method"),
+            "ku_ci": ult.get("Ku_ci95"),
+            "wu_ci": ult.get("wu_ci95"),
+            "model_kp": (rec.get("params") or {}).get("Kp"),
+            "warnings": sorted({w["code"] for w in t["warnings"]}),
+        },
+    )
+
+
+def _cov(hits: list[bool]) -> str:
+    """Coverage in % with its binomial Monte Carlo standard error and the count."""
+    if not hits:
+        return "-"
+    n = len(hits)
+    p = sum(hits) / n
+    return f"{100 * p:.1f} ± {100 * math.sqrt(p * (1 - p) / n):.1f} % ({n})"
+
+
+def cell_row(name: str, noise: int, step: int, bias: float, got: list[dict | None]) -> list[str]:
+    ok = [r for r in got if r is not None]
+    kp_hit = [bool(r["kp_ci"] and r["kp_ci"][0] <= r["gain"] <= r["kp_ci"][1]) for r in ok]
+    # an exact point is given or withheld (ultimate-uncertain): coverage of those given
+    ku_hit = [r["ku_ci"][0] <= r["Ku"] <= r["ku_ci"][1] for r in ok if r["ku_ci"]]
+    wu_hit = [r["wu_ci"][0] <= r["wu"] <= r["wu_ci"][1] for r in ok if r["wu_ci"]]
+    errs = np.array([(r["kp"] - r["gain"]) / r["gain"] for r in ok if r["kp"] is not None])
+    hw = [(r["kp_ci"][1] - r["kp_ci"][0]) / 2 / r["gain"] for r in ok if r["kp_ci"]]
+    no_ci = sum(1 for r in ok if not r["kp_ci"])
+    return [
+        name,
+        f"{noise} %",
+        "scan" if step == 1 else f"every {step}",
+        f"{bias:g}",
+        _cov(kp_hit),
+        f"{100 * float(np.median(hw)):.2g} %" if hw else "-",
+        f"{100 * float(np.std(errs)):.2g} % / {100 * float(np.mean(errs)):+.2g} %"
+        if errs.size
+        else "-",
+        _cov(ku_hit),
+        _cov(wu_hit),
+        f"{no_ci} / {len(got) - len(ok)}",
+    ]
+
+
+GRID_HEADER = [
+    "plant",
+    "N/S",
+    "stored",
+    "bias δi/h",
+    "Kp coverage ± MC se (n)",
+    "Kp half-width (median)",
+    "Kp error sd / mean",
+    "Ku exact coverage (n given)",
+    "wu exact coverage (n given)",
+    "no Kp interval / failed",
+]
+
+
+def cells(select: str | None) -> list[tuple[str, int, int, float]]:
+    out = [(p, n, k, b) for p in GRID_PLANTS for n in NOISES for k in STEPS for b in BIASES]
+    if select:
+        pats = select.split(",")
+        out = [c for c in out if any(fnmatch.fnmatch(cell_key(*c), pat) for pat in pats)]
+    return out
+
+
+def run_grid(args: argparse.Namespace) -> None:
+    todo = cells(args.cells)
+    cache = Path(args.cache) if args.cache else None
+    results: dict[str, list[dict | None]] = {}
+    with ProcessPoolExecutor(args.jobs) as ex:
+        for c in todo:
+            key = cell_key(*c)
+            f = cache / f"{key.replace(':', '_')}-{args.seeds}.json" if cache else None
+            if f is not None and f.is_file():
+                results[key] = json.loads(f.read_text())
+                continue
+            jobs = [(*c, s) for s in range(1, args.seeds + 1)]
+            results[key] = [r for _k, _s, r in ex.map(grid_one, jobs, chunksize=4)]
+            if f is not None:  # each cell as it is done: the grid runs in bursts
+                f.parent.mkdir(parents=True, exist_ok=True)
+                f.write_text(json.dumps(results[key]))
+    print(
+        f"Coverage of the 95 % intervals on stored logs, {args.seeds} seeds a cell, relay h = 1 "
+        f"with hysteresis 3 sigma, {PERIODS} periods after a {BASELINE_PERIODS}-period baseline, "
+        f"149 scans a period; {machine()}"
+    )
+    print()
+    rows = [
+        cell_row(GRID_PLANTS[c[0]][0], *c[1:], results[cell_key(*c)])
+        for c in todo
+        if cell_key(*c) in results
+    ]
+    print(table(GRID_HEADER, rows))
+
+
+# ---------------------------------------------------------------------------------------------
+# the storage kinds (issue 11)
+
+#: the plants of accuracy_sampling used by --kinds (lag-dominant FOPDT, SOPDT)
 PLANT_INDICES = (0, 2)
 
 
@@ -86,12 +267,7 @@ def one(args: tuple[int, int, int, float]) -> tuple[int, int, int, dict | None]:
     return pi, si, seed, out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=40)
-    ap.add_argument("--noise", type=float, default=0.01, help="N/S = sigma/a")
-    ap.add_argument("--jobs", type=int, default=2)
-    args = ap.parse_args()
+def run_kinds(args: argparse.Namespace) -> None:
     n_st = len(storages(1.0))
     jobs = [
         (pi, si, s, args.noise)
@@ -107,46 +283,16 @@ def main() -> None:
     )
     print()
     rows = []
-
-    def cov(vals: list[bool]) -> str:
-        return f"{100 * sum(vals) / len(vals):.1f} % ({len(vals)})" if vals else "-"
-
     for pi in PLANT_INDICES:
-        name = PLANTS[pi][0]
         for si, (sname, _store) in enumerate(storages(1.0)):
-            got = [r for p, s, _seed, r in results if p == pi and s == si and r is not None]
-            failed = sum(1 for p, s, _seed, r in results if p == pi and s == si and r is None)
-            kp_hit = [bool(r["kp_ci"] and r["kp_ci"][0] <= r["gain"] <= r["kp_ci"][1]) for r in got]
-            ku_hit = [r["ku_ci"][0] <= r["Ku"] <= r["ku_ci"][1] for r in got if r["ku_ci"]]
-            wu_hit = [r["wu_ci"][0] <= r["wu"] <= r["wu_ci"][1] for r in got if r["wu_ci"]]
-            par = [h for r in got for h in r.get("param_hits", [])]
-            errs = np.array([abs(r["kp_err"]) for r in got], float)
-            widths = [
-                (r["kp_ci"][1] - r["kp_ci"][0]) / 2 / abs(r["gain"]) for r in got if r["kp_ci"]
-            ]
-            one_test = sum(1 for r in got if r["tests"] == 1)
-            rec = sum(1 for r in got if r["model"] == PLANTS[pi][2])
-            rows.append(
-                [
-                    name,
-                    sname,
-                    cov(kp_hit),
-                    f"{100 * float(np.median(widths)):.2g} %" if widths else "-",
-                    f"{100 * float(np.median(errs)):.2g} %" if errs.size else "-",
-                    cov(ku_hit),
-                    cov(wu_hit),
-                    cov(par),
-                    f"{rec}/{len(got)}",
-                    f"{one_test}/{len(got)}",
-                    str(failed),
-                ]
-            )
+            got = [r for p, s, _seed, r in results if p == pi and s == si]
+            rows.append(_kinds_row(PLANTS[pi], sname, got))
     print(
         table(
             [
                 "plant",
                 "storage",
-                "Kp coverage (n)",
+                "Kp coverage ± MC se (n)",
                 "Kp half-width (median)",
                 "|Kp err| (median)",
                 "Ku exact coverage",
@@ -159,6 +305,47 @@ def main() -> None:
             rows,
         )
     )
+
+
+def _kinds_row(plant: tuple, sname: str, got: list[dict | None]) -> list[str]:
+    name, _p, structure = plant
+    ok = [r for r in got if r is not None]
+    kp_hit = [bool(r["kp_ci"] and r["kp_ci"][0] <= r["gain"] <= r["kp_ci"][1]) for r in ok]
+    ku_hit = [r["ku_ci"][0] <= r["Ku"] <= r["ku_ci"][1] for r in ok if r["ku_ci"]]
+    wu_hit = [r["wu_ci"][0] <= r["wu"] <= r["wu_ci"][1] for r in ok if r["wu_ci"]]
+    par = [h for r in ok for h in r.get("param_hits", [])]
+    errs = np.array([abs(r["kp_err"]) for r in ok], float)
+    widths = [(r["kp_ci"][1] - r["kp_ci"][0]) / 2 / abs(r["gain"]) for r in ok if r["kp_ci"]]
+    return [
+        name,
+        sname,
+        _cov(kp_hit),
+        f"{100 * float(np.median(widths)):.2g} %" if widths else "-",
+        f"{100 * float(np.median(errs)):.2g} %" if errs.size else "-",
+        _cov(ku_hit),
+        _cov(wu_hit),
+        _cov(par),
+        f"{sum(1 for r in ok if r['model'] == structure)}/{len(ok)}",
+        f"{sum(1 for r in ok if r['tests'] == 1)}/{len(ok)}",
+        str(len(got) - len(ok)),
+    ]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--kinds", action="store_true", help="the table of storage kinds")
+    ap.add_argument("--seeds", type=int, default=None, help="200 (grid), 40 (--kinds)")
+    ap.add_argument("--noise", type=float, default=0.01, help="N/S = sigma/a (--kinds)")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--cache", help="a folder keeping each cell's results (grid)")
+    ap.add_argument("--cells", help="only these cells (grid): plant:noise:step:bias patterns")
+    args = ap.parse_args()
+    if args.kinds:
+        args.seeds = args.seeds or 40
+        run_kinds(args)
+    else:
+        args.seeds = args.seeds or 200
+        run_grid(args)
 
 
 if __name__ == "__main__":
