@@ -56,8 +56,7 @@ def test_a_test_stopped_after_2_3_periods_recommends_its_fopdt(seed):
     """It was refused ("the replayed loop does not oscillate") and tuned from the describing
     function's Ku, 19 % low.  Measured (seeds 1-10): recommended every time, exact Ku
     -0.9..+0.9 % of the plant's (test: 3 %), Kp -3.9..+3.0 %, tau -3.8..+3.2 % (test: 5 %), D
-    -0.2..+0.2 %.  (The exact Ku's interval, +-0.35 %, holds the plant's in 2 of 10: an issue of the
-    intervals, not asserted here.)"""
+    -0.2..+0.2 %.  (The exact Ku's interval: see the next test.)"""
     t = _field_test(seed)
     rec = t["recommended"]
     assert (rec["structure"], rec["method"]) == ("fopdt", "output-error"), t["trust"]
@@ -78,6 +77,25 @@ def test_a_test_stopped_after_2_3_periods_recommends_its_fopdt(seed):
     assert t["estimates"]["Ku"]["value"] < 0.85 * ku
     lead = format_summary({"relayid_version": "x", "source": {"path": "p"}, "tests": [t]})
     assert f"ultimate point: Ku {ult['Ku']:.5g}" in lead
+
+
+def test_the_short_tests_exact_ultimate_interval_holds_the_plant():
+    """The exact Ku of the 2.3-period test is the model's crossover corrected by the measured
+    fundamental, which the unsettled periods leave about 1 % off (Ku -0.9..+0.9 % of the
+    plant's; the model's own crossover within 0.16 %).  The interval of the corrected point
+    alone (+-0.35 %) held the plant's Ku in 2 of 10 seeds; spanning the model's own crossover
+    too, in 10 of 10 (measured, seeds 1-10), half-widths 0.4-0.9 %.  Two-sided: at least 9
+    of 10 hold Ku and wu, and no interval is wider than +-2 %."""
+    ku, wu = FIELD.ultimate()
+    held_k = held_w = 0
+    for seed in range(1, 11):
+        ult = _field_test(seed)["ultimate"]
+        (k_lo, k_hi), (w_lo, w_hi) = ult["Ku_ci95"], ult["wu_ci95"]
+        held_k += k_lo <= ku <= k_hi
+        held_w += w_lo <= wu <= w_hi
+        assert (k_hi - k_lo) / 2 <= 0.02 * ku and (w_hi - w_lo) / 2 <= 0.02 * wu, ult
+        assert k_lo <= ult["Ku"] <= k_hi and w_lo <= ult["wu"] <= w_hi
+    assert held_k >= 9 and held_w >= 9, (held_k, held_w)
 
 
 def _coarse(scan: float | None) -> dict:  # type: ignore[type-arg]

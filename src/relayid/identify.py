@@ -1009,15 +1009,38 @@ def ultimate_uncertainty(model: ModelFit, ult: UltimatePoint, H: Harmonics | Non
     se_k, se_w = math.sqrt(max(var_k, 0.0)), math.sqrt(max(var_w, 0.0))
     from .estimate import log_interval
 
+    how = "delta method on the parameter covariance of the model, the intervals in log space "
+    how += "(Ku and wu are positive)"
+    ku_ci = log_interval(ult.Ku, se_k, 1.96)
+    wu_ci = log_interval(ult.wu, se_w, 1.96)
+    if corr is not None and ult.model_Ku and ult.model_wu:
+        # the model and the measured harmonic disagree by more than their errors (else no
+        # correction): one of them is wrong and the data do not say which, so the interval
+        # spans the model's own crossover with its interval too (on the 2.3-period test of
+        # issue 31 the harmonic of the unsettled periods was 1 % off: the corrected Ku's
+        # interval of +-0.35 % held the plant's in 2 of 10 seeds, the model's own point 0.1 %)
+        own = (math.sqrt(max(V[0, 0], 0.0)), math.sqrt(max(V[1, 1], 0.0)))
+        ku_ci = _union(ku_ci, log_interval(ult.model_Ku, own[0], 1.96))
+        wu_ci = _union(wu_ci, log_interval(ult.model_wu, own[1], 1.96))
+        how += "; spanning the model's own crossover too (the correction by the measured "
+        how += "harmonic is larger than their errors: one of them is off)"
     return replace(
         ult,
-        uncertainty="delta method on the parameter covariance of the model, the intervals "
-        "in log space (Ku and wu are positive)",
+        uncertainty=how,
         Ku_stderr=se_k,
-        Ku_ci95=log_interval(ult.Ku, se_k, 1.96),
+        Ku_ci95=ku_ci,
         wu_stderr=se_w,
-        wu_ci95=log_interval(ult.wu, se_w, 1.96),
+        wu_ci95=wu_ci,
     )
+
+
+def _union(
+    a: tuple[float, float] | None, b: tuple[float, float] | None
+) -> tuple[float, float] | None:
+    """The smallest interval holding both (None when either is undefined)."""
+    if a is None or b is None:
+        return None
+    return (min(a[0], b[0]), max(a[1], b[1]))
 
 
 #: an exact ultimate point whose 95 % interval is wider than this fraction either way is not

@@ -27,6 +27,7 @@ wide when ``u`` is stored every n-th scan.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -385,7 +386,14 @@ def instants_consistent(
     say where that level can lie (their intersection).  Instants that a model placed to absorb
     its own misfit (a fourth-order lag fitted by a SOPDT) imply levels -- ``e`` at the fitted
     instants, median over each direction -- outside that range.  Accepted when both medians lie
-    within the intersections widened by their own width on each side.
+    within the intersections widened by their own width on each side, and by what the noise
+    of ``y`` moves them: the relay switched on a noisy ``e`` (up to about two noise standard
+    deviations early: the first scan whose noise carried ``e`` past the level), and the
+    median of ``n`` noisy implied levels errs by ``1.25 s / sqrt(n)`` itself (``s`` their
+    spread; three of those).  Without that widening a right model's instants were rejected on
+    noisy coarse logs (FOPDT every 10th scan at N/S 2 %: median 0.07 noise deviations outside
+    a bracket 0.13 deviations wide) and the area-ratio ``Kp`` fell back on crossings of the
+    noisy samples, 17 % low.
     """
     geo = test.switch_geometry
     if geo is None:
@@ -395,7 +403,8 @@ def instants_consistent(
     for name, times, br, up_dir in (("up", up, geo.up, True), ("down", down, geo.down, False)):
         if times.size == 0:
             continue
-        implied = float(np.median(error_at(rec, yf, times, geo.y0, geo.action)))
+        levels = error_at(rec, yf, times, geo.y0, geo.action)
+        implied = float(np.median(levels))
         lo, hi = br.level_range(up_dir)
         if lo > hi:
             lo, hi = hi, lo
@@ -403,7 +412,12 @@ def instants_consistent(
         # the relay switched at the first scan past the level: e there is beyond the level by
         # up to its change over a scan, at most a log interval (a bracket's width)
         past = float(np.median(np.abs(br.e_hi - br.e_lo)))
-        ok = lo - w - (0.0 if up_dir else past) <= implied <= hi + w + (past if up_dir else 0.0)
+        # ... or before it, when the noise of that scan carried e past it; and the median of
+        # the noisy implied levels has its own error
+        early = 2.0 * float(test.noise_std) if math.isfinite(test.noise_std) else 0.0
+        spread = 1.4826 * float(np.median(np.abs(levels - implied))) if levels.size > 1 else 0.0
+        w += 3.0 * 1.2533 * spread / math.sqrt(max(levels.size, 1))
+        ok = lo - w - (early if up_dir else past) <= implied <= hi + w + (past if up_dir else early)
         out[f"level_{name}"] = implied
         out[f"level_{name}_range"] = [lo, hi]
         if not ok:
