@@ -132,9 +132,17 @@ def _cov(hits: list[bool]) -> str:
     return f"{100 * p:.1f} ± {100 * math.sqrt(p * (1 - p) / n):.1f} % ({n})"
 
 
+def _robust_sd(x: np.ndarray) -> float:
+    """1.4826 MAD: the spread of the errors without the few tests whose net input area is
+    near 0 (a Kp of 18 for 1 in one of them)."""
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
 def cell_row(name: str, noise: int, step: int, bias: float, got: list[dict | None]) -> list[str]:
     ok = [r for r in got if r is not None]
-    kp_hit = [bool(r["kp_ci"] and r["kp_ci"][0] <= r["gain"] <= r["kp_ci"][1]) for r in ok]
+    # a Kp left null (undetermined: the instants the log allows put the net input area on
+    # both sides of 0) claims nothing: the coverage is of the intervals given
+    kp_hit = [r["kp_ci"][0] <= r["gain"] <= r["kp_ci"][1] for r in ok if r["kp_ci"]]
     # an exact point is given or withheld (ultimate-uncertain): coverage of those given
     ku_hit = [r["ku_ci"][0] <= r["Ku"] <= r["ku_ci"][1] for r in ok if r["ku_ci"]]
     wu_hit = [r["wu_ci"][0] <= r["wu"] <= r["wu_ci"][1] for r in ok if r["wu_ci"]]
@@ -148,7 +156,7 @@ def cell_row(name: str, noise: int, step: int, bias: float, got: list[dict | Non
         f"{bias:g}",
         _cov(kp_hit),
         f"{100 * float(np.median(hw)):.2g} %" if hw else "-",
-        f"{100 * float(np.std(errs)):.2g} % / {100 * float(np.mean(errs)):+.2g} %"
+        f"{100 * _robust_sd(errs):.2g} % / {100 * float(np.median(errs)):+.2g} %"
         if errs.size
         else "-",
         _cov(ku_hit),
@@ -162,12 +170,12 @@ GRID_HEADER = [
     "N/S",
     "stored",
     "bias δi/h",
-    "Kp coverage ± MC se (n)",
+    "Kp coverage ± MC se (n given)",
     "Kp half-width (median)",
-    "Kp error sd / mean",
+    "Kp error robust sd / median",
     "Ku exact coverage (n given)",
     "wu exact coverage (n given)",
-    "no Kp interval / failed",
+    "Kp null or no interval / failed",
 ]
 
 

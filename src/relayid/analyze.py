@@ -641,14 +641,15 @@ def _kp_instants(
     kp = kpe.value if kpe is not None else math.nan
     if kpe is None or not math.isfinite(kp) or kp == 0:
         return result
-    _has, _iy, iu, _L = _est.kp_arrays(pv, t, ref)
+    has, iy, iu, L = _est.kp_arrays(pv, t, ref)
     su = float(np.sum(iu))
     if not su:
         return result
     got: _KpRange | None
+    got = None
     if fitted is not None and fitted.instants_cov is not None:
         got = _kp_range_fitted(t, fitted, kp, su)
-    else:
+    if got is None:  # (also when the fit's y alone leaves the mean shifts open)
         got = _kp_range_corners(t, r, kp_at, kp)
     if got is None:
         return result
@@ -661,6 +662,18 @@ def _kp_instants(
         ci = (kp - math.hypot(kp - ci[0], r_lo), kp + math.hypot(ci[1] - kp, r_hi))
     if se is not None and math.isfinite(se):
         se = math.hypot(se, 0.5 * (r_lo + r_hi) / 1.96)
+    # what the period residuals show of the instants' errors, when more than the above
+    got_r = _est.kp_residual_se(iy, iu, L, ref, _est.window_runs(pv, has))
+    if got_r is not None and ci is not None and se is not None and math.isfinite(se):
+        se_r, dof_r = got_r
+        hw_r = _est.t975(dof_r) * se_r
+        info["residual_stderr"] = se_r
+        if se_r > se:
+            ci = (kp - max(kp - ci[0], hw_r), kp + max(ci[1] - kp, hw_r))
+            se = se_r
+            info["stderr_from"] = "period residuals"
+        else:
+            info["stderr_from"] = "instants' covariance or corners"
     rel = max(r_lo, r_hi) / abs(kp)
     info["relative_half_width"] = rel
     warn: tuple[Warning_, ...] = ()
@@ -710,10 +723,13 @@ def _kp_undetermined(
 _KpRange = tuple[dict[str, Any], tuple[float, float], tuple[float, float]]
 
 
-def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _KpRange:
+def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _KpRange | None:
     """What fitted switch instants leave open of ``Kp``: its ``switch_instants`` info, the
     95 % half-widths below and above ``kp`` [y/u], and the range of the net input area [u*s]
-    (from the fit's covariance of the instants, model parameters eliminated)."""
+    (from the fit's covariance of the instants, model parameters eliminated, without the
+    prior's information on the mean shift of the rising and of the falling switches:
+    :meth:`relayid.fit.InstantCovariance.var_without_prior_means`); None when ``y`` alone
+    leaves those means undetermined."""
     lo_s, hi_s = t.periods[0].start, t.periods[-1].end
     inst = np.asarray(fitted.instants, float)
     n_up, n_dn = t.switches_up.size, t.switches_down.size
@@ -721,7 +737,11 @@ def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _K
     g = np.zeros(inst.size)
     inside = (inst[: n_up + n_dn] > lo_s) & (inst[: n_up + n_dn] < hi_s)
     g[: n_up + n_dn] = np.where(inside, -dv, 0.0)  # d(int u)/d(instant)
-    su_se = math.sqrt(max(fitted.instants_cov.var(g), 0.0))  # of the input area
+    groups = [np.arange(n_up), np.arange(n_up, n_up + n_dn)]
+    var = fitted.instants_cov.var_without_prior_means(g, groups)
+    if var is None:
+        return None
+    su_se = math.sqrt(max(var, 0.0))  # of the input area
     se = abs(kp) * su_se / abs(su)
     info = {"method": "the output-error fit's covariance of the switch instants", "stderr": se}
     return info, (1.96 * se, 1.96 * se), (su - 1.96 * su_se, su + 1.96 * su_se)
@@ -729,14 +749,23 @@ def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _K
 
 def _kp_range_corners(t: RelayTest, r: Recording, kp_at: Any, kp: float) -> _KpRange | None:
     """As :func:`_kp_range_fitted` for reconstructed crossings: ``Kp`` at the four corners
-    of the switching levels the brackets allow; None when the geometry allows none."""
+    of the switching levels the brackets allow, each widened by two noise standard
+    deviations of ``y`` (the relay switched on a noisy ``e``: the brackets of noisy samples
+    can exclude its level, and their intersection was empty on 14 of 30 SOPDT tests logged
+    every 10th scan at N/S 5 %, which left ``Kp``'s interval without the instants' part);
+    an intersection that is still empty spans the conflicting brackets.  None when the
+    test has no switch geometry."""
     geo = t.switch_geometry
     if geo is None:
         return None
     areas = []
-    up_r, dn_r = geo.up.level_range(True), geo.down.level_range(False)
-    if not (up_r[0] <= up_r[1] and dn_r[0] <= dn_r[1]):
-        return None
+    sigma = float(t.noise_std) if math.isfinite(t.noise_std) else 0.0
+
+    def widened(rng: tuple[float, float]) -> tuple[float, float]:
+        lo, hi = sorted(rng)  # (an empty intersection: the span of the conflict)
+        return lo - 2.0 * sigma, hi + 2.0 * sigma
+
+    up_r, dn_r = widened(geo.up.level_range(True)), widened(geo.down.level_range(False))
     for lu in up_r:
         for ld in dn_r:
             up = _switching.reconstruct(

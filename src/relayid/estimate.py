@@ -470,6 +470,46 @@ def kp_error_parts(
     return kp, KpErrorParts(su, float(np.sum(length)), rate, v_b, runs, n, ref)
 
 
+def kp_residual_se(
+    int_y: np.ndarray, int_u: np.ndarray, length: np.ndarray, ref: KpReference, runs: int = 1
+) -> tuple[float, float] | None:
+    """The standard error of the area-ratio ``Kp`` from its period residuals alone, with
+    every error that does not telescope counted, and its degrees of freedom (None for fewer
+    than three periods).
+
+    :func:`kp_interval` takes the part of the residuals ``r_i = int_y_i - Kp int_u_i`` that
+    does not cancel from one window to the next to be the noise of ``y`` (its rate from the
+    baseline) and puts all the rest into end terms, which telescope.  Reconstructed switch
+    instants add an error of their own to each period's input area (``2 h`` times each
+    instant's error) that does not telescope either: there ``r`` is an MA(1) series
+    ``B_i - B_(i-1) + w_i``, whose lag-1 covariance ``-V_B`` separates the two:
+    ``E sum r_i^2 = (n - 1) V_w + 2 (n - runs/n) V_B`` and ``E sum r_i r_(i+1) = -(pairs) V_B``
+    (pairs of adjacent windows).  The numerator's variance is then ``n V_w + 2 runs V_B`` plus
+    the reference point's, ``V_w`` at least the noise's.  On 20 periods of a FOPDT logged
+    every 10th scan at N/S 5 % the joint fit's covariance of the instants gave 0.6 of the
+    errors' spread; the residuals see what it misses (except a shift common to all switches
+    of a direction, which the input area of every period carries alike).  Degrees of
+    freedom ``n - 2``: two variances from ``n`` residuals.
+    """
+    n = int(int_y.size)
+    su = float(np.sum(int_u))
+    if n < 3 or su == 0:
+        return None
+    kp = float(np.sum(int_y)) / su
+    r = int_y - kp * int_u
+    runs = max(1, min(runs, n))
+    pairs = n - runs
+    s0 = float(np.sum(r * r))
+    s1 = float(np.sum(r[1:] * r[:-1]))  # (across a gap too: a broken run adds no bias worth it)
+    v_b = max(0.0, -s1 / pairs) if pairs > 0 else 0.0
+    rate = ref.noise_rate if math.isfinite(ref.noise_rate) else 0.0
+    lbar = float(np.mean(length))
+    v_w = max(rate * lbar, (s0 - 2.0 * (n - runs / n) * v_b) / (n - 1))
+    ref_v = float(np.sum(length)) ** 2 * (ref.sigma_y**2 + kp * kp * ref.sigma_u**2)
+    var = n * v_w + 2.0 * runs * v_b + ref_v
+    return math.sqrt(var) / abs(su), max(n - 2.0, 1.0)
+
+
 def window_runs(pv: PeriodValues, mask: np.ndarray) -> int:
     """How many contiguous stretches the area windows selected by ``mask`` form."""
     start = (pv.win_mid - 0.5 * pv.win_len)[mask]

@@ -367,10 +367,11 @@ def drift_corrected_kp(
     d = _detrended(rec, test, ref, ramp_t, beta)
     n = int(d.iy.size)
     su = float(np.sum(d.iu))
-    kp = float(np.sum(d.iy)) / su
+    # (no net input area once the drift is out: a small bias on a coarse, noisy log)
+    kp = float(np.sum(d.iy)) / su if su else math.nan
     se = None
     se_b = math.nan
-    if d.h >= 2:
+    if d.h >= 2 and su:
         se, se_b = _drift_errors(rec, test, ref, ramp_t, beta, d, kp)
     ci = None
     if se is not None and n >= 3:
