@@ -19,9 +19,10 @@ swinging-door) at N/S 1 % and input bias 0.25 a.
 Run:  python benchmarks/coverage_stored.py [--seeds 200] [--jobs 2] [--cache DIR]
       python benchmarks/coverage_stored.py --kinds [--seeds 40] [--noise 0.01]
 
-``--cache DIR`` keeps each cell's results in DIR (a cell already there is not run again), so
-that the grid can be run in bursts; ``--cells`` runs only some cells (``fo:2:10:0.05``:
-plant, N/S in %, storage step, bias; comma-separated, ``*`` for any part).
+``--cache DIR`` keeps each cell's results by seed in DIR (seeds already there are not run
+again), so that the grid can be run in bursts and topped up; ``--cells`` runs only some cells
+(``fo:2:10:0.05``: plant, N/S in %, storage step, bias; comma-separated, ``*`` for any part);
+``--cell-seeds fo:2:10:0.05=200`` gives some cells another number of seeds.
 """
 
 from __future__ import annotations
@@ -191,20 +192,25 @@ def run_grid(args: argparse.Namespace) -> None:
     todo = cells(args.cells)
     cache = Path(args.cache) if args.cache else None
     results: dict[str, list[dict | None]] = {}
+    extra = dict(kv.split("=") for kv in args.cell_seeds.split(",")) if args.cell_seeds else {}
+    extra = {k: int(v) for k, v in extra.items()}
     with ProcessPoolExecutor(args.jobs) as ex:
         for c in todo:
             key = cell_key(*c)
-            f = cache / f"{key.replace(':', '_')}-{args.seeds}.json" if cache else None
-            if f is not None and f.is_file():
-                results[key] = json.loads(f.read_text())
-                continue
-            jobs = [(*c, s) for s in range(1, args.seeds + 1)]
-            results[key] = [r for _k, _s, r in ex.map(grid_one, jobs, chunksize=4)]
-            if f is not None:  # each cell as it is done: the grid runs in bursts
+            f = cache / f"{key.replace(':', '_')}.json" if cache else None
+            done: dict[str, dict | None] = json.loads(f.read_text()) if f and f.is_file() else {}
+            n_seeds = extra.get(key, args.seeds)
+            seeds = [s for s in range(1, n_seeds + 1) if str(s) not in done]
+            for _k, s, r in ex.map(grid_one, [(*c, s) for s in seeds], chunksize=2):
+                done[str(s)] = r
+            if f is not None and seeds:  # each cell as it is done: the grid runs in bursts
                 f.parent.mkdir(parents=True, exist_ok=True)
-                f.write_text(json.dumps(results[key]))
+                f.write_text(json.dumps(done))
+            results[key] = [done[str(s)] for s in range(1, n_seeds + 1)]
     print(
-        f"Coverage of the 95 % intervals on stored logs, {args.seeds} seeds a cell, relay h = 1 "
+        f"Coverage of the 95 % intervals on stored logs, {args.seeds} seeds a cell"
+        + "".join(f" ({k}: {v})" for k, v in extra.items())
+        + ", relay h = 1 "
         f"with hysteresis 3 sigma, {PERIODS} periods after a {BASELINE_PERIODS}-period baseline, "
         f"149 scans a period; {machine()}"
     )
@@ -347,6 +353,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--cache", help="a folder keeping each cell's results (grid)")
     ap.add_argument("--cells", help="only these cells (grid): plant:noise:step:bias patterns")
+    ap.add_argument("--cell-seeds", help="CELL=N,...: other seed counts for some cells (grid)")
     args = ap.parse_args()
     if args.kinds:
         args.seeds = args.seeds or 40

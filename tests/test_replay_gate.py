@@ -144,8 +144,14 @@ def test_a_wrong_or_unknown_scan_recommends_nothing_the_plant_contradicts(scan):
     # their intervals of +-0.005 % do not hold -- a fit at the noise floor; 0.1 % here)
     lo, hi = fit["ci95"]["D"]
     assert lo - 1e-9 <= 8.0 <= hi + 1e-9, (fit["params"]["D"], (lo, hi))  # (1e-9: float floor)
+    note = (fit.get("fit_quality") or {}).get("covariance", "")
     for k, true in (("Kp", 2.2), ("tau", 40.0)):
         assert abs(fit["params"][k] / true - 1) <= 1e-3, (k, fit["params"][k])
+        # their intervals hold the plant's, or say they are conditional on the instants (at
+        # an unknown scan the relay's sampling is not modelled)
+        lo, hi = fit["ci95"][k]
+        held = lo * (1 - 1e-9) <= true <= hi * (1 + 1e-9)  # (1e-9: float floor, as for D)
+        assert held or (scan is None and "conditional" in note), (k, lo, hi, note)
     ku, wu = COARSE.ultimate()
     ult = t["ultimate"]
     slack = 1e-9  # a noise-free exact fit: intervals of a few 1e-15

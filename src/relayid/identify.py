@@ -689,7 +689,11 @@ def _instant_uncertainty(m: ModelFit, test: RelayTest, opts: IdentifyOptions) ->
       level, and the scan may be as long as the log interval of ``u``: every instant then
       shares an unknown lag, which only the dead time absorbs (``D`` and a common shift of the
       instants are one and the same to ``y``).  ``D``'s variance gets that of a lag uniform over
-      the log interval, ``dt_u^2 / 12``; ``--scan-time`` removes it.
+      the log interval, ``dt_u^2 / 12``; ``--scan-time`` removes it.  The other parameters'
+      intervals stay conditional on the relay having acted at the fitted instants, and the
+      note says so: on the noise-free 1 s log of issue 31 without a scan, ``Kp`` and ``tau``
+      erred by +0.009 % against intervals of +-0.005 % (the relay's sampling of ``e`` at the
+      unknown scan, which no covariance of a noise-free fit holds).
     """
     geo = test.switch_geometry
     if test.switch_source != "reconstructed" or geo is None or m.covariance is None:
@@ -706,7 +710,10 @@ def _instant_uncertainty(m: ModelFit, test: RelayTest, opts: IdentifyOptions) ->
         k = names.index("D")
         cov[k, k] += dt_u * dt_u / 12.0
         note = (note + "; " if note else "") + (
-            f"D with an unknown relay lag of up to the log interval ({dt_u:.3g} s)"
+            f"D with an unknown relay lag of up to the log interval ({dt_u:.3g} s); the "
+            "other parameters' intervals are conditional on the relay having acted at the "
+            "fitted instants (its sampling of e at an unknown scan is not modelled: "
+            "--scan-time removes this)"
         )
     if note is None:
         return m

@@ -1,0 +1,78 @@
+"""The headline Kp interval is calibrated on a noisy stored log (issue 31).
+
+The cell of benchmarks/coverage_stored.py that the issue names: FOPDT 1/(10s+1) e^-2s under a
+relay of h = 1, input bias 0.05 and hysteresis 3 noise standard deviations, N/S 2 %, a 0.05 s
+scan stored every 10th sample (u and y: 15 samples a period, so the switch instants are
+reconstructed from y), 20 periods after a 5-period baseline.  Over 200 seeds the 95 % interval
+of the area-ratio ``Kp`` (``tests[].estimates.Kp``) must hold the plant's true gain about 95 %
+of the time -- two-sided: neither too narrow (it held it in 12 of 20 seeds when the issue was
+filed) nor padded (its median half-width below twice the spread of the errors).
+
+Cost: one analysis a seed (the joint fit of the model and the switch instants, then the
+analysis held at them: the path the headline takes on a coarse log; no lighter public path
+gives the same interval), about 0.4 s CPU each, 80-90 s for the 200 seeds on this machine.
+The analyses go through ``relayid.analyze`` on an in-memory recording (the benchmark writes
+Parquet; the numbers are the same).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from relayid.analyze import analyze
+from relayid.io.archive import store_series
+from relayid.plant import Plant
+from relayid.records import Recording, Signal, SourceInfo
+from relayid.simulate import Relay, simulate
+
+PLANT = Plant.fopdt(1.0, 10.0, 2.0)
+SEEDS = 200
+
+
+def _headline_kp(seed: int) -> dict | None:  # type: ignore[type-arg]
+    Ku, wu = PLANT.ultimate()
+    pu = 2 * math.pi / wu
+    sigma = 0.02 * 4 / (math.pi * Ku)  # N/S 2 % of the describing function's amplitude
+    sim = simulate(
+        PLANT,
+        Relay(h=1.0, delta_i=0.05, hysteresis=3 * sigma),
+        duration=20 * pu,
+        scan_time=0.05,
+        u0=50.0,
+        y0=20.0,
+        pre_time=5 * pu,
+        noise_std=sigma,
+        seed=seed,
+    )
+    st = store_series(sim.t, {"u": (sim.u, "every:10"), "y": (sim.y, "every:10")})
+    rec = Recording(
+        {
+            "u": Signal(st["u"][0], st["u"][1], "u", kind="step"),
+            "y": Signal(st["y"][0], st["y"][1], "y"),
+        },
+        SourceInfo(f"stored-{seed}", "simulation"),
+    )
+    tests = analyze(rec).to_dict()["tests"]
+    kp = max(tests, key=lambda t: t["periods"]["count"])["estimates"]["Kp"]
+    return kp if kp["ci95"] is not None else None
+
+
+def test_the_headline_kp_interval_holds_the_true_gain_95_percent_on_a_stored_noisy_log():
+    """Measured (2026-12-25, 200 seeds): see docs/benchmarks.md's coverage_stored table, the
+    FOPDT every-10th N/S 2 % bias 0.05 row.  A 95 % interval on 200 seeds covers between
+    0.90 and 0.99 with probability above 0.998 (binomial): the bounds fail a calibrated
+    interval almost never, and one covering 85 % (or padded to 99.5 %) nearly always."""
+    kps = [_headline_kp(s) for s in range(1, SEEDS + 1)]
+    given = [k for k in kps if k is not None]
+    assert len(given) >= 0.95 * SEEDS, f"only {len(given)} of {SEEDS} seeds give an interval"
+    held = [k["ci95"][0] <= PLANT.gain <= k["ci95"][1] for k in given]
+    coverage = sum(held) / len(held)
+    assert 0.90 <= coverage <= 0.99, coverage
+    err = np.array([k["value"] - PLANT.gain for k in given])
+    spread = 1.4826 * float(np.median(np.abs(err - np.median(err))))
+    half = float(np.median([(k["ci95"][1] - k["ci95"][0]) / 2 for k in given]))
+    # a calibrated 95 % half-width is 1.96 standard deviations of the errors (their robust
+    # spread: a few seeds' net input area is near 0): within a factor 2 of it either way
+    assert 0.5 * 1.96 * spread < half < 2 * 1.96 * spread, (half, spread)
