@@ -646,10 +646,9 @@ def _kp_instants(
     if not su:
         return result
     got: _KpRange | None
-    got = None
     if fitted is not None and fitted.instants_cov is not None:
         got = _kp_range_fitted(t, fitted, kp, su)
-    if got is None:  # (also when the fit's y alone leaves the mean shifts open)
+    else:
         got = _kp_range_corners(t, r, kp_at, kp)
     if got is None:
         return result
@@ -723,13 +722,10 @@ def _kp_undetermined(
 _KpRange = tuple[dict[str, Any], tuple[float, float], tuple[float, float]]
 
 
-def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _KpRange | None:
+def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _KpRange:
     """What fitted switch instants leave open of ``Kp``: its ``switch_instants`` info, the
     95 % half-widths below and above ``kp`` [y/u], and the range of the net input area [u*s]
-    (from the fit's covariance of the instants, model parameters eliminated, without the
-    prior's information on the mean shift of the rising and of the falling switches:
-    :meth:`relayid.fit.InstantCovariance.var_without_prior_means`); None when ``y`` alone
-    leaves those means undetermined."""
+    (from the fit's covariance of the instants, model parameters eliminated)."""
     lo_s, hi_s = t.periods[0].start, t.periods[-1].end
     inst = np.asarray(fitted.instants, float)
     n_up, n_dn = t.switches_up.size, t.switches_down.size
@@ -737,11 +733,7 @@ def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _K
     g = np.zeros(inst.size)
     inside = (inst[: n_up + n_dn] > lo_s) & (inst[: n_up + n_dn] < hi_s)
     g[: n_up + n_dn] = np.where(inside, -dv, 0.0)  # d(int u)/d(instant)
-    groups = [np.arange(n_up), np.arange(n_up, n_up + n_dn)]
-    var = fitted.instants_cov.var_without_prior_means(g, groups)
-    if var is None:
-        return None
-    su_se = math.sqrt(max(var, 0.0))  # of the input area
+    su_se = math.sqrt(max(fitted.instants_cov.var(g), 0.0))  # of the input area
     se = abs(kp) * su_se / abs(su)
     info = {"method": "the output-error fit's covariance of the switch instants", "stderr": se}
     return info, (1.96 * se, 1.96 * se), (su - 1.96 * su_se, su + 1.96 * su_se)

@@ -485,11 +485,13 @@ def kp_residual_se(
     ``B_i - B_(i-1) + w_i``, whose lag-1 covariance ``-V_B`` separates the two:
     ``E sum r_i^2 = (n - 1) V_w + 2 (n - runs/n) V_B`` and ``E sum r_i r_(i+1) = -(pairs) V_B``
     (pairs of adjacent windows).  The numerator's variance is then ``n V_w + 2 runs V_B`` plus
-    the reference point's, ``V_w`` at least the noise's.  On 20 periods of a FOPDT logged
-    every 10th scan at N/S 5 % the joint fit's covariance of the instants gave 0.6 of the
-    errors' spread; the residuals see what it misses (except a shift common to all switches
-    of a direction, which the input area of every period carries alike).  Degrees of
-    freedom ``n - 2``: two variances from ``n`` residuals.
+    the reference point's, ``V_w`` at least the noise's.  A check on the instants' part of
+    the interval (the joint fit's covariance, or the corners): the residuals see the
+    instants' independent errors, whatever that part assumed of them, but not a shift
+    common to all switches of a direction, which every period's input area carries alike
+    (on the FOPDT logged every 10th scan at N/S 5 %, where the covariance gave 0.6 of the
+    errors' spread, that common shift was the missing part, and this check stayed below
+    it).  Degrees of freedom ``n - 2``: two variances from ``n`` residuals.
     """
     n = int(int_y.size)
     su = float(np.sum(int_u))

@@ -1275,55 +1275,12 @@ class InstantCovariance:
     cib: np.ndarray  # C^-1 B'  (m x p)
     si: np.ndarray  # Si  (p x p)
     s2: float  # residual variance [y^2, in the fit's scaled units]
-    #: the prior's information on each instant (its diagonal in C), None: not known
-    prior: np.ndarray | None = None
 
     def var(self, g: np.ndarray) -> float:
         """The variance of ``g . s`` [s^2 g^2]."""
         g = np.asarray(g, float)
         w = self.cib.T @ g
         return float(self.s2 * (g @ self.lu.solve(g) + w @ self.si @ w))
-
-    def _k(self, x: np.ndarray) -> np.ndarray:
-        """The instants' block of the inverse normal matrix times ``x`` (a vector or columns)."""
-        out: np.ndarray = self.lu.solve(x) + self.cib @ (self.si @ (self.cib.T @ x))
-        return out
-
-    def var_without_prior_means(self, g: np.ndarray, groups: list[np.ndarray]) -> float | None:
-        """The variance of ``g . s`` with the prior's information on the mean shift of each
-        group of instants (the rising, the falling switches) taken out; None when the data
-        alone leave such a mean undetermined.
-
-        The prior ties each instant to its crossing reconstructed from the noisy samples of
-        ``y``, as if their errors were independent; but the crossings of one direction share
-        the error of their switching level and the noise's early switching, so the mean of a
-        group is known from the prior no better than one crossing is.  Counted as independent,
-        the prior carried 60 % of the information on the rising-against-falling shift that
-        sets a biased relay's net input area (FOPDT every 10th scan at N/S 5 %), and the
-        area-ratio ``Kp``'s interval held the gain in 20 of 30 seeds.  Here that part of the
-        prior's information, ``U U'`` with ``U = P V (V' P V)^(-1/2)`` (``P`` the prior's
-        diagonal, ``V`` the groups' indicators), is removed by the rank-``k`` downdate
-        ``K + K U (I - U' K U)^-1 U' K`` of the instants' covariance ``K``.
-        """
-        if self.prior is None:
-            return self.var(g)
-        g = np.asarray(g, float)
-        cols = []
-        for idx in groups:
-            if idx.size:
-                u = np.zeros(g.size)
-                u[idx] = self.prior[idx] / math.sqrt(float(np.sum(self.prior[idx])))
-                cols.append(u)
-        if not cols:
-            return self.var(g)
-        U = np.column_stack(cols)
-        KU = self._k(U)
-        Kg = self._k(g)
-        S = np.eye(U.shape[1]) - U.T @ KU
-        if not np.all(np.isfinite(S)) or float(np.min(np.linalg.eigvalsh(S))) <= 1e-9:
-            return None
-        q = U.T @ Kg
-        return float(self.s2 * (g @ Kg + q @ np.linalg.solve(S, q)))
 
 
 def _fit_with_instants(
@@ -1386,8 +1343,6 @@ def _fit_with_instants(
         quality["y_offset_stderr"] = float(sd[npar])
     unc = _uncertainty(structure, z[:npar], cov, n - p)
     fitted = _fitted(structure, "output-error", z[:npar], unc, quality, gain_unit)
-    if icov is not None:
-        icov = replace(icov, prior=np.asarray(P.prior_w, float) ** 2)
     return replace(fitted, instants=P.times(z)[P.mov], instants_cov=icov)
 
 
