@@ -661,18 +661,8 @@ def _kp_instants(
         ci = (kp - math.hypot(kp - ci[0], r_lo), kp + math.hypot(ci[1] - kp, r_hi))
     if se is not None and math.isfinite(se):
         se = math.hypot(se, 0.5 * (r_lo + r_hi) / 1.96)
-    # what the period residuals show of the instants' errors, when more than the above
     got_r = _est.kp_residual_se(iy, iu, L, ref, _est.window_runs(pv, has))
-    if got_r is not None and ci is not None and se is not None and math.isfinite(se):
-        se_r, dof_r = got_r
-        hw_r = _est.t975(dof_r) * se_r
-        info["residual_stderr"] = se_r
-        if se_r > se:
-            ci = (kp - max(kp - ci[0], hw_r), kp + max(ci[1] - kp, hw_r))
-            se = se_r
-            info["stderr_from"] = "period residuals"
-        else:
-            info["stderr_from"] = "instants' covariance or corners"
+    ci, se = _residual_check(kp, ci, se, got_r, info)
     rel = max(r_lo, r_hi) / abs(kp)
     info["relative_half_width"] = rel
     warn: tuple[Warning_, ...] = ()
@@ -689,6 +679,28 @@ def _kp_instants(
     kp_new = replace(kpe, ci95=ci, stderr=se, switch_instants=info)
     est = replace(est, values={**est.values, "Kp": kp_new})
     return replace(result, estimates=est, warnings=result.warnings + warn)
+
+
+def _residual_check(
+    kp: float,
+    ci: tuple[float, float] | None,
+    se: float | None,
+    got: tuple[float, float] | None,
+    info: dict[str, Any],
+) -> tuple[tuple[float, float] | None, float | None]:
+    """``Kp``'s interval and standard error, from the period residuals
+    (:func:`relayid.estimate.kp_residual_se`: ``got``, the standard error and its degrees of
+    freedom) where they show more of the instants' errors than the instants' part did."""
+    if got is None or ci is None or se is None or not math.isfinite(se):
+        return ci, se
+    se_r, dof_r = got
+    info["residual_stderr"] = se_r
+    if se_r <= se:
+        info["stderr_from"] = "instants' covariance or corners"
+        return ci, se
+    info["stderr_from"] = "period residuals"
+    hw_r = _est.t975(dof_r) * se_r
+    return (kp - max(kp - ci[0], hw_r), kp + max(ci[1] - kp, hw_r)), se_r
 
 
 def _kp_undetermined(
