@@ -92,7 +92,10 @@ def test_a_window_that_holds_a_test_gives_the_same_result(on_off):
         [g] = got.to_dict()["tests"]
         assert g["test"] == want["test"]
         assert g["window"]["end_s"] == pytest.approx(hi, abs=1e-12)
-        assert g["periods"]["bounds_s"] == want["periods"]["bounds_s"]
+        # (to 1e-9 s: the switch instants the joint fit places on the window and on the
+        # whole recording agree to a few 1e-15 s, not bit for bit)
+        gb, wb = np.array(g["periods"]["bounds_s"]), np.array(want["periods"]["bounds_s"])
+        assert gb.shape == wb.shape and np.allclose(gb, wb, rtol=0, atol=1e-9), (gb, wb)
         for key in ("Pu", "Ku", "Kp", "a"):
             w, v = want["estimates"][key]["value"], g["estimates"][key]["value"]
             assert v == pytest.approx(w, rel=1e-9, abs=1e-12), (k, key, v, w)
