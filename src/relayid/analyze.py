@@ -718,7 +718,7 @@ def _kp_instants(
     kp = kpe.value if kpe is not None else math.nan
     if kpe is None or not math.isfinite(kp) or kp == 0:
         return result
-    _has, _iy, iu, _L = _est.kp_arrays(pv, t, ref)
+    has, iy, iu, L = _est.kp_arrays(pv, t, ref)
     su = float(np.sum(iu))
     if not su:
         return result
@@ -738,6 +738,8 @@ def _kp_instants(
         ci = (kp - math.hypot(kp - ci[0], r_lo), kp + math.hypot(ci[1] - kp, r_hi))
     if se is not None and math.isfinite(se):
         se = math.hypot(se, 0.5 * (r_lo + r_hi) / 1.96)
+    got_r = _est.kp_residual_se(iy, iu, L, ref, _est.window_runs(pv, has))
+    ci, se = _residual_check(kp, ci, se, got_r, info)
     rel = max(r_lo, r_hi) / abs(kp)
     info["relative_half_width"] = rel
     warn: tuple[Warning_, ...] = ()
@@ -754,6 +756,28 @@ def _kp_instants(
     kp_new = replace(kpe, ci95=ci, stderr=se, switch_instants=info)
     est = replace(est, values={**est.values, "Kp": kp_new})
     return replace(result, estimates=est, warnings=result.warnings + warn)
+
+
+def _residual_check(
+    kp: float,
+    ci: tuple[float, float] | None,
+    se: float | None,
+    got: tuple[float, float] | None,
+    info: dict[str, Any],
+) -> tuple[tuple[float, float] | None, float | None]:
+    """``Kp``'s interval and standard error, from the period residuals
+    (:func:`relayid.estimate.kp_residual_se`: ``got``, the standard error and its degrees of
+    freedom) where they show more of the instants' errors than the instants' part did."""
+    if got is None or ci is None or se is None or not math.isfinite(se):
+        return ci, se
+    se_r, dof_r = got
+    info["residual_stderr"] = se_r
+    if se_r <= se:
+        info["stderr_from"] = "instants' covariance or corners"
+        return ci, se
+    info["stderr_from"] = "period residuals"
+    hw_r = _est.t975(dof_r) * se_r
+    return (kp - max(kp - ci[0], hw_r), kp + max(ci[1] - kp, hw_r)), se_r
 
 
 def _kp_undetermined(
@@ -806,14 +830,23 @@ def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _K
 
 def _kp_range_corners(t: RelayTest, r: Recording, kp_at: Any, kp: float) -> _KpRange | None:
     """As :func:`_kp_range_fitted` for reconstructed crossings: ``Kp`` at the four corners
-    of the switching levels the brackets allow; None when the geometry allows none."""
+    of the switching levels the brackets allow, each widened by two noise standard
+    deviations of ``y`` (the relay switched on a noisy ``e``: the brackets of noisy samples
+    can exclude its level, and their intersection was empty on 14 of 30 SOPDT tests logged
+    every 10th scan at N/S 5 %, which left ``Kp``'s interval without the instants' part);
+    an intersection that is still empty spans the conflicting brackets.  None when the
+    test has no switch geometry."""
     geo = t.switch_geometry
     if geo is None:
         return None
     areas = []
-    up_r, dn_r = geo.up.level_range(True), geo.down.level_range(False)
-    if not (up_r[0] <= up_r[1] and dn_r[0] <= dn_r[1]):
-        return None
+    sigma = float(t.noise_std) if math.isfinite(t.noise_std) else 0.0
+
+    def widened(rng: tuple[float, float]) -> tuple[float, float]:
+        lo, hi = sorted(rng)  # (an empty intersection: the span of the conflict)
+        return lo - 2.0 * sigma, hi + 2.0 * sigma
+
+    up_r, dn_r = widened(geo.up.level_range(True)), widened(geo.down.level_range(False))
     for lu in up_r:
         for ld in dn_r:
             up = _switching.reconstruct(
