@@ -225,6 +225,14 @@ CLAIMS = [
 _ONE_OFF = "a dated one-off measurement of a narrative (docs/claims.md's audit row)"
 _RULE = "a threshold of the code (a definition, not a measurement)"
 OTHERS = [
+    Other("README.md", "within 1000 times their compressed size", _RULE),
+    Other(
+        "docs/benchmarks.md",
+        "coverage within 0.90-0.99 and",
+        "a coverage band asserted by tests/test_kp_coverage_stored.py (not a tolerance)",
+    ),
+    Other("docs/benchmarks.md", "finding the tests within 1.5x the bare read", "a speed goal"),
+    Other("docs/benchmarks.md", "within 4x, for both files", "a speed goal"),
     Other("README.md", "within 10^6 times the magnitude", "a limit of the readers: a definition"),
     Other("README.md", "the exact ultimate point (to 3e-8 rad)", "a code example's comment"),
     Other(
