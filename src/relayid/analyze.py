@@ -254,9 +254,17 @@ def read_and_analyze(
     # the input's SHA-256 runs beside the analysis; the report joins it (Recording.source)
     ropts = replace(read_options or ReadOptions(), defer_hash=True)
     rec = _read(path, u=u, y=y, sp=sp, format=format, options=ropts, y0_from=y0_from)
-    if rec.source.sha256 is None and rec.source.pending_sha256 is None:
+    if rec.source.sha256 is None and rec.source.pending_sha256 is None and not _is_url(rec):
         rec = replace(rec, source=replace(rec.source, sha256=file_sha256(path)))
     return rec, analyze(rec, options, jobs=jobs)
+
+
+def _is_url(rec: Recording) -> bool:
+    """The recording was read from a URL: not hashed (that would read the whole object; the
+    store's ETag names its version, :mod:`relayid._store`)."""
+    from ._store import is_url
+
+    return is_url(rec.source.path)
 
 
 def _analyse_all(

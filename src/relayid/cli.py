@@ -369,7 +369,7 @@ def _analyze(args: argparse.Namespace) -> int:
         figures = plot_report(report, rec, args.plot)
     if args.output:
         try:
-            write_report(report, args.output)
+            _write_report(report, args.output, write_report)
         except OSError as err:
             raise ConfigError(
                 f"{args.output}: cannot write the report ({err.strerror or err})"
@@ -387,6 +387,16 @@ def _analyze(args: argparse.Namespace) -> int:
         if args.html:
             print(f"relayid: wrote the page {args.html}", file=sys.stderr)
     return 0
+
+
+def _write_report(report: Any, target: str, write_report: Any) -> None:
+    """The report at ``target``: a file (atomically), or an object at a URL (one PUT)."""
+    from ._store import is_url, write_bytes
+
+    if is_url(target):
+        write_bytes(target, report.to_json().encode("utf-8"))
+    else:
+        write_report(report, target)
 
 
 def _check_output_file(path: str) -> None:

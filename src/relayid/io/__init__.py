@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from .._store import is_url, open_input, url_of
 from ..errors import ReaderError, UnknownFormatError
 from ..records import Recording
 from ._base import (
@@ -134,14 +135,37 @@ def _candidates(p: str) -> list[str]:
     """The formats whose sniffer could recognise ``p`` (:attr:`Format.could_be`), in
     detection order; every format for a directory or a file that cannot be opened (the
     sniffers say no; the reader then says why)."""
-    if os.path.isdir(p):
-        return list(FORMATS)
+    names = [n for n in FORMATS if n in URL_FORMATS] if is_url(p) else list(FORMATS)
+    if not is_url(p) and os.path.isdir(p):
+        return names
     try:
-        with open(p, "rb") as f:
+        with open_input(p) as f:
             head = f.read(16)
     except OSError:
-        return list(FORMATS)
-    return [name for name, f in FORMATS.items() if f.could_be(p, head)]
+        return names
+    return [name for name in names if FORMATS[name].could_be(p, head)]
+
+
+#: the formats read from a URL (``s3://...``): one object each, read through fsspec (a ROS
+#: bag -- a folder, or a file the rosbags library opens by path -- is read from a local path)
+URL_FORMATS = ("mcap", "parquet", "csv")
+
+
+def _path(path: Any) -> str:
+    """The text of a path, a URL, or the URL of an open fsspec file (:func:`relayid._store.url_of`)."""
+    if not isinstance(path, (str, os.PathLike)):
+        url = url_of(path)
+        if url is not None:
+            return url
+    return os.fspath(path)
+
+
+def _check_url_format(p: str, fmt: str) -> None:
+    if is_url(p) and fmt not in URL_FORMATS:
+        raise ReaderError(
+            f"{p}: relayid reads {fmt} recordings from local paths only (from a URL: "
+            f"{', '.join(URL_FORMATS)}); copy it down first"
+        )
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
@@ -154,9 +178,9 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     UnknownFormatError
         No reader recognises the content.
     """
-    p = os.fspath(path)
+    p = _path(path)
     check_input(p)
-    if os.path.isfile(p) and os.path.getsize(p) == 0:
+    if not is_url(p) and os.path.isfile(p) and os.path.getsize(p) == 0:
         raise ReaderError(f"{p}: the file is empty")
     for fmt in _candidates(p):
         sniff = _reader(fmt).sniff
@@ -169,7 +193,7 @@ def detect_format(path: str | os.PathLike[str]) -> str:
 
 
 def read(
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str] | Any,
     *,
     u: str | None = None,
     y: str | None = None,
@@ -183,7 +207,9 @@ def read(
 
     Parameters
     ----------
-    path : file or ROS 2 bag directory
+    path : file, ROS 2 bag directory, URL or open fsspec file
+        A URL (``s3://bucket/x.parquet``, any fsspec protocol) is read through fsspec: Parquet
+        by range requests, CSV streamed, MCAP read once into memory (:mod:`relayid._store`).
     u, y, sp : str or None
         Names of the controller output, the measurement and (optional) the setpoint: a column, a
         tag of a long export, or ``/topic.field``.  With ``u``/``y`` None the names are picked
@@ -201,10 +227,11 @@ def read(
     ------
     ReaderError, UnknownFormatError, SignalNotFoundError
     """
-    p = os.fspath(path)
+    p = _path(path)
     check_input(p)
     opts = options or ReadOptions(**option_kwargs)
     fmt = format or detect_format(p)
+    _check_url_format(p, fmt)
     roles: dict[str, str | None] = {"u": u, "y": y, "sp": sp}
     if y0_from is not None:
         roles["ambient"] = y0_from
@@ -215,8 +242,9 @@ def list_signals(
     path: str | os.PathLike[str], *, format: str | None = None, options: ReadOptions | None = None
 ) -> list[SignalSummary]:
     """Every signal the file offers, with sample count, first/last time and median interval."""
-    p = os.fspath(path)
+    p = _path(path)
     check_input(p)
     opts = options or ReadOptions()
     fmt = format or detect_format(p)
+    _check_url_format(p, fmt)
     return _reader(fmt).list_signals(p, opts)

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from .._store import check_object, is_url, read_all
 from ..errors import ReaderError
 from ..records import Recording
 
@@ -179,6 +180,9 @@ def check_input(p: str) -> None:
     """
     import stat
 
+    if is_url(p):  # an object on a store: one HEAD request (exists, not a prefix, not empty)
+        check_object(p)
+        return
     try:
         mode = os.stat(p).st_mode
     except FileNotFoundError:
@@ -241,6 +245,8 @@ def read_bytes(path: str) -> Any:
     :class:`ReaderError` when it cannot be opened or is empty."""
     import mmap
 
+    if is_url(path):  # an object on a store: read once, into memory (nothing on disk)
+        return read_all(path)
     try:
         with open(path, "rb") as f:
             size = os.fstat(f.fileno()).st_size
@@ -256,7 +262,11 @@ def read_bytes(path: str) -> Any:
 class BackgroundHash:
     """:func:`file_sha256` of ``path`` in a thread (hashlib and file reads release the GIL),
     so the hash for :class:`~relayid.records.SourceInfo` costs little wall time next to
-    parsing or decoding.  ``result()`` joins and raises a :class:`ReaderError` on failure."""
+    parsing or decoding.  ``result()`` joins and raises a :class:`ReaderError` on failure.
+
+    An object on a store (a URL) is not hashed: that would read every byte of a file whose
+    reader fetched a few ranges of it; ``result()`` is None (the store's ETag identifies the
+    version, :func:`relayid._store.object_info`)."""
 
     def __init__(self, path: str) -> None:
         import threading
@@ -264,6 +274,9 @@ class BackgroundHash:
         self.path = path
         self._value: str | None = None
         self._error: BaseException | None = None
+        self._thread: threading.Thread | None = None
+        if is_url(path):
+            return
         self._thread = threading.Thread(target=self._run, name="relayid-sha256", daemon=True)
         self._thread.start()
 
@@ -273,7 +286,9 @@ class BackgroundHash:
         except BaseException as err:  # re-raised in result()
             self._error = err
 
-    def result(self) -> str:
+    def result(self) -> str | None:
+        if self._thread is None:
+            return None
         self._thread.join()
         if self._error is not None:
             raise ReaderError(f"{self.path}: cannot read the file ({self._error})") from self._error

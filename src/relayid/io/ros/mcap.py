@@ -60,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._store import is_url, open_input
 from ...errors import ReaderError
 from ...records import Recording, Warning_, first_few
 from .._base import MCAP_MAGIC, ReadOptions, SignalSummary, read_bytes
@@ -93,10 +94,10 @@ _FOOTER_TAIL = 1 + 8 + 8 + 8 + 4 + 8  # footer record and the closing magic
 def sniff(path: str) -> bool:
     """True when ``path`` is a file starting with the MCAP magic."""
     try:
-        if not os.path.isfile(path):
+        if not is_url(path) and not os.path.isfile(path):
             return False
-        with open(path, "rb") as f:
-            return f.read(8) == MCAP_MAGIC
+        with open_input(path) as f:
+            return bool(f.read(8) == MCAP_MAGIC)
     except OSError:
         return False
 

@@ -30,6 +30,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..._store import is_url, open_input
 from ...errors import ReaderError
 from ...records import Recording, Warning_
 from .._base import BackgroundHash, ReadOptions, SignalList
@@ -171,7 +172,7 @@ def _head_lines(path: str) -> tuple[str, list[str]]:
     ``_MAX_LINES``, no trailing empty line)."""
     size = _HEAD
     try:
-        with open(path, "rb") as f:
+        with open_input(path) as f:
             head = f.read(size + 1)
             # a header longer than the head (12,000 columns): read on until two lines end in
             # it (a cut header gave a false "duplicate column names")
@@ -345,7 +346,7 @@ def _not_utf8(path: str) -> bool:
 
     dec = codecs.getincrementaldecoder("utf-8")()
     try:
-        with open(path, "rb") as f:
+        with open_input(path) as f:
             while block := f.read(1 << 22):
                 dec.decode(block)
             dec.decode(b"", final=True)
@@ -430,7 +431,11 @@ def _read_table(
     hook = sys.unraisablehook  # pyarrow reports a row it cannot decode for the handler there
     sys.unraisablehook = lambda _u: None
     try:
-        table = pacsv.read_csv(path, read_options=ro, parse_options=po, convert_options=co)
+        if is_url(path):  # streamed from the store in pyarrow's blocks
+            with open_input(path, block=block) as src:
+                table = pacsv.read_csv(src, read_options=ro, parse_options=po, convert_options=co)
+        else:
+            table = pacsv.read_csv(path, read_options=ro, parse_options=po, convert_options=co)
     except pa.ArrowInvalid as err:
         msg = str(err).splitlines()[0] if str(err) else type(err).__name__
         if "straddl" in msg and block < _MAX_BLOCK:  # a line longer than the block

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._store import is_url, open_input
 from ...errors import ReaderError, TruncatedFileError
 from ...records import Recording, Warning_, first_few
 from .._base import PARQUET_MAGIC, BackgroundHash, ReadOptions, SignalList
@@ -37,8 +38,8 @@ __all__ = ["sniff", "read", "list_signals"]
 def sniff(path: str) -> bool:
     """True when the file starts with the Parquet magic ``PAR1`` (never raises)."""
     try:
-        with open(path, "rb") as f:
-            return f.read(4) == PARQUET_MAGIC
+        with open_input(path) as f:
+            return bool(f.read(4) == PARQUET_MAGIC)
     except OSError:
         return False
 
@@ -55,12 +56,16 @@ def _open(path: str, tag: str | None = None) -> Any:
     try:
         # page CRCs (written by pyarrow with ``write_page_checksum``, by Spark, ...) verified:
         # a flipped bit in a value page is an error, not a different sample
+        # a URL: pyarrow reads the fsspec file by range requests (the footer, then the column
+        # chunks of the row groups it is asked for)
         return pq.ParquetFile(
-            path, read_dictionary=[tag] if tag else None, page_checksum_verification=True
+            open_input(path) if is_url(path) else path,
+            read_dictionary=[tag] if tag else None,
+            page_checksum_verification=True,
         )
     except (pa.ArrowException, OSError, ValueError) as err:
         try:
-            with open(path, "rb") as f:
+            with open_input(path) as f:
                 start = f.read(4)
                 f.seek(0, 2)
                 size = f.tell()
