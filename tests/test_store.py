@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("s3fs", reason="the s3 extra (s3fs) is not installed: pip install 'relayid[s3]'")
+pytest.importorskip("s3fs", reason="s3fs (the s3 extra) is not installed: pip install relayid[s3]")
 pytest.importorskip("moto.server", reason="moto[server] is not installed (the test extra)")
 
 from store_server import SECRET, get_objects, start_s3_server  # noqa: E402
@@ -104,3 +104,89 @@ def test_read_url_gives_the_local_recording(s3, bucket, files):
         for role in ("u", "y"):
             np.testing.assert_array_equal(a.signals[role].t, b.signals[role].t)
             np.testing.assert_array_equal(a.signals[role].values, b.signals[role].values)
+
+
+def _get_inputs(s3, key_id: str, bucket: str, prefix: str) -> list[dict]:
+    return [
+        r
+        for r in get_objects(s3.requests(), key_id, bucket)
+        if r["url"].split(bucket + "/", 1)[-1].startswith(prefix)
+    ]
+
+
+def _objects(bucket: str, prefix: str) -> dict[str, bytes]:
+    fs = _fs()
+    return {p[len(bucket) + 1 :]: fs.cat_file(p) for p in fs.find(f"{bucket}/{prefix}")}
+
+
+def _truth_checked(report: dict) -> None:
+    """The plant is e^-2s/(10s+1): a static gain of 1 (the docs' 5 % on a clean test)."""
+    kp = report["tests"][0]["estimates"]["Kp"]["value"]
+    assert 0.95 < kp < 1.05
+
+
+def test_dask_workers_read_the_objects_and_the_client_reads_none(s3, bucket, files, tmp_path):
+    pytest.importorskip("dask.distributed")
+    from dask.distributed import Client, LocalCluster
+
+    from relayid.batch import run_batch
+
+    _put(
+        bucket,
+        files,
+        {"exports/a.csv": "a.csv", "exports/b.parquet": "b.parquet", "exports/ros/c.mcap": "c.mcap"},
+    )
+    _fs().pipe_file(f"{bucket}/exports/notes.md", b"# not a recording\n")
+    local = run_batch([files], tmp_path / "local", jobs=1, progress="quiet")
+    assert local.ok == 3
+    s3.reset()
+    log = tmp_path / "stderr.txt"
+    with (
+        LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            env=s3.env(WORKER_KEY),
+        ) as cluster,
+        Client(cluster) as client,
+        open(log, "w") as stream,
+    ):
+        res = run_batch(
+            [f"s3://{bucket}/exports/"],
+            f"s3://{bucket}/relayid/",
+            engine="dask",
+            dask_client=client,
+            catalog=tmp_path / "cat.sqlite",
+            progress="log",
+            stream=stream,
+        )
+    assert res.exit_code == 0 and res.ok == 3 and res.failed == 0
+    assert res.passed_over == {"not a recording": 1}
+    # the workers read the inputs (signed with their key); the client read none of their bytes
+    assert len(_get_inputs(s3, WORKER_KEY, bucket, "exports/")) >= 3
+    assert _get_inputs(s3, CLIENT_KEY, bucket, "exports/") == []
+    out = _objects(bucket, "relayid/")
+    assert set(out) == {
+        "relayid/summary.csv",
+        "relayid/summary.parquet",
+        "relayid/reports/default__a.json",
+        "relayid/reports/default__b.json",
+        "relayid/reports/default__ros_c.json",
+    }
+    for name, here in (("a", "a"), ("b", "b"), ("ros_c", "c")):
+        got = json.loads(out[f"relayid/reports/default__{name}.json"])
+        want = json.loads((tmp_path / "local" / "reports" / f"default__{here}.json").read_text())
+        assert got["source"]["path"].startswith(f"s3://{bucket}/exports/")
+        assert got["source"]["sha256"] is None  # not hashed: the ETag names the version
+        assert got["tests"] == want["tests"]  # the same numbers as from the local files
+        _truth_checked(got)
+    # the credentials are in no output, no log line, the catalog, nor the tasks sent
+    from relayid.batch.plan import Task
+    from relayid.config import default_config
+
+    loop = default_config().loops[0]
+    graph = pickle.dumps([Task(f"s3://{bucket}/exports/a.csv", loop)])
+    for blob in [*out.values(), (tmp_path / "cat.sqlite").read_bytes(), log.read_bytes(), graph]:
+        assert SECRET.encode() not in blob
+    assert SECRET.encode() not in str(s3.requests()).encode()  # (the secret signs, unsent)

@@ -230,8 +230,24 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
         "done) or there was nothing to analyse (no recording under the inputs, none matching a "
         "loop; see --allow-empty), 2 usage or config errors.",
     )
-    b.add_argument("inputs", nargs="+", metavar="INPUT", help="files, folders or globs")
-    b.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    b.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="INPUT",
+        help="files, folders, globs, or URLs of objects or prefixes (s3://bucket/exports/)",
+    )
+    b.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="output folder, or a URL prefix on a store (s3://bucket/relayid/; needs relayid[s3])",
+    )
+    b.add_argument(
+        "--catalog",
+        metavar="PATH",
+        help="the catalog file (default DIR/catalog.sqlite; for --out on a store, a file under "
+        "~/.cache/relayid/stores/ named after the URL)",
+    )
     b.add_argument("--config", metavar="LOOPS.toml", help="loop configuration ([[loop]] tables)")
     b.add_argument("--jobs", type=int, metavar="N", help="workers (default: the CPU count)")
     b.add_argument(
@@ -389,6 +405,12 @@ def _analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _is_url(p: str) -> bool:
+    from ._store import is_url
+
+    return is_url(p)
+
+
 def _write_report(report: Any, target: str, write_report: Any) -> None:
     """The report at ``target``: a file (atomically), or an object at a URL (one PUT)."""
     from ._store import is_url, write_bytes
@@ -524,6 +546,7 @@ def _batch(args: argparse.Namespace) -> int:
         prune=args.prune,
         plots=bool(args.plots),
         html=bool(args.html),
+        catalog=args.catalog,
         allow_empty=bool(args.allow_empty),
     )
     for e in result.output_errors:  # figures and pages the workers drew
@@ -540,7 +563,14 @@ def _batch(args: argparse.Namespace) -> int:
             print(f"relayid batch: {count(n, 'figure')} written", file=sys.stderr)
         if errors:
             return 1
-    if args.html:
+    if args.html and _is_url(args.out):
+        if not args.quiet:
+            print(
+                f"relayid batch: the pages are in {args.out}/reports/; index.html is written"
+                " for a local --out only",
+                file=sys.stderr,
+            )
+    elif args.html:
         from .html import write_batch_html
 
         pages = write_batch_html(args.out, config=args.config, force=False)

@@ -11,9 +11,10 @@ import re
 import stat
 from collections import defaultdict
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
+from .._store import ObjectInfo, is_url
 from ..catalog import CATALOG_NAME, PreviousResult
 from ..config import BatchConfig, LoopSpec
 from ..errors import BatchError, RelayIdError
@@ -50,6 +51,8 @@ class Found:
     key: str
     display: str
     relpath: str
+    #: an object on a store: its size and version from the listing (no request per object)
+    obj: ObjectInfo | None = field(default=None, compare=False)
 
 
 def _is_bag_dir(p: str) -> bool:
@@ -173,6 +176,12 @@ def discover(
 
     for item in inputs:
         s = os.fspath(item)
+        if is_url(s):
+            for f in _objects(s, exclude, passed):
+                if f.key not in seen:
+                    seen.add(f.key)
+                    found.append(f)
+            continue
         if _glob.has_magic(s) and not os.path.exists(s):
             matches = sorted(_glob.glob(s, recursive=True))
             if not matches:
@@ -185,6 +194,43 @@ def discover(
             raise BatchError(f"{s}: no such file or directory")
         take(s, None)
     return found, notes
+
+
+def _objects(url: str, exclude: Sequence[str], passed: dict[str, int] | None) -> list[Found]:
+    """The recordings at a URL: the object itself, or every object under the prefix with a
+    recording suffix (:data:`RECORDING_SUFFIXES`; the others counted in ``passed``), from one
+    listing that gives each object's size and ETag.  The output prefix is not searched.
+
+    Raises
+    ------
+    BatchError
+        Nothing at the URL, or the store cannot be reached (one line naming the URL).
+    """
+    from .._store import list_objects, object_info
+
+    try:
+        info = object_info(url)
+    except RelayIdError as err:
+        raise BatchError(str(err)) from None
+    if not info.directory and not url.endswith("/"):
+        return [Found(url, url, url.rsplit("/", 1)[-1], info)]
+    skip = tuple(e.rstrip("/") + "/" for e in exclude if is_url(e))
+    base = url.rstrip("/") + "/"
+    out = []
+    try:
+        objects = list(list_objects(url))
+    except RelayIdError as err:
+        raise BatchError(str(err)) from None
+    for o in objects:
+        if o.url.startswith(skip):
+            continue
+        rel = o.url[len(base) :] if o.url.startswith(base) else o.url.rsplit("/", 1)[-1]
+        if os.path.splitext(rel)[1].lower() in RECORDING_SUFFIXES:
+            out.append(Found(o.url, o.url, rel, o))
+        elif passed is not None:
+            why = skip_reason(rel)
+            passed[why] = passed.get(why, 0) + 1
+    return out
 
 
 def _glob_takes(matches: Sequence[str], skip: set[str], passed: dict[str, int] | None) -> list[str]:
@@ -336,6 +382,9 @@ def input_stats(
     for f, _s in pairs:
         if f.key in stats:
             continue
+        if f.obj is not None:  # an object: its version is its ETag, never a re-hash
+            stats[f.key] = (f.obj.size, None, object_version(f.obj))
+            continue
         try:
             st = os.stat(f.key)
             if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
@@ -354,6 +403,12 @@ def input_stats(
     return stats, hashed
 
 
+def object_version(obj: ObjectInfo) -> str | None:
+    """What the catalog's ``sha256`` column holds for an object on a store: ``etag:<ETag>``
+    with its size (the object is not hashed: that would read all of it)."""
+    return None if obj.etag is None else f"etag:{obj.etag}:{obj.size}"
+
+
 def unchanged(
     pairs: Sequence[tuple[Found, LoopSpec]],
     names: Sequence[str],
@@ -362,11 +417,18 @@ def unchanged(
     force: bool,
     out: str,
     version: str,
+    exists: Any = None,
 ) -> tuple[list[list[dict[str, Any]] | None], list[int]]:
     """The summary rows of the pairs that are skipped (same content, loop config and relayid
     version as their last ``ok`` run, whose report is still there), None for the others, and
-    the indices of the others (to do)."""
+    the indices of the others (to do).  ``exists(rel)``: whether the report ``rel`` is
+    still there (default: a file under ``out``)."""
     from .summary import summary_row
+
+    if exists is None:
+
+        def exists(rel: str) -> bool:
+            return os.path.isfile(os.path.join(out, rel))
 
     rows: list[list[dict[str, Any]] | None] = [None] * len(pairs)
     todo: list[int] = []
@@ -382,7 +444,7 @@ def unchanged(
             and prev.config_hash == s.config_hash
             and prev.tool_version == version
             and prev.report == names[i]
-            and os.path.isfile(os.path.join(out, names[i]))
+            and exists(names[i])
         ):
             rows[i] = summary_row(f, s, "skipped", None, prev.summary, names[i], sha)
         else:

@@ -16,7 +16,8 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from typing import IO, Any
 
-from .._fs import atomic_write_text
+from .._store import is_url
+from .._store import join as _url_join
 from .._version import __version__
 from ..catalog import CATALOG_NAME, Catalog, PreviousResult
 from ..config import BatchConfig, LoopSpec, default_config, load_config
@@ -37,7 +38,8 @@ from .plan import (
     unchanged,
 )
 from .progress import Progress
-from .summary import summary_row, write_summary
+from .sink import Sink, sink_for
+from .summary import summary_files, summary_row
 
 _LOCK_NAME = LOCK_NAME
 
@@ -92,18 +94,26 @@ class BatchResult:
             return 1
         return 1 if self.empty and not self.allow_empty else 0
 
+    #: the catalog file (``DIR/catalog.sqlite``, ``--catalog PATH``, or for ``--out`` on a
+    #: store a file under ``~/.cache/relayid/stores/``)
+    catalog: str = ""
+
     @property
     def summary_csv(self) -> str:
-        return os.path.join(self.out, "summary.csv")
+        return _url_join(self.out, "summary.csv") if is_url(self.out) else (
+            os.path.join(self.out, "summary.csv")
+        )
 
     @property
     def summary_parquet(self) -> str:
-        return os.path.join(self.out, "summary.parquet")
+        return _url_join(self.out, "summary.parquet") if is_url(self.out) else (
+            os.path.join(self.out, "summary.parquet")
+        )
 
 
 @contextmanager
-def _lock(out: str) -> Iterator[None]:
-    path = os.path.join(out, _LOCK_NAME)
+def _lock(out: str, name: str = _LOCK_NAME) -> Iterator[None]:
+    path = os.path.join(out, name)
     # O_NOFOLLOW: a symlink put there since the check is not followed (ELOOP)
     flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
     try:
@@ -204,6 +214,7 @@ def run_batch(
     plots: bool = False,
     html: bool = False,
     allow_empty: bool = False,
+    catalog: str | os.PathLike[str] | None = None,
 ) -> BatchResult:
     """Analyse many recordings into ``out``; see the package docstring.
 
@@ -229,6 +240,13 @@ def run_batch(
         page (``reports/<name>.html``) from the recording they read; the driver writes them
         after the report (failures: :attr:`BatchResult.output_errors`)
     allow_empty : nothing to analyse exits 0 (by default 1 and a line: :attr:`BatchResult.empty`)
+    catalog : the catalog file (default ``out/catalog.sqlite``; for ``out`` on a store, a file
+        under ``~/.cache/relayid/stores/`` named after the URL: the catalog is always local)
+
+    ``inputs`` and ``out`` may be URLs (``s3://bucket/prefix/``, any fsspec protocol): the
+    objects under an input prefix are listed once (size and ETag from the listing), each task
+    carries its URL and the worker reads it (:mod:`relayid._store`); the outputs are put on
+    the store (one atomic PUT each).
 
     Raises
     ------
@@ -244,29 +262,67 @@ def run_batch(
     out_s = os.fspath(out)
     opts = BatchOptions(jobs, engine, scheduler, force, progress, timeout_s, prune, plots, html)
     cfg = _prepare(opts, config, out_s, dask_client)
+    state, cat_path = _state(out_s, catalog)
     found, pairs, result = _discovered(inputs, out_s, cfg, stream)
     result.allow_empty = allow_empty
+    result.catalog = cat_path
     mode = _progress_mode(opts.progress, stream)
     say = _printer(stream, mode)
     for n in result.notes:
         say(f"relayid batch: warning: {n}")
-    reports_dir = _reports_dir(out_s)
+    sink = sink_for(out_s)
+    reports_dir = None if is_url(out_s) else _reports_dir(out_s)
     with ExitStack() as stack:
-        stack.enter_context(_lock(out_s))
-        cat = stack.enter_context(Catalog(os.path.join(out_s, CATALOG_NAME)))
-        _clean_tmp(out_s, reports_dir)
+        stack.enter_context(_lock(state, _lock_name(cat_path)))
+        cat = stack.enter_context(Catalog(cat_path))
+        if reports_dir is not None:
+            _clean_tmp(out_s, reports_dir)
         previous = cat.previous()
-        names, stats, rows, todo = _plan(out_s, pairs, previous, opts.force, result)
+        names, stats, rows, todo = _plan(out_s, pairs, previous, opts.force, result, sink)
         client = None
         if todo and opts.engine == "dask":  # connect before any work starts
             client = stack.enter_context(dask_session(opts.scheduler, opts.n_jobs, dask_client))
         say(_start_line(found, pairs, result.ignored, result.skipped, todo, opts, dask_client))
         result.run_id = _start_run(cat, cfg, opts, inputs, len(pairs))
-        commit = _Committer(out_s, cat, pairs, names, stats, rows, todo, result, opts.outputs)
+        commit = _Committer(sink, cat, pairs, names, stats, rows, todo, result, opts.outputs)
         commit.prog = Progress(len(todo), stream, mode)
         _run_tasks(commit, opts, client)
-        result.pruned, result.stale = _prune(out_s, cat, previous, pairs, names, opts.prune)
-    return _finish(result, rows, out_s, t_start, say, stream)
+        result.pruned, result.stale = _prune(sink, cat, previous, pairs, names, opts.prune)
+    return _finish(result, rows, sink, t_start, say, stream)
+
+
+def _state(out: str, catalog: str | os.PathLike[str] | None) -> tuple[str, str]:
+    """The local folder of the batch's lock and the catalog's path: ``out`` and
+    ``out/catalog.sqlite``; ``--catalog PATH``'s folder and PATH; for ``out`` on a store (no
+    ``--catalog``) ``~/.cache/relayid/stores/<name>-<hash>/catalog.sqlite``."""
+    import hashlib
+
+    from .plan import _safe
+
+    if catalog is not None:
+        path = os.path.abspath(os.fspath(catalog))
+        if os.path.isdir(path):
+            raise ConfigError(f"{path}: --catalog is a folder; give the catalog's file name")
+    elif is_url(out):
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        digest = hashlib.sha256(out.encode()).hexdigest()[:8]
+        tag = _safe(out.split("://", 1)[-1], 60) + "-" + digest
+        path = os.path.join(base, "relayid", "stores", tag, CATALOG_NAME)
+    else:
+        return out, os.path.join(out, CATALOG_NAME)
+    folder = os.path.dirname(path)
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as err:
+        raise BatchError(f"{folder}: cannot make the catalog's folder ({err.strerror})") from None
+    return folder, path
+
+
+def _lock_name(cat_path: str) -> str:
+    """The lock file beside a catalog: the usual name for ``catalog.sqlite``, else one per
+    catalog file (two catalogs in one folder do not lock each other out)."""
+    base = os.path.basename(cat_path)
+    return _LOCK_NAME if base == CATALOG_NAME else f".{base}.lock"
 
 
 def _discovered(
@@ -332,7 +388,7 @@ def _text_names(found: list[Found], stream: IO[str]) -> tuple[list[Found], list[
 def _finish(
     result: BatchResult,
     rows: list[list[dict[str, Any]] | None],
-    out: str,
+    out: Sink,
     t_start: float,
     say: Callable[[str], None],
     stream: IO[str] | None = None,
@@ -377,6 +433,7 @@ def _plan(
     previous: Mapping[tuple[str, str], PreviousResult],
     force: bool,
     result: BatchResult,
+    sink: Sink | None = None,
 ) -> tuple[list[str], Stats, list[list[dict[str, Any]] | None], list[int]]:
     """The report name of each pair (checked to be inside ``out``), the inputs' stats, the
     summary rows of the unchanged pairs and the indices of the pairs to do (``result``: how
@@ -385,17 +442,19 @@ def _plan(
     for n in names:
         inside(out, n)
     stats, result.hashed = input_stats(pairs, previous, force)
-    rows, todo = unchanged(pairs, names, stats, previous, force, out, __version__)
+    exists = sink.exists if sink is not None else None
+    rows, todo = unchanged(pairs, names, stats, previous, force, out, __version__, exists)
     result.skipped = len(pairs) - len(todo)
     return names, stats, rows, todo
 
 
-def _write_summary(rows: list[dict[str, Any]], out: str) -> None:
+def _write_summary(rows: list[dict[str, Any]], out: Sink) -> None:
     try:
-        write_summary(rows, out)
+        for name, data in summary_files(rows).items():
+            out.write(name, data)
     except OSError as err:
         raise BatchError(
-            f"{out}: cannot write the summary ({err.strerror or err}); the reports and "
+            f"{out.out}: cannot write the summary ({err.strerror or err}); the reports and "
             "catalog rows of this run are kept: rerun to write it"
         ) from err
 
@@ -458,10 +517,31 @@ def _prepare(
             raise MissingExtraError(
                 "the dask engine needs dask.distributed: pip install 'relayid[dask]'"
             ) from err
-    if os.path.exists(out) and not os.path.isdir(out):
+    if is_url(out):
+        _check_store_writable(out)
+    elif os.path.exists(out) and not os.path.isdir(out):
         raise BatchError(f"{out}: the output must be a folder")
-    _check_writable(out)
+    else:
+        _check_writable(out)
     return cfg
+
+
+def _check_store_writable(out: str) -> None:
+    """Put and delete a probe object under ``out`` before any work (a missing bucket, no
+    access, no s3fs: one line).
+
+    Raises
+    ------
+    BatchError, MissingExtraError
+    """
+    from .._store import remove, write_bytes
+
+    probe = _url_join(out, f".relayid-probe-{os.getpid()}")
+    try:
+        write_bytes(probe, b"")
+    except OSError as err:
+        raise BatchError(f"{err}; give a --out relayid may write in") from None
+    remove(probe)
 
 
 def _check_out_entries(out: str) -> None:
@@ -556,7 +636,7 @@ class _Committer:
 
     def __init__(
         self,
-        out: str,
+        sink: Sink,
         cat: Catalog,
         pairs: Sequence[tuple[Found, LoopSpec]],
         names: Sequence[str],
@@ -566,7 +646,7 @@ class _Committer:
         result: BatchResult,
         outputs: tuple[str, ...] = (),
     ) -> None:
-        self.out, self.cat, self.pairs, self.names = out, cat, pairs, names
+        self.sink, self.out, self.cat, self.pairs, self.names = sink, sink.out, cat, pairs, names
         self.stats, self.rows, self.todo, self.result = stats, rows, todo, result
         self.prog: Progress | None = None
         self.tasks = [Task(pairs[i][0].key, pairs[i][1], outputs) for i in todo]
@@ -583,7 +663,7 @@ class _Committer:
         if res.get("output_error"):
             self.result.output_errors.append(str(res["output_error"]))
         try:
-            self.result.drawn += _write_drawings(self.out, rel, res)
+            self.result.drawn += _write_drawings(self.sink, rel, res)
         except OSError as err:  # the report stands; the figure is said to have failed
             self.result.output_errors.append(f"{rel}: cannot write its figure or page ({err})")
 
@@ -598,15 +678,12 @@ class _Committer:
         status, error = res["status"], res.get("error")
         if status == "ok":
             try:
-                atomic_write_text(inside(self.out, rel), res["report_json"])
+                self.sink.write(rel, res["report_json"].encode("utf-8"))
             except OSError as err:  # a full disk, a read-only or vanished --out
-                raise _OutputFailed(os.path.join(self.out, rel), err) from err
+                raise _OutputFailed(self.sink.where(rel), err) from err
             self._drawings(rel, res)
         else:  # a stale report of older content (or of a killed run) goes with the failure
-            try:
-                os.unlink(inside(self.out, rel))  # the name is this input x loop's alone
-            except OSError:
-                pass
+            self.sink.remove(rel)  # the name is this input x loop's alone
         self._record(
             input=f.key,
             loop=s.name,
@@ -632,32 +709,22 @@ class _Committer:
             self.prog.update(status, s.name, f.display, error)
 
 
-def _write_drawings(out: str, rel: str, res: Mapping[str, Any]) -> list[str]:
+def _write_drawings(sink: Sink, rel: str, res: Mapping[str, Any]) -> list[str]:
     """Write the figures and the page a worker drew for the report ``rel`` (after it, so
     that they are newer than it); returns the files written."""
-    from .._fs import atomic_write
-
     written: list[str] = []
     if res.get("pngs"):
         from ..plot import figure_targets
 
         stem = os.path.splitext(os.path.basename(rel))[0]
-        first = inside(out, os.path.join("figures", stem + ".png"))
+        first = "figures/" + stem + ".png"
         targets = figure_targets(first, len(res["pngs"]), res.get("png_labels"))
         for data, target in zip(res["pngs"], targets, strict=True):
-
-            def _save(tmp: str, data: bytes = data) -> None:
-                with open(tmp, "wb") as f:
-                    f.write(data)
-
-            atomic_write(target, _save)
-            written.append(target)
+            written.append(sink.write(target.replace(os.sep, "/"), data))
     if res.get("page_html"):
         from ..html import page_rel
 
-        page = inside(out, page_rel(rel))
-        atomic_write_text(page, res["page_html"])
-        written.append(page)
+        written.append(sink.write(page_rel(rel), res["page_html"].encode("utf-8")))
     return written
 
 
@@ -695,7 +762,7 @@ def _run_tasks(commit: _Committer, opts: BatchOptions, client: Any) -> None:
 
 
 def _prune(
-    out: str,
+    sink: Sink,
     cat: Catalog,
     previous: Mapping[tuple[str, str], PreviousResult],
     pairs: Sequence[tuple[Found, LoopSpec]],
@@ -712,9 +779,6 @@ def _prune(
     for key in gone:
         rep = previous[key].report
         if rep and rep not in in_use:  # (a name handed on to a current pair stays)
-            try:
-                os.unlink(inside(out, rep))
-            except OSError:
-                pass
+            sink.remove(rep)
         cat.forget(*key)
     return len(gone), 0

@@ -8,7 +8,7 @@ import os
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
-from .._fs import atomic_write, atomic_write_text
+from .._fs import atomic_write
 from ..config import LoopSpec
 from .plan import Found
 
@@ -244,6 +244,17 @@ def csv_cell(v: Any) -> str:
 
 def write_summary(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike[str]) -> None:
     """``summary.csv`` and ``summary.parquet`` in ``out`` (each atomically)."""
+    for name, data in summary_files(rows).items():
+
+        def _save(tmp: str, data: bytes = data) -> None:
+            with open(tmp, "wb") as f:
+                f.write(data)
+
+        atomic_write(os.path.join(os.fspath(out), name), _save)
+
+
+def summary_files(rows: Sequence[Mapping[str, Any]]) -> dict[str, bytes]:
+    """The bytes of ``summary.csv`` and ``summary.parquet`` (for a folder or a store)."""
     import csv
     import io
 
@@ -253,7 +264,7 @@ def write_summary(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike[str]
     w.writerow(cols)
     for r in rows:
         w.writerow([csv_cell(r.get(c)) for c in cols])
-    atomic_write_text(os.path.join(os.fspath(out), "summary.csv"), buf.getvalue())
+    csv_bytes = buf.getvalue().encode("utf-8")
 
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -272,7 +283,6 @@ def write_summary(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike[str]
             arrays[c] = pa.array([None] * len(vals), pa.float64())
         else:
             arrays[c] = pa.array([None if v is None else str(v) for v in vals], pa.string())
-    table = pa.table(arrays)
-    atomic_write(
-        os.path.join(os.fspath(out), "summary.parquet"), lambda tmp: pq.write_table(table, tmp)
-    )
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.table(arrays), sink)
+    return {"summary.csv": csv_bytes, "summary.parquet": sink.getvalue().to_pybytes()}

@@ -152,7 +152,8 @@ URL_FORMATS = ("mcap", "parquet", "csv")
 
 
 def _path(path: Any) -> str:
-    """The text of a path, a URL, or the URL of an open fsspec file (:func:`relayid._store.url_of`)."""
+    """The text of a path or a URL, or the URL of an open fsspec file
+    (:func:`relayid._store.url_of`)."""
     if not isinstance(path, (str, os.PathLike)):
         url = url_of(path)
         if url is not None:
