@@ -62,11 +62,14 @@ class S3Server:
             self.proc.kill()
 
 
-def start_s3_server(workdir: Path) -> S3Server:
-    """Start ``python -m moto.server`` on a free port; returns once it answers."""
+def start_s3_server(workdir: Path, *, record: bool = True) -> S3Server:
+    """Start ``python -m moto.server`` on a free port; returns once it answers.  ``record``:
+    log every request (:meth:`S3Server.requests`)."""
     port = _free_port()
     rec = workdir / "moto-recording.jsonl"
-    env = {**os.environ, "MOTO_ENABLE_RECORDING": "true", "MOTO_RECORDER_FILEPATH": str(rec)}
+    env = {**os.environ, "MOTO_RECORDER_FILEPATH": str(rec)}
+    if record:
+        env["MOTO_ENABLE_RECORDING"] = "true"
     log = open(workdir / "moto-server.log", "wb")  # noqa: SIM115 - the server's lifetime
     proc = subprocess.Popen(
         [sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
@@ -80,10 +83,11 @@ def start_s3_server(workdir: Path) -> S3Server:
         try:
             urllib.request.urlopen(endpoint + "/moto-api/", timeout=1).read()
             break
-        except OSError:
+        except OSError as err:
             if proc.poll() is not None or time.monotonic() > deadline:
                 proc.kill()
-                raise RuntimeError(f"moto server did not start: {(workdir / 'moto-server.log')}")
+                why = f"moto server did not start (see {workdir / 'moto-server.log'})"
+                raise RuntimeError(why) from err
             time.sleep(0.1)
     return S3Server(endpoint, proc, rec)
 

@@ -131,11 +131,8 @@ def test_dask_workers_read_the_objects_and_the_client_reads_none(s3, bucket, fil
 
     from relayid.batch import run_batch
 
-    _put(
-        bucket,
-        files,
-        {"exports/a.csv": "a.csv", "exports/b.parquet": "b.parquet", "exports/ros/c.mcap": "c.mcap"},
-    )
+    names = {"a.csv": "a.csv", "b.parquet": "b.parquet", "ros/c.mcap": "c.mcap"}
+    _put(bucket, files, {"exports/" + k: v for k, v in names.items()})
     _fs().pipe_file(f"{bucket}/exports/notes.md", b"# not a recording\n")
     local = run_batch([files], tmp_path / "local", jobs=1, progress="quiet")
     assert local.ok == 3
@@ -190,3 +187,147 @@ def test_dask_workers_read_the_objects_and_the_client_reads_none(s3, bucket, fil
     for blob in [*out.values(), (tmp_path / "cat.sqlite").read_bytes(), log.read_bytes(), graph]:
         assert SECRET.encode() not in blob
     assert SECRET.encode() not in str(s3.requests()).encode()  # (the secret signs, unsent)
+
+
+def test_rerun_skips_unchanged_objects_unread_and_redoes_a_replaced_one(
+    s3, bucket, files, tmp_path, sim
+):
+    from relayid.batch import run_batch
+    from relayid.io.writers import write_csv
+
+    _put(bucket, files, {"in/a.csv": "a.csv", "in/b.parquet": "b.parquet"})
+    cat = tmp_path / "cat.sqlite"
+
+    def run():
+        return run_batch(
+            [f"s3://{bucket}/in/"], f"s3://{bucket}/out", jobs=1, progress="quiet", catalog=cat
+        )
+
+    first = run()
+    assert (first.processed, first.ok, first.skipped) == (2, 2, 0)
+    with sqlite3.connect(cat) as db:
+        rows = dict(db.execute("SELECT input, sha256 FROM results"))
+    info = _fs().info(f"{bucket}/in/a.csv")
+    assert rows[f"s3://{bucket}/in/a.csv"] == f"etag:{info['ETag'].strip(chr(34))}:{info['size']}"
+    before = _objects(bucket, "out/")
+    s3.reset()
+    second = run()
+    assert (second.processed, second.skipped) == (0, 2)
+    assert _get_inputs(s3, CLIENT_KEY, bucket, "in/") == []  # unchanged: not read, not hashed
+    # a.csv replaced by an export of the same test with the gain doubled
+    import dataclasses
+
+    sim2 = dataclasses.replace(sim, y=sim.y0 + 2 * (sim.y - sim.y0))
+    write_csv(tmp_path / "a2.csv", sim2.series(TAGS), EPOCH)
+    _fs().put_file(str(tmp_path / "a2.csv"), f"{bucket}/in/a.csv")
+    third = run()
+    assert (third.processed, third.skipped, third.ok) == (1, 1, 1)
+    after = _objects(bucket, "out/")
+    assert after["out/reports/default__b.json"] == before["out/reports/default__b.json"]
+    kp = json.loads(after["out/reports/default__a.json"])["tests"][0]["estimates"]["Kp"]["value"]
+    assert 1.9 < kp < 2.1  # the new object's gain, 2 (5 %)
+    summary = after["out/summary.csv"].decode()
+    assert summary.count("\n") == 3 and ",skipped," in summary and ",ok," in summary
+
+
+def test_analyze_cli_reads_a_url_and_writes_the_report_there(s3, bucket, files, run_cli):
+    _put(bucket, files, {"x/b.parquet": "b.parquet"})
+    url = f"s3://{bucket}/x/b.parquet"
+    code, out, err = run_cli("analyze", url, "-o", f"s3://{bucket}/r/b.json", "-q")
+    assert code == 0, err
+    report = json.loads(_fs().cat_file(f"{bucket}/r/b.json"))
+    assert report["source"]["path"] == url and report["source"]["format"] == "parquet"
+    _truth_checked(report)
+    code, out, err = run_cli("analyze", f"s3://{bucket}/x/missing.parquet")
+    assert code == 2
+    assert err.strip().splitlines() == [
+        f"relayid: error: s3://{bucket}/x/missing.parquet: cannot open (no such object)"
+    ]
+    assert SECRET not in out + err
+
+
+def test_parquet_on_a_store_is_read_by_ranges_not_whole(s3, bucket, sim, tmp_path):
+    """A wide export of 40 tags of which the loop uses two: the worker fetches the footer and
+    those two columns' chunks, under a quarter of the object."""
+    import numpy as np
+
+    from relayid import _store, read
+    from relayid.io.writers import write_parquet
+
+    series = sim.series(TAGS)
+    rng = np.random.default_rng(1)
+    t = series[TAGS["u"]][0]
+    for k in range(40):
+        series[f"OTHER{k:02d}.PV"] = (t, rng.normal(size=t.size))
+    write_parquet(tmp_path / "wide.parquet", series, EPOCH)
+    _fs().put_file(str(tmp_path / "wide.parquet"), f"{bucket}/w/wide.parquet")
+    size = (tmp_path / "wide.parquet").stat().st_size
+    n0 = _store.bytes_read()
+    rec = read(f"s3://{bucket}/w/wide.parquet", u=TAGS["u"], y=TAGS["y"])
+    fetched = _store.bytes_read() - n0
+    local = read(tmp_path / "wide.parquet", u=TAGS["u"], y=TAGS["y"])
+    np.testing.assert_array_equal(rec.signals["y"].values, local.signals["y"].values)
+    assert 0 < fetched < size / 4, (fetched, size)
+
+
+def test_read_an_open_fsspec_file_and_the_url_errors(s3, bucket, files):
+    import numpy as np
+
+    from relayid import read
+    from relayid.errors import ReaderError
+
+    _put(bucket, files, {"f/a.csv": "a.csv"})
+    fs = _fs()
+    with fs.open(f"{bucket}/f/a.csv", "rb") as f:
+        rec = read(f, u=TAGS["u"], y=TAGS["y"])
+    assert rec.source.path == f"s3://{bucket}/f/a.csv"
+    local = read(files / "a.csv", u=TAGS["u"], y=TAGS["y"])
+    np.testing.assert_array_equal(rec.signals["u"].values, local.signals["u"].values)
+    with pytest.raises(ReaderError, match=rf"^s3://{bucket}/f/: is a prefix \(a folder\)"):
+        read(f"s3://{bucket}/f/")
+    fs.pipe_file(f"{bucket}/f/empty.csv", b"")
+    with pytest.raises(ReaderError, match=rf"^s3://{bucket}/f/empty.csv: the file is empty$"):
+        read(f"s3://{bucket}/f/empty.csv")
+    with pytest.raises(ReaderError, match=r"^nosuch://x/y.csv: unknown protocol 'nosuch'"):
+        read("nosuch://x/y.csv")
+
+
+def test_batch_on_a_missing_bucket_is_one_line(s3, tmp_path, run_cli):
+    code, out, err = run_cli(
+        "batch", "s3://no-such-bucket-here/x/", "--out", str(tmp_path / "o"), "-q"
+    )
+    assert code == 2
+    assert err.strip().splitlines() == [
+        "relayid: error: s3://no-such-bucket-here/x/: cannot open (no such object)"
+    ]
+    code, out, err = run_cli("batch", str(tmp_path), "--out", "s3://no-such-bucket-here/o/")
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert err.startswith("relayid: error: s3://no-such-bucket-here/o/.relayid-probe-")
+
+
+def test_file_urls_read_and_batch_out_atomically(files, tmp_path):
+    """``file://`` through fsspec as any other store: the reports appear whole under their
+    names (a temporary name moved over the final one), nothing else is left behind."""
+    import numpy as np
+
+    from relayid import read
+    from relayid.batch import run_batch
+
+    rec = read(f"file://{files}/b.parquet", u=TAGS["u"], y=TAGS["y"])
+    local = read(files / "b.parquet", u=TAGS["u"], y=TAGS["y"])
+    np.testing.assert_array_equal(rec.signals["y"].values, local.signals["y"].values)
+    src = tmp_path / "in"
+    src.mkdir()
+    shutil.copy(files / "a.csv", src / "a.csv")
+    res = run_batch(
+        [f"file://{src}/"],
+        f"file://{tmp_path}/out",
+        jobs=1,
+        progress="quiet",
+        catalog=tmp_path / "cat.sqlite",
+    )
+    assert res.exit_code == 0 and res.ok == 1
+    left = sorted(p.relative_to(tmp_path / "out").as_posix() for p in (tmp_path / "out").rglob("*"))
+    assert left == ["reports", "reports/default__a.json", "summary.csv", "summary.parquet"]
+    _truth_checked(json.loads((tmp_path / "out" / "reports" / "default__a.json").read_text()))

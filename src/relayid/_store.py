@@ -55,6 +55,9 @@ MAX_WHOLE = 1 << 31
 #: endpoint, carry over to the URL's later opens in this process)
 _GIVEN: dict[str, Any] = {}
 _LIVE: list[Any] = []
+#: the size of each object as last asked (:func:`object_info`, at the start of every read):
+#: the read's opens pass it on instead of asking again
+_SIZE: dict[str, int] = {}
 _CLOSED = [0]
 
 
@@ -153,9 +156,14 @@ def object_info(url: str) -> ObjectInfo:
     """
     fs, path = filesystem(url)
     try:
-        return _info(url, fs.info(path))
+        fs.invalidate_cache(path)  # a long-lived worker's listing cache may be of an old object
+        info = _info(url, fs.info(path))
     except Exception as err:
         raise ReaderError(f"{url}: cannot open ({_why(err)})") from None
+    if len(_SIZE) > 1024:
+        _SIZE.clear()
+    _SIZE[url] = info.size
+    return info
 
 
 def check_object(url: str) -> ObjectInfo:
@@ -178,6 +186,7 @@ def list_objects(prefix: str) -> Iterator[ObjectInfo]:
     fs, path = filesystem(prefix)
     proto = _protocol(prefix)
     try:
+        fs.invalidate_cache(path)
         found = fs.find(path, detail=True)
     except Exception as err:
         raise ReaderError(f"{prefix}: cannot list ({_why(err)})") from None
@@ -192,9 +201,11 @@ def list_objects(prefix: str) -> Iterator[ObjectInfo]:
         yield _info(f"{proto}://{p}" if proto != "file" else f"file://{p}", d)
 
 
-def open_input(path: str, block: int = BLOCK) -> Any:
+def open_input(path: str, block: int = BLOCK, *, exact: bool = False) -> Any:
     """A binary file for reading: the local file, or the object at a URL as a seekable fsspec
-    file that fetches only the ranges read (read-ahead ``block`` bytes).
+    file that fetches only the ranges read (read-ahead ``block`` bytes; ``exact``: no
+    read-ahead, each read one range request of its own size -- for pyarrow's Parquet reader,
+    which asks for whole column chunks).
 
     Raises
     ------
@@ -205,11 +216,36 @@ def open_input(path: str, block: int = BLOCK) -> Any:
         return open(path, "rb")
     fs, p = filesystem(path)
     try:
-        f = fs.open(p, "rb", block_size=block, cache_type="readahead")
+        cache = _exact_cache() if exact else "readahead"
+        size = _SIZE.get(path)
+        extra = {"size": size} if size is not None else {}
+        f = fs.open(p, "rb", block_size=block, cache_type=cache, **extra)
     except Exception as err:
         raise ReaderError(f"{path}: cannot open ({_why(err)})") from None
     _track(f)
     return f
+
+
+_EXACT: list[str] = []
+
+
+def _exact_cache() -> str:
+    """The name of fsspec's pass-through cache with the bytes it fetches counted (fsspec's
+    own ``"none"`` does not count them), registered on first use."""
+    if not _EXACT:
+        from fsspec.caching import BaseCache, register_cache
+
+        class _Exact(BaseCache):
+            name = "relayid-exact"
+
+            def _fetch(self, start: int | None, stop: int | None) -> bytes:
+                out = super()._fetch(start, stop)
+                self.total_requested_bytes += len(out)
+                return out
+
+        register_cache(_Exact, clobber=True)
+        _EXACT.append(_Exact.name)
+    return _EXACT[0]
 
 
 def _track(f: Any) -> None:

@@ -28,11 +28,15 @@ def _one_line(msg: str) -> str:
 def _work(task: Task) -> dict[str, Any]:
     """Analyse one input for one loop (in a worker).  Never raises."""
     t0 = time.perf_counter()
+    from .._store import bytes_read
+
+    b0 = bytes_read()
     try:
         from ..analyze import read_and_analyze
 
         rec, report = read_and_analyze(task.path, **task.loop.analyze_kwargs())
         return {
+            "bytes_read": bytes_read() - b0,  # fetched from a store (0 for a local file)
             "status": "ok",
             "error": None,
             "sha256": report.source_info.sha256,  # read once, by the worker

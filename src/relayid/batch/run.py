@@ -97,6 +97,8 @@ class BatchResult:
     #: the catalog file (``DIR/catalog.sqlite``, ``--catalog PATH``, or for ``--out`` on a
     #: store a file under ``~/.cache/relayid/stores/``)
     catalog: str = ""
+    #: bytes the workers fetched from stores for the inputs analysed (0 for local files)
+    bytes_read: int = 0
 
     @property
     def summary_csv(self) -> str:
@@ -705,6 +707,7 @@ class _Committer:
             f, s, status, error, res.get("fields") or {}, rel if status == "ok" else None, sha
         )
         self.result.processed += 1
+        self.result.bytes_read += int(res.get("bytes_read") or 0)
         if self.prog is not None:
             self.prog.update(status, s.name, f.display, error)
 

@@ -1,0 +1,205 @@
+"""relayid batch on object storage: N recordings in a local S3 server (moto in server mode, a
+subprocess), analysed by a Dask LocalCluster of 1 and 2 worker processes that read the objects
+themselves; recordings per second, and the bytes the workers fetched per recording against the
+object's size.
+
+The recordings: the relay test of ``bench_batch.py`` (``e^{-2s}/(10s+1)``, h = 1, delta_i =
+0.05, 6000 samples at a 20 ms scan, a noise seed per file) as a historian would export it: a
+wide Parquet file holding the loop's three tags and ``--others`` other tags of the plant (each
+6000 samples of noise), of which the loop's analysis reads two (``u``, ``y``; ``sp`` too when
+named).  The cluster is started before the clock and reused (an existing cluster, as a nightly
+job sees one); each row is one ``run_batch`` from ``s3://bench/in/`` to ``s3://bench/out-W/``,
+then the unchanged rerun (the catalog's URL, size and ETag: no object read).  The row "local
+folder" runs the same files from the local disk on one worker: the store's own cost.
+
+    python benchmarks/bench_object_store.py [--n 200] [--others 17] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests"))
+from _common import machine, table  # noqa: E402
+
+NAMES = {"u": "TIC101.OP", "y": "TIC101.PV", "sp": "TIC101.SP"}
+
+
+def make_inputs(folder: Path, n: int, others: int) -> int:
+    """``n`` wide Parquet exports in ``folder``; returns their total size [bytes]."""
+    import numpy as np
+
+    from relayid.io.writers import write_parquet
+    from relayid.plant import Plant
+    from relayid.simulate import Relay, simulate
+
+    folder.mkdir(parents=True, exist_ok=True)
+    epoch = dt.datetime(2026, 3, 1, tzinfo=dt.timezone.utc)
+    total = 0
+    for i in range(n):
+        path = folder / f"test{i:04d}.parquet"
+        if not path.exists():
+            sim = simulate(
+                Plant.fopdt(1.0, 10.0, 2.0),
+                Relay(1.0, 0.05),
+                duration=100,
+                scan_time=0.02,
+                pre_time=20,
+                noise_std=0.002,
+                seed=i,
+            )
+            series = sim.series(NAMES)
+            t = series[NAMES["u"]][0]
+            rng = np.random.default_rng(i)
+            for k in range(others):
+                series[f"FIC{200 + k}.PV"] = (t, 50 + rng.normal(size=t.size))
+            write_parquet(path, series, epoch + dt.timedelta(hours=i))
+        total += path.stat().st_size
+    return total
+
+
+def upload(src: Path, bucket: str) -> None:
+    import s3fs
+
+    fs = s3fs.S3FileSystem(skip_instance_cache=True)
+    fs.mkdir(bucket)
+    fs.put(str(src) + "/", f"{bucket}/in/", recursive=True)
+
+
+LOOPS = """[[loop]]
+name = "TIC101"
+match = "*.parquet"
+u = "TIC101.OP"
+y = "TIC101.PV"
+sp = "TIC101.SP"
+"""
+
+
+def one_row(
+    label: str, inp: str, out: str, client, cat: str, n: int, size: int
+) -> tuple[object, ...]:
+    from relayid.batch import run_batch
+    from relayid.config import parse_config
+
+    kw = dict(engine="dask", dask_client=client, catalog=cat, progress="quiet")
+    cfg = parse_config(LOOPS)
+    t0 = time.perf_counter()
+    res = run_batch([inp], out, config=cfg, **kw)
+    first = time.perf_counter() - t0
+    assert res.exit_code == 0 and res.ok == n, (res.ok, res.failed, res.rows[:1])
+    t0 = time.perf_counter()
+    again = run_batch([inp], out, config=cfg, **kw)
+    rerun = time.perf_counter() - t0
+    assert again.skipped == n and again.processed == 0 and again.bytes_read == 0
+    per = res.bytes_read / n
+    return (
+        label,
+        first,
+        n / first,
+        first / n,
+        per / 1024 if inp.startswith("s3://") else None,
+        per / (size / n) if inp.startswith("s3://") else None,
+        rerun,
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--others", type=int, default=17, help="other tags in each export")
+    ap.add_argument("--quick", action="store_true", help="20 recordings, 1 worker (development)")
+    a = ap.parse_args()
+    n = 20 if a.quick else a.n
+    from dask.distributed import Client, LocalCluster
+    from store_server import SECRET, start_s3_server
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_store-"))
+    srv = start_s3_server(tmp, record=False)
+    env = {
+        "AWS_ENDPOINT_URL": srv.endpoint,
+        "AWS_ACCESS_KEY_ID": "bench",
+        "AWS_SECRET_ACCESS_KEY": SECRET,
+        "AWS_DEFAULT_REGION": "us-east-1",
+    }
+    os.environ.update(env)
+    try:
+        t0 = time.perf_counter()
+        size = make_inputs(tmp / "in", n, a.others)
+        upload(tmp / "in", "bench")
+        print(
+            f"{n} recordings ({size / n / 1024:.0f} KiB each) written and uploaded in "
+            f"{time.perf_counter() - t0:.1f} s",
+            file=sys.stderr,
+        )
+        rows = []
+        for workers in (1,) if a.quick else (1, 2):
+            with (
+                LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    env=env,
+                ) as cluster,
+                Client(cluster) as client,
+            ):
+                client.run(lambda: __import__("relayid.analyze"))  # imports before the clock
+                rows.append(
+                    one_row(
+                        f"s3, {workers} worker{'s' if workers > 1 else ''}",
+                        "s3://bench/in/",
+                        f"s3://bench/out-{workers}/",
+                        client,
+                        str(tmp / f"cat-{workers}.sqlite"),
+                        n,
+                        size,
+                    )
+                )
+                if workers == 1:
+                    rows.append(
+                        one_row(
+                            "local folder, 1 worker",
+                            str(tmp / "in"),
+                            str(tmp / "out-local"),
+                            client,
+                            str(tmp / "cat-local.sqlite"),
+                            n,
+                            size,
+                        )
+                    )
+        load = os.getloadavg()
+        print(
+            f"relayid batch --engine dask, {n} wide Parquet exports of {3 + a.others} tags "
+            f"({size / n / 1024:.0f} KiB each) in a local S3 server (moto); {machine()}; "
+            f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}\n"
+        )
+        print(
+            table(
+                (
+                    "inputs, workers",
+                    "run [s]",
+                    "recordings/s",
+                    "s per recording",
+                    "KiB fetched per recording",
+                    "fetched / object size",
+                    "unchanged rerun [s]",
+                ),
+                rows,
+            )
+        )
+    finally:
+        srv.stop()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
