@@ -103,9 +103,7 @@ def get_objects(requests: list[dict], key_id: str, bucket: str) -> list[dict]:
         path = url.split("://", 1)[-1].split("/", 1)[-1].split("?", 1)[0]
         if not path.startswith(bucket + "/") or path == bucket + "/":
             continue
-        auth = {k.lower(): v for k, v in (r.get("headers") or {}).items()}.get(
-            "authorization", ""
-        )
+        auth = {k.lower(): v for k, v in (r.get("headers") or {}).items()}.get("authorization", "")
         if f"Credential={key_id}/" in auth:
             out.append(r)
     return out

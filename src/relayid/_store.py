@@ -142,8 +142,12 @@ def _info(url: str, d: dict[str, Any]) -> ObjectInfo:
         mt = d.get("LastModified") or d.get("mtime") or d.get("last_modified") or d.get("created")
         tag = f"mtime:{mt}" if mt is not None else None
     kind = d.get("type")
-    return ObjectInfo(url, int(d.get("size") or 0), None if tag is None else str(tag).strip('"'),
-                      directory=kind == "directory")
+    return ObjectInfo(
+        url,
+        int(d.get("size") or 0),
+        None if tag is None else str(tag).strip('"'),
+        directory=kind == "directory",
+    )
 
 
 def object_info(url: str) -> ObjectInfo:

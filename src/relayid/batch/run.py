@@ -102,14 +102,18 @@ class BatchResult:
 
     @property
     def summary_csv(self) -> str:
-        return _url_join(self.out, "summary.csv") if is_url(self.out) else (
-            os.path.join(self.out, "summary.csv")
+        return (
+            _url_join(self.out, "summary.csv")
+            if is_url(self.out)
+            else (os.path.join(self.out, "summary.csv"))
         )
 
     @property
     def summary_parquet(self) -> str:
-        return _url_join(self.out, "summary.parquet") if is_url(self.out) else (
-            os.path.join(self.out, "summary.parquet")
+        return (
+            _url_join(self.out, "summary.parquet")
+            if is_url(self.out)
+            else (os.path.join(self.out, "summary.parquet"))
         )
 
 
