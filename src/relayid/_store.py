@@ -239,11 +239,11 @@ def _exact_cache() -> str:
     if not _EXACT:
         from fsspec.caching import BaseCache, register_cache
 
-        class _Exact(BaseCache):
+        class _Exact(BaseCache):  # type: ignore[misc]
             name = "relayid-exact"
 
             def _fetch(self, start: int | None, stop: int | None) -> bytes:
-                out = super()._fetch(start, stop)
+                out: bytes = super()._fetch(start, stop)
                 self.total_requested_bytes += len(out)
                 return out
 

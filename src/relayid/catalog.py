@@ -2,8 +2,9 @@
 
 Tables:
 
-* ``results`` -- the current state of every input x loop ever processed into ``DIR``: path,
-  size, mtime, sha256, format, config hash, status, error, report path (relative to ``DIR``),
+* ``results`` -- the current state of every input x loop ever processed into ``DIR``: path
+  (or URL), size, mtime, sha256 (of an object on a store: ``etag:<ETag>:<size>``, never a
+  hash), format, config hash, status, error, report path (relative to ``DIR``),
   tool version, timestamps and the summary row (JSON).  A rerun compares against it.
 * ``history`` -- append-only, one row per relay test of each processing: the test's index in
   its recording (``test``), its estimates (``Kp``, ``Ku``, ``wu``, ``Pu``, periods; the row's

@@ -230,24 +230,9 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
         "done) or there was nothing to analyse (no recording under the inputs, none matching a "
         "loop; see --allow-empty), 2 usage or config errors.",
     )
-    b.add_argument(
-        "inputs",
-        nargs="+",
-        metavar="INPUT",
-        help="files, folders, globs, or URLs of objects or prefixes (s3://bucket/exports/)",
-    )
-    b.add_argument(
-        "--out",
-        required=True,
-        metavar="DIR",
-        help="output folder, or a URL prefix on a store (s3://bucket/relayid/; needs relayid[s3])",
-    )
-    b.add_argument(
-        "--catalog",
-        metavar="PATH",
-        help="the catalog file (default DIR/catalog.sqlite; for --out on a store, a file under "
-        "~/.cache/relayid/stores/ named after the URL)",
-    )
+    b.add_argument("inputs", nargs="+", metavar="INPUT", help="files, folders, globs or URLs")
+    b.add_argument("--out", required=True, metavar="DIR", help="output folder or URL prefix")
+    b.add_argument("--catalog", metavar="PATH", help="catalog file (default DIR/catalog.sqlite)")
     b.add_argument("--config", metavar="LOOPS.toml", help="loop configuration ([[loop]] tables)")
     b.add_argument("--jobs", type=int, metavar="N", help="workers (default: the CPU count)")
     b.add_argument(

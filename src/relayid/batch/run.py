@@ -246,13 +246,8 @@ def run_batch(
         page (``reports/<name>.html``) from the recording they read; the driver writes them
         after the report (failures: :attr:`BatchResult.output_errors`)
     allow_empty : nothing to analyse exits 0 (by default 1 and a line: :attr:`BatchResult.empty`)
-    catalog : the catalog file (default ``out/catalog.sqlite``; for ``out`` on a store, a file
-        under ``~/.cache/relayid/stores/`` named after the URL: the catalog is always local)
-
-    ``inputs`` and ``out`` may be URLs (``s3://bucket/prefix/``, any fsspec protocol): the
-    objects under an input prefix are listed once (size and ETag from the listing), each task
-    carries its URL and the worker reads it (:mod:`relayid._store`); the outputs are put on
-    the store (one atomic PUT each).
+    catalog : the catalog file (default ``out/catalog.sqlite``; for ``out`` on a store (a URL,
+        as ``inputs`` may be: :mod:`relayid.batch.sink`), one under ``~/.cache/relayid/stores/``)
 
     Raises
     ------
@@ -289,12 +284,18 @@ def run_batch(
         if todo and opts.engine == "dask":  # connect before any work starts
             client = stack.enter_context(dask_session(opts.scheduler, opts.n_jobs, dask_client))
         say(_start_line(found, pairs, result.ignored, result.skipped, todo, opts, dask_client))
+        _say_catalog(say, out_s, catalog, cat_path)
         result.run_id = _start_run(cat, cfg, opts, inputs, len(pairs))
         commit = _Committer(sink, cat, pairs, names, stats, rows, todo, result, opts.outputs)
         commit.prog = Progress(len(todo), stream, mode)
         _run_tasks(commit, opts, client)
         result.pruned, result.stale = _prune(sink, cat, previous, pairs, names, opts.prune)
     return _finish(result, rows, sink, t_start, say, stream)
+
+
+def _say_catalog(say: Callable[[str], None], out: str, given: Any, path: str) -> None:
+    if is_url(out) and given is None:
+        say(f"relayid batch: the catalog of {out} is {path}")
 
 
 def _state(out: str, catalog: str | os.PathLike[str] | None) -> tuple[str, str]:

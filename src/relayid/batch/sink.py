@@ -1,7 +1,11 @@
 """Where a batch writes its outputs: a local folder (:class:`FolderSink`: a temporary file
 renamed over the final name) or a prefix on a store (:class:`StoreSink`, ``--out
 s3://bucket/relayid/``: one PUT per output, atomic on an object store, see
-:func:`relayid._store.write_bytes`).  The catalog is always a local SQLite file."""
+:func:`relayid._store.write_bytes`).  The catalog is always a local SQLite file.
+
+Inputs may be URLs too (``s3://bucket/prefix/``, any fsspec protocol): the objects under an
+input prefix are listed once, with their size and ETag (:func:`relayid.batch.plan.discover`);
+each task carries its URL and the worker opens the object (:mod:`relayid._store`)."""
 
 from __future__ import annotations
 

@@ -158,7 +158,7 @@ def _path(path: Any) -> str:
         url = url_of(path)
         if url is not None:
             return url
-    return os.fspath(path)
+    return str(os.fspath(path))
 
 
 def _check_url_format(p: str, fmt: str) -> None:
