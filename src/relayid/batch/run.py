@@ -226,8 +226,7 @@ def run_batch(
 
     Parameters
     ----------
-    inputs : files, folders or globs
-    out : the output folder (created)
+    inputs : files, folders, globs or URLs; out : the output folder (created) or URL prefix
     config : a loop configuration (path or :class:`~relayid.config.BatchConfig`); None: one loop
         ``default`` over every input, signals picked by name
     jobs : workers (default: the number of CPUs)
@@ -236,8 +235,7 @@ def run_batch(
     force : redo every input, changed or not
     progress : ``"auto"`` (a bar on a terminal, log lines otherwise), ``"bar"``, ``"log"`` or
         ``"quiet"`` (failures only)
-    stream : where progress goes (default ``sys.stderr``); dask_client : an existing
-        ``dask.distributed.Client`` to use (``engine="dask"``)
+    stream : where progress goes (default ``sys.stderr``); dask_client : a ``Client`` to use
     timeout_s : fail an input still running after this many seconds (local engine only: a
         dask task cannot be stopped once it runs); None: no limit
     prune : drop the catalog results and the reports of input x loop pairs that this run no
@@ -246,8 +244,8 @@ def run_batch(
         page (``reports/<name>.html``) from the recording they read; the driver writes them
         after the report (failures: :attr:`BatchResult.output_errors`)
     allow_empty : nothing to analyse exits 0 (by default 1 and a line: :attr:`BatchResult.empty`)
-    catalog : the catalog file (default ``out/catalog.sqlite``; for ``out`` on a store (a URL,
-        as ``inputs`` may be: :mod:`relayid.batch.sink`), one under ``~/.cache/relayid/stores/``)
+    catalog : the catalog file (default ``out/catalog.sqlite``; ``out`` a URL: one under
+        ``~/.cache/relayid/stores/``, see :mod:`relayid.batch.sink`)
 
     Raises
     ------
@@ -265,19 +263,13 @@ def run_batch(
     cfg = _prepare(opts, config, out_s, dask_client)
     state, cat_path = _state(out_s, catalog)
     found, pairs, result = _discovered(inputs, out_s, cfg, stream)
-    result.allow_empty = allow_empty
-    result.catalog = cat_path
-    mode = _progress_mode(opts.progress, stream)
-    say = _printer(stream, mode)
+    result.allow_empty, result.catalog = allow_empty, cat_path
+    say = _printer(stream, mode := _progress_mode(opts.progress, stream))
     for n in result.notes:
         say(f"relayid batch: warning: {n}")
     sink = sink_for(out_s)
-    reports_dir = None if is_url(out_s) else _reports_dir(out_s)
     with ExitStack() as stack:
-        stack.enter_context(_lock(state, _lock_name(cat_path)))
-        cat = stack.enter_context(Catalog(cat_path))
-        if reports_dir is not None:
-            _clean_tmp(out_s, reports_dir)
+        cat = _open_catalog(stack, out_s, state, cat_path)
         previous = cat.previous()
         names, stats, rows, todo = _plan(out_s, pairs, previous, opts.force, result, sink)
         client = None
@@ -291,6 +283,17 @@ def run_batch(
         _run_tasks(commit, opts, client)
         result.pruned, result.stale = _prune(sink, cat, previous, pairs, names, opts.prune)
     return _finish(result, rows, sink, t_start, say, stream)
+
+
+def _open_catalog(stack: ExitStack, out: str, state: str, cat_path: str) -> Catalog:
+    """Check a local ``out``'s entries and make its ``reports/``, take the lock beside the
+    catalog, open the catalog, and clear what a killed run left in ``out``."""
+    reports_dir = None if is_url(out) else _reports_dir(out)
+    stack.enter_context(_lock(state, _lock_name(cat_path)))
+    cat: Catalog = stack.enter_context(Catalog(cat_path))
+    if reports_dir is not None:
+        _clean_tmp(out, reports_dir)
+    return cat
 
 
 def _say_catalog(say: Callable[[str], None], out: str, given: Any, path: str) -> None:
