@@ -12,7 +12,12 @@ job sees one); each row is one ``run_batch`` from ``s3://bench/in/`` to ``s3://b
 then the unchanged rerun (the catalog's URL, size and ETag: no object read).  The row "local
 folder" runs the same files from the local disk on one worker: the store's own cost.
 
-    python benchmarks/bench_object_store.py [--n 200] [--others 17] [--quick]
+The second table: the month of ``bench_long_export.py`` (30 days at 1 s of one loop with four
+relay tests) as a wide CSV and as a plant-wide long Parquet of 100 tags, each analysed whole by
+``relayid.analyze_file`` in this process (``jobs=1``) from the local disk and from the store:
+the per-loop cost and bytes of ``docs/scale.md``.
+
+    python benchmarks/bench_object_store.py [--n 200] [--others 17] [--quick] [--no-month]
 """
 
 from __future__ import annotations
@@ -112,11 +117,82 @@ def one_row(
     )
 
 
+def month_rows(tmp: Path) -> list[tuple[object, ...]]:
+    """analyze_file of the month's two files, local and from the store: time, bytes fetched."""
+    import s3fs
+    from bench_long_export import U, Y, write
+
+    from relayid import _store
+    from relayid.analyze import analyze_file
+
+    d = tmp / "month"
+    d.mkdir()
+    paths = write(str(d))
+    fs = s3fs.S3FileSystem(skip_instance_cache=True)
+    rows = []
+    for path in paths:
+        name = os.path.basename(path)
+        fs.put_file(path, f"bench/month/{name}")
+        size = os.path.getsize(path)
+        for where in (path, f"s3://bench/month/{name}"):
+            b0 = _store.bytes_read()
+            t0 = time.perf_counter()
+            rep = analyze_file(where, u=U, y=Y)
+            sec = time.perf_counter() - t0
+            fetched = _store.bytes_read() - b0
+            kps = ", ".join(f"{t['estimates']['Kp']['value']:.3f}" for t in rep.to_dict()["tests"])
+            remote = where.startswith("s3://")
+            rows.append(
+                (
+                    name,
+                    size / 2**20,
+                    "s3" if remote else "local disk",
+                    sec,
+                    fetched / 2**20 if remote else None,
+                    fetched / size if remote else None,
+                    kps,
+                )
+            )
+    return rows
+
+
+def _fs_mkdir(bucket: str) -> None:
+    import s3fs
+
+    s3fs.S3FileSystem(skip_instance_cache=True).mkdir(bucket)
+
+
+def print_month(tmp: Path) -> None:
+    month = month_rows(tmp)
+    load = os.getloadavg()
+    print(
+        "A month at 1 s of one loop with four relay tests (bench_long_export.py's files; "
+        "process gains 2, 2.2, 2.4, 2.6), analysed whole by relayid.analyze_file, jobs=1; "
+        f"{machine()}; load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}\n"
+    )
+    print(
+        table(
+            (
+                "file",
+                "size [MiB]",
+                "from",
+                "analysis [s]",
+                "MiB fetched",
+                "fetched / size",
+                "Kp of the tests",
+            ),
+            month,
+        )
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--others", type=int, default=17, help="other tags in each export")
     ap.add_argument("--quick", action="store_true", help="20 recordings, 1 worker (development)")
+    ap.add_argument("--no-month", action="store_true", help="without the month's table")
+    ap.add_argument("--month-only", action="store_true", help="the month's table alone")
     a = ap.parse_args()
     n = 20 if a.quick else a.n
     from dask.distributed import Client, LocalCluster
@@ -132,6 +208,9 @@ def main() -> None:
     }
     os.environ.update(env)
     try:
+        if a.month_only:
+            _fs_mkdir("bench")
+            return print_month(tmp)
         t0 = time.perf_counter()
         size = make_inputs(tmp / "in", n, a.others)
         upload(tmp / "in", "bench")
@@ -196,6 +275,9 @@ def main() -> None:
                 rows,
             )
         )
+        if not (a.quick or a.no_month):
+            print()
+            print_month(tmp)
     finally:
         srv.stop()
         shutil.rmtree(tmp, ignore_errors=True)
