@@ -228,6 +228,12 @@ def test_rerun_skips_unchanged_objects_unread_and_redoes_a_replaced_one(
     assert 1.9 < kp < 2.1  # the new object's gain, 2 (5 %)
     summary = after["out/summary.csv"].decode()
     assert summary.count("\n") == 3 and ",skipped," in summary and ",ok," in summary
+    # a report deleted from the store is written again (the listing says it is gone)
+    _fs().rm_file(f"{bucket}/out/reports/default__b.json")
+    fourth = run()
+    assert (fourth.processed, fourth.skipped) == (1, 1)
+    again = json.loads(_objects(bucket, "out/")["out/reports/default__b.json"])
+    assert again["tests"] == json.loads(before["out/reports/default__b.json"])["tests"]
 
 
 def test_analyze_cli_reads_a_url_and_writes_the_report_there(s3, bucket, files, run_cli):
