@@ -46,19 +46,17 @@ _OBJECT_STORES = frozenset({"s3", "s3a", "gs", "gcs", "az", "abfs", "abfss", "ad
 #: the package each protocol needs, for the one-line error when it is missing
 _EXTRA = {"s3": "s3", "s3a": "s3", "gs": "gcs", "gcs": "gcs", "az": "azure", "abfs": "azure"}
 _PACKAGE = {"s3": "s3fs", "gcs": "gcsfs", "azure": "adlfs"}
-#: the read-ahead block of an input file: a range request fetches at least this much
-BLOCK = 256 << 10
 #: the largest object read into memory whole (MCAP)
 MAX_WHOLE = 1 << 31
 
 #: filesystems of the fsspec files handed to :func:`relayid.read` (their options, such as an
 #: endpoint, carry over to the URL's later opens in this process)
 _GIVEN: dict[str, Any] = {}
-_LIVE: list[Any] = []
-#: the size of each object as last asked (:func:`object_info`, at the start of every read):
-#: the read's opens pass it on instead of asking again
-_SIZE: dict[str, int] = {}
-_CLOSED = [0]
+#: what the store said of each object when last asked (:func:`object_info`, at the start of
+#: every read): the read's opens take it (size, ETag) instead of asking again
+_DETAILS: dict[str, dict[str, Any]] = {}
+#: the bytes fetched from stores by this process (:func:`bytes_read`)
+_FETCHED = [0]
 
 
 def is_url(p: object) -> bool:
@@ -161,13 +159,13 @@ def object_info(url: str) -> ObjectInfo:
     fs, path = filesystem(url)
     try:
         fs.invalidate_cache(path)  # a long-lived worker's listing cache may be of an old object
-        info = _info(url, fs.info(path))
+        details = fs.info(path)
     except Exception as err:
         raise ReaderError(f"{url}: cannot open ({_why(err)})") from None
-    if len(_SIZE) > 1024:
-        _SIZE.clear()
-    _SIZE[url] = info.size
-    return info
+    if len(_DETAILS) > 1024:
+        _DETAILS.clear()
+    _DETAILS[url] = dict(details)
+    return _info(url, details)
 
 
 def check_object(url: str) -> ObjectInfo:
@@ -205,11 +203,11 @@ def list_objects(prefix: str) -> Iterator[ObjectInfo]:
         yield _info(f"{proto}://{p}" if proto != "file" else f"file://{p}", d)
 
 
-def open_input(path: str, block: int = BLOCK, *, exact: bool = False) -> Any:
+def open_input(path: str) -> Any:
     """A binary file for reading: the local file, or the object at a URL as a seekable fsspec
-    file that fetches only the ranges read (read-ahead ``block`` bytes; ``exact``: no
-    read-ahead, each read one range request of its own size -- for pyarrow's Parquet reader,
-    which asks for whole column chunks).
+    file whose every read is one range request of its own size, with no read-ahead: the
+    sniffers ask for a few bytes, the CSV head for 64 KiB, pyarrow for whole column chunks
+    (Parquet) or 1 MiB blocks (CSV).
 
     Raises
     ------
@@ -219,58 +217,58 @@ def open_input(path: str, block: int = BLOCK, *, exact: bool = False) -> Any:
     if not is_url(path):
         return open(path, "rb")
     fs, p = filesystem(path)
+    details = _DETAILS.get(path)
+    extra = {"size": int(details["size"])} if details and "size" in details else {}
     try:
-        cache = _exact_cache() if exact else "readahead"
-        size = _SIZE.get(path)
-        extra = {"size": size} if size is not None else {}
-        f = fs.open(p, "rb", block_size=block, cache_type=cache, **extra)
+        f = fs.open(p, "rb", cache_type=_cache(), **extra)
+        if extra:  # (s3fs asks for them at the first read: its reads are pinned to the ETag)
+            f.details = details
     except Exception as err:
         raise ReaderError(f"{path}: cannot open ({_why(err)})") from None
-    _track(f)
     return f
 
 
-_EXACT: list[str] = []
+_CACHES: list[str] = []
 
 
-def _exact_cache() -> str:
-    """The name of fsspec's pass-through cache with the bytes it fetches counted (fsspec's
-    own ``"none"`` does not count them), registered on first use."""
-    if not _EXACT:
+def _cache() -> str:
+    """The name of the fsspec cache of an input file, registered on first use: fsspec's
+    pass-through cache, counting the bytes it fetches into :func:`bytes_read` (fsspec's own
+    counters go with the file when it is closed)."""
+    if not _CACHES:
         from fsspec.caching import BaseCache, register_cache
+
+        def counted(fetcher: Any) -> Any:
+            def fetch(start: int, end: int) -> bytes:
+                out: bytes = fetcher(start, end)
+                _FETCHED[0] += len(out)
+                return out
+
+            return fetch
 
         class _Exact(BaseCache):  # type: ignore[misc]
             name = "relayid-exact"
 
-            def _fetch(self, start: int | None, stop: int | None) -> bytes:
-                out: bytes = super()._fetch(start, stop)
-                self.total_requested_bytes += len(out)
-                return out
+            def __init__(self, blocksize: int, fetcher: Any, size: int) -> None:
+                super().__init__(blocksize, counted(fetcher), size)
 
         register_cache(_Exact, clobber=True)
-        _EXACT.append(_Exact.name)
-    return _EXACT[0]
+        _CACHES.append(_Exact.name)
+    return _CACHES[0]
 
 
-def _track(f: Any) -> None:
-    """Count the bytes ``f`` fetches (:func:`bytes_read`)."""
-    keep = []
-    for g in _LIVE:
-        if getattr(g, "closed", True):
-            _CLOSED[0] += _fetched(g)
-        else:
-            keep.append(g)
-    _LIVE[:] = keep + [f]
-
-
-def _fetched(f: Any) -> int:
-    cache = getattr(f, "cache", None)
-    return int(getattr(cache, "total_requested_bytes", 0) or 0)
+def version(url: str) -> tuple[str, int, str] | None:
+    """``(url, size, ETag)`` as the store said at the start of this read, None if not asked
+    (a cache key that changes when the object is replaced)."""
+    d = _DETAILS.get(url)
+    if not d:
+        return None
+    return url, int(d.get("size") or 0), str(d.get("ETag") or d.get("etag") or "")
 
 
 def bytes_read() -> int:
     """The bytes this process has fetched from stores (by URL) so far."""
-    return _CLOSED[0] + sum(_fetched(g) for g in _LIVE)
+    return _FETCHED[0]
 
 
 def read_all(url: str) -> bytes:
@@ -292,7 +290,7 @@ def read_all(url: str) -> bytes:
         data = bytes(fs.cat_file(p))
     except Exception as err:
         raise ReaderError(f"{url}: cannot read ({_why(err)})") from None
-    _CLOSED[0] += len(data)
+    _FETCHED[0] += len(data)
     return data
 
 

@@ -229,9 +229,10 @@ def read(
     ReaderError, UnknownFormatError, SignalNotFoundError
     """
     p = _path(path)
-    check_input(p)
-    opts = options or ReadOptions(**option_kwargs)
+    if format is not None:  # (detect_format checks the input first)
+        check_input(p)
     fmt = format or detect_format(p)
+    opts = options or ReadOptions(**option_kwargs)
     _check_url_format(p, fmt)
     roles: dict[str, str | None] = {"u": u, "y": y, "sp": sp}
     if y0_from is not None:

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..._store import is_url, open_input
+from ..._store import version as store_version
 from ...errors import ReaderError
 from ...records import Recording, Warning_
 from .._base import BackgroundHash, ReadOptions, SignalList
@@ -102,7 +103,7 @@ def _fields(line: str, delim: str) -> list[str]:
         return [line]
 
 
-_CACHE: dict[tuple[str, int, int], Dialect] = {}
+_CACHE: dict[tuple[str, int, int | str], Dialect] = {}
 
 
 def dialect(path: str, *, strict: bool = True) -> Dialect:
@@ -115,8 +116,11 @@ def dialect(path: str, *, strict: bool = True) -> Dialect:
         Unreadable, not text, empty, or no line with two or more fields.
     """
     try:
-        st = os.stat(path)
-        key: tuple[str, int, int] | None = (os.path.abspath(path), st.st_size, st.st_mtime_ns)
+        if is_url(path):  # its size and ETag as the store said at the start of this read
+            key: tuple[str, int, int | str] | None = store_version(path)
+        else:
+            st = os.stat(path)
+            key = (os.path.abspath(path), st.st_size, st.st_mtime_ns)
     except OSError:
         key = None
     d = _CACHE.get(key) if key is not None else None
@@ -432,7 +436,7 @@ def _read_table(
     sys.unraisablehook = lambda _u: None
     try:
         if is_url(path):  # streamed from the store in pyarrow's blocks
-            with open_input(path, block=block) as src:
+            with open_input(path) as src:
                 table = pacsv.read_csv(src, read_options=ro, parse_options=po, convert_options=co)
         else:
             table = pacsv.read_csv(path, read_options=ro, parse_options=po, convert_options=co)

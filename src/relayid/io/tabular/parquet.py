@@ -59,7 +59,7 @@ def _open(path: str, tag: str | None = None) -> Any:
         # a URL: pyarrow reads the fsspec file by range requests (the footer, then the column
         # chunks of the row groups it is asked for)
         return pq.ParquetFile(
-            open_input(path, exact=True) if is_url(path) else path,
+            open_input(path) if is_url(path) else path,
             read_dictionary=[tag] if tag else None,
             page_checksum_verification=True,
         )
