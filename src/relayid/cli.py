@@ -238,8 +238,9 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
         "done) or there was nothing to analyse (no recording under the inputs, none matching a "
         "loop; see --allow-empty), 2 usage or config errors.",
     )
-    b.add_argument("inputs", nargs="+", metavar="INPUT", help="files, folders or globs")
-    b.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    b.add_argument("inputs", nargs="+", metavar="INPUT", help="files, folders, globs or URLs")
+    b.add_argument("--out", required=True, metavar="DIR", help="output folder or URL prefix")
+    b.add_argument("--catalog", metavar="PATH", help="catalog file (default DIR/catalog.sqlite)")
     b.add_argument("--config", metavar="LOOPS.toml", help="loop configuration ([[loop]] tables)")
     b.add_argument("--jobs", type=int, metavar="N", help="workers (default: the CPU count)")
     b.add_argument(
@@ -391,7 +392,7 @@ def _analyze(args: argparse.Namespace) -> int:
         figures = plot_report(report, rec, args.plot)
     if to_file:
         try:
-            write_report(report, args.output)
+            _write_report(report, args.output, write_report)
         except OSError as err:
             raise ConfigError(
                 f"{args.output}: cannot write the report ({err.strerror or err})"
@@ -439,6 +440,22 @@ def _check_analyze_targets(args: argparse.Namespace, to_file: bool) -> None:
         check_not_input(args.html, args.path, "page")
     if args.plot:
         check_not_input(args.plot, args.path, "figure")
+
+
+def _is_url(p: str) -> bool:
+    from ._store import is_url
+
+    return is_url(p)
+
+
+def _write_report(report: Any, target: str, write_report: Any) -> None:
+    """The report at ``target``: a file (atomically), or an object at a URL (one PUT)."""
+    from ._store import is_url, write_bytes
+
+    if is_url(target):
+        write_bytes(target, report.to_json().encode("utf-8"))
+    else:
+        write_report(report, target)
 
 
 def _check_output_file(path: str) -> None:
@@ -567,6 +584,7 @@ def _batch(args: argparse.Namespace) -> int:
         prune=args.prune,
         plots=bool(args.plots),
         html=bool(args.html),
+        catalog=args.catalog,
         allow_empty=bool(args.allow_empty),
     )
     for e in result.output_errors:  # figures and pages the workers drew
@@ -583,7 +601,14 @@ def _batch(args: argparse.Namespace) -> int:
             print(f"relayid batch: {count(n, 'figure')} written", file=sys.stderr)
         if errors:
             return 1
-    if args.html:
+    if args.html and _is_url(args.out):
+        if not args.quiet:
+            print(
+                f"relayid batch: the pages are in {args.out}/reports/; index.html is written"
+                " for a local --out only",
+                file=sys.stderr,
+            )
+    elif args.html:
         from .html import write_batch_html
 
         pages = write_batch_html(args.out, config=args.config, force=False)

@@ -1,0 +1,339 @@
+"""Recordings on object storage: a real local S3 server (moto in server mode, one per test
+session, in a subprocess) with real buckets and objects read through s3fs; a Dask LocalCluster
+of two worker processes that read from it (issue 36)."""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import pickle
+import shutil
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("s3fs", reason="s3fs (the s3 extra) is not installed: pip install relayid[s3]")
+pytest.importorskip("moto.server", reason="moto[server] is not installed (the test extra)")
+
+from store_server import SECRET, get_objects, start_s3_server  # noqa: E402
+
+EPOCH = dt.datetime(2026, 3, 1, 6, 0, tzinfo=dt.timezone.utc)
+TAGS = {"u": "TIC101.OP", "y": "TIC101.PV", "sp": "TIC101.SP"}
+TOPICS = {"u": "/tic101/op", "y": "/tic101/pv", "sp": "/tic101/sp"}
+CLIENT_KEY = "CLIENTKEY"
+WORKER_KEY = "WORKERKEY"
+
+
+@pytest.fixture(scope="session")
+def s3(tmp_path_factory):
+    """The server, and this process's credentials for it (``CLIENT_KEY``)."""
+    srv = start_s3_server(tmp_path_factory.mktemp("moto"))
+    mp = pytest.MonkeyPatch()
+    for k, v in srv.env(CLIENT_KEY).items():
+        mp.setenv(k, v)
+    try:
+        yield srv
+    finally:
+        mp.undo()
+        srv.stop()
+
+
+@pytest.fixture(scope="session")
+def sim():
+    from relayid.plant import Plant
+    from relayid.simulate import Relay, simulate
+
+    return simulate(
+        Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=100, scan_time=0.02, pre_time=20
+    )
+
+
+@pytest.fixture(scope="session")
+def files(sim, tmp_path_factory):
+    from relayid.io.writers import write_csv, write_parquet
+    from relayid.testing import write_mcap_ros2
+
+    d = tmp_path_factory.mktemp("store-recordings")
+    write_csv(d / "a.csv", sim.series(TAGS), EPOCH)
+    write_parquet(d / "b.parquet", sim.series(TAGS), EPOCH)
+    write_mcap_ros2(d / "c.mcap", sim.series(TOPICS), EPOCH)
+    return d
+
+
+def _fs():
+    import s3fs
+
+    return s3fs.S3FileSystem(skip_instance_cache=True)
+
+
+_N = [0]
+
+
+@pytest.fixture
+def bucket(s3):
+    """A fresh bucket."""
+    _N[0] += 1
+    name = f"plant-{_N[0]}-{id(s3) % 9973}"
+    _fs().mkdir(name)
+    return name
+
+
+def _put(bucket: str, files: Path, names: dict[str, str]) -> None:
+    fs = _fs()
+    for key, local in names.items():
+        fs.put_file(str(files / local), f"{bucket}/{key}")
+
+
+def test_read_url_gives_the_local_recording(s3, bucket, files):
+    import numpy as np
+
+    import relayid
+
+    _put(bucket, files, {"x/a.csv": "a.csv", "x/b.parquet": "b.parquet", "x/c.mcap": "c.mcap"})
+    for key, local, u, y in (
+        ("x/a.csv", "a.csv", TAGS["u"], TAGS["y"]),
+        ("x/b.parquet", "b.parquet", TAGS["u"], TAGS["y"]),
+        ("x/c.mcap", "c.mcap", TOPICS["u"], TOPICS["y"]),
+    ):
+        url = f"s3://{bucket}/{key}"
+        a = relayid.read(url, u=u, y=y)
+        b = relayid.read(files / local, u=u, y=y)
+        assert a.source.path == url
+        assert a.source.format == b.source.format
+        for role in ("u", "y"):
+            np.testing.assert_array_equal(a.signals[role].t, b.signals[role].t)
+            np.testing.assert_array_equal(a.signals[role].values, b.signals[role].values)
+
+
+def _get_inputs(s3, key_id: str, bucket: str, prefix: str) -> list[dict]:
+    return [
+        r
+        for r in get_objects(s3.requests(), key_id, bucket)
+        if r["url"].split(bucket + "/", 1)[-1].startswith(prefix)
+    ]
+
+
+def _objects(bucket: str, prefix: str) -> dict[str, bytes]:
+    fs = _fs()
+    return {p[len(bucket) + 1 :]: fs.cat_file(p) for p in fs.find(f"{bucket}/{prefix}")}
+
+
+def _truth_checked(report: dict) -> None:
+    """The plant is e^-2s/(10s+1): a static gain of 1 (the docs' 5 % on a clean test)."""
+    kp = report["tests"][0]["estimates"]["Kp"]["value"]
+    assert 0.95 < kp < 1.05
+
+
+def test_dask_workers_read_the_objects_and_the_client_reads_none(s3, bucket, files, tmp_path):
+    pytest.importorskip("dask.distributed")
+    from dask.distributed import Client, LocalCluster
+
+    from relayid.batch import run_batch
+
+    names = {"a.csv": "a.csv", "b.parquet": "b.parquet", "ros/c.mcap": "c.mcap"}
+    _put(bucket, files, {"exports/" + k: v for k, v in names.items()})
+    _fs().pipe_file(f"{bucket}/exports/notes.md", b"# not a recording\n")
+    local = run_batch([files], tmp_path / "local", jobs=1, progress="quiet")
+    assert local.ok == 3
+    s3.reset()
+    log = tmp_path / "stderr.txt"
+    with (
+        LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            env=s3.env(WORKER_KEY),
+        ) as cluster,
+        Client(cluster) as client,
+        open(log, "w") as stream,
+    ):
+        res = run_batch(
+            [f"s3://{bucket}/exports/"],
+            f"s3://{bucket}/relayid/",
+            engine="dask",
+            dask_client=client,
+            catalog=tmp_path / "cat.sqlite",
+            progress="log",
+            stream=stream,
+        )
+    assert res.exit_code == 0 and res.ok == 3 and res.failed == 0
+    assert res.passed_over == {"not a recording": 1}
+    # the workers read the inputs (signed with their key); the client read none of their bytes
+    assert len(_get_inputs(s3, WORKER_KEY, bucket, "exports/")) >= 3
+    assert _get_inputs(s3, CLIENT_KEY, bucket, "exports/") == []
+    out = _objects(bucket, "relayid/")
+    assert set(out) == {
+        "relayid/summary.csv",
+        "relayid/summary.parquet",
+        "relayid/reports/default__a.json",
+        "relayid/reports/default__b.json",
+        "relayid/reports/default__ros_c.json",
+    }
+    for name, here in (("a", "a"), ("b", "b"), ("ros_c", "c")):
+        got = json.loads(out[f"relayid/reports/default__{name}.json"])
+        want = json.loads((tmp_path / "local" / "reports" / f"default__{here}.json").read_text())
+        assert got["source"]["path"].startswith(f"s3://{bucket}/exports/")
+        assert got["source"]["sha256"] is None  # not hashed: the ETag names the version
+        assert got["tests"] == want["tests"]  # the same numbers as from the local files
+        _truth_checked(got)
+    # the credentials are in no output, no log line, the catalog, nor the tasks sent
+    from relayid.batch.plan import Task
+    from relayid.config import default_config
+
+    loop = default_config().loops[0]
+    graph = pickle.dumps([Task(f"s3://{bucket}/exports/a.csv", loop)])
+    for blob in [*out.values(), (tmp_path / "cat.sqlite").read_bytes(), log.read_bytes(), graph]:
+        assert SECRET.encode() not in blob
+    assert SECRET.encode() not in str(s3.requests()).encode()  # (the secret signs, unsent)
+
+
+def test_rerun_skips_unchanged_objects_unread_and_redoes_a_replaced_one(
+    s3, bucket, files, tmp_path, sim
+):
+    from relayid.batch import run_batch
+    from relayid.io.writers import write_csv
+
+    _put(bucket, files, {"in/a.csv": "a.csv", "in/b.parquet": "b.parquet"})
+    cat = tmp_path / "cat.sqlite"
+
+    def run():
+        return run_batch(
+            [f"s3://{bucket}/in/"], f"s3://{bucket}/out", jobs=1, progress="quiet", catalog=cat
+        )
+
+    first = run()
+    assert (first.processed, first.ok, first.skipped) == (2, 2, 0)
+    with sqlite3.connect(cat) as db:
+        rows = dict(db.execute("SELECT input, sha256 FROM results"))
+    info = _fs().info(f"{bucket}/in/a.csv")
+    assert rows[f"s3://{bucket}/in/a.csv"] == f"etag:{info['ETag'].strip(chr(34))}:{info['size']}"
+    before = _objects(bucket, "out/")
+    s3.reset()
+    second = run()
+    assert (second.processed, second.skipped) == (0, 2)
+    assert _get_inputs(s3, CLIENT_KEY, bucket, "in/") == []  # unchanged: not read, not hashed
+    # a.csv replaced by an export of the same test with the gain doubled
+    import dataclasses
+
+    sim2 = dataclasses.replace(sim, y=sim.y0 + 2 * (sim.y - sim.y0))
+    write_csv(tmp_path / "a2.csv", sim2.series(TAGS), EPOCH)
+    _fs().put_file(str(tmp_path / "a2.csv"), f"{bucket}/in/a.csv")
+    third = run()
+    assert (third.processed, third.skipped, third.ok) == (1, 1, 1)
+    after = _objects(bucket, "out/")
+    assert after["out/reports/default__b.json"] == before["out/reports/default__b.json"]
+    kp = json.loads(after["out/reports/default__a.json"])["tests"][0]["estimates"]["Kp"]["value"]
+    assert 1.9 < kp < 2.1  # the new object's gain, 2 (5 %)
+    summary = after["out/summary.csv"].decode()
+    assert summary.count("\n") == 3 and ",skipped," in summary and ",ok," in summary
+    # a report deleted from the store is written again (the listing says it is gone)
+    _fs().rm_file(f"{bucket}/out/reports/default__b.json")
+    fourth = run()
+    assert (fourth.processed, fourth.skipped) == (1, 1)
+    again = json.loads(_objects(bucket, "out/")["out/reports/default__b.json"])
+    assert again["tests"] == json.loads(before["out/reports/default__b.json"])["tests"]
+
+
+def test_analyze_cli_reads_a_url_and_writes_the_report_there(s3, bucket, files, run_cli):
+    _put(bucket, files, {"x/b.parquet": "b.parquet"})
+    url = f"s3://{bucket}/x/b.parquet"
+    code, out, err = run_cli("analyze", url, "-o", f"s3://{bucket}/r/b.json", "-q")
+    assert code == 0, err
+    report = json.loads(_fs().cat_file(f"{bucket}/r/b.json"))
+    assert report["source"]["path"] == url and report["source"]["format"] == "parquet"
+    _truth_checked(report)
+    code, out, err = run_cli("analyze", f"s3://{bucket}/x/missing.parquet")
+    assert code == 2
+    assert err.strip().splitlines() == [
+        f"relayid: error: s3://{bucket}/x/missing.parquet: cannot open (no such object)"
+    ]
+    assert SECRET not in out + err
+
+
+def test_parquet_on_a_store_is_read_by_ranges_not_whole(s3, bucket, sim, tmp_path):
+    """A wide export of 40 tags of which the loop uses two: the worker fetches the footer and
+    those two columns' chunks, under a quarter of the object."""
+    import numpy as np
+
+    from relayid import _store, read
+    from relayid.io.writers import write_parquet
+
+    series = sim.series(TAGS)
+    rng = np.random.default_rng(1)
+    t = series[TAGS["u"]][0]
+    for k in range(40):
+        series[f"OTHER{k:02d}.PV"] = (t, rng.normal(size=t.size))
+    write_parquet(tmp_path / "wide.parquet", series, EPOCH)
+    _fs().put_file(str(tmp_path / "wide.parquet"), f"{bucket}/w/wide.parquet")
+    size = (tmp_path / "wide.parquet").stat().st_size
+    n0 = _store.bytes_read()
+    rec = read(f"s3://{bucket}/w/wide.parquet", u=TAGS["u"], y=TAGS["y"])
+    fetched = _store.bytes_read() - n0
+    local = read(tmp_path / "wide.parquet", u=TAGS["u"], y=TAGS["y"])
+    np.testing.assert_array_equal(rec.signals["y"].values, local.signals["y"].values)
+    assert 0 < fetched < size / 4, (fetched, size)
+
+
+def test_read_an_open_fsspec_file_and_the_url_errors(s3, bucket, files):
+    import numpy as np
+
+    from relayid import read
+    from relayid.errors import ReaderError
+
+    _put(bucket, files, {"f/a.csv": "a.csv"})
+    fs = _fs()
+    with fs.open(f"{bucket}/f/a.csv", "rb") as f:
+        rec = read(f, u=TAGS["u"], y=TAGS["y"])
+    assert rec.source.path == f"s3://{bucket}/f/a.csv"
+    local = read(files / "a.csv", u=TAGS["u"], y=TAGS["y"])
+    np.testing.assert_array_equal(rec.signals["u"].values, local.signals["u"].values)
+    with pytest.raises(ReaderError, match=rf"^s3://{bucket}/f/: is a prefix \(a folder\)"):
+        read(f"s3://{bucket}/f/")
+    fs.pipe_file(f"{bucket}/f/empty.csv", b"")
+    with pytest.raises(ReaderError, match=rf"^s3://{bucket}/f/empty.csv: the file is empty$"):
+        read(f"s3://{bucket}/f/empty.csv")
+    with pytest.raises(ReaderError, match=r"^nosuch://x/y.csv: unknown protocol 'nosuch'"):
+        read("nosuch://x/y.csv")
+
+
+def test_batch_on_a_missing_bucket_is_one_line(s3, tmp_path, run_cli):
+    code, out, err = run_cli(
+        "batch", "s3://no-such-bucket-here/x/", "--out", str(tmp_path / "o"), "-q"
+    )
+    assert code == 2
+    assert err.strip().splitlines() == [
+        "relayid: error: s3://no-such-bucket-here/x/: cannot open (no such object)"
+    ]
+    code, out, err = run_cli("batch", str(tmp_path), "--out", "s3://no-such-bucket-here/o/")
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert err.startswith("relayid: error: s3://no-such-bucket-here/o/.relayid-probe-")
+
+
+def test_file_urls_read_and_batch_out_atomically(files, tmp_path):
+    """``file://`` through fsspec as any other store: the reports appear whole under their
+    names (a temporary name moved over the final one), nothing else is left behind."""
+    import numpy as np
+
+    from relayid import read
+    from relayid.batch import run_batch
+
+    rec = read(f"file://{files}/b.parquet", u=TAGS["u"], y=TAGS["y"])
+    local = read(files / "b.parquet", u=TAGS["u"], y=TAGS["y"])
+    np.testing.assert_array_equal(rec.signals["y"].values, local.signals["y"].values)
+    src = tmp_path / "in"
+    src.mkdir()
+    shutil.copy(files / "a.csv", src / "a.csv")
+    res = run_batch(
+        [f"file://{src}/"],
+        f"file://{tmp_path}/out",
+        jobs=1,
+        progress="quiet",
+        catalog=tmp_path / "cat.sqlite",
+    )
+    assert res.exit_code == 0 and res.ok == 1
+    left = sorted(p.relative_to(tmp_path / "out").as_posix() for p in (tmp_path / "out").rglob("*"))
+    assert left == ["reports", "reports/default__a.json", "summary.csv", "summary.parquet"]
+    _truth_checked(json.loads((tmp_path / "out" / "reports" / "default__a.json").read_text()))
