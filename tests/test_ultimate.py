@@ -201,10 +201,14 @@ def test_a_corrected_crossover_adds_the_harmonics_own_error(K):
     # the code's slope divides the phase difference over [w/1.001, 1.001 w] by 0.002 w, not by
     # the 0.001999 w between them: 5e-4 relative in the slope, 1.1e-4 measured in se_w here
     assert got.wu_stderr == pytest.approx(se_w, rel=3e-4)
-    assert got.Ku_ci95 == pytest.approx(
-        (ult.Ku * math.exp(-1.96 * se_k / ult.Ku), ult.Ku * math.exp(1.96 * se_k / ult.Ku)),
-        rel=1e-6,
-    )
+    # the correction is larger than the errors (one of the two is off): the interval spans
+    # the corrected point's log interval and the model's own crossover's
+    own_k = math.sqrt(V[0, 0])
+    lo = min(ult.Ku * math.exp(-1.96 * se_k / ult.Ku), Ku_m * math.exp(-1.96 * own_k / Ku_m))
+    hi = max(ult.Ku * math.exp(1.96 * se_k / ult.Ku), Ku_m * math.exp(1.96 * own_k / Ku_m))
+    assert ult.model_Ku == pytest.approx(Ku_m, rel=1e-9)
+    assert got.Ku_ci95 == pytest.approx((lo, hi), rel=1e-6)
+    assert "spanning the model's own crossover too" in got.uncertainty
     assert (got.Ku, got.wu, got.correction) == (ult.Ku, ult.wu, ult.correction)
     assert got.uncertainty.startswith("delta method on the parameter covariance")
     # without the harmonics (or with an unknown error) the model's delta method alone
