@@ -13,7 +13,7 @@ DURATION = {"ex1": 60.0, "ex3": 100.0, "ex4": 130.0}
 
 
 def _analyse(run_cli, path):
-    rc, out, err = run_cli("analyze", path)
+    rc, out, err = run_cli("analyze", path, "-o", "-")
     assert rc == 0, err
     report = json.loads(out)
     assert len(report["tests"]) == 1
@@ -39,8 +39,8 @@ def paper_csv(tmp_path_factory):
 
 
 #: README (benchmarks/accuracy_paper.py's table): every printed value within 0.4 % (the paper
-#: prints 3-4 digits); tested at 0.5 %
-PAPER = 0.005
+#: prints 3-4 digits; Example 3's second lag excepted); tested at the claim
+PAPER = 0.004
 
 
 @pytest.mark.parametrize("name", ["ex1", "ex3", "ex4"])

@@ -21,14 +21,18 @@ __all__ = ["main"]
 
 def _add_format_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("reading")
-    g.add_argument("--format", help="skip detection: csv, parquet, mcap, rosbag1, ros2bag")
+    g.add_argument("--format", help="skip detection: csv, parquet, excel, mcap, rosbag1, ros2bag")
     g.add_argument(
         "--sample-time",
         type=float,
         metavar="SECONDS",
         help="sample interval of a file without a time column",
     )
-    g.add_argument("--timezone", help="IANA zone of naive local timestamps, e.g. Europe/Amsterdam")
+    g.add_argument(
+        "--timezone",
+        help="IANA zone (e.g. Europe/Amsterdam) of naive local timestamps, of --start/--end "
+        "without a zone, and of the times shown (default: the file's zone, else UTC)",
+    )
     g.add_argument(
         "--time-source",
         choices=("log", "header"),
@@ -108,9 +112,12 @@ def _add_analyze_parser(sub: argparse._SubParsersAction) -> None:  # type: ignor
         "-o",
         "--output",
         metavar="REPORT.json",
-        help="write the report here (atomically); default: standard output",
+        help="write the report here (atomically), and the summary on stderr; '-o -': the "
+        "report's JSON on standard output; default: no report, the summary on standard output",
     )
-    a.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
+    a.add_argument(
+        "-q", "--quiet", action="store_true", help="no summary, progress bar or notes on stderr"
+    )
     a.add_argument(
         "--plot",
         metavar="FIGURE",
@@ -151,8 +158,9 @@ def _add_analysis_options(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--start",
         metavar="WHEN",
-        help="analyse from this time: ISO 8601 (UTC unless a zone is given) or seconds in the "
-        "report's time base (window.start_s)",
+        help="analyse from this time: ISO 8601 (without a zone: in --timezone, else in the "
+        "zone of the file's times, else UTC) or seconds in the report's time base "
+        "(window.start_s)",
     )
     g.add_argument("--end", metavar="WHEN", help="analyse up to this time (as --start)")
     g.add_argument(
@@ -230,8 +238,9 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
         "done) or there was nothing to analyse (no recording under the inputs, none matching a "
         "loop; see --allow-empty), 2 usage or config errors.",
     )
-    b.add_argument("inputs", nargs="+", metavar="INPUT", help="files, folders or globs")
-    b.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    b.add_argument("inputs", nargs="+", metavar="INPUT", help="files, folders, globs or URLs")
+    b.add_argument("--out", required=True, metavar="DIR", help="output folder or URL prefix")
+    b.add_argument("--catalog", metavar="PATH", help="catalog file (default DIR/catalog.sqlite)")
     b.add_argument("--config", metavar="LOOPS.toml", help="loop configuration ([[loop]] tables)")
     b.add_argument("--jobs", type=int, metavar="N", help="workers (default: the CPU count)")
     b.add_argument(
@@ -272,6 +281,22 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
         help="exit 0 when there is nothing to analyse (a glob that matches nothing, an empty "
         "folder); default: exit 1, so that a cron job notices an unmounted share",
     )
+    b.add_argument(
+        "--tags",
+        metavar="OUT.csv|OUT.parquet",
+        help="also write the results as historian tags: one row per tag and test end, columns "
+        "tag, time (UTC), value, quality (Good/Uncertain/Bad), atomically",
+    )
+    b.add_argument(
+        "--tag-pattern",
+        metavar="PATTERN",
+        help="how --tags names a tag: {loop}, {name} (KP, KU ...), {input}, {test} (default: "
+        "the loop's config key tag_pattern, else '{loop}.RELAYID.{name}')",
+    )
+    _add_history_parser(sub)
+
+
+def _add_history_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     h = sub.add_parser("history", help="a loop's estimates over time, from a batch catalog")
     h.add_argument(
         "loop",
@@ -281,6 +306,11 @@ def _add_batch_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore
     )
     h.add_argument("--catalog", default=".", metavar="DIR", help="batch output folder or file")
     h.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    h.add_argument(
+        "--timezone",
+        help="show the times in this zone, e.g. Europe/Amsterdam (default: each test's in the "
+        "zone of its report, the processing's in UTC)",
+    )
     h.add_argument(
         "--format",
         choices=("table", "json", "csv"),
@@ -337,11 +367,65 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _analyze(args: argparse.Namespace) -> int:
-    from ._fs import check_not_input
     from .analyze import read_and_analyze
     from .report import format_summary, write_report
 
-    if args.output:  # an unusable target fails before any work
+    to_file = args.output not in (None, "-")
+    _check_analyze_targets(args, to_file)
+    from ._stages import SILENT, stages_bar
+
+    bar = SILENT if args.quiet else stages_bar(sys.stderr, f"relayid {args.path}")
+    try:
+        rec, report = read_and_analyze(  # the recording too: figures from the same read
+            args.path,
+            **_read_kwargs(args),
+            options=_analysis_options(args, pv_range=args.pv_range, op_range=args.op_range),
+            jobs=args.jobs if args.jobs is not None else (os.cpu_count() or 1),
+            stages=bar,
+        )
+    finally:
+        bar.close()
+    figures: list[str] = []
+    if args.plot:
+        from .plot import plot_report
+
+        figures = plot_report(report, rec, args.plot)
+    if to_file:
+        try:
+            _write_report(report, args.output, write_report)
+        except OSError as err:
+            raise ConfigError(
+                f"{args.output}: cannot write the report ({err.strerror or err})"
+            ) from None
+    elif args.output == "-":
+        _out(report.to_json(), "the report", end="")
+    if args.html:
+        from .html import write_page
+
+        write_page(report, args.html, recording=rec)
+    summary = format_summary(report.to_dict())
+    if args.output is None:  # the summary is the output: -o writes (or, -o -, prints) the JSON
+        _out(summary, "the summary")
+    elif not args.quiet:
+        print(summary, file=sys.stderr)
+    if not args.quiet:
+        for f in figures:
+            print(f"relayid: wrote the figure {f}", file=sys.stderr)
+        if args.html:
+            print(f"relayid: wrote the page {args.html}", file=sys.stderr)
+        if args.output is None:
+            print(
+                "relayid: no report written (-o REPORT.json writes it; -o - prints the JSON)",
+                file=sys.stderr,
+            )
+    return 0
+
+
+def _check_analyze_targets(args: argparse.Namespace, to_file: bool) -> None:
+    """The report, figure and page targets of ``analyze``, checked before any work."""
+    from ._fs import check_not_input
+
+    if to_file:  # an unusable target fails before any work
         _check_output_file(args.output)
         check_not_input(args.output, args.path, "report")
     if args.plot:  # a bad suffix or a missing extra fails before any work
@@ -356,37 +440,22 @@ def _analyze(args: argparse.Namespace) -> int:
         check_not_input(args.html, args.path, "page")
     if args.plot:
         check_not_input(args.plot, args.path, "figure")
-    rec, report = read_and_analyze(  # the recording too: figures from the same read
-        args.path,
-        **_read_kwargs(args),
-        options=_analysis_options(args, pv_range=args.pv_range, op_range=args.op_range),
-        jobs=args.jobs if args.jobs is not None else (os.cpu_count() or 1),
-    )
-    figures: list[str] = []
-    if args.plot:
-        from .plot import plot_report
 
-        figures = plot_report(report, rec, args.plot)
-    if args.output:
-        try:
-            write_report(report, args.output)
-        except OSError as err:
-            raise ConfigError(
-                f"{args.output}: cannot write the report ({err.strerror or err})"
-            ) from None
+
+def _is_url(p: str) -> bool:
+    from ._store import is_url
+
+    return is_url(p)
+
+
+def _write_report(report: Any, target: str, write_report: Any) -> None:
+    """The report at ``target``: a file (atomically), or an object at a URL (one PUT)."""
+    from ._store import is_url, write_bytes
+
+    if is_url(target):
+        write_bytes(target, report.to_json().encode("utf-8"))
     else:
-        _out(report.to_json(), "the report", end="")
-    if args.html:
-        from .html import write_page
-
-        write_page(report, args.html, recording=rec)
-    if not args.quiet:
-        print(format_summary(report.to_dict()), file=sys.stderr)
-        for f in figures:
-            print(f"relayid: wrote the figure {f}", file=sys.stderr)
-        if args.html:
-            print(f"relayid: wrote the page {args.html}", file=sys.stderr)
-    return 0
+        write_report(report, target)
 
 
 def _check_output_file(path: str) -> None:
@@ -406,6 +475,8 @@ def _check_output_file(path: str) -> None:
 def _signals(args: argparse.Namespace) -> int:
     import json
 
+    from ._words import count
+    from ._zones import local_text
     from .io import detect_format, list_signals
     from .io.ros.topics import list_topics
 
@@ -443,7 +514,7 @@ def _signals(args: argparse.Namespace) -> int:
                 _g(s.first_s),
                 _g(s.last_s),
                 _g(s.median_interval_s),
-                s.first_time or "-",
+                local_text(s.first_time, args.timezone) or "-",
             )
         )
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
@@ -457,15 +528,13 @@ def _signals(args: argparse.Namespace) -> int:
         )
     if other:
         lines.append(
-            f"{len(other)} topic(s) without a signal relayid can analyse (not analysable):"
+            f"{count(len(other), 'topic')} without a signal relayid can analyse (not analysable):"
         )
         tw = max(len(t["topic"]) for t in other)
         yw = max(len(t["type"]) for t in other)
         for t in other:
-            n = "?" if t["messages"] is None else str(t["messages"])
-            lines.append(
-                f"  {t['topic'].ljust(tw)}  {t['type'].ljust(yw)}  {n} message(s): {t['reason']}"
-            )
+            n = "? messages" if t["messages"] is None else count(t["messages"], "message")
+            lines.append(f"  {t['topic'].ljust(tw)}  {t['type'].ljust(yw)}  {n}: {t['reason']}")
     for w in warns:
         lines.append(f"warning [{w.code}]: {w.message}")
     _out("\n".join(lines), "the signals")
@@ -501,6 +570,7 @@ def _batch(args: argparse.Namespace) -> int:
         from .plot import require_matplotlib
 
         require_matplotlib()
+    _check_tags_options(args)
     result = run_batch(
         args.inputs,
         args.out,
@@ -514,6 +584,7 @@ def _batch(args: argparse.Namespace) -> int:
         prune=args.prune,
         plots=bool(args.plots),
         html=bool(args.html),
+        catalog=args.catalog,
         allow_empty=bool(args.allow_empty),
     )
     for e in result.output_errors:  # figures and pages the workers drew
@@ -530,7 +601,14 @@ def _batch(args: argparse.Namespace) -> int:
             print(f"relayid batch: {count(n, 'figure')} written", file=sys.stderr)
         if errors:
             return 1
-    if args.html:
+    if args.html and _is_url(args.out):
+        if not args.quiet:
+            print(
+                f"relayid batch: the pages are in {args.out}/reports/; index.html is written"
+                " for a local --out only",
+                file=sys.stderr,
+            )
+    elif args.html:
         from .html import write_batch_html
 
         pages = write_batch_html(args.out, config=args.config, force=False)
@@ -546,9 +624,59 @@ def _batch(args: argparse.Namespace) -> int:
             )
         if pages.errors:
             return 1
+    if args.tags:
+        _write_tags(args, result)
     if result.output_errors:
         return 1
     return result.exit_code
+
+
+def _check_tags_options(args: argparse.Namespace) -> None:
+    """``--tags`` and ``--tag-pattern`` checked before any work (one line each)."""
+    if args.tag_pattern is not None and not args.tags:
+        raise ConfigError("--tag-pattern needs --tags OUT.csv|OUT.parquet")
+    if not args.tags:
+        return
+    from .batch.tags import check_pattern, check_tags_target
+
+    check_tags_target(args.tags)
+    _tags_not_among_inputs(args.tags, args.inputs, args.out)
+    if args.tag_pattern is not None:
+        msg = check_pattern(args.tag_pattern)
+        if msg:
+            raise ConfigError(msg)
+
+
+def _tags_not_among_inputs(tags: str, inputs: Sequence[str], out: str) -> None:
+    """Refuse a tag file inside an input folder (outside ``--out``, which discovery skips):
+    the next batch would take it for a recording."""
+
+    def under(path: str, folder: str) -> bool:
+        f = os.path.realpath(folder)
+        return path == f or path.startswith(f.rstrip(os.sep) + os.sep)
+
+    t = os.path.realpath(tags)
+    if under(t, out):
+        return
+    for inp in inputs:
+        if os.path.isdir(inp) and under(t, inp):
+            raise ConfigError(
+                f"{tags}: is inside the input folder {inp}; the next batch would read the tag "
+                "file as a recording (write it into --out or elsewhere)"
+            )
+
+
+def _write_tags(args: argparse.Namespace, result: Any) -> None:
+    from ._words import count
+    from .batch.tags import write_batch_tags
+
+    n, notes = write_batch_tags(
+        args.tags, result.rows, args.out, config=args.config, pattern=args.tag_pattern
+    )
+    for note in notes:
+        print(f"relayid batch: note: {note}", file=sys.stderr)
+    if not args.quiet:
+        print(f"relayid batch: wrote {args.tags} ({count(n, 'tag row')})", file=sys.stderr)
 
 
 def _history(args: argparse.Namespace) -> int:
@@ -556,6 +684,13 @@ def _history(args: argparse.Namespace) -> int:
 
     from .batch import format_history, history, history_trend
 
+    if args.timezone is not None:
+        from ._zones import zone_of
+
+        try:
+            zone_of(args.timezone)
+        except ValueError as err:
+            raise ConfigError(f"--timezone: {err}") from None
     rows = history(args.loop, args.catalog)
     fmt = "json" if args.json else args.history_format
     if fmt == "json":
@@ -578,7 +713,7 @@ def _history(args: argparse.Namespace) -> int:
             w.writerow([csv_cell(vals.get(c)) for c in cols])
         _out(buf.getvalue(), "the history", end="")
     else:
-        _out(format_history(args.loop, rows), "the history")
+        _out(format_history(args.loop, rows, args.timezone), "the history")
     return 0
 
 

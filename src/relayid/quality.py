@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._words import count as _count
 from .estimate import Estimates, KpReference, PeriodValues, kp_arrays
 from .records import Estimate, Recording, RelayTest, TestWindow, Warning_
 from .results import BaselineSensitivity, Drift, NoiseLevel
@@ -367,10 +368,11 @@ def drift_corrected_kp(
     d = _detrended(rec, test, ref, ramp_t, beta)
     n = int(d.iy.size)
     su = float(np.sum(d.iu))
-    kp = float(np.sum(d.iy)) / su
+    # (no net input area once the drift is out: a small bias on a coarse, noisy log)
+    kp = float(np.sum(d.iy)) / su if su else math.nan
     se = None
     se_b = math.nan
-    if d.h >= 2:
+    if d.h >= 2 and su:
         se, se_b = _drift_errors(rec, test, ref, ramp_t, beta, d, kp)
     ci = None
     if se is not None and n >= 3:
@@ -579,7 +581,9 @@ def diagnose(window: TestWindow, estimates: Estimates) -> Diagnosis:
     warnings.extend(_settling_warnings(pv, n))
     gaps = [r for r in test.rejected if r.reason.startswith("gap")]
     if gaps:
-        warnings.append(Warning_("gap", f"{len(gaps)} period(s) rejected for gaps in the data"))
+        warnings.append(
+            Warning_("gap", f"{_count(len(gaps), 'period')} rejected for gaps in the data")
+        )
     # drift and baseline sensitivity
     info, w = drift(pv, test, ref)
     warnings.extend(w)

@@ -57,6 +57,103 @@ def test_parquet_page_checksum_mismatch_is_one_line(tmp_path):
     assert "\n" not in str(err.value) and "CRC" in str(err.value).upper()
 
 
+def _flip_in_a_page(p, column: str) -> None:
+    """One bit flipped in the last byte of ``column``'s chunk in the first row group: the data
+    of its last page (compressed), not a page header."""
+    rg = pq.ParquetFile(p).metadata.row_group(0)
+    [col] = [rg.column(i) for i in range(rg.num_columns) if rg.column(i).path_in_schema == column]
+    start = col.data_page_offset
+    if col.has_dictionary_page and col.dictionary_page_offset:
+        start = min(start, col.dictionary_page_offset)
+    data = bytearray(p.read_bytes())
+    data[start + col.total_compressed_size - 1] ^= 0x01
+    p.write_bytes(bytes(data))
+
+
+def _summary_rows() -> list[dict[str, object]]:
+    return [
+        {"input": f"log{i}.csv", "loop": "TIC101", "test": 1, "Kp": 0.9 + i / 100, "ok": "yes"}
+        for i in range(50)
+    ]
+
+
+@pytest.mark.parametrize("what", ["wide", "long", "summary"])
+def test_relayids_own_parquet_files_carry_page_checksums(tmp_path, what):
+    """What relayid writes as Parquet (``write_parquet``: exports and the sample logs, wide and
+    long; a batch's ``summary.parquet``) has page CRCs: read back with verification it is the
+    data written, and one flipped bit in a page is a CRC failure (without CRCs pyarrow has
+    nothing to verify and reads on)."""
+    from relayid.batch.summary import write_summary
+
+    s = relay()
+    if what == "summary":
+        write_summary(_summary_rows(), tmp_path)
+        p, column = tmp_path / "summary.parquet", "Kp"
+        want = [r["Kp"] for r in _summary_rows()]
+    else:
+        p, column = tmp_path / f"{what}.parquet", "LOOP7.PV" if what == "wide" else "value"
+        writers.write_parquet(p, s, EPOCH, layout=what)
+        want = s["LOOP7.PV"][1] if what == "wide" else None
+    got = pq.read_table(p, page_checksum_verification=True).column(column).to_pylist()
+    if want is not None:
+        np.testing.assert_array_equal(got, want)
+    else:  # long: the PV rows among the OP rows
+        np.testing.assert_array_equal(sorted(got), sorted([*s["LOOP7.PV"][1], *s["LOOP7.OP"][1]]))
+    _flip_in_a_page(p, column)
+    with pytest.raises(OSError, match="CRC checksum verification failed"):
+        pq.read_table(p, page_checksum_verification=True)
+    if what != "summary":  # relayid's reader verifies them: one line naming the file
+        with pytest.raises(ReaderError, match=rf"{what}\.parquet: damaged Parquet file") as err:
+            rio.read(p, u="LOOP7.OP", y="LOOP7.PV")
+        assert "\n" not in str(err.value) and "CRC" in str(err.value).upper()
+
+
+@pytest.mark.parametrize("name", ["ex3_fopdt.parquet", "ex4_sopdt_50ms.long.parquet"])
+def test_the_committed_parquet_sample_logs_carry_page_checksums(tmp_path, name):
+    import shutil
+
+    from helpers import REPO
+
+    p = tmp_path / name
+    shutil.copy(REPO / "sample_logs" / name, p)
+    column = "value" if ".long." in name else "TIC101.PV"
+    pq.read_table(p, page_checksum_verification=True)
+    _flip_in_a_page(p, column)
+    with pytest.raises(OSError, match="CRC checksum verification failed"):
+        pq.read_table(p, page_checksum_verification=True)
+
+
+def _text_column(values: list[bytes]) -> pa.Array:
+    """A string array of these bytes as they are (pyarrow checks nothing when built so)."""
+    offsets = np.concatenate([[0], np.cumsum([len(v) for v in values])]).astype(np.int32)
+    return pa.Array.from_buffers(
+        pa.string(), len(values), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(values))]
+    )
+
+
+@pytest.mark.parametrize("damage", [None, "byte", "split"])
+def test_text_values_that_are_not_utf8_are_caught_ascii_or_not(tmp_path, damage):
+    """PV stored as text: all ASCII (read, the check one pass over the bytes), one byte 0xff,
+    or an "é" split across two values (the column's bytes are valid UTF-8 as a whole, its
+    values are not): one line naming the column."""
+    s = relay()
+    t = s["LOOP7.PV"][0]
+    vals = [f"{v:.17g}".encode() for v in s["LOOP7.PV"][1]]
+    if damage == "byte":
+        vals[300] = vals[300][:3] + b"\xff" + vals[300][3:]
+    elif damage == "split":
+        vals[300], vals[301] = vals[300] + b"\xc3", b"\xa9" + vals[301]
+        b"".join(vals).decode("utf-8")  # valid as a whole
+    p = tmp_path / "text.parquet"
+    pq.write_table(pa.table({"time_s": t, "OP": s["LOOP7.OP"][1], "PV": _text_column(vals)}), p)
+    if damage is None:
+        rec = rio.read(p, u="OP", y="PV")
+        np.testing.assert_array_equal(rec.y.values, s["LOOP7.PV"][1])
+        return
+    with pytest.raises(ReaderError, match=r"text\.parquet: column 'PV' holds text that is not"):
+        rio.read(p, u="OP", y="PV")
+
+
 def _long(tmp_path, name="long.parquet"):
     s = relay()
     p = tmp_path / name

@@ -1,7 +1,8 @@
 """Readers: every supported file becomes the same :class:`~relayid.records.Recording`.
 
 Formats are detected by content, in a fixed order (ObsPy-style sniffing): a directory holding
-``metadata.yaml`` (ROS 2 bag), the MCAP magic, ``#ROSBAG V2.0``, ``PAR1`` (Parquet), then CSV.
+``metadata.yaml`` (ROS 2 bag), the MCAP magic, ``#ROSBAG V2.0``, ``PAR1`` (Parquet), an Excel
+workbook (a zip holding ``xl/workbook.xml``, or an OLE2 ``.xls``), then CSV.
 ``format=`` skips detection.  Each format lives in its own module with
 
 * ``sniff(path) -> bool`` -- never raises, leaves no file open;
@@ -19,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from .._store import is_url, open_input, url_of
 from ..errors import ReaderError, UnknownFormatError
 from ..records import Recording
 from ._base import (
@@ -73,6 +75,11 @@ def _ros2bag_file(path: str, head: bytes) -> bool:
     return os.path.basename(path) == "metadata.yaml" or head.startswith(SQLITE_MAGIC)
 
 
+def _workbook(path: str, head: bytes) -> bool:
+    """An ``.xlsx`` (a zip) or an ``.xls`` (an OLE2 file)."""
+    return head.startswith(b"PK\x03\x04") or head.startswith(b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1")
+
+
 # One loader per format, each with a literal import, so that the table is visible to static
 # tools and a reader's heavy imports happen only when that format is sniffed or read.
 
@@ -101,6 +108,12 @@ def _parquet() -> Reader:
     return parquet
 
 
+def _excel() -> Reader:
+    from .tabular import excel
+
+    return excel
+
+
 def _csv() -> Reader:
     from .tabular import csv
 
@@ -115,6 +128,7 @@ FORMATS: dict[str, Format] = {
         Format("mcap", "relayid.io.ros.mcap", _mcap, _starts_with(MCAP_MAGIC)),
         Format("rosbag1", "relayid.io.ros.bag1", _rosbag1, _starts_with(ROSBAG1_MAGIC)),
         Format("parquet", "relayid.io.tabular.parquet", _parquet, _starts_with(PARQUET_MAGIC)),
+        Format("excel", "relayid.io.tabular.excel", _excel, _workbook),
         Format("csv", "relayid.io.tabular.csv", _csv),
     )
 }
@@ -134,14 +148,38 @@ def _candidates(p: str) -> list[str]:
     """The formats whose sniffer could recognise ``p`` (:attr:`Format.could_be`), in
     detection order; every format for a directory or a file that cannot be opened (the
     sniffers say no; the reader then says why)."""
-    if os.path.isdir(p):
-        return list(FORMATS)
+    names = [n for n in FORMATS if n in URL_FORMATS] if is_url(p) else list(FORMATS)
+    if not is_url(p) and os.path.isdir(p):
+        return names
     try:
-        with open(p, "rb") as f:
+        with open_input(p) as f:
             head = f.read(16)
     except OSError:
-        return list(FORMATS)
-    return [name for name, f in FORMATS.items() if f.could_be(p, head)]
+        return names
+    return [name for name in names if FORMATS[name].could_be(p, head)]
+
+
+#: the formats read from a URL (``s3://...``): one object each, read through fsspec (a ROS
+#: bag -- a folder, or a file the rosbags library opens by path -- is read from a local path)
+URL_FORMATS = ("mcap", "parquet", "csv")
+
+
+def _path(path: Any) -> str:
+    """The text of a path or a URL, or the URL of an open fsspec file
+    (:func:`relayid._store.url_of`)."""
+    if not isinstance(path, (str, os.PathLike)):
+        url = url_of(path)
+        if url is not None:
+            return url
+    return str(os.fspath(path))
+
+
+def _check_url_format(p: str, fmt: str) -> None:
+    if is_url(p) and fmt not in URL_FORMATS:
+        raise ReaderError(
+            f"{p}: relayid reads {fmt} recordings from local paths only (from a URL: "
+            f"{', '.join(URL_FORMATS)}); copy it down first"
+        )
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
@@ -154,9 +192,9 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     UnknownFormatError
         No reader recognises the content.
     """
-    p = os.fspath(path)
+    p = _path(path)
     check_input(p)
-    if os.path.isfile(p) and os.path.getsize(p) == 0:
+    if not is_url(p) and os.path.isfile(p) and os.path.getsize(p) == 0:
         raise ReaderError(f"{p}: the file is empty")
     for fmt in _candidates(p):
         sniff = _reader(fmt).sniff
@@ -165,11 +203,13 @@ def detect_format(path: str | os.PathLike[str]) -> str:
                 return fmt
         except Exception:  # a sniffer must never raise; treat as "not mine"
             continue
-    raise UnknownFormatError(f"{p}: not a recording relayid can read (CSV, Parquet, MCAP, ROS bag)")
+    raise UnknownFormatError(
+        f"{p}: not a recording relayid can read (CSV, Parquet, Excel, MCAP, ROS bag)"
+    )
 
 
 def read(
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str] | Any,
     *,
     u: str | None = None,
     y: str | None = None,
@@ -183,7 +223,9 @@ def read(
 
     Parameters
     ----------
-    path : file or ROS 2 bag directory
+    path : file, ROS 2 bag directory, URL or open fsspec file
+        A URL (``s3://bucket/x.parquet``, any fsspec protocol) is read through fsspec: Parquet
+        by range requests, CSV streamed, MCAP read once into memory (:mod:`relayid._store`).
     u, y, sp : str or None
         Names of the controller output, the measurement and (optional) the setpoint: a column, a
         tag of a long export, or ``/topic.field``.  With ``u``/``y`` None the names are picked
@@ -201,22 +243,51 @@ def read(
     ------
     ReaderError, UnknownFormatError, SignalNotFoundError
     """
-    p = os.fspath(path)
-    check_input(p)
+    p = _path(path)
+    if format is not None:  # (detect_format checks the input first)
+        check_input(p)
     opts = options or ReadOptions(**option_kwargs)
+    check_timezone(opts.timezone, p)
     fmt = format or detect_format(p)
+    _check_url_format(p, fmt)
     roles: dict[str, str | None] = {"u": u, "y": y, "sp": sp}
     if y0_from is not None:
         roles["ambient"] = y0_from
-    return _reader(fmt).read(p, roles, opts)
+    rec = _reader(fmt).read(p, roles, opts)
+    if opts.timezone is not None and rec.zone != opts.timezone:
+        # the zone asked for is the zone shown, also for times the file gives with a zone
+        import dataclasses
+
+        rec = dataclasses.replace(rec, zone=opts.timezone)
+    return rec
+
+
+def check_timezone(zone: str | None, path: str) -> None:
+    """Refuse an unknown ``--timezone`` (with one line naming the file), also for a file
+    whose times carry their own zone.
+
+    Raises
+    ------
+    ReaderError
+    """
+    if zone is None:
+        return
+    from .._zones import zone_of
+
+    try:
+        zone_of(zone)
+    except ValueError as err:
+        raise ReaderError(f"{path}: {err} (--timezone)") from None
 
 
 def list_signals(
     path: str | os.PathLike[str], *, format: str | None = None, options: ReadOptions | None = None
 ) -> list[SignalSummary]:
     """Every signal the file offers, with sample count, first/last time and median interval."""
-    p = os.fspath(path)
+    p = _path(path)
     check_input(p)
     opts = options or ReadOptions()
+    check_timezone(opts.timezone, p)
     fmt = format or detect_format(p)
+    _check_url_format(p, fmt)
     return _reader(fmt).list_signals(p, opts)

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 from .._fs import atomic_write_text
 from .._json import finite_tree
 from .._version import __version__
+from .._zones import local_text, zone_name
 from ..records import Estimate, ModelFit, RejectedTest, Warning_, merge_warnings
 from ..results import (
     BaselineSensitivity,
@@ -236,6 +237,23 @@ class Report:
 
         return report_html(self)
 
+    def __repr__(self) -> str:
+        """One line: the source, its format and the tests (``print(report)`` printed the
+        whole report, 28 kB; ``to_json()`` gives it all, ``format_summary`` the tables)."""
+        from .._words import count
+
+        src = self.source_info
+        tests = ", ".join(repr(t) for t in self.results()[:3])
+        more = f", ... ({self.n_analysed} tests)" if len(self.results()) > 3 else ""
+        return (
+            f"<relayid Report of {src.path!r} ({src.format}): "
+            f"{count(self.n_analysed, 'relay test')} analysed"
+            f"{', ' + count(len(self.warnings), 'warning') if self.warnings else ''}"
+            f"{': ' + tests + more if tests else ''}>"
+        )
+
+    __str__ = __repr__
+
 
 @dataclass(frozen=True)
 class TestResult:
@@ -246,6 +264,22 @@ class TestResult:
 
     report: Report
     index: int
+
+    def __repr__(self) -> str:
+        """One line: the test (and phase), its Kp and Ku, the exact Ku and the recommended
+        model (``print(report.test(0))`` printed its report whole)."""
+
+        def g(name: str) -> str:
+            e = self.estimates.get(name)
+            return "-" if e is None or e.value is None else f"{e.value:.5g}"
+
+        ult, rec = self.ultimate, self.recommended
+        phase = f" phase {self.phase}" if self.phase else ""
+        exact = f", Ku exact {ult.Ku:.5g}" if ult is not None else ""
+        model = f", {rec.structure} ({rec.method})" if rec is not None else ", no trusted model"
+        return f"<test {self.test_id}{phase}: Kp {g('Kp')}, Ku {g('Ku')}{exact}{model}>"
+
+    __str__ = __repr__
 
     @property
     def entry(self) -> Mapping[str, Any]:
@@ -429,6 +463,7 @@ def build_report(
             for r in ("u", "y", "sp")
         },
         "epoch": rec.epoch.isoformat() if rec.epoch is not None else None,
+        "timezone": zone_name(rec.zone) if rec.epoch is not None else None,
         "samples": {r: len(s) for r, s in rec.signals.items()},
     }
     if src.details:
@@ -645,8 +680,9 @@ def format_summary(report: Mapping[str, Any]) -> str:
     their 95 % intervals, the exact ultimate point, the models, the recommended one, the
     suggested tuning and the warnings, as aligned tables (at most about 100 columns)."""
     lines = _summary_head(report)
+    zone = report["source"].get("timezone")
     for i, t in enumerate(report["tests"]):
-        lines += _summary_header(i, t)
+        lines += _summary_header(i, t, zone)
         lines += _summary_lead(t)
         lines += _table(_estimate_rows(t), right=(1,))
         lines += _summary_models(t)
@@ -659,6 +695,8 @@ def format_summary(report: Mapping[str, Any]) -> str:
 def _summary_head(report: Mapping[str, Any]) -> list[str]:
     """The summary's first lines: the source, the report's warnings, the tests found and those
     not analysed."""
+    from .._words import count
+
     lines = [f"relayid {report['relayid_version']}: {report['source']['path']}"]
     for w in report.get("warnings", []):
         lines.append(f"  warning [{w['code']}]: {w['message']}")
@@ -666,17 +704,19 @@ def _summary_head(report: Mapping[str, Any]) -> list[str]:
     rejected = report.get("rejected_tests") or []
     if found is not None and (found > 1 or rejected):
         lines.append(
-            f"{found} relay test(s) found, {report.get('tests_analysed', found)} analysed"
+            f"{count(found, 'relay test')} found, {report.get('tests_analysed', found)} analysed"
             + (f", {len(rejected)} not:" if rejected else "")
         )
+        zone = report["source"].get("timezone")
         for r in rejected:
-            when = r.get("start_time") or f"{_fmt(r['start_s'])} s"
+            when = local_text(r.get("start_time"), zone) or f"{_fmt(r['start_s'])} s"
             lines.append(f"  test {r['test']} at {when}: {r['reason']}")
     return lines
 
 
-def _summary_header(i: int, t: Mapping[str, Any]) -> list[str]:
-    """The relay and the window of the ``i``-th entry of ``tests[]``."""
+def _summary_header(i: int, t: Mapping[str, Any], zone: str | None = None) -> list[str]:
+    """The relay and the window of the ``i``-th entry of ``tests[]`` (its times in ``zone``,
+    with the zone)."""
     r = t["relay"]
     label = f"test {t['test']}, phase {t['phase']}" if "test" in t else f"test {i + 1}"
     win = t["window"]
@@ -685,7 +725,7 @@ def _summary_header(i: int, t: Mapping[str, Any]) -> list[str]:
         f"delta_o={_fmt(r['delta_o'])}, {t['periods']['count']} settled periods",
         f"  window {_fmt(win['start_s'])}-{_fmt(win['end_s'])} s"
         + (
-            f" ({win['start_time'][:19]} to {win['end_time'][:19]})"
+            f" ({local_text(win['start_time'], zone)} to {local_text(win['end_time'], zone)})"
             if win.get("start_time")
             else ""
         ),

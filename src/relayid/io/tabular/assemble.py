@@ -107,13 +107,16 @@ def long_signals(
     chosen: Mapping[str, str],
     sample_time: float | None,
     warnings: list[Warning_],
+    grouped: tuple[list[str], list[Any]] | None = None,
 ) -> list[RawSignal]:
     """The chosen tags of a long export (rows of tag, time, value[, quality][, unit]) as raw
-    signals, each on its own rows' times; the times are parsed once for all tags."""
+    signals, each on its own rows' times; the times are parsed once for all tags.
+    ``grouped``: :func:`~.layout.group_rows` of the table's tag column, when the caller has
+    it."""
     import pyarrow as pa
 
     times_all = layout_times(path, table, layout, sample_time, warnings) if layout.time else None
-    names, groups = group_rows(table.column(layout.tag))
+    names, groups = grouped if grouped is not None else group_rows(table.column(layout.tag))
     rows_of = dict(zip(names, groups, strict=True))
     raws = []
     for role, name in chosen.items():
@@ -220,7 +223,9 @@ def assemble(
     src = SourceInfo(
         path, fmt, digest, {r.role: r.name for r in raws}, details, pending_sha256=pending
     )
-    return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)))
+    zones = {r.times.zone for r in raws}
+    zone = timezone if naive else (zones.pop() if len(zones) == 1 else None)
+    return Recording(signals, src, epoch, tuple(dict.fromkeys(warnings)), zone=zone)
 
 
 # a signal after its bad samples are dropped: the raw signal, its times (ns or s), its values
@@ -334,6 +339,8 @@ def first_plausible(arrays: Sequence[np.ndarray]) -> int:
     from ...screen import stray_masks
 
     arrs = [a for a in arrays if a.size]
+    if all(a.size < 2 or bool(np.all(a[1:] >= a[:-1])) for a in arrs):
+        return _first_plausible_sorted(arrs)
     ref = min(int(a.min()) for a in arrs)
     secs = [(a.astype(np.float64) - float(ref)) / NS for a in arrs]
     masks = stray_masks(secs)
@@ -341,13 +348,51 @@ def first_plausible(arrays: Sequence[np.ndarray]) -> int:
     return min(firsts) if firsts else ref
 
 
+class _Seconds:
+    """Sorted UTC ns as seconds since ``ref`` where sliced or indexed (as
+    :func:`first_plausible` converts them: float64, less ``ref``, over 1e9)."""
+
+    def __init__(self, a: np.ndarray, ref: int) -> None:
+        self.a, self.ref = a, float(ref)
+
+    def __getitem__(self, k: Any) -> Any:
+        return (np.asarray(self.a[k]).astype(np.float64) - self.ref) / NS
+
+
+def _first_plausible_sorted(arrs: list[np.ndarray]) -> int:
+    """:func:`first_plausible` of sorted arrays: the stray limits from their ends, then a
+    bisection for each array's first sample inside them (the general rule converted every
+    stamp to seconds and masked them: 0.2 s of a month's read at 1 s)."""
+    from ...screen import stray_limits_sorted
+
+    ref = min(int(a[0]) for a in arrs)
+    secs = [_Seconds(a, ref) for a in arrs]
+    lim = stray_limits_sorted(secs, sum(a.size for a in arrs))  # type: ignore[arg-type]
+    if lim is None:
+        return ref
+    firsts = []
+    for a, s in zip(arrs, secs, strict=True):
+        lo, hi = 0, a.size  # the first sample at or above the lower limit
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if s[mid] >= lim[0]:
+                hi = mid
+            else:
+                lo = mid + 1
+        if lo < a.size and s[lo] <= lim[1]:
+            firsts.append(int(a[lo]))
+    return min(firsts) if firsts else ref
+
+
 def seconds_since(tt: np.ndarray, epoch_ns: int) -> np.ndarray:
     """``(tt - epoch_ns) / 1e9`` [s] as float64, without the int64 overflow of a stamp more than
     292 years from the epoch (those, strays, are split into whole seconds and the rest)."""
-    ts = np.subtract(tt, epoch_ns).astype(np.float64)
+    ts: np.ndarray = np.subtract(tt, epoch_ns).astype(np.float64)
     np.divide(ts, NS, out=ts)
     lim = 1 << 62
     lo, hi = max(epoch_ns - lim, -(1 << 63)), min(epoch_ns + lim, (1 << 63) - 1)
+    if tt.size == 0 or (int(tt.min()) >= lo and int(tt.max()) <= hi):
+        return ts  # (two reductions, no masks: the usual case)
     far = (tt < lo) | (tt > hi)
     if far.any():
         f = tt[far]

@@ -30,6 +30,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..._store import is_url, open_input
+from ..._store import version as store_version
 from ...errors import ReaderError
 from ...records import Recording, Warning_
 from .._base import BackgroundHash, ReadOptions, SignalList
@@ -46,7 +48,7 @@ from .layout import Layout, detect_layout, group_rows, tag_mask, time_unit_from_
 from .times import STYLES
 from .values import STATE_BY_KEY, bool_array, good_samples
 
-__all__ = ["sniff", "read", "list_signals", "dialect", "Dialect"]
+__all__ = ["sniff", "read", "list_signals", "dialect", "Dialect", "title_rows", "header_rows"]
 
 _HEAD = 1 << 16
 _MAX_HEAD = 1 << 26  # a header line may be read up to this long
@@ -101,7 +103,7 @@ def _fields(line: str, delim: str) -> list[str]:
         return [line]
 
 
-_CACHE: dict[tuple[str, int, int], Dialect] = {}
+_CACHE: dict[tuple[str, int, int | str], Dialect] = {}
 
 
 def dialect(path: str, *, strict: bool = True) -> Dialect:
@@ -114,8 +116,11 @@ def dialect(path: str, *, strict: bool = True) -> Dialect:
         Unreadable, not text, empty, or no line with two or more fields.
     """
     try:
-        st = os.stat(path)
-        key: tuple[str, int, int] | None = (os.path.abspath(path), st.st_size, st.st_mtime_ns)
+        if is_url(path):  # its size and ETag as the store said at the start of this read
+            key: tuple[str, int, int | str] | None = store_version(path)
+        else:
+            st = os.stat(path)
+            key = (os.path.abspath(path), st.st_size, st.st_mtime_ns)
     except OSError:
         key = None
     d = _CACHE.get(key) if key is not None else None
@@ -151,7 +156,7 @@ def _dialect(path: str) -> Dialect:
         )
     cells, ncols, neg_i, delim = best
     hi, block = _data_block(lines, nonblank, -neg_i, delim, ncols, cells // ncols)
-    has_header, names, data, units, data_start = _header(block, nonblank, hi, ncols)
+    has_header, names, data, units, data_start = header_rows(block, nonblank, hi, ncols)
     return Dialect(
         encoding=encoding,
         delimiter=delim,
@@ -171,7 +176,7 @@ def _head_lines(path: str) -> tuple[str, list[str]]:
     ``_MAX_LINES``, no trailing empty line)."""
     size = _HEAD
     try:
-        with open(path, "rb") as f:
+        with open_input(path) as f:
             head = f.read(size + 1)
             # a header longer than the head (12,000 columns): read on until two lines end in
             # it (a cut header gave a false "duplicate column names")
@@ -222,8 +227,12 @@ def _data_block(
     lines: list[str], nonblank: list[int], hi: int, delim: str, ncols: int, run: int
 ) -> tuple[int, list[list[str]]]:
     """The index of the block's first line (the header, if any) and the block's rows split
-    into fields."""
+    into fields (title rows at its top left out, :func:`title_rows`)."""
     block = [_fields(lines[i], delim) for i in nonblank if i >= hi][:run]
+    titles = title_rows(block)
+    if titles:
+        hi = [i for i in nonblank if i >= hi][titles]
+        block = block[titles:]
     if len(block) > 1 and _like(_kinds(block[0]), _kinds(block[1])):
         # the block starts with data: a junk row (a wrong number of fields) cut the data in
         # the head; the data and the header go on above it
@@ -233,7 +242,32 @@ def _data_block(
     return hi, block
 
 
-def _header(
+def title_rows(block: list[list[str]]) -> int:
+    """How many rows at the top of a block are titles above the header, not the header: a
+    title (``PI DataLink export;;``, ``Server: PISRV01;;``) has text in its first field, fewer
+    non-empty fields than the rows below it and only empty ones after its last text; the
+    header under the titles holds text.  (A header with an unnamed first column,
+    ``;TIC101.OP;TIC101.PV``, is not a title.)"""
+
+    def filled(row: list[str]) -> int:
+        return sum(1 for f in row if f.strip())
+
+    k = 0
+    while k + 2 < len(block):
+        row = block[k]
+        below = max(filled(r) for r in block[k + 1 : k + 6])
+        n = filled(row)
+        packed = all(f.strip() for f in row[:n]) and n >= 1
+        text = "x" in _kinds(row)
+        if not (packed and text and n < below):
+            break
+        k += 1
+    if k and "x" not in _kinds(block[k]):
+        return 0  # no header under them: the first row stays the header, as before
+    return k
+
+
+def header_rows(
     block: list[list[str]], nonblank: list[int], hi: int, ncols: int
 ) -> tuple[bool, list[str], list[list[str]], list[str] | None, int | None]:
     """``(has_header, names, data rows, units, data_start)`` of a block: a first row not all
@@ -345,7 +379,7 @@ def _not_utf8(path: str) -> bool:
 
     dec = codecs.getincrementaldecoder("utf-8")()
     try:
-        with open(path, "rb") as f:
+        with open_input(path) as f:
             while block := f.read(1 << 22):
                 dec.decode(block)
             dec.decode(b"", final=True)
@@ -430,7 +464,11 @@ def _read_table(
     hook = sys.unraisablehook  # pyarrow reports a row it cannot decode for the handler there
     sys.unraisablehook = lambda _u: None
     try:
-        table = pacsv.read_csv(path, read_options=ro, parse_options=po, convert_options=co)
+        if is_url(path):  # streamed from the store in pyarrow's blocks
+            with open_input(path) as src:
+                table = pacsv.read_csv(src, read_options=ro, parse_options=po, convert_options=co)
+        else:
+            table = pacsv.read_csv(path, read_options=ro, parse_options=po, convert_options=co)
     except pa.ArrowInvalid as err:
         msg = str(err).splitlines()[0] if str(err) else type(err).__name__
         if "straddl" in msg and block < _MAX_BLOCK:  # a line longer than the block
@@ -584,6 +622,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         table = table.filter(bool_array(tag_mask(table.column(layout.tag), list(chosen.values()))))
         raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
+    _file_zone(path, d, layout, raws)
     return assemble(
         path,
         "csv",
@@ -594,6 +633,35 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         sha256=digest if digest is not None else BackgroundHash(path),
         defer=opts.defer_hash,
     )
+
+
+def _file_zone(path: str, d: Dialect, layout: Layout, raws: list[Any]) -> None:
+    """The zone of times pyarrow's parser read with a UTC offset (it keeps none): the one
+    offset of the first and last rows' times (``+01:00``), else none (UTC; a file whose offset
+    changes, at a DST change, has no one zone), set on the raw signals' times."""
+    from .times import sample_zone
+
+    utc = [r for r in raws if r.times.kind == "utc" and r.times.style.startswith("timestamp")]
+    if not utc or layout.time is None or layout.date is not None or layout.time not in d.names:
+        return
+    k = d.names.index(layout.time)
+    texts: list[str] = []
+    try:
+        with open(path, "rb") as f:
+            head = f.read(_HEAD)
+            f.seek(max(0, os.path.getsize(path) - _HEAD))
+            tail = f.read(_HEAD)
+    except OSError:
+        return
+    for chunk, rows in ((head, slice(1, 21)), (tail, slice(-20, -1))):
+        lines = re.split(r"\r\n|\n|\r", chunk.decode(d.encoding, errors="replace"))
+        for line in lines[rows]:
+            fields = _fields(line, d.delimiter)
+            if len(fields) == len(d.names) and re.match(STYLES[0][1], fields[k].strip()):
+                texts.append(fields[k].strip())
+    zone = sample_zone(texts) if texts else None
+    for r in utc:
+        r.times.zone = zone
 
 
 def list_signals(path: str, opts: ReadOptions) -> SignalList:

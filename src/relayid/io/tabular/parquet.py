@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._store import is_url, open_input
 from ...errors import ReaderError, TruncatedFileError
 from ...records import Recording, Warning_, first_few
 from .._base import PARQUET_MAGIC, BackgroundHash, ReadOptions, SignalList
@@ -37,8 +38,8 @@ __all__ = ["sniff", "read", "list_signals"]
 def sniff(path: str) -> bool:
     """True when the file starts with the Parquet magic ``PAR1`` (never raises)."""
     try:
-        with open(path, "rb") as f:
-            return f.read(4) == PARQUET_MAGIC
+        with open_input(path) as f:
+            return bool(f.read(4) == PARQUET_MAGIC)
     except OSError:
         return False
 
@@ -55,12 +56,16 @@ def _open(path: str, tag: str | None = None) -> Any:
     try:
         # page CRCs (written by pyarrow with ``write_page_checksum``, by Spark, ...) verified:
         # a flipped bit in a value page is an error, not a different sample
+        # a URL: pyarrow reads the fsspec file by range requests (the footer, then the column
+        # chunks of the row groups it is asked for)
         return pq.ParquetFile(
-            path, read_dictionary=[tag] if tag else None, page_checksum_verification=True
+            open_input(path) if is_url(path) else path,
+            read_dictionary=[tag] if tag else None,
+            page_checksum_verification=True,
         )
     except (pa.ArrowException, OSError, ValueError) as err:
         try:
-            with open(path, "rb") as f:
+            with open_input(path) as f:
                 start = f.read(4)
                 f.seek(0, 2)
                 size = f.tell()
@@ -88,17 +93,35 @@ def _guard(path: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
 
 def _utf8_checked(path: str, table: Any) -> Any:
     """``table``, its text columns checked to be UTF-8 (Parquet does not check it on reading:
-    a flipped bit in a tag or a text value raised UnicodeDecodeError or ArrowInvalid later)."""
+    a flipped bit in a tag or a text value raised UnicodeDecodeError or ArrowInvalid later).
+
+    pyarrow's full validation checks each value (0.20 s for 17 M values of a plain text
+    column, 13 % of reading it); a chunk whose data bytes are all ASCII is valid UTF-8 whatever
+    its value boundaries, which one vectorised pass tells (0.03 s, 2 %), so only a chunk with
+    a byte >= 0x80 is validated value by value.  Dictionary columns (the tags: read as
+    dictionaries) are validated fully: their text is the dictionary, a few values."""
     import pyarrow as pa
 
     for name, col in zip(table.column_names, table.columns, strict=True):
         t = col.type.value_type if pa.types.is_dictionary(col.type) else col.type
         if pa.types.is_string(t) or pa.types.is_large_string(t):
             try:
-                col.validate(full=True)
+                for chunk in col.chunks:
+                    if pa.types.is_dictionary(chunk.type) or not _ascii(chunk):
+                        chunk.validate(full=True)
             except pa.ArrowInvalid as err:
                 raise ReaderError(f"{path}: column {name!r} holds text that is not UTF-8") from err
     return table
+
+
+def _ascii(chunk: Any) -> bool:
+    """Every byte of a (large) string array's data buffer is below 0x80 (its structure
+    checked first, cheaply)."""
+    import numpy as np
+
+    chunk.validate()
+    data = chunk.buffers()[2]
+    return data is None or data.size == 0 or int(np.frombuffer(data, np.uint8).max()) < 0x80
 
 
 def schema_layout(path: str, schema: Any, opts: ReadOptions) -> Layout:
@@ -344,15 +367,17 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
         chosen = {}
         notes = []
         table = None
+        grouped = None  # (the rows of each tag of the table read: once, for long_signals too)
         warnings += stats_warnings(path, pf, layout.tag)
         if roles.get("u") and roles.get("y"):
             table, n_rg, nulls = _read_long(path, pf, layout, wanted)
-            found, _ = group_rows(table.column(layout.tag))
-            if set(wanted) <= set(found):
-                chosen, notes = resolve_roles(found, roles, path=path)
+            grouped = group_rows(table.column(layout.tag))
+            if set(wanted) <= set(grouped[0]):
+                chosen, notes = resolve_roles(grouped[0], roles, path=path)
         if not chosen:  # pick names, or explain which are missing
             chosen, notes = resolve_roles(_all_tags(path, pf, layout), roles, path=path)
             table, n_rg, nulls = _read_long(path, pf, layout, list(chosen.values()))
+            grouped = None
         assert table is not None
         warnings += null_tag_warning(path, nulls, layout.tag)
         details.update(
@@ -362,7 +387,7 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
             row_groups_read=n_rg,
             rows_read=table.num_rows,
         )
-        raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings)
+        raws = long_signals(path, table, layout, chosen, opts.sample_time, warnings, grouped)
     warnings += [Warning_("signals-picked", f"{path}: {n}") for n in notes]
     return assemble(
         path,
