@@ -575,3 +575,23 @@ def test_switch_instants_solver_finds_the_first_crossing_to_float_resolution():
     # -cos(5 pi x) rises through zero at x = 0.1, falls at 0.3, rises at 0.5 ...: the first
     first = _first_past(lambda q: -np.cos(5 * np.pi * (q - 100.0)), np.r_[100.0], np.r_[101.0])
     assert abs(first[0] - 100.1) < 1e-12
+
+
+def test_a_model_whose_gain_misses_the_area_ratio_kp_is_not_trusted():
+    """The biased relay's point at w = 0: on the inverse-response plant (true gain 1) logged
+    every 8th scan, every non-integrating candidate is checked against the area-ratio Kp, and
+    each whose gain misses it by more than its tolerance is refused for that reason."""
+    _rec, rep = _inverse_response_log(8)
+    t = rep["tests"][0]
+    kp = t["estimates"]["Kp"]
+    assert kp["ci95"][0] < 1.0 < kp["ci95"][1]  # the measured Kp holds the true gain
+    checked = [c for c in t["trust"]["candidates"] if "gain" in c]
+    assert checked
+    for c in checked:
+        g = c["gain"]
+        half = 0.5 * (kp["ci95"][1] - kp["ci95"][0]) / kp["value"]
+        assert g["tolerance"] == pytest.approx(max(0.15, 3 * half), rel=1e-12)
+        assert g["ok"] is (g["rel_error"] <= g["tolerance"])
+        if not g["ok"]:
+            assert not c["trusted"] and "misses the area-ratio Kp" in c["reason"]
+    assert any(not c["gain"]["ok"] for c in checked)

@@ -484,7 +484,7 @@ class _Steps:
                     rp = replay(rec, test, self.est, cplant, cand, tolerance=opts.trust_tolerance)
                 except (ValueError, FitError) as err:
                     rp_err = str(err)
-            check = _trust(cand, cplant, H, rp, rp_err, opts)
+            check = _trust(cand, cplant, H, rp, rp_err, opts, self.est.get("Kp"))
             tried.append(check)
             if n_cand == 0:
                 self._warn_replay(cand, check, rp_err)
@@ -537,7 +537,9 @@ class _Steps:
             "amplitude within what the test's noise leaves open where that is wider; a test "
             "too short to settle in the replay: its logged periods and switch instants) and "
             f"agrees with the measured fundamental (within {100 * tol:g} %, or its 95 % "
-            f"radius where that is wider, up to {100 * EVIDENCE_CAP * tol:g} %)"
+            f"radius where that is wider, up to {100 * EVIDENCE_CAP * tol:g} %), and its gain "
+            f"the area-ratio Kp where the test gives one (within {100 * EVIDENCE_CAP * tol:g} %, "
+            "or 3 half-widths of its interval where that is wider)"
         )
         self.trust = Trust(rec_fit is not None, criteria, tuple(tried))
         if rec_fit is None:
@@ -762,6 +764,7 @@ def _trust(
     rp: Replay | None,
     rp_err: str | None,
     opts: IdentifyOptions,
+    kp: Any = None,
 ) -> TrustCheck:
     """relayid's own checks of a model: it replays the relay test (period and amplitude within
     ``trust_tolerance``; the amplitude within what the test's noise leaves of it, see
@@ -792,10 +795,19 @@ def _trust(
         reasons.append(fund[3])
     fund_k, rel, fund_tol = fund[0], fund[1], fund[2]
     fund_ok = rel is not None and fund_tol is not None and rel <= fund_tol
+    gain = _gain_check(model, kp, tol)
+    if gain is not None and not gain[0]:
+        reasons.append(
+            f"its gain {model.params['Kp']:.4g} misses the area-ratio Kp {kp.value:.4g} "
+            f"by {100 * gain[1]:.3g} %"
+        )
     return TrustCheck(
         structure=model.structure,
         method=model.method,
-        trusted=bool(replay_ok and fund_ok),
+        trusted=bool(replay_ok and fund_ok and (gain is None or gain[0])),
+        gain_ok=None if gain is None else gain[0],
+        gain_rel_error=None if gain is None else _num(gain[1]),
+        gain_tolerance=None if gain is None else _num(gain[2]),
         reason="; ".join(reasons) if reasons else "passes",
         replay_ok=replay_ok,
         replay_worst_rel_error=worst,
@@ -810,6 +822,30 @@ def _trust(
             else None
         ),
     )
+
+
+def _gain_check(model: ModelFit, kp: Any, tol: float) -> tuple[bool, float, float] | None:
+    """The model's steady-state gain against the area-ratio ``Kp`` (Eq. 20), the biased
+    relay's second point of the Nyquist curve: ``(ok, |Kp_model / Kp - 1|, tolerance)``, or
+    None where there is nothing to compare (no measured Kp with an interval: an ideal relay, no
+    baseline, undetermined instants; an integrating model).  The tolerance is
+    ``EVIDENCE_CAP * tol`` (15 %) or 3 times the interval's relative half-width when wider: the
+    check is for a gross disagreement (on the inverse-response plant of tests/test_sampling.py
+    logged every 8th scan a FOPDT with Kp 2.10 against a measured 0.955 [0.912, 1.002] passed
+    the replay and the fundamental), not to refuse a right model over the area ratio's own
+    error on a noisy stored log (up to 4 of its standard errors, docs/benchmarks.md)."""
+    km = (model.params or {}).get("Kp")
+    if km is None or "ipdt" in model.structure or kp is None:
+        return None
+    value, ci = getattr(kp, "value", None), getattr(kp, "ci95", None)
+    if value is None or ci is None or not math.isfinite(value) or value == 0:
+        return None
+    if not all(math.isfinite(c) for c in ci):
+        return None
+    half = 0.5 * abs(ci[1] - ci[0]) / abs(value)
+    gtol = max(EVIDENCE_CAP * tol, 3 * half)
+    rel = abs(float(km) / value - 1)
+    return rel <= gtol, rel, gtol
 
 
 #: the evidence widens a check's tolerance (noise on a short test) up to this many times

@@ -219,6 +219,12 @@ class TrustCheck:
     #: fundamental's 95 % radius, the noise's spread of the measured amplitude
     fundamental_tolerance: float | None = None
     replay_amplitude_tolerance: float | None = None
+    #: the model's steady-state gain against the area-ratio ``Kp`` (Eq. 20), the biased
+    #: relay's point at w = 0: ``|Kp_model / Kp - 1|`` and its tolerance (None: not checked,
+    #: no measured Kp with an interval, or an integrating model)
+    gain_ok: bool | None = None
+    gain_rel_error: float | None = None
+    gain_tolerance: float | None = None
 
 
 @dataclass(frozen=True)

@@ -140,7 +140,7 @@ def trust_check_json(c: TrustCheck) -> dict[str, Any]:
         fund.update(k=c.fundamental_k, rel_error=_num(c.fundamental_rel_error))
     if c.fundamental_tolerance is not None:
         fund["tolerance"] = _num(c.fundamental_tolerance)
-    return {
+    out: dict[str, Any] = {
         "structure": c.structure,
         "method": c.method,
         "replay": rep,
@@ -148,6 +148,13 @@ def trust_check_json(c: TrustCheck) -> dict[str, Any]:
         "trusted": c.trusted,
         "reason": c.reason,
     }
+    if c.gain_ok is not None:
+        out["gain"] = {
+            "ok": c.gain_ok,
+            "rel_error": _num(c.gain_rel_error),
+            "tolerance": _num(c.gain_tolerance),
+        }
+    return out
 
 
 def trust_json(t: Trust) -> dict[str, Any]:
@@ -552,6 +559,7 @@ def replay_of(d: Json) -> Replay:
 
 def _trust_check_of(d: Json) -> TrustCheck:
     rep, fund = d.get("replay") or {}, d.get("fundamental") or {}
+    gain = d.get("gain")
     return TrustCheck(
         structure=str(d.get("structure")),
         method=str(d.get("method")),
@@ -565,6 +573,9 @@ def _trust_check_of(d: Json) -> TrustCheck:
         fundamental_rel_error=_float(fund.get("rel_error")),
         fundamental_tolerance=_float(fund.get("tolerance")),
         replay_amplitude_tolerance=_float(rep.get("amplitude_tolerance")),
+        gain_ok=None if gain is None else bool(gain.get("ok")),
+        gain_rel_error=None if gain is None else _float(gain.get("rel_error")),
+        gain_tolerance=None if gain is None else _float(gain.get("tolerance")),
     )
 
 
