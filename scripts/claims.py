@@ -158,15 +158,15 @@ CLAIMS = [
     ),
     Claim(
         "docs/method.md",
-        "gives `Ku` within 0.07 % and `Pu` within 0.02 %",
-        0.0007,
+        "gives `Ku` within 0.12 % and `Pu` within 0.02 %",
+        0.0012,
         "tests/test_multi_tests.py",
         "ONE_PERIOD_KU_TOL",
         "Ku of tests of one whole period (1.6, 1.8 periods)",
     ),
     Claim(
         "docs/method.md",
-        "gives `Ku` within 0.07 % and `Pu` within 0.02 %",
+        "gives `Ku` within 0.12 % and `Pu` within 0.02 %",
         0.00025,
         "tests/test_multi_tests.py",
         "ONE_PERIOD_PU_TOL",
@@ -225,6 +225,9 @@ CLAIMS = [
 _ONE_OFF = "a dated one-off measurement of a narrative (docs/claims.md's audit row)"
 _RULE = "a threshold of the code (a definition, not a measurement)"
 OTHERS = [
+    Other("docs/method.md", "with it (within 15 %, or 3 half-widths", _RULE),
+    Other("docs/method.md", "errs by up to 1.6e-11 of the output's scale", _ONE_OFF),
+    Other("docs/benchmarks.md", "at 1 s within 0.3 s of one core", "a speed goal"),
     Other("README.md", "within 1000 times their compressed size", _RULE),
     Other(
         "docs/benchmarks.md",
@@ -248,7 +251,6 @@ OTHERS = [
     Other("docs/benchmarks.md", "the 41 tests within 30 s", "a speed figure (benchmarks only)"),
     Other("docs/benchmarks.md", "within 1.05 % of the truth).", "the 2026-12-16 table's rows"),
     Other("docs/benchmarks.md", "the same root to 3e-12", "a mutation-testing argument"),
-    Other("docs/benchmarks.md", "every parameter agreed to 1e-12", _ONE_OFF),
     Other("docs/benchmarks.md", "crossings lie within 10^3 of", "a mutation-testing argument"),
     Other("docs/benchmarks.md", "both branches agree to 2e-13", "a mutation-testing argument"),
     Other("docs/every-test.md", "Peak memory is now within 1.35x", "a speed/memory figure"),

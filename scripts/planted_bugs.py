@@ -66,8 +66,8 @@ BUGS: dict[int, tuple[str, str, str, list[str]]] = {
     ),
     6: (
         "fit.py",
-        "ftol=1e-8,\n            xtol=1e-8,\n            gtol=1e-8,",
-        "ftol=1e-4,\n            xtol=1e-4,\n            gtol=1e-4,",
+        "ftol=1e-8,\n            xtol=1e-8,\n            # (scipy's gtol",
+        "ftol=1e-4,\n            xtol=1e-4,\n            # (scipy's gtol",
         [
             "tests/test_identify.py::test_exact_ultimate_point_noise_free",
             "tests/test_identify.py::test_recommended_model_recovers_the_plant_noise_free",

@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 #: the modules the fits import on first use (``scipy.optimize.least_squares``,
 #: ``scipy.signal.lfilter``, ``scipy.special.stdtrit``, LAPACK): a worker must have scipy's
@@ -47,6 +48,21 @@ def one_blas_thread() -> None:
     except ImportError:  # pragma: no cover - a dependency; without it the default threads
         return
     threadpool_limits(limits=1, user_api="blas")
+
+
+def one_blas_thread_here() -> Any:
+    """A context in which every BLAS library (scipy's loaded first) runs one thread, as in a
+    pool's worker: an analysis in this process then does the arithmetic of ``jobs=N``, to the
+    bit (scipy's least-squares solvers, converged to 1e-8, ended 1e-8 apart otherwise:
+    OpenBLAS's threads sum in another order)."""
+    import contextlib
+
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency; without it the default threads
+        return contextlib.nullcontext()
+    preload(FIT_MODULES)
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def die_with_parent(parent: int) -> None:

@@ -324,10 +324,13 @@ def _analyse_all(
     if workers > 1:
         done = _in_pool(groups, opts, workers, stages)
     else:
+        from ._pool import one_blas_thread_here
+
         done = []
-        for k, g in enumerate(groups):
-            done.append(_analyse_test(g, opts, first=k == 0))
-            stages.test_done()
+        with one_blas_thread_here():  # the arithmetic of a pool's worker: jobs does not matter
+            for k, g in enumerate(groups):
+                done.append(_analyse_test(g, opts, first=k == 0))
+                stages.test_done()
     entries = [e for got in done for e in got[0]]
     late, rms = (done[0][1], done[0][2]) if done else (None, None)
     return entries, late, rms
@@ -571,15 +574,13 @@ def _analysed(
     prev: tuple[RelayTest, _est.PeriodValues] | None,
     opts: AnalysisOptions,
 ) -> tuple[TestAnalysis, _est.PeriodValues, ModelFit | None]:
-    """The analysis of test ``t`` (its window's test: ``t`` as analysed), its period values
-    and the best-scoring output-error model
-    (:attr:`relayid.identify.Identification.candidate`).
+    """The analysis of test ``t`` (its window's test: ``t`` as analysed), its period values and
+    the best-scoring output-error model (:attr:`relayid.identify.Identification.candidate`).
 
     On a coarse or compressed log the test is analysed a second time with what the first
     analysis's recommended output-error model tells about the log:
 
-    * reconstructed switch instants are where the fit located them from ``y``'s response
-      (:func:`relayid.fit.fit_output_error` with ``fit_instants``);
+    * reconstructed switch instants are where the fit located them from ``y``'s response;
     * between its samples ``y`` follows the model's curve through them
       (:func:`relayid.sampling.between_samples`), when the model fits the samples to within
       their noise: the areas, peaks and harmonics are then those of the plant's ``y``, not of

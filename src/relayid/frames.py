@@ -431,15 +431,26 @@ def read_summary(out_dir: str | os.PathLike[str]) -> Any:
 
     p = os.fspath(out_dir)
     if os.path.isfile(p):
-        return pd.read_parquet(p) if p.endswith(".parquet") else _read_summary_csv(p)
+        return _read_summary_parquet(p) if p.endswith(".parquet") else _read_summary_csv(p)
     pq_path, csv_path = os.path.join(p, "summary.parquet"), os.path.join(p, "summary.csv")
     if os.path.isfile(pq_path):
-        return pd.read_parquet(pq_path)
+        return _read_summary_parquet(pq_path)
     if os.path.isfile(csv_path):
         return _read_summary_csv(csv_path)
     raise ReaderError(
         f"{p}: no summary.parquet or summary.csv (not the output folder of a relayid batch)"
     )
+
+
+def _read_summary_parquet(path: str) -> Any:
+    """``summary.parquet`` with its page CRCs verified (relayid writes them): a damaged page
+    is one line naming the file, not a silently wrong summary."""
+    import pandas as pd
+
+    try:
+        return pd.read_parquet(path, page_checksum_verification=True)
+    except (OSError, ValueError) as err:
+        raise ReaderError(f"{path}: not a readable summary ({err})") from None
 
 
 def _read_summary_csv(path: str) -> Any:

@@ -291,7 +291,8 @@ def _check_overrides(
     for what, col in overrides:
         if col is not None and col not in names:
             raise ReaderError(
-                f"{path}: no column {col!r} for --{what}-column; columns: {', '.join(names)}"
+                f"{path}: no column {col!r} for the {what} column (--{what}-column, "
+                f"{what}_column=); columns: {', '.join(names)}"
             )
 
 
