@@ -42,12 +42,9 @@ def preload(names: Sequence[str] = PRELOAD) -> None:
 
 
 def one_blas_thread() -> None:
-    """Limit every BLAS library loaded in this process to one thread (for pool workers)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - a dependency; without it the default threads
-        return
-    threadpool_limits(limits=1, user_api="blas")
+    """Limit every BLAS library loaded in this process to one thread (for pool workers): the
+    limit of :func:`one_blas_thread_here`, kept for the process's life."""
+    one_blas_thread_here()
 
 
 def one_blas_thread_here() -> Any:
