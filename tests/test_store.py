@@ -337,3 +337,113 @@ def test_file_urls_read_and_batch_out_atomically(files, tmp_path):
     left = sorted(p.relative_to(tmp_path / "out").as_posix() for p in (tmp_path / "out").rglob("*"))
     assert left == ["reports", "reports/default__a.json", "summary.csv", "summary.parquet"]
     _truth_checked(json.loads((tmp_path / "out" / "reports" / "default__a.json").read_text()))
+
+
+def _grouped_mcap(path: Path, sim, others: int) -> None:
+    """A ROS 2 MCAP holding the loop's three topics (interleaved in time, as recorded) and
+    ``others`` other topics of the plant written one after the other, so that these lie in
+    chunks of their own (256 KiB chunks, zstd)."""
+    import numpy as np
+    from mcap_ros2.writer import Writer
+
+    series = sim.series(TOPICS)
+    t = series[TOPICS["u"]][0]
+    ns = np.int64(EPOCH.timestamp() * 1e9) + np.round(t * 1e9).astype(np.int64)
+    rng = np.random.default_rng(3)
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=1 << 18)
+        sch = w.register_msgdef("std_msgs/msg/Float64", "float64 data\n")
+        for k in range(others):
+            for tk, v in zip(ns, rng.normal(size=t.size), strict=True):
+                w.write_message(f"/plant/fic{k}", sch, {"data": float(v)}, int(tk), int(tk))
+        for i, tk in enumerate(ns):
+            for topic in TOPICS.values():
+                v = float(series[topic][1][i])
+                w.write_message(topic, sch, {"data": v}, int(tk), int(tk))
+        w.finish()
+
+
+def _range_bytes(requests: list[dict], bucket: str, key: str) -> int:
+    """The bytes the server sent of ``bucket/key``: the sum of the GETs' ``Range`` sizes (a GET
+    without one: the whole object, counted as -1 to fail the caller's bound)."""
+    total = 0
+    for r in requests:
+        url = r.get("url", "")
+        if r.get("method") != "GET" or not url.split("?", 1)[0].endswith(f"/{bucket}/{key}"):
+            continue
+        rng = {k.lower(): v for k, v in (r.get("headers") or {}).items()}.get("range")
+        if rng is None:
+            return -1
+        a, b = rng.removeprefix("bytes=").split("-")
+        total += int(b) - int(a) + 1
+    return total
+
+
+def test_mcap_on_a_store_is_read_by_chunks_not_whole(s3, bucket, sim, tmp_path):
+    """An MCAP of 20 other topics besides the loop's three: the footer and summary are read,
+    then the chunks that hold the loop's topics (and the few bytes between chunks); the rest of
+    the object is not fetched.  The signals are those of the local file, the gain the plant's."""
+    import numpy as np
+
+    from relayid import _store, analyze_file, read
+
+    local = tmp_path / "robot.mcap"
+    _grouped_mcap(local, sim, 20)
+    size = local.stat().st_size
+    _fs().put_file(str(local), f"{bucket}/logs/robot.mcap")
+    url = f"s3://{bucket}/logs/robot.mcap"
+    s3.reset()
+    n0 = _store.bytes_read()
+    rec = read(url, u=TOPICS["u"], y=TOPICS["y"])
+    fetched = _store.bytes_read() - n0
+    served = _range_bytes(s3.requests(), bucket, "logs/robot.mcap")
+    want = read(local, u=TOPICS["u"], y=TOPICS["y"])
+    for role in ("u", "y"):
+        np.testing.assert_array_equal(rec.signals[role].t, want.signals[role].t)
+        np.testing.assert_array_equal(rec.signals[role].values, want.signals[role].values)
+    assert rec.warnings == want.warnings == ()
+    assert rec.source.details == want.source.details  # counts read = the summary's
+    assert 0 < served <= fetched < size / 4, (served, fetched, size)
+    _truth_checked(analyze_file(url, u=TOPICS["u"], y=TOPICS["y"]).to_dict())
+
+
+def test_mcap_on_a_store_without_index_or_cut_is_read_whole_as_a_local_file(
+    s3, bucket, sim, tmp_path
+):
+    """Where the summary cannot say where the messages are (no summary; a file cut short) the
+    object is read whole, with the warnings of the local file."""
+    import struct
+
+    import numpy as np
+    from mcap.writer import Writer
+
+    from relayid import _store, read
+
+    series = sim.series(TOPICS)
+    t = series[TOPICS["u"]][0]
+    plain = tmp_path / "plain.mcap"
+    with open(plain, "wb") as f:  # unchunked: no chunk index in the summary
+        w = Writer(f, use_chunking=False)
+        w.start()
+        sch = w.register_schema("std_msgs/msg/Float64", "ros2msg", b"float64 data\n")
+        chans = {p: w.register_channel(p, "cdr", sch) for p in TOPICS.values()}
+        for i, tk in enumerate(t):
+            ns = int(EPOCH.timestamp() * 1e9 + round(tk * 1e9))
+            for topic, cid in chans.items():
+                cdr = b"\x00\x01\x00\x00" + struct.pack("<d", series[topic][1][i])
+                w.add_message(cid, log_time=ns, data=cdr, publish_time=ns)
+        w.finish()
+    grouped = tmp_path / "grouped.mcap"
+    _grouped_mcap(grouped, sim, 4)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(grouped.read_bytes()[: grouped.stat().st_size * 2 // 3])
+    for p in (plain, cut):
+        _fs().put_file(str(p), f"{bucket}/w/{p.name}")
+        n0 = _store.bytes_read()
+        got = read(f"s3://{bucket}/w/{p.name}", u=TOPICS["u"], y=TOPICS["y"])
+        assert _store.bytes_read() - n0 >= p.stat().st_size
+        want = read(p, u=TOPICS["u"], y=TOPICS["y"])
+        np.testing.assert_array_equal(got.signals["y"].values, want.signals["y"].values)
+        codes = [w.code for w in got.warnings]
+        assert codes == [w.code for w in want.warnings]
+        assert ("truncated-file" in codes) == (p is cut)

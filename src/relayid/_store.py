@@ -4,8 +4,11 @@ fsspec protocol), through :mod:`fsspec` and the store's own package (``s3fs``, `
 
 What the readers see is a seekable file: Parquet is read by range requests (pyarrow asks for the
 footer, then for the column chunks of the row groups it needs), CSV is streamed in blocks, MCAP
-(whose reader makes one pass over the data section) is read sequentially into memory.  Nothing
-is written to local disk.  Credentials come from the store package's standard chain (environment,
+by range requests too (:func:`read_range`: the footer and summary, then only the chunks that
+hold the topics read; the small records between chunks through fsspec's block cache,
+:func:`open_input` with ``blocks``), falling back to one sequential read into memory
+(:func:`read_all`) where the file's summary cannot say where the messages are.  Nothing is
+written to local disk.  Credentials come from the store package's standard chain (environment,
 profile, instance role) and fsspec's configuration (``FSSPEC_S3_ENDPOINT_URL``, ``~/.config/
 fsspec``): relayid never holds, prints or pickles them -- a task carries the URL alone.
 
@@ -35,6 +38,8 @@ __all__ = [
     "object_info",
     "open_input",
     "read_all",
+    "read_range",
+    "size_of",
     "remove",
     "url_of",
     "write_bytes",
@@ -203,11 +208,12 @@ def list_objects(prefix: str) -> Iterator[ObjectInfo]:
         yield _info(f"{proto}://{p}" if proto != "file" else f"file://{p}", d)
 
 
-def open_input(path: str) -> Any:
+def open_input(path: str, *, blocks: int | None = None) -> Any:
     """A binary file for reading: the local file, or the object at a URL as a seekable fsspec
     file whose every read is one range request of its own size, with no read-ahead: the
     sniffers ask for a few bytes, the CSV head for 64 KiB, pyarrow for whole column chunks
-    (Parquet) or 1 MiB blocks (CSV).
+    (Parquet) or 1 MiB blocks (CSV).  With ``blocks``: through fsspec's block cache of blocks of
+    that size instead (many small reads near each other: one request per block, kept).
 
     Raises
     ------
@@ -220,7 +226,9 @@ def open_input(path: str) -> Any:
     details = _DETAILS.get(path)
     extra = {"size": int(details["size"])} if details and "size" in details else {}
     try:
-        f = fs.open(p, "rb", cache_type=_cache(), **extra)
+        if blocks:
+            extra["block_size"] = blocks
+        f = fs.open(p, "rb", cache_type=_cache(bool(blocks)), **extra)
         if extra:  # (s3fs asks for them at the first read: its reads are pinned to the ETag)
             f.details = details
     except Exception as err:
@@ -231,12 +239,12 @@ def open_input(path: str) -> Any:
 _CACHES: list[str] = []
 
 
-def _cache() -> str:
+def _cache(blocks: bool = False) -> str:
     """The name of the fsspec cache of an input file, registered on first use: fsspec's
-    pass-through cache, counting the bytes it fetches into :func:`bytes_read` (fsspec's own
-    counters go with the file when it is closed)."""
+    pass-through cache (or, ``blocks``, its block cache), counting the bytes it fetches into
+    :func:`bytes_read` (fsspec's own counters go with the file when it is closed)."""
     if not _CACHES:
-        from fsspec.caching import BaseCache, register_cache
+        from fsspec.caching import BaseCache, BlockCache, register_cache
 
         def counted(fetcher: Any) -> Any:
             def fetch(start: int, end: int) -> bytes:
@@ -252,9 +260,37 @@ def _cache() -> str:
             def __init__(self, blocksize: int, fetcher: Any, size: int) -> None:
                 super().__init__(blocksize, counted(fetcher), size)
 
+        class _Blocks(BlockCache):  # type: ignore[misc]
+            name = "relayid-blocks"
+
+            def __init__(self, blocksize: int, fetcher: Any, size: int, maxblocks: int = 32):
+                super().__init__(blocksize, counted(fetcher), size, maxblocks)
+
         register_cache(_Exact, clobber=True)
-        _CACHES.append(_Exact.name)
-    return _CACHES[0]
+        register_cache(_Blocks, clobber=True)
+        _CACHES.extend([_Exact.name, _Blocks.name])
+    return _CACHES[1 if blocks else 0]
+
+
+def size_of(url: str) -> int:
+    """The object's size as the store said at the start of this read (asked if not yet)."""
+    d = _DETAILS.get(url)
+    if d and "size" in d:
+        return int(d["size"])
+    return check_object(url).size
+
+
+def read_range(f: Any, url: str, start: int, end: int) -> bytes:
+    """``[start, end)`` of ``url`` opened as ``f`` by :func:`open_input` (one range request of
+    that size without ``blocks``), exactly, or a :class:`ReaderError` naming the URL."""
+    try:
+        f.seek(start)
+        data = bytes(f.read(end - start))
+    except Exception as err:
+        raise ReaderError(f"{url}: cannot read ({_why(err)})") from None
+    if len(data) != end - start:
+        raise ReaderError(f"{url}: cannot read (the object is shorter than it was)")
+    return data
 
 
 def version(url: str) -> tuple[str, int, str] | None:
