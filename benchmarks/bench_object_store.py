@@ -12,12 +12,21 @@ job sees one); each row is one ``run_batch`` from ``s3://bench/in/`` to ``s3://b
 then the unchanged rerun (the catalog's URL, size and ETag: no object read).  The row "local
 folder" runs the same files from the local disk on one worker: the store's own cost.
 
+The MCAP table (``--mcap N``): N robot logs of the same test as ROS 2 MCAP (CDR
+``std_msgs/msg/Float64``, zstd chunks of 1 MiB) holding the loop's three topics and
+``--others`` other topics, in two layouts: "as recorded" (every topic interleaved in time, as
+a recorder writes them: each chunk holds every topic) and "by topic" (the other topics written
+one after the other, each in chunks of its own); ``relayid batch`` on one worker from the
+store: the bytes fetched per log against its size (the footer and summary, the chunks holding
+the loop's topics, the records between chunks) and the time per log.
+
 The second table: the month of ``bench_long_export.py`` (30 days at 1 s of one loop with four
 relay tests) as a wide CSV and as a plant-wide long Parquet of 100 tags, each analysed whole by
 ``relayid.analyze_file`` in this process (``jobs=1``) from the local disk and from the store:
 the per-loop cost and bytes of ``docs/scale.md``.
 
     python benchmarks/bench_object_store.py [--n 200] [--others 17] [--quick] [--no-month]
+                                            [--mcap 40] [--mcap-only]
 """
 
 from __future__ import annotations
@@ -70,6 +79,130 @@ def make_inputs(folder: Path, n: int, others: int) -> int:
             write_parquet(path, series, epoch + dt.timedelta(hours=i))
         total += path.stat().st_size
     return total
+
+
+TOPICS = {"u": "/tic101/op", "y": "/tic101/pv", "sp": "/tic101/sp"}
+
+
+def write_mcap(path: Path, seed: int, others: int, by_topic: bool) -> None:
+    """One robot log (see the module's docstring): the loop's topics interleaved in time, the
+    ``others`` interleaved with them (as recorded) or written topic after topic (by topic)."""
+    import struct
+
+    import numpy as np
+    from mcap.writer import Writer
+
+    from relayid.plant import Plant
+    from relayid.simulate import Relay, simulate
+
+    sim = simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=100,
+        scan_time=0.02,
+        pre_time=20,
+        noise_std=0.002,
+        seed=seed,
+    )
+    series = sim.series(TOPICS)
+    t = series[TOPICS["u"]][0]
+    ns = (1_772_344_800 + 3600 * seed) * 10**9 + np.round(t * 1e9).astype(np.int64)
+    rng = np.random.default_rng(seed)
+    values = {topic: series[topic][1] for topic in TOPICS.values()}
+    rest = {f"/plant/fic{200 + k}": 50 + rng.normal(size=t.size) for k in range(others)}
+    cdr = struct.Struct("<4sd")
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start("ros2", "bench_object_store")
+        sch = w.register_schema("std_msgs/msg/Float64", "ros2msg", b"float64 data\n")
+        chans = {p: w.register_channel(p, "cdr", sch) for p in [*values, *rest]}
+
+        def put(topics: dict, rows: range) -> None:
+            for i in rows:
+                tk = int(ns[i])
+                for topic, v in topics.items():
+                    w.add_message(chans[topic], tk, cdr.pack(b"\x00\x01\x00\x00", v[i]), tk)
+
+        if by_topic:
+            for topic, v in rest.items():
+                put({topic: v}, range(t.size))
+            put(values, range(t.size))
+        else:
+            put({**values, **rest}, range(t.size))
+        w.finish()
+
+
+def mcap_rows(tmp: Path, n: int, others: int, env: dict) -> list[tuple[object, ...]]:
+    """relayid batch of ``n`` logs of each layout from the store, one worker."""
+    from dask.distributed import Client, LocalCluster
+
+    from relayid.batch import run_batch
+    from relayid.config import parse_config
+
+    cfg = parse_config(
+        '[[loop]]\nname = "TIC101"\nmatch = "*.mcap"\n'
+        + "".join(f'{role} = "{topic}"\n' for role, topic in TOPICS.items())
+    )
+    rows = []
+    with (
+        LocalCluster(
+            n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None, env=env
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        client.run(lambda: __import__("relayid.analyze"))
+        for by_topic in (False, True):
+            name = "by-topic" if by_topic else "recorded"
+            d = tmp / f"mcap-{name}"
+            d.mkdir()
+            for i in range(n):
+                write_mcap(d / f"log{i:04d}.mcap", i, others, by_topic)
+            size = sum(p.stat().st_size for p in d.iterdir())
+            upload(d, f"bench-{name}")
+            t0 = time.perf_counter()
+            res = run_batch(
+                [f"s3://bench-{name}/in/"],
+                f"s3://bench-{name}/out/",
+                config=cfg,
+                engine="dask",
+                dask_client=client,
+                catalog=str(tmp / f"cat-{name}.sqlite"),
+                progress="quiet",
+            )
+            sec = time.perf_counter() - t0
+            assert res.exit_code == 0 and res.ok == n, (res.ok, res.failed, res.rows[:1])
+            rows.append(
+                (
+                    "as recorded (interleaved)" if not by_topic else "by topic",
+                    size / n / 1024,
+                    sec / n,
+                    res.bytes_read / n / 1024,
+                    res.bytes_read / size,
+                )
+            )
+    return rows
+
+
+def print_mcap(tmp: Path, n: int, others: int, env: dict) -> None:
+    rows = mcap_rows(tmp, n, others, env)
+    load = os.getloadavg()
+    print(
+        f"relayid batch --engine dask, 1 worker, {n} ROS 2 MCAP logs of each layout ({3 + others}"
+        f" topics, 6000 messages each, zstd chunks of 1 MiB) in a local S3 server (moto); "
+        f"{machine()}; load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}\n"
+    )
+    print(
+        table(
+            (
+                "layout",
+                "KiB per log",
+                "s per log",
+                "KiB fetched per log",
+                "fetched / object size",
+            ),
+            rows,
+        )
+    )
 
 
 def upload(src: Path, bucket: str) -> None:
@@ -193,6 +326,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="20 recordings, 1 worker (development)")
     ap.add_argument("--no-month", action="store_true", help="without the month's table")
     ap.add_argument("--month-only", action="store_true", help="the month's table alone")
+    ap.add_argument("--mcap", type=int, default=40, help="MCAP logs of each layout")
+    ap.add_argument("--mcap-only", action="store_true", help="the MCAP table alone")
     a = ap.parse_args()
     n = 20 if a.quick else a.n
     from dask.distributed import Client, LocalCluster
@@ -211,6 +346,8 @@ def main() -> None:
         if a.month_only:
             _fs_mkdir("bench")
             return print_month(tmp)
+        if a.mcap_only:
+            return print_mcap(tmp, 5 if a.quick else a.mcap, a.others, env)
         t0 = time.perf_counter()
         size = make_inputs(tmp / "in", n, a.others)
         upload(tmp / "in", "bench")
@@ -278,6 +415,8 @@ def main() -> None:
         if not (a.quick or a.no_month):
             print()
             print_month(tmp)
+        print()
+        print_mcap(tmp, 5 if a.quick else a.mcap, a.others, env)
     finally:
         srv.stop()
         shutil.rmtree(tmp, ignore_errors=True)
