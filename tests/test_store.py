@@ -447,3 +447,37 @@ def test_mcap_on_a_store_without_index_or_cut_is_read_whole_as_a_local_file(
         codes = [w.code for w in got.warnings]
         assert codes == [w.code for w in want.warnings]
         assert ("truncated-file" in codes) == (p is cut)
+
+
+def test_batch_html_to_a_store_writes_its_index_there(s3, bucket, files, tmp_path, run_cli):
+    """``--html`` with ``--out`` on the store: ``index.html`` is put beside the reports and
+    pages, linking each; an unchanged rerun puts it again (its rows skipped), nothing else is
+    left on the store (no temporary object) and nothing is written beside the inputs."""
+    _put(bucket, files, {"in/a.csv": "a.csv", "in/b.parquet": "b.parquet"})
+    inputs = set(_objects(bucket, "in/"))
+    out = f"s3://{bucket}/site"
+    cat = str(tmp_path / "cat.sqlite")
+    for run in (1, 2):
+        code, _o, err = run_cli(
+            "batch", f"s3://{bucket}/in/", "--out", out, "--html", "--catalog", cat
+        )
+        assert code == 0, err
+        assert f"relayid batch: wrote {out}/index.html" in err
+        got = _objects(bucket, "site/")
+        assert set(got) == {
+            "site/index.html",
+            "site/summary.csv",
+            "site/summary.parquet",
+            "site/reports/default__a.json",
+            "site/reports/default__a.html",
+            "site/reports/default__b.json",
+            "site/reports/default__b.html",
+        }
+        index = got["site/index.html"].decode()
+        for name in ("a", "b"):  # each row links its page (its test's section)
+            assert f'href="reports/default__{name}.html#test-0"' in index
+        assert (",skipped," in got["site/summary.csv"].decode()) == (run == 2)
+        kp = json.loads(got["site/reports/default__a.json"])["tests"][0]["estimates"]["Kp"]
+        assert f"{kp['value']:.3g}"[:4] in index  # the row's Kp, as on the page
+        _truth_checked(json.loads(got["site/reports/default__b.json"]))
+    assert set(_objects(bucket, "in/")) == inputs

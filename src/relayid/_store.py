@@ -307,19 +307,20 @@ def bytes_read() -> int:
     return _FETCHED[0]
 
 
-def read_all(url: str) -> bytes:
+def read_all(url: str, limit: int = MAX_WHOLE) -> bytes:
     """The whole object at ``url`` in memory (one sequential read; nothing on disk).
 
     Raises
     ------
     ReaderError
-        Cannot be read, empty, or larger than :data:`MAX_WHOLE`.
+        Cannot be read, empty, or larger than ``limit`` (:data:`MAX_WHOLE`: an MCAP object).
     """
     info = check_object(url)
-    if info.size > MAX_WHOLE:
+    if info.size > limit:
+        what = f"{limit >> 30} GiB" if limit == MAX_WHOLE else f"{limit} bytes"
+        of = "an MCAP object" if limit == MAX_WHOLE else "an object"
         raise ReaderError(
-            f"{url}: {info.size} bytes, over the {MAX_WHOLE >> 30} GiB relayid reads of an MCAP"
-            " object into memory"
+            f"{url}: {info.size} bytes, over the {what} relayid reads of {of} into memory"
         )
     fs, p = filesystem(url)
     try:

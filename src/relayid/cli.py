@@ -602,12 +602,8 @@ def _batch(args: argparse.Namespace) -> int:
         if errors:
             return 1
     if args.html and _is_url(args.out):
-        if not args.quiet:
-            print(
-                f"relayid batch: the pages are in {args.out}/reports/; index.html is written"
-                " for a local --out only",
-                file=sys.stderr,
-            )
+        if _store_index(args, result):
+            return 1
     elif args.html:
         from .html import write_batch_html
 
@@ -629,6 +625,25 @@ def _batch(args: argparse.Namespace) -> int:
     if result.output_errors:
         return 1
     return result.exit_code
+
+
+def _store_index(args: argparse.Namespace, result: Any) -> bool:
+    """``index.html`` of a batch on a store (:func:`relayid.batch.sink.write_store_index`);
+    True when a report has no page."""
+    from ._words import count
+    from .batch.sink import write_store_index
+
+    pages = write_store_index(args.out, result.rows, result.catalog, args.config)
+    for e in pages.errors:
+        print(f"relayid batch: {e}", file=sys.stderr)
+    if not args.quiet:
+        by_workers = sum(f.endswith(".html") for f in result.drawn)
+        print(
+            f"relayid batch: wrote {pages.index} ({count(len(pages.pages) + by_workers, 'page')}"
+            " written)",
+            file=sys.stderr,
+        )
+    return bool(pages.errors)
 
 
 def _check_tags_options(args: argparse.Namespace) -> None:

@@ -5,17 +5,29 @@ s3://bucket/relayid/``: one PUT per output, atomic on an object store, see
 
 Inputs may be URLs too (``s3://bucket/prefix/``, any fsspec protocol): the objects under an
 input prefix are listed once, with their size and ETag (:func:`relayid.batch.plan.discover`);
-each task carries its URL and the worker opens the object (:mod:`relayid._store`)."""
+each task carries its URL and the worker opens the object (:mod:`relayid._store`).
+
+The batch's ``index.html`` on a store (:func:`write_store_index`) is built in a local temporary
+folder from the run's summary rows, the reports read back from the store and a copy of the
+catalog (the trends), by :func:`relayid.html.write_batch_html`, then put on the store; the pages
+of the reports that the workers did not draw (unchanged inputs) are put beside them, without
+figures (the figures need the recording: ``--plots`` draws them in the workers)."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 from .._fs import atomic_write
-from .._store import is_url, join, list_objects, remove, write_bytes
+from .._store import is_url, join, list_objects, read_all, remove, write_bytes
 from .plan import inside
 
-__all__ = ["FolderSink", "Sink", "StoreSink", "sink_for"]
+__all__ = ["FolderSink", "Sink", "StoreIndex", "StoreSink", "sink_for", "write_store_index"]
+
+#: the largest report read back from a store for the index
+MAX_REPORT = 1 << 26
 
 
 class FolderSink:
@@ -88,3 +100,60 @@ Sink = FolderSink | StoreSink
 
 def sink_for(out: str) -> Sink:
     return StoreSink(out) if is_url(out) else FolderSink(out)
+
+
+@dataclass
+class StoreIndex:
+    """What :func:`write_store_index` wrote: the index's URL, the pages put beside the reports
+    (those the workers had not drawn), and a line per report without a page."""
+
+    index: str
+    pages: list[str] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+
+
+def write_store_index(
+    out: str,
+    rows: Sequence[Mapping[str, Any]],
+    catalog: str,
+    config: str | os.PathLike[str] | None = None,
+) -> StoreIndex:
+    """``index.html`` of a batch whose ``--out`` is the store prefix ``out`` (see the module's
+    docstring): ``rows`` the run's summary rows, ``catalog`` its local catalog file.  Every
+    object is put whole (one PUT: atomic on an object store); each report read back is bounded
+    (:data:`MAX_REPORT`).
+
+    Raises
+    ------
+    OSError
+        The store refused a read or a write (the message names the URL).
+    """
+    import shutil
+    import tempfile
+
+    from ..html import write_batch_html
+    from .summary import summary_files
+
+    sink = StoreSink(out)
+    tmp = tempfile.mkdtemp(prefix="relayid-index-")
+    try:
+        for name, data in summary_files(rows).items():
+            FolderSink(tmp).write(name, data)
+        if os.path.isfile(catalog):
+            shutil.copyfile(catalog, os.path.join(tmp, "catalog.sqlite"))
+        for r in rows:
+            rel = r.get("report")
+            if rel and r.get("status") in ("ok", "skipped") and sink.exists(str(rel)):
+                FolderSink(tmp).write(str(rel), read_all(sink.where(str(rel)), MAX_REPORT))
+        pages = write_batch_html(tmp, config=config, force=True, figures=False)
+        result = StoreIndex(sink.where("index.html"), errors=list(pages.errors))
+        for p in pages.pages:
+            rel = os.path.relpath(p, tmp).replace(os.sep, "/")
+            if not sink.exists(rel):
+                with open(p, "rb") as f:
+                    result.pages.append(sink.write(rel, f.read()))
+        with open(pages.index, "rb") as f:
+            sink.write("index.html", f.read())
+        return result
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
