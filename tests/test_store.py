@@ -481,3 +481,73 @@ def test_batch_html_to_a_store_writes_its_index_there(s3, bucket, files, tmp_pat
         assert f"{kp['value']:.3g}"[:4] in index  # the row's Kp, as on the page
         _truth_checked(json.loads(got["site/reports/default__b.json"]))
     assert set(_objects(bucket, "in/")) == inputs
+
+
+def test_batch_of_a_url_glob_takes_the_matching_objects(s3, bucket, files, tmp_path):
+    """``s3://bucket/exports/*.parquet``: the Parquet objects directly under the prefix (one
+    listing), not the CSV beside them nor the Parquet a level down; a pattern that matches
+    nothing is a note, as a local one."""
+    from relayid.batch import run_batch
+
+    _put(
+        bucket,
+        files,
+        {
+            "exports/b.parquet": "b.parquet",
+            "exports/a.csv": "a.csv",
+            "exports/old/c.parquet": "b.parquet",
+        },
+    )
+    res = run_batch(
+        [f"s3://{bucket}/exports/*.parquet", f"s3://{bucket}/exports/*.bag"],
+        tmp_path / "out",
+        jobs=1,
+        progress="quiet",
+    )
+    assert res.exit_code == 0
+    assert [r["input"] for r in res.rows] == [f"s3://{bucket}/exports/b.parquet"]
+    assert res.notes == [f"s3://{bucket}/exports/*.bag: the pattern matches nothing"]
+    _truth_checked(json.loads((tmp_path / "out" / "reports" / "default__b.json").read_text()))
+    res = run_batch(
+        [f"s3://{bucket}/exports/**/*.parquet"], tmp_path / "out2", jobs=1, progress="quiet"
+    )
+    assert sorted(r["input"] for r in res.rows) == [
+        f"s3://{bucket}/exports/b.parquet",
+        f"s3://{bucket}/exports/old/c.parquet",
+    ]
+
+
+def test_ros1_bag_by_url_and_a_ros2_bag_refused_in_one_line(s3, bucket, sim, tmp_path, run_cli):
+    """A ROS 1 bag on the store is read (once, into memory, bounded) with the local file's
+    signals and warnings; a ROS 2 bag's SQLite file by URL is one line: copy it down."""
+    import numpy as np
+
+    from relayid import _store, read
+    from relayid.testing import write_rosbag1, write_rosbag2
+
+    bag = tmp_path / "run.bag"
+    write_rosbag1(bag, sim.series(TOPICS), EPOCH, compression="lz4")
+    _fs().put_file(str(bag), f"{bucket}/bags/run.bag")
+    n0 = _store.bytes_read()
+    got = read(f"s3://{bucket}/bags/run.bag", u=TOPICS["u"], y=TOPICS["y"])
+    fetched = _store.bytes_read() - n0
+    want = read(bag, u=TOPICS["u"], y=TOPICS["y"])
+    assert got.source.format == want.source.format == "rosbag1"
+    for role in ("u", "y"):
+        np.testing.assert_array_equal(got.signals[role].t, want.signals[role].t)
+        np.testing.assert_array_equal(got.signals[role].values, want.signals[role].values)
+    assert got.warnings == want.warnings
+    assert bag.stat().st_size <= fetched < 1.1 * bag.stat().st_size  # read once
+    code, _o, err = run_cli("analyze", f"s3://{bucket}/bags/run.bag", "-q")
+    assert code == 0, err
+    ros2 = tmp_path / "ros2"
+    write_rosbag2(ros2, sim.series(TOPICS), EPOCH)
+    db3 = next(ros2.glob("*.db3"))
+    _fs().put_file(str(db3), f"{bucket}/bags/{db3.name}")
+    code, out, err = run_cli("analyze", f"s3://{bucket}/bags/{db3.name}")
+    assert code == 2
+    assert err.strip().splitlines() == [
+        f"relayid: error: s3://{bucket}/bags/{db3.name}: a ROS 2 bag (SQLite .db3, metadata.yaml)"
+        " is read from a local path only: copy its folder down first (from a URL relayid reads"
+        " MCAP, ROS 1 bags, Parquet, CSV)"
+    ]

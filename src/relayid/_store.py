@@ -32,6 +32,7 @@ __all__ = [
     "bytes_read",
     "check_object",
     "filesystem",
+    "glob_objects",
     "is_url",
     "join",
     "list_objects",
@@ -51,7 +52,7 @@ _OBJECT_STORES = frozenset({"s3", "s3a", "gs", "gcs", "az", "abfs", "abfss", "ad
 #: the package each protocol needs, for the one-line error when it is missing
 _EXTRA = {"s3": "s3", "s3a": "s3", "gs": "gcs", "gcs": "gcs", "az": "azure", "abfs": "azure"}
 _PACKAGE = {"s3": "s3fs", "gcs": "gcsfs", "azure": "adlfs"}
-#: the largest object read into memory whole (MCAP)
+#: the largest object read into memory whole (an MCAP without index, a ROS 1 bag)
 MAX_WHOLE = 1 << 31
 
 #: filesystems of the fsspec files handed to :func:`relayid.read` (their options, such as an
@@ -208,6 +209,25 @@ def list_objects(prefix: str) -> Iterator[ObjectInfo]:
         yield _info(f"{proto}://{p}" if proto != "file" else f"file://{p}", d)
 
 
+def glob_objects(pattern: str) -> list[ObjectInfo]:
+    """The objects and prefixes whose names match the fsspec glob ``pattern`` (``*``, ``?``,
+    ``[...]``, ``**``), sorted by URL, hidden names (starting with ``.``) left out, each with its
+    size and version from the listing."""
+    fs, path = filesystem(pattern)
+    proto = _protocol(pattern)
+    try:
+        fs.invalidate_cache()
+        found = fs.glob(path, detail=True)
+    except Exception as err:
+        raise ReaderError(f"{pattern}: cannot list ({_why(err)})") from None
+    out = []
+    for p in sorted(found):
+        if p.rstrip("/").rsplit("/", 1)[-1].startswith("."):
+            continue
+        out.append(_info(f"{proto}://{p}", found[p]))
+    return out
+
+
 def open_input(path: str, *, blocks: int | None = None) -> Any:
     """A binary file for reading: the local file, or the object at a URL as a seekable fsspec
     file whose every read is one range request of its own size, with no read-ahead: the
@@ -318,9 +338,8 @@ def read_all(url: str, limit: int = MAX_WHOLE) -> bytes:
     info = check_object(url)
     if info.size > limit:
         what = f"{limit >> 30} GiB" if limit == MAX_WHOLE else f"{limit} bytes"
-        of = "an MCAP object" if limit == MAX_WHOLE else "an object"
         raise ReaderError(
-            f"{url}: {info.size} bytes, over the {what} relayid reads of {of} into memory"
+            f"{url}: {info.size} bytes, over the {what} relayid reads whole into memory"
         )
     fs, p = filesystem(url)
     try:

@@ -177,7 +177,7 @@ def discover(
     for item in inputs:
         s = os.fspath(item)
         if is_url(s):
-            for f in _objects(s, exclude, passed):
+            for f in _url_input(s, exclude, passed, notes):
                 if f.key not in seen:
                     seen.add(f.key)
                     found.append(f)
@@ -194,6 +194,45 @@ def discover(
             raise BatchError(f"{s}: no such file or directory")
         take(s, None)
     return found, notes
+
+
+def _url_input(
+    url: str, exclude: Sequence[str], passed: dict[str, int] | None, notes: list[str]
+) -> list[Found]:
+    """The recordings of a URL input: a glob (``*``, ``?``, ``[...]``, ``**`` after the
+    bucket, through fsspec's glob: one listing) or :func:`_objects`.  A glob that matches
+    nothing is a note (as a local one), unless an object has that very name."""
+    if not _glob.has_magic(url.split("://", 1)[1]):
+        return _objects(url, exclude, passed)
+    from .._store import glob_objects
+
+    try:
+        matches = glob_objects(url)
+    except RelayIdError as err:
+        raise BatchError(str(err)) from None
+    if not matches:
+        try:
+            return _objects(url, exclude, passed)
+        except BatchError:
+            notes.append(f"{url}: the pattern matches nothing")
+            return []
+    root = _glob_root(url.split("://", 1)[1])
+    base = url.split("://", 1)[0] + "://" + root.rstrip("/") + "/"
+    skip = tuple(e.rstrip("/") + "/" for e in exclude if is_url(e))
+    out: list[Found] = []
+    for o in matches:
+        if o.url.startswith(skip):
+            continue
+        if o.directory:  # a prefix matched: every recording under it
+            out += _objects(o.url.rstrip("/") + "/", exclude, passed)
+            continue
+        rel = o.url[len(base) :] if o.url.startswith(base) else o.url.rsplit("/", 1)[-1]
+        if os.path.splitext(rel)[1].lower() in RECORDING_SUFFIXES:
+            out.append(Found(o.url, o.url, rel, o))
+        elif passed is not None:
+            why = skip_reason(rel)
+            passed[why] = passed.get(why, 0) + 1
+    return out
 
 
 def _objects(url: str, exclude: Sequence[str], passed: dict[str, int] | None) -> list[Found]:

@@ -156,12 +156,17 @@ def _candidates(p: str) -> list[str]:
             head = f.read(16)
     except OSError:
         return names
+    if is_url(p) and _ros2bag_file(p, head):
+        raise ReaderError(
+            f"{p}: a ROS 2 bag (SQLite .db3, metadata.yaml) is read from a local path only: copy"
+            " its folder down first (from a URL relayid reads MCAP, ROS 1 bags, Parquet, CSV)"
+        )
     return [name for name in names if FORMATS[name].could_be(p, head)]
 
 
-#: the formats read from a URL (``s3://...``): one object each, read through fsspec (a ROS
-#: bag -- a folder, or a file the rosbags library opens by path -- is read from a local path)
-URL_FORMATS = ("mcap", "parquet", "csv")
+#: the formats read from a URL (``s3://...``): one object each, read through fsspec (a ROS 2
+#: bag -- a folder, SQLite files the library opens by path -- is read from a local path)
+URL_FORMATS = ("mcap", "rosbag1", "parquet", "csv")
 
 
 def _path(path: Any) -> str:

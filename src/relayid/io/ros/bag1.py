@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._store import is_url, open_input
 from ...errors import ReaderError
 from ...records import Recording, Warning_
 from .._base import ROSBAG1_MAGIC, ReadOptions, SignalSummary, read_bytes
@@ -501,6 +502,8 @@ def _open_indexed(path: str) -> Any:
     from rosbags.rosbag1 import Reader
     from rosbags.rosbag1.reader import Header, RecordType, read_bytes, read_uint32
 
+    if is_url(path):  # (the library opens a local path; the bytes in memory are walked by hand)
+        return None
     size = os.stat(path).st_size
 
     class _Index(Reader):
@@ -609,11 +612,19 @@ def _check_index(path: str, data: Any, index_pos: int) -> None:
 
 
 def scan_rosbag1(
-    path: str, keep: set[str] | None, *, keep_first: bool = False, index_only: bool = False
+    path: str,
+    keep: set[str] | None,
+    *,
+    keep_first: bool = False,
+    index_only: bool = False,
+    data: Any = None,
 ) -> Scan:
     """One pass over a ROS 1 bag: connections, log times, payloads of the ``keep`` topics and
-    the per-connection counts of the index."""
-    data = _bag1_bytes(path)
+    the per-connection counts of the index.  ``data``: its bytes, if already read (a bag on a
+    store is read once, into memory, bounded by :data:`relayid._store.MAX_WHOLE`, and walked
+    by hand: the library opens local paths)."""
+    if data is None:
+        data = _bag1_bytes(path)
     size = len(data)
     index_pos = _index_pos(data, path)
     _check_index(path, data, index_pos)
@@ -660,10 +671,10 @@ def scan_rosbag1(
 def sniff(path: str) -> bool:
     """True when ``path`` is a file starting with ``#ROSBAG V2.0``."""
     try:
-        if not os.path.isfile(path):
+        if not is_url(path) and not os.path.isfile(path):
             return False
-        with open(path, "rb") as f:
-            return f.read(13) == ROSBAG1_MAGIC
+        with open_input(path) as f:
+            return bool(f.read(13) == ROSBAG1_MAGIC)
     except OSError:
         return False
 
@@ -676,15 +687,16 @@ def read(path: str, roles: Mapping[str, str | None], opts: ReadOptions) -> Recor
     ReaderError, TruncatedFileError, SignalNotFoundError
     """
     path = os.fspath(path)
+    data = _bag1_bytes(path) if is_url(path) else None  # (a store's object: read once)
 
     def catalog() -> Scan:
-        scan = scan_rosbag1(path, set(), index_only=True)
+        scan = scan_rosbag1(path, set(), index_only=True, data=data)
         if scan.truncated:  # no usable index: scan the data for the connections
-            scan = scan_rosbag1(path, set(), keep_first=True)
+            scan = scan_rosbag1(path, set(), keep_first=True, data=data)
         return scan
 
     def load(need: set[str]) -> Scan:
-        return scan_rosbag1(path, need)
+        return scan_rosbag1(path, need, data=data)
 
     return build_recording(path, "rosbag1", roles, opts, catalog, load)
 
