@@ -551,3 +551,34 @@ def test_ros1_bag_by_url_and_a_ros2_bag_refused_in_one_line(s3, bucket, sim, tmp
         " is read from a local path only: copy its folder down first (from a URL relayid reads"
         " MCAP, ROS 1 bags, Parquet, CSV)"
     ]
+
+
+def test_batch_plots_and_prune_on_a_store(s3, bucket, files, tmp_path, run_cli):
+    """``--plots`` with ``--out`` on the store: the workers' figures put there; a figure gone
+    from the store is drawn again on an unchanged rerun (the recording read from its URL);
+    ``--prune`` drops the report of an input deleted from the store."""
+    pytest.importorskip("matplotlib")
+    _put(bucket, files, {"in/a.csv": "a.csv", "in/b.parquet": "b.parquet"})
+    out = f"s3://{bucket}/res"
+    cat = str(tmp_path / "cat.sqlite")
+    args = ("batch", f"s3://{bucket}/in/", "--out", out, "--plots", "--catalog", cat)
+    code, _o, err = run_cli(*args)
+    assert code == 0, err
+    figs = {k: v for k, v in _objects(bucket, "res/").items() if k.startswith("res/figures/")}
+    assert set(figs) == {"res/figures/default__a.png", "res/figures/default__b.png"}
+    assert all(v.startswith(b"\x89PNG\r\n\x1a\n") for v in figs.values())
+    _fs().rm_file(f"{bucket}/res/figures/default__a.png")
+    code, _o, err = run_cli(*args)
+    assert code == 0, err
+    assert "relayid batch: 1 figure written" in err
+    again = _objects(bucket, "res/")
+    assert again["res/figures/default__a.png"].startswith(b"\x89PNG\r\n\x1a\n")
+    assert ",skipped," in again["res/summary.csv"].decode()
+    _fs().rm_file(f"{bucket}/in/b.parquet")
+    code, _o, err = run_cli(*args, "--prune")
+    assert code == 0, err
+    left = _objects(bucket, "res/")
+    assert "res/reports/default__b.json" not in left
+    assert "res/reports/default__a.json" in left
+    assert left["res/summary.csv"].decode().count("\n") == 2  # the header and a's row
+    _truth_checked(json.loads(left["res/reports/default__a.json"]))

@@ -589,18 +589,8 @@ def _batch(args: argparse.Namespace) -> int:
     )
     for e in result.output_errors:  # figures and pages the workers drew
         print(f"relayid batch: {e}", file=sys.stderr)
-    if args.plots:
-        # the inputs skipped as unchanged whose figures are missing or older than the report
-        from .plot import plot_batch
-
-        written, errors = plot_batch(result.rows, args.out, args.config, force=False)
-        for e in errors:
-            print(f"relayid batch: {e}", file=sys.stderr)
-        if not args.quiet:
-            n = len(written) + sum(f.endswith(".png") for f in result.drawn)
-            print(f"relayid batch: {count(n, 'figure')} written", file=sys.stderr)
-        if errors:
-            return 1
+    if args.plots and _batch_figures(args, result):
+        return 1
     if args.html and _is_url(args.out):
         if _store_index(args, result):
             return 1
@@ -625,6 +615,27 @@ def _batch(args: argparse.Namespace) -> int:
     if result.output_errors:
         return 1
     return result.exit_code
+
+
+def _batch_figures(args: argparse.Namespace, result: Any) -> bool:
+    """The figures of the inputs skipped as unchanged whose figures are missing or older than
+    the report (on a store: missing); True when one failed."""
+    from ._words import count
+
+    if _is_url(args.out):
+        from .batch.sink import write_store_figures
+
+        written, errors = write_store_figures(args.out, result.rows, args.config)
+    else:
+        from .plot import plot_batch
+
+        written, errors = plot_batch(result.rows, args.out, args.config, force=False)
+    for e in errors:
+        print(f"relayid batch: {e}", file=sys.stderr)
+    if not args.quiet:
+        n = len(written) + sum(f.endswith(".png") for f in result.drawn)
+        print(f"relayid batch: {count(n, 'figure')} written", file=sys.stderr)
+    return bool(errors)
 
 
 def _store_index(args: argparse.Namespace, result: Any) -> bool:

@@ -11,7 +11,10 @@ The batch's ``index.html`` on a store (:func:`write_store_index`) is built in a 
 folder from the run's summary rows, the reports read back from the store and a copy of the
 catalog (the trends), by :func:`relayid.html.write_batch_html`, then put on the store; the pages
 of the reports that the workers did not draw (unchanged inputs) are put beside them, without
-figures (the figures need the recording: ``--plots`` draws them in the workers)."""
+figures (the figures need the recording: ``--plots`` draws them in the workers).  The figures
+of ``--plots`` that the workers did not draw (unchanged inputs whose figure is not on the store)
+are drawn the same way (:func:`write_store_figures`: :func:`relayid.plot.plot_batch` in a
+temporary folder, the recording read again from its URL) and put on the store."""
 
 from __future__ import annotations
 
@@ -24,7 +27,15 @@ from .._fs import atomic_write
 from .._store import is_url, join, list_objects, read_all, remove, write_bytes
 from .plan import inside
 
-__all__ = ["FolderSink", "Sink", "StoreIndex", "StoreSink", "sink_for", "write_store_index"]
+__all__ = [
+    "FolderSink",
+    "Sink",
+    "StoreIndex",
+    "StoreSink",
+    "sink_for",
+    "write_store_figures",
+    "write_store_index",
+]
 
 #: the largest report read back from a store for the index
 MAX_REPORT = 1 << 26
@@ -155,5 +166,44 @@ def write_store_index(
         with open(pages.index, "rb") as f:
             sink.write("index.html", f.read())
         return result
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_store_figures(
+    out: str, rows: Sequence[Mapping[str, Any]], config: str | os.PathLike[str] | None = None
+) -> tuple[list[str], list[str]]:
+    """The figures (``figures/<report-stem>.png``) of the reports of ``rows`` that are not on
+    the store prefix ``out`` yet, drawn in a temporary folder and put there; returns
+    ``(written URLs, one line per input that failed)`` as :func:`relayid.plot.plot_batch`."""
+    import shutil
+    import tempfile
+
+    from ..plot import plot_batch
+
+    sink = StoreSink(out)
+    have = {r for r in sink._listing() if r.startswith("figures/")}
+    todo, seen = [], set()
+    for r in rows:
+        rel = r.get("report")
+        if not rel or r.get("status") not in ("ok", "skipped") or rel in seen:
+            continue
+        seen.add(rel)
+        stem = os.path.splitext(os.path.basename(str(rel)))[0]
+        if f"figures/{stem}.png" not in have and sink.exists(str(rel)):
+            todo.append(r)
+    if not todo:
+        return [], []
+    tmp = tempfile.mkdtemp(prefix="relayid-figures-")
+    try:
+        for r in todo:
+            rel = str(r["report"])
+            FolderSink(tmp).write(rel, read_all(sink.where(rel), MAX_REPORT))
+        drawn, errors = plot_batch(todo, tmp, config, force=True)
+        written = []
+        for p in drawn:
+            with open(p, "rb") as f:
+                written.append(sink.write(os.path.relpath(p, tmp).replace(os.sep, "/"), f.read()))
+        return written, errors
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
