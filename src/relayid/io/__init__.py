@@ -230,7 +230,8 @@ def read(
     ----------
     path : file, ROS 2 bag directory, URL or open fsspec file
         A URL (``s3://bucket/x.parquet``, any fsspec protocol) is read through fsspec: Parquet
-        by range requests, CSV streamed, MCAP read once into memory (:mod:`relayid._store`).
+        by range requests, CSV streamed, MCAP by range requests (its chunk index), a ROS 1 bag read
+        once into memory (:mod:`relayid._store`).
     u, y, sp : str or None
         Names of the controller output, the measurement and (optional) the setpoint: a column, a
         tag of a long export, or ``/topic.field``.  With ``u``/``y`` None the names are picked
