@@ -47,6 +47,20 @@ What parses what:
 
 The counts read are compared with the file's summary statistics and a shortfall is reported as
 a warning.
+
+**An MCAP on a store** (a URL) is read by range requests, as the library's ``SeekingReader``
+reads by seeking (:func:`_open_ranged`, :func:`_scan_ranged`): the last 64 KiB (the footer, and
+the summary when it fits; else one more request for it), the records of the data section
+between the chunks through fsspec's block cache (16 KiB blocks: the Header, DataEnd, any
+schema or channel outside chunks; attachments and metadata skipped by their length), then only
+the chunks whose Chunk Index lists a channel of the topics read, each with its Message Index
+records, one request per run of consecutive chunks (at most 64 MiB), taken by :func:`_chunk` as
+in the walk of a whole file.  The other channels come from the summary, with its counts.  Where
+the summary cannot say where every message of those topics lies -- no summary, CRC or chunk
+index, a chunk outside the data section or overlapping another, a message, chunk or message
+index outside the indexed chunks, fewer messages read than the statistics count, a chunk
+without CRC where the data section has one -- the object is read whole (at most
+:data:`relayid._store.MAX_WHOLE`) and walked as a local file, with the same warnings.
 """
 
 from __future__ import annotations
