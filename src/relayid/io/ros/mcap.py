@@ -869,6 +869,8 @@ def _walk_gaps(st: _McapState, r: _Ranged, regions: list[tuple[int, int, Any]]) 
     gaps = list(zip(ends, [a for a, _b, _ci in regions] + [r.summary.summary_start], strict=True))
     crc = 0
     with open_input(r.url, blocks=_GAP_BLOCK) as f:
+        if r.get(f, 0, 8) != MCAP_MAGIC:
+            raise _Fallback  # (the whole read says what it is not)
         for a, b in gaps:
             p = a
             while p < b:
