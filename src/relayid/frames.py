@@ -427,7 +427,6 @@ def read_summary(out_dir: str | os.PathLike[str]) -> Any:
     ReaderError
         No summary there.
     """
-    import pandas as pd
 
     p = os.fspath(out_dir)
     if os.path.isfile(p):

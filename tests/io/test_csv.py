@@ -555,7 +555,10 @@ def test_duplicate_column_names(tmp_path):
 def test_override_names_a_missing_column(tmp_path):
     p = tmp_path / "o.csv"
     writers.write_csv(p, relay(5), EPOCH)
-    with pytest.raises(ReaderError, match=r"o\.csv: no column 'when' for the time column \(--time-column, time_column=\)"):
+    with pytest.raises(
+        ReaderError,
+        match=r"o\.csv: no column 'when' for the time column \(--time-column, time_column=\)",
+    ):
         rio.read(p, time_column="when")
 
 

@@ -340,7 +340,9 @@ def test_detect_layout_wide_long_and_quality_columns():
     )
     assert detect_layout("f", ["time_ms", "u", "y"]).time_unit == "ms"
     assert detect_layout("f", ["Zeit [s]", "u", "y"]).time_unit == "s"
-    with pytest.raises(ReaderError, match=r"f: no column 'x' for the tag column \(--tag-column, tag_column=\)"):
+    with pytest.raises(
+        ReaderError, match=r"f: no column 'x' for the tag column \(--tag-column, tag_column=\)"
+    ):
         detect_layout("f", ["a", "b"], tag_column="x")
 
 
