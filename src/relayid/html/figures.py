@@ -16,15 +16,11 @@ if TYPE_CHECKING:  # pragma: no cover
 
 _NO_MPL = "The figure is not included: matplotlib is not installed (pip install 'relayid[plot]')."
 
-
 _PROLOG = re.compile(r"\A.*?(?=<svg\b)", re.S)
-
 
 _METADATA = re.compile(r"<metadata>.*?</metadata>\s*", re.S)
 
-
 _SIZE = re.compile(r'\s(?:width|height)="[^"]*"')
-
 
 _SVG_STYLE = re.compile(r"<style[^>]*>.*?</style>\s*", re.S)
 

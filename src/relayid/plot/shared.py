@@ -23,9 +23,7 @@ if TYPE_CHECKING:  # pragma: no cover
 #: figure suffix -> matplotlib format
 FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
 
-
 _MISSING = "plotting needs matplotlib, the optional extra: pip install 'relayid[plot]'"
-
 
 _STRUCT_COLOR = {
     "fopdt": "tab:orange",
@@ -37,9 +35,7 @@ _STRUCT_COLOR = {
 
 _METHOD_STYLE = {"atv": ":", "frequency": "-.", "output-error": "--"}
 
-
 _ACCEPTED = ("#2ca02c", 0.07, 0.15)  # colour, alternating alphas
-
 
 _REJECTED = "#d62728"
 
