@@ -20,7 +20,8 @@ For each report ``sample_logs/expected/NAME.json`` it writes, in OUT:
 And ``index.html``: the batch index (``relayid.html.index_html``) of every report as one row
 of its loop, a failed row and the ``Kp`` trends of each loop; ``help.txt``: ``relayid --help``
 and each subcommand's; with ``--batch DIR`` (a ``relayid batch`` output folder), a copy of it
-in ``OUT/batch`` with its ``index.html`` and pages written (``write_batch_html``, no figure).
+in ``OUT/batch`` with its ``index.html`` and pages written (``write_batch_html``, the figures
+drawn from the recordings read with ``sample_logs/loops.toml``).
 Run from the repository root, with the tree to render first on ``PYTHONPATH``.
 """
 
@@ -131,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
 
         dst = args.out / "batch"
         shutil.copytree(args.batch, dst)
-        res = write_batch_html(dst, force=True, figures=False)
+        loops = ROOT / "sample_logs" / "loops.toml"
+        res = write_batch_html(dst, config=loops, force=True, figures=True)
         (args.out / "batch.json").write_text(
             json.dumps({"pages": len(res.pages), "errors": res.errors}, indent=1)
         )

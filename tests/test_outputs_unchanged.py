@@ -2,8 +2,8 @@
 into packages moved code only.  ``scripts/render_outputs.py`` renders what they make of the
 committed sample reports (each report written again, its terminal summary, ``relayid tune``,
 the page with and without the figure, the figure as SVG, PNG and PDF, a batch's index and
-pages, the CLI's help) once with the tree before the split (:data:`BASE`, from git) and once
-with this tree: the two folders must hold the same files, byte for byte.
+pages with their figures, the CLI's help) once with the tree before the split (:data:`BASE`,
+from git) and once with this tree: the two folders must hold the same files, byte for byte.
 
 When a later change moves a page or a figure on purpose, this test fails: compare with the
 commit before that change instead (set :data:`BASE` to it)."""
@@ -109,7 +109,8 @@ def test_the_split_output_modules_render_the_sample_reports_as_before(tmp_path):
         assert b"<svg" in files[f"{name}.figure.html"]
         assert files[f"{name}.png"].startswith(b"\x89PNG") and files[f"{name}.pdf"][:4] == b"%PDF"
     assert {"index.html", "help.txt", "batch/index.html"} <= files.keys()
-    assert len([k for k in files if k.startswith("batch/reports/") and k.endswith(".html")]) == 2
+    batch_pages = [k for k in files if k.startswith("batch/reports/") and k.endswith(".html")]
+    assert len(batch_pages) == 2 and all(b"<svg" in files[k] for k in batch_pages)
     assert _differences(tmp_path / "before", tmp_path / "after") == []
 
 
