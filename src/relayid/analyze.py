@@ -598,7 +598,7 @@ def _analysed(
         return ref, base
 
     def one(
-        t: RelayTest, fit_instants: bool, r: Recording = rec, joint: Any = None, warm: Any = None
+        t: RelayTest, fit_instants: bool, r: Recording = rec, *more: Any
     ) -> tuple[TestAnalysis, _est.PeriodValues]:
         # u with the switch instants the segmenter found (reconstructed on a coarse log)
         rt = _switching.relay_u(r, t)
@@ -606,7 +606,7 @@ def _analysed(
         ref, base = reference(rt, t)
         refs.append(ref)
         window = TestWindow(rt, t, (opts.u_min, opts.u_max))
-        return _test_result(window, pv, ref, base, fit_instants, joint, warm), pv
+        return _test_result(window, pv, ref, base, fit_instants, *more), pv
 
     def kp_at(t: RelayTest, r: Recording) -> tuple[float, float]:
         """The output and input areas of the area-ratio Kp of ``t`` (its instants as they
@@ -617,9 +617,9 @@ def _analysed(
         return float(np.sum(iy)), float(np.sum(iu))
 
     reconstructed = t.switch_source == "reconstructed"
-    result, pv = one(t, reconstructed)
-    joint, cand = result.identification.joint_covariance, result.identification.candidate
     coarse = _sampling.coarse_y(t)
+    result, pv = one(t, reconstructed, rec, None, None, _second_follows(rec, t, coarse))
+    joint, cand = result.identification.joint_covariance, result.identification.candidate
     if not (reconstructed or coarse) or cand is None:
         if reconstructed:
             result = _kp_instants(result, None, rec, kp_at, pv, refs[-1])
@@ -632,22 +632,41 @@ def _analysed(
         r2 = _sampling.between_samples(
             _switching.relay_u(rec, t), t, cand.structure, cand.params, start
         )
+    if r2 is rec and inst is None and result.identification.provisional:
+        refs.pop()  # (_second_follows was wrong: y kept between its samples after all)
+        result, pv = one(t, reconstructed)
     if not (r2 is rec and inst is None):
         # the model's uncertainty is the joint fit's: the instants are held where it put them;
         # each fit starts where the first analysis's ended (one fit per structure)
         warm = result.identification.warm_starts
         result, pv = one(t, False, r2, joint if inst is not None else None, warm)
         if r2 is not rec:
-            result = replace(
-                result,
-                y_between_samples=(
-                    f"the {cand.structure} output-error model's curve through the samples"
-                ),
-            )
+            what = f"the {cand.structure} output-error model's curve through the samples"
+            result = replace(result, y_between_samples=what)
     if reconstructed:
         fitted = cand if inst is not None else None
         result = _kp_instants(result, fitted, r2, kp_at, pv, refs[-1])
     return _signed(result), pv, result.identification.candidate
+
+
+def _second_follows(
+    rec: Recording, t: RelayTest, coarse: bool
+) -> Callable[[ModelFit, NoiseLevel], bool] | None:
+    """Whether a second analysis of test ``t`` follows the first, given its best-scoring
+    output-error model and the diagnosed noise (None: never, neither its instants
+    reconstructed nor ``y`` coarse): the model's fitted instants are held, or ``y`` follows
+    it between its samples (:func:`_analysed`).  The first analysis then leaves its model
+    choice, replay and tuning out (``IdentifyOptions.provisional``)."""
+    reconstructed = t.switch_source == "reconstructed"
+    if not (reconstructed or coarse):
+        return None
+
+    def follows(cand: ModelFit, noise: NoiseLevel) -> bool:
+        fits = _fits_to_noise(cand, noise)
+        held = reconstructed and _held_instants(rec, t, cand, fits)[1] is not None
+        return held or (coarse and fits)
+
+    return follows
 
 
 def _signed(result: TestAnalysis) -> TestAnalysis:
@@ -950,9 +969,11 @@ def _test_result(
     fit_instants: bool = True,
     joint_covariance: Any = None,
     warm_starts: Any = None,
+    redo: Callable[[ModelFit, NoiseLevel], bool] | None = None,
 ) -> TestAnalysis:
     """One pass of the stages over a test window: estimate, diagnose, the paper's models,
-    identify (each entered once, with the window)."""
+    identify (each entered once, with the window).  ``redo``: whether a second analysis
+    follows a best-scoring model (with the diagnosed noise; identify's ``provisional``)."""
     test = window.test
     est = _est.estimate(window, pv, ref, base)
     diag = _quality.diagnose(window, est)
@@ -992,7 +1013,10 @@ def _test_result(
         window,
         est,
         _identify.IdentifyOptions(
-            fit_instants=fit_instants, joint_covariance=joint_covariance, warm_starts=warm_starts
+            fit_instants=fit_instants,
+            joint_covariance=joint_covariance,
+            warm_starts=warm_starts,
+            provisional=(lambda c: redo(c, diag.noise)) if redo is not None else None,
         ),
     )
     models.extend(ident.models)

@@ -481,12 +481,16 @@ def fit_frequency(
 
 def _best_of_starts(structure: str, resid: Any, jac: Any, starts: list[np.ndarray]) -> Any:
     """The least-squares solution of least cost from each of ``starts`` (the parameters but
-    the gain bounded below by 0)."""
+    the gain bounded below by 0), until one fits the points to within their standard errors
+    (weighted rms at most :data:`FREQ_NOISE_RMS`): the others can only fit the noise.  (On
+    ``bench_per_test.py`` the SOPDT's three starts took 0.04 s of a test.)"""
     from scipy.optimize import least_squares
 
     lo = np.array([-np.inf] + [0.0] * (len(_names(structure)) - 1))
     best = None
     for x0 in starts:
+        if best is not None and 2.0 * float(best.cost) <= FREQ_NOISE_RMS**2 * best.fun.size:
+            break
         x0 = np.clip(x0, lo + 1e-12, np.inf)
         try:
             res = least_squares(
@@ -507,6 +511,11 @@ def _best_of_starts(structure: str, resid: Any, jac: Any, starts: list[np.ndarra
             best = res
     assert best is not None
     return best
+
+
+#: a frequency fit whose weighted residuals have this rms (in standard errors) fits the
+#: points to their noise: no further start is tried
+FREQ_NOISE_RMS = 1.0
 
 
 def _frequency_problem(
@@ -765,9 +774,19 @@ def _expo_sums(
     z0[has] = dec * Z[kk]
     if second:
         assert z1 is not None
-        W = first_order_recursion(c, np.r_[0.0, c * gap * Z[:-1]])
+        W = first_order_recursion(c, _after_zero(c * gap * Z[:-1]))
         z1[has] = dec * (W[kk] + age * Z[kk])
     return z0, z1
+
+
+def _after_zero(v: np.ndarray) -> np.ndarray:
+    """``np.r_[0.0, v]`` for a 1-d float array, at a tenth of its call's cost (``np.r_``
+    parses its index each call: 2,300 calls took 0.1 s of a 20-period test's identification
+    in ``bench_per_test.py``)."""
+    out = np.empty(v.size + 1)
+    out[0] = 0.0
+    out[1:] = v
+    return out
 
 
 #: first-order recursions up to this many terms run as a Python loop (longer: LAPACK dtbtrs)
@@ -827,14 +846,14 @@ def event_response(
     if s.size == 0:
         return out
     idx = np.searchsorted(s, tt, side="right")
-    c0 = np.r_[0.0, np.cumsum(dv)]
+    c0 = _after_zero(np.cumsum(dv))
     for kind, c, tau in _step_terms(structure, vals):
         if c == 0.0:
             continue
         if kind == "1":
             out += c * c0[idx]
         elif kind == "t":
-            c1 = np.r_[0.0, np.cumsum(dv * s)]
+            c1 = _after_zero(np.cumsum(dv * s))
             out += c * (tt * c0[idx] - c1[idx])
         elif tau > 0:
             z0, z1 = _expo_sums(s, dv, tt, tau, kind == "te")
@@ -853,12 +872,15 @@ def event_response_jac(
     in :data:`STRUCTURES` order), exactly, from the same exponential sums: with
     ``z0(tau) = sum dv_j e^{-age_j/tau}`` and ``z1(tau) = sum dv_j age_j e^{-age_j/tau}``
     (``age_j = t - t_j - D``), ``d z0/d tau = z1/tau^2`` and ``d z0/d D = z0/tau``.  One
-    evaluation instead of the ``1 + p`` of a finite difference.  FOPDT, and SOPDT with distinct
-    time constants; None for the other cases (the caller differences them) and at a bound
-    where a parameter is clipped (``tau < 0``, ``D < 0``)."""
+    evaluation instead of the ``1 + p`` of a finite difference.  FOPDT, SOPDT with distinct
+    time constants, IPDT and FOIPDT (:func:`_integrating_jac`); None for the repeated-pole
+    SOPDT (the caller differences it) and at a bound where a parameter is clipped (``tau <=
+    0``, ``D < 0``)."""
     vals = [float(v) for v in x]
-    if structure not in ("fopdt", "sopdt") or vals[-1] < 0 or min(vals[1:-1]) <= 0:
+    if structure not in STRUCTURES or vals[-1] < 0 or min(vals[1:-1], default=1.0) <= 0:
         return None
+    if structure in INTEGRATING:
+        return _integrating_jac(structure, vals, t_ev, dv, t_obs)
     D = vals[-1]
     ref = float(t_obs[0]) if t_obs.size else 0.0
     s = np.asarray(t_ev, float) + D - ref
@@ -867,7 +889,7 @@ def event_response_jac(
     J = np.zeros((n, len(vals)))
     if s.size == 0:
         return np.zeros(n), J
-    c0 = np.r_[0.0, np.cumsum(dv)][np.searchsorted(s, tt, side="right")]
+    c0 = _after_zero(np.cumsum(dv))[np.searchsorted(s, tt, side="right")]
     K = vals[0]
     if structure == "fopdt":
         tau = vals[1]
@@ -950,6 +972,38 @@ def step_and_impulse(
                 S += c * ap * e
                 g += c * (1.0 - ap / tau) * e
     return np.where(pos, S, 0.0), np.where(pos, g, 0.0)
+
+
+def _integrating_jac(
+    structure: str, vals: list[float], t_ev: np.ndarray, dv: np.ndarray, t_obs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`event_response_jac` of the IPDT ``(Kv, D)`` and the FOIPDT ``(Kv, tau, D)``:
+    ``y = Kv (r - tau c0 + tau z0)`` with the ramp ``r = sum dv_j age_j`` and ``c0 = sum
+    dv_j`` over the changes before ``t`` (``tau = 0``: the IPDT), so ``dy/dtau = Kv (z0 - c0
+    + z1/tau)`` and ``dy/dD = Kv (z0 - c0)``.  (Against the forward difference these fits had
+    before: their iterations cost one simulation instead of three or four; on
+    ``bench_per_test.py`` the four integrating fits of a test took 0.03-0.06 s.)"""
+    K, D = vals[0], vals[-1]
+    ref = float(t_obs[0]) if t_obs.size else 0.0
+    s = np.asarray(t_ev, float) + D - ref
+    tt = np.asarray(t_obs, float) - ref
+    J = np.zeros((tt.size, len(vals)))
+    if s.size == 0:
+        return np.zeros(tt.size), J
+    idx = np.searchsorted(s, tt, side="right")
+    c0 = _after_zero(np.cumsum(dv))[idx]
+    ramp = tt * c0 - _after_zero(np.cumsum(dv * s))[idx]
+    if structure == "ipdt":
+        J[:, 0] = ramp
+        J[:, 1] = -K * c0
+        return K * ramp, J
+    tau = vals[1]
+    z0, z1 = _expo_sums(s, dv, tt, tau, True)
+    assert z1 is not None
+    J[:, 0] = ramp + tau * (z0 - c0)
+    J[:, 1] = K * (z0 - c0 + z1 / tau)
+    J[:, 2] = K * (z0 - c0)
+    return K * J[:, 0], J
 
 
 def _step_terms(structure: str, vals: Sequence[float]) -> list[tuple[str, float, float]]:
@@ -1201,7 +1255,7 @@ def _fit_output_error_held(
         res = least_squares(
             resid,
             x0,
-            jac=jac if ev is not None and structure in ("fopdt", "sopdt") else "2-point",
+            jac=jac if ev is not None else "2-point",
             method="trf",
             bounds=(lo, hi),
             x_scale=xs,

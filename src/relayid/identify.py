@@ -42,7 +42,7 @@ Steps:
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
@@ -89,6 +89,8 @@ class Identification:
     instants it fitted, ``joint_covariance`` per structure the covariance of the joint
     fits of model and instants, and ``warm_starts`` the parameters of every fit, keyed
     ``"frequency:fopdt"``, ``"output-error:sopdt"`` ... (the second analysis starts there).
+    ``provisional``: the options' ``provisional`` held for ``candidate``, and the model
+    choice, replay, ultimate point and tuning were left to the second analysis (None here).
     """
 
     harmonics: Harmonics | None = None
@@ -102,6 +104,7 @@ class Identification:
     candidate: ModelFit | None = None
     joint_covariance: Mapping[str, Any] | None = None
     warm_starts: Mapping[str, Mapping[str, float]] | None = None
+    provisional: bool = False
 
 
 @dataclass(frozen=True)
@@ -137,6 +140,12 @@ class IdentifyOptions:
         (one fit per structure, no search over starts or switching levels), as the second
         analysis of a coarse log does -- its data differ from the first's only by the held
         instants and ``y`` between its samples.
+    provisional : callable
+        A first analysis's test of its best-scoring output-error model: True when a second
+        analysis will follow (:mod:`relayid.analyze`), which makes its own model choice; the
+        model choice, the replays of the trust checks, the ultimate point and the tuning are
+        then left out (:attr:`Identification.provisional`).  They took 0.03-0.05 s of a
+        20-period test (``bench_per_test.py``).
     """
 
     harmonics: HarmonicOptions = field(default_factory=HarmonicOptions)
@@ -149,6 +158,7 @@ class IdentifyOptions:
     trust_tolerance: float = 0.05
     joint_covariance: Mapping[str, Any] | None = None
     warm_starts: Mapping[str, Mapping[str, float]] | None = None
+    provisional: Callable[[ModelFit], bool] | None = None
 
 
 def fit_start(rec: Recording, test: RelayTest) -> tuple[float, bool]:
@@ -262,6 +272,22 @@ def identify(
     kp, kp_se = _kp_with_stderr(out.rec, out.test, estimates.periods)
     freq, alt = out.frequency_fits(H, kp, kp_se)
     oe = out.output_error_fits(freq, alt, estimates.baseline.sigma_y) if freq else {}
+    warm = {
+        **{f"frequency:{k}": dict(m.params) for k, m in freq.items()},
+        **{f"output-error:{k}": dict(m.params) for k, m in oe.items() if k not in out.held},
+    }
+    if opts.provisional is not None:
+        candidate, joint = _hand_over(_candidates(oe, freq, opts), oe)
+        if candidate is not None and opts.provisional(candidate):
+            return Identification(
+                harmonics=H,
+                models=tuple(out.models),
+                warnings=tuple(out.warnings),
+                candidate=candidate,
+                joint_covariance=joint,
+                warm_starts=warm,
+                provisional=True,
+            )
     rec_fit, plant, ult, candidates = out.choose(H, oe, freq)
     candidate, joint = _hand_over(candidates, oe)
     ult = out.ultimate(H, rec_fit, ult)
@@ -277,10 +303,7 @@ def identify(
         warnings=tuple(out.warnings),
         candidate=candidate,
         joint_covariance=joint,
-        warm_starts={
-            **{f"frequency:{k}": dict(m.params) for k, m in freq.items()},
-            **{f"output-error:{k}": dict(m.params) for k, m in oe.items()},
-        },
+        warm_starts=warm,
     )
 
 
@@ -298,6 +321,9 @@ class _Steps:
         self.trust: Trust | None = None
         self.replay: Replay | None = None
         self.gain_unit = est["Kp"].unit if "Kp" in est else "y/u"
+        #: structures fitted with the instants held, as unable to win (_fit_in_turn): the
+        #: second analysis fits them afresh
+        self.held: set[str] = set()
 
     def harmonics(self) -> Harmonics | None:
         """1. The harmonics of the settled periods (None: none; warned)."""
@@ -392,13 +418,15 @@ class _Steps:
             return {}
         a = self.est["a"].value if "a" in self.est else math.nan
         res = opts.resolution * a if math.isfinite(a) else 0.0
-        oe: dict[str, ModelFit] = {}
         level_events: dict[Any, Any] = {}  # the same for every structure
+        plan: list[tuple[float, str, list[Any], list[Any]]] = []
         for st, fm in freq.items():
             # on a coarse log the area ratio rests on instants not yet fitted: the harmonics
             # alone start first
             starts = [*([(alt[st].params, data)] if st in alt else []), (fm.params, data)]
             warm = (opts.warm_starts or {}).get(f"output-error:{st}")
+            level_rms = math.inf
+            given = starts
             if warm is not None:
                 starts = [(warm, data)]  # (the first analysis searched the starts)
             elif (
@@ -407,14 +435,53 @@ class _Steps:
                 and opts.fit_instants
                 and st in ("fopdt", "sopdt")
             ):
-                starts = _level_starts(rec, test, st, data, starts, res, steady, level_events)
-            m = self._best_start(st, starts, data, res, steady, y0_stderr)
+                starts, level_rms = _level_starts(
+                    rec, test, st, data, starts, res, steady, level_events
+                )
+            plan.append((level_rms, st, starts, given))
+        fitted = self._fit_in_turn(plan, data, res, steady, y0_stderr)
+        oe = {st: fitted[st] for st in freq if st in fitted}  # (in the structures' order)
+        self.models.extend(m for st, m in oe.items() if st not in _fit.INTEGRATING)
+        return oe
+
+    def _fit_in_turn(
+        self,
+        plan: list[tuple[float, str, list[Any], list[Any]]],
+        data: _fit.OutputErrorData,
+        res: float,
+        steady: bool,
+        y0_stderr: float,
+    ) -> dict[str, ModelFit]:
+        """The output-error fit of each structure of ``plan`` (``(level_rms, structure,
+        starts, given starts)``, ``level_rms`` the least rms of its held fits at the
+        switching levels, inf without a level search), the one whose held fits came closest
+        first.  A misfit -- its held fits leave :data:`MISFIT_RMS` times the rms of those of a
+        structure that the joint fit of model and instants brought down to the noise --
+        cannot win the information criterion: it is fitted with the instants held, from its
+        given starts, and not warm-started in the second analysis (:attr:`held`).
+
+        (A SOPDT whose held fits were no better than an FOPDT's that reached the noise, its
+        joint fit started from the FOPDT's parameters and fitted instants, took 27 and 35
+        evaluations on ``bench_per_test.py``'s FOPDT tests against 27 and 60 from its level
+        starts, and moved its own fit, the prior's centre moved: not done.)
+        """
+        fitted: dict[str, ModelFit] = {}
+        down: dict[str, float] = {}  # the held rms of the structures fitted down to the noise
+        floor = max(2.0 * self.test.noise_std, 1e-3 * data.scale)
+        for level_rms, st, starts, given in sorted(plan, key=lambda p: p[0]):
+            held = math.isfinite(level_rms) and level_rms > MISFIT_RMS * min(
+                down.values(), default=math.inf
+            )
+            if held:
+                self.held.add(st)
+                starts = given
+            m = self._best_start(st, starts, data, res, steady, y0_stderr, not held)
             if m is None:
                 continue
-            oe[st] = m
-            if st not in _fit.INTEGRATING:
-                self.models.append(m)
-        return oe
+            fitted[st] = m
+            if _rms(m) <= floor and not held:
+                down[st] = level_rms
+        return fitted
 
     def _best_start(
         self,
@@ -424,10 +491,12 @@ class _Steps:
         res: float,
         steady: bool,
         y0_stderr: float,
+        fit_instants: bool = True,
     ) -> ModelFit | None:
         """The output-error fit of ``st`` from each start in turn (until one reaches the
-        noise), the one of least rms with what reconstructed instants leave open; None (and
-        the first error warned) when every start fails."""
+        noise; the switch instants fitted too with ``fit_instants`` and the options'), the
+        one of least rms with what reconstructed instants leave open; None (and the first
+        error warned) when every start fails."""
         test, opts = self.test, self.opts
         fits: list[ModelFit] = []
         errs: list[str] = []
@@ -446,7 +515,7 @@ class _Steps:
                         fit_offset=not steady,
                         y0_stderr=y0_stderr if steady else None,
                         max_nfev=60 if st in _fit.INTEGRATING else 200,
-                        fit_instants=opts.fit_instants,
+                        fit_instants=opts.fit_instants and fit_instants,
                         noise_std=test.noise_std,
                     )
                 )
@@ -455,7 +524,7 @@ class _Steps:
         if not fits:
             self.warnings.extend(Warning_("fit-failed", e) for e in errs[:1])
             return None
-        m = min(fits, key=lambda f: float((f.fit_quality or {}).get("rms", math.inf)))
+        m = min(fits, key=_rms)
         return _instant_uncertainty(m, test, opts)
 
     def choose(
@@ -658,13 +727,14 @@ def _level_starts(
     resolution: float,
     steady: bool,
     cache: dict[Any, Any] | None = None,
-) -> list[tuple[Mapping[str, float], _fit.OutputErrorData]]:
+) -> tuple[list[tuple[Mapping[str, float], _fit.OutputErrorData]], float]:
     """The starts of the joint fit of model and switch instants on a coarse log: for each of
     the switching levels the brackets allow (:func:`relayid.switching.level_candidates`) the
     output-error fit from the first of ``starts`` with the instants held; the ``LEVEL_STARTS``
     that leave the smallest residual come first, then ``starts`` -- the duty cycle is found by
-    search, not left to a local descent.  ``cache`` keeps the events at each pair of levels
-    for the next structure (they do not depend on the model).  (Searching the next structure
+    search, not left to a local descent; and the least rms of those fits.  ``cache`` keeps
+    the events at each pair of levels for the next structure (they do not depend on the
+    model).  (Searching the next structure
     only at the first one's best levels saved a third of these fits but moved the median Kp
     error of an SOPDT logged every 10th scan from 2.0 % to 3.1 % in
     ``benchmarks/coverage_stored.py``: every structure searches every level.)"""
@@ -687,16 +757,35 @@ def _level_starts(
         found.append((float((m.fit_quality or {}).get("rms", math.inf)), m.params, d_k))
     found.sort(key=lambda f: f[0])
     # the joint fit is tried from the best few, and from the given starts after them
-    return [(p, d) for _r, p, d in found[:LEVEL_STARTS]] + starts
+    best = found[0][0] if found else math.inf
+    return [(p, d) for _r, p, d in found[:LEVEL_STARTS]] + starts, best
 
 
 #: joint fits of model and instants tried from this many of the best switching levels
 LEVEL_STARTS = 3
 
 
+#: a structure whose output-error fits at the best switching levels (the instants held)
+#: leave an rms this many times that of another structure's, which the joint fit of model and
+#: instants brought down to the noise, cannot win the information criterion: it is fitted
+#: with the instants held, from its frequency fits, and the second analysis of the log fits
+#: it afresh (no warm start; :meth:`_Steps._fit_in_turn`).  On ``bench_per_test.py``'s SOPDT
+#: test the FOPDT's held fits left 0.23 against the SOPDT's 0.012 (which its joint fit took
+#: to the noise, 0.0020); the
+#: FOPDT's five joint fits took 0.59 s of the test's 1.16 s to reach 0.030, still 15 times
+#: the SOPDT's.  (Against the joint fit's rms instead of the held one: a test with 20 samples
+#: a period left the right FOPDT's held fits 44 times its joint fit's.)
+MISFIT_RMS = 10.0
+
+
+def _rms(f: ModelFit) -> float:
+    """The rms residual of a fit [y] (inf: none)."""
+    return float((f.fit_quality or {}).get("rms", math.inf))
+
+
 def _fits_down_to(fits: list[ModelFit], floor: float) -> bool:
     """Some fit leaves residuals no larger than ``floor`` [y] (rms)."""
-    return any(float((f.fit_quality or {}).get("rms", math.inf)) <= floor for f in fits)
+    return any(_rms(f) <= floor for f in fits)
 
 
 def _instant_uncertainty(m: ModelFit, test: RelayTest, opts: IdentifyOptions) -> ModelFit:
