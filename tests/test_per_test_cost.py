@@ -1,0 +1,75 @@
+"""The per-test cost work of issue 35: the exact event Jacobians of the integrating
+structures, and a misfit structure fitted without the joint fit of the switch instants."""
+
+import math
+
+import numpy as np
+import pytest
+
+from relayid.analyze import analyze
+from relayid.fit import event_response, event_response_jac
+from relayid.plant import Plant
+from relayid.records import Recording, Signal, SourceInfo
+from relayid.simulate import Relay, simulate
+
+
+@pytest.mark.parametrize(("structure", "x"), [("ipdt", [0.3, 4.2]), ("foipdt", [0.3, 7.0, 4.2])])
+def test_integrating_event_jacobian_is_the_derivative_of_the_response(structure, x):
+    rng = np.random.default_rng(1)
+    t_ev = np.sort(rng.uniform(0, 100, 30))
+    dv = rng.choice([-2.0, 2.0], 30)
+    t_obs = np.linspace(0, 150, 400)
+    got = event_response_jac(structure, x, t_ev, dv, t_obs)
+    assert got is not None
+    y, J = got
+    assert np.allclose(y, event_response(structure, x, t_ev, dv, t_obs), rtol=0, atol=1e-12)
+    for i in range(len(x)):
+        h = 1e-6 * abs(x[i])
+        xp, xm = list(x), list(x)
+        xp[i] += h
+        xm[i] -= h
+        fd = (
+            event_response(structure, xp, t_ev, dv, t_obs)
+            - event_response(structure, xm, t_ev, dv, t_obs)
+        ) / (2 * h)
+        assert np.max(np.abs(fd - J[:, i])) <= 1e-6 * np.max(np.abs(J[:, i]))
+
+
+def test_an_integrating_jacobian_at_a_zero_lag_is_left_to_differences():
+    t = np.array([1.0, 2.0])
+    assert event_response_jac("foipdt", [0.3, 0.0, 1.0], t, np.array([1.0, -1.0]), t) is None
+
+
+def test_a_misfit_fopdt_of_a_coarse_sopdt_log_is_fitted_held_and_the_sopdt_holds_the_truth():
+    # bench_per_test.py's SOPDT test: 20 periods logged at 1 s, no scan known
+    plant = Plant.sopdt(1.5, 60.0, 15.0, 10.0)
+    Ku, wu = plant.ultimate()
+    a = 8.0 / (math.pi * Ku)
+    sim = simulate(
+        plant,
+        Relay(h=2.0, delta_i=0.25 * a),
+        duration=20 * 2 * math.pi / wu,
+        scan_time=1.0,
+        u0=40.0,
+        y0=80.0,
+        pre_time=3600.0,
+        post_time=3600.0,
+        noise_std=0.002,
+        normal_pi=(0.5 / 1.5, 60.0),
+        seed=3,
+    )
+    rec = Recording(
+        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
+        SourceInfo("sim", "simulation"),
+    )
+    test = analyze(rec, jobs=1).to_dict()["tests"][0]
+    assert test["recommended"]["structure"] == "sopdt"
+    oe = {m["structure"]: m for m in test["models"] if m["method"] == "output-error"}
+    truth = {"Kp": 1.5, "tau1": 60.0, "tau2": 15.0, "D": 10.0}
+    for k, v in truth.items():
+        lo, hi = oe["sopdt"]["ci95"][k]
+        assert lo <= v <= hi, (k, lo, v, hi)
+    assert "joint fit" in oe["sopdt"]["fit_quality"]["covariance"]
+    # the FOPDT misses y by far more than the SOPDT: no joint fit of its instants was run
+    assert oe["fopdt"]["fit_quality"]["rms"] > 10 * oe["sopdt"]["fit_quality"]["rms"]
+    assert "joint fit" not in oe["fopdt"]["fit_quality"]["covariance"]
