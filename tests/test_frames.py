@@ -286,7 +286,7 @@ def test_recording_from_frame_reads_only(sim):
     by_number = relayid.recording_from_frame(numbered, u=0, y=1)
     assert (by_number.u.name, by_number.y.name) == ("0", "1")
     np.testing.assert_array_equal(by_number.y.values, sim.y)
-    same = relayid.Recording.from_frame(df, u=U, y=Y, timezone=ZONE)  # (ignored: tz-aware)
+    same = relayid.recording_from_frame(df, u=U, y=Y, timezone=ZONE)  # (ignored: tz-aware)
     assert same.source == rec.source and same.epoch == rec.epoch
     for role in ("u", "y"):
         np.testing.assert_array_equal(same.signals[role].t, rec.signals[role].t)

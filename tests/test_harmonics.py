@@ -81,7 +81,9 @@ def test_points_are_the_plants_frequency_response(biased):
         # start-up, noise-free) + 0.5 % as a sanity bound (0.16-1.2 % off measured)
         assert abs(p.G - Gt) <= 0.005 * abs(Gt) + 3 * p.stderr, p.k
         assert p.w == pytest.approx(p.k * H.w0)
-    d = H.to_dict()
+    from relayid.report.codec import harmonics_json
+
+    d = harmonics_json(H)
     assert d["used"] == H.used and all({"k", "reason"} <= set(s) for s in d["skipped"])
 
 
@@ -157,7 +159,7 @@ def test_batched_transforms_equal_the_per_window_ones(grid, batched, monkeypatch
     """``fourier_linear_periods`` / ``fourier_step_periods`` (all windows at once, as
     ``harmonics`` uses them) give each window's ``fourier_linear`` / ``fourier_step`` at its
     harmonics to rounding: windows inside, across and past the data, touching, empty."""
-    from relayid import harmonics as hm
+    from relayid._numerics import fourier as hm
     from relayid.harmonics import (
         fourier_linear,
         fourier_linear_periods,

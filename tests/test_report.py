@@ -48,8 +48,9 @@ def test_non_finite_numbers_become_null(report):
     d["tests"][0]["estimates"]["Kp_df"]["value"] = None  # what NaN becomes
     jsonschema.validate(d, schema())
     from relayid.records import Estimate
+    from relayid.report.codec import estimate_json
 
-    assert Estimate(math.nan, "y/u", "x").to_dict()["value"] is None
+    assert estimate_json(Estimate(math.nan, "y/u", "x"))["value"] is None
 
 
 def test_write_report_is_atomic_and_leaves_nothing_on_failure(tmp_path, report):

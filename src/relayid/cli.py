@@ -479,6 +479,7 @@ def _signals(args: argparse.Namespace) -> int:
     from ._zones import local_text
     from .io import detect_format, list_signals
     from .io.ros.topics import list_topics
+    from .report.codec import warning_json
 
     fmt = args.format or detect_format(args.path)
     sigs = list_signals(args.path, format=fmt, options=_read_options(args))
@@ -500,7 +501,7 @@ def _signals(args: argparse.Namespace) -> int:
             "format": fmt,
             "signals": [s.to_dict() for s in sigs],
             "not_analysable": other,
-            "warnings": [w.to_dict() for w in warns],
+            "warnings": [warning_json(w) for w in warns],
         }
         _out(json.dumps(doc, indent=2), "the signals")
         return 0

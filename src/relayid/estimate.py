@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import bisect
-import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -23,10 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from . import _ranges as _rg
+from ._numerics import ranges as _rg
+from ._numerics.integrate import integrate_linear, integrate_step
+from ._numerics.stats import log_interval, t975
 from .records import Estimate, Recording, RelayTest, TestWindow
 from .segment import fundamental_amplitudes, post_test_y0
-from .switching import interp_at
 
 __all__ = [
     "area_windows",
@@ -40,31 +40,6 @@ __all__ = [
     "Estimates",
     "estimate",
 ]
-
-
-def integrate_linear(t: np.ndarray, v: np.ndarray, a: float, b: float) -> float:
-    """``int_a^b v dt`` of a signal linear between samples (trapezoid, interpolated ends)."""
-    if b <= a:
-        return 0.0
-    i0, i1 = np.searchsorted(t, [a, b], side="right")
-    tt = np.concatenate(([a], t[i0:i1], [b]))
-    ends = interp_at(np.array([a, b]), t, v)
-    vv = np.concatenate(([ends[0]], v[i0:i1], [ends[1]]))
-    return float(np.sum(0.5 * (vv[1:] + vv[:-1]) * np.diff(tt)))
-
-
-def integrate_step(t: np.ndarray, v: np.ndarray, a: float, b: float) -> float:
-    """``int_a^b v dt`` of a step-hold signal: ``v[k]`` holds on ``[t[k], t[k+1])``.
-
-    Before the first sample the first value is assumed.
-    """
-    if b <= a:
-        return 0.0
-    i0 = max(int(np.searchsorted(t, a, side="right")) - 1, 0)
-    i1 = int(np.searchsorted(t, b, side="left"))
-    edges = np.concatenate(([a], t[i0 + 1 : i1], [b]))
-    vals = v[i0 : i0 + edges.size - 1]
-    return float(np.sum(vals * np.diff(edges)))
 
 
 @dataclass(frozen=True)
@@ -346,16 +321,6 @@ def phase_reference(
     )
 
 
-@functools.lru_cache(maxsize=4096)
-def t975(dof: float) -> float:
-    """The 97.5 % quantile of Student's t on ``dof`` degrees of freedom (a two-sided 95 %
-    interval's factor), for a real ``dof`` (a Welch-Satterthwaite one too).
-    ``scipy.special.stdtrit`` (``dof`` may be ``inf``: the normal quantile)."""
-    from scipy.special import stdtrit
-
-    return float(stdtrit(dof, 0.975))
-
-
 def kp_interval(
     int_y: np.ndarray,
     int_u: np.ndarray,
@@ -529,18 +494,6 @@ def _mean_interval(x: np.ndarray) -> tuple[float, float | None, tuple[float, flo
     se = float(np.std(x, ddof=1) / math.sqrt(n))
     hw = t975(n - 1) * se
     return m, se, (m - hw, m + hw)
-
-
-def log_interval(m: float, se: float, q: float) -> tuple[float, float] | None:
-    """The interval ``m exp(+-q se/m)`` of a positive quantity ``m`` of standard error ``se``:
-    the interval of ``ln m`` (standard error ``se/m`` by the delta method) mapped back, so that
-    it never reaches 0 (a symmetric ``m +- q se`` of a period or an amplitude measured on few
-    noisy periods went below 0).  To first order in ``se/m`` it is the symmetric one.  None
-    where ``m`` is not positive."""
-    if not (m > 0 and math.isfinite(se) and se >= 0):
-        return None
-    r = math.exp(min(q * se / m, 300.0))  # (capped: m / r stays a positive float)
-    return (m / r, m * r)
 
 
 def _positive_interval(x: np.ndarray) -> tuple[float, float | None, tuple[float, float] | None]:

@@ -32,6 +32,7 @@ from .analyze import AnalysisOptions, analyze
 from .errors import ConfigError, ReaderError
 from .io import ReadOptions
 from .report import Report
+from .report.codec import warning_json
 
 if TYPE_CHECKING:
     from .records import ModelFit
@@ -389,11 +390,11 @@ def warnings_frame(report: Report, test: int | None = None) -> Any:
     rows: list[dict[str, Any]] = []
     if test is None:
         for w in report.warnings:
-            d = w.to_dict()
+            d = warning_json(w)
             rows.append({"scope": "recording", "test": None, "phase": None, **d})
     for k, ph, t in _entries(report, test):
         for w in t.warnings:
-            rows.append({"scope": "test", "test": k, "phase": ph, **w.to_dict()})
+            rows.append({"scope": "test", "test": k, "phase": ph, **warning_json(w)})
     df = _frame(rows, ("scope", "test", "phase", "code", "message"))
     df["test"] = df["test"].astype("Int64")
     df["phase"] = df["phase"].astype("Int64")
@@ -578,7 +579,7 @@ def report_html(report: Report, test: int | None = None) -> str:
     ]
     if test is None:
         for w in report.warnings:
-            d = w.to_dict()
+            d = warning_json(w)
             out.append(
                 f"<p style='margin:0'>&#9888; [{html.escape(d['code'])}] "
                 f"{html.escape(d['message'])}</p>"

@@ -89,11 +89,6 @@ class Warning_:
     code: str
     message: str
 
-    def to_dict(self) -> dict[str, str]:
-        """The report schema\'s JSON form (:func:`relayid.report.codec.warning_json`)."""
-        from .report.codec import warning_json
-
-        return warning_json(self)
 
 
 def first_few(items: Sequence[str], sep: str = ", ", most: int = 3) -> str:
@@ -274,21 +269,6 @@ class Recording:
         hi = np.inf if end is None else float(end)
         return replace(self, signals={r: s.window(lo, hi) for r, s in self.signals.items()})
 
-    @classmethod
-    def from_frame(
-        cls,
-        df: Any,
-        u: str | None = None,
-        y: str | None = None,
-        sp: str | None = None,
-        time: str | None = None,
-        **options: Any,
-    ) -> Recording:
-        """A recording of a pandas DataFrame, wide or long, read as a CSV/Parquet export is
-        (see :func:`relayid.io.frame.recording_from_frame`; ``options``: its keywords)."""
-        from .io.frame import recording_from_frame
-
-        return recording_from_frame(df, u, y, sp, time, **options)
 
 
 @dataclass(frozen=True)
@@ -338,11 +318,6 @@ class RejectedPeriod:
     end: float
     reason: str
 
-    def to_dict(self) -> dict[str, Any]:
-        """The report schema\'s JSON form (:func:`relayid.report.codec.rejected_period_json`)."""
-        from .report.codec import rejected_period_json
-
-        return rejected_period_json(self)
 
 
 RelayKind = Literal["ideal", "input-biased", "output-biased", "input-and-output-biased"]
@@ -366,11 +341,6 @@ class RejectedTest:
     reason: str
     start_time: str | None = None  # ISO 8601 of ``start`` (a report read back; None: no epoch)
 
-    def to_dict(self) -> dict[str, Any]:
-        """The report schema\'s JSON form (:func:`relayid.report.codec.rejected_test_json`)."""
-        from .report.codec import rejected_test_json
-
-        return rejected_test_json(self)
 
 
 #: ``RelayTest.baseline_source`` of a test without a baseline
@@ -454,11 +424,6 @@ class Estimate:
     def n_periods_or(self, default: int) -> int:
         return self.n_periods if self.n_periods is not None else default
 
-    def to_dict(self) -> dict[str, Any]:
-        """The report schema\'s JSON form (:func:`relayid.report.codec.estimate_json`)."""
-        from .report.codec import estimate_json
-
-        return estimate_json(self)
 
 
 @dataclass(frozen=True)
@@ -482,11 +447,6 @@ class ModelFit:
     # ``g . instants`` (relayid.fit.InstantCovariance); not part of the report
     instants_cov: Any = None
 
-    def to_dict(self) -> dict[str, Any]:
-        """The report schema\'s JSON form (:func:`relayid.report.codec.fit_json`)."""
-        from .report.codec import fit_json
-
-        return fit_json(self)
 
 
 @dataclass(frozen=True)

@@ -76,11 +76,6 @@ class SignalSampling:
     def regular(self) -> bool:
         return self.kind == "regular"
 
-    def to_dict(self) -> dict[str, Any]:
-        """The report schema\'s JSON form (:func:`relayid.report.codec.sampling_json`)."""
-        from .report.codec import signal_sampling_json
-
-        return signal_sampling_json(self)
 
 
 @dataclass(frozen=True)
@@ -95,11 +90,6 @@ class Sampling:
     scan_s: float | None
     scan_source: str
 
-    def to_dict(self) -> dict[str, Any]:
-        """The report schema\'s JSON form (:func:`relayid.report.codec.sampling_json`)."""
-        from .report.codec import sampling_json
-
-        return sampling_json(self)
 
 
 def value_step(values: np.ndarray) -> float | None:
@@ -367,7 +357,7 @@ def between_samples(
     interval (at most 500 points a period, ``max_points`` in all); the logged samples stay in
     the recording as ``y_logged``, which the fits and the noise and quantisation checks use.
     """
-    from .fit import STRUCTURES, event_input, event_response
+    from ._numerics.lti import STRUCTURES, event_input, event_response
 
     y = rec.y_logged
     a, b = float(test.start), float(test.end)

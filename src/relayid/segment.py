@@ -43,9 +43,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import _ranges as _rg
 from . import sampling as _sampling
 from . import switching as _sw
+from ._numerics import ranges as _rg
 from .errors import InsufficientPeriodsError, NoRelayTestError
 from .records import (
     NO_BASELINE,
@@ -1028,7 +1028,7 @@ def _archived_pre_test(
 ) -> _PreTest:
     """The baseline from ``lo`` to ``t_first`` of a signal stored on change or compressed: the
     time averages of ``u`` held and ``y`` linear between their samples."""
-    from .estimate import integrate_linear, integrate_step
+    from ._numerics.integrate import integrate_linear, integrate_step
 
     u, y = rec.u, rec.y
     # linear between the archived points before the test, the last one held to its
@@ -1873,7 +1873,7 @@ def fundamental_amplitudes(y: Signal, a: np.ndarray, b: np.ndarray) -> np.ndarra
     """:func:`fundamental_amplitude` of every period ``[a_i, b_i]`` at once
     (:func:`relayid.harmonics.fourier_linear_fundamental`: a few passes over the samples, not
     a call per period)."""
-    from .harmonics import fourier_linear_fundamental
+    from ._numerics.fourier import fourier_linear_fundamental
 
     a = np.asarray(a, float)
     b = np.asarray(b, float)

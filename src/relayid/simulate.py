@@ -367,7 +367,7 @@ def relay_loop(
     30 periods of 250 scans took 0.12 s, now a few ms).  ``first_high``: the relay's level at
     the step into the test (a log's own first level); None: as ``simulate`` decides it (the
     first scan sees the plant at rest, ``e = 0``)."""
-    from .fit import event_response
+    from ._numerics.lti import event_response
 
     Ts = float(scan_time)
     N = int(round(duration / Ts))

@@ -8,6 +8,7 @@ import os
 from typing import Any
 
 from .records import Recording, RelayTest
+from .report.codec import warning_json
 
 __all__ = ["format_survey", "survey", "survey_file"]
 
@@ -69,7 +70,7 @@ def survey(rec: Recording, options: Any = None) -> dict[str, Any]:
         "tests_found": seg.found,
         "phases": phases,
         "rejected": rejected,
-        "warnings": [w.to_dict() for w in rec.warnings],
+        "warnings": [warning_json(w) for w in rec.warnings],
     }
 
 
@@ -101,7 +102,7 @@ def _phase(rec: Recording, t: RelayTest, phase: int) -> dict[str, Any]:
         "Pu_s": float(lengths.mean()) if lengths.size else None,
         "rejected_periods": len(t.rejected),
         "switch_source": t.switch_source,
-        "warnings": [w.to_dict() for w in t.warnings],
+        "warnings": [warning_json(w) for w in t.warnings],
     }
 
 

@@ -33,6 +33,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ._numerics.integrate import interp_at
+from ._numerics.lti import EventInput, event_input
 from .records import Recording, RelayTest, Signal
 from .sampling import value_step
 
@@ -86,20 +88,6 @@ class SwitchGeometry:
     scan: float | None
     action: int
     y0: float
-
-
-def interp_at(q: np.ndarray, t: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``np.interp(q, t, v)`` for a few ``q`` in a long signal: a binary search per point,
-    ``O(len(q) log len(t))`` (``np.interp`` costs ``O(len(t))`` a call, 10 ms on a month at
-    1 s, and the bisections call it thousands of times)."""
-    q = np.asarray(q, float)
-    if t.size < 2:
-        return np.full(q.shape, float(v[0]) if v.size else np.nan)
-    j = np.clip(np.searchsorted(t, q, side="right") - 1, 0, t.size - 2)
-    t0, t1 = t[j], t[j + 1]
-    w = np.clip(np.where(t1 > t0, (q - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0), 0.0, 1.0)
-    out: np.ndarray = v[j] + w * (v[j + 1] - v[j])
-    return out
 
 
 def y_interpolant(y: Signal, cubic: bool) -> Callable[[np.ndarray], np.ndarray]:
@@ -310,8 +298,6 @@ def switch_events(rec: Recording, test: RelayTest, start: float, end: float):  #
     ``[start, end]`` as a :class:`relayid.fit.EventInput` whose reconstructed relay switches
     (rising, then falling, in the test's order) may move inside their log intervals; None when
     the instants are the logged ones."""
-    from .fit import EventInput, event_input
-
     geo = test.switch_geometry
     if test.switch_source != "reconstructed" or geo is None:
         return None
@@ -360,8 +346,6 @@ def level_candidates(test: RelayTest, n: int = 3) -> list[tuple[float, float]]:
 def events_at_levels(rec: Recording, test: RelayTest, ev, level_up: float, level_down: float):  # type: ignore[no-untyped-def]
     """``ev`` (:func:`switch_events`) with its movable switches reconstructed again for the
     switching levels ``level_up``, ``level_down`` [y]."""
-    from .fit import EventInput
-
     geo = test.switch_geometry
     if geo is None or ev is None or ev.movable is None:
         return ev

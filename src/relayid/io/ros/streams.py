@@ -328,7 +328,7 @@ def plausible_stamps(
     each signal that had others: negative stamps, and stamps far outside the recording
     (:func:`relayid.screen.stray_masks`: a log time of 0 or of 2262, a flipped bit), which
     would move the epoch and stretch the time base by years."""
-    from ...screen import stray_masks
+    from ..._numerics.stray import stray_masks
 
     keys = list(times)
     arrs = [np.asarray(times[k]) for k in keys]

@@ -336,7 +336,7 @@ def _epoch(prepared: Sequence[_Prepared]) -> tuple[_dt.datetime, int]:
 def first_plausible(arrays: Sequence[np.ndarray]) -> int:
     """The first time [UTC ns] of ``arrays`` that is not stray (:func:`relayid.screen.stray_masks`,
     the rule by which the screen drops samples stamped far outside the recording)."""
-    from ...screen import stray_masks
+    from ..._numerics.stray import stray_masks
 
     arrs = [a for a in arrays if a.size]
     if all(a.size < 2 or bool(np.all(a[1:] >= a[:-1])) for a in arrs):
@@ -363,7 +363,7 @@ def _first_plausible_sorted(arrs: list[np.ndarray]) -> int:
     """:func:`first_plausible` of sorted arrays: the stray limits from their ends, then a
     bisection for each array's first sample inside them (the general rule converted every
     stamp to seconds and masked them: 0.2 s of a month's read at 1 s)."""
-    from ...screen import stray_limits_sorted
+    from ..._numerics.stray import stray_limits_sorted
 
     ref = min(int(a[0]) for a in arrs)
     secs = [_Seconds(a, ref) for a in arrs]

@@ -8,8 +8,8 @@ and reductions from one ``ufunc.reduceat``; integrals from one cumulative sum ov
 the windows (linear in the samples of the test, not of the recording).
 
 Conventions follow :meth:`relayid.records.Signal.window` (samples with ``a <= t <= b``) and the
-scalar integrals of :mod:`relayid.estimate` (``integrate_linear``, ``integrate_step``), which
-these reproduce to rounding.
+scalar integrals of :mod:`relayid._numerics.integrate` (``integrate_linear``,
+``integrate_step``), which these reproduce to rounding.
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from .integrate import interp_at
 
 __all__ = [
     "bounds",
@@ -138,8 +140,6 @@ def integrate_linear_many(
     if tt.size < 2:
         out[ok] = (float(vv[0]) if vv.size else 0.0) * (b - a)
         return out
-    from .switching import interp_at
-
     va, vb = interp_at(a, tt, vv), interp_at(b, tt, vv)
     T = np.concatenate(([0.0], np.cumsum(0.5 * (vv[1:] + vv[:-1]) * np.diff(tt))))
     i0 = np.searchsorted(tt, a, side="right")  # first sample after a
