@@ -1,4 +1,5 @@
-"""Atomic file writing: nothing half-written is ever left under the final name."""
+"""Atomic file writing: nothing half-written is ever left under the final name; and paths kept
+inside an output folder (:func:`inside`)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import os
 import tempfile
 from collections.abc import Callable
 
-__all__ = ["atomic_write", "atomic_write_text", "check_target", "check_not_input"]
+__all__ = ["atomic_write", "atomic_write_text", "check_target", "check_not_input", "inside"]
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> None:
@@ -110,3 +111,14 @@ def check_not_input(
             f"{t}: is the input {s}; relayid never writes the {what} over an input"
             " (give another file name)"
         )
+
+
+def inside(out: str, rel: str) -> str:
+    """``out/rel``, refusing anything that would land outside ``out``."""
+    full = os.path.abspath(os.path.join(out, rel))
+    base = os.path.abspath(out)
+    if os.path.commonpath([full, base]) != base or full == base:
+        from .errors import BatchError
+
+        raise BatchError(f"{rel}: a report path outside {out}")
+    return full

@@ -38,6 +38,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from ._patterns import check_pattern
 from .errors import ConfigError
 
 __all__ = [
@@ -391,8 +392,6 @@ def _format_error(value: Any, where: str) -> str | None:
 
 
 def _tag_pattern_error(value: Any, where: str) -> str | None:
-    from .batch.tags import check_pattern
-
     return check_pattern(value, where)
 
 

@@ -691,7 +691,8 @@ def _grid_data(
 
 
 # ---------------------------------------------------------------------------------------------
-# Exact simulation on an input held between arbitrary instants (irregular and coarse logs).
+# Simulation of the model structures: on a zero-order hold grid here; on an input held between
+# arbitrary instants (irregular and coarse logs) exactly in relayid._numerics.lti.
 # ---------------------------------------------------------------------------------------------
 
 

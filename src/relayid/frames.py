@@ -406,7 +406,8 @@ def summary_frame(report: Report, *, loop: str | None = None) -> Any:
     recording, built by the batch's own row function (:func:`relayid.batch.summarize` and
     :func:`relayid.batch.summary_row`), with ``input`` the report's ``source.path``,
     ``loop`` as given (default empty) and ``report`` empty (no report file)."""
-    from .batch import Found, summarize, summary_columns, summary_row
+    from .batch.plan import Found
+    from .batch.summary import summarize, summary_columns, summary_row
     from .config import LoopSpec
 
     src = report.source_info
@@ -484,7 +485,7 @@ def history_frame(catalog: str | os.PathLike[str], loop: str) -> Any:
     """
     import pandas as pd
 
-    from .batch import history
+    from .batch.history import history
 
     rows = []
     for r in history(loop, catalog):

@@ -918,7 +918,7 @@ class _BatchPager:
 
     def add(self, row: Mapping[str, Any]) -> None:
         """The page of ``row``'s report, unless done, failed, or newer than the report."""
-        from .batch.plan import inside
+        from ._fs import inside
 
         rel = row.get("report")
         if not rel or row.get("status") not in ("ok", "skipped") or str(rel) in self.reports:

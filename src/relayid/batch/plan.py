@@ -324,15 +324,6 @@ def allocate_names(
     return [n for n in names if n is not None]
 
 
-def inside(out: str, rel: str) -> str:
-    """``out/rel``, refusing anything that would land outside ``out``."""
-    full = os.path.abspath(os.path.join(out, rel))
-    base = os.path.abspath(out)
-    if os.path.commonpath([full, base]) != base or full == base:
-        raise BatchError(f"{rel}: a report path outside {out}")
-    return full
-
-
 def input_size(path: str, st: os.stat_result) -> int:
     if os.path.isdir(path):
         return sum(

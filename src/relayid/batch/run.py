@@ -16,6 +16,7 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from typing import IO, Any
 
+from .._fs import inside
 from .._store import is_url
 from .._store import join as _url_join
 from .._version import __version__
@@ -33,7 +34,6 @@ from .plan import (
     allocate_names,
     discover,
     input_stats,
-    inside,
     pair_loops,
     unchanged,
 )

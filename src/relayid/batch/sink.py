@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import os
 
-from .._fs import atomic_write
+from .._fs import atomic_write, inside
 from .._store import is_url, join, list_objects, remove, write_bytes
-from .plan import inside
 
 __all__ = ["FolderSink", "Sink", "StoreSink", "sink_for"]
 

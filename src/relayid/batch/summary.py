@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING, Any
 
 from .._fs import atomic_write
 from ..config import LoopSpec
-from .plan import Found
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # (plan imports this module: Found is an annotation here)
     from ..records import Estimate
     from ..report import Report, TestResult
+    from .plan import Found
 
 SUMMARY_HEAD = (
     "input",

@@ -321,7 +321,7 @@ def identification_json(ident: Identification) -> dict[str, Any]:
     return out
 
 
-# -- the records of relayid.records, harmonics and sampling (their ``to_dict`` calls these)
+# -- the records of relayid.records, harmonics and sampling (they know no JSON: these write them)
 
 
 def warning_json(x: Warning_) -> dict[str, str]:
