@@ -32,7 +32,17 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         "src/relayid/harmonics.py",
         ["tests/test_harmonics.py", "tests/test_harmonics_kernels.py"],
     ),
+    # the harmonics' transforms over windows, moved out of harmonics.py (issue 37)
+    "fourier": (
+        "src/relayid/_numerics/fourier.py",
+        ["tests/test_harmonics.py", "tests/test_harmonics_kernels.py"],
+    ),
     "estimate": ("src/relayid/estimate.py", ["tests/test_estimate.py"]),
+    # the integrals the area-ratio Kp takes (issue 37: moved out of estimate.py)
+    "integrals": (
+        "src/relayid/_numerics/integrate.py",
+        ["tests/test_estimate.py"],
+    ),
     "ultimate": (
         "src/relayid/identify.py",
         [
@@ -66,8 +76,6 @@ FUNCTIONS: dict[str, list[str]] = {
     "estimate": [
         f"relayid.estimate.x{f}__mutmut_*"
         for f in (
-            "_integrate_linear",
-            "_integrate_step",
             "_phase_reference",
             "_kp_interval",
             "_kp_error_parts",
@@ -76,7 +84,6 @@ FUNCTIONS: dict[str, list[str]] = {
             "ǁKpErrorPartsǁdof",
             "_window_runs",
             "__mean_interval",
-            "_log_interval",
             "__positive_interval",
             "_kp_arrays",
             "__kp_df",

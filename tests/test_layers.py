@@ -104,7 +104,7 @@ def test_no_import_cycle_among_relayids_modules():
     those stay few."""
     g = layer_graph.graph()
     ignored = layer_graph.layers_contract().get("ignored_imports", [])
-    assert len(ignored) <= 2, ignored  # issue 37: Report's frame and model methods
+    assert len(ignored) <= 1, ignored  # issue 37: Report.to_frame() (the batch's summary row)
     for imp in ignored:
         a, b = (x.strip() for x in imp.split("->"))
         assert g.direct_import_exists(importer=a, imported=b), imp

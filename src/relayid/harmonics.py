@@ -122,7 +122,6 @@ class FrequencyPoint(ComplexPoint):
     interp_error: float = 0.0
 
 
-
 @dataclass(frozen=True)
 class Harmonics:
     """The result of :func:`harmonics`."""
@@ -138,7 +137,6 @@ class Harmonics:
     @property
     def used(self) -> list[int]:
         return [p.k for p in self.points]
-
 
 
 def harmonics(rec: Recording, test: RelayTest, options: HarmonicOptions | None = None) -> Harmonics:

@@ -90,7 +90,6 @@ class Warning_:
     message: str
 
 
-
 def first_few(items: Sequence[str], sep: str = ", ", most: int = 3) -> str:
     """The first ``most`` of ``items`` joined by ``sep``, and how many more there are (a
     warning that names what it covers without listing a thousand row groups)."""
@@ -270,7 +269,6 @@ class Recording:
         return replace(self, signals={r: s.window(lo, hi) for r, s in self.signals.items()})
 
 
-
 @dataclass(frozen=True)
 class Period:
     """One complete oscillation period: rising switch of ``u`` to the next rising switch, or
@@ -319,7 +317,6 @@ class RejectedPeriod:
     reason: str
 
 
-
 RelayKind = Literal["ideal", "input-biased", "output-biased", "input-and-output-biased"]
 
 
@@ -340,7 +337,6 @@ class RejectedTest:
     transitions: int  # jumps of u between the two levels
     reason: str
     start_time: str | None = None  # ISO 8601 of ``start`` (a report read back; None: no epoch)
-
 
 
 #: ``RelayTest.baseline_source`` of a test without a baseline
@@ -425,7 +421,6 @@ class Estimate:
         return self.n_periods if self.n_periods is not None else default
 
 
-
 @dataclass(frozen=True)
 class ModelFit:
     """A fitted process model (python-control's naming of the structures)."""
@@ -446,7 +441,6 @@ class ModelFit:
     # the covariance of those instants, as an object with ``var(g)`` [s^2]: the variance of
     # ``g . instants`` (relayid.fit.InstantCovariance); not part of the report
     instants_cov: Any = None
-
 
 
 @dataclass(frozen=True)

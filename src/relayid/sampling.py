@@ -77,7 +77,6 @@ class SignalSampling:
         return self.kind == "regular"
 
 
-
 @dataclass(frozen=True)
 class Sampling:
     """The sampling of the signals of a recording (or of one test window).
@@ -89,7 +88,6 @@ class Sampling:
     grid_s: float | None  # the grid all timestamps sit on
     scan_s: float | None
     scan_source: str
-
 
 
 def value_step(values: np.ndarray) -> float | None:

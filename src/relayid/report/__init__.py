@@ -181,37 +181,37 @@ class Report:
 
     def estimates_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.estimates_frame`."""
-        from ..frames import estimates_frame
+        from ..tables import estimates_frame
 
         return estimates_frame(self, test)
 
     def periods_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.periods_frame`."""
-        from ..frames import periods_frame
+        from ..tables import periods_frame
 
         return periods_frame(self, test)
 
     def convergence_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.convergence_frame`."""
-        from ..frames import convergence_frame
+        from ..tables import convergence_frame
 
         return convergence_frame(self, test)
 
     def models_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.models_frame`."""
-        from ..frames import models_frame
+        from ..tables import models_frame
 
         return models_frame(self, test)
 
     def tuning_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.tuning_frame`."""
-        from ..frames import tuning_frame
+        from ..tables import tuning_frame
 
         return tuning_frame(self, test)
 
     def warnings_frame(self, test: int | None = None) -> Any:
         """See :func:`relayid.frames.warnings_frame`."""
-        from ..frames import warnings_frame
+        from ..tables import warnings_frame
 
         return warnings_frame(self, test)
 
@@ -233,7 +233,7 @@ class Report:
         return next((m for m in self.models(test) if m.recommended), None)
 
     def _repr_html_(self) -> str:
-        from ..frames import report_html
+        from ..tables import report_html
 
         return report_html(self)
 
@@ -434,7 +434,7 @@ class TestResult:
         return self.report.recommended_model(self.index)
 
     def _repr_html_(self) -> str:
-        from ..frames import report_html
+        from ..tables import report_html
 
         return report_html(self.report, self.index)
 
