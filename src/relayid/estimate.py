@@ -23,8 +23,10 @@ from typing import Any
 import numpy as np
 
 from ._numerics import ranges as _rg
-from ._numerics.integrate import integrate_linear, integrate_step
-from ._numerics.stats import log_interval, t975
+from ._numerics.integrate import integrate_linear as integrate_linear
+from ._numerics.integrate import integrate_step as integrate_step
+from ._numerics.stats import log_interval as log_interval
+from ._numerics.stats import t975 as t975
 from .records import Estimate, Recording, RelayTest, TestWindow
 from .segment import fundamental_amplitudes, post_test_y0
 

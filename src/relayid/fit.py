@@ -29,19 +29,17 @@ from typing import Any
 
 import numpy as np
 
-from ._numerics.lti import (  # noqa: F401 - LOOP_TERMS, _expo_sums, first_order_recursion: re-exported
-    INTEGRATING,
-    LOOP_TERMS,
-    STRUCTURES,
-    EventInput,
-    _expo_sums,
-    _names,
-    _step_terms,
-    event_input,
-    event_response,
-    event_response_jac,
-    first_order_recursion,
-)
+# the model structures and their exact event responses (re-exported: fit.STRUCTURES ...)
+from ._numerics.lti import INTEGRATING as INTEGRATING
+from ._numerics.lti import LOOP_TERMS as LOOP_TERMS
+from ._numerics.lti import STRUCTURES as STRUCTURES
+from ._numerics.lti import EventInput as EventInput
+from ._numerics.lti import _expo_sums as _expo_sums
+from ._numerics.lti import _names, _step_terms
+from ._numerics.lti import event_input as event_input
+from ._numerics.lti import event_response as event_response
+from ._numerics.lti import event_response_jac as event_response_jac
+from ._numerics.lti import first_order_recursion as first_order_recursion
 from ._numerics.stats import log_interval, t975
 from .errors import FitError
 from .plant import Plant

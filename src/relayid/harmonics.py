@@ -42,15 +42,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._numerics.fourier import (  # noqa: F401 - PER_WINDOW_SAMPLES, _f12: re-exported
-    PER_WINDOW_SAMPLES,
-    _f12,
-    fourier_linear,
-    fourier_linear_fundamental,
-    fourier_linear_periods,
-    fourier_step,
-    fourier_step_periods,
-)
+# the transforms over windows (re-exported: harmonics.fourier_linear ...)
+from ._numerics.fourier import PER_WINDOW_SAMPLES as PER_WINDOW_SAMPLES
+from ._numerics.fourier import _f12 as _f12
+from ._numerics.fourier import fourier_linear as fourier_linear
+from ._numerics.fourier import fourier_linear_fundamental as fourier_linear_fundamental
+from ._numerics.fourier import fourier_linear_periods as fourier_linear_periods
+from ._numerics.fourier import fourier_step as fourier_step
+from ._numerics.fourier import fourier_step_periods as fourier_step_periods
 from ._numerics.ranges import span
 from .records import Recording, RelayTest
 from .results import ComplexPoint

@@ -34,12 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from ._numerics.stray import (  # noqa: F401 - all but stray_masks: re-exported
-    STRAY_MIN_S,
-    STRAY_SPANS,
-    stray_limits_sorted,
-    stray_masks,
-)
+from ._numerics.stray import STRAY_MIN_S as STRAY_MIN_S
+from ._numerics.stray import STRAY_SPANS as STRAY_SPANS
+from ._numerics.stray import stray_limits_sorted as stray_limits_sorted
+from ._numerics.stray import stray_masks
 from .errors import AnalysisError
 from .records import Recording, Warning_
 

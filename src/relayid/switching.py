@@ -33,7 +33,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._numerics.integrate import interp_at
+from ._numerics.integrate import interp_at as interp_at
 from ._numerics.lti import EventInput, event_input
 from .records import Recording, RelayTest, Signal
 from .sampling import value_step
