@@ -23,9 +23,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from .._fs import atomic_write
+from .._fs import atomic_write, inside
 from .._store import is_url, join, list_objects, read_all, remove, write_bytes
-from .plan import inside
 
 __all__ = [
     "FolderSink",
