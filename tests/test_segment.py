@@ -71,7 +71,7 @@ def test_startup_and_partial_trailing_periods_are_rejected_with_reasons():
     assert all(p.index not in reasons for p in t.periods)
     # the settled periods agree with each other to the tolerance
     lengths = np.array([p.length for p in t.periods])
-    # src/relayid/segment.py: settle_tolerance 0.5 % of the period (~0.03 s here), a setting;
+    # segment/options.py: settle_tolerance 0.5 % of the period (~0.03 s here), a setting;
     # noise-free 1.4e-14 s measured
     assert np.ptp(lengths) < 0.03
 

@@ -10,7 +10,7 @@ import pytest
 
 from relayid import switching as sw
 from relayid.harmonics import fourier_linear_fundamental, fourier_linear_periods
-from relayid.segment import _LevelWalk
+from relayid.segment.thresholds import _LevelWalk
 
 RNG = np.random.default_rng(7)
 
