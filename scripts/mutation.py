@@ -42,7 +42,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         ],
     ),
     "times": (
-        "src/relayid/io/tabular/times.py",
+        "src/relayid/io/tabular/times/*",
         ["tests/io/test_historian.py", "tests/io/test_csv.py"],
     ),
     "protobuf": ("src/relayid/io/ros/protobuf.py", ["tests/io/test_protobuf_crosscheck.py"]),

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: number -> (file under src/relayid, the line as it is, the line with the bug, the tests)
 BUGS: dict[int, tuple[str, str, str, list[str]]] = {
     1: (
-        "io/tabular/times.py",
+        "io/tabular/times/styles.py",
         "ns = ns - offset_s * NS",
         "ns = ns + offset_s * NS",
         [
