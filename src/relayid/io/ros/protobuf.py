@@ -20,12 +20,16 @@ _PB_FIXED64 = {1: "double", 6: "fixed64", 16: "sfixed64"}
 _PB_FIXED32 = {2: "float", 7: "fixed32", 15: "sfixed32"}
 _PB_NAMES = {**_PB_VARINT_TYPES, **_PB_ZIGZAG, **_PB_FIXED64, **_PB_FIXED32}
 _PB_STRUCT = {1: "<d", 6: "<Q", 16: "<q", 2: "<f", 7: "<I", 15: "<i"}
+#: the wire type of each numeric type: a field sent with another is not that field (protobuf
+#: keeps it as an unknown field), except a repeated one's packed (LEN) elements
+_PB_WIRE = {t: 0 for t in (*_PB_VARINT_TYPES, *_PB_ZIGZAG)} | {t: 1 for t in _PB_FIXED64}
+_PB_WIRE |= {t: 5 for t in _PB_FIXED32}
 
 
 def _pb_varint(buf: bytes, pos: int) -> tuple[int, int]:
     shift = result = 0
     while True:
-        if pos >= len(buf) or shift > 70:
+        if pos >= len(buf) or shift > 63:  # ten bytes at most
             raise Malformed
         b = buf[pos]
         pos += 1
@@ -190,11 +194,14 @@ class ProtobufDecoder(Decoder):
         out: dict[str, float],
         cap: int | None,
         depth: int = 0,
+        counts: dict[str, int] | None = None,
     ) -> None:
         if depth > MAX_NESTING:
             raise Unsupported(f"a message nested more than {MAX_NESTING} deep")
         fields = self.types.get(t, {})
-        counts: dict[int, int] = {}
+        # elements so far of each repeated field, by path: a singular message given twice is
+        # merged (protobuf's rule), its repeated fields going on where the first one ended
+        counts = {} if counts is None else counts
         for f in fields.values():  # proto3: absent scalars are zero
             if f.type in _PB_NAMES and not f.repeated:
                 out.setdefault(prefix + f.name, 0.0)
@@ -206,23 +213,23 @@ class ProtobufDecoder(Decoder):
             path = prefix + f.name
             if f.type == 11:
                 if f.repeated:
-                    i = counts.get(num, 0)
-                    counts[num] = i + 1
+                    i = counts.get(path, 0)
+                    counts[path] = i + 1
                     if cap is None or i < cap:
-                        self._flat(v, f.type_name, f"{path}[{i}].", out, cap, depth + 1)
+                        self._flat(v, f.type_name, f"{path}[{i}].", out, cap, depth + 1, counts)
                 else:
-                    self._flat(v, f.type_name, path + ".", out, cap, depth + 1)
+                    self._flat(v, f.type_name, path + ".", out, cap, depth + 1, counts)
                 continue
-            if f.type not in _PB_NAMES:
+            if f.type not in _PB_NAMES or wt != _PB_WIRE[f.type] and not (wt == 2 and f.repeated):
                 continue
             vals = self._scalars(f.type, wt, v)
             if f.repeated:
-                i = counts.get(num, 0)
+                i = counts.get(path, 0)
                 for x in vals:
                     if cap is None or i < cap:
                         out[f"{path}[{i}]"] = x
                     i += 1
-                counts[num] = i
+                counts[path] = i
             elif vals:
                 out[path] = vals[-1]
 
@@ -234,20 +241,16 @@ class ProtobufDecoder(Decoder):
             pos = 0
             if ftype in _PB_STRUCT:
                 st = struct.Struct(_PB_STRUCT[ftype])
-                return [float(x[0]) for x in st.iter_unpack(buf[: len(buf) // st.size * st.size])]
+                if len(buf) % st.size:
+                    raise Malformed(f"packed {st.size}-byte values in {len(buf)} bytes")
+                return [float(x[0]) for x in st.iter_unpack(buf)]
             while pos < len(buf):
                 x, pos = _pb_varint(buf, pos)
                 vals.append(_PbVarint(ftype, x))
             return vals
         if wt == 0:
             return [_PbVarint(ftype, v)]
-        if ftype in _PB_STRUCT:
-            st = struct.Struct(_PB_STRUCT[ftype])
-            b = bytes(v)
-            if len(b) != st.size:
-                raise Malformed(f"a {st.size}-byte field holds {len(b)} bytes")
-            return [float(st.unpack(b)[0])]
-        return []
+        return [float(struct.unpack(_PB_STRUCT[ftype], v)[0])]  # 8 or 4 bytes: its wire type
 
     def decode(self, payloads: Any, wanted: list[str]) -> Decoded:
         def flatten(p: Any, flat: dict[str, float]) -> None:
@@ -257,8 +260,16 @@ class ProtobufDecoder(Decoder):
 
 
 def _PbVarint(ftype: int, x: int) -> float:  # noqa: N802 - reads like a conversion
+    """A varint as its type reads it: the low 64 bits, of a 32-bit type the low 32 (protobuf's
+    cast of a value out of range), two's complement or zigzag for the signed ones."""
+    x &= (1 << 64) - 1
+    if ftype in (5, 13, 14, 17):  # int32, uint32, enum, sint32
+        x &= (1 << 32) - 1
     if ftype in (17, 18):
         return float((x >> 1) ^ -(x & 1))
-    if ftype in (3, 5, 14) and x >= 1 << 63:
-        return float(x - (1 << 64))
+    if ftype == 8:
+        return float(x != 0)
+    bits = 32 if ftype in (5, 14) else 64
+    if ftype in (3, 5, 14) and x >= 1 << (bits - 1):
+        return float(x - (1 << bits))
     return float(x)
