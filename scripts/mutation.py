@@ -45,8 +45,12 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         "src/relayid/io/tabular/times.py",
         ["tests/io/test_historian.py", "tests/io/test_csv.py"],
     ),
-    "protobuf": ("src/relayid/io/ros/protobuf.py", ["tests/io/test_protobuf_crosscheck.py"]),
-    "rerun": ("src/relayid/batch/plan.py", ["tests/test_batch.py"]),
+    "protobuf": (
+        "src/relayid/io/ros/protobuf.py",
+        ["tests/io/test_protobuf_mutants.py", "tests/io/test_protobuf_crosscheck.py"],
+    ),
+    # tests/test_batch.py runs whole batches (35 s): each mutant would cost minutes
+    "rerun": ("src/relayid/batch/plan.py", ["tests/test_rerun_mutants.py"]),
 }
 
 #: module -> the mutants run (fnmatch patterns of mutmut's names), where only part of a file is
