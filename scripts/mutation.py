@@ -43,7 +43,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     ),
     "times": (
         "src/relayid/io/tabular/times.py",
-        ["tests/io/test_historian.py", "tests/io/test_csv.py"],
+        ["tests/io/test_times_mutants.py", "tests/io/test_historian.py", "tests/io/test_csv.py"],
     ),
     "protobuf": (
         "src/relayid/io/ros/protobuf.py",

@@ -1,0 +1,577 @@
+"""The time parsing of historian exports (``io/tabular/times.py``) against Python's own calendar
+and zone database.
+
+Each style's strings are made from known instants with ``datetime`` (``strftime``), parsed,
+and compared with the instant to the nanosecond: a UTC offset of either sign moves the
+instant the right way (``08:00 +01:00`` is ``07:00Z``); naive local times are converted as
+``zoneinfo`` converts them (the repeated hour by the data's order, the skipped hour with the
+offset before).  Both parsers of a style are run: the regex (any column) and the fixed byte
+columns (1000 values or more of one width).  These are the targeted tests of
+``python scripts/mutation.py times`` (seconds per mutant).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import random
+from decimal import Decimal
+from zoneinfo import ZoneInfo
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from relayid.errors import ReaderError
+from relayid.io.tabular.layout import Layout
+from relayid.io.tabular.times import (
+    NS,
+    Times,
+    _calendar_days,
+    _days_from_civil,
+    _transitions,
+    localize,
+    parse_layout_times,
+    parse_times,
+    sample_zone,
+)
+
+UTC = dt.timezone.utc
+EPOCH = dt.datetime(1970, 1, 1)
+
+
+def _ns(d: dt.datetime) -> int:
+    """Nanoseconds since 1970 of a datetime (naive: read as UTC), exactly."""
+    if d.tzinfo is not None:
+        d = d.astimezone(UTC).replace(tzinfo=None)
+    delta = d - EPOCH
+    return (delta.days * 86400 + delta.seconds) * NS + delta.microseconds * 1000
+
+
+def _parse(values, **kw) -> Times:  # type: ignore[no-untyped-def]
+    return parse_times(pa.array(values), path="f.csv", name="time", **kw)
+
+
+def _instants(n: int, seed: int, lo: int = 1971, hi: int = 2260) -> list[dt.datetime]:
+    rng = random.Random(seed)
+    a, b = dt.datetime(lo, 1, 1), dt.datetime(hi, 12, 31)
+    span = int((b - a).total_seconds())
+    out = [a + dt.timedelta(seconds=rng.randrange(span)) for _ in range(n)]
+    return [d.replace(microsecond=rng.randrange(1000) * 1000) for d in out]
+
+
+# -------------------------------------------------------------------------- the calendar
+
+
+def test_days_since_1970_and_whether_a_date_exists_are_the_proleptic_gregorian_calendar():
+    days, exists = [], []
+    ys, ms, ds = [], [], []
+    for y in (1678, 1700, 1899, 1900, 1969, 1970, 1999, 2000, 2023, 2024, 2100, 2261):
+        for m in range(1, 13):
+            for d in (1, 28, 29, 30, 31):
+                ys.append(y), ms.append(m), ds.append(d)
+                try:
+                    days.append((dt.date(y, m, d) - dt.date(1970, 1, 1)).days)
+                    exists.append(True)
+                except ValueError:
+                    days.append(None)
+                    exists.append(False)
+    Y, M, D = (np.asarray(v, dtype=np.int64) for v in (ys, ms, ds))
+    got_days, got_real = _calendar_days(Y, M, D)
+    np.testing.assert_array_equal(got_real, exists)
+    ok = np.asarray(exists)
+    np.testing.assert_array_equal(got_days[ok], np.asarray([x for x in days if x is not None]))
+    np.testing.assert_array_equal(_days_from_civil(Y[ok], M[ok], D[ok]), got_days[ok])
+    # runs of equal dates share one computation: the repeat is to each row
+    Y2, M2, D2 = np.repeat(Y[:5], 3), np.repeat(M[:5], 3), np.repeat(D[:5], 3)
+    d2, r2 = _calendar_days(Y2, M2, D2)
+    np.testing.assert_array_equal(d2, np.repeat(got_days[:5], 3))
+    np.testing.assert_array_equal(r2, np.repeat(got_real[:5], 3))
+
+
+# -------------------------------------------------------------------------- the styles
+
+#: (strftime format, style label) of each historian style, zero-padded (the fixed columns)
+FORMATS = (
+    ("%Y-%m-%dT%H:%M:%S.%f", "ISO 8601"),
+    ("%Y/%m/%d %H:%M:%S.%f", "%Y/%m/%d %H:%M:%S"),
+    ("%d-%b-%Y %H:%M:%S.%f", "%d-%b-%Y %H:%M:%S"),
+    ("%d.%m.%Y %H:%M:%S,%f", "%d.%m.%Y %H:%M:%S"),
+    ("%d/%m/%Y %H:%M:%S.%f", "%d/%m/%Y %H:%M:%S"),
+    ("%m/%d/%Y %I:%M:%S.%f %p", "%m/%d/%Y %H:%M:%S"),
+    ("%d-%m-%Y %H:%M:%S.%f", "%d-%m-%Y %H:%M:%S"),
+)
+
+
+@pytest.mark.parametrize("n", [300, 1200], ids=["regex", "fixed"])
+@pytest.mark.parametrize("fmt,label", FORMATS, ids=[f[1] for f in FORMATS])
+def test_each_style_reads_the_instants_it_was_written_from(fmt, label, n):
+    inst = _instants(n, seed=len(fmt) + n)
+    if "%d/%m" in fmt or "%d-%m" in fmt:  # a day over 12 tells the order
+        inst[0] = inst[0].replace(day=25)
+    if "%m/%d" in fmt:
+        inst[0] = inst[0].replace(day=25)
+    strings = [d.strftime(fmt) for d in inst]
+    got = _parse(strings)
+    assert got.kind == "naive" and got.style == label
+    assert got.valid.all()
+    np.testing.assert_array_equal(got.ns, [_ns(d) for d in inst])
+    assert got.notes == [] and got.bad_examples == []
+
+
+def test_a_utc_offset_of_either_sign_is_taken_off_the_wall_clock():
+    """``08:00 +01:00`` is 07:00Z; ``08:00 -05:30`` is 13:30Z (every spelling of an offset,
+    through the regex parser: the ``GMT``/``UTC`` words are no Arrow spelling)."""
+    wall = dt.datetime(2026, 3, 5, 8, 0, 0, 250000)
+    cases = {  # spelling: (seconds east of UTC, the zone's name)
+        "+01:00": (3600, "+01:00"),
+        "-05:30": (-19800, "-05:30"),
+        "+0530": (19800, "+05:30"),
+        "-08": (-28800, "-08:00"),
+        "+14:00": (50400, "+14:00"),
+        "-0000": (0, "UTC"),
+        "Z": (0, "UTC"),
+        " UTC": (0, "UTC"),
+        "GMT": (0, "UTC"),
+    }
+    for fmt in ("%Y-%m-%d %H:%M:%S.%f", "%d-%b-%Y %H:%M:%S.%f", "%Y/%m/%d %H:%M:%S.%f"):
+        for tz, (off, zone) in cases.items():
+            s = wall.strftime(fmt) + tz
+            got = _parse([s, s.replace("08:", "09:", 1), s + "x"] + ["n/a"] * 0)
+            truth = _ns(wall) - off * NS
+            assert got.kind == "utc", s
+            np.testing.assert_array_equal(got.valid, [True, True, False])
+            assert list(got.ns) == [truth, truth + 3600 * NS, 0], s
+            assert got.style.endswith("with UTC offset"), s
+            assert got.zone == zone, s
+
+
+def test_the_zone_of_one_offset_for_all_values_and_none_for_several():
+    assert _parse(["2026-03-05 08:00+01:00", "2026-03-05 09:00 +01:00"]).zone == "+01:00"
+    assert _parse(["05-Mar-2026 08:00 -0230", "05-Mar-2026 09:00 -0230"]).zone == "-02:30"
+    several = _parse(["05-Mar-2026 08:00 +01:00", "05-Mar-2026 08:00 +02:00"])
+    assert several.zone is None
+    assert list(several.ns) == [_ns(dt.datetime(2026, 3, 5, 7)), _ns(dt.datetime(2026, 3, 5, 6))]
+    assert sample_zone(["2026-03-05T08:00Z", "2026-03-05T09:00 UTC"]) == "UTC"
+    assert sample_zone(["2026-03-05T08:00-05:30", "2026-03-05T09:00-0530"]) == "-05:30"
+    assert sample_zone(["2026-03-05T08:00-05", "2026-03-05T09:00-05:00"]) == "-05:00"
+    assert sample_zone(["2026-03-05T08:00+05:30", "2026-03-05T09:00-05:30"]) is None
+    assert sample_zone(["2026-03-05T08:00+05:30", "2026-03-05T09:00"]) is None
+
+
+def test_iso_8601_through_arrow_s_cast_keeps_the_offset_s_sign():
+    inst = _instants(50, seed=7)
+    for tz, off in (("+01:00", 3600), ("-07:00", -25200), ("Z", 0)):
+        strings = [d.strftime("%Y-%m-%dT%H:%M:%S.%f") + tz for d in inst]
+        got = _parse(strings)
+        assert got.kind == "utc" and got.style == "ISO 8601 with UTC offset"
+        np.testing.assert_array_equal(got.ns, [_ns(d) - off * NS for d in inst])
+        assert got.zone == ("UTC" if tz == "Z" else tz)
+    naive = _parse([d.isoformat(sep=" ") for d in inst])
+    assert naive.kind == "naive" and naive.style == "ISO 8601" and naive.zone is None
+    np.testing.assert_array_equal(naive.ns, [_ns(d) for d in inst])
+
+
+def test_mixed_values_with_and_without_an_offset_are_refused():
+    with pytest.raises(ReaderError, match="mix values with and without a UTC offset"):
+        _parse(["2026-03-05 08:00:00+01:00", "2026-03-05 08:00:01"])
+    with pytest.raises(ReaderError, match="mix values"):
+        _parse(["05-Mar-2026 08:00:00", "05-Mar-2026 08:00:01 Z"])
+
+
+def test_two_digit_years_month_names_and_fractions_read_as_written():
+    got = _parse(
+        [
+            "05-Mar-26 08:00:00",
+            "5-mar-69 8:00",
+            "31-Dec-70 23:59:59.5",
+            "01-JAN-00 00:00:00,25",
+            "5 Mär 2026 08:00",
+            "5-Mrz-2026 08:00",
+            "5-Mai-2026 08:00",
+            "5-Okt.-2026 08:00",
+            "5-Dez-2026 08:00",
+            "5-mei-2026 08:00",
+            "5-Xyz-2026 08:00",
+        ]
+    )
+    want = [
+        dt.datetime(2026, 3, 5, 8),
+        dt.datetime(2069, 3, 5, 8),
+        dt.datetime(1970, 12, 31, 23, 59, 59, 500000),
+        dt.datetime(2000, 1, 1, 0, 0, 0, 250000),
+        dt.datetime(2026, 3, 5, 8),
+        dt.datetime(2026, 3, 5, 8),
+        dt.datetime(2026, 5, 5, 8),
+        dt.datetime(2026, 10, 5, 8),
+        dt.datetime(2026, 12, 5, 8),
+        dt.datetime(2026, 5, 5, 8),
+    ]
+    np.testing.assert_array_equal(got.valid, [True] * 10 + [False])
+    np.testing.assert_array_equal(got.ns[:10], [_ns(d) for d in want])
+    assert got.bad_examples == ["5-Xyz-2026 08:00"]
+    dotted = _parse(["05.03.26 08:00:00", "5.3.1999 8:00:00.000000001", "05.03.71 08:00"])
+    np.testing.assert_array_equal(
+        dotted.ns,
+        [
+            _ns(dt.datetime(2026, 3, 5, 8)),
+            _ns(dt.datetime(1999, 3, 5, 8)) + 1,
+            _ns(dt.datetime(1971, 3, 5, 8)),
+        ],
+    )
+
+
+@pytest.mark.parametrize("n", [30, 1200], ids=["regex", "fixed"])
+def test_every_month_name_in_fixed_and_regex_columns(n):
+    names = "Jan Feb Mar Apr May Jun Jul Aug Sep Oct Nov Dec".split()
+    extra = {"Mrz": 3, "Mai": 5, "Okt": 10, "Dez": 12, "Mei": 5}
+    pairs = [(m, i + 1) for i, m in enumerate(names)] + list(extra.items())
+    strings, want = [], []
+    for k in range(n):
+        name, month = pairs[k % len(pairs)]
+        name = name.upper() if k % 3 == 1 else name.lower() if k % 3 == 2 else name
+        day = 1 + k % 28
+        strings.append(
+            f"{day:02d}-{name}-2026 {k % 24:02d}:{k % 60:02d}:{(7 * k) % 60:02d}.{k % 1000:03d}"
+        )
+        want.append(
+            _ns(dt.datetime(2026, month, day, k % 24, k % 60, (7 * k) % 60, k % 1000 * 1000))
+        )
+    strings[-1] = strings[-1][:3] + "Xyz" + strings[-1][6:]
+    got = _parse(strings)
+    assert got.style == "%d-%b-%Y %H:%M:%S"
+    np.testing.assert_array_equal(got.valid, [True] * (n - 1) + [False])
+    np.testing.assert_array_equal(got.ns[:-1], want[:-1])
+    assert got.ns[-1] == 0 and got.bad_examples == [strings[-1]]
+
+
+@pytest.mark.parametrize("n", [30, 1200], ids=["regex", "fixed"])
+def test_twelve_hour_clocks_read_12_am_as_midnight_and_12_pm_as_noon(n):
+    hours = [(12, "AM", 0), (1, "AM", 1), (11, "AM", 11), (12, "PM", 12), (1, "pm", 13)]
+    hours += [(11, "Pm", 23), (13, "PM", None), (0, "AM", None)]
+    strings, want = [], []
+    for k in range(n):
+        h, ap, h24 = hours[k % len(hours)]
+        day = 13 + k % 15  # over 12: month/day
+        strings.append(f"03/{day:02d}/2026 {h:02d}:{k % 60:02d}:05 {ap}")
+        want.append(None if h24 is None else _ns(dt.datetime(2026, 3, day, h24, k % 60, 5)))
+    got = _parse(strings)
+    ok = np.array([w is not None for w in want])
+    np.testing.assert_array_equal(got.valid, ok)
+    np.testing.assert_array_equal(got.ns[ok], [w for w in want if w is not None])
+    assert got.style == "%m/%d/%Y %H:%M:%S"
+
+
+def test_the_day_month_order_of_slashed_dates():
+    day_first = _parse(["13/02/2026 08:00", "01/02/2026 08:00"])
+    assert day_first.style == "%d/%m/%Y %H:%M:%S" and day_first.notes == []
+    assert list(day_first.ns) == [_ns(dt.datetime(2026, 2, 13, 8)), _ns(dt.datetime(2026, 2, 1, 8))]
+    month_first = _parse(["02/13/2026 08:00", "02/01/2026 08:00"])
+    assert month_first.style == "%m/%d/%Y %H:%M:%S" and month_first.notes == []
+    assert list(month_first.ns) == [
+        _ns(dt.datetime(2026, 2, 13, 8)),
+        _ns(dt.datetime(2026, 2, 1, 8)),
+    ]
+    dashed = _parse(["02-13-2026 08:00", "02-01-2026 08:00"])
+    assert dashed.style == "%m-%d-%Y %H:%M:%S"
+    assert list(dashed.ns) == list(month_first.ns)
+    # neither over 12: day first, month first with AM/PM times; a note says which
+    amb = _parse(["01/02/2026 08:00", "03/04/2026 08:00"])
+    assert amb.style == "%d/%m/%Y %H:%M:%S"
+    assert [w.code for w in amb.notes] == ["ambiguous-date-order"]
+    assert amb.notes[0].message == (
+        "f.csv: dates in 'time' could be day/month or month/day; read as day/month"
+    )
+    assert list(amb.ns) == [_ns(dt.datetime(2026, 2, 1, 8)), _ns(dt.datetime(2026, 4, 3, 8))]
+    ampm = _parse(["01/02/2026 08:00 PM", "03/04/2026 08:00 AM"])
+    assert ampm.style == "%m/%d/%Y %H:%M:%S"
+    assert ampm.notes[0].message.endswith("read as month/day (AM/PM times)")
+    assert list(ampm.ns) == [_ns(dt.datetime(2026, 1, 2, 20)), _ns(dt.datetime(2026, 3, 4, 8))]
+    # both go over 12 somewhere: not one order; day first (no AM/PM), no note
+    both = _parse(["13/02/2026 08:00", "02/13/2026 08:00", "01/01/2026 08:00"])
+    assert both.style == "%d/%m/%Y %H:%M:%S" and both.notes == []
+    np.testing.assert_array_equal(both.valid, [True, False, True])
+    both_pm = _parse(["13/02/2026 08:00 PM", "02/13/2026 08:00 PM", "01/01/2026 8:00 AM"])
+    assert both_pm.style == "%m/%d/%Y %H:%M:%S" and both_pm.notes == []
+    np.testing.assert_array_equal(both_pm.valid, [False, True, True])
+    # a row that does not match is not counted for the order
+    unmatched = _parse(["01/02/2026 08:00", "03/04/2026 08:00", "99/99/2026 x"])
+    assert [w.code for w in unmatched.notes] == ["ambiguous-date-order"]
+
+
+def test_values_out_of_range_are_invalid_and_named():
+    strings = [
+        "2026/03/05 08:00:00",
+        "2026/13/05 08:00:00",
+        "2026/00/05 08:00:00",
+        "2026/02/29 08:00:00",
+        "2024/02/29 08:00:00",
+        "2026/04/31 08:00:00",
+        "2026/04/00 08:00:00",
+        "2026/03/32 08:00:00",
+        "2026/03/05 24:00:00",
+        "2026/03/05 23:60:00",
+        "2026/03/05 23:59:60",
+        "2026/03/05 23:59:61",
+        "1677/12/31 23:00:00",
+        "1678/01/01 00:00:00",
+        "2261/12/31 23:59:59",
+        "2262/01/01 00:00:00",
+    ]
+    got = _parse(strings)
+    ok = [True, False, False, False, True, False, False, False, False, False, True, False]
+    ok += [False, True, True, False]
+    np.testing.assert_array_equal(got.valid, ok)
+    assert got.bad_examples == strings[1:4]
+    leap = _ns(dt.datetime(2026, 3, 5, 23, 59, 59)) + NS  # :60, a leap second: the next second
+    assert got.ns[10] == leap
+    assert got.ns[4] == _ns(dt.datetime(2024, 2, 29, 8))
+    assert got.ns[13] == _ns(dt.datetime(1678, 1, 1)) and got.ns[14] == _ns(
+        dt.datetime(2261, 12, 31, 23, 59, 59)
+    )
+    assert (got.ns[~np.asarray(ok)] == 0).all()
+    iso = _parse(["2026-03-05T08:00:00", "9999-01-01T00:00:00", "1677-01-01T00:00:00"])
+    np.testing.assert_array_equal(iso.valid, [True, False, False])
+
+
+# -------------------------------------------------------------------------- numbers
+
+
+@pytest.mark.parametrize("unit,scale", [("s", 1), ("ms", 10**3), ("us", 10**6), ("ns", 10**9)])
+def test_epoch_numbers_by_magnitude_and_by_the_unit_named(unit, scale):
+    inst = _instants(20, seed=scale, lo=1974, hi=2230)
+    whole = [_ns(d.replace(microsecond=0)) for d in inst]
+    ints = [w // NS * scale for w in whole]
+    for arr in (pa.array(ints, pa.int64()), pa.array([str(i) for i in ints])):
+        got = parse_times(arr, path="f", name="t")
+        assert got.kind == "utc" and got.style == f"epoch {unit}"
+        np.testing.assert_array_equal(got.ns, whole)
+        named = parse_times(arr, path="f", name="t", unit=unit)
+        np.testing.assert_array_equal(named.ns, whole)
+    floats = [i + 0.5 for i in ints]
+    got = parse_times(pa.array(floats), path="f", name="t")  # the float's rounding: 1024 ns
+    assert got.style == f"epoch {unit}"
+    np.testing.assert_allclose(got.ns, [w + NS // (2 * scale) for w in whole], rtol=0, atol=2048)
+    # the unit named is another: relative times in that unit
+    other = {"s": "ms", "ms": "s", "us": "ns", "ns": "us"}[unit]
+    rel = parse_times(pa.array(ints, pa.int64()), path="f", name="t", unit=other)
+    assert rel.kind == "relative" and rel.style == (
+        "seconds" if other == "s" else f"relative {other}"
+    )
+    f = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}[other]
+    np.testing.assert_allclose(rel.seconds, np.asarray(ints, float) * f, rtol=1e-15)
+
+
+def test_plain_numbers_are_relative_seconds_with_nan_and_null_invalid():
+    # 10 numbers of 11: numbers (90 % of the sample)
+    got = _parse(["0", "0,5", "1.25", "", "x", "2e1"] + [str(k) for k in range(3, 9)])
+    assert got.kind == "relative" and got.style == "seconds"
+    np.testing.assert_array_equal(got.valid, [True, True, True, False, False] + [True] * 7)
+    want = [0.0, 0.5, 1.25, np.nan, np.nan, 20.0] + [float(k) for k in range(3, 9)]
+    np.testing.assert_array_equal(got.seconds, want)
+    assert got.bad_examples == ["", "x"]
+    col = parse_times(pa.array([0.0, None, float("nan"), 2.5]), path="f", name="t")
+    np.testing.assert_array_equal(col.valid, [True, False, False, True])
+    np.testing.assert_array_equal(col.seconds, [0.0, np.nan, np.nan, 2.5])
+    ms = parse_times(pa.array([0, 1500, None]), path="f", name="t", unit="ms")
+    assert ms.style == "relative ms"
+    np.testing.assert_array_equal(ms.seconds, [0.0, 1.5, np.nan])
+    dec = parse_times(pa.array([Decimal("1.5"), Decimal("2.25")]), path="f", name="t")
+    np.testing.assert_array_equal(dec.seconds, [1.5, 2.25])
+    big = parse_times(pa.array([1e19, 2e19]), path="f", name="t")
+    assert big.kind == "relative" and [w.code for w in big.notes] == ["implausible-time-unit"]
+    assert "1e+19" in big.notes[0].message or "1.5e+19" in big.notes[0].message
+    # the magnitude between two epoch units: relative seconds
+    gap = parse_times(pa.array([5e10, 5e10 + 1]), path="f", name="t")
+    assert gap.kind == "relative" and gap.notes == []
+
+
+# -------------------------------------------------------------------------- Arrow types
+
+
+def test_arrow_time_types_read_as_their_values():
+    inst = [dt.datetime(2026, 3, 5, 8, 0, 0, 123000), dt.datetime(1999, 12, 31, 23, 59, 59)]
+    for unit in ("s", "ms", "us", "ns"):
+        ts = pa.array(inst + [None], pa.timestamp(unit, tz="Europe/Berlin"))
+        got = parse_times(ts, path="f", name="t")
+        assert got.kind == "utc" and got.zone == "Europe/Berlin"
+        assert got.style == f"timestamp[{unit}]"
+        want = [_ns(d) // {"s": NS, "ms": 10**6, "us": 1000, "ns": 1}[unit] for d in inst]
+        want = [w * {"s": NS, "ms": 10**6, "us": 1000, "ns": 1}[unit] for w in want]
+        assert list(got.ns[:2]) == want and got.ns[2] == 0
+        np.testing.assert_array_equal(got.valid, [True, True, False])
+        naive = parse_times(pa.array(inst, pa.timestamp(unit)), path="f", name="t")
+        assert naive.kind == "naive" and naive.zone is None and list(naive.ns) == want
+    chunked = pa.chunked_array(
+        [pa.array(inst[:1], pa.timestamp("us")), pa.array(inst[1:], pa.timestamp("us"))]
+    )
+    assert list(parse_times(chunked, path="f", name="t").ns) == [_ns(d) for d in inst]
+    dates = parse_times(pa.array([dt.date(2026, 3, 5), None], pa.date32()), path="f", name="t")
+    assert dates.ns[0] == _ns(dt.datetime(2026, 3, 5)) and list(dates.valid) == [True, False]
+    dur = parse_times(pa.array([1_500_000, None, -250], pa.duration("us")), path="f", name="t")
+    assert dur.kind == "relative" and dur.style == "duration"
+    np.testing.assert_array_equal(dur.seconds, [1.5, np.nan, -250e-6])
+    np.testing.assert_array_equal(dur.valid, [True, False, True])
+    tod = pa.array([dt.time(23, 59, 58), None, dt.time(23, 59, 59, 500000), dt.time(0, 0, 1)])
+    got = parse_times(tod, path="f", name="t")
+    assert got.kind == "relative" and got.style == "HH:MM:SS"
+    np.testing.assert_array_equal(got.seconds, [86398.0, np.nan, 86399.5, 86401.0])
+    np.testing.assert_array_equal(got.valid, [True, False, True, True])
+    t32 = pa.array([3600, 7200], pa.time32("s"))
+    np.testing.assert_array_equal(parse_times(t32, path="f", name="t").seconds, [3600.0, 7200.0])
+    with pytest.raises(ReaderError, match=r"f: time column 't' has type bool, not a time"):
+        parse_times(pa.array([True]), path="f", name="t")
+
+
+def test_elapsed_times_continue_past_midnight():
+    got = _parse(["23:59:58", "23:59:59,5", "bad", "00:00:01", "12:00:00", "00:00:00", "11:00:00"])
+    assert got.kind == "relative" and got.style == "HH:MM:SS"
+    # back from 12:00 to 00:00 is half a day, no new day; back more than half a day is one
+    want = [86398.0, 86399.5, np.nan, 86401.0, 86400 + 43200.0, 86400.0, 86400 + 39600.0]
+    np.testing.assert_array_equal(got.seconds, want)
+    # a step back of half a day or less is no new day
+    half = _parse(["12:00:00", "00:00:00", "23:00:00", "10:59:59"])
+    np.testing.assert_array_equal(half.seconds, [43200.0, 0.0, 82800.0, 86400.0 + 39599.0])
+    bad = _parse(["01:60:00", "01:00:61", "01:00:60", "01:02:03"])
+    np.testing.assert_array_equal(bad.valid, [False, False, True, True])
+    hours = _parse(["99:00:00", "100:00:00.25"])
+    np.testing.assert_array_equal(hours.seconds, [356400.0, 360000.25])
+
+
+def test_a_column_of_no_times_is_refused_with_an_example():
+    with pytest.raises(ReaderError, match=r"f.csv: time column 'time' has no values"):
+        _parse([None, ""])
+    with pytest.raises(
+        ReaderError, match=r"cannot read the times in column 'time' \(e.g. 'soon'\)"
+    ):
+        _parse(["soon", "later"])
+
+
+def test_a_date_column_and_a_time_column_join():
+    table = pa.table(
+        {
+            "date": pa.array(["05.03.2026", " 06.03.2026"]).dictionary_encode(),
+            "clock": pa.array(["08:00:00 ", "23:59:59.5"]),
+        }
+    )
+    got = parse_layout_times(table, Layout("wide", "clock", date="date"), path="f.csv")
+    assert list(got.ns) == [
+        _ns(dt.datetime(2026, 3, 5, 8)),
+        _ns(dt.datetime(2026, 3, 6, 23, 59, 59, 500000)),
+    ]
+    one = pa.table({"t": pa.array([10, 20])})
+    got = parse_layout_times(one, Layout("wide", "t", time_unit="ms"), path="f.csv")
+    np.testing.assert_array_equal(got.seconds, [0.01, 0.02])
+
+
+def test_take_keeps_the_rows_asked_for():
+    t = Times("utc", np.array([True, False, True]), ns=np.array([5, 0, 7]), style="s", zone="UTC")
+    sub = t.take(np.array([2, 0]))
+    assert (sub.kind, sub.style, sub.zone, sub.seconds) == ("utc", "s", "UTC", None)
+    assert list(sub.ns) == [7, 5] and list(sub.valid) == [True, True]
+    r = Times("relative", np.array([True, True]), seconds=np.array([0.5, 1.5]))
+    view = r.take(slice(1, None))
+    assert view.ns is None and list(view.seconds) == [1.5]
+
+
+# -------------------------------------------------------------------------- local times
+
+
+def _zone_truth(wall: list[dt.datetime], tz: str, fold: int = 0) -> list[int]:
+    z = ZoneInfo(tz)
+    return [_ns(w.replace(tzinfo=z, fold=fold)) for w in wall]
+
+
+def _walls(start: dt.datetime, stop: dt.datetime, step_s: int) -> list[dt.datetime]:
+    out, w = [], start
+    while w < stop:
+        out.append(w)
+        w += dt.timedelta(seconds=step_s)
+    return out
+
+
+@pytest.mark.parametrize("tz", ["Europe/Berlin", "America/New_York", "Australia/Lord_Howe"])
+def test_naive_local_times_are_utc_as_zoneinfo_has_them(tz):
+    wall = _instants(200, seed=3, lo=1990, hi=2035)
+    got, notes = localize(np.asarray([_ns(w) for w in wall]), tz, path="f", name="y")
+    truth = _zone_truth(wall, tz)
+    # the repeated and the skipped hours: fold 0 (the first pass, the offset before)
+    np.testing.assert_array_equal(got, truth)
+    assert {n.code for n in notes} <= {"ambiguous-local-times", "nonexistent-local-times"}
+
+
+def test_transitions_are_found_to_the_second_over_short_and_long_spans():
+    z = ZoneInfo("Europe/Berlin")
+    for lo, hi in ((dt.datetime(2026, 1, 1), dt.datetime(2026, 12, 31)),
+                   (dt.datetime(2020, 1, 1), dt.datetime(2025, 12, 31))):  # fmt: skip
+        lo_s, hi_s = _ns(lo) // NS, _ns(hi) // NS
+        T, offsets = _transitions(z, lo_s, hi_s)
+        want_T = []
+        for y in range(lo.year, hi.year + 1):  # last Sunday of March and October, 01:00Z
+            for m in (3, 10):
+                d = max(dt.date(y, m, k) for k in range(25, 32) if dt.date(y, m, k).weekday() == 6)
+                want_T.append(_ns(dt.datetime(d.year, d.month, d.day, 1)) // NS)
+        assert T == want_T
+        assert offsets == [3600, 7200] * (len(T) // 2) + [3600]
+    assert _transitions(ZoneInfo("Asia/Tokyo"), 0, 10**8) == ([], [32400])
+    assert _transitions(dt.timezone(dt.timedelta(hours=-5)), 0, 86400) == ([], [-18000])
+
+
+def test_the_repeated_hour_is_the_first_pass_until_the_clock_steps_back():
+    tz = "Europe/Berlin"  # 2026-10-25: 03:00 CEST -> 02:00 CET
+    z = ZoneInfo(tz)
+    utc0 = dt.datetime(2026, 10, 24, 23, 30, tzinfo=UTC)  # 01:30 CEST
+    true_utc = [utc0 + dt.timedelta(minutes=10 * k) for k in range(18)]  # to 04:20 CET
+    wall = [u.astimezone(z).replace(tzinfo=None) for u in true_utc]
+    assert wall[3] == wall[9]  # 02:00 twice
+    got, notes = localize(np.asarray([_ns(w) for w in wall]), tz, path="f.csv", name="y")
+    np.testing.assert_array_equal(got, [_ns(u) for u in true_utc])
+    assert notes == []
+    # never stepping back inside the hour: the first pass, with a warning that says so
+    once = [dt.datetime(2026, 10, 25, 2, 10), dt.datetime(2026, 10, 25, 2, 40)]
+    got, notes = localize(np.asarray([_ns(w) for w in once]), tz, path="f.csv", name="y")
+    np.testing.assert_array_equal(got, _zone_truth(once, tz, fold=0))
+    assert [n.code for n in notes] == ["ambiguous-local-times"]
+    assert notes[0].message == (
+        "f.csv: 2 samples of 'y' fall in the repeated hour of Europe/Berlin (clocks went back "
+        "at 2026-10-25T01:00:00+00:00) and their order does not tell which pass; read as the "
+        "first pass (summer time)"
+    )
+    # a repeat of the same wall time is a step back too (the second pass from there)
+    rep = [dt.datetime(2026, 10, 25, 2, 30)] * 2 + [dt.datetime(2026, 10, 25, 2, 45)]
+    got, notes = localize(np.asarray([_ns(w) for w in rep]), tz, path="f.csv", name="y")
+    np.testing.assert_array_equal(got, _zone_truth(rep[:1], tz, 0) + _zone_truth(rep[1:], tz, 1))
+    assert notes == []
+    # a step back across samples outside the hour does not count
+    split = [dt.datetime(2026, 10, 25, 2, 50), dt.datetime(2026, 10, 25, 1, 0)]
+    split += [dt.datetime(2026, 10, 25, 2, 10)]
+    got, notes = localize(np.asarray([_ns(w) for w in split]), tz, path="f.csv", name="y")
+    np.testing.assert_array_equal(got, _zone_truth(split, tz, 0))
+    assert [n.code for n in notes] == ["ambiguous-local-times"]
+    assert "2 samples" in notes[0].message
+
+
+def test_the_skipped_hour_takes_the_offset_before_with_a_warning():
+    tz = "America/New_York"  # 2026-03-08 02:00 EST -> 03:00 EDT
+    wall = [dt.datetime(2026, 3, 8, 1, 59, 59), dt.datetime(2026, 3, 8, 2, 0)]
+    wall += [dt.datetime(2026, 3, 8, 2, 59, 59), dt.datetime(2026, 3, 8, 3, 0)]
+    got, notes = localize(np.asarray([_ns(w) for w in wall]), tz, path="f.csv", name="y")
+    np.testing.assert_array_equal(got, _zone_truth(wall, tz, fold=0))
+    assert got[1] - got[0] == NS and got[3] - got[2] == NS - 3600 * NS
+    assert [n.code for n in notes] == ["nonexistent-local-times"]
+    assert notes[0].message == (
+        "f.csv: 2 samples of 'y' have local times that do not exist in America/New_York "
+        "(clocks went forward at 2026-03-08T07:00:00+00:00); read with the offset before the "
+        "change"
+    )
+
+
+def test_localize_of_no_times_a_fixed_offset_and_an_unknown_zone():
+    empty, notes = localize(np.array([], dtype=np.int64), "Europe/Berlin", path="f", name="y")
+    assert empty.size == 0 and notes == []
+    w = np.array([_ns(dt.datetime(2026, 7, 1, 12))])
+    got, _ = localize(w, "+05:30", path="f", name="y")
+    assert got[0] == w[0] - 19800 * NS
+    got, _ = localize(w, "Asia/Tokyo", path="f", name="y")
+    assert got[0] == w[0] - 9 * 3600 * NS
+    with pytest.raises(ReaderError, match=r"^f: "):
+        localize(w, "Mars/Olympus", path="f", name="y")
