@@ -511,3 +511,21 @@ def test_a_field_of_a_message_type_the_schema_does_not_hold_is_skipped():
     payload += struct.pack("<d", 0.5)
     assert _relayid(dec, payload) == {"v": 0.5}
     assert dec.leaves(payload) == {"v": "double"}
+
+
+def test_a_field_without_a_label_is_singular_as_the_library_reads_its_descriptor():
+    """``label`` is optional in descriptor.proto (proto2): absent, it is LABEL_OPTIONAL."""
+    from google.protobuf import descriptor_pb2
+    from google.protobuf.internal.encoder import _VarintBytes as vb
+
+    def ln(num: int, b: bytes) -> bytes:
+        return vb(num << 3 | 2) + vb(len(b)) + b
+
+    no_label = ln(1, b"v") + b"\x18\x01\x28\x01"  # name v, number 1, type double
+    fdp = ln(1, b"a.proto") + ln(2, b"p") + ln(4, ln(1, b"M") + ln(2, no_label))
+    fds = ln(1, fdp)
+    lib = descriptor_pb2.FileDescriptorSet.FromString(fds).file[0].message_type[0].field[0]
+    assert lib.label == lib.LABEL_OPTIONAL and lib.type == lib.TYPE_DOUBLE
+    dec = ProtobufDecoder("p.M", fds)
+    assert dec.leaves(None) == {"v": "double"} and dec.single()
+    assert _relayid(dec, b"\x09" + struct.pack("<d", -2.5)) == {"v": -2.5}
