@@ -433,6 +433,12 @@ def test_elapsed_times_continue_past_midnight():
     np.testing.assert_array_equal(half.seconds, [43200.0, 0.0, 82800.0, 86400.0 + 39599.0])
     bad = _parse(["01:60:00", "01:00:61", "01:00:60", "01:02:03"])
     np.testing.assert_array_equal(bad.valid, [False, False, True, True])
+    two = _parse(["23:00:00", "01:00:00"])  # two valid rows: the second on the next day
+    np.testing.assert_array_equal(two.seconds, [82800.0, 90000.0])
+    tod = pa.array([dt.time(23), None, dt.time(1)])
+    np.testing.assert_array_equal(
+        parse_times(tod, path="f", name="t").seconds, [82800.0, np.nan, 90000.0]
+    )
     hours = _parse(["99:00:00", "100:00:00.25"])
     np.testing.assert_array_equal(hours.seconds, [356400.0, 360000.25])
 
