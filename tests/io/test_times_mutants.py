@@ -581,3 +581,19 @@ def test_localize_of_no_times_a_fixed_offset_and_an_unknown_zone():
     assert got[0] == w[0] - 9 * 3600 * NS
     with pytest.raises(ReaderError, match=r"^f: "):
         localize(w, "Mars/Olympus", path="f", name="y")
+
+
+@pytest.mark.parametrize("n", [30, 1200], ids=["regex", "fixed"])
+@pytest.mark.parametrize("digits", [1, 3, 9, 10])
+def test_fractions_of_any_width_read_to_the_nanosecond(n, digits):
+    """Nine digits are nanoseconds; a tenth is below a nanosecond (cut off, or rounded where
+    it rounds down: the tenth digit here is 1)."""
+    strings, want = [], []
+    for k in range(n):
+        frac = (str(k * 7919 % 10**9).rjust(9, "0") + "1")[:digits]
+        strings.append(f"05-Mar-2026 08:{k % 60:02d}:00.{frac}")
+        ns = int((frac + "0" * 9)[:9])
+        want.append(_ns(dt.datetime(2026, 3, 5, 8, k % 60)) + ns)
+    got = _parse(strings)
+    assert got.valid.all()
+    np.testing.assert_array_equal(got.ns, want)
