@@ -45,6 +45,10 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         "src/relayid/io/tabular/times.py",
         ["tests/io/test_times_mutants.py", "tests/io/test_historian.py", "tests/io/test_csv.py"],
     ),
+    "times-parse": (
+        "src/relayid/io/tabular/times.py",
+        ["tests/io/test_times_mutants.py", "tests/io/test_historian.py", "tests/io/test_csv.py"],
+    ),
     "protobuf": (
         "src/relayid/io/ros/protobuf.py",
         ["tests/io/test_protobuf_mutants.py", "tests/io/test_protobuf_crosscheck.py"],
@@ -86,6 +90,21 @@ FUNCTIONS: dict[str, list[str]] = {
             "__kp_df",
             "__inverse",
             "__area_ratio_kp",
+        )
+    ],
+    # the string parsing of times.py, in a scratch of its own beside a whole-file `times` run
+    # (``--combine times times-parse``: one row, the second run filling in what the first has
+    # not reached)
+    "times-parse": [
+        f"relayid.io.tabular.times.x{f}__mutmut_*"
+        for f in (
+            "__parse_styled",
+            "ǁ_FixedFieldsǁbuild",
+            "__numeric_times",
+            "ǁ_RegexFieldsǁtz",
+            "__iso_times",
+            "__calendar_days",
+            "ǁ_RegexFieldsǁmonth",
         )
     ],
     "rerun": [
@@ -186,13 +205,28 @@ def main() -> None:
         "--resume", action="store_true", help="keep the last run's results, run what is left"
     )
     ap.add_argument("--table-only", action="store_true", help="print the table alone")
+    ap.add_argument(
+        "--combine",
+        action="store_true",
+        help="one row for the modules given (runs of one file): a mutant the first has not "
+        "run takes the status of the next run that has",
+    )
     ARGS = ap.parse_args()
+    ARGS.combine_name = ARGS.modules[0] if ARGS.modules else ""
     if ARGS.list or not ARGS.modules:
         for m, (path, tests) in MODULES.items():
             only = f" (only {' '.join(FUNCTIONS[m])})" if m in FUNCTIONS else ""
             print(f"{m}: {path}{only} against {' '.join(tests)}")
         return
     rows = []
+    if ARGS.combine:
+        merged: dict[str, str] = {}
+        for m in ARGS.modules:
+            for name, v in _statuses(ROOT / ".mutation" / m, m).items():
+                if merged.get(name, "not checked") == "not checked":
+                    merged[name] = v
+        ARGS.modules = []
+        rows.append(row(ARGS.combine_name, merged))
     for m in ARGS.modules:
         st = (
             _statuses(ROOT / ".mutation" / m, m)

@@ -597,3 +597,78 @@ def test_fractions_of_any_width_read_to_the_nanosecond(n, digits):
     got = _parse(strings)
     assert got.valid.all()
     np.testing.assert_array_equal(got.ns, want)
+
+
+def test_the_sample_is_the_first_and_last_hundred_values():
+    iso = [f"2026-03-05T08:{k // 60 % 60:02d}:{k % 60:02d}" for k in range(300)]
+    want = [_ns(dt.datetime(2026, 3, 5, 8, k // 60 % 60, k % 60)) for k in range(300)]
+    for strings, ok in (
+        (["?"] * 100 + iso, [False] * 100 + [True] * 300),
+        (iso + ["?"] * 100, [True] * 300 + [False] * 100),
+        (["?"] * 99 + [""] + iso, [False] * 100 + [True] * 300),
+    ):
+        got = _parse(strings)  # half the sample: the style; the rest invalid
+        assert got.style == "ISO 8601"
+        np.testing.assert_array_equal(got.valid, ok)
+        np.testing.assert_array_equal(got.ns[np.asarray(ok)], want)
+    with pytest.raises(ReaderError, match="cannot read the times"):
+        _parse(["?"] * 101 + iso[:99])  # 99 of the 200 sampled: no style
+
+
+def test_the_thresholds_of_numbers_and_styles_hold_at_their_bounds():
+    nine = _parse([str(k) for k in range(9)] + ["x"])  # 90 % numbers: numbers
+    assert nine.kind == "relative" and nine.valid.sum() == 9
+    half = _parse(["05-Mar-2026 08:00:00", "junk"])  # 50 % in a style: that style
+    assert half.style == "%d-%b-%Y %H:%M:%S" and list(half.valid) == [True, False]
+    assert half.bad_examples == ["junk"]
+
+
+def test_the_epoch_units_magnitude_bounds():
+    cases = {
+        1e8: "epoch s",
+        99_999_999.0: "seconds",
+        9.2e9: "epoch s",
+        1e10: "seconds",
+        1e11: "epoch ms",
+        1e13: "seconds",
+        1e14: "epoch us",
+        1e16: "seconds",
+        1e17: "epoch ns",
+        9e18: "epoch ns",
+    }
+    for mag, style in cases.items():
+        got = parse_times(pa.array([mag, -mag, mag]), path="f", name="t")  # |median|
+        assert got.style == style, mag
+        assert got.notes == []
+    at = parse_times(pa.array([1e8, 1e8]), path="f", name="t")
+    assert list(at.ns) == [10**17, 10**17]
+    # past int64 nanoseconds (2262-04-11): no time, in every unit, floats or integers
+    for arr in (pa.array([9.2e9, 9.3e9]), pa.array([9_200_000_000, 9_300_000_000])):
+        past = parse_times(arr, path="f", name="t")
+        assert past.style == "epoch s" and list(past.valid) == [True, False]
+        assert list(past.ns) == [9_200_000_000 * NS, 0]
+    past_ms = parse_times(pa.array([9.2e12, 9.9e12]), path="f", name="t")
+    assert past_ms.style == "epoch ms" and list(past_ms.valid) == [True, False]
+    named = parse_times(pa.array([2e19, 2e19]), path="f", name="t", unit="s")
+    assert named.kind == "relative" and named.notes == []  # the unit named: no note
+
+
+def test_iso_8601_that_arrow_cannot_cast_goes_through_the_regex():
+    got = _parse(["2026-3-5 8:00:00", "2026-03-05T08:00:01,5", "2026-03-05 08:00:02"])
+    assert got.kind == "naive" and got.style == "ISO 8601"
+    np.testing.assert_array_equal(
+        got.ns,
+        [
+            _ns(dt.datetime(2026, 3, 5, 8)),
+            _ns(dt.datetime(2026, 3, 5, 8, 0, 1, 500000)),
+            _ns(dt.datetime(2026, 3, 5, 8, 0, 2)),
+        ],
+    )
+    zoned = _parse(["2026-3-5 8:00:00+01:00", "2026-03-05 08:00:01 -01:00"])
+    assert zoned.kind == "utc" and zoned.zone is None
+    assert list(zoned.ns) == [
+        _ns(dt.datetime(2026, 3, 5, 7)),
+        _ns(dt.datetime(2026, 3, 5, 9, 0, 1)),
+    ]
+    dotted = _parse(["31.12.99 23:59", "01.01.00 00:00"])
+    assert list(dotted.ns) == [_ns(dt.datetime(1999, 12, 31, 23, 59)), _ns(dt.datetime(2000, 1, 1))]

@@ -462,6 +462,10 @@ def _numeric_times(values: np.ndarray, valid: np.ndarray, unit: str | None) -> T
         if lo <= mag < hi:
             epoch_unit = u
     if epoch_unit is not None and (unit is None or unit == epoch_unit):
+        # an epoch past int64 nanoseconds (9.3e9 s, 2262) is no time (it wrapped before)
+        finite &= np.abs(np.where(finite, values, 0).astype(np.float64)) < 2**63 / (
+            1e9 * scale[epoch_unit]
+        )
         if values.dtype.kind in "iu":
             ns = values.astype(np.int64) * int(round(1e9 * scale[epoch_unit]))
         else:
