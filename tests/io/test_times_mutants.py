@@ -672,3 +672,52 @@ def test_iso_8601_that_arrow_cannot_cast_goes_through_the_regex():
     ]
     dotted = _parse(["31.12.99 23:59", "01.01.00 00:00"])
     assert list(dotted.ns) == [_ns(dt.datetime(1999, 12, 31, 23, 59)), _ns(dt.datetime(2000, 1, 1))]
+
+
+def test_transitions_at_the_window_s_edges_and_a_window_ending_in_another_offset():
+    z = ZoneInfo("Europe/Berlin")
+    spring = _ns(dt.datetime(2026, 3, 29, 1)) // NS  # 02:00 CET -> 03:00 CEST
+    # the window starts half an hour before the change, ends in summer time
+    assert _transitions(z, spring - 1800, spring + 100 * 86400) == ([spring], [3600, 7200])
+    jan = _ns(dt.datetime(2026, 1, 1)) // NS
+    assert _transitions(z, jan, jan + 200 * 86400) == ([spring], [3600, 7200])
+
+
+def test_localize_across_a_zone_s_change_of_its_own_offset_and_at_the_hour_s_edges():
+    # Samoa skipped 2011-12-30 (UTC-10 -> UTC+14): three offsets, no two alike around it
+    apia = [
+        dt.datetime(2011, 12, 29, 23, 59),
+        dt.datetime(2011, 12, 30, 12),
+        dt.datetime(2011, 12, 31, 0, 1),
+    ]
+    apia = [dt.datetime(2011, 9, 1)] + apia + [dt.datetime(2012, 5, 1)]
+    got, notes = localize(np.asarray([_ns(w) for w in apia]), "Pacific/Apia", path="f", name="y")
+    np.testing.assert_array_equal(got, _zone_truth(apia, "Pacific/Apia", fold=0))
+    assert [n.code for n in notes] == ["nonexistent-local-times"]
+    # 03:00 in Berlin on 2026-10-25 is the hour after the repeated one: no pass to choose
+    tz = "Europe/Berlin"
+    edge = [dt.datetime(2026, 10, 25, 2, 10), dt.datetime(2026, 10, 25, 2, 40)]
+    edge += [dt.datetime(2026, 10, 25, 3, 0)]
+    got, notes = localize(np.asarray([_ns(w) for w in edge]), tz, path="f", name="y")
+    np.testing.assert_array_equal(got, _zone_truth(edge, tz, fold=0))
+    assert got[2] == _ns(dt.datetime(2026, 10, 25, 2, tzinfo=UTC))
+    assert "2 samples" in notes[0].message
+    # one nanosecond forward is no step back
+    ns = np.asarray([_ns(dt.datetime(2026, 10, 25, 2, 30))] * 2) + np.array([0, 1])
+    got, notes = localize(ns, tz, path="f", name="y")
+    assert list(got - ns) == [-7200 * NS] * 2 and [n.code for n in notes] == [
+        "ambiguous-local-times"
+    ]
+    # a fall-back with no sample in its repeated hour, then one with a sample in it
+    later = [dt.datetime(2025, 6, 1, 12), dt.datetime(2026, 10, 25, 2, 30)]
+    got, notes = localize(np.asarray([_ns(w) for w in later]), tz, path="f", name="y")
+    np.testing.assert_array_equal(got, _zone_truth(later, tz, fold=0))
+    assert [n.code for n in notes] == ["ambiguous-local-times"]
+
+
+def test_a_twelve_is_no_day_over_twelve():
+    amb = _parse(["01/12/2026 08:00", "12/04/2026 08:00"])
+    assert amb.style == "%d/%m/%Y %H:%M:%S" and [w.code for w in amb.notes] == [
+        "ambiguous-date-order"
+    ]
+    assert list(amb.ns) == [_ns(dt.datetime(2026, 12, 1, 8)), _ns(dt.datetime(2026, 4, 12, 8))]
