@@ -721,3 +721,19 @@ def test_a_twelve_is_no_day_over_twelve():
         "ambiguous-date-order"
     ]
     assert list(amb.ns) == [_ns(dt.datetime(2026, 12, 1, 8)), _ns(dt.datetime(2026, 4, 12, 8))]
+
+
+def test_the_unit_named_holds_for_numbers_written_as_strings_and_nulls_stay_invalid():
+    ms = _parse(["1500", "3000"], unit="ms")
+    assert ms.kind == "relative" and ms.style == "relative ms"
+    np.testing.assert_array_equal(ms.seconds, [1.5, 3.0])
+    frac = _parse(["1500,5", "3000"], unit="ms")
+    np.testing.assert_array_equal(frac.seconds, [1.5005, 3.0])
+    for arr in (
+        pa.array([1.7e9, float("nan"), None, 1.7e9]),
+        pa.array([17 * 10**8, None, None, 17 * 10**8]),
+    ):
+        got = parse_times(arr, path="f", name="t")
+        assert got.style == "epoch s"
+        np.testing.assert_array_equal(got.valid, [True, False, False, True])
+        assert list(got.ns) == [17 * 10**17, 0, 0, 17 * 10**17]
