@@ -220,9 +220,24 @@ def main() -> None:
         return
     rows = []
     if ARGS.combine:
+        from fnmatch import fnmatch
+
         merged: dict[str, str] = {}
         for m in ARGS.modules:
-            for name, v in _statuses(ROOT / ".mutation" / m, m).items():
+            st = _statuses(ROOT / ".mutation" / m, m)
+            pats = FUNCTIONS.get(m, ["*"])
+            done = {n for n, v in st.items() if v != "not checked"}
+            # a function the later run has finished is that run's (its source may be newer)
+            funcs = {re.sub(r"__mutmut_\d+$", "", n) for n in st}
+            finished = {f for f in funcs if all(n in done for n in st if n.startswith(f + "__"))}
+            merged = {
+                n: v
+                for n, v in merged.items()
+                if not (
+                    any(fnmatch(n, p) for p in pats) and re.sub(r"__mutmut_\d+$", "", n) in finished
+                )
+            }
+            for name, v in st.items():
                 if merged.get(name, "not checked") == "not checked":
                     merged[name] = v
         ARGS.modules = []
