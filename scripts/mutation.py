@@ -53,10 +53,18 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     ),
     "times": (
         "src/relayid/io/tabular/times/*",
-        ["tests/io/test_historian.py", "tests/io/test_csv.py"],
+        ["tests/io/test_times_mutants.py", "tests/io/test_historian.py", "tests/io/test_csv.py"],
     ),
-    "protobuf": ("src/relayid/io/ros/protobuf.py", ["tests/io/test_protobuf_crosscheck.py"]),
-    "rerun": ("src/relayid/batch/plan.py", ["tests/test_batch.py"]),
+    "times-parse": (
+        "src/relayid/io/tabular/times/*",
+        ["tests/io/test_times_mutants.py", "tests/io/test_historian.py", "tests/io/test_csv.py"],
+    ),
+    "protobuf": (
+        "src/relayid/io/ros/protobuf.py",
+        ["tests/io/test_protobuf_mutants.py", "tests/io/test_protobuf_crosscheck.py"],
+    ),
+    # tests/test_batch.py runs whole batches (35 s): each mutant would cost minutes
+    "rerun": ("src/relayid/batch/plan.py", ["tests/test_rerun_mutants.py"]),
 }
 
 #: module -> the mutants run (fnmatch patterns of mutmut's names), where only part of a file is
@@ -89,6 +97,21 @@ FUNCTIONS: dict[str, list[str]] = {
             "__kp_df",
             "__inverse",
             "__area_ratio_kp",
+        )
+    ],
+    # the string parsing of times/, in a scratch of its own beside a whole-file `times` run
+    # (``--combine times times-parse``: one row, the second run filling in what the first has
+    # not reached)
+    "times-parse": [
+        f"relayid.io.tabular.times.*.x{f}__mutmut_*"
+        for f in (
+            "__parse_styled",
+            "ǁ_FixedFieldsǁbuild",
+            "__numeric_times",
+            "ǁ_RegexFieldsǁtz",
+            "__iso_times",
+            "__calendar_days",
+            "ǁ_RegexFieldsǁmonth",
         )
     ],
     "rerun": [
@@ -189,13 +212,43 @@ def main() -> None:
         "--resume", action="store_true", help="keep the last run's results, run what is left"
     )
     ap.add_argument("--table-only", action="store_true", help="print the table alone")
+    ap.add_argument(
+        "--combine",
+        action="store_true",
+        help="one row for the modules given (runs of one file): a mutant the first has not "
+        "run takes the status of the next run that has",
+    )
     ARGS = ap.parse_args()
+    ARGS.combine_name = ARGS.modules[0] if ARGS.modules else ""
     if ARGS.list or not ARGS.modules:
         for m, (path, tests) in MODULES.items():
             only = f" (only {' '.join(FUNCTIONS[m])})" if m in FUNCTIONS else ""
             print(f"{m}: {path}{only} against {' '.join(tests)}")
         return
     rows = []
+    if ARGS.combine:
+        from fnmatch import fnmatch
+
+        merged: dict[str, str] = {}
+        for m in ARGS.modules:
+            st = _statuses(ROOT / ".mutation" / m, m)
+            pats = FUNCTIONS.get(m, ["*"])
+            done = {n for n, v in st.items() if v != "not checked"}
+            # a function the later run has finished is that run's (its source may be newer)
+            funcs = {re.sub(r"__mutmut_\d+$", "", n) for n in st}
+            finished = {f for f in funcs if all(n in done for n in st if n.startswith(f + "__"))}
+            merged = {
+                n: v
+                for n, v in merged.items()
+                if not (
+                    any(fnmatch(n, p) for p in pats) and re.sub(r"__mutmut_\d+$", "", n) in finished
+                )
+            }
+            for name, v in st.items():
+                if merged.get(name, "not checked") == "not checked":
+                    merged[name] = v
+        ARGS.modules = []
+        rows.append(row(ARGS.combine_name, merged))
     for m in ARGS.modules:
         st = (
             _statuses(ROOT / ".mutation" / m, m)
