@@ -30,9 +30,23 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "tuning": ("src/relayid/tuning.py", ["tests/test_tuning.py", "tests/test_tuning_rules.py"]),
     "harmonics": (
         "src/relayid/harmonics.py",
-        ["tests/test_harmonics.py", "tests/test_harmonics_kernels.py"],
+        [
+            "tests/test_harmonics.py",
+            "tests/test_harmonics_kernels.py",
+            "tests/test_harmonics_mutants.py",
+            "tests/test_harmonics_mutants_points.py",
+            "tests/test_harmonics_mutants_more.py",
+        ],
     ),
-    "estimate": ("src/relayid/estimate.py", ["tests/test_estimate.py"]),
+    "estimate": (
+        "src/relayid/estimate.py",
+        [
+            "tests/test_estimate.py",
+            "tests/test_estimate_mutants.py",
+            # the two-step Kp against the true gain (kp_arrays' reference shift)
+            "tests/test_noise_and_phases.py::test_two_step_kp_against_an_output_biased_phase_is_the_true_gain",
+        ],
+    ),
     "ultimate": (
         "src/relayid/identify.py",
         [

@@ -1,0 +1,1 @@
+"""``relayid.harmonics`` against the truth (see tests/test_harmonics_mutants.py)."""

@@ -1,0 +1,202 @@
+"""``relayid.harmonics.harmonics``: its points against the true plant and its selection of
+harmonics at each of its bounds, exactly (see tests/test_harmonics_mutants.py)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from functools import cache
+
+import numpy as np
+import pytest
+from helpers import recording_of
+
+from relayid.harmonics import COMPRESSED_BOUND, HarmonicOptions, _f12, harmonics
+from relayid.io import archive
+from relayid.plant import Plant
+from relayid.records import Recording, Signal, SourceInfo
+from relayid.segment import find_relay_tests
+from relayid.simulate import Relay, simulate
+
+PLANT = Plant.fopdt(1.0, 10.0, 2.0)
+
+
+@cache
+def _coarse():
+    """A biased relay test on e^-2s/(10s+1) logged at 0.2 s: 37 samples of y a cycle of the
+    fundamental, 5.5 at k = 7 (skipped below 6), the interpolation bound from k = 2 on."""
+    sim = simulate(PLANT, Relay(1.0, 0.05), duration=150, scan_time=0.2, pre_time=20)
+    rec = recording_of(sim)
+    return rec, find_relay_tests(rec)[0]
+
+
+def _spc(H, k):
+    return 2 * math.pi / (k * H.w0 * H.ts_y)
+
+
+def test_coarse_points_carry_their_interpolation_bound_and_hold_the_truth():
+    rec, test = _coarse()
+    H = harmonics(rec, test)
+    assert H.n_periods == len(test.periods) >= 10
+    P = np.array([p.end - p.start for p in test.periods])
+    assert H.w0 == pytest.approx(float(np.mean(2 * math.pi / P)), rel=1e-15)
+    assert H.ts_y == pytest.approx(0.2, rel=1e-9)
+    assert H.used == [1, 2, 3, 4, 5, 6]
+    assert [k for k, _ in H.skipped] == [7, 8, 9]
+    for k, why in H.skipped:
+        assert why == f"{_spc(H, k):.3g} samples of y per cycle"
+    for p in H.points:
+        assert p.w == pytest.approx(p.k * H.w0, rel=1e-15)
+        assert p.G == pytest.approx(p.Y / p.U, rel=1e-14)
+        spc = _spc(H, p.k)
+        want = (2 * math.pi / spc) ** 2 / 12 if spc < 20 else 0.0
+        assert p.interp_error == pytest.approx(want, rel=1e-12)
+        # the truth within the point's own uncertainty (measured 0.12 % .. 2.3 % off)
+        g = complex(PLANT.freqresp(p.w))
+        assert abs(p.G - g) < 1.0 * math.hypot(p.stderr, p.interp_error * abs(g)), p.k
+    assert H.points[0].interp_error == 0.0 and H.points[1].interp_error > 0.0
+
+
+def test_each_bound_keeps_the_harmonic_that_sits_on_it():
+    """The skip rules at their bounds, to the float: a harmonic whose input ratio, samples of
+    y a cycle or relative uncertainty equals the option is kept; the next float beyond skips
+    it, with its reason."""
+    rec, test = _coarse()
+    H = harmonics(rec, test)
+    p3 = H.points[2]
+    ratio = abs(p3.U) / abs(H.points[0].U)
+    kept = harmonics(rec, test, HarmonicOptions(min_input_ratio=ratio))
+    assert 3 in kept.used
+    over = harmonics(rec, test, HarmonicOptions(min_input_ratio=float(np.nextafter(ratio, 1))))
+    assert 3 not in over.used
+    assert dict(over.skipped)[3] == f"input amplitude {ratio:.3g} of the fundamental's"
+    # samples of y a cycle at k = 6: the coarse floor
+    spc6 = _spc(H, 6)
+    assert 6 in harmonics(rec, test, HarmonicOptions(coarse_samples_per_cycle=spc6)).used
+    up = harmonics(rec, test, HarmonicOptions(coarse_samples_per_cycle=np.nextafter(spc6, 99)))
+    assert 6 not in up.used and dict(up.skipped)[6] == f"{spc6:.3g} samples of y per cycle"
+    # the interpolation bound starts below min_samples_per_cycle
+    spc2 = _spc(H, 2)
+    at = harmonics(rec, test, HarmonicOptions(min_samples_per_cycle=spc2))
+    assert at.points[1].k == 2 and at.points[1].interp_error == 0.0
+    above = harmonics(rec, test, HarmonicOptions(min_samples_per_cycle=np.nextafter(spc2, 99)))
+    assert above.points[1].interp_error == pytest.approx((2 * math.pi / spc2) ** 2 / 12)
+    # the relative uncertainty: the standard error and the bound in quadrature
+    p = H.points[4]
+    rel = math.hypot(p.stderr / abs(p.G), p.interp_error)
+    assert 5 in harmonics(rec, test, HarmonicOptions(max_rel_stderr=rel)).used
+    tight = harmonics(rec, test, HarmonicOptions(max_rel_stderr=float(np.nextafter(rel, 0))))
+    assert 5 not in tight.used
+    assert dict(tight.skipped)[5] == (f"relative standard error and interpolation bound {rel:.3g}")
+    # a point without a bound: its reason names the standard error alone
+    p1 = H.points[0]
+    rel1 = p1.stderr / abs(p1.G)
+    none = harmonics(rec, test, HarmonicOptions(max_rel_stderr=rel1 / 2))
+    assert dict(none.skipped)[1] == f"relative standard error {rel1:.3g}"
+
+
+def test_the_highest_harmonic_is_max_harmonic():
+    rec, test = _coarse()
+    H = harmonics(rec, test, HarmonicOptions(max_harmonic=2))
+    assert H.used == [1, 2] and H.skipped == ()
+    H = harmonics(rec, test, HarmonicOptions(max_harmonic=8))
+    assert [k for k, _ in H.skipped] == [7, 8]
+
+
+def test_one_period_has_no_standard_error_and_is_judged_by_its_bound():
+    rec, test = _coarse()
+    one = replace(test, periods=test.periods[3:4])
+    H = harmonics(rec, one)
+    assert H.n_periods == 1 and H.used == [1, 2, 3, 4, 5, 6]
+    assert all(math.isnan(p.stderr) for p in H.points)
+    # relative uncertainty = the bound alone: k = 6's (0.08) skipped at a 0.05 limit
+    tight = harmonics(rec, one, HarmonicOptions(max_rel_stderr=0.05))
+    assert tight.used == [1, 2, 3, 4]
+    assert dict(tight.skipped)[5].startswith("relative standard error and interpolation bound")
+    # the truth within 2.5 % (the period's own coefficients, measured 0.1 .. 2.3 % off)
+    for p in H.points:
+        g = complex(PLANT.freqresp(p.w))
+        assert abs(p.G - g) < 0.025 * abs(g), p.k
+
+
+def test_no_period_or_no_oscillating_u_is_an_error():
+    rec, test = _coarse()
+    with pytest.raises(ValueError, match="no settled period"):
+        harmonics(rec, replace(test, periods=()))
+    flat = Signal(rec.u.t, np.full(rec.u.t.size, test.u0), "u", kind="step")
+    rec2 = Recording({"u": flat, "y": rec.y}, rec.source)
+    with pytest.raises(ValueError, match="U_1 = 0"):
+        harmonics(rec2, test)
+
+
+@cache
+def _fine():
+    return simulate(PLANT, Relay(1.0, 0.05), duration=150, scan_time=0.01, pre_time=20)
+
+
+@cache
+def _compressed(dense_outside: bool):
+    """The test at a 10 ms scan, u on change and y swinging-door compressed (0.0005: 0.4 % of
+    the amplitude); ``dense_outside``: y kept at every scan outside the periods (its median
+    interval 10 ms, the periods' mean interval 0.7 s)."""
+    sim = _fine()
+    u = Signal(*archive.on_change(sim.t, sim.u), "u", kind="step")
+    ty, vy = archive.swinging_door(sim.t, sim.y, 0.0005)
+    rec = Recording({"u": u, "y": Signal(ty, vy, "y")}, SourceInfo("x", "simulation"))
+    test = find_relay_tests(rec)[0]
+    if dense_outside:
+        a, b = test.periods[0].start, test.periods[-1].end
+        out = (sim.t < a - 1) | (sim.t > b + 1)
+        keep = np.unique(np.r_[ty[(ty >= a - 1) & (ty <= b + 1)], sim.t[out]])
+        vy = np.interp(keep, sim.t, sim.y)
+        rec = Recording({"u": u, "y": Signal(keep, vy, "y")}, SourceInfo("x", "simulation"))
+    return rec, test
+
+
+@pytest.mark.parametrize("dense_outside", [False, True], ids=["compressed", "dense-outside"])
+def test_a_compressed_y_carries_the_fixed_bound_at_any_density(dense_outside):
+    """A compressed y: every harmonic at 2 to 10 samples a cycle is used (no floor: the
+    archive's straight lines follow y to its deviation), each with the fixed bound
+    ``COMPRESSED_BOUND``; ``ts_y`` is the mean interval over the periods where that exceeds
+    the median one; the fundamental within the bound of the truth (measured 0.4 % off)."""
+    rec, test = _compressed(dense_outside)
+    assert test.sampling.signals["y"].kind != "regular"
+    H = harmonics(rec, test)
+    y = rec.y_logged
+    seg = y.window(test.periods[0].start, test.periods[-1].end)
+    mean_dt = float(seg.t[-1] - seg.t[0]) / (seg.t.size - 1)
+    assert H.ts_y == max(float(np.median(np.diff(y.t))), mean_dt)
+    if dense_outside:
+        assert float(np.median(np.diff(y.t))) < 0.02 < 0.5 < mean_dt
+    assert _spc(H, 1) < 12 and _spc(H, 8) < 2
+    assert H.used[:8] == list(range(1, 9))
+    assert all(p.interp_error == COMPRESSED_BOUND == 0.02 for p in H.points)
+    g = complex(PLANT.freqresp(H.w0))
+    assert abs(H.points[0].G - g) < COMPRESSED_BOUND * abs(g)
+
+
+def _f12_series(x, terms=30):
+    """``f1 = int_0^1 e^{-x s} ds``, ``f2 = int_0^1 s e^{-x s} ds`` by their Taylor series."""
+    f1 = f2 = 0j
+    term = 1 + 0j  # (-x)^n / n!
+    for n in range(terms):
+        f1 += term / (n + 1)
+        f2 += term / (n + 2)
+        term *= -x / (n + 1)
+    return f1, f2
+
+
+@pytest.mark.parametrize("r", [1e-7, 3e-4, 9.99e-4, 1.001e-3, 3e-3, 0.05, 0.5])
+def test_f12_is_its_series_on_both_branches_scalar_and_array(r):
+    """Both kernels against their 30-term series, on the imaginary axis (``x = j w h``) and
+    off it, as a complex scalar and in an array; to 1e-13 on the series branch (|x| < 1e-3)
+    and to the cancellation of the closed form, 4e-16 / |x|^2, above."""
+    xs = [r * 1j, r * (0.6 - 0.8j), -r * 1j]
+    tol = 1e-13 if r < 1e-3 else max(1e-13, 4e-16 / r**2)
+    arr1, arr2 = _f12(np.array(xs))
+    for i, x in enumerate(xs):
+        want1, want2 = _f12_series(x)
+        g1, g2 = _f12(complex(x))
+        assert abs(g1 - want1) < tol * abs(want1) and abs(g2 - want2) < tol * abs(want2)
+        assert abs(arr1[i] - want1) < tol * abs(want1)
+        assert abs(arr2[i] - want2) < tol * abs(want2)
