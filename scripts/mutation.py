@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import shutil
@@ -160,20 +161,35 @@ def _statuses(work: Path, module: str) -> dict[str, str]:
     return out
 
 
-def run(module: str, children: int, resume: bool = False) -> dict[str, str]:
-    work = _scratch(module, resume)
+def sample(names: list[str], n: int, seed: int) -> list[str]:
+    """``n`` of the mutants' ``names``, drawn uniformly without replacement (seeded)."""
+    import random
+
+    names = sorted(names)
+    return sorted(random.Random(seed).sample(names, min(n, len(names))))
+
+
+def run(
+    module: str, children: int, resume: bool = False, n_sample: int = 0, seed: int = 0
+) -> dict[str, str]:
+    """Run ``module``'s mutants; ``n_sample``: a uniform sample of that many of them alone
+    (the mutants are generated first if the scratch has none)."""
+    work = _scratch(module, resume or n_sample > 0)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    subprocess.run(
-        [sys.executable, "-m", "mutmut", "run", "--max-children", str(children)]
-        + FUNCTIONS.get(module, []),
-        cwd=work,
-        env=env,
-        check=False,
-    )
-    return _statuses(work, module)
+    mutmut = [sys.executable, "-m", "mutmut", "run", "--max-children", str(children)]
+    names = FUNCTIONS.get(module, [])
+    if n_sample:
+        if not _statuses(work, module):  # generate them (the pattern matches no mutant)
+            subprocess.run(mutmut + ["none.__nothing__"], cwd=work, env=env, check=False)
+        names = sample(list(_statuses(work, module)), n_sample, seed)
+    subprocess.run(mutmut + names, cwd=work, env=env, check=False)
+    st = _statuses(work, module)
+    return {k: st[k] for k in names} if n_sample else st
 
 
-def row(module: str, st: dict[str, str]) -> str:
+def row(module: str, st: dict[str, str], of: int = 0) -> str:
+    """The table's row; ``of``: the number of mutants ``st`` is a uniform sample of (its
+    killed % then carries the binomial 95 % interval of the whole module's)."""
     n = len(st)
     k = sum(v == "killed" for v in st.values())
     s = sum(v == "survived" for v in st.values())
@@ -182,6 +198,10 @@ def row(module: str, st: dict[str, str]) -> str:
     other = n - k - s - t - nt
     pct = 100.0 * (k + t) / n if n else float("nan")  # a timeout is a kill (an endless loop)
     extra = f" ({other} other)" if other else ""
+    if of:
+        extra += f" of {of} (a sample)"
+        hw = 196.0 * math.sqrt(pct / 100 * (1 - pct / 100) / n * (1 - n / of)) if n else 0.0
+        return f"| {module} | {n}{extra} | {k} | {s} | {nt} | {t} | {pct:.1f} +- {hw:.1f} |"
     return f"| {module} | {n}{extra} | {k} | {s} | {nt} | {t} | {pct:.1f} |"
 
 
@@ -196,6 +216,13 @@ def main() -> None:
         "--resume", action="store_true", help="keep the last run's results, run what is left"
     )
     ap.add_argument("--table-only", action="store_true", help="print the table alone")
+    ap.add_argument(
+        "--sample",
+        type=int,
+        default=0,
+        help="run (or report) a uniform sample of this many of each module's mutants",
+    )
+    ap.add_argument("--seed", type=int, default=0, help="of --sample")
     ARGS = ap.parse_args()
     if ARGS.list or not ARGS.modules:
         for m, (path, tests) in MODULES.items():
@@ -204,12 +231,13 @@ def main() -> None:
         return
     rows = []
     for m in ARGS.modules:
-        st = (
-            _statuses(ROOT / ".mutation" / m, m)
-            if ARGS.report_only
-            else run(m, ARGS.children, ARGS.resume)
-        )
-        rows.append(row(m, st))
+        if ARGS.report_only:
+            st = _statuses(ROOT / ".mutation" / m, m)
+            if ARGS.sample:
+                st = {k: st[k] for k in sample(list(st), ARGS.sample, ARGS.seed)}
+        else:
+            st = run(m, ARGS.children, ARGS.resume, ARGS.sample, ARGS.seed)
+        rows.append(row(m, st, len(_statuses(ROOT / ".mutation" / m, m)) if ARGS.sample else 0))
         for name, v in sorted(st.items()):
             if v != "killed" and not ARGS.table_only:
                 print(f"  {v}: {name}")
@@ -217,7 +245,8 @@ def main() -> None:
     import mutmut
     from _common import machine
 
-    print(f"mutmut {mutmut.__version__}, {ARGS.children} children a module; {machine()}")
+    how = "" if ARGS.report_only else f", {ARGS.children} children a module"
+    print(f"mutmut {mutmut.__version__}{how}; {machine()}")
     print()
     print("| module | mutants | killed | survived | no tests | timeouts | killed % |")
     print("|---|---:|---:|---:|---:|---:|---:|")

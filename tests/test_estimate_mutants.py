@@ -5,9 +5,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
+from helpers import recording_of
 
-from relayid.estimate import _inverse
+from relayid.analyze import analyze
+from relayid.estimate import _inverse, paper_estimates, period_values
+from relayid.plant import Plant
+from relayid.segment import find_relay_tests
+from relayid.simulate import Phase, Relay, simulate
 
 
 @pytest.mark.parametrize("x", [0.25, 1.0, 4.0])
@@ -21,3 +27,61 @@ def test_inverse_is_c_over_x_with_the_delta_method_error_for_any_positive_x(x):
     assert ci == pytest.approx((c / (1.1 * x), c / (0.9 * x)), rel=1e-15)
     v, se, ci = _inverse(c, -x, xs, (-1.1 * x, -0.9 * x))
     assert math.isnan(v) and se is None and ci is None
+
+
+def _paper(relay, pre_time):
+    sim = simulate(
+        Plant.sopdt(1.0, 5.0, 1.0, 1.0),
+        relay,
+        duration=100,
+        scan_time=0.01,
+        pre_time=pre_time,
+        u0=50,
+        y0=20,
+    )
+    rec = recording_of(sim)
+    test = find_relay_tests(rec)[0]
+    return rec, test, paper_estimates(rec, test)
+
+
+def test_area_ratio_kp_says_how_it_was_taken_or_why_not():
+    """The area-ratio Kp's method, period count and interval: against the baseline of a biased
+    test (the true gain 1 inside its interval, measured 1.6e-5 off), undefined under an ideal
+    relay, not computed without a baseline (NaN, no interval, no standard error)."""
+    rec, test, est = _paper(Relay(1.0, 0.1), 20)
+    kp = est["Kp"]
+    assert kp.method == "area-ratio (Eq. 20)"
+    # the periods with an area window (12 of the 13 settled ones)
+    windows = int(np.count_nonzero(np.isfinite(period_values(rec, test).win_len)))
+    assert kp.n_periods == windows >= 10
+    assert abs(kp.value - 1.0) < 1e-3 and kp.ci95[0] < 1.0 < kp.ci95[1]
+    assert 0 < kp.stderr < 1e-3 and kp.unit == "y/u"
+    rec, test, est = _paper(Relay(1.0), 20)
+    kp = est["Kp"]
+    assert test.kind == "ideal" and math.isnan(kp.value)
+    assert kp.method == "undefined under an ideal relay (no net input area; Eq. 20 needs a bias)"
+    assert kp.ci95 is None and kp.stderr is None
+    assert kp.n_periods == int(np.count_nonzero(np.isfinite(period_values(rec, test).win_len)))
+    rec, test, est = _paper(Relay(1.0, 0.1), 0)
+    kp = est["Kp"]
+    assert not test.has_baseline and math.isnan(kp.value)
+    assert kp.method.startswith("not computed: no baseline (Eq. 20 takes y against")
+    assert kp.ci95 is None and kp.stderr is None
+
+
+def test_two_step_kp_away_from_zero_is_the_true_gain_against_the_previous_phase():
+    """The two-step Kp (an output-biased phase, then the input bias on top) of a linear plant
+    logged at u0 = 50, y0 = 20 (not 0: the reference's shift ``ref.u - u0`` is then not
+    ``ref.u + u0``): the true gain 1 within 1e-3 (2.9e-4 measured) and inside its interval, its
+    method naming the previous phase."""
+    d = 0.5
+    phases = [Phase(Relay(1.0, delta_o=d), 70.0), Phase(Relay(1.0, 0.1, delta_o=d), 90.0)]
+    sim = simulate(
+        Plant.sopdt(1.0, 5.0, 1.0, 1.0), phases, scan_time=0.01, pre_time=30, u0=50, y0=20
+    )
+    tests = analyze(recording_of(sim)).to_dict()["tests"]
+    kp = tests[1]["estimates"]["Kp"]
+    assert tests[1]["kp_reference"]["source"] == "previous-phase"
+    assert kp["method"] == "area-ratio (Eq. 20) against the previous phase's operating point"
+    assert abs(kp["value"] - 1.0) < 1e-3
+    assert kp["ci95"][0] <= 1.0 <= kp["ci95"][1] and kp["ci95"][1] - kp["ci95"][0] < 0.01
