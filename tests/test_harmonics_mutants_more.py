@@ -1,1 +1,91 @@
-"""``relayid.harmonics`` against the truth (see tests/test_harmonics_mutants.py)."""
+"""``relayid.harmonics``'s batched transforms on the signals that take their other branches:
+a log regular in part, windows of one or two samples, a held signal of repeated values; each
+against the closed-form integrals of tests/test_harmonics_mutants.py."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_harmonics_mutants import _check, ref_linear, ref_step
+
+import relayid.harmonics as hm
+from relayid.harmonics import (
+    fourier_linear_fundamental,
+    fourier_linear_periods,
+    fourier_step_periods,
+)
+
+
+def _half_regular(n=300, seed=11):
+    """Regular at 0.04 s for the first half, irregular after."""
+    rng = np.random.default_rng(seed)
+    t1 = np.arange(n // 2) * 0.04
+    t2 = t1[-1] + np.cumsum(rng.uniform(0.01, 0.07, n - n // 2))
+    t = np.r_[t1, t2]
+    v = np.cos(0.9 * t) + 0.3 * rng.normal(size=n)
+    return t, v
+
+
+def _all(t, v, a, b, kmax):
+    return (
+        fourier_linear_periods(t, v, a, b, kmax),
+        fourier_step_periods(t, v, a, b, kmax),
+        fourier_linear_fundamental(t, v, a, b),
+    )
+
+
+def _against_closed_forms(t, v, a, b, kmax, got):
+    lin, st, fund = got
+    for i in range(a.size):
+        w = np.arange(kmax + 1) * 2 * math.pi / (b[i] - a[i])
+        want_l = ref_linear(t, v, a[i], b[i], w)
+        _check(lin[i], want_l, ("linear", i))
+        _check(fund[i], want_l[1], ("fundamental", i))
+        _check(st[i], ref_step(t, v, a[i], b[i], w), ("step", i))
+
+
+@pytest.mark.parametrize("each", [False, True], ids=["batched", "one-at-a-time"])
+def test_windows_regular_and_irregular_in_one_log(each, monkeypatch):
+    """Windows on the regular half and on the irregular half of one log (a regular window's
+    inner intervals share one kernel, an irregular one's get their own), and a window across
+    the change."""
+    if each:
+        monkeypatch.setattr(hm, "PER_WINDOW_SAMPLES", 5)
+    t, v = _half_regular()
+    edges = np.linspace(t[0] + 0.011, t[-1] - 0.013, 7)
+    a, b = edges[:-1], edges[1:]
+    _against_closed_forms(t, v, a, b, 3, _all(t, v, a, b, 3))
+
+
+def test_windows_of_one_or_two_samples_and_a_held_signal_of_repeats():
+    """Windows holding no, one, two and three samples (no inner interval to share a kernel),
+    and a step-hold signal of two levels logged at every scan (runs of equal samples are one
+    step)."""
+    t = np.arange(40) * 0.1
+    v = np.sin(t) + 0.05 * t**2
+    h = 0.1
+    starts = np.array([0.32, 0.93, 1.55, 2.12, 2.71])
+    lens = np.array([0.05, 0.13, 0.24, 0.31, 0.9]) + 1e-3
+    a, b = starts, starts + lens
+    assert [int(np.sum((t > x) & (t < y))) for x, y in zip(a, b, strict=True)] == [0, 1, 2, 3, 9]
+    _against_closed_forms(t, v, a, b, 2, _all(t, v, a, b, 2))
+    # two levels, switched every 7 and 5 scans: runs of equal values
+    u = np.where((np.arange(120) % 12) < 7, 1.05, -0.95)
+    tu = np.arange(120) * h
+    a2 = np.array([0.0, 1.2, 2.4, 3.6]) + 0.03
+    b2 = a2 + 1.2
+    st = fourier_step_periods(tu, u, a2, b2, 3)
+    for i in range(a2.size):
+        w = np.arange(4) * 2 * math.pi / (b2[i] - a2[i])
+        _check(st[i], ref_step(tu, u, a2[i], b2[i], w), ("held", i))
+    # the square wave's own harmonics: 0.7 s of the 1.2 s period at +1.05, 0.5 s at -0.95 (a
+    # window starting at a switch: U_k = (1.05 + 0.95) (1 - e^{-j k w 0.7}) / (j k w))
+    a3 = np.array([0.0, 1.2])
+    st = fourier_step_periods(tu, u, a3, a3 + 1.2, 3)
+    w1 = 2 * math.pi / 1.2
+    for k in (1, 2, 3):
+        want = 2.0 * (1 - np.exp(-1j * k * w1 * 0.7)) / (1j * k * w1)
+        assert abs(st[0, k] - want) < 1e-12 and abs(st[1, k] - want) < 1e-12
+    assert st[0, 0] == pytest.approx(1.05 * 0.7 - 0.95 * 0.5, abs=1e-12)
