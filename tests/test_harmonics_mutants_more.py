@@ -89,3 +89,34 @@ def test_windows_of_one_or_two_samples_and_a_held_signal_of_repeats():
         want = 2.0 * (1 - np.exp(-1j * k * w1 * 0.7)) / (1j * k * w1)
         assert abs(st[0, k] - want) < 1e-12 and abs(st[1, k] - want) < 1e-12
     assert st[0, 0] == pytest.approx(1.05 * 0.7 - 0.95 * 0.5, abs=1e-12)
+
+
+def test_two_periods_have_the_standard_error_of_their_two_ratios():
+    """With two periods the standard error is the scatter of the two per-period ratios
+    ``G_p = Y_p / U_p`` over sqrt(2) (ddof 1), recomputed here with the scalar transforms."""
+    from dataclasses import replace
+
+    from helpers import recording_of
+
+    from relayid.harmonics import fourier_linear, fourier_step, harmonics
+    from relayid.plant import Plant
+    from relayid.segment import find_relay_tests
+    from relayid.simulate import Relay, simulate
+
+    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=60, scan_time=0.05)
+    rec = recording_of(sim)
+    test = find_relay_tests(rec)[0]
+    two = replace(test, periods=test.periods[1:3])
+    H = harmonics(rec, two)
+    assert H.n_periods == 2 and len(H.points) >= 3
+    for p in H.points:
+        G = []
+        for q in two.periods:
+            P = q.end - q.start
+            w = np.array([p.k * 2 * math.pi / P])
+            U = fourier_step(rec.u.t, rec.u.values - two.u0, q.start, q.end, w)[0]
+            Y = fourier_linear(rec.y.t, rec.y.values - two.y0, q.start, q.end, w)[0]
+            G.append(Y / U)
+        G = np.array(G)
+        se = math.sqrt(np.var(G.real, ddof=1) + np.var(G.imag, ddof=1)) / math.sqrt(2)
+        assert p.stderr == pytest.approx(se, rel=1e-9) and se > 0
