@@ -18,11 +18,15 @@ from relayid.harmonics import (
 )
 
 
-def _half_regular(n=300, seed=11):
-    """Regular at 0.04 s for the first half, irregular after."""
+def _half_regular(n=300, seed=11, regular_first=True):
+    """Regular at 0.04 s for one half, irregular for the other."""
     rng = np.random.default_rng(seed)
-    t1 = np.arange(n // 2) * 0.04
-    t2 = t1[-1] + np.cumsum(rng.uniform(0.01, 0.07, n - n // 2))
+    if regular_first:
+        t1 = np.arange(n // 2) * 0.04
+        t2 = t1[-1] + np.cumsum(rng.uniform(0.01, 0.07, n - n // 2))
+    else:
+        t1 = np.cumsum(rng.uniform(0.01, 0.07, n // 2))
+        t2 = t1[-1] + np.arange(1, n - n // 2 + 1) * 0.04
     t = np.r_[t1, t2]
     v = np.cos(0.9 * t) + 0.3 * rng.normal(size=n)
     return t, v
@@ -46,14 +50,15 @@ def _against_closed_forms(t, v, a, b, kmax, got):
         _check(st[i], ref_step(t, v, a[i], b[i], w), ("step", i))
 
 
+@pytest.mark.parametrize("first", [True, False], ids=["regular-first", "irregular-first"])
 @pytest.mark.parametrize("each", [False, True], ids=["batched", "one-at-a-time"])
-def test_windows_regular_and_irregular_in_one_log(each, monkeypatch):
+def test_windows_regular_and_irregular_in_one_log(each, first, monkeypatch):
     """Windows on the regular half and on the irregular half of one log (a regular window's
     inner intervals share one kernel, an irregular one's get their own), and a window across
     the change."""
     if each:
         monkeypatch.setattr(hm, "PER_WINDOW_SAMPLES", 5)
-    t, v = _half_regular()
+    t, v = _half_regular(regular_first=first)
     edges = np.linspace(t[0] + 0.011, t[-1] - 0.013, 7)
     a, b = edges[:-1], edges[1:]
     _against_closed_forms(t, v, a, b, 3, _all(t, v, a, b, 3))
@@ -120,3 +125,16 @@ def test_two_periods_have_the_standard_error_of_their_two_ratios():
         G = np.array(G)
         se = math.sqrt(np.var(G.real, ddof=1) + np.var(G.imag, ddof=1)) / math.sqrt(2)
         assert p.stderr == pytest.approx(se, rel=1e-9) and se > 0
+
+
+def test_the_fundamental_of_two_samples_one_sample_or_no_window():
+    """The fundamental's own path at its smallest: one window holding just two samples (one
+    inner interval), a signal of one sample (a constant: 0 over a whole period), no window."""
+    t = np.array([0.0, 0.4, 0.9, 1.5])
+    v = np.array([0.3, -1.2, 2.0, 0.7])
+    a, b = np.array([0.2]), np.array([1.1])
+    w1 = 2 * math.pi / 0.9
+    _check(fourier_linear_fundamental(t, v, a, b), ref_linear(t, v, 0.2, 1.1, [w1]), "two")
+    one = fourier_linear_fundamental(t[:1], v[:1], a, b)
+    assert one.shape == (1,) and abs(one[0]) < 1e-15
+    assert fourier_linear_fundamental(t, v, a[:0], b[:0]).shape == (0,)
