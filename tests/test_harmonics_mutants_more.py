@@ -138,3 +138,21 @@ def test_the_fundamental_of_two_samples_one_sample_or_no_window():
     one = fourier_linear_fundamental(t[:1], v[:1], a, b)
     assert one.shape == (1,) and abs(one[0]) < 1e-15
     assert fourier_linear_fundamental(t, v, a[:0], b[:0]).shape == (0,)
+
+
+def test_a_window_before_the_first_sample_and_an_empty_last_window():
+    """A window that starts before the first sample (the value held back to it) and, last, a
+    window of zero length (no interval: zeros) after windows one after another (the
+    fundamental's own path takes the first three alone: a zero-length window sends all to the
+    general one)."""
+    t = np.arange(1, 60) * 0.05
+    v = np.cos(2.1 * t) + 0.2 * t
+    a = np.array([0.01, 0.83, 1.71, 2.4])
+    b = np.array([0.83, 1.71, 2.4, 2.4])
+    lin, st, fund = _all(t, v, a, b, 2)
+    _against_closed_forms(t, v, a[:3], b[:3], 2, (lin[:3], st[:3], fund[:3]))
+    assert not np.any(lin[3]) and not np.any(st[3]) and fund[3] == 0
+    own = fourier_linear_fundamental(t, v, a[:3], b[:3])
+    for i in range(3):
+        w1 = 2 * math.pi / (b[i] - a[i])
+        _check(own[i], ref_linear(t, v, a[i], b[i], [w1])[0], ("own path", i))
