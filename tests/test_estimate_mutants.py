@@ -85,3 +85,20 @@ def test_two_step_kp_away_from_zero_is_the_true_gain_against_the_previous_phase(
     assert kp["method"] == "area-ratio (Eq. 20) against the previous phase's operating point"
     assert abs(kp["value"] - 1.0) < 1e-3
     assert kp["ci95"][0] <= 1.0 <= kp["ci95"][1] and kp["ci95"][1] - kp["ci95"][0] < 0.01
+
+
+def test_two_periods_with_an_exact_reference_take_t_on_one_degree_of_freedom():
+    """Two windows, an exact reference and no noise: the end terms alone, estimated from two
+    residuals (one degree of freedom): the half-width is t(0.975, 1) = 12.706 standard errors
+    (Welch-Satterthwaite gives exactly 1; its floor is 1, not more)."""
+    from relayid.estimate import KpReference, kp_error_parts, kp_interval
+
+    ref = KpReference(0.0, 0.0, 0.0, 0.0, "baseline")
+    iy, iu, L = np.array([2.1, 1.9]), np.array([1.0, 1.0]), np.array([5.0, 5.0])
+    kp, se, ci = kp_interval(iy, iu, L, ref)
+    assert kp == pytest.approx(2.0, rel=1e-15)
+    # V_B = sum r^2 / (2 (n - 1/n)) = 0.02 / 3; se = sqrt(2 V_B) / sum(u) = sqrt(0.04 / 3) / 2
+    assert se == pytest.approx(math.sqrt(0.04 / 3) / 2, rel=1e-12)
+    assert kp_error_parts(iy, iu, L, ref)[1].dof(kp) == 1.0
+    assert ci[1] - kp == pytest.approx(12.706204736174698 * se, rel=1e-12)
+    assert kp - ci[0] == pytest.approx(12.706204736174698 * se, rel=1e-12)
