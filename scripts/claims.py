@@ -62,6 +62,14 @@ CLAIMS = [
     ),
     Claim(
         "docs/benchmarks.md",
+        "(the 30-term series, to 1e-13 below the switch)",
+        1e-13,
+        "tests/test_harmonics_mutants_points.py",
+        "SERIES_TOL",
+        "the kernels of the exact Fourier integral of a linear piece (mutation testing)",
+    ),
+    Claim(
+        "docs/benchmarks.md",
         "the model noise-free within 1e-10 % on the FOPDT plants",
         1e-12,
         "tests/test_identify.py",

@@ -19,6 +19,8 @@ from relayid.segment import find_relay_tests
 from relayid.simulate import Relay, simulate
 
 PLANT = Plant.fopdt(1.0, 10.0, 2.0)
+#: ``_f12`` against its 30-term series below the switch to the series (docs/benchmarks.md)
+SERIES_TOL = 1e-13
 
 
 @cache
@@ -192,7 +194,7 @@ def test_f12_is_its_series_on_both_branches_scalar_and_array(r):
     off it, as a complex scalar and in an array; to 1e-13 on the series branch (|x| < 1e-3)
     and to the cancellation of the closed form, 4e-16 / |x|^2, above."""
     xs = [r * 1j, r * (0.6 - 0.8j), -r * 1j]
-    tol = 1e-13 if r < 1e-3 else max(1e-13, 4e-16 / r**2)
+    tol = SERIES_TOL if r < 1e-3 else max(SERIES_TOL, 4e-16 / r**2)
     arr1, arr2 = _f12(np.array(xs))
     for i, x in enumerate(xs):
         want1, want2 = _f12_series(x)
