@@ -2,6 +2,7 @@
 
     python scripts/mutation.py tuning harmonics      # one scratch copy and one run per module
     python scripts/mutation.py --list                 # the modules and their targeted tests
+    python scripts/mutation.py --sample 500 harmonics # a seeded uniform sample of 500 mutants
 
 Each module is mutated in a scratch copy (``.mutation/MODULE``, ignored by git) whose
 pyproject.toml's ``[tool.mutmut]`` names that module alone and its targeted tests (seconds per
@@ -9,6 +10,12 @@ mutant), so the runs neither collide nor touch the worktree. At the end a row pe
 printed (mutants, killed, survived, timeouts, killed %, with date and machine) for
 docs/benchmarks.md, and the surviving mutants' names, to read with
 ``cd .mutation/MODULE && mutmut show NAME``.
+
+``--sample N`` runs (and, with ``--report-only``, reports) the same uniform sample of ``N`` of a
+module's mutants every time (``--seed``, default 0); its killed % carries the binomial 95 %
+interval of the whole module's, with the finite-population correction.  ``--resume`` keeps a
+run's results and reruns what changed tests cover (a new test file in the selection changes
+the config, and everything reruns: add tests to the files already listed).
 """
 
 from __future__ import annotations
