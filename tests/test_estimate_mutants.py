@@ -1,0 +1,104 @@
+"""The estimates of ``relayid.estimate`` against their formulas and the true plant: the tests
+that mutation testing (``python scripts/mutation.py estimate``, docs/benchmarks.md) called for."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from helpers import recording_of
+
+from relayid.analyze import analyze
+from relayid.estimate import _inverse, paper_estimates, period_values
+from relayid.plant import Plant
+from relayid.segment import find_relay_tests
+from relayid.simulate import Phase, Relay, simulate
+
+
+@pytest.mark.parametrize("x", [0.25, 1.0, 4.0])
+def test_inverse_is_c_over_x_with_the_delta_method_error_for_any_positive_x(x):
+    """``c / x`` with the standard error ``c xs / x^2`` (the delta method) and the interval of
+    ``x`` mapped end for end, for an ``x`` below, at and above 1."""
+    c, xs = 3.0, 0.01
+    v, se, ci = _inverse(c, x, xs, (0.9 * x, 1.1 * x))
+    assert v == pytest.approx(c / x, rel=1e-15)
+    assert se == pytest.approx(c * xs / x**2, rel=1e-15)
+    assert ci == pytest.approx((c / (1.1 * x), c / (0.9 * x)), rel=1e-15)
+    v, se, ci = _inverse(c, -x, xs, (-1.1 * x, -0.9 * x))
+    assert math.isnan(v) and se is None and ci is None
+
+
+def _paper(relay, pre_time):
+    sim = simulate(
+        Plant.sopdt(1.0, 5.0, 1.0, 1.0),
+        relay,
+        duration=100,
+        scan_time=0.01,
+        pre_time=pre_time,
+        u0=50,
+        y0=20,
+    )
+    rec = recording_of(sim)
+    test = find_relay_tests(rec)[0]
+    return rec, test, paper_estimates(rec, test)
+
+
+def test_area_ratio_kp_says_how_it_was_taken_or_why_not():
+    """The area-ratio Kp's method, period count and interval: against the baseline of a biased
+    test (the true gain 1 inside its interval, measured 1.6e-5 off), undefined under an ideal
+    relay, not computed without a baseline (NaN, no interval, no standard error)."""
+    rec, test, est = _paper(Relay(1.0, 0.1), 20)
+    kp = est["Kp"]
+    assert kp.method == "area-ratio (Eq. 20)"
+    # the periods with an area window (12 of the 13 settled ones)
+    windows = int(np.count_nonzero(np.isfinite(period_values(rec, test).win_len)))
+    assert kp.n_periods == windows >= 10
+    assert abs(kp.value - 1.0) < 1e-3 and kp.ci95[0] < 1.0 < kp.ci95[1]
+    assert 0 < kp.stderr < 1e-3 and kp.unit == "y/u"
+    rec, test, est = _paper(Relay(1.0), 20)
+    kp = est["Kp"]
+    assert test.kind == "ideal" and math.isnan(kp.value)
+    assert kp.method == "undefined under an ideal relay (no net input area; Eq. 20 needs a bias)"
+    assert kp.ci95 is None and kp.stderr is None
+    assert kp.n_periods == int(np.count_nonzero(np.isfinite(period_values(rec, test).win_len)))
+    rec, test, est = _paper(Relay(1.0, 0.1), 0)
+    kp = est["Kp"]
+    assert not test.has_baseline and math.isnan(kp.value)
+    assert kp.method.startswith("not computed: no baseline (Eq. 20 takes y against")
+    assert kp.ci95 is None and kp.stderr is None
+
+
+def test_two_step_kp_away_from_zero_is_the_true_gain_against_the_previous_phase():
+    """The two-step Kp (an output-biased phase, then the input bias on top) of a linear plant
+    logged at u0 = 50, y0 = 20 (not 0: the reference's shift ``ref.u - u0`` is then not
+    ``ref.u + u0``): the true gain 1 within 1e-3 (2.9e-4 measured) and inside its interval, its
+    method naming the previous phase."""
+    d = 0.5
+    phases = [Phase(Relay(1.0, delta_o=d), 70.0), Phase(Relay(1.0, 0.1, delta_o=d), 90.0)]
+    sim = simulate(
+        Plant.sopdt(1.0, 5.0, 1.0, 1.0), phases, scan_time=0.01, pre_time=30, u0=50, y0=20
+    )
+    tests = analyze(recording_of(sim)).to_dict()["tests"]
+    kp = tests[1]["estimates"]["Kp"]
+    assert tests[1]["kp_reference"]["source"] == "previous-phase"
+    assert kp["method"] == "area-ratio (Eq. 20) against the previous phase's operating point"
+    assert abs(kp["value"] - 1.0) < 1e-3
+    assert kp["ci95"][0] <= 1.0 <= kp["ci95"][1] and kp["ci95"][1] - kp["ci95"][0] < 0.01
+
+
+def test_two_periods_with_an_exact_reference_take_t_on_one_degree_of_freedom():
+    """Two windows, an exact reference and no noise: the end terms alone, estimated from two
+    residuals (one degree of freedom): the half-width is t(0.975, 1) = 12.706 standard errors
+    (Welch-Satterthwaite gives exactly 1; its floor is 1, not more)."""
+    from relayid.estimate import KpReference, kp_error_parts, kp_interval
+
+    ref = KpReference(0.0, 0.0, 0.0, 0.0, "baseline")
+    iy, iu, L = np.array([2.1, 1.9]), np.array([1.0, 1.0]), np.array([5.0, 5.0])
+    kp, se, ci = kp_interval(iy, iu, L, ref)
+    assert kp == pytest.approx(2.0, rel=1e-15)
+    # V_B = sum r^2 / (2 (n - 1/n)) = 0.02 / 3; se = sqrt(2 V_B) / sum(u) = sqrt(0.04 / 3) / 2
+    assert se == pytest.approx(math.sqrt(0.04 / 3) / 2, rel=1e-12)
+    assert kp_error_parts(iy, iu, L, ref)[1].dof(kp) == 1.0
+    assert ci[1] - kp == pytest.approx(12.706204736174698 * se, rel=1e-12)
+    assert kp - ci[0] == pytest.approx(12.706204736174698 * se, rel=1e-12)

@@ -1,0 +1,158 @@
+"""``relayid.harmonics``'s batched transforms on the signals that take their other branches:
+a log regular in part, windows of one or two samples, a held signal of repeated values; each
+against the closed-form integrals of tests/test_harmonics_mutants.py."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_harmonics_mutants import _check, ref_linear, ref_step
+
+import relayid._numerics.fourier as fourier
+from relayid.harmonics import (
+    fourier_linear_fundamental,
+    fourier_linear_periods,
+    fourier_step_periods,
+)
+
+
+def _half_regular(n=300, seed=11, regular_first=True):
+    """Regular at 0.04 s for one half, irregular for the other."""
+    rng = np.random.default_rng(seed)
+    if regular_first:
+        t1 = np.arange(n // 2) * 0.04
+        t2 = t1[-1] + np.cumsum(rng.uniform(0.01, 0.07, n - n // 2))
+    else:
+        t1 = np.cumsum(rng.uniform(0.01, 0.07, n // 2))
+        t2 = t1[-1] + np.arange(1, n - n // 2 + 1) * 0.04
+    t = np.r_[t1, t2]
+    v = np.cos(0.9 * t) + 0.3 * rng.normal(size=n)
+    return t, v
+
+
+def _all(t, v, a, b, kmax):
+    return (
+        fourier_linear_periods(t, v, a, b, kmax),
+        fourier_step_periods(t, v, a, b, kmax),
+        fourier_linear_fundamental(t, v, a, b),
+    )
+
+
+def _against_closed_forms(t, v, a, b, kmax, got):
+    lin, st, fund = got
+    for i in range(a.size):
+        w = np.arange(kmax + 1) * 2 * math.pi / (b[i] - a[i])
+        want_l = ref_linear(t, v, a[i], b[i], w)
+        _check(lin[i], want_l, ("linear", i))
+        _check(fund[i], want_l[1], ("fundamental", i))
+        _check(st[i], ref_step(t, v, a[i], b[i], w), ("step", i))
+
+
+@pytest.mark.parametrize("first", [True, False], ids=["regular-first", "irregular-first"])
+@pytest.mark.parametrize("each", [False, True], ids=["batched", "one-at-a-time"])
+def test_windows_regular_and_irregular_in_one_log(each, first, monkeypatch):
+    """Windows on the regular half and on the irregular half of one log (a regular window's
+    inner intervals share one kernel, an irregular one's get their own), and a window across
+    the change."""
+    if each:
+        monkeypatch.setattr(fourier, "PER_WINDOW_SAMPLES", 5)
+    t, v = _half_regular(regular_first=first)
+    edges = np.linspace(t[0] + 0.011, t[-1] - 0.013, 7)
+    a, b = edges[:-1], edges[1:]
+    _against_closed_forms(t, v, a, b, 3, _all(t, v, a, b, 3))
+
+
+def test_windows_of_one_or_two_samples_and_a_held_signal_of_repeats():
+    """Windows holding no, one, two and three samples (no inner interval to share a kernel),
+    and a step-hold signal of two levels logged at every scan (runs of equal samples are one
+    step)."""
+    t = np.arange(40) * 0.1
+    v = np.sin(t) + 0.05 * t**2
+    h = 0.1
+    starts = np.array([0.32, 0.93, 1.55, 2.12, 2.71])
+    lens = np.array([0.05, 0.13, 0.24, 0.31, 0.9]) + 1e-3
+    a, b = starts, starts + lens
+    assert [int(np.sum((t > x) & (t < y))) for x, y in zip(a, b, strict=True)] == [0, 1, 2, 3, 9]
+    _against_closed_forms(t, v, a, b, 2, _all(t, v, a, b, 2))
+    # two levels, switched every 7 and 5 scans: runs of equal values
+    u = np.where((np.arange(120) % 12) < 7, 1.05, -0.95)
+    tu = np.arange(120) * h
+    a2 = np.array([0.0, 1.2, 2.4, 3.6]) + 0.03
+    b2 = a2 + 1.2
+    st = fourier_step_periods(tu, u, a2, b2, 3)
+    for i in range(a2.size):
+        w = np.arange(4) * 2 * math.pi / (b2[i] - a2[i])
+        _check(st[i], ref_step(tu, u, a2[i], b2[i], w), ("held", i))
+    # the square wave's own harmonics: 0.7 s of the 1.2 s period at +1.05, 0.5 s at -0.95 (a
+    # window starting at a switch: U_k = (1.05 + 0.95) (1 - e^{-j k w 0.7}) / (j k w))
+    a3 = np.array([0.0, 1.2])
+    st = fourier_step_periods(tu, u, a3, a3 + 1.2, 3)
+    w1 = 2 * math.pi / 1.2
+    for k in (1, 2, 3):
+        want = 2.0 * (1 - np.exp(-1j * k * w1 * 0.7)) / (1j * k * w1)
+        assert abs(st[0, k] - want) < 1e-12 and abs(st[1, k] - want) < 1e-12
+    assert st[0, 0] == pytest.approx(1.05 * 0.7 - 0.95 * 0.5, abs=1e-12)
+
+
+def test_two_periods_have_the_standard_error_of_their_two_ratios():
+    """With two periods the standard error is the scatter of the two per-period ratios
+    ``G_p = Y_p / U_p`` over sqrt(2) (ddof 1), recomputed here with the scalar transforms."""
+    from dataclasses import replace
+
+    from helpers import recording_of
+
+    from relayid.harmonics import fourier_linear, fourier_step, harmonics
+    from relayid.plant import Plant
+    from relayid.segment import find_relay_tests
+    from relayid.simulate import Relay, simulate
+
+    sim = simulate(Plant.fopdt(1.0, 10.0, 2.0), Relay(1.0, 0.05), duration=60, scan_time=0.05)
+    rec = recording_of(sim)
+    test = find_relay_tests(rec)[0]
+    two = replace(test, periods=test.periods[1:3])
+    H = harmonics(rec, two)
+    assert H.n_periods == 2 and len(H.points) >= 3
+    for p in H.points:
+        G = []
+        for q in two.periods:
+            P = q.end - q.start
+            w = np.array([p.k * 2 * math.pi / P])
+            U = fourier_step(rec.u.t, rec.u.values - two.u0, q.start, q.end, w)[0]
+            Y = fourier_linear(rec.y.t, rec.y.values - two.y0, q.start, q.end, w)[0]
+            G.append(Y / U)
+        G = np.array(G)
+        se = math.sqrt(np.var(G.real, ddof=1) + np.var(G.imag, ddof=1)) / math.sqrt(2)
+        assert p.stderr == pytest.approx(se, rel=1e-9) and se > 0
+
+
+def test_the_fundamental_of_two_samples_one_sample_or_no_window():
+    """The fundamental's own path at its smallest: one window holding just two samples (one
+    inner interval), a signal of one sample (a constant: 0 over a whole period), no window."""
+    t = np.array([0.0, 0.4, 0.9, 1.5])
+    v = np.array([0.3, -1.2, 2.0, 0.7])
+    a, b = np.array([0.2]), np.array([1.1])
+    w1 = 2 * math.pi / 0.9
+    _check(fourier_linear_fundamental(t, v, a, b), ref_linear(t, v, 0.2, 1.1, [w1]), "two")
+    one = fourier_linear_fundamental(t[:1], v[:1], a, b)
+    assert one.shape == (1,) and abs(one[0]) < 1e-15
+    assert fourier_linear_fundamental(t, v, a[:0], b[:0]).shape == (0,)
+
+
+def test_a_window_before_the_first_sample_and_an_empty_last_window():
+    """A window that starts before the first sample (the value held back to it) and, last, a
+    window of zero length (no interval: zeros) after windows one after another (the
+    fundamental's own path takes the first three alone: a zero-length window sends all to the
+    general one)."""
+    t = np.arange(1, 60) * 0.05
+    v = np.cos(2.1 * t) + 0.2 * t
+    a = np.array([0.01, 0.83, 1.71, 2.4])
+    b = np.array([0.83, 1.71, 2.4, 2.4])
+    lin, st, fund = _all(t, v, a, b, 2)
+    _against_closed_forms(t, v, a[:3], b[:3], 2, (lin[:3], st[:3], fund[:3]))
+    assert not np.any(lin[3]) and not np.any(st[3]) and fund[3] == 0
+    own = fourier_linear_fundamental(t, v, a[:3], b[:3])
+    for i in range(3):
+        w1 = 2 * math.pi / (b[i] - a[i])
+        _check(own[i], ref_linear(t, v, a[i], b[i], [w1])[0], ("own path", i))
