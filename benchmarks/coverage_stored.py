@@ -116,6 +116,13 @@ def grid_one(args: tuple[str, int, int, float, int]) -> tuple[str, int, dict | N
             "kp_ci": kp.get("ci95"),
             "kp_se": kp.get("stderr"),
             "instants": (kp.get("switch_instants") or {}).get("method"),
+            # the parts of the interval (the instants' by source, the periods'), to see which
+            # one a cell's coverage rests on
+            "kp_parts": {
+                k: v
+                for k, v in (kp.get("switch_instants") or {}).items()
+                if k in ("stderr", "stderr_parts", "period_stderr", "residual_stderr")
+            },
             "ku_ci": ult.get("Ku_ci95"),
             "wu_ci": ult.get("wu_ci95"),
             "model_kp": (rec.get("params") or {}).get("Kp"),

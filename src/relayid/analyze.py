@@ -745,6 +745,7 @@ def _kp_instants(
         return _kp_undetermined(result, info, su_lo, su_hi)
     info["undetermined"] = False
     ci, se = kpe.ci95, kpe.stderr
+    info["period_stderr"] = se
     if ci is not None and all(math.isfinite(x) for x in ci):
         ci = (kp - math.hypot(kp - ci[0], r_lo), kp + math.hypot(ci[1] - kp, r_hi))
     if se is not None and math.isfinite(se):
@@ -833,9 +834,18 @@ def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _K
     g = np.zeros(inst.size)
     inside = (inst[: n_up + n_dn] > lo_s) & (inst[: n_up + n_dn] < hi_s)
     g[: n_up + n_dn] = np.where(inside, -dv, 0.0)  # d(int u)/d(instant)
-    su_se = math.sqrt(max(fitted.instants_cov.var(g), 0.0))  # of the input area
+    # the fit's covariance, the crossings' scatter beyond its prior's, their common error
+    parts = fitted.instants_cov.crossing_parts(g)
+    su_se = math.sqrt(max(sum(parts), 0.0))  # of the input area
     se = abs(kp) * su_se / abs(su)
-    info = {"method": "the output-error fit's covariance of the switch instants", "stderr": se}
+    info = {
+        "method": "the output-error fit's covariance of the switch instants",
+        "stderr": se,
+        "stderr_parts": {
+            k: abs(kp) * math.sqrt(max(v, 0.0)) / abs(su)
+            for k, v in zip(("fit", "crossing_scatter", "crossing_common"), parts, strict=True)
+        },
+    }
     return info, (1.96 * se, 1.96 * se), (su - 1.96 * su_se, su + 1.96 * su_se)
 
 

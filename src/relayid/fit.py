@@ -1319,12 +1319,75 @@ class InstantCovariance:
     cib: np.ndarray  # C^-1 B'  (m x p)
     si: np.ndarray  # Si  (p x p)
     s2: float  # residual variance [y^2, in the fit's scaled units]
+    #: the prior's weight of each instant, ``prior_w^2`` [y^2/s^2] (its row's in ``C``)
+    prior_w2: np.ndarray | None = None
+    #: each instant's direction (+1 rising, -1 falling: the sign of its change of u)
+    direction: np.ndarray | None = None
+    #: each instant's fitted shift from its reconstructed crossing [s]
+    shift: np.ndarray | None = None
+    #: the noise of ``y`` over the slope of the model's ``y`` at each instant [s]: what the
+    #: noise does to a crossing's time
+    noise_time: np.ndarray | None = None
 
     def var(self, g: np.ndarray) -> float:
         """The variance of ``g . s`` [s^2 g^2]."""
         g = np.asarray(g, float)
         w = self.cib.T @ g
         return float(self.s2 * (g @ self.lu.solve(g) + w @ self.si @ w))
+
+    def solve(self, g: np.ndarray) -> np.ndarray:
+        """``(H^-1)_ss g``: the instants' block of the inverse normal matrix applied to ``g``."""
+        g = np.asarray(g, float)
+        out: np.ndarray = self.lu.solve(g) + self.cib @ (self.si @ (self.cib.T @ g))
+        return out
+
+    def crossing_parts(self, g: np.ndarray) -> tuple[float, float, float]:
+        """The variance of ``g . s`` [s^2 g^2] with the crossings' errors as they are, by part:
+        the fit's (:meth:`var`), the crossings' scatter beyond the prior's, and their error
+        common to one direction.
+
+        The prior ties each instant to its crossing as if the crossings' errors were
+        independent, of standard deviation ``sqrt(s2 / prior_w2)``.  Their errors are
+        ``e_j + c_dir``: a scatter ``e_j`` (measured here by the spread of the fitted shifts
+        within each direction; its part counted where it exceeds the prior's) and an error
+        ``c_dir`` shared by every crossing of a direction (their level's error and the noise's
+        early switching, the interpolation's error on a curve that bends alike at each), of
+        standard deviation the larger of :data:`CROSSING_COMMON` ``[0]`` times that spread and
+        ``[1]`` times the time the noise of ``y`` moves a crossing by (``noise_time``, its
+        median over the direction).  The estimate moves
+        with the prior's centres by ``(H^-1)_ss W``, so (the sandwich of the misspecified prior)
+        ``Var = s2 g'H^-1 g + q' W (Sigma_x - s2 W^-1) W q``, ``q = (H^-1)_ss g``.
+        ``(var, 0, 0)`` without the prior's weights."""
+        base = self.var(g)
+        if self.prior_w2 is None or self.direction is None or self.shift is None:
+            return base, 0.0, 0.0
+        wq = self.prior_w2 * self.solve(g)
+        scatter = common = 0.0
+        for d in (1, -1):
+            sel = self.direction == d
+            if not np.any(sel):
+                continue
+            assumed = self.s2 / self.prior_w2[sel]  # [s^2]
+            sh = self.shift[sel]
+            spread = float(np.var(sh, ddof=1)) if sh.size > 2 else 0.0
+            scatter += float(np.sum(wq[sel] ** 2 * (np.maximum(spread, assumed) - assumed)))
+            sd_c = CROSSING_COMMON[0] * math.sqrt(spread)
+            if self.noise_time is not None:
+                sd_c = max(sd_c, CROSSING_COMMON[1] * float(np.median(self.noise_time[sel])))
+            common += min(sd_c, 1e150) ** 2 * float(np.sum(wq[sel])) ** 2
+        return base, scatter, common
+
+
+#: the error shared by the reconstructed crossings of one direction
+#: (:meth:`InstantCovariance.crossing_parts`): its standard deviation is the larger of
+#: ``[0]`` times the spread of the fitted shifts within the direction and ``[1]`` times the
+#: time the noise of y moves a crossing by.  Measured against the simulated switches of the
+#: coverage_stored grid (FOPDT every 5th and 10th scan, N/S 2 and 5 %, bias 0.25 h; SOPDT every
+#: 5th at N/S 5 %): each direction's mean crossing error was 0.45-0.9 of the crossings' scatter
+#: (the noise's early switching and the level's error), the fitted instants' 0.3-0.75; the two
+#: factors were set on the grid's coverage (docs/method.md: the spread alone left the FOPDT
+#: every 5th at N/S 5 % at 85 %, the noise alone the FOPDT every 10th at N/S 2 % at 85 %)
+CROSSING_COMMON = (0.6, 0.5)
 
 
 def _fit_with_instants(
@@ -1369,6 +1432,14 @@ def _fit_with_instants(
     p = npar + no
     y0_se = y0_stderr if y0_stderr and not fit_offset else None
     cov, icov = _eliminated_covariance(res.jac, ry, ssr, scale, npar, m, no, P.sw, y0_se)
+    if icov is not None:
+        icov = replace(
+            icov,
+            prior_w2=np.broadcast_to(P.prior_w, (m,)) ** 2,
+            direction=np.sign(P.dv_m),
+            shift=np.array(z[npar : npar + m]),
+            noise_time=_noise_time(structure, z, P, max(noise_std, resolution)),
+        )
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
     quality = _oe_quality(ssr, n, p, scale, resolution, int(res.nfev), bool(res.status > 0))
     if data.weight is not None:
@@ -1386,6 +1457,19 @@ def _fit_with_instants(
     unc = _uncertainty(structure, z[:npar], cov, n - p)
     fitted = _fitted(structure, "output-error", z[:npar], unc, quality, gain_unit)
     return replace(fitted, instants=P.times(z)[P.mov], instants_cov=icov)
+
+
+def _noise_time(structure: str, z: np.ndarray, P: _JointFit, sig_y: float) -> np.ndarray:
+    """``sig_y / |dy/dt|`` at each movable instant of the joint fit ``P`` at ``z`` [s]: the
+    model's ``y`` (driven by every change of ``u`` before it) is what the relay compared with
+    its level, and a noise ``sig_y`` moves the time it crosses by this much."""
+    ev, x = P.ev, z[: P.npar]
+    t_all = P.times(z)
+    age = t_all[P.mov][:, None] - t_all[None, :] - max(float(x[-1]), 0.0)
+    _S, g = step_and_impulse(structure, x, age.ravel())
+    slope = np.abs((g.reshape(age.shape) * ev.dv[None, :]).sum(axis=1))
+    out: np.ndarray = sig_y / np.maximum(slope, 1e-300)
+    return out
 
 
 def _solve_joint(P: _JointFit, max_nfev: int) -> Any:
