@@ -31,13 +31,16 @@ PLANT = Plant.fopdt(1.0, 10.0, 2.0)
 SEEDS = 200
 
 
-def _headline_kp(seed: int) -> dict | None:  # type: ignore[type-arg]
+def _headline_kp(
+    seed: int, noise: float = 0.02, every: int = 10, bias: float = 0.05
+) -> dict | None:  # type: ignore[type-arg]
+    """``tests[].estimates.Kp`` of one seed of a cell (None without an interval)."""
     Ku, wu = PLANT.ultimate()
     pu = 2 * math.pi / wu
-    sigma = 0.02 * 4 / (math.pi * Ku)  # N/S 2 % of the describing function's amplitude
+    sigma = noise * 4 / (math.pi * Ku)  # N/S of the describing function's amplitude
     sim = simulate(
         PLANT,
-        Relay(h=1.0, delta_i=0.05, hysteresis=3 * sigma),
+        Relay(h=1.0, delta_i=bias, hysteresis=3 * sigma),
         duration=20 * pu,
         scan_time=0.05,
         u0=50.0,
@@ -46,7 +49,8 @@ def _headline_kp(seed: int) -> dict | None:  # type: ignore[type-arg]
         noise_std=sigma,
         seed=seed,
     )
-    st = store_series(sim.t, {"u": (sim.u, "every:10"), "y": (sim.y, "every:10")})
+    rule = f"every:{every}"
+    st = store_series(sim.t, {"u": (sim.u, rule), "y": (sim.y, rule)})
     rec = Recording(
         {
             "u": Signal(st["u"][0], st["u"][1], "u", kind="step"),
@@ -76,3 +80,33 @@ def test_the_headline_kp_interval_holds_the_true_gain_95_percent_on_a_stored_noi
     # a calibrated 95 % half-width is 1.96 standard deviations of the errors (their robust
     # spread: a few seeds' net input area is near 0): within a factor 2 of it either way
     assert 0.5 * 1.96 * spread < half < 2 * 1.96 * spread, (half, spread)
+
+
+def test_the_crossings_common_error_is_the_error_the_joint_fit_alone_misses():
+    """FOPDT stored every 5th scan at N/S 5 %, bias 0.25 h (the grid cell whose interval held
+    the true gain in 8 of 20 seeds before the crossings' common error was counted): against
+    the true gain, the errors are 4.3 times (rms over 20 seeds, 2026-12-25) the standard error
+    the joint fit's covariance of the instants gives with its prior as assumed (independent
+    crossings), and 1.0 times (8 seeds) the standard error with the crossings' scatter and
+    their error common to each direction (``switch_instants.stderr_parts``).  Two-sided: the
+    term is needed (the fit alone is off by more than twice) and not padded (rms of the
+    standardised errors within 0.7-1.4 on 30 seeds; a calibrated one's spread there is about
+    +-0.15)."""
+    kps = [_headline_kp(s, noise=0.05, every=5, bias=0.25) for s in range(1, 31)]
+    fitted = [k for k in kps if k is not None and (k["switch_instants"] or {}).get("stderr_parts")]
+    assert len(fitted) >= 25, f"only {len(fitted)} of 30 seeds have the joint fit's instants"
+    err = np.array([k["value"] - PLANT.gain for k in fitted])
+    si = [k["switch_instants"] for k in fitted]
+    se_fit = np.array([math.hypot(s["period_stderr"], s["stderr_parts"]["fit"]) for s in si])
+    se_all = np.array([k["stderr"] for k in fitted])
+    parts = np.array([[s["stderr_parts"][p] for p in ("fit", "crossing_scatter")] for s in si])
+    common = np.array([s["stderr_parts"]["crossing_common"] for s in si])
+    # the parts add in quadrature to the instants' standard error
+    assert np.allclose(
+        np.hypot(np.hypot(parts[:, 0], parts[:, 1]), common), [s["stderr"] for s in si]
+    )
+    z_fit = float(np.sqrt(np.mean((err / se_fit) ** 2)))
+    z_all = float(np.sqrt(np.mean((err / se_all) ** 2)))
+    assert z_fit > 2.0, z_fit
+    assert 0.7 < z_all < 1.4, z_all
+    assert float(np.median(common / parts[:, 0])) > 1.0  # the common error dominates here

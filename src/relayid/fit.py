@@ -1350,11 +1350,13 @@ class InstantCovariance:
         independent, of standard deviation ``sqrt(s2 / prior_w2)``.  Their errors are
         ``e_j + c_dir``: a scatter ``e_j`` (measured here by the spread of the fitted shifts
         within each direction; its part counted where it exceeds the prior's) and an error
-        ``c_dir`` shared by every crossing of a direction (their level's error and the noise's
-        early switching, the interpolation's error on a curve that bends alike at each), of
-        standard deviation the larger of :data:`CROSSING_COMMON` ``[0]`` times that spread and
-        ``[1]`` times the time the noise of ``y`` moves a crossing by (``noise_time``, its
-        median over the direction).  The estimate moves
+        ``c_dir`` shared by every crossing of a direction: a part that varies from test to
+        test, independent between the directions, of :data:`CROSSING_COMMON` ``[0]`` times
+        that spread, and an early bias (the relay switched on a noisy ``e``) of ``[1]`` times
+        the time the noise of ``y`` moves a crossing by (``noise_time``, its median over the
+        direction), the same factor for both directions: where the two directions' slopes
+        are alike (a small input bias) it shifts the rising and falling switches alike and
+        cancels from the net input area.  The estimate moves
         with the prior's centres by ``(H^-1)_ss W``, so (the sandwich of the misspecified prior)
         ``Var = s2 g'H^-1 g + q' W (Sigma_x - s2 W^-1) W q``, ``q = (H^-1)_ss g``.
         ``(var, 0, 0)`` without the prior's weights."""
@@ -1362,7 +1364,7 @@ class InstantCovariance:
         if self.prior_w2 is None or self.direction is None or self.shift is None:
             return base, 0.0, 0.0
         wq = self.prior_w2 * self.solve(g)
-        scatter = common = 0.0
+        scatter = random = bias = 0.0
         for d in (1, -1):
             sel = self.direction == d
             if not np.any(sel):
@@ -1371,23 +1373,24 @@ class InstantCovariance:
             sh = self.shift[sel]
             spread = float(np.var(sh, ddof=1)) if sh.size > 2 else 0.0
             scatter += float(np.sum(wq[sel] ** 2 * (np.maximum(spread, assumed) - assumed)))
-            sd_c = CROSSING_COMMON[0] * math.sqrt(spread)
+            pull = float(np.sum(wq[sel]))  # what the direction's common shift moves g.s by
+            random += CROSSING_COMMON[0] ** 2 * spread * pull**2
             if self.noise_time is not None:
-                sd_c = max(sd_c, CROSSING_COMMON[1] * float(np.median(self.noise_time[sel])))
-            common += min(sd_c, 1e150) ** 2 * float(np.sum(wq[sel])) ** 2
-        return base, scatter, common
+                bias += (
+                    CROSSING_COMMON[1] * min(float(np.median(self.noise_time[sel])), 1e150) * pull
+                )
+        return base, scatter, random + bias**2
 
 
 #: the error shared by the reconstructed crossings of one direction
-#: (:meth:`InstantCovariance.crossing_parts`): its standard deviation is the larger of
-#: ``[0]`` times the spread of the fitted shifts within the direction and ``[1]`` times the
-#: time the noise of y moves a crossing by.  Measured against the simulated switches of the
-#: coverage_stored grid (FOPDT every 5th and 10th scan, N/S 2 and 5 %, bias 0.25 h; SOPDT every
-#: 5th at N/S 5 %): each direction's mean crossing error was 0.45-0.9 of the crossings' scatter
-#: (the noise's early switching and the level's error), the fitted instants' 0.3-0.75; the two
-#: factors were set on the grid's coverage (docs/method.md: the spread alone left the FOPDT
-#: every 5th at N/S 5 % at 85 %, the noise alone the FOPDT every 10th at N/S 2 % at 85 %)
-CROSSING_COMMON = (0.6, 0.5)
+#: (:meth:`InstantCovariance.crossing_parts`): ``[0]`` times the spread of the fitted shifts
+#: within the direction (independent between the directions), and an early bias of ``[1]``
+#: times the time the noise of y moves a crossing by (one factor for both directions).
+#: Measured against the simulated switches of the coverage_stored grid: each direction's mean
+#: crossing error was 0.34-0.90 of the crossings' scatter early and varied by 0.2-0.6 of it;
+#: the factors were set on the standardised Kp errors of the FOPDT every 10th scan at N/S 2 %
+#: (bias 0.05 h and 0.25 h) and every 5th at N/S 5 % (bias 0.25 h): see docs/method.md
+CROSSING_COMMON = (0.3, 1.2)
 
 
 def _fit_with_instants(
