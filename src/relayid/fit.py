@@ -1354,9 +1354,10 @@ class InstantCovariance:
         test, independent between the directions, of :data:`CROSSING_COMMON` ``[0]`` times
         that spread, and an early bias (the relay switched on a noisy ``e``) of ``[1]`` times
         the time the noise of ``y`` moves a crossing by (``noise_time``, its median over the
-        direction), the same factor for both directions: where the two directions' slopes
-        are alike (a small input bias) it shifts the rising and falling switches alike and
-        cancels from the net input area.  The estimate moves
+        direction), the same factor for both directions.  A shift of every switch alike
+        moves the periods' windows with them and leaves ``Kp``: only the rising switches'
+        shift against the falling ones' counts, so where the two directions' slopes are
+        alike (a small input bias) the bias cancels.  The estimate moves
         with the prior's centres by ``(H^-1)_ss W``, so (the sandwich of the misspecified prior)
         ``Var = s2 g'H^-1 g + q' W (Sigma_x - s2 W^-1) W q``, ``q = (H^-1)_ss g``.
         ``(var, 0, 0)`` without the prior's weights."""
@@ -1364,22 +1365,24 @@ class InstantCovariance:
         if self.prior_w2 is None or self.direction is None or self.shift is None:
             return base, 0.0, 0.0
         wq = self.prior_w2 * self.solve(g)
-        scatter = random = bias = 0.0
+        scatter = 0.0
+        pull, v_r, nt = {}, {}, {}
         for d in (1, -1):
             sel = self.direction == d
             if not np.any(sel):
-                continue
+                return base, scatter, 0.0
             assumed = self.s2 / self.prior_w2[sel]  # [s^2]
             sh = self.shift[sel]
             spread = float(np.var(sh, ddof=1)) if sh.size > 2 else 0.0
             scatter += float(np.sum(wq[sel] ** 2 * (np.maximum(spread, assumed) - assumed)))
-            pull = float(np.sum(wq[sel]))  # what the direction's common shift moves g.s by
-            random += CROSSING_COMMON[0] ** 2 * spread * pull**2
-            if self.noise_time is not None:
-                bias += (
-                    CROSSING_COMMON[1] * min(float(np.median(self.noise_time[sel])), 1e150) * pull
-                )
-        return base, scatter, random + bias**2
+            pull[d] = float(np.sum(wq[sel]))  # what the direction's common shift moves g.s by
+            v_r[d] = CROSSING_COMMON[0] ** 2 * spread
+            nt[d] = 0.0 if self.noise_time is None else float(np.median(self.noise_time[sel]))
+        # a shift of every switch alike moves the windows with them (Kp unchanged): only the
+        # rising switches' shift against the falling ones' counts, ``(c_up - c_dn) dW / 2``
+        dw = 0.5 * (pull[1] - pull[-1])
+        bias = CROSSING_COMMON[1] * min(abs(nt[1] - nt[-1]), 1e150) * dw
+        return base, scatter, (v_r[1] + v_r[-1]) * dw**2 + bias**2
 
 
 #: the error shared by the reconstructed crossings of one direction
@@ -1390,7 +1393,7 @@ class InstantCovariance:
 #: crossing error was 0.34-0.90 of the crossings' scatter early and varied by 0.2-0.6 of it;
 #: the factors were set on the standardised Kp errors of the FOPDT every 10th scan at N/S 2 %
 #: (bias 0.05 h and 0.25 h) and every 5th at N/S 5 % (bias 0.25 h): see docs/method.md
-CROSSING_COMMON = (0.3, 1.2)
+CROSSING_COMMON = (0.3, 1.0)
 
 
 def _fit_with_instants(
