@@ -1096,12 +1096,81 @@ class InstantCovariance:
     cib: np.ndarray  # C^-1 B'  (m x p)
     si: np.ndarray  # Si  (p x p)
     s2: float  # residual variance [y^2, in the fit's scaled units]
+    #: the prior's weight of each instant, ``prior_w^2`` [y^2/s^2] (its row's in ``C``)
+    prior_w2: np.ndarray | None = None
+    #: each instant's direction (+1 rising, -1 falling: the sign of its change of u)
+    direction: np.ndarray | None = None
+    #: each instant's fitted shift from its reconstructed crossing [s]
+    shift: np.ndarray | None = None
+    #: the noise of ``y`` over the slope of the model's ``y`` at each instant [s]: what the
+    #: noise does to a crossing's time
+    noise_time: np.ndarray | None = None
 
     def var(self, g: np.ndarray) -> float:
         """The variance of ``g . s`` [s^2 g^2]."""
         g = np.asarray(g, float)
         w = self.cib.T @ g
         return float(self.s2 * (g @ self.lu.solve(g) + w @ self.si @ w))
+
+    def solve(self, g: np.ndarray) -> np.ndarray:
+        """``(H^-1)_ss g``: the instants' block of the inverse normal matrix applied to ``g``."""
+        g = np.asarray(g, float)
+        out: np.ndarray = self.lu.solve(g) + self.cib @ (self.si @ (self.cib.T @ g))
+        return out
+
+    def crossing_parts(self, g: np.ndarray) -> tuple[float, float, float]:
+        """The variance of ``g . s`` [s^2 g^2] with the crossings' errors as they are, by part:
+        the fit's (:meth:`var`), the crossings' scatter beyond the prior's, and their error
+        common to one direction.
+
+        The prior ties each instant to its crossing as if the crossings' errors were
+        independent, of standard deviation ``sqrt(s2 / prior_w2)``.  Their errors are
+        ``e_j + c_dir``: a scatter ``e_j`` (measured here by the spread of the fitted shifts
+        within each direction; its part counted where it exceeds the prior's) and an error
+        ``c_dir`` shared by every crossing of a direction: a part that varies from test to
+        test, independent between the directions, of :data:`CROSSING_COMMON` ``[0]`` times
+        that spread, and an early bias (the relay switched on a noisy ``e``) of ``[1]`` times
+        the time the noise of ``y`` moves a crossing by (``noise_time``, its median over the
+        direction), the same factor for both directions.  A shift of every switch alike
+        moves the periods' windows with them and leaves ``Kp``: only the rising switches'
+        shift against the falling ones' counts, so where the two directions' slopes are
+        alike (a small input bias) the bias cancels.  The estimate moves
+        with the prior's centres by ``(H^-1)_ss W``, so (the sandwich of the misspecified prior)
+        ``Var = s2 g'H^-1 g + q' W (Sigma_x - s2 W^-1) W q``, ``q = (H^-1)_ss g``.
+        ``(var, 0, 0)`` without the prior's weights."""
+        base = self.var(g)
+        if self.prior_w2 is None or self.direction is None or self.shift is None:
+            return base, 0.0, 0.0
+        wq = self.prior_w2 * self.solve(g)
+        scatter = 0.0
+        pull, v_r, nt = {}, {}, {}
+        for d in (1, -1):
+            sel = self.direction == d
+            if not np.any(sel):
+                return base, scatter, 0.0
+            assumed = self.s2 / self.prior_w2[sel]  # [s^2]
+            sh = self.shift[sel]
+            spread = float(np.var(sh, ddof=1)) if sh.size > 2 else 0.0
+            scatter += float(np.sum(wq[sel] ** 2 * (np.maximum(spread, assumed) - assumed)))
+            pull[d] = float(np.sum(wq[sel]))  # what the direction's common shift moves g.s by
+            v_r[d] = CROSSING_COMMON[0] ** 2 * spread
+            nt[d] = 0.0 if self.noise_time is None else float(np.median(self.noise_time[sel]))
+        # a shift of every switch alike moves the windows with them (Kp unchanged): only the
+        # rising switches' shift against the falling ones' counts, ``(c_up - c_dn) dW / 2``
+        dw = 0.5 * (pull[1] - pull[-1])
+        bias = CROSSING_COMMON[1] * min(abs(nt[1] - nt[-1]), 1e150) * dw
+        return base, scatter, (v_r[1] + v_r[-1]) * dw**2 + bias**2
+
+
+#: the error shared by the reconstructed crossings of one direction
+#: (:meth:`InstantCovariance.crossing_parts`): ``[0]`` times the spread of the fitted shifts
+#: within the direction (independent between the directions), and an early bias of ``[1]``
+#: times the time the noise of y moves a crossing by (one factor for both directions).
+#: Measured against the simulated switches of the coverage_stored grid: each direction's mean
+#: crossing error was 0.34-0.90 of the crossings' scatter early and varied by 0.2-0.6 of it;
+#: the factors were set on the standardised Kp errors of the FOPDT every 10th scan at N/S 2 %
+#: (bias 0.05 h and 0.25 h) and every 5th at N/S 5 % (bias 0.25 h): see docs/method.md
+CROSSING_COMMON = (0.3, 1.0)
 
 
 def _fit_with_instants(
@@ -1146,6 +1215,14 @@ def _fit_with_instants(
     p = npar + no
     y0_se = y0_stderr if y0_stderr and not fit_offset else None
     cov, icov = _eliminated_covariance(res.jac, ry, ssr, scale, npar, m, no, P.sw, y0_se)
+    if icov is not None:
+        icov = replace(
+            icov,
+            prior_w2=np.broadcast_to(P.prior_w, (m,)) ** 2,
+            direction=np.sign(P.dv_m),
+            shift=np.array(z[npar : npar + m]),
+            noise_time=_noise_time(structure, z, P, max(noise_std, resolution)),
+        )
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
     quality = _oe_quality(ssr, n, p, scale, resolution, int(res.nfev), bool(res.status > 0))
     if data.weight is not None:
@@ -1163,6 +1240,19 @@ def _fit_with_instants(
     unc = _uncertainty(structure, z[:npar], cov, n - p)
     fitted = _fitted(structure, "output-error", z[:npar], unc, quality, gain_unit)
     return replace(fitted, instants=P.times(z)[P.mov], instants_cov=icov)
+
+
+def _noise_time(structure: str, z: np.ndarray, P: _JointFit, sig_y: float) -> np.ndarray:
+    """``sig_y / |dy/dt|`` at each movable instant of the joint fit ``P`` at ``z`` [s]: the
+    model's ``y`` (driven by every change of ``u`` before it) is what the relay compared with
+    its level, and a noise ``sig_y`` moves the time it crosses by this much."""
+    ev, x = P.ev, z[: P.npar]
+    t_all = P.times(z)
+    age = t_all[P.mov][:, None] - t_all[None, :] - max(float(x[-1]), 0.0)
+    _S, g = step_and_impulse(structure, x, age.ravel())
+    slope = np.abs((g.reshape(age.shape) * ev.dv[None, :]).sum(axis=1))
+    out: np.ndarray = sig_y / np.maximum(slope, 1e-300)
+    return out
 
 
 def _solve_joint(P: _JointFit, max_nfev: int) -> Any:
