@@ -51,8 +51,8 @@ BUGS: dict[int, tuple[str, str, str, list[str]]] = {
     ),
     4: (
         "io/ros/protobuf.py",
-        "if ftype in (3, 5, 14) and x >= 1 << 63:",
-        "if ftype in (3, 14) and x >= 1 << 63:",
+        "if ftype in (3, 5, 14) and x >= 1 << (bits - 1):",
+        "if ftype in (3, 14) and x >= 1 << (bits - 1):",
         ["tests/io/test_protobuf_crosscheck.py::test_protobuf_library_mcap_reads_in_relayid"],
     ),
     5: (
