@@ -47,7 +47,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         ],
     ),
     "estimate": (
-        "src/relayid/estimate.py",
+        "src/relayid/estimate/*",
         [
             "tests/test_estimate.py",
             "tests/test_estimate_mutants.py",
@@ -108,24 +108,28 @@ FUNCTIONS: dict[str, list[str]] = {
             "ultimate_doubt",
         )
     ],
-    # the area-ratio Kp and its interval: the integrals, the reference, the error parts
+    # the area-ratio Kp and its interval: the integrals, the reference, the error parts (issue
+    # 37: in the estimate package's parts)
     "estimate": [
-        f"relayid.estimate.x{f}__mutmut_*"
-        for f in (
-            "_phase_reference",
-            "_kp_interval",
-            "_kp_error_parts",
-            "ǁKpErrorPartsǁparts",
-            "ǁKpErrorPartsǁse",
-            "ǁKpErrorPartsǁdof",
-            "_window_runs",
-            "__mean_interval",
-            "__positive_interval",
-            "_kp_arrays",
-            "__kp_df",
-            "__inverse",
-            "__area_ratio_kp",
+        f"relayid.estimate.{part}.x{f}__mutmut_*"
+        for part, names in (
+            ("reference", ("_phase_reference",)),
+            (
+                "area_ratio",
+                (
+                    "_kp_interval",
+                    "_kp_error_parts",
+                    "ǁKpErrorPartsǁparts",
+                    "ǁKpErrorPartsǁse",
+                    "ǁKpErrorPartsǁdof",
+                    "_window_runs",
+                    "_kp_arrays",
+                    "__area_ratio_kp",
+                ),
+            ),
+            ("paper", ("__mean_interval", "__positive_interval", "__kp_df", "__inverse")),
         )
+        for f in names
     ],
     # the string parsing of times/, in a scratch of its own beside a whole-file `times` run
     # (``--combine times times-parse``: one row, the second run filling in what the first has

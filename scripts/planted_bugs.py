@@ -33,7 +33,7 @@ BUGS: dict[int, tuple[str, str, str, list[str]]] = {
         ],
     ),
     2: (
-        "estimate.py",
+        "estimate/area_ratio.py",
         "iy = pv.int_y[has] - (ref.y - test.y0) * L",
         "iy = pv.int_y[has] + (ref.y - test.y0) * L",
         [

@@ -53,7 +53,8 @@ def _plant(monkeypatch, which):
     from importlib import import_module  # (``relayid.identify`` is also a function's name)
 
     if which == "kp":
-        estimate = import_module("relayid.estimate")
+        # where _area_ratio_kp reads it (relayid.estimate re-exports it: issue 37's split)
+        estimate = import_module("relayid.estimate.area_ratio")
         real = estimate.kp_interval
 
         def kp_interval(*args, **kwargs):
