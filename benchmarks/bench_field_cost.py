@@ -28,8 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 from _common import machine, table  # noqa: E402
 
-from relayid import fit as _fit  # noqa: E402
 from relayid.analyze import analyze  # noqa: E402
+from relayid.fit import output_error as _oe  # noqa: E402
 from relayid.plant import Plant  # noqa: E402
 from relayid.records import Recording, Signal, SourceInfo  # noqa: E402
 from relayid.simulate import Phase, Relay, simulate  # noqa: E402
@@ -59,17 +59,17 @@ def one_test(test_s: float) -> list[object]:
     """The row of a single test of ``test_s`` seconds at a 0.2 ms scan."""
     rec = recording(1, test_s, 2e-4)
     caught: list[tuple[Any, ...]] = []
-    orig = _fit._fit_with_instants
+    orig = _oe._fit_with_instants  # (patched where fit_output_error reads it)
 
     def spy(structure: str, data: Any, start: Any, **kw: Any) -> Any:
         caught.append((structure, data, dict(start), kw))
         return orig(structure, data, start, **kw)
 
-    _fit._fit_with_instants = spy  # type: ignore[assignment]
+    _oe._fit_with_instants = spy  # type: ignore[assignment]
     try:
         sec = cpu(lambda: analyze(rec, jobs=1))
     finally:
-        _fit._fit_with_instants = orig  # type: ignore[assignment]
+        _oe._fit_with_instants = orig  # type: ignore[assignment]
     samples = int(round(test_s / 2e-4))
     switches = int(np.count_nonzero(np.diff(rec.u.values)))
     joint = [cpu(lambda c=c: orig(c[0], c[1], c[2], **c[3])) for c in caught]

@@ -81,12 +81,17 @@ def measure(name: str, repeat: int) -> dict[str, Any]:
     """CPU seconds of ``repeat`` warm analyses of case ``name`` and the fits one ran."""
     from relayid import fit
     from relayid.analyze import analyze
+    from relayid.fit import output_error
 
     rec = recording(name)
     analyze(rec, jobs=1)  # (warm: imports, caches)
     calls = [0]
-    names = ("fit_frequency", "_fit_output_error_held", "_fit_with_instants")
-    orig = {n: getattr(fit, n) for n in names}
+    # each fit patched where its caller reads it (identify: fit.fit_frequency; fit_output_error:
+    # the held and the joint fit in relayid.fit.output_error)
+    owner = {"fit_frequency": fit, "_fit_output_error_held": output_error}
+    owner["_fit_with_instants"] = output_error
+    names = tuple(owner)
+    orig = {n: getattr(owner[n], n) for n in names}
 
     def counted(f: Any) -> Any:
         def g(*a: Any, **k: Any) -> Any:
@@ -96,12 +101,12 @@ def measure(name: str, repeat: int) -> dict[str, Any]:
         return g
 
     for n in names:
-        setattr(fit, n, counted(orig[n]))
+        setattr(owner[n], n, counted(orig[n]))
     try:
         analyze(rec, jobs=1)
     finally:
         for n in names:
-            setattr(fit, n, orig[n])
+            setattr(owner[n], n, orig[n])
     cpu = []
     for _ in range(repeat):
         c0 = time.process_time()

@@ -56,7 +56,7 @@ BUGS: dict[int, tuple[str, str, str, list[str]]] = {
         ["tests/io/test_protobuf_crosscheck.py::test_protobuf_library_mcap_reads_in_relayid"],
     ),
     5: (
-        "fit.py",
+        "fit/structures.py",
         "out_: np.ndarray = K * np.exp(-D * s) / (tau * s + 1)",
         "out_: np.ndarray = K * np.exp(D * s) / (tau * s + 1)",
         [
@@ -65,7 +65,7 @@ BUGS: dict[int, tuple[str, str, str, list[str]]] = {
         ],
     ),
     6: (
-        "fit.py",
+        "fit/held.py",
         "ftol=1e-8,\n            xtol=1e-8,\n            # (scipy's gtol",
         "ftol=1e-4,\n            xtol=1e-4,\n            # (scipy's gtol",
         [
