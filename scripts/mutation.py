@@ -72,7 +72,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         ["tests/test_estimate.py", "tests/test_estimate_mutants.py"],
     ),
     "ultimate": (
-        "src/relayid/identify.py",
+        "src/relayid/identify/ultimate.py",
         [
             "tests/test_ultimate.py",
             "tests/test_identify.py::test_exact_ultimate_standard_errors_are_the_analytic_delta_method",
@@ -96,10 +96,10 @@ MODULES: dict[str, tuple[str, list[str]]] = {
 }
 
 #: module -> the mutants run (fnmatch patterns of mutmut's names), where only part of a file is
-#: the module: the ultimate point and its uncertainty are five functions of identify.py
+#: the module: the ultimate point and its uncertainty are five functions of identify/ultimate.py
 FUNCTIONS: dict[str, list[str]] = {
     "ultimate": [
-        f"relayid.identify.x_{f}__mutmut_*"
+        f"relayid.identify.ultimate.x_{f}__mutmut_*"
         for f in (
             "ultimate_point",
             "_model_crossover",

@@ -41,7 +41,7 @@ BUGS: dict[int, tuple[str, str, str, list[str]]] = {
         ],
     ),
     3: (
-        "identify.py",
+        "identify/ultimate.py",
         "se_k, se_w = math.sqrt(max(var_k, 0.0)), math.sqrt(max(var_w, 0.0))",
         "se_k, se_w = 2 * math.sqrt(max(var_k, 0.0)), math.sqrt(max(var_w, 0.0))",
         [

@@ -63,7 +63,8 @@ def _plant(monkeypatch, which):
 
         monkeypatch.setattr(estimate, "kp_interval", kp_interval)
     elif which == "ku":
-        identify = import_module("relayid.identify")
+        # (the stage's steps, relayid.identify.stage, call it: patched where they read it)
+        identify = import_module("relayid.identify.stage")
         real_up = identify.ultimate_point
 
         def ultimate_point(*args, **kwargs):
