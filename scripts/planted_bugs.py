@@ -74,7 +74,7 @@ BUGS: dict[int, tuple[str, str, str, list[str]]] = {
         ],
     ),
     7: (
-        "report/codec.py",
+        "report/codec/reading.py",
         "ci95={k: p for k, v in ci.items() if (p := _pair(v)) is not None}",
         "ci95={k: p[::-1] for k, v in ci.items() if (p := _pair(v)) is not None}",
         ["tests/test_results_codec.py::test_model_intervals_are_written_and_read_lower_then_upper"],
