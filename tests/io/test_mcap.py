@@ -14,6 +14,7 @@ from relayid.errors import ReaderError, SignalNotFoundError, TruncatedFileError
 from relayid.io import ReadOptions, detect_format, list_signals, read
 from relayid.io.ros import decoding, msgdefs
 from relayid.io.ros import mcap as rmcap
+from relayid.io.ros.msgdefs import decoder as msgdefs_decoder
 
 EPOCH = dt.datetime(2026, 3, 5, 8, 0, 0, 250000, tzinfo=dt.timezone.utc)
 
@@ -126,7 +127,7 @@ def test_mcap_many_layouts_fall_back_to_message_by_message(tmp_path, monkeypatch
     s = _series()
     p = rx.write_mcap_ros2(tmp_path / "rec.mcap", s, EPOCH)
     bulk = read(p, u="/plant/state.sp", y="/plant/state.y")
-    monkeypatch.setattr(msgdefs, "_MAX_LAYOUTS", 1)
+    monkeypatch.setattr(msgdefs_decoder, "_MAX_LAYOUTS", 1)
     slow = read(p, u="/plant/state.sp", y="/plant/state.y")
     np.testing.assert_array_equal(bulk.y.values, slow.y.values)
     np.testing.assert_array_equal(slow.y.values, s["/plant/state.y"][1])
