@@ -330,7 +330,7 @@ def test_bulk_chunk_index_gives_the_plain_walks_values_and_times(tmp_path, monke
         taken.append(orig(*a))
         return taken[-1]
 
-    monkeypatch.setattr(rmcap, "_chunk_bulk", spy)
+    monkeypatch.setattr(rmcap.chunks, "_chunk_bulk", spy)
     bulk = _snapshot(p)
     assert taken and all(taken), "the bulk path was not taken"
     with monkeypatch.context() as m:
@@ -378,8 +378,8 @@ def test_bulk_chunk_index_that_disagrees_falls_back_to_the_record_walk(
         results.append(orig_bulk(*a))
         return results[-1]
 
-    monkeypatch.setattr(rmcap, "_message_indexes", bad_index)
-    monkeypatch.setattr(rmcap, "_chunk_bulk", bulk)
+    monkeypatch.setattr(rmcap.chunks, "_message_indexes", bad_index)
+    monkeypatch.setattr(rmcap.chunks, "_chunk_bulk", bulk)
     _same(_snapshot(p), plain)
     assert results and not any(results)
 

@@ -69,7 +69,8 @@ def test_a_zstd_chunk_whose_crc_is_wrong_is_left_out_by_the_library_check(tmp_pa
 
 def test_a_record_over_the_size_limit_is_refused_in_one_line(tmp_path, monkeypatch):
     p = rx.write_mcap_ros2(tmp_path / "rec.mcap", _series(), EPOCH, chunk_size=4096)
-    monkeypatch.setattr(rmcap, "RECORD_LIMIT", 1000)
+    for part in (rmcap.reader, rmcap.chunks, rmcap.ranged):  # the parts that read the limit
+        monkeypatch.setattr(part, "RECORD_LIMIT", 1000)
     with pytest.raises(ReaderError) as err:
         read(p, u="/loop/u", y="/plant/state.y")
     msg = str(err.value)

@@ -274,7 +274,7 @@ def test_bulk_paths_give_the_plain_walks_values_and_times(tmp_path, monkeypatch,
         return wrapped
 
     monkeypatch.setattr(bag1._Bag1, "chunk_bulk", spy(bag1._Bag1.chunk_bulk))
-    monkeypatch.setattr(rmcap, "_chunk_bulk", spy(rmcap._chunk_bulk))
+    monkeypatch.setattr(rmcap.chunks, "_chunk_bulk", spy(rmcap._chunk_bulk))
     monkeypatch.setattr(db3, "_sqlite_pages", spy(db3._sqlite_pages))
     p = WRITERS[kind](tmp_path, _bulk_series(), log_delay=0.0625)
     for kw in ({}, {"time_source": "header"}):
