@@ -389,7 +389,7 @@ def test_sqlite_pages_reader_matches_sqlite(tmp_path, monkeypatch, block):
     cells decoded in blocks of several sizes."""
     import sqlite3
 
-    monkeypatch.setattr(db3, "_CELL_BLOCK", block)
+    monkeypatch.setattr(db3.pages, "_CELL_BLOCK", block)  # read by pages._all_cells
 
     rng = np.random.default_rng(5)
     stamps = [0, 1, -1, 127, -300, 70_000, -(2**23), 2**40, -(2**47) - 3, 2**62, -(2**63)]
