@@ -48,13 +48,28 @@ from _common import machine, table  # noqa: E402
 NAMES = {"u": "TIC101.OP", "y": "TIC101.PV", "sp": "TIC101.SP"}
 
 
+def loop_test(seed: int):  # type: ignore[no-untyped-def]
+    """The loop of every recording here: a relay test of ``e^-2s/(10s+1)``, 100 s at a 20 ms
+    scan after 20 s of baseline, light noise (``seed`` its draw)."""
+    from relayid.plant import Plant
+    from relayid.simulate import Relay, simulate
+
+    return simulate(
+        Plant.fopdt(1.0, 10.0, 2.0),
+        Relay(1.0, 0.05),
+        duration=100,
+        scan_time=0.02,
+        pre_time=20,
+        noise_std=0.002,
+        seed=seed,
+    )
+
+
 def make_inputs(folder: Path, n: int, others: int) -> int:
     """``n`` wide Parquet exports in ``folder``; returns their total size [bytes]."""
     import numpy as np
 
     from relayid.io.writers import write_parquet
-    from relayid.plant import Plant
-    from relayid.simulate import Relay, simulate
 
     folder.mkdir(parents=True, exist_ok=True)
     epoch = dt.datetime(2026, 3, 1, tzinfo=dt.timezone.utc)
@@ -62,15 +77,7 @@ def make_inputs(folder: Path, n: int, others: int) -> int:
     for i in range(n):
         path = folder / f"test{i:04d}.parquet"
         if not path.exists():
-            sim = simulate(
-                Plant.fopdt(1.0, 10.0, 2.0),
-                Relay(1.0, 0.05),
-                duration=100,
-                scan_time=0.02,
-                pre_time=20,
-                noise_std=0.002,
-                seed=i,
-            )
+            sim = loop_test(i)
             series = sim.series(NAMES)
             t = series[NAMES["u"]][0]
             rng = np.random.default_rng(i)
@@ -92,18 +99,7 @@ def write_mcap(path: Path, seed: int, others: int, by_topic: bool) -> None:
     import numpy as np
     from mcap.writer import Writer
 
-    from relayid.plant import Plant
-    from relayid.simulate import Relay, simulate
-
-    sim = simulate(
-        Plant.fopdt(1.0, 10.0, 2.0),
-        Relay(1.0, 0.05),
-        duration=100,
-        scan_time=0.02,
-        pre_time=20,
-        noise_std=0.002,
-        seed=seed,
-    )
+    sim = loop_test(seed)
     series = sim.series(TOPICS)
     t = series[TOPICS["u"]][0]
     ns = (1_772_344_800 + 3600 * seed) * 10**9 + np.round(t * 1e9).astype(np.int64)
