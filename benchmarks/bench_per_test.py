@@ -79,9 +79,15 @@ def recording(name: str) -> Any:
 
 def measure(name: str, repeat: int) -> dict[str, Any]:
     """CPU seconds of ``repeat`` warm analyses of case ``name`` and the fits one ran."""
+    import importlib
+
     from relayid import fit
     from relayid.analyze import analyze
-    from relayid.fit import output_error
+
+    try:  # the package relayid.fit (since 280849a); a baseline may hold the one module fit.py
+        output_error: Any = importlib.import_module("relayid.fit.output_error")
+    except ModuleNotFoundError:
+        output_error = fit
 
     rec = recording(name)
     analyze(rec, jobs=1)  # (warm: imports, caches)
