@@ -14,9 +14,9 @@ Results out (each a pandas DataFrame; ``test=None``: every entry of ``report.tes
 columns ``test`` and ``phase``; an int: that entry of ``report.tests`` only):
 :func:`estimates_frame`, :func:`periods_frame`, :func:`convergence_frame`,
 :func:`models_frame`, :func:`tuning_frame`, :func:`warnings_frame` and :func:`report_html`
-(``_repr_html_``), from :mod:`relayid.tables`; :func:`summary_frame` (the batch summary's
-rows, ``report.to_frame()``); :func:`read_summary` and :func:`history_frame` for a batch's
-output.
+(``_repr_html_``) and :func:`summary_frame` (the batch summary's rows,
+``report.to_frame()``), from :mod:`relayid.tables`; :func:`read_summary` and
+:func:`history_frame` for a batch's output.
 
 pandas is imported inside the functions (``import relayid`` stays light).
 """
@@ -40,6 +40,7 @@ from .tables import (
     models_frame,
     periods_frame,
     report_html,
+    summary_frame,
     tuning_frame,
     warnings_frame,
 )
@@ -162,25 +163,6 @@ def analyze_arrays(
 
 
 # ---------------------------------------------------------------------------- results out
-
-
-def summary_frame(report: Report, *, loop: str | None = None) -> Any:
-    """The report's rows of a batch summary (``summary.csv``): one per relay test of the
-    recording, built by the batch's own row function (:func:`relayid.batch.summarize` and
-    :func:`relayid.batch.summary_row`), with ``input`` the report's ``source.path``,
-    ``loop`` as given (default empty) and ``report`` empty (no report file)."""
-    from .batch.plan import Found
-    from .batch.summary import summarize, summary_columns, summary_row
-    from .config import LoopSpec
-
-    src = report.source_info
-    path = str(src.path)
-    found = Found(path, path, path)
-    if report.tests_found is None:  # counted as the report's JSON counts it
-        report = replace(report, tests_found=report.n_found)
-    fields = summarize(report)
-    rows = summary_row(found, LoopSpec(loop or ""), "ok", None, fields, None, src.sha256)
-    return _frame(rows, summary_columns(rows))
 
 
 def read_summary(out_dir: str | os.PathLike[str]) -> Any:

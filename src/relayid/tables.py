@@ -1,5 +1,6 @@
 """A report's results as tables: pandas DataFrames of its estimates, periods, convergence,
-models, tuning and warnings, and its HTML summary for notebooks (``Report._repr_html_``).
+models, tuning and warnings, its rows of a batch summary (:func:`summary_frame`,
+``Report.to_frame()``), and its HTML summary for notebooks (``Report._repr_html_``).
 
 Each reads a :class:`~relayid.report.Report` through its typed accessors (``test=None``: every
 entry of ``report.tests``, with the columns ``test`` and ``phase``; an int: that entry only).
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import fields
+from dataclasses import fields, replace
 from typing import TYPE_CHECKING, Any
 
 from .report.codec import warning_json
@@ -28,6 +29,7 @@ __all__ = [
     "models_frame",
     "tuning_frame",
     "warnings_frame",
+    "summary_frame",
     "report_html",
 ]
 
@@ -273,6 +275,23 @@ def warnings_frame(report: Report, test: int | None = None) -> Any:
     df["test"] = df["test"].astype("Int64")
     df["phase"] = df["phase"].astype("Int64")
     return df
+
+
+def summary_frame(report: Report, *, loop: str | None = None) -> Any:
+    """The report's rows of a batch summary (``summary.csv``): one per relay test of the
+    recording, built by the batch's own row function (:func:`relayid.report.rows.summarize`
+    and :func:`relayid.report.rows.report_rows`, which :func:`relayid.batch.summary_row`
+    calls), with ``input`` the report's ``source.path``, ``loop`` as given (default empty)
+    and ``report`` empty (no report file); ``report.to_frame()``."""
+    from .report.rows import report_rows, summarize, summary_columns
+
+    src = report.source_info
+    path = str(src.path)
+    if report.tests_found is None:  # counted as the report's JSON counts it
+        report = replace(report, tests_found=report.n_found)
+    fields = summarize(report)
+    rows = report_rows(path, loop or "", "ok", None, fields, None, src.sha256)
+    return _frame(rows, summary_columns(rows))
 
 
 # ---------------------------------------------------------------------------- HTML

@@ -457,7 +457,7 @@ def unchanged(
     version as their last ``ok`` run, whose report is still there), None for the others, and
     the indices of the others (to do).  ``exists(rel)``: whether the report ``rel`` is
     still there (default: a file under ``out``)."""
-    from .summary import summary_row
+    from ..report.rows import report_rows
 
     if exists is None:
 
@@ -480,7 +480,7 @@ def unchanged(
             and prev.report == names[i]
             and exists(names[i])
         ):
-            rows[i] = summary_row(f, s, "skipped", None, prev.summary, names[i], sha)
+            rows[i] = report_rows(f.display, s.name, "skipped", None, prev.summary, names[i], sha)
         else:
             todo.append(i)
     return rows, todo

@@ -193,7 +193,7 @@ class Report:
 
     def to_frame(self, loop: str | None = None) -> Any:
         """The report's batch-summary rows (see :func:`relayid.frames.summary_frame`)."""
-        from ..frames import summary_frame
+        from ..tables import summary_frame
 
         return summary_frame(self, loop=loop)
 
