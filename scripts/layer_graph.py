@@ -1,8 +1,8 @@
 """Print relayid's layer graph from its real imports (issue 37).
 
 The layers are the layers contract of ``[tool.importlinter]`` in pyproject.toml, top to bottom;
-the imports are grimp's graph of the package (module-level and function-level imports; those
-under ``if TYPE_CHECKING:`` left out, as the contract leaves them out).  For each element of
+the imports are grimp's graph of the package (module-level and function-level imports, and
+those under ``if TYPE_CHECKING:``, as the contract counts them: issue 37).  For each element of
 each layer it prints the elements it imports directly, so the page shows what the code does,
 not what it should do; an import the contract ignores is marked ``(ignored)``.
 
@@ -49,9 +49,12 @@ def layer_elements(contract: dict) -> list[tuple[str, list[str]]]:
 
 
 def graph():  # type: ignore[no-untyped-def]
+    """grimp's graph of relayid, with the imports under ``if TYPE_CHECKING:`` counted or not
+    as ``[tool.importlinter]`` counts them (``exclude_type_checking_imports``)."""
     import grimp
 
-    return grimp.build_graph("relayid", cache_dir=None, exclude_type_checking_imports=True)
+    exclude = bool(_toml()["tool"]["importlinter"].get("exclude_type_checking_imports", False))
+    return grimp.build_graph("relayid", cache_dir=None, exclude_type_checking_imports=exclude)
 
 
 def _owner(module: str, elements: list[str]) -> str | None:

@@ -1,10 +1,12 @@
 """Issue 37: the layers of the package.  pyproject.toml's import-linter contracts (the layers top
 to bottom, the io wings apart, the records knowing no reader) hold on the real imports, function-
-level ones included; no import cycle among relayid's modules; docs/architecture.md shows the
-layer graph of today's imports (scripts/layer_graph.py)."""
+level ones and those under ``if TYPE_CHECKING:`` included, and ignore none; no import cycle
+among relayid's modules; docs/architecture.md shows the layer graph of today's imports
+(scripts/layer_graph.py)."""
 
 from __future__ import annotations
 
+import ast
 import os
 import shutil
 import subprocess
@@ -98,17 +100,71 @@ def cycles(g) -> list[list[str]]:  # type: ignore[no-untyped-def]
     return sorted(found)
 
 
+def test_the_contract_ignores_no_import_and_counts_type_checking_imports():
+    contract = layer_graph.layers_contract()
+    assert contract.get("ignored_imports", []) == []
+    assert layer_graph._toml()["tool"]["importlinter"]["exclude_type_checking_imports"] is False
+
+
+def test_a_type_checking_upward_import_breaks_the_layers(tmp_path):
+    """An annotation's import of a later stage (as records.py had for TestAnalysis) breaks the
+    contract: imports under ``if TYPE_CHECKING:`` count."""
+    src = tmp_path / "src"
+    shutil.copytree(
+        REPO / "src" / "relayid", src / "relayid", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    records = src / "relayid" / "records.py"
+    text = records.read_text()
+    assert "TYPE_CHECKING" not in text
+    records.write_text(
+        text + "\n\nfrom typing import TYPE_CHECKING\n\nif TYPE_CHECKING:\n"
+        "    from .identify import Identification\n"
+    )
+    run = _lint(src, tmp_path)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "relayid.records is not allowed to import relayid.identify" in run.stdout
+
+
 def test_no_import_cycle_among_relayids_modules():
-    """No circle of imports (function-level ones included, ``TYPE_CHECKING`` ones left out as
-    the contract leaves them) once the contract's few ignored imports are taken out; and
-    those stay few."""
-    g = layer_graph.graph()
-    ignored = layer_graph.layers_contract().get("ignored_imports", [])
-    assert len(ignored) <= 1, ignored  # issue 37: Report.to_frame() (the batch's summary row)
-    for imp in ignored:
-        a, b = (x.strip() for x in imp.split("->"))
-        assert g.direct_import_exists(importer=a, imported=b), imp
-        g.remove_import(importer=a, imported=b)
+    """No circle of the imports that run (module-level and function-level)."""
+    g = grimp.build_graph("relayid", cache_dir=None, exclude_type_checking_imports=True)
+    assert cycles(g) == []
+
+
+def _type_checking_lines(module: str) -> set[int]:
+    """The line numbers inside the ``if TYPE_CHECKING:`` blocks of relayid module ``module``."""
+    path = REPO / "src" / (module.replace(".", "/") + ".py")
+    if not path.exists():
+        path = path.with_suffix("") / "__init__.py"
+    lines: set[int] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.If) and ast.unparse(node.test) in (
+            "TYPE_CHECKING",
+            "typing.TYPE_CHECKING",
+        ):
+            for inner in node.body:
+                lines.update(range(inner.lineno, (inner.end_lineno or inner.lineno) + 1))
+    return lines
+
+
+#: the views over a report, which name ``Report`` and ``TestResult`` in their annotations only,
+#: while the report's own methods (``estimates_frame()`` ..., ``to_frame()``, ``models()``,
+#: ``_repr_html_``) call them: the one circle the annotations close (issue 37)
+REPORT_VIEWS = ("relayid.models", "relayid.report.rows", "relayid.tables")
+
+
+def test_no_import_cycle_counting_type_checking_imports():
+    """Counting the imports under ``if TYPE_CHECKING:`` too (and function-level ones), the one
+    circle is the report's with its views (their annotations naming ``Report``); with those
+    annotation-only imports out, none is left."""
+    g = grimp.build_graph("relayid", cache_dir=None, exclude_type_checking_imports=False)
+    doc = "relayid.report.document"
+    assert cycles(g) == [sorted((doc, *REPORT_VIEWS))]
+    for view in REPORT_VIEWS:
+        found = g.get_import_details(importer=view, imported=doc)
+        assert found, view
+        assert {d["line_number"] for d in found} <= _type_checking_lines(view), found
+        g.remove_import(importer=view, imported=doc)
     assert cycles(g) == []
 
 

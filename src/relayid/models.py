@@ -29,7 +29,7 @@ from .plant import Plant
 
 if TYPE_CHECKING:
     from .records import ModelFit
-    from .report import Report
+    from .report.document import Report
 
 __all__ = ["Model", "models_of", "pade_phase_error"]
 

@@ -3,6 +3,11 @@
 ``read -> Recording -> segment -> RelayTest -> TestWindow -> estimate (Estimates) ->
 diagnose (Diagnosis) -> identify (Identification) -> TestAnalysis -> Report``
 
+The records of later stages are theirs (``Estimates`` in :mod:`relayid.estimate`, ``Diagnosis``
+in :mod:`relayid.quality`, ``Identification`` in :mod:`relayid.identify`), and the record that
+holds them, :class:`~relayid.analysis.TestAnalysis`, lies above those stages
+(:mod:`relayid.analysis`): this module imports no stage.
+
 Records are never mutated: a stage returns a new record.  Arrays inside them are made read-only.
 Times are float64 seconds from the recording's epoch; each signal keeps its own timestamps.
 """
@@ -12,14 +17,9 @@ from __future__ import annotations
 import datetime as _dt
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
-
-if TYPE_CHECKING:  # the stage records of later stages (they import this module)
-    from .estimate import Estimates
-    from .identify import Identification
-    from .quality import Diagnosis
 
 __all__ = [
     "first_few",
@@ -37,7 +37,6 @@ __all__ = [
     "TestWindow",
     "Estimate",
     "ModelFit",
-    "TestAnalysis",
 ]
 
 SignalKind = Literal["step", "linear"]
@@ -461,28 +460,3 @@ class TestWindow:
     recording: Recording
     test: RelayTest
     u_limits: tuple[float | None, float | None] = (None, None)
-
-
-@dataclass(frozen=True)
-class TestAnalysis:
-    """What the analysis found of one :class:`TestWindow`: the typed ``tests[]`` entry of a
-    report, written as JSON by :func:`relayid.report.test_entry` (the only module that knows
-    the JSON keys).
-
-    ``models`` are all fitted models, the paper's (``atv``) first; ``warnings`` the test's,
-    the segmenter's and every stage's; ``periods_needed`` the periods a next test needs for
-    95 % intervals of +-5 % and +-1 % (:func:`relayid.estimate.periods_needed`)."""
-
-    __test__ = False  # (not a pytest test class)
-
-    window: TestWindow
-    estimates: Estimates
-    diagnosis: Diagnosis
-    identification: Identification
-    models: tuple[ModelFit, ...]
-    warnings: tuple[Warning_, ...]
-    periods_needed: Mapping[str, Mapping[str, int | None]]
-    #: the phase within the test (two-step tests have two)
-    phase: int = 0
-    #: how ``y`` between its samples was read, when not as straight lines (a coarse log)
-    y_between_samples: str | None = None

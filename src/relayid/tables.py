@@ -20,7 +20,7 @@ from .report.codec import warning_json
 
 if TYPE_CHECKING:
     from .records import ModelFit
-    from .report import Report, TestResult
+    from .report.document import Report, TestResult
 
 __all__ = [
     "estimates_frame",

@@ -14,7 +14,8 @@ import numpy as np
 
 from .. import estimate as _est
 from .. import switching as _switching
-from ..records import ModelFit, Recording, RelayTest, TestAnalysis, TestWindow, Warning_
+from ..analysis import TestAnalysis
+from ..records import ModelFit, Recording, RelayTest, TestWindow, Warning_
 from ..segment import with_instants
 
 #: a Kp whose switch instants leave it uncertain by more than this fraction is flagged

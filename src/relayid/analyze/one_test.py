@@ -20,8 +20,9 @@ from .. import sampling as _sampling
 from .. import screen as _screen
 from .. import switching as _switching
 from .._json import finite_or_none
+from ..analysis import TestAnalysis
 from ..errors import FitError
-from ..records import ModelFit, Recording, RelayTest, TestAnalysis, TestWindow, Warning_
+from ..records import ModelFit, Recording, RelayTest, TestWindow, Warning_
 from ..results import NoiseLevel
 from ..segment import with_instants
 from .kp import _kp_instants, _kp_needs_baseline, _kp_sign

@@ -13,7 +13,8 @@ from . import codec
 from .document import Report
 
 if TYPE_CHECKING:
-    from ..records import Recording, TestAnalysis
+    from ..analysis import TestAnalysis
+    from ..records import Recording
     from ..sampling import Sampling
     from ..segment import Segmentation
 
