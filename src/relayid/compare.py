@@ -36,7 +36,7 @@ def _entry(report: Any, path: str, test: int | None) -> Any:
     ------
     ConfigError
         The report has no such test (or no test at all)."""
-    from .batch.summary import _phase_of
+    from .report.rows import phase_of
 
     groups = report.by_test()
     if not groups:
@@ -46,7 +46,7 @@ def _entry(report: Any, path: str, test: int | None) -> Any:
     if test not in groups:
         have = ", ".join(str(k) for k in sorted(groups))
         raise ConfigError(f"{path}: the report has no test {test} (its tests: {have})")
-    return _phase_of(groups[test])
+    return phase_of(groups[test])
 
 
 def _pair(a: Any, ca: Any, b: Any, cb: Any) -> dict[str, Any]:

@@ -13,7 +13,6 @@ from .._fs import atomic_write
 from ..config import LoopSpec
 from ..report.rows import SUMMARY_HEAD as SUMMARY_HEAD
 from ..report.rows import SUMMARY_TAIL as SUMMARY_TAIL
-from ..report.rows import _phase_of as _phase_of
 from ..report.rows import recorded_at as recorded_at
 from ..report.rows import report_rows, summary_columns
 from ..report.rows import summarize as summarize

@@ -169,12 +169,12 @@ def report_tags(
 ) -> tuple[list[TagRow], list[int]]:
     """The tag rows of one report (one loop) and the tests left out for want of an absolute
     end time (a recording with relative times only)."""
-    from .summary import _phase_of
+    from ..report.rows import phase_of
 
     rows: list[TagRow] = []
     no_time: list[int] = []
     for k, entries in report.by_test().items():
-        t = _phase_of(entries)
+        t = phase_of(entries)
         ends = [u for u in (_utc(e.span.end_time) for e in entries) if u is not None]
         if not ends:
             no_time.append(k)

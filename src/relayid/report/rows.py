@@ -1,8 +1,9 @@
 """A report's rows of a batch summary (issue 37: the report layer, so that the batch's
 summary, :func:`relayid.frames.summary_frame` and ``Report.to_frame()`` share one row function
 and the report needs nothing above it): :func:`summarize`, the summary fields of one report,
-:func:`report_rows`, its rows (one per relay test), and :func:`summary_columns`, their columns
-in the order of ``summary.csv``."""
+:func:`report_rows`, its rows (one per relay test), :func:`summary_columns`, their columns
+in the order of ``summary.csv``, and :func:`phase_of`, the entry that stands for a test (the
+batch's tags and ``relayid compare`` take it too)."""
 
 from __future__ import annotations
 
@@ -82,7 +83,7 @@ def _recommended(test: TestResult) -> tuple[_Chosen | None, str | None]:
     return None, None
 
 
-def _phase_of(entries: Sequence[TestResult]) -> TestResult:
+def phase_of(entries: Sequence[TestResult]) -> TestResult:
     """The entry that stands for a test in the summary: its (last) phase with a finite ``Kp``
     (the input-biased phase of a two-step test), else its first phase."""
     with_kp = [t for t in entries if _num(_value(t.estimates.get("Kp"))) is not None]
@@ -165,7 +166,7 @@ def summarize(report: Report) -> dict[str, Any]:
     if results:
         per_test = []
         for k, entries in report.by_test().items():
-            t = _phase_of(entries)
+            t = phase_of(entries)
             one = {
                 "test": k,
                 "test_start": t.span.start_time,
