@@ -91,6 +91,8 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         "src/relayid/io/ros/protobuf.py",
         ["tests/io/test_protobuf_mutants.py", "tests/io/test_protobuf_crosscheck.py"],
     ),
+    # Student's t quantile and the log-scale interval (issue 37: moved out of estimate)
+    "stats": ("src/relayid/_numerics/stats.py", ["tests/test_stats_mutants.py"]),
     # tests/test_batch.py runs whole batches (35 s): each mutant would cost minutes
     "rerun": ("src/relayid/batch/plan.py", ["tests/test_rerun_mutants.py"]),
 }
