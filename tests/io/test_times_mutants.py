@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime as dt
 import random
+import warnings
 from decimal import Decimal
 from zoneinfo import ZoneInfo
 
@@ -737,3 +738,52 @@ def test_the_unit_named_holds_for_numbers_written_as_strings_and_nulls_stay_inva
         assert got.style == "epoch s"
         np.testing.assert_array_equal(got.valid, [True, False, False, True])
         assert list(got.ns) == [17 * 10**17, 0, 0, 17 * 10**17]
+
+
+def test_an_epoch_of_exactly_2_63_ns_is_no_time_and_epochs_are_int64_nanoseconds():
+    # 2**63 ns is one past int64's largest: no time (it would wrap to 1677), in ns or in s
+    for vals, style in (
+        ([1.7e18, 2.0**63, 1.7e18 + 2**20], "epoch ns"),
+        ([1.7e9, 2.0**63 / 1e9, 1.7e9 + 0.5], "epoch s"),
+    ):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no NumPy cast warning either
+            got = parse_times(pa.array(vals), path="f", name="t")
+        assert got.style == style and list(got.valid) == [True, False, True]
+        assert got.ns.dtype == np.int64  # the documented int64 nanoseconds, not floats
+        want = [
+            1_700_000_000 * NS,
+            0,
+            1_700_000_000 * NS + (2**20 if style == "epoch ns" else NS // 2),
+        ]
+        assert list(got.ns) == want
+
+
+def test_z_utc_gmt_and_plus_00_00_are_one_zone():
+    same = ["2026-03-05T08:00:00Z", "2026-03-05T09:00:00+00:00", "2026-03-05T10:00:00 UTC"]
+    assert sample_zone(same) == "UTC"
+    assert sample_zone(["2026-03-05T08:00:00GMT", "2026-03-05T09:00:00+0000"]) == "UTC"
+    assert sample_zone(["2026-03-05T08:00:00Z", "2026-03-05T09:00:00+01:00"]) is None
+    got = _parse(["2026-03-05T08:00:00Z", "2026-03-05T09:00:00+00:00"])
+    assert got.zone == "UTC"
+    assert list(got.ns) == [_ns(dt.datetime(2026, 3, 5, 8)), _ns(dt.datetime(2026, 3, 5, 9))]
+
+
+def test_a_joined_date_and_time_that_cannot_be_read_names_the_file():
+    table = pa.table({"date": pa.array(["soon", "later"]), "clock": pa.array(["x", "y"])})
+    with pytest.raises(
+        ReaderError, match=r"^f\.csv: cannot read the times in column 'date \+ clock'"
+    ):
+        parse_layout_times(table, Layout("wide", "clock", date="date"), path="f.csv")
+
+
+@pytest.mark.parametrize("n", [3, 1200])
+def test_rows_no_style_matches_are_invalid_without_a_numpy_warning(n):
+    good = [f"05-Mar-2026 08:00:{i % 60:02d}.250" for i in range(n - 1)]
+    values = good[: n // 2] + ["junk"] + good[n // 2 :]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = _parse(values)
+    assert got.style == "%d-%b-%Y %H:%M:%S" and int(got.valid.sum()) == n - 1
+    assert not got.valid[n // 2] and got.ns[n // 2] == 0
+    assert got.ns[0] == _ns(dt.datetime(2026, 3, 5, 8, 0, 0, 250000))
