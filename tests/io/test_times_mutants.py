@@ -787,3 +787,79 @@ def test_rows_no_style_matches_are_invalid_without_a_numpy_warning(n):
     assert got.style == "%d-%b-%Y %H:%M:%S" and int(got.valid.sum()) == n - 1
     assert not got.valid[n // 2] and got.ns[n // 2] == 0
     assert got.ns[0] == _ns(dt.datetime(2026, 3, 5, 8, 0, 0, 250000))
+
+
+def test_iso_8601_s_fast_path_reads_its_sample_s_kinds_itself():
+    """``_iso_times`` (Arrow's cast) answers for an all-naive or an all-zoned sample, with
+    nulls invalid and the years at int64's bounds kept; a mixed sample is left to the regex."""
+    from relayid.io.tabular.times import _iso_times, _sample
+
+    naive = pa.array(["2026-03-05T08:00:00", None, "1678-01-01T00:00:00", "2261-12-31T23:59:59.5"])
+    got = _iso_times(naive, _sample(naive))
+    assert got is not None and (got.kind, got.style) == ("naive", "ISO 8601")
+    assert list(got.valid) == [True, False, True, True]
+    want = [
+        dt.datetime(2026, 3, 5, 8),
+        dt.datetime(1678, 1, 1),
+        dt.datetime(2261, 12, 31, 23, 59, 59, 500000),
+    ]
+    assert [got.ns[i] for i in (0, 2, 3)] == [_ns(d) for d in want]
+    zoned = pa.array(["2026-03-05T08:00:00+01:00", "2026-03-05T09:00:00+01:00"])
+    got = _iso_times(zoned, _sample(zoned))
+    assert got is not None and (got.kind, got.zone) == ("utc", "+01:00")
+    assert list(got.ns) == [_ns(dt.datetime(2026, 3, 5, 7)), _ns(dt.datetime(2026, 3, 5, 8))]
+    mixed = pa.array(["2026-03-05T08:00:00+01:00", "2026-03-05T09:00:00"])
+    assert _iso_times(mixed, _sample(mixed)) is None
+    # the same through parse_times: a null invalid, 1678 (int64's first whole year) valid
+    got = _parse(["2026-03-05T08:00:00", None, "1678-01-01T00:00:00"])
+    assert list(got.valid) == [True, False, True] and got.ns[2] == _ns(dt.datetime(1678, 1, 1))
+
+
+def test_half_numbers_are_no_number_column():
+    # 5 numbers of 10 (under 90 %): the style the other half is written in
+    got = _parse(["12.5"] * 5 + [f"05-Mar-2026 08:00:0{k}" for k in range(5)])
+    assert got.style == "%d-%b-%Y %H:%M:%S" and list(got.valid) == [False] * 5 + [True] * 5
+    assert got.ns[5] == _ns(dt.datetime(2026, 3, 5, 8))
+
+
+@pytest.mark.parametrize("n", [3, 1200])
+def test_a_style_s_label_says_with_utc_offset_in_regex_and_fixed_columns(n):
+    wall = [dt.datetime(2026, 3, 5, 8) + dt.timedelta(seconds=k) for k in range(n)]
+    got = _parse([w.strftime("%d-%b-%Y %H:%M:%S +01:00") for w in wall])
+    assert got.kind == "utc" and got.style == "%d-%b-%Y %H:%M:%S with UTC offset"
+    assert got.zone == "+01:00"
+    np.testing.assert_array_equal(got.ns, [_ns(w) - 3600 * NS for w in wall])
+
+
+@pytest.mark.parametrize("n", [3, 1200])
+@pytest.mark.parametrize("fmt", ["%d.%m.%Y %H:%M", "%d.%m.%Y", "%Y/%m/%d", "%d-%b-%Y %H:%M"])
+def test_values_without_seconds_or_without_a_time_read_as_whole_minutes_or_midnight(n, fmt):
+    wall = [dt.datetime(2026, 3, 5, 8) + dt.timedelta(minutes=k) for k in range(n)]
+    if "%H" not in fmt:
+        wall = [dt.datetime(2026, 1, 1) + dt.timedelta(days=k % 300) for k in range(n)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = _parse([w.strftime(fmt) for w in wall])
+    assert got.kind == "naive" and got.valid.all()
+    np.testing.assert_array_equal(got.ns, [_ns(w) for w in wall])
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        "05-Mar-2026 08x00:00.250",  # another literal
+        "05-Mar-2026 08:0::00.250",  # a ':' where a digit is (one past '9')
+        "05-Mar-2026 08:00:00x250",  # no decimal point before the fraction
+    ],
+)
+def test_a_row_that_breaks_a_fixed_layout_is_invalid(bad):
+    wall = [dt.datetime(2026, 3, 5, 8) + dt.timedelta(seconds=k) for k in range(1200)]
+    values = [w.strftime("%d-%b-%Y %H:%M:%S") + ".250" for w in wall]
+    values[600] = bad
+    values[601] = values[601].replace(".250", ",250")  # a decimal comma is a decimal point
+    got = _parse(values)
+    assert not got.valid[600] and got.ns[600] == 0 and int(got.valid.sum()) == 1199
+    keep = np.arange(1200) != 600
+    np.testing.assert_array_equal(
+        got.ns[keep], [_ns(w) + 250_000_000 for i, w in enumerate(wall) if i != 600]
+    )
