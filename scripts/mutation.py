@@ -91,6 +91,26 @@ MODULES: dict[str, tuple[str, list[str]]] = {
         "src/relayid/io/ros/protobuf.py",
         ["tests/io/test_protobuf_mutants.py", "tests/io/test_protobuf_crosscheck.py"],
     ),
+    # the fits on scipy's solvers (fit/ but its joint fit of the instants: FUNCTIONS), against
+    # tests/test_fit_mutants.py's truths (test_fit.py's correlated-residual check, 7 s, left out)
+    "fit": (
+        "src/relayid/fit/*",
+        [
+            "tests/test_fit_mutants.py",
+            "tests/test_fit.py",
+            "--deselect",
+            "tests/test_fit.py::test_covariance_counts_correlated_residuals",
+        ],
+    ),
+    # the joint fit of the model and the switch instants (fit/instants.py), run on coarse logs
+    "fit-instants": (
+        "src/relayid/fit/*",
+        [
+            "tests/test_sampling.py::test_a_model_held_at_fitted_instants_keeps_their_uncertainty",
+            "tests/test_field_cost.py::test_the_joint_fit_of_many_instants_keeps_its_accuracy_on_a_coarse_log",
+            "tests/test_per_test_cost.py::test_a_misfit_fopdt_of_a_coarse_sopdt_log_is_fitted_held_and_the_sopdt_holds_the_truth",
+        ],
+    ),
     # tests/test_batch.py runs whole batches (35 s): each mutant would cost minutes
     "rerun": ("src/relayid/batch/plan.py", ["tests/test_rerun_mutants.py"]),
 }
@@ -146,6 +166,20 @@ FUNCTIONS: dict[str, list[str]] = {
             "ǁ_RegexFieldsǁmonth",
         )
     ],
+    "fit": [
+        f"relayid.fit.{part}.x*__mutmut_*"
+        for part in (
+            "atv",
+            "structures",
+            "uncertainty",
+            "frequency",
+            "oe_data",
+            "simulation",
+            "held",
+            "output_error",
+        )
+    ],
+    "fit-instants": ["relayid.fit.instants.x*__mutmut_*"],
     "rerun": [
         f"relayid.batch.plan.x_{f}__mutmut_*"
         for f in ("input_size", "pair_loops", "input_stats", "unchanged")

@@ -54,8 +54,11 @@ def _start_points(
             D = max((-ph - math.atan(x) - math.atan(q * x)) / w1, 0.0)
             out.append(np.array([Kp, t1, t2, D]))
         return out
-    # integrating: G1 = Kv e^{-j w D} / (j w (j w tau + 1))
-    sign = 1.0 if (-G1.imag if abs(ph1 + math.pi / 2) < math.pi / 2 else G1.imag) >= 0 else -1.0
+    # integrating: G1 = Kv e^{-j w D} / (j w (j w tau + 1)); a relay cycle's lag is about
+    # 180 deg: Re G1 < 0 for Kv > 0, as for the self-regulating structures above.  (The sign
+    # was read off Im G1, which is 0 up to rounding at exactly -180 deg: a noise-free IPDT's
+    # exact point gave Kv -0.19 for 0.3, D 12 for 4.)
+    sign = 1.0 if G1.real <= 0 else -1.0
     ph = ph1 if sign > 0 else _unwrapped_phase(-G1)
     if structure == "ipdt":
         Kv = sign * m1 * w1
