@@ -134,8 +134,10 @@ def test_step_and_impulse_are_the_analytic_ones():
             0.7 * (1 - np.exp(-ap / 3.0)),
         ),
     }
+    # no lag: a step after the dead time, no impulse response but the delta
+    want["fopdt0"] = ([2.0, 0.0, 1.0], 2.0 * np.ones_like(ap), np.zeros_like(ap))
     for key, (x, S, g) in want.items():
-        structure = key.rstrip("2")
+        structure = key.rstrip("20")
         S_got, g_got = step_and_impulse(structure, x, a)
         assert np.allclose(S_got, np.where(pos, S, 0.0), rtol=1e-9, atol=1e-12), key
         assert np.allclose(g_got, np.where(pos, g, 0.0), rtol=1e-9, atol=1e-12), key
@@ -166,6 +168,7 @@ def test_fopdt_atv_is_eqs_29_and_30():
     assert "D_ratio" not in neg.checks and neg.checks["D_observed"] is None
     for bad in (0.0, -1.0, math.nan):
         assert "D_ratio" not in fopdt_atv(Kp, Ku, wu, D_observed=bad).checks
+    assert fopdt_atv(Kp, Ku, wu, D_observed=0.5).checks["D_ratio"] == pytest.approx(D / 0.5)
 
 
 @pytest.mark.parametrize(
@@ -387,6 +390,19 @@ def test_frequency_fit_warm_start_and_its_refusals():
     w, G = _points("fopdt", x)
     warm = fit_frequency("fopdt", w, G, np.zeros(3), start={"Kp": 1.5, "tau": 6.0, "D": 2.0})
     assert np.allclose(list(warm.params.values()), x, rtol=1e-8)
+    # a warm start near the truth: odd harmonics off the crossover without Kp, from which the
+    # fundamental's start finds the alias -Kp, D + pi/w1
+    wo = 0.2 * np.array([1.0, 3.0, 5.0])
+    Go = _analytic("fopdt", x, wo)
+    alias = fit_frequency("fopdt", wo, Go, np.zeros(3))
+    assert alias.params["Kp"] == pytest.approx(-1.7, rel=1e-8)
+    near = fit_frequency("fopdt", wo, Go, np.zeros(3), start={"Kp": 1.6, "tau": 7.0, "D": 2.2})
+    assert np.allclose(list(near.params.values()), x, rtol=1e-8)
+    # no floor: weights from the standard errors alone, the DC gain's too
+    nf = fit_frequency("fopdt", w, G, np.full(3, 1e-3), Kp=1.7, Kp_stderr=1e-3, rel_floor=0.0)
+    assert np.allclose(list(nf.params.values()), x, rtol=1e-8)
+    nf0 = fit_frequency("fopdt", w, G, np.full(3, 1e-3), Kp=1.7, rel_floor=0.0)
+    assert np.allclose(list(nf0.params.values()), x, rtol=1e-8)
     with pytest.raises(FitError, match="no point"):
         fit_frequency("fopdt", w[:0], G[:0], np.zeros(0))
     # one point: 2 equations for 3 parameters (3 with the DC gain: enough)
@@ -452,7 +468,7 @@ def test_simulate_output_at_instants_off_the_grid_interpolates_or_runs_events():
     # y on a grid of its own, between u's samples: simulated exactly from u's changes
     ty = t[:-1] + 0.2
     data = output_error_data(t, u, ty, np.zeros(ty.size), u0=50.0, y0=0.0, start=0.0, end=t[-1])
-    assert data.events is not None
+    assert data.events is not None and data.weight is None  # uniform: no weights
     fine = _lsim("fopdt", x, np.arange(0, t[-1] + 0.5, 0.1), np.repeat(u, 5), 50.0, fine=1)
     want = np.interp(ty, np.arange(fine.size) * 0.1, fine)
     got = simulate_output(("fopdt", np.array(x)), data)
@@ -591,6 +607,10 @@ def test_output_error_data_windows_decimates_and_weights():
     w = 0.5 * (np.r_[d[0], d] + np.r_[d, d[-1]])
     assert np.allclose(ev.weight, w / w.mean(), rtol=1e-14, atol=0)
     assert ev.events is not None and ev.v.size == 0
+    from relayid.fit.oe_data import _time_weights
+
+    assert np.allclose(_time_weights(np.array([0.0, 1.0, 3.0])), [2 / 3, 1.0, 4 / 3])
+    assert _time_weights(np.array([0.0, 1.0])) is None
     assert np.array_equal(ev.events.t, t[np.flatnonzero(np.diff(np.r_[50.0, u[:399]]))])
     # refusals
     with pytest.raises(FitError, match="u in the fit window"):
@@ -600,3 +620,263 @@ def test_output_error_data_windows_decimates_and_weights():
     flat = np.full(t.size, 50.0)
     with pytest.raises(FitError, match="does not change"):
         output_error_data(t, flat, ty, np.sin(ty), u0=50.0, y0=0.0, start=0.0, end=199.0)
+
+
+# --- the frequency fit's starts, the closed-form filter and the forward differences ---
+
+
+def test_the_starts_are_the_atv_formulas_on_the_exact_fundamental():
+    from relayid.fit.frequency import _start_points
+
+    w = np.array([0.2, 0.4, 0.6])
+    for x in ([1.7, 8.0, 2.5], [-1.7, 8.0, 2.5]):
+        G = _analytic("fopdt", x, 2 * w)  # a lag of 130 deg at 0.4 rad/s
+        for kp in (x[0], None, 0.25 * x[0]):  # given; from two points; under |G1|: two points
+            (got,) = _start_points("fopdt", 2 * w, G, kp)
+            assert np.allclose(got, x, rtol=1e-12, atol=0), (x, kp, got)
+    # one point and no usable Kp: three times the fundamental's modulus, of the sign that
+    # a lag of about 180 deg gives
+    for x in ([1.7, 8.0, 2.5], [-1.7, 8.0, 2.5]):
+        G = _analytic("fopdt", x, w[:1] * 4)
+        (got,) = _start_points("fopdt", w[:1] * 4, G, None)
+        assert got[0] == pytest.approx(math.copysign(3.0 * abs(G[0]), x[0]), rel=1e-14)
+        r = 3.0
+        tau = math.sqrt(r * r - 1) / 0.8
+        ph = math.atan2((G[0] * np.sign(x[0])).imag, (G[0] * np.sign(x[0])).real)
+        ph = ph - 2 * math.pi if ph > 0 else ph
+        assert got[1] == pytest.approx(tau, rel=1e-14)
+        assert got[2] == pytest.approx(max((-ph - math.atan(tau * 0.8)) / 0.8, 0.0), abs=1e-14)
+    # the SOPDT: three ratios tau2/tau1; the true one (0.3) is its start exactly
+    for K in (1.2, -1.2):
+        x = [K, 10.0, 3.0, 1.5]
+        starts = _start_points("sopdt", w, _analytic("sopdt", x, w), K)
+        assert len(starts) == 3
+        assert np.allclose(starts[1], x, rtol=1e-10, atol=0)
+        for q, s in zip((0.05, 0.3, 1.0), starts, strict=True):
+            assert s[0] == K and s[2] == pytest.approx(q * s[1], rel=1e-14)
+            assert abs(_analytic("sopdt", s, w[:1])[0]) == pytest.approx(
+                abs(K) / abs(K / _analytic("sopdt", x, w[:1])[0]), rel=1e-10
+            )
+    # the integrating: Kv and D exact; the FOIPDT's second start gives half the lag's phase
+    # to the lag (atan(w tau) = w D: exact)
+    for Kv in (0.3, -0.3):
+        (got,) = _start_points("ipdt", w, _analytic("ipdt", [Kv, 4.0], w), None)
+        assert np.allclose(got, [Kv, 4.0], rtol=1e-12, atol=0)
+        tau = math.tan(0.2 * 2.0) / 0.2
+        x = [Kv, tau, 2.0]
+        starts = _start_points("foipdt", w, _analytic("foipdt", x, w), None)
+        assert len(starts) == 2
+        assert np.allclose(starts[1], x, rtol=1e-12, atol=0)
+        t0 = math.tan(0.1 * (0.2 * 2.0 + math.atan(0.2 * tau))) / 0.2
+        assert starts[0][1] == pytest.approx(t0, rel=1e-12)
+
+
+def test_unwrapped_phase_lies_in_minus_two_pi_to_zero():
+    from relayid.fit.frequency import _unwrapped_phase
+
+    assert _unwrapped_phase(complex(1.0, 0.0)) == 0.0
+    assert _unwrapped_phase(complex(0.0, 1.0)) == pytest.approx(-1.5 * math.pi, rel=1e-15)
+    assert _unwrapped_phase(complex(0.0, -1.0)) == pytest.approx(-0.5 * math.pi, rel=1e-15)
+    assert _unwrapped_phase(complex(-1.0, 1e-300)) == pytest.approx(-math.pi, rel=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("structure", "x"),
+    [
+        ("fopdt", [1.7, 8.0, 2.55]),
+        ("fopdt", [1.7, 8.0, 2.5]),
+        ("sopdt", [0.8, 9.0, 3.0, 1.05]),
+        ("sopdt", [0.8, 4.0, 4.0, 0.0]),
+        ("ipdt", [0.03, 1.25]),
+        ("foipdt", [0.03, 6.0, 0.25]),
+        ("fopdt", [1.7, 0.0, 0.3]),
+    ],
+)
+def test_the_closed_form_filter_is_lsim_and_the_zoh_filter(structure, x):
+    from scipy.signal import lfilter
+
+    from relayid.fit import structure_filter, zoh_filter
+    from relayid.fit.simulation import _delayed
+
+    t, u = _grid_log()
+    want = _lsim(structure, x, t, u, 50.0)
+    b, a, d = structure_filter(structure, x, 0.5)
+    assert d == int(math.floor(x[-1] / 0.5 + 1e-9))
+    got = lfilter(b, a, _delayed(u - 50.0, d))
+    assert np.max(np.abs(got - want)) <= 1e-9 * max(np.max(np.abs(want)), 1.0)
+    if x[1] > 0:
+        plant = model_plant(structure, dict(zip(structure_units(structure), x, strict=True)))
+        bz, az, dz = zoh_filter(plant, 0.5)
+        assert dz == d
+        got_z = lfilter(bz, az, _delayed(u - 50.0, dz))
+        assert np.max(np.abs(got_z - want)) <= 1e-9 * np.max(np.abs(want))
+
+
+def test_delayed_and_a_zero_model():
+    from relayid.fit import structure_filter
+    from relayid.fit.simulation import _delayed
+
+    v = np.arange(1.0, 6.0)
+    assert np.array_equal(_delayed(v, 0), v)
+    assert np.array_equal(_delayed(v, 2), [0.0, 0.0, 1.0, 2.0, 3.0])
+    assert np.array_equal(_delayed(v, 7), np.zeros(5))
+    b, a, d = structure_filter("fopdt", [0.0, 5.0, 1.0], 0.5)
+    assert np.array_equal(b, [0.0]) and d == 2
+
+
+def test_forward_difference_is_the_derivative_and_backward_at_the_bound():
+    from relayid.fit.held import _forward_difference
+
+    A = np.array([[1.0, 2.0], [3.0, -1.0], [0.5, 0.0]])
+
+    def f(x):
+        return A @ x + 0.5 * x[0] ** 2
+
+    x = np.array([2.0, 3.0])
+    J = _forward_difference(f, x, np.array([np.inf, np.inf]))
+    want = A.copy()
+    want[:, 0] += x[0]
+    assert np.allclose(J, want, rtol=1e-6, atol=1e-6)
+    # at its upper bound a parameter steps back: the curvature's sign shows the side
+    Jb = _forward_difference(f, x, np.array([2.0, 3.0]))
+    h = 1e-7 * 3.0
+    assert np.allclose(Jb[:, 0], A[:, 0] + x[0] - 0.5 * 1e-7 * 2.0, rtol=0, atol=1e-6)
+    assert np.allclose(Jb[:, 1], A[:, 1], rtol=0, atol=1e-6)
+    fw = (f(x + [h * 2 / 3, 0.0]) - f(x))[0] / (h * 2 / 3)
+    assert Jb[0, 0] < fw
+    # a zero parameter: the step is 1e-3 of the largest (not 1e-12)
+    J0 = _forward_difference(
+        lambda z: np.array([z[0] ** 2, z[1]]), np.array([0.0, 4.0]), np.full(2, np.inf)
+    )
+    assert J0[0, 0] == pytest.approx(1e-7 * 4e-3, rel=1e-6)
+
+
+# --- the output-error fits' other paths ---
+
+
+def _coarse_relay(x=(1.7, 8.0, 2.55)):
+    """A relay switching off the 0.5 s log grid (at 10 ms instants), y exact by lsim at 10 ms
+    and logged at 0.5 s; the switches as reconstructed: the middle of their log interval."""
+    from scipy.signal import lsim
+
+    from relayid._numerics.lti import EventInput
+
+    h, n = 0.01, 12000
+    rng = np.random.default_rng(1)
+    s, k = [], 613
+    while k < n - 100:
+        s.append(k)
+        k += int(rng.integers(700, 1100))
+    s = np.array(s)
+    v = np.zeros(n)
+    for j, kk in enumerate(s):
+        v[kk:] = 2.0 if j % 2 == 0 else -2.0
+    plant = model_plant("fopdt", dict(zip(("Kp", "tau", "D"), x, strict=True)))
+    d = int(round(x[2] / h))
+    tf = h * np.arange(n)
+    _, yf, _ = lsim(
+        (np.array(plant.num) * plant.gain, plant.den),
+        np.r_[np.zeros(d), v[: n - d]],
+        tf,
+        interp=False,
+    )
+    ty, ts = tf[::50], s * h
+    lo = np.floor(ts / 0.5) * 0.5
+    dv = np.diff(np.r_[0.0, v[s]])
+    sw = EventInput(lo + 0.25, dv, np.arange(ts.size), lo, lo + 0.5)
+    return ty, 50.0 + v[::50], 20.0 + yf[::50], sw, ts
+
+
+def test_the_joint_fit_of_the_instants_moves_them_to_the_response():
+    """Noise-free: the model exact and every instant on its switch but for one shift common
+    to all, which is the dead time's (D + shift = the true D); held at the reconstructed
+    instants the fit is 2 % off.  Asked for, the joint fit is the FOPDT's and SOPDT's only."""
+    from dataclasses import replace
+
+    ty, u, y, sw, ts = _coarse_relay()
+    data = output_error_data(ty, u, ty, y, u0=50.0, y0=20.0, start=0.0, end=ty[-1], switches=sw)
+    start = {"Kp": 1.6, "tau": 7.5, "D": 2.4}
+    fit = fit_output_error(
+        "fopdt", data, start, fit_instants=True, resolution=1e-6, gain_unit="K/%"
+    )
+    assert fit.params["Kp"] == pytest.approx(1.7, rel=1e-8)
+    assert fit.params["tau"] == pytest.approx(8.0, rel=1e-8)
+    shift = fit.instants - ts
+    assert np.ptp(shift) <= 1e-7 and abs(shift[0]) < 0.25
+    assert fit.params["D"] + shift[0] == pytest.approx(2.55, abs=1e-7)
+    q = fit.fit_quality
+    assert q["instants_fitted"] == ts.size and q["n_params"] == 3
+    assert fit.units == structure_units("fopdt", "K/%")
+    held = fit_output_error("fopdt", data, start)
+    assert held.instants is None and abs(held.params["Kp"] / 1.7 - 1) > 0.01
+    # not asked for, without movable switches, or an integrating structure: held
+    assert fit_output_error("fopdt", data, start, fit_instants=False).params == held.params
+    fixed = replace(data, events=replace(sw, movable=None))
+    assert fit_output_error("fopdt", fixed, start, fit_instants=True).instants is None
+    ip = fit_output_error("ipdt", data, {"Kv": 0.2, "D": 2.0}, fit_instants=True)
+    assert ip.instants is None and "instants_fitted" not in ip.fit_quality
+    off = fit_output_error(
+        "fopdt", data, start, fit_instants=True, fit_offset=True, resolution=1e-6
+    )
+    assert abs(off.fit_quality["y_offset"]) <= 1e-6
+
+
+def test_a_weighted_fit_of_an_irregular_y_and_its_guards():
+    x = [1.7, 8.0, 2.55]
+    t, u, y = _relay_log("fopdt", x)
+    # dense, then every 5th, 0.1 s after u's samples (y exact there: lsim at 0.05 s)
+    keep = np.r_[np.arange(0, 200), np.arange(200, t.size - 1, 5)]
+    fine = 20.0 + _lsim("fopdt", x, 0.05 * np.arange(6000), np.repeat(u, 10), 50.0, fine=1)
+    ty = t[keep] + 0.1
+    y = fine[np.rint(ty / 0.05).astype(int)]
+    data = output_error_data(t, u, ty, y, u0=50.0, y0=20.0, start=0.0, end=t[-1])
+    assert data.weight is not None and data.events is not None
+    start = {"Kp": 1.5, "tau": 7.0, "D": 2.0}
+    fit = fit_output_error("fopdt", data, start)
+    assert np.allclose(list(fit.params.values()), x, rtol=1e-9, atol=0)
+    assert fit.fit_quality["weighting"] == "time span of each sample of y"
+    assert isinstance(fit.fit_quality["nfev"], int) and fit.fit_quality["nfev"] >= 1
+    # noisy: the covariance of the weighted problem, the Jacobian exact
+    rng = np.random.default_rng(7)
+    yn = y + 0.01 * rng.normal(size=keep.size)
+    data = output_error_data(t, u, ty, yn, u0=50.0, y0=20.0, start=0.0, end=t[-1])
+    fit = fit_output_error("fopdt", data, start)
+    from relayid.fit import event_response_jac
+
+    xf = np.array(list(fit.params.values()))
+    ym, J = event_response_jac("fopdt", xf, data.events.t, data.events.dv, data.ty)
+    sw = np.sqrt(data.weight)
+    r = (ym - data.y) * sw
+    Jw = J * sw[:, None]
+    assert np.max(np.abs(Jw.T @ r)) <= 1e-6 * np.linalg.norm(r) * np.max(np.abs(Jw))
+    n = data.n
+    cov = np.linalg.inv(Jw.T @ Jw) * float(r @ r) / (n - 3) * _lag1_inflation(r / data.scale)
+    assert np.allclose(np.array(fit.covariance), cov, rtol=1e-6, atol=0)
+    # a start outside the bounds is clipped in; a short time constant and dead time reached
+    x2 = [1.7, 0.4, 0.3]
+    t, u, y = _relay_log("fopdt", x2)
+    data = output_error_data(t, u, t, y, u0=50.0, y0=20.0, start=0.0, end=t[-1])
+    fit = fit_output_error("fopdt", data, {"Kp": 1.5, "tau": 1.0, "D": -0.5})
+    assert np.allclose(list(fit.params.values()), x2, rtol=1e-9, atol=0)
+    # the evaluations run out: not converged
+    few = fit_output_error("fopdt", data, {"Kp": 1.0, "tau": 3.0, "D": 1.0}, max_nfev=2)
+    assert few.fit_quality["converged"] is False and few.fit_quality["nfev"] <= 3
+
+
+def test_the_offsets_standard_error_is_its_covariance_entry():
+    x = [1.7, 8.0, 2.55]
+    t, u, y = _relay_log("fopdt", x, offset=0.37)
+    rng = np.random.default_rng(8)
+    y = y + 0.01 * rng.normal(size=y.size)
+    data = output_error_data(t, u, t, y, u0=50.0, y0=20.0, start=0.0, end=t[-1])
+    fit = fit_output_error("fopdt", data, {"Kp": 1.5, "tau": 7.0, "D": 2.0}, fit_offset=True)
+    from relayid.fit import event_response_jac
+
+    xf = np.array(list(fit.params.values()))
+    c = fit.fit_quality["y_offset"]
+    ym, J = event_response_jac("fopdt", xf, data.events.t, data.events.dv, data.ty)
+    r = ym + c - data.y
+    Ja = np.column_stack((J, np.ones(data.n)))
+    cov = np.linalg.inv(Ja.T @ Ja) * float(r @ r) / (data.n - 4) * _lag1_inflation(r / data.scale)
+    assert fit.fit_quality["y_offset_stderr"] == pytest.approx(math.sqrt(cov[3, 3]), rel=1e-6)
+    assert abs(c - 0.37) <= 3 * fit.fit_quality["y_offset_stderr"]

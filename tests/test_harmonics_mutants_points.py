@@ -202,3 +202,89 @@ def test_f12_is_its_series_on_both_branches_scalar_and_array(r):
         assert abs(g1 - want1) < tol * abs(want1) and abs(g2 - want2) < tol * abs(want2)
         assert abs(arr1[i] - want1) < tol * abs(want1)
         assert abs(arr2[i] - want2) < tol * abs(want2)
+
+
+# --- the survivors of the full run of 2026-12-25 (docs/benchmarks.md, mutation_he) ---
+
+
+@cache
+def _offset():
+    """A biased relay test about u0 = 50, y0 = 20, of amplitude 0.3 (U_1 = 0.38 < 1)."""
+    sim = simulate(
+        PLANT, Relay(0.3, 0.015), duration=150, scan_time=0.05, pre_time=20, u0=50.0, y0=20.0
+    )
+    rec = recording_of(sim)
+    return rec, find_relay_tests(rec)[0]
+
+
+def test_the_means_over_the_periods_are_u_and_y_about_their_baseline():
+    """``U0``, ``Y0``: the means of ``u - u0`` (held) and ``y - y0`` (linear) over the
+    periods, from the closed-form integrals; the points of a relay of amplitude 0.3 (its
+    fundamental under 1) are the plant's."""
+    from test_harmonics_mutants import ref_linear, ref_step
+
+    rec, test = _offset()
+    assert abs(test.u0 - 50.0) < 1e-9 and abs(test.y0 - 20.0) < 1e-3
+    H = harmonics(rec, test)
+    zero = np.zeros(1)
+    U0 = np.mean(
+        [
+            ref_step(rec.u.t, rec.u.values - test.u0, p.start, p.end, zero)[0].real
+            / (p.end - p.start)
+            for p in test.periods
+        ]
+    )
+    y = rec.y_logged
+    Y0 = np.mean(
+        [
+            ref_linear(y.t, y.values - test.y0, p.start, p.end, zero)[0].real / (p.end - p.start)
+            for p in test.periods
+        ]
+    )
+    assert H.U0 == pytest.approx(U0, rel=1e-10, abs=1e-12)
+    assert H.Y0 == pytest.approx(Y0, rel=1e-10, abs=1e-12)
+    assert 0 < abs(np.mean(H.points[0].U)) < 1
+    for p in H.points[:3]:
+        g = complex(PLANT.freqresp(p.w))
+        assert abs(p.G - g) < 0.01 * abs(g), p.k
+
+
+def test_a_test_without_sampling_facts_is_taken_as_regular():
+    rec, test = _offset()
+    H = harmonics(rec, replace(test, sampling=None))
+    assert [p.G for p in H.points] == [p.G for p in harmonics(rec, test).points]
+    assert all(p.interp_error < COMPRESSED_BOUND for p in H.points)
+
+
+def _coefficients(n=4):
+    """Periods' coefficients: k = 1 and 3 exact, k = 2 scattered (relative error 0.29)."""
+    Uk = np.zeros((n, 4), complex)
+    Yk = np.zeros((n, 4), complex)
+    Uk[:, 1], Uk[:, 2], Uk[:, 3] = 1.0, 0.5, 0.3
+    Yk[:, 1], Yk[:, 3] = -0.5, 0.09j
+    Yk[:, 2] = 0.2 + 0.1 * np.array([1.0, -1.0, 1.0, -1.0])
+    return Uk, Yk
+
+
+def test_a_harmonic_too_uncertain_skips_itself_alone():
+    from relayid.harmonics import _select
+
+    Uk, Yk = _coefficients()
+    pts, skipped = _select(Uk, Yk, np.arange(4), 1.0, 0.01, 1.0, 4, HarmonicOptions())
+    assert [p.k for p in pts] == [1, 3]
+    assert pts[1].G == pytest.approx(0.3j)
+    assert [k for k, _ in skipped] == [2]
+    assert skipped[0][1].startswith("relative standard error")
+
+
+def test_a_compressed_y_keeps_a_harmonic_under_one_sample_a_cycle():
+    from relayid.harmonics import _select
+
+    Uk, Yk = _coefficients()
+    Yk[:, 2] = 0.2
+    # w0 = 1, ts_y = 2 pi / 1.6: 1.6 samples a cycle at k = 1, 0.8 at k = 2, 0.53 at k = 3
+    args = (Uk, Yk, np.arange(4), 1.0, 2 * math.pi / 1.6, 1.0, 4, HarmonicOptions())
+    pts, _ = _select(*args, fixed_bound=COMPRESSED_BOUND)
+    assert [p.k for p in pts] == [1, 2, 3]
+    assert all(p.interp_error == COMPRESSED_BOUND for p in pts)
+    assert _select(*args)[0] == []  # a regular y: below the 6 samples a cycle
