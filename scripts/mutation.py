@@ -44,6 +44,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
             "tests/test_harmonics_mutants.py",
             "tests/test_harmonics_mutants_points.py",
             "tests/test_harmonics_mutants_more.py",
+            "tests/test_compressed_harmonics.py",
         ],
     ),
     "estimate": (

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from helpers import recording_of
 
-from relayid.harmonics import COMPRESSED_BOUND, HarmonicOptions, _f12, harmonics
+from relayid.harmonics import HarmonicOptions, _f12, harmonics
 from relayid.io import archive
 from relayid.plant import Plant
 from relayid.records import Recording, Signal, SourceInfo
@@ -156,11 +156,14 @@ def _compressed(dense_outside: bool):
 
 
 @pytest.mark.parametrize("dense_outside", [False, True], ids=["compressed", "dense-outside"])
-def test_a_compressed_y_carries_the_fixed_bound_at_any_density(dense_outside):
+def test_a_compressed_y_carries_its_bound_at_any_density(dense_outside):
     """A compressed y: every harmonic at 2 to 10 samples a cycle is used (no floor: the
-    archive's straight lines follow y to its deviation), each with the fixed bound
-    ``COMPRESSED_BOUND``; ``ts_y`` is the mean interval over the periods where that exceeds
-    the median one; the fundamental within the bound of the truth (measured 0.4 % off)."""
+    archive's straight lines follow y to its deviation), each with the bound its archived
+    points give (``compression_bounds``: 1.25 % at k = 1 up to 19 % at k = 8, where the fixed
+    2 % of before was exceeded by the errors of k = 4, 6, 7, 8: 2.2-4.5 %), the same whether
+    y is dense outside the periods or not; ``ts_y`` is the mean interval over the periods
+    where that exceeds the median one; every point within its bound of the truth (the
+    fundamental 0.4 % off)."""
     rec, test = _compressed(dense_outside)
     assert test.sampling.signals["y"].kind != "regular"
     H = harmonics(rec, test)
@@ -172,9 +175,14 @@ def test_a_compressed_y_carries_the_fixed_bound_at_any_density(dense_outside):
         assert float(np.median(np.diff(y.t))) < 0.02 < 0.5 < mean_dt
     assert _spc(H, 1) < 12 and _spc(H, 8) < 2
     assert H.used[:8] == list(range(1, 9))
-    assert all(p.interp_error == COMPRESSED_BOUND == 0.02 for p in H.points)
+    b = [p.interp_error for p in H.points]
+    assert 0.008 < b[0] < 0.02 and b[7] > 0.1 and b[0] == min(b)
+    assert b == [p.interp_error for p in harmonics(*_compressed(not dense_outside)).points]
+    for p in H.points:
+        g = complex(PLANT.freqresp(p.w))
+        assert abs(p.G - g) < math.hypot(p.interp_error, 1.96 * p.stderr / abs(g)) * abs(g)
     g = complex(PLANT.freqresp(H.w0))
-    assert abs(H.points[0].G - g) < COMPRESSED_BOUND * abs(g)
+    assert abs(H.points[0].G - g) < 0.005 * abs(g)
 
 
 def _f12_series(x, terms=30):
