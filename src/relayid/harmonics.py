@@ -59,9 +59,11 @@ from .results import ComplexPoint
 
 #: the bound of a compressed y's harmonic is this many times the estimate of the error of the
 #: straight lines between its archived points (see :func:`compression_bounds`): on swinging-door
-#: (0.5, 1, 2 % of the amplitude) and exception-reported (0.5, 1 %) logs of five FOPDT and
-#: SOPDT plants, 3 seeds each, the bound held the true plant at 97 % of the harmonics used
-#: (the median error 0.38 of the bound), twice it at 94 %
+#: (0.5, 1, 2 % of the amplitude) and deadband (0.5, 1 %) logs of five FOPDT and SOPDT plants,
+#: 3 seeds each, noise-free, 99.6 % of the 283 harmonics used held the true plant inside their
+#: half-width (1.96 standard errors and the bound in quadrature; the median error 0.33 of it);
+#: at N/S 1 % 100 % of 389 (median 0.20).  (Without the kink rule, 3.5 x left the deadband
+#: logs of a delay-dominant FOPDT 1.05-1.2 times their bound)
 COMPRESSION_SAFETY = 3.5
 
 #: a segment both of whose ends are this many times as curved as the samples beyond them holds
@@ -273,7 +275,9 @@ def compression_bounds(
     with the sign of the curvature over whole stretches, so it does not average out over a
     period.  The curvature of each archived segment is estimated from the slopes of it and its
     neighbours (the smaller of the two at its ends, 0 where they differ in sign: a kink of y,
-    which the archive marks with a point, is not a curvature of the segments beside it), and
+    which a swinging door marks with a point, is not a curvature of the segments beside it;
+    a segment both of whose ends are ``KINK_RATIO`` times as curved as the samples beyond
+    holds a kink, as a deadband leaves it, and gets the chord error of that kink), and
     the Fourier coefficients of that error curve over the periods give its estimate ``E_k``.
     The same error near a harmonic falls as ``|U_k|`` does while ``|Y_k|`` falls faster (the
     plant's roll-off), so the estimate is also taken as the fundamental's absolute error of
