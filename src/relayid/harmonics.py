@@ -62,8 +62,8 @@ from .results import ComplexPoint
 #: (0.5, 1, 2 % of the amplitude) and deadband (0.5, 1 %) logs of five FOPDT and SOPDT plants,
 #: 3 seeds each, noise-free, 99.6 % of the 283 harmonics used held the true plant inside their
 #: half-width (1.96 standard errors and the bound in quadrature; the median error 0.33 of it);
-#: at N/S 1 % 100 % of 389 (median 0.20).  (Without the kink rule, 3.5 x left the deadband
-#: logs of a delay-dominant FOPDT 1.05-1.2 times their bound)
+#: at N/S 1 % 100 % of 389 (median 0.20).  (Without the kink rule the deadband logs of a
+#: delay-dominant FOPDT erred 0.9-1.02 times their bound, with it a median 0.5 of it)
 COMPRESSION_SAFETY = 3.5
 
 #: a segment both of whose ends are this many times as curved as the samples beyond them holds
