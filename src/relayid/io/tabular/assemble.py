@@ -387,7 +387,10 @@ def _first_plausible_sorted(arrs: list[np.ndarray]) -> int:
 def seconds_since(tt: np.ndarray, epoch_ns: int) -> np.ndarray:
     """``(tt - epoch_ns) / 1e9`` [s] as float64, without the int64 overflow of a stamp more than
     292 years from the epoch (those, strays, are split into whole seconds and the rest)."""
-    ts: np.ndarray = np.subtract(tt, epoch_ns).astype(np.float64)
+    # the int64 difference cast into the float64 result as numpy's ufunc buffers go: one array
+    # of fresh pages, not two (``np.subtract(...).astype(...)``; the same values)
+    ts: np.ndarray = np.empty(tt.shape, np.float64)
+    np.subtract(tt, epoch_ns, out=ts, dtype=np.int64, casting="unsafe")
     np.divide(ts, NS, out=ts)
     lim = 1 << 62
     lo, hi = max(epoch_ns - lim, -(1 << 63)), min(epoch_ns + lim, (1 << 63) - 1)
@@ -412,7 +415,7 @@ def _signals(
     """The signals, by role, their times in seconds since the epoch, sorted by time."""
     signals: dict[str, Signal] = {}
     # signals on the same time column and without dropped samples share one converted array
-    converted: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    converted: dict[int, tuple[np.ndarray, np.ndarray, bool]] = {}
     for r, tt, vv in prepared:
         key = id(r.times) if tt.size == len(r.times.valid) else None
         if key is not None and key not in converted:
@@ -424,19 +427,29 @@ def _signals(
                 ts = seconds_since(tt, epoch_ns)
             else:
                 ts = np.asarray(tt, np.float64)
-            back = ts[1:] < ts[:-1]
+            back = _goes_back(ts)
             if key is not None:
                 converted[key] = (tt, ts, back)
-        if back.any():
-            ts, vv = _sort_by_time(path, r, ts, vv, back, tz_used, warnings)
+        if back:
+            ts, vv = _sort_by_time(path, r, ts, vv, ts[1:] < ts[:-1], tz_used, warnings)
         signals[r.role] = Signal(
             handover(ts), handover(vv), r.name, r.unit, "step" if r.role == "u" else "linear"
         )
     return signals
 
 
+def _goes_back(ts: np.ndarray, block: int = 1 << 16) -> bool:
+    """``(ts[1:] < ts[:-1]).any()``, block by block (no mask of the whole array: 2.6 MB of
+    fresh pages for a month at 1 s)."""
+    for a in range(0, ts.size - 1, block):
+        b = min(a + block, ts.size - 1)
+        if (ts[a + 1 : b + 1] < ts[a:b]).any():
+            return True
+    return False
+
+
 def _share_equal_times(
-    converted: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]], key: int, tt: np.ndarray
+    converted: dict[int, tuple[np.ndarray, np.ndarray, bool]], key: int, tt: np.ndarray
 ) -> None:
     """The tags of a long export logged together (one scan) have equal times: one array for
     them, so that later stages see one time base."""

@@ -29,6 +29,7 @@ __all__ = [
     "time_unit_from_name",
     "tag_strings",
     "group_rows",
+    "tag_runs",
     "tag_mask",
 ]
 
@@ -381,12 +382,60 @@ def tag_strings(arr: Any) -> Any:
     return arr
 
 
+def tag_runs(tags: Any) -> list[tuple[int, int, str]] | None:
+    """The runs ``(start, stop, tag)`` of a dictionary-encoded tag column (a ChunkedArray),
+    found chunk by chunk: a chunk of one code is one run (its codes' least and greatest, no
+    array written), others are split where the code changes; runs of one tag that meet are
+    joined.  None (no runs: the caller's general way) when a chunk is not dictionary-encoded,
+    holds nulls, or its dictionary holds a null or a tag twice.
+
+    A plant-wide export sorted by tag is mostly chunks of one tag: this spares the mask or the
+    combined codes of every row read (21 MB of fresh pages for a month of two tags at 1 s)."""
+    import pyarrow as pa
+
+    chunks = tags.chunks if isinstance(tags, pa.ChunkedArray) else [tags]
+    runs: list[tuple[int, int, str]] = []
+    off = 0
+    for ch in chunks:
+        n = len(ch)
+        if not pa.types.is_dictionary(ch.type) or ch.null_count:
+            return None
+        if n == 0:
+            continue
+        names = tag_strings(ch.dictionary).to_pylist()
+        if None in names or len(set(names)) != len(names):
+            return None
+        codes = arrow_numpy(ch.indices)
+        lo, hi = int(codes.min()), int(codes.max())
+        if lo == hi:
+            parts = [(off, off + n, str(names[lo]))]
+        else:
+            starts = np.flatnonzero(np.concatenate(([True], codes[1:] != codes[:-1])))
+            stops = np.append(starts[1:], n)
+            parts = [
+                (off + a, off + b, str(names[c]))
+                for a, b, c in zip(
+                    starts.tolist(), stops.tolist(), codes[starts].tolist(), strict=True
+                )
+            ]
+        for a, b, name in parts:
+            if runs and runs[-1][2] == name and runs[-1][1] == a:
+                runs[-1] = (runs[-1][0], b, name)
+            else:
+                runs.append((a, b, name))
+        off += n
+    return runs
+
+
 def group_rows(tags: Any) -> tuple[list[str], list[Any]]:
     """Tag names (in order of first appearance) and the rows of each: a ``slice`` when the
     tag's rows are one contiguous run (exports sorted by tag), else an index array."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
+    runs = tag_runs(tags)
+    if runs is not None and len({name for *_, name in runs}) == len(runs):
+        return [name for *_, name in runs], [slice(a, b) for a, b, _ in runs]
     col = tags.combine_chunks() if isinstance(tags, pa.ChunkedArray) else tags
     if not pa.types.is_dictionary(col.type):
         col = pc.dictionary_encode(tag_strings(col))

@@ -29,7 +29,7 @@ from .assemble import (
     summaries,
     wide_signals,
 )
-from .layout import Layout, detect_layout, group_rows, tag_mask, tag_strings
+from .layout import Layout, detect_layout, group_rows, tag_mask, tag_runs, tag_strings
 from .values import bool_array, good_samples
 
 __all__ = ["sniff", "read", "list_signals"]
@@ -267,6 +267,23 @@ def _wanted_part(t: Any, tag: str, wanted: Sequence[str]) -> Any:
     (an export sorted by tag), else a filtered copy."""
     import pyarrow as pa
 
+    runs = tag_runs(t.column(tag)) if t.num_rows else None
+    if runs is not None:  # (the runs from the chunks' codes: no mask of every row)
+        keep = set(wanted)
+        spans: list[list[int]] = []
+        for a, b, name in runs:
+            if name not in keep:
+                continue
+            if spans and spans[-1][1] == a:
+                spans[-1][1] = b
+            else:
+                spans.append([a, b])
+        if len(spans) == 1 and spans[0] == [0, t.num_rows]:
+            return t
+        if len(spans) <= 64:
+            return (
+                pa.concat_tables([t.slice(a, b - a) for a, b in spans]) if spans else t.slice(0, 0)
+            )
     m = tag_mask(t.column(tag), wanted)
     if m.all():
         return t

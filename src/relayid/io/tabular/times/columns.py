@@ -53,20 +53,59 @@ def _numeric_times(values: np.ndarray, valid: np.ndarray, unit: str | None) -> T
 
 
 def _timestamp_times(arr: Any) -> Times:
-    """An Arrow timestamp column: UTC if it has a time zone, else naive."""
+    """An Arrow timestamp column (an array or a chunked array): UTC if it has a time zone, else
+    naive."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
     t = arr.type
-    valid = np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
-    as_ns = arr if t.unit == "ns" else pc.cast(arr, pa.timestamp("ns", tz=t.tz))
-    ints = as_ns.cast(pa.int64())
-    if ints.null_count:
-        ints = ints.fill_null(0)
-    ns = np.asarray(arrow_numpy(ints), dtype=np.int64)
+    fast = _timestamp_ns(arr)
+    if fast is not None:
+        valid, ns = fast
+    else:
+        if isinstance(arr, pa.ChunkedArray):
+            arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
+        valid = (
+            np.ones(len(arr), dtype=bool)
+            if arr.null_count == 0
+            else np.asarray(arrow_numpy(arr.is_valid()), dtype=bool)
+        )
+        as_ns = arr if t.unit == "ns" else pc.cast(arr, pa.timestamp("ns", tz=t.tz))
+        ints = as_ns.cast(pa.int64())
+        if ints.null_count:
+            ints = ints.fill_null(0)
+        ns = np.asarray(arrow_numpy(ints), dtype=np.int64)
     return Times(
         "utc" if t.tz else "naive", valid, ns=ns, style=f"timestamp[{t.unit}]", zone=t.tz or None
     )
+
+
+#: nanoseconds a unit of an Arrow timestamp
+_UNIT_NS = {"s": NS, "ms": 1_000_000, "us": 1_000, "ns": 1}
+
+
+def _timestamp_ns(arr: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(valid, ns)`` of a timestamp column in s, ms or us without nulls: its chunks' int64
+    stamps scaled into one numpy array (one array of fresh pages, where the general way, the
+    chunks combined and then cast to ns by pyarrow, writes two: 41 MB of a month at 1 s);
+    None (the general way) for ns, nulls or a stamp past int64 nanoseconds (pyarrow's cast
+    raises on it)."""
+    import pyarrow as pa
+
+    if arr.null_count or arr.type.unit == "ns":
+        return None  # (ns: the general way is a view, or the chunks combined: no more)
+    chunks = arr.chunks if isinstance(arr, pa.ChunkedArray) else [arr]
+    scale = _UNIT_NS[arr.type.unit]
+    views = [arrow_numpy(ch.cast(pa.int64())) for ch in chunks]
+    lim = (2**63 - 1) // scale
+    if any(v.size and (int(v.min()) < -lim or int(v.max()) > lim) for v in views):
+        return None
+    ns = np.empty(len(arr), np.int64)
+    k = 0
+    for v in views:
+        np.multiply(v, scale, out=ns[k : k + v.size])
+        k += v.size
+    return np.ones(ns.size, dtype=bool), ns
 
 
 def _duration_times(arr: Any) -> Times:

@@ -31,11 +31,11 @@ def parse_times(arr: Any, *, path: str, name: str, unit: str | None = None) -> T
     import pyarrow as pa
     import pyarrow.compute as pc
 
+    if pa.types.is_timestamp(arr.type):  # (its chunks converted into one array there)
+        return _timestamp_times(arr)
     if isinstance(arr, pa.ChunkedArray):
         arr = arr.combine_chunks() if arr.num_chunks != 1 else arr.chunk(0)
     t = arr.type
-    if pa.types.is_timestamp(t):
-        return _timestamp_times(arr)
     if pa.types.is_date(t):
         ts = pc.cast(pc.cast(arr, pa.date32()), pa.timestamp("s"))
         return parse_times(ts, path=path, name=name)
