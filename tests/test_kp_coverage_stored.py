@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from relayid.analyze import analyze
 from relayid.io.archive import store_series
@@ -110,3 +111,77 @@ def test_the_crossings_common_error_is_the_error_the_joint_fit_alone_misses():
     assert z_fit > 2.0, z_fit
     assert 0.7 < z_all < 1.4, z_all
     assert float(np.median(common / parts[:, 0])) > 1.0  # the common error dominates here
+
+
+def _switch_slopes(bias: float, sigma: float) -> dict[int, float]:
+    """``|dy/dt|`` at the relay's rising (+1) and falling (-1) switches, noise-free."""
+    Ku, wu = PLANT.ultimate()
+    pu = 2 * math.pi / wu
+    relay = Relay(h=1.0, delta_i=bias, hysteresis=3 * sigma)
+    sim = simulate(
+        PLANT, relay, duration=20 * pu, scan_time=0.05, u0=50.0, y0=20.0, pre_time=5 * pu
+    )
+    du = np.diff(sim.u)
+    k = np.nonzero(du)[0]
+    dy = np.abs(np.gradient(sim.y, sim.t))
+    return {d: float(np.median(dy[k[np.sign(du[k]) == d]])) for d in (1, -1)}
+
+
+@pytest.mark.parametrize(("noise", "every"), [(0.02, 10), (0.05, 5)])
+def test_the_switching_levels_error_is_the_one_level_sd_gives(noise: float, every: int):
+    """The crossings' error common to a direction, from its switching level
+    (``relayid.fit.instants.level_sd``): over 30 seeds of the FOPDT stored every ``every``-th
+    scan (bias 0.05), the levels :func:`relayid.segment.find_relay_tests` estimated from the
+    brackets against the relay's true ones (``delta_i +- hysteresis``), in noise standard
+    deviations.  Their spread about their mean is the one ``level_sd`` gives from where the
+    crossings fell in their brackets (measured 2026-12-25: 0.74 and 0.60 against 0.75 and 0.60
+    every 10th at N/S 2 %; 0.33 and 0.30 against 0.26 and 0.26 every 5th at N/S 5 %), within
+    0.75-1.35 (30 seeds: the spread's own error is about 13 %), and their mean (the early
+    switch on a noisy ``e``, the crossings' bias) within one noise standard deviation."""
+    from relayid.fit.instants import level_sd
+    from relayid.segment import find_relay_tests
+
+    Ku, wu = PLANT.ultimate()
+    pu = 2 * math.pi / wu
+    bias, sigma = 0.05, noise * 4 / (math.pi * Ku)
+    slope = _switch_slopes(bias, sigma)
+    errs: dict[int, list[float]] = {1: [], -1: []}
+    pred: dict[int, list[float]] = {1: [], -1: []}
+    for seed in range(1, 31):
+        relay = Relay(h=1.0, delta_i=bias, hysteresis=3 * sigma)
+        sim = simulate(
+            PLANT,
+            relay,
+            duration=20 * pu,
+            scan_time=0.05,
+            u0=50.0,
+            y0=20.0,
+            pre_time=5 * pu,
+            noise_std=sigma,
+            seed=seed,
+        )
+        rule = f"every:{every}"
+        st = store_series(sim.t, {"u": (sim.u, rule), "y": (sim.y, rule)})
+        rec = Recording(
+            {
+                "u": Signal(st["u"][0], st["u"][1], "u", kind="step"),
+                "y": Signal(st["y"][0], st["y"][1], "y"),
+            },
+            SourceInfo(f"levels-{seed}", "simulation"),
+        )
+        t = max(find_relay_tests(rec), key=lambda t: t.switches_up.size)
+        geo = t.switch_geometry
+        assert geo is not None  # the instants were reconstructed
+        for d, br, sw, level, true in (
+            (1, geo.up, t.switches_up, geo.level_up, bias + 3 * sigma),
+            (-1, geo.down, t.switches_down, geo.level_down, bias - 3 * sigma),
+        ):
+            nt = sigma / slope[d]
+            m = min(sw.size, br.t_lo.size)
+            pred[d].append(level_sd((sw[:m] - br.t_lo[:m]) / nt, (br.t_hi[:m] - sw[:m]) / nt))
+            errs[d].append((level - true) / sigma)
+    for d in (1, -1):
+        e, p = np.array(errs[d]), np.array(pred[d])
+        ratio = float(np.std(e, ddof=1) / np.sqrt(np.mean(p**2)))
+        assert 0.75 < ratio < 1.35, (d, ratio)
+        assert abs(float(np.mean(e))) < 1.0, (d, float(np.mean(e)))

@@ -171,7 +171,17 @@ def _kp_range_fitted(t: RelayTest, fitted: ModelFit, kp: float, su: float) -> _K
             for k, v in zip(("fit", "crossing_scatter", "crossing_common"), parts, strict=True)
         },
     }
-    return info, (1.96 * se, 1.96 * se), (su - 1.96 * su_se, su + 1.96 * su_se)
+    su_lo, su_hi = su - 1.96 * su_se, su + 1.96 * su_se
+    # the instants' error sits in the denominator of ``Kp = int y / int u``: the true gain is
+    # ``kp su / su_true``, so its range is ``kp su / [su_hi, su_lo]`` (Fieller's, for an exact
+    # numerator), wider on the side of a smaller input area; only where the area's range
+    # keeps its sign (else undetermined, by the caller)
+    if su_lo * su_hi > 0:
+        lo, hi = sorted((kp * su / su_lo, kp * su / su_hi))
+        rng = (kp - lo, hi - kp)
+    else:
+        rng = (1.96 * se, 1.96 * se)
+    return info, rng, (su_lo, su_hi)
 
 
 def _kp_range_corners(t: RelayTest, r: Recording, kp_at: Any, kp: float) -> _KpRange | None:

@@ -40,6 +40,9 @@ class InstantCovariance:
     #: the noise of ``y`` over the slope of the model's ``y`` at each instant [s]: what the
     #: noise does to a crossing's time
     noise_time: np.ndarray | None = None
+    #: each instant's reconstructed crossing's time from the start and to the end of its log
+    #: interval (the bracket it was found in) [s], ``(m, 2)``
+    bracket_gaps: np.ndarray | None = None
 
     def var(self, g: np.ndarray) -> float:
         """The variance of ``g . s`` [s^2 g^2]."""
@@ -62,11 +65,16 @@ class InstantCovariance:
         independent, of standard deviation ``sqrt(s2 / prior_w2)``.  Their errors are
         ``e_j + c_dir``: a scatter ``e_j`` (measured here by the spread of the fitted shifts
         within each direction; its part counted where it exceeds the prior's) and an error
-        ``c_dir`` shared by every crossing of a direction: a part that varies from test to
-        test, independent between the directions, of :data:`CROSSING_COMMON` ``[0]`` times
-        that spread, and an early bias (the relay switched on a noisy ``e``) of ``[1]`` times
-        the time the noise of ``y`` moves a crossing by (``noise_time``, its median over the
-        direction), the same factor for both directions.  A shift of every switch alike
+        ``c_dir`` shared by every crossing of a direction.  Its part that varies from test to
+        test is the error of the direction's switching level: every crossing is found where
+        ``y`` crosses one level estimated from the noisy brackets of all switches of the
+        direction (:func:`relayid.switching.bracket_level`), so its error ``dL`` moves them
+        all by ``dL / |dy/dt|``; ``dL``'s standard deviation is that estimator's
+        (:func:`level_sd`, from where the crossings lie in their brackets, in noise times),
+        independent between the directions.  On top, an early bias (the relay switched on a
+        noisy ``e``) of :data:`CROSSING_COMMON` times the time the noise of ``y`` moves a
+        crossing by (``noise_time``, its median over the direction), the same factor for
+        both directions.  A shift of every switch alike
         moves the periods' windows with them and leaves ``Kp``: only the rising switches'
         shift against the falling ones' counts, so where the two directions' slopes are
         alike (a small input bias) the bias cancels.  The estimate moves
@@ -88,24 +96,63 @@ class InstantCovariance:
             spread = float(np.var(sh, ddof=1)) if sh.size > 2 else 0.0
             scatter += float(np.sum(wq[sel] ** 2 * (np.maximum(spread, assumed) - assumed)))
             pull[d] = float(np.sum(wq[sel]))  # what the direction's common shift moves g.s by
-            v_r[d] = CROSSING_COMMON[0] ** 2 * spread
             nt[d] = 0.0 if self.noise_time is None else float(np.median(self.noise_time[sel]))
+            v_r[d] = self._level_var(sel)
         # a shift of every switch alike moves the windows with them (Kp unchanged): only the
         # rising switches' shift against the falling ones' counts, ``(c_up - c_dn) dW / 2``
         dw = 0.5 * (pull[1] - pull[-1])
-        bias = CROSSING_COMMON[1] * min(abs(nt[1] - nt[-1]), 1e150) * dw
+        bias = CROSSING_COMMON * min(abs(nt[1] - nt[-1]), 1e150) * dw
         return base, scatter, (v_r[1] + v_r[-1]) * dw**2 + bias**2
 
+    def _level_var(self, sel: np.ndarray) -> float:
+        """The variance [s^2] of the crossings' common time error from the error of their
+        direction's switching level (the ``sel`` instants'), in their median noise time."""
+        if self.bracket_gaps is None or self.noise_time is None:
+            return 0.0
+        nt = self.noise_time[sel]
+        if not np.all(nt > 0):
+            return 0.0
+        gaps = np.clip(self.bracket_gaps[sel], 0.0, None) / nt[:, None]
+        return (level_sd(gaps[:, 0], gaps[:, 1]) * float(np.median(nt))) ** 2
 
-#: the error shared by the reconstructed crossings of one direction
-#: (:meth:`InstantCovariance.crossing_parts`): ``[0]`` times the spread of the fitted shifts
-#: within the direction (independent between the directions), and an early bias of ``[1]``
-#: times the time the noise of y moves a crossing by (one factor for both directions).
-#: Measured against the simulated switches of the coverage_stored grid: each direction's mean
-#: crossing error was 0.34-0.90 of the crossings' scatter early and varied by 0.2-0.6 of it;
-#: the factors were set on the standardised Kp errors of the FOPDT every 10th scan at N/S 2 %
-#: (bias 0.05 h and 0.25 h) and every 5th at N/S 5 % (bias 0.25 h): see docs/method.md
-CROSSING_COMMON = (0.3, 1.0)
+
+#: the early bias of the reconstructed crossings of one direction
+#: (:meth:`InstantCovariance.crossing_parts`), in times the time the noise of y moves a
+#: crossing by (one factor for both directions).  Measured against the simulated switches of
+#: the coverage_stored grid: each direction's mean crossing error was 0.34-0.90 of the
+#: crossings' scatter early; set on the standardised Kp errors of the FOPDT every 10th scan at
+#: N/S 2 % (bias 0.05 h and 0.25 h) and every 5th at N/S 5 % (bias 0.25 h): see docs/method.md
+CROSSING_COMMON = 1.0
+
+#: draws of the simulation of the switching level's estimator (:func:`level_sd`)
+LEVEL_DRAWS = 2000
+
+
+def level_sd(before: np.ndarray, after: np.ndarray) -> float:
+    """The standard deviation, in noise standard deviations of ``y``, of the switching level
+    that :func:`relayid.switching.bracket_level` estimates from the brackets of one
+    direction, their crossings ``before`` and ``after`` noise times from the brackets' ends
+    (the time from the end over ``sigma_y / |de/dt|``).
+
+    Each bracket's ends are samples of ``y``: ``e`` at them is the level minus (plus) the
+    slope times the time from the end to the crossing, plus the noise ``sigma_y``; the
+    estimate is the middle of the brackets' intersection, or the median of their midpoints
+    when the noise leaves it empty.  Its spread is that of extremes over the brackets, not
+    ``1/sqrt(n)`` of one, and depends on where the crossings fall in their brackets (the
+    log's phases against the relay's: spread evenly by a period the log interval does not
+    divide, or all alike by one it does).  By simulation of the noise at the brackets' ends,
+    the crossings where they were reconstructed; seeded: the same inputs give the same
+    value."""
+    before, after = np.asarray(before, float), np.asarray(after, float)
+    n = before.size
+    if n < 1 or not (np.all(np.isfinite(before)) and np.all(np.isfinite(after))):
+        return 0.0
+    rng = np.random.default_rng(20261225)
+    lo = -before + rng.standard_normal((LEVEL_DRAWS, n))
+    hi = after + rng.standard_normal((LEVEL_DRAWS, n))
+    top, bottom = lo.max(axis=1), hi.min(axis=1)
+    est = np.where(top <= bottom, 0.5 * (top + bottom), np.median(0.5 * (lo + hi), axis=1))
+    return float(np.std(est))
 
 
 def _fit_with_instants(
@@ -157,6 +204,7 @@ def _fit_with_instants(
             direction=np.sign(P.dv_m),
             shift=np.array(z[npar : npar + m]),
             noise_time=_noise_time(structure, z, P, max(noise_std, resolution)),
+            bracket_gaps=np.c_[P.base - P.ev.lo, P.ev.hi - P.base],
         )
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None)) if cov is not None else np.full(p, math.nan)
     quality = _oe_quality(ssr, n, p, scale, resolution, int(res.nfev), bool(res.status > 0))
