@@ -19,9 +19,11 @@ swinging-door) at N/S 1 % and input bias 0.25 a.
 Run:  python benchmarks/coverage_stored.py [--seeds 200] [--jobs 2] [--cache DIR]
       python benchmarks/coverage_stored.py --kinds [--seeds 40] [--noise 0.01]
 
-``--cache DIR`` keeps each cell's results by seed in DIR (seeds already there are not run
-again), so that the grid can be run in bursts and topped up; ``--cells`` runs only some cells
-(``fo:2:10:0.05``: plant, N/S in %, storage step, bias; comma-separated, ``*`` for any part);
+``--cache DIR`` keeps each cell's results by seed in DIR/v-<code version> (seeds already there
+are not run again), so that the grid can be run in bursts and topped up; the version is a
+digest of relayid's source and the simulation, so results of other code are never mixed in;
+``--cells`` runs only some cells (``fo:2:10:0.05``: plant, N/S in %, storage step, bias;
+comma-separated, ``*`` for any part);
 ``--cell-seeds fo:2:10:0.05=200`` gives some cells another number of seeds.
 """
 
@@ -29,6 +31,8 @@ from __future__ import annotations
 
 import argparse
 import fnmatch
+import hashlib
+import inspect
 import json
 import math
 import sys
@@ -187,6 +191,26 @@ GRID_HEADER = [
 ]
 
 
+def code_version() -> str:
+    """A digest of what a seed's result depends on: every source file of relayid, the
+    simulation of accuracy_sampling.py and this grid's log and reading code.  The cache keeps
+    each version's results in its own folder, so that results of other code are never mixed
+    in (a change anywhere in the package starts a new folder)."""
+    import accuracy_sampling
+
+    import relayid
+
+    h = hashlib.sha256()
+    root = Path(relayid.__file__).resolve().parent
+    for f in sorted(root.rglob("*.py")):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    h.update(Path(accuracy_sampling.__file__).read_bytes())
+    for fn in (grid_log, grid_one):
+        h.update(inspect.getsource(fn).encode())
+    h.update(repr((GRID_PLANTS, PERIODS, BASELINE_PERIODS)).encode())
+    return h.hexdigest()[:16]
+
+
 def cells(select: str | None) -> list[tuple[str, int, int, float]]:
     out = [(p, n, k, b) for p in GRID_PLANTS for n in NOISES for k in STEPS for b in BIASES]
     if select:
@@ -197,7 +221,8 @@ def cells(select: str | None) -> list[tuple[str, int, int, float]]:
 
 def run_grid(args: argparse.Namespace) -> None:
     todo = cells(args.cells)
-    cache = Path(args.cache) if args.cache else None
+    version = code_version()
+    cache = Path(args.cache) / f"v-{version}" if args.cache else None
     results: dict[str, list[dict | None]] = {}
     extra = dict(kv.split("=") for kv in args.cell_seeds.split(",")) if args.cell_seeds else {}
     extra = {k: int(v) for k, v in extra.items()}
@@ -207,6 +232,10 @@ def run_grid(args: argparse.Namespace) -> None:
             f = cache / f"{key.replace(':', '_')}.json" if cache else None
             done: dict[str, dict | None] = json.loads(f.read_text()) if f and f.is_file() else {}
             n_seeds = extra.get(key, args.seeds)
+            if args.cached_only:  # the seeds 1..n the cache holds for this code, none run
+                n_seeds = min(n_seeds, next(s for s in range(1, 10**6) if str(s) not in done) - 1)
+                if not n_seeds:
+                    continue
             seeds = [s for s in range(1, n_seeds + 1) if str(s) not in done]
             for _k, s, r in ex.map(grid_one, [(*c, s) for s in seeds], chunksize=2):
                 done[str(s)] = r
@@ -214,12 +243,15 @@ def run_grid(args: argparse.Namespace) -> None:
                 f.parent.mkdir(parents=True, exist_ok=True)
                 f.write_text(json.dumps(done))
             results[key] = [done[str(s)] for s in range(1, n_seeds + 1)]
+    counts = sorted({len(v) for v in results.values()})
+    seeds = f"{args.seeds} seeds a cell" if not args.cached_only else "seeds a cell as cached"
     print(
-        f"Coverage of the 95 % intervals on stored logs, {args.seeds} seeds a cell"
+        f"Coverage of the 95 % intervals on stored logs, {seeds}"
         + "".join(f" ({k}: {v})" for k, v in extra.items())
+        + (f" (n = {', '.join(map(str, counts))}; the seed count is in each row)" if counts else "")
         + ", relay h = 1 "
         f"with hysteresis 3 sigma, {PERIODS} periods after a {BASELINE_PERIODS}-period baseline, "
-        f"149 scans a period; {machine()}"
+        f"149 scans a period; code {version}; {machine()}"
     )
     print()
     rows = [
@@ -361,6 +393,12 @@ def main() -> None:
     ap.add_argument("--cache", help="a folder keeping each cell's results (grid)")
     ap.add_argument("--cells", help="only these cells (grid): plant:noise:step:bias patterns")
     ap.add_argument("--cell-seeds", help="CELL=N,...: other seed counts for some cells (grid)")
+    ap.add_argument(
+        "--cached-only",
+        action="store_true",
+        help="run nothing: the table of the seeds the cache holds for this code (grid; the "
+        "seeds 1..n without a gap, up to --seeds or --cell-seeds; cells with none left out)",
+    )
     args = ap.parse_args()
     if args.kinds:
         args.seeds = args.seeds or 40
