@@ -2,9 +2,9 @@
 
 The recording: 30 days of one loop at 1 s (2.59 M samples a tag) under normal operation (u
 held by a PI controller: a slow random walk of 0.05 % around 40 %, y its noisy response around
-80), with four relay tests on days 3, 10, 17 and 24, each simulated by ``relayid.simulate`` on
-``2 e^-20s/(120s+1)`` with PI operation an hour before and after (process gains 2.0, 2.2, 2.4,
-2.6 as an exchanger fouls).  It is written twice:
+80), with four relay tests on days 3, 10, 17 and 24, each of 12 periods simulated by
+``relayid.testing.coarse_relay_test`` on ``2 e^-20s/(120s+1)`` with PI operation an hour
+before and after (process gains 2.0, 2.2, 2.4, 2.6 as an exchanger fouls).  It is written twice:
 
 * a wide CSV (ISO 8601 timestamps, ``TIC.OP``, ``TIC.PV``);
 * a plant-wide long Parquet of 100 tags (``tag``, ``time``, ``value``): the loop's two tags at
@@ -51,7 +51,7 @@ def _loop_signals():  # type: ignore[no-untyped-def]
     import numpy as np
 
     from relayid.plant import Plant
-    from relayid.simulate import Relay, simulate
+    from relayid.testing import coarse_relay_test
 
     n = DAYS * 86400
     t = np.arange(n, dtype=np.float64)
@@ -65,21 +65,7 @@ def _loop_signals():  # type: ignore[no-untyped-def]
     y = 80.0 + 0.002 * rng.standard_normal(n)
     for day, gain in zip(TEST_DAYS, GAINS, strict=True):
         plant = Plant.fopdt(gain, 120.0, 20.0)
-        Ku, wu = plant.ultimate()
-        a = 8.0 / (math.pi * Ku)
-        sim = simulate(
-            plant,
-            Relay(h=2.0, delta_i=0.25 * a),
-            duration=12 * 2 * math.pi / wu,
-            scan_time=1.0,
-            u0=40.0,
-            y0=80.0,
-            pre_time=3600.0,
-            post_time=3600.0,
-            noise_std=0.002,
-            normal_pi=(0.5 / gain, 120.0),
-            seed=day,
-        )
+        sim = coarse_relay_test(plant, (0.5 / gain, 120.0), periods=12, seed=day)
         i0 = day * 86400
         k = min(sim.t.size, n - i0)
         u[i0 : i0 + k] = sim.u[:k]

@@ -31,7 +31,6 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import math  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -49,32 +48,14 @@ CASES = {
 
 
 def recording(name: str) -> Any:
-    """The 20-period test of case ``name``, logged at 1 s."""
+    """The 20-period test of case ``name``, logged at 1 s
+    (:func:`relayid.testing.coarse_relay_recording`)."""
     from relayid.plant import Plant
-    from relayid.records import Recording, Signal, SourceInfo
-    from relayid.simulate import Relay, simulate
+    from relayid.testing import coarse_relay_recording
 
     kind, p = CASES[name]
     plant = Plant.fopdt(*p) if kind == "fopdt" else Plant.sopdt(*p)
-    Ku, wu = plant.ultimate()
-    a = 8.0 / (math.pi * Ku)
-    sim = simulate(
-        plant,
-        Relay(h=2.0, delta_i=0.25 * a),
-        duration=20 * 2 * math.pi / wu,
-        scan_time=1.0,
-        u0=40.0,
-        y0=80.0,
-        pre_time=3600.0,
-        post_time=3600.0,
-        noise_std=0.002,
-        normal_pi=(0.5 / p[0], p[1]),
-        seed=3,
-    )
-    return Recording(
-        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
-        SourceInfo("sim", "simulation"),
-    )
+    return coarse_relay_recording(plant, (0.5 / p[0], p[1]))
 
 
 def measure(name: str, repeat: int) -> dict[str, Any]:

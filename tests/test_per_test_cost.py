@@ -1,16 +1,13 @@
 """The per-test cost work of issue 35: the exact event Jacobians of the integrating
 structures, and a misfit structure fitted without the joint fit of the switch instants."""
 
-import math
-
 import numpy as np
 import pytest
 
 from relayid.analyze import analyze
 from relayid.fit import event_response, event_response_jac
 from relayid.plant import Plant
-from relayid.records import Recording, Signal, SourceInfo
-from relayid.simulate import Relay, simulate
+from relayid.testing import coarse_relay_recording
 
 
 @pytest.mark.parametrize(("structure", "x"), [("ipdt", [0.3, 4.2]), ("foipdt", [0.3, 7.0, 4.2])])
@@ -42,26 +39,7 @@ def test_an_integrating_jacobian_at_a_zero_lag_is_left_to_differences():
 
 def test_a_misfit_fopdt_of_a_coarse_sopdt_log_is_fitted_held_and_the_sopdt_holds_the_truth():
     # bench_per_test.py's SOPDT test: 20 periods logged at 1 s, no scan known
-    plant = Plant.sopdt(1.5, 60.0, 15.0, 10.0)
-    Ku, wu = plant.ultimate()
-    a = 8.0 / (math.pi * Ku)
-    sim = simulate(
-        plant,
-        Relay(h=2.0, delta_i=0.25 * a),
-        duration=20 * 2 * math.pi / wu,
-        scan_time=1.0,
-        u0=40.0,
-        y0=80.0,
-        pre_time=3600.0,
-        post_time=3600.0,
-        noise_std=0.002,
-        normal_pi=(0.5 / 1.5, 60.0),
-        seed=3,
-    )
-    rec = Recording(
-        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
-        SourceInfo("sim", "simulation"),
-    )
+    rec = coarse_relay_recording(Plant.sopdt(1.5, 60.0, 15.0, 10.0), (0.5 / 1.5, 60.0))
     test = analyze(rec, jobs=1).to_dict()["tests"][0]
     assert test["recommended"]["structure"] == "sopdt"
     oe = {m["structure"]: m for m in test["models"] if m["method"] == "output-error"}

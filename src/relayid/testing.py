@@ -12,6 +12,11 @@ the header stamp and the log time can be told apart).
 Writers used: ``mcap_ros2.writer`` (ROS 2 CDR in MCAP), ``mcap.writer`` (JSON, protobuf),
 ``rosbags.rosbag1.Writer`` and ``rosbags.rosbag2.Writer``; and ``openpyxl`` for a PI DataLink
 workbook (:func:`write_datalink_xlsx`).
+
+And the coarse relay test of the per-test benchmarks (:func:`coarse_relay_test`,
+:func:`coarse_relay_recording`): a relay test on a plant logged at 1 s, as
+``benchmarks/bench_per_test.py``, ``benchmarks/bench_long_export.py`` and
+``tests/test_per_test_cost.py`` use it.
 """
 
 from __future__ import annotations
@@ -23,9 +28,14 @@ import re
 import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .plant import Plant
+    from .records import Recording
+    from .simulate import Simulation
 
 __all__ = [
     "CHROMIUM",
@@ -37,6 +47,8 @@ __all__ = [
     "write_rosbag2",
     "write_datalink_xlsx",
     "DATALINK_TITLES",
+    "coarse_relay_test",
+    "coarse_relay_recording",
 ]
 
 Series = Mapping[str, tuple[Any, Any]]
@@ -488,3 +500,47 @@ def write_datalink_xlsx(
     for (cell,) in ws.iter_rows(min_row=len(titles) + 2, min_col=1, max_col=1):
         cell.number_format = "yyyy-mm-dd hh:mm:ss.000"
     wb.save(os.fspath(path))
+
+
+def coarse_relay_test(
+    plant: Plant, pi: tuple[float, float], *, periods: int = 20, seed: int = 3
+) -> Simulation:
+    """A relay test of ``periods`` periods on ``plant`` logged at 1 s with no scan known: an
+    input-biased relay (``h`` 2, ``delta_i`` a quarter of the amplitude ``a = 8 / (pi Ku)``
+    the ideal relay would give), ``u0`` 40, ``y0`` 80, noise 0.002 (``seed``), an hour of
+    operation under the PI controller ``pi`` (gain, integral time [s]) before and after.  The
+    per-test cost benchmark's tests (20 periods, seed 3) and the month export's four (12
+    periods, seeded by their day) are these."""
+    import math
+
+    from .simulate import Relay, simulate
+
+    Ku, wu = plant.ultimate()
+    a = 8.0 / (math.pi * Ku)
+    return simulate(
+        plant,
+        Relay(h=2.0, delta_i=0.25 * a),
+        duration=periods * 2 * math.pi / wu,
+        scan_time=1.0,
+        u0=40.0,
+        y0=80.0,
+        pre_time=3600.0,
+        post_time=3600.0,
+        noise_std=0.002,
+        normal_pi=pi,
+        seed=seed,
+    )
+
+
+def coarse_relay_recording(
+    plant: Plant, pi: tuple[float, float], *, periods: int = 20, seed: int = 3
+) -> Recording:
+    """:func:`coarse_relay_test` as a :class:`relayid.records.Recording` (``u`` a step
+    signal, ``y``; no setpoint)."""
+    from .records import Recording, Signal, SourceInfo
+
+    sim = coarse_relay_test(plant, pi, periods=periods, seed=seed)
+    return Recording(
+        {"u": Signal(sim.t, sim.u, "u", kind="step"), "y": Signal(sim.t, sim.y, "y")},
+        SourceInfo("sim", "simulation"),
+    )
