@@ -17,7 +17,9 @@ the median of ``--repeat`` runs, and the number of model fits it ran (frequency,
 output-error, joint).  With
 ``--baseline SRC`` the same in a child process on another relayid source tree (``SRC`` holding
 ``relayid/``), interleaved run by run, so that the two share the machine's load; the ratio is
-taken within the run.  The machine's load average is printed before and after.
+taken within the run.  The recordings are made once, by this tree's
+``relayid.testing.coarse_relay_recording``, and handed to every child as arrays (a baseline
+may predate that function).  The machine's load average is printed before and after.
 
     python benchmarks/bench_per_test.py [--repeat N] [--baseline SRC]
 """
@@ -31,9 +33,11 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import shutil  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
@@ -58,8 +62,31 @@ def recording(name: str) -> Any:
     return coarse_relay_recording(plant, (0.5 / p[0], p[1]))
 
 
-def measure(name: str, repeat: int) -> dict[str, Any]:
-    """CPU seconds of ``repeat`` warm analyses of case ``name`` and the fits one ran."""
+def _save(name: str, path: str) -> None:
+    """The recording of case ``name`` in ``path`` (``.npz``: t, u, y), for the children."""
+    import numpy as np
+
+    rec = recording(name)
+    np.savez(path, t=rec.u.t, u=rec.u.values, ty=rec.y.t, y=rec.y.values)
+
+
+def _load(path: str) -> Any:
+    """The recording saved by :func:`_save` (with any relayid: a baseline may predate
+    ``relayid.testing.coarse_relay_recording``)."""
+    import numpy as np
+
+    from relayid.records import Recording, Signal, SourceInfo
+
+    d = np.load(path)
+    return Recording(
+        {"u": Signal(d["t"], d["u"], "u", kind="step"), "y": Signal(d["ty"], d["y"], "y")},
+        SourceInfo("sim", "simulation"),
+    )
+
+
+def measure(name: str, repeat: int, data: str | None = None) -> dict[str, Any]:
+    """CPU seconds of ``repeat`` warm analyses of case ``name`` (its recording read from
+    ``data`` when given) and the fits one ran."""
     import importlib
 
     from relayid import fit
@@ -70,7 +97,7 @@ def measure(name: str, repeat: int) -> dict[str, Any]:
     except ModuleNotFoundError:
         output_error = fit
 
-    rec = recording(name)
+    rec = _load(data) if data else recording(name)
     analyze(rec, jobs=1)  # (warm: imports, caches)
     calls = [0]
     # each fit patched where its caller reads it (identify: fit.fit_frequency; fit_output_error:
@@ -104,10 +131,10 @@ def measure(name: str, repeat: int) -> dict[str, Any]:
     return {"cpu": cpu, "fits": calls[0], "recommended": rec_m["structure"] if rec_m else "none"}
 
 
-def _child(name: str, repeat: int, src: str) -> dict[str, Any]:
+def _child(name: str, repeat: int, src: str, data: str) -> dict[str, Any]:
     env = {**os.environ, "PYTHONPATH": src}
     out = subprocess.run(
-        [sys.executable, __file__, "--child", name, "--repeat", str(repeat)],
+        [sys.executable, __file__, "--child", name, "--repeat", str(repeat), "--data", data],
         check=True,
         capture_output=True,
         text=True,
@@ -124,12 +151,19 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--baseline", help="another relayid source tree (holding relayid/)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--data", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        print(json.dumps(measure(args.child, args.repeat)))
+        print(json.dumps(measure(args.child, args.repeat, args.data)))
         return
-    load0 = os.getloadavg()
     src = str(Path(__file__).resolve().parent.parent / "src")
+    sys.path.insert(0, src)  # (the recordings made by this tree's relayid.testing)
+    tmp = tempfile.mkdtemp(prefix="per_test_")
+    data = {}
+    for k, name in enumerate(CASES):
+        data[name] = os.path.join(tmp, f"case{k}.npz")
+        _save(name, data[name])
+    load0 = os.getloadavg()
     rows = []
     for name in CASES:
         new: list[float] = []
@@ -137,11 +171,11 @@ def main() -> None:
         fits = base_fits = 0
         recm = ""
         for _ in range(args.repeat):  # interleaved: one run of each in turn
-            got = _child(name, 1, src)
+            got = _child(name, 1, src, data[name])
             new += got["cpu"]
             fits, recm = got["fits"], got["recommended"]
             if args.baseline:
-                old = _child(name, 1, args.baseline)
+                old = _child(name, 1, args.baseline, data[name])
                 base += old["cpu"]
                 base_fits = old["fits"]
         row: list[object] = [name, recm, fits, min(new), statistics.median(new)]
@@ -158,6 +192,7 @@ def main() -> None:
     if args.baseline:
         head += ["baseline fits", "baseline best [s]", "baseline median [s]", "ratio (best)"]
     print(table(head, rows))
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":

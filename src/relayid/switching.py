@@ -206,7 +206,11 @@ def bracket_level(br: Brackets, rising: bool) -> float:
 
 
 def _first_past(
-    g: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray, sections: int = 16
+    g: Callable[..., np.ndarray],
+    a: np.ndarray,
+    b: np.ndarray,
+    sections: int = 16,
+    arg: np.ndarray | None = None,
 ) -> np.ndarray:
     """For brackets with ``g(a) <= 0 < g(b)``, the first time past the first crossing of
     ``g`` in each (``g > 0`` there), to the float resolution of the times.
@@ -214,7 +218,8 @@ def _first_past(
     Multisection, vectorised over the brackets: each step evaluates ``sections - 1`` points
     inside every bracket in one call of ``g`` and keeps the section of the first sign change
     (a 1 s bracket in 8 calls where 50 halvings made 50; the cost is the calls, not the
-    points)."""
+    points).  With ``arg`` (one value a bracket) ``g`` is called as ``g(q, arg_q)``, each
+    point with its bracket's value (brackets of several problems in one multisection)."""
     a, b = a.astype(float).copy(), b.astype(float).copy()
     tol = 4.0 * np.finfo(float).eps * np.maximum(np.abs(a), np.abs(b))
     frac = np.arange(1, sections) / sections
@@ -222,7 +227,8 @@ def _first_past(
     while live.size:
         al, bl = a[live], b[live]
         q = al[:, None] + (bl - al)[:, None] * frac[None, :]
-        past = np.c_[g(q.ravel()).reshape(q.shape) > 0, np.ones(live.size, bool)]
+        gq = g(q.ravel()) if arg is None else g(q.ravel(), np.repeat(arg[live], sections - 1))
+        past = np.c_[gq.reshape(q.shape) > 0, np.ones(live.size, bool)]
         k = np.argmax(past, axis=1)  # the first section end past the level
         q = np.c_[al, q, bl]
         rows = np.arange(live.size)
@@ -236,7 +242,7 @@ def _first_past(
 def reconstruct(
     rec: Recording,
     br: Brackets,
-    level: float,
+    level: float | np.ndarray,
     direction: int,
     y0: float,
     action: int,
@@ -251,7 +257,8 @@ def reconstruct(
     times: the first time past the level's first crossing in the bracket; a bracket whose
     ends do not straddle the level (noise) keeps the end that is on the far side.  With the
     controller's ``scan`` the instant is moved to the first scan at or after the crossing,
-    counted back from the logged switch (which is on a scan).
+    counted back from the logged switch (which is on a scan).  ``level`` may be an array,
+    one level a bracket (:func:`reconstruct_levels`).
     """
     yf = y_interpolant(rec.y, cubic)
     lo = br.t_lo.astype(float).copy()
@@ -263,13 +270,42 @@ def reconstruct(
     out[early] = lo[early]
     todo = (s_lo <= 0) & (s_hi > 0)
     out[todo] = _first_past(
-        lambda q: direction * (error_at(rec, yf, q, y0, action) - level), lo[todo], hi[todo]
+        lambda q, lev: direction * (error_at(rec, yf, q, y0, action) - lev),
+        lo[todo],
+        hi[todo],
+        arg=np.broadcast_to(np.asarray(level, float), lo.shape)[todo],
     )
     if scan is not None and scan > 0:
         back = np.floor((br.t_hi - out) / scan + 1e-9)
         out = np.maximum(br.t_hi - back * scan, br.t_lo + 1e-12 * scan)
     out_: np.ndarray = out
     return out_
+
+
+def reconstruct_levels(
+    rec: Recording,
+    br: Brackets,
+    levels: np.ndarray,
+    direction: int,
+    y0: float,
+    action: int,
+    *,
+    cubic: bool,
+    scan: float | None = None,
+) -> np.ndarray:
+    """:func:`reconstruct` at each of ``levels`` [y] (a row a level, ``(levels, brackets)``
+    [s]), in one multisection over every bracket at every level: the same instants as one
+    call a level (each bracket's search is its own), in a third of the calls of ``y``'s
+    interpolant for three levels."""
+    levels = np.asarray(levels, float)
+    k, n = levels.size, br.t_lo.size
+    tiled = Brackets(
+        np.tile(br.t_lo, k), np.tile(br.t_hi, k), np.tile(br.e_lo, k), np.tile(br.e_hi, k)
+    )
+    out = reconstruct(
+        rec, tiled, np.repeat(levels, n), direction, y0, action, cubic=cubic, scan=scan
+    )
+    return out.reshape(k, n)
 
 
 def relay_u(rec: Recording, test: RelayTest) -> Recording:
@@ -353,6 +389,31 @@ def events_at_levels(rec: Recording, test: RelayTest, ev, level_up: float, level
     dn = reconstruct(
         rec, geo.down, level_down, -1, geo.y0, geo.action, cubic=geo.cubic, scan=geo.scan
     )
+    return _with_switches(ev, up, dn)
+
+
+def events_at_level_pairs(rec: Recording, test: RelayTest, ev, pairs):  # type: ignore[no-untyped-def]
+    """:func:`events_at_levels` at each ``(level_up, level_down)`` of ``pairs``, as a dict by
+    pair: each distinct level of a direction reconstructed once, all of a direction in one
+    multisection (:func:`reconstruct_levels`; the 3 x 3 grid of :func:`level_candidates` in
+    two searches where one a pair made 18)."""
+    geo = test.switch_geometry
+    if geo is None or ev is None or ev.movable is None:
+        return {p: ev for p in pairs}
+    ups = sorted({float(p[0]) for p in pairs})
+    dns = sorted({float(p[1]) for p in pairs})
+    kw = {"cubic": geo.cubic, "scan": geo.scan}
+    t_up = reconstruct_levels(rec, geo.up, np.array(ups), 1, geo.y0, geo.action, **kw)
+    t_dn = reconstruct_levels(rec, geo.down, np.array(dns), -1, geo.y0, geo.action, **kw)
+    return {
+        p: _with_switches(ev, t_up[ups.index(float(p[0]))], t_dn[dns.index(float(p[1]))])
+        for p in pairs
+    }
+
+
+def _with_switches(ev, up: np.ndarray, dn: np.ndarray):  # type: ignore[no-untyped-def]
+    """``ev`` with its movable switches at ``up``, ``dn`` (``ev`` itself where they would pass
+    another change of ``u``)."""
     t = ev.t.copy()
     t[ev.movable[: up.size + dn.size]] = np.r_[up, dn]  # (the step into the test stays)
     order = np.argsort(t, kind="stable")

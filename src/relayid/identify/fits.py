@@ -130,15 +130,16 @@ def _level_starts(
     only at the first one's best levels saved a third of these fits but moved the median Kp
     error of an SOPDT logged every 10th scan from 2.0 % to 3.1 % in
     ``benchmarks/coverage_stored.py``: every structure searches every level.)"""
-    from ..switching import events_at_levels, level_candidates
+    from ..switching import events_at_level_pairs, level_candidates
 
     params0 = starts[0][0]
     found: list[tuple[float, Mapping[str, float], _fit.OutputErrorData]] = []
     cache = {} if cache is None else cache
-    for lu, ld in level_candidates(test):
-        key = (float(lu), float(ld))
-        if key not in cache:  # (the switch instants at these levels: a bisection per switch)
-            cache[key] = events_at_levels(rec, test, data.events, lu, ld)
+    pairs = [(float(lu), float(ld)) for lu, ld in level_candidates(test)]
+    missing = [key for key in pairs if key not in cache]
+    if missing:  # (the switch instants at these levels: one multisection a direction)
+        cache.update(events_at_level_pairs(rec, test, data.events, missing))
+    for key in pairs:
         d_k = replace(data, events=cache[key])
         try:
             m = _fit.fit_output_error(
