@@ -7,6 +7,7 @@ import pytest
 from relayid.analyze import analyze
 from relayid.fit import event_response, event_response_jac
 from relayid.plant import Plant
+from relayid.simulate import Relay, simulate
 from relayid.testing import coarse_relay_recording
 
 
@@ -51,3 +52,48 @@ def test_a_misfit_fopdt_of_a_coarse_sopdt_log_is_fitted_held_and_the_sopdt_holds
     # the FOPDT misses y by far more than the SOPDT: no joint fit of its instants was run
     assert oe["fopdt"]["fit_quality"]["rms"] > 10 * oe["sopdt"]["fit_quality"]["rms"]
     assert "joint fit" not in oe["fopdt"]["fit_quality"]["covariance"]
+
+
+@pytest.mark.parametrize(
+    ("structure", "x"),
+    [
+        ("fopdt", [1.7, 12.0, 3.1]),
+        ("sopdt", [1.7, 12.0, 4.0, 3.1]),
+        ("sopdt", [1.7, 4.0, 12.0, 3.1]),
+        ("ipdt", [0.3, 4.2]),
+        ("foipdt", [0.3, 7.0, 4.2]),
+    ],
+)
+def test_the_event_jacobians_response_is_event_response_to_the_bit(structure, x):
+    # the output-error fits take their residuals from event_response_jac and keep its
+    # Jacobian for the solver's next step: their fits are those of event_response's residuals
+    rng = np.random.default_rng(2)
+    t_ev = np.sort(rng.uniform(0, 100, 40))
+    dv = rng.choice([-2.0, 2.0], 40)
+    t_obs = np.linspace(-5, 150, 700)
+    got = event_response_jac(structure, x, t_ev, dv, t_obs)
+    assert got is not None
+    assert np.array_equal(got[0], event_response(structure, x, t_ev, dv, t_obs))
+
+
+def test_a_held_fits_kept_jacobian_is_the_one_at_the_solvers_point():
+    # the held fit keeps the Jacobian of its last residuals' evaluation: asked at that point
+    # it is the Jacobian evaluated afresh, asked elsewhere it is evaluated there
+    from relayid import fit
+    from relayid.fit.held import _output_error_problem
+
+    sim = simulate(Plant.fopdt(2.0, 20.0, 5.0), Relay(h=1.0), duration=300.0, scan_time=0.5)
+    data = fit.output_error_data(
+        sim.t, sim.u, sim.t, sim.y, u0=0.0, y0=0.0, start=0.0, end=float(sim.t[-1])
+    )
+    assert data.events is not None
+    hi = np.array([np.inf, np.inf, 300.0])
+    x, x2 = np.array([1.5, 15.0, 4.0]), np.array([2.5, 25.0, 6.0])
+    resid, jac = _output_error_problem("fopdt", data, False, hi)
+    fresh = [_output_error_problem("fopdt", data, False, hi)[1](p) for p in (x, x2)]
+    resid(x)
+    assert np.array_equal(jac(x), fresh[0])
+    assert np.array_equal(jac(x2), fresh[1])  # (not the kept one: evaluated at x2)
+    resid(x2)
+    assert np.array_equal(jac(x), fresh[0])
+    assert not np.array_equal(fresh[0], fresh[1])

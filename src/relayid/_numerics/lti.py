@@ -225,7 +225,9 @@ def event_response_jac(
     dv: np.ndarray,
     t_obs: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """:func:`event_response` and its Jacobian with respect to the parameters ``x`` (columns
+    """:func:`event_response` (the same floating-point sums: equal to the last bit, so that a
+    fit may take its residuals from here and keep the Jacobian for the step) and its Jacobian
+    with respect to the parameters ``x`` (columns
     in :data:`STRUCTURES` order), exactly, from the same exponential sums: with
     ``z0(tau) = sum dv_j e^{-age_j/tau}`` and ``z1(tau) = sum dv_j age_j e^{-age_j/tau}``
     (``age_j = t - t_j - D``), ``d z0/d tau = z1/tau^2`` and ``d z0/d D = z0/tau``.  One
@@ -255,7 +257,7 @@ def event_response_jac(
         J[:, 0] = c0 - z0
         J[:, 1] = -K * z1 / (tau * tau)
         J[:, 2] = -K * z0 / tau
-        return K * J[:, 0], J
+        return K * c0 + (-K) * z0, J  # (event_response's sum, term by term: the same bits)
     t1, t2 = vals[1], vals[2]
     swap = t1 < t2
     if swap:
@@ -306,4 +308,4 @@ def _integrating_jac(
     J[:, 0] = ramp + tau * (z0 - c0)
     J[:, 1] = K * (z0 - c0 + z1 / tau)
     J[:, 2] = K * (z0 - c0)
-    return K * J[:, 0], J
+    return K * ramp + (-K * tau) * c0 + (K * tau) * z0, J  # (event_response's terms' bits)

@@ -104,9 +104,22 @@ def _output_error_problem(
     ev = data.events
     scale = data.scale
     sw = np.sqrt(data.weight) if data.weight is not None else None
+    # the model's Jacobian at the last residuals' parameters: on events both come from one
+    # evaluation (event_response_jac's y is event_response's to the bit), and the solver asks
+    # for the Jacobian where it evaluated the residuals last (0.44 of 0.93 ms an iteration of
+    # an FOPDT's held fit on bench_per_test.py's tests)
+    last: dict[str, Any] = {}
+
+    def model_y(x: np.ndarray) -> np.ndarray:
+        got = None if ev is None else event_response_jac(structure, x[:npar], ev.t, ev.dv, data.ty)
+        if got is None:
+            last.clear()
+            return simulate_output((structure, x[:npar]), data)
+        last["x"], last["J"] = np.array(x[:npar]), got[1]
+        return got[0]
 
     def resid(x: np.ndarray) -> np.ndarray:
-        r = simulate_output((structure, x[:npar]), data) - data.y
+        r = model_y(x) - data.y
         if fit_offset:
             r = r + x[npar]
         if sw is not None:
@@ -117,7 +130,10 @@ def _output_error_problem(
     def jac(x: np.ndarray) -> np.ndarray:
         """Exact (:func:`event_response_jac`), or a forward difference where it has none."""
         assert ev is not None
-        got = event_response_jac(structure, x[:npar], ev.t, ev.dv, data.ty)
+        if "x" in last and np.array_equal(last["x"], x[:npar]):
+            got: Any = (None, last["J"])
+        else:
+            got = event_response_jac(structure, x[:npar], ev.t, ev.dv, data.ty)
         if got is None:
             Jm = _forward_difference(resid, x, hi)
         else:

@@ -264,6 +264,7 @@ class _JointFit:
         self.x_scale = np.r_[
             np.abs(x0) + 1e-3 * float(np.abs(x0).max()), sig_p, [0.01 * scale] * no
         ]
+        self._last: tuple[np.ndarray, np.ndarray] | None = None  # (z, the model's Jacobian)
 
     def times(self, z: np.ndarray) -> np.ndarray:
         t = self.ev.t.copy()
@@ -273,7 +274,13 @@ class _JointFit:
 
     def y_resid(self, z: np.ndarray) -> np.ndarray:
         d, npar = self.data, self.npar
-        r = event_response(self.structure, z[:npar], self.times(z), self.ev.dv, d.ty) - d.y
+        t = self.times(z)
+        # the model's Jacobian kept with the residuals (event_response_jac's y is
+        # event_response's to the bit): the solver asks for it where it evaluated them last
+        got = event_response_jac(self.structure, z[:npar], t, self.ev.dv, d.ty)
+        self._last = None if got is None else (np.array(z), got[1])
+        y = event_response(self.structure, z[:npar], t, self.ev.dv, d.ty) if got is None else got[0]
+        r = y - d.y
         if self.fit_offset:
             r = r + z[npar + self.m]
         out: np.ndarray = r * self.sw / d.scale
@@ -295,7 +302,11 @@ class _JointFit:
 
         d, npar, m, no, sw, scale = self.data, self.npar, self.m, self.no, self.sw, self.data.scale
         n = d.n
-        got = event_response_jac(self.structure, z[:npar], self.times(z), self.ev.dv, d.ty)
+        last = self._last
+        if last is not None and np.array_equal(last[0], z):
+            got: Any = (None, last[1])
+        else:
+            got = event_response_jac(self.structure, z[:npar], self.times(z), self.ev.dv, d.ty)
         if got is not None:
             Jp = got[1] * (sw / scale)[:, None]
         else:
