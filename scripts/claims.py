@@ -21,17 +21,17 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: the pages whose precision phrases must each have a row (the others: not audited this way)
-SCOPE = [
-    "README.md",
-    "docs/method.md",
-    "docs/formats.md",
-    "docs/every-test.md",
-    "docs/benchmarks.md",
-]
+#: the pages whose precision phrases must each have a row: README and every page of docs/
+SCOPE = ["README.md", *sorted(f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md"))]
 
-#: a precision phrase: "within 0.4 %", "within 1e-10 %", "to 1e-8", "within 4e-6"
-PHRASE = re.compile(r"\bwithin (?:about )?\d[\d.]*(?:e-\d+)? ?%?|\bto \d[\d.]*e-\d+\b")
+#: a precision phrase: "within 0.4 %", "within 1e-10 %", "to 1e-8", "within 4e-6", and in
+#: scientific notation only (a plain "at most 10 %" or "by 3 %" is a threshold of the code or
+#: an error narrated, not a precision claimed): "at most 4e-10 %", "up to 1.8e-3",
+#: "by 5e-15", "by up to 1.6e-11", "by about 1e-8"
+PHRASE = re.compile(
+    r"\bwithin (?:about )?\d[\d.]*(?:e-\d+)? ?%?|\bto \d[\d.]*e-\d+\b"
+    r"|\b(?:at most|up to|by(?: up to| about| at most)?) (?:about )?\d[\d.]*e-\d+\b(?: ?%)?"
+)
 
 
 @dataclass(frozen=True)
@@ -228,10 +228,93 @@ CLAIMS = [
         "SOPDT_GOAL",
         "stored logs: the SOPDT's parameters",
     ),
+    Claim(
+        "docs/controller-forms.md",
+        "has the ideal form's frequency response to 1e-12",
+        1e-12,
+        "tests/test_forms.py",
+        "FORM_RESPONSE_TOL",
+        "each controller form's own equation against the ideal form's response",
+    ),
+    Claim(
+        "docs/controller-forms.md",
+        "phase margin and `Ms` to 1e-9",
+        1e-9,
+        "tests/test_forms.py",
+        "FORM_MARGIN_TOL",
+        "each form converted back: the same margins and Ms",
+    ),
+    Claim(
+        "docs/hostile-input.md",
+        "the clean file's epoch and its Kp to 1e-5",
+        1e-5,
+        "tests/test_hostile.py",
+        "CRC_KP_TOL",
+        "an MCAP chunk whose CRC fails left out: Kp against the clean file's",
+    ),
+    Claim(
+        "docs/hostile-input.md",
+        "its Kp (to 1e-4) are the clean",
+        1e-4,
+        "tests/test_hostile.py",
+        "FIRST_CHUNK_KP_TOL",
+        "a damaged first MCAP chunk: Kp against the clean file's",
+    ),
+    Claim(
+        "docs/hostile-input.md",
+        "with the wild samples dropped Kp is within 1e-4 of the true",
+        1e-4,
+        "tests/test_hostile.py",
+        "WILD_KP_TOL",
+        "wild samples dropped: Kp against the true gain, the interval holds it",
+    ),
+    Claim(
+        "docs/html.md",
+        "the page's five digits within 5e-5",
+        5e-5,
+        "tests/test_html.py",
+        "PAGE_DIGITS_TOL",
+        "the page's printed Ku against the true Ku",
+    ),
+    Claim(
+        "docs/python.md",
+        "checks this to 1e-9 relative on every number of the report",
+        1e-9,
+        "tests/test_frames.py",
+        "SAME_NUMBERS_TOL",
+        "a frame and a file of the same samples: every number of the report",
+    ),
+    Claim(
+        "docs/python.md",
+        "within 1e-9 and lies within the Pad",
+        1e-9,
+        "tests/test_models_out.py",
+        "NYQUIST_TOL",
+        "the python-control model's gain at wu against 1/Ku",
+    ),
+    Claim(
+        "docs/python.md",
+        "the exact-delay response give `-1/Ku` within 1e-9",
+        1e-9,
+        "tests/test_models_out.py",
+        "NYQUIST_TOL",
+        "freqresp and the exact-delay response at wu against -1/Ku",
+    ),
+    Claim(
+        "docs/speed.md",
+        "`y` to 1e-11 of its range",
+        1e-11,
+        "tests/test_simulate.py",
+        "REPLAY_TOL",
+        "relay_loop's replay of a fitted model against simulate",
+    ),
 ]
 
 _ONE_OFF = "a dated one-off measurement of a narrative (docs/claims.md's audit row)"
 _RULE = "a threshold of the code (a definition, not a measurement)"
+_SPEED = (
+    "a dated one-off check of a speed change (against code since replaced: no test can rerun it)"
+)
 OTHERS = [
     Other("docs/method.md", "with it (within 15 %, or 3 half-widths", _RULE),
     Other("docs/method.md", "errs by up to 1.6e-11 of the output's scale", _ONE_OFF),
@@ -293,6 +376,74 @@ OTHERS = [
     Other("docs/method.md", "(replayed 3.1 % short, within 5 %)", _RULE),
     Other("docs/method.md", "period, within 5 %)", _RULE),
     Other("docs/method.md", "against analytic step responses to 1e-12", _ONE_OFF),
+    Other(
+        "docs/batch.md",
+        "it stars `Kp` (+15 % within 5 %",
+        "the test's tolerance on a change of 15 %, asserted by tests/test_multi_tests.py "
+        "(a judging rule)",
+    ),
+    Other(
+        "docs/benchmarks.md",
+        "(at most 8.1e-12 % with scipy's",
+        "the `exact` table's dated rerun (asserted at 1e-10 % by `CLAIMED`)",
+    ),
+    Other("docs/benchmarks.md", "t's quantile differs by 1e-12", "a mutation-testing argument"),
+    Other(
+        "docs/claims.md",
+        '("within 0.4 %", "to 1e-8", "at',
+        "the detector's examples of the phrase forms",
+    ),
+    Other(
+        "docs/claims.md",
+        "none (errors up to 5.1e-8",
+        "a planted bug's measured effect (the planted-bugs table)",
+    ),
+    Other(
+        "docs/claims.md",
+        'most 4e-10 %", "by 5e-15")',
+        "the detector's examples of the phrase forms",
+    ),
+    Other("docs/historian-logs.md", "replay within 5 % (period, amplitude)", _RULE),
+    Other("docs/historian-logs.md", "the model within 5 % of the measured fundamental", _RULE),
+    Other("docs/hostile-input.md", "with no other within 50 samples either side", _RULE),
+    Other("docs/hostile-input.md", "with no other within 50 samples: a corrupted", _RULE),
+    Other(
+        "docs/hostile-input.md",
+        "within 20 s, in a child process",
+        "a time limit of the fuzzing harness",
+    ),
+    Other("docs/report.md", "amplitude within 5 %; a short test", _RULE),
+    Other("docs/report.md", "measured fundamental (within 5 %, or within its 95 % radius", _RULE),
+    Other("docs/report.md", "`|Kp_model/Kp - 1|` within 15 %", _RULE),
+    Other("docs/speed.md", "per-sample evaluation to 1e-13", _SPEED),
+    Other("docs/speed.md", "(at most 4e-10 %", _SPEED),
+    Other("docs/speed.md", "equal to the old form to 1e-13", _SPEED),
+    Other(
+        "docs/speed.md",
+        "central differences to 1e-9 relative",
+        "a dated check of the exact Jacobians (the tests assert 1e-6: tests/test_fit.py, "
+        "tests/test_per_test_cost.py)",
+    ),
+    Other("docs/speed.md", "by at most 1.1e-4 relative", _SPEED),
+    Other(
+        "docs/speed.md",
+        "equal to 3e-13 of the sums' scale",
+        "a dated check against the replaced filter (tests/test_fit.py asserts the sums "
+        "written out at 1e-12)",
+    ),
+    Other("docs/speed.md", "to 1e-15 but took 223 us", _SPEED),
+    Other("docs/speed.md", "first and second order, equal to 1e-15", _SPEED),
+    Other("docs/speed.md", "empty windows): equal to 1e-9", _SPEED),
+    Other("docs/speed.md", "integrals err by 5e-15, the per-window ones by 1.7e-14", _SPEED),
+    Other("docs/speed.md", "drift t-statistic by 1e-7", _SPEED),
+    Other("docs/speed.md", "to 3e-6, one optimiser's evaluation count", _SPEED),
+    Other("docs/speed.md", "on to 1e-25)", "a solver setting (ftol), a definition"),
+    Other("docs/speed.md", "at most 7.4e-12 %, the double lag", _SPEED),
+    Other("docs/speed.md", "moved by about 1e-8 of", _SPEED),
+    Other("docs/speed.md", "equal to 1e-13. Then `sampling.value_step`", _SPEED),
+    Other("docs/speed.md", "FOIPDT's BIC by 2.7e-7", _SPEED),
+    Other("docs/speed.md", "`scipy.signal.lfilter` to 1e-14 on ordinary", _SPEED),
+    Other("docs/speed.md", "differed by 1e-3 (the direct form", _SPEED),
 ]
 
 

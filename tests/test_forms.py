@@ -33,6 +33,10 @@ CASES = [
     (Plant((1.0,), (4.0, 1.0, 0.0), 1.0, 0.5), "foipdt", {"Kv": 0.5, "tau": 4.0, "D": 1.0}),
 ]
 W = np.geomspace(1e-4, 1e3, 400)
+#: docs/controller-forms.md: "each form's own equation has the ideal form's frequency response
+#: to 1e-12" and "the same gain margin, phase margin and `Ms` to 1e-9"
+FORM_RESPONSE_TOL = 1e-12
+FORM_MARGIN_TOL = 1e-9
 
 
 def _controllers():
@@ -46,7 +50,7 @@ def _same_margins(plant, a: Controller, b: Controller) -> None:
     ma, mb = margins(plant, a), margins(plant, b)
     for f in ("gain_margin", "phase_margin_deg", "Ms"):
         x, y = getattr(ma, f), getattr(mb, f)
-        assert (x == y) if math.isinf(x) else abs(x - y) <= 1e-9 * max(1.0, abs(x)), f
+        assert (x == y) if math.isinf(x) else abs(x - y) <= FORM_MARGIN_TOL * max(1.0, abs(x)), f
     assert ma.stable == mb.stable
 
 
@@ -57,7 +61,7 @@ def test_parallel_back_to_ideal_keeps_the_loop_and_its_margins():
         # the parallel equation, filter Tf = Td/N on the derivative, is the ideal one exactly
         s = 1j * W
         par = kp + ki / s + kd * s / (1 + (c.Td / c.N) * s)
-        np.testing.assert_allclose(par, c.freqresp(W), rtol=1e-12)
+        np.testing.assert_allclose(par, c.freqresp(W), rtol=FORM_RESPONSE_TOL)
         back = Controller(*parallel_to_ideal(kp, ki, kd), N=c.N)
         _same_margins(plant, c, back)
         n += 1
@@ -73,7 +77,7 @@ def test_series_back_to_ideal_keeps_the_loop_and_its_margins():
         s = 1j * W
         series = ks * (1 + 1 / (ts * s)) * (1 + ds * s)  # unfiltered: the two forms agree
         ideal = c.Kc * (1 + 1 / (c.Ti * s) + c.Td * s)
-        np.testing.assert_allclose(series, ideal, rtol=1e-12)
+        np.testing.assert_allclose(series, ideal, rtol=FORM_RESPONSE_TOL)
         back = Controller(*series_to_ideal(ks, ts, ds), N=c.N)
         _same_margins(plant, c, back)
         n += 1

@@ -25,6 +25,8 @@ from relayid.simulate import Relay, simulate
 
 EPOCH = dt.datetime(2026, 3, 5, 8, 0, tzinfo=dt.timezone.utc)
 PLANT = Plant.fopdt(1.0, 10.0, 2.0)
+#: docs/python.md: a frame and a file give the same numbers "to 1e-9 relative"
+SAME_NUMBERS_TOL = 1e-9
 U, Y = "TIC101.OP", "TIC101.PV"
 #: column names with units, as historians export them
 UC, YC = "TIC101.OP [%]", "TIC101.PV [degC]"
@@ -59,7 +61,7 @@ def _same_numbers(a, b, path="tests"):
             _same_numbers(x, z, f"{path}[{i}]")
     elif isinstance(a, float) and not isinstance(b, bool):
         assert isinstance(b, (int, float)), path
-        assert math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-300), (path, a, b)
+        assert math.isclose(a, b, rel_tol=SAME_NUMBERS_TOL, abs_tol=1e-300), (path, a, b)
     else:
         assert a == b, (path, a, b)
 

@@ -19,6 +19,11 @@ from relayid.simulate import Relay, simulate
 
 PLANT = Plant.fopdt(1.0, 10.0, 2.0)
 EPOCH = dt.datetime(2026, 3, 5, 8, tzinfo=dt.timezone.utc)
+#: docs/hostile-input.md: a chunk whose CRC fails, its Kp "to 1e-5" of the clean file's; a
+#: damaged first chunk "(to 1e-4)"; with wild samples dropped Kp "within 1e-4" of the truth
+CRC_KP_TOL = 1e-5
+FIRST_CHUNK_KP_TOL = 1e-4
+WILD_KP_TOL = 1e-4
 
 
 @pytest.fixture(scope="module")
@@ -201,9 +206,9 @@ def test_wild_samples_are_dropped_with_a_warning_and_the_plant_is_found(sim, rol
     assert "wild-samples" in _codes(rep)
     assert d["source"]["samples"][role] == sim.t.size - len(changes)
     kp = d["tests"][0]["estimates"]["Kp"]
-    assert kp["value"] == pytest.approx(PLANT.dc_gain, rel=1e-4)
-    assert kp["ci95"][0] <= PLANT.dc_gain * (1 + 1e-4) and kp["ci95"][1] >= PLANT.dc_gain * (
-        1 - 1e-4
+    assert kp["value"] == pytest.approx(PLANT.dc_gain, rel=WILD_KP_TOL)
+    assert kp["ci95"][0] <= PLANT.dc_gain * (1 + WILD_KP_TOL) and kp["ci95"][1] >= PLANT.dc_gain * (
+        1 - WILD_KP_TOL
     )
 
 
@@ -300,10 +305,10 @@ def test_an_mcap_chunk_whose_crc_fails_is_left_out_with_a_warning(tmp_path, sim,
     kp0 = clean["tests"][0]["estimates"]["Kp"]["value"]
     if which:  # the periods across the hole are rejected as a gap; Kp from the others
         assert d["source"]["epoch"] == clean["source"]["epoch"]
-        assert _kp(rep) == pytest.approx(kp0, rel=1e-5)
+        assert _kp(rep) == pytest.approx(kp0, rel=CRC_KP_TOL)
         assert any("gap" in r["reason"] for r in d["tests"][0]["periods"]["rejected"])
     else:  # the channels come from the summary section; the baseline is shorter
-        assert _kp(rep) == pytest.approx(kp0, rel=1e-4)
+        assert _kp(rep) == pytest.approx(kp0, rel=FIRST_CHUNK_KP_TOL)
 
 
 # -- output: a full disk in batch, a symlink under --out -----------------------------------------

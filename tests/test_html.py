@@ -42,6 +42,8 @@ from relayid.simulate import Relay, simulate
 
 EPOCH = dt.datetime(2026, 3, 5, 8, 0, tzinfo=dt.timezone.utc)
 PLANT = Plant.fopdt(1.0, 10.0, 2.0)
+#: docs/html.md: "the page's five digits within 5e-5" of the true Ku
+PAGE_DIGITS_TOL = 5e-5
 #: names a user could give a signal or a file: each must show as text, never act as HTML
 HOSTILE_U = "<script>alert(1)</script>"
 HOSTILE_Y = 'PV" onmouseover="alert(2)'
@@ -206,7 +208,7 @@ def test_the_page_holds_the_reports_numbers(report, page):
     for k, v in shown.items():
         assert d.key[k] == [v], (k, d.key.get(k), v)
     ku, _wu = PLANT.ultimate()
-    assert float(shown["Ku"]) == pytest.approx(ku, rel=5e-5)  # 5 digits of the true Ku
+    assert float(shown["Ku"]) == pytest.approx(ku, rel=PAGE_DIGITS_TOL)  # 5 digits of the true Ku
     text = " ".join(" ".join(d.text).split())
     # every estimate with its interval, as the estimates table prints them
     for r in report.estimates_frame(0).itertuples():

@@ -21,6 +21,9 @@ from relayid.plant import Plant
 from relayid.simulate import Relay, simulate
 
 EPOCH = dt.datetime(2026, 3, 5, 8, 0, tzinfo=dt.timezone.utc)
+#: docs/python.md: the Nyquist point at `wu` has gain `1/Ku` "within 1e-9"; `freqresp` and the
+#: exact-delay response give `-1/Ku` "within 1e-9"
+NYQUIST_TOL = 1e-9
 PLANTS = {
     "fopdt": Plant.fopdt(1.0, 10.0, 2.0),
     "sopdt": Plant.sopdt(2.0, 8.0, 3.0, 1.5),
@@ -79,9 +82,9 @@ def test_freqresp_is_the_exact_ultimate_point(case):
     assert m is not None and m.structure == name
     g = complex(m.freqresp(ult["wu"]))
     # the report's point is this model's phase crossover, found to brentq's 1e-13
-    assert abs(g - (-1.0 / ult["Ku"])) <= 1e-9 / ult["Ku"]
+    assert abs(g - (-1.0 / ult["Ku"])) <= NYQUIST_TOL / ult["Ku"]
     ku, wu = m.ultimate()
-    assert rel_err(ku, ult["Ku"]) < 1e-9 and rel_err(wu, ult["wu"]) < 1e-9
+    assert rel_err(ku, ult["Ku"]) < NYQUIST_TOL and rel_err(wu, ult["wu"]) < NYQUIST_TOL
     # and the model is the true plant (noise-free test): its response at a few frequencies
     w = np.array([0.01, 0.1, ult["wu"], 2.0])
     np.testing.assert_allclose(m.freqresp(w), plant.freqresp(w), rtol=1e-5)
@@ -105,7 +108,7 @@ def test_control_transfer_function_at_wu(case, order):
     # leading term (n!)^2/((2n)!(2n+1)!) (w D)^(2n+1) bounds it (measured: 0.83-0.94 of it at
     # w D = 1.7).  1e-12: float noise of the polynomials and the report's brentq crossover.
     tol = pade_phase_error(order, x) + 1e-12
-    assert abs(abs(g) * ku - 1.0) < 1e-9
+    assert abs(abs(g) * ku - 1.0) < NYQUIST_TOL
     assert abs(g * ku + 1.0) <= tol
     phase = np.angle(g)  # -180 deg = +-pi
     assert abs(abs(phase) - np.pi) <= tol
@@ -123,7 +126,7 @@ def test_control_exact_delay_frequency_response(case):
     assert isinstance(frd, ctl.FrequencyResponseData)
     resp = frd.frdata[0, 0, :]
     np.testing.assert_array_equal(resp, m.freqresp(w))
-    assert abs(resp[1] * ult["Ku"] + 1.0) < 1e-9  # exactly -1/Ku: no approximation
+    assert abs(resp[1] * ult["Ku"] + 1.0) < NYQUIST_TOL  # exactly -1/Ku: no approximation
     default = m.to_control(exact_delay=True)
     assert len(default.omega) == 500
 

@@ -4,6 +4,9 @@ import pytest
 from relayid.plant import Plant
 from relayid.simulate import Phase, Relay, simulate
 
+#: docs/speed.md: the replay of a fitted model (`relay_loop`) gives `y` "to 1e-11 of its range"
+REPLAY_TOL = 1e-11
+
 
 def _step_superposition(t, u, u0, step_response, delay):
     """Analytic response of a plant to the held input u (superposed steps)."""
@@ -209,4 +212,4 @@ def test_the_half_cycle_relay_loop_is_the_scan_by_scan_simulation(structure, x, 
     np.testing.assert_array_equal(t, sim.t)
     np.testing.assert_array_equal(u, sim.u)
     assert np.count_nonzero(np.diff(u)) >= 20  # it oscillates
-    np.testing.assert_allclose(y, sim.y, rtol=0, atol=1e-11 * float(np.ptp(sim.y)))
+    np.testing.assert_allclose(y, sim.y, rtol=0, atol=REPLAY_TOL * float(np.ptp(sim.y)))
