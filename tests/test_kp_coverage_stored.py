@@ -88,8 +88,9 @@ def test_the_crossings_common_error_is_the_error_the_joint_fit_alone_misses():
     the true gain in 8 of 20 seeds before the crossings' common error was counted): against
     the true gain, the errors are 4.3 times (rms over 20 seeds, 2026-12-25) the standard error
     the joint fit's covariance of the instants gives with its prior as assumed (independent
-    crossings), and 1.0 times (8 seeds) the standard error with the crossings' scatter and
-    their error common to each direction (``switch_instants.stderr_parts``).  Two-sided: the
+    crossings), and 1.02 times (30 seeds, with the switching level's error as the common
+    part's test-to-test term) the standard error with the crossings' scatter and their error
+    common to each direction (``switch_instants.stderr_parts``).  Two-sided: the
     term is needed (the fit alone is off by more than twice) and not padded (rms of the
     standardised errors within 0.7-1.4 on 30 seeds; a calibrated one's spread there is about
     +-0.15)."""
