@@ -98,7 +98,7 @@ def screen(rec: Recording) -> Recording:
         # robust range: the order statistics that leave out k = max(3, 0.1 %) samples at each
         # end (interpolated 0.1 % quantiles of 900 samples take in a single wild one)
         k = max(3, v.size // 1000)
-        lo, hi = np.partition(v, (k, v.size - 1 - k))[[k, v.size - 1 - k]]
+        lo, hi = _robust_ends(v, k)
         rng = float(hi - lo)
         big = max(abs(float(lo)), abs(float(hi)), rng)
         if not big <= MAX_MAGNITUDE:
@@ -130,6 +130,30 @@ def screen(rec: Recording) -> Recording:
     if not warns:
         return rec
     return replace(rec, signals=signals, warnings=tuple(rec.warnings) + tuple(warns))
+
+
+def _robust_ends(v: np.ndarray, k: int) -> tuple[Any, Any]:
+    """The ``k``-th smallest and ``k``-th largest values of ``v`` (0-based), as
+    ``np.partition(v, (k, v.size - 1 - k))`` gives them.  Of a long signal with no NaN or inf
+    each is taken among the values beyond a bound that a strided sample's order statistics
+    put past it (counted: the bound is used only when enough values lie beyond it), a few
+    thousand values instead of the whole signal (a month at 1 s: 2.6 M values, 20-40 ms a
+    signal for the partition of all of them)."""
+    n = v.size
+    if n >= 100_000 and math.isfinite(float(np.sum(v))):  # (no NaN, no inf)
+        step = n // 20_000
+        sub = np.array(v[::step])
+        r = min(sub.size // 2 - 1, 2 * (k // step) + 50)
+        cand = np.partition(sub, (r, sub.size - 1 - r))
+        below = v <= cand[r]
+        above = v >= cand[sub.size - 1 - r]
+        c_lo, c_hi = int(np.count_nonzero(below)), int(np.count_nonzero(above))
+        if k < c_lo < n // 4 and k < c_hi < n // 4:
+            lo = np.partition(v[below], k)[k]
+            hi = np.partition(v[above], c_hi - 1 - k)[c_hi - 1 - k]
+            return lo, hi
+    lo, hi = np.partition(v, (k, n - 1 - k))[[k, n - 1 - k]]
+    return lo, hi
 
 
 def _out_of_range(rec: Recording, role: str, s: Any) -> None:
@@ -192,12 +216,18 @@ def _wild(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
     (the rule in the module doc)."""
     rng = hi - lo
     scale = max(abs(lo), abs(hi), 1.0)
+    big = ABSURD * scale
     with np.errstate(invalid="ignore"):
-        wild = ~(np.abs(v) <= ABSURD * scale)  # (NaN and inf too)
-        far = wild | (v < lo - WILD_RANGES * rng) | (v > hi + WILD_RANGES * rng)
-    if not np.any(far & ~wild):
+        # (masks only, no array of |v|: the same samples, NaN and inf too)
+        wild = v >= -big
+        wild &= v <= big
+        np.logical_not(wild, out=wild)
+        far = v < lo - WILD_RANGES * rng
+        far |= v > hi + WILD_RANGES * rng
+    if not np.any(far) or not np.any(far & ~wild):
         out_: np.ndarray = wild
         return out_
+    far |= wild
     # runs of consecutive far samples, and the gap to the next far sample on either side
     far_idx = np.flatnonzero(far)
     brk = np.flatnonzero(np.diff(far_idx) > 1)
@@ -207,6 +237,12 @@ def _wild(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
     gap_after = np.r_[starts[1:] - ends[:-1] - 1, np.inf]
     short = (ends - starts + 1 <= WILD_RUN) & (gap_before > WILD_ISOLATION)
     short &= gap_after > WILD_ISOLATION
+    if np.count_nonzero(short) <= 4096:  # a few short runs: marked in place (no counts of
+        # every sample: 41 MB of int64 for a month at 1 s)
+        out_ = wild.copy()
+        for a, b in zip(starts[short].tolist(), ends[short].tolist(), strict=True):
+            out_[a : b + 1] = True
+        return out_
     edge = np.zeros(v.size + 1, np.int64)
     np.add.at(edge, starts[short], 1)
     np.add.at(edge, ends[short] + 1, -1)
