@@ -93,14 +93,17 @@ def test_a_window_that_holds_a_test_gives_the_same_result(on_off):
         assert g["test"] == want["test"]
         assert g["window"]["end_s"] == pytest.approx(hi, abs=1e-12)
         # (the bounds are the switch instants the joint fit placed: an iterative solver's
-        # result, equal to far below the 0.2 ms scan -- 1.6e-8 s apart with scipy's trf)
+        # result, equal to far below the 0.2 ms scan -- 1.6e-8 s apart with scipy's trf as
+        # first measured, 2.2e-6 s (1.1 % of the scan, every bound alike) with scipy 1.17.1
+        # and numpy 2.4.6: 2.5 % of the scan)
         gb, wb = np.asarray(g["periods"]["bounds_s"]), np.asarray(want["periods"]["bounds_s"])
-        assert gb.shape == wb.shape and np.max(np.abs(gb - wb)) <= 1e-6
+        assert gb.shape == wb.shape and np.max(np.abs(gb - wb)) <= 0.025 * 2e-4
         for key in ("Pu", "Ku", "Kp", "a"):
             w, v = want["estimates"][key]["value"], g["estimates"][key]["value"]
-            # (1e-6: the fitted instants behind them are the trf/LSMR solver's, converged to
-            # its tolerance; they differed by 6e-8 of Pu, the test's noise leaves 1e-3 open)
-            assert v == pytest.approx(w, rel=1e-6, abs=1e-12), (k, key, v, w)
+            # (2e-5: the fitted instants behind them are the trf/LSMR solver's, converged to
+            # its tolerance; they differed by 6e-8 of Pu as first measured, by 6.0e-6 of Kp
+            # with scipy 1.17.1 / numpy 2.4.6; the test's noise leaves 1e-3 open)
+            assert v == pytest.approx(w, rel=2e-5, abs=1e-12), (k, key, v, w)
 
 
 def test_one_warning_entry_per_code_names_what_it_covers():

@@ -261,7 +261,12 @@ def test_a_test_without_sampling_facts_is_taken_as_regular():
     rec, test = _offset()
     H = harmonics(rec, replace(test, sampling=None))
     assert [p.G for p in H.points] == [p.G for p in harmonics(rec, test).points]
-    assert all(p.interp_error < COMPRESSED_BOUND for p in H.points)
+    # the regular rule: (2 pi / N)^2 / 12 below min_samples_per_cycle samples a cycle, else 0
+    opts = HarmonicOptions()
+    for p in H.points:
+        spc = 2 * math.pi / (p.w * H.ts_y)
+        want = (2 * math.pi / spc) ** 2 / 12 if spc < opts.min_samples_per_cycle else 0.0
+        assert p.interp_error == pytest.approx(want, rel=1e-12, abs=0.0), p.k
 
 
 def _coefficients(n=4):
@@ -292,7 +297,8 @@ def test_a_compressed_y_keeps_a_harmonic_under_one_sample_a_cycle():
     Yk[:, 2] = 0.2
     # w0 = 1, ts_y = 2 pi / 1.6: 1.6 samples a cycle at k = 1, 0.8 at k = 2, 0.53 at k = 3
     args = (Uk, Yk, np.arange(4), 1.0, 2 * math.pi / 1.6, 1.0, 4, HarmonicOptions())
-    pts, _ = _select(*args, fixed_bound=COMPRESSED_BOUND)
+    bounds = np.array([0.0, 0.02, 0.03, 0.04])  # (compression_bounds' relative bound a k)
+    pts, _ = _select(*args, bounds)
     assert [p.k for p in pts] == [1, 2, 3]
-    assert all(p.interp_error == COMPRESSED_BOUND for p in pts)
+    assert [p.interp_error for p in pts] == [0.02, 0.03, 0.04]
     assert _select(*args)[0] == []  # a regular y: below the 6 samples a cycle
