@@ -131,6 +131,12 @@ def child(mode: str, path: str) -> None:
             if path.endswith(".csv"):
                 return int(pacsv.read_csv(path).num_rows)
             return int(pq.read_table(path).num_rows)
+        if mode == "read":  # relayid's reading alone, with the SHA-256 every report carries
+            from relayid import io
+
+            rec = io.read(path, u=U, y=Y, defer_hash=True)
+            assert rec.source.resolved().sha256 is not None
+            return int(rec.y.t.size)
         if mode == "find":  # reading, the sampling model and the segmenter: what the month costs
             from relayid import io, sampling, segment
 
@@ -170,7 +176,12 @@ def main() -> int:
         load0 = os.getloadavg()[0]
         rows, ratios = [], []
         for path in paths:
-            res: dict[str, list[dict[str, float]]] = {"bare": [], "find": [], "relayid": []}
+            res: dict[str, list[dict[str, float]]] = {
+                "bare": [],
+                "read": [],
+                "find": [],
+                "relayid": [],
+            }
             if not args.quick:
                 res["jobs"] = []
             for _ in range(repeat):  # interleaved, so drifts hit both alike
@@ -184,6 +195,7 @@ def main() -> int:
             bare = "pyarrow read_csv" if path.endswith(".csv") else "pyarrow read_table"
             what = {
                 "bare": f"{bare} (whole file)",
+                "read": "relayid read (with the SHA-256)",
                 "find": "relayid read + find the tests",
                 "relayid": "relayid analyze_file",
                 "jobs": f"relayid analyze_file, jobs={os.cpu_count()} (`relayid analyze`'s "
@@ -193,6 +205,7 @@ def main() -> int:
                 got = res[m][0]["rows"]
                 result = {
                     "bare": f"{got:,.0f} rows",
+                    "read": f"{got:,.0f} samples of y",
                     "find": f"{got:.0f} tests",
                 }.get(m, f"{got:.0f} settled periods")
                 extra = ""
@@ -215,6 +228,9 @@ def main() -> int:
                         )
                     )
             ratios.append((name, "per test", (best["relayid"] - best["find"]) / 4, math.nan, 0.0))
+            n_m = res["read"][0]["rows"] / 1e6
+            seg = (cpu["find"] - cpu["read"]) / n_m  # the sampling model and the segmenter
+            ratios.append((name, "segment", seg, math.nan, 0.0))
         load1 = os.getloadavg()[0]
         print(
             f"A month at 1 s with four relay tests among PI operation; {machine()}\n\n"
@@ -245,12 +261,20 @@ def main() -> int:
             t0 = time.perf_counter()
             file_sha256(path)
             print(f"{os.path.basename(path)}: its SHA-256 alone: {time.perf_counter() - t0:.2f} s")
-        goals = {"find": 1.5, "relayid": 4.0, "jobs": 4.0}
+        goals = {"read": 1.5, "find": 1.5, "relayid": 4.0, "jobs": 4.0}
         for name, m, rt, rc, rm in ratios:
             if m == "per test":
                 print(f"{name}: the analysis of one test (estimates, fits, replay): {rt:.2f} s")
                 continue
+            if m == "segment":
+                ok = rt <= 0.2
+                print(
+                    f"{name}: finding the tests after the read (CPU, find - read): {rt:.3f} s "
+                    f"per million samples (goal: <= 0.2: {'met' if ok else 'NOT met'})"
+                )
+                continue
             what = {
+                "read": "read (with the SHA-256)",
                 "find": "read + find the tests",
                 "relayid": "analyze_file",
                 "jobs": f"analyze_file (jobs={os.cpu_count()})",
