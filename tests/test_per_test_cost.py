@@ -97,3 +97,39 @@ def test_a_held_fits_kept_jacobian_is_the_one_at_the_solvers_point():
     resid(x2)
     assert np.array_equal(jac(x), fresh[0])
     assert not np.array_equal(fresh[0], fresh[1])
+
+
+def test_a_sopdt_no_better_than_the_fopdt_follows_it_and_is_held_once_the_fopdt_is_down():
+    from relayid.identify.fits import NESTED_RMS, _fit_order, _nested_down
+
+    same = [(0.0040, "sopdt", 0, 0), (0.0040, "fopdt", 0, 0), (0.2, "ipdt", 0, 0)]
+    assert [p[1] for p in _fit_order(same)] == ["fopdt", "sopdt", "ipdt"]
+    better = [(0.2, "fopdt", 0, 0), (0.012, "sopdt", 0, 0)]
+    assert [p[1] for p in _fit_order(better)] == ["sopdt", "fopdt"]
+    assert _nested_down("sopdt", 0.0040, {"fopdt": 0.0040})
+    assert _nested_down("sopdt", NESTED_RMS * 0.0040, {"fopdt": 0.0040})
+    assert not _nested_down("sopdt", 0.99 * NESTED_RMS * 0.0040, {"fopdt": 0.0040})
+    assert not _nested_down("sopdt", 0.0040, {})  # (the FOPDT not down to the noise)
+    assert not _nested_down("fopdt", 0.0040, {"sopdt": 0.0040})
+
+
+def test_the_sopdt_of_a_coarse_fopdt_log_keeps_intervals_that_hold_the_true_plant():
+    # bench_per_test.py's FOPDT 2e^-5s/(20s+1): the SOPDT's held fits leave the FOPDT's rms,
+    # it gets no joint fit of its own, and its intervals are the FOPDT's joint fit's
+    rec = coarse_relay_recording(Plant.fopdt(2.0, 20.0, 5.0), (0.5 / 2.0, 20.0))
+    test = analyze(rec, jobs=1).to_dict()["tests"][0]
+    assert test["recommended"]["structure"] == "fopdt"
+    oe = {m["structure"]: m for m in test["models"] if m["method"] == "output-error"}
+    truths = {"fopdt": {"Kp": 2.0, "tau": 20.0, "D": 5.0}, "sopdt": {"Kp": 2.0, "tau1": 20.0}}
+    for st, truth in truths.items():
+        for k, v in truth.items():
+            lo, hi = oe[st]["ci95"][k]
+            assert lo <= v <= hi, (st, k, lo, v, hi)
+            if k != "D":  # (not absurdly wide either: the FOPDT's are 1 % of the value)
+                assert hi - lo < 0.03 * v, (st, k, lo, v, hi)
+        assert "joint fit" in oe[st]["fit_quality"]["covariance"]
+    assert "joint fit of the FOPDT model" in oe["sopdt"]["fit_quality"]["covariance"]
+    lo, hi = oe["sopdt"]["ci95"]["D"]
+    assert lo <= 5.0 <= hi and hi - lo < 2.0  # (D + tau2 = 5: tau2 near 0)
+    assert oe["sopdt"]["params"]["tau2"] < 0.01
+    assert abs(oe["sopdt"]["params"]["Kp"] / oe["fopdt"]["params"]["Kp"] - 1) < 1e-4

@@ -171,6 +171,50 @@ LEVEL_STARTS = 3
 MISFIT_RMS = 10.0
 
 
+#: a structure and the one it holds as a special case (the SOPDT is the FOPDT at a second
+#: lag of zero)
+NESTS = {"sopdt": "fopdt"}
+
+#: a structure whose held fits at the best switching levels leave at least this fraction of
+#: the rms of those of the structure it nests (:data:`NESTS`), which the joint fit of model and
+#: instants brought down to the noise, gets no joint fit of its own: its extra lag bought
+#: nothing (its second lag at its bound, the SOPDT the FOPDT), and the joint fit could at best
+#: take it to the same noise with one parameter more, which the information criterion does
+#: not choose (:meth:`_Steps._fit_in_turn`).  On ``bench_per_test.py``'s two FOPDT tests the
+#: SOPDT's held fits left the FOPDT's rms to 1e-6 (0.0039984, 0.084167), and its joint fit (27
+#: and 60 evaluations) went to ``tau2`` 1.5e-5 and 9e-8 s; on its SOPDT test the SOPDT's held
+#: fits left 0.05 of the FOPDT's.
+NESTED_RMS = 0.999
+
+
+def _fit_order(plan: list[tuple[float, str, Any, Any]]) -> list[tuple[float, str, Any, Any]]:
+    """``plan`` (``(level_rms, structure, ...)``) in the order of the structures' fits: by
+    the least rms of their held fits at the switching levels, a structure that fits no
+    better than the one it nests (:data:`NESTED_RMS`) after that one."""
+    lr = {p[1]: p[0] for p in plan}
+
+    def key(p: tuple[float, str, Any, Any]) -> tuple[float, int]:
+        inner = NESTS.get(p[1])
+        if inner in lr and math.isfinite(p[0]) and p[0] >= NESTED_RMS * lr[inner]:
+            return lr[inner], 1
+        return p[0], 0
+
+    return sorted(plan, key=key)
+
+
+def _nested_down(structure: str, level_rms: float, down: Mapping[str, float]) -> bool:
+    """Whether ``structure`` fits no better in its held fits (``level_rms``) than the
+    structure it nests did, which the joint fit brought down to the noise (``down``: their
+    held rms by structure): no joint fit for it (:data:`NESTED_RMS`)."""
+    inner = NESTS.get(structure)
+    return (
+        inner is not None
+        and inner in down
+        and math.isfinite(level_rms)
+        and level_rms >= NESTED_RMS * down[inner]
+    )
+
+
 def _rms(f: ModelFit) -> float:
     """The rms residual of a fit [y] (inf: none)."""
     return float((f.fit_quality or {}).get("rms", math.inf))
@@ -186,7 +230,9 @@ def _instant_uncertainty(m: ModelFit, test: RelayTest, opts: IdentifyOptions) ->
     leave open.
 
     * Held at the instants a joint fit placed (the second analysis of a coarse log), the
-      model takes that joint fit's covariance (``opts.joint_covariance``).
+      model takes that joint fit's covariance (``opts.joint_covariance``); a structure
+      given the joint covariance of the one it nests (its ``"<structure>:from"`` entry:
+      :func:`relayid.identify.stage._hand_over`) has a note that names that one.
     * At an unknown controller scan the relay acted up to one scan after ``e`` crossed its
       level, and the scan may be as long as the log interval of ``u``: every instant then
       shares an unknown lag, which only the dead time absorbs (``D`` and a common shift of the
@@ -206,6 +252,13 @@ def _instant_uncertainty(m: ModelFit, test: RelayTest, opts: IdentifyOptions) ->
     if m.instants is None and joint is not None and np.shape(joint) == cov.shape:
         cov = np.array(joint, float)
         note = "the joint fit of the model and the switch instants"
+        inner = (opts.joint_covariance or {}).get(f"{m.structure}:from")
+        if inner is not None:
+            note = (
+                f"the joint fit of the {inner.upper()} model and the switch instants for the "
+                f"parameters the two share (the {m.structure.upper()}'s held fits no better than "
+                f"the {inner.upper()}'s: no joint fit of its own)"
+            )
     names = list(m.params)
     if geo.scan is None and "D" in names and geo.up.t_hi.size:
         dt_u = float(np.median(geo.up.t_hi - geo.up.t_lo))

@@ -80,6 +80,8 @@ class IdentifyOptions:
         Per structure, the covariance of the parameters from the joint fit of model and switch
         instants (a first analysis of a coarse log).  A fit with the instants held where that
         fit put them is blind to what they leave open, and takes this covariance instead.
+        An entry ``"<structure>:from"`` names the structure whose joint fit gave it (a SOPDT
+        that fitted no better than the FOPDT had none of its own).
     warm_starts : mapping
         :attr:`Identification.warm_starts` of a first analysis of the same test: each
         frequency and output-error fit then starts from its first-analysis parameters alone

@@ -26,10 +26,13 @@ from ..results import (
 from .choice import EVIDENCE_CAP, _candidates, _paper_check, _trust
 from .fits import (
     MISFIT_RMS,
+    NESTS,
+    _fit_order,
     _fits_down_to,
     _instant_uncertainty,
     _kp_with_stderr,
     _level_starts,
+    _nested_down,
     _no_rest_before,
     _rms,
     _settling_time,
@@ -68,7 +71,7 @@ def identify(
         **{f"output-error:{k}": dict(m.params) for k, m in oe.items() if k not in out.held},
     }
     if opts.provisional is not None:
-        candidate, joint = _hand_over(_candidates(oe, freq, opts), oe)
+        candidate, joint = _hand_over(_candidates(oe, freq, opts), oe, out.nested)
         if candidate is not None and opts.provisional(candidate):
             return Identification(
                 harmonics=H,
@@ -80,7 +83,7 @@ def identify(
                 provisional=True,
             )
     rec_fit, plant, ult, candidates = out.choose(H, oe, freq)
-    candidate, joint = _hand_over(candidates, oe)
+    candidate, joint = _hand_over(candidates, oe, out.nested)
     ult = out.ultimate(H, rec_fit, ult)
     tuning = out.tuning(rec_fit, plant, ult) if opts.tuning else None
     return Identification(
@@ -115,6 +118,9 @@ class _Steps:
         #: structures fitted with the instants held, as unable to win (_fit_in_turn): the
         #: second analysis fits them afresh
         self.held: set[str] = set()
+        #: structures held as fitting no better than the one they nest (``NESTED_RMS``), by
+        #: that one: the second analysis gives them its joint covariance (:func:`_hand_over`)
+        self.nested: dict[str, str] = {}
 
     def harmonics(self) -> Harmonics | None:
         """1. The harmonics of the settled periods (None: none; warned)."""
@@ -249,7 +255,9 @@ class _Steps:
         first.  A misfit -- its held fits leave :data:`MISFIT_RMS` times the rms of those of a
         structure that the joint fit of model and instants brought down to the noise --
         cannot win the information criterion: it is fitted with the instants held, from its
-        given starts, and not warm-started in the second analysis (:attr:`held`).
+        given starts, and not warm-started in the second analysis (:attr:`held`).  So is a
+        structure whose held fits were no better than those of the one it nests, fitted after
+        it, when that one reached the noise (:data:`NESTED_RMS`: the SOPDT of an FOPDT test).
 
         (A SOPDT whose held fits were no better than an FOPDT's that reached the noise, its
         joint fit started from the FOPDT's parameters and fitted instants, took 27 and 35
@@ -259,10 +267,13 @@ class _Steps:
         fitted: dict[str, ModelFit] = {}
         down: dict[str, float] = {}  # the held rms of the structures fitted down to the noise
         floor = max(2.0 * self.test.noise_std, 1e-3 * data.scale)
-        for level_rms, st, starts, given in sorted(plan, key=lambda p: p[0]):
+        for level_rms, st, starts, given in _fit_order(plan):
             held = math.isfinite(level_rms) and level_rms > MISFIT_RMS * min(
                 down.values(), default=math.inf
             )
+            if _nested_down(st, level_rms, down):
+                self.nested[st] = NESTS[st]
+                held = True
             if held:
                 self.held.add(st)
                 starts = given
@@ -499,11 +510,42 @@ class _Steps:
 
 
 def _hand_over(
-    candidates: list[tuple[ModelFit, str]], oe: Mapping[str, ModelFit]
+    candidates: list[tuple[ModelFit, str]],
+    oe: Mapping[str, ModelFit],
+    nested: Mapping[str, str] | None = None,
 ) -> tuple[ModelFit | None, dict[str, Any] | None]:
     """For relayid.analyze's second analysis of a coarse log: the best-scoring output-error
     model (trusted or not: the second analysis has the last word) with its instants, and the
-    covariances of the joint fits of models and instants (None: no joint fit)."""
+    covariances of the joint fits of models and instants (None: no joint fit).  A structure
+    held as no better than the one it nests (``nested``: by that one) gets that one's joint
+    covariance for the parameters they share, its own (held) for the rest
+    (:func:`_nested_covariance`)."""
     first = next((c for c, _r in candidates if c.method == "output-error"), None)
-    joint = {st: m.covariance for st, m in oe.items() if m.instants is not None and m.covariance}
+    joint: dict[str, Any] = {
+        st: m.covariance for st, m in oe.items() if m.instants is not None and m.covariance
+    }
+    for st, inner in (nested or {}).items():
+        if st in oe and inner in joint and st not in joint and oe[st].covariance is not None:
+            joint[st] = _nested_covariance(oe[st], oe[inner], joint[inner])
+            joint[f"{st}:from"] = inner  # (for fit_quality.covariance's note)
     return first, joint or None
+
+
+def _nested_covariance(m: ModelFit, inner: ModelFit, inner_cov: Any) -> Any:
+    """The covariance of ``m`` (the SOPDT at its bound: the FOPDT ``inner``) with
+    ``inner_cov`` (the joint fit's) for the parameters the two share -- the FOPDT's ``tau`` is
+    the SOPDT's larger lag ``tau1``, and the offset of ``y`` where both fitted one -- and
+    ``m``'s own variance for the rest (no cross terms).  (The SOPDT's own joint fits on
+    ``bench_per_test.py``'s two FOPDT tests went to ``tau2`` 1.5e-5 and 9e-8 s with ``Kp``
+    intervals within 1 % of the FOPDT's.)"""
+    own = np.array(m.covariance, float)
+    cin = np.array(inner_cov, float)
+    names = [("tau1" if k == "tau" else k) for k in inner.params]
+    mine = list(m.params)
+    extra = own.shape[0] - len(mine)  # (the offset's row, last)
+    if extra != cin.shape[0] - len(names) or not set(names) <= set(mine):
+        return own
+    idx = [mine.index(k) for k in names] + [len(mine) + i for i in range(extra)]
+    out = np.diag(np.diag(own))
+    out[np.ix_(idx, idx)] = cin
+    return out.tolist()
