@@ -546,7 +546,8 @@ def _glob_tokens(pattern: str) -> list[tuple[int, Any]]:
     re.error
         An unterminated ``[``, or a class that is not valid.
     """
-    i, n, out = 0, len(pattern), []
+    i, n = 0, len(pattern)
+    out: list[tuple[int, Any]] = []
     while i < n:
         c = pattern[i]
         if pattern.startswith("**", i):

@@ -239,7 +239,7 @@ def history_frame(catalog: str | os.PathLike[str], loop: str) -> Any:
             row[f"{k}_ci95_low"], row[f"{k}_ci95_high"] = _ci(row.pop(f"{k}_ci95", None))
         rows.append(row)
     cols = ("recorded_at", "processed_at", "input", "display", "test", "status", "error")
-    exact = ("Ku_exact", "Ku_exact_ci95_low", "Ku_exact_ci95_high")
+    exact: tuple[str, ...] = ("Ku_exact", "Ku_exact_ci95_low", "Ku_exact_ci95_high")
     exact += ("wu_exact", "wu_exact_ci95_low", "wu_exact_ci95_high")
     df = _frame(rows, (*cols, "Kp", "Kp_ci95_low", "Kp_ci95_high", "Ku", "wu", "Pu", *exact))
     for c in exact:

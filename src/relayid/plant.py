@@ -114,9 +114,10 @@ class Plant:
     def freqresp(self, w: np.ndarray | float) -> np.ndarray:
         """``G(j w)`` at angular frequencies ``w`` [rad/s] (complex array)."""
         s = 1j * np.asarray(w, dtype=float)
-        return (
+        out: np.ndarray = (
             self.gain * np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-self.delay * s)
         )
+        return out
 
     def phase(self, w: np.ndarray | float) -> np.ndarray:
         """Unwrapped phase of ``G(j w)`` [rad], continuous in ``w`` from ``w -> 0``."""
@@ -131,7 +132,8 @@ class Plant:
         lead = 0.0 if self.gain * self.num[-1] / (self.den[-1] or 1.0) >= 0 else -math.pi
         if self.integrating:
             lead = 0.0 if self.gain * self.num[-1] * self._den_lowest() >= 0 else -math.pi
-        return ph - self.delay * w + lead
+        out: np.ndarray = ph - self.delay * w + lead
+        return out
 
     def _roots(self) -> tuple[tuple[complex, ...], tuple[complex, ...]]:
         """The zeros and poles, computed once (a phase crossover search asks for them

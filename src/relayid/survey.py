@@ -148,8 +148,8 @@ def format_survey(doc: dict[str, Any]) -> str:
         + (f", {len(phases)} phases" if len(phases) != n_tests else "")
         + " (segmentation only: no estimates; `relayid analyze` gives them)"
     ]
-    head = ("test", "phase", "start [s]", "end [s]", "start time", "kind", "u low", "u high")
-    head += ("delta_i", "periods", "Pu [s]", "baseline")
+    head: tuple[str, ...] = ("test", "phase", "start [s]", "end [s]", "start time", "kind")
+    head += ("u low", "u high", "delta_i", "periods", "Pu [s]", "baseline")
     rows: list[tuple[str, ...]] = [head]
     for p in phases:
         rows.append(

@@ -14,8 +14,9 @@ from ..config import LoopSpec
 from ..report.rows import SUMMARY_HEAD as SUMMARY_HEAD
 from ..report.rows import SUMMARY_TAIL as SUMMARY_TAIL
 from ..report.rows import recorded_at as recorded_at
-from ..report.rows import report_rows, summary_columns
+from ..report.rows import report_rows
 from ..report.rows import summarize as summarize
+from ..report.rows import summary_columns as summary_columns
 
 if TYPE_CHECKING:  # (plan imports this module: Found is an annotation here)
     from .plan import Found

@@ -37,18 +37,17 @@ def model_freqresp(structure: str, x: np.ndarray, w: np.ndarray) -> np.ndarray:
     s = 1j * np.asarray(w, float)
     if structure == "fopdt":
         K, tau, D = x
-        out_: np.ndarray = K * np.exp(-D * s) / (tau * s + 1)
-        return out_
-    if structure == "sopdt":
+        den = tau * s + 1
+    elif structure == "sopdt":
         K, t1, t2, D = x
-        out_ = K * np.exp(-D * s) / ((t1 * s + 1) * (t2 * s + 1))
-        return out_
-    if structure == "ipdt":
+        den = (t1 * s + 1) * (t2 * s + 1)
+    elif structure == "ipdt":
         K, D = x
-        out_ = K * np.exp(-D * s) / s
-        return out_
-    K, tau, D = x
-    out_ = K * np.exp(-D * s) / (s * (tau * s + 1))
+        den = s
+    else:
+        K, tau, D = x
+        den = s * (tau * s + 1)
+    out_: np.ndarray = K * np.exp(-D * s) / den
     return out_
 
 

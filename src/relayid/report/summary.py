@@ -194,7 +194,9 @@ def _summary_tuning(t: Mapping[str, Any]) -> list[str]:
         return lines
     from ..results import unstable_note
 
-    rows = [("tuning", "ctrl", "Kc", "Ti [s]", "Td [s]", "GM", "PM [deg]", "Ms", "from")]
+    rows: list[tuple[str, ...]] = [
+        ("tuning", "ctrl", "Kc", "Ti [s]", "Td [s]", "GM", "PM [deg]", "Ms", "from")
+    ]
     marked = []
     for s_ in settings:
         note = unstable_note(s_)

@@ -179,4 +179,5 @@ def fundamental_amplitudes(y: Signal, a: np.ndarray, b: np.ndarray) -> np.ndarra
     if a.size == 0:
         return np.zeros(0)
     c = fourier_linear_fundamental(y.t, y.values, a, b)
-    return np.abs(c * 2.0 / np.where(b > a, b - a, np.nan))
+    out: np.ndarray = np.abs(c * 2.0 / np.where(b > a, b - a, np.nan))
+    return out

@@ -165,8 +165,8 @@ def _inflate_storage(fpath: str, tmp: str) -> tuple[str, bytes | None]:
     if out is None and bytes(head) == MCAP_MAGIC:
         return fpath, b"".join(parts)
     if out is None:  # under 8 bytes: not a storage file
-        with open(tpath, "wb") as f:
-            f.write(b"".join(parts))
+        with open(tpath, "wb") as dst:
+            dst.write(b"".join(parts))
     return tpath, None
 
 

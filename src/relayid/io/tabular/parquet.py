@@ -305,7 +305,7 @@ def _wanted_part(t: Any, tag: str, wanted: Sequence[str]) -> Any:
     return t.filter(bool_array(m))
 
 
-def _read_long(path: str, pf: Any, layout: Layout, wanted: Sequence[str]) -> tuple[Any, int]:
+def _read_long(path: str, pf: Any, layout: Layout, wanted: Sequence[str]) -> tuple[Any, int, int]:
     """The rows of the ``wanted`` tags, reading only the row groups that can hold them.
 
     Returns ``(table, row groups read, rows without a tag in them)``.

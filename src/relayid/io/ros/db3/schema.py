@@ -3,6 +3,7 @@ a table (one line naming the file) whose rows have another."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from ....errors import ReaderError
@@ -32,7 +33,7 @@ _MESSAGE_TYPES = {
 
 
 def _check_types(
-    path: str, con: Any, table: str, key: str, types: dict[str, tuple[str, ...]]
+    path: str, con: Any, table: str, key: str, types: Mapping[str, tuple[str, ...]]
 ) -> None:
     """Refuse a table whose rows have a column of another SQLite type than ``types`` says (one
     pass over the table when every row is right).

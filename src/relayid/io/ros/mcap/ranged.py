@@ -215,6 +215,8 @@ def _scan_ranged(r: _Ranged, keep: set[str]) -> Scan:
     from ...._store import MAX_WHOLE
 
     summ = r.summary
+    stats = summ.stats
+    assert stats is not None  # (_open_ranged refuses a summary without statistics)
     st = _McapState(keep, False)
     st.summary = summ
     regions = _regions(summ)
@@ -243,9 +245,7 @@ def _scan_ranged(r: _Ranged, keep: set[str]) -> Scan:
             _take_region(st, buf, a - a0, b - a0, r.url)
     if st.unchecked_chunks and data_crc:
         raise _Fallback  # the data section's CRC covers these chunks: checked on the whole file
-    if any(
-        st.channels[c].count != n for c, n in summ.stats.items() if c in want and c in st.channels
-    ):
+    if any(st.channels[c].count != n for c, n in stats.items() if c in want and c in st.channels):
         raise _Fallback  # the index missed some message of a topic read
     for cid in summ.chan_recs:  # the channels of the chunks not read
         if cid not in st.channels:
@@ -253,7 +253,7 @@ def _scan_ranged(r: _Ranged, keep: set[str]) -> Scan:
     warns = _summary_mismatch(st, summ, r.url) + st.warnings
     finish_streams(st.channels.values())
     expected: dict[str, int] = {}
-    for cid, c in summ.stats.items():
+    for cid, c in stats.items():
         topic = st.channels[cid].topic if cid in st.channels else f"<channel {cid}>"
         expected[topic] = expected.get(topic, 0) + c
     return Scan(list(st.channels.values()), expected, warns, False, {"chunks": len(regions)})

@@ -132,7 +132,8 @@ def _records(st: _McapState, src: _Source, *, magic: bool) -> Iterator[Any]:
         record_size_limit=RECORD_LIMIT,
     )
     reader.st, reader.src, reader.top = st, src, magic
-    return iter(reader.records)
+    out: Iterator[Any] = iter(reader.records)
+    return out
 
 
 def _message_run(st: _McapState, buf: Any, pos: int, end: int) -> int:

@@ -93,7 +93,8 @@ class _RegexFields:
         fs = pc.replace_substring(self.text("f"), ",", ".")
         fs = pc.binary_join_element_wise(pa.scalar("0"), fs, "")
         frac = np.asarray(arrow_numpy(pc.cast(fs, pa.float64())))
-        return np.round(frac * NS).astype(np.int64)
+        out: np.ndarray = np.round(frac * NS).astype(np.int64)
+        return out
 
     def ampm(self) -> tuple[np.ndarray, np.ndarray]:
         import pyarrow.compute as pc
