@@ -221,6 +221,26 @@ def test_sopdt_atv_refuses_what_eqs_32_33_cannot_solve(Kp, Ku, wu, D):
         sopdt_atv(Kp, Ku, wu, D)
 
 
+def test_sopdt_atv_takes_equal_lags_at_rounding_and_refuses_past_it():
+    # a double pole tau1 = tau2 = tau: alpha = beta = atan(wu tau), cos(alpha - beta) = 1 exactly
+    # in theory; computed from the true plant's Ku and wu it came out 1 + 2.2e-16 (refused)
+    for tau, D in ((6.0, 1.0), (2.0, 0.3), (40.0, 7.0)):
+        Ku, wu = Plant.sopdt(1.0, tau, tau, D).ultimate()
+        fit = sopdt_atv(1.0, Ku, wu, D)
+        # the double root: tau1, tau2 split by sqrt of the rounding, about 1e-8 relative
+        assert fit.params["tau1"] == pytest.approx(tau, rel=1e-6)
+        assert fit.params["tau2"] == pytest.approx(tau, rel=1e-6)
+    # cos(alpha - beta) 1e-9 over 1 is no rounding: refused (wu = 0.5, D = 1: s = pi - 0.5)
+    s = math.pi - 0.5
+    for over in (1e-9, 1e-6, 0.5):
+        with pytest.raises(FitError, match="no real solution"):
+            sopdt_atv(1.0, 2.0 / (1.0 + over + math.cos(s)), 0.5, 1.0)
+    # exactly at the edge: alpha = beta = s / 2, tau1 = tau2 = tan(s / 2) / wu
+    fit = sopdt_atv(1.0, 2.0 / (1.0 + math.cos(s)), 0.5, 1.0)
+    assert fit.params["tau1"] == pytest.approx(math.tan(s / 2) / 0.5, rel=1e-6)
+    assert fit.params["tau2"] == pytest.approx(math.tan(s / 2) / 0.5, rel=1e-6)
+
+
 # --- the uncertainty of a least-squares fit ---
 
 

@@ -68,6 +68,8 @@ def sopdt_atv(Kp: float, Ku: float, wu: float, D: float, *, gain_unit: str = "y/
     if not 0 < s < math.pi:
         raise FitError(f"SOPDT (atv): wu D = {wu * D:.4g} rad leaves no phase for the lags")
     c = 2.0 / g - math.cos(s)  # cos(alpha - beta)
+    if 1.0 < c <= 1.0 + 1e-12:  # equal lags (a double pole): c = 1 up to rounding
+        c = 1.0
     if not -1.0 <= c <= 1.0:
         raise FitError(f"SOPDT (atv): Eqs. 32-33 have no real solution (cos(alpha-beta) = {c:.4g})")
     diff = math.acos(c)
