@@ -260,8 +260,11 @@ def test_the_means_over_the_periods_are_u_and_y_about_their_baseline():
 def test_a_test_without_sampling_facts_is_taken_as_regular():
     rec, test = _offset()
     H = harmonics(rec, replace(test, sampling=None))
-    assert [p.G for p in H.points] == [p.G for p in harmonics(rec, test).points]
-    assert all(p.interp_error < COMPRESSED_BOUND for p in H.points)
+    regular = harmonics(rec, test).points
+    assert [p.G for p in H.points] == [p.G for p in regular]
+    # the regular log's own interpolation bounds, not a compressed log's
+    assert [p.interp_error for p in H.points] == [p.interp_error for p in regular]
+    assert all(p.interp_error < 0.02 for p in H.points)
 
 
 def _coefficients(n=4):
@@ -292,7 +295,8 @@ def test_a_compressed_y_keeps_a_harmonic_under_one_sample_a_cycle():
     Yk[:, 2] = 0.2
     # w0 = 1, ts_y = 2 pi / 1.6: 1.6 samples a cycle at k = 1, 0.8 at k = 2, 0.53 at k = 3
     args = (Uk, Yk, np.arange(4), 1.0, 2 * math.pi / 1.6, 1.0, 4, HarmonicOptions())
-    pts, _ = _select(*args, fixed_bound=COMPRESSED_BOUND)
+    bounds = np.array([0.0, 0.02, 0.03, 0.05])  # a compressed log's (compression_bounds)
+    pts, _ = _select(*args, bounds=bounds)
     assert [p.k for p in pts] == [1, 2, 3]
-    assert all(p.interp_error == COMPRESSED_BOUND for p in pts)
+    assert [p.interp_error for p in pts] == [0.02, 0.03, 0.05]
     assert _select(*args)[0] == []  # a regular y: below the 6 samples a cycle
