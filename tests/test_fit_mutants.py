@@ -186,10 +186,19 @@ def test_fopdt_atv_just_above_one_is_a_tiny_lag():
 
 
 def test_sopdt_atv_is_eqs_32_and_33_on_the_true_plant():
-    for K, t1, t2, D in ((1.0, 10.0, 4.0, 2.0), (-2.0, 6.0, 6.0, 1.0), (1.5, 30.0, 0.5, 3.0)):
+    # (the last two: a long dead time, wu D > pi - 1, alpha + beta under 1 rad)
+    cases = (
+        (1.0, 10.0, 4.0, 2.0),
+        (-2.0, 6.0, 6.0, 1.0),
+        (1.5, 30.0, 0.5, 3.0),
+        (1.0, 2.0, 1.0, 10.0),
+        (1.0, 3.0, 0.5, 6.0),
+    )
+    for K, t1, t2, D in cases:
         plant = Plant.sopdt(abs(K), t1, t2, D)
         Ku, wu = plant.ultimate()
         fit = sopdt_atv(K, Ku, wu, D, gain_unit="K/%")
+        assert (fit.structure, fit.method) == ("sopdt", "atv")
         assert fit.params["Kp"] == K
         assert fit.params["tau1"] == pytest.approx(t1, rel=1e-6)
         assert fit.params["tau2"] == pytest.approx(t2, rel=1e-6)
@@ -204,20 +213,22 @@ def test_sopdt_atv_is_eqs_32_and_33_on_the_true_plant():
 
 
 @pytest.mark.parametrize(
-    ("Kp", "Ku", "wu", "D"),
+    ("Kp", "Ku", "wu", "D", "why"),
     [
-        (1.0, 3.0, 0.5, 2 * math.pi),  # wu D > pi
-        (1.0, 3.0, 0.5, 0.0),  # wu D = 0: alpha + beta = pi
-        (1.0, 3.0, 0.5, -1.0),
-        (1.0, 3.0, 0.5, math.nan),
-        (1.0, 3.0, 0.0, 1.0),
-        (math.inf, 3.0, 0.5, 1.0),
-        (1.0, 0.5, 0.5, 1.0),  # c = 2/g - cos(s) > 1
-        (1.0, 1.0, 0.5, 6.0),  # s small: c > 1
+        (1.0, 3.0, 0.5, 2 * math.pi, "no phase"),  # wu D > pi
+        (1.0, 3.0, 0.5, 0.0, "no phase"),  # wu D = 0: alpha + beta = pi
+        (1.0, 3.0, 0.5, -1.0, "not usable"),
+        (1.0, 3.0, 0.5, math.nan, "not usable"),
+        (1.0, 3.0, 0.0, 1.0, "not usable"),
+        (1.0, 3.0, -0.5, 1.0, "not usable"),
+        (math.inf, 3.0, 0.5, 1.0, "not usable"),
+        (0.0, 3.0, 0.5, 1.0, "not usable"),  # no gain (was a ZeroDivisionError)
+        (1.0, 0.5, 0.5, 1.0, "no real solution"),  # c = 2/g - cos(s) > 1
+        (1.0, 1.0, 0.5, 6.0, "no real solution"),  # s small: c > 1
     ],
 )
-def test_sopdt_atv_refuses_what_eqs_32_33_cannot_solve(Kp, Ku, wu, D):
-    with pytest.raises(FitError, match="SOPDT"):
+def test_sopdt_atv_refuses_what_eqs_32_33_cannot_solve(Kp, Ku, wu, D, why):
+    with pytest.raises(FitError, match=f"SOPDT.*{why}"):
         sopdt_atv(Kp, Ku, wu, D)
 
 
@@ -403,6 +414,35 @@ def test_frequency_fit_weights_the_dc_gain_by_its_stderr():
     loose = fit_frequency("fopdt", w, G, np.zeros(2), Kp=1.87, Kp_stderr=1e3)
     assert 1.86 <= tight.params["Kp"] <= 1.87
     assert abs(loose.params["Kp"] - 1.7) <= 1e-6
+    # no stderr: the DC row's sigma is the floor alone, 1 % of |Kp| (weighted rms written out)
+    bare = fit_frequency("fopdt", w, G, np.zeros(2), Kp=1.87)
+    xf = np.array(list(bare.params.values()))
+    d = (_analytic("fopdt", xf, w) - G) / (0.01 * np.max(np.abs(G)))
+    r = np.r_[d.real, d.imag, (xf[0] - 1.87) / (0.01 * 1.87)]
+    assert bare.fit_quality["weighted_rms"] == pytest.approx(math.sqrt(r @ r / 5), rel=1e-9)
+    assert 1.7 < bare.params["Kp"] < 1.87
+
+
+def test_frequency_fit_keeps_the_dead_time_on_its_bound_zero():
+    """Points that lag less than any first-order lag (a lead-lag): the least squares over
+    ``D >= 0`` end on the face ``D = 0``, whose optimum is the two-parameter lag's, fitted
+    here by scipy unbounded (the unbounded FOPDT would take D = -1.57)."""
+    from scipy.optimize import least_squares
+
+    w = np.array([0.1, 0.2, 0.3])
+    s = 1j * w
+    G = 1.5 * (1 + 2 * s) / (1 + 8 * s)
+    sig = 0.01 * np.max(np.abs(G))
+
+    def lag(x):
+        d = (x[0] / (1 + x[1] * s) - G) / sig
+        return np.r_[d.real, d.imag]
+
+    want = least_squares(lag, [1.5, 6.0], xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+    for st in ({"Kp": 1.5, "tau": 6.0, "D": 0.5}, {"Kp": 1.0, "tau": 2.0, "D": 3.0}):
+        fit = fit_frequency("fopdt", w, G, np.zeros(3), start=st)
+        assert 0.0 <= fit.params["D"] <= 1e-9
+        assert [fit.params["Kp"], fit.params["tau"]] == pytest.approx(want, rel=1e-6)
 
 
 def test_frequency_fit_warm_start_and_its_refusals():
@@ -467,7 +507,12 @@ def _lsim(structure, x, t, u, u0, fine=10):
 
 @pytest.mark.parametrize(
     ("structure", "x"),
-    [("fopdt", [1.7, 8.0, 2.55]), ("sopdt", [0.8, 9.0, 3.0, 1.05]), ("foipdt", [0.03, 6.0, 0.25])],
+    [
+        ("fopdt", [1.7, 8.0, 2.55]),
+        ("sopdt", [0.8, 9.0, 3.0, 1.05]),
+        ("sopdt", [0.8, 4.0, 4.0, 1.3]),  # a double pole (t e^-t/tau), a fractional delay
+        ("foipdt", [0.03, 6.0, 0.25]),
+    ],
 )
 def test_simulate_output_on_the_grid_is_lsim(structure, x):
     t, u = _grid_log()
@@ -707,6 +752,7 @@ def test_unwrapped_phase_lies_in_minus_two_pi_to_zero():
         ("fopdt", [1.7, 8.0, 2.5]),
         ("sopdt", [0.8, 9.0, 3.0, 1.05]),
         ("sopdt", [0.8, 4.0, 4.0, 0.0]),
+        ("sopdt", [0.8, 4.0, 4.0, 1.3]),
         ("ipdt", [0.03, 1.25]),
         ("foipdt", [0.03, 6.0, 0.25]),
         ("fopdt", [1.7, 0.0, 0.3]),
@@ -900,3 +946,38 @@ def test_the_offsets_standard_error_is_its_covariance_entry():
     cov = np.linalg.inv(Ja.T @ Ja) * float(r @ r) / (data.n - 4) * _lag1_inflation(r / data.scale)
     assert fit.fit_quality["y_offset_stderr"] == pytest.approx(math.sqrt(cov[3, 3]), rel=1e-6)
     assert abs(c - 0.37) <= 3 * fit.fit_quality["y_offset_stderr"]
+
+
+def test_switches_need_no_grid_of_u_and_an_off_grid_y_is_decimated_as_events():
+    ty, u, y, sw, _ = _coarse_relay()
+    # u logged once (its first sample): the reconstructed switches carry the input
+    data = output_error_data(
+        ty[:1], u[:1], ty, y, u0=50.0, y0=20.0, start=0.0, end=ty[-1], switches=sw
+    )
+    assert data.events is sw and data.v.size == 0 and data.idx is None
+    assert np.array_equal(data.ty, ty) and np.array_equal(data.y, y - 20.0)
+    sub = output_error_data(
+        ty[:1], u[:1], ty, y, u0=50.0, y0=20.0, start=0.0, end=ty[-1], switches=sw, max_samples=50
+    )
+    step = math.ceil(ty.size / 50)
+    assert step == 5 and np.array_equal(sub.ty, ty[::step])
+    assert np.array_equal(sub.y, y[::step] - 20.0)
+
+
+def test_a_held_fit_takes_t_on_its_own_degrees_of_freedom():
+    """10 noisy samples, 3 parameters: the 95 % intervals take Student's t on 7 degrees of
+    freedom (2.365; on 13 it would be 2.160)."""
+    ty, u, y, sw, _ = _coarse_relay()
+    yn = y + 0.02 * np.random.default_rng(5).normal(size=y.size)
+    data = output_error_data(
+        ty, u, ty, yn, u0=50.0, y0=20.0, start=0.0, end=ty[-1], switches=sw, max_samples=10
+    )
+    start = {"Kp": 1.5, "tau": 7.0, "D": 2.0}
+    fit = fit_output_error("fopdt", data, start, fit_instants=False)
+    n, p = data.n, 3
+    assert n == 10 and fit.fit_quality["n_samples"] == n
+    q = t975(n - p)
+    assert q == pytest.approx(2.3646, abs=1e-4)
+    for k, v in fit.params.items():
+        assert 0 < fit.stderr[k] < math.inf
+        assert fit.ci95[k] == pytest.approx(param_interval(k, v, fit.stderr[k], q), rel=1e-12)

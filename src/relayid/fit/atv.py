@@ -62,7 +62,7 @@ def sopdt_atv(Kp: float, Ku: float, wu: float, D: float, *, gain_unit: str = "y/
         No real pair of time constants satisfies both equations.
     """
     g = abs(Kp) * Ku
-    if not (math.isfinite(g) and wu > 0 and math.isfinite(D) and D >= 0):
+    if not (math.isfinite(g) and g > 0 and wu > 0 and math.isfinite(D) and D >= 0):
         raise FitError("SOPDT (atv): Kp, Ku, wu or the observed D is not usable")
     s = math.pi - wu * D  # alpha + beta
     if not 0 < s < math.pi:
