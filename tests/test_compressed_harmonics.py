@@ -167,3 +167,114 @@ def test_noise_on_a_compressed_log_keeps_the_bounds_holding():
     assert len(H.points) >= 3
     for k, e, half in _errors(pl, H):
         assert e <= half, (k, e, half)
+
+
+# --- the chord error estimate itself, against curves whose chord error is known exactly ---
+
+
+def _chord_truth(t, cs, a, b, K, steps=400):
+    """The Fourier integrals over ``[a, b]`` of ``-(cs_j / 2) (t - t_j)(t_{j+1} - t)`` on each
+    segment ``j``, the parabolas sampled ``steps`` times a segment (``fourier_linear_periods``
+    is exact for the lines between those samples)."""
+    from relayid._numerics.fourier import fourier_linear_periods
+
+    h = np.diff(t)
+    x = np.arange(steps) / steps
+    tt = np.r_[(t[:-1, None] + h[:, None] * x).ravel(), t[-1]]
+    ee = np.r_[(-0.5 * cs[:, None] * h[:, None] ** 2 * x * (1 - x)).ravel(), 0.0]
+    return fourier_linear_periods(tt, ee, a, b, K)
+
+
+def _chords(n):
+    """What ``_CHORD_STEPS`` chords a segment integrate of ``x (1 - x)``, as a share of the
+    exact integral 1/6 (the trapezoid rule's error on a parabola: ``1 - 1/n^2``)."""
+    return 1.0 - 1.0 / n**2
+
+
+def test_the_chord_error_of_a_parabola_is_its_interpolation_error_on_any_grid():
+    """``y = c t^2 / 2 - 2 t`` on an irregular grid: the divided differences give ``y'' = c``
+    at every inner sample, so the estimate is the exact chord error ``y - line`` on every
+    segment but the two end ones (no curvature at an end sample)."""
+    from relayid.harmonics import _CHORD_STEPS, _chord_error_periods
+
+    rng = np.random.default_rng(4)
+    t = np.r_[0.0, np.cumsum(rng.uniform(0.5, 1.5, 59))]
+    c = 0.3
+    v = 0.5 * c * t**2 - 2.0 * t + 7.0
+    # periods of whole segments (the chords' share below is a whole segment's); the last ends
+    # on the last sample
+    a, b = t[[3, 23, 44]], t[[23, 43, 59]]
+    cs = np.full(t.size - 1, c)
+    cs[0] = cs[-1] = 0.0
+    K = 3
+    got = _chord_error_periods(t, v, a, b, K)
+    want = _chord_truth(t, cs, a, b, K)
+    assert got.shape == (3, K + 1)
+    # the mean: the chords' share exactly; each harmonic within that share's 1.6 %
+    share = _chords(_CHORD_STEPS) / _chords(400)
+    assert got[:, 0].real == pytest.approx(want[:, 0].real * share, rel=1e-9)
+    assert np.all(want[:, 0].real < 0)  # a convex y lies below its chords
+    assert np.all(np.abs(got - want) <= 0.02 * np.abs(want[:, :1]))
+    # four samples: the middle segment alone (h = 1.5) has both ends inner
+    t4 = np.array([0.0, 1.0, 2.5, 3.0])
+    got4 = _chord_error_periods(t4, 0.5 * c * t4**2, np.array([0.0]), np.array([3.0]), 1)
+    assert got4[0, 0].real == pytest.approx(-c / 2 * 1.5**3 / 6 * _chords(_CHORD_STEPS), rel=1e-12)
+    # two samples: no curvature anywhere
+    z = _chord_error_periods(t4[:2], t4[:2], np.array([0.0, 0.5]), np.array([0.5, 1.0]), 2)
+    assert z.shape == (2, 3) and not np.any(z)
+
+
+def test_a_repeated_timestamp_gives_its_neighbouring_segments_no_curvature():
+    from relayid.harmonics import _chord_error_periods
+
+    t = np.arange(20.0)
+    t = np.r_[t[:9], t[8], t[9:]]  # sample 8 twice
+    c = 0.3
+    v = 0.5 * c * t**2
+    cs = np.full(t.size - 1, c)
+    cs[[0, 7, 8, 9, -1]] = 0.0  # the ends; the segments that touch the repeated sample
+    a, b = np.array([0.0]), np.array([19.0])
+    got = _chord_error_periods(t, v, a, b, 2)
+    want = _chord_truth(t, cs, a, b, 2)
+    assert np.all(np.isfinite(got))
+    assert got[0, 0].real == pytest.approx(want[0, 0].real * (1 - 1 / 64) / (1 - 1 / 400**2))
+
+
+@pytest.mark.parametrize("n", [5, 12])
+def test_a_kink_between_two_samples_gets_the_chords_mean_error(n):
+    """``y`` two straight lines (slopes -0.5 and 1.5) meeting at 0.3 of a segment: the chord
+    misses the kink by a triangle of area ``(q - p) f (1 - f) h^2 / 2``; the estimate is the
+    parabola of that mean error, on that segment alone."""
+    from relayid.harmonics import _CHORD_STEPS, _chord_error_periods
+
+    t = np.arange(float(n))
+    j = n // 2 - 1  # the segment [t_j, t_j+1] holds the kink (two or more samples each side)
+    tk, p, q, f = t[j] + 0.3, -0.5, 1.5, 0.3
+    v = np.where(t < tk, p * (t - tk), q * (t - tk))
+    got = _chord_error_periods(t, v, np.array([0.0, 0.0]), np.array([t[-1], t[j]]), 1)
+    area = 0.5 * (q - p) * f * (1 - f)
+    assert got[0, 0].real == pytest.approx(-area * _chords(_CHORD_STEPS), rel=1e-12)
+    # the fundamental of a window 10-11 segments long: the same parabola within 3 %
+    cs = np.zeros(n - 1)
+    cs[j] = 12 * area
+    want = _chord_truth(t, cs, np.array([0.0]), np.array([t[-1]]), 1)
+    assert abs(got[0, 1] - want[0, 1]) <= 0.03 * abs(want[0, 1])
+    assert got[1, 0] == 0.0  # the straight samples before it: no error
+
+
+def test_compression_bounds_are_the_safety_times_the_larger_relative_error():
+    from relayid.harmonics import _chord_error_periods, compression_bounds
+
+    t = np.r_[0.0, np.cumsum(np.random.default_rng(2).uniform(0.2, 0.8, 80))]
+    v = 0.5 * 0.3 * t**2 + np.sin(t)
+    a, b = t[[2, 40]], t[[40, 78]]
+    Uk = np.array([[0, 1.0, 0.0, 0.3j], [0, 1.1, 0.0, 0.25j]])  # U_2 = 0: a symmetric relay's
+    Yk = np.array([[0, -0.5 + 0.2j, 0.01, 0.02], [0, -0.45 + 0.2j, 0.01, 0.025]])
+    got = compression_bounds(t, v, a, b, Uk, Yk)
+    E = np.abs(np.mean(_chord_error_periods(t, v, a, b, 3) * (2 / (b - a))[:, None], axis=0))
+    Y, U = np.abs(np.mean(Yk, axis=0)), np.abs(np.mean(Uk, axis=0))
+    own1, G1 = E[1] / Y[1], Y[1] / U[1]
+    assert got[1] == pytest.approx(COMPRESSION_SAFETY * own1, rel=1e-12)
+    assert got[2] == math.inf  # no input at k = 2: no bound from the fundamental's
+    near3 = own1 * G1 / (Y[3] / U[3])
+    assert got[3] == pytest.approx(COMPRESSION_SAFETY * max(E[3] / Y[3], near3), rel=1e-12)
