@@ -423,6 +423,14 @@ def test_frequency_fit_weights_the_dc_gain_by_its_stderr():
     assert 1.7 < bare.params["Kp"] < 1.87
 
 
+def test_frequency_fit_of_exact_points_without_a_floor_is_the_true_plant():
+    # rel_floor 0 and no stderr: every sigma 0, taken as 1e-12 (not a division by zero)
+    x = [1.7, 8.0, 2.5]
+    w, G = _points("fopdt", x)
+    fit = fit_frequency("fopdt", w, G, np.zeros(3), rel_floor=0.0)
+    assert list(fit.params.values()) == pytest.approx(x, rel=1e-9)
+
+
 def test_frequency_fit_keeps_the_dead_time_on_its_bound_zero():
     """Points that lag less than any first-order lag (a lead-lag): the least squares over
     ``D >= 0`` end on the face ``D = 0``, whose optimum is the two-parameter lag's, fitted
@@ -512,6 +520,8 @@ def _lsim(structure, x, t, u, u0, fine=10):
         ("sopdt", [0.8, 9.0, 3.0, 1.05]),
         ("sopdt", [0.8, 4.0, 4.0, 1.3]),  # a double pole (t e^-t/tau), a fractional delay
         ("foipdt", [0.03, 6.0, 0.25]),
+        ("fopdt", [1.7, 0.8, 1.3]),  # a lag under 1 s (and 2 samples)
+        ("sopdt", [0.8, 0.9, 0.3, 0.7]),
     ],
 )
 def test_simulate_output_on_the_grid_is_lsim(structure, x):
@@ -540,6 +550,25 @@ def test_simulate_output_at_instants_off_the_grid_interpolates_or_runs_events():
     assert np.max(np.abs(got - want)) <= 1e-9 * np.max(np.abs(want))
     with pytest.raises(FitError, match="irregular"):
         simulate_output(model_plant("fopdt", {"Kp": 1.0, "tau": 1.0, "D": 0.0}), data)
+    # data on u's grid without indices (as a caller may build it): the grid's response
+    # interpolated linearly at ty
+    from relayid.fit import OutputErrorData
+
+    grid = OutputErrorData(0.5, 0.0, u - 50.0, ty, np.zeros(ty.size), None, 1.0)
+    on_grid = _lsim("fopdt", x, t, u, 50.0)
+    got = simulate_output(("fopdt", np.array(x)), grid)
+    assert np.max(np.abs(got - np.interp(ty, t, on_grid))) <= 1e-10 * np.max(np.abs(on_grid))
+
+
+def test_four_regular_samples_of_u_are_simulated_on_their_grid():
+    t = 0.5 * np.arange(4)
+    u = np.array([50.0, 52.0, 52.0, 48.0])
+    data = output_error_data(t, u, t, np.zeros(4), u0=50.0, y0=0.0, start=0.0, end=t[-1])
+    assert data.events is None and np.array_equal(data.idx, np.arange(4))
+    x = [1.7, 2.0, 0.25]
+    plant = model_plant("fopdt", dict(zip(("Kp", "tau", "D"), x, strict=True)))
+    want = _lsim("fopdt", x, t, u, 50.0)
+    assert np.max(np.abs(simulate_output(plant, data) - want)) <= 1e-9 * np.max(np.abs(want))
 
 
 def _relay_log(structure, x, Ts=0.5, n=600, u0=50.0, y0=20.0, offset=0.0):
@@ -743,6 +772,9 @@ def test_unwrapped_phase_lies_in_minus_two_pi_to_zero():
     assert _unwrapped_phase(complex(0.0, 1.0)) == pytest.approx(-1.5 * math.pi, rel=1e-15)
     assert _unwrapped_phase(complex(0.0, -1.0)) == pytest.approx(-0.5 * math.pi, rel=1e-15)
     assert _unwrapped_phase(complex(-1.0, 1e-300)) == pytest.approx(-math.pi, rel=1e-15)
+    # a small positive angle (0.5 rad) is a lag of 2 pi - 0.5
+    z = complex(math.cos(0.5), math.sin(0.5))
+    assert _unwrapped_phase(z) == pytest.approx(0.5 - 2 * math.pi, rel=1e-15)
 
 
 @pytest.mark.parametrize(
@@ -981,3 +1013,20 @@ def test_a_held_fit_takes_t_on_its_own_degrees_of_freedom():
     for k, v in fit.params.items():
         assert 0 < fit.stderr[k] < math.inf
         assert fit.ci95[k] == pytest.approx(param_interval(k, v, fit.stderr[k], q), rel=1e-12)
+
+
+def test_a_held_fit_started_past_its_bounds_and_at_a_double_pole():
+    """A start with D past the log's span is clipped into the bounds; an SOPDT started at
+    tau1 = tau2 (no exact Jacobian there: forward differences) still finds the true
+    double-pole plant."""
+    x = [1.7, 8.0, 2.55]
+    t, u, y = _relay_log("fopdt", x)
+    data = output_error_data(t, u, t, y, u0=50.0, y0=20.0, start=0.0, end=t[-1])
+    far = fit_output_error("fopdt", data, {"Kp": 1.5, "tau": 7.0, "D": 1e4})
+    assert far.params["D"] <= t[-1]  # (stuck there, on its bound: no gradient that far out)
+    xd = [0.8, 4.0, 4.0, 1.05]
+    t, u, y = _relay_log("sopdt", xd)
+    data = output_error_data(t, u, t, y, u0=50.0, y0=20.0, start=0.0, end=t[-1])
+    start = {"Kp": 0.9, "tau1": 3.5, "tau2": 3.5, "D": 1.5}
+    fit = fit_output_error("sopdt", data, start)
+    assert list(fit.params.values()) == pytest.approx(xd, rel=1e-5)
