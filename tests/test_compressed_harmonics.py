@@ -268,7 +268,8 @@ def test_compression_bounds_are_the_safety_times_the_larger_relative_error():
     t = np.r_[0.0, np.cumsum(np.random.default_rng(2).uniform(0.2, 0.8, 80))]
     v = 0.5 * 0.3 * t**2 + np.sin(t)
     a, b = t[[2, 40]], t[[40, 78]]
-    Uk = np.array([[0, 1.0, 0.0, 0.3j], [0, 1.1, 0.0, 0.25j]])  # U_2 = 0: a symmetric relay's
+    # U_2 = 0 (a symmetric relay's); a large U_3: the fundamental's error is the larger there
+    Uk = np.array([[0, 1.0, 0.0, 30j], [0, 1.1, 0.0, 25j]])
     Yk = np.array([[0, -0.5 + 0.2j, 0.01, 0.02], [0, -0.45 + 0.2j, 0.01, 0.025]])
     got = compression_bounds(t, v, a, b, Uk, Yk)
     E = np.abs(np.mean(_chord_error_periods(t, v, a, b, 3) * (2 / (b - a))[:, None], axis=0))
@@ -277,4 +278,5 @@ def test_compression_bounds_are_the_safety_times_the_larger_relative_error():
     assert got[1] == pytest.approx(COMPRESSION_SAFETY * own1, rel=1e-12)
     assert got[2] == math.inf  # no input at k = 2: no bound from the fundamental's
     near3 = own1 * G1 / (Y[3] / U[3])
-    assert got[3] == pytest.approx(COMPRESSION_SAFETY * max(E[3] / Y[3], near3), rel=1e-12)
+    assert near3 > E[3] / Y[3]
+    assert got[3] == pytest.approx(COMPRESSION_SAFETY * near3, rel=1e-12)
