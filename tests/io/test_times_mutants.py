@@ -863,3 +863,19 @@ def test_a_row_that_breaks_a_fixed_layout_is_invalid(bad):
     np.testing.assert_array_equal(
         got.ns[keep], [_ns(w) + 250_000_000 for i, w in enumerate(wall) if i != 600]
     )
+
+
+def test_am_pm_rows_that_match_no_style_or_give_hour_13_stay_invalid():
+    got = _parse(
+        ["2026-03-05 08:00:00 AM", "2026-03-05 09:00:00 PM", "garbage", "2026-03-05 13:00:00 PM"]
+    )
+    assert got.valid.tolist() == [True, True, False, False]
+    want = [_ns(dt.datetime(2026, 3, 5, 8)), _ns(dt.datetime(2026, 3, 5, 21))]
+    assert got.ns[:2].tolist() == want
+
+
+def test_the_last_day_of_december_and_one_past_it():
+    got = _parse(["12/31/2026 10:00 AM", "12/32/2026 10:00 AM", "01/31/2027 1:00 PM"])
+    assert got.valid.tolist() == [True, False, True]
+    assert got.ns[0] == _ns(dt.datetime(2026, 12, 31, 10))
+    assert got.ns[2] == _ns(dt.datetime(2027, 1, 31, 13))
