@@ -62,14 +62,14 @@ def sopdt_atv(Kp: float, Ku: float, wu: float, D: float, *, gain_unit: str = "y/
         No real pair of time constants satisfies both equations.
     """
     g = abs(Kp) * Ku
-    if not (math.isfinite(g) and wu > 0 and math.isfinite(D) and D >= 0):
+    if not (math.isfinite(g) and g > 0 and wu > 0 and math.isfinite(D) and D >= 0):
         raise FitError("SOPDT (atv): Kp, Ku, wu or the observed D is not usable")
     s = math.pi - wu * D  # alpha + beta
     if not 0 < s < math.pi:
         raise FitError(f"SOPDT (atv): wu D = {wu * D:.4g} rad leaves no phase for the lags")
     c = 2.0 / g - math.cos(s)  # cos(alpha - beta)
-    if 1.0 < c <= 1.0 + 1e-12:  # one lag (beta = 0) up to rounding: the FOPDT's ultimate
-        c = 1.0  # point gave 1 + 2.2e-16
+    if 1.0 < c <= 1.0 + 1e-12:  # equal lags (a double pole): c = 1 up to rounding
+        c = 1.0
     if not -1.0 <= c <= 1.0:
         raise FitError(f"SOPDT (atv): Eqs. 32-33 have no real solution (cos(alpha-beta) = {c:.4g})")
     diff = math.acos(c)
