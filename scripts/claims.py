@@ -110,11 +110,11 @@ CLAIMS = [
     ),
     Claim(
         "docs/benchmarks.md",
-        "up to 1.8e-3 and 5.9e-3 at the coarsest scans",
-        5.95e-3,
+        "up to 1.8e-3 and 2.6e-4 at the coarsest scans",
+        2.65e-4,
         "tests/test_estimate.py",
         "KP_COARSE_EX4",
-        "noise-free Kp of Example 4 at a 100 ms scan (printed precision)",
+        "noise-free Kp of Example 4 at a 200 ms scan (printed precision)",
     ),
     Claim(
         "docs/formats.md",
@@ -308,6 +308,22 @@ CLAIMS = [
         "REPLAY_TOL",
         "relay_loop's replay of a fitted model against simulate",
     ),
+    Claim(
+        "docs/method.md",
+        "gives `Kp` within 1e-6 of the true gain at 10-50 ms",
+        1e-6,
+        "tests/test_kp_transient.py",
+        "KP_TRANSIENT_TOL",
+        "noise-free output-biased phase (SOPDT, FOPDT), the transient's part taken out",
+    ),
+    Claim(
+        "docs/method.md",
+        "its interval within 2e-7 of it",
+        2e-7,
+        "tests/test_kp_transient.py",
+        "CI_TRANSIENT_TOL",
+        "the same: the interval's distance from the true gain",
+    ),
 ]
 
 _ONE_OFF = "a dated one-off measurement of a narrative (docs/claims.md's audit row)"
@@ -402,6 +418,21 @@ OTHERS = [
         "docs/claims.md",
         'most 4e-10 %", "by 5e-15")',
         "the detector's examples of the phrase forms",
+    ),
+    Other(
+        "docs/method.md",
+        "the point at most 2.7e-7 off, the truth outside the interval by 9e-8",
+        "the measured figures beside tests/test_kp_transient.py's constants",
+    ),
+    Other(
+        "docs/benchmarks.md",
+        "0.0439 % to 4e-6 %",
+        "the sampling table's cells before and after the slope term (the table prints them)",
+    ),
+    Other(
+        "docs/benchmarks.md",
+        "-0.022 % to 2e-5 %",
+        "the sampling table's cells before and after the slope term (the table prints them)",
     ),
     Other("docs/historian-logs.md", "replay within 5 % (period, amplitude)", _RULE),
     Other("docs/historian-logs.md", "the model within 5 % of the measured fundamental", _RULE),

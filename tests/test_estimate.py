@@ -82,9 +82,10 @@ def test_area_windows_are_whole_periods_on_equal_y_levels():
 #: README, docs/method.md, docs/benchmarks.md (the kp_scan table): noise-free at 5-10 ms scans,
 #: the area-ratio Kp within 4e-6 of the true gain (Examples 1, 3, 4)
 KP_FINE_SCAN = 4e-6
-#: docs/method.md: "up to 1.8e-3 for Example 1 at 200 ms" and 5.9e-3 for Example 4 at 100 ms, at
-#: their printed precision (measured 1.82e-3 and 5.92e-3)
-KP_COARSE_EX1, KP_COARSE_EX4 = 1.85e-3, 5.95e-3
+#: docs/method.md: "up to 1.8e-3 for Example 1 at 200 ms" and 2.6e-4 for Example 4 at 200 ms, at
+#: their printed precision (measured 1.82e-3 and 2.62e-4; Example 4 at 100 ms: 5.92e-3 before
+#: the slope term of a settling phase, 1.17e-5 with it)
+KP_COARSE_EX1, KP_COARSE_EX4 = 1.85e-3, 2.65e-4
 KP_EXAMPLES = {
     "ex1": (Plant.fopdt(12.8, 16.8, 1.0), 0.1),
     "ex3": (Plant.fopdt(1.0, 10.0, 2.0), 0.05),
@@ -110,10 +111,10 @@ def test_area_ratio_kp_is_exact_at_fine_scans(key, scan):
 
 
 @pytest.mark.parametrize(
-    ("key", "scan", "bound"), [("ex1", 0.2, KP_COARSE_EX1), ("ex4", 0.1, KP_COARSE_EX4)]
+    ("key", "scan", "bound"), [("ex1", 0.2, KP_COARSE_EX1), ("ex4", 0.2, KP_COARSE_EX4)]
 )
 def test_area_ratio_kp_at_coarse_scans_within_the_readme_bounds(key, scan, bound):
-    """README: up to 1.8e-3 (Example 1, 200 ms) and 5.9e-3 (Example 4, 100 ms); the bounds
+    """README: up to 1.8e-3 (Example 1, 200 ms) and 2.6e-4 (Example 4, 200 ms); the bounds
     are deterministic (noise-free), 5 % over the README's rounded figure for float noise."""
     assert rel_err(_kp_of(key, scan), KP_EXAMPLES[key][0].gain) < bound
 

@@ -21,6 +21,7 @@ def kp_interval(
     length: np.ndarray,
     ref: KpReference,
     runs: int = 1,
+    transient_var: float = 0.0,
 ) -> tuple[float, float | None, tuple[float, float] | None]:
     """Area-ratio ``Kp = sum(int_y)/sum(int_u)`` over ``n`` periods, its standard error and
     95 % interval.
@@ -44,7 +45,9 @@ def kp_interval(
       ``Kp`` removes the mean of ``r``; ``V_B`` follows (at least 0).  A period rejected as
       disturbed splits the windows into ``runs`` contiguous stretches, each with two ends of
       its own: ``2 runs V_B`` (and ``n - runs/n`` above);
-    * reference point: ``sum(L)^2 (sigma_y^2 + Kp^2 sigma_u^2)``, common to all periods.
+    * reference point: ``sum(L)^2 (sigma_y^2 + Kp^2 sigma_u^2)``, common to all periods;
+    * an unfinished transient taken out of the areas (:func:`~.transient.transient_terms`):
+      ``transient_var``, the variance of its estimate, with the end terms.
 
     The interval is ``Kp +- t(nu) se``, ``nu`` the Welch-Satterthwaite degrees of freedom of
     the three parts (:meth:`KpErrorParts.dof`): ``n - 1`` for the end terms, whose spread is
@@ -53,7 +56,7 @@ def kp_interval(
     there), and those of the baseline's batch means for the noise and the reference.
     ``n = 1`` gives no interval.
     """
-    kp, parts = kp_error_parts(int_y, int_u, length, ref, runs)
+    kp, parts = kp_error_parts(int_y, int_u, length, ref, runs, transient_var)
     if parts is None:
         return kp, None, None
     se = parts.se(kp)
@@ -72,13 +75,14 @@ class KpErrorParts:
     runs: int  # contiguous stretches of windows (each has two uncancelled ends)
     n: int  # periods
     ref: KpReference  # the reference point (its standard errors and degrees of freedom)
+    transient_var: float = 0.0  # [(y*s)^2] of the transient's part taken out of the areas
 
     def parts(self, kp: float) -> tuple[float, float, float]:
         """Variances of the numerator from the noise, the end terms and the reference."""
         ref = self.ref.sigma_y**2 + kp * kp * self.ref.sigma_u**2
         return (
             self.noise_rate * self.total_length,
-            2.0 * self.runs * self.v_b,
+            2.0 * self.runs * self.v_b + self.transient_var,
             self.total_length**2 * ref,
         )
 
@@ -108,7 +112,12 @@ class KpErrorParts:
 
 
 def kp_error_parts(
-    int_y: np.ndarray, int_u: np.ndarray, length: np.ndarray, ref: KpReference, runs: int = 1
+    int_y: np.ndarray,
+    int_u: np.ndarray,
+    length: np.ndarray,
+    ref: KpReference,
+    runs: int = 1,
+    transient_var: float = 0.0,
 ) -> tuple[float, KpErrorParts | None]:
     """``Kp`` and the parts of its error (None for fewer than two periods)."""
     n = int(int_y.size)
@@ -125,7 +134,7 @@ def kp_error_parts(
     # stretches telescopes to its own two end terms, and fitting Kp removes the mean of r
     runs = max(1, min(runs, n))
     v_b = max(0.0, (float(np.sum(r * r)) - (n - 1) * rate * Lbar) / (2.0 * (n - runs / n)))
-    return kp, KpErrorParts(su, float(np.sum(length)), rate, v_b, runs, n, ref)
+    return kp, KpErrorParts(su, float(np.sum(length)), rate, v_b, runs, n, ref, transient_var)
 
 
 def kp_residual_se(
@@ -188,6 +197,8 @@ def kp_arrays(
     has = np.isfinite(pv.win_len)
     L = pv.win_len[has]
     iy = pv.int_y[has] - (ref.y - test.y0) * L
+    if pv.y_transient is not None:  # an unfinished transient's part (transient.transient_terms)
+        iy = iy - pv.y_transient[has]
     iu = pv.int_u[has] - (ref.u - test.u0) * L
     return has, iy, iu, L
 
@@ -196,7 +207,9 @@ def _area_ratio_kp(pv: PeriodValues, test: RelayTest, ref: KpReference, unit: st
     """``Kp`` by the area ratio (Eq. 20) with the interval of :func:`kp_interval`; NaN under an
     ideal relay."""
     has, iy, iu, L = kp_arrays(pv, test, ref)
-    kp, kp_se, kp_ci = kp_interval(iy, iu, L, ref, window_runs(pv, has))
+    tse = pv.y_transient_se
+    tvar = float(np.sum(tse[has])) ** 2 if tse is not None else 0.0
+    kp, kp_se, kp_ci = kp_interval(iy, iu, L, ref, window_runs(pv, has), tvar)
     kp_method = "area-ratio (Eq. 20)" + (
         " against the previous phase's operating point" if ref.source == "previous-phase" else ""
     )

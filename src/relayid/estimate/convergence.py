@@ -58,13 +58,16 @@ def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dic
     Lw = np.where(has_all, pv.win_len, 0.0)
     iy_all = np.where(has_all, pv.int_y - (ref.y - test.y0) * Lw, 0.0)
     iu_all = np.where(has_all, pv.int_u - (ref.u - test.u0) * Lw, 0.0)
+    if pv.y_transient is not None:  # an unfinished transient's part, as in kp_arrays
+        iy_all = iy_all - np.where(has_all, pv.y_transient, 0.0)
+    tse_all = np.where(has_all, pv.y_transient_se, 0.0) if pv.y_transient_se is not None else None
     su_all = float(np.sum(iu_all))
     k0 = float(np.sum(iy_all)) / su_all if su_all != 0 else 0.0  # the pivot
     starts = pv.win_mid - 0.5 * pv.win_len
     ends = pv.win_mid + 0.5 * pv.win_len
     rate = ref.noise_rate if math.isfinite(ref.noise_rate) else 0.0
     c = 0  # windows so far
-    su = sy = sl = sdd = sdu = suu = 0.0
+    su = sy = sl = sdd = sdu = suu = st = 0.0
     lens: list[float] = []  # sorted window lengths (their median sets window_runs' tolerance)
     gaps: list[float] = []  # sorted gaps between consecutive windows
     last_end = math.nan
@@ -81,6 +84,7 @@ def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dic
             x_u, x_y, x_l = float(iu_all[i]), float(iy_all[i]), float(Lw[i])
             d = x_y - k0 * x_u
             su, sy, sl = su + x_u, sy + x_y, sl + x_l
+            st += float(tse_all[i]) if tse_all is not None else 0.0
             sdd, sdu, suu = sdd + d * d, sdu + d * x_u, suu + x_u * x_u
         kp: float = math.nan
         kp_ci: tuple[float, float] | None = None
@@ -95,7 +99,7 @@ def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dic
                 dk = kp - k0
                 ssr = sdd - 2.0 * dk * sdu + dk * dk * suu  # sum (iy - kp iu)^2
                 v_b = max(0.0, (ssr - (c - 1) * rate * (sl / c)) / (2.0 * (c - runs / c)))
-                parts = KpErrorParts(su, sl, rate, v_b, runs, c, ref)
+                parts = KpErrorParts(su, sl, rate, v_b, runs, c, ref, st * st)
                 se = parts.se(kp)
                 hw = t975(parts.dof(kp)) * se
                 kp_ci = (kp - hw, kp + hw)

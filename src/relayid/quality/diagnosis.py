@@ -101,12 +101,14 @@ def _baseline_sensitivity(
     pv: PeriodValues, test: RelayTest, ref: KpReference, kp: float
 ) -> BaselineSensitivity | None:
     """How ``Kp`` moves with the baseline ``(u0, y0)`` (None: no input area or no ``Kp``)."""
-    _, _, iu, L = kp_arrays(pv, test, ref)
+    has, _, iu, L = kp_arrays(pv, test, ref)
     su = float(np.sum(iu))
     if not (su and math.isfinite(kp)):
         return None
+    # an unfinished transient's part moves with y0 too (estimate.transient.transient_dy0)
+    tdy0 = float(np.sum(pv.y_transient_dy0[has])) if pv.y_transient_dy0 is not None else 0.0
     return BaselineSensitivity(
-        dKp_dy0=-float(np.sum(L)) / su,
+        dKp_dy0=-(float(np.sum(L)) + tdy0) / su,
         dKp_du0=kp * float(np.sum(L)) / su,
         y0_stderr=ref.sigma_y,
         u0_stderr=ref.sigma_u,
