@@ -431,6 +431,11 @@ OTHERS = [
     ),
     Other(
         "docs/benchmarks.md",
+        "-0.00026 % to 4e-8 %",
+        "the sampling table's cells before and after the slope term (the table prints them)",
+    ),
+    Other(
+        "docs/benchmarks.md",
         "-0.022 % to 2e-5 %",
         "the sampling table's cells before and after the slope term (the table prints them)",
     ),

@@ -36,6 +36,7 @@ from .area_ratio import kp_defined as kp_defined
 from .area_ratio import kp_error_parts as kp_error_parts
 from .area_ratio import kp_interval as kp_interval
 from .area_ratio import kp_residual_se as kp_residual_se
+from .area_ratio import transient_applies as transient_applies
 from .area_ratio import window_runs as window_runs
 from .convergence import convergence as convergence
 from .convergence import periods_needed as periods_needed
@@ -58,6 +59,7 @@ __all__ = [
     "area_windows",
     "integrate_linear",
     "kp_arrays",
+    "transient_applies",
     "integrate_step",
     "PeriodValues",
     "period_values",

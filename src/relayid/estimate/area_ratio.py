@@ -189,6 +189,14 @@ def window_runs(pv: PeriodValues, mask: np.ndarray) -> int:
     return 1 + int(np.count_nonzero(np.abs(start[1:] - end[:-1]) > tol))
 
 
+def transient_applies(pv: PeriodValues, ref: KpReference) -> bool:
+    """Whether ``pv``'s transient part applies against ``ref``: it was fitted against the
+    baseline ``(u0, y0)``, which is not the operating point of a phase measured against the
+    previous phase's (a two-step test on a Hammerstein plant: the interval missed the true
+    chord by 3.7e-4 of it)."""
+    return pv.y_transient is not None and ref.source != "previous-phase"
+
+
 def kp_arrays(
     pv: PeriodValues, test: RelayTest, ref: KpReference
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -197,8 +205,9 @@ def kp_arrays(
     has = np.isfinite(pv.win_len)
     L = pv.win_len[has]
     iy = pv.int_y[has] - (ref.y - test.y0) * L
-    if pv.y_transient is not None:  # an unfinished transient's part (transient.transient_terms)
-        iy = iy - pv.y_transient[has]
+    tr = pv.y_transient if transient_applies(pv, ref) else None
+    if tr is not None:  # an unfinished transient's part (transient.transient_terms)
+        iy = iy - tr[has]
     iu = pv.int_u[has] - (ref.u - test.u0) * L
     return has, iy, iu, L
 
@@ -207,7 +216,7 @@ def _area_ratio_kp(pv: PeriodValues, test: RelayTest, ref: KpReference, unit: st
     """``Kp`` by the area ratio (Eq. 20) with the interval of :func:`kp_interval`; NaN under an
     ideal relay."""
     has, iy, iu, L = kp_arrays(pv, test, ref)
-    tse = pv.y_transient_se
+    tse = pv.y_transient_se if transient_applies(pv, ref) else None
     tvar = float(np.sum(tse[has])) ** 2 if tse is not None else 0.0
     kp, kp_se, kp_ci = kp_interval(iy, iu, L, ref, window_runs(pv, has), tvar)
     kp_method = "area-ratio (Eq. 20)" + (

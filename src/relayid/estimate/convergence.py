@@ -11,7 +11,14 @@ import numpy as np
 
 from .._numerics.stats import log_interval, t975
 from ..records import Estimate, RelayTest
-from .area_ratio import KpErrorParts, kp_arrays, kp_defined, kp_error_parts, window_runs
+from .area_ratio import (
+    KpErrorParts,
+    kp_arrays,
+    kp_defined,
+    kp_error_parts,
+    transient_applies,
+    window_runs,
+)
 from .periods import PeriodValues
 from .reference import KpReference
 
@@ -46,6 +53,23 @@ def _over(k: float, a: float) -> float:
     return k / a if a > 0 else math.nan
 
 
+def _window_arrays(
+    pv: PeriodValues, test: RelayTest, ref: KpReference
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each period's window (has, length, ``y`` and ``u`` areas against ``ref``, the
+    transient part's error), zeros where it has none, as in :func:`~.area_ratio.kp_arrays`."""
+    has_all = np.isfinite(pv.win_len)
+    Lw = np.where(has_all, pv.win_len, 0.0)
+    iy_all = np.where(has_all, pv.int_y - (ref.y - test.y0) * Lw, 0.0)
+    iu_all = np.where(has_all, pv.int_u - (ref.u - test.u0) * Lw, 0.0)
+    tse_all = np.zeros(Lw.shape)
+    tr, tse = pv.y_transient, pv.y_transient_se
+    if transient_applies(pv, ref) and tr is not None and tse is not None:
+        iy_all = iy_all - np.where(has_all, tr, 0.0)
+        tse_all = np.where(has_all, tse, 0.0)
+    return has_all, Lw, iy_all, iu_all, tse_all
+
+
 def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dict[str, Any]]:
     """The estimates over the first ``n = 1 .. N`` settled periods (the paper's Figure 4).
 
@@ -54,13 +78,7 @@ def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dic
     so no cancellation): linear in the periods, where recomputing each prefix was quadratic
     (5 s of a 3,333-period test)."""
     rows: list[dict[str, Any]] = []
-    has_all = np.isfinite(pv.win_len)
-    Lw = np.where(has_all, pv.win_len, 0.0)
-    iy_all = np.where(has_all, pv.int_y - (ref.y - test.y0) * Lw, 0.0)
-    iu_all = np.where(has_all, pv.int_u - (ref.u - test.u0) * Lw, 0.0)
-    if pv.y_transient is not None:  # an unfinished transient's part, as in kp_arrays
-        iy_all = iy_all - np.where(has_all, pv.y_transient, 0.0)
-    tse_all = np.where(has_all, pv.y_transient_se, 0.0) if pv.y_transient_se is not None else None
+    has_all, Lw, iy_all, iu_all, tse_all = _window_arrays(pv, test, ref)
     su_all = float(np.sum(iu_all))
     k0 = float(np.sum(iy_all)) / su_all if su_all != 0 else 0.0  # the pivot
     starts = pv.win_mid - 0.5 * pv.win_len
@@ -84,7 +102,7 @@ def convergence(pv: PeriodValues, test: RelayTest, ref: KpReference) -> list[dic
             x_u, x_y, x_l = float(iu_all[i]), float(iy_all[i]), float(Lw[i])
             d = x_y - k0 * x_u
             su, sy, sl = su + x_u, sy + x_y, sl + x_l
-            st += float(tse_all[i]) if tse_all is not None else 0.0
+            st += float(tse_all[i])
             sdd, sdu, suu = sdd + d * d, sdu + d * x_u, suu + x_u * x_u
         kp: float = math.nan
         kp_ci: tuple[float, float] | None = None

@@ -29,11 +29,10 @@ def transient_terms(
     the baseline's fit deciding, a drift, whose crossings move along the waveform and change
     the slope by the same amount in every window, passed for a transient (on
     ``e^{-2s}/(10s+1)`` with ``y`` drifting by 2e-4/s: ``c`` -2.5e3, ``Kp`` of the wrong
-    sign), so did a second phase's offset from ``y0`` (a two-step test on a Hammerstein plant:
-    the interval missed the true chord by 3.7e-4 of it), and a shift of ``y0`` by 1e-3 turned
-    the term off on Example 3.  The value is not taken from the fit with ``L``: there the
-    transient moves the input areas and window lengths of the first windows as well, and
-    ``c`` came out 15 % off (-5.73 for ``-tau1 tau2 = -5``)."""
+    sign), and a shift of ``y0`` by 1e-3 turned the term off on Example 3.  The value is not
+    taken from the fit with ``L``: there the transient moves the input areas and window
+    lengths of the first windows as well, and ``c`` came out 15 % off (-5.73 for
+    ``-tau1 tau2 = -5``)."""
     if nuisance and not np.any(_fit(iy, iu, dm, nuisance)[0]):
         return np.zeros(iy.size), np.zeros(iy.size)
     return _fit(iy, iu, dm, level=1.0 if nuisance else TRANSIENT_LEVEL)
@@ -76,25 +75,29 @@ def _fit(
     to the area ratio's numerator.  Two residual degrees of freedom at least."""
     n = int(iy.size)
     zero = np.zeros(n)
-    cols = [iu, dm, *nuisance]
-    p = len(cols)
-    if n < p + 2 or not all(np.all(np.isfinite(c)) for c in (iy, *cols)):
+    if not all(np.all(np.isfinite(c)) for c in (iy, iu, dm, *nuisance)):
         return zero, zero
-    norms = [float(np.linalg.norm(c)) for c in cols]
-    if norms[0] == 0 or norms[1] == 0:
+    # the slope term's coefficient and error after the other columns are projected out
+    # (Frisch-Waugh-Lovell; the input areas and window lengths may be collinear, e.g. where
+    # the duty of u is the same in every window: lstsq takes the span they have)
+    others = [c / n_c for c in (iu, *nuisance) if (n_c := float(np.linalg.norm(c))) > 0]
+    if not others or not float(np.linalg.norm(dm)) > 0:
         return zero, zero
-    X = np.column_stack([c / (s if s > 0 else 1.0) for c, s in zip(cols, norms, strict=True)])
-    xtx = X.T @ X
-    if np.linalg.cond(xtx) > 1e12:  # the slope changes with the other columns: no slope term
+    Z = np.column_stack(others)
+    rank = int(np.linalg.matrix_rank(Z))
+    dof = n - rank - 1
+    if dof < 2:
         return zero, zero
-    coef = np.linalg.solve(xtx, X.T @ iy)
-    r = iy - X @ coef
-    s2 = float(r @ r) / (n - p)
-    var_c = s2 * float(np.linalg.inv(xtx)[1, 1])
+    rd = dm - Z @ np.linalg.lstsq(Z, dm, rcond=None)[0]
+    ry = iy - Z @ np.linalg.lstsq(Z, iy, rcond=None)[0]
+    dd = float(rd @ rd)
+    if not dd > 1e-12 * float(dm @ dm):  # the slope changes with the other columns
+        return zero, zero
+    c = float(rd @ ry) / dd
+    r = ry - c * rd
+    var_c = float(r @ r) / dof / dd
     from scipy.special import stdtrit
 
-    if not abs(coef[1]) > float(stdtrit(n - p, 1 - level / 2)) * math.sqrt(var_c):
+    if not abs(c) > float(stdtrit(dof, 1 - level / 2)) * math.sqrt(var_c):
         return zero, zero
-    sd = norms[1]
-    c = float(coef[1]) / sd
-    return c * dm, math.sqrt(var_c) / sd * dm
+    return c * dm, math.sqrt(var_c) * dm

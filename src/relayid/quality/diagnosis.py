@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._words import count as _count
-from ..estimate import Estimates, KpReference, PeriodValues, kp_arrays
+from ..estimate import Estimates, KpReference, PeriodValues, kp_arrays, transient_applies
 from ..records import Estimate, Recording, RelayTest, TestWindow, Warning_
 from ..results import BaselineSensitivity, Drift, NoiseLevel
 from .checks import _settling_warnings, _y_shape_warnings, sampling_warnings, saturation, u_limits
@@ -106,7 +106,8 @@ def _baseline_sensitivity(
     if not (su and math.isfinite(kp)):
         return None
     # an unfinished transient's part moves with y0 too (estimate.transient.transient_dy0)
-    tdy0 = float(np.sum(pv.y_transient_dy0[has])) if pv.y_transient_dy0 is not None else 0.0
+    dy0 = pv.y_transient_dy0
+    tdy0 = float(np.sum(dy0[has])) if dy0 is not None and transient_applies(pv, ref) else 0.0
     return BaselineSensitivity(
         dKp_dy0=-(float(np.sum(L)) + tdy0) / su,
         dKp_du0=kp * float(np.sum(L)) / su,
