@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .._words import count as _count
-from ..estimate import Estimates, KpReference, PeriodValues, kp_arrays
+from ..estimate import Estimates, KpReference, PeriodValues, kp_arrays, transient_applies
 from ..records import Estimate, Recording, RelayTest, TestWindow, Warning_
 from ..results import BaselineSensitivity, Drift, NoiseLevel
 from .checks import _settling_warnings, _y_shape_warnings, sampling_warnings, saturation, u_limits
@@ -101,12 +101,15 @@ def _baseline_sensitivity(
     pv: PeriodValues, test: RelayTest, ref: KpReference, kp: float
 ) -> BaselineSensitivity | None:
     """How ``Kp`` moves with the baseline ``(u0, y0)`` (None: no input area or no ``Kp``)."""
-    _, _, iu, L = kp_arrays(pv, test, ref)
+    has, _, iu, L = kp_arrays(pv, test, ref)
     su = float(np.sum(iu))
     if not (su and math.isfinite(kp)):
         return None
+    # an unfinished transient's part moves with y0 too (estimate.transient.transient_dy0)
+    dy0 = pv.y_transient_dy0
+    tdy0 = float(np.sum(dy0[has])) if dy0 is not None and transient_applies(pv, ref) else 0.0
     return BaselineSensitivity(
-        dKp_dy0=-float(np.sum(L)) / su,
+        dKp_dy0=-(float(np.sum(L)) + tdy0) / su,
         dKp_du0=kp * float(np.sum(L)) / su,
         y0_stderr=ref.sigma_y,
         u0_stderr=ref.sigma_u,
