@@ -879,3 +879,101 @@ def test_the_last_day_of_december_and_one_past_it():
     assert got.valid.tolist() == [True, False, True]
     assert got.ns[0] == _ns(dt.datetime(2026, 12, 31, 10))
     assert got.ns[2] == _ns(dt.datetime(2027, 1, 31, 13))
+
+
+def test_a_fixed_width_column_whose_first_value_matches_no_style_reads_the_rest():
+    """The fixed byte columns take their layout from the first value: a first value of the
+    same width that the style's regex refuses sends the column to the regex path (no error),
+    and only that row is invalid."""
+    wall = [dt.datetime(2026, 3, 5, 8) + dt.timedelta(seconds=7 * k) for k in range(1200)]
+    values = [w.strftime("%d-%b-%Y %H:%M:%S") + ".250" for w in wall]
+    values[0] = "05-Mar-2026 08x00:00.250"  # the same width, no style
+    got = _parse(values)
+    assert got.style == "%d-%b-%Y %H:%M:%S"
+    assert not got.valid[0] and got.ns[0] == 0 and bool(got.valid[1:].all())
+    np.testing.assert_array_equal(got.ns[1:], [_ns(w) + 250_000_000 for w in wall[1:]])
+
+
+@pytest.mark.parametrize("start", [4, 5])
+def test_a_sliced_string_array_is_cut_into_fixed_columns_from_its_own_first_row(start):
+    """A slice of an Arrow string array (its offset not 0) in the fixed byte columns: the rows
+    of the slice, not those its buffers begin with."""
+    from relayid.io.tabular.times import STYLES, _FixedFields, _parse_styled
+
+    wall = [dt.datetime(2026, 3, 5, 8) + dt.timedelta(seconds=13 * k) for k in range(1300)]
+    strings = pa.array([w.strftime("%d-%b-%Y %H:%M:%S") for w in wall])
+    part = strings.slice(start, 1200)
+    regex = dict(STYLES)["dd-Mon-yyyy"]
+    fixed = _FixedFields.build(part, regex)
+    assert fixed is not None  # 1200 values of one width and layout
+    want = wall[start : start + 1200]
+    np.testing.assert_array_equal(fixed.ints("S", 0), [w.second for w in want])
+    got = _parse_styled(part, "dd-Mon-yyyy", regex, "f.csv", "time")
+    assert got.valid.all()
+    np.testing.assert_array_equal(got.ns, [_ns(w) for w in want])
+
+
+def test_a_longer_last_value_keeps_a_column_off_the_fixed_columns():
+    """Values of different widths are no fixed layout, even when only the last is longer (its
+    first bytes would fit the layout of the others): its fraction is read."""
+    wall = [dt.datetime(2026, 3, 5, 8) + dt.timedelta(seconds=k) for k in range(1200)]
+    values = [w.strftime("%d-%b-%Y %H:%M:%S") for w in wall]
+    values[-1] += ".500"
+    got = _parse(values)
+    assert got.valid.all()
+    want = [_ns(w) for w in wall]
+    want[-1] += 500_000_000
+    np.testing.assert_array_equal(got.ns, want)
+
+
+@pytest.mark.parametrize("n", [30, 1200], ids=["regex", "fixed"])
+def test_whole_seconds_after_2116_are_exact_to_the_nanosecond(n):
+    """Integer nanoseconds throughout: past 2116 a float64 of the nanoseconds of an odd
+    second is off by up to 512 ns."""
+    inst = _instants(n, seed=n, lo=2200, hi=2260)
+    inst = [d.replace(microsecond=0, second=d.second | 1) for d in inst]
+    got = _parse([d.strftime("%d-%b-%Y %H:%M:%S") for d in inst])
+    assert got.valid.all() and got.ns.dtype == np.int64
+    np.testing.assert_array_equal(got.ns, [_ns(d) for d in inst])
+
+
+def test_a_four_digit_year_under_100_is_no_two_digit_year():
+    got = _parse(["2026/03/05 08:00:00", "0100/03/05 08:00:00", "2026/03/05 08:00:01"])
+    assert got.valid.tolist() == [True, False, True]  # year 100: before int64 nanoseconds
+    assert got.ns.tolist() == [
+        _ns(dt.datetime(2026, 3, 5, 8)),
+        0,
+        _ns(dt.datetime(2026, 3, 5, 8, 0, 1)),
+    ]
+
+
+def test_ambiguous_dates_with_a_utc_offset_keep_their_note():
+    got = _parse(["03/05/2026 08:00:00 +01:00", "04/06/2026 09:00:00 +01:00"])
+    assert got.kind == "utc" and [w.code for w in got.notes] == ["ambiguous-date-order"]
+    want = [dt.datetime(2026, 5, 3, 7), dt.datetime(2026, 6, 4, 8)]  # day first, 1 h off
+    assert got.ns.tolist() == [_ns(d) for d in want]
+
+
+def test_the_sample_starts_at_the_first_value():
+    """180 numbers of the 200 sampled (the first 100 and the last 100, the first value one of
+    them): a number column at exactly 90 %; the 20 other values invalid."""
+    values = [f"{k}.5" for k in range(300)]
+    values[80:100] = ["05-Mar-2026 08:00:00"] * 20
+    got = _parse(values)
+    ok = np.ones(300, dtype=bool)
+    ok[80:100] = False
+    assert got.kind == "relative"
+    np.testing.assert_array_equal(got.valid, ok)
+    np.testing.assert_array_equal(got.seconds[ok], [k + 0.5 for k in range(300) if ok[k]])
+
+
+def test_timestamps_in_ns_of_two_chunks_and_in_ms_are_exact_int64_nanoseconds():
+    inst = _instants(40, seed=7, lo=2000, hi=2100)
+    want = [_ns(d) for d in inst]
+    two = pa.chunked_array(
+        [pa.array(want[:15], pa.timestamp("ns")), pa.array(want[15:], pa.timestamp("ns"))]
+    )
+    got = parse_times(two, path="f", name="t")
+    assert got.ns.dtype == np.int64 and got.ns.tolist() == want and got.valid.all()
+    ms = parse_times(pa.array(inst, pa.timestamp("ms")), path="f", name="t")  # ms exactly
+    assert ms.ns.dtype == np.int64 and ms.ns.tolist() == want
