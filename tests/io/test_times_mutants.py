@@ -938,13 +938,35 @@ def test_whole_seconds_after_2116_are_exact_to_the_nanosecond(n):
 
 
 def test_a_four_digit_year_under_100_is_no_two_digit_year():
-    got = _parse(["2026/03/05 08:00:00", "0100/03/05 08:00:00", "2026/03/05 08:00:01"])
-    assert got.valid.tolist() == [True, False, True]  # year 100: before int64 nanoseconds
-    assert got.ns.tolist() == [
-        _ns(dt.datetime(2026, 3, 5, 8)),
-        0,
-        _ns(dt.datetime(2026, 3, 5, 8, 0, 1)),
-    ]
+    """``0099`` is the year 99 (before int64 nanoseconds: invalid), not 1999; only a year
+    written with two digits (``05-Mar-70``) is 1970-2069."""
+    got = _parse(["2026/03/05 08:00:00", "0100/03/05 08:00:00", "0099/03/05 08:00:00"])
+    assert got.valid.tolist() == [True, False, False]
+    assert got.ns.tolist() == [_ns(dt.datetime(2026, 3, 5, 8)), 0, 0]
+    got = _parse(["05-Mar-0070 08:00:00", "05-Mar-70 08:00:00", "05-Mar-0005 08:00:00"])
+    assert got.valid.tolist() == [False, True, False]
+    assert got.ns[1] == _ns(dt.datetime(1970, 3, 5, 8))
+    assert _parse(["2026-03-05 08:00:00", "0099-03-05 08:00:00"]).valid.tolist() == [True, False]
+
+
+@pytest.mark.parametrize("digits", [2, 4])
+def test_the_year_s_width_decides_in_fixed_columns(digits):
+    wall = [dt.datetime(2026, 3, 5, 8) + dt.timedelta(seconds=k) for k in range(1200)]
+    fmt = "%d-%b-%y %H:%M:%S" if digits == 2 else "%d-%b-%Y %H:%M:%S"
+    values = [w.strftime(fmt) for w in wall]
+    values[600] = (
+        values[600].replace("-26 ", "-99 ")
+        if digits == 2
+        else values[600].replace("-2026", "-0099")
+    )
+    got = _parse(values)
+    want = [_ns(w) for w in wall]
+    if digits == 2:
+        want[600] = _ns(wall[600].replace(year=1999))
+    else:
+        want[600] = 0
+    assert int(got.valid.sum()) == (1200 if digits == 2 else 1199)
+    np.testing.assert_array_equal(got.ns, want)
 
 
 def test_ambiguous_dates_with_a_utc_offset_keep_their_note():

@@ -86,6 +86,12 @@ class _RegexFields:
         v = pc.cast(arr, pa.int64(), safe=False).fill_null(default)
         return np.asarray(arrow_numpy(v), dtype=np.int64)
 
+    def width(self, g: str) -> np.ndarray:
+        """The number of characters of group ``g`` in each value (0 where it is absent)."""
+        import pyarrow.compute as pc
+
+        return np.asarray(arrow_numpy(pc.utf8_length(self.text(g))), dtype=np.int64)
+
     def frac_ns(self) -> np.ndarray:
         import pyarrow as pa
         import pyarrow.compute as pc
@@ -201,6 +207,10 @@ class _FixedFields:
             out -= 48
         return out.astype(np.int64)
 
+    def width(self, g: str) -> np.ndarray:
+        a, b = self.spans.get(g, (0, 0))
+        return np.full(self.n, b - a, dtype=np.int64)
+
     def frac_ns(self) -> np.ndarray:
         a, b = self.spans["f"]
         digits = b - a - 1
@@ -276,7 +286,8 @@ def _parse_styled(strings: Any, style: str, regex: str, path: str, name: str) ->
         sec = _past_midnight(sec, valid)
         return Times("relative", valid, seconds=np.where(valid, sec, np.nan), style="HH:MM:SS")
     Y = fld("Y")
-    Y = np.where((Y < 100) & (Y >= 0), np.where(Y < 70, 2000 + Y, 1900 + Y), Y)
+    two = F.width("Y") == 2  # ``05-Mar-26``; a four-digit ``0099`` is the year 99
+    Y = np.where(two, np.where(Y < 70, 2000 + Y, 1900 + Y), Y)
     if "mon" in groups:
         mo, d, label = F.month(), fld("d"), "%d-%b-%Y %H:%M:%S"
     elif "a" in groups:
