@@ -978,12 +978,12 @@ def test_ambiguous_dates_with_a_utc_offset_keep_their_note():
 
 def test_the_sample_starts_at_the_first_value():
     """180 numbers of the 200 sampled (the first 100 and the last 100, the first value one of
-    them): a number column at exactly 90 %; the 20 other values invalid."""
+    them, the 101st not): a number column at exactly 90 %; the 21 other values invalid."""
     values = [f"{k}.5" for k in range(300)]
-    values[80:100] = ["05-Mar-2026 08:00:00"] * 20
+    values[80:101] = ["05-Mar-2026 08:00:00"] * 21
     got = _parse(values)
     ok = np.ones(300, dtype=bool)
-    ok[80:100] = False
+    ok[80:101] = False
     assert got.kind == "relative"
     np.testing.assert_array_equal(got.valid, ok)
     np.testing.assert_array_equal(got.seconds[ok], [k + 0.5 for k in range(300) if ok[k]])
