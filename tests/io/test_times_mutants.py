@@ -999,3 +999,9 @@ def test_timestamps_in_ns_of_two_chunks_and_in_ms_are_exact_int64_nanoseconds():
     assert got.ns.dtype == np.int64 and got.ns.tolist() == want and got.valid.all()
     ms = parse_times(pa.array(inst, pa.timestamp("ms")), path="f", name="t")  # ms exactly
     assert ms.ns.dtype == np.int64 and ms.ns.tolist() == want
+
+
+def test_four_letter_month_names_read_by_their_first_three_letters():
+    got = _parse(["05-Sept-2026 08:00:00", "05-June-2026 08:00:00", "05-Juli-2026 08:00:00"])
+    want = [dt.datetime(2026, m, 5, 8) for m in (9, 6, 7)]
+    assert got.valid.all() and got.ns.tolist() == [_ns(d) for d in want]
