@@ -102,3 +102,98 @@ def test_two_periods_with_an_exact_reference_take_t_on_one_degree_of_freedom():
     assert kp_error_parts(iy, iu, L, ref)[1].dof(kp) == 1.0
     assert ci[1] - kp == pytest.approx(12.706204736174698 * se, rel=1e-12)
     assert kp - ci[0] == pytest.approx(12.706204736174698 * se, rel=1e-12)
+
+
+# ------------------------------------------------- the integrals and interpolation (issue 33)
+# (``python scripts/mutation.py integrals``: _numerics/integrate.py against references
+# computed apart: numpy's interp, a loop over the samples, closed forms)
+
+
+def _irregular(seed: int, n: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.05, 1.5, n)) - 3.0
+    return t, rng.normal(0.0, 2.0, n)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_interp_at_is_numpys_interp_inside_outside_and_at_the_samples(seed):
+    from relayid._numerics.integrate import interp_at
+
+    t, v = _irregular(seed)
+    rng = np.random.default_rng(100 + seed)
+    q = np.r_[rng.uniform(t[0] - 2.0, t[-1] + 2.0, 200), t, t[0] - 1.0, t[-1] + 1.0, t[0], t[-1]]
+    got = interp_at(q, t, v)
+    assert got.shape == q.shape
+    np.testing.assert_allclose(got, np.interp(q, t, v), rtol=1e-13, atol=1e-13)
+    # a scalar and a list of queries, as np.interp takes them
+    assert float(interp_at(np.float64(t[3] + 0.25 * (t[4] - t[3])), t, v)) == pytest.approx(
+        v[3] + 0.25 * (v[4] - v[3]), rel=1e-13, abs=1e-13
+    )
+
+
+def test_interp_at_of_one_sample_holds_it_of_none_is_nan_and_a_repeated_instant_jumps():
+    from relayid._numerics.integrate import interp_at
+
+    q = np.array([-1.0, 0.0, 5.0])
+    np.testing.assert_array_equal(interp_at(q, np.array([2.0]), np.array([7.5])), [7.5] * 3)
+    assert np.isnan(interp_at(q, np.array([]), np.array([]))).all()
+    assert interp_at(q, np.array([]), np.array([])).shape == (3,)
+    # two samples at one instant (a jump): before it the left line, at and after it the right
+    t = np.array([0.0, 1.0, 1.0, 2.0])
+    v = np.array([0.0, 2.0, 6.0, 8.0])
+    got = interp_at(np.array([0.5, 1.0, 1.5, 2.0, 3.0]), t, v)
+    np.testing.assert_allclose(got, [1.0, 6.0, 7.0, 8.0, 8.0], rtol=0, atol=1e-15)
+    # two samples only, the ends held beyond them
+    got = interp_at(np.array([-1.0, 0.25, 3.0]), np.array([0.0, 2.0]), np.array([1.0, 5.0]))
+    np.testing.assert_allclose(got, [1.0, 1.5, 5.0], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_linear_integral_is_the_exact_integral_of_numpys_interpolant(seed):
+    """Against the trapezoid of ``np.interp`` over every sample inside and the two ends (the
+    integral of a piecewise line, exact), windows inside, across and beyond the samples."""
+    from relayid._numerics.integrate import integrate_linear
+
+    t, v = _irregular(seed)
+    rng = np.random.default_rng(200 + seed)
+    for a, b in [
+        (t[0] - 2.0, t[-1] + 3.0),
+        (t[2], t[9]),
+        *rng.uniform(t[0] - 1, t[-1] + 1, (20, 2)),
+    ]:
+        a, b = float(min(a, b)), float(max(a, b))
+        grid = np.r_[a, t[(t > a) & (t < b)], b]
+        want = float(
+            np.sum(0.5 * (np.interp(grid[1:], t, v) + np.interp(grid[:-1], t, v)) * np.diff(grid))
+        )
+        assert integrate_linear(t, v, a, b) == pytest.approx(want, rel=1e-12, abs=1e-12)
+        assert integrate_linear(t, v, b, a) == 0.0
+    # a line integrates to its closed form wherever the window lies inside the samples
+    tl = np.sort(rng.uniform(0.0, 10.0, 30))
+    a, b = float(tl[3] + 0.1), float(tl[-4] - 0.2)
+    got = integrate_linear(tl, 3.0 * tl - 2.0, a, b)
+    assert got == pytest.approx(1.5 * (b * b - a * a) - 2.0 * (b - a), rel=1e-13)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_step_integral_is_a_loop_over_the_held_values(seed):
+    """Against a loop holding ``v[k]`` on ``[t[k], t[k+1])`` (the first value before the first
+    sample, the last after the last), for windows opening and closing at and between samples."""
+    from relayid._numerics.integrate import integrate_step
+
+    t, v = _irregular(seed)
+    rng = np.random.default_rng(300 + seed)
+
+    def held(a: float, b: float) -> float:
+        edges = np.r_[-np.inf, t[1:], np.inf]  # v[k] holds on [edges[k], edges[k+1])
+        total = 0.0
+        for k in range(t.size):
+            lo, hi = max(a, edges[k]), min(b, edges[k + 1])
+            if hi > lo:
+                total += v[k] * (hi - lo)
+        return total
+
+    pairs = [(t[0] - 2.0, t[-1] + 3.0), (t[2], t[9]), (t[5], t[5] + 1e-3), (t[-1] + 1, t[-1] + 2)]
+    for a, b in [*pairs, *rng.uniform(t[0] - 1, t[-1] + 1, (20, 2))]:
+        a, b = float(min(a, b)), float(max(a, b))
+        assert integrate_step(t, v, a, b) == pytest.approx(held(a, b), rel=1e-12, abs=1e-12)
