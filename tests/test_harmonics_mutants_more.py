@@ -156,3 +156,32 @@ def test_a_window_before_the_first_sample_and_an_empty_last_window():
     for i in range(3):
         w1 = 2 * math.pi / (b[i] - a[i])
         _check(own[i], ref_linear(t, v, a[i], b[i], [w1])[0], ("own path", i))
+
+
+def test_windows_between_two_samples_hold_no_sample_and_are_the_line_s_integrals():
+    """Windows one after another that each fall inside one sampling interval (no sample in
+    any: the fundamental's own path, all of it from the two partial ends), against the closed
+    forms; a line ``c0 + c1 t`` over a whole period gives ``j c1 L^2 / (2 pi)``."""
+    t = np.arange(10) * 1.0
+    v = np.array([0.3, -1.2, 2.0, 0.7, 0.0, 1.5, -0.4, 0.9, 2.2, -1.0])
+    a = np.array([0.1, 0.5, 2.2, 2.8])
+    b = np.array([0.4, 0.9, 2.7, 2.95])
+    lin, st, fund = _all(t, v, a, b, 2)
+    _against_closed_forms(t, v, a, b, 2, (lin, st, fund))
+    for i in range(a.size):
+        k = int(a[i])
+        slope, L = v[k + 1] - v[k], b[i] - a[i]
+        assert fund[i] == pytest.approx(1j * slope * L * L / (2 * math.pi), rel=1e-9, abs=1e-12)
+
+
+def test_the_fundamental_of_a_last_window_longer_than_a_chunk():
+    """Two short windows, then one of 70,000 samples (more than the fundamental's chunk of
+    2^16): the chunks' bounds past the first, against the closed forms of each window."""
+    t = np.arange(70_100) * 0.001
+    v = np.cos(2.3 * t) + 0.05 * t
+    a = np.array([0.0005, 0.0105, 0.0205])
+    b = np.array([0.0105, 0.0205, 70.0205])
+    fund = fourier_linear_fundamental(t, v, a, b)
+    for i in range(a.size):
+        w1 = 2 * math.pi / (b[i] - a[i])
+        _check(fund[i], ref_linear(t, v, a[i], b[i], [w1])[0], ("window", i))
