@@ -185,3 +185,46 @@ def test_the_fundamental_of_a_last_window_longer_than_a_chunk():
     for i in range(a.size):
         w1 = 2 * math.pi / (b[i] - a[i])
         _check(fund[i], ref_linear(t, v, a[i], b[i], [w1])[0], ("window", i))
+
+
+def test_overlapping_windows_take_the_general_path_and_are_each_window_s_integral():
+    """Windows that overlap (a period's window over the next: the fundamental's own path,
+    which takes windows one after another, must not take them), the third overlapping the
+    second but not the first, against the closed forms."""
+    t = np.arange(1, 80) * 0.04
+    v = np.sin(1.7 * t) + 0.3 * t
+    a = np.array([0.1, 1.0, 1.5])
+    b = np.array([1.0, 2.0, 2.5])
+    got = fourier_linear_fundamental(t, v, a, b)
+    for i in range(a.size):
+        w1 = 2 * math.pi / (b[i] - a[i])
+        _check(got[i], ref_linear(t, v, a[i], b[i], [w1])[0], ("overlapping", i))
+    a, b = np.array([0.1, 0.5]), np.array([1.2, 1.6])
+    got = fourier_linear_fundamental(t, v, a, b)
+    for i in range(a.size):
+        w1 = 2 * math.pi / (b[i] - a[i])
+        _check(got[i], ref_linear(t, v, a[i], b[i], [w1])[0], ("overlapping", i))
+
+
+@pytest.mark.parametrize("each", [False, True], ids=["batched", "one-at-a-time"])
+def test_a_zero_length_window_is_complex_zeros_without_a_division_by_zero(each, monkeypatch):
+    """A window of zero length (``a == b``) on every path gives complex zeros, and no path
+    divides by its zero length (numpy's warnings raised as errors)."""
+    import warnings
+
+    if each:
+        monkeypatch.setattr(fourier, "PER_WINDOW_SAMPLES", 5)
+    t = np.arange(1, 60) * 0.05
+    v = np.cos(2.1 * t) + 0.2 * t
+    a = np.array([0.3, 1.0, 1.4])
+    b = np.array([1.0, 1.0, 2.6])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lin, st, fund = _all(t, v, a, b, 2)
+        one_l = fourier.fourier_linear(t, v, 1.0, 1.0, np.array([0.0, 1.0]))
+        one_s = fourier.fourier_step(t, v, 1.0, 1.0, np.array([0.0, 1.0]))
+    for x in (lin, st, fund, one_l, one_s):
+        assert x.dtype == complex
+    assert not np.any(lin[1]) and not np.any(st[1]) and fund[1] == 0
+    assert not np.any(one_l) and not np.any(one_s) and one_l.shape == one_s.shape == (2,)
+    _against_closed_forms(t, v, a[[0, 2]], b[[0, 2]], 2, (lin[[0, 2]], st[[0, 2]], fund[[0, 2]]))
