@@ -172,6 +172,10 @@ def test_windows_between_two_samples_hold_no_sample_and_are_the_line_s_integrals
         k = int(a[i])
         slope, L = v[k + 1] - v[k], b[i] - a[i]
         assert fund[i] == pytest.approx(1j * slope * L * L / (2 * math.pi), rel=1e-9, abs=1e-12)
+    # all of them inside one step (no sample between the first window's start and the last's end)
+    a, b = a[:2], b[:2]
+    lin, st, fund = _all(t, v, a, b, 2)
+    _against_closed_forms(t, v, a, b, 2, (lin, st, fund))
 
 
 def test_the_fundamental_of_a_last_window_longer_than_a_chunk():
@@ -228,3 +232,34 @@ def test_a_zero_length_window_is_complex_zeros_without_a_division_by_zero(each, 
     assert not np.any(lin[1]) and not np.any(st[1]) and fund[1] == 0
     assert not np.any(one_l) and not np.any(one_s) and one_l.shape == one_s.shape == (2,)
     _against_closed_forms(t, v, a[[0, 2]], b[[0, 2]], 2, (lin[[0, 2]], st[[0, 2]], fund[[0, 2]]))
+
+
+def _jittered_windows():
+    """A log of 0.01 s steps: exact in its first window, jittered by 5e-9 s in the second (not
+    regular: 1e-9 of a step is 1e-11 s), by up to 20 % in the third and fourth; five windows
+    one after another, the last inside one step (no inner interval)."""
+    rng = np.random.default_rng(5)
+    h = 0.01
+    k = np.arange(400)
+    jitter = np.where(k < 100, 0.0, np.where(k < 202, 5e-9, 0.2 * h))
+    t = k * h + jitter * rng.uniform(-1.0, 1.0, k.size)
+    v = np.cos(3.1 * t) + 0.4 * np.sin(11.0 * t) + 0.3 * rng.normal(size=k.size)
+    a = np.array([0.0005, 1.0005, 2.0005, 3.0005, 3.9852])
+    b = np.array([1.0005, 2.0005, 3.0005, 3.9852, 3.9858])
+    return t, v, a, b
+
+
+@pytest.mark.parametrize("tiny_only", [False, True], ids=["mixed", "5e-9-jitter-only"])
+def test_a_step_jittered_by_5e_9_s_or_more_is_not_a_regular_log(tiny_only):
+    """Windows exactly regular, jittered by 5e-9 s on 0.01 s steps (5e-7 of a step: more than
+    the 1e-9 that makes intervals one kernel, and enough to move the result by ~1e-8), jittered
+    by 20 %, and inside one step; then the 5e-9-jittered window alone: each against the closed
+    forms at 1e-10."""
+    t, v, a, b = _jittered_windows()
+    if tiny_only:
+        keep = (t > 0.9) & (t < 2.1)
+        t, v, a, b = t[keep], v[keep], a[1:2], b[1:2]
+    _against_closed_forms(t, v, a, b, 3, _all(t, v, a, b, 3))
+    for i in range(a.size):
+        w = np.arange(4) * 2 * math.pi / (b[i] - a[i])
+        _check(fourier.fourier_linear(t, v, a[i], b[i], w), ref_linear(t, v, a[i], b[i], w), i)
