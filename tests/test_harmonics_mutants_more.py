@@ -263,3 +263,24 @@ def test_a_step_jittered_by_5e_9_s_or_more_is_not_a_regular_log(tiny_only):
     for i in range(a.size):
         w = np.arange(4) * 2 * math.pi / (b[i] - a[i])
         _check(fourier.fourier_linear(t, v, a[i], b[i], w), ref_linear(t, v, a[i], b[i], w), i)
+
+
+def test_windows_holding_only_the_first_or_the_last_sample_or_past_the_last():
+    """Windows one after another from before the first sample to past the last: one holding
+    the first sample alone, one the last alone, one beyond every sample (the end value held):
+    each against the closed forms, on the fundamental's own path and the batched ones."""
+    t = np.arange(10) * 1.0
+    v = np.array([0.3, -1.2, 2.0, 0.7, 0.0, 1.5, -0.4, 0.9, 2.2, -1.0])
+    a = np.array([-0.5, 0.6, 2.5, 8.4, 9.6])
+    b = np.array([0.6, 2.5, 8.4, 9.6, 10.5])
+    _against_closed_forms(t, v, a, b, 2, _all(t, v, a, b, 2))
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_one_window_a_chunk_for_an_even_or_odd_count_of_windows(n, monkeypatch):
+    """The batched transforms' chunks of one window each (``_CHUNK_SAMPLES = 1``), for two,
+    three and four windows: every window, the last too, against the closed forms."""
+    monkeypatch.setattr(fourier, "_CHUNK_SAMPLES", 1)
+    monkeypatch.setattr(fourier, "_FUND_CHUNK", 1)
+    t, v, a, b = _jittered_windows()
+    _against_closed_forms(t, v, a[:n], b[:n], 2, _all(t, v, a[:n], b[:n], 2))
