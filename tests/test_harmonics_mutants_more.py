@@ -284,3 +284,16 @@ def test_one_window_a_chunk_for_an_even_or_odd_count_of_windows(n, monkeypatch):
     monkeypatch.setattr(fourier, "_FUND_CHUNK", 1)
     t, v, a, b = _jittered_windows()
     _against_closed_forms(t, v, a[:n], b[:n], 2, _all(t, v, a[:n], b[:n], 2))
+
+
+def test_a_regular_log_but_its_last_inner_interval_is_not_regular():
+    """A 0.1 s log whose last inner interval of the window is 0.13 s (a sample late by
+    0.03 s): not one kernel for all of them, against the closed forms."""
+    t = np.arange(41) * 0.1
+    t[39] += 0.03
+    v = np.cos(1.3 * t) + 0.5 * np.sin(4.0 * t)
+    a, b = 0.05, 3.95
+    w = np.arange(4) * 2 * math.pi / (b - a)
+    _check(fourier.fourier_linear(t, v, a, b, w), ref_linear(t, v, a, b, w), "last inner")
+    aa, bb = np.array([a]), np.array([b])
+    _against_closed_forms(t, v, aa, bb, 3, _all(t, v, aa, bb, 3))
