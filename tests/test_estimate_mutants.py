@@ -197,3 +197,20 @@ def test_step_integral_is_a_loop_over_the_held_values(seed):
     for a, b in [*pairs, *rng.uniform(t[0] - 1, t[-1] + 1, (20, 2))]:
         a, b = float(min(a, b)), float(max(a, b))
         assert integrate_step(t, v, a, b) == pytest.approx(held(a, b), rel=1e-12, abs=1e-12)
+
+
+def test_interp_at_before_a_repeated_first_instant_holds_the_first_value_without_warnings():
+    """Two samples at the first instant: before it the first value (np.interp's), no division
+    by the zero-length interval (numpy's warnings raised as errors)."""
+    import warnings
+
+    from relayid._numerics.integrate import interp_at
+
+    t = np.array([0.0, 0.0, 1.0, 2.0])
+    v = np.array([4.0, -1.0, 3.0, 5.0])
+    q = np.array([-2.0, -0.5, 0.5, 1.5])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = interp_at(q, t, v)
+    np.testing.assert_allclose(got, np.interp(q, t, v), rtol=0, atol=1e-15)
+    assert got[0] == 4.0
