@@ -57,8 +57,8 @@ BUGS: dict[int, tuple[str, str, str, list[str]]] = {
     ),
     5: (
         "fit/structures.py",
-        "out_: np.ndarray = K * np.exp(-D * s) / (tau * s + 1)",
-        "out_: np.ndarray = K * np.exp(D * s) / (tau * s + 1)",
+        "out_: np.ndarray = K * np.exp(-D * s) / den",
+        "out_: np.ndarray = K * np.exp(D * s) / den",
         [
             "tests/test_fit.py::test_model_frequency_responses_are_the_analytic_ones",
             "tests/test_identify.py::test_example3_fopdt_tau_and_dead_time",
