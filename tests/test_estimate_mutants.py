@@ -143,6 +143,14 @@ def test_interp_at_of_one_sample_holds_it_of_none_is_nan_and_a_repeated_instant_
     v = np.array([0.0, 2.0, 6.0, 8.0])
     got = interp_at(np.array([0.5, 1.0, 1.5, 2.0, 3.0]), t, v)
     np.testing.assert_allclose(got, [1.0, 6.0, 7.0, 8.0, 8.0], rtol=0, atol=1e-15)
+    # a repeated last or first instant (a jump at the end or the start): numpy's answer,
+    # the value after the last jump from its instant on, the first value before the first
+    q = np.array([-1.0, 0.0, 0.5, 1.5, 2.0, 3.0])
+    for t, v in [
+        (np.array([0.0, 1.0, 2.0, 2.0]), np.array([0.0, 1.0, 3.0, 5.0])),
+        (np.array([0.0, 0.0, 1.0, 2.0]), np.array([4.0, 0.0, 1.0, 3.0])),
+    ]:
+        np.testing.assert_allclose(interp_at(q, t, v), np.interp(q, t, v), rtol=0, atol=1e-15)
     # two samples only, the ends held beyond them
     got = interp_at(np.array([-1.0, 0.25, 3.0]), np.array([0.0, 2.0]), np.array([1.0, 5.0]))
     np.testing.assert_allclose(got, [1.0, 1.5, 5.0], rtol=0, atol=1e-15)

@@ -41,6 +41,9 @@ def interp_at(q: np.ndarray, t: np.ndarray, v: np.ndarray) -> np.ndarray:
         return np.full(q.shape, float(v[0]) if v.size else np.nan)
     j = np.clip(np.searchsorted(t, q, side="right") - 1, 0, t.size - 2)
     t0, t1 = t[j], t[j + 1]
-    w = np.clip(np.where(t1 > t0, (q - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0), 0.0, 1.0)
+    # (a zero-width interval is reached only through the clips: at a repeated last instant,
+    # q >= t1, the value after the step, as np.interp gives it; before a repeated first, v[0])
+    step = (q >= t1).astype(float)
+    w = np.clip(np.where(t1 > t0, (q - t0) / np.where(t1 > t0, t1 - t0, 1.0), step), 0.0, 1.0)
     out: np.ndarray = v[j] + w * (v[j + 1] - v[j])
     return out
