@@ -32,10 +32,8 @@ PLANT = Plant.fopdt(1.0, 10.0, 2.0)
 SEEDS = 200
 
 
-def _headline_kp(
-    seed: int, noise: float = 0.02, every: int = 10, bias: float = 0.05
-) -> dict | None:  # type: ignore[type-arg]
-    """``tests[].estimates.Kp`` of one seed of a cell (None without an interval)."""
+def _stored_recording(seed: int, noise: float, every: int, bias: float, name: str) -> Recording:
+    """One seed of a cell: the FOPDT's noisy relay test stored every ``every``-th scan."""
     Ku, wu = PLANT.ultimate()
     pu = 2 * math.pi / wu
     sigma = noise * 4 / (math.pi * Ku)  # N/S of the describing function's amplitude
@@ -52,13 +50,20 @@ def _headline_kp(
     )
     rule = f"every:{every}"
     st = store_series(sim.t, {"u": (sim.u, rule), "y": (sim.y, rule)})
-    rec = Recording(
+    return Recording(
         {
             "u": Signal(st["u"][0], st["u"][1], "u", kind="step"),
             "y": Signal(st["y"][0], st["y"][1], "y"),
         },
-        SourceInfo(f"stored-{seed}", "simulation"),
+        SourceInfo(f"{name}-{seed}", "simulation"),
     )
+
+
+def _headline_kp(
+    seed: int, noise: float = 0.02, every: int = 10, bias: float = 0.05
+) -> dict | None:  # type: ignore[type-arg]
+    """``tests[].estimates.Kp`` of one seed of a cell (None without an interval)."""
+    rec = _stored_recording(seed, noise, every, bias, "stored")
     tests = analyze(rec).to_dict()["tests"]
     kp = max(tests, key=lambda t: t["periods"]["count"])["estimates"]["Kp"]
     return kp if kp["ci95"] is not None else None
@@ -142,34 +147,13 @@ def test_the_switching_levels_error_is_the_one_level_sd_gives(noise: float, ever
     from relayid.fit.instants import level_sd
     from relayid.segment import find_relay_tests
 
-    Ku, wu = PLANT.ultimate()
-    pu = 2 * math.pi / wu
+    Ku, _wu = PLANT.ultimate()
     bias, sigma = 0.05, noise * 4 / (math.pi * Ku)
     slope = _switch_slopes(bias, sigma)
     errs: dict[int, list[float]] = {1: [], -1: []}
     pred: dict[int, list[float]] = {1: [], -1: []}
     for seed in range(1, 31):
-        relay = Relay(h=1.0, delta_i=bias, hysteresis=3 * sigma)
-        sim = simulate(
-            PLANT,
-            relay,
-            duration=20 * pu,
-            scan_time=0.05,
-            u0=50.0,
-            y0=20.0,
-            pre_time=5 * pu,
-            noise_std=sigma,
-            seed=seed,
-        )
-        rule = f"every:{every}"
-        st = store_series(sim.t, {"u": (sim.u, rule), "y": (sim.y, rule)})
-        rec = Recording(
-            {
-                "u": Signal(st["u"][0], st["u"][1], "u", kind="step"),
-                "y": Signal(st["y"][0], st["y"][1], "y"),
-            },
-            SourceInfo(f"levels-{seed}", "simulation"),
-        )
+        rec = _stored_recording(seed, noise, every, bias, "levels")
         t = max(find_relay_tests(rec), key=lambda t: t.switches_up.size)
         geo = t.switch_geometry
         assert geo is not None  # the instants were reconstructed
