@@ -237,16 +237,12 @@ def _wild(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
     gap_after = np.r_[starts[1:] - ends[:-1] - 1, np.inf]
     short = (ends - starts + 1 <= WILD_RUN) & (gap_before > WILD_ISOLATION)
     short &= gap_after > WILD_ISOLATION
-    if np.count_nonzero(short) <= 4096:  # a few short runs: marked in place (no counts of
-        # every sample: 41 MB of int64 for a month at 1 s)
-        out_ = wild.copy()
-        for a, b in zip(starts[short].tolist(), ends[short].tolist(), strict=True):
-            out_[a : b + 1] = True
-        return out_
-    edge = np.zeros(v.size + 1, np.int64)
-    np.add.at(edge, starts[short], 1)
-    np.add.at(edge, ends[short] + 1, -1)
-    out_ = wild | (np.cumsum(edge[:-1]) > 0)
+    # the runs are disjoint, so the running sum of their edges is 0 or 1: int8 (a byte a
+    # sample, not the 41 MB of int64 a month at 1 s would take)
+    edge = np.zeros(v.size + 1, np.int8)
+    edge[starts[short]] = 1
+    edge[ends[short] + 1] = -1
+    out_ = wild | (np.cumsum(edge[:-1], dtype=np.int8) > 0)
     return out_
 
 
